@@ -1,0 +1,210 @@
+"""Model analysis on plain numpy: equilibria, Jacobians, linearisation, transfer function.
+
+In the manner of python-control, everything takes a :class:`~.params.PlantParams` and returns
+plain arrays or small named tuples:
+
+>>> from maglev_gym import physics
+>>> p = physics.preset("mls")
+>>> eq = physics.equilibrium(p, gap=0.008)        # current 0.858 A, duty 0.34
+>>> A, B, C, D = physics.linearize(p, eq)         # x = (z, v, i), u = coil voltage
+>>> tf = physics.transfer_function(p, eq)         # Z(s) / U(s)
+>>> tf.poles                                       # one unstable pole near +sqrt(g/a)
+
+The equilibrium follows seed 000 ("Looking for an equilibrium point"): ``v = 0``,
+``k_f(z) i^2 / m + g = 0`` so ``i = sqrt(-m g / k_f(z))``, and ``u = R i``; the linearisation
+is seed 000's ``A = J_x f``, ``B = J_u f``, evaluated exactly at any state (the seed prints
+``A[2, 0]`` only for ``v = 0``, where it vanishes).
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .dynamics import as_state, check_finite
+from .params import PlantParams
+
+__all__ = [
+    "Equilibrium",
+    "StateSpace",
+    "TransferFunction",
+    "equilibrium",
+    "jacobian",
+    "linearize",
+    "transfer_function",
+]
+
+
+class Equilibrium(NamedTuple):
+    """An operating point: ``x = (gap, 0, current)`` held by ``voltage = E * duty``."""
+
+    x: np.ndarray  #: state (z, v, i), shape (3,) (or (3, N) for array gaps)
+    voltage: Any  #: u [V]
+    duty: Any  #: w = u / E
+    gap: Any  #: z [m]
+    current: Any  #: i [A]
+
+
+class StateSpace(NamedTuple):
+    """``dx = A x + B u, y = C x + D u`` (deviations from the equilibrium)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+
+class TransferFunction(NamedTuple):
+    """``Y(s)/U(s) = num(s) / den(s)``, coefficients highest power first, ``den`` monic."""
+
+    num: np.ndarray
+    den: np.ndarray
+    poles: np.ndarray
+
+
+def _scalar_or_array(a: np.ndarray) -> Any:
+    return float(a) if a.ndim == 0 else a
+
+
+def equilibrium(
+    params: PlantParams,
+    *,
+    gap: Any = None,
+    voltage: Any = None,
+    duty: Any = None,
+) -> Equilibrium:
+    """The equilibrium at a given gap, or the one a given voltage (or duty) holds.
+
+    Give exactly one of ``gap`` [m] (in ``(0, z_max]``), ``voltage`` [V] (in ``(0, E]``) or
+    ``duty`` (in ``(0, 1]``). Arrays give one equilibrium per entry.
+
+    Raises:
+        ValueError: naming the value, when it is outside its range, not finite, or when the
+            equilibrium is unreachable (needs ``w > 1``, lies outside the gap range, or the law
+            does not attract at that gap).
+    """
+    given = [k for k, val in (("gap", gap), ("voltage", voltage), ("duty", duty)) if val is not None]
+    if len(given) != 1:
+        raise ValueError(f"equilibrium needs exactly one of gap=, voltage=, duty=; got {given or 'none'}")
+    p = params
+    m, g, R, E = (np.asarray(q, dtype=float) for q in (p.m, p.g, p.R, p.E))
+    z_max = np.asarray(p.z_max, dtype=float)
+
+    if gap is not None:
+        z = check_finite("gap", gap)
+        if np.any((z <= 0) | (z > z_max)):
+            raise ValueError(f"gap {gap!r} m is outside the gap range (0, z_max={p.z_max!r}] m")
+        _, k_f, _ = p.magnetics.coefficients(z, np)
+        k_f = np.asarray(k_f, dtype=float)
+        if np.any(k_f >= 0):
+            raise ValueError(f"unreachable equilibrium: the magnet does not attract at gap {gap!r} m")
+        i = np.sqrt(-m * g / k_f)
+        u = R * i
+        w = u / E
+        if np.any(w > 1.0):
+            raise ValueError(
+                f"unreachable equilibrium at gap {gap!r} m: it needs u = {_fmt(u)} V, duty "
+                f"w = {_fmt(w)} > 1 (supply E = {p.E!r} V)"
+            )
+    else:
+        if duty is not None:
+            w = check_finite("duty", duty)
+            if np.any((w <= 0) | (w > 1)):
+                raise ValueError(f"duty {duty!r} is outside (0, 1] (a negative current cannot hold the ball)")
+            u = w * E
+        else:
+            u = check_finite("voltage", voltage)
+            if np.any(u <= 0):
+                raise ValueError(
+                    f"voltage {voltage!r} V gives a current <= 0, which cannot hold the ball; allowed: (0, E={p.E!r}]"
+                )
+            if np.any(u > E):
+                raise ValueError(f"voltage {voltage!r} V needs duty > 1; allowed: (0, E={p.E!r}] V")
+            w = u / E
+        i = u / R
+        with np.errstate(all="ignore"):
+            z = np.asarray(p.magnetics.gap_for_force_coefficient(-m * g / (i * i)), dtype=float)
+        if np.any(~np.isfinite(z) | (z <= 0) | (z > z_max)):
+            raise ValueError(
+                f"unreachable equilibrium: voltage {_fmt(u)} V would hold the ball at gap {_fmt(z)} m, "
+                f"outside the gap range (0, z_max={p.z_max!r}] m"
+            )
+    z, i, u, w = np.broadcast_arrays(z, i, u, w)
+    x = np.stack([z, np.zeros_like(z), i]).astype(float)
+    return Equilibrium(
+        x=x,
+        voltage=_scalar_or_array(u),
+        duty=_scalar_or_array(w),
+        gap=_scalar_or_array(z),
+        current=_scalar_or_array(i),
+    )
+
+
+def _fmt(a: Any) -> str:
+    a = np.asarray(a)
+    return f"{float(a):.6g}" if a.ndim == 0 else np.array2string(a, precision=6)
+
+
+def jacobian(params: PlantParams, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B) = (df/dx, df/du)`` of :func:`.dynamics.rhs` at any state, analytically.
+
+    ``A`` has shape ``(3, 3)`` and ``B`` ``(3, 1)`` for one state; a batch ``x`` of shape
+    ``(3, N)`` gives ``(3, 3, N)`` and ``(3, 1, N)``.
+    """
+    x = as_state(x)
+    u = check_finite("voltage u", u)
+    p = params
+    z, v, i = x[0], x[1], x[2]
+    L, k_f, k_e = p.magnetics.coefficients(z, np)
+    dL, dk_f, dk_e = p.magnetics.coefficient_derivatives(z, np)
+    m, b, R = p.m, p.b, p.R
+    numer = u - R * i - k_e * v * i  # L di/dt
+    zero = np.zeros(np.broadcast_shapes(np.shape(z), np.shape(u), np.shape(m), np.shape(L)))
+    one = zero + 1.0
+    rows = [
+        [zero, one, zero],
+        [zero + dk_f * i * i / m, zero - b / m, zero + 2.0 * k_f * i / m],
+        [
+            zero - dk_e * v * i / L - numer * dL / (L * L),
+            zero - k_e * i / L,
+            zero - (R + k_e * v) / L,
+        ],
+    ]
+    A = np.array(rows, dtype=float)
+    B = np.array([[zero], [zero], [zero + 1.0 / L]], dtype=float)
+    return A, B
+
+
+def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage") -> StateSpace:
+    """Linear model ``(A, B, C, D)`` about ``eq``; ``C`` measures the gap.
+
+    Args:
+        params: plant parameters (scalars).
+        eq: an :class:`Equilibrium` from :func:`equilibrium` (or any ``(x, u)`` point's fields).
+        input: ``"voltage"`` (u [V], as the seeds) or ``"duty"`` (w, the env's action:
+            ``B`` scaled by ``E``).
+    """
+    if input not in ("voltage", "duty"):
+        raise ValueError(f"input must be 'voltage' or 'duty', got {input!r}")
+    A, B = jacobian(params, eq.x, eq.voltage)
+    if input == "duty":
+        B = B * params.E
+    C = np.array([[1.0, 0.0, 0.0]])
+    D = np.zeros((1, 1))
+    return StateSpace(A, B, C, D)
+
+
+def transfer_function(params: PlantParams, eq: Equilibrium) -> TransferFunction:
+    """Gap over coil voltage, ``Z(s) / U(s)``, of the linearisation about ``eq``.
+
+    Uses the SISO identity ``C adj(sI - A) B = det(sI - A + B C) - det(sI - A)`` (D = 0), so
+    the numerator is exact up to rounding; leading coefficients that cancel are dropped.
+    """
+    A, B, C, _ = linearize(params, eq)
+    den = np.poly(A)
+    num = np.poly(A - B @ C) - den
+    scale = max(np.max(np.abs(num)), 1e-300)
+    nz = np.flatnonzero(np.abs(num) > 1e-9 * scale)
+    num = num[nz[0]:] if nz.size else np.zeros(1)
+    return TransferFunction(num=num, den=den, poles=np.linalg.eigvals(A))

@@ -1,0 +1,236 @@
+"""Magnetic laws of the plant: how the coil's inductance and the lifting force depend on the gap.
+
+Every law reduces to three coefficient functions of the gap ``z`` (metres, positive downward
+from the magnet face), which is all the equations of motion need:
+
+``L_eff(z)``  inductance seen by the winding in ``di/dt = (u - R i - k_e v i) / L_eff``  [H]
+``k_f(z)``    force coefficient: the magnetic force on the ball is ``k_f(z) i**2`` [N/A^2]
+              (negative: it pulls the ball up, against +z)
+``k_e(z)``    back-EMF coefficient: the motional EMF is ``k_e(z) v i`` [H/m]
+
+For a gap-dependent inductance ``L(z)`` the Euler-Lagrange derivation of seed 000 (its
+equations 17-19) gives ``L_eff = L``, ``k_f = L'/2`` and ``k_e = L'``. The textbook model of
+seed 001 is a different model form: constant ``L``, force ``-K i**2 / z`` and no back-EMF.
+
+Each law is a frozen dataclass whose fields are floats or numpy arrays of one shape (one value
+per batch member); all methods are plain arithmetic, so the same code serves a Python float and
+an array. ``xp`` is the math module to use: :mod:`math` for floats (fast), :mod:`numpy` for
+arrays.
+
+Sources: shared/reference/plant-data.md, "Inductance laws seen in practice".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "MagneticLaw",
+    "InductanceLaw",
+    "ExponentialInductance",
+    "HyperbolicInductance",
+    "OffsetInverseInductance",
+    "TextbookMagnetics",
+    "TEXTBOOK_MIN_GAP",
+]
+
+#: Gap [m] below which the textbook force ``K i^2 / z`` is evaluated at this value instead.
+#: The seed-001 law is singular at contact (z -> 0); a real ball touches the face over a finite
+#: area, so the force saturates. 0.1 mm keeps the state finite and leaves the force unchanged
+#: everywhere above it; it is part of the textbook preset's documented contact model.
+TEXTBOOK_MIN_GAP = 1.0e-4
+
+
+def _check_positive_finite(owner: str, name: str, value: Any) -> None:
+    arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
+    if not np.all(arr > 0):
+        raise ValueError(f"{owner}.{name} must be > 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class MagneticLaw:
+    """Base class: a law gives ``(L_eff, k_f, k_e)`` and their gap derivatives."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _check_positive_finite(type(self).__name__, f.name, getattr(self, f.name))
+
+    def coefficients(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
+        """Return ``(L_eff(z), k_f(z), k_e(z))``."""
+        raise NotImplementedError
+
+    def coefficient_derivatives(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
+        """Return ``(dL_eff/dz, dk_f/dz, dk_e/dz)`` (for the Jacobian)."""
+        raise NotImplementedError
+
+    def gap_for_force_coefficient(self, k_f: Any) -> Any:
+        """Invert ``k_f(z) = k_f`` for the gap (analytic; used by :func:`equilibrium`).
+
+        ``k_f`` must be negative (an attracting force). The result may lie outside the
+        preset's gap range; the caller checks.
+        """
+        raise NotImplementedError
+
+    def replace(self, **changes: Any) -> MagneticLaw:
+        """A copy with some fields changed (e.g. arrays of per-member values)."""
+        import dataclasses
+
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class InductanceLaw(MagneticLaw):
+    """A gap-dependent inductance ``L(z)`` used by the Euler-Lagrange model (seed 000).
+
+    Subclasses give ``L``, ``dL`` (= L') and ``d2L`` (= L'') analytically.
+    """
+
+    def L(self, z: Any, xp: Any = np) -> Any:  # noqa: N802 - physics name
+        raise NotImplementedError
+
+    def dL(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
+        raise NotImplementedError
+
+    def d2L(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
+        raise NotImplementedError
+
+    # Seed 000 eqs. 18-19: force (1/2) L' i^2, back-EMF L' v i, winding inductance L.
+    def coefficients(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
+        d = self.dL(z, xp)
+        return self.L(z, xp), 0.5 * d, d
+
+    def coefficient_derivatives(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
+        d2 = self.d2L(z, xp)
+        return self.dL(z, xp), 0.5 * d2, d2
+
+
+@dataclass(frozen=True)
+class ExponentialInductance(InductanceLaw):
+    """``L(z) = L_inf + L0 exp(-z / a)`` (INTECO MLS force fit; plant-data.md entry 1).
+
+    The force ``-(L0 / 2a) i^2 exp(-z/a)`` is INTECO's ``i^2 FemP1/FemP2 exp(-z/FemP2)`` with
+    ``L0 = 2 FemP1`` and ``a = FemP2``.
+    """
+
+    L_inf: Any
+    L0: Any
+    a: Any
+
+    def L(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
+        return self.L_inf + self.L0 * xp.exp(-z / self.a)
+
+    def dL(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
+        return -self.L0 / self.a * xp.exp(-z / self.a)
+
+    def d2L(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
+        return self.L0 / (self.a * self.a) * xp.exp(-z / self.a)
+
+    @cached_property
+    def _neg_inv_a(self) -> Any:
+        return -1.0 / self.a
+
+    # One exp for all three coefficients: this is the inner loop of every simulation.
+    def coefficients(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
+        c = self._neg_inv_a
+        e = self.L0 * xp.exp(z * c)
+        d = e * c
+        return self.L_inf + e, 0.5 * d, d
+
+    def gap_for_force_coefficient(self, k_f: Any) -> Any:
+        # k_f = -(L0 / 2a) exp(-z/a)  =>  z = -a ln(-2 a k_f / L0)
+        return -self.a * np.log(-2.0 * self.a * np.asarray(k_f) / self.L0)
+
+
+@dataclass(frozen=True)
+class HyperbolicInductance(InductanceLaw):
+    """``L(z) = L1 + L0 a / (a + z)`` (Khalil, Nonlinear Systems, ex. 12.8; plant-data.md 2, 5)."""
+
+    L1: Any
+    L0: Any
+    a: Any
+
+    def L(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
+        return self.L1 + self.L0 * self.a / (self.a + z)
+
+    def dL(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
+        s = self.a + z
+        return -self.L0 * self.a / (s * s)
+
+    def d2L(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
+        s = self.a + z
+        return 2.0 * self.L0 * self.a / (s * s * s)
+
+    def coefficients(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
+        s = self.a + z
+        la = self.L0 * self.a
+        d = -la / (s * s)
+        return self.L1 + la / s, 0.5 * d, d
+
+    def gap_for_force_coefficient(self, k_f: Any) -> Any:
+        # k_f = -(L0 a / 2) / (a + z)^2  =>  z = sqrt(L0 a / (-2 k_f)) - a
+        return np.sqrt(self.L0 * self.a / (-2.0 * np.asarray(k_f))) - self.a
+
+
+@dataclass(frozen=True)
+class OffsetInverseInductance(InductanceLaw):
+    """``L(z) = L_inf + xi / (x_inf + z)`` (Hafner & Riedmiller 2011; plant-data.md entry 3)."""
+
+    L_inf: Any
+    xi: Any
+    x_inf: Any
+
+    def L(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
+        return self.L_inf + self.xi / (self.x_inf + z)
+
+    def dL(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
+        s = self.x_inf + z
+        return -self.xi / (s * s)
+
+    def d2L(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
+        s = self.x_inf + z
+        return 2.0 * self.xi / (s * s * s)
+
+    def coefficients(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
+        s = self.x_inf + z
+        d = -self.xi / (s * s)
+        return self.L_inf + self.xi / s, 0.5 * d, d
+
+    def gap_for_force_coefficient(self, k_f: Any) -> Any:
+        # k_f = -(xi / 2) / (x_inf + z)^2  =>  z = sqrt(xi / (-2 k_f)) - x_inf
+        return np.sqrt(self.xi / (-2.0 * np.asarray(k_f))) - self.x_inf
+
+
+@dataclass(frozen=True)
+class TextbookMagnetics(MagneticLaw):
+    """Seed 001's model form: constant inductance ``L``, force ``-K i^2 / z``, no back-EMF.
+
+    Seed 001: ``L di/dt = u - R i`` and ``m d2y/dt2 = m g - K i^2 / y``. Its units line for
+    ``K`` is loose; ``K i^2 / z`` is a force, so ``K`` is in N m / A^2. The force is evaluated
+    at ``max(z, TEXTBOOK_MIN_GAP)`` so that it stays finite at contact (see that constant).
+    """
+
+    L: Any  # noqa: N815
+    K: Any
+
+    def coefficients(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
+        zz = xp.maximum(z, TEXTBOOK_MIN_GAP) if xp is np else max(z, TEXTBOOK_MIN_GAP)
+        return self.L, -self.K / zz, 0.0 * zz
+
+    def coefficient_derivatives(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
+        zz = xp.maximum(z, TEXTBOOK_MIN_GAP) if xp is np else max(z, TEXTBOOK_MIN_GAP)
+        zero = 0.0 * zz
+        # d/dz (-K / z) = K / z^2 above the regularisation gap, 0 below it.
+        above = np.asarray(z) > TEXTBOOK_MIN_GAP
+        dkf = np.where(above, self.K / (zz * zz), 0.0)
+        return zero, dkf if np.ndim(dkf) else float(dkf), zero
+
+    def gap_for_force_coefficient(self, k_f: Any) -> Any:
+        # k_f = -K / z  =>  z = -K / k_f  (seed 001: y0 = K u0^2 / (m g R^2))
+        return -self.K / np.asarray(k_f)
+

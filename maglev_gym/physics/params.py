@@ -1,0 +1,229 @@
+"""Plant parameter sets and the sourced presets.
+
+:class:`PlantParams` is plain data: a frozen dataclass whose numeric fields are floats (one
+plant) or numpy arrays of shape ``(N,)`` (a batch with one value per member). Every function in
+:mod:`maglev_gym.physics` broadcasts over them, so a batch of randomised plants is simulated by
+the same code as the nominal one.
+
+Sources are ``shared/reference/plant-data.md`` (entries 1-4) and the two seed documents.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from .magnetics import (
+    ExponentialInductance,
+    HyperbolicInductance,
+    MagneticLaw,
+    OffsetInverseInductance,
+    TextbookMagnetics,
+)
+
+__all__ = ["PlantParams", "PRESETS", "preset", "preset_names", "stack_params", "GRAVITY"]
+
+#: Standard gravity used by every preset [m/s^2] (seed 001 uses 9.81).
+GRAVITY = 9.81
+
+_NUMERIC = ("m", "R", "E", "b", "g", "z_max", "z_nominal")
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Physical parameters of one plant (or of a batch of plants), SI units.
+
+    Attributes:
+        name: preset name or a free label.
+        m: ball mass [kg], > 0.
+        R: total circuit resistance (winding, leads, bridge, supply) [ohm], > 0.
+        E: supply voltage [V], > 0; the coil voltage is ``u = E w`` with duty ``w`` in [0, 1]
+            (seed 000 eq. 1).
+        magnetics: the inductance/force law (:mod:`maglev_gym.physics.magnetics`).
+        z_max: end of travel [m]: the gap range is ``[0, z_max]``.
+        z_nominal: nominal operating gap [m], inside ``(0, z_max)``.
+        b: viscous friction coefficient [N s/m], >= 0 (seed 000 neglects it: b = 0).
+        g: gravity [m/s^2].
+        source: where the numbers come from.
+    """
+
+    name: str
+    m: Any
+    R: Any
+    E: Any
+    magnetics: MagneticLaw
+    z_max: Any
+    z_nominal: Any
+    b: Any = 0.0
+    g: Any = GRAVITY
+    source: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        for key in _NUMERIC:
+            value = np.asarray(getattr(self, key), dtype=float)
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"PlantParams.{key} must be finite, got {getattr(self, key)!r}")
+        for key in ("m", "R", "E", "z_max", "g"):
+            if not np.all(np.asarray(getattr(self, key)) > 0):
+                raise ValueError(f"PlantParams.{key} must be > 0, got {getattr(self, key)!r}")
+        if not np.all(np.asarray(self.b) >= 0):
+            raise ValueError(f"PlantParams.b must be >= 0, got {self.b!r}")
+        zn, zm = np.asarray(self.z_nominal), np.asarray(self.z_max)
+        if not np.all((zn > 0) & (zn < zm)):
+            raise ValueError(
+                f"PlantParams.z_nominal must lie in (0, z_max={self.z_max!r}), got {self.z_nominal!r}"
+            )
+        if not isinstance(self.magnetics, MagneticLaw):
+            raise ValueError(
+                f"PlantParams.magnetics must be a MagneticLaw, got {type(self.magnetics).__name__}"
+            )
+
+    # Derived constants of the inner loop, computed once per parameter set (frozen, so safe).
+    @cached_property
+    def inv_m(self) -> Any:
+        """``1 / m`` [1/kg]."""
+        return 1.0 / self.m
+
+    @cached_property
+    def b_over_m(self) -> Any:
+        """``b / m`` [1/s], or ``None`` for a frictionless plant (the term is skipped)."""
+        return None if not np.any(self.b) else self.b / self.m
+
+    @property
+    def batch_size(self) -> int | None:
+        """``N`` if any field holds per-member arrays, else ``None``."""
+        sizes = {np.size(v) for v in _leaf_values(self) if np.ndim(v) > 0}
+        if not sizes:
+            return None
+        if len(sizes) > 1:
+            raise ValueError(f"batched PlantParams fields have different sizes {sorted(sizes)}")
+        return sizes.pop()
+
+    def replace(self, **changes: Any) -> PlantParams:
+        """A copy with some fields changed; magnetics fields can be given as ``L0=...`` etc."""
+        law_names = {f.name for f in dataclasses.fields(self.magnetics)}
+        law_changes = {k: changes.pop(k) for k in list(changes) if k in law_names}
+        own = {f.name for f in dataclasses.fields(self)}
+        unknown = set(changes) - own
+        if unknown:
+            valid = sorted((own - {"magnetics"}) | law_names)
+            raise ValueError(f"unknown plant parameter(s) {sorted(unknown)}; valid: {valid}")
+        if law_changes:
+            changes["magnetics"] = self.magnetics.replace(**law_changes)
+        return dataclasses.replace(self, **changes)
+
+    def member(self, k: int) -> PlantParams:
+        """The ``k``-th member of a batch as a scalar parameter set."""
+
+        def pick(v: Any) -> Any:
+            return float(np.asarray(v)[k]) if np.ndim(v) > 0 else v
+
+        law = self.magnetics
+        law = law.replace(**{f.name: pick(getattr(law, f.name)) for f in dataclasses.fields(law)})
+        own = {key: pick(getattr(self, key)) for key in _NUMERIC}
+        return dataclasses.replace(self, magnetics=law, **own)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Flat ``{name: value}`` of every numeric parameter, magnetics included."""
+        out: dict[str, Any] = {key: getattr(self, key) for key in _NUMERIC}
+        for f in dataclasses.fields(self.magnetics):
+            out[f.name] = getattr(self.magnetics, f.name)
+        return out
+
+
+def _leaf_values(p: PlantParams) -> list[Any]:
+    return list(p.as_dict().values())
+
+
+def stack_params(members: list[PlantParams]) -> PlantParams:
+    """Stack scalar parameter sets of one law type into a batch (arrays of shape ``(N,)``)."""
+    if not members:
+        raise ValueError("stack_params needs at least one member")
+    law_type = type(members[0].magnetics)
+    if any(type(p.magnetics) is not law_type for p in members):
+        raise ValueError("stack_params: all members must share one magnetics law type")
+    first = members[0]
+    law_fields = [f.name for f in dataclasses.fields(first.magnetics)]
+    law = first.magnetics.replace(
+        **{k: np.array([getattr(p.magnetics, k) for p in members], dtype=float) for k in law_fields}
+    )
+    own = {k: np.array([getattr(p, k) for p in members], dtype=float) for k in _NUMERIC}
+    return dataclasses.replace(first, magnetics=law, **own)
+
+
+PRESETS: dict[str, PlantParams] = {
+    # plant-data.md entry 1: INTECO MLS, the rig seed 000 describes (E = 12.19 V from the seed).
+    # L0 = 2 FemP1 = 0.035042 H, a = FemP2 = 5.8231e-3 m (force fit); R = E / ki = 4.84 ohm
+    # from the manual's current model; L_inf = 0.10 H from the measured L/R of 25-30 ms.
+    # The INTECO sensor saturates near 20 mm, hence the 0-20 mm travel; 8 mm is mid-range
+    # (equilibrium current 0.86 A, duty 0.34).
+    "mls": PlantParams(
+        name="mls",
+        m=0.0571,
+        R=4.84,
+        E=12.19,
+        magnetics=ExponentialInductance(L_inf=0.10, L0=0.035042, a=5.8231e-3),
+        z_max=0.020,
+        z_nominal=0.008,
+        b=0.0,
+        source="INTECO MLS manual values (plant-data.md entry 1); seed 000 (E = 12.19 V)",
+    ),
+    # seed 001 / plant-data.md entry 4. The seed gives no supply: E = 12 V (the 12 V class of the
+    # seed-000 rig) puts its sample equilibrium u0 = 7 V at duty 0.583, with headroom both ways.
+    # The gap at full duty is K (E/R)^2 / (m g) = 29.4 mm, hence the 30 mm travel.
+    "textbook": PlantParams(
+        name="textbook",
+        m=0.05,
+        R=1.0,
+        E=12.0,
+        magnetics=TextbookMagnetics(L=0.01, K=1.0e-4),
+        z_max=0.030,
+        z_nominal=1.0e-4 * 7.0**2 / (0.05 * GRAVITY * 1.0**2),  # seed 001: y0 = K u0^2/(m g R^2)
+        b=0.0,
+        source="seed 001 (Prieur, ECES 511 analytic solution); E chosen here (12 V)",
+    ),
+    # plant-data.md entry 2: Khalil, Nonlinear Systems, exercise 12.8, u in [0, 15] V.
+    # Equilibrium current (a + z) sqrt(2 m g / (L0 a)): 6.3 A at the 5 cm nominal gap.
+    "khalil": PlantParams(
+        name="khalil",
+        m=0.1,
+        R=1.0,
+        E=15.0,
+        magnetics=HyperbolicInductance(L1=0.02, L0=0.01, a=0.05),
+        z_max=0.10,
+        z_nominal=0.05,
+        b=0.001,
+        source="Khalil, Nonlinear Systems, ex. 12.8 (plant-data.md entry 2)",
+    ),
+    # plant-data.md entry 3: Hafner & Riedmiller 2011, u in [-60, 60] V, setpoint about 6.5 mm.
+    # Our drive is unipolar (duty in [0, 1]), so E = 60 V keeps the positive half; the force
+    # depends on i^2, so the negative half only speeds up demagnetisation.
+    "hafner": PlantParams(
+        name="hafner",
+        m=0.8,
+        R=11.68,
+        E=60.0,
+        magnetics=OffsetInverseInductance(L_inf=0.8052, xi=0.001599, x_inf=0.007),
+        z_max=0.015,
+        z_nominal=0.0065,
+        b=0.0,
+        source="Hafner & Riedmiller 2011, Machine Learning 84:137-169 (plant-data.md entry 3)",
+    ),
+}
+
+
+def preset_names() -> list[str]:
+    """Names accepted by :func:`preset`."""
+    return list(PRESETS)
+
+
+def preset(name: str) -> PlantParams:
+    """The frozen parameter set called ``name`` (``mls``, ``textbook``, ``khalil``, ``hafner``)."""
+    try:
+        return PRESETS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown preset {name!r}; valid presets: {preset_names()}") from None
