@@ -84,9 +84,13 @@ def equilibrium(
             equilibrium is unreachable (needs ``w > 1``, lies outside the gap range, or the law
             does not attract at that gap).
     """
-    given = [k for k, val in (("gap", gap), ("voltage", voltage), ("duty", duty)) if val is not None]
+    given = [
+        k for k, val in (("gap", gap), ("voltage", voltage), ("duty", duty)) if val is not None
+    ]
     if len(given) != 1:
-        raise ValueError(f"equilibrium needs exactly one of gap=, voltage=, duty=; got {given or 'none'}")
+        raise ValueError(
+            f"equilibrium needs exactly one of gap=, voltage=, duty=; got {given or 'none'}"
+        )
     p = params
     m, g, R, E = (np.asarray(q, dtype=float) for q in (p.m, p.g, p.R, p.E))
     z_max = np.asarray(p.z_max, dtype=float)
@@ -98,7 +102,9 @@ def equilibrium(
         _, k_f, _ = p.magnetics.coefficients(z, np)
         k_f = np.asarray(k_f, dtype=float)
         if np.any(k_f >= 0):
-            raise ValueError(f"unreachable equilibrium: the magnet does not attract at gap {gap!r} m")
+            raise ValueError(
+                f"unreachable equilibrium: the magnet does not attract at gap {gap!r} m"
+            )
         i = np.sqrt(-m * g / k_f)
         u = R * i
         w = u / E
@@ -111,7 +117,9 @@ def equilibrium(
         if duty is not None:
             w = check_finite("duty", duty)
             if np.any((w <= 0) | (w > 1)):
-                raise ValueError(f"duty {duty!r} is outside (0, 1] (a negative current cannot hold the ball)")
+                raise ValueError(
+                    f"duty {duty!r} is outside (0, 1] (a negative current cannot hold the ball)"
+                )
             u = w * E
         else:
             u = check_finite("voltage", voltage)
@@ -206,5 +214,5 @@ def transfer_function(params: PlantParams, eq: Equilibrium) -> TransferFunction:
     num = np.poly(A - B @ C) - den
     scale = max(np.max(np.abs(num)), 1e-300)
     nz = np.flatnonzero(np.abs(num) > 1e-9 * scale)
-    num = num[nz[0]:] if nz.size else np.zeros(1)
+    num = num[nz[0] :] if nz.size else np.zeros(1)
     return TransferFunction(num=num, den=den, poles=np.linalg.eigvals(A))

@@ -233,4 +233,3 @@ class TextbookMagnetics(MagneticLaw):
     def gap_for_force_coefficient(self, k_f: Any) -> Any:
         # k_f = -K / z  =>  z = -K / k_f  (seed 001: y0 = K u0^2 / (m g R^2))
         return -self.K / np.asarray(k_f)
-

@@ -1,0 +1,376 @@
+"""The plant model and analysis API against the seed documents and plant-data.md."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from maglev_gym import physics
+
+PRESET_NAMES = physics.preset_names()
+
+
+def rel(a: float, b: float) -> float:
+    return abs(a - b) / abs(b)
+
+
+# ---------------------------------------------------------------------------------------------
+# seed 001: textbook model at u0 = 7 V
+
+
+@pytest.fixture
+def textbook_eq():
+    p = physics.preset("textbook")
+    return p, physics.equilibrium(p, voltage=7.0)
+
+
+def test_textbook_equilibrium_gap_matches_seed_001(textbook_eq):
+    p, eq = textbook_eq
+    assert rel(eq.gap, 0.00998) < 1e-3
+    assert eq.current == pytest.approx(7.0)  # x1 = u0 / R with R = 1 ohm
+    assert eq.x[1] == 0.0
+    assert eq.duty == pytest.approx(7.0 / p.E)
+    np.testing.assert_allclose(physics.derivatives(p, eq.x, eq.voltage), 0.0, atol=1e-9)
+
+
+def test_textbook_linearisation_matches_seed_001(textbook_eq):
+    p, eq = textbook_eq
+    A, B, C, D = physics.linearize(p, eq)
+    # Seed 001 prints A and B in its state order (i, y, v); ours is (z, v, i) = (y, v, i).
+    a_seed = np.array([[-100.0, 0.0, 0.0], [0.0, 0.0, 1.0], [-2.803, 982.0, 0.0]])
+    b_seed = np.array([[100.0], [0.0], [0.0]])
+    perm = [1, 2, 0]  # our index k is the seed's index perm[k]
+    a_ours = a_seed[np.ix_(perm, perm)]
+    b_ours = b_seed[perm]
+    nz = a_ours != 0
+    np.testing.assert_allclose(A[nz], a_ours[nz], rtol=1e-3)
+    assert np.all(A[~nz] == 0.0)
+    np.testing.assert_allclose(B, b_ours, rtol=1e-12)
+    np.testing.assert_array_equal(C, [[1.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(D, [[0.0]])
+
+
+def test_textbook_eigenvalues_and_transfer_function_match_seed_001(textbook_eq):
+    p, eq = textbook_eq
+    tf = physics.transfer_function(p, eq)
+    poles = np.sort(tf.poles.real)
+    np.testing.assert_allclose(poles, [-100.0, -31.3369, 31.3369], rtol=1e-3)
+    assert np.all(np.abs(tf.poles.imag) < 1e-9)
+    np.testing.assert_allclose(tf.den, [1.0, 100.0, -982.0, -98200.0], rtol=1e-3)
+    assert tf.num.shape == (1,)  # no zeros
+    assert rel(tf.num[0], -280.3) < 1e-3
+
+
+# ---------------------------------------------------------------------------------------------
+# mls: plant-data.md entry 1
+
+
+@pytest.mark.parametrize(("gap", "current"), [(0.008, 0.86), (0.016, 1.71)])
+def test_mls_equilibrium_current(gap, current):
+    eq = physics.equilibrium(physics.preset("mls"), gap=gap)
+    # plant-data.md quotes these rounded (0.8576 A and 1.7046 A exactly; 1.71 = 0.86 x 1.988,
+    # the ratio exp(8 mm / 2a) applied to the rounded 0.86): agree to the quoted rounding.
+    assert eq.current == pytest.approx(current, rel=0.005)
+    assert eq.voltage == pytest.approx(4.84 * eq.current)
+    assert 0 < eq.duty < 1
+
+
+def test_mls_unstable_pole_near_sqrt_g_over_a():
+    p = physics.preset("mls")
+    for gap in (0.004, 0.008, 0.016):
+        poles = physics.transfer_function(p, physics.equilibrium(p, gap=gap)).poles
+        unstable = poles[poles.real > 0]
+        assert unstable.size == 1
+        # back-EMF pulls the pole a little below sqrt(g / a) = 41.04 rad/s
+        assert unstable[0].real == pytest.approx(math.sqrt(9.81 / 5.8231e-3), rel=0.1)
+
+
+@pytest.mark.parametrize("name", PRESET_NAMES)
+def test_every_preset_has_one_unstable_pole_at_its_nominal_gap(name):
+    p = physics.preset(name)
+    eq = physics.equilibrium(p, gap=p.z_nominal)
+    assert 0 < eq.duty < 1
+    poles = physics.transfer_function(p, eq).poles
+    assert np.sum(poles.real > 0) == 1
+
+
+@pytest.mark.parametrize("name", PRESET_NAMES)
+def test_equilibrium_by_voltage_inverts_equilibrium_by_gap(name):
+    p = physics.preset(name)
+    for gap in np.linspace(0.2, 0.9, 5) * p.z_max:
+        try:
+            eq = physics.equilibrium(p, gap=gap)
+        except ValueError:
+            continue  # needs w > 1 at this gap
+        back = physics.equilibrium(p, voltage=eq.voltage)
+        assert back.gap == pytest.approx(gap, rel=1e-9)
+        by_duty = physics.equilibrium(p, duty=eq.duty)
+        assert by_duty.gap == pytest.approx(gap, rel=1e-9)
+        np.testing.assert_allclose(physics.derivatives(p, eq.x, eq.voltage), 0.0, atol=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------
+# Jacobian against central finite differences
+
+
+def _random_states(p: physics.PlantParams, rng: np.random.Generator, n: int) -> list[np.ndarray]:
+    eq = physics.equilibrium(p, gap=p.z_nominal)
+    out = []
+    for _ in range(n):
+        z = rng.uniform(0.2, 0.9) * p.z_max
+        v = rng.choice([-1, 1]) * rng.uniform(0.02, 0.3)
+        i = eq.current * rng.uniform(0.3, 1.5)
+        out.append(np.array([z, v, i]))
+    return out
+
+
+@pytest.mark.parametrize("name", PRESET_NAMES)
+def test_jacobian_matches_central_differences(name):
+    p = physics.preset(name)
+    rng = np.random.default_rng(0)
+    u_eq = physics.equilibrium(p, gap=p.z_nominal).voltage
+    for x in _random_states(p, rng, 10):
+        u = u_eq * rng.uniform(0.5, 1.5)
+        A, B = physics.jacobian(p, x, u)
+        A_fd = np.empty((3, 3))
+        for k in range(3):
+            h = 1e-5 * abs(x[k])
+            dx = np.zeros(3)
+            dx[k] = h
+            A_fd[:, k] = (physics.derivatives(p, x + dx, u) - physics.derivatives(p, x - dx, u)) / (
+                2 * h
+            )
+        hu = 1e-5 * u
+        B_fd = (physics.derivatives(p, x, u + hu) - physics.derivatives(p, x, u - hu)) / (2 * hu)
+        for row in range(3):
+            scale = np.max(np.abs(A[row]))
+            np.testing.assert_allclose(A[row], A_fd[row], rtol=1e-6, atol=1e-9 * scale)
+        np.testing.assert_allclose(B[:, 0], B_fd, rtol=1e-6, atol=1e-12)
+
+
+def test_jacobian_batched_matches_per_state():
+    p = physics.preset("mls")
+    rng = np.random.default_rng(1)
+    xs = np.stack(_random_states(p, rng, 4), axis=1)  # (3, 4)
+    u = np.array([3.0, 4.0, 5.0, 6.0])
+    A, B = physics.jacobian(p, xs, u)
+    assert A.shape == (3, 3, 4) and B.shape == (3, 1, 4)
+    for k in range(4):
+        Ak, Bk = physics.jacobian(p, xs[:, k], u[k])
+        np.testing.assert_allclose(A[..., k], Ak, rtol=1e-14)
+        np.testing.assert_allclose(B[..., k], Bk, rtol=1e-14)
+
+
+@pytest.mark.parametrize(
+    "law",
+    [
+        physics.ExponentialInductance(L_inf=0.1, L0=0.035, a=0.0058),
+        physics.HyperbolicInductance(L1=0.02, L0=0.01, a=0.05),
+        physics.OffsetInverseInductance(L_inf=0.8, xi=0.0016, x_inf=0.007),
+    ],
+)
+def test_inductance_law_derivatives_match_finite_differences(law):
+    z = np.linspace(0.001, 0.03, 7)
+    h = 1e-7
+    np.testing.assert_allclose(law.dL(z), (law.L(z + h) - law.L(z - h)) / (2 * h), rtol=1e-6)
+    np.testing.assert_allclose(law.d2L(z), (law.dL(z + h) - law.dL(z - h)) / (2 * h), rtol=1e-6)
+    L, k_f, k_e = law.coefficients(z)
+    np.testing.assert_allclose(L, law.L(z), rtol=1e-14)
+    np.testing.assert_allclose(k_f, 0.5 * law.dL(z), rtol=1e-14)
+    np.testing.assert_allclose(k_e, law.dL(z), rtol=1e-14)
+    # the analytic inverse used by equilibrium(voltage=...)
+    np.testing.assert_allclose(law.gap_for_force_coefficient(k_f), z, rtol=1e-10)
+
+
+# ---------------------------------------------------------------------------------------------
+# one implementation for floats, arrays and batches
+
+
+@pytest.mark.parametrize("name", PRESET_NAMES)
+def test_float_kernel_equals_array_kernel(name):
+    p = physics.preset(name)
+    rng = np.random.default_rng(2)
+    for x in _random_states(p, rng, 5):
+        u = 0.5 * p.E
+        zf, vf, i_f = physics.rk4(p, float(x[0]), float(x[1]), float(x[2]), u, 0.002, 2, math)
+        xa = physics.rk4_step(p, x, u, 0.002, substeps=2)
+        np.testing.assert_allclose([zf, vf, i_f], xa, rtol=1e-13)
+
+
+def test_batched_parameters_match_member_by_member():
+    base = physics.preset("mls")
+    members = [
+        base.replace(m=m, R=r, L0=l0)
+        for m, r, l0 in [(0.05, 4.5, 0.03), (0.06, 5.0, 0.04), (0.0571, 4.84, 0.035042)]
+    ]
+    batch = physics.stack_params(members)
+    assert batch.batch_size == 3
+    rng = np.random.default_rng(3)
+    xs = np.stack(_random_states(base, rng, 3), axis=1)
+    u = np.array([3.0, 5.0, 7.0])
+    dx = physics.derivatives(batch, xs, u)
+    x1 = physics.rk4_step(batch, xs, u, 0.002, substeps=2)
+    for k, p in enumerate(members):
+        np.testing.assert_allclose(dx[:, k], physics.derivatives(p, xs[:, k], u[k]), rtol=1e-14)
+        np.testing.assert_allclose(
+            x1[:, k], physics.rk4_step(p, xs[:, k], u[k], 0.002, 2), rtol=1e-14
+        )
+        assert batch.member(k).as_dict() == pytest.approx(p.as_dict())
+
+
+# ---------------------------------------------------------------------------------------------
+# RK4 order and contact
+
+
+def _simulate(p, x0, u, t_end, h):
+    x = np.array(x0, dtype=float)
+    for _ in range(round(t_end / h)):
+        x = physics.rk4_step(p, x, u, h)
+    return x
+
+
+@pytest.mark.parametrize("name", PRESET_NAMES)
+def test_rk4_is_fourth_order(name):
+    p = physics.preset(name)
+    eq = physics.equilibrium(p, gap=p.z_nominal)
+    # a smooth trajectory away from the stops: start slightly off equilibrium, short horizon
+    x0 = eq.x + np.array([0.0, 0.0, 0.01 * eq.current])
+    t_end = 0.04
+    ref = _simulate(p, x0, eq.voltage, t_end, 0.0005 / 8)
+    errs = [
+        np.linalg.norm((_simulate(p, x0, eq.voltage, t_end, h) - ref) / np.abs(eq.x + 1e-3))
+        for h in (0.004, 0.002)
+    ]
+    ratio = errs[0] / errs[1]
+    assert 12.0 < ratio < 20.0, (errs, ratio)
+
+
+def test_open_loop_fall_stops_at_end_of_travel():
+    p = physics.preset("mls")
+    eq = physics.equilibrium(p, gap=p.z_nominal)
+    x = eq.x.copy()
+    for _ in range(1000):  # 2 s with the coil switched off
+        x = physics.rk4_step(p, x, 0.0, 0.002)
+        assert np.all(np.isfinite(x))
+    assert x[0] == p.z_max
+    assert x[1] == 0.0
+    assert x[2] == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("name", PRESET_NAMES)
+def test_full_duty_pulls_ball_to_magnet_and_state_stays_finite(name):
+    p = physics.preset(name)
+    eq = physics.equilibrium(p, gap=p.z_nominal)
+    x = eq.x.copy()
+    touched = False
+    for _ in range(2000):
+        x = physics.rk4_step(p, x, p.E, 0.002)
+        assert np.all(np.isfinite(x)), x
+        assert 0.0 <= x[0] <= p.z_max
+        touched |= x[0] == 0.0
+    assert touched
+    assert x[0] == 0.0 and x[1] == 0.0  # stuck at the face, not moving into the core
+
+
+def test_textbook_force_finite_at_contact():
+    p = physics.preset("textbook")
+    d = physics.derivatives(p, np.array([0.0, 0.0, 12.0]), 12.0)
+    assert np.all(np.isfinite(d))
+    d_min = physics.derivatives(p, np.array([physics.TEXTBOOK_MIN_GAP, 0.0, 12.0]), 12.0)
+    np.testing.assert_allclose(d, d_min)
+
+
+def test_external_force_enters_as_acceleration():
+    p = physics.preset("mls")
+    eq = physics.equilibrium(p, gap=p.z_nominal)
+    free = physics.rk4_step(p, eq.x, eq.voltage, 0.002)
+    pushed = physics.rk4_step(p, eq.x, eq.voltage, 0.002, force=0.1)
+    # over 2 ms the pushed ball gains about F/m * dt of downward velocity
+    assert pushed[1] - free[1] == pytest.approx(0.1 / p.m * 0.002, rel=0.05)
+
+
+# ---------------------------------------------------------------------------------------------
+# bad input
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("m", 0.0, "m must be > 0"),
+        ("m", -1.0, "m must be > 0"),
+        ("R", 0.0, "R must be > 0"),
+        ("E", float("nan"), "E must be finite"),
+        ("z_nominal", 0.5, "z_nominal"),
+    ],
+)
+def test_bad_plant_parameters_raise(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        physics.preset("mls").replace(**{field: value})
+
+
+@pytest.mark.parametrize(("field", "value"), [("L0", 0.0), ("L_inf", -0.1), ("a", float("inf"))])
+def test_bad_inductance_raises(field, value):
+    with pytest.raises(ValueError, match=field):
+        physics.preset("mls").replace(**{field: value})
+
+
+def test_unknown_parameter_lists_valid_ones():
+    with pytest.raises(ValueError, match="valid:.*'m'"):
+        physics.preset("mls").replace(mass=1.0)
+
+
+def test_unknown_preset_lists_valid_ones():
+    with pytest.raises(ValueError, match=r"'nope'.*mls.*textbook.*khalil.*hafner"):
+        physics.preset("nope")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"gap": 0.0}, "outside the gap range"),
+        ({"gap": 0.05}, "outside the gap range"),
+        ({"gap": float("nan")}, "gap must be finite"),
+        ({"voltage": -1.0}, "current <= 0"),
+        ({"voltage": 20.0}, "needs duty > 1"),
+        ({"duty": 1.5}, "outside"),
+        ({"voltage": 0.1}, "unreachable"),
+        ({}, "exactly one"),
+        ({"gap": 0.01, "voltage": 3.0}, "exactly one"),
+    ],
+)
+def test_bad_equilibrium_requests_raise(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        physics.equilibrium(physics.preset("mls"), **kwargs)
+
+
+def test_equilibrium_needing_more_than_full_duty_raises():
+    p = physics.preset("mls").replace(E=6.0)  # 16 mm needs 8.25 V
+    with pytest.raises(ValueError, match=r"duty w = 1\.\d+ > 1"):
+        physics.equilibrium(p, gap=0.016)
+
+
+@pytest.mark.parametrize(
+    ("x", "u", "match"),
+    [
+        ([0.008, np.nan, 0.8], 4.0, "state x must be finite"),
+        ([0.008, 0.0, np.inf], 4.0, "state x must be finite"),
+        ([0.008, 0.0, 0.8], np.nan, "voltage u must be finite"),
+        ([0.008, 0.0], 4.0, r"shape \(3,\)"),
+    ],
+)
+def test_bad_state_or_input_raises(x, u, match):
+    p = physics.preset("mls")
+    with pytest.raises(ValueError, match=match):
+        physics.derivatives(p, x, u)
+    with pytest.raises(ValueError, match=match):
+        physics.rk4_step(p, x, u, 0.002)
+
+
+@pytest.mark.parametrize(
+    ("dt", "substeps"), [(0.0, 1), (float("nan"), 1), (0.002, 0), (0.002, 1.5)]
+)
+def test_bad_integrator_settings_raise(dt, substeps):
+    with pytest.raises(ValueError):
+        physics.rk4_step(physics.preset("mls"), [0.008, 0.0, 0.8], 4.0, dt, substeps)
