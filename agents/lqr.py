@@ -1,0 +1,417 @@
+"""Discrete-time LQR baseline with integral action, a steady-state Kalman observer and gain scheduling.
+
+Design (all from :mod:`maglev_gym.physics`, never a re-derived model):
+
+1. **Linearisation.** ``physics.linearize(p, physics.equilibrium(p, gap=r), input="duty")``
+   gives the continuous ``(A, B)`` in the state ``(z, v, i)`` about the equilibrium
+   ``x_eq(r) = (r, 0, i_eq)`` held by the duty ``w_eq(r)``.
+2. **Zero-order hold** with the env's control period ``dt``: ``expm`` of the augmented matrix
+   ``[[A, B], [0, 0]] dt`` (exact ZOH).
+3. **Augmented regulator state** ``s = (dz, dv, di, xi, w_{k-d}, ..., w_{k-1})``: the deviation
+   from the equilibrium, the discrete integral of the gap error ``xi_{k+1} = xi_k + dt (z_k - r)``
+   and, when the drive delays the action by ``d`` steps, the ``d`` commands still in flight
+   (known exactly to the controller), so the delay is part of the design, not a surprise.
+4. **Weights (Bryson's rule)**, ``Q = diag(1/dz_max^2, 1/dv_max^2, 1/di_max^2, 1/xi_max^2, 0...)``,
+   ``R = 1/dw_max^2``; the defaults (:class:`LQRWeights`) are ``dz_max = 0.5 mm``,
+   ``dv_max = 50 mm/s``, ``di_max = 0.5 i_eq``, ``xi_max = 0.5 mm * 25 ms``, ``dw_max = 0.2``:
+   a gap error of half a millimetre costs as much as a fifth of the duty range.
+   ``K`` from ``scipy.linalg.solve_discrete_are``.
+5. **Control law** ``w = clip(w_eq(r) - K s, 0, 1)`` with the equilibrium duty as feed-forward;
+   **anti-windup** by conditional integration: while the command is clipped, the integrator
+   is frozen whenever integrating would push further into the limit.
+6. **Observer.** Only what the env observes: the gap from the *nominal* sensor curve
+   (``env.sensor.invert(V)``) and the measured current; a steady-state Kalman filter
+   (predictor-corrector form) on the discretised model, augmented with a constant
+   acceleration bias ``d`` (a disturbance state: a wrong mass or an external force), so the
+   velocity estimate stays unbiased when the plant differs from the model. It predicts with
+   the duty actually applied (the clipped command, ``d`` steps old under a delay). Noise
+   defaults (:class:`ObserverNoise`): gap 27 um and current 6.5 mA (the measured noise of a
+   real unit, plant-data.md), process noise 2 m/s^2 on the acceleration, 20 mA on the current
+   per step and 5 m/s^2/sqrt(s) on the bias.
+
+Two entries: ``lqr`` (``scheduled=False``: gains and observer from the single linearisation at
+the preset's nominal gap; the equilibrium ``x_eq(r), w_eq(r)`` still follows the reference, it
+is exact and cheap) and ``lqr-scheduled`` (gains and observer re-designed on a grid of reference
+gaps over the reachable range and picked per member, nearest grid point).
+
+The controller is vectorised over ``N`` members: ``controller(obs)`` takes ``(N, obs_dim)``
+(or one ``(obs_dim,)`` observation) and returns ``(N, 1)`` (or ``(1,)``) float32 duties;
+``reset(mask)`` re-initialises the members whose episode restarted (after a SAME_STEP
+autoreset the observation is already the new episode's first one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from maglev_gym import physics
+
+__all__ = [
+    "LQRWeights",
+    "ObserverNoise",
+    "LQRDesign",
+    "zoh",
+    "design",
+    "LQRController",
+    "make_lqr",
+]
+
+
+@dataclass(frozen=True)
+class LQRWeights:
+    """Bryson's-rule weights: the largest acceptable excursion of each regulated quantity.
+
+    Attributes:
+        gap: gap error [m] (0.5 mm).
+        velocity: ball velocity [m/s] (50 mm/s).
+        current_fraction: current deviation as a fraction of the equilibrium current (0.5).
+        integral: integral of the gap error [m s] (0.5 mm over 25 ms).
+        duty: duty deviation (0.2).
+    """
+
+    gap: float = 0.5e-3
+    velocity: float = 0.05
+    current_fraction: float = 0.5
+    integral: float = 0.5e-3 * 0.025
+    duty: float = 0.2
+
+
+@dataclass(frozen=True)
+class ObserverNoise:
+    """Standard deviations for the steady-state Kalman filter.
+
+    Attributes:
+        gap: measurement noise of the inverted gap [m] (27 um, plant-data.md).
+        current: measurement noise of the current [A] (6.5 mA, plant-data.md).
+        accel: process noise on the acceleration [m/s^2] (model error per step).
+        current_process: process noise on the current per step [A].
+        bias_rate: random-walk rate of the acceleration bias [m/s^2 per sqrt(s)].
+    """
+
+    gap: float = 2.7e-5
+    current: float = 6.5e-3
+    accel: float = 2.0
+    current_process: float = 0.02
+    bias_rate: float = 5.0
+
+
+@dataclass(frozen=True)
+class LQRDesign:
+    """One operating point's regulator and observer (deviation coordinates).
+
+    ``K`` has shape ``(1, 4 + delay)`` over ``(dz, dv, di, xi, pending duties...)``; the
+    observer's state is ``(z, v, i, d)`` with ``Ao (4, 4)``, ``Bo (4, 1)`` and the
+    corrector gain ``M (4, 2)`` on the measurement ``(z, i)``.
+    """
+
+    gap: float
+    x_eq: np.ndarray
+    w_eq: float
+    Ad: np.ndarray
+    Bd: np.ndarray
+    K: np.ndarray
+    Ao: np.ndarray
+    Bo: np.ndarray
+    M: np.ndarray
+    closed_loop_poles: np.ndarray
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] dt)``."""
+    n, m = A.shape[0], B.shape[1]
+    big = np.zeros((n + m, n + m))
+    big[:n, :n] = A
+    big[:n, n:] = B
+    e = scipy.linalg.expm(big * dt)
+    return e[:n, :n], e[:n, n:]
+
+
+def design(
+    params: physics.PlantParams,
+    gap: float,
+    dt: float,
+    *,
+    weights: LQRWeights | None = None,
+    noise: ObserverNoise | None = None,
+    delay_steps: int = 0,
+) -> LQRDesign:
+    """LQR gains and Kalman observer about the equilibrium at ``gap`` (scalar parameters)."""
+    w = weights or LQRWeights()
+    nz = noise or ObserverNoise()
+    d = int(delay_steps)
+    eq = physics.equilibrium(params, gap=gap)
+    A, B, _, _ = physics.linearize(params, eq, input="duty")
+    Ad, Bd = zoh(A, B, dt)
+
+    # Regulator on s = (dz, dv, di, xi, w_{k-d}, ..., w_{k-1}).
+    n = 4 + d
+    F = np.zeros((n, n))
+    G = np.zeros((n, 1))
+    F[:3, :3] = Ad
+    F[3, 0] = dt
+    F[3, 3] = 1.0
+    if d == 0:
+        G[:3] = Bd
+    else:
+        F[:3, 4:5] = Bd  # the oldest pending command is applied now
+        for j in range(4, n - 1):
+            F[j, j + 1] = 1.0  # shift the queue
+        G[n - 1, 0] = 1.0  # the new command enters at the back
+    i_scale = max(w.current_fraction * abs(float(eq.current)), 1e-3)
+    q = [1 / w.gap**2, 1 / w.velocity**2, 1 / i_scale**2, 1 / w.integral**2] + [0.0] * d
+    Q = np.diag(q)
+    R = np.array([[1 / w.duty**2]])
+    # Scale the state so that the Riccati solver sees O(1) numbers.
+    S = np.diag(1.0 / np.sqrt(np.maximum(q, 1.0)))
+    Si = np.linalg.inv(S)
+    Fs, Gs, Qs = Si @ F @ S, Si @ G, S @ Q @ S
+    P = scipy.linalg.solve_discrete_are(Fs, Gs, Qs, R)
+    Ks = np.linalg.solve(R + Gs.T @ P @ Gs, Gs.T @ P @ Fs)
+    K = Ks @ Si
+    poles = np.linalg.eigvals(F - G @ K)
+
+    # Observer on (z, v, i, d): d is a constant acceleration bias entering dv/dt.
+    Ac = np.zeros((4, 4))
+    Ac[:3, :3] = A
+    Ac[1, 3] = 1.0
+    Bc = np.vstack([B, [[0.0]]])
+    Ao, Bo = zoh(Ac, Bc, dt)
+    Co = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0]])
+    Qn = np.diag(
+        [
+            (0.5 * nz.accel * dt**2) ** 2,
+            (nz.accel * dt) ** 2,
+            nz.current_process**2,
+            nz.bias_rate**2 * dt,
+        ]
+    )
+    Rn = np.diag([nz.gap**2, nz.current**2])
+    So = np.diag([1e-3, 1e-2, 1.0, 1.0])  # scaling for the solver
+    Soi = np.linalg.inv(So)
+    Aos = Soi @ Ao @ So
+    Cos = Co @ So
+    Qns = Soi @ Qn @ Soi.T
+    Pp = scipy.linalg.solve_discrete_are(Aos.T, Cos.T, Qns, Rn)
+    Ms = Pp @ Cos.T @ np.linalg.inv(Cos @ Pp @ Cos.T + Rn)
+    M = So @ Ms
+    return LQRDesign(
+        gap=float(gap),
+        x_eq=np.asarray(eq.x, dtype=float),
+        w_eq=float(eq.duty),
+        Ad=Ad,
+        Bd=Bd,
+        K=K,
+        Ao=Ao,
+        Bo=Bo,
+        M=M,
+        closed_loop_poles=poles,
+    )
+
+
+def reachable_gaps(params: physics.PlantParams, num: int = 81, max_duty: float = 0.95) -> np.ndarray:
+    """A grid of gaps over ``[0.1, 0.95] z_max`` whose equilibrium needs at most ``max_duty``."""
+    zmax = float(params.z_max)
+    grid = np.linspace(0.1 * zmax, 0.95 * zmax, num)
+    ok = []
+    for z in grid:
+        try:
+            eq = physics.equilibrium(params, gap=float(z))
+        except ValueError:
+            continue
+        if eq.duty <= max_duty:
+            ok.append(z)
+    if not ok:
+        raise ValueError(f"no reachable equilibrium gap for preset {params.name!r}")
+    return np.asarray(ok)
+
+
+def _delay_from_config(config: Any) -> int:
+    drive = getattr(config, "drive", None)
+    if drive is None:
+        return 0
+    if isinstance(drive, dict):
+        return int(drive.get("delay_steps", 0) or 0)
+    return int(getattr(drive, "delay_steps", 0) or 0)
+
+
+class LQRController:
+    """The vectorised LQR policy (see the module docstring for the design and weights).
+
+    Args:
+        params: nominal scalar plant parameters (``env.params``).
+        dt: control period [s] (``env.dt``).
+        sensor: nominal sensor with ``invert(V) -> gap``; ``None`` when the observation holds
+            the gap itself (``obs_mode="state"``).
+        decode_obs: the env's ``decode_obs``.
+        scheduled: ``False`` for ``lqr``, ``True`` for ``lqr-scheduled``.
+        weights, noise: design weights and observer noise.
+        delay_steps: actuation delay of the drive in control periods.
+        grid: number of gaps on the scheduling grid.
+        ref_bandwidth: natural frequency [rad/s] of the critically damped second-order
+            reference prefilter (``None``: track the raw reference). A reference step is
+            followed smoothly from the measured gap at the start of an episode; the filtered
+            gap and its rate are the set-points of the regulator.
+    """
+
+    def __init__(
+        self,
+        params: physics.PlantParams,
+        dt: float,
+        sensor: Any,
+        decode_obs: Any,
+        *,
+        scheduled: bool = False,
+        weights: LQRWeights | None = None,
+        noise: ObserverNoise | None = None,
+        delay_steps: int = 0,
+        grid: int = 81,
+        ref_bandwidth: float | None = 20.0,
+    ) -> None:
+        self.params = params
+        self.dt = float(dt)
+        self.sensor = sensor
+        self.decode_obs = decode_obs
+        self.scheduled = bool(scheduled)
+        self.weights = weights or LQRWeights()
+        self.noise = noise or ObserverNoise()
+        self.delay = int(delay_steps)
+        kw = dict(weights=self.weights, noise=self.noise, delay_steps=self.delay)
+        if self.scheduled:
+            self.grid = reachable_gaps(params, grid)
+        else:
+            self.grid = np.array([float(params.z_nominal)])
+        designs = [design(params, float(z), self.dt, **kw) for z in self.grid]
+        self._K = np.stack([dz.K[0] for dz in designs])  # (G, 4 + d)
+        self._Ao = np.stack([dz.Ao for dz in designs])  # (G, 4, 4)
+        self._Bo = np.stack([dz.Bo[:, 0] for dz in designs])  # (G, 4)
+        self._M = np.stack([dz.M for dz in designs])  # (G, 4, 2)
+        self.designs = designs
+        self.ref_bandwidth = ref_bandwidth
+        if ref_bandwidth:
+            wn = float(ref_bandwidth)
+            self._Af, self._Bf = zoh(
+                np.array([[0.0, 1.0], [-(wn**2), -2.0 * wn]]), np.array([[0.0], [wn**2]]), self.dt
+            )
+        self._n = None  # number of members, set on the first call
+
+    @classmethod
+    def from_env(cls, env: Any, *, scheduled: bool = False, **kwargs: Any) -> LQRController:
+        """Build from an env (single or batched) through its public API only."""
+        base = getattr(env, "unwrapped", env)
+        if "delay_steps" not in kwargs:
+            kwargs["delay_steps"] = _delay_from_config(getattr(base, "config", None))
+        return cls(base.params, base.dt, base.sensor, base.decode_obs, scheduled=scheduled, **kwargs)
+
+    # ----------------------------------------------------------------- state
+    def _allocate(self, n: int) -> None:
+        self._n = n
+        self._xhat = np.zeros((n, 4))  # absolute (z, v, i) + acceleration bias
+        self._xi = np.zeros(n)
+        self._queue = np.zeros((n, self.delay))  # pending duties (absolute), oldest first
+        self._fresh = np.ones(n, dtype=bool)  # the next observation starts an episode
+        self._u_prev = np.zeros(n)  # duty applied during the last period (absolute)
+        self._rf = np.zeros((n, 2))  # filtered reference and its rate
+
+    def reset(self, mask: Any = None) -> None:
+        """Re-initialise the members in ``mask`` (all when ``None``) on their next observation."""
+        if self._n is None:
+            return
+        if mask is None:
+            self._fresh[:] = True
+        else:
+            self._fresh |= np.asarray(mask, dtype=bool).reshape(self._n)
+
+    # ---------------------------------------------------------- operating point
+    def _operating_point(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r = np.clip(r, self.grid[0] if self.scheduled else 1e-6, float(self.params.z_max))
+        eq = physics.equilibrium(self.params, gap=r)
+        x_eq = np.asarray(eq.x).T.reshape(-1, 3)  # (N, 3)
+        w_eq = np.broadcast_to(np.asarray(eq.duty, dtype=float), r.shape)
+        if self.scheduled:
+            idx = np.abs(self.grid[None, :] - r[:, None]).argmin(axis=1)
+        else:
+            idx = np.zeros(r.shape, dtype=int)
+        return x_eq, w_eq, idx
+
+    # ------------------------------------------------------------------ step
+    def __call__(self, obs: Any) -> np.ndarray:
+        obs = np.asarray(obs, dtype=float)
+        single = obs.ndim == 1
+        if single:
+            obs = obs[None, :]
+        n = obs.shape[0]
+        if self._n != n:
+            self._allocate(n)
+        info = self.decode_obs(obs)
+        r = np.asarray(info["reference"], dtype=float).reshape(n)
+        cur = np.asarray(info["current"], dtype=float).reshape(n)
+        if "sensor_voltage" in info:
+            z_meas = np.asarray(self.sensor.invert(info["sensor_voltage"]), dtype=float).reshape(n)
+        else:
+            z_meas = np.asarray(info["gap"], dtype=float).reshape(n)
+        fresh = self._fresh
+        # Reference prefilter (set-points rf, rdf).
+        if self.ref_bandwidth:
+            if fresh.any():
+                self._rf[fresh, 0] = z_meas[fresh]
+                self._rf[fresh, 1] = 0.0
+            self._rf = self._rf @ self._Af.T + r[:, None] * self._Bf[:, 0]
+            rf, rdf = self._rf[:, 0], self._rf[:, 1]
+        else:
+            rf, rdf = r, np.zeros(n)
+        x_eq, w_eq, idx = self._operating_point(rf)
+        x_eq = x_eq.copy()
+        x_eq[:, 1] = rdf
+        K, Ao, Bo, M = self._K[idx], self._Ao[idx], self._Bo[idx], self._M[idx]
+
+        # Observer: predict from the previous estimate, then correct with (z, i).
+        if fresh.any():
+            self._xhat[fresh] = np.stack(
+                [z_meas[fresh], np.zeros(fresh.sum()), cur[fresh], np.zeros(fresh.sum())], axis=1
+            )
+            self._xi[fresh] = 0.0
+            self._queue[fresh] = w_eq[fresh, None]
+        old = ~fresh
+        if old.any():
+            # prediction (deviation coordinates of the current operating point)
+            xe = np.concatenate([x_eq, np.zeros((n, 1))], axis=1)
+            dx = self._xhat - xe
+            du = self._u_prev - w_eq
+            pred = xe + np.einsum("nij,nj->ni", Ao, dx) + Bo * du[:, None]
+            innov = np.stack([z_meas - pred[:, 0], cur - pred[:, 2]], axis=1)
+            post = pred + np.einsum("nij,nj->ni", M, innov)
+            self._xhat[old] = post[old]
+        self._fresh[:] = False
+
+        # Regulator.
+        dx = self._xhat[:, :3] - x_eq
+        s = np.concatenate([dx, self._xi[:, None], self._queue - w_eq[:, None]], axis=1)
+        u_unc = w_eq - np.einsum("nj,nj->n", K, s)
+        u = np.clip(u_unc, 0.0, 1.0)
+        # Anti-windup: conditional integration.
+        e = self._xhat[:, 0] - rf
+        du_int = -K[:, 3] * self.dt * e
+        freeze = ((u_unc > 1.0) & (du_int > 0)) | ((u_unc < 0.0) & (du_int < 0))
+        self._xi = np.where(freeze, self._xi, self._xi + self.dt * e)
+        # Applied duty this period (delayed when the drive delays).
+        if self.delay:
+            self._u_prev = self._queue[:, 0].copy()
+            self._queue = np.concatenate([self._queue[:, 1:], u[:, None]], axis=1)
+        else:
+            self._u_prev = u
+        out = u.astype(np.float32)[:, None]
+        return out[0] if single else out
+
+
+def make_lqr(env: Any, *, scheduled: bool = False, **kwargs: Any) -> LQRController:
+    """``lqr`` (``scheduled=False``) or ``lqr-scheduled`` for ``env`` (single or batched)."""
+    return LQRController.from_env(env, scheduled=scheduled, **kwargs)
+
+
+def _replace(w: Any, **changes: Any) -> Any:  # small helper for tuning scripts
+    return dataclasses.replace(w, **changes)
