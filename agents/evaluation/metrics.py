@@ -1,0 +1,241 @@
+"""Metrics of closed-loop trajectories: pure functions of arrays, SI units in, SI units out.
+
+A batch of episodes is a :class:`Trajectories`: arrays of shape ``(N, T)`` (member, step),
+of which the first ``lengths[k]`` steps of member ``k`` belong to its episode (the rest is
+padding and is ignored). Sample ``j`` is the state *after* control step ``j``, at time
+``(j + 1) dt``; the state at time 0 is ``initial_gap``.
+
+Definitions (per episode):
+
+* **error** ``e = gap - reference`` (true gap, never the observation).
+* **RMS error** ``sqrt(mean(e^2))`` over the whole episode; ``rms_steady`` over its second half.
+* **step**: the last reference change inside the episode (``reference[j] != reference[j-1]``);
+  without one, the step from the initial gap to the reference (``reference[0] -
+  initial_gap``). ``t_step`` is the time of that change (0 without one).
+* **settling time**: time from ``t_step`` until the error last *leaves* the band
+  ``max(rel_band |step|, abs_band)`` (0 if it never leaves it; ``nan`` when the episode ends
+  outside the band).
+* **overshoot**: the largest excursion beyond the reference in the step's direction after
+  ``t_step``, as a fraction of ``|step|`` (0 when it never crosses; ``nan`` for a step smaller
+  than ``abs_band``).
+* **chatter**: mean ``|w_j - w_{j-1}|`` of the applied duty.
+* **power**: mean coil power ``R i^2`` [W].
+* **success**: the episode ran to its time limit (not terminated: no contact, no fall) and the
+  final error is inside ``success_band``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "Trajectories",
+    "valid_mask",
+    "rms_error",
+    "step_info",
+    "settling_time",
+    "overshoot",
+    "chatter",
+    "mean_power",
+    "success",
+    "episode_metrics",
+    "summarize",
+    "METRIC_NAMES",
+]
+
+
+@dataclass
+class Trajectories:
+    """Recorded episodes, padded to a common length ``T``.
+
+    Attributes:
+        dt: control period [s].
+        gap, reference, duty, current: ``(N, T)`` true gap [m], reference [m], applied duty,
+            true current [A].
+        lengths: ``(N,)`` number of valid steps of each episode.
+        terminated: ``(N,)`` the episode ended by termination (contact or fall), not by its
+            time limit.
+        initial_gap: ``(N,)`` gap at time 0 [m] (defaults to the first sample).
+        resistance: ``(N,)`` or scalar coil resistance [ohm] for the power.
+    """
+
+    dt: float
+    gap: np.ndarray
+    reference: np.ndarray
+    duty: np.ndarray
+    current: np.ndarray
+    lengths: np.ndarray
+    terminated: np.ndarray
+    initial_gap: np.ndarray | None = None
+    resistance: Any = 1.0
+
+    def __post_init__(self) -> None:
+        self.gap = np.atleast_2d(np.asarray(self.gap, dtype=float))
+        n, t = self.gap.shape
+        self.reference = np.broadcast_to(np.asarray(self.reference, dtype=float), (n, t))
+        self.duty = np.broadcast_to(np.asarray(self.duty, dtype=float), (n, t))
+        self.current = np.broadcast_to(np.asarray(self.current, dtype=float), (n, t))
+        self.lengths = np.broadcast_to(np.asarray(self.lengths, dtype=int), (n,))
+        self.terminated = np.broadcast_to(np.asarray(self.terminated, dtype=bool), (n,))
+        if self.initial_gap is None:
+            self.initial_gap = self.gap[:, 0].copy()
+        self.initial_gap = np.broadcast_to(np.asarray(self.initial_gap, dtype=float), (n,))
+        self.resistance = np.broadcast_to(np.asarray(self.resistance, dtype=float), (n,))
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.gap - self.reference
+
+
+def valid_mask(lengths: np.ndarray, T: int) -> np.ndarray:
+    """``(N, T)`` boolean: step ``j`` of member ``k`` is inside its episode."""
+    return np.arange(T)[None, :] < np.asarray(lengths)[:, None]
+
+
+def _masked_mean(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    cnt = mask.sum(axis=1)
+    tot = np.where(mask, x, 0.0).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(cnt > 0, tot / np.maximum(cnt, 1), np.nan)
+
+
+def rms_error(tr: Trajectories, start_fraction: float = 0.0) -> np.ndarray:
+    """RMS of the gap error [m] per episode, from ``start_fraction`` of its length on."""
+    T = tr.gap.shape[1]
+    mask = valid_mask(tr.lengths, T)
+    if start_fraction > 0:
+        first = np.floor(start_fraction * tr.lengths).astype(int)
+        mask &= np.arange(T)[None, :] >= first[:, None]
+    return np.sqrt(_masked_mean(tr.error**2, mask))
+
+
+def step_info(tr: Trajectories) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(j_step, step, ref_final)`` per episode: index of the first sample after the last
+    reference change (0 without one), signed step size [m], and the reference after it."""
+    n, T = tr.gap.shape
+    mask = valid_mask(tr.lengths, T)
+    ref = tr.reference
+    change = np.zeros((n, T), dtype=bool)
+    change[:, 1:] = (ref[:, 1:] != ref[:, :-1]) & mask[:, 1:]
+    has = change.any(axis=1)
+    last = np.where(has, T - 1 - np.argmax(change[:, ::-1], axis=1), 0)
+    rows = np.arange(n)
+    r_after = ref[rows, last]
+    r_before = np.where(has, ref[rows, np.maximum(last - 1, 0)], tr.initial_gap)
+    return last, r_after - r_before, r_after
+
+
+def _bands(step: np.ndarray, rel_band: float, abs_band: float) -> np.ndarray:
+    return np.maximum(rel_band * np.abs(step), abs_band)
+
+
+def settling_time(tr: Trajectories, rel_band: float = 0.02, abs_band: float = 1e-4) -> np.ndarray:
+    """Settling time [s] after the last reference change (module docstring); ``nan`` when
+    the episode ends outside the band."""
+    n, T = tr.gap.shape
+    j0, step, r = step_info(tr)
+    band = _bands(step, rel_band, abs_band)
+    idx = np.arange(T)[None, :]
+    mask = valid_mask(tr.lengths, T) & (idx >= j0[:, None])
+    outside = (np.abs(tr.gap - r[:, None]) > band[:, None]) & mask
+    any_out = outside.any(axis=1)
+    last_out = np.where(any_out, T - 1 - np.argmax(outside[:, ::-1], axis=1), -1)
+    # Sample j is at time (j + 1) dt; the change at sample j0 happened at time j0 dt.
+    t_settle = np.where(any_out, (last_out + 1 - j0) * tr.dt, 0.0)
+    ends_outside = any_out & (last_out == tr.lengths - 1)
+    return np.where(ends_outside, np.nan, t_settle)
+
+
+def overshoot(tr: Trajectories, abs_band: float = 1e-4) -> np.ndarray:
+    """Overshoot after the last reference change, as a fraction of the step (>= 0)."""
+    n, T = tr.gap.shape
+    j0, step, r = step_info(tr)
+    idx = np.arange(T)[None, :]
+    mask = valid_mask(tr.lengths, T) & (idx >= j0[:, None])
+    beyond = np.sign(step)[:, None] * (tr.gap - r[:, None])
+    peak = np.where(mask, beyond, -np.inf).max(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.maximum(peak, 0.0) / np.abs(step)
+    return np.where(np.abs(step) < abs_band, np.nan, frac)
+
+
+def chatter(tr: Trajectories) -> np.ndarray:
+    """Mean ``|dw|`` of the applied duty per step."""
+    T = tr.duty.shape[1]
+    if T < 2:
+        return np.zeros(tr.duty.shape[0])
+    mask = valid_mask(tr.lengths, T)[:, 1:]
+    return _masked_mean(np.abs(np.diff(tr.duty, axis=1)), mask)
+
+
+def mean_power(tr: Trajectories) -> np.ndarray:
+    """Mean coil power ``R i^2`` [W]."""
+    mask = valid_mask(tr.lengths, tr.current.shape[1])
+    return tr.resistance * _masked_mean(tr.current**2, mask)
+
+
+def success(tr: Trajectories, band: float = 5e-4) -> np.ndarray:
+    """Ran to the time limit and ``|final error| <= band``."""
+    rows = np.arange(tr.gap.shape[0])
+    last = np.maximum(tr.lengths - 1, 0)
+    final_err = np.abs(tr.error[rows, last])
+    return (~tr.terminated) & (tr.lengths > 0) & (final_err <= band)
+
+
+def episode_metrics(
+    tr: Trajectories,
+    *,
+    success_band: float = 5e-4,
+    rel_band: float = 0.02,
+    abs_band: float = 1e-4,
+) -> dict[str, np.ndarray]:
+    """Every metric per episode (``(N,)`` arrays, SI units; ``success`` boolean)."""
+    return {
+        "success": success(tr, success_band),
+        "rms": rms_error(tr),
+        "rms_steady": rms_error(tr, 0.5),
+        "settling_time": settling_time(tr, rel_band, abs_band),
+        "overshoot": overshoot(tr, abs_band),
+        "chatter": chatter(tr),
+        "power": mean_power(tr),
+        "length": np.asarray(tr.lengths, dtype=float),
+    }
+
+
+#: Summary names, units as reported (mm, s, %, W).
+METRIC_NAMES = (
+    "success_rate",
+    "rms_mm",
+    "rms_steady_mm",
+    "settling_time_s",
+    "overshoot_pct",
+    "chatter",
+    "power_w",
+)
+
+
+def summarize(per_episode: dict[str, np.ndarray]) -> dict[str, float]:
+    """Scenario figures: success rate, and means over the *successful* episodes of the RMS
+    error [mm], steady RMS [mm], settling time [s], overshoot [%], chatter and power [W]
+    (over all episodes when none succeeded; ``nan`` where undefined)."""
+    ok = np.asarray(per_episode["success"], dtype=bool)
+    sel = ok if ok.any() else np.ones_like(ok)
+
+    def mean(key: str, scale: float = 1.0) -> float:
+        x = np.asarray(per_episode[key], dtype=float)[sel]
+        x = x[np.isfinite(x)]
+        return float(np.mean(x) * scale) if x.size else float("nan")
+
+    return {
+        "success_rate": float(ok.mean()) if ok.size else float("nan"),
+        "rms_mm": mean("rms", 1e3),
+        "rms_steady_mm": mean("rms_steady", 1e3),
+        "settling_time_s": mean("settling_time"),
+        "overshoot_pct": mean("overshoot", 100.0),
+        "chatter": mean("chatter"),
+        "power_w": mean("power"),
+        "episodes": int(ok.size),
+    }

@@ -1,0 +1,97 @@
+"""Metrics on synthetic trajectories with known RMS, settling time, overshoot, chatter, power."""
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.evaluation.metrics import Trajectories, episode_metrics, summarize
+
+DT = 1e-3
+T = 2000
+t = (np.arange(T) + 1) * DT  # sample j is at (j + 1) dt
+
+
+def _tr(gap, ref, **kw):
+    gap = np.atleast_2d(gap)
+    n = gap.shape[0]
+    kw.setdefault("duty", 0.3)
+    kw.setdefault("current", 1.0)
+    kw.setdefault("lengths", np.full(n, gap.shape[1]))
+    kw.setdefault("terminated", np.zeros(n, bool))
+    return Trajectories(dt=DT, gap=gap, reference=ref, **kw)
+
+
+def test_rms_of_a_sine_and_a_constant():
+    amp = 2e-4
+    ref = 0.008
+    sine = ref + amp * np.sin(2 * np.pi * 5 * t)  # whole periods over 2 s
+    const = np.full(T, ref + 3e-4)
+    m = episode_metrics(_tr(np.stack([sine, const]), ref))
+    assert m["rms"][0] == pytest.approx(amp / math.sqrt(2), rel=1e-3)
+    assert m["rms"][1] == pytest.approx(3e-4, rel=1e-12)
+    assert m["rms_steady"][1] == pytest.approx(3e-4, rel=1e-12)
+
+
+def test_first_order_step_settling_time_and_no_overshoot():
+    z0, r, tau = 0.010, 0.008, 0.05
+    gap = r + (z0 - r) * np.exp(-t / tau)
+    m = episode_metrics(_tr(gap, r, initial_gap=z0), rel_band=0.02, abs_band=1e-6)
+    # 2 % band: exp(-t/tau) = 0.02 at t = tau ln 50
+    assert m["settling_time"][0] == pytest.approx(tau * math.log(50), abs=DT)
+    assert m["overshoot"][0] == 0.0
+    assert m["success"][0]
+
+
+def test_second_order_overshoot_and_settling_after_a_mid_episode_step():
+    zeta, wn = 0.3, 40.0
+    j0 = 500
+    r0, r1 = 0.006, 0.010
+    ref = np.where(np.arange(T) < j0, r0, r1)
+    ts = t - j0 * DT  # time since the change (the change happens at time j0 dt)
+    wd = wn * math.sqrt(1 - zeta**2)
+    phi = math.acos(zeta)
+    resp = 1 - np.exp(-zeta * wn * ts) * np.sin(wd * ts + phi) / math.sqrt(1 - zeta**2)
+    gap = np.where(np.arange(T) < j0, r0, r0 + (r1 - r0) * resp)
+    m = episode_metrics(_tr(gap, ref), rel_band=0.05, abs_band=1e-6)
+    expected_os = math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
+    assert m["overshoot"][0] == pytest.approx(expected_os, rel=1e-3)
+    # settling time: last time the response leaves the 5 % band, found on a fine grid
+    fine = np.arange(0, 1.5, 1e-6)
+    env = np.exp(-zeta * wn * fine) * np.abs(np.sin(wd * fine + phi)) / math.sqrt(1 - zeta**2)
+    t_exact = fine[np.nonzero(env > 0.05)[0].max()]
+    assert m["settling_time"][0] == pytest.approx(t_exact, abs=2 * DT)
+    # a step down has its overshoot measured downward
+    gap_dn = np.where(np.arange(T) < j0, r1, r1 + (r0 - r1) * resp)
+    ref_dn = np.where(np.arange(T) < j0, r1, r0)
+    m = episode_metrics(_tr(gap_dn, ref_dn), rel_band=0.05, abs_band=1e-6)
+    assert m["overshoot"][0] == pytest.approx(expected_os, rel=1e-3)
+
+
+def test_never_settling_gives_nan_and_failure_padding_ignored():
+    r = 0.008
+    gap = np.full((2, T), r)
+    gap[0] = r + 2e-3  # stays 2 mm off: outside every band, fails the success band
+    gap[1, :1000] = r
+    gap[1, 1000:] = 1.0  # padding after the episode ended: must be ignored
+    tr = _tr(gap, r, lengths=np.array([T, 1000]), terminated=np.array([False, True]))
+    m = episode_metrics(tr, success_band=5e-4)
+    assert math.isnan(m["settling_time"][0])
+    assert not m["success"][0]
+    assert not m["success"][1]  # terminated early
+    assert m["rms"][1] == 0.0  # padding ignored
+    s = summarize(m)
+    assert s["success_rate"] == 0.0
+    assert s["episodes"] == 2
+
+
+def test_chatter_and_power():
+    duty = np.tile([0.2, 0.4], T // 2)
+    cur = np.full(T, 2.0)
+    m = episode_metrics(_tr(np.full(T, 0.008), 0.008, duty=duty, current=cur, resistance=3.0))
+    assert m["chatter"][0] == pytest.approx(0.2)
+    assert m["power"][0] == pytest.approx(3.0 * 4.0)
+    s = summarize(m)
+    assert s["success_rate"] == 1.0
+    assert s["rms_mm"] == 0.0
+    assert s["power_w"] == pytest.approx(12.0)
