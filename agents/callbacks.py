@@ -1,0 +1,251 @@
+"""SB3 callbacks for MagLev training: control metrics in TensorBoard, evaluation, Ctrl-C.
+
+* :class:`MagLevMetricsCallback` logs, from the env's step info (true gap, reference, duty),
+  per finished training episode: ``maglev/rms_gap_error_mm``, ``maglev/success_rate``,
+  ``maglev/ep_length`` and ``maglev/mean_duty`` (means over the last ``window`` episodes).
+  It reads the batched info straight from :class:`agents.sb3.SB3VecEnvAdapter` (no per-member
+  dicts needed) and falls back to SB3's per-env info dicts (a ``DummyVecEnv`` of single envs).
+* :class:`MagLevEvalCallback` is SB3's ``EvalCallback`` plus the same metrics on the evaluation
+  episodes (``eval/rms_gap_error_mm``, ``eval/success_rate``, ``eval/mean_duty``), a CSV of them
+  (``evaluations.csv``: the learning curve) and the VecNormalize statistics of the best model.
+* :func:`sigterm_as_keyboard_interrupt` makes ``kill`` behave as Ctrl-C, so that train.py's
+  ``except KeyboardInterrupt`` saves the model either way.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+
+from agents.sb3 import SB3VecEnvAdapter
+
+try:  # the harness's definition of success (final |error| inside the band, no termination)
+    import inspect
+
+    from agents.evaluation.metrics import success as _harness_success  # noqa: F401
+
+    SUCCESS_BAND = float(inspect.signature(_harness_success).parameters["band"].default)
+except Exception:  # pragma: no cover - harness not installed
+    SUCCESS_BAND = 5e-4
+
+__all__ = [
+    "EpisodeMetrics",
+    "MagLevEvalCallback",
+    "MagLevMetricsCallback",
+    "SUCCESS_BAND",
+    "sigterm_as_keyboard_interrupt",
+]
+
+_KEYS = ("gap", "reference", "duty")
+
+
+def _batched(info: dict, key: str, n: int) -> np.ndarray | None:
+    v = info.get(key)
+    if v is None:
+        return None
+    v = np.asarray(v)
+    if v.shape != (n,):
+        if v.ndim == 0:
+            return np.full(n, float(v))
+        return None
+    return v
+
+
+class EpisodeMetrics:
+    """Running per-member sums of one episode each: squared gap error, duty, steps.
+
+    ``update(gap, reference, duty, dones, terminated)`` with ``(N,)`` arrays of the step just
+    taken (for finished members: the episode's last step); returns the finished episodes'
+    ``(rms [m], mean duty, length, success)`` lists.
+    """
+
+    def __init__(self, n: int, success_band: float = SUCCESS_BAND):
+        self.n = n
+        self.band = success_band
+        self.sq = np.zeros(n)
+        self.duty = np.zeros(n)
+        self.steps = np.zeros(n, dtype=np.int64)
+
+    def update(self, gap, reference, duty, dones, terminated):
+        err = np.asarray(gap, dtype=float) - np.asarray(reference, dtype=float)
+        self.sq += err * err
+        self.duty += np.asarray(duty, dtype=float)
+        self.steps += 1
+        out = []
+        dones = np.asarray(dones, dtype=bool)
+        if dones.any():
+            for i in np.flatnonzero(dones):
+                steps = max(int(self.steps[i]), 1)
+                out.append((
+                    float(np.sqrt(self.sq[i] / steps)),
+                    float(self.duty[i] / steps),
+                    int(self.steps[i]),
+                    bool((not terminated[i]) and abs(err[i]) <= self.band),
+                ))
+            self.sq[dones] = 0.0
+            self.duty[dones] = 0.0
+            self.steps[dones] = 0
+        return out
+
+
+def step_values(vec_env, infos, dones, n):
+    """``(gap, reference, duty, terminated)`` arrays of the last step, or None when the env's
+    info has no gap. Finished members report their episode's last step (``final_info``)."""
+    base = vec_env.unwrapped if vec_env is not None else None
+    if isinstance(base, SB3VecEnvAdapter):
+        info = base.last_info
+        vals = [_batched(info, k, n) for k in _KEYS]
+        if any(v is None for v in vals):
+            return None
+        dones = np.asarray(dones, dtype=bool)
+        terminated = np.asarray(base.last_terminated, dtype=bool)
+        final = info.get("final_info")
+        if dones.any() and isinstance(final, dict):
+            idx = np.flatnonzero(dones)
+            vals = [v.astype(float, copy=True) for v in vals]
+            for j, k in enumerate(_KEYS):
+                fv = _batched(final, k, n)
+                if fv is not None:
+                    vals[j][idx] = fv[idx]
+        return (*vals, terminated)
+    # per-env info dicts (DummyVecEnv of single envs)
+    if not infos or "gap" not in infos[0]:
+        return None
+    gap = np.array([d.get("gap", np.nan) for d in infos], dtype=float)
+    ref = np.array([d.get("reference", np.nan) for d in infos], dtype=float)
+    duty = np.array([d.get("duty", np.nan) for d in infos], dtype=float).reshape(n, -1)[:, 0]
+    term = np.array([bool(dn) and not d.get("TimeLimit.truncated", False) for d, dn in zip(infos, dones, strict=True)])
+    return gap, ref, duty, term
+
+
+class MagLevMetricsCallback(BaseCallback):
+    """Training-episode control metrics in the logger (TensorBoard): RMS gap error [mm],
+    success rate, episode length, mean duty; means over the last ``window`` episodes."""
+
+    def __init__(self, window: int = 100, success_band: float = SUCCESS_BAND, verbose: int = 0):
+        super().__init__(verbose)
+        self.window = window
+        self.success_band = success_band
+        self.rms = deque(maxlen=window)
+        self.duty = deque(maxlen=window)
+        self.length = deque(maxlen=window)
+        self.success = deque(maxlen=window)
+        self.tracker: EpisodeMetrics | None = None
+        self.disabled = False
+
+    def _on_training_start(self) -> None:
+        self.tracker = EpisodeMetrics(self.training_env.num_envs, self.success_band)
+
+    def _on_step(self) -> bool:
+        if self.disabled:
+            return True
+        n = self.training_env.num_envs
+        vals = step_values(self.training_env, self.locals.get("infos"), self.locals["dones"], n)
+        if vals is None:
+            self.disabled = True  # not a MagLev env: nothing to log
+            return True
+        gap, ref, duty, term = vals
+        for rms, duty_mean, length, ok in self.tracker.update(gap, ref, duty, self.locals["dones"], term):
+            self.rms.append(rms)
+            self.duty.append(duty_mean)
+            self.length.append(length)
+            self.success.append(ok)
+        if self.rms:
+            self.logger.record("maglev/rms_gap_error_mm", 1e3 * float(np.mean(self.rms)))
+            self.logger.record("maglev/success_rate", float(np.mean(self.success)))
+            self.logger.record("maglev/ep_length", float(np.mean(self.length)))
+            self.logger.record("maglev/mean_duty", float(np.mean(self.duty)))
+        return True
+
+
+class MagLevEvalCallback(EvalCallback):
+    """``EvalCallback`` that also measures the control metrics of the evaluation episodes,
+    appends them to ``<log_path>/evaluations.csv`` and, on a new best model, saves the
+    training env's VecNormalize statistics as ``best_vecnormalize.pkl`` next to it."""
+
+    def __init__(self, *args, success_band: float = SUCCESS_BAND, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.success_band = success_band
+        self._episodes: list[tuple[float, float, int, bool]] = []
+        self._tracker: EpisodeMetrics | None = None
+        self._last_dones = None
+        self.last_metrics: dict[str, float] = {}
+
+    def _log_success_callback(self, locals_, globals_) -> None:
+        super()._log_success_callback(locals_, globals_)
+        n = self.eval_env.num_envs
+        dones = locals_["dones"]
+        # called once per member per step (for members still counting episodes): do the
+        # whole batch at the first call of each step, then keep only the members that count
+        if dones is self._last_dones:
+            return
+        self._last_dones = dones
+        if self._tracker is None or self._tracker.n != n:
+            self._tracker = EpisodeMetrics(n, self.success_band)
+        vals = step_values(self.eval_env, locals_.get("infos"), dones, n)
+        if vals is None:
+            return
+        gap, ref, duty, term = vals
+        counts, targets = locals_["episode_counts"], locals_["episode_count_targets"]
+        finished = np.flatnonzero(np.asarray(dones, dtype=bool))
+        results = self._tracker.update(gap, ref, duty, dones, term)
+        for k, res in zip(finished, results, strict=True):
+            if counts[k] < targets[k]:
+                self._episodes.append(res)
+
+    def _on_step(self) -> bool:
+        evaluating = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+        if evaluating:
+            self._episodes = []
+            self._tracker = None
+            self._last_dones = None
+        previous_best = self.best_mean_reward
+        cont = super()._on_step()
+        if evaluating:
+            if self._episodes:
+                rms, duty, length, ok = (np.array(x) for x in zip(*self._episodes, strict=True))
+                self.last_metrics = {
+                    "timesteps": int(self.num_timesteps),
+                    "mean_reward": float(self.last_mean_reward),
+                    "success_rate": float(ok.mean()),
+                    "rms_gap_error_mm": 1e3 * float(rms.mean()),
+                    "mean_duty": float(duty.mean()),
+                    "ep_length": float(length.mean()),
+                    "episodes": len(ok),
+                }
+                self.logger.record("eval/rms_gap_error_mm", self.last_metrics["rms_gap_error_mm"])
+                self.logger.record("eval/success_rate", self.last_metrics["success_rate"])
+                self.logger.record("eval/mean_duty", self.last_metrics["mean_duty"])
+                self.logger.record("eval/ep_length", self.last_metrics["ep_length"])
+                self.logger.dump(self.num_timesteps)
+                if self.log_path is not None:
+                    path = Path(self.log_path).with_name("evaluations.csv") if str(self.log_path).endswith(".npz") else Path(self.log_path) / "evaluations.csv"
+                    new = not path.exists()
+                    with open(path, "a", newline="") as f:
+                        w = csv.DictWriter(f, fieldnames=list(self.last_metrics))
+                        if new:
+                            w.writeheader()
+                        w.writerow(self.last_metrics)
+            if self.best_mean_reward > previous_best and self.best_model_save_path is not None:
+                vn = self.model.get_vec_normalize_env()
+                if vn is not None:
+                    vn.save(os.path.join(self.best_model_save_path, "best_vecnormalize.pkl"))
+        return cont
+
+
+def sigterm_as_keyboard_interrupt() -> None:
+    """Turn SIGTERM into KeyboardInterrupt (so ``kill PID`` saves the model like Ctrl-C)."""
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    try:
+        signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        pass
