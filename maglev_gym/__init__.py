@@ -1,10 +1,21 @@
 """maglev-gym: a steel ball under an electromagnet, as Gymnasium environments.
 
-``maglev_gym.physics`` holds the plant alone; importing the package also registers the
-Gymnasium environments (``MagLev-v0``) once the env module exists.
+``maglev_gym.physics`` holds the plant alone; importing the package also registers
+``MagLev-v0`` (single env :class:`maglev_gym.envs.MagLevEnv`, native batched env
+:class:`maglev_gym.envs.MagLevVectorEnv` for ``gymnasium.make_vec``). The env truncates itself
+(``episode_seconds``), so it is registered without ``max_episode_steps`` (no ``TimeLimit``).
 """
+
+import gymnasium
 
 from . import physics
 
 __version__ = "0.1.0"
 __all__ = ["physics", "__version__"]
+
+if "MagLev-v0" not in gymnasium.registry:
+    gymnasium.register(
+        id="MagLev-v0",
+        entry_point="maglev_gym.envs:MagLevEnv",
+        vector_entry_point="maglev_gym.envs:MagLevVectorEnv",
+    )

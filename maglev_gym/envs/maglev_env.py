@@ -1,0 +1,274 @@
+"""MagLev-v0: one steel ball under an electromagnet, driven by PWM, seen through an optical sensor."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from .. import physics
+from ..randomization import EpisodeSample, hold_state
+from ..sensors import SCALAR
+from .core import NOISE_BLOCK, MagLevCore, integrate, reward, terminated
+
+__all__ = ["MagLevEnv"]
+
+
+def check_action_scalar(action: Any) -> float:
+    """The duty command of a single-env action of shape ``(1,)``, or ``ValueError`` naming it."""
+    if type(action) is np.ndarray and action.shape == (1,):
+        a = float(action[0])
+    else:
+        try:
+            arr = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be a number array of shape (1,), got {action!r}") from None
+        if arr.shape != (1,):
+            raise ValueError(f"action must have shape (1,) (the PWM duty cycle), got shape {arr.shape}: {action!r}")
+        a = float(arr[0])
+    if not math.isfinite(a):
+        raise ValueError(f"action must be finite (no NaN or inf), got {action!r}")
+    return a
+
+
+class MagLevEnv(MagLevCore, gym.Env):
+    """A steel ball levitated under an electromagnet: hold it at a reference gap.
+
+    ## Description
+
+    The plant is :mod:`maglev_gym.physics` (seed 000's Euler-Lagrange model, or seed 001's
+    textbook model for ``preset="textbook"``): gap ``z`` (positive down from the magnet face),
+    velocity ``v``, coil current ``i``; coil voltage ``u = E w`` from the PWM duty ``w``. The
+    open loop is unstable (one real pole near +41 1/s on ``mls``).
+
+    ## Action Space
+
+    ``Box(0, 1, (1,), float32)``: the PWM duty cycle. Out-of-range values are clipped to
+    ``[0, 1]`` (as Pendulum clips its torque); NaN, inf or another shape raise ``ValueError``.
+    The drive rounds the duty to ``2^pwm_bits`` levels (10 bit by default) and can delay it
+    by one control period (``drive={"delay_steps": 1}``); ``u = E w`` is held over the period.
+
+    ## Observation Space
+
+    ``obs_mode="sensor"`` (default), ``Box(-1, 1, (7,), float32)``, what the rig's controller
+    sees: ``[V/v_range, V_prev/v_range, i_meas/i_range, 2 r/z_max - 1, V_nom(r)/v_range,
+    2 w_prev - 1, I]``: the optical sensor's output ``V`` (S-shaped, saturating, noisy,
+    quantised, clipped to the ADC range), the previous reading (a one-step history: the sensor
+    gives position only; the difference of two readings is the velocity information any
+    controller of this second-order unstable plant needs, and with it the observation is
+    Markov up to noise and the randomised parameters), the measured current (noise, clipped to
+    the sense range), the reference gap, the reference's nominal sensor voltage, the previous
+    duty command, and ``I``, the clipped integral of the sensor-space error
+    ``(V - V_nom(r)) dt / (integral_time v_range)`` (what an integrator has: it removes the
+    steady-state error that sensor gain/offset and plant randomisation cause). Every component
+    is clipped (or saturates physically) to ``[-1, 1]``, so the bounds are true bounds.
+    ``obs_mode="state"``: ``Box(-1, 1, (4,))`` ``[2 z/z_max - 1, v/v_scale, i/i_range,
+    2 r/z_max - 1]`` with ``v_scale = 5 sqrt(2 g z_max)`` (clipped), for ablations.
+    :meth:`decode_obs` gives the physical values back.
+
+    ## Rewards
+
+    ``r = 1 - 0.5 min((e / 2 mm)^2, 1) - 0.4 (1 - exp(-(e / 0.5 mm)^2)) - 0.1 |w_k - w_(k-1)|``
+    with ``e = z - r_ref`` after the step (scales times ``z_max / 20 mm`` for other presets;
+    weights and scales in ``reward``). Dense, in ``[0, 1]`` per step; the second term resolves
+    sub-millimetre errors. As ``r >= 0`` and termination ends the episode, falling is never
+    better than holding.
+
+    ## Starting State
+
+    The reference is drawn uniformly from the operating range (5-12 mm on ``mls``, capped per
+    episode at the gap duty 0.9 holds on the sampled plant); the ball starts at rest at the
+    reference ``+- 1 mm``, carrying the equilibrium current of its start gap, with the previous
+    duty set to the duty that holds it. ``reset(options={"reference": r, "state": (z, v, i)})``
+    fixes either.
+
+    ## Episode End
+
+    Terminated when the ball touches the magnet (``z <= 0``) or reaches the end of travel
+    ``z >= z_max`` (beyond the sensor's useful range). Truncated after ``episode_seconds``
+    (3 s = 1500 steps by default, or ``max_episode_steps``): the env truncates itself, so
+    ``MagLev-v0`` is registered without a ``TimeLimit`` wrapper
+    (``gymnasium.make(..., max_episode_steps=n)`` still adds one).
+
+    ## Control period and integration
+
+    ``control_period = 2 ms`` (500 Hz, the rig's rate) with ``substeps = 1`` RK4 step. The
+    fastest plant eigenvalue over all presets, at their operating gaps, is ``|lambda| <= 100
+    1/s`` (textbook's electrical pole, ``R/L``; ``mls`` ~45, ``hafner`` ~35, ``khalil`` ~42), so
+    ``|lambda h| <= 0.2``: RK4's local error ``~|lambda h|^5 / 120 < 3e-6`` per step and far
+    inside its stability region. The unstable pole (<= 41 1/s) is sampled 12 times per time
+    constant. Change ``substeps`` for stiffer custom plants.
+
+    ## Arguments
+
+    ``preset`` (``"mls"``, ``"textbook"``, ``"khalil"``, ``"hafner"``), ``control_period`` [s],
+    ``substeps``, ``episode_seconds``, ``max_episode_steps``, ``randomize`` (bool) and
+    ``randomization`` (:class:`~maglev_gym.randomization.RandomizationConfig` or dict),
+    ``sensor`` (:class:`~.config.SensorConfig` or dict: ``ideal``, ``noise_v``,
+    ``current_noise``, ``adc_bits``, ``v_range``, ``current_range``), ``drive``
+    (``ideal``, ``pwm_bits``, ``delay_steps``), ``reference`` (a gap [m] or
+    :class:`~.config.ReferenceConfig`: ``profile`` ``"fixed"``/``"steps"``, ``value``,
+    ``range``, ``step_seconds``), ``obs_mode``, ``reward`` (weights and scales),
+    ``disturbances`` (:class:`~.disturbances.Disturbance` list), ``integral_time`` [s],
+    ``render_mode``. Unknown names raise ``TypeError`` listing the valid ones.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        self._setup(kwargs)
+        self.observation_space = self.single_observation_space
+        self.action_space = self.single_action_space
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+        self._renderer: Any = None
+        self._frame_skip = max(1, int(round(1.0 / (self.dt * self.metadata["render_fps"]))))
+        self._noise: list[float] | None = None
+        self._nj = NOISE_BLOCK
+        self._p: physics.PlantParams | None = None
+        self._sensor_mode = self.config.obs_mode == "sensor"
+        self._delay = self.drive.delay_steps == 1
+
+    # -- reset ------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        rng = self.np_random
+        sample = self._sample(rng, 1)
+        if seed is not None or self._noise is None:
+            self._noise = rng.standard_normal((NOISE_BLOCK, 2, 1)).ravel().tolist()
+            self._nj = 0
+        _apply_options(sample, options, 1)
+        self._start(sample)
+        info = {
+            "params": self._p.as_dict(),
+            "sensor": {"gain": self._gain, "offset": self._offset, "noise_v": self._sig_v, "noise_i": self._sig_i},
+            "reference": self._r,
+            "state": (self._z, self._v, self._i),
+        }
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(self._V, self._V), info
+
+    def _start(self, s: EpisodeSample) -> None:
+        self._p0 = self.params.replace(**{k: float(v[0]) for k, v in s.plant.items()})
+        self._p = self._p0
+        self._mass_on = 1.0
+        self._E = float(self._p.E)
+        self._gain, self._offset = float(s.sensor_gain[0]), float(s.sensor_offset[0])
+        self._sig_v, self._sig_i = float(s.noise_v[0]), float(s.noise_i[0])
+        self._refs = s.references[:, 0].tolist()
+        self._r = self._refs[0]
+        self._vref = self.sensor.voltage(self._r)
+        self._z, self._v, self._i = float(s.z0[0]), float(s.v0[0]), float(s.i0[0])
+        self._wprev = self._wpend = self._wapp = float(s.w0[0])
+        self._t = 0
+        self._integ = 0.0
+        self._V = self.sensor.measure(self._z, self._gain, self._offset, float(s.obs_noise[0, 0]) * self._sig_v, SCALAR)
+        self._im = self.current_sensor.measure(self._i, float(s.obs_noise[1, 0]) * self._sig_i, SCALAR)
+
+    def _obs(self, V: float, V_prev: float) -> np.ndarray:
+        if self._sensor_mode:
+            ivr = self._inv_vr
+            return np.array(
+                [V * ivr, V_prev * ivr, self._im * self._inv_ir, self._r * self._ref_k - 1.0,
+                 self._vref * ivr, 2.0 * self._wprev - 1.0, self._integ],
+                dtype=np.float32,
+            )
+        c = SCALAR.clip
+        return np.array(
+            [self._z * self._ref_k - 1.0, c(self._v * self._inv_vs, -1.0, 1.0),
+             c(self._i * self._inv_ir, -1.0, 1.0), self._r * self._ref_k - 1.0],
+            dtype=np.float32,
+        )
+
+    # -- step -------------------------------------------------------------------------------
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if self._p is None:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        w = self.drive.command(check_action_scalar(action), SCALAR)
+        if self._delay:
+            wa = self._wpend
+            self._wpend = w
+        else:
+            wa = w
+        t = self._t
+        force = None
+        if self._force_dist:
+            force = float(self._force(t))
+        if self._mass_dist:
+            f = self._mass_factor(t)
+            if f != self._mass_on:
+                self._mass_on = f
+                self._p = self._p0.replace(m=self._p0.m * f)
+        u = self._E * wa
+        z, v, i = physics.rk4(self._p, self._z, self._v, self._i, u, self.dt, self.substeps, math, force)
+        self._z, self._v, self._i = z, v, i
+        j = self._nj
+        if j == NOISE_BLOCK:
+            self._noise = self.np_random.standard_normal((NOISE_BLOCK, 2, 1)).ravel().tolist()
+            j = 0
+        self._nj = j + 1
+        noise = self._noise
+        r_used = self._r
+        rew = reward(z - r_used, w - self._wprev, self._reward_w, SCALAR)
+        t += 1
+        self._t = t
+        if t % self._seg_steps == 0 and t // self._seg_steps < len(self._refs):
+            self._r = self._refs[t // self._seg_steps]
+            self._vref = self.sensor.voltage(self._r)
+        V = self.sensor.measure(z, self._gain, self._offset, noise[2 * j] * self._sig_v, SCALAR)
+        self._im = self.current_sensor.measure(i, noise[2 * j + 1] * self._sig_i, SCALAR)
+        self._integ = integrate(self._integ, V, self._vref, self._int_k, SCALAR)
+        self._wprev = w
+        self._wapp = wa
+        obs = self._obs(V, self._V)
+        self._V = V
+        term = bool(terminated(z, self.z_max))
+        info = {"gap": z, "velocity": v, "current": i, "reference": r_used, "duty": wa, "voltage": u}
+        if self.render_mode == "human" and t % self._frame_skip == 0:
+            self.render()
+        return obs, rew, term, t >= self.max_steps, info
+
+    # -- rendering --------------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; use render_mode='rgb_array' or 'human'")
+            return None
+        if self._p is None:
+            raise gym.error.ResetNeeded("call reset() before render()")
+        from ..rendering import MagLevRenderer
+
+        if self._renderer is None:
+            self._renderer = MagLevRenderer(self.z_max, self.render_mode, self.metadata["render_fps"])
+        return self._renderer.draw(
+            gap=self._z, reference=self._r, current=self._i / self.current_sensor.i_range, duty=self._wapp
+        )
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def _apply_options(s: EpisodeSample, options: dict[str, Any] | None, n: int) -> None:
+    """Apply ``reset`` options ``reference`` (scalar or ``(n,)``) and ``state`` (``(3,)``/``(3, n)``)."""
+    if not options:
+        return
+    unknown = sorted(set(options) - {"reference", "state"})
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; valid: ['reference', 'state']")
+    if options.get("reference") is not None:
+        r = physics.check_finite("reset option reference", options["reference"])
+        s.references[...] = np.broadcast_to(r, (n,))
+        if options.get("state") is None:
+            s.z0, s.v0, s.i0, s.w0 = hold_state(s, s.references[0])
+    if options.get("state") is not None:
+        x = physics.as_state(options["state"])
+        if x.shape not in ((3,), (3, n)):
+            raise ValueError(f"reset option state must have shape (3,) or (3, {n}), got {x.shape}")
+        x = np.broadcast_to(x.reshape(3, -1), (3, n))
+        s.z0, s.v0, s.i0 = x[0].copy(), x[1].copy(), x[2].copy()
+        s.w0 = np.clip(s.i0 * s.plant["R"] / s.plant["E"], 0.0, 1.0)

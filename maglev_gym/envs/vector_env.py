@@ -1,0 +1,243 @@
+"""MagLev-v0 as a native batched env: one RK4 over arrays of ``N`` members."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .. import physics
+from ..randomization import EpisodeSample, fast_params
+from ..sensors import ARRAY
+from .core import NOISE_BLOCK, MagLevCore, integrate, reward, terminated
+from .maglev_env import _apply_options
+
+__all__ = ["MagLevVectorEnv"]
+
+
+class MagLevVectorEnv(MagLevCore, VectorEnv):
+    """``num_envs`` independent MagLev-v0 members simulated together (see :class:`MagLevEnv`).
+
+    Same keyword arguments, spaces (batched), reward, termination and randomisation as the
+    single env; every member samples its own plant, sensor errors, reference and start state
+    at each of its resets. ``metadata["autoreset_mode"] = AutoresetMode.SAME_STEP``: on the
+    step a member's episode ends, the returned observation is already its reset one; the last
+    one is in ``info["final_obs"]`` (an ``(N, obs_dim)`` array, valid where
+    ``info["_final_obs"]``), and ``info["final_info"]`` holds that step's info entries. The
+    step ``info`` entries (``gap``, ``velocity``, ``current``, ``reference``, ``duty``,
+    ``voltage``: ``(N,)`` arrays) describe the state the step reached, before any reset.
+    ``sampled_params`` is the current per-member :class:`~maglev_gym.physics.PlantParams`.
+
+    Randomness: one generator (``reset(seed=...)``). Members' episode draws come from the
+    shared sampler in a fixed order and sensor noise from pre-drawn ``(1024, 2, N)`` blocks,
+    so with ``num_envs=1`` the trajectory equals the single env's for the same seed and
+    actions. ``actions`` may have shape ``(N, 1)`` or ``(N,)``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(self, num_envs: int = 1, render_mode: str | None = None, **kwargs: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        self._setup(kwargs)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+        self.num_envs = n = int(num_envs)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self._noise: np.ndarray | None = None
+        self._nj = NOISE_BLOCK
+        self._started = False
+        self._sensor_mode = self.config.obs_mode == "sensor"
+        self._delay = self.drive.delay_steps == 1
+        self._renderer: Any = None
+        self._t = np.zeros(n, dtype=np.int64)
+
+    # -- reset ------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        if seed is not None and not isinstance(seed, (int, np.integer)):
+            raise ValueError(f"seed must be an int or None (one generator drives all members), got {seed!r}")
+        super().reset(seed=seed)
+        n = self.num_envs
+        rng = self.np_random
+        s = self._sample(rng, n)
+        if seed is not None or self._noise is None:
+            self._noise = rng.standard_normal((NOISE_BLOCK, 2, n))
+            self._nj = 0
+        _apply_options(s, options, n)
+        self._plant = {k: v.copy() for k, v in s.plant.items()}
+        self._gain, self._offset = s.sensor_gain.copy(), s.sensor_offset.copy()
+        self._sig_v, self._sig_i = s.noise_v.copy(), s.noise_i.copy()
+        self._refs = s.references.copy()
+        self._r = self._refs[0].copy()
+        self._vref = self.sensor.voltage(self._r)
+        self._z, self._v, self._i = s.z0.copy(), s.v0.copy(), s.i0.copy()
+        self._wprev, self._wpend, self._wapp = s.w0.copy(), s.w0.copy(), s.w0.copy()
+        self._t = np.zeros(n, dtype=np.int64)
+        self._integ = np.zeros(n)
+        self._mass_on = np.ones(n)
+        self._V = self.sensor.measure(self._z, self._gain, self._offset, s.obs_noise[0] * self._sig_v, ARRAY)
+        self._im = self.current_sensor.measure(self._i, s.obs_noise[1] * self._sig_i, ARRAY)
+        self._rebuild_params()
+        self._started = True
+        obs = np.empty((n, len(self.obs_names)), dtype=np.float32)
+        self._write_obs(obs, self._V, self._V, self._im, self._r, self._vref, self._wprev, self._integ,
+                        self._z, self._v, self._i)
+        info = {
+            "params": self.sampled_params.as_dict(),
+            "sensor": {"gain": self._gain.copy(), "offset": self._offset.copy(),
+                       "noise_v": self._sig_v.copy(), "noise_i": self._sig_i.copy()},
+            "reference": self._r.copy(),
+            "state": np.stack([self._z, self._v, self._i]),
+        }
+        return obs, info
+
+    def _rebuild_params(self) -> None:
+        values = dict(self._plant)
+        if self._mass_dist:
+            values["m"] = self._plant["m"] * self._mass_on
+        self.sampled_params = fast_params(self.params, values)
+        self._E = self._plant["E"]
+
+    def _write_obs(self, out: np.ndarray, V: Any, Vp: Any, im: Any, r: Any, vref: Any, wprev: Any,
+                   integ: Any, z: Any, v: Any, i: Any) -> None:
+        if self._sensor_mode:
+            ivr = self._inv_vr
+            cols = (V * ivr, Vp * ivr, im * self._inv_ir, r * self._ref_k - 1.0, vref * ivr,
+                    2.0 * wprev - 1.0, integ)
+        else:
+            cols = (z * self._ref_k - 1.0, ARRAY.clip(v * self._inv_vs, -1.0, 1.0),
+                    ARRAY.clip(i * self._inv_ir, -1.0, 1.0), r * self._ref_k - 1.0)
+        for k, c in enumerate(cols):
+            out[:, k] = c
+
+    # -- step -------------------------------------------------------------------------------
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        n = self.num_envs
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"actions must be a number array of shape ({n}, 1), got {actions!r}") from None
+        if a.shape == (n, 1):
+            a = a[:, 0]
+        elif a.shape != (n,):
+            raise ValueError(f"actions must have shape ({n}, 1) or ({n},), got shape {a.shape}")
+        if not np.isfinite(a).all():
+            bad = np.flatnonzero(~np.isfinite(a))
+            raise ValueError(f"actions must be finite (no NaN or inf); members {bad[:10].tolist()} got {a[bad[:10]].tolist()}")
+        return a
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        if not self._started:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        w = self.drive.command(self._check_actions(actions), ARRAY)
+        if self._delay:
+            wa = self._wpend
+            self._wpend = w
+        else:
+            wa = w
+        t = self._t
+        force = self._force(t) if self._force_dist else None
+        if self._mass_dist:
+            f = self._mass_factor(t)
+            if np.any(f != self._mass_on):
+                self._mass_on = f
+                self._rebuild_params()
+        u = self._E * wa
+        z, v, i = physics.rk4(self.sampled_params, self._z, self._v, self._i, u, self.dt, self.substeps, np, force)
+        j = self._nj
+        if j == NOISE_BLOCK:
+            self._noise = self.np_random.standard_normal((NOISE_BLOCK, 2, self.num_envs))
+            j = 0
+        self._nj = j + 1
+        noise = self._noise[j]
+        r_used = self._r
+        rew = reward(z - r_used, w - self._wprev, self._reward_w, ARRAY)
+        t = t + 1
+        self._t = t
+        if self._segments > 1:
+            seg = t // self._seg_steps
+            change = np.flatnonzero((t % self._seg_steps == 0) & (seg < self._segments))
+            if change.size:
+                self._r = self._r.copy()
+                self._r[change] = self._refs[seg[change], change]
+                self._vref = self._vref.copy()
+                self._vref[change] = self.sensor.voltage(self._r[change])
+        V = self.sensor.measure(z, self._gain, self._offset, noise[0] * self._sig_v, ARRAY)
+        im = self.current_sensor.measure(i, noise[1] * self._sig_i, ARRAY)
+        integ = integrate(self._integ, V, self._vref, self._int_k, ARRAY)
+        obs = np.empty((self.num_envs, len(self.obs_names)), dtype=np.float32)
+        self._write_obs(obs, V, self._V, im, self._r, self._vref, w, integ, z, v, i)
+        self._z, self._v, self._i = z, v, i
+        self._V, self._im, self._integ, self._wprev, self._wapp = V, im, integ, w, wa
+        term = terminated(z, self.z_max)
+        trunc = t >= self.max_steps
+        info: dict[str, Any] = {"gap": z, "velocity": v, "current": i, "reference": r_used, "duty": wa, "voltage": u}
+        done = term | trunc
+        if done.any():
+            idx = np.flatnonzero(done)
+            final_info = dict(info)
+            final_info.update({"_" + k: done for k in list(final_info)})
+            info["final_obs"] = obs.copy()
+            info["_final_obs"] = done
+            info["final_info"] = final_info
+            self._autoreset(idx, obs)
+        return obs, rew, term, trunc, info
+
+    def _autoreset(self, idx: np.ndarray, obs: np.ndarray) -> None:
+        s: EpisodeSample = self._sample(self.np_random, idx.size)
+        for k, val in s.plant.items():
+            self._plant[k][idx] = val
+        self._gain[idx] = s.sensor_gain
+        self._offset[idx] = s.sensor_offset
+        self._sig_v[idx] = s.noise_v
+        self._sig_i[idx] = s.noise_i
+        self._refs[:, idx] = s.references
+        self._r = self._r.copy()
+        self._r[idx] = s.references[0]
+        self._vref = self._vref.copy()
+        self._vref[idx] = self.sensor.voltage(s.references[0])
+        self._z, self._v, self._i = self._z.copy(), self._v.copy(), self._i.copy()
+        self._z[idx], self._v[idx], self._i[idx] = s.z0, s.v0, s.i0
+        self._wprev = self._wprev.copy()
+        self._wprev[idx] = s.w0
+        self._wpend[idx] = s.w0
+        self._wapp = self._wapp.copy()
+        self._wapp[idx] = s.w0
+        self._t[idx] = 0
+        self._integ[idx] = 0.0
+        self._mass_on[idx] = 1.0
+        V = self.sensor.measure(s.z0, s.sensor_gain, s.sensor_offset, s.obs_noise[0] * s.noise_v, ARRAY)
+        im = self.current_sensor.measure(s.i0, s.obs_noise[1] * s.noise_i, ARRAY)
+        self._V[idx] = V
+        self._im[idx] = im
+        rows = np.empty((idx.size, obs.shape[1]), dtype=np.float32)
+        self._write_obs(rows, V, V, im, s.references[0], self._vref[idx], s.w0, np.zeros(idx.size),
+                        s.z0, s.v0, s.i0)
+        obs[idx] = rows
+        self._rebuild_params()
+
+    # -- rendering --------------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        """An ``rgb_array`` frame of member 0."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; use render_mode='rgb_array'")
+            return None
+        if not self._started:
+            raise gym.error.ResetNeeded("call reset() before render()")
+        from ..rendering import MagLevRenderer
+
+        if self._renderer is None:
+            self._renderer = MagLevRenderer(self.z_max, self.render_mode, self.metadata["render_fps"])
+        return self._renderer.draw(gap=float(self._z[0]), reference=float(self._r[0]),
+                                   current=float(self._i[0]) / self.current_sensor.i_range, duty=float(self._wapp[0]))
+
+    def close(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close(**kwargs)

@@ -1,0 +1,148 @@
+"""Measurement models shared by the single and the batched env: optical gap sensor, current sense.
+
+Every function here works on Python floats (pass ``ops=SCALAR``, the single env's fast path) and
+on numpy arrays of shape ``(N,)`` (``ops=ARRAY``, the batched env), so both envs run the same
+code. ``SCALAR`` and ``ARRAY`` are two tiny namespaces with the same operations.
+
+Optical sensor (shared/reference/plant-data.md, "Optical position sensor"): a measured curve
+of an INTECO-type rig fits ``V(z) = c - A tanh((z - z0) / s)`` with ``c = -0.002 V``,
+``A = 9.94 V``, ``z0 = 10.25 mm``, ``s = 6.89 mm`` (0-23 mm). The ``mls`` preset keeps these
+numbers; other presets scale ``z0`` and ``s`` by ``z_max / 20 mm`` (the mls travel) so that
+the S-curve spans their gap range the same way. The measured output of one episode is
+
+    V_meas = clip(Q(gain * V(z) + offset + noise), -v_range, v_range)
+
+with a randomised gain and offset, Gaussian noise and ``Q`` the ADC quantiser (``adc_bits``
+over ``[-v_range, v_range]``); the clip is the ADC's input range.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["SCALAR", "ARRAY", "OpticalSensor", "CurrentSensor", "MLS_CURVE"]
+
+#: Fit of the measured curve (plant-data.md): c [V], A [V], z0 [m], s [m], travel it was fit on.
+MLS_CURVE = {"c": -0.002, "A": 9.94, "z0": 10.25e-3, "s": 6.89e-3, "z_ref": 0.020}
+
+
+class _ScalarOps:
+    """Python-float versions of the few array operations the env logic uses."""
+
+    tanh = staticmethod(math.tanh)
+    atanh = staticmethod(math.atanh)
+    exp = staticmethod(math.exp)
+    floor = staticmethod(math.floor)
+    minimum = staticmethod(min)
+    maximum = staticmethod(max)
+
+    @staticmethod
+    def clip(x: float, lo: float, hi: float) -> float:
+        return lo if x < lo else (hi if x > hi else x)
+
+
+class _ArrayOps:
+    """numpy versions (``clip`` as maximum/minimum: cheaper than ``np.clip`` on small calls)."""
+
+    tanh = staticmethod(np.tanh)
+    atanh = staticmethod(np.arctanh)
+    exp = staticmethod(np.exp)
+    floor = staticmethod(np.floor)
+    minimum = staticmethod(np.minimum)
+    maximum = staticmethod(np.maximum)
+
+    @staticmethod
+    def clip(x: Any, lo: Any, hi: Any) -> Any:
+        return np.minimum(np.maximum(x, lo), hi)
+
+
+SCALAR = _ScalarOps()
+ARRAY = _ArrayOps()
+
+
+def _ops_for(x: Any) -> Any:
+    return ARRAY if np.ndim(x) > 0 else SCALAR
+
+
+class OpticalSensor:
+    """The S-shaped, saturating optical gap sensor (nominal curve + measurement chain).
+
+    Args:
+        z_max: travel of the preset [m]; the curve's ``z0`` and ``s`` scale by ``z_max / 20 mm``.
+        v_range: ADC input range ``[-v_range, v_range]`` [V].
+        adc_bits: ADC resolution, or ``None`` for no quantisation.
+        noise_v: nominal output noise standard deviation [V].
+        ideal: no noise, no quantisation (and the env uses gain 1, offset 0).
+    """
+
+    def __init__(
+        self,
+        z_max: float,
+        v_range: float = 10.0,
+        adc_bits: int | None = 12,
+        noise_v: float = 0.039,
+        ideal: bool = False,
+    ) -> None:
+        k = z_max / MLS_CURVE["z_ref"]
+        self.c = MLS_CURVE["c"]
+        self.A = MLS_CURVE["A"]
+        self.z0 = MLS_CURVE["z0"] * k
+        self.s = MLS_CURVE["s"] * k
+        self.z_max = float(z_max)
+        self.v_range = float(v_range)
+        self.ideal = bool(ideal)
+        self.adc_bits = None if ideal else adc_bits
+        self.noise_v = 0.0 if ideal else float(noise_v)
+        #: ADC quantum [V] (0 when not quantised)
+        self.quantum = 0.0 if self.adc_bits is None else 2.0 * self.v_range / 2**self.adc_bits
+        self._inv_q = 0.0 if self.quantum == 0.0 else 1.0 / self.quantum
+        self._inv_s = 1.0 / self.s
+        # invertible range of the curve over the travel [0, z_max], as tanh arguments
+        self._x_lo = math.tanh(-self.z0 / self.s)
+        self._x_hi = math.tanh((self.z_max - self.z0) / self.s)
+
+    def voltage(self, z: Any) -> Any:
+        """Nominal noiseless curve ``V(z)`` [V] (floats or arrays)."""
+        ops = _ops_for(z)
+        if ops is ARRAY:
+            z = np.asarray(z, dtype=float)
+        return self.c - self.A * ops.tanh((z - self.z0) * self._inv_s)
+
+    def slope(self, z: Any) -> Any:
+        """``dV/dz`` of the nominal curve [V/m] (negative)."""
+        t = np.tanh((np.asarray(z, dtype=float) - self.z0) * self._inv_s)
+        out = -self.A * self._inv_s * (1.0 - t * t)
+        return float(out) if np.ndim(out) == 0 else out
+
+    def invert(self, v: Any) -> Any:
+        """Gap [m] whose nominal voltage is ``v``, clipped to the invertible range ``[0, z_max]``."""
+        ops = _ops_for(v)
+        if ops is ARRAY:
+            v = np.asarray(v, dtype=float)
+        x = ops.clip((self.c - v) / self.A, self._x_lo, self._x_hi)
+        return self.z0 + self.s * ops.atanh(x)
+
+    def measure(self, z: Any, gain: Any, offset: Any, noise: Any, ops: Any) -> Any:
+        """Measured output [V]: ``clip(Q(gain V(z) + offset + noise), +-v_range)``.
+
+        ``noise`` is the noise sample in volts (sigma times a standard normal draw).
+        """
+        v = gain * (self.c - self.A * ops.tanh((z - self.z0) * self._inv_s)) + offset + noise
+        if self._inv_q:
+            v = ops.floor(v * self._inv_q + 0.5) * self.quantum
+        return ops.clip(v, -self.v_range, self.v_range)
+
+
+class CurrentSensor:
+    """Coil current measurement: ``clip(i + noise, -i_range, i_range)`` [A] (a sense amplifier)."""
+
+    def __init__(self, i_range: float, noise_a: float = 6.5e-3, ideal: bool = False) -> None:
+        self.i_range = float(i_range)
+        self.noise_a = 0.0 if ideal else float(noise_a)
+        self.ideal = bool(ideal)
+
+    def measure(self, i: Any, noise: Any, ops: Any) -> Any:
+        return ops.clip(i + noise, -self.i_range, self.i_range)
