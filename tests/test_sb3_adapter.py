@@ -1,0 +1,253 @@
+"""agents.sb3.SB3VecEnvAdapter: SB3 VecEnv semantics over Gymnasium vector envs.
+
+A toy native batched env with known trajectories pins the semantics exactly; Gymnasium's own
+CartPole / Pendulum vector envs are compared step by step with SB3's DummyVecEnv of single envs;
+MagLev-v0 is checked when it is installed.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+from agents.sb3 import SB3VecEnvAdapter, make_vec_env_for_sb3
+
+
+class CounterVectorEnv(gym.vector.VectorEnv):
+    """obs = (t, episode, member); member k terminates at t == term_at[k] (if > 0) and is
+    truncated at t == max_steps; SAME_STEP autoreset with ``final_obs`` / ``final_info``."""
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+
+    def __init__(self, num_envs=3, max_steps=5, term_at=(0, 3, 7)):
+        self.num_envs = num_envs
+        self.max_steps = max_steps
+        self.term_at = np.asarray(term_at[:num_envs])
+        self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (3,), np.float32)
+        self.single_action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
+        self.render_mode = None
+        self.last_seed = "unset"
+        self.t = np.zeros(num_envs, dtype=int)
+        self.ep = np.zeros(num_envs, dtype=int)
+
+    def _obs(self):
+        return np.stack([self.t, self.ep, np.arange(self.num_envs)], axis=1).astype(np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        self.last_seed = seed
+        self.t[:] = 0
+        self.ep[:] = 0
+        return self._obs(), {"start": np.full(self.num_envs, 7.0), "_start": np.ones(self.num_envs, bool)}
+
+    def step(self, actions):
+        assert np.shape(actions) == (self.num_envs, 1)
+        self.t += 1
+        terminated = (self.term_at > 0) & (self.t == self.term_at)
+        truncated = (self.t >= self.max_steps) & ~terminated
+        reward = self.t.astype(np.float64)
+        info = {"value": self.t * 10.0, "_value": np.ones(self.num_envs, bool)}
+        done = terminated | truncated
+        if done.any():
+            info["final_obs"] = self._obs()  # the whole batch; masked by _final_obs
+            info["_final_obs"] = done.copy()
+            info["final_info"] = {"value": self.t * 10.0, "_value": done.copy()}
+            info["_final_info"] = done.copy()
+            self.t[done] = 0
+            self.ep[done] += 1
+        return self._obs(), reward, terminated, truncated, info
+
+
+def test_same_step_terminal_observation_and_truncation_flags():
+    venv = CounterVectorEnv(3, max_steps=5, term_at=(0, 3, 7))
+    env = SB3VecEnvAdapter(venv)
+    obs = env.reset()
+    assert obs.shape == (3, 3)
+    assert env.reset_infos[0] == {"start": 7.0}
+    seen = {0: [], 1: [], 2: []}
+    for step in range(1, 11):
+        obs, rew, dones, infos = env.step(np.zeros((3, 1), np.float32))
+        assert rew.dtype == np.float32 and dones.dtype == bool
+        assert len(infos) == 3
+        for k in range(3):
+            if dones[k]:
+                term_obs = infos[k]["terminal_observation"]
+                # the last observation of the episode that ended, not the reset one
+                assert term_obs[1] == obs[k][1] - 1 and term_obs[0] > 0
+                assert obs[k][0] == 0  # the returned observation is already the new episode's
+                assert infos[k]["value"] == term_obs[0] * 10.0  # the final step's info
+                seen[k].append((step, bool(infos[k]["TimeLimit.truncated"])))
+            else:
+                assert "terminal_observation" not in infos[k]
+                assert "TimeLimit.truncated" not in infos[k]
+                assert infos[k] == {}  # hot path: nothing copied by default
+    # member 0: time limit only; member 1: terminates at 3; member 2: truncated at 5 before 7
+    assert seen[0] == [(5, True), (10, True)]
+    assert seen[1] == [(3, False), (6, False), (9, False)]
+    assert seen[2] == [(5, True), (10, True)]
+
+
+def test_info_keys_and_last_info():
+    env = SB3VecEnvAdapter(CounterVectorEnv(3), info_keys=("value",))
+    env.reset()
+    _, _, _, infos = env.step(np.zeros((3, 1), np.float32))
+    assert [d["value"] for d in infos] == [10.0, 10.0, 10.0]
+    assert np.array_equal(env.last_info["value"], [10.0, 10.0, 10.0])
+    env_all = SB3VecEnvAdapter(CounterVectorEnv(3), info_keys="all")
+    env_all.reset()
+    _, _, _, infos = env_all.step(np.zeros((3, 1), np.float32))
+    assert infos[1] == {"value": 10.0}
+
+
+def test_seed_applies_at_next_reset_only():
+    venv = CounterVectorEnv(3)
+    env = SB3VecEnvAdapter(venv)
+    assert env.seed(42) == [42, 43, 44]
+    env.reset()
+    assert venv.last_seed == 42  # a native batched env gets one int
+    env.reset()
+    assert venv.last_seed is None  # seeds are used once, like DummyVecEnv
+
+
+def test_attributes_and_methods_of_a_native_batched_env():
+    venv = CounterVectorEnv(3)
+    env = SB3VecEnvAdapter(venv)
+    assert env.get_attr("max_steps") == [5, 5, 5]
+    assert env.get_attr("max_steps", indices=[1]) == [5]
+    env.set_attr("max_steps", 4)
+    assert venv.max_steps == 4
+    with pytest.raises(ValueError, match="all members"):
+        env.set_attr("max_steps", 3, indices=[0])
+    assert env.env_method("_obs", indices=[0, 2])[0].shape == (3, 3)
+    assert env.env_is_wrapped(gym.Wrapper) == [False, False, False]
+    assert env.render_mode is None
+
+
+def test_rejects_non_vector_env_and_next_step_without_masked_reset():
+    with pytest.raises(TypeError, match="VectorEnv"):
+        SB3VecEnvAdapter(gym.make("CartPole-v1"))
+    native = gym.make_vec("CartPole-v1", num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        SB3VecEnvAdapter(native)
+
+
+def _rollout(env, actions):
+    out = [env.reset()]
+    for a in actions:
+        obs, rew, dones, infos = env.step(a)
+        out.append((obs.copy(), rew.copy(), dones.copy(),
+                    [(i.get("terminal_observation"), i.get("TimeLimit.truncated")) for i in infos]))
+    return out
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP])
+def test_cartpole_matches_dummy_vec_env(mode):
+    """Same seeds, same actions: the adapter over Gymnasium's SyncVectorEnv (either autoreset
+    mode) gives exactly DummyVecEnv's observations, rewards, dones and terminal observations."""
+    n, steps = 4, 150
+    actions = np.random.default_rng(0).integers(0, 2, size=(steps, n))
+    venv = gym.make_vec("CartPole-v1", num_envs=n, vectorization_mode="sync",
+                        vector_kwargs={"autoreset_mode": mode})
+    ours = SB3VecEnvAdapter(venv)
+    ours.seed(7)
+    dummy = make_vec_env("CartPole-v1", n_envs=n, seed=7)
+    a, b = _rollout(ours, actions), _rollout(dummy, actions)
+    np.testing.assert_array_equal(a[0], b[0])
+    episodes = 0
+    for (oa, ra, da, ia), (ob, rb, db, ib) in zip(a[1:], b[1:], strict=True):
+        np.testing.assert_allclose(oa, ob)
+        np.testing.assert_array_equal(ra, rb)
+        np.testing.assert_array_equal(da, db)
+        for (ta, fa), (tb, fb) in zip(ia, ib, strict=True):
+            if tb is None:
+                assert ta is None
+            else:
+                episodes += 1
+                np.testing.assert_allclose(ta, tb)
+                assert fa == fb
+    assert episodes > 10
+
+
+def test_pendulum_truncates_on_time_limit_only():
+    env = make_vec_env_for_sb3("Pendulum-v1", n_envs=3, seed=1)
+    assert isinstance(env, VecMonitor)
+    env.reset()
+    for t in range(1, 201):
+        obs, _, dones, infos = env.step(np.zeros((3, 1), np.float32))
+        if t < 200:
+            assert not dones.any()
+    assert dones.all()
+    for i in range(3):
+        assert infos[i]["TimeLimit.truncated"] is True
+        assert infos[i]["episode"]["l"] == 200  # VecMonitor's episode statistics
+        assert not np.allclose(infos[i]["terminal_observation"], obs[i])
+
+
+def test_vecnormalize_normalizes_terminal_observation():
+    env = VecNormalize(make_vec_env_for_sb3("Pendulum-v1", n_envs=2, seed=0))
+    env.reset()
+    for _ in range(200):
+        obs, _, dones, infos = env.step(np.zeros((2, 1), np.float32))
+    assert dones.all()
+    raw = env.get_original_obs()
+    assert raw.shape == obs.shape
+    assert np.all(np.abs(infos[0]["terminal_observation"]) <= env.clip_obs)
+
+
+# --------------------------------------------------------------------------------------
+# MagLev-v0 (when the env is installed)
+# --------------------------------------------------------------------------------------
+
+
+def _maglev_available() -> bool:
+    try:
+        import maglev_gym.envs  # noqa: F401
+    except Exception:
+        return False
+    try:
+        from agents.sb3 import ensure_registered
+
+        ensure_registered("MagLev-v0")
+        return "MagLev-v0" in gym.registry
+    except Exception:
+        return False
+
+
+maglev = pytest.mark.skipif(not _maglev_available(), reason="maglev_gym.envs not available")
+
+
+@maglev
+def test_maglev_adapter_semantics():
+    env = make_vec_env_for_sb3("MagLev-v0", n_envs=4, seed=3, env_kwargs={"episode_seconds": 0.1},
+                               monitor=False)
+    obs = env.reset()
+    assert obs.shape == (4,) + env.observation_space.shape
+    horizon = int(env.venv.config.episode_steps)
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(3 * horizon):
+        obs, _, dones, infos = env.step(rng.uniform(0, 1, (4, 1)).astype(np.float32))
+        for k in np.flatnonzero(dones):
+            ends += 1
+            assert infos[k]["terminal_observation"].shape == obs[k].shape
+            assert not np.allclose(infos[k]["terminal_observation"], obs[k])
+            # a truncation flag exactly when the time limit ended the episode
+            assert infos[k]["TimeLimit.truncated"] == bool(env.last_truncated[k] and not env.last_terminated[k])
+    assert ends >= 4
+
+
+@maglev
+def test_maglev_seeding_is_reproducible():
+    def first_obs(seed):
+        env = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=seed)
+        obs = env.reset()
+        env.close()
+        return obs
+
+    np.testing.assert_array_equal(first_obs(5), first_obs(5))
+    assert not np.array_equal(first_obs(5), first_obs(6))
