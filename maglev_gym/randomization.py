@@ -94,6 +94,14 @@ def hold_state(s: EpisodeSample, reference: Any) -> tuple[np.ndarray, np.ndarray
     return z0, np.zeros_like(z0), i0, w0
 
 
+def fast_law(template: Any, values: dict[str, Any]) -> Any:
+    """The magnetic law ``template`` with fields from ``values``, without re-validation."""
+    law = object.__new__(type(template))
+    for f in dataclasses.fields(template):
+        object.__setattr__(law, f.name, values.get(f.name, getattr(template, f.name)))
+    return law
+
+
 def fast_params(template: PlantParams, values: dict[str, Any]) -> PlantParams:
     """``template`` with numeric and law fields set from ``values``, without re-validation.
 
@@ -101,10 +109,7 @@ def fast_params(template: PlantParams, values: dict[str, Any]) -> PlantParams:
     4096 members). Only for values that are valid by construction (positive factors of a valid
     nominal plant).
     """
-    law_t = template.magnetics
-    law = object.__new__(type(law_t))
-    for f in dataclasses.fields(law_t):
-        object.__setattr__(law, f.name, values.get(f.name, getattr(law_t, f.name)))
+    law = fast_law(template.magnetics, values)
     p = object.__new__(PlantParams)
     for f in dataclasses.fields(PlantParams):
         object.__setattr__(p, f.name, values.get(f.name, getattr(template, f.name)))
@@ -168,7 +173,7 @@ def sample_episodes(
         gain, offset, nv = one.copy(), 0.0 * one, 0.0 * one
     j = rows - segments
     lo, hi = reference_range
-    law_n = law.replace(**{name: plant[name] for name in law_names})
+    law_n = fast_law(law, plant)
     # gap that duty 0.9 holds: k_f(z) = -m g / i^2 with i = 0.9 E / R
     i_cap = 0.9 * plant["E"] / plant["R"]
     with np.errstate(all="ignore"):

@@ -47,7 +47,8 @@ def reward(e: Any, dw: Any, w: tuple[float, float, float, float, float], ops: An
     we, ies, wf, ifs, wc = w
     x = e * ies
     f = e * ifs
-    return 1.0 - we * ops.minimum(x * x, 1.0) - wf * (1.0 - ops.exp(-(f * f))) - wc * abs(dw)
+    r = 1.0 - we * ops.minimum(x * x, 1.0) - wf * (1.0 - ops.exp(-(f * f))) - wc * abs(dw)
+    return ops.maximum(r, 0.0)  # only rounding (~1e-16) can take it below 0
 
 
 def terminated(z: Any, z_max: float) -> Any:

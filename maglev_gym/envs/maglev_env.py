@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from .. import physics
-from ..randomization import EpisodeSample, hold_state
+from ..randomization import EpisodeSample, fast_params, hold_state
 from ..sensors import SCALAR
 from .core import NOISE_BLOCK, MagLevCore, integrate, reward, terminated
 
@@ -153,7 +153,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         return self._obs(self._V, self._V), info
 
     def _start(self, s: EpisodeSample) -> None:
-        self._p0 = self.params.replace(**{k: float(v[0]) for k, v in s.plant.items()})
+        self._p0 = fast_params(self.params, {k: float(v[0]) for k, v in s.plant.items()})
         self._p = self._p0
         self._mass_on = 1.0
         self._E = float(self._p.E)

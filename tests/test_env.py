@@ -1,0 +1,262 @@
+"""MagLev-v0: API conformance, single/batched equivalence, open-loop physics, bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import maglev_gym
+from maglev_gym import physics
+from maglev_gym.envs import Disturbance, MagLevEnv, MagLevVectorEnv
+
+NOMINAL = {"randomize": False, "sensor": {"ideal": True}, "drive": {"ideal": True}}
+
+
+def test_registration_and_make_without_import() -> None:
+    code = (
+        "import gymnasium as gym; e = gym.make('maglev_gym:MagLev-v0'); o, _ = e.reset(seed=0);"
+        "print(type(e.unwrapped).__name__, o.shape)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["MagLevEnv", "(7,)"]
+    spec = gym.spec("MagLev-v0")
+    assert spec.entry_point == "maglev_gym.envs:MagLevEnv"
+    assert spec.vector_entry_point == "maglev_gym.envs:MagLevVectorEnv"
+
+
+def test_make_vec_is_native_and_passes_kwargs() -> None:
+    venv = gym.make_vec("MagLev-v0", num_envs=5, preset="textbook", max_episode_steps=7)
+    assert isinstance(venv, MagLevVectorEnv)
+    assert venv.num_envs == 5 and venv.config.preset == "textbook" and venv.max_steps == 7
+    obs, info = venv.reset(seed=1)
+    assert obs.shape == (5, 7) and obs.dtype == np.float32
+    assert info["params"]["m"].shape == (5,)
+    assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+
+
+def test_gymnasium_check_env() -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(gym.make("MagLev-v0").unwrapped, skip_render_check=True)
+    check_env(MagLevEnv(obs_mode="state"), skip_render_check=True)
+
+
+def test_sb3_check_env() -> None:
+    from stable_baselines3.common.env_checker import check_env
+
+    check_env(MagLevEnv(), warn=True)
+
+
+def _run_pair(seed: int, steps: int, **kw: object) -> tuple[int, float]:
+    env, venv = MagLevEnv(**kw), MagLevVectorEnv(1, **kw)
+    o1, i1 = env.reset(seed=seed)
+    o2, i2 = venv.reset(seed=seed)
+    np.testing.assert_array_equal(o1, o2[0])
+    assert i1["params"]["m"] == pytest.approx(float(i2["params"]["m"][0]), rel=1e-12)
+    rng = np.random.default_rng(seed)
+    episodes = 0
+    for _ in range(steps):
+        a = rng.uniform(0.15, 0.65, size=(1,)).astype(np.float32)
+        o1, r1, t1, tr1, inf1 = env.step(a)
+        o2, r2, t2, tr2, inf2 = venv.step(a[None])
+        assert (t1, tr1) == (bool(t2[0]), bool(tr2[0]))
+        assert r1 == pytest.approx(float(r2[0]), rel=1e-9, abs=1e-12)
+        assert inf1["gap"] == pytest.approx(float(inf2["gap"][0]), rel=1e-9, abs=1e-15)
+        if t1 or tr1:
+            np.testing.assert_allclose(o1, inf2["final_obs"][0], rtol=1e-6, atol=1e-6)
+            o1, _ = env.reset()
+            episodes += 1
+        np.testing.assert_allclose(o1, o2[0], rtol=1e-6, atol=1e-6)
+    return episodes, 0.0
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{}, {"preset": "hafner", "drive": {"delay_steps": 1}}, {"reference": {"profile": "steps", "step_seconds": 0.02}}],
+)
+def test_single_and_batched_env_give_the_same_trajectories(kw: dict) -> None:
+    episodes, _ = _run_pair(7, 1500, **kw)
+    assert episodes >= 3  # the comparison crossed several autoresets
+
+
+def test_seed_reproduces_and_seeds_differ() -> None:
+    def episode(seed: int) -> tuple[list, dict]:
+        env = MagLevEnv()
+        obs, info = env.reset(seed=seed)
+        out = [obs]
+        for k in range(200):
+            obs, r, term, trunc, _ = env.step(np.array([0.3 + 0.1 * np.sin(k / 9)], dtype=np.float32))
+            out.append(obs)
+            if term or trunc:
+                break
+        return out, info
+
+    a, ia = episode(3)
+    b, ib = episode(3)
+    c, ic = episode(4)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True)) and len(a) == len(b)
+    assert ia["params"] == ib["params"]
+    assert ia["params"]["m"] != ic["params"]["m"] and ia["reference"] != ic["reference"]
+    # batched members get different parameters
+    _, info = MagLevVectorEnv(8).reset(seed=0)
+    assert len(set(info["params"]["m"].tolist())) == 8
+    assert len(set(info["sensor"]["gain"].tolist())) == 8
+
+
+def test_randomize_false_gives_the_nominal_plant() -> None:
+    env = MagLevEnv(randomize=False)
+    _, info = env.reset(seed=0)
+    assert info["params"] == physics.preset("mls").as_dict()
+    assert info["reference"] == pytest.approx(0.008)
+    assert info["state"][0] == pytest.approx(0.008)
+
+
+def _hold(env: MagLevEnv, w: float, steps: int) -> tuple[int, dict, bool]:
+    info: dict = {}
+    for k in range(steps):
+        _, _, term, trunc, info = env.step(np.array([w], dtype=np.float32))
+        if term or trunc:
+            return k + 1, info, term
+    return steps, info, False
+
+
+@pytest.mark.parametrize("preset", physics.preset_names())
+def test_open_loop_physics(preset: str) -> None:
+    p = physics.preset(preset)
+    env = MagLevEnv(preset=preset, **NOMINAL)
+    env.reset(seed=0)
+    n, info, term = _hold(env, 0.0, 2000)
+    assert term and info["gap"] == pytest.approx(p.z_max)  # fell to the end of travel
+    env.reset(seed=0)
+    n, info, term = _hold(env, 1.0, 2000)
+    assert term and info["gap"] == 0.0  # pulled to the magnet
+    env.reset(seed=0)
+    eq = physics.equilibrium(p, gap=float(p.z_nominal))
+    n, info, term = _hold(env, eq.duty, 100)
+    assert not term and abs(info["gap"] - p.z_nominal) < 1e-4 * p.z_max / 0.02
+    n, info, term = _hold(env, eq.duty, 3000)
+    assert term  # the instability shows in the end
+
+
+def test_bad_actions_raise_value_error_naming_the_value() -> None:
+    env = MagLevEnv()
+    env.reset(seed=0)
+    for bad, text in [
+        (np.array([np.nan], dtype=np.float32), "nan"),
+        (np.array([np.inf]), "inf"),
+        (np.array([0.1, 0.2]), "(2,)"),
+        (np.zeros((1, 1)), "(1, 1)"),
+        ("x", "'x'"),
+    ]:
+        with pytest.raises(ValueError, match="action") as exc:
+            env.step(bad)
+        assert text in str(exc.value)
+    venv = MagLevVectorEnv(3)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="nan"):
+        venv.step(np.array([[0.1], [np.nan], [0.2]]))
+    with pytest.raises(ValueError, match=r"\(3, 1\)"):
+        venv.step(np.zeros((2, 1)))
+    # out-of-range values are clipped, like Pendulum
+    _, _, _, _, info = env.step(np.array([7.0], dtype=np.float32))
+    assert info["duty"] == 1.0
+
+
+def test_unknown_keyword_preset_and_option_list_the_valid_ones() -> None:
+    with pytest.raises(TypeError, match="valid:.*preset.*control_period"):
+        MagLevEnv(presett="mls")
+    with pytest.raises(ValueError, match="valid presets.*mls.*textbook"):
+        MagLevEnv(preset="nope")
+    with pytest.raises(TypeError, match="valid:.*adc_bits"):
+        MagLevEnv(sensor={"bits": 3})
+    with pytest.raises(ValueError, match="obs_mode"):
+        gym.make_vec("MagLev-v0", num_envs=2, obs_mode="pixels")
+    with pytest.raises(ValueError, match="reward weights"):
+        MagLevEnv(reward={"error_weight": 0.9})
+    with pytest.raises(ValueError, match="valid: \\['reference', 'state'\\]"):
+        MagLevEnv().reset(seed=0, options={"gap": 0.01})
+
+
+def test_reset_options_fix_reference_and_state() -> None:
+    env = MagLevEnv()
+    obs, info = env.reset(seed=0, options={"reference": 0.011})
+    assert info["reference"] == 0.011
+    assert env.decode_obs(obs)["reference"] == pytest.approx(0.011, rel=1e-6)
+    _, info = env.reset(seed=0, options={"reference": 0.009, "state": [0.0095, 0.0, 1.0]})
+    assert info["state"] == (0.0095, 0.0, 1.0)
+    venv = MagLevVectorEnv(3, obs_mode="state")
+    x = np.array([[0.006, 0.007, 0.008], [0.0, 0.1, -0.1], [0.8, 0.9, 1.0]])
+    obs, info = venv.reset(seed=0, options={"reference": np.array([0.006, 0.007, 0.008]), "state": x})
+    d = venv.decode_obs(obs)
+    np.testing.assert_allclose(d["gap"], x[0], rtol=1e-6)
+    np.testing.assert_allclose(d["velocity"], x[1], atol=1e-6)
+    np.testing.assert_allclose(d["reference"], [0.006, 0.007, 0.008], rtol=1e-6)
+
+
+def test_decode_obs_and_sensor_model() -> None:
+    env = MagLevEnv(sensor={"ideal": True})
+    obs, info = env.reset(seed=2)
+    d = env.decode_obs(obs)
+    assert d["gap_measured"] == pytest.approx(info["state"][0], rel=1e-5)
+    assert d["reference"] == pytest.approx(info["reference"], rel=1e-6)
+    assert d["current"] == pytest.approx(info["state"][2], rel=1e-5)
+    s = env.sensor
+    z = np.linspace(0.0, 0.02, 11)
+    v = s.voltage(z)
+    assert np.all(np.diff(v) < 0) and v[0] == pytest.approx(8.97, abs=0.01)
+    np.testing.assert_allclose(s.invert(v), z, atol=1e-12)
+    assert s.invert(20.0) == pytest.approx(0.0, abs=1e-12) and s.invert(-20.0) == pytest.approx(0.02)
+    assert isinstance(s.voltage(0.01), float)
+
+
+def test_reward_is_bounded_and_prefers_holding() -> None:
+    venv = MagLevVectorEnv(64, preset="mls")
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        _, r, *_ = venv.step(rng.uniform(0, 1, (64, 1)))
+        assert np.all((r >= 0.0) & (r <= 1.0))
+    env = MagLevEnv(**NOMINAL)
+    env.reset(seed=0)
+    eq = physics.equilibrium(env.params, gap=0.008)
+    _, r, *_ = env.step(np.array([eq.duty], dtype=np.float32))
+    assert r == pytest.approx(1.0, abs=1e-6)
+
+
+def test_same_step_autoreset_and_truncation() -> None:
+    venv = MagLevVectorEnv(4, max_episode_steps=5)
+    obs, _ = venv.reset(seed=0)
+    for _ in range(5):
+        obs, r, term, trunc, info = venv.step(np.full((4, 1), 0.35))
+    assert trunc.all() and "final_obs" in info and info["_final_obs"].all()
+    assert info["final_info"]["gap"].shape == (4,)
+    assert not np.array_equal(obs, info["final_obs"])
+    assert np.all(obs[:, 6] == 0.0)  # reset observation: integral restarted
+    env = MagLevEnv(episode_seconds=0.01)
+    env.reset(seed=0)
+    eq = physics.equilibrium(env.params, gap=0.008).duty
+    flags = [env.step(np.array([eq], dtype=np.float32))[3] for _ in range(5)]
+    assert flags == [False] * 4 + [True]
+
+
+def test_disturbances_and_reference_steps() -> None:
+    base = MagLevEnv(**NOMINAL)
+    push = MagLevEnv(**NOMINAL, disturbances=[Disturbance("force", 0.2, 0.0, 0.01)])
+    heavy = MagLevEnv(**NOMINAL, disturbances=[Disturbance("mass", 1.5, 0.004)])
+    eq = physics.equilibrium(base.params, gap=0.008).duty
+    gaps = []
+    for env in (base, push, heavy):
+        env.reset(seed=0)
+        gaps.append(_hold(env, eq, 10)[1]["gap"])
+    assert gaps[1] > gaps[0] + 1e-6 and gaps[2] > gaps[0] + 1e-7
+    with pytest.raises(ValueError, match="valid kinds"):
+        Disturbance("wind", 1.0)
+    env = MagLevEnv(reference={"profile": "steps", "step_seconds": 0.01})
+    env.reset(seed=0)
+    refs = {round(env.step(np.array([0.35], dtype=np.float32))[4]["reference"], 9) for _ in range(12)}
+    assert len(refs) >= 2
+    assert maglev_gym.envs.MagLevEnv is MagLevEnv
