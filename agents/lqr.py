@@ -13,7 +13,7 @@ Design (all from :mod:`maglev_gym.physics`, never a re-derived model):
    (known exactly to the controller), so the delay is part of the design, not a surprise.
 4. **Weights (Bryson's rule)**, ``Q = diag(1/dz_max^2, 1/dv_max^2, 1/di_max^2, 1/xi_max^2, 0...)``,
    ``R = 1/dw_max^2``; the defaults (:class:`LQRWeights`) are ``dz_max = 0.5 mm``,
-   ``dv_max = 50 mm/s``, ``di_max = 0.5 i_eq``, ``xi_max = 0.5 mm * 25 ms``, ``dw_max = 0.2``:
+   ``dv_max = 50 mm/s``, ``di_max = 0.2 i_eq``, ``xi_max = 0.5 mm * 25 ms``, ``dw_max = 0.2``:
    a gap error of half a millimetre costs as much as a fifth of the duty range.
    ``K`` from ``scipy.linalg.solve_discrete_are``.
 5. **Control law** ``w = clip(w_eq(r) - K s, 0, 1)`` with the equilibrium duty as feed-forward;
@@ -69,14 +69,14 @@ class LQRWeights:
     Attributes:
         gap: gap error [m] (0.5 mm).
         velocity: ball velocity [m/s] (50 mm/s).
-        current_fraction: current deviation as a fraction of the equilibrium current (0.5).
+        current_fraction: current deviation as a fraction of the equilibrium current (0.2).
         integral: integral of the gap error [m s] (0.5 mm over 25 ms).
         duty: duty deviation (0.2).
     """
 
     gap: float = 0.5e-3
     velocity: float = 0.05
-    current_fraction: float = 0.5
+    current_fraction: float = 0.2
     integral: float = 0.5e-3 * 0.025
     duty: float = 0.2
 
@@ -213,6 +213,29 @@ def design(
     )
 
 
+_DESIGN_CACHE: dict[tuple, LQRDesign] = {}
+
+
+def _cached_design(params: physics.PlantParams, gap: float, dt: float, **kw: Any) -> LQRDesign:
+    """:func:`design`, memoised on the (scalar) parameter values and the design arguments."""
+    key = (
+        params.name,
+        type(params.magnetics).__name__,
+        tuple(sorted((k, float(v)) for k, v in params.as_dict().items())),
+        float(gap),
+        float(dt),
+        kw.get("weights"),
+        kw.get("noise"),
+        int(kw.get("delay_steps", 0)),
+    )
+    d = _DESIGN_CACHE.get(key)
+    if d is None:
+        if len(_DESIGN_CACHE) > 4096:
+            _DESIGN_CACHE.clear()
+        d = _DESIGN_CACHE[key] = design(params, gap, dt, **kw)
+    return d
+
+
 def reachable_gaps(params: physics.PlantParams, num: int = 81, max_duty: float = 0.95) -> np.ndarray:
     """A grid of gaps over ``[0.1, 0.95] z_max`` whose equilibrium needs at most ``max_duty``."""
     zmax = float(params.z_max)
@@ -237,6 +260,29 @@ def _delay_from_config(config: Any) -> int:
     if isinstance(drive, dict):
         return int(drive.get("delay_steps", 0) or 0)
     return int(getattr(drive, "delay_steps", 0) or 0)
+
+
+def _noise_from_env(env: Any, config: Any) -> ObserverNoise:
+    """Observer noise from the env's nominal sensor settings (defaults where not exposed):
+    gap noise = voltage noise / |slope of the curve at the nominal gap|, floored at the
+    ADC's resolution so that an ideal sensor still gives a well-posed filter."""
+    base = ObserverNoise()
+    sensor = getattr(env, "sensor", None)
+    scfg = getattr(config, "sensor", None)
+    gap_std, cur_std = base.gap, base.current
+    try:
+        z = float(env.params.z_nominal)
+        slope = abs(float(sensor.slope(z)))
+        noise_v = float(getattr(sensor, "noise_v", getattr(scfg, "noise_v", 0.039)))
+        quantum = float(getattr(sensor, "quantum", 0.0) or 0.0)
+        gap_std = max(noise_v, quantum, 1e-3) / slope
+    except (AttributeError, TypeError, ValueError):
+        pass
+    if scfg is not None and getattr(scfg, "current_noise", None) is not None:
+        cur_std = float(scfg.current_noise)
+        if getattr(scfg, "ideal", False):
+            cur_std = 0.0
+    return dataclasses.replace(base, gap=max(gap_std, 1e-6), current=max(cur_std, 1e-4))
 
 
 class LQRController:
@@ -280,17 +326,20 @@ class LQRController:
         self.weights = weights or LQRWeights()
         self.noise = noise or ObserverNoise()
         self.delay = int(delay_steps)
-        kw = dict(weights=self.weights, noise=self.noise, delay_steps=self.delay)
+        self._design_kw = dict(weights=self.weights, noise=self.noise, delay_steps=self.delay)
         if self.scheduled:
             self.grid = reachable_gaps(params, grid)
         else:
             self.grid = np.array([float(params.z_nominal)])
-        designs = [design(params, float(z), self.dt, **kw) for z in self.grid]
-        self._K = np.stack([dz.K[0] for dz in designs])  # (G, 4 + d)
-        self._Ao = np.stack([dz.Ao for dz in designs])  # (G, 4, 4)
-        self._Bo = np.stack([dz.Bo[:, 0] for dz in designs])  # (G, 4)
-        self._M = np.stack([dz.M for dz in designs])  # (G, 4, 2)
-        self.designs = designs
+        # Designs are made lazily, for the grid points the references actually visit.
+        g, m = len(self.grid), 4 + self.delay
+        self._have = np.zeros(g, dtype=bool)
+        self._K = np.zeros((g, m))
+        self._Ao = np.zeros((g, 4, 4))
+        self._Bo = np.zeros((g, 4))
+        self._M = np.zeros((g, 4, 2))
+        self.designs: dict[int, LQRDesign] = {}
+        self._ensure(np.arange(1) if not self.scheduled else np.array([], dtype=int))
         self.ref_bandwidth = ref_bandwidth
         if ref_bandwidth:
             wn = float(ref_bandwidth)
@@ -299,12 +348,29 @@ class LQRController:
             )
         self._n = None  # number of members, set on the first call
 
+    def _ensure(self, idx: np.ndarray) -> None:
+        """Design the grid points in ``idx`` that are not designed yet."""
+        for k in np.unique(idx[~self._have[idx]]) if idx.size else ():
+            d = _cached_design(self.params, float(self.grid[k]), self.dt, **self._design_kw)
+            self._K[k], self._Ao[k], self._Bo[k], self._M[k] = d.K[0], d.Ao, d.Bo[:, 0], d.M
+            self._have[k] = True
+            self.designs[int(k)] = d
+
+    def design_at(self, gap: float) -> LQRDesign:
+        """The design used for a reference ``gap`` (nearest grid point when scheduled)."""
+        k = int(np.abs(self.grid - gap).argmin()) if self.scheduled else 0
+        self._ensure(np.array([k]))
+        return self.designs[k]
+
     @classmethod
     def from_env(cls, env: Any, *, scheduled: bool = False, **kwargs: Any) -> LQRController:
         """Build from an env (single or batched) through its public API only."""
         base = getattr(env, "unwrapped", env)
+        config = getattr(base, "config", None)
         if "delay_steps" not in kwargs:
-            kwargs["delay_steps"] = _delay_from_config(getattr(base, "config", None))
+            kwargs["delay_steps"] = _delay_from_config(config)
+        if "noise" not in kwargs:
+            kwargs["noise"] = _noise_from_env(base, config)
         return cls(base.params, base.dt, base.sensor, base.decode_obs, scheduled=scheduled, **kwargs)
 
     # ----------------------------------------------------------------- state
@@ -367,6 +433,8 @@ class LQRController:
         x_eq, w_eq, idx = self._operating_point(rf)
         x_eq = x_eq.copy()
         x_eq[:, 1] = rdf
+        if self.scheduled:
+            self._ensure(idx)
         K, Ao, Bo, M = self._K[idx], self._Ao[idx], self._Bo[idx], self._M[idx]
 
         # Observer: predict from the previous estimate, then correct with (z, i).
@@ -412,6 +480,3 @@ def make_lqr(env: Any, *, scheduled: bool = False, **kwargs: Any) -> LQRControll
     """``lqr`` (``scheduled=False``) or ``lqr-scheduled`` for ``env`` (single or batched)."""
     return LQRController.from_env(env, scheduled=scheduled, **kwargs)
 
-
-def _replace(w: Any, **changes: Any) -> Any:  # small helper for tuning scripts
-    return dataclasses.replace(w, **changes)

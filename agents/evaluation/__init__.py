@@ -1,0 +1,34 @@
+"""Evaluation: the seeded scenario suite, trajectory metrics, the batched-env harness, policies.
+
+>>> from agents.evaluation import default_suite, run_suite
+>>> results = run_suite("lqr", default_suite("mls"))          # {scenario: ScenarioResult}
+>>> results["hold"].summary["success_rate"]
+"""
+
+from .harness import PolicyError, ScenarioResult, make_env, run_scenario, run_suite
+from .metrics import METRIC_NAMES, Trajectories, episode_metrics, summarize
+from .policies import BUILTINS, ConstantPolicy, PolicyEntry, RandomPolicy, resolve, sb3_entry
+from .scenarios import SCENARIO_NAMES, Scenario, default_suite, operating_gaps, select
+
+__all__ = [
+    "BUILTINS",
+    "METRIC_NAMES",
+    "SCENARIO_NAMES",
+    "ConstantPolicy",
+    "PolicyEntry",
+    "PolicyError",
+    "RandomPolicy",
+    "Scenario",
+    "ScenarioResult",
+    "Trajectories",
+    "default_suite",
+    "episode_metrics",
+    "make_env",
+    "operating_gaps",
+    "resolve",
+    "run_scenario",
+    "run_suite",
+    "sb3_entry",
+    "select",
+    "summarize",
+]

@@ -1,0 +1,204 @@
+"""Run any policy through the batched env on a scenario and compute its metrics.
+
+One scenario = one ``MagLevVectorEnv(num_envs=episodes, **scenario.env_kwargs)``, reset once
+with the scenario's seed and options, stepped until every member has finished its first
+episode (the env autoresets in the same step, SAME_STEP mode: data after a member's first
+``terminated | truncated`` is ignored, and the values of the step that ended it come from
+``info["final_info"]``). The metrics use the true gap, reference, duty and current of the step
+infos, never the observation (:mod:`.metrics`).
+
+A policy is a callable ``obs (N, obs_dim) -> action (N, 1)`` with an optional
+``reset(mask)``; :mod:`.policies` turns names, model files and callables into one.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .metrics import Trajectories, episode_metrics, summarize
+from .scenarios import Scenario
+
+__all__ = ["ScenarioResult", "run_scenario", "run_suite", "make_env", "PolicyError"]
+
+
+class PolicyError(RuntimeError):
+    """A policy misbehaved (wrong action shape, non-finite action, exception inside)."""
+
+
+@dataclass
+class ScenarioResult:
+    """Per-episode metrics, the scenario summary and the recorded trajectories."""
+
+    scenario: str
+    summary: dict[str, float]
+    per_episode: dict[str, np.ndarray]
+    trajectories: Trajectories = field(repr=False)
+    seconds: float = 0.0
+
+
+def make_env(scenario: Scenario, preset: str | None = None, env_overrides: dict | None = None) -> Any:
+    """The scenario's batched env. ``env_overrides`` are extra keyword arguments under the
+    scenario's own (the scenario wins on a clash); ``preset`` overrides the scenario's."""
+    from maglev_gym.envs import MagLevVectorEnv
+
+    kw = {**(env_overrides or {}), **scenario.env_kwargs}
+    if preset is not None:
+        kw["preset"] = preset
+    return MagLevVectorEnv(num_envs=scenario.episodes, **kw)
+
+
+def _member_values(info: dict, key: str, done: np.ndarray, n: int) -> np.ndarray:
+    """``info[key]`` with the members that finished this step taken from ``final_info``."""
+    val = np.broadcast_to(np.asarray(info[key], dtype=float), (n,)).copy()
+    if done.any():
+        fin = info.get("final_info")
+        if fin and key in fin:
+            fval = np.broadcast_to(np.asarray(fin[key], dtype=float), (n,))
+            val[done] = fval[done]
+    return val
+
+
+def _params_values(reset_info: dict, env: Any, key: str, n: int) -> np.ndarray:
+    params = reset_info.get("params") if isinstance(reset_info, dict) else None
+    if isinstance(params, dict) and key in params:
+        return np.broadcast_to(np.asarray(params[key], dtype=float), (n,)).copy()
+    return np.full(n, float(getattr(env.params, key)))
+
+
+def run_scenario(
+    policy_or_factory: Any,
+    scenario: Scenario,
+    *,
+    preset: str | None = None,
+    factory: bool | None = None,
+    env_overrides: dict | None = None,
+) -> ScenarioResult:
+    """Evaluate one policy on one scenario.
+
+    Args:
+        policy_or_factory: a policy callable, or (``factory=True``, or an object with
+            ``build(env)``) a function ``env -> policy`` that builds a fresh policy for the
+            scenario's env (LQR designs from the env's params, ``dt`` and sensor).
+        scenario: the scenario.
+        preset: override the scenario's preset.
+        env_overrides: extra env keyword arguments (e.g. a trained model's ``obs_mode``);
+            the scenario's own arguments take precedence.
+    """
+    t0 = time.perf_counter()
+    if isinstance(policy_or_factory, (str, Path)):
+        from .policies import resolve
+
+        policy_or_factory = resolve(policy_or_factory)
+    env = make_env(scenario, preset, env_overrides)
+    try:
+        n = scenario.episodes
+        obs, reset_info = env.reset(seed=scenario.seed, options=scenario.reset_options(env.params) or None)
+        if hasattr(policy_or_factory, "build"):
+            policy = policy_or_factory.build(env, scenario)
+        elif factory:
+            policy = policy_or_factory(env)
+        else:
+            policy = policy_or_factory
+        reset = getattr(policy, "reset", None)
+        if callable(reset):
+            reset(np.ones(n, dtype=bool))
+        T = int(env.config.episode_steps)
+        rec = {k: np.zeros((n, T)) for k in ("gap", "reference", "duty", "current")}
+        lengths = np.zeros(n, dtype=int)
+        term_first = np.zeros(n, dtype=bool)
+        finished = np.zeros(n, dtype=bool)
+        initial_gap = _initial_gap(scenario, reset_info, env, obs, n)
+        for k in range(T + 1):
+            action = _call(policy, obs, n)
+            obs, _, term, trunc, info = env.step(action)
+            term = np.asarray(term, dtype=bool)
+            done = term | np.asarray(trunc, dtype=bool)
+            active = ~finished
+            if k < T:
+                for key in rec:
+                    rec[key][active, k] = _member_values(info, key, done, n)[active]
+                lengths[active] += 1
+            term_first |= active & term
+            finished |= done
+            if done.any() and callable(reset):
+                reset(done)
+            if finished.all():
+                break
+        tr = Trajectories(
+            dt=float(env.dt),
+            gap=rec["gap"],
+            reference=rec["reference"],
+            duty=rec["duty"],
+            current=rec["current"],
+            lengths=lengths,
+            terminated=term_first | ~finished,
+            initial_gap=initial_gap,
+            resistance=_params_values(reset_info, env, "R", n),
+        )
+        per = episode_metrics(tr, success_band=scenario.success_band, abs_band=scenario.abs_band)
+        summary = summarize(per)
+    finally:
+        env.close()
+    return ScenarioResult(scenario.name, summary, per, tr, time.perf_counter() - t0)
+
+
+def _initial_gap(scenario: Scenario, reset_info: dict, env: Any, obs: Any, n: int) -> np.ndarray:
+    if scenario.initial_gaps is not None:
+        return np.asarray(scenario.initial_gaps, dtype=float)
+    state = reset_info.get("state") if isinstance(reset_info, dict) else None
+    if state is not None:
+        return np.broadcast_to(np.asarray(state[0], dtype=float), (n,)).copy()
+    dec = env.decode_obs(obs)
+    if "gap" in dec:
+        return np.asarray(dec["gap"], dtype=float)
+    return np.asarray(env.sensor.invert(dec["sensor_voltage"]), dtype=float)
+
+
+def _call(policy: Callable, obs: np.ndarray, n: int) -> np.ndarray:
+    try:
+        a = policy(obs)
+    except Exception as exc:  # surface as a policy error naming the policy
+        raise PolicyError(f"policy {_name(policy)} raised {type(exc).__name__}: {exc}") from exc
+    a = np.asarray(a, dtype=np.float32)
+    if a.shape == (n,):
+        a = a[:, None]
+    if a.shape != (n, 1):
+        raise PolicyError(f"policy {_name(policy)} returned actions of shape {a.shape}, expected ({n}, 1)")
+    if not np.all(np.isfinite(a)):
+        raise PolicyError(f"policy {_name(policy)} returned non-finite actions")
+    return a
+
+
+def _name(policy: Any) -> str:
+    return getattr(policy, "name", None) or type(policy).__name__
+
+
+def run_suite(
+    policy_or_factory: Any,
+    scenarios: list[Scenario],
+    *,
+    preset: str | None = None,
+    factory: bool | None = None,
+    progress: bool = False,
+    env_overrides: dict | None = None,
+) -> dict[str, ScenarioResult]:
+    """:func:`run_scenario` on every scenario, in order; ``{name: result}``."""
+    it = scenarios
+    if progress:
+        from tqdm.auto import tqdm
+
+        it = tqdm(scenarios, desc="scenarios", leave=False)
+    if isinstance(policy_or_factory, (str, Path)):
+        from .policies import resolve
+
+        policy_or_factory = resolve(policy_or_factory)
+    return {
+        s.name: run_scenario(policy_or_factory, s, preset=preset, factory=factory, env_overrides=env_overrides)
+        for s in it
+    }

@@ -1,0 +1,179 @@
+"""Built-in policies and the registry that turns an entry (name, model file, callable) into one.
+
+An *entry* is what the leaderboard ranks; :func:`resolve` accepts
+
+* a built-in name: ``lqr``, ``lqr-scheduled`` (:mod:`agents.lqr`), ``constant`` (the nominal
+  equilibrium duty at the preset's nominal gap, open loop), ``random`` (uniform duty,
+  seeded by the scenario);
+* a path to an SB3 model file (``.zip``), loaded with ``agents.sb3.load_policy`` together with
+  its VecNormalize statistics (found next to the model);
+* a callable ``obs (N, obs_dim) -> action (N, 1)`` (optionally with ``reset(mask)``);
+* a :class:`PolicyEntry` (passed through).
+
+``PolicyEntry.build(env, scenario)`` returns a fresh policy for the scenario's env (the LQR
+entries are designed from the env's ``params``, ``dt``, ``sensor`` and ``config``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from maglev_gym import physics
+
+__all__ = [
+    "BUILTINS",
+    "PolicyEntry",
+    "ConstantPolicy",
+    "RandomPolicy",
+    "resolve",
+    "sb3_entry",
+]
+
+
+class ConstantPolicy:
+    """Open loop: always the duty that holds the nominal plant at ``gap`` (default: nominal)."""
+
+    name = "constant"
+
+    def __init__(self, params: physics.PlantParams, gap: float | None = None) -> None:
+        self.duty = float(physics.equilibrium(params, gap=params.z_nominal if gap is None else gap).duty)
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        obs = np.asarray(obs)
+        n = 1 if obs.ndim == 1 else obs.shape[0]
+        out = np.full((n, 1), self.duty, dtype=np.float32)
+        return out[0] if obs.ndim == 1 else out
+
+    def reset(self, mask: Any = None) -> None:
+        return None
+
+
+class RandomPolicy:
+    """Uniform random duty in ``[0, 1]`` from its own seeded generator."""
+
+    name = "random"
+
+    def __init__(self, seed: int | None = 0) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        obs = np.asarray(obs)
+        n = 1 if obs.ndim == 1 else obs.shape[0]
+        out = self.rng.uniform(0.0, 1.0, size=(n, 1)).astype(np.float32)
+        return out[0] if obs.ndim == 1 else out
+
+    def reset(self, mask: Any = None) -> None:
+        return None
+
+
+@dataclass
+class PolicyEntry:
+    """A named leaderboard entry: ``build(env, scenario) -> policy``.
+
+    Attributes:
+        name: shown on the leaderboard.
+        kind: ``"builtin"``, ``"sb3"`` or ``"callable"``.
+        source: where it comes from (a model path, ``"agents.lqr"``...).
+        factory: ``(env, scenario) -> policy``.
+    """
+
+    name: str
+    kind: str
+    source: str
+    factory: Callable[[Any, Any], Any] = field(repr=False)
+
+    def build(self, env: Any, scenario: Any = None) -> Any:
+        return self.factory(env, scenario)
+
+
+def _lqr(scheduled: bool) -> Callable[[Any, Any], Any]:
+    def build(env: Any, scenario: Any) -> Any:
+        from agents.lqr import LQRController
+
+        c = LQRController.from_env(env, scheduled=scheduled)
+        c.name = "lqr-scheduled" if scheduled else "lqr"
+        return c
+
+    return build
+
+
+def _constant(env: Any, scenario: Any) -> ConstantPolicy:
+    return ConstantPolicy(env.params)
+
+
+def _random(env: Any, scenario: Any) -> RandomPolicy:
+    return RandomPolicy(None if scenario is None else int(scenario.seed))
+
+
+BUILTINS: dict[str, PolicyEntry] = {
+    "lqr": PolicyEntry("lqr", "builtin", "agents.lqr (nominal-gap design)", _lqr(False)),
+    "lqr-scheduled": PolicyEntry("lqr-scheduled", "builtin", "agents.lqr (gain-scheduled)", _lqr(True)),
+    "constant": PolicyEntry("constant", "builtin", "nominal equilibrium duty, open loop", _constant),
+    "random": PolicyEntry("random", "builtin", "uniform duty", _random),
+}
+
+
+def sb3_entry(
+    model_path: str | Path,
+    name: str | None = None,
+    vecnormalize_path: str | Path | None = None,
+) -> PolicyEntry:
+    """An SB3 model file as an entry. The model is loaded (once) on the first ``build`` and
+    checked against each env's observation shape; errors are ``ValueError`` naming the file."""
+    path = Path(model_path)
+    cache: dict[str, Any] = {}
+
+    def build(env: Any, scenario: Any) -> Any:
+        if "policy" not in cache:
+            if not path.is_file() and not path.with_suffix(".zip").is_file():
+                raise ValueError(f"model file not found: {path}")
+            from agents.sb3 import load_policy  # lazy: torch and SB3 only for model entries
+
+            cache["policy"] = load_policy(path, vecnormalize_path)
+        pol = cache["policy"]
+        _check_obs_shape(pol, env, path)
+        return pol
+
+    return PolicyEntry(name or str(path), "sb3", str(path), build)
+
+
+def _check_obs_shape(policy: Any, env: Any, path: Path) -> None:
+    check = getattr(policy, "check", None)
+    if callable(check):
+        check(env)
+        return
+    space = getattr(policy, "observation_space", None)
+    env_space = getattr(env, "single_observation_space", None)
+    if space is not None and env_space is not None and tuple(space.shape) != tuple(env_space.shape):
+        raise ValueError(
+            f"model {path} observes shape {tuple(space.shape)}, the env gives {tuple(env_space.shape)}"
+        )
+
+
+def resolve(entry: Any, name: str | None = None) -> PolicyEntry:
+    """A :class:`PolicyEntry` from a built-in name, a model path, a callable or an entry.
+
+    Raises:
+        ValueError: an unknown name (listing the built-ins) or a missing model file.
+    """
+    if isinstance(entry, PolicyEntry):
+        return entry
+    if isinstance(entry, (str, Path)):
+        s = str(entry)
+        if s in BUILTINS:
+            return BUILTINS[s]
+        p = Path(s)
+        if p.suffix == ".zip" or p.is_file() or p.with_suffix(".zip").is_file():
+            if not p.is_file() and not p.with_suffix(".zip").is_file():
+                raise ValueError(f"model file not found: {p}")
+            return sb3_entry(p, name)
+        raise ValueError(f"unknown policy {s!r}: not a built-in ({sorted(BUILTINS)}) nor a model file")
+    if callable(entry):
+        label = name or getattr(entry, "name", None) or getattr(entry, "__name__", type(entry).__name__)
+        return PolicyEntry(str(label), "callable", repr(entry), lambda env, scenario: entry)
+    raise ValueError(f"cannot make a policy from {entry!r}")
