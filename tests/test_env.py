@@ -260,3 +260,22 @@ def test_disturbances_and_reference_steps() -> None:
     refs = {round(env.step(np.array([0.35], dtype=np.float32))[4]["reference"], 9) for _ in range(12)}
     assert len(refs) >= 2
     assert maglev_gym.envs.MagLevEnv is MagLevEnv
+
+
+def test_rendering_rgb_array_and_human(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    env = MagLevEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (500, 400, 3) and frame.dtype == np.uint8 and frame.std() > 0
+    env.step(np.array([1.0], dtype=np.float32))
+    assert not np.array_equal(env.render(), frame)  # the duty bar moved
+    env.close()
+    assert MagLevEnv.metadata["render_fps"] == 50
+    human = gym.make("MagLev-v0", render_mode="human")
+    human.reset(seed=0)
+    human.step(np.array([0.3], dtype=np.float32))
+    human.close()
+    venv = MagLevVectorEnv(2, render_mode="rgb_array")
+    venv.reset(seed=0)
+    assert venv.render().shape == (500, 400, 3)
