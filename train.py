@@ -54,6 +54,9 @@ class StoreDict(argparse.Action):
             try:
                 value = ast.literal_eval(raw)
             except (ValueError, SyntaxError):
+                if raw.startswith("dict(") and raw.endswith(")"):
+                    out[key] = raw  # zoo-style kwargs string, e.g. policy_kwargs:"dict(net_arch=[64])"
+                    continue
                 if any(c in raw for c in "[]{}()'\",") or raw == "":
                     parser.error(
                         f"argument {option_string}: malformed value for {key!r}: {raw!r} (a Python "
@@ -108,7 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--final-eval", action=argparse.BooleanOptionalAction, default=True,
                    help="after training, evaluate with the harness and compare with lqr")
     p.add_argument("--final-eval-episodes", type=int, default=None,
-                   help="episodes of the final evaluation (default: the harness's)")
+                   help="episodes per scenario of the final evaluation (default: the harness's)")
+    p.add_argument("--eval-scenarios", type=str, default="all",
+                   help="harness scenarios of the final evaluation (comma-separated, or all)")
     p.add_argument("--log-interval", type=int, default=-1, help="SB3 log interval (-1: default)")
     p.add_argument("-v", "--verbose", type=int, default=1, help="0: quiet, 1: training logs")
     return p
@@ -278,24 +283,85 @@ def _to_yaml(obj: Any) -> Any:
 # --------------------------------------------------------------------------------------
 
 
-def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, seed: int,
-                     n_episodes: int | None, verbose: int = 1) -> dict | None:
-    """Evaluate the run's final model with the harness next to ``lqr``, print the comparison,
-    write ``evaluation.json``. Returns the figures (None when the harness is unavailable)."""
-    from agents.sb3 import load_policy
+def compare_with_lqr(model_path: str | Path, env_kwargs: dict | None = None,
+                     scenarios: str | list[str] = "all", episodes: int | None = None,
+                     name: str | None = None, baselines: tuple[str, ...] = ("lqr",)) -> dict:
+    """Run the harness's suite (``scenarios``) on a saved model and on ``baselines``.
 
-    model_path = run_dir / f"{env_id}.zip"
-    try:
-        from agents.evaluation import compare_with_baselines  # the harness's public API
-    except ImportError:
-        compare_with_baselines = None
-    policy = load_policy(model_path)
-    if compare_with_baselines is None:
-        print("[train.py] agents.evaluation has no compare_with_baselines yet: final evaluation skipped")
+    Returns ``{"model": ..., "name": ..., "scenarios": {scenario: {policy: summary}}}``; the
+    scenarios keep their own env settings, with ``env_kwargs`` (e.g. ``obs_mode``) on top.
+    """
+    import dataclasses
+
+    from agents.evaluation import default_suite, run_scenario, select
+    from agents.evaluation.policies import sb3_entry
+
+    env_kwargs = dict(env_kwargs or {})
+    preset = env_kwargs.pop("preset", "mls")
+    suite = select(default_suite(preset, episodes=episodes), scenarios)
+    name = name or str(model_path)
+    entries = [(name, sb3_entry(model_path, name=name))] + [(b, b) for b in baselines]
+    table: dict[str, dict[str, dict]] = {}
+    for sc in suite:
+        if env_kwargs:
+            sc = dataclasses.replace(sc, env_kwargs={**sc.env_kwargs, **env_kwargs})
+        table[sc.name] = {label: run_scenario(entry, sc).summary for label, entry in entries}
+    return {"model": str(model_path), "name": name, "preset": preset, "scenarios": table}
+
+
+def format_comparison(result: dict) -> str:
+    """A text table of :func:`compare_with_lqr`'s result and the verdict on ``randomized``."""
+    cols = [("success_rate", "success", "{:.0%}"), ("rms_mm", "RMS mm", "{:.3f}"),
+            ("rms_steady_mm", "steady mm", "{:.3f}"), ("settling_time_s", "settle s", "{:.2f}"),
+            ("chatter", "chatter", "{:.3f}")]
+    width = max([len("policy")] + [len(p) for sc in result["scenarios"].values() for p in sc])
+    lines = [f"{'scenario':<12} {'policy':<{width}} " + " ".join(f"{h:>9}" for _, h, _ in cols)]
+    for sc_name, rows in result["scenarios"].items():
+        for pol, summ in rows.items():
+            vals = []
+            for key, _, fmt in cols:
+                v = summ.get(key, float("nan"))
+                vals.append(f"{fmt.format(v):>9}" if np.isfinite(v) else f"{'-':>9}")
+            lines.append(f"{sc_name:<12} {pol:<{width}} " + " ".join(vals))
+    verdict = beats_lqr(result)
+    if verdict is not None:
+        lines.append(verdict["text"])
+    return "\n".join(lines)
+
+
+def beats_lqr(result: dict, scenario: str = "randomized") -> dict | None:
+    """Success rate >= lqr's and a lower RMS gap error on ``scenario`` (None if not run)."""
+    rows = result["scenarios"].get(scenario)
+    if not rows or "lqr" not in rows:
         return None
-    result = compare_with_baselines(policy, env_id=env_id, env_kwargs=env_kwargs, seed=seed,
-                                    n_episodes=n_episodes, verbose=verbose)
+    me, lqr = rows[result["name"]], rows["lqr"]
+    ok = me["success_rate"] >= lqr["success_rate"] and me["rms_mm"] < lqr["rms_mm"]
+    text = (f"{'BEATS' if ok else 'does not beat'} lqr on {scenario}: success "
+            f"{me['success_rate']:.0%} vs {lqr['success_rate']:.0%}, RMS gap error "
+            f"{me['rms_mm']:.3f} vs {lqr['rms_mm']:.3f} mm")
+    return {"beats_lqr": bool(ok), "scenario": scenario, "text": text}
+
+
+def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: str = "all",
+                     episodes: int | None = None, verbose: int = 1) -> dict | None:
+    """Evaluate the run's final model with the harness next to ``lqr``, print the comparison,
+    write ``evaluation.json`` in the run folder."""
+    if not env_id.startswith("MagLev"):
+        if verbose:
+            print(f"[train.py] {env_id} is not a MagLev env: no harness evaluation")
+        return None
+    model_path = run_dir / f"{env_id}.zip"
+    name = f"{run_dir.parent.name}/{run_dir.name}"
+    t0 = time.perf_counter()
+    result = compare_with_lqr(model_path, env_kwargs, scenarios, episodes, name=name)
+    verdict = beats_lqr(result)
+    result.update(verdict or {})
+    result["seconds"] = time.perf_counter() - t0
     (run_dir / "evaluation.json").write_text(json.dumps(_to_yaml(result), indent=2))
+    if verbose:
+        print(f"\n[train.py] harness evaluation of {name} ({result['seconds']:.0f} s), "
+              f"written to {run_dir / 'evaluation.json'}:")
+        print(format_comparison(result))
     return result
 
 
@@ -474,7 +540,8 @@ def main(argv: list[str] | None = None) -> int:
     if interrupted:
         return 130
     if args.final_eval:
-        final_evaluation(run_dir, env_id, eval_env_kwargs, seed, args.final_eval_episodes, args.verbose)
+        final_evaluation(run_dir, env_id, eval_env_kwargs, args.eval_scenarios,
+                         args.final_eval_episodes, args.verbose)
     return 0
 
 

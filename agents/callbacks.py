@@ -225,7 +225,7 @@ class MagLevEvalCallback(EvalCallback):
                 self.logger.record("eval/ep_length", self.last_metrics["ep_length"])
                 self.logger.dump(self.num_timesteps)
                 if self.log_path is not None:
-                    path = Path(self.log_path).with_name("evaluations.csv") if str(self.log_path).endswith(".npz") else Path(self.log_path) / "evaluations.csv"
+                    path = Path(self.log_path).parent / "evaluations.csv"  # SB3: <log_path>/evaluations
                     new = not path.exists()
                     with open(path, "a", newline="") as f:
                         w = csv.DictWriter(f, fieldnames=list(self.last_metrics))

@@ -1,0 +1,217 @@
+"""train.py and agents.sb3 loading: smoke runs of every algorithm, run folder, save/load/predict,
+VecNormalize statistics, resuming, Ctrl-C, bad arguments, find_runs."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import train
+from agents.sb3 import find_runs, load_policy, make_vec_env_for_sb3
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV_KW = ["--env-kwargs", "episode_seconds:0.1"]  # 50-step episodes: several end in a smoke run
+COMMON = ["--seed", "0", "--n-envs", "2", "--eval-freq", "200", "--eval-episodes", "2",
+          "--n-eval-envs", "2", "--save-freq", "200", "--no-progress", "-v", "0", "--no-final-eval"]
+FAST = {
+    "sac": ["learning_starts:100", "batch_size:32", "buffer_size:2000", "gradient_steps:1"],
+    "tqc": ["learning_starts:100", "batch_size:32", "buffer_size:2000", "gradient_steps:1",
+            "policy_kwargs:dict(net_arch=[16], n_critics=2, n_quantiles=5)"],
+    "td3": ["learning_starts:100", "batch_size:32", "buffer_size:2000", "gradient_steps:1"],
+    "ddpg": ["learning_starts:100", "batch_size:32", "buffer_size:2000", "gradient_steps:1"],
+    "ppo": ["n_steps:64", "batch_size:64", "n_epochs:2"],
+    "a2c": ["n_steps:8"],
+}
+
+
+def _run(tmp_path, algo, *extra, steps=300, params=None):
+    params = FAST[algo] if params is None else params
+    if not any(p.startswith("policy_kwargs") for p in params):
+        params = [*params, "policy_kwargs:dict(net_arch=[16])"]
+    argv = ["--algo", algo, "-n", str(steps), "-f", str(tmp_path / "logs"), *COMMON, *ENV_KW,
+            "-params", *params, *extra]
+    assert train.main(argv) == 0
+    runs = sorted((tmp_path / "logs" / algo).glob("MagLev-v0_*"), key=lambda p: int(p.name.split("_")[-1]))
+    return runs[-1]
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3", "ddpg", "tqc", "ppo", "a2c"])
+def test_smoke_every_algorithm(tmp_path, algo):
+    run = _run(tmp_path, algo)
+    assert run.name == "MagLev-v0_1"
+    for name in ("MagLev-v0.zip", "vecnormalize.pkl", "config.yml", "args.yml", "best_model.zip",
+                 "best_vecnormalize.pkl", "progress.csv", "evaluations.csv", "training.json"):
+        assert (run / name).is_file(), name
+    assert list((run / "checkpoints").glob("rl_model_*_steps.zip"))
+    args = yaml.safe_load((run / "args.yml").read_text())
+    assert args["algo"] == algo and args["seed"] == 0 and args["n_envs"] == 2
+    config = yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]
+    assert config["n_timesteps"] == 300
+    header = (run / "evaluations.csv").read_text().splitlines()[0]
+    assert "rms_gap_error_mm" in header and "success_rate" in header
+    policy = load_policy(run / "MagLev-v0.zip")
+    env = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=1)
+    act = policy(env.reset())
+    assert act.shape == (3, 1) and np.all(np.isfinite(act))
+    assert policy.algo == algo
+
+
+def test_tensorboard_scalars_and_run_numbering(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    first = _run(tmp_path, "sac")
+    second = _run(tmp_path, "sac")
+    assert (first.name, second.name) == ("MagLev-v0_1", "MagLev-v0_2")
+    tb = tmp_path / "logs" / "tensorboard" / "sac" / "MagLev-v0_1"
+    acc = EventAccumulator(str(tb))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    for tag in ("maglev/rms_gap_error_mm", "maglev/success_rate", "maglev/ep_length",
+                "maglev/mean_duty", "eval/rms_gap_error_mm", "eval/success_rate"):
+        assert tag in tags, tag
+    lengths = [e.value for e in acc.Scalars("maglev/ep_length")]
+    assert lengths and max(lengths) <= 50
+
+
+def test_save_load_predict_same_actions(tmp_path):
+    """A model and its VecNormalize saved, then load_policy: the same deterministic actions as
+    the live model on normalised observations; statistics restored exactly."""
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    env = VecNormalize(make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=0), norm_reward=False)
+    model = SAC("MlpPolicy", env, learning_starts=50, batch_size=32, buffer_size=1000,
+                policy_kwargs={"net_arch": [16]}, seed=0, device="cpu")
+    model.learn(200)
+    model.save(tmp_path / "m.zip")
+    env.save(str(tmp_path / "vecnormalize.pkl"))
+
+    raw = make_vec_env_for_sb3("MagLev-v0", n_envs=5, seed=3).reset()
+    expected, _ = model.predict(env.normalize_obs(raw), deterministic=True)
+    policy = load_policy(tmp_path / "m.zip")
+    np.testing.assert_allclose(policy(raw), expected, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(policy(raw[0]), expected[:1], rtol=1e-5, atol=1e-6)
+    # statistics restored
+    np.testing.assert_array_equal(policy.obs_rms.mean, env.obs_rms.mean)
+    np.testing.assert_array_equal(policy.obs_rms.var, env.obs_rms.var)
+    assert policy.clip_obs == env.clip_obs
+    # SB3's own loading path agrees
+    loaded = SAC.load(tmp_path / "m.zip", device="cpu")
+    again, _ = loaded.predict(env.normalize_obs(raw), deterministic=True)
+    np.testing.assert_allclose(again, expected, rtol=1e-5, atol=1e-6)
+
+
+def test_load_policy_errors(tmp_path):
+    with pytest.raises(ValueError, match="not found"):
+        load_policy(tmp_path / "missing.zip")
+    (tmp_path / "bad.zip").write_text("not a zip")
+    with pytest.raises(ValueError, match="not a Stable-Baselines3 model"):
+        load_policy(tmp_path / "bad.zip")
+
+
+def test_resume_restores_normalisation_and_counts(tmp_path):
+    first = _run(tmp_path, "ppo", steps=256)
+    policy1 = load_policy(first / "MagLev-v0.zip")
+    second = _run(tmp_path, "ppo", "--trained-agent", str(first / "MagLev-v0.zip"), steps=256)
+    policy2 = load_policy(second / "MagLev-v0.zip")
+    assert policy2.model.num_timesteps == policy1.model.num_timesteps + 256
+    # the statistics continued from the first run's, not from scratch
+    from agents.sb3 import load_vecnormalize_stats
+
+    c1 = load_vecnormalize_stats(first / "vecnormalize.pkl").obs_rms.count
+    c2 = load_vecnormalize_stats(second / "vecnormalize.pkl").obs_rms.count
+    assert c2 > c1 + 200
+    # observation-shape checks against an env with another observation
+    other = make_vec_env_for_sb3("MagLev-v0", n_envs=2, env_kwargs={"obs_mode": "state"}).reset()
+    with pytest.raises(ValueError, match="shape"):
+        policy2(other)
+    from maglev_gym.envs import MagLevVectorEnv
+
+    with pytest.raises(ValueError, match="shape"):
+        policy2.check(MagLevVectorEnv(2, obs_mode="state"))
+    policy2.check(MagLevVectorEnv(2))
+
+    runs = find_runs(tmp_path / "logs")
+    assert [r.name for r in runs] == ["ppo/MagLev-v0_1", "ppo/MagLev-v0_2"]
+    r = runs[0]
+    assert r.algo == "ppo" and r.env_id == "MagLev-v0" and r.run_id == 1
+    assert Path(r.model_path) == first / "MagLev-v0.zip"
+    assert Path(r.vecnormalize_path) == first / "vecnormalize.pkl"
+    assert Path(r.best_model_path) == first / "best_model.zip"
+    assert r["algo"] == "ppo" and r.as_dict()["name"] == r.name
+    assert find_runs(tmp_path / "nowhere") == []
+
+
+def test_final_evaluation_compares_with_lqr(tmp_path, capsys):
+    run = _run(tmp_path, "ppo", "--final-eval", "--eval-scenarios", "randomized,hold",
+               "--final-eval-episodes", "3", "-v", "1", steps=128)
+    out = capsys.readouterr().out
+    result = json.loads((run / "evaluation.json").read_text())
+    assert set(result["scenarios"]) == {"randomized", "hold"}
+    rows = result["scenarios"]["randomized"]
+    assert set(rows) == {"ppo/MagLev-v0_1", "lqr"}
+    assert rows["lqr"]["episodes"] == 3
+    assert isinstance(result["beats_lqr"], bool)
+    assert "lqr on randomized" in out and "RMS mm" in out
+    assert find_runs(tmp_path / "logs")[0].evaluation_path == str(run / "evaluation.json")
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--algo", "dqn"], "invalid choice: 'dqn'"),
+        (["--algo", "sac", "--env-kwargs", "preset:'textbook"], "malformed value for 'preset'"),
+        (["--algo", "sac", "--env-kwargs", "preset"], "expected key:value pairs"),
+        (["--algo", "sac", "--env-kwargs", "no_such_option:1"], "no_such_option"),
+        (["--algo", "sac", "--env-kwargs", "preset:'nope'"], "nope"),
+        (["--algo", "sac", "-params", "learning_rat:0.1"], "did you mean 'learning_rate'"),
+        (["--algo", "sac", "-params", "policy_kwargs:dict(net_arch=[16]"], "policy_kwargs"),
+        (["--algo", "sac", "--env", "MagLev-v9"], "unknown env"),
+        (["--algo", "sac", "--hyperparams", "/no/such.yml"], "not found"),
+        (["--algo", "sac", "--trained-agent", "/no/such.zip"], "--trained-agent"),
+    ],
+)
+def test_bad_arguments_fail_before_training(tmp_path, capsys, argv, message):
+    with pytest.raises(SystemExit) as exc:
+        train.main([*argv, "-f", str(tmp_path / "logs"), "--no-progress"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err
+    if "dqn" in argv:
+        assert "sac" in err and "tqc" in err  # the valid algorithms are listed
+    assert not list((tmp_path / "logs").glob("*/*_*"))  # no run folder: nothing started
+
+
+def test_ctrl_c_saves_the_model(tmp_path):
+    logs = tmp_path / "logs"
+    cmd = [sys.executable, str(ROOT / "train.py"), "--algo", "ppo", "-n", "10000000", "-f", str(logs),
+           "--seed", "0", "--n-envs", "2", "--eval-freq", "0", "--save-freq", "0", "--no-progress",
+           "-v", "1", "-params", "n_steps:64", "batch_size:64", "n_epochs:1"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        deadline = time.time() + 60
+        for line in proc.stdout:
+            if "total_timesteps" in line or time.time() > deadline:
+                break
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, out
+    assert "interrupted: saving the model" in out
+    run = logs / "ppo" / "MagLev-v0_1"
+    assert (run / "MagLev-v0.zip").is_file() and (run / "vecnormalize.pkl").is_file()
+    info = json.loads((run / "training.json").read_text())
+    assert info["interrupted"] is True and 0 < info["steps"] < 10000000
+    load_policy(run / "MagLev-v0.zip")
