@@ -1,0 +1,73 @@
+"""Throughput of MagLev-v0 against Gymnasium's Pendulum-v1 and CartPole-v1, measured in one run.
+
+    python benchmarks/bench_env.py            # about a minute on 2 cores
+    python benchmarks/bench_env.py --quick    # fewer steps and repeats
+
+Single env: ``gymnasium.make`` (default wrappers), random actions from the action space,
+reset on episode end. Batched: ``gymnasium.make_vec`` with the native vector entry point, one
+fixed random action batch per run (drawing actions is not the env's cost), at 1, 16, 256 and
+4096 members. Figures are medians over repeats, in steps per second (member-steps for vectors).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import maglev_gym  # noqa: F401  (registers MagLev-v0)
+
+
+def single_rate(env_id: str, steps: int) -> float:
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    actions = [env.action_space.sample() for _ in range(1000)]
+    t0 = time.perf_counter()
+    for k in range(steps):
+        _, _, term, trunc, _ = env.step(actions[k % 1000])
+        if term or trunc:
+            env.reset()
+    return steps / (time.perf_counter() - t0)
+
+
+def vector_rate(env_id: str, n: int, steps: int) -> float:
+    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    if isinstance(env.single_action_space, gym.spaces.Discrete):
+        actions = rng.integers(0, 2, n)
+    else:
+        actions = rng.uniform(0.0, 1.0, (n, 1)).astype(np.float32)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.step(actions)
+    return n * steps / (time.perf_counter() - t0)
+
+
+def median(f, repeats: int) -> float:  # noqa: ANN001
+    return statistics.median(f() for _ in range(repeats))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    repeats = 3 if args.quick else 5
+    steps = 10_000 if args.quick else 30_000
+    print(f"{'what':42s} {'MagLev-v0':>12s} {'reference':>12s} {'ratio':>7s}")
+    m = median(lambda: single_rate("MagLev-v0", steps), repeats)
+    p = median(lambda: single_rate("Pendulum-v1", steps), repeats)
+    print(f"{'single env, gymnasium.make vs Pendulum-v1':42s} {m:12,.0f} {p:12,.0f} {m / p:7.2f}")
+    for n in (1, 16, 256, 4096):
+        vsteps = max(50, min(3000, 200_000 // n)) // (2 if args.quick else 1)
+        m = median(lambda n=n, s=vsteps: vector_rate("MagLev-v0", n, s), repeats)
+        c = median(lambda n=n, s=vsteps: vector_rate("CartPole-v1", n, s), repeats)
+        print(f"{f'vector env, num_envs={n} vs CartPole-v1':42s} {m:12,.0f} {c:12,.0f} {m / c:7.2f}")
+
+
+if __name__ == "__main__":
+    main()
