@@ -147,28 +147,25 @@ def sample_episodes(
     u = rng.uniform(-1.0, 1.0, size=(rows, n))
     obs_noise = rng.standard_normal((2, n))
     one = np.ones(n)
+    k = 3 + len(law_names)
+    nom = np.array([nominal.m, nominal.R, nominal.E] + [getattr(law, name) for name in law_names], dtype=float)
+    j = k
     if randomize:
-        plant = {
-            "m": nominal.m * (1.0 + cfg.mass * u[0]),
-            "R": nominal.R * (1.0 + cfg.resistance * u[1]),
-            "E": nominal.E * (1.0 + cfg.supply * u[2]),
-        }
-        for k, name in enumerate(law_names):
-            plant[name] = getattr(law, name) * (1.0 + cfg.inductance * u[3 + k])
-        j = 3 + len(law_names)
+        # one fused op for every relative factor: rows m, R, E, law fields
+        wid = np.array([cfg.mass, cfg.resistance, cfg.supply] + [cfg.inductance] * len(law_names))
+        vals = nom[:, None] * (1.0 + wid[:, None] * u[:k])
         lo, hi = cfg.noise_scale
         gain = 1.0 + cfg.sensor_gain * u[j]
         offset = cfg.sensor_offset * u[j + 1]
-        nv = noise_v * (lo + (hi - lo) * 0.5 * (u[j + 2] + 1.0))
-        ni = noise_i * (lo + (hi - lo) * 0.5 * (u[j + 3] + 1.0))
+        noise = np.array([[noise_v], [noise_i]]) * (lo + (hi - lo) * 0.5 * (u[j + 2 : j + 4] + 1.0))
+        nv, ni = noise[0], noise[1]
         start_off = initial_offset * u[j + 4]
     else:
-        plant = {"m": nominal.m * one, "R": nominal.R * one, "E": nominal.E * one}
-        for name in law_names:
-            plant[name] = getattr(law, name) * one
+        vals = nom[:, None] * np.ones((k, n))
         gain, offset = one.copy(), 0.0 * one
         nv, ni = noise_v * one, noise_i * one
         start_off = 0.0 * one
+    plant = dict(zip(["m", "R", "E", *law_names], vals, strict=True))
     if ideal_sensor:
         gain, offset, nv = one.copy(), 0.0 * one, 0.0 * one
     j = rows - segments
