@@ -21,7 +21,7 @@ Outputs in ``--out``: ``leaderboard.md`` (ranked summary table + per-scenario de
 ``leaderboard.csv`` (one row per entry and scenario, every metric), ``results.json``,
 ``step_response.png`` (every entry on the same reference step, nominal plant) and
 ``success_vs_deviation.png`` (success rate of the randomised scenario against the width of
-the plant randomisation: 0, 10, 20, 30, 40 %).
+the plant randomisation: 0, 10, ..., 60 %).
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ __all__ = ["EntryResult", "score", "evaluate_entries", "discover_entries", "writ
 
 BUILTIN_ORDER = ("lqr", "lqr-scheduled", "constant", "random")
 RMS_CAP_MM = 10.0
-DEVIATIONS = (0.0, 0.1, 0.2, 0.3, 0.4)
+DEVIATIONS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
 #: env kwargs a trained run may carry into the evaluation (they shape its observation/timing)
 RUN_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time")
 
@@ -307,6 +307,7 @@ def plot_step_response(entries: list[tuple[str, Any, dict]], results: list[Entry
             ax.plot(t, tr.reference[0, :n] * 1e3, "k--", lw=1, label="reference")
             ref_drawn = True
         ax.plot(t, tr.gap[0, :n] * 1e3, lw=1.3, label=name)
+    ax.set_xlim(0.0, 1.2)
     ax.invert_yaxis()
     ax.set_xlabel("time [s]")
     ax.set_ylabel("gap [mm] (magnet at the top)")

@@ -1,0 +1,104 @@
+"""Harness: deterministic, any policy plugs in, bad policies give clear errors."""
+
+import numpy as np
+import pytest
+
+from agents.evaluation import (
+    BUILTINS,
+    ConstantPolicy,
+    PolicyError,
+    Scenario,
+    default_suite,
+    resolve,
+    run_scenario,
+    run_suite,
+    select,
+)
+from maglev_gym import physics
+
+
+def _small_suite():
+    # every scenario, fewer and shorter episodes (the randomised one keeps its size)
+    out = []
+    for s in default_suite("mls"):
+        s = s if s.name == "randomized" else s.with_episodes(4)
+        out.append(Scenario(s.name, s.episodes, s.seed, {**s.env_kwargs, "episode_seconds": 1.0},
+                            s.references, s.initial_gaps, s.success_band, s.abs_band))
+    return out
+
+
+def test_suite_shape():
+    for name in physics.preset_names():
+        suite = default_suite(name)
+        names = [s.name for s in suite]
+        assert names == ["hold", "steps", "randomized", "impulse", "mass-change", "noisy", "delay"]
+        rand = next(s for s in suite if s.name == "randomized")
+        assert rand.episodes >= 100 and rand.env_kwargs["randomize"]
+        assert len({s.seed for s in suite}) == len(suite)
+        p = physics.preset(name)
+        for s in suite:
+            if s.references is not None:  # every fixed reference is reachable
+                assert physics.equilibrium(p, gap=np.asarray(s.references)).duty.max() < 0.9
+    with pytest.raises(ValueError, match="unknown scenario"):
+        select(default_suite("mls"), "hold,nope")
+
+
+def test_harness_is_deterministic():
+    suite = _small_suite()
+    a = run_suite("lqr-scheduled", suite)
+    b = run_suite("lqr-scheduled", suite)
+    for name in a:
+        np.testing.assert_equal(a[name].summary, b[name].summary)  # NaN == NaN here
+        np.testing.assert_array_equal(a[name].trajectories.gap, b[name].trajectories.gap)
+    r1 = run_scenario("random", suite[0])
+    r2 = run_scenario("random", suite[0])
+    np.testing.assert_equal(r1.summary, r2.summary)
+
+
+def test_any_callable_plugs_in_and_matches_the_builtin():
+    sc = select(_small_suite(), "hold")[0]
+    duty = ConstantPolicy(physics.preset("mls")).duty
+    calls = []
+
+    def policy(obs):
+        calls.append(obs.shape)
+        return np.full((obs.shape[0], 1), duty)
+
+    a = run_scenario(policy, sc)
+    b = run_scenario("constant", sc)
+    assert calls[0] == (4, 7)
+    np.testing.assert_equal(a.summary, b.summary)
+    assert a.summary["success_rate"] == 0.0  # open loop falls or sticks
+
+
+def test_episode_boundaries_and_metrics_come_from_the_step_info():
+    sc = select(_small_suite(), "hold")[0]
+    r = run_scenario("constant", sc)
+    tr = r.trajectories
+    # the open-loop ball leaves: each member's first episode ends early by termination
+    assert tr.terminated.all()
+    assert (tr.lengths < tr.gap.shape[1]).all()
+    rows = np.arange(tr.gap.shape[0])
+    last = tr.gap[rows, tr.lengths - 1]
+    zmax = physics.preset("mls").z_max
+    assert np.all((last <= 0.0) | (last >= zmax))  # the final step's true gap (from final_info)
+    np.testing.assert_allclose(tr.reference[:, 0], sc.references)
+
+
+def test_bad_policies_give_clear_errors():
+    sc = select(_small_suite(), "hold")[0]
+    with pytest.raises(PolicyError, match=r"shape \(4, 2\)"):
+        run_scenario(lambda obs: np.zeros((obs.shape[0], 2)), sc)
+    with pytest.raises(PolicyError, match="non-finite"):
+        run_scenario(lambda obs: np.full((obs.shape[0], 1), np.nan), sc)
+
+    def boom(obs):
+        raise RuntimeError("kaput")
+
+    with pytest.raises(PolicyError, match="kaput"):
+        run_scenario(boom, sc)
+    with pytest.raises(ValueError, match="not a built-in"):
+        resolve("no-such-policy")
+    with pytest.raises(ValueError, match="model file not found"):
+        resolve("missing/model.zip")
+    assert set(BUILTINS) == {"lqr", "lqr-scheduled", "constant", "random"}
