@@ -261,9 +261,14 @@ def next_run_folder(log_folder: str | Path, algo: str, env_id: str) -> Path:
         tail = p.name[len(env_id) + 1:]
         if tail.isdigit():
             ids.append(int(tail))
-    folder = base / f"{env_id}_{max(ids, default=0) + 1}"
-    folder.mkdir(parents=True, exist_ok=False)
-    return folder
+    n = max(ids, default=0) + 1
+    while True:  # another train.py may take the same number at the same moment
+        folder = base / f"{env_id}_{n}"
+        try:
+            folder.mkdir(parents=True, exist_ok=False)
+            return folder
+        except FileExistsError:
+            n += 1
 
 
 def _to_yaml(obj: Any) -> Any:

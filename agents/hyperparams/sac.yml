@@ -11,6 +11,7 @@ MagLev-v0:
   gamma: 0.98
   tau: 0.02
   train_freq: 1
-  gradient_steps: 2
-  learning_starts: 5000
+  gradient_steps: 4
+  learning_starts: 2000
   policy_kwargs: "dict(net_arch=[256, 256])"
+  env_kwargs: "dict(episode_seconds=1.0)"  # training episodes only (shorter: more starts); evaluation uses the default env

@@ -1,0 +1,97 @@
+"""PPO training speed: the native batched env through agents.sb3's adapter vs a DummyVecEnv of
+single envs, same n_envs, same hyperparameters (agents/hyperparams/ppo.yml), same run.
+
+    python benchmarks/bench_train_speed.py                 # 16 envs, 3 rollouts per measurement
+    python benchmarks/bench_train_speed.py --n-envs 8 --rollouts 4 --repeats 3
+
+Both sides are measured alternately (``--repeats`` times each, after a warm-up) and the median
+is reported, so that load from other processes hits both alike. Also reports raw env-stepping
+throughput (random actions, no learning) through each VecEnv.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import torch as th  # noqa: E402
+from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
+from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
+
+import train  # noqa: E402
+from agents.sb3 import ensure_registered, make_vec_env_for_sb3  # noqa: E402
+
+
+def make_env(kind: str, n_envs: int, seed: int):
+    if kind == "native":
+        return make_vec_env_for_sb3("MagLev-v0", n_envs, seed=seed)
+    ensure_registered("MagLev-v0")
+    return make_vec_env("MagLev-v0", n_envs=n_envs, seed=seed)
+
+
+def ppo_steps_per_second(kind: str, n_envs: int, rollouts: int, hp: dict, seed: int = 0) -> float:
+    env = VecNormalize(make_env(kind, n_envs, seed), **(hp["normalize"] or {}))
+    model = PPO(hp["policy"], env, seed=seed, device="cpu", verbose=0, **hp["algo_kwargs"])
+    n_steps = hp["algo_kwargs"]["n_steps"]
+    model.learn(n_steps * n_envs)  # warm-up: one rollout + update
+    steps = rollouts * n_steps * n_envs
+    t0 = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    dt = time.perf_counter() - t0
+    env.close()
+    return steps / dt
+
+
+def env_steps_per_second(kind: str, n_envs: int, steps: int = 2000, seed: int = 0) -> float:
+    env = make_env(kind, n_envs, seed)
+    env.reset()
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(0.3, 0.4, size=(steps, n_envs, 1)).astype(np.float32)
+    t0 = time.perf_counter()
+    for a in actions:
+        env.step(a)
+    dt = time.perf_counter() - t0
+    env.close()
+    return steps * n_envs / dt
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n-envs", type=int, default=16)
+    ap.add_argument("--rollouts", type=int, default=3, help="PPO rollouts (+ updates) per measurement")
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--num-threads", type=int, default=1)
+    args = ap.parse_args(argv)
+    th.set_num_threads(args.num_threads)
+    hp = train.resolve_hyperparams("ppo", train.load_hyperparams("ppo", "MagLev-v0"))
+
+    env_rates = {k: env_steps_per_second(k, args.n_envs) for k in ("native", "dummy")}
+    rates: dict[str, list[float]] = {"native": [], "dummy": []}
+    for _ in range(args.repeats):
+        for kind in ("native", "dummy"):
+            rates[kind].append(ppo_steps_per_second(kind, args.n_envs, args.rollouts, hp))
+    med = {k: statistics.median(v) for k, v in rates.items()}
+    a = hp["algo_kwargs"]
+    print(f"PPO (agents/hyperparams/ppo.yml: n_steps {a['n_steps']}, batch {a['batch_size']}, "
+          f"{a['n_epochs']} epochs), {args.n_envs} envs, {args.rollouts} rollouts x {args.repeats} repeats, "
+          f"torch threads {args.num_threads}")
+    print(f"{'vec env':<28} {'PPO train steps/s':>18} {'env steps/s (random)':>22}")
+    for kind, label in (("native", "native batched (adapter)"), ("dummy", "DummyVecEnv of single envs")):
+        runs = ", ".join(f"{r:.0f}" for r in rates[kind])
+        print(f"{label:<28} {med[kind]:>18.0f} {env_rates[kind]:>22.0f}   (runs: {runs})")
+    ratio = med["native"] / med["dummy"]
+    print(f"ratio native / dummy: PPO training {ratio:.2f}x, env stepping "
+          f"{env_rates['native'] / env_rates['dummy']:.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,183 @@
+"""Training quality: SAC and PPO with the shipped hyperparameters over several seeds, each run
+evaluated by the harness next to ``lqr``; a table and a learning-curve plot.
+
+    python benchmarks/train_quality.py                         # sac + ppo, seeds 0 1 2, 2 at a time
+    python benchmarks/train_quality.py --algos sac --seeds 0 1 2 3
+    python benchmarks/train_quality.py --report-only           # aggregate the runs already there
+
+Each run is ``python train.py --algo A --seed S -f LOG_FOLDER`` (default budgets from
+``agents/hyperparams/*.yml``), so it writes its own run folder, including ``evaluation.json``
+(the harness's comparison with lqr on ``--eval-scenarios``) and ``evaluations.csv`` (the
+learning curve: periodic evaluation on the default, randomised env). The leaderboard picks the
+runs up with ``python -m agents.leaderboard -f LOG_FOLDER``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def run_jobs(jobs: list[list[str]], parallel: int, log_dir: Path) -> None:
+    """Run the train.py command lines, at most ``parallel`` at a time."""
+    log_dir.mkdir(parents=True, exist_ok=True)
+    pending = list(jobs)
+    running: list[tuple[subprocess.Popen, str, float, object]] = []
+    while pending or running:
+        while pending and len(running) < parallel:
+            cmd = pending.pop(0)
+            tag = f"{cmd[cmd.index('--algo') + 1]}_seed{cmd[cmd.index('--seed') + 1]}"
+            out = open(log_dir / f"{tag}.log", "w")  # noqa: SIM115 - closed when the job ends
+            print(f"[train_quality] start {tag}: {' '.join(cmd)}", flush=True)
+            running.append((subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT), tag,
+                            time.perf_counter(), out))
+        time.sleep(2)
+        for job in list(running):
+            proc, tag, t0, out = job
+            if proc.poll() is not None:
+                out.close()
+                running.remove(job)
+                print(f"[train_quality] done  {tag}: rc {proc.returncode}, {time.perf_counter() - t0:.0f} s",
+                      flush=True)
+
+
+def collect(log_folder: Path, algos: list[str], seeds: list[int], scenario: str) -> list[dict]:
+    """One row per (algo, seed): the latest run of that seed under ``log_folder``."""
+    from agents.sb3 import find_runs
+
+    latest: dict[tuple[str, int], dict] = {}
+    for run in find_runs(log_folder):
+        path = Path(run.path)
+        try:
+            args = yaml.safe_load((path / "args.yml").read_text())
+            training = json.loads((path / "training.json").read_text())
+        except (OSError, ValueError):
+            continue
+        key = (run.algo, int(args["seed"]))
+        if run.algo not in algos or key[1] not in seeds:
+            continue
+        row = {"algo": run.algo, "seed": key[1], "run": run.name, "steps": training["steps"],
+               "wall_s": training["wall_time_s"], "interrupted": training["interrupted"], "path": str(path)}
+        if run.evaluation_path:
+            ev = json.loads(Path(run.evaluation_path).read_text())
+            rows = ev["scenarios"].get(scenario, {})
+            me, lqr = rows.get(ev["name"]), rows.get("lqr")
+            if me and lqr:
+                row.update(success=me["success_rate"], rms_mm=me["rms_mm"], rms_steady_mm=me["rms_steady_mm"],
+                           lqr_success=lqr["success_rate"], lqr_rms_mm=lqr["rms_mm"],
+                           beats=bool(me["success_rate"] >= lqr["success_rate"] and me["rms_mm"] < lqr["rms_mm"]))
+        curve = path / "evaluations.csv"
+        if curve.is_file():
+            with open(curve) as f:
+                row["curve"] = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        if key not in latest or run.run_id > latest[key]["_id"]:
+            latest[key] = {**row, "_id": run.run_id}
+    return [latest[k] for k in sorted(latest)]
+
+
+def _ms(x: list[float], fmt: str) -> str:
+    x = [v for v in x if v is not None and np.isfinite(v)]
+    if not x:
+        return "-"
+    return (fmt.format(np.mean(x)) + " ± " + fmt.format(np.std(x))) if len(x) > 1 else fmt.format(x[0])
+
+
+def report(rows: list[dict], scenario: str) -> str:
+    lines = [f"Harness scenario {scenario!r}: each run vs lqr (same episodes)", "",
+             "| algo | seed | steps | wall time | success | RMS mm | steady RMS mm | lqr success | lqr RMS mm | beats lqr |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if "success" not in r:
+            lines.append(f"| {r['algo']} | {r['seed']} | {r['steps']} | {r['wall_s'] / 60:.1f} min | (no evaluation) |||||")
+            continue
+        lines.append(
+            f"| {r['algo']} | {r['seed']} | {r['steps']:,} | {r['wall_s'] / 60:.1f} min | {r['success']:.0%} | "
+            f"{r['rms_mm']:.3f} | {r['rms_steady_mm']:.3f} | {r['lqr_success']:.0%} | {r['lqr_rms_mm']:.3f} | "
+            f"{'yes' if r['beats'] else 'no'} |")
+    lines += ["", "| algo | seeds | steps | wall time [min] | success | RMS mm | lqr RMS mm | runs beating lqr |",
+              "|---|---|---|---|---|---|---|---|"]
+    for algo in sorted({r["algo"] for r in rows}):
+        rs = [r for r in rows if r["algo"] == algo and "success" in r]
+        if not rs:
+            continue
+        lines.append(
+            f"| {algo} | {len(rs)} | {int(np.mean([r['steps'] for r in rs])):,} | "
+            f"{_ms([r['wall_s'] / 60 for r in rs], '{:.1f}')} | {_ms([100 * r['success'] for r in rs], '{:.0f}')} % | "
+            f"{_ms([r['rms_mm'] for r in rs], '{:.3f}')} | {_ms([r['lqr_rms_mm'] for r in rs], '{:.3f}')} | "
+            f"{sum(r['beats'] for r in rs)}/{len(rs)} |")
+    return "\n".join(lines)
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    algos = sorted({r["algo"] for r in rows if r.get("curve")})
+    if not algos:
+        return
+    fig, axes = plt.subplots(2, len(algos), figsize=(5.5 * len(algos), 6.5), squeeze=False)
+    for j, algo in enumerate(algos):
+        rs = [r for r in rows if r["algo"] == algo and r.get("curve")]
+        lqr = [r["lqr_rms_mm"] for r in rs if "lqr_rms_mm" in r]
+        for r in rs:
+            t = [c["timesteps"] for c in r["curve"]]
+            axes[0, j].plot(t, [c["rms_gap_error_mm"] for c in r["curve"]], marker=".", label=f"seed {r['seed']}")
+            axes[1, j].plot(t, [100 * c["success_rate"] for c in r["curve"]], marker=".", label=f"seed {r['seed']}")
+        if lqr:
+            axes[0, j].axhline(np.mean(lqr), color="k", ls="--", lw=1, label="lqr (harness, randomized)")
+        axes[0, j].set_yscale("log")
+        axes[0, j].set_title(f"{algo.upper()}: periodic evaluation, randomised env")
+        axes[0, j].set_ylabel("RMS gap error [mm]")
+        axes[1, j].set_ylabel("success rate [%]")
+        axes[1, j].set_xlabel("training steps")
+        axes[1, j].set_ylim(-5, 105)
+        for ax in axes[:, j]:
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    print(f"[train_quality] learning curves: {path}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--algos", nargs="+", default=["sac", "ppo"])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    ap.add_argument("-f", "--log-folder", default="logs/quality")
+    ap.add_argument("--parallel", type=int, default=2, help="training processes at a time")
+    ap.add_argument("--eval-scenarios", default="randomized",
+                    help="harness scenarios of each run's final evaluation")
+    ap.add_argument("--scenario", default="randomized", help="scenario of the table")
+    ap.add_argument("--plot", default=str(ROOT / "docs" / "img" / "learning_curves.png"))
+    ap.add_argument("--report-only", action="store_true", help="no training: aggregate existing runs")
+    ap.add_argument("extra", nargs=argparse.REMAINDER, help="after --: more train.py arguments")
+    args = ap.parse_args(argv)
+    log_folder = Path(args.log_folder)
+    if not args.report_only:
+        extra = [a for a in args.extra if a != "--"]
+        jobs = [[sys.executable, str(ROOT / "train.py"), "--algo", algo, "--seed", str(seed), "-f", str(log_folder),
+                 "--no-progress", "-v", "0", "--eval-scenarios", args.eval_scenarios, *extra]
+                for algo in args.algos for seed in args.seeds]
+        run_jobs(jobs, args.parallel, log_folder / "quality_logs")
+    rows = collect(log_folder, args.algos, args.seeds, args.scenario)
+    print(report(rows, args.scenario))
+    plot(rows, Path(args.plot))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
