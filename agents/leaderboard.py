@@ -41,12 +41,11 @@ from typing import Any
 import numpy as np
 
 from agents.evaluation import harness, policies, scenarios
-from agents.evaluation.metrics import METRIC_NAMES
+from agents.evaluation.metrics import METRIC_NAMES, suite_score
 
 __all__ = ["EntryResult", "score", "evaluate_entries", "discover_entries", "write_tables", "main"]
 
 BUILTIN_ORDER = ("lqr", "lqr-scheduled", "constant", "random")
-RMS_CAP_MM = 10.0
 DEVIATIONS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
 #: env kwargs a trained run may carry into the evaluation (they shape its observation/timing)
 RUN_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time")
@@ -75,11 +74,7 @@ class EntryResult:
 
 def score(summaries: dict[str, dict[str, float]]) -> float:
     """``100 x mean success rate - mean min(RMS mm, 10)`` over the scenarios (module docstring)."""
-    if not summaries:
-        return float("nan")
-    succ = [s["success_rate"] for s in summaries.values()]
-    rms = [s["rms_mm"] if math.isfinite(s["rms_mm"]) else RMS_CAP_MM for s in summaries.values()]
-    return 100.0 * float(np.mean(succ)) - float(np.mean(np.minimum(rms, RMS_CAP_MM)))
+    return suite_score(summaries)
 
 
 # --------------------------------------------------------------------------------- entries

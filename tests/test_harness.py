@@ -102,3 +102,14 @@ def test_bad_policies_give_clear_errors():
     with pytest.raises(ValueError, match="model file not found"):
         resolve("missing/model.zip")
     assert set(BUILTINS) == {"lqr", "lqr-scheduled", "constant", "random"}
+
+
+def test_compare_with_baselines_reports_each_entry():
+    from agents.evaluation import compare_with_baselines
+
+    out = compare_with_baselines("constant", env_kwargs={"preset": "mls"}, n_episodes=2, verbose=0)
+    assert set(out["entries"]) == {"constant", "lqr"}
+    assert out["entries"]["lqr"]["score"] > 99 > out["entries"]["constant"]["score"]
+    assert out["entries"]["lqr"]["scenarios"]["steps"]["success_rate"] == 1.0
+    bad = compare_with_baselines("missing.zip", n_episodes=1, verbose=0, baselines=())
+    assert "model file not found" in bad["entries"]["missing.zip"]["error"]

@@ -5,8 +5,9 @@
 >>> results["hold"].summary["success_rate"]
 """
 
+from .compare import compare_with_baselines
 from .harness import PolicyError, ScenarioResult, make_env, run_scenario, run_suite
-from .metrics import METRIC_NAMES, Trajectories, episode_metrics, summarize
+from .metrics import METRIC_NAMES, Trajectories, episode_metrics, suite_score, summarize
 from .policies import BUILTINS, ConstantPolicy, PolicyEntry, RandomPolicy, resolve, sb3_entry
 from .scenarios import SCENARIO_NAMES, Scenario, default_suite, operating_gaps, select
 
@@ -21,6 +22,7 @@ __all__ = [
     "Scenario",
     "ScenarioResult",
     "Trajectories",
+    "compare_with_baselines",
     "default_suite",
     "episode_metrics",
     "make_env",
@@ -30,5 +32,6 @@ __all__ = [
     "run_suite",
     "sb3_entry",
     "select",
+    "suite_score",
     "summarize",
 ]

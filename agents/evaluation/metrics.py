@@ -44,6 +44,8 @@ __all__ = [
     "episode_metrics",
     "summarize",
     "METRIC_NAMES",
+    "suite_score",
+    "RMS_CAP_MM",
 ]
 
 
@@ -239,3 +241,18 @@ def summarize(per_episode: dict[str, np.ndarray]) -> dict[str, float]:
         "power_w": mean("power"),
         "episodes": int(ok.size),
     }
+
+
+#: per-scenario RMS cap of the suite score [mm]
+RMS_CAP_MM = 10.0
+
+
+def suite_score(summaries: dict[str, dict[str, float]]) -> float:
+    """The leaderboard score: ``100 x mean success rate - mean min(RMS [mm], 10)`` over the
+    scenarios (a non-finite RMS counts as 10 mm). Higher is better; success decides, RMS
+    breaks ties."""
+    if not summaries:
+        return float("nan")
+    succ = [float(s["success_rate"]) for s in summaries.values()]
+    rms = [float(s["rms_mm"]) if np.isfinite(s["rms_mm"]) else RMS_CAP_MM for s in summaries.values()]
+    return 100.0 * float(np.mean(succ)) - float(np.mean(np.minimum(rms, RMS_CAP_MM)))
