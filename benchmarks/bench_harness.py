@@ -1,0 +1,41 @@
+"""Time the LQR entries on the whole scenario suite (batched env), cold design caches.
+
+    python benchmarks/bench_harness.py [--preset mls] [--repeat 1]
+
+Prints the seconds per entry and in total, and the env steps per second of the harness
+(episodes x steps over wall time). The README's figure comes from this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from agents import lqr
+from agents.evaluation import default_suite, run_suite
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--preset", default="mls")
+    ap.add_argument("--repeat", type=int, default=1)
+    args = ap.parse_args()
+    suite = default_suite(args.preset)
+    steps = sum(s.episodes for s in suite) * int(round(3.0 / 0.002))
+    total = 0.0
+    for entry in ("lqr", "lqr-scheduled"):
+        best = float("inf")
+        for _ in range(args.repeat):
+            lqr._DESIGN_CACHE.clear()  # cold: the designs are part of the cost
+            t0 = time.perf_counter()
+            res = run_suite(entry, suite)
+            best = min(best, time.perf_counter() - t0)
+        ok = all(r.summary["success_rate"] == 1.0 for r in res.values())
+        print(f"{entry:14s} {best:6.2f} s for {len(suite)} scenarios, {sum(s.episodes for s in suite)} episodes "
+              f"({steps / best / 1e3:.0f} k member-steps/s), all succeeded: {ok}")
+        total += best
+    print(f"total          {total:6.2f} s")
+
+
+if __name__ == "__main__":
+    main()
