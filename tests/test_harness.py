@@ -31,7 +31,7 @@ def test_suite_shape():
     for name in physics.preset_names():
         suite = default_suite(name)
         names = [s.name for s in suite]
-        assert names == ["hold", "steps", "randomized", "impulse", "mass-change", "noisy", "delay"]
+        assert names == ["hold", "steps", "tracking", "randomized", "impulse", "mass-change", "noisy", "delay"]
         rand = next(s for s in suite if s.name == "randomized")
         assert rand.episodes >= 100 and rand.env_kwargs["randomize"]
         assert len({s.seed for s in suite}) == len(suite)

@@ -39,16 +39,17 @@ def test_design_is_stable_on_the_whole_grid(name, delay):
 
 
 def test_lqr_holds_every_nominal_hold_and_step_episode_on_mls():
-    suite = select(default_suite("mls"), ["hold", "steps"])
+    suite = select(default_suite("mls"), ["hold", "steps", "tracking"])
     for sc in suite:
         r = run_scenario("lqr", sc)
         tr = r.trajectories
         assert r.summary["success_rate"] == 1.0, sc.name
         assert not tr.terminated.any()
         assert (tr.lengths == tr.gap.shape[1]).all()
-        assert r.summary["rms_steady_mm"] < 0.06, sc.name
-    # the step scenario covers 3.5 and 7 mm steps both ways; the prefilter keeps overshoot small
-    assert r.summary["overshoot_pct"] < 10
+        if sc.name != "tracking":  # (tracking's references keep stepping)
+            assert r.summary["rms_steady_mm"] < 0.06, sc.name
+        if sc.name == "steps":  # 3.5 and 7 mm steps both ways: the prefilter keeps overshoot small
+            assert r.summary["overshoot_pct"] < 10
 
 
 @pytest.mark.parametrize("name", PRESETS)

@@ -15,6 +15,8 @@ scenario           what
 ``steps``          nominal plant, start at rest in equilibrium at one gap, reference at
                    another: every ordered pair of 3 gaps (5, 8.5, 12 mm on mls) twice: 12
                    episodes (steps of 3.5 and 7 mm)
+``tracking``       nominal plant, the env's ``"steps"`` reference profile: a new random
+                   reference in the operating range every 0.5 s: 16 episodes
 ``randomized``     ``randomize=True`` (plant, sensor, references, start offsets drawn by the
                    env with its default ranges, +-15 % on m, R, E and the law): 100 episodes
 ``impulse``        nominal, a downward force pulse of half the ball's weight for 20 ms at
@@ -41,7 +43,7 @@ from maglev_gym import physics
 
 __all__ = ["Scenario", "default_suite", "select", "operating_gaps", "SCENARIO_NAMES"]
 
-SCENARIO_NAMES = ("hold", "steps", "randomized", "impulse", "mass-change", "noisy", "delay")
+SCENARIO_NAMES = ("hold", "steps", "tracking", "randomized", "impulse", "mass-change", "noisy", "delay")
 
 
 @dataclass(frozen=True)
@@ -152,6 +154,8 @@ def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int
                  description="nominal plant, hold at 4 gaps, released 0.5-1 mm off", **bands),
         Scenario("steps", 12, seed + 1, nominal, tuple(s_ref), tuple(s_z0),
                  description="nominal plant, reference steps between 3 gaps (both ways)", **bands),
+        Scenario("tracking", 16, seed + 7, {**nominal, "reference": {"profile": "steps"}},
+                 description="nominal plant, a new random reference every 0.5 s", **bands),
         Scenario("randomized", 100, seed + 2, {**base, "randomize": True},
                  description="randomised plant/sensor (+-15 %), random references and offsets", **bands),
         Scenario("impulse", 16, seed + 3,
