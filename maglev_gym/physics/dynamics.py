@@ -33,13 +33,18 @@ The current is not clipped: with ``R > 0`` and a bounded ``u`` it stays bounded 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from .magnetics import FN_CACHE_PREFIX
 from .params import PlantParams
 
-__all__ = ["rhs", "rk4", "derivatives", "rk4_step", "check_finite", "as_state"]
+_FN_MATH = FN_CACHE_PREFIX + "rhs_math"
+_FN_NP = FN_CACHE_PREFIX + "rhs_numpy"
+
+__all__ = ["rhs", "rhs_fn", "rk4", "derivatives", "rk4_step", "check_finite", "as_state"]
 
 
 def rhs(
@@ -50,15 +55,40 @@ def rhs(
     ``force`` is an optional external force on the ball [N], positive downward (a disturbance:
     a push, a tap); it enters eq. 21 as ``force / m``.
     """
-    L, k_f, k_e = p.magnetics.coefficients(z, xp)
-    dv = k_f * (i * i) * p.inv_m + p.g
-    if force is not None:
-        dv = dv + force * p.inv_m
-    b_over_m = p.b_over_m
-    if b_over_m is not None:  # seed 000 neglects friction (b = 0): skip the term then
-        dv = dv - b_over_m * v
-    di = (u - p.R * i - k_e * v * i) / L
-    return v, dv, di
+    return rhs_fn(p, xp)(z, v, i, u, force)
+
+
+def rhs_fn(p: PlantParams, xp: Any = np) -> Callable[..., tuple[Any, Any, Any]]:
+    """:func:`rhs` with ``p``'s constants bound: ``f(z, v, i, u, force=None)``.
+
+    Built once per parameter set and ``xp`` and cached on ``p`` (frozen: its values cannot
+    change; code that writes into its field arrays in place builds a new ``PlantParams``).
+    """
+    key = _FN_MATH if xp is math else (_FN_NP if xp is np else None)
+    if key is None:
+        return _make_rhs(p, xp)
+    fn = p.__dict__.get(key)
+    if fn is None:
+        fn = p.__dict__[key] = _make_rhs(p, xp)
+    return fn
+
+
+def _make_rhs(p: PlantParams, xp: Any) -> Callable[..., tuple[Any, Any, Any]]:
+    coefficients = p.magnetics.coefficient_fn(xp)
+    inv_m, g, R, b_over_m = p.inv_m, p.g, p.R, p.b_over_m  # noqa: N806
+
+    # The equations (seed 000 eqs. 20-22), once for floats and arrays.
+    def f(z: Any, v: Any, i: Any, u: Any, force: Any = None) -> tuple[Any, Any, Any]:
+        L, k_f, k_e = coefficients(z)  # noqa: N806
+        dv = k_f * (i * i) * inv_m + g
+        if force is not None:
+            dv = dv + force * inv_m
+        if b_over_m is not None:  # seed 000 neglects friction (b = 0): skip the term then
+            dv = dv - b_over_m * v
+        di = (u - R * i - k_e * v * i) / L
+        return v, dv, di
+
+    return f
 
 
 def _contact_float(z: float, v: float, z_max: float) -> tuple[float, float]:
@@ -97,19 +127,21 @@ def rk4(
     (module docstring) is applied after each sub-step. No input checks: this is the inner
     loop; :func:`rk4_step` is the checked entry point.
     """
+    f = rhs_fn(p, xp)
     h = dt / substeps
     h2 = 0.5 * h
     h6 = h / 6.0
     contact = _contact_array if xp is np else _contact_float
+    z_max = p.z_max
     for _ in range(substeps):
-        k1z, k1v, k1i = rhs(p, z, v, i, u, xp, force)
-        k2z, k2v, k2i = rhs(p, z + h2 * k1z, v + h2 * k1v, i + h2 * k1i, u, xp, force)
-        k3z, k3v, k3i = rhs(p, z + h2 * k2z, v + h2 * k2v, i + h2 * k2i, u, xp, force)
-        k4z, k4v, k4i = rhs(p, z + h * k3z, v + h * k3v, i + h * k3i, u, xp, force)
+        k1z, k1v, k1i = f(z, v, i, u, force)
+        k2z, k2v, k2i = f(z + h2 * k1z, v + h2 * k1v, i + h2 * k1i, u, force)
+        k3z, k3v, k3i = f(z + h2 * k2z, v + h2 * k2v, i + h2 * k2i, u, force)
+        k4z, k4v, k4i = f(z + h * k3z, v + h * k3v, i + h * k3i, u, force)
         z = z + h6 * (k1z + 2.0 * (k2z + k3z) + k4z)
         v = v + h6 * (k1v + 2.0 * (k2v + k3v) + k4v)
         i = i + h6 * (k1i + 2.0 * (k2i + k3i) + k4i)
-        z, v = contact(z, v, p.z_max)
+        z, v = contact(z, v, z_max)
     return z, v, i
 
 

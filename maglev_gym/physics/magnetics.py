@@ -22,6 +22,8 @@ Sources: shared/reference/plant-data.md, "Inductance laws seen in practice".
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from functools import cached_property
 from typing import Any
@@ -44,6 +46,12 @@ __all__ = [
 #: everywhere above it; it is part of the textbook preset's documented contact model.
 TEXTBOOK_MIN_GAP = 1.0e-4
 
+#: Prefix of the ``__dict__`` keys under which laws and plant parameter sets cache their inner-loop
+#: closures (dropped when pickled).
+FN_CACHE_PREFIX = "_fn_"
+_FN_MATH = FN_CACHE_PREFIX + "math"
+_FN_NP = FN_CACHE_PREFIX + "numpy"
+
 
 def _check_positive_finite(owner: str, name: str, value: Any) -> None:
     arr = np.asarray(value, dtype=float)
@@ -63,7 +71,30 @@ class MagneticLaw:
 
     def coefficients(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
         """Return ``(L_eff(z), k_f(z), k_e(z))``."""
+        return self.coefficient_fn(xp)(z)
+
+    def coefficient_fn(self, xp: Any = np) -> Callable[[Any], tuple[Any, Any, Any]]:
+        """``z -> (L_eff(z), k_f(z), k_e(z))`` with the law's constants bound (the inner loop).
+
+        Built once per law object and ``xp`` (:mod:`math` or :mod:`numpy`) and cached on it: the
+        law is frozen, so its constants cannot change (code that writes into a law's field
+        arrays in place must build a new law object, as :func:`~maglev_gym.randomization.fast_params`
+        does). :meth:`coefficients` calls it, so each law's formula exists once.
+        """
+        key = _FN_MATH if xp is math else (_FN_NP if xp is np else None)
+        if key is None:
+            return self._coefficient_fn(xp)
+        fn = self.__dict__.get(key)
+        if fn is None:
+            fn = self.__dict__[key] = self._coefficient_fn(xp)
+        return fn
+
+    def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
         raise NotImplementedError
+
+    def __getstate__(self) -> dict[str, Any]:
+        # the cached closures are derived (and not picklable): rebuilt on first use
+        return {k: v for k, v in self.__dict__.items() if not k.startswith(FN_CACHE_PREFIX)}
 
     def coefficient_derivatives(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
         """Return ``(dL_eff/dz, dk_f/dz, dk_e/dz)`` (for the Jacobian)."""
@@ -101,9 +132,12 @@ class InductanceLaw(MagneticLaw):
         raise NotImplementedError
 
     # Seed 000 eqs. 18-19: force (1/2) L' i^2, back-EMF L' v i, winding inductance L.
-    def coefficients(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
-        d = self.dL(z, xp)
-        return self.L(z, xp), 0.5 * d, d
+    def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
+        def coefficients(z: Any) -> tuple[Any, Any, Any]:
+            d = self.dL(z, xp)
+            return self.L(z, xp), 0.5 * d, d
+
+        return coefficients
 
     def coefficient_derivatives(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
         d2 = self.d2L(z, xp)
@@ -136,11 +170,15 @@ class ExponentialInductance(InductanceLaw):
         return -1.0 / self.a
 
     # One exp for all three coefficients: this is the inner loop of every simulation.
-    def coefficients(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
-        c = self._neg_inv_a
-        e = self.L0 * xp.exp(z * c)
-        d = e * c
-        return self.L_inf + e, 0.5 * d, d
+    def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
+        c, L0, L_inf, exp = self._neg_inv_a, self.L0, self.L_inf, xp.exp  # noqa: N806
+
+        def coefficients(z: Any) -> tuple[Any, Any, Any]:
+            e = L0 * exp(z * c)
+            d = e * c
+            return L_inf + e, 0.5 * d, d
+
+        return coefficients
 
     def gap_for_force_coefficient(self, k_f: Any) -> Any:
         # k_f = -(L0 / 2a) exp(-z/a)  =>  z = -a ln(-2 a k_f / L0)
@@ -166,11 +204,15 @@ class HyperbolicInductance(InductanceLaw):
         s = self.a + z
         return 2.0 * self.L0 * self.a / (s * s * s)
 
-    def coefficients(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
-        s = self.a + z
-        la = self.L0 * self.a
-        d = -la / (s * s)
-        return self.L1 + la / s, 0.5 * d, d
+    def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
+        a, la, L1 = self.a, self.L0 * self.a, self.L1  # noqa: N806
+
+        def coefficients(z: Any) -> tuple[Any, Any, Any]:
+            s = a + z
+            d = -la / (s * s)
+            return L1 + la / s, 0.5 * d, d
+
+        return coefficients
 
     def gap_for_force_coefficient(self, k_f: Any) -> Any:
         # k_f = -(L0 a / 2) / (a + z)^2  =>  z = sqrt(L0 a / (-2 k_f)) - a
@@ -196,10 +238,15 @@ class OffsetInverseInductance(InductanceLaw):
         s = self.x_inf + z
         return 2.0 * self.xi / (s * s * s)
 
-    def coefficients(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
-        s = self.x_inf + z
-        d = -self.xi / (s * s)
-        return self.L_inf + self.xi / s, 0.5 * d, d
+    def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
+        x_inf, xi, L_inf = self.x_inf, self.xi, self.L_inf  # noqa: N806
+
+        def coefficients(z: Any) -> tuple[Any, Any, Any]:
+            s = x_inf + z
+            d = -xi / (s * s)
+            return L_inf + xi / s, 0.5 * d, d
+
+        return coefficients
 
     def gap_for_force_coefficient(self, k_f: Any) -> Any:
         # k_f = -(xi / 2) / (x_inf + z)^2  =>  z = sqrt(xi / (-2 k_f)) - x_inf
@@ -218,9 +265,14 @@ class TextbookMagnetics(MagneticLaw):
     L: Any  # noqa: N815
     K: Any
 
-    def coefficients(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
-        zz = xp.maximum(z, TEXTBOOK_MIN_GAP) if xp is np else max(z, TEXTBOOK_MIN_GAP)
-        return self.L, -self.K / zz, 0.0 * zz
+    def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
+        L, K, maximum = self.L, self.K, (np.maximum if xp is np else max)  # noqa: N806
+
+        def coefficients(z: Any) -> tuple[Any, Any, Any]:
+            zz = maximum(z, TEXTBOOK_MIN_GAP)
+            return L, -K / zz, 0.0 * zz
+
+        return coefficients
 
     def coefficient_derivatives(self, z: Any, xp: Any = np) -> tuple[Any, Any, Any]:
         zz = xp.maximum(z, TEXTBOOK_MIN_GAP) if xp is np else max(z, TEXTBOOK_MIN_GAP)

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .magnetics import (
+    FN_CACHE_PREFIX,
     ExponentialInductance,
     HyperbolicInductance,
     MagneticLaw,
@@ -81,6 +82,10 @@ class PlantParams:
             raise ValueError(
                 f"PlantParams.magnetics must be a MagneticLaw, got {type(self.magnetics).__name__}"
             )
+
+    def __getstate__(self) -> dict[str, Any]:
+        # cached inner-loop closures (physics.rhs_fn) are derived and not picklable
+        return {k: v for k, v in self.__dict__.items() if not k.startswith(FN_CACHE_PREFIX)}
 
     # Derived constants of the inner loop, computed once per parameter set (frozen, so safe).
     @cached_property
