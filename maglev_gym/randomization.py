@@ -1,11 +1,13 @@
 """Domain randomisation: per-episode, per-member sampling of plant, sensor, reference, start state.
 
-One sampler serves both envs: :func:`sample_episodes` draws ``n`` members at once, always with
+One sampler serves both envs: :func:`sample_episodes` draws ``n`` episodes at once, always with
 the same generator calls in the same order (one ``uniform`` block of shape ``(rows, n)`` and one
-``standard_normal`` block of shape ``(2, n)`` for the first observation's noise). The single env
-calls it with ``n = 1``, the batched env with ``n = num_envs`` at reset and with the number of
-finished members at an autoreset, so a batched env of one member and the single env draw the same
-numbers from the same seed.
+``standard_normal`` block of shape ``(2, n)`` for the first observation's noise). The envs do not
+call it per reset: an :class:`EpisodePool` draws ``block`` episodes at a time (256 for the
+single env and a batched env of up to 256 members, ``num_envs`` above) and hands them out in
+order, one per single-env reset, ``k`` at a batched autoreset of ``k`` members. Both envs refill
+at the same moment (when a reset needs more than is left), so a batched env of one member and the
+single env draw the same numbers from the same seed; ``reset(seed=...)`` empties the pool.
 """
 
 from __future__ import annotations
@@ -18,7 +20,15 @@ import numpy as np
 
 from .physics import PlantParams
 
-__all__ = ["RandomizationConfig", "EpisodeSample", "sample_episodes", "hold_state", "fast_params"]
+__all__ = [
+    "RandomizationConfig",
+    "EpisodeSample",
+    "EpisodePool",
+    "sample_episodes",
+    "hold_state",
+    "hold_start",
+    "fast_params",
+]
 
 
 @dataclass(frozen=True)
@@ -87,34 +97,104 @@ class EpisodeSample:
 def hold_state(s: EpisodeSample, reference: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Start state ``(z0, v0, i0, w0)`` at ``reference + start_offset``, at rest, with the current
     that holds the ball there (the equilibrium current of the start gap) and its duty."""
-    z0 = np.clip(np.asarray(reference, dtype=float) + s.start_offset, 0.05 * s.z_max, 0.95 * s.z_max)
-    _, k_f, _ = s.law.coefficients(z0, np)
-    i0 = np.sqrt(s.plant["m"] * s.g / -np.asarray(k_f))
-    w0 = np.clip(i0 * s.plant["R"] / s.plant["E"], 0.0, 1.0)
+    return hold_start(s.law, s.plant["m"], s.plant["R"], s.plant["E"], s.g, s.z_max, s.start_offset, reference)
+
+
+def hold_start(
+    law: Any, m: Any, R: Any, E: Any, g: float, z_max: float, start_offset: Any, reference: Any  # noqa: N803
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`hold_state` from the plant values themselves (arrays of one shape)."""
+    z0 = np.clip(np.asarray(reference, dtype=float) + start_offset, 0.05 * z_max, 0.95 * z_max)
+    _, k_f, _ = law.coefficients(z0, np)
+    i0 = np.sqrt(m * g / -np.asarray(k_f))
+    w0 = np.clip(i0 * R / E, 0.0, 1.0)
     return z0, np.zeros_like(z0), i0, w0
+
+
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+
+
+def _field_names(cls: type) -> tuple[str, ...]:
+    names = _FIELD_NAMES.get(cls)
+    if names is None:
+        names = _FIELD_NAMES[cls] = tuple(f.name for f in dataclasses.fields(cls))
+    return names
 
 
 def fast_law(template: Any, values: dict[str, Any]) -> Any:
     """The magnetic law ``template`` with fields from ``values``, without re-validation."""
     law = object.__new__(type(template))
-    for f in dataclasses.fields(template):
-        object.__setattr__(law, f.name, values.get(f.name, getattr(template, f.name)))
+    d, t = law.__dict__, template.__dict__
+    for name in _field_names(type(template)):
+        d[name] = values[name] if name in values else t[name]
     return law
 
 
 def fast_params(template: PlantParams, values: dict[str, Any]) -> PlantParams:
     """``template`` with numeric and law fields set from ``values``, without re-validation.
 
-    For the batched env's inner loop (``PlantParams.replace`` validates every field, ~70 us at
-    4096 members). Only for values that are valid by construction (positive factors of a valid
-    nominal plant).
+    For the envs' inner loops (``PlantParams.replace`` validates every field, ~70 us at 4096
+    members). Only for values that are valid by construction (positive factors of a valid
+    nominal plant). A new object every call: cached derived values (``inv_m``, the
+    :func:`~maglev_gym.physics.dynamics.rhs_fn` closure) start fresh.
     """
-    law = fast_law(template.magnetics, values)
     p = object.__new__(PlantParams)
-    for f in dataclasses.fields(PlantParams):
-        object.__setattr__(p, f.name, values.get(f.name, getattr(template, f.name)))
-    object.__setattr__(p, "magnetics", law)
+    d, t = p.__dict__, template.__dict__
+    for name in _field_names(PlantParams):
+        d[name] = values[name] if name in values else t[name]
+    d["magnetics"] = fast_law(template.magnetics, values)
     return p
+
+
+class EpisodePool:
+    """Episodes drawn ``block`` at a time by ``draw(rng, block)`` (a ``(rows, block)`` float
+    array, one column per episode), handed out in order.
+
+    :meth:`take` gives the next ``k`` columns (the batched env), :meth:`take_one` the next
+    column as a list of floats (the single env); either refills with one ``draw`` call when
+    the pool runs out, so both make the same generator calls at the same moments.
+    :meth:`clear` (at ``reset(seed=...)``) drops what is left.
+    """
+
+    def __init__(self, draw: Any, block: int) -> None:
+        self._draw = draw
+        self.block = int(block)
+        self.clear()
+
+    def clear(self) -> None:
+        self._buf: np.ndarray | None = None
+        self._rows: list[list[float]] | None = None
+        self._pos = self.block
+
+    def _refill(self, rng: np.random.Generator) -> None:
+        self._buf = np.asarray(self._draw(rng, self.block), dtype=float)
+        self._rows = None
+        self._pos = 0
+
+    def take(self, rng: np.random.Generator, k: int) -> np.ndarray:
+        """The next ``k`` episodes, ``(rows, k)`` (a fresh array: the caller may change it)."""
+        parts = []
+        while k > 0:
+            if self._pos == self.block:
+                self._refill(rng)
+            j = self._pos
+            m = min(k, self.block - j)
+            parts.append(self._buf[:, j : j + m])
+            self._pos = j + m
+            k -= m
+        return parts[0].copy() if len(parts) == 1 else np.concatenate(parts, axis=1)
+
+    def take_one(self, rng: np.random.Generator) -> list[float]:
+        """The next episode as a list of floats (one per row)."""
+        j = self._pos
+        if j == self.block:
+            self._refill(rng)
+            j = 0
+        rows = self._rows
+        if rows is None:
+            rows = self._rows = self._buf.T.tolist()
+        self._pos = j + 1
+        return rows[j]
 
 
 def sample_episodes(

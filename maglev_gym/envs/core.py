@@ -8,6 +8,7 @@ are the same lines.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -16,8 +17,8 @@ from gymnasium import spaces
 
 from .. import physics
 from ..drive import PWMDrive
-from ..randomization import EpisodeSample, sample_episodes
-from ..sensors import CurrentSensor, OpticalSensor
+from ..randomization import EpisodePool, fast_law, hold_start, sample_episodes
+from ..sensors import ARRAY, CurrentSensor, OpticalSensor
 from .config import MagLevConfig, make_config
 
 __all__ = ["MagLevCore", "reward", "terminated", "integrate", "SENSOR_OBS", "STATE_OBS"]
@@ -37,6 +38,9 @@ STATE_OBS = ("gap", "velocity", "current", "reference")
 
 #: Rows of pre-drawn standard normal noise per block (sensor and current channels).
 NOISE_BLOCK = 1024
+#: Episodes per sampler call (the :class:`~maglev_gym.randomization.EpisodePool` block) for the
+#: single env and batched envs of up to this many members; larger batches draw ``num_envs``.
+EPISODE_BLOCK = 256
 
 
 def reward(e: Any, dw: Any, w: tuple[float, float, float, float, float], ops: Any) -> Any:
@@ -91,16 +95,47 @@ class MagLevCore:
         self.v_scale = 5.0 * math.sqrt(2.0 * float(p.g) * self.z_max)
         self._inv_vs = 1.0 / self.v_scale
         self.obs_names = SENSOR_OBS if cfg.obs_mode == "sensor" else STATE_OBS
+        self._sensor_obs = cfg.obs_mode == "sensor"
         n = len(self.obs_names)
         self.single_observation_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.single_action_space = spaces.Box(0.0, 1.0, (1,), np.float32)
         self._mass_dist = [x for x in cfg.disturbances if x.kind == "mass"]
         self._force_dist = [x for x in cfg.disturbances if x.kind == "force"]
+        self._layout()
 
-    # -- sampling ---------------------------------------------------------------------------
-    def _sample(self, rng: np.random.Generator, n: int) -> EpisodeSample:
+    # -- episode table ----------------------------------------------------------------------
+    def _layout(self) -> None:
+        """Rows of the episode table: one column per episode, everything a reset sets.
+
+        Plant values (``m, R, E`` and the law's fields), sensor gain/offset/noise stds, the
+        reference segments and their nominal sensor voltages, the start state and duty, the
+        first measurements, the start offset and first-observation noise draws, and the first
+        observation itself (float64, cast when written).
+        """
+        law_names = tuple(f.name for f in dataclasses.fields(self.params.magnetics))
+        self._plant_names = ("m", "R", "E", *law_names)
+        nom = self.params.as_dict()
+        #: reset info "params" template (as_dict order); the sampled values overwrite the plant keys
+        self._params_template = {k: (float(v) if np.ndim(v) == 0 else v) for k, v in nom.items()}
+        k = len(self._plant_names)
+        seg = self._segments
+        self._row_gain, self._row_offset, self._row_sig_v, self._row_sig_i = k, k + 1, k + 2, k + 3
+        self._row_ref = k + 4
+        self._row_vref = self._row_ref + seg
+        k = self._row_vref + seg
+        self._row_z, self._row_v, self._row_i, self._row_w = k, k + 1, k + 2, k + 3
+        self._row_meas_v, self._row_meas_i = k + 4, k + 5
+        self._row_start_off, self._row_noise = k + 6, k + 7  # noise: 2 rows
+        self._row_obs = k + 9
+        self._table_rows = self._row_obs + len(self.obs_names)
+
+    def _pool_for(self, num_envs: int) -> EpisodePool:
+        return EpisodePool(self._draw_episodes, max(EPISODE_BLOCK, num_envs))
+
+    def _draw_episodes(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` episodes from the shared sampler, as an episode table ``(rows, n)``."""
         cfg = self.config
-        return sample_episodes(
+        s = sample_episodes(
             rng,
             n,
             self.params,
@@ -114,6 +149,73 @@ class MagLevCore:
             initial_offset=cfg.randomization.initial_offset,
             ideal_sensor=self.sensor.ideal,
         )
+        T = np.empty((self._table_rows, n))
+        for k, name in enumerate(self._plant_names):
+            T[k] = s.plant[name]
+        T[self._row_gain] = s.sensor_gain
+        T[self._row_offset] = s.sensor_offset
+        T[self._row_sig_v] = s.noise_v
+        T[self._row_sig_i] = s.noise_i
+        T[self._row_ref : self._row_vref] = s.references
+        T[self._row_z] = s.z0
+        T[self._row_v] = s.v0
+        T[self._row_i] = s.i0
+        T[self._row_w] = s.w0
+        T[self._row_start_off] = s.start_offset
+        T[self._row_noise : self._row_noise + 2] = s.obs_noise
+        self._finish_episodes(T)
+        return T
+
+    def _finish_episodes(self, T: np.ndarray) -> None:
+        """Fill the derived rows (reference voltages, first measurements, first observation)."""
+        seg = self._segments
+        T[self._row_vref : self._row_vref + seg] = self.sensor.voltage(T[self._row_ref : self._row_ref + seg])
+        z, i, ref = T[self._row_z], T[self._row_i], T[self._row_ref]
+        V = self.sensor.measure(z, T[self._row_gain], T[self._row_offset],  # noqa: N806
+                                T[self._row_noise] * T[self._row_sig_v], ARRAY)
+        im = self.current_sensor.measure(i, T[self._row_noise + 1] * T[self._row_sig_i], ARRAY)
+        T[self._row_meas_v] = V
+        T[self._row_meas_i] = im
+        cols = self._obs_cols(V, V, im, ref, T[self._row_vref], T[self._row_w], 0.0, z, T[self._row_v], i, ARRAY)
+        for k, c in enumerate(cols):
+            T[self._row_obs + k] = c
+
+    def _obs_cols(self, V: Any, Vp: Any, im: Any, r: Any, vref: Any, wprev: Any, integ: Any,  # noqa: N803
+                  z: Any, v: Any, i: Any, ops: Any) -> tuple[Any, ...]:
+        """The observation's components (index order of :attr:`obs_names`)."""
+        if self._sensor_obs:
+            ivr = self._inv_vr
+            return (V * ivr, Vp * ivr, im * self._inv_ir, r * self._ref_k - 1.0, vref * ivr,
+                    2.0 * wprev - 1.0, integ)
+        return (z * self._ref_k - 1.0, ops.clip(v * self._inv_vs, -1.0, 1.0),
+                ops.clip(i * self._inv_ir, -1.0, 1.0), r * self._ref_k - 1.0)
+
+    def _apply_options(self, T: np.ndarray, options: dict[str, Any] | None) -> None:
+        """Apply ``reset`` options ``reference`` (scalar or ``(n,)``) and ``state``
+        (``(3,)``/``(3, n)``) to an episode table of ``n`` columns."""
+        if not options:
+            return
+        n = T.shape[1]
+        unknown = sorted(set(options) - {"reference", "state"})
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; valid: ['reference', 'state']")
+        plant = {name: T[k] for k, name in enumerate(self._plant_names)}
+        if options.get("reference") is not None:
+            r = physics.check_finite("reset option reference", options["reference"])
+            T[self._row_ref : self._row_vref] = np.broadcast_to(r, (n,))
+            if options.get("state") is None:
+                law = fast_law(self.params.magnetics, plant)
+                z0, v0, i0, w0 = hold_start(law, plant["m"], plant["R"], plant["E"], float(self.params.g),
+                                            self.z_max, T[self._row_start_off], T[self._row_ref])
+                T[self._row_z], T[self._row_v], T[self._row_i], T[self._row_w] = z0, v0, i0, w0
+        if options.get("state") is not None:
+            x = physics.as_state(options["state"])
+            if x.shape not in ((3,), (3, n)):
+                raise ValueError(f"reset option state must have shape (3,) or (3, {n}), got {x.shape}")
+            x = np.broadcast_to(x.reshape(3, -1), (3, n))
+            T[self._row_z], T[self._row_v], T[self._row_i] = x[0], x[1], x[2]
+            T[self._row_w] = np.clip(T[self._row_i] * plant["R"] / plant["E"], 0.0, 1.0)
+        self._finish_episodes(T)
 
     def _force(self, t: Any) -> Any:
         """External force [N] at episode step(s) ``t`` (start of the interval), or ``None``."""

@@ -9,7 +9,8 @@ import gymnasium as gym
 import numpy as np
 
 from .. import physics
-from ..randomization import EpisodeSample, fast_params, hold_state
+from ..physics.dynamics import rk4
+from ..randomization import fast_params
 from ..sensors import SCALAR
 from .core import NOISE_BLOCK, MagLevCore, integrate, reward, terminated
 
@@ -129,66 +130,72 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._noise: list[float] | None = None
         self._nj = NOISE_BLOCK
         self._p: physics.PlantParams | None = None
-        self._sensor_mode = self.config.obs_mode == "sensor"
+        self._pool = self._pool_for(1)
         self._delay = self.drive.delay_steps == 1
+        self._has_dist = bool(self._force_dist or self._mass_dist)
+        self._segmented = self._segments > 1
+        # bound methods of the shared models (the step's inner loop)
+        self._command = self.drive.command
+        self._measure_v = self.sensor.measure
+        self._measure_i = self.current_sensor.measure
 
     # -- reset ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         rng = self.np_random
-        sample = self._sample(rng, 1)
-        if seed is not None or self._noise is None:
+        fresh = seed is not None or self._noise is None
+        if fresh:
+            self._pool.clear()
+        if options:
+            T = self._pool.take(rng, 1)
+            self._apply_options(T, options)
+            e = T[:, 0].tolist()
+        else:
+            e = self._pool.take_one(rng)
+        if fresh:
             self._noise = rng.standard_normal((NOISE_BLOCK, 2, 1)).ravel().tolist()
             self._nj = 0
-        _apply_options(sample, options, 1)
-        self._start(sample)
+        obs = self._start(e)
+        params = self._params_template.copy()
+        params.update(self._vals)
         info = {
-            "params": self._p.as_dict(),
+            "params": params,
             "sensor": {"gain": self._gain, "offset": self._offset, "noise_v": self._sig_v, "noise_i": self._sig_i},
             "reference": self._r,
             "state": (self._z, self._v, self._i),
         }
         if self.render_mode == "human":
             self.render()
-        return self._obs(self._V, self._V), info
+        return obs, info
 
-    def _start(self, s: EpisodeSample) -> None:
-        self._p0 = fast_params(self.params, {k: float(v[0]) for k, v in s.plant.items()})
-        self._p = self._p0
+    def _start(self, e: list[float]) -> np.ndarray:
+        """Set the episode from one episode-table column; return the first observation."""
+        self._vals = dict(zip(self._plant_names, e, strict=False))
+        self._p0 = self._p = fast_params(self.params, self._vals)
         self._mass_on = 1.0
-        self._E = float(self._p.E)
-        self._gain, self._offset = float(s.sensor_gain[0]), float(s.sensor_offset[0])
-        self._sig_v, self._sig_i = float(s.noise_v[0]), float(s.noise_i[0])
-        self._refs = s.references[:, 0].tolist()
+        self._E = e[2]
+        g = self._row_gain
+        self._gain, self._offset, self._sig_v, self._sig_i = e[g : g + 4]
+        r = self._row_ref
+        self._refs = e[r : r + self._segments]
+        self._vrefs = e[self._row_vref : self._row_vref + self._segments]
         self._r = self._refs[0]
-        self._vref = self.sensor.voltage(self._r)
-        self._z, self._v, self._i = float(s.z0[0]), float(s.v0[0]), float(s.i0[0])
-        self._wprev = self._wpend = self._wapp = float(s.w0[0])
+        self._vref = self._vrefs[0]
+        z = self._row_z
+        self._z, self._v, self._i, w0 = e[z : z + 4]
+        self._wprev = self._wpend = self._wapp = w0
         self._t = 0
         self._integ = 0.0
-        self._V = self.sensor.measure(self._z, self._gain, self._offset, float(s.obs_noise[0, 0]) * self._sig_v, SCALAR)
-        self._im = self.current_sensor.measure(self._i, float(s.obs_noise[1, 0]) * self._sig_i, SCALAR)
-
-    def _obs(self, V: float, V_prev: float) -> np.ndarray:
-        if self._sensor_mode:
-            ivr = self._inv_vr
-            return np.array(
-                [V * ivr, V_prev * ivr, self._im * self._inv_ir, self._r * self._ref_k - 1.0,
-                 self._vref * ivr, 2.0 * self._wprev - 1.0, self._integ],
-                dtype=np.float32,
-            )
-        c = SCALAR.clip
-        return np.array(
-            [self._z * self._ref_k - 1.0, c(self._v * self._inv_vs, -1.0, 1.0),
-             c(self._i * self._inv_ir, -1.0, 1.0), self._r * self._ref_k - 1.0],
-            dtype=np.float32,
-        )
+        self._V = e[self._row_meas_v]
+        self._im = e[self._row_meas_i]
+        return np.array(e[self._row_obs : self._table_rows], dtype=np.float32)
 
     # -- step -------------------------------------------------------------------------------
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
-        if self._p is None:
+        p = self._p
+        if p is None:
             raise gym.error.ResetNeeded("call reset() before step()")
-        w = self.drive.command(check_action_scalar(action), SCALAR)
+        w = self._command(check_action_scalar(action), SCALAR)
         if self._delay:
             wa = self._wpend
             self._wpend = w
@@ -196,15 +203,16 @@ class MagLevEnv(MagLevCore, gym.Env):
             wa = w
         t = self._t
         force = None
-        if self._force_dist:
-            force = float(self._force(t))
-        if self._mass_dist:
-            f = self._mass_factor(t)
-            if f != self._mass_on:
-                self._mass_on = f
-                self._p = self._p0.replace(m=self._p0.m * f)
+        if self._has_dist:
+            if self._force_dist:
+                force = float(self._force(t))
+            if self._mass_dist:
+                f = self._mass_factor(t)
+                if f != self._mass_on:
+                    self._mass_on = f
+                    self._p = p = self._p0.replace(m=self._p0.m * f)
         u = self._E * wa
-        z, v, i = physics.rk4(self._p, self._z, self._v, self._i, u, self.dt, self.substeps, math, force)
+        z, v, i = rk4(p, self._z, self._v, self._i, u, self.dt, self.substeps, math, force)
         self._z, self._v, self._i = z, v, i
         j = self._nj
         if j == NOISE_BLOCK:
@@ -216,21 +224,26 @@ class MagLevEnv(MagLevCore, gym.Env):
         rew = reward(z - r_used, w - self._wprev, self._reward_w, SCALAR)
         t += 1
         self._t = t
-        if t % self._seg_steps == 0 and t // self._seg_steps < len(self._refs):
+        if self._segmented and t % self._seg_steps == 0 and t // self._seg_steps < self._segments:
             self._r = self._refs[t // self._seg_steps]
-            self._vref = self.sensor.voltage(self._r)
-        V = self.sensor.measure(z, self._gain, self._offset, noise[2 * j] * self._sig_v, SCALAR)
-        self._im = self.current_sensor.measure(i, noise[2 * j + 1] * self._sig_i, SCALAR)
-        self._integ = integrate(self._integ, V, self._vref, self._int_k, SCALAR)
+            self._vref = self._vrefs[t // self._seg_steps]
+        V = self._measure_v(z, self._gain, self._offset, noise[2 * j] * self._sig_v, SCALAR)  # noqa: N806
+        im = self._im = self._measure_i(i, noise[2 * j + 1] * self._sig_i, SCALAR)
+        integ = self._integ = integrate(self._integ, V, self._vref, self._int_k, SCALAR)
         self._wprev = w
         self._wapp = wa
-        obs = self._obs(V, self._V)
+        if self._sensor_obs:
+            ivr = self._inv_vr
+            obs = np.array([V * ivr, self._V * ivr, im * self._inv_ir, self._r * self._ref_k - 1.0,
+                            self._vref * ivr, 2.0 * w - 1.0, integ], dtype=np.float32)
+        else:
+            obs = np.array(self._obs_cols(V, self._V, im, self._r, self._vref, w, integ, z, v, i, SCALAR),
+                           dtype=np.float32)
         self._V = V
-        term = bool(terminated(z, self.z_max))
         info = {"gap": z, "velocity": v, "current": i, "reference": r_used, "duty": wa, "voltage": u}
         if self.render_mode == "human" and t % self._frame_skip == 0:
             self.render()
-        return obs, rew, term, t >= self.max_steps, info
+        return obs, rew, terminated(z, self.z_max), t >= self.max_steps, info
 
     # -- rendering --------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:
@@ -251,24 +264,3 @@ class MagLevEnv(MagLevCore, gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-def _apply_options(s: EpisodeSample, options: dict[str, Any] | None, n: int) -> None:
-    """Apply ``reset`` options ``reference`` (scalar or ``(n,)``) and ``state`` (``(3,)``/``(3, n)``)."""
-    if not options:
-        return
-    unknown = sorted(set(options) - {"reference", "state"})
-    if unknown:
-        raise ValueError(f"unknown reset option(s) {unknown}; valid: ['reference', 'state']")
-    if options.get("reference") is not None:
-        r = physics.check_finite("reset option reference", options["reference"])
-        s.references[...] = np.broadcast_to(r, (n,))
-        if options.get("state") is None:
-            s.z0, s.v0, s.i0, s.w0 = hold_state(s, s.references[0])
-    if options.get("state") is not None:
-        x = physics.as_state(options["state"])
-        if x.shape not in ((3,), (3, n)):
-            raise ValueError(f"reset option state must have shape (3,) or (3, {n}), got {x.shape}")
-        x = np.broadcast_to(x.reshape(3, -1), (3, n))
-        s.z0, s.v0, s.i0 = x[0].copy(), x[1].copy(), x[2].copy()
-        s.w0 = np.clip(s.i0 * s.plant["R"] / s.plant["E"], 0.0, 1.0)

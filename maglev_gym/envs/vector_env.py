@@ -9,11 +9,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .. import physics
-from ..randomization import EpisodeSample, fast_params
+from ..physics.dynamics import rk4
+from ..randomization import fast_params
 from ..sensors import ARRAY
 from .core import NOISE_BLOCK, MagLevCore, integrate, reward, terminated
-from .maglev_env import _apply_options
 
 __all__ = ["MagLevVectorEnv"]
 
@@ -51,8 +50,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self.action_space = batch_space(self.single_action_space, n)
         self._noise: np.ndarray | None = None
         self._nj = NOISE_BLOCK
+        self._pool = self._pool_for(n)
         self._started = False
-        self._sensor_mode = self.config.obs_mode == "sensor"
         self._delay = self.drive.delay_steps == 1
         self._renderer: Any = None
         self._t = np.zeros(n, dtype=np.int64)
@@ -64,31 +63,35 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         super().reset(seed=seed)
         n = self.num_envs
         rng = self.np_random
-        s = self._sample(rng, n)
-        if seed is not None or self._noise is None:
+        fresh = seed is not None or self._noise is None
+        if fresh:
+            self._pool.clear()
+        T = self._pool.take(rng, n)
+        if fresh:
             self._noise = rng.standard_normal((NOISE_BLOCK, 2, n))
             self._nj = 0
-        _apply_options(s, options, n)
-        self._plant = {k: v.copy() for k, v in s.plant.items()}
-        self._gain, self._offset = s.sensor_gain.copy(), s.sensor_offset.copy()
-        self._sig_v, self._sig_i = s.noise_v.copy(), s.noise_i.copy()
-        self._refs = s.references.copy()
+        self._apply_options(T, options)
+        seg = self._segments
+        self._plant = {name: T[k].copy() for k, name in enumerate(self._plant_names)}
+        self._gain, self._offset = T[self._row_gain].copy(), T[self._row_offset].copy()
+        self._sig_v, self._sig_i = T[self._row_sig_v].copy(), T[self._row_sig_i].copy()
+        self._refs = T[self._row_ref : self._row_ref + seg].copy()
+        self._vrefs = T[self._row_vref : self._row_vref + seg].copy()
         self._r = self._refs[0].copy()
-        self._vref = self.sensor.voltage(self._r)
-        self._z, self._v, self._i = s.z0.copy(), s.v0.copy(), s.i0.copy()
-        self._wprev, self._wpend, self._wapp = s.w0.copy(), s.w0.copy(), s.w0.copy()
+        self._vref = self._vrefs[0].copy()
+        self._z, self._v, self._i = T[self._row_z].copy(), T[self._row_v].copy(), T[self._row_i].copy()
+        w0 = T[self._row_w]
+        self._wprev, self._wpend, self._wapp = w0.copy(), w0.copy(), w0.copy()
         self._t = np.zeros(n, dtype=np.int64)
         self._integ = np.zeros(n)
         self._mass_on = np.ones(n)
-        self._V = self.sensor.measure(self._z, self._gain, self._offset, s.obs_noise[0] * self._sig_v, ARRAY)
-        self._im = self.current_sensor.measure(self._i, s.obs_noise[1] * self._sig_i, ARRAY)
+        self._V = T[self._row_meas_v].copy()
+        self._im = T[self._row_meas_i].copy()
         self._rebuild_params()
         self._started = True
-        obs = np.empty((n, len(self.obs_names)), dtype=np.float32)
-        self._write_obs(obs, self._V, self._V, self._im, self._r, self._vref, self._wprev, self._integ,
-                        self._z, self._v, self._i)
+        obs = np.ascontiguousarray(T[self._row_obs : self._table_rows].T, dtype=np.float32)
         info = {
-            "params": self.sampled_params.as_dict(),
+            "params": {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self.sampled_params.as_dict().items()},
             "sensor": {"gain": self._gain.copy(), "offset": self._offset.copy(),
                        "noise_v": self._sig_v.copy(), "noise_i": self._sig_i.copy()},
             "reference": self._r.copy(),
@@ -102,18 +105,6 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             values["m"] = self._plant["m"] * self._mass_on
         self.sampled_params = fast_params(self.params, values)
         self._E = self._plant["E"]
-
-    def _write_obs(self, out: np.ndarray, V: Any, Vp: Any, im: Any, r: Any, vref: Any, wprev: Any,
-                   integ: Any, z: Any, v: Any, i: Any) -> None:
-        if self._sensor_mode:
-            ivr = self._inv_vr
-            cols = (V * ivr, Vp * ivr, im * self._inv_ir, r * self._ref_k - 1.0, vref * ivr,
-                    2.0 * wprev - 1.0, integ)
-        else:
-            cols = (z * self._ref_k - 1.0, ARRAY.clip(v * self._inv_vs, -1.0, 1.0),
-                    ARRAY.clip(i * self._inv_ir, -1.0, 1.0), r * self._ref_k - 1.0)
-        for k, c in enumerate(cols):
-            out[:, k] = c
 
     # -- step -------------------------------------------------------------------------------
     def _check_actions(self, actions: Any) -> np.ndarray:
@@ -148,7 +139,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
                 self._mass_on = f
                 self._rebuild_params()
         u = self._E * wa
-        z, v, i = physics.rk4(self.sampled_params, self._z, self._v, self._i, u, self.dt, self.substeps, np, force)
+        z, v, i = rk4(self.sampled_params, self._z, self._v, self._i, u, self.dt, self.substeps, np, force)
         j = self._nj
         if j == NOISE_BLOCK:
             self._noise = self.np_random.standard_normal((NOISE_BLOCK, 2, self.num_envs))
@@ -165,13 +156,13 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             if change.size:
                 self._r = self._r.copy()
                 self._r[change] = self._refs[seg[change], change]
-                self._vref = self._vref.copy()
-                self._vref[change] = self.sensor.voltage(self._r[change])
-        V = self.sensor.measure(z, self._gain, self._offset, noise[0] * self._sig_v, ARRAY)
+                self._vref[change] = self._vrefs[seg[change], change]
+        V = self.sensor.measure(z, self._gain, self._offset, noise[0] * self._sig_v, ARRAY)  # noqa: N806
         im = self.current_sensor.measure(i, noise[1] * self._sig_i, ARRAY)
         integ = integrate(self._integ, V, self._vref, self._int_k, ARRAY)
         obs = np.empty((self.num_envs, len(self.obs_names)), dtype=np.float32)
-        self._write_obs(obs, V, self._V, im, self._r, self._vref, w, integ, z, v, i)
+        for k, c in enumerate(self._obs_cols(V, self._V, im, self._r, self._vref, w, integ, z, v, i, ARRAY)):
+            obs[:, k] = c
         self._z, self._v, self._i = z, v, i
         self._V, self._im, self._integ, self._wprev, self._wapp = V, im, integ, w, wa
         term = terminated(z, self.z_max)
@@ -179,46 +170,45 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         info: dict[str, Any] = {"gap": z, "velocity": v, "current": i, "reference": r_used, "duty": wa, "voltage": u}
         done = term | trunc
         if done.any():
-            idx = np.flatnonzero(done)
             final_info = dict(info)
             final_info.update({"_" + k: done for k in list(final_info)})
             info["final_obs"] = obs.copy()
             info["_final_obs"] = done
             info["final_info"] = final_info
-            self._autoreset(idx, obs)
+            self._autoreset(np.flatnonzero(done), obs)
         return obs, rew, term, trunc, info
 
     def _autoreset(self, idx: np.ndarray, obs: np.ndarray) -> None:
-        s: EpisodeSample = self._sample(self.np_random, idx.size)
-        for k, val in s.plant.items():
-            self._plant[k][idx] = val
-        self._gain[idx] = s.sensor_gain
-        self._offset[idx] = s.sensor_offset
-        self._sig_v[idx] = s.noise_v
-        self._sig_i[idx] = s.noise_i
-        self._refs[:, idx] = s.references
-        self._r = self._r.copy()
-        self._r[idx] = s.references[0]
-        self._vref = self._vref.copy()
-        self._vref[idx] = self.sensor.voltage(s.references[0])
+        """Start new episodes for members ``idx`` (in place; ``obs`` rows become reset ones)."""
+        T = self._pool.take(self.np_random, idx.size)
+        for k, name in enumerate(self._plant_names):
+            self._plant[name][idx] = T[k]
+        self._gain[idx] = T[self._row_gain]
+        self._offset[idx] = T[self._row_offset]
+        self._sig_v[idx] = T[self._row_sig_v]
+        self._sig_i[idx] = T[self._row_sig_i]
+        seg = self._segments
+        self._refs[:, idx] = T[self._row_ref : self._row_ref + seg]
+        self._vrefs[:, idx] = T[self._row_vref : self._row_vref + seg]
+        # arrays this step's info holds (gap, velocity, current, reference, duty) stay as they are
         self._z, self._v, self._i = self._z.copy(), self._v.copy(), self._i.copy()
-        self._z[idx], self._v[idx], self._i[idx] = s.z0, s.v0, s.i0
-        self._wprev = self._wprev.copy()
-        self._wprev[idx] = s.w0
-        self._wpend[idx] = s.w0
-        self._wapp = self._wapp.copy()
-        self._wapp[idx] = s.w0
+        self._r = self._r.copy()
+        w0 = T[self._row_w]
+        self._wprev, self._wapp = self._wprev.copy(), self._wapp.copy()  # _wpend: never in info
+        self._z[idx] = T[self._row_z]
+        self._v[idx] = T[self._row_v]
+        self._i[idx] = T[self._row_i]
+        self._wprev[idx] = w0
+        self._wpend[idx] = w0
+        self._wapp[idx] = w0
+        self._r[idx] = T[self._row_ref]
+        self._vref[idx] = T[self._row_vref]
+        self._V[idx] = T[self._row_meas_v]
+        self._im[idx] = T[self._row_meas_i]
         self._t[idx] = 0
         self._integ[idx] = 0.0
         self._mass_on[idx] = 1.0
-        V = self.sensor.measure(s.z0, s.sensor_gain, s.sensor_offset, s.obs_noise[0] * s.noise_v, ARRAY)
-        im = self.current_sensor.measure(s.i0, s.obs_noise[1] * s.noise_i, ARRAY)
-        self._V[idx] = V
-        self._im[idx] = im
-        rows = np.empty((idx.size, obs.shape[1]), dtype=np.float32)
-        self._write_obs(rows, V, V, im, s.references[0], self._vref[idx], s.w0, np.zeros(idx.size),
-                        s.z0, s.v0, s.i0)
-        obs[idx] = rows
+        obs[idx] = T[self._row_obs : self._table_rows].T
         self._rebuild_params()
 
     # -- rendering --------------------------------------------------------------------------
