@@ -102,7 +102,7 @@ def _contact_float(z: float, v: float, z_max: float) -> tuple[float, float]:
 def _contact_array(z: np.ndarray, v: np.ndarray, z_max: Any) -> tuple[np.ndarray, np.ndarray]:
     # Same rule as _contact_float, vectorised: zero the velocity that points into the stop.
     # (z - clipped z) has the sign of the stop's direction; most steps touch nothing.
-    zc = np.clip(z, 0.0, z_max)
+    zc = np.minimum(np.maximum(z, 0.0), z_max)  # np.clip, without its wrapper's overhead
     over = z - zc
     if over.any():
         v = np.where(over * v > 0.0, 0.0, v)

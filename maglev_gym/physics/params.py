@@ -96,7 +96,10 @@ class PlantParams:
     @cached_property
     def b_over_m(self) -> Any:
         """``b / m`` [1/s], or ``None`` for a frictionless plant (the term is skipped)."""
-        return None if not np.any(self.b) else self.b / self.m
+        b = self.b
+        if type(b) is float or type(b) is int:  # the usual case: skip np.any's ~2 us
+            return None if b == 0 else b / self.m
+        return None if not np.any(b) else b / self.m
 
     @property
     def batch_size(self) -> int | None:
