@@ -6,7 +6,9 @@
 Single env: ``gymnasium.make`` (default wrappers), random actions from the action space,
 reset on episode end. Batched: ``gymnasium.make_vec`` with the native vector entry point, one
 fixed random action batch per run (drawing actions is not the env's cost), at 1, 16, 256 and
-4096 members. Figures are medians over repeats, in steps per second (member-steps for vectors).
+4096 members. Figures are medians over repeats, in steps per second (member-steps for vectors);
+the repeats of MagLev-v0 and of its reference alternate, so that a change in machine load
+during the run affects both sides alike.
 """
 
 from __future__ import annotations
@@ -48,8 +50,13 @@ def vector_rate(env_id: str, n: int, steps: int) -> float:
     return n * steps / (time.perf_counter() - t0)
 
 
-def median(f, repeats: int) -> float:  # noqa: ANN001
-    return statistics.median(f() for _ in range(repeats))
+def paired_medians(f, g, repeats: int) -> tuple[float, float]:  # noqa: ANN001
+    """Medians of ``f()`` and ``g()`` over ``repeats`` alternating calls."""
+    a, b = [], []
+    for _ in range(repeats):
+        a.append(f())
+        b.append(g())
+    return statistics.median(a), statistics.median(b)
 
 
 def main() -> None:
@@ -59,13 +66,12 @@ def main() -> None:
     repeats = 3 if args.quick else 5
     steps = 10_000 if args.quick else 30_000
     print(f"{'what':42s} {'MagLev-v0':>12s} {'reference':>12s} {'ratio':>7s}")
-    m = median(lambda: single_rate("MagLev-v0", steps), repeats)
-    p = median(lambda: single_rate("Pendulum-v1", steps), repeats)
+    m, p = paired_medians(lambda: single_rate("MagLev-v0", steps), lambda: single_rate("Pendulum-v1", steps), repeats)
     print(f"{'single env, gymnasium.make vs Pendulum-v1':42s} {m:12,.0f} {p:12,.0f} {m / p:7.2f}")
     for n in (1, 16, 256, 4096):
         vsteps = max(50, min(3000, 200_000 // n)) // (2 if args.quick else 1)
-        m = median(lambda n=n, s=vsteps: vector_rate("MagLev-v0", n, s), repeats)
-        c = median(lambda n=n, s=vsteps: vector_rate("CartPole-v1", n, s), repeats)
+        m, c = paired_medians(lambda n=n, s=vsteps: vector_rate("MagLev-v0", n, s),
+                              lambda n=n, s=vsteps: vector_rate("CartPole-v1", n, s), repeats)
         print(f"{f'vector env, num_envs={n} vs CartPole-v1':42s} {m:12,.0f} {c:12,.0f} {m / c:7.2f}")
 
 

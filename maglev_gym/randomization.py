@@ -168,11 +168,13 @@ class EpisodePool:
 
     def _refill(self, rng: np.random.Generator) -> None:
         self._buf = np.asarray(self._draw(rng, self.block), dtype=float)
+        self._buf.flags.writeable = False
         self._rows = None
         self._pos = 0
 
     def take(self, rng: np.random.Generator, k: int) -> np.ndarray:
-        """The next ``k`` episodes, ``(rows, k)`` (a fresh array: the caller may change it)."""
+        """The next ``k`` episodes, ``(rows, k)``: a read-only view into the pool when they lie
+        in one block (copy it before changing it)."""
         parts = []
         while k > 0:
             if self._pos == self.block:
@@ -182,7 +184,11 @@ class EpisodePool:
             parts.append(self._buf[:, j : j + m])
             self._pos = j + m
             k -= m
-        return parts[0].copy() if len(parts) == 1 else np.concatenate(parts, axis=1)
+        if len(parts) == 1:
+            return parts[0]
+        out = np.concatenate(parts, axis=1)
+        out.flags.writeable = False
+        return out
 
     def take_one(self, rng: np.random.Generator) -> list[float]:
         """The next episode as a list of floats (one per row)."""

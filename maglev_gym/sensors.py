@@ -36,8 +36,16 @@ class _ScalarOps:
     atanh = staticmethod(math.atanh)
     exp = staticmethod(math.exp)
     floor = staticmethod(math.floor)
-    minimum = staticmethod(min)
-    maximum = staticmethod(max)
+
+    # min/max of two floats, as the builtins decide (the first unless the second is smaller /
+    # larger: NaN handling included), without their argument parsing (~2x faster)
+    @staticmethod
+    def minimum(a: float, b: float) -> float:
+        return b if b < a else a
+
+    @staticmethod
+    def maximum(a: float, b: float) -> float:
+        return b if b > a else a
 
     @staticmethod
     def clip(x: float, lo: float, hi: float) -> float:

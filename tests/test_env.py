@@ -279,3 +279,66 @@ def test_rendering_rgb_array_and_human(monkeypatch: pytest.MonkeyPatch) -> None:
     venv = MagLevVectorEnv(2, render_mode="rgb_array")
     venv.reset(seed=0)
     assert venv.render().shape == (500, 400, 3)
+
+
+def test_episode_pool_refills_alike_in_single_and_batched_env() -> None:
+    # 2-step episodes: 300 resets cross the 256-episode pool block (and a noise block)
+    kw = {"max_episode_steps": 2}
+    env, venv = MagLevEnv(**kw), MagLevVectorEnv(1, **kw)
+    o1, _ = env.reset(seed=11)
+    o2, _ = venv.reset(seed=11)
+    np.testing.assert_array_equal(o1, o2[0])
+    params = set()
+    for k in range(1100):
+        a = np.array([0.2 + 0.3 * ((k * 7) % 10) / 10], dtype=np.float32)
+        o1, r1, t1, tr1, i1 = env.step(a)
+        o2, r2, t2, tr2, i2 = venv.step(a[None])
+        assert i1["gap"] == pytest.approx(float(i2["gap"][0]), rel=1e-9, abs=1e-15)
+        if t1 or tr1:
+            o1, info = env.reset()
+            params.add(info["params"]["m"])
+        np.testing.assert_allclose(o1, o2[0], rtol=1e-6, atol=1e-6)
+    assert len(params) > 500  # every episode its own plant, across pool refills
+
+
+def test_seed_reproduces_after_the_pool_was_used() -> None:
+    env = MagLevEnv()
+    fresh = MagLevEnv().reset(seed=5)
+    env.reset(seed=1)
+    for _ in range(10):
+        env.reset()
+    again = env.reset(seed=5)
+    np.testing.assert_array_equal(fresh[0], again[0])
+    assert fresh[1]["params"] == again[1]["params"] and fresh[1]["sensor"] == again[1]["sensor"]
+    venv = MagLevVectorEnv(300)  # above the 256 block: the pool draws num_envs per call
+    o1, i1 = venv.reset(seed=2)
+    for _ in range(60):
+        venv.step(np.full((300, 1), 0.9))  # everyone hits the magnet and restarts
+    o2, i2 = venv.reset(seed=2)
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(i1["params"]["m"], i2["params"]["m"])
+
+
+def test_batched_reset_info_is_not_changed_by_autoresets() -> None:
+    venv = MagLevVectorEnv(8, max_episode_steps=3)
+    _, info = venv.reset(seed=0)
+    m = info["params"]["m"].copy()
+    gain = info["sensor"]["gain"].copy()
+    for _ in range(7):
+        venv.step(np.full((8, 1), 0.35))
+    np.testing.assert_array_equal(info["params"]["m"], m)
+    np.testing.assert_array_equal(info["sensor"]["gain"], gain)
+    assert not np.array_equal(venv.sampled_params.m, m)  # the members did restart
+
+
+def test_plant_params_pickle_after_simulation() -> None:
+    import math
+    import pickle
+
+    for name in physics.preset_names():
+        p = physics.preset(name)
+        physics.rk4(p, float(p.z_nominal), 0.0, 0.5, 1.0, 0.002, 1, math)
+        physics.rk4(p, np.full(3, float(p.z_nominal)), 0.0, 0.5, 1.0, 0.002, 1, np)
+        q = pickle.loads(pickle.dumps(p))
+        assert q == p
+        assert physics.rk4(q, 0.005, 0.0, 0.5, 1.0, 0.002, 1, math) == physics.rk4(p, 0.005, 0.0, 0.5, 1.0, 0.002, 1, math)

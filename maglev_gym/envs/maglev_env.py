@@ -20,7 +20,9 @@ __all__ = ["MagLevEnv"]
 def check_action_scalar(action: Any) -> float:
     """The duty command of a single-env action of shape ``(1,)``, or ``ValueError`` naming it."""
     if type(action) is np.ndarray and action.shape == (1,):
-        a = float(action[0])
+        a = action.item()
+        if type(a) is not float:  # other dtypes: as float(action[0]) converts them
+            a = float(action[0])
     else:
         try:
             arr = np.asarray(action, dtype=float)
@@ -147,7 +149,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         if fresh:
             self._pool.clear()
         if options:
-            T = self._pool.take(rng, 1)
+            T = self._pool.take(rng, 1).copy()
             self._apply_options(T, options)
             e = T[:, 0].tolist()
         else:

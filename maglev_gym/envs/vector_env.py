@@ -70,7 +70,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         if fresh:
             self._noise = rng.standard_normal((NOISE_BLOCK, 2, n))
             self._nj = 0
-        self._apply_options(T, options)
+        if options:
+            T = T.copy()
+            self._apply_options(T, options)
         seg = self._segments
         self._plant = {name: T[k].copy() for k, name in enumerate(self._plant_names)}
         self._gain, self._offset = T[self._row_gain].copy(), T[self._row_offset].copy()
@@ -188,8 +190,12 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._sig_v[idx] = T[self._row_sig_v]
         self._sig_i[idx] = T[self._row_sig_i]
         seg = self._segments
-        self._refs[:, idx] = T[self._row_ref : self._row_ref + seg]
-        self._vrefs[:, idx] = T[self._row_vref : self._row_vref + seg]
+        if seg == 1:
+            self._refs[0, idx] = T[self._row_ref]
+            self._vrefs[0, idx] = T[self._row_vref]
+        else:
+            self._refs[:, idx] = T[self._row_ref : self._row_ref + seg]
+            self._vrefs[:, idx] = T[self._row_vref : self._row_vref + seg]
         # arrays this step's info holds (gap, velocity, current, reference, duty) stay as they are
         self._z, self._v, self._i = self._z.copy(), self._v.copy(), self._i.copy()
         self._r = self._r.copy()
