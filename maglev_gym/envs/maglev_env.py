@@ -197,7 +197,10 @@ class MagLevEnv(MagLevCore, gym.Env):
         p = self._p
         if p is None:
             raise gym.error.ResetNeeded("call reset() before step()")
-        w = self._command(check_action_scalar(action), SCALAR)
+        if type(action) is np.ndarray and action.shape == (1,) and type(a := action.item()) is float and a - a == 0.0:
+            w = self._command(a, SCALAR)  # the usual action: a finite float array of shape (1,)
+        else:
+            w = self._command(check_action_scalar(action), SCALAR)
         if self._delay:
             wa = self._wpend
             self._wpend = w

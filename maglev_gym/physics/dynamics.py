@@ -127,7 +127,10 @@ def rk4(
     (module docstring) is applied after each sub-step. No input checks: this is the inner
     loop; :func:`rk4_step` is the checked entry point.
     """
-    f = rhs_fn(p, xp)
+    # rhs_fn(p, xp), its cache looked up here (saves a call on the single env's hot path)
+    f = p.__dict__.get(_FN_MATH) if xp is math else (p.__dict__.get(_FN_NP) if xp is np else None)
+    if f is None:
+        f = rhs_fn(p, xp)
     h = dt / substeps
     h2 = 0.5 * h
     h6 = h / 6.0
