@@ -190,7 +190,10 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._integ = 0.0
         self._V = e[self._row_meas_v]
         self._im = e[self._row_meas_i]
-        return np.array(e[self._row_obs : self._table_rows], dtype=np.float32)
+        first = e[self._row_obs : self._table_rows]
+        if self._sensor_obs:  # observation components that the next step reuses
+            self._obs_V, self._obs_ref, self._obs_vref = first[0], first[3], first[4]
+        return np.array(first, dtype=np.float32)
 
     # -- step -------------------------------------------------------------------------------
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -232,15 +235,17 @@ class MagLevEnv(MagLevCore, gym.Env):
         if self._segmented and t % self._seg_steps == 0 and t // self._seg_steps < self._segments:
             self._r = self._refs[t // self._seg_steps]
             self._vref = self._vrefs[t // self._seg_steps]
+            self._obs_ref, self._obs_vref = self._r * self._ref_k - 1.0, self._vref * self._inv_vr
         V = self._measure_v(z, self._gain, self._offset, noise[2 * j] * self._sig_v, SCALAR)  # noqa: N806
         im = self._im = self._measure_i(i, noise[2 * j + 1] * self._sig_i, SCALAR)
         integ = self._integ = integrate(self._integ, V, self._vref, self._int_k, SCALAR)
         self._wprev = w
         self._wapp = wa
-        if self._sensor_obs:
-            ivr = self._inv_vr
-            obs = np.array([V * ivr, self._V * ivr, im * self._inv_ir, self._r * self._ref_k - 1.0,
-                            self._vref * ivr, 2.0 * w - 1.0, integ], dtype=np.float32)
+        if self._sensor_obs:  # the components of MagLevCore._obs_cols, the constant ones kept
+            Vs = V * self._inv_vr  # noqa: N806
+            obs = np.array([Vs, self._obs_V, im * self._inv_ir, self._obs_ref, self._obs_vref, 2.0 * w - 1.0, integ],
+                           dtype=np.float32)
+            self._obs_V = Vs
         else:
             obs = np.array(self._obs_cols(V, self._V, im, self._r, self._vref, w, integ, z, v, i, SCALAR),
                            dtype=np.float32)
