@@ -30,10 +30,12 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     ``voltage``: ``(N,)`` arrays) describe the state the step reached, before any reset.
     ``sampled_params`` is the current per-member :class:`~maglev_gym.physics.PlantParams`.
 
-    Randomness: one generator (``reset(seed=...)``). Members' episode draws come from the
-    shared sampler in a fixed order and sensor noise from pre-drawn ``(1024, 2, N)`` blocks,
-    so with ``num_envs=1`` the trajectory equals the single env's for the same seed and
-    actions. ``actions`` may have shape ``(N, 1)`` or ``(N,)``.
+    Randomness: one generator (``reset(seed=...)``). Members' episodes come from the shared
+    sampler through an episode pool (``max(256, N)`` episodes per sampler call, handed out in
+    order: ``N`` at a reset, ``k`` at an autoreset of ``k`` members; ``reset(seed=...)``
+    empties it) and sensor noise from pre-drawn ``(1024, 2, N)`` blocks, so with
+    ``num_envs=1`` the trajectory equals the single env's for the same seed and actions.
+    ``actions`` may have shape ``(N, 1)`` or ``(N,)``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.SAME_STEP}
