@@ -69,7 +69,9 @@ def main() -> None:
     m, p = paired_medians(lambda: single_rate("MagLev-v0", steps), lambda: single_rate("Pendulum-v1", steps), repeats)
     print(f"{'single env, gymnasium.make vs Pendulum-v1':42s} {m:12,.0f} {p:12,.0f} {m / p:7.2f}")
     for n in (1, 16, 256, 4096):
-        vsteps = max(50, min(3000, 200_000 // n)) // (2 if args.quick else 1)
+        # >= 1500 steps (one default episode) so that periodic work (noise offsets every 1024
+        # steps, episode-pool refills, autoresets) is inside every measurement
+        vsteps = max(1500, min(3000, 200_000 // n)) // (2 if args.quick else 1)
         m, c = paired_medians(lambda n=n, s=vsteps: vector_rate("MagLev-v0", n, s),
                               lambda n=n, s=vsteps: vector_rate("CartPole-v1", n, s), repeats)
         print(f"{f'vector env, num_envs={n} vs CartPole-v1':42s} {m:12,.0f} {c:12,.0f} {m / c:7.2f}")

@@ -21,7 +21,7 @@ from ..randomization import EpisodePool, fast_law, hold_start, sample_episodes
 from ..sensors import ARRAY, CurrentSensor, OpticalSensor
 from .config import MagLevConfig, make_config
 
-__all__ = ["MagLevCore", "reward", "terminated", "integrate", "SENSOR_OBS", "STATE_OBS"]
+__all__ = ["NoiseTable", "MagLevCore", "reward", "terminated", "integrate", "SENSOR_OBS", "STATE_OBS"]
 
 #: Observation components in ``obs_mode="sensor"`` (index order).
 SENSOR_OBS = (
@@ -36,8 +36,50 @@ SENSOR_OBS = (
 #: Observation components in ``obs_mode="state"``.
 STATE_OBS = ("gap", "velocity", "current", "reference")
 
-#: Rows of pre-drawn standard normal noise per block (sensor and current channels).
+#: Smallest size of the Gaussian noise table (see :class:`NoiseTable`).
+NOISE_TABLE = 65536
+#: Step offsets into the noise table drawn per generator call.
 NOISE_BLOCK = 1024
+
+
+class NoiseTable:
+    """Measurement noise for ``n`` members from a seeded table of standard normals.
+
+    Drawing two fresh normals per member and step costs more than the whole physics step on a
+    batch (about 40 ns a value here: 330 us per step at 4096 members), so, as in evolution
+    strategies' shared noise tables, :meth:`refill` draws ``size = max(65536, 16 n)`` standard
+    normals once (at a seeded reset), and each step reads two contiguous runs of ``n`` values
+    (sensor channel, current channel) at a uniformly random offset, the offsets themselves
+    drawn ``1024`` at a time. Every value is an exact standard normal and successive steps are
+    independent draws from the table; a value recurs for the same member with probability
+    ``1 / (size - 2n)`` per step pair. The single env is the ``n = 1`` case, making the same
+    generator calls in the same order as a batched env of one member.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.size = max(NOISE_TABLE, 16 * n)
+        self.table: np.ndarray | None = None
+        self._offsets: list[int] = []
+        self._j = NOISE_BLOCK
+
+    def refill(self, rng: np.random.Generator) -> None:
+        """A new table and offset block from ``rng`` (a seeded reset)."""
+        self.table = rng.standard_normal(self.size)
+        self._draw_offsets(rng)
+
+    def _draw_offsets(self, rng: np.random.Generator) -> None:
+        self._offsets = rng.integers(0, self.size - 2 * self.n + 1, NOISE_BLOCK).tolist()
+        self._j = 0
+
+    def offset(self, rng: np.random.Generator) -> int:
+        """Start of this step's ``2 n`` values: ``[o, o + n)`` sensor, ``[o + n, o + 2n)`` current."""
+        j = self._j
+        if j == NOISE_BLOCK:
+            self._draw_offsets(rng)
+            j = 0
+        self._j = j + 1
+        return self._offsets[j]
 #: Episodes per sampler call (the :class:`~maglev_gym.randomization.EpisodePool` block) for the
 #: single env and batched envs of up to this many members; larger batches draw ``num_envs``.
 EPISODE_BLOCK = 256

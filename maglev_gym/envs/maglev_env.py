@@ -12,7 +12,7 @@ from .. import physics
 from ..physics.dynamics import rk4
 from ..randomization import fast_params
 from ..sensors import SCALAR
-from .core import NOISE_BLOCK, MagLevCore, integrate, reward, terminated
+from .core import MagLevCore, NoiseTable, integrate, reward, terminated
 
 __all__ = ["MagLevEnv"]
 
@@ -129,8 +129,8 @@ class MagLevEnv(MagLevCore, gym.Env):
         self.render_mode = render_mode
         self._renderer: Any = None
         self._frame_skip = max(1, int(round(1.0 / (self.dt * self.metadata["render_fps"]))))
-        self._noise: list[float] | None = None
-        self._nj = NOISE_BLOCK
+        self._noise = NoiseTable(1)
+        self._tab: list[float] | None = None  # the noise table as floats (float indexing is fast)
         self._p: physics.PlantParams | None = None
         self._pool = self._pool_for(1)
         self._delay = self.drive.delay_steps == 1
@@ -145,7 +145,7 @@ class MagLevEnv(MagLevCore, gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         rng = self.np_random
-        fresh = seed is not None or self._noise is None
+        fresh = seed is not None or self._tab is None
         if fresh:
             self._pool.clear()
         if options:
@@ -155,8 +155,8 @@ class MagLevEnv(MagLevCore, gym.Env):
         else:
             e = self._pool.take_one(rng)
         if fresh:
-            self._noise = rng.standard_normal((NOISE_BLOCK, 2, 1)).ravel().tolist()
-            self._nj = 0
+            self._noise.refill(rng)
+            self._tab = self._noise.table.tolist()
         obs = self._start(e)
         params = self._params_template.copy()
         params.update(self._vals)
@@ -222,12 +222,8 @@ class MagLevEnv(MagLevCore, gym.Env):
         u = self._E * wa
         z, v, i = rk4(p, self._z, self._v, self._i, u, self.dt, self.substeps, math, force)
         self._z, self._v, self._i = z, v, i
-        j = self._nj
-        if j == NOISE_BLOCK:
-            self._noise = self.np_random.standard_normal((NOISE_BLOCK, 2, 1)).ravel().tolist()
-            j = 0
-        self._nj = j + 1
-        noise = self._noise
+        o = self._noise.offset(self._np_random)
+        tab = self._tab
         r_used = self._r
         rew = reward(z - r_used, w - self._wprev, self._reward_w, SCALAR)
         t += 1
@@ -236,8 +232,8 @@ class MagLevEnv(MagLevCore, gym.Env):
             self._r = self._refs[t // self._seg_steps]
             self._vref = self._vrefs[t // self._seg_steps]
             self._obs_ref, self._obs_vref = self._r * self._ref_k - 1.0, self._vref * self._inv_vr
-        V = self._measure_v(z, self._gain, self._offset, noise[2 * j] * self._sig_v, SCALAR)  # noqa: N806
-        im = self._im = self._measure_i(i, noise[2 * j + 1] * self._sig_i, SCALAR)
+        V = self._measure_v(z, self._gain, self._offset, tab[o] * self._sig_v, SCALAR)  # noqa: N806
+        im = self._im = self._measure_i(i, tab[o + 1] * self._sig_i, SCALAR)
         integ = self._integ = integrate(self._integ, V, self._vref, self._int_k, SCALAR)
         self._wprev = w
         self._wapp = wa

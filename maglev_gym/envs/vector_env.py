@@ -12,7 +12,7 @@ from gymnasium.vector.utils import batch_space
 from ..physics.dynamics import rk4
 from ..randomization import fast_params
 from ..sensors import ARRAY
-from .core import NOISE_BLOCK, MagLevCore, integrate, reward, terminated
+from .core import MagLevCore, NoiseTable, integrate, reward, terminated
 
 __all__ = ["MagLevVectorEnv"]
 
@@ -33,7 +33,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     Randomness: one generator (``reset(seed=...)``). Members' episodes come from the shared
     sampler through an episode pool (``max(256, N)`` episodes per sampler call, handed out in
     order: ``N`` at a reset, ``k`` at an autoreset of ``k`` members; ``reset(seed=...)``
-    empties it) and sensor noise from pre-drawn ``(1024, 2, N)`` blocks, so with
+    empties it) and sensor noise from a seeded table (:class:`~.core.NoiseTable`), so with
     ``num_envs=1`` the trajectory equals the single env's for the same seed and actions.
     ``actions`` may have shape ``(N, 1)`` or ``(N,)``.
     """
@@ -50,8 +50,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self.num_envs = n = int(num_envs)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
-        self._noise: np.ndarray | None = None
-        self._nj = NOISE_BLOCK
+        self._noise = NoiseTable(n)
         self._pool = self._pool_for(n)
         self._started = False
         self._delay = self.drive.delay_steps == 1
@@ -65,13 +64,12 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         super().reset(seed=seed)
         n = self.num_envs
         rng = self.np_random
-        fresh = seed is not None or self._noise is None
+        fresh = seed is not None or self._noise.table is None
         if fresh:
             self._pool.clear()
         T = self._pool.take(rng, n)
         if fresh:
-            self._noise = rng.standard_normal((NOISE_BLOCK, 2, n))
-            self._nj = 0
+            self._noise.refill(rng)
         if options:
             T = T.copy()
             self._apply_options(T, options)
@@ -144,12 +142,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
                 self._rebuild_params()
         u = self._E * wa
         z, v, i = rk4(self.sampled_params, self._z, self._v, self._i, u, self.dt, self.substeps, np, force)
-        j = self._nj
-        if j == NOISE_BLOCK:
-            self._noise = self.np_random.standard_normal((NOISE_BLOCK, 2, self.num_envs))
-            j = 0
-        self._nj = j + 1
-        noise = self._noise[j]
+        n = self.num_envs
+        o = self._noise.offset(self.np_random)
+        tab = self._noise.table
         r_used = self._r
         rew = reward(z - r_used, w - self._wprev, self._reward_w, ARRAY)
         t = t + 1
@@ -161,12 +156,14 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
                 self._r = self._r.copy()
                 self._r[change] = self._refs[seg[change], change]
                 self._vref[change] = self._vrefs[seg[change], change]
-        V = self.sensor.measure(z, self._gain, self._offset, noise[0] * self._sig_v, ARRAY)  # noqa: N806
-        im = self.current_sensor.measure(i, noise[1] * self._sig_i, ARRAY)
+        V = self.sensor.measure(z, self._gain, self._offset, tab[o : o + n] * self._sig_v, ARRAY)  # noqa: N806
+        im = self.current_sensor.measure(i, tab[o + n : o + 2 * n] * self._sig_i, ARRAY)
         integ = integrate(self._integ, V, self._vref, self._int_k, ARRAY)
-        obs = np.empty((self.num_envs, len(self.obs_names)), dtype=np.float32)
+        # built component-major (contiguous row writes), returned as its (N, obs_dim) transpose
+        obs_t = np.empty((len(self.obs_names), self.num_envs), dtype=np.float32)
         for k, c in enumerate(self._obs_cols(V, self._V, im, self._r, self._vref, w, integ, z, v, i, ARRAY)):
-            obs[:, k] = c
+            obs_t[k] = c
+        obs = obs_t.T
         self._z, self._v, self._i = z, v, i
         self._V, self._im, self._integ, self._wprev, self._wapp = V, im, integ, w, wa
         term = terminated(z, self.z_max)
