@@ -1,8 +1,13 @@
 """PPO training speed: the native batched env through agents.sb3's adapter vs a DummyVecEnv of
 single envs, same n_envs, same hyperparameters (agents/hyperparams/ppo.yml), same run.
 
-    python benchmarks/bench_train_speed.py                 # 16 envs, 3 rollouts per measurement
-    python benchmarks/bench_train_speed.py --n-envs 8 --rollouts 4 --repeats 3
+    python benchmarks/bench_train_speed.py                     # shipped ppo.yml (16 envs) + many-envs
+    python benchmarks/bench_train_speed.py --configs shipped --n-envs 64 --repeats 3
+
+Two configurations: ``shipped`` (agents/hyperparams/ppo.yml as is: its 10 epochs of 256-sample
+minibatches make the gradient updates, not the env, the bulk of the time) and ``many-envs``
+(256 envs x 32 steps, 5 epochs of 8192-sample minibatches: the massively-parallel style of
+PPO, where the env is a large share of the time and the batched env pays off).
 
 Both sides are measured alternately (``--repeats`` times each, after a warm-up) and the median
 is reported, so that load from other processes hits both alike. Also reports raw env-stepping
@@ -63,26 +68,19 @@ def env_steps_per_second(kind: str, n_envs: int, steps: int = 2000, seed: int = 
     return steps * n_envs / dt
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--n-envs", type=int, default=16)
-    ap.add_argument("--rollouts", type=int, default=3, help="PPO rollouts (+ updates) per measurement")
-    ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--num-threads", type=int, default=1)
-    args = ap.parse_args(argv)
-    th.set_num_threads(args.num_threads)
-    hp = train.resolve_hyperparams("ppo", train.load_hyperparams("ppo", "MagLev-v0"))
+MANY_ENVS = {"n_envs": 256, "n_steps": 32, "batch_size": 8192, "n_epochs": 5}
 
-    env_rates = {k: env_steps_per_second(k, args.n_envs) for k in ("native", "dummy")}
+
+def measure(hp: dict, n_envs: int, rollouts: int, repeats: int, label: str) -> float:
+    env_rates = {k: env_steps_per_second(k, n_envs) for k in ("native", "dummy")}
     rates: dict[str, list[float]] = {"native": [], "dummy": []}
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         for kind in ("native", "dummy"):
-            rates[kind].append(ppo_steps_per_second(kind, args.n_envs, args.rollouts, hp))
+            rates[kind].append(ppo_steps_per_second(kind, n_envs, rollouts, hp))
     med = {k: statistics.median(v) for k, v in rates.items()}
     a = hp["algo_kwargs"]
-    print(f"PPO (agents/hyperparams/ppo.yml: n_steps {a['n_steps']}, batch {a['batch_size']}, "
-          f"{a['n_epochs']} epochs), {args.n_envs} envs, {args.rollouts} rollouts x {args.repeats} repeats, "
-          f"torch threads {args.num_threads}")
+    print(f"\n[{label}] PPO n_steps {a['n_steps']}, batch {a['batch_size']}, {a['n_epochs']} epochs, "
+          f"{n_envs} envs, {rollouts} rollouts x {repeats} repeats")
     print(f"{'vec env':<28} {'PPO train steps/s':>18} {'env steps/s (random)':>22}")
     for kind, label in (("native", "native batched (adapter)"), ("dummy", "DummyVecEnv of single envs")):
         runs = ", ".join(f"{r:.0f}" for r in rates[kind])
@@ -90,6 +88,26 @@ def main(argv=None) -> int:
     ratio = med["native"] / med["dummy"]
     print(f"ratio native / dummy: PPO training {ratio:.2f}x, env stepping "
           f"{env_rates['native'] / env_rates['dummy']:.1f}x")
+    return ratio
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--configs", nargs="+", default=["shipped", "many-envs"], choices=["shipped", "many-envs"])
+    ap.add_argument("--n-envs", type=int, default=None, help="override the config's n_envs")
+    ap.add_argument("--rollouts", type=int, default=3, help="PPO rollouts (+ updates) per measurement")
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--num-threads", type=int, default=1)
+    args = ap.parse_args(argv)
+    th.set_num_threads(args.num_threads)
+    print(f"torch threads {args.num_threads}; both VecEnvs wrapped in VecNormalize (and Monitor / VecMonitor)")
+    for config in args.configs:
+        raw = train.load_hyperparams("ppo", "MagLev-v0")
+        if config == "many-envs":
+            raw.update(MANY_ENVS)
+        hp = train.resolve_hyperparams("ppo", raw)
+        n_envs = args.n_envs or hp["n_envs"]
+        measure(hp, n_envs, args.rollouts, args.repeats, config)
     return 0
 
 

@@ -48,9 +48,12 @@ def _run(tmp_path, algo, *extra, steps=300, params=None):
 def test_smoke_every_algorithm(tmp_path, algo):
     run = _run(tmp_path, algo)
     assert run.name == "MagLev-v0_1"
-    for name in ("MagLev-v0.zip", "vecnormalize.pkl", "config.yml", "args.yml", "best_model.zip",
-                 "best_vecnormalize.pkl", "progress.csv", "evaluations.csv", "training.json"):
+    for name in ("MagLev-v0.zip", "config.yml", "args.yml", "best_model.zip",
+                 "progress.csv", "evaluations.csv", "training.json"):
         assert (run / name).is_file(), name
+    normalized = bool(yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"].get("normalize"))
+    assert (run / "vecnormalize.pkl").is_file() == normalized
+    assert (run / "best_vecnormalize.pkl").is_file() == normalized
     assert list((run / "checkpoints").glob("rl_model_*_steps.zip"))
     args = yaml.safe_load((run / "args.yml").read_text())
     assert args["algo"] == algo and args["seed"] == 0 and args["n_envs"] == 2

@@ -1,17 +1,20 @@
 # SAC on MagLev-v0 (rl-baselines3-zoo format). `python train.py --algo sac` uses this entry.
+# SB3's SAC defaults (lr 3e-4, batch 256, tau 0.005, [256, 256]) with: gamma 0.98 (a 0.1 s
+# horizon, 50 control periods), 4 batched envs with 4 gradient steps per step (one update per
+# transition), and a low initial entropy coefficient (auto_0.05: the default 1.0 kept the
+# first ~15k steps too noisy to hold the unstable plant long enough to learn from).
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   n_envs: 4
-  normalize: "dict(norm_obs=True, norm_reward=False)"
-  learning_rate: !!float 7.3e-4
-  buffer_size: 300000
+  normalize: false
+  learning_rate: !!float 3e-4
+  buffer_size: 1000000
   batch_size: 256
-  ent_coef: 'auto'
   gamma: 0.98
-  tau: 0.02
+  tau: 0.005
   train_freq: 1
   gradient_steps: 4
-  learning_starts: 2000
+  learning_starts: 1000
+  ent_coef: 'auto_0.05'
   policy_kwargs: "dict(net_arch=[256, 256])"
-  env_kwargs: "dict(episode_seconds=1.0)"  # training episodes only (shorter: more starts); evaluation uses the default env
