@@ -34,8 +34,8 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 
 # zoo keys handled by train.py itself, not passed to the algorithm's constructor
 _SPECIAL_KEYS = {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "policy", "env_kwargs",
-                 "noise_type", "noise_std"}
-_UNSUPPORTED_ZOO_KEYS = {"env_wrapper", "frame_stack", "callback", "vec_env_wrapper", "n_eval_envs"}
+                 "noise_type", "noise_std", "frame_stack"}
+_UNSUPPORTED_ZOO_KEYS = {"env_wrapper", "callback", "vec_env_wrapper", "n_eval_envs"}
 
 
 class StoreDict(argparse.Action):
@@ -210,6 +210,10 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     noise_type, noise_std = hp.get("noise_type"), hp.get("noise_std")
     if noise_type is not None and noise_type not in ("normal", "ornstein-uhlenbeck"):
         raise ValueError(f"noise_type: {noise_type!r} (valid: normal, ornstein-uhlenbeck)")
+    fs = hp.get("frame_stack")
+    if fs is not None and (isinstance(fs, bool) or not isinstance(fs, int) or fs < 1):
+        raise ValueError(f"frame_stack: expected an integer >= 1, got {fs!r}")
+    out["frame_stack"] = int(fs) if fs else None
     out["noise"] = (noise_type, float(noise_std if noise_std is not None else 0.1)) if noise_type else None
 
     kwargs = {k: v for k, v in hp.items() if k not in _SPECIAL_KEYS}
@@ -450,6 +454,12 @@ def main(argv: list[str] | None = None) -> int:
             env = VecNormalize(env, **norm)
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
                                 **{k: v for k, v in norm.items() if k not in ("norm_reward", "training")})
+
+    if hp["frame_stack"] and hp["frame_stack"] > 1:  # zoo order: normalise, then stack
+        from stable_baselines3.common.vec_env import VecFrameStack
+
+        env = VecFrameStack(env, hp["frame_stack"])
+        eval_env = VecFrameStack(eval_env, hp["frame_stack"])
 
     algo_kwargs = dict(hp["algo_kwargs"])
     if hp["noise"] is not None:

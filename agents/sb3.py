@@ -364,12 +364,21 @@ class SB3Policy:
 
     def __init__(self, model, obs_rms=None, clip_obs: float = 10.0, epsilon: float = 1e-8,
                  name: str = "sb3", algo: str | None = None, model_path: str | None = None,
-                 vecnormalize_path: str | None = None):
+                 vecnormalize_path: str | None = None, frame_stack: int = 1):
         self.model = model
         self.policy = model.policy
         self.policy.set_training_mode(False)
-        self.observation_space = model.observation_space
+        self.frame_stack = max(int(frame_stack or 1), 1)
+        space = model.observation_space
+        if self.frame_stack > 1:  # the model sees VecFrameStack's stack; callers give one frame
+            d = space.shape[-1] // self.frame_stack
+            if space.shape[-1] != d * self.frame_stack:
+                raise ValueError(f"model observation {space.shape} is not {self.frame_stack} stacked frames")
+            space = gym.spaces.Box(space.low[..., -d:], space.high[..., -d:], dtype=space.dtype)
+        self.observation_space = space
         self.action_space = model.action_space
+        self._stack: np.ndarray | None = None
+        self._fresh: np.ndarray | None = None
         self.obs_rms = obs_rms
         self.clip_obs = float(clip_obs)
         self.epsilon = float(epsilon)
@@ -411,13 +420,39 @@ class SB3Policy:
                 f"got {obs.shape}"
             )
         obs = self.normalize(obs).astype(np.float32)
+        if self.frame_stack > 1:
+            obs = self._push(obs)
         actions, _ = self.policy.predict(obs, deterministic=True)
         actions = np.asarray(actions)
         if isinstance(self.action_space, gym.spaces.Box):
             actions = actions.reshape(obs.shape[0], -1)
         return actions
 
-    def reset(self, mask=None) -> None:  # memoryless MLP policies: nothing to reset
+    def _push(self, obs: np.ndarray) -> np.ndarray:
+        """VecFrameStack's semantics: newest frame last, zeros before an episode's first."""
+        n, d = obs.shape[0], obs.shape[1]
+        if self._stack is None or self._stack.shape[0] != n:
+            self._stack = np.zeros((n, d * self.frame_stack), dtype=np.float32)
+            self._fresh = np.zeros(n, dtype=bool)
+        if self._fresh.any():
+            self._stack[self._fresh] = 0.0
+            self._fresh[:] = False
+        self._stack[:, :-d] = self._stack[:, d:]
+        self._stack[:, -d:] = obs
+        return self._stack.copy()
+
+    def reset(self, mask=None) -> None:
+        """Forget the stacked frames of the members in ``mask`` (all when None)."""
+        if self.frame_stack <= 1 or self._stack is None:
+            return None
+        if mask is None:
+            self._stack = None
+            return None
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape == self._fresh.shape:
+            self._fresh |= mask
+        else:
+            self._stack = None
         return None
 
 
@@ -449,8 +484,25 @@ def load_vecnormalize_stats(path: str | Path):
     return vn
 
 
+def _frame_stack_from_config(model_path: Path) -> int:
+    """``frame_stack`` of the run's ``config.yml`` (next to the model or one folder up), else 1."""
+    import yaml
+
+    for candidate in (model_path.parent / "config.yml", model_path.parent.parent / "config.yml"):
+        if candidate.is_file():
+            try:
+                table = yaml.safe_load(candidate.read_text()) or {}
+            except yaml.YAMLError:
+                return 1
+            for entry in table.values():
+                if isinstance(entry, dict):
+                    return int(entry.get("frame_stack") or 1)
+    return 1
+
+
 def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = None,
-                device: str = "cpu", algo: str | None = None) -> SB3Policy:
+                device: str = "cpu", algo: str | None = None,
+                frame_stack: int | None = None) -> SB3Policy:
     """A saved SB3 model as a deterministic policy callable ``obs (N, obs_dim) -> action (N, 1)``.
 
     ``vecnormalize_path`` defaults to the statistics saved next to the model (``best_vecnormalize.pkl``
@@ -477,13 +529,20 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
             obs_rms = vn.obs_rms
             clip_obs, epsilon = vn.clip_obs, vn.epsilon
             shape = tuple(np.shape(obs_rms.mean))
-            if shape != tuple(model.observation_space.shape):
+            fs = frame_stack if frame_stack is not None else _frame_stack_from_config(model_path)
+            expected = tuple(model.observation_space.shape)
+            if fs > 1:
+                expected = expected[:-1] + (expected[-1] // fs,)
+            if shape != expected:
                 raise ValueError(
                     f"normalisation statistics {vecnormalize_path} have shape {shape}, the model "
-                    f"{model_path} observes {tuple(model.observation_space.shape)}"
+                    f"{model_path} observes {expected} per frame"
                 )
+    if frame_stack is None:
+        frame_stack = _frame_stack_from_config(model_path)
     run_name = model_path.parent.name
     return SB3Policy(model, obs_rms, clip_obs, epsilon, name=f"{algo}/{run_name}", algo=algo,
+                     frame_stack=frame_stack,
                      model_path=str(model_path),
                      vecnormalize_path=None if vecnormalize_path is None else str(vecnormalize_path))
 

@@ -218,3 +218,28 @@ def test_ctrl_c_saves_the_model(tmp_path):
     info = json.loads((run / "training.json").read_text())
     assert info["interrupted"] is True and 0 < info["steps"] < 10000000
     load_policy(run / "MagLev-v0.zip")
+
+
+def test_frame_stack_policy_matches_vecframestack(tmp_path):
+    """frame_stack (zoo key): load_policy keeps the stack itself (reset(mask) on episode ends)
+    and gives the actions of the model on SB3's VecFrameStack(VecNormalize(env)), as in training."""
+    from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
+
+    run = _run(tmp_path, "ppo", steps=128, params=[*FAST["ppo"], "frame_stack:3"])
+    policy = load_policy(run / "MagLev-v0.zip")
+    assert policy.frame_stack == 3 and policy.observation_space.shape == (7,)
+    base = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs={"max_episode_steps": 5})
+    norm = VecNormalize.load(str(run / "vecnormalize.pkl"), base)
+    norm.training = False
+    stacked = VecFrameStack(norm, 3)
+    obs = stacked.reset()
+    policy.reset(np.ones(3, dtype=bool))
+    ends = 0
+    for _ in range(12):
+        expected, _ = policy.model.predict(obs, deterministic=True)
+        got = policy(norm.get_original_obs())
+        np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
+        obs, _, dones, _ = stacked.step(got)
+        policy.reset(dones)
+        ends += int(dones.sum())
+    assert ends >= 6
