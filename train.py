@@ -353,22 +353,34 @@ def beats_lqr(result: dict, scenario: str = "randomized") -> dict | None:
 
 def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: str = "all",
                      episodes: int | None = None, verbose: int = 1) -> dict | None:
-    """Evaluate the run's final model with the harness next to ``lqr``, print the comparison,
-    write ``evaluation.json`` in the run folder."""
+    """Evaluate the run's model with the harness next to ``lqr``, print the comparison, write
+    ``evaluation.json`` in the run folder.
+
+    The run's model is ``best_model.zip`` (the periodic evaluation's choice: off-policy agents
+    wander late in training) when there is one, else the final model; the final model is
+    evaluated too and shown as ``<run> (final)``. The verdict is the chosen model's."""
     if not env_id.startswith("MagLev"):
         if verbose:
             print(f"[train.py] {env_id} is not a MagLev env: no harness evaluation")
         return None
-    model_path = run_dir / f"{env_id}.zip"
+    final = run_dir / f"{env_id}.zip"
+    best = run_dir / "best_model.zip"
+    chosen = best if best.is_file() else final
     name = f"{run_dir.parent.name}/{run_dir.name}"
     t0 = time.perf_counter()
-    result = compare_with_lqr(model_path, env_kwargs, scenarios, episodes, name=name)
+    result = compare_with_lqr(chosen, env_kwargs, scenarios, episodes, name=name)
+    result["chosen"] = chosen.name
+    if chosen != final and final.is_file():
+        other = compare_with_lqr(final, env_kwargs, scenarios, episodes, name=f"{name} (final)", baselines=())
+        for sc, rows in other["scenarios"].items():
+            result["scenarios"][sc].update(rows)
+        result["final_model"] = str(final)
     verdict = beats_lqr(result)
     result.update(verdict or {})
     result["seconds"] = time.perf_counter() - t0
     (run_dir / "evaluation.json").write_text(json.dumps(_to_yaml(result), indent=2))
     if verbose:
-        print(f"\n[train.py] harness evaluation of {name} ({result['seconds']:.0f} s), "
+        print(f"\n[train.py] harness evaluation of {name} ({chosen.name}; {result['seconds']:.0f} s), "
               f"written to {run_dir / 'evaluation.json'}:")
         print(format_comparison(result))
     return result

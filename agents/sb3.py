@@ -561,10 +561,11 @@ class Run:
     env_id: str
     run_id: int
     path: str  # the run folder
-    model_path: str  # final model (<env_id>.zip); best_model.zip when no final one exists
+    model_path: str  # the run's model: best_model.zip (periodic evaluation's choice), else <env_id>.zip
     vecnormalize_path: str | None  # statistics for model_path (None: not normalised)
+    final_model_path: str | None  # <env_id>.zip, the last weights
+    final_vecnormalize_path: str | None
     best_model_path: str | None
-    best_vecnormalize_path: str | None
     evaluation_path: str | None  # evaluation.json written after training
 
     def as_dict(self) -> dict:
@@ -590,9 +591,9 @@ def find_runs(log_folder: str | Path = "logs") -> list[Run]:
             best = run_dir / "best_model.zip"
             if not final.is_file() and not best.is_file():
                 continue
-            model = final if final.is_file() else best
+            model = best if best.is_file() else final
             vn = _default_vecnormalize(model)
-            best_vn = _default_vecnormalize(best) if best.is_file() else None
+            final_vn = _default_vecnormalize(final) if final.is_file() else None
             evaluation = run_dir / "evaluation.json"
             runs.append(Run(
                 name=f"{algo_dir.name}/{run_dir.name}",
@@ -602,8 +603,9 @@ def find_runs(log_folder: str | Path = "logs") -> list[Run]:
                 path=str(run_dir),
                 model_path=str(model),
                 vecnormalize_path=None if vn is None else str(vn),
+                final_model_path=str(final) if final.is_file() else None,
+                final_vecnormalize_path=None if final_vn is None else str(final_vn),
                 best_model_path=str(best) if best.is_file() else None,
-                best_vecnormalize_path=None if best_vn is None else str(best_vn),
                 evaluation_path=str(evaluation) if evaluation.is_file() else None,
             ))
     runs.sort(key=lambda r: (r.algo, r.env_id, r.run_id))

@@ -147,21 +147,23 @@ def test_resume_restores_normalisation_and_counts(tmp_path):
     assert [r.name for r in runs] == ["ppo/MagLev-v0_1", "ppo/MagLev-v0_2"]
     r = runs[0]
     assert r.algo == "ppo" and r.env_id == "MagLev-v0" and r.run_id == 1
-    assert Path(r.model_path) == first / "MagLev-v0.zip"
-    assert Path(r.vecnormalize_path) == first / "vecnormalize.pkl"
-    assert Path(r.best_model_path) == first / "best_model.zip"
+    assert Path(r.model_path) == first / "best_model.zip"  # the periodic evaluation's choice
+    assert Path(r.vecnormalize_path) == first / "best_vecnormalize.pkl"
+    assert Path(r.final_model_path) == first / "MagLev-v0.zip"
+    assert Path(r.final_vecnormalize_path) == first / "vecnormalize.pkl"
     assert r["algo"] == "ppo" and r.as_dict()["name"] == r.name
     assert find_runs(tmp_path / "nowhere") == []
 
 
 def test_final_evaluation_compares_with_lqr(tmp_path, capsys):
     run = _run(tmp_path, "ppo", "--final-eval", "--eval-scenarios", "randomized,hold",
-               "--final-eval-episodes", "3", "-v", "1", steps=128)
+               "--final-eval-episodes", "3", "-v", "1", steps=256)
     out = capsys.readouterr().out
     result = json.loads((run / "evaluation.json").read_text())
     assert set(result["scenarios"]) == {"randomized", "hold"}
     rows = result["scenarios"]["randomized"]
-    assert set(rows) == {"ppo/MagLev-v0_1", "lqr"}
+    assert set(rows) == {"ppo/MagLev-v0_1", "ppo/MagLev-v0_1 (final)", "lqr"}
+    assert result["chosen"] == "best_model.zip"
     assert rows["lqr"]["episodes"] == 3
     assert isinstance(result["beats_lqr"], bool)
     assert "lqr on randomized" in out and "RMS mm" in out
