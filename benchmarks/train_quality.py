@@ -52,7 +52,8 @@ def run_jobs(jobs: list[list[str]], parallel: int, log_dir: Path) -> None:
                       flush=True)
 
 
-def collect(log_folder: Path, algos: list[str], seeds: list[int], scenario: str) -> list[dict]:
+def collect(log_folder: Path, algos: list[str], seeds: list[int], scenario: str,
+            reevaluate: bool = False) -> list[dict]:
     """One row per (algo, seed): the latest run of that seed under ``log_folder``."""
     from agents.sb3 import find_runs
 
@@ -65,12 +66,18 @@ def collect(log_folder: Path, algos: list[str], seeds: list[int], scenario: str)
         except (OSError, ValueError):
             continue
         key = (run.algo, int(args["seed"]))
-        if run.algo not in algos or key[1] not in seeds:
+        if run.algo not in algos or key[1] not in seeds or training.get("interrupted"):
             continue
         row = {"algo": run.algo, "seed": key[1], "run": run.name, "steps": training["steps"],
                "wall_s": training["wall_time_s"], "interrupted": training["interrupted"], "path": str(path)}
-        if run.evaluation_path:
-            ev = json.loads(Path(run.evaluation_path).read_text())
+        ev = json.loads(Path(run.evaluation_path).read_text()) if run.evaluation_path else {}
+        if reevaluate or "chosen" not in ev or scenario not in ev.get("scenarios", {}):
+            # no evaluation, or one from before train.py evaluated the best model: do it now
+            import train
+
+            ev = train.final_evaluation(path, run.env_id, dict(args.get("env_kwargs") or {}),
+                                        scenarios=scenario, verbose=0) or {}
+        if ev:
             rows = ev["scenarios"].get(scenario, {})
             me, lqr = rows.get(ev["name"]), rows.get("lqr")
             if me and lqr:
@@ -164,6 +171,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="randomized", help="scenario of the table")
     ap.add_argument("--plot", default=str(ROOT / "docs" / "img" / "learning_curves.png"))
     ap.add_argument("--report-only", action="store_true", help="no training: aggregate existing runs")
+    ap.add_argument("--reevaluate", action="store_true", help="run the harness evaluation of every run again")
     ap.add_argument("extra", nargs=argparse.REMAINDER, help="after --: more train.py arguments")
     args = ap.parse_args(argv)
     log_folder = Path(args.log_folder)
@@ -173,7 +181,7 @@ def main(argv=None) -> int:
                  "--no-progress", "-v", "0", "--eval-scenarios", args.eval_scenarios, *extra]
                 for algo in args.algos for seed in args.seeds]
         run_jobs(jobs, args.parallel, log_folder / "quality_logs")
-    rows = collect(log_folder, args.algos, args.seeds, args.scenario)
+    rows = collect(log_folder, args.algos, args.seeds, args.scenario, args.reevaluate)
     print(report(rows, args.scenario))
     plot(rows, Path(args.plot))
     return 0
