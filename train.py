@@ -34,7 +34,7 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 
 # zoo keys handled by train.py itself, not passed to the algorithm's constructor
 _SPECIAL_KEYS = {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "policy", "env_kwargs",
-                 "noise_type", "noise_std", "frame_stack"}
+                 "noise_type", "noise_std", "frame_stack", "normalize_actions"}
 _UNSUPPORTED_ZOO_KEYS = {"env_wrapper", "callback", "vec_env_wrapper", "n_eval_envs"}
 
 
@@ -214,6 +214,10 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     if fs is not None and (isinstance(fs, bool) or not isinstance(fs, int) or fs < 1):
         raise ValueError(f"frame_stack: expected an integer >= 1, got {fs!r}")
     out["frame_stack"] = int(fs) if fs else None
+    na = hp.get("normalize_actions", False)
+    if not isinstance(na, bool):
+        raise ValueError(f"normalize_actions: expected true or false, got {na!r}")
+    out["normalize_actions"] = na
     out["noise"] = (noise_type, float(noise_std if noise_std is not None else 0.1)) if noise_type else None
 
     kwargs = {k: v for k, v in hp.items() if k not in _SPECIAL_KEYS}
@@ -449,6 +453,11 @@ def main(argv: list[str] | None = None) -> int:
         eval_env = make_train_env(env_id, args.n_eval_envs, seed + 10_000, eval_env_kwargs, "native")
     except Exception as exc:  # an env that rejects its keyword arguments
         parser.error(f"cannot create {env_id} with env kwargs {train_env_kwargs}: {type(exc).__name__}: {exc}")
+
+    if hp["normalize_actions"]:  # the agent acts in [-1, 1] (agents.sb3.VecNormalizeActions)
+        from agents.sb3 import VecNormalizeActions
+
+        env, eval_env = VecNormalizeActions(env), VecNormalizeActions(eval_env)
 
     trained_dir = Path(args.trained_agent).parent if args.trained_agent else None
     norm = hp["normalize"]

@@ -25,7 +25,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 __all__ = [
@@ -288,6 +288,45 @@ class SB3VecEnvAdapter(VecEnv):
         return super().render(mode=mode)
 
 
+class VecNormalizeActions(VecEnvWrapper):
+    """Show SB3 a ``Box(-1, 1)`` action space and map its actions affinely onto the env's
+    ``[low, high]`` (``w = low + (a + 1) (high - low) / 2``, clipped to the box).
+
+    SB3's advice for Box actions ("always normalise the action space to [-1, 1]"), and what
+    decides PPO here: its unsquashed Gaussian starts at mean 0, which on MagLev's ``[0, 1]``
+    duty is the lower bound, so every early action is clipped to ``w = 0``, the ball drops in
+    30 steps whatever the policy does, and no gradient says which way to go (0 % success after
+    1M steps); around ``a = 0`` -> ``w = 0.5`` the same PPO learns to hold the ball. SAC, TD3 and
+    DDPG rescale to ``[-1, 1]`` internally already, so for them this is the identity map.
+    """
+
+    def __init__(self, venv: VecEnv):
+        space = venv.action_space
+        if not isinstance(space, gym.spaces.Box):
+            raise ValueError(f"normalize_actions needs a Box action space, got {space}")
+        self.low = space.low.astype(np.float64)
+        self.high = space.high.astype(np.float64)
+        super().__init__(venv, action_space=gym.spaces.Box(-1.0, 1.0, space.shape, np.float32))
+
+    def to_env(self, actions: np.ndarray) -> np.ndarray:
+        return unnormalize_actions(actions, self.low, self.high)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(self.to_env(actions).astype(np.float32))
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self) -> VecEnvStepReturn:
+        return self.venv.step_wait()
+
+
+def unnormalize_actions(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """``[-1, 1]`` actions onto ``[low, high]`` (see :class:`VecNormalizeActions`)."""
+    a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+    return low + (a + 1.0) * 0.5 * (high - low)
+
+
 def make_vec_env_for_sb3(
     env_id: str = "MagLev-v0",
     n_envs: int = 1,
@@ -364,8 +403,11 @@ class SB3Policy:
 
     def __init__(self, model, obs_rms=None, clip_obs: float = 10.0, epsilon: float = 1e-8,
                  name: str = "sb3", algo: str | None = None, model_path: str | None = None,
-                 vecnormalize_path: str | None = None, frame_stack: int = 1):
+                 vecnormalize_path: str | None = None, frame_stack: int = 1,
+                 action_bounds: tuple[np.ndarray, np.ndarray] | None = None):
         self.model = model
+        #: the env's (low, high) when the model acts in [-1, 1] (trained with normalize_actions)
+        self.action_bounds = action_bounds
         self.policy = model.policy
         self.policy.set_training_mode(False)
         self.frame_stack = max(int(frame_stack or 1), 1)
@@ -426,6 +468,8 @@ class SB3Policy:
         actions = np.asarray(actions)
         if isinstance(self.action_space, gym.spaces.Box):
             actions = actions.reshape(obs.shape[0], -1)
+            if self.action_bounds is not None:
+                actions = unnormalize_actions(actions, *self.action_bounds).astype(np.float32)
         return actions
 
     def _push(self, obs: np.ndarray) -> np.ndarray:
@@ -484,8 +528,8 @@ def load_vecnormalize_stats(path: str | Path):
     return vn
 
 
-def _frame_stack_from_config(model_path: Path) -> int:
-    """``frame_stack`` of the run's ``config.yml`` (next to the model or one folder up), else 1."""
+def _config_entry(model_path: Path) -> dict:
+    """The hyperparameters of the run's ``config.yml`` (next to the model or one folder up)."""
     import yaml
 
     for candidate in (model_path.parent / "config.yml", model_path.parent.parent / "config.yml"):
@@ -493,11 +537,34 @@ def _frame_stack_from_config(model_path: Path) -> int:
             try:
                 table = yaml.safe_load(candidate.read_text()) or {}
             except yaml.YAMLError:
-                return 1
+                return {}
             for entry in table.values():
                 if isinstance(entry, dict):
-                    return int(entry.get("frame_stack") or 1)
-    return 1
+                    return entry
+    return {}
+
+
+def _frame_stack_from_config(model_path: Path) -> int:
+    """``frame_stack`` of the run's ``config.yml``, else 1."""
+    return int(_config_entry(model_path).get("frame_stack") or 1)
+
+
+def _action_bounds_from_config(model_path: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """The env's action bounds when the run trained with ``normalize_actions`` (else None)."""
+    if not _config_entry(model_path).get("normalize_actions"):
+        return None
+    import yaml
+
+    env_id = "MagLev-v0"
+    for candidate in (model_path.parent / "args.yml", model_path.parent.parent / "args.yml"):
+        if candidate.is_file():
+            env_id = (yaml.safe_load(candidate.read_text()) or {}).get("env_id", env_id)
+            break
+    ensure_registered(env_id)
+    env = gym.make(env_id)
+    space = env.action_space
+    env.close()
+    return space.low.astype(np.float64), space.high.astype(np.float64)
 
 
 def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = None,
@@ -542,7 +609,7 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
         frame_stack = _frame_stack_from_config(model_path)
     run_name = model_path.parent.name
     return SB3Policy(model, obs_rms, clip_obs, epsilon, name=f"{algo}/{run_name}", algo=algo,
-                     frame_stack=frame_stack,
+                     frame_stack=frame_stack, action_bounds=_action_bounds_from_config(model_path),
                      model_path=str(model_path),
                      vecnormalize_path=None if vecnormalize_path is None else str(vecnormalize_path))
 

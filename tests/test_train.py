@@ -245,3 +245,31 @@ def test_frame_stack_policy_matches_vecframestack(tmp_path):
         policy.reset(dones)
         ends += int(dones.sum())
     assert ends >= 6
+
+
+def test_normalize_actions_maps_onto_the_duty_range(tmp_path):
+    """normalize_actions: SB3 acts in [-1, 1], the env gets w = (a + 1) / 2; load_policy maps
+    the saved model's actions back onto [0, 1] exactly as the training wrapper did."""
+    from stable_baselines3 import PPO
+
+    from agents.sb3 import VecNormalizeActions
+
+    wrapped = VecNormalizeActions(make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=0))
+    assert (wrapped.action_space.low, wrapped.action_space.high) == (-1.0, 1.0)
+    np.testing.assert_allclose(wrapped.to_env(np.array([[-1.0], [0.0], [1.0], [3.0]])),
+                               [[0.0], [0.5], [1.0], [1.0]])
+    run = _run(tmp_path, "ppo", params=[*FAST["ppo"], "normalize_actions:True"])
+    assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["normalize_actions"] is True
+    model = PPO.load(run / "MagLev-v0.zip", device="cpu")
+    assert (model.action_space.low, model.action_space.high) == (-1.0, 1.0)
+    policy = load_policy(run / "MagLev-v0.zip")
+    raw = make_vec_env_for_sb3("MagLev-v0", n_envs=4, seed=2).reset()
+    a, _ = model.predict(policy.normalize(raw).astype(np.float32), deterministic=True)
+    np.testing.assert_allclose(policy(raw), (np.clip(a, -1, 1) + 1) / 2, rtol=1e-6, atol=1e-7)
+    assert np.all((policy(raw) >= 0) & (policy(raw) <= 1))
+
+
+def test_normalize_actions_must_be_a_bool(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        train.main(["--algo", "ppo", "-n", "10", "-f", str(tmp_path), "-params", "normalize_actions:3"])
+    assert "normalize_actions" in capsys.readouterr().err
