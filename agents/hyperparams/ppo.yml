@@ -1,12 +1,18 @@
 # PPO on MagLev-v0 (rl-baselines3-zoo format). `python train.py --algo ppo` uses this entry.
 # 16 batched envs x 128 steps per rollout (488 updates in 1M steps), 10 epochs of 256-sample
-# minibatches, normalised observations and rewards, gamma 0.98, and a small initial action
-# noise (log_std -3.5: std 0.03 in duty; larger noise knocks the unstable ball off too soon).
+# minibatches, normalised observations and rewards, gamma 0.98. normalize_actions: the policy
+# acts in [-1, 1] mapped onto the duty [0, 1] (a Gaussian around 0 on the raw [0, 1] box sits on
+# w = 0: the ball always drops, 0 % success); frame_stack 8 for the velocity; log_std -0.5
+# (std 0.3 in [-1, 1], 0.15 in duty). 1M-step probes on seed 0 (randomised scenario, success /
+# RMS): log_std -2: 76 % / 0.31 mm, -1: 85 % / 0.23, -0.5: 94 % / 0.28, 0: 53 % / 0.18;
+# 64 envs x 64 steps: 72 %; frame_stack 16: 90 %.
 MagLev-v0:
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   n_envs: 16
   normalize: true
+  normalize_actions: true
+  frame_stack: 8
   n_steps: 128
   batch_size: 256
   gamma: 0.98
@@ -17,4 +23,4 @@ MagLev-v0:
   clip_range: 0.2
   max_grad_norm: 0.5
   vf_coef: 0.5
-  policy_kwargs: "dict(log_std_init=-3.5, ortho_init=False, activation_fn=nn.Tanh, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  policy_kwargs: "dict(log_std_init=-0.5, ortho_init=False, activation_fn=nn.Tanh, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
