@@ -258,7 +258,7 @@ def test_normalize_actions_maps_onto_the_duty_range(tmp_path):
     assert (wrapped.action_space.low, wrapped.action_space.high) == (-1.0, 1.0)
     np.testing.assert_allclose(wrapped.to_env(np.array([[-1.0], [0.0], [1.0], [3.0]])),
                                [[0.0], [0.5], [1.0], [1.0]])
-    run = _run(tmp_path, "ppo", params=[*FAST["ppo"], "normalize_actions:True"])
+    run = _run(tmp_path, "ppo", params=[*FAST["ppo"], "normalize_actions:True", "frame_stack:1"])
     assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["normalize_actions"] is True
     model = PPO.load(run / "MagLev-v0.zip", device="cpu")
     assert (model.action_space.low, model.action_space.high) == (-1.0, 1.0)
