@@ -60,26 +60,27 @@ class NoiseTable:
         self.n = n
         self.size = max(NOISE_TABLE, 16 * n)
         self.table: np.ndarray | None = None
-        self._offsets: list[int] = []
-        self._j = NOISE_BLOCK
+        self.offsets: list[int] = []  #: this block's step offsets
+        self.j = NOISE_BLOCK  #: index of the next offset in the block
 
     def refill(self, rng: np.random.Generator) -> None:
         """A new table and offset block from ``rng`` (a seeded reset)."""
         self.table = rng.standard_normal(self.size)
-        self._draw_offsets(rng)
+        self.draw_offsets(rng)
 
-    def _draw_offsets(self, rng: np.random.Generator) -> None:
-        self._offsets = rng.integers(0, self.size - 2 * self.n + 1, NOISE_BLOCK).tolist()
-        self._j = 0
+    def draw_offsets(self, rng: np.random.Generator) -> None:
+        """The next block of step offsets."""
+        self.offsets = rng.integers(0, self.size - 2 * self.n + 1, NOISE_BLOCK).tolist()
+        self.j = 0
 
     def offset(self, rng: np.random.Generator) -> int:
         """Start of this step's ``2 n`` values: ``[o, o + n)`` sensor, ``[o + n, o + 2n)`` current."""
-        j = self._j
+        j = self.j
         if j == NOISE_BLOCK:
-            self._draw_offsets(rng)
+            self.draw_offsets(rng)
             j = 0
-        self._j = j + 1
-        return self._offsets[j]
+        self.j = j + 1
+        return self.offsets[j]
 #: Episodes per sampler call (the :class:`~maglev_gym.randomization.EpisodePool` block) for the
 #: single env and batched envs of up to this many members; larger batches draw ``num_envs``.
 EPISODE_BLOCK = 256
