@@ -227,7 +227,7 @@ def test_frame_stack_policy_matches_vecframestack(tmp_path):
     and gives the actions of the model on SB3's VecFrameStack(VecNormalize(env)), as in training."""
     from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
 
-    run = _run(tmp_path, "ppo", steps=128, params=[*FAST["ppo"], "frame_stack:3"])
+    run = _run(tmp_path, "ppo", steps=128, params=[*FAST["ppo"], "frame_stack:3", "normalize_actions:False"])
     policy = load_policy(run / "MagLev-v0.zip")
     assert policy.frame_stack == 3 and policy.observation_space.shape == (7,)
     base = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs={"max_episode_steps": 5})
