@@ -81,6 +81,8 @@ class NoiseTable:
             j = 0
         self.j = j + 1
         return self.offsets[j]
+
+
 #: Episodes per sampler call (the :class:`~maglev_gym.randomization.EpisodePool` block) for the
 #: single env and batched envs of up to this many members; larger batches draw ``num_envs``.
 EPISODE_BLOCK = 256

@@ -12,7 +12,7 @@ from .. import physics
 from ..physics.dynamics import rk4
 from ..randomization import fast_params
 from ..sensors import SCALAR
-from .core import NOISE_BLOCK, MagLevCore, NoiseTable, integrate, reward, terminated
+from .core import MagLevCore, NoiseTable, integrate, reward, terminated
 
 __all__ = ["MagLevEnv"]
 
@@ -222,13 +222,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         u = self._E * wa
         z, v, i = rk4(p, self._z, self._v, self._i, u, self.dt, self.substeps, math, force)
         self._z, self._v, self._i = z, v, i
-        nt = self._noise  # NoiseTable.offset, inlined: this is the single env's hot path
-        j = nt.j
-        if j == NOISE_BLOCK:
-            nt.draw_offsets(self._np_random)
-            j = 0
-        nt.j = j + 1
-        o = nt.offsets[j]
+        o = self._noise.offset(self._np_random)
         tab = self._tab
         r_used = self._r
         rew = reward(z - r_used, w - self._wprev, self._reward_w, SCALAR)
