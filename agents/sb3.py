@@ -544,15 +544,8 @@ def _config_entry(model_path: Path) -> dict:
     return {}
 
 
-def _frame_stack_from_config(model_path: Path) -> int:
-    """``frame_stack`` of the run's ``config.yml``, else 1."""
-    return int(_config_entry(model_path).get("frame_stack") or 1)
-
-
-def _action_bounds_from_config(model_path: Path) -> tuple[np.ndarray, np.ndarray] | None:
-    """The env's action bounds when the run trained with ``normalize_actions`` (else None)."""
-    if not _config_entry(model_path).get("normalize_actions"):
-        return None
+def _env_action_bounds(model_path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The action bounds of the run's env (``args.yml``'s env id, default MagLev-v0)."""
     import yaml
 
     env_id = "MagLev-v0"
@@ -589,6 +582,9 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
     model = cls.load(model_path, device=device)
     if vecnormalize_path is None:
         vecnormalize_path = _default_vecnormalize(model_path)
+    config = _config_entry(model_path)
+    if frame_stack is None:
+        frame_stack = int(config.get("frame_stack") or 1)
     obs_rms, clip_obs, epsilon = None, 10.0, 1e-8
     if vecnormalize_path is not None:
         vn = load_vecnormalize_stats(vecnormalize_path)
@@ -596,20 +592,19 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
             obs_rms = vn.obs_rms
             clip_obs, epsilon = vn.clip_obs, vn.epsilon
             shape = tuple(np.shape(obs_rms.mean))
-            fs = frame_stack if frame_stack is not None else _frame_stack_from_config(model_path)
             expected = tuple(model.observation_space.shape)
-            if fs > 1:
-                expected = expected[:-1] + (expected[-1] // fs,)
+            if frame_stack > 1:
+                expected = expected[:-1] + (expected[-1] // frame_stack,)
             if shape != expected:
                 raise ValueError(
                     f"normalisation statistics {vecnormalize_path} have shape {shape}, the model "
                     f"{model_path} observes {expected} per frame"
                 )
-    if frame_stack is None:
-        frame_stack = _frame_stack_from_config(model_path)
+    # trained with normalize_actions: the model acts in [-1, 1], mapped onto the env's bounds
+    bounds = _env_action_bounds(model_path) if config.get("normalize_actions") else None
     run_name = model_path.parent.name
     return SB3Policy(model, obs_rms, clip_obs, epsilon, name=f"{algo}/{run_name}", algo=algo,
-                     frame_stack=frame_stack, action_bounds=_action_bounds_from_config(model_path),
+                     frame_stack=frame_stack, action_bounds=bounds,
                      model_path=str(model_path),
                      vecnormalize_path=None if vecnormalize_path is None else str(vecnormalize_path))
 
