@@ -28,13 +28,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.sb3 import ALGOS, ensure_registered, get_algo_class
+from agents.sb3 import ALGOS, FRAME_STACK_PADDINGS, ensure_registered, get_algo_class
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 
 # zoo keys handled by train.py itself, not passed to the algorithm's constructor
 _SPECIAL_KEYS = {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "policy", "env_kwargs",
-                 "noise_type", "noise_std", "frame_stack", "normalize_actions"}
+                 "noise_type", "noise_std", "frame_stack", "normalize_actions",
+                 "frame_stack_padding"}
 _UNSUPPORTED_ZOO_KEYS = {"env_wrapper", "callback", "vec_env_wrapper", "n_eval_envs"}
 
 
@@ -214,6 +215,10 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     if fs is not None and (isinstance(fs, bool) or not isinstance(fs, int) or fs < 1):
         raise ValueError(f"frame_stack: expected an integer >= 1, got {fs!r}")
     out["frame_stack"] = int(fs) if fs else None
+    pad = hp.get("frame_stack_padding", "zero")
+    if pad not in FRAME_STACK_PADDINGS:
+        raise ValueError(f"frame_stack_padding: expected one of {list(FRAME_STACK_PADDINGS)}, got {pad!r}")
+    out["frame_stack_padding"] = pad
     na = hp.get("normalize_actions", False)
     if not isinstance(na, bool):
         raise ValueError(f"normalize_actions: expected true or false, got {na!r}")
@@ -477,10 +482,10 @@ def main(argv: list[str] | None = None) -> int:
                                 **{k: v for k, v in norm.items() if k not in ("norm_reward", "training")})
 
     if hp["frame_stack"] and hp["frame_stack"] > 1:  # zoo order: normalise, then stack
-        from stable_baselines3.common.vec_env import VecFrameStack
+        from agents.sb3 import frame_stack
 
-        env = VecFrameStack(env, hp["frame_stack"])
-        eval_env = VecFrameStack(eval_env, hp["frame_stack"])
+        env = frame_stack(env, hp["frame_stack"], hp["frame_stack_padding"])
+        eval_env = frame_stack(eval_env, hp["frame_stack"], hp["frame_stack_padding"])
 
     algo_kwargs = dict(hp["algo_kwargs"])
     if hp["noise"] is not None:
@@ -526,6 +531,7 @@ def main(argv: list[str] | None = None) -> int:
             eval_freq=max(args.eval_freq // n_envs, 1),
             best_model_save_path=str(run_dir),
             log_path=str(run_dir),
+            eval_seed=seed + 10_000,
             deterministic=True,
             verbose=args.verbose,
         ))

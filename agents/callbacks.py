@@ -167,11 +167,18 @@ class MagLevMetricsCallback(BaseCallback):
 class MagLevEvalCallback(EvalCallback):
     """``EvalCallback`` that also measures the control metrics of the evaluation episodes,
     appends them to ``<log_path>/evaluations.csv`` and, on a new best model, saves the
-    training env's VecNormalize statistics as ``best_vecnormalize.pkl`` next to it."""
+    training env's VecNormalize statistics as ``best_vecnormalize.pkl`` next to it.
 
-    def __init__(self, *args, success_band: float = SUCCESS_BAND, **kwargs):
+    ``eval_seed``: the evaluation env is re-seeded with it before every evaluation, so every
+    evaluation plays the same episodes (plants, sensors, references, start states) and the
+    best model is chosen on a fixed test set; without it (SB3's behaviour) each evaluation
+    gets the next episodes of the env's stream and the choice partly rewards easy draws.
+    """
+
+    def __init__(self, *args, success_band: float = SUCCESS_BAND, eval_seed: int | None = None, **kwargs):
         super().__init__(*args, **kwargs)
         self.success_band = success_band
+        self.eval_seed = eval_seed
         self._episodes: list[tuple[float, float, int, bool]] = []
         self._tracker: EpisodeMetrics | None = None
         self._last_dones = None
@@ -205,6 +212,8 @@ class MagLevEvalCallback(EvalCallback):
             self._episodes = []
             self._tracker = None
             self._last_dones = None
+            if self.eval_seed is not None:  # applied at evaluate_policy's reset
+                self.eval_env.seed(self.eval_seed)
         previous_best = self.best_mean_reward
         cont = super()._on_step()
         if evaluating:

@@ -25,15 +25,18 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecFrameStack, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
+from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
 
 __all__ = [
     "ALGOS",
     "Run",
     "SB3Policy",
     "SB3VecEnvAdapter",
+    "VecFrameStackReset",
     "find_runs",
+    "frame_stack",
     "get_algo_class",
     "load_policy",
     "make_vec_env_for_sb3",
@@ -321,6 +324,50 @@ class VecNormalizeActions(VecEnvWrapper):
         return self.venv.step_wait()
 
 
+class _ResetPaddedStack(StackedObservations):
+    """SB3's ``StackedObservations`` for flat Box observations, padded with the episode's first
+    observation instead of zeros (Gymnasium's ``FrameStackObservation(padding_type="reset")``)."""
+
+    def reset(self, observation: np.ndarray) -> np.ndarray:
+        self.stacked_obs[...] = np.tile(observation, (1, self.n_stack))
+        return self.stacked_obs
+
+    def update(self, observations: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]]):
+        stacked, infos = super().update(observations, dones, infos)  # terminal_observation: SB3's
+        ended = np.flatnonzero(dones)
+        if ended.size:
+            stacked[ended] = np.tile(observations[ended], (1, self.n_stack))
+        return stacked, infos
+
+
+class VecFrameStackReset(VecFrameStack):
+    """``VecFrameStack`` (newest frame last) whose stack starts an episode filled with copies of
+    its first observation rather than zeros.
+
+    Why: MagLev's reset state is at rest, so copies of the first frame are the true recent past
+    (zero velocity); SB3's zero padding shows the policy a jump from 0 to the first sensor
+    voltage in the first ``n_stack - 1`` steps, an impossible velocity, exactly when the ball is
+    released off its reference. Flat Box observations only (what MagLev-v0 has)."""
+
+    def __init__(self, venv: VecEnv, n_stack: int) -> None:
+        space = venv.observation_space
+        if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
+            raise ValueError(f"VecFrameStackReset needs a flat Box observation space, got {space}")
+        super().__init__(venv, n_stack)
+        self.stacked_obs = _ResetPaddedStack(venv.num_envs, n_stack, space)
+
+
+#: values of the ``frame_stack_padding`` hyperparameter (zero: SB3's VecFrameStack)
+FRAME_STACK_PADDINGS = ("zero", "reset")
+
+
+def frame_stack(venv: VecEnv, n_stack: int, padding: str = "zero") -> VecEnv:
+    """``venv`` with the last ``n_stack`` observations stacked, padded as ``padding`` says."""
+    if padding not in FRAME_STACK_PADDINGS:
+        raise ValueError(f"frame_stack_padding must be one of {list(FRAME_STACK_PADDINGS)}, got {padding!r}")
+    return VecFrameStackReset(venv, n_stack) if padding == "reset" else VecFrameStack(venv, n_stack)
+
+
 def unnormalize_actions(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """``[-1, 1]`` actions onto ``[low, high]`` (see :class:`VecNormalizeActions`)."""
     a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
@@ -404,13 +451,17 @@ class SB3Policy:
     def __init__(self, model, obs_rms=None, clip_obs: float = 10.0, epsilon: float = 1e-8,
                  name: str = "sb3", algo: str | None = None, model_path: str | None = None,
                  vecnormalize_path: str | None = None, frame_stack: int = 1,
-                 action_bounds: tuple[np.ndarray, np.ndarray] | None = None):
+                 action_bounds: tuple[np.ndarray, np.ndarray] | None = None,
+                 frame_stack_padding: str = "zero"):
         self.model = model
         #: the env's (low, high) when the model acts in [-1, 1] (trained with normalize_actions)
         self.action_bounds = action_bounds
         self.policy = model.policy
         self.policy.set_training_mode(False)
         self.frame_stack = max(int(frame_stack or 1), 1)
+        if frame_stack_padding not in FRAME_STACK_PADDINGS:
+            raise ValueError(f"frame_stack_padding must be one of {list(FRAME_STACK_PADDINGS)}, got {frame_stack_padding!r}")
+        self.frame_stack_padding = frame_stack_padding
         space = model.observation_space
         if self.frame_stack > 1:  # the model sees VecFrameStack's stack; callers give one frame
             d = space.shape[-1] // self.frame_stack
@@ -473,16 +524,19 @@ class SB3Policy:
         return actions
 
     def _push(self, obs: np.ndarray) -> np.ndarray:
-        """VecFrameStack's semantics: newest frame last, zeros before an episode's first."""
+        """The training wrapper's semantics: newest frame last; before an episode's first frame
+        zeros (VecFrameStack) or copies of it (``frame_stack_padding="reset"``)."""
         n, d = obs.shape[0], obs.shape[1]
         if self._stack is None or self._stack.shape[0] != n:
             self._stack = np.zeros((n, d * self.frame_stack), dtype=np.float32)
-            self._fresh = np.zeros(n, dtype=bool)
-        if self._fresh.any():
-            self._stack[self._fresh] = 0.0
-            self._fresh[:] = False
+            self._fresh = np.ones(n, dtype=bool)
         self._stack[:, :-d] = self._stack[:, d:]
         self._stack[:, -d:] = obs
+        if self._fresh.any():
+            f = self._fresh
+            self._stack[f] = np.tile(obs[f], (1, self.frame_stack)) if self.frame_stack_padding == "reset" else 0.0
+            self._stack[f, -d:] = obs[f]
+            self._fresh[:] = False
         return self._stack.copy()
 
     def reset(self, mask=None) -> None:
@@ -585,6 +639,7 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
     config = _config_entry(model_path)
     if frame_stack is None:
         frame_stack = int(config.get("frame_stack") or 1)
+    padding = str(config.get("frame_stack_padding") or "zero")
     obs_rms, clip_obs, epsilon = None, 10.0, 1e-8
     if vecnormalize_path is not None:
         vn = load_vecnormalize_stats(vecnormalize_path)
@@ -604,7 +659,7 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
     bounds = _env_action_bounds(model_path) if config.get("normalize_actions") else None
     run_name = model_path.parent.name
     return SB3Policy(model, obs_rms, clip_obs, epsilon, name=f"{algo}/{run_name}", algo=algo,
-                     frame_stack=frame_stack, action_bounds=bounds,
+                     frame_stack=frame_stack, action_bounds=bounds, frame_stack_padding=padding,
                      model_path=str(model_path),
                      vecnormalize_path=None if vecnormalize_path is None else str(vecnormalize_path))
 

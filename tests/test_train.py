@@ -222,18 +222,24 @@ def test_ctrl_c_saves_the_model(tmp_path):
     load_policy(run / "MagLev-v0.zip")
 
 
-def test_frame_stack_policy_matches_vecframestack(tmp_path):
+@pytest.mark.parametrize("padding", ["zero", "reset"])
+def test_frame_stack_policy_matches_vecframestack(tmp_path, padding):
     """frame_stack (zoo key): load_policy keeps the stack itself (reset(mask) on episode ends)
-    and gives the actions of the model on SB3's VecFrameStack(VecNormalize(env)), as in training."""
-    from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
+    and gives the actions of the model on the training wrapper over VecNormalize(env): SB3's
+    VecFrameStack (padding zero) or VecFrameStackReset (frame_stack_padding: reset)."""
+    from stable_baselines3.common.vec_env import VecNormalize
 
-    run = _run(tmp_path, "ppo", steps=128, params=[*FAST["ppo"], "frame_stack:3", "normalize_actions:False"])
+    from agents.sb3 import frame_stack
+
+    run = _run(tmp_path, "ppo", steps=128, params=[*FAST["ppo"], "frame_stack:3", "normalize_actions:False",
+                                                   f"frame_stack_padding:{padding}"])
     policy = load_policy(run / "MagLev-v0.zip")
     assert policy.frame_stack == 3 and policy.observation_space.shape == (7,)
+    assert policy.frame_stack_padding == padding
     base = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs={"max_episode_steps": 5})
     norm = VecNormalize.load(str(run / "vecnormalize.pkl"), base)
     norm.training = False
-    stacked = VecFrameStack(norm, 3)
+    stacked = frame_stack(norm, 3, padding)
     obs = stacked.reset()
     policy.reset(np.ones(3, dtype=bool))
     ends = 0
@@ -245,6 +251,74 @@ def test_frame_stack_policy_matches_vecframestack(tmp_path):
         policy.reset(dones)
         ends += int(dones.sum())
     assert ends >= 6
+
+
+def test_reset_padded_frame_stack_starts_with_copies_of_the_first_frame():
+    """VecFrameStackReset: an episode's stack starts as copies of its first observation (reset
+    and autoreset), later frames shift in newest-last, and terminal_observation is the stack of
+    the episode's last frames, as SB3's VecFrameStack builds it."""
+    from agents.sb3 import VecFrameStackReset
+
+    env = VecFrameStackReset(make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=3, env_kwargs={"max_episode_steps": 4}), 3)
+    d = 7
+    obs = env.reset()
+    assert obs.shape == (2, 3 * d)
+    np.testing.assert_array_equal(obs[:, :d], obs[:, 2 * d:])
+    np.testing.assert_array_equal(obs[:, d:2 * d], obs[:, 2 * d:])
+    frames = [obs[:, 2 * d:]]
+    action = np.full((2, 1), 0.37, dtype=np.float32)
+    for k in range(4):
+        obs, _, dones, infos = env.step(action)
+        if k < 3:
+            frames.append(obs[:, 2 * d:])
+            assert not dones.any()
+            np.testing.assert_array_equal(obs[:, d:2 * d], frames[-2])  # previous frame
+    assert dones.all()
+    # terminal stack: the frames of steps 2, 3, 4 (the last from the adapter's terminal_observation)
+    for m in range(2):
+        term = infos[m]["terminal_observation"]
+        np.testing.assert_array_equal(term[:d], frames[2][m])
+        np.testing.assert_array_equal(term[d:2 * d], frames[3][m])
+    # the new episode's stack: copies of its reset frame
+    np.testing.assert_array_equal(obs[:, :d], obs[:, 2 * d:])
+    with pytest.raises(ValueError, match="frame_stack_padding"):
+        from agents.sb3 import frame_stack
+
+        frame_stack(env, 3, "edge")
+
+
+def test_fixed_seed_evaluation_plays_the_same_episodes(tmp_path):
+    """MagLevEvalCallback(eval_seed=...): every periodic evaluation re-seeds the evaluation
+    env, so the same policy gets the same evaluation metrics each time."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList
+
+    from agents.callbacks import MagLevEvalCallback
+
+    env = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=0, env_kwargs={"max_episode_steps": 30})
+    eval_env = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=1, env_kwargs={"max_episode_steps": 30})
+    model = PPO("MlpPolicy", env, n_steps=16, batch_size=32, n_epochs=1, learning_rate=0.0, seed=0,
+                policy_kwargs={"net_arch": [8]})
+
+    def evaluations(eval_seed):
+        rows = []
+
+        class Record(MagLevEvalCallback):
+            def _on_step(self):
+                cont = super()._on_step()
+                if self.n_calls % self.eval_freq == 0:
+                    rows.append(dict(self.last_metrics))
+                return cont
+
+        cb = Record(eval_env, n_eval_episodes=2, eval_freq=16, eval_seed=eval_seed, deterministic=True, verbose=0)
+        model.learn(96, callback=CallbackList([cb]))  # learning_rate 0: the policy never changes
+        assert len(rows) == 3
+        return [(r["rms_gap_error_mm"], r["mean_reward"]) for r in rows]
+
+    fixed = evaluations(123)
+    assert fixed[1] == fixed[0] and fixed[2] == fixed[0]
+    drifting = evaluations(None)  # SB3's behaviour: the next episodes of the stream each time
+    assert len(set(drifting)) > 1
 
 
 def test_normalize_actions_maps_onto_the_duty_range(tmp_path):
