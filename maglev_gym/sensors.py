@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from .physics.dynamics import fast_clip
+
 __all__ = ["SCALAR", "ARRAY", "OpticalSensor", "CurrentSensor", "MLS_CURVE"]
 
 #: Fit of the measured curve (plant-data.md): c [V], A [V], z0 [m], s [m], travel it was fit on.
@@ -53,7 +55,8 @@ class _ScalarOps:
 
 
 class _ArrayOps:
-    """numpy versions (``clip`` as maximum/minimum: cheaper than ``np.clip`` on small calls)."""
+    """numpy versions (``clip`` as numpy's clip ufunc, cheaper than ``np.clip``:
+    :data:`~maglev_gym.physics.dynamics.fast_clip`)."""
 
     tanh = staticmethod(np.tanh)
     atanh = staticmethod(np.arctanh)
@@ -61,10 +64,7 @@ class _ArrayOps:
     floor = staticmethod(np.floor)
     minimum = staticmethod(np.minimum)
     maximum = staticmethod(np.maximum)
-
-    @staticmethod
-    def clip(x: Any, lo: Any, hi: Any) -> Any:
-        return np.minimum(np.maximum(x, lo), hi)
+    clip = staticmethod(fast_clip)
 
 
 SCALAR = _ScalarOps()
@@ -136,12 +136,31 @@ class OpticalSensor:
     def measure(self, z: Any, gain: Any, offset: Any, noise: Any, ops: Any) -> Any:
         """Measured output [V]: ``clip(Q(gain V(z) + offset + noise), +-v_range)``.
 
-        ``noise`` is the noise sample in volts (sigma times a standard normal draw).
+        ``noise`` is the noise sample in volts (sigma times a standard normal draw). The envs
+        call :meth:`read` with the episode's :meth:`chain` constants (the same arithmetic).
         """
-        v = gain * (self.c - self.A * ops.tanh((z - self.z0) * self._inv_s)) + offset + noise
+        k0, k1, _ = self.chain(gain, offset, 0.0)
+        return self.read(z, k0, k1, noise * self._inv_q if self._inv_q else noise, ops)
+
+    def chain(self, gain: Any, offset: Any, sigma: Any) -> tuple[Any, Any, Any]:
+        """Per-episode constants ``(k0, k1, ks)`` of the measurement chain for :meth:`read`.
+
+        ``gain V(z) + offset = (gain c + offset) - gain A tanh(...)``; with the ADC the chain
+        is counted in quanta and the rounding's ``+ 0.5`` goes into ``k0``, so a reading costs
+        five operations fewer than evaluating :meth:`measure`'s formula step by step. ``ks``
+        scales a standard normal draw to noise in the same unit (``sigma`` is in volts).
+        """
+        iq = self._inv_q
+        if iq:
+            return (gain * self.c + offset) * iq + 0.5, gain * (self.A * iq), sigma * iq
+        return gain * self.c + offset, gain * self.A, sigma
+
+    def read(self, z: Any, k0: Any, k1: Any, noise: Any, ops: Any) -> Any:
+        """Measured output [V] from the :meth:`chain` constants and ``noise = ks * N(0, 1)``."""
+        y = k0 - k1 * ops.tanh((z - self.z0) * self._inv_s) + noise
         if self._inv_q:
-            v = ops.floor(v * self._inv_q + 0.5) * self.quantum
-        return ops.clip(v, -self.v_range, self.v_range)
+            y = ops.floor(y) * self.quantum
+        return ops.clip(y, -self.v_range, self.v_range)
 
 
 class CurrentSensor:

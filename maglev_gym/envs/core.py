@@ -17,11 +17,13 @@ from gymnasium import spaces
 
 from .. import physics
 from ..drive import PWMDrive
-from ..randomization import EpisodePool, fast_law, hold_start, sample_episodes
+from ..physics.dynamics import derived_values
+from ..randomization import EpisodePool, fast_law, fast_params, hold_start, sample_episodes
 from ..sensors import ARRAY, CurrentSensor, OpticalSensor
 from .config import MagLevConfig, make_config
 
-__all__ = ["NoiseTable", "MagLevCore", "reward", "terminated", "integrate", "SENSOR_OBS", "STATE_OBS"]
+__all__ = ["NoiseTable", "MagLevCore", "reward", "reward_constants", "terminated", "integrate", "SENSOR_OBS",
+           "STATE_OBS"]
 
 #: Observation components in ``obs_mode="sensor"`` (index order).
 SENSOR_OBS = (
@@ -88,15 +90,24 @@ class NoiseTable:
 EPISODE_BLOCK = 256
 
 
-def reward(e: Any, dw: Any, w: tuple[float, float, float, float, float], ops: Any) -> Any:
-    """Per-step reward in ``[0, 1]`` for tracking error ``e`` [m] and duty change ``dw``.
+def reward_constants(error_weight: float, error_scale: float, fine_weight: float, fine_scale: float,
+                     chatter_weight: float) -> tuple[float, float, float, float, float, float]:
+    """The constants :func:`reward` takes: the reward's weights and scales, folded."""
+    return (1.0 - fine_weight, error_weight / (error_scale * error_scale), error_weight, fine_weight,
+            -1.0 / (fine_scale * fine_scale), chatter_weight)
 
-    ``w = (error_weight, 1/error_scale, fine_weight, 1/fine_scale, chatter_weight)``.
+
+def reward(e: Any, dw: Any, c: tuple[float, float, float, float, float, float], ops: Any) -> Any:
+    """Per-step reward in ``[0, 1]`` for tracking error ``e`` [m] and duty change ``dw``:
+
+    ``1 - we min((e / es)^2, 1) - wf (1 - exp(-(e / fs)^2)) - wc |dw|`` (weights ``we, wf, wc``,
+    scales ``es, fs``), evaluated as ``(1 - wf) - min(e^2 we / es^2, we) + wf exp(-e^2 / fs^2)
+    - wc |dw|`` with ``c`` = :func:`reward_constants`: ``e^2`` once and no constant arithmetic
+    per call (four array operations fewer).
     """
-    we, ies, wf, ifs, wc = w
-    x = e * ies
-    f = e * ifs
-    r = 1.0 - we * ops.minimum(x * x, 1.0) - wf * (1.0 - ops.exp(-(f * f))) - wc * abs(dw)
+    c0, ce, we, wf, cf, wc = c
+    e2 = e * e
+    r = c0 - ops.minimum(e2 * ce, we) + wf * ops.exp(e2 * cf) - wc * abs(dw)
     return ops.maximum(r, 0.0)  # only rounding (~1e-16) can take it below 0
 
 
@@ -127,7 +138,8 @@ class MagLevCore:
         d = cfg.drive
         self.drive = PWMDrive(d.pwm_bits, d.delay_steps, d.ideal)
         rw = cfg.reward
-        self._reward_w = (rw.error_weight, 1.0 / rw.error_scale, rw.fine_weight, 1.0 / rw.fine_scale, rw.chatter_weight)
+        self._reward_c = reward_constants(rw.error_weight, rw.error_scale, rw.fine_weight, rw.fine_scale,
+                                          rw.chatter_weight)
         self.max_steps = cfg.episode_steps
         ref = cfg.reference
         self._seg_steps = max(1, int(round(ref.step_seconds / self.dt))) if ref.profile == "steps" else self.max_steps + 1
@@ -154,8 +166,12 @@ class MagLevCore:
 
         Plant values (``m, R, E`` and the law's fields), sensor gain/offset/noise stds, the
         reference segments and their nominal sensor voltages, the start state and duty, the
-        first measurements, the start offset and first-observation noise draws, and the first
-        observation itself (float64, cast when written).
+        first measurements, the start offset and first-observation noise draws, the first
+        observation itself (float64, cast when written), the sensor's measurement-chain
+        constants (:meth:`~maglev_gym.sensors.OpticalSensor.chain`) and the plant's derived
+        kernel constants (:func:`~maglev_gym.physics.dynamics.derived_values`, for the batched
+        env's :func:`~maglev_gym.physics.dynamics.set_members`): the last two computed once per
+        block of episodes, not per reset or step.
         """
         law_names = tuple(f.name for f in dataclasses.fields(self.params.magnetics))
         self._plant_names = ("m", "R", "E", *law_names)
@@ -172,7 +188,18 @@ class MagLevCore:
         self._row_meas_v, self._row_meas_i = k + 4, k + 5
         self._row_start_off, self._row_noise = k + 6, k + 7  # noise: 2 rows
         self._row_obs = k + 9
-        self._table_rows = self._row_obs + len(self.obs_names)
+        self._row_chain = self._row_obs + len(self.obs_names)  # k0, k1, ks: 3 rows
+        # The rk4 kernel's constants that are per-member arrays (physics.dynamics.derived_values
+        # at rk4's time scale h/2) other than the fields themselves, found on a 2-member plant:
+        # (index in derived_values, table row) pairs.
+        self._h2 = 0.5 * (self.dt / self.substeps)
+        two = {name: np.full(2, float(nom[name])) for name in self._plant_names}
+        d = derived_values(fast_params(self.params, two), self._h2)
+        own = {id(x) for x in two.values()}
+        pos = [j for j, x in enumerate(d) if isinstance(x, np.ndarray) and x.ndim and id(x) not in own]
+        self._derived_rows = [(j, self._row_chain + 3 + r) for r, j in enumerate(pos)]
+        self._derived_len = len(d)
+        self._table_rows = self._row_chain + 3 + len(pos)
 
     def _pool_for(self, num_envs: int) -> EpisodePool:
         return EpisodePool(self._draw_episodes, max(EPISODE_BLOCK, num_envs))
@@ -208,6 +235,9 @@ class MagLevCore:
         T[self._row_w] = s.w0
         T[self._row_start_off] = s.start_offset
         T[self._row_noise : self._row_noise + 2] = s.obs_noise
+        d = derived_values(fast_params(self.params, dict(zip(self._plant_names, T, strict=False))), self._h2)
+        for j, row in self._derived_rows:
+            T[row] = d[j]
         self._finish_episodes(T)
         return T
 
@@ -216,8 +246,9 @@ class MagLevCore:
         seg = self._segments
         T[self._row_vref : self._row_vref + seg] = self.sensor.voltage(T[self._row_ref : self._row_ref + seg])
         z, i, ref = T[self._row_z], T[self._row_i], T[self._row_ref]
-        V = self.sensor.measure(z, T[self._row_gain], T[self._row_offset],  # noqa: N806
-                                T[self._row_noise] * T[self._row_sig_v], ARRAY)
+        c = self._row_chain
+        T[c : c + 3] = self.sensor.chain(T[self._row_gain], T[self._row_offset], T[self._row_sig_v])
+        V = self.sensor.read(z, T[c], T[c + 1], T[self._row_noise] * T[c + 2], ARRAY)  # noqa: N806
         im = self.current_sensor.measure(i, T[self._row_noise + 1] * T[self._row_sig_i], ARRAY)
         T[self._row_meas_v] = V
         T[self._row_meas_i] = im

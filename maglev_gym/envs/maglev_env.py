@@ -138,7 +138,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._segmented = self._segments > 1
         # bound methods of the shared models (the step's inner loop)
         self._command = self.drive.command
-        self._measure_v = self.sensor.measure
+        self._read_v = self.sensor.read
         self._measure_i = self.current_sensor.measure
 
     # -- reset ------------------------------------------------------------------------------
@@ -178,6 +178,8 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._E = e[2]
         g = self._row_gain
         self._gain, self._offset, self._sig_v, self._sig_i = e[g : g + 4]
+        c = self._row_chain
+        self._k0, self._k1, self._ks = e[c : c + 3]  # the sensor's chain constants (OpticalSensor.chain)
         r = self._row_ref
         self._refs = e[r : r + self._segments]
         self._vrefs = e[self._row_vref : self._row_vref + self._segments]
@@ -190,7 +192,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._integ = 0.0
         self._V = e[self._row_meas_v]
         self._im = e[self._row_meas_i]
-        first = e[self._row_obs : self._table_rows]
+        first = e[self._row_obs : self._row_chain]
         if self._sensor_obs:  # observation components that the next step reuses
             self._obs_V, self._obs_ref, self._obs_vref = first[0], first[3], first[4]
         return np.array(first, dtype=np.float32)
@@ -225,14 +227,14 @@ class MagLevEnv(MagLevCore, gym.Env):
         o = self._noise.offset(self._np_random)
         tab = self._tab
         r_used = self._r
-        rew = reward(z - r_used, w - self._wprev, self._reward_w, SCALAR)
+        rew = reward(z - r_used, w - self._wprev, self._reward_c, SCALAR)
         t += 1
         self._t = t
         if self._segmented and t % self._seg_steps == 0 and t // self._seg_steps < self._segments:
             self._r = self._refs[t // self._seg_steps]
             self._vref = self._vrefs[t // self._seg_steps]
             self._obs_ref, self._obs_vref = self._r * self._ref_k - 1.0, self._vref * self._inv_vr
-        V = self._measure_v(z, self._gain, self._offset, tab[o] * self._sig_v, SCALAR)  # noqa: N806
+        V = self._read_v(z, self._k0, self._k1, tab[o] * self._ks, SCALAR)  # noqa: N806
         im = self._im = self._measure_i(i, tab[o + 1] * self._sig_i, SCALAR)
         integ = self._integ = integrate(self._integ, V, self._vref, self._int_k, SCALAR)
         self._wprev = w

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -9,7 +10,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..physics.dynamics import rk4
+from ..physics.dynamics import rk4, set_members
 from ..randomization import fast_params
 from ..sensors import ARRAY
 from .core import MagLevCore, NoiseTable, integrate, reward, terminated
@@ -75,27 +76,32 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             self._apply_options(T, options)
         seg = self._segments
         self._plant = {name: T[k].copy() for k, name in enumerate(self._plant_names)}
-        self._gain, self._offset = T[self._row_gain].copy(), T[self._row_offset].copy()
-        self._sig_v, self._sig_i = T[self._row_sig_v].copy(), T[self._row_sig_i].copy()
-        self._refs = T[self._row_ref : self._row_ref + seg].copy()
-        self._vrefs = T[self._row_vref : self._row_vref + seg].copy()
-        self._r = self._refs[0].copy()
-        self._vref = self._vrefs[0].copy()
+        c = self._row_chain
+        self._k0, self._k1, self._ks = T[c].copy(), T[c + 1].copy(), T[c + 2].copy()
+        self._sig_i = T[self._row_sig_i].copy()
+        if seg > 1:
+            self._refs = T[self._row_ref : self._row_ref + seg].copy()
+            self._vrefs = T[self._row_vref : self._row_vref + seg].copy()
+        self._r = T[self._row_ref].copy()
+        self._vref = T[self._row_vref].copy()
         self._z, self._v, self._i = T[self._row_z].copy(), T[self._row_v].copy(), T[self._row_i].copy()
         w0 = T[self._row_w]
         self._wprev, self._wpend, self._wapp = w0.copy(), w0.copy(), w0.copy()
         self._t = np.zeros(n, dtype=np.int64)
         self._integ = np.zeros(n)
         self._mass_on = np.ones(n)
-        self._V = T[self._row_meas_v].copy()
-        self._im = T[self._row_meas_i].copy()
+        self._V = T[self._row_meas_v].copy()  # state mode's previous reading (sensor mode: _carry)
+        o = self._row_obs
+        # sensor mode: the observation rows a step carries over (float32, as returned): the
+        # previous reading and the episode's reference rows (constant between segment changes)
+        self._carry = T[[o, o + 3, o + 4]].astype(np.float32) if self._sensor_obs else None
         self._rebuild_params()
         self._started = True
-        obs = np.ascontiguousarray(T[self._row_obs : self._table_rows].T, dtype=np.float32)
+        obs = np.ascontiguousarray(T[o : self._row_chain].T, dtype=np.float32)
         info = {
             "params": {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self.sampled_params.as_dict().items()},
-            "sensor": {"gain": self._gain.copy(), "offset": self._offset.copy(),
-                       "noise_v": self._sig_v.copy(), "noise_i": self._sig_i.copy()},
+            "sensor": {"gain": T[self._row_gain].copy(), "offset": T[self._row_offset].copy(),
+                       "noise_v": T[self._row_sig_v].copy(), "noise_i": self._sig_i.copy()},
             "reference": self._r.copy(),
             "state": np.stack([self._z, self._v, self._i]),
         }
@@ -119,7 +125,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             a = a[:, 0]
         elif a.shape != (n,):
             raise ValueError(f"actions must have shape ({n}, 1) or ({n},), got shape {a.shape}")
-        if not np.isfinite(a).all():
+        # a finite sum means finite entries (one pass, not two); an overflowing sum of finite
+        # entries takes the exact test
+        if not math.isfinite(np.add.reduce(a)) and not np.isfinite(a).all():
             bad = np.flatnonzero(~np.isfinite(a))
             raise ValueError(f"actions must be finite (no NaN or inf); members {bad[:10].tolist()} got {a[bad[:10]].tolist()}")
         return a
@@ -146,7 +154,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         o = self._noise.offset(self.np_random)
         tab = self._noise.table
         r_used = self._r
-        rew = reward(z - r_used, w - self._wprev, self._reward_w, ARRAY)
+        rew = reward(z - r_used, w - self._wprev, self._reward_c, ARRAY)
         t = t + 1
         self._t = t
         if self._segments > 1:
@@ -156,16 +164,32 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
                 self._r = self._r.copy()
                 self._r[change] = self._refs[seg[change], change]
                 self._vref[change] = self._vrefs[seg[change], change]
-        V = self.sensor.measure(z, self._gain, self._offset, tab[o : o + n] * self._sig_v, ARRAY)  # noqa: N806
+                if self._carry is not None:  # the reference rows of _obs_cols
+                    self._carry[1, change] = self._r[change] * self._ref_k - 1.0
+                    self._carry[2, change] = self._vref[change] * self._inv_vr
+        V = self.sensor.read(z, self._k0, self._k1, tab[o : o + n] * self._ks, ARRAY)  # noqa: N806
         im = self.current_sensor.measure(i, tab[o + n : o + 2 * n] * self._sig_i, ARRAY)
         integ = integrate(self._integ, V, self._vref, self._int_k, ARRAY)
         # built component-major (contiguous row writes), returned as its (N, obs_dim) transpose
-        obs_t = np.empty((len(self.obs_names), self.num_envs), dtype=np.float32)
-        for k, c in enumerate(self._obs_cols(V, self._V, im, self._r, self._vref, w, integ, z, v, i, ARRAY)):
-            obs_t[k] = c
+        obs_t = np.empty((len(self.obs_names), n), dtype=np.float32)
+        carry = self._carry
+        if carry is not None:
+            # MagLevCore._obs_cols's sensor-mode rows, those that do not change from step to
+            # step (previous reading, reference rows) copied from the carried float32 rows
+            obs_t[0] = V * self._inv_vr
+            obs_t[1] = carry[0]
+            obs_t[2] = im * self._inv_ir
+            obs_t[3:5] = carry[1:3]
+            obs_t[5] = 2.0 * w - 1.0
+            obs_t[6] = integ
+            carry[0] = obs_t[0]
+        else:
+            for k, col in enumerate(self._obs_cols(V, self._V, im, self._r, self._vref, w, integ, z, v, i, ARRAY)):
+                obs_t[k] = col
+            self._V = V
         obs = obs_t.T
         self._z, self._v, self._i = z, v, i
-        self._V, self._im, self._integ, self._wprev, self._wapp = V, im, integ, w, wa
+        self._integ, self._wprev, self._wapp = integ, w, wa
         term = terminated(z, self.z_max)
         trunc = t >= self.max_steps
         info: dict[str, Any] = {"gap": z, "velocity": v, "current": i, "reference": r_used, "duty": wa, "voltage": u}
@@ -173,48 +197,67 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         if done.any():
             final_info = dict(info)
             final_info.update({"_" + k: done for k in list(final_info)})
-            info["final_obs"] = obs.copy()
+            info["final_obs"] = obs_t.copy().T  # the contiguous buffer's copy (a fast copy)
             info["_final_obs"] = done
             info["final_info"] = final_info
-            self._autoreset(np.flatnonzero(done), obs)
+            self._autoreset(np.flatnonzero(done), obs_t)
         return obs, rew, term, trunc, info
 
-    def _autoreset(self, idx: np.ndarray, obs: np.ndarray) -> None:
-        """Start new episodes for members ``idx`` (in place; ``obs`` rows become reset ones)."""
+    def _autoreset(self, idx: np.ndarray, obs_t: np.ndarray) -> None:
+        """Start new episodes for members ``idx`` (in place; ``obs_t``'s columns ``idx``, the
+        component-major observation, become reset ones)."""
         T = self._pool.take(self.np_random, idx.size)
-        for k, name in enumerate(self._plant_names):
-            self._plant[name][idx] = T[k]
-        self._gain[idx] = T[self._row_gain]
-        self._offset[idx] = T[self._row_offset]
-        self._sig_v[idx] = T[self._row_sig_v]
+        if self._mass_dist:  # sampled_params.m is plant m times the mass factor: rebuilt below
+            for k, name in enumerate(self._plant_names):
+                self._plant[name][idx] = T[k]
+        else:  # writes self._plant's arrays (sampled_params's fields) and the kernel's constants
+            d: list[Any] = [None] * self._derived_len
+            d[0] = self._h2
+            for j, row in self._derived_rows:
+                d[j] = T[row]
+            q = fast_params(self.params, dict(zip(self._plant_names, T, strict=False)))
+            set_members(self.sampled_params, idx, q, tuple(d))
+        c = self._row_chain
+        self._k0[idx] = T[c]
+        self._k1[idx] = T[c + 1]
+        self._ks[idx] = T[c + 2]
         self._sig_i[idx] = T[self._row_sig_i]
         seg = self._segments
-        if seg == 1:
-            self._refs[0, idx] = T[self._row_ref]
-            self._vrefs[0, idx] = T[self._row_vref]
-        else:
+        if seg > 1:
             self._refs[:, idx] = T[self._row_ref : self._row_ref + seg]
             self._vrefs[:, idx] = T[self._row_vref : self._row_vref + seg]
-        # arrays this step's info holds (gap, velocity, current, reference, duty) stay as they are
-        self._z, self._v, self._i = self._z.copy(), self._v.copy(), self._i.copy()
-        self._r = self._r.copy()
-        w0 = T[self._row_w]
-        self._wprev, self._wapp = self._wprev.copy(), self._wapp.copy()  # _wpend: never in info
-        self._z[idx] = T[self._row_z]
-        self._v[idx] = T[self._row_v]
-        self._i[idx] = T[self._row_i]
-        self._wprev[idx] = w0
-        self._wpend[idx] = w0
-        self._wapp[idx] = w0
-        self._r[idx] = T[self._row_ref]
+        # Arrays this step's info holds (gap, velocity, current, reference, duty) are copied
+        # before the reset values go in; the step's fresh arrays that info does not hold
+        # (episode step, integral, _vref, the new command) are written in place.
+        z, v, i, r = self._z.copy(), self._v.copy(), self._i.copy(), self._r.copy()
+        z[idx] = T[self._row_z]
+        v[idx] = T[self._row_v]
+        i[idx] = T[self._row_i]
+        r[idx] = T[self._row_ref]
+        self._z, self._v, self._i, self._r = z, v, i, r
         self._vref[idx] = T[self._row_vref]
-        self._V[idx] = T[self._row_meas_v]
-        self._im[idx] = T[self._row_meas_i]
+        w0 = T[self._row_w]
+        if self._delay:  # the new command is _wprev and _wpend (not in info), _wapp is info's duty
+            self._wprev[idx] = w0
+            self._wapp = self._wapp.copy()
+            self._wapp[idx] = w0
+        else:  # one array, info's duty: _wprev and _wapp (_wpend is not used without the delay)
+            self._wprev = self._wprev.copy()
+            self._wprev[idx] = w0
+            self._wapp = self._wprev
         self._t[idx] = 0
         self._integ[idx] = 0.0
-        self._mass_on[idx] = 1.0
-        obs[idx] = T[self._row_obs : self._table_rows].T
-        self._rebuild_params()
+        o = self._row_obs
+        obs_t[:, idx] = T[o : self._row_chain]
+        if self._carry is not None:
+            self._carry[0, idx] = T[o]
+            self._carry[1, idx] = T[o + 3]
+            self._carry[2, idx] = T[o + 4]
+        else:
+            self._V[idx] = T[self._row_meas_v]
+        if self._mass_dist:
+            self._mass_on[idx] = 1.0
+            self._rebuild_params()
 
     # -- rendering --------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:

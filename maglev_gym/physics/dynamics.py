@@ -34,17 +34,53 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
 
 from .magnetics import FN_CACHE_PREFIX
-from .params import PlantParams
+from .params import _NUMERIC, PlantParams
 
-_FN_MATH = FN_CACHE_PREFIX + "rhs_math"
-_FN_NP = FN_CACHE_PREFIX + "rhs_numpy"
+_KERNELS_MATH = FN_CACHE_PREFIX + "kernels_math"
+_KERNELS_NP = FN_CACHE_PREFIX + "kernels_numpy"
+_MEMBER_PLAN = FN_CACHE_PREFIX + "member_plan"
 
-__all__ = ["rhs", "rhs_fn", "rk4", "derivatives", "rk4_step", "check_finite", "as_state"]
+__all__ = [
+    "rhs",
+    "rhs_fn",
+    "kernel",
+    "Kernel",
+    "set_members",
+    "derived_values",
+    "rk4",
+    "derivatives",
+    "rk4_step",
+    "check_finite",
+    "as_state",
+    "fast_clip",
+]
+
+
+def _clip_ufunc() -> Any:
+    """numpy's ``clip`` ufunc itself: one pass, without ``np.clip``'s Python wrapper.
+
+    ``np.clip`` costs about 1.3 us more than the ufunc per call and ``minimum(maximum(...))``
+    makes two passes (twice the ufunc's time at 4096 members). The ufunc has no public name,
+    hence the lookup, with the two-pass form as the fallback; all three give the same values.
+    """
+    for module in ("numpy._core.umath", "numpy.core.umath"):  # numpy >= 2, numpy 1.x
+        try:
+            clip = __import__(module, fromlist=["clip"]).clip
+        except (ImportError, AttributeError):
+            continue
+        if isinstance(clip, np.ufunc) and clip.nin == 3:
+            return clip
+    return lambda x, lo, hi: np.minimum(np.maximum(x, lo), hi)
+
+
+#: ``fast_clip(x, lo, hi)``: ``np.clip`` for arrays, as numpy's clip ufunc (see :func:`_clip_ufunc`).
+fast_clip = _clip_ufunc()
 
 
 def rhs(
@@ -61,34 +97,156 @@ def rhs(
 def rhs_fn(p: PlantParams, xp: Any = np) -> Callable[..., tuple[Any, Any, Any]]:
     """:func:`rhs` with ``p``'s constants bound: ``f(z, v, i, u, force=None)``.
 
-    Built once per parameter set and ``xp`` and cached on ``p`` (frozen: its values cannot
-    change; code that writes into its field arrays in place builds a new ``PlantParams``).
+    The :func:`kernel` at time scale 1 with its inputs scaled (``dz/dt = v``).
     """
-    key = _FN_MATH if xp is math else (_FN_NP if xp is np else None)
-    if key is None:
-        return _make_rhs(p, xp)
-    fn = p.__dict__.get(key)
-    if fn is None:
-        fn = p.__dict__[key] = _make_rhs(p, xp)
-    return fn
+    k = kernel(p, xp, 1.0)
+    f, uk, ak = k.f, k.u_factor, k.a_factor
 
-
-def _make_rhs(p: PlantParams, xp: Any) -> Callable[..., tuple[Any, Any, Any]]:
-    coefficients = p.magnetics.coefficient_fn(xp)
-    inv_m, g, R, b_over_m = p.inv_m, p.g, p.R, p.b_over_m  # noqa: N806
-
-    # The equations (seed 000 eqs. 20-22), once for floats and arrays.
-    def f(z: Any, v: Any, i: Any, u: Any, force: Any = None) -> tuple[Any, Any, Any]:
-        L, k_f, k_e = coefficients(z)  # noqa: N806
-        dv = k_f * (i * i) * inv_m + g
-        if force is not None:
-            dv = dv + force * inv_m
-        if b_over_m is not None:  # seed 000 neglects friction (b = 0): skip the term then
-            dv = dv - b_over_m * v
-        di = (u - R * i - k_e * v * i) / L
+    def rhs(z: Any, v: Any, i: Any, u: Any, force: Any = None) -> tuple[Any, Any, Any]:
+        dv, di = f(z, v, i, u * uk, None if force is None else force * ak)
         return v, dv, di
 
-    return f
+    return rhs
+
+
+class Kernel:
+    """The equations (seed 000 eqs. 21-22) with one parameter set's constants bound, scaled.
+
+    ``f(z, v, i, uu, aa=None)`` returns ``(s dv/dt, s di/dt)`` for the time scale ``s``
+    (:func:`rk4` uses ``h / 2``, so that its stage increments need no multiply), where
+    ``uu = u * u_factor`` is the coil voltage and ``aa = force * a_factor`` an external force,
+    both in the kernel's units (``u_factor = s / lam``, ``a_factor = s / m``: ``lam`` is the
+    law's inductance unit, :meth:`~.magnetics.MagneticLaw.kernel_constants`). With the law's
+    scaled coefficients ``L_n = L_eff / lam``, ``a_f = s k_f / m``, ``e_n = s k_e / lam``::
+
+        s dv/dt = a_f i^2 + s g [+ aa] [- s (b / m) v]
+        s di/dt = (uu - i (s R / lam + e_n v)) / L_n
+
+    so that every constant factor is folded in once per parameter set (not per evaluation).
+    ``constants`` are the values the closure binds (those that are arrays are written in
+    place by :func:`set_members`, ``members`` lists them); ``h, h2, h6, two, third`` are :func:`rk4`'s step constants
+    (0-d arrays for numpy: cheaper ufunc operands than Python floats).
+    """
+
+    __slots__ = ("scale", "f", "u_factor", "a_factor", "constants", "members", "h", "h2", "h6", "two", "third")
+
+    def __init__(self, p: PlantParams, xp: Any, scale: float) -> None:
+        K = _kernel_constants(p, scale)  # noqa: N806
+        if xp is np:
+            K = tuple(np.array(k) if type(k) is float else k for k in K)  # noqa: N806
+        self.scale = scale
+        self.constants = K
+        self.members: list[tuple[int, np.ndarray]] | None = None  # set_members's targets
+        nl = len(K) - 5
+        coefficients = p.magnetics.kernel_fn(xp, K[:nl])
+        Rk, self.u_factor, self.a_factor, gk, bk = K[nl:]  # noqa: N806
+        num = np.array if xp is np else float
+        self.h, self.h2, self.h6 = num(2.0 * scale), num(scale), num(2.0 * scale / 6.0)
+        self.two, self.third = num(2.0), num(1.0 / 3.0)
+
+        def f(z: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
+            L_n, a_f, e_n = coefficients(z)  # noqa: N806
+            dv = a_f * (i * i) + gk
+            if aa is not None:
+                dv = dv + aa
+            if bk is not None:  # seed 000 neglects friction (b = 0): skip the term then
+                dv = dv - bk * v
+            return dv, (uu - i * (Rk + e_n * v)) / L_n
+
+        self.f = f
+
+
+def _kernel_constants(p: PlantParams, s: Any) -> tuple[Any, ...]:
+    """The law's kernel constants, then ``(s R / lam, s / lam, s / m, s g, s b / m or None)``."""
+    inv_m = p.inv_m
+    law = p.magnetics.kernel_constants(s * inv_m, s)
+    lam = law[0]
+    bm = p.b_over_m
+    return (*law, (s * p.R) / lam, s / lam, s * inv_m, s * p.g, None if bm is None else s * bm)
+
+
+def kernel(p: PlantParams, xp: Any = np, scale: float = 1.0) -> Kernel:
+    """The :class:`Kernel` of ``p`` for ``xp`` and time scale ``scale``.
+
+    Built once per parameter set, ``xp`` and scale and cached on ``p`` (frozen: its values
+    cannot change; code that writes into its field arrays in place builds a new
+    ``PlantParams`` or uses :func:`set_members`).
+    """
+    key = _KERNELS_MATH if xp is math else (_KERNELS_NP if xp is np else None)
+    if key is None:
+        return Kernel(p, xp, scale)
+    cache = p.__dict__.get(key)
+    if cache is None:
+        cache = p.__dict__[key] = {}
+    k = cache.get(scale)
+    if k is None:
+        k = cache[scale] = Kernel(p, xp, scale)
+    return k
+
+
+def derived_values(q: PlantParams, scale: float) -> tuple[Any, ...]:
+    """What :func:`set_members` writes besides the fields: ``(scale, *constants)``, the
+    numpy :class:`Kernel` constants of ``q`` at time scale ``scale``.
+
+    Computed ahead for a whole block of members (the batched env's episode pool), so that an
+    autoreset only copies them.
+    """
+    return (scale, *_kernel_constants(q, scale))
+
+
+def set_members(p: PlantParams, idx: np.ndarray, q: PlantParams, derived: tuple[Any, ...] | None = None) -> None:
+    """Give members ``idx`` of the batched ``p`` the values of ``q`` (a batch of ``len(idx)``
+    members, or one), in place: its per-member field arrays and its cached kernels' constants.
+
+    For the batched env's autoresets: a new parameter set would rebuild every derived array
+    (about ten operations over all members) at each step where some member restarts; this
+    writes the restarting members only. ``derived`` is :func:`derived_values` of ``q`` if
+    known (else computed here; entries that are not per-member arrays in ``p`` are not read
+    and may be ``None``). Fields that are not per-member arrays in ``p`` must be equal
+    in ``q``. The law's cached plain coefficient closures and ``p.inv_m`` are dropped (rebuilt
+    on use).
+    """
+    plan = p.__dict__.get(_MEMBER_PLAN)
+    if plan is None:
+        plan = p.__dict__[_MEMBER_PLAN] = _member_plan(p)
+    arrays, scalars, b_array = plan
+    qd, law_qd = q.__dict__, q.magnetics.__dict__
+    for own, name, target in arrays:
+        target[idx] = (qd if own else law_qd)[name]
+    for own, name, target in scalars:
+        value = (qd if own else law_qd)[name]
+        if value is not target and np.any(np.asarray(value) != target):
+            raise ValueError(f"set_members: {name} is not a per-member array of this batch")
+    law = p.magnetics.__dict__
+    for key in [k for k in law if k.startswith(FN_CACHE_PREFIX)]:
+        del law[key]
+    d = p.__dict__
+    d.pop("inv_m", None)
+    d.pop(_KERNELS_MATH, None)  # (float kernels of a batch: not the batched env's)
+    if b_array:  # b / m may change between None and not: rebuild the kernels
+        d.pop(_KERNELS_NP, None)
+        d.pop("b_over_m", None)
+        return
+    for k in d.get(_KERNELS_NP, {}).values():
+        if k.members is None:  # the constants that are arrays, other than field arrays (lam = L0)
+            own = {id(target) for _, _, target in arrays}
+            k.members = [(j, c) for j, c in enumerate(k.constants)
+                         if isinstance(c, np.ndarray) and c.ndim and id(c) not in own]
+        values = derived[1:] if derived is not None and derived[0] == k.scale else _kernel_constants(q, k.scale)
+        for j, target in k.members:
+            target[idx] = values[j]
+
+
+def _member_plan(p: PlantParams) -> tuple[list[tuple[bool, str, Any]], list[tuple[bool, str, Any]], bool]:
+    """``p``'s field arrays and scalar fields for :func:`set_members`: ``(arrays, scalars,
+    b is per-member)``, entries ``(own field, name, value)`` (``False``: a field of the law)."""
+    law = p.magnetics
+    names = [(True, name) for name in _NUMERIC] + [(False, f.name) for f in fields(law)]
+    arrays, scalars = [], []
+    for own, name in names:
+        value = (p.__dict__ if own else law.__dict__)[name]
+        (arrays if isinstance(value, np.ndarray) and value.ndim else scalars).append((own, name, value))
+    return arrays, scalars, isinstance(p.b, np.ndarray) and p.b.ndim > 0
 
 
 def _contact_float(z: float, v: float, z_max: float) -> tuple[float, float]:
@@ -101,11 +259,15 @@ def _contact_float(z: float, v: float, z_max: float) -> tuple[float, float]:
 
 def _contact_array(z: np.ndarray, v: np.ndarray, z_max: Any) -> tuple[np.ndarray, np.ndarray]:
     # Same rule as _contact_float, vectorised: zero the velocity that points into the stop.
-    # (z - clipped z) has the sign of the stop's direction; most steps touch nothing.
-    zc = np.minimum(np.maximum(z, 0.0), z_max)  # np.clip, without its wrapper's overhead
-    over = z - zc
-    if over.any():
-        v = np.where(over * v > 0.0, 0.0, v)
+    # (z - clipped z) has the sign of the stop's direction. v is rk4's own fresh array, so it
+    # is changed in place: a masked store costs less than np.where (and than an .any() test
+    # first, as in the benchmark's random-duty batches some member is at a stop every step).
+    zc = fast_clip(z, 0.0, z_max)
+    into = (z - zc) * v > 0.0
+    if type(v) is np.ndarray and v.shape == into.shape:
+        v[into] = 0.0
+    else:  # a 0-d state (rk4_step of one state) or a v that broadcasts
+        v = np.where(into, 0.0, v)
     return zc, v
 
 
@@ -127,23 +289,32 @@ def rk4(
     (module docstring) is applied after each sub-step. No input checks: this is the inner
     loop; :func:`rk4_step` is the checked entry point.
     """
-    # rhs_fn(p, xp), its cache looked up here (saves a call on the single env's hot path)
-    f = p.__dict__.get(_FN_MATH) if xp is math else (p.__dict__.get(_FN_NP) if xp is np else None)
-    if f is None:
-        f = rhs_fn(p, xp)
-    h = dt / substeps
-    h2 = 0.5 * h
-    h6 = h / 6.0
+    h2 = 0.5 * (dt / substeps)
+    # kernel(p, xp, h2), its cache looked up here (saves a call on the single env's hot path)
+    cache = p.__dict__.get(_KERNELS_MATH) if xp is math else (p.__dict__.get(_KERNELS_NP) if xp is np else None)
+    k = None if cache is None else cache.get(h2)
+    if k is None:
+        k = kernel(p, xp, h2)
+    f, h, h2, h6, two, third = k.f, k.h, k.h2, k.h6, k.two, k.third
+    # The kernel gives the stage slopes times h/2 (A = h/2 dv/dt, B = h/2 di/dt): the classical
+    # stages y + h/2 k1, y + h/2 k2, y + h k3 and y + h/6 (k1 + 2 k2 + 2 k3 + k4) become
+    # y + A1, y + A2, y + 2 A3 and y + (A1 + 2 (A2 + A3) + A4) / 3. dz/dt = v, so the stages'
+    # z-slopes are the stage velocities v, v2, v3, v4.
+    uu = u * k.u_factor  # held: scaled once, not per evaluation
+    aa = None if force is None else force * k.a_factor
     contact = _contact_array if xp is np else _contact_float
     z_max = p.z_max
     for _ in range(substeps):
-        k1z, k1v, k1i = f(z, v, i, u, force)
-        k2z, k2v, k2i = f(z + h2 * k1z, v + h2 * k1v, i + h2 * k1i, u, force)
-        k3z, k3v, k3i = f(z + h2 * k2z, v + h2 * k2v, i + h2 * k2i, u, force)
-        k4z, k4v, k4i = f(z + h * k3z, v + h * k3v, i + h * k3i, u, force)
-        z = z + h6 * (k1z + 2.0 * (k2z + k3z) + k4z)
-        v = v + h6 * (k1v + 2.0 * (k2v + k3v) + k4v)
-        i = i + h6 * (k1i + 2.0 * (k2i + k3i) + k4i)
+        A1, B1 = f(z, v, i, uu, aa)  # noqa: N806
+        v2 = v + A1
+        A2, B2 = f(z + h2 * v, v2, i + B1, uu, aa)  # noqa: N806
+        v3 = v + A2
+        A3, B3 = f(z + h2 * v2, v3, i + B2, uu, aa)  # noqa: N806
+        v4 = v + two * A3
+        A4, B4 = f(z + h * v3, v4, i + two * B3, uu, aa)  # noqa: N806
+        z = z + h6 * (v + two * (v2 + v3) + v4)
+        v = v + third * (A1 + two * (A2 + A3) + A4)
+        i = i + third * (B1 + two * (B2 + B3) + B4)
         z, v = contact(z, v, z_max)
     return z, v, i
 

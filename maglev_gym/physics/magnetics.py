@@ -17,6 +17,12 @@ per batch member); all methods are plain arithmetic, so the same code serves a P
 an array. ``xp`` is the math module to use: :mod:`math` for floats (fast), :mod:`numpy` for
 arrays.
 
+The simulation's inner loop uses each law's *kernel* (:meth:`MagneticLaw.kernel_constants`,
+:meth:`MagneticLaw.kernel_fn`): the coefficients in the unit ``lam`` of inductance that makes
+``L_eff / lam`` cheapest (``L0`` for the exponential law: ``L / L0 = L_inf / L0 + exp(-z/a)``),
+with the caller's scale factors folded into the constants. :meth:`MagneticLaw.coefficients` is
+the same kernel at unit scales, times ``lam``: each law's formula exists once.
+
 Sources: shared/reference/plant-data.md, "Inductance laws seen in practice".
 """
 
@@ -25,7 +31,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
-from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -74,12 +79,14 @@ class MagneticLaw:
         return self.coefficient_fn(xp)(z)
 
     def coefficient_fn(self, xp: Any = np) -> Callable[[Any], tuple[Any, Any, Any]]:
-        """``z -> (L_eff(z), k_f(z), k_e(z))`` with the law's constants bound (the inner loop).
+        """``z -> (L_eff(z), k_f(z), k_e(z))`` with the law's constants bound.
 
-        Built once per law object and ``xp`` (:mod:`math` or :mod:`numpy`) and cached on it: the
-        law is frozen, so its constants cannot change (code that writes into a law's field
-        arrays in place must build a new law object, as :func:`~maglev_gym.randomization.fast_params`
-        does). :meth:`coefficients` calls it, so each law's formula exists once.
+        The kernel (:meth:`kernel_fn`) at unit scales, its ``L_eff / lam`` and ``k_e / lam``
+        times ``lam``. Built once per law object and ``xp`` (:mod:`math` or :mod:`numpy`) and
+        cached on it: the law is frozen, so its constants cannot change (code that writes into
+        a law's field arrays in place builds a new law object, as
+        :func:`~maglev_gym.randomization.fast_params` does, or drops the cache, as
+        :func:`~maglev_gym.physics.dynamics.set_members` does).
         """
         key = _FN_MATH if xp is math else (_FN_NP if xp is np else None)
         if key is None:
@@ -90,6 +97,31 @@ class MagneticLaw:
         return fn
 
     def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
+        K = self.kernel_constants()  # noqa: N806
+        lam, kernel = K[0], self.kernel_fn(xp, K)
+
+        def coefficients(z: Any) -> tuple[Any, Any, Any]:
+            L_n, k_f, k_e_n = kernel(z)  # noqa: N806
+            return lam * L_n, k_f, lam * k_e_n
+
+        return coefficients
+
+    def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
+        """The constants :meth:`kernel_fn` binds: ``lam`` (the inductance unit [H]) first.
+
+        ``force_scale`` multiplies ``k_f`` and ``emf_scale`` multiplies ``k_e``: the equations'
+        kernel passes ``s / m`` and ``s`` (``s`` its time scale), so that those factors cost
+        nothing per evaluation. Floats, or per-member arrays where the fields or the scales are
+        arrays; the same function serves a block of members (:func:`~maglev_gym.physics.dynamics.set_members`).
+        """
+        raise NotImplementedError
+
+    def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
+        """``z -> (L_eff / lam, force_scale k_f, emf_scale k_e / lam)`` with ``K`` from
+        :meth:`kernel_constants` bound (the inner loop of every simulation).
+
+        Arrays in ``K`` are bound, not copied: writing into them changes the closure.
+        """
         raise NotImplementedError
 
     def __getstate__(self) -> dict[str, Any]:
@@ -131,11 +163,16 @@ class InductanceLaw(MagneticLaw):
     def d2L(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
         raise NotImplementedError
 
-    # Seed 000 eqs. 18-19: force (1/2) L' i^2, back-EMF L' v i, winding inductance L.
-    def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
+    # Seed 000 eqs. 18-19: force (1/2) L' i^2, back-EMF L' v i, winding inductance L (lam = 1).
+    def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
+        return 1.0, 0.5 * force_scale, emf_scale
+
+    def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
+        _, half, es = K
+
         def coefficients(z: Any) -> tuple[Any, Any, Any]:
             d = self.dL(z, xp)
-            return self.L(z, xp), 0.5 * d, d
+            return self.L(z, xp), half * d, es * d
 
         return coefficients
 
@@ -165,18 +202,19 @@ class ExponentialInductance(InductanceLaw):
     def d2L(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
         return self.L0 / (self.a * self.a) * xp.exp(-z / self.a)
 
-    @cached_property
-    def _neg_inv_a(self) -> Any:
-        return -1.0 / self.a
+    # One exp for all three coefficients. With x = exp(-z/a) and lam = L0: L / L0 = L_inf/L0 + x,
+    # L' / L0 = (-1/a) x, k_f = L'/2 = (-L0/2a) x.
+    def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
+        c = -1.0 / self.a
+        return self.L0, c, self.L_inf / self.L0, (0.5 * self.L0) * c * force_scale, c * emf_scale
 
-    # One exp for all three coefficients: this is the inner loop of every simulation.
-    def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
-        c, L0, L_inf, exp = self._neg_inv_a, self.L0, self.L_inf, xp.exp  # noqa: N806
+    def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
+        _, c, r, cf, ce = K
+        exp = xp.exp
 
         def coefficients(z: Any) -> tuple[Any, Any, Any]:
-            e = L0 * exp(z * c)
-            d = e * c
-            return L_inf + e, 0.5 * d, d
+            x = exp(z * c)
+            return r + x, cf * x, ce * x
 
         return coefficients
 
@@ -204,13 +242,18 @@ class HyperbolicInductance(InductanceLaw):
         s = self.a + z
         return 2.0 * self.L0 * self.a / (s * s * s)
 
-    def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
-        a, la, L1 = self.a, self.L0 * self.a, self.L1  # noqa: N806
+    # With q = 1 / (a + z) and lam = L0 a: L / lam = L1 / lam + q, L' / lam = -q^2, k_f = -(lam/2) q^2.
+    def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
+        lam = self.L0 * self.a
+        return lam, self.a, self.L1 / lam, (-0.5 * lam) * force_scale, -1.0 * emf_scale
+
+    def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
+        _, a, r, cf, ce = K
 
         def coefficients(z: Any) -> tuple[Any, Any, Any]:
-            s = a + z
-            d = -la / (s * s)
-            return L1 + la / s, 0.5 * d, d
+            q = 1.0 / (a + z)
+            q2 = q * q
+            return r + q, cf * q2, ce * q2
 
         return coefficients
 
@@ -238,13 +281,17 @@ class OffsetInverseInductance(InductanceLaw):
         s = self.x_inf + z
         return 2.0 * self.xi / (s * s * s)
 
-    def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
-        x_inf, xi, L_inf = self.x_inf, self.xi, self.L_inf  # noqa: N806
+    # With q = 1 / (x_inf + z) and lam = xi: L / xi = L_inf / xi + q, L' / xi = -q^2, k_f = -(xi/2) q^2.
+    def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
+        return self.xi, self.x_inf, self.L_inf / self.xi, (-0.5 * self.xi) * force_scale, -1.0 * emf_scale
+
+    def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
+        _, x_inf, r, cf, ce = K
 
         def coefficients(z: Any) -> tuple[Any, Any, Any]:
-            s = x_inf + z
-            d = -xi / (s * s)
-            return L_inf + xi / s, 0.5 * d, d
+            q = 1.0 / (x_inf + z)
+            q2 = q * q
+            return r + q, cf * q2, ce * q2
 
         return coefficients
 
@@ -265,12 +312,16 @@ class TextbookMagnetics(MagneticLaw):
     L: Any  # noqa: N815
     K: Any
 
-    def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
-        L, K, maximum = self.L, self.K, (np.maximum if xp is np else max)  # noqa: N806
+    # lam = L: L / lam = 1, no back-EMF.
+    def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
+        return self.L, -self.K * force_scale
+
+    def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
+        cf, maximum = K[1], (np.maximum if xp is np else max)
 
         def coefficients(z: Any) -> tuple[Any, Any, Any]:
             zz = maximum(z, TEXTBOOK_MIN_GAP)
-            return L, -K / zz, 0.0 * zz
+            return 1.0, cf / zz, 0.0 * zz
 
         return coefficients
 
