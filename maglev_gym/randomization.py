@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .physics import PlantParams
+from .physics.dynamics import fast_clip
 
 __all__ = [
     "RandomizationConfig",
@@ -104,10 +105,10 @@ def hold_start(
     law: Any, m: Any, R: Any, E: Any, g: float, z_max: float, start_offset: Any, reference: Any  # noqa: N803
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`hold_state` from the plant values themselves (arrays of one shape)."""
-    z0 = np.clip(np.asarray(reference, dtype=float) + start_offset, 0.05 * z_max, 0.95 * z_max)
+    z0 = fast_clip(np.asarray(reference, dtype=float) + start_offset, 0.05 * z_max, 0.95 * z_max)
     _, k_f, _ = law.coefficients(z0, np)
     i0 = np.sqrt(m * g / -np.asarray(k_f))
-    w0 = np.clip(i0 * R / E, 0.0, 1.0)
+    w0 = fast_clip(i0 * R / E, 0.0, 1.0)
     return z0, np.zeros_like(z0), i0, w0
 
 
@@ -228,7 +229,7 @@ def sample_episodes(
     calls are made either way.
     """
     law = nominal.magnetics
-    law_names = [f.name for f in dataclasses.fields(law)]
+    law_names = _field_names(type(law))
     rows = 3 + len(law_names) + 5 + segments
     u = rng.uniform(-1.0, 1.0, size=(rows, n))
     obs_noise = rng.standard_normal((2, n))
@@ -237,9 +238,11 @@ def sample_episodes(
     nom = np.array([nominal.m, nominal.R, nominal.E] + [getattr(law, name) for name in law_names], dtype=float)
     j = k
     if randomize:
-        # one fused op for every relative factor: rows m, R, E, law fields
+        # every relative factor in one buffer, rows m, R, E, law fields: nom (1 + wid u), in place
         wid = np.array([cfg.mass, cfg.resistance, cfg.supply] + [cfg.inductance] * len(law_names))
-        vals = nom[:, None] * (1.0 + wid[:, None] * u[:k])
+        vals = wid[:, None] * u[:k]
+        vals += 1.0
+        vals *= nom[:, None]
         lo, hi = cfg.noise_scale
         gain = 1.0 + cfg.sensor_gain * u[j]
         offset = cfg.sensor_offset * u[j + 1]

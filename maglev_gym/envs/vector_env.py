@@ -17,6 +17,9 @@ from .core import MagLevCore, NoiseTable, integrate, reward, terminated
 
 __all__ = ["MagLevVectorEnv"]
 
+#: final_info's mask entries ("_" + each step info key)
+_MASK_KEYS = ("_gap", "_velocity", "_current", "_reference", "_duty", "_voltage")
+
 
 class MagLevVectorEnv(MagLevCore, VectorEnv):
     """``num_envs`` independent MagLev-v0 members simulated together (see :class:`MagLevEnv`).
@@ -77,8 +80,10 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         seg = self._segments
         self._plant = {name: T[k].copy() for k, name in enumerate(self._plant_names)}
         c = self._row_chain
-        self._k0, self._k1, self._ks = T[c].copy(), T[c + 1].copy(), T[c + 2].copy()
-        self._sig_i = T[self._row_sig_i].copy()
+        self._k0, self._k1 = T[c].copy(), T[c + 1].copy()
+        # noise scales of both channels in one array: one multiply draws the step's noise
+        self._noise_k = np.concatenate([T[c + 2], T[self._row_sig_i]])
+        self._ks, self._sig_i = self._noise_k[:n], self._noise_k[n:]
         if seg > 1:
             self._refs = T[self._row_ref : self._row_ref + seg].copy()
             self._vrefs = T[self._row_vref : self._row_vref + seg].copy()
@@ -167,8 +172,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
                 if self._carry is not None:  # the reference rows of _obs_cols
                     self._carry[1, change] = self._r[change] * self._ref_k - 1.0
                     self._carry[2, change] = self._vref[change] * self._inv_vr
-        V = self.sensor.read(z, self._k0, self._k1, tab[o : o + n] * self._ks, ARRAY)  # noqa: N806
-        im = self.current_sensor.measure(i, tab[o + n : o + 2 * n] * self._sig_i, ARRAY)
+        noise = tab[o : o + 2 * n] * self._noise_k  # [o, o + n): sensor, [o + n, o + 2n): current
+        V = self.sensor.read(z, self._k0, self._k1, noise[:n], ARRAY)  # noqa: N806
+        im = self.current_sensor.measure(i, noise[n:], ARRAY)
         integ = integrate(self._integ, V, self._vref, self._int_k, ARRAY)
         # built component-major (contiguous row writes), returned as its (N, obs_dim) transpose
         obs_t = np.empty((len(self.obs_names), n), dtype=np.float32)
@@ -182,7 +188,6 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             obs_t[3:5] = carry[1:3]
             obs_t[5] = 2.0 * w - 1.0
             obs_t[6] = integ
-            carry[0] = obs_t[0]
         else:
             for k, col in enumerate(self._obs_cols(V, self._V, im, self._r, self._vref, w, integ, z, v, i, ARRAY)):
                 obs_t[k] = col
@@ -194,13 +199,16 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         trunc = t >= self.max_steps
         info: dict[str, Any] = {"gap": z, "velocity": v, "current": i, "reference": r_used, "duty": wa, "voltage": u}
         done = term | trunc
-        if done.any():
+        idx = done.nonzero()[0]  # (np.flatnonzero's wrapper costs a microsecond more)
+        if idx.size:
             final_info = dict(info)
-            final_info.update({"_" + k: done for k in list(final_info)})
+            final_info.update(dict.fromkeys(_MASK_KEYS, done))
             info["final_obs"] = obs_t.copy().T  # the contiguous buffer's copy (a fast copy)
             info["_final_obs"] = done
             info["final_info"] = final_info
-            self._autoreset(np.flatnonzero(done), obs_t)
+            self._autoreset(idx, obs_t)
+        if carry is not None:  # the next step's previous reading (a reset member's first one)
+            carry[0] = obs_t[0]
         return obs, rew, term, trunc, info
 
     def _autoreset(self, idx: np.ndarray, obs_t: np.ndarray) -> None:
@@ -249,10 +257,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._integ[idx] = 0.0
         o = self._row_obs
         obs_t[:, idx] = T[o : self._row_chain]
-        if self._carry is not None:
-            self._carry[0, idx] = T[o]
-            self._carry[1, idx] = T[o + 3]
-            self._carry[2, idx] = T[o + 4]
+        if self._carry is not None:  # reference rows: one copy costs less than two scatters
+            self._carry[1:3] = obs_t[3:5]
         else:
             self._V[idx] = T[self._row_meas_v]
         if self._mass_dist:

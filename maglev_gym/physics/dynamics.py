@@ -124,11 +124,12 @@ class Kernel:
 
     so that every constant factor is folded in once per parameter set (not per evaluation).
     ``constants`` are the values the closure binds (those that are arrays are written in
-    place by :func:`set_members`, ``members`` lists them); ``h, h2, h6, two, third`` are :func:`rk4`'s step constants
-    (0-d arrays for numpy: cheaper ufunc operands than Python floats).
+    place by :func:`set_members`, ``members`` lists them); ``h, h2, two, third`` are
+    :func:`rk4`'s step constants (0-d arrays for numpy: cheaper ufunc operands than Python
+    floats).
     """
 
-    __slots__ = ("scale", "f", "u_factor", "a_factor", "constants", "members", "h", "h2", "h6", "two", "third")
+    __slots__ = ("scale", "f", "u_factor", "a_factor", "constants", "members", "h", "h2", "two", "third")
 
     def __init__(self, p: PlantParams, xp: Any, scale: float) -> None:
         K = _kernel_constants(p, scale)  # noqa: N806
@@ -141,7 +142,7 @@ class Kernel:
         coefficients = p.magnetics.kernel_fn(xp, K[:nl])
         Rk, self.u_factor, self.a_factor, gk, bk = K[nl:]  # noqa: N806
         num = np.array if xp is np else float
-        self.h, self.h2, self.h6 = num(2.0 * scale), num(scale), num(2.0 * scale / 6.0)
+        self.h, self.h2 = num(2.0 * scale), num(scale)
         self.two, self.third = num(2.0), num(1.0 / 3.0)
 
         def f(z: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
@@ -295,11 +296,13 @@ def rk4(
     k = None if cache is None else cache.get(h2)
     if k is None:
         k = kernel(p, xp, h2)
-    f, h, h2, h6, two, third = k.f, k.h, k.h2, k.h6, k.two, k.third
+    f, h, h2, two, third = k.f, k.h, k.h2, k.two, k.third
     # The kernel gives the stage slopes times h/2 (A = h/2 dv/dt, B = h/2 di/dt): the classical
     # stages y + h/2 k1, y + h/2 k2, y + h k3 and y + h/6 (k1 + 2 k2 + 2 k3 + k4) become
     # y + A1, y + A2, y + 2 A3 and y + (A1 + 2 (A2 + A3) + A4) / 3. dz/dt = v, so the stages'
-    # z-slopes are the stage velocities v, v2, v3, v4.
+    # z-slopes are the stage velocities v, v2 = v + A1, v3 = v + A2, v4 = v + 2 A3, and
+    # h/6 (v + 2 v2 + 2 v3 + v4) = h (v + (A1 + A2 + A3) / 3): the z and v updates share
+    # A2 + A3 and A1 + A2 + A3.
     uu = u * k.u_factor  # held: scaled once, not per evaluation
     aa = None if force is None else force * k.a_factor
     contact = _contact_array if xp is np else _contact_float
@@ -312,8 +315,10 @@ def rk4(
         A3, B3 = f(z + h2 * v2, v3, i + B2, uu, aa)  # noqa: N806
         v4 = v + two * A3
         A4, B4 = f(z + h * v3, v4, i + two * B3, uu, aa)  # noqa: N806
-        z = z + h6 * (v + two * (v2 + v3) + v4)
-        v = v + third * (A1 + two * (A2 + A3) + A4)
+        s23 = A2 + A3
+        s123 = A1 + s23
+        z = z + h * (v + third * s123)
+        v = v + third * (s123 + s23 + A4)
         i = i + third * (B1 + two * (B2 + B3) + B4)
         z, v = contact(z, v, z_max)
     return z, v, i
