@@ -97,13 +97,13 @@ def rhs(
 def rhs_fn(p: PlantParams, xp: Any = np) -> Callable[..., tuple[Any, Any, Any]]:
     """:func:`rhs` with ``p``'s constants bound: ``f(z, v, i, u, force=None)``.
 
-    The :func:`kernel` at time scale 1 with its inputs scaled (``dz/dt = v``).
+    The :func:`kernel` at time scale 1 with its inputs converted (``dz/dt = v``).
     """
     k = kernel(p, xp, 1.0)
-    f, uk, ak = k.f, k.u_factor, k.a_factor
+    f, zeta, uk, inv_m = k.f, k.gap_coordinate, k.u_factor, p.inv_m
 
     def rhs(z: Any, v: Any, i: Any, u: Any, force: Any = None) -> tuple[Any, Any, Any]:
-        dv, di = f(z, v, i, u * uk, None if force is None else force * ak)
+        dv, di = f(zeta(z), v, i, u * uk, None if force is None else force * inv_m)
         return v, dv, di
 
     return rhs
@@ -112,24 +112,27 @@ def rhs_fn(p: PlantParams, xp: Any = np) -> Callable[..., tuple[Any, Any, Any]]:
 class Kernel:
     """The equations (seed 000 eqs. 21-22) with one parameter set's constants bound, scaled.
 
-    ``f(z, v, i, uu, aa=None)`` returns ``(s dv/dt, s di/dt)`` for the time scale ``s``
-    (:func:`rk4` uses ``h / 2``, so that its stage increments need no multiply), where
-    ``uu = u * u_factor`` is the coil voltage and ``aa = force * a_factor`` an external force,
-    both in the kernel's units (``u_factor = s / lam``, ``a_factor = s / m``: ``lam`` is the
-    law's inductance unit, :meth:`~.magnetics.MagneticLaw.kernel_constants`). With the law's
-    scaled coefficients ``L_n = L_eff / lam``, ``a_f = s k_f / m``, ``e_n = s k_e / lam``::
+    ``f(zeta, v, i, uu, aa=None)`` returns ``(s dv/dt, s di/dt)`` for the time scale ``s``
+    (:func:`rk4` uses ``h / 2``, so that its stage increments need no multiply). Its inputs
+    are in the kernel's units: ``zeta = alpha z + beta`` the law's gap coordinate
+    (:meth:`gap_coordinate`), ``uu = u * u_factor`` the coil voltage (``u_factor = s / lam``,
+    ``lam`` the law's inductance unit) and ``aa = s force / m`` an external force; see
+    :meth:`~.magnetics.MagneticLaw.kernel_constants`. With the law's scaled coefficients
+    ``L_n = L_eff / lam``, ``lift = -s k_f / m``, ``e_n = s k_e / lam``::
 
-        s dv/dt = a_f i^2 + s g [+ aa] [- s (b / m) v]
+        s dv/dt = s g - lift i^2 [+ aa] [- s (b / m) v]
         s di/dt = (uu - i (s R / lam + e_n v)) / L_n
 
     so that every constant factor is folded in once per parameter set (not per evaluation).
-    ``constants`` are the values the closure binds (those that are arrays are written in
-    place by :func:`set_members`, ``members`` lists them); ``h, h2, two, third`` are
-    :func:`rk4`'s step constants (0-d arrays for numpy: cheaper ufunc operands than Python
-    floats).
+    ``zeta`` moves with the stage velocity at ``alpha h/2`` and ``alpha h`` per unit
+    (``ah2``, ``ah``: the stage gaps cost no conversion). ``constants`` are the values the
+    closure and :func:`rk4` bind (those that are arrays are written in place by
+    :func:`set_members`, ``members`` lists them); ``h, h2, two, third`` are :func:`rk4`'s step
+    constants (0-d arrays for numpy: cheaper ufunc operands than Python floats).
     """
 
-    __slots__ = ("scale", "f", "u_factor", "a_factor", "constants", "members", "h", "h2", "two", "third")
+    __slots__ = ("scale", "f", "alpha", "beta", "ah2", "ah", "u_factor", "constants", "members",
+                 "h", "h2", "two", "third")
 
     def __init__(self, p: PlantParams, xp: Any, scale: float) -> None:
         K = _kernel_constants(p, scale)  # noqa: N806
@@ -138,16 +141,17 @@ class Kernel:
         self.scale = scale
         self.constants = K
         self.members: list[tuple[int, np.ndarray]] | None = None  # set_members's targets
-        nl = len(K) - 5
-        coefficients = p.magnetics.kernel_fn(xp, K[:nl])
-        Rk, self.u_factor, self.a_factor, gk, bk = K[nl:]  # noqa: N806
+        nl = len(K) - 6
+        coefficients = p.magnetics.kernel_fn(xp, (None, *K[:nl]))
+        self.alpha, self.beta = K[0], K[1]
+        Rk, self.u_factor, gk, bk, self.ah2, self.ah = K[nl:]  # noqa: N806
         num = np.array if xp is np else float
         self.h, self.h2 = num(2.0 * scale), num(scale)
         self.two, self.third = num(2.0), num(1.0 / 3.0)
 
-        def f(z: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
-            L_n, a_f, e_n = coefficients(z)  # noqa: N806
-            dv = a_f * (i * i) + gk
+        def f(zeta: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
+            L_n, lift, e_n = coefficients(zeta)  # noqa: N806
+            dv = gk - lift * (i * i)
             if aa is not None:
                 dv = dv + aa
             if bk is not None:  # seed 000 neglects friction (b = 0): skip the term then
@@ -156,14 +160,21 @@ class Kernel:
 
         self.f = f
 
+    def gap_coordinate(self, z: Any) -> Any:
+        """``zeta = alpha z + beta``, the gap as the kernel takes it."""
+        alpha, beta = self.alpha, self.beta
+        zeta = z if alpha is None else z * alpha
+        return zeta if beta is None else zeta + beta
+
 
 def _kernel_constants(p: PlantParams, s: Any) -> tuple[Any, ...]:
-    """The law's kernel constants, then ``(s R / lam, s / lam, s / m, s g, s b / m or None)``."""
-    inv_m = p.inv_m
-    law = p.magnetics.kernel_constants(s * inv_m, s)
-    lam = law[0]
+    """The law's kernel constants without ``lam``, then ``(s R / lam, s / lam, s g,
+    s b / m or None, alpha s, 2 alpha s)`` (``alpha`` ``None``: 1)."""
+    lam, *law = p.magnetics.kernel_constants(s * p.inv_m, s)
+    alpha = law[0]
     bm = p.b_over_m
-    return (*law, (s * p.R) / lam, s / lam, s * inv_m, s * p.g, None if bm is None else s * bm)
+    ah2 = s if alpha is None else alpha * s
+    return (*law, (s * p.R) / lam, s / lam, s * p.g, None if bm is None else s * bm, ah2, 2.0 * ah2)
 
 
 def kernel(p: PlantParams, xp: Any = np, scale: float = 1.0) -> Kernel:
@@ -296,7 +307,7 @@ def rk4(
     k = None if cache is None else cache.get(h2)
     if k is None:
         k = kernel(p, xp, h2)
-    f, h, h2, two, third = k.f, k.h, k.h2, k.two, k.third
+    f, h, h2, ah2, ah, two, third = k.f, k.h, k.h2, k.ah2, k.ah, k.two, k.third
     # The kernel gives the stage slopes times h/2 (A = h/2 dv/dt, B = h/2 di/dt): the classical
     # stages y + h/2 k1, y + h/2 k2, y + h k3 and y + h/6 (k1 + 2 k2 + 2 k3 + k4) become
     # y + A1, y + A2, y + 2 A3 and y + (A1 + 2 (A2 + A3) + A4) / 3. dz/dt = v, so the stages'
@@ -304,17 +315,18 @@ def rk4(
     # h/6 (v + 2 v2 + 2 v3 + v4) = h (v + (A1 + A2 + A3) / 3): the z and v updates share
     # A2 + A3 and A1 + A2 + A3.
     uu = u * k.u_factor  # held: scaled once, not per evaluation
-    aa = None if force is None else force * k.a_factor
+    aa = None if force is None else force * (h2 * p.inv_m)
     contact = _contact_array if xp is np else _contact_float
     z_max = p.z_max
     for _ in range(substeps):
-        A1, B1 = f(z, v, i, uu, aa)  # noqa: N806
+        zeta = k.gap_coordinate(z)  # the stage gaps z + h/2 v... are zeta + alpha h/2 v...
+        A1, B1 = f(zeta, v, i, uu, aa)  # noqa: N806
         v2 = v + A1
-        A2, B2 = f(z + h2 * v, v2, i + B1, uu, aa)  # noqa: N806
+        A2, B2 = f(zeta + ah2 * v, v2, i + B1, uu, aa)  # noqa: N806
         v3 = v + A2
-        A3, B3 = f(z + h2 * v2, v3, i + B2, uu, aa)  # noqa: N806
+        A3, B3 = f(zeta + ah2 * v2, v3, i + B2, uu, aa)  # noqa: N806
         v4 = v + two * A3
-        A4, B4 = f(z + h * v3, v4, i + two * B3, uu, aa)  # noqa: N806
+        A4, B4 = f(zeta + ah * v3, v4, i + two * B3, uu, aa)  # noqa: N806
         s23 = A2 + A3
         s123 = A1 + s23
         z = z + h * (v + third * s123)

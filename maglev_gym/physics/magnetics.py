@@ -18,10 +18,13 @@ an array. ``xp`` is the math module to use: :mod:`math` for floats (fast), :mod:
 arrays.
 
 The simulation's inner loop uses each law's *kernel* (:meth:`MagneticLaw.kernel_constants`,
-:meth:`MagneticLaw.kernel_fn`): the coefficients in the unit ``lam`` of inductance that makes
-``L_eff / lam`` cheapest (``L0`` for the exponential law: ``L / L0 = L_inf / L0 + exp(-z/a)``),
-with the caller's scale factors folded into the constants. :meth:`MagneticLaw.coefficients` is
-the same kernel at unit scales, times ``lam``: each law's formula exists once.
+:meth:`MagneticLaw.kernel_fn`): the coefficients as functions of a gap coordinate
+``zeta = alpha z + beta`` and in a unit ``lam`` of inductance, both chosen per law so that they
+cost the fewest operations, with the caller's scale factors folded into the constants. For the
+exponential law ``zeta = -z/a + ln(f L0 / 2a)`` and ``lam = 2a / f`` (``f`` the force scale):
+with ``X = exp(zeta)`` the lift coefficient is ``X`` itself and ``L / lam = L_inf / lam + X``.
+:meth:`MagneticLaw.coefficients` is the same kernel at unit scales: each law's formula exists
+once.
 
 Sources: shared/reference/plant-data.md, "Inductance laws seen in practice".
 """
@@ -66,6 +69,24 @@ def _check_positive_finite(owner: str, name: str, value: Any) -> None:
         raise ValueError(f"{owner}.{name} must be > 0, got {value!r}")
 
 
+def _inverse_square_constants(la: Any, a: Any, L1: Any, fs: Any, es: Any) -> tuple[Any, ...]:  # noqa: N803
+    """Kernel constants of ``L = L1 + la / (a + z)`` (:class:`HyperbolicInductance`)."""
+    k = (0.5 * fs * la) ** 0.5
+    lam = la / k
+    return lam, 1.0 / k, a / k, L1 / lam, -es / k
+
+
+def _inverse_square_kernel(K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
+    r, ce = K[3:]
+
+    def coefficients(zeta: Any) -> tuple[Any, Any, Any]:
+        q = 1.0 / zeta
+        q2 = q * q
+        return r + q, q2, ce * q2
+
+    return coefficients
+
+
 @dataclass(frozen=True)
 class MagneticLaw:
     """Base class: a law gives ``(L_eff, k_f, k_e)`` and their gap derivatives."""
@@ -98,27 +119,32 @@ class MagneticLaw:
 
     def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
         K = self.kernel_constants()  # noqa: N806
-        lam, kernel = K[0], self.kernel_fn(xp, K)
+        lam, alpha, beta = K[:3]
+        kernel = self.kernel_fn(xp, K)
 
         def coefficients(z: Any) -> tuple[Any, Any, Any]:
-            L_n, k_f, k_e_n = kernel(z)  # noqa: N806
-            return lam * L_n, k_f, lam * k_e_n
+            zeta = z if alpha is None else z * alpha
+            L_n, lift, k_e_n = kernel(zeta if beta is None else zeta + beta)  # noqa: N806
+            return lam * L_n, -lift, lam * k_e_n
 
         return coefficients
 
     def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
-        """The constants :meth:`kernel_fn` binds: ``lam`` (the inductance unit [H]) first.
+        """The constants :meth:`kernel_fn` binds, ``(lam, alpha, beta, ...)`` first.
 
-        ``force_scale`` multiplies ``k_f`` and ``emf_scale`` multiplies ``k_e``: the equations'
-        kernel passes ``s / m`` and ``s`` (``s`` its time scale), so that those factors cost
-        nothing per evaluation. Floats, or per-member arrays where the fields or the scales are
-        arrays; the same function serves a block of members (:func:`~maglev_gym.physics.dynamics.set_members`).
+        ``lam`` is the inductance unit [H] and ``zeta = alpha z + beta`` the gap coordinate the
+        kernel takes (``alpha``/``beta`` ``None``: ``1``/``0``). ``force_scale`` (> 0) multiplies
+        ``k_f`` and ``emf_scale`` multiplies ``k_e``: the equations' kernel passes ``s / m`` and
+        ``s`` (``s`` its time scale), so that those factors cost nothing per evaluation. Floats,
+        or per-member arrays where the fields or the scales are arrays; the same function
+        serves a block of members (:func:`~maglev_gym.physics.dynamics.set_members`).
         """
         raise NotImplementedError
 
     def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
-        """``z -> (L_eff / lam, force_scale k_f, emf_scale k_e / lam)`` with ``K`` from
-        :meth:`kernel_constants` bound (the inner loop of every simulation).
+        """``zeta -> (L_eff / lam, -force_scale k_f, emf_scale k_e / lam)`` with ``K`` from
+        :meth:`kernel_constants` bound (the inner loop of every simulation). The middle entry,
+        the lift coefficient, is ``>= 0`` for an attracting law.
 
         Arrays in ``K`` are bound, not copied: writing into them changes the closure.
         """
@@ -163,16 +189,17 @@ class InductanceLaw(MagneticLaw):
     def d2L(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
         raise NotImplementedError
 
-    # Seed 000 eqs. 18-19: force (1/2) L' i^2, back-EMF L' v i, winding inductance L (lam = 1).
+    # Seed 000 eqs. 18-19: force (1/2) L' i^2, back-EMF L' v i, winding inductance L (lam = 1,
+    # zeta = z).
     def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
-        return 1.0, 0.5 * force_scale, emf_scale
+        return 1.0, None, None, -0.5 * force_scale, emf_scale
 
     def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
-        _, half, es = K
+        neg_half, es = K[3:]
 
         def coefficients(z: Any) -> tuple[Any, Any, Any]:
             d = self.dL(z, xp)
-            return self.L(z, xp), half * d, es * d
+            return self.L(z, xp), neg_half * d, es * d
 
         return coefficients
 
@@ -202,19 +229,22 @@ class ExponentialInductance(InductanceLaw):
     def d2L(self, z: Any, xp: Any = np) -> Any:  # noqa: N802
         return self.L0 / (self.a * self.a) * xp.exp(-z / self.a)
 
-    # One exp for all three coefficients. With x = exp(-z/a) and lam = L0: L / L0 = L_inf/L0 + x,
-    # L' / L0 = (-1/a) x, k_f = L'/2 = (-L0/2a) x.
+    # One exp for all three coefficients. The lift coefficient -f k_f = f (L0 / 2a) exp(-z/a) is
+    # X = exp(zeta) with zeta = -z/a + ln(f L0 / 2a); in the unit lam = 2a / f, L / lam =
+    # L_inf / lam + X and k_e / lam = L' / lam = -X / a.
     def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
-        c = -1.0 / self.a
-        return self.L0, c, self.L_inf / self.L0, (0.5 * self.L0) * c * force_scale, c * emf_scale
+        a = self.a
+        lam = 2.0 * a / force_scale
+        x0 = self.L0 / lam
+        return lam, -1.0 / a, (np.log(x0) if isinstance(x0, np.ndarray) else math.log(x0)), self.L_inf / lam, -emf_scale / a
 
     def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
-        _, c, r, cf, ce = K
+        r, ce = K[3:]
         exp = xp.exp
 
-        def coefficients(z: Any) -> tuple[Any, Any, Any]:
-            x = exp(z * c)
-            return r + x, cf * x, ce * x
+        def coefficients(zeta: Any) -> tuple[Any, Any, Any]:
+            x = exp(zeta)
+            return r + x, x, ce * x
 
         return coefficients
 
@@ -242,20 +272,14 @@ class HyperbolicInductance(InductanceLaw):
         s = self.a + z
         return 2.0 * self.L0 * self.a / (s * s * s)
 
-    # With q = 1 / (a + z) and lam = L0 a: L / lam = L1 / lam + q, L' / lam = -q^2, k_f = -(lam/2) q^2.
+    # With la = L0 a and k = sqrt(f la / 2): the lift coefficient f la / 2 (a + z)^2 is Q^2 for
+    # Q = 1 / zeta, zeta = (a + z) / k; in the unit lam = la / k, L / lam = L1 / lam + Q and
+    # k_e / lam = -la / (a + z)^2 / lam = -Q^2 / k.
     def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
-        lam = self.L0 * self.a
-        return lam, self.a, self.L1 / lam, (-0.5 * lam) * force_scale, -1.0 * emf_scale
+        return _inverse_square_constants(self.L0 * self.a, self.a, self.L1, force_scale, emf_scale)
 
     def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
-        _, a, r, cf, ce = K
-
-        def coefficients(z: Any) -> tuple[Any, Any, Any]:
-            q = 1.0 / (a + z)
-            q2 = q * q
-            return r + q, cf * q2, ce * q2
-
-        return coefficients
+        return _inverse_square_kernel(K)
 
     def gap_for_force_coefficient(self, k_f: Any) -> Any:
         # k_f = -(L0 a / 2) / (a + z)^2  =>  z = sqrt(L0 a / (-2 k_f)) - a
@@ -281,19 +305,12 @@ class OffsetInverseInductance(InductanceLaw):
         s = self.x_inf + z
         return 2.0 * self.xi / (s * s * s)
 
-    # With q = 1 / (x_inf + z) and lam = xi: L / xi = L_inf / xi + q, L' / xi = -q^2, k_f = -(xi/2) q^2.
+    # The hyperbolic law's kernel with la = xi, a = x_inf, L1 = L_inf.
     def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
-        return self.xi, self.x_inf, self.L_inf / self.xi, (-0.5 * self.xi) * force_scale, -1.0 * emf_scale
+        return _inverse_square_constants(self.xi, self.x_inf, self.L_inf, force_scale, emf_scale)
 
     def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
-        _, x_inf, r, cf, ce = K
-
-        def coefficients(z: Any) -> tuple[Any, Any, Any]:
-            q = 1.0 / (x_inf + z)
-            q2 = q * q
-            return r + q, cf * q2, ce * q2
-
-        return coefficients
+        return _inverse_square_kernel(K)
 
     def gap_for_force_coefficient(self, k_f: Any) -> Any:
         # k_f = -(xi / 2) / (x_inf + z)^2  =>  z = sqrt(xi / (-2 k_f)) - x_inf
@@ -312,12 +329,12 @@ class TextbookMagnetics(MagneticLaw):
     L: Any  # noqa: N815
     K: Any
 
-    # lam = L: L / lam = 1, no back-EMF.
+    # lam = L: L / lam = 1, no back-EMF; zeta = z.
     def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
-        return self.L, -self.K * force_scale
+        return self.L, None, None, self.K * force_scale
 
     def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
-        cf, maximum = K[1], (np.maximum if xp is np else max)
+        cf, maximum = K[3], (np.maximum if xp is np else max)
 
         def coefficients(z: Any) -> tuple[Any, Any, Any]:
             zz = maximum(z, TEXTBOOK_MIN_GAP)
