@@ -180,26 +180,26 @@ class MagLevCore:
         self._params_template = {k: (float(v) if np.ndim(v) == 0 else v) for k, v in nom.items()}
         k = len(self._plant_names)
         seg = self._segments
-        self._row_gain, self._row_offset, self._row_sig_v, self._row_sig_i = k, k + 1, k + 2, k + 3
-        self._row_ref = k + 4
-        self._row_vref = self._row_ref + seg
-        k = self._row_vref + seg
+        self._row_gain, self._row_offset, self._row_sig_v = k, k + 1, k + 2
+        # What the batched env keeps per member between resets, in the order of its own array
+        # (one write per autoreset): the noise scales of both channels, the sensor chain's
+        # k0, k1 (OpticalSensor.chain) and the first segment's reference voltage.
+        self._row_member = k + 3
+        self._row_ks, self._row_sig_i, self._row_k0, self._row_k1 = k + 3, k + 4, k + 5, k + 6
+        self._row_vref = k + 7
+        self._row_ref = self._row_vref + seg
+        k = self._row_ref + seg
         self._row_z, self._row_v, self._row_i, self._row_w = k, k + 1, k + 2, k + 3
         self._row_meas_v, self._row_meas_i = k + 4, k + 5
         self._row_start_off, self._row_noise = k + 6, k + 7  # noise: 2 rows
         self._row_obs = k + 9
-        self._row_chain = self._row_obs + len(self.obs_names)  # k0, k1, ks: 3 rows
-        # The rk4 kernel's constants that are per-member arrays (physics.dynamics.derived_values
-        # at rk4's time scale h/2) other than the fields themselves, found on a 2-member plant:
-        # (index in derived_values, table row) pairs.
+        self._row_derived = self._row_obs + len(self.obs_names)
+        # The rk4 kernel's per-member constants (physics.dynamics.derived_values at rk4's time
+        # scale h/2), as found on a 2-member plant: their positions and row count.
         self._h2 = 0.5 * (self.dt / self.substeps)
         two = {name: np.full(2, float(nom[name])) for name in self._plant_names}
-        d = derived_values(fast_params(self.params, two), self._h2)
-        own = {id(x) for x in two.values()}
-        pos = [j for j, x in enumerate(d) if isinstance(x, np.ndarray) and x.ndim and id(x) not in own]
-        self._derived_rows = [(j, self._row_chain + 3 + r) for r, j in enumerate(pos)]
-        self._derived_len = len(d)
-        self._table_rows = self._row_chain + 3 + len(pos)
+        _, self._derived_pos, block = derived_values(fast_params(self.params, two), self._h2)
+        self._table_rows = self._row_derived + (0 if block is None else len(block))
 
     def _pool_for(self, num_envs: int) -> EpisodePool:
         return EpisodePool(self._draw_episodes, max(EPISODE_BLOCK, num_envs))
@@ -228,16 +228,16 @@ class MagLevCore:
         T[self._row_offset] = s.sensor_offset
         T[self._row_sig_v] = s.noise_v
         T[self._row_sig_i] = s.noise_i
-        T[self._row_ref : self._row_vref] = s.references
+        T[self._row_ref : self._row_ref + self._segments] = s.references
         T[self._row_z] = s.z0
         T[self._row_v] = s.v0
         T[self._row_i] = s.i0
         T[self._row_w] = s.w0
         T[self._row_start_off] = s.start_offset
         T[self._row_noise : self._row_noise + 2] = s.obs_noise
-        d = derived_values(fast_params(self.params, dict(zip(self._plant_names, T, strict=False))), self._h2)
-        for j, row in self._derived_rows:
-            T[row] = d[j]
+        _, pos, block = derived_values(fast_params(self.params, dict(zip(self._plant_names, T, strict=False))), self._h2)
+        if block is not None:
+            T[self._row_derived :] = block
         self._finish_episodes(T)
         return T
 
@@ -246,9 +246,9 @@ class MagLevCore:
         seg = self._segments
         T[self._row_vref : self._row_vref + seg] = self.sensor.voltage(T[self._row_ref : self._row_ref + seg])
         z, i, ref = T[self._row_z], T[self._row_i], T[self._row_ref]
-        c = self._row_chain
-        T[c : c + 3] = self.sensor.chain(T[self._row_gain], T[self._row_offset], T[self._row_sig_v])
-        V = self.sensor.read(z, T[c], T[c + 1], T[self._row_noise] * T[c + 2], ARRAY)  # noqa: N806
+        T[self._row_k0], T[self._row_k1], T[self._row_ks] = self.sensor.chain(
+            T[self._row_gain], T[self._row_offset], T[self._row_sig_v])
+        V = self.sensor.read(z, T[self._row_k0], T[self._row_k1], T[self._row_noise] * T[self._row_ks], ARRAY)  # noqa: N806
         im = self.current_sensor.measure(i, T[self._row_noise + 1] * T[self._row_sig_i], ARRAY)
         T[self._row_meas_v] = V
         T[self._row_meas_i] = im
@@ -278,7 +278,7 @@ class MagLevCore:
         plant = {name: T[k] for k, name in enumerate(self._plant_names)}
         if options.get("reference") is not None:
             r = physics.check_finite("reset option reference", options["reference"])
-            T[self._row_ref : self._row_vref] = np.broadcast_to(r, (n,))
+            T[self._row_ref : self._row_ref + self._segments] = np.broadcast_to(r, (n,))
             if options.get("state") is None:
                 law = fast_law(self.params.magnetics, plant)
                 z0, v0, i0, w0 = hold_start(law, plant["m"], plant["R"], plant["E"], float(self.params.g),

@@ -177,9 +177,9 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._mass_on = 1.0
         self._E = e[2]
         g = self._row_gain
-        self._gain, self._offset, self._sig_v, self._sig_i = e[g : g + 4]
-        c = self._row_chain
-        self._k0, self._k1, self._ks = e[c : c + 3]  # the sensor's chain constants (OpticalSensor.chain)
+        self._gain, self._offset, self._sig_v = e[g : g + 3]
+        c = self._row_member
+        self._ks, self._sig_i, self._k0, self._k1 = e[c : c + 4]  # k0, k1, ks: OpticalSensor.chain
         r = self._row_ref
         self._refs = e[r : r + self._segments]
         self._vrefs = e[self._row_vref : self._row_vref + self._segments]
@@ -192,7 +192,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._integ = 0.0
         self._V = e[self._row_meas_v]
         self._im = e[self._row_meas_i]
-        first = e[self._row_obs : self._row_chain]
+        first = e[self._row_obs : self._row_derived]
         if self._sensor_obs:  # observation components that the next step reuses
             self._obs_V, self._obs_ref, self._obs_vref = first[0], first[3], first[4]
         return np.array(first, dtype=np.float32)

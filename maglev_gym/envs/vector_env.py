@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..physics.dynamics import rk4, set_members
+from ..physics.dynamics import rk4, update_members
 from ..randomization import fast_params
 from ..sensors import ARRAY
 from .core import MagLevCore, NoiseTable, integrate, reward, terminated
@@ -59,7 +59,11 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._started = False
         self._delay = self.drive.delay_steps == 1
         self._renderer: Any = None
-        self._t = np.zeros(n, dtype=np.int64)
+        # episode steps as (steps since reset()) - (that count at the member's episode start):
+        # no per-member counter to advance each step
+        self._steps = 0
+        self._start = np.zeros(n, dtype=np.int64)
+        self._uses_t = bool(self._force_dist or self._mass_dist or self._segments > 1)
 
     # -- reset ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -78,21 +82,22 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             T = T.copy()
             self._apply_options(T, options)
         seg = self._segments
+        # Per-member values that an autoreset writes row by row from the episode table (row
+        # scatters cost less than 2-d ones): the plant (sampled_params's fields) and the member
+        # rows of _layout (noise scales, k0, k1, reference voltage).
         self._plant = {name: T[k].copy() for k, name in enumerate(self._plant_names)}
-        c = self._row_chain
-        self._k0, self._k1 = T[c].copy(), T[c + 1].copy()
-        # noise scales of both channels in one array: one multiply draws the step's noise
-        self._noise_k = np.concatenate([T[c + 2], T[self._row_sig_i]])
-        self._ks, self._sig_i = self._noise_k[:n], self._noise_k[n:]
+        member = T[self._row_member : self._row_member + 5].copy()
+        self._noise_k = member[:2].reshape(-1)  # ks then sig_i: one multiply draws both channels
+        self._ks, self._sig_i, self._k0, self._k1, self._vref = self._member_rows = list(member)
         if seg > 1:
             self._refs = T[self._row_ref : self._row_ref + seg].copy()
             self._vrefs = T[self._row_vref : self._row_vref + seg].copy()
         self._r = T[self._row_ref].copy()
-        self._vref = T[self._row_vref].copy()
         self._z, self._v, self._i = T[self._row_z].copy(), T[self._row_v].copy(), T[self._row_i].copy()
         w0 = T[self._row_w]
         self._wprev, self._wpend, self._wapp = w0.copy(), w0.copy(), w0.copy()
-        self._t = np.zeros(n, dtype=np.int64)
+        self._steps = 0
+        self._start = np.zeros(n, dtype=np.int64)
         self._integ = np.zeros(n)
         self._mass_on = np.ones(n)
         self._V = T[self._row_meas_v].copy()  # state mode's previous reading (sensor mode: _carry)
@@ -102,7 +107,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._carry = T[[o, o + 3, o + 4]].astype(np.float32) if self._sensor_obs else None
         self._rebuild_params()
         self._started = True
-        obs = np.ascontiguousarray(T[o : self._row_chain].T, dtype=np.float32)
+        obs = np.ascontiguousarray(T[o : self._row_derived].T, dtype=np.float32)
         info = {
             "params": {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self.sampled_params.as_dict().items()},
             "sensor": {"gain": T[self._row_gain].copy(), "offset": T[self._row_offset].copy(),
@@ -146,7 +151,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             self._wpend = w
         else:
             wa = w
-        t = self._t
+        t = self._steps - self._start if self._uses_t else None  # the members' episode steps
         force = self._force(t) if self._force_dist else None
         if self._mass_dist:
             f = self._mass_factor(t)
@@ -160,11 +165,11 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         tab = self._noise.table
         r_used = self._r
         rew = reward(z - r_used, w - self._wprev, self._reward_c, ARRAY)
-        t = t + 1
-        self._t = t
+        self._steps = steps = self._steps + 1
         if self._segments > 1:
+            t = t + 1
             seg = t // self._seg_steps
-            change = np.flatnonzero((t % self._seg_steps == 0) & (seg < self._segments))
+            change = ((t % self._seg_steps == 0) & (seg < self._segments)).nonzero()[0]
             if change.size:
                 self._r = self._r.copy()
                 self._r[change] = self._refs[seg[change], change]
@@ -196,7 +201,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._z, self._v, self._i = z, v, i
         self._integ, self._wprev, self._wapp = integ, w, wa
         term = terminated(z, self.z_max)
-        trunc = t >= self.max_steps
+        trunc = self._start <= steps - self.max_steps  # episode step >= max_steps
         info: dict[str, Any] = {"gap": z, "velocity": v, "current": i, "reference": r_used, "duty": wa, "voltage": u}
         done = term | trunc
         idx = done.nonzero()[0]  # (np.flatnonzero's wrapper costs a microsecond more)
@@ -215,35 +220,25 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         """Start new episodes for members ``idx`` (in place; ``obs_t``'s columns ``idx``, the
         component-major observation, become reset ones)."""
         T = self._pool.take(self.np_random, idx.size)
-        if self._mass_dist:  # sampled_params.m is plant m times the mass factor: rebuilt below
-            for k, name in enumerate(self._plant_names):
-                self._plant[name][idx] = T[k]
-        else:  # writes self._plant's arrays (sampled_params's fields) and the kernel's constants
-            d: list[Any] = [None] * self._derived_len
-            d[0] = self._h2
-            for j, row in self._derived_rows:
-                d[j] = T[row]
-            q = fast_params(self.params, dict(zip(self._plant_names, T, strict=False)))
-            set_members(self.sampled_params, idx, q, tuple(d))
-        c = self._row_chain
-        self._k0[idx] = T[c]
-        self._k1[idx] = T[c + 1]
-        self._ks[idx] = T[c + 2]
-        self._sig_i[idx] = T[self._row_sig_i]
+        for target, row in zip(self._plant.values(), T, strict=False):  # sampled_params's fields
+            target[idx] = row
+        if not self._mass_dist:  # (else sampled_params.m is plant m times the mass factor: rebuilt below)
+            update_members(self.sampled_params, idx, (self._h2, self._derived_pos, T[self._row_derived :]))
+        for target, row in zip(self._member_rows, T[self._row_member : self._row_member + 5], strict=True):
+            target[idx] = row
         seg = self._segments
         if seg > 1:
             self._refs[:, idx] = T[self._row_ref : self._row_ref + seg]
             self._vrefs[:, idx] = T[self._row_vref : self._row_vref + seg]
         # Arrays this step's info holds (gap, velocity, current, reference, duty) are copied
-        # before the reset values go in; the step's fresh arrays that info does not hold
-        # (episode step, integral, _vref, the new command) are written in place.
+        # before the reset values go in; the step's fresh arrays that info does not hold (the
+        # integral, the new command) and the member rows (_vref) are written in place.
         z, v, i, r = self._z.copy(), self._v.copy(), self._i.copy(), self._r.copy()
         z[idx] = T[self._row_z]
         v[idx] = T[self._row_v]
         i[idx] = T[self._row_i]
         r[idx] = T[self._row_ref]
         self._z, self._v, self._i, self._r = z, v, i, r
-        self._vref[idx] = T[self._row_vref]
         w0 = T[self._row_w]
         if self._delay:  # the new command is _wprev and _wpend (not in info), _wapp is info's duty
             self._wprev[idx] = w0
@@ -253,10 +248,10 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             self._wprev = self._wprev.copy()
             self._wprev[idx] = w0
             self._wapp = self._wprev
-        self._t[idx] = 0
+        self._start[idx] = self._steps
         self._integ[idx] = 0.0
         o = self._row_obs
-        obs_t[:, idx] = T[o : self._row_chain]
+        obs_t[:, idx] = T[o : self._row_derived]
         if self._carry is not None:  # reference rows: one copy costs less than two scatters
             self._carry[1:3] = obs_t[3:5]
         else:

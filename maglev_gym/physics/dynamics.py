@@ -34,24 +34,22 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import fields
 from typing import Any
 
 import numpy as np
 
 from .magnetics import FN_CACHE_PREFIX
-from .params import _NUMERIC, PlantParams
+from .params import PlantParams
 
 _KERNELS_MATH = FN_CACHE_PREFIX + "kernels_math"
 _KERNELS_NP = FN_CACHE_PREFIX + "kernels_numpy"
-_MEMBER_PLAN = FN_CACHE_PREFIX + "member_plan"
 
 __all__ = [
     "rhs",
     "rhs_fn",
     "kernel",
     "Kernel",
-    "set_members",
+    "update_members",
     "derived_values",
     "rk4",
     "derivatives",
@@ -126,21 +124,26 @@ class Kernel:
     so that every constant factor is folded in once per parameter set (not per evaluation).
     ``zeta`` moves with the stage velocity at ``alpha h/2`` and ``alpha h`` per unit
     (``ah2``, ``ah``: the stage gaps cost no conversion). ``constants`` are the values the
-    closure and :func:`rk4` bind (those that are arrays are written in place by
-    :func:`set_members`, ``members`` lists them); ``h, h2, two, third`` are :func:`rk4`'s step
-    constants (0-d arrays for numpy: cheaper ufunc operands than Python floats).
+    closure and :func:`rk4` bind; for numpy, those that are per-member arrays (indices
+    ``positions``) are the rows of ``block``, which :func:`update_members` writes in place.
+    ``h, h2, two, third`` are :func:`rk4`'s step constants (0-d arrays for numpy: cheaper
+    ufunc operands than Python floats).
     """
 
-    __slots__ = ("scale", "f", "alpha", "beta", "ah2", "ah", "u_factor", "constants", "members",
-                 "h", "h2", "two", "third")
+    __slots__ = ("scale", "f", "alpha", "beta", "ah2", "ah", "u_factor", "constants", "positions",
+                 "block", "h", "h2", "two", "third")
 
     def __init__(self, p: PlantParams, xp: Any, scale: float) -> None:
-        K = _kernel_constants(p, scale)  # noqa: N806
+        K = list(_kernel_constants(p, scale))  # noqa: N806
+        self.positions, self.block = _member_positions(K), None
         if xp is np:
-            K = tuple(np.array(k) if type(k) is float else k for k in K)  # noqa: N806
+            K = [np.array(k) if type(k) is float else k for k in K]  # noqa: N806
+            if self.positions:  # the per-member constants as rows of one array (one write each)
+                self.block = np.stack([K[j] for j in self.positions])
+                for row, j in enumerate(self.positions):
+                    K[j] = self.block[row]
         self.scale = scale
-        self.constants = K
-        self.members: list[tuple[int, np.ndarray]] | None = None  # set_members's targets
+        self.constants = K = tuple(K)  # noqa: N806
         nl = len(K) - 6
         coefficients = p.magnetics.kernel_fn(xp, (None, *K[:nl]))
         self.alpha, self.beta = K[0], K[1]
@@ -182,7 +185,7 @@ def kernel(p: PlantParams, xp: Any = np, scale: float = 1.0) -> Kernel:
 
     Built once per parameter set, ``xp`` and scale and cached on ``p`` (frozen: its values
     cannot change; code that writes into its field arrays in place builds a new
-    ``PlantParams`` or uses :func:`set_members`).
+    ``PlantParams`` or calls :func:`update_members`).
     """
     key = _KERNELS_MATH if xp is math else (_KERNELS_NP if xp is np else None)
     if key is None:
@@ -196,69 +199,52 @@ def kernel(p: PlantParams, xp: Any = np, scale: float = 1.0) -> Kernel:
     return k
 
 
-def derived_values(q: PlantParams, scale: float) -> tuple[Any, ...]:
-    """What :func:`set_members` writes besides the fields: ``(scale, *constants)``, the
-    numpy :class:`Kernel` constants of ``q`` at time scale ``scale``.
+def _member_positions(K: list[Any]) -> tuple[int, ...]:
+    """Indices of the per-member arrays among kernel constants (all of one shape, or none)."""
+    pos = tuple(j for j, k in enumerate(K) if isinstance(k, np.ndarray) and k.ndim)
+    return pos if len({K[j].shape for j in pos}) <= 1 else ()
+
+
+def derived_values(q: PlantParams, scale: float) -> tuple[float, tuple[int, ...], np.ndarray | None]:
+    """``(scale, positions, block)``: the per-member constants of ``q``'s numpy :class:`Kernel`
+    at time scale ``scale``, stacked (``None`` if there are none), for :func:`update_members`.
 
     Computed ahead for a whole block of members (the batched env's episode pool), so that an
     autoreset only copies them.
     """
-    return (scale, *_kernel_constants(q, scale))
+    K = list(_kernel_constants(q, scale))  # noqa: N806
+    pos = _member_positions(K)
+    return scale, pos, (np.stack([K[j] for j in pos]) if pos else None)
 
 
-def set_members(p: PlantParams, idx: np.ndarray, q: PlantParams, derived: tuple[Any, ...] | None = None) -> None:
-    """Give members ``idx`` of the batched ``p`` the values of ``q`` (a batch of ``len(idx)``
-    members, or one), in place: its per-member field arrays and its cached kernels' constants.
+def update_members(p: PlantParams, idx: np.ndarray, derived: tuple[Any, ...] | None = None) -> None:
+    """Bring ``p``'s cached derived values up to date after its per-member field arrays were
+    written in place at members ``idx`` (by the caller).
 
-    For the batched env's autoresets: a new parameter set would rebuild every derived array
-    (about ten operations over all members) at each step where some member restarts; this
-    writes the restarting members only. ``derived`` is :func:`derived_values` of ``q`` if
-    known (else computed here; entries that are not per-member arrays in ``p`` are not read
-    and may be ``None``). Fields that are not per-member arrays in ``p`` must be equal
-    in ``q``. The law's cached plain coefficient closures and ``p.inv_m`` are dropped (rebuilt
-    on use).
+    ``derived`` is :func:`derived_values` of the new members' values: a cached numpy kernel at
+    that scale gets them written into its constants (one array operation). Other cached
+    kernels, the law's plain coefficient closures and ``p.inv_m`` are dropped (rebuilt from
+    the fields on use). For the batched env's autoresets: a new parameter set would rebuild
+    every derived array (about ten operations over all members) at each step where some
+    member restarts.
     """
-    plan = p.__dict__.get(_MEMBER_PLAN)
-    if plan is None:
-        plan = p.__dict__[_MEMBER_PLAN] = _member_plan(p)
-    arrays, scalars, b_array = plan
-    qd, law_qd = q.__dict__, q.magnetics.__dict__
-    for own, name, target in arrays:
-        target[idx] = (qd if own else law_qd)[name]
-    for own, name, target in scalars:
-        value = (qd if own else law_qd)[name]
-        if value is not target and np.any(np.asarray(value) != target):
-            raise ValueError(f"set_members: {name} is not a per-member array of this batch")
     law = p.magnetics.__dict__
     for key in [k for k in law if k.startswith(FN_CACHE_PREFIX)]:
         del law[key]
     d = p.__dict__
     d.pop("inv_m", None)
-    d.pop(_KERNELS_MATH, None)  # (float kernels of a batch: not the batched env's)
-    if b_array:  # b / m may change between None and not: rebuild the kernels
-        d.pop(_KERNELS_NP, None)
-        d.pop("b_over_m", None)
+    d.pop("b_over_m", None)  # (b / m may change between None and not where b is per-member)
+    d.pop(_KERNELS_MATH, None)
+    kernels = d.get(_KERNELS_NP)
+    if not kernels:
         return
-    for k in d.get(_KERNELS_NP, {}).values():
-        if k.members is None:  # the constants that are arrays, other than field arrays (lam = L0)
-            own = {id(target) for _, _, target in arrays}
-            k.members = [(j, c) for j, c in enumerate(k.constants)
-                         if isinstance(c, np.ndarray) and c.ndim and id(c) not in own]
-        values = derived[1:] if derived is not None and derived[0] == k.scale else _kernel_constants(q, k.scale)
-        for j, target in k.members:
-            target[idx] = values[j]
-
-
-def _member_plan(p: PlantParams) -> tuple[list[tuple[bool, str, Any]], list[tuple[bool, str, Any]], bool]:
-    """``p``'s field arrays and scalar fields for :func:`set_members`: ``(arrays, scalars,
-    b is per-member)``, entries ``(own field, name, value)`` (``False``: a field of the law)."""
-    law = p.magnetics
-    names = [(True, name) for name in _NUMERIC] + [(False, f.name) for f in fields(law)]
-    arrays, scalars = [], []
-    for own, name in names:
-        value = (p.__dict__ if own else law.__dict__)[name]
-        (arrays if isinstance(value, np.ndarray) and value.ndim else scalars).append((own, name, value))
-    return arrays, scalars, isinstance(p.b, np.ndarray) and p.b.ndim > 0
+    b_fixed = not (isinstance(p.b, np.ndarray) and p.b.ndim)
+    for scale, k in list(kernels.items()):
+        if b_fixed and derived is not None and derived[0] == scale and derived[1] == k.positions:
+            if k.block is not None:
+                k.block[:, idx] = derived[2]
+        else:
+            del kernels[scale]
 
 
 def _contact_float(z: float, v: float, z_max: float) -> tuple[float, float]:

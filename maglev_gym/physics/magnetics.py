@@ -107,7 +107,7 @@ class MagneticLaw:
         cached on it: the law is frozen, so its constants cannot change (code that writes into
         a law's field arrays in place builds a new law object, as
         :func:`~maglev_gym.randomization.fast_params` does, or drops the cache, as
-        :func:`~maglev_gym.physics.dynamics.set_members` does).
+        :func:`~maglev_gym.physics.dynamics.update_members` does).
         """
         key = _FN_MATH if xp is math else (_FN_NP if xp is np else None)
         if key is None:
@@ -137,7 +137,7 @@ class MagneticLaw:
         ``k_f`` and ``emf_scale`` multiplies ``k_e``: the equations' kernel passes ``s / m`` and
         ``s`` (``s`` its time scale), so that those factors cost nothing per evaluation. Floats,
         or per-member arrays where the fields or the scales are arrays; the same function
-        serves a block of members (:func:`~maglev_gym.physics.dynamics.set_members`).
+        serves a block of members (:func:`~maglev_gym.physics.dynamics.derived_values`).
         """
         raise NotImplementedError
 
