@@ -127,17 +127,18 @@ class Kernel:
     closure and :func:`rk4` bind; for numpy, those that are per-member arrays (indices
     ``positions``) are the rows of ``block``, which :func:`update_members` writes in place.
     ``h, h2, two, third`` are :func:`rk4`'s step constants (0-d arrays for numpy: cheaper
-    ufunc operands than Python floats).
+    ufunc operands than Python floats); ``rk4_constants`` bundles what :func:`rk4` reads.
     """
 
     __slots__ = ("scale", "f", "alpha", "beta", "ah2", "ah", "u_factor", "constants", "positions",
-                 "block", "h", "h2", "two", "third")
+                 "block", "h", "h2", "two", "third", "rk4_constants")
 
     def __init__(self, p: PlantParams, xp: Any, scale: float) -> None:
         K = list(_kernel_constants(p, scale))  # noqa: N806
-        self.positions, self.block = _member_positions(K), None
+        self.positions, self.block = (), None
         if xp is np:
             K = [np.array(k) if type(k) is float else k for k in K]  # noqa: N806
+            self.positions = _member_positions(K)
             if self.positions:  # the per-member constants as rows of one array (one write each)
                 self.block = np.stack([K[j] for j in self.positions])
                 for row, j in enumerate(self.positions):
@@ -157,11 +158,20 @@ class Kernel:
             dv = gk - lift * (i * i)
             if aa is not None:
                 dv = dv + aa
-            if bk is not None:  # seed 000 neglects friction (b = 0): skip the term then
-                dv = dv - bk * v
+            return dv - bk * v, (uu - i * (Rk + e_n * v)) / L_n
+
+        def f_frictionless(zeta: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
+            L_n, lift, e_n = coefficients(zeta)  # noqa: N806
+            dv = gk - lift * (i * i)
+            if aa is not None:
+                dv = dv + aa
             return dv, (uu - i * (Rk + e_n * v)) / L_n
 
-        self.f = f
+        # seed 000 neglects friction (b = 0): the term is left out then
+        self.f = f_frictionless if bk is None else f
+        # what rk4 reads, in one attribute (the single env's hot path)
+        self.rk4_constants = (self.f, self.h, self.h2, self.ah2, self.ah, self.two, self.third, self.alpha,
+                              self.beta, self.u_factor)
 
     def gap_coordinate(self, z: Any) -> Any:
         """``zeta = alpha z + beta``, the gap as the kernel takes it."""
@@ -293,19 +303,22 @@ def rk4(
     k = None if cache is None else cache.get(h2)
     if k is None:
         k = kernel(p, xp, h2)
-    f, h, h2, ah2, ah, two, third = k.f, k.h, k.h2, k.ah2, k.ah, k.two, k.third
+    f, h, h2, ah2, ah, two, third, alpha, beta, uk = k.rk4_constants
     # The kernel gives the stage slopes times h/2 (A = h/2 dv/dt, B = h/2 di/dt): the classical
     # stages y + h/2 k1, y + h/2 k2, y + h k3 and y + h/6 (k1 + 2 k2 + 2 k3 + k4) become
     # y + A1, y + A2, y + 2 A3 and y + (A1 + 2 (A2 + A3) + A4) / 3. dz/dt = v, so the stages'
     # z-slopes are the stage velocities v, v2 = v + A1, v3 = v + A2, v4 = v + 2 A3, and
     # h/6 (v + 2 v2 + 2 v3 + v4) = h (v + (A1 + A2 + A3) / 3): the z and v updates share
     # A2 + A3 and A1 + A2 + A3.
-    uu = u * k.u_factor  # held: scaled once, not per evaluation
+    uu = u * uk  # held: scaled once, not per evaluation
     aa = None if force is None else force * (h2 * p.inv_m)
     contact = _contact_array if xp is np else _contact_float
     z_max = p.z_max
     for _ in range(substeps):
-        zeta = k.gap_coordinate(z)  # the stage gaps z + h/2 v... are zeta + alpha h/2 v...
+        # Kernel.gap_coordinate, inlined; the stage gaps z + h/2 v... are zeta + alpha h/2 v...
+        zeta = z if alpha is None else z * alpha
+        if beta is not None:
+            zeta = zeta + beta
         A1, B1 = f(zeta, v, i, uu, aa)  # noqa: N806
         v2 = v + A1
         A2, B2 = f(zeta + ah2 * v, v2, i + B1, uu, aa)  # noqa: N806

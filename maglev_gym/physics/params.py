@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -32,6 +31,30 @@ __all__ = ["PlantParams", "PRESETS", "preset", "preset_names", "stack_params", "
 GRAVITY = 9.81
 
 _NUMERIC = ("m", "R", "E", "b", "g", "z_max", "z_nominal")
+
+
+class _cached:  # noqa: N801 - used as a decorator, like functools.cached_property
+    """:func:`functools.cached_property` without its lock.
+
+    Python < 3.12 takes an ``RLock`` at each first access (about 1 us), which the single env
+    pays per episode (each reset builds a parameter set). Like ``cached_property`` this is a
+    non-data descriptor: once computed, the value in the instance ``__dict__`` is read
+    directly (and deleting it from there recomputes it on the next access).
+    """
+
+    def __init__(self, fn: Any) -> None:
+        self.fn = fn
+        self.name = fn.__name__
+        self.__doc__ = fn.__doc__
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, objtype: type | None = None) -> Any:
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name] = self.fn(obj)
+        return value
 
 
 @dataclass(frozen=True)
@@ -88,12 +111,12 @@ class PlantParams:
         return {k: v for k, v in self.__dict__.items() if not k.startswith(FN_CACHE_PREFIX)}
 
     # Derived constants of the inner loop, computed once per parameter set (frozen, so safe).
-    @cached_property
+    @_cached
     def inv_m(self) -> Any:
         """``1 / m`` [1/kg]."""
         return 1.0 / self.m
 
-    @cached_property
+    @_cached
     def b_over_m(self) -> Any:
         """``b / m`` [1/s], or ``None`` for a frictionless plant (the term is skipped)."""
         b = self.b
