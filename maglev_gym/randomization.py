@@ -233,7 +233,6 @@ def sample_episodes(
     rows = 3 + len(law_names) + 5 + segments
     u = rng.uniform(-1.0, 1.0, size=(rows, n))
     obs_noise = rng.standard_normal((2, n))
-    one = np.ones(n)
     k = 3 + len(law_names)
     nom = np.array([nominal.m, nominal.R, nominal.E] + [getattr(law, name) for name in law_names], dtype=float)
     j = k
@@ -250,12 +249,14 @@ def sample_episodes(
         nv, ni = noise[0], noise[1]
         start_off = initial_offset * u[j + 4]
     else:
+        one = np.ones(n)
         vals = nom[:, None] * np.ones((k, n))
         gain, offset = one.copy(), 0.0 * one
         nv, ni = noise_v * one, noise_i * one
         start_off = 0.0 * one
     plant = dict(zip(["m", "R", "E", *law_names], vals, strict=True))
     if ideal_sensor:
+        one = np.ones(n)
         gain, offset, nv = one.copy(), 0.0 * one, 0.0 * one
     j = rows - segments
     lo, hi = reference_range

@@ -235,9 +235,9 @@ class MagLevCore:
         T[self._row_w] = s.w0
         T[self._row_start_off] = s.start_offset
         T[self._row_noise : self._row_noise + 2] = s.obs_noise
-        _, pos, block = derived_values(fast_params(self.params, dict(zip(self._plant_names, T, strict=False))), self._h2)
-        if block is not None:
-            T[self._row_derived :] = block
+        if self._table_rows > self._row_derived:
+            derived_values(fast_params(self.params, dict(zip(self._plant_names, T, strict=False))), self._h2,
+                           out=T[self._row_derived :])
         self._finish_episodes(T)
         return T
 

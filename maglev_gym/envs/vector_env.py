@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 from typing import Any
 
 import gymnasium as gym
@@ -64,6 +65,10 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._steps = 0
         self._start = np.zeros(n, dtype=np.int64)
         self._uses_t = bool(self._force_dist or self._mass_dist or self._segments > 1)
+        # the step's scalar constants as 0-d arrays: cheaper ufunc operands than Python floats
+        self._c = SimpleNamespace(reward=tuple(np.array(x) for x in self._reward_c), int_k=np.array(self._int_k),
+                                  inv_vr=np.array(self._inv_vr), inv_ir=np.array(self._inv_ir),
+                                  two=np.array(2.0), one=np.array(1.0), z_max=np.array(self.z_max))
 
     # -- reset ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -164,7 +169,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         o = self._noise.offset(self.np_random)
         tab = self._noise.table
         r_used = self._r
-        rew = reward(z - r_used, w - self._wprev, self._reward_c, ARRAY)
+        c = self._c
+        rew = reward(z - r_used, w - self._wprev, c.reward, ARRAY)
         self._steps = steps = self._steps + 1
         if self._segments > 1:
             t = t + 1
@@ -180,18 +186,18 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         noise = tab[o : o + 2 * n] * self._noise_k  # [o, o + n): sensor, [o + n, o + 2n): current
         V = self.sensor.read(z, self._k0, self._k1, noise[:n], ARRAY)  # noqa: N806
         im = self.current_sensor.measure(i, noise[n:], ARRAY)
-        integ = integrate(self._integ, V, self._vref, self._int_k, ARRAY)
+        integ = integrate(self._integ, V, self._vref, c.int_k, ARRAY)
         # built component-major (contiguous row writes), returned as its (N, obs_dim) transpose
         obs_t = np.empty((len(self.obs_names), n), dtype=np.float32)
         carry = self._carry
         if carry is not None:
             # MagLevCore._obs_cols's sensor-mode rows, those that do not change from step to
             # step (previous reading, reference rows) copied from the carried float32 rows
-            obs_t[0] = V * self._inv_vr
+            obs_t[0] = V * c.inv_vr
             obs_t[1] = carry[0]
-            obs_t[2] = im * self._inv_ir
+            obs_t[2] = im * c.inv_ir
             obs_t[3:5] = carry[1:3]
-            obs_t[5] = 2.0 * w - 1.0
+            obs_t[5] = c.two * w - c.one
             obs_t[6] = integ
         else:
             for k, col in enumerate(self._obs_cols(V, self._V, im, self._r, self._vref, w, integ, z, v, i, ARRAY)):
@@ -200,7 +206,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         obs = obs_t.T
         self._z, self._v, self._i = z, v, i
         self._integ, self._wprev, self._wapp = integ, w, wa
-        term = terminated(z, self.z_max)
+        term = terminated(z, c.z_max)
         trunc = self._start <= steps - self.max_steps  # episode step >= max_steps
         info: dict[str, Any] = {"gap": z, "velocity": v, "current": i, "reference": r_used, "duty": wa, "voltage": u}
         done = term | trunc

@@ -215,16 +215,24 @@ def _member_positions(K: list[Any]) -> tuple[int, ...]:
     return pos if len({K[j].shape for j in pos}) <= 1 else ()
 
 
-def derived_values(q: PlantParams, scale: float) -> tuple[float, tuple[int, ...], np.ndarray | None]:
+def derived_values(
+    q: PlantParams, scale: float, out: np.ndarray | None = None
+) -> tuple[float, tuple[int, ...], np.ndarray | None]:
     """``(scale, positions, block)``: the per-member constants of ``q``'s numpy :class:`Kernel`
     at time scale ``scale``, stacked (``None`` if there are none), for :func:`update_members`.
 
     Computed ahead for a whole block of members (the batched env's episode pool), so that an
-    autoreset only copies them.
+    autoreset only copies them. ``out``: the array to stack them into (one row each).
     """
     K = list(_kernel_constants(q, scale))  # noqa: N806
     pos = _member_positions(K)
-    return scale, pos, (np.stack([K[j] for j in pos]) if pos else None)
+    if not pos:
+        return scale, pos, None
+    if out is None:
+        return scale, pos, np.stack([K[j] for j in pos])
+    for row, j in enumerate(pos):
+        out[row] = K[j]
+    return scale, pos, out
 
 
 def update_members(p: PlantParams, idx: np.ndarray, derived: tuple[Any, ...] | None = None) -> None:
@@ -266,16 +274,16 @@ def _contact_float(z: float, v: float, z_max: float) -> tuple[float, float]:
 
 
 def _contact_array(z: np.ndarray, v: np.ndarray, z_max: Any) -> tuple[np.ndarray, np.ndarray]:
-    # Same rule as _contact_float, vectorised: zero the velocity that points into the stop.
-    # (z - clipped z) has the sign of the stop's direction. v is rk4's own fresh array, so it
-    # is changed in place: a masked store costs less than np.where (and than an .any() test
-    # first, as in the benchmark's random-duty batches some member is at a stop every step).
+    # Same rule as _contact_float, vectorised: zero the velocity that points into the stop;
+    # (z - clipped z) has the sign of the stop's direction. Few members are at a stop, so the
+    # rule runs on those only (found with one comparison), and v, rk4's own fresh array, is
+    # changed in place.
     zc = fast_clip(z, 0.0, z_max)
-    into = (z - zc) * v > 0.0
-    if type(v) is np.ndarray and v.shape == into.shape:
-        v[into] = 0.0
-    else:  # a 0-d state (rk4_step of one state) or a v that broadcasts
-        v = np.where(into, 0.0, v)
+    if type(v) is not np.ndarray or v.ndim == 0 or v.shape != zc.shape:  # one state (rk4_step), a v that broadcasts
+        return zc, np.where((z - zc) * v > 0.0, 0.0, v)
+    out = (z != zc).nonzero()
+    if out[0].size:
+        v[tuple(k[(z[out] - zc[out]) * v[out] > 0.0] for k in out)] = 0.0
     return zc, v
 
 
