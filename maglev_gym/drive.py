@@ -24,10 +24,36 @@ class PWMDrive:
         self.delay_steps = 0 if ideal else int(delay_steps)
         self.levels = 0.0 if self.pwm_bits is None else float(2**self.pwm_bits - 1)
         self._inv_levels = 0.0 if not self.levels else 1.0 / self.levels
+        self._fns: dict[Any, Any] = {}  # command_fn's closures per ops
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "_fns"}  # closures: rebuilt on use
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._fns = {}
 
     def command(self, action: Any, ops: Any) -> Any:
         """Clipped and quantised duty ``w`` in ``[0, 1]`` for a (finite) action."""
-        w = ops.clip(action, 0.0, 1.0)
-        if self.levels:
-            w = ops.floor(w * self.levels + 0.5) * self._inv_levels
-        return w
+        return self.command_fn(ops)(action)
+
+    def command_fn(self, ops: Any) -> Any:
+        """:meth:`command` for ``ops`` with the drive's constants bound (the envs' inner loop).
+
+        Built once per ``ops`` and cached; the constants are ``ops.const`` values (0-d arrays
+        for ``ARRAY``: cheaper ufunc operands than Python floats).
+        """
+        fn = self._fns.get(ops)
+        if fn is None:
+            c, clip, floor = ops.const, ops.clip, ops.floor
+            zero, one, half = c(0.0), c(1.0), c(0.5)
+            levels, inv_levels = (c(self.levels), c(self._inv_levels)) if self.levels else (None, None)
+
+            def command(action: Any) -> Any:
+                w = clip(action, zero, one)
+                if levels is not None:
+                    w = floor(w * levels + half) * inv_levels
+                return w
+
+            fn = self._fns[ops] = command
+        return fn

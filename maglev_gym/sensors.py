@@ -53,6 +53,9 @@ class _ScalarOps:
     def clip(x: float, lo: float, hi: float) -> float:
         return lo if x < lo else (hi if x > hi else x)
 
+    #: a model's constant as this namespace's operands take it best (a float)
+    const = staticmethod(float)
+
 
 class _ArrayOps:
     """numpy versions (``clip`` as numpy's clip ufunc, cheaper than ``np.clip``:
@@ -65,6 +68,8 @@ class _ArrayOps:
     minimum = staticmethod(np.minimum)
     maximum = staticmethod(np.maximum)
     clip = staticmethod(fast_clip)
+    #: a model's constant as a 0-d array: a cheaper ufunc operand than a Python float
+    const = staticmethod(np.array)
 
 
 SCALAR = _ScalarOps()
@@ -111,6 +116,14 @@ class OpticalSensor:
         # invertible range of the curve over the travel [0, z_max], as tanh arguments
         self._x_lo = math.tanh(-self.z0 / self.s)
         self._x_hi = math.tanh((self.z_max - self.z0) / self.s)
+        self._fns: dict[Any, Any] = {}  # read_fn's closures per ops
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "_fns"}  # closures: rebuilt on use
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._fns = {}
 
     def voltage(self, z: Any) -> Any:
         """Nominal noiseless curve ``V(z)`` [V] (floats or arrays)."""
@@ -157,10 +170,29 @@ class OpticalSensor:
 
     def read(self, z: Any, k0: Any, k1: Any, noise: Any, ops: Any) -> Any:
         """Measured output [V] from the :meth:`chain` constants and ``noise = ks * N(0, 1)``."""
-        y = k0 - k1 * ops.tanh((z - self.z0) * self._inv_s) + noise
-        if self._inv_q:
-            y = ops.floor(y) * self.quantum
-        return ops.clip(y, -self.v_range, self.v_range)
+        return self.read_fn(ops)(z, k0, k1, noise)
+
+    def read_fn(self, ops: Any) -> Any:
+        """:meth:`read` for ``ops`` with the sensor's constants bound (the envs' inner loop).
+
+        Built once per ``ops`` and cached; the constants are ``ops.const`` values (0-d arrays
+        for ``ARRAY``).
+        """
+        fn = self._fns.get(ops)
+        if fn is None:
+            c = ops.const
+            z0, inv_s, lo, hi = c(self.z0), c(self._inv_s), c(-self.v_range), c(self.v_range)
+            q = c(self.quantum) if self._inv_q else None
+            tanh, floor, clip = ops.tanh, ops.floor, ops.clip
+
+            def read(z: Any, k0: Any, k1: Any, noise: Any) -> Any:
+                y = k0 - k1 * tanh((z - z0) * inv_s) + noise
+                if q is not None:
+                    y = floor(y) * q
+                return clip(y, lo, hi)
+
+            fn = self._fns[ops] = read
+        return fn
 
 
 class CurrentSensor:
@@ -170,6 +202,26 @@ class CurrentSensor:
         self.i_range = float(i_range)
         self.noise_a = 0.0 if ideal else float(noise_a)
         self.ideal = bool(ideal)
+        self._fns: dict[Any, Any] = {}  # measure_fn's closures per ops
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "_fns"}  # closures: rebuilt on use
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._fns = {}
 
     def measure(self, i: Any, noise: Any, ops: Any) -> Any:
-        return ops.clip(i + noise, -self.i_range, self.i_range)
+        return self.measure_fn(ops)(i, noise)
+
+    def measure_fn(self, ops: Any) -> Any:
+        """:meth:`measure` for ``ops`` with the range bound (cached; see ``OpticalSensor.read_fn``)."""
+        fn = self._fns.get(ops)
+        if fn is None:
+            lo, hi, clip = ops.const(-self.i_range), ops.const(self.i_range), ops.clip
+
+            def measure(i: Any, noise: Any) -> Any:
+                return clip(i + noise, lo, hi)
+
+            fn = self._fns[ops] = measure
+        return fn

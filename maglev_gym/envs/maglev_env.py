@@ -137,9 +137,9 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._has_dist = bool(self._force_dist or self._mass_dist)
         self._segmented = self._segments > 1
         # bound methods of the shared models (the step's inner loop)
-        self._command = self.drive.command
-        self._read_v = self.sensor.read
-        self._measure_i = self.current_sensor.measure
+        self._command = self.drive.command_fn(SCALAR)
+        self._read_v = self.sensor.read_fn(SCALAR)
+        self._measure_i = self.current_sensor.measure_fn(SCALAR)
 
     # -- reset ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -203,9 +203,9 @@ class MagLevEnv(MagLevCore, gym.Env):
         if p is None:
             raise gym.error.ResetNeeded("call reset() before step()")
         if type(action) is np.ndarray and action.shape == (1,) and type(a := action.item()) is float and a - a == 0.0:
-            w = self._command(a, SCALAR)  # the usual action: a finite float array of shape (1,)
+            w = self._command(a)  # the usual action: a finite float array of shape (1,)
         else:
-            w = self._command(check_action_scalar(action), SCALAR)
+            w = self._command(check_action_scalar(action))
         if self._delay:
             wa = self._wpend
             self._wpend = w
@@ -234,8 +234,8 @@ class MagLevEnv(MagLevCore, gym.Env):
             self._r = self._refs[t // self._seg_steps]
             self._vref = self._vrefs[t // self._seg_steps]
             self._obs_ref, self._obs_vref = self._r * self._ref_k - 1.0, self._vref * self._inv_vr
-        V = self._read_v(z, self._k0, self._k1, tab[o] * self._ks, SCALAR)  # noqa: N806
-        im = self._im = self._measure_i(i, tab[o + 1] * self._sig_i, SCALAR)
+        V = self._read_v(z, self._k0, self._k1, tab[o] * self._ks)  # noqa: N806
+        im = self._im = self._measure_i(i, tab[o + 1] * self._sig_i)
         integ = self._integ = integrate(self._integ, V, self._vref, self._int_k, SCALAR)
         self._wprev = w
         self._wapp = wa

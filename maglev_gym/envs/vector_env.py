@@ -65,6 +65,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._steps = 0
         self._start = np.zeros(n, dtype=np.int64)
         self._uses_t = bool(self._force_dist or self._mass_dist or self._segments > 1)
+        self._command = self.drive.command_fn(ARRAY)  # the models with their constants bound
+        self._read_v = self.sensor.read_fn(ARRAY)
+        self._measure_i = self.current_sensor.measure_fn(ARRAY)
         # the step's scalar constants as 0-d arrays: cheaper ufunc operands than Python floats
         self._c = SimpleNamespace(reward=tuple(np.array(x) for x in self._reward_c), int_k=np.array(self._int_k),
                                   inv_vr=np.array(self._inv_vr), inv_ir=np.array(self._inv_ir),
@@ -150,7 +153,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
-        w = self.drive.command(self._check_actions(actions), ARRAY)
+        w = self._command(self._check_actions(actions))
         if self._delay:
             wa = self._wpend
             self._wpend = w
@@ -184,8 +187,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
                     self._carry[1, change] = self._r[change] * self._ref_k - 1.0
                     self._carry[2, change] = self._vref[change] * self._inv_vr
         noise = tab[o : o + 2 * n] * self._noise_k  # [o, o + n): sensor, [o + n, o + 2n): current
-        V = self.sensor.read(z, self._k0, self._k1, noise[:n], ARRAY)  # noqa: N806
-        im = self.current_sensor.measure(i, noise[n:], ARRAY)
+        V = self._read_v(z, self._k0, self._k1, noise[:n])  # noqa: N806
+        im = self._measure_i(i, noise[n:])
         integ = integrate(self._integ, V, self._vref, c.int_k, ARRAY)
         # built component-major (contiguous row writes), returned as its (N, obs_dim) transpose
         obs_t = np.empty((len(self.obs_names), n), dtype=np.float32)
