@@ -18,6 +18,13 @@ from .core import MagLevCore, NoiseTable, integrate, reward, terminated
 
 __all__ = ["MagLevVectorEnv"]
 
+def _aligned(n: int) -> np.ndarray:
+    """An uninitialised float64 array of ``n`` entries whose data is 64-byte aligned."""
+    buf = np.empty(n + 8)
+    k = (-buf.ctypes.data % 64) // 8
+    return buf[k : k + n]
+
+
 #: final_info's mask entries ("_" + each step info key)
 _MASK_KEYS = ("_gap", "_velocity", "_current", "_reference", "_duty", "_voltage")
 
@@ -65,6 +72,10 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._steps = 0
         self._start = np.zeros(n, dtype=np.int64)
         self._uses_t = bool(self._force_dist or self._mass_dist or self._segments > 1)
+        # Scratch for the step's array-array operands whose results are not returned, 64-byte
+        # aligned: numpy's add/subtract/multiply of two arrays run about twice as fast into an
+        # aligned output (its AVX-512 loops), and a fresh array is 16-byte aligned only.
+        self._err, self._dw, self._noise_buf = _aligned(n), _aligned(n), _aligned(2 * n)
         self._command = self.drive.command_fn(ARRAY)  # the models with their constants bound
         self._read_v = self.sensor.read_fn(ARRAY)
         self._measure_i = self.current_sensor.measure_fn(ARRAY)
@@ -173,7 +184,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         tab = self._noise.table
         r_used = self._r
         c = self._c
-        rew = reward(z - r_used, w - self._wprev, c.reward, ARRAY)
+        rew = reward(np.subtract(z, r_used, out=self._err), np.subtract(w, self._wprev, out=self._dw), c.reward, ARRAY)
         self._steps = steps = self._steps + 1
         if self._segments > 1:
             t = t + 1
@@ -186,7 +197,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
                 if self._carry is not None:  # the reference rows of _obs_cols
                     self._carry[1, change] = self._r[change] * self._ref_k - 1.0
                     self._carry[2, change] = self._vref[change] * self._inv_vr
-        noise = tab[o : o + 2 * n] * self._noise_k  # [o, o + n): sensor, [o + n, o + 2n): current
+        noise = np.multiply(tab[o : o + 2 * n], self._noise_k, out=self._noise_buf)  # sensor, then current
         V = self._read_v(z, self._k0, self._k1, noise[:n])  # noqa: N806
         im = self._measure_i(i, noise[n:])
         integ = integrate(self._integ, V, self._vref, c.int_k, ARRAY)
