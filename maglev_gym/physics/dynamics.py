@@ -153,19 +153,37 @@ class Kernel:
         self.h, self.h2 = num(2.0 * scale), num(scale)
         self.two, self.third = num(2.0), num(1.0 / 3.0)
 
+        # Written with augmented assignments into the temporaries (the law's fresh e_n, the
+        # products made here): for arrays they run in place, which costs about half as much as
+        # a binary operation into a new array; for floats they are the same operations.
         def f(zeta: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
             L_n, lift, e_n = coefficients(zeta)  # noqa: N806
-            dv = gk - lift * (i * i)
+            a = lift * i
+            a *= i
+            dv = gk - a
             if aa is not None:
-                dv = dv + aa
-            return dv - bk * v, (uu - i * (Rk + e_n * v)) / L_n
+                dv += aa
+            dv -= bk * v
+            e_n *= v  # e_n <- uu - i (s R / lam + e_n v), then / L_n
+            e_n += Rk
+            e_n *= i
+            di = uu - e_n
+            di /= L_n
+            return dv, di
 
         def f_frictionless(zeta: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
             L_n, lift, e_n = coefficients(zeta)  # noqa: N806
-            dv = gk - lift * (i * i)
+            a = lift * i
+            a *= i
+            dv = gk - a
             if aa is not None:
-                dv = dv + aa
-            return dv, (uu - i * (Rk + e_n * v)) / L_n
+                dv += aa
+            e_n *= v
+            e_n += Rk
+            e_n *= i
+            di = uu - e_n
+            di /= L_n
+            return dv, di
 
         # seed 000 neglects friction (b = 0): the term is left out then
         self.f = f_frictionless if bk is None else f
@@ -303,7 +321,9 @@ def rk4(
     ``xp`` is :mod:`math` for Python floats, :mod:`numpy` for arrays; ``force`` an optional
     external force [N] (positive down) held over the interval, like ``u``. The contact model
     (module docstring) is applied after each sub-step. No input checks: this is the inner
-    loop; :func:`rk4_step` is the checked entry point.
+    loop; :func:`rk4_step` is the checked entry point. Arrays among ``z, v, i`` share one
+    shape, which the parameters, ``u`` and ``force`` broadcast to (the kernel writes into its
+    temporaries in place); :func:`rk4_step` broadcasts its inputs so.
     """
     h2 = 0.5 * (dt / substeps)
     # kernel(p, xp, h2), its cache looked up here (saves a call on the single env's hot path)
@@ -322,24 +342,51 @@ def rk4(
     aa = None if force is None else force * (h2 * p.inv_m)
     contact = _contact_array if xp is np else _contact_float
     z_max = p.z_max
+    # Augmented assignments write into this function's own temporaries (in place for arrays:
+    # about half the cost of a binary operation into a new array; the same for floats), each
+    # after its last other use; the sums are the ones above, in the same order.
     for _ in range(substeps):
         # Kernel.gap_coordinate, inlined; the stage gaps z + h/2 v... are zeta + alpha h/2 v...
-        zeta = z if alpha is None else z * alpha
-        if beta is not None:
-            zeta = zeta + beta
+        if alpha is None:
+            zeta = z if beta is None else z + beta
+        else:
+            zeta = z * alpha
+            if beta is not None:
+                zeta += beta
         A1, B1 = f(zeta, v, i, uu, aa)  # noqa: N806
         v2 = v + A1
-        A2, B2 = f(zeta + ah2 * v, v2, i + B1, uu, aa)  # noqa: N806
+        g = ah2 * v
+        g += zeta
+        A2, B2 = f(g, v2, i + B1, uu, aa)  # noqa: N806
         v3 = v + A2
-        A3, B3 = f(zeta + ah2 * v2, v3, i + B2, uu, aa)  # noqa: N806
-        v4 = v + two * A3
-        A4, B4 = f(zeta + ah * v3, v4, i + two * B3, uu, aa)  # noqa: N806
-        s23 = A2 + A3
-        s123 = A1 + s23
-        z = z + h * (v + third * s123)
-        v = v + third * (s123 + s23 + A4)
-        i = i + third * (B1 + two * (B2 + B3) + B4)
-        z, v = contact(z, v, z_max)
+        g = ah2 * v2
+        g += zeta
+        A3, B3 = f(g, v3, i + B2, uu, aa)  # noqa: N806
+        v4 = two * A3
+        v4 += v
+        i4 = two * B3
+        i4 += i
+        g = ah * v3
+        g += zeta
+        A4, B4 = f(g, v4, i4, uu, aa)  # noqa: N806
+        A2 += A3  # A2 + A3
+        A1 += A2  # A1 + A2 + A3
+        zn = third * A1  # z + h (v + (A1 + A2 + A3) / 3)
+        zn += v
+        zn *= h
+        zn += z
+        A1 += A2  # v + ((A1 + A2 + A3) + (A2 + A3) + A4) / 3
+        A1 += A4
+        A1 *= third
+        A1 += v
+        B2 += B3  # i + (B1 + 2 (B2 + B3) + B4) / 3
+        B2 *= two
+        B2 += B1
+        B2 += B4
+        B2 *= third
+        B2 += i
+        z, v = contact(zn, A1, z_max)
+        i = B2
     return z, v, i
 
 
@@ -374,6 +421,7 @@ def derivatives(params: PlantParams, x: Any, u: Any) -> np.ndarray:
     """
     x = as_state(x)
     u = check_finite("voltage u", u)
+    x = _full_batch(params, x, u)
     return np.stack(np.broadcast_arrays(*rhs(params, x[0], x[1], x[2], u, np)))
 
 
@@ -398,5 +446,14 @@ def rk4_step(
         raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
     if force is not None:
         force = check_finite("force", force)
+    x = _full_batch(params, x, u, force)
     z, v, i = rk4(params, x[0], x[1], x[2], u, float(dt), int(substeps), np, force)
     return np.stack(np.broadcast_arrays(z, v, i))
+
+
+def _full_batch(params: PlantParams, x: np.ndarray, *others: Any) -> np.ndarray:
+    """``x`` broadcast to the batch shape of ``x``, the parameters and ``others`` (rk4's and the
+    kernel's in-place temporaries take that shape from the state)."""
+    shapes = [np.shape(a) for a in (*params.as_dict().values(), *others) if a is not None]
+    shape = np.broadcast_shapes(x.shape[1:], *shapes)
+    return x if shape == x.shape[1:] else np.broadcast_to(x, (3, *shape))

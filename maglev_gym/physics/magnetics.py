@@ -146,7 +146,9 @@ class MagneticLaw:
         :meth:`kernel_constants` bound (the inner loop of every simulation). The middle entry,
         the lift coefficient, is ``>= 0`` for an attracting law.
 
-        Arrays in ``K`` are bound, not copied: writing into them changes the closure.
+        Arrays in ``K`` are bound, not copied: writing into them changes the closure. The
+        last entry is a new array (or a float) that the caller may write into: the equations'
+        kernel does so.
         """
         raise NotImplementedError
 
