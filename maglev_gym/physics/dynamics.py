@@ -119,7 +119,7 @@ class Kernel:
     ``L_n = L_eff / lam``, ``lift = -s k_f / m``, ``e_n = s k_e / lam``::
 
         s dv/dt = s g - lift i^2 [+ aa] [- s (b / m) v]
-        s di/dt = (uu - i (s R / lam + e_n v)) / L_n
+        s di/dt = (uu - i (s R / lam + e_n v)) / L_n    (as (i (...) - uu) / (-L_n): in place)
 
     so that every constant factor is folded in once per parameter set (not per evaluation).
     ``zeta`` moves with the stage velocity at ``alpha h/2`` and ``alpha h`` per unit
@@ -157,22 +157,22 @@ class Kernel:
         # products made here): for arrays they run in place, which costs about half as much as
         # a binary operation into a new array; for floats they are the same operations.
         def f(zeta: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
-            L_n, lift, e_n = coefficients(zeta)  # noqa: N806
+            neg_L_n, lift, e_n = coefficients(zeta)  # noqa: N806
             a = lift * i
             a *= i
             dv = gk - a
             if aa is not None:
                 dv += aa
             dv -= bk * v
-            e_n *= v  # e_n <- uu - i (s R / lam + e_n v), then / L_n
+            e_n *= v  # e_n <- (i (s R / lam + e_n v) - uu) / (-L_n)
             e_n += Rk
             e_n *= i
-            di = uu - e_n
-            di /= L_n
-            return dv, di
+            e_n -= uu
+            e_n /= neg_L_n
+            return dv, e_n
 
         def f_frictionless(zeta: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
-            L_n, lift, e_n = coefficients(zeta)  # noqa: N806
+            neg_L_n, lift, e_n = coefficients(zeta)  # noqa: N806
             a = lift * i
             a *= i
             dv = gk - a
@@ -181,9 +181,9 @@ class Kernel:
             e_n *= v
             e_n += Rk
             e_n *= i
-            di = uu - e_n
-            di /= L_n
-            return dv, di
+            e_n -= uu
+            e_n /= neg_L_n
+            return dv, e_n
 
         # seed 000 neglects friction (b = 0): the term is left out then
         self.f = f_frictionless if bk is None else f

@@ -73,16 +73,16 @@ def _inverse_square_constants(la: Any, a: Any, L1: Any, fs: Any, es: Any) -> tup
     """Kernel constants of ``L = L1 + la / (a + z)`` (:class:`HyperbolicInductance`)."""
     k = (0.5 * fs * la) ** 0.5
     lam = la / k
-    return lam, 1.0 / k, a / k, L1 / lam, -es / k
+    return lam, 1.0 / k, a / k, -L1 / lam, -es / k
 
 
 def _inverse_square_kernel(K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
-    r, ce = K[3:]
+    neg_r, ce = K[3:]
 
     def coefficients(zeta: Any) -> tuple[Any, Any, Any]:
         q = 1.0 / zeta
         q2 = q * q
-        return r + q, q2, ce * q2
+        return neg_r - q, q2, ce * q2
 
     return coefficients
 
@@ -120,12 +120,13 @@ class MagneticLaw:
     def _coefficient_fn(self, xp: Any) -> Callable[[Any], tuple[Any, Any, Any]]:
         K = self.kernel_constants()  # noqa: N806
         lam, alpha, beta = K[:3]
+        neg_lam = -lam
         kernel = self.kernel_fn(xp, K)
 
         def coefficients(z: Any) -> tuple[Any, Any, Any]:
             zeta = z if alpha is None else z * alpha
-            L_n, lift, k_e_n = kernel(zeta if beta is None else zeta + beta)  # noqa: N806
-            return lam * L_n, -lift, lam * k_e_n
+            neg_L_n, lift, k_e_n = kernel(zeta if beta is None else zeta + beta)  # noqa: N806
+            return neg_lam * neg_L_n, -lift, lam * k_e_n
 
         return coefficients
 
@@ -142,9 +143,11 @@ class MagneticLaw:
         raise NotImplementedError
 
     def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
-        """``zeta -> (L_eff / lam, -force_scale k_f, emf_scale k_e / lam)`` with ``K`` from
+        """``zeta -> (-L_eff / lam, -force_scale k_f, emf_scale k_e / lam)`` with ``K`` from
         :meth:`kernel_constants` bound (the inner loop of every simulation). The middle entry,
-        the lift coefficient, is ``>= 0`` for an attracting law.
+        the lift coefficient, is ``>= 0`` for an attracting law; the inductance comes negated,
+        so that the kernel's ``di/dt = (i (R + k_e v) - u) / (-L)`` divides in place (the same
+        value as ``(u - i (R + k_e v)) / L``, exactly).
 
         Arrays in ``K`` are bound, not copied: writing into them changes the closure. The
         last entry is a new array (or a float) that the caller may write into: the equations'
@@ -201,7 +204,7 @@ class InductanceLaw(MagneticLaw):
 
         def coefficients(z: Any) -> tuple[Any, Any, Any]:
             d = self.dL(z, xp)
-            return self.L(z, xp), neg_half * d, es * d
+            return -self.L(z, xp), neg_half * d, es * d
 
         return coefficients
 
@@ -233,20 +236,20 @@ class ExponentialInductance(InductanceLaw):
 
     # One exp for all three coefficients. The lift coefficient -f k_f = f (L0 / 2a) exp(-z/a) is
     # X = exp(zeta) with zeta = -z/a + ln(f L0 / 2a); in the unit lam = 2a / f, L / lam =
-    # L_inf / lam + X and k_e / lam = L' / lam = -X / a.
+    # L_inf / lam + X and k_e / lam = L' / lam = -X / a (kernel_fn returns -L / lam).
     def kernel_constants(self, force_scale: Any = 1.0, emf_scale: Any = 1.0) -> tuple[Any, ...]:
         a = self.a
         lam = 2.0 * a / force_scale
         x0 = self.L0 / lam
-        return lam, -1.0 / a, (np.log(x0) if isinstance(x0, np.ndarray) else math.log(x0)), self.L_inf / lam, -emf_scale / a
+        return lam, -1.0 / a, (np.log(x0) if isinstance(x0, np.ndarray) else math.log(x0)), -self.L_inf / lam, -emf_scale / a
 
     def kernel_fn(self, xp: Any, K: tuple[Any, ...]) -> Callable[[Any], tuple[Any, Any, Any]]:  # noqa: N803
-        r, ce = K[3:]
+        neg_r, ce = K[3:]
         exp = xp.exp
 
         def coefficients(zeta: Any) -> tuple[Any, Any, Any]:
             x = exp(zeta)
-            return r + x, x, ce * x
+            return neg_r - x, x, ce * x
 
         return coefficients
 
@@ -340,7 +343,7 @@ class TextbookMagnetics(MagneticLaw):
 
         def coefficients(z: Any) -> tuple[Any, Any, Any]:
             zz = maximum(z, TEXTBOOK_MIN_GAP)
-            return 1.0, cf / zz, 0.0 * zz
+            return -1.0, cf / zz, 0.0 * zz
 
         return coefficients
 
