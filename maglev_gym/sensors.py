@@ -186,9 +186,14 @@ class OpticalSensor:
             tanh, floor, clip = ops.tanh, ops.floor, ops.clip
 
             def read(z: Any, k0: Any, k1: Any, noise: Any) -> Any:
-                y = k0 - k1 * tanh((z - z0) * inv_s) + noise
+                # k0 - k1 tanh((z - z0) / s) + noise, the augmented assignments in place on arrays
+                t = tanh((z - z0) * inv_s)
+                t *= k1
+                y = k0 - t
+                y += noise
                 if q is not None:
-                    y = floor(y) * q
+                    y = floor(y)
+                    y *= q
                 return clip(y, lo, hi)
 
             fn = self._fns[ops] = read

@@ -107,7 +107,11 @@ def reward(e: Any, dw: Any, c: tuple[float, float, float, float, float, float], 
     """
     c0, ce, we, wf, cf, wc = c
     e2 = e * e
-    r = c0 - ops.minimum(e2 * ce, we) + wf * ops.exp(e2 * cf) - wc * abs(dw)
+    # left to right as written in one expression; the augmented assignments run in place on
+    # arrays (cheaper than new arrays) and are the same operations on floats
+    r = c0 - ops.minimum(e2 * ce, we)
+    r += wf * ops.exp(e2 * cf)
+    r -= wc * abs(dw)
     return ops.maximum(r, 0.0)  # only rounding (~1e-16) can take it below 0
 
 
@@ -118,7 +122,10 @@ def terminated(z: Any, z_max: float) -> Any:
 
 def integrate(integral: Any, v_meas: Any, v_ref: Any, k: float, ops: Any) -> Any:
     """Clipped integral of the sensor-space tracking error, ``k = dt / (integral_time v_range)``."""
-    return ops.clip(integral + (v_meas - v_ref) * k, -1.0, 1.0)
+    x = v_meas - v_ref
+    x *= k  # (in place on arrays, as in reward)
+    x += integral
+    return ops.clip(x, -1.0, 1.0)
 
 
 class MagLevCore:

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from .. import physics
-from ..physics.dynamics import rk4
+from ..physics.dynamics import kernel
 from ..randomization import fast_params
 from ..sensors import SCALAR
 from .core import MagLevCore, NoiseTable, integrate, reward, terminated
@@ -140,6 +140,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._command = self.drive.command_fn(SCALAR)
         self._read_v = self.sensor.read_fn(SCALAR)
         self._measure_i = self.current_sensor.measure_fn(SCALAR)
+        self._advance: Any = None
 
     # -- reset ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -174,6 +175,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         """Set the episode from one episode-table column; return the first observation."""
         self._vals = dict(zip(self._plant_names, e, strict=False))
         self._p0 = self._p = fast_params(self.params, self._vals)
+        self._advance = kernel(self._p, math, self._h2).advance  # rk4 with this episode's kernel
         self._mass_on = 1.0
         self._E = e[2]
         g = self._row_gain
@@ -221,8 +223,9 @@ class MagLevEnv(MagLevCore, gym.Env):
                 if f != self._mass_on:
                     self._mass_on = f
                     self._p = p = self._p0.replace(m=self._p0.m * f)
+                    self._advance = kernel(p, math, self._h2).advance
         u = self._E * wa
-        z, v, i = rk4(p, self._z, self._v, self._i, u, self.dt, self.substeps, math, force)
+        z, v, i = self._advance(self._z, self._v, self._i, u, self.substeps, force)
         self._z, self._v, self._i = z, v, i
         o = self._noise.offset(self._np_random)
         tab = self._tab

@@ -127,11 +127,11 @@ class Kernel:
     closure and :func:`rk4` bind; for numpy, those that are per-member arrays (indices
     ``positions``) are the rows of ``block``, which :func:`update_members` writes in place.
     ``h, h2, two, third`` are :func:`rk4`'s step constants (0-d arrays for numpy: cheaper
-    ufunc operands than Python floats); ``rk4_constants`` bundles what :func:`rk4` reads.
+    ufunc operands than Python floats); ``rk4_constants`` bundles what :meth:`advance` reads.
     """
 
     __slots__ = ("scale", "f", "alpha", "beta", "ah2", "ah", "u_factor", "constants", "positions",
-                 "block", "h", "h2", "two", "third", "rk4_constants")
+                 "block", "h", "h2", "two", "third", "m", "rk4_constants")
 
     def __init__(self, p: PlantParams, xp: Any, scale: float) -> None:
         K = list(_kernel_constants(p, scale))  # noqa: N806
@@ -188,8 +188,67 @@ class Kernel:
         # seed 000 neglects friction (b = 0): the term is left out then
         self.f = f_frictionless if bk is None else f
         # what rk4 reads, in one attribute (the single env's hot path)
+        self.m, z_max = p.m, p.z_max  # (field values: the arrays a batched env writes in place)
         self.rk4_constants = (self.f, self.h, self.h2, self.ah2, self.ah, self.two, self.third, self.alpha,
-                              self.beta, self.u_factor)
+                              self.beta, self.u_factor, _contact_array if xp is np else _contact_float, z_max)
+
+    def advance(self, z: Any, v: Any, i: Any, u: Any, substeps: int = 1, force: Any = None) -> tuple[Any, Any, Any]:
+        """:func:`rk4` with this kernel (its time scale ``h / 2``): ``substeps`` RK4 steps of ``h``."""
+        f, h, h2, ah2, ah, two, third, alpha, beta, uk, contact, z_max = self.rk4_constants
+        # The kernel gives the stage slopes times h/2 (A = h/2 dv/dt, B = h/2 di/dt): the classical
+        # stages y + h/2 k1, y + h/2 k2, y + h k3 and y + h/6 (k1 + 2 k2 + 2 k3 + k4) become
+        # y + A1, y + A2, y + 2 A3 and y + (A1 + 2 (A2 + A3) + A4) / 3. dz/dt = v, so the stages'
+        # z-slopes are the stage velocities v, v2 = v + A1, v3 = v + A2, v4 = v + 2 A3, and
+        # h/6 (v + 2 v2 + 2 v3 + v4) = h (v + (A1 + A2 + A3) / 3): the z and v updates share
+        # A2 + A3 and A1 + A2 + A3.
+        uu = u * uk  # held: scaled once, not per evaluation
+        aa = None if force is None else force * (h2 / self.m)
+        # Augmented assignments write into this function's own temporaries (in place for arrays:
+        # about half the cost of a binary operation into a new array; the same for floats), each
+        # after its last other use; the sums are the ones above, in the same order.
+        for _ in range(substeps):
+            # Kernel.gap_coordinate, inlined; the stage gaps z + h/2 v... are zeta + alpha h/2 v...
+            if alpha is None:
+                zeta = z if beta is None else z + beta
+            else:
+                zeta = z * alpha
+                if beta is not None:
+                    zeta += beta
+            A1, B1 = f(zeta, v, i, uu, aa)  # noqa: N806
+            v2 = v + A1
+            g = ah2 * v
+            g += zeta
+            A2, B2 = f(g, v2, i + B1, uu, aa)  # noqa: N806
+            v3 = v + A2
+            g = ah2 * v2
+            g += zeta
+            A3, B3 = f(g, v3, i + B2, uu, aa)  # noqa: N806
+            v4 = two * A3
+            v4 += v
+            i4 = two * B3
+            i4 += i
+            g = ah * v3
+            g += zeta
+            A4, B4 = f(g, v4, i4, uu, aa)  # noqa: N806
+            A2 += A3  # A2 + A3
+            A1 += A2  # A1 + A2 + A3
+            zn = third * A1  # z + h (v + (A1 + A2 + A3) / 3)
+            zn += v
+            zn *= h
+            zn += z
+            A1 += A2  # v + ((A1 + A2 + A3) + (A2 + A3) + A4) / 3
+            A1 += A4
+            A1 *= third
+            A1 += v
+            B2 += B3  # i + (B1 + 2 (B2 + B3) + B4) / 3
+            B2 *= two
+            B2 += B1
+            B2 += B4
+            B2 *= third
+            B2 += i
+            z, v = contact(zn, A1, z_max)
+            i = B2
+        return z, v, i
 
     def gap_coordinate(self, z: Any) -> Any:
         """``zeta = alpha z + beta``, the gap as the kernel takes it."""
@@ -331,63 +390,7 @@ def rk4(
     k = None if cache is None else cache.get(h2)
     if k is None:
         k = kernel(p, xp, h2)
-    f, h, h2, ah2, ah, two, third, alpha, beta, uk = k.rk4_constants
-    # The kernel gives the stage slopes times h/2 (A = h/2 dv/dt, B = h/2 di/dt): the classical
-    # stages y + h/2 k1, y + h/2 k2, y + h k3 and y + h/6 (k1 + 2 k2 + 2 k3 + k4) become
-    # y + A1, y + A2, y + 2 A3 and y + (A1 + 2 (A2 + A3) + A4) / 3. dz/dt = v, so the stages'
-    # z-slopes are the stage velocities v, v2 = v + A1, v3 = v + A2, v4 = v + 2 A3, and
-    # h/6 (v + 2 v2 + 2 v3 + v4) = h (v + (A1 + A2 + A3) / 3): the z and v updates share
-    # A2 + A3 and A1 + A2 + A3.
-    uu = u * uk  # held: scaled once, not per evaluation
-    aa = None if force is None else force * (h2 * p.inv_m)
-    contact = _contact_array if xp is np else _contact_float
-    z_max = p.z_max
-    # Augmented assignments write into this function's own temporaries (in place for arrays:
-    # about half the cost of a binary operation into a new array; the same for floats), each
-    # after its last other use; the sums are the ones above, in the same order.
-    for _ in range(substeps):
-        # Kernel.gap_coordinate, inlined; the stage gaps z + h/2 v... are zeta + alpha h/2 v...
-        if alpha is None:
-            zeta = z if beta is None else z + beta
-        else:
-            zeta = z * alpha
-            if beta is not None:
-                zeta += beta
-        A1, B1 = f(zeta, v, i, uu, aa)  # noqa: N806
-        v2 = v + A1
-        g = ah2 * v
-        g += zeta
-        A2, B2 = f(g, v2, i + B1, uu, aa)  # noqa: N806
-        v3 = v + A2
-        g = ah2 * v2
-        g += zeta
-        A3, B3 = f(g, v3, i + B2, uu, aa)  # noqa: N806
-        v4 = two * A3
-        v4 += v
-        i4 = two * B3
-        i4 += i
-        g = ah * v3
-        g += zeta
-        A4, B4 = f(g, v4, i4, uu, aa)  # noqa: N806
-        A2 += A3  # A2 + A3
-        A1 += A2  # A1 + A2 + A3
-        zn = third * A1  # z + h (v + (A1 + A2 + A3) / 3)
-        zn += v
-        zn *= h
-        zn += z
-        A1 += A2  # v + ((A1 + A2 + A3) + (A2 + A3) + A4) / 3
-        A1 += A4
-        A1 *= third
-        A1 += v
-        B2 += B3  # i + (B1 + 2 (B2 + B3) + B4) / 3
-        B2 *= two
-        B2 += B1
-        B2 += B4
-        B2 *= third
-        B2 += i
-        z, v = contact(zn, A1, z_max)
-        i = B2
-    return z, v, i
+    return k.advance(z, v, i, u, substeps, force)
 
 
 def check_finite(name: str, value: Any) -> np.ndarray:
