@@ -158,9 +158,9 @@ class Kernel:
         # a binary operation into a new array; for floats they are the same operations.
         def f(zeta: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
             neg_L_n, lift, e_n = coefficients(zeta)  # noqa: N806
-            a = lift * i
-            a *= i
-            dv = gk - a
+            lift *= i  # the law's fresh arrays (kernel_fn): lift i^2 and e_n in place
+            lift *= i
+            dv = gk - lift
             if aa is not None:
                 dv += aa
             dv -= bk * v
@@ -173,9 +173,9 @@ class Kernel:
 
         def f_frictionless(zeta: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
             neg_L_n, lift, e_n = coefficients(zeta)  # noqa: N806
-            a = lift * i
-            a *= i
-            dv = gk - a
+            lift *= i  # the law's fresh arrays (kernel_fn): lift i^2 and e_n in place
+            lift *= i
+            dv = gk - lift
             if aa is not None:
                 dv += aa
             e_n *= v

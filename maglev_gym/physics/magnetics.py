@@ -150,8 +150,8 @@ class MagneticLaw:
         value as ``(u - i (R + k_e v)) / L``, exactly).
 
         Arrays in ``K`` are bound, not copied: writing into them changes the closure. The
-        last entry is a new array (or a float) that the caller may write into: the equations'
-        kernel does so.
+        last two entries are new, distinct arrays (or floats) that the caller may write into:
+        the equations' kernel does so.
         """
         raise NotImplementedError
 
