@@ -22,7 +22,7 @@ def test_registration_and_make_without_import() -> None:
         "print(type(e.unwrapped).__name__, o.shape)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.split() == ["MagLevEnv", "(7,)"]
+    assert out.split() == ["MagLevEnv", "(8,)"]
     spec = gym.spec("MagLev-v0")
     assert spec.entry_point == "maglev_gym.envs:MagLevEnv"
     assert spec.vector_entry_point == "maglev_gym.envs:MagLevVectorEnv"
@@ -33,7 +33,7 @@ def test_make_vec_is_native_and_passes_kwargs() -> None:
     assert isinstance(venv, MagLevVectorEnv)
     assert venv.num_envs == 5 and venv.config.preset == "textbook" and venv.max_steps == 7
     obs, info = venv.reset(seed=1)
-    assert obs.shape == (5, 7) and obs.dtype == np.float32
+    assert obs.shape == (5, 8) and obs.dtype == np.float32
     assert info["params"]["m"].shape == (5,)
     assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
 

@@ -66,7 +66,7 @@ def test_any_callable_plugs_in_and_matches_the_builtin():
 
     a = run_scenario(policy, sc)
     b = run_scenario("constant", sc)
-    assert calls[0] == (4, 7)
+    assert calls[0] == (4, 8)
     np.testing.assert_equal(a.summary, b.summary)
     assert a.summary["success_rate"] == 0.0  # open loop falls or sticks
 

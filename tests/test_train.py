@@ -234,7 +234,7 @@ def test_frame_stack_policy_matches_vecframestack(tmp_path, padding):
     run = _run(tmp_path, "ppo", steps=128, params=[*FAST["ppo"], "frame_stack:3", "normalize_actions:False",
                                                    f"frame_stack_padding:{padding}"])
     policy = load_policy(run / "MagLev-v0.zip")
-    assert policy.frame_stack == 3 and policy.observation_space.shape == (7,)
+    assert policy.frame_stack == 3 and policy.observation_space.shape == (8,)
     assert policy.frame_stack_padding == padding
     base = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs={"max_episode_steps": 5})
     norm = VecNormalize.load(str(run / "vecnormalize.pkl"), base)
@@ -260,7 +260,7 @@ def test_reset_padded_frame_stack_starts_with_copies_of_the_first_frame():
     from agents.sb3 import VecFrameStackReset
 
     env = VecFrameStackReset(make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=3, env_kwargs={"max_episode_steps": 4}), 3)
-    d = 7
+    d = 8
     obs = env.reset()
     assert obs.shape == (2, 3 * d)
     np.testing.assert_array_equal(obs[:, :d], obs[:, 2 * d:])

@@ -34,10 +34,13 @@ SENSOR_OBS = (
     "reference_voltage",
     "prev_duty",
     "error_integral",
+    "sensor_error",
 )
 #: Observation components in ``obs_mode="state"``.
 STATE_OBS = ("gap", "velocity", "current", "reference")
 
+#: Gap error [m] (times ``z_max / 20 mm``) at which the ``sensor_error`` component saturates.
+ERROR_OBS_RANGE = 1e-3
 #: Smallest size of the Gaussian noise table (see :class:`NoiseTable`).
 NOISE_TABLE = 65536
 #: Step offsets into the noise table drawn per generator call.
@@ -156,6 +159,9 @@ class MagLevCore:
         self._inv_ir = 1.0 / self.current_sensor.i_range
         self._ref_k = 2.0 / self.z_max
         self._int_k = self.dt / (cfg.integral_time * self.sensor.v_range)
+        # sensor-space error in units of ERROR_OBS_RANGE of gap at the curve's centre
+        # (|dV/dz| = A / s there): 1 mm on mls -> 1.44 V
+        self._err_k = self.sensor.s / (self.sensor.A * ERROR_OBS_RANGE * self.z_max / 0.020)
         self.v_scale = 5.0 * math.sqrt(2.0 * float(p.g) * self.z_max)
         self._inv_vs = 1.0 / self.v_scale
         self.obs_names = SENSOR_OBS if cfg.obs_mode == "sensor" else STATE_OBS
@@ -269,7 +275,7 @@ class MagLevCore:
         if self._sensor_obs:
             ivr = self._inv_vr
             return (V * ivr, Vp * ivr, im * self._inv_ir, r * self._ref_k - 1.0, vref * ivr,
-                    2.0 * wprev - 1.0, integ)
+                    2.0 * wprev - 1.0, integ, ops.clip((vref - V) * self._err_k, -1.0, 1.0))
         return (z * self._ref_k - 1.0, ops.clip(v * self._inv_vs, -1.0, 1.0),
                 ops.clip(i * self._inv_ir, -1.0, 1.0), r * self._ref_k - 1.0)
 
@@ -325,7 +331,8 @@ class MagLevCore:
 
         Sensor mode: ``sensor_voltage``, ``prev_sensor_voltage``, ``reference_voltage`` [V],
         ``current`` [A] (measured), ``reference`` [m], ``prev_duty`` [-], ``error_integral``
-        [-] and ``gap_measured`` [m] (the nominal sensor curve inverted). State mode:
+        [-], ``sensor_error`` [-] (about ``(z - r) / 1 mm``) and ``gap_measured`` [m] (the
+        nominal sensor curve inverted). State mode:
         ``gap`` [m], ``velocity`` [m/s], ``current`` [A], ``reference`` [m].
         """
         o = np.asarray(obs, dtype=np.float64)
@@ -340,6 +347,7 @@ class MagLevCore:
             out["reference_voltage"] = c["reference_voltage"] * vr
             out["prev_duty"] = (c["prev_duty"] + 1.0) * 0.5
             out["error_integral"] = c["error_integral"]
+            out["sensor_error"] = c["sensor_error"]
             out["gap_measured"] = self.sensor.invert(out["sensor_voltage"])
         else:
             out["gap"] = (c["gap"] + 1.0) * 0.5 * self.z_max

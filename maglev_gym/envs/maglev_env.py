@@ -55,9 +55,9 @@ class MagLevEnv(MagLevCore, gym.Env):
 
     ## Observation Space
 
-    ``obs_mode="sensor"`` (default), ``Box(-1, 1, (7,), float32)``, what the rig's controller
+    ``obs_mode="sensor"`` (default), ``Box(-1, 1, (8,), float32)``, what the rig's controller
     sees: ``[V/v_range, V_prev/v_range, i_meas/i_range, 2 r/z_max - 1, V_nom(r)/v_range,
-    2 w_prev - 1, I]``: the optical sensor's output ``V`` (S-shaped, saturating, noisy,
+    2 w_prev - 1, I, e_V]``: the optical sensor's output ``V`` (S-shaped, saturating, noisy,
     quantised, clipped to the ADC range), the previous reading (a one-step history: the sensor
     gives position only; the difference of two readings is the velocity information any
     controller of this second-order unstable plant needs, and with it the observation is
@@ -65,7 +65,12 @@ class MagLevEnv(MagLevCore, gym.Env):
     the sense range), the reference gap, the reference's nominal sensor voltage, the previous
     duty command, and ``I``, the clipped integral of the sensor-space error
     ``(V - V_nom(r)) dt / (integral_time v_range)`` (what an integrator has: it removes the
-    steady-state error that sensor gain/offset and plant randomisation cause). Every component
+    steady-state error that sensor gain/offset and plant randomisation cause), and ``e_V``, the
+    sensor-space tracking error ``(V_nom(r) - V) s / (A 1 mm)``, clipped to ``[-1, 1]``: about
+    ``(z - r) / 1 mm`` (exact at the curve's centre, where ``|dV/dz| = A / s``). ``e_V`` is
+    components 4 and 0 again, at a resolution a network can use: an error of 0.1 mm moves ``V
+    / v_range`` by 0.014 but ``e_V`` by 0.1; without it PPO's gap error stayed at 0.2-0.3 mm
+    (RMS, randomised plants), with it 0.11-0.13 mm (the ``lqr`` baseline's level). Every component
     is clipped (or saturates physically) to ``[-1, 1]``, so the bounds are true bounds.
     ``obs_mode="state"``: ``Box(-1, 1, (4,))`` ``[2 z/z_max - 1, v/v_scale, i/i_range,
     2 r/z_max - 1]`` with ``v_scale = 5 sqrt(2 g z_max)`` (clipped), for ablations.
@@ -244,8 +249,9 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._wapp = wa
         if self._sensor_obs:  # the components of MagLevCore._obs_cols, the constant ones kept
             Vs = V * self._inv_vr  # noqa: N806
-            obs = np.array([Vs, self._obs_V, im * self._inv_ir, self._obs_ref, self._obs_vref, 2.0 * w - 1.0, integ],
-                           dtype=np.float32)
+            e = (self._vref - V) * self._err_k
+            obs = np.array([Vs, self._obs_V, im * self._inv_ir, self._obs_ref, self._obs_vref, 2.0 * w - 1.0, integ,
+                            -1.0 if e < -1.0 else (1.0 if e > 1.0 else e)], dtype=np.float32)
             self._obs_V = Vs
         else:
             obs = np.array(self._obs_cols(V, self._V, im, self._r, self._vref, w, integ, z, v, i, SCALAR),
