@@ -91,10 +91,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-tb", "--tensorboard-log", type=str, default=None,
                    help="TensorBoard folder (default <log-folder>/tensorboard; '' turns it off)")
     p.add_argument("-f", "--log-folder", type=str, default="logs", help="where run folders go")
-    p.add_argument("--eval-freq", type=int, default=10000,
-                   help="evaluate every this many steps (all members together; <=0: never)")
-    p.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation")
-    p.add_argument("--n-eval-envs", type=int, default=10, help="members of the evaluation env")
+    p.add_argument("--eval-freq", type=int, default=-1,
+                   help="evaluate every this many steps (all members together; -1: n_timesteps / 40, "
+                        "at least 1000; 0: never)")
+    p.add_argument("--eval-episodes", type=int, default=20,
+                   help="episodes per evaluation (the same seeded episodes every time)")
+    p.add_argument("--n-eval-envs", type=int, default=20, help="members of the evaluation env")
     p.add_argument("--save-freq", type=int, default=50000,
                    help="checkpoint every this many steps (<=0: no checkpoints)")
     p.add_argument("--save-replay-buffer", action="store_true",
@@ -524,11 +526,12 @@ def main(argv: list[str] | None = None) -> int:
     model.set_logger(Logger(str(run_dir), formats))
 
     callbacks = [MagLevMetricsCallback()]
-    if args.eval_freq > 0:
+    eval_freq = args.eval_freq if args.eval_freq >= 0 else max(n_timesteps // 40, 1000)
+    if eval_freq > 0:
         callbacks.append(MagLevEvalCallback(
             eval_env,
             n_eval_episodes=args.eval_episodes,
-            eval_freq=max(args.eval_freq // n_envs, 1),
+            eval_freq=max(eval_freq // n_envs, 1),
             best_model_save_path=str(run_dir),
             log_path=str(run_dir),
             eval_seed=seed + 10_000,

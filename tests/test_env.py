@@ -213,6 +213,26 @@ def test_decode_obs_and_sensor_model() -> None:
     assert isinstance(s.voltage(0.01), float)
 
 
+@pytest.mark.parametrize("batched", [False, True])
+def test_sensor_error_component_is_the_gap_error_in_mm(batched: bool) -> None:
+    """obs[7] (sensor_error): (V_nom(r) - V) s / (A 1 mm), clipped to +-1; near the curve's
+    centre (10.25 mm on mls) about (z - r) / 1 mm; saturated for errors beyond ~1 mm."""
+    r = 0.0102
+    z = np.array([0.0102, 0.0104, 0.0098, 0.0125, 0.0080])
+    env = MagLevVectorEnv(5, sensor={"ideal": True}) if batched else MagLevEnv(sensor={"ideal": True})
+    got = []
+    for zk in z:
+        obs, _ = env.reset(seed=0, options={"reference": r, "state": [float(zk), 0.0, 0.8]})
+        got.append(float(np.asarray(obs).reshape(-1, 8)[0, 7]))
+    np.testing.assert_allclose(got[:3], (z[:3] - r) / 1e-3, atol=0.02)
+    assert got[3] == 1.0 and got[4] == -1.0
+    env.reset(seed=0, options={"reference": r, "state": [0.0102, 0.0, 0.8]})
+    obs = env.step(np.full((5, 1) if batched else (1,), 0.5, dtype=np.float32))[0]
+    d = env.decode_obs(obs)
+    expected = np.clip((env.sensor.voltage(r) - d["sensor_voltage"]) * env.sensor.s / (env.sensor.A * 1e-3), -1, 1)
+    np.testing.assert_allclose(d["sensor_error"], expected, atol=1e-6)
+
+
 def test_reward_is_bounded_and_prefers_holding() -> None:
     venv = MagLevVectorEnv(64, preset="mls")
     venv.reset(seed=0)

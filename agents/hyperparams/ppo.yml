@@ -5,7 +5,13 @@
 # w = 0: the ball always drops, 0 % success); frame_stack 8 for the velocity; log_std -0.5
 # (std 0.3 in [-1, 1], 0.15 in duty). 1M-step probes on seed 0 (randomised scenario, success /
 # RMS): log_std -2: 76 % / 0.31 mm, -1: 85 % / 0.23, -0.5: 94 % / 0.28, 0: 53 % / 0.18;
-# 64 envs x 64 steps: 72 %; frame_stack 16: 90 %.
+# 64 envs x 64 steps: 72 %; frame_stack 16: 90 %. Then, with 20 fixed evaluation episodes
+# (seed 0): frame_stack_padding reset (copies of the first frame, not zeros, before an episode's
+# first step: the ball starts at rest) took the best RMS from 0.54 to 0.20 mm; the env's
+# sensor_error component to 0.11; a linear learning-rate decay (lin_3e-4) removed the late
+# collapses (the constant rate dropped to 80-95 % success after 600k steps), harness randomised
+# scenario 98 % / 0.119 mm. gamma 0.99: 97 % / 0.137 mm; training on 1.5 mm start offsets: 97 % /
+# 0.117 mm.
 MagLev-v0:
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
@@ -13,13 +19,14 @@ MagLev-v0:
   normalize: true
   normalize_actions: true
   frame_stack: 8
+  frame_stack_padding: reset
   n_steps: 128
   batch_size: 256
   gamma: 0.98
   gae_lambda: 0.95
   n_epochs: 10
   ent_coef: 0.0
-  learning_rate: !!float 3e-4
+  learning_rate: lin_3e-4
   clip_range: 0.2
   max_grad_norm: 0.5
   vf_coef: 0.5

@@ -5,7 +5,9 @@
 # first ~15k steps too noisy to hold the unstable plant long enough to learn from), and the
 # last 8 observations stacked (frame_stack 8): with the sensor's noise a one-step difference is
 # a poor velocity estimate; with the stack SAC held the ball in 8/10 evaluation episodes at
-# 15k steps, without it in none at 40k.
+# 15k steps, without it in none at 40k. frame_stack_padding reset: a new episode's stack holds
+# copies of its first frame (the ball starts at rest), not SB3's zeros, which showed the policy an
+# impossible jump at every release.
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
@@ -21,4 +23,5 @@ MagLev-v0:
   learning_starts: 1000
   ent_coef: 'auto_0.05'
   frame_stack: 8
+  frame_stack_padding: reset
   policy_kwargs: "dict(net_arch=[256, 256])"

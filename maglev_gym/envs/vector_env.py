@@ -213,6 +213,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             obs_t[3:5] = carry[1:3]
             obs_t[5] = c.two * w - c.one
             obs_t[6] = integ
+            e = (self._vref - V) * self._err_k  # sensor_error, clipped to +-1
+            np.maximum(e, -1.0, out=e)
+            np.minimum(e, 1.0, out=obs_t[7])
         else:
             for k, col in enumerate(self._obs_cols(V, self._V, im, self._r, self._vref, w, integ, z, v, i, ARRAY)):
                 obs_t[k] = col
