@@ -267,6 +267,32 @@ def make_train_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_en
     return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
 
 
+def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_path: str | Path | None = None):
+    """The hyperparameters' VecEnv wrappers, in the zoo's order: action normalisation
+    (``normalize_actions``), ``VecNormalize`` (``normalize``; an evaluation env gets the
+    observation normalisation only, frozen; ``vecnormalize_path`` resumes saved statistics),
+    then frame stacking (``frame_stack``, ``frame_stack_padding``)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.sb3 import VecNormalizeActions, frame_stack
+
+    if hp["normalize_actions"]:  # the agent acts in [-1, 1]
+        env = VecNormalizeActions(env)
+    norm = hp["normalize"]
+    if norm is not None:
+        if evaluation:
+            env = VecNormalize(env, training=False, norm_reward=False,
+                               **{k: v for k, v in norm.items() if k not in ("norm_reward", "training")})
+        elif vecnormalize_path is not None:
+            env = VecNormalize.load(str(vecnormalize_path), env)
+            env.training = True
+        else:
+            env = VecNormalize(env, **norm)
+    if hp["frame_stack"] and hp["frame_stack"] > 1:  # zoo order: normalise, then stack
+        env = frame_stack(env, hp["frame_stack"], hp["frame_stack_padding"])
+    return env
+
+
 def next_run_folder(log_folder: str | Path, algo: str, env_id: str) -> Path:
     """``<log_folder>/<algo>/<env_id>_<n>`` with n one more than the largest there (zoo)."""
     base = Path(log_folder) / algo
@@ -442,7 +468,6 @@ def main(argv: list[str] | None = None) -> int:
     )
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
     from stable_baselines3.common.utils import set_random_seed
-    from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.callbacks import (
         MagLevEvalCallback,
@@ -461,33 +486,13 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # an env that rejects its keyword arguments
         parser.error(f"cannot create {env_id} with env kwargs {train_env_kwargs}: {type(exc).__name__}: {exc}")
 
-    if hp["normalize_actions"]:  # the agent acts in [-1, 1] (agents.sb3.VecNormalizeActions)
-        from agents.sb3 import VecNormalizeActions
-
-        env, eval_env = VecNormalizeActions(env), VecNormalizeActions(eval_env)
-
     trained_dir = Path(args.trained_agent).parent if args.trained_agent else None
-    norm = hp["normalize"]
-    if norm is not None:
-        vn_path = None
-        if trained_dir is not None:
-            for c in (trained_dir / "vecnormalize.pkl", trained_dir.parent / "vecnormalize.pkl"):
-                if c.is_file():
-                    vn_path = c
-                    break
-        if vn_path is not None:
-            env = VecNormalize.load(str(vn_path), env)
-            env.training = True
-        else:
-            env = VecNormalize(env, **norm)
-        eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
-                                **{k: v for k, v in norm.items() if k not in ("norm_reward", "training")})
-
-    if hp["frame_stack"] and hp["frame_stack"] > 1:  # zoo order: normalise, then stack
-        from agents.sb3 import frame_stack
-
-        env = frame_stack(env, hp["frame_stack"], hp["frame_stack_padding"])
-        eval_env = frame_stack(eval_env, hp["frame_stack"], hp["frame_stack_padding"])
+    vn_path = None
+    if trained_dir is not None and hp["normalize"] is not None:
+        vn_path = next((c for c in (trained_dir / "vecnormalize.pkl", trained_dir.parent / "vecnormalize.pkl")
+                        if c.is_file()), None)
+    env = wrap_env(env, hp, vecnormalize_path=vn_path)
+    eval_env = wrap_env(eval_env, hp, evaluation=True)
 
     algo_kwargs = dict(hp["algo_kwargs"])
     if hp["noise"] is not None:

@@ -29,7 +29,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import torch as th  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
-from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
 
 import train  # noqa: E402
 from agents.sb3 import ensure_registered, make_vec_env_for_sb3  # noqa: E402
@@ -43,7 +42,8 @@ def make_env(kind: str, n_envs: int, seed: int):
 
 
 def ppo_steps_per_second(kind: str, n_envs: int, rollouts: int, hp: dict, seed: int = 0) -> float:
-    env = VecNormalize(make_env(kind, n_envs, seed), **(hp["normalize"] or {}))
+    # the training pipeline of train.py: action normalisation, VecNormalize, frame stacking
+    env = train.wrap_env(make_env(kind, n_envs, seed), hp)
     model = PPO(hp["policy"], env, seed=seed, device="cpu", verbose=0, **hp["algo_kwargs"])
     n_steps = hp["algo_kwargs"]["n_steps"]
     model.learn(n_steps * n_envs)  # warm-up: one rollout + update
@@ -100,7 +100,8 @@ def main(argv=None) -> int:
     ap.add_argument("--num-threads", type=int, default=1)
     args = ap.parse_args(argv)
     th.set_num_threads(args.num_threads)
-    print(f"torch threads {args.num_threads}; both VecEnvs wrapped in VecNormalize (and Monitor / VecMonitor)")
+    print(f"torch threads {args.num_threads}; both VecEnvs under train.py's wrappers (normalize_actions, "
+          "VecNormalize, frame stack) and Monitor / VecMonitor")
     for config in args.configs:
         raw = train.load_hyperparams("ppo", "MagLev-v0")
         if config == "many-envs":
