@@ -145,22 +145,18 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
 
     # -- step -------------------------------------------------------------------------------
     def _check_actions(self, actions: Any) -> np.ndarray:
-        """The actions as a float array of shape ``(N,)``: float32 ones as they are (the drive's
-        clip against float64 0-d bounds converts them exactly, in the same pass)."""
         n = self.num_envs
-        a = actions
-        if not (type(a) is np.ndarray and (a.dtype == np.float32 or a.dtype == np.float64)):
-            try:
-                a = np.asarray(actions, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(f"actions must be a number array of shape ({n}, 1), got {actions!r}") from None
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"actions must be a number array of shape ({n}, 1), got {actions!r}") from None
         if a.shape == (n, 1):
             a = a[:, 0]
         elif a.shape != (n,):
             raise ValueError(f"actions must have shape ({n}, 1) or ({n},), got shape {a.shape}")
-        # a finite sum means finite entries (one pass, not two; a float32 sum in float64 cannot
-        # overflow); an overflowing sum of finite entries takes the exact test
-        if not math.isfinite(np.add.reduce(a, dtype=np.float64)) and not np.isfinite(a).all():
+        # a finite sum means finite entries (one pass, not two); an overflowing sum of finite
+        # entries takes the exact test
+        if not math.isfinite(np.add.reduce(a)) and not np.isfinite(a).all():
             bad = np.flatnonzero(~np.isfinite(a))
             raise ValueError(f"actions must be finite (no NaN or inf); members {bad[:10].tolist()} got {a[bad[:10]].tolist()}")
         return a
