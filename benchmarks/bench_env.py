@@ -2,6 +2,7 @@
 
     python benchmarks/bench_env.py            # about a minute on 2 cores
     python benchmarks/bench_env.py --quick    # fewer steps and repeats
+    python benchmarks/bench_env.py --sizes 4096 --no-single   # one batch size only
 
 Single env: ``gymnasium.make`` (default wrappers), random actions from the action space,
 reset on episode end. Batched: ``gymnasium.make_vec`` with the native vector entry point, one
@@ -62,13 +63,16 @@ def paired_medians(f, g, repeats: int) -> tuple[float, float]:  # noqa: ANN001
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 4096], help="batch sizes of the vector rows")
+    ap.add_argument("--no-single", action="store_true", help="skip the single-env row")
     args = ap.parse_args()
     repeats = 3 if args.quick else 5
     steps = 10_000 if args.quick else 30_000
     print(f"{'what':42s} {'MagLev-v0':>12s} {'reference':>12s} {'ratio':>7s}")
-    m, p = paired_medians(lambda: single_rate("MagLev-v0", steps), lambda: single_rate("Pendulum-v1", steps), repeats)
-    print(f"{'single env, gymnasium.make vs Pendulum-v1':42s} {m:12,.0f} {p:12,.0f} {m / p:7.2f}")
-    for n in (1, 16, 256, 4096):
+    if not args.no_single:
+        m, p = paired_medians(lambda: single_rate("MagLev-v0", steps), lambda: single_rate("Pendulum-v1", steps), repeats)
+        print(f"{'single env, gymnasium.make vs Pendulum-v1':42s} {m:12,.0f} {p:12,.0f} {m / p:7.2f}")
+    for n in args.sizes:
         # >= 1500 steps (one default episode) so that periodic work (noise offsets every 1024
         # steps, episode-pool refills, autoresets) is inside every measurement
         vsteps = max(1500, min(3000, 200_000 // n)) // (2 if args.quick else 1)
