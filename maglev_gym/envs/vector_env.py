@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..physics.dynamics import rk4, update_members
+from ..physics.dynamics import fast_clip, rk4, update_members
 from ..randomization import fast_params
 from ..sensors import ARRAY
 from .core import MagLevCore, NoiseTable, integrate, reward, terminated
@@ -82,7 +82,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         # the step's scalar constants as 0-d arrays: cheaper ufunc operands than Python floats
         self._c = SimpleNamespace(reward=tuple(np.array(x) for x in self._reward_c), int_k=np.array(self._int_k),
                                   inv_vr=np.array(self._inv_vr), inv_ir=np.array(self._inv_ir),
-                                  two=np.array(2.0), one=np.array(1.0), z_max=np.array(self.z_max))
+                                  two=np.array(2.0), one=np.array(1.0), neg_one=np.array(-1.0),
+                                  err_k=np.array(self._err_k), z_max=np.array(self.z_max))
 
     # -- reset ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -213,9 +214,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             obs_t[3:5] = carry[1:3]
             obs_t[5] = c.two * w - c.one
             obs_t[6] = integ
-            e = (self._vref - V) * self._err_k  # sensor_error, clipped to +-1
-            np.maximum(e, -1.0, out=e)
-            np.minimum(e, 1.0, out=obs_t[7])
+            e = np.subtract(self._vref, V, out=self._err)  # sensor_error, clipped to +-1
+            e *= c.err_k
+            obs_t[7] = fast_clip(e, c.neg_one, c.one, out=e)
         else:
             for k, col in enumerate(self._obs_cols(V, self._V, im, self._r, self._vref, w, integ, z, v, i, ARRAY)):
                 obs_t[k] = col
