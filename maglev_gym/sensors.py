@@ -158,15 +158,17 @@ class OpticalSensor:
     def chain(self, gain: Any, offset: Any, sigma: Any) -> tuple[Any, Any, Any]:
         """Per-episode constants ``(k0, k1, ks)`` of the measurement chain for :meth:`read`.
 
-        ``gain V(z) + offset = (gain c + offset) - gain A tanh(...)``; with the ADC the chain
-        is counted in quanta and the rounding's ``+ 0.5`` goes into ``k0``, so a reading costs
-        five operations fewer than evaluating :meth:`measure`'s formula step by step. ``ks``
-        scales a standard normal draw to noise in the same unit (``sigma`` is in volts).
+        ``gain V(z) + offset = k0 + k1 tanh(...)`` with ``k0 = gain c + offset`` and
+        ``k1 = -gain A`` (negative: the reading is then all in-place additions); with the ADC
+        the chain is counted in quanta and the rounding's ``+ 0.5`` goes into ``k0``, so a
+        reading costs five operations fewer than evaluating :meth:`measure`'s formula step by
+        step. ``ks`` scales a standard normal draw to noise in the same unit (``sigma`` is in
+        volts).
         """
         iq = self._inv_q
         if iq:
-            return (gain * self.c + offset) * iq + 0.5, gain * (self.A * iq), sigma * iq
-        return gain * self.c + offset, gain * self.A, sigma
+            return (gain * self.c + offset) * iq + 0.5, gain * (-self.A * iq), sigma * iq
+        return gain * self.c + offset, gain * -self.A, sigma
 
     def read(self, z: Any, k0: Any, k1: Any, noise: Any, ops: Any) -> Any:
         """Measured output [V] from the :meth:`chain` constants and ``noise = ks * N(0, 1)``."""
@@ -186,10 +188,10 @@ class OpticalSensor:
             tanh, floor, clip = ops.tanh, ops.floor, ops.clip
 
             def read(z: Any, k0: Any, k1: Any, noise: Any) -> Any:
-                # k0 - k1 tanh((z - z0) / s) + noise, the augmented assignments in place on arrays
-                t = tanh((z - z0) * inv_s)
-                t *= k1
-                y = k0 - t
+                # k0 + k1 tanh((z - z0) / s) + noise, the augmented assignments in place on arrays
+                y = tanh((z - z0) * inv_s)
+                y *= k1
+                y += k0
                 y += noise
                 if q is not None:
                     y = floor(y)
