@@ -136,8 +136,8 @@ def fast_params(template: PlantParams, values: dict[str, Any]) -> PlantParams:
 
     For the envs' inner loops (``PlantParams.replace`` validates every field, ~70 us at 4096
     members). Only for values that are valid by construction (positive factors of a valid
-    nominal plant). A new object every call: cached derived values (``inv_m``, the
-    :func:`~maglev_gym.physics.dynamics.rhs_fn` closure) start fresh.
+    nominal plant). A new object every call: cached derived values (``inv_m``, the kernels
+    of :func:`~maglev_gym.physics.dynamics.kernel`) start fresh.
     """
     p = object.__new__(PlantParams)
     d, t = p.__dict__, template.__dict__

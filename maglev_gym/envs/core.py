@@ -183,7 +183,7 @@ class MagLevCore:
         observation itself (float64, cast when written), the sensor's measurement-chain
         constants (:meth:`~maglev_gym.sensors.OpticalSensor.chain`) and the plant's derived
         kernel constants (:func:`~maglev_gym.physics.dynamics.derived_values`, for the batched
-        env's :func:`~maglev_gym.physics.dynamics.set_members`): the last two computed once per
+        env's :func:`~maglev_gym.physics.dynamics.update_members`): the last two computed once per
         block of episodes, not per reset or step.
         """
         law_names = tuple(f.name for f in dataclasses.fields(self.params.magnetics))

@@ -107,7 +107,7 @@ class PlantParams:
             )
 
     def __getstate__(self) -> dict[str, Any]:
-        # cached inner-loop closures (physics.rhs_fn) are derived and not picklable
+        # cached inner-loop kernels (physics.dynamics.kernel) are derived and not picklable
         return {k: v for k, v in self.__dict__.items() if not k.startswith(FN_CACHE_PREFIX)}
 
     # Derived constants of the inner loop, computed once per parameter set (frozen, so safe).
