@@ -16,6 +16,9 @@ from .core import MagLevCore, NoiseTable, integrate, reward, terminated
 
 __all__ = ["MagLevEnv"]
 
+#: the observation dtype as a dtype object (np.array converts a type object on every call)
+_F32 = np.dtype(np.float32)
+
 
 def check_action_scalar(action: Any) -> float:
     """The duty command of a single-env action of shape ``(1,)``, or ``ValueError`` naming it."""
@@ -132,6 +135,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']}")
         self.render_mode = render_mode
+        self._human = render_mode == "human"
         self._renderer: Any = None
         self._frame_skip = max(1, int(round(1.0 / (self.dt * self.metadata["render_fps"]))))
         self._noise = NoiseTable(1)
@@ -198,11 +202,10 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._t = 0
         self._integ = 0.0
         self._V = e[self._row_meas_v]
-        self._im = e[self._row_meas_i]
         first = e[self._row_obs : self._row_derived]
         if self._sensor_obs:  # observation components that the next step reuses
             self._obs_V, self._obs_ref, self._obs_vref = first[0], first[3], first[4]
-        return np.array(first, dtype=np.float32)
+        return np.array(first, _F32)
 
     # -- step -------------------------------------------------------------------------------
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -243,22 +246,22 @@ class MagLevEnv(MagLevCore, gym.Env):
             self._vref = self._vrefs[t // self._seg_steps]
             self._obs_ref, self._obs_vref = self._r * self._ref_k - 1.0, self._vref * self._inv_vr
         V = self._read_v(z, self._k0, self._k1, tab[o] * self._ks)  # noqa: N806
-        im = self._im = self._measure_i(i, tab[o + 1] * self._sig_i)
+        im = self._measure_i(i, tab[o + 1] * self._sig_i)
         integ = self._integ = integrate(self._integ, V, self._vref, self._int_k, SCALAR)
         self._wprev = w
         self._wapp = wa
         if self._sensor_obs:  # the components of MagLevCore._obs_cols, the constant ones kept
             Vs = V * self._inv_vr  # noqa: N806
             e = (self._vref - V) * self._err_k
-            obs = np.array([Vs, self._obs_V, im * self._inv_ir, self._obs_ref, self._obs_vref, 2.0 * w - 1.0, integ,
-                            -1.0 if e < -1.0 else (1.0 if e > 1.0 else e)], dtype=np.float32)
+            obs = np.array((Vs, self._obs_V, im * self._inv_ir, self._obs_ref, self._obs_vref, 2.0 * w - 1.0, integ,
+                            -1.0 if e < -1.0 else (1.0 if e > 1.0 else e)), _F32)
             self._obs_V = Vs
         else:
             obs = np.array(self._obs_cols(V, self._V, im, self._r, self._vref, w, integ, z, v, i, SCALAR),
                            dtype=np.float32)
         self._V = V
         info = {"gap": z, "velocity": v, "current": i, "reference": r_used, "duty": wa, "voltage": u}
-        if self.render_mode == "human" and t % self._frame_skip == 0:
+        if self._human and t % self._frame_skip == 0:
             self.render()
         return obs, rew, terminated(z, self.z_max), t >= self.max_steps, info
 

@@ -25,6 +25,9 @@ def _aligned(n: int) -> np.ndarray:
     return buf[k : k + n]
 
 
+#: the observation dtype as a dtype object (numpy converts a type object on every call)
+_F32 = np.dtype(np.float32)
+
 #: final_info's mask entries ("_" + each step info key)
 _MASK_KEYS = ("_gap", "_velocity", "_current", "_reference", "_duty", "_voltage")
 
@@ -203,7 +206,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         im = self._measure_i(i, noise[n:])
         integ = integrate(self._integ, V, self._vref, c.int_k, ARRAY)
         # built component-major (contiguous row writes), returned as its (N, obs_dim) transpose
-        obs_t = np.empty((len(self.obs_names), n), dtype=np.float32)
+        obs_t = np.empty((len(self.obs_names), n), _F32)
         carry = self._carry
         if carry is not None:
             # MagLevCore._obs_cols's sensor-mode rows, those that do not change from step to
