@@ -156,21 +156,6 @@ class Kernel:
         # Written with augmented assignments into the temporaries (the law's fresh e_n, the
         # products made here): for arrays they run in place, which costs about half as much as
         # a binary operation into a new array; for floats they are the same operations.
-        def f(zeta: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
-            neg_L_n, lift, e_n = coefficients(zeta)  # noqa: N806
-            lift *= i  # the law's fresh arrays (kernel_fn): lift i^2 and e_n in place
-            lift *= i
-            dv = gk - lift
-            if aa is not None:
-                dv += aa
-            dv -= bk * v
-            e_n *= v  # e_n <- (i (s R / lam + e_n v) - uu) / (-L_n)
-            e_n += Rk
-            e_n *= i
-            e_n -= uu
-            e_n /= neg_L_n
-            return dv, e_n
-
         def f_frictionless(zeta: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
             neg_L_n, lift, e_n = coefficients(zeta)  # noqa: N806
             lift *= i  # the law's fresh arrays (kernel_fn): lift i^2 and e_n in place
@@ -178,12 +163,17 @@ class Kernel:
             dv = gk - lift
             if aa is not None:
                 dv += aa
-            e_n *= v
+            e_n *= v  # e_n <- (i (s R / lam + e_n v) - uu) / (-L_n)
             e_n += Rk
             e_n *= i
             e_n -= uu
             e_n /= neg_L_n
             return dv, e_n
+
+        def f(zeta: Any, v: Any, i: Any, uu: Any, aa: Any = None) -> tuple[Any, Any]:
+            dv, di = f_frictionless(zeta, v, i, uu, aa)
+            dv -= bk * v  # viscous friction (dv is f_frictionless's own temporary)
+            return dv, di
 
         # seed 000 neglects friction (b = 0): the term is left out then
         self.f = f_frictionless if bk is None else f
