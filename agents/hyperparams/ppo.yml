@@ -11,10 +11,14 @@
 # sensor_error component to 0.11; a linear learning-rate decay (lin_3e-4) removed the late
 # collapses (the constant rate dropped to 80-95 % success after 600k steps), harness randomised
 # scenario 98 % / 0.119 mm. gamma 0.99: 97 % / 0.137 mm; training on 1.5 mm start offsets: 97 % /
-# 0.117 mm.
+# 0.117 mm. env_kwargs (the training env only): the reference jumps to a new random gap every
+# 1 s (profile steps), so that the agent also learns to move the ball across the range; with one
+# reference per episode and 1 mm start offsets every trained agent dropped the ball on the
+# leaderboard's 3.5-7 mm steps (seed 0: steps 0 -> 100 %, tracking 0 -> 69 % for the final model).
 MagLev-v0:
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
+  env_kwargs: "dict(reference=dict(profile='steps', step_seconds=1.0))"
   n_envs: 16
   normalize: true
   normalize_actions: true
