@@ -12,10 +12,12 @@ from __future__ import annotations
 
 from typing import Any
 
+from .sensors import ClosureCache
+
 __all__ = ["PWMDrive"]
 
 
-class PWMDrive:
+class PWMDrive(ClosureCache):
     """Duty quantisation and clipping (``ops`` is :data:`maglev_gym.sensors.SCALAR` or ``ARRAY``)."""
 
     def __init__(self, pwm_bits: int | None = 10, delay_steps: int = 0, ideal: bool = False) -> None:
@@ -25,13 +27,6 @@ class PWMDrive:
         self.levels = 0.0 if self.pwm_bits is None else float(2**self.pwm_bits - 1)
         self._inv_levels = 0.0 if not self.levels else 1.0 / self.levels
         self._fns: dict[Any, Any] = {}  # command_fn's closures per ops
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {k: v for k, v in self.__dict__.items() if k != "_fns"}  # closures: rebuilt on use
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._fns = {}
 
     def command(self, action: Any, ops: Any) -> Any:
         """Clipped and quantised duty ``w`` in ``[0, 1]`` for a (finite) action."""

@@ -80,7 +80,21 @@ def _ops_for(x: Any) -> Any:
     return ARRAY if np.ndim(x) > 0 else SCALAR
 
 
-class OpticalSensor:
+class ClosureCache:
+    """Base of the measurement and drive models: their per-ops closures (constants bound) live
+    in ``self._fns``, which pickling leaves out (closures do not pickle; rebuilt on first use)."""
+
+    _fns: dict[Any, Any]
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "_fns"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._fns = {}
+
+
+class OpticalSensor(ClosureCache):
     """The S-shaped, saturating optical gap sensor (nominal curve + measurement chain).
 
     Args:
@@ -117,13 +131,6 @@ class OpticalSensor:
         self._x_lo = math.tanh(-self.z0 / self.s)
         self._x_hi = math.tanh((self.z_max - self.z0) / self.s)
         self._fns: dict[Any, Any] = {}  # read_fn's closures per ops
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {k: v for k, v in self.__dict__.items() if k != "_fns"}  # closures: rebuilt on use
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._fns = {}
 
     def voltage(self, z: Any) -> Any:
         """Nominal noiseless curve ``V(z)`` [V] (floats or arrays)."""
@@ -202,7 +209,7 @@ class OpticalSensor:
         return fn
 
 
-class CurrentSensor:
+class CurrentSensor(ClosureCache):
     """Coil current measurement: ``clip(i + noise, -i_range, i_range)`` [A] (a sense amplifier)."""
 
     def __init__(self, i_range: float, noise_a: float = 6.5e-3, ideal: bool = False) -> None:
@@ -210,13 +217,6 @@ class CurrentSensor:
         self.noise_a = 0.0 if ideal else float(noise_a)
         self.ideal = bool(ideal)
         self._fns: dict[Any, Any] = {}  # measure_fn's closures per ops
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {k: v for k, v in self.__dict__.items() if k != "_fns"}  # closures: rebuilt on use
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._fns = {}
 
     def measure(self, i: Any, noise: Any, ops: Any) -> Any:
         return self.measure_fn(ops)(i, noise)
