@@ -33,7 +33,7 @@ from agents.sb3 import ALGOS, FRAME_STACK_PADDINGS, ensure_registered, get_algo_
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 
 # zoo keys handled by train.py itself, not passed to the algorithm's constructor
-_SPECIAL_KEYS = {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "policy", "env_kwargs",
+_SPECIAL_KEYS = {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "policy", "env_kwargs", "eval_env_kwargs",
                  "noise_type", "noise_std", "frame_stack", "normalize_actions",
                  "frame_stack_padding"}
 _UNSUPPORTED_ZOO_KEYS = {"env_wrapper", "callback", "vec_env_wrapper", "n_eval_envs"}
@@ -182,7 +182,8 @@ def _schedule(value: Any, key: str):
 
 def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     """Split and check a zoo entry: returns a dict with ``n_timesteps``, ``n_envs``,
-    ``normalize`` (kwargs dict or None), ``env_kwargs`` (training env only), ``policy``,
+    ``normalize`` (kwargs dict or None), ``env_kwargs`` (training env only), ``eval_env_kwargs``
+    (the periodic evaluation's env only), ``policy``,
     ``noise`` ((type, std) or None) and ``algo_kwargs`` (checked against the constructor)."""
     cls = get_algo_class(algo)
     bad = sorted(set(hp) & _UNSUPPORTED_ZOO_KEYS)
@@ -206,10 +207,11 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     if norm is not None and "gamma" in hp and "gamma" not in norm:
         norm["gamma"] = float(hp["gamma"])  # reward normalisation discounts like the agent
     out["normalize"] = norm
-    env_kwargs = hp.get("env_kwargs", {}) or {}
-    if isinstance(env_kwargs, str):
-        env_kwargs = _eval_kwargs_string(env_kwargs, "env_kwargs")
-    out["env_kwargs"] = dict(env_kwargs)
+    for key in ("env_kwargs", "eval_env_kwargs"):
+        kw = hp.get(key, {}) or {}
+        if isinstance(kw, str):
+            kw = _eval_kwargs_string(kw, key)
+        out[key] = dict(kw)
     noise_type, noise_std = hp.get("noise_type"), hp.get("noise_std")
     if noise_type is not None and noise_type not in ("normal", "ornstein-uhlenbeck"):
         raise ValueError(f"noise_type: {noise_type!r} (valid: normal, ornstein-uhlenbeck)")
@@ -455,7 +457,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.eval_episodes <= 0 or args.n_eval_envs <= 0:
         parser.error("--eval-episodes and --n-eval-envs must be positive")
     seed = args.seed if args.seed >= 0 else int(np.random.default_rng().integers(2**31 - 1))
-    eval_env_kwargs = dict(args.env_kwargs)  # evaluation: the default env + the command line
+    eval_env_kwargs = dict(args.env_kwargs)  # the harness: the default env + the command line
     train_env_kwargs = {**hp["env_kwargs"], **args.env_kwargs}
 
     import torch as th
@@ -482,7 +484,8 @@ def main(argv: list[str] | None = None) -> int:
     # ---- envs (a bad --env-kwargs surfaces here, still before training) ----
     try:
         env = make_train_env(env_id, n_envs, seed, train_env_kwargs, args.vec_env)
-        eval_env = make_train_env(env_id, args.n_eval_envs, seed + 10_000, eval_env_kwargs, "native")
+        eval_env = make_train_env(env_id, args.n_eval_envs, seed + 10_000,
+                                  {**hp["eval_env_kwargs"], **args.env_kwargs}, "native")
     except Exception as exc:  # an env that rejects its keyword arguments
         parser.error(f"cannot create {env_id} with env kwargs {train_env_kwargs}: {type(exc).__name__}: {exc}")
 

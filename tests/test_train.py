@@ -347,3 +347,32 @@ def test_normalize_actions_must_be_a_bool(tmp_path, capsys):
     with pytest.raises(SystemExit):
         train.main(["--algo", "ppo", "-n", "10", "-f", str(tmp_path), "-params", "normalize_actions:3"])
     assert "normalize_actions" in capsys.readouterr().err
+
+
+def test_env_kwargs_and_eval_env_kwargs_of_a_hyperparameter_file(tmp_path, monkeypatch):
+    """env_kwargs apply to the training env only, eval_env_kwargs to the periodic evaluation's
+    env only (both as zoo-style dict strings); --env-kwargs goes to both."""
+    hp = train.resolve_hyperparams("ppo", {"env_kwargs": "dict(reference=dict(profile='steps'))",
+                                           "eval_env_kwargs": "dict(max_episode_steps=40)"})
+    assert hp["env_kwargs"] == {"reference": {"profile": "steps"}}
+    assert hp["eval_env_kwargs"] == {"max_episode_steps": 40}
+    made = []
+    original = train.make_train_env
+
+    def recording(env_id, n_envs, seed, env_kwargs, vec_env="native"):
+        made.append(dict(env_kwargs))
+        return original(env_id, n_envs, seed, env_kwargs, vec_env)
+
+    monkeypatch.setattr(train, "make_train_env", recording)
+    file = tmp_path / "ppo.yml"
+    file.write_text(yaml.safe_dump({"MagLev-v0": {
+        "policy": "MlpPolicy", "n_steps": 32, "batch_size": 32, "n_epochs": 1,
+        "policy_kwargs": "dict(net_arch=[8])",
+        "env_kwargs": "dict(reference=dict(profile='steps', step_seconds=0.02))",
+        "eval_env_kwargs": "dict(max_episode_steps=40)"}}))
+    argv = ["--algo", "ppo", "-n", "64", "-f", str(tmp_path / "logs"), "--hyperparams", str(file), *COMMON,
+            "--env-kwargs", "episode_seconds:0.2"]
+    assert train.main(argv) == 0
+    train_kw, eval_kw = made
+    assert train_kw == {"reference": {"profile": "steps", "step_seconds": 0.02}, "episode_seconds": 0.2}
+    assert eval_kw == {"max_episode_steps": 40, "episode_seconds": 0.2}

@@ -15,10 +15,13 @@
 # 1 s (profile steps), so that the agent also learns to move the ball across the range; with one
 # reference per episode and 1 mm start offsets every trained agent dropped the ball on the
 # leaderboard's 3.5-7 mm steps (seed 0: steps 0 -> 100 %, tracking 0 -> 69 % for the final model).
+# eval_env_kwargs: the periodic evaluation (the best-model choice) plays the same profile; on the
+# default fixed-reference episodes it chose early models that had not learned the steps.
 MagLev-v0:
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   env_kwargs: "dict(reference=dict(profile='steps', step_seconds=1.0))"
+  eval_env_kwargs: "dict(reference=dict(profile='steps', step_seconds=1.0))"
   n_envs: 16
   normalize: true
   normalize_actions: true
