@@ -16,7 +16,9 @@
 # reference per episode and 1 mm start offsets every trained agent dropped the ball on the
 # leaderboard's 3.5-7 mm steps (seed 0: steps 0 -> 100 %, tracking 0 -> 69 % for the final model).
 # eval_env_kwargs: the periodic evaluation (the best-model choice) plays the same profile; on the
-# default fixed-reference episodes it chose early models that had not learned the steps.
+# default fixed-reference episodes it chose early models that had not learned the steps. Seeds
+# 0-2 with this file: randomised scenario 100 / 99 / 100 %, RMS 0.138 / 0.172 / 0.133 mm (lqr
+# 100 %, 0.113 mm); leaderboard score 99.61 / 95.06 / 93.27 (lqr 99.73).
 MagLev-v0:
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
