@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.sb3 import ALGOS, FRAME_STACK_PADDINGS, ensure_registered, get_algo_class
+from agents.sb3 import ALGOS, check_frame_stack_padding, ensure_registered, get_algo_class
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 
@@ -219,10 +219,7 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     if fs is not None and (isinstance(fs, bool) or not isinstance(fs, int) or fs < 1):
         raise ValueError(f"frame_stack: expected an integer >= 1, got {fs!r}")
     out["frame_stack"] = int(fs) if fs else None
-    pad = hp.get("frame_stack_padding", "zero")
-    if pad not in FRAME_STACK_PADDINGS:
-        raise ValueError(f"frame_stack_padding: expected one of {list(FRAME_STACK_PADDINGS)}, got {pad!r}")
-    out["frame_stack_padding"] = pad
+    out["frame_stack_padding"] = check_frame_stack_padding(hp.get("frame_stack_padding", "zero"))
     na = hp.get("normalize_actions", False)
     if not isinstance(na, bool):
         raise ValueError(f"normalize_actions: expected true or false, got {na!r}")
@@ -482,12 +479,13 @@ def main(argv: list[str] | None = None) -> int:
     set_random_seed(seed)
 
     # ---- envs (a bad --env-kwargs surfaces here, still before training) ----
+    kw = train_env_kwargs  # the kwargs of the env being made, for the message
     try:
-        env = make_train_env(env_id, n_envs, seed, train_env_kwargs, args.vec_env)
-        eval_env = make_train_env(env_id, args.n_eval_envs, seed + 10_000,
-                                  {**hp["eval_env_kwargs"], **args.env_kwargs}, "native")
+        env = make_train_env(env_id, n_envs, seed, kw, args.vec_env)
+        kw = {**hp["eval_env_kwargs"], **args.env_kwargs}  # the periodic evaluation's
+        eval_env = make_train_env(env_id, args.n_eval_envs, seed + 10_000, kw, "native")
     except Exception as exc:  # an env that rejects its keyword arguments
-        parser.error(f"cannot create {env_id} with env kwargs {train_env_kwargs}: {type(exc).__name__}: {exc}")
+        parser.error(f"cannot create {env_id} with env kwargs {kw}: {type(exc).__name__}: {exc}")
 
     trained_dir = Path(args.trained_agent).parent if args.trained_agent else None
     vn_path = None

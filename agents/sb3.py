@@ -35,6 +35,7 @@ __all__ = [
     "SB3Policy",
     "SB3VecEnvAdapter",
     "VecFrameStackReset",
+    "check_frame_stack_padding",
     "find_runs",
     "frame_stack",
     "get_algo_class",
@@ -361,10 +362,16 @@ class VecFrameStackReset(VecFrameStack):
 FRAME_STACK_PADDINGS = ("zero", "reset")
 
 
-def frame_stack(venv: VecEnv, n_stack: int, padding: str = "zero") -> VecEnv:
-    """``venv`` with the last ``n_stack`` observations stacked, padded as ``padding`` says."""
+def check_frame_stack_padding(padding: Any) -> str:
+    """``padding`` if it is one of :data:`FRAME_STACK_PADDINGS`, else a ``ValueError`` naming it."""
     if padding not in FRAME_STACK_PADDINGS:
         raise ValueError(f"frame_stack_padding must be one of {list(FRAME_STACK_PADDINGS)}, got {padding!r}")
+    return padding
+
+
+def frame_stack(venv: VecEnv, n_stack: int, padding: str = "zero") -> VecEnv:
+    """``venv`` with the last ``n_stack`` observations stacked, padded as ``padding`` says."""
+    check_frame_stack_padding(padding)
     return VecFrameStackReset(venv, n_stack) if padding == "reset" else VecFrameStack(venv, n_stack)
 
 
@@ -410,19 +417,25 @@ def make_vec_env_for_sb3(
 # --------------------------------------------------------------------------------------
 
 
+def _run_files(model_path: Path, name: str):
+    """The run's YAML file ``name`` (``args.yml``, ``config.yml``) next to the model and one
+    folder up (a checkpoint's run), parsed, for each that exists: ``None`` when unparsable."""
+    import yaml
+
+    for candidate in (model_path.parent / name, model_path.parent.parent / name):
+        if candidate.is_file():
+            try:
+                yield yaml.safe_load(candidate.read_text()) or {}
+            except yaml.YAMLError:
+                yield None
+
+
 def _algo_from_zip(model_path: Path) -> str:
     """Guess the algorithm of a saved model: the run's args.yml first, then the zip's data."""
-    for candidate in (model_path.parent / "args.yml", model_path.parent.parent / "args.yml"):
-        if candidate.is_file():
-            import yaml
-
-            try:
-                args = yaml.safe_load(candidate.read_text()) or {}
-            except yaml.YAMLError:
-                args = {}
-            algo = args.get("algo") if isinstance(args, dict) else None
-            if algo in ALGOS:
-                return algo
+    for args in _run_files(model_path, "args.yml"):
+        algo = args.get("algo") if isinstance(args, dict) else None
+        if algo in ALGOS:
+            return algo
     try:
         with zipfile.ZipFile(model_path) as archive:
             data = json.loads(archive.read("data").decode())
@@ -459,9 +472,7 @@ class SB3Policy:
         self.policy = model.policy
         self.policy.set_training_mode(False)
         self.frame_stack = max(int(frame_stack or 1), 1)
-        if frame_stack_padding not in FRAME_STACK_PADDINGS:
-            raise ValueError(f"frame_stack_padding must be one of {list(FRAME_STACK_PADDINGS)}, got {frame_stack_padding!r}")
-        self.frame_stack_padding = frame_stack_padding
+        self.frame_stack_padding = check_frame_stack_padding(frame_stack_padding)
         space = model.observation_space
         if self.frame_stack > 1:  # the model sees VecFrameStack's stack; callers give one frame
             d = space.shape[-1] // self.frame_stack
@@ -584,29 +595,19 @@ def load_vecnormalize_stats(path: str | Path):
 
 def _config_entry(model_path: Path) -> dict:
     """The hyperparameters of the run's ``config.yml`` (next to the model or one folder up)."""
-    import yaml
-
-    for candidate in (model_path.parent / "config.yml", model_path.parent.parent / "config.yml"):
-        if candidate.is_file():
-            try:
-                table = yaml.safe_load(candidate.read_text()) or {}
-            except yaml.YAMLError:
-                return {}
-            for entry in table.values():
-                if isinstance(entry, dict):
-                    return entry
+    for table in _run_files(model_path, "config.yml"):
+        if table is None:
+            return {}
+        for entry in table.values():
+            if isinstance(entry, dict):
+                return entry
     return {}
 
 
 def _env_action_bounds(model_path: Path) -> tuple[np.ndarray, np.ndarray]:
     """The action bounds of the run's env (``args.yml``'s env id, default MagLev-v0)."""
-    import yaml
-
-    env_id = "MagLev-v0"
-    for candidate in (model_path.parent / "args.yml", model_path.parent.parent / "args.yml"):
-        if candidate.is_file():
-            env_id = (yaml.safe_load(candidate.read_text()) or {}).get("env_id", env_id)
-            break
+    args = next(_run_files(model_path, "args.yml"), None)
+    env_id = args.get("env_id", "MagLev-v0") if isinstance(args, dict) else "MagLev-v0"
     ensure_registered(env_id)
     env = gym.make(env_id)
     space = env.action_space
