@@ -266,17 +266,26 @@ def make_train_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_en
     return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
 
 
-def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_path: str | Path | None = None):
-    """The hyperparameters' VecEnv wrappers, in the zoo's order: action normalisation
-    (``normalize_actions``), ``VecNormalize`` (``normalize``; an evaluation env gets the
-    observation normalisation only, frozen; ``vecnormalize_path`` resumes saved statistics),
-    then frame stacking (``frame_stack``, ``frame_stack_padding``)."""
+def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_path: str | Path | None = None,
+             stack_first: bool = False):
+    """The hyperparameters' VecEnv wrappers: action normalisation (``normalize_actions``),
+    ``VecNormalize`` (``normalize``; an evaluation env gets the observation normalisation only,
+    frozen; ``vecnormalize_path`` resumes saved statistics) and frame stacking (``frame_stack``,
+    ``frame_stack_padding``).
+
+    The zoo's order normalises, then stacks. ``stack_first`` stacks, then normalises (statistics
+    per stacked component): train.py's choice for the off-policy algorithms, whose replay
+    buffer stores ``VecNormalize.get_original_obs()``, which must have the model's (stacked)
+    shape; under the zoo's order it is one frame and the first ``replay_buffer.add`` fails."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.sb3 import VecNormalizeActions, frame_stack
 
+    stack = bool(hp["frame_stack"] and hp["frame_stack"] > 1)
     if hp["normalize_actions"]:  # the agent acts in [-1, 1]
         env = VecNormalizeActions(env)
+    if stack and stack_first:
+        env = frame_stack(env, hp["frame_stack"], hp["frame_stack_padding"])
     norm = hp["normalize"]
     if norm is not None:
         if evaluation:
@@ -287,7 +296,7 @@ def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_
             env.training = True
         else:
             env = VecNormalize(env, **norm)
-    if hp["frame_stack"] and hp["frame_stack"] > 1:  # zoo order: normalise, then stack
+    if stack and not stack_first:
         env = frame_stack(env, hp["frame_stack"], hp["frame_stack_padding"])
     return env
 
@@ -466,6 +475,7 @@ def main(argv: list[str] | None = None) -> int:
         TensorBoardOutputFormat,
     )
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
     from stable_baselines3.common.utils import set_random_seed
 
     from agents.callbacks import (
@@ -492,8 +502,9 @@ def main(argv: list[str] | None = None) -> int:
     if trained_dir is not None and hp["normalize"] is not None:
         vn_path = next((c for c in (trained_dir / "vecnormalize.pkl", trained_dir.parent / "vecnormalize.pkl")
                         if c.is_file()), None)
-    env = wrap_env(env, hp, vecnormalize_path=vn_path)
-    eval_env = wrap_env(eval_env, hp, evaluation=True)
+    stack_first = issubclass(get_algo_class(args.algo), OffPolicyAlgorithm)  # see wrap_env
+    env = wrap_env(env, hp, vecnormalize_path=vn_path, stack_first=stack_first)
+    eval_env = wrap_env(eval_env, hp, evaluation=True, stack_first=stack_first)
 
     algo_kwargs = dict(hp["algo_kwargs"])
     if hp["noise"] is not None:

@@ -459,14 +459,17 @@ class SB3Policy:
     ``obs`` is ``(N, obs_dim)`` (or ``(obs_dim,)``); the saved VecNormalize observation statistics
     are applied; the result is ``(N, act_dim)`` (``(N,)`` for a discrete action space). A wrong
     observation width raises ``ValueError``; :meth:`check` compares with an env up front.
+    ``stacked_stats``: the statistics cover the stacked observation (train.py's order for the
+    off-policy algorithms: stack, then normalise), so frames are stacked before normalising.
     """
 
     def __init__(self, model, obs_rms=None, clip_obs: float = 10.0, epsilon: float = 1e-8,
                  name: str = "sb3", algo: str | None = None, model_path: str | None = None,
                  vecnormalize_path: str | None = None, frame_stack: int = 1,
                  action_bounds: tuple[np.ndarray, np.ndarray] | None = None,
-                 frame_stack_padding: str = "zero"):
+                 frame_stack_padding: str = "zero", stacked_stats: bool = False):
         self.model = model
+        self.stacked_stats = bool(stacked_stats)
         #: the env's (low, high) when the model acts in [-1, 1] (trained with normalize_actions)
         self.action_bounds = action_bounds
         self.policy = model.policy
@@ -523,9 +526,12 @@ class SB3Policy:
                 f"policy {self.name!r} expects observations of shape (N, {', '.join(map(str, self._obs_shape))}), "
                 f"got {obs.shape}"
             )
-        obs = self.normalize(obs).astype(np.float32)
-        if self.frame_stack > 1:
-            obs = self._push(obs)
+        if self.stacked_stats:  # stack, then normalise
+            obs = self.normalize(self._push(obs.astype(np.float32))).astype(np.float32)
+        else:
+            obs = self.normalize(obs).astype(np.float32)
+            if self.frame_stack > 1:
+                obs = self._push(obs)
         actions, _ = self.policy.predict(obs, deterministic=True)
         actions = np.asarray(actions)
         if isinstance(self.action_space, gym.spaces.Box):
@@ -641,17 +647,19 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
     if frame_stack is None:
         frame_stack = int(config.get("frame_stack") or 1)
     padding = str(config.get("frame_stack_padding") or "zero")
-    obs_rms, clip_obs, epsilon = None, 10.0, 1e-8
+    obs_rms, clip_obs, epsilon, stacked_stats = None, 10.0, 1e-8, False
     if vecnormalize_path is not None:
         vn = load_vecnormalize_stats(vecnormalize_path)
         if getattr(vn, "norm_obs", True):
             obs_rms = vn.obs_rms
             clip_obs, epsilon = vn.clip_obs, vn.epsilon
             shape = tuple(np.shape(obs_rms.mean))
-            expected = tuple(model.observation_space.shape)
-            if frame_stack > 1:
-                expected = expected[:-1] + (expected[-1] // frame_stack,)
-            if shape != expected:
+            stacked = tuple(model.observation_space.shape)
+            expected = stacked[:-1] + (stacked[-1] // frame_stack,) if frame_stack > 1 else stacked
+            # per frame: normalised, then stacked (the zoo's order); the whole stack: stacked,
+            # then normalised (train.py's order for the off-policy algorithms)
+            stacked_stats = frame_stack > 1 and shape == stacked
+            if shape != expected and not stacked_stats:
                 raise ValueError(
                     f"normalisation statistics {vecnormalize_path} have shape {shape}, the model "
                     f"{model_path} observes {expected} per frame"
@@ -661,6 +669,7 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
     run_name = model_path.parent.name
     return SB3Policy(model, obs_rms, clip_obs, epsilon, name=f"{algo}/{run_name}", algo=algo,
                      frame_stack=frame_stack, action_bounds=bounds, frame_stack_padding=padding,
+                     stacked_stats=stacked_stats,
                      model_path=str(model_path),
                      vecnormalize_path=None if vecnormalize_path is None else str(vecnormalize_path))
 

@@ -253,6 +253,37 @@ def test_frame_stack_policy_matches_vecframestack(tmp_path, padding):
     assert ends >= 6
 
 
+def test_off_policy_normalize_with_frame_stack_stacks_first(tmp_path):
+    """SAC with normalize + frame_stack: train.py stacks, then normalises (the replay buffer
+    stores VecNormalize's unnormalised observation, which must be the stacked one; the zoo's
+    order fails at the first replay_buffer.add), and load_policy, seeing statistics of the
+    stacked shape, gives the model's actions on that wrapper chain."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.sb3 import frame_stack
+
+    run = _run(tmp_path, "sac", steps=200, params=[*FAST["sac"], "frame_stack:3", "frame_stack_padding:reset",
+                                                   "normalize:dict(norm_obs=True, norm_reward=False)"])
+    policy = load_policy(run / "MagLev-v0.zip")
+    assert policy.stacked_stats and policy.obs_rms.mean.shape == (24,)
+    assert policy.observation_space.shape == (8,)
+    base = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs={"max_episode_steps": 5})
+    stacked = frame_stack(base, 3, "reset")
+    norm = VecNormalize.load(str(run / "vecnormalize.pkl"), stacked)
+    norm.training = False
+    obs = norm.reset()
+    policy.reset(np.ones(3, dtype=bool))
+    ends = 0
+    for _ in range(12):
+        expected, _ = policy.model.predict(obs, deterministic=True)
+        got = policy(norm.get_original_obs()[:, -8:])  # the newest frame, unnormalised
+        np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
+        obs, _, dones, _ = norm.step(got)
+        policy.reset(dones)
+        ends += int(dones.sum())
+    assert ends >= 6
+
+
 def test_reset_padded_frame_stack_starts_with_copies_of_the_first_frame():
     """VecFrameStackReset: an episode's stack starts as copies of its first observation (reset
     and autoreset), later frames shift in newest-last, and terminal_observation is the stack of
