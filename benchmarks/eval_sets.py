@@ -1,0 +1,61 @@
+"""One scenario on several episode sets: how much of a comparison with ``lqr`` is luck.
+
+    python benchmarks/eval_sets.py logs/sac/MagLev-v0_1/best_model.zip logs/ppo/MagLev-v0_1/best_model.zip
+    python benchmarks/eval_sets.py --scenario randomized --seeds 2026 777 2024 31337 lqr path/to/model.zip
+
+The harness's ``randomized`` scenario is 100 episodes from one seed (2026), so one lost
+episode moves the success rate by 1 point and the RMS by several percent. This script plays
+the scenario on each of ``--seeds`` (the harness's own seed first) and prints, per entry, the
+failures and the RMS gap error of each set, their mean, and the duty chatter (mean |dw|) of
+the last set. An entry is anything ``agents.evaluation.policies.resolve`` takes (``lqr``, a
+model ``.zip``). ``lqr`` is always evaluated first, as the reference.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from agents.evaluation import default_suite, run_scenario  # noqa: E402
+from agents.evaluation.scenarios import select  # noqa: E402
+
+
+def evaluate(entry: str, scenario, seeds: list[int]) -> dict:
+    """Failures, RMS [mm] per episode set, and the last set's chatter."""
+    fails, rms, chatter = [], [], 0.0
+    for seed in seeds:
+        res = run_scenario(entry, dataclasses.replace(scenario, seed=seed))
+        fails.append(int(round(scenario.episodes * (1.0 - res.summary["success_rate"]))))
+        rms.append(res.summary["rms_mm"])
+        chatter = res.summary["chatter"]
+    return {"fails": fails, "rms": rms, "chatter": chatter}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("entries", nargs="*", help="models (.zip) or built-in names")
+    ap.add_argument("--scenario", default="randomized")
+    ap.add_argument("--preset", default="mls")
+    ap.add_argument("--seeds", nargs="+", type=int, default=None,
+                    help="episode-set seeds (default: the scenario's own, then 777 2024 31337)")
+    args = ap.parse_args(argv)
+    scenario = select(default_suite(args.preset), [args.scenario])[0]
+    seeds = args.seeds or [scenario.seed, 777, 2024, 31337]
+    entries = ["lqr", *[e for e in args.entries if e != "lqr"]]
+    print(f"scenario {args.scenario}, {scenario.episodes} episodes per set, seeds {seeds}")
+    print(f"{'entry':<48} {'failures per set':<18} {'RMS mm per set':<30} {'mean RMS':>8} {'chatter':>8}")
+    for entry in entries:
+        r = evaluate(entry, scenario, seeds)
+        print(f"{entry[-48:]:<48} {str(r['fails']):<18} {' '.join(f'{x:.3f}' for x in r['rms']):<30} "
+              f"{np.mean(r['rms']):>8.4f} {r['chatter']:>8.3f}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
