@@ -103,8 +103,10 @@ def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = 
         print(f"[leaderboard] cannot look for trained runs ({type(exc).__name__}: {exc})", file=sys.stderr)
         return out
     for run in find_runs(log_folder):
-        entry = policies.sb3_entry(run.model_path, name=run.name, vecnormalize_path=run.vecnormalize_path)
-        out.append((run.name, entry, _run_env_overrides(run)))
+        # run numbers follow the order runs started in, so the seed is named where known
+        name = run.name if run.seed is None else f"{run.name} (seed {run.seed})"
+        entry = policies.sb3_entry(run.model_path, name=name, vecnormalize_path=run.vecnormalize_path)
+        out.append((name, entry, _run_env_overrides(run)))
     return out
 
 

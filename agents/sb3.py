@@ -694,6 +694,7 @@ class Run:
     final_vecnormalize_path: str | None
     best_model_path: str | None
     evaluation_path: str | None  # evaluation.json written after training
+    seed: int | None = None  # the run's seed (args.yml); run numbers follow start order, not seeds
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -722,6 +723,8 @@ def find_runs(log_folder: str | Path = "logs") -> list[Run]:
             vn = _default_vecnormalize(model)
             final_vn = _default_vecnormalize(final) if final.is_file() else None
             evaluation = run_dir / "evaluation.json"
+            args = next(_run_files(final if final.is_file() else best, "args.yml"), None)
+            seed = args.get("seed") if isinstance(args, dict) else None
             runs.append(Run(
                 name=f"{algo_dir.name}/{run_dir.name}",
                 algo=algo_dir.name,
@@ -734,6 +737,7 @@ def find_runs(log_folder: str | Path = "logs") -> list[Run]:
                 final_vecnormalize_path=None if final_vn is None else str(final_vn),
                 best_model_path=str(best) if best.is_file() else None,
                 evaluation_path=str(evaluation) if evaluation.is_file() else None,
+                seed=seed if isinstance(seed, int) else None,
             ))
     runs.sort(key=lambda r: (r.algo, r.env_id, r.run_id))
     return runs

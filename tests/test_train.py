@@ -152,6 +152,11 @@ def test_resume_restores_normalisation_and_counts(tmp_path):
     assert Path(r.final_model_path) == first / "MagLev-v0.zip"
     assert Path(r.final_vecnormalize_path) == first / "vecnormalize.pkl"
     assert r["algo"] == "ppo" and r.as_dict()["name"] == r.name
+    assert [x.seed for x in runs] == [0, 0]  # from args.yml
+    from agents.leaderboard import discover_entries
+
+    assert [e[0] for e in discover_entries(tmp_path / "logs", builtins=())] == [
+        "ppo/MagLev-v0_1 (seed 0)", "ppo/MagLev-v0_2 (seed 0)"]
     assert find_runs(tmp_path / "nowhere") == []
 
 
