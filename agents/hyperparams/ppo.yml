@@ -19,6 +19,16 @@
 # default fixed-reference episodes it chose early models that had not learned the steps. Seeds
 # 0-2 with this file: randomised scenario 100 / 99 / 100 %, RMS 0.138 / 0.172 / 0.133 mm (lqr
 # 100 %, 0.113 mm); leaderboard score 99.61 / 95.06 / 93.27 (lqr 99.73).
+# Not kept (seed 0, 1M steps, harness `randomized` success / RMS; benchmarks/eval_sets.py gives
+# the mean over 4 episode sets): n_epochs 20 (3 seeds): 99 / 98 / 99 %, 0.119 / 0.125 / 0.151 mm;
+# over 4 sets a mean RMS of 0.123 / 0.130 / 0.145 (this file 0.138 / 0.177 / 0.131, lqr 0.123) but
+# 16 lost episodes in 1200 (this file 5); the same with error_scale 4 mm (2 seeds) 0.146 / 0.134;
+# error_scale 4 mm 100 % / 0.126 (steps 33 %); chatter weight 0.2 97 % / 0.155; gamma 0.99
+# 100 % / 0.168; +-25 % plant randomisation in training 99 % / 0.162; 1.5 mm start offsets
+# 99 % / 0.146; step_seconds 1.5 93 % / 0.167; gSDE (sde_sample_freq 4 / 16) 83 % / 99 %, steps 0 %;
+# collection-heavy batches (the speed target): 64 x 32 steps, 5 epochs of 512 97 % / 0.223;
+# 32 x 64, 10 of 512 100 % / 0.178; 128 x 16, 5 / 10 epochs of 512 97 % / 0.152, 99 % / 0.149;
+# 128 x 32, 5 epochs of 1024, lr 1e-3 / 5e-4 92 % / 0.181, 97 % / 0.176.
 MagLev-v0:
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'

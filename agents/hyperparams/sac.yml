@@ -8,11 +8,26 @@
 # 15k steps, without it in none at 40k. frame_stack_padding reset: a new episode's stack holds
 # copies of its first frame (the ball starts at rest), not SB3's zeros, which showed the policy an
 # impossible jump at every release.
+# env_kwargs (the training env only) and eval_env_kwargs (the best-model choice): the reference
+# jumps to a new random gap every 1 s (profile steps); trained on one reference per episode,
+# the three seeds lost the ball on the leaderboard's 3.5-7 mm steps (steps 8-50 %, tracking
+# 0-56 %). With the steps profile alone (seed 0): 100 % on all eight scenarios, but the duty
+# flipped between ~0 and ~1 at every step (chatter 0.13, lqr 0.08) and the ball sagged 3 mm
+# on weak plants (randomised RMS 0.158 mm). Hence, in training only, a chatter weight of 0.2
+# (reward weights 0.45 / 0.35 / 0.2 instead of 0.5 / 0.4 / 0.1): randomised RMS 0.135 mm.
+# normalize (observations only; train.py stacks, then normalises, for the off-policy
+# algorithms): the integral component (index 6) moves by ~0.07 per second at a 0.1 mm error, too
+# little for the network to use unscaled; seed 0: no failure in 400 randomised episodes (4
+# episode sets, benchmarks/eval_sets.py) against 4 without it.
+# Seeds 0-2 with this file: randomised 100 / 100 / 98 %, RMS 0.134 / 0.138 / 0.131 mm (lqr 100 %,
+# 0.113 mm); leaderboard score 97.70 / 99.78 / 99.52 (lqr 99.73).
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
+  env_kwargs: "dict(reference=dict(profile='steps', step_seconds=1.0), reward=dict(error_weight=0.45, fine_weight=0.35, chatter_weight=0.2))"
+  eval_env_kwargs: "dict(reference=dict(profile='steps', step_seconds=1.0))"
   n_envs: 4
-  normalize: false
+  normalize: "dict(norm_obs=True, norm_reward=False)"
   learning_rate: !!float 3e-4
   buffer_size: 1000000
   batch_size: 256
