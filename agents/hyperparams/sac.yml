@@ -21,6 +21,7 @@
 # episode sets, benchmarks/eval_sets.py) against 4 without it.
 # Seeds 0-2 with this file: randomised 100 / 100 / 98 %, RMS 0.134 / 0.138 / 0.131 mm (lqr 100 %,
 # 0.113 mm); leaderboard score 97.70 / 99.78 / 99.52 (lqr 99.73).
+# Not kept (seed 0, randomised success / RMS): gamma 0.99 100 % / 0.174 mm; chatter weight 0.3 100 % / 0.163.
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
