@@ -184,7 +184,10 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     """Split and check a zoo entry: returns a dict with ``n_timesteps``, ``n_envs``,
     ``normalize`` (kwargs dict or None), ``env_kwargs`` (training env only), ``eval_env_kwargs``
     (the periodic evaluation's env only), ``policy``,
-    ``noise`` ((type, std) or None) and ``algo_kwargs`` (checked against the constructor)."""
+    ``noise`` ((type, std) or None), ``stack_first`` (the wrapper order, :func:`wrap_env`) and
+    ``algo_kwargs`` (checked against the constructor)."""
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
     cls = get_algo_class(algo)
     bad = sorted(set(hp) & _UNSUPPORTED_ZOO_KEYS)
     if bad:
@@ -224,6 +227,8 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(na, bool):
         raise ValueError(f"normalize_actions: expected true or false, got {na!r}")
     out["normalize_actions"] = na
+    # off-policy: stack, then normalise (their replay buffer stores the unnormalised stack)
+    out["stack_first"] = issubclass(cls, OffPolicyAlgorithm)
     out["noise"] = (noise_type, float(noise_std if noise_std is not None else 0.1)) if noise_type else None
 
     kwargs = {k: v for k, v in hp.items() if k not in _SPECIAL_KEYS}
@@ -266,22 +271,23 @@ def make_train_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_en
     return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
 
 
-def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_path: str | Path | None = None,
-             stack_first: bool = False):
+def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_path: str | Path | None = None):
     """The hyperparameters' VecEnv wrappers: action normalisation (``normalize_actions``),
     ``VecNormalize`` (``normalize``; an evaluation env gets the observation normalisation only,
     frozen; ``vecnormalize_path`` resumes saved statistics) and frame stacking (``frame_stack``,
     ``frame_stack_padding``).
 
-    The zoo's order normalises, then stacks. ``stack_first`` stacks, then normalises (statistics
-    per stacked component): train.py's choice for the off-policy algorithms, whose replay
-    buffer stores ``VecNormalize.get_original_obs()``, which must have the model's (stacked)
-    shape; under the zoo's order it is one frame and the first ``replay_buffer.add`` fails."""
+    The zoo's order normalises, then stacks. ``hp["stack_first"]`` (set by
+    :func:`resolve_hyperparams` for the off-policy algorithms) stacks, then normalises
+    (statistics per stacked component): their replay buffer stores
+    ``VecNormalize.get_original_obs()``, which must have the model's (stacked) shape; under the
+    zoo's order it is one frame and the first ``replay_buffer.add`` fails."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.sb3 import VecNormalizeActions, frame_stack
 
     stack = bool(hp["frame_stack"] and hp["frame_stack"] > 1)
+    stack_first = hp["stack_first"]
     if hp["normalize_actions"]:  # the agent acts in [-1, 1]
         env = VecNormalizeActions(env)
     if stack and stack_first:
@@ -475,7 +481,6 @@ def main(argv: list[str] | None = None) -> int:
         TensorBoardOutputFormat,
     )
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
-    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
     from stable_baselines3.common.utils import set_random_seed
 
     from agents.callbacks import (
@@ -502,9 +507,8 @@ def main(argv: list[str] | None = None) -> int:
     if trained_dir is not None and hp["normalize"] is not None:
         vn_path = next((c for c in (trained_dir / "vecnormalize.pkl", trained_dir.parent / "vecnormalize.pkl")
                         if c.is_file()), None)
-    stack_first = issubclass(get_algo_class(args.algo), OffPolicyAlgorithm)  # see wrap_env
-    env = wrap_env(env, hp, vecnormalize_path=vn_path, stack_first=stack_first)
-    eval_env = wrap_env(eval_env, hp, evaluation=True, stack_first=stack_first)
+    env = wrap_env(env, hp, vecnormalize_path=vn_path)
+    eval_env = wrap_env(eval_env, hp, evaluation=True)
 
     algo_kwargs = dict(hp["algo_kwargs"])
     if hp["noise"] is not None:

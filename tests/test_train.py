@@ -267,6 +267,8 @@ def test_off_policy_normalize_with_frame_stack_stacks_first(tmp_path):
 
     from agents.sb3 import frame_stack
 
+    assert train.resolve_hyperparams("sac", {})["stack_first"]  # the order is the algorithm's
+    assert not train.resolve_hyperparams("ppo", {})["stack_first"]
     run = _run(tmp_path, "sac", steps=200, params=[*FAST["sac"], "frame_stack:3", "frame_stack_padding:reset",
                                                    "normalize:dict(norm_obs=True, norm_reward=False)"])
     policy = load_policy(run / "MagLev-v0.zip")
