@@ -26,7 +26,6 @@ class PWMDrive(ClosureCache):
         self.delay_steps = 0 if ideal else int(delay_steps)
         self.levels = 0.0 if self.pwm_bits is None else float(2**self.pwm_bits - 1)
         self._inv_levels = 0.0 if not self.levels else 1.0 / self.levels
-        self._fns: dict[Any, Any] = {}  # command_fn's closures per ops
 
     def command(self, action: Any, ops: Any) -> Any:
         """Clipped and quantised duty ``w`` in ``[0, 1]`` for a (finite) action."""
@@ -38,17 +37,17 @@ class PWMDrive(ClosureCache):
         Built once per ``ops`` and cached; the constants are ``ops.const`` values (0-d arrays
         for ``ARRAY``: cheaper ufunc operands than Python floats).
         """
-        fn = self._fns.get(ops)
-        if fn is None:
-            c, clip, floor = ops.const, ops.clip, ops.floor
-            zero, one, half = c(0.0), c(1.0), c(0.5)
-            levels, inv_levels = (c(self.levels), c(self._inv_levels)) if self.levels else (None, None)
+        return self._closure(ops, self._build_command)
 
-            def command(action: Any) -> Any:
-                w = clip(action, zero, one)
-                if levels is not None:
-                    w = floor(w * levels + half) * inv_levels
-                return w
+    def _build_command(self, ops: Any) -> Any:
+        c, clip, floor = ops.const, ops.clip, ops.floor
+        zero, one, half = c(0.0), c(1.0), c(0.5)
+        levels, inv_levels = (c(self.levels), c(self._inv_levels)) if self.levels else (None, None)
 
-            fn = self._fns[ops] = command
-        return fn
+        def command(action: Any) -> Any:
+            w = clip(action, zero, one)
+            if levels is not None:
+                w = floor(w * levels + half) * inv_levels
+            return w
+
+        return command

@@ -81,17 +81,20 @@ def _ops_for(x: Any) -> Any:
 
 
 class ClosureCache:
-    """Base of the measurement and drive models: their per-ops closures (constants bound) live
-    in ``self._fns``, which pickling leaves out (closures do not pickle; rebuilt on first use)."""
+    """Base of the measurement and drive models: their per-ops closures (constants bound),
+    built once per ``ops`` by :meth:`_closure` and kept in ``self._fns``, which pickling leaves
+    out (closures do not pickle; rebuilt on first use)."""
 
-    _fns: dict[Any, Any]
+    def _closure(self, ops: Any, build: Any) -> Any:
+        """The cached ``build(ops)``."""
+        fns = self.__dict__.setdefault("_fns", {})
+        fn = fns.get(ops)
+        if fn is None:
+            fn = fns[ops] = build(ops)
+        return fn
 
     def __getstate__(self) -> dict[str, Any]:
         return {k: v for k, v in self.__dict__.items() if k != "_fns"}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._fns = {}
 
 
 class OpticalSensor(ClosureCache):
@@ -130,7 +133,6 @@ class OpticalSensor(ClosureCache):
         # invertible range of the curve over the travel [0, z_max], as tanh arguments
         self._x_lo = math.tanh(-self.z0 / self.s)
         self._x_hi = math.tanh((self.z_max - self.z0) / self.s)
-        self._fns: dict[Any, Any] = {}  # read_fn's closures per ops
 
     def voltage(self, z: Any) -> Any:
         """Nominal noiseless curve ``V(z)`` [V] (floats or arrays)."""
@@ -187,26 +189,26 @@ class OpticalSensor(ClosureCache):
         Built once per ``ops`` and cached; the constants are ``ops.const`` values (0-d arrays
         for ``ARRAY``).
         """
-        fn = self._fns.get(ops)
-        if fn is None:
-            c = ops.const
-            z0, inv_s, lo, hi = c(self.z0), c(self._inv_s), c(-self.v_range), c(self.v_range)
-            q = c(self.quantum) if self._inv_q else None
-            tanh, floor, clip = ops.tanh, ops.floor, ops.clip
+        return self._closure(ops, self._build_read)
 
-            def read(z: Any, k0: Any, k1: Any, noise: Any) -> Any:
-                # k0 + k1 tanh((z - z0) / s) + noise, the augmented assignments in place on arrays
-                y = tanh((z - z0) * inv_s)
-                y *= k1
-                y += k0
-                y += noise
-                if q is not None:
-                    y = floor(y)
-                    y *= q
-                return clip(y, lo, hi)
+    def _build_read(self, ops: Any) -> Any:
+        c = ops.const
+        z0, inv_s, lo, hi = c(self.z0), c(self._inv_s), c(-self.v_range), c(self.v_range)
+        q = c(self.quantum) if self._inv_q else None
+        tanh, floor, clip = ops.tanh, ops.floor, ops.clip
 
-            fn = self._fns[ops] = read
-        return fn
+        def read(z: Any, k0: Any, k1: Any, noise: Any) -> Any:
+            # k0 + k1 tanh((z - z0) / s) + noise, the augmented assignments in place on arrays
+            y = tanh((z - z0) * inv_s)
+            y *= k1
+            y += k0
+            y += noise
+            if q is not None:
+                y = floor(y)
+                y *= q
+            return clip(y, lo, hi)
+
+        return read
 
 
 class CurrentSensor(ClosureCache):
@@ -216,19 +218,18 @@ class CurrentSensor(ClosureCache):
         self.i_range = float(i_range)
         self.noise_a = 0.0 if ideal else float(noise_a)
         self.ideal = bool(ideal)
-        self._fns: dict[Any, Any] = {}  # measure_fn's closures per ops
 
     def measure(self, i: Any, noise: Any, ops: Any) -> Any:
         return self.measure_fn(ops)(i, noise)
 
     def measure_fn(self, ops: Any) -> Any:
         """:meth:`measure` for ``ops`` with the range bound (cached; see ``OpticalSensor.read_fn``)."""
-        fn = self._fns.get(ops)
-        if fn is None:
-            lo, hi, clip = ops.const(-self.i_range), ops.const(self.i_range), ops.clip
+        return self._closure(ops, self._build_measure)
 
-            def measure(i: Any, noise: Any) -> Any:
-                return clip(i + noise, lo, hi)
+    def _build_measure(self, ops: Any) -> Any:
+        lo, hi, clip = ops.const(-self.i_range), ops.const(self.i_range), ops.clip
 
-            fn = self._fns[ops] = measure
-        return fn
+        def measure(i: Any, noise: Any) -> Any:
+            return clip(i + noise, lo, hi)
+
+        return measure
