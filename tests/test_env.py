@@ -362,3 +362,22 @@ def test_plant_params_pickle_after_simulation() -> None:
         q = pickle.loads(pickle.dumps(p))
         assert q == p
         assert physics.rk4(q, 0.005, 0.0, 0.5, 1.0, 0.002, 1, math) == physics.rk4(p, 0.005, 0.0, 0.5, 1.0, 0.002, 1, math)
+
+
+@pytest.mark.parametrize("batched", [False, True])
+def test_env_pickles_mid_episode_and_continues_identically(batched: bool) -> None:
+    """The envs hold closures (the models' bound inner-loop functions, the episode's RK4
+    kernel); pickling leaves them out and rebuilds them, so a copy continues step for step."""
+    import pickle
+
+    env = MagLevVectorEnv(3) if batched else MagLevEnv()
+    env.reset(seed=5)
+    a = np.full((3, 1) if batched else (1,), 0.35, dtype=np.float32)
+    for _ in range(10):
+        env.step(a)
+    copy = pickle.loads(pickle.dumps(env))
+    for _ in range(20):
+        o1, r1, *_ = env.step(a)
+        o2, r2, *_ = copy.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)

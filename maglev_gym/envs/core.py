@@ -214,6 +214,26 @@ class MagLevCore:
         _, self._derived_pos, block = derived_values(fast_params(self.params, two), self._h2)
         self._table_rows = self._row_derived + (0 if block is None else len(block))
 
+    #: the ops namespace of the env's inner loop (SCALAR for the single env, ARRAY batched)
+    _model_ops: Any = ARRAY
+    #: attributes holding closures (the models' bound inner-loop functions, the episode's RK4):
+    #: not picklable, so pickling leaves them out and :meth:`_bind` rebuilds them
+    _BOUND = ("_command", "_read_v", "_measure_i", "_advance")
+
+    def _bind(self) -> None:
+        """The models' inner-loop functions with their constants bound, for ``_model_ops``."""
+        ops = self._model_ops
+        self._command = self.drive.command_fn(ops)
+        self._read_v = self.sensor.read_fn(ops)
+        self._measure_i = self.current_sensor.measure_fn(ops)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k not in self._BOUND}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind()
+
     def _pool_for(self, num_envs: int) -> EpisodePool:
         return EpisodePool(self._draw_episodes, max(EPISODE_BLOCK, num_envs))
 

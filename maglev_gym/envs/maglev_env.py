@@ -145,11 +145,14 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._delay = self.drive.delay_steps == 1
         self._has_dist = bool(self._force_dist or self._mass_dist)
         self._segmented = self._segments > 1
-        # bound methods of the shared models (the step's inner loop)
-        self._command = self.drive.command_fn(SCALAR)
-        self._read_v = self.sensor.read_fn(SCALAR)
-        self._measure_i = self.current_sensor.measure_fn(SCALAR)
-        self._advance: Any = None
+        self._bind()  # the shared models' inner-loop functions
+
+    _model_ops = SCALAR
+
+    def _bind(self) -> None:
+        super()._bind()
+        # rk4 with the episode's kernel (the plant of the episode, mass disturbance included)
+        self._advance = None if self._p is None else kernel(self._p, math, self._h2).advance
 
     # -- reset ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:

@@ -79,9 +79,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         # aligned: numpy's add/subtract/multiply of two arrays run about twice as fast into an
         # aligned output (its AVX-512 loops), and a fresh array is 16-byte aligned only.
         self._err, self._dw, self._noise_buf = _aligned(n), _aligned(n), _aligned(2 * n)
-        self._command = self.drive.command_fn(ARRAY)  # the models with their constants bound
-        self._read_v = self.sensor.read_fn(ARRAY)
-        self._measure_i = self.current_sensor.measure_fn(ARRAY)
+        self._bind()  # the models' inner-loop functions with their constants bound
         # the step's scalar constants as 0-d arrays: cheaper ufunc operands than Python floats
         self._c = SimpleNamespace(reward=tuple(np.array(x) for x in self._reward_c), int_k=np.array(self._int_k),
                                   inv_vr=np.array(self._inv_vr), inv_ir=np.array(self._inv_ir),
@@ -109,9 +107,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         # scatters cost less than 2-d ones): the plant (sampled_params's fields) and the member
         # rows of _layout (noise scales, k0, k1, reference voltage).
         self._plant = {name: T[k].copy() for k, name in enumerate(self._plant_names)}
-        member = T[self._row_member : self._row_member + 5].copy()
-        self._noise_k = member[:2].reshape(-1)  # ks then sig_i: one multiply draws both channels
-        self._ks, self._sig_i, self._k0, self._k1, self._vref = self._member_rows = list(member)
+        self._set_member_rows(T[self._row_member : self._row_member + 5].copy())
         if seg > 1:
             self._refs = T[self._row_ref : self._row_ref + seg].copy()
             self._vrefs = T[self._row_vref : self._row_vref + seg].copy()
@@ -139,6 +135,21 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             "state": np.stack([self._z, self._v, self._i]),
         }
         return obs, info
+
+    def _set_member_rows(self, member: np.ndarray) -> None:
+        """The per-member rows (ks, sig_i, k0, k1, reference voltage) as views of one array."""
+        self._noise_k = member[:2].reshape(-1)  # ks then sig_i: one multiply draws both channels
+        self._ks, self._sig_i, self._k0, self._k1, self._vref = self._member_rows = list(member)
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        super().__setstate__(state)
+        # pickling copies views as separate arrays: the member rows are one array's views again
+        # (an autoreset writes them, the step's noise reads them through _noise_k), and the
+        # scratch is aligned again
+        if self._started:
+            self._set_member_rows(np.stack(self._member_rows))
+        n = self.num_envs
+        self._err, self._dw, self._noise_buf = _aligned(n), _aligned(n), _aligned(2 * n)
 
     def _rebuild_params(self) -> None:
         values = dict(self._plant)
