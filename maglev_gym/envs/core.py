@@ -198,6 +198,7 @@ class MagLevCore:
         # (one write per autoreset): the noise scales of both channels, the sensor chain's
         # k0, k1 (OpticalSensor.chain) and the first segment's reference voltage.
         self._row_member = k + 3
+        self._member_rows_slice = slice(k + 3, k + 8)  # the five rows below
         self._row_ks, self._row_sig_i, self._row_k0, self._row_k1 = k + 3, k + 4, k + 5, k + 6
         self._row_vref = k + 7
         self._row_ref = self._row_vref + seg

@@ -107,7 +107,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         # scatters cost less than 2-d ones): the plant (sampled_params's fields) and the member
         # rows of _layout (noise scales, k0, k1, reference voltage).
         self._plant = {name: T[k].copy() for k, name in enumerate(self._plant_names)}
-        self._set_member_rows(T[self._row_member : self._row_member + 5].copy())
+        self._set_member_rows(T[self._member_rows_slice].copy())
         if seg > 1:
             self._refs = T[self._row_ref : self._row_ref + seg].copy()
             self._vrefs = T[self._row_vref : self._row_vref + seg].copy()
@@ -262,7 +262,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             target[idx] = row
         if not self._mass_dist:  # (else sampled_params.m is plant m times the mass factor: rebuilt below)
             update_members(self.sampled_params, idx, (self._h2, self._derived_pos, T[self._row_derived :]))
-        for target, row in zip(self._member_rows, T[self._row_member : self._row_member + 5], strict=True):
+        for target, row in zip(self._member_rows, T[self._member_rows_slice], strict=True):
             target[idx] = row
         seg = self._segments
         if seg > 1:
