@@ -89,11 +89,12 @@ def _member(value: Any, i: int, n: int) -> Any:
     return value
 
 
-def _unbatch(info: dict, i: int, n: int) -> dict:
-    """Member ``i`` of a Gymnasium vector info dict (``key`` arrays masked by ``_key``)."""
+def _unbatch(info: dict, i: int, n: int, skip: tuple[str, ...] = ()) -> dict:
+    """Member ``i`` of a Gymnasium vector info dict (``key`` arrays masked by ``_key``), without
+    the keys in ``skip``."""
     out = {}
     for key, value in info.items():
-        if key.startswith("_"):
+        if key.startswith("_") or key in skip:
             continue
         mask = info.get("_" + key)
         if mask is not None and isinstance(mask, np.ndarray) and mask.shape == (n,) and not mask[i]:
@@ -216,11 +217,8 @@ class SB3VecEnvAdapter(VecEnv):
                     if final_info is not None:
                         infos[i].update(_unbatch(final_info, i, n))
                     infos[i]["terminal_observation"] = np.asarray(final_obs[i])
-                    reset_info = {
-                        k: v for k, v in _unbatch(info, i, n).items()
-                        if k not in ("final_obs", "final_info")
-                    }
-                    self.reset_infos[i] = reset_info
+                    # (skipped before unbatching: final_info is the nested, costly part)
+                    self.reset_infos[i] = _unbatch(info, i, n, skip=("final_obs", "final_info"))
             for i in idx:
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         return obs, np.asarray(rewards, dtype=np.float32), dones, infos

@@ -1,13 +1,14 @@
 """PPO training speed: the native batched env through agents.sb3's adapter vs a DummyVecEnv of
 single envs, same n_envs, same hyperparameters (agents/hyperparams/ppo.yml), same run.
 
-    python benchmarks/bench_train_speed.py                     # shipped ppo.yml (16 envs) + many-envs
-    python benchmarks/bench_train_speed.py --configs shipped --n-envs 64 --repeats 3
+    python benchmarks/bench_train_speed.py                     # shipped ppo.yml (64 envs) + many-envs
+    python benchmarks/bench_train_speed.py --configs shipped --n-envs 16 --repeats 3
 
-Two configurations: ``shipped`` (agents/hyperparams/ppo.yml as is: its 10 epochs of 256-sample
-minibatches make the gradient updates, not the env, the bulk of the time) and ``many-envs``
-(256 envs x 32 steps, 5 epochs of 8192-sample minibatches: the massively-parallel style of
-PPO, where the env is a large share of the time and the batched env pays off).
+Two configurations: ``shipped`` (agents/hyperparams/ppo.yml as is: 64 envs x 32 steps, 10
+epochs of two 1024-sample minibatches; the gradient updates are still about 2/3 of the time)
+and ``many-envs`` (256 envs x 32 steps, 5 epochs of 8192-sample minibatches: the
+massively-parallel style of PPO, where the env is a large share of the time and the batched env
+pays off most).
 
 Both sides are measured alternately (``--repeats`` times each, after a warm-up) and the median
 is reported, so that load from other processes hits both alike. Also reports raw env-stepping
