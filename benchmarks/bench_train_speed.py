@@ -35,16 +35,17 @@ import train  # noqa: E402
 from agents.sb3 import ensure_registered, make_vec_env_for_sb3  # noqa: E402
 
 
-def make_env(kind: str, n_envs: int, seed: int):
+def make_env(kind: str, n_envs: int, seed: int, env_kwargs: dict | None = None):
     if kind == "native":
-        return make_vec_env_for_sb3("MagLev-v0", n_envs, seed=seed)
+        return make_vec_env_for_sb3("MagLev-v0", n_envs, seed=seed, env_kwargs=env_kwargs)
     ensure_registered("MagLev-v0")
-    return make_vec_env("MagLev-v0", n_envs=n_envs, seed=seed)
+    return make_vec_env("MagLev-v0", n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
 
 
 def ppo_steps_per_second(kind: str, n_envs: int, rollouts: int, hp: dict, seed: int = 0) -> float:
-    # the training pipeline of train.py: action normalisation, VecNormalize, frame stacking
-    env = train.wrap_env(make_env(kind, n_envs, seed), hp)
+    # the training pipeline of train.py: the training env's kwargs (ppo.yml's env_kwargs: 1 s
+    # episodes, the steps profile), action normalisation, VecNormalize, frame stacking
+    env = train.wrap_env(make_env(kind, n_envs, seed, hp.get("env_kwargs")), hp)
     model = PPO(hp["policy"], env, seed=seed, device="cpu", verbose=0, **hp["algo_kwargs"])
     n_steps = hp["algo_kwargs"]["n_steps"]
     model.learn(n_steps * n_envs)  # warm-up: one rollout + update
