@@ -10,7 +10,7 @@
 # The batch shape is the speed target's: the update is the same work for any VecEnv, so the
 # batched env only pays off where collection is a fair share of the time. The last file's
 # 16 envs x 128 steps with 10 epochs of 256-sample minibatches spent 2/3 of the time in 80
-# minibatches per rollout (native / DummyVecEnv 1.05x); this one has 20 (1.3x and more, README).
+# minibatches per rollout (native / DummyVecEnv 1.05x); this one has 20 (1.32-1.36x, README).
 # env_kwargs (the training env only): episodes of 1 s, the reference jumping to a new random gap
 # every 0.5 s (profile steps). Each episode starts at rest +-1 mm from its reference, as the
 # harness's `randomized` episodes do, and the ball must also be moved across the range (the
