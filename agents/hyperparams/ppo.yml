@@ -31,7 +31,8 @@
 #   `steps`, whose balls start 3.5-7 mm from the reference (training starts within 1 mm), and
 #   95 % / 0.178 with +-15 %;
 #   with 2 mm start offsets 0.112 and 67 % on `steps`; 4 mm offsets 0.155; +-25 % 0.175;
-#   gamma 0.97 98 % / 0.112, 0.99 0.119; a step every 0.25 s 0.122; 0.6 s episodes 98 % / 0.117;
+#   gamma 0.97 98 % / 0.112, 0.99 0.119; reward fine_scale 0.3 mm 0.133; error / fine
+#   weights 0.6 / 0.3 0.122; a step every 0.25 s 0.122; 0.6 s episodes 98 % / 0.117;
 #   1.5 s episodes 0.124; 64 x 64 steps, 10 epochs of 2048, lin_7e-4 0.115 (with +-20 %:
 #   0.122 / 0.123, 2 seeds; and 15 epochs 0.127); error_scale 3 mm (with +-20 %) 0.122 but 33 %
 #   on `steps`; 128 envs x 16 steps 0.114.
