@@ -81,6 +81,8 @@ def test_same_step_terminal_observation_and_truncation_flags():
                 assert term_obs[1] == obs[k][1] - 1 and term_obs[0] > 0
                 assert obs[k][0] == 0  # the returned observation is already the new episode's
                 assert infos[k]["value"] == term_obs[0] * 10.0  # the final step's info
+                # the new episode's reset info: the step's own keys, without final_obs/final_info
+                assert env.reset_infos[k] == {"value": term_obs[0] * 10.0}
                 seen[k].append((step, bool(infos[k]["TimeLimit.truncated"])))
             else:
                 assert "terminal_observation" not in infos[k]
