@@ -22,6 +22,9 @@
 # Seeds 0-2 with this file: randomised 100 / 100 / 98 %, RMS 0.134 / 0.138 / 0.131 mm (lqr 100 %,
 # 0.113 mm); leaderboard score 97.70 / 99.78 / 99.52 (lqr 99.73).
 # Not kept (seed 0, randomised success / RMS): gamma 0.99 100 % / 0.174 mm; chatter weight 0.3 100 % / 0.163.
+# Later (same measure): PPO's 1 s training episodes with a jump every 0.5 s 100 % / 0.146;
+# frame_stack 16 84 % / 0.130; frame_stack 12 100 % / 0.188; lin_3e-4 with target_entropy -2
+# 98 % / 0.219; a [64, 64] actor (critics [256, 256]) 100 % / 0.143; gSDE (use_sde) 99 % / 0.204.
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
