@@ -151,8 +151,15 @@ class MagLevEnv(MagLevCore, gym.Env):
 
     def _bind(self) -> None:
         super()._bind()
-        # rk4 with the episode's kernel (the plant of the episode, mass disturbance included)
-        self._advance = None if self._p is None else kernel(self._p, math, self._h2).advance
+        self._advance = None
+        if self._p is not None:
+            self._set_plant(self._p)
+
+    def _set_plant(self, p: physics.PlantParams) -> None:
+        """The plant the episode integrates (its mass disturbance included), and RK4 with its
+        kernel."""
+        self._p = p
+        self._advance = kernel(p, math, self._h2).advance
 
     # -- reset ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -186,8 +193,8 @@ class MagLevEnv(MagLevCore, gym.Env):
     def _start(self, e: list[float]) -> np.ndarray:
         """Set the episode from one episode-table column; return the first observation."""
         self._vals = dict(zip(self._plant_names, e, strict=False))
-        self._p0 = self._p = fast_params(self.params, self._vals)
-        self._advance = kernel(self._p, math, self._h2).advance  # rk4 with this episode's kernel
+        self._p0 = fast_params(self.params, self._vals)
+        self._set_plant(self._p0)
         self._mass_on = 1.0
         self._E = e[2]
         g = self._row_gain
@@ -233,8 +240,7 @@ class MagLevEnv(MagLevCore, gym.Env):
                 f = self._mass_factor(t)
                 if f != self._mass_on:
                     self._mass_on = f
-                    self._p = p = self._p0.replace(m=self._p0.m * f)
-                    self._advance = kernel(p, math, self._h2).advance
+                    self._set_plant(self._p0.replace(m=self._p0.m * f))
         u = self._E * wa
         z, v, i = self._advance(self._z, self._v, self._i, u, self.substeps, force)
         self._z, self._v, self._i = z, v, i
