@@ -31,7 +31,7 @@ def evaluate(entry: str, scenario, seeds: list[int]) -> dict:
     fails, rms, chatter = [], [], 0.0
     for seed in seeds:
         res = run_scenario(entry, dataclasses.replace(scenario, seed=seed))
-        fails.append(int(round(scenario.episodes * (1.0 - res.summary["success_rate"]))))
+        fails.append(int(np.count_nonzero(~res.per_episode["success"])))
         rms.append(res.summary["rms_mm"])
         chatter = res.summary["chatter"]
     return {"fails": fails, "rms": rms, "chatter": chatter}
