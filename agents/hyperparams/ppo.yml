@@ -1,8 +1,13 @@
 # PPO on MagLev-v0 (rl-baselines3-zoo format). `python train.py --algo ppo` uses this entry.
 # 64 batched envs x 32 steps per rollout (2048 transitions, 488 updates in 1M steps), 10 epochs
-# of two 1024-sample minibatches, normalised observations and rewards, gamma 0.98, a linear
-# learning-rate decay from 5e-4 (lin_5e-4: with a constant rate PPO collapsed late, to 80-95 %
-# success after 600k steps). normalize_actions: the policy acts in [-1, 1] mapped onto the duty
+# of two 1024-sample minibatches, gamma 0.98, a linear learning-rate decay from 5e-4 (lin_5e-4:
+# with a constant rate PPO collapsed late, to 80-95 % success after 600k steps).
+# normalize: the observations only; the rewards stay raw (norm_reward=False). The reward is
+# already in [0, 1] per step. VecNormalize's reward scaling divides it by the running std of the
+# discounted return, a std that shrinks as the policy gets good. Seeds 0-2 with raw rewards:
+# randomised 100 / 100 / 100 %, RMS 0.102 / 0.106 / 0.114 mm (lqr 100 %, 0.113 mm); with scaled
+# rewards (the last file) 100 / 100 / 100 %, 0.116 / 0.119 / 0.115 mm.
+# normalize_actions: the policy acts in [-1, 1] mapped onto the duty
 # [0, 1] (a Gaussian around 0 on the raw [0, 1] box sits on w = 0: the ball always drops);
 # frame_stack 8 for the velocity, frame_stack_padding reset (copies of the first frame before an
 # episode's first step, as the ball starts at rest; SB3's zeros showed an impossible jump at
@@ -52,7 +57,7 @@ MagLev-v0:
   env_kwargs: "dict(episode_seconds=1.0, reference=dict(profile='steps', step_seconds=0.5))"
   eval_env_kwargs: "dict(reference=dict(profile='steps', step_seconds=1.0))"
   n_envs: 64
-  normalize: true
+  normalize: "dict(norm_obs=True, norm_reward=False)"
   normalize_actions: true
   frame_stack: 8
   frame_stack_padding: reset
