@@ -28,9 +28,22 @@
 # eval_env_kwargs: the periodic evaluation (the best-model choice) plays 3 s episodes with a
 # jump every 1 s; on fixed-reference episodes it chose early models that had not learned the
 # steps.
-# Not kept, 1M steps, seed 0 unless noted, harness `randomized` success / RMS (mm; this file
-# 100 % / 0.116):
-# - this session, 1 s episodes: +-20 % plant randomisation in training 100 / 100 / 100 %,
+# Where the rest of the error is: at a release (t = 0) the policy gives too much duty, most on
+# strong plants (light ball, high E / R), and the ball overshoots upwards by 1-3 mm. The
+# observation's error integral (index 6) is 0 at a release but settles near +0.01-0.03 while the
+# policy holds the ball, and the policy uses it as part of its feed-forward (README).
+# Not kept, 1M steps, seeds 0 / 1 / 2, harness `randomized` success / RMS (mm; this file
+# 100 / 100 / 100 %, 0.102 / 0.106 / 0.114):
+# - with raw rewards (this file): +-20 % plant randomisation 0.114 / 0.121 / 0.126; 0.6 s
+#   episodes 0.106 / 98 % 0.096 / 0.112 (seed 1 lost two balls after 2.4 s, longer than any
+#   training episode; `steps` 83 % on two seeds); reward error_scale 3 mm 0.176 / 0.109 / 99 %
+#   0.105; gamma 0.97 0.116 / 0.107 / 0.122; the integral's start value randomised +-0.05 in
+#   training (an experiment patch of the env) 0.112 / 0.116 / 0.125.
+# - with scaled rewards (norm_reward true), 1 s episodes: log_std_init -1 0.119 / 99 % 0.119 /
+#   0.128 (`steps` 50-67 %), with +-20 % 0.137 / 98 % 0.149 / 0.157; gae_lambda 0.9 0.119 / 0.129;
+#   batch_size 2048 0.120 / 0.138.
+# Earlier, scaled rewards, seed 0 unless noted (that file 100 % / 0.116):
+# - 1 s episodes: +-20 % plant randomisation in training 100 / 100 / 100 %,
 #   0.110 / 0.114 / 0.130 (3 seeds); with frame_stack 12 100 / 100 / 99 %, 0.105 / 0.112 / 0.167
 #   (3 seeds); frame_stack 12 alone 0.123; frame_stack 16 (with +-20 %) 0.097 mm, but 25 % on
 #   `steps`, whose balls start 3.5-7 mm from the reference (training starts within 1 mm), and
