@@ -28,7 +28,13 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.sb3 import ALGOS, check_frame_stack_padding, ensure_registered, get_algo_class
+from agents.sb3 import (
+    ALGOS,
+    OBSERVATION_ENV_KEYS,
+    check_frame_stack_padding,
+    ensure_registered,
+    get_algo_class,
+)
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 
@@ -469,6 +475,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.eval_episodes <= 0 or args.n_eval_envs <= 0:
         parser.error("--eval-episodes and --n-eval-envs must be positive")
     seed = args.seed if args.seed >= 0 else int(np.random.default_rng().integers(2**31 - 1))
+    # What the model observes must not differ between its envs: a key of OBSERVATION_ENV_KEYS
+    # in the file's env_kwargs goes to all three (as --env-kwargs does) and into args.yml, from
+    # which the leaderboard rebuilds the run's env; one in eval_env_kwargs alone is refused.
+    obs_kw = {k: v for k, v in hp["env_kwargs"].items() if k in OBSERVATION_ENV_KEYS and k not in args.env_kwargs}
+    args.env_kwargs = {**obs_kw, **args.env_kwargs}
+    clash = {k: v for k, v in hp["eval_env_kwargs"].items()
+             if k in OBSERVATION_ENV_KEYS and (k not in args.env_kwargs or args.env_kwargs[k] != v)}
+    if clash:
+        parser.error(f"eval_env_kwargs {clash} would give the periodic evaluation another observation than "
+                     f"training; set {sorted(clash)} in env_kwargs (all envs) instead")
     eval_env_kwargs = dict(args.env_kwargs)  # the harness: the default env + the command line
     train_env_kwargs = {**hp["env_kwargs"], **args.env_kwargs}
 

@@ -42,13 +42,12 @@ import numpy as np
 
 from agents.evaluation import harness, policies, scenarios
 from agents.evaluation.metrics import METRIC_NAMES, suite_score
+from agents.sb3 import OBSERVATION_ENV_KEYS
 
 __all__ = ["EntryResult", "score", "evaluate_entries", "discover_entries", "write_tables", "main"]
 
 BUILTIN_ORDER = ("lqr", "lqr-scheduled", "constant", "random")
 DEVIATIONS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
-#: env kwargs a trained run may carry into the evaluation (they shape its observation/timing)
-RUN_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time")
 
 
 @dataclass
@@ -89,7 +88,7 @@ def _run_env_overrides(run: Any) -> dict[str, Any]:
     except Exception:
         return {}
     kw = args.get("env_kwargs") or {}
-    return {k: kw[k] for k in RUN_ENV_KEYS if isinstance(kw, dict) and k in kw}
+    return {k: kw[k] for k in OBSERVATION_ENV_KEYS if isinstance(kw, dict) and k in kw}
 
 
 def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = BUILTIN_ORDER) -> list[tuple[str, Any, dict]]:

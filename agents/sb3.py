@@ -31,6 +31,7 @@ from stable_baselines3.common.vec_env.stacked_observations import StackedObserva
 
 __all__ = [
     "ALGOS",
+    "OBSERVATION_ENV_KEYS",
     "Run",
     "SB3Policy",
     "SB3VecEnvAdapter",
@@ -357,6 +358,11 @@ class VecFrameStackReset(VecFrameStack):
 
 
 #: values of the ``frame_stack_padding`` hyperparameter (zero: SB3's VecFrameStack)
+#: env keyword arguments that define what a model observes (the observation's layout, its time
+#: step, the error integral's scale): train.py gives them to every env of a run, and the
+#: leaderboard rebuilds a run's env with them (from its args.yml)
+OBSERVATION_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time")
+
 FRAME_STACK_PADDINGS = ("zero", "reset")
 
 

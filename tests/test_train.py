@@ -414,3 +414,44 @@ def test_env_kwargs_and_eval_env_kwargs_of_a_hyperparameter_file(tmp_path, monke
     train_kw, eval_kw = made
     assert train_kw == {"reference": {"profile": "steps", "step_seconds": 0.02}, "episode_seconds": 0.2}
     assert eval_kw == {"max_episode_steps": 40, "episode_seconds": 0.2}
+
+
+def test_observation_keys_of_a_hyperparameter_file_reach_every_env(tmp_path, monkeypatch):
+    """A key that shapes the observation (here integral_time) in the file's env_kwargs goes to the
+    periodic evaluation too and into args.yml (the leaderboard rebuilds the run's env from it);
+    training-only keys stay training-only."""
+    made = []
+    original = train.make_train_env
+
+    def recording(env_id, n_envs, seed, env_kwargs, vec_env="native"):
+        made.append(dict(env_kwargs))
+        return original(env_id, n_envs, seed, env_kwargs, vec_env)
+
+    monkeypatch.setattr(train, "make_train_env", recording)
+    file = tmp_path / "ppo.yml"
+    file.write_text(yaml.safe_dump({"MagLev-v0": {
+        "policy": "MlpPolicy", "n_steps": 32, "batch_size": 32, "n_epochs": 1,
+        "policy_kwargs": "dict(net_arch=[8])",
+        "env_kwargs": "dict(integral_time=0.05, episode_seconds=0.2)"}}))
+    argv = ["--algo", "ppo", "-n", "64", "-f", str(tmp_path / "logs"), "--hyperparams", str(file), *COMMON]
+    assert train.main(argv) == 0
+    train_kw, eval_kw = made
+    assert train_kw == {"integral_time": 0.05, "episode_seconds": 0.2}
+    assert eval_kw == {"integral_time": 0.05}
+    (run,) = (tmp_path / "logs" / "ppo").iterdir()
+    saved = yaml.safe_load((run / "args.yml").read_text())
+    assert saved["env_kwargs"] == {"integral_time": 0.05}
+    from agents.leaderboard import _run_env_overrides
+
+    assert _run_env_overrides(type("R", (), {"path": run})()) == {"integral_time": 0.05}
+
+
+def test_observation_key_in_eval_env_kwargs_alone_is_refused(tmp_path, capsys):
+    file = tmp_path / "ppo.yml"
+    file.write_text(yaml.safe_dump({"MagLev-v0": {"policy": "MlpPolicy",
+                                                  "eval_env_kwargs": "dict(obs_mode='state')"}}))
+    with pytest.raises(SystemExit) as exc:
+        train.main(["--algo", "ppo", "-n", "64", "-f", str(tmp_path / "logs"), "--hyperparams", str(file), *COMMON])
+    assert exc.value.code == 2
+    assert "obs_mode" in capsys.readouterr().err
+    assert not (tmp_path / "logs").exists()
