@@ -37,7 +37,8 @@
 # - with raw rewards (this file): +-20 % plant randomisation 0.114 / 0.121 / 0.126; 0.6 s
 #   episodes 0.106 / 98 % 0.096 / 0.112 (seed 1 lost two balls after 2.4 s, longer than any
 #   training episode; `steps` 83 % on two seeds); reward error_scale 3 mm 0.176 / 0.109 / 99 %
-#   0.105; gamma 0.97 0.116 / 0.107 / 0.122; the integral's start value randomised +-0.05 in
+#   0.105; gamma 0.97 0.116 / 0.107 / 0.122; frame_stack 12 0.121 / 0.116 / 96 % 0.124,
+#   frame_stack 4 99 % 0.118 / 95 % 0.106 / 99 % 0.107; the integral's start value randomised +-0.05 in
 #   training (an experiment patch of the env) 0.112 / 0.116 / 0.125; max_grad_norm 1.0 99 % 0.118 /
 #   0.114 / 99 % 0.110, 0.25 98 % 0.128 / 99 % 0.109 / 0.117; vf_coef 1.0 0.112 / 0.114 / 99 %
 #   0.115, 0.25 0.123 / 0.112 / 0.120; clip_range 0.1 0.127 / 0.111 / 99 % 0.114; lin_7e-4 0.116 /
