@@ -25,6 +25,8 @@
 # Later (same measure): PPO's 1 s training episodes with a jump every 0.5 s 100 % / 0.146;
 # frame_stack 16 84 % / 0.130; frame_stack 12 100 % / 0.188; lin_3e-4 with target_entropy -2
 # 98 % / 0.219; a [64, 64] actor (critics [256, 256]) 100 % / 0.143; gSDE (use_sde) 99 % / 0.204.
+# Later still: 3-step returns (n_steps: 3, SB3's NStepReplayBuffer) 98 % / 0.316; a training-reward
+# fine_scale of 0.25 mm 100 % / 0.146; target_entropy -2 100 % / 0.198; lin_5e-4 99 % / 0.165.
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
