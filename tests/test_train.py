@@ -387,13 +387,9 @@ def test_normalize_actions_must_be_a_bool(tmp_path, capsys):
     assert "normalize_actions" in capsys.readouterr().err
 
 
-def test_env_kwargs_and_eval_env_kwargs_of_a_hyperparameter_file(tmp_path, monkeypatch):
-    """env_kwargs apply to the training env only, eval_env_kwargs to the periodic evaluation's
-    env only (both as zoo-style dict strings); --env-kwargs goes to both."""
-    hp = train.resolve_hyperparams("ppo", {"env_kwargs": "dict(reference=dict(profile='steps'))",
-                                           "eval_env_kwargs": "dict(max_episode_steps=40)"})
-    assert hp["env_kwargs"] == {"reference": {"profile": "steps"}}
-    assert hp["eval_env_kwargs"] == {"max_episode_steps": 40}
+def _train_recording_envs(tmp_path, monkeypatch, entry: dict, *extra: str) -> list[dict]:
+    """Train a tiny PPO from a hyperparameter file with ``entry`` on top; the env kwargs of every
+    env train.py made (training, then periodic evaluation)."""
     made = []
     original = train.make_train_env
 
@@ -405,13 +401,22 @@ def test_env_kwargs_and_eval_env_kwargs_of_a_hyperparameter_file(tmp_path, monke
     file = tmp_path / "ppo.yml"
     file.write_text(yaml.safe_dump({"MagLev-v0": {
         "policy": "MlpPolicy", "n_steps": 32, "batch_size": 32, "n_epochs": 1,
-        "policy_kwargs": "dict(net_arch=[8])",
-        "env_kwargs": "dict(reference=dict(profile='steps', step_seconds=0.02))",
-        "eval_env_kwargs": "dict(max_episode_steps=40)"}}))
-    argv = ["--algo", "ppo", "-n", "64", "-f", str(tmp_path / "logs"), "--hyperparams", str(file), *COMMON,
-            "--env-kwargs", "episode_seconds:0.2"]
+        "policy_kwargs": "dict(net_arch=[8])", **entry}}))
+    argv = ["--algo", "ppo", "-n", "64", "-f", str(tmp_path / "logs"), "--hyperparams", str(file), *COMMON, *extra]
     assert train.main(argv) == 0
-    train_kw, eval_kw = made
+    return made
+
+
+def test_env_kwargs_and_eval_env_kwargs_of_a_hyperparameter_file(tmp_path, monkeypatch):
+    """env_kwargs apply to the training env only, eval_env_kwargs to the periodic evaluation's
+    env only (both as zoo-style dict strings); --env-kwargs goes to both."""
+    hp = train.resolve_hyperparams("ppo", {"env_kwargs": "dict(reference=dict(profile='steps'))",
+                                           "eval_env_kwargs": "dict(max_episode_steps=40)"})
+    assert hp["env_kwargs"] == {"reference": {"profile": "steps"}}
+    assert hp["eval_env_kwargs"] == {"max_episode_steps": 40}
+    entry = {"env_kwargs": "dict(reference=dict(profile='steps', step_seconds=0.02))",
+             "eval_env_kwargs": "dict(max_episode_steps=40)"}
+    train_kw, eval_kw = _train_recording_envs(tmp_path, monkeypatch, entry, "--env-kwargs", "episode_seconds:0.2")
     assert train_kw == {"reference": {"profile": "steps", "step_seconds": 0.02}, "episode_seconds": 0.2}
     assert eval_kw == {"max_episode_steps": 40, "episode_seconds": 0.2}
 
@@ -420,22 +425,8 @@ def test_observation_keys_of_a_hyperparameter_file_reach_every_env(tmp_path, mon
     """A key that shapes the observation (here integral_time) in the file's env_kwargs goes to the
     periodic evaluation too and into args.yml (the leaderboard rebuilds the run's env from it);
     training-only keys stay training-only."""
-    made = []
-    original = train.make_train_env
-
-    def recording(env_id, n_envs, seed, env_kwargs, vec_env="native"):
-        made.append(dict(env_kwargs))
-        return original(env_id, n_envs, seed, env_kwargs, vec_env)
-
-    monkeypatch.setattr(train, "make_train_env", recording)
-    file = tmp_path / "ppo.yml"
-    file.write_text(yaml.safe_dump({"MagLev-v0": {
-        "policy": "MlpPolicy", "n_steps": 32, "batch_size": 32, "n_epochs": 1,
-        "policy_kwargs": "dict(net_arch=[8])",
-        "env_kwargs": "dict(integral_time=0.05, episode_seconds=0.2)"}}))
-    argv = ["--algo", "ppo", "-n", "64", "-f", str(tmp_path / "logs"), "--hyperparams", str(file), *COMMON]
-    assert train.main(argv) == 0
-    train_kw, eval_kw = made
+    entry = {"env_kwargs": "dict(integral_time=0.05, episode_seconds=0.2)"}
+    train_kw, eval_kw = _train_recording_envs(tmp_path, monkeypatch, entry)
     assert train_kw == {"integral_time": 0.05, "episode_seconds": 0.2}
     assert eval_kw == {"integral_time": 0.05}
     (run,) = (tmp_path / "logs" / "ppo").iterdir()
