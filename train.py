@@ -478,8 +478,8 @@ def main(argv: list[str] | None = None) -> int:
     # What the model observes must not differ between its envs: a key of OBSERVATION_ENV_KEYS
     # in the file's env_kwargs goes to all three (as --env-kwargs does) and into args.yml, from
     # which the leaderboard rebuilds the run's env; one in eval_env_kwargs alone is refused.
-    obs_kw = {k: v for k, v in hp["env_kwargs"].items() if k in OBSERVATION_ENV_KEYS and k not in args.env_kwargs}
-    args.env_kwargs = {**obs_kw, **args.env_kwargs}
+    obs_kw = {k: v for k, v in hp["env_kwargs"].items() if k in OBSERVATION_ENV_KEYS}
+    args.env_kwargs = {**obs_kw, **args.env_kwargs}  # the command line still wins
     clash = {k: v for k, v in hp["eval_env_kwargs"].items()
              if k in OBSERVATION_ENV_KEYS and (k not in args.env_kwargs or args.env_kwargs[k] != v)}
     if clash:

@@ -357,12 +357,12 @@ class VecFrameStackReset(VecFrameStack):
         self.stacked_obs = _ResetPaddedStack(venv.num_envs, n_stack, space)
 
 
-#: values of the ``frame_stack_padding`` hyperparameter (zero: SB3's VecFrameStack)
 #: env keyword arguments that define what a model observes (the observation's layout, its time
 #: step, the error integral's scale): train.py gives them to every env of a run, and the
 #: leaderboard rebuilds a run's env with them (from its args.yml)
 OBSERVATION_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time")
 
+#: values of the ``frame_stack_padding`` hyperparameter (zero: SB3's VecFrameStack)
 FRAME_STACK_PADDINGS = ("zero", "reset")
 
 
