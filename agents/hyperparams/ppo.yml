@@ -42,8 +42,10 @@
 #   training (an experiment patch of the env) 0.112 / 0.116 / 0.125; max_grad_norm 1.0 99 % 0.118 /
 #   0.114 / 99 % 0.110, 0.25 98 % 0.128 / 99 % 0.109 / 0.117; vf_coef 1.0 0.112 / 0.114 / 99 %
 #   0.115, 0.25 0.123 / 0.112 / 0.120; clip_range 0.1 0.127 / 0.111 / 99 % 0.114; lin_7e-4 0.116 /
-#   0.111 / 98 % 0.108; lin_3.5e-4 0.124 / 99 % 0.112 / 98 % 0.110. This file is the best point
-#   found, in a neighbourhood at 0.110-0.120 mm.
+#   0.111 / 98 % 0.108; lin_3.5e-4 0.124 / 99 % 0.112 / 98 % 0.110; a low-passed duty (0.1 s,
+#   an experiment patch of the env, in place of the previous reading; it starts at the holding
+#   duty) 98 % 0.111 / 98 % 0.113 / 98 % 0.107, `steps` 67-100 %, `tracking` 69-81 %. This file
+#   is the best point found, in a neighbourhood at 0.110-0.120 mm.
 # - with scaled rewards (norm_reward true), 1 s episodes: log_std_init -1 0.119 / 99 % 0.119 /
 #   0.128 (`steps` 50-67 %), with +-20 % 0.137 / 98 % 0.149 / 0.157; gae_lambda 0.9 0.119 / 0.129;
 #   batch_size 2048 0.120 / 0.138.

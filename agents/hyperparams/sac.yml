@@ -27,6 +27,14 @@
 # 98 % / 0.219; a [64, 64] actor (critics [256, 256]) 100 % / 0.143; gSDE (use_sde) 99 % / 0.204.
 # Later still: 3-step returns (n_steps: 3, SB3's NStepReplayBuffer) 98 % / 0.316; a training-reward
 # fine_scale of 0.25 mm 100 % / 0.146; target_entropy -2 100 % / 0.198; lin_5e-4 99 % / 0.165.
+# And: integral_time 0.05 (a 4x faster error integral) 93 % / 0.224; reward weights 0.25 / 0.55 /
+# 0.2 (more on the fine term) 100 % / 0.158; 2 s episodes (100 plants in 100k steps, not 67) 100 % /
+# 0.180; target_entropy 0 (duty noise ~0.18, not ~0.07) 100 % / 0.156, +0.5 never held the ball
+# well (stopped at 47k); gamma 0.97 99 % / 0.168, 0.96 100 % / 0.134; gradient_steps 8 (two
+# updates per transition) stopped at 40k, behind this file; two experiment patches of the env: a
+# low-passed duty (0.1 s) in place of the previous reading 97 % / 0.141, a squared chatter
+# penalty (chatter_weight dw^2) 100 % / 0.171. Where the rest is: slow integral action (README,
+# benchmarks/offset_decay.py).
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
