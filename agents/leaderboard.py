@@ -42,7 +42,7 @@ import numpy as np
 
 from agents.evaluation import harness, policies, scenarios
 from agents.evaluation.metrics import METRIC_NAMES, suite_score
-from agents.sb3 import OBSERVATION_ENV_KEYS
+from agents.sb3 import observation_env_kwargs
 
 __all__ = ["EntryResult", "score", "evaluate_entries", "discover_entries", "write_tables", "main"]
 
@@ -77,20 +77,6 @@ def score(summaries: dict[str, dict[str, float]]) -> float:
 
 
 # --------------------------------------------------------------------------------- entries
-def _run_env_overrides(run: Any) -> dict[str, Any]:
-    path = Path(run.path) / "args.yml"
-    if not path.is_file():
-        return {}
-    try:
-        import yaml
-
-        args = yaml.safe_load(path.read_text()) or {}
-    except Exception:
-        return {}
-    kw = args.get("env_kwargs") or {}
-    return {k: kw[k] for k in OBSERVATION_ENV_KEYS if isinstance(kw, dict) and k in kw}
-
-
 def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = BUILTIN_ORDER) -> list[tuple[str, Any, dict]]:
     """``(name, spec, env_overrides)`` for the built-ins and every run in ``log_folder``."""
     out: list[tuple[str, Any, dict]] = [(b, b, {}) for b in builtins]
@@ -105,7 +91,7 @@ def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = 
         # run numbers follow the order runs started in, so the seed is named where known
         name = run.name if run.seed is None else f"{run.name} (seed {run.seed})"
         entry = policies.sb3_entry(run.model_path, name=name, vecnormalize_path=run.vecnormalize_path)
-        out.append((name, entry, _run_env_overrides(run)))
+        out.append((name, entry, observation_env_kwargs(run.path)))
     return out
 
 

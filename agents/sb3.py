@@ -42,6 +42,7 @@ __all__ = [
     "get_algo_class",
     "load_policy",
     "make_vec_env_for_sb3",
+    "observation_env_kwargs",
 ]
 
 #: algorithm names accepted by train.py (lower case, as in rl-baselines3-zoo)
@@ -359,7 +360,7 @@ class VecFrameStackReset(VecFrameStack):
 
 #: env keyword arguments that define what a model observes (the observation's layout, its time
 #: step, the error integral's scale): train.py gives them to every env of a run, and the
-#: leaderboard rebuilds a run's env with them (from its args.yml)
+#: leaderboard and the benchmarks rebuild a run's env with them (:func:`observation_env_kwargs`)
 OBSERVATION_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time")
 
 #: values of the ``frame_stack_padding`` hyperparameter (zero: SB3's VecFrameStack)
@@ -432,6 +433,23 @@ def _run_files(model_path: Path, name: str):
                 yield yaml.safe_load(candidate.read_text()) or {}
             except yaml.YAMLError:
                 yield None
+
+
+def observation_env_kwargs(path: str | Path) -> dict[str, Any]:
+    """The :data:`OBSERVATION_ENV_KEYS` a run was trained with, from its ``args.yml``.
+
+    ``path``: the run folder, or a model file in it or in its ``checkpoints/`` folder. An env
+    rebuilt with these (``run_scenario(..., env_overrides=...)``) gives the model the observation
+    it was trained on. ``{}`` when ``path`` does not exist (a built-in policy's name), when there
+    is no readable ``args.yml`` or when it sets none of them.
+    """
+    path = Path(path)
+    if not path.exists():
+        return {}
+    found = _run_files(path / "args.yml", "args.yml") if path.is_dir() else _run_files(path, "args.yml")
+    args = next(found, None)
+    kw = args.get("env_kwargs") if isinstance(args, dict) else None
+    return {k: kw[k] for k in OBSERVATION_ENV_KEYS if k in kw} if isinstance(kw, dict) else {}
 
 
 def _algo_from_zip(model_path: Path) -> str:

@@ -24,13 +24,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.evaluation import default_suite, run_scenario  # noqa: E402
 from agents.evaluation.scenarios import select  # noqa: E402
+from agents.sb3 import observation_env_kwargs  # noqa: E402
 
 
 def evaluate(entry: str, scenario, seeds: list[int]) -> dict:
     """Failures, RMS [mm] per episode set, and the last set's chatter."""
     fails, rms, chatter = [], [], 0.0
     for seed in seeds:
-        res = run_scenario(entry, dataclasses.replace(scenario, seed=seed))
+        res = run_scenario(entry, dataclasses.replace(scenario, seed=seed), env_overrides=observation_env_kwargs(entry))
         fails.append(int(np.count_nonzero(~res.per_episode["success"])))
         rms.append(res.summary["rms_mm"])
         chatter = res.summary["chatter"]

@@ -432,9 +432,17 @@ def test_observation_keys_of_a_hyperparameter_file_reach_every_env(tmp_path, mon
     (run,) = (tmp_path / "logs" / "ppo").iterdir()
     saved = yaml.safe_load((run / "args.yml").read_text())
     assert saved["env_kwargs"] == {"integral_time": 0.05}
-    from agents.leaderboard import _run_env_overrides
+    from agents.sb3 import observation_env_kwargs
 
-    assert _run_env_overrides(type("R", (), {"path": run})()) == {"integral_time": 0.05}
+    # from the run folder, a model in it, a checkpoint in its checkpoints/ folder
+    assert observation_env_kwargs(run) == {"integral_time": 0.05}
+    assert observation_env_kwargs(run / "MagLev-v0.zip") == {"integral_time": 0.05}
+    checkpoint = run / "checkpoints" / "rl_model_8_steps.zip"
+    checkpoint.parent.mkdir(exist_ok=True)
+    checkpoint.touch(exist_ok=True)
+    assert observation_env_kwargs(checkpoint) == {"integral_time": 0.05}
+    # a built-in policy's name, a folder without args.yml
+    assert observation_env_kwargs("lqr") == {} and observation_env_kwargs(tmp_path) == {}
 
 
 def test_observation_key_in_eval_env_kwargs_alone_is_refused(tmp_path, capsys):
