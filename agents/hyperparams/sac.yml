@@ -31,7 +31,8 @@
 # 0.2 (more on the fine term) 100 % / 0.158; 2 s episodes (100 plants in 100k steps, not 67) 100 % /
 # 0.180; target_entropy 0 (duty noise ~0.18, not ~0.07) 100 % / 0.156, +0.5 never held the ball
 # well (stopped at 47k); gamma 0.97 99 % / 0.168, 0.96 100 % / 0.134 (seed 1: 0.175, this file
-# 0.138); tau 0.02 99 % / 0.149; gradient_steps 8 (two
+# 0.138); tau 0.02 99 % / 0.149; learning_rate 1e-3 100 % / 0.142, 6e-4 100 % / 0.174;
+# gradient_steps 8 (two
 # updates per transition) stopped at 40k, behind this file; two experiment patches of the env: a
 # low-passed duty (0.1 s) in place of the previous reading 97 % / 0.141, a squared chatter
 # penalty (chatter_weight dw^2) 100 % / 0.171. Where the rest is: slow integral action (README,
