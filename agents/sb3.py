@@ -424,10 +424,12 @@ def make_vec_env_for_sb3(
 
 def _run_files(model_path: Path, name: str):
     """The run's YAML file ``name`` (``args.yml``, ``config.yml``) next to the model and one
-    folder up (a checkpoint's run), parsed, for each that exists: ``None`` when unparsable."""
+    folder up (a checkpoint's run), or in ``model_path`` itself when it is the run folder, parsed,
+    for each that exists: ``None`` when unparsable."""
     import yaml
 
-    for candidate in (model_path.parent / name, model_path.parent.parent / name):
+    folders = (model_path,) if model_path.is_dir() else (model_path.parent, model_path.parent.parent)
+    for candidate in (folder / name for folder in folders):
         if candidate.is_file():
             try:
                 yield yaml.safe_load(candidate.read_text()) or {}
@@ -446,8 +448,7 @@ def observation_env_kwargs(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.exists():
         return {}
-    found = _run_files(path / "args.yml", "args.yml") if path.is_dir() else _run_files(path, "args.yml")
-    args = next(found, None)
+    args = next(_run_files(path, "args.yml"), None)
     kw = args.get("env_kwargs") if isinstance(args, dict) else None
     return {k: kw[k] for k in OBSERVATION_ENV_KEYS if k in kw} if isinstance(kw, dict) else {}
 

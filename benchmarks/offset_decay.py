@@ -104,9 +104,9 @@ def main(argv=None) -> int:
     print(f"{args.scenario} (seed {sc.seed}, {sc.episodes} episodes): RMS over episodes of the window-mean error")
     print(f"| entry | lost | measured error, {head} | true error mm, {head} | integral spread |")
     print("|---|---|---|---|---|")
+    fmt = " / ".join
     for e in entries:
         r = measure(e, sc)
-        fmt = " / ".join
         print(f"| {r['name']} | {r['lost']} | {fmt(f'{x:.3f}' for x in r['measured'])} | "
               f"{fmt(f'{x:.3f}' for x in r['true'])} | {r['integral_spread']:.3f} |", flush=True)
     return 0
