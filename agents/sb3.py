@@ -25,12 +25,14 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecFrameStack, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
 
 __all__ = [
     "ALGOS",
+    "FixedScaleRunningMeanStd",
     "OBSERVATION_ENV_KEYS",
     "Run",
     "SB3Policy",
@@ -38,6 +40,7 @@ __all__ = [
     "VecFrameStackReset",
     "check_frame_stack_padding",
     "find_runs",
+    "fix_observation_scales",
     "frame_stack",
     "get_algo_class",
     "load_policy",
@@ -378,6 +381,74 @@ def frame_stack(venv: VecEnv, n_stack: int, padding: str = "zero") -> VecEnv:
     """``venv`` with the last ``n_stack`` observations stacked, padded as ``padding`` says."""
     check_frame_stack_padding(padding)
     return VecFrameStackReset(venv, n_stack) if padding == "reset" else VecFrameStack(venv, n_stack)
+
+
+class FixedScaleRunningMeanStd(RunningMeanStd):
+    """SB3's ``RunningMeanStd`` with some components held at a fixed mean and scale.
+
+    ``fixed`` maps a component index to its ``(mean, std)``: after every :meth:`update` those
+    components get that mean and ``std ** 2`` as their variance, the others follow the data as
+    usual. ``VecNormalize`` then divides them by a scale chosen in advance, and everything that
+    reads the statistics (the saved ``vecnormalize.pkl``, the evaluation env's synced copy, the
+    harness's :class:`SB3Policy`) sees those values, as plain ``mean`` and ``var`` arrays.
+
+    Why: a running std makes a component's input scale depend on the policy itself. The error
+    integral (MagLev's ``error_integral``) is the clear case: a policy that moves the duty little
+    per unit of integral needs a larger integral for the same correction, so the integral spreads
+    wider, its std grows and the network sees it smaller still (README, "Where SAC's error is").
+    """
+
+    def __init__(self, epsilon: float = 1e-4, shape: tuple[int, ...] = (),
+                 fixed: dict[int, tuple[float, float]] | None = None) -> None:
+        super().__init__(epsilon=epsilon, shape=shape)
+        self.fixed = {int(k): (float(m), float(sd)) for k, (m, sd) in (fixed or {}).items()}
+        size = int(np.prod(shape))
+        bad = [k for k in self.fixed if not 0 <= k < size]
+        if bad:
+            raise ValueError(f"fixed components {bad} are outside the {size} components of shape {shape}")
+        self._pin()
+
+    def _pin(self) -> None:
+        mean, var = self.mean.reshape(-1), self.var.reshape(-1)
+        for k, (m, sd) in self.fixed.items():
+            mean[k] = m
+            var[k] = sd * sd
+
+    def update(self, arr: np.ndarray) -> None:
+        super().update(arr)
+        self._pin()
+
+
+def fix_observation_scales(venv, scales: dict[str, float], obs_names: Sequence[str]):
+    """Hold the named observation components of ``venv``'s ``VecNormalize`` statistics at mean 0
+    and the given std (``scales``: component name -> std, in the component's own units), in every
+    stacked frame; the rest keeps its running statistics. ``venv`` is the ``VecNormalize`` (its
+    observation is ``obs_names`` or a stack of whole copies of it). Returns ``venv``.
+
+    The statistics collected so far are kept (a resumed run's), and the new object is put in
+    ``venv.obs_rms``; a name not in ``obs_names`` or a std that is not a positive finite number
+    raises ``ValueError``."""
+    names = list(obs_names)
+    rms = venv.obs_rms
+    shape = tuple(np.shape(rms.mean))
+    d, size = len(names), int(np.prod(shape))
+    if len(shape) != 1 or d == 0 or size % d:
+        raise ValueError(f"observation statistics of shape {shape} are not whole frames of {names}")
+    fixed: dict[int, tuple[float, float]] = {}
+    for name, std in scales.items():
+        if name not in names:
+            raise ValueError(f"normalize_fixed: unknown observation component {name!r}; valid: {', '.join(names)}")
+        if isinstance(std, bool) or not isinstance(std, (int, float)) or not np.isfinite(std) or std <= 0:
+            raise ValueError(f"normalize_fixed: the std of {name!r} must be a positive finite number, got {std!r}")
+        for k in range(names.index(name), size, d):
+            fixed[k] = (0.0, float(std))
+    new = FixedScaleRunningMeanStd(shape=shape, fixed=fixed)
+    new.count = rms.count
+    new.mean[...] = rms.mean
+    new.var[...] = rms.var
+    new._pin()
+    venv.obs_rms = new
+    return venv
 
 
 def unnormalize_actions(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -289,6 +290,65 @@ def test_off_policy_normalize_with_frame_stack_stacks_first(tmp_path):
         policy.reset(dones)
         ends += int(dones.sum())
     assert ends >= 6
+
+
+def test_normalize_fixed_holds_a_component_at_its_scale_in_every_frame(tmp_path):
+    """normalize_fixed: the error integral (component 6) of every stacked frame keeps mean 0 and
+    the given std in the saved statistics (the final and the best model's), the other components
+    follow the data, and the policy the harness loads normalises with exactly those values."""
+    from agents.sb3 import FixedScaleRunningMeanStd, load_vecnormalize_stats
+
+    run = _run(tmp_path, "sac", steps=200, params=[*FAST["sac"], "frame_stack:2",
+                                                   "normalize:dict(norm_obs=True, norm_reward=False)",
+                                                   "normalize_fixed:dict(error_integral=0.03)"])
+    for name in ("vecnormalize.pkl", "best_vecnormalize.pkl"):
+        rms = load_vecnormalize_stats(run / name).obs_rms
+        assert isinstance(rms, FixedScaleRunningMeanStd) and rms.count > 200
+        mean, var = rms.mean.reshape(2, 8), rms.var.reshape(2, 8)
+        np.testing.assert_array_equal(mean[:, 6], 0.0)
+        np.testing.assert_allclose(var[:, 6], 0.03**2)
+        assert np.all(var[:, [0, 2, 7]] != 1.0) and np.all(mean[:, [0, 2]] > 0)  # running statistics
+    policy = load_policy(run / "MagLev-v0.zip")
+    np.testing.assert_allclose(policy._std.reshape(2, 8)[:, 6], np.sqrt(0.03**2 + policy.epsilon))
+
+
+def test_fixed_scale_running_mean_std_keeps_its_components_through_updates_and_pickling():
+    from agents.sb3 import FixedScaleRunningMeanStd
+
+    rms = FixedScaleRunningMeanStd(shape=(4,), fixed={1: (0.5, 2.0)})
+    data = np.random.default_rng(0).normal(3.0, 5.0, size=(500, 4))
+    rms.update(data)
+    assert rms.mean[1] == 0.5 and rms.var[1] == 4.0
+    np.testing.assert_allclose(rms.mean[[0, 2, 3]], data.mean(0)[[0, 2, 3]], rtol=1e-3)
+    again = pickle.loads(pickle.dumps(rms))
+    again.update(data)
+    assert again.mean[1] == 0.5 and again.var[1] == 4.0 and again.count > rms.count
+    with pytest.raises(ValueError, match="outside the 4 components"):
+        FixedScaleRunningMeanStd(shape=(4,), fixed={4: (0.0, 1.0)})
+
+
+@pytest.mark.parametrize("value, message", [
+    ("dict(no_such=0.1)", "unknown observation component 'no_such'; valid: sensor_voltage"),
+    ("dict(error_integral=0)", "positive finite number, got 0"),
+    ("dict(error_integral=-0.1)", "positive finite number, got -0.1"),
+    ("dict(error_integral='big')", "positive finite number, got 'big'"),
+    ("[0.1]", "expected a dict"),
+])
+def test_bad_normalize_fixed_fails_before_training(tmp_path, capsys, value, message):
+    with pytest.raises(SystemExit) as exc:
+        train.main(["--algo", "sac", "-n", "10", "-f", str(tmp_path / "logs"), "--no-progress",
+                    "-params", "normalize:True", f"normalize_fixed:{value}"])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not list((tmp_path / "logs").glob("*/*_*"))
+
+
+def test_normalize_fixed_needs_observation_normalisation():
+    with pytest.raises(ValueError, match="needs observation normalisation"):
+        train.resolve_hyperparams("sac", {"normalize_fixed": {"error_integral": 0.03}})
+    with pytest.raises(ValueError, match="needs observation normalisation"):
+        train.resolve_hyperparams("sac", {"normalize": "dict(norm_obs=False)",
+                                          "normalize_fixed": {"error_integral": 0.03}})
 
 
 def test_reset_padded_frame_stack_starts_with_copies_of_the_first_frame():
