@@ -41,7 +41,7 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 # zoo keys handled by train.py itself, not passed to the algorithm's constructor
 _SPECIAL_KEYS = {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "policy", "env_kwargs", "eval_env_kwargs",
                  "noise_type", "noise_std", "frame_stack", "normalize_actions",
-                 "frame_stack_padding", "normalize_fixed"}
+                 "frame_stack_padding", "normalize_fixed", "incremental_actions"}
 _UNSUPPORTED_ZOO_KEYS = {"env_wrapper", "callback", "vec_env_wrapper", "n_eval_envs"}
 
 
@@ -242,6 +242,12 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(na, bool):
         raise ValueError(f"normalize_actions: expected true or false, got {na!r}")
     out["normalize_actions"] = na
+    inc = hp.get("incremental_actions")
+    if inc is not None and (isinstance(inc, bool) or not isinstance(inc, (int, float)) or not inc > 0):
+        raise ValueError(f"incremental_actions: expected the largest duty change per step (a number > 0), got {inc!r}")
+    if inc is not None and na:
+        raise ValueError("incremental_actions and normalize_actions exclude each other (both map [-1, 1] actions)")
+    out["incremental_actions"] = None if inc is None else float(inc)
     # off-policy: stack, then normalise (their replay buffer stores the unnormalised stack)
     out["stack_first"] = issubclass(cls, OffPolicyAlgorithm)
     out["noise"] = (noise_type, float(noise_std if noise_std is not None else 0.1)) if noise_type else None
@@ -299,12 +305,19 @@ def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_
     zoo's order it is one frame and the first ``replay_buffer.add`` fails."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.sb3 import VecNormalizeActions, fix_observation_scales, frame_stack
+    from agents.sb3 import (
+        VecIncrementalActions,
+        VecNormalizeActions,
+        fix_observation_scales,
+        frame_stack,
+    )
 
     stack = bool(hp["frame_stack"] and hp["frame_stack"] > 1)
     stack_first = hp["stack_first"]
     if hp["normalize_actions"]:  # the agent acts in [-1, 1]
         env = VecNormalizeActions(env)
+    if hp.get("incremental_actions"):  # the agent acts in [-1, 1], as a change of the duty
+        env = VecIncrementalActions(env, hp["incremental_actions"])
     if stack and stack_first:
         env = frame_stack(env, hp["frame_stack"], hp["frame_stack_padding"])
     norm = hp["normalize"]

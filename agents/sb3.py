@@ -38,6 +38,7 @@ __all__ = [
     "SB3Policy",
     "SB3VecEnvAdapter",
     "VecFrameStackReset",
+    "VecIncrementalActions",
     "check_frame_stack_padding",
     "find_runs",
     "fix_observation_scales",
@@ -328,6 +329,73 @@ class VecNormalizeActions(VecEnvWrapper):
         return self.venv.step_wait()
 
 
+def incremental_to_env(actions: np.ndarray, previous: np.ndarray, max_step: float,
+                       low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Actions in ``[-1, 1]`` as changes of the previous env action: ``clip(previous + max_step a,
+    low, high)`` (:class:`VecIncrementalActions`); ``previous`` is ``(N,)`` or ``(N, act_dim)``."""
+    a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+    prev = np.asarray(previous, dtype=np.float64).reshape(a.shape[0], -1)
+    return np.clip(prev + max_step * a.reshape(prev.shape[0], -1), low, high)
+
+
+class VecIncrementalActions(VecEnvWrapper):
+    """Show SB3 a ``Box(-1, 1)`` action space whose action is a *change* of the duty:
+    ``w = clip(w_prev + max_step a, low, high)``, ``w_prev`` the duty applied at the step before,
+    read from the observation (MagLev's ``prev_duty`` component, through the env's
+    ``decode_obs``; at an episode's start, the duty the env starts from).
+
+    Why: the duty is then the integral of the agent's outputs (the velocity form of a
+    controller), so the closed loop has integral action on every signal the agent reacts to:
+    it rests only where the agent outputs 0, and a constant offset keeps moving the duty until
+    it is gone. An agent acting on the duty itself must learn that integral from the
+    observation's ``error_integral`` (README, "Where SAC's error is"). ``max_step`` bounds the
+    change per control period (the duty range is crossed in ``1 / max_step`` periods). Being
+    stateless (the previous duty comes from the observation), the harness's :class:`SB3Policy`
+    applies the same map to a saved model's actions.
+    """
+
+    def __init__(self, venv: VecEnv, max_step: float, previous: str = "prev_duty"):
+        space = venv.action_space
+        if not isinstance(space, gym.spaces.Box) or space.shape != (1,):
+            raise ValueError(f"incremental_actions needs a Box action space of shape (1,), got {space}")
+        if isinstance(max_step, bool) or not isinstance(max_step, (int, float)) or not 0 < max_step <= (
+                float(space.high[0] - space.low[0])):
+            raise ValueError(f"incremental_actions: the largest change per step must be in (0, "
+                             f"{float(space.high[0] - space.low[0])}] (the action range), got {max_step!r}")
+        names = list(venv.get_attr("obs_names")[0])
+        if previous not in names:
+            raise ValueError(f"incremental_actions needs the {previous!r} observation component; "
+                             f"this env observes {', '.join(names)}")
+        self.max_step = float(max_step)
+        self.previous = previous
+        self.decode_obs = venv.get_attr("decode_obs")[0]
+        self.low = space.low.astype(np.float64)
+        self.high = space.high.astype(np.float64)
+        self._prev: np.ndarray | None = None
+        super().__init__(venv, action_space=gym.spaces.Box(-1.0, 1.0, space.shape, np.float32))
+
+    def _remember(self, obs: np.ndarray) -> None:
+        self._prev = np.asarray(self.decode_obs(obs)[self.previous], dtype=np.float64).reshape(-1)
+
+    def to_env(self, actions: np.ndarray) -> np.ndarray:
+        if self._prev is None:
+            raise RuntimeError("VecIncrementalActions: step before reset")
+        return incremental_to_env(actions, self._prev, self.max_step, self.low, self.high)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(self.to_env(actions).astype(np.float32))
+
+    def reset(self):
+        obs = self.venv.reset()
+        self._remember(obs)
+        return obs
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._remember(obs)  # a finished member's obs is its next episode's first: its start duty
+        return obs, rewards, dones, infos
+
+
 class _ResetPaddedStack(StackedObservations):
     """SB3's ``StackedObservations`` for flat Box observations, padded with the episode's first
     observation instead of zeros (Gymnasium's ``FrameStackObservation(padding_type="reset")``)."""
@@ -561,8 +629,12 @@ class SB3Policy:
                  name: str = "sb3", algo: str | None = None, model_path: str | None = None,
                  vecnormalize_path: str | None = None, frame_stack: int = 1,
                  action_bounds: tuple[np.ndarray, np.ndarray] | None = None,
-                 frame_stack_padding: str = "zero", stacked_stats: bool = False):
+                 frame_stack_padding: str = "zero", stacked_stats: bool = False,
+                 incremental: tuple[float, Any, np.ndarray, np.ndarray] | None = None):
         self.model = model
+        #: ``(max_step, decode_obs, low, high)`` when the model acts on duty changes (trained with
+        #: ``incremental_actions``, :class:`VecIncrementalActions`)
+        self.incremental = incremental
         self.stacked_stats = bool(stacked_stats)
         #: the env's (low, high) when the model acts in [-1, 1] (trained with normalize_actions)
         self.action_bounds = action_bounds
@@ -620,6 +692,7 @@ class SB3Policy:
                 f"policy {self.name!r} expects observations of shape (N, {', '.join(map(str, self._obs_shape))}), "
                 f"got {obs.shape}"
             )
+        raw = obs
         if self.stacked_stats:  # stack, then normalise
             obs = self.normalize(self._push(obs.astype(np.float32))).astype(np.float32)
         else:
@@ -632,6 +705,10 @@ class SB3Policy:
             actions = actions.reshape(obs.shape[0], -1)
             if self.action_bounds is not None:
                 actions = unnormalize_actions(actions, *self.action_bounds).astype(np.float32)
+            if self.incremental is not None:
+                max_step, decode, low, high = self.incremental
+                previous = decode(raw.astype(np.float32))["prev_duty"]  # as the wrapper reads it
+                actions = incremental_to_env(actions, previous, max_step, low, high).astype(np.float32)
         return actions
 
     def _push(self, obs: np.ndarray) -> np.ndarray:
@@ -704,12 +781,18 @@ def _config_entry(model_path: Path) -> dict:
     return {}
 
 
-def _env_action_bounds(model_path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """The action bounds of the run's env (``args.yml``'s env id, default MagLev-v0)."""
+def _run_env(model_path: Path):
+    """A single env as the run's model observes it (``args.yml``'s env id, default MagLev-v0,
+    with the run's :data:`OBSERVATION_ENV_KEYS`)."""
     args = next(_run_files(model_path, "args.yml"), None)
     env_id = args.get("env_id", "MagLev-v0") if isinstance(args, dict) else "MagLev-v0"
     ensure_registered(env_id)
-    env = gym.make(env_id)
+    return gym.make(env_id, **observation_env_kwargs(model_path))
+
+
+def _env_action_bounds(model_path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The action bounds of the run's env."""
+    env = _run_env(model_path)
     space = env.action_space
     env.close()
     return space.low.astype(np.float64), space.high.astype(np.float64)
@@ -760,10 +843,17 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
                 )
     # trained with normalize_actions: the model acts in [-1, 1], mapped onto the env's bounds
     bounds = _env_action_bounds(model_path) if config.get("normalize_actions") else None
+    incremental = None
+    if config.get("incremental_actions"):  # the model acts on duty changes
+        env = _run_env(model_path)
+        space = env.action_space
+        incremental = (float(config["incremental_actions"]), env.unwrapped.decode_obs,
+                       space.low.astype(np.float64), space.high.astype(np.float64))
+        env.close()
     run_name = model_path.parent.name
     return SB3Policy(model, obs_rms, clip_obs, epsilon, name=f"{algo}/{run_name}", algo=algo,
                      frame_stack=frame_stack, action_bounds=bounds, frame_stack_padding=padding,
-                     stacked_stats=stacked_stats,
+                     stacked_stats=stacked_stats, incremental=incremental,
                      model_path=str(model_path),
                      vecnormalize_path=None if vecnormalize_path is None else str(vecnormalize_path))
 

@@ -351,6 +351,74 @@ def test_normalize_fixed_needs_observation_normalisation():
                                           "normalize_fixed": {"error_integral": 0.03}})
 
 
+def test_incremental_actions_change_the_previous_duty():
+    """VecIncrementalActions: the duty sent is clip(previous duty + max_step a, 0, 1), the
+    previous duty read from the observation (the one the env applied), also across an autoreset
+    (a finished member's next duty builds on its new episode's start duty)."""
+    from agents.sb3 import VecIncrementalActions
+
+    base = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=5, env_kwargs={"max_episode_steps": 3})
+    env = VecIncrementalActions(base, 0.2)
+    assert env.action_space.low[0] == -1.0 and env.action_space.high[0] == 1.0
+    decode = env.decode_obs
+    obs = env.reset()
+    ends = 0
+    for a in ([0.5, -1.0], [1.0, 1.0], [-0.25, 3.0], [0.5, -0.5], [1.0, 0.0]):
+        prev = decode(obs)["prev_duty"]
+        sent = env.to_env(np.array(a, dtype=np.float32)[:, None])[:, 0]
+        np.testing.assert_allclose(sent, np.clip(prev + 0.2 * np.clip(a, -1, 1), 0.0, 1.0))
+        obs, _, dones, infos = env.step(np.array(a, dtype=np.float32)[:, None])
+        applied = decode(np.stack([i["terminal_observation"] if d else o for i, d, o in zip(infos, dones, obs)]))
+        # what the env applied: the duty sent, on the 10-bit PWM's grid
+        np.testing.assert_allclose(applied["prev_duty"], sent, atol=0.5 / 1023 + 1e-6)
+        ends += int(dones.sum())
+    assert ends >= 2
+    with pytest.raises(ValueError, match=r"in \(0, 1.0\]"):
+        VecIncrementalActions(base, 1.5)
+    state = make_vec_env_for_sb3("MagLev-v0", n_envs=1, seed=0, env_kwargs={"obs_mode": "state"})
+    with pytest.raises(ValueError, match="needs the 'prev_duty' observation component"):
+        VecIncrementalActions(state, 0.2)
+
+
+def test_incremental_actions_policy_matches_the_training_wrappers(tmp_path):
+    """A SAC model trained with incremental_actions: load_policy's duties are the wrapper chain's
+    (the model's change mapped onto the previous duty of the raw observation)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.sb3 import VecIncrementalActions, frame_stack
+
+    run = _run(tmp_path, "sac", steps=200, params=[*FAST["sac"], "frame_stack:2", "incremental_actions:0.2",
+                                                   "normalize:dict(norm_obs=True, norm_reward=False)"])
+    policy = load_policy(run / "MagLev-v0.zip")
+    assert policy.incremental is not None and policy.incremental[0] == 0.2
+    inc = VecIncrementalActions(make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs={"max_episode_steps": 5}),
+                                0.2)
+    norm = VecNormalize.load(str(run / "vecnormalize.pkl"), frame_stack(inc, 2, "reset"))  # sac.yml's padding
+    norm.training = False
+    obs = norm.reset()
+    policy.reset(np.ones(3, dtype=bool))
+    for _ in range(8):
+        change, _ = policy.model.predict(obs, deterministic=True)
+        got = policy(norm.get_original_obs()[:, -8:])
+        np.testing.assert_allclose(got, inc.to_env(change), rtol=1e-5, atol=1e-6)
+        obs, _, dones, _ = norm.step(change)
+        policy.reset(dones)
+
+
+@pytest.mark.parametrize("params, message", [
+    (["incremental_actions:0"], "a number > 0), got 0"),
+    (["incremental_actions:True"], "a number > 0), got True"),
+    (["incremental_actions:0.2", "normalize_actions:True"], "exclude each other"),
+    (["incremental_actions:2.0"], "the action range), got 2.0"),
+])
+def test_bad_incremental_actions_fail_before_training(tmp_path, capsys, params, message):
+    with pytest.raises(SystemExit) as exc:
+        train.main(["--algo", "sac", "-n", "10", "-f", str(tmp_path / "logs"), "--no-progress", "-params", *params])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not list((tmp_path / "logs").glob("*/*_*"))
+
+
 def test_reset_padded_frame_stack_starts_with_copies_of_the_first_frame():
     """VecFrameStackReset: an episode's stack starts as copies of its first observation (reset
     and autoreset), later frames shift in newest-last, and terminal_observation is the stack of
