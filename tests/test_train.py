@@ -368,7 +368,7 @@ def test_incremental_actions_change_the_previous_duty():
         sent = env.to_env(np.array(a, dtype=np.float32)[:, None])[:, 0]
         np.testing.assert_allclose(sent, np.clip(prev + 0.2 * np.clip(a, -1, 1), 0.0, 1.0))
         obs, _, dones, infos = env.step(np.array(a, dtype=np.float32)[:, None])
-        applied = decode(np.stack([i["terminal_observation"] if d else o for i, d, o in zip(infos, dones, obs)]))
+        applied = decode(np.stack([i["terminal_observation"] if d else o for i, d, o in zip(infos, dones, obs, strict=True)]))
         # what the env applied: the duty sent, on the 10-bit PWM's grid
         np.testing.assert_allclose(applied["prev_duty"], sent, atol=0.5 / 1023 + 1e-6)
         ends += int(dones.sum())
