@@ -41,7 +41,7 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 # zoo keys handled by train.py itself, not passed to the algorithm's constructor
 _SPECIAL_KEYS = {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "policy", "env_kwargs", "eval_env_kwargs",
                  "noise_type", "noise_std", "frame_stack", "normalize_actions",
-                 "frame_stack_padding", "normalize_fixed", "incremental_actions"}
+                 "frame_stack_padding"}
 _UNSUPPORTED_ZOO_KEYS = {"env_wrapper", "callback", "vec_env_wrapper", "n_eval_envs"}
 
 
@@ -188,8 +188,7 @@ def _schedule(value: Any, key: str):
 
 def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     """Split and check a zoo entry: returns a dict with ``n_timesteps``, ``n_envs``,
-    ``normalize`` (kwargs dict or None), ``normalize_fixed`` (observation component -> fixed std,
-    :func:`agents.sb3.fix_observation_scales`), ``env_kwargs`` (training env only), ``eval_env_kwargs``
+    ``normalize`` (kwargs dict or None), ``env_kwargs`` (training env only), ``eval_env_kwargs``
     (the periodic evaluation's env only), ``policy``,
     ``noise`` ((type, std) or None), ``stack_first`` (the wrapper order, :func:`wrap_env`) and
     ``algo_kwargs`` (checked against the constructor)."""
@@ -217,14 +216,6 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     if norm is not None and "gamma" in hp and "gamma" not in norm:
         norm["gamma"] = float(hp["gamma"])  # reward normalisation discounts like the agent
     out["normalize"] = norm
-    fixed = hp.get("normalize_fixed") or {}
-    if isinstance(fixed, str):
-        fixed = _eval_kwargs_string(fixed, "normalize_fixed")
-    if not isinstance(fixed, dict):
-        raise ValueError(f"normalize_fixed: expected a dict of observation component -> std, got {fixed!r}")
-    if fixed and (norm is None or not norm.get("norm_obs", True)):
-        raise ValueError("normalize_fixed needs observation normalisation (normalize with norm_obs=True)")
-    out["normalize_fixed"] = dict(fixed)
     for key in ("env_kwargs", "eval_env_kwargs"):
         kw = hp.get(key, {}) or {}
         if isinstance(kw, str):
@@ -242,12 +233,6 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(na, bool):
         raise ValueError(f"normalize_actions: expected true or false, got {na!r}")
     out["normalize_actions"] = na
-    inc = hp.get("incremental_actions")
-    if inc is not None and (isinstance(inc, bool) or not isinstance(inc, (int, float)) or not inc > 0):
-        raise ValueError(f"incremental_actions: expected the largest duty change per step (a number > 0), got {inc!r}")
-    if inc is not None and na:
-        raise ValueError("incremental_actions and normalize_actions exclude each other (both map [-1, 1] actions)")
-    out["incremental_actions"] = None if inc is None else float(inc)
     # off-policy: stack, then normalise (their replay buffer stores the unnormalised stack)
     out["stack_first"] = issubclass(cls, OffPolicyAlgorithm)
     out["noise"] = (noise_type, float(noise_std if noise_std is not None else 0.1)) if noise_type else None
@@ -295,8 +280,8 @@ def make_train_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_en
 def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_path: str | Path | None = None):
     """The hyperparameters' VecEnv wrappers: action normalisation (``normalize_actions``),
     ``VecNormalize`` (``normalize``; an evaluation env gets the observation normalisation only,
-    frozen; ``vecnormalize_path`` resumes saved statistics; ``normalize_fixed`` holds components
-    at fixed scales) and frame stacking (``frame_stack``, ``frame_stack_padding``).
+    frozen; ``vecnormalize_path`` resumes saved statistics) and frame stacking (``frame_stack``,
+    ``frame_stack_padding``).
 
     The zoo's order normalises, then stacks. ``hp["stack_first"]`` (set by
     :func:`resolve_hyperparams` for the off-policy algorithms) stacks, then normalises
@@ -305,19 +290,12 @@ def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_
     zoo's order it is one frame and the first ``replay_buffer.add`` fails."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.sb3 import (
-        VecIncrementalActions,
-        VecNormalizeActions,
-        fix_observation_scales,
-        frame_stack,
-    )
+    from agents.sb3 import VecNormalizeActions, frame_stack
 
     stack = bool(hp["frame_stack"] and hp["frame_stack"] > 1)
     stack_first = hp["stack_first"]
     if hp["normalize_actions"]:  # the agent acts in [-1, 1]
         env = VecNormalizeActions(env)
-    if hp.get("incremental_actions"):  # the agent acts in [-1, 1], as a change of the duty
-        env = VecIncrementalActions(env, hp["incremental_actions"])
     if stack and stack_first:
         env = frame_stack(env, hp["frame_stack"], hp["frame_stack_padding"])
     norm = hp["normalize"]
@@ -330,8 +308,6 @@ def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_
             env.training = True
         else:
             env = VecNormalize(env, **norm)
-        if hp.get("normalize_fixed"):
-            fix_observation_scales(env, hp["normalize_fixed"], env.get_attr("obs_names")[0])
     if stack and not stack_first:
         env = frame_stack(env, hp["frame_stack"], hp["frame_stack_padding"])
     return env
@@ -547,11 +523,8 @@ def main(argv: list[str] | None = None) -> int:
     if trained_dir is not None and hp["normalize"] is not None:
         vn_path = next((c for c in (trained_dir / "vecnormalize.pkl", trained_dir.parent / "vecnormalize.pkl")
                         if c.is_file()), None)
-    try:  # a normalize_fixed name the env does not observe surfaces here
-        env = wrap_env(env, hp, vecnormalize_path=vn_path)
-        eval_env = wrap_env(eval_env, hp, evaluation=True)
-    except ValueError as exc:
-        parser.error(str(exc))
+    env = wrap_env(env, hp, vecnormalize_path=vn_path)
+    eval_env = wrap_env(eval_env, hp, evaluation=True)
 
     algo_kwargs = dict(hp["algo_kwargs"])
     if hp["noise"] is not None:

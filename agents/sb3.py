@@ -25,23 +25,19 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecFrameStack, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
 
 __all__ = [
     "ALGOS",
-    "FixedScaleRunningMeanStd",
     "OBSERVATION_ENV_KEYS",
     "Run",
     "SB3Policy",
     "SB3VecEnvAdapter",
     "VecFrameStackReset",
-    "VecIncrementalActions",
     "check_frame_stack_padding",
     "find_runs",
-    "fix_observation_scales",
     "frame_stack",
     "get_algo_class",
     "load_policy",
@@ -329,73 +325,6 @@ class VecNormalizeActions(VecEnvWrapper):
         return self.venv.step_wait()
 
 
-def incremental_to_env(actions: np.ndarray, previous: np.ndarray, max_step: float,
-                       low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """Actions in ``[-1, 1]`` as changes of the previous env action: ``clip(previous + max_step a,
-    low, high)`` (:class:`VecIncrementalActions`); ``previous`` is ``(N,)`` or ``(N, act_dim)``."""
-    a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
-    prev = np.asarray(previous, dtype=np.float64).reshape(a.shape[0], -1)
-    return np.clip(prev + max_step * a.reshape(prev.shape[0], -1), low, high)
-
-
-class VecIncrementalActions(VecEnvWrapper):
-    """Show SB3 a ``Box(-1, 1)`` action space whose action is a *change* of the duty:
-    ``w = clip(w_prev + max_step a, low, high)``, ``w_prev`` the duty applied at the step before,
-    read from the observation (MagLev's ``prev_duty`` component, through the env's
-    ``decode_obs``; at an episode's start, the duty the env starts from).
-
-    Why: the duty is then the integral of the agent's outputs (the velocity form of a
-    controller), so the closed loop has integral action on every signal the agent reacts to:
-    it rests only where the agent outputs 0, and a constant offset keeps moving the duty until
-    it is gone. An agent acting on the duty itself must learn that integral from the
-    observation's ``error_integral`` (README, "Where SAC's error is"). ``max_step`` bounds the
-    change per control period (the duty range is crossed in ``1 / max_step`` periods). Being
-    stateless (the previous duty comes from the observation), the harness's :class:`SB3Policy`
-    applies the same map to a saved model's actions.
-    """
-
-    def __init__(self, venv: VecEnv, max_step: float, previous: str = "prev_duty"):
-        space = venv.action_space
-        if not isinstance(space, gym.spaces.Box) or space.shape != (1,):
-            raise ValueError(f"incremental_actions needs a Box action space of shape (1,), got {space}")
-        if isinstance(max_step, bool) or not isinstance(max_step, (int, float)) or not 0 < max_step <= (
-                float(space.high[0] - space.low[0])):
-            raise ValueError(f"incremental_actions: the largest change per step must be in (0, "
-                             f"{float(space.high[0] - space.low[0])}] (the action range), got {max_step!r}")
-        names = list(venv.get_attr("obs_names")[0])
-        if previous not in names:
-            raise ValueError(f"incremental_actions needs the {previous!r} observation component; "
-                             f"this env observes {', '.join(names)}")
-        self.max_step = float(max_step)
-        self.previous = previous
-        self.decode_obs = venv.get_attr("decode_obs")[0]
-        self.low = space.low.astype(np.float64)
-        self.high = space.high.astype(np.float64)
-        self._prev: np.ndarray | None = None
-        super().__init__(venv, action_space=gym.spaces.Box(-1.0, 1.0, space.shape, np.float32))
-
-    def _remember(self, obs: np.ndarray) -> None:
-        self._prev = np.asarray(self.decode_obs(obs)[self.previous], dtype=np.float64).reshape(-1)
-
-    def to_env(self, actions: np.ndarray) -> np.ndarray:
-        if self._prev is None:
-            raise RuntimeError("VecIncrementalActions: step before reset")
-        return incremental_to_env(actions, self._prev, self.max_step, self.low, self.high)
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self.venv.step_async(self.to_env(actions).astype(np.float32))
-
-    def reset(self):
-        obs = self.venv.reset()
-        self._remember(obs)
-        return obs
-
-    def step_wait(self) -> VecEnvStepReturn:
-        obs, rewards, dones, infos = self.venv.step_wait()
-        self._remember(obs)  # a finished member's obs is its next episode's first: its start duty
-        return obs, rewards, dones, infos
-
-
 class _ResetPaddedStack(StackedObservations):
     """SB3's ``StackedObservations`` for flat Box observations, padded with the episode's first
     observation instead of zeros (Gymnasium's ``FrameStackObservation(padding_type="reset")``)."""
@@ -449,74 +378,6 @@ def frame_stack(venv: VecEnv, n_stack: int, padding: str = "zero") -> VecEnv:
     """``venv`` with the last ``n_stack`` observations stacked, padded as ``padding`` says."""
     check_frame_stack_padding(padding)
     return VecFrameStackReset(venv, n_stack) if padding == "reset" else VecFrameStack(venv, n_stack)
-
-
-class FixedScaleRunningMeanStd(RunningMeanStd):
-    """SB3's ``RunningMeanStd`` with some components held at a fixed mean and scale.
-
-    ``fixed`` maps a component index to its ``(mean, std)``: after every :meth:`update` those
-    components get that mean and ``std ** 2`` as their variance, the others follow the data as
-    usual. ``VecNormalize`` then divides them by a scale chosen in advance, and everything that
-    reads the statistics (the saved ``vecnormalize.pkl``, the evaluation env's synced copy, the
-    harness's :class:`SB3Policy`) sees those values, as plain ``mean`` and ``var`` arrays.
-
-    Why: a running std makes a component's input scale depend on the policy itself. The error
-    integral (MagLev's ``error_integral``) is the clear case: a policy that moves the duty little
-    per unit of integral needs a larger integral for the same correction, so the integral spreads
-    wider, its std grows and the network sees it smaller still (README, "Where SAC's error is").
-    """
-
-    def __init__(self, epsilon: float = 1e-4, shape: tuple[int, ...] = (),
-                 fixed: dict[int, tuple[float, float]] | None = None) -> None:
-        super().__init__(epsilon=epsilon, shape=shape)
-        self.fixed = {int(k): (float(m), float(sd)) for k, (m, sd) in (fixed or {}).items()}
-        size = int(np.prod(shape))
-        bad = [k for k in self.fixed if not 0 <= k < size]
-        if bad:
-            raise ValueError(f"fixed components {bad} are outside the {size} components of shape {shape}")
-        self._pin()
-
-    def _pin(self) -> None:
-        mean, var = self.mean.reshape(-1), self.var.reshape(-1)
-        for k, (m, sd) in self.fixed.items():
-            mean[k] = m
-            var[k] = sd * sd
-
-    def update(self, arr: np.ndarray) -> None:
-        super().update(arr)
-        self._pin()
-
-
-def fix_observation_scales(venv, scales: dict[str, float], obs_names: Sequence[str]):
-    """Hold the named observation components of ``venv``'s ``VecNormalize`` statistics at mean 0
-    and the given std (``scales``: component name -> std, in the component's own units), in every
-    stacked frame; the rest keeps its running statistics. ``venv`` is the ``VecNormalize`` (its
-    observation is ``obs_names`` or a stack of whole copies of it). Returns ``venv``.
-
-    The statistics collected so far are kept (a resumed run's), and the new object is put in
-    ``venv.obs_rms``; a name not in ``obs_names`` or a std that is not a positive finite number
-    raises ``ValueError``."""
-    names = list(obs_names)
-    rms = venv.obs_rms
-    shape = tuple(np.shape(rms.mean))
-    d, size = len(names), int(np.prod(shape))
-    if len(shape) != 1 or d == 0 or size % d:
-        raise ValueError(f"observation statistics of shape {shape} are not whole frames of {names}")
-    fixed: dict[int, tuple[float, float]] = {}
-    for name, std in scales.items():
-        if name not in names:
-            raise ValueError(f"normalize_fixed: unknown observation component {name!r}; valid: {', '.join(names)}")
-        if isinstance(std, bool) or not isinstance(std, (int, float)) or not np.isfinite(std) or std <= 0:
-            raise ValueError(f"normalize_fixed: the std of {name!r} must be a positive finite number, got {std!r}")
-        for k in range(names.index(name), size, d):
-            fixed[k] = (0.0, float(std))
-    new = FixedScaleRunningMeanStd(shape=shape, fixed=fixed)
-    new.count = rms.count
-    new.mean[...] = rms.mean
-    new.var[...] = rms.var
-    new._pin()
-    venv.obs_rms = new
-    return venv
 
 
 def unnormalize_actions(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
@@ -629,12 +490,8 @@ class SB3Policy:
                  name: str = "sb3", algo: str | None = None, model_path: str | None = None,
                  vecnormalize_path: str | None = None, frame_stack: int = 1,
                  action_bounds: tuple[np.ndarray, np.ndarray] | None = None,
-                 frame_stack_padding: str = "zero", stacked_stats: bool = False,
-                 incremental: tuple[float, Any, np.ndarray, np.ndarray] | None = None):
+                 frame_stack_padding: str = "zero", stacked_stats: bool = False):
         self.model = model
-        #: ``(max_step, decode_obs, low, high)`` when the model acts on duty changes (trained with
-        #: ``incremental_actions``, :class:`VecIncrementalActions`)
-        self.incremental = incremental
         self.stacked_stats = bool(stacked_stats)
         #: the env's (low, high) when the model acts in [-1, 1] (trained with normalize_actions)
         self.action_bounds = action_bounds
@@ -692,7 +549,6 @@ class SB3Policy:
                 f"policy {self.name!r} expects observations of shape (N, {', '.join(map(str, self._obs_shape))}), "
                 f"got {obs.shape}"
             )
-        raw = obs
         if self.stacked_stats:  # stack, then normalise
             obs = self.normalize(self._push(obs.astype(np.float32))).astype(np.float32)
         else:
@@ -705,10 +561,6 @@ class SB3Policy:
             actions = actions.reshape(obs.shape[0], -1)
             if self.action_bounds is not None:
                 actions = unnormalize_actions(actions, *self.action_bounds).astype(np.float32)
-            if self.incremental is not None:
-                max_step, decode, low, high = self.incremental
-                previous = decode(raw.astype(np.float32))["prev_duty"]  # as the wrapper reads it
-                actions = incremental_to_env(actions, previous, max_step, low, high).astype(np.float32)
         return actions
 
     def _push(self, obs: np.ndarray) -> np.ndarray:
@@ -781,18 +633,12 @@ def _config_entry(model_path: Path) -> dict:
     return {}
 
 
-def _run_env(model_path: Path):
-    """A single env as the run's model observes it (``args.yml``'s env id, default MagLev-v0,
-    with the run's :data:`OBSERVATION_ENV_KEYS`)."""
+def _env_action_bounds(model_path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The action bounds of the run's env (``args.yml``'s env id, default MagLev-v0)."""
     args = next(_run_files(model_path, "args.yml"), None)
     env_id = args.get("env_id", "MagLev-v0") if isinstance(args, dict) else "MagLev-v0"
     ensure_registered(env_id)
-    return gym.make(env_id, **observation_env_kwargs(model_path))
-
-
-def _env_action_bounds(model_path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """The action bounds of the run's env."""
-    env = _run_env(model_path)
+    env = gym.make(env_id)
     space = env.action_space
     env.close()
     return space.low.astype(np.float64), space.high.astype(np.float64)
@@ -843,17 +689,10 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
                 )
     # trained with normalize_actions: the model acts in [-1, 1], mapped onto the env's bounds
     bounds = _env_action_bounds(model_path) if config.get("normalize_actions") else None
-    incremental = None
-    if config.get("incremental_actions"):  # the model acts on duty changes
-        env = _run_env(model_path)
-        space = env.action_space
-        incremental = (float(config["incremental_actions"]), env.unwrapped.decode_obs,
-                       space.low.astype(np.float64), space.high.astype(np.float64))
-        env.close()
     run_name = model_path.parent.name
     return SB3Policy(model, obs_rms, clip_obs, epsilon, name=f"{algo}/{run_name}", algo=algo,
                      frame_stack=frame_stack, action_bounds=bounds, frame_stack_padding=padding,
-                     stacked_stats=stacked_stats, incremental=incremental,
+                     stacked_stats=stacked_stats,
                      model_path=str(model_path),
                      vecnormalize_path=None if vecnormalize_path is None else str(vecnormalize_path))
 
