@@ -32,11 +32,16 @@
 # 0.180; target_entropy 0 (duty noise ~0.18, not ~0.07) 100 % / 0.156, +0.5 never held the ball
 # well (stopped at 47k); gamma 0.97 99 % / 0.168, 0.96 100 % / 0.134 (seed 1: 0.175, this file
 # 0.138); tau 0.02 99 % / 0.149; learning_rate 1e-3 100 % / 0.142, 6e-4 100 % / 0.174;
-# gradient_steps 8 (two
-# updates per transition) stopped at 40k, behind this file; two experiment patches of the env: a
-# low-passed duty (0.1 s) in place of the previous reading 97 % / 0.141, a squared chatter
-# penalty (chatter_weight dw^2) 100 % / 0.171. Where the rest is: slow integral action (README,
-# benchmarks/offset_decay.py).
+# gradient_steps 8 (two updates per transition) stopped at 40k, behind this file; two experiment
+# patches of the env: a low-passed duty (0.1 s) in place of the previous reading 97 % / 0.141, a
+# squared chatter penalty (chatter_weight dw^2) 100 % / 0.171. Where the rest is: slow integral
+# action (README, benchmarks/offset_decay.py).
+# Second session of 2026-12-14 (seed 0 / seed 1; this file 0.134 / 0.138): the error integral
+# divided by a fixed std (reverted hook normalize_fixed, commit 383570c) 0.03: 0.120 / 0.183,
+# 0.05: 0.156, 0.02: 99 % / 0.145; duty-change actions (reverted incremental_actions, b425aca)
+# max step 0.25: 99 % / 0.224, 0.1: 0.243; exactly calibrated sensors in training
+# (randomization sensor_gain and sensor_offset 0) 0.152 / 0.158. From 50-70k steps on this file's
+# checkpoints sit at 0.134-0.162 mm (a plateau, README).
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
