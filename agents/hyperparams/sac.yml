@@ -42,8 +42,8 @@
 # max step 0.25: 99 % / 0.224, 0.1: 0.243; exactly calibrated sensors in training
 # (randomization sensor_gain and sensor_offset 0) 0.152 / 0.158; the integrated error clipped to
 # +-0.5 V (an env patch) 0.151 / 0.149; a reward penalty 0.1 min(|integral| / 0.1, 1) (an env
-# patch) 0.140 / 0.150. From 50-70k steps on this file's
-# checkpoints sit at 0.134-0.162 mm (a plateau, README).
+# patch) 0.140 / 0.150. From 50-70k steps on this file's checkpoints sit at 0.134-0.162 mm (a
+# plateau, README).
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
