@@ -42,7 +42,6 @@ import numpy as np
 
 from agents.evaluation import harness, policies, scenarios
 from agents.evaluation.metrics import METRIC_NAMES, suite_score
-from agents.sb3 import observation_env_kwargs
 
 __all__ = ["EntryResult", "score", "evaluate_entries", "discover_entries", "write_tables", "main"]
 
@@ -91,7 +90,7 @@ def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = 
         # run numbers follow the order runs started in, so the seed is named where known
         name = run.name if run.seed is None else f"{run.name} (seed {run.seed})"
         entry = policies.sb3_entry(run.model_path, name=name, vecnormalize_path=run.vecnormalize_path)
-        out.append((name, entry, observation_env_kwargs(run.path)))
+        out.append((name, entry, {}))  # the entry carries the run's observation settings
     return out
 
 
@@ -114,7 +113,7 @@ def evaluate_entries(
         t0 = time.perf_counter()
         try:
             entry = policies.resolve(spec, name=name)
-            res = EntryResult(name, entry.kind, entry.source, env_overrides=dict(overrides))
+            res = EntryResult(name, entry.kind, entry.source, env_overrides={**overrides, **entry.env_kwargs})
         except Exception as exc:
             res = EntryResult(name, "?", str(spec), error=f"{type(exc).__name__}: {exc}")
             results.append(res)

@@ -29,6 +29,8 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecFrameStac
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
 
+from agents.run_files import OBSERVATION_ENV_KEYS, observation_env_kwargs, run_files
+
 __all__ = [
     "ALGOS",
     "OBSERVATION_ENV_KEYS",
@@ -358,11 +360,6 @@ class VecFrameStackReset(VecFrameStack):
         self.stacked_obs = _ResetPaddedStack(venv.num_envs, n_stack, space)
 
 
-#: env keyword arguments that define what a model observes (the observation's layout, its time
-#: step, the error integral's scale): train.py gives them to every env of a run, and the
-#: leaderboard and the benchmarks rebuild a run's env with them (:func:`observation_env_kwargs`)
-OBSERVATION_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time")
-
 #: values of the ``frame_stack_padding`` hyperparameter (zero: SB3's VecFrameStack)
 FRAME_STACK_PADDINGS = ("zero", "reset")
 
@@ -422,40 +419,9 @@ def make_vec_env_for_sb3(
 # --------------------------------------------------------------------------------------
 
 
-def _run_files(model_path: Path, name: str):
-    """The run's YAML file ``name`` (``args.yml``, ``config.yml``) next to the model and one
-    folder up (a checkpoint's run), or in ``model_path`` itself when it is the run folder, parsed,
-    for each that exists: ``None`` when unparsable."""
-    import yaml
-
-    folders = (model_path,) if model_path.is_dir() else (model_path.parent, model_path.parent.parent)
-    for candidate in (folder / name for folder in folders):
-        if candidate.is_file():
-            try:
-                yield yaml.safe_load(candidate.read_text()) or {}
-            except yaml.YAMLError:
-                yield None
-
-
-def observation_env_kwargs(path: str | Path) -> dict[str, Any]:
-    """The :data:`OBSERVATION_ENV_KEYS` a run was trained with, from its ``args.yml``.
-
-    ``path``: the run folder, or a model file in it or in its ``checkpoints/`` folder. An env
-    rebuilt with these (``run_scenario(..., env_overrides=...)``) gives the model the observation
-    it was trained on. ``{}`` when ``path`` does not exist (a built-in policy's name), when there
-    is no readable ``args.yml`` or when it sets none of them.
-    """
-    path = Path(path)
-    if not path.exists():
-        return {}
-    args = next(_run_files(path, "args.yml"), None)
-    kw = args.get("env_kwargs") if isinstance(args, dict) else None
-    return {k: kw[k] for k in OBSERVATION_ENV_KEYS if k in kw} if isinstance(kw, dict) else {}
-
-
 def _algo_from_zip(model_path: Path) -> str:
     """Guess the algorithm of a saved model: the run's args.yml first, then the zip's data."""
-    for args in _run_files(model_path, "args.yml"):
+    for args in run_files(model_path, "args.yml"):
         algo = args.get("algo") if isinstance(args, dict) else None
         if algo in ALGOS:
             return algo
@@ -624,7 +590,7 @@ def load_vecnormalize_stats(path: str | Path):
 
 def _config_entry(model_path: Path) -> dict:
     """The hyperparameters of the run's ``config.yml`` (next to the model or one folder up)."""
-    for table in _run_files(model_path, "config.yml"):
+    for table in run_files(model_path, "config.yml"):
         if table is None:
             return {}
         for entry in table.values():
@@ -635,7 +601,7 @@ def _config_entry(model_path: Path) -> dict:
 
 def _env_action_bounds(model_path: Path) -> tuple[np.ndarray, np.ndarray]:
     """The action bounds of the run's env (``args.yml``'s env id, default MagLev-v0)."""
-    args = next(_run_files(model_path, "args.yml"), None)
+    args = next(run_files(model_path, "args.yml"), None)
     env_id = args.get("env_id", "MagLev-v0") if isinstance(args, dict) else "MagLev-v0"
     ensure_registered(env_id)
     env = gym.make(env_id)
@@ -746,7 +712,7 @@ def find_runs(log_folder: str | Path = "logs") -> list[Run]:
             vn = _default_vecnormalize(model)
             final_vn = _default_vecnormalize(final) if final.is_file() else None
             evaluation = run_dir / "evaluation.json"
-            args = next(_run_files(final if final.is_file() else best, "args.yml"), None)
+            args = next(run_files(final if final.is_file() else best, "args.yml"), None)
             seed = args.get("seed") if isinstance(args, dict) else None
             runs.append(Run(
                 name=f"{algo_dir.name}/{run_dir.name}",

@@ -24,15 +24,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.evaluation import default_suite, run_scenario  # noqa: E402
 from agents.evaluation.scenarios import select  # noqa: E402
-from agents.sb3 import observation_env_kwargs  # noqa: E402
 
 
 def evaluate(entry: str, scenario, seeds: list[int]) -> dict:
     """Failures, RMS [mm] per episode set, and the last set's chatter."""
     fails, rms, chatter = [], [], 0.0
-    overrides = observation_env_kwargs(entry)  # the observation a model was trained on (its args.yml)
     for seed in seeds:
-        res = run_scenario(entry, dataclasses.replace(scenario, seed=seed), env_overrides=overrides)
+        # a model's entry brings the observation settings it was trained on (its args.yml)
+        res = run_scenario(entry, dataclasses.replace(scenario, seed=seed))
         fails.append(int(np.count_nonzero(~res.per_episode["success"])))
         rms.append(res.summary["rms_mm"])
         chatter = res.summary["chatter"]

@@ -33,7 +33,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from agents.evaluation import default_suite, run_scenario  # noqa: E402
 from agents.evaluation.policies import PolicyEntry, resolve  # noqa: E402
 from agents.evaluation.scenarios import select  # noqa: E402
-from agents.sb3 import observation_env_kwargs  # noqa: E402
 
 #: time windows [s] after the release
 WINDOWS = ((0.0, 0.1), (0.1, 0.5), (0.5, 1.5), (1.5, 3.0))
@@ -70,8 +69,8 @@ def measure(entry: str, scenario, windows=WINDOWS) -> dict:
         recorders.append(rec)
         return rec
 
-    res = run_scenario(PolicyEntry(inner.name, inner.kind, inner.source, build), scenario,
-                       env_overrides=observation_env_kwargs(entry))  # the observation the model was trained on
+    # the wrapper keeps the entry's env_kwargs: the observation the model was trained on
+    res = run_scenario(PolicyEntry(inner.name, inner.kind, inner.source, build, inner.env_kwargs), scenario)
     tr = res.trajectories
     # the observation after step k is recorded as the input of step k + 1: row k + 1 <-> step k
     obs = np.stack(recorders[0].rows[1:], axis=1)  # (episodes, steps, 2)

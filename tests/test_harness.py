@@ -6,6 +6,7 @@ import pytest
 from agents.evaluation import (
     BUILTINS,
     ConstantPolicy,
+    PolicyEntry,
     PolicyError,
     Scenario,
     default_suite,
@@ -69,6 +70,34 @@ def test_any_callable_plugs_in_and_matches_the_builtin():
     assert calls[0] == (4, 8)
     np.testing.assert_equal(a.summary, b.summary)
     assert a.summary["success_rate"] == 0.0  # open loop falls or sticks
+
+
+def test_an_entry_brings_its_env_kwargs_to_every_scenario():
+    """A PolicyEntry's env_kwargs (a model's observation settings) reach the env the harness
+    builds without the caller passing them; a scenario or an override that contradicts them is
+    an error naming both values, an equal value is accepted."""
+    sc = select(_small_suite(), "hold")[0]
+    seen = []
+    duty = ConstantPolicy(physics.preset("mls")).duty
+
+    def build(env, scenario):
+        seen.append(env.config.integral_time)
+        return lambda obs: np.full((obs.shape[0], 1), duty)
+
+    entry = PolicyEntry("slow-integral", "callable", "test", build, {"integral_time": 0.05})
+    run_scenario(entry, sc)
+    run_scenario(entry, sc, env_overrides={"integral_time": 0.05})
+    run_suite(entry, [sc])
+    assert seen == [0.05, 0.05, 0.05]
+    with pytest.raises(ValueError, match=r"integral_time=0\.2.*'slow-integral' needs integral_time=0\.05"):
+        run_scenario(entry, sc, env_overrides={"integral_time": 0.2})
+    clash = Scenario(sc.name, sc.episodes, sc.seed, {**sc.env_kwargs, "integral_time": 0.1})
+    with pytest.raises(ValueError, match=r"scenario 'hold' runs with integral_time=0\.1"):
+        run_scenario(entry, clash)
+    assert seen == [0.05, 0.05, 0.05]  # refused before any policy was built
+    # a plain callable has no requirements: the overrides apply as given
+    run_scenario(lambda env: build(env, None), sc, factory=True, env_overrides={"integral_time": 0.1})
+    assert seen[-1] == 0.1
 
 
 def test_episode_boundaries_and_metrics_come_from_the_step_info():

@@ -1,6 +1,7 @@
 """Leaderboard: tables and plots are written, a bad entry is an error row, the rest survive."""
 
 import csv
+import json
 
 import gymnasium as gym
 import pytest
@@ -22,6 +23,8 @@ def log_folder(tmp_path):
     wrong.mkdir(parents=True)
     model = PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=64, batch_size=32, device="cpu")
     model.save(wrong / "MagLev-v0.zip")
+    # trained with a slower error integral (its args.yml): the entry carries that setting
+    (wrong / "args.yml").write_text("algo: ppo\nenv_kwargs:\n  integral_time: 0.05\n  episode_seconds: 1.0\n")
     return logs
 
 
@@ -49,6 +52,10 @@ def test_bad_entries_are_error_rows_and_the_rest_is_written(tmp_path, log_folder
     for name in ("lqr", "constant", "sac/MagLev-v0_1", "ppo/MagLev-v0_2"):
         assert name in md
     assert "| 1 | lqr |" in md
+    # results.json names the env settings each entry ran with: the run's observation keys only
+    entries = {e["name"]: e for e in json.loads((out / "results.json").read_text())["entries"]}
+    assert entries["ppo/MagLev-v0_2"]["env_overrides"] == {"integral_time": 0.05}
+    assert entries["lqr"]["env_overrides"] == {}
 
 
 def test_plots_and_score(tmp_path):

@@ -443,6 +443,17 @@ def test_observation_keys_of_a_hyperparameter_file_reach_every_env(tmp_path, mon
     assert observation_env_kwargs(checkpoint) == {"integral_time": 0.05}
     # a built-in policy's name, a folder without args.yml
     assert observation_env_kwargs("lqr") == {} and observation_env_kwargs(tmp_path) == {}
+    # the model's evaluation entry carries them, so every harness caller builds the run's env
+    from agents.evaluation import default_suite, select
+    from agents.evaluation.harness import env_kwargs_for
+    from agents.evaluation.policies import resolve, sb3_entry
+
+    entry = sb3_entry(run / "MagLev-v0.zip")
+    assert entry.env_kwargs == {"integral_time": 0.05}
+    assert resolve(str(run / "MagLev-v0.zip")).env_kwargs == {"integral_time": 0.05}
+    assert resolve("lqr").env_kwargs == {}
+    hold = select(default_suite("mls"), "hold")[0]
+    assert env_kwargs_for(hold, required=entry.env_kwargs)["integral_time"] == 0.05
 
 
 def test_observation_key_in_eval_env_kwargs_alone_is_refused(tmp_path, capsys):

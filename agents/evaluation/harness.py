@@ -22,9 +22,10 @@ from typing import Any
 import numpy as np
 
 from .metrics import Trajectories, episode_metrics, summarize
+from .policies import PolicyEntry, resolve
 from .scenarios import Scenario
 
-__all__ = ["ScenarioResult", "run_scenario", "run_suite", "make_env", "PolicyError"]
+__all__ = ["ScenarioResult", "run_scenario", "run_suite", "make_env", "env_kwargs_for", "PolicyError"]
 
 
 class PolicyError(RuntimeError):
@@ -42,14 +43,33 @@ class ScenarioResult:
     seconds: float = 0.0
 
 
-def make_env(scenario: Scenario, preset: str | None = None, env_overrides: dict | None = None) -> Any:
-    """The scenario's batched env. ``env_overrides`` are extra keyword arguments under the
-    scenario's own (the scenario wins on a clash); ``preset`` overrides the scenario's."""
-    from maglev_gym.envs import MagLevVectorEnv
+def env_kwargs_for(scenario: Scenario, preset: str | None = None, env_overrides: dict | None = None,
+                   required: dict | None = None, policy: str = "the policy") -> dict[str, Any]:
+    """The keyword arguments of the scenario's env.
 
+    ``env_overrides`` are extra arguments under the scenario's own (the scenario wins on a
+    clash); ``preset`` overrides the scenario's. ``required`` are the arguments ``policy`` needs
+    (:attr:`.policies.PolicyEntry.env_kwargs`, a model's observation settings): they are added,
+    and a different value from the scenario or the overrides is a ``ValueError`` naming both,
+    as the policy would otherwise see an observation it was not trained on.
+    """
     kw = {**(env_overrides or {}), **scenario.env_kwargs}
     if preset is not None:
         kw["preset"] = preset
+    for key, value in (required or {}).items():
+        if key in kw and kw[key] != value:
+            raise ValueError(f"scenario {scenario.name!r} runs with {key}={kw[key]!r}, but {policy} "
+                             f"needs {key}={value!r} (the observation it was trained on)")
+        kw[key] = value
+    return kw
+
+
+def make_env(scenario: Scenario, preset: str | None = None, env_overrides: dict | None = None,
+             required: dict | None = None, policy: str = "the policy") -> Any:
+    """The scenario's batched env, with :func:`env_kwargs_for`'s keyword arguments."""
+    from maglev_gym.envs import MagLevVectorEnv
+
+    kw = env_kwargs_for(scenario, preset, env_overrides, required, policy)
     return MagLevVectorEnv(num_envs=scenario.episodes, **kw)
 
 
@@ -87,15 +107,18 @@ def run_scenario(
             scenario's env (LQR designs from the env's params, ``dt`` and sensor).
         scenario: the scenario.
         preset: override the scenario's preset.
-        env_overrides: extra env keyword arguments (e.g. a trained model's ``obs_mode``);
-            the scenario's own arguments take precedence.
+        env_overrides: extra env keyword arguments; the scenario's own arguments take
+            precedence. A :class:`.policies.PolicyEntry` adds its ``env_kwargs`` itself (a
+            trained model's observation settings, which neither may contradict).
     """
     t0 = time.perf_counter()
     if isinstance(policy_or_factory, (str, Path)):
-        from .policies import resolve
-
         policy_or_factory = resolve(policy_or_factory)
-    env = make_env(scenario, preset, env_overrides)
+    if isinstance(policy_or_factory, PolicyEntry):
+        env = make_env(scenario, preset, env_overrides, policy_or_factory.env_kwargs,
+                       f"policy {policy_or_factory.name!r}")
+    else:
+        env = make_env(scenario, preset, env_overrides)
     try:
         n = scenario.episodes
         obs, reset_info = env.reset(seed=scenario.seed, options=scenario.reset_options(env.params) or None)
@@ -195,8 +218,6 @@ def run_suite(
 
         it = tqdm(scenarios, desc="scenarios", leave=False)
     if isinstance(policy_or_factory, (str, Path)):
-        from .policies import resolve
-
         policy_or_factory = resolve(policy_or_factory)
     return {
         s.name: run_scenario(policy_or_factory, s, preset=preset, factory=factory, env_overrides=env_overrides)

@@ -80,12 +80,16 @@ class PolicyEntry:
         kind: ``"builtin"``, ``"sb3"`` or ``"callable"``.
         source: where it comes from (a model path, ``"agents.lqr"``...).
         factory: ``(env, scenario) -> policy``.
+        env_kwargs: env keyword arguments the policy needs in every env it runs in (a trained
+            model's observation settings, :data:`agents.run_files.OBSERVATION_ENV_KEYS` from its
+            ``args.yml``); the harness builds each scenario's env with them.
     """
 
     name: str
     kind: str
     source: str
     factory: Callable[[Any, Any], Any] = field(repr=False)
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def build(self, env: Any, scenario: Any = None) -> Any:
         return self.factory(env, scenario)
@@ -124,7 +128,14 @@ def sb3_entry(
     vecnormalize_path: str | Path | None = None,
 ) -> PolicyEntry:
     """An SB3 model file as an entry. The model is loaded (once) on the first ``build`` and
-    checked against each env's observation shape; errors are ``ValueError`` naming the file."""
+    checked against each env's observation shape; errors are ``ValueError`` naming the file.
+
+    The entry's ``env_kwargs`` are the observation settings the run was trained with (its
+    ``args.yml``, :func:`agents.run_files.observation_env_kwargs`), so every caller of the
+    harness gives the model the observation it knows.
+    """
+    from agents.run_files import observation_env_kwargs  # PyYAML only: no torch before a build
+
     path = Path(model_path)
     cache: dict[str, Any] = {}
 
@@ -139,7 +150,7 @@ def sb3_entry(
         _check_obs_shape(pol, env, path)
         return pol
 
-    return PolicyEntry(name or str(path), "sb3", str(path), build)
+    return PolicyEntry(name or str(path), "sb3", str(path), build, observation_env_kwargs(path))
 
 
 def _check_obs_shape(policy: Any, env: Any, path: Path) -> None:
