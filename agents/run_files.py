@@ -16,7 +16,7 @@ __all__ = ["OBSERVATION_ENV_KEYS", "observation_env_kwargs", "run_files"]
 #: step, the error integral's scale): train.py gives them to every env of a run, and a model's
 #: evaluation entry carries them (:func:`observation_env_kwargs`), so the harness rebuilds the
 #: env the model was trained on
-OBSERVATION_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time")
+OBSERVATION_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time", "integral_band")
 
 
 def run_files(model_path: Path, name: str) -> Iterator[dict | None]:

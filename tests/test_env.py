@@ -76,7 +76,8 @@ def _run_pair(seed: int, steps: int, **kw: object) -> tuple[int, float]:
 
 @pytest.mark.parametrize(
     "kw",
-    [{}, {"preset": "hafner", "drive": {"delay_steps": 1}}, {"reference": {"profile": "steps", "step_seconds": 0.02}}],
+    [{}, {"preset": "hafner", "drive": {"delay_steps": 1}}, {"reference": {"profile": "steps", "step_seconds": 0.02}},
+     {"reference": {"profile": "steps", "step_seconds": 0.05}, "integral_band": 3e-4}],
 )
 def test_single_and_batched_env_give_the_same_trajectories(kw: dict) -> None:
     episodes, _ = _run_pair(7, 1500, **kw)
@@ -231,6 +232,32 @@ def test_sensor_error_component_is_the_gap_error_in_mm(batched: bool) -> None:
     d = env.decode_obs(obs)
     expected = np.clip((env.sensor.voltage(r) - d["sensor_voltage"]) * env.sensor.s / (env.sensor.A * 1e-3), -1, 1)
     np.testing.assert_allclose(d["sensor_error"], expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("batched", [False, True])
+def test_integral_band_holds_the_integral_outside_the_band(batched: bool) -> None:
+    """integral_band (a gap error [m]): obs[6] integrates the sensor-space error only while it is
+    inside the band's voltage at the curve's centre, and holds outside it; None integrates always."""
+    r = 0.0102
+    z = [0.0102 + 1e-4, 0.0102 + 2e-3]  # 0.1 mm: inside a 0.3 mm band; 2 mm: outside
+
+    def integral_after_one_step(**kw):
+        out = []
+        for zk in z:
+            env = MagLevVectorEnv(1, sensor={"ideal": True}, **kw) if batched else MagLevEnv(sensor={"ideal": True}, **kw)
+            env.reset(seed=0, options={"reference": r, "state": [zk, 0.0, 0.8]})
+            obs = env.step(np.full((1, 1) if batched else (1,), 0.4, dtype=np.float32))[0]
+            out.append(float(np.asarray(obs).reshape(-1, 8)[0, 6]))
+        return out
+
+    free = integral_after_one_step()
+    banded = integral_after_one_step(integral_band=3e-4)
+    assert free[1] < free[0] < 0.0  # gap above the reference: V < V_nom(r), the integral goes negative
+    assert banded[0] == pytest.approx(free[0], rel=1e-12)  # inside: the same integral
+    assert banded[1] == 0.0  # outside: held at its start value
+    for bad in (0.0, -1e-4, float("nan"), "0.3 mm"):
+        with pytest.raises(ValueError, match="integral_band"):
+            MagLevEnv(integral_band=bad)
 
 
 def test_reward_is_bounded_and_prefers_holding() -> None:

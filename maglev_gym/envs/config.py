@@ -114,6 +114,7 @@ class MagLevConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
     disturbances: tuple[Disturbance, ...] = ()
     integral_time: float = 0.2
+    integral_band: float | None = None
 
     @property
     def episode_steps(self) -> int:
@@ -176,6 +177,8 @@ def make_config(**kwargs: Any) -> MagLevConfig:
         raise ValueError(f"substeps must be an integer >= 1, got {cfg.substeps!r}")
     _positive("episode_seconds", cfg.episode_seconds)
     _positive("integral_time", cfg.integral_time)
+    if cfg.integral_band is not None:
+        _positive("integral_band", cfg.integral_band)
     if cfg.max_episode_steps is not None and (int(cfg.max_episode_steps) != cfg.max_episode_steps or cfg.max_episode_steps < 1):
         raise ValueError(f"max_episode_steps must be an integer >= 1 or None, got {cfg.max_episode_steps!r}")
     if cfg.obs_mode not in OBS_MODES:

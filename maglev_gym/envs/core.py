@@ -123,9 +123,16 @@ def terminated(z: Any, z_max: float) -> Any:
     return (z <= 0.0) | (z >= z_max)
 
 
-def integrate(integral: Any, v_meas: Any, v_ref: Any, k: float, ops: Any) -> Any:
-    """Clipped integral of the sensor-space tracking error, ``k = dt / (integral_time v_range)``."""
+def integrate(integral: Any, v_meas: Any, v_ref: Any, k: float, ops: Any, band: float | None = None) -> Any:
+    """Clipped integral of the sensor-space tracking error, ``k = dt / (integral_time v_range)``.
+
+    ``band`` [V]: integrate only while ``|v_meas - v_ref| < band`` and hold the integral
+    outside it (integral separation, a standard anti-windup: a large reference step no longer
+    winds the integral up); ``None`` integrates always.
+    """
     x = v_meas - v_ref
+    if band is not None:
+        x = x * (abs(x) < band)  # (a new array: x is v_meas - v_ref's temporary either way)
     x *= k  # (in place on arrays, as in reward)
     x += integral
     return ops.clip(x, -1.0, 1.0)
@@ -159,6 +166,9 @@ class MagLevCore:
         self._inv_ir = 1.0 / self.current_sensor.i_range
         self._ref_k = 2.0 / self.z_max
         self._int_k = self.dt / (cfg.integral_time * self.sensor.v_range)
+        # integral_band is a gap error [m]; the integrator compares sensor voltages, and the
+        # curve's slope at its centre (|dV/dz| = A / s) converts, as for sensor_error
+        self._int_band = None if cfg.integral_band is None else cfg.integral_band * self.sensor.A / self.sensor.s
         # sensor-space error in units of ERROR_OBS_RANGE of gap at the curve's centre
         # (|dV/dz| = A / s there): 1 mm on mls -> 1.44 V
         self._err_k = self.sensor.s / (self.sensor.A * ERROR_OBS_RANGE * self.z_max / 0.020)

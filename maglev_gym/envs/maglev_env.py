@@ -123,7 +123,9 @@ class MagLevEnv(MagLevCore, gym.Env):
     :class:`~.config.ReferenceConfig`: ``profile`` ``"fixed"``/``"steps"``, ``value``,
     ``range``, ``step_seconds``), ``obs_mode``, ``reward`` (weights and scales),
     ``disturbances`` (:class:`~.disturbances.Disturbance` list), ``integral_time`` [s],
-    ``render_mode``. Unknown names raise ``TypeError`` listing the valid ones.
+    ``integral_band`` [m] (``None``: the integral ``I`` always integrates; a gap error: it holds
+    while ``|V - V_nom(r)|`` exceeds that error's voltage at the curve's centre, integral
+    separation, so large reference steps do not wind it up), ``render_mode``. Unknown names raise ``TypeError`` listing the valid ones.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
@@ -256,7 +258,7 @@ class MagLevEnv(MagLevCore, gym.Env):
             self._obs_ref, self._obs_vref = self._r * self._ref_k - 1.0, self._vref * self._inv_vr
         V = self._read_v(z, self._k0, self._k1, tab[o] * self._ks)  # noqa: N806
         im = self._measure_i(i, tab[o + 1] * self._sig_i)
-        integ = self._integ = integrate(self._integ, V, self._vref, self._int_k, SCALAR)
+        integ = self._integ = integrate(self._integ, V, self._vref, self._int_k, SCALAR, self._int_band)
         self._wprev = w
         self._wapp = wa
         if self._sensor_obs:  # the components of MagLevCore._obs_cols, the constant ones kept

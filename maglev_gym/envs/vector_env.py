@@ -215,7 +215,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         noise = np.multiply(tab[o : o + 2 * n], self._noise_k, out=self._noise_buf)  # sensor, then current
         V = self._read_v(z, self._k0, self._k1, noise[:n])  # noqa: N806
         im = self._measure_i(i, noise[n:])
-        integ = integrate(self._integ, V, self._vref, c.int_k, ARRAY)
+        integ = integrate(self._integ, V, self._vref, c.int_k, ARRAY, self._int_band)
         # built component-major (contiguous row writes), returned as its (N, obs_dim) transpose
         obs_t = np.empty((len(self.obs_names), n), _F32)
         carry = self._carry
