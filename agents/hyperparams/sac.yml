@@ -44,6 +44,13 @@
 # +-0.5 V (an env patch) 0.151 / 0.149; a reward penalty 0.1 min(|integral| / 0.1, 1) (an env
 # patch) 0.140 / 0.150. From 50-70k steps on this file's checkpoints sit at 0.134-0.162 mm (a
 # plateau, README).
+# 2026-12-15 (seed 0; this file 0.134): integral separation, the env's integral_band (README),
+# 0.6 mm 99 % / 0.121 with `steps` 100 % (this file 83 %), seeds 1 / 2 99 % / 0.171 and 99 % /
+# 0.127 (mean 0.140, this file's 0.134: not kept); 0.3 mm lost balls that sagged beyond the band
+# (92 / 93 % at 70k, seeds 0 / 1, stopped); 1 mm 0.154. The reward on the noiseless measured gap
+# 99 % / 0.169; batch_size 512 0.173, with gradient_steps 2 82 % / 0.181; n_critics 1 0.148;
+# LayerNorm critics 99 % / 0.158; the actor weights of the 70-100k checkpoints averaged 0.140
+# (the checkpoints 0.134-0.159).
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
