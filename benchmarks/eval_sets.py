@@ -22,16 +22,18 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.evaluation import default_suite, run_scenario  # noqa: E402
+from agents.evaluation import default_suite, resolve, run_scenario  # noqa: E402
 from agents.evaluation.scenarios import select  # noqa: E402
 
 
 def evaluate(entry: str, scenario, seeds: list[int]) -> dict:
     """Failures, RMS [mm] per episode set, and the last set's chatter."""
     fails, rms, chatter = [], [], 0.0
+    # resolved once: the model loads once, and its entry brings the observation settings it
+    # was trained on (its args.yml)
+    policy = resolve(entry)
     for seed in seeds:
-        # a model's entry brings the observation settings it was trained on (its args.yml)
-        res = run_scenario(entry, dataclasses.replace(scenario, seed=seed))
+        res = run_scenario(policy, dataclasses.replace(scenario, seed=seed))
         fails.append(int(np.count_nonzero(~res.per_episode["success"])))
         rms.append(res.summary["rms_mm"])
         chatter = res.summary["chatter"]

@@ -114,11 +114,9 @@ def run_scenario(
     t0 = time.perf_counter()
     if isinstance(policy_or_factory, (str, Path)):
         policy_or_factory = resolve(policy_or_factory)
-    if isinstance(policy_or_factory, PolicyEntry):
-        env = make_env(scenario, preset, env_overrides, policy_or_factory.env_kwargs,
-                       f"policy {policy_or_factory.name!r}")
-    else:
-        env = make_env(scenario, preset, env_overrides)
+    entry = policy_or_factory if isinstance(policy_or_factory, PolicyEntry) else None
+    env = make_env(scenario, preset, env_overrides, entry.env_kwargs if entry else None,
+                   f"policy {entry.name!r}" if entry else "the policy")
     try:
         n = scenario.episodes
         obs, reset_info = env.reset(seed=scenario.seed, options=scenario.reset_options(env.params) or None)

@@ -132,7 +132,7 @@ def integrate(integral: Any, v_meas: Any, v_ref: Any, k: float, ops: Any, band: 
     """
     x = v_meas - v_ref
     if band is not None:
-        x = x * (abs(x) < band)  # (a new array: x is v_meas - v_ref's temporary either way)
+        x *= abs(x) < band  # (in place on arrays; a float times a bool on floats)
     x *= k  # (in place on arrays, as in reward)
     x += integral
     return ops.clip(x, -1.0, 1.0)
