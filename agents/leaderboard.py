@@ -9,8 +9,9 @@ Entries: the built-ins ``lqr``, ``lqr-scheduled``, ``constant``, ``random`` and 
 model that ``agents.sb3.find_runs`` finds in the log folder (its final model with its
 VecNormalize statistics; its entry carries the run's observation settings,
 ``agents.run_files.OBSERVATION_ENV_KEYS`` from its ``args.yml``, so the model sees the
-observation it was trained on). An entry that fails (a missing model file, a wrong observation shape, a policy
-that raises) gets a row with its error; the others are still evaluated and written.
+observation it was trained on). An entry that fails (a missing model file, a wrong
+observation shape, a policy that raises) gets a row with its error; the others are still
+evaluated and written.
 
 **Score** (higher is better): ``100 x mean success rate - mean RMS error [mm]`` over the
 scenarios, each scenario's RMS (over its successful episodes, all episodes when none

@@ -125,7 +125,8 @@ class MagLevEnv(MagLevCore, gym.Env):
     ``disturbances`` (:class:`~.disturbances.Disturbance` list), ``integral_time`` [s],
     ``integral_band`` [m] (``None``: the integral ``I`` always integrates; a gap error: it holds
     while ``|V - V_nom(r)|`` exceeds that error's voltage at the curve's centre, integral
-    separation, so large reference steps do not wind it up), ``render_mode``. Unknown names raise ``TypeError`` listing the valid ones.
+    separation, so large reference steps do not wind it up), ``render_mode``. Unknown names
+    raise ``TypeError`` listing the valid ones.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
