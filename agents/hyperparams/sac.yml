@@ -51,6 +51,11 @@
 # 99 % / 0.169; batch_size 512 0.173, with gradient_steps 2 82 % / 0.181; n_critics 1 0.148;
 # LayerNorm critics 99 % / 0.158; the actor weights of the 70-100k checkpoints averaged 0.140
 # (the checkpoints 0.134-0.159).
+# 2026-12-15, second session (seeds 0 / 1; this file 0.134 / 0.138): control_period 0.004 with
+# substeps 2, 0.147 / 0.141; a leaky 0.6 mm band (a quarter rate beyond it) 0.159 / 95 % 0.169;
+# activation_fn nn.Tanh 98 % 0.159 / 0.148; a linear observation-to-mean path in the actor 0.134 /
+# 98 % 0.160; an alpha-beta velocity estimate in place of the previous reading 97 % 0.135 / 0.144;
+# the same with a 0.6 mm band 99 % 0.147 / 0.132.
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
