@@ -55,7 +55,7 @@
 # substeps 2, 0.147 / 0.141; a leaky 0.6 mm band (a quarter rate beyond it) 0.159 / 95 % 0.169;
 # activation_fn nn.Tanh 98 % 0.159 / 0.148; a linear observation-to-mean path in the actor 0.134 /
 # 98 % 0.160; an alpha-beta velocity estimate in place of the previous reading 97 % 0.135 / 0.144;
-# the same with a 0.6 mm band 99 % 0.147 / 0.132.
+# the same with a 0.6 mm band 99 % 0.147 / 0.132; a training jump every 1.5 s 0.184 / 0.145.
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
