@@ -56,6 +56,11 @@
 # activation_fn nn.Tanh 98 % 0.159 / 0.148; a linear observation-to-mean path in the actor 0.134 /
 # 98 % 0.160; an alpha-beta velocity estimate in place of the previous reading 97 % 0.135 / 0.144;
 # the same with a 0.6 mm band 99 % 0.147 / 0.132; a training jump every 1.5 s 0.184 / 0.145.
+# 2026-12-17 (experiment patches; seed 0 unless noted; the shipped file's checkpoints: 0.190 at 50k,
+# 0.138 at 70k): only the fast components in the older stacked frames 99 % 0.188 at 70k; a reward
+# shift of 0.9 for the critic (exact reparameterisation) 93 % 0.258 at 50k; pink exploration noise
+# 100 % 0.196 (seed 1: 91 % 0.312 at 50k); seed 1, integral_band 0.6 mm with the integral at a fixed
+# std of 0.03 96 % 0.150 at 70k (97 % 0.138 at 60k).
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
