@@ -41,7 +41,7 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 # zoo keys handled by train.py itself, not passed to the algorithm's constructor
 _SPECIAL_KEYS = {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "policy", "env_kwargs", "eval_env_kwargs",
                  "noise_type", "noise_std", "frame_stack", "normalize_actions",
-                 "frame_stack_padding", "privileged_critic"}
+                 "frame_stack_padding"}
 _UNSUPPORTED_ZOO_KEYS = {"env_wrapper", "callback", "vec_env_wrapper", "n_eval_envs"}
 
 
@@ -233,20 +233,6 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(na, bool):
         raise ValueError(f"normalize_actions: expected true or false, got {na!r}")
     out["normalize_actions"] = na
-    pc = hp.get("privileged_critic", False)
-    if not isinstance(pc, bool):
-        raise ValueError(f"privileged_critic: expected true or false, got {pc!r}")
-    out["privileged_critic"] = pc
-    if pc:  # agents.privileged: the critics see simulator values, the actor does not
-        from stable_baselines3 import SAC
-
-        from agents.privileged import AsymmetricSACPolicy
-
-        if cls is not SAC:
-            raise ValueError(f"privileged_critic is implemented for sac only, not {algo}")
-        if out["policy"] != "MlpPolicy":
-            raise ValueError(f"privileged_critic replaces the policy 'MlpPolicy', got {out['policy']!r}")
-        out["policy"] = AsymmetricSACPolicy
     # off-policy: stack, then normalise (their replay buffer stores the unnormalised stack)
     out["stack_first"] = issubclass(cls, OffPolicyAlgorithm)
     out["noise"] = (noise_type, float(noise_std if noise_std is not None else 0.1)) if noise_type else None
@@ -312,10 +298,6 @@ def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_
         env = VecNormalizeActions(env)
     if stack and stack_first:
         env = frame_stack(env, hp["frame_stack"], hp["frame_stack_padding"])
-    if hp.get("privileged_critic"):  # after the stack, before VecNormalize (which scales them too)
-        from agents.privileged import VecPrivilegedObs
-
-        env = VecPrivilegedObs(env)
     norm = hp["normalize"]
     if norm is not None:
         if evaluation:
@@ -541,11 +523,8 @@ def main(argv: list[str] | None = None) -> int:
     if trained_dir is not None and hp["normalize"] is not None:
         vn_path = next((c for c in (trained_dir / "vecnormalize.pkl", trained_dir.parent / "vecnormalize.pkl")
                         if c.is_file()), None)
-    try:
-        env = wrap_env(env, hp, vecnormalize_path=vn_path)
-        eval_env = wrap_env(eval_env, hp, evaluation=True)
-    except ValueError as exc:  # e.g. privileged_critic on a DummyVecEnv
-        parser.error(str(exc))
+    env = wrap_env(env, hp, vecnormalize_path=vn_path)
+    eval_env = wrap_env(eval_env, hp, evaluation=True)
 
     algo_kwargs = dict(hp["algo_kwargs"])
     if hp["noise"] is not None:

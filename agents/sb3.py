@@ -456,11 +456,8 @@ class SB3Policy:
                  name: str = "sb3", algo: str | None = None, model_path: str | None = None,
                  vecnormalize_path: str | None = None, frame_stack: int = 1,
                  action_bounds: tuple[np.ndarray, np.ndarray] | None = None,
-                 frame_stack_padding: str = "zero", stacked_stats: bool = False,
-                 privileged_dims: int = 0):
+                 frame_stack_padding: str = "zero", stacked_stats: bool = False):
         self.model = model
-        #: trailing critic-only inputs (agents.privileged): the actor ignores them, so zeros
-        self.privileged_dims = int(privileged_dims)
         self.stacked_stats = bool(stacked_stats)
         #: the env's (low, high) when the model acts in [-1, 1] (trained with normalize_actions)
         self.action_bounds = action_bounds
@@ -469,9 +466,6 @@ class SB3Policy:
         self.frame_stack = max(int(frame_stack or 1), 1)
         self.frame_stack_padding = check_frame_stack_padding(frame_stack_padding)
         space = model.observation_space
-        if self.privileged_dims:
-            k = self.privileged_dims
-            space = gym.spaces.Box(space.low[..., :-k], space.high[..., :-k], dtype=space.dtype)
         if self.frame_stack > 1:  # the model sees VecFrameStack's stack; callers give one frame
             d = space.shape[-1] // self.frame_stack
             if space.shape[-1] != d * self.frame_stack:
@@ -521,11 +515,8 @@ class SB3Policy:
                 f"policy {self.name!r} expects observations of shape (N, {', '.join(map(str, self._obs_shape))}), "
                 f"got {obs.shape}"
             )
-        if self.stacked_stats or self.privileged_dims:  # stack (then the critic inputs), then normalise
-            x = obs.astype(np.float32)
-            if self.frame_stack > 1:
-                x = self._push(x)
-            obs = self.normalize(self._with_privileged(x)).astype(np.float32)
+        if self.stacked_stats:  # stack, then normalise
+            obs = self.normalize(self._push(obs.astype(np.float32))).astype(np.float32)
         else:
             obs = self.normalize(obs).astype(np.float32)
             if self.frame_stack > 1:
@@ -537,11 +528,6 @@ class SB3Policy:
             if self.action_bounds is not None:
                 actions = unnormalize_actions(actions, *self.action_bounds).astype(np.float32)
         return actions
-
-    def _with_privileged(self, obs: np.ndarray) -> np.ndarray:
-        if not self.privileged_dims:
-            return obs
-        return np.concatenate([obs, np.zeros((obs.shape[0], self.privileged_dims), obs.dtype)], axis=1)
 
     def _push(self, obs: np.ndarray) -> np.ndarray:
         """The training wrapper's semantics: newest frame last; before an episode's first frame
@@ -650,7 +636,6 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
     if frame_stack is None:
         frame_stack = int(config.get("frame_stack") or 1)
     padding = str(config.get("frame_stack_padding") or "zero")
-    privileged = int(getattr(model.policy, "privileged_dims", 0))  # agents.privileged
     obs_rms, clip_obs, epsilon, stacked_stats = None, 10.0, 1e-8, False
     if vecnormalize_path is not None:
         vn = load_vecnormalize_stats(vecnormalize_path)
@@ -659,9 +644,6 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
             clip_obs, epsilon = vn.clip_obs, vn.epsilon
             shape = tuple(np.shape(obs_rms.mean))
             stacked = tuple(model.observation_space.shape)
-            if privileged:  # the statistics cover the privileged inputs too; compare the rest
-                stacked = stacked[:-1] + (stacked[-1] - privileged,)
-                shape = shape[:-1] + (shape[-1] - privileged,)
             expected = stacked[:-1] + (stacked[-1] // frame_stack,) if frame_stack > 1 else stacked
             # per frame: normalised, then stacked (the zoo's order); the whole stack: stacked,
             # then normalised (train.py's order for the off-policy algorithms)
@@ -676,7 +658,7 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
     run_name = model_path.parent.name
     return SB3Policy(model, obs_rms, clip_obs, epsilon, name=f"{algo}/{run_name}", algo=algo,
                      frame_stack=frame_stack, action_bounds=bounds, frame_stack_padding=padding,
-                     stacked_stats=stacked_stats, privileged_dims=privileged,
+                     stacked_stats=stacked_stats,
                      model_path=str(model_path),
                      vecnormalize_path=None if vecnormalize_path is None else str(vecnormalize_path))
 

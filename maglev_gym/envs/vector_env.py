@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..physics.dynamics import fast_clip, rk4, update_members
-from ..randomization import fast_params, hold_start
+from ..randomization import fast_params
 from ..sensors import ARRAY
 from .core import MagLevCore, NoiseTable, integrate, reward, terminated
 
@@ -297,27 +297,6 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         if self._mass_dist:
             self._mass_on[idx] = 1.0
             self._rebuild_params()
-
-    # -- simulator values a sensor-based policy does not observe ------------------------------
-    def privileged_state(self) -> dict[str, np.ndarray]:
-        """Per-member simulator values that the ``sensor`` observation does not show, ``(N,)`` each.
-
-        ``gap``, ``velocity``, ``current`` (true, SI), ``reference`` [m]; ``holding_duty``: the
-        duty that holds the member's own (randomised) plant at the reference
-        (:func:`~maglev_gym.randomization.hold_start`, force balance ``m g = -k_f(r) i^2``,
-        ``w = R i / E``); ``calibration_error``: the ``sensor_error`` component's noiseless value
-        with the ball at the reference (the member's sensor gain/offset error, about mm), which
-        the error integral must learn to cancel. For an asymmetric actor-critic (the critics
-        may see them in simulation, the deployed actor may not: :mod:`agents.privileged`).
-        """
-        if not self._started:
-            raise gym.error.ResetNeeded("call reset() before privileged_state()")
-        p, r = self.sampled_params, self._r
-        _, _, _, w_eq = hold_start(p.magnetics, p.m, p.R, p.E, float(self.params.g), self.z_max, 0.0, r)
-        v_r = self.sensor.read(r, self._k0, self._k1, np.zeros_like(r), ARRAY)
-        return {"gap": self._z.copy(), "velocity": self._v.copy(), "current": self._i.copy(),
-                "reference": r.copy(), "holding_duty": np.broadcast_to(w_eq, r.shape).copy(),
-                "calibration_error": (self._vref - v_r) * self._err_k}
 
     # -- rendering --------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:
