@@ -61,6 +61,9 @@
 # shift of 0.9 for the critic (exact reparameterisation) 93 % 0.258 at 50k; pink exploration noise
 # 100 % 0.196 (seed 1: 91 % 0.312 at 50k); seed 1, integral_band 0.6 mm with the integral at a fixed
 # std of 0.03 96 % 0.150 at 70k (97 % 0.138 at 60k).
+# 2026-12-18: an asymmetric actor-critic (critics also see the true gap error and velocity, the
+# holding duty and the sensor's calibration error; commit 96536ff, reverted), seeds 0 / 1 / 2 at 70k:
+# 99 % 0.167 / 97 % 0.146 / 99 % 0.152 (at 50k 0.145 / 0.146 / 0.167: faster early, same plateau).
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
