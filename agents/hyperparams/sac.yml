@@ -63,7 +63,8 @@
 # std of 0.03 96 % 0.150 at 70k (97 % 0.138 at 60k).
 # 2026-12-18: an asymmetric actor-critic (critics also see the true gap error and velocity, the
 # holding duty and the sensor's calibration error; commit 96536ff, reverted), seeds 0 / 1 / 2 at 70k:
-# 99 % 0.167 / 97 % 0.146 / 99 % 0.152 (at 50k 0.145 / 0.146 / 0.167: faster early, same plateau).
+# 99 % 0.167 / 97 % 0.146 / 99 % 0.152 (at 50k 0.145 / 0.146 / 0.167: faster early, same plateau);
+# with integral_band 0.6 mm, seed 1: 0.126-0.145 from 40k to 70k, 97-100 % (98 % 0.136 at 70k).
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
