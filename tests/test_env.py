@@ -214,6 +214,19 @@ def test_decode_obs_and_sensor_model() -> None:
     assert isinstance(s.voltage(0.01), float)
 
 
+def test_batched_tanh_matches_numpy_without_overflow() -> None:
+    """The batched sensor read's tanh (through exp) against np.tanh, far arguments included."""
+    from maglev_gym.sensors import ARRAY
+
+    x = np.concatenate([np.linspace(-30.0, 30.0, 20001), [-1e6, -800.0, 0.0, 1e-12, 800.0, 1e6]])
+    before = x.copy()
+    with np.errstate(over="raise"):
+        y = ARRAY.tanh(x)
+    np.testing.assert_array_equal(x, before)  # the argument is not written in place
+    np.testing.assert_allclose(y, np.tanh(x), rtol=0, atol=5e-16)
+    assert ARRAY.tanh(0.3) == pytest.approx(np.tanh(0.3), abs=1e-16)
+
+
 @pytest.mark.parametrize("batched", [False, True])
 def test_sensor_error_component_is_the_gap_error_in_mm(batched: bool) -> None:
     """obs[7] (sensor_error): (V_nom(r) - V) s / (A 1 mm), clipped to +-1; near the curve's
