@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from agents.residual import VecResidualLQR, parse_residual
 from agents.sb3 import (
     ALGOS,
     OBSERVATION_ENV_KEYS,
@@ -41,7 +42,7 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 # zoo keys handled by train.py itself, not passed to the algorithm's constructor
 _SPECIAL_KEYS = {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "policy", "env_kwargs", "eval_env_kwargs",
                  "noise_type", "noise_std", "frame_stack", "normalize_actions",
-                 "frame_stack_padding"}
+                 "frame_stack_padding", "residual"}
 _UNSUPPORTED_ZOO_KEYS = {"env_wrapper", "callback", "vec_env_wrapper", "n_eval_envs"}
 
 
@@ -233,6 +234,10 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(na, bool):
         raise ValueError(f"normalize_actions: expected true or false, got {na!r}")
     out["normalize_actions"] = na
+    out["residual"] = parse_residual(hp.get("residual"))
+    if out["residual"] is not None and na:
+        raise ValueError("residual: the agent already acts in [-1, 1] (a duty correction); "
+                         "drop normalize_actions")
     # off-policy: stack, then normalise (their replay buffer stores the unnormalised stack)
     out["stack_first"] = issubclass(cls, OffPolicyAlgorithm)
     out["noise"] = (noise_type, float(noise_std if noise_std is not None else 0.1)) if noise_type else None
@@ -278,7 +283,8 @@ def make_train_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_en
 
 
 def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_path: str | Path | None = None):
-    """The hyperparameters' VecEnv wrappers: action normalisation (``normalize_actions``),
+    """The hyperparameters' VecEnv wrappers: a residual on LQR (``residual``,
+    :mod:`agents.residual`), action normalisation (``normalize_actions``),
     ``VecNormalize`` (``normalize``; an evaluation env gets the observation normalisation only,
     frozen; ``vecnormalize_path`` resumes saved statistics) and frame stacking (``frame_stack``,
     ``frame_stack_padding``).
@@ -294,6 +300,8 @@ def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_
 
     stack = bool(hp["frame_stack"] and hp["frame_stack"] > 1)
     stack_first = hp["stack_first"]
+    if hp.get("residual") is not None:  # first: the controller reads the env's own observation
+        env = VecResidualLQR(env, hp["residual"])
     if hp["normalize_actions"]:  # the agent acts in [-1, 1]
         env = VecNormalizeActions(env)
     if stack and stack_first:

@@ -475,6 +475,21 @@ class LQRController:
         out = u.astype(np.float32)[:, None]
         return out[0] if single else out
 
+    def set_applied(self, duty: Any) -> None:
+        """Tell the observer the duty actually applied after the last call, when something
+        changed the command (a residual policy, :mod:`agents.residual`): it predicts the next
+        state with this duty, not with its own. ``duty``: ``(N,)`` or ``(N, 1)`` in ``[0, 1]``.
+        The integrator's anti-windup still judges the controller's own command."""
+        if self._n is None:
+            raise RuntimeError("set_applied() before the controller's first call")
+        w = np.asarray(duty, dtype=float).reshape(-1)
+        if w.shape != (self._n,):
+            raise ValueError(f"duty must have {self._n} values (one per member), got shape {np.shape(duty)}")
+        if self.delay:  # the newest command in flight is the one just issued
+            self._queue[:, -1] = w
+        else:
+            self._u_prev = w
+
 
 def make_lqr(env: Any, *, scheduled: bool = False, **kwargs: Any) -> LQRController:
     """``lqr`` (``scheduled=False``) or ``lqr-scheduled`` for ``env`` (single or batched)."""

@@ -456,8 +456,12 @@ class SB3Policy:
                  name: str = "sb3", algo: str | None = None, model_path: str | None = None,
                  vecnormalize_path: str | None = None, frame_stack: int = 1,
                  action_bounds: tuple[np.ndarray, np.ndarray] | None = None,
-                 frame_stack_padding: str = "zero", stacked_stats: bool = False):
+                 frame_stack_padding: str = "zero", stacked_stats: bool = False,
+                 residual: Any = None):
         self.model = model
+        #: the run's :class:`agents.residual.ResidualSpec` (None: the model's action is the duty);
+        #: the harness entry composes the model with the base controller for each env
+        self.residual = residual
         self.stacked_stats = bool(stacked_stats)
         #: the env's (low, high) when the model acts in [-1, 1] (trained with normalize_actions)
         self.action_bounds = action_bounds
@@ -618,7 +622,10 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
     ``vecnormalize_path`` defaults to the statistics saved next to the model (``best_vecnormalize.pkl``
     for ``best_model.zip``, else ``vecnormalize.pkl`` in the model's folder or the one above); none
     found means the model was trained without normalisation. The algorithm comes from the run's
-    ``args.yml`` or the model file. ``ValueError`` for a missing or unreadable file.
+    ``args.yml`` or the model file. A run trained as a residual on LQR (``residual`` in its
+    ``config.yml``) gives the policy's ``residual`` spec: its action is then the correction, and
+    :class:`agents.residual.ResidualPolicy` makes the duty. ``ValueError`` for a missing or
+    unreadable file.
     """
     model_path = Path(model_path)
     if model_path.is_dir():
@@ -653,12 +660,15 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
                     f"normalisation statistics {vecnormalize_path} have shape {shape}, the model "
                     f"{model_path} observes {expected} per frame"
                 )
+    from agents.residual import parse_residual
+
+    residual = parse_residual(config.get("residual"))
     # trained with normalize_actions: the model acts in [-1, 1], mapped onto the env's bounds
     bounds = _env_action_bounds(model_path) if config.get("normalize_actions") else None
     run_name = model_path.parent.name
     return SB3Policy(model, obs_rms, clip_obs, epsilon, name=f"{algo}/{run_name}", algo=algo,
                      frame_stack=frame_stack, action_bounds=bounds, frame_stack_padding=padding,
-                     stacked_stats=stacked_stats,
+                     stacked_stats=stacked_stats, residual=residual,
                      model_path=str(model_path),
                      vecnormalize_path=None if vecnormalize_path is None else str(vecnormalize_path))
 

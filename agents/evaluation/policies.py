@@ -6,7 +6,8 @@ An *entry* is what the leaderboard ranks; :func:`resolve` accepts
   equilibrium duty at the preset's nominal gap, open loop), ``random`` (uniform duty,
   seeded by the scenario);
 * a path to an SB3 model file (``.zip``), loaded with ``agents.sb3.load_policy`` together with
-  its VecNormalize statistics (found next to the model);
+  its VecNormalize statistics (found next to the model); a residual agent's model
+  (:mod:`agents.residual`) is composed with the LQR controller designed for each env;
 * a callable ``obs (N, obs_dim) -> action (N, 1)`` (optionally with ``reset(mask)``);
 * a :class:`PolicyEntry` (passed through).
 
@@ -148,6 +149,11 @@ def sb3_entry(
             cache["policy"] = load_policy(path, vecnormalize_path)
         pol = cache["policy"]
         _check_obs_shape(pol, env, path)
+        spec = getattr(pol, "residual", None)
+        if spec is not None:  # a residual agent: its action corrects a controller made for this env
+            from agents.residual import ResidualPolicy
+
+            return ResidualPolicy(pol, spec.make_controller(env), spec)
         return pol
 
     return PolicyEntry(name or str(path), "sb3", str(path), build, observation_env_kwargs(path))

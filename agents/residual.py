@@ -1,0 +1,202 @@
+"""Residual policies: an agent that learns a correction to the LQR baseline's duty.
+
+Residual reinforcement learning (Johannink et al., ICRA 2019; Silver et al., 2018) keeps a
+model-based controller in the loop and trains the agent on what it leaves to improve: the duty
+applied to the plant is
+
+    w = clip(w_lqr + scale * a, 0, 1),    a in [-1, 1]
+
+where ``w_lqr`` is the ``lqr`` (or ``lqr-scheduled``) entry's command for the same observation
+and ``a`` the agent's action. An agent acting ``a = 0`` is exactly the baseline, so training
+starts from a controller that holds every randomised plant, and ``scale`` bounds how far the
+agent may move the duty (the baseline still holds the ball under a uniform random correction of
++-0.3: 100 % on ``randomized``, RMS 0.154 mm; at +-0.5 it loses 19 % of the episodes). The
+controller's observer is told the duty actually applied (:meth:`LQRController.set_applied`),
+and its integral action still removes any steady offset, including one the agent adds.
+
+One formula, :func:`residual_duty`, serves both places the composition happens:
+
+* training: :class:`VecResidualLQR`, an SB3 ``VecEnvWrapper`` right above the batched env
+  (``train.py`` adds it for the ``residual`` hyperparameter, to the training and the
+  evaluation env): the agent sees the env's observation and a ``Box(-1, 1)`` action space;
+* evaluation: :class:`ResidualPolicy` composes a loaded model with a fresh controller for each
+  scenario's env (:func:`agents.evaluation.policies.sb3_entry` reads the run's ``config.yml``).
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+__all__ = ["BASES", "ResidualSpec", "parse_residual", "residual_duty", "ResidualPolicy", "VecResidualLQR"]
+
+#: the controllers a residual agent may correct (the leaderboard's built-in LQR entries)
+BASES = ("lqr", "lqr-scheduled")
+
+
+@dataclass(frozen=True)
+class ResidualSpec:
+    """What the ``residual`` hyperparameter sets.
+
+    Attributes:
+        base: the controller whose duty is corrected (:data:`BASES`).
+        scale: the largest correction of the duty, in ``(0, 1]``.
+    """
+
+    base: str = "lqr"
+    scale: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.base not in BASES:
+            raise ValueError(f"residual base must be one of {list(BASES)}, got {self.base!r}")
+        s = self.scale
+        if isinstance(s, bool) or not isinstance(s, (int, float)) or not (0.0 < float(s) <= 1.0):
+            raise ValueError(f"residual scale must be a number in (0, 1] (a duty correction), got {s!r}")
+
+    def make_controller(self, env: Any):
+        """A fresh base controller designed for ``env`` (single or batched)."""
+        from agents.lqr import LQRController
+
+        return LQRController.from_env(env, scheduled=self.base == "lqr-scheduled")
+
+
+def parse_residual(value: Any) -> ResidualSpec | None:
+    """The ``residual`` hyperparameter as a :class:`ResidualSpec`; ``None`` when off.
+
+    Accepts ``None``/``False`` (off), ``True`` (the defaults), a base name (``"lqr"``), a dict
+    (``{"base": "lqr", "scale": 0.3}``) or the zoo's string form ``"dict(base='lqr', scale=0.3)"``.
+    ``ValueError`` names the value and what is allowed.
+    """
+    if value is None or value is False:
+        return None
+    if value is True:
+        return ResidualSpec()
+    if isinstance(value, str):
+        text = value.strip()
+        if text in BASES:
+            return ResidualSpec(base=text)
+        value = _dict_string(text)
+    if not isinstance(value, dict):
+        raise ValueError(f"residual: expected true/false, a base name {list(BASES)} or a dict, got {value!r}")
+    unknown = sorted(set(value) - {"base", "scale"})
+    if unknown:
+        raise ValueError(f"residual: unknown keys {unknown} (valid: base, scale)")
+    return ResidualSpec(**value)
+
+
+def _dict_string(text: str) -> dict:
+    """``"dict(a=1, b='x')"`` or ``"{'a': 1}"`` as a dict of literals (no code is run)."""
+    try:
+        node = ast.parse(text, mode="eval").body
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+            return {kw.arg: ast.literal_eval(kw.value) for kw in node.keywords}
+        out = ast.literal_eval(node)
+    except (SyntaxError, ValueError) as exc:
+        raise ValueError(f"residual: cannot read {text!r} as dict(...) of literals ({exc})") from None
+    if not isinstance(out, dict):
+        raise ValueError(f"residual: expected dict(...), got {text!r}")
+    return out
+
+
+def residual_duty(base_duty: np.ndarray, action: np.ndarray, scale: float) -> np.ndarray:
+    """``clip(base_duty + scale * clip(action, -1, 1), 0, 1)`` as float32, shape ``(N, 1)``.
+
+    ``ValueError`` for a non-finite action (naming it), as the env itself does."""
+    a = np.asarray(action, dtype=np.float64).reshape(-1, 1)
+    if not np.isfinite(a).all():
+        raise ValueError(f"residual action must be finite (no NaN or inf), got {action!r}")
+    w = np.asarray(base_duty, dtype=np.float64).reshape(-1, 1) + scale * np.clip(a, -1.0, 1.0)
+    return np.clip(w, 0.0, 1.0).astype(np.float32)
+
+
+def _plant_env(venv: Any) -> Any:
+    """The object below SB3's wrappers that has the plant's ``params``, ``dt``, ``sensor`` and
+    ``decode_obs`` (the native batched env, or the first single env of a DummyVecEnv)."""
+    v = venv
+    for _ in range(32):
+        inner = getattr(v, "unwrapped", v)
+        if all(hasattr(inner, k) for k in ("params", "dt", "sensor", "decode_obs")):
+            return inner
+        if hasattr(v, "envs") and v.envs:  # DummyVecEnv of single envs
+            return v.envs[0].unwrapped
+        if not hasattr(v, "venv"):
+            break
+        v = v.venv
+    raise ValueError(f"{type(venv).__name__} does not wrap a MagLev env: a residual on LQR needs one")
+
+
+class VecResidualLQR(VecEnvWrapper):
+    """SB3 ``VecEnv``: the agent's ``Box(-1, 1)`` action corrects the base controller's duty.
+
+    Put it directly above the batched env (below frame stacking and normalisation): the
+    controller reads the env's own observation. It runs once per step on the observation the
+    agent acts on, is told the duty applied, and re-initialises the members whose episode ended
+    (the observation returned for them is already the next episode's first).
+    """
+
+    def __init__(self, venv: Any, spec: ResidualSpec | None = None) -> None:
+        self.spec = spec or ResidualSpec()
+        space = venv.action_space
+        if not isinstance(space, gym.spaces.Box) or space.shape != (1,):
+            raise ValueError(f"a residual on LQR needs the duty's Box action space of shape (1,), got {space}")
+        self.controller = self.spec.make_controller(_plant_env(venv))
+        self._obs: np.ndarray | None = None
+        super().__init__(venv, action_space=gym.spaces.Box(-1.0, 1.0, (1,), np.float32))
+
+    def reset(self) -> np.ndarray:
+        obs = self.venv.reset()
+        self.controller.reset()
+        self._obs = obs
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        if self._obs is None:
+            raise RuntimeError("step_async() before reset()")
+        base = self.controller(self._obs)
+        duty = residual_duty(base, actions, float(self.spec.scale))
+        self.controller.set_applied(duty)
+        self.venv.step_async(duty)
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        if np.any(dones):
+            self.controller.reset(np.asarray(dones, dtype=bool))
+        self._obs = obs
+        return obs, rewards, dones, infos
+
+
+class ResidualPolicy:
+    """A harness policy: a trained agent (``obs -> action in [-1, 1]``) correcting a base
+    controller built for the scenario's env. ``policy(obs (N, d)) -> duty (N, 1)``."""
+
+    def __init__(self, agent: Any, controller: Any, spec: ResidualSpec) -> None:
+        self.agent = agent
+        self.controller = controller
+        self.spec = spec
+        self.name = f"{getattr(agent, 'name', 'agent')}+{spec.base}"
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        obs = np.asarray(obs)
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        base = self.controller(batch)
+        action = np.asarray(self.agent(batch)).reshape(batch.shape[0], -1)
+        duty = residual_duty(base, action, float(self.spec.scale))
+        self.controller.set_applied(duty)
+        return duty[0] if single else duty
+
+    def reset(self, mask: Any = None) -> None:
+        self.controller.reset(mask)
+        reset = getattr(self.agent, "reset", None)
+        if callable(reset):
+            reset(mask)
+
+    def check(self, env: Any) -> None:
+        check = getattr(self.agent, "check", None)
+        if callable(check):
+            check(env)
