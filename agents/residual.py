@@ -117,13 +117,15 @@ def residual_duty(base_duty: np.ndarray, action: np.ndarray, scale: float) -> np
 def _plant_env(venv: Any) -> Any:
     """The object below SB3's wrappers that has the plant's ``params``, ``dt``, ``sensor`` and
     ``decode_obs`` (the native batched env, or the first single env of a DummyVecEnv)."""
+    def plant(obj: Any) -> Any:
+        inner = getattr(obj, "unwrapped", obj)
+        return inner if all(hasattr(inner, k) for k in ("params", "dt", "sensor", "decode_obs")) else None
+
     v = venv
     for _ in range(32):
-        inner = getattr(v, "unwrapped", v)
-        if all(hasattr(inner, k) for k in ("params", "dt", "sensor", "decode_obs")):
-            return inner
-        if hasattr(v, "envs") and v.envs:  # DummyVecEnv of single envs
-            return v.envs[0].unwrapped
+        found = plant(v) or (plant(v.envs[0]) if getattr(v, "envs", None) else None)  # DummyVecEnv
+        if found is not None:
+            return found
         if not hasattr(v, "venv"):
             break
         v = v.venv

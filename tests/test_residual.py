@@ -1,0 +1,200 @@
+"""agents.residual: an agent's correction on the LQR baseline, in training and in the harness."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+import train
+from agents.evaluation import default_suite, resolve, run_scenario
+from agents.evaluation.policies import PolicyEntry
+from agents.evaluation.scenarios import select
+from agents.lqr import LQRController
+from agents.residual import (
+    ResidualPolicy,
+    ResidualSpec,
+    VecResidualLQR,
+    parse_residual,
+    residual_duty,
+)
+from agents.sb3 import make_vec_env_for_sb3
+from maglev_gym.envs.vector_env import MagLevVectorEnv
+
+
+@pytest.mark.parametrize(
+    ("value", "expected"),
+    [
+        (None, None),
+        (False, None),
+        (True, ResidualSpec("lqr", 0.3)),
+        ("lqr-scheduled", ResidualSpec("lqr-scheduled", 0.3)),
+        ({"scale": 0.5}, ResidualSpec("lqr", 0.5)),
+        ("dict(base='lqr', scale=0.2)", ResidualSpec("lqr", 0.2)),
+        ("{'scale': 1}", ResidualSpec("lqr", 1)),
+    ],
+)
+def test_parse_residual(value, expected):
+    assert parse_residual(value) == expected
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        ("pid", "cannot read 'pid'"),
+        ({"base": "pid"}, "base must be one of"),
+        ({"scale": 0}, r"scale must be a number in \(0, 1\]"),
+        ({"scale": 1.5}, "got 1.5"),
+        ({"scale": True}, "got True"),
+        ({"gain": 0.3}, r"unknown keys \['gain'\]"),
+        ("dict(scale=__import__('os'))", "cannot read"),
+        (3, "expected true/false"),
+    ],
+)
+def test_parse_residual_errors_name_the_value(value, message):
+    with pytest.raises(ValueError, match=message):
+        parse_residual(value)
+
+
+def test_residual_duty_clips_the_action_and_the_duty():
+    base = np.array([[0.4], [0.95], [0.05], [0.4]])
+    a = np.array([[0.5], [1.0], [-1.0], [7.0]])
+    np.testing.assert_allclose(residual_duty(base, a, 0.2), [[0.5], [1.0], [0.0], [0.6]], atol=1e-7)
+    assert residual_duty(base, a, 0.2).dtype == np.float32
+    with pytest.raises(ValueError, match="finite"):
+        residual_duty(base, np.array([[np.nan], [0], [0], [0]]), 0.2)
+
+
+def test_set_applied_checks_its_input_and_changes_the_prediction():
+    env = MagLevVectorEnv(num_envs=2)
+    obs, _ = env.reset(seed=0)
+    a, b = LQRController.from_env(env), LQRController.from_env(env)
+    with pytest.raises(RuntimeError, match="first call"):
+        a.set_applied(np.zeros(2))
+    a(obs), b(obs)
+    with pytest.raises(ValueError, match="2 values"):
+        a.set_applied(np.zeros(3))
+    a.set_applied(np.ones(2))  # told that full duty went out instead of its own command
+    obs2, *_ = env.step(b(obs))
+    assert not np.allclose(a(obs2), b(obs2))
+
+
+def _drive(venv, actions_fn, steps):
+    """Step an SB3 VecEnv; the observations, rewards and dones of every step."""
+    out = [venv.reset()]
+    rewards, dones = [], []
+    for _ in range(steps):
+        venv.step_async(actions_fn())
+        obs, r, d, _ = venv.step_wait()
+        out.append(obs), rewards.append(r), dones.append(d)
+    return np.array(out), np.array(rewards), np.array(dones)
+
+
+def test_zero_correction_is_the_lqr_baseline_across_autoresets():
+    """The wrapper with a = 0 plays exactly the lqr controller on the same env, through episode
+    ends (50-step episodes): the controller is re-initialised on the first observation of each."""
+    kw = {"episode_seconds": 0.1}
+    wrapped = VecResidualLQR(make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs=kw))
+    assert (wrapped.action_space.low, wrapped.action_space.high, wrapped.action_space.shape) == (-1.0, 1.0, (1,))
+    obs_r, rew_r, done_r = _drive(wrapped, lambda: np.zeros((3, 1), np.float32), 130)
+    assert done_r.sum() >= 6  # two autoresets per member
+
+    plain = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs=kw)
+    lqr = LQRController.from_env(plain.venv.venv)
+    state = {"obs": None}
+
+    def act():
+        return lqr(state["obs"])
+
+    obs = plain.reset()
+    seen, rewards, dones = [obs], [], []
+    for _ in range(130):
+        state["obs"] = obs
+        plain.step_async(act())
+        obs, r, d, _ = plain.step_wait()
+        lqr.reset(d)
+        seen.append(obs), rewards.append(r), dones.append(d)
+    np.testing.assert_array_equal(obs_r, np.array(seen))
+    np.testing.assert_array_equal(rew_r, np.array(rewards))
+    np.testing.assert_array_equal(done_r, np.array(dones))
+
+
+def test_the_applied_duty_is_the_lqr_command_plus_the_scaled_action():
+    venv = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=1)
+    wrapped = VecResidualLQR(venv, ResidualSpec(scale=0.25))
+    obs = wrapped.reset()
+    twin = LQRController.from_env(venv.venv.venv)
+    for a in (0.4, -1.0, 1.0, 0.0):
+        expected = np.clip(twin(obs) + 0.25 * a, 0.0, 1.0)
+        twin.set_applied(expected)
+        wrapped.step_async(np.full((2, 1), a, np.float32))
+        obs, *_ = wrapped.step_wait()
+        np.testing.assert_allclose(venv.venv.last_info["duty"], expected[:, 0], atol=1e-3)  # 10-bit PWM
+
+
+def test_wrapper_needs_a_maglev_env_and_a_duty_action():
+    from stable_baselines3.common.env_util import make_vec_env
+
+    with pytest.raises(ValueError, match="Box action space of shape"):
+        VecResidualLQR(make_vec_env("CartPole-v1", n_envs=1))
+    with pytest.raises(ValueError, match="does not wrap a MagLev env"):
+        VecResidualLQR(make_vec_env("Pendulum-v1", n_envs=1))
+
+
+def test_residual_policy_with_a_zero_agent_scores_as_lqr():
+    scenario = select(default_suite(episodes=8), "randomized")[0]
+
+    def zero_agent(obs):
+        return np.zeros((np.asarray(obs).shape[0], 1), np.float32)
+
+    entry = PolicyEntry("zero+lqr", "callable", "", lambda env, sc: ResidualPolicy(
+        zero_agent, LQRController.from_env(env), ResidualSpec()))
+    ours = run_scenario(entry, scenario)
+    base = run_scenario(resolve("lqr"), scenario)
+    np.testing.assert_array_equal(ours.trajectories.gap, base.trajectories.gap)
+    assert ours.summary["rms_mm"] == base.summary["rms_mm"]
+
+
+def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path):
+    """A smoke run with ``residual``: the config records it, the model acts in [-1, 1], and the
+    harness entry composes the loaded model with a fresh LQR for each env, giving the duty the
+    training wrapper gives for the same observations."""
+    from agents.sb3 import load_policy
+
+    argv = ["--algo", "sac", "-n", "300", "-f", str(tmp_path / "logs"), "--seed", "0", "--n-envs", "2",
+            "--eval-freq", "200", "--eval-episodes", "2", "--n-eval-envs", "2", "--no-progress", "-v", "0",
+            "--no-final-eval", "--env-kwargs", "episode_seconds:0.1", "-params", "learning_starts:100",
+            "batch_size:32", "buffer_size:2000", "gradient_steps:1", "policy_kwargs:dict(net_arch=[16])",
+            "residual:dict(scale=0.2)"]
+    assert train.main(argv) == 0
+    run = tmp_path / "logs" / "sac" / "MagLev-v0_1"
+    assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["residual"] == "dict(scale=0.2)"
+    agent = load_policy(run / "MagLev-v0.zip")
+    assert agent.residual == ResidualSpec("lqr", 0.2)
+    assert (agent.action_space.low, agent.action_space.high) == (-1.0, 1.0)
+
+    env = MagLevVectorEnv(num_envs=3)
+    obs, _ = env.reset(seed=5)
+    policy = resolve(run / "MagLev-v0.zip").build(env, None)
+    assert isinstance(policy, ResidualPolicy) and policy.spec.scale == 0.2
+    twin_agent, twin_lqr = load_policy(run / "MagLev-v0.zip"), LQRController.from_env(env)
+    for _ in range(20):
+        w = policy(obs)
+        expected = residual_duty(twin_lqr(obs), twin_agent(obs), 0.2)
+        twin_lqr.set_applied(expected)
+        np.testing.assert_allclose(w, expected, atol=1e-6)
+        assert w.shape == (3, 1) and np.all((w >= 0) & (w <= 1))
+        obs, *_ = env.step(w)
+
+
+def test_residual_with_normalize_actions_is_refused_before_training(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        train.main(["--algo", "sac", "-n", "10", "-f", str(tmp_path / "logs"), "--no-progress",
+                    "-params", "residual:True", "normalize_actions:True"])
+    assert exc.value.code == 2
+    assert "drop normalize_actions" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        train.main(["--algo", "sac", "-n", "10", "-f", str(tmp_path / "logs"), "--no-progress",
+                    "-params", "residual:dict(scale=2)"])
+    assert "residual scale must be a number in (0, 1]" in capsys.readouterr().err
+    assert not list((tmp_path / "logs").glob("*/*_*"))
