@@ -89,7 +89,9 @@ def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = 
         return out
     for run in find_runs(log_folder):
         # run numbers follow the order runs started in, so the seed is named where known
-        name = run.name if run.seed is None else f"{run.name} (seed {run.seed})"
+        notes = ([] if run.seed is None else [f"seed {run.seed}"]) + (
+            [] if run.residual is None else [f"residual on {run.residual}"])
+        name = f"{run.name} ({', '.join(notes)})" if notes else run.name
         entry = policies.sb3_entry(run.model_path, name=name, vecnormalize_path=run.vecnormalize_path)
         out.append((name, entry, {}))  # the entry carries the run's observation settings
     return out

@@ -603,6 +603,13 @@ def _config_entry(model_path: Path) -> dict:
     return {}
 
 
+def _residual_of(model_path: Path):
+    """The run's :class:`agents.residual.ResidualSpec` (``residual`` in its ``config.yml``), or None."""
+    from agents.residual import parse_residual
+
+    return parse_residual(_config_entry(model_path).get("residual"))
+
+
 def _env_action_bounds(model_path: Path) -> tuple[np.ndarray, np.ndarray]:
     """The action bounds of the run's env (``args.yml``'s env id, default MagLev-v0)."""
     args = next(run_files(model_path, "args.yml"), None)
@@ -660,9 +667,7 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
                     f"normalisation statistics {vecnormalize_path} have shape {shape}, the model "
                     f"{model_path} observes {expected} per frame"
                 )
-    from agents.residual import parse_residual
-
-    residual = parse_residual(config.get("residual"))
+    residual = _residual_of(model_path)
     # trained with normalize_actions: the model acts in [-1, 1], mapped onto the env's bounds
     bounds = _env_action_bounds(model_path) if config.get("normalize_actions") else None
     run_name = model_path.parent.name
@@ -694,6 +699,7 @@ class Run:
     best_model_path: str | None
     evaluation_path: str | None  # evaluation.json written after training
     seed: int | None = None  # the run's seed (args.yml); run numbers follow start order, not seeds
+    residual: str | None = None  # the base controller of a residual agent (config.yml), else None
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -724,6 +730,10 @@ def find_runs(log_folder: str | Path = "logs") -> list[Run]:
             evaluation = run_dir / "evaluation.json"
             args = next(run_files(final if final.is_file() else best, "args.yml"), None)
             seed = args.get("seed") if isinstance(args, dict) else None
+            try:
+                spec = _residual_of(model)
+            except ValueError:  # an unreadable entry: loading the model says so in full
+                spec = None
             runs.append(Run(
                 name=f"{algo_dir.name}/{run_dir.name}",
                 algo=algo_dir.name,
@@ -737,6 +747,7 @@ def find_runs(log_folder: str | Path = "logs") -> list[Run]:
                 best_model_path=str(best) if best.is_file() else None,
                 evaluation_path=str(evaluation) if evaluation.is_file() else None,
                 seed=seed if isinstance(seed, int) else None,
+                residual=None if spec is None else spec.base,
             ))
     runs.sort(key=lambda r: (r.algo, r.env_id, r.run_id))
     return runs

@@ -159,7 +159,8 @@ def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path):
     """A smoke run with ``residual``: the config records it, the model acts in [-1, 1], and the
     harness entry composes the loaded model with a fresh LQR for each env, giving the duty the
     training wrapper gives for the same observations."""
-    from agents.sb3 import load_policy
+    from agents.leaderboard import discover_entries
+    from agents.sb3 import find_runs, load_policy
 
     argv = ["--algo", "sac", "-n", "300", "-f", str(tmp_path / "logs"), "--seed", "0", "--n-envs", "2",
             "--eval-freq", "200", "--eval-episodes", "2", "--n-eval-envs", "2", "--no-progress", "-v", "0",
@@ -171,6 +172,10 @@ def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path):
     assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["residual"] == "dict(scale=0.2)"
     agent = load_policy(run / "MagLev-v0.zip")
     assert agent.residual == ResidualSpec("lqr", 0.2)
+    [found] = find_runs(tmp_path / "logs")
+    assert found.residual == "lqr"
+    names = [name for name, *_ in discover_entries(tmp_path / "logs", builtins=())]
+    assert names == ["sac/MagLev-v0_1 (seed 0, residual on lqr)"]
     assert (agent.action_space.low, agent.action_space.high) == (-1.0, 1.0)
 
     env = MagLevVectorEnv(num_envs=3)
