@@ -77,6 +77,16 @@ def test_set_applied_checks_its_input_and_changes_the_prediction():
     a.set_applied(np.ones(2))  # told that full duty went out instead of its own command
     obs2, *_ = env.step(b(obs))
     assert not np.allclose(a(obs2), b(obs2))
+    # under a drive delay the applied duty replaces the command just queued, not the one going out
+    delayed = MagLevVectorEnv(num_envs=2, drive={"delay_steps": 1})
+    obs, _ = delayed.reset(seed=0)
+    c = LQRController.from_env(delayed)
+    assert c.delay == 1
+    c(obs)
+    out = c._u_prev.copy()
+    c.set_applied(np.array([0.1, 0.9]))
+    np.testing.assert_array_equal(c._queue[:, -1], [0.1, 0.9])
+    np.testing.assert_array_equal(c._u_prev, out)
 
 
 def _drive(venv, actions_fn, steps):
@@ -141,8 +151,9 @@ def test_wrapper_needs_a_maglev_env_and_a_duty_action():
         VecResidualLQR(make_vec_env("Pendulum-v1", n_envs=1))
 
 
-def test_residual_policy_with_a_zero_agent_scores_as_lqr():
-    scenario = select(default_suite(episodes=8), "randomized")[0]
+@pytest.mark.parametrize("name", ["randomized", "delay"])  # delay: the correction joins the queue
+def test_residual_policy_with_a_zero_agent_scores_as_lqr(name):
+    scenario = select(default_suite(episodes=8), name)[0]
 
     def zero_agent(obs):
         return np.zeros((np.asarray(obs).shape[0], 1), np.float32)
