@@ -461,6 +461,7 @@ class LQRController:
         s = np.concatenate([dx, self._xi[:, None], self._queue - w_eq[:, None]], axis=1)
         u_unc = w_eq - np.einsum("nj,nj->n", K, s)
         u = np.clip(u_unc, 0.0, 1.0)
+        self._last = (dx, x_eq[:, 2], self._xhat[:, 3].copy(), self._xi.copy(), u - w_eq)
         # Anti-windup: conditional integration.
         e = self._xhat[:, 0] - rf
         du_int = -K[:, 3] * self.dt * e
@@ -474,6 +475,25 @@ class LQRController:
             self._u_prev = u
         out = u.astype(np.float32)[:, None]
         return out[0] if single else out
+
+    #: names of :meth:`features`' columns
+    FEATURES = ("gap_error", "velocity", "current", "bias", "integral", "duty")
+
+    def features(self) -> np.ndarray:
+        """What the controller knew at its last call, ``(N, 6)``, each divided by its Bryson
+        weight (:class:`LQRWeights`; the bias by 1 m/s^2) and clipped to +-10: the estimated gap
+        error from the (prefiltered) set-point, velocity error, current deviation from the
+        equilibrium current, the observer's acceleration bias, the error integral and the
+        command's deviation from the equilibrium duty (:data:`FEATURES`). A residual agent can
+        observe them (``agents.residual``: ``observe=True``) instead of re-estimating them from
+        the noisy readings."""
+        if self._n is None:
+            raise RuntimeError("features() before the controller's first call")
+        dx, i_eq, bias, xi, du = self._last
+        w = self.weights
+        cols = [dx[:, 0] / w.gap, dx[:, 1] / w.velocity, dx[:, 2] / (w.current_fraction * np.abs(i_eq) + 1e-9),
+                bias / 1.0, xi / w.integral, du / w.duty]
+        return np.clip(np.stack(cols, axis=1), -10.0, 10.0)
 
     def set_applied(self, duty: Any) -> None:
         """Tell the observer the duty actually applied after the last call, when something

@@ -26,6 +26,7 @@ One formula, :func:`residual_duty`, serves both places the composition happens:
 from __future__ import annotations
 
 import ast
+import copy
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,7 +34,16 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-__all__ = ["BASES", "ResidualSpec", "parse_residual", "residual_duty", "ResidualPolicy", "VecResidualLQR"]
+__all__ = [
+    "BASES",
+    "ResidualSpec",
+    "parse_residual",
+    "residual_duty",
+    "observation_space",
+    "agent_observation",
+    "ResidualPolicy",
+    "VecResidualLQR",
+]
 
 #: the controllers a residual agent may correct (the leaderboard's built-in LQR entries)
 BASES = ("lqr", "lqr-scheduled")
@@ -46,12 +56,17 @@ class ResidualSpec:
     Attributes:
         base: the controller whose duty is corrected (:data:`BASES`).
         scale: the largest correction of the duty, in ``(0, 1]``.
+        observe: append the controller's state (:meth:`agents.lqr.LQRController.features`: its
+            observer's estimates, its integral and its command) to the agent's observation.
     """
 
     base: str = "lqr"
     scale: float = 0.3
+    observe: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.observe, bool):
+            raise ValueError(f"residual observe must be true or false, got {self.observe!r}")
         if self.base not in BASES:
             raise ValueError(f"residual base must be one of {list(BASES)}, got {self.base!r}")
         s = self.scale
@@ -83,9 +98,9 @@ def parse_residual(value: Any) -> ResidualSpec | None:
         value = _dict_string(text)
     if not isinstance(value, dict):
         raise ValueError(f"residual: expected true/false, a base name {list(BASES)} or a dict, got {value!r}")
-    unknown = sorted(set(value) - {"base", "scale"})
+    unknown = sorted(set(value) - {"base", "scale", "observe"})
     if unknown:
-        raise ValueError(f"residual: unknown keys {unknown} (valid: base, scale)")
+        raise ValueError(f"residual: unknown keys {unknown} (valid: base, scale, observe)")
     return ResidualSpec(**value)
 
 
@@ -136,9 +151,12 @@ class VecResidualLQR(VecEnvWrapper):
     """SB3 ``VecEnv``: the agent's ``Box(-1, 1)`` action corrects the base controller's duty.
 
     Put it directly above the batched env (below frame stacking and normalisation): the
-    controller reads the env's own observation. It runs once per step on the observation the
-    agent acts on, is told the duty applied, and re-initialises the members whose episode ended
-    (the observation returned for them is already the next episode's first).
+    controller reads the env's own observation. It runs once on each observation as it arrives
+    (re-initialised first for the members whose episode ended: the observation returned for
+    them is already the next episode's first), is told the duty applied, and with
+    ``observe=True`` its :meth:`~agents.lqr.LQRController.features` are appended to what the
+    agent sees; a ``terminal_observation`` then gets the features a copy of the controller
+    computes on it, so that SB3's bootstrap at a time limit sees what the agent would have.
     """
 
     def __init__(self, venv: Any, spec: ResidualSpec | None = None) -> None:
@@ -147,29 +165,62 @@ class VecResidualLQR(VecEnvWrapper):
         if not isinstance(space, gym.spaces.Box) or space.shape != (1,):
             raise ValueError(f"a residual on LQR needs the duty's Box action space of shape (1,), got {space}")
         self.controller = self.spec.make_controller(_plant_env(venv))
-        self._obs: np.ndarray | None = None
-        super().__init__(venv, action_space=gym.spaces.Box(-1.0, 1.0, (1,), np.float32))
+        self._base: np.ndarray | None = None
+        super().__init__(venv, observation_space=observation_space(venv.observation_space, self.spec),
+                         action_space=gym.spaces.Box(-1.0, 1.0, (1,), np.float32))
+
+    def _observe(self, obs: np.ndarray) -> np.ndarray:
+        self._base = self.controller(obs)
+        return agent_observation(obs, self.controller, self.spec)
 
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()
         self.controller.reset()
-        self._obs = obs
-        return obs
+        return self._observe(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
-        if self._obs is None:
+        if self._base is None:
             raise RuntimeError("step_async() before reset()")
-        base = self.controller(self._obs)
-        duty = residual_duty(base, actions, float(self.spec.scale))
+        duty = residual_duty(self._base, actions, float(self.spec.scale))
         self.controller.set_applied(duty)
         self.venv.step_async(duty)
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
-        if np.any(dones):
-            self.controller.reset(np.asarray(dones, dtype=bool))
-        self._obs = obs
-        return obs, rewards, dones, infos
+        dones = np.asarray(dones, dtype=bool)
+        if dones.any():
+            if self.spec.observe:
+                idx = np.flatnonzero(dones)
+                last = np.array(obs, copy=True)
+                for i in idx:
+                    last[i] = infos[i]["terminal_observation"]
+                ghost = copy.deepcopy(self.controller)  # the ended episodes' controller, one more step
+                ghost(last)
+                feats = ghost.features().astype(np.float32)
+                for i in idx:
+                    infos[i]["terminal_observation"] = np.concatenate([last[i], feats[i]])
+            self.controller.reset(dones)
+        return self._observe(obs), rewards, dones, infos
+
+
+def observation_space(space: gym.spaces.Box, spec: ResidualSpec) -> gym.spaces.Box:
+    """The agent's observation space: the env's, with the controller's features (+-10) when
+    ``spec.observe``."""
+    if not spec.observe:
+        return space
+    from agents.lqr import LQRController
+
+    k = len(LQRController.FEATURES)
+    low = np.concatenate([space.low.reshape(-1), np.full(k, -10.0)]).astype(np.float32)
+    high = np.concatenate([space.high.reshape(-1), np.full(k, 10.0)]).astype(np.float32)
+    return gym.spaces.Box(low, high, dtype=np.float32)
+
+
+def agent_observation(obs: np.ndarray, controller: Any, spec: ResidualSpec) -> np.ndarray:
+    """What the agent sees of ``obs (N, d)`` after the controller's call on it."""
+    if not spec.observe:
+        return obs
+    return np.concatenate([np.asarray(obs, dtype=np.float32), controller.features().astype(np.float32)], axis=1)
 
 
 class ResidualPolicy:
@@ -187,7 +238,8 @@ class ResidualPolicy:
         single = obs.ndim == 1
         batch = obs[None] if single else obs
         base = self.controller(batch)
-        action = np.asarray(self.agent(batch)).reshape(batch.shape[0], -1)
+        seen = agent_observation(batch, self.controller, self.spec)
+        action = np.asarray(self.agent(seen)).reshape(batch.shape[0], -1)
         duty = residual_duty(base, action, float(self.spec.scale))
         self.controller.set_applied(duty)
         return duty[0] if single else duty
@@ -199,6 +251,14 @@ class ResidualPolicy:
             reset(mask)
 
     def check(self, env: Any) -> None:
-        check = getattr(self.agent, "check", None)
-        if callable(check):
-            check(env)
+        """ValueError unless the agent observes what this composition gives it in ``env``."""
+        space = getattr(env, "single_observation_space", None) or getattr(env, "observation_space", None)
+        agent_space = getattr(self.agent, "observation_space", None)
+        if space is None or agent_space is None:
+            return
+        expected = observation_space(space, self.spec).shape
+        if tuple(agent_space.shape) != tuple(expected):
+            raise ValueError(
+                f"residual agent {self.name!r} observes shape {tuple(agent_space.shape)}, the env with "
+                f"{'the controller features' if self.spec.observe else 'no features'} gives {tuple(expected)}"
+            )

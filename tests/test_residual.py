@@ -100,14 +100,20 @@ def _drive(venv, actions_fn, steps):
     return np.array(out), np.array(rewards), np.array(dones)
 
 
-def test_zero_correction_is_the_lqr_baseline_across_autoresets():
+@pytest.mark.parametrize("observe", [False, True])
+def test_zero_correction_is_the_lqr_baseline_across_autoresets(observe):
     """The wrapper with a = 0 plays exactly the lqr controller on the same env, through episode
-    ends (50-step episodes): the controller is re-initialised on the first observation of each."""
+    ends (50-step episodes): the controller is re-initialised on the first observation of each.
+    With ``observe`` the agent also sees that controller's features."""
     kw = {"episode_seconds": 0.1}
-    wrapped = VecResidualLQR(make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs=kw))
+    wrapped = VecResidualLQR(make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs=kw),
+                             ResidualSpec(observe=observe))
     assert (wrapped.action_space.low, wrapped.action_space.high, wrapped.action_space.shape) == (-1.0, 1.0, (1,))
+    assert wrapped.observation_space.shape == ((8 + len(LQRController.FEATURES)) if observe else 8,)
     obs_r, rew_r, done_r = _drive(wrapped, lambda: np.zeros((3, 1), np.float32), 130)
     assert done_r.sum() >= 6  # two autoresets per member
+    features = obs_r[:, :, 8:]
+    obs_r = obs_r[:, :, :8]
 
     plain = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs=kw)
     lqr = LQRController.from_env(plain.venv.venv)
@@ -117,14 +123,18 @@ def test_zero_correction_is_the_lqr_baseline_across_autoresets():
         return lqr(state["obs"])
 
     obs = plain.reset()
-    seen, rewards, dones = [obs], [], []
+    seen, rewards, dones, feats = [obs], [], [], []
     for _ in range(130):
         state["obs"] = obs
         plain.step_async(act())
+        feats.append(lqr.features())
         obs, r, d, _ = plain.step_wait()
         lqr.reset(d)
         seen.append(obs), rewards.append(r), dones.append(d)
     np.testing.assert_array_equal(obs_r, np.array(seen))
+    if observe:
+        np.testing.assert_allclose(features[:-1], np.array(feats), rtol=1e-6, atol=1e-6)
+        assert np.abs(features).max() <= 10.0 and np.isfinite(features).all()
     np.testing.assert_array_equal(rew_r, np.array(rewards))
     np.testing.assert_array_equal(done_r, np.array(dones))
 
@@ -166,7 +176,35 @@ def test_residual_policy_with_a_zero_agent_scores_as_lqr(name):
     assert ours.summary["rms_mm"] == base.summary["rms_mm"]
 
 
-def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path):
+def test_terminal_observation_carries_the_features_of_the_last_observation():
+    """observe=True: a member's terminal observation gets what its controller would have seen
+    there (a copy of it, stepped once more), and the live controller is not advanced by that."""
+    venv = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=0, env_kwargs={"max_episode_steps": 5})
+    wrapped = VecResidualLQR(venv, ResidualSpec(observe=True))
+    wrapped.reset()
+    twin = LQRController.from_env(venv.venv.venv)
+    for _ in range(5):
+        wrapped.step_async(np.zeros((2, 1), np.float32))
+        obs, _, dones, infos = wrapped.step_wait()
+    assert dones.all()
+    for i in range(2):
+        term = infos[i]["terminal_observation"]
+        assert term.shape == (14,)
+    # replay the raw observations through a twin: its features at the terminal observation
+    raw = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=0, env_kwargs={"max_episode_steps": 5})
+    o = raw.reset()
+    for _ in range(5):
+        raw.step_async(twin(o))
+        o, _, d, inf = raw.step_wait()
+    last = np.stack([inf[i]["terminal_observation"] for i in range(2)])
+    twin(last)
+    for i in range(2):
+        np.testing.assert_allclose(infos[i]["terminal_observation"][8:], twin.features()[i], rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(obs[:, :8], o)  # the next episodes' first observations, as without
+
+
+@pytest.mark.parametrize("observe", [False, True])
+def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path, observe):
     """A smoke run with ``residual``: the config records it, the model acts in [-1, 1], and the
     harness entry composes the loaded model with a fresh LQR for each env, giving the duty the
     training wrapper gives for the same observations."""
@@ -177,12 +215,13 @@ def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path):
             "--eval-freq", "200", "--eval-episodes", "2", "--n-eval-envs", "2", "--no-progress", "-v", "0",
             "--no-final-eval", "--env-kwargs", "episode_seconds:0.1", "-params", "learning_starts:100",
             "batch_size:32", "buffer_size:2000", "gradient_steps:1", "policy_kwargs:dict(net_arch=[16])",
-            "residual:dict(scale=0.2)"]
+            f"residual:dict(scale=0.2, observe={observe})"]
     assert train.main(argv) == 0
     run = tmp_path / "logs" / "sac" / "MagLev-v0_1"
-    assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["residual"] == "dict(scale=0.2)"
+    assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["residual"] == \
+        f"dict(scale=0.2, observe={observe})"
     agent = load_policy(run / "MagLev-v0.zip")
-    assert agent.residual == ResidualSpec("lqr", 0.2)
+    assert agent.residual == ResidualSpec("lqr", 0.2, observe)
     [found] = find_runs(tmp_path / "logs")
     assert found.residual == "lqr"
     names = [name for name, *_ in discover_entries(tmp_path / "logs", builtins=())]
@@ -196,11 +235,16 @@ def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path):
     twin_agent, twin_lqr = load_policy(run / "MagLev-v0.zip"), LQRController.from_env(env)
     for _ in range(20):
         w = policy(obs)
-        expected = residual_duty(twin_lqr(obs), twin_agent(obs), 0.2)
+        base = twin_lqr(obs)
+        seen = np.concatenate([obs, twin_lqr.features()], axis=1) if observe else obs
+        expected = residual_duty(base, twin_agent(seen), 0.2)
         twin_lqr.set_applied(expected)
         np.testing.assert_allclose(w, expected, atol=1e-6)
         assert w.shape == (3, 1) and np.all((w >= 0) & (w <= 1))
         obs, *_ = env.step(w)
+    other = MagLevVectorEnv(num_envs=1, obs_mode="state")  # 4 components: the agent cannot run there
+    with pytest.raises(ValueError, match="observes shape"):
+        resolve(run / "MagLev-v0.zip").build(other, None)
 
 
 def test_residual_with_normalize_actions_is_refused_before_training(tmp_path, capsys):

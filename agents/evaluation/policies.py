@@ -148,12 +148,14 @@ def sb3_entry(
 
             cache["policy"] = load_policy(path, vecnormalize_path)
         pol = cache["policy"]
-        _check_obs_shape(pol, env, path)
         spec = getattr(pol, "residual", None)
         if spec is not None:  # a residual agent: its action corrects a controller made for this env
             from agents.residual import ResidualPolicy
 
-            return ResidualPolicy(pol, spec.make_controller(env), spec)
+            composed = ResidualPolicy(pol, spec.make_controller(env), spec)
+            composed.check(env)
+            return composed
+        _check_obs_shape(pol, env, path)
         return pol
 
     return PolicyEntry(name or str(path), "sb3", str(path), build, observation_env_kwargs(path))
