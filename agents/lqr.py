@@ -461,7 +461,7 @@ class LQRController:
         s = np.concatenate([dx, self._xi[:, None], self._queue - w_eq[:, None]], axis=1)
         u_unc = w_eq - np.einsum("nj,nj->n", K, s)
         u = np.clip(u_unc, 0.0, 1.0)
-        self._last = (dx, x_eq[:, 2], self._xhat[:, 3].copy(), self._xi.copy(), u - w_eq)
+        self._last = (dx, x_eq[:, 2], self._xhat[:, 3].copy(), self._xi.copy(), u - w_eq, rf - r, r)
         # Anti-windup: conditional integration.
         e = self._xhat[:, 0] - rf
         du_int = -K[:, 3] * self.dt * e
@@ -477,22 +477,23 @@ class LQRController:
         return out[0] if single else out
 
     #: names of :meth:`features`' columns
-    FEATURES = ("gap_error", "velocity", "current", "bias", "integral", "duty")
+    FEATURES = ("gap_error", "velocity", "current", "bias", "integral", "duty", "setpoint_lag", "reference")
 
     def features(self) -> np.ndarray:
-        """What the controller knew at its last call, ``(N, 6)``, each divided by its Bryson
-        weight (:class:`LQRWeights`; the bias by 1 m/s^2) and clipped to +-10: the estimated gap
-        error from the (prefiltered) set-point, velocity error, current deviation from the
-        equilibrium current, the observer's acceleration bias, the error integral and the
-        command's deviation from the equilibrium duty (:data:`FEATURES`). A residual agent can
-        observe them (``agents.residual``: ``observe=True``) instead of re-estimating them from
-        the noisy readings."""
+        """What the controller knew at its last call, ``(N, 8)`` (:data:`FEATURES`), clipped to
+        +-10: the estimated gap error from the (prefiltered) set-point, the velocity error, the
+        current's deviation from the equilibrium current, the observer's acceleration bias, the
+        error integral and the command's deviation from the equilibrium duty, each over its
+        Bryson weight (:class:`LQRWeights`; the bias over 1 m/s^2); the prefilter's lag behind
+        the reference over the gap weight, and the reference as ``2 r / z_max - 1``. A residual
+        agent can observe them (``agents.residual``, ``observe``) instead of re-estimating them
+        from the noisy readings."""
         if self._n is None:
             raise RuntimeError("features() before the controller's first call")
-        dx, i_eq, bias, xi, du = self._last
+        dx, i_eq, bias, xi, du, lag, r = self._last
         w = self.weights
         cols = [dx[:, 0] / w.gap, dx[:, 1] / w.velocity, dx[:, 2] / (w.current_fraction * np.abs(i_eq) + 1e-9),
-                bias / 1.0, xi / w.integral, du / w.duty]
+                bias / 1.0, xi / w.integral, du / w.duty, lag / w.gap, 2.0 * r / float(self.params.z_max) - 1.0]
         return np.clip(np.stack(cols, axis=1), -10.0, 10.0)
 
     def set_applied(self, duty: Any) -> None:

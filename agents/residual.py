@@ -47,6 +47,8 @@ __all__ = [
 
 #: the controllers a residual agent may correct (the leaderboard's built-in LQR entries)
 BASES = ("lqr", "lqr-scheduled")
+#: values of ``observe``: the env's observation, it and the controller's features, those alone
+OBSERVE = (False, True, "only")
 
 
 @dataclass(frozen=True)
@@ -56,17 +58,20 @@ class ResidualSpec:
     Attributes:
         base: the controller whose duty is corrected (:data:`BASES`).
         scale: the largest correction of the duty, in ``(0, 1]``.
-        observe: append the controller's state (:meth:`agents.lqr.LQRController.features`: its
-            observer's estimates, its integral and its command) to the agent's observation.
+        observe: what the agent sees (:data:`OBSERVE`): ``False``, the env's observation;
+            ``True``, that with the controller's state appended
+            (:meth:`agents.lqr.LQRController.features`: its observer's estimates, integral,
+            command and set-point); ``"only"``, the controller's state alone (the Kalman
+            observer's estimates in place of the noisy readings).
     """
 
     base: str = "lqr"
     scale: float = 0.3
-    observe: bool = False
+    observe: bool | str = False
 
     def __post_init__(self) -> None:
-        if not isinstance(self.observe, bool):
-            raise ValueError(f"residual observe must be true or false, got {self.observe!r}")
+        if not (self.observe is False or self.observe is True or self.observe == "only"):
+            raise ValueError(f"residual observe must be one of {list(OBSERVE)}, got {self.observe!r}")
         if self.base not in BASES:
             raise ValueError(f"residual base must be one of {list(BASES)}, got {self.base!r}")
         s = self.scale
@@ -154,8 +159,8 @@ class VecResidualLQR(VecEnvWrapper):
     controller reads the env's own observation. It runs once on each observation as it arrives
     (re-initialised first for the members whose episode ended: the observation returned for
     them is already the next episode's first), is told the duty applied, and with
-    ``observe=True`` its :meth:`~agents.lqr.LQRController.features` are appended to what the
-    agent sees; a ``terminal_observation`` then gets the features a copy of the controller
+    ``observe`` its :meth:`~agents.lqr.LQRController.features` are appended to what the
+    agent sees (or replace it, ``"only"``); a ``terminal_observation`` then gets the features a copy of the controller
     computes on it, so that SB3's bootstrap at a time limit sees what the agent would have.
     """
 
@@ -189,16 +194,16 @@ class VecResidualLQR(VecEnvWrapper):
         obs, rewards, dones, infos = self.venv.step_wait()
         dones = np.asarray(dones, dtype=bool)
         if dones.any():
-            if self.spec.observe:
+            if self.spec.observe is not False:
                 idx = np.flatnonzero(dones)
                 last = np.array(obs, copy=True)
                 for i in idx:
                     last[i] = infos[i]["terminal_observation"]
                 ghost = copy.deepcopy(self.controller)  # the ended episodes' controller, one more step
                 ghost(last)
-                feats = ghost.features().astype(np.float32)
+                seen = agent_observation(last, ghost, self.spec)
                 for i in idx:
-                    infos[i]["terminal_observation"] = np.concatenate([last[i], feats[i]])
+                    infos[i]["terminal_observation"] = seen[i]
             self.controller.reset(dones)
         return self._observe(obs), rewards, dones, infos
 
@@ -206,21 +211,25 @@ class VecResidualLQR(VecEnvWrapper):
 def observation_space(space: gym.spaces.Box, spec: ResidualSpec) -> gym.spaces.Box:
     """The agent's observation space: the env's, with the controller's features (+-10) when
     ``spec.observe``."""
-    if not spec.observe:
+    if spec.observe is False:
         return space
     from agents.lqr import LQRController
 
     k = len(LQRController.FEATURES)
-    low = np.concatenate([space.low.reshape(-1), np.full(k, -10.0)]).astype(np.float32)
-    high = np.concatenate([space.high.reshape(-1), np.full(k, 10.0)]).astype(np.float32)
-    return gym.spaces.Box(low, high, dtype=np.float32)
+    low, high = np.full(k, -10.0), np.full(k, 10.0)
+    if spec.observe is True:
+        low, high = np.concatenate([space.low.reshape(-1), low]), np.concatenate([space.high.reshape(-1), high])
+    return gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
 def agent_observation(obs: np.ndarray, controller: Any, spec: ResidualSpec) -> np.ndarray:
     """What the agent sees of ``obs (N, d)`` after the controller's call on it."""
-    if not spec.observe:
+    if spec.observe is False:
         return obs
-    return np.concatenate([np.asarray(obs, dtype=np.float32), controller.features().astype(np.float32)], axis=1)
+    feats = controller.features().astype(np.float32)
+    if spec.observe == "only":
+        return feats
+    return np.concatenate([np.asarray(obs, dtype=np.float32), feats], axis=1)
 
 
 class ResidualPolicy:
@@ -260,5 +269,5 @@ class ResidualPolicy:
         if tuple(agent_space.shape) != tuple(expected):
             raise ValueError(
                 f"residual agent {self.name!r} observes shape {tuple(agent_space.shape)}, the env with "
-                f"{'the controller features' if self.spec.observe else 'no features'} gives {tuple(expected)}"
+                f"observe={self.spec.observe!r} gives {tuple(expected)}"
             )

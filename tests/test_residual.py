@@ -32,6 +32,7 @@ from maglev_gym.envs.vector_env import MagLevVectorEnv
         ({"scale": 0.5}, ResidualSpec("lqr", 0.5)),
         ("dict(base='lqr', scale=0.2)", ResidualSpec("lqr", 0.2)),
         ("{'scale': 1}", ResidualSpec("lqr", 1)),
+        ("dict(observe='only')", ResidualSpec("lqr", 0.3, "only")),
     ],
 )
 def test_parse_residual(value, expected):
@@ -46,6 +47,8 @@ def test_parse_residual(value, expected):
         ({"scale": 0}, r"scale must be a number in \(0, 1\]"),
         ({"scale": 1.5}, "got 1.5"),
         ({"scale": True}, "got True"),
+        ({"observe": 1}, "observe must be one of"),
+        ({"observe": "all"}, "got 'all'"),
         ({"gain": 0.3}, r"unknown keys \['gain'\]"),
         ("dict(scale=__import__('os'))", "cannot read"),
         (3, "expected true/false"),
@@ -100,7 +103,7 @@ def _drive(venv, actions_fn, steps):
     return np.array(out), np.array(rewards), np.array(dones)
 
 
-@pytest.mark.parametrize("observe", [False, True])
+@pytest.mark.parametrize("observe", [False, True, "only"])
 def test_zero_correction_is_the_lqr_baseline_across_autoresets(observe):
     """The wrapper with a = 0 plays exactly the lqr controller on the same env, through episode
     ends (50-step episodes): the controller is re-initialised on the first observation of each.
@@ -109,11 +112,11 @@ def test_zero_correction_is_the_lqr_baseline_across_autoresets(observe):
     wrapped = VecResidualLQR(make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs=kw),
                              ResidualSpec(observe=observe))
     assert (wrapped.action_space.low, wrapped.action_space.high, wrapped.action_space.shape) == (-1.0, 1.0, (1,))
-    assert wrapped.observation_space.shape == ((8 + len(LQRController.FEATURES)) if observe else 8,)
+    k = len(LQRController.FEATURES)
+    assert wrapped.observation_space.shape == ({False: 8, True: 8 + k, "only": k}[observe],)
     obs_r, rew_r, done_r = _drive(wrapped, lambda: np.zeros((3, 1), np.float32), 130)
     assert done_r.sum() >= 6  # two autoresets per member
-    features = obs_r[:, :, 8:]
-    obs_r = obs_r[:, :, :8]
+    features = obs_r[:, :, -k:]
 
     plain = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs=kw)
     lqr = LQRController.from_env(plain.venv.venv)
@@ -131,8 +134,9 @@ def test_zero_correction_is_the_lqr_baseline_across_autoresets(observe):
         obs, r, d, _ = plain.step_wait()
         lqr.reset(d)
         seen.append(obs), rewards.append(r), dones.append(d)
-    np.testing.assert_array_equal(obs_r, np.array(seen))
-    if observe:
+    if observe != "only":
+        np.testing.assert_array_equal(obs_r[:, :, :8], np.array(seen))
+    if observe is not False:
         np.testing.assert_allclose(features[:-1], np.array(feats), rtol=1e-6, atol=1e-6)
         assert np.abs(features).max() <= 10.0 and np.isfinite(features).all()
     np.testing.assert_array_equal(rew_r, np.array(rewards))
@@ -188,8 +192,7 @@ def test_terminal_observation_carries_the_features_of_the_last_observation():
         obs, _, dones, infos = wrapped.step_wait()
     assert dones.all()
     for i in range(2):
-        term = infos[i]["terminal_observation"]
-        assert term.shape == (14,)
+        assert infos[i]["terminal_observation"].shape == (8 + len(LQRController.FEATURES),)
     # replay the raw observations through a twin: its features at the terminal observation
     raw = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=0, env_kwargs={"max_episode_steps": 5})
     o = raw.reset()
@@ -203,7 +206,7 @@ def test_terminal_observation_carries_the_features_of_the_last_observation():
     np.testing.assert_array_equal(obs[:, :8], o)  # the next episodes' first observations, as without
 
 
-@pytest.mark.parametrize("observe", [False, True])
+@pytest.mark.parametrize("observe", [False, True, "only"])
 def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path, observe):
     """A smoke run with ``residual``: the config records it, the model acts in [-1, 1], and the
     harness entry composes the loaded model with a fresh LQR for each env, giving the duty the
@@ -215,11 +218,11 @@ def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path, observe):
             "--eval-freq", "200", "--eval-episodes", "2", "--n-eval-envs", "2", "--no-progress", "-v", "0",
             "--no-final-eval", "--env-kwargs", "episode_seconds:0.1", "-params", "learning_starts:100",
             "batch_size:32", "buffer_size:2000", "gradient_steps:1", "policy_kwargs:dict(net_arch=[16])",
-            f"residual:dict(scale=0.2, observe={observe})"]
+            f"residual:dict(scale=0.2, observe={observe!r})"]
     assert train.main(argv) == 0
     run = tmp_path / "logs" / "sac" / "MagLev-v0_1"
     assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["residual"] == \
-        f"dict(scale=0.2, observe={observe})"
+        f"dict(scale=0.2, observe={observe!r})"
     agent = load_policy(run / "MagLev-v0.zip")
     assert agent.residual == ResidualSpec("lqr", 0.2, observe)
     [found] = find_runs(tmp_path / "logs")
@@ -236,15 +239,19 @@ def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path, observe):
     for _ in range(20):
         w = policy(obs)
         base = twin_lqr(obs)
-        seen = np.concatenate([obs, twin_lqr.features()], axis=1) if observe else obs
+        seen = {False: obs, True: np.concatenate([obs, twin_lqr.features()], axis=1),
+                "only": twin_lqr.features()}[observe]
         expected = residual_duty(base, twin_agent(seen), 0.2)
         twin_lqr.set_applied(expected)
         np.testing.assert_allclose(w, expected, atol=1e-6)
         assert w.shape == (3, 1) and np.all((w >= 0) & (w <= 1))
         obs, *_ = env.step(w)
-    other = MagLevVectorEnv(num_envs=1, obs_mode="state")  # 4 components: the agent cannot run there
-    with pytest.raises(ValueError, match="observes shape"):
-        resolve(run / "MagLev-v0.zip").build(other, None)
+    other = MagLevVectorEnv(num_envs=1, obs_mode="state")  # 4 components
+    if observe == "only":  # the agent sees the controller's features alone: any observation mode
+        assert resolve(run / "MagLev-v0.zip").build(other, None)(other.reset(seed=0)[0]).shape == (1, 1)
+    else:
+        with pytest.raises(ValueError, match="observes shape"):
+            resolve(run / "MagLev-v0.zip").build(other, None)
 
 
 def test_residual_with_normalize_actions_is_refused_before_training(tmp_path, capsys):
