@@ -66,7 +66,7 @@
 # 99 % 0.167 / 97 % 0.146 / 99 % 0.152 (at 50k 0.145 / 0.146 / 0.167: faster early, same plateau);
 # with integral_band 0.6 mm, seed 1: 0.126-0.145 from 40k to 70k, 97-100 % (98 % 0.136 at 70k).
 MagLev-v0:
-  n_timesteps: !!float 1e5
+  n_timesteps: 30000
   policy: 'MlpPolicy'
   env_kwargs: "dict(reference=dict(profile='steps', step_seconds=1.0), reward=dict(error_weight=0.45, fine_weight=0.35, chatter_weight=0.2))"
   eval_env_kwargs: "dict(reference=dict(profile='steps', step_seconds=1.0))"
@@ -83,4 +83,5 @@ MagLev-v0:
   ent_coef: 'auto_0.05'
   frame_stack: 8
   frame_stack_padding: reset
+  residual: "dict(base='lqr', scale=0.3, observe='only')"
   policy_kwargs: "dict(net_arch=[256, 256])"
