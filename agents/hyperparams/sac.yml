@@ -65,8 +65,15 @@
 # holding duty and the sensor's calibration error; commit 96536ff, reverted), seeds 0 / 1 / 2 at 70k:
 # 99 % 0.167 / 97 % 0.146 / 99 % 0.152 (at 50k 0.145 / 0.146 / 0.167: faster early, same plateau);
 # with integral_band 0.6 mm, seed 1: 0.126-0.145 from 40k to 70k, 97-100 % (98 % 0.136 at 70k).
+# Also 2026-12-18: SAC as a residual agent on lqr (the `residual` key, agents/residual.py, README
+# "Residual agents"), this file's settings with residual "dict(base='lqr', scale=0.3,
+# observe='only')" and 30k steps, seeds 0 / 1 / 2: best models 100 % 0.114 / 0.114 / 0.116 (the
+# periodic evaluation chose the 1000-step models, lqr plus an untrained correction), final models
+# 100 % 0.117 / 97 % 0.113 / 100 % 0.121; seed 0 at 10k steps 98 % / 0.107. With the readings
+# (observe false) seed 0 100 % / 0.125 at 40k; scale 0.1 0.116 at 30k; readings and lqr's state
+# 98 % / 0.142 at 20k. Not kept.
 MagLev-v0:
-  n_timesteps: 30000
+  n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   env_kwargs: "dict(reference=dict(profile='steps', step_seconds=1.0), reward=dict(error_weight=0.45, fine_weight=0.35, chatter_weight=0.2))"
   eval_env_kwargs: "dict(reference=dict(profile='steps', step_seconds=1.0))"
@@ -83,5 +90,4 @@ MagLev-v0:
   ent_coef: 'auto_0.05'
   frame_stack: 8
   frame_stack_padding: reset
-  residual: "dict(base='lqr', scale=0.3, observe='only')"
   policy_kwargs: "dict(net_arch=[256, 256])"
