@@ -18,7 +18,8 @@ One formula, :func:`residual_duty`, serves both places the composition happens:
 
 * training: :class:`VecResidualLQR`, an SB3 ``VecEnvWrapper`` right above the batched env
   (``train.py`` adds it for the ``residual`` hyperparameter, to the training and the
-  evaluation env): the agent sees the env's observation and a ``Box(-1, 1)`` action space;
+  evaluation env): the agent sees the env's observation (with ``observe``, the controller's
+  state as well or instead) and a ``Box(-1, 1)`` action space;
 * evaluation: :class:`ResidualPolicy` composes a loaded model with a fresh controller for each
   scenario's env (:func:`agents.evaluation.policies.sb3_entry` reads the run's ``config.yml``).
 """
@@ -158,10 +159,10 @@ class VecResidualLQR(VecEnvWrapper):
     Put it directly above the batched env (below frame stacking and normalisation): the
     controller reads the env's own observation. It runs once on each observation as it arrives
     (re-initialised first for the members whose episode ended: the observation returned for
-    them is already the next episode's first), is told the duty applied, and with
-    ``observe`` its :meth:`~agents.lqr.LQRController.features` are appended to what the
-    agent sees (or replace it, ``"only"``); a ``terminal_observation`` then gets the features a copy of the controller
-    computes on it, so that SB3's bootstrap at a time limit sees what the agent would have.
+    them is already the next episode's first), is told the duty applied, and with ``observe``
+    its :meth:`~agents.lqr.LQRController.features` are appended to what the agent sees (or
+    replace it, ``"only"``); a ``terminal_observation`` then gets the features a copy of the
+    controller computes on it, so that SB3's bootstrap at a time limit sees what the agent would.
     """
 
     def __init__(self, venv: Any, spec: ResidualSpec | None = None) -> None:
@@ -209,8 +210,8 @@ class VecResidualLQR(VecEnvWrapper):
 
 
 def observation_space(space: gym.spaces.Box, spec: ResidualSpec) -> gym.spaces.Box:
-    """The agent's observation space: the env's, with the controller's features (+-10) when
-    ``spec.observe``."""
+    """The agent's observation space: the env's (``observe=False``), the env's followed by the
+    controller's features (``True``; each in +-10) or the features alone (``"only"``)."""
     if spec.observe is False:
         return space
     from agents.lqr import LQRController
