@@ -461,7 +461,9 @@ class LQRController:
         s = np.concatenate([dx, self._xi[:, None], self._queue - w_eq[:, None]], axis=1)
         u_unc = w_eq - np.einsum("nj,nj->n", K, s)
         u = np.clip(u_unc, 0.0, 1.0)
-        self._last = (dx, x_eq[:, 2], self._xhat[:, 3].copy(), self._xi.copy(), u - w_eq, rf - r, r)
+        # for features(): references, no copies (the baseline's own step pays nothing for them);
+        # they hold this call's values until the next call, which replaces them
+        self._last = (dx, x_eq, self._xhat, self._xi, u, w_eq, rf, r)
         # Anti-windup: conditional integration.
         e = self._xhat[:, 0] - rf
         du_int = -K[:, 3] * self.dt * e
@@ -490,10 +492,11 @@ class LQRController:
         from the noisy readings."""
         if self._n is None:
             raise RuntimeError("features() before the controller's first call")
-        dx, i_eq, bias, xi, du, lag, r = self._last
+        dx, x_eq, xhat, xi, u, w_eq, rf, r = self._last
         w = self.weights
-        cols = [dx[:, 0] / w.gap, dx[:, 1] / w.velocity, dx[:, 2] / (w.current_fraction * np.abs(i_eq) + 1e-9),
-                bias / 1.0, xi / w.integral, du / w.duty, lag / w.gap, 2.0 * r / float(self.params.z_max) - 1.0]
+        cols = [dx[:, 0] / w.gap, dx[:, 1] / w.velocity,
+                dx[:, 2] / (w.current_fraction * np.abs(x_eq[:, 2]) + 1e-9), xhat[:, 3] / 1.0,
+                xi / w.integral, (u - w_eq) / w.duty, (rf - r) / w.gap, 2.0 * r / float(self.params.z_max) - 1.0]
         return np.clip(np.stack(cols, axis=1), -10.0, 10.0)
 
     def set_applied(self, duty: Any) -> None:

@@ -667,7 +667,9 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
                     f"normalisation statistics {vecnormalize_path} have shape {shape}, the model "
                     f"{model_path} observes {expected} per frame"
                 )
-    residual = _residual_of(model_path)
+    from agents.residual import parse_residual
+
+    residual = parse_residual(config.get("residual"))  # the config.yml read above
     # trained with normalize_actions: the model acts in [-1, 1], mapped onto the env's bounds
     bounds = _env_action_bounds(model_path) if config.get("normalize_actions") else None
     run_name = model_path.parent.name
