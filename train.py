@@ -301,7 +301,7 @@ def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_
     stack = bool(hp["frame_stack"] and hp["frame_stack"] > 1)
     stack_first = hp["stack_first"]
     if hp.get("residual") is not None:  # first: the controller reads the env's own observation
-        env = VecResidualLQR(env, hp["residual"])
+        env = VecResidualLQR(env, hp["residual"], penalty=not evaluation)  # the periodic evaluation: env rewards
     if hp["normalize_actions"]:  # the agent acts in [-1, 1]
         env = VecNormalizeActions(env)
     if stack and stack_first:

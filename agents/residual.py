@@ -64,11 +64,18 @@ class ResidualSpec:
             (:meth:`agents.lqr.LQRController.features`: its observer's estimates, integral,
             command and set-point); ``"only"``, the controller's state alone (the Kalman
             observer's estimates in place of the noisy readings).
+        penalty: training only: the reward the agent gets is the env's minus ``penalty * |a|``
+            (an L1 cost on the correction, >= 0). The integral action removes a steady offset
+            the agent adds only slowly; the cost keeps the correction at zero where it does not
+            pay (a steady bias of ``a = 0.3`` costs ``0.3 penalty`` a step, more than a 0.1 mm
+            better gap error earns, ~0.002) and leaves the transients, where it does.
+            Evaluation envs (``train.py``'s periodic evaluation, the harness) never pay it.
     """
 
     base: str = "lqr"
     scale: float = 0.3
     observe: bool | str = False
+    penalty: float = 0.0
 
     def __post_init__(self) -> None:
         if not (self.observe is False or self.observe is True or self.observe == "only"):
@@ -78,6 +85,9 @@ class ResidualSpec:
         s = self.scale
         if isinstance(s, bool) or not isinstance(s, (int, float)) or not (0.0 < float(s) <= 1.0):
             raise ValueError(f"residual scale must be a number in (0, 1] (a duty correction), got {s!r}")
+        p = self.penalty
+        if isinstance(p, bool) or not isinstance(p, (int, float)) or not (0.0 <= float(p) < float("inf")):
+            raise ValueError(f"residual penalty must be a finite number >= 0 (a reward per unit |a|), got {p!r}")
 
     def make_controller(self, env: Any):
         """A fresh base controller designed for ``env`` (single or batched)."""
@@ -104,9 +114,9 @@ def parse_residual(value: Any) -> ResidualSpec | None:
         value = _dict_string(text)
     if not isinstance(value, dict):
         raise ValueError(f"residual: expected true/false, a base name {list(BASES)} or a dict, got {value!r}")
-    unknown = sorted(set(value) - {"base", "scale", "observe"})
+    unknown = sorted(set(value) - {"base", "scale", "observe", "penalty"})
     if unknown:
-        raise ValueError(f"residual: unknown keys {unknown} (valid: base, scale, observe)")
+        raise ValueError(f"residual: unknown keys {unknown} (valid: base, scale, observe, penalty)")
     return ResidualSpec(**value)
 
 
@@ -163,10 +173,14 @@ class VecResidualLQR(VecEnvWrapper):
     its :meth:`~agents.lqr.LQRController.features` are appended to what the agent sees (or
     replace it, ``"only"``); a ``terminal_observation`` then gets the features a copy of the
     controller computes on it, so that SB3's bootstrap at a time limit sees what the agent would.
+    ``penalty=True`` (training) subtracts ``spec.penalty * |a|`` from the rewards; ``False`` (an
+    evaluation env) passes the env's rewards on.
     """
 
-    def __init__(self, venv: Any, spec: ResidualSpec | None = None) -> None:
+    def __init__(self, venv: Any, spec: ResidualSpec | None = None, penalty: bool = True) -> None:
         self.spec = spec or ResidualSpec()
+        self._penalty = float(self.spec.penalty) if penalty else 0.0
+        self._cost: np.ndarray | None = None
         space = venv.action_space
         if not isinstance(space, gym.spaces.Box) or space.shape != (1,):
             raise ValueError(f"a residual on LQR needs the duty's Box action space of shape (1,), got {space}")
@@ -188,11 +202,16 @@ class VecResidualLQR(VecEnvWrapper):
         if self._base is None:
             raise RuntimeError("step_async() before reset()")
         duty = residual_duty(self._base, actions, float(self.spec.scale))
+        if self._penalty:
+            self._cost = self._penalty * np.abs(np.clip(np.asarray(actions, np.float64).reshape(-1), -1.0, 1.0))
         self.controller.set_applied(duty)
         self.venv.step_async(duty)
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
+        if self._cost is not None:
+            rewards = (rewards - self._cost).astype(np.asarray(rewards).dtype, copy=False)
+            self._cost = None
         dones = np.asarray(dones, dtype=bool)
         if dones.any():
             if self.spec.observe is not False:

@@ -33,6 +33,7 @@ from maglev_gym.envs.vector_env import MagLevVectorEnv
         ("dict(base='lqr', scale=0.2)", ResidualSpec("lqr", 0.2)),
         ("{'scale': 1}", ResidualSpec("lqr", 1)),
         ("dict(observe='only')", ResidualSpec("lqr", 0.3, "only")),
+        ("dict(penalty=0.02)", ResidualSpec("lqr", 0.3, False, 0.02)),
     ],
 )
 def test_parse_residual(value, expected):
@@ -50,6 +51,8 @@ def test_parse_residual(value, expected):
         ({"observe": 1}, "observe must be one of"),
         ({"observe": "all"}, "got 'all'"),
         ({"gain": 0.3}, r"unknown keys \['gain'\]"),
+        ({"penalty": -0.1}, r"penalty must be a finite number >= 0.*got -0.1"),
+        ({"penalty": float("nan")}, "got nan"),
         ("dict(scale=__import__('os'))", "cannot read"),
         (3, "expected true/false"),
     ],
@@ -154,6 +157,21 @@ def test_the_applied_duty_is_the_lqr_command_plus_the_scaled_action():
         wrapped.step_async(np.full((2, 1), a, np.float32))
         obs, *_ = wrapped.step_wait()
         np.testing.assert_allclose(venv.venv.last_info["duty"], expected[:, 0], atol=1e-3)  # 10-bit PWM
+
+
+def test_the_penalty_costs_the_training_reward_only():
+    """penalty * |a| comes off the reward of the training wrapper (the action clipped to +-1 as
+    the duty's correction is); an evaluation wrapper (penalty=False) passes the env's rewards."""
+    spec = ResidualSpec(scale=0.25, penalty=0.05)
+    train, plain = (VecResidualLQR(make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=3), spec, penalty=p)
+                    for p in (True, False))
+    train.reset(), plain.reset()
+    for a in ([0.4, -0.2], [0.0, 0.0], [-3.0, 1.0]):
+        act = np.array(a, np.float32).reshape(2, 1)
+        train.step_async(act), plain.step_async(act)
+        (_, r_train, *_), (_, r_plain, *_) = train.step_wait(), plain.step_wait()
+        np.testing.assert_allclose(r_plain - r_train, 0.05 * np.minimum(np.abs(a), 1.0), rtol=1e-5, atol=1e-7)
+        assert r_train.dtype == r_plain.dtype
 
 
 def test_wrapper_needs_a_maglev_env_and_a_duty_action():
