@@ -37,6 +37,8 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 __all__ = [
     "BASES",
+    "OBSERVE",
+    "SETPOINT_FEATURES",
     "ResidualSpec",
     "parse_residual",
     "residual_duty",
@@ -48,8 +50,11 @@ __all__ = [
 
 #: the controllers a residual agent may correct (the leaderboard's built-in LQR entries)
 BASES = ("lqr", "lqr-scheduled")
-#: values of ``observe``: the env's observation, it and the controller's features, those alone
-OBSERVE = (False, True, "only")
+#: values of ``observe``: the env's observation, it and the controller's features, those alone,
+#: the set-point features alone (the prefilter's lag and the reference: no measurement noise)
+OBSERVE = (False, True, "only", "setpoint")
+#: the columns of :meth:`agents.lqr.LQRController.features` that ``observe="setpoint"`` keeps
+SETPOINT_FEATURES = ("setpoint_lag", "reference")
 
 
 @dataclass(frozen=True)
@@ -63,7 +68,12 @@ class ResidualSpec:
             ``True``, that with the controller's state appended
             (:meth:`agents.lqr.LQRController.features`: its observer's estimates, integral,
             command and set-point); ``"only"``, the controller's state alone (the Kalman
-            observer's estimates in place of the noisy readings).
+            observer's estimates in place of the noisy readings); ``"setpoint"``, the
+            set-point features alone (:data:`SETPOINT_FEATURES`: the prefilter's lag behind the
+            reference and the reference), which carry no measurement noise: the agent is then
+            a learned feedforward. It cannot feed sensor noise back to the duty, so the
+            steady state stays the baseline's (Kalman filter and LQR: the optimal linear
+            answer to that noise); what it can change is how a reference change is followed.
         penalty: training only: the reward the agent gets is the env's minus ``penalty * |a|``
             (an L1 cost on the correction, >= 0). The integral action removes a steady offset
             the agent adds only slowly; the cost keeps the correction at zero where it does not
@@ -78,7 +88,7 @@ class ResidualSpec:
     penalty: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (self.observe is False or self.observe is True or self.observe == "only"):
+        if not (self.observe is False or self.observe is True or self.observe in ("only", "setpoint")):
             raise ValueError(f"residual observe must be one of {list(OBSERVE)}, got {self.observe!r}")
         if self.base not in BASES:
             raise ValueError(f"residual base must be one of {list(BASES)}, got {self.base!r}")
@@ -230,12 +240,13 @@ class VecResidualLQR(VecEnvWrapper):
 
 def observation_space(space: gym.spaces.Box, spec: ResidualSpec) -> gym.spaces.Box:
     """The agent's observation space: the env's (``observe=False``), the env's followed by the
-    controller's features (``True``; each in +-10) or the features alone (``"only"``)."""
+    controller's features (``True``; each in +-10), the features alone (``"only"``) or the
+    set-point features alone (``"setpoint"``)."""
     if spec.observe is False:
         return space
     from agents.lqr import LQRController
 
-    k = len(LQRController.FEATURES)
+    k = len(SETPOINT_FEATURES) if spec.observe == "setpoint" else len(LQRController.FEATURES)
     low, high = np.full(k, -10.0), np.full(k, 10.0)
     if spec.observe is True:
         low, high = np.concatenate([space.low.reshape(-1), low]), np.concatenate([space.high.reshape(-1), high])
@@ -249,7 +260,15 @@ def agent_observation(obs: np.ndarray, controller: Any, spec: ResidualSpec) -> n
     feats = controller.features().astype(np.float32)
     if spec.observe == "only":
         return feats
+    if spec.observe == "setpoint":
+        return feats[:, _setpoint_columns()]
     return np.concatenate([np.asarray(obs, dtype=np.float32), feats], axis=1)
+
+
+def _setpoint_columns() -> list[int]:
+    from agents.lqr import LQRController
+
+    return [LQRController.FEATURES.index(name) for name in SETPOINT_FEATURES]
 
 
 class ResidualPolicy:

@@ -106,7 +106,7 @@ def _drive(venv, actions_fn, steps):
     return np.array(out), np.array(rewards), np.array(dones)
 
 
-@pytest.mark.parametrize("observe", [False, True, "only"])
+@pytest.mark.parametrize("observe", [False, True, "only", "setpoint"])
 def test_zero_correction_is_the_lqr_baseline_across_autoresets(observe):
     """The wrapper with a = 0 plays exactly the lqr controller on the same env, through episode
     ends (50-step episodes): the controller is re-initialised on the first observation of each.
@@ -116,10 +116,10 @@ def test_zero_correction_is_the_lqr_baseline_across_autoresets(observe):
                              ResidualSpec(observe=observe))
     assert (wrapped.action_space.low, wrapped.action_space.high, wrapped.action_space.shape) == (-1.0, 1.0, (1,))
     k = len(LQRController.FEATURES)
-    assert wrapped.observation_space.shape == ({False: 8, True: 8 + k, "only": k}[observe],)
+    assert wrapped.observation_space.shape == ({False: 8, True: 8 + k, "only": k, "setpoint": 2}[observe],)
     obs_r, rew_r, done_r = _drive(wrapped, lambda: np.zeros((3, 1), np.float32), 130)
     assert done_r.sum() >= 6  # two autoresets per member
-    features = obs_r[:, :, -k:]
+    features = obs_r[:, :, -k:] if observe != "setpoint" else None
 
     plain = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs=kw)
     lqr = LQRController.from_env(plain.venv.venv)
@@ -137,9 +137,11 @@ def test_zero_correction_is_the_lqr_baseline_across_autoresets(observe):
         obs, r, d, _ = plain.step_wait()
         lqr.reset(d)
         seen.append(obs), rewards.append(r), dones.append(d)
-    if observe != "only":
+    if observe in (False, True):
         np.testing.assert_array_equal(obs_r[:, :, :8], np.array(seen))
-    if observe is not False:
+    if observe == "setpoint":  # the lag and the reference columns
+        np.testing.assert_allclose(obs_r[:-1], np.array(feats)[:, :, 6:8], rtol=1e-6, atol=1e-6)
+    elif observe is not False:
         np.testing.assert_allclose(features[:-1], np.array(feats), rtol=1e-6, atol=1e-6)
         assert np.abs(features).max() <= 10.0 and np.isfinite(features).all()
     np.testing.assert_array_equal(rew_r, np.array(rewards))
@@ -224,7 +226,7 @@ def test_terminal_observation_carries_the_features_of_the_last_observation():
     np.testing.assert_array_equal(obs[:, :8], o)  # the next episodes' first observations, as without
 
 
-@pytest.mark.parametrize("observe", [False, True, "only"])
+@pytest.mark.parametrize("observe", [False, True, "only", "setpoint"])
 def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path, observe):
     """A smoke run with ``residual``: the config records it, the model acts in [-1, 1], and the
     harness entry composes the loaded model with a fresh LQR for each env, giving the duty the
@@ -258,14 +260,14 @@ def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path, observe):
         w = policy(obs)
         base = twin_lqr(obs)
         seen = {False: obs, True: np.concatenate([obs, twin_lqr.features()], axis=1),
-                "only": twin_lqr.features()}[observe]
+                "only": twin_lqr.features(), "setpoint": twin_lqr.features()[:, 6:8]}[observe]
         expected = residual_duty(base, twin_agent(seen), 0.2)
         twin_lqr.set_applied(expected)
         np.testing.assert_allclose(w, expected, atol=1e-6)
         assert w.shape == (3, 1) and np.all((w >= 0) & (w <= 1))
         obs, *_ = env.step(w)
     other = MagLevVectorEnv(num_envs=1, obs_mode="state")  # 4 components
-    if observe == "only":  # the agent sees the controller's features alone: any observation mode
+    if observe in ("only", "setpoint"):  # the agent sees the controller's features alone: any obs mode
         assert resolve(run / "MagLev-v0.zip").build(other, None)(other.reset(seed=0)[0]).shape == (1, 1)
     else:
         with pytest.raises(ValueError, match="observes shape"):
