@@ -42,7 +42,7 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 # zoo keys handled by train.py itself, not passed to the algorithm's constructor
 _SPECIAL_KEYS = {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "policy", "env_kwargs", "eval_env_kwargs",
                  "noise_type", "noise_std", "frame_stack", "normalize_actions",
-                 "frame_stack_padding", "residual"}
+                 "frame_stack_padding", "residual", "reward_shift"}
 _UNSUPPORTED_ZOO_KEYS = {"env_wrapper", "callback", "vec_env_wrapper", "n_eval_envs"}
 
 
@@ -238,6 +238,13 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     if out["residual"] is not None and na:
         raise ValueError("residual: the agent already acts in [-1, 1] (a duty correction); "
                          "drop normalize_actions")
+    shift = hp.get("reward_shift")
+    if shift is not None and (isinstance(shift, bool) or not isinstance(shift, (int, float))
+                              or not np.isfinite(shift)):
+        raise ValueError(f"reward_shift: expected a finite number (subtracted from each training reward), "
+                         f"got {shift!r}")
+    gamma = hp.get("gamma", inspect.signature(cls.__init__).parameters["gamma"].default)
+    out["reward_shift"] = (float(shift), float(gamma)) if shift else None  # (shift, the agent's gamma)
     # off-policy: stack, then normalise (their replay buffer stores the unnormalised stack)
     out["stack_first"] = issubclass(cls, OffPolicyAlgorithm)
     out["noise"] = (noise_type, float(noise_std if noise_std is not None else 0.1)) if noise_type else None
@@ -284,7 +291,9 @@ def make_train_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_en
 
 def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_path: str | Path | None = None):
     """The hyperparameters' VecEnv wrappers: a residual on LQR (``residual``,
-    :mod:`agents.residual`), action normalisation (``normalize_actions``),
+    :mod:`agents.residual`), a shift of the training rewards (``reward_shift``,
+    :class:`agents.sb3.VecRewardShift`; not on an evaluation env), action normalisation
+    (``normalize_actions``),
     ``VecNormalize`` (``normalize``; an evaluation env gets the observation normalisation only,
     frozen; ``vecnormalize_path`` resumes saved statistics) and frame stacking (``frame_stack``,
     ``frame_stack_padding``).
@@ -296,12 +305,15 @@ def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_
     zoo's order it is one frame and the first ``replay_buffer.add`` fails."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.sb3 import VecNormalizeActions, frame_stack
+    from agents.sb3 import VecNormalizeActions, VecRewardShift, frame_stack
 
     stack = bool(hp["frame_stack"] and hp["frame_stack"] > 1)
     stack_first = hp["stack_first"]
     if hp.get("residual") is not None:  # first: the controller reads the env's own observation
         env = VecResidualLQR(env, hp["residual"], penalty=not evaluation)  # the periodic evaluation: env rewards
+    if hp.get("reward_shift") is not None:  # training rewards only; the evaluation env's wrapper
+        shift, gamma = hp["reward_shift"]    # passes them on (SB3 syncs VecNormalize along equal chains)
+        env = VecRewardShift(env, 0.0 if evaluation else shift, gamma)
     if hp["normalize_actions"]:  # the agent acts in [-1, 1]
         env = VecNormalizeActions(env)
     if stack and stack_first:

@@ -38,6 +38,7 @@ __all__ = [
     "SB3Policy",
     "SB3VecEnvAdapter",
     "VecFrameStackReset",
+    "VecRewardShift",
     "check_frame_stack_padding",
     "find_runs",
     "frame_stack",
@@ -325,6 +326,39 @@ class VecNormalizeActions(VecEnvWrapper):
 
     def step_wait(self) -> VecEnvStepReturn:
         return self.venv.step_wait()
+
+
+class VecRewardShift(VecEnvWrapper):
+    """Training rewards shifted by ``-shift``, with the same optimal policy: ``r - shift`` on
+    every step, ``r - shift / (1 - gamma)`` on a terminating one (the ball lost; a time limit,
+    ``TimeLimit.truncated``, is bootstrapped by SB3 and shifts like any other step), so every
+    action value moves by the same ``-shift / (1 - gamma)``.
+
+    Why: MagLev's reward is ~0.97 a step wherever the ball is held, so SAC's action values sit
+    near ``0.97 / (1 - gamma)`` (~49 at gamma 0.98) and what separates a 0.11 mm from a 0.12 mm
+    gap error is ~0.1 % of them, below what a critic resolves. Around a controller that holds
+    every plant (a residual agent) the shifted values are the differences themselves. ``shift``
+    a finite number, ``gamma`` in ``(0, 1)``; ``ValueError`` names a bad one.
+    """
+
+    def __init__(self, venv: VecEnv, shift: float, gamma: float):
+        for name, value, ok in (("reward_shift", shift, np.isfinite(shift)), ("gamma", gamma, 0.0 < gamma < 1.0)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not ok:
+                raise ValueError(f"{name}: expected a finite number{' in (0, 1)' if name == 'gamma' else ''}, "
+                                 f"got {value!r}")
+        self.shift = float(shift)
+        self.terminal_shift = float(shift) / (1.0 - float(gamma))
+        super().__init__(venv)
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        terminal = np.array([bool(d) and not info.get("TimeLimit.truncated", False)
+                             for d, info in zip(dones, infos, strict=True)])
+        shifted = rewards - np.where(terminal, self.terminal_shift, self.shift)
+        return obs, shifted.astype(np.asarray(rewards).dtype, copy=False), dones, infos
 
 
 class _ResetPaddedStack(StackedObservations):

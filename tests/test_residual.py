@@ -238,7 +238,7 @@ def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path, observe):
             "--eval-freq", "200", "--eval-episodes", "2", "--n-eval-envs", "2", "--no-progress", "-v", "0",
             "--no-final-eval", "--env-kwargs", "episode_seconds:0.1", "-params", "learning_starts:100",
             "batch_size:32", "buffer_size:2000", "gradient_steps:1", "policy_kwargs:dict(net_arch=[16])",
-            f"residual:dict(scale=0.2, observe={observe!r})"]
+            f"residual:dict(scale=0.2, observe={observe!r})", "reward_shift:0.9"]
     assert train.main(argv) == 0
     run = tmp_path / "logs" / "sac" / "MagLev-v0_1"
     assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["residual"] == \

@@ -188,6 +188,7 @@ def test_final_evaluation_compares_with_lqr(tmp_path, capsys):
         (["--algo", "sac", "--env", "MagLev-v9"], "unknown env"),
         (["--algo", "sac", "--hyperparams", "/no/such.yml"], "not found"),
         (["--algo", "sac", "--trained-agent", "/no/such.zip"], "--trained-agent"),
+        (["--algo", "sac", "-params", "reward_shift:'x'"], "reward_shift: expected a finite number"),
     ],
 )
 def test_bad_arguments_fail_before_training(tmp_path, capsys, argv, message):
