@@ -19,7 +19,8 @@
 # frame_stack 8 (padding reset), normalize (observations), gamma 0.98, 4 envs with 4 gradient
 # steps per step, ent_coef auto_0.05: as the from-scratch file before it (git 0363f56), whose
 # reasons its comments give.
-# Seeds 0-2 with this file (20k steps): see README "Training quality". Without the residual (SAC
+# Seeds 0-2 with this file: randomised 100 / 100 / 100 %, RMS 0.104 / 0.109 / 0.102 mm (best
+# models; final models 0.108 / 0.108 / 0.105; lqr 100 %, 0.113 mm). Without the residual (SAC
 # from scratch, the file before, 100k steps): 100 / 100 / 98 %, 0.134 / 0.138 / 0.131 mm (lqr
 # 100 %, 0.113 mm); the ~60 variants of it tried are in README "SAC tried and not kept".
 # Residual variants not kept (README): the steps profile in training (a jump every 1 s) with the
