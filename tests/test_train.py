@@ -210,12 +210,12 @@ def test_ctrl_c_saves_the_model(tmp_path):
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:
-        deadline = time.time() + 60
+        deadline = time.time() + 240
         for line in proc.stdout:
             if "total_timesteps" in line or time.time() > deadline:
                 break
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=60)
+        out, _ = proc.communicate(timeout=240)  # generous: a loaded 2-core CI box took > 60 s
     finally:
         if proc.poll() is None:
             proc.kill()
