@@ -249,12 +249,16 @@ class MagLevEvalCallback(EvalCallback):
 
 
 def sigterm_as_keyboard_interrupt() -> None:
-    """Turn SIGTERM into KeyboardInterrupt (so ``kill PID`` saves the model like Ctrl-C)."""
+    """Turn SIGTERM into KeyboardInterrupt (so ``kill PID`` saves the model like Ctrl-C), and make
+    SIGINT raise it even where the process started with SIGINT ignored: a shell starts its
+    background jobs (``cmd &`` in a script) that way, Python then keeps SIGINT ignored, and
+    ``kill -INT`` would not stop the run."""
 
     def handler(signum, frame):
         raise KeyboardInterrupt(f"signal {signum}")
 
     try:
         signal.signal(signal.SIGTERM, handler)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     except ValueError:  # not the main thread
         pass

@@ -207,8 +207,11 @@ def test_ctrl_c_saves_the_model(tmp_path):
     cmd = [sys.executable, str(ROOT / "train.py"), "--algo", "ppo", "-n", "10000000", "-f", str(logs),
            "--seed", "0", "--n-envs", "2", "--eval-freq", "0", "--save-freq", "0", "--no-progress",
            "-v", "1", "-params", "n_steps:64", "batch_size:64", "n_epochs:1"]
+    # started with SIGINT ignored, as a shell starts a background job (`train.py ... &`): train.py
+    # must still stop on it
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     try:
         deadline = time.time() + 240
         for line in proc.stdout:
