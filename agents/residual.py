@@ -74,6 +74,8 @@ class ResidualSpec:
             a learned feedforward. It cannot feed sensor noise back to the duty, so the
             steady state stays the baseline's (Kalman filter and LQR: the optimal linear
             answer to that noise); what it can change is how a reference change is followed.
+            Measured on MagLev, it lost balls: without the state it cannot tell a plant that
+            tolerates a push from one that does not (README, "What moved SAC").
         penalty: training only: the reward the agent gets is the env's minus ``penalty * |a|``
             (an L1 cost on the correction, >= 0). The integral action removes a steady offset
             the agent adds only slowly; the cost keeps the correction at zero where it does not
