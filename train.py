@@ -238,13 +238,14 @@ def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
     if out["residual"] is not None and na:
         raise ValueError("residual: the agent already acts in [-1, 1] (a duty correction); "
                          "drop normalize_actions")
-    shift = hp.get("reward_shift")
-    if shift is not None and (isinstance(shift, bool) or not isinstance(shift, (int, float))
-                              or not np.isfinite(shift)):
-        raise ValueError(f"reward_shift: expected a finite number (subtracted from each training reward), "
-                         f"got {shift!r}")
-    gamma = hp.get("gamma", inspect.signature(cls.__init__).parameters["gamma"].default)
-    out["reward_shift"] = (float(shift), float(gamma)) if shift else None  # (shift, the agent's gamma)
+    shift, out["reward_shift"] = hp.get("reward_shift"), None  # else (shift, the agent's gamma)
+    if shift is not None:
+        from agents.sb3 import check_reward_shift
+
+        gamma = hp.get("gamma", inspect.signature(cls.__init__).parameters["gamma"].default)
+        check_reward_shift(shift, gamma)  # before any env exists
+        if shift:
+            out["reward_shift"] = (float(shift), float(gamma))
     # off-policy: stack, then normalise (their replay buffer stores the unnormalised stack)
     out["stack_first"] = issubclass(cls, OffPolicyAlgorithm)
     out["noise"] = (noise_type, float(noise_std if noise_std is not None else 0.1)) if noise_type else None

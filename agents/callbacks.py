@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
-from agents.sb3 import SB3VecEnvAdapter
+from agents.sb3 import SB3VecEnvAdapter, terminated_from_infos
 
 try:  # the harness's definition of success (final |error| inside the band, no termination)
     import inspect
@@ -120,8 +120,7 @@ def step_values(vec_env, infos, dones, n):
     gap = np.array([d.get("gap", np.nan) for d in infos], dtype=float)
     ref = np.array([d.get("reference", np.nan) for d in infos], dtype=float)
     duty = np.array([d.get("duty", np.nan) for d in infos], dtype=float).reshape(n, -1)[:, 0]
-    term = np.array([bool(dn) and not d.get("TimeLimit.truncated", False) for d, dn in zip(infos, dones, strict=True)])
-    return gap, ref, duty, term
+    return gap, ref, duty, terminated_from_infos(dones, infos)
 
 
 class MagLevMetricsCallback(BaseCallback):

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import ast
 import copy
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -263,14 +264,16 @@ def agent_observation(obs: np.ndarray, controller: Any, spec: ResidualSpec) -> n
     if spec.observe == "only":
         return feats
     if spec.observe == "setpoint":
-        return feats[:, _setpoint_columns()]
+        return feats[:, list(_setpoint_columns())]
     return np.concatenate([np.asarray(obs, dtype=np.float32), feats], axis=1)
 
 
-def _setpoint_columns() -> list[int]:
+@functools.cache
+def _setpoint_columns() -> tuple[int, ...]:
+    """The columns of :data:`SETPOINT_FEATURES` in the features (looked up once, not per step)."""
     from agents.lqr import LQRController
 
-    return [LQRController.FEATURES.index(name) for name in SETPOINT_FEATURES]
+    return tuple(LQRController.FEATURES.index(name) for name in SETPOINT_FEATURES)
 
 
 class ResidualPolicy:

@@ -39,6 +39,8 @@ __all__ = [
     "SB3VecEnvAdapter",
     "VecFrameStackReset",
     "VecRewardShift",
+    "check_reward_shift",
+    "terminated_from_infos",
     "check_frame_stack_padding",
     "find_runs",
     "frame_stack",
@@ -328,6 +330,23 @@ class VecNormalizeActions(VecEnvWrapper):
         return self.venv.step_wait()
 
 
+def terminated_from_infos(dones: Sequence[bool], infos: Sequence[dict]) -> np.ndarray:
+    """``(N,)`` bool: the members whose episode ended by termination, not by a time limit
+    (SB3's ``infos[i]["TimeLimit.truncated"]``)."""
+    return np.array([bool(d) and not info.get("TimeLimit.truncated", False) for d, info in zip(dones, infos, strict=True)],
+                    dtype=bool)
+
+
+def check_reward_shift(shift: Any, gamma: Any) -> None:
+    """``ValueError`` naming the value unless ``shift`` is a finite number and ``gamma`` one in
+    ``(0, 1)`` (what :class:`VecRewardShift` needs; train.py checks before any env exists)."""
+    for name, value, allowed in (("reward_shift", shift, "a finite number (subtracted from each training reward)"),
+                                 ("gamma", gamma, "a finite number in (0, 1)")):
+        number = not isinstance(value, bool) and isinstance(value, (int, float))
+        if not number or not np.isfinite(value) or (name == "gamma" and not 0.0 < value < 1.0):
+            raise ValueError(f"{name}: expected {allowed}, got {value!r}")
+
+
 class VecRewardShift(VecEnvWrapper):
     """Training rewards shifted by ``-shift``, with the same optimal policy: ``r - shift`` on
     every step, ``r - shift / (1 - gamma)`` on a terminating one (the ball lost; a time limit,
@@ -342,10 +361,7 @@ class VecRewardShift(VecEnvWrapper):
     """
 
     def __init__(self, venv: VecEnv, shift: float, gamma: float):
-        for name, value, ok in (("reward_shift", shift, np.isfinite(shift)), ("gamma", gamma, 0.0 < gamma < 1.0)):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not ok:
-                raise ValueError(f"{name}: expected a finite number{' in (0, 1)' if name == 'gamma' else ''}, "
-                                 f"got {value!r}")
+        check_reward_shift(shift, gamma)
         self.shift = float(shift)
         self.terminal_shift = float(shift) / (1.0 - float(gamma))
         super().__init__(venv)
@@ -355,9 +371,7 @@ class VecRewardShift(VecEnvWrapper):
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
-        terminal = np.array([bool(d) and not info.get("TimeLimit.truncated", False)
-                             for d, info in zip(dones, infos, strict=True)])
-        shifted = rewards - np.where(terminal, self.terminal_shift, self.shift)
+        shifted = rewards - np.where(terminated_from_infos(dones, infos), self.terminal_shift, self.shift)
         return obs, shifted.astype(np.asarray(rewards).dtype, copy=False), dones, infos
 
 
