@@ -1,53 +1,43 @@
-"""PWM drive: duty command -> held coil voltage, shared by the single and the batched env.
+"""PWM drive: duty command -> held coil voltage.
 
 The action is the duty cycle ``w``; out-of-range values are clipped to ``[0, 1]`` (as
 Pendulum clips its torque). With ``pwm_bits = b`` the duty is rounded to one of ``2^b``
 levels ``k / (2^b - 1)``; with ``delay_steps = 1`` the command takes effect one control
-period later (the previous command is applied now: a one-sample computation/actuation delay).
-The coil sees ``u = E w`` held over the control period (the averaged PWM model of seed 000,
-eq. 1; at kHz PWM rates the ripple is a few hundredths of an ampere, plant-data.md).
+period later (the previous command is applied now: a one-sample computation/actuation delay,
+held in the member's ``w_pending``). The coil sees ``u = E w`` held over the control period
+(the averaged PWM model of seed 000, eq. 1; at kHz PWM rates the ripple is a few hundredths
+of an ampere, plant-data.md).
+
+:func:`command` is the env step's compiled drive stage; :class:`PWMDrive` holds the resolved
+settings an env exposes as ``env.drive``.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import math
 
-from .sensors import ClosureCache
+from ._jit import jit
 
-__all__ = ["PWMDrive"]
+__all__ = ["PWMDrive", "command"]
 
 
-class PWMDrive(ClosureCache):
-    """Duty quantisation and clipping (``ops`` is :data:`maglev_gym.sensors.SCALAR` or ``ARRAY``)."""
+@jit
+def command(action, task):
+    """The duty ``w`` in ``[0, 1]`` the drive makes of a (finite) action: clipped, then rounded
+    to the PWM's levels (``task.pwm_levels = 2^bits - 1``; 0: continuous)."""
+    w = min(max(action, 0.0), 1.0)
+    if task.pwm_levels > 0.0:
+        w = math.floor(w * task.pwm_levels + 0.5) / task.pwm_levels
+    return w
+
+
+class PWMDrive:
+    """The drive's resolved settings: ``pwm_bits`` (``None``: continuous) and ``delay_steps``
+    (0 or 1); ``ideal=True`` is continuous and undelayed."""
 
     def __init__(self, pwm_bits: int | None = 10, delay_steps: int = 0, ideal: bool = False) -> None:
         self.ideal = bool(ideal)
         self.pwm_bits = None if ideal else pwm_bits
         self.delay_steps = 0 if ideal else int(delay_steps)
+        #: ``2^pwm_bits - 1``, the highest PWM level (0: continuous)
         self.levels = 0.0 if self.pwm_bits is None else float(2**self.pwm_bits - 1)
-        self._inv_levels = 0.0 if not self.levels else 1.0 / self.levels
-
-    def command(self, action: Any, ops: Any) -> Any:
-        """Clipped and quantised duty ``w`` in ``[0, 1]`` for a (finite) action."""
-        return self.command_fn(ops)(action)
-
-    def command_fn(self, ops: Any) -> Any:
-        """:meth:`command` for ``ops`` with the drive's constants bound (the envs' inner loop).
-
-        Built once per ``ops`` and cached; the constants are ``ops.const`` values (0-d arrays
-        for ``ARRAY``: cheaper ufunc operands than Python floats).
-        """
-        return self._closure(ops, self._build_command)
-
-    def _build_command(self, ops: Any) -> Any:
-        c, clip, floor = ops.const, ops.clip, ops.floor
-        zero, one, half = c(0.0), c(1.0), c(0.5)
-        levels, inv_levels = (c(self.levels), c(self._inv_levels)) if self.levels else (None, None)
-
-        def command(action: Any) -> Any:
-            w = clip(action, zero, one)
-            if levels is not None:
-                w = floor(w * levels + half) * inv_levels
-            return w
-
-        return command

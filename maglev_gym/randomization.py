@@ -1,35 +1,44 @@
 """Domain randomisation: per-episode, per-member sampling of plant, sensor, reference, start state.
 
 One sampler serves both envs: :func:`sample_episodes` draws ``n`` episodes at once, always with
-the same generator calls in the same order (one ``uniform`` block of shape ``(rows, n)`` and one
-``standard_normal`` block of shape ``(2, n)`` for the first observation's noise). The envs do not
-call it per reset: an :class:`EpisodePool` draws ``block`` episodes at a time (256 for the
-single env and a batched env of up to 256 members, ``num_envs`` above) and hands them out in
-order, one per single-env reset, ``k`` at a batched autoreset of ``k`` members. Both envs refill
-at the same moment (when a reset needs more than is left), so a batched env of one member and the
-single env draw the same numbers from the same seed; ``reset(seed=...)`` empties the pool.
+the same generator calls in the same order, as :data:`~maglev_gym.envs.records.EPISODE_DTYPE`
+records and their reference segments. The envs do not call it per reset: an
+:class:`EpisodePool` draws ``block`` episodes at a time and hands them out in order, one per
+single-env reset, ``k`` at a batched autoreset of ``k`` members. The generator is used for
+nothing else (each episode's measurement noise comes from its own seed), so a batched env of
+one member and the single env see the same episodes from the same seed;
+``reset(seed=...)`` empties the pool.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import itertools
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .physics import PlantParams
-from .physics.dynamics import fast_clip
+from .physics import PlantParams, model
 
 __all__ = [
     "RandomizationConfig",
-    "EpisodeSample",
     "EpisodePool",
     "sample_episodes",
-    "hold_state",
-    "hold_start",
-    "fast_params",
+    "sampled_plants",
+    "start_state",
+    "corner_plants",
 ]
+
+#: relative ranges: each multiplies its nominal value by U(1 - x, 1 + x)
+RELATIVE_RANGES = ("mass", "resistance", "inductance", "supply", "sensor_gain")
+
+
+def _real(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    return float(value)
 
 
 @dataclass(frozen=True)
@@ -49,6 +58,9 @@ class RandomizationConfig:
         noise_scale: noise standard deviations (sensor and current) times ``U(lo, hi)``.
         initial_offset: start gap = reference + ``U(-x, x)``; ``None``: 1 mm times
             ``z_max / 20 mm``.
+
+    Ranges that let a sampled plant fail to hold the operating range are refused when the
+    env is made (see ``maglev_gym.envs.config.make_config``).
     """
 
     mass: float = 0.15
@@ -61,147 +73,56 @@ class RandomizationConfig:
     initial_offset: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("mass", "resistance", "inductance", "supply", "sensor_gain"):
-            x = getattr(self, name)
-            if not (isinstance(x, (int, float)) and np.isfinite(x) and 0.0 <= x < 1.0):
+        for name in RELATIVE_RANGES:
+            x = _real(f"randomization.{name}", getattr(self, name))
+            if not (math.isfinite(x) and 0.0 <= x < 1.0):
                 raise ValueError(f"randomization.{name} must be a relative range in [0, 1), got {x!r}")
-        if not (np.isfinite(self.sensor_offset) and self.sensor_offset >= 0):
-            raise ValueError(f"randomization.sensor_offset must be >= 0 V, got {self.sensor_offset!r}")
-        lo, hi = self.noise_scale
-        if not (0.0 <= lo <= hi and np.isfinite(hi)):
-            raise ValueError(f"randomization.noise_scale must be (lo, hi) with 0 <= lo <= hi, got {self.noise_scale!r}")
-        if self.initial_offset is not None and not (np.isfinite(self.initial_offset) and self.initial_offset >= 0):
-            raise ValueError(f"randomization.initial_offset must be >= 0 m, got {self.initial_offset!r}")
+        x = _real("randomization.sensor_offset", self.sensor_offset)
+        if not (math.isfinite(x) and x >= 0):
+            raise ValueError(f"randomization.sensor_offset must be a finite voltage >= 0 V, got {x!r}")
+        scale = self.noise_scale
+        if not (isinstance(scale, (tuple, list)) and len(scale) == 2):
+            raise TypeError(f"randomization.noise_scale must be a pair (lo, hi), got {scale!r}")
+        lo, hi = (_real("randomization.noise_scale", v) for v in scale)
+        if not (0.0 <= lo <= hi and math.isfinite(hi)):
+            raise ValueError(f"randomization.noise_scale must be (lo, hi) with 0 <= lo <= hi, got {scale!r}")
+        if self.initial_offset is not None:
+            x = _real("randomization.initial_offset", self.initial_offset)
+            if not (math.isfinite(x) and x >= 0):
+                raise ValueError(f"randomization.initial_offset must be a finite gap >= 0 m, got {x!r}")
 
 
-@dataclass
-class EpisodeSample:
-    """What one reset draws for ``n`` members (arrays of shape ``(n,)`` unless noted)."""
-
-    plant: dict[str, np.ndarray]  #: m, R, E and the law's fields
-    sensor_gain: np.ndarray
-    sensor_offset: np.ndarray  #: [V]
-    noise_v: np.ndarray  #: sensor noise std [V]
-    noise_i: np.ndarray  #: current noise std [A]
-    references: np.ndarray  #: (segments, n) reference gaps [m]
-    z0: np.ndarray
-    v0: np.ndarray
-    i0: np.ndarray
-    w0: np.ndarray  #: duty that holds the start state (the "previous action" at reset)
-    obs_noise: np.ndarray  #: (2, n) standard normal draws for the first observation
-    start_offset: np.ndarray  #: start gap minus the first reference (before clipping) [m]
-    law: Any = None  #: the sampled magnetic law (arrays)
-    g: float = 9.81
-    z_max: float = 0.02
+def _law_names(p: PlantParams) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(p.magnetics))
 
 
-def hold_state(s: EpisodeSample, reference: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Start state ``(z0, v0, i0, w0)`` at ``reference + start_offset``, at rest, with the current
-    that holds the ball there (the equilibrium current of the start gap) and its duty."""
-    return hold_start(s.law, s.plant["m"], s.plant["R"], s.plant["E"], s.g, s.z_max, s.start_offset, reference)
+def sampled_plants(nominal: PlantParams, factors: np.ndarray) -> PlantParams:
+    """The batch of plants ``nominal`` times ``factors`` (rows ``m, R, E`` and the law's fields)."""
+    names = _law_names(nominal)
+    law = nominal.magnetics
+    law_values = {name: getattr(law, name) * factors[3 + j] for j, name in enumerate(names)}
+    return dataclasses.replace(
+        nominal, m=nominal.m * factors[0], R=nominal.R * factors[1], E=nominal.E * factors[2],
+        magnetics=law.replace(**law_values),
+    )
 
 
-def hold_start(
-    law: Any, m: Any, R: Any, E: Any, g: float, z_max: float, start_offset: Any, reference: Any  # noqa: N803
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`hold_state` from the plant values themselves (arrays of one shape)."""
-    z0 = fast_clip(np.asarray(reference, dtype=float) + start_offset, 0.05 * z_max, 0.95 * z_max)
-    _, k_f, _ = law.coefficients(z0, np)
-    i0 = np.sqrt(m * g / -np.asarray(k_f))
-    w0 = fast_clip(i0 * R / E, 0.0, 1.0)
+def corner_plants(nominal: PlantParams, cfg: RandomizationConfig) -> PlantParams:
+    """The plants at every corner of the randomisation box (and the nominal one), a batch."""
+    widths = [cfg.mass, cfg.resistance, cfg.supply] + [cfg.inductance] * len(_law_names(nominal))
+    corners = [np.ones(len(widths))] + [
+        1.0 + np.array(signs) * widths for signs in itertools.product((-1.0, 1.0), repeat=len(widths))
+    ]
+    return sampled_plants(nominal, np.array(corners).T)
+
+
+def start_state(plants: np.ndarray, z_max: float, start_offset: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Start ``(z0, v0, i0, w0)`` at ``reference + start_offset`` (within 5-95 % of the travel),
+    at rest, carrying the current that holds the ball there, and the duty of that current."""
+    z0 = np.clip(np.asarray(reference, dtype=float) + start_offset, 0.05 * z_max, 0.95 * z_max)
+    i0 = model.holding_current_at(plants, np.ascontiguousarray(z0))
+    w0 = np.clip(i0 * plants["R"] / plants["E"], 0.0, 1.0)
     return z0, np.zeros_like(z0), i0, w0
-
-
-_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
-
-
-def _field_names(cls: type) -> tuple[str, ...]:
-    names = _FIELD_NAMES.get(cls)
-    if names is None:
-        names = _FIELD_NAMES[cls] = tuple(f.name for f in dataclasses.fields(cls))
-    return names
-
-
-def fast_law(template: Any, values: dict[str, Any]) -> Any:
-    """The magnetic law ``template`` with fields from ``values``, without re-validation."""
-    law = object.__new__(type(template))
-    d, t = law.__dict__, template.__dict__
-    for name in _field_names(type(template)):
-        d[name] = values[name] if name in values else t[name]
-    return law
-
-
-def fast_params(template: PlantParams, values: dict[str, Any]) -> PlantParams:
-    """``template`` with numeric and law fields set from ``values``, without re-validation.
-
-    For the envs' inner loops (``PlantParams.replace`` validates every field, ~70 us at 4096
-    members). Only for values that are valid by construction (positive factors of a valid
-    nominal plant). A new object every call: cached derived values (``inv_m``, the kernels
-    of :func:`~maglev_gym.physics.dynamics.kernel`) start fresh.
-    """
-    p = object.__new__(PlantParams)
-    d, t = p.__dict__, template.__dict__
-    for name in _field_names(PlantParams):
-        d[name] = values[name] if name in values else t[name]
-    d["magnetics"] = fast_law(template.magnetics, values)
-    return p
-
-
-class EpisodePool:
-    """Episodes drawn ``block`` at a time by ``draw(rng, block)`` (a ``(rows, block)`` float
-    array, one column per episode), handed out in order.
-
-    :meth:`take` gives the next ``k`` columns (the batched env), :meth:`take_one` the next
-    column as a list of floats (the single env); either refills with one ``draw`` call when
-    the pool runs out, so both make the same generator calls at the same moments.
-    :meth:`clear` (at ``reset(seed=...)``) drops what is left.
-    """
-
-    def __init__(self, draw: Any, block: int) -> None:
-        self._draw = draw
-        self.block = int(block)
-        self.clear()
-
-    def clear(self) -> None:
-        self._buf: np.ndarray | None = None
-        self._rows: list[list[float]] | None = None
-        self._pos = self.block
-
-    def _refill(self, rng: np.random.Generator) -> None:
-        self._buf = np.asarray(self._draw(rng, self.block), dtype=float)
-        self._buf.flags.writeable = False
-        self._rows = None
-        self._pos = 0
-
-    def take(self, rng: np.random.Generator, k: int) -> np.ndarray:
-        """The next ``k`` episodes, ``(rows, k)``: a read-only view into the pool when they lie
-        in one block (copy it before changing it)."""
-        parts = []
-        while k > 0:
-            if self._pos == self.block:
-                self._refill(rng)
-            j = self._pos
-            m = min(k, self.block - j)
-            parts.append(self._buf[:, j : j + m])
-            self._pos = j + m
-            k -= m
-        if len(parts) == 1:
-            return parts[0]
-        out = np.concatenate(parts, axis=1)
-        out.flags.writeable = False
-        return out
-
-    def take_one(self, rng: np.random.Generator) -> list[float]:
-        """The next episode as a list of floats (one per row)."""
-        j = self._pos
-        if j == self.block:
-            self._refill(rng)
-            j = 0
-        rows = self._rows
-        if rows is None:
-            rows = self._rows = self._buf.T.tolist()
-        self._pos = j + 1
-        return rows[j]
 
 
 def sample_episodes(
@@ -218,75 +139,96 @@ def sample_episodes(
     noise_i: float,
     initial_offset: float,
     ideal_sensor: bool,
-) -> EpisodeSample:
-    """Draw ``n`` episodes' plants, sensor errors, references and start states.
+    substeps: int,
+    episode_dtype: np.dtype,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Draw ``n`` episodes: ``(episodes, references)`` of shapes ``(n,)`` and ``(n, segments)``.
 
     References are uniform in ``reference_range`` but capped, per member, at the gap that duty
     0.9 holds on that member's plant (so every reference can be held with some headroom).
     With ``randomize=False`` the plant and sensor are nominal, the reference is
     ``reference_value`` (or the preset's nominal gap) unless there are several segments (the
     ``"steps"`` profile), and the ball starts at rest at the reference. The same generator
-    calls are made either way.
+    calls are made either way. ``substeps`` is each episode's RK4 sub-steps per control period.
     """
-    law = nominal.magnetics
-    law_names = _field_names(type(law))
-    rows = 3 + len(law_names) + 5 + segments
-    u = rng.uniform(-1.0, 1.0, size=(rows, n))
-    obs_noise = rng.standard_normal((2, n))
-    k = 3 + len(law_names)
-    nom = np.array([nominal.m, nominal.R, nominal.E] + [getattr(law, name) for name in law_names], dtype=float)
-    j = k
+    k = 3 + len(_law_names(nominal))
+    u = rng.uniform(-1.0, 1.0, size=(k + 5 + segments, n))
+    seeds = rng.integers(0, 2**64, size=n, dtype=np.uint64, endpoint=False)
+    out = np.zeros(n, episode_dtype)
     if randomize:
-        # every relative factor in one buffer, rows m, R, E, law fields: nom (1 + wid u), in place
-        wid = np.array([cfg.mass, cfg.resistance, cfg.supply] + [cfg.inductance] * len(law_names))
-        vals = wid[:, None] * u[:k]
-        vals += 1.0
-        vals *= nom[:, None]
+        widths = np.array([cfg.mass, cfg.resistance, cfg.supply] + [cfg.inductance] * (k - 3))
+        batch = sampled_plants(nominal, 1.0 + widths[:, None] * u[:k])
         lo, hi = cfg.noise_scale
-        gain = 1.0 + cfg.sensor_gain * u[j]
-        offset = cfg.sensor_offset * u[j + 1]
-        noise = np.array([[noise_v], [noise_i]]) * (lo + (hi - lo) * 0.5 * (u[j + 2 : j + 4] + 1.0))
-        nv, ni = noise[0], noise[1]
-        start_off = initial_offset * u[j + 4]
+        gain = 1.0 + cfg.sensor_gain * u[k]
+        offset = cfg.sensor_offset * u[k + 1]
+        nv = noise_v * (lo + (hi - lo) * 0.5 * (u[k + 2] + 1.0))
+        ni = noise_i * (lo + (hi - lo) * 0.5 * (u[k + 3] + 1.0))
+        start_offset = initial_offset * u[k + 4]
     else:
-        one = np.ones(n)
-        vals = nom[:, None] * np.ones((k, n))
-        gain, offset = one.copy(), 0.0 * one
-        nv, ni = noise_v * one, noise_i * one
-        start_off = 0.0 * one
-    plant = dict(zip(["m", "R", "E", *law_names], vals, strict=True))
+        batch = sampled_plants(nominal, np.ones((k, n)))
+        gain, offset, nv, ni, start_offset = np.ones(n), np.zeros(n), np.full(n, noise_v), np.full(n, noise_i), np.zeros(n)
     if ideal_sensor:
-        one = np.ones(n)
-        gain, offset, nv = one.copy(), 0.0 * one, 0.0 * one
-    j = rows - segments
+        gain, offset, nv = np.ones(n), np.zeros(n), np.zeros(n)
+    plants = batch.records()
+    # the gap that duty 0.9 holds: k_f(z) = -m g / i^2 with i = 0.9 E / R
     lo, hi = reference_range
-    law_n = fast_law(law, plant)
-    # gap that duty 0.9 holds: k_f(z) = -m g / i^2 with i = 0.9 E / R
-    i_cap = 0.9 * plant["E"] / plant["R"]
+    i_cap = 0.9 * plants["E"] / plants["R"]
     with np.errstate(all="ignore"):
-        z_cap = np.asarray(law_n.gap_for_force_coefficient(-plant["m"] * nominal.g / (i_cap * i_cap)), dtype=float)
+        z_cap = np.asarray(batch.magnetics.gap_for_force_coefficient(-plants["m"] * plants["g"] / (i_cap * i_cap)), dtype=float)
     z_cap = np.where(np.isfinite(z_cap), z_cap, hi)
-    hi_n = np.maximum(np.minimum(hi, z_cap), lo)
-    refs = lo + (hi_n - lo) * 0.5 * (u[j:] + 1.0)
+    hi_member = np.maximum(np.minimum(hi, z_cap), lo)
+    refs = (lo + (hi_member - lo) * 0.5 * (u[k + 5 :] + 1.0)).T
     if segments == 1 and (reference_value is not None or not randomize):
-        value = nominal.z_nominal if reference_value is None else reference_value
-        refs = np.full((1, n), float(value))
-    out = EpisodeSample(
-        plant=plant,
-        sensor_gain=gain,
-        sensor_offset=offset,
-        noise_v=nv,
-        noise_i=ni,
-        references=refs,
-        z0=refs[0],
-        v0=np.zeros(n),
-        i0=refs[0],
-        w0=refs[0],
-        obs_noise=obs_noise,
-        start_offset=start_off,
-        law=law_n,
-        g=float(nominal.g),
-        z_max=float(nominal.z_max),
-    )
-    out.z0, out.v0, out.i0, out.w0 = hold_state(out, refs[0])
-    return out
+        refs = np.full((n, 1), float(nominal.z_nominal if reference_value is None else reference_value))
+    out["plant"] = plants
+    out["sensor_gain"], out["sensor_offset"], out["noise_v"], out["noise_i"] = gain, offset, nv, ni
+    out["start_offset"] = start_offset
+    out["z0"], out["v0"], out["i0"], out["w0"] = start_state(plants, float(nominal.z_max), start_offset, refs[:, 0])
+    out["seed"] = seeds
+    out["substeps"] = substeps
+    return out, np.ascontiguousarray(refs)
+
+
+class EpisodePool:
+    """Episodes drawn ``block`` at a time by ``draw(rng, block) -> (episodes, references)``,
+    handed out in order.
+
+    :meth:`take` gives the next ``k`` episodes (copies, for a reset); the batched env's
+    autoreset reads :attr:`episodes` and :attr:`references` from :attr:`cursor` on, in the
+    compiled step, after :meth:`reserve` made sure enough are left. Either way the pool
+    refills with one ``draw`` call when it runs out (what is left comes first), so the single
+    env and a batched env of one member make the same generator calls.
+    :meth:`clear` (at ``reset(seed=...)``) drops what is left.
+    """
+
+    def __init__(self, draw: Any, block: int) -> None:
+        self._draw = draw
+        self.block = int(block)
+        self.cursor = np.zeros(1, np.int64)  #: next episode's index (the compiled autoreset advances it)
+        self.clear()
+
+    def clear(self) -> None:
+        self.episodes: np.ndarray | None = None
+        self.references: np.ndarray | None = None
+        self.cursor[0] = 0
+
+    def left(self) -> int:
+        return 0 if self.episodes is None else self.episodes.shape[0] - int(self.cursor[0])
+
+    def reserve(self, rng: np.random.Generator, k: int) -> None:
+        """Draw blocks until at least ``k`` episodes are left."""
+        while self.left() < k:
+            episodes, refs = self._draw(rng, self.block)
+            j = int(self.cursor[0])
+            if self.episodes is not None:
+                episodes = np.concatenate([self.episodes[j:], episodes])
+                refs = np.concatenate([self.references[j:], refs])
+            self.episodes, self.references = episodes, np.ascontiguousarray(refs)
+            self.cursor[0] = 0
+
+    def take(self, rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The next ``k`` episodes and their references (copies)."""
+        self.reserve(rng, k)
+        j = int(self.cursor[0])
+        self.cursor[0] = j + k
+        return self.episodes[j : j + k].copy(), self.references[j : j + k].copy()

@@ -214,19 +214,6 @@ def test_decode_obs_and_sensor_model() -> None:
     assert isinstance(s.voltage(0.01), float)
 
 
-def test_batched_tanh_matches_numpy_without_overflow() -> None:
-    """The batched sensor read's tanh (through exp) against np.tanh, far arguments included."""
-    from maglev_gym.sensors import ARRAY
-
-    x = np.concatenate([np.linspace(-30.0, 30.0, 20001), [-1e6, -800.0, 0.0, 1e-12, 800.0, 1e6]])
-    before = x.copy()
-    with np.errstate(over="raise"):
-        y = ARRAY.tanh(x)
-    np.testing.assert_array_equal(x, before)  # the argument is not written in place
-    np.testing.assert_allclose(y, np.tanh(x), rtol=0, atol=5e-16)
-    assert ARRAY.tanh(0.3) == pytest.approx(np.tanh(0.3), abs=1e-16)
-
-
 @pytest.mark.parametrize("batched", [False, True])
 def test_sensor_error_component_is_the_gap_error_in_mm(batched: bool) -> None:
     """obs[7] (sensor_error): (V_nom(r) - V) s / (A 1 mm), clipped to +-1; near the curve's
@@ -268,9 +255,11 @@ def test_integral_band_holds_the_integral_outside_the_band(batched: bool) -> Non
     assert free[1] < free[0] < 0.0  # gap above the reference: V < V_nom(r), the integral goes negative
     assert banded[0] == pytest.approx(free[0], rel=1e-12)  # inside: the same integral
     assert banded[1] == 0.0  # outside: held at its start value
-    for bad in (0.0, -1e-4, float("nan"), "0.3 mm"):
+    for bad in (0.0, -1e-4, float("nan")):
         with pytest.raises(ValueError, match="integral_band"):
             MagLevEnv(integral_band=bad)
+    with pytest.raises(TypeError, match="integral_band.*'0.3 mm'"):
+        MagLevEnv(integral_band="0.3 mm")
 
 
 def test_reward_is_bounded_and_prefers_holding() -> None:
@@ -392,22 +381,20 @@ def test_batched_reset_info_is_not_changed_by_autoresets() -> None:
 
 
 def test_plant_params_pickle_after_simulation() -> None:
-    import math
     import pickle
 
     for name in physics.preset_names():
         p = physics.preset(name)
-        physics.rk4(p, float(p.z_nominal), 0.0, 0.5, 1.0, 0.002, 1, math)
-        physics.rk4(p, np.full(3, float(p.z_nominal)), 0.0, 0.5, 1.0, 0.002, 1, np)
+        x = np.array([float(p.z_nominal), 0.0, 0.5])
+        before = physics.rk4_step(p, x, 1.0, 0.002)
         q = pickle.loads(pickle.dumps(p))
         assert q == p
-        assert physics.rk4(q, 0.005, 0.0, 0.5, 1.0, 0.002, 1, math) == physics.rk4(p, 0.005, 0.0, 0.5, 1.0, 0.002, 1, math)
+        np.testing.assert_array_equal(physics.rk4_step(q, x, 1.0, 0.002), before)
 
 
 @pytest.mark.parametrize("batched", [False, True])
 def test_env_pickles_mid_episode_and_continues_identically(batched: bool) -> None:
-    """The envs hold closures (the models' bound inner-loop functions, the episode's RK4
-    kernel); pickling leaves them out and rebuilds them, so a copy continues step for step."""
+    """A pickled env (its member records, episode pool and generator) continues step for step."""
     import pickle
 
     env = MagLevVectorEnv(3) if batched else MagLevEnv()

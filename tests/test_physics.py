@@ -189,14 +189,14 @@ def test_inductance_law_derivatives_match_finite_differences(law):
 
 
 @pytest.mark.parametrize("name", PRESET_NAMES)
-def test_float_kernel_equals_array_kernel(name):
+def test_one_state_equals_a_batch_of_states(name):
     p = physics.preset(name)
     rng = np.random.default_rng(2)
-    for x in _random_states(p, rng, 5):
-        u = 0.5 * p.E
-        zf, vf, i_f = physics.rk4(p, float(x[0]), float(x[1]), float(x[2]), u, 0.002, 2, math)
-        xa = physics.rk4_step(p, x, u, 0.002, substeps=2)
-        np.testing.assert_allclose([zf, vf, i_f], xa, rtol=1e-13)
+    states = _random_states(p, rng, 5)
+    u = 0.5 * p.E
+    batch = physics.rk4_step(p, np.stack(states, axis=1), u, 0.002, substeps=2)
+    for k, x in enumerate(states):
+        np.testing.assert_array_equal(physics.rk4_step(p, x, u, 0.002, substeps=2), batch[:, k])
 
 
 def test_batched_parameters_match_member_by_member():
@@ -241,7 +241,7 @@ def test_rk4_is_fourth_order(name):
     ref = _simulate(p, x0, eq.voltage, t_end, 0.0005 / 8)
     errs = [
         np.linalg.norm((_simulate(p, x0, eq.voltage, t_end, h) - ref) / np.abs(eq.x + 1e-3))
-        for h in (0.004, 0.002)
+        for h in (0.002, 0.001)  # |lambda h| <= 0.2 on every preset: one RK4 step each
     ]
     ratio = errs[0] / errs[1]
     assert 12.0 < ratio < 20.0, (errs, ratio)
@@ -274,12 +274,19 @@ def test_full_duty_pulls_ball_to_magnet_and_state_stays_finite(name):
     assert x[0] == 0.0 and x[1] == 0.0  # stuck at the face, not moving into the core
 
 
-def test_textbook_force_finite_at_contact():
+def test_textbook_force_is_finite_and_clamped_at_contact():
     p = physics.preset("textbook")
+    # at the face, pulled up: held there (no motion, no acceleration), finite
     d = physics.derivatives(p, np.array([0.0, 0.0, 12.0]), 12.0)
-    assert np.all(np.isfinite(d))
-    d_min = physics.derivatives(p, np.array([physics.TEXTBOOK_MIN_GAP, 0.0, 12.0]), 12.0)
-    np.testing.assert_allclose(d, d_min)
+    np.testing.assert_array_equal(d[:2], [0.0, 0.0])
+    assert np.isfinite(d[2])
+    # a current too weak to hold the ball: it leaves the face with the force of the clamp gap
+    i = 0.5
+    at_face = physics.derivatives(p, np.array([0.0, 0.0, i]), 0.5)
+    at_clamp = physics.derivatives(p, np.array([physics.TEXTBOOK_MIN_GAP, 0.0, i]), 0.5)
+    assert at_face[1] > 0.0
+    np.testing.assert_allclose(at_face, at_clamp, rtol=1e-15)
+    assert at_face[1] == pytest.approx(p.g - p.magnetics.K * i**2 / (p.m * physics.TEXTBOOK_MIN_GAP), rel=1e-12)
 
 
 def test_external_force_enters_as_acceleration():

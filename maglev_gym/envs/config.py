@@ -8,12 +8,14 @@ Sub-configs may be given as their dataclass or as a plain dict of its fields.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from .. import physics
-from ..randomization import RandomizationConfig
+from ..checks import check_bool, check_choice, check_int, check_number
+from ..randomization import RandomizationConfig, corner_plants
 from .disturbances import Disturbance
 
 __all__ = [
@@ -102,7 +104,7 @@ class MagLevConfig:
 
     preset: str = "mls"
     control_period: float = 0.002
-    substeps: int = 1
+    substeps: int | None = None  #: None: the fewest for the plants the env can draw (resolved here)
     episode_seconds: float = 3.0
     max_episode_steps: int | None = None
     randomize: bool = True
@@ -140,7 +142,7 @@ def _sub(name: str, value: Any) -> Any:
         return cls()
     if isinstance(value, cls):
         return value
-    if name == "reference" and isinstance(value, (int, float)):
+    if name == "reference" and isinstance(value, (int, float)) and not isinstance(value, bool):
         return ReferenceConfig(value=float(value))
     if isinstance(value, dict):
         valid = [f.name for f in dataclasses.fields(cls)]
@@ -151,18 +153,17 @@ def _sub(name: str, value: Any) -> Any:
     raise TypeError(f"{name} must be a {cls.__name__}, a dict of its fields or None, got {value!r}")
 
 
-def _positive(name: str, x: Any) -> float:
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or x <= 0:
-        raise ValueError(f"{name} must be a finite number > 0, got {x!r}")
-    return float(x)
-
-
 def make_config(**kwargs: Any) -> MagLevConfig:
     """Validate keyword arguments and fill the preset-dependent defaults.
 
+    Every value is checked for its type (a bool is a ``bool``, an integer an ``int``, a number
+    real) and its range before anything is built.
+
     Raises:
-        TypeError: an unknown keyword (the message lists the valid ones).
-        ValueError: a bad value (an unknown preset lists the presets).
+        TypeError: an unknown keyword (the message lists the valid ones), or a value of the
+            wrong type.
+        ValueError: a bad value (an unknown preset lists the presets), or randomisation
+            ranges under which a sampled plant could not hold the operating range.
     """
     unknown = sorted(set(kwargs) - set(VALID_KWARGS))
     if unknown:
@@ -171,56 +172,55 @@ def make_config(**kwargs: Any) -> MagLevConfig:
         kwargs[name] = _sub(name, kwargs.get(name))
     cfg = MagLevConfig(**kwargs)
     p = physics.preset(cfg.preset)  # ValueError listing the presets
-    k = float(p.z_max) / 0.020
-    dt = _positive("control_period", cfg.control_period)
-    if int(cfg.substeps) != cfg.substeps or cfg.substeps < 1:
-        raise ValueError(f"substeps must be an integer >= 1, got {cfg.substeps!r}")
-    _positive("episode_seconds", cfg.episode_seconds)
-    _positive("integral_time", cfg.integral_time)
+    z_max = float(p.z_max)
+    k = z_max / 0.020
+    dt = check_number("control_period", cfg.control_period, 0.0, lo_open=True)
+    check_number("episode_seconds", cfg.episode_seconds, 0.0, lo_open=True)
+    check_number("integral_time", cfg.integral_time, 0.0, lo_open=True)
     if cfg.integral_band is not None:
-        _positive("integral_band", cfg.integral_band)
-    if cfg.max_episode_steps is not None and (int(cfg.max_episode_steps) != cfg.max_episode_steps or cfg.max_episode_steps < 1):
-        raise ValueError(f"max_episode_steps must be an integer >= 1 or None, got {cfg.max_episode_steps!r}")
-    if cfg.obs_mode not in OBS_MODES:
-        raise ValueError(f"unknown obs_mode {cfg.obs_mode!r}; valid: {list(OBS_MODES)}")
+        check_number("integral_band", cfg.integral_band, 0.0, lo_open=True)
+    if cfg.max_episode_steps is not None:
+        check_int("max_episode_steps", cfg.max_episode_steps, 1)
+    check_bool("randomize", cfg.randomize)
+    check_choice("obs_mode", cfg.obs_mode, OBS_MODES)
 
     s = cfg.sensor
-    if s.adc_bits is not None and not (isinstance(s.adc_bits, int) and 1 <= s.adc_bits <= 24):
-        raise ValueError(f"sensor.adc_bits must be an integer in [1, 24] or None, got {s.adc_bits!r}")
-    _positive("sensor.v_range", s.v_range)
-    for name in ("noise_v", "current_noise"):
-        x = getattr(s, name)
-        if not (math.isfinite(x) and x >= 0):
-            raise ValueError(f"sensor.{name} must be >= 0, got {x!r}")
+    check_bool("sensor.ideal", s.ideal)
+    if s.adc_bits is not None:
+        check_int("sensor.adc_bits", s.adc_bits, 1, 24)
+    check_number("sensor.v_range", s.v_range, 0.0, lo_open=True)
+    check_number("sensor.noise_v", s.noise_v, 0.0)
+    check_number("sensor.current_noise", s.current_noise, 0.0)
     i_range = s.current_range if s.current_range is not None else 1.5 * float(p.E) / float(p.R)
-    s = dataclasses.replace(s, current_range=_positive("sensor.current_range", i_range))
+    s = dataclasses.replace(s, current_range=check_number("sensor.current_range", i_range, 0.0, lo_open=True))
 
     d = cfg.drive
-    if d.pwm_bits is not None and not (isinstance(d.pwm_bits, int) and 1 <= d.pwm_bits <= 24):
-        raise ValueError(f"drive.pwm_bits must be an integer in [1, 24] or None, got {d.pwm_bits!r}")
-    if d.delay_steps not in (0, 1):
-        raise ValueError(f"drive.delay_steps must be 0 or 1, got {d.delay_steps!r}")
+    check_bool("drive.ideal", d.ideal)
+    if d.pwm_bits is not None:
+        check_int("drive.pwm_bits", d.pwm_bits, 1, 24)
+    check_int("drive.delay_steps", d.delay_steps, 0, 1)
 
     r = cfg.reference
-    if r.profile not in REFERENCE_PROFILES:
-        raise ValueError(f"unknown reference profile {r.profile!r}; valid: {list(REFERENCE_PROFILES)}")
-    rng_ = r.range if r.range is not None else (0.005 * k, 0.012 * k)
-    lo, hi = (float(x) for x in rng_)
-    if not (0.0 < lo <= hi < float(p.z_max)):
-        raise ValueError(f"reference.range must satisfy 0 < lo <= hi < z_max={p.z_max} m, got {rng_!r}")
-    if r.value is not None and not (0.0 < r.value < float(p.z_max)):
-        raise ValueError(f"reference.value must lie in (0, z_max={p.z_max}) m, got {r.value!r}")
-    _positive("reference.step_seconds", r.step_seconds)
+    check_choice("reference profile", r.profile, REFERENCE_PROFILES)
+    span = r.range if r.range is not None else (0.005 * k, 0.012 * k)
+    if not (isinstance(span, (tuple, list)) and len(span) == 2):
+        raise TypeError(f"reference.range must be a pair (lo, hi) of gaps [m], got {span!r}")
+    lo, hi = (check_number("reference.range", x, 0.0, z_max, lo_open=True, hi_open=True) for x in span)
+    if lo > hi:
+        raise ValueError(f"reference.range must satisfy 0 < lo <= hi < z_max={z_max} m, got {span!r}")
+    if r.value is not None:
+        check_number("reference.value", r.value, 0.0, z_max, lo_open=True, hi_open=True)
+    check_number("reference.step_seconds", r.step_seconds, 0.0, lo_open=True)
     r = dataclasses.replace(r, range=(lo, hi))
 
     w = cfg.reward
     w = dataclasses.replace(
         w,
-        error_scale=_positive("reward.error_scale", w.error_scale if w.error_scale is not None else 0.002 * k),
-        fine_scale=_positive("reward.fine_scale", w.fine_scale if w.fine_scale is not None else 0.0005 * k),
+        error_scale=check_number("reward.error_scale", w.error_scale if w.error_scale is not None else 0.002 * k, 0.0, lo_open=True),
+        fine_scale=check_number("reward.fine_scale", w.fine_scale if w.fine_scale is not None else 0.0005 * k, 0.0, lo_open=True),
     )
-    weights = (w.error_weight, w.fine_weight, w.chatter_weight)
-    if not all(math.isfinite(x) and x >= 0 for x in weights) or sum(weights) > 1.0 + 1e-12:
+    weights = tuple(check_number(f"reward.{n}", getattr(w, n), 0.0) for n in ("error_weight", "fine_weight", "chatter_weight"))
+    if sum(weights) > 1.0 + 1e-12:
         raise ValueError(f"reward weights must be >= 0 and sum to <= 1 (so that 0 <= r <= 1), got {weights}")
 
     ro = cfg.randomization
@@ -231,14 +231,33 @@ def make_config(**kwargs: Any) -> MagLevConfig:
     for x in dist:
         if not isinstance(x, Disturbance):
             raise TypeError(f"disturbances must be maglev_gym.envs.Disturbance objects, got {x!r}")
-    return dataclasses.replace(
-        cfg,
-        control_period=dt,
-        substeps=int(cfg.substeps),
-        randomize=bool(cfg.randomize),
-        sensor=s,
-        reference=r,
-        reward=w,
-        randomization=ro,
-        disturbances=dist,
+    cfg = dataclasses.replace(
+        cfg, control_period=dt, randomize=bool(cfg.randomize), sensor=s, reference=r, reward=w,
+        randomization=ro, disturbances=dist,
     )
+    # the plants the episodes can draw: the nominal one, or every corner of the ranges
+    plants = corner_plants(p, ro) if cfg.randomize else p
+    if cfg.substeps is not None:
+        check_int("substeps", cfg.substeps, 1)
+    _check_holdable(p, plants, cfg)
+    return dataclasses.replace(cfg, substeps=physics.check_substeps(plants, dt, cfg.substeps))
+
+
+def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: MagLevConfig) -> None:
+    """Refuse a configuration in which a plant the episodes can draw cannot hold the lowest
+    reference gap at rest within the supply (an unreachable equilibrium)."""
+    r = cfg.reference
+    fixed = r.profile == "fixed" and (r.value is not None or not cfg.randomize)
+    gap = (r.value if r.value is not None else float(p.z_nominal)) if fixed else r.range[0]
+    i = physics.model.holding_current_at(plants.records(), np.full(plants.batch_size or 1, gap))
+    duty = i * np.asarray(plants.R) / np.asarray(plants.E)
+    if np.max(duty) > 1.0:
+        j = int(np.argmax(duty))
+        worst = plants.member(j) if plants.batch_size else plants
+        ranges = {n: getattr(cfg.randomization, n) for n in ("mass", "resistance", "inductance", "supply")}
+        raise ValueError(
+            f"the plant (m={worst.m:.4g} kg, R={worst.R:.4g} ohm, E={worst.E:.4g} V, {worst.magnetics}) needs "
+            f"duty {np.max(duty):.3g} > 1 to hold the reference gap {gap:g} m: an unreachable equilibrium. "
+            f"Allowed: randomization ranges {ranges if cfg.randomize else '(randomize=False)'} narrow enough, "
+            f"or a larger reference gap, so that every sampled plant holds it with duty <= 1"
+        )

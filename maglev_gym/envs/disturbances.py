@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..checks import check_number
+
 __all__ = ["Disturbance", "DISTURBANCE_KINDS"]
 
 DISTURBANCE_KINDS = ("force", "mass")
@@ -28,8 +30,9 @@ class Disturbance:
         if self.kind not in DISTURBANCE_KINDS:
             raise ValueError(f"unknown disturbance kind {self.kind!r}; valid kinds: {list(DISTURBANCE_KINDS)}")
         for name in ("value", "t_start"):
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"Disturbance.{name} must be finite, got {getattr(self, name)!r}")
+            check_number(f"Disturbance.{name}", getattr(self, name))
+        if self.t_end != math.inf:
+            check_number("Disturbance.t_end", self.t_end)
         if self.kind == "mass" and not self.value > 0:
             raise ValueError(f"a mass disturbance needs a factor > 0, got {self.value!r}")
         if not self.t_end >= self.t_start:

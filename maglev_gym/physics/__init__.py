@@ -1,8 +1,9 @@
-"""The plant alone (no Gymnasium): parameter sets, magnetic laws, dynamics, RK4, analysis.
+"""The plant alone (no Gymnasium): parameter sets, magnetic laws, the compiled model, analysis.
 
 State order is ``(z, v, i)`` everywhere: gap [m] (positive downward), velocity [m/s], coil
-current [A]; the input is the coil voltage ``u = E w`` [V]. See :mod:`.dynamics` for the
-equations and contact model and :mod:`.analysis` for equilibria and linearisation.
+current [A]; the input is the coil voltage ``u = E w`` [V]. :mod:`.model` holds the equations
+(compiled), :mod:`.dynamics` the checked array API on them and :mod:`.analysis` equilibria and
+linearisation.
 """
 
 from .analysis import (
@@ -14,8 +15,18 @@ from .analysis import (
     linearize,
     transfer_function,
 )
-from .dynamics import as_state, check_finite, derivatives, rhs, rk4, rk4_step
+from .dynamics import (
+    MAX_RATE_STEP,
+    as_state,
+    check_finite,
+    check_substeps,
+    derivatives,
+    fastest_rate,
+    rk4_step,
+    substeps_for,
+)
 from .magnetics import (
+    LAW_CODES,
     TEXTBOOK_MIN_GAP,
     ExponentialInductance,
     HyperbolicInductance,
@@ -24,11 +35,16 @@ from .magnetics import (
     OffsetInverseInductance,
     TextbookMagnetics,
 )
-from .params import GRAVITY, PRESETS, PlantParams, preset, preset_names, stack_params
+from .model import STATE_NAMES, PlantState
+from .params import GRAVITY, PLANT_DTYPE, PRESETS, PlantParams, preset, preset_names, stack_params
 
 __all__ = [
     "GRAVITY",
+    "LAW_CODES",
+    "MAX_RATE_STEP",
+    "PLANT_DTYPE",
     "PRESETS",
+    "STATE_NAMES",
     "TEXTBOOK_MIN_GAP",
     "Equilibrium",
     "ExponentialInductance",
@@ -37,20 +53,21 @@ __all__ = [
     "MagneticLaw",
     "OffsetInverseInductance",
     "PlantParams",
+    "PlantState",
     "StateSpace",
     "TextbookMagnetics",
     "TransferFunction",
     "as_state",
     "check_finite",
+    "check_substeps",
     "derivatives",
     "equilibrium",
+    "fastest_rate",
     "jacobian",
     "linearize",
     "preset",
     "preset_names",
-    "rhs",
-    "rk4",
     "rk4_step",
     "stack_params",
-    "transfer_function",
+    "substeps_for",
 ]

@@ -22,7 +22,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .dynamics import as_state, check_finite
+from . import model
+from .dynamics import _points, check_finite, derivatives
+from .magnetics import TEXTBOOK_MIN_GAP, TextbookMagnetics
 from .params import PlantParams
 
 __all__ = [
@@ -99,13 +101,10 @@ def equilibrium(
         z = check_finite("gap", gap)
         if np.any((z <= 0) | (z > z_max)):
             raise ValueError(f"gap {gap!r} m is outside the gap range (0, z_max={p.z_max!r}] m")
-        _, k_f, _ = p.magnetics.coefficients(z, np)
-        k_f = np.asarray(k_f, dtype=float)
-        if np.any(k_f >= 0):
-            raise ValueError(
-                f"unreachable equilibrium: the magnet does not attract at gap {gap!r} m"
-            )
-        i = np.sqrt(-m * g / k_f)
+        batch = (p.batch_size,) if p.batch_size else ()
+        z = np.broadcast_to(z, np.broadcast_shapes(z.shape, batch))
+        zs = np.ascontiguousarray(z.reshape(-1))
+        i = model.holding_current_at(p.records(zs.size), zs).reshape(z.shape)
         u = R * i
         w = u / E
         if np.any(w > 1.0):
@@ -140,6 +139,7 @@ def equilibrium(
             )
     z, i, u, w = np.broadcast_arrays(z, i, u, w)
     x = np.stack([z, np.zeros_like(z), i]).astype(float)
+    _check_at_rest(p, x, u)
     return Equilibrium(
         x=x,
         voltage=_scalar_or_array(u),
@@ -149,39 +149,42 @@ def equilibrium(
     )
 
 
+def _check_at_rest(p: PlantParams, x: np.ndarray, u: np.ndarray) -> None:
+    """Raise unless the compiled model's derivatives vanish at ``x`` under ``u`` (the law's
+    analytic inverse and the simulated model agree), outside the textbook law's force clamp."""
+    if isinstance(p.magnetics, TextbookMagnetics) and np.any(x[0] < TEXTBOOK_MIN_GAP):
+        raise ValueError(
+            f"unreachable equilibrium: gap {_fmt(x[0])} m lies inside the textbook law's force clamp "
+            f"(the force K i^2 / z is held at its value at {TEXTBOOK_MIN_GAP} m below it), where no "
+            f"gap is an isolated equilibrium; allowed: gaps >= {TEXTBOOK_MIN_GAP} m"
+        )
+    # u = R i by construction, so only the force balance is left to confirm
+    accel = derivatives(p, x, u)[1]
+    if not np.max(np.abs(accel)) < 1e-9 * float(np.max(p.g)):
+        raise ValueError(
+            f"unreachable equilibrium: at gap {_fmt(x[0])} m and {_fmt(u)} V the ball is not at rest "
+            f"(dv/dt = {_fmt(accel)} m/s^2)"
+        )
+
+
 def _fmt(a: Any) -> str:
     a = np.asarray(a)
     return f"{float(a):.6g}" if a.ndim == 0 else np.array2string(a, precision=6)
 
 
 def jacobian(params: PlantParams, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
-    """``(A, B) = (df/dx, df/du)`` of :func:`.dynamics.rhs` at any state, analytically.
+    """``(A, B) = (df/dx, df/du)`` of the free motion (no stop) at any state, analytically
+    (:func:`.model.jacobian`).
 
     ``A`` has shape ``(3, 3)`` and ``B`` ``(3, 1)`` for one state; a batch ``x`` of shape
-    ``(3, N)`` gives ``(3, 3, N)`` and ``(3, 1, N)``.
+    ``(3, N)`` gives ``(3, 3, N)`` and ``(3, 1, N)``. The gap must lie in ``[0, z_max]`` and
+    ``u`` in ``[0, E]``.
     """
-    x = as_state(x)
-    u = check_finite("voltage u", u)
-    p = params
-    z, v, i = x[0], x[1], x[2]
-    L, k_f, k_e = p.magnetics.coefficients(z, np)
-    dL, dk_f, dk_e = p.magnetics.coefficient_derivatives(z, np)
-    m, b, R = p.m, p.b, p.R
-    numer = u - R * i - k_e * v * i  # L di/dt
-    zero = np.zeros(np.broadcast_shapes(np.shape(z), np.shape(u), np.shape(m), np.shape(L)))
-    one = zero + 1.0
-    rows = [
-        [zero, one, zero],
-        [zero + dk_f * i * i / m, zero - b / m, zero + 2.0 * k_f * i / m],
-        [
-            zero - dk_e * v * i / L - numer * dL / (L * L),
-            zero - k_e * i / L,
-            zero - (R + k_e * v) / L,
-        ],
-    ]
-    A = np.array(rows, dtype=float)
-    B = np.array([[zero], [zero], [zero + 1.0 / L]], dtype=float)
-    return A, B
+    plants, X, U, _, single = _points(params, x, u)
+    A, B = model.jacobian_at(plants, X, U)
+    if single:
+        return A[0], B[0][:, None]
+    return np.moveaxis(A, 0, -1).copy(), np.moveaxis(B, 0, -1)[:, None, :].copy()
 
 
 def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage") -> StateSpace:

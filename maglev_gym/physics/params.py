@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import check_real_array
 from .magnetics import (
-    FN_CACHE_PREFIX,
     ExponentialInductance,
     HyperbolicInductance,
     MagneticLaw,
@@ -25,36 +25,21 @@ from .magnetics import (
     TextbookMagnetics,
 )
 
-__all__ = ["PlantParams", "PRESETS", "preset", "preset_names", "stack_params", "GRAVITY"]
+__all__ = ["PlantParams", "PRESETS", "PLANT_DTYPE", "preset", "preset_names", "stack_params", "GRAVITY"]
 
 #: Standard gravity used by every preset [m/s^2] (seed 001 uses 9.81).
 GRAVITY = 9.81
 
 _NUMERIC = ("m", "R", "E", "b", "g", "z_max", "z_nominal")
 
-
-class _cached:  # noqa: N801 - used as a decorator, like functools.cached_property
-    """:func:`functools.cached_property` without its lock.
-
-    Python < 3.12 takes an ``RLock`` at each first access (about 1 us), which the single env
-    pays per episode (each reset builds a parameter set). Like ``cached_property`` this is a
-    non-data descriptor: once computed, the value in the instance ``__dict__`` is read
-    directly (and deleting it from there recomputes it on the next access).
-    """
-
-    def __init__(self, fn: Any) -> None:
-        self.fn = fn
-        self.name = fn.__name__
-        self.__doc__ = fn.__doc__
-
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name = name
-
-    def __get__(self, obj: Any, objtype: type | None = None) -> Any:
-        if obj is None:
-            return self
-        value = obj.__dict__[self.name] = self.fn(obj)
-        return value
+#: One member's plant as the compiled model reads it (:mod:`.model`): the numeric fields of
+#: :class:`PlantParams` (SI units) and the magnetic law as its code (``LAW_CODES``) and the
+#: fields ``L_inf, L0, a, K`` its ``RECORD_FIELDS`` map onto (those a law does not use are 0).
+PLANT_DTYPE = np.dtype(
+    [("m", "f8"), ("R", "f8"), ("E", "f8"), ("b", "f8"), ("g", "f8"), ("z_max", "f8"),
+     ("law", "i8"), ("L_inf", "f8"), ("L0", "f8"), ("a", "f8"), ("K", "f8")],
+    align=True,
+)
 
 
 @dataclass(frozen=True)
@@ -88,9 +73,7 @@ class PlantParams:
 
     def __post_init__(self) -> None:
         for key in _NUMERIC:
-            value = np.asarray(getattr(self, key), dtype=float)
-            if not np.all(np.isfinite(value)):
-                raise ValueError(f"PlantParams.{key} must be finite, got {getattr(self, key)!r}")
+            check_real_array(f"PlantParams.{key}", getattr(self, key))
         for key in ("m", "R", "E", "z_max", "g"):
             if not np.all(np.asarray(getattr(self, key)) > 0):
                 raise ValueError(f"PlantParams.{key} must be > 0, got {getattr(self, key)!r}")
@@ -105,24 +88,6 @@ class PlantParams:
             raise ValueError(
                 f"PlantParams.magnetics must be a MagneticLaw, got {type(self.magnetics).__name__}"
             )
-
-    def __getstate__(self) -> dict[str, Any]:
-        # cached inner-loop kernels (physics.dynamics.kernel) are derived and not picklable
-        return {k: v for k, v in self.__dict__.items() if not k.startswith(FN_CACHE_PREFIX)}
-
-    # Derived constants of the inner loop, computed once per parameter set (frozen, so safe).
-    @_cached
-    def inv_m(self) -> Any:
-        """``1 / m`` [1/kg]."""
-        return 1.0 / self.m
-
-    @_cached
-    def b_over_m(self) -> Any:
-        """``b / m`` [1/s], or ``None`` for a frictionless plant (the term is skipped)."""
-        b = self.b
-        if type(b) is float or type(b) is int:  # the usual case: skip np.any's ~2 us
-            return None if b == 0 else b / self.m
-        return None if not np.any(b) else b / self.m
 
     @property
     def batch_size(self) -> int | None:
@@ -157,6 +122,26 @@ class PlantParams:
         law = law.replace(**{f.name: pick(getattr(law, f.name)) for f in dataclasses.fields(law)})
         own = {key: pick(getattr(self, key)) for key in _NUMERIC}
         return dataclasses.replace(self, magnetics=law, **own)
+
+    def records(self, n: int | None = None) -> np.ndarray:
+        """The plant as an array of :data:`PLANT_DTYPE` records, one per member (``n`` copies
+        of a scalar parameter set, or the batch's ``N``; one when both are ``None``)."""
+        size = self.batch_size or n or 1
+        out = np.zeros(size, PLANT_DTYPE)
+        for key in ("m", "R", "E", "b", "g", "z_max"):
+            out[key] = getattr(self, key)
+        for key, value in self.magnetics.record_values().items():
+            out[key] = value
+        return out
+
+    @classmethod
+    def from_records(cls, template: PlantParams, records: np.ndarray) -> PlantParams:
+        """A batch of ``template``'s kind (its name, law type, nominal gap) with the members'
+        values from :data:`PLANT_DTYPE` records (the inverse of :meth:`records`)."""
+        law = template.magnetics
+        law_values = {own: records[rec].copy() for own, rec in law.RECORD_FIELDS.items()}
+        own = {key: records[key].copy() for key in ("m", "R", "E", "b", "g", "z_max")}
+        return dataclasses.replace(template, magnetics=law.replace(**law_values), **own)
 
     def as_dict(self) -> dict[str, Any]:
         """Flat ``{name: value}`` of every numeric parameter, magnetics included."""

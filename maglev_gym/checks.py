@@ -1,0 +1,77 @@
+"""Input checks shared by the physics API and the envs: each names the field, the value and
+what is allowed, and refuses look-alikes (a bool is not a number, the string ``"false"`` is
+not a bool, ``True`` is not an integer, a complex number is not a real one).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["check_bool", "check_int", "check_number", "check_choice", "check_real_array"]
+
+
+def check_bool(name: str, value: Any) -> bool:
+    """``value`` if it is a bool (Python's or numpy's), else ``TypeError``."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be a bool (True or False), got {value!r}")
+    return bool(value)
+
+
+def check_int(name: str, value: Any, lo: int | None = None, hi: int | None = None) -> int:
+    """``value`` if it is an integer (not a bool) within ``[lo, hi]``."""
+    allowed = _interval(lo, hi, "an integer")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be {allowed}, got {value!r}")
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    return int(value)
+
+
+def check_number(
+    name: str, value: Any, lo: float | None = None, hi: float | None = None, *,
+    lo_open: bool = False, hi_open: bool = False,
+) -> float:
+    """``value`` as a float if it is a finite real number (not a bool) within the interval
+    from ``lo`` to ``hi`` (open ends where ``lo_open``/``hi_open``)."""
+    allowed = _interval(lo, hi, "a finite real number", lo_open, hi_open)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be {allowed}, got {value!r}")
+    x = float(value)
+    if (
+        not math.isfinite(x)
+        or (lo is not None and (x <= lo if lo_open else x < lo))
+        or (hi is not None and (x >= hi if hi_open else x > hi))
+    ):
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    return x
+
+
+def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    """``value`` if it is one of the strings ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"unknown {name} {value!r}; valid: {list(choices)}")
+    return value
+
+
+def check_real_array(name: str, value: Any) -> np.ndarray:
+    """``value`` as a float array if it holds finite real numbers (not bools, strings or complex)."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must be a real number (or an array of them), got {value!r}")
+    arr = arr.astype(float)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite (no NaN or inf), got {value!r}")
+    return arr
+
+
+def _interval(lo: Any, hi: Any, kind: str, lo_open: bool = False, hi_open: bool = False) -> str:
+    if lo is None and hi is None:
+        return kind
+    if hi is None:
+        return f"{kind} {'>' if lo_open else '>='} {lo}"
+    if lo is None:
+        return f"{kind} {'<' if hi_open else '<='} {hi}"
+    return f"{kind} in {'(' if lo_open else '['}{lo}, {hi}{')' if hi_open else ']'}"

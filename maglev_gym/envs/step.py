@@ -1,0 +1,165 @@
+"""One control period of one member, compiled, and the loops that run it over a batch.
+
+The gymnax design: :func:`member_step` is a step of one member over named records (its
+member record ``s``, which holds the plant acting now ``s.plant`` and its episode
+``s.episode``, its reference segments ``refs`` and the env's ``task`` record), and a batch is
+a loop over members. The single env
+(:class:`~.maglev_env.MagLevEnv`) is the batch of one; :class:`~.vector_env.MagLevVectorEnv`
+runs the same functions over ``N``. One period runs the stages in this order:
+
+1. drive (:func:`maglev_gym.drive.command`): the action clipped and rounded to the PWM's
+   levels; under a one-period delay the previous command is applied;
+2. plant (:func:`maglev_gym.physics.model.rk4_step`): RK4 sub-steps with the disturbance's
+   force and mass at the start of the period, the stops inside the derivative;
+3. reward (:func:`.task.reward`) on the gap error against the period's reference, then the
+   next reference segment (:func:`.task.next_reference`);
+4. measurement (:func:`maglev_gym.sensors.read_gap`, :func:`~maglev_gym.sensors.read_current`)
+   with two normals from the member's generator (:mod:`maglev_gym.rng`);
+5. integral (:func:`.task.integrate`), observation (:func:`.task.observe`), episode end
+   (:func:`.task.terminated`, the time limit).
+
+:func:`start_member` begins an episode (a reset, or the batched env's autoreset) from an
+episode record with the same measurement and observation stages.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import prange
+
+from .._jit import jit
+from ..drive import command
+from ..physics.model import PlantState, rk4_step
+from ..rng import normal_pair
+from ..sensors import curve, read_current, read_gap
+from .task import disturbance, integrate, next_reference, observe, reward, terminated
+
+__all__ = [
+    "member_step",
+    "start_member",
+    "step_members",
+    "step_members_parallel",
+    "start_members",
+    "restart_members",
+]
+
+
+@jit
+def member_step(s, refs, action, task, disturbances, obs, out):
+    """One control period of member ``s`` (the stages of the module docstring): writes its
+    observation row ``obs`` and its output column ``out`` (reward, then the step info:
+    :data:`~.records.OUTPUT_ROWS`) and returns ``(terminated, truncated)``."""
+    p, e = s.plant, s.episode
+    # 1. drive
+    w = command(action, task)
+    w_applied = w
+    if task.delay_steps == 1:
+        w_applied = s.w_pending
+        s.w_pending = w
+    u = p.E * w_applied
+    # 2. plant
+    force, mass_factor = disturbance(s.t * task.dt, disturbances)
+    p.m = e.plant.m * mass_factor
+    x = rk4_step(PlantState(s.z, s.v, s.i), u, p, force, task.dt, e.substeps)
+    s.z, s.v, s.i = x.z, x.v, x.i
+    # 3. reward for this period's reference, then the next period's reference
+    r_used = s.reference
+    out[0] = reward(x.z - r_used, w - s.w_prev, task)
+    s.t += 1
+    if task.segments > 1:
+        next_reference(s, refs, task)
+    # 4. measurement
+    s.rng, n_gap, n_current = normal_pair(s.rng)
+    V = read_gap(x.z, e, task, n_gap)
+    i_meas = read_current(x.i, e, task, n_current)
+    # 5. integral, observation, episode end
+    s.integral = integrate(s.integral, V, task, s.reference_voltage)
+    observe(s, task, V, i_meas, w, obs)
+    s.V_prev = V
+    s.w_prev = w
+    s.w_applied = w_applied
+    out[1], out[2], out[3], out[4], out[5], out[6] = x.z, x.v, x.i, r_used, w_applied, u
+    return terminated(x.z, task), s.t >= task.max_steps
+
+
+@jit
+def start_member(s, refs, task, obs):
+    """Start the episode ``s.episode``: the plant, the state, the first reading and the first
+    observation (written into ``obs``)."""
+    e = s.episode
+    s.plant = e.plant
+    s.z, s.v, s.i = e.z0, e.v0, e.i0
+    s.t = 0
+    s.integral = 0.0
+    s.w_prev = s.w_pending = s.w_applied = e.w0
+    s.rng = e.seed
+    s.reference = refs[0]
+    s.reference_voltage = curve(s.reference, task)
+    s.rng, n_gap, n_current = normal_pair(s.rng)
+    V = read_gap(s.z, e, task, n_gap)
+    s.V_prev = V  # no earlier reading: the first observation repeats it
+    observe(s, task, V, read_current(s.i, e, task, n_current), e.w0, obs)
+
+
+@jit
+def _first_bad_action(actions):
+    """Index of the first action that is not finite, or -1."""
+    for k in range(actions.shape[0]):
+        if not math.isfinite(actions[k]):
+            return k
+    return -1
+
+
+@jit
+def _count_done(flags):
+    n = 0
+    for k in range(flags.shape[1]):
+        n += flags[0, k] or flags[1, k]
+    return n
+
+
+@jit
+def step_members(members, refs, actions, tasks, disturbances, obs, out, flags):
+    """:func:`member_step` for every member into the outputs ``obs`` (n, obs_dim), ``out``
+    (7, n) and ``flags`` (2, n: terminated, truncated); returns the number of members whose
+    episode ended, or ``-1 - k`` (and steps nothing) if action ``k`` is not finite.
+    ``tasks`` is the one-element task record array."""
+    bad = _first_bad_action(actions)
+    if bad >= 0:
+        return -1 - bad
+    for k in range(members.shape[0]):
+        flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions[k], tasks[0], disturbances, obs[k], out[:, k])
+    return _count_done(flags)
+
+
+@jit(parallel=True)
+def step_members_parallel(members, refs, actions, tasks, disturbances, obs, out, flags):
+    """:func:`step_members` with the members shared among threads (large batches)."""
+    bad = _first_bad_action(actions)
+    if bad >= 0:
+        return -1 - bad
+    for k in prange(members.shape[0]):
+        flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions[k], tasks[0], disturbances, obs[k], out[:, k])
+    return _count_done(flags)
+
+
+@jit
+def start_members(members, refs, tasks, obs):
+    """:func:`start_member` for every member (their ``episode`` set) into ``obs``."""
+    for k in range(members.shape[0]):
+        start_member(members[k], refs[k], tasks[0], obs[k])
+
+
+@jit
+def restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs):
+    """The batched env's autoreset: each member whose episode ended (``flags``) takes the next
+    episode of the pool (``pool[cursor[0]]``, in member order) and starts it, its row of
+    ``obs`` becoming the new episode's first observation."""
+    for k in range(members.shape[0]):
+        if flags[0, k] or flags[1, k]:
+            j = cursor[0]
+            cursor[0] = j + 1
+            members[k].episode = pool[j]
+            refs[k, :] = pool_refs[j, :]
+            start_member(members[k], refs[k], tasks[0], obs[k])

@@ -1,0 +1,95 @@
+"""The task around the plant, compiled: disturbances, reference profile, reward, episode end,
+integral and observation, each for one member (see :mod:`.step` for the order they run in).
+
+``s`` is a member's :data:`~.records.MEMBER_DTYPE` record, ``task`` the env's
+:data:`~.records.TASK_DTYPE` record.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .._jit import jit
+from ..sensors import curve
+from .records import DISTURBANCE_CODES
+
+__all__ = ["disturbance", "next_reference", "reward", "terminated", "integrate", "observe"]
+
+FORCE = DISTURBANCE_CODES["force"]
+MASS = DISTURBANCE_CODES["mass"]
+#: disturbance windows open and close this much early, so that a time given as a multiple of
+#: the control period falls on the period it names despite rounding
+_TIME_EPS = 1e-12
+
+
+@jit
+def disturbance(t, disturbances):
+    """``(external force [N], mass factor)`` at episode time ``t`` [s] from the table's rows
+    ``(kind, value, t_start, t_end)``: force pulses add while ``t_start <= t < t_end``, mass
+    factors multiply from ``t_start`` on."""
+    force = 0.0
+    mass_factor = 1.0
+    for j in range(disturbances.shape[0]):
+        kind, value, t_start, t_end = disturbances[j, 0], disturbances[j, 1], disturbances[j, 2], disturbances[j, 3]
+        if kind == FORCE and t_start - _TIME_EPS <= t < t_end - _TIME_EPS:
+            force += value
+        elif kind == MASS and t >= t_start - _TIME_EPS:
+            mass_factor *= value
+    return force, mass_factor
+
+
+@jit
+def next_reference(s, refs, task):
+    """Move to the next reference segment when the episode step ``s.t`` starts one."""
+    segment = s.t // task.segment_steps
+    if s.t % task.segment_steps == 0 and segment < task.segments:
+        s.reference = refs[segment]
+        s.reference_voltage = curve(s.reference, task)
+
+
+@jit
+def reward(error, duty_change, task):
+    """``1 - we min((e/es)^2, 1) - wf (1 - exp(-(e/fs)^2)) - wc |dw|`` in ``[0, 1]`` for the gap
+    error ``e`` [m] and the duty change ``dw`` (weights and scales in the task record)."""
+    coarse = min((error / task.error_scale) ** 2, 1.0)
+    fine = 1.0 - math.exp(-((error / task.fine_scale) ** 2))
+    r = 1.0 - task.error_weight * coarse - task.fine_weight * fine - task.chatter_weight * abs(duty_change)
+    return max(r, 0.0)  # weights summing to <= 1 keep r >= 0; only rounding can go below
+
+
+@jit
+def terminated(z, task):
+    """The ball touches the magnet (``z <= 0``) or reached the end of travel (``z >= z_max``)."""
+    return z <= 0.0 or z >= task.z_max
+
+
+@jit
+def integrate(integral, V, task, V_ref):
+    """The clipped integral of the sensor-space error, held while the error is outside the
+    band (integral separation, an anti-windup: a large reference step does not wind it up)."""
+    error = V - V_ref
+    if abs(error) >= task.integral_band:
+        error = 0.0
+    return min(max(integral + task.integral_k * error, -1.0), 1.0)
+
+
+@jit
+def observe(s, task, V, i_meas, w, out):
+    """Write the observation into ``out`` (one row): ``obs_mode="sensor"`` what the rig's
+    controller sees (readings, reference, previous command, integral, sensor-space error),
+    ``obs_mode="state"`` the true gap, velocity and current (see ``MagLevEnv``)."""
+    ref_obs = 2.0 * s.reference / task.z_max - 1.0
+    if task.state_obs:
+        out[0] = 2.0 * s.z / task.z_max - 1.0
+        out[1] = min(max(s.v / task.v_scale, -1.0), 1.0)
+        out[2] = min(max(s.i / task.i_range, -1.0), 1.0)
+        out[3] = ref_obs
+        return
+    out[0] = V / task.v_range
+    out[1] = s.V_prev / task.v_range
+    out[2] = i_meas / task.i_range
+    out[3] = ref_obs
+    out[4] = s.reference_voltage / task.v_range
+    out[5] = 2.0 * w - 1.0
+    out[6] = s.integral
+    out[7] = min(max((s.reference_voltage - V) * task.error_k, -1.0), 1.0)
