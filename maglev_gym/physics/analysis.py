@@ -9,6 +9,10 @@ plain arrays or small named tuples:
 >>> A, B, C, D = physics.linearize(p, eq)         # x = (z, v, i), u = coil voltage
 >>> tf = physics.transfer_function(p, eq)         # Z(s) / U(s)
 >>> tf.poles                                       # one unstable pole near +sqrt(g/a)
+>>> sys = physics.linearize(p, eq).to_control()   # a named control.StateSpace (python-control)
+
+Seed 001's modal analysis (eigenvectors, ``Q``, ``Q^-1``, ``J``, ``e^{At}``, the closed-form step
+response) is in :mod:`.modal`; open-loop linear and nonlinear responses are in :mod:`.responses`.
 
 The equilibrium follows seed 000 ("Looking for an equilibrium point"): ``v = 0``,
 ``k_f(z) i^2 / m + g = 0`` so ``i = sqrt(-m g / k_f(z))``, and ``u = R i``; the linearisation
@@ -18,6 +22,7 @@ is seed 000's ``A = J_x f``, ``B = J_u f``, evaluated exactly at any state (the 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -26,14 +31,24 @@ from .dynamics import as_state, check_finite
 from .params import PlantParams
 
 __all__ = [
+    "INPUT_NAMES",
+    "STATE_NAMES",
     "Equilibrium",
     "StateSpace",
     "TransferFunction",
     "equilibrium",
     "jacobian",
     "linearize",
+    "siso_transfer_function",
     "transfer_function",
 ]
+
+#: Names of the state components, in order: gap [m], velocity [m/s], coil current [A]. The
+#: python-control conversions name their states so (other state sizes get ``x[k]``).
+STATE_NAMES = ("z", "v", "i")
+
+#: Names of the input: coil voltage ``u`` [V] (seed 000 eq. 1) or duty ``w`` (``u = E w``).
+INPUT_NAMES = {"voltage": "u", "duty": "w"}
 
 
 class Equilibrium(NamedTuple):
@@ -54,6 +69,30 @@ class StateSpace(NamedTuple):
     C: np.ndarray
     D: np.ndarray
 
+    def to_control(
+        self,
+        *,
+        states: Sequence[str] | None = None,
+        inputs: Sequence[str] | None = None,
+        outputs: Sequence[str] | None = None,
+        name: str | None = None,
+    ) -> Any:
+        """This model as a named continuous-time ``control.StateSpace`` (python-control).
+
+        Default names: the states are :data:`STATE_NAMES` (``x[k]`` for another state size),
+        the input ``u`` (``u[j]`` for several; pass ``inputs=["w"]`` for a duty model), and an
+        output that measures one state takes that state's name (``C = [1, 0, 0]``: ``z``),
+        otherwise ``y[k]``.
+        """
+        import control  # imported here: python-control costs seconds to import
+
+        A, B, C, D = (np.atleast_2d(np.asarray(a, dtype=float)) for a in self)  # noqa: N806
+        n, m, p = A.shape[0], B.shape[1], C.shape[0]
+        states = _names("states", states, n, _default_state_names(n))
+        inputs = _names("inputs", inputs, m, ["u"] if m == 1 else [f"u[{j}]" for j in range(m)])
+        outputs = _names("outputs", outputs, p, [_output_name(row, states, k) for k, row in enumerate(C)])
+        return control.ss(A, B, C, D, states=states, inputs=inputs, outputs=outputs, name=name)
+
 
 class TransferFunction(NamedTuple):
     """``Y(s)/U(s) = num(s) / den(s)``, coefficients highest power first, ``den`` monic."""
@@ -61,6 +100,34 @@ class TransferFunction(NamedTuple):
     num: np.ndarray
     den: np.ndarray
     poles: np.ndarray
+
+    def to_control(self, *, input: str = "u", output: str = "z", name: str | None = None) -> Any:
+        """This transfer function as a ``control.TransferFunction`` (python-control).
+
+        The coefficients are handed over as they are (the cancellation residue already
+        dropped, see :func:`siso_transfer_function`), so python-control's ``zeros()`` sees
+        no spurious far-away zeros.
+        """
+        import control  # imported here: python-control costs seconds to import
+
+        return control.tf(self.num, self.den, inputs=[input], outputs=[output], name=name)
+
+
+def _default_state_names(n: int) -> list[str]:
+    return list(STATE_NAMES) if n == len(STATE_NAMES) else [f"x[{k}]" for k in range(n)]
+
+
+def _output_name(row: np.ndarray, states: Sequence[str], k: int) -> str:
+    hits = np.flatnonzero(row)
+    return states[hits[0]] if hits.size == 1 and row[hits[0]] == 1.0 else f"y[{k}]"
+
+
+def _names(field: str, given: Sequence[str] | None, size: int, default: list[str]) -> list[str]:
+    if given is None:
+        return default
+    if isinstance(given, str) or len(given) != size or not all(isinstance(g, str) for g in given):
+        raise ValueError(f"{field} must be a sequence of {size} names (strings), got {given!r}")
+    return list(given)
 
 
 def _scalar_or_array(a: np.ndarray) -> Any:
@@ -204,14 +271,28 @@ def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage") -
 
 
 def transfer_function(params: PlantParams, eq: Equilibrium) -> TransferFunction:
-    """Gap over coil voltage, ``Z(s) / U(s)``, of the linearisation about ``eq``.
+    """Gap over coil voltage, ``Z(s) / U(s)``, of the linearisation about ``eq``."""
+    return siso_transfer_function(linearize(params, eq))
 
-    Uses the SISO identity ``C adj(sI - A) B = det(sI - A + B C) - det(sI - A)`` (D = 0), so
-    the numerator is exact up to rounding; leading coefficients that cancel are dropped.
+
+def siso_transfer_function(ss: StateSpace, output: int = 0, input: int = 0) -> TransferFunction:
+    """The transfer function from input ``input`` to output ``output`` of a state-space model.
+
+    Uses the SISO identity ``c adj(sI - A) b = det(sI - A + b c) - det(sI - A)``, plus
+    ``d det(sI - A)``, so the numerator is exact up to rounding; leading coefficients that
+    cancel (below 1e-9 of the largest) are dropped. This is the identity python-control's
+    ``ss2tf`` uses without slycot (through ``scipy.signal.ss2tf``), which keeps that residue
+    (``-2.8e-14 s^2 + ...`` on ``textbook``) and so shows spurious zeros near 1e8 rad/s.
     """
-    A, B, C, _ = linearize(params, eq)
+    A, B, C, D = (np.atleast_2d(np.asarray(a, dtype=float)) for a in ss)  # noqa: N806
+    if not (0 <= output < C.shape[0] and 0 <= input < B.shape[1]):
+        raise ValueError(
+            f"channel (output {output!r}, input {input!r}) is outside the model's "
+            f"{C.shape[0]} output(s) and {B.shape[1]} input(s)"
+        )
+    b, c, d = B[:, input : input + 1], C[output : output + 1, :], D[output, input]
     den = np.poly(A)
-    num = np.poly(A - B @ C) - den
+    num = np.poly(A - b @ c) - den + d * den
     scale = max(np.max(np.abs(num)), 1e-300)
     nz = np.flatnonzero(np.abs(num) > 1e-9 * scale)
     num = num[nz[0] :] if nz.size else np.zeros(1)

@@ -1,0 +1,556 @@
+"""Seed 001's analysis of any preset, as a report: ``python -m maglev_gym.analysis``.
+
+The report follows seed 001 from the equilibrium to the comparison with the nonlinear plant:
+
+1. the equilibrium and the linearisation ``A, B, C, D`` (:func:`maglev_gym.physics.linearize`);
+2. eigenvalues and eigenvectors, ``Q``, ``Q^-1``, ``J`` (:mod:`maglev_gym.physics.modal`);
+3. the closed-form response to the input step (from the initial offset, if any);
+4. each transfer function in expanded and factored form, and the poles and zeros of ``G(s)``
+   and of the step's output ``G(s) / s`` (python-control);
+5. where the linear and nonlinear responses part, and when the ball reaches a stop
+   (:mod:`maglev_gym.physics.responses`);
+6. the energy books of the nonlinear run (:mod:`maglev_gym.physics.energy`).
+
+With ``--out DIR`` it also writes ``report.txt``, ``step_response.png`` (linear and nonlinear
+responses overlaid, one panel per state), ``pole_zero.png`` (python-control's pole-zero map of
+``G(s)`` and ``G(s)/s``) and ``responses.csv`` (both trajectories), all at once: a failed run
+leaves no half-written folder.
+
+Example (seed 001's operating point, a +0.01 V step)::
+
+    python -m maglev_gym.analysis --preset textbook --voltage 7 --step 0.01 --out runs/textbook
+
+and seed 001's own closed form (a 1 V step from a 10 mm gap offset)::
+
+    python -m maglev_gym.analysis --preset textbook --voltage 7 --step 1 --dx0 0.01,0,0
+
+The functions take plain data, so a notebook can use them too: :func:`analyse` returns an
+:class:`Analysis`, :func:`format_report` its text and :func:`write_outputs` its files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import sys
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from maglev_gym import physics
+from maglev_gym.physics import energy, modal, responses
+from maglev_gym.physics.analysis import INPUT_NAMES, siso_transfer_function
+
+__all__ = ["Analysis", "Channel", "analyse", "format_report", "write_outputs", "main"]
+
+#: Plot labels of the named states: (quantity, unit, factor from SI).
+_STATE_LABELS = {"z": ("gap", "mm", 1e3), "v": ("velocity", "m/s", 1.0), "i": ("current", "A", 1.0)}
+_STATE_UNITS = {"z": "m", "v": "m/s", "i": "A"}
+_INPUT_UNITS = {"voltage": "V", "duty": ""}
+
+OUTPUT_FILES = ("report.txt", "step_response.png", "pole_zero.png", "responses.csv")
+
+
+class Channel(NamedTuple):
+    """One input-output pair's transfer function ``G(s)`` and the step's output ``G(s) / s``."""
+
+    output: str
+    input: str
+    G: Any  #: control.TransferFunction
+    G_step: Any  #: control.TransferFunction, G(s) / s
+
+
+class Analysis(NamedTuple):
+    """Everything the report prints and plots."""
+
+    params: physics.PlantParams
+    equilibrium: physics.Equilibrium
+    input: str  #: "voltage" or "duty"
+    model: physics.StateSpace  #: the linearisation
+    system: Any  #: the linearisation as a named control.StateSpace
+    modal: modal.Modal
+    closed_form: modal.ClosedForm  #: the step's response in deviations (with the offset dx0)
+    dx0: np.ndarray
+    channels: list[Channel]
+    comparison: responses.StepComparison
+    energy: energy.EnergyBalance | None  #: None where the books do not apply
+    energy_note: str  #: why energy is None, else ""
+
+
+def analyse(
+    params: physics.PlantParams,
+    eq: physics.Equilibrium,
+    *,
+    step: Any,
+    input: str = "voltage",
+    dx0: Any = None,
+    duration: float | None = None,
+    dt: float | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Analysis:
+    """The whole analysis of ``params`` about ``eq`` for an input ``step`` (see the module).
+
+    Arguments as :func:`maglev_gym.physics.responses.compare_step`; ``progress(done, total)``
+    is called as the nonlinear run advances.
+    """
+    comparison = responses.compare_step(
+        params, eq, step, input=input, dx0=dx0, duration=duration, dt=dt, progress=progress
+    )
+    model = physics.linearize(params, eq, input=input)
+    n, m = model.B.shape
+    input_names = [INPUT_NAMES[input]] if m == 1 else [f"{INPUT_NAMES[input]}[{j}]" for j in range(m)]
+    system = model.to_control(inputs=input_names, name=params.name)
+    md = modal.modal(model.A)
+    dx0_arr = comparison.nonlinear.x[:, 0] - np.asarray(eq.x, dtype=float)
+    cf = modal.step_closed_form(model.A, model.B, comparison.step, dx0_arr, md=md)
+    channels = [
+        _channel(model, k, j, system.output_labels[k], system.input_labels[j])
+        for k in range(model.C.shape[0])
+        for j in range(m)
+    ]
+    try:
+        books, note = energy.energy_balance(params, comparison.nonlinear), ""
+    except ValueError as err:
+        books, note = None, str(err)
+    return Analysis(
+        params=params,
+        equilibrium=eq,
+        input=input,
+        model=model,
+        system=system,
+        modal=md,
+        closed_form=cf,
+        dx0=dx0_arr,
+        channels=channels,
+        comparison=comparison,
+        energy=books,
+        energy_note=note,
+    )
+
+
+def _channel(model: physics.StateSpace, k: int, j: int, output: str, input: str) -> Channel:
+    import control
+
+    tf = siso_transfer_function(model, output=k, input=j)
+    G = tf.to_control(input=input, output=output)  # noqa: N806
+    G_step = control.tf(tf.num, np.polymul(tf.den, [1.0, 0.0]), inputs=[input], outputs=[output])  # noqa: N806
+    return Channel(output=output, input=input, G=G, G_step=G_step)
+
+
+# ---------------------------------------------------------------------------------------------
+# text
+
+
+def _g(x: float, digits: int = 6) -> str:
+    return f"{x + 0.0:.{digits}g}"  # (+ 0.0: no "-0")
+
+
+def _c(x: complex, digits: int = 6) -> str:
+    x = complex(x) + 0.0  # (+ 0.0: no "-0")
+    if abs(x.imag) <= 1e-12 * abs(x):  # rounding left by a complex Q
+        x = complex(x.real, 0.0)
+    if x.imag == 0:
+        return _g(x.real, digits)
+    return f"{_g(x.real, digits)} {'+' if x.imag > 0 else '-'} {_g(abs(x.imag), digits)}j"
+
+
+def _matrix(M: np.ndarray, indent: str = "    ") -> str:  # noqa: N803
+    M = np.atleast_2d(M)  # noqa: N806
+    cells = [[_c(v) for v in row] for row in M]
+    width = max(len(c) for row in cells for c in row)
+    return "\n".join(indent + "[ " + "  ".join(c.rjust(width) for c in row) + " ]" for row in cells)
+
+
+def _poly(coeffs: np.ndarray, var: str = "s") -> str:
+    """``c0 s^n + c1 s^(n-1) + ...`` with signs folded in."""
+    coeffs = np.real_if_close(np.asarray(coeffs))
+    deg = len(coeffs) - 1
+    terms = []
+    for p, c in enumerate(coeffs):
+        c = float(np.real(c))
+        if c == 0:
+            continue
+        power = deg - p
+        mag = abs(c)
+        body = "" if (mag == 1 and power > 0) else _g(mag)
+        if power >= 1:
+            body += (" " if body else "") + (var if power == 1 else f"{var}^{power}")
+        terms.append(("-" if c < 0 else "+", body))
+    if not terms:
+        return "0"
+    first_sign, first = terms[0]
+    out = ("-" if first_sign == "-" else "") + first
+    for sign, body in terms[1:]:
+        out += f" {sign} {body}"
+    return out
+
+
+def _factors(roots: np.ndarray) -> list[str]:
+    """``(s - r)`` for real roots, ``(s^2 + a s + b)`` for each complex-conjugate pair."""
+    out = []
+    for r in sorted(roots, key=lambda r: (r.real, r.imag)):
+        if abs(r.imag) <= 1e-9 * max(abs(r), 1.0):
+            re = float(r.real)
+            out.append("s" if re == 0 else f"(s {'-' if re > 0 else '+'} {_g(abs(re))})")
+        elif r.imag > 0:
+            out.append(f"({_poly(np.array([1.0, -2 * r.real, abs(r) ** 2]))})")
+    return out
+
+
+def _factored(G: Any) -> str:  # noqa: N803
+    num, den = np.asarray(G.num[0][0], dtype=float), np.asarray(G.den[0][0], dtype=float)
+    gain = num[0] / den[0]
+    zeros, poles = np.roots(num), np.roots(den)
+    top = " ".join([_g(gain)] + _factors(zeros))
+    bottom = " ".join(_factors(poles)) or "1"
+    return f"{top} / ({bottom})" if len(_factors(poles)) > 1 else f"{top} / {bottom}"
+
+
+def _roots_text(roots: np.ndarray) -> str:
+    roots = sorted(np.atleast_1d(roots), key=lambda r: (r.real, r.imag))
+    return ", ".join(_c(r) for r in roots) if len(roots) else "none"
+
+
+def _closed_form_lines(cf: modal.ClosedForm, names: Sequence[str], x_eq: np.ndarray) -> list[str]:
+    lines = []
+    lam = cf.eigenvalues
+    for j, name in enumerate(names):
+        offset = f" - {_g(x_eq[j])}" if x_eq[j] != 0 else ""
+        scale = max(np.max(np.abs(cf.coefficients[j])), abs(cf.constant[j]), abs(cf.ramp[j]), 1e-300)
+        terms = [_g(float(np.real(cf.constant[j])))] if abs(cf.constant[j]) > 1e-12 * scale else []
+        if abs(cf.ramp[j]) > 1e-12 * scale:
+            terms.append(f"{_g(float(np.real(cf.ramp[j])))} t")
+        for k, a in enumerate(cf.coefficients[j]):
+            if abs(a) <= 1e-12 * scale:
+                continue
+            if abs(lam[k].imag) == 0:
+                c = float(np.real(a))
+                factor = "" if c == 1 else "-" if c == -1 else f"{_g(c)} "
+                terms.append(f"{factor}e^{{{_g(float(lam[k].real))} t}}")
+            elif lam[k].imag > 0:  # a e^{lt} + conj(a) e^{conj(l) t}
+                sigma, omega = float(lam[k].real), float(lam[k].imag)
+                terms.append(
+                    f"e^{{{_g(sigma)} t}} ({_g(2 * a.real)} cos({_g(omega)} t) "
+                    f"{'-' if a.imag > 0 else '+'} {_g(abs(2 * a.imag))} sin({_g(omega)} t))"
+                )
+        body = " + ".join(terms).replace("+ -", "- ") or "0"
+        lines.append(f"    {name}(t){offset} = {body}")
+    return lines
+
+
+def format_report(a: Analysis) -> str:
+    """The seed-style report of :func:`analyse`'s result, as text."""
+    p, eq, cmp = a.params, a.equilibrium, a.comparison
+    names = list(a.system.state_labels)
+    unit_in = _INPUT_UNITS[a.input]
+    u_name = INPUT_NAMES[a.input]
+    x_eq = np.asarray(eq.x, dtype=float)
+    L: list[str] = []
+    L.append(f"maglev-gym analysis: preset {p.name!r}  ({p.source})" if p.source else f"maglev-gym analysis: preset {p.name!r}")
+    L.append("")
+    L.append("Equilibrium")
+    states = ", ".join(f"{nm} = {_g(v)} {_STATE_UNITS.get(nm, '')}".rstrip() for nm, v in zip(names, x_eq, strict=True))
+    L.append(f"    x0 = ({states})")
+    L.append(f"    coil voltage u0 = {_g(float(np.max(eq.voltage)))} V, duty w0 = {_g(float(np.max(eq.duty)))}"
+             if np.ndim(eq.voltage) == 0 else f"    coil voltages u0 = {eq.voltage} V, duties w0 = {eq.duty}")
+    L.append("")
+    L.append(f"Linearisation  dx/dt = A x + B {u_name},  y = C x + D {u_name}  (deviations from x0; "
+             f"input {a.input}{' [' + unit_in + ']' if unit_in else ''})")
+    L.append(f"    state x = ({', '.join(names)}), output y = ({', '.join(a.system.output_labels)})")
+    for label, M in zip("ABCD", a.model, strict=True):
+        L.append(f"  {label} =")
+        L.append(_matrix(M))
+    md = a.modal
+    L.append("")
+    L.append("Eigenvalues (ascending real part)")
+    L.append("    " + ", ".join(f"lambda_{k + 1} = {_c(v)}" for k, v in enumerate(md.eigenvalues)))
+    L.append("")
+    L.append("Eigenvectors q_k, the columns of Q (unit length, first non-zero entry positive)")
+    L.append("  Q =")
+    L.append(_matrix(md.Q))
+    L.append("  Q^-1 =")
+    L.append(_matrix(md.Q_inv))
+    L.append("  J = Q^-1 A Q =")
+    L.append(_matrix(md.J))
+    L.append("    e^{At} = Q e^{Jt} Q^-1")
+    L.append("")
+    step_txt = ", ".join(_g(s) for s in cmp.step)
+    offset_txt = "" if not np.any(a.dx0) else f", from x(0) - x0 = ({', '.join(_g(v) for v in a.dx0)})"
+    L.append(f"Closed-form linear response to the step {u_name} - {u_name}0 = {step_txt}{(' ' + unit_in) if unit_in else ''}{offset_txt}")
+    L.extend(_closed_form_lines(a.closed_form, names, x_eq))
+    for ch in a.channels:
+        L.append("")
+        L.append(f"Transfer function G(s) = {ch.output.upper()}(s) / {ch.input.upper()}(s)")
+        L.append(f"    expanded: ({_poly(ch.G.num[0][0])}) / ({_poly(ch.G.den[0][0])})")
+        L.append(f"    factored: {_factored(ch.G)}")
+        L.append(f"    poles of G(s):   {_roots_text(ch.G.poles())}")
+        L.append(f"    zeros of G(s):   {_roots_text(ch.G.zeros())}")
+        L.append("  step output Y(s) = G(s) / s")
+        L.append(f"    poles of G(s)/s: {_roots_text(ch.G_step.poles())}")
+        L.append(f"    zeros of G(s)/s: {_roots_text(ch.G_step.zeros())}")
+    L.append("")
+    nl = cmp.nonlinear
+    dt = float(nl.t[1] - nl.t[0])
+    L.append(f"Linear vs nonlinear (RK4 with contact, {cmp.substeps} steps per {_g(dt * 1e3)} ms sample, "
+             f"{_g(float(nl.t[-1]))} s simulated)")
+    for thr, t_part in zip(cmp.thresholds, cmp.parting_times, strict=True):
+        when = f"from t = {t_part:.4f} s" if t_part is not None else "never in the simulated span"
+        L.append(f"    gaps differ by more than {_g(100 * thr)} % of the excursion: {when}")
+    if cmp.stop is not None:
+        L.append(f"    the nonlinear ball reaches the {cmp.stop} at t = {cmp.stop_time:.4f} s")
+    else:
+        L.append("    the nonlinear ball reaches no stop in the simulated span")
+    if cmp.linear_stop_time is not None:
+        L.append(f"    the linear gap leaves the travel [0, {_g(float(p.z_max))}] m at t = {cmp.linear_stop_time:.4f} s "
+                 "(the linear model has no contact)")
+    L.append("")
+    L.append("Energy books of the nonlinear run [J] (to the first contact)")
+    if a.energy is None:
+        L.append(f"    not available: {a.energy_note}")
+    else:
+        e = a.energy
+        L.append(f"    span 0 - {e.t_end:.4f} s: electrical input {_g(e.electrical_input)}, ohmic loss {_g(e.ohmic_loss)}, "
+                 f"friction loss {_g(e.friction_loss)}")
+        L.append(f"    field energy change {_g(e.field_energy_change)}, mechanical energy change {_g(e.mechanical_energy_change)}, "
+                 f"work of the magnet's force {_g(e.magnetic_work)}")
+        rel = e.relative_residual
+        share = f"{_g(100 * rel, 3)} % of" if rel < 1 else f"{_g(rel, 3)} times"
+        L.append(f"    residual (input - losses - stored changes) {_g(e.residual)}: "
+                 f"{share} the net electrical input (input - ohmic loss)")
+    return "\n".join(L) + "\n"
+
+
+# ---------------------------------------------------------------------------------------------
+# files
+
+
+def _plot_responses(a: Analysis, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cmp = a.comparison
+    names = list(a.system.state_labels)
+    n = len(names)
+    fig, axes = plt.subplots(n, 1, figsize=(7.0, 1.9 * n + 0.8), sharex=True, squeeze=False)
+    t = cmp.nonlinear.t
+    for j, (ax, name) in enumerate(zip(axes[:, 0], names, strict=True)):
+        quantity, unit, factor = _STATE_LABELS.get(name, (name, "", 1.0))
+        y_nl, y_lin = cmp.nonlinear.x[j] * factor, cmp.linear.x[j] * factor
+        ax.plot(t, y_nl, color="C0", lw=1.8, label="nonlinear (RK4, contact)")
+        ax.plot(t, y_lin, color="C1", lw=1.4, ls="--", label="linear (closed form)")
+        lo, hi = float(np.min(y_nl)), float(np.max(y_nl))
+        pad = 0.15 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 1e-3
+        ax.set_ylim(lo - pad, hi + pad)
+        for thr, t_part in zip(cmp.thresholds, cmp.parting_times, strict=True):
+            if t_part is not None:
+                ax.axvline(t_part, color="0.5", ls=":", lw=1.0)
+                if j == 0:
+                    ax.annotate(f"{_g(100 * thr)} %", (t_part, 1.0), xycoords=("data", "axes fraction"),
+                                xytext=(2, -10), textcoords="offset points", fontsize=8, color="0.35")
+        if cmp.stop_time is not None:
+            ax.axvline(cmp.stop_time, color="C3", ls="-.", lw=1.0, label=f"reaches the {cmp.stop}" if j == 0 else None)
+        ax.set_ylabel(f"{quantity} [{unit}]" if unit else quantity)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8, loc="best")
+    axes[-1, 0].set_xlabel("time [s]")
+    step = ", ".join(_g(s) for s in cmp.step)
+    unit = _INPUT_UNITS[a.input]
+    fig.suptitle(f"{a.params.name}: open-loop step {INPUT_NAMES[a.input]} {'+' if cmp.step[0] >= 0 else ''}{step}"
+                 f"{(' ' + unit) if unit else ''} from equilibrium; linear vs nonlinear", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def _plot_pole_zero(a: Analysis, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import control
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.0, 4.6))
+    for ch in a.channels:  # G(s)/s drawn larger, so that G(s)'s poles show on top of it
+        name = f"{ch.output}/{ch.input}"
+        control.pole_zero_plot(ch.G_step, ax=ax, color="C1", marker_size=13, legend_loc=False,
+                               label=f"G(s)/s (step output), {name}", title="")
+        control.pole_zero_plot(ch.G, ax=ax, color="C0", marker_size=7, legend_loc=False,
+                               label=f"G(s), {name}", title="")
+    ax.set_title(f"{a.params.name}: poles (x) and zeros (o), python-control", fontsize=10)
+    points = np.concatenate([np.concatenate([ch.G_step.poles(), ch.G_step.zeros()]) for ch in a.channels])
+    re_span = max(float(np.max(np.abs(points.real))), 1.0) * 1.15
+    im_span = max(float(np.max(np.abs(points.imag))) * 1.3, 0.3 * re_span)
+    ax.set_xlim(-re_span, re_span)
+    ax.set_ylim(-im_span, im_span)
+    ax.set_xlabel("real part [rad/s]")
+    ax.set_ylabel("imaginary part [rad/s]")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
+    ax.axvline(0.0, color="0.6", lw=0.8)
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def _write_csv(a: Analysis, path: Path) -> None:
+    cmp = a.comparison
+    names = list(a.system.state_labels)
+    cols = [cmp.nonlinear.t]
+    header = ["t_s"]
+    for j, name in enumerate(names):
+        unit = _STATE_UNITS.get(name, "")
+        cols += [cmp.linear.x[j], cmp.nonlinear.x[j]]
+        header += [f"{name}_linear_{unit}".rstrip("_").replace("/", "per"), f"{name}_nonlinear_{unit}".rstrip("_").replace("/", "per")]
+    for j in range(cmp.nonlinear.u.shape[0]):
+        cols.append(cmp.nonlinear.u[j])
+        header.append(f"{INPUT_NAMES[a.input]}{'' if cmp.nonlinear.u.shape[0] == 1 else j}_{_INPUT_UNITS[a.input] or 'duty'}")
+    np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(header), comments="", fmt="%.12g")
+
+
+def _check_out_dir(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} exists and is not a directory")
+    parent = out.resolve().parent
+    if not parent.exists():
+        raise ValueError(f"--out {str(out)!r}: its parent folder {str(parent)!r} does not exist")
+
+
+def write_outputs(a: Analysis, out: str | os.PathLike[str], report: str | None = None) -> list[Path]:
+    """Write :data:`OUTPUT_FILES` into ``out`` (created if missing), all or none.
+
+    Everything is rendered into a temporary folder beside ``out`` first, then moved in, so an
+    error leaves ``out`` as it was.
+    """
+    out = Path(out)
+    _check_out_dir(out)
+    parent = out.resolve().parent
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    try:
+        (tmp / "report.txt").write_text(report if report is not None else format_report(a))
+        _plot_responses(a, tmp / "step_response.png")
+        _plot_pole_zero(a, tmp / "pole_zero.png")
+        _write_csv(a, tmp / "responses.csv")
+        if not out.exists():
+            os.replace(tmp, out)
+        else:
+            for name in OUTPUT_FILES:
+                os.replace(tmp / name, out / name)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return [out / name for name in OUTPUT_FILES]
+
+
+# ---------------------------------------------------------------------------------------------
+# command line
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
+    return values
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="python -m maglev_gym.analysis",
+        description="Seed 001's analysis of a preset about an equilibrium: linearisation, modal form, "
+        "closed-form step response, transfer functions, linear vs nonlinear open-loop step.",
+    )
+    ap.add_argument("--preset", default="textbook", choices=physics.preset_names(), help="plant (default textbook)")
+    op = ap.add_mutually_exclusive_group()
+    op.add_argument("--gap", type=_positive, help="equilibrium gap [m] (default: the preset's nominal gap)")
+    op.add_argument("--voltage", type=_positive, help="equilibrium coil voltage [V]")
+    op.add_argument("--duty", type=_positive, help="equilibrium duty in (0, 1]")
+    ap.add_argument("--input", default="voltage", choices=("voltage", "duty"),
+                    help="input of the linear model and of the step (default voltage)")
+    ap.add_argument("--step", type=_floats,
+                    help="input step from the equilibrium, in the input's units (one value per input; "
+                    "default 1 %% of the equilibrium input)")
+    ap.add_argument("--dx0", type=_floats, help="initial deviation from the equilibrium, one value per state "
+                    "(e.g. 0.01,0,0: 10 mm further down); default none")
+    ap.add_argument("--duration", type=_positive, help="simulated time [s] (default: until 20 %% past the first "
+                    "contact with a stop, at most 2 s)")
+    ap.add_argument("--dt", type=_positive, help="sample step [s] (default from the fastest eigenvalue)")
+    ap.add_argument("--out", help="folder for report.txt, step_response.png, pole_zero.png, responses.csv")
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the report from the command line; returns the exit status."""
+    ap = _parser()
+    args = ap.parse_args(argv)
+    p = physics.preset(args.preset)
+    try:
+        if args.out is not None:
+            _check_out_dir(Path(args.out))
+        if args.voltage is not None:
+            eq = physics.equilibrium(p, voltage=args.voltage)
+        elif args.duty is not None:
+            eq = physics.equilibrium(p, duty=args.duty)
+        else:
+            eq = physics.equilibrium(p, gap=p.z_nominal if args.gap is None else args.gap)
+        u0 = np.atleast_1d(eq.voltage if args.input == "voltage" else eq.duty)
+        step = 0.01 * u0 if args.step is None else np.asarray(args.step)
+        progress = _progress_bar()
+        a = analyse(p, eq, step=step, input=args.input, dx0=args.dx0, duration=args.duration, dt=args.dt,
+                    progress=progress)
+        if progress is not None:
+            progress.close()
+    except ValueError as err:
+        ap.error(str(err))
+    text = format_report(a)
+    sys.stdout.write(text)
+    if args.out is not None:
+        paths = write_outputs(a, args.out, text)
+        sys.stdout.write("\nwrote " + ", ".join(str(q) for q in paths) + "\n")
+    return 0
+
+
+class _Progress:
+    """A tqdm bar on stderr for long nonlinear runs (shown only past a few seconds' work)."""
+
+    def __init__(self) -> None:
+        self.bar: Any = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.bar is None:
+            if total < 20_000:
+                return
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc="nonlinear run", unit="sample", file=sys.stderr, leave=False)
+        self.bar.update(done - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _progress_bar() -> _Progress:
+    return _Progress()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
