@@ -40,6 +40,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import control
 import numpy as np
 
 from maglev_gym import physics
@@ -134,8 +135,6 @@ def analyse(
 
 
 def _channel(model: physics.StateSpace, k: int, j: int, output: str, input: str) -> Channel:
-    import control
-
     tf = siso_transfer_function(model, output=k, input=j)
     G = tf.to_control(input=input, output=output)  # noqa: N806
     G_step = control.tf(tf.num, np.polymul(tf.den, [1.0, 0.0]), inputs=[input], outputs=[output])  # noqa: N806
@@ -373,7 +372,6 @@ def _plot_pole_zero(a: Analysis, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
-    import control
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.0, 4.6))

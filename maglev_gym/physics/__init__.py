@@ -2,7 +2,10 @@
 
 State order is ``(z, v, i)`` everywhere: gap [m] (positive downward), velocity [m/s], coil
 current [A]; the input is the coil voltage ``u = E w`` [V]. See :mod:`.dynamics` for the
-equations and contact model and :mod:`.analysis` for equilibria and linearisation.
+equations and contact model and :mod:`.analysis` for equilibria and linearisation; seed 001's
+modal analysis is in :mod:`.modal`, open-loop linear vs nonlinear responses in
+:mod:`.responses`, energy books in :mod:`.energy` (imported on use: ``from maglev_gym.physics
+import modal``).
 """
 
 from .analysis import (
@@ -12,6 +15,7 @@ from .analysis import (
     equilibrium,
     jacobian,
     linearize,
+    siso_transfer_function,
     transfer_function,
 )
 from .dynamics import as_state, check_finite, derivatives, rhs, rk4, rk4_step
@@ -51,6 +55,7 @@ __all__ = [
     "rhs",
     "rk4",
     "rk4_step",
+    "siso_transfer_function",
     "stack_params",
     "transfer_function",
 ]

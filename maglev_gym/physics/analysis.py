@@ -84,7 +84,7 @@ class StateSpace(NamedTuple):
         output that measures one state takes that state's name (``C = [1, 0, 0]``: ``z``),
         otherwise ``y[k]``.
         """
-        import control  # imported here: python-control costs seconds to import
+        import control  # imported on use: physics itself needs only numpy
 
         A, B, C, D = (np.atleast_2d(np.asarray(a, dtype=float)) for a in self)  # noqa: N806
         n, m, p = A.shape[0], B.shape[1], C.shape[0]
@@ -108,7 +108,7 @@ class TransferFunction(NamedTuple):
         dropped, see :func:`siso_transfer_function`), so python-control's ``zeros()`` sees
         no spurious far-away zeros.
         """
-        import control  # imported here: python-control costs seconds to import
+        import control  # imported on use: physics itself needs only numpy
 
         return control.tf(self.num, self.den, inputs=[input], outputs=[output], name=name)
 
@@ -282,7 +282,7 @@ def siso_transfer_function(ss: StateSpace, output: int = 0, input: int = 0) -> T
     ``d det(sI - A)``, so the numerator is exact up to rounding; leading coefficients that
     cancel (below 1e-9 of the largest) are dropped. This is the identity python-control's
     ``ss2tf`` uses without slycot (through ``scipy.signal.ss2tf``), which keeps that residue
-    (``-2.8e-14 s^2 + ...`` on ``textbook``) and so shows spurious zeros near 1e8 rad/s.
+    as leading coefficients and so shows spurious far-away zeros (docs/analysis.md).
     """
     A, B, C, D = (np.atleast_2d(np.asarray(a, dtype=float)) for a in ss)  # noqa: N806
     if not (0 <= output < C.shape[0] and 0 <= input < B.shape[1]):

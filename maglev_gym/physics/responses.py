@@ -23,8 +23,8 @@ component is the gap ``z`` [m] (positive downward).
 >>> p = physics.preset("textbook")
 >>> eq = physics.equilibrium(p, voltage=7.0)
 >>> cmp = responses.compare_step(p, eq, step=0.01)     # +0.01 V, until the ball hits a stop
->>> cmp.parting_times                                  # gap differs by 1 %, 10 % (s)
->>> cmp.stop, cmp.stop_time                            # 'magnet face', about 0.205 s
+>>> cmp.parting_times                                  # when the gaps differ by 1 %, 10 % [s]
+>>> cmp.stop, cmp.stop_time                            # which stop the ball reaches, and when [s]
 
 Integration steps: the RK4 step is at most ``0.01 / |lambda_max|`` (``lambda_max`` the
 fastest eigenvalue of the Jacobian at the initial state), so its error stays far below the
@@ -240,7 +240,7 @@ def linear_response(
     if constant:
         dx = step_closed_form(ss.A, ss.B, u_samples[:, 0] - u_eq, dx0)(t)
     else:
-        import control  # imported here: python-control costs seconds to import
+        import control  # imported on use: physics itself needs only numpy
 
         sysd = control.sample_system(ss.to_control(), float(t[1] - t[0]), method="zoh")
         dx = control.forced_response(sysd, T=t, U=u_samples - u_eq[:, None], X0=dx0).states

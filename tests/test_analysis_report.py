@@ -1,0 +1,139 @@
+"""The report command ``python -m maglev_gym.analysis``: every preset, its files, its checks."""
+
+from __future__ import annotations
+
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from maglev_gym import analysis, physics
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("name", physics.preset_names())
+def test_report_runs_on_every_preset_and_writes_its_plots(name, tmp_path, capsys):
+    out = tmp_path / name
+    assert analysis.main(["--preset", name, "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    for section in ("Equilibrium", "A =", "Eigenvalues", "Q =", "Q^-1 =", "J = Q^-1 A Q =",
+                    "Closed-form linear response", "expanded:", "factored:", "poles of G(s)/s:",
+                    "zeros of G(s):", "gaps differ by more than 1 %", "reaches the magnet face",
+                    "Energy books"):
+        assert section in text, section
+    assert sorted(p.name for p in out.iterdir()) == sorted(analysis.OUTPUT_FILES)
+    assert (out / "report.txt").read_text() == text.split("\nwrote ")[0]
+    for png in ("step_response.png", "pole_zero.png"):
+        data = (out / png).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    table = np.genfromtxt(out / "responses.csv", delimiter=",", names=True)
+    assert {"z_linear_m", "z_nonlinear_m", "i_nonlinear_A", "u_V"} <= set(table.dtype.names)
+    assert np.all(np.isfinite(table["z_nonlinear_m"]))
+    # the default step (+1 % of the equilibrium voltage) lifts the ball to the magnet
+    assert table["z_nonlinear_m"][-1] == 0.0
+    assert not list(tmp_path.glob(f".{name}.*"))  # no temporary folder left behind
+
+
+def test_report_reproduces_seed_001_closed_form_as_pasted(tmp_path):
+    # the README's command, run as a user would
+    cmd = [sys.executable, "-m", "maglev_gym.analysis", "--preset", "textbook", "--voltage", "7",
+           "--step", "1", "--dx0", "0.01,0,0"]
+    run = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    text = run.stdout
+    assert "z(t) - 0.00998981 = 0.00285423 + 0.000310807 e^{-100 t} + 0.00292157 e^{-31.3369 t} + 0.00391339 e^{31.3369 t}" in text
+    # the term seed 001's printed v(t) leaves out
+    assert "v(t) = -0.0310807 e^{-100 t} - 0.0915529 e^{-31.3369 t} + 0.122634 e^{31.3369 t}" in text
+    assert "factored: -280.286 / ((s + 100) (s + 31.3369) (s - 31.3369))" in text
+
+
+def test_report_duty_input_and_an_explicit_span(tmp_path, capsys):
+    assert analysis.main(["--preset", "mls", "--input", "duty", "--step", "0.001", "--duration", "0.03",
+                          "--dt", "0.001"]) == 0
+    text = capsys.readouterr().out
+    assert "input duty" in text and "W(s)" in text
+    assert "reaches no stop in the simulated span" in text
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--step", "6"], "outside the drive's range"),
+        (["--voltage", "13"], "needs duty > 1"),
+        (["--step", "nan"], "expected finite numbers"),
+        (["--dx0", "0.01,0"], "x0 must hold 3 values"),
+        (["--duration", "0"], "expected a finite number > 0"),
+        (["--preset", "nope"], "invalid choice"),
+        (["--gap", "0.01", "--duty", "0.5"], "not allowed with argument"),
+    ],
+)
+def test_report_refuses_bad_input_before_writing(argv, message, tmp_path, capsys):
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exit_info:
+        analysis.main([*argv, "--out", str(out)])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_report_refuses_an_out_path_that_is_a_file(tmp_path, capsys):
+    target = tmp_path / "taken"
+    target.write_text("keep me")
+    with pytest.raises(SystemExit):
+        analysis.main(["--out", str(target)])
+    assert "is not a directory" in capsys.readouterr().err
+    assert target.read_text() == "keep me"
+
+
+def test_a_failed_write_leaves_no_half_written_folder(tmp_path, monkeypatch):
+    p = physics.preset("textbook")
+    eq = physics.equilibrium(p, voltage=7.0)
+    a = analysis.analyse(p, eq, step=0.01, duration=0.02)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(analysis, "_plot_pole_zero", broken)
+    with pytest.raises(RuntimeError, match="disk full"):
+        analysis.write_outputs(a, tmp_path / "run")
+    assert list(tmp_path.iterdir()) == []
+
+
+def _fenced_blocks(text: str, language: str) -> list[str]:
+    """The fenced code blocks of ``text`` whose info string is ``language``."""
+    blocks, lang, lines = [], None, []
+    for line in text.splitlines():
+        if lang is None and line.startswith("```"):
+            lang, lines = line[3:].strip(), []
+        elif lang is not None and line.strip() == "```":
+            if lang == language:
+                blocks.append("\n".join(lines))
+            lang = None
+        elif lang is not None:
+            lines.append(line)
+    return blocks
+
+
+def test_docs_analysis_examples_run_as_pasted(tmp_path, capsys):
+    text = (ROOT / "docs" / "analysis.md").read_text()
+    code = _fenced_blocks(text, "python")
+    assert code
+    for block in code:
+        exec(compile(block, "docs/analysis.md", "exec"), {})
+    commands = [line for block in _fenced_blocks(text, "bash") for line in block.splitlines() if line.strip()]
+    assert len(commands) == 2
+    for k, line in enumerate(commands):
+        words = shlex.split(line)
+        assert words[:3] == ["python", "-m", "maglev_gym.analysis"], line
+        args = words[3:]
+        if "--out" in args:  # the docs' folder, redirected into the test's
+            args[args.index("--out") + 1] = str(tmp_path / f"out{k}")
+        assert analysis.main(args) == 0
+    out = capsys.readouterr().out
+    for line in _fenced_blocks(text, "")[0].splitlines():  # the closed form the docs quote
+        formula = line.split("=", 1)[1].strip()
+        assert f"= {formula}" in out, line
