@@ -308,12 +308,12 @@ def test_textbook_step_parting_and_stop_times_match_an_independent_solution(text
     rel = np.abs(dz_lin - dz_nl) / np.maximum(np.maximum.accumulate(np.abs(dz_nl)), 1e-300)
     expected = [t[np.flatnonzero(rel > thr)[0]] for thr in (0.01, 0.1)]
     assert cmp.thresholds == (0.01, 0.1)
-    np.testing.assert_allclose(cmp.parting_times, expected, atol=2e-4)
+    np.testing.assert_allclose(cmp.parting_times, expected, atol=2e-5)  # the reference grid is 1e-5 s
     # the figures: more than 1 % after 0.11 s, 10 % after 0.18 s, contact at 0.205 s
     assert 0.110 < cmp.parting_times[0] < 0.115
     assert 0.175 < cmp.parting_times[1] < 0.180
     assert cmp.stop == "magnet face"
-    assert cmp.stop_time == pytest.approx(t_stop, abs=2e-4)
+    assert cmp.stop_time == pytest.approx(t_stop, abs=1e-6)
     assert cmp.stop_time == pytest.approx(0.205, abs=1e-3)
     assert cmp.linear_stop_time is not None and cmp.linear_stop_time > cmp.stop_time
     # after contact the ball rests on the face
@@ -353,6 +353,10 @@ def test_responses_refuse_bad_input(textbook):
         responses.compare_step(p, eq, 0.01, dx0=[0.05, 0.0, 0.0])
     with pytest.raises(ValueError, match="duration must be a finite time > 0 s"):
         responses.compare_step(p, eq, 0.01, duration=-1.0)
+    with pytest.raises(ValueError, match="overflows past 22.3 s"):
+        responses.compare_step(p, eq, 0.01, duration=30.0)
+    with pytest.raises(ValueError, match="overflows"):
+        responses.linear_response(p, eq, np.linspace(0.0, 30.0, 11), 7.01)
     with pytest.raises(ValueError, match="at most 1000000"):
         responses.compare_step(p, eq, 0.01, duration=100.0, dt=1e-5)
     with pytest.raises(ValueError, match="t must start at 0 s"):

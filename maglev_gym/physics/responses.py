@@ -61,6 +61,8 @@ RK4_STEP_FACTOR = 0.01
 SAMPLE_STEP_FACTOR = 0.05
 #: Most samples one response may hold (a guard against a duration/step that cannot finish).
 MAX_SAMPLES = 1_000_000
+#: Largest ``Re(lambda) t`` of a linear response: ``e^{709}`` is the largest float.
+MAX_GROWTH = 700.0
 
 _INPUTS = ("voltage", "duty")
 
@@ -236,6 +238,7 @@ def linear_response(
     u_samples, constant = _input_samples(u, m, t.size if t.ndim == 1 else 0)
     t = _check_grid(t, uniform=not constant)
     _check_input_values(params, u_samples, input)
+    _check_growth(ss.A, float(t[-1]))
     dx0 = x0 - x_eq
     if constant:
         dx = step_closed_form(ss.A, ss.B, u_samples[:, 0] - u_eq, dx0)(t)
@@ -245,6 +248,16 @@ def linear_response(
         sysd = control.sample_system(ss.to_control(), float(t[1] - t[0]), method="zoh")
         dx = control.forced_response(sysd, T=t, U=u_samples - u_eq[:, None], X0=dx0).states
     return Response(t=t, x=x_eq[:, None] + np.reshape(dx, (n, t.size)), u=u_samples, input=input)
+
+
+def _check_growth(A: np.ndarray, span: float) -> None:  # noqa: N803
+    """Refuse a span over which the unstable linear response would overflow a float."""
+    rate = float(np.max(np.real(np.linalg.eigvals(A))))
+    if rate * span > MAX_GROWTH:
+        raise ValueError(
+            f"a linear response over {span:g} s grows as e^({rate:.6g} t) and overflows past "
+            f"{MAX_GROWTH / rate:.3g} s; simulate a shorter span"
+        )
 
 
 def nonlinear_response(
@@ -478,6 +491,7 @@ def compare_step(
         )
     if size < 2:
         raise ValueError(f"duration {span:g} s is shorter than one sample step dt = {dt:g} s")
+    _check_growth(ss.A, span)
     substeps = _resolve_substeps(params, x0, u, input, dt, substeps)
     x_nl = _integrate(
         params, x0, lambda k: u, input, dt, substeps, size, until_stop=duration is None, progress=progress
