@@ -3,7 +3,9 @@
 State order is ``(z, v, i)`` everywhere: gap [m] (positive downward), velocity [m/s], coil
 current [A]; the input is the coil voltage ``u = E w`` [V]. :mod:`.model` holds the equations
 (compiled), :mod:`.dynamics` the checked array API on them and :mod:`.analysis` equilibria and
-linearisation.
+linearisation; seed 001's modal analysis is in :mod:`.modal`, open-loop linear vs nonlinear
+responses in :mod:`.responses`, energy books in :mod:`.energy` (imported on use: ``from
+maglev_gym.physics import modal``).
 """
 
 from .analysis import (
@@ -13,6 +15,7 @@ from .analysis import (
     equilibrium,
     jacobian,
     linearize,
+    siso_transfer_function,
     transfer_function,
 )
 from .dynamics import (
@@ -68,6 +71,7 @@ __all__ = [
     "preset",
     "preset_names",
     "rk4_step",
+    "siso_transfer_function",
     "stack_params",
     "substeps_for",
 ]
