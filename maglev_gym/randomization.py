@@ -121,7 +121,7 @@ def start_state(plants: np.ndarray, z_max: float, start_offset: np.ndarray, refe
     at rest, carrying the current that holds the ball there, and the duty of that current."""
     z0 = np.clip(np.asarray(reference, dtype=float) + start_offset, 0.05 * z_max, 0.95 * z_max)
     i0 = model.holding_current_at(plants, np.ascontiguousarray(z0))
-    w0 = np.clip(i0 * plants["R"] / plants["E"], 0.0, 1.0)
+    w0 = np.clip((i0 * plants["R"] - plants["u_offset"]) / plants["E"], 0.0, 1.0)
     return z0, np.zeros_like(z0), i0, w0
 
 
@@ -170,9 +170,9 @@ def sample_episodes(
     if ideal_sensor:
         gain, offset, nv = np.ones(n), np.zeros(n), np.zeros(n)
     plants = batch.records()
-    # the gap that duty 0.9 holds: k_f(z) = -m g / i^2 with i = 0.9 E / R
+    # the gap that duty 0.9 holds: k_f(z) = -m g / i^2 with i = (0.9 E + u_offset) / R
     lo, hi = reference_range
-    i_cap = 0.9 * plants["E"] / plants["R"]
+    i_cap = np.maximum(0.9 * plants["E"] + plants["u_offset"], 1e-12) / plants["R"]
     with np.errstate(all="ignore"):
         z_cap = np.asarray(batch.magnetics.gap_for_force_coefficient(-plants["m"] * plants["g"] / (i_cap * i_cap)), dtype=float)
     z_cap = np.where(np.isfinite(z_cap), z_cap, hi)

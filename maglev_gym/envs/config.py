@@ -191,7 +191,7 @@ def make_config(**kwargs: Any) -> MagLevConfig:
     check_number("sensor.v_range", s.v_range, 0.0, lo_open=True)
     check_number("sensor.noise_v", s.noise_v, 0.0)
     check_number("sensor.current_noise", s.current_noise, 0.0)
-    i_range = s.current_range if s.current_range is not None else 1.5 * float(p.E) / float(p.R)
+    i_range = s.current_range if s.current_range is not None else 1.5 * float(p.coil_voltage(1.0)) / float(p.R)
     s = dataclasses.replace(s, current_range=check_number("sensor.current_range", i_range, 0.0, lo_open=True))
 
     d = cfg.drive
@@ -250,7 +250,7 @@ def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: Ma
     fixed = r.profile == "fixed" and (r.value is not None or not cfg.randomize)
     gap = (r.value if r.value is not None else float(p.z_nominal)) if fixed else r.range[0]
     i = physics.model.holding_current_at(plants.records(), np.full(plants.batch_size or 1, gap))
-    duty = i * np.asarray(plants.R) / np.asarray(plants.E)
+    duty = np.asarray(plants.duty_for(i * np.asarray(plants.R)))
     if np.max(duty) > 1.0:
         j = int(np.argmax(duty))
         worst = plants.member(j) if plants.batch_size else plants

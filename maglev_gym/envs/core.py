@@ -189,18 +189,22 @@ class MagLevCore:
             x = np.broadcast_to(np.asarray(options["state"], dtype=float).reshape(3, -1), (3, n))
             episodes["z0"], episodes["v0"], episodes["i0"] = x[0], x[1], x[2]
             plant = episodes["plant"]
-            episodes["w0"] = np.clip(x[2] * plant["R"] / plant["E"], 0.0, 1.0)
+            episodes["w0"] = np.clip((x[2] * plant["R"] - plant["u_offset"]) / plant["E"], 0.0, 1.0)
 
     def _reset_info(self) -> dict[str, Any]:
         """The reset ``info``: the sampled plant (``PlantParams.as_dict`` keys), the sensor's
         gain, offset and noise levels, the reference and the start state, ``(n,)`` arrays."""
         e = self._members["episode"]
         plant = e["plant"]
-        law = self.params.magnetics
-        params: dict[str, Any] = {key: plant[key].copy() for key in ("m", "R", "E", "b", "g", "z_max")}
-        params["z_nominal"] = np.full(plant.shape, float(self.params.z_nominal))
-        for own, rec in law.RECORD_FIELDS.items():
-            params[own] = plant[rec].copy()
+        law_fields = self.params.magnetics.RECORD_FIELDS
+        params: dict[str, Any] = {}
+        for key, nominal in self.params.as_dict().items():  # PlantParams.as_dict's keys and order
+            if key in law_fields:
+                params[key] = plant[law_fields[key]].copy()
+            elif key in plant.dtype.names:
+                params[key] = plant[key].copy()
+            else:  # the nominal gap: not drawn
+                params[key] = np.full(plant.shape, float(nominal))
         return {
             "params": params,
             "sensor": {"gain": e["sensor_gain"].copy(), "offset": e["sensor_offset"].copy(),

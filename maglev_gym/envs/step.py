@@ -30,7 +30,7 @@ from numba import prange
 
 from .._jit import jit
 from ..drive import command
-from ..physics.model import PlantState, rk4_step
+from ..physics.model import PlantState, coil_voltage, rk4_step
 from ..rng import normal_pair
 from ..sensors import curve, read_current, read_gap
 from .task import disturbance, integrate, next_reference, observe, reward, terminated
@@ -57,7 +57,7 @@ def member_step(s, refs, action, task, disturbances, obs, out):
     if task.delay_steps == 1:
         w_applied = s.w_pending
         s.w_pending = w
-    u = p.E * w_applied
+    u = coil_voltage(p, w_applied)
     # 2. plant
     force, mass_factor = disturbance(s.t * task.dt, disturbances)
     p.m = e.plant.m * mass_factor

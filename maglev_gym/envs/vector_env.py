@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import gymnasium as gym
@@ -96,7 +95,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             raise ValueError(f"actions must be finite (no NaN or inf); member {k} got {a.reshape(n)[k]!r}")
         reward, *rows = out
         terminated, truncated = flags
-        info: dict[str, Any] = dict(zip(_INFO_KEYS, rows))
+        info: dict[str, Any] = dict(zip(_INFO_KEYS, rows, strict=True))
         if n_done:
             done = terminated | truncated
             final_info = dict(info)

@@ -74,4 +74,5 @@ __all__ = [
     "siso_transfer_function",
     "stack_params",
     "substeps_for",
+    "transfer_function",
 ]

@@ -161,7 +161,7 @@ def equilibrium(
             f"equilibrium needs exactly one of gap=, voltage=, duty=; got {given or 'none'}"
         )
     p = params
-    m, g, R, E = (np.asarray(q, dtype=float) for q in (p.m, p.g, p.R, p.E))
+    m, g, R = (np.asarray(q, dtype=float) for q in (p.m, p.g, p.R))
     z_max = np.asarray(p.z_max, dtype=float)
 
     if gap is not None:
@@ -173,7 +173,7 @@ def equilibrium(
         zs = np.ascontiguousarray(z.reshape(-1))
         i = model.holding_current_at(p.records(zs.size), zs).reshape(z.shape)
         u = R * i
-        w = u / E
+        w = p.duty_for(u)
         if np.any(w > 1.0):
             raise ValueError(
                 f"unreachable equilibrium at gap {gap!r} m: it needs u = {_fmt(u)} V, duty "
@@ -186,16 +186,21 @@ def equilibrium(
                 raise ValueError(
                     f"duty {duty!r} is outside (0, 1] (a negative current cannot hold the ball)"
                 )
-            u = w * E
-        else:
-            u = check_finite("voltage", voltage)
+            u = p.coil_voltage(w)
             if np.any(u <= 0):
                 raise ValueError(
-                    f"voltage {voltage!r} V gives a current <= 0, which cannot hold the ball; allowed: (0, E={p.E!r}]"
+                    f"duty {duty!r} gives a voltage <= 0 (u_offset = {p.u_offset!r} V), which cannot hold the ball"
                 )
-            if np.any(u > E):
-                raise ValueError(f"voltage {voltage!r} V needs duty > 1; allowed: (0, E={p.E!r}] V")
-            w = u / E
+        else:
+            u = check_finite("voltage", voltage)
+            u_max = np.asarray(p.coil_voltage(1.0))
+            if np.any(u <= 0):
+                raise ValueError(
+                    f"voltage {voltage!r} V gives a current <= 0, which cannot hold the ball; allowed: (0, {_fmt(u_max)}]"
+                )
+            if np.any(u > u_max):
+                raise ValueError(f"voltage {voltage!r} V needs duty > 1; allowed: (0, {_fmt(u_max)}] V (E + u_offset)")
+            w = p.duty_for(u)
         i = u / R
         with np.errstate(all="ignore"):
             z = np.asarray(p.magnetics.gap_for_force_coefficient(-m * g / (i * i)), dtype=float)

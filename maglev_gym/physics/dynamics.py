@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from . import model
 from ..checks import check_real_array
+from . import model
 from .params import PlantParams
 
 __all__ = [
@@ -78,10 +78,13 @@ def _points(params: PlantParams, x: Any, u: Any, force: Any = None) -> tuple[np.
     bad = (X[:, 0] < 0.0) | (X[:, 0] > z_max)
     if bad.any():
         raise ValueError(f"state gap z = {X[bad, 0][:5].tolist()} m is outside the travel [0, z_max = {z_max[bad][:5].tolist()}] m")
-    E = plants["E"]
-    bad = (U < 0.0) | (U > E)
+    lo, hi = plants["u_offset"], plants["u_offset"] + plants["E"]
+    bad = (U < lo) | (U > hi)
     if bad.any():
-        raise ValueError(f"voltage u = {U[bad][:5].tolist()} V is outside the supply range [0, E = {E[bad][:5].tolist()}] V")
+        raise ValueError(
+            f"voltage u = {U[bad][:5].tolist()} V is outside the supply range [u_offset, E + u_offset] = "
+            f"[{lo[bad][0]:g}, {hi[bad][0]:g}] V"
+        )
     return plants, X, U, F, x.ndim == 1 and shape == ()
 
 
@@ -95,7 +98,8 @@ def derivatives(params: PlantParams, x: Any, u: Any, force: Any = None) -> np.nd
     Args:
         params: plant parameters; per-member arrays of shape ``(N,)`` broadcast over the batch.
         x: state ``(z, v, i)`` with the state axis first; the gap within ``[0, z_max]``.
-        u: coil voltage [V] in ``[0, E]``, a scalar or shape ``(N,)``.
+        u: coil voltage [V] in the drive's range ``[u_offset, E + u_offset]`` (``[0, E]`` for
+            the presets), a scalar or shape ``(N,)``.
         force: optional external force on the ball [N], positive downward.
 
     Returns:
@@ -108,7 +112,7 @@ def derivatives(params: PlantParams, x: Any, u: Any, force: Any = None) -> np.nd
 def fastest_rate(params: PlantParams) -> Any:
     """``max |lambda|`` [1/s] of the Jacobian over the operating range: at rest at
     :data:`RATE_GAPS` of the travel, carrying the current that holds the ball there (at most
-    ``E / R``). A float, or ``(N,)`` for a batch."""
+    what the drive's highest voltage drives). A float, or ``(N,)`` for a batch."""
     plants = params.records()
     key = plants.tobytes()
     rates = _RATE_CACHE.get(key)
@@ -116,9 +120,10 @@ def fastest_rate(params: PlantParams) -> Any:
         n, g = plants.shape[0], RATE_GAPS.size
         members = np.repeat(plants, g)
         z = (RATE_GAPS[None, :] * plants["z_max"][:, None]).reshape(-1)
-        i = np.minimum(model.holding_current_at(members, z), members["E"] / members["R"])
+        u_max = members["E"] + members["u_offset"]
+        i = np.minimum(model.holding_current_at(members, z), np.maximum(u_max, 0.0) / members["R"])
         X = np.stack([z, np.zeros_like(z), i], axis=1)
-        A, _ = model.jacobian_at(members, X, members["R"] * i)
+        A, _ = model.jacobian_at(members, X, np.clip(members["R"] * i, members["u_offset"], u_max))
         rates = np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1)
         if len(_RATE_CACHE) > 1024:
             _RATE_CACHE.clear()

@@ -73,7 +73,7 @@ def energy_balance(params: PlantParams, response: Response) -> EnergyBalance:
         raise ValueError(
             f"energy_balance is written for the one-coil plant x = (z, v, i); got {x.shape[0]} states"
         )
-    volts = response.u[0] * (1.0 if response.input == "voltage" else float(params.E))
+    volts = response.u[0] if response.input == "voltage" else params.coil_voltage(response.u[0])
     z_max = float(params.z_max)
     at_stop = np.flatnonzero((x[0] <= 0.0) | (x[0] >= z_max))
     end = int(at_stop[0]) if at_stop.size else t.size

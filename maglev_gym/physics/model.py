@@ -20,6 +20,10 @@ For the inductance laws, ``W' = L(z) i^2 / 2``: ``dlambda/di = L``, ``dlambda/dz
 electrical input less the resistive and friction losses. Seed 001's textbook model has
 constant ``L``, ``F = -K i^2 / max(z, 0.1 mm)`` and no back-EMF, and so no co-energy.
 
+The coil voltage comes from the drive, ``u = E w + u_offset`` for duty ``w``
+(:func:`coil_voltage`); with ``unipolar`` the drive cannot reverse the current (a freewheeling
+diode holds ``i >= 0``).
+
 Contact is part of the derivative: at the magnet face (``z <= 0``) the ball cannot move up and
 at the end of travel (``z >= z_max``, the holder it rests on) it cannot move down, so there a
 velocity into the stop is zero and so is an acceleration into it, in every RK4 stage. A ball
@@ -40,6 +44,7 @@ from .magnetics import LAW_CODES, TEXTBOOK_MIN_GAP
 __all__ = [
     "PlantState",
     "STATE_NAMES",
+    "coil_voltage",
     "inductance",
     "magnetics",
     "magnetics_partials",
@@ -108,7 +113,14 @@ def magnetics_partials(p, z, i):
     return dL, 0.0, d2L * i, dL, 0.5 * d2L * i * i, dL * i
 
 
-# -- equations of motion --------------------------------------------------------------------
+# -- drive and equations of motion ----------------------------------------------------------
+@jit
+def coil_voltage(p, w):
+    """The coil voltage [V] the drive applies at duty ``w``: ``E w + u_offset``."""
+    return p.E * w + p.u_offset
+
+
+
 @jit
 def derivatives(x, u, p, force):
     """``dx/dt`` at state ``x`` (module docstring), the stops included."""
@@ -122,6 +134,8 @@ def derivatives(x, u, p, force):
     if (at_face and accel < 0.0) or (at_end and accel > 0.0):
         accel = 0.0  # the stop's reaction balances the net force into it
     di = (u - p.R * x.i - dlam_dz * v) / dlam_di
+    if p.unipolar and x.i <= 0.0 and di < 0.0:
+        di = 0.0  # the freewheeling diode conducts: the current cannot reverse
     return PlantState(v, accel, di)
 
 

@@ -30,13 +30,16 @@ __all__ = ["PlantParams", "PRESETS", "PLANT_DTYPE", "preset", "preset_names", "s
 #: Standard gravity used by every preset [m/s^2] (seed 001 uses 9.81).
 GRAVITY = 9.81
 
-_NUMERIC = ("m", "R", "E", "b", "g", "z_max", "z_nominal")
+_NUMERIC = ("m", "R", "E", "b", "g", "z_max", "z_nominal", "u_offset")
+#: the numeric fields the compiled model reads (all but the nominal gap)
+_RECORD_NUMERIC = ("m", "R", "E", "b", "g", "z_max", "u_offset")
 
 #: One member's plant as the compiled model reads it (:mod:`.model`): the numeric fields of
 #: :class:`PlantParams` (SI units) and the magnetic law as its code (``LAW_CODES``) and the
 #: fields ``L_inf, L0, a, K`` its ``RECORD_FIELDS`` map onto (those a law does not use are 0).
 PLANT_DTYPE = np.dtype(
     [("m", "f8"), ("R", "f8"), ("E", "f8"), ("b", "f8"), ("g", "f8"), ("z_max", "f8"),
+     ("u_offset", "f8"), ("unipolar", "b1"),
      ("law", "i8"), ("L_inf", "f8"), ("L0", "f8"), ("a", "f8"), ("K", "f8")],
     align=True,
 )
@@ -50,13 +53,18 @@ class PlantParams:
         name: preset name or a free label.
         m: ball mass [kg], > 0.
         R: total circuit resistance (winding, leads, bridge, supply) [ohm], > 0.
-        E: supply voltage [V], > 0; the coil voltage is ``u = E w`` with duty ``w`` in [0, 1]
-            (seed 000 eq. 1).
+        E: supply voltage [V], > 0; the coil voltage is ``u = E w + u_offset`` with duty ``w``
+            in [0, 1] (seed 000 eq. 1: ``u = E w``).
         magnetics: the inductance/force law (:mod:`maglev_gym.physics.magnetics`).
         z_max: end of travel [m]: the gap range is ``[0, z_max]``.
         z_nominal: nominal operating gap [m], inside ``(0, z_max)``.
         b: viscous friction coefficient [N s/m], >= 0 (seed 000 neglects it: b = 0).
         g: gravity [m/s^2].
+        u_offset: coil voltage at zero duty [V] (0 for an ideal drive; a rig's driver can map
+            its command to volts with an offset, which calibration finds).
+        unipolar: the drive cannot reverse the current (a freewheeling diode across the coil
+            holds it at ``i >= 0``); ``False`` is the seed model, whose ``u >= 0`` never
+            drives the current below zero anyway.
         source: where the numbers come from.
     """
 
@@ -69,6 +77,8 @@ class PlantParams:
     z_nominal: Any
     b: Any = 0.0
     g: Any = GRAVITY
+    u_offset: Any = 0.0
+    unipolar: bool = False
     source: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -77,6 +87,8 @@ class PlantParams:
         for key in ("m", "R", "E", "z_max", "g"):
             if not np.all(np.asarray(getattr(self, key)) > 0):
                 raise ValueError(f"PlantParams.{key} must be > 0, got {getattr(self, key)!r}")
+        if not isinstance(self.unipolar, (bool, np.bool_)):
+            raise TypeError(f"PlantParams.unipolar must be a bool, got {self.unipolar!r}")
         if not np.all(np.asarray(self.b) >= 0):
             raise ValueError(f"PlantParams.b must be >= 0, got {self.b!r}")
         zn, zm = np.asarray(self.z_nominal), np.asarray(self.z_max)
@@ -128,8 +140,9 @@ class PlantParams:
         of a scalar parameter set, or the batch's ``N``; one when both are ``None``)."""
         size = self.batch_size or n or 1
         out = np.zeros(size, PLANT_DTYPE)
-        for key in ("m", "R", "E", "b", "g", "z_max"):
+        for key in _RECORD_NUMERIC:
             out[key] = getattr(self, key)
+        out["unipolar"] = self.unipolar
         for key, value in self.magnetics.record_values().items():
             out[key] = value
         return out
@@ -140,8 +153,17 @@ class PlantParams:
         values from :data:`PLANT_DTYPE` records (the inverse of :meth:`records`)."""
         law = template.magnetics
         law_values = {own: records[rec].copy() for own, rec in law.RECORD_FIELDS.items()}
-        own = {key: records[key].copy() for key in ("m", "R", "E", "b", "g", "z_max")}
+        own = {key: records[key].copy() for key in _RECORD_NUMERIC}
         return dataclasses.replace(template, magnetics=law.replace(**law_values), **own)
+
+    def coil_voltage(self, duty: Any) -> Any:
+        """The drive's coil voltage ``E w + u_offset`` [V] for duty ``w`` (the compiled
+        :func:`~.model.coil_voltage`, written out on arrays)."""
+        return self.E * np.asarray(duty, dtype=float) + self.u_offset
+
+    def duty_for(self, voltage: Any) -> Any:
+        """The duty whose coil voltage is ``voltage`` (the inverse of :meth:`coil_voltage`)."""
+        return (np.asarray(voltage, dtype=float) - self.u_offset) / self.E
 
     def as_dict(self) -> dict[str, Any]:
         """Flat ``{name: value}`` of every numeric parameter, magnetics included."""

@@ -106,7 +106,9 @@ def _operating_input(eq: Equilibrium, input: str) -> np.ndarray:
 
 
 def _input_range(params: PlantParams, input: str) -> tuple[float, float]:
-    return (0.0, float(params.E)) if input == "voltage" else (0.0, 1.0)
+    if input == "duty":
+        return 0.0, 1.0
+    return float(params.coil_voltage(0.0)), float(params.coil_voltage(1.0))
 
 
 def _check_input_values(params: PlantParams, u: np.ndarray, input: str) -> None:
@@ -161,7 +163,7 @@ def _input_samples(u: Any, m: int, size: int) -> tuple[np.ndarray, bool]:
 
 def _plant_voltage(params: PlantParams, u: np.ndarray, input: str) -> Any:
     """The plant's input for one sample: the coil voltage, a float for one coil."""
-    volts = u if input == "voltage" else u * float(params.E)
+    volts = u if input == "voltage" else params.coil_voltage(u)
     return float(volts[0]) if volts.size == 1 else volts
 
 

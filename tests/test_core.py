@@ -1,0 +1,165 @@
+"""The compiled core: the model against the seed equations, contact, step size, input checks,
+and the serial and threaded member loops."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from maglev_gym import physics
+from maglev_gym.envs import MagLevEnv, MagLevVectorEnv
+from maglev_gym.envs.step import step_members, step_members_parallel
+
+PRESETS = physics.preset_names()
+
+
+def _seed_equations(p: physics.PlantParams, x: np.ndarray, u: float) -> np.ndarray:
+    """dx/dt written out from the seeds (000 eqs. 20-22; 001 for textbook), no stop active."""
+    z, v, i = x
+    law = p.magnetics
+    if isinstance(law, physics.TextbookMagnetics):
+        force = -law.K * i**2 / max(z, physics.TEXTBOOK_MIN_GAP)
+        return np.array([v, p.g + (force - p.b * v) / p.m, (u - p.R * i) / law.L])
+    L, dL = law.L(z), law.dL(z)
+    return np.array([v, p.g + (0.5 * dL * i**2 - p.b * v) / p.m, (u - p.R * i - dL * v * i) / L])
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_compiled_model_equals_the_seed_equations_at_random_states(name: str) -> None:
+    p = physics.preset(name)
+    rng = np.random.default_rng(7)
+    i_max = float(p.E / p.R)
+    for _ in range(50):
+        x = np.array([rng.uniform(0.01, 0.99) * p.z_max, rng.uniform(-0.5, 0.5), rng.uniform(0.0, 1.5) * i_max])
+        u = rng.uniform(0.0, 1.0) * p.E
+        np.testing.assert_allclose(physics.derivatives(p, x, u), _seed_equations(p, x, u), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_held_at_the_face_the_current_settles_at_supply_over_resistance(name: str) -> None:
+    p = physics.preset(name)
+    x = np.array([0.0, 0.0, 0.5 * p.E / p.R])  # enough current to hold the ball at the face
+    tau = float(p.magnetics.coefficients(0.0)[0]) / p.R  # the winding's L / R at the face
+    for _ in range(int(12 * tau / 0.002) + 1):
+        x = physics.rk4_step(p, x, p.E, 0.002)
+        assert x[0] == 0.0 and x[1] == 0.0  # held: no motion, so no back-EMF
+    assert x[2] == pytest.approx(p.E / p.R, rel=1e-3)
+
+
+@pytest.mark.parametrize("name", PRESETS)
+@pytest.mark.parametrize("period", [0.001, 0.005, 0.02, 0.05])
+def test_no_blow_up_at_any_control_period(name: str, period: float) -> None:
+    venv = MagLevVectorEnv(8, preset=name, control_period=period)
+    p = venv.params
+    assert period / venv.substeps * float(np.max(physics.fastest_rate(p))) <= physics.MAX_RATE_STEP + 1e-12
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    i_bound = 3.0 * 1.15 * float(p.E) / (0.85 * float(p.R))
+    for _ in range(60):
+        obs, r, term, trunc, info = venv.step(rng.uniform(0.0, 1.0, (8, 1)))
+        assert np.isfinite(obs).all() and np.isfinite(r).all()
+        assert np.all(np.abs(info["current"]) < i_bound)
+
+
+def test_substeps_follow_the_fastest_mode_and_a_too_small_number_is_refused() -> None:
+    env = MagLevEnv(control_period=0.02)
+    assert env.substeps >= 2
+    with pytest.raises(ValueError, match=r"substeps=1 .*\|lambda h\| = .* > 0.2.*allowed: substeps >= \d+"):
+        MagLevEnv(control_period=0.02, substeps=1)
+    assert MagLevEnv(substeps=3).substeps == 3  # more than needed is fine
+    with pytest.raises(ValueError, match="substeps"):
+        physics.rk4_step(physics.preset("mls"), [0.008, 0.0, 0.8], 4.0, 0.02, substeps=1)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"randomize": "false"}, TypeError, "randomize must be a bool.*'false'"),
+        ({"randomize": "no"}, TypeError, "randomize must be a bool.*'no'"),
+        ({"randomize": 1}, TypeError, "randomize must be a bool"),
+        ({"sensor": {"ideal": "no"}}, TypeError, "sensor.ideal must be a bool.*'no'"),
+        ({"drive": {"ideal": "yes"}}, TypeError, "drive.ideal must be a bool"),
+        ({"sensor": {"adc_bits": True}}, TypeError, "sensor.adc_bits must be an integer"),
+        ({"drive": {"pwm_bits": 10.0}}, TypeError, "drive.pwm_bits must be an integer"),
+        ({"drive": {"delay_steps": True}}, TypeError, "drive.delay_steps must be an integer"),
+        ({"substeps": True}, TypeError, "substeps must be an integer"),
+        ({"max_episode_steps": 0}, ValueError, "max_episode_steps must be an integer >= 1"),
+        ({"control_period": 2e-3 + 0j}, TypeError, "control_period must be a finite real number"),
+        ({"control_period": -0.002}, ValueError, "control_period must be a finite real number > 0"),
+        ({"episode_seconds": True}, TypeError, "episode_seconds"),
+        ({"sensor": {"noise_v": "0.1"}}, TypeError, "sensor.noise_v"),
+        ({"reference": True}, TypeError, "reference must be"),
+        ({"reference": {"value": 0.5}}, ValueError, r"reference.value must be .* in \(0.0, 0.02\)"),
+        ({"randomization": {"mass": "0.1"}}, TypeError, "randomization.mass must be a real number"),
+        ({"randomization": {"mass": 1.0}}, ValueError, r"randomization.mass must be a relative range in \[0, 1\)"),
+        ({"reward": {"fine_weight": 1j}}, TypeError, "reward.fine_weight"),
+    ],
+)
+def test_bad_keyword_values_name_the_field_the_value_and_what_is_allowed(kwargs, error, match) -> None:
+    with pytest.raises(error, match=match):
+        MagLevEnv(**kwargs)
+    with pytest.raises(error, match=match):
+        MagLevVectorEnv(2, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("preset", "ranges"),
+    [("hafner", {"mass": 0.5, "resistance": 0.5, "inductance": 0.5, "supply": 0.5}),
+     ("mls", {"mass": 0.7, "resistance": 0.7, "inductance": 0.7, "supply": 0.7})],
+)
+def test_randomisation_that_makes_an_equilibrium_unreachable_is_refused(preset, ranges) -> None:
+    with pytest.raises(ValueError, match=r"needs duty .* > 1 to hold the reference gap .*unreachable"):
+        MagLevEnv(preset=preset, randomization=ranges)
+
+
+@pytest.mark.parametrize("batched", [False, True])
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"reference": 0.5}, r"reference 0.5 m must lie in \(0, z_max=0.02\)"),
+        ({"reference": -0.001}, r"reference -0.001 m must lie in \(0, z_max=0.02\)"),
+        ({"reference": "0.01"}, "reset option reference must be a real number"),
+        ({"state": [0.5, 0.0, 0.8]}, r"gap 0.5 m must lie in \[0, 0.02\] m"),
+        ({"state": [0.01, 0.0, 80.0]}, r"current 80.0 A must lie in \[-3.7\d*, 3.7\d*\] A"),
+        ({"state": [0.01, 1e3, 0.8]}, r"velocity 1000.0 m/s must lie in \[-3.13\d*, 3.13\d*\] m/s"),
+        ({"gap": 0.01}, r"unknown reset option"),
+    ],
+)
+def test_bad_reset_options_are_refused(batched: bool, options: dict, match: str) -> None:
+    env = MagLevVectorEnv(1) if batched else MagLevEnv()
+    with pytest.raises((ValueError, TypeError), match=match):
+        env.reset(seed=0, options=options)
+
+
+def test_the_physics_api_checks_its_inputs() -> None:
+    mls, textbook = physics.preset("mls"), physics.preset("textbook")
+    with pytest.raises(ValueError, match=r"voltage u = \[1000000.0\] V is outside the supply range \[u_offset, E \+ u_offset\] = \[0, 12.19\] V"):
+        physics.rk4_step(mls, [0.008, 0.0, 0.8], 1e6, dt=0.002)
+    with pytest.raises(ValueError, match=r"gap z = \[-1.0\] m is outside the travel"):
+        physics.jacobian(mls, [-1.0, 0.0, 1.0], 3.0)
+    with pytest.raises(ValueError, match="force clamp"):
+        physics.equilibrium(textbook, duty=0.01)
+    with pytest.raises(TypeError, match="voltage u must be a real number"):
+        physics.derivatives(mls, [0.008, 0.0, 0.8], "4")
+    # a true equilibrium where one exists
+    eq = physics.equilibrium(textbook, duty=0.5)
+    np.testing.assert_allclose(physics.derivatives(textbook, eq.x, eq.voltage), 0.0, atol=1e-9)
+
+
+def test_threaded_member_loop_equals_the_serial_one() -> None:
+    venv = MagLevVectorEnv(64, reference={"profile": "steps", "step_seconds": 0.01},
+                           drive={"delay_steps": 1})
+    venv.reset(seed=3)
+    members, refs = venv._members, venv._refs
+    twin = members.copy()
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        a = rng.uniform(0.0, 1.0, 64)
+        outs = []
+        for m in (members, twin):
+            obs, out, flags = np.empty((64, 8), np.float32), np.empty((7, 64)), np.empty((2, 64), np.bool_)
+            fn = step_members if m is members else step_members_parallel
+            outs.append((fn(m, refs, a, venv._task, venv._disturbances, obs, out, flags), obs, out, flags))
+        for x, y in zip(outs[0], outs[1], strict=True):
+            np.testing.assert_array_equal(x, y)
+    assert members.tolist() == twin.tolist()  # every field of every member
