@@ -81,21 +81,22 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             raise gym.error.ResetNeeded("call reset() before step()")
         n = self.num_envs
         try:
-            a = np.asarray(actions, dtype=np.float64)
+            a = np.ascontiguousarray(actions, dtype=np.float64)
         except (TypeError, ValueError):
             raise ValueError(f"actions must be a number array of shape ({n}, 1), got {actions!r}") from None
-        if a.shape not in ((n, 1), (n,)):
+        if a.shape != (n, 1) and a.shape != (n,):
             raise ValueError(f"actions must have shape ({n}, 1) or ({n},), got shape {a.shape}")
+        a = a.reshape(n)
         obs = np.empty((n, self.single_observation_space.shape[0]), np.float32)
         out = np.empty((len(OUTPUT_ROWS), n))
         flags = np.empty((2, n), np.bool_)
-        n_done = self._step_fn(self._members, self._refs, np.ascontiguousarray(a.reshape(n)), self._task, self._disturbances, obs, out, flags)
+        n_done = self._step_fn(self._members, self._refs, a, self._task, self._disturbances, obs, out, flags)
         if n_done < 0:
             k = -1 - n_done
-            raise ValueError(f"actions must be finite (no NaN or inf); member {k} got {a.reshape(n)[k]!r}")
-        reward, *rows = out
-        terminated, truncated = flags
-        info: dict[str, Any] = dict(zip(_INFO_KEYS, rows, strict=True))
+            raise ValueError(f"actions must be finite (no NaN or inf); member {k} got {a[k]!r}")
+        terminated, truncated = flags[0], flags[1]
+        info: dict[str, Any] = {"gap": out[1], "velocity": out[2], "current": out[3], "reference": out[4],
+                                "duty": out[5], "voltage": out[6]}  # OUTPUT_ROWS[1:]
         if n_done:
             done = terminated | truncated
             final_info = dict(info)
@@ -106,7 +107,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             self._pool.reserve(self.np_random, n_done)
             restart_members(self._members, self._refs, self._task, flags, self._pool.episodes, self._pool.references,
                             self._pool.cursor, obs)
-        return obs, reward, terminated, truncated, info
+        return obs, out[0], terminated, truncated, info
 
     # -- rendering --------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:
