@@ -6,90 +6,85 @@
     python train.py --algo sac --env-kwargs preset:"'textbook'" -params learning_rate:3e-4
     python train.py --algo sac --trained-agent logs/sac/MagLev-v0_1/MagLev-v0.zip -n 20000
 
-Hyperparameters come from ``agents/hyperparams/<algo>.yml`` (keyed by env id, zoo format) or
-``--hyperparams FILE``; ``-params k:v`` overrides single entries. Each run writes
-``<log-folder>/<algo>/<env_id>_<n>/`` (see README "Training"); TensorBoard goes to
-``<log-folder>/tensorboard/`` unless ``-tb`` says otherwise (``-tb ''`` turns it off).
+Read top to bottom: the command line, :class:`TrainConfig` (the command line merged with the
+hyperparameter file, every value checked before an env or a model exists), then :func:`main`:
+build, learn, save, evaluate. Hyperparameters come from ``agents/hyperparams/<algo>.yml``
+(keyed by env id, zoo format) or ``--hyperparams FILE``; ``-params k:v`` overrides single
+entries. Each run writes ``<log-folder>/<algo>/<env_id>_<n>/`` (:mod:`agents.runs`);
+TensorBoard goes to ``<log-folder>/tensorboard/`` unless ``-tb`` says otherwise (``-tb ''``
+turns it off). Results and the history of the shipped settings: docs/experiments.md.
 """
 
 from __future__ import annotations
 
 import argparse
-import ast
+import dataclasses
 import difflib
-import inspect
-import json
 import os
 import sys
 import time
+import typing
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
-import yaml
 
-from agents.residual import VecResidualLQR, parse_residual
-from agents.sb3 import (
-    ALGOS,
-    OBSERVATION_ENV_KEYS,
-    check_frame_stack_padding,
-    ensure_registered,
-    get_algo_class,
-)
+from agents.algorithms import ALGOS, model_file_algo, model_file_observation_shape
+from agents.cli import ArgumentParser, integer
+from agents.hyperparameters import Hyperparams, load_entry
+from agents.literals import cli_value, dict_string
+from agents.runs import OBSERVATION_ENV_KEYS, next_run_folder, statistics_for
+from agents.serialization import write_json, write_yaml
+from agents.vec_env import ensure_registered
+from agents.wrappers import wrap, wrapper_order
 
-HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
+PROG = "train.py"
 
-# zoo keys handled by train.py itself, not passed to the algorithm's constructor
-_SPECIAL_KEYS = {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "policy", "env_kwargs", "eval_env_kwargs",
-                 "noise_type", "noise_std", "frame_stack", "normalize_actions",
-                 "frame_stack_padding", "residual", "reward_shift"}
-_UNSUPPORTED_ZOO_KEYS = {"env_wrapper", "callback", "vec_env_wrapper", "n_eval_envs"}
+
+# --------------------------------------------------------------------------------------
+# the command line
+# --------------------------------------------------------------------------------------
 
 
 class StoreDict(argparse.Action):
-    """``k:v`` pairs -> dict, values through ``ast.literal_eval`` (zoo style); a value that is
-    not a Python literal stays a string, a pair without ``:`` is an error."""
+    """``k:v`` pairs -> dict, each value through :func:`agents.literals.cli_value` (Python
+    literals; ``true``/``false`` are bools); a pair without ``:`` is an error."""
 
     def __call__(self, parser, namespace, values, option_string=None):
         out = {}
         for item in values:
             if ":" not in item:
                 parser.error(f"argument {option_string}: expected key:value pairs, got {item!r}")
-            key, raw = item.split(":", 1)
-            key = key.strip()
+            key, raw = (part.strip() for part in item.split(":", 1))
             if not key.isidentifier():
                 parser.error(f"argument {option_string}: {key!r} is not a valid name (in {item!r})")
             try:
-                value = ast.literal_eval(raw)
-            except (ValueError, SyntaxError):
-                if raw.startswith("dict(") and raw.endswith(")"):
-                    out[key] = raw  # zoo-style kwargs string, e.g. policy_kwargs:"dict(net_arch=[64])"
-                    continue
-                if any(c in raw for c in "[]{}()'\",") or raw == "":
-                    parser.error(
-                        f"argument {option_string}: malformed value for {key!r}: {raw!r} (a Python "
-                        "literal: 3, 0.5, True, 'text', [1, 2], {'a': 1}; quote strings for the "
-                        "shell, e.g. preset:\"'textbook'\")"
-                    )
-                value = raw  # bare word: a string
-            out[key] = value
+                out[key] = cli_value(raw)
+            except ValueError as exc:
+                parser.error(f"argument {option_string}: malformed value for {key!r}: {raw!r} (expected {exc})")
         setattr(namespace, self.dest, out)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        description="Train an SB3 agent on MagLev-v0 (rl-baselines3-zoo style).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
+_POSITIVE = integer("a positive integer", lambda n: n > 0)
+_FILE_OR_POSITIVE = integer("-1 (the hyperparameter file's value) or a positive integer", lambda n: n == -1 or n > 0)
+_DEFAULT_OR_POSITIVE = integer("-1 (the default) or a positive integer", lambda n: n == -1 or n > 0)
+_SEED = integer("-1 (a random seed) or an integer in [0, 2**31 - 1]", lambda n: -1 <= n < 2**31)
+_EVAL_FREQ = integer("-1 (n_timesteps / 40), 0 (never) or a positive integer", lambda n: n >= -1)
+
+
+def build_parser() -> ArgumentParser:
+    p = ArgumentParser(prog=PROG, description="Train an SB3 agent on MagLev-v0 (rl-baselines3-zoo style).",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--algo", type=str.lower, required=True, choices=ALGOS, help="RL algorithm")
     p.add_argument("--env", type=str, default="MagLev-v0", help="environment id")
-    p.add_argument("-n", "--n-timesteps", type=int, default=-1,
+    p.add_argument("-n", "--n-timesteps", type=_FILE_OR_POSITIVE, default=-1,
                    help="training steps (-1: the hyperparameter file's n_timesteps)")
-    p.add_argument("--seed", type=int, default=-1, help="random seed (-1: a random one)")
-    p.add_argument("--n-envs", type=int, default=-1,
+    p.add_argument("--seed", type=_SEED, default=-1, help="random seed (-1: a random one, recorded)")
+    p.add_argument("--n-envs", type=_FILE_OR_POSITIVE, default=-1,
                    help="members of the batched training env (-1: the file's n_envs)")
     p.add_argument("--env-kwargs", type=str, nargs="+", action=StoreDict, default={},
-                   help="env keyword arguments, k:v (values are Python literals)")
+                   help="env keyword arguments, k:v (values are Python literals; true/false are bools)")
     p.add_argument("-params", "--hyperparams-override", dest="hyperparams_override", type=str,
                    nargs="+", action=StoreDict, default={},
                    help="override hyperparameters, k:v (e.g. learning_rate:3e-4 gamma:0.99)")
@@ -98,553 +93,469 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-tb", "--tensorboard-log", type=str, default=None,
                    help="TensorBoard folder (default <log-folder>/tensorboard; '' turns it off)")
     p.add_argument("-f", "--log-folder", type=str, default="logs", help="where run folders go")
-    p.add_argument("--eval-freq", type=int, default=-1,
+    p.add_argument("--eval-freq", type=_EVAL_FREQ, default=-1,
                    help="evaluate every this many steps (all members together; -1: n_timesteps / 40, "
                         "at least 1000; 0: never)")
-    p.add_argument("--eval-episodes", type=int, default=20,
+    p.add_argument("--eval-episodes", type=_POSITIVE, default=20,
                    help="episodes per evaluation (the same seeded episodes every time)")
-    p.add_argument("--n-eval-envs", type=int, default=20, help="members of the evaluation env")
+    p.add_argument("--n-eval-envs", type=_POSITIVE, default=20, help="members of the evaluation env")
     p.add_argument("--save-freq", type=int, default=50000,
                    help="checkpoint every this many steps (<=0: no checkpoints)")
     p.add_argument("--save-replay-buffer", action="store_true",
                    help="also save the replay buffer (off-policy), for --trained-agent")
-    p.add_argument("--device", type=str, default="auto", help="torch device (auto, cpu, cuda)")
-    p.add_argument("--num-threads", type=int, default=1,
+    p.add_argument("--device", type=str, default="auto", help="torch device (auto, cpu, cuda, cuda:<n>)")
+    p.add_argument("--num-threads", type=_DEFAULT_OR_POSITIVE, default=1,
                    help="torch CPU threads (-1: torch's default); small MLPs run best on 1")
     p.add_argument("-i", "--trained-agent", type=str, default="",
-                   help="continue training this model (.zip; its vecnormalize.pkl is restored)")
+                   help="continue training this model (.zip of the same algorithm; its statistics are restored)")
     p.add_argument("-P", "--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="progress bar (default: when stderr is a terminal)")
     p.add_argument("--vec-env", choices=("native", "dummy"), default="native",
-                   help="native: the batched env through agents.sb3's adapter; dummy: a "
+                   help="native: the batched env through agents.vec_env's adapter; dummy: a "
                         "DummyVecEnv of single envs (for comparison)")
     p.add_argument("--final-eval", action=argparse.BooleanOptionalAction, default=True,
                    help="after training, evaluate with the harness and compare with lqr")
-    p.add_argument("--final-eval-episodes", type=int, default=None,
+    p.add_argument("--final-eval-episodes", type=_POSITIVE, default=None,
                    help="episodes per scenario of the final evaluation (default: the harness's)")
     p.add_argument("--eval-scenarios", type=str, default="all",
                    help="harness scenarios of the final evaluation (comma-separated, or all)")
-    p.add_argument("--log-interval", type=int, default=-1, help="SB3 log interval (-1: default)")
-    p.add_argument("-v", "--verbose", type=int, default=1, help="0: quiet, 1: training logs")
+    p.add_argument("--log-interval", type=_DEFAULT_OR_POSITIVE, default=-1, help="SB3 log interval (-1: default)")
+    p.add_argument("-v", "--verbose", type=int, choices=(0, 1, 2), default=1, help="0: quiet, 1: training logs")
     return p
 
 
+def fail(message: str) -> NoReturn:
+    """A check failed: one line on stderr, exit status 2 (as argparse's own errors)."""
+    build_parser().fail(message)
+
+
 # --------------------------------------------------------------------------------------
-# hyperparameters
+# the run's configuration, checked
 # --------------------------------------------------------------------------------------
 
 
-def _eval_kwargs_string(text: str, what: str) -> dict:
-    """``"dict(net_arch=[256, 256])"`` -> dict (zoo style); torch.nn is available as nn."""
-    import torch as th
-    from torch import nn
+@dataclass(frozen=True)
+class TrainConfig:
+    """A training run: the command line merged with the hyperparameter file, every value checked.
 
-    try:
-        value = eval(text, {"__builtins__": {}}, {"dict": dict, "nn": nn, "th": th, "list": list,
-                                                  "tuple": tuple, "True": True, "False": False,
-                                                  "None": None})
-    except Exception as exc:
-        raise ValueError(f"{what}: cannot evaluate {text!r}: {exc}") from exc
-    if not isinstance(value, dict):
-        raise ValueError(f"{what}: {text!r} is not a dict")
-    return value
+    Merge rules (:meth:`from_cli`):
 
+    - ``-n`` and ``--n-envs`` replace the file's ``n_timesteps`` and ``n_envs`` (-1: keep them).
+    - ``-params k:v`` replaces single entries of the file before anything is checked.
+    - The file's ``env_kwargs`` go to the training env only, its ``eval_env_kwargs`` to the
+      periodic evaluation's env only; ``--env-kwargs`` goes to all envs, the final harness
+      evaluation's included, and wins a clash. Keys that shape what the model observes
+      (:data:`agents.runs.OBSERVATION_ENV_KEYS`) in the file's ``env_kwargs`` go to all envs as
+      well (and into ``args.yml``, from which the harness rebuilds the run's env); in
+      ``eval_env_kwargs`` alone they are refused.
+    """
 
-def load_hyperparams(algo: str, env_id: str, file: str | None = None,
-                     overrides: dict | None = None) -> dict[str, Any]:
-    """The env's entry of the algorithm's YAML file, with ``overrides`` applied."""
-    path = Path(file) if file else HYPERPARAMS_DIR / f"{algo}.yml"
-    if not path.is_file():
-        raise ValueError(f"hyperparameter file not found: {path}")
-    try:
-        table = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{path} is not valid YAML: {exc}") from exc
-    if env_id not in table:
-        raise ValueError(
-            f"no hyperparameters for {env_id!r} in {path} (entries: {', '.join(map(str, table)) or 'none'}); "
-            "give them with --hyperparams FILE"
+    algo: str
+    env_id: str
+    hyperparams: Hyperparams  # the file's entry with -params on top, checked
+    entry: dict  # that entry as written (config.yml keeps it, re-usable as --hyperparams)
+    n_timesteps: int
+    n_envs: int
+    seed: int
+    env_kwargs: dict  # every env: the file's observation keys and --env-kwargs
+    train_env_kwargs: dict
+    eval_env_kwargs: dict  # the periodic evaluation's env
+    log_folder: Path
+    tensorboard_folder: Path | None
+    eval_freq: int  # steps over all members between periodic evaluations (0: none)
+    eval_episodes: int
+    n_eval_envs: int
+    save_freq: int
+    save_replay_buffer: bool
+    device: str
+    num_threads: int
+    trained_agent: Path | None
+    progress: bool
+    vec_env: str
+    final_eval: bool
+    final_eval_episodes: int | None
+    eval_scenarios: str
+    log_interval: int
+    verbose: int
+    command_line: dict  # the parsed options, as args.yml records them
+
+    @property
+    def wrappers(self) -> tuple[str, ...]:
+        """The training env's wrapper chain, innermost first (:func:`agents.wrappers.wrapper_order`)."""
+        return wrapper_order(self.hyperparams)
+
+    @classmethod
+    def from_cli(cls, argv: list[str] | None = None) -> TrainConfig:
+        """Parse and check; a bad value exits with one line and status 2 (:func:`fail`)."""
+        args = build_parser().parse_args(argv)
+        env_id = args.env
+        ensure_registered(env_id)
+        import gymnasium as gym
+
+        if env_id not in gym.registry:
+            close = difflib.get_close_matches(env_id, list(gym.registry), n=3)
+            fail(f"--env: unknown env {env_id!r}" + (f"; did you mean {', '.join(close)}?" if close else ""))
+        try:
+            entry = {**load_entry(args.algo, env_id, args.hyperparams_file), **args.hyperparams_override}
+            hp = Hyperparams.from_entry(args.algo, entry)
+        except ValueError as exc:
+            fail(str(exc))
+        n_timesteps = args.n_timesteps if args.n_timesteps > 0 else hp.n_timesteps
+        n_envs = args.n_envs if args.n_envs > 0 else hp.n_envs
+        if args.algo == "ppo" and hp.algo_kwargs.get("n_steps", 2048) * n_envs < 2:
+            fail(f"n_steps x n_envs: PPO needs at least 2 transitions per rollout, got "
+                 f"{hp.algo_kwargs.get('n_steps')} x {n_envs}")
+
+        env_kwargs = {k: dict_string(v, f"--env-kwargs {k}") if isinstance(v, str) and v.startswith("dict(") else v
+                      for k, v in args.env_kwargs.items()}
+        env_kwargs = {**{k: v for k, v in hp.env_kwargs.items() if k in OBSERVATION_ENV_KEYS}, **env_kwargs}
+        clash = {k: v for k, v in hp.eval_env_kwargs.items()
+                 if k in OBSERVATION_ENV_KEYS and env_kwargs.get(k, object()) != v}
+        if clash:
+            fail(f"eval_env_kwargs {clash} would give the periodic evaluation another observation than "
+                 f"training; set {sorted(clash)} in env_kwargs (all envs) instead")
+        train_env_kwargs = {**hp.env_kwargs, **env_kwargs}
+        eval_env_kwargs = {**hp.eval_env_kwargs, **env_kwargs}
+        for what, kw in (("env kwargs", train_env_kwargs), ("eval_env_kwargs", eval_env_kwargs)):
+            check_env_kwargs(env_id, kw, what)
+        if args.final_eval and env_id.startswith("MagLev"):
+            from agents.evaluation import default_suite, select
+
+            try:
+                select(default_suite(env_kwargs.get("preset", "mls")), args.eval_scenarios)
+            except ValueError as exc:
+                fail(f"--eval-scenarios: {exc}")
+
+        trained_agent = Path(args.trained_agent) if args.trained_agent else None
+        if trained_agent is not None:
+            check_trained_agent(trained_agent, args.algo)
+        check_device(args.device)
+        tb_root = args.tensorboard_log if args.tensorboard_log is not None else str(Path(args.log_folder) / "tensorboard")
+        check_folder("--log-folder", args.log_folder)
+        if tb_root:
+            check_folder("--tensorboard-log", tb_root)
+        seed = args.seed if args.seed >= 0 else int(np.random.default_rng().integers(2**31 - 1))
+        args.env_kwargs = env_kwargs
+        return cls(
+            algo=args.algo, env_id=env_id, hyperparams=hp, entry=entry, n_timesteps=n_timesteps, n_envs=n_envs,
+            seed=seed, env_kwargs=env_kwargs, train_env_kwargs=train_env_kwargs, eval_env_kwargs=eval_env_kwargs,
+            log_folder=Path(args.log_folder), tensorboard_folder=Path(tb_root) if tb_root else None,
+            eval_freq=args.eval_freq if args.eval_freq >= 0 else max(n_timesteps // 40, 1000),
+            eval_episodes=args.eval_episodes, n_eval_envs=args.n_eval_envs, save_freq=args.save_freq,
+            save_replay_buffer=args.save_replay_buffer, device=args.device, num_threads=args.num_threads,
+            trained_agent=trained_agent,
+            progress=args.progress if args.progress is not None else sys.stderr.isatty(),
+            vec_env=args.vec_env, final_eval=args.final_eval, final_eval_episodes=args.final_eval_episodes,
+            eval_scenarios=args.eval_scenarios, log_interval=args.log_interval, verbose=args.verbose,
+            command_line=vars(args),
         )
-    hp = dict(table[env_id] or {})
-    hp.update(overrides or {})
-    return hp
+
+    def args_record(self, run_dir: Path) -> dict:
+        """``args.yml``: the command line, with the values actually used and the wrapper chain."""
+        return {**self.command_line, "seed": self.seed, "n_timesteps": self.n_timesteps, "n_envs": self.n_envs,
+                "env_id": self.env_id, "run_folder": str(run_dir), "wrappers": list(self.wrappers)}
+
+    def config_record(self) -> dict:
+        """``config.yml``: the hyperparameter entry used, in the file's own format."""
+        return {self.env_id: {**self.entry, "n_timesteps": self.n_timesteps, "n_envs": self.n_envs}}
 
 
-def _schedule(value: Any, key: str):
-    if isinstance(value, str) and value.startswith("lin_"):
-        from stable_baselines3.common.utils import LinearSchedule
+def check_env_kwargs(env_id: str, kwargs: dict, what: str) -> None:
+    """MagLev ids: the env's own validation (``maglev_gym.envs.make_config``, which builds no
+    env) and the type of each value its config fields declare (a bool field takes a bool, not
+    the text ``'false'``). Other ids are checked when their env is made."""
+    if not env_id.startswith("MagLev"):
+        return
+    from maglev_gym.envs import MagLevConfig, make_config
 
-        try:
-            start = float(value[4:])
-        except ValueError as exc:
-            raise ValueError(f"{key}: bad linear schedule {value!r} (expected lin_<float>)") from exc
-        return LinearSchedule(start, 0.0, 1.0)
-    if isinstance(value, str):
-        try:
-            return float(value)
-        except ValueError as exc:
-            raise ValueError(f"{key}: expected a number or lin_<float>, got {value!r}") from exc
-    return value
+    mismatch = _type_mismatch(MagLevConfig, kwargs)
+    if mismatch:
+        fail(f"{what}: {mismatch}")
+    try:
+        make_config(**{k: dict(v) if isinstance(v, dict) else v for k, v in kwargs.items()})
+    except (TypeError, ValueError) as exc:
+        fail(f"{what} {kwargs}: {exc}")
 
 
-def resolve_hyperparams(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
-    """Split and check a zoo entry: returns a dict with ``n_timesteps``, ``n_envs``,
-    ``normalize`` (kwargs dict or None), ``env_kwargs`` (training env only), ``eval_env_kwargs``
-    (the periodic evaluation's env only), ``policy``,
-    ``noise`` ((type, std) or None), ``stack_first`` (the wrapper order, :func:`wrap_env`) and
-    ``algo_kwargs`` (checked against the constructor)."""
-    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+_SIMPLE = {bool: "true or false", int: "an integer", float: "a number", str: "text", type(None): "null"}
 
-    cls = get_algo_class(algo)
-    bad = sorted(set(hp) & _UNSUPPORTED_ZOO_KEYS)
-    if bad:
-        raise ValueError(f"hyperparameters {bad} are not supported by this train.py")
-    out: dict[str, Any] = {}
-    out["n_timesteps"] = int(float(hp.get("n_timesteps", 100_000)))
-    out["n_envs"] = int(hp.get("n_envs", 1))
-    out["policy"] = hp.get("policy", "MlpPolicy")
-    norm = hp.get("normalize", False)
-    if isinstance(norm, str):
-        norm = _eval_kwargs_string(norm, "normalize")
-    if norm is True:
-        norm = {}
-    elif norm is False or norm is None:
-        norm = None
-    elif not isinstance(norm, dict):
-        raise ValueError(f"normalize: expected true/false or a dict, got {norm!r}")
-    if norm is not None and hp.get("normalize_kwargs"):
-        norm = {**norm, **hp["normalize_kwargs"]}
-    if norm is not None and "gamma" in hp and "gamma" not in norm:
-        norm["gamma"] = float(hp["gamma"])  # reward normalisation discounts like the agent
-    out["normalize"] = norm
-    for key in ("env_kwargs", "eval_env_kwargs"):
-        kw = hp.get(key, {}) or {}
-        if isinstance(kw, str):
-            kw = _eval_kwargs_string(kw, key)
-        out[key] = dict(kw)
-    noise_type, noise_std = hp.get("noise_type"), hp.get("noise_std")
-    if noise_type is not None and noise_type not in ("normal", "ornstein-uhlenbeck"):
-        raise ValueError(f"noise_type: {noise_type!r} (valid: normal, ornstein-uhlenbeck)")
-    fs = hp.get("frame_stack")
-    if fs is not None and (isinstance(fs, bool) or not isinstance(fs, int) or fs < 1):
-        raise ValueError(f"frame_stack: expected an integer >= 1, got {fs!r}")
-    out["frame_stack"] = int(fs) if fs else None
-    out["frame_stack_padding"] = check_frame_stack_padding(hp.get("frame_stack_padding", "zero"))
-    na = hp.get("normalize_actions", False)
-    if not isinstance(na, bool):
-        raise ValueError(f"normalize_actions: expected true or false, got {na!r}")
-    out["normalize_actions"] = na
-    out["residual"] = parse_residual(hp.get("residual"))
-    if out["residual"] is not None and na:
-        raise ValueError("residual: the agent already acts in [-1, 1] (a duty correction); "
-                         "drop normalize_actions")
-    shift, out["reward_shift"] = hp.get("reward_shift"), None  # else (shift, the agent's gamma)
-    if shift is not None:
-        from agents.sb3 import check_reward_shift
 
-        gamma = hp.get("gamma", inspect.signature(cls.__init__).parameters["gamma"].default)
-        check_reward_shift(shift, gamma)  # before any env exists
-        if shift:
-            out["reward_shift"] = (float(shift), float(gamma))
-    # off-policy: stack, then normalise (their replay buffer stores the unnormalised stack)
-    out["stack_first"] = issubclass(cls, OffPolicyAlgorithm)
-    out["noise"] = (noise_type, float(noise_std if noise_std is not None else 0.1)) if noise_type else None
+def _type_mismatch(config_class: type, values: dict, prefix: str = "") -> str | None:
+    """The first value of ``values`` whose type is not its field's in ``config_class``."""
+    hints = typing.get_type_hints(config_class)
+    for key, value in values.items():
+        if key not in hints:
+            continue  # an unknown name: the env's own check lists the valid ones
+        options = typing.get_args(hints[key]) or (hints[key],)
+        sub = next((t for t in options if dataclasses.is_dataclass(t)), None)
+        if sub is not None and isinstance(value, dict):
+            found = _type_mismatch(sub, value, f"{prefix}{key}.")
+            if found:
+                return found
+            continue
+        simple = [t for t in options if t in _SIMPLE]
+        if simple and len(simple) == len(options) and not any(_is(value, t) for t in simple):
+            return f"{prefix}{key}: expected {' or '.join(_SIMPLE[t] for t in simple)}, got {value!r}"
+    return None
 
-    kwargs = {k: v for k, v in hp.items() if k not in _SPECIAL_KEYS}
-    if isinstance(kwargs.get("policy_kwargs"), str):
-        kwargs["policy_kwargs"] = _eval_kwargs_string(kwargs["policy_kwargs"], "policy_kwargs")
-    for key in ("learning_rate", "clip_range", "clip_range_vf"):
-        if key in kwargs:
-            kwargs[key] = _schedule(kwargs[key], key)
-    if isinstance(kwargs.get("train_freq"), list):
-        kwargs["train_freq"] = tuple(kwargs["train_freq"])
-    valid = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", "env"}
-    unknown = sorted(set(kwargs) - valid)
-    if unknown:
-        hints = []
-        for k in unknown:
-            close = difflib.get_close_matches(k, sorted(valid), n=1)
-            hints.append(f"{k!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
-        raise ValueError(f"unknown {algo} hyperparameters: {', '.join(hints)}")
-    for reserved in ("seed", "device", "tensorboard_log", "verbose"):
-        if reserved in kwargs:
-            raise ValueError(f"{reserved!r} is set on the command line, not as a hyperparameter")
-    out["algo_kwargs"] = kwargs
-    return out
+
+def _is(value: Any, kind: type) -> bool:
+    if kind is bool or isinstance(value, bool):
+        return kind is bool and isinstance(value, bool)
+    if kind is float:
+        return isinstance(value, (int, float))
+    return isinstance(value, kind)
+
+
+def check_trained_agent(path: Path, algo: str) -> None:
+    """``--trained-agent``: an existing, readable SB3 model file of ``algo`` (TD3 and DDPG share one)."""
+    if path.suffix != ".zip" or not path.is_file():
+        fail(f"--trained-agent: expected an existing .zip model file, got {str(path)!r}")
+    try:
+        found = model_file_algo(path)
+    except ValueError as exc:
+        fail(f"--trained-agent: {exc}")
+    family = {"ddpg": "td3"}
+    if family.get(found, found) != family.get(algo, algo):
+        fail(f"--trained-agent: {path} holds a {found} model, not {algo} (continue it with --algo {found})")
+
+
+def check_device(device: str) -> None:
+    """``--device``: ``auto`` or a torch device name (SB3 falls back to the CPU without CUDA)."""
+    if device == "auto":
+        return
+    import torch as th
+
+    try:
+        th.device(device)
+    except (RuntimeError, TypeError, ValueError):
+        fail(f"--device: expected auto, cpu, cuda or cuda:<n>, got {device!r}")
+
+
+def check_folder(option: str, folder: str) -> None:
+    """A folder that is one, or can be made: not a file, under a writable parent."""
+    path = Path(folder)
+    if path.exists() and not path.is_dir():
+        fail(f"{option}: expected a folder, got the file {folder!r}")
+    existing = next(p for p in (path, *path.resolve().parents) if p.exists())
+    if not os.access(existing, os.W_OK):
+        fail(f"{option}: {folder!r} cannot be written ({existing} is not writable)")
 
 
 # --------------------------------------------------------------------------------------
-# envs
+# build: envs, model, logger, callbacks
 # --------------------------------------------------------------------------------------
 
 
 def make_train_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_env: str = "native"):
-    """The training VecEnv: the native batched env through the adapter, or a DummyVecEnv."""
-    from agents.sb3 import make_vec_env_for_sb3
-
+    """A VecEnv: the native batched env through the adapter, or a DummyVecEnv of single envs."""
     if vec_env == "native":
+        from agents.vec_env import make_vec_env_for_sb3
+
         return make_vec_env_for_sb3(env_id, n_envs, seed=seed, env_kwargs=env_kwargs)
     from stable_baselines3.common.env_util import make_vec_env
 
-    ensure_registered(env_id)
     return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
 
 
-def wrap_env(env, hp: dict[str, Any], *, evaluation: bool = False, vecnormalize_path: str | Path | None = None):
-    """The hyperparameters' VecEnv wrappers: a residual on LQR (``residual``,
-    :mod:`agents.residual`), a shift of the training rewards (``reward_shift``,
-    :class:`agents.sb3.VecRewardShift`; not on an evaluation env), action normalisation
-    (``normalize_actions``),
-    ``VecNormalize`` (``normalize``; an evaluation env gets the observation normalisation only,
-    frozen; ``vecnormalize_path`` resumes saved statistics) and frame stacking (``frame_stack``,
-    ``frame_stack_padding``).
-
-    The zoo's order normalises, then stacks. ``hp["stack_first"]`` (set by
-    :func:`resolve_hyperparams` for the off-policy algorithms) stacks, then normalises
-    (statistics per stacked component): their replay buffer stores
-    ``VecNormalize.get_original_obs()``, which must have the model's (stacked) shape; under the
-    zoo's order it is one frame and the first ``replay_buffer.add`` fails."""
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    from agents.sb3 import VecNormalizeActions, VecRewardShift, frame_stack
-
-    stack = bool(hp["frame_stack"] and hp["frame_stack"] > 1)
-    stack_first = hp["stack_first"]
-    if hp.get("residual") is not None:  # first: the controller reads the env's own observation
-        env = VecResidualLQR(env, hp["residual"], penalty=not evaluation)  # the periodic evaluation: env rewards
-    if hp.get("reward_shift") is not None:  # training rewards only; the evaluation env's wrapper
-        shift, gamma = hp["reward_shift"]    # passes them on (SB3 syncs VecNormalize along equal chains)
-        env = VecRewardShift(env, 0.0 if evaluation else shift, gamma)
-    if hp["normalize_actions"]:  # the agent acts in [-1, 1]
-        env = VecNormalizeActions(env)
-    if stack and stack_first:
-        env = frame_stack(env, hp["frame_stack"], hp["frame_stack_padding"])
-    norm = hp["normalize"]
-    if norm is not None:
-        if evaluation:
-            env = VecNormalize(env, training=False, norm_reward=False,
-                               **{k: v for k, v in norm.items() if k not in ("norm_reward", "training")})
-        elif vecnormalize_path is not None:
-            env = VecNormalize.load(str(vecnormalize_path), env)
-            env.training = True
-        else:
-            env = VecNormalize(env, **norm)
-    if stack and not stack_first:
-        env = frame_stack(env, hp["frame_stack"], hp["frame_stack_padding"])
-    return env
+def build_envs(config: TrainConfig):
+    """The training env and the periodic evaluation's env, inside the run's wrappers; a resumed
+    run goes on from its model's VecNormalize statistics."""
+    hp, order = config.hyperparams, config.wrappers
+    resume = statistics_for(config.trained_agent) if config.trained_agent and hp.normalize is not None else None
+    env = make_train_env(config.env_id, config.n_envs, config.seed, config.train_env_kwargs, config.vec_env)
+    env = wrap(env, hp, order, vecnormalize_path=resume)
+    eval_env = make_train_env(config.env_id, config.n_eval_envs, config.seed + 10_000, config.eval_env_kwargs)
+    return env, wrap(eval_env, hp, order, evaluation=True)
 
 
-def next_run_folder(log_folder: str | Path, algo: str, env_id: str) -> Path:
-    """``<log_folder>/<algo>/<env_id>_<n>`` with n one more than the largest there (zoo)."""
-    base = Path(log_folder) / algo
-    base.mkdir(parents=True, exist_ok=True)
-    ids = []
-    for p in base.glob(f"{env_id}_*"):
-        tail = p.name[len(env_id) + 1:]
-        if tail.isdigit():
-            ids.append(int(tail))
-    n = max(ids, default=0) + 1
-    while True:  # another train.py may take the same number at the same moment
-        folder = base / f"{env_id}_{n}"
-        try:
-            folder.mkdir(parents=True, exist_ok=False)
-            return folder
-        except FileExistsError:
-            n += 1
+def build_model(config: TrainConfig, env):
+    """A new model, or ``--trained-agent`` with its replay buffer when one was saved."""
+    from agents.algorithms import get_algo_class
+
+    cls, hp = get_algo_class(config.algo), config.hyperparams
+    kwargs = dict(hp.algo_kwargs)
+    if hp.noise is not None:
+        from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+        kind, std = hp.noise
+        n = env.action_space.shape[0]
+        noise_class = NormalActionNoise if kind == "normal" else OrnsteinUhlenbeckActionNoise
+        kwargs["action_noise"] = noise_class(np.zeros(n), std * np.ones(n))
+    if config.trained_agent is None:
+        return cls(hp.policy, env, seed=config.seed, device=config.device, verbose=config.verbose, **kwargs)
+    shape = model_file_observation_shape(config.trained_agent)
+    if shape is not None and shape != env.observation_space.shape:
+        raise ValueError(f"--trained-agent {config.trained_agent} observes shape {shape}, this run's env gives "
+                         f"{env.observation_space.shape} (other frame_stack, residual or obs_mode settings?)")
+    kwargs.pop("policy_kwargs", None)  # the saved network's
+    model = cls.load(config.trained_agent, env=env, device=config.device, seed=config.seed, **kwargs)
+    buffer = config.trained_agent.parent / "replay_buffer.pkl"
+    if hasattr(model, "load_replay_buffer") and buffer.is_file():
+        model.load_replay_buffer(buffer)
+    return model
 
 
-def _to_yaml(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _to_yaml(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_to_yaml(v) for v in obj]
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, (str, int, float, bool)) or obj is None:
-        return obj
-    return repr(obj)
-
-
-# --------------------------------------------------------------------------------------
-# after training
-# --------------------------------------------------------------------------------------
-
-
-def compare_with_lqr(model_path: str | Path, env_kwargs: dict | None = None,
-                     scenarios: str | list[str] = "all", episodes: int | None = None,
-                     name: str | None = None, baselines: tuple[str, ...] = ("lqr",)) -> dict:
-    """Run the harness's suite (``scenarios``) on a saved model and on ``baselines``.
-
-    Returns ``{"model": ..., "name": ..., "scenarios": {scenario: {policy: summary}}}``; the
-    scenarios keep their own env settings, with ``env_kwargs`` (e.g. ``obs_mode``) on top.
-    """
-    import dataclasses
-
-    from agents.evaluation import default_suite, run_scenario, select
-    from agents.evaluation.policies import sb3_entry
-
-    env_kwargs = dict(env_kwargs or {})
-    preset = env_kwargs.pop("preset", "mls")
-    suite = select(default_suite(preset, episodes=episodes), scenarios)
-    name = name or str(model_path)
-    entries = [(name, sb3_entry(model_path, name=name))] + [(b, b) for b in baselines]
-    table: dict[str, dict[str, dict]] = {}
-    for sc in suite:
-        if env_kwargs:
-            sc = dataclasses.replace(sc, env_kwargs={**sc.env_kwargs, **env_kwargs})
-        table[sc.name] = {label: run_scenario(entry, sc).summary for label, entry in entries}
-    return {"model": str(model_path), "name": name, "preset": preset, "scenarios": table}
-
-
-def format_comparison(result: dict) -> str:
-    """A text table of :func:`compare_with_lqr`'s result and the verdict on ``randomized``."""
-    cols = [("success_rate", "success", "{:.0%}"), ("rms_mm", "RMS mm", "{:.3f}"),
-            ("rms_steady_mm", "steady mm", "{:.3f}"), ("settling_time_s", "settle s", "{:.2f}"),
-            ("chatter", "chatter", "{:.3f}")]
-    width = max([len("policy")] + [len(p) for sc in result["scenarios"].values() for p in sc])
-    lines = [f"{'scenario':<12} {'policy':<{width}} " + " ".join(f"{h:>9}" for _, h, _ in cols)]
-    for sc_name, rows in result["scenarios"].items():
-        for pol, summ in rows.items():
-            vals = []
-            for key, _, fmt in cols:
-                v = summ.get(key, float("nan"))
-                vals.append(f"{fmt.format(v):>9}" if np.isfinite(v) else f"{'-':>9}")
-            lines.append(f"{sc_name:<12} {pol:<{width}} " + " ".join(vals))
-    verdict = beats_lqr(result)
-    if verdict is not None:
-        lines.append(verdict["text"])
-    return "\n".join(lines)
-
-
-def beats_lqr(result: dict, scenario: str = "randomized") -> dict | None:
-    """Success rate >= lqr's and a lower RMS gap error on ``scenario`` (None if not run)."""
-    rows = result["scenarios"].get(scenario)
-    if not rows or "lqr" not in rows:
-        return None
-    me, lqr = rows[result["name"]], rows["lqr"]
-    ok = me["success_rate"] >= lqr["success_rate"] and me["rms_mm"] < lqr["rms_mm"]
-    text = (f"{'BEATS' if ok else 'does not beat'} lqr on {scenario}: success "
-            f"{me['success_rate']:.0%} vs {lqr['success_rate']:.0%}, RMS gap error "
-            f"{me['rms_mm']:.3f} vs {lqr['rms_mm']:.3f} mm")
-    return {"beats_lqr": bool(ok), "scenario": scenario, "text": text}
-
-
-def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: str = "all",
-                     episodes: int | None = None, verbose: int = 1) -> dict | None:
-    """Evaluate the run's model with the harness next to ``lqr``, print the comparison, write
-    ``evaluation.json`` in the run folder.
-
-    The run's model is ``best_model.zip`` (the periodic evaluation's choice: off-policy agents
-    wander late in training) when there is one, else the final model; the final model is
-    evaluated too and shown as ``<run> (final)``. The verdict is the chosen model's."""
-    if not env_id.startswith("MagLev"):
-        if verbose:
-            print(f"[train.py] {env_id} is not a MagLev env: no harness evaluation")
-        return None
-    final = run_dir / f"{env_id}.zip"
-    best = run_dir / "best_model.zip"
-    chosen = best if best.is_file() else final
-    name = f"{run_dir.parent.name}/{run_dir.name}"
-    t0 = time.perf_counter()
-    result = compare_with_lqr(chosen, env_kwargs, scenarios, episodes, name=name)
-    result["chosen"] = chosen.name
-    if chosen != final and final.is_file():
-        other = compare_with_lqr(final, env_kwargs, scenarios, episodes, name=f"{name} (final)", baselines=())
-        for sc, rows in other["scenarios"].items():
-            result["scenarios"][sc].update(rows)
-        result["final_model"] = str(final)
-    verdict = beats_lqr(result)
-    result.update(verdict or {})
-    result["seconds"] = time.perf_counter() - t0
-    (run_dir / "evaluation.json").write_text(json.dumps(_to_yaml(result), indent=2))
-    if verbose:
-        print(f"\n[train.py] harness evaluation of {name} ({chosen.name}; {result['seconds']:.0f} s), "
-              f"written to {run_dir / 'evaluation.json'}:")
-        print(format_comparison(result))
-    return result
-
-
-# --------------------------------------------------------------------------------------
-# main
-# --------------------------------------------------------------------------------------
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-
-    # ---- validate everything before creating an env or a model ----
-    env_id = args.env
-    ensure_registered(env_id)
-    import gymnasium as gym
-
-    if env_id not in gym.registry:
-        close = difflib.get_close_matches(env_id, list(gym.registry), n=3)
-        parser.error(f"unknown env {env_id!r}" + (f"; did you mean {', '.join(close)}?" if close else ""))
-    try:
-        hp_raw = load_hyperparams(args.algo, env_id, args.hyperparams_file, args.hyperparams_override)
-        hp = resolve_hyperparams(args.algo, hp_raw)
-    except ValueError as exc:
-        parser.error(str(exc))
-    if args.trained_agent:
-        if not args.trained_agent.endswith(".zip") or not os.path.isfile(args.trained_agent):
-            parser.error(f"--trained-agent must be an existing .zip model file, got {args.trained_agent!r}")
-    n_timesteps = args.n_timesteps if args.n_timesteps > 0 else hp["n_timesteps"]
-    n_envs = args.n_envs if args.n_envs > 0 else hp["n_envs"]
-    if n_timesteps <= 0 or n_envs <= 0:
-        parser.error("--n-timesteps and --n-envs must be positive")
-    if args.eval_episodes <= 0 or args.n_eval_envs <= 0:
-        parser.error("--eval-episodes and --n-eval-envs must be positive")
-    seed = args.seed if args.seed >= 0 else int(np.random.default_rng().integers(2**31 - 1))
-    # What the model observes must not differ between its envs: a key of OBSERVATION_ENV_KEYS
-    # in the file's env_kwargs goes to all three (as --env-kwargs does) and into args.yml, from
-    # which the leaderboard rebuilds the run's env; one in eval_env_kwargs alone is refused.
-    obs_kw = {k: v for k, v in hp["env_kwargs"].items() if k in OBSERVATION_ENV_KEYS}
-    args.env_kwargs = {**obs_kw, **args.env_kwargs}  # the command line still wins
-    clash = {k: v for k, v in hp["eval_env_kwargs"].items()
-             if k in OBSERVATION_ENV_KEYS and (k not in args.env_kwargs or args.env_kwargs[k] != v)}
-    if clash:
-        parser.error(f"eval_env_kwargs {clash} would give the periodic evaluation another observation than "
-                     f"training; set {sorted(clash)} in env_kwargs (all envs) instead")
-    eval_env_kwargs = dict(args.env_kwargs)  # the harness: the default env + the command line
-    train_env_kwargs = {**hp["env_kwargs"], **args.env_kwargs}
-
-    import torch as th
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+def attach_logger(model, config: TrainConfig, run_dir: Path) -> Path | None:
+    """stdout (verbose), ``progress.csv`` and TensorBoard; returns the TensorBoard folder."""
     from stable_baselines3.common.logger import (
         CSVOutputFormat,
         HumanOutputFormat,
         Logger,
         TensorBoardOutputFormat,
     )
-    from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
-    from stable_baselines3.common.utils import set_random_seed
 
-    from agents.callbacks import (
-        MagLevEvalCallback,
-        MagLevMetricsCallback,
-        sigterm_as_keyboard_interrupt,
-    )
-
-    if args.num_threads > 0:
-        th.set_num_threads(args.num_threads)
-    set_random_seed(seed)
-
-    # ---- envs (a bad --env-kwargs surfaces here, still before training) ----
-    kw = train_env_kwargs  # the kwargs of the env being made, for the message
-    try:
-        env = make_train_env(env_id, n_envs, seed, kw, args.vec_env)
-        kw = {**hp["eval_env_kwargs"], **args.env_kwargs}  # the periodic evaluation's
-        eval_env = make_train_env(env_id, args.n_eval_envs, seed + 10_000, kw, "native")
-    except Exception as exc:  # an env that rejects its keyword arguments
-        parser.error(f"cannot create {env_id} with env kwargs {kw}: {type(exc).__name__}: {exc}")
-
-    trained_dir = Path(args.trained_agent).parent if args.trained_agent else None
-    vn_path = None
-    if trained_dir is not None and hp["normalize"] is not None:
-        vn_path = next((c for c in (trained_dir / "vecnormalize.pkl", trained_dir.parent / "vecnormalize.pkl")
-                        if c.is_file()), None)
-    env = wrap_env(env, hp, vecnormalize_path=vn_path)
-    eval_env = wrap_env(eval_env, hp, evaluation=True)
-
-    algo_kwargs = dict(hp["algo_kwargs"])
-    if hp["noise"] is not None:
-        n_actions = env.action_space.shape[0]
-        kind, std = hp["noise"]
-        noise_cls = NormalActionNoise if kind == "normal" else OrnsteinUhlenbeckActionNoise
-        algo_kwargs["action_noise"] = noise_cls(np.zeros(n_actions), std * np.ones(n_actions))
-
-    # ---- run folder ----
-    run_dir = next_run_folder(args.log_folder, args.algo, env_id)
-    tb_root = args.tensorboard_log if args.tensorboard_log is not None else str(Path(args.log_folder) / "tensorboard")
-    saved_args = {**vars(args), "seed": seed, "n_timesteps": n_timesteps, "n_envs": n_envs,
-                  "env_id": env_id, "run_folder": str(run_dir)}
-    (run_dir / "args.yml").write_text(yaml.safe_dump(_to_yaml(saved_args), sort_keys=True))
-    config = {**hp_raw, "n_timesteps": n_timesteps, "n_envs": n_envs}
-    (run_dir / "config.yml").write_text(yaml.safe_dump({env_id: _to_yaml(config)}, sort_keys=True))
-
-    cls = get_algo_class(args.algo)
-    if args.trained_agent:
-        load_kwargs = {k: v for k, v in algo_kwargs.items() if k not in ("policy_kwargs",)}
-        model = cls.load(args.trained_agent, env=env, device=args.device, seed=seed, **load_kwargs)
-        rb = Path(args.trained_agent).parent / "replay_buffer.pkl"
-        if hasattr(model, "load_replay_buffer") and rb.is_file():
-            model.load_replay_buffer(rb)
-    else:
-        model = cls(hp["policy"], env, seed=seed, device=args.device, verbose=args.verbose, **algo_kwargs)
-
-    formats = []
-    if args.verbose > 0:
-        formats.append(HumanOutputFormat(sys.stdout))
+    formats = [HumanOutputFormat(sys.stdout)] if config.verbose > 0 else []
     formats.append(CSVOutputFormat(str(run_dir / "progress.csv")))
-    tb_dir = None
-    if tb_root:
-        tb_dir = Path(tb_root) / args.algo / run_dir.name
+    tb_dir = None if config.tensorboard_folder is None else config.tensorboard_folder / config.algo / run_dir.name
+    if tb_dir is not None:
         formats.append(TensorBoardOutputFormat(str(tb_dir)))
     model.set_logger(Logger(str(run_dir), formats))
+    return tb_dir
+
+
+def make_callbacks(config: TrainConfig, eval_env, run_dir: Path):
+    """Control metrics, the periodic evaluation on fixed episodes (best model) and checkpoints."""
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+
+    from agents.callbacks import MagLevEvalCallback, MagLevMetricsCallback
 
     callbacks = [MagLevMetricsCallback()]
-    eval_freq = args.eval_freq if args.eval_freq >= 0 else max(n_timesteps // 40, 1000)
-    if eval_freq > 0:
+    if config.eval_freq > 0:
         callbacks.append(MagLevEvalCallback(
-            eval_env,
-            n_eval_episodes=args.eval_episodes,
-            eval_freq=max(eval_freq // n_envs, 1),
-            best_model_save_path=str(run_dir),
-            log_path=str(run_dir),
-            eval_seed=seed + 10_000,
-            deterministic=True,
-            verbose=args.verbose,
-        ))
-    if args.save_freq > 0:
+            eval_env, n_eval_episodes=config.eval_episodes, eval_freq=max(config.eval_freq // config.n_envs, 1),
+            best_model_save_path=str(run_dir), log_path=str(run_dir), eval_seed=config.seed + 10_000,
+            deterministic=True, verbose=config.verbose))
+    if config.save_freq > 0:
         callbacks.append(CheckpointCallback(
-            save_freq=max(args.save_freq // n_envs, 1),
-            save_path=str(run_dir / "checkpoints"),
-            name_prefix="rl_model",
-            save_vecnormalize=True,
-            save_replay_buffer=args.save_replay_buffer,
-        ))
+            save_freq=max(config.save_freq // config.n_envs, 1), save_path=str(run_dir / "checkpoints"),
+            name_prefix="rl_model", save_vecnormalize=True, save_replay_buffer=config.save_replay_buffer))
+    return CallbackList(callbacks)
 
-    progress = args.progress if args.progress is not None else sys.stderr.isatty()
-    learn_kwargs: dict[str, Any] = {"callback": CallbackList(callbacks), "progress_bar": progress,
-                                    "reset_num_timesteps": not args.trained_agent}
-    if args.log_interval > 0:
-        learn_kwargs["log_interval"] = args.log_interval
-    if args.verbose > 0:
-        print(f"[train.py] {args.algo} on {env_id}: {n_timesteps} steps, {n_envs} envs ({args.vec_env}), "
-              f"seed {seed}, run folder {run_dir}" + (f", TensorBoard {tb_dir}" if tb_dir else ""))
 
-    sigterm_as_keyboard_interrupt()
-    interrupted = False
-    t0 = time.perf_counter()
+# --------------------------------------------------------------------------------------
+# save and evaluate
+# --------------------------------------------------------------------------------------
+
+
+def save_run(model, config: TrainConfig, run_dir: Path, wall: float, interrupted: bool) -> int:
+    """The final model, its statistics (and replay buffer), ``training.json``; the step count."""
+    model.save(run_dir / f"{config.env_id}.zip")
+    norm = model.get_vec_normalize_env()
+    if norm is not None:
+        norm.save(str(run_dir / "vecnormalize.pkl"))
+    if config.save_replay_buffer and hasattr(model, "save_replay_buffer"):
+        model.save_replay_buffer(run_dir / "replay_buffer.pkl")
+    steps = int(model.num_timesteps)
+    write_json(run_dir / "training.json", {"steps": steps, "wall_time_s": wall, "steps_per_s": steps / max(wall, 1e-9),
+                                           "interrupted": interrupted, "seed": config.seed})
+    return steps
+
+
+def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: str = "all",
+                     episodes: int | None = None, verbose: int = 1) -> dict | None:
+    """The harness's comparison of the run's model with ``lqr`` (:func:`agents.evaluation.compare_with_baselines`),
+    printed and written to ``evaluation.json``.
+
+    The run's model is ``best_model.zip`` (the periodic evaluation's choice: off-policy agents
+    wander late in training) when there is one, else the final model; the final model is
+    evaluated too and shown as ``<run> (final)``. The verdict is the chosen model's."""
+    from agents.evaluation import compare_with_baselines, comparison_table, verdict
+
+    if not env_id.startswith("MagLev"):
+        if verbose:
+            print(f"[train.py] {env_id} is not a MagLev env: no harness evaluation")
+        return None
+    final, best = run_dir / f"{env_id}.zip", run_dir / "best_model.zip"
+    chosen = best if best.is_file() else final
+    name = f"{run_dir.parent.name}/{run_dir.name}"
+    models = {name: chosen, **({f"{name} (final)": final} if chosen != final and final.is_file() else {})}
+    comparison = compare_with_baselines(models, env_id=env_id, env_kwargs=env_kwargs, scenarios=scenarios,
+                                        n_episodes=episodes, verbose=0)
+    entries = comparison["entries"]
+    result: dict[str, Any] = {
+        "model": str(chosen), "name": name, "preset": comparison["preset"], "chosen": chosen.name,
+        "scenarios": {sc: {e: row["scenarios"][sc] for e, row in entries.items() if sc in row["scenarios"]}
+                      for sc in comparison["episodes"]},
+    }
+    if chosen != final and final.is_file():
+        result["final_model"] = str(final)
+    errors = {e: row["error"] for e, row in entries.items() if row["error"]}
+    if errors:
+        result["errors"] = errors
+    result.update(verdict(comparison, name) or {})
+    result["seconds"] = comparison["seconds"]
+    write_json(run_dir / "evaluation.json", result)
+    if verbose:
+        print(f"\n[train.py] harness evaluation of {name} ({chosen.name}; {result['seconds']:.0f} s), "
+              f"written to {run_dir / 'evaluation.json'}:")
+        print(comparison_table(comparison))
+    return result
+
+
+# --------------------------------------------------------------------------------------
+# main: build, learn, save, evaluate
+# --------------------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    config = TrainConfig.from_cli(argv)  # every check, before an env or a model exists
+    import torch as th
+    from stable_baselines3.common.utils import set_random_seed
+
+    from agents.callbacks import sigterm_as_keyboard_interrupt
+
+    if config.num_threads > 0:
+        th.set_num_threads(config.num_threads)
+    set_random_seed(config.seed)
+
+    # ---- build (a failure is one line, and leaves no run folder) ----
+    env = eval_env = None
     try:
-        model.learn(n_timesteps, **learn_kwargs)
+        env, eval_env = build_envs(config)
+        model = build_model(config, env)
+    except Exception as exc:
+        for e in (env, eval_env):
+            if e is not None:
+                e.close()
+        fail(f"cannot build the run: {exc}" if isinstance(exc, ValueError) else
+             f"cannot build the run: {type(exc).__name__}: {exc}")
+    run_dir = next_run_folder(config.log_folder, config.algo, config.env_id)
+    write_yaml(run_dir / "args.yml", config.args_record(run_dir))
+    write_yaml(run_dir / "config.yml", config.config_record())
+    tb_dir = attach_logger(model, config, run_dir)
+    learn_kwargs: dict[str, Any] = {"callback": make_callbacks(config, eval_env, run_dir),
+                                    "progress_bar": config.progress, "reset_num_timesteps": config.trained_agent is None}
+    if config.log_interval > 0:
+        learn_kwargs["log_interval"] = config.log_interval
+    if config.verbose > 0:
+        print(f"[train.py] {config.algo} on {config.env_id}: {config.n_timesteps} steps, {config.n_envs} envs "
+              f"({config.vec_env}), seed {config.seed}, run folder {run_dir}" + (f", TensorBoard {tb_dir}" if tb_dir else ""))
+
+    # ---- learn (Ctrl-C or SIGTERM stops it; the model is saved either way) ----
+    sigterm_as_keyboard_interrupt()
+    interrupted, t0 = False, time.perf_counter()
+    try:
+        model.learn(config.n_timesteps, **learn_kwargs)
     except KeyboardInterrupt:
         interrupted = True
         print("\n[train.py] interrupted: saving the model")
     finally:
+        # ---- save ----
         wall = time.perf_counter() - t0
-        model.save(run_dir / f"{env_id}.zip")
-        vn = model.get_vec_normalize_env()
-        if vn is not None:
-            vn.save(str(run_dir / "vecnormalize.pkl"))
-        if args.save_replay_buffer and hasattr(model, "save_replay_buffer"):
-            model.save_replay_buffer(run_dir / "replay_buffer.pkl")
-        steps = int(model.num_timesteps)
-        (run_dir / "training.json").write_text(json.dumps({
-            "steps": steps, "wall_time_s": wall, "steps_per_s": steps / max(wall, 1e-9),
-            "interrupted": interrupted, "seed": seed,
-        }, indent=2))
+        steps = save_run(model, config, run_dir, wall, interrupted)
         env.close()
         eval_env.close()
-    if args.verbose > 0:
-        print(f"[train.py] saved {run_dir / (env_id + '.zip')} after {steps} steps in {wall:.0f} s "
+    if config.verbose > 0:
+        print(f"[train.py] saved {run_dir / (config.env_id + '.zip')} after {steps} steps in {wall:.0f} s "
               f"({steps / max(wall, 1e-9):.0f} steps/s)")
     if interrupted:
         return 130
-    if args.final_eval:
-        final_evaluation(run_dir, env_id, eval_env_kwargs, args.eval_scenarios,
-                         args.final_eval_episodes, args.verbose)
+
+    # ---- evaluate ----
+    if config.final_eval:
+        final_evaluation(run_dir, config.env_id, config.env_kwargs, config.eval_scenarios,
+                         config.final_eval_episodes, config.verbose)
     return 0
 
 

@@ -3,7 +3,7 @@
 * :class:`MagLevMetricsCallback` logs, from the env's step info (true gap, reference, duty),
   per finished training episode: ``maglev/rms_gap_error_mm``, ``maglev/success_rate``,
   ``maglev/ep_length`` and ``maglev/mean_duty`` (means over the last ``window`` episodes).
-  It reads the batched info straight from :class:`agents.sb3.SB3VecEnvAdapter` (no per-member
+  It reads the batched info straight from :class:`agents.vec_env.SB3VecEnvAdapter` (no per-member
   dicts needed) and falls back to SB3's per-env info dicts (a ``DummyVecEnv`` of single envs).
 * :class:`MagLevEvalCallback` is SB3's ``EvalCallback`` plus the same metrics on the evaluation
   episodes (``eval/rms_gap_error_mm``, ``eval/success_rate``, ``eval/mean_duty``), a CSV of them
@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
-from agents.sb3 import SB3VecEnvAdapter, terminated_from_infos
+from agents.final_info import step_values as batched_step_values
+from agents.vec_env import SB3VecEnvAdapter, terminated_from_infos
 
 try:  # the harness's definition of success (final |error| inside the band, no termination)
     import inspect
@@ -43,18 +44,6 @@ __all__ = [
 ]
 
 _KEYS = ("gap", "reference", "duty")
-
-
-def _batched(info: dict, key: str, n: int) -> np.ndarray | None:
-    v = info.get(key)
-    if v is None:
-        return None
-    v = np.asarray(v)
-    if v.shape != (n,):
-        if v.ndim == 0:
-            return np.full(n, float(v))
-        return None
-    return v
 
 
 class EpisodeMetrics:
@@ -99,22 +88,11 @@ def step_values(vec_env, infos, dones, n):
     info has no gap. Finished members report their episode's last step (``final_info``)."""
     base = vec_env.unwrapped if vec_env is not None else None
     if isinstance(base, SB3VecEnvAdapter):
-        info = base.last_info
-        vals = [_batched(info, k, n) for k in _KEYS]
-        if any(v is None for v in vals):
+        vals = batched_step_values(base.last_info, _KEYS, dones)
+        if vals is None:
             return None
-        dones = np.asarray(dones, dtype=bool)
-        terminated = np.asarray(base.last_terminated, dtype=bool)
-        final = info.get("final_info")
-        if dones.any() and isinstance(final, dict):
-            idx = np.flatnonzero(dones)
-            vals = [v.astype(float, copy=True) for v in vals]
-            for j, k in enumerate(_KEYS):
-                fv = _batched(final, k, n)
-                if fv is not None:
-                    vals[j][idx] = fv[idx]
-        return (*vals, terminated)
-    # per-env info dicts (DummyVecEnv of single envs)
+        return (*(vals[k] for k in _KEYS), np.asarray(base.last_terminated, dtype=bool))
+    # per-env info dicts (DummyVecEnv of single envs: a finished member's dict is its last step's)
     if not infos or "gap" not in infos[0]:
         return None
     gap = np.array([d.get("gap", np.nan) for d in infos], dtype=float)

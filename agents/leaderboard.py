@@ -6,12 +6,13 @@
     python -m agents.leaderboard --scenarios hold,steps --no-plots
 
 Entries: the built-ins ``lqr``, ``lqr-scheduled``, ``constant``, ``random`` and each trained
-model that ``agents.sb3.find_runs`` finds in the log folder (its final model with its
-VecNormalize statistics; its entry carries the run's observation settings,
-``agents.run_files.OBSERVATION_ENV_KEYS`` from its ``args.yml``, so the model sees the
-observation it was trained on). An entry that fails (a missing model file, a wrong
+model that :func:`agents.runs.find_runs` finds in the log folder (``logs`` when it exists,
+unless ``--log-folder`` names another): the run's best model with its wrapper chain rebuilt
+(:mod:`agents.loading`); its entry carries the run's observation settings
+(:data:`agents.runs.OBSERVATION_ENV_KEYS` from its ``args.yml``), so the model sees the
+observation it was trained on. An entry that fails (a missing model file, a wrong
 observation shape, a policy that raises) gets a row with its error; the others are still
-evaluated and written.
+evaluated and written. Options are checked before anything runs.
 
 **Score** (higher is better): ``100 x mean success rate - mean RMS error [mm]`` over the
 scenarios, each scenario's RMS (over its successful episodes, all episodes when none
@@ -30,120 +31,42 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
-import json
 import math
 import sys
 import time
 import traceback
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from agents.evaluation import harness, policies, scenarios
-from agents.evaluation.metrics import METRIC_NAMES, suite_score
+from agents.cli import ArgumentParser, integer
+from agents.evaluation import policies, scenarios
+from agents.evaluation.compare import EntryResult, evaluate_entries
+from agents.evaluation.metrics import METRIC_NAMES
+from agents.serialization import write_json
 
-__all__ = ["EntryResult", "score", "evaluate_entries", "discover_entries", "write_tables", "main"]
+__all__ = ["discover_entries", "main", "ranked", "write_tables"]
 
 BUILTIN_ORDER = ("lqr", "lqr-scheduled", "constant", "random")
 DEVIATIONS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
 
 
-@dataclass
-class EntryResult:
-    """One entry's figures on the suite (or its error)."""
-
-    name: str
-    kind: str
-    source: str
-    summaries: dict[str, dict[str, float]] = field(default_factory=dict)
-    error: str | None = None
-    seconds: float = 0.0
-    env_overrides: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def episodes(self) -> int:
-        return int(sum(s.get("episodes", 0) for s in self.summaries.values()))
-
-    @property
-    def score(self) -> float:
-        return score(self.summaries) if self.error is None else float("nan")
-
-
-def score(summaries: dict[str, dict[str, float]]) -> float:
-    """``100 x mean success rate - mean min(RMS mm, 10)`` over the scenarios (module docstring)."""
-    return suite_score(summaries)
-
-
 # --------------------------------------------------------------------------------- entries
-def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = BUILTIN_ORDER) -> list[tuple[str, Any, dict]]:
-    """``(name, spec, env_overrides)`` for the built-ins and every run in ``log_folder``."""
-    out: list[tuple[str, Any, dict]] = [(b, b, {}) for b in builtins]
+def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = BUILTIN_ORDER) -> list[tuple[str, Any]]:
+    """``(name, entry)`` for the built-ins and every run in ``log_folder``."""
+    out: list[tuple[str, Any]] = [(b, b) for b in builtins]
     if log_folder is None or not Path(log_folder).is_dir():
         return out
-    try:
-        from agents.sb3 import find_runs
-    except Exception as exc:  # SB3 missing: say so, keep the built-ins
-        print(f"[leaderboard] cannot look for trained runs ({type(exc).__name__}: {exc})", file=sys.stderr)
-        return out
+    from agents.runs import find_runs
+
     for run in find_runs(log_folder):
         # run numbers follow the order runs started in, so the seed is named where known
         notes = ([] if run.seed is None else [f"seed {run.seed}"]) + (
             [] if run.residual is None else [f"residual on {run.residual}"])
         name = f"{run.name} ({', '.join(notes)})" if notes else run.name
-        entry = policies.sb3_entry(run.model_path, name=name, vecnormalize_path=run.vecnormalize_path)
-        out.append((name, entry, {}))  # the entry carries the run's observation settings
+        out.append((name, policies.sb3_entry(run.model_path, name=name, vecnormalize_path=run.vecnormalize_path)))
     return out
-
-
-def evaluate_entries(
-    entries: list[tuple[str, Any, dict]],
-    suite: list[scenarios.Scenario],
-    *,
-    preset: str | None = None,
-    progress: bool = True,
-) -> list[EntryResult]:
-    """Evaluate every entry on every scenario; a failing entry records its error and the
-    loop goes on."""
-    results = []
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(entries) * len(suite), desc="leaderboard", unit="scenario")
-    for name, spec, overrides in entries:
-        t0 = time.perf_counter()
-        try:
-            entry = policies.resolve(spec, name=name)
-            res = EntryResult(name, entry.kind, entry.source, env_overrides={**overrides, **entry.env_kwargs})
-        except Exception as exc:
-            res = EntryResult(name, "?", str(spec), error=f"{type(exc).__name__}: {exc}")
-            results.append(res)
-            if bar is not None:
-                bar.update(len(suite))
-            continue
-        done = 0
-        for sc in suite:
-            if bar is not None:
-                bar.set_postfix_str(f"{name}: {sc.name}")
-            try:
-                r = harness.run_scenario(entry, sc, preset=preset, env_overrides=overrides)
-            except Exception as exc:
-                res.error = f"{type(exc).__name__}: {exc}"
-                res.summaries = {}
-                break
-            res.summaries[sc.name] = r.summary
-            done += 1
-            if bar is not None:
-                bar.update(1)
-        if bar is not None and done < len(suite):
-            bar.update(len(suite) - done)
-        res.seconds = time.perf_counter() - t0
-        results.append(res)
-    if bar is not None:
-        bar.close()
-    return results
 
 
 def ranked(results: list[EntryResult]) -> list[EntryResult]:
@@ -228,30 +151,14 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
     payload = {
         "preset": preset,
         "seconds": seconds,
-        "scenarios": [dataclasses.asdict(s) | {"env_kwargs": _jsonable(s.env_kwargs)} for s in suite],
+        "scenarios": [dataclasses.asdict(s) for s in suite],
         "entries": [
             {"name": r.name, "kind": r.kind, "source": r.source, "score": r.score, "error": r.error,
              "seconds": r.seconds, "env_overrides": r.env_overrides, "summaries": r.summaries}
             for r in rows
         ],
     }
-    (out / "results.json").write_text(json.dumps(_jsonable(payload), indent=2))
-
-
-def _jsonable(x: Any) -> Any:
-    if dataclasses.is_dataclass(x) and not isinstance(x, type):
-        return _jsonable(dataclasses.asdict(x))
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(float(x)) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    return x
+    write_json(out / "results.json", payload)
 
 
 # ----------------------------------------------------------------------------------- plots
@@ -264,8 +171,12 @@ def step_scenario(preset: str) -> scenarios.Scenario:
                               references=(float(hi),), initial_gaps=(float(lo),))
 
 
-def plot_step_response(entries: list[tuple[str, Any, dict]], results: list[EntryResult], preset: str,
-                       path: Path) -> None:
+def working(results: list[EntryResult]) -> list[tuple[str, Any]]:
+    """``(name, resolved entry)`` of the entries that ran without an error (for the plots)."""
+    return [(r.name, r.entry) for r in results if r.error is None and r.entry is not None]
+
+
+def plot_step_response(results: list[EntryResult], preset: str, path: Path) -> None:
     """Gap against time of every (working) entry on the same step."""
     import matplotlib
 
@@ -273,24 +184,19 @@ def plot_step_response(entries: list[tuple[str, Any, dict]], results: list[Entry
     import matplotlib.pyplot as plt
 
     sc = step_scenario(preset)
-    ok = {r.name for r in results if r.error is None}
     fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
     ref_drawn = False
-    for name, spec, overrides in entries:
-        if name not in ok:
+    for r in evaluate_entries(working(results), [sc], keep_trajectories=True):
+        if r.error is not None:
+            print(f"[leaderboard] step response of {r.name} failed: {r.error}", file=sys.stderr)
             continue
-        try:
-            r = harness.run_scenario(policies.resolve(spec, name=name), sc, env_overrides=overrides)
-        except Exception as exc:
-            print(f"[leaderboard] step response of {name} failed: {exc}", file=sys.stderr)
-            continue
-        tr = r.trajectories
+        tr = r.trajectories[sc.name]
         n = int(tr.lengths[0])
         t = (np.arange(n) + 1) * tr.dt
         if not ref_drawn:
             ax.plot(t, tr.reference[0, :n] * 1e3, "k--", lw=1, label="reference")
             ref_drawn = True
-        ax.plot(t, tr.gap[0, :n] * 1e3, lw=1.3, label=name)
+        ax.plot(t, tr.gap[0, :n] * 1e3, lw=1.3, label=r.name)
     ax.set_xlim(0.0, 1.2)
     ax.invert_yaxis()
     ax.set_xlabel("time [s]")
@@ -303,28 +209,26 @@ def plot_step_response(entries: list[tuple[str, Any, dict]], results: list[Entry
     plt.close(fig)
 
 
-def deviation_sweep(entries: list[tuple[str, Any, dict]], results: list[EntryResult], preset: str,
-                    episodes: int, deviations: tuple[float, ...] = DEVIATIONS, seed: int = 99,
-                    ) -> dict[str, list[float]]:
-    """Success rate of each entry on the randomised scenario with plant ranges +-deviation."""
-    ok = {r.name for r in results if r.error is None}
-    out: dict[str, list[float]] = {}
-    for name, spec, overrides in entries:
-        if name not in ok:
-            continue
-        rates = []
-        for d in deviations:
-            rand = {"mass": d, "resistance": d, "inductance": d, "supply": d}
-            sc = scenarios.Scenario(f"randomized-{d:.2f}", episodes, seed,
-                                    {"preset": preset, "randomize": True, "randomization": rand},
-                                    success_band=0.025 * _zmax(preset), abs_band=0.005 * _zmax(preset))
-            try:
-                r = harness.run_scenario(policies.resolve(spec, name=name), sc, env_overrides=overrides)
-                rates.append(r.summary["success_rate"])
-            except Exception as exc:
-                print(f"[leaderboard] deviation sweep of {name} failed: {exc}", file=sys.stderr)
-                rates.append(float("nan"))
-        out[name] = rates
+def deviation_suite(preset: str, episodes: int, deviations: tuple[float, ...] = DEVIATIONS,
+                    seed: int = 99) -> list[scenarios.Scenario]:
+    """The randomised scenario with the plant ranges at +-each deviation (m, R, E, law)."""
+    zmax = _zmax(preset)
+    return [scenarios.Scenario(f"randomized-{d:.2f}", episodes, seed,
+                               {"preset": preset, "randomize": True,
+                                "randomization": {"mass": d, "resistance": d, "inductance": d, "supply": d}},
+                               success_band=0.025 * zmax, abs_band=0.005 * zmax)
+            for d in deviations]
+
+
+def deviation_sweep(results: list[EntryResult], preset: str, episodes: int,
+                    deviations: tuple[float, ...] = DEVIATIONS) -> dict[str, list[float | None]]:
+    """Success rate of each (working) entry on :func:`deviation_suite` (None where it failed)."""
+    suite = deviation_suite(preset, episodes, deviations)
+    out: dict[str, list[float | None]] = {}
+    for r in evaluate_entries(working(results), suite):
+        if r.error is not None:
+            print(f"[leaderboard] deviation sweep of {r.name} failed: {r.error}", file=sys.stderr)
+        out[r.name] = [r.summaries[s.name]["success_rate"] if s.name in r.summaries else None for s in suite]
     return out
 
 
@@ -334,7 +238,7 @@ def _zmax(preset: str) -> float:
     return float(physics.preset(preset).z_max)
 
 
-def plot_deviation(sweep: dict[str, list[float]], path: Path, deviations: tuple[float, ...] = DEVIATIONS,
+def plot_deviation(sweep: dict[str, list[float | None]], path: Path, deviations: tuple[float, ...] = DEVIATIONS,
                    preset: str = "mls") -> None:
     import matplotlib
 
@@ -343,7 +247,7 @@ def plot_deviation(sweep: dict[str, list[float]], path: Path, deviations: tuple[
 
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     for name, rates in sweep.items():
-        ax.plot(np.asarray(deviations) * 100, np.asarray(rates) * 100, "o-", label=name)
+        ax.plot(np.asarray(deviations) * 100, np.array(rates, dtype=float) * 100, "o-", label=name)
     ax.set_xlabel("plant randomisation width +-[%] (m, R, E, inductance law)")
     ax.set_ylabel("success rate [%]")
     ax.set_ylim(-5, 105)
@@ -356,48 +260,62 @@ def plot_deviation(sweep: dict[str, list[float]], path: Path, deviations: tuple[
 
 
 # ------------------------------------------------------------------------------------ main
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m agents.leaderboard", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--log-folder", "-f", default="logs", help="training log folder to search for runs (default: logs)")
+_POSITIVE = integer("a positive integer", lambda n: n > 0)
+
+
+def build_parser() -> ArgumentParser:
+    p = ArgumentParser(prog="python -m agents.leaderboard", description=__doc__.split("\n\n")[0],
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--log-folder", "-f", default=None,
+                   help="training log folder to search for runs (default: logs, when it exists)")
     p.add_argument("--out", "-o", default="results", help="output folder (default: results)")
-    p.add_argument("--episodes", type=int, default=None,
+    p.add_argument("--episodes", type=_POSITIVE, default=None,
                    help="episodes per scenario (default: the suite's, 12-100 per scenario)")
     p.add_argument("--scenarios", default="all", help=f"comma-separated subset of {', '.join(scenarios.SCENARIO_NAMES)}")
     p.add_argument("--preset", default="mls", help="plant preset (default: mls)")
     p.add_argument("--entries", nargs="+", default=None,
                    help="entries to evaluate instead of the built-ins (names or model .zip files); runs in --log-folder are added")
-    p.add_argument("--seed", type=int, default=2024, help="base seed of the suite")
-    p.add_argument("--sweep-episodes", type=int, default=50, help="episodes per width in the deviation sweep")
+    p.add_argument("--seed", type=integer("an integer >= 0", lambda n: n >= 0), default=2024,
+                   help="base seed of the suite")
+    p.add_argument("--sweep-episodes", type=_POSITIVE, default=50, help="episodes per width in the deviation sweep")
     p.add_argument("--no-plots", action="store_true", help="skip the plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    out = Path(args.out)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from maglev_gym import physics
+
+    if args.preset not in physics.preset_names():
+        parser.fail(f"--preset: expected one of {', '.join(physics.preset_names())}, got {args.preset!r}")
     try:
         suite = scenarios.select(scenarios.default_suite(args.preset, episodes=args.episodes, seed=args.seed),
                                  args.scenarios)
     except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        parser.fail(f"--scenarios: {exc}")
+    if args.log_folder is not None and not Path(args.log_folder).is_dir():
+        parser.fail(f"--log-folder: expected an existing folder of training runs, got {args.log_folder!r}")
+    log_folder = args.log_folder if args.log_folder is not None else "logs"
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        parser.fail(f"--out: expected a folder (or a new name), got the file {args.out!r}")
+
     builtins = BUILTIN_ORDER if args.entries is None else ()
-    entries = discover_entries(args.log_folder, builtins)
-    if args.entries is not None:
-        entries = [(str(e), str(e), {}) for e in args.entries] + entries
+    entries = [(str(e), str(e)) for e in args.entries or ()] + discover_entries(log_folder, builtins)
     t0 = time.perf_counter()
     results = evaluate_entries(entries, suite, progress=not args.no_progress)
     seconds = time.perf_counter() - t0
     images = []
     if not args.no_plots:
         try:
-            plot_step_response(entries, results, args.preset, out_path(out, "step_response.png"))
+            out.mkdir(parents=True, exist_ok=True)
+            plot_step_response(results, args.preset, out / "step_response.png")
             images.append("step_response.png")
-            sweep = deviation_sweep(entries, results, args.preset, args.sweep_episodes)
-            plot_deviation(sweep, out_path(out, "success_vs_deviation.png"), preset=args.preset)
-            (out / "deviation_sweep.json").write_text(json.dumps(_jsonable({"deviations": DEVIATIONS, "success": sweep}), indent=2))
+            sweep = deviation_sweep(results, args.preset, args.sweep_episodes)
+            plot_deviation(sweep, out / "success_vs_deviation.png", preset=args.preset)
+            write_json(out / "deviation_sweep.json", {"deviations": DEVIATIONS, "success": sweep})
             images.append("success_vs_deviation.png")
         except Exception:
             traceback.print_exc()
@@ -408,11 +326,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r.name:30s} {status}  ({r.seconds:.1f} s)")
     print(f"wrote {out / 'leaderboard.md'} and {out / 'leaderboard.csv'} ({seconds:.1f} s of evaluation)")
     return 0
-
-
-def out_path(out: Path, name: str) -> Path:
-    out.mkdir(parents=True, exist_ok=True)
-    return out / name
 
 
 if __name__ == "__main__":

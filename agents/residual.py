@@ -9,24 +9,20 @@ applied to the plant is
 where ``w_lqr`` is the ``lqr`` (or ``lqr-scheduled``) entry's command for the same observation
 and ``a`` the agent's action. An agent acting ``a = 0`` is exactly the baseline, so training
 starts from a controller that holds every randomised plant, and ``scale`` bounds how far the
-agent may move the duty (the baseline still holds the ball under a uniform random correction of
-+-0.3: 100 % on ``randomized``, RMS 0.154 mm; at +-0.5 it loses 19 % of the episodes). The
-controller's observer is told the duty actually applied (:meth:`LQRController.set_applied`),
-and its integral action still removes any steady offset, including one the agent adds.
+agent may move the duty. The controller's observer is told the duty actually applied
+(:meth:`LQRController.set_applied`), and its integral action still removes any steady offset,
+including one the agent adds.
 
-One formula, :func:`residual_duty`, serves both places the composition happens:
-
-* training: :class:`VecResidualLQR`, an SB3 ``VecEnvWrapper`` right above the batched env
-  (``train.py`` adds it for the ``residual`` hyperparameter, to the training and the
-  evaluation env): the agent sees the env's observation (with ``observe``, the controller's
-  state as well or instead) and a ``Box(-1, 1)`` action space;
-* evaluation: :class:`ResidualPolicy` composes a loaded model with a fresh controller for each
-  scenario's env (:func:`agents.evaluation.policies.sb3_entry` reads the run's ``config.yml``).
+One wrapper, :class:`VecResidualLQR` (an SB3 ``VecEnvWrapper`` right above the batched env),
+does the composition everywhere: ``train.py`` adds it for the ``residual`` hyperparameter to the
+training and the evaluation env, and :mod:`agents.loading` puts it into the chain it rebuilds
+around each evaluation env, with a fresh controller designed for that env. The agent sees the
+env's observation (with ``observe``, the controller's state as well or instead) and acts in
+``Box(-1, 1)``.
 """
 
 from __future__ import annotations
 
-import ast
 import copy
 import functools
 from dataclasses import dataclass
@@ -35,6 +31,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
+
+from agents.literals import dict_string
 
 __all__ = [
     "BASES",
@@ -45,7 +43,6 @@ __all__ = [
     "residual_duty",
     "observation_space",
     "agent_observation",
-    "ResidualPolicy",
     "VecResidualLQR",
 ]
 
@@ -75,13 +72,11 @@ class ResidualSpec:
             a learned feedforward. It cannot feed sensor noise back to the duty, so the
             steady state stays the baseline's (Kalman filter and LQR: the optimal linear
             answer to that noise); what it can change is how a reference change is followed.
-            Measured on MagLev, it lost balls: without the state it cannot tell a plant that
-            tolerates a push from one that does not (README, "What moved SAC").
         penalty: training only: the reward the agent gets is the env's minus ``penalty * |a|``
             (an L1 cost on the correction, >= 0). The integral action removes a steady offset
             the agent adds only slowly; the cost keeps the correction at zero where it does not
-            pay (a steady bias of ``a = 0.3`` costs ``0.3 penalty`` a step, more than a 0.1 mm
-            better gap error earns, ~0.002) and leaves the transients, where it does.
+            pay (a steady bias of ``a`` costs ``penalty |a|`` every step) and leaves the
+            transients, where it does.
             Evaluation envs (``train.py``'s periodic evaluation, the harness) never pay it.
     """
 
@@ -124,27 +119,13 @@ def parse_residual(value: Any) -> ResidualSpec | None:
         text = value.strip()
         if text in BASES:
             return ResidualSpec(base=text)
-        value = _dict_string(text)
+        value = dict_string(text, "residual")
     if not isinstance(value, dict):
         raise ValueError(f"residual: expected true/false, a base name {list(BASES)} or a dict, got {value!r}")
     unknown = sorted(set(value) - {"base", "scale", "observe", "penalty"})
     if unknown:
         raise ValueError(f"residual: unknown keys {unknown} (valid: base, scale, observe, penalty)")
     return ResidualSpec(**value)
-
-
-def _dict_string(text: str) -> dict:
-    """``"dict(a=1, b='x')"`` or ``"{'a': 1}"`` as a dict of literals (no code is run)."""
-    try:
-        node = ast.parse(text, mode="eval").body
-        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
-            return {kw.arg: ast.literal_eval(kw.value) for kw in node.keywords}
-        out = ast.literal_eval(node)
-    except (SyntaxError, ValueError) as exc:
-        raise ValueError(f"residual: cannot read {text!r} as dict(...) of literals ({exc})") from None
-    if not isinstance(out, dict):
-        raise ValueError(f"residual: expected dict(...), got {text!r}")
-    return out
 
 
 def residual_duty(base_duty: np.ndarray, action: np.ndarray, scale: float) -> np.ndarray:
@@ -274,44 +255,3 @@ def _setpoint_columns() -> tuple[int, ...]:
     from agents.lqr import LQRController
 
     return tuple(LQRController.FEATURES.index(name) for name in SETPOINT_FEATURES)
-
-
-class ResidualPolicy:
-    """A harness policy: a trained agent (``obs -> action in [-1, 1]``) correcting a base
-    controller built for the scenario's env. ``policy(obs (N, d)) -> duty (N, 1)``."""
-
-    def __init__(self, agent: Any, controller: Any, spec: ResidualSpec) -> None:
-        self.agent = agent
-        self.controller = controller
-        self.spec = spec
-        self.name = f"{getattr(agent, 'name', 'agent')}+{spec.base}"
-
-    def __call__(self, obs: Any) -> np.ndarray:
-        obs = np.asarray(obs)
-        single = obs.ndim == 1
-        batch = obs[None] if single else obs
-        base = self.controller(batch)
-        seen = agent_observation(batch, self.controller, self.spec)
-        action = np.asarray(self.agent(seen)).reshape(batch.shape[0], -1)
-        duty = residual_duty(base, action, float(self.spec.scale))
-        self.controller.set_applied(duty)
-        return duty[0] if single else duty
-
-    def reset(self, mask: Any = None) -> None:
-        self.controller.reset(mask)
-        reset = getattr(self.agent, "reset", None)
-        if callable(reset):
-            reset(mask)
-
-    def check(self, env: Any) -> None:
-        """ValueError unless the agent observes what this composition gives it in ``env``."""
-        space = getattr(env, "single_observation_space", None) or getattr(env, "observation_space", None)
-        agent_space = getattr(self.agent, "observation_space", None)
-        if space is None or agent_space is None:
-            return
-        expected = observation_space(space, self.spec).shape
-        if tuple(agent_space.shape) != tuple(expected):
-            raise ValueError(
-                f"residual agent {self.name!r} observes shape {tuple(agent_space.shape)}, the env with "
-                f"observe={self.spec.observe!r} gives {tuple(expected)}"
-            )

@@ -22,22 +22,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.evaluation import default_suite, resolve, run_scenario  # noqa: E402
+from agents.evaluation import default_suite, evaluate_entries  # noqa: E402
 from agents.evaluation.scenarios import select  # noqa: E402
-
-
-def evaluate(entry: str, scenario, seeds: list[int]) -> dict:
-    """Failures, RMS [mm] per episode set, and the last set's chatter."""
-    fails, rms, chatter = [], [], 0.0
-    # resolved once: the model loads once, and its entry brings the observation settings it
-    # was trained on (its args.yml)
-    policy = resolve(entry)
-    for seed in seeds:
-        res = run_scenario(policy, dataclasses.replace(scenario, seed=seed))
-        fails.append(int(np.count_nonzero(~res.per_episode["success"])))
-        rms.append(res.summary["rms_mm"])
-        chatter = res.summary["chatter"]
-    return {"fails": fails, "rms": rms, "chatter": chatter}
 
 
 def main(argv=None) -> int:
@@ -51,12 +37,19 @@ def main(argv=None) -> int:
     scenario = select(default_suite(args.preset), [args.scenario])[0]
     seeds = args.seeds or [scenario.seed, 777, 2024, 31337]
     entries = ["lqr", *[e for e in args.entries if e != "lqr"]]
+    sets = [dataclasses.replace(scenario, name=f"{scenario.name}-{seed}", seed=seed) for seed in seeds]
     print(f"scenario {args.scenario}, {scenario.episodes} episodes per set, seeds {seeds}")
     print(f"{'entry':<48} {'failures per set':<18} {'RMS mm per set':<30} {'mean RMS':>8} {'chatter':>8}")
     for entry in entries:
-        r = evaluate(entry, scenario, seeds)
-        print(f"{entry[-48:]:<48} {str(r['fails']):<18} {' '.join(f'{x:.3f}' for x in r['rms']):<30} "
-              f"{np.mean(r['rms']):>8.4f} {r['chatter']:>8.3f}", flush=True)
+        [r] = evaluate_entries([(entry, entry)], sets)
+        if r.error is not None:
+            print(f"{entry[-48:]:<48} ERROR {r.error}", flush=True)
+            continue
+        runs = [r.summaries[s.name] for s in sets]
+        fails = [round((1 - s["success_rate"]) * s["episodes"]) for s in runs]
+        rms = [s["rms_mm"] for s in runs]
+        print(f"{entry[-48:]:<48} {str(fails):<18} {' '.join(f'{x:.3f}' for x in rms):<30} "
+              f"{np.mean(rms):>8.4f} {runs[-1]['chatter']:>8.3f}", flush=True)
     return 0
 
 

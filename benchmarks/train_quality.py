@@ -55,7 +55,7 @@ def run_jobs(jobs: list[list[str]], parallel: int, log_dir: Path) -> None:
 def collect(log_folder: Path, algos: list[str], seeds: list[int], scenario: str,
             reevaluate: bool = False) -> list[dict]:
     """One row per (algo, seed): the latest run of that seed under ``log_folder``."""
-    from agents.sb3 import find_runs
+    from agents.runs import find_runs
 
     latest: dict[tuple[str, int], dict] = {}
     for run in find_runs(log_folder):

@@ -1,4 +1,5 @@
-"""Leaderboard: tables and plots are written, a bad entry is an error row, the rest survive."""
+"""Leaderboard: tables and plots are written, a bad entry is an error row, the rest survive,
+options are checked before anything runs, results.json is strict JSON."""
 
 import csv
 import json
@@ -7,6 +8,14 @@ import gymnasium as gym
 import pytest
 
 from agents import leaderboard
+from agents.evaluation.metrics import suite_score
+
+
+def _strict_json(path):
+    def refuse(token):
+        raise ValueError(f"{path.name} holds {token}, which is not JSON")
+
+    return json.loads(path.read_text(), parse_constant=refuse)
 
 
 @pytest.fixture
@@ -52,14 +61,18 @@ def test_bad_entries_are_error_rows_and_the_rest_is_written(tmp_path, log_folder
     for name in ("lqr", "constant", "sac/MagLev-v0_1", "ppo/MagLev-v0_2"):
         assert name in md
     assert "| 1 | lqr |" in md
-    # results.json names the env settings each entry ran with: the run's observation keys only
-    entries = {e["name"]: e for e in json.loads((out / "results.json").read_text())["entries"]}
+    # results.json names the env settings each entry ran with: the run's observation keys only;
+    # it is strict JSON (constant never settles: its settling time is null, and an error row's score)
+    entries = {e["name"]: e for e in _strict_json(out / "results.json")["entries"]}
     assert entries["ppo/MagLev-v0_2"]["env_overrides"] == {"integral_time": 0.05}
     assert entries["lqr"]["env_overrides"] == {}
+    assert entries["constant"]["summaries"]["steps"]["settling_time_s"] is None
+    assert entries["ppo/MagLev-v0_2"]["score"] is None
 
 
 def test_plots_and_score(tmp_path):
     out = tmp_path / "results"
+    (tmp_path / "none").mkdir()  # a log folder without runs
     rc = leaderboard.main([
         "--log-folder", str(tmp_path / "none"), "--out", str(out), "--scenarios", "hold",
         "--episodes", "2", "--entries", "lqr", "--sweep-episodes", "3", "--no-progress",
@@ -69,9 +82,40 @@ def test_plots_and_score(tmp_path):
         assert (out / f).stat().st_size > 0, f
     assert (out / "step_response.png").read_bytes()[:4] == b"\x89PNG"
     s = {"a": {"success_rate": 1.0, "rms_mm": 0.5}, "b": {"success_rate": 0.5, "rms_mm": float("nan")}}
-    assert leaderboard.score(s) == pytest.approx(100 * 0.75 - (0.5 + 10.0) / 2)
+    assert suite_score(s) == pytest.approx(100 * 0.75 - (0.5 + 10.0) / 2)
+    _strict_json(out / "deviation_sweep.json")
 
 
-def test_unknown_scenario_is_a_usage_error(tmp_path, capsys):
-    assert leaderboard.main(["--scenarios", "nope", "--out", str(tmp_path), "--no-progress"]) == 2
-    assert "unknown scenario" in capsys.readouterr().err
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--scenarios", "nope"], "--scenarios: unknown scenario(s) ['nope']"),
+        (["--episodes", "0"], "argument --episodes: expected a positive integer, got 0"),
+        (["--episodes", "-2"], "got -2"),
+        (["--sweep-episodes", "0"], "argument --sweep-episodes: expected a positive integer, got 0"),
+        (["--seed", "-1"], "argument --seed: expected an integer >= 0, got -1"),
+        (["--preset", "nope"], "--preset: expected one of mls, textbook, khalil, hafner, got 'nope'"),
+        (["--log-folder", "/no/such/logs"], "--log-folder: expected an existing folder of training runs, got '/no/such/logs'"),
+    ],
+)
+def test_bad_options_are_one_line_errors_before_anything_runs(tmp_path, capsys, monkeypatch, argv, message):
+    def no_evaluation(*args, **kwargs):
+        raise AssertionError("evaluated before the options were checked")
+
+    monkeypatch.setattr(leaderboard, "evaluate_entries", no_evaluation)
+    out = tmp_path / "results"
+    with pytest.raises(SystemExit) as exc:
+        leaderboard.main([*argv, "--out", str(out), "--no-progress"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("python -m agents.leaderboard: error: ") and err.count("\n") == 1, err
+    assert message in err
+    assert not out.exists()
+
+
+def test_an_out_path_that_is_a_file_is_refused(tmp_path, capsys):
+    (tmp_path / "afile").write_text("")
+    with pytest.raises(SystemExit) as exc:
+        leaderboard.main(["--out", str(tmp_path / "afile"), "--no-progress"])
+    assert exc.value.code == 2
+    assert "--out: expected a folder" in capsys.readouterr().err

@@ -12,13 +12,12 @@ from agents.evaluation.policies import PolicyEntry
 from agents.evaluation.scenarios import select
 from agents.lqr import LQRController
 from agents.residual import (
-    ResidualPolicy,
     ResidualSpec,
     VecResidualLQR,
     parse_residual,
     residual_duty,
 )
-from agents.sb3 import make_vec_env_for_sb3
+from agents.vec_env import make_vec_env_for_sb3
 from maglev_gym.envs.vector_env import MagLevVectorEnv
 
 
@@ -185,16 +184,35 @@ def test_wrapper_needs_a_maglev_env_and_a_duty_action():
         VecResidualLQR(make_vec_env("Pendulum-v1", n_envs=1))
 
 
+class _ZeroAgent:
+    """A model that always corrects by a = 0 (what SB3's predict gives, for ModelPolicy)."""
+
+    def __init__(self, observation_space):
+        import gymnasium as gym
+
+        self.observation_space = observation_space
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def predict(self, obs, deterministic=True):
+        return np.zeros((len(obs), 1), np.float32), None
+
+
 @pytest.mark.parametrize("name", ["randomized", "delay"])  # delay: the correction joins the queue
-def test_residual_policy_with_a_zero_agent_scores_as_lqr(name):
+def test_a_zero_residual_agent_in_the_harness_scores_as_lqr(name):
+    """The chain a loaded residual model acts through (agents.loading: the residual wrapper over
+    the harness's observations) with a zero correction plays lqr exactly."""
+    from agents.hyperparameters import Hyperparams
+    from agents.loading import ModelPolicy, ObservationFeed
+    from agents.wrappers import wrap
+
     scenario = select(default_suite(episodes=8), name)[0]
 
-    def zero_agent(obs):
-        return np.zeros((np.asarray(obs).shape[0], 1), np.float32)
+    def build(env, sc):
+        feed = ObservationFeed(env)
+        chain = wrap(feed, Hyperparams(algo="sac", residual=ResidualSpec()), ("residual",), evaluation=True)
+        return ModelPolicy(_ZeroAgent(chain.observation_space), feed, chain, "zero+lqr")
 
-    entry = PolicyEntry("zero+lqr", "callable", "", lambda env, sc: ResidualPolicy(
-        zero_agent, LQRController.from_env(env), ResidualSpec()))
-    ours = run_scenario(entry, scenario)
+    ours = run_scenario(PolicyEntry("zero+lqr", "callable", "", build), scenario)
     base = run_scenario(resolve("lqr"), scenario)
     np.testing.assert_array_equal(ours.trajectories.gap, base.trajectories.gap)
     assert ours.summary["rms_mm"] == base.summary["rms_mm"]
@@ -229,10 +247,12 @@ def test_terminal_observation_carries_the_features_of_the_last_observation():
 @pytest.mark.parametrize("observe", [False, True, "only", "setpoint"])
 def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path, observe):
     """A smoke run with ``residual``: the config records it, the model acts in [-1, 1], and the
-    harness entry composes the loaded model with a fresh LQR for each env, giving the duty the
-    training wrapper gives for the same observations."""
+    harness entry (the run's chain rebuilt over the harness's observations, a fresh LQR for its
+    env) applies the duties the training wrappers apply on a stepping env."""
     from agents.leaderboard import discover_entries
-    from agents.sb3 import find_runs, load_policy
+    from agents.loading import load_model
+    from agents.runs import find_runs
+    from agents.wrappers import wrap
 
     argv = ["--algo", "sac", "-n", "300", "-f", str(tmp_path / "logs"), "--seed", "0", "--n-envs", "2",
             "--eval-freq", "200", "--eval-episodes", "2", "--n-eval-envs", "2", "--no-progress", "-v", "0",
@@ -243,34 +263,35 @@ def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path, observe):
     run = tmp_path / "logs" / "sac" / "MagLev-v0_1"
     assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["residual"] == \
         f"dict(scale=0.2, observe={observe!r})"
-    agent = load_policy(run / "MagLev-v0.zip")
-    assert agent.residual == ResidualSpec("lqr", 0.2, observe)
+    loaded = load_model(run / "MagLev-v0.zip")
+    assert loaded.residual == ResidualSpec("lqr", 0.2, observe)
+    assert loaded.wrappers == ("residual", "reward_shift", "frame_stack", "normalize")
     [found] = find_runs(tmp_path / "logs")
     assert found.residual == "lqr"
     names = [name for name, *_ in discover_entries(tmp_path / "logs", builtins=())]
     assert names == ["sac/MagLev-v0_1 (seed 0, residual on lqr)"]
-    assert (agent.action_space.low, agent.action_space.high) == (-1.0, 1.0)
+    assert (loaded.model.action_space.low, loaded.model.action_space.high) == (-1.0, 1.0)
 
     env = MagLevVectorEnv(num_envs=3)
     obs, _ = env.reset(seed=5)
     policy = resolve(run / "MagLev-v0.zip").build(env, None)
-    assert isinstance(policy, ResidualPolicy) and policy.spec.scale == 0.2
-    twin_agent, twin_lqr = load_policy(run / "MagLev-v0.zip"), LQRController.from_env(env)
+    policy.reset()
+    stepping = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=5, monitor=False)
+    chain = wrap(stepping, loaded.hyperparams, loaded.wrappers, evaluation=True,
+                 vecnormalize_path=loaded.vecnormalize_path)
+    seen = chain.reset()
     for _ in range(20):
         w = policy(obs)
-        base = twin_lqr(obs)
-        seen = {False: obs, True: np.concatenate([obs, twin_lqr.features()], axis=1),
-                "only": twin_lqr.features(), "setpoint": twin_lqr.features()[:, 6:8]}[observe]
-        expected = residual_duty(base, twin_agent(seen), 0.2)
-        twin_lqr.set_applied(expected)
-        np.testing.assert_allclose(w, expected, atol=1e-6)
         assert w.shape == (3, 1) and np.all((w >= 0) & (w <= 1))
-        obs, *_ = env.step(w)
+        obs, _, _, _, info = env.step(w)
+        action, _ = loaded.model.predict(seen, deterministic=True)
+        seen, *_ = chain.step(action)
+        np.testing.assert_allclose(info["duty"], stepping.last_info["duty"], atol=1e-6)
     other = MagLevVectorEnv(num_envs=1, obs_mode="state")  # 4 components
     if observe in ("only", "setpoint"):  # the agent sees the controller's features alone: any obs mode
         assert resolve(run / "MagLev-v0.zip").build(other, None)(other.reset(seed=0)[0]).shape == (1, 1)
     else:
-        with pytest.raises(ValueError, match="observes shape"):
+        with pytest.raises(ValueError, match="shape"):
             resolve(run / "MagLev-v0.zip").build(other, None)
 
 

@@ -1,14 +1,16 @@
-"""train.py and agents.sb3 loading: smoke runs of every algorithm, run folder, save/load/predict,
-VecNormalize statistics, resuming, Ctrl-C, bad arguments, find_runs."""
+"""train.py: smoke runs of every algorithm, the run folder, resuming, Ctrl-C, every input
+checked before an env or a model exists, and trained models loaded back through their chain."""
 
 from __future__ import annotations
 
 import json
 import os
+import pickle
 import signal
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +18,11 @@ import pytest
 import yaml
 
 import train
-from agents.sb3 import find_runs, load_policy, make_vec_env_for_sb3
+from agents.hyperparameters import Hyperparams
+from agents.loading import load_model
+from agents.runs import find_runs
+from agents.vec_env import make_vec_env_for_sb3
+from maglev_gym.envs import MagLevVectorEnv
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV_KW = ["--env-kwargs", "episode_seconds:0.1"]  # 50-step episodes: several end in a smoke run
@@ -44,6 +50,14 @@ def _run(tmp_path, algo, *extra, steps=300, params=None):
     return runs[-1]
 
 
+def _strict_json(path: Path):
+    """The file parsed as strict JSON: a bare NaN or Infinity is an error."""
+    def refuse(token):
+        raise ValueError(f"{path.name} holds {token}, which is not JSON")
+
+    return json.loads(path.read_text(), parse_constant=refuse)
+
+
 @pytest.mark.parametrize("algo", ["sac", "td3", "ddpg", "tqc", "ppo", "a2c"])
 def test_smoke_every_algorithm(tmp_path, algo):
     run = _run(tmp_path, algo)
@@ -57,15 +71,18 @@ def test_smoke_every_algorithm(tmp_path, algo):
     assert list((run / "checkpoints").glob("rl_model_*_steps.zip"))
     args = yaml.safe_load((run / "args.yml").read_text())
     assert args["algo"] == algo and args["seed"] == 0 and args["n_envs"] == 2
+    assert args["wrappers"] == list(train.wrapper_order(Hyperparams.from_entry(
+        algo, yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"])))
     config = yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]
     assert config["n_timesteps"] == 300
     header = (run / "evaluations.csv").read_text().splitlines()[0]
     assert "rms_gap_error_mm" in header and "success_rate" in header
-    policy = load_policy(run / "MagLev-v0.zip")
-    env = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=1)
-    act = policy(env.reset())
-    assert act.shape == (3, 1) and np.all(np.isfinite(act))
-    assert policy.algo == algo
+    _strict_json(run / "training.json")
+    loaded = load_model(run / "MagLev-v0.zip")
+    assert loaded.algo == algo and loaded.wrappers == tuple(args["wrappers"])
+    env = MagLevVectorEnv(3)
+    act = loaded.policy(env)(env.reset(seed=1)[0])
+    assert act.shape == (3, 1) and np.all(np.isfinite(act)) and np.all((act >= 0) & (act <= 1))
 
 
 def test_tensorboard_scalars_and_run_numbering(tmp_path):
@@ -85,63 +102,14 @@ def test_tensorboard_scalars_and_run_numbering(tmp_path):
     assert lengths and max(lengths) <= 50
 
 
-def test_save_load_predict_same_actions(tmp_path):
-    """A model and its VecNormalize saved, then load_policy: the same deterministic actions as
-    the live model on normalised observations; statistics restored exactly."""
-    from stable_baselines3 import SAC
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    env = VecNormalize(make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=0), norm_reward=False)
-    model = SAC("MlpPolicy", env, learning_starts=50, batch_size=32, buffer_size=1000,
-                policy_kwargs={"net_arch": [16]}, seed=0, device="cpu")
-    model.learn(200)
-    model.save(tmp_path / "m.zip")
-    env.save(str(tmp_path / "vecnormalize.pkl"))
-
-    raw = make_vec_env_for_sb3("MagLev-v0", n_envs=5, seed=3).reset()
-    expected, _ = model.predict(env.normalize_obs(raw), deterministic=True)
-    policy = load_policy(tmp_path / "m.zip")
-    np.testing.assert_allclose(policy(raw), expected, rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(policy(raw[0]), expected[:1], rtol=1e-5, atol=1e-6)
-    # statistics restored
-    np.testing.assert_array_equal(policy.obs_rms.mean, env.obs_rms.mean)
-    np.testing.assert_array_equal(policy.obs_rms.var, env.obs_rms.var)
-    assert policy.clip_obs == env.clip_obs
-    # SB3's own loading path agrees
-    loaded = SAC.load(tmp_path / "m.zip", device="cpu")
-    again, _ = loaded.predict(env.normalize_obs(raw), deterministic=True)
-    np.testing.assert_allclose(again, expected, rtol=1e-5, atol=1e-6)
-
-
-def test_load_policy_errors(tmp_path):
-    with pytest.raises(ValueError, match="not found"):
-        load_policy(tmp_path / "missing.zip")
-    (tmp_path / "bad.zip").write_text("not a zip")
-    with pytest.raises(ValueError, match="not a Stable-Baselines3 model"):
-        load_policy(tmp_path / "bad.zip")
-
-
 def test_resume_restores_normalisation_and_counts(tmp_path):
     first = _run(tmp_path, "ppo", steps=256)
-    policy1 = load_policy(first / "MagLev-v0.zip")
     second = _run(tmp_path, "ppo", "--trained-agent", str(first / "MagLev-v0.zip"), steps=256)
-    policy2 = load_policy(second / "MagLev-v0.zip")
-    assert policy2.model.num_timesteps == policy1.model.num_timesteps + 256
+    model1, model2 = load_model(first / "MagLev-v0.zip"), load_model(second / "MagLev-v0.zip")
+    assert model2.model.num_timesteps == model1.model.num_timesteps + 256
     # the statistics continued from the first run's, not from scratch
-    from agents.sb3 import load_vecnormalize_stats
-
-    c1 = load_vecnormalize_stats(first / "vecnormalize.pkl").obs_rms.count
-    c2 = load_vecnormalize_stats(second / "vecnormalize.pkl").obs_rms.count
-    assert c2 > c1 + 200
-    # observation-shape checks against an env with another observation
-    other = make_vec_env_for_sb3("MagLev-v0", n_envs=2, env_kwargs={"obs_mode": "state"}).reset()
-    with pytest.raises(ValueError, match="shape"):
-        policy2(other)
-    from maglev_gym.envs import MagLevVectorEnv
-
-    with pytest.raises(ValueError, match="shape"):
-        policy2.check(MagLevVectorEnv(2, obs_mode="state"))
-    policy2.check(MagLevVectorEnv(2))
+    counts = [pickle.loads((run / "vecnormalize.pkl").read_bytes()).obs_rms.count for run in (first, second)]
+    assert counts[1] > counts[0] + 200
 
     runs = find_runs(tmp_path / "logs")
     assert [r.name for r in runs] == ["ppo/MagLev-v0_1", "ppo/MagLev-v0_2"]
@@ -160,19 +128,66 @@ def test_resume_restores_normalisation_and_counts(tmp_path):
     assert find_runs(tmp_path / "nowhere") == []
 
 
-def test_final_evaluation_compares_with_lqr(tmp_path, capsys):
+def test_final_evaluation_compares_with_lqr_in_strict_json(tmp_path, capsys, monkeypatch):
+    """train.py's final evaluation is compare_with_baselines (the README says so); its
+    evaluation.json is strict JSON: a settling time that does not exist is null, not NaN."""
+    import agents.evaluation
+
+    calls = []
+    original = agents.evaluation.compare_with_baselines
+    monkeypatch.setattr(agents.evaluation, "compare_with_baselines",
+                        lambda *a, **k: calls.append(k) or original(*a, **k))
     run = _run(tmp_path, "ppo", "--final-eval", "--eval-scenarios", "randomized,hold",
                "--final-eval-episodes", "3", "-v", "1", steps=256)
     out = capsys.readouterr().out
-    result = json.loads((run / "evaluation.json").read_text())
+    assert calls and calls[0]["scenarios"] == "randomized,hold"
+    result = _strict_json(run / "evaluation.json")
     assert set(result["scenarios"]) == {"randomized", "hold"}
     rows = result["scenarios"]["randomized"]
     assert set(rows) == {"ppo/MagLev-v0_1", "ppo/MagLev-v0_1 (final)", "lqr"}
     assert result["chosen"] == "best_model.zip"
     assert rows["lqr"]["episodes"] == 3
     assert isinstance(result["beats_lqr"], bool)
+    # a 256-step policy loses its balls: no settling time, written as null
+    assert rows["ppo/MagLev-v0_1"]["settling_time_s"] is None
     assert "lqr on randomized" in out and "RMS mm" in out
     assert find_runs(tmp_path / "logs")[0].evaluation_path == str(run / "evaluation.json")
+
+
+@pytest.fixture(scope="module")
+def model_files(tmp_path_factory):
+    """A small PPO model on MagLev-v0, one on Pendulum-v1 (another observation), and a
+    corrupted copy of the first (cut in half)."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    folder = tmp_path_factory.mktemp("models")
+    env = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=0)
+    PPO("MlpPolicy", env, n_steps=8, batch_size=16, policy_kwargs={"net_arch": [8]}, device="cpu").save(folder / "ppo.zip")
+    PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=16, batch_size=16, device="cpu").save(folder / "pendulum.zip")
+    data = (folder / "ppo.zip").read_bytes()
+    (folder / "corrupted.zip").write_bytes(data[: len(data) // 2])
+    with zipfile.ZipFile(folder / "nodata.zip", "w") as z:
+        z.writestr("other.txt", "not a model")
+    return folder
+
+
+def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
+    """Run train.py with ``argv``; it must exit with status 2 and one line on stderr, leaving no
+    run folder, and (unless ``envs_made``) before any env or model is made. Returns that line."""
+    def no_env(*args, **kwargs):
+        raise AssertionError("an env was made before the checks finished")
+
+    with monkeypatch.context() as patch, pytest.raises(SystemExit) as exc:
+        if not envs_made:
+            patch.setattr(train, "make_train_env", no_env)
+        train.main([*argv, "-f", str(tmp_path / "logs"), "--no-progress"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("train.py: error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err
+    assert not list((tmp_path / "logs").glob("*/*_*"))  # no run folder: nothing started
+    return err
 
 
 @pytest.mark.parametrize(
@@ -189,17 +204,51 @@ def test_final_evaluation_compares_with_lqr(tmp_path, capsys):
         (["--algo", "sac", "--hyperparams", "/no/such.yml"], "not found"),
         (["--algo", "sac", "--trained-agent", "/no/such.zip"], "--trained-agent"),
         (["--algo", "sac", "-params", "reward_shift:'x'"], "reward_shift: expected a finite number"),
+        # the inputs of issue 24, each found late or not at all before
+        (["--algo", "sac", "--eval-scenarios", "nope"], "--eval-scenarios: unknown scenario(s) ['nope']"),
+        (["--algo", "ppo", "-n", "0"], "-n/--n-timesteps: expected -1 (the hyperparameter file's value) or a positive integer, got 0"),
+        (["--algo", "ppo", "-n", "-5"], "got -5"),
+        (["--algo", "ppo", "--n-envs", "0"], "--n-envs: expected -1 (the hyperparameter file's value) or a positive integer, got 0"),
+        (["--algo", "ppo", "--n-envs", "-3"], "got -3"),
+        (["--algo", "sac", "--env-kwargs", "randomize:'false'"], "randomize: expected true or false, got 'false'"),
+        (["--algo", "ppo", "-params", "n_steps:0"], "n_steps: expected an integer >= 1, got 0"),
+        (["--algo", "sac", "--device", "nope"], "--device: expected auto, cpu, cuda or cuda:<n>, got 'nope'"),
+        (["--algo", "sac", "--seed", "-5"], "--seed: expected -1 (a random seed) or an integer in [0, 2**31 - 1], got -5"),
+        (["--algo", "sac", "--final-eval-episodes", "0"], "--final-eval-episodes: expected a positive integer, got 0"),
+        (["--algo", "ppo", "-params", "gamma:2"], "gamma: expected a number in [0, 1], got 2"),
+        (["--algo", "sac", "-params", "gamma:2"], "gamma: expected a finite number in (0, 1), got 2"),  # its reward shift
+        (["--algo", "ppo", "-params", "normalize_actions:'true'"], "normalize_actions: expected true or false, got 'true'"),
+        (["--algo", "ppo", "-params", "learning_rate:-1"], "learning_rate: expected a number > 0 or lin_<number > 0>, got -1"),
+        (["--algo", "ppo", "-params", "policy_kwargs:dict(net_arch=[0])"], "net_arch: expected lists of layer sizes >= 1"),
+        (["--algo", "sac", "-params", "policy_kwargs:dict(activation_fn=os.system)"], "only nn.<Name>"),
+        (["--algo", "sac", "--env-kwargs", "sensor:{'ideal': 'no'}"], "sensor.ideal: expected true or false, got 'no'"),
     ],
 )
-def test_bad_arguments_fail_before_training(tmp_path, capsys, argv, message):
-    with pytest.raises(SystemExit) as exc:
-        train.main([*argv, "-f", str(tmp_path / "logs"), "--no-progress"])
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
+def test_bad_arguments_fail_before_training(tmp_path, capsys, monkeypatch, argv, message):
+    err = _refused(tmp_path, capsys, monkeypatch, argv)
     assert message in err
     if "dqn" in argv:
         assert "sac" in err and "tqc" in err  # the valid algorithms are listed
-    assert not list((tmp_path / "logs").glob("*/*_*"))  # no run folder: nothing started
+
+
+def test_bad_trained_agents_fail_before_training(tmp_path, capsys, monkeypatch, model_files):
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "sac", "--trained-agent", str(model_files / "ppo.zip")])
+    assert "holds a ppo model, not sac (continue it with --algo ppo)" in err
+    for name in ("corrupted.zip", "nodata.zip"):
+        err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(model_files / name)])
+        assert f"{name} is not a Stable-Baselines3 model file" in err
+    # the right algorithm, another observation: refused once the envs exist, before a model or run folder
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(model_files / "pendulum.zip")],
+                   envs_made=True)
+    assert "observes shape (3,), this run's env gives (64,)" in err
+
+
+def test_log_folder_that_is_a_file_is_refused(tmp_path, capsys, monkeypatch):
+    (tmp_path / "afile").write_text("")
+    with pytest.raises(SystemExit) as exc:
+        train.main(["--algo", "sac", "-f", str(tmp_path / "afile"), "--no-progress"])
+    assert exc.value.code == 2
+    assert "--log-folder: expected a folder, got the file" in capsys.readouterr().err
 
 
 def test_ctrl_c_saves_the_model(tmp_path):
@@ -228,32 +277,33 @@ def test_ctrl_c_saves_the_model(tmp_path):
     assert (run / "MagLev-v0.zip").is_file() and (run / "vecnormalize.pkl").is_file()
     info = json.loads((run / "training.json").read_text())
     assert info["interrupted"] is True and 0 < info["steps"] < 10000000
-    load_policy(run / "MagLev-v0.zip")
+    load_model(run / "MagLev-v0.zip")
 
 
 @pytest.mark.parametrize("padding", ["zero", "reset"])
 def test_frame_stack_policy_matches_vecframestack(tmp_path, padding):
-    """frame_stack (zoo key): load_policy keeps the stack itself (reset(mask) on episode ends)
-    and gives the actions of the model on the training wrapper over VecNormalize(env): SB3's
-    VecFrameStack (padding zero) or VecFrameStackReset (frame_stack_padding: reset)."""
+    """frame_stack (zoo key) on PPO: the loaded policy gives the model's actions on SB3's own
+    chain, VecNormalize (the saved statistics) then VecFrameStack (padding zero) or
+    VecFrameStackReset (frame_stack_padding: reset), with reset(mask) at episode ends."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.sb3 import frame_stack
+    from agents.wrappers import frame_stack
 
     run = _run(tmp_path, "ppo", steps=128, params=[*FAST["ppo"], "frame_stack:3", "normalize_actions:False",
                                                    f"frame_stack_padding:{padding}"])
-    policy = load_policy(run / "MagLev-v0.zip")
-    assert policy.frame_stack == 3 and policy.observation_space.shape == (8,)
-    assert policy.frame_stack_padding == padding
+    loaded = load_model(run / "MagLev-v0.zip")
+    assert loaded.wrappers == ("normalize", "frame_stack") and loaded.hyperparams.frame_stack_padding == padding
     base = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs={"max_episode_steps": 5})
+    policy = loaded.policy(base)
+    assert policy.observation_space.shape == (8,)
     norm = VecNormalize.load(str(run / "vecnormalize.pkl"), base)
     norm.training = False
     stacked = frame_stack(norm, 3, padding)
     obs = stacked.reset()
-    policy.reset(np.ones(3, dtype=bool))
+    policy.reset()
     ends = 0
     for _ in range(12):
-        expected, _ = policy.model.predict(obs, deterministic=True)
+        expected, _ = loaded.model.predict(obs, deterministic=True)
         got = policy(norm.get_original_obs())
         np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
         obs, _, dones, _ = stacked.step(got)
@@ -265,28 +315,28 @@ def test_frame_stack_policy_matches_vecframestack(tmp_path, padding):
 def test_off_policy_normalize_with_frame_stack_stacks_first(tmp_path):
     """SAC with normalize + frame_stack: train.py stacks, then normalises (the replay buffer
     stores VecNormalize's unnormalised observation, which must be the stacked one; the zoo's
-    order fails at the first replay_buffer.add), and load_policy, seeing statistics of the
-    stacked shape, gives the model's actions on that wrapper chain."""
+    order fails at the first replay_buffer.add), records that order in args.yml, and the
+    loaded policy follows it: the model's actions on that chain."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.sb3 import frame_stack
+    from agents.wrappers import frame_stack
 
-    assert train.resolve_hyperparams("sac", {})["stack_first"]  # the order is the algorithm's
-    assert not train.resolve_hyperparams("ppo", {})["stack_first"]
     run = _run(tmp_path, "sac", steps=200, params=[*FAST["sac"], "frame_stack:3", "frame_stack_padding:reset",
-                                                   "normalize:dict(norm_obs=True, norm_reward=False)"])
-    policy = load_policy(run / "MagLev-v0.zip")
-    assert policy.stacked_stats and policy.obs_rms.mean.shape == (24,)
-    assert policy.observation_space.shape == (8,)
+                                                   "normalize:dict(norm_obs=True, norm_reward=False)",
+                                                   "residual:none", "reward_shift:none"])
+    assert yaml.safe_load((run / "args.yml").read_text())["wrappers"] == ["frame_stack", "normalize"]
+    loaded = load_model(run / "MagLev-v0.zip")
     base = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs={"max_episode_steps": 5})
+    policy = loaded.policy(base)
+    assert policy.chain.obs_rms.mean.shape == (24,)  # statistics of the stack
     stacked = frame_stack(base, 3, "reset")
     norm = VecNormalize.load(str(run / "vecnormalize.pkl"), stacked)
     norm.training = False
     obs = norm.reset()
-    policy.reset(np.ones(3, dtype=bool))
+    policy.reset()
     ends = 0
     for _ in range(12):
-        expected, _ = policy.model.predict(obs, deterministic=True)
+        expected, _ = loaded.model.predict(obs, deterministic=True)
         got = policy(norm.get_original_obs()[:, -8:])  # the newest frame, unnormalised
         np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
         obs, _, dones, _ = norm.step(got)
@@ -295,38 +345,36 @@ def test_off_policy_normalize_with_frame_stack_stacks_first(tmp_path):
     assert ends >= 6
 
 
-def test_reset_padded_frame_stack_starts_with_copies_of_the_first_frame():
-    """VecFrameStackReset: an episode's stack starts as copies of its first observation (reset
-    and autoreset), later frames shift in newest-last, and terminal_observation is the stack of
-    the episode's last frames, as SB3's VecFrameStack builds it."""
-    from agents.sb3 import VecFrameStackReset
+def test_normalize_actions_maps_the_loaded_models_actions_onto_the_duty_range(tmp_path):
+    """normalize_actions: SB3 acts in [-1, 1], the env gets w = (a + 1) / 2, in training and in
+    the loaded policy."""
+    from stable_baselines3.common.vec_env import VecNormalize
 
-    env = VecFrameStackReset(make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=3, env_kwargs={"max_episode_steps": 4}), 3)
-    d = 8
-    obs = env.reset()
-    assert obs.shape == (2, 3 * d)
-    np.testing.assert_array_equal(obs[:, :d], obs[:, 2 * d:])
-    np.testing.assert_array_equal(obs[:, d:2 * d], obs[:, 2 * d:])
-    frames = [obs[:, 2 * d:]]
-    action = np.full((2, 1), 0.37, dtype=np.float32)
-    for k in range(4):
-        obs, _, dones, infos = env.step(action)
-        if k < 3:
-            frames.append(obs[:, 2 * d:])
-            assert not dones.any()
-            np.testing.assert_array_equal(obs[:, d:2 * d], frames[-2])  # previous frame
-    assert dones.all()
-    # terminal stack: the frames of steps 2, 3, 4 (the last from the adapter's terminal_observation)
-    for m in range(2):
-        term = infos[m]["terminal_observation"]
-        np.testing.assert_array_equal(term[:d], frames[2][m])
-        np.testing.assert_array_equal(term[d:2 * d], frames[3][m])
-    # the new episode's stack: copies of its reset frame
-    np.testing.assert_array_equal(obs[:, :d], obs[:, 2 * d:])
-    with pytest.raises(ValueError, match="frame_stack_padding"):
-        from agents.sb3 import frame_stack
+    run = _run(tmp_path, "ppo", params=[*FAST["ppo"], "normalize_actions:True", "frame_stack:1"])
+    assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["normalize_actions"] is True
+    loaded = load_model(run / "MagLev-v0.zip")
+    assert (loaded.model.action_space.low, loaded.model.action_space.high) == (-1.0, 1.0)
+    venv = make_vec_env_for_sb3("MagLev-v0", n_envs=4, seed=2)
+    raw = venv.reset()
+    norm = VecNormalize.load(str(run / "vecnormalize.pkl"), venv)
+    a, _ = loaded.model.predict(norm.normalize_obs(raw), deterministic=True)
+    w = loaded.policy(venv)(raw)
+    np.testing.assert_allclose(w, (np.clip(a, -1, 1) + 1) / 2, rtol=1e-6, atol=1e-7)
+    assert np.all((w >= 0) & (w <= 1))
 
-        frame_stack(env, 3, "edge")
+
+def test_loaded_policy_refuses_another_observation(tmp_path):
+    run = _run(tmp_path, "ppo", steps=128)
+    loaded = load_model(run / "MagLev-v0.zip")
+    with pytest.raises(ValueError, match=r"does not fit this env: .*shape: \(8,\) != \(4,\)"):
+        loaded.policy(MagLevVectorEnv(2, obs_mode="state"))  # its statistics are of 8 components
+    policy = loaded.policy(MagLevVectorEnv(2))
+    with pytest.raises(ValueError, match=r"expects observations of shape \(2, 8\), got \(3, 8\)"):
+        policy(np.zeros((3, 8), np.float32))
+    (run / "vecnormalize.pkl").unlink()  # trained normalised, statistics gone
+    (run / "best_vecnormalize.pkl").unlink(missing_ok=True)
+    with pytest.raises(ValueError, match="statistics"):
+        load_model(run / "MagLev-v0.zip")
 
 
 def test_fixed_seed_evaluation_plays_the_same_episodes(tmp_path):
@@ -363,34 +411,6 @@ def test_fixed_seed_evaluation_plays_the_same_episodes(tmp_path):
     assert len(set(drifting)) > 1
 
 
-def test_normalize_actions_maps_onto_the_duty_range(tmp_path):
-    """normalize_actions: SB3 acts in [-1, 1], the env gets w = (a + 1) / 2; load_policy maps
-    the saved model's actions back onto [0, 1] exactly as the training wrapper did."""
-    from stable_baselines3 import PPO
-
-    from agents.sb3 import VecNormalizeActions
-
-    wrapped = VecNormalizeActions(make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=0))
-    assert (wrapped.action_space.low, wrapped.action_space.high) == (-1.0, 1.0)
-    np.testing.assert_allclose(wrapped.to_env(np.array([[-1.0], [0.0], [1.0], [3.0]])),
-                               [[0.0], [0.5], [1.0], [1.0]])
-    run = _run(tmp_path, "ppo", params=[*FAST["ppo"], "normalize_actions:True", "frame_stack:1"])
-    assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["normalize_actions"] is True
-    model = PPO.load(run / "MagLev-v0.zip", device="cpu")
-    assert (model.action_space.low, model.action_space.high) == (-1.0, 1.0)
-    policy = load_policy(run / "MagLev-v0.zip")
-    raw = make_vec_env_for_sb3("MagLev-v0", n_envs=4, seed=2).reset()
-    a, _ = model.predict(policy.normalize(raw).astype(np.float32), deterministic=True)
-    np.testing.assert_allclose(policy(raw), (np.clip(a, -1, 1) + 1) / 2, rtol=1e-6, atol=1e-7)
-    assert np.all((policy(raw) >= 0) & (policy(raw) <= 1))
-
-
-def test_normalize_actions_must_be_a_bool(tmp_path, capsys):
-    with pytest.raises(SystemExit):
-        train.main(["--algo", "ppo", "-n", "10", "-f", str(tmp_path), "-params", "normalize_actions:3"])
-    assert "normalize_actions" in capsys.readouterr().err
-
-
 def _train_recording_envs(tmp_path, monkeypatch, entry: dict, *extra: str) -> list[dict]:
     """Train a tiny PPO from a hyperparameter file with ``entry`` on top; the env kwargs of every
     env train.py made (training, then periodic evaluation)."""
@@ -413,16 +433,20 @@ def _train_recording_envs(tmp_path, monkeypatch, entry: dict, *extra: str) -> li
 
 def test_env_kwargs_and_eval_env_kwargs_of_a_hyperparameter_file(tmp_path, monkeypatch):
     """env_kwargs apply to the training env only, eval_env_kwargs to the periodic evaluation's
-    env only (both as zoo-style dict strings); --env-kwargs goes to both."""
-    hp = train.resolve_hyperparams("ppo", {"env_kwargs": "dict(reference=dict(profile='steps'))",
-                                           "eval_env_kwargs": "dict(max_episode_steps=40)"})
-    assert hp["env_kwargs"] == {"reference": {"profile": "steps"}}
-    assert hp["eval_env_kwargs"] == {"max_episode_steps": 40}
+    env only (both as zoo-style dict strings); --env-kwargs goes to both, and its ``false`` is
+    the bool (the text 'false' would have left the env randomising)."""
+    hp = Hyperparams.from_entry("ppo", {"env_kwargs": "dict(reference=dict(profile='steps'))",
+                                        "eval_env_kwargs": "dict(max_episode_steps=40)"})
+    assert hp.env_kwargs == {"reference": {"profile": "steps"}}
+    assert hp.eval_env_kwargs == {"max_episode_steps": 40}
     entry = {"env_kwargs": "dict(reference=dict(profile='steps', step_seconds=0.02))",
              "eval_env_kwargs": "dict(max_episode_steps=40)"}
-    train_kw, eval_kw = _train_recording_envs(tmp_path, monkeypatch, entry, "--env-kwargs", "episode_seconds:0.2")
-    assert train_kw == {"reference": {"profile": "steps", "step_seconds": 0.02}, "episode_seconds": 0.2}
-    assert eval_kw == {"max_episode_steps": 40, "episode_seconds": 0.2}
+    train_kw, eval_kw = _train_recording_envs(tmp_path, monkeypatch, entry, "--env-kwargs", "episode_seconds:0.2",
+                                              "randomize:false")
+    assert train_kw == {"reference": {"profile": "steps", "step_seconds": 0.02}, "episode_seconds": 0.2,
+                        "randomize": False}
+    assert eval_kw == {"max_episode_steps": 40, "episode_seconds": 0.2, "randomize": False}
+    assert train_kw["randomize"] is False
 
 
 def test_observation_keys_of_a_hyperparameter_file_reach_every_env(tmp_path, monkeypatch):
@@ -436,7 +460,7 @@ def test_observation_keys_of_a_hyperparameter_file_reach_every_env(tmp_path, mon
     (run,) = (tmp_path / "logs" / "ppo").iterdir()
     saved = yaml.safe_load((run / "args.yml").read_text())
     assert saved["env_kwargs"] == {"integral_time": 0.05}
-    from agents.sb3 import observation_env_kwargs
+    from agents.runs import observation_env_kwargs
 
     # from the run folder, a model in it, a checkpoint in its checkpoints/ folder
     assert observation_env_kwargs(run) == {"integral_time": 0.05}

@@ -5,7 +5,13 @@
 >>> results["hold"].summary["success_rate"]
 """
 
-from .compare import compare_with_baselines
+from .compare import (
+    EntryResult,
+    compare_with_baselines,
+    comparison_table,
+    evaluate_entries,
+    verdict,
+)
 from .harness import PolicyError, ScenarioResult, make_env, run_scenario, run_suite
 from .metrics import METRIC_NAMES, Trajectories, episode_metrics, suite_score, summarize
 from .policies import BUILTINS, ConstantPolicy, PolicyEntry, RandomPolicy, resolve, sb3_entry
@@ -16,6 +22,7 @@ __all__ = [
     "METRIC_NAMES",
     "SCENARIO_NAMES",
     "ConstantPolicy",
+    "EntryResult",
     "PolicyEntry",
     "PolicyError",
     "RandomPolicy",
@@ -23,8 +30,10 @@ __all__ = [
     "ScenarioResult",
     "Trajectories",
     "compare_with_baselines",
+    "comparison_table",
     "default_suite",
     "episode_metrics",
+    "evaluate_entries",
     "make_env",
     "operating_gaps",
     "resolve",
@@ -34,4 +43,5 @@ __all__ = [
     "select",
     "suite_score",
     "summarize",
+    "verdict",
 ]

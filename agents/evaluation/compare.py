@@ -1,19 +1,116 @@
-"""``compare_with_baselines``: a trained policy next to ``lqr`` on the suite (train.py's final step)."""
+"""Entries on the suite: the one loop every comparison runs, and ``compare_with_baselines``.
+
+:func:`evaluate_entries` evaluates named entries (anything :func:`.policies.resolve` takes) on
+a list of scenarios; an entry that fails records its error and the others go on. The
+leaderboard ranks its results; :func:`compare_with_baselines` (train.py's final evaluation)
+puts trained models next to ``lqr``, and :func:`comparison_table` / :func:`verdict` say how
+they compare.
+"""
 
 from __future__ import annotations
 
+import math
 import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
-from .harness import run_scenario
+from .harness import run_suite
 from .metrics import suite_score
-from .policies import resolve
-from .scenarios import default_suite
+from .policies import PolicyEntry, resolve
+from .scenarios import Scenario, default_suite, select
 
-__all__ = ["compare_with_baselines"]
+__all__ = ["EntryResult", "compare_with_baselines", "comparison_table", "evaluate_entries", "verdict"]
 
-#: env kwargs that the suite's scenarios set themselves (a command-line value is overridden)
-_SUITE_KEYS = ("preset",)
+
+@dataclass
+class EntryResult:
+    """One entry's figures on the scenarios (or its error).
+
+    Attributes:
+        name, kind, source: the entry's (:class:`.policies.PolicyEntry`).
+        summaries: ``{scenario: summary}`` (:func:`.metrics.summarize`).
+        error: ``"Type: message"`` of what failed, else None.
+        seconds: wall time of its evaluation.
+        env_overrides: the env keyword arguments it ran with besides each scenario's own.
+        entry: the resolved entry (None when it could not be resolved), to run it again.
+        trajectories: ``{scenario: Trajectories}`` when asked for.
+    """
+
+    name: str
+    kind: str
+    source: str
+    summaries: dict[str, dict[str, float]] = field(default_factory=dict)
+    error: str | None = None
+    seconds: float = 0.0
+    env_overrides: dict[str, Any] = field(default_factory=dict)
+    entry: PolicyEntry | None = field(default=None, repr=False)
+    trajectories: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    @property
+    def episodes(self) -> int:
+        return int(sum(s.get("episodes", 0) for s in self.summaries.values()))
+
+    @property
+    def score(self) -> float:
+        """:func:`.metrics.suite_score` of the summaries (NaN for an error)."""
+        return suite_score(self.summaries) if self.error is None else float("nan")
+
+
+def evaluate_entries(
+    entries: Sequence[tuple[str, Any]],
+    suite: list[Scenario],
+    *,
+    env_overrides: dict | None = None,
+    progress: bool = False,
+    keep_trajectories: bool = False,
+) -> list[EntryResult]:
+    """Every ``(name, spec)`` entry on every scenario of ``suite``, in order.
+
+    ``env_overrides`` go to every scenario's env under the scenario's own arguments (the
+    scenario wins a clash; an entry's own ``env_kwargs`` must agree with both). An entry that
+    cannot be resolved or fails on a scenario gets its ``error`` and no figures; the loop goes
+    on. ``progress``: one bar over entries x scenarios."""
+    overrides = dict(env_overrides or {})
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(entries) * len(suite), desc="evaluation", unit="scenario")
+    results = []
+    for name, spec in entries:
+        t0 = time.perf_counter()
+        done: list[Scenario] = []
+
+        def ran_one(scenario: Scenario, done: list[Scenario] = done) -> None:
+            done.append(scenario)
+            if bar is not None:
+                bar.update(1)
+
+        try:
+            entry = resolve(spec, name=name)
+        except Exception as exc:
+            entry = None
+            result = EntryResult(name, "?", str(spec), error=f"{type(exc).__name__}: {exc}")
+        if entry is not None:
+            result = EntryResult(name, entry.kind, entry.source, env_overrides={**overrides, **entry.env_kwargs},
+                                 entry=entry)
+            if bar is not None:
+                bar.set_postfix_str(name)
+            try:
+                ran = run_suite(entry, suite, env_overrides=overrides, progress=ran_one)
+                result.summaries = {k: r.summary for k, r in ran.items()}
+                if keep_trajectories:
+                    result.trajectories = {k: r.trajectories for k, r in ran.items()}
+            except Exception as exc:
+                result.error = f"{type(exc).__name__}: {exc}"
+        if bar is not None:  # the scenarios an error left out
+            bar.update(len(suite) - len(done))
+        result.seconds = time.perf_counter() - t0
+        results.append(result)
+    if bar is not None:
+        bar.close()
+    return results
 
 
 def compare_with_baselines(
@@ -23,51 +120,87 @@ def compare_with_baselines(
     env_kwargs: dict | None = None,
     seed: int | None = None,
     n_episodes: int | None = None,
+    scenarios: str | Sequence[str] = "all",
     baselines: tuple[str, ...] = ("lqr",),
     verbose: int = 1,
 ) -> dict[str, Any]:
-    """Evaluate ``policy`` (a callable or anything :func:`.policies.resolve` takes) and the
-    ``baselines`` on the default suite of ``env_kwargs["preset"]``.
+    """Evaluate ``policy`` and the ``baselines`` on the default suite of ``env_kwargs["preset"]``.
 
-    ``env_kwargs`` (e.g. ``obs_mode``) go to every scenario's env under the scenario's own
-    arguments; ``n_episodes`` overrides every scenario's episode count; ``seed`` (>= 0) the
-    suite's base seed. Returns a JSON-able dict: ``{"env_id", "preset", "episodes", "seconds",
-    "entries": {name: {"score", "error", "scenarios": {scenario: summary}}}}``. A failing
-    entry gets its ``error`` instead of figures.
+    ``policy``: anything :func:`.policies.resolve` takes (a model file, a built-in name, a
+    callable), or ``{name: that}`` for several. ``env_kwargs`` (e.g. ``obs_mode``) go to every
+    scenario's env under the scenario's own arguments; ``scenarios`` picks some of the suite
+    (names or a comma-separated string); ``n_episodes`` overrides every scenario's episode
+    count; ``seed`` (>= 0) the suite's base seed. Returns a JSON-able dict: ``{"env_id",
+    "preset", "episodes", "seconds", "baselines", "entries": {name: {"score", "error",
+    "scenarios": {scenario: summary}}}}``. A failing entry gets its ``error`` instead of figures.
     """
     kw = dict(env_kwargs or {})
-    preset = kw.get("preset", "mls")
-    overrides = {k: v for k, v in kw.items() if k not in _SUITE_KEYS}
+    preset = kw.pop("preset", "mls")
     base_seed = 2024 if seed is None or seed < 0 else int(seed)
-    suite = default_suite(preset, episodes=n_episodes, seed=base_seed)
+    suite = select(default_suite(preset, episodes=n_episodes, seed=base_seed), scenarios)
+    if isinstance(policy, dict):
+        named = [(str(k), v) for k, v in policy.items()]
+    else:
+        named = [(policy if isinstance(policy, str) else (getattr(policy, "name", None) or "policy"), policy)]
+    named += [(b, b) for b in baselines]
     t0 = time.perf_counter()
-    entries: dict[str, Any] = {}
-    for spec in (policy, *baselines):
-        name = spec if isinstance(spec, str) else (getattr(spec, "name", None) or "policy")
-        row: dict[str, Any] = {"score": None, "error": None, "scenarios": {}}
-        try:
-            entry = resolve(spec, name=name)
-            for sc in suite:
-                row["scenarios"][sc.name] = run_scenario(entry, sc, env_overrides=overrides).summary
-            row["score"] = suite_score(row["scenarios"])
-        except Exception as exc:
-            row["error"] = f"{type(exc).__name__}: {exc}"
-            row["scenarios"] = {}
-        entries[str(name)] = row
+    results = evaluate_entries(named, suite, env_overrides=kw)
     out = {
         "env_id": env_id,
         "preset": preset,
         "episodes": {sc.name: sc.episodes for sc in suite},
         "seconds": time.perf_counter() - t0,
-        "entries": entries,
+        "baselines": list(baselines),
+        "entries": {str(r.name): {"score": None if r.error else r.score, "error": r.error, "scenarios": r.summaries}
+                    for r in results},
     }
     if verbose:
-        names = [sc.name for sc in suite]
-        print("success % / RMS mm  " + "  ".join(f"{n:>14s}" for n in names) + "     score")
-        for ename, row in entries.items():
-            if row["error"]:
-                print(f"{ename:20s} ERROR {row['error']}")
-                continue
-            cells = [f"{100 * row['scenarios'][n]['success_rate']:5.0f} / {row['scenarios'][n]['rms_mm']:6.3f}" for n in names]
-            print(f"{ename:20s}" + "  ".join(f"{c:>14s}" for c in cells) + f"  {row['score']:8.2f}")
+        print(comparison_table(out))
     return out
+
+
+def verdict(result: dict, name: str, reference: str = "lqr", scenario: str = "randomized") -> dict | None:
+    """Does entry ``name`` of :func:`compare_with_baselines`'s ``result`` beat ``reference`` on
+    ``scenario``: a success rate at least the reference's and a lower RMS gap error. ``None``
+    when either was not evaluated there."""
+    rows = {k: e["scenarios"].get(scenario) for k, e in result["entries"].items()}
+    me, ref = rows.get(name), rows.get(reference)
+    if not me or not ref:
+        return None
+    ok = me["success_rate"] >= ref["success_rate"] and me["rms_mm"] < ref["rms_mm"]
+    text = (f"{'BEATS' if ok else 'does not beat'} {reference} on {scenario}: success "
+            f"{me['success_rate']:.0%} vs {ref['success_rate']:.0%}, RMS gap error "
+            f"{me['rms_mm']:.3f} vs {ref['rms_mm']:.3f} mm")
+    return {"beats_lqr": bool(ok), "scenario": scenario, "text": text}
+
+
+_COLUMNS = (("success_rate", "success", "{:.0%}"), ("rms_mm", "RMS mm", "{:.3f}"),
+            ("rms_steady_mm", "steady mm", "{:.3f}"), ("settling_time_s", "settle s", "{:.2f}"),
+            ("chatter", "chatter", "{:.3f}"))
+
+
+def comparison_table(result: dict) -> str:
+    """:func:`compare_with_baselines`'s result as a text table (scenario x entry), then each
+    error and each entry's :func:`verdict` against ``lqr`` on ``randomized``."""
+    entries = result["entries"]
+    scenarios = list(result["episodes"])
+    width = max([len("entry")] + [len(n) for n in entries])
+    lines = [f"{'scenario':<12} {'entry':<{width}} " + " ".join(f"{h:>9}" for _, h, _ in _COLUMNS)]
+    for sc in scenarios:
+        for name, row in entries.items():
+            summary = row["scenarios"].get(sc)
+            if summary is None:
+                continue
+            cells = []
+            for key, _, fmt in _COLUMNS:
+                v = summary.get(key)
+                cells.append(f"{fmt.format(v):>9}" if v is not None and math.isfinite(v) else f"{'-':>9}")
+            lines.append(f"{sc:<12} {name:<{width}} " + " ".join(cells))
+    for name, row in entries.items():
+        if row["error"]:
+            lines.append(f"{name}: ERROR {row['error']}")
+        elif name not in result.get("baselines", ()):
+            v = verdict(result, name)
+            if v is not None:
+                lines.append(f"{name}: {v['text']}")
+    return "\n".join(lines)

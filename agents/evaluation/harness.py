@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from agents.final_info import step_values
+
 from .metrics import Trajectories, episode_metrics, summarize
 from .policies import PolicyEntry, resolve
 from .scenarios import Scenario
@@ -71,17 +73,6 @@ def make_env(scenario: Scenario, preset: str | None = None, env_overrides: dict 
 
     kw = env_kwargs_for(scenario, preset, env_overrides, required, policy)
     return MagLevVectorEnv(num_envs=scenario.episodes, **kw)
-
-
-def _member_values(info: dict, key: str, done: np.ndarray, n: int) -> np.ndarray:
-    """``info[key]`` with the members that finished this step taken from ``final_info``."""
-    val = np.broadcast_to(np.asarray(info[key], dtype=float), (n,)).copy()
-    if done.any():
-        fin = info.get("final_info")
-        if fin and key in fin:
-            fval = np.broadcast_to(np.asarray(fin[key], dtype=float), (n,))
-            val[done] = fval[done]
-    return val
 
 
 def _params_values(reset_info: dict, env: Any, key: str, n: int) -> np.ndarray:
@@ -142,8 +133,11 @@ def run_scenario(
             done = term | np.asarray(trunc, dtype=bool)
             active = ~finished
             if k < T:
+                values = step_values(info, tuple(rec), done)
+                if values is None:
+                    raise ValueError(f"the env's step info lacks one of {list(rec)}: not a MagLev env?")
                 for key in rec:
-                    rec[key][active, k] = _member_values(info, key, done, n)[active]
+                    rec[key][active, k] = values[key][active]
                 lengths[active] += 1
             term_first |= active & term
             finished |= done
@@ -206,18 +200,25 @@ def run_suite(
     *,
     preset: str | None = None,
     factory: bool | None = None,
-    progress: bool = False,
     env_overrides: dict | None = None,
+    progress: bool | Callable[[Scenario], Any] = False,
 ) -> dict[str, ScenarioResult]:
-    """:func:`run_scenario` on every scenario, in order; ``{name: result}``."""
-    it = scenarios
-    if progress:
-        from tqdm.auto import tqdm
-
-        it = tqdm(scenarios, desc="scenarios", leave=False)
+    """:func:`run_scenario` on every scenario, in order; ``{name: result}``. ``progress``:
+    a progress bar (True), or a function called with each scenario once it has run."""
     if isinstance(policy_or_factory, (str, Path)):
         policy_or_factory = resolve(policy_or_factory)
-    return {
-        s.name: run_scenario(policy_or_factory, s, preset=preset, factory=factory, env_overrides=env_overrides)
-        for s in it
-    }
+    bar = None
+    if progress is True:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(scenarios), desc="scenarios", leave=False)
+    results = {}
+    for s in scenarios:
+        results[s.name] = run_scenario(policy_or_factory, s, preset=preset, factory=factory, env_overrides=env_overrides)
+        if bar is not None:
+            bar.update(1)
+        elif callable(progress):
+            progress(s)
+    if bar is not None:
+        bar.close()
+    return results

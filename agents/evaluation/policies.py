@@ -5,9 +5,9 @@ An *entry* is what the leaderboard ranks; :func:`resolve` accepts
 * a built-in name: ``lqr``, ``lqr-scheduled`` (:mod:`agents.lqr`), ``constant`` (the nominal
   equilibrium duty at the preset's nominal gap, open loop), ``random`` (uniform duty,
   seeded by the scenario);
-* a path to an SB3 model file (``.zip``), loaded with ``agents.sb3.load_policy`` together with
-  its VecNormalize statistics (found next to the model); a residual agent's model
-  (:mod:`agents.residual`) is composed with the LQR controller designed for each env;
+* a path to an SB3 model file (``.zip``), loaded with :func:`agents.loading.load_model`: for
+  each env the run's wrapper chain is rebuilt around it (VecNormalize statistics, frame stack,
+  a residual agent's LQR controller designed for that env);
 * a callable ``obs (N, obs_dim) -> action (N, 1)`` (optionally with ``reset(mask)``);
 * a :class:`PolicyEntry` (passed through).
 
@@ -82,7 +82,7 @@ class PolicyEntry:
         source: where it comes from (a model path, ``"agents.lqr"``...).
         factory: ``(env, scenario) -> policy``.
         env_kwargs: env keyword arguments the policy needs in every env it runs in (a trained
-            model's observation settings, :data:`agents.run_files.OBSERVATION_ENV_KEYS` from its
+            model's observation settings, :data:`agents.runs.OBSERVATION_ENV_KEYS` from its
             ``args.yml``); the harness builds each scenario's env with them.
     """
 
@@ -128,50 +128,27 @@ def sb3_entry(
     name: str | None = None,
     vecnormalize_path: str | Path | None = None,
 ) -> PolicyEntry:
-    """An SB3 model file as an entry. The model is loaded (once) on the first ``build`` and
-    checked against each env's observation shape; errors are ``ValueError`` naming the file.
+    """An SB3 model file as an entry. The model is loaded (once) on the first ``build``; each
+    ``build(env)`` rebuilds the run's wrappers around ``env`` (:meth:`agents.loading.TrainedModel.policy`),
+    and a model that does not observe what they give is a ``ValueError`` naming both shapes.
 
     The entry's ``env_kwargs`` are the observation settings the run was trained with (its
-    ``args.yml``, :func:`agents.run_files.observation_env_kwargs`), so every caller of the
+    ``args.yml``, :func:`agents.runs.observation_env_kwargs`), so every caller of the
     harness gives the model the observation it knows.
     """
-    from agents.run_files import observation_env_kwargs  # PyYAML only: no torch before a build
+    from agents.runs import observation_env_kwargs  # PyYAML only: no torch before a build
 
     path = Path(model_path)
     cache: dict[str, Any] = {}
 
     def build(env: Any, scenario: Any) -> Any:
-        if "policy" not in cache:
-            if not path.is_file() and not path.with_suffix(".zip").is_file():
-                raise ValueError(f"model file not found: {path}")
-            from agents.sb3 import load_policy  # lazy: torch and SB3 only for model entries
+        if "model" not in cache:
+            from agents.loading import load_model  # lazy: torch and SB3 only for model entries
 
-            cache["policy"] = load_policy(path, vecnormalize_path)
-        pol = cache["policy"]
-        spec = getattr(pol, "residual", None)
-        if spec is not None:  # a residual agent: its action corrects a controller made for this env
-            from agents.residual import ResidualPolicy
-
-            composed = ResidualPolicy(pol, spec.make_controller(env), spec)
-            composed.check(env)
-            return composed
-        _check_obs_shape(pol, env, path)
-        return pol
+            cache["model"] = load_model(path, vecnormalize_path)
+        return cache["model"].policy(env)
 
     return PolicyEntry(name or str(path), "sb3", str(path), build, observation_env_kwargs(path))
-
-
-def _check_obs_shape(policy: Any, env: Any, path: Path) -> None:
-    check = getattr(policy, "check", None)
-    if callable(check):
-        check(env)
-        return
-    space = getattr(policy, "observation_space", None)
-    env_space = getattr(env, "single_observation_space", None)
-    if space is not None and env_space is not None and tuple(space.shape) != tuple(env_space.shape):
-        raise ValueError(
-            f"model {path} observes shape {tuple(space.shape)}, the env gives {tuple(env_space.shape)}"
-        )
 
 
 def resolve(entry: Any, name: str | None = None) -> PolicyEntry:

@@ -1,4 +1,4 @@
-"""agents.sb3.SB3VecEnvAdapter: SB3 VecEnv semantics over Gymnasium vector envs.
+"""agents.vec_env.SB3VecEnvAdapter: SB3 VecEnv semantics over Gymnasium vector envs.
 
 A toy native batched env with known trajectories pins the semantics exactly; Gymnasium's own
 CartPole / Pendulum vector envs are compared step by step with SB3's DummyVecEnv of single envs;
@@ -14,7 +14,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-from agents.sb3 import SB3VecEnvAdapter, VecRewardShift, make_vec_env_for_sb3
+from agents.vec_env import SB3VecEnvAdapter, make_vec_env_for_sb3
 
 
 class CounterVectorEnv(gym.vector.VectorEnv):
@@ -212,7 +212,7 @@ def _maglev_available() -> bool:
     except Exception:
         return False
     try:
-        from agents.sb3 import ensure_registered
+        from agents.vec_env import ensure_registered
 
         ensure_registered("MagLev-v0")
         return "MagLev-v0" in gym.registry
@@ -253,28 +253,3 @@ def test_maglev_seeding_is_reproducible():
 
     np.testing.assert_array_equal(first_obs(5), first_obs(5))
     assert not np.array_equal(first_obs(5), first_obs(6))
-
-
-def test_reward_shift_moves_every_step_and_a_termination_by_its_discounted_sum():
-    """r - c on a held step and at the time limit (bootstrapped), r - c / (1 - gamma) when the
-    ball is lost (full duty pulls it to the magnet in ~15 steps; at duty 0 it takes ~28 to fall
-    out of range, beyond the 20-step limit): every action value moves by -c / (1 - gamma)."""
-    kw = {"episode_seconds": 0.04}  # 20 steps
-    plain, shifted = (make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=7, env_kwargs=kw) for _ in range(2))
-    shifted = VecRewardShift(shifted, 0.9, 0.98)
-    plain.reset(), shifted.reset()
-    kinds = set()
-    for _ in range(60):
-        duty = np.array([[1.0], [0.0]], np.float32)
-        plain.step_async(duty), shifted.step_async(duty)
-        (_, r, d, infos), (_, r_s, d_s, _) = plain.step_wait(), shifted.step_wait()
-        np.testing.assert_array_equal(d, d_s)
-        for k in range(2):
-            terminal = d[k] and not infos[k].get("TimeLimit.truncated", False)
-            kinds.add("terminated" if terminal else "truncated" if d[k] else "step")
-            assert r_s[k] == pytest.approx(r[k] - (0.9 / 0.02 if terminal else 0.9), abs=1e-5)
-    assert kinds == {"terminated", "truncated", "step"}
-    with pytest.raises(ValueError, match="gamma: expected a finite number in \\(0, 1\\), got 1.0"):
-        VecRewardShift(plain, 0.9, 1.0)
-    with pytest.raises(ValueError, match="reward_shift.*got nan"):
-        VecRewardShift(plain, float("nan"), 0.98)

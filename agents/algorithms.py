@@ -1,0 +1,74 @@
+"""The RL algorithms train.py offers, and which one a saved model file holds.
+
+Light on purpose: the names and the model-file check need neither torch nor SB3, so train.py
+can refuse a wrong ``--trained-agent`` before it imports them.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+__all__ = ["ALGOS", "OFF_POLICY", "get_algo_class", "model_file_algo", "model_file_observation_shape"]
+
+#: algorithm names accepted by train.py (lower case, as in rl-baselines3-zoo)
+ALGOS = ("a2c", "ddpg", "ppo", "sac", "td3", "tqc")
+#: the ones with a replay buffer (SB3's ``OffPolicyAlgorithm``)
+OFF_POLICY = ("ddpg", "sac", "td3", "tqc")
+
+
+def get_algo_class(algo: str):
+    """The SB3 (or sb3-contrib) class of an algorithm name; ValueError listing the valid ones."""
+    name = str(algo).lower()
+    if name not in ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGOS)}")
+    if name == "tqc":
+        from sb3_contrib import TQC
+
+        return TQC
+    import stable_baselines3 as sb3
+
+    return getattr(sb3, name.upper())
+
+
+def _model_data(path: Path) -> dict:
+    """The ``data`` entry of an SB3 model file, after checking every member's checksum."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            bad = archive.testzip()
+            if bad is not None:
+                raise ValueError(f"member {bad!r} is corrupted")
+            if "policy.pth" not in archive.namelist():
+                raise ValueError("no policy.pth in it")
+            data = json.loads(archive.read("data").decode())
+    except (OSError, zipfile.BadZipFile, KeyError, UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
+        raise ValueError(f"{path} is not a Stable-Baselines3 model file ({exc})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("policy_class"), dict):
+        raise ValueError(f"{path} is not a Stable-Baselines3 model file (no policy class in its data)")
+    return data
+
+
+def model_file_algo(path: str | Path) -> str:
+    """The algorithm of a saved model, read from the file's own data (its policy class).
+
+    TD3 and DDPG share a policy class; a model whose policy is updated every step
+    (``policy_delay`` 1) is called ``ddpg``. ``ValueError`` for a file that is not a readable
+    SB3 model."""
+    data = _model_data(Path(path))
+    module = str(data["policy_class"].get("__module__", ""))
+    if "sb3_contrib.tqc" in module:
+        return "tqc"
+    if ".sac." in module:
+        return "sac"
+    if ".td3." in module:
+        return "ddpg" if data.get("policy_delay") == 1 else "td3"
+    if "clip_range" in data:
+        return "ppo"
+    return "a2c"
+
+
+def model_file_observation_shape(path: str | Path) -> tuple[int, ...] | None:
+    """The observation shape a saved model was trained on (None when the file does not say)."""
+    shape = _model_data(Path(path)).get("observation_space", {}).get("_shape")
+    return tuple(int(s) for s in shape) if isinstance(shape, list) else None

@@ -1,0 +1,42 @@
+"""Command-line plumbing shared by train.py and the leaderboard: one-line errors, checked integers.
+
+A mistake on the command line is one line on stderr, ``<prog>: error: <what>``, naming the
+option, the value and what is allowed, and exit status 2 (argparse's convention), before any
+env or model exists.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from typing import NoReturn
+
+__all__ = ["ArgumentParser", "integer"]
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` whose errors are one line (no usage block) with exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {' '.join(str(message).split())}\n")
+
+    def fail(self, message: str) -> NoReturn:
+        """A check after parsing failed: the same one line and exit status."""
+        self.error(message)
+
+
+def integer(allowed: str, ok: Callable[[int], bool]) -> Callable[[str], int]:
+    """An argparse ``type``: an integer for which ``ok`` holds; otherwise the error says
+    ``expected <allowed>, got <value>``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {allowed}, got {text!r}") from None
+        if not ok(value):
+            raise argparse.ArgumentTypeError(f"expected {allowed}, got {value}")
+        return value
+
+    parse.__name__ = allowed  # argparse names the type in some messages
+    return parse

@@ -1,0 +1,365 @@
+"""Hyperparameter files in rl-baselines3-zoo's format, read and checked before anything runs.
+
+``agents/hyperparams/<algo>.yml`` holds one entry per env id. :func:`load_entry` reads an
+entry; :meth:`Hyperparams.from_entry` splits it into what train.py handles itself (budget, env
+counts, wrappers, env kwargs) and the algorithm's constructor arguments, and checks every value
+against what the algorithm accepts: a ``ValueError`` names the key, the value and what is
+allowed, so that a run never starts on a value SB3 would refuse later (``n_steps: 0``) or
+accept silently (``gamma: 2``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import inspect
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from agents.algorithms import OFF_POLICY, get_algo_class
+from agents.literals import dict_string
+
+__all__ = ["HYPERPARAMS_DIR", "Hyperparams", "load_entry"]
+
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+
+#: zoo keys handled by train.py itself, not passed to the algorithm's constructor
+SPECIAL_KEYS = ("n_timesteps", "n_envs", "normalize", "normalize_kwargs", "policy", "env_kwargs",
+                "eval_env_kwargs", "noise_type", "noise_std", "frame_stack", "normalize_actions",
+                "frame_stack_padding", "residual", "reward_shift")
+#: zoo keys this train.py does not implement
+UNSUPPORTED_KEYS = ("env_wrapper", "callback", "vec_env_wrapper", "n_eval_envs")
+#: constructor arguments set from the command line
+RESERVED_KEYS = ("seed", "device", "tensorboard_log", "verbose")
+NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
+
+
+def load_entry(algo: str, env_id: str, file: str | Path | None = None) -> dict[str, Any]:
+    """The ``env_id`` entry of ``file`` (default ``agents/hyperparams/<algo>.yml``)."""
+    import yaml
+
+    path = Path(file) if file else HYPERPARAMS_DIR / f"{algo}.yml"
+    if not path.is_file():
+        raise ValueError(f"hyperparameter file not found: {path}")
+    try:
+        table = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path} is not valid YAML: {' '.join(str(exc).split())}") from None
+    if not isinstance(table, dict) or env_id not in table:
+        entries = ", ".join(map(str, table)) if isinstance(table, dict) and table else "none"
+        raise ValueError(f"no hyperparameters for {env_id!r} in {path} (entries: {entries}); "
+                         "give them with --hyperparams FILE")
+    entry = table[env_id] or {}
+    if not isinstance(entry, dict):
+        raise ValueError(f"the {env_id!r} entry of {path} is not a mapping of hyperparameters")
+    return dict(entry)
+
+
+# ---- value checks: (test, what is allowed) ----------------------------------------------------
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _integer(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _schedule_start(v: Any) -> float | None:
+    """The start value of a ``lin_<x>`` schedule string, else None."""
+    if isinstance(v, str) and v.startswith("lin_"):
+        try:
+            return float(v[4:])
+        except ValueError:
+            return None
+    return None
+
+
+def _positive_or_schedule(v: Any) -> bool:
+    start = _schedule_start(v)
+    return (_number(v) and v > 0) or (start is not None and math.isfinite(start) and start > 0)
+
+
+def _ent_coef(v: Any) -> bool:
+    if _number(v):
+        return v >= 0
+    if v == "auto":
+        return True
+    if isinstance(v, str) and v.startswith("auto_"):
+        try:
+            return 0 < float(v[5:]) < math.inf
+        except ValueError:
+            return False
+    return False
+
+
+def _train_freq(v: Any) -> bool:
+    if _integer(v):
+        return v >= 1
+    return isinstance(v, (list, tuple)) and len(v) == 2 and _integer(v[0]) and v[0] >= 1 and v[1] in ("step", "episode")
+
+
+_BOOL = (lambda v: isinstance(v, bool), "true or false")
+_UNIT = (lambda v: _number(v) and 0 <= v <= 1, "a number in [0, 1]")
+_POSITIVE = (lambda v: _number(v) and v > 0, "a finite number > 0")
+_NON_NEGATIVE = (lambda v: _number(v) and v >= 0, "a finite number >= 0")
+_COUNT = (lambda v: _integer(v) and v >= 1, "an integer >= 1")
+_COUNT0 = (lambda v: _integer(v) and v >= 0, "an integer >= 0")
+
+#: the constructor arguments SB3 would refuse or misuse out of range (the others go as given)
+CHECKS: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "learning_rate": (_positive_or_schedule, "a number > 0 or lin_<number > 0>"),
+    "gamma": _UNIT,
+    "gae_lambda": _UNIT,
+    "tau": (lambda v: _number(v) and 0 < v <= 1, "a number in (0, 1]"),
+    "n_steps": _COUNT,
+    "batch_size": _COUNT,
+    "n_epochs": _COUNT,
+    "buffer_size": _COUNT,
+    "learning_starts": _COUNT0,
+    "gradient_steps": (lambda v: _integer(v) and (v >= 1 or v == -1), "an integer >= 1, or -1"),
+    "train_freq": (_train_freq, "an integer >= 1 or [n >= 1, 'step' or 'episode']"),
+    "policy_delay": _COUNT,
+    "target_update_interval": _COUNT,
+    "top_quantiles_to_drop_per_net": _COUNT0,
+    "stats_window_size": _COUNT,
+    "clip_range": (_positive_or_schedule, "a number > 0 or lin_<number > 0>"),
+    "clip_range_vf": (lambda v: v is None or _positive_or_schedule(v), "null, a number > 0 or lin_<number > 0>"),
+    "ent_coef": _NON_NEGATIVE,  # SAC and TQC also take "auto" (below)
+    "vf_coef": _NON_NEGATIVE,
+    "max_grad_norm": _POSITIVE,
+    "target_kl": (lambda v: v is None or (_number(v) and v > 0), "null or a number > 0"),
+    "target_policy_noise": _NON_NEGATIVE,
+    "target_noise_clip": _NON_NEGATIVE,
+    "target_entropy": (lambda v: v == "auto" or _number(v), "'auto' or a finite number"),
+    "rms_prop_eps": _POSITIVE,
+    "sde_sample_freq": (lambda v: _integer(v) and (v >= 1 or v == -1), "an integer >= 1, or -1"),
+    "use_sde": _BOOL,
+    "use_sde_at_warmup": _BOOL,
+    "use_rms_prop": _BOOL,
+    "normalize_advantage": _BOOL,
+    "optimize_memory_usage": _BOOL,
+}
+_AUTO_ENT_COEF = (_ent_coef, "a number >= 0, 'auto' or 'auto_<number > 0>'")
+
+
+def _check(key: str, value: Any, test: Callable[[Any], bool], allowed: str) -> None:
+    if not test(value):
+        raise ValueError(f"{key}: expected {allowed}, got {value!r}")
+
+
+def _whole(key: str, value: Any) -> int:
+    """An integer >= 1 written as 100000, 1e5 or "1e5" (YAML reads an untagged 1e5 as text)."""
+    try:
+        number = float(value) if isinstance(value, (int, float, str)) and not isinstance(value, bool) else math.nan
+    except ValueError:
+        number = math.nan
+    if not (math.isfinite(number) and number >= 1 and number == int(number)):
+        raise ValueError(f"{key}: expected an integer >= 1, got {value!r}")
+    return int(number)
+
+
+def _kwargs(key: str, value: Any) -> dict:
+    """A dict given as a dict, ``dict(...)`` text or nothing."""
+    if value is None:
+        return {}
+    if isinstance(value, str):
+        return dict_string(value, key)
+    if not isinstance(value, dict):
+        raise ValueError(f"{key}: expected a dict or 'dict(...)', got {value!r}")
+    return dict(value)
+
+
+def _closest(key: str, valid: list[str]) -> str:
+    close = difflib.get_close_matches(key, valid, n=1)
+    return f"{key!r}" + (f" (did you mean {close[0]!r}?)" if close else "")
+
+
+@dataclass(frozen=True)
+class Hyperparams:
+    """One zoo entry, resolved and checked (:meth:`from_entry`).
+
+    Attributes:
+        algo: the algorithm (:data:`agents.algorithms.ALGOS`).
+        n_timesteps: the training budget in env steps (all members together).
+        n_envs: members of the batched training env.
+        policy: SB3's policy name (``MlpPolicy``).
+        normalize: ``VecNormalize``'s keyword arguments, or None for no normalisation.
+        env_kwargs: the training env's keyword arguments (the file's ``env_kwargs``).
+        eval_env_kwargs: the periodic evaluation env's (the file's ``eval_env_kwargs``).
+        frame_stack: observations stacked (1: none).
+        frame_stack_padding: ``zero`` (SB3's) or ``reset`` (:class:`agents.wrappers.VecFrameStackReset`).
+        normalize_actions: the agent acts in ``[-1, 1]`` (:class:`agents.wrappers.VecNormalizeActions`).
+        residual: a residual agent's :class:`agents.residual.ResidualSpec`, or None.
+        reward_shift: :class:`agents.wrappers.VecRewardShift`'s shift, or None.
+        gamma: the algorithm's discount (its default when the entry has none).
+        noise: ``(type, std)`` of the action noise (TD3, DDPG), or None.
+        algo_kwargs: the constructor's other arguments (schedules built, ``policy_kwargs`` read).
+    """
+
+    algo: str
+    n_timesteps: int = 100_000
+    n_envs: int = 1
+    policy: str = "MlpPolicy"
+    normalize: dict | None = None
+    env_kwargs: dict = field(default_factory=dict)
+    eval_env_kwargs: dict = field(default_factory=dict)
+    frame_stack: int = 1
+    frame_stack_padding: str = "zero"
+    normalize_actions: bool = False
+    residual: Any = None
+    reward_shift: float | None = None
+    gamma: float = 0.99
+    noise: tuple[str, float] | None = None
+    algo_kwargs: dict = field(default_factory=dict)
+
+    @property
+    def off_policy(self) -> bool:
+        """A replay-buffer algorithm (its frame stack goes under ``VecNormalize``)."""
+        return self.algo in OFF_POLICY
+
+    @classmethod
+    def from_entry(cls, algo: str, entry: dict[str, Any]) -> Hyperparams:
+        """Split and check a zoo entry; ``ValueError`` naming the first bad key."""
+        from agents.residual import parse_residual
+        from agents.wrappers import check_frame_stack_padding, check_reward_shift
+
+        algo_class = get_algo_class(algo)
+        unsupported = sorted(set(entry) & set(UNSUPPORTED_KEYS))
+        if unsupported:
+            raise ValueError(f"hyperparameters {unsupported} are not supported by this train.py")
+        signature = inspect.signature(algo_class.__init__).parameters
+        gamma = entry.get("gamma", signature["gamma"].default)
+        policy = entry.get("policy", "MlpPolicy")
+        if policy not in algo_class.policy_aliases:
+            raise ValueError(f"policy: expected one of {sorted(algo_class.policy_aliases)}, got {policy!r}")
+
+        normalize = entry.get("normalize", False)
+        if isinstance(normalize, str):
+            normalize = dict_string(normalize, "normalize")
+        if not isinstance(normalize, (bool, dict)) and normalize is not None:
+            raise ValueError(f"normalize: expected true, false or a dict of VecNormalize arguments, got {normalize!r}")
+        if normalize is True:
+            normalize = {}
+        if isinstance(normalize, dict):
+            normalize = {**normalize, **_kwargs("normalize_kwargs", entry.get("normalize_kwargs"))}
+            _check_normalize(normalize)
+            if "gamma" in entry and "gamma" not in normalize:
+                normalize["gamma"] = float(gamma)  # reward normalisation discounts like the agent
+        else:
+            normalize = None
+
+        frames = entry.get("frame_stack", 1)
+        frames = 1 if frames is None else frames
+        _check("frame_stack", frames, *_COUNT)
+        normalize_actions = entry.get("normalize_actions", False)
+        _check("normalize_actions", normalize_actions, *_BOOL)
+        residual = parse_residual(entry.get("residual"))
+        if residual is not None and normalize_actions:
+            raise ValueError("residual: the agent already acts in [-1, 1] (a duty correction); "
+                             "drop normalize_actions")
+        shift = entry.get("reward_shift")
+        if shift is not None:
+            check_reward_shift(shift, gamma)
+        noise_type = entry.get("noise_type")
+        noise_std = 0.1 if entry.get("noise_std") is None else entry["noise_std"]
+        if noise_type is not None:
+            if noise_type not in NOISE_TYPES:
+                raise ValueError(f"noise_type: expected one of {list(NOISE_TYPES)}, got {noise_type!r}")
+            _check("noise_std", noise_std, *_NON_NEGATIVE)
+
+        return cls(
+            algo=algo,
+            n_timesteps=_whole("n_timesteps", entry.get("n_timesteps", 100_000)),
+            n_envs=_whole("n_envs", entry.get("n_envs", 1)),
+            policy=policy,
+            normalize=normalize,
+            env_kwargs=_kwargs("env_kwargs", entry.get("env_kwargs")),
+            eval_env_kwargs=_kwargs("eval_env_kwargs", entry.get("eval_env_kwargs")),
+            frame_stack=int(frames),
+            frame_stack_padding=check_frame_stack_padding(entry.get("frame_stack_padding", "zero")),
+            normalize_actions=normalize_actions,
+            residual=residual,
+            reward_shift=float(shift) if shift else None,
+            gamma=float(gamma),
+            noise=(noise_type, float(noise_std)) if noise_type else None,
+            algo_kwargs=_algo_kwargs(algo, algo_class, {k: v for k, v in entry.items() if k not in SPECIAL_KEYS}),
+        )
+
+    def replace(self, **changes: Any) -> Hyperparams:
+        return dataclasses.replace(self, **changes)
+
+
+def _check_normalize(kwargs: dict) -> None:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    valid = sorted(set(inspect.signature(VecNormalize.__init__).parameters) - {"self", "venv"})
+    unknown = sorted(set(kwargs) - set(valid))
+    if unknown:
+        raise ValueError(f"normalize: unknown VecNormalize arguments {', '.join(_closest(k, valid) for k in unknown)}")
+    for key in ("training", "norm_obs", "norm_reward"):
+        if key in kwargs:
+            _check(f"normalize {key}", kwargs[key], *_BOOL)
+    for key in ("clip_obs", "clip_reward", "epsilon"):
+        if key in kwargs:
+            _check(f"normalize {key}", kwargs[key], *_POSITIVE)
+    if "gamma" in kwargs:
+        _check("normalize gamma", kwargs["gamma"], *_UNIT)
+
+
+def _algo_kwargs(algo: str, algo_class: type, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The constructor's arguments, checked: known names, ranges, schedules and policy_kwargs."""
+    from stable_baselines3.common.utils import LinearSchedule
+
+    valid = sorted(set(inspect.signature(algo_class.__init__).parameters) - {"self", "policy", "env"})
+    unknown = sorted(set(kwargs) - set(valid))
+    if unknown:
+        raise ValueError(f"unknown {algo} hyperparameters: {', '.join(_closest(k, valid) for k in unknown)}")
+    for reserved in RESERVED_KEYS:
+        if reserved in kwargs:
+            raise ValueError(f"{reserved!r} is set on the command line, not as a hyperparameter")
+    out = dict(kwargs)
+    for key in ("learning_rate", "clip_range", "clip_range_vf"):  # "3e-4" read as text by YAML
+        if isinstance(out.get(key), str) and _schedule_start(out[key]) is None:
+            try:
+                out[key] = float(out[key])
+            except ValueError:
+                pass
+    for key, value in out.items():
+        test, allowed = _AUTO_ENT_COEF if (key == "ent_coef" and algo in ("sac", "tqc")) else CHECKS.get(key, (None, ""))
+        if test is not None:
+            _check(key, value, test, allowed)
+    if algo == "ppo" and "batch_size" in out and out["batch_size"] < 2:
+        raise ValueError(f"batch_size: expected an integer >= 2 for ppo, got {out['batch_size']!r}")
+    for key in ("learning_rate", "clip_range", "clip_range_vf"):
+        start = _schedule_start(out.get(key))
+        if start is not None:
+            out[key] = LinearSchedule(start, 0.0, 1.0)
+    if isinstance(out.get("train_freq"), list):
+        out["train_freq"] = tuple(out["train_freq"])
+    if "policy_kwargs" in out:
+        out["policy_kwargs"] = _policy_kwargs(algo_class, _kwargs("policy_kwargs", out["policy_kwargs"]))
+    return out
+
+
+def _policy_kwargs(algo_class: type, kwargs: dict) -> dict:
+    """``policy_kwargs`` checked against the MLP policy's constructor, ``net_arch`` layer sizes."""
+    policy_class = algo_class.policy_aliases["MlpPolicy"]
+    valid = sorted(set(inspect.signature(policy_class.__init__).parameters)
+                   - {"self", "observation_space", "action_space", "lr_schedule"})
+    unknown = sorted(set(kwargs) - set(valid))
+    if unknown:
+        raise ValueError(f"policy_kwargs: unknown arguments {', '.join(_closest(k, valid) for k in unknown)} "
+                         f"of {policy_class.__name__}")
+    arch = kwargs.get("net_arch")
+    layers = list(arch.values()) if isinstance(arch, dict) else [arch] if arch is not None else []
+    for sizes in layers:
+        if not (isinstance(sizes, (list, tuple)) and all(_integer(s) and s >= 1 for s in sizes)):
+            raise ValueError(f"policy_kwargs net_arch: expected lists of layer sizes >= 1 "
+                             f"(or dict(pi=[...], vf=[...])), got {arch!r}")
+    if "log_std_init" in kwargs:
+        _check("policy_kwargs log_std_init", kwargs["log_std_init"], lambda v: _number(v), "a finite number")
+    return kwargs

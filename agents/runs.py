@@ -1,0 +1,199 @@
+"""Run folders: ``<log_folder>/<algo>/<env_id>_<n>/``, what train.py writes and the leaderboard reads.
+
+A run folder holds ``<env_id>.zip`` (the final model), ``best_model.zip`` (the periodic
+evaluation's best), their ``vecnormalize.pkl`` / ``best_vecnormalize.pkl`` when normalised,
+``checkpoints/``, ``args.yml`` (the command line with the seed used, the env kwargs every env
+got and the wrapper chain, innermost first), ``config.yml`` (the resolved hyperparameters, zoo
+format), ``progress.csv``, ``evaluations.csv``, ``training.json`` and ``evaluation.json``.
+
+Light on purpose (PyYAML only, no torch or SB3): the evaluation registry reads a model's
+observation settings when it makes the model's entry, before anything is loaded.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from agents.algorithms import ALGOS
+
+__all__ = [
+    "OBSERVATION_ENV_KEYS",
+    "Run",
+    "find_runs",
+    "next_run_folder",
+    "observation_env_kwargs",
+    "run_config",
+    "run_files",
+    "statistics_for",
+]
+
+#: env keyword arguments that define what a model observes (the observation's layout, its time
+#: step, the error integral's scale): train.py gives them to every env of a run, and a model's
+#: evaluation entry carries them (:func:`observation_env_kwargs`), so the harness rebuilds the
+#: env the model was trained on
+OBSERVATION_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time", "integral_band")
+
+
+def run_files(model_path: str | Path, name: str) -> Iterator[dict | None]:
+    """The run's YAML file ``name`` (``args.yml``, ``config.yml``) next to the model and one
+    folder up (a checkpoint's run), or in ``model_path`` itself when it is the run folder, parsed,
+    for each that exists: ``None`` when unparsable."""
+    import yaml
+
+    model_path = Path(model_path)
+    folders = (model_path,) if model_path.is_dir() else (model_path.parent, model_path.parent.parent)
+    for candidate in (folder / name for folder in folders):
+        if candidate.is_file():
+            try:
+                yield yaml.safe_load(candidate.read_text()) or {}
+            except yaml.YAMLError:
+                yield None
+
+
+def run_config(model_path: str | Path) -> dict | None:
+    """The hyperparameters in the run's ``config.yml`` (its one env entry); ``None`` without one."""
+    for table in run_files(model_path, "config.yml"):
+        if isinstance(table, dict):
+            for entry in table.values():
+                if isinstance(entry, dict):
+                    return entry
+        return None
+    return None
+
+
+def observation_env_kwargs(path: str | Path) -> dict[str, Any]:
+    """The :data:`OBSERVATION_ENV_KEYS` a run was trained with, from its ``args.yml``.
+
+    ``path``: the run folder, or a model file in it or in its ``checkpoints/`` folder. An env
+    built with these gives the model the observation it was trained on
+    (:func:`agents.evaluation.policies.sb3_entry` puts them on the model's entry). ``{}`` when
+    ``path`` does not exist (a built-in policy's name), when there is no readable ``args.yml``
+    or when it sets none of them.
+    """
+    path = Path(path)
+    if not path.exists():
+        return {}
+    args = next(run_files(path, "args.yml"), None)
+    kw = args.get("env_kwargs") if isinstance(args, dict) else None
+    return {k: kw[k] for k in OBSERVATION_ENV_KEYS if k in kw} if isinstance(kw, dict) else {}
+
+
+def statistics_for(model_path: str | Path) -> Path | None:
+    """The VecNormalize statistics saved with a model: ``best_vecnormalize.pkl`` for
+    ``best_model.zip``, ``rl_model_vecnormalize_<k>_steps.pkl`` for a checkpoint
+    ``rl_model_<k>_steps.zip``, else ``vecnormalize.pkl`` next to it or one folder up; ``None``
+    when there are none (the model was trained without normalisation)."""
+    model_path = Path(model_path)
+    folder, stem = model_path.parent, model_path.stem
+    candidates = []
+    if stem == "best_model":
+        candidates.append(folder / "best_vecnormalize.pkl")
+    m = re.match(r"^(.*)_(\d+)_steps$", stem)  # CheckpointCallback: rl_model_1000_steps.zip
+    if m:
+        candidates.append(folder / f"{m.group(1)}_vecnormalize_{m.group(2)}_steps.pkl")
+    candidates += [folder / "vecnormalize.pkl", folder.parent / "vecnormalize.pkl"]
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def next_run_folder(log_folder: str | Path, algo: str, env_id: str) -> Path:
+    """Create and return ``<log_folder>/<algo>/<env_id>_<n>``, n one more than the largest there
+    (the zoo's numbering); another train.py taking the same number at the same moment gets the
+    next one."""
+    base = Path(log_folder) / algo
+    base.mkdir(parents=True, exist_ok=True)
+    ids = [int(p.name[len(env_id) + 1:]) for p in base.glob(f"{env_id}_*") if p.name[len(env_id) + 1:].isdigit()]
+    n = max(ids, default=0) + 1
+    while True:
+        folder = base / f"{env_id}_{n}"
+        try:
+            folder.mkdir(parents=True, exist_ok=False)
+            return folder
+        except FileExistsError:
+            n += 1
+
+
+@dataclass(frozen=True)
+class Run:
+    """One training run folder ``<log_folder>/<algo>/<env_id>_<n>/``."""
+
+    name: str  # "<algo>/<env_id>_<n>", unique within a log folder
+    algo: str
+    env_id: str
+    run_id: int
+    path: str  # the run folder
+    model_path: str  # the run's model: best_model.zip (periodic evaluation's choice), else <env_id>.zip
+    vecnormalize_path: str | None  # statistics for model_path (None: not normalised)
+    final_model_path: str | None  # <env_id>.zip, the last weights
+    final_vecnormalize_path: str | None
+    best_model_path: str | None
+    evaluation_path: str | None  # evaluation.json written after training
+    seed: int | None = None  # the run's seed (args.yml); run numbers follow start order, not seeds
+    residual: str | None = None  # the base controller of a residual agent (config.yml), else None
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    def __getitem__(self, key: str):  # dict-style access for callers that prefer it
+        return getattr(self, key)
+
+
+def find_runs(log_folder: str | Path = "logs") -> list[Run]:
+    """Every run under ``log_folder`` with a model file, sorted by algo, env id and run number."""
+    root = Path(log_folder)
+    runs: list[Run] = []
+    if not root.is_dir():
+        return runs
+    for algo_dir in sorted(p for p in root.iterdir() if p.is_dir() and p.name in ALGOS):
+        for run_dir in algo_dir.iterdir():
+            m = re.match(r"^(.+)_(\d+)$", run_dir.name)
+            if not run_dir.is_dir() or not m:
+                continue
+            env_id, run_id = m.group(1), int(m.group(2))
+            final = run_dir / f"{env_id}.zip"
+            best = run_dir / "best_model.zip"
+            if not final.is_file() and not best.is_file():
+                continue
+            model = best if best.is_file() else final
+            evaluation = run_dir / "evaluation.json"
+            args = next(run_files(run_dir, "args.yml"), None)
+            seed = args.get("seed") if isinstance(args, dict) else None
+            runs.append(Run(
+                name=f"{algo_dir.name}/{run_dir.name}",
+                algo=algo_dir.name,
+                env_id=env_id,
+                run_id=run_id,
+                path=str(run_dir),
+                model_path=str(model),
+                vecnormalize_path=_str(statistics_for(model)),
+                final_model_path=str(final) if final.is_file() else None,
+                final_vecnormalize_path=_str(statistics_for(final)) if final.is_file() else None,
+                best_model_path=str(best) if best.is_file() else None,
+                evaluation_path=str(evaluation) if evaluation.is_file() else None,
+                seed=seed if isinstance(seed, int) else None,
+                residual=_residual_base(run_dir),
+            ))
+    runs.sort(key=lambda r: (r.algo, r.env_id, r.run_id))
+    return runs
+
+
+def _str(path: Path | None) -> str | None:
+    return None if path is None else str(path)
+
+
+def _residual_base(run_dir: Path) -> str | None:
+    """The base controller of a residual run (``residual`` in its ``config.yml``), else None;
+    an unreadable entry is None too (loading the model says what is wrong with it)."""
+    value = (run_config(run_dir) or {}).get("residual")
+    if value is None or value is False:
+        return None
+    from agents.residual import parse_residual
+
+    try:
+        spec = parse_residual(value)
+    except ValueError:
+        return None
+    return None if spec is None else spec.base

@@ -1,0 +1,260 @@
+"""An SB3 ``VecEnv`` over a native batched Gymnasium env, and the factory train.py uses.
+
+* :class:`SB3VecEnvAdapter` presents any ``gymnasium.vector.VectorEnv`` as an SB3 ``VecEnv``
+  without splitting it into single envs. ``SAME_STEP`` autoreset (``MagLevVectorEnv``) maps
+  directly onto SB3's semantics; ``NEXT_STEP`` and ``DISABLED`` envs are supported when they
+  accept ``reset(options={"reset_mask": mask})`` (Gymnasium's ``SyncVectorEnv`` /
+  ``AsyncVectorEnv``): the adapter resets the finished members itself on the step they end.
+* :func:`make_vec_env_for_sb3` builds one (wrapped in ``VecMonitor`` for episode statistics).
+* :func:`terminated_from_infos` reads SB3's per-member ``TimeLimit.truncated`` flags back.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
+
+from agents.final_info import member_info, member_value
+
+__all__ = ["SB3VecEnvAdapter", "ensure_registered", "make_vec_env_for_sb3", "terminated_from_infos"]
+
+
+def ensure_registered(env_id: str) -> None:
+    """Import the project's env package so that MagLev ids are registered (no-op otherwise)."""
+    if env_id in gym.registry:
+        return
+    if env_id.startswith("MagLev") or ":" not in env_id:
+        try:
+            import maglev_gym  # noqa: F401  (registers MagLev-v0 on import)
+            import maglev_gym.envs  # noqa: F401
+        except ImportError:
+            pass
+
+
+class SB3VecEnvAdapter(VecEnv):
+    """An SB3 ``VecEnv`` over a Gymnasium ``VectorEnv`` (one batched env, no per-member copies).
+
+    Semantics are those of SB3's ``DummyVecEnv``: ``reset()`` returns observations only and keeps
+    the reset infos in ``reset_infos``; ``step_wait()`` returns ``(obs, rewards, dones, infos)``
+    with ``dones = terminated | truncated``, and for each finished member the returned observation
+    is already the first of its next episode, ``infos[i]["terminal_observation"]`` is the last
+    observation of the one that ended and ``infos[i]["TimeLimit.truncated"]`` is ``truncated and
+    not terminated``. Seeds given to :meth:`seed` are used at the next :meth:`reset` (member ``k``
+    gets ``seed + k``, Gymnasium's convention for an int seed).
+
+    The per-member info dicts are the hot path, so by default they hold only what SB3 needs: for
+    a finished member, the last step's info (``final_info``) plus the two keys above; every other
+    member gets an empty dict. ``info_keys`` copies named step-info keys into every member's dict
+    (``"all"``: every key, like ``DummyVecEnv``). The raw batched info of the last step is always
+    available as :attr:`last_info` (and the batched terminal flags as :attr:`last_terminated`,
+    :attr:`last_truncated`), which is how ``agents.callbacks`` reads the metrics cheaply.
+    """
+
+    def __init__(self, venv: gym.vector.VectorEnv, info_keys: Sequence[str] | str = ()):
+        if not isinstance(venv, gym.vector.VectorEnv):
+            raise TypeError(
+                f"SB3VecEnvAdapter needs a gymnasium.vector.VectorEnv, got {type(venv).__name__}"
+            )
+        self.venv = venv
+        mode = venv.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+        self.autoreset_mode = mode if isinstance(mode, AutoresetMode) else AutoresetMode(mode)
+        self._masked_reset = self.autoreset_mode != AutoresetMode.SAME_STEP
+        if self._masked_reset and not self._is_sync() and not venv.metadata.get("reset_mask", False):
+            raise ValueError(
+                f"{type(venv.unwrapped).__name__} uses autoreset mode {self.autoreset_mode.value!r} "
+                "and does not declare reset(options={'reset_mask': ...}) support; SB3 needs the "
+                "next episode's first observation on the step an episode ends. Use an env with "
+                "metadata['autoreset_mode'] = AutoresetMode.SAME_STEP, or a SyncVectorEnv "
+                "(gymnasium.make_vec(..., vectorization_mode='sync', vector_kwargs="
+                "{'autoreset_mode': AutoresetMode.SAME_STEP}))."
+            )
+        if info_keys == "all":
+            self.info_keys: tuple[str, ...] | str = "all"
+        else:
+            self.info_keys = tuple(info_keys)
+        self._actions: np.ndarray | None = None
+        self.last_info: dict[str, Any] = {}
+        self.last_terminated = np.zeros(venv.num_envs, dtype=bool)
+        self.last_truncated = np.zeros(venv.num_envs, dtype=bool)
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        self.metadata = dict(venv.metadata)
+
+    # ---- core API ---------------------------------------------------------------------
+    def reset(self):
+        seeds = self._seeds
+        if all(s is None for s in seeds):
+            seed = None
+        elif self._is_sync():
+            seed = [None if s is None else int(s) for s in seeds]
+        else:
+            # a native batched env takes one int and derives the members' streams from it
+            seed = int(next(s for s in seeds if s is not None))
+        options = self._options[0] if self._options and self._options[0] else None
+        obs, info = self.venv.reset(seed=seed, options=dict(options) if options else None)
+        n = self.num_envs
+        self.reset_infos = [member_info(info, i, n) for i in range(n)] if info else [{} for _ in range(n)]
+        self.last_info = info
+        self.last_terminated = np.zeros(n, dtype=bool)
+        self.last_truncated = np.zeros(n, dtype=bool)
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
+        n = self.num_envs
+        terminated = np.asarray(terminated, dtype=bool)
+        truncated = np.asarray(truncated, dtype=bool)
+        dones = terminated | truncated
+        self.last_info = info
+        self.last_terminated = terminated
+        self.last_truncated = truncated
+        keys = self.info_keys
+        if keys == "all":
+            infos = [member_info(info, i, n) for i in range(n)]
+        elif keys:
+            present = [k for k in keys if k in info]
+            infos = [{k: member_value(info[k], i, n) for k in present} for i in range(n)]
+        else:
+            infos = [{} for _ in range(n)]
+        if dones.any():
+            idx = np.flatnonzero(dones)
+            if self._masked_reset:
+                # NEXT_STEP / DISABLED: obs holds the final observations; reset the finished
+                # members now so that SB3 sees the new episode's first observation.
+                final_obs = np.array(obs, copy=True)
+                step_info = info
+                obs, rinfo = self.venv.reset(options={"reset_mask": dones.copy()})
+                for i in idx:
+                    infos[i].update(member_info(step_info, i, n))
+                    infos[i]["terminal_observation"] = final_obs[i]
+                    self.reset_infos[i] = member_info(rinfo, i, n) if rinfo else {}
+            else:
+                final_obs = info.get("final_obs")
+                final_info = info.get("final_info")
+                if final_obs is None:
+                    raise RuntimeError(
+                        "a SAME_STEP vector env ended an episode without info['final_obs']"
+                    )
+                for i in idx:
+                    if final_info is not None:
+                        infos[i].update(member_info(final_info, i, n))
+                    infos[i]["terminal_observation"] = np.asarray(final_obs[i])
+                    # (skipped before unbatching: final_info is the nested, costly part)
+                    self.reset_infos[i] = member_info(info, i, n, skip=("final_obs", "final_info"))
+            for i in idx:
+                infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        return obs, np.asarray(rewards, dtype=np.float32), dones, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    # ---- attributes and methods -------------------------------------------------------
+    def _is_sync(self) -> bool:
+        return isinstance(self.venv.unwrapped, (gym.vector.SyncVectorEnv, gym.vector.AsyncVectorEnv))
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """Attribute per member. A native batched env holds one value for all members (its own
+        attribute, repeated); a Sync/Async env asks its sub-envs."""
+        idx = self._get_indices(indices)
+        venv = self.venv
+        if self._is_sync() and attr_name not in ("render_mode", "metadata"):
+            values = venv.get_attr(attr_name)
+            return [values[i] for i in idx]
+        value = getattr(venv, attr_name)
+        return [value for _ in idx]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        idx = list(self._get_indices(indices))
+        if self._is_sync():
+            values = list(self.venv.get_attr(attr_name))
+            for i in idx:
+                values[i] = value
+            self.venv.set_attr(attr_name, values)
+            return
+        if sorted(idx) != list(range(self.num_envs)):
+            raise ValueError(
+                f"{type(self.venv).__name__} is one batched env: set_attr({attr_name!r}) applies to "
+                "all members, so indices must be None or all of them"
+            )
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        """Call a method. Sync/Async: on each sub-env. Native batched env: once on the batch,
+        its result repeated for each requested index."""
+        idx = self._get_indices(indices)
+        if self._is_sync():
+            results = self.venv.call(method_name, *method_args, **method_kwargs)
+            return [results[i] for i in idx]
+        result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+        return [result for _ in idx]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        idx = self._get_indices(indices)
+        if self._is_sync() and hasattr(self.venv.unwrapped, "envs"):
+            from stable_baselines3.common.env_util import is_wrapped
+
+            envs = self.venv.unwrapped.envs
+            return [is_wrapped(envs[i], wrapper_class) for i in idx]
+        return [False for _ in idx]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        frames = self.venv.render()
+        if frames is None:
+            return [None for _ in range(self.num_envs)]
+        if isinstance(frames, np.ndarray) and frames.ndim == 3:
+            return [frames]
+        return list(frames)
+
+    def render(self, mode: str | None = None):
+        frames = self.get_images()
+        if len(frames) == 1:
+            return frames[0]
+        return super().render(mode=mode)
+
+
+def terminated_from_infos(dones: Sequence[bool], infos: Sequence[dict]) -> np.ndarray:
+    """``(N,)`` bool: the members whose episode ended by termination, not by a time limit
+    (SB3's ``infos[i]["TimeLimit.truncated"]``)."""
+    return np.array([bool(d) and not info.get("TimeLimit.truncated", False) for d, info in zip(dones, infos, strict=True)],
+                    dtype=bool)
+
+
+def make_vec_env_for_sb3(
+    env_id: str = "MagLev-v0",
+    n_envs: int = 1,
+    seed: int | None = None,
+    env_kwargs: dict | None = None,
+    monitor: bool = True,
+    info_keys: Sequence[str] | str = (),
+) -> VecEnv:
+    """One batched env for SB3: the id's ``vector_entry_point`` when it has one (MagLev-v0),
+    else a ``SyncVectorEnv`` with SAME_STEP autoreset; wrapped in ``VecMonitor`` (episode
+    reward/length for SB3's logger) unless ``monitor=False``. ``seed`` applies at the first reset."""
+    ensure_registered(env_id)
+    env_kwargs = dict(env_kwargs or {})
+    spec = gym.spec(env_id)
+    if spec.vector_entry_point is not None:
+        venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
+    else:
+        venv = gym.make_vec(
+            env_id,
+            num_envs=n_envs,
+            vectorization_mode="sync",
+            vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
+            **env_kwargs,
+        )
+    adapter = SB3VecEnvAdapter(venv, info_keys=info_keys)
+    if seed is not None:
+        adapter.seed(seed)
+        adapter.action_space.seed(seed)
+    return VecMonitor(adapter) if monitor else adapter
