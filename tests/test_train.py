@@ -280,6 +280,22 @@ def test_ctrl_c_saves_the_model(tmp_path):
     load_model(run / "MagLev-v0.zip")
 
 
+def _same_actions(policy, model, chain, raw_obs, steps=12) -> int:
+    """``policy``, fed the env's raw observations (``raw_obs()``), gives ``model``'s actions on
+    SB3's wrapper ``chain`` at every step, through episode ends; the number of episode ends."""
+    obs = chain.reset()
+    policy.reset()
+    ends = 0
+    for _ in range(steps):
+        expected, _ = model.predict(obs, deterministic=True)
+        got = policy(raw_obs())
+        np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
+        obs, _, dones, _ = chain.step(got)
+        policy.reset(dones)
+        ends += int(dones.sum())
+    return ends
+
+
 @pytest.mark.parametrize("padding", ["zero", "reset"])
 def test_frame_stack_policy_matches_vecframestack(tmp_path, padding):
     """frame_stack (zoo key) on PPO: the loaded policy gives the model's actions on SB3's own
@@ -299,17 +315,7 @@ def test_frame_stack_policy_matches_vecframestack(tmp_path, padding):
     norm = VecNormalize.load(str(run / "vecnormalize.pkl"), base)
     norm.training = False
     stacked = frame_stack(norm, 3, padding)
-    obs = stacked.reset()
-    policy.reset()
-    ends = 0
-    for _ in range(12):
-        expected, _ = loaded.model.predict(obs, deterministic=True)
-        got = policy(norm.get_original_obs())
-        np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
-        obs, _, dones, _ = stacked.step(got)
-        policy.reset(dones)
-        ends += int(dones.sum())
-    assert ends >= 6
+    assert _same_actions(policy, loaded.model, stacked, norm.get_original_obs) >= 6
 
 
 def test_off_policy_normalize_with_frame_stack_stacks_first(tmp_path):
@@ -332,17 +338,8 @@ def test_off_policy_normalize_with_frame_stack_stacks_first(tmp_path):
     stacked = frame_stack(base, 3, "reset")
     norm = VecNormalize.load(str(run / "vecnormalize.pkl"), stacked)
     norm.training = False
-    obs = norm.reset()
-    policy.reset()
-    ends = 0
-    for _ in range(12):
-        expected, _ = loaded.model.predict(obs, deterministic=True)
-        got = policy(norm.get_original_obs()[:, -8:])  # the newest frame, unnormalised
-        np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
-        obs, _, dones, _ = norm.step(got)
-        policy.reset(dones)
-        ends += int(dones.sum())
-    assert ends >= 6
+    newest_frame = lambda: norm.get_original_obs()[:, -8:]  # noqa: E731 - unnormalised
+    assert _same_actions(policy, loaded.model, norm, newest_frame) >= 6
 
 
 def test_normalize_actions_maps_the_loaded_models_actions_onto_the_duty_range(tmp_path):

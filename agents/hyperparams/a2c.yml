@@ -1,4 +1,4 @@
-# A2C on MagLev-v0 (rl-baselines3-zoo format). Shipped for completeness (smoke-tested); not tuned.
+# A2C on MagLev-v0 (rl-baselines3-zoo format): a starting point, smoke-tested only, not tuned.
 MagLev-v0:
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'

@@ -1,4 +1,4 @@
-# TQC (sb3-contrib) on MagLev-v0 (rl-baselines3-zoo format). Shipped for completeness (smoke-tested); not tuned.
+# TQC (sb3-contrib) on MagLev-v0 (rl-baselines3-zoo format): a starting point, smoke-tested only, not tuned.
 MagLev-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'

@@ -1,0 +1,61 @@
+"""The README is current: its python snippets run as pasted, its first command is the CI's,
+it names only options and files that exist, and it stays short."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+
+
+def _blocks(language: str) -> list[str]:
+    """The fenced code blocks of ``language`` (```python blocks are python; ```bash and the
+    others are shell or text, not run)."""
+    return re.findall(rf"^```{language}\n(.*?)^```", README, flags=re.M | re.S)
+
+
+def test_every_python_snippet_runs_as_pasted(tmp_path):
+    blocks = _blocks("python")
+    assert len(blocks) >= 4
+    # one interpreter, one fresh namespace per block (each must stand alone), in a scratch folder
+    script = "\n".join(
+        ["import traceback", f"blocks = {blocks!r}",
+         "for k, code in enumerate(blocks):",
+         "    try:",
+         "        exec(compile(code, f'README python block {k + 1}', 'exec'), {'__name__': '__main__'})",
+         "    except BaseException:",
+         "        traceback.print_exc()",
+         "        raise SystemExit(f'README python block {k + 1} failed')"])
+    proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True,
+                          env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+
+
+def test_the_first_command_is_the_ci_command():
+    ci = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line.startswith("pip install")]
+    assert ci == ["pip install torch==2.13.0 && pip install -e \".[dev]\" && python -m pytest -q"]
+    first = [line for line in _blocks("bash")[0].splitlines() if not line.startswith("#")]
+    assert first[0] == ci[0]
+    assert first[1] == "python train.py --algo sac"  # then the main job
+
+
+def test_the_training_section_names_only_options_train_py_has():
+    import train
+
+    options = {s for action in train.build_parser()._actions for s in action.option_strings}
+    section = README[README.index("## Training"):README.index("## Speed")].replace("tensorboard --logdir", "")
+    named = set(re.findall(r"(?<![\w-])(--?[a-z][a-z-]*)", section)) - {"-params", "-i", "-n", "-f", "-tb", "-v", "-h", "-P"}
+    named = {n for n in named if n.startswith("--")}
+    assert named <= options, sorted(named - options)
+
+
+def test_named_files_and_modules_exist_and_the_readme_is_short():
+    for path in set(re.findall(r"`((?:benchmarks|agents|docs|maglev_gym)/[\w./-]+)`", README)) | set(
+            re.findall(r"python (benchmarks/\w+\.py)", README)):
+        assert (ROOT / path).exists(), path
+    assert "agents.sb3" not in README and "load_policy" not in README
+    assert len(README.splitlines()) < 300
