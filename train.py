@@ -206,8 +206,11 @@ class TrainConfig:
             fail(f"n_steps x n_envs: PPO needs at least 2 transitions per rollout, got "
                  f"{hp.algo_kwargs.get('n_steps')} x {n_envs}")
 
-        env_kwargs = {k: dict_string(v, f"--env-kwargs {k}") if isinstance(v, str) and v.startswith("dict(") else v
-                      for k, v in args.env_kwargs.items()}
+        try:
+            env_kwargs = {k: dict_string(v, f"--env-kwargs {k}") if isinstance(v, str) and v.startswith("dict(") else v
+                          for k, v in args.env_kwargs.items()}
+        except ValueError as exc:
+            fail(str(exc))
         env_kwargs = {**{k: v for k, v in hp.env_kwargs.items() if k in OBSERVATION_ENV_KEYS}, **env_kwargs}
         clash = {k: v for k, v in hp.eval_env_kwargs.items()
                  if k in OBSERVATION_ENV_KEYS and env_kwargs.get(k, object()) != v}
@@ -218,7 +221,7 @@ class TrainConfig:
         eval_env_kwargs = {**hp.eval_env_kwargs, **env_kwargs}
         for what, kw in (("env kwargs", train_env_kwargs), ("eval_env_kwargs", eval_env_kwargs)):
             check_env_kwargs(env_id, kw, what)
-        if args.final_eval and env_id.startswith("MagLev"):
+        if env_id.startswith("MagLev"):  # the final evaluation's scenarios, even when it is off
             from agents.evaluation import default_suite, select
 
             try:

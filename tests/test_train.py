@@ -222,6 +222,8 @@ def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
         (["--algo", "ppo", "-params", "policy_kwargs:dict(net_arch=[0])"], "net_arch: expected lists of layer sizes >= 1"),
         (["--algo", "sac", "-params", "policy_kwargs:dict(activation_fn=os.system)"], "only nn.<Name>"),
         (["--algo", "sac", "--env-kwargs", "sensor:{'ideal': 'no'}"], "sensor.ideal: expected true or false, got 'no'"),
+        (["--algo", "sac", "--env-kwargs", "sensor:dict(ideal=nope)"], "--env-kwargs sensor: cannot read"),
+        (["--algo", "sac", "--no-final-eval", "--eval-scenarios", "hold,nope"], "--eval-scenarios: unknown scenario(s) ['nope']"),
     ],
 )
 def test_bad_arguments_fail_before_training(tmp_path, capsys, monkeypatch, argv, message):
