@@ -3,6 +3,7 @@
     python benchmarks/bench_env.py            # about a minute on 2 cores
     python benchmarks/bench_env.py --quick    # fewer steps and repeats
     python benchmarks/bench_env.py --sizes 4096 --no-single   # one batch size only
+    python benchmarks/bench_env.py --startup  # first make + step in a new process, cache cold / warm
 
 Single env: ``gymnasium.make`` (default wrappers), random actions from the action space,
 reset on episode end. Batched: ``gymnasium.make_vec`` with the native vector entry point, one
@@ -10,12 +11,20 @@ fixed random action batch per run (drawing actions is not the env's cost), at 1,
 4096 members. Figures are medians over repeats, in steps per second (member-steps for vectors);
 the repeats of MagLev-v0 and of its reference alternate, so that a change in machine load
 during the run affects both sides alike.
+
+``--startup`` times a new Python process that imports the package, makes the single and the
+batched env and steps each once: first with an empty numba cache (a fresh folder in
+``NUMBA_CACHE_DIR``: everything compiles), then again with that cache (everything loads).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import gymnasium as gym
@@ -51,6 +60,21 @@ def vector_rate(env_id: str, n: int, steps: int) -> float:
     return n * steps / (time.perf_counter() - t0)
 
 
+STARTUP = """
+import gymnasium as gym, numpy as np
+import maglev_gym
+env = gym.make("MagLev-v0"); env.reset(seed=0); env.step(env.action_space.sample())
+venv = gym.make_vec("MagLev-v0", num_envs=16); venv.reset(seed=0); venv.step(np.full((16, 1), 0.3))
+"""
+
+
+def startup_seconds(cache: str) -> float:
+    """Wall time of a new process running :data:`STARTUP` with numba's cache in ``cache``."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", STARTUP], check=True, env={**os.environ, "NUMBA_CACHE_DIR": cache})
+    return time.perf_counter() - t0
+
+
 def paired_medians(f, g, repeats: int) -> tuple[float, float]:  # noqa: ANN001
     """Medians of ``f()`` and ``g()`` over ``repeats`` alternating calls."""
     a, b = [], []
@@ -65,7 +89,14 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 4096], help="batch sizes of the vector rows")
     ap.add_argument("--no-single", action="store_true", help="skip the single-env row")
+    ap.add_argument("--startup", action="store_true", help="only time a new process's first make + step, cache cold and warm")
     args = ap.parse_args()
+    if args.startup:
+        with tempfile.TemporaryDirectory() as cache:
+            cold = startup_seconds(cache)
+            warm = statistics.median(startup_seconds(cache) for _ in range(3))
+        print(f"first make + step in a new process: numba cache cold {cold:.1f} s, warm {warm:.2f} s (median of 3)")
+        return
     repeats = 3 if args.quick else 5
     steps = 10_000 if args.quick else 30_000
     print(f"{'what':42s} {'MagLev-v0':>12s} {'reference':>12s} {'ratio':>7s}")

@@ -2,17 +2,17 @@
 
     python benchmarks/bench_physics.py [--seconds 0.5] [--repeats 5]
 
-Prints member-steps per second of ``physics.rk4`` (one control period of 2 ms, one RK4
-sub-step, randomised per-member ``mls`` parameters) and of the whole CartPole vector env step
-at the same batch sizes, the median of several repeats, and their ratio. The plant's step
-does four evaluations of a nonlinear model (an exponential per evaluation); CartPole's whole
-env step is one Euler step of a polynomial model.
+Prints member-steps per second of ``physics.rk4_step`` (the checked array API: one control
+period of 2 ms, one RK4 sub-step, randomised per-member ``mls`` parameters), of the compiled
+loop under it (``physics.model.rk4_at``) and of the whole CartPole vector env step at the same
+batch sizes, the median of several repeats, and their ratios. The plant's step does four
+evaluations of a nonlinear model (an exponential per evaluation); CartPole's whole env step
+is one Euler step of a polynomial model.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 import time
 from collections.abc import Callable
@@ -34,28 +34,21 @@ def rate(fn: Callable[[], object], n: int, seconds: float) -> float:
     return calls * n / elapsed
 
 
-def physics_step(n: int) -> Callable[[], object]:
+def physics_steps(n: int) -> tuple[Callable[[], object], Callable[[], object]]:
+    """The checked API's and the compiled loop's step of ``n`` randomised members."""
     rng = np.random.default_rng(0)
     base = physics.preset("mls")
     scale = lambda: rng.uniform(0.85, 1.15, n)  # noqa: E731
-    if n == 1:  # the single env's path: Python floats
-        eq = physics.equilibrium(base, gap=base.z_nominal)
-        z, v, i = (float(c) for c in eq.x)
-        return lambda: physics.rk4(base, z, v, i, eq.voltage, 0.002, 1, math)
     law = base.magnetics
-    p = base.replace(
-        m=base.m * scale(),
-        R=base.R * scale(),
-        E=base.E * scale(),
-        L0=law.L0 * scale(),
-        L_inf=law.L_inf * scale(),
-    )
+    p = base.replace(m=base.m * scale(), R=base.R * scale(), E=base.E * scale(), L0=law.L0 * scale(),
+                     L_inf=law.L_inf * scale())
     eq = physics.equilibrium(base, gap=base.z_nominal)
-    z = np.full(n, eq.gap) + rng.normal(0, 1e-4, n)
-    v = np.zeros(n)
-    i = np.full(n, eq.current)
+    x = np.stack([np.full(n, eq.gap) + rng.normal(0, 1e-4, n), np.zeros(n), np.full(n, eq.current)])
     u = np.full(n, eq.voltage)
-    return lambda: physics.rk4(p, z, v, i, u, 0.002, 1, np)
+    plants, rows = p.records(n), np.ascontiguousarray(x.T)
+    force, substeps = np.zeros(n), np.ones(n, dtype=np.int64)
+    return (lambda: physics.rk4_step(p, x, u, 0.002, substeps=1),
+            lambda: physics.model.rk4_at(plants, rows, u, force, 0.002, substeps))
 
 
 def cartpole_step(n: int) -> Callable[[], object]:
@@ -70,15 +63,17 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=0.5)
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
-    print(f"{'N':>6} {'rk4 member-steps/s':>20} {'CartPole vec steps/s':>22} {'ratio':>7}")
+    print(f"{'N':>6} {'rk4_step':>14} {'rk4_at (compiled)':>18} {'CartPole vec':>14} {'ratio':>7} {'ratio':>7}")
     for n in (1, 16, 256, 4096):
-        ours, theirs = [], []
-        f, g = physics_step(n), cartpole_step(n)
-        for _ in range(args.repeats):  # interleaved, so drift hits both alike
-            ours.append(rate(f, n, args.seconds))
+        api, loop, theirs = [], [], []
+        f, h = physics_steps(n)
+        g = cartpole_step(n)
+        for _ in range(args.repeats):  # interleaved, so drift hits all alike
+            api.append(rate(f, n, args.seconds))
+            loop.append(rate(h, n, args.seconds))
             theirs.append(rate(g, n, args.seconds))
-        a, b = statistics.median(ours), statistics.median(theirs)
-        print(f"{n:>6} {a:>20,.0f} {b:>22,.0f} {a / b:>7.2f}")
+        a, c, b = statistics.median(api), statistics.median(loop), statistics.median(theirs)
+        print(f"{n:>6} {a:>14,.0f} {c:>18,.0f} {b:>14,.0f} {a / b:>7.2f} {c / b:>7.2f}")
 
 
 if __name__ == "__main__":

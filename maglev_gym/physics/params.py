@@ -11,6 +11,7 @@ Sources are ``shared/reference/plant-data.md`` (entries 1-4) and the two seed do
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -101,10 +102,10 @@ class PlantParams:
                 f"PlantParams.magnetics must be a MagneticLaw, got {type(self.magnetics).__name__}"
             )
 
-    @property
+    @functools.cached_property
     def batch_size(self) -> int | None:
-        """``N`` if any field holds per-member arrays, else ``None``."""
-        sizes = {np.size(v) for v in _leaf_values(self) if np.ndim(v) > 0}
+        """``N`` if any field holds per-member arrays, else ``None`` (fields are frozen: computed once)."""
+        sizes = {v.size for v in _leaf_values(self) if isinstance(v, np.ndarray) and v.ndim > 0}
         if not sizes:
             return None
         if len(sizes) > 1:
