@@ -2,12 +2,15 @@
 
 :func:`make_config` turns the keyword arguments into a resolved, frozen :class:`MagLevConfig`
 (preset-dependent defaults filled in), raising on unknown names with the list of valid ones.
-Sub-configs may be given as their dataclass or as a plain dict of its fields.
+Sub-configs may be given as their dataclass or as a plain dict of its fields. ``preset`` is a
+preset name or the path of a preset file (:mod:`maglev_gym.physics.preset_file`), whose
+``env`` section gives this plant's defaults under the keyword arguments.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -15,6 +18,7 @@ import numpy as np
 
 from .. import physics
 from ..checks import check_bool, check_choice, check_int, check_number
+from ..physics import preset_file
 from ..randomization import RandomizationConfig, corner_plants
 from .disturbances import Disturbance
 
@@ -168,6 +172,8 @@ def make_config(**kwargs: Any) -> MagLevConfig:
     unknown = sorted(set(kwargs) - set(VALID_KWARGS))
     if unknown:
         raise TypeError(f"unknown MagLev-v0 keyword argument(s) {unknown}; valid: {list(VALID_KWARGS)}")
+    if preset_file.is_preset_path(kwargs.get("preset")):
+        kwargs = _with_file_defaults(kwargs)
     for name in _SUB:
         kwargs[name] = _sub(name, kwargs.get(name))
     cfg = MagLevConfig(**kwargs)
@@ -241,6 +247,25 @@ def make_config(**kwargs: Any) -> MagLevConfig:
         check_int("substeps", cfg.substeps, 1)
     _check_holdable(p, plants, cfg)
     return dataclasses.replace(cfg, substeps=physics.check_substeps(plants, dt, cfg.substeps))
+
+
+def _with_file_defaults(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The keyword arguments over the ``env`` section of their preset file: a keyword given
+    wins; a sub-config given as a dict is merged over the file's dict of the same name."""
+    path = os.fspath(kwargs["preset"])
+    defaults = preset_file.read_preset_file(path).env
+    allowed = [k for k in VALID_KWARGS if k != "preset"]
+    unknown = sorted(set(defaults) - set(allowed))
+    if unknown:
+        raise ValueError(f"preset file {path!r}: unknown env key(s) {unknown}; valid: {allowed}")
+    out: dict[str, Any] = dict(defaults)
+    for key, value in kwargs.items():
+        if key in _SUB and isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = {**out[key], **value}
+        else:
+            out[key] = value
+    out["preset"] = path
+    return out
 
 
 def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: MagLevConfig) -> None:

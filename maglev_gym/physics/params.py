@@ -259,9 +259,16 @@ def preset_names() -> list[str]:
     return list(PRESETS)
 
 
-def preset(name: str) -> PlantParams:
-    """The frozen parameter set called ``name`` (``mls``, ``textbook``, ``khalil``, ``hafner``)."""
+def preset(name: Any) -> PlantParams:
+    """The frozen parameter set called ``name`` (``mls``, ``textbook``, ``khalil``, ``hafner``),
+    or the plant of the preset file at the path ``name`` (``*.yaml``; :mod:`.preset_file`)."""
+    from .preset_file import is_preset_path, read_preset_file
+
+    if is_preset_path(name):
+        return read_preset_file(name).params
     try:
         return PRESETS[name]
     except (KeyError, TypeError):
-        raise ValueError(f"unknown preset {name!r}; valid presets: {preset_names()}") from None
+        raise ValueError(
+            f"unknown preset {name!r}; valid presets: {preset_names()} or the path of a preset file (*.yaml)"
+        ) from None

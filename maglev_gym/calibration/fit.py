@@ -1,0 +1,778 @@
+"""Fit a plant to rig logs: the force law, the electrical side and the drive, with intervals.
+
+:func:`calibrate` runs the stages in order:
+
+1. **Gap sensor** (only when a log has a ``true_gap`` column, a reference sensor): its gain and
+   offset, ``true_gap = gain gap + offset``, by least squares; the corrected gap is used
+   from then on. Without a reference sensor they are not identifiable: in the hyperbolic law
+   an offset of the gap is the same as a change of ``a`` (``i_hold`` is proportional to
+   ``a + z``), and a gain the same as a change of ``L0`` and ``a`` together.
+2. **Force law** from the quasi-steady samples (:mod:`.signals`): the law's force parameters
+   (``L0, a`` of the hyperbolic law) minimise the relative error of the holding current
+   :func:`~maglev_gym.physics.model.holding_current` at the logged gap against the logged
+   current, each recording weighted equally (a sum over recordings of the mean squared
+   error). The user fixes the mass (the force's scale).
+3. **Electrical side and drive** by a simulation-error fit over whole recordings: the free
+   run of the coil current (:func:`.simulate.current_response`), driven by the logged command
+   through the affine drive map with the logged gap and its velocity imposed, against the
+   logged current; residuals divided by each recording's current standard deviation and the
+   square root of its length, so the cost is the sum of the recordings' squared normalised
+   RMS errors (``scipy.optimize.least_squares``), with a soft-L1 loss: errors beyond
+   :data:`ROBUST_SCALE` standard deviations of the current count about linearly. The affine
+   map cannot follow the drive where it bends (at low command, where the current falls
+   smoothly to zero instead of at the map's zero crossing, and at full command); the robust
+   loss keeps those stretches from pulling the map off where it holds. Free: the law's constant inductance term
+   (``L1`` of the hyperbolic law), the resistance ``R`` and the map's ``gain`` and ``offset``.
+   The map's delay (whole samples, ``0 .. max_delay``) and the unipolar clamp are discrete
+   choices: each combination is fitted and the lowest cost wins; a choice that is not
+   significantly better than the runner-up (its cost drop within the 95 % chi-square
+   threshold of the correlated noise) is reported as not identified.
+4. **Identifiability** (:mod:`.identify`): intervals from the Newey-West covariance, and the
+   parameters the data does not pin down. With ``require_identifiable`` (the command
+   line's default) a fit with such a parameter stops with :class:`NotIdentifiable`, naming
+   the weak combination and asking for a value from another measurement (``fixed``), rather
+   than returning an arbitrary point of the valley.
+
+:func:`cross_validate` refits on all recordings but one and predicts the one left out.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..physics import GRAVITY, PlantParams
+from ..physics.preset_file import LAW_CLASSES
+from . import identify
+from .identify import Estimate, Problem, Solution
+from .logs import RigLog
+from .rig import DriveMap
+from .signals import QuasiSteady, gap_velocity, noise_std, quasi_steady, resolution
+from .simulate import (
+    current_response,
+    current_substeps,
+    held_current,
+    held_current_at,
+    law_values,
+    simulate_current,
+)
+
+__all__ = [
+    "LAW_ROLES",
+    "FitOptions",
+    "LogFit",
+    "CalibrationResult",
+    "NotIdentifiable",
+    "calibrate",
+    "cross_validate",
+    "log_metrics",
+    "persistence_nrmse",
+]
+
+
+@dataclass(frozen=True)
+class LawRoles:
+    """Which field of a law does what: ``electrical`` only enters the flux (the constant
+    inductance term, invisible to the force), ``amplitude`` scales the force, ``length`` sets
+    its fall-off with the gap (``None`` for the textbook law)."""
+
+    electrical: str
+    amplitude: str
+    length: str | None
+
+
+LAW_ROLES: dict[str, LawRoles] = {
+    "exponential": LawRoles("L_inf", "L0", "a"),
+    "hyperbolic": LawRoles("L1", "L0", "a"),
+    "offset_inverse": LawRoles("L_inf", "xi", "x_inf"),
+    "textbook": LawRoles("L", "K", None),
+}
+LAW_UNITS = {"L_inf": "H", "L1": "H", "L": "H", "L0": "H", "a": "m", "xi": "H m", "x_inf": "m", "K": "N m/A^2"}
+DRIVE_UNITS = {"R": "ohm", "gain": "V per command unit", "offset": "V"}
+
+#: Scale of the electrical fit's robust loss, in standard deviations of the recording's current.
+ROBUST_SCALE = 0.1
+
+
+class NotIdentifiable(ValueError):
+    """The logs do not identify some parameters; the message says which and what to fix."""
+
+
+@dataclass(frozen=True)
+class FitOptions:
+    """What :func:`calibrate` fits and how.
+
+    Attributes:
+        law: the magnetic law (``hyperbolic``, ``exponential``, ``offset_inverse``, ``textbook``).
+        mass: the ball's mass [kg] (fixed: the force's scale).
+        fixed: parameters held at given values (law fields, ``R``, ``gain``, ``offset``).
+        start: start values of free parameters (default: from the data).
+        delay: the drive's delay in samples, or ``None`` to choose it from ``0 .. max_delay``.
+        max_delay: the longest delay tried.
+        unipolar: the drive's unipolar clamp, or ``None`` to choose it.
+        command_range: the commands of duty 0 and 1 (default: the logged extremes).
+        travel: the end of travel ``z_max`` [m] (default: the largest logged gap).
+        quasi_steady: the quasi-steady selection.
+        velocity_window: Savitzky-Golay window of the imposed velocity [s].
+        g: gravity [m/s^2].
+        require_identifiable: stop with :class:`NotIdentifiable` rather than return a fit
+            whose parameters the data does not pin down.
+        profile: check the intervals against the cost's profile (:func:`.identify.solve`);
+            cross-validation folds skip it.
+        robust: the electrical fit's loss is soft-L1 (module docstring) rather than least
+            squares.
+        name: the preset's name.
+    """
+
+    law: str = "hyperbolic"
+    mass: float = 0.0
+    fixed: Mapping[str, float] = field(default_factory=dict)
+    start: Mapping[str, float] = field(default_factory=dict)
+    delay: int | None = None
+    max_delay: int = 2
+    unipolar: bool | None = None
+    command_range: tuple[float, float] | None = None
+    travel: float | None = None
+    quasi_steady: QuasiSteady = field(default_factory=QuasiSteady)
+    velocity_window: float = 0.05
+    g: float = GRAVITY
+    require_identifiable: bool = True
+    profile: bool = True
+    robust: bool = True
+    name: str = "rig"
+
+    def __post_init__(self) -> None:
+        if self.law not in LAW_ROLES:
+            raise ValueError(f"unknown law {self.law!r}; valid: {list(LAW_ROLES)}")
+        if isinstance(self.mass, bool) or not isinstance(self.mass, (int, float)) or not (math.isfinite(self.mass) and self.mass > 0):
+            raise ValueError(f"mass must be a finite number > 0 kg (the ball's mass fixes the force's scale), got {self.mass!r}")
+        valid = self.parameter_names
+        for what, mapping in (("fixed", self.fixed), ("start", self.start)):
+            unknown = sorted(set(mapping) - set(valid))
+            if unknown:
+                raise ValueError(f"{what}: unknown parameter(s) {unknown} of the {self.law} fit; valid: {list(valid)}")
+            for k, v in mapping.items():
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise ValueError(f"{what} {k} must be a finite number, got {v!r}")
+                if k != "offset" and v <= 0:
+                    raise ValueError(f"{what} {k} must be > 0, got {v!r}")
+        if self.delay is not None and (isinstance(self.delay, bool) or not isinstance(self.delay, int) or self.delay < 0):
+            raise ValueError(f"delay must be an integer >= 0 samples or None (chosen), got {self.delay!r}")
+        if isinstance(self.max_delay, bool) or not isinstance(self.max_delay, int) or self.max_delay < 0:
+            raise ValueError(f"max_delay must be an integer >= 0, got {self.max_delay!r}")
+        if self.unipolar is not None and not isinstance(self.unipolar, bool):
+            raise ValueError(f"unipolar must be a bool or None (chosen), got {self.unipolar!r}")
+        if self.command_range is not None:
+            lo, hi = self.command_range
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"command_range must be (lo, hi) with lo < hi, got {self.command_range!r}")
+        if self.travel is not None and not (math.isfinite(self.travel) and self.travel > 0):
+            raise ValueError(f"travel must be a gap > 0 m, got {self.travel!r}")
+        if not (math.isfinite(self.velocity_window) and self.velocity_window > 0):
+            raise ValueError(f"velocity_window must be > 0 s, got {self.velocity_window!r}")
+
+    @property
+    def roles(self) -> LawRoles:
+        return LAW_ROLES[self.law]
+
+    @property
+    def force_names(self) -> tuple[str, ...]:
+        r = self.roles
+        return (r.amplitude,) if r.length is None else (r.amplitude, r.length)
+
+    @property
+    def electrical_names(self) -> tuple[str, ...]:
+        return (self.roles.electrical, "R", "gain", "offset")
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return self.force_names + self.electrical_names
+
+
+@dataclass
+class LogFit:
+    """One recording as the fit used it, and how the fitted model does on it."""
+
+    log: RigLog
+    gap: np.ndarray  #: the gap used [m] (sensor-corrected, clipped to the travel)
+    velocity: np.ndarray  #: the imposed velocity [m/s]
+    duty: np.ndarray  #: the command as a duty
+    quasi: np.ndarray  #: the quasi-steady mask
+    simulated: np.ndarray | None = None  #: the free-run current of the fitted model [A]
+    held: np.ndarray | None = None  #: the model's holding current at the quasi-steady gaps [A]
+    metrics: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class CalibrationResult:
+    """What :func:`calibrate` found (the preset, the report and the tests read it)."""
+
+    options: FitOptions
+    params: PlantParams
+    drive: DriveMap
+    estimates: dict[str, Estimate]
+    logs: list[LogFit]
+    force: Solution
+    electrical: Solution
+    choices: list[dict[str, Any]]  #: every (delay, unipolar) fitted: its cost
+    sensor: dict[str, Any]
+    env: dict[str, Any]
+    notes: list[str]
+    weak: dict[str, Any]  #: the electrical fit's weakest direction
+    freed: dict[str, Solution] = field(default_factory=dict)  #: each fixed parameter's stage refitted with it free
+
+    def fit_record(self) -> dict[str, Any]:
+        """The preset file's ``fit`` section."""
+        return {
+            "law": self.options.law,
+            "logs": [lf.log.name for lf in self.logs],
+            "parameters": {k: e.as_dict() for k, e in self.estimates.items()},
+            "errors": {lf.log.name: {k: float(v) for k, v in lf.metrics.items()} for lf in self.logs},
+            "notes": list(self.notes),
+        }
+
+
+# -------------------------------------------------------------------------- building plants
+class _Plants:
+    """Plant records and parameter sets from named values (the fit's parameters)."""
+
+    def __init__(self, opts: FitOptions, drive_range: tuple[float, float], z_max: float, z_nominal: float) -> None:
+        self.opts = opts
+        self.cls = LAW_CLASSES[opts.law]
+        self.law_fields = [f.name for f in dataclasses.fields(self.cls)]
+        self.lo, self.hi = drive_range
+        self.z_max, self.z_nominal = z_max, z_nominal
+        self.template = PlantParams(
+            name=opts.name, m=opts.mass, R=1.0, E=1.0, magnetics=self.cls(**{k: 1.0 for k in self.law_fields}),
+            z_max=z_max, z_nominal=z_nominal, g=opts.g,
+        )
+        self.rec = self.template.records()
+
+    def record(self, values: Mapping[str, float], unipolar: bool = False) -> np.ndarray:
+        rec = self.rec
+        for name in self.law_fields:
+            if name in values:
+                rec[self.cls.RECORD_FIELDS[name]] = values[name]
+        if "R" in values:
+            rec["R"] = values["R"]
+        if "gain" in values:
+            rec["E"] = values["gain"] * (self.hi - self.lo)
+            rec["u_offset"] = values["offset"] + values["gain"] * self.lo
+        rec["unipolar"] = unipolar
+        return rec
+
+    def params(self, values: Mapping[str, float], unipolar: bool, source: str = "") -> PlantParams:
+        law = self.cls(**{k: float(values[k]) for k in self.law_fields})
+        drive = DriveMap(float(values["gain"]), float(values["offset"]), (self.lo, self.hi))
+        return PlantParams(
+            name=self.opts.name, m=self.opts.mass, R=float(values["R"]), E=drive.E, u_offset=drive.u_offset,
+            unipolar=bool(unipolar), magnetics=law, z_max=self.z_max, z_nominal=self.z_nominal, g=self.opts.g, source=source,
+        )
+
+
+def _record_params(plants: _Plants, rec: np.ndarray) -> PlantParams:
+    return PlantParams.from_records(plants.template, rec).member(0)
+
+
+# ------------------------------------------------------------------------------ the stages
+def _resolve(logs: Sequence[RigLog], opts: FitOptions) -> tuple[tuple[float, float], float]:
+    if not logs:
+        raise ValueError("calibrate needs at least one log")
+    names = [lg.name for lg in logs]
+    if len(set(names)) != len(names):
+        raise ValueError(f"log names must be unique (they label the report), got {names}")
+    cmin = min(float(lg.command.min()) for lg in logs)
+    cmax = max(float(lg.command.max()) for lg in logs)
+    rng = opts.command_range or (cmin, cmax)
+    if not rng[0] < rng[1]:
+        raise ValueError(f"the logged command is constant ({cmin!r}); the drive map cannot be fitted")
+    if cmin < rng[0] - 1e-12 or cmax > rng[1] + 1e-12:
+        raise ValueError(f"the logged command spans [{cmin!r}, {cmax!r}], outside the command range {rng!r}")
+    travel = opts.travel if opts.travel is not None else max(float(lg.gap.max()) for lg in logs)
+    if not travel > 0:
+        raise ValueError("the logged gap is never > 0 m: give the travel")
+    return (float(rng[0]), float(rng[1])), float(travel)
+
+
+def _sensor_fit(logs: Sequence[RigLog]) -> tuple[dict[str, Estimate], Callable[[np.ndarray], np.ndarray]]:
+    """Gain and offset of the gap sensor against a reference sensor's ``true_gap``."""
+    with_ref = [lg for lg in logs if lg.true_gap is not None]
+    if not with_ref:
+        note = "no reference sensor (true_gap) in the logs: the gap sensor's gain and offset are not identifiable"
+        return ({"sensor_gain": Estimate("sensor_gain", 1.0, "", "not fitted", note=note),
+                 "sensor_offset": Estimate("sensor_offset", 0.0, "m", "not fitted", note=note)}, lambda g: g)
+    x = np.concatenate([lg.gap for lg in with_ref])
+    y = np.concatenate([lg.true_gap for lg in with_ref])
+    scale = float(np.std(y)) or 1e-3
+
+    def residual(v: dict[str, float]) -> np.ndarray:
+        return (v["sensor_gain"] * x + v["sensor_offset"] - y) / scale
+
+    sol = identify.solve(Problem(
+        names=("sensor_gain", "sensor_offset"), start={"sensor_gain": 1.0, "sensor_offset": 0.0}, fixed={},
+        residual=residual, segments=lambda: [lg.samples for lg in with_ref],
+        scale={"sensor_gain": 1.0, "sensor_offset": scale}, units={"sensor_gain": "", "sensor_offset": "m"},
+        signed=("sensor_offset",),
+    ))
+    gain, offset = sol.values["sensor_gain"], sol.values["sensor_offset"]
+    return sol.estimates, lambda g: gain * g + offset
+
+
+def _prepare(logs: Sequence[RigLog], opts: FitOptions, rng: tuple[float, float], travel: float,
+             correct: Callable[[np.ndarray], np.ndarray]) -> list[LogFit]:
+    out = []
+    for lg in logs:
+        gap = np.clip(correct(lg.gap), 0.0, travel)
+        used = dataclasses.replace(lg, gap=gap)
+        out.append(LogFit(
+            log=lg, gap=gap, velocity=gap_velocity(used, opts.velocity_window),
+            duty=(lg.command - rng[0]) / (rng[1] - rng[0]),
+            quasi=quasi_steady(used, travel, rng, opts.g, opts.quasi_steady),
+        ))
+    return out
+
+
+def _force_start(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit]) -> dict[str, float]:
+    """Start values of the force parameters: the length at the median quasi-steady gap (or
+    the user's), the amplitude that makes the force balance hold there."""
+    z = np.concatenate([lf.gap[lf.quasi] for lf in fits])
+    i = np.concatenate([lf.log.current[lf.quasi] for lf in fits])
+    r = opts.roles
+    start = {k: 1.0 for k in plants.law_fields}
+    start.update({k: v for k, v in opts.start.items() if k in start})
+    start.update({k: v for k, v in opts.fixed.items() if k in start})
+    z_med, i_med = float(np.median(z)), float(np.median(i))
+    if r.length is not None and r.length not in opts.start and r.length not in opts.fixed:
+        start[r.length] = max(z_med, 1e-4)
+    if r.amplitude not in opts.start and r.amplitude not in opts.fixed:
+        unit = dict(start, **{r.amplitude: 1.0})
+        i_unit = float(held_current(plants.params({**unit, "R": 1.0, "gain": 1.0, "offset": 0.0}, False), np.array([z_med]))[0])
+        start[r.amplitude] = (i_unit / i_med) ** 2  # i_hold scales as 1 / sqrt(amplitude)
+    return start
+
+
+def _force_fit(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit]) -> Solution:
+    used = [lf for lf in fits if lf.quasi.sum() >= 1]
+    if not used:
+        raise ValueError(
+            "no quasi-steady samples in the logs (ball off the stops, drive not saturated, |acceleration| <= "
+            f"{0.05 * opts.g if opts.quasi_steady.max_accel is None else opts.quasi_steady.max_accel:g} m/s^2 over "
+            f"{opts.quasi_steady.window:g} s): the force law cannot be fitted"
+        )
+    z = [np.ascontiguousarray(lf.gap[lf.quasi]) for lf in used]
+    i = [lf.log.current[lf.quasi] for lf in used]
+    weights = [1.0 / math.sqrt(len(zz) * len(used)) for zz in z]
+    start = _force_start(opts, plants, fits)
+    names = opts.force_names
+    electrical = {k: start[k] for k in plants.law_fields if k not in names}
+
+    def residual(v: dict[str, float]) -> np.ndarray:
+        rec = plants.record({**electrical, **v})
+        out = []
+        for zz, ii, w in zip(z, i, weights, strict=True):
+            ih = np.empty_like(zz)
+            held_current_at(rec[0], zz, ih)
+            out.append(w * (ih / ii - 1.0))
+        return np.concatenate(out)
+
+    problem = Problem(
+        names=names, start={k: start[k] for k in names}, fixed={k: opts.fixed[k] for k in names if k in opts.fixed},
+        residual=residual, segments=lambda: [len(zz) for zz in z], scale={k: abs(start[k]) for k in names},
+        lower={k: 1e-12 for k in names}, units={k: LAW_UNITS[k] for k in names},
+    )
+    if not problem.free:
+        sol_values = dict(problem.fixed)
+        r = residual(sol_values)
+        return Solution(sol_values, [], r, np.zeros((r.size, 0)), np.zeros((0, 0)), 0,
+                        {k: Estimate(k, v, LAW_UNITS[k], "fixed") for k, v in sol_values.items()}, 0.5 * float(r @ r), 1)
+    return identify.solve(problem, profile=opts.profile)
+
+
+def _electrical_start(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit], law: dict[str, float]) -> dict[str, float]:
+    """Start values from the equation error of the sampled current ODE (a linear regression,
+    no simulation): ``i[n+1] = alpha i[n] + beta c[n] + gamma`` over samples with the current
+    well above zero, the ball off the stops; then ``tau = -dt / ln alpha``, ``gain / R =
+    beta / (1 - alpha)``, ``offset / R = gamma / (1 - alpha)``, and one scale from a fixed or
+    started value (``R``, the constant inductance or the gain), else the constant inductance
+    equal to the force law's part at the median gap."""
+    rows, targets, zs = [], [], []
+    for lf in fits:
+        i, c = lf.log.current, lf.log.command
+        thr = 0.05 * float(np.max(i))
+        ok = (i[:-1] > thr) & (i[1:] > thr) & (lf.gap[:-1] > 0) & (lf.gap[:-1] < plants.z_max)
+        rows.append(np.stack([i[:-1][ok], c[:-1][ok], np.ones(ok.sum())], axis=1))
+        targets.append(i[1:][ok])
+        zs.append(lf.gap[:-1][ok])
+    X, y = np.concatenate(rows), np.concatenate(targets)
+    if X.shape[0] < 10:
+        raise ValueError("too few samples with the current above 5 % of its peak to start the electrical fit")
+    alpha, beta, gamma = np.linalg.lstsq(X, y, rcond=None)[0]
+    dt = float(np.median(np.concatenate([np.diff(lf.log.t) for lf in fits])))
+    if not (0.0 < alpha < 1.0 and beta > 0):
+        alpha, beta, gamma = math.exp(-dt / 0.02), 0.1 * (1 - math.exp(-dt / 0.02)), 0.0
+    tau = -dt / math.log(alpha)
+    e = opts.roles.electrical
+    probe = plants.params({**law, e: 1e-9, "R": 1.0, "gain": 1.0, "offset": 0.0}, False)
+    L_force = float(law_values(probe, np.array([float(np.median(np.concatenate(zs)))]))[0][0]) - 1e-9
+    given = {**opts.start, **opts.fixed}
+    if "R" in given:
+        R = given["R"]
+    elif e in given:
+        R = (given[e] + L_force) / tau
+    elif "gain" in given:
+        R = given["gain"] * (1 - alpha) / beta
+    else:
+        R = max(2.0 * L_force, 1e-3) / tau
+    start = {e: max(R * tau - L_force, 1e-6), "R": R, "gain": R * beta / (1 - alpha), "offset": R * gamma / (1 - alpha)}
+    start.update({k: v for k, v in opts.start.items() if k in start})
+    return start
+
+
+def _substeps(plants: _Plants, fits: Sequence[LogFit], values: Mapping[str, float]) -> int:
+    """RK4 sub-steps per sample for the plant of ``values`` over the logs (twice what
+    :func:`~.simulate.current_substeps` asks, so that the fit can move towards faster
+    plants; a fit holds them constant, which keeps its cost a smooth function of the
+    parameters)."""
+    v_max = max(float(np.max(np.abs(lf.velocity))) for lf in fits)
+    dt_max = max(float(np.max(np.diff(lf.log.t))) for lf in fits)
+    return 2 * current_substeps(plants.record(values)[0], plants.z_max, v_max, dt_max)
+
+
+def _electrical_problem(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit], law: dict[str, float],
+                        start: dict[str, float], delay: int, unipolar: bool, fixed: Mapping[str, float],
+                        n_sub: int) -> Problem:
+    names = opts.electrical_names
+    stds = [max(float(np.std(lf.log.current)), 1e-12) for lf in fits]
+    weights = [1.0 / (s * math.sqrt(lf.log.samples * len(fits))) for s, lf in zip(stds, fits, strict=True)]
+    force_law = {k: v for k, v in law.items() if k not in names}
+
+    def residual(v: dict[str, float]) -> np.ndarray:
+        rec = plants.record({**force_law, **v}, False)  # the clamp acts in the loop (.simulate)
+        out = []
+        for lf, w in zip(fits, weights, strict=True):
+            sim = np.empty_like(lf.log.t)
+            current_response(rec[0], lf.log.t, lf.gap, lf.velocity, lf.duty, delay, float(lf.log.current[0]), n_sub,
+                             unipolar, sim)
+            out.append(w * (sim - lf.log.current))
+        return np.concatenate(out)
+
+    span = plants.hi - plants.lo
+    scale = {k: abs(start[k]) for k in names}
+    scale["offset"] = max(abs(start["offset"]), 0.1 * abs(start["gain"]) * span, 1e-6)
+    mean_samples = float(np.mean([lf.log.samples for lf in fits]))
+    return Problem(
+        names=names, start={k: start[k] for k in names}, fixed={k: fixed[k] for k in names if k in fixed},
+        residual=residual, segments=lambda: [lf.log.samples for lf in fits], scale=scale,
+        lower={opts.roles.electrical: 1e-9, "R": 1e-6, "gain": 1e-9}, units={**LAW_UNITS, **DRIVE_UNITS},
+        signed=("offset",), loss="soft_l1" if opts.robust else "linear",
+        f_scale=ROBUST_SCALE / math.sqrt(mean_samples * len(fits)),
+    )
+
+
+def _solve_electrical(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit], law: dict[str, float],
+                      start: dict[str, float], delay: int, unipolar: bool, fixed: Mapping[str, float],
+                      profile: bool = False) -> Solution:
+    """One electrical fit; refitted from its result with more sub-steps if it moved to a
+    plant faster than its sub-steps were chosen for."""
+    values = {**law, **start, **fixed}
+    n_sub = _substeps(plants, fits, values)
+    for _ in range(3):
+        sol = identify.solve(_electrical_problem(opts, plants, fits, law, start, delay, unipolar, fixed, n_sub),
+                             profile=profile)
+        need = _substeps(plants, fits, {**law, **sol.values}) // 2
+        if need <= n_sub:
+            return sol
+        start, n_sub = {k: sol.values[k] for k in start}, 2 * need
+    return sol
+
+
+def _electrical_fit(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit], law: dict[str, float],
+                    progress: Callable[[str], None]) -> tuple[Solution, int, bool, list[dict[str, Any]], dict[str, Estimate]]:
+    start = _electrical_start(opts, plants, fits, law)
+    delays = [opts.delay] if opts.delay is not None else list(range(opts.max_delay + 1))
+    clamps = [opts.unipolar] if opts.unipolar is not None else [False, True]
+    tried: list[dict[str, Any]] = []
+    best: tuple[float, Solution, int, bool] | None = None
+    for unipolar in clamps:
+        for delay in delays:
+            progress(f"  electrical fit: delay {delay} samples, unipolar {unipolar}")
+            sol = _solve_electrical(opts, plants, fits, law, start, delay, unipolar, opts.fixed)
+            tried.append({"delay_samples": delay, "unipolar": unipolar, "sse": sol.sse, "nrmse": _nrmse_of(sol, fits)})
+            if best is None or sol.sse < best[0]:
+                best = (sol.sse, sol, delay, unipolar)
+    assert best is not None
+    _, sol, delay, unipolar = best
+    if opts.profile:
+        progress(f"  profile of the best fit (delay {delay}, unipolar {unipolar})")
+        sol = _solve_electrical(opts, plants, fits, law, {k: sol.values[k] for k in start}, delay, unipolar, opts.fixed,
+                                profile=True)
+    choices = _discrete_estimates(opts, sol, tried, delay, unipolar, fits)
+    return sol, delay, unipolar, tried, choices
+
+
+def _nrmse_of(sol: Solution, fits: Sequence[LogFit]) -> list[float]:
+    """Each recording's normalised RMS error from the fit's (unweighted) residual."""
+    out, k = [], 0
+    r = sol.raw_residual if sol.raw_residual is not None else sol.residual
+    for lf in fits:
+        n = lf.log.samples
+        out.append(float(np.sqrt(np.sum(r[k:k + n] ** 2) * len(fits))))
+        k += n
+    return out
+
+
+def _discrete_estimates(opts: FitOptions, sol: Solution, tried: list[dict[str, Any]], delay: int, unipolar: bool,
+                        fits: Sequence[LogFit]) -> dict[str, Estimate]:
+    """The delay and the clamp as estimates: ``chosen`` when the best option's cost is lower
+    than every other option's (the other choice held at its best) by more than
+    :attr:`~.identify.Solution.threshold`, else ``not identifiable``."""
+    thr = sol.threshold
+    out: dict[str, Estimate] = {}
+    best = {"delay_samples": delay, "unipolar": unipolar}
+    for name, fixed, unit in (("delay_samples", opts.delay, "samples"), ("unipolar", opts.unipolar, "")):
+        value = best[name]
+        if fixed is not None:
+            out[name] = Estimate(name, float(value), unit, "fixed")
+            continue
+        other = "unipolar" if name == "delay_samples" else "delay_samples"
+        row = [t for t in tried if t[other] == best[other]]
+        rivals = [t["sse"] for t in row if t[name] != value]
+        margin = min(rivals) - sol.sse if rivals else float("inf")  # in twice-cost units, as the threshold
+        costs = ", ".join(f"{t[name]}: {0.5 * t['sse']:.4g}" for t in row)
+        detail = f"cost by option {costs}; 95 % threshold {0.5 * thr:.3g}"
+        if margin > thr:
+            out[name] = Estimate(name, float(value), unit, "chosen", note=f"the lowest cost ({detail})")
+        else:
+            out[name] = Estimate(name, float(value), unit, "not identifiable",
+                                 note=f"the logs cannot tell the options apart ({detail})")
+    return out
+
+
+# ----------------------------------------------------------------------------- metrics
+def persistence_nrmse(current: np.ndarray) -> float:
+    """The normalised RMS error of the persistence forecast ``i[n] = i[n-1]``."""
+    return float(np.sqrt(np.mean(np.diff(current) ** 2)) / np.std(current))
+
+
+def log_metrics(params: PlantParams, lf: LogFit, delay: int) -> dict[str, float]:
+    """Free-run current NRMSE, held-current median error and bias on the quasi-steady
+    samples (relative errors ``i_hold(z) / i - 1``, their median magnitude and median), and
+    the persistence baseline. Also sets ``lf.simulated`` and ``lf.held``."""
+    i = lf.log.current
+    lf.simulated = simulate_current(params, lf.log.t, lf.gap, lf.velocity, lf.duty, delay=delay, i0=float(i[0]))
+    out = {"nrmse": float(np.sqrt(np.mean((lf.simulated - i) ** 2)) / np.std(i)), "persistence_nrmse": persistence_nrmse(i)}
+    n = int(lf.quasi.sum())
+    out["quasi_steady_samples"] = float(n)
+    if n:
+        lf.held = held_current(params, lf.gap[lf.quasi])
+        e = lf.held / i[lf.quasi] - 1.0
+        out["held_median_error"] = float(np.median(np.abs(e)))
+        out["held_bias"] = float(np.median(e))
+    else:
+        lf.held = np.zeros(0)
+        out["held_median_error"] = out["held_bias"] = float("nan")
+    return out
+
+
+# ------------------------------------------------------------------------------ the entry
+def _noop(_: str) -> None:
+    pass
+
+
+def calibrate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[str], None] | None = None,
+              *, command_range: tuple[float, float] | None = None, travel: float | None = None) -> CalibrationResult:
+    """Fit a plant to ``logs`` (module docstring).
+
+    ``command_range`` and ``travel`` override the options' (cross-validation passes the full
+    fit's, which are properties of the rig, not of the recordings left in).
+
+    Raises:
+        ValueError: logs that cannot be fitted (no quasi-steady samples, a constant command).
+        NotIdentifiable: with ``options.require_identifiable``, parameters the logs do not pin
+            down (the message names them and the weak combination).
+    """
+    say = progress or _noop
+    opts = options
+    rng, z_max = _resolve(logs, dataclasses.replace(opts, command_range=command_range or opts.command_range,
+                                                    travel=travel or opts.travel))
+    sensor_estimates, correct = _sensor_fit(logs)
+    fits = _prepare(logs, opts, rng, z_max, correct)
+    qs_gaps = np.concatenate([lf.gap[lf.quasi] for lf in fits])
+    z_nominal = float(np.median(qs_gaps)) if qs_gaps.size else 0.5 * z_max
+    plants = _Plants(opts, rng, z_max, z_nominal)
+
+    say(f"force law ({opts.law}) from {qs_gaps.size} quasi-steady samples")
+    force = _force_fit(opts, plants, fits)
+    law = {**_force_start(opts, plants, fits), **force.values}
+    say("electrical side and drive: simulation-error fit over whole recordings")
+    elec, delay, unipolar, tried, choices = _electrical_fit(opts, plants, fits, law, say)
+    values = {**law, **elec.values}
+    source = f"python -m maglev_gym.calibrate: {opts.law} law fitted to {len(logs)} log(s) ({', '.join(lg.name for lg in logs)})"
+    params = plants.params(values, unipolar, source)
+    dt = float(np.median(np.concatenate([np.diff(lg.t) for lg in logs])))
+    drive = DriveMap(values["gain"], values["offset"], rng, delay, round(dt, 9))
+
+    estimates: dict[str, Estimate] = {"m": Estimate("m", opts.mass, "kg", "fixed")}
+    estimates.update(force.estimates)
+    estimates.update(elec.estimates)
+    estimates.update(choices)
+    estimates.update(sensor_estimates)
+
+    weak = elec.weak
+    notes = _notes(opts, estimates, weak)
+    if opts.require_identifiable:
+        bad = [e for e in estimates.values() if e.status == "not identifiable"]
+        if bad:
+            raise NotIdentifiable(_not_identifiable_message(bad, weak, opts))
+
+    freed = _freed(opts, plants, fits, law, delay, unipolar, say) if opts.profile else {}
+    for name, sol in freed.items():
+        found = [sol.estimates[k] for k in sol.free]
+        ranges = "; ".join(f"{e.name} in [{e.low:.4g}, {e.high:.4g}] {e.unit}" for e in found)
+        bad = [e.name for e in found if e.status == "not identifiable"]
+        verdict = f"not identifiable ({', '.join(bad)})" if bad else "all identified: fixing it was not needed"
+        notes.append(f"{name} fixed by the user; with it free the logs give {ranges}: {verdict}.")
+    for lf in fits:
+        lf.metrics = log_metrics(params, lf, delay)
+    sensor = _sensor_section(fits, sensor_estimates)
+    env = _env_section(params, fits, delay, dt, sensor)
+    return CalibrationResult(opts, params, drive, estimates, fits, force, elec, tried, sensor, env, notes, weak, freed)
+
+
+def _freed(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit], law: dict[str, float], delay: int, unipolar: bool,
+           say: Callable[[str], None]) -> dict[str, Solution]:
+    """For each parameter the user fixed (the mass aside): its stage refitted with it free
+    (the evidence that fixing it was needed, or not)."""
+    out: dict[str, Solution] = {}
+    for name in opts.fixed:
+        loose = dataclasses.replace(opts, fixed={k: v for k, v in opts.fixed.items() if k != name},
+                                    start={**opts.start, name: opts.fixed[name]})
+        say(f"  identifiability check: {name} free")
+        if name in opts.force_names:
+            sol = _force_fit(loose, plants, fits)
+        else:
+            e_start = _electrical_start(loose, plants, fits, law)
+            e_start[name] = opts.fixed[name]
+            sol = _solve_electrical(loose, plants, fits, law, e_start, delay, unipolar, loose.fixed, profile=True)
+        out[name] = sol
+    return out
+
+
+def _direction_text(weak: Mapping[str, Any]) -> str:
+    d = weak.get("direction", {})
+    return ", ".join(f"{v:+.2f} {k}" for k, v in d.items())
+
+
+def _notes(opts: FitOptions, estimates: Mapping[str, Estimate], weak: Mapping[str, Any]) -> list[str]:
+    notes = [
+        "m: fixed by the user (it sets the force's scale: the held current alone gives L0 a / m).",
+        "b (viscous friction): not fitted, 0: the ball's motion is imposed from the log, the fit sees no friction.",
+    ]
+    if weak:
+        notes.append(f"electrical fit's least-constrained direction (relative changes): {_direction_text(weak)}.")
+    seen = set()
+    for est in estimates.values():
+        if est.status in ("not identifiable", "not fitted") and est.note and est.note not in seen:
+            seen.add(est.note)
+            names = [e.name for e in estimates.values() if e.note == est.note]
+            notes.append(f"{', '.join(names)}: {est.note}.")
+    return notes
+
+
+def _not_identifiable_message(bad: Sequence[Estimate], weak: Mapping[str, Any], opts: FitOptions) -> str:
+    lines = ["the logs do not identify these parameters (95 % interval wider than +-50 % of the value):"]
+    for e in bad:
+        if np.isfinite(e.std):
+            lines.append(f"  {e.name} = {e.value:.4g} {e.unit}, 95 % interval [{e.low:.4g}, {e.high:.4g}]")
+        else:
+            lines.append(f"  {e.name} = {e.value:g}: {e.note}")
+    if weak and any(e.name in weak["direction"] for e in bad):
+        lines.append(f"they trade off along (relative changes) {_direction_text(weak)}: moving along it barely changes the fit.")
+    force = [e.name for e in bad if e.name in opts.force_names]
+    if force:
+        lines.append("the force law's parameters trade off over the narrow range of held gaps; "
+                     "fix one from another measurement (or log holds over a wider range of gaps).")
+    e = opts.roles.electrical
+    lines.append(f"fix one parameter of each weak combination from another measurement (--fix NAME=VALUE), e.g. "
+                 f"{e} (the winding's constant inductance, measured or published) or R (its resistance) for the "
+                 f"electrical one, {opts.roles.length or opts.roles.amplitude} for the force law's, and --delay or "
+                 "--unipolar for a discrete choice; the fit then identifies the rest.")
+    return "\n".join(lines)
+
+
+def _sensor_section(fits: Sequence[LogFit], estimates: Mapping[str, Estimate]) -> dict[str, Any]:
+    gaps = np.concatenate([lf.log.gap for lf in fits])
+    cur = np.concatenate([lf.log.current for lf in fits])
+    g_noise = [noise_std(lf.log.gap, lf.quasi, lf.log.sample_time) for lf in fits if lf.quasi.sum() >= 10]
+    i_noise = [noise_std(lf.log.current, lf.quasi, lf.log.sample_time) for lf in fits if lf.quasi.sum() >= 10]
+    return {
+        "gap": {
+            "gain": {k: v for k, v in estimates["sensor_gain"].as_dict().items() if k != "unit"},
+            "offset": estimates["sensor_offset"].as_dict(),
+            "quantum": resolution(gaps),
+            "noise_std": float(np.median(g_noise)) if g_noise else float("nan"),
+            "range": [float(gaps.min()), float(gaps.max())],
+        },
+        "current": {
+            "quantum": resolution(cur),
+            "noise_std": float(np.median(i_noise)) if i_noise else float("nan"),
+        },
+    }
+
+
+def _env_section(params: PlantParams, fits: Sequence[LogFit], delay: int, dt: float, sensor: Mapping[str, Any]) -> dict[str, Any]:
+    """Env defaults for the calibrated plant: the rig's control period, the references the
+    force law was fitted over, the one-period delay when the fit found one, and the rig's
+    measured noise (the gap noise as volts of the env's sensor curve at its centre)."""
+    from ..sensors import OpticalSensor
+
+    qs = np.concatenate([lf.gap[lf.quasi] for lf in fits])
+    env: dict[str, Any] = {"control_period": round(float(dt), 9)}
+    if qs.size:
+        lo, hi = (float(np.round(x, 4)) for x in np.percentile(qs, [2, 98]))
+        if lo < hi:
+            env["reference"] = {"range": [lo, hi]}
+    if delay == 1:
+        env["drive"] = {"delay_steps": 1}
+    sensor_env: dict[str, Any] = {}
+    g_noise, i_noise = sensor["gap"]["noise_std"], sensor["current"]["noise_std"]
+    if math.isfinite(g_noise):
+        curve = OpticalSensor(float(params.z_max))
+        sensor_env["noise_v"] = float(g_noise * curve.A / curve.s)
+    if math.isfinite(i_noise):
+        sensor_env["current_noise"] = float(i_noise)
+    if sensor_env:
+        env["sensor"] = sensor_env
+    return env
+
+
+def cross_validate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[str], None] | None = None,
+                   *, command_range: tuple[float, float] | None = None, travel: float | None = None) -> list[dict[str, Any]]:
+    """Leave one recording out: for each log, fit on the others (same options, identifiability
+    not required) and the held-out log's metrics (:func:`log_metrics`) with the fold's fit."""
+    say = progress or _noop
+    if len(logs) < 2:
+        raise ValueError("cross-validation needs at least two logs")
+    opts = dataclasses.replace(options, require_identifiable=False, profile=False)
+    out = []
+    for k, held_out in enumerate(logs):
+        train = [lg for j, lg in enumerate(logs) if j != k]
+        say(f"cross-validation {k + 1}/{len(logs)}: fit on {', '.join(lg.name for lg in train)}, predict {held_out.name}")
+        res = calibrate(train, opts, _indent(say), command_range=command_range, travel=travel)
+        rng = res.drive.command_range
+        gain, offset = res.estimates["sensor_gain"], res.estimates["sensor_offset"]
+        correct = (lambda g: g) if gain.status == "not fitted" else (lambda g, a=gain.value, b=offset.value: a * g + b)
+        test = _prepare([held_out], opts, rng, float(res.params.z_max), correct)[0]
+        metrics = log_metrics(res.params, test, res.drive.delay_samples)
+        out.append({"log": held_out.name, "train": [lg.name for lg in train], "metrics": metrics, "fit": test,
+                    "values": {k2: e.value for k2, e in res.estimates.items()}})
+    return out
+
+
+def _indent(say: Callable[[str], None]) -> Callable[[str], None]:
+    return lambda text: say("  " + text)

@@ -1,0 +1,320 @@
+"""The calibration report: tables (markdown, JSON) and plots, written as one folder.
+
+:func:`write_report` renders ``report.md`` (fitted values with their 95 % intervals and
+status, what the logs do not identify, the drive's discrete choices, the errors per
+recording, the leave-one-out cross-validation against the targets), ``results.json`` (the
+same numbers) and the plots:
+
+- ``current_<log>.png``: measured and simulated coil current over time (the fit on every
+  recording and, with cross-validation, the fit that did not see this one) and the
+  residuals;
+- ``held_current.png``: the quasi-steady current against the gap, per recording, and the
+  fitted law's holding current;
+- ``drive_map.png``: the steady current each command would drive, estimated from the logs
+  (the sampled first-order lag of the fitted ``L(z) / R`` inverted), against the fitted
+  affine map with its clamp: where the drive is not affine;
+- ``profile.png``: the cost along the least-constrained parameter, for the fit and for each
+  fixed parameter's check (its stage refitted with it free).
+
+Everything goes into a temporary folder beside the target first and is moved in at the end:
+a run that fails leaves no half-written folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .fit import CalibrationResult, LogFit
+from .simulate import law_values
+
+__all__ = ["TARGETS", "write_report", "report_markdown", "results_json", "check_report_dir", "cv_table"]
+
+#: The issue's targets on recordings the fit has not seen.
+TARGETS = {"nrmse": 0.12, "held_median_error": 0.07, "held_bias": 0.05}
+
+
+def check_report_dir(out: str | os.PathLike[str]) -> Path:
+    """``out`` as a path, or a ``ValueError`` if it is a file or its parent does not exist."""
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"--report {str(out)!r} exists and is not a directory")
+    if not p.resolve().parent.exists():
+        raise ValueError(f"--report {str(out)!r}: its parent folder does not exist")
+    return p
+
+
+def _fmt(x: float, digits: int = 4) -> str:
+    if x is None or not math.isfinite(x):
+        return "-"
+    return f"{x:.{digits}g}"
+
+
+def _pct(x: float) -> str:
+    return "-" if not math.isfinite(x) else f"{100 * x:+.1f} %" if x < 0 else f"{100 * x:.1f} %"
+
+
+def display(e: Any) -> str:
+    """An estimate's value as the report shows it (the clamp as a bool, the delay as an int)."""
+    if e.name == "unipolar":
+        return str(bool(e.value))
+    if e.name == "delay_samples":
+        return str(int(e.value))
+    return _fmt(e.value, 5)
+
+
+def cv_table(cv: Sequence[dict[str, Any]]) -> list[str]:
+    """Markdown rows of the leave-one-out table with the targets."""
+    rows = [
+        f"| held-out recording | current NRMSE (target <= {TARGETS['nrmse']}) | persistence NRMSE | "
+        f"held-current median error (<= {100 * TARGETS['held_median_error']:.0f} %) | held-current bias "
+        f"(abs <= {100 * TARGETS['held_bias']:.0f} %) | targets met |",
+        "|---|---|---|---|---|---|",
+    ]
+    for fold in cv:
+        m = fold["metrics"]
+        ok = (m["nrmse"] <= TARGETS["nrmse"], m["held_median_error"] <= TARGETS["held_median_error"],
+              abs(m["held_bias"]) <= TARGETS["held_bias"])
+        met = ", ".join(n for n, good in zip(("NRMSE", "median", "bias"), ok, strict=True) if good) or "none"
+        rows.append(f"| {fold['log']} | {m['nrmse']:.3f} | {m['persistence_nrmse']:.3f} | "
+                    f"{100 * m['held_median_error']:.1f} % | {100 * m['held_bias']:+.1f} % | {met} |")
+    return rows
+
+
+def report_markdown(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None, command: str = "",
+                    images: Sequence[str] = ()) -> str:
+    """The text of ``report.md``."""
+    o, p = result.options, result.params
+    lines = [f"# Calibration report: {p.name}", ""]
+    if command:
+        lines += ["```", command, "```", ""]
+    lines += [f"Law: `{o.law}`. Logs:", "", "| log | samples | duration [s] | sample time [s] | quasi-steady samples |",
+              "|---|---|---|---|---|"]
+    for lf in result.logs:
+        lg = lf.log
+        lines.append(f"| {lg.name} | {lg.samples} | {lg.t[-1] - lg.t[0]:.2f} | {lg.sample_time:.4g} | {int(lf.quasi.sum())} |")
+    lines += ["", "## Fitted values", "",
+              "95 % intervals: the Newey-West interval of the fit, widened to the cost's profile along the "
+              "least-constrained parameter (`maglev_gym.calibration.identify`).", "",
+              "| parameter | value | 95 % interval | unit | status |", "|---|---|---|---|---|"]
+    for e in result.estimates.values():
+        interval = f"[{_fmt(e.low)}, {_fmt(e.high)}]" if math.isfinite(e.low) else "-"
+        lines.append(f"| {e.name} | {display(e)} | {interval} | {e.unit} | {e.status} |")
+    d = result.drive
+    lines += ["", f"Drive map: coil volts = {d.gain:.4g} x command {d.offset:+.4g} V, command range "
+              f"[{d.command_range[0]:g}, {d.command_range[1]:g}] = duty [0, 1], delay {d.delay_samples} sample(s) of "
+              f"{d.sample_time:g} s; the preset's E = {float(p.E):.4g} V, u_offset = {float(p.u_offset):+.4g} V, "
+              f"unipolar = {p.unipolar}.", "", "## What the logs do not identify, and why values are fixed", ""]
+    lines += [f"- {n}" for n in result.notes]
+    lines += ["", "## Drive choices", "", "| delay [samples] | unipolar | cost | NRMSE per recording |", "|---|---|---|---|"]
+    for t in result.choices:
+        lines.append(f"| {t['delay_samples']} | {t['unipolar']} | {0.5 * t['sse']:.4g} | "
+                     + ", ".join(f"{x:.3f}" for x in t["nrmse"]) + " |")
+    lines += ["", "## Errors per recording (the fit on every recording)", "",
+              "Current NRMSE: RMS error of the free-run current / standard deviation of the logged current. "
+              "Held-current error: the law's holding current at the logged gap against the logged current on the "
+              "quasi-steady samples (`i_hold(z) / i - 1`): the median of its magnitude, and its median (the bias). "
+              "Persistence: the forecast `i[n] = i[n-1]`, for scale.", "",
+              "| recording | current NRMSE | persistence NRMSE | held-current median error | held-current bias |",
+              "|---|---|---|---|---|"]
+    for lf in result.logs:
+        m = lf.metrics
+        lines.append(f"| {lf.log.name} | {m['nrmse']:.3f} | {m['persistence_nrmse']:.3f} | "
+                     f"{100 * m['held_median_error']:.1f} % | {100 * m['held_bias']:+.1f} % |")
+    if cv:
+        lines += ["", "## Cross-validation: leave one recording out", "",
+                  "Each recording predicted by the fit on the others (same options).", ""]
+        lines += cv_table(cv)
+    if images:
+        lines += ["", "## Plots", ""] + [f"![{name}]({name})" for name in images]
+    return "\n".join(lines) + "\n"
+
+
+def results_json(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None) -> dict[str, Any]:
+    """The numbers of the report as plain data."""
+    out = result.fit_record()
+    out["drive"] = result.drive.as_dict()
+    out["choices"] = [{k: v for k, v in t.items()} for t in result.choices]
+    out["freed"] = {name: {k: sol.estimates[k].as_dict() for k in sol.free} for name, sol in result.freed.items()}
+    if cv:
+        out["cross_validation"] = [{"log": f["log"], "train": f["train"], "metrics": f["metrics"],
+                                    "values": f["values"]} for f in cv]
+    return out
+
+
+def _plot_current(lf: LogFit, fold: dict[str, Any] | None, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, i = lf.log.t, lf.log.current
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(11, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+    ax.plot(t, i, lw=0.7, color="k", label="measured")
+    ax.plot(t, lf.simulated, lw=0.7, color="tab:blue", label=f"simulated, fit on all (NRMSE {lf.metrics['nrmse']:.3f})")
+    ax2.plot(t, lf.simulated - i, lw=0.6, color="tab:blue")
+    if fold is not None:
+        sim = fold["fit"].simulated
+        ax.plot(t, sim, lw=0.7, color="tab:orange", label=f"simulated, fit without it (NRMSE {fold['metrics']['nrmse']:.3f})")
+        ax2.plot(t, sim - i, lw=0.6, color="tab:orange")
+    ax.set_ylabel("coil current [A]")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"{lf.log.name}: free-run current, driven by the logged command, gap imposed")
+    ax2.set_ylabel("simulated - measured [A]")
+    ax2.set_xlabel("t [s]")
+    for a in (ax, ax2):
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_held(result: CalibrationResult, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .simulate import held_current
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    gaps = []
+    for lf in result.logs:
+        if lf.quasi.any():
+            z = lf.gap[lf.quasi]
+            gaps.append(z)
+            ax.plot(1e3 * z, lf.log.current[lf.quasi], ".", ms=2, alpha=0.4,
+                    label=f"{lf.log.name} (median error {100 * lf.metrics['held_median_error']:.1f} %)")
+    if gaps:
+        zz = np.concatenate(gaps)
+        grid = np.linspace(max(zz.min() - 1e-3, 1e-5), zz.max() + 1e-3, 100)
+        ax.plot(1e3 * grid, held_current(result.params, grid), "k-", lw=1.5, label="fitted law: holding current")
+    law = result.params.magnetics
+    ax.set_title(f"held current vs gap, quasi-steady samples ({result.options.law}: "
+                 + ", ".join(f"{k}={float(getattr(law, k)):.4g}" for k in result.options.force_names) + ")", fontsize=9)
+    ax.set_xlabel("gap [mm]")
+    ax.set_ylabel("coil current [A]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, markerscale=4)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def steady_current_estimate(result: CalibrationResult, lf: LogFit) -> tuple[np.ndarray, np.ndarray]:
+    """``(command, i_ss)``: the steady current each logged command would drive, from the
+    sampled first-order lag of the fitted plant, ``i[n+1] = alpha i[n] + (1 - alpha) i_ss``
+    with ``alpha = exp(-dt R / L(z))``, at samples with the ball slow (``|v| < 10 mm/s``, so
+    the motional EMF is negligible) and the current off zero."""
+    p = result.params
+    L, _ = law_values(p, lf.gap)
+    dt = np.diff(lf.log.t)
+    alpha = np.exp(-dt * float(p.R) / L[:-1])
+    i = lf.log.current
+    d = result.drive.delay_samples
+    c = lf.log.command[: i.size - 1 - d] if d else lf.log.command[:-1]
+    i0, i1, a = i[d:-1], i[d + 1:], alpha[d:]
+    ok = (np.abs(lf.velocity[d:-1]) < 0.01) & (i0 > 0.02 * i.max())
+    return c[ok], ((i1 - a * i0) / (1.0 - a))[ok]
+
+
+def _plot_drive(result: CalibrationResult, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for lf in result.logs:
+        c, iss = steady_current_estimate(result, lf)
+        ax.plot(c, iss, ".", ms=2, alpha=0.3, label=lf.log.name)
+    d, p = result.drive, result.params
+    cc = np.linspace(*d.command_range, 200)
+    model = d(cc) / float(p.R)
+    if p.unipolar:
+        model = np.maximum(model, 0.0)
+    ax.plot(cc, model, "k-", lw=1.5, label=f"fitted: ({d.gain:.3g} c {d.offset:+.3g} V) / R" + (", clamped at 0" if p.unipolar else ""))
+    ax.set_xlabel("command c")
+    ax.set_ylabel("steady coil current [A]")
+    ax.set_title("drive map: steady current per command (estimated from the logs) vs the affine fit", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, markerscale=4)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _profiles(result: CalibrationResult) -> list[tuple[str, str, list[dict[str, Any]], float]]:
+    out = []
+    for label, sol in [("fit", result.electrical), ("fit (force)", result.force)] + [
+            (f"{name} free", sol) for name, sol in result.freed.items()]:
+        path = sol.weak.get("profile")
+        if path and len(path) > 1:
+            out.append((label, sol.weak["profile_parameter"], path, sol.threshold))
+    return out
+
+
+def _plot_profiles(result: CalibrationResult, path: Path) -> bool:
+    profiles = _profiles(result)
+    if not profiles:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(profiles), figsize=(4.5 * len(profiles), 3.8), squeeze=False)
+    for ax, (label, name, pts, thr) in zip(axes[0], profiles, strict=True):
+        x = [pt["value"] for pt in pts]
+        y = [pt["dsse"] / thr for pt in pts]
+        ax.plot(x, y, "o-")
+        ax.axhline(1.0, color="r", lw=0.8, ls="--", label="95 % threshold")
+        ax.set_xlabel(name)
+        ax.set_ylabel("cost rise / 95 % threshold")
+        ax.set_title(label, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def write_report(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None, out: str | os.PathLike[str],
+                 command: str = "") -> list[Path]:
+    """Write the report folder ``out`` (module docstring), all or nothing."""
+    out = check_report_dir(out)
+    parent = out.resolve().parent
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    try:
+        by_log = {f["log"]: f for f in (cv or [])}
+        images = []
+        for lf in result.logs:
+            name = f"current_{lf.log.name}.png"
+            _plot_current(lf, by_log.get(lf.log.name), tmp / name)
+            images.append(name)
+        _plot_held(result, tmp / "held_current.png")
+        _plot_drive(result, tmp / "drive_map.png")
+        images += ["held_current.png", "drive_map.png"]
+        if _plot_profiles(result, tmp / "profile.png"):
+            images.append("profile.png")
+        (tmp / "report.md").write_text(report_markdown(result, cv, command, images), encoding="utf-8")
+        (tmp / "results.json").write_text(json.dumps(results_json(result, cv), indent=2, default=float), encoding="utf-8")
+        names = sorted(q.name for q in tmp.iterdir())
+        if not out.exists():
+            os.replace(tmp, out)
+        else:
+            for name in names:
+                os.replace(tmp / name, out / name)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return [out / n for n in names]

@@ -1,0 +1,154 @@
+"""A calibrated rig as other tools use it: the plant, the drive map, the sensors.
+
+:func:`load` reads a preset file written by ``python -m maglev_gym.calibrate`` (or by hand;
+:mod:`maglev_gym.physics.preset_file`) and returns a :class:`Calibration`: the
+:class:`~maglev_gym.physics.PlantParams` the env runs, and the :class:`DriveMap` that turns the
+rig's command into coil volts, as a callable on arrays.
+
+The drive map is the affine map of the rig's driver, ``u = gain c + offset`` for the
+command ``c``, acting ``delay_samples`` samples late. The env's action stays a duty ``w`` in
+``[0, 1]``: the command range ``[c_lo, c_hi]`` maps onto it, ``w = (c - c_lo) / (c_hi -
+c_lo)``, so the plant's ``E = gain (c_hi - c_lo)`` and ``u_offset = offset + gain c_lo`` give
+the same volts, ``u = E w + u_offset`` (:func:`maglev_gym.physics.model.coil_voltage`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..physics import PlantParams
+from ..physics.preset_file import read_preset_file
+
+__all__ = ["DriveMap", "Calibration", "load"]
+
+
+@dataclass(frozen=True)
+class DriveMap:
+    """The rig's command-to-volts map (module docstring).
+
+    Attributes:
+        gain: coil volts per unit of command [V / command unit], > 0.
+        offset: coil volts at command 0 [V].
+        command_range: ``(c_lo, c_hi)``, the commands of duty 0 and duty 1.
+        delay_samples: samples between a command and its effect (0: the next interval).
+        sample_time: the rig's sample period [s] (the unit of the delay).
+    """
+
+    gain: float
+    offset: float
+    command_range: tuple[float, float]
+    delay_samples: int = 0
+    sample_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        lo, hi = self.command_range
+        for name, value in (("gain", self.gain), ("offset", self.offset), ("command_range", lo), ("command_range", hi),
+                            ("sample_time", self.sample_time)):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
+                raise ValueError(f"DriveMap.{name} must be a finite number, got {value!r}")
+        if not self.gain > 0:
+            raise ValueError(f"DriveMap.gain must be > 0 V per command unit, got {self.gain!r}")
+        if not lo < hi:
+            raise ValueError(f"DriveMap.command_range must be (lo, hi) with lo < hi, got {self.command_range!r}")
+        if isinstance(self.delay_samples, bool) or not isinstance(self.delay_samples, (int, np.integer)) or self.delay_samples < 0:
+            raise ValueError(f"DriveMap.delay_samples must be an integer >= 0, got {self.delay_samples!r}")
+        object.__setattr__(self, "command_range", (float(lo), float(hi)))
+
+    @property
+    def span(self) -> float:
+        return self.command_range[1] - self.command_range[0]
+
+    @property
+    def E(self) -> float:  # noqa: N802 - the plant's name
+        """The plant's supply gain ``E`` [V per unit duty]."""
+        return self.gain * self.span
+
+    @property
+    def u_offset(self) -> float:
+        """The plant's coil voltage at duty 0 [V]."""
+        return self.offset + self.gain * self.command_range[0]
+
+    def __call__(self, command: Any) -> Any:
+        """Coil volts ``gain c + offset`` for commands ``c`` (floats or arrays)."""
+        out = self.gain * np.asarray(command, dtype=float) + self.offset
+        return float(out) if np.ndim(out) == 0 else out
+
+    def duty(self, command: Any) -> Any:
+        """The env's duty for commands ``c``: ``(c - c_lo) / (c_hi - c_lo)``."""
+        out = (np.asarray(command, dtype=float) - self.command_range[0]) / self.span
+        return float(out) if np.ndim(out) == 0 else out
+
+    def command(self, duty: Any) -> Any:
+        """The rig's command for duties ``w`` (the inverse of :meth:`duty`)."""
+        out = self.command_range[0] + np.asarray(duty, dtype=float) * self.span
+        return float(out) if np.ndim(out) == 0 else out
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"gain": float(self.gain), "offset": float(self.offset), "command_range": list(self.command_range),
+                "delay_samples": int(self.delay_samples), "sample_time": float(self.sample_time)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], where: str = "drive") -> DriveMap:
+        allowed = {"gain", "offset", "command_range", "delay_samples", "sample_time"}
+        unknown = sorted(set(data) - allowed)
+        missing = sorted({"gain", "offset", "command_range"} - set(data))
+        if unknown or missing:
+            raise ValueError(f"{where}: unknown key(s) {unknown} / missing key(s) {missing}; valid: {sorted(allowed)}")
+        rng = data["command_range"]
+        if not (isinstance(rng, (list, tuple)) and len(rng) == 2):
+            raise ValueError(f"{where}: command_range must be [lo, hi], got {rng!r}")
+        try:
+            return cls(data["gain"], data["offset"], (rng[0], rng[1]), data.get("delay_samples", 0), data.get("sample_time", 0.0))
+        except ValueError as err:
+            raise ValueError(f"{where}: {err}") from None
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A calibrated rig (:func:`load`).
+
+    Attributes:
+        params: the plant, ready for ``physics`` and the env.
+        drive: the command-to-volts map (``None`` in a preset file without a ``drive``).
+        sensor: the sensors' section of the file (gain, offset, resolution, noise).
+        env: the env defaults of the file.
+        fit: the fit's record: each parameter's value, interval and status, the errors.
+        path: the file.
+    """
+
+    params: PlantParams
+    drive: DriveMap | None
+    sensor: dict[str, Any] = field(default_factory=dict)
+    env: dict[str, Any] = field(default_factory=dict)
+    fit: dict[str, Any] = field(default_factory=dict)
+    path: str = ""
+
+    def command_to_volts(self, command: Any) -> Any:
+        """The drive map on commands (floats or arrays)."""
+        if self.drive is None:
+            raise ValueError(f"preset file {self.path!r} has no drive section (no command-to-volts map)")
+        return self.drive(command)
+
+
+def load(path: str | os.PathLike[str]) -> Calibration:
+    """The plant and the drive map of the preset file at ``path``.
+
+    The drive map must agree with the plant's drive (``E = gain span`` and ``u_offset =
+    offset + gain c_lo`` to 1e-9 relative): a file edited on one side only is refused.
+    """
+    f = read_preset_file(path)
+    drive = DriveMap.from_dict(f.drive, f"preset file {f.path!r}: drive") if f.drive else None
+    p = f.params
+    if drive is not None:
+        for name, mine, plant in (("E", drive.E, float(p.E)), ("u_offset", drive.u_offset, float(p.u_offset))):
+            if not math.isclose(mine, plant, rel_tol=1e-9, abs_tol=1e-12):
+                raise ValueError(
+                    f"preset file {f.path!r}: the drive map gives {name} = {mine!r} but plant.{name} = {plant!r}; "
+                    "the plant's drive must be the drive map's (E = gain * span, u_offset = offset + gain * lo)"
+                )
+    return Calibration(params=p, drive=drive, sensor=dict(f.sensor), env=dict(f.env), fit=dict(f.fit), path=f.path)

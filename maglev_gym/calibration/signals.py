@@ -1,0 +1,100 @@
+"""What the fits derive from a log's samples: the ball's velocity and acceleration, the
+quasi-steady samples, the sensors' resolution and noise.
+
+Velocity and acceleration are Savitzky-Golay derivatives of the logged gap (a local
+quadratic fit over a centred window; Savitzky & Golay 1964), which differentiate the
+quantised gap signal without the noise of a plain finite difference.
+
+**Quasi-steady samples** are those where the force balance ``m g + F(z, i) = m a`` holds with
+``a`` close to zero, so that the logged current is the current that holds the ball at its
+logged gap. A sample is quasi-steady when, over the centred window of ``window`` seconds
+around it,
+
+1. the ball is off both stops: every gap of the window lies in ``[margin, z_max - margin]``;
+2. the drive is not saturated: every command of the window lies strictly inside the
+   command range (a saturated loop is not holding the ball, it is catching it);
+3. the current is positive throughout;
+4. the Savitzky-Golay acceleration over the window is at most ``max_accel`` in magnitude
+   (default 5 % of g: the force balance then gives the current to 2.5 %).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import minimum_filter1d
+from scipy.signal import savgol_filter
+
+from .logs import RigLog
+
+__all__ = ["QuasiSteady", "window_samples", "gap_velocity", "gap_acceleration", "quasi_steady", "resolution", "noise_std"]
+
+
+@dataclass(frozen=True)
+class QuasiSteady:
+    """Settings of the quasi-steady selection (module docstring).
+
+    Attributes:
+        window: window length [s].
+        max_accel: largest acceleration magnitude [m/s^2] (``None``: 5 % of g).
+        margin: distance from each stop [m] (``None``: 10 % of the travel).
+    """
+
+    window: float = 0.2
+    max_accel: float | None = None
+    margin: float | None = None
+
+
+def window_samples(seconds: float, dt: float, minimum: int = 5) -> int:
+    """An odd number of samples spanning about ``seconds`` at the sample step ``dt`` (at least
+    ``minimum``)."""
+    n = max(minimum, int(round(seconds / dt)))
+    return n if n % 2 else n + 1
+
+
+def gap_velocity(log: RigLog, window: float = 0.05) -> np.ndarray:
+    """Ball velocity [m/s] at each sample: Savitzky-Golay first derivative (quadratic,
+    ``window`` seconds)."""
+    n = min(window_samples(window, log.sample_time), log.samples - (1 - log.samples % 2))
+    return savgol_filter(log.gap, n, 2, deriv=1, delta=log.sample_time, mode="interp")
+
+
+def gap_acceleration(log: RigLog, window: float = 0.2) -> np.ndarray:
+    """Ball acceleration [m/s^2]: Savitzky-Golay second derivative (quadratic, ``window`` s)."""
+    n = min(window_samples(window, log.sample_time), log.samples - (1 - log.samples % 2))
+    return savgol_filter(log.gap, n, 2, deriv=2, delta=log.sample_time, mode="interp")
+
+
+def quasi_steady(
+    log: RigLog, z_max: float, command_range: tuple[float, float], g: float, settings: QuasiSteady | None = None
+) -> np.ndarray:
+    """Boolean mask of the log's quasi-steady samples (module docstring)."""
+    s = settings or QuasiSteady()
+    margin = 0.1 * z_max if s.margin is None else s.margin
+    max_accel = 0.05 * g if s.max_accel is None else s.max_accel
+    lo, hi = command_range
+    ok = (log.gap >= margin) & (log.gap <= z_max - margin) & (log.command > lo) & (log.command < hi) & (log.current > 0)
+    n = window_samples(s.window, log.sample_time)
+    if n > log.samples:
+        return np.zeros(log.samples, bool)
+    whole_window = minimum_filter1d(ok.astype(np.int8), n, mode="constant", cval=0) > 0
+    return whole_window & (np.abs(gap_acceleration(log, s.window)) <= max_accel)
+
+
+def resolution(values: np.ndarray) -> float:
+    """The smallest step between distinct values (a quantised signal's quantum), 0 if none."""
+    u = np.unique(values)
+    if u.size < 2:
+        return 0.0
+    return float(np.min(np.diff(u)))
+
+
+def noise_std(values: np.ndarray, mask: np.ndarray, dt: float, window: float = 0.05) -> float:
+    """Standard deviation of ``values`` about their local quadratic trend (Savitzky-Golay over
+    ``window`` seconds) at the ``mask`` samples: the sensor's noise, quantisation included."""
+    if mask.sum() < 10:
+        return float("nan")
+    n = min(window_samples(window, dt), values.size - (1 - values.size % 2))
+    trend = savgol_filter(values, n, 2, mode="interp")
+    return float(np.std((values - trend)[mask]))

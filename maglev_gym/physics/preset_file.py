@@ -1,0 +1,241 @@
+"""Preset files: a plant parameter set in YAML, as :func:`~.params.preset` reads it.
+
+A preset file is what ``python -m maglev_gym.calibrate`` writes (``rig.yaml``), and anyone can
+write one by hand. ``physics.preset("rig.yaml")`` and ``gym.make("MagLev-v0",
+preset="rig.yaml")`` accept its path wherever a preset name goes. Its top-level keys:
+
+``maglev_gym_preset: 1``
+    the format version (required).
+``name``, ``source``
+    a label and where the numbers come from (strings).
+``plant`` (required)
+    :class:`~.params.PlantParams`' fields in SI units: ``m, R, E, u_offset, unipolar, b, g,
+    z_max, z_nominal``, the law's name ``law`` (a key of
+    :data:`~.magnetics.LAW_CODES`) and its fields under ``magnetics`` (``L1, L0, a`` for
+    ``hyperbolic``). ``b``, ``g``, ``u_offset`` and ``unipolar`` have the dataclass defaults.
+``env``
+    default keyword arguments of MagLev-v0 for this plant (``control_period``, ``reference``,
+    ...); keyword arguments given to ``gym.make`` win (:func:`maglev_gym.envs.config.make_config`).
+``drive``, ``sensor``, ``fit``
+    what the calibration found: the rig's command-to-duty map, its sensors, the fit's values
+    with their intervals (read by :func:`maglev_gym.calibration.load`; the plant does not
+    depend on them).
+
+The file is read with ``yaml.safe_load`` and checked before use: an unknown or missing key,
+a value of the wrong type (``unipolar: "false"`` is a string, not a bool) or out of its range
+is a ``ValueError`` naming the file, the key and what is allowed. Floats are written with
+``repr`` precision, so :func:`write_preset_file` then :func:`read_preset_file` gives back an
+equal :class:`~.params.PlantParams`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from .magnetics import (
+    LAW_CODES,
+    ExponentialInductance,
+    HyperbolicInductance,
+    MagneticLaw,
+    OffsetInverseInductance,
+    TextbookMagnetics,
+)
+from .params import GRAVITY, PlantParams
+
+__all__ = [
+    "FORMAT_VERSION",
+    "LAW_CLASSES",
+    "PresetFile",
+    "is_preset_path",
+    "read_preset_file",
+    "write_preset_file",
+    "preset_file_text",
+]
+
+#: The ``maglev_gym_preset`` value this version reads and writes.
+FORMAT_VERSION = 1
+
+#: Law name (a key of ``LAW_CODES``) -> its class.
+LAW_CLASSES: dict[str, type[MagneticLaw]] = {
+    name: cls
+    for cls in (ExponentialInductance, HyperbolicInductance, OffsetInverseInductance, TextbookMagnetics)
+    for name, code in LAW_CODES.items()
+    if cls.code == code
+}
+
+TOP_KEYS = ("maglev_gym_preset", "name", "source", "plant", "env", "drive", "sensor", "fit")
+PLANT_NUMBERS = ("m", "R", "E", "u_offset", "b", "g", "z_max", "z_nominal")
+PLANT_REQUIRED = ("m", "R", "E", "z_max", "z_nominal", "law", "magnetics")
+PLANT_DEFAULTS = {"b": 0.0, "g": GRAVITY, "u_offset": 0.0, "unipolar": False}
+
+
+@dataclass(frozen=True)
+class PresetFile:
+    """A read preset file: the plant and the file's other sections as plain data."""
+
+    path: str
+    params: PlantParams
+    env: dict[str, Any] = field(default_factory=dict)
+    drive: dict[str, Any] = field(default_factory=dict)
+    sensor: dict[str, Any] = field(default_factory=dict)
+    fit: dict[str, Any] = field(default_factory=dict)
+
+
+def is_preset_path(name: Any) -> bool:
+    """Whether :func:`~.params.preset` should read ``name`` as a file: a ``PathLike`` or a
+    string ending in ``.yaml``/``.yml``."""
+    if isinstance(name, os.PathLike):
+        return True
+    return isinstance(name, str) and name.lower().endswith((".yaml", ".yml"))
+
+
+def read_preset_file(path: str | os.PathLike[str]) -> PresetFile:
+    """Read and check the preset file at ``path`` (module docstring).
+
+    The parsed file is cached by its resolved path, size and modification time, so an env
+    made many times reads it once; an edited file is read again.
+    """
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError:
+        raise ValueError(f"preset file {str(path)!r} does not exist (a preset is a name or a path to a .yaml file)") from None
+    if not p.is_file():
+        raise ValueError(f"preset file {str(path)!r} is not a file")
+    return _read_cached(str(p.resolve()), st.st_size, st.st_mtime_ns)
+
+
+@lru_cache(maxsize=64)
+def _read_cached(path: str, size: int, mtime_ns: int) -> PresetFile:
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except yaml.YAMLError as err:
+        raise ValueError(f"preset file {path!r} is not valid YAML: {err}") from None
+    return _parse(path, data)
+
+
+def _parse(path: str, data: Any) -> PresetFile:
+    where = f"preset file {path!r}"
+    if not isinstance(data, dict):
+        raise ValueError(f"{where} must hold a mapping with the keys {list(TOP_KEYS)}, got {type(data).__name__}")
+    unknown = sorted(set(data) - set(TOP_KEYS))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; valid: {list(TOP_KEYS)}")
+    version = data.get("maglev_gym_preset")
+    if version != FORMAT_VERSION or isinstance(version, bool):
+        raise ValueError(f"{where}: maglev_gym_preset must be {FORMAT_VERSION} (the format version), got {version!r}")
+    name = data.get("name", Path(path).stem)
+    source = data.get("source", "")
+    for key, value in (("name", name), ("source", source)):
+        if not isinstance(value, str):
+            raise ValueError(f"{where}: {key} must be a string, got {value!r}")
+    sections = {}
+    for key in ("env", "drive", "sensor", "fit"):
+        value = data.get(key) or {}
+        if not isinstance(value, dict):
+            raise ValueError(f"{where}: {key} must be a mapping, got {value!r}")
+        sections[key] = value
+    params = _plant(where, data.get("plant"), name, source)
+    return PresetFile(path=path, params=params, **sections)
+
+
+def _number(where: str, key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{where}: {key} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _plant(where: str, plant: Any, name: str, source: str) -> PlantParams:
+    if not isinstance(plant, dict):
+        raise ValueError(f"{where}: plant must be a mapping of the plant's parameters, got {plant!r}")
+    allowed = (*PLANT_NUMBERS, "unipolar", "law", "magnetics")
+    unknown = sorted(set(plant) - set(allowed))
+    if unknown:
+        raise ValueError(f"{where}: unknown plant key(s) {unknown}; valid: {list(allowed)}")
+    missing = [k for k in PLANT_REQUIRED if k not in plant]
+    if missing:
+        raise ValueError(f"{where}: plant is missing {missing} (required: {list(PLANT_REQUIRED)})")
+    law_name = plant["law"]
+    if law_name not in LAW_CLASSES:
+        raise ValueError(f"{where}: unknown plant law {law_name!r}; valid: {list(LAW_CLASSES)}")
+    cls = LAW_CLASSES[law_name]
+    law_fields = [f.name for f in dataclasses.fields(cls)]
+    mag = plant["magnetics"]
+    if not isinstance(mag, dict) or sorted(mag) != sorted(law_fields):
+        raise ValueError(f"{where}: plant magnetics of the {law_name} law must give exactly {law_fields}, got {mag!r}")
+    values = {**PLANT_DEFAULTS, **{k: v for k, v in plant.items() if k not in ("law", "magnetics")}}
+    numbers = {k: _number(where, f"plant.{k}", values[k]) for k in PLANT_NUMBERS}
+    unipolar = values["unipolar"]
+    if not isinstance(unipolar, bool):
+        raise ValueError(f"{where}: plant.unipolar must be a bool (true or false), got {unipolar!r}")
+    try:
+        law = cls(**{k: _number(where, f"plant.magnetics.{k}", mag[k]) for k in law_fields})
+        return PlantParams(name=name, magnetics=law, unipolar=unipolar, source=source, **numbers)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{where}: {err}") from None
+
+
+def _plain(value: Any) -> Any:
+    """``value`` with numpy scalars and tuples turned into YAML's plain types."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "item") and callable(value.item) and getattr(value, "ndim", 1) == 0:
+        return value.item()
+    return value
+
+
+def preset_file_text(
+    params: PlantParams,
+    *,
+    env: Mapping[str, Any] | None = None,
+    drive: Mapping[str, Any] | None = None,
+    sensor: Mapping[str, Any] | None = None,
+    fit: Mapping[str, Any] | None = None,
+) -> str:
+    """The YAML text of a preset file for the scalar parameter set ``params``."""
+    import yaml
+
+    if params.batch_size:
+        raise ValueError("a preset file holds one plant, not a batch")
+    law_name = next(n for n, c in LAW_CLASSES.items() if isinstance(params.magnetics, c))
+    plant: dict[str, Any] = {k: float(getattr(params, k)) for k in PLANT_NUMBERS}
+    plant["unipolar"] = bool(params.unipolar)
+    plant["law"] = law_name
+    plant["magnetics"] = {f.name: float(getattr(params.magnetics, f.name)) for f in dataclasses.fields(params.magnetics)}
+    data: dict[str, Any] = {"maglev_gym_preset": FORMAT_VERSION, "name": params.name, "source": params.source, "plant": plant}
+    for key, value in (("env", env), ("drive", drive), ("sensor", sensor), ("fit", fit)):
+        if value:
+            data[key] = _plain(value)
+    text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
+    _parse("<text>", yaml.safe_load(text))  # refuse to write what could not be read back
+    return text
+
+
+def write_preset_file(path: str | os.PathLike[str], params: PlantParams, **sections: Any) -> Path:
+    """Write ``params`` (and the optional ``env``, ``drive``, ``sensor``, ``fit`` sections) to
+    ``path`` in one step: a temporary file beside it, then a rename, so a failed write leaves
+    no half-written file."""
+    out = Path(path)
+    if not is_preset_path(str(out)):
+        raise ValueError(f"a preset file name must end in .yaml or .yml, got {str(path)!r}")
+    if out.exists() and out.is_dir():
+        raise ValueError(f"{str(path)!r} is a directory, not a preset file")
+    text = preset_file_text(params, **sections)
+    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return out
