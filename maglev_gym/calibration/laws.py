@@ -8,10 +8,12 @@ rig therefore test the law twice. :func:`fit_law` fits the law's fields to eithe
 log fit, the law evaluated by the compiled model through :func:`.simulate.law_values`):
 
     r_force = (|F(z_k, 1)| / f_k - 1) / sqrt(n_force)
-    r_L     = sqrt(w) (L(z_k) / L_k - 1) / sqrt(n_L)
+    r_L     = sqrt(w) (L(z_k) - L_k) / (std(L) sqrt(n_L))
 
-(relative errors, each table's mean square weighted equally, the inductance table times
-``w``). :func:`table_errors` scores a parameter set on both tables: the RMS relative force
+(the force's relative error, over a table that spans a factor of tens; the inductance's error
+against the table's own spread, since its constant part says nothing about the force and
+its variation with the gap is what the force depends on; each table's mean square weighted
+equally, the inductance table times ``w``). :func:`table_errors` scores a parameter set on both tables: the RMS relative force
 error, the RMS inductance error [H], the inductance at the face and the mean slope ``dL/dz``
 over the table against the measured ones. :func:`tradeoff` refits over a range of weights
 ``w``: how far one law can match both.
@@ -27,8 +29,6 @@ import dataclasses
 import json
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -206,6 +206,7 @@ def _solve(base: PlantParams, law: str, start: Mapping[str, float], fixed: Mappi
            inductance: LawTable | None, weight: float, profile: bool) -> Solution:
     names = list(start)
     segments = [t.gap.size for t in (force, inductance) if t is not None]
+    spread = float(np.std(inductance.values)) if inductance is not None else 1.0
 
     def residual(values: dict[str, float]) -> np.ndarray:
         p = _with_law(base, law, values, base.name)
@@ -215,7 +216,7 @@ def _solve(base: PlantParams, law: str, start: Mapping[str, float], fixed: Mappi
             out.append((np.abs(F1) / force.values - 1.0) / math.sqrt(force.gap.size))
         if inductance is not None:
             L, _ = law_values(p, inductance.gap)
-            out.append(math.sqrt(weight) * (L / inductance.values - 1.0) / math.sqrt(inductance.gap.size))
+            out.append(math.sqrt(weight) * (L - inductance.values) / (spread * math.sqrt(inductance.gap.size)))
         return np.concatenate(out)
 
     problem = Problem(names=names, start=dict(start), fixed={k: fixed[k] for k in names if k in fixed}, residual=residual,
@@ -306,31 +307,23 @@ def _plot(result: LawFit, path: Path) -> None:
 
 def write_law_report(result: LawFit, out: str | os.PathLike[str], command: str = "") -> list[Path]:
     """``report.md``, ``results.json`` and ``law_fit.png`` into the folder ``out``, all or nothing."""
-    from .report import check_report_dir
+    from .report import write_folder
 
-    out = check_report_dir(out)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.resolve().parent))
-    try:
+    fields = list(_start(result.base, _law_name(result.base)))
+
+    def render(tmp: Path) -> None:
         _plot(result, tmp / "law_fit.png")
         text = [f"# Law fit: {result.params.name}", "", "```", command, "```", "", summary(result), ""]
         if result.curve:
             text += ["## Trade-off over the inductance weight", "",
-                     "| weight | force RMS relative error | inductance RMS error [mH] | " + " | ".join(_start(result.base, _law_name(result.base))) + " |",
-                     "|---|---|---|" + "---|" * len(_start(result.base, _law_name(result.base)))]
+                     "| weight | force RMS relative error | inductance RMS error [mH] | " + " | ".join(fields) + " |",
+                     "|---|---|---|" + "---|" * len(fields)]
             for r in result.curve:
                 text.append(f"| {r['weight']:g} | {100 * r['force_rms_relative']:.1f} % | {1e3 * r['inductance_rms']:.2f} | "
-                            + " | ".join(f"{r[k]:.4g}" for k in _start(result.base, _law_name(result.base))) + " |")
+                            + " | ".join(f"{r[k]:.4g}" for k in fields) + " |")
         text += ["", "![law fit](law_fit.png)", ""]
         (tmp / "report.md").write_text("\n".join(text), encoding="utf-8")
         (tmp / "results.json").write_text(json.dumps({**result.fit_record(command), "tradeoff": result.curve}, indent=2,
                                                      default=float), encoding="utf-8")
-        names = sorted(q.name for q in tmp.iterdir())
-        if not out.exists():
-            os.replace(tmp, out)
-        else:
-            for n in names:
-                os.replace(tmp / n, out / n)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    return [out / n for n in names]
+
+    return write_folder(out, render)

@@ -108,7 +108,7 @@ class RigLog:
                 raise LogError(f"log {self.name!r}: {key} must be one-dimensional, got shape {arr.shape}")
             bad = np.flatnonzero(~np.isfinite(arr))
             if bad.size:
-                raise LogError(f"log {self.name!r}: {key} sample {bad[0]} is {arr[bad[0]]!r} (NaN or inf); every value must be finite")
+                raise LogError(f"log {self.name!r}: {key} sample {bad[0]} is {float(arr[bad[0]])!r} (NaN or inf); every value must be finite")
             if n is None:
                 n = arr.size
             elif arr.size != n:
@@ -116,12 +116,10 @@ class RigLog:
             object.__setattr__(self, key, arr)
         if n < MIN_SAMPLES:
             raise LogError(f"log {self.name!r} holds {n} samples; at least {MIN_SAMPLES} are needed")
-        dt = np.diff(self.t)
-        bad = np.flatnonzero(dt <= 0)
-        if bad.size:
-            k = int(bad[0])
+        k = first_non_increasing(self.t)
+        if k is not None:
             raise LogError(
-                f"log {self.name!r}: time does not increase at sample {k + 1} (t = {self.t[k]!r} then {self.t[k + 1]!r} s); "
+                f"log {self.name!r}: time does not increase at sample {k} (t = {float(self.t[k - 1])!r} then {float(self.t[k])!r} s); "
                 "samples must be in time order without repeats"
             )
 
@@ -138,6 +136,12 @@ class RigLog:
         """Samples ``start:stop`` as a log of their own."""
         take = {k: (None if getattr(self, k) is None else getattr(self, k)[start:stop]) for k in FIELDS}
         return RigLog(name=self.name, path=self.path, **take)
+
+
+def first_non_increasing(t: np.ndarray) -> int | None:
+    """The first sample whose time is not later than the one before it, or ``None``."""
+    bad = np.flatnonzero(np.diff(t) <= 0)
+    return int(bad[0]) + 1 if bad.size else None
 
 
 def log_name(path: str | os.PathLike[str]) -> str:
@@ -281,12 +285,10 @@ def read_log(
                 raise LogError(f"{where} line {number}: {key} (column {k + 1}) is {tokens[k]!r}; every value must be finite")
             values[key][r] = x
     t = values["t"] * factors.get("t", 1.0)
-    dt = np.diff(t)
-    bad = np.flatnonzero(dt <= 0)
-    if bad.size:
-        k = int(bad[0])
+    k = first_non_increasing(t)
+    if k is not None:  # named by its line here, before the log is built
         raise LogError(
-            f"{where} line {line_numbers[k + 1]}: time {t[k + 1]!r} s does not increase (previous {t[k]!r} s); "
+            f"{where} line {line_numbers[k]}: time {float(t[k])!r} s does not increase (previous {float(t[k - 1])!r} s); "
             "samples must be in time order without repeats"
         )
     fields = {key: values[key] * factors.get(key, 1.0) for key in index}

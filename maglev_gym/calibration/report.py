@@ -27,7 +27,7 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +36,7 @@ import numpy as np
 from .fit import CalibrationResult, LogFit
 from .simulate import law_values
 
-__all__ = ["TARGETS", "write_report", "report_markdown", "results_json", "check_report_dir", "cv_table"]
+__all__ = ["TARGETS", "write_report", "write_folder", "report_markdown", "results_json", "check_report_dir", "cv_table"]
 
 #: The issue's targets on recordings the fit has not seen.
 TARGETS = {"nrmse": 0.12, "held_median_error": 0.07, "held_bias": 0.05}
@@ -288,13 +288,30 @@ def _plot_profiles(result: CalibrationResult, path: Path) -> bool:
     return True
 
 
+def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None]) -> list[Path]:
+    """Run ``render(folder)`` on a temporary folder beside ``out``, then move what it wrote
+    into ``out`` (created if missing): all or nothing. Returns the written paths."""
+    out = check_report_dir(out)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.resolve().parent))
+    try:
+        render(tmp)
+        names = sorted(q.name for q in tmp.iterdir())
+        if not out.exists():
+            os.replace(tmp, out)
+        else:
+            for name in names:
+                os.replace(tmp / name, out / name)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return [out / n for n in names]
+
+
 def write_report(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None, out: str | os.PathLike[str],
                  command: str = "") -> list[Path]:
     """Write the report folder ``out`` (module docstring), all or nothing."""
-    out = check_report_dir(out)
-    parent = out.resolve().parent
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    try:
+
+    def render(tmp: Path) -> None:
         by_log = {f["log"]: f for f in (cv or [])}
         images = []
         for lf in result.logs:
@@ -308,13 +325,5 @@ def write_report(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None,
             images.append("profile.png")
         (tmp / "report.md").write_text(report_markdown(result, cv, command, images), encoding="utf-8")
         (tmp / "results.json").write_text(json.dumps(results_json(result, cv), indent=2, default=float), encoding="utf-8")
-        names = sorted(q.name for q in tmp.iterdir())
-        if not out.exists():
-            os.replace(tmp, out)
-        else:
-            for name in names:
-                os.replace(tmp / name, out / name)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    return [out / n for n in names]
+
+    return write_folder(out, render)

@@ -14,8 +14,11 @@ around it,
 2. the drive is not saturated: every command of the window lies strictly inside the
    command range (a saturated loop is not holding the ball, it is catching it);
 3. the current is positive throughout;
-4. the Savitzky-Golay acceleration over the window is at most ``max_accel`` in magnitude
-   (default 5 % of g: the force balance then gives the current to 2.5 %).
+4. the ball's acceleration (Savitzky-Golay over ``accel_window``, 50 ms) stays at most
+   ``max_accel`` in magnitude at every sample of the window (default 5 % of g: the force
+   balance then gives the current to 2.5 %). A mean acceleration over the whole window
+   would not do: a transient that swings the ball up and back within it averages out while
+   the current is far from the holding current.
 """
 
 from __future__ import annotations
@@ -39,11 +42,13 @@ class QuasiSteady:
         window: window length [s].
         max_accel: largest acceleration magnitude [m/s^2] (``None``: 5 % of g).
         margin: distance from each stop [m] (``None``: 10 % of the travel).
+        accel_window: Savitzky-Golay window of the acceleration [s].
     """
 
     window: float = 0.2
     max_accel: float | None = None
     margin: float | None = None
+    accel_window: float = 0.05
 
 
 def window_samples(seconds: float, dt: float, minimum: int = 5) -> int:
@@ -78,8 +83,8 @@ def quasi_steady(
     n = window_samples(s.window, log.sample_time)
     if n > log.samples:
         return np.zeros(log.samples, bool)
-    whole_window = minimum_filter1d(ok.astype(np.int8), n, mode="constant", cval=0) > 0
-    return whole_window & (np.abs(gap_acceleration(log, s.window)) <= max_accel)
+    ok &= np.abs(gap_acceleration(log, s.accel_window)) <= max_accel
+    return minimum_filter1d(ok.astype(np.int8), n, mode="constant", cval=0) > 0
 
 
 def resolution(values: np.ndarray) -> float:

@@ -1,0 +1,312 @@
+"""Calibration from rig logs: a synthetic log fitted back, bad logs, preset files, the env and
+the LQR baseline on the calibrated UAQ plant."""
+
+from __future__ import annotations
+
+import dataclasses
+import gzip
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import maglev_gym  # noqa: F401 - registers MagLev-v0
+from agents.evaluation import Scenario, default_suite, run_scenario, select
+from agents.lqr import make_lqr
+from maglev_gym import calibrate as cli
+from maglev_gym import calibration, physics
+from maglev_gym.calibration import FitOptions, LogError, NotIdentifiable, RigLog, read_log
+from maglev_gym.calibration.simulate import simulate_current
+from maglev_gym.physics.preset_file import read_preset_file, write_preset_file
+
+ROOT = Path(__file__).resolve().parents[1]
+UAQ = sorted((ROOT / "data" / "uaq-levitador").glob("*.txt.gz"))
+UAQ_COLUMNS = {"t": "t", "gap": "y", "current": "i", "command": "u", "reference": "yd"}
+RIG = ROOT / "data" / "uaq-levitador" / "rig.yaml"
+
+#: the synthetic rig: a UAQ-like plant with an affine drive (0-10 command units) and a diode
+TRUE = {"L1": 0.07, "L0": 0.035, "a": 0.005, "R": 5.0, "gain": 0.55, "offset": -1.5}
+COMMAND_RANGE = (0.0, 10.0)
+
+
+def synthetic_params() -> physics.PlantParams:
+    span = COMMAND_RANGE[1] - COMMAND_RANGE[0]
+    return physics.PlantParams(
+        name="synthetic", m=0.018, R=TRUE["R"], E=TRUE["gain"] * span, u_offset=TRUE["offset"], unipolar=True,
+        magnetics=physics.HyperbolicInductance(L1=TRUE["L1"], L0=TRUE["L0"], a=TRUE["a"]), z_max=0.02, z_nominal=0.005,
+    )
+
+
+def synthetic_log(path: Path, preset: Path, seed: int, seconds: float = 5.0) -> Path:
+    """The env under LQR (ideal sensors), the reference stepping over 3-8 mm every second,
+    logged as a rig would: the applied duty as a 0-10 command, gap [mm] and current with
+    noise, time in ms."""
+    env = gym.make("MagLev-v0", preset=str(preset), randomize=False, control_period=0.005, episode_seconds=seconds,
+                   reference={"profile": "steps", "range": (0.003, 0.008), "step_seconds": 1.0}, drive={"pwm_bits": None},
+                   sensor={"ideal": True})
+    policy = make_lqr(env.unwrapped)
+    obs, info = env.reset(seed=seed)
+    z, i, w = [info["state"][0]], [info["state"][2]], []
+    done = False
+    while not done:
+        obs, _, term, trunc, info = env.step(policy(obs))
+        z.append(info["gap"])
+        i.append(info["current"])
+        w.append(info["duty"])
+        done = term or trunc
+    assert not term, "the LQR dropped the synthetic ball"
+    rng = np.random.default_rng(seed)
+    n = len(w)
+    t = np.arange(n) * 0.005
+    gap = np.asarray(z[:n]) + rng.normal(0, 10e-6, n)
+    cur = np.asarray(i[:n]) + rng.normal(0, 2e-3, n)
+    cmd = COMMAND_RANGE[0] + np.asarray(w) * (COMMAND_RANGE[1] - COMMAND_RANGE[0])
+    rows = "\n".join(f"{1e3 * a:.3f},{1e3 * b:.5f},{c:.5f},{d:.5f}" for a, b, c, d in zip(t, gap, cur, cmd, strict=True))
+    path.write_text("# synthetic rig log made by the env\ntime_ms,gap_mm,current_A,command_V\n" + rows + "\n")
+    return path
+
+
+SYN_COLUMNS = {"t": "time_ms", "gap": "gap_mm", "current": "current_A", "command": "command_V"}
+SYN_UNITS = {"t": "ms", "gap": "mm"}
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    folder = tmp_path_factory.mktemp("synthetic")
+    preset = write_preset_file(folder / "synthetic.yaml", synthetic_params())
+    paths = [synthetic_log(folder / f"log{k}.csv", preset, seed=k) for k in (1, 2)]
+    logs = [read_log(p, SYN_COLUMNS, units=SYN_UNITS) for p in paths]
+    options = FitOptions(law="hyperbolic", mass=0.018, fixed={"L1": TRUE["L1"]}, delay=0, unipolar=True,
+                         command_range=COMMAND_RANGE, travel=0.02)
+    return {"folder": folder, "paths": paths, "logs": logs, "options": options,
+            "result": calibration.calibrate(logs, options)}
+
+
+# ----------------------------------------------------------------------------- the fit
+def test_synthetic_log_is_fitted_back_within_its_intervals(synthetic: dict) -> None:
+    est = synthetic["result"].estimates
+    for name in ("L0", "a", "R", "gain", "offset"):
+        e = est[name]
+        assert e.status == "fitted", (name, e)
+        assert e.low <= TRUE[name] <= e.high, (name, e, TRUE[name])
+        # and the interval says something: within 10 % of the value
+        assert e.high - e.low < 0.2 * abs(TRUE[name]), (name, e)
+    assert est["L1"].status == "fixed" and est["m"].status == "fixed"
+    for lf in synthetic["result"].logs:
+        assert lf.metrics["nrmse"] < 0.08  # the model class holds the truth: noise only
+        assert abs(lf.metrics["held_bias"]) < 0.01
+
+
+def test_calibrated_drive_map_is_the_env_drive(synthetic: dict) -> None:
+    r = synthetic["result"]
+    d = r.drive
+    assert d.command_range == COMMAND_RANGE
+    np.testing.assert_allclose(float(r.params.E), d.gain * 10.0)
+    np.testing.assert_allclose(float(r.params.u_offset), d.offset)
+    c = np.array([0.0, 2.5, 10.0])
+    np.testing.assert_allclose(d(c), r.params.coil_voltage(d.duty(c)))
+
+
+def test_cross_validation_predicts_the_left_out_log(synthetic: dict) -> None:
+    cv = calibration.cross_validate(synthetic["logs"], synthetic["options"])
+    assert [f["log"] for f in cv] == ["log1", "log2"]
+    for fold in cv:
+        m = fold["metrics"]
+        assert m["nrmse"] < 0.08 and m["held_median_error"] < 0.02
+        assert m["persistence_nrmse"] > m["nrmse"]  # the free run beats "no change" on held-out data
+
+
+def test_electrical_scale_without_a_fixed_value_is_refused() -> None:
+    """Seed 001's textbook law (constant L, no motional EMF): scaling L, R and the drive's
+    volts together leaves the current exactly unchanged, so the fit must refuse to pick one
+    point of that valley, and accept once L is fixed."""
+    p = physics.preset("textbook").replace(u_offset=-0.5)
+    rng = np.random.default_rng(3)
+    t = np.arange(600) * 0.002
+    command = np.repeat(rng.uniform(2.0, 9.0, 60), 10)
+    duty = (command - 0.0) / 10.0
+    gap = np.full(t.size, 0.01)
+    i0 = 1.0
+    current = simulate_current(p.replace(E=12.0), t, gap, np.zeros_like(t), duty, i0=i0)
+    log = RigLog("step-commands", t, gap, current + rng.normal(0, 1e-3, t.size), command)
+    opts = FitOptions(law="textbook", mass=float(p.m), fixed={"K": float(p.magnetics.K)}, delay=0, unipolar=False,
+                      command_range=(0.0, 10.0), travel=0.03)
+    with pytest.raises(NotIdentifiable, match=r"(?s)L = .*R = .*gain = .*trade off"):
+        calibration.calibrate([log], opts)
+    fitted = calibration.calibrate([log], dataclasses.replace(opts, fixed={"K": float(p.magnetics.K), "L": 0.01}))
+    for name, true in (("R", 1.0), ("gain", 1.2), ("offset", -0.5)):
+        e = fitted.estimates[name]
+        assert e.status == "fitted" and e.low <= true <= e.high, (name, e)
+
+
+def test_simulation_is_the_model_current() -> None:
+    """The calibration's compiled loop is the model's current ODE: with the ball resting on
+    its holder (no motion), it matches physics.rk4_step step by step; and the unipolar
+    drive's current never goes below zero."""
+    p = synthetic_params().replace(unipolar=False)
+    t = np.arange(50) * 0.01
+    duty = np.where(np.arange(50) < 25, 0.9, 0.5)
+    sim = simulate_current(p, t, np.full(50, 0.02), np.zeros(50), duty, i0=0.1, substeps=8)
+    x = np.array([0.02, 0.0, 0.1])
+    for k in range(49):
+        x = physics.rk4_step(p, x, p.coil_voltage(duty[k]), 0.01, substeps=8)
+        assert x[0] == 0.02  # the ball stays on its holder: the current's ODE alone
+        np.testing.assert_allclose(sim[k + 1], x[2], rtol=1e-12, atol=1e-12)
+    down = simulate_current(synthetic_params(), t, np.full(50, 0.005), np.zeros(50), np.zeros(50), i0=0.3)
+    assert down.min() == 0.0 and down[-1] == 0.0
+
+
+# ---------------------------------------------------------------------------- the logs
+def test_the_uaq_logs_load_with_the_documented_mapping() -> None:
+    assert len(UAQ) == 3
+    log = read_log(UAQ[0], UAQ_COLUMNS, encoding="latin-1")
+    assert log.name == "dataset_constante_20251217_205611" and log.samples == 2989
+    assert log.sample_time == pytest.approx(0.01)
+    assert 0.0 <= log.gap.min() and log.gap.max() < 0.025 and log.command.max() == pytest.approx(9.86)
+    # positions instead of names, and units: the same numbers
+    same = read_log(UAQ[0], {"t": 1, "gap": "2", "current": 5, "command": 6}, units={"gap": "m"}, encoding="latin-1")
+    np.testing.assert_array_equal(same.gap, log.gap)
+
+
+GOOD = "t,gap,current,command\n" + "".join(f"{0.01 * k:.2f},0.005,0.4,6.0\n" for k in range(30))
+
+
+@pytest.mark.parametrize(
+    ("text", "columns", "match"),
+    [
+        (GOOD, {"t": "t", "gap": "gap", "current": "current"}, r"must name the column of \['command'\]"),
+        (GOOD, {"t": "t", "gap": "gap", "current": "amps", "command": "command"}, r"no column 'amps'.*\['t', 'gap', 'current', 'command'\]"),
+        (GOOD.replace("0.10,", "0.05,", 1), None, r"line 12: time 0.05 s does not increase"),
+        (GOOD.replace("0.20,0.005,0.4", "0.20,nan,0.4"), None, r"line 22: gap \(column 2\) is 'nan'"),
+        (GOOD.replace("0.20,0.005,0.4,6.0", "0.20,0.005,0.4"), None, r"line 22: 3 values, the first data row has 4"),
+        (GOOD.replace("0.20,0.005", "0.20,five"), None, r"line 22: gap \(column 2\) is 'five', not a number"),
+        ("t,gap,current,command\n0,0.005,0.4,6\n0.01,0.005,0.4,6\n", None, r"holds 2 samples; at least 20"),
+        (GOOD, {"t": "t", "gap": "gap", "current": "current", "command": "command", "speed": "x"}, r"unknown log field.*'speed'"),
+        (GOOD, {"t": 1, "gap": 2, "current": 3, "command": 9}, r"column 9 for 'command' does not exist: the file has 4 columns"),
+    ],
+)
+def test_bad_logs_are_clear_errors(tmp_path: Path, text: str, columns: dict | None, match: str) -> None:
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(LogError, match=match):
+        read_log(path, columns or {"t": "t", "gap": "gap", "current": "current", "command": "command"})
+
+
+def test_bad_units_encoding_and_missing_file(tmp_path: Path) -> None:
+    cols = {"t": "t", "gap": "gap", "current": "current", "command": "command"}
+    path = tmp_path / "log.csv"
+    path.write_text(GOOD)
+    with pytest.raises(LogError, match=r"unknown unit 'inch' for gap; valid: \['m', 'mm', 'um'\]"):
+        read_log(path, cols, units={"gap": "inch"})
+    with pytest.raises(LogError, match="does not exist"):
+        read_log(tmp_path / "none.csv", cols)
+    (tmp_path / "latin.csv").write_bytes(("# Duraci\xf3n\n" + GOOD).encode("latin-1"))
+    with pytest.raises(LogError, match="not utf-8 text"):
+        read_log(tmp_path / "latin.csv", cols)
+    (tmp_path / "log.csv.gz").write_bytes(gzip.compress(GOOD.encode()))
+    assert read_log(tmp_path / "log.csv.gz", cols).name == "log"
+
+
+# ------------------------------------------------------------------------- preset files
+def test_preset_file_round_trips(tmp_path: Path) -> None:
+    p = synthetic_params()
+    drive = {"gain": 0.55, "offset": -1.5, "command_range": [0.0, 10.0], "delay_samples": 0, "sample_time": 0.005}
+    path = write_preset_file(tmp_path / "rig.yaml", p, env={"control_period": 0.005}, drive=drive, sensor={"gap": {"quantum": 1e-5}})
+    back = physics.preset(str(path))
+    assert back == p and back.unipolar is True and type(back.magnetics) is physics.HyperbolicInductance
+    f = read_preset_file(path)
+    assert f.env == {"control_period": 0.005} and f.drive == drive and f.sensor["gap"]["quantum"] == 1e-5
+    cal = calibration.load(path)
+    assert cal.params == p
+    np.testing.assert_allclose(cal.command_to_volts(np.array([0.0, 10.0])), [-1.5, 4.0])
+    for name in physics.preset_names():  # every built-in preset survives the file
+        q = physics.preset(name)
+        assert physics.preset(str(write_preset_file(tmp_path / f"{name}.yml", q))) == q
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (lambda t: t.replace("unipolar: true", "unipolar: 'false'"), r"plant.unipolar must be a bool.*'false'"),
+        (lambda t: t.replace("maglev_gym_preset: 1", "maglev_gym_preset: 2"), "maglev_gym_preset must be 1"),
+        (lambda t: t.replace("  R: 5.0\n", ""), r"plant is missing \['R'\]"),
+        (lambda t: t.replace("  R: 5.0", "  R: -5.0"), r"PlantParams.R must be > 0"),
+        (lambda t: t.replace("law: hyperbolic", "law: cubic"), r"unknown plant law 'cubic'"),
+        (lambda t: t + "extra: 1\n", r"unknown key\(s\) \['extra'\]"),
+        (lambda t: t.replace("  m: 0.018", "  m: .nan"), r"plant.m must be a finite number"),
+    ],
+)
+def test_bad_preset_files_are_refused(tmp_path: Path, edit, match: str) -> None:
+    good = write_preset_file(tmp_path / "good.yaml", synthetic_params()).read_text()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(edit(good))
+    with pytest.raises(ValueError, match=match):
+        physics.preset(str(bad))
+
+
+def test_drive_map_that_disagrees_with_the_plant_is_refused(tmp_path: Path) -> None:
+    drive = {"gain": 0.6, "offset": -1.5, "command_range": [0.0, 10.0]}
+    path = write_preset_file(tmp_path / "rig.yaml", synthetic_params(), drive=drive)
+    with pytest.raises(ValueError, match=r"the drive map gives E = 6.0 but plant.E = 5.5"):
+        calibration.load(path)
+
+
+# ----------------------------------------------------------- the calibrated UAQ plant
+def test_calibrated_rig_preset_runs_the_env_and_passes_check_env() -> None:
+    env = gym.make("MagLev-v0", preset=str(RIG))
+    cfg = env.unwrapped.config
+    assert cfg.control_period == pytest.approx(0.01)  # the preset file's env defaults
+    check_env(env.unwrapped, skip_render_check=True)
+    faster = gym.make("MagLev-v0", preset=str(RIG), control_period=0.002, reference={"profile": "steps"})
+    assert faster.unwrapped.config.control_period == 0.002  # a keyword wins over the file
+    assert faster.unwrapped.config.reference.range == cfg.reference.range  # a sub-config dict merges over it
+    with pytest.raises(ValueError, match="does not exist"):
+        gym.make("MagLev-v0", preset="no-such-rig.yaml")
+
+
+def test_lqr_holds_the_calibrated_rig() -> None:
+    sc = select(default_suite(str(RIG)), ["hold"])[0].with_episodes(8)
+    sc = Scenario(sc.name, sc.episodes, sc.seed, {**sc.env_kwargs, "episode_seconds": 2.0},
+                  sc.references, sc.initial_gaps, sc.success_band, sc.abs_band)
+    r = run_scenario("lqr", sc)
+    assert r.summary["success_rate"] == 1.0
+    assert not r.trajectories.terminated.any()
+    p = physics.preset(str(RIG))
+    assert p.unipolar and float(p.u_offset) < 0  # the drive the logs showed
+
+
+# -------------------------------------------------------------------------------- CLI
+def test_command_line_writes_the_preset_and_the_report(synthetic: dict, tmp_path: Path) -> None:
+    out, report = tmp_path / "fit.yaml", tmp_path / "report"
+    args = [str(synthetic["paths"][0]), "--columns", "t=time_ms,gap=gap_mm,current=current_A,command=command_V",
+            "--units", "t=ms,gap=mm", "--mass", "0.018", "--fix", "L1=0.07", "--delay", "0", "--unipolar", "yes",
+            "--command-range", "0,10", "--travel", "0.02", "--out", str(out), "--report", str(report)]
+    assert cli.main(args) == 0
+    cal = calibration.load(out)
+    assert cal.drive.gain == pytest.approx(TRUE["gain"], rel=0.05)
+    assert cal.env["control_period"] == pytest.approx(0.005) and cal.fit["parameters"]["R"]["status"] == "fitted"
+    names = {q.name for q in report.iterdir()}
+    assert {"report.md", "results.json", "held_current.png", "drive_map.png", "current_log1.png"} <= names
+    assert "| R | " in (report / "report.md").read_text() and "## What the logs do not identify" in (report / "report.md").read_text()
+    # a log the mapping does not fit: an error naming it, nothing written
+    with pytest.raises(SystemExit) as exc:
+        cli.main([str(synthetic["paths"][0]), "--columns", "t=t,gap=gap,current=i,command=u", "--mass", "0.018",
+                  "--out", str(tmp_path / "none.yaml")])
+    assert exc.value.code == 2 and not (tmp_path / "none.yaml").exists()
+
+
+# ------------------------------------------------------------------ item 5: mls law
+def test_one_mls_law_cannot_match_both_the_force_and_the_inductance() -> None:
+    data = ROOT / "data" / "inteco-mls"
+    force = calibration.laws.read_table(data / "force.csv", "force")
+    inductance = calibration.laws.read_table(data / "inductance.csv", "inductance")
+    res = calibration.laws.fit_law(physics.preset("mls"), "exponential", force=force, inductance=inductance, weights=(0.0, 100.0))
+    e = res.errors
+    assert e["base"]["force_rms_relative"] < 1e-4  # today's law is the force table's own fit
+    assert e["inductance only"]["inductance_rms"] < 0.5e-3  # one exponential fits the inductance alone
+    assert e["base"]["mean_dLdz"] == pytest.approx(1.49, abs=0.01) and e["base"]["measured_mean_dLdz"] == pytest.approx(0.70, abs=0.01)
+    # but no law of the form fits both: the force needs about twice the measured dL/dz
+    assert e["inductance only"]["force_rms_relative"] > 0.4 and e["fit"]["force_rms_relative"] > 0.2
+    assert not res.better_on_both  # so the mls preset keeps its force fit
