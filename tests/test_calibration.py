@@ -310,3 +310,15 @@ def test_one_mls_law_cannot_match_both_the_force_and_the_inductance() -> None:
     # but no law of the form fits both: the force needs about twice the measured dL/dz
     assert e["inductance only"]["force_rms_relative"] > 0.4 and e["fit"]["force_rms_relative"] > 0.2
     assert not res.better_on_both  # so the mls preset keeps its force fit
+
+
+def test_gap_sensor_gain_and_offset_come_from_a_reference_sensor(synthetic: dict) -> None:
+    """A log whose gap sensor reads 1.03 z + 0.2 mm, with a reference sensor's true gap:
+    the fit finds the sensor's map back (and the law as with a true gap)."""
+    lg = synthetic["logs"][0]
+    biased = dataclasses.replace(lg, gap=1.03 * lg.gap + 2e-4, true_gap=lg.gap)
+    res = calibration.calibrate([biased], dataclasses.replace(synthetic["options"], profile=False))
+    gain, offset = res.estimates["sensor_gain"], res.estimates["sensor_offset"]
+    assert gain.status == "fitted" and gain.low <= 1 / 1.03 <= gain.high and gain.high - gain.low < 0.01
+    assert offset.low <= -2e-4 / 1.03 <= offset.high
+    assert res.estimates["a"].low <= TRUE["a"] <= res.estimates["a"].high

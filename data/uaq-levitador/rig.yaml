@@ -17,7 +17,7 @@ plant:
 env:
   control_period: 0.01
   reference:
-    range: [0.0032, 0.0064]
+    range: [0.004, 0.006]
   sensor: {noise_v: 0.018338314114699047, current_noise: 0.018958647136524318}
 drive:
   gain: 0.5790716120623919

@@ -726,15 +726,19 @@ def _sensor_section(fits: Sequence[LogFit], estimates: Mapping[str, Estimate]) -
 
 
 def _env_section(params: PlantParams, fits: Sequence[LogFit], delay: int, dt: float, sensor: Mapping[str, Any]) -> dict[str, Any]:
-    """Env defaults for the calibrated plant: the rig's control period, the references the
-    force law was fitted over, the one-period delay when the fit found one, and the rig's
-    measured noise (the gap noise as volts of the env's sensor curve at its centre)."""
+    """Env defaults for the calibrated plant: the rig's control period; as the reference
+    range, the references the rig's controller ran at (the logs' ``reference``), else the
+    gaps the force law was fitted over; the one-period delay when the fit found one; and
+    the rig's measured noise (the gap noise as volts of the env's sensor curve at its
+    centre)."""
     from ..sensors import OpticalSensor
 
-    qs = np.concatenate([lf.gap[lf.quasi] for lf in fits])
+    refs = [lf.log.reference for lf in fits if lf.log.reference is not None]
+    gaps = np.concatenate(refs) if refs else np.concatenate([lf.gap[lf.quasi] for lf in fits])
+    gaps = gaps[(gaps > 0) & (gaps < float(params.z_max))]
     env: dict[str, Any] = {"control_period": round(float(dt), 9)}
-    if qs.size:
-        lo, hi = (float(np.round(x, 4)) for x in np.percentile(qs, [2, 98]))
+    if gaps.size:
+        lo, hi = (float(np.round(x, 4)) for x in np.percentile(gaps, [0, 100] if refs else [2, 98]))
         if lo < hi:
             env["reference"] = {"range": [lo, hi]}
     if delay == 1:

@@ -6,8 +6,8 @@ recording, the leave-one-out cross-validation against the targets), ``results.js
 same numbers) and the plots:
 
 - ``current_<log>.png``: measured and simulated coil current over time (the fit on every
-  recording and, with cross-validation, the fit that did not see this one) and the
-  residuals;
+  recording and, with cross-validation, the fit that did not see this one), the residuals,
+  and the logged gap and reference;
 - ``held_current.png``: the quasi-steady current against the gap, per recording, and the
   fitted law's holding current;
 - ``drive_map.png``: the steady current each command would drive, estimated from the logs
@@ -157,7 +157,12 @@ def _plot_current(lf: LogFit, fold: dict[str, Any] | None, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     t, i = lf.log.t, lf.log.current
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(11, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+    fig, (ax, ax2, ax3) = plt.subplots(3, 1, figsize=(11, 7.5), sharex=True, gridspec_kw={"height_ratios": [2, 1, 1]})
+    ax3.plot(t, 1e3 * lf.gap, lw=0.7, color="k", label="gap (imposed)")
+    if lf.log.reference is not None:
+        ax3.plot(t, 1e3 * lf.log.reference, lw=0.7, color="tab:green", label="reference")
+    ax3.set_ylabel("gap [mm]")
+    ax3.legend(loc="upper right", fontsize=8)
     ax.plot(t, i, lw=0.7, color="k", label="measured")
     ax.plot(t, lf.simulated, lw=0.7, color="tab:blue", label=f"simulated, fit on all (NRMSE {lf.metrics['nrmse']:.3f})")
     ax2.plot(t, lf.simulated - i, lw=0.6, color="tab:blue")
@@ -169,8 +174,8 @@ def _plot_current(lf: LogFit, fold: dict[str, Any] | None, path: Path) -> None:
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(f"{lf.log.name}: free-run current, driven by the logged command, gap imposed")
     ax2.set_ylabel("simulated - measured [A]")
-    ax2.set_xlabel("t [s]")
-    for a in (ax, ax2):
+    ax3.set_xlabel("t [s]")
+    for a in (ax, ax2, ax3):
         a.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
