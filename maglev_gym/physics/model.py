@@ -157,12 +157,15 @@ def rk4_slope(k1, k2, k3, k4):
 
 @jit
 def stop_at_travel_ends(x, p):
-    """Keep the gap in ``[0, z_max]``: a ball that reached a stop rests on it (inelastic)."""
+    """The constraints at the end of an RK4 sub-step: the gap in ``[0, z_max]`` (a ball that
+    reached a stop rests on it, inelastic), and with ``p.unipolar`` a current ``>= 0`` (a
+    sub-step can carry it past zero before the diode's clamp in the derivative acts)."""
+    i = max(x.i, 0.0) if p.unipolar else x.i
     if x.z < 0.0:
-        return PlantState(0.0, max(x.v, 0.0), x.i)
+        return PlantState(0.0, max(x.v, 0.0), i)
     if x.z > p.z_max:
-        return PlantState(p.z_max, min(x.v, 0.0), x.i)
-    return x
+        return PlantState(p.z_max, min(x.v, 0.0), i)
+    return PlantState(x.z, x.v, i)
 
 
 @jit
