@@ -12,15 +12,17 @@ ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 
 
-def _blocks(language: str) -> list[str]:
+def _blocks(language: str, text: str = README) -> list[str]:
     """The fenced code blocks of ``language`` (```python blocks are python; ```bash and the
     others are shell or text, not run)."""
-    return re.findall(rf"^```{language}\n(.*?)^```", README, flags=re.M | re.S)
+    return re.findall(rf"^```{language}\n(.*?)^```", text, flags=re.M | re.S)
 
 
 def test_every_python_snippet_runs_as_pasted(tmp_path):
+    """The README's python blocks and those of the training reference it links to."""
     blocks = _blocks("python")
-    assert len(blocks) >= 4
+    assert len(blocks) >= 3
+    blocks += _blocks("python", (ROOT / "docs" / "training.md").read_text())
     # one interpreter, one fresh namespace per block (each must stand alone), in a scratch folder
     script = "\n".join(
         ["import traceback", f"blocks = {blocks!r}",
