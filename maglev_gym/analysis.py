@@ -44,6 +44,7 @@ import control
 import numpy as np
 
 from maglev_gym import physics
+from maglev_gym.checks import positive_number
 from maglev_gym.physics import energy, modal, responses
 from maglev_gym.physics.analysis import INPUT_NAMES, siso_transfer_function
 
@@ -460,15 +461,6 @@ def _floats(text: str) -> list[float]:
     return values
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
-
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
@@ -478,9 +470,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--preset", default="textbook", choices=physics.preset_names(), help="plant (default textbook)")
     op = ap.add_mutually_exclusive_group()
-    op.add_argument("--gap", type=_positive, help="equilibrium gap [m] (default: the preset's nominal gap)")
-    op.add_argument("--voltage", type=_positive, help="equilibrium coil voltage [V]")
-    op.add_argument("--duty", type=_positive, help="equilibrium duty in (0, 1]")
+    op.add_argument("--gap", type=positive_number, help="equilibrium gap [m] (default: the preset's nominal gap)")
+    op.add_argument("--voltage", type=positive_number, help="equilibrium coil voltage [V]")
+    op.add_argument("--duty", type=positive_number, help="equilibrium duty in (0, 1]")
     ap.add_argument("--input", default="voltage", choices=("voltage", "duty"),
                     help="input of the linear model and of the step (default voltage)")
     ap.add_argument("--step", type=_floats,
@@ -488,9 +480,9 @@ def _parser() -> argparse.ArgumentParser:
                     "default 1 %% of the equilibrium input)")
     ap.add_argument("--dx0", type=_floats, help="initial deviation from the equilibrium, one value per state "
                     "(e.g. 0.01,0,0: 10 mm further down); default none")
-    ap.add_argument("--duration", type=_positive, help="simulated time [s] (default: until 20 %% past the first "
+    ap.add_argument("--duration", type=positive_number, help="simulated time [s] (default: until 20 %% past the first "
                     "contact with a stop, at most 2 s)")
-    ap.add_argument("--dt", type=_positive, help="sample step [s] (default from the fastest eigenvalue)")
+    ap.add_argument("--dt", type=positive_number, help="sample step [s] (default from the fastest eigenvalue)")
     ap.add_argument("--out", help="folder for report.txt, step_response.png, pole_zero.png, responses.csv")
     return ap
 

@@ -38,6 +38,7 @@ from .calibration.fit import LAW_ROLES
 from .calibration.logs import FIELDS, UNITS, LogError, parse_mapping
 from .calibration.report import check_report_dir, cv_table, display, write_report
 from .calibration.signals import QuasiSteady
+from .checks import positive_number
 from .physics.preset_file import is_preset_path, write_preset_file
 
 __all__ = ["main", "parser"]
@@ -62,15 +63,6 @@ def _mapping(text: str) -> dict[str, str]:
     except LogError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
 
-
-def _positive(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(x) and x > 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return x
 
 
 def _range(text: str) -> tuple[float, float]:
@@ -115,7 +107,7 @@ def parser() -> argparse.ArgumentParser:
     lg.add_argument("--comments", default="#", help="prefix of comment lines (default #)")
     ft = ap.add_argument_group("fit")
     ft.add_argument("--law", default="hyperbolic", choices=list(LAW_ROLES), help="magnetic law (default hyperbolic)")
-    ft.add_argument("--mass", type=_positive, help="ball mass [kg] (required with logs; fixed: it sets the force's scale)")
+    ft.add_argument("--mass", type=positive_number, help="ball mass [kg] (required with logs; fixed: it sets the force's scale)")
     ft.add_argument("--fix", type=_pairs, action="append", default=[], metavar="NAME=VALUE,...",
                     help="hold parameters at values from other measurements (law fields, R, gain, offset)")
     ft.add_argument("--start", type=_pairs, action="append", default=[], metavar="NAME=VALUE,...",
@@ -127,17 +119,17 @@ def parser() -> argparse.ArgumentParser:
                     help="the drive's unipolar clamp (default auto: chosen by the data)")
     ft.add_argument("--command-range", type=_range, metavar="LO,HI",
                     help="commands of duty 0 and 1 (default: the logged extremes)")
-    ft.add_argument("--travel", type=_positive, help="end of travel z_max [m] (default: the largest logged gap)")
-    ft.add_argument("--quasi-steady-window", type=_positive, default=0.2, help="window of the quasi-steady test [s] (default 0.2)")
-    ft.add_argument("--max-accel", type=_positive, help="largest |acceleration| of a quasi-steady sample [m/s^2] (default 5 %% of g)")
-    ft.add_argument("--stop-margin", type=_positive, help="distance of quasi-steady samples from the stops [m] (default 10 %% of the travel)")
+    ft.add_argument("--travel", type=positive_number, help="end of travel z_max [m] (default: the largest logged gap)")
+    ft.add_argument("--quasi-steady-window", type=positive_number, default=0.2, help="window of the quasi-steady test [s] (default 0.2)")
+    ft.add_argument("--max-accel", type=positive_number, help="largest |acceleration| of a quasi-steady sample [m/s^2] (default 5 %% of g)")
+    ft.add_argument("--stop-margin", type=positive_number, help="distance of quasi-steady samples from the stops [m] (default 10 %% of the travel)")
     ft.add_argument("--least-squares", action="store_true", help="plain least squares for the electrical fit (default: soft-L1 loss)")
     ft.add_argument("--no-cv", action="store_true", help="skip the leave-one-recording-out cross-validation")
     tb = ap.add_argument_group("law tables (no logs)")
     tb.add_argument("--base", help="preset whose other parameters the law-table fit keeps (a name or a .yaml)")
     tb.add_argument("--force-table", help="CSV of gap [m], force per ampere squared [N/A^2] (magnitude)")
     tb.add_argument("--inductance-table", help="CSV of gap [m], inductance [H]")
-    tb.add_argument("--inductance-weight", type=_positive, default=1.0,
+    tb.add_argument("--inductance-weight", type=positive_number, default=1.0,
                     help="weight of the inductance table against the force table (default 1)")
     out = ap.add_argument_group("output")
     out.add_argument("--name", help="the preset's name (default: the --out file's stem)")

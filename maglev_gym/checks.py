@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["check_bool", "check_int", "check_number", "check_choice", "check_real_array"]
+__all__ = ["check_bool", "check_int", "check_number", "check_choice", "check_real_array", "positive_number"]
 
 
 def check_bool(name: str, value: Any) -> bool:
@@ -75,3 +75,16 @@ def _interval(lo: Any, hi: Any, kind: str, lo_open: bool = False, hi_open: bool 
     if lo is None:
         return f"{kind} {'<' if hi_open else '<='} {hi}"
     return f"{kind} in {'(' if lo_open else '['}{lo}, {hi}{')' if hi_open else ']'}"
+
+
+def positive_number(text: str) -> float:
+    """An ``argparse`` type: the finite number ``> 0`` that ``text`` spells."""
+    import argparse
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value

@@ -120,27 +120,31 @@ def _count_done(flags):
 
 
 @jit
+def _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags):
+    """:func:`member_step` of member ``k`` into its rows of the batch outputs."""
+    flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions[k], tasks[0], disturbances, obs[k], out[:, k])
+
+
+@jit
 def step_members(members, refs, actions, tasks, disturbances, obs, out, flags):
     """:func:`member_step` for every member into the outputs ``obs`` (n, obs_dim), ``out``
     (7, n) and ``flags`` (2, n: terminated, truncated); returns the number of members whose
     episode ended, or ``-1 - k`` (and steps nothing) if action ``k`` is not finite.
     ``tasks`` is the one-element task record array."""
-    bad = _first_bad_action(actions)
-    if bad >= 0:
-        return -1 - bad
+    if _first_bad_action(actions) >= 0:
+        return -1 - _first_bad_action(actions)
     for k in range(members.shape[0]):
-        flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions[k], tasks[0], disturbances, obs[k], out[:, k])
+        _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags)
     return _count_done(flags)
 
 
 @jit(parallel=True)
 def step_members_parallel(members, refs, actions, tasks, disturbances, obs, out, flags):
     """:func:`step_members` with the members shared among threads (large batches)."""
-    bad = _first_bad_action(actions)
-    if bad >= 0:
-        return -1 - bad
+    if _first_bad_action(actions) >= 0:
+        return -1 - _first_bad_action(actions)
     for k in prange(members.shape[0]):
-        flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions[k], tasks[0], disturbances, obs[k], out[:, k])
+        _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags)
     return _count_done(flags)
 
 
