@@ -20,7 +20,7 @@ from ..randomization import EpisodePool, sample_episodes, start_state
 from ..sensors import CurrentSensor, OpticalSensor
 from .config import MagLevConfig, make_config
 from .records import DISTURBANCE_CODES, EPISODE_DTYPE, MEMBER_DTYPE, TASK_DTYPE
-from .step import start_members
+from .step import restart_members, start_members
 
 __all__ = ["MagLevCore", "SENSOR_OBS", "STATE_OBS", "ERROR_OBS_RANGE", "EPISODE_BLOCK"]
 
@@ -81,6 +81,8 @@ class MagLevCore:
         self._members = np.zeros(n, MEMBER_DTYPE)
         self._refs = np.zeros((n, self.segments))
         self._pool = EpisodePool(self._draw_episodes, max(EPISODE_BLOCK, n))
+        self._every_member = np.ones((2, n), np.bool_)  # restart_members' flags at a reset
+        self._nominal_params = tuple(p.as_dict().items())
         self._started = False
 
     def _task_record(self) -> np.ndarray:
@@ -139,14 +141,19 @@ class MagLevCore:
             self._check_options(options)
         if fresh:
             self._pool.clear()
-        episodes, refs = self._pool.take(rng, self._members.shape[0])
+        n = self._members.shape[0]
+        obs = np.empty((n, len(self.obs_names)), np.float32)
         if options:
+            episodes, refs = self._pool.take(rng, n)
             self._apply_options(episodes, refs, options)
-        self._members["episode"] = episodes
-        self._refs[:] = refs
+            self._members["episode"] = episodes
+            self._refs[:] = refs
+            start_members(self._members, self._refs, self._task, obs)
+        else:  # every member takes the pool's next episode, as at an autoreset
+            self._pool.reserve(rng, n)
+            restart_members(self._members, self._refs, self._task, self._every_member, self._pool.episodes,
+                            self._pool.references, self._pool.cursor, obs)
         self._started = True
-        obs = np.empty((self._members.shape[0], len(self.obs_names)), np.float32)
-        start_members(self._members, self._refs, self._task, obs)
         return obs
 
     def _check_options(self, options: dict[str, Any]) -> None:
@@ -192,25 +199,29 @@ class MagLevCore:
             episodes["w0"] = np.clip((x[2] * plant["R"] - plant["u_offset"]) / plant["E"], 0.0, 1.0)
 
     def _reset_info(self) -> dict[str, Any]:
-        """The reset ``info``: the sampled plant (``PlantParams.as_dict`` keys), the sensor's
-        gain, offset and noise levels, the reference and the start state, ``(n,)`` arrays."""
+        """The reset ``info`` as ``(n,)`` arrays (:meth:`_info_from` of the members' episodes)."""
         e = self._members["episode"]
         plant = e["plant"]
+        n = e.shape[0]
+        return self._info_from({name: e[name].copy() for name in e.dtype.names if name != "plant"},
+                               {name: plant[name].copy() for name in plant.dtype.names},
+                               self._refs[:, 0].copy(), lambda x: np.full(n, x))
+
+    def _info_from(self, episode: dict[str, Any], plant: dict[str, Any], reference: Any, full: Any) -> dict[str, Any]:
+        """The reset ``info`` from one or ``n`` episodes' values (``episode`` and ``plant``:
+        their records' fields): the sampled plant under ``PlantParams.as_dict``'s keys (the
+        nominal gap, not drawn, as ``full(value)``), the sensor's gain, offset and noise
+        levels, the reference and the start state."""
         law_fields = self.params.magnetics.RECORD_FIELDS
         params: dict[str, Any] = {}
-        for key, nominal in self.params.as_dict().items():  # PlantParams.as_dict's keys and order
-            if key in law_fields:
-                params[key] = plant[law_fields[key]].copy()
-            elif key in plant.dtype.names:
-                params[key] = plant[key].copy()
-            else:  # the nominal gap: not drawn
-                params[key] = np.full(plant.shape, float(nominal))
+        for key, nominal in self._nominal_params:
+            params[key] = plant[law_fields.get(key, key)] if key in law_fields or key in plant else full(float(nominal))
         return {
             "params": params,
-            "sensor": {"gain": e["sensor_gain"].copy(), "offset": e["sensor_offset"].copy(),
-                       "noise_v": e["noise_v"].copy(), "noise_i": e["noise_i"].copy()},
-            "reference": self._refs[:, 0].copy(),
-            "state": np.stack([e["z0"], e["v0"], e["i0"]]),
+            "sensor": {"gain": episode["sensor_gain"], "offset": episode["sensor_offset"],
+                       "noise_v": episode["noise_v"], "noise_i": episode["noise_i"]},
+            "reference": reference,
+            "state": (episode["z0"], episode["v0"], episode["i0"]),
         }
 
     # -- observation decoding ---------------------------------------------------------------

@@ -139,6 +139,8 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._renderer: Any = None
         self._frame_skip = max(1, round(1.0 / (self.dt * self.metadata["render_fps"])))
         self._action = np.zeros(1)
+        self._episode_names = self._members.dtype["episode"].names
+        self._plant_names = self._members.dtype["episode"]["plant"].names
         self._out = np.zeros((len(OUTPUT_ROWS), 1))  # the step's outputs (one column)
         self._flags = np.zeros((2, 1), np.bool_)
         self._bind_views()
@@ -155,11 +157,11 @@ class MagLevEnv(MagLevCore, gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
-        info = self._reset_info()
-        info["params"] = {k: float(v[0]) for k, v in info["params"].items()}
-        info["sensor"] = {k: float(v[0]) for k, v in info["sensor"].items()}
-        info["reference"] = float(info["reference"][0])
-        info["state"] = tuple(info["state"][:, 0].tolist())
+        # the episode's record as Python values (one conversion), by field name
+        values = self._members[0]["episode"].item()
+        episode = dict(zip(self._episode_names, values, strict=True))
+        plant = dict(zip(self._plant_names, episode["plant"], strict=True))
+        info = self._info_from(episode, plant, self._refs[0, 0].item(), float)
         if self.render_mode == "human":
             self.render()
         return obs[0], info

@@ -69,7 +69,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             raise ValueError(f"seed must be an int or None (one generator drives all members), got {seed!r}")
         super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
-        return obs, self._reset_info()
+        info = self._reset_info()
+        info["state"] = np.stack(info["state"])
+        return obs, info
 
     @property
     def sampled_params(self) -> physics.PlantParams:
