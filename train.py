@@ -34,6 +34,7 @@ from agents.algorithms import ALGOS, model_file_algo, model_file_observation_sha
 from agents.cli import ArgumentParser, integer
 from agents.hyperparameters import Hyperparams, load_entry
 from agents.literals import cli_value, dict_string
+from agents.optimize import DEFAULT_SCENARIOS, PRUNERS, SAMPLERS, StudySettings
 from agents.runs import OBSERVATION_ENV_KEYS, next_run_folder, statistics_for
 from agents.serialization import write_json, write_yaml
 from agents.vec_env import ensure_registered
@@ -70,6 +71,7 @@ _POSITIVE = integer("a positive integer", lambda n: n > 0)
 _FILE_OR_POSITIVE = integer("-1 (the hyperparameter file's value) or a positive integer", lambda n: n == -1 or n > 0)
 _DEFAULT_OR_POSITIVE = integer("-1 (the default) or a positive integer", lambda n: n == -1 or n > 0)
 _SEED = integer("-1 (a random seed) or an integer in [0, 2**31 - 1]", lambda n: -1 <= n < 2**31)
+_COUNT0 = integer("an integer >= 0", lambda n: n >= 0)
 _EVAL_FREQ = integer("-1 (n_timesteps / 40), 0 (never) or a positive integer", lambda n: n >= -1)
 
 
@@ -121,6 +123,32 @@ def build_parser() -> ArgumentParser:
                    help="harness scenarios of the final evaluation (comma-separated, or all)")
     p.add_argument("--log-interval", type=_DEFAULT_OR_POSITIVE, default=-1, help="SB3 log interval (-1: default)")
     p.add_argument("-v", "--verbose", type=int, choices=(0, 1, 2), default=1, help="0: quiet, 1: training logs")
+    o = p.add_argument_group("hyperparameter optimisation (-optimize; docs/tuning.md)")
+    o.add_argument("-optimize", "--optimize-hyperparameters", dest="optimize", action="store_true",
+                   help="search the hyperparameters with Optuna instead of one training run")
+    o.add_argument("--n-trials", type=_COUNT0, default=500,
+                   help="trials this worker runs (0: none, write the study's reports from the storage)")
+    o.add_argument("--max-total-trials", type=_POSITIVE, default=None,
+                   help="trials of the study over all workers (pruned ones included); this worker stops there")
+    o.add_argument("--n-jobs", type=_POSITIVE, default=1, help="trials run in parallel threads of this worker")
+    o.add_argument("--sampler", type=str.lower, choices=SAMPLERS, default="tpe", help="Optuna sampler")
+    o.add_argument("--pruner", type=str.lower, choices=PRUNERS, default="median", help="Optuna pruner")
+    o.add_argument("--n-startup-trials", type=_COUNT0, default=10,
+                   help="random trials before TPE samples, and trials before the median pruner prunes")
+    o.add_argument("--n-evaluations", type=_POSITIVE, default=4,
+                   help="objective evaluations per trial (evenly spaced, the last one at the end: its value)")
+    o.add_argument("--storage", type=str, default=None,
+                   help="study storage: a database URL (sqlite:///FILE.db, postgresql://USER@HOST/DB) or a "
+                        "JournalStorage file ending in .log (default: sqlite in the study folder)")
+    o.add_argument("--study-name", type=str, default=None, help="the study's name (default <algo>-<env>); "
+                   "the same name and storage resume it, and share it between workers")
+    o.add_argument("--search-space", type=str, default=None,
+                   help="search-space file (default agents/hyperparams/search_spaces.yml)")
+    o.add_argument("--objective-scenarios", type=str, default=DEFAULT_SCENARIOS,
+                   help="harness scenarios the objective is measured on (comma-separated, or all); "
+                        "--eval-episodes episodes each")
+    o.add_argument("--no-optim-plots", dest="optim_plots", action="store_false",
+                   help="do not write Optuna's plots")
     return p
 
 
@@ -178,6 +206,7 @@ class TrainConfig:
     log_interval: int
     verbose: int
     command_line: dict  # the parsed options, as args.yml records them
+    study: StudySettings | None = None  # -optimize: the hyperparameter search instead of one run
 
     @property
     def wrappers(self) -> tuple[str, ...]:
@@ -238,6 +267,7 @@ class TrainConfig:
         if tb_root:
             check_folder("--tensorboard-log", tb_root)
         seed = args.seed if args.seed >= 0 else int(np.random.default_rng().integers(2**31 - 1))
+        study = study_settings(args, env_id, entry, env_kwargs) if args.optimize else None
         args.env_kwargs = env_kwargs
         return cls(
             algo=args.algo, env_id=env_id, hyperparams=hp, entry=entry, n_timesteps=n_timesteps, n_envs=n_envs,
@@ -250,7 +280,7 @@ class TrainConfig:
             progress=args.progress if args.progress is not None else sys.stderr.isatty(),
             vec_env=args.vec_env, final_eval=args.final_eval, final_eval_episodes=args.final_eval_episodes,
             eval_scenarios=args.eval_scenarios, log_interval=args.log_interval, verbose=args.verbose,
-            command_line=vars(args),
+            command_line=vars(args), study=study,
         )
 
     def args_record(self, run_dir: Path) -> dict:
@@ -261,6 +291,44 @@ class TrainConfig:
     def config_record(self) -> dict:
         """``config.yml``: the hyperparameter entry used, in the file's own format."""
         return {self.env_id: {**self.entry, "n_timesteps": self.n_timesteps, "n_envs": self.n_envs}}
+
+
+def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwargs: dict) -> StudySettings:
+    """``-optimize``'s options, checked: the study's name and folder, the storage, the search
+    space (each bound a valid hyperparameter on top of the entry) and the objective's scenarios."""
+    from agents.optimize import check_search_space, check_storage, load_search_space
+
+    if args.trained_agent:
+        fail("-optimize: --trained-agent cannot be combined with it (every trial trains a new model)")
+    name = args.study_name if args.study_name is not None else f"{args.algo}-{env_id}"
+    if not name or not all(c.isalnum() or c in "._-" for c in name) or name.startswith("."):
+        fail(f"--study-name: expected letters, digits, '.', '_' or '-' (it names the study folder), got {name!r}")
+    folder = Path(args.log_folder) / "optuna" / name
+    check_folder("--log-folder", str(folder))
+    storage = args.storage if args.storage is not None else f"sqlite:///{folder / 'study.db'}"
+    try:
+        check_storage(storage)
+        space = load_search_space(args.algo, args.search_space)
+        check_search_space(args.algo, space, entry, args.search_space)
+    except ValueError as exc:
+        fail(str(exc))
+    if env_id.startswith("MagLev"):
+        from agents.evaluation import default_suite, select
+
+        try:
+            select(default_suite(env_kwargs.get("preset", "mls")), args.objective_scenarios)
+        except ValueError as exc:
+            fail(f"--objective-scenarios: {exc}")
+    else:
+        fail(f"-optimize: the objective is the MagLev harness's score; {env_id} is not a MagLev env")
+    from agents.optimize import SEARCH_SPACES_FILE
+
+    return StudySettings(
+        n_trials=args.n_trials, max_total_trials=args.max_total_trials, n_jobs=args.n_jobs, sampler=args.sampler,
+        pruner=args.pruner, n_startup_trials=args.n_startup_trials, n_evaluations=args.n_evaluations,
+        storage=storage, study_name=name, study_folder=folder, search_space=space,
+        search_space_file=Path(args.search_space) if args.search_space else SEARCH_SPACES_FILE,
+        scenarios=args.objective_scenarios, episodes=args.eval_episodes, plots=args.optim_plots)
 
 
 def check_env_kwargs(env_id: str, kwargs: dict, what: str) -> None:
@@ -497,6 +565,73 @@ def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: st
 
 
 # --------------------------------------------------------------------------------------
+# optimise (-optimize): many trials, each built and trained as a run, scored by the harness
+# --------------------------------------------------------------------------------------
+
+
+def trial_objective(config: TrainConfig):
+    """The Optuna objective of ``config.study``: a trial samples the search space on top of
+    the run's entry, builds the training env and model as a run does, trains for
+    ``config.n_timesteps`` with :class:`agents.callbacks.TrialEvaluation` reporting the
+    objective's measure to the pruner, and returns that measure of the trained model (the
+    mean RMS gap error in mm on the objective's fixed episodes, lost episodes at 10 mm)."""
+    import optuna
+
+    from agents.callbacks import TrialEvaluation
+    from agents.optimize import evaluation_points, objective_suite, score_model, worker_id
+
+    settings = config.study
+    suite = objective_suite(config.env_kwargs.get("preset", "mls"), settings.scenarios, settings.episodes)
+    points = evaluation_points(config.n_timesteps, settings.n_evaluations)
+
+    def objective(trial) -> float:
+        trial.set_user_attr("worker", worker_id())
+        params = settings.sample(trial)
+        entry = {**config.entry, **params}
+        hp = Hyperparams.from_entry(config.algo, entry)  # each bound was checked; a ValueError fails the trial
+        n_envs = hp.n_envs if "n_envs" in params else config.n_envs
+        trial_config = dataclasses.replace(config, hyperparams=hp, entry=entry, n_envs=n_envs, verbose=0)
+        env = wrap(make_train_env(config.env_id, n_envs, config.seed, config.train_env_kwargs, config.vec_env),
+                   hp, trial_config.wrappers)
+        try:
+            model = build_model(trial_config, env)
+
+            def score(m):
+                return score_model(m, hp, trial_config.wrappers, suite, config.env_kwargs, f"trial {trial.number}")
+
+            evaluation = TrialEvaluation(trial, score, points, verbose=config.verbose)
+            model.learn(config.n_timesteps, callback=evaluation)
+            if evaluation.pruned:
+                raise optuna.TrialPruned(f"pruned after {evaluation.reports[-1][0]} steps: "
+                                         f"{evaluation.reports[-1][1]:.4f} mm")
+            value, summaries = evaluation.finish(model)
+        finally:
+            env.close()
+        trial.set_user_attr("summaries", summaries)
+        return value
+
+    return objective
+
+
+def optimize(config: TrainConfig) -> int:
+    """``-optimize``: open the study's storage (one line and exit status 2 when it cannot be
+    opened), then :func:`agents.optimize.run_study` with :func:`trial_objective`."""
+    from agents.callbacks import sigterm_as_keyboard_interrupt
+    from agents.optimize import open_storage, run_study, storage_label
+
+    settings = config.study
+    try:
+        open_storage(settings.storage)
+    except Exception as exc:
+        detail = " ".join(str(exc).split())[:300]
+        fail(f"--storage: cannot open {storage_label(settings.storage)!r}: {type(exc).__name__}: {detail}")
+    sigterm_as_keyboard_interrupt()
+    return run_study(settings, trial_objective(config), seed=config.seed, base_entry=config.entry,
+                     env_id=config.env_id, n_timesteps=config.n_timesteps, n_envs=config.n_envs,
+                     progress=config.progress, verbose=config.verbose)
+
+
+# --------------------------------------------------------------------------------------
 # main: build, learn, save, evaluate
 # --------------------------------------------------------------------------------------
 
@@ -511,6 +646,8 @@ def main(argv: list[str] | None = None) -> int:
     if config.num_threads > 0:
         th.set_num_threads(config.num_threads)
     set_random_seed(config.seed)
+    if config.study is not None:
+        return optimize(config)
 
     # ---- build (a failure is one line, and leaves no run folder) ----
     env = eval_env = None

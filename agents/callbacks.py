@@ -8,6 +8,8 @@
 * :class:`MagLevEvalCallback` is SB3's ``EvalCallback`` plus the same metrics on the evaluation
   episodes (``eval/rms_gap_error_mm``, ``eval/success_rate``, ``eval/mean_duty``), a CSV of them
   (``evaluations.csv``: the learning curve) and the VecNormalize statistics of the best model.
+* :class:`TrialEvaluation` measures a hyperparameter trial's model at set points of its
+  training and reports to the Optuna trial, which its pruner may stop (:mod:`agents.optimize`).
 * :func:`sigterm_as_keyboard_interrupt` makes ``kill`` behave as Ctrl-C, so that train.py's
   ``except KeyboardInterrupt`` saves the model either way.
 """
@@ -18,7 +20,9 @@ import csv
 import os
 import signal
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
@@ -40,6 +44,7 @@ __all__ = [
     "MagLevEvalCallback",
     "MagLevMetricsCallback",
     "SUCCESS_BAND",
+    "TrialEvaluation",
     "sigterm_as_keyboard_interrupt",
 ]
 
@@ -223,6 +228,48 @@ class MagLevEvalCallback(EvalCallback):
                 if vn is not None:
                     vn.save(os.path.join(self.best_model_save_path, "best_vecnormalize.pkl"))
         return cont
+
+
+class TrialEvaluation(BaseCallback):
+    """SB3 callback: at each of :func:`agents.optimize.evaluation_points` but the last, the objective's measure
+    of the model as it is (``score``: ``model -> (value, summaries)``), reported to the Optuna
+    ``trial`` as its step ``k`` (1, 2, ...: the zoo's evaluation index, what the pruners count);
+    when the pruner says so, training stops and :attr:`pruned` is set. The last point is the
+    trial's result, measured by :meth:`finish` on the trained model. :attr:`reports` keeps
+    ``(training steps, value)`` of each."""
+
+    def __init__(self, trial: Any, score: Callable[[Any], tuple[float, dict]], points: list[int], verbose: int = 0):
+        super().__init__(verbose)
+        self.trial, self.score, self.points = trial, score, list(points)
+        self.next = 0
+        self.pruned = False
+        self.reports: list[tuple[int, float]] = []
+
+    def _report(self, value: float, summaries: dict) -> None:
+        self.reports.append((int(self.num_timesteps), value))
+        self.trial.report(value, len(self.reports))
+        if self.verbose:
+            print(f"[optimize] trial {self.trial.number}: {value:.4f} mm after {self.num_timesteps} steps")
+
+    def _on_step(self) -> bool:
+        if self.next >= len(self.points) - 1 or self.num_timesteps < self.points[self.next]:
+            return True
+        while self.next < len(self.points) - 1 and self.num_timesteps >= self.points[self.next]:
+            self.next += 1
+        value, summaries = self.score(self.model)
+        self._report(value, summaries)
+        if self.trial.should_prune():
+            self.pruned = True
+            return False
+        return True
+
+    def finish(self, model: Any) -> tuple[float, dict]:
+        """The trained model's measure, reported as the last point; the trial's objective."""
+        self.model = model
+        self.num_timesteps = int(model.num_timesteps)
+        value, summaries = self.score(model)
+        self._report(value, summaries)
+        return value, summaries
 
 
 def sigterm_as_keyboard_interrupt() -> None:

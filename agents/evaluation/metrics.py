@@ -46,6 +46,7 @@ __all__ = [
     "METRIC_NAMES",
     "suite_score",
     "RMS_CAP_MM",
+    "penalized_rms_mm",
 ]
 
 
@@ -256,3 +257,16 @@ def suite_score(summaries: dict[str, dict[str, float]]) -> float:
     succ = [float(s["success_rate"]) for s in summaries.values()]
     rms = [float(s["rms_mm"]) if np.isfinite(s["rms_mm"]) else RMS_CAP_MM for s in summaries.values()]
     return 100.0 * float(np.mean(succ)) - float(np.mean(np.minimum(rms, RMS_CAP_MM)))
+
+
+def penalized_rms_mm(summary: dict[str, float], cap: float = RMS_CAP_MM) -> float:
+    """One scenario's mean RMS gap error [mm] with each episode that is not a success (the
+    ball lost, or outside the success band at the end) counted as ``cap``: ``s min(rms, cap)
+    + (1 - s) cap`` for success rate ``s`` and :func:`summarize`'s RMS over the successes.
+    Lower is better; the hyperparameter search's objective (:mod:`agents.optimize`)."""
+    s = float(summary["success_rate"])
+    rms = float(summary["rms_mm"])
+    if not np.isfinite(s):
+        return cap
+    held = min(rms, cap) if np.isfinite(rms) else cap
+    return s * held + (1.0 - s) * cap

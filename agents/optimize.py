@@ -1,0 +1,643 @@
+"""Hyperparameter optimisation on Optuna, rl-baselines3-zoo's way (``train.py -optimize``).
+
+What lives here, each once:
+
+* the search space (:func:`load_search_space`): ``agents/hyperparams/search_spaces.yml`` or
+  ``--search-space FILE``, one entry per algorithm, each key a hyperparameter of the zoo entry
+  with its distribution (:class:`Dimension`), checked before anything runs;
+* the objective's measure (:func:`objective_suite`, :func:`score_model`): the harness's
+  :func:`agents.evaluation.evaluate_entries` on a fixed, seeded set of episodes (the
+  ``randomized`` scenario by default), scored by
+  :func:`agents.evaluation.metrics.penalized_rms_mm` (mean RMS gap error in mm, a lost episode
+  counted as 10 mm); lower is better;
+* the points of a trial's training where the same measure is reported to the pruner
+  (:func:`evaluation_points`; :class:`agents.callbacks.TrialEvaluation` measures and reports);
+* storages (:func:`open_storage`): a SQLite file by default (``<study folder>/study.db``), any
+  SQLAlchemy URL (``postgresql://user@host/db`` for many machines), or a JournalStorage file
+  (a path ending in ``.log``), as the zoo reads ``--storage``;
+* the samplers and pruners of the zoo's ``--sampler`` and ``--pruner``;
+* the study's reports (:func:`write_reports`): the best trial as a ready zoo-format YAML
+  (``best.yml``), ``best.json``, ``trials.csv`` and Optuna's own plots (optimisation history,
+  parameter importances, parallel coordinates) as PNG.
+
+Many workers (processes on one machine or many) run one study by giving the same
+``--storage`` and ``--study-name``: each opens the study with ``load_if_exists``, the storage
+hands every trial a unique number, and ``--max-total-trials`` caps the study's count over all
+of them. The reports are written once, by the worker that finishes the study's last trial
+(:func:`is_last_worker`); ``--n-trials 0`` writes them from the storage on any machine.
+
+train.py owns the training itself: it gives :func:`run_study` the objective, which builds and
+trains the trial's model with the same functions as a training run.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import tempfile
+import time
+import uuid
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.hyperparameters import HYPERPARAMS_DIR, Hyperparams
+
+__all__ = [
+    "DEFAULT_SCENARIOS",
+    "Dimension",
+    "FORBIDDEN_KEYS",
+    "PRUNERS",
+    "SAMPLERS",
+    "SEARCH_SPACES_FILE",
+    "StudySettings",
+        "check_search_space",
+    "check_storage",
+    "evaluation_points",
+    "is_last_worker",
+    "load_search_space",
+    "make_pruner",
+    "make_sampler",
+    "objective_suite",
+    "open_storage",
+    "run_study",
+    "score_model",
+    "storage_label",
+    "worker_id",
+    "write_reports",
+]
+
+SEARCH_SPACES_FILE = HYPERPARAMS_DIR / "search_spaces.yml"
+#: ``--sampler`` values (the zoo's names; ``qmc`` is Optuna's quasi-Monte Carlo sampler)
+SAMPLERS = ("tpe", "random", "qmc")
+#: ``--pruner`` values (the zoo's)
+PRUNERS = ("median", "halving", "none")
+#: the objective's scenarios when ``--objective-scenarios`` is not given
+DEFAULT_SCENARIOS = "randomized"
+#: zoo keys a search space may not sample: the budget comes from ``-n``, and the envs'
+#: arguments define the task every trial is compared on
+FORBIDDEN_KEYS = ("n_timesteps", "env_kwargs", "eval_env_kwargs", "policy")
+_WORKER: dict[int, str] = {}
+_KINDS = ("float", "int", "categorical")
+_FINISHED = ("COMPLETE", "PRUNED", "FAIL")
+
+
+def worker_id() -> str:
+    """This process, as the trials it runs record it (their ``worker`` user attribute):
+    ``host:pid:random``, made once per process (a forked worker gets its own)."""
+    pid = os.getpid()
+    if pid not in _WORKER:
+        _WORKER[pid] = f"{socket.gethostname()}:{pid}:{uuid.uuid4().hex[:8]}"
+    return _WORKER[pid]
+
+
+# --------------------------------------------------------------------------------------
+# the search space
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One hyperparameter's distribution.
+
+    Attributes:
+        name: the zoo key it sets.
+        kind: ``float``, ``int`` or ``categorical``.
+        low, high: the range (float, int).
+        log: sample on a log scale (float, int).
+        step: a grid step (float, int), or None.
+        choices: the values (categorical).
+        schedule: ``linear``: the value ``x`` becomes the zoo's schedule ``lin_<x>`` (float).
+    """
+
+    name: str
+    kind: str
+    low: float | None = None
+    high: float | None = None
+    log: bool = False
+    step: float | None = None
+    choices: tuple = ()
+    schedule: str | None = None
+
+    def suggest(self, trial: Any) -> Any:
+        """The trial's value, through Optuna's ``suggest_*`` (the zoo's value form)."""
+        if self.kind == "categorical":
+            return trial.suggest_categorical(self.name, list(self.choices))
+        if self.kind == "int":
+            return trial.suggest_int(self.name, int(self.low), int(self.high), step=int(self.step or 1), log=self.log)
+        value = trial.suggest_float(self.name, self.low, self.high, step=self.step, log=self.log)
+        return self.entry_value(value)
+
+    def entry_value(self, value: Any) -> Any:
+        """A sampled value as the zoo entry holds it (``lin_<x>`` for a linear schedule)."""
+        return f"lin_{value:.6g}" if self.schedule == "linear" else value
+
+    def extremes(self) -> list[Any]:
+        """The values that bound the space (the range's ends, or every choice), as entry values."""
+        if self.kind == "categorical":
+            return list(self.choices)
+        kind = int if self.kind == "int" else float
+        return [self.entry_value(kind(self.low)), self.entry_value(kind(self.high))]
+
+
+def _number(key: str, value: Any, integer: bool) -> float:
+    """A bound written as a number, or as text YAML left unread (``1e-5``)."""
+    try:
+        number = float(value) if isinstance(value, (int, float, str)) and not isinstance(value, bool) else math.nan
+    except ValueError:
+        number = math.nan
+    if not math.isfinite(number) or (integer and number != int(number)):
+        raise ValueError(f"{key}: expected {'an integer' if integer else 'a finite number'}, got {value!r}")
+    return int(number) if integer else number
+
+
+def _dimension(key: str, name: str, spec: Any) -> Dimension:
+    if not isinstance(spec, dict):
+        raise ValueError(f"{key}: expected a mapping like {{type: float, low: ..., high: ...}}, got {spec!r}")
+    kind = spec.get("type")
+    if kind not in _KINDS:
+        raise ValueError(f"{key}.type: expected one of {list(_KINDS)}, got {kind!r}")
+    allowed = {"type", "choices"} if kind == "categorical" else {"type", "low", "high", "log", "step"} | (
+        {"schedule"} if kind == "float" else set())
+    unknown = sorted(set(spec) - allowed)
+    if unknown:
+        raise ValueError(f"{key}: unknown fields {unknown} for type {kind} (allowed: {sorted(allowed)})")
+    if kind == "categorical":
+        choices = spec.get("choices")
+        if not isinstance(choices, list) or not choices:
+            raise ValueError(f"{key}.choices: expected a non-empty list, got {choices!r}")
+        for c in choices:
+            if not (c is None or isinstance(c, (bool, int, float, str))):
+                raise ValueError(f"{key}.choices: {c!r} is not a number, text, true/false or null (Optuna's categories)")
+            if isinstance(c, float) and not math.isfinite(c):
+                raise ValueError(f"{key}.choices: {c!r} is not finite")
+        if len(set(map(repr, choices))) != len(choices):
+            raise ValueError(f"{key}.choices: {choices!r} repeats a value")
+        return Dimension(name, kind, choices=tuple(choices))
+    integer = kind == "int"
+    for bound in ("low", "high"):
+        if bound not in spec:
+            raise ValueError(f"{key}: type {kind} needs {bound}")
+    low, high = _number(f"{key}.low", spec["low"], integer), _number(f"{key}.high", spec["high"], integer)
+    if not low < high:
+        raise ValueError(f"{key}: expected low < high, got low {low!r}, high {high!r}")
+    log = spec.get("log", False)
+    if not isinstance(log, bool):
+        raise ValueError(f"{key}.log: expected true or false, got {log!r}")
+    if log and low <= 0:
+        raise ValueError(f"{key}: a log scale needs low > 0, got {low!r}")
+    step = spec.get("step")
+    if step is not None:
+        step = _number(f"{key}.step", step, integer)
+        if step <= 0:
+            raise ValueError(f"{key}.step: expected a number > 0, got {step!r}")
+        if log:
+            raise ValueError(f"{key}: Optuna takes either step or log, not both")
+    schedule = spec.get("schedule")
+    if schedule not in (None, "linear"):
+        raise ValueError(f"{key}.schedule: expected linear (the zoo's lin_<value>), got {schedule!r}")
+    return Dimension(name, kind, low, high, log, step, schedule=schedule)
+
+
+def load_search_space(algo: str, file: str | Path | None = None) -> dict[str, Dimension]:
+    """The ``algo`` entry of the search-space file (default :data:`SEARCH_SPACES_FILE`), each
+    key's distribution read and checked; ``ValueError`` naming the file, key and value."""
+    import yaml
+
+    path = Path(file) if file else SEARCH_SPACES_FILE
+    if not path.is_file():
+        raise ValueError(f"--search-space: file not found: {path}")
+    try:
+        table = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ValueError(f"--search-space: {path} is not valid YAML: {' '.join(str(exc).split())}") from None
+    if not isinstance(table, dict) or algo not in table:
+        entries = ", ".join(map(str, table)) if isinstance(table, dict) and table else "none"
+        raise ValueError(f"--search-space: no search space for {algo!r} in {path} (entries: {entries})")
+    entry = table[algo]
+    if not isinstance(entry, dict) or not entry:
+        raise ValueError(f"--search-space: the {algo!r} entry of {path} is not a mapping of hyperparameters")
+    space = {}
+    for name, spec in entry.items():
+        key = f"{path.name} {algo}.{name}"
+        if name in FORBIDDEN_KEYS:
+            raise ValueError(f"--search-space: {key} cannot be sampled ({', '.join(FORBIDDEN_KEYS)} are fixed for "
+                             "a study: the budget is -n, the envs define the task)")
+        space[str(name)] = _dimension(key, str(name), spec)
+    return space
+
+
+def check_search_space(algo: str, space: dict[str, Dimension], entry: dict, file: str | Path | None = None) -> None:
+    """Each bound of each dimension (both ends, every choice) on top of ``entry`` is a valid
+    hyperparameter set (:meth:`agents.hyperparameters.Hyperparams.from_entry`); ``ValueError``
+    naming the dimension and the value otherwise."""
+    name = Path(file).name if file else SEARCH_SPACES_FILE.name
+    for dim in space.values():
+        for value in dim.extremes():
+            try:
+                Hyperparams.from_entry(algo, {**entry, dim.name: value})
+            except ValueError as exc:
+                raise ValueError(f"--search-space: {name} {algo}.{dim.name} = {value!r}: {exc}") from None
+
+
+# --------------------------------------------------------------------------------------
+# the objective's measure
+# --------------------------------------------------------------------------------------
+
+
+def objective_suite(preset: str, scenarios: str, episodes: int) -> list:
+    """The fixed, seeded episodes every trial is scored on: the harness's default suite for
+    ``preset`` (its seeds), ``scenarios`` of it, ``episodes`` each. ``ValueError`` for an
+    unknown scenario name."""
+    from agents.evaluation import default_suite, select
+
+    return select(default_suite(preset, episodes=episodes), scenarios)
+
+
+def score_model(model: Any, hyperparams: Hyperparams, wrappers: tuple[str, ...], suite: list,
+                env_kwargs: dict, name: str = "trial") -> tuple[float, dict]:
+    """The objective of a model in memory: :func:`agents.evaluation.evaluate_entries` on
+    ``suite``, the model acting through its run's wrapper chain (:class:`agents.loading.TrainedModel`,
+    with the training env's VecNormalize statistics as they are now), each scenario scored by
+    :func:`~agents.evaluation.metrics.penalized_rms_mm`; returns the mean over the scenarios
+    and ``{scenario: summary}``. ``RuntimeError`` when the evaluation failed."""
+    from agents.evaluation import PolicyEntry, evaluate_entries
+    from agents.evaluation.metrics import penalized_rms_mm
+    from agents.loading import TrainedModel
+
+    kw = {k: v for k, v in env_kwargs.items() if k != "preset"}
+    with tempfile.TemporaryDirectory(prefix="maglev-trial-") as tmp:
+        stats = None
+        norm = model.get_vec_normalize_env()
+        if norm is not None and "normalize" in wrappers:
+            stats = Path(tmp) / "vecnormalize.pkl"
+            norm.save(str(stats))
+        trained = TrainedModel(model, hyperparams.algo, name, Path(tmp) / "model.zip", stats, hyperparams, wrappers)
+        entry = PolicyEntry(name, "sb3", "the trial's model", lambda env, scenario: trained.policy(env))
+        [result] = evaluate_entries([(name, entry)], suite, env_overrides=kw)
+    if result.error:
+        raise RuntimeError(f"the objective's evaluation failed: {result.error}")
+    scores = [penalized_rms_mm(s) for s in result.summaries.values()]
+    return float(np.mean(scores)), result.summaries
+
+
+def evaluation_points(n_timesteps: int, n_evaluations: int) -> list[int]:
+    """Step counts of the reports to the pruner: ``n_evaluations`` evenly spaced, the last at
+    the end of training."""
+    return [max(1, round(n_timesteps * k / n_evaluations)) for k in range(1, n_evaluations + 1)]
+
+
+# --------------------------------------------------------------------------------------
+# storage, sampler, pruner
+# --------------------------------------------------------------------------------------
+
+
+def _journal(url: str) -> bool:
+    return url.endswith(".log") and "://" not in url
+
+
+def _rdb_url(url: str) -> str:
+    """``postgresql://`` (SQLAlchemy's psycopg2) as ``postgresql+psycopg://`` when only psycopg
+    (version 3) is installed, the driver this package depends on."""
+    for scheme in ("postgresql://", "postgres://"):
+        if url.startswith(scheme):
+            try:
+                import psycopg2  # noqa: F401
+
+                return url
+            except ImportError:
+                return "postgresql+psycopg://" + url[len(scheme):]
+    return url
+
+
+def storage_label(url: str) -> str:
+    """``url`` without its password, for messages."""
+    if _journal(url):
+        return url
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:
+        return url.split("@")[-1]
+
+
+def check_storage(url: str) -> None:
+    """``--storage``: a JournalStorage path (``*.log``) under a writable folder, or a SQLAlchemy
+    URL whose dialect and driver are installed. ``ValueError`` naming the value."""
+    if _journal(url):
+        folder = Path(url).resolve().parent
+        existing = next(p for p in (folder, *folder.parents) if p.exists())
+        if not existing.is_dir() or not os.access(existing, os.W_OK):
+            raise ValueError(f"--storage: the journal file {url!r} cannot be written ({existing} is not a writable folder)")
+        return
+    if "://" not in url:
+        raise ValueError(f"--storage: expected a database URL (sqlite:///FILE.db, postgresql://USER@HOST:PORT/DB, "
+                         f"mysql://...) or a journal file ending in .log, got {url!r}")
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError, NoSuchModuleError
+
+    try:
+        parsed = make_url(_rdb_url(url))
+        parsed.get_dialect()
+    except (ArgumentError, NoSuchModuleError, ValueError) as exc:
+        raise ValueError(f"--storage: cannot read {storage_label(url)!r} as a database URL ({exc})") from None
+    except ImportError as exc:
+        raise ValueError(f"--storage: the database driver for {storage_label(url)!r} is not installed ({exc})") from None
+    if parsed.get_backend_name() == "sqlite" and parsed.database not in (None, "", ":memory:"):
+        folder = Path(parsed.database).resolve().parent
+        existing = next(p for p in (folder, *folder.parents) if p.exists())
+        if not os.access(existing, os.W_OK):
+            raise ValueError(f"--storage: the SQLite file {parsed.database!r} cannot be written ({existing} is not writable)")
+
+
+def open_storage(url: str) -> Any:
+    """The Optuna storage of ``url``: a ``JournalStorage`` on a file for a path ending in
+    ``.log``, else an ``RDBStorage`` (SQLite, PostgreSQL, MySQL) with a heartbeat, so that a
+    trial whose worker died is marked failed rather than left running."""
+    import optuna
+
+    if _journal(url):
+        from optuna.storages.journal import JournalFileBackend
+
+        Path(url).resolve().parent.mkdir(parents=True, exist_ok=True)
+        return optuna.storages.JournalStorage(JournalFileBackend(url))
+    from sqlalchemy.exc import IntegrityError, ProgrammingError
+
+    url = _rdb_url(url)
+    engine_kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {"pool_pre_ping": True}
+    if url.startswith("sqlite:///"):
+        Path(url[len("sqlite:///"):]).resolve().parent.mkdir(parents=True, exist_ok=True)
+    for attempt in range(5):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # the heartbeat's
+                return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, heartbeat_interval=60,
+                                                  grace_period=180)
+        except (IntegrityError, ProgrammingError):
+            # workers that start together on an empty database race to create Optuna's tables:
+            # the one that loses finds them made a moment later
+            if attempt == 4:
+                raise
+            time.sleep(0.5 + attempt)
+    raise AssertionError("unreachable")
+
+
+def make_sampler(name: str, n_startup_trials: int, seed: int) -> Any:
+    """The zoo's samplers: ``tpe`` (multivariate, ``n_startup_trials`` random ones first),
+    ``random``, ``qmc``. ``seed`` is mixed with this worker's id, so that workers of one study
+    draw different points."""
+    import optuna
+
+    sampler_seed = int(np.random.SeedSequence([seed, *map(ord, worker_id())]).generate_state(1)[0] % (2**31 - 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        if name == "random":
+            return optuna.samplers.RandomSampler(seed=sampler_seed)
+        if name == "qmc":
+            return optuna.samplers.QMCSampler(seed=sampler_seed, warn_independent_sampling=False)
+        return optuna.samplers.TPESampler(n_startup_trials=n_startup_trials, seed=sampler_seed, multivariate=True)
+
+
+def make_pruner(name: str, n_startup_trials: int, n_evaluations: int) -> Any:
+    """The zoo's pruners: ``median`` (after ``n_startup_trials`` trials and a third of the
+    evaluations), ``halving`` (successive halving), ``none``."""
+    import optuna
+
+    if name == "median":
+        return optuna.pruners.MedianPruner(n_startup_trials=n_startup_trials, n_warmup_steps=n_evaluations // 3)
+    if name == "halving":
+        return optuna.pruners.SuccessiveHalvingPruner(min_resource=1, reduction_factor=4, min_early_stopping_rate=0)
+    return optuna.pruners.NopPruner()
+
+
+# --------------------------------------------------------------------------------------
+# the study
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """What ``-optimize`` adds to a training run's configuration (checked by train.py).
+
+    Attributes:
+        n_trials: trials this worker runs (0: none, only the reports).
+        max_total_trials: the study's trials over all workers (None: no cap).
+        n_jobs: trials run in parallel threads of this worker.
+        sampler, pruner: :data:`SAMPLERS`, :data:`PRUNERS`.
+        n_startup_trials: random trials before TPE (and trials before the median pruner acts).
+        n_evaluations: reports to the pruner per trial, the last one its result.
+        storage: the storage URL or journal path (the default SQLite file filled in).
+        study_name: the study's name in the storage.
+        study_folder: where the reports go.
+        search_space: ``{key: Dimension}``.
+        search_space_file: the file it came from.
+        scenarios: the objective's harness scenarios.
+        episodes: episodes per scenario of the objective.
+        plots: write Optuna's plots.
+    """
+
+    n_trials: int
+    max_total_trials: int | None
+    n_jobs: int
+    sampler: str
+    pruner: str
+    n_startup_trials: int
+    n_evaluations: int
+    storage: str
+    study_name: str
+    study_folder: Path
+    search_space: dict[str, Dimension] = field(repr=False)
+    search_space_file: Path
+    scenarios: str
+    episodes: int
+    plots: bool = True
+
+    def sample(self, trial: Any) -> dict[str, Any]:
+        """The trial's hyperparameters, ``{key: value}`` in the search space's order."""
+        return {name: dim.suggest(trial) for name, dim in self.search_space.items()}
+
+
+def _state(trial: Any) -> str:
+    return trial.state.name
+
+
+def is_last_worker(study: Any) -> bool:
+    """Whether this worker writes the reports: no trial of the study is still running or
+    waiting, and the study's last finished trial (latest completion, then highest number) is
+    one of this worker's. Every worker reads the same finished study, so exactly one is."""
+    trials = study.get_trials(deepcopy=False)
+    if any(_state(t) in ("RUNNING", "WAITING") for t in trials):
+        return False
+    finished = [t for t in trials if _state(t) in _FINISHED and t.datetime_complete is not None]
+    if not finished:
+        return False
+    last = max(finished, key=lambda t: (t.datetime_complete, t.number))
+    return last.user_attrs.get("worker") == worker_id()
+
+
+def run_study(settings: StudySettings, objective: Callable[[Any], float], *, seed: int, base_entry: dict,
+              env_id: str, n_timesteps: int, n_envs: int, progress: bool = False, verbose: int = 1) -> int:
+    """Open (or create) the study, run this worker's trials and, when this worker finished the
+    study, write its reports. Returns the exit status (0; 130 after Ctrl-C)."""
+    import optuna
+
+    storage = open_storage(settings.storage)
+    study = optuna.create_study(storage=storage, study_name=settings.study_name, direction="minimize",
+                                sampler=make_sampler(settings.sampler, settings.n_startup_trials, seed),
+                                pruner=make_pruner(settings.pruner, settings.n_startup_trials, settings.n_evaluations),
+                                load_if_exists=True)
+    study.set_user_attr("objective", f"mean RMS gap error [mm] on {settings.scenarios} ({settings.episodes} episodes "
+                                     "each, the harness's seeds), a lost episode counted as 10 mm; lower is better")
+    counted = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED, optuna.trial.TrialState.RUNNING)
+    callbacks = []
+    n_trials = settings.n_trials
+    if settings.max_total_trials is not None:
+        have = len(study.get_trials(deepcopy=False, states=counted))
+        n_trials = min(n_trials, max(settings.max_total_trials - have, 0))
+        callbacks.append(optuna.study.MaxTrialsCallback(settings.max_total_trials, states=counted))
+        if n_trials == 0 and settings.n_trials > 0 and verbose:
+            print(f"[optimize] study {settings.study_name!r} already has {have} of --max-total-trials "
+                  f"{settings.max_total_trials} trials: none to run")
+    if verbose:
+        print(f"[optimize] study {settings.study_name!r} in {storage_label(settings.storage)}: this worker "
+              f"({worker_id()}) runs up to {n_trials} trials, {settings.n_jobs} at a time; objective: "
+              f"{study.user_attrs['objective']}")
+    interrupted = False
+    if n_trials > 0:
+        optuna.logging.set_verbosity(optuna.logging.INFO if verbose else optuna.logging.WARNING)
+        try:
+            study.optimize(objective, n_trials=n_trials, n_jobs=settings.n_jobs, callbacks=callbacks,
+                           show_progress_bar=progress, catch=(RuntimeError, ValueError))
+        except KeyboardInterrupt:
+            interrupted = True
+            print("\n[optimize] interrupted")
+    if settings.n_trials == 0 or is_last_worker(study):
+        paths = write_reports(study, settings, base_entry=base_entry, env_id=env_id, seed=seed,
+                              n_timesteps=n_timesteps, n_envs=n_envs, verbose=verbose)
+        if verbose and paths:
+            print(f"[optimize] reports written to {settings.study_folder}: {', '.join(p.name for p in paths)}")
+    elif verbose:
+        running = sum(_state(t) in ("RUNNING", "WAITING") for t in study.get_trials(deepcopy=False))
+        if running:
+            print(f"[optimize] {running} trials of the study are still running on other workers: the worker that "
+                  f"finishes the last one writes the reports (or run again with --n-trials 0)")
+        else:
+            print("[optimize] the study's last trial was another worker's, which wrote the reports "
+                  "(--n-trials 0 writes them here)")
+    return 130 if interrupted else 0
+
+
+# --------------------------------------------------------------------------------------
+# reports
+# --------------------------------------------------------------------------------------
+
+
+def best_entry(base_entry: dict, params: dict, settings: StudySettings, n_timesteps: int, n_envs: int) -> dict:
+    """The best trial as a zoo entry: the study's base entry with the trial's values in place
+    (entry values: a linear schedule as ``lin_<x>``), and the budget and env count it trained with."""
+    entry = dict(base_entry)
+    for name, value in params.items():
+        dim = settings.search_space.get(name)
+        entry[name] = dim.entry_value(value) if dim is not None and dim.kind == "float" else value
+    entry["n_timesteps"] = int(n_timesteps)
+    entry["n_envs"] = int(entry.get("n_envs", n_envs)) if "n_envs" in params else int(n_envs)
+    return entry
+
+
+def _csv_cell(value: Any) -> str:
+    text = "" if value is None else str(value)
+    return f'"{text.replace(chr(34), chr(34) * 2)}"' if any(c in text for c in ',"\n') else text
+
+
+def write_reports(study: Any, settings: StudySettings, *, base_entry: dict, env_id: str, seed: int,
+                  n_timesteps: int, n_envs: int, verbose: int = 1) -> list[Path]:
+    """The study's reports in ``settings.study_folder`` (each file written whole, or not at
+    all): ``best.yml`` (the best trial as a ready zoo entry, ``--hyperparams best.yml``),
+    ``best.json``, ``trials.csv`` and, with ``settings.plots``, ``history.png``,
+    ``importances.png`` and ``parallel_coordinates.png`` (Optuna's matplotlib plots; a plot
+    that needs more finished trials is left out, saying why). Returns the files written."""
+    from agents.serialization import write_json, write_yaml
+
+    folder = settings.study_folder
+    folder.mkdir(parents=True, exist_ok=True)
+    trials = study.get_trials(deepcopy=False)
+    written: list[Path] = []
+    rows = [["number", "state", "value", "worker", "duration_s", "last_step", *settings.search_space]]
+    for t in trials:
+        duration = (t.datetime_complete - t.datetime_start).total_seconds() if t.datetime_complete and t.datetime_start else None
+        last = max(t.intermediate_values) if t.intermediate_values else None
+        rows.append([t.number, _state(t), t.value, t.user_attrs.get("worker"), duration, last,
+                     *(t.params.get(k) for k in settings.search_space)])
+    _write_text(folder / "trials.csv", "".join(",".join(_csv_cell(c) for c in r) + "\n" for r in rows))
+    written.append(folder / "trials.csv")
+    complete = [t for t in trials if _state(t) == "COMPLETE"]
+    counts = {s: sum(_state(t) == s for t in trials) for s in ("COMPLETE", "PRUNED", "FAIL", "RUNNING")}
+    if not complete:
+        if verbose:
+            print(f"[optimize] no complete trial in study {settings.study_name!r} ({counts}): no best.yml")
+        return written
+    best = study.best_trial
+    entry = best_entry(base_entry, best.params, settings, n_timesteps, n_envs)
+    write_yaml(folder / "best.yml", {env_id: entry})
+    write_json(folder / "best.json", {
+        "study": settings.study_name, "storage": storage_label(settings.storage), "trial": best.number,
+        "value_mm": best.value, "objective": study.user_attrs.get("objective"), "params": best.params,
+        "seed": seed, "n_timesteps": n_timesteps, "summaries": best.user_attrs.get("summaries"),
+        "trials": counts, "written_by": worker_id(), "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    })
+    written += [folder / "best.yml", folder / "best.json"]
+    if verbose:
+        print(f"[optimize] best trial {best.number}: {best.value:.4f} mm ({counts['COMPLETE']} complete, "
+              f"{counts['PRUNED']} pruned, {counts['FAIL']} failed); its hyperparameters: {folder / 'best.yml'}")
+    if settings.plots:
+        written += _plots(study, folder, verbose)
+    return written
+
+
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
+    """Optuna's optimisation history, parameter importances (PED-ANOVA: no scikit-learn
+    needed) and parallel coordinates, as PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import optuna
+    from optuna.importance import PedAnovaImportanceEvaluator
+    from optuna.visualization import matplotlib as ovm
+
+    plots = {
+        "history.png": lambda: ovm.plot_optimization_history(study),
+        "importances.png": lambda: ovm.plot_param_importances(study, evaluator=PedAnovaImportanceEvaluator()),
+        "parallel_coordinates.png": lambda: ovm.plot_parallel_coordinate(study),
+    }
+    written = []
+    for name, plot in plots.items():
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                ax = plot()
+            fig = (ax.flat[0] if isinstance(ax, np.ndarray) else ax).figure
+            fig.set_size_inches(10, 6)
+            fig.tight_layout()
+            tmp = folder / f".{name}.tmp.png"
+            fig.savefig(tmp, dpi=100)
+            plt.close(fig)
+            os.replace(tmp, folder / name)
+            written.append(folder / name)
+        except (ValueError, RuntimeError, ZeroDivisionError, optuna.exceptions.OptunaError) as exc:
+            plt.close("all")
+            if verbose:
+                print(f"[optimize] {name} left out: {' '.join(str(exc).split()) or type(exc).__name__}")
+    return written

@@ -1,0 +1,195 @@
+"""train.py -optimize: a small study on the default SQLite storage, the journal form, every
+input checked up front, and two worker processes sharing one study on a throwaway PostgreSQL."""
+
+from __future__ import annotations
+
+import multiprocessing
+import sys
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pytest
+import yaml
+
+import train
+from agents.evaluation.metrics import penalized_rms_mm
+from agents.hyperparameters import Hyperparams, load_entry
+from agents.optimize import _rdb_url
+from postgres import Server  # tests/postgres.py
+
+ROOT = Path(__file__).resolve().parents[1]
+SPACE = """\
+ppo:
+  learning_rate: {type: float, low: 1.0e-4, high: 3.0e-3, log: true, schedule: linear}
+  n_epochs: {type: categorical, choices: [1, 2]}
+  gamma: {type: categorical, choices: [0.95, 0.98]}
+"""
+# a residual PPO on lqr holds the ball from its first step, so that every trial has a finite,
+# different score; 50-step episodes and 4 of them keep a trial near a second
+TINY = ["--algo", "ppo", "-optimize", "-n", "256", "--n-envs", "8", "--n-evaluations", "2", "--eval-episodes", "4",
+        "--env-kwargs", "episode_seconds:0.1", "--seed", "0", "--no-progress", "-v", "0",
+        "-params", "n_steps:16", "batch_size:64", "frame_stack:2", "policy_kwargs:dict(net_arch=[16])",
+        "residual:dict(base='lqr', scale=0.05)", "normalize_actions:false"]
+
+
+@pytest.fixture(scope="module")
+def space(tmp_path_factory) -> str:
+    path = tmp_path_factory.mktemp("space") / "space.yml"
+    path.write_text(SPACE)
+    return str(path)
+
+
+def _trials(storage, name: str):
+    return optuna.load_study(study_name=name, storage=storage).get_trials()
+
+
+def test_penalized_rms_counts_lost_episodes_at_the_cap():
+    assert penalized_rms_mm({"success_rate": 1.0, "rms_mm": 0.2}) == pytest.approx(0.2)
+    assert penalized_rms_mm({"success_rate": 0.75, "rms_mm": 0.2}) == pytest.approx(0.75 * 0.2 + 0.25 * 10)
+    assert penalized_rms_mm({"success_rate": 0.0, "rms_mm": 3.0}) == pytest.approx(10.0)
+    assert penalized_rms_mm({"success_rate": 1.0, "rms_mm": 25.0}) == pytest.approx(10.0)
+
+
+def test_six_trials_on_the_default_sqlite_storage(tmp_path, space):
+    logs = tmp_path / "logs"
+    argv = [*TINY, "--n-trials", "6", "--sampler", "tpe", "--pruner", "median", "--n-startup-trials", "2",
+            "--search-space", space, "-f", str(logs)]
+    assert train.main(argv) == 0
+    folder = logs / "optuna" / "ppo-MagLev-v0"
+    db = folder / "study.db"
+    assert db.is_file()  # the embedded default: no server
+    trials = _trials(f"sqlite:///{db}", "ppo-MagLev-v0")
+    assert [t.number for t in trials] == list(range(6))
+    assert {t.state.name for t in trials} <= {"COMPLETE", "PRUNED"}
+    complete = [t for t in trials if t.state.name == "COMPLETE"]
+    assert complete
+    for t in complete:  # both evaluations reported, the last one is the objective
+        assert sorted(t.intermediate_values) == [1, 2] and t.intermediate_values[2] == t.value
+        assert 0 < t.value < 10
+        summaries = t.user_attrs["summaries"]
+        assert list(summaries) == ["randomized"] and summaries["randomized"]["episodes"] == 4
+        assert t.value == pytest.approx(penalized_rms_mm(summaries["randomized"]))
+    for t in trials:
+        if t.state.name == "PRUNED":
+            assert sorted(t.intermediate_values) == [1]
+    best = min(complete, key=lambda t: t.value)
+    # the best trial as a ready zoo entry: the study's base entry with the best values in place
+    entry = load_entry("ppo", "MagLev-v0", folder / "best.yml")
+    assert entry["learning_rate"] == f"lin_{best.params['learning_rate']:.6g}"
+    assert entry["n_epochs"] == best.params["n_epochs"] and entry["gamma"] == best.params["gamma"]
+    assert entry["n_timesteps"] == 256 and entry["n_envs"] == 8 and entry["frame_stack"] == 2
+    Hyperparams.from_entry("ppo", entry)
+    rows = (folder / "trials.csv").read_text().splitlines()
+    assert len(rows) == 7 and rows[0].startswith("number,state,value,worker")
+    for name in ("history.png", "importances.png", "parallel_coordinates.png"):
+        assert (folder / name).stat().st_size > 1000
+
+
+def test_journal_storage_resumes_capped_and_reports_from_the_storage(tmp_path, space):
+    journal = tmp_path / "study.log"
+    common = [*TINY, "--search-space", space, "-f", str(tmp_path / "logs"), "--storage", str(journal),
+              "--study-name", "journal", "--n-evaluations", "1", "--no-optim-plots", "--max-total-trials", "1"]
+    assert train.main([*common, "--n-trials", "3"]) == 0  # the cap: one trial
+    assert train.main([*common, "--n-trials", "3"]) == 0  # the same command resumes it: the cap is reached
+    folder = tmp_path / "logs" / "optuna" / "journal"
+    (folder / "best.yml").unlink()
+    assert train.main([*common, "--n-trials", "0"]) == 0  # no trial: the reports, from the storage alone
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
+    [trial] = optuna.load_study(study_name="journal", storage=storage).get_trials()
+    entry = yaml.safe_load((folder / "best.yml").read_text())["MagLev-v0"]
+    assert entry["gamma"] == trial.params["gamma"]
+    assert not (folder / "study.db").exists()
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--sampler", "grid"], "argument --sampler: invalid choice"),
+    (["--n-trials", "-1"], "--n-trials: expected an integer >= 0, got -1"),
+    (["--n-jobs", "0"], "--n-jobs: expected a positive integer, got 0"),
+    (["--storage", "logs/optuna.db"], "--storage: expected a database URL"),
+    (["--storage", "nosuchdb://x/y"], "--storage: cannot read 'nosuchdb://x/y' as a database URL"),
+    (["--study-name", "a/b"], "--study-name: expected letters, digits"),
+    (["--objective-scenarios", "windy"], "--objective-scenarios: unknown scenario(s) ['windy']"),
+    (["-i", "nowhere.zip"], "--trained-agent"),
+])
+def test_bad_options_are_one_line_before_anything_runs(tmp_path, space, capsys, extra, message):
+    with pytest.raises(SystemExit) as exit_info:
+        train.main([*TINY, "--search-space", space, "-f", str(tmp_path / "logs"), *extra])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "logs").exists()
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("ppo:\n  gamma: {type: float, low: 0.9, high: 2.0}\n", "ppo.gamma = 2.0: gamma: expected a number in [0, 1]"),
+    ("ppo:\n  n_stepz: {type: categorical, choices: [8, 16]}\n", "unknown ppo hyperparameters: 'n_stepz'"),
+    ("ppo:\n  gamma: {type: float, low: 0.99, high: 0.9}\n", "expected low < high"),
+    ("ppo:\n  learning_rate: {type: float, low: 0, high: 0.1, log: true}\n", "a log scale needs low > 0"),
+    ("ppo:\n  n_timesteps: {type: int, low: 10, high: 20}\n", "n_timesteps cannot be sampled"),
+    ("ppo:\n  gamma: {type: normal}\n", "gamma.type: expected one of ['float', 'int', 'categorical']"),
+    ("sac:\n  gamma: {type: float, low: 0.9, high: 0.99}\n", "no search space for 'ppo'"),
+])
+def test_bad_search_spaces_are_refused_naming_the_key(tmp_path, capsys, text, message):
+    path = tmp_path / "space.yml"
+    path.write_text(text)
+    with pytest.raises(SystemExit):
+        train.main([*TINY, "--search-space", str(path), "-f", str(tmp_path / "logs")])
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "logs").exists()
+
+
+def test_shipped_search_spaces_fit_the_shipped_entries():
+    from agents.optimize import check_search_space, load_search_space
+
+    for algo in ("ppo", "sac"):
+        space = load_search_space(algo)
+        check_search_space(algo, space, load_entry(algo, "MagLev-v0"))
+        assert len(space) >= 8
+
+
+def _worker(argv: list[str], out: str) -> None:
+    """One worker process (forked: the parent's imports are loaded already)."""
+    with open(out, "w") as f:
+        sys.stdout = sys.stderr = f
+        code = train.main(argv)
+        f.flush()
+    sys.exit(code)
+
+
+def test_two_workers_share_one_study_on_postgresql(tmp_path, space):
+    """Two processes run one study on a throwaway PostgreSQL server: the trials are shared
+    (each worker runs its 2), none is lost or duplicated, and the reports are written once."""
+    try:
+        server = Server().start()
+    except RuntimeError as exc:  # PostgreSQL is part of what this suite tests: never a skip
+        pytest.fail(f"cannot start the throwaway PostgreSQL server: {exc}")
+    try:
+        argv = [*TINY, "--search-space", space, "-f", str(tmp_path / "logs"), "--storage", server.url,
+                "--study-name", "two-workers", "--n-trials", "2", "--max-total-trials", "4", "--sampler", "random",
+                "--pruner", "none", "--no-optim-plots", "-v", "1"]
+        ctx = multiprocessing.get_context("fork")
+        outs = [tmp_path / f"worker{k}.txt" for k in range(2)]
+        workers = [ctx.Process(target=_worker, args=(argv, str(out))) for out in outs]
+        for w in workers:
+            w.start()
+        for w in workers:
+            w.join(timeout=180)
+        texts = [out.read_text() for out in outs]
+        assert [w.exitcode for w in workers] == [0, 0], texts
+        trials = _trials(_rdb_url(server.url), "two-workers")
+    finally:
+        server.stop()
+    assert sorted(t.number for t in trials) == [0, 1, 2, 3]  # none lost, none twice
+    assert all(t.state.name == "COMPLETE" for t in trials)
+    by_worker = {}
+    for t in trials:
+        by_worker.setdefault(t.user_attrs["worker"], []).append(t.number)
+    assert sorted(map(len, by_worker.values())) == [2, 2]  # shared: each worker ran its two
+    assert len({tuple(sorted(t.params.items())) for t in trials}) == 4  # different points
+    assert sum("reports written" in text for text in texts) == 1, texts  # by the last worker only
+    best = min(trials, key=lambda t: t.value)
+    entry = yaml.safe_load((tmp_path / "logs" / "optuna" / "two-workers" / "best.yml").read_text())["MagLev-v0"]
+    assert entry["gamma"] == best.params["gamma"] and entry["n_epochs"] == best.params["n_epochs"]
+    assert np.isfinite(best.value)
