@@ -362,6 +362,12 @@ class LQRController:
         self._ensure(np.array([k]))
         return self.designs[k]
 
+    @property
+    def prefilter(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The reference prefilter's discrete ``(Af (2, 2), Bf (2, 1))`` on (set-point, its
+        rate), or None without one (``ref_bandwidth=None``)."""
+        return (self._Af, self._Bf) if self.ref_bandwidth else None
+
     @classmethod
     def from_env(cls, env: Any, *, scheduled: bool = False, **kwargs: Any) -> LQRController:
         """Build from an env (single or batched) through its public API only."""

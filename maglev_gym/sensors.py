@@ -89,6 +89,12 @@ class OpticalSensor:
         self._x_lo = math.tanh(-self.z0 / self.s)
         self._x_hi = math.tanh((self.z_max - self.z0) / self.s)
 
+    @property
+    def tanh_range(self) -> tuple[float, float]:
+        """The range of ``(c - V) / A`` that :meth:`invert` maps onto ``[0, z_max]`` (the
+        curve's tanh values at the two ends of the travel); :meth:`invert` clips to it."""
+        return self._x_lo, self._x_hi
+
     def voltage(self, z: Any) -> Any:
         """Nominal noiseless curve ``V(z)`` [V] (floats or arrays)."""
         out = self.c - self.A * np.tanh((np.asarray(z, dtype=float) - self.z0) / self.s)

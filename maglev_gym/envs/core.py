@@ -213,6 +213,18 @@ class MagLevCore:
             "state": np.stack([e["z0"], e["v0"], e["i0"]]),
         }
 
+    def observation_constants(self) -> dict[str, float]:
+        """The constants the observation is built with (the task record's, SI units): what a
+        controller outside Python (a rig's microcontroller, ``agents.export``) needs to build
+        the same observation from its readings. ``v_range`` [V], ``i_range`` [A], ``z_max``
+        [m], ``dt`` [s], ``integral_k`` [1/V], ``integral_band`` [V] (inf: always integrate),
+        ``error_k`` [1/V], the nominal sensor curve ``curve_c``, ``curve_A`` [V], ``curve_z0``,
+        ``curve_s`` [m], ``adc_quantum`` [V] and ``pwm_levels`` (0: continuous)."""
+        t = self._task[0]
+        names = ("v_range", "i_range", "z_max", "dt", "integral_k", "integral_band", "error_k",
+                 "curve_c", "curve_A", "curve_z0", "curve_s", "adc_quantum", "pwm_levels")
+        return {name: float(t[name]) for name in names}
+
     # -- observation decoding ---------------------------------------------------------------
     def decode_obs(self, obs: Any) -> dict[str, Any]:
         """Physical quantities from an observation of shape ``(obs_dim,)`` or ``(N, obs_dim)``.

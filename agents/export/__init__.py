@@ -1,0 +1,125 @@
+"""Trained controllers for a rig: ONNX and dependency-free C, checked against the Python policy.
+
+``python -m agents.export RUN_OR_MODEL --onnx OUT.onnx --c OUTDIR`` (docs/export.md). The
+target is a run folder (its ``best_model.zip`` when there is one, as train.py's final
+evaluation chooses, else its final model), a model file, or the baseline ``lqr`` /
+``lqr-scheduled``. The controller is read off the objects the Python policy runs
+(:func:`.spec.controller_spec`: the VecNormalize statistics, the frame stack, the residual's
+LQR design, the actor's layers, the action mapping), written by :func:`.graph.export_onnx`
+and :func:`.c_source.write_c`, and both are replayed on a recorded closed-loop run of the
+Python policy (:mod:`.reference`): :func:`export` returns the largest duty differences.
+
+>>> from agents.export import export
+>>> report = export("lqr", onnx="lqr.onnx", c="lqr_c")
+>>> report["onnx_max_error"], report["c_max_error"]
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .spec import ControllerSpec, controller_spec
+
+__all__ = ["BASELINES", "ControllerSpec", "TOLERANCE", "controller_spec", "export", "load_target", "resolve_target"]
+
+#: the built-in controllers that export (agents.lqr)
+BASELINES = ("lqr", "lqr-scheduled")
+#: the largest duty difference between an export and the Python policy that passes
+TOLERANCE = 1e-5
+
+
+def resolve_target(target: str | Path) -> tuple[str, Path | None]:
+    """``(kind, model file)``: ``("lqr", None)`` for a baseline, else ``("model", path)`` with a
+    run folder's ``best_model.zip`` (else its ``<env_id>.zip``). ``ValueError`` naming the
+    target when it is none of these."""
+    text = str(target)
+    if text in BASELINES:
+        return text, None
+    path = Path(text)
+    if path.is_dir():
+        from agents.runs import run_files
+
+        args = next(run_files(path, "args.yml"), None)
+        env_id = args.get("env_id", "MagLev-v0") if isinstance(args, dict) else "MagLev-v0"
+        for candidate in (path / "best_model.zip", path / f"{env_id}.zip"):
+            if candidate.is_file():
+                return "model", candidate
+        raise ValueError(f"{text}: a folder without best_model.zip or {env_id}.zip (not a run folder)")
+    if path.suffix == ".zip" and path.is_file():
+        from agents.algorithms import model_file_algo
+
+        model_file_algo(path)  # a readable SB3 model file, or ValueError
+        return "model", path
+    raise ValueError(f"{text!r} is not {' or '.join(BASELINES)}, a run folder or an existing .zip model file")
+
+
+def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: int = 1) -> tuple[Any, Any, dict, str, str]:
+    """``(policy, env, env_kwargs, name, source)``: the Python policy of ``target`` acting in a
+    ``MagLevVectorEnv(num_envs)`` built with the run's env keyword arguments (its ``args.yml``,
+    what every env of the run got) under ``env_kwargs``."""
+    from maglev_gym.envs import MagLevVectorEnv
+
+    kind, path = resolve_target(target)
+    kwargs: dict = {}
+    if path is not None:
+        from agents.runs import run_files
+
+        args = next(run_files(path, "args.yml"), None)
+        recorded = args.get("env_kwargs") if isinstance(args, dict) else None
+        kwargs = dict(recorded) if isinstance(recorded, dict) else {}
+    kwargs.update(env_kwargs or {})
+    env = MagLevVectorEnv(num_envs=num_envs, **kwargs)
+    if kind in BASELINES:
+        from agents.lqr import LQRController
+
+        return LQRController.from_env(env, scheduled=kind == "lqr-scheduled"), env, kwargs, kind, f"agents.lqr ({kind})"
+    from agents.loading import load_model
+
+    model = load_model(path)
+    return model.policy(env), env, kwargs, model.name, str(path)
+
+
+def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path | None = None,
+           env_kwargs: dict | None = None, check_steps: int = 600, check_envs: int = 4, seed: int = 0,
+           check_c: bool = True) -> dict[str, Any]:
+    """Export ``target`` to ONNX and/or C and check both against the Python policy on
+    ``check_steps`` recorded closed-loop steps of ``check_envs`` members (seeded ``seed``).
+
+    Returns ``{"name", "spec", "onnx", "c", "steps", "onnx_max_error", "c_max_error",
+    "observation_max_error"}`` (errors as the largest absolute duty difference; the C one on
+    member 0's steps; None for what was not written or checked). ``RuntimeError`` when a
+    check exceeds :data:`TOLERANCE`."""
+    from .c_source import write_c
+    from .graph import export_onnx
+    from .reference import compile_c, record, replay_c, replay_onnx
+
+    policy, env, kwargs, name, source = load_target(target, env_kwargs, num_envs=check_envs)
+    try:
+        spec = controller_spec(policy, env, name=name, source=source, env_kwargs=kwargs)
+        recording = record(policy, env, check_steps, seed=seed) if check_steps > 0 else None
+    finally:
+        env.close()
+    report: dict[str, Any] = {"name": name, "spec": spec, "onnx": None, "c": None, "steps": check_steps,
+                              "onnx_max_error": None, "c_max_error": None, "observation_max_error": None}
+    if onnx is not None:
+        report["onnx"] = export_onnx(spec, onnx)
+        if recording is not None:
+            report["onnx_max_error"] = float(np.max(np.abs(replay_onnx(onnx, recording) - recording.duty)))
+    if c is not None:
+        report["c"] = write_c(spec, c)
+        if recording is not None and check_c:
+            import tempfile
+
+            with tempfile.TemporaryDirectory(prefix="maglev-c-") as tmp:
+                lib = compile_c(c, Path(tmp) / "libmaglev_policy.so")
+                duties, built = replay_c(lib, recording, spec.constants)
+            report["c_max_error"] = float(np.max(np.abs(duties - recording.duty[:, 0])))
+            report["observation_max_error"] = float(np.max(np.abs(built - recording.obs[:, 0])))
+    for key in ("onnx_max_error", "c_max_error", "observation_max_error"):
+        if report[key] is not None and not report[key] <= TOLERANCE:
+            raise RuntimeError(f"{key.replace('_', ' ')} {report[key]:.3g} exceeds {TOLERANCE:g}: the export does not "
+                               f"reproduce the Python policy of {name}")
+    return report

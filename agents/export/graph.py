@@ -1,0 +1,267 @@
+"""A :class:`~.spec.ControllerSpec` as a torch module with explicit state, exported to ONNX.
+
+:class:`ControllerModule` computes one control step for a batch of ``N`` rigs:
+``(obs (N, obs_dim) float32, state (N, S) float64, first (N, 1) float32) -> (duty (N, 1)
+float32, next_state (N, S) float64)``, where ``first = 1`` marks an episode's first
+observation (the frame stack refills, the observer starts from the reading) and ``S`` is
+:attr:`~.spec.ControllerSpec.state_size` (at least 1). The LQR's arithmetic is float64 as in
+:mod:`agents.lqr`; the network's float32 as in SB3; the casts between them sit where the
+Python policy has them, so the module reproduces it to float rounding.
+
+:func:`export_onnx` writes it with ``torch.onnx.export`` (SB3's documented route) and the
+spec's scalings as metadata; :func:`onnx_session` runs it with onnxruntime.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from .spec import ControllerSpec
+
+__all__ = ["ControllerModule", "export_onnx", "onnx_session", "metadata"]
+
+F64, F32 = torch.float64, torch.float32
+
+
+def _const(x: Any, dtype: torch.dtype = F64) -> torch.Tensor:
+    return torch.as_tensor(np.asarray(x), dtype=dtype)
+
+
+class ControllerModule(nn.Module):
+    """One step of ``spec`` (see :mod:`.spec`) on batches, with the state in and out."""
+
+    def __init__(self, spec: ControllerSpec) -> None:
+        super().__init__()
+        self.spec = spec
+        q = spec.lqr
+        if q is not None:
+            for name in ("grid", "K", "Ao", "Bo", "M"):
+                self.register_buffer(name, _const(getattr(q, name)))
+            if q.prefilter is not None:
+                self.register_buffer("Af", _const(q.prefilter[0]))
+                self.register_buffer("Bf", _const(q.prefilter[1]))
+        if spec.normalization is not None:
+            n = spec.normalization
+            self.register_buffer("mean", _const(n.mean))
+            self.register_buffer("std", _const(np.sqrt(n.var + n.epsilon)))
+        for k, layer in enumerate(spec.layers):
+            if layer.kind == "linear":
+                self.register_buffer(f"W{k}", _const(layer.weight, F32))
+                self.register_buffer(f"b{k}", _const(layer.bias, F32))
+
+    @property
+    def state_size(self) -> int:
+        return max(self.spec.state_size, 1)
+
+    # ---- the LQR step (agents.lqr.LQRController.__call__ for one design table) -------------
+    def _force_per_ampere2(self, z: torch.Tensor) -> torch.Tensor:
+        """The nominal law's force at 1 A [N] (``magnetics(p, z, 1)[2]`` of the compiled model)."""
+        p = self.spec.lqr.plant
+        if p["law"] == 0:  # exponential: (1/2) L'(z), L' = -L0/a exp(-z/a)
+            return 0.5 * (-(p["L0"] * torch.exp(-z / p["a"])) / p["a"])
+        if p["law"] == 1:  # hyperbolic: L' = -L0 a / (a + z)^2
+            s = 1.0 / (p["a"] + z)
+            return 0.5 * (-(p["L0"] * p["a"] * s) * s)
+        if p["law"] == 2:  # offset inverse: L' = -L0 / (a + z)^2
+            s = 1.0 / (p["a"] + z)
+            return 0.5 * (-(p["L0"] * s) * s)
+        return -p["K"] / torch.clamp(z, min=p["min_gap"])  # textbook: -K / max(z, min_gap)
+
+    def _lqr(self, obs: torch.Tensor, st: torch.Tensor, first: torch.Tensor):
+        q, c = self.spec.lqr, self.spec.constants
+        d = q.delay
+        o = obs.to(F64)
+        n = o.shape[0]
+        xhat, xi = st[:, 0:4], st[:, 4]
+        queue = st[:, 5:5 + d]
+        u_prev, rf_state = st[:, 5 + d], st[:, 6 + d:8 + d]
+        r = (o[:, 3] + 1.0) * 0.5 * c["z_max"]
+        cur = o[:, 2] * c["i_range"]
+        v = o[:, 0] * c["v_range"]
+        sn = q.sensor
+        x = torch.clamp((sn["c"] - v) / sn["A"], sn["x_lo"], sn["x_hi"])
+        z_meas = sn["z0"] + sn["s"] * (0.5 * (torch.log1p(x) - torch.log1p(-x)))  # arctanh
+        fresh = first[:, 0] > 0.5
+        if q.prefilter is not None:
+            rf0 = torch.where(fresh[:, None], torch.stack([z_meas, torch.zeros_like(z_meas)], 1), rf_state)
+            rf_state = rf0 @ self.Af.T + r[:, None] * self.Bf[None, :]
+            rf, rdf = rf_state[:, 0], rf_state[:, 1]
+        else:
+            rf, rdf = r, torch.zeros_like(r)
+        p = q.plant
+        rc = torch.clamp(rf, q.clip_low, p["z_max"])
+        i_eq = torch.sqrt(-p["m"] * p["g"] / self._force_per_ampere2(rc))
+        w_eq = (p["R"] * i_eq - p["u_offset"]) / p["E"]
+        x_eq = torch.stack([rc, rdf, i_eq], 1)
+        if q.scheduled:
+            idx = torch.argmin(torch.abs(self.grid[None, :] - rc[:, None]), dim=1)
+            K, Ao, Bo, M = self.K[idx], self.Ao[idx], self.Bo[idx], self.M[idx]
+        else:
+            K, Ao, Bo, M = (t[0].expand(n, *t.shape[1:]) for t in (self.K, self.Ao, self.Bo, self.M))
+        # observer: predict from the last estimate with the duty applied, correct with (z, i)
+        xe = torch.cat([x_eq, torch.zeros_like(rc)[:, None]], 1)
+        pred = xe + torch.einsum("nij,nj->ni", Ao, xhat - xe) + Bo * (u_prev - w_eq)[:, None]
+        innov = torch.stack([z_meas - pred[:, 0], cur - pred[:, 2]], 1)
+        post = pred + torch.einsum("nij,nj->ni", M, innov)
+        start = torch.stack([z_meas, torch.zeros_like(z_meas), cur, torch.zeros_like(z_meas)], 1)
+        xhat = torch.where(fresh[:, None], start, post)
+        xi = torch.where(fresh, torch.zeros_like(xi), xi)
+        if d:
+            queue = torch.where(fresh[:, None], w_eq[:, None].expand(n, d), queue)
+        # regulator with the pending commands of the delay
+        dx = xhat[:, :3] - x_eq
+        s = torch.cat([dx, xi[:, None], queue - w_eq[:, None]], 1)
+        u_unc = w_eq - (K * s).sum(1)
+        u = torch.clamp(u_unc, 0.0, 1.0)
+        w = q.weights
+        features = torch.stack([
+            dx[:, 0] / w["gap"], dx[:, 1] / w["velocity"], dx[:, 2] / (w["current_fraction"] * torch.abs(x_eq[:, 2]) + 1e-9),
+            xhat[:, 3] / 1.0, xi / w["integral"], (u - w_eq) / w["duty"], (rf - r) / w["gap"],
+            2.0 * r / p["z_max"] - 1.0], 1).clamp(-10.0, 10.0)
+        # conditional integration (anti-windup), then the queue of commands in flight
+        e = xhat[:, 0] - rf
+        du_int = -K[:, 3] * q.dt * e
+        freeze = ((u_unc > 1.0) & (du_int > 0)) | ((u_unc < 0.0) & (du_int < 0))
+        xi = torch.where(freeze, xi, xi + q.dt * e)
+        if d:
+            u_prev = queue[:, 0]
+            queue = torch.cat([queue[:, 1:], u[:, None]], 1)
+        else:
+            u_prev = u
+        return u, features, [xhat, xi[:, None], queue, u_prev[:, None], rf_state]
+
+    # ---- the agent --------------------------------------------------------------------------
+    def _network(self, x: torch.Tensor) -> torch.Tensor:
+        for k, layer in enumerate(self.spec.layers):
+            if layer.kind == "linear":
+                x = x @ getattr(self, f"W{k}").T + getattr(self, f"b{k}")
+            elif layer.kind == "tanh":
+                x = torch.tanh(x)
+            elif layer.kind == "relu":
+                x = torch.relu(x)
+            elif layer.kind == "elu":
+                x = nn.functional.elu(x, alpha=layer.param[0])
+            elif layer.kind == "leaky_relu":
+                x = nn.functional.leaky_relu(x, negative_slope=layer.param[0])
+            elif layer.kind == "sigmoid":
+                x = torch.sigmoid(x)
+            elif layer.kind == "silu":
+                x = nn.functional.silu(x)
+            elif layer.kind == "hardtanh":
+                x = torch.clamp(x, layer.param[0], layer.param[1])
+        return x
+
+    def forward(self, obs: torch.Tensor, state: torch.Tensor, first: torch.Tensor):
+        spec = self.spec
+        fresh = first > 0.5
+        new_state: list[torch.Tensor] = []
+        at = 0
+        base = None
+        if spec.lqr is not None:
+            size = spec.lqr.state_size
+            base, features, lqr_state = self._lqr(obs, state[:, at:at + size], first)
+            at += size
+            if spec.layers == ():  # the baseline alone: its command is the duty
+                duty = base.to(F32)[:, None]
+                new_state = [*lqr_state]
+                return duty, self._pad(new_state, obs)
+            base32 = base.to(F32)
+            feats = features.to(F32)[:, list(spec.feature_columns)]
+            x = {False: obs, True: torch.cat([obs, feats], 1)}.get(spec.observe, feats)
+        else:
+            x = obs
+        for link in spec.links:
+            if link == "normalize" and spec.normalization is not None:
+                nz = spec.normalization
+                x = torch.clamp((x.to(F64) - self.mean) / self.std, -nz.clip, nz.clip).to(F32)
+            elif link == "frame_stack" and spec.frame_stack > 1:
+                k, dim = spec.frame_stack, x.shape[1]
+                old = state[:, at:at + k * dim].to(F32)
+                rolled = torch.cat([old[:, dim:], x], 1)
+                pad = x.repeat(1, k) if spec.padding == "reset" else torch.cat([torch.zeros_like(old[:, dim:]), x], 1)
+                x = torch.where(fresh, pad, rolled)
+                at += k * dim
+                stack_state = x.to(F64)
+        a = self._network(x)
+        lo, hi = spec.action_low, spec.action_high
+        if spec.squash:  # SB3's unscale_action, float32
+            a = lo + (0.5 * (a + 1.0) * (hi - lo))
+        else:
+            a = torch.clamp(a, lo, hi)
+        if spec.mapping == "normalize_actions":
+            duty = (0.0 + (torch.clamp(a.to(F64), -1.0, 1.0) + 1.0) * 0.5 * (1.0 - 0.0)).to(F32)
+        elif spec.mapping == "residual":
+            duty = torch.clamp(base32.to(F64)[:, None] + spec.residual_scale * torch.clamp(a.to(F64), -1.0, 1.0),
+                               0.0, 1.0).to(F32)
+            xhat, xi, queue, u_prev, rf_state = lqr_state
+            if spec.lqr.delay:  # the observer is told the duty applied (set_applied)
+                queue = torch.cat([queue[:, :-1], duty.to(F64)], 1)
+            else:
+                u_prev = duty.to(F64)
+            new_state = [xhat, xi, queue, u_prev, rf_state]
+        else:
+            duty = a
+        if spec.stack_size:
+            new_state.append(stack_state)
+        return duty, self._pad(new_state, obs)
+
+    def _pad(self, parts: list[torch.Tensor], obs: torch.Tensor) -> torch.Tensor:
+        if not parts:
+            return torch.zeros(obs.shape[0], 1, dtype=F64)
+        return torch.cat([p.reshape(obs.shape[0], -1) for p in parts], 1)
+
+
+def metadata(spec: ControllerSpec) -> dict[str, str]:
+    """What a rig needs besides the graph, as ONNX metadata (JSON values)."""
+    return {
+        "maglev.name": spec.name, "maglev.source": spec.source,
+        "maglev.observation_constants": json.dumps(spec.constants),
+        "maglev.env_kwargs": json.dumps(spec.env_kwargs, default=str),
+        "maglev.state_size": str(max(spec.state_size, 1)),
+        "maglev.inputs": "obs (N, 8) float32: the env's observation; state (N, state_size) float64: zeros at the "
+                         "start, then next_state; first (N, 1) float32: 1 at an episode's first observation",
+        "maglev.outputs": "duty (N, 1) float32 in [0, 1]; next_state (N, state_size) float64",
+    }
+
+
+def export_onnx(spec: ControllerSpec, path: str | Path) -> Path:
+    """Write ``spec`` as an ONNX graph (inputs ``obs``, ``state``, ``first``; outputs ``duty``,
+    ``next_state``; a dynamic batch axis) with :func:`metadata`."""
+    import onnx
+
+    module = ControllerModule(spec).eval()
+    args = (torch.zeros(1, spec.obs_dim), torch.zeros(1, module.state_size, dtype=F64), torch.ones(1, 1))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    batch = {0: "batch"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
+        torch.onnx.export(module, args, str(tmp), dynamo=False, input_names=["obs", "state", "first"],
+                          output_names=["duty", "next_state"], opset_version=17,
+                          dynamic_axes={"obs": batch, "state": batch, "first": batch, "duty": batch, "next_state": batch})
+    model = onnx.load(str(tmp))
+    for key, value in metadata(spec).items():
+        entry = model.metadata_props.add()
+        entry.key, entry.value = key, value
+    onnx.checker.check_model(model)
+    onnx.save(model, str(tmp))
+    tmp.replace(path)
+    return path
+
+
+def onnx_session(path: str | Path) -> Any:
+    """An onnxruntime session on the CPU for an exported controller."""
+    import onnxruntime as ort
+
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = 1
+    options.log_severity_level = 3
+    return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
