@@ -94,7 +94,7 @@ def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path 
     check exceeds :data:`TOLERANCE`."""
     from .c_source import write_c
     from .graph import export_onnx
-    from .reference import compile_c, record, replay_c, replay_onnx
+    from .reference import compile_c, compiler, record, replay_c, replay_onnx
 
     policy, env, kwargs, name, source = load_target(target, env_kwargs, num_envs=check_envs)
     try:
@@ -103,14 +103,16 @@ def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path 
     finally:
         env.close()
     report: dict[str, Any] = {"name": name, "spec": spec, "onnx": None, "c": None, "steps": check_steps,
-                              "onnx_max_error": None, "c_max_error": None, "observation_max_error": None}
+                              "onnx_max_error": None, "c_max_error": None, "observation_max_error": None, "c_check": None}
     if onnx is not None:
         report["onnx"] = export_onnx(spec, onnx)
         if recording is not None:
             report["onnx_max_error"] = float(np.max(np.abs(replay_onnx(onnx, recording) - recording.duty)))
     if c is not None:
         report["c"] = write_c(spec, c)
-        if recording is not None and check_c:
+        if recording is not None and check_c and compiler() is None:
+            report["c_check"] = "no C compiler (cc, gcc or clang) on PATH: the C export was not compiled and checked"
+        elif recording is not None and check_c:
             import tempfile
 
             with tempfile.TemporaryDirectory(prefix="maglev-c-") as tmp:

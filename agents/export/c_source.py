@@ -38,8 +38,10 @@ def _floats(values: np.ndarray, double: bool, indent: str = "") -> str:
     values = np.asarray(values, dtype=np.float64 if double else np.float32)
     if values.ndim <= 1:
         items = [_num(float(v)) if double else _f32(v) for v in values.reshape(-1)]
+        if len(items) <= 6:
+            return "{" + ", ".join(items) + "}"
         lines = [", ".join(items[k:k + 6]) for k in range(0, len(items), 6)]
-        return "{" + f"\n{indent}    ".join([""] + [line + "," for line in lines[:-1]] + lines[-1:]) + "}"
+        return "{\n" + ",\n".join(f"{indent}    {line}" for line in lines) + f"\n{indent}}}"
     inner = [_floats(v, double, indent + "    ") for v in values]
     return "{\n" + ",\n".join(f"{indent}    {x}" for x in inner) + f"\n{indent}}}"
 

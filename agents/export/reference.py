@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Recording", "compile_c", "record", "replay_c", "replay_onnx"]
+__all__ = ["Recording", "compile_c", "compiler", "record", "replay_c", "replay_onnx"]
 
 
 @dataclass
@@ -71,12 +71,17 @@ def replay_onnx(path: str | Path, recording: Recording) -> np.ndarray:
     return out
 
 
-def compile_c(folder: str | Path, out: str | Path | None = None, compiler: str | None = None) -> Path:
+def compiler() -> str | None:
+    """The system C compiler (``cc``, ``gcc`` or ``clang`` on PATH), or None."""
+    return shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+
+
+def compile_c(folder: str | Path, out: str | Path | None = None, cc: str | None = None) -> Path:
     """``maglev_policy.c`` in ``folder`` compiled as a shared library (strict C99, every
     warning an error); ``RuntimeError`` with the compiler's message when it fails or no C
     compiler is installed."""
     folder = Path(folder)
-    cc = compiler or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    cc = cc or compiler()
     if cc is None:
         raise RuntimeError("no C compiler (cc, gcc or clang) on PATH")
     lib = Path(out) if out is not None else folder / "libmaglev_policy.so"

@@ -1,0 +1,129 @@
+"""``python -m agents.export RUN_OR_MODEL --onnx OUT.onnx --c OUTDIR``: a controller for a rig.
+
+    python -m agents.export logs/ppo/MagLev-v0_1 --onnx ppo.onnx --c ppo_c
+    python -m agents.export logs/sac/MagLev-v0_2/best_model.zip --c sac_c
+    python -m agents.export lqr --c lqr_c --env-kwargs preset:"'textbook'"
+
+Every input is checked before anything is loaded: a mistake is one line and exit status 2.
+After writing, both exports are replayed on a recorded closed-loop run of the Python policy and
+the largest duty differences are printed; one above 1e-5 is exit status 1 (docs/export.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from agents.cli import ArgumentParser, integer
+from agents.literals import cli_value, dict_string
+
+PROG = "python -m agents.export"
+
+
+def build_parser() -> ArgumentParser:
+    p = ArgumentParser(prog=PROG, description="Export a trained MagLev controller (or lqr) to ONNX and C.",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("target", help="a run folder (its best_model.zip, else its final model), a model .zip, "
+                                  "or lqr / lqr-scheduled")
+    p.add_argument("--onnx", type=str, default=None, help="write the ONNX graph here (a .onnx file)")
+    p.add_argument("--c", dest="c_folder", type=str, default=None,
+                   help="write maglev_policy.c and maglev_policy.h into this folder")
+    p.add_argument("--env-kwargs", type=str, nargs="+", default=[],
+                   help="env keyword arguments k:v the controller is designed for, over the run's own "
+                        "(values are Python literals; true/false are bools)")
+    p.add_argument("--check-steps", type=integer("an integer >= 0", lambda n: n >= 0), default=1500,
+                   help="closed-loop steps of the Python policy the exports are checked on (0: no check)")
+    p.add_argument("--check-envs", type=integer("a positive integer", lambda n: n > 0), default=4,
+                   help="members of that run (the ONNX check uses all, the C check the first)")
+    p.add_argument("--seed", type=integer("an integer in [0, 2**31 - 1]", lambda n: 0 <= n < 2**31), default=0,
+                   help="seed of the check's episodes")
+    return p
+
+
+def _env_kwargs(parser: ArgumentParser, items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        if ":" not in item:
+            parser.fail(f"--env-kwargs: expected key:value pairs, got {item!r}")
+        key, raw = (part.strip() for part in item.split(":", 1))
+        try:
+            value = cli_value(raw)
+            out[key] = dict_string(value, f"--env-kwargs {key}") if isinstance(value, str) and value.startswith("dict(") else value
+        except ValueError as exc:
+            parser.fail(f"--env-kwargs: malformed value for {key!r}: {raw!r} ({exc})")
+    return out
+
+
+def _check_output(parser: ArgumentParser, option: str, path: Path, folder: bool) -> None:
+    if folder and path.exists() and not path.is_dir():
+        parser.fail(f"{option}: expected a folder, got the file {str(path)!r}")
+    if not folder:
+        if path.suffix != ".onnx":
+            parser.fail(f"{option}: expected a file name ending in .onnx, got {str(path)!r}")
+        if path.is_dir():
+            parser.fail(f"{option}: {str(path)!r} is a folder")
+    existing = next(p for p in (path, *path.resolve().parents) if p.exists())
+    if not os.access(existing if existing.is_dir() else existing.parent, os.W_OK):
+        parser.fail(f"{option}: {str(path)!r} cannot be written ({existing} is not writable)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.onnx is None and args.c_folder is None:
+        parser.fail("nothing to write: give --onnx OUT.onnx and/or --c OUTDIR")
+    from agents.export import resolve_target
+
+    try:
+        resolve_target(args.target)
+    except ValueError as exc:
+        parser.fail(f"target: {exc}")
+    env_kwargs = _env_kwargs(parser, args.env_kwargs)
+    from maglev_gym.envs import make_config
+
+    try:
+        config = make_config(**env_kwargs)
+    except (TypeError, ValueError) as exc:
+        parser.fail(f"--env-kwargs {env_kwargs}: {exc}")
+    if config.obs_mode != "sensor" and "obs_mode" in env_kwargs:
+        parser.fail("--env-kwargs obs_mode: the exports build the rig's sensor observation (obs_mode='sensor')")
+    if args.onnx is not None:
+        _check_output(parser, "--onnx", Path(args.onnx), folder=False)
+    if args.c_folder is not None:
+        _check_output(parser, "--c", Path(args.c_folder), folder=True)
+
+    from agents.export import TOLERANCE, export
+
+    try:
+        report = export(args.target, onnx=args.onnx, c=args.c_folder, env_kwargs=env_kwargs,
+                        check_steps=args.check_steps, check_envs=args.check_envs, seed=args.seed)
+    except ValueError as exc:
+        parser.fail(f"cannot export {args.target}: {exc}")
+    except RuntimeError as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return 1
+    spec = report["spec"]
+    chain = ", ".join(filter(None, ["lqr" if spec.lqr is not None else "", *spec.links,
+                                    f"{len([la for la in spec.layers if la.kind == 'linear'])}-layer actor" if spec.layers else "",
+                                    spec.mapping]))
+    print(f"[export] {report['name']}: {chain}; state of {spec.state_size} values")
+    if report["onnx"] is not None:
+        print(f"[export] ONNX: {report['onnx']}")
+    if report["c"] is not None:
+        print(f"[export] C: {', '.join(str(p) for p in report['c'])}")
+    if report["steps"]:
+        for key, what in (("onnx_max_error", "ONNX (onnxruntime), all members"),
+                          ("c_max_error", "C (compiled), member 0"),
+                          ("observation_max_error", "C maglev_observation vs the env's observation")):
+            if report[key] is not None:
+                print(f"[export] check over {report['steps']} closed-loop steps, {what}: max |difference| "
+                      f"{report[key]:.2e} (tolerance {TOLERANCE:g})")
+    if report["c_check"]:
+        print(f"[export] {report['c_check']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

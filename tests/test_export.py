@@ -1,0 +1,116 @@
+"""python -m agents.export: ONNX and C exports of PPO, a residual SAC and the lqr baselines,
+replayed on closed-loop runs of the Python policy (onnxruntime, the system C compiler), and
+the command's checks."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import onnx
+import pytest
+
+import train
+from agents.export import TOLERANCE, export
+from agents.export.__main__ import main as export_main
+from maglev_gym.envs import MagLevVectorEnv
+
+# 150-step episodes: each 200-step check crosses an episode start (the state's reset)
+CHECK = {"env_kwargs": {"episode_seconds": 0.3}, "check_steps": 200, "check_envs": 2}
+COMMON = ["-n", "256", "--n-envs", "4", "--seed", "0", "--eval-freq", "0", "--save-freq", "0", "--no-final-eval",
+          "--no-progress", "-v", "0"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> dict[str, Path]:
+    """A tiny PPO (VecNormalize, a zero-padded frame stack, actions in [-1, 1]) and a tiny
+    residual SAC on lqr-scheduled (it sees the observation and the controller's state; a
+    reset-padded stack under VecNormalize)."""
+    logs = tmp_path_factory.mktemp("export_logs")
+    assert train.main(["--algo", "ppo", *COMMON, "-f", str(logs), "-params", "n_steps:64", "batch_size:64",
+                       "n_epochs:1", "frame_stack:3", "frame_stack_padding:'zero'",
+                       "policy_kwargs:dict(net_arch=dict(pi=[32, 32], vf=[16]))"]) == 0
+    assert train.main(["--algo", "sac", *COMMON, "-f", str(logs), "-params", "learning_starts:64", "batch_size:32",
+                       "buffer_size:1000", "gradient_steps:1", "frame_stack:2", "policy_kwargs:dict(net_arch=[32, 32])",
+                       "residual:dict(base='lqr-scheduled', scale=0.3, observe=True, penalty=0.02)"]) == 0
+    return {"ppo": logs / "ppo" / "MagLev-v0_1", "sac": logs / "sac" / "MagLev-v0_1"}
+
+
+@pytest.mark.parametrize(("target", "env_kwargs"), [
+    ("lqr", {"drive": {"delay_steps": 1}}),  # the commands in flight are part of the state
+    ("lqr-scheduled", {}),  # the SAC's base: its 80-odd designs are made once
+    ("ppo", {}),
+    ("sac", {}),
+])
+def test_exports_reproduce_the_python_policy(tmp_path, runs, target, env_kwargs):
+    source = runs.get(target, target)
+    kw = {**CHECK, "env_kwargs": {**CHECK["env_kwargs"], **env_kwargs}}
+    report = export(source, onnx=tmp_path / "policy.onnx", c=tmp_path / "c", **kw)
+    for key in ("onnx_max_error", "c_max_error", "observation_max_error"):
+        assert report[key] is not None and report[key] <= TOLERANCE, (key, report[key])
+    spec = report["spec"]
+    if target == "ppo":
+        assert spec.links == ("normalize", "frame_stack") and spec.padding == "zero"
+        assert spec.mapping == "normalize_actions" and spec.lqr is None
+    if target == "sac":  # off-policy: the stack under VecNormalize
+        assert spec.links == ("frame_stack", "normalize") and spec.padding == "reset"
+        assert spec.mapping == "residual" and spec.lqr.scheduled and spec.squash
+        assert spec.agent_obs_dim == 16  # the observation and the controller's 8 features
+    if target == "lqr":
+        assert spec.lqr.delay == 1 and len(spec.lqr.grid) == 1
+    if target == "lqr-scheduled":
+        assert len(spec.lqr.grid) > 10
+    code = (tmp_path / "c" / "maglev_policy.c").read_text()
+    header = (tmp_path / "c" / "maglev_policy.h").read_text()
+    assert "int maglev_policy_step(const float obs[MAGLEV_OBS_DIM], float *duty);" in header
+    assert "malloc" not in code and re.findall(r"#include <(\w+\.h)>", code + header) == ["math.h"]
+    assert "static const" in code
+    # the scalings travel with both exports: the env's observation constants
+    constants = MagLevVectorEnv(1, **kw["env_kwargs"]).observation_constants()
+    meta = {p.key: p.value for p in onnx.load(str(tmp_path / "policy.onnx")).metadata_props}
+    assert json.loads(meta["maglev.observation_constants"]) == pytest.approx(constants)
+    assert f"#define MAGLEV_I_RANGE {constants['i_range']:.17g}" in header
+
+
+def test_the_command_writes_checks_and_reports(tmp_path, capsys):
+    assert export_main(["lqr", "--c", str(tmp_path / "lqr_c"), "--onnx", str(tmp_path / "lqr.onnx"),
+                        "--check-steps", "100", "--check-envs", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "ONNX (onnxruntime), all members: max |difference|" in out and "C (compiled), member 0" in out
+    assert (tmp_path / "lqr_c" / "maglev_policy.c").is_file() and (tmp_path / "lqr.onnx").is_file()
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["lqr"], "nothing to write: give --onnx OUT.onnx and/or --c OUTDIR"),
+    (["nowhere", "--c", "out"], "target: 'nowhere' is not lqr or lqr-scheduled, a run folder"),
+    (["lqr", "--onnx", "policy.txt"], "--onnx: expected a file name ending in .onnx"),
+    (["lqr", "--c", "FILE"], "--c: expected a folder, got the file"),
+    (["lqr", "--c", "out", "--env-kwargs", "preset:'nope'"], "unknown preset 'nope'"),
+    (["lqr", "--c", "out", "--env-kwargs", "randomize:'false'"], "--env-kwargs"),
+    (["lqr", "--c", "out", "--check-steps", "-1"], "--check-steps: expected an integer >= 0, got -1"),
+])
+def test_the_command_checks_its_inputs_first(tmp_path, monkeypatch, capsys, argv, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "FILE").write_text("")
+    with pytest.raises(SystemExit) as exit_info:
+        export_main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_duty_the_c_step_refuses(tmp_path):
+    """A non-finite observation: -1 and a duty of 0, not NaN on the coil."""
+    import ctypes
+
+    from agents.export.reference import compile_c
+
+    export("lqr", c=tmp_path / "c", check_steps=0)
+    lib = ctypes.CDLL(str(compile_c(tmp_path / "c")))
+    obs = (ctypes.c_float * 8)(*([0.1] * 7 + [float("nan")]))
+    duty = ctypes.c_float(0.5)
+    assert lib.maglev_policy_step(obs, ctypes.byref(duty)) == -1 and duty.value == 0.0
+    assert np.isfinite(duty.value)
