@@ -5,6 +5,7 @@
     python train.py --algo ppo -n 200000 --seed 1 --n-envs 8
     python train.py --algo sac --env-kwargs preset:"'textbook'" -params learning_rate:3e-4
     python train.py --algo sac --trained-agent logs/sac/MagLev-v0_1/MagLev-v0.zip -n 20000
+    python train.py --algo ppo -optimize --n-trials 20 --storage sqlite:///logs/optuna.db --study-name ppo-maglev
 
 Read top to bottom: the command line, :class:`TrainConfig` (the command line merged with the
 hyperparameter file, every value checked before an env or a model exists), then :func:`main`:
@@ -12,7 +13,9 @@ build, learn, save, evaluate. Hyperparameters come from ``agents/hyperparams/<al
 (keyed by env id, zoo format) or ``--hyperparams FILE``; ``-params k:v`` overrides single
 entries. Each run writes ``<log-folder>/<algo>/<env_id>_<n>/`` (:mod:`agents.runs`);
 TensorBoard goes to ``<log-folder>/tensorboard/`` unless ``-tb`` says otherwise (``-tb ''``
-turns it off). Results and the history of the shipped settings: docs/experiments.md.
+turns it off). ``-optimize`` runs an Optuna study instead of one run (:func:`optimize`, each
+trial built and trained by the same functions; docs/tuning.md). Results and the history of the
+shipped settings: docs/experiments.md.
 """
 
 from __future__ import annotations
@@ -99,7 +102,8 @@ def build_parser() -> ArgumentParser:
                    help="evaluate every this many steps (all members together; -1: n_timesteps / 40, "
                         "at least 1000; 0: never)")
     p.add_argument("--eval-episodes", type=_POSITIVE, default=20,
-                   help="episodes per evaluation (the same seeded episodes every time)")
+                   help="episodes per evaluation (the same seeded episodes every time; with -optimize, "
+                        "per scenario of the objective)")
     p.add_argument("--n-eval-envs", type=_POSITIVE, default=20, help="members of the evaluation env")
     p.add_argument("--save-freq", type=int, default=50000,
                    help="checkpoint every this many steps (<=0: no checkpoints)")

@@ -22,7 +22,7 @@ from typing import Any
 from agents.algorithms import OFF_POLICY, get_algo_class
 from agents.literals import dict_string
 
-__all__ = ["HYPERPARAMS_DIR", "Hyperparams", "load_entry"]
+__all__ = ["HYPERPARAMS_DIR", "Hyperparams", "load_entry", "read_yaml_file"]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 
@@ -37,17 +37,23 @@ RESERVED_KEYS = ("seed", "device", "tensorboard_log", "verbose")
 NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
 
 
-def load_entry(algo: str, env_id: str, file: str | Path | None = None) -> dict[str, Any]:
-    """The ``env_id`` entry of ``file`` (default ``agents/hyperparams/<algo>.yml``)."""
+def read_yaml_file(path: Path, what: str = "hyperparameter file") -> Any:
+    """The parsed YAML of ``path`` (``{}`` for an empty file); ``ValueError`` for a missing
+    file (naming ``what``) or one that is not YAML."""
     import yaml
 
-    path = Path(file) if file else HYPERPARAMS_DIR / f"{algo}.yml"
     if not path.is_file():
-        raise ValueError(f"hyperparameter file not found: {path}")
+        raise ValueError(f"{what} not found: {path}")
     try:
-        table = yaml.safe_load(path.read_text()) or {}
+        return yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as exc:
         raise ValueError(f"{path} is not valid YAML: {' '.join(str(exc).split())}") from None
+
+
+def load_entry(algo: str, env_id: str, file: str | Path | None = None) -> dict[str, Any]:
+    """The ``env_id`` entry of ``file`` (default ``agents/hyperparams/<algo>.yml``)."""
+    path = Path(file) if file else HYPERPARAMS_DIR / f"{algo}.yml"
+    table = read_yaml_file(path)
     if not isinstance(table, dict) or env_id not in table:
         entries = ", ".join(map(str, table)) if isinstance(table, dict) and table else "none"
         raise ValueError(f"no hyperparameters for {env_id!r} in {path} (entries: {entries}); "

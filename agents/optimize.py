@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.hyperparameters import HYPERPARAMS_DIR, Hyperparams
+from agents.hyperparameters import HYPERPARAMS_DIR, Hyperparams, read_yaml_file
 
 __all__ = [
     "DEFAULT_SCENARIOS",
@@ -207,15 +207,11 @@ def _dimension(key: str, name: str, spec: Any) -> Dimension:
 def load_search_space(algo: str, file: str | Path | None = None) -> dict[str, Dimension]:
     """The ``algo`` entry of the search-space file (default :data:`SEARCH_SPACES_FILE`), each
     key's distribution read and checked; ``ValueError`` naming the file, key and value."""
-    import yaml
-
     path = Path(file) if file else SEARCH_SPACES_FILE
-    if not path.is_file():
-        raise ValueError(f"--search-space: file not found: {path}")
     try:
-        table = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ValueError(f"--search-space: {path} is not valid YAML: {' '.join(str(exc).split())}") from None
+        table = read_yaml_file(path, "search-space file")
+    except ValueError as exc:
+        raise ValueError(f"--search-space: {exc}") from None
     if not isinstance(table, dict) or algo not in table:
         entries = ", ".join(map(str, table)) if isinstance(table, dict) and table else "none"
         raise ValueError(f"--search-space: no search space for {algo!r} in {path} (entries: {entries})")

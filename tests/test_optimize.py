@@ -11,12 +11,12 @@ import numpy as np
 import optuna
 import pytest
 import yaml
+from postgres import Server  # tests/postgres.py
 
 import train
 from agents.evaluation.metrics import penalized_rms_mm
 from agents.hyperparameters import Hyperparams, load_entry
 from agents.optimize import _rdb_url
-from postgres import Server  # tests/postgres.py
 
 ROOT = Path(__file__).resolve().parents[1]
 SPACE = """\

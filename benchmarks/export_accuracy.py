@@ -1,0 +1,47 @@
+#!/usr/bin/env python
+"""How closely the exports reproduce the Python policy: one markdown row per controller.
+
+    python benchmarks/export_accuracy.py                                  # lqr, lqr-scheduled
+    python benchmarks/export_accuracy.py logs/ppo/MagLev-v0_1 logs/sac/MagLev-v0_2 --steps 1500 --envs 4
+
+Each target is exported to ONNX and C (a temporary folder) by :func:`agents.export.export`,
+which replays both on ``--steps`` closed-loop steps of ``--envs`` members of the Python policy
+(default episodes: 3 s, the harness's length) and returns the largest duty differences; the
+table adds the controller's state size and the C source's size. docs/export.md keeps the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from agents.export import export
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("targets", nargs="*", default=["lqr", "lqr-scheduled"], help="run folders, model files, lqr, lqr-scheduled")
+    p.add_argument("--steps", type=int, default=1500, help="closed-loop steps of the check")
+    p.add_argument("--envs", type=int, default=4, help="members of the check (the C check uses the first)")
+    args = p.parse_args()
+    print("| controller | chain | state | ONNX max error | C max error | C observation max error | C source | seconds |")
+    print("|---|---|---|---|---|---|---|---|")
+    for target in args.targets:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            r = export(target, onnx=Path(tmp) / "policy.onnx", c=Path(tmp) / "c", check_steps=args.steps,
+                       check_envs=args.envs)
+            spec = r["spec"]
+            size = (Path(tmp) / "c" / "maglev_policy.c").stat().st_size
+            chain = ", ".join(filter(None, ["lqr-scheduled" if spec.lqr is not None and spec.lqr.scheduled else
+                                            "lqr" if spec.lqr is not None else "", *spec.links,
+                                            f"actor {'x'.join(str(la.weight.shape[0]) for la in spec.layers if la.kind == 'linear')}"
+                                            if spec.layers else "", spec.mapping]))
+            print(f"| {r['name']} | {chain} | {spec.state_size} | {r['onnx_max_error']:.1e} | {r['c_max_error']:.1e} | "
+                  f"{r['observation_max_error']:.1e} | {size / 1024:.0f} KiB | {time.perf_counter() - t0:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
