@@ -630,9 +630,12 @@ def optimize(config: TrainConfig) -> int:
         detail = " ".join(str(exc).split())[:300]
         fail(f"--storage: cannot open {storage_label(settings.storage)!r}: {type(exc).__name__}: {detail}")
     sigterm_as_keyboard_interrupt()
-    return run_study(settings, trial_objective(config), seed=config.seed, base_entry=config.entry,
-                     env_id=config.env_id, n_timesteps=config.n_timesteps, n_envs=config.n_envs,
-                     progress=config.progress, verbose=config.verbose)
+    try:
+        return run_study(settings, trial_objective(config), seed=config.seed, base_entry=config.entry,
+                         env_id=config.env_id, n_timesteps=config.n_timesteps, n_envs=config.n_envs,
+                         progress=config.progress, verbose=config.verbose)
+    except ValueError as exc:
+        fail(str(exc))
 
 
 # --------------------------------------------------------------------------------------

@@ -480,10 +480,14 @@ def is_last_worker(study: Any) -> bool:
 def run_study(settings: StudySettings, objective: Callable[[Any], float], *, seed: int, base_entry: dict,
               env_id: str, n_timesteps: int, n_envs: int, progress: bool = False, verbose: int = 1) -> int:
     """Open (or create) the study, run this worker's trials and, when this worker finished the
-    study, write its reports. Returns the exit status (0; 130 after Ctrl-C)."""
+    study, write its reports. Returns the exit status (0; 130 after Ctrl-C). ``ValueError``
+    for ``--n-trials 0`` on a study the storage does not hold."""
     import optuna
 
     storage = open_storage(settings.storage)
+    if settings.n_trials == 0 and settings.study_name not in {s.study_name for s in optuna.get_all_study_summaries(storage)}:
+        raise ValueError(f"--n-trials 0: there is no study {settings.study_name!r} in {storage_label(settings.storage)} "
+                         "to write the reports of")
     study = optuna.create_study(storage=storage, study_name=settings.study_name, direction="minimize",
                                 sampler=make_sampler(settings.sampler, settings.n_startup_trials, seed),
                                 pruner=make_pruner(settings.pruner, settings.n_startup_trials, settings.n_evaluations),

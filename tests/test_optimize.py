@@ -111,10 +111,12 @@ def test_journal_storage_resumes_capped_and_reports_from_the_storage(tmp_path, s
     (["--study-name", "a/b"], "--study-name: expected letters, digits"),
     (["--objective-scenarios", "windy"], "--objective-scenarios: unknown scenario(s) ['windy']"),
     (["-i", "nowhere.zip"], "--trained-agent"),
+    (["--n-trials", "0", "--storage", "{tmp}/none.log"], "--n-trials 0: there is no study 'ppo-MagLev-v0'"),
 ])
 def test_bad_options_are_one_line_before_anything_runs(tmp_path, space, capsys, extra, message):
     with pytest.raises(SystemExit) as exit_info:
-        train.main([*TINY, "--search-space", space, "-f", str(tmp_path / "logs"), *extra])
+        train.main([*TINY, "--search-space", space, "-f", str(tmp_path / "logs"),
+                    *(e.format(tmp=tmp_path) for e in extra)])
     assert exit_info.value.code == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1, err
