@@ -25,9 +25,9 @@ COMMON = ["-n", "256", "--n-envs", "4", "--seed", "0", "--eval-freq", "0", "--sa
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[str, Path]:
-    """A tiny PPO (VecNormalize, a zero-padded frame stack, actions in [-1, 1]) and a tiny
+    """A tiny PPO (VecNormalize, a zero-padded frame stack, actions in [-1, 1]), a tiny
     residual SAC on lqr-scheduled (it sees the observation and the controller's state; a
-    reset-padded stack under VecNormalize)."""
+    reset-padded stack under VecNormalize) and a tiny plain SAC."""
     logs = tmp_path_factory.mktemp("export_logs")
     assert train.main(["--algo", "ppo", *COMMON, "-f", str(logs), "-params", "n_steps:64", "batch_size:64",
                        "n_epochs:1", "frame_stack:3", "frame_stack_padding:'zero'",
@@ -35,7 +35,11 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     assert train.main(["--algo", "sac", *COMMON, "-f", str(logs), "-params", "learning_starts:64", "batch_size:32",
                        "buffer_size:1000", "gradient_steps:1", "frame_stack:2", "policy_kwargs:dict(net_arch=[32, 32])",
                        "residual:dict(base='lqr-scheduled', scale=0.3, observe=True, penalty=0.02)"]) == 0
-    return {"ppo": logs / "ppo" / "MagLev-v0_1", "sac": logs / "sac" / "MagLev-v0_1"}
+    # a plain SAC: the duty itself, squashed by tanh and unscaled onto [0, 1]; no stack
+    assert train.main(["--algo", "sac", *COMMON, "-f", str(logs), "-params", "learning_starts:64", "batch_size:32",
+                       "buffer_size:1000", "gradient_steps:1", "frame_stack:1", "policy_kwargs:dict(net_arch=[16])",
+                       "residual:None", "reward_shift:None"]) == 0
+    return {"ppo": logs / "ppo" / "MagLev-v0_1", "sac": logs / "sac" / "MagLev-v0_1", "sac-plain": logs / "sac" / "MagLev-v0_2"}
 
 
 @pytest.mark.parametrize(("target", "env_kwargs"), [
@@ -43,6 +47,7 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     ("lqr-scheduled", {}),  # the SAC's base: its 80-odd designs are made once
     ("ppo", {}),
     ("sac", {}),
+    ("sac-plain", {}),
 ])
 def test_exports_reproduce_the_python_policy(tmp_path, runs, target, env_kwargs):
     source = runs.get(target, target)
@@ -58,6 +63,8 @@ def test_exports_reproduce_the_python_policy(tmp_path, runs, target, env_kwargs)
         assert spec.links == ("frame_stack", "normalize") and spec.padding == "reset"
         assert spec.mapping == "residual" and spec.lqr.scheduled and spec.squash
         assert spec.agent_obs_dim == 16  # the observation and the controller's 8 features
+    if target == "sac-plain":
+        assert spec.links == ("normalize",) and spec.mapping == "duty" and spec.squash and spec.action_low == 0.0
     if target == "lqr":
         assert spec.lqr.delay == 1 and len(spec.lqr.grid) == 1
     if target == "lqr-scheduled":

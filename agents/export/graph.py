@@ -170,8 +170,7 @@ class ControllerModule(nn.Module):
             at += size
             if spec.layers == ():  # the baseline alone: its command is the duty
                 duty = base.to(F32)[:, None]
-                new_state = [*lqr_state]
-                return duty, self._pad(new_state, obs)
+                return duty, self._pad([*lqr_state], state, first)
             base32 = base.to(F32)
             feats = features.to(F32)[:, list(spec.feature_columns)]
             x = {False: obs, True: torch.cat([obs, feats], 1)}.get(spec.observe, feats)
@@ -210,12 +209,14 @@ class ControllerModule(nn.Module):
             duty = a
         if spec.stack_size:
             new_state.append(stack_state)
-        return duty, self._pad(new_state, obs)
+        return duty, self._pad(new_state, state, first)
 
-    def _pad(self, parts: list[torch.Tensor], obs: torch.Tensor) -> torch.Tensor:
+    def _pad(self, parts: list[torch.Tensor], state: torch.Tensor, first: torch.Tensor) -> torch.Tensor:
+        """The next state; a stateless controller passes a zero state on (its graph keeps the
+        ``state`` and ``first`` inputs, so that every export has the same interface)."""
         if not parts:
-            return torch.zeros(obs.shape[0], 1, dtype=F64)
-        return torch.cat([p.reshape(obs.shape[0], -1) for p in parts], 1)
+            return state * 0.0 + first.to(F64) * 0.0
+        return torch.cat([p.reshape(state.shape[0], -1) for p in parts], 1)
 
 
 def metadata(spec: ControllerSpec) -> dict[str, str]:
