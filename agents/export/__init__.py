@@ -91,7 +91,7 @@ def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path 
     Returns ``{"name", "spec", "onnx", "c", "steps", "onnx_max_error", "c_max_error",
     "observation_max_error"}`` (errors as the largest absolute duty difference; the C one on
     member 0's steps; None for what was not written or checked). ``RuntimeError`` when a
-    check exceeds :data:`TOLERANCE`."""
+    check exceeds :data:`TOLERANCE` (the files written are removed again)."""
     from .c_source import write_c
     from .graph import export_onnx
     from .reference import compile_c, compiler, record, replay_c, replay_onnx
@@ -122,6 +122,10 @@ def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path 
             report["observation_max_error"] = float(np.max(np.abs(built - recording.obs[:, 0])))
     for key in ("onnx_max_error", "c_max_error", "observation_max_error"):
         if report[key] is not None and not report[key] <= TOLERANCE:
+            # an export that does not reproduce the policy must not reach a rig: remove it
+            for path in [report["onnx"], *(report["c"] or [])]:
+                if path is not None:
+                    Path(path).unlink(missing_ok=True)
             raise RuntimeError(f"{key.replace('_', ' ')} {report[key]:.3g} exceeds {TOLERANCE:g}: the export does not "
-                               f"reproduce the Python policy of {name}")
+                               f"reproduce the Python policy of {name} (nothing written)")
     return report
