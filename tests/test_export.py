@@ -121,3 +121,12 @@ def test_a_duty_the_c_step_refuses(tmp_path):
     duty = ctypes.c_float(0.5)
     assert lib.maglev_policy_step(obs, ctypes.byref(duty)) == -1 and duty.value == 0.0
     assert np.isfinite(duty.value)
+
+
+def test_an_export_that_misses_the_tolerance_is_removed(tmp_path, monkeypatch):
+    import agents.export as export_module
+
+    monkeypatch.setattr(export_module, "TOLERANCE", 0.0)  # the observation builder rounds to float32: > 0
+    with pytest.raises(RuntimeError, match="exceeds 0: the export does not reproduce"):
+        export("lqr", onnx=tmp_path / "lqr.onnx", c=tmp_path / "c", check_steps=20, check_envs=1)
+    assert not (tmp_path / "lqr.onnx").exists() and not list((tmp_path / "c").glob("maglev_policy.*"))
