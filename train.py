@@ -300,7 +300,7 @@ class TrainConfig:
 def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwargs: dict) -> StudySettings:
     """``-optimize``'s options, checked: the study's name and folder, the storage, the search
     space (each bound a valid hyperparameter on top of the entry) and the objective's scenarios."""
-    from agents.optimize import check_search_space, check_storage, load_search_space
+    from agents.optimize import SEARCH_SPACES_FILE, check_search_space, check_storage, load_search_space
 
     if args.trained_agent:
         fail("-optimize: --trained-agent cannot be combined with it (every trial trains a new model)")
@@ -325,8 +325,6 @@ def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwarg
             fail(f"--objective-scenarios: {exc}")
     else:
         fail(f"-optimize: the objective is the MagLev harness's score; {env_id} is not a MagLev env")
-    from agents.optimize import SEARCH_SPACES_FILE
-
     return StudySettings(
         n_trials=args.n_trials, max_total_trials=args.max_total_trials, n_jobs=args.n_jobs, sampler=args.sampler,
         pruner=args.pruner, n_startup_trials=args.n_startup_trials, n_evaluations=args.n_evaluations,
