@@ -300,7 +300,12 @@ class TrainConfig:
 def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwargs: dict) -> StudySettings:
     """``-optimize``'s options, checked: the study's name and folder, the storage, the search
     space (each bound a valid hyperparameter on top of the entry) and the objective's scenarios."""
-    from agents.optimize import SEARCH_SPACES_FILE, check_search_space, check_storage, load_search_space
+    from agents.optimize import (
+        SEARCH_SPACES_FILE,
+        check_search_space,
+        check_storage,
+        load_search_space,
+    )
 
     if args.trained_agent:
         fail("-optimize: --trained-agent cannot be combined with it (every trial trains a new model)")
