@@ -6,7 +6,8 @@ levels ``k / (2^b - 1)``; with ``delay_steps = 1`` the command takes effect one 
 period later (the previous command is applied now: a one-sample computation/actuation delay,
 held in the member's ``w_pending``). The coil sees ``u = E w`` held over the control period
 (the averaged PWM model of seed 000, eq. 1; at kHz PWM rates the ripple is a few hundredths
-of an ampere, plant-data.md).
+of an ampere, plant-data.md). A bipolar drive (``DriveConfig.bipolar``, Hafner's +-60 V rig)
+takes ``w`` in ``[-1, 1]`` (an H-bridge in locked anti-phase at PWM duty ``(w + 1) / 2``).
 
 :func:`command` is the env step's compiled drive stage; :class:`PWMDrive` holds the resolved
 settings an env exposes as ``env.drive``.
@@ -24,19 +25,28 @@ __all__ = ["PWMDrive", "command"]
 @jit
 def command(action, task):
     """The duty ``w`` in ``[0, 1]`` the drive makes of a (finite) action: clipped, then rounded
-    to the PWM's levels (``task.pwm_levels = 2^bits - 1``; 0: continuous)."""
-    w = min(max(action, 0.0), 1.0)
+    to the PWM's levels (``task.pwm_levels = 2^bits - 1``; 0: continuous). A bipolar drive
+    (``task.w_min = -1``) takes ``w`` in ``[-1, 1]``, its PWM duty ``(w + 1) / 2`` rounded."""
+    if task.w_min == 0.0:
+        w = min(max(action, 0.0), 1.0)
+        if task.pwm_levels > 0.0:
+            w = math.floor(w * task.pwm_levels + 0.5) / task.pwm_levels
+        return w
+    d = 0.5 * (min(max(action, -1.0), 1.0) + 1.0)
     if task.pwm_levels > 0.0:
-        w = math.floor(w * task.pwm_levels + 0.5) / task.pwm_levels
-    return w
+        d = math.floor(d * task.pwm_levels + 0.5) / task.pwm_levels
+    return 2.0 * d - 1.0
 
 
 class PWMDrive:
     """The drive's resolved settings: ``pwm_bits`` (``None``: continuous) and ``delay_steps``
     (0 or 1); ``ideal=True`` is continuous and undelayed."""
 
-    def __init__(self, pwm_bits: int | None = 10, delay_steps: int = 0, ideal: bool = False) -> None:
+    def __init__(self, pwm_bits: int | None = 10, delay_steps: int = 0, ideal: bool = False, bipolar: bool = False) -> None:
         self.ideal = bool(ideal)
+        self.bipolar = bool(bipolar)
+        #: the lowest duty: -1 for a bipolar drive, else 0
+        self.w_min = -1.0 if bipolar else 0.0
         self.pwm_bits = None if ideal else pwm_bits
         self.delay_steps = 0 if ideal else int(delay_steps)
         #: ``2^pwm_bits - 1``, the highest PWM level (0: continuous)

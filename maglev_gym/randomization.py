@@ -21,8 +21,10 @@ from typing import Any
 import numpy as np
 
 from .physics import PlantParams, model
+from .physics.effects import EffectSpec
 
 __all__ = [
+    "EFFECT_RANDOMIZED",
     "RandomizationConfig",
     "EpisodePool",
     "sample_episodes",
@@ -32,7 +34,24 @@ __all__ = [
 ]
 
 #: relative ranges: each multiplies its nominal value by U(1 - x, 1 + x)
-RELATIVE_RANGES = ("mass", "resistance", "inductance", "supply", "sensor_gain")
+RELATIVE_RANGES = ("mass", "resistance", "inductance", "supply", "sensor_gain", "effects")
+
+#: The effect parameters ``RandomizationConfig.effects`` draws per episode, per effect (the
+#: plant's :class:`~maglev_gym.physics.effects.EffectParams` and the sensor's
+#: :class:`~maglev_gym.sensors.SensorEffects`; the ambient light's mean offset is drawn
+#: ``U(0, 2 x nominal)`` and the flicker's phase ``U(0, 2 pi)`` besides).
+EFFECT_RANDOMIZED = {
+    "thermal": ("heat_capacity", "thermal_resistance"),
+    "eddy": ("eddy_time", "eddy_fraction"),
+    "saturation": ("saturation_flux",),
+    "drag": ("drag_coefficient",),
+    "power_stage": ("current_limit", "supply_resistance", "diode_drop"),
+    "sensor_lag": ("lag_time",),
+    "ambient_light": ("ambient_drift", "flicker"),
+}
+#: Effect parameters whose extremes can set the fastest mode or the reach of the drive: the
+#: corners of their ranges join :func:`corner_plants`.
+CORNER_FIELDS = ("eddy_time", "eddy_fraction", "saturation_flux", "supply_resistance", "current_limit")
 
 
 def _real(name: str, value: Any) -> float:
@@ -58,6 +77,10 @@ class RandomizationConfig:
         noise_scale: noise standard deviations (sensor and current) times ``U(lo, hi)``.
         initial_offset: start gap = reference + ``U(-x, x)``; ``None``: 1 mm times
             ``z_max / 20 mm``.
+        effects: the effects' parameters (:data:`EFFECT_RANDOMIZED`, of the effects switched
+            on), each times its own ``U(1 - x, 1 + x)``.
+        winding_warmup: with ``thermal``, the winding starts ``U(lo, hi)`` kelvin above its
+            nominal start temperature (a coil that has been running).
 
     Ranges that let a sampled plant fail to hold the operating range are refused when the
     env is made (see ``maglev_gym.envs.config.make_config``).
@@ -71,6 +94,8 @@ class RandomizationConfig:
     sensor_offset: float = 0.05
     noise_scale: tuple[float, float] = (0.5, 1.5)
     initial_offset: float | None = None
+    effects: float = 0.2
+    winding_warmup: tuple[float, float] = (0.0, 30.0)
 
     def __post_init__(self) -> None:
         for name in RELATIVE_RANGES:
@@ -90,39 +115,107 @@ class RandomizationConfig:
             x = _real("randomization.initial_offset", self.initial_offset)
             if not (math.isfinite(x) and x >= 0):
                 raise ValueError(f"randomization.initial_offset must be a finite gap >= 0 m, got {x!r}")
+        warm = self.winding_warmup
+        if not (isinstance(warm, (tuple, list)) and len(warm) == 2):
+            raise TypeError(f"randomization.winding_warmup must be a pair (lo, hi) of kelvin, got {warm!r}")
+        lo, hi = (_real("randomization.winding_warmup", v) for v in warm)
+        if not (0.0 <= lo <= hi and math.isfinite(hi)):
+            raise ValueError(f"randomization.winding_warmup must be (lo, hi) with 0 <= lo <= hi, got {warm!r}")
 
 
 def _law_names(p: PlantParams) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(p.magnetics))
 
 
-def sampled_plants(nominal: PlantParams, factors: np.ndarray) -> PlantParams:
-    """The batch of plants ``nominal`` times ``factors`` (rows ``m, R, E`` and the law's fields)."""
+def plant_effect_fields(names: Any) -> list[str]:
+    """The :class:`~maglev_gym.physics.effects.EffectParams` fields randomised for the plant
+    effects ``names``, in a fixed order."""
+    return [f for name in ("thermal", "eddy", "saturation", "drag", "power_stage") if name in names
+            for f in EFFECT_RANDOMIZED[name]]
+
+
+def sampled_plants(nominal: PlantParams, factors: np.ndarray, effect_factors: np.ndarray | None = None,
+                   effect_fields: tuple[str, ...] | list[str] = ()) -> PlantParams:
+    """The batch of plants ``nominal`` times ``factors`` (rows ``m, R, E`` and the law's
+    fields) and, for ``effect_fields``, its effect parameters times ``effect_factors``."""
     names = _law_names(nominal)
     law = nominal.magnetics
     law_values = {name: getattr(law, name) * factors[3 + j] for j, name in enumerate(names)}
+    changes: dict[str, Any] = {}
+    if effect_fields:
+        ep = nominal.effect_params
+        values = {f: getattr(ep, f) * effect_factors[j] for j, f in enumerate(effect_fields)}
+        if "eddy_fraction" in values:
+            values["eddy_fraction"] = np.clip(values["eddy_fraction"], 1e-3, 0.99)
+        changes["effect_params"] = ep.replace(**values)
     return dataclasses.replace(
         nominal, m=nominal.m * factors[0], R=nominal.R * factors[1], E=nominal.E * factors[2],
-        magnetics=law.replace(**law_values),
+        magnetics=law.replace(**law_values), **changes,
     )
 
 
-def corner_plants(nominal: PlantParams, cfg: RandomizationConfig) -> PlantParams:
-    """The plants at every corner of the randomisation box (and the nominal one), a batch."""
-    widths = [cfg.mass, cfg.resistance, cfg.supply] + [cfg.inductance] * len(_law_names(nominal))
-    corners = [np.ones(len(widths))] + [
+def corner_plants(nominal: PlantParams, cfg: RandomizationConfig, effects: Any = ()) -> PlantParams:
+    """The plants at every corner of the randomisation box (and the nominal one), a batch;
+    with the plant effects ``effects`` the ranges of their parameters that set the fastest
+    mode or the drive's reach (:data:`CORNER_FIELDS`) join the box."""
+    fields = [f for f in plant_effect_fields(effects) if f in CORNER_FIELDS]
+    widths = [cfg.mass, cfg.resistance, cfg.supply] + [cfg.inductance] * len(_law_names(nominal)) + [cfg.effects] * len(fields)
+    corners = np.array([np.ones(len(widths))] + [
         1.0 + np.array(signs) * widths for signs in itertools.product((-1.0, 1.0), repeat=len(widths))
-    ]
-    return sampled_plants(nominal, np.array(corners).T)
+    ]).T
+    k = 3 + len(_law_names(nominal))
+    return sampled_plants(nominal, corners[:k], corners[k:], fields)
 
 
-def start_state(plants: np.ndarray, z_max: float, start_offset: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, ...]:
+def start_state(plants: np.ndarray, z_max: float, start_offset: np.ndarray, reference: np.ndarray,
+                temperature: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """Start ``(z0, v0, i0, w0)`` at ``reference + start_offset`` (within 5-95 % of the travel),
-    at rest, carrying the current that holds the ball there, and the duty of that current."""
+    at rest, carrying the current that holds the ball there, and the duty of that current.
+    Plants with effects or two windings (``temperature``: the winding's [C]) return
+    ``(z0, v0, i0, w0, i2_0, w2_0)``, the rest state of the model with effects."""
     z0 = np.clip(np.asarray(reference, dtype=float) + start_offset, 0.05 * z_max, 0.95 * z_max)
+    if temperature is not None:
+        i0, i2, w0, w2 = rest_states(plants, z0, temperature)
+        return z0, np.zeros_like(z0), i0, w0, i2, w2
     i0 = model.holding_current_at(plants, np.ascontiguousarray(z0))
     w0 = np.clip((i0 * plants["R"] - plants["u_offset"]) / plants["E"], 0.0, 1.0)
     return z0, np.zeros_like(z0), i0, w0
+
+
+def rest_states(plants: np.ndarray, z: np.ndarray, temperature: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``(i1, i2, w1, w2)`` at rest at gaps ``z`` for plant records with effects (two-coil:
+    both windings at one duty), the duties clipped to the drive's range and a hold out of
+    reach at full duty's currents."""
+    n = plants.shape[0]
+    rest = model.rest_state_at(plants, np.ascontiguousarray(np.broadcast_to(z, (n,)), dtype=float),
+                               np.ascontiguousarray(np.broadcast_to(temperature, (n,)), dtype=float), np.full(n, np.nan))
+    w_min = np.where(plants["bipolar"], -1.0, 0.0)
+    i1, i2 = np.nan_to_num(rest[:, 0], nan=0.0), rest[:, 1]
+    w1 = np.clip(np.nan_to_num(rest[:, 2], nan=1.0, posinf=1.0), w_min, 1.0)
+    w2 = np.clip(np.nan_to_num(rest[:, 3], nan=1.0, posinf=1.0), w_min, 1.0) * plants["driven2"]
+    return i1, i2, w1, w2
+
+
+def rest_duty(plants: np.ndarray, z: np.ndarray, temperature: np.ndarray) -> np.ndarray:
+    """The duty (winding 1's) that holds the ball at rest at ``z``, unclipped (inf or NaN
+    where no duty does)."""
+    n = plants.shape[0]
+    rest = model.rest_state_at(plants, np.ascontiguousarray(np.broadcast_to(z, (n,)), dtype=float),
+                               np.ascontiguousarray(np.broadcast_to(temperature, (n,)), dtype=float), np.full(n, np.nan))
+    return np.where(np.isfinite(rest[:, 0]), rest[:, 2], np.inf)
+
+
+def gap_for_duty(plants: np.ndarray, duty: float, temperature: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Per member, the largest gap in ``[lo, hi]`` that ``duty`` holds at rest (bisection on
+    :func:`rest_duty`, which grows with the gap); ``lo`` where even ``lo`` needs more."""
+    n = plants.shape[0]
+    a, b = np.full(n, float(lo)), np.full(n, float(hi))
+    top_ok = rest_duty(plants, b, temperature) <= duty
+    for _ in range(40):
+        mid = 0.5 * (a + b)
+        ok = rest_duty(plants, mid, temperature) <= duty
+        a, b = np.where(ok, mid, a), np.where(ok, b, mid)
+    return np.where(top_ok, hi, a)
 
 
 def sample_episodes(
@@ -141,6 +234,8 @@ def sample_episodes(
     ideal_sensor: bool,
     substeps: int,
     episode_dtype: np.dtype,
+    effects: EffectSpec | None = None,
+    sensor_effects: Any = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Draw ``n`` episodes: ``(episodes, references)`` of shapes ``(n,)`` and ``(n, segments)``.
 
@@ -150,14 +245,26 @@ def sample_episodes(
     ``reference_value`` (or the preset's nominal gap) unless there are several segments (the
     ``"steps"`` profile), and the ball starts at rest at the reference. The same generator
     calls are made either way. ``substeps`` is each episode's RK4 sub-steps per control period.
+
+    ``effects`` (an :class:`~maglev_gym.physics.effects.EffectSpec`) switches effects on:
+    their parameters are drawn (``cfg.effects``, ``cfg.winding_warmup``) with one more
+    generator call after the others, ``sensor_effects``
+    (:class:`~maglev_gym.sensors.SensorEffects`) holds the measurement effects' nominal
+    values, and a plant with effects or two windings starts in the rest state of the model
+    with effects.
     """
+    effects = effects or EffectSpec()
     k = 3 + len(_law_names(nominal))
     u = rng.uniform(-1.0, 1.0, size=(k + 5 + segments, n))
     seeds = rng.integers(0, 2**64, size=n, dtype=np.uint64, endpoint=False)
+    fields = plant_effect_fields(effects.plant)
+    full = bool(effects.plant) or nominal.second_winding is not None
+    ue = rng.uniform(-1.0, 1.0, size=(len(fields) + 7, n)) if effects else None
     out = np.zeros(n, episode_dtype)
     if randomize:
         widths = np.array([cfg.mass, cfg.resistance, cfg.supply] + [cfg.inductance] * (k - 3))
-        batch = sampled_plants(nominal, 1.0 + widths[:, None] * u[:k])
+        batch = sampled_plants(nominal, 1.0 + widths[:, None] * u[:k], 1.0 + cfg.effects * ue[: len(fields)] if fields else None,
+                               fields)
         lo, hi = cfg.noise_scale
         gain = 1.0 + cfg.sensor_gain * u[k]
         offset = cfg.sensor_offset * u[k + 1]
@@ -165,17 +272,26 @@ def sample_episodes(
         ni = noise_i * (lo + (hi - lo) * 0.5 * (u[k + 3] + 1.0))
         start_offset = initial_offset * u[k + 4]
     else:
-        batch = sampled_plants(nominal, np.ones((k, n)))
+        batch = sampled_plants(nominal, np.ones((k, n)), np.ones((len(fields), n)) if fields else None, fields)
         gain, offset, nv, ni, start_offset = np.ones(n), np.zeros(n), np.full(n, noise_v), np.full(n, noise_i), np.zeros(n)
     if ideal_sensor:
         gain, offset, nv = np.ones(n), np.zeros(n), np.zeros(n)
-    plants = batch.records()
-    # the gap that duty 0.9 holds: k_f(z) = -m g / i^2 with i = (0.9 E + u_offset) / R
+    plants = batch.records(None if batch.batch_size else n, effects.plant)
+    T0 = None
+    if full:
+        T0 = np.broadcast_to(np.asarray(nominal.effect_params.initial_temperature, dtype=float), (n,)).copy()
+        if randomize and "thermal" in effects:
+            w_lo, w_hi = cfg.winding_warmup
+            T0 = T0 + w_lo + (w_hi - w_lo) * 0.5 * (ue[len(fields)] + 1.0)
     lo, hi = reference_range
-    i_cap = np.maximum(0.9 * plants["E"] + plants["u_offset"], 1e-12) / plants["R"]
-    with np.errstate(all="ignore"):
-        z_cap = np.asarray(batch.magnetics.gap_for_force_coefficient(-plants["m"] * plants["g"] / (i_cap * i_cap)), dtype=float)
-    z_cap = np.where(np.isfinite(z_cap), z_cap, hi)
+    if full:
+        z_cap = gap_for_duty(plants, 0.9, T0, lo, hi)
+    else:
+        # the gap that duty 0.9 holds: k_f(z) = -m g / i^2 with i = (0.9 E + u_offset) / R
+        i_cap = np.maximum(0.9 * plants["E"] + plants["u_offset"], 1e-12) / plants["R"]
+        with np.errstate(all="ignore"):
+            z_cap = np.asarray(batch.magnetics.gap_for_force_coefficient(-plants["m"] * plants["g"] / (i_cap * i_cap)), dtype=float)
+        z_cap = np.where(np.isfinite(z_cap), z_cap, hi)
     hi_member = np.maximum(np.minimum(hi, z_cap), lo)
     refs = (lo + (hi_member - lo) * 0.5 * (u[k + 5 :] + 1.0)).T
     if segments == 1 and (reference_value is not None or not randomize):
@@ -183,7 +299,23 @@ def sample_episodes(
     out["plant"] = plants
     out["sensor_gain"], out["sensor_offset"], out["noise_v"], out["noise_i"] = gain, offset, nv, ni
     out["start_offset"] = start_offset
-    out["z0"], out["v0"], out["i0"], out["w0"] = start_state(plants, float(nominal.z_max), start_offset, refs[:, 0])
+    if full:
+        z0, v0, i0, w0, i2, w2 = start_state(plants, float(nominal.z_max), start_offset, refs[:, 0], T0)
+        out["i2_0"], out["w2_0"], out["T0"] = i2, w2, T0
+    else:
+        z0, v0, i0, w0 = start_state(plants, float(nominal.z_max), start_offset, refs[:, 0])
+        out["T0"] = nominal.effect_params.initial_temperature
+    out["z0"], out["v0"], out["i0"], out["w0"] = z0, v0, i0, w0
+    if sensor_effects is not None and effects.measurement:
+        se = sensor_effects
+        j = len(fields) + 1
+        draw = (lambda row: 1.0 + cfg.effects * ue[row]) if randomize else (lambda row: np.ones(n))
+        out["lag_time"] = se.lag_time * draw(j)
+        out["ambient_offset"] = se.ambient_offset * ((ue[j + 1] + 1.0) if randomize else 1.0)
+        out["ambient_drift"] = se.ambient_drift * draw(j + 2)
+        out["ambient_time"] = se.ambient_time
+        out["flicker"] = se.flicker * draw(j + 3)
+        out["flicker_phase"] = np.pi * (ue[j + 4] + 1.0) if randomize else 0.0
     out["seed"] = seeds
     out["substeps"] = substeps
     return out, np.ascontiguousarray(refs)

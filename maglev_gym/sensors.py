@@ -16,18 +16,36 @@ range. The current sense reads ``clip(i + noise, -i_range, i_range)``.
 member; the curve's constants come from the env's task record, the episode's gain, offset and
 noise levels from its episode record). :class:`OpticalSensor` is the nominal curve on arrays,
 what a controller knows of the sensor (``voltage``, ``slope``, ``invert``).
+
+Two measurement effects (``effects=["sensor_lag", "ambient_light"]``, seed 000's
+approximations 5 and 6) change the reading to
+
+    tau_s dy/dt = gain V(z) + A_0 + d(t) - y          (the detector's first-order lag)
+    V_meas = clip(Q(y + offset + A_f sin(2 pi 2 f_mains t + phi) / sqrt(1 + (w tau_s)^2)
+                    [phase - atan(w tau_s)] + noise))
+
+with ambient light ``A_0`` (a mean offset drawn per episode), ``d(t)`` a slow drift (an
+Ornstein-Uhlenbeck process of std ``ambient_drift`` and correlation time ``ambient_time``) and
+a flicker at twice the mains frequency (lamps on 50 Hz mains flicker at 100 Hz), which passes
+the lag as its steady-state sinusoid. :func:`lag_step` integrates the lag exactly over a
+control period for an input that moves linearly from one sample to the next.
+:class:`SensorEffects` holds the nominal values (docs/effects.md).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ._jit import jit
+from .checks import check_number
+from .rng import normal_pair
 
-__all__ = ["OpticalSensor", "CurrentSensor", "MLS_CURVE", "curve", "read_gap", "read_current"]
+__all__ = ["OpticalSensor", "CurrentSensor", "SensorEffects", "MLS_CURVE", "curve", "read_gap", "read_current",
+           "lag_step", "read_gap_effects", "start_light"]
 
 #: Fit of the measured curve (plant-data.md): c [V], A [V], z0 [m], s [m], travel it was fit on.
 MLS_CURVE = {"c": -0.002, "A": 9.94, "z0": 10.25e-3, "s": 6.89e-3, "z_ref": 0.020}
@@ -46,6 +64,69 @@ def read_gap(z, episode, task, normal):
     if task.adc_quantum > 0.0:
         y = math.floor(y / task.adc_quantum + 0.5) * task.adc_quantum
     return min(max(y, -task.v_range), task.v_range)
+
+
+@jit
+def lag_step(y, x0, x1, dt, tau):
+    """``y`` after ``dt`` of ``tau dy/dt = x - y`` with ``x`` moving linearly from ``x0`` to
+    ``x1`` (exact; ``tau = 0``: ``x1``)."""
+    if tau <= 0.0:
+        return x1
+    a = math.exp(-dt / tau)
+    return a * y + (1.0 - a) * x0 + (x1 - x0) * (1.0 - tau / dt * (1.0 - a))
+
+
+@jit
+def _quantized(y, task):
+    if task.adc_quantum > 0.0:
+        y = math.floor(y / task.adc_quantum + 0.5) * task.adc_quantum
+    return min(max(y, -task.v_range), task.v_range)
+
+
+@jit
+def _flicker(t, episode, task):
+    """The mains flicker at the detector's output at time ``t`` (through the lag)."""
+    if not task.ambient_on or episode.flicker == 0.0:
+        return 0.0
+    w = task.flicker_w
+    wt = w * episode.lag_time if task.lag_on else 0.0
+    return episode.flicker / math.sqrt(1.0 + wt * wt) * math.sin(w * t + episode.flicker_phase - math.atan(wt))
+
+
+@jit
+def start_light(s, z, episode, task):
+    """The measurement effects' states at an episode's start (the lag settled on the light
+    at gap ``z``, the drift drawn from its stationary law)."""
+    s.ambient = 0.0
+    if task.ambient_on:
+        s.rng, n_drift, _ = normal_pair(s.rng)
+        s.ambient = episode.ambient_drift * n_drift
+    s.light = episode.sensor_gain * curve(z, task) + (episode.ambient_offset + s.ambient if task.ambient_on else 0.0)
+
+
+@jit
+def read_gap_effects(s, z_before, z, episode, task, normal, t):
+    """:func:`read_gap` with the measurement effects (module docstring): advances the
+    member's drift ``s.ambient`` and lagged output ``s.light`` over the period that took
+    the gap from ``z_before`` to ``z`` and returns the reading at time ``t``."""
+    x0 = episode.sensor_gain * curve(z_before, task)
+    x1 = episode.sensor_gain * curve(z, task)
+    if task.ambient_on:
+        x0 += episode.ambient_offset + s.ambient
+        a = math.exp(-task.dt / episode.ambient_time)
+        s.rng, n_drift, _ = normal_pair(s.rng)
+        s.ambient = a * s.ambient + episode.ambient_drift * math.sqrt(1.0 - a * a) * n_drift
+        x1 += episode.ambient_offset + s.ambient
+    s.light = lag_step(s.light, x0, x1, task.dt, episode.lag_time) if task.lag_on else x1
+    y = s.light + episode.sensor_offset + _flicker(t, episode, task) + episode.noise_v * normal
+    return _quantized(y, task)
+
+
+@jit
+def read_first_gap(s, episode, task, normal):
+    """The reading at an episode's start with the measurement effects."""
+    y = s.light + episode.sensor_offset + _flicker(0.0, episode, task) + episode.noise_v * normal
+    return _quantized(y, task)
 
 
 @jit
@@ -114,3 +195,35 @@ class CurrentSensor:
         self.i_range = float(i_range)
         self.noise_a = 0.0 if ideal else float(noise_a)
         self.ideal = bool(ideal)
+
+
+@dataclass(frozen=True)
+class SensorEffects:
+    """Nominal values of the measurement effects (chosen, docs/effects.md); each is
+    randomised per episode by ``RandomizationConfig.effects``.
+
+    Attributes:
+        lag_time: the photodetector's time constant ``tau_s`` [s] (``sensor_lag``).
+        ambient_offset: mean ambient light at the detector's output [V]; an episode draws
+            ``U(0, 2 ambient_offset)`` when randomised (``ambient_light``).
+        ambient_drift: std of its slow drift [V].
+        ambient_time: correlation time of the drift [s].
+        flicker: amplitude of the flicker at twice the mains frequency [V].
+        mains_frequency: [Hz] (50 or 60).
+    """
+
+    lag_time: float = 0.5e-3
+    ambient_offset: float = 0.1
+    ambient_drift: float = 0.05
+    ambient_time: float = 20.0
+    flicker: float = 0.05
+    mains_frequency: float = 50.0
+
+    def __post_init__(self) -> None:
+        check_number("sensor_lag.lag_time", self.lag_time, 0.0, lo_open=True)
+        check_number("ambient_light.ambient_offset", self.ambient_offset, 0.0)
+        check_number("ambient_light.ambient_drift", self.ambient_drift, 0.0)
+        check_number("ambient_light.ambient_time", self.ambient_time, 0.0, lo_open=True)
+        check_number("ambient_light.flicker", self.flicker, 0.0)
+        check_number("ambient_light.mains_frequency", self.mains_frequency, 0.0, lo_open=True)
+

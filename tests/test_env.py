@@ -178,7 +178,7 @@ def test_unknown_keyword_preset_and_option_list_the_valid_ones() -> None:
         gym.make_vec("MagLev-v0", num_envs=2, obs_mode="pixels")
     with pytest.raises(ValueError, match="reward weights"):
         MagLevEnv(reward={"error_weight": 0.9})
-    with pytest.raises(ValueError, match="valid: \\['reference', 'state'\\]"):
+    with pytest.raises(ValueError, match="valid: \\['reference', 'state', 'start_gap'\\]"):
         MagLevEnv().reset(seed=0, options={"gap": 0.01})
 
 

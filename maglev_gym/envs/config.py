@@ -15,7 +15,11 @@ import numpy as np
 
 from .. import physics
 from ..checks import check_bool, check_choice, check_int, check_number
-from ..randomization import RandomizationConfig, corner_plants
+from ..physics.dynamics import check_effects_allowed
+from ..physics.effects import EffectSpec, measurement_overrides, plant_overrides, resolve_effects
+from ..physics.two_coil import two_coil_preset
+from ..randomization import RandomizationConfig, corner_plants, rest_duty
+from ..sensors import SensorEffects
 from .disturbances import Disturbance
 
 __all__ = [
@@ -26,6 +30,8 @@ __all__ = [
     "RandomizationConfig",
     "MagLevConfig",
     "make_config",
+    "make_two_coil_config",
+    "config_plant",
     "OBS_MODES",
     "REFERENCE_PROFILES",
 ]
@@ -59,11 +65,13 @@ class SensorConfig:
 @dataclass(frozen=True)
 class DriveConfig:
     """PWM drive: ``pwm_bits`` resolution (``None``: continuous), ``delay_steps`` 0 or 1,
-    ``ideal=True``: continuous and undelayed."""
+    ``ideal=True``: continuous and undelayed; ``bipolar=True``: the duty (and the action)
+    spans ``[-1, 1]``, ``u = E w`` of either polarity (Hafner's +-60 V rig)."""
 
     ideal: bool = False
     pwm_bits: int | None = 10
     delay_steps: int = 0
+    bipolar: bool = False
 
 
 @dataclass(frozen=True)
@@ -117,6 +125,9 @@ class MagLevConfig:
     disturbances: tuple[Disturbance, ...] = ()
     integral_time: float = 0.2
     integral_band: float | None = None
+    #: effects switched on (names, "all", or {name: {parameter: value}}; resolved to an
+    #: :class:`~maglev_gym.physics.effects.EffectSpec`)
+    effects: Any = None
 
     @property
     def episode_steps(self) -> int:
@@ -153,6 +164,30 @@ def _sub(name: str, value: Any) -> Any:
     raise TypeError(f"{name} must be a {cls.__name__}, a dict of its fields or None, got {value!r}")
 
 
+def config_plant(cfg: MagLevConfig, two_coil: bool = False) -> physics.PlantParams:
+    """The plant of a (validated) configuration: the preset (one- or two-coil), its drive's
+    polarity and the effect parameters that ``effects`` overrides."""
+    p = two_coil_preset(cfg.preset) if two_coil else physics.preset(cfg.preset)
+    spec = cfg.effects if isinstance(cfg.effects, EffectSpec) else resolve_effects(cfg.effects)
+    changes: dict[str, Any] = {}
+    if cfg.drive.bipolar:
+        changes["bipolar"] = True
+    over = plant_overrides(spec)
+    if over:
+        changes["effect_params"] = p.effect_params.replace(**over)
+    return p.replace(**changes) if changes else p
+
+
+def sensor_effects_of(spec: EffectSpec) -> SensorEffects:
+    """The measurement effects' values: the nominal ones with ``spec``'s overrides."""
+    return SensorEffects(**measurement_overrides(spec))
+
+
+def make_two_coil_config(**kwargs: Any) -> MagLevConfig:
+    """:func:`make_config` for ``MagLevTwoCoil-v0`` (presets of :mod:`maglev_gym.physics.two_coil`)."""
+    return _make_config(kwargs, two_coil=True)
+
+
 def make_config(**kwargs: Any) -> MagLevConfig:
     """Validate keyword arguments and fill the preset-dependent defaults.
 
@@ -165,13 +200,23 @@ def make_config(**kwargs: Any) -> MagLevConfig:
         ValueError: a bad value (an unknown preset lists the presets), or randomisation
             ranges under which a sampled plant could not hold the operating range.
     """
+    return _make_config(kwargs, two_coil=False)
+
+
+def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
+    env_id = "MagLevTwoCoil-v0" if two_coil else "MagLev-v0"
     unknown = sorted(set(kwargs) - set(VALID_KWARGS))
     if unknown:
-        raise TypeError(f"unknown MagLev-v0 keyword argument(s) {unknown}; valid: {list(VALID_KWARGS)}")
+        raise TypeError(f"unknown {env_id} keyword argument(s) {unknown}; valid: {list(VALID_KWARGS)}")
     for name in _SUB:
         kwargs[name] = _sub(name, kwargs.get(name))
     cfg = MagLevConfig(**kwargs)
-    p = physics.preset(cfg.preset)  # ValueError listing the presets
+    spec = resolve_effects(cfg.effects)  # TypeError / ValueError naming the effect
+    check_bool("drive.bipolar", cfg.drive.bipolar)
+    cfg = dataclasses.replace(cfg, effects=spec)
+    sensor_effects_of(spec)  # checks the measurement effects' overrides
+    p = config_plant(cfg, two_coil)  # ValueError listing the presets; checks the plant effects' overrides
+    check_effects_allowed(p, spec.plant)
     z_max = float(p.z_max)
     k = z_max / 0.020
     dt = check_number("control_period", cfg.control_period, 0.0, lo_open=True)
@@ -236,23 +281,37 @@ def make_config(**kwargs: Any) -> MagLevConfig:
         randomization=ro, disturbances=dist,
     )
     # the plants the episodes can draw: the nominal one, or every corner of the ranges
-    plants = corner_plants(p, ro) if cfg.randomize else p
+    plants = corner_plants(p, ro, spec.plant) if cfg.randomize else p
     if cfg.substeps is not None:
         check_int("substeps", cfg.substeps, 1)
-    _check_holdable(p, plants, cfg)
-    return dataclasses.replace(cfg, substeps=physics.check_substeps(plants, dt, cfg.substeps))
+    hottest = None
+    if "thermal" in spec.plant:
+        hottest = float(np.max(p.effect_params.initial_temperature)) + (ro.winding_warmup[1] if cfg.randomize else 0.0)
+    _check_holdable(p, plants, cfg, spec, hottest)
+    full = bool(spec.plant) or two_coil
+    effects = spec.plant if full else None
+    temperature = hottest if full else None
+    return dataclasses.replace(cfg, substeps=physics.check_substeps(plants, dt, cfg.substeps, effects, temperature))
 
 
-def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: MagLevConfig) -> None:
+def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: MagLevConfig, spec: EffectSpec,
+                    temperature: float | None) -> None:
     """Refuse a configuration in which a plant the episodes can draw cannot hold the lowest
-    reference gap at rest within the supply (an unreachable equilibrium)."""
+    reference gap at rest within the supply (an unreachable equilibrium); with effects, the
+    model with effects, the winding at its hottest start temperature."""
     r = cfg.reference
     fixed = r.profile == "fixed" and (r.value is not None or not cfg.randomize)
     gap = (r.value if r.value is not None else float(p.z_nominal)) if fixed else r.range[0]
-    i = physics.model.holding_current_at(plants.records(), np.full(plants.batch_size or 1, gap))
-    duty = np.asarray(plants.duty_for(i * np.asarray(plants.R)))
-    if np.max(duty) > 1.0:
-        j = int(np.argmax(duty))
+    n = plants.batch_size or 1
+    if spec.plant or p.second_winding is not None:
+        recs = plants.records(n, spec.plant)
+        T = np.full(n, recs["T_amb"][0] if temperature is None else temperature)
+        duty = rest_duty(recs, np.full(n, gap), T)
+    else:
+        i = physics.model.holding_current_at(plants.records(), np.full(n, gap))
+        duty = np.asarray(plants.duty_for(i * np.asarray(plants.R)))
+    if not np.max(duty) <= 1.0:
+        j = int(np.argmax(np.nan_to_num(duty, nan=np.inf)))
         worst = plants.member(j) if plants.batch_size else plants
         ranges = {n: getattr(cfg.randomization, n) for n in ("mass", "resistance", "inductance", "supply")}
         raise ValueError(

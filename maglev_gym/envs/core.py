@@ -18,8 +18,8 @@ from ..checks import check_real_array
 from ..drive import PWMDrive
 from ..randomization import EpisodePool, sample_episodes, start_state
 from ..sensors import CurrentSensor, OpticalSensor
-from .config import MagLevConfig, make_config
-from .records import DISTURBANCE_CODES, EPISODE_DTYPE, MEMBER_DTYPE, TASK_DTYPE
+from .config import MagLevConfig, config_plant, make_config, make_two_coil_config, sensor_effects_of
+from .records import DISTURBANCE_CODES, EPISODE_DTYPE, MEMBER_DTYPE, OUTPUT_ROWS, TASK_DTYPE, TWO_COIL_OUTPUT_ROWS
 from .step import start_members
 
 __all__ = ["MagLevCore", "SENSOR_OBS", "STATE_OBS", "ERROR_OBS_RANGE", "EPISODE_BLOCK"]
@@ -37,6 +37,20 @@ SENSOR_OBS = (
 )
 #: Observation components in ``obs_mode="state"``.
 STATE_OBS = ("gap", "velocity", "current", "reference")
+#: The two-coil plant's observation components (winding 2's current and command added).
+TWO_COIL_SENSOR_OBS = (
+    "sensor_voltage",
+    "prev_sensor_voltage",
+    "current",
+    "current2",
+    "reference",
+    "reference_voltage",
+    "prev_duty",
+    "prev_duty2",
+    "error_integral",
+    "sensor_error",
+)
+TWO_COIL_STATE_OBS = ("gap", "velocity", "current", "current2", "reference")
 
 #: Gap error [m] (times ``z_max / 20 mm``) at which the ``sensor_error`` component saturates.
 ERROR_OBS_RANGE = 1e-3
@@ -46,16 +60,29 @@ ERROR_OBS_RANGE = 1e-3
 EPISODE_BLOCK = 256
 
 #: Reset options and what each may hold.
-RESET_OPTIONS = ("reference", "state")
+RESET_OPTIONS = ("reference", "state", "start_gap")
+
+
+#: The second winding's fields of ``PlantParams.as_dict`` and of the plant record.
+_WINDING_FIELDS = {"turns_ratio": "n2", "leakage1": "L_leak1", "leakage2": "L_leak2"}
 
 
 class MagLevCore:
     """Configuration, models, spaces, scalings and member records common to both envs."""
 
+    #: the plant has two driven windings (``MagLevTwoCoil-v0``)
+    TWO_COIL = False
+
     def _setup(self, kwargs: dict[str, Any], num_envs: int) -> None:
-        cfg: MagLevConfig = make_config(**kwargs)
+        cfg: MagLevConfig = make_two_coil_config(**kwargs) if self.TWO_COIL else make_config(**kwargs)
         self.config = cfg
-        self.params: physics.PlantParams = physics.preset(cfg.preset)
+        #: the effects switched on (:class:`~maglev_gym.physics.effects.EffectSpec`)
+        self.effects = cfg.effects
+        self.params: physics.PlantParams = config_plant(cfg, self.TWO_COIL)
+        #: the measurement effects' nominal values (used where they are on)
+        self.sensor_effects = sensor_effects_of(cfg.effects)
+        self._inputs = 2 if self.TWO_COIL else 1
+        self._full_model = bool(cfg.effects.plant) or self.TWO_COIL
         p = self.params
         self.dt = cfg.control_period
         self.substeps = cfg.substeps  #: RK4 sub-steps per control period (resolved by make_config)
@@ -64,15 +91,21 @@ class MagLevCore:
         self.sensor = OpticalSensor(self.z_max, s.v_range, s.adc_bits, s.noise_v, s.ideal)
         self.current_sensor = CurrentSensor(s.current_range, s.current_noise, s.ideal)
         d = cfg.drive
-        self.drive = PWMDrive(d.pwm_bits, d.delay_steps, d.ideal)
+        self.drive = PWMDrive(d.pwm_bits, d.delay_steps, d.ideal, d.bipolar)
         self.max_steps = cfg.episode_steps
         ref = cfg.reference
         self.segment_steps = max(1, round(ref.step_seconds / self.dt)) if ref.profile == "steps" else self.max_steps + 1
         self.segments = 1 if ref.profile == "fixed" else -(-self.max_steps // self.segment_steps)
         self.v_scale = 5.0 * math.sqrt(2.0 * float(p.g) * self.z_max)
-        self.obs_names = SENSOR_OBS if cfg.obs_mode == "sensor" else STATE_OBS
+        if self.TWO_COIL:
+            self.obs_names = TWO_COIL_SENSOR_OBS if cfg.obs_mode == "sensor" else TWO_COIL_STATE_OBS
+            #: winding 2's current sense range [A] (1.5 times its full-duty current)
+            self.current2_range = 1.5 * float(p.coil_voltage(1.0)) / float(p.second_winding.R)
+        else:
+            self.obs_names = SENSOR_OBS if cfg.obs_mode == "sensor" else STATE_OBS
+        self._output_rows = TWO_COIL_OUTPUT_ROWS if self.TWO_COIL else OUTPUT_ROWS
         self.single_observation_space = spaces.Box(-1.0, 1.0, (len(self.obs_names),), np.float32)
-        self.single_action_space = spaces.Box(0.0, 1.0, (1,), np.float32)
+        self.single_action_space = spaces.Box(self.drive.w_min, 1.0, (self._inputs,), np.float32)
         self._task = self._task_record()
         self._disturbances = np.array(
             [[DISTURBANCE_CODES[x.kind], x.value, x.t_start, x.t_end] for x in cfg.disturbances], dtype=float
@@ -109,6 +142,13 @@ class MagLevCore:
         # (|dV/dz| = A / s there): 1 mm on mls -> 1.44 V
         t["error_k"] = sensor.s / (sensor.A * ERROR_OBS_RANGE * self.z_max / 0.020)
         t["v_scale"] = self.v_scale
+        t["inputs"] = self._inputs
+        t["w_min"] = self.drive.w_min
+        t["full_model"] = self._full_model
+        t["lag_on"] = "sensor_lag" in self.effects
+        t["ambient_on"] = "ambient_light" in self.effects
+        t["flicker_w"] = 2.0 * math.pi * 2.0 * self.sensor_effects.mains_frequency
+        t["i2_range"] = self.current2_range if self.TWO_COIL else 1.0
         return t
 
     # -- episodes ---------------------------------------------------------------------------
@@ -130,6 +170,8 @@ class MagLevCore:
             ideal_sensor=self.sensor.ideal,
             substeps=self.substeps,
             episode_dtype=EPISODE_DTYPE,
+            effects=self.effects,
+            sensor_effects=self.sensor_effects,
         )
 
     def _start_all(self, rng: np.random.Generator, fresh: bool, options: dict[str, Any] | None) -> np.ndarray:
@@ -165,38 +207,74 @@ class MagLevCore:
                 raise ValueError(f"reset option reference must be a gap or {n} gaps, got shape {r.shape}")
             if np.any((r <= 0.0) | (r >= self.z_max)):
                 raise ValueError(f"reset option reference {options['reference']!r} m must lie in (0, z_max={self.z_max}) m")
+        if options.get("state") is not None and options.get("start_gap") is not None:
+            raise ValueError("give reset option state (z, v, i) or start_gap (at rest, with its holding current), not both")
+        if options.get("start_gap") is not None:
+            z = check_real_array("reset option start_gap", options["start_gap"])
+            if z.shape not in ((), (n,)):
+                raise ValueError(f"reset option start_gap must be a gap or {n} gaps, got shape {z.shape}")
+            if np.any((z <= 0.0) | (z >= self.z_max)):
+                raise ValueError(f"reset option start_gap {options['start_gap']!r} m must lie in (0, z_max={self.z_max}) m")
         if options.get("state") is not None:
-            x = physics.as_state(options["state"])
-            if x.shape not in ((3,), (3, n)):
-                raise ValueError(f"reset option state must have shape (3,) or (3, {n}), got {x.shape}")
+            k = 4 if self.TWO_COIL else 3
+            names = ("z", "v", "i1", "i2") if self.TWO_COIL else ("z", "v", "i")
+            x = check_real_array("reset option state", options["state"])
+            if x.shape not in ((k,), (k, n)):
+                raise ValueError(f"reset option state must have shape ({k},) or ({k}, {n}) in the order {names}, got {x.shape}")
             i_range = self.current_sensor.i_range
-            for name, row, lo, hi, unit in (("gap", x[0], 0.0, self.z_max, "m"), ("velocity", x[1], -self.v_scale, self.v_scale, "m/s"),
-                                            ("current", x[2], -i_range, i_range, "A")):
+            checks = [("gap", x[0], 0.0, self.z_max, "m"), ("velocity", x[1], -self.v_scale, self.v_scale, "m/s"),
+                      ("current", x[2], -i_range, i_range, "A")]
+            if self.TWO_COIL:
+                checks.append(("current2", x[3], -self.current2_range, self.current2_range, "A"))
+            for name, row, lo, hi, unit in checks:
                 if np.any((row < lo) | (row > hi)):
                     raise ValueError(f"reset option state: {name} {row.tolist()} {unit} must lie in [{lo:.6g}, {hi:.6g}] {unit}")
 
     def _apply_options(self, episodes: np.ndarray, refs: np.ndarray, options: dict[str, Any]) -> None:
         """Apply checked reset options to episode records: ``reference`` sets every segment and
-        (without ``state``) a start at rest at it plus the episode's start offset; ``state``
-        sets ``(z, v, i)`` and the duty of that current."""
+        (without ``state`` or ``start_gap``) a start at rest at it plus the episode's start
+        offset; ``start_gap`` a start at rest there (the holding currents of the env's model); ``state`` sets ``(z, v, i)`` (two coils: ``(z, v, i1,
+        i2)``) and the duty of that current."""
         n = episodes.shape[0]
+        full = self._full_model
         if options.get("reference") is not None:
             refs[:] = np.broadcast_to(np.asarray(options["reference"], dtype=float).reshape(-1, 1), (n, refs.shape[1]))
-            if options.get("state") is None:
-                z0, v0, i0, w0 = start_state(episodes["plant"], self.z_max, episodes["start_offset"], refs[:, 0])
-                episodes["z0"], episodes["v0"], episodes["i0"], episodes["w0"] = z0, v0, i0, w0
+        start_at = None
+        if options.get("start_gap") is not None:
+            start_at, offset = np.broadcast_to(np.asarray(options["start_gap"], dtype=float), (n,)), np.zeros(n)
+        elif options.get("reference") is not None and options.get("state") is None:
+            start_at, offset = refs[:, 0], episodes["start_offset"]
+        if start_at is not None:
+            state = start_state(episodes["plant"], self.z_max, offset, start_at, episodes["T0"] if full else None)
+            episodes["z0"], episodes["v0"], episodes["i0"], episodes["w0"] = state[:4]
+            if full:
+                episodes["i2_0"], episodes["w2_0"] = state[4], state[5]
         if options.get("state") is not None:
-            x = np.broadcast_to(np.asarray(options["state"], dtype=float).reshape(3, -1), (3, n))
+            k = 4 if self.TWO_COIL else 3
+            x = np.broadcast_to(np.asarray(options["state"], dtype=float).reshape(k, -1), (k, n))
             episodes["z0"], episodes["v0"], episodes["i0"] = x[0], x[1], x[2]
             plant = episodes["plant"]
-            episodes["w0"] = np.clip((x[2] * plant["R"] - plant["u_offset"]) / plant["E"], 0.0, 1.0)
+            w_min = self.drive.w_min
+            if full:
+                R1, R2 = plant["R"], plant["R2"]
+                if "thermal" in self.effects:
+                    heat = 1.0 + physics.effects.ALPHA_COPPER * (episodes["T0"] - physics.effects.T_REF)
+                    R1, R2 = R1 * heat, R2 * heat
+                if self.TWO_COIL:
+                    episodes["i2_0"] = x[3]
+                    episodes["w2_0"] = np.clip((x[3] * R2 - plant["u_offset"]) / plant["E"], w_min, 1.0)
+                else:
+                    episodes["i2_0"] = 0.0
+                episodes["w0"] = np.clip((x[2] * R1 - plant["u_offset"]) / plant["E"], w_min, 1.0)
+            else:
+                episodes["w0"] = np.clip((x[2] * plant["R"] - plant["u_offset"]) / plant["E"], 0.0, 1.0)
 
     def _reset_info(self) -> dict[str, Any]:
         """The reset ``info``: the sampled plant (``PlantParams.as_dict`` keys), the sensor's
         gain, offset and noise levels, the reference and the start state, ``(n,)`` arrays."""
         e = self._members["episode"]
         plant = e["plant"]
-        law_fields = self.params.magnetics.RECORD_FIELDS
+        law_fields = {**self.params.magnetics.RECORD_FIELDS, **_WINDING_FIELDS}
         params: dict[str, Any] = {}
         for key, nominal in self.params.as_dict().items():  # PlantParams.as_dict's keys and order
             if key in law_fields:
@@ -205,13 +283,36 @@ class MagLevCore:
                 params[key] = plant[key].copy()
             else:  # the nominal gap: not drawn
                 params[key] = np.full(plant.shape, float(nominal))
-        return {
+        info = {
             "params": params,
             "sensor": {"gain": e["sensor_gain"].copy(), "offset": e["sensor_offset"].copy(),
                        "noise_v": e["noise_v"].copy(), "noise_i": e["noise_i"].copy()},
             "reference": self._refs[:, 0].copy(),
-            "state": np.stack([e["z0"], e["v0"], e["i0"]]),
+            "state": np.stack([e["z0"], e["v0"], e["i0"]] + ([e["i2_0"]] if self.TWO_COIL else [])),
         }
+        if self.effects:
+            info["effects"] = self._effects_info(e)
+        return info
+
+    #: reset info "effects" entries: (effect, key, episode or plant record field)
+    _EFFECT_INFO = (
+        ("thermal", "start_temperature", "T0"), ("thermal", "heat_capacity", "plant.C_th"),
+        ("thermal", "thermal_resistance", "plant.R_th"), ("eddy", "eddy_time", "plant.eddy_time"),
+        ("eddy", "eddy_fraction", "plant.eddy_fraction"), ("saturation", "saturation_flux", "plant.flux_sat"),
+        ("drag", "drag_factor", "plant.drag_k"), ("power_stage", "current_limit", "plant.i_limit"),
+        ("power_stage", "supply_resistance", "plant.R_supply"), ("power_stage", "diode_drop", "plant.V_diode"),
+        ("sensor_lag", "lag_time", "lag_time"), ("ambient_light", "ambient_offset", "ambient_offset"),
+        ("ambient_light", "ambient_drift", "ambient_drift"), ("ambient_light", "flicker", "flicker"),
+    )
+
+    def _effects_info(self, e: np.ndarray) -> dict[str, np.ndarray]:
+        """The drawn parameters of the effects switched on, ``(n,)`` arrays."""
+        out = {}
+        for name, key, where in self._EFFECT_INFO:
+            if name in self.effects:
+                rec = e["plant"][where[6:]] if where.startswith("plant.") else e[where]
+                out[key] = rec.copy()
+        return out
 
     # -- observation decoding ---------------------------------------------------------------
     def decode_obs(self, obs: Any) -> dict[str, Any]:
@@ -229,11 +330,16 @@ class MagLevCore:
         c = {name: o[..., k] for k, name in enumerate(self.obs_names)}
         vr, ir = self.sensor.v_range, self.current_sensor.i_range
         out: dict[str, Any] = {"reference": (c["reference"] + 1.0) * 0.5 * self.z_max, "current": c["current"] * ir}
+        if "current2" in c:
+            out["current2"] = c["current2"] * self.current2_range
         if self.config.obs_mode == "sensor":
             out["sensor_voltage"] = c["sensor_voltage"] * vr
             out["prev_sensor_voltage"] = c["prev_sensor_voltage"] * vr
             out["reference_voltage"] = c["reference_voltage"] * vr
-            out["prev_duty"] = (c["prev_duty"] + 1.0) * 0.5
+            bipolar = self.drive.w_min < 0.0
+            out["prev_duty"] = c["prev_duty"] if bipolar else (c["prev_duty"] + 1.0) * 0.5
+            if "prev_duty2" in c:
+                out["prev_duty2"] = c["prev_duty2"] if bipolar else (c["prev_duty2"] + 1.0) * 0.5
             out["error_integral"] = c["error_integral"]
             out["sensor_error"] = c["sensor_error"]
             out["gap_measured"] = self.sensor.invert(out["sensor_voltage"])

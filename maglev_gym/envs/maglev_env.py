@@ -9,7 +9,6 @@ import gymnasium as gym
 import numpy as np
 
 from .core import MagLevCore
-from .records import OUTPUT_ROWS
 from .step import step_members
 
 __all__ = ["MagLevEnv"]
@@ -138,8 +137,8 @@ class MagLevEnv(MagLevCore, gym.Env):
         self.render_mode = render_mode
         self._renderer: Any = None
         self._frame_skip = max(1, round(1.0 / (self.dt * self.metadata["render_fps"])))
-        self._action = np.zeros(1)
-        self._out = np.zeros((len(OUTPUT_ROWS), 1))  # the step's outputs (one column)
+        self._action = np.zeros(self._inputs)
+        self._out = np.zeros((len(self._output_rows), 1))  # the step's outputs (one column)
         self._flags = np.zeros((2, 1), np.bool_)
         self._bind_views()
         self._obs_shape = (1, self.observation_space.shape[0])

@@ -14,6 +14,10 @@ constants are one :data:`TASK_DTYPE` record. A member record holds
   the sensor's gain, offset and noise levels, the start state and duty, the seed of the
   member's noise generator and the RK4 sub-steps its plant needs.
 
+With effects (:mod:`maglev_gym.physics.effects`) or two windings the member also carries the
+second winding's current and duties and the winding temperature; with the measurement effects
+the detector's lagged output and the ambient light's drift.
+
 Every field is read and written by name.
 """
 
@@ -23,7 +27,7 @@ import numpy as np
 
 from ..physics import PLANT_DTYPE
 
-__all__ = ["EPISODE_DTYPE", "MEMBER_DTYPE", "TASK_DTYPE", "DISTURBANCE_CODES", "OUTPUT_ROWS"]
+__all__ = ["EPISODE_DTYPE", "MEMBER_DTYPE", "TASK_DTYPE", "DISTURBANCE_CODES", "OUTPUT_ROWS", "TWO_COIL_OUTPUT_ROWS"]
 
 EPISODE_DTYPE = np.dtype(
     [
@@ -39,6 +43,15 @@ EPISODE_DTYPE = np.dtype(
         ("w0", "f8"),  # duty that holds the start state, the "previous command" at reset
         ("seed", "u8"),  # start of the member's noise generator (maglev_gym.rng)
         ("substeps", "i8"),  # RK4 sub-steps per control period for this plant
+        ("i2_0", "f8"),  # start current of winding 2 [A] (two-coil plant; the eddy loop starts at 0)
+        ("w2_0", "f8"),  # start duty of winding 2
+        ("T0", "f8"),  # start winding temperature [C]
+        ("lag_time", "f8"),  # photodetector time constant [s] (sensor_lag)
+        ("ambient_offset", "f8"),  # ambient light's mean offset [V] (ambient_light)
+        ("ambient_drift", "f8"),  # std of its slow drift [V]
+        ("ambient_time", "f8"),  # correlation time of the drift [s]
+        ("flicker", "f8"),  # amplitude of the mains flicker [V]
+        ("flicker_phase", "f8"),  # its phase at the episode's start [rad]
     ],
     align=True,
 )
@@ -59,6 +72,13 @@ MEMBER_DTYPE = np.dtype(
         ("rng", "u8"),  # noise generator state
         ("plant", PLANT_DTYPE),  # the plant acting now
         ("episode", EPISODE_DTYPE),  # the episode's draw
+        ("i2", "f8"),  # winding 2's current [A]: the eddy loop's, or the two-coil plant's second winding
+        ("T", "f8"),  # winding temperature [C]
+        ("w2_prev", "f8"),  # winding 2's previous duty command, its pending and applied duty
+        ("w2_pending", "f8"),
+        ("w2_applied", "f8"),
+        ("light", "f8"),  # the detector's lagged output (curve and ambient light) [V]
+        ("ambient", "f8"),  # the ambient light's drift [V]
     ],
     align=True,
 )
@@ -89,6 +109,13 @@ TASK_DTYPE = np.dtype(
         ("integral_band", "f8"),  # integrate while |V - V_ref| < this [V] (inf: always)
         ("error_k", "f8"),  # sensor_error per volt [1/V]
         ("v_scale", "f8"),  # velocity scale of obs_mode="state" [m/s]
+        ("inputs", "i8"),  # duty commands per member: 1, or 2 (two-coil plant)
+        ("w_min", "f8"),  # lowest duty: 0, or -1 for a bipolar drive
+        ("full_model", "b1"),  # the plant runs the model with effects or two windings
+        ("lag_on", "b1"),  # sensor_lag
+        ("ambient_on", "b1"),  # ambient_light
+        ("flicker_w", "f8"),  # flicker angular frequency: 2 pi 2 f_mains [rad/s]
+        ("i2_range", "f8"),  # winding 2's current sense range [A]
     ],
     align=True,
 )
@@ -96,6 +123,8 @@ TASK_DTYPE = np.dtype(
 #: Rows of the step's float output array: the reward, then the step ``info`` entries (the true
 #: plant values the harness scores).
 OUTPUT_ROWS = ("reward", "gap", "velocity", "current", "reference", "duty", "voltage")
+#: The two-coil plant's rows: winding 1's, then winding 2's current, duty and voltage.
+TWO_COIL_OUTPUT_ROWS = OUTPUT_ROWS + ("current2", "duty2", "voltage2")
 
 #: Codes of the disturbance kinds in the step's ``(n, 4)`` table ``(kind, value, t_start, t_end)``.
 DISTURBANCE_CODES = {"force": 0, "mass": 1}

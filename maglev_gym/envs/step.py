@@ -8,13 +8,16 @@ a loop over members. The single env
 runs the same functions over ``N``. One period runs the stages in this order:
 
 1. drive (:func:`maglev_gym.drive.command`): the action clipped and rounded to the PWM's
-   levels; under a one-period delay the previous command is applied;
+   levels; under a one-period delay the previous command is applied (a two-coil plant: one
+   duty per winding, ``actions[inputs k + j]``);
 2. plant (:func:`maglev_gym.physics.model.rk4_step`): RK4 sub-steps with the disturbance's
-   force and mass at the start of the period, the stops inside the derivative;
+   force and mass at the start of the period, the stops inside the derivative; with effects
+   or two windings the model with effects (:func:`~maglev_gym.physics.model.full_rk4_step`);
 3. reward (:func:`.task.reward`) on the gap error against the period's reference, then the
    next reference segment (:func:`.task.next_reference`);
 4. measurement (:func:`maglev_gym.sensors.read_gap`, :func:`~maglev_gym.sensors.read_current`)
-   with two normals from the member's generator (:mod:`maglev_gym.rng`);
+   with two normals from the member's generator (:mod:`maglev_gym.rng`); the measurement
+   effects read through :func:`~maglev_gym.sensors.read_gap_effects`;
 5. integral (:func:`.task.integrate`), observation (:func:`.task.observe`), episode end
    (:func:`.task.terminated`, the time limit).
 
@@ -30,9 +33,9 @@ from numba import prange
 
 from .._jit import jit
 from ..drive import command
-from ..physics.model import PlantState, coil_voltage, rk4_step
+from ..physics.model import FullState, PlantState, coil_voltage, full_rk4_step, rk4_step
 from ..rng import normal_pair
-from ..sensors import curve, read_current, read_gap
+from ..sensors import curve, read_current, read_first_gap, read_gap, read_gap_effects, start_light
 from .task import disturbance, integrate, next_reference, observe, reward, terminated
 
 __all__ = [
@@ -46,40 +49,69 @@ __all__ = [
 
 
 @jit
-def member_step(s, refs, action, task, disturbances, obs, out):
-    """One control period of member ``s`` (the stages of the module docstring): writes its
-    observation row ``obs`` and its output column ``out`` (reward, then the step info:
-    :data:`~.records.OUTPUT_ROWS`) and returns ``(terminated, truncated)``."""
+def member_step(s, refs, actions, k, task, disturbances, obs, out):
+    """One control period of member ``s`` (the stages of the module docstring), its duty
+    commands at ``actions[task.inputs * k]`` on: writes its observation row ``obs`` and its
+    output column ``out`` (reward, then the step info: :data:`~.records.OUTPUT_ROWS`) and
+    returns ``(terminated, truncated)``."""
     p, e = s.plant, s.episode
     # 1. drive
-    w = command(action, task)
+    w = command(actions[task.inputs * k], task)
     w_applied = w
     if task.delay_steps == 1:
         w_applied = s.w_pending
         s.w_pending = w
     u = coil_voltage(p, w_applied)
+    w2 = w2_applied = u2 = 0.0
+    if task.inputs == 2:
+        w2 = command(actions[task.inputs * k + 1], task)
+        w2_applied = w2
+        if task.delay_steps == 1:
+            w2_applied = s.w2_pending
+            s.w2_pending = w2
+        u2 = coil_voltage(p, w2_applied)
     # 2. plant
     force, mass_factor = disturbance(s.t * task.dt, disturbances)
     p.m = e.plant.m * mass_factor
-    x = rk4_step(PlantState(s.z, s.v, s.i), u, p, force, task.dt, e.substeps)
+    z_before = s.z
+    if task.full_model:
+        xf = full_rk4_step(FullState(s.z, s.v, s.i, s.i2, s.T), u, u2, p, force, task.dt, e.substeps)
+        s.i2, s.T = xf.i2, xf.T
+        x = PlantState(xf.z, xf.v, xf.i)
+    else:
+        x = rk4_step(PlantState(s.z, s.v, s.i), u, p, force, task.dt, e.substeps)
     s.z, s.v, s.i = x.z, x.v, x.i
     # 3. reward for this period's reference, then the next period's reference
     r_used = s.reference
-    out[0] = reward(x.z - r_used, w - s.w_prev, task)
+    dw = w - s.w_prev
+    if task.inputs == 2:
+        dw = abs(dw) + abs(w2 - s.w2_prev)  # the chatter of both windings
+    out[0] = reward(x.z - r_used, dw, task)
     s.t += 1
     if task.segments > 1:
         next_reference(s, refs, task)
     # 4. measurement
     s.rng, n_gap, n_current = normal_pair(s.rng)
-    V = read_gap(x.z, e, task, n_gap)
+    if task.lag_on or task.ambient_on:
+        V = read_gap_effects(s, z_before, x.z, e, task, n_gap, s.t * task.dt)
+    else:
+        V = read_gap(x.z, e, task, n_gap)
     i_meas = read_current(x.i, e, task, n_current)
+    i2_meas = 0.0
+    if task.inputs == 2:
+        s.rng, n_current2, _ = normal_pair(s.rng)
+        i2_meas = min(max(s.i2 + e.noise_i * n_current2, -task.i2_range), task.i2_range)
     # 5. integral, observation, episode end
     s.integral = integrate(s.integral, V, task, s.reference_voltage)
-    observe(s, task, V, i_meas, w, obs)
+    observe(s, task, V, i_meas, w, obs, i2_meas, w2)
     s.V_prev = V
     s.w_prev = w
     s.w_applied = w_applied
     out[1], out[2], out[3], out[4], out[5], out[6] = x.z, x.v, x.i, r_used, w_applied, u
+    if task.inputs == 2:
+        s.w2_prev = w2
+        s.w2_applied = w2_applied
+        out[7], out[8], out[9] = s.i2, w2_applied, u2
     return terminated(x.z, task), s.t >= task.max_steps
 
 
@@ -90,21 +122,32 @@ def start_member(s, refs, task, obs):
     e = s.episode
     s.plant = e.plant
     s.z, s.v, s.i = e.z0, e.v0, e.i0
+    s.i2, s.T = e.i2_0, e.T0
     s.t = 0
     s.integral = 0.0
     s.w_prev = s.w_pending = s.w_applied = e.w0
+    s.w2_prev = s.w2_pending = s.w2_applied = e.w2_0
     s.rng = e.seed
     s.reference = refs[0]
     s.reference_voltage = curve(s.reference, task)
     s.rng, n_gap, n_current = normal_pair(s.rng)
-    V = read_gap(s.z, e, task, n_gap)
+    if task.lag_on or task.ambient_on:
+        start_light(s, s.z, e, task)
+        V = read_first_gap(s, e, task, n_gap)
+    else:
+        V = read_gap(s.z, e, task, n_gap)
     s.V_prev = V  # no earlier reading: the first observation repeats it
-    observe(s, task, V, read_current(s.i, e, task, n_current), e.w0, obs)
+    i2_meas = 0.0
+    if task.inputs == 2:
+        s.rng, n_current2, _ = normal_pair(s.rng)
+        i2_meas = min(max(s.i2 + e.noise_i * n_current2, -task.i2_range), task.i2_range)
+    observe(s, task, V, read_current(s.i, e, task, n_current), e.w0, obs, i2_meas, e.w2_0)
 
 
 @jit
 def _first_bad_action(actions):
-    """Index of the first action that is not finite, or -1."""
+    """Index of the first action that is not finite, or -1 (a flat array: ``inputs`` per
+    member)."""
     for k in range(actions.shape[0]):
         if not math.isfinite(actions[k]):
             return k
@@ -122,14 +165,14 @@ def _count_done(flags):
 @jit
 def step_members(members, refs, actions, tasks, disturbances, obs, out, flags):
     """:func:`member_step` for every member into the outputs ``obs`` (n, obs_dim), ``out``
-    (7, n) and ``flags`` (2, n: terminated, truncated); returns the number of members whose
-    episode ended, or ``-1 - k`` (and steps nothing) if action ``k`` is not finite.
-    ``tasks`` is the one-element task record array."""
+    (rows, n) and ``flags`` (2, n: terminated, truncated); returns the number of members whose
+    episode ended, or ``-1 - k`` (and steps nothing) if entry ``k`` of the flat ``actions``
+    (``inputs`` per member) is not finite. ``tasks`` is the one-element task record array."""
     bad = _first_bad_action(actions)
     if bad >= 0:
         return -1 - bad
     for k in range(members.shape[0]):
-        flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions[k], tasks[0], disturbances, obs[k], out[:, k])
+        flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions, k, tasks[0], disturbances, obs[k], out[:, k])
     return _count_done(flags)
 
 
@@ -140,7 +183,7 @@ def step_members_parallel(members, refs, actions, tasks, disturbances, obs, out,
     if bad >= 0:
         return -1 - bad
     for k in prange(members.shape[0]):
-        flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions[k], tasks[0], disturbances, obs[k], out[:, k])
+        flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions, k, tasks[0], disturbances, obs[k], out[:, k])
     return _count_done(flags)
 
 

@@ -11,7 +11,6 @@ from gymnasium.vector.utils import batch_space
 
 from .. import physics
 from .core import MagLevCore
-from .records import OUTPUT_ROWS
 from .step import restart_members, step_members, step_members_parallel
 
 __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
@@ -19,9 +18,6 @@ __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
 #: From this many members on, the step's loop is shared among numba's threads.
 PARALLEL_MIN_ENVS = 1024
 
-#: final_info's mask entries ("_" + each step info key)
-_INFO_KEYS = OUTPUT_ROWS[1:]
-_MASK_KEYS = tuple("_" + key for key in _INFO_KEYS)
 
 
 class MagLevVectorEnv(MagLevCore, VectorEnv):
@@ -79,27 +75,27 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
-        n = self.num_envs
+        n, k = self.num_envs, self._inputs
         try:
             a = np.asarray(actions, dtype=np.float64)
         except (TypeError, ValueError):
-            raise ValueError(f"actions must be a number array of shape ({n}, 1), got {actions!r}") from None
-        if a.shape not in ((n, 1), (n,)):
-            raise ValueError(f"actions must have shape ({n}, 1) or ({n},), got shape {a.shape}")
+            raise ValueError(f"actions must be a number array of shape ({n}, {k}), got {actions!r}") from None
+        if a.shape not in ((n, k), (n,) if k == 1 else (n, k)):
+            raise ValueError(f"actions must have shape ({n}, {k})" + (f" or ({n},)" if k == 1 else "") + f", got shape {a.shape}")
         obs = np.empty((n, self.single_observation_space.shape[0]), np.float32)
-        out = np.empty((len(OUTPUT_ROWS), n))
+        out = np.empty((len(self._output_rows), n))
         flags = np.empty((2, n), np.bool_)
-        n_done = self._step_fn(self._members, self._refs, np.ascontiguousarray(a.reshape(n)), self._task, self._disturbances, obs, out, flags)
+        n_done = self._step_fn(self._members, self._refs, np.ascontiguousarray(a.reshape(n * k)), self._task, self._disturbances, obs, out, flags)
         if n_done < 0:
-            k = -1 - n_done
-            raise ValueError(f"actions must be finite (no NaN or inf); member {k} got {a.reshape(n)[k]!r}")
+            j = (-1 - n_done) // k
+            raise ValueError(f"actions must be finite (no NaN or inf); member {j} got {a.reshape(n, k)[j]!r}")
         reward, *rows = out
         terminated, truncated = flags
-        info: dict[str, Any] = dict(zip(_INFO_KEYS, rows, strict=True))
+        info: dict[str, Any] = dict(zip(self._output_rows[1:], rows, strict=True))
         if n_done:
             done = terminated | truncated
             final_info = dict(info)
-            final_info.update(dict.fromkeys(_MASK_KEYS, done))
+            final_info.update({"_" + key: done for key in self._output_rows[1:]})
             info["final_obs"] = obs.copy()
             info["_final_obs"] = done
             info["final_info"] = final_info

@@ -28,7 +28,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from . import model
-from .dynamics import _points, check_finite, derivatives
+from .dynamics import _full, _full_points, _points, check_finite, derivatives, plant_effects
+from .effects import ALPHA_COPPER, T_REF
 from .magnetics import TEXTBOOK_MIN_GAP, TextbookMagnetics
 from .params import PlantParams
 
@@ -54,7 +55,12 @@ INPUT_NAMES = {"voltage": "u", "duty": "w"}
 
 
 class Equilibrium(NamedTuple):
-    """An operating point: ``x = (gap, 0, current)`` held by ``voltage = E * duty``."""
+    """An operating point: ``x = (gap, 0, current)`` held by ``voltage = E * duty``.
+
+    With effects or two windings ``x`` has the components of :func:`~.dynamics.state_names`
+    (the eddy current is 0 at rest; ``T`` the winding's temperature), and a two-coil plant's
+    ``voltage``, ``duty`` and ``current`` have one entry per winding (shape ``(2,)``, or
+    ``(2, N)``)."""
 
     x: np.ndarray  #: state (z, v, i), shape (3,) (or (3, N) for array gaps)
     voltage: Any  #: u [V]
@@ -142,17 +148,32 @@ def equilibrium(
     gap: Any = None,
     voltage: Any = None,
     duty: Any = None,
+    effects: Any = None,
+    temperature: Any = None,
+    duty2: Any = None,
 ) -> Equilibrium:
     """The equilibrium at a given gap, or the one a given voltage (or duty) holds.
 
     Give exactly one of ``gap`` [m] (in ``(0, z_max]``), ``voltage`` [V] (in ``(0, E]``) or
     ``duty`` (in ``(0, 1]``). Arrays give one equilibrium per entry.
 
+    With ``effects`` (:mod:`.dynamics`) or a two-coil plant, give ``gap``: the currents that
+    hold the ball there (the saturating force inverted), and the duties that drive them
+    through the power stage. ``thermal``: the winding at its steady temperature
+    ``T = T_amb + R_th R(T) i^2`` (``temperature=None``) or held at ``temperature`` [C] (then
+    only the electromechanical state is at rest). A two-coil plant runs both windings at one
+    duty, or winding 2 at ``duty2``.
+
     Raises:
         ValueError: naming the value, when it is outside its range, not finite, or when the
             equilibrium is unreachable (needs ``w > 1``, lies outside the gap range, or the law
             does not attract at that gap).
     """
+    params, names = plant_effects(params, effects)
+    if _full(params, names):
+        return _full_equilibrium(params, names, gap, voltage, duty, temperature, duty2)
+    if temperature is not None or duty2 is not None:
+        raise ValueError("temperature= needs the thermal effect and duty2= a two-coil plant")
     given = [
         k for k, val in (("gap", gap), ("voltage", voltage), ("duty", duty)) if val is not None
     ]
@@ -221,6 +242,71 @@ def equilibrium(
     )
 
 
+def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage: Any, duty: Any,
+                      temperature: Any, duty2: Any) -> Equilibrium:
+    """:func:`equilibrium` of the model with effects or two windings (at a given gap)."""
+    if gap is None or voltage is not None or duty is not None:
+        raise ValueError(
+            "with effects or two windings give the equilibrium's gap= (the voltage or duty alone does not fix "
+            "the split between windings or the temperature); got "
+            f"{[k for k, v in (('gap', gap), ('voltage', voltage), ('duty', duty)) if v is not None] or 'none'}"
+        )
+    if temperature is not None and "thermal" not in names:
+        raise ValueError("temperature= needs the thermal effect")
+    if duty2 is not None and p.second_winding is None:
+        raise ValueError("duty2= needs a two-coil plant")
+    z = check_finite("gap", gap)
+    z_max = np.asarray(p.z_max, dtype=float)
+    if np.any((z <= 0) | (z > z_max)):
+        raise ValueError(f"gap {gap!r} m is outside the gap range (0, z_max={p.z_max!r}] m")
+    batch = (p.batch_size,) if p.batch_size else ()
+    z = np.broadcast_to(z, np.broadcast_shapes(z.shape, batch))
+    zs = np.ascontiguousarray(z.reshape(-1), dtype=float)
+    n = zs.size
+    plants = p.records(n, names)
+    d2 = np.full(n, np.nan if duty2 is None else float(check_finite("duty2", duty2)))
+    two = p.second_winding is not None
+    T_amb = plants["T_amb"]
+    if "thermal" in names and temperature is None:
+        # currents at rest do not depend on R, so the heat is k(T) H20 with H20 at 20 C, and
+        # T - T_amb = R_th H20 (1 + alpha (T - 20)) has the closed form below
+        rest20 = model.rest_state_at(plants, zs, np.full(n, T_REF), d2)
+        h20 = plants["R"] * rest20[:, 0] ** 2 + np.where(plants["driven2"], plants["R2"] * rest20[:, 1] ** 2, 0.0)
+        den = 1.0 - plants["R_th"] * h20 * ALPHA_COPPER
+        if np.any(den <= 0):
+            raise ValueError(f"no thermal steady state at gap {gap!r} m: the winding's heat outgrows its cooling "
+                             f"(R_th H alpha >= 1, a thermal runaway)")
+        T = (T_amb + plants["R_th"] * h20 * (1.0 - T_REF * ALPHA_COPPER)) / den
+    elif temperature is not None:
+        T = np.broadcast_to(check_finite("temperature", temperature), (n,)).astype(float)
+    else:
+        T = T_amb.astype(float)
+    rest = model.rest_state_at(plants, zs, np.ascontiguousarray(T), d2)
+    i1, i2, w1, w2 = rest.T
+    if np.any(~np.isfinite(i1)):
+        raise ValueError(f"unreachable equilibrium at gap {gap!r} m: the saturated core's force cannot hold the ball")
+    w = np.stack([w1, w2]) if two else w1[None]
+    if np.any(~np.isfinite(w) | (w > 1.0)):
+        raise ValueError(f"unreachable equilibrium at gap {gap!r} m: it needs duty w = {_fmt(w)} > 1 (supply E = {p.E!r} V)")
+    if "power_stage" in names and np.any(np.stack([i1, i2]) > plants["i_limit"] + 1e-12):
+        raise ValueError(f"unreachable equilibrium at gap {gap!r} m: it needs a current {_fmt(np.maximum(i1, i2))} A above "
+                         f"the drive's limit {_fmt(plants['i_limit'])} A")
+    u = plants["E"] * w + plants["u_offset"]
+    comps = ["z", "v", "i"] + (["i2"] if two else (["i_e"] if "eddy" in names else [])) + (["T"] if "thermal" in names else [])
+    rows = {"z": zs, "v": np.zeros(n), "i": i1, "i2": i2, "i_e": np.zeros(n), "T": T}
+    x = np.stack([rows[c] for c in comps]).reshape((len(comps),) + z.shape)
+    shape = z.shape
+    if two:
+        volts, duties, cur = u.reshape((2,) + shape), w.reshape((2,) + shape), np.stack([i1, i2]).reshape((2,) + shape)
+    else:
+        volts, duties, cur = u[0].reshape(shape), w[0].reshape(shape), i1.reshape(shape)
+    accel = derivatives(p, x, volts, effects=names)[1]
+    if not np.max(np.abs(accel)) < 1e-9 * float(np.max(p.g)):
+        raise ValueError(f"unreachable equilibrium: at gap {_fmt(zs)} m the ball is not at rest (dv/dt = {_fmt(accel)} m/s^2)")
+    return Equilibrium(x=x, voltage=_scalar_or_array(np.asarray(volts)), duty=_scalar_or_array(np.asarray(duties)),
+                       gap=_scalar_or_array(np.asarray(z, dtype=float)), current=_scalar_or_array(np.asarray(cur)))
+
+
 def _check_at_rest(p: PlantParams, x: np.ndarray, u: np.ndarray) -> None:
     """Raise unless the compiled model's derivatives vanish at ``x`` under ``u`` (the law's
     analytic inverse and the simulated model agree), outside the textbook law's force clamp."""
@@ -244,14 +330,25 @@ def _fmt(a: Any) -> str:
     return f"{float(a):.6g}" if a.ndim == 0 else np.array2string(a, precision=6)
 
 
-def jacobian(params: PlantParams, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+def jacobian(params: PlantParams, x: Any, u: Any, *, effects: Any = None) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B) = (df/dx, df/du)`` of the free motion (no stop) at any state, analytically
     (:func:`.model.jacobian`).
 
     ``A`` has shape ``(3, 3)`` and ``B`` ``(3, 1)`` for one state; a batch ``x`` of shape
     ``(3, N)`` gives ``(3, 3, N)`` and ``(3, 1, N)``. The gap must lie in ``[0, z_max]`` and
-    ``u`` in ``[0, E]``.
+    ``u`` in ``[0, E]``. With effects or two windings (:func:`.model.full_jacobian`, without
+    the drive's limits) the state has :func:`~.dynamics.state_names`' components and ``B``
+    one column per driven winding.
     """
+    params, names = plant_effects(params, effects)
+    if _full(params, names):
+        plants, X, U, _, single, index = _full_points(params, x, u, None, names)
+        A, B = model.full_jacobian_at(plants, X, U)
+        cols = [0, 1] if params.second_winding is not None else [0]
+        A, B = A[:, index][:, :, index], B[:, index][:, :, cols]
+        if single:
+            return A[0], B[0]
+        return np.moveaxis(A, 0, -1).copy(), np.moveaxis(B, 0, -1).copy()
     plants, X, U, _, single = _points(params, x, u)
     A, B = model.jacobian_at(plants, X, U)
     if single:
@@ -259,7 +356,7 @@ def jacobian(params: PlantParams, x: Any, u: Any) -> tuple[np.ndarray, np.ndarra
     return np.moveaxis(A, 0, -1).copy(), np.moveaxis(B, 0, -1)[:, None, :].copy()
 
 
-def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage") -> StateSpace:
+def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage", effects: Any = None) -> StateSpace:
     """Linear model ``(A, B, C, D)`` about ``eq``; ``C`` measures the gap.
 
     Args:
@@ -267,20 +364,23 @@ def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage") -
         eq: an :class:`Equilibrium` from :func:`equilibrium` (or any ``(x, u)`` point's fields).
         input: ``"voltage"`` (u [V], as the seeds) or ``"duty"`` (w, the env's action:
             ``B`` scaled by ``E``).
+        effects: the plant effects ``eq`` was found with (:func:`equilibrium`).
     """
     if input not in ("voltage", "duty"):
         raise ValueError(f"input must be 'voltage' or 'duty', got {input!r}")
-    A, B = jacobian(params, eq.x, eq.voltage)
+    A, B = jacobian(params, eq.x, eq.voltage, effects=effects)
     if input == "duty":
         B = B * params.E
-    C = np.array([[1.0, 0.0, 0.0]])
-    D = np.zeros((1, 1))
+    C = np.zeros((1, A.shape[0]))
+    C[0, 0] = 1.0
+    D = np.zeros((1, B.shape[1]))
     return StateSpace(A, B, C, D)
 
 
-def transfer_function(params: PlantParams, eq: Equilibrium) -> TransferFunction:
-    """Gap over coil voltage, ``Z(s) / U(s)``, of the linearisation about ``eq``."""
-    return siso_transfer_function(linearize(params, eq))
+def transfer_function(params: PlantParams, eq: Equilibrium, *, effects: Any = None, input: int = 0) -> TransferFunction:
+    """Gap over coil voltage, ``Z(s) / U(s)``, of the linearisation about ``eq`` (a two-coil
+    plant: over winding ``input``'s voltage)."""
+    return siso_transfer_function(linearize(params, eq, effects=effects), input=input)
 
 
 def siso_transfer_function(ss: StateSpace, output: int = 0, input: int = 0) -> TransferFunction:

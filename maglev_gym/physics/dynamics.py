@@ -6,6 +6,14 @@ or ``(N,)``. A :class:`~.params.PlantParams` whose fields are ``(N,)`` arrays is
 plants, one per column. Each function checks its inputs, then runs the compiled scalar model
 once per point: the numbers are those the envs compute.
 
+Effects (:mod:`.effects`): every function takes ``effects=`` (``None``, ``"all"``, names or
+``{name: {parameter: value}}``; the plant effects ``thermal``, ``eddy``, ``saturation``,
+``drag``, ``power_stage``). The state then grows by the effects' states, in the order of
+:func:`state_names`: ``(z, v, i)``, then ``i_e`` (eddy current, referred to the coil's turns)
+or ``i2`` (a two-coil plant's second winding), then ``T`` (winding temperature [C]). A two-coil
+plant (``params.second_winding``) takes two voltages, ``u`` of shape ``(2,)`` or ``(2, N)``.
+With no effect and one winding the numbers are those of the three-state model.
+
 Integration step size: explicit RK4 is accurate and stable when ``|lambda h| <= 0.2`` for the
 plant's fastest eigenvalue ``lambda`` (local error ``~|lambda h|^5 / 120``, far inside the
 stability region ``|lambda h| < 2.78``). :func:`fastest_rate` bounds ``|lambda|`` over the
@@ -21,10 +29,13 @@ import numpy as np
 
 from ..checks import check_real_array
 from . import model
+from .effects import PLANT_EFFECTS, EffectSpec, plant_overrides, resolve_effects
 from .params import PlantParams
 
 __all__ = [
     "MAX_RATE_STEP",
+    "plant_effects",
+    "state_names",
     "as_state",
     "check_finite",
     "derivatives",
@@ -58,6 +69,118 @@ def as_state(x: Any) -> np.ndarray:
     return arr
 
 
+def plant_effects(params: PlantParams, effects: Any) -> tuple[PlantParams, tuple[str, ...]]:
+    """``effects=`` resolved for the physics API: ``(params with the overrides applied, the
+    plant effects switched on)``.
+
+    Raises:
+        TypeError, ValueError: from :func:`~.effects.resolve_effects` (measurement effects are
+            the env's, so the API lists the plant effects as valid), or an effect the plant
+            cannot have: ``eddy`` and ``saturation`` need a co-energy (not the textbook law),
+            ``eddy`` needs winding 2 (not a two-coil plant).
+    """
+    spec = effects if isinstance(effects, EffectSpec) and not effects.measurement else resolve_effects(effects, PLANT_EFFECTS)
+    names = spec.plant
+    overrides = plant_overrides(spec)
+    if overrides:
+        params = params.replace(effect_params=params.effect_params.replace(**overrides))
+    check_effects_allowed(params, names)
+    return params, names
+
+
+def check_effects_allowed(params: PlantParams, names: tuple[str, ...]) -> None:
+    """Refuse effects that the plant's model cannot carry (see :func:`plant_effects`)."""
+    from .magnetics import TextbookMagnetics
+
+    if isinstance(params.magnetics, TextbookMagnetics):
+        bad = [n for n in names if n in ("eddy", "saturation")]
+        if bad:
+            raise ValueError(
+                f"effect(s) {bad} need a magnetic co-energy, which the textbook law (seed 001: constant L, force "
+                f"K i^2 / z) does not have; allowed on preset {params.name!r}: ['thermal', 'drag', 'power_stage']"
+            )
+    if params.second_winding is not None and "eddy" in names:
+        raise ValueError(
+            "effect 'eddy' needs the model's second winding for the eddy loop, which the two-coil plant's second "
+            "driven winding occupies; allowed on a two-coil plant: ['thermal', 'saturation', 'drag', 'power_stage']"
+        )
+
+
+def state_names(params: PlantParams, effects: Any = None) -> tuple[str, ...]:
+    """Names of the state components the physics API uses for ``params`` with ``effects``."""
+    _, names = plant_effects(params, effects)
+    return _state_names(params, names)
+
+
+def _state_names(params: PlantParams, names: tuple[str, ...]) -> tuple[str, ...]:
+    out = ("z", "v", "i")
+    if params.second_winding is not None:
+        out += ("i2",)
+    elif "eddy" in names:
+        out += ("i_e",)
+    if "thermal" in names:
+        out += ("T",)
+    return out
+
+
+#: Where each API state component sits in the compiled model's :class:`~.model.FullState`.
+_FULL_INDEX = {"z": 0, "v": 1, "i": 2, "i2": 3, "i_e": 3, "T": 4}
+
+
+def _full(params: PlantParams, names: tuple[str, ...]) -> bool:
+    """Whether the model with effects runs (an effect, or a second winding)."""
+    return bool(names) or params.second_winding is not None
+
+
+def _full_points(params: PlantParams, x: Any, u: Any, force: Any, names: tuple[str, ...]) -> tuple[Any, ...]:
+    """:func:`_points` for the model with effects: plants (n,), X (n, 5), U (n, 2), F (n,),
+    whether one state was given, and the API components' indices into ``X``'s columns."""
+    comps = _state_names(params, names)
+    index = np.array([_FULL_INDEX[c] for c in comps])
+    arr = check_finite("state x", x)
+    k = len(comps)
+    if arr.ndim not in (1, 2) or arr.shape[0] != k:
+        raise ValueError(f"state x must have shape ({k},) or ({k}, N) in the order {comps}, got shape {arr.shape}")
+    two = params.second_winding is not None
+    uarr = check_finite("voltage u", u)
+    if two and (uarr.ndim == 0 or uarr.shape[0] != 2):
+        raise ValueError(f"voltage u of a two-coil plant must have shape (2,) or (2, N) (one per winding), got shape {uarr.shape}")
+    ucols = uarr.reshape(2, -1) if two else uarr.reshape(1, -1)
+    f = np.zeros(()) if force is None else check_finite("force", force)
+    shape = np.broadcast_shapes(arr.shape[1:], uarr.shape[1:] if two else uarr.shape, f.shape,
+                                (params.batch_size,) if params.batch_size else ())
+    if len(shape) > 1:
+        raise ValueError(f"inputs must broadcast to one batch axis, got shape {shape}")
+    n = shape[0] if shape else 1
+    plants = params.records(n, names)
+    if plants.shape[0] != n:
+        raise ValueError(f"params hold {plants.shape[0]} members but the inputs {n}")
+    X = np.zeros((n, 5))
+    X[:, 4] = plants["T_amb"]  # the temperature the resistances hold without the thermal state
+    X[:, index] = np.broadcast_to(arr.reshape(k, -1), (k, n)).T
+    U = np.zeros((n, 2))
+    U[:, : ucols.shape[0]] = np.broadcast_to(ucols, (ucols.shape[0], n)).T
+    F = np.ascontiguousarray(np.broadcast_to(f.reshape(-1), (n,)))
+    _check_ranges(plants, X[:, 0], U[:, : ucols.shape[0]])
+    return plants, X, U, F, arr.ndim == 1 and shape == (), index
+
+
+def _check_ranges(plants: np.ndarray, z: np.ndarray, U: np.ndarray) -> None:
+    z_max = plants["z_max"]
+    bad = (z < 0.0) | (z > z_max)
+    if bad.any():
+        raise ValueError(f"state gap z = {z[bad][:5].tolist()} m is outside the travel [0, z_max = {z_max[bad][:5].tolist()}] m")
+    w_min = np.where(plants["bipolar"], -1.0, 0.0)
+    lo, hi = plants["u_offset"] + w_min * plants["E"], plants["u_offset"] + plants["E"]
+    bad = (U < lo[:, None]) | (U > hi[:, None])
+    if bad.any():
+        rows = np.flatnonzero(bad.any(axis=1))
+        raise ValueError(
+            f"voltage u = {U[bad][:5].tolist()} V is outside the supply range [u_offset{' - E' if plants['bipolar'][rows[0]] else ''}, "
+            f"E + u_offset] = [{lo[rows[0]]:g}, {hi[rows[0]]:g}] V"
+        )
+
+
 def _points(params: PlantParams, x: Any, u: Any, force: Any = None) -> tuple[np.ndarray, ...]:
     """Checked inputs as one row per point: plants (n,), X (n, 3), U (n,), F (n,), and whether
     the caller gave one state (shape ``(3,)``)."""
@@ -74,17 +197,7 @@ def _points(params: PlantParams, x: Any, u: Any, force: Any = None) -> tuple[np.
     X = np.ascontiguousarray(np.broadcast_to(x.reshape(3, -1), (3, n)).T)
     U = np.ascontiguousarray(np.broadcast_to(u.reshape(-1), (n,)))
     F = np.ascontiguousarray(np.broadcast_to(f.reshape(-1), (n,)))
-    z_max = plants["z_max"]
-    bad = (X[:, 0] < 0.0) | (X[:, 0] > z_max)
-    if bad.any():
-        raise ValueError(f"state gap z = {X[bad, 0][:5].tolist()} m is outside the travel [0, z_max = {z_max[bad][:5].tolist()}] m")
-    lo, hi = plants["u_offset"], plants["u_offset"] + plants["E"]
-    bad = (U < lo) | (U > hi)
-    if bad.any():
-        raise ValueError(
-            f"voltage u = {U[bad][:5].tolist()} V is outside the supply range [u_offset, E + u_offset] = "
-            f"[{lo[bad][0]:g}, {hi[bad][0]:g}] V"
-        )
+    _check_ranges(plants, X[:, 0], U[:, None])
     return plants, X, U, F, x.ndim == 1 and shape == ()
 
 
@@ -92,38 +205,61 @@ def _shaped(rows: np.ndarray, single: bool) -> np.ndarray:
     return rows[0] if single else np.ascontiguousarray(rows.T)
 
 
-def derivatives(params: PlantParams, x: Any, u: Any, force: Any = None) -> np.ndarray:
+def derivatives(params: PlantParams, x: Any, u: Any, force: Any = None, *, effects: Any = None) -> np.ndarray:
     """``dx/dt = f(x, u)`` for one state ``(3,)`` or a batch ``(3, N)``, the stops included.
 
     Args:
         params: plant parameters; per-member arrays of shape ``(N,)`` broadcast over the batch.
-        x: state ``(z, v, i)`` with the state axis first; the gap within ``[0, z_max]``.
+        x: state ``(z, v, i)`` with the state axis first; the gap within ``[0, z_max]``
+            (with effects or two coils: the components of :func:`state_names`).
         u: coil voltage [V] in the drive's range ``[u_offset, E + u_offset]`` (``[0, E]`` for
-            the presets), a scalar or shape ``(N,)``.
+            the presets), a scalar or shape ``(N,)`` (two coils: ``(2,)`` or ``(2, N)``).
         force: optional external force on the ball [N], positive downward.
+        effects: plant effects (module docstring), ``None`` for none.
 
     Returns:
         ``dx/dt`` with the shape of ``x`` (``(3, N)`` when ``u`` or ``params`` are batched).
     """
+    params, names = plant_effects(params, effects)
+    if _full(params, names):
+        plants, X, U, F, single, index = _full_points(params, x, u, force, names)
+        return _shaped(model.full_derivatives_at(plants, X, U, F)[:, index], single)
     plants, X, U, F, single = _points(params, x, u, force)
     return _shaped(model.derivatives_at(plants, X, U, F), single)
 
 
-def fastest_rate(params: PlantParams) -> Any:
+def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = None) -> Any:
     """``max |lambda|`` [1/s] of the Jacobian over the operating range: at rest at
     :data:`RATE_GAPS` of the travel, carrying the current that holds the ball there (at most
-    what the drive's highest voltage drives). A float, or ``(N,)`` for a batch."""
-    plants = params.records()
-    key = plants.tobytes()
+    what the drive's highest voltage drives). A float, or ``(N,)`` for a batch. With effects,
+    the winding at ``temperature`` [C] (``None``: the ambient temperature)."""
+    params, names = plant_effects(params, effects)
+    plants = params.records(None, names)
+    t_key = b"" if temperature is None else np.asarray(temperature, dtype=float).tobytes()
+    key = plants.tobytes() + t_key
     rates = _RATE_CACHE.get(key)
     if rates is None:
         n, g = plants.shape[0], RATE_GAPS.size
         members = np.repeat(plants, g)
         z = (RATE_GAPS[None, :] * plants["z_max"][:, None]).reshape(-1)
         u_max = members["E"] + members["u_offset"]
-        i = np.minimum(model.holding_current_at(members, z), np.maximum(u_max, 0.0) / members["R"])
-        X = np.stack([z, np.zeros_like(z), i], axis=1)
-        A, _ = model.jacobian_at(members, X, np.clip(members["R"] * i, members["u_offset"], u_max))
+        if _full(params, names):
+            T = np.repeat(np.broadcast_to(plants["T_amb"] if temperature is None else np.asarray(temperature, dtype=float),
+                                          (n,)), g)
+            rest = model.rest_state_at(members, z, np.ascontiguousarray(T), np.full(z.size, np.nan))
+            # out of reach (or no holding current): the currents at full duty, in proportion
+            scale = np.where(np.isfinite(rest[:, 2]) & (rest[:, 2] <= 1.0), 1.0,
+                             1.0 / np.maximum(np.nan_to_num(rest[:, 2], nan=1e9, posinf=1e9), 1.0))
+            i1 = np.nan_to_num(rest[:, 0], nan=0.0) * scale
+            i2 = rest[:, 1] * scale
+            X = np.stack([z, np.zeros_like(z), i1, i2, T], axis=1)
+            w = np.clip(np.nan_to_num(rest[:, 2:4], nan=1.0, posinf=1.0), np.where(members["bipolar"], -1.0, 0.0)[:, None], 1.0)
+            U = members["E"][:, None] * w + members["u_offset"][:, None]
+            A, _ = model.full_jacobian_at(members, X, U)
+        else:
+            i = np.minimum(model.holding_current_at(members, z), np.maximum(u_max, 0.0) / members["R"])
+            X = np.stack([z, np.zeros_like(z), i], axis=1)
+            A, _ = model.jacobian_at(members, X, np.clip(members["R"] * i, members["u_offset"], u_max))
         rates = np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1)
         if len(_RATE_CACHE) > 1024:
             _RATE_CACHE.clear()
@@ -131,24 +267,25 @@ def fastest_rate(params: PlantParams) -> Any:
     return rates if params.batch_size else float(rates[0])
 
 
-def substeps_for(params: PlantParams, dt: float) -> Any:
+def substeps_for(params: PlantParams, dt: float, effects: Any = None, temperature: Any = None) -> Any:
     """The fewest RK4 sub-steps of ``dt`` with ``|lambda| dt / substeps <= MAX_RATE_STEP``
     (an int, or ``(N,)`` integers for a batch)."""
-    n = np.maximum(1, np.ceil(np.asarray(fastest_rate(params)) * dt / MAX_RATE_STEP - 1e-9)).astype(np.int64)
+    rate = np.asarray(fastest_rate(params, effects, temperature))
+    n = np.maximum(1, np.ceil(rate * dt / MAX_RATE_STEP - 1e-9)).astype(np.int64)
     return int(n) if n.ndim == 0 else n
 
 
-def check_substeps(params: PlantParams, dt: float, substeps: Any) -> int:
+def check_substeps(params: PlantParams, dt: float, substeps: Any, effects: Any = None, temperature: Any = None) -> int:
     """The RK4 sub-steps of ``dt`` for every plant of ``params``: ``substeps`` if it is an
     integer >= 1 that keeps ``|lambda h| <= MAX_RATE_STEP`` for each of them, else an error
     naming the fewest that do; ``None`` gives that fewest number (:func:`substeps_for`)."""
-    needed = int(np.max(substeps_for(params, dt)))
+    needed = int(np.max(substeps_for(params, dt, effects, temperature)))
     if substeps is None:
         return needed
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1 or None (chosen from the plant), got {substeps!r}")
     if substeps < needed:
-        rate = float(np.max(fastest_rate(params)))
+        rate = float(np.max(fastest_rate(params, effects, temperature)))
         raise ValueError(
             f"substeps={substeps} gives RK4 steps of {dt / substeps:.3g} s, and the plant's fastest mode "
             f"({rate:.4g} 1/s) then has |lambda h| = {rate * dt / substeps:.3g} > {MAX_RATE_STEP}; "
@@ -158,7 +295,8 @@ def check_substeps(params: PlantParams, dt: float, substeps: Any) -> int:
 
 
 def rk4_step(
-    params: PlantParams, x: Any, u: Any, dt: float, substeps: int | None = None, force: Any = None
+    params: PlantParams, x: Any, u: Any, dt: float, substeps: int | None = None, force: Any = None,
+    *, effects: Any = None,
 ) -> np.ndarray:
     """One zero-order-hold interval: ``x(t + dt)`` from ``x(t)`` with ``u`` held (RK4, stops).
 
@@ -170,10 +308,18 @@ def rk4_step(
         substeps: RK4 steps inside the interval; ``None`` picks them from the plant's fastest
             mode (:func:`substeps_for`), a number that is too small is refused.
         force: optional external force on the ball [N], positive downward, held like ``u``.
+        effects: plant effects (module docstring); the state then has :func:`state_names`'
+            components and ``substeps`` follow the model with effects.
     """
-    plants, X, U, F, single = _points(params, x, u, force)
+    params, names = plant_effects(params, effects)
     dt = float(check_finite("dt", dt))
     if not dt > 0:
         raise ValueError(f"dt must be a finite time > 0 s, got {dt!r}")
+    if _full(params, names):
+        plants, X, U, F, single, index = _full_points(params, x, u, force, names)
+        T = X[:, 4].max() if "thermal" in names else None
+        steps = np.full(X.shape[0], check_substeps(params, dt, substeps, names, T), dtype=np.int64)
+        return _shaped(model.full_rk4_at(plants, X, U, F, dt, steps)[:, index], single)
+    plants, X, U, F, single = _points(params, x, u, force)
     steps = np.full(X.shape[0], check_substeps(params, dt, substeps), dtype=np.int64)
     return _shaped(model.rk4_at(plants, X, U, F, dt, steps), single)

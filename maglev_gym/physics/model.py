@@ -39,11 +39,14 @@ from collections import namedtuple
 import numpy as np
 
 from .._jit import jit
+from .effects import ALPHA_COPPER, EFFECT_BITS, T_REF
 from .magnetics import LAW_CODES, TEXTBOOK_MIN_GAP
 
 __all__ = [
     "PlantState",
+    "FullState",
     "STATE_NAMES",
+    "FULL_STATE_NAMES",
     "coil_voltage",
     "inductance",
     "magnetics",
@@ -62,6 +65,17 @@ __all__ = [
 #: The plant state, in the order of the physics API's state vectors.
 PlantState = namedtuple("PlantState", ("z", "v", "i"))
 STATE_NAMES = PlantState._fields
+#: The state of the model with effects and a second winding (:func:`full_derivatives`):
+#: winding 2's current ``i2`` [A] (the eddy loop, or the two-coil plant's second winding)
+#: and the winding temperature ``T`` [C].
+FullState = namedtuple("FullState", ("z", "v", "i", "i2", "T"))
+FULL_STATE_NAMES = FullState._fields
+
+THERMAL = EFFECT_BITS["thermal"]
+EDDY = EFFECT_BITS["eddy"]
+SATURATION = EFFECT_BITS["saturation"]
+DRAG = EFFECT_BITS["drag"]
+POWER_STAGE = EFFECT_BITS["power_stage"]
 
 EXPONENTIAL = LAW_CODES["exponential"]
 HYPERBOLIC = LAW_CODES["hyperbolic"]
@@ -200,6 +214,417 @@ def holding_current(p, z):
     return math.sqrt(-p.m * p.g / f1)
 
 
+# -- the model with effects and a second winding ------------------------------------------
+# The equations of :mod:`.effects`' docstring: the magnetizing branch carries i_m = i + n i2
+# and stores W'_m(z, i_m); the windings add their leakage, resistance and drive. With no
+# effect and no winding 2 (n = 0, its placeholder row L_leak2 = 1, R2 = 0) every function
+# here gives the three-state model's numbers: the env and the API run that model then.
+@jit
+def lncosh(x):
+    """``ln cosh x``, accurate for small ``x`` (``log1p(2 sinh^2(x/2))``)."""
+    s = math.sinh(0.5 * x)
+    return math.log1p(2.0 * s * s)
+
+
+@jit
+def magnetizing(p, z, im):
+    """The magnetizing branch at gap ``z`` carrying ``im``: ``(lambda_m, dlambda_m/di_m,
+    dlambda_m/dz, F)`` [Wb, H, Wb/m, N] from its co-energy ``W'_m(z, i_m)``: ``1/2 L(z) i_m^2``,
+    or with ``saturation`` ``(lambda_s^2 / L) ln cosh(L i_m / lambda_s)``, so that
+    ``lambda_m = lambda_s tanh(L i_m / lambda_s)`` and
+    ``F = (lambda_s^2 L' / L^2) (x tanh x - ln cosh x)``, ``x = L i_m / lambda_s``.
+    Textbook (seed 001): ``L`` constant, ``F = -K i_m^2 / z``, no motional term."""
+    if p.law == TEXTBOOK:
+        return p.L_inf * im, p.L_inf, 0.0, -p.K * im * im / max(z, TEXTBOOK_MIN_GAP)
+    L, dL, _ = inductance(p, z)
+    if p.effects & SATURATION:
+        ls = p.flux_sat
+        x = L * im / ls
+        th = math.tanh(x)
+        c = math.cosh(x)
+        sech2 = 1.0 / (c * c)
+        return ls * th, L * sech2, dL * im * sech2, ls * ls * dL / (L * L) * (x * th - lncosh(x))
+    return L * im, L, dL * im, 0.5 * dL * im * im
+
+
+@jit
+def magnetizing_partials(p, z, im):
+    """``(d2lambda_m/di_m^2, d2lambda_m/di_m dz, d2lambda_m/dz2, dF/dz, dF/di_m)`` of
+    :func:`magnetizing` (``dF/di_m = dlambda_m/dz`` by Maxwell's reciprocity where a co-energy
+    exists; not for the textbook law)."""
+    if p.law == TEXTBOOK:
+        zz = max(z, TEXTBOOK_MIN_GAP)
+        return 0.0, 0.0, 0.0, (p.K * im * im / (zz * zz) if z > TEXTBOOK_MIN_GAP else 0.0), -2.0 * p.K * im / zz
+    L, dL, d2L = inductance(p, z)
+    if p.effects & SATURATION:
+        ls = p.flux_sat
+        x = L * im / ls
+        th = math.tanh(x)
+        c = math.cosh(x)
+        sech2 = 1.0 / (c * c)
+        g = x * th - lncosh(x)
+        lam_ii = -2.0 * L * L / ls * sech2 * th
+        lam_iz = dL * sech2 * (1.0 - 2.0 * x * th)
+        lam_zz = im * sech2 * (d2L - 2.0 * dL * dL * im * th / ls)
+        F_z = ls * ls * (d2L / (L * L) - 2.0 * dL * dL / (L * L * L)) * g + ls * dL * dL * x * sech2 * im / (L * L)
+        return lam_ii, lam_iz, lam_zz, F_z, dL * im * sech2
+    return 0.0, dL, d2L * im, 0.5 * d2L * im * im, dL * im
+
+
+@jit
+def field_energy(p, z, i, i2):
+    """The energy stored in the magnetic field [J]: ``lambda . i - W'`` (for a linear core
+    ``1/2 i^T L(z) i``)."""
+    im = i + p.n2 * i2
+    leak = 0.5 * p.L_leak1 * i * i + 0.5 * p.L_leak2 * i2 * i2
+    if p.law != TEXTBOOK and p.effects & SATURATION:
+        L, _, _ = inductance(p, z)
+        x = L * im / p.flux_sat
+        return leak + p.flux_sat * p.flux_sat / L * (x * math.tanh(x) - lncosh(x))
+    lam, _, _, _ = magnetizing(p, z, im)
+    return leak + 0.5 * lam * im
+
+
+@jit
+def resistances(p, T):
+    """The windings' resistances ``(R1, R2)`` [ohm] at temperature ``T`` (``thermal``: copper's
+    ``R_20 (1 + alpha (T - 20 C))`` for the driven windings; the eddy loop's stays)."""
+    R1, R2 = p.R, p.R2
+    if p.effects & THERMAL:
+        k = 1.0 + ALPHA_COPPER * (T - T_REF)
+        R1 = R1 * k
+        if p.driven2:
+            R2 = R2 * k
+    return R1, R2
+
+
+@jit
+def duty_of(p, u):
+    """The duty whose ideal coil voltage is ``u``: ``(u - u_offset) / E``."""
+    return (u - p.u_offset) / p.E
+
+
+@jit
+def drive_voltages(p, u1, u2, i1, i2):
+    """The voltages at the windings' terminals [V] for the drive commands ``u1, u2`` (the
+    ideal drive's ``E w + u_offset``). With ``power_stage``: the supply sags to
+    ``E_eff = E - R_s i_s`` under its current ``i_s = w1 i1 + w2 i2`` (a PWM bridge draws the
+    coil current while its switch conducts) and, for a unipolar bridge, the freewheeling
+    diode conducts for the rest of the period: ``u = w E_eff + u_offset - (1 - w) V_d``.
+    The eddy loop (winding 2, not driven) is shorted: 0 V."""
+    if not p.driven2:
+        u2 = 0.0
+    if not (p.effects & POWER_STAGE):
+        return u1, u2
+    w1 = duty_of(p, u1)
+    w2 = duty_of(p, u2) if p.driven2 else 0.0
+    e_eff = p.E - p.R_supply * (w1 * i1 + w2 * i2)
+    vd = 0.0 if p.bipolar else p.V_diode
+    u1t = w1 * e_eff + p.u_offset - (1.0 - w1) * vd
+    u2t = w2 * e_eff + p.u_offset - (1.0 - w2) * vd if p.driven2 else 0.0
+    return u1t, u2t
+
+
+@jit
+def off_voltage(p, i1, i2):
+    """The terminal voltage with the bridge switched off (its lowest duty): what an
+    overcurrent limit can fall back to."""
+    w_min = -1.0 if p.bipolar else 0.0
+    u = p.E * w_min + p.u_offset
+    return drive_voltages(p, u, u, i1, i2)[0]
+
+
+@jit
+def electrical(p, x, v, u1, u2):
+    """The windings' equations ``J di/dt = u_t - R i - (dlambda/dz) v`` with ``J`` the
+    incremental inductance matrix: ``(di1, di2, u1t, u2t, F)``, the terminal voltages
+    actually applied and the magnetic force. The drive's limits act here: the overcurrent
+    limit (``power_stage``) lowers a winding's voltage to hold its current at ``i_limit``,
+    and a unipolar drive (``unipolar``, or the freewheeling diode of ``power_stage``) lets
+    the voltage float so that the current cannot reverse."""
+    im = x.i + p.n2 * x.i2
+    _, lam_i, lam_z, F = magnetizing(p, x.z, im)
+    R1, R2 = resistances(p, x.T)
+    u1t, u2t = drive_voltages(p, u1, u2, x.i, x.i2)
+    J11 = p.L_leak1 + lam_i
+    J12 = p.n2 * lam_i
+    J22 = p.L_leak2 + p.n2 * p.n2 * lam_i
+    e1 = lam_z * v
+    e2 = p.n2 * lam_z * v
+    r1 = u1t - R1 * x.i - e1
+    r2 = u2t - R2 * x.i2 - e2
+    det = J11 * J22 - J12 * J12
+    di1 = (J22 * r1 - J12 * r2) / det
+    di2 = (J11 * r2 - J12 * r1) / det
+    if p.unipolar or p.effects & POWER_STAGE:
+        one_way = p.unipolar or (p.effects & POWER_STAGE and not p.bipolar)
+        limit = p.effects & POWER_STAGE
+        # winding 1: hold di1 = 0 where the limit or the diode acts (the voltage that does it)
+        hold = (limit and x.i >= p.i_limit and di1 > 0.0) or (one_way and x.i <= 0.0 and di1 < 0.0)
+        if hold:
+            u_hold = R1 * x.i + e1 + J12 * r2 / J22
+            u1t = max(u_hold, off_voltage(p, x.i, x.i2)) if di1 > 0.0 else u_hold
+            r1 = u1t - R1 * x.i - e1
+            di1 = (J22 * r1 - J12 * r2) / det
+            di2 = (J11 * r2 - J12 * r1) / det
+        if p.driven2:
+            hold = (limit and x.i2 >= p.i_limit and di2 > 0.0) or (one_way and x.i2 <= 0.0 and di2 < 0.0)
+            if hold:
+                u_hold = R2 * x.i2 + e2 + J12 * r1 / J11
+                u2t = max(u_hold, off_voltage(p, x.i2, x.i)) if di2 > 0.0 else u_hold
+                r2 = u2t - R2 * x.i2 - e2
+                di1 = (J22 * r1 - J12 * r2) / det
+                di2 = (J11 * r2 - J12 * r1) / det
+    return di1, di2, u1t, u2t, F
+
+
+@jit
+def full_derivatives(x, u1, u2, p, force):
+    """``dx/dt`` of the model with effects (a :class:`FullState`), the stops included;
+    ``u1, u2`` the drive commands of windings 1 and 2 [V] (``u2`` unused without a second
+    driven winding)."""
+    v = x.v
+    at_face = x.z <= 0.0 and v <= 0.0
+    at_end = x.z >= p.z_max and v >= 0.0
+    if at_face or at_end:
+        v = 0.0
+    di1, di2, _, _, f_mag = electrical(p, x, v, u1, u2)
+    resist = p.b * v
+    if p.effects & DRAG:
+        resist += p.drag_k * v * abs(v)  # -1/2 rho C_d A v |v|
+    accel = p.g + (f_mag + force - resist) / p.m
+    if (at_face and accel < 0.0) or (at_end and accel > 0.0):
+        accel = 0.0
+    dT = 0.0
+    if p.effects & THERMAL:
+        R1, R2 = resistances(p, x.T)
+        heat = R1 * x.i * x.i + (R2 * x.i2 * x.i2 if p.driven2 else 0.0)
+        dT = (heat - (x.T - p.T_amb) / p.R_th) / p.C_th
+    return FullState(v, accel, di1, di2, dT)
+
+
+@jit
+def full_advance(x, dx, h):
+    """``x + h dx`` for :class:`FullState`."""
+    return FullState(x.z + h * dx.z, x.v + h * dx.v, x.i + h * dx.i, x.i2 + h * dx.i2, x.T + h * dx.T)
+
+
+@jit
+def full_rk4_slope(k1, k2, k3, k4):
+    """RK4's weighted slope for :class:`FullState`."""
+    return FullState(
+        (k1.z + 2.0 * (k2.z + k3.z) + k4.z) / 6.0,
+        (k1.v + 2.0 * (k2.v + k3.v) + k4.v) / 6.0,
+        (k1.i + 2.0 * (k2.i + k3.i) + k4.i) / 6.0,
+        (k1.i2 + 2.0 * (k2.i2 + k3.i2) + k4.i2) / 6.0,
+        (k1.T + 2.0 * (k2.T + k3.T) + k4.T) / 6.0,
+    )
+
+
+@jit
+def full_stop_at_travel_ends(x, p):
+    """:func:`stop_at_travel_ends` for :class:`FullState`."""
+    if x.z < 0.0:
+        return FullState(0.0, max(x.v, 0.0), x.i, x.i2, x.T)
+    if x.z > p.z_max:
+        return FullState(p.z_max, min(x.v, 0.0), x.i, x.i2, x.T)
+    return x
+
+
+@jit
+def full_rk4_step(x, u1, u2, p, force, dt, substeps):
+    """:func:`rk4_step` for the model with effects."""
+    h = dt / substeps
+    for _ in range(substeps):
+        k1 = full_derivatives(x, u1, u2, p, force)
+        k2 = full_derivatives(full_advance(x, k1, 0.5 * h), u1, u2, p, force)
+        k3 = full_derivatives(full_advance(x, k2, 0.5 * h), u1, u2, p, force)
+        k4 = full_derivatives(full_advance(x, k3, h), u1, u2, p, force)
+        x = full_stop_at_travel_ends(full_advance(x, full_rk4_slope(k1, k2, k3, k4), h), p)
+    return x
+
+
+@jit
+def power_terms(x, u1, u2, p, force):
+    """The power books at ``x`` [W]: ``(electrical input sum u_t i, ohmic loss sum R i^2,
+    mechanical loss b v^2 + drag |v|^3, external work force v)``; along the motion
+    ``d/dt(field energy + 1/2 m v^2 - m g z) = input - ohmic - mechanical + external``."""
+    v = x.v
+    if (x.z <= 0.0 and v <= 0.0) or (x.z >= p.z_max and v >= 0.0):
+        v = 0.0
+    _, _, u1t, u2t, _ = electrical(p, x, v, u1, u2)
+    R1, R2 = resistances(p, x.T)
+    mech = p.b * v * v
+    if p.effects & DRAG:
+        mech += p.drag_k * v * v * abs(v)
+    return u1t * x.i + u2t * x.i2, R1 * x.i * x.i + R2 * x.i2 * x.i2, mech, force * v
+
+
+@jit
+def full_jacobian(x, u1, u2, p, A, B):
+    """Write ``A = df/dx`` (5, 5) and ``B = df/du`` (5, 2) of :func:`full_derivatives`' free
+    motion (no stop, no drive limit) at ``x``, analytically."""
+    v = x.v
+    n = p.n2
+    im = x.i + n * x.i2
+    _, lam_i, lam_z, F = magnetizing(p, x.z, im)
+    lam_ii, lam_iz, lam_zz, F_z, F_i = magnetizing_partials(p, x.z, im)
+    R1, R2 = resistances(p, x.T)
+    dR1 = p.R * ALPHA_COPPER if p.effects & THERMAL else 0.0
+    dR2 = p.R2 * ALPHA_COPPER if (p.effects & THERMAL and p.driven2) else 0.0
+    u1t, u2t = drive_voltages(p, u1, u2, x.i, x.i2)
+    # drive: d(u_t)/d(i) and d(u_t)/d(u)
+    du11 = du12 = du21 = du22 = 0.0  # d u_kt / d i_j
+    b11, b12, b21, b22 = 1.0, 0.0, 0.0, (1.0 if p.driven2 else 0.0)  # d u_kt / d u_j
+    if p.effects & POWER_STAGE:
+        w1 = duty_of(p, u1)
+        w2 = duty_of(p, u2) if p.driven2 else 0.0
+        rs = p.R_supply
+        vd = 0.0 if p.bipolar else p.V_diode
+        e_eff = p.E - rs * (w1 * x.i + w2 * x.i2)
+        du11, du12 = -w1 * w1 * rs, -w1 * w2 * rs
+        du21, du22 = -w2 * w1 * rs, -w2 * w2 * rs
+        b11 = (e_eff - w1 * rs * x.i + vd) / p.E
+        b12 = -w1 * rs * x.i2 / p.E
+        b21 = -w2 * rs * x.i / p.E if p.driven2 else 0.0
+        b22 = (e_eff - w2 * rs * x.i2 + vd) / p.E if p.driven2 else 0.0
+    J11 = p.L_leak1 + lam_i
+    J12 = n * lam_i
+    J22 = p.L_leak2 + n * n * lam_i
+    det = J11 * J22 - J12 * J12
+    r1 = u1t - R1 * x.i - lam_z * v
+    r2 = u2t - R2 * x.i2 - n * lam_z * v
+    f1 = (J22 * r1 - J12 * r2) / det
+    f2 = (J11 * r2 - J12 * r1) / det
+    # dJ/dq = c_q N with N = [[1, n], [n, n^2]]; d(J^-1 r)/dq = J^-1 (dr/dq - dJ/dq f)
+    Nf1 = f1 + n * f2
+    Nf2 = n * f1 + n * n * f2
+    for q in range(5):
+        A[0, q] = 0.0
+        A[4, q] = 0.0
+    A[0, 1] = 1.0
+    # d r / d q (q = z, v, i1, i2, T) and the J-derivative coefficient c_q
+    for q in range(5):
+        if q == 0:
+            dr1, dr2, c = -lam_zz * v, -n * lam_zz * v, lam_iz
+        elif q == 1:
+            dr1, dr2, c = -lam_z, -n * lam_z, 0.0
+        elif q == 2:
+            dr1, dr2, c = du11 - R1 - lam_iz * v, du21 - n * lam_iz * v, lam_ii
+        elif q == 3:
+            dr1, dr2, c = du12 - n * lam_iz * v, du22 - R2 - n * n * lam_iz * v, lam_ii * n
+        else:
+            dr1, dr2, c = -dR1 * x.i, -dR2 * x.i2, 0.0
+        g1 = dr1 - c * Nf1
+        g2 = dr2 - c * Nf2
+        A[2, q] = (J22 * g1 - J12 * g2) / det
+        A[3, q] = (J11 * g2 - J12 * g1) / det
+    drag_dv = 2.0 * p.drag_k * abs(v) if p.effects & DRAG else 0.0
+    A[1, 0] = F_z / p.m
+    A[1, 1] = -(p.b + drag_dv) / p.m
+    A[1, 2] = F_i / p.m
+    A[1, 3] = n * F_i / p.m
+    A[1, 4] = 0.0
+    if p.effects & THERMAL:
+        heat2 = 1.0 if p.driven2 else 0.0
+        A[4, 2] = 2.0 * R1 * x.i / p.C_th
+        A[4, 3] = heat2 * 2.0 * R2 * x.i2 / p.C_th
+        A[4, 4] = (dR1 * x.i * x.i + heat2 * dR2 * x.i2 * x.i2 - 1.0 / p.R_th) / p.C_th
+    for j in range(2):
+        bj1 = b11 if j == 0 else b12
+        bj2 = b21 if j == 0 else b22
+        B[0, j] = 0.0
+        B[1, j] = 0.0
+        B[2, j] = (J22 * bj1 - J12 * bj2) / det
+        B[3, j] = (J11 * bj2 - J12 * bj1) / det
+        B[4, j] = 0.0
+
+
+@jit
+def _g_sat(x):
+    """``x tanh x - ln cosh x``: the saturating force's shape (increasing, to ``ln 2``)."""
+    return x * math.tanh(x) - lncosh(x)
+
+
+@jit
+def holding_magnetizing_current(p, z):
+    """The magnetizing current whose force holds the ball at rest at gap ``z`` (NaN where no
+    current does: a saturated core's force is bounded by ``lambda_s^2 |L'| ln 2 / L^2``)."""
+    if not (p.effects & SATURATION) or p.law == TEXTBOOK:
+        _, _, _, f1 = magnetizing(p, z, 1.0)
+        return math.sqrt(-p.m * p.g / f1)
+    L, dL, _ = inductance(p, z)
+    target = -p.m * p.g * L * L / (p.flux_sat * p.flux_sat * dL)
+    if not target < math.log(2.0):
+        return math.nan
+    hi = 1.0
+    while _g_sat(hi) < target:
+        hi *= 2.0
+    lo = 0.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if _g_sat(mid) < target:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi) * p.flux_sat / L
+
+
+@jit
+def rest_currents(p, w1, w2, T):
+    """The winding currents ``(i1, i2)`` at rest (no motion) under duties ``w1, w2``:
+    ``R_k i_k = u_kt`` for the driven windings (the eddy loop carries none)."""
+    R1, R2 = resistances(p, T)
+    u1 = p.E * w1 + p.u_offset
+    u2 = p.E * w2 + p.u_offset
+    if not (p.effects & POWER_STAGE):
+        return u1 / R1, (u2 / R2 if p.driven2 else 0.0)
+    rs = p.R_supply
+    vd = 0.0 if p.bipolar else p.V_diode
+    c1 = w1 * p.E + p.u_offset - (1.0 - w1) * vd
+    if not p.driven2:
+        return c1 / (R1 + rs * w1 * w1), 0.0
+    c2 = w2 * p.E + p.u_offset - (1.0 - w2) * vd
+    a11, a12, a22 = R1 + rs * w1 * w1, rs * w1 * w2, R2 + rs * w2 * w2
+    det = a11 * a22 - a12 * a12
+    return (a22 * c1 - a12 * c2) / det, (a11 * c2 - a12 * c1) / det
+
+
+@jit
+def rest_state(p, z, T, duty2):
+    """The state at rest at gap ``z`` and temperature ``T``: ``(i1, i2, w1, w2)``, the
+    currents that hold the ball and the duties that drive them (a duty may exceed 1: the
+    hold is then out of reach; NaN where no current holds it). Two-coil plants: both
+    windings at one duty, or winding 2 at ``duty2`` when that is not NaN."""
+    im = holding_magnetizing_current(p, z)
+    if math.isnan(im):
+        return math.nan, 0.0, math.nan, 0.0
+    if not p.driven2:
+        R1, _ = resistances(p, T)
+        if not (p.effects & POWER_STAGE):
+            return im, 0.0, (R1 * im - p.u_offset) / p.E, 0.0
+        # R_s i w^2 - (E + V_d) w + (R1 i - u_offset + V_d) = 0, the smaller root
+        vd = 0.0 if p.bipolar else p.V_diode
+        a, b, c = p.R_supply * im, p.E + vd, R1 * im - p.u_offset + vd
+        disc = b * b - 4.0 * a * c
+        if disc < 0.0:
+            return im, 0.0, math.inf, 0.0
+        return im, 0.0, 2.0 * c / (b + math.sqrt(disc)), 0.0
+    fixed = not math.isnan(duty2)
+    lo, hi = (-1.0 if p.bipolar else 0.0), 20.0
+    for _ in range(80):
+        w = 0.5 * (lo + hi)
+        i1, i2 = rest_currents(p, w, duty2 if fixed else w, T)
+        if i1 + p.n2 * i2 < im:
+            lo = w
+        else:
+            hi = w
+    w = 0.5 * (lo + hi)
+    w2 = duty2 if fixed else w
+    i1, i2 = rest_currents(p, w, w2, T)
+    return i1, i2, w, w2
+
+
 # -- loops over points (the physics API) ------------------------------------------------
 @jit
 def derivatives_at(plants, X, U, F):
@@ -238,4 +663,91 @@ def holding_current_at(plants, Z):
     out = np.empty_like(Z)
     for k in range(Z.shape[0]):
         out[k] = holding_current(plants[k], Z[k])
+    return out
+
+
+@jit
+def full_derivatives_at(plants, X, U, F):
+    """:func:`full_derivatives` at each row of ``X`` (n, 5) with ``U`` (n, 2), ``F`` (n,)."""
+    out = np.empty_like(X)
+    for k in range(X.shape[0]):
+        dx = full_derivatives(FullState(X[k, 0], X[k, 1], X[k, 2], X[k, 3], X[k, 4]), U[k, 0], U[k, 1], plants[k], F[k])
+        out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = dx.z, dx.v, dx.i, dx.i2, dx.T
+    return out
+
+
+@jit
+def full_rk4_at(plants, X, U, F, dt, substeps):
+    """:func:`full_rk4_step` from each row of ``X`` (n, 5); ``substeps`` (n,) integers."""
+    out = np.empty_like(X)
+    for k in range(X.shape[0]):
+        x = full_rk4_step(FullState(X[k, 0], X[k, 1], X[k, 2], X[k, 3], X[k, 4]), U[k, 0], U[k, 1], plants[k], F[k],
+                          dt, substeps[k])
+        out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = x.z, x.v, x.i, x.i2, x.T
+    return out
+
+
+@jit
+def full_jacobian_at(plants, X, U):
+    """:func:`full_jacobian` at each row of ``X`` (n, 5): ``A`` (n, 5, 5) and ``B`` (n, 5, 2)."""
+    n = X.shape[0]
+    A = np.empty((n, 5, 5))
+    B = np.empty((n, 5, 2))
+    for k in range(n):
+        full_jacobian(FullState(X[k, 0], X[k, 1], X[k, 2], X[k, 3], X[k, 4]), U[k, 0], U[k, 1], plants[k], A[k], B[k])
+    return A, B
+
+
+@jit
+def rest_state_at(plants, Z, T, duty2):
+    """:func:`rest_state` for each member, gap, temperature and second duty (n,): an (n, 4)
+    array of ``(i1, i2, w1, w2)``."""
+    out = np.empty((Z.shape[0], 4))
+    for k in range(Z.shape[0]):
+        out[k, 0], out[k, 1], out[k, 2], out[k, 3] = rest_state(plants[k], Z[k], T[k], duty2[k])
+    return out
+
+
+@jit
+def energy_books_at(plant, x0, U, force, dt, substeps):
+    """Simulate one plant from ``x0`` (5,) over ``U.shape[0]`` periods of ``dt`` with the
+    commands ``U`` (n, 2) held per period, and book its energy with the same RK4 stages:
+    returns the states ``(n + 1, 5)`` and the running integrals ``(n + 1, 4)`` of
+    :func:`power_terms` (input, ohmic, mechanical loss, external work) [J]."""
+    n = U.shape[0]
+    states = np.empty((n + 1, 5))
+    books = np.zeros((n + 1, 4))
+    x = FullState(x0[0], x0[1], x0[2], x0[3], x0[4])
+    states[0, 0], states[0, 1], states[0, 2], states[0, 3], states[0, 4] = x
+    h = dt / substeps
+    acc = np.zeros(4)
+    for k in range(n):
+        u1, u2 = U[k, 0], U[k, 1]
+        for _ in range(substeps):
+            k1 = full_derivatives(x, u1, u2, plant, force)
+            x2 = full_advance(x, k1, 0.5 * h)
+            k2 = full_derivatives(x2, u1, u2, plant, force)
+            x3 = full_advance(x, k2, 0.5 * h)
+            k3 = full_derivatives(x3, u1, u2, plant, force)
+            x4 = full_advance(x, k3, h)
+            k4 = full_derivatives(x4, u1, u2, plant, force)
+            p1 = power_terms(x, u1, u2, plant, force)
+            p2 = power_terms(x2, u1, u2, plant, force)
+            p3 = power_terms(x3, u1, u2, plant, force)
+            p4 = power_terms(x4, u1, u2, plant, force)
+            for j in range(4):
+                acc[j] += h * (p1[j] + 2.0 * (p2[j] + p3[j]) + p4[j]) / 6.0
+            x = full_stop_at_travel_ends(full_advance(x, full_rk4_slope(k1, k2, k3, k4), h), plant)
+        states[k + 1, 0], states[k + 1, 1], states[k + 1, 2], states[k + 1, 3], states[k + 1, 4] = x
+        books[k + 1, :] = acc
+    return states, books
+
+
+@jit
+def stored_energies_at(plant, X):
+    """``(field energy, 1/2 m v^2 - m g z)`` [J] at each row of ``X`` (n, 5): (n, 2)."""
+    out = np.empty((X.shape[0], 2))
+    for k in range(X.shape[0]):
+        out[k, 0] = field_energy(plant, X[k, 0], X[k, 2], X[k, 3])
+        out[k, 1] = 0.5 * plant.m * X[k, 1] * X[k, 1] - plant.m * plant.g * X[k, 0]
     return out

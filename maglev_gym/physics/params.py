@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..checks import check_real_array
+from .effects import EFFECT_BITS, EffectParams, default_effect_params, effect_mask
 from .magnetics import (
     ExponentialInductance,
     HyperbolicInductance,
@@ -25,7 +26,7 @@ from .magnetics import (
     TextbookMagnetics,
 )
 
-__all__ = ["PlantParams", "PRESETS", "PLANT_DTYPE", "preset", "preset_names", "stack_params", "GRAVITY"]
+__all__ = ["PlantParams", "SecondWinding", "PRESETS", "PLANT_DTYPE", "preset", "preset_names", "stack_params", "GRAVITY"]
 
 #: Standard gravity used by every preset [m/s^2] (seed 001 uses 9.81).
 GRAVITY = 9.81
@@ -37,12 +38,47 @@ _RECORD_NUMERIC = ("m", "R", "E", "b", "g", "z_max", "u_offset")
 #: One member's plant as the compiled model reads it (:mod:`.model`): the numeric fields of
 #: :class:`PlantParams` (SI units) and the magnetic law as its code (``LAW_CODES``) and the
 #: fields ``L_inf, L0, a, K`` its ``RECORD_FIELDS`` map onto (those a law does not use are 0).
+#: The rest describes the effects (:mod:`.effects`) and a second winding: ``effects`` holds
+#: the bits of the plant effects switched on (0: seed 000's plant, run by the three-state
+#: model); winding 2 is the eddy loop (``eddy``) or the two-coil plant's second driven
+#: winding (``driven2``), coupled through the turns ratio ``n2`` (0: no winding 2) with the
+#: leakages ``L_leak1``, ``L_leak2`` and resistance ``R2``; the other fields are
+#: :class:`~.effects.EffectParams`' (``drag_k = 1/2 rho C_d A``).
 PLANT_DTYPE = np.dtype(
     [("m", "f8"), ("R", "f8"), ("E", "f8"), ("b", "f8"), ("g", "f8"), ("z_max", "f8"),
      ("u_offset", "f8"), ("unipolar", "b1"),
-     ("law", "i8"), ("L_inf", "f8"), ("L0", "f8"), ("a", "f8"), ("K", "f8")],
+     ("law", "i8"), ("L_inf", "f8"), ("L0", "f8"), ("a", "f8"), ("K", "f8"),
+     ("effects", "i8"), ("bipolar", "b1"), ("driven2", "b1"),
+     ("n2", "f8"), ("R2", "f8"), ("L_leak1", "f8"), ("L_leak2", "f8"),
+     ("T_amb", "f8"), ("C_th", "f8"), ("R_th", "f8"),
+     ("eddy_time", "f8"), ("eddy_fraction", "f8"), ("flux_sat", "f8"), ("drag_k", "f8"),
+     ("i_limit", "f8"), ("R_supply", "f8"), ("V_diode", "f8")],
     align=True,
 )
+
+
+@dataclass(frozen=True)
+class SecondWinding:
+    """The second driven winding of a two-coil plant (seed 000's coupled coils), on the same
+    core as the first: the magnetizing current is ``i_m = i_1 + turns_ratio i_2``.
+
+    Attributes:
+        R: its circuit resistance [ohm], > 0.
+        turns_ratio: ``n = N_2 / N_1`` [-], > 0.
+        leakage1: winding 1's leakage inductance [H], >= 0.
+        leakage2: winding 2's leakage inductance [H], > 0.
+    """
+
+    R: Any
+    turns_ratio: Any
+    leakage1: Any
+    leakage2: Any
+
+    def __post_init__(self) -> None:
+        for name in ("R", "turns_ratio", "leakage1", "leakage2"):
+            arr = check_real_array(f"SecondWinding.{name}", getattr(self, name))
+            if not np.all(arr > 0 if name != "leakage1" else arr >= 0):
+                raise ValueError(f"SecondWinding.{name} must be {'>= 0' if name == 'leakage1' else '> 0'}, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)
@@ -65,6 +101,13 @@ class PlantParams:
         unipolar: the drive cannot reverse the current (a freewheeling diode across the coil
             holds it at ``i >= 0``); ``False`` is the seed model, whose ``u >= 0`` never
             drives the current below zero anyway.
+        bipolar: the drive applies either polarity, duty ``w`` in ``[-1, 1]`` (an H-bridge
+            in locked anti-phase, Hafner's +-60 V rig); ``False``: ``w`` in ``[0, 1]``.
+        second_winding: a second driven winding on the core (:class:`SecondWinding`, the
+            two-coil plant), or ``None``.
+        effect_params: the parameters of the effects (:class:`~.effects.EffectParams`);
+            ``None``: derived from this plant (:func:`~.effects.default_effect_params`). They
+            act only where an effect is switched on.
         source: where the numbers come from.
     """
 
@@ -79,6 +122,9 @@ class PlantParams:
     g: Any = GRAVITY
     u_offset: Any = 0.0
     unipolar: bool = False
+    bipolar: bool = False
+    second_winding: SecondWinding | None = None
+    effect_params: EffectParams | None = field(default=None, compare=False)
     source: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -87,8 +133,11 @@ class PlantParams:
         for key in ("m", "R", "E", "z_max", "g"):
             if not np.all(np.asarray(getattr(self, key)) > 0):
                 raise ValueError(f"PlantParams.{key} must be > 0, got {getattr(self, key)!r}")
-        if not isinstance(self.unipolar, (bool, np.bool_)):
-            raise TypeError(f"PlantParams.unipolar must be a bool, got {self.unipolar!r}")
+        for key in ("unipolar", "bipolar"):
+            if not isinstance(getattr(self, key), (bool, np.bool_)):
+                raise TypeError(f"PlantParams.{key} must be a bool, got {getattr(self, key)!r}")
+        if self.second_winding is not None and not isinstance(self.second_winding, SecondWinding):
+            raise TypeError(f"PlantParams.second_winding must be a SecondWinding or None, got {self.second_winding!r}")
         if not np.all(np.asarray(self.b) >= 0):
             raise ValueError(f"PlantParams.b must be >= 0, got {self.b!r}")
         zn, zm = np.asarray(self.z_nominal), np.asarray(self.z_max)
@@ -100,6 +149,15 @@ class PlantParams:
             raise ValueError(
                 f"PlantParams.magnetics must be a MagneticLaw, got {type(self.magnetics).__name__}"
             )
+        if self.effect_params is None:
+            object.__setattr__(self, "effect_params", default_effect_params(self))
+        elif not isinstance(self.effect_params, EffectParams):
+            raise TypeError(f"PlantParams.effect_params must be EffectParams or None, got {self.effect_params!r}")
+
+    @property
+    def windings(self) -> int:
+        """Driven windings: 1, or 2 for a two-coil plant."""
+        return 1 if self.second_winding is None else 2
 
     @property
     def batch_size(self) -> int | None:
@@ -133,18 +191,54 @@ class PlantParams:
         law = self.magnetics
         law = law.replace(**{f.name: pick(getattr(law, f.name)) for f in dataclasses.fields(law)})
         own = {key: pick(getattr(self, key)) for key in _NUMERIC}
-        return dataclasses.replace(self, magnetics=law, **own)
+        ep = self.effect_params
+        ep = ep.replace(**{f.name: pick(getattr(ep, f.name)) for f in dataclasses.fields(ep)
+                           if f.name != "source" and getattr(ep, f.name) is not None})
+        sw = self.second_winding
+        if sw is not None:
+            sw = dataclasses.replace(sw, **{f.name: pick(getattr(sw, f.name)) for f in dataclasses.fields(sw)})
+        return dataclasses.replace(self, magnetics=law, effect_params=ep, second_winding=sw, **own)
 
-    def records(self, n: int | None = None) -> np.ndarray:
+    def records(self, n: int | None = None, effects: Any = ()) -> np.ndarray:
         """The plant as an array of :data:`PLANT_DTYPE` records, one per member (``n`` copies
-        of a scalar parameter set, or the batch's ``N``; one when both are ``None``)."""
+        of a scalar parameter set, or the batch's ``N``; one when both are ``None``), with the
+        plant effects ``effects`` (names, :data:`~.effects.PLANT_EFFECTS`) switched on."""
         size = self.batch_size or n or 1
         out = np.zeros(size, PLANT_DTYPE)
         for key in _RECORD_NUMERIC:
             out[key] = getattr(self, key)
         out["unipolar"] = self.unipolar
+        out["bipolar"] = self.bipolar
         for key, value in self.magnetics.record_values().items():
             out[key] = value
+        ep = self.effect_params
+        mask = effect_mask(effects)
+        out["effects"] = mask
+        out["T_amb"], out["C_th"], out["R_th"] = ep.ambient_temperature, ep.heat_capacity, ep.thermal_resistance
+        out["eddy_time"], out["eddy_fraction"] = ep.eddy_time, ep.eddy_fraction
+        out["flux_sat"], out["drag_k"] = ep.saturation_flux, ep.drag_factor
+        out["i_limit"], out["R_supply"], out["V_diode"] = ep.current_limit, ep.supply_resistance, ep.diode_drop
+        sw = self.second_winding
+        if sw is not None:
+            if mask & EFFECT_BITS["eddy"]:
+                raise ValueError(
+                    "the eddy effect needs winding 2 of the model for the eddy loop, which the two-coil "
+                    "plant's second driven winding occupies; allowed on a two-coil plant: "
+                    f"{[k for k in EFFECT_BITS if k != 'eddy']}"
+                )
+            out["driven2"] = True
+            out["n2"], out["R2"], out["L_leak1"], out["L_leak2"] = sw.turns_ratio, sw.R, sw.leakage1, sw.leakage2
+        elif mask & EFFECT_BITS["eddy"]:
+            # the eddy loop referred to the coil's turns (n = 1): with the coil current held,
+            # the magnetizing current lags a step with tau_e = (L + L_le) / R_e, and k^2 =
+            # L / (L + L_le) of the step lags (docs/effects.md), L at the nominal gap
+            L_nom = np.asarray(self.magnetics.coefficients(np.asarray(self.z_nominal, dtype=float))[0])
+            k2 = np.asarray(ep.eddy_fraction)
+            out["n2"] = 1.0
+            out["L_leak2"] = L_nom * (1.0 - k2) / k2
+            out["R2"] = L_nom / (k2 * np.asarray(ep.eddy_time))
+        else:
+            out["L_leak2"] = 1.0  # no winding 2: i_2 = 0 stays 0 (a placeholder keeps its row regular)
         return out
 
     @classmethod
@@ -154,7 +248,21 @@ class PlantParams:
         law = template.magnetics
         law_values = {own: records[rec].copy() for own, rec in law.RECORD_FIELDS.items()}
         own = {key: records[key].copy() for key in _RECORD_NUMERIC}
-        return dataclasses.replace(template, magnetics=law.replace(**law_values), **own)
+        ep = template.effect_params
+        area = np.pi * 0.25 * np.asarray(ep.ball_diameter) ** 2
+        ep = ep.replace(
+            ambient_temperature=records["T_amb"].copy(), heat_capacity=records["C_th"].copy(),
+            thermal_resistance=records["R_th"].copy(), eddy_time=records["eddy_time"].copy(),
+            eddy_fraction=records["eddy_fraction"].copy(), saturation_flux=records["flux_sat"].copy(),
+            drag_coefficient=records["drag_k"] / (0.5 * np.asarray(ep.air_density) * area),
+            current_limit=records["i_limit"].copy(), supply_resistance=records["R_supply"].copy(),
+            diode_drop=records["V_diode"].copy(),
+        )
+        sw = template.second_winding
+        if sw is not None:
+            sw = SecondWinding(R=records["R2"].copy(), turns_ratio=records["n2"].copy(),
+                               leakage1=records["L_leak1"].copy(), leakage2=records["L_leak2"].copy())
+        return dataclasses.replace(template, magnetics=law.replace(**law_values), effect_params=ep, second_winding=sw, **own)
 
     def coil_voltage(self, duty: Any) -> Any:
         """The drive's coil voltage ``E w + u_offset`` [V] for duty ``w`` (the compiled
@@ -170,11 +278,16 @@ class PlantParams:
         out: dict[str, Any] = {key: getattr(self, key) for key in _NUMERIC}
         for f in dataclasses.fields(self.magnetics):
             out[f.name] = getattr(self.magnetics, f.name)
+        if self.second_winding is not None:
+            sw = self.second_winding
+            out.update(R2=sw.R, turns_ratio=sw.turns_ratio, leakage1=sw.leakage1, leakage2=sw.leakage2)
         return out
 
 
 def _leaf_values(p: PlantParams) -> list[Any]:
-    return list(p.as_dict().values())
+    values = list(p.as_dict().values())
+    values += [v for v in p.effect_params.as_dict().values() if v is not None]
+    return values
 
 
 def stack_params(members: list[PlantParams]) -> PlantParams:
@@ -190,7 +303,15 @@ def stack_params(members: list[PlantParams]) -> PlantParams:
         **{k: np.array([getattr(p.magnetics, k) for p in members], dtype=float) for k in law_fields}
     )
     own = {k: np.array([getattr(p, k) for p in members], dtype=float) for k in _NUMERIC}
-    return dataclasses.replace(first, magnetics=law, **own)
+    ep = first.effect_params
+    ep = ep.replace(**{f.name: np.array([getattr(p.effect_params, f.name) if f.name != "start_temperature"
+                                         else p.effect_params.initial_temperature for p in members], dtype=float)
+                       for f in dataclasses.fields(ep) if f.name != "source"})
+    sw = first.second_winding
+    if sw is not None:
+        sw = SecondWinding(**{f.name: np.array([getattr(p.second_winding, f.name) for p in members], dtype=float)
+                              for f in dataclasses.fields(sw)})
+    return dataclasses.replace(first, magnetics=law, effect_params=ep, second_winding=sw, **own)
 
 
 PRESETS: dict[str, PlantParams] = {
