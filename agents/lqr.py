@@ -29,6 +29,11 @@ Design (all from :mod:`maglev_gym.physics`, never a re-derived model):
    real unit, plant-data.md), process noise 2 m/s^2 on the acceleration, 20 mA on the current
    per step and 5 m/s^2/sqrt(s) on the bias.
 
+Two coils (``MagLevTwoCoil-v0``): the same design with the state ``(z, v, i1, i2)``, both
+windings' duties as inputs (``K`` has one row per winding, ``R = I / dw_max^2``), each current's
+weight ``0.2 i_eq,k`` and both currents measured; the operating point runs both windings at one
+duty (:func:`maglev_gym.physics.equilibrium`).
+
 Two entries: ``lqr`` (``scheduled=False``: gains and observer from the single linearisation at
 the preset's nominal gap; the equilibrium ``x_eq(r), w_eq(r)`` still follows the reference, it
 is exact and cheap) and ``lqr-scheduled`` (gains and observer re-designed on a grid of reference
@@ -106,12 +111,14 @@ class LQRDesign:
 
     ``K`` has shape ``(1, 4 + delay)`` over ``(dz, dv, di, xi, pending duties...)``; the
     observer's state is ``(z, v, i, d)`` with ``Ao (4, 4)``, ``Bo (4, 1)`` and the
-    corrector gain ``M (4, 2)`` on the measurement ``(z, i)``.
+    corrector gain ``M (4, 2)`` on the measurement ``(z, i)``. Two coils: ``K (2, 5 + 2
+    delay)`` over ``(dz, dv, di1, di2, xi, pending duties...)``, the observer on ``(z, v, i1,
+    i2, d)`` with ``M (5, 3)`` on ``(z, i1, i2)``.
     """
 
     gap: float
     x_eq: np.ndarray
-    w_eq: float
+    w_eq: Any
     Ad: np.ndarray
     Bd: np.ndarray
     K: np.ndarray
@@ -147,25 +154,27 @@ def design(
     eq = physics.equilibrium(params, gap=gap)
     A, B, _, _ = physics.linearize(params, eq, input="duty")
     Ad, Bd = zoh(A, B, dt)
+    nx, m = A.shape[0], B.shape[1]  # plant states (z, v, currents...) and duty inputs
+    currents = np.atleast_1d(np.asarray(eq.current, dtype=float))
 
-    # Regulator on s = (dz, dv, di, xi, w_{k-d}, ..., w_{k-1}).
-    n = 4 + d
+    # Regulator on s = (dz, dv, di..., xi, w_{k-d}, ..., w_{k-1}).
+    n = nx + 1 + d * m
     F = np.zeros((n, n))
-    G = np.zeros((n, 1))
-    F[:3, :3] = Ad
-    F[3, 0] = dt
-    F[3, 3] = 1.0
+    G = np.zeros((n, m))
+    F[:nx, :nx] = Ad
+    F[nx, 0] = dt
+    F[nx, nx] = 1.0
     if d == 0:
-        G[:3] = Bd
+        G[:nx] = Bd
     else:
-        F[:3, 4:5] = Bd  # the oldest pending command is applied now
-        for j in range(4, n - 1):
-            F[j, j + 1] = 1.0  # shift the queue
-        G[n - 1, 0] = 1.0  # the new command enters at the back
-    i_scale = max(w.current_fraction * abs(float(eq.current)), 1e-3)
-    q = [1 / w.gap**2, 1 / w.velocity**2, 1 / i_scale**2, 1 / w.integral**2] + [0.0] * d
+        F[:nx, nx + 1 : nx + 1 + m] = Bd  # the oldest pending commands are applied now
+        for j in range(nx + 1, n - m):
+            F[j, j + m] = 1.0  # shift the queue
+        G[n - m :, :] = np.eye(m)  # the new commands enter at the back
+    i_scales = [max(w.current_fraction * abs(float(c)), 1e-3) for c in currents]
+    q = [1 / w.gap**2, 1 / w.velocity**2] + [1 / s**2 for s in i_scales] + [1 / w.integral**2] + [0.0] * (d * m)
     Q = np.diag(q)
-    R = np.array([[1 / w.duty**2]])
+    R = np.eye(m) / w.duty**2
     # Scale the state so that the Riccati solver sees O(1) numbers.
     S = np.diag(1.0 / np.sqrt(np.maximum(q, 1.0)))
     Si = np.linalg.inv(S)
@@ -175,23 +184,22 @@ def design(
     K = Ks @ Si
     poles = np.linalg.eigvals(F - G @ K)
 
-    # Observer on (z, v, i, d): d is a constant acceleration bias entering dv/dt.
-    Ac = np.zeros((4, 4))
-    Ac[:3, :3] = A
-    Ac[1, 3] = 1.0
-    Bc = np.vstack([B, [[0.0]]])
+    # Observer on (z, v, i..., d): d is a constant acceleration bias entering dv/dt.
+    no = nx + 1
+    Ac = np.zeros((no, no))
+    Ac[:nx, :nx] = A
+    Ac[1, nx] = 1.0
+    Bc = np.vstack([B, np.zeros((1, m))])
     Ao, Bo = zoh(Ac, Bc, dt)
-    Co = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0]])
+    Co = np.zeros((nx - 1, no))  # measures the gap and every current
+    Co[0, 0] = 1.0
+    for j in range(nx - 2):
+        Co[1 + j, 2 + j] = 1.0
     Qn = np.diag(
-        [
-            (0.5 * nz.accel * dt**2) ** 2,
-            (nz.accel * dt) ** 2,
-            nz.current_process**2,
-            nz.bias_rate**2 * dt,
-        ]
+        [(0.5 * nz.accel * dt**2) ** 2, (nz.accel * dt) ** 2] + [nz.current_process**2] * (nx - 2) + [nz.bias_rate**2 * dt]
     )
-    Rn = np.diag([nz.gap**2, nz.current**2])
-    So = np.diag([1e-3, 1e-2, 1.0, 1.0])  # scaling for the solver
+    Rn = np.diag([nz.gap**2] + [nz.current**2] * (nx - 2))
+    So = np.diag([1e-3, 1e-2] + [1.0] * (nx - 2) + [1.0])  # scaling for the solver
     Soi = np.linalg.inv(So)
     Aos = Soi @ Ao @ So
     Cos = Co @ So
@@ -202,7 +210,7 @@ def design(
     return LQRDesign(
         gap=float(gap),
         x_eq=np.asarray(eq.x, dtype=float),
-        w_eq=float(eq.duty),
+        w_eq=float(eq.duty) if np.ndim(eq.duty) == 0 else np.asarray(eq.duty, dtype=float),
         Ad=Ad,
         Bd=Bd,
         K=K,
@@ -246,7 +254,7 @@ def reachable_gaps(params: physics.PlantParams, num: int = 81, max_duty: float =
             eq = physics.equilibrium(params, gap=float(z))
         except ValueError:
             continue
-        if eq.duty <= max_duty:
+        if np.max(eq.duty) <= max_duty:
             ok.append(z)
     if not ok:
         raise ValueError(f"no reachable equilibrium gap for preset {params.name!r}")
@@ -297,6 +305,7 @@ class LQRController:
         scheduled: ``False`` for ``lqr``, ``True`` for ``lqr-scheduled``.
         weights, noise: design weights and observer noise.
         delay_steps: actuation delay of the drive in control periods.
+        w_min: the drive's lowest duty (0; -1 for a bipolar drive).
         grid: number of gaps on the scheduling grid.
         ref_bandwidth: natural frequency [rad/s] of the critically damped second-order
             reference prefilter (``None``: track the raw reference). A reference step is
@@ -315,6 +324,7 @@ class LQRController:
         weights: LQRWeights | None = None,
         noise: ObserverNoise | None = None,
         delay_steps: int = 0,
+        w_min: float = 0.0,
         grid: int = 81,
         ref_bandwidth: float | None = 20.0,
     ) -> None:
@@ -326,18 +336,22 @@ class LQRController:
         self.weights = weights or LQRWeights()
         self.noise = noise or ObserverNoise()
         self.delay = int(delay_steps)
+        self.w_min = float(w_min)
+        #: duty inputs (driven windings) and plant states ``(z, v, currents...)``
+        self.inputs = 1 if params.second_winding is None else 2
+        self._nx = 2 + self.inputs
         self._design_kw = dict(weights=self.weights, noise=self.noise, delay_steps=self.delay)
         if self.scheduled:
             self.grid = reachable_gaps(params, grid)
         else:
             self.grid = np.array([float(params.z_nominal)])
         # Designs are made lazily, for the grid points the references actually visit.
-        g, m = len(self.grid), 4 + self.delay
+        g, nu, nx = len(self.grid), self.inputs, self._nx
         self._have = np.zeros(g, dtype=bool)
-        self._K = np.zeros((g, m))
-        self._Ao = np.zeros((g, 4, 4))
-        self._Bo = np.zeros((g, 4))
-        self._M = np.zeros((g, 4, 2))
+        self._K = np.zeros((g, nu, nx + 1 + self.delay * nu))
+        self._Ao = np.zeros((g, nx + 1, nx + 1))
+        self._Bo = np.zeros((g, nx + 1, nu))
+        self._M = np.zeros((g, nx + 1, nx - 1))
         self.designs: dict[int, LQRDesign] = {}
         self._ensure(np.arange(1) if not self.scheduled else np.array([], dtype=int))
         self.ref_bandwidth = ref_bandwidth
@@ -352,7 +366,7 @@ class LQRController:
         """Design the grid points in ``idx`` that are not designed yet."""
         for k in np.unique(idx[~self._have[idx]]) if idx.size else ():
             d = _cached_design(self.params, float(self.grid[k]), self.dt, **self._design_kw)
-            self._K[k], self._Ao[k], self._Bo[k], self._M[k] = d.K[0], d.Ao, d.Bo[:, 0], d.M
+            self._K[k], self._Ao[k], self._Bo[k], self._M[k] = d.K, d.Ao, d.Bo, d.M
             self._have[k] = True
             self.designs[int(k)] = d
 
@@ -371,16 +385,18 @@ class LQRController:
             kwargs["delay_steps"] = _delay_from_config(config)
         if "noise" not in kwargs:
             kwargs["noise"] = _noise_from_env(base, config)
+        if "w_min" not in kwargs:
+            kwargs["w_min"] = float(getattr(getattr(base, "drive", None), "w_min", 0.0))
         return cls(base.params, base.dt, base.sensor, base.decode_obs, scheduled=scheduled, **kwargs)
 
     # ----------------------------------------------------------------- state
     def _allocate(self, n: int) -> None:
         self._n = n
-        self._xhat = np.zeros((n, 4))  # absolute (z, v, i) + acceleration bias
+        self._xhat = np.zeros((n, self._nx + 1))  # absolute (z, v, currents) + acceleration bias
         self._xi = np.zeros(n)
-        self._queue = np.zeros((n, self.delay))  # pending duties (absolute), oldest first
+        self._queue = np.zeros((n, self.delay * self.inputs))  # pending duties (absolute), oldest first
         self._fresh = np.ones(n, dtype=bool)  # the next observation starts an episode
-        self._u_prev = np.zeros(n)  # duty applied during the last period (absolute)
+        self._u_prev = np.zeros((n, self.inputs))  # duties applied during the last period (absolute)
         self._rf = np.zeros((n, 2))  # filtered reference and its rate
 
     def reset(self, mask: Any = None) -> None:
@@ -396,8 +412,8 @@ class LQRController:
     def _operating_point(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         r = np.clip(r, self.grid[0] if self.scheduled else 1e-6, float(self.params.z_max))
         eq = physics.equilibrium(self.params, gap=r)
-        x_eq = np.asarray(eq.x).T.reshape(-1, 3)  # (N, 3)
-        w_eq = np.broadcast_to(np.asarray(eq.duty, dtype=float), r.shape)
+        x_eq = np.asarray(eq.x).T.reshape(-1, self._nx)  # (N, nx)
+        w_eq = np.broadcast_to(np.asarray(eq.duty, dtype=float).reshape(self.inputs, -1).T, r.shape + (self.inputs,))
         if self.scheduled:
             idx = np.abs(self.grid[None, :] - r[:, None]).argmin(axis=1)
         else:
@@ -415,7 +431,8 @@ class LQRController:
             self._allocate(n)
         info = self.decode_obs(obs)
         r = np.asarray(info["reference"], dtype=float).reshape(n)
-        cur = np.asarray(info["current"], dtype=float).reshape(n)
+        nu, nx = self.inputs, self._nx
+        cur = np.stack([np.asarray(info[key], dtype=float).reshape(n) for key in ("current", "current2")[:nu]], axis=1)
         if "sensor_voltage" in info:
             z_meas = np.asarray(self.sensor.invert(info["sensor_voltage"]), dtype=float).reshape(n)
         else:
@@ -437,45 +454,48 @@ class LQRController:
             self._ensure(idx)
         K, Ao, Bo, M = self._K[idx], self._Ao[idx], self._Bo[idx], self._M[idx]
 
-        # Observer: predict from the previous estimate, then correct with (z, i).
+        # Observer: predict from the previous estimate, then correct with (z, i...).
         if fresh.any():
-            self._xhat[fresh] = np.stack(
-                [z_meas[fresh], np.zeros(fresh.sum()), cur[fresh], np.zeros(fresh.sum())], axis=1
-            )
+            k = int(fresh.sum())
+            self._xhat[fresh] = np.concatenate([z_meas[fresh, None], np.zeros((k, 1)), cur[fresh], np.zeros((k, 1))], axis=1)
             self._xi[fresh] = 0.0
-            self._queue[fresh] = w_eq[fresh, None]
+            self._queue[fresh] = np.tile(w_eq[fresh], self.delay)
         old = ~fresh
         if old.any():
             # prediction (deviation coordinates of the current operating point)
             xe = np.concatenate([x_eq, np.zeros((n, 1))], axis=1)
             dx = self._xhat - xe
             du = self._u_prev - w_eq
-            pred = xe + np.einsum("nij,nj->ni", Ao, dx) + Bo * du[:, None]
-            innov = np.stack([z_meas - pred[:, 0], cur - pred[:, 2]], axis=1)
+            pred = xe + np.einsum("nij,nj->ni", Ao, dx) + np.einsum("nij,nj->ni", Bo, du)
+            innov = np.concatenate([(z_meas - pred[:, 0])[:, None], cur - pred[:, 2:nx]], axis=1)
             post = pred + np.einsum("nij,nj->ni", M, innov)
             self._xhat[old] = post[old]
         self._fresh[:] = False
 
         # Regulator.
-        dx = self._xhat[:, :3] - x_eq
-        s = np.concatenate([dx, self._xi[:, None], self._queue - w_eq[:, None]], axis=1)
-        u_unc = w_eq - np.einsum("nj,nj->n", K, s)
-        u = np.clip(u_unc, 0.0, 1.0)
+        dx = self._xhat[:, :nx] - x_eq
+        s = np.concatenate([dx, self._xi[:, None], self._queue - np.tile(w_eq, self.delay)], axis=1)
+        if nu == 1:
+            u_unc = (w_eq[:, 0] - np.einsum("nj,nj->n", K[:, 0], s))[:, None]
+        else:
+            u_unc = w_eq - np.einsum("nmj,nj->nm", K, s)
+        u = np.clip(u_unc, self.w_min, 1.0)
         # for features(): references, no copies (the baseline's own step pays nothing for them);
         # they hold this call's values until the next call, which replaces them
         self._last = (dx, x_eq, self._xhat, self._xi, u, w_eq, rf, r)
-        # Anti-windup: conditional integration.
+        # Anti-windup: conditional integration (frozen while a clipped command would be
+        # pushed further into its limit).
         e = self._xhat[:, 0] - rf
-        du_int = -K[:, 3] * self.dt * e
-        freeze = ((u_unc > 1.0) & (du_int > 0)) | ((u_unc < 0.0) & (du_int < 0))
+        du_int = -K[:, :, nx] * self.dt * e[:, None]
+        freeze = (((u_unc > 1.0) & (du_int > 0)) | ((u_unc < self.w_min) & (du_int < 0))).any(axis=1)
         self._xi = np.where(freeze, self._xi, self._xi + self.dt * e)
         # Applied duty this period (delayed when the drive delays).
         if self.delay:
-            self._u_prev = self._queue[:, 0].copy()
-            self._queue = np.concatenate([self._queue[:, 1:], u[:, None]], axis=1)
+            self._u_prev = self._queue[:, :nu].copy()
+            self._queue = np.concatenate([self._queue[:, nu:], u], axis=1)
         else:
             self._u_prev = u
-        out = u.astype(np.float32)[:, None]
+        out = u.astype(np.float32)
         return out[0] if single else out
 
     #: names of :meth:`features`' columns
@@ -495,8 +515,8 @@ class LQRController:
         dx, x_eq, xhat, xi, u, w_eq, rf, r = self._last
         w = self.weights
         cols = [dx[:, 0] / w.gap, dx[:, 1] / w.velocity,
-                dx[:, 2] / (w.current_fraction * np.abs(x_eq[:, 2]) + 1e-9), xhat[:, 3] / 1.0,
-                xi / w.integral, (u - w_eq) / w.duty, (rf - r) / w.gap, 2.0 * r / float(self.params.z_max) - 1.0]
+                dx[:, 2] / (w.current_fraction * np.abs(x_eq[:, 2]) + 1e-9), xhat[:, self._nx] / 1.0,
+                xi / w.integral, (u[:, 0] - w_eq[:, 0]) / w.duty, (rf - r) / w.gap, 2.0 * r / float(self.params.z_max) - 1.0]
         return np.clip(np.stack(cols, axis=1), -10.0, 10.0)
 
     def set_applied(self, duty: Any) -> None:
@@ -506,11 +526,12 @@ class LQRController:
         The integrator's anti-windup still judges the controller's own command."""
         if self._n is None:
             raise RuntimeError("set_applied() before the controller's first call")
-        w = np.asarray(duty, dtype=float).reshape(-1)
-        if w.shape != (self._n,):
-            raise ValueError(f"duty must have {self._n} values (one per member), got shape {np.shape(duty)}")
-        if self.delay:  # the newest command in flight is the one just issued
-            self._queue[:, -1] = w
+        w = np.asarray(duty, dtype=float)
+        if w.size != self._n * self.inputs:
+            raise ValueError(f"duty must have {self._n * self.inputs} values ({self.inputs} per member), got shape {np.shape(duty)}")
+        w = w.reshape(self._n, self.inputs)
+        if self.delay:  # the newest commands in flight are the ones just issued
+            self._queue[:, -self.inputs :] = w
         else:
             self._u_prev = w
 

@@ -2,8 +2,10 @@
 
 ``maglev_gym.physics`` holds the plant alone; importing the package also registers
 ``MagLev-v0`` (single env :class:`maglev_gym.envs.MagLevEnv`, native batched env
-:class:`maglev_gym.envs.MagLevVectorEnv` for ``gymnasium.make_vec``). The env truncates itself
-(``episode_seconds``), so it is registered without ``max_episode_steps`` (no ``TimeLimit``).
+:class:`maglev_gym.envs.MagLevVectorEnv` for ``gymnasium.make_vec``) and ``MagLevTwoCoil-v0``
+(two driven windings on one core, :class:`maglev_gym.envs.MagLevTwoCoilEnv` and
+:class:`~maglev_gym.envs.MagLevTwoCoilVectorEnv`). The envs truncate themselves
+(``episode_seconds``), so they are registered without ``max_episode_steps`` (no ``TimeLimit``).
 """
 
 import gymnasium
@@ -18,4 +20,10 @@ if "MagLev-v0" not in gymnasium.registry:
         id="MagLev-v0",
         entry_point="maglev_gym.envs:MagLevEnv",
         vector_entry_point="maglev_gym.envs:MagLevVectorEnv",
+    )
+if "MagLevTwoCoil-v0" not in gymnasium.registry:
+    gymnasium.register(
+        id="MagLevTwoCoil-v0",
+        entry_point="maglev_gym.envs:MagLevTwoCoilEnv",
+        vector_entry_point="maglev_gym.envs:MagLevTwoCoilVectorEnv",
     )

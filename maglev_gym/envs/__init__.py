@@ -1,4 +1,5 @@
-"""Gymnasium environments: :class:`MagLevEnv` (single) and :class:`MagLevVectorEnv` (batched)."""
+"""Gymnasium environments: :class:`MagLevEnv` (single) and :class:`MagLevVectorEnv` (batched);
+the two-coil plant's :class:`MagLevTwoCoilEnv` and :class:`MagLevTwoCoilVectorEnv`."""
 
 from ..randomization import RandomizationConfig
 from .config import (
@@ -11,6 +12,7 @@ from .config import (
 )
 from .disturbances import Disturbance
 from .maglev_env import MagLevEnv
+from .two_coil_env import MagLevTwoCoilEnv, MagLevTwoCoilVectorEnv
 from .vector_env import MagLevVectorEnv
 
 __all__ = [
@@ -18,6 +20,8 @@ __all__ = [
     "DriveConfig",
     "MagLevConfig",
     "MagLevEnv",
+    "MagLevTwoCoilEnv",
+    "MagLevTwoCoilVectorEnv",
     "MagLevVectorEnv",
     "RandomizationConfig",
     "ReferenceConfig",
