@@ -4,6 +4,7 @@
     python -m agents.leaderboard --log-folder logs --out results --preset mls
     python -m agents.leaderboard --entries lqr constant path/to/model.zip --episodes 8
     python -m agents.leaderboard --scenarios hold,steps --no-plots
+    python -m agents.leaderboard --suites realistic          # only the realistic set
 
 Entries: the built-ins ``lqr``, ``lqr-scheduled``, ``constant``, ``random`` and each trained
 model that ``agents.sb3.find_runs`` finds in the log folder (its final model with its
@@ -18,11 +19,16 @@ scenarios, each scenario's RMS (over its successful episodes, all episodes when 
 succeeded) capped at 10 mm. A success counts a hundred times more than a millimetre of RMS
 error, so success decides and RMS breaks ties.
 
+Scenario sets (``--suites``, default both): ``default`` (``agents.evaluation.default_suite``)
+and ``realistic`` (``realistic_suite``: the rig's effects, docs/effects.md); each set is
+ranked in its own table, ``--scenarios`` picks scenarios of either set.
+
 Outputs in ``--out``: ``leaderboard.md`` (ranked summary table + per-scenario detail),
 ``leaderboard.csv`` (one row per entry and scenario, every metric), ``results.json``,
 ``step_response.png`` (every entry on the same reference step, nominal plant) and
 ``success_vs_deviation.png`` (success rate of the randomised scenario against the width of
-the plant randomisation: 0, 10, ..., 60 %).
+the plant randomisation: 0, 10, ..., 60 %); the realistic set's tables in
+``leaderboard-realistic.md`` and ``.csv`` (and its ``results-realistic.json``).
 """
 
 from __future__ import annotations
@@ -165,13 +171,17 @@ def _fmt(x: Any, digits: int = 3) -> str:
 
 
 def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], out: Path, *,
-                 preset: str, seconds: float | None = None, images: list[str] | None = None) -> None:
-    """``leaderboard.md``, ``leaderboard.csv`` and ``results.json`` in ``out``."""
+                 preset: str, seconds: float | None = None, images: list[str] | None = None,
+                 suite_name: str = "default") -> None:
+    """``leaderboard.md``, ``leaderboard.csv`` and ``results.json`` in ``out`` (another
+    scenario set than ``default``: ``leaderboard-<set>.md``, ``.csv``, ``results-<set>.json``)."""
     out.mkdir(parents=True, exist_ok=True)
     rows = ranked(results)
     names = [s.name for s in suite]
+    stem = "" if suite_name == "default" else f"-{suite_name}"
+    title = "" if suite_name == "default" else f", {suite_name} scenarios"
     lines = [
-        f"# Leaderboard: MagLev-v0, preset `{preset}`",
+        f"# Leaderboard: MagLev-v0, preset `{preset}`{title}",
         "",
         "Score = 100 x mean success rate - mean RMS gap error [mm] (capped at 10 mm per scenario), over "
         "the scenarios; higher is better. Cells: success % / RMS error [mm] (over the successful "
@@ -209,9 +219,9 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
         lines += ["", f"Evaluation time: {seconds:.1f} s."]
     for img in images or []:
         lines += ["", f"![{img}]({img})"]
-    (out / "leaderboard.md").write_text("\n".join(lines) + "\n")
+    (out / f"leaderboard{stem}.md").write_text("\n".join(lines) + "\n")
 
-    with open(out / "leaderboard.csv", "w", newline="") as f:
+    with open(out / f"leaderboard{stem}.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["rank", "entry", "kind", "score", "scenario", "episodes", *METRIC_NAMES, "error"])
         for k, r in enumerate(rows, 1):
@@ -235,7 +245,7 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
             for r in rows
         ],
     }
-    (out / "results.json").write_text(json.dumps(_jsonable(payload), indent=2))
+    (out / f"results{stem}.json").write_text(json.dumps(_jsonable(payload), indent=2))
 
 
 def _jsonable(x: Any) -> Any:
@@ -363,7 +373,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", "-o", default="results", help="output folder (default: results)")
     p.add_argument("--episodes", type=int, default=None,
                    help="episodes per scenario (default: the suite's, 12-100 per scenario)")
-    p.add_argument("--scenarios", default="all", help=f"comma-separated subset of {', '.join(scenarios.SCENARIO_NAMES)}")
+    p.add_argument("--scenarios", default="all",
+                   help=f"comma-separated subset of {', '.join(scenarios.SCENARIO_NAMES + scenarios.REALISTIC_NAMES)}")
+    p.add_argument("--suites", default="default,realistic",
+                   help=f"comma-separated scenario sets, each ranked in its own table ({', '.join(scenarios.SUITES)})")
     p.add_argument("--preset", default="mls", help="plant preset (default: mls)")
     p.add_argument("--entries", nargs="+", default=None,
                    help="entries to evaluate instead of the built-ins (names or model .zip files); runs in --log-folder are added")
@@ -378,15 +391,25 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     out = Path(args.out)
     try:
-        suite = scenarios.select(scenarios.default_suite(args.preset, episodes=args.episodes, seed=args.seed),
-                                 args.scenarios)
+        suites = _suites(args)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    suite = suites.pop("default", [])
     builtins = BUILTIN_ORDER if args.entries is None else ()
     entries = discover_entries(args.log_folder, builtins)
     if args.entries is not None:
         entries = [(str(e), str(e), {}) for e in args.entries] + entries
+    for name, other in suites.items():  # the other sets first: their own tables
+        t0 = time.perf_counter()
+        other_results = evaluate_entries(entries, other, progress=not args.no_progress)
+        write_tables(other_results, other, out, preset=args.preset, seconds=time.perf_counter() - t0, suite_name=name)
+        for r in ranked(other_results):
+            status = f"score {r.score:7.2f}" if r.error is None else f"ERROR {r.error}"
+            print(f"[{name}] {r.name:30s} {status}  ({r.seconds:.1f} s)")
+        print(f"wrote {out / f'leaderboard-{name}.md'}")
+    if not suite:
+        return 0
     t0 = time.perf_counter()
     results = evaluate_entries(entries, suite, progress=not args.no_progress)
     seconds = time.perf_counter() - t0
@@ -408,6 +431,26 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r.name:30s} {status}  ({r.seconds:.1f} s)")
     print(f"wrote {out / 'leaderboard.md'} and {out / 'leaderboard.csv'} ({seconds:.1f} s of evaluation)")
     return 0
+
+
+def _suites(args: argparse.Namespace) -> dict[str, list[scenarios.Scenario]]:
+    """The chosen scenario sets, each cut to the chosen scenarios (sets left empty dropped);
+    ``ValueError`` for an unknown set or scenario."""
+    names = [n.strip() for n in args.suites.split(",") if n.strip()]
+    unknown = [n for n in names if n not in scenarios.SUITES]
+    if unknown:
+        raise ValueError(f"unknown scenario set(s) {unknown}; valid: {list(scenarios.SUITES)}")
+    full = {n: scenarios.SUITES[n](args.preset, episodes=args.episodes, seed=args.seed if n == "default" else args.seed + 1007)
+            for n in names}
+    wanted = None if args.scenarios in (None, "", "all") else [x.strip() for x in args.scenarios.split(",") if x.strip()]
+    if wanted is None:
+        return full
+    known = [s.name for suite in full.values() for s in suite]
+    bad = [w for w in wanted if w not in known]
+    if bad:
+        raise ValueError(f"unknown scenario(s) {bad}; valid: {known}")
+    picked = {n: scenarios.select(suite, [w for w in wanted if w in {s.name for s in suite}]) for n, suite in full.items()}
+    return {n: suite for n, suite in picked.items() if any(s.name in wanted for s in suite)}
 
 
 def out_path(out: Path, name: str) -> Path:

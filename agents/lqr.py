@@ -432,7 +432,9 @@ class LQRController:
         info = self.decode_obs(obs)
         r = np.asarray(info["reference"], dtype=float).reshape(n)
         nu, nx = self.inputs, self._nx
-        cur = np.stack([np.asarray(info[key], dtype=float).reshape(n) for key in ("current", "current2")[:nu]], axis=1)
+        cur = np.asarray(info["current"], dtype=float).reshape(n, 1)
+        if nu == 2:
+            cur = np.concatenate([cur, np.asarray(info["current2"], dtype=float).reshape(n, 1)], axis=1)
         if "sensor_voltage" in info:
             z_meas = np.asarray(self.sensor.invert(info["sensor_voltage"]), dtype=float).reshape(n)
         else:
@@ -466,7 +468,7 @@ class LQRController:
             xe = np.concatenate([x_eq, np.zeros((n, 1))], axis=1)
             dx = self._xhat - xe
             du = self._u_prev - w_eq
-            pred = xe + np.einsum("nij,nj->ni", Ao, dx) + np.einsum("nij,nj->ni", Bo, du)
+            pred = xe + np.einsum("nij,nj->ni", Ao, dx) + (Bo[:, :, 0] * du if nu == 1 else np.einsum("nij,nj->ni", Bo, du))
             innov = np.concatenate([(z_meas - pred[:, 0])[:, None], cur - pred[:, 2:nx]], axis=1)
             post = pred + np.einsum("nij,nj->ni", M, innov)
             self._xhat[old] = post[old]
@@ -474,7 +476,7 @@ class LQRController:
 
         # Regulator.
         dx = self._xhat[:, :nx] - x_eq
-        s = np.concatenate([dx, self._xi[:, None], self._queue - np.tile(w_eq, self.delay)], axis=1)
+        s = np.concatenate([dx, self._xi[:, None]] + ([self._queue - np.tile(w_eq, self.delay)] if self.delay else []), axis=1)
         if nu == 1:
             u_unc = (w_eq[:, 0] - np.einsum("nj,nj->n", K[:, 0], s))[:, None]
         else:

@@ -9,12 +9,23 @@ from .compare import compare_with_baselines
 from .harness import PolicyError, ScenarioResult, make_env, run_scenario, run_suite
 from .metrics import METRIC_NAMES, Trajectories, episode_metrics, suite_score, summarize
 from .policies import BUILTINS, ConstantPolicy, PolicyEntry, RandomPolicy, resolve, sb3_entry
-from .scenarios import SCENARIO_NAMES, Scenario, default_suite, operating_gaps, select
+from .scenarios import (
+    REALISTIC_NAMES,
+    SCENARIO_NAMES,
+    SUITES,
+    Scenario,
+    default_suite,
+    operating_gaps,
+    realistic_suite,
+    select,
+)
 
 __all__ = [
     "BUILTINS",
     "METRIC_NAMES",
+    "REALISTIC_NAMES",
     "SCENARIO_NAMES",
+    "SUITES",
     "ConstantPolicy",
     "PolicyEntry",
     "PolicyError",
@@ -27,6 +38,7 @@ __all__ = [
     "episode_metrics",
     "make_env",
     "operating_gaps",
+    "realistic_suite",
     "resolve",
     "run_scenario",
     "run_suite",

@@ -66,11 +66,12 @@ def env_kwargs_for(scenario: Scenario, preset: str | None = None, env_overrides:
 
 def make_env(scenario: Scenario, preset: str | None = None, env_overrides: dict | None = None,
              required: dict | None = None, policy: str = "the policy") -> Any:
-    """The scenario's batched env, with :func:`env_kwargs_for`'s keyword arguments."""
-    from maglev_gym.envs import MagLevVectorEnv
+    """The scenario's batched env (its ``env_id``), with :func:`env_kwargs_for`'s keyword arguments."""
+    from maglev_gym.envs import MagLevTwoCoilVectorEnv, MagLevVectorEnv
 
     kw = env_kwargs_for(scenario, preset, env_overrides, required, policy)
-    return MagLevVectorEnv(num_envs=scenario.episodes, **kw)
+    cls = MagLevTwoCoilVectorEnv if getattr(scenario, "env_id", "MagLev-v0") == "MagLevTwoCoil-v0" else MagLevVectorEnv
+    return cls(num_envs=scenario.episodes, **kw)
 
 
 def _member_values(info: dict, key: str, done: np.ndarray, n: int) -> np.ndarray:
@@ -135,8 +136,9 @@ def run_scenario(
         term_first = np.zeros(n, dtype=bool)
         finished = np.zeros(n, dtype=bool)
         initial_gap = _initial_gap(scenario, reset_info, env, obs, n)
+        inputs = int(env.single_action_space.shape[0])
         for k in range(T + 1):
-            action = _call(policy, obs, n)
+            action = _call(policy, obs, n, inputs)
             obs, _, term, trunc, info = env.step(action)
             term = np.asarray(term, dtype=bool)
             done = term | np.asarray(trunc, dtype=bool)
@@ -181,16 +183,16 @@ def _initial_gap(scenario: Scenario, reset_info: dict, env: Any, obs: Any, n: in
     return np.asarray(env.sensor.invert(dec["sensor_voltage"]), dtype=float)
 
 
-def _call(policy: Callable, obs: np.ndarray, n: int) -> np.ndarray:
+def _call(policy: Callable, obs: np.ndarray, n: int, inputs: int = 1) -> np.ndarray:
     try:
         a = policy(obs)
     except Exception as exc:  # surface as a policy error naming the policy
         raise PolicyError(f"policy {_name(policy)} raised {type(exc).__name__}: {exc}") from exc
     a = np.asarray(a, dtype=np.float32)
-    if a.shape == (n,):
+    if a.shape == (n,) and inputs == 1:
         a = a[:, None]
-    if a.shape != (n, 1):
-        raise PolicyError(f"policy {_name(policy)} returned actions of shape {a.shape}, expected ({n}, 1)")
+    if a.shape != (n, inputs):
+        raise PolicyError(f"policy {_name(policy)} returned actions of shape {a.shape}, expected ({n}, {inputs})")
     if not np.all(np.isfinite(a)):
         raise PolicyError(f"policy {_name(policy)} returned non-finite actions")
     return a

@@ -42,12 +42,15 @@ class ConstantPolicy:
     name = "constant"
 
     def __init__(self, params: physics.PlantParams, gap: float | None = None) -> None:
-        self.duty = float(physics.equilibrium(params, gap=params.z_nominal if gap is None else gap).duty)
+        duty = physics.equilibrium(params, gap=params.z_nominal if gap is None else gap).duty
+        #: the duty of each winding (one for the one-coil plant)
+        self.duties = np.atleast_1d(np.asarray(duty, dtype=float))
+        self.duty = float(self.duties[0])
 
     def __call__(self, obs: Any) -> np.ndarray:
         obs = np.asarray(obs)
         n = 1 if obs.ndim == 1 else obs.shape[0]
-        out = np.full((n, 1), self.duty, dtype=np.float32)
+        out = np.broadcast_to(self.duties, (n, self.duties.size)).astype(np.float32)
         return out[0] if obs.ndim == 1 else out
 
     def reset(self, mask: Any = None) -> None:
@@ -59,13 +62,14 @@ class RandomPolicy:
 
     name = "random"
 
-    def __init__(self, seed: int | None = 0) -> None:
+    def __init__(self, seed: int | None = 0, inputs: int = 1) -> None:
         self.rng = np.random.default_rng(seed)
+        self.inputs = int(inputs)
 
     def __call__(self, obs: Any) -> np.ndarray:
         obs = np.asarray(obs)
         n = 1 if obs.ndim == 1 else obs.shape[0]
-        out = self.rng.uniform(0.0, 1.0, size=(n, 1)).astype(np.float32)
+        out = self.rng.uniform(0.0, 1.0, size=(n, self.inputs)).astype(np.float32)
         return out[0] if obs.ndim == 1 else out
 
     def reset(self, mask: Any = None) -> None:
@@ -112,7 +116,8 @@ def _constant(env: Any, scenario: Any) -> ConstantPolicy:
 
 
 def _random(env: Any, scenario: Any) -> RandomPolicy:
-    return RandomPolicy(None if scenario is None else int(scenario.seed))
+    inputs = int(getattr(env, "single_action_space", None).shape[0]) if hasattr(env, "single_action_space") else 1
+    return RandomPolicy(None if scenario is None else int(scenario.seed), inputs)
 
 
 BUILTINS: dict[str, PolicyEntry] = {

@@ -29,6 +29,27 @@ scenario           what
 
 Success band, settling bands: ``success_band = 0.025 z_max`` (0.5 mm on mls), settling band
 ``max(2 % of the step, 0.005 z_max)`` (0.1 mm on mls).
+
+:func:`realistic_suite` is a second set that plays the effects a real rig has
+(:mod:`maglev_gym.physics.effects`, docs/effects.md), each scenario with the effects it names:
+
+=================  ===========================================================================
+scenario           what
+=================  ===========================================================================
+``warm-coil``      ``thermal``, the winding at 60 C at the start (R + 16 %): ``hold``'s 16
+                   episodes
+``eddy-lag``       ``eddy`` (a 1 ms lag of half the force): ``steps``' 12 episodes
+``saturation``     ``saturation``: ``steps``' 12 episodes; upward steps drive high currents
+                   at small gaps, the downward ones end at the largest holding current
+``sensor-light``   ``sensor_lag`` and ``ambient_light`` (lag, offset, drift, 100 Hz
+                   flicker): ``hold``'s 16 episodes
+``power-stage``    ``power_stage`` (2 A limit on mls, supply sag, freewheeling diode):
+                   ``steps``' 12 episodes
+``rig``            every effect, randomised (their parameters +-30 %, the winding 0-40 K
+                   warm) on plants randomised +-25 % (m, R, E, the law), random references
+                   and offsets: 100 episodes
+``long-hold``      every effect, nominal, the winding 60 C warm, 60 s at 4 gaps: 4 episodes
+=================  ===========================================================================
 """
 
 from __future__ import annotations
@@ -41,9 +62,11 @@ import numpy as np
 
 from maglev_gym import physics
 
-__all__ = ["Scenario", "default_suite", "select", "operating_gaps", "SCENARIO_NAMES"]
+__all__ = ["Scenario", "default_suite", "realistic_suite", "SUITES", "select", "operating_gaps", "SCENARIO_NAMES",
+           "REALISTIC_NAMES", "plant_of"]
 
 SCENARIO_NAMES = ("hold", "steps", "tracking", "randomized", "impulse", "mass-change", "noisy", "delay")
+REALISTIC_NAMES = ("warm-coil", "eddy-lag", "saturation", "sensor-light", "power-stage", "rig", "long-hold")
 
 
 @dataclass(frozen=True)
@@ -60,6 +83,7 @@ class Scenario:
         success_band: final-error band of a success [m].
         abs_band: absolute part of the settling band [m].
         description: one line for the leaderboard.
+        env_id: the env it runs (``"MagLev-v0"`` or ``"MagLevTwoCoil-v0"``).
     """
 
     name: str
@@ -71,6 +95,7 @@ class Scenario:
     success_band: float = 5e-4
     abs_band: float = 1e-4
     description: str = ""
+    env_id: str = "MagLev-v0"
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
@@ -99,8 +124,14 @@ class Scenario:
             opts["reference"] = np.asarray(self.references, dtype=float)
         if self.initial_gaps is not None:
             z0 = np.asarray(self.initial_gaps, dtype=float)
-            eq = physics.equilibrium(params, gap=z0)
-            opts["state"] = np.stack([z0, np.zeros_like(z0), np.asarray(eq.current, dtype=float)])
+            if self.env_kwargs.get("effects"):
+                opts["start_gap"] = z0  # at rest with the holding currents of the env's model with effects
+            else:
+                eq = physics.equilibrium(params, gap=z0)
+                if params.second_winding is not None:
+                    opts["state"] = np.asarray(eq.x, dtype=float)
+                else:
+                    opts["state"] = np.stack([z0, np.zeros_like(z0), np.asarray(eq.current, dtype=float)])
         return opts
 
 
@@ -115,7 +146,7 @@ def operating_gaps(params: physics.PlantParams, fractions: Any, max_duty: float 
     ok = []
     for z in cand:
         try:
-            if physics.equilibrium(params, gap=float(z)).duty <= max_duty:
+            if np.max(physics.equilibrium(params, gap=float(z)).duty) <= max_duty:
                 ok.append(z)
         except ValueError:
             pass
@@ -123,10 +154,23 @@ def operating_gaps(params: physics.PlantParams, fractions: Any, max_duty: float 
     return lo + (hi - lo) * np.asarray(fractions, dtype=float)
 
 
-def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int = 2024) -> list[Scenario]:
+def plant_of(preset: str, env_id: str = "MagLev-v0") -> physics.PlantParams:
+    """The nominal plant of ``preset`` in the env ``env_id``."""
+    if env_id == "MagLevTwoCoil-v0":
+        from maglev_gym.physics.two_coil import two_coil_preset
+
+        return two_coil_preset(preset)
+    if env_id != "MagLev-v0":
+        raise ValueError(f"unknown env_id {env_id!r}; valid: ['MagLev-v0', 'MagLevTwoCoil-v0']")
+    return physics.preset(preset)
+
+
+def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int = 2024,
+                  env_id: str = "MagLev-v0") -> list[Scenario]:
     """The leaderboard's suite for ``preset``; ``episodes`` overrides every scenario's count
-    (fixed references and start gaps are tiled or cut)."""
-    p = physics.preset(preset)
+    (fixed references and start gaps are tiled or cut); ``env_id="MagLevTwoCoil-v0"``: the
+    same scenarios on the two-coil plant."""
+    p = plant_of(preset, env_id)
     zmax = float(p.z_max)
     unit = zmax / 0.020  # mls millimetres scaled to the preset's travel
     base = {"preset": preset}
@@ -169,9 +213,74 @@ def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int
         Scenario("delay", 16, seed + 6, {**nominal, "drive": {"delay_steps": 1}},
                  mid16, z0_16, description="one control period of actuation delay", **bands),
     ]
+    if env_id != "MagLev-v0":
+        suite = [dataclasses.replace(s, env_id=env_id) for s in suite]
     if episodes is not None:
         suite = [s.with_episodes(max(int(episodes), 1)) for s in suite]
     return suite
+
+
+def _hold_and_steps(p: physics.PlantParams) -> tuple[np.ndarray, ...]:
+    """``hold``'s references and start gaps and ``steps``' (the default suite's layout)."""
+    unit = float(p.z_max) / 0.020
+    hold_gaps = operating_gaps(p, [0.0, 1 / 3, 2 / 3, 1.0])
+    offsets = np.array([-1.0, -0.5, 0.5, 1.0]) * 1e-3 * unit
+    h_ref = np.repeat(hold_gaps, len(offsets))
+    h_z0 = h_ref + np.tile(offsets, len(hold_gaps))
+    step_gaps = operating_gaps(p, [0.0, 0.5, 1.0])
+    pairs = [(a, b) for a in step_gaps for b in step_gaps if a != b]
+    s_z0 = np.array([a for a, _ in pairs] * 2)
+    s_ref = np.array([b for _, b in pairs] * 2)
+    return h_ref, h_z0, s_ref, s_z0
+
+
+def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: int = 3031,
+                    env_id: str = "MagLev-v0") -> list[Scenario]:
+    """The realistic set for ``preset`` (module docstring): the effects of a real rig, one
+    scenario each, then all of them together; ``episodes`` as in :func:`default_suite`.
+    (On the two-coil plant, whose second winding is the control winding, ``eddy-lag`` is
+    left out.)"""
+    p = plant_of(preset, env_id)
+    zmax = float(p.z_max)
+    bands = {"success_band": 0.025 * zmax, "abs_band": 0.005 * zmax}
+    nominal = {"preset": preset, "randomize": False}
+    h_ref, h_z0, s_ref, s_z0 = _hold_and_steps(p)
+    every = "all" if env_id == "MagLev-v0" else [n for n in ("thermal", "saturation", "drag", "power_stage",
+                                                             "sensor_lag", "ambient_light")]
+    warm = {"start_temperature": 60.0}
+    every_warm = {name: (warm if name == "thermal" else None) for name in
+                  (every if isinstance(every, list) else
+                   ("thermal", "eddy", "saturation", "drag", "power_stage", "sensor_lag", "ambient_light"))}
+    long_gaps = operating_gaps(p, [0.0, 1 / 3, 2 / 3, 1.0])
+    wide = {"mass": 0.25, "resistance": 0.25, "inductance": 0.25, "supply": 0.25, "effects": 0.3,
+            "winding_warmup": (0.0, 40.0)}
+    suite = [
+        Scenario("warm-coil", 16, seed, {**nominal, "effects": {"thermal": warm}}, tuple(h_ref), tuple(h_z0),
+                 description="winding at 60 C (R +16 %), hold at 4 gaps, released 0.5-1 mm off", **bands),
+        Scenario("eddy-lag", 12, seed + 1, {**nominal, "effects": ["eddy"]}, tuple(s_ref), tuple(s_z0),
+                 description="eddy currents (half the force lags 1 ms), reference steps between 3 gaps", **bands),
+        Scenario("saturation", 12, seed + 2, {**nominal, "effects": ["saturation"]}, tuple(s_ref), tuple(s_z0),
+                 description="core saturation, reference steps between 3 gaps", **bands),
+        Scenario("sensor-light", 16, seed + 3, {**nominal, "effects": ["sensor_lag", "ambient_light"]},
+                 tuple(h_ref), tuple(h_z0),
+                 description="detector lag 0.5 ms, ambient light 0.1 V with drift and 100 Hz flicker, hold at 4 gaps", **bands),
+        Scenario("power-stage", 12, seed + 4, {**nominal, "effects": ["power_stage"]}, tuple(s_ref), tuple(s_z0),
+                 description="current limit, supply sag, freewheeling diode; reference steps between 3 gaps", **bands),
+        Scenario("rig", 100, seed + 5, {"preset": preset, "randomize": True, "effects": every, "randomization": wide},
+                 description="every effect, randomised (+-30 %, coil 0-40 K warm), plants +-25 %, random references", **bands),
+        Scenario("long-hold", 4, seed + 6, {**nominal, "effects": every_warm, "episode_seconds": 60.0},
+                 tuple(long_gaps), tuple(long_gaps),
+                 description="every effect, winding 60 C warm, hold for 60 s at 4 gaps", **bands),
+    ]
+    if env_id != "MagLev-v0":
+        suite = [dataclasses.replace(s, env_id=env_id) for s in suite if s.name != "eddy-lag"]
+    if episodes is not None:
+        suite = [s.with_episodes(max(int(episodes), 1)) for s in suite]
+    return suite
+
+
+#: The scenario sets, by name: ``{name: suite(preset, episodes=..., seed=..., env_id=...)}``.
+SUITES = {"default": default_suite, "realistic": realistic_suite}
 
 
 def select(suite: list[Scenario], names: Any) -> list[Scenario]:

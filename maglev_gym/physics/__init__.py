@@ -6,6 +6,10 @@ current [A]; the input is the coil voltage ``u = E w`` [V]. :mod:`.model` holds 
 linearisation; seed 001's modal analysis is in :mod:`.modal`, open-loop linear vs nonlinear
 responses in :mod:`.responses`, energy books in :mod:`.energy` (imported on use: ``from
 maglev_gym.physics import modal``).
+
+The neglected effects of seed 000 (:mod:`.effects`: ``thermal``, ``eddy``, ``saturation``,
+``drag``, ``power_stage``) switch on through ``effects=`` on every function here; the
+coupled-coil plant's parameter sets are in :mod:`.two_coil` (:func:`two_coil_preset`).
 """
 
 from .analysis import (
@@ -18,6 +22,7 @@ from .analysis import (
     siso_transfer_function,
     transfer_function,
 )
+from . import effects, two_coil
 from .dynamics import (
     MAX_RATE_STEP,
     as_state,
@@ -26,8 +31,10 @@ from .dynamics import (
     derivatives,
     fastest_rate,
     rk4_step,
+    state_names,
     substeps_for,
 )
+from .effects import EFFECT_NAMES, MEASUREMENT_EFFECTS, PLANT_EFFECTS, EffectParams
 from .magnetics import (
     LAW_CODES,
     TEXTBOOK_MIN_GAP,
@@ -38,10 +45,22 @@ from .magnetics import (
     OffsetInverseInductance,
     TextbookMagnetics,
 )
-from .model import STATE_NAMES, PlantState
-from .params import GRAVITY, PLANT_DTYPE, PRESETS, PlantParams, preset, preset_names, stack_params
+from .model import STATE_NAMES, FullState, PlantState
+from .params import GRAVITY, PLANT_DTYPE, PRESETS, PlantParams, SecondWinding, preset, preset_names, stack_params
+from .two_coil import two_coil_preset, two_coil_preset_names
 
 __all__ = [
+    "EFFECT_NAMES",
+    "MEASUREMENT_EFFECTS",
+    "PLANT_EFFECTS",
+    "EffectParams",
+    "FullState",
+    "SecondWinding",
+    "effects",
+    "state_names",
+    "two_coil",
+    "two_coil_preset",
+    "two_coil_preset_names",
     "GRAVITY",
     "LAW_CODES",
     "MAX_RATE_STEP",

@@ -23,6 +23,7 @@ an explicit ``substeps`` that breaks the bound is refused.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -79,12 +80,15 @@ def plant_effects(params: PlantParams, effects: Any) -> tuple[PlantParams, tuple
             cannot have: ``eddy`` and ``saturation`` need a co-energy (not the textbook law),
             ``eddy`` needs winding 2 (not a two-coil plant).
     """
+    if effects is None or (isinstance(effects, tuple) and not effects):
+        return params, ()  # the seed model: nothing to resolve
     spec = effects if isinstance(effects, EffectSpec) and not effects.measurement else resolve_effects(effects, PLANT_EFFECTS)
     names = spec.plant
     overrides = plant_overrides(spec)
     if overrides:
         params = params.replace(effect_params=params.effect_params.replace(**overrides))
-    check_effects_allowed(params, names)
+    if names:
+        check_effects_allowed(params, names)
     return params, names
 
 
@@ -317,7 +321,9 @@ def rk4_step(
         raise ValueError(f"dt must be a finite time > 0 s, got {dt!r}")
     if _full(params, names):
         plants, X, U, F, single, index = _full_points(params, x, u, force, names)
-        T = X[:, 4].max() if "thermal" in names else None
+        # the fastest mode at the hottest winding (rounded up to 25 C steps, so that the
+        # rates are computed once per band of temperatures)
+        T = 25.0 * math.ceil(X[:, 4].max() / 25.0) if "thermal" in names else None
         steps = np.full(X.shape[0], check_substeps(params, dt, substeps, names, T), dtype=np.int64)
         return _shaped(model.full_rk4_at(plants, X, U, F, dt, steps)[:, index], single)
     plants, X, U, F, single = _points(params, x, u, force)

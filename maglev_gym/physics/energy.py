@@ -26,6 +26,17 @@ back-EMF ``-(2 K / z) v i``.)
 ``L(z)`` is read from the public Jacobian: ``B = df/du`` has ``1 / L(z)`` in the current's
 row (``di/dt = (u - R i - ...) / L``). The integrals use Simpson's rule on the response's
 samples.
+
+:func:`effect_books` keeps the books of the model with effects (:mod:`.effects`: the eddy
+loop, saturation, the drive's terminal voltages, drag, the winding's temperature) or of the
+two-coil plant: the compiled model integrates the power terms with the same RK4 stages as
+the state, so that what it books is what it simulates::
+
+    d/dt(W_field + 1/2 m v^2 - m g z) = sum_k u_k i_k - sum_k R_k i_k^2 - b v^2 - c v^2 |v| + f v
+
+with ``W_field = lambda . i - W'`` the energy stored in the field (``1/2 i^T L(z) i`` for a
+linear core), ``u_k`` the voltages at the windings' terminals (after the power stage's sag,
+diode and limit) and ``R_k`` at the winding's temperature.
 """
 
 from __future__ import annotations
@@ -35,11 +46,13 @@ from typing import NamedTuple
 import numpy as np
 import scipy.integrate
 
+from . import model
 from .analysis import jacobian
+from .dynamics import _full_points, check_substeps, plant_effects
 from .params import PlantParams
 from .responses import Response
 
-__all__ = ["EnergyBalance", "energy_balance"]
+__all__ = ["EnergyBalance", "energy_balance", "EffectBooks", "effect_books"]
 
 
 class EnergyBalance(NamedTuple):
@@ -102,4 +115,57 @@ def energy_balance(params: PlantParams, response: Response) -> EnergyBalance:
         mechanical_energy_change=d_mech,
         magnetic_work=work,
         residual=e_in - e_r - d_field - work,
+    )
+
+
+class EffectBooks(NamedTuple):
+    """Energy books along a simulation of the model with effects (:func:`effect_books`),
+    running sums from t = 0 at every control period [J] (arrays of shape ``(n + 1,)``)."""
+
+    t: np.ndarray  #: times [s]
+    x: np.ndarray  #: states (components of ``state_names``, then time)
+    electrical_input: np.ndarray  #: int sum u_k i_k dt (terminal voltages)
+    ohmic_loss: np.ndarray  #: int sum R_k i_k^2 dt
+    mechanical_loss: np.ndarray  #: int (b v^2 + drag |v|^3) dt
+    external_work: np.ndarray  #: int f v dt
+    field_energy_change: np.ndarray  #: W_field(t) - W_field(0)
+    mechanical_energy_change: np.ndarray  #: E_m(t) - E_m(0), E_m = 1/2 m v^2 - m g z
+    residual: np.ndarray  #: input - losses + external work - the two changes (0 if consistent)
+
+    @property
+    def relative_residual(self) -> float:
+        """``max |residual|`` over ``max |electrical input - ohmic loss|``."""
+        net = float(np.max(np.abs(self.electrical_input - self.ohmic_loss)))
+        return float(np.max(np.abs(self.residual))) / net if net > 0 else 0.0
+
+
+def effect_books(params: PlantParams, x0: Any, u: Any, dt: float, *, effects: Any = None,
+                 force: float = 0.0, substeps: int | None = None) -> EffectBooks:
+    """Simulate one plant from ``x0`` under the voltages ``u`` (one per control period of
+    ``dt``: shape ``(n,)``, or ``(n, 2)`` for two coils) and keep its energy books.
+
+    Args:
+        params: a scalar plant.
+        x0: the start state (components of :func:`~.dynamics.state_names`).
+        u: the drive's voltage commands per period [V].
+        dt: control period [s], > 0.
+        effects: plant effects (:mod:`.dynamics`).
+        force: a constant external force on the ball [N], positive down.
+        substeps: RK4 steps per period (``None``: the fewest for the plant's fastest mode).
+    """
+    params, names = plant_effects(params, effects)
+    U = np.asarray(u, dtype=float)
+    U = U.reshape(-1, 1) if U.ndim == 1 else U
+    plants, X, _, _, _, index = _full_points(params, x0, U[0].reshape(-1) if U.shape[1] > 1 else U[0, 0], None, names)
+    U2 = np.zeros((U.shape[0], 2))
+    U2[:, : U.shape[1]] = U
+    steps = check_substeps(params, dt, substeps, names, X[0, 4] if "thermal" in names else None)
+    states, acc = model.energy_books_at(plants[0], X[0], U2, float(force), float(dt), steps)
+    stored = model.stored_energies_at(plants[0], states)
+    d_field, d_mech = stored[:, 0] - stored[0, 0], stored[:, 1] - stored[0, 1]
+    residual = acc[:, 0] - acc[:, 1] - acc[:, 2] + acc[:, 3] - d_field - d_mech
+    return EffectBooks(
+        t=np.arange(states.shape[0]) * dt, x=states[:, index].T.copy(), electrical_input=acc[:, 0], ohmic_loss=acc[:, 1],
+        mechanical_loss=acc[:, 2], external_work=acc[:, 3], field_energy_change=d_field,
+        mechanical_energy_change=d_mech, residual=residual,
     )

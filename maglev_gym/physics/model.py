@@ -171,7 +171,10 @@ def rk4_slope(k1, k2, k3, k4):
 
 @jit
 def stop_at_travel_ends(x, p):
-    """Keep the gap in ``[0, z_max]``: a ball that reached a stop rests on it (inelastic)."""
+    """Keep the gap in ``[0, z_max]``: a ball that reached a stop rests on it (inelastic);
+    a unipolar drive's diode blocks a current that the step carried below zero."""
+    if p.unipolar and x.i < 0.0:
+        x = PlantState(x.z, x.v, 0.0)
     if x.z < 0.0:
         return PlantState(0.0, max(x.v, 0.0), x.i)
     if x.z > p.z_max:
@@ -423,7 +426,11 @@ def full_rk4_slope(k1, k2, k3, k4):
 
 @jit
 def full_stop_at_travel_ends(x, p):
-    """:func:`stop_at_travel_ends` for :class:`FullState`."""
+    """:func:`stop_at_travel_ends` for :class:`FullState` (the freewheeling diode of
+    ``power_stage`` blocks a reversed current as a unipolar drive's does)."""
+    if p.unipolar or (p.effects & POWER_STAGE and not p.bipolar):
+        if x.i < 0.0 or (p.driven2 and x.i2 < 0.0):
+            x = FullState(x.z, x.v, max(x.i, 0.0), max(x.i2, 0.0) if p.driven2 else x.i2, x.T)
     if x.z < 0.0:
         return FullState(0.0, max(x.v, 0.0), x.i, x.i2, x.T)
     if x.z > p.z_max:

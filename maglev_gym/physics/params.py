@@ -162,12 +162,16 @@ class PlantParams:
     @property
     def batch_size(self) -> int | None:
         """``N`` if any field holds per-member arrays, else ``None``."""
+        try:
+            return self.__dict__["_batch_size"]
+        except KeyError:
+            pass
         sizes = {np.size(v) for v in _leaf_values(self) if np.ndim(v) > 0}
-        if not sizes:
-            return None
         if len(sizes) > 1:
             raise ValueError(f"batched PlantParams fields have different sizes {sorted(sizes)}")
-        return sizes.pop()
+        size = sizes.pop() if sizes else None
+        object.__setattr__(self, "_batch_size", size)  # the fields are frozen: so is their size
+        return size
 
     def replace(self, **changes: Any) -> PlantParams:
         """A copy with some fields changed; magnetics fields can be given as ``L0=...`` etc."""

@@ -1,0 +1,297 @@
+"""The effects as switchable physics: off they are today's plant, on they act in the
+documented direction, the power balance closes with every effect on, the thermal steady state,
+the measurement effects, the effects= keyword's checks, and the envs with effects."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from maglev_gym import physics
+from maglev_gym.envs import MagLevEnv, MagLevVectorEnv
+from maglev_gym.physics import energy, model
+from maglev_gym.physics.effects import ALPHA_COPPER, T_REF
+from maglev_gym.sensors import lag_step
+
+MLS = physics.preset("mls")
+ALL = "all"
+
+
+# -- off: today's plant ---------------------------------------------------------------------
+@pytest.mark.parametrize("name", physics.preset_names())
+def test_the_model_with_effects_off_is_the_seed_model(name: str) -> None:
+    """The full model with no effect bit set, run through its own code, equals the
+    three-state model to 1e-12: its derivatives, Jacobian and RK4 steps."""
+    p = physics.preset(name)
+    rng = np.random.default_rng(3)
+    n = 40
+    X = np.stack([rng.uniform(0.05, 0.95, n) * p.z_max, rng.uniform(-0.3, 0.3, n), rng.uniform(0.0, 1.2, n) * p.E / p.R], 1)
+    U = rng.uniform(0.0, 1.0, n) * p.E
+    rec = np.repeat(p.records(1), n)
+    X5 = np.concatenate([X, np.zeros((n, 1)), np.full((n, 1), 20.0)], 1)
+    U2 = np.stack([U, np.zeros(n)], 1)
+    F = np.zeros(n)
+    full = model.full_derivatives_at(rec, X5, U2, F)
+    np.testing.assert_allclose(full[:, :3], model.derivatives_at(rec, X, U, F), rtol=1e-12, atol=1e-12)
+    assert np.all(full[:, 3:] == 0.0)
+    A5, B5 = model.full_jacobian_at(rec, X5, U2)
+    A, B = model.jacobian_at(rec, X, U)
+    np.testing.assert_allclose(A5[:, :3, :3], A, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(B5[:, :3, 0], B, rtol=1e-12, atol=1e-12)
+    steps = np.full(n, 3, np.int64)
+    np.testing.assert_allclose(model.full_rk4_at(rec, X5, U2, F, 0.002, steps)[:, :3],
+                               model.rk4_at(rec, X, U, F, 0.002, steps), rtol=1e-12, atol=1e-12)
+
+
+def test_effects_off_keep_the_envs_and_the_api_as_they_were() -> None:
+    a, b = MagLevVectorEnv(3), MagLevVectorEnv(3, effects=[])
+    oa, _ = a.reset(seed=4)
+    ob, _ = b.reset(seed=4)
+    assert not b._task[0]["full_model"] and b.substeps == a.substeps
+    for k in range(50):
+        act = np.full((3, 1), 0.3 + 0.001 * k)
+        oa, ra, *_ = a.step(act)
+        ob, rb, *_ = b.step(act)
+        assert np.array_equal(oa, ob) and np.array_equal(ra, rb)
+    x = [0.008, 0.01, 0.9]
+    assert np.array_equal(physics.derivatives(MLS, x, 4.0), physics.derivatives(MLS, x, 4.0, effects="none"))
+
+
+def test_saturation_reduces_to_the_seed_model_as_the_saturation_flux_grows() -> None:
+    p = MLS.replace(effect_params=MLS.effect_params.replace(saturation_flux=1e4))
+    x = np.array([0.009, 0.02, 1.3])
+    np.testing.assert_allclose(physics.derivatives(p, x, 5.0, effects=["saturation"]), physics.derivatives(p, x, 5.0),
+                               rtol=1e-8)
+
+
+# -- on: the documented direction ---------------------------------------------------------
+def _held_at_the_face(effects, x_extra, duty=1.0, seconds=0.3, params=MLS):
+    """Hold the ball at the face at ``duty`` for ``seconds``: the state at the end."""
+    x = np.array([0.0, 0.0, 0.5 * float(params.E / params.R)] + list(x_extra))
+    for _ in range(int(seconds / 0.01)):
+        x = physics.rk4_step(params, x, float(params.coil_voltage(duty)), 0.01, effects=effects)
+    return x
+
+
+def test_a_warm_coil_holds_less_current_at_full_duty() -> None:
+    cold = _held_at_the_face(["thermal"], [20.0])
+    warm = _held_at_the_face(["thermal"], [60.0])
+    assert warm[2] < cold[2]
+    R60 = float(MLS.R) * (1 + ALPHA_COPPER * (warm[3] - T_REF))
+    assert warm[2] == pytest.approx(float(MLS.E) / R60, rel=1e-3)  # E / R(T)
+    assert cold[2] == pytest.approx(float(MLS.E / MLS.R), rel=1e-3)
+
+
+def test_eddy_currents_delay_the_force() -> None:
+    """After a voltage step the eddy loop's current opposes the coil's change: the force-
+    producing current ``i_m = i + i_e`` follows the coil current late, by ``k^2 tau_e`` once
+    the loop has settled (``I_m / I = (1 + (1 - k^2) tau_e s) / (1 + tau_e s)``)."""
+    eq = physics.equilibrium(MLS, gap=0.008, effects=["eddy"])
+    ep = MLS.effect_params
+    delay = ep.eddy_fraction * ep.eddy_time  # 0.5 ms
+    x, u, h = eq.x.copy(), 1.3 * eq.voltage, 0.25 * delay
+    i, im = [x[2]], [x[2] + x[3]]
+    for _ in range(40):  # 5 ms
+        x = physics.rk4_step(MLS, x, u, h, effects=["eddy"])
+        i.append(x[2])
+        im.append(x[2] + x[3])
+    i, im = np.array(i), np.array(im)
+    assert np.all(im[1:] < i[1:])  # the force lags the coil current
+    late = slice(24, None)  # after 3 tau_e: i_m(t) = i(t - k^2 tau_e)
+    np.testing.assert_allclose(im[late], i[20:-4], rtol=0, atol=0.05 * np.max(i[late] - im[late]))
+
+
+def test_saturation_lowers_the_force_per_amp_at_high_current() -> None:
+    def force_per_amp2(i, effects):
+        accel = physics.derivatives(MLS, [0.008, 0.0, i], 0.0, effects=effects)[1]
+        return (accel - MLS.g) * MLS.m / i**2
+
+    lin_lo, lin_hi = force_per_amp2(0.2, None), force_per_amp2(2.4, None)
+    sat_lo, sat_hi = force_per_amp2(0.2, ["saturation"]), force_per_amp2(2.4, ["saturation"])
+    assert lin_lo == pytest.approx(lin_hi, rel=1e-12)
+    assert sat_lo == pytest.approx(lin_lo, rel=2e-3)  # little saturation at 0.2 A
+    assert abs(sat_hi) < 0.9 * abs(lin_hi)  # the pull per A^2 drops at 2.4 A
+
+
+def test_drag_opposes_the_motion_and_grows_with_the_speed_squared() -> None:
+    x = [0.008, 0.5, 0.8]
+    a0 = physics.derivatives(MLS, x, 4.0)[1]
+    a1 = physics.derivatives(MLS, x, 4.0, effects=["drag"])[1]
+    x2 = [0.008, 1.0, 0.8]
+    a2 = physics.derivatives(MLS, x2, 4.0, effects=["drag"])[1] - physics.derivatives(MLS, x2, 4.0)[1]
+    assert a1 < a0 and a2 == pytest.approx(4 * (a1 - a0), rel=1e-9)
+    d = MLS.effect_params.ball_diameter
+    assert a0 - a1 == pytest.approx(0.5 * 1.204 * 0.47 * np.pi * d**2 / 4 * 0.25 / MLS.m, rel=1e-9)
+
+
+def test_the_power_stage_limits_the_current_sags_and_freewheels() -> None:
+    ep = MLS.effect_params
+    limited = _held_at_the_face(["power_stage"], [])
+    # 2 A, not E / R = 2.5 A (the RK4 step that crosses the limit overshoots it by h di/dt)
+    assert ep.current_limit <= limited[2] < 1.005 * ep.current_limit
+    assert _held_at_the_face(["power_stage"], [], seconds=0.6)[2] == limited[2]  # held there
+    high = MLS.replace(effect_params=ep.replace(current_limit=10.0))
+    sag = _held_at_the_face(["power_stage"], [], params=high)
+    # R i = E - R_s i at full duty: the supply sags under its current
+    assert sag[2] == pytest.approx(float(MLS.E) / (float(MLS.R) + ep.supply_resistance), rel=1e-4)
+    # zero duty: the diode's drop drives the current to 0 faster than a shorted coil, and holds it there
+    x = np.array([0.0, 0.0, 1.0])
+    for _ in range(40):
+        x = physics.rk4_step(MLS, x, 0.0, 0.002, effects=["power_stage"])
+    assert x[2] == pytest.approx(0.0, abs=1e-12)
+    assert physics.rk4_step(MLS, [0.0, 0.0, 1.0], 0.0, 0.01)[2] > 0.1  # the ideal drive's L/R decay
+
+
+# -- energy ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("two_coil", [False, True])
+def test_the_power_balance_closes_along_rk4_trajectories_with_every_effect_on(two_coil: bool) -> None:
+    p = physics.two_coil_preset() if two_coil else MLS
+    effects = ["thermal", "saturation", "drag", "power_stage"] if two_coil else ALL
+    eq = physics.equilibrium(p, gap=0.008, effects=effects, temperature=45.0)
+    wave = 1.0 + 0.2 * np.sin(np.arange(40) * 0.5)
+    u = np.stack([eq.voltage[0] * wave, np.full(40, eq.voltage[1])], 1) if two_coil else eq.voltage * wave
+    books = energy.effect_books(p, eq.x, u, 0.002, effects=effects, force=0.05 * float(p.m * p.g))
+    assert np.all((books.x[0] > 0) & (books.x[0] < p.z_max))  # no stop touched (it books no contact)
+    assert abs(books.field_energy_change[-1]) > 1e-4 and books.mechanical_loss[-1] > 0
+    assert books.relative_residual < 1e-6
+
+
+def test_the_thermal_steady_state_is_t_amb_plus_r_th_r_i2() -> None:
+    ep = MLS.effect_params.replace(heat_capacity=0.5)  # tau_th = 2.8 s: steady within a minute
+    p = MLS.replace(effect_params=ep)
+    x = _held_at_the_face(["thermal"], [20.0], seconds=60.0, params=p)
+    R = float(p.R) * (1 + ALPHA_COPPER * (x[3] - T_REF))
+    assert x[3] == pytest.approx(ep.ambient_temperature + ep.thermal_resistance * R * x[2] ** 2, rel=1e-6)
+    # the equilibrium's closed form for a held ball agrees with the simulated rise
+    eq = physics.equilibrium(p, gap=0.008, effects=["thermal"])
+    T, i = eq.x[3], eq.x[2]
+    assert T == pytest.approx(20.0 + ep.thermal_resistance * float(p.R) * (1 + ALPHA_COPPER * (T - 20)) * i**2, rel=1e-12)
+    assert abs(physics.derivatives(p, eq.x, eq.voltage, effects=["thermal"])[3]) < 1e-12
+
+
+# -- the API ---------------------------------------------------------------------------------
+def test_the_jacobian_with_every_effect_matches_finite_differences() -> None:
+    x = np.array([0.009, 0.05, 1.1, -0.2, 45.0])
+    u = 0.6 * float(MLS.E)
+    A, B = physics.jacobian(MLS, x, u, effects=ALL)
+    An = np.zeros((5, 5))
+    for j in range(5):
+        h = 1e-6 * max(abs(x[j]), 1e-3)
+        e = np.zeros(5)
+        e[j] = h
+        An[:, j] = (physics.derivatives(MLS, x + e, u, effects=ALL) - physics.derivatives(MLS, x - e, u, effects=ALL)) / (2 * h)
+    np.testing.assert_allclose(A, An, rtol=2e-5, atol=1e-6 * np.abs(An).max())
+    h = 1e-4
+    Bn = (physics.derivatives(MLS, x, u + h, effects=ALL) - physics.derivatives(MLS, x, u - h, effects=ALL)) / (2 * h)
+    np.testing.assert_allclose(B[:, 0], Bn, rtol=1e-6, atol=1e-9)
+    assert physics.state_names(MLS, ALL) == ("z", "v", "i", "i_e", "T")
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "match"),
+    [
+        (lambda: physics.derivatives(MLS, [0.008, 0, 0.8], 4.0, effects="heat"), ValueError,
+         r"unknown effect 'heat'.*valid: \['thermal', 'eddy', 'saturation', 'drag', 'power_stage'\]"),
+        (lambda: physics.derivatives(MLS, [0.008, 0, 0.8], 4.0, effects="sensor_lag"), ValueError, "unknown effect 'sensor_lag'"),
+        (lambda: physics.derivatives(MLS, [0.008, 0, 0.8], 4.0, effects=True), TypeError, "effects must be None, 'none', 'all'"),
+        (lambda: physics.derivatives(MLS, [0.008, 0, 0.8], 4.0, effects=["thermal"]), ValueError,
+         r"state x must have shape \(4,\) .*\('z', 'v', 'i', 'T'\)"),
+        (lambda: physics.derivatives(physics.preset("textbook"), [0.01, 0, 7.0], 7.0, effects=["eddy"]), ValueError,
+         r"need a magnetic co-energy.*allowed on preset 'textbook'"),
+        (lambda: physics.derivatives(MLS, [0.008, 0, 0.8], 4.0, effects={"thermal": {"heat": 1}}), ValueError,
+         r"unknown parameter\(s\) \['heat'\] of effect 'thermal'"),
+        (lambda: physics.derivatives(MLS, [0.008, 0, 0.8, 20], 4.0, effects={"thermal": {"heat_capacity": -1.0}}),
+         ValueError, "EffectParams.heat_capacity must be > 0"),
+        (lambda: MagLevEnv(effects=["all", "eddy"]), ValueError, "'all' cannot be combined"),
+        (lambda: MagLevEnv(effects={"sensor_lag": {"lag_time": 0.0}}), ValueError, r"sensor_lag.lag_time must be .*> 0"),
+        (lambda: MagLevEnv(effects="nope"), ValueError, r"unknown effect 'nope'.*ambient_light"),
+        (lambda: MagLevEnv(randomization={"winding_warmup": (5.0, 1.0)}), ValueError, "winding_warmup must be"),
+        (lambda: MagLevEnv(drive={"bipolar": "yes"}), TypeError, "drive.bipolar must be a bool"),
+        (lambda: MagLevEnv(preset="textbook", effects=["saturation"]), ValueError, "need a magnetic co-energy"),
+    ],
+)
+def test_bad_effects_are_refused_naming_what_is_allowed(call, error, match) -> None:
+    with pytest.raises(error, match=match):
+        call()
+
+
+# -- measurement ----------------------------------------------------------------------------
+def test_the_lag_step_is_exact_for_an_input_linear_in_time() -> None:
+    tau, dt, y0, x0, x1 = 0.5e-3, 2e-3, 0.3, 1.0, -2.0
+    t = np.linspace(0.0, dt, 20001)
+    y = y0
+    for k in range(t.size - 1):  # a fine RK4 of tau y' = x(t) - y
+        h, a = t[k + 1] - t[k], t[k]
+        f = lambda s, yy: (x0 + (x1 - x0) * s / dt - yy) / tau  # noqa: E731
+        k1 = f(a, y)
+        k2 = f(a + h / 2, y + h / 2 * k1)
+        k3 = f(a + h / 2, y + h / 2 * k2)
+        k4 = f(a + h, y + h * k3)
+        y += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+    assert lag_step(y0, x0, x1, dt, tau) == pytest.approx(y, rel=1e-10)
+
+
+def test_sensor_lag_delays_the_reading_and_ambient_light_offsets_and_flickers_it() -> None:
+    kw = dict(randomize=False, sensor={"ideal": True}, drive={"ideal": True})
+    base, lag = MagLevEnv(**kw), MagLevEnv(effects=["sensor_lag"], **kw)
+    base.reset(seed=0)
+    lag.reset(seed=0)
+    for _ in range(20):  # duty 0: the ball falls, the gap grows, the reading drops
+        ob, *_ = base.step(np.zeros(1, np.float32))
+        ol, *_ = lag.step(np.zeros(1, np.float32))
+    assert ol[0] > ob[0]  # the lagged reading is behind the falling one
+    light = MagLevEnv(effects={"ambient_light": {"ambient_drift": 0.0}}, **kw)
+    light.reset(seed=0)
+    vs, diffs = [], []
+    for _ in range(500):  # full duty holds the ball at the face: a constant gap
+        o, _, _, _, info = light.step(np.ones(1, np.float32))
+        vs.append(o[0] * light.sensor.v_range)
+        diffs.append(vs[-1] - light.sensor.voltage(info["gap"]))
+    diffs = np.array(diffs[100:])
+    assert diffs.mean() == pytest.approx(light.sensor_effects.ambient_offset, abs=2e-3)
+    spectrum = np.abs(np.fft.rfft(diffs - diffs.mean()))
+    freqs = np.fft.rfftfreq(diffs.size, light.dt)
+    assert freqs[np.argmax(spectrum)] == pytest.approx(100.0, abs=1.0)  # twice the mains frequency
+
+
+# -- envs -----------------------------------------------------------------------------------
+def test_single_and_batched_env_agree_with_every_effect_randomised() -> None:
+    single, batched = MagLevEnv(effects=ALL), MagLevVectorEnv(1, effects=ALL)
+    o1, i1 = single.reset(seed=11)
+    o2, i2 = batched.reset(seed=11)
+    assert np.array_equal(o1, o2[0]) and i1["effects"]["start_temperature"] == i2["effects"]["start_temperature"][0]
+    assert 20.0 <= i1["effects"]["start_temperature"] <= 50.0
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        a = rng.uniform(0.2, 0.5, 1).astype(np.float32)
+        o1, r1, *_ = single.step(a)
+        o2, r2, *_ = batched.step(a[None])
+        assert np.array_equal(o1, o2[0]) and r1 == r2[0]
+    assert single.substeps > 10  # the eddy loop's fast mode sets the sub-steps
+
+
+def test_a_long_episode_shows_the_thermal_drift() -> None:
+    """A minute-long episode with a fast-warming winding: holding the ball needs more duty as
+    the winding warms and its resistance rises."""
+    env = MagLevVectorEnv(1, randomize=False, obs_mode="state", episode_seconds=120.0, control_period=0.005,
+                          sensor={"ideal": True}, drive={"ideal": True},
+                          effects={"thermal": {"heat_capacity": 20.0}})
+    assert env.max_steps == 24000
+    obs, _ = env.reset(seed=0)
+    r = float(env.params.z_nominal)
+    eq = physics.equilibrium(env.params, gap=r)
+    from agents.lqr import design
+
+    K = design(env.params, r, env.dt).K[0, :3]
+    duties = []
+    for _ in range(12000):  # 60 s
+        d = env.decode_obs(obs)
+        x = np.array([d["gap"][0], d["velocity"][0], d["current"][0]])
+        w = float(np.clip(eq.duty - K @ (x - eq.x), 0.0, 1.0))
+        obs, _, term, trunc, info = env.step(np.array([[w]]))
+        assert not term[0]
+        duties.append(info["duty"][0])
+    T = float(env._members[0]["T"])
+    assert 25.0 < T < 45.0  # warming towards its steady state
+    drift = np.mean(duties[-200:]) / np.mean(duties[:200])
+    assert drift == pytest.approx((1 + ALPHA_COPPER * (T - 20)), rel=0.02)  # duty ~ R(T) i
