@@ -3,6 +3,7 @@
     python benchmarks/bench_env.py            # about a minute on 2 cores
     python benchmarks/bench_env.py --quick    # fewer steps and repeats
     python benchmarks/bench_env.py --sizes 4096 --no-single   # one batch size only
+    python benchmarks/bench_env.py --effects all              # MagLev-v0 with every effect
 
 Single env: ``gymnasium.make`` (default wrappers), random actions from the action space,
 reset on episode end. Batched: ``gymnasium.make_vec`` with the native vector entry point, one
@@ -24,8 +25,8 @@ import numpy as np
 import maglev_gym  # noqa: F401  (registers MagLev-v0)
 
 
-def single_rate(env_id: str, steps: int) -> float:
-    env = gym.make(env_id)
+def single_rate(env_id: str, steps: int, **kwargs) -> float:  # noqa: ANN003
+    env = gym.make(env_id, **kwargs)
     env.reset(seed=0)
     env.action_space.seed(0)
     actions = [env.action_space.sample() for _ in range(1000)]
@@ -37,8 +38,8 @@ def single_rate(env_id: str, steps: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def vector_rate(env_id: str, n: int, steps: int) -> float:
-    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+def vector_rate(env_id: str, n: int, steps: int, **kwargs) -> float:  # noqa: ANN003
+    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     if isinstance(env.single_action_space, gym.spaces.Discrete):
@@ -65,18 +66,20 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 4096], help="batch sizes of the vector rows")
     ap.add_argument("--no-single", action="store_true", help="skip the single-env row")
+    ap.add_argument("--effects", default=None, help="MagLev-v0's effects= (e.g. all, or thermal,eddy)")
     args = ap.parse_args()
+    kw = {} if args.effects is None else {"effects": args.effects if args.effects in ("all", "none") else args.effects.split(",")}
     repeats = 3 if args.quick else 5
     steps = 10_000 if args.quick else 30_000
     print(f"{'what':42s} {'MagLev-v0':>12s} {'reference':>12s} {'ratio':>7s}")
     if not args.no_single:
-        m, p = paired_medians(lambda: single_rate("MagLev-v0", steps), lambda: single_rate("Pendulum-v1", steps), repeats)
+        m, p = paired_medians(lambda: single_rate("MagLev-v0", steps, **kw), lambda: single_rate("Pendulum-v1", steps), repeats)
         print(f"{'single env, gymnasium.make vs Pendulum-v1':42s} {m:12,.0f} {p:12,.0f} {m / p:7.2f}")
     for n in args.sizes:
         # >= 1500 steps (one default episode) so that periodic work (noise offsets every 1024
         # steps, episode-pool refills, autoresets) is inside every measurement
         vsteps = max(1500, min(3000, 200_000 // n)) // (2 if args.quick else 1)
-        m, c = paired_medians(lambda n=n, s=vsteps: vector_rate("MagLev-v0", n, s),
+        m, c = paired_medians(lambda n=n, s=vsteps: vector_rate("MagLev-v0", n, s, **kw),
                               lambda n=n, s=vsteps: vector_rate("CartPole-v1", n, s), repeats)
         print(f"{f'vector env, num_envs={n} vs CartPole-v1':42s} {m:12,.0f} {c:12,.0f} {m / c:7.2f}")
 

@@ -19,7 +19,15 @@ from ..drive import PWMDrive
 from ..randomization import EpisodePool, sample_episodes, start_state
 from ..sensors import CurrentSensor, OpticalSensor
 from .config import MagLevConfig, config_plant, make_config, make_two_coil_config, sensor_effects_of
-from .records import DISTURBANCE_CODES, EPISODE_DTYPE, MEMBER_DTYPE, OUTPUT_ROWS, TASK_DTYPE, TWO_COIL_OUTPUT_ROWS
+from .records import (
+    DISTURBANCE_CODES,
+    EPISODE_DTYPE,
+    EXTENDED_TASK_DTYPE,
+    MEMBER_DTYPE,
+    OUTPUT_ROWS,
+    TASK_DTYPE,
+    TWO_COIL_OUTPUT_ROWS,
+)
 from .step import start_members
 
 __all__ = ["MagLevCore", "SENSOR_OBS", "STATE_OBS", "ERROR_OBS_RANGE", "EPISODE_BLOCK"]
@@ -104,6 +112,8 @@ class MagLevCore:
         else:
             self.obs_names = SENSOR_OBS if cfg.obs_mode == "sensor" else STATE_OBS
         self._output_rows = TWO_COIL_OUTPUT_ROWS if self.TWO_COIL else OUTPUT_ROWS
+        self._info_keys = self._output_rows[1:]  #: the step info's keys
+        self._mask_keys = tuple("_" + key for key in self._info_keys)  #: final_info's masks
         self.single_observation_space = spaces.Box(-1.0, 1.0, (len(self.obs_names),), np.float32)
         self.single_action_space = spaces.Box(self.drive.w_min, 1.0, (self._inputs,), np.float32)
         self._task = self._task_record()
@@ -119,7 +129,9 @@ class MagLevCore:
     def _task_record(self) -> np.ndarray:
         """The env's constants as a one-element :data:`~.records.TASK_DTYPE` array."""
         cfg, sensor = self.config, self.sensor
-        t = np.zeros(1, TASK_DTYPE)
+        # effects or two windings: the extended record, whose type compiles their stages in
+        ext = bool(self.effects) or self.TWO_COIL or self.drive.bipolar
+        t = np.zeros(1, EXTENDED_TASK_DTYPE if ext else TASK_DTYPE)
         t["dt"] = self.dt
         t["max_steps"] = self.max_steps
         t["segment_steps"] = self.segment_steps
@@ -149,6 +161,8 @@ class MagLevCore:
         t["ambient_on"] = "ambient_light" in self.effects
         t["flicker_w"] = 2.0 * math.pi * 2.0 * self.sensor_effects.mains_frequency
         t["i2_range"] = self.current2_range if self.TWO_COIL else 1.0
+        if ext:
+            t["extended"] = True
         return t
 
     # -- episodes ---------------------------------------------------------------------------

@@ -27,11 +27,10 @@ import numpy as np
 
 from ..physics import PLANT_DTYPE
 
-__all__ = ["EPISODE_DTYPE", "MEMBER_DTYPE", "TASK_DTYPE", "DISTURBANCE_CODES", "OUTPUT_ROWS", "TWO_COIL_OUTPUT_ROWS"]
+__all__ = ["EPISODE_DTYPE", "MEMBER_DTYPE", "TASK_DTYPE", "EXTENDED_TASK_DTYPE", "DISTURBANCE_CODES", "OUTPUT_ROWS", "TWO_COIL_OUTPUT_ROWS"]
 
 EPISODE_DTYPE = np.dtype(
     [
-        ("plant", PLANT_DTYPE),
         ("sensor_gain", "f8"),  # optical sensor gain [-] (nominal 1)
         ("sensor_offset", "f8"),  # optical sensor offset [V]
         ("noise_v", "f8"),  # sensor noise std [V]
@@ -52,6 +51,8 @@ EPISODE_DTYPE = np.dtype(
         ("ambient_time", "f8"),  # correlation time of the drift [s]
         ("flicker", "f8"),  # amplitude of the mains flicker [V]
         ("flicker_phase", "f8"),  # its phase at the episode's start [rad]
+        # last: the member step reads the fields above and only the plant's mass here
+        ("plant", PLANT_DTYPE),
     ],
     align=True,
 )
@@ -119,6 +120,13 @@ TASK_DTYPE = np.dtype(
     ],
     align=True,
 )
+
+#: The task record of an env with effects or two windings: the same fields and ``extended``,
+#: whose presence the compiled step reads from the record's type (``step.extended``).
+#: (``extended`` comes first: a record type that only appended fields would count as a subtype
+#: of the default one, and numba could reuse the default step for it.)
+EXTENDED_TASK_DTYPE = np.dtype([("extended", "b1")] + [(name, TASK_DTYPE.fields[name][0]) for name in TASK_DTYPE.names],
+                               align=True)
 
 #: Rows of the step's float output array: the reward, then the step ``info`` entries (the true
 #: plant values the harness scores).

@@ -23,6 +23,10 @@ runs the same functions over ``N``. One period runs the stages in this order:
 
 :func:`start_member` begins an episode (a reset, or the batched env's autoreset) from an
 episode record with the same measurement and observation stages.
+
+The stages of effects and of a second winding run only in an env whose task record is an
+:data:`~.records.EXTENDED_TASK_DTYPE`: :func:`extended` is a constant of the record's type, so
+numba compiles the default env's step without them (its speed is the seed model's).
 """
 
 from __future__ import annotations
@@ -30,15 +34,17 @@ from __future__ import annotations
 import math
 
 from numba import prange
+from numba.extending import overload
 
 from .._jit import jit
 from ..drive import command
 from ..physics.model import FullState, PlantState, coil_voltage, full_rk4_step, rk4_step
 from ..rng import normal_pair
 from ..sensors import curve, read_current, read_first_gap, read_gap, read_gap_effects, start_light
-from .task import disturbance, integrate, next_reference, observe, reward, terminated
+from .task import disturbance, integrate, next_reference, observe, observe_two_coil, reward, terminated
 
 __all__ = [
+    "extended",
     "member_step",
     "start_member",
     "step_members",
@@ -48,6 +54,18 @@ __all__ = [
 ]
 
 
+def extended(task):  # noqa: ARG001 - typed by its overload below
+    """Whether ``task`` is an :data:`~.records.EXTENDED_TASK_DTYPE` record (effects or two
+    windings): decided from the record's type when numba compiles the step."""
+    raise NotImplementedError("extended() runs in compiled code only")
+
+
+@overload(extended)
+def _extended(task):
+    value = "extended" in task.fields
+    return lambda task: value
+
+
 @jit
 def member_step(s, refs, actions, k, task, disturbances, obs, out):
     """One control period of member ``s`` (the stages of the module docstring), its duty
@@ -55,16 +73,18 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out):
     output column ``out`` (reward, then the step info: :data:`~.records.OUTPUT_ROWS`) and
     returns ``(terminated, truncated)``."""
     p, e = s.plant, s.episode
+    ext = extended(task)
+    two = ext and task.inputs == 2
     # 1. drive
-    w = command(actions[task.inputs * k], task)
+    w = command(actions[task.inputs * k] if ext else actions[k], task)
     w_applied = w
     if task.delay_steps == 1:
         w_applied = s.w_pending
         s.w_pending = w
     u = coil_voltage(p, w_applied)
     w2 = w2_applied = u2 = 0.0
-    if task.inputs == 2:
-        w2 = command(actions[task.inputs * k + 1], task)
+    if two:
+        w2 = command(actions[2 * k + 1], task)
         w2_applied = w2
         if task.delay_steps == 1:
             w2_applied = s.w2_pending
@@ -74,7 +94,7 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out):
     force, mass_factor = disturbance(s.t * task.dt, disturbances)
     p.m = e.plant.m * mass_factor
     z_before = s.z
-    if task.full_model:
+    if ext and task.full_model:
         xf = full_rk4_step(FullState(s.z, s.v, s.i, s.i2, s.T), u, u2, p, force, task.dt, e.substeps)
         s.i2, s.T = xf.i2, xf.T
         x = PlantState(xf.z, xf.v, xf.i)
@@ -84,7 +104,7 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out):
     # 3. reward for this period's reference, then the next period's reference
     r_used = s.reference
     dw = w - s.w_prev
-    if task.inputs == 2:
+    if two:
         dw = abs(dw) + abs(w2 - s.w2_prev)  # the chatter of both windings
     out[0] = reward(x.z - r_used, dw, task)
     s.t += 1
@@ -92,26 +112,26 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out):
         next_reference(s, refs, task)
     # 4. measurement
     s.rng, n_gap, n_current = normal_pair(s.rng)
-    if task.lag_on or task.ambient_on:
+    if ext and (task.lag_on or task.ambient_on):
         V = read_gap_effects(s, z_before, x.z, e, task, n_gap, s.t * task.dt)
     else:
         V = read_gap(x.z, e, task, n_gap)
     i_meas = read_current(x.i, e, task, n_current)
-    i2_meas = 0.0
-    if task.inputs == 2:
-        s.rng, n_current2, _ = normal_pair(s.rng)
-        i2_meas = min(max(s.i2 + e.noise_i * n_current2, -task.i2_range), task.i2_range)
     # 5. integral, observation, episode end
     s.integral = integrate(s.integral, V, task, s.reference_voltage)
-    observe(s, task, V, i_meas, w, obs, i2_meas, w2)
+    if two:
+        s.rng, n_current2, _ = normal_pair(s.rng)
+        i2_meas = min(max(s.i2 + e.noise_i * n_current2, -task.i2_range), task.i2_range)
+        observe_two_coil(s, task, V, i_meas, w, obs, i2_meas, w2)
+        s.w2_prev = w2
+        s.w2_applied = w2_applied
+        out[7], out[8], out[9] = s.i2, w2_applied, u2
+    else:
+        observe(s, task, V, i_meas, w, obs)
     s.V_prev = V
     s.w_prev = w
     s.w_applied = w_applied
     out[1], out[2], out[3], out[4], out[5], out[6] = x.z, x.v, x.i, r_used, w_applied, u
-    if task.inputs == 2:
-        s.w2_prev = w2
-        s.w2_applied = w2_applied
-        out[7], out[8], out[9] = s.i2, w2_applied, u2
     return terminated(x.z, task), s.t >= task.max_steps
 
 
@@ -122,26 +142,30 @@ def start_member(s, refs, task, obs):
     e = s.episode
     s.plant = e.plant
     s.z, s.v, s.i = e.z0, e.v0, e.i0
-    s.i2, s.T = e.i2_0, e.T0
     s.t = 0
     s.integral = 0.0
     s.w_prev = s.w_pending = s.w_applied = e.w0
-    s.w2_prev = s.w2_pending = s.w2_applied = e.w2_0
     s.rng = e.seed
     s.reference = refs[0]
     s.reference_voltage = curve(s.reference, task)
     s.rng, n_gap, n_current = normal_pair(s.rng)
-    if task.lag_on or task.ambient_on:
+    ext = extended(task)
+    if ext:
+        s.i2, s.T = e.i2_0, e.T0
+        s.w2_prev = s.w2_pending = s.w2_applied = e.w2_0
+    if ext and (task.lag_on or task.ambient_on):
         start_light(s, s.z, e, task)
         V = read_first_gap(s, e, task, n_gap)
     else:
         V = read_gap(s.z, e, task, n_gap)
     s.V_prev = V  # no earlier reading: the first observation repeats it
-    i2_meas = 0.0
-    if task.inputs == 2:
+    i_meas = read_current(s.i, e, task, n_current)
+    if ext and task.inputs == 2:
         s.rng, n_current2, _ = normal_pair(s.rng)
         i2_meas = min(max(s.i2 + e.noise_i * n_current2, -task.i2_range), task.i2_range)
-    observe(s, task, V, read_current(s.i, e, task, n_current), e.w0, obs, i2_meas, e.w2_0)
+        observe_two_coil(s, task, V, i_meas, e.w0, obs, i2_meas, e.w2_0)
+    else:
+        observe(s, task, V, i_meas, e.w0, obs)
 
 
 @jit

@@ -80,7 +80,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             a = np.asarray(actions, dtype=np.float64)
         except (TypeError, ValueError):
             raise ValueError(f"actions must be a number array of shape ({n}, {k}), got {actions!r}") from None
-        if a.shape not in ((n, k), (n,) if k == 1 else (n, k)):
+        if a.shape != (n, k) and (k != 1 or a.shape != (n,)):
             raise ValueError(f"actions must have shape ({n}, {k})" + (f" or ({n},)" if k == 1 else "") + f", got shape {a.shape}")
         obs = np.empty((n, self.single_observation_space.shape[0]), np.float32)
         out = np.empty((len(self._output_rows), n))
@@ -88,14 +88,15 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         n_done = self._step_fn(self._members, self._refs, np.ascontiguousarray(a.reshape(n * k)), self._task, self._disturbances, obs, out, flags)
         if n_done < 0:
             j = (-1 - n_done) // k
-            raise ValueError(f"actions must be finite (no NaN or inf); member {j} got {a.reshape(n, k)[j]!r}")
+            got = a.reshape(n, k)[j] if k > 1 else a.reshape(n)[j]
+            raise ValueError(f"actions must be finite (no NaN or inf); member {j} got {got!r}")
         reward, *rows = out
         terminated, truncated = flags
-        info: dict[str, Any] = dict(zip(self._output_rows[1:], rows, strict=True))
+        info: dict[str, Any] = dict(zip(self._info_keys, rows, strict=True))
         if n_done:
             done = terminated | truncated
             final_info = dict(info)
-            final_info.update({"_" + key: done for key in self._output_rows[1:]})
+            final_info.update(dict.fromkeys(self._mask_keys, done))
             info["final_obs"] = obs.copy()
             info["_final_obs"] = done
             info["final_info"] = final_info

@@ -166,7 +166,12 @@ class PlantParams:
             return self.__dict__["_batch_size"]
         except KeyError:
             pass
-        sizes = {np.size(v) for v in _leaf_values(self) if np.ndim(v) > 0}
+        sizes = set()
+        for v in _leaf_values(self):
+            if isinstance(v, np.ndarray) and v.ndim > 0:
+                sizes.add(v.size)
+            elif isinstance(v, (list, tuple)) and np.ndim(v) > 0:
+                sizes.add(np.size(v))
         if len(sizes) > 1:
             raise ValueError(f"batched PlantParams fields have different sizes {sorted(sizes)}")
         size = sizes.pop() if sizes else None
@@ -289,8 +294,11 @@ class PlantParams:
 
 
 def _leaf_values(p: PlantParams) -> list[Any]:
-    values = list(p.as_dict().values())
-    values += [v for v in p.effect_params.as_dict().values() if v is not None]
+    values = [getattr(p, key) for key in _NUMERIC]
+    values += [getattr(p.magnetics, f.name) for f in dataclasses.fields(p.magnetics)]
+    for part in (p.effect_params, p.second_winding):
+        if part is not None:
+            values += [getattr(part, f.name) for f in dataclasses.fields(part)]
     return values
 
 
