@@ -230,6 +230,13 @@ def lncosh(x):
 
 
 @jit
+def _lncosh_th(th):
+    """``ln cosh x`` from ``th = tanh x`` (``-1/2 ln(1 - th^2)``; accurate for small ``x``, to
+    1e-13 relative up to ``x = 5``, beyond any saturation the model meets)."""
+    return -0.5 * math.log1p(-th * th)
+
+
+@jit
 def magnetizing(p, z, im):
     """The magnetizing branch at gap ``z`` carrying ``im``: ``(lambda_m, dlambda_m/di_m,
     dlambda_m/dz, F)`` [Wb, H, Wb/m, N] from its co-energy ``W'_m(z, i_m)``: ``1/2 L(z) i_m^2``,
@@ -244,9 +251,8 @@ def magnetizing(p, z, im):
         ls = p.flux_sat
         x = L * im / ls
         th = math.tanh(x)
-        c = math.cosh(x)
-        sech2 = 1.0 / (c * c)
-        return ls * th, L * sech2, dL * im * sech2, ls * ls * dL / (L * L) * (x * th - lncosh(x))
+        sech2 = (1.0 - th) * (1.0 + th)
+        return ls * th, L * sech2, dL * im * sech2, ls * ls * dL / (L * L) * (x * th - _lncosh_th(th))
     return L * im, L, dL * im, 0.5 * dL * im * im
 
 
@@ -263,9 +269,8 @@ def magnetizing_partials(p, z, im):
         ls = p.flux_sat
         x = L * im / ls
         th = math.tanh(x)
-        c = math.cosh(x)
-        sech2 = 1.0 / (c * c)
-        g = x * th - lncosh(x)
+        sech2 = (1.0 - th) * (1.0 + th)
+        g = x * th - _lncosh_th(th)
         lam_ii = -2.0 * L * L / ls * sech2 * th
         lam_iz = dL * sech2 * (1.0 - 2.0 * x * th)
         lam_zz = im * sech2 * (d2L - 2.0 * dL * dL * im * th / ls)
@@ -283,7 +288,7 @@ def field_energy(p, z, i, i2):
     if p.law != TEXTBOOK and p.effects & SATURATION:
         L, _, _ = inductance(p, z)
         x = L * im / p.flux_sat
-        return leak + p.flux_sat * p.flux_sat / L * (x * math.tanh(x) - lncosh(x))
+        return leak + p.flux_sat * p.flux_sat / L * _g_sat(x)
     lam, _, _, _ = magnetizing(p, z, im)
     return leak + 0.5 * lam * im
 
@@ -550,7 +555,8 @@ def full_jacobian(x, u1, u2, p, A, B):
 @jit
 def _g_sat(x):
     """``x tanh x - ln cosh x``: the saturating force's shape (increasing, to ``ln 2``)."""
-    return x * math.tanh(x) - lncosh(x)
+    th = math.tanh(x)
+    return x * th - _lncosh_th(th)
 
 
 @jit
@@ -564,17 +570,29 @@ def holding_magnetizing_current(p, z):
     target = -p.m * p.g * L * L / (p.flux_sat * p.flux_sat * dL)
     if not target < math.log(2.0):
         return math.nan
-    hi = 1.0
+    # G(x) = x tanh x - ln cosh x grows from 0 to ln 2 with G' = x sech^2 x: Newton from the
+    # small-x root sqrt(2 G), kept inside the bracket [lo, hi] that bisection would narrow
+    lo, hi = 0.0, 1.0
     while _g_sat(hi) < target:
         hi *= 2.0
-    lo = 0.0
-    for _ in range(100):
-        mid = 0.5 * (lo + hi)
-        if _g_sat(mid) < target:
-            lo = mid
+    x = min(math.sqrt(2.0 * target), hi)
+    for _ in range(60):
+        g = _g_sat(x) - target
+        if g < 0.0:
+            lo = x
         else:
-            hi = mid
-    return 0.5 * (lo + hi) * p.flux_sat / L
+            hi = x
+        th = math.tanh(x)
+        slope = x * (1.0 - th) * (1.0 + th)
+        step = g / slope if slope > 0.0 else math.inf
+        x_new = x - step
+        if not (lo < x_new < hi):
+            x_new = 0.5 * (lo + hi)
+        if abs(x_new - x) <= 1e-15 * max(x, 1e-300):
+            x = x_new
+            break
+        x = x_new
+    return x * p.flux_sat / L
 
 
 @jit
