@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .physics import PlantParams, model
-from .physics.effects import EffectSpec
+from .physics.effects import EFFECT_BITS, EffectSpec
 
 __all__ = [
     "EFFECT_RANDOMIZED",
@@ -196,24 +196,30 @@ def rest_states(plants: np.ndarray, z: np.ndarray, temperature: np.ndarray) -> t
     return i1, i2, w1, w2
 
 
-def rest_duty(plants: np.ndarray, z: np.ndarray, temperature: np.ndarray) -> np.ndarray:
-    """The duty (winding 1's) that holds the ball at rest at ``z``, unclipped (inf or NaN
-    where no duty does)."""
+def rest_duty(plants: np.ndarray, z: np.ndarray, temperature: np.ndarray, margin: float = 1.0) -> np.ndarray:
+    """The duty (winding 1's) that holds the ball at rest at ``z``, unclipped: inf where no
+    duty does, or where (``power_stage``) a winding's current would exceed ``margin`` times
+    the drive's current limit."""
     n = plants.shape[0]
     rest = model.rest_state_at(plants, np.ascontiguousarray(np.broadcast_to(z, (n,)), dtype=float),
                                np.ascontiguousarray(np.broadcast_to(temperature, (n,)), dtype=float), np.full(n, np.nan))
-    return np.where(np.isfinite(rest[:, 0]), rest[:, 2], np.inf)
+    reach = np.isfinite(rest[:, 0])
+    limited = (plants["effects"] & EFFECT_BITS["power_stage"]) != 0
+    reach &= ~limited | (np.maximum(rest[:, 0], rest[:, 1]) <= margin * plants["i_limit"])
+    return np.where(reach, rest[:, 2], np.inf)
 
 
-def gap_for_duty(plants: np.ndarray, duty: float, temperature: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """Per member, the largest gap in ``[lo, hi]`` that ``duty`` holds at rest (bisection on
-    :func:`rest_duty`, which grows with the gap); ``lo`` where even ``lo`` needs more."""
+def gap_for_duty(plants: np.ndarray, duty: float, temperature: np.ndarray, lo: float, hi: float,
+                 margin: float = 1.0) -> np.ndarray:
+    """Per member, the largest gap in ``[lo, hi]`` that ``duty`` holds at rest with the
+    currents within ``margin`` of the limit (bisection on :func:`rest_duty`, which grows
+    with the gap); ``lo`` where even ``lo`` needs more."""
     n = plants.shape[0]
     a, b = np.full(n, float(lo)), np.full(n, float(hi))
-    top_ok = rest_duty(plants, b, temperature) <= duty
+    top_ok = rest_duty(plants, b, temperature, margin) <= duty
     for _ in range(40):
         mid = 0.5 * (a + b)
-        ok = rest_duty(plants, mid, temperature) <= duty
+        ok = rest_duty(plants, mid, temperature, margin) <= duty
         a, b = np.where(ok, mid, a), np.where(ok, b, mid)
     return np.where(top_ok, hi, a)
 
@@ -240,7 +246,8 @@ def sample_episodes(
     """Draw ``n`` episodes: ``(episodes, references)`` of shapes ``(n,)`` and ``(n, segments)``.
 
     References are uniform in ``reference_range`` but capped, per member, at the gap that duty
-    0.9 holds on that member's plant (so every reference can be held with some headroom).
+    0.9 holds on that member's plant (so every reference can be held with some headroom; with
+    a power stage, also with the currents at most 90 % of its limit).
     With ``randomize=False`` the plant and sensor are nominal, the reference is
     ``reference_value`` (or the preset's nominal gap) unless there are several segments (the
     ``"steps"`` profile), and the ball starts at rest at the reference. The same generator
@@ -284,8 +291,8 @@ def sample_episodes(
             w_lo, w_hi = cfg.winding_warmup
             T0 = T0 + w_lo + (w_hi - w_lo) * 0.5 * (ue[len(fields)] + 1.0)
     lo, hi = reference_range
-    if full:
-        z_cap = gap_for_duty(plants, 0.9, T0, lo, hi)
+    if full:  # the same headroom: duty 0.9, and 90 % of a power stage's current limit
+        z_cap = gap_for_duty(plants, 0.9, T0, lo, hi, margin=0.9)
     else:
         # the gap that duty 0.9 holds: k_f(z) = -m g / i^2 with i = (0.9 E + u_offset) / R
         i_cap = np.maximum(0.9 * plants["E"] + plants["u_offset"], 1e-12) / plants["R"]

@@ -295,3 +295,16 @@ def test_a_long_episode_shows_the_thermal_drift() -> None:
     assert 25.0 < T < 45.0  # warming towards its steady state
     drift = np.mean(duties[-200:]) / np.mean(duties[:200])
     assert drift == pytest.approx((1 + ALPHA_COPPER * (T - 20)), rel=0.02)  # duty ~ R(T) i
+
+
+def test_hafners_bipolar_drive_spans_both_polarities() -> None:
+    env = MagLevEnv(preset="hafner", drive={"bipolar": True, "pwm_bits": None}, randomize=False)
+    assert env.action_space.low[0] == -1.0 and env.action_space.high[0] == 1.0
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([-1.0], np.float32))
+    assert info["duty"] == -1.0 and info["voltage"] == pytest.approx(-60.0)
+    assert env.decode_obs(env.step(np.array([-0.25], np.float32))[0])["prev_duty"] == pytest.approx(-0.25, abs=1e-6)
+    p = env.params
+    assert physics.derivatives(p, [0.0065, 0.0, 1.0], -30.0)[2] < 0  # a negative voltage is in its range
+    with pytest.raises(ValueError, match="outside the supply range"):
+        physics.derivatives(physics.preset("hafner"), [0.0065, 0.0, 1.0], -30.0)
