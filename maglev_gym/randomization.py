@@ -60,6 +60,15 @@ def _real(name: str, value: Any) -> float:
     return float(value)
 
 
+def _check_range_pair(name: str, value: Any, unit: str) -> None:
+    """``value`` must be a pair ``(lo, hi)`` of finite reals with ``0 <= lo <= hi``."""
+    if not (isinstance(value, (tuple, list)) and len(value) == 2):
+        raise TypeError(f"randomization.{name} must be a pair (lo, hi){unit}, got {value!r}")
+    lo, hi = (_real(f"randomization.{name}", v) for v in value)
+    if not (0.0 <= lo <= hi and math.isfinite(hi)):
+        raise ValueError(f"randomization.{name} must be (lo, hi) with 0 <= lo <= hi, got {value!r}")
+
+
 @dataclass(frozen=True)
 class RandomizationConfig:
     """Ranges of the per-episode randomisation (``randomize=True``).
@@ -105,22 +114,12 @@ class RandomizationConfig:
         x = _real("randomization.sensor_offset", self.sensor_offset)
         if not (math.isfinite(x) and x >= 0):
             raise ValueError(f"randomization.sensor_offset must be a finite voltage >= 0 V, got {x!r}")
-        scale = self.noise_scale
-        if not (isinstance(scale, (tuple, list)) and len(scale) == 2):
-            raise TypeError(f"randomization.noise_scale must be a pair (lo, hi), got {scale!r}")
-        lo, hi = (_real("randomization.noise_scale", v) for v in scale)
-        if not (0.0 <= lo <= hi and math.isfinite(hi)):
-            raise ValueError(f"randomization.noise_scale must be (lo, hi) with 0 <= lo <= hi, got {scale!r}")
+        _check_range_pair("noise_scale", self.noise_scale, "")
         if self.initial_offset is not None:
             x = _real("randomization.initial_offset", self.initial_offset)
             if not (math.isfinite(x) and x >= 0):
                 raise ValueError(f"randomization.initial_offset must be a finite gap >= 0 m, got {x!r}")
-        warm = self.winding_warmup
-        if not (isinstance(warm, (tuple, list)) and len(warm) == 2):
-            raise TypeError(f"randomization.winding_warmup must be a pair (lo, hi) of kelvin, got {warm!r}")
-        lo, hi = (_real("randomization.winding_warmup", v) for v in warm)
-        if not (0.0 <= lo <= hi and math.isfinite(hi)):
-            raise ValueError(f"randomization.winding_warmup must be (lo, hi) with 0 <= lo <= hi, got {warm!r}")
+        _check_range_pair("winding_warmup", self.winding_warmup, " of kelvin")
 
 
 def _law_names(p: PlantParams) -> tuple[str, ...]:

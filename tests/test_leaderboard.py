@@ -75,3 +75,18 @@ def test_plots_and_score(tmp_path):
 def test_unknown_scenario_is_a_usage_error(tmp_path, capsys):
     assert leaderboard.main(["--scenarios", "nope", "--out", str(tmp_path), "--no-progress"]) == 2
     assert "unknown scenario" in capsys.readouterr().err
+
+
+def test_the_realistic_set_is_ranked_in_its_own_table(tmp_path):
+    out = tmp_path / "results"
+    rc = leaderboard.main([
+        "--log-folder", str(tmp_path / "none"), "--out", str(out), "--suites", "default,realistic",
+        "--scenarios", "hold,warm-coil", "--episodes", "1", "--entries", "lqr", "--no-plots", "--no-progress",
+    ])
+    assert rc == 0
+    md = (out / "leaderboard-realistic.md").read_text()
+    assert "realistic scenarios" in md and "| 1 | lqr |" in md and "warm-coil" in md and "| hold" not in md
+    rows = list(csv.DictReader(open(out / "leaderboard-realistic.csv")))
+    assert [r["scenario"] for r in rows] == ["warm-coil"] and float(rows[0]["success_rate"]) == 1.0
+    assert [r["scenario"] for r in csv.DictReader(open(out / "leaderboard.csv"))] == ["hold"]
+    assert leaderboard.main(["--suites", "nope", "--out", str(tmp_path), "--no-progress"]) == 2

@@ -172,20 +172,11 @@ def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int
     same scenarios on the two-coil plant."""
     p = plant_of(preset, env_id)
     zmax = float(p.z_max)
-    unit = zmax / 0.020  # mls millimetres scaled to the preset's travel
     base = {"preset": preset}
     nominal = {**base, "randomize": False}
     bands = {"success_band": 0.025 * zmax, "abs_band": 0.005 * zmax}
 
-    hold_gaps = operating_gaps(p, [0.0, 1 / 3, 2 / 3, 1.0])
-    offsets = np.array([-1.0, -0.5, 0.5, 1.0]) * 1e-3 * unit
-    h_ref = np.repeat(hold_gaps, len(offsets))
-    h_z0 = h_ref + np.tile(offsets, len(hold_gaps))
-
-    step_gaps = operating_gaps(p, [0.0, 0.5, 1.0])
-    pairs = [(a, b) for a in step_gaps for b in step_gaps if a != b]
-    s_z0 = np.array([a for a, _ in pairs] * 2)
-    s_ref = np.array([b for _, b in pairs] * 2)
+    h_ref, h_z0, s_ref, s_z0 = _hold_and_steps(p)
 
     mid = float(operating_gaps(p, [0.4])[0])
     mid16 = (mid,) * 16

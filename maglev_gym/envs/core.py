@@ -215,20 +215,15 @@ class MagLevCore:
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(RESET_OPTIONS)}")
         n = self._members.shape[0]
-        if options.get("reference") is not None:
-            r = check_real_array("reset option reference", options["reference"])
-            if r.shape not in ((), (n,)):
-                raise ValueError(f"reset option reference must be a gap or {n} gaps, got shape {r.shape}")
-            if np.any((r <= 0.0) | (r >= self.z_max)):
-                raise ValueError(f"reset option reference {options['reference']!r} m must lie in (0, z_max={self.z_max}) m")
         if options.get("state") is not None and options.get("start_gap") is not None:
             raise ValueError("give reset option state (z, v, i) or start_gap (at rest, with its holding current), not both")
-        if options.get("start_gap") is not None:
-            z = check_real_array("reset option start_gap", options["start_gap"])
-            if z.shape not in ((), (n,)):
-                raise ValueError(f"reset option start_gap must be a gap or {n} gaps, got shape {z.shape}")
-            if np.any((z <= 0.0) | (z >= self.z_max)):
-                raise ValueError(f"reset option start_gap {options['start_gap']!r} m must lie in (0, z_max={self.z_max}) m")
+        for key in ("reference", "start_gap"):
+            if options.get(key) is not None:
+                r = check_real_array(f"reset option {key}", options[key])
+                if r.shape not in ((), (n,)):
+                    raise ValueError(f"reset option {key} must be a gap or {n} gaps, got shape {r.shape}")
+                if np.any((r <= 0.0) | (r >= self.z_max)):
+                    raise ValueError(f"reset option {key} {options[key]!r} m must lie in (0, z_max={self.z_max}) m")
         if options.get("state") is not None:
             k = 4 if self.TWO_COIL else 3
             names = ("z", "v", "i1", "i2") if self.TWO_COIL else ("z", "v", "i")

@@ -120,7 +120,10 @@ class MagLevEnv(MagLevCore, gym.Env):
     ``disturbances`` (:class:`~.disturbances.Disturbance` list), ``integral_time`` [s],
     ``integral_band`` [m] (``None``: the integral ``I`` always integrates; a gap error: it holds
     while ``|V - V_nom(r)|`` exceeds that error's voltage at the curve's centre, integral
-    separation, so large reference steps do not wind it up), ``render_mode``. Unknown names
+    separation, so large reference steps do not wind it up), ``effects`` (seed 000's neglected
+    physics, off by default: ``"all"``, names from ``thermal``, ``eddy``, ``saturation``,
+    ``drag``, ``power_stage``, ``sensor_lag``, ``ambient_light``, or ``{name: {parameter:
+    value}}``; docs/effects.md), ``render_mode``. Unknown names
     raise ``TypeError`` listing the valid ones; a value of the wrong type (the string
     ``"false"`` for a bool, ``True`` for an integer) raises ``TypeError`` and one out of its
     range ``ValueError``, each naming the field, the value and what is allowed.

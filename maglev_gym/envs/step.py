@@ -41,7 +41,15 @@ from ..drive import command
 from ..physics.model import FullState, PlantState, coil_voltage, full_rk4_step, rk4_step
 from ..rng import normal_pair
 from ..sensors import curve, read_current, read_first_gap, read_gap, read_gap_effects, start_light
-from .task import disturbance, integrate, next_reference, observe, observe_two_coil, reward, terminated
+from .task import (
+    disturbance,
+    integrate,
+    next_reference,
+    observe,
+    observe_two_coil,
+    reward,
+    terminated,
+)
 
 __all__ = [
     "extended",

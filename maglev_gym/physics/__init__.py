@@ -12,6 +12,7 @@ The neglected effects of seed 000 (:mod:`.effects`: ``thermal``, ``eddy``, ``sat
 coupled-coil plant's parameter sets are in :mod:`.two_coil` (:func:`two_coil_preset`).
 """
 
+from . import effects, two_coil
 from .analysis import (
     Equilibrium,
     StateSpace,
@@ -22,7 +23,6 @@ from .analysis import (
     siso_transfer_function,
     transfer_function,
 )
-from . import effects, two_coil
 from .dynamics import (
     MAX_RATE_STEP,
     as_state,
@@ -46,7 +46,16 @@ from .magnetics import (
     TextbookMagnetics,
 )
 from .model import STATE_NAMES, FullState, PlantState
-from .params import GRAVITY, PLANT_DTYPE, PRESETS, PlantParams, SecondWinding, preset, preset_names, stack_params
+from .params import (
+    GRAVITY,
+    PLANT_DTYPE,
+    PRESETS,
+    PlantParams,
+    SecondWinding,
+    preset,
+    preset_names,
+    stack_params,
+)
 from .two_coil import two_coil_preset, two_coil_preset_names
 
 __all__ = [

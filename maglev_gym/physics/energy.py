@@ -41,7 +41,7 @@ diode and limit) and ``R_k`` at the winding's temperature.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.integrate

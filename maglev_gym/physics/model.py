@@ -223,13 +223,6 @@ def holding_current(p, z):
 # effect and no winding 2 (n = 0, its placeholder row L_leak2 = 1, R2 = 0) every function
 # here gives the three-state model's numbers: the env and the API run that model then.
 @jit
-def lncosh(x):
-    """``ln cosh x``, accurate for small ``x`` (``log1p(2 sinh^2(x/2))``)."""
-    s = math.sinh(0.5 * x)
-    return math.log1p(2.0 * s * s)
-
-
-@jit
 def _lncosh_th(th):
     """``ln cosh x`` from ``th = tanh x`` (``-1/2 ln(1 - th^2)``; accurate for small ``x``, to
     1e-13 relative up to ``x = 5``, beyond any saturation the model meets)."""
@@ -365,25 +358,33 @@ def electrical(p, x, v, u1, u2):
     di1 = (J22 * r1 - J12 * r2) / det
     di2 = (J11 * r2 - J12 * r1) / det
     if p.unipolar or p.effects & POWER_STAGE:
-        one_way = p.unipolar or (p.effects & POWER_STAGE and not p.bipolar)
-        limit = p.effects & POWER_STAGE
-        # winding 1: hold di1 = 0 where the limit or the diode acts (the voltage that does it)
-        hold = (limit and x.i >= p.i_limit and di1 > 0.0) or (one_way and x.i <= 0.0 and di1 < 0.0)
-        if hold:
-            u_hold = R1 * x.i + e1 + J12 * r2 / J22
-            u1t = max(u_hold, off_voltage(p, x.i, x.i2)) if di1 > 0.0 else u_hold
+        # each driven winding: where its limit or its diode acts, the voltage that holds di = 0
+        u1t, held = _limited(p, u1t, x.i, x.i2, R1 * x.i + e1 + J12 * r2 / J22, di1)
+        if held:
             r1 = u1t - R1 * x.i - e1
             di1 = (J22 * r1 - J12 * r2) / det
             di2 = (J11 * r2 - J12 * r1) / det
         if p.driven2:
-            hold = (limit and x.i2 >= p.i_limit and di2 > 0.0) or (one_way and x.i2 <= 0.0 and di2 < 0.0)
-            if hold:
-                u_hold = R2 * x.i2 + e2 + J12 * r1 / J11
-                u2t = max(u_hold, off_voltage(p, x.i2, x.i)) if di2 > 0.0 else u_hold
+            u2t, held = _limited(p, u2t, x.i2, x.i, R2 * x.i2 + e2 + J12 * r1 / J11, di2)
+            if held:
                 r2 = u2t - R2 * x.i2 - e2
                 di1 = (J22 * r1 - J12 * r2) / det
                 di2 = (J11 * r2 - J12 * r1) / det
     return di1, di2, u1t, u2t, F
+
+
+@jit
+def _limited(p, u_t, i, i_other, u_hold, di):
+    """``(voltage, held)``: a winding's terminal voltage under the drive's limits. At the
+    current limit (``power_stage``) and rising, the drive lowers it to ``u_hold`` (which holds
+    the current), but not below its switched-off voltage; at zero current and falling, a
+    unipolar drive's diode blocks and the voltage floats to ``u_hold``."""
+    one_way = p.unipolar or (p.effects & POWER_STAGE and not p.bipolar)
+    if p.effects & POWER_STAGE and i >= p.i_limit and di > 0.0:
+        return max(u_hold, off_voltage(p, i, i_other)), True
+    if one_way and i <= 0.0 and di < 0.0:
+        return u_hold, True
+    return u_t, False
 
 
 @jit
