@@ -4,6 +4,7 @@
     python -m agents.leaderboard --log-folder logs --out results --preset mls
     python -m agents.leaderboard --entries lqr constant path/to/model.zip --episodes 8
     python -m agents.leaderboard --scenarios hold,steps --no-plots
+    python -m agents.leaderboard --suites realistic          # only the realistic set
 
 Entries: the built-ins ``lqr``, ``lqr-scheduled``, ``constant``, ``random`` and each trained
 model that :func:`agents.runs.find_runs` finds in the log folder (``logs`` when it exists,
@@ -19,11 +20,16 @@ scenarios, each scenario's RMS (over its successful episodes, all episodes when 
 succeeded) capped at 10 mm. A success counts a hundred times more than a millimetre of RMS
 error, so success decides and RMS breaks ties.
 
+Scenario sets (``--suites``, default both): ``default`` (``agents.evaluation.default_suite``)
+and ``realistic`` (``realistic_suite``: the rig's effects, docs/effects.md); each set is
+ranked in its own table, ``--scenarios`` picks scenarios of either set.
+
 Outputs in ``--out``: ``leaderboard.md`` (ranked summary table + per-scenario detail),
 ``leaderboard.csv`` (one row per entry and scenario, every metric), ``results.json``,
 ``step_response.png`` (every entry on the same reference step, nominal plant) and
 ``success_vs_deviation.png`` (success rate of the randomised scenario against the width of
-the plant randomisation: 0, 10, ..., 60 %).
+the plant randomisation: 0, 10, ..., 60 %); the realistic set's tables in
+``leaderboard-realistic.md`` and ``.csv`` (and its ``results-realistic.json``).
 """
 
 from __future__ import annotations
@@ -88,13 +94,17 @@ def _fmt(x: Any, digits: int = 3) -> str:
 
 
 def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], out: Path, *,
-                 preset: str, seconds: float | None = None, images: list[str] | None = None) -> None:
-    """``leaderboard.md``, ``leaderboard.csv`` and ``results.json`` in ``out``."""
+                 preset: str, seconds: float | None = None, images: list[str] | None = None,
+                 suite_name: str = "default") -> None:
+    """``leaderboard.md``, ``leaderboard.csv`` and ``results.json`` in ``out`` (another
+    scenario set than ``default``: ``leaderboard-<set>.md``, ``.csv``, ``results-<set>.json``)."""
     out.mkdir(parents=True, exist_ok=True)
     rows = ranked(results)
     names = [s.name for s in suite]
+    stem = "" if suite_name == "default" else f"-{suite_name}"
+    title = "" if suite_name == "default" else f", {suite_name} scenarios"
     lines = [
-        f"# Leaderboard: MagLev-v0, preset `{preset}`",
+        f"# Leaderboard: MagLev-v0, preset `{preset}`{title}",
         "",
         "Score = 100 x mean success rate - mean RMS gap error [mm] (capped at 10 mm per scenario), over "
         "the scenarios; higher is better. Cells: success % / RMS error [mm] (over the successful "
@@ -132,9 +142,9 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
         lines += ["", f"Evaluation time: {seconds:.1f} s."]
     for img in images or []:
         lines += ["", f"![{img}]({img})"]
-    (out / "leaderboard.md").write_text("\n".join(lines) + "\n")
+    (out / f"leaderboard{stem}.md").write_text("\n".join(lines) + "\n")
 
-    with open(out / "leaderboard.csv", "w", newline="") as f:
+    with open(out / f"leaderboard{stem}.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["rank", "entry", "kind", "score", "scenario", "episodes", *METRIC_NAMES, "error"])
         for k, r in enumerate(rows, 1):
@@ -158,7 +168,7 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
             for r in rows
         ],
     }
-    write_json(out / "results.json", payload)
+    write_json(out / f"results{stem}.json", payload)
 
 
 # ----------------------------------------------------------------------------------- plots
@@ -271,7 +281,10 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--out", "-o", default="results", help="output folder (default: results)")
     p.add_argument("--episodes", type=_POSITIVE, default=None,
                    help="episodes per scenario (default: the suite's, 12-100 per scenario)")
-    p.add_argument("--scenarios", default="all", help=f"comma-separated subset of {', '.join(scenarios.SCENARIO_NAMES)}")
+    p.add_argument("--scenarios", default="all",
+                   help=f"comma-separated subset of {', '.join(scenarios.SCENARIO_NAMES + scenarios.REALISTIC_NAMES)}")
+    p.add_argument("--suites", default="default,realistic",
+                   help=f"comma-separated scenario sets, each ranked in its own table ({', '.join(scenarios.SUITES)})")
     p.add_argument("--preset", default="mls", help="plant preset (default: mls)")
     p.add_argument("--entries", nargs="+", default=None,
                    help="entries to evaluate instead of the built-ins (names or model .zip files); runs in --log-folder are added")
@@ -291,10 +304,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.preset not in physics.preset_names():
         parser.fail(f"--preset: expected one of {', '.join(physics.preset_names())}, got {args.preset!r}")
     try:
-        suite = scenarios.select(scenarios.default_suite(args.preset, episodes=args.episodes, seed=args.seed),
-                                 args.scenarios)
+        suites = chosen_suites(args.suites, args.scenarios, preset=args.preset, episodes=args.episodes, seed=args.seed)
     except ValueError as exc:
-        parser.fail(f"--scenarios: {exc}")
+        parser.fail(str(exc))
     if args.log_folder is not None and not Path(args.log_folder).is_dir():
         parser.fail(f"--log-folder: expected an existing folder of training runs, got {args.log_folder!r}")
     log_folder = args.log_folder if args.log_folder is not None else "logs"
@@ -304,6 +316,17 @@ def main(argv: list[str] | None = None) -> int:
 
     builtins = BUILTIN_ORDER if args.entries is None else ()
     entries = [(str(e), str(e)) for e in args.entries or ()] + discover_entries(log_folder, builtins)
+    suite = suites.pop("default", [])
+    for name, other in suites.items():  # the other sets first: their own tables
+        t0 = time.perf_counter()
+        other_results = evaluate_entries(entries, other, progress=not args.no_progress)
+        write_tables(other_results, other, out, preset=args.preset, seconds=time.perf_counter() - t0, suite_name=name)
+        for r in ranked(other_results):
+            status = f"score {r.score:7.2f}" if r.error is None else f"ERROR {r.error}"
+            print(f"[{name}] {r.name:30s} {status}  ({r.seconds:.1f} s)")
+        print(f"wrote {out / f'leaderboard-{name}.md'}")
+    if not suite:
+        return 0
     t0 = time.perf_counter()
     results = evaluate_entries(entries, suite, progress=not args.no_progress)
     seconds = time.perf_counter() - t0
@@ -326,6 +349,29 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r.name:30s} {status}  ({r.seconds:.1f} s)")
     print(f"wrote {out / 'leaderboard.md'} and {out / 'leaderboard.csv'} ({seconds:.1f} s of evaluation)")
     return 0
+
+
+def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episodes: int | None,
+                  seed: int) -> dict[str, list[scenarios.Scenario]]:
+    """The scenario sets named in ``suite_names`` (comma-separated), each cut to the scenarios
+    named in ``scenario_names`` (``all``: every one; sets left empty are dropped). ``ValueError``
+    naming the option for an unknown set or scenario. The realistic set's seeds start elsewhere
+    (``seed + 1007``), so its episodes are not the default set's."""
+    names = [n.strip() for n in suite_names.split(",") if n.strip()]
+    unknown = [n for n in names if n not in scenarios.SUITES]
+    if unknown or not names:
+        raise ValueError(f"--suites: unknown scenario set(s) {unknown}; valid: {list(scenarios.SUITES)}")
+    full = {n: scenarios.SUITES[n](preset, episodes=episodes, seed=seed if n == "default" else seed + 1007)
+            for n in names}
+    if scenario_names in (None, "", "all"):
+        return full
+    wanted = [x.strip() for x in scenario_names.split(",") if x.strip()]
+    known = [s.name for suite in full.values() for s in suite]
+    bad = [w for w in wanted if w not in known]
+    if bad:
+        raise ValueError(f"--scenarios: unknown scenario(s) {bad}; valid: {known}")
+    picked = {n: [s for s in suite if s.name in wanted] for n, suite in full.items()}
+    return {n: suite for n, suite in picked.items() if suite}
 
 
 if __name__ == "__main__":

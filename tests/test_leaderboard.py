@@ -90,6 +90,7 @@ def test_plots_and_score(tmp_path):
     "argv, message",
     [
         (["--scenarios", "nope"], "--scenarios: unknown scenario(s) ['nope']"),
+        (["--suites", "nope"], "--suites: unknown scenario set(s) ['nope']"),
         (["--episodes", "0"], "argument --episodes: expected a positive integer, got 0"),
         (["--episodes", "-2"], "got -2"),
         (["--sweep-episodes", "0"], "argument --sweep-episodes: expected a positive integer, got 0"),
@@ -119,3 +120,18 @@ def test_an_out_path_that_is_a_file_is_refused(tmp_path, capsys):
         leaderboard.main(["--out", str(tmp_path / "afile"), "--no-progress"])
     assert exc.value.code == 2
     assert "--out: expected a folder" in capsys.readouterr().err
+
+
+def test_the_realistic_set_is_ranked_in_its_own_table(tmp_path):
+    out = tmp_path / "results"
+    (tmp_path / "none").mkdir()
+    rc = leaderboard.main([
+        "--log-folder", str(tmp_path / "none"), "--out", str(out), "--suites", "default,realistic",
+        "--scenarios", "hold,warm-coil", "--episodes", "1", "--entries", "lqr", "--no-plots", "--no-progress",
+    ])
+    assert rc == 0
+    md = (out / "leaderboard-realistic.md").read_text()
+    assert "realistic scenarios" in md and "| 1 | lqr |" in md and "warm-coil" in md and "| hold" not in md
+    rows = list(csv.DictReader(open(out / "leaderboard-realistic.csv")))
+    assert [r["scenario"] for r in rows] == ["warm-coil"] and float(rows[0]["success_rate"]) == 1.0
+    assert [r["scenario"] for r in csv.DictReader(open(out / "leaderboard.csv"))] == ["hold"]

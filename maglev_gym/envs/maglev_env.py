@@ -9,7 +9,6 @@ import gymnasium as gym
 import numpy as np
 
 from .core import MagLevCore
-from .records import OUTPUT_ROWS
 from .step import step_members
 
 __all__ = ["MagLevEnv"]
@@ -121,7 +120,10 @@ class MagLevEnv(MagLevCore, gym.Env):
     ``disturbances`` (:class:`~.disturbances.Disturbance` list), ``integral_time`` [s],
     ``integral_band`` [m] (``None``: the integral ``I`` always integrates; a gap error: it holds
     while ``|V - V_nom(r)|`` exceeds that error's voltage at the curve's centre, integral
-    separation, so large reference steps do not wind it up), ``render_mode``. Unknown names
+    separation, so large reference steps do not wind it up), ``effects`` (seed 000's neglected
+    physics, off by default: ``"all"``, names from ``thermal``, ``eddy``, ``saturation``,
+    ``drag``, ``power_stage``, ``sensor_lag``, ``ambient_light``, or ``{name: {parameter:
+    value}}``; docs/effects.md), ``render_mode``. Unknown names
     raise ``TypeError`` listing the valid ones; a value of the wrong type (the string
     ``"false"`` for a bool, ``True`` for an integer) raises ``TypeError`` and one out of its
     range ``ValueError``, each naming the field, the value and what is allowed.
@@ -138,10 +140,10 @@ class MagLevEnv(MagLevCore, gym.Env):
         self.render_mode = render_mode
         self._renderer: Any = None
         self._frame_skip = max(1, round(1.0 / (self.dt * self.metadata["render_fps"])))
-        self._action = np.zeros(1)
+        self._action = np.zeros(self._inputs)
         self._episode_names = self._members.dtype["episode"].names
         self._plant_names = self._members.dtype["episode"]["plant"].names
-        self._out = np.zeros((len(OUTPUT_ROWS), 1))  # the step's outputs (one column)
+        self._out = np.zeros((len(self._output_rows), 1))  # the step's outputs (one column)
         self._flags = np.zeros((2, 1), np.bool_)
         self._bind_views()
         self._obs_shape = (1, self.observation_space.shape[0])

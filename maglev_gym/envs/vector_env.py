@@ -11,7 +11,6 @@ from gymnasium.vector.utils import batch_space
 
 from .. import physics
 from .core import MagLevCore
-from .records import OUTPUT_ROWS
 from .step import restart_members, step_members, step_members_parallel
 
 __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
@@ -19,9 +18,6 @@ __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
 #: From this many members on, the step's loop is shared among numba's threads.
 PARALLEL_MIN_ENVS = 1024
 
-#: final_info's mask entries ("_" + each step info key)
-_INFO_KEYS = OUTPUT_ROWS[1:]
-_MASK_KEYS = tuple("_" + key for key in _INFO_KEYS)
 
 
 class MagLevVectorEnv(MagLevCore, VectorEnv):
@@ -81,28 +77,28 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
-        n = self.num_envs
+        n, k = self.num_envs, self._inputs
         try:
             a = np.ascontiguousarray(actions, dtype=np.float64)
         except (TypeError, ValueError):
-            raise ValueError(f"actions must be a number array of shape ({n}, 1), got {actions!r}") from None
-        if a.shape != (n, 1) and a.shape != (n,):
-            raise ValueError(f"actions must have shape ({n}, 1) or ({n},), got shape {a.shape}")
-        a = a.reshape(n)
+            raise ValueError(f"actions must be a number array of shape ({n}, {k}), got {actions!r}") from None
+        if a.shape != (n, k) and (k != 1 or a.shape != (n,)):
+            raise ValueError(f"actions must have shape ({n}, {k})" + (f" or ({n},)" if k == 1 else "") + f", got shape {a.shape}")
         obs = np.empty((n, self.single_observation_space.shape[0]), np.float32)
-        out = np.empty((len(OUTPUT_ROWS), n))
+        out = np.empty((len(self._output_rows), n))
         flags = np.empty((2, n), np.bool_)
-        n_done = self._step_fn(self._members, self._refs, a, self._task, self._disturbances, obs, out, flags)
+        n_done = self._step_fn(self._members, self._refs, np.ascontiguousarray(a.reshape(n * k)), self._task, self._disturbances, obs, out, flags)
         if n_done < 0:
-            k = -1 - n_done
-            raise ValueError(f"actions must be finite (no NaN or inf); member {k} got {a[k]!r}")
-        terminated, truncated = flags[0], flags[1]
-        info: dict[str, Any] = {"gap": out[1], "velocity": out[2], "current": out[3], "reference": out[4],
-                                "duty": out[5], "voltage": out[6]}  # OUTPUT_ROWS[1:]
+            j = (-1 - n_done) // k
+            got = a.reshape(n, k)[j] if k > 1 else a.reshape(n)[j]
+            raise ValueError(f"actions must be finite (no NaN or inf); member {j} got {got!r}")
+        reward, *rows = out
+        terminated, truncated = flags
+        info: dict[str, Any] = dict(zip(self._info_keys, rows, strict=True))
         if n_done:
             done = terminated | truncated
             final_info = dict(info)
-            final_info.update(dict.fromkeys(_MASK_KEYS, done))
+            final_info.update(dict.fromkeys(self._mask_keys, done))
             info["final_obs"] = obs.copy()
             info["_final_obs"] = done
             info["final_info"] = final_info
