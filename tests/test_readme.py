@@ -49,7 +49,10 @@ def test_the_training_section_names_only_options_train_py_has():
     import train
 
     options = {s for action in train.build_parser()._actions for s in action.option_strings}
-    section = README[README.index("## Training"):README.index("## Speed")].replace("tensorboard --logdir", "")
+    section = ""
+    for heading in ("## Training", "## Tuning across machines"):
+        start = README.index(heading)
+        section += README[start:README.index("\n## ", start + 1)].replace("tensorboard --logdir", "")
     named = set(re.findall(r"(?<![\w-])(--?[a-z][a-z-]*)", section)) - {"-params", "-i", "-n", "-f", "-tb", "-v", "-h", "-P"}
     named = {n for n in named if n.startswith("--")}
     assert named <= options, sorted(named - options)
