@@ -24,6 +24,15 @@ and seed 001's own closed form (a 1 V step from a 10 mm gap offset)::
 
     python -m maglev_gym.analysis --preset textbook --voltage 7 --step 1 --dx0 0.01,0,0
 
+``--plant two-coil`` analyses the coupled-coil plant of ``MagLevTwoCoil-v0``
+(:func:`maglev_gym.physics.two_coil_preset`): state ``(z, v, i, i2)``, one input per winding
+(``u1, u2``). Its operating point is set by ``--gap`` (both windings at one duty, or winding 2
+held at ``--duty2``); ``--step`` takes one value per winding, and the report gives the transfer
+function from each winding's input to the gap, says which input the step drives and, for a
+step on both, the step's own output ``Z(s) = (s1 G_1(s) + s2 G_2(s)) / s``::
+
+    python -m maglev_gym.analysis --plant two-coil --preset mls --step 0,0.02
+
 The functions take plain data, so a notebook can use them too: :func:`analyse` returns an
 :class:`Analysis`, :func:`format_report` its text and :func:`write_outputs` its files.
 """
@@ -51,11 +60,16 @@ from maglev_gym.physics.analysis import INPUT_NAMES, siso_transfer_function
 __all__ = ["Analysis", "Channel", "analyse", "format_report", "write_outputs", "main"]
 
 #: Plot labels of the named states: (quantity, unit, factor from SI).
-_STATE_LABELS = {"z": ("gap", "mm", 1e3), "v": ("velocity", "m/s", 1.0), "i": ("current", "A", 1.0)}
-_STATE_UNITS = {"z": "m", "v": "m/s", "i": "A"}
+_STATE_LABELS = {"z": ("gap", "mm", 1e3), "v": ("velocity", "m/s", 1.0), "i": ("current", "A", 1.0),
+                 "i2": ("current i2", "A", 1.0)}
+_STATE_UNITS = {"z": "m", "v": "m/s", "i": "A", "i2": "A"}
 _INPUT_UNITS = {"voltage": "V", "duty": ""}
 
 OUTPUT_FILES = ("report.txt", "step_response.png", "pole_zero.png", "responses.csv")
+
+#: ``--plant`` choices: the one-coil plant of ``MagLev-v0`` (:func:`maglev_gym.physics.preset`)
+#: and the coupled-coil plant of ``MagLevTwoCoil-v0`` (:func:`maglev_gym.physics.two_coil_preset`).
+PLANTS = ("one-coil", "two-coil")
 
 
 class Channel(NamedTuple):
@@ -78,7 +92,9 @@ class Analysis(NamedTuple):
     modal: modal.Modal
     closed_form: modal.ClosedForm  #: the step's response in deviations (with the offset dx0)
     dx0: np.ndarray
-    channels: list[Channel]
+    channels: list[Channel]  #: one per input (winding), to the gap
+    step_output: Channel | None  #: the step's own output: its channel where one input is stepped,
+    #: ``sum_j step_j G_j(s)`` (and over s) where several are; None for a zero step of several inputs
     comparison: responses.StepComparison
     energy: energy.EnergyBalance | None  #: None where the books do not apply
     energy_note: str  #: why energy is None, else ""
@@ -105,8 +121,8 @@ def analyse(
     )
     model = physics.linearize(params, eq, input=input)
     n, m = model.B.shape
-    input_names = [INPUT_NAMES[input]] if m == 1 else [f"{INPUT_NAMES[input]}[{j}]" for j in range(m)]
-    system = model.to_control(inputs=input_names, name=params.name)
+    system = model.to_control(states=list(physics.state_names(params)), inputs=_input_labels(input, m),
+                              name=params.name)
     md = modal.modal(model.A)
     dx0_arr = comparison.nonlinear.x[:, 0] - np.asarray(eq.x, dtype=float)
     cf = modal.step_closed_form(model.A, model.B, comparison.step, dx0_arr, md=md)
@@ -115,6 +131,7 @@ def analyse(
         for k in range(model.C.shape[0])
         for j in range(m)
     ]
+    step_output = _step_output(model, comparison.step, channels, system)
     try:
         books, note = energy.energy_balance(params, comparison.nonlinear), ""
     except ValueError as err:
@@ -129,10 +146,18 @@ def analyse(
         closed_form=cf,
         dx0=dx0_arr,
         channels=channels,
+        step_output=step_output,
         comparison=comparison,
         energy=books,
         energy_note=note,
     )
+
+
+def _input_labels(input: str, m: int) -> list[str]:
+    """Names of the linear model's inputs: ``u`` (``w`` for duty) for one coil, ``u1, u2`` for
+    the windings of the two-coil plant."""
+    name = INPUT_NAMES[input]
+    return [name] if m == 1 else [f"{name}{j + 1}" for j in range(m)]
 
 
 def _channel(model: physics.StateSpace, k: int, j: int, output: str, input: str) -> Channel:
@@ -140,6 +165,20 @@ def _channel(model: physics.StateSpace, k: int, j: int, output: str, input: str)
     G = tf.to_control(input=input, output=output)  # noqa: N806
     G_step = control.tf(tf.num, np.polymul(tf.den, [1.0, 0.0]), inputs=[input], outputs=[output])  # noqa: N806
     return Channel(output=output, input=input, G=G, G_step=G_step)
+
+
+def _step_output(model: physics.StateSpace, step: np.ndarray, channels: list[Channel], system: Any) -> Channel | None:
+    """The step's own output (see :attr:`Analysis.step_output`): for steps on several inputs,
+    the channel of the input direction ``B step`` (its ``G`` is ``sum_j step_j G_j(s)``)."""
+    stepped = np.flatnonzero(step)
+    if model.B.shape[1] == 1:
+        return channels[0]
+    if stepped.size == 0:
+        return None
+    if stepped.size == 1:
+        return channels[int(stepped[0])]
+    combined = physics.StateSpace(model.A, model.B @ step[:, None], model.C, model.D @ step[:, None])
+    return _channel(combined, 0, 0, system.output_labels[0], "step")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -216,6 +255,21 @@ def _roots_text(roots: np.ndarray) -> str:
     return ", ".join(_c(r) for r in roots) if len(roots) else "none"
 
 
+def _tf_lines(ch: Channel, g: str) -> list[str]:
+    """A channel's transfer function ``g(s)``, expanded and factored, and the poles and zeros
+    of ``g(s)`` and of its step's output ``g(s) / s``."""
+    pad = " " * (len(g) - 1)
+    return [
+        f"    expanded: ({_poly(ch.G.num[0][0])}) / ({_poly(ch.G.den[0][0])})",
+        f"    factored: {_factored(ch.G)}",
+        f"    poles of {g}(s):   {pad}{_roots_text(ch.G.poles())}",
+        f"    zeros of {g}(s):   {pad}{_roots_text(ch.G.zeros())}",
+        f"  step output Y(s) = {g}(s) / s",
+        f"    poles of {g}(s)/s: {_roots_text(ch.G_step.poles())}",
+        f"    zeros of {g}(s)/s: {_roots_text(ch.G_step.zeros())}",
+    ]
+
+
 def _closed_form_lines(cf: modal.ClosedForm, names: Sequence[str], x_eq: np.ndarray) -> list[str]:
     lines = []
     lam = cf.eigenvalues
@@ -243,21 +297,40 @@ def _closed_form_lines(cf: modal.ClosedForm, names: Sequence[str], x_eq: np.ndar
     return lines
 
 
+def _step_parts(a: Analysis) -> list[str]:
+    """Each input's step as text (``u1 +0.02 V``; ``u2 held`` for a zero entry of several)."""
+    unit = _INPUT_UNITS[a.input]
+    labels = list(a.system.input_labels)
+    return [f"{lab} held" if (s == 0 and len(labels) > 1) else f"{lab} {'+' if s >= 0 else ''}{_g(s)}{(' ' + unit) if unit else ''}"
+            for lab, s in zip(labels, a.comparison.step, strict=True)]
+
+
 def format_report(a: Analysis) -> str:
     """The seed-style report of :func:`analyse`'s result, as text."""
     p, eq, cmp = a.params, a.equilibrium, a.comparison
     names = list(a.system.state_labels)
+    labels = list(a.system.input_labels)
+    m = len(labels)
     unit_in = _INPUT_UNITS[a.input]
     u_name = INPUT_NAMES[a.input]
     x_eq = np.asarray(eq.x, dtype=float)
     L: list[str] = []
     L.append(f"maglev-gym analysis: preset {p.name!r}  ({p.source})" if p.source else f"maglev-gym analysis: preset {p.name!r}")
+    if m > 1:
+        sw = p.second_winding
+        L.append(f"    plant: {m} coupled windings on one core (MagLevTwoCoil-v0), state ({', '.join(names)}), "
+                 f"inputs {', '.join(labels)}; winding 1: R = {_g(float(p.R))} ohm, current i; winding 2: "
+                 f"R = {_g(float(sw.R))} ohm, current i2, turns ratio n = {_g(float(sw.turns_ratio))}")
     L.append("")
     L.append("Equilibrium")
     states = ", ".join(f"{nm} = {_g(v)} {_STATE_UNITS.get(nm, '')}".rstrip() for nm, v in zip(names, x_eq, strict=True))
     L.append(f"    x0 = ({states})")
-    L.append(f"    coil voltage u0 = {_g(float(np.max(eq.voltage)))} V, duty w0 = {_g(float(np.max(eq.duty)))}"
-             if np.ndim(eq.voltage) == 0 else f"    coil voltages u0 = {eq.voltage} V, duties w0 = {eq.duty}")
+    if m == 1:
+        L.append(f"    coil voltage u0 = {_g(float(np.max(eq.voltage)))} V, duty w0 = {_g(float(np.max(eq.duty)))}")
+    else:
+        volts, duties = np.atleast_1d(eq.voltage), np.atleast_1d(eq.duty)
+        L.append(f"    winding voltages ({', '.join(labels)})0 = ({', '.join(_g(float(v)) for v in volts)}) V, "
+                 f"duties ({', '.join(_input_labels('duty', m))})0 = ({', '.join(_g(float(w)) for w in duties)})")
     L.append("")
     L.append(f"Linearisation  dx/dt = A x + B {u_name},  y = C x + D {u_name}  (deviations from x0; "
              f"input {a.input}{' [' + unit_in + ']' if unit_in else ''})")
@@ -279,20 +352,30 @@ def format_report(a: Analysis) -> str:
     L.append(_matrix(md.J))
     L.append("    e^{At} = Q e^{Jt} Q^-1")
     L.append("")
-    step_txt = ", ".join(_g(s) for s in cmp.step)
     offset_txt = "" if not np.any(a.dx0) else f", from x(0) - x0 = ({', '.join(_g(v) for v in a.dx0)})"
-    L.append(f"Closed-form linear response to the step {u_name} - {u_name}0 = {step_txt}{(' ' + unit_in) if unit_in else ''}{offset_txt}")
+    if m == 1:
+        step_txt = ", ".join(_g(s) for s in cmp.step)
+        L.append(f"Closed-form linear response to the step {u_name} - {u_name}0 = {step_txt}{(' ' + unit_in) if unit_in else ''}{offset_txt}")
+    else:
+        stepped = [labels[j] for j in np.flatnonzero(cmp.step)]
+        L.append(f"Input step at t = 0: {', '.join(_step_parts(a))} (stepped: {', '.join(stepped) or 'none'})")
+        L.append(f"Closed-form linear response to that step{offset_txt}")
     L.extend(_closed_form_lines(a.closed_form, names, x_eq))
-    for ch in a.channels:
+    for j, ch in enumerate(a.channels):
         L.append("")
-        L.append(f"Transfer function G(s) = {ch.output.upper()}(s) / {ch.input.upper()}(s)")
-        L.append(f"    expanded: ({_poly(ch.G.num[0][0])}) / ({_poly(ch.G.den[0][0])})")
-        L.append(f"    factored: {_factored(ch.G)}")
-        L.append(f"    poles of G(s):   {_roots_text(ch.G.poles())}")
-        L.append(f"    zeros of G(s):   {_roots_text(ch.G.zeros())}")
-        L.append("  step output Y(s) = G(s) / s")
-        L.append(f"    poles of G(s)/s: {_roots_text(ch.G_step.poles())}")
-        L.append(f"    zeros of G(s)/s: {_roots_text(ch.G_step.zeros())}")
+        if m == 1:
+            L.append(f"Transfer function G(s) = {ch.output.upper()}(s) / {ch.input.upper()}(s)")
+        else:
+            role = f"stepped, {_step_parts(a)[j]}" if cmp.step[j] != 0 else "not stepped"
+            L.append(f"Transfer function G_{j + 1}(s) = {ch.output.upper()}(s) / {ch.input.upper()}(s)  "
+                     f"(winding {j + 1}'s {a.input}; {role})")
+        L.extend(_tf_lines(ch, f"G_{j + 1}" if m > 1 else "G"))
+    if a.step_output is not None and a.step_output not in a.channels:
+        ch = a.step_output
+        terms = " + ".join(f"{_g(s)} G_{j + 1}(s)" for j, s in enumerate(cmp.step) if s != 0).replace("+ -", "- ")
+        L.append("")
+        L.append(f"The step's output: {ch.output.upper()}(s) = H(s) / s, H(s) = {terms}")
+        L.extend(_tf_lines(ch, "H"))
     L.append("")
     nl = cmp.nonlinear
     dt = float(nl.t[1] - nl.t[0])
@@ -342,6 +425,8 @@ def _plot_responses(a: Analysis, path: Path) -> None:
     t = cmp.nonlinear.t
     for j, (ax, name) in enumerate(zip(axes[:, 0], names, strict=True)):
         quantity, unit, factor = _STATE_LABELS.get(name, (name, "", 1.0))
+        if name == "i" and "i2" in names:  # winding 1's current beside winding 2's
+            quantity = "current i"
         y_nl, y_lin = cmp.nonlinear.x[j] * factor, cmp.linear.x[j] * factor
         ax.plot(t, y_nl, color="C0", lw=1.8, label="nonlinear (RK4, contact)")
         ax.plot(t, y_lin, color="C1", lw=1.4, ls="--", label="linear (closed form)")
@@ -360,10 +445,8 @@ def _plot_responses(a: Analysis, path: Path) -> None:
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8, loc="best")
     axes[-1, 0].set_xlabel("time [s]")
-    step = ", ".join(_g(s) for s in cmp.step)
-    unit = _INPUT_UNITS[a.input]
-    fig.suptitle(f"{a.params.name}: open-loop step {INPUT_NAMES[a.input]} {'+' if cmp.step[0] >= 0 else ''}{step}"
-                 f"{(' ' + unit) if unit else ''} from equilibrium; linear vs nonlinear", fontsize=10)
+    title = f"{a.params.name}: open-loop step {', '.join(_step_parts(a))} from equilibrium;"
+    fig.suptitle(f"{title}{chr(10) if len(title) > 70 else ' '}linear vs nonlinear", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -376,14 +459,21 @@ def _plot_pole_zero(a: Analysis, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.0, 4.6))
-    for ch in a.channels:  # G(s)/s drawn larger, so that G(s)'s poles show on top of it
-        name = f"{ch.output}/{ch.input}"
+    # the step's output G(s)/s drawn larger, so that each G(s)'s poles show on top of it
+    shown = [] if a.step_output is None else [a.step_output.G_step]
+    if a.step_output is not None:
+        ch = a.step_output
+        what = "G(s)/s" if len(a.channels) == 1 else (f"G_{a.channels.index(ch) + 1}(s)/s" if ch in a.channels else "H(s)/s")
         control.pole_zero_plot(ch.G_step, ax=ax, color="C1", marker_size=13, legend_loc=False,
-                               label=f"G(s)/s (step output), {name}", title="")
-        control.pole_zero_plot(ch.G, ax=ax, color="C0", marker_size=7, legend_loc=False,
-                               label=f"G(s), {name}", title="")
+                               label=f"{what} (step output), {ch.output}/{ch.input}", title="")
+    colours = ["C0", "C2", "C4"]
+    for j, ch in enumerate(a.channels):
+        what = "G(s)" if len(a.channels) == 1 else f"G_{j + 1}(s)"
+        control.pole_zero_plot(ch.G, ax=ax, color=colours[j % len(colours)], marker_size=7 - 2 * j, legend_loc=False,
+                               label=f"{what}, {ch.output}/{ch.input}", title="")
+        shown.append(ch.G)
     ax.set_title(f"{a.params.name}: poles (x) and zeros (o), python-control", fontsize=10)
-    points = np.concatenate([np.concatenate([ch.G_step.poles(), ch.G_step.zeros()]) for ch in a.channels])
+    points = np.concatenate([np.concatenate([G.poles(), G.zeros()]) for G in shown])
     re_span = max(float(np.max(np.abs(points.real))), 1.0) * 1.15
     im_span = max(float(np.max(np.abs(points.imag))) * 1.3, 0.3 * re_span)
     ax.set_xlim(-re_span, re_span)
@@ -407,9 +497,9 @@ def _write_csv(a: Analysis, path: Path) -> None:
         unit = _STATE_UNITS.get(name, "")
         cols += [cmp.linear.x[j], cmp.nonlinear.x[j]]
         header += [f"{name}_linear_{unit}".rstrip("_").replace("/", "per"), f"{name}_nonlinear_{unit}".rstrip("_").replace("/", "per")]
-    for j in range(cmp.nonlinear.u.shape[0]):
+    for j, label in enumerate(a.system.input_labels):
         cols.append(cmp.nonlinear.u[j])
-        header.append(f"{INPUT_NAMES[a.input]}{'' if cmp.nonlinear.u.shape[0] == 1 else j}_{_INPUT_UNITS[a.input] or 'duty'}")
+        header.append(f"{label}_{_INPUT_UNITS[a.input] or 'duty'}")
     np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(header), comments="", fmt="%.12g")
 
 
@@ -468,18 +558,25 @@ def _parser() -> argparse.ArgumentParser:
         description="Seed 001's analysis of a preset about an equilibrium: linearisation, modal form, "
         "closed-form step response, transfer functions, linear vs nonlinear open-loop step.",
     )
-    ap.add_argument("--preset", default="textbook", choices=physics.preset_names(), help="plant (default textbook)")
+    ap.add_argument("--plant", default="one-coil", choices=PLANTS,
+                    help="one-coil (MagLev-v0, default) or two-coil (MagLevTwoCoil-v0: two coupled windings)")
+    names = list(dict.fromkeys(physics.preset_names() + physics.two_coil_preset_names()))
+    ap.add_argument("--preset", choices=names,
+                    help=f"parameter set (default textbook; two-coil: {', '.join(physics.two_coil_preset_names())}, "
+                    f"default {physics.two_coil_preset_names()[0]})")
     op = ap.add_mutually_exclusive_group()
     op.add_argument("--gap", type=positive_number, help="equilibrium gap [m] (default: the preset's nominal gap)")
     op.add_argument("--voltage", type=positive_number, help="equilibrium coil voltage [V]")
     op.add_argument("--duty", type=positive_number, help="equilibrium duty in (0, 1]")
+    ap.add_argument("--duty2", type=positive_number, help="two-coil plant: winding 2's duty held at this value "
+                    "(winding 1's found for the gap); default both windings at one duty")
     ap.add_argument("--input", default="voltage", choices=("voltage", "duty"),
                     help="input of the linear model and of the step (default voltage)")
     ap.add_argument("--step", type=_floats,
-                    help="input step from the equilibrium, in the input's units (one value per input; "
-                    "default 1 %% of the equilibrium input)")
+                    help="input step from the equilibrium, in the input's units (one value per input: "
+                    "u1,u2 for the two-coil plant, 0 leaves that winding held; default 1 %% of the equilibrium input)")
     ap.add_argument("--dx0", type=_floats, help="initial deviation from the equilibrium, one value per state "
-                    "(e.g. 0.01,0,0: 10 mm further down); default none")
+                    "(e.g. 0.01,0,0: 10 mm further down; two-coil z,v,i,i2); default none")
     ap.add_argument("--duration", type=positive_number, help="simulated time [s] (default: until 20 %% past the first "
                     "contact with a stop, at most 2 s)")
     ap.add_argument("--dt", type=positive_number, help="sample step [s] (default from the fastest eigenvalue)")
@@ -491,16 +588,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the report from the command line; returns the exit status."""
     ap = _parser()
     args = ap.parse_args(argv)
-    p = physics.preset(args.preset)
+    two = args.plant == "two-coil"
+    if two:
+        if args.preset is not None and args.preset not in physics.two_coil_preset_names():
+            ap.error(f"argument --preset: {args.preset!r} has no two-coil parameter set; "
+                     f"with --plant two-coil choose from {physics.two_coil_preset_names()}")
+        if args.voltage is not None or args.duty is not None:
+            ap.error(f"argument --{'voltage' if args.voltage is not None else 'duty'}: the two-coil plant's operating point "
+                     "is set by --gap (both windings at one duty, or winding 2 at --duty2)")
+        if args.duty2 is not None and args.duty2 > 1.0:
+            ap.error(f"argument --duty2: {args.duty2:g} is outside (0, 1]")
+    elif args.duty2 is not None:
+        ap.error("argument --duty2: only with --plant two-coil (winding 2's duty)")
+    if two:
+        p = physics.two_coil_preset(args.preset or physics.two_coil_preset_names()[0])
+    else:
+        p = physics.preset(args.preset or "textbook")
     try:
         if args.out is not None:
             _check_out_dir(Path(args.out))
-        if args.voltage is not None:
+        gap = p.z_nominal if args.gap is None else args.gap
+        if two:
+            eq = physics.equilibrium(p, gap=gap, duty2=args.duty2)
+        elif args.voltage is not None:
             eq = physics.equilibrium(p, voltage=args.voltage)
         elif args.duty is not None:
             eq = physics.equilibrium(p, duty=args.duty)
         else:
-            eq = physics.equilibrium(p, gap=p.z_nominal if args.gap is None else args.gap)
+            eq = physics.equilibrium(p, gap=gap)
         u0 = np.atleast_1d(eq.voltage if args.input == "voltage" else eq.duty)
         step = 0.01 * u0 if args.step is None else np.asarray(args.step)
         progress = _progress_bar()

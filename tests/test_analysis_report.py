@@ -59,9 +59,70 @@ def test_report_duty_input_and_an_explicit_span(tmp_path, capsys):
     assert "reaches no stop in the simulated span" in text
 
 
+def test_report_runs_on_the_two_coil_plant_and_writes_its_plots(tmp_path, capsys):
+    out = tmp_path / "two"
+    # the control winding stepped alone; a 0.1 ms sample keeps the nonlinear run short
+    assert analysis.main(["--plant", "two-coil", "--step", "0,0.02", "--dt", "1e-4", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    for section in ("preset 'mls-2coil'", "x0 = (z = 0.008 m, v = 0 m/s, i = ", "i2 = ", "winding voltages (u1, u2)0 = ",
+                    "A =", "Q^-1 =", "J = Q^-1 A Q =", "Input step at t = 0: u1 held, u2 +0.02 V (stepped: u2)",
+                    "i2(t) - ", "G_1(s) = Z(s) / U1(s)  (winding 1's voltage; not stepped)",
+                    "G_2(s) = Z(s) / U2(s)  (winding 2's voltage; stepped, u2 +0.02 V)", "poles of G_2(s)/s:",
+                    "gaps differ by more than 10 %", "reaches the magnet face", "residual"):
+        assert section in text, section
+    assert "The step's output" not in text  # one input stepped: its own channel is the step's output
+    assert sorted(p.name for p in out.iterdir()) == sorted(analysis.OUTPUT_FILES)
+    for png in ("step_response.png", "pole_zero.png"):
+        data = (out / png).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    table = np.genfromtxt(out / "responses.csv", delimiter=",", names=True)
+    assert {"z_linear_m", "i2_linear_A", "i2_nonlinear_A", "u1_V", "u2_V"} <= set(table.dtype.names)
+    p = physics.two_coil_preset("mls")
+    eq = physics.equilibrium(p, gap=p.z_nominal)
+    np.testing.assert_allclose(table["u1_V"], eq.voltage[0], rtol=1e-9)  # winding 1 held
+    np.testing.assert_allclose(table["u2_V"], eq.voltage[1] + 0.02, rtol=1e-9)
+    assert table["z_nonlinear_m"][-1] == 0.0  # lifted to the magnet
+    # the report's poles are the linearisation's eigenvalues, on the four-state plant
+    A = physics.linearize(p, eq).A  # noqa: N806
+    poles = [complex(w.replace(" ", "")) for w in text.split("poles of G_1(s):")[1].splitlines()[0].split(",")]
+    np.testing.assert_allclose(sorted(poles, key=lambda r: (r.real, r.imag)),
+                               sorted(np.linalg.eigvals(A), key=lambda r: (r.real, r.imag)), rtol=1e-5)
+    # the energy books of the coupled windings balance (an Euler-Lagrange model)
+    residual = float(text.split("% of the net")[0].rsplit(": ", 1)[1])
+    assert 0 <= residual < 1e-4
+
+
+def test_two_coil_transfer_functions_match_the_mimo_system(tmp_path):
+    p = physics.two_coil_preset("mls")
+    eq = physics.equilibrium(p, gap=p.z_nominal)
+    step = np.array([0.03, -0.01])
+    a = analysis.analyse(p, eq, step=step, duration=0.005, dt=1e-4)
+    assert [ch.input for ch in a.channels] == ["u1", "u2"] and list(a.system.state_labels) == ["z", "v", "i", "i2"]
+    s = np.array([5j, 80.0 + 300j, -20.0 + 2000j])
+    mimo = np.array([a.system(x) for x in s])[:, 0, :]  # python-control's G(s), 1 x 2 per point
+    for j, ch in enumerate(a.channels):
+        np.testing.assert_allclose([ch.G(x) for x in s], mimo[:, j], rtol=1e-8)
+    # both windings stepped: the step's output is sum_j step_j G_j(s) (over s)
+    np.testing.assert_allclose([a.step_output.G(x) for x in s], mimo @ step, rtol=1e-8)
+    np.testing.assert_allclose([a.step_output.G_step(x) * x for x in s], mimo @ step, rtol=1e-8)
+    text = analysis.format_report(a)
+    assert "Input step at t = 0: u1 +0.03 V, u2 -0.01 V (stepped: u1, u2)" in text
+    assert "The step's output: Z(s) = H(s) / s, H(s) = 0.03 G_1(s) - 0.01 G_2(s)" in text
+    analysis.write_outputs(a, tmp_path / "both")
+    assert (tmp_path / "both" / "pole_zero.png").stat().st_size > 10_000
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
+        (["--plant", "three-coil"], "invalid choice: 'three-coil'"),
+        (["--plant", "two-coil", "--preset", "textbook"], "'textbook' has no two-coil parameter set"),
+        (["--plant", "two-coil", "--voltage", "3"], "argument --voltage: the two-coil plant's operating point is set by --gap"),
+        (["--duty2", "0.2"], "argument --duty2: only with --plant two-coil"),
+        (["--plant", "two-coil", "--duty2", "1.5"], "argument --duty2: 1.5 is outside (0, 1]"),
+        (["--plant", "two-coil", "--duty2", "0.9"], "winding 2 alone pulls harder than the ball's weight"),
+        (["--plant", "two-coil", "--step", "0.1"], "step must hold 2 value(s)"),
+        (["--plant", "two-coil", "--dx0", "0.001,0,0"], "x0 must hold 4 values"),
         (["--step", "6"], "outside the drive's range"),
         (["--voltage", "13"], "needs duty > 1"),
         (["--step", "nan"], "expected finite numbers"),
@@ -125,7 +186,7 @@ def test_docs_analysis_examples_run_as_pasted(tmp_path, capsys):
     for block in code:
         exec(compile(block, "docs/analysis.md", "exec"), {})
     commands = [line for block in _fenced_blocks(text, "bash") for line in block.splitlines() if line.strip()]
-    assert len(commands) == 2
+    assert len(commands) == 3
     for k, line in enumerate(commands):
         words = shlex.split(line)
         assert words[:3] == ["python", "-m", "maglev_gym.analysis"], line

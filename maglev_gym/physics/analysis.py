@@ -286,6 +286,10 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
     if np.any(~np.isfinite(i1)):
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m: the saturated core's force cannot hold the ball")
     w = np.stack([w1, w2]) if two else w1[None]
+    w_min = np.where(plants["bipolar"], -1.0, 0.0)
+    if duty2 is not None and np.any(w1 <= w_min + 1e-12):  # the search for w1 ended at its lower bound
+        raise ValueError(f"unreachable equilibrium at gap {gap!r} m with duty2 = {duty2!r}: winding 2 alone pulls harder "
+                         f"than the ball's weight, so winding 1 would need a duty below {float(np.max(w_min)):g}; allowed: a smaller duty2")
     if np.any(~np.isfinite(w) | (w > 1.0)):
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m: it needs duty w = {_fmt(w)} > 1 (supply E = {p.E!r} V)")
     if "power_stage" in names and np.any(np.stack([i1, i2]) > plants["i_limit"] + 1e-12):

@@ -5,8 +5,8 @@ are seed 000's (its eqs. 2-3): the field's ``W_f = 1/2 L(z) i^2`` and the ball's
 ``E_m = 1/2 m v^2 - m g z`` (``z`` positive downward). Along a trajectory, from its start to the
 first contact with a stop (an inelastic contact loses kinetic energy that no term books)::
 
-    electrical input   E_in = int u i dt
-    ohmic loss         E_R  = int R i^2 dt
+    electrical input   E_in = int sum_k u_k i_k dt
+    ohmic loss         E_R  = int sum_k R_k i_k^2 dt
     friction loss      E_b  = int b v^2 dt
     magnetic work      W    = int F v dt = dE_m + E_b
     residual           E_in - E_R - dW_f - W   (= E_in - E_R - E_b - dW_f - dE_m)
@@ -23,9 +23,13 @@ on its own (``E_in - E_R = dW_f``), so the residual is ``-W``, the force's work,
 from nowhere. (A consistent version would need ``L(z) = L_0 - 2 K ln(z / z_0)`` and the
 back-EMF ``-(2 K / z) v i``.)
 
-``L(z)`` is read from the public Jacobian: ``B = df/du`` has ``1 / L(z)`` in the current's
-row (``di/dt = (u - R i - ...) / L``). The integrals use Simpson's rule on the response's
-samples.
+The coupled-coil plant without effects (``x = (z, v, i, i2)``, :mod:`.two_coil`) keeps the
+same books with a sum over its windings and the field's ``W_f = 1/2 i^T L(z) i``, ``L(z)`` the
+windings' inductance matrix (seed 000's last equation).
+
+``L(z)`` is read from the public Jacobian: ``B = df/du`` has ``L(z)^-1`` in the currents' rows
+(``di/dt = L^-1 (u - R i - ...)``; ``1 / L(z)`` for one coil). The integrals use Simpson's
+rule on the response's samples.
 
 :func:`effect_books` keeps the books of the model with effects (:mod:`.effects`: the eddy
 loop, saturation, the drive's terminal voltages, drag, the winding's temperature) or of the
@@ -78,32 +82,38 @@ def energy_balance(params: PlantParams, response: Response) -> EnergyBalance:
     """The energy books of ``response`` (a :func:`.responses.nonlinear_response` of one plant).
 
     Raises:
-        ValueError: for a state other than the one-coil ``(z, v, i)`` (the books are written for
-            it), or fewer than three samples before the first contact.
+        ValueError: for a state other than the one-coil ``(z, v, i)`` or the two-coil
+            ``(z, v, i, i2)`` (the books are written for the plants without effects), or fewer
+            than three samples before the first contact.
     """
     x, t = response.x, response.t
-    if x.shape[0] != 3:
+    windings = params.windings
+    if x.shape[0] != 2 + windings:
         raise ValueError(
-            f"energy_balance is written for the one-coil plant x = (z, v, i); got {x.shape[0]} states"
+            f"energy_balance is written for the plants without effects, x = (z, v, i) or (z, v, i, i2) "
+            f"for two coils; got {x.shape[0]} states for a plant with {windings} winding(s)"
         )
-    volts = response.u[0] if response.input == "voltage" else params.coil_voltage(response.u[0])
+    volts = response.u if response.input == "voltage" else params.coil_voltage(response.u)
+    volts = np.asarray(volts, dtype=float).reshape(windings, -1)
     z_max = float(params.z_max)
     at_stop = np.flatnonzero((x[0] <= 0.0) | (x[0] >= z_max))
     end = int(at_stop[0]) if at_stop.size else t.size
     if end < 3:
         raise ValueError(f"energy_balance needs at least 3 samples before the first contact, got {end}")
-    x, t, volts = x[:, :end], t[:end], volts[:end]
-    z, v, i = x
-    m, g, R, b = (float(params.m), float(params.g), float(params.R), float(params.b))  # noqa: N806
-    _, B = jacobian(params, x, volts)  # noqa: N806
-    inductance = 1.0 / B[2, 0]
-    field = 0.5 * inductance * i * i
+    x, t, volts = x[:, :end], t[:end], volts[:, :end]
+    z, v, currents = x[0], x[1], x[2:]
+    m, g, b = (float(params.m), float(params.g), float(params.b))
+    R = np.array([float(params.R)] + ([float(params.second_winding.R)] if windings == 2 else []))  # noqa: N806
+    _, B = jacobian(params, x, volts[0] if windings == 1 else volts)  # noqa: N806
+    inductance = np.linalg.inv(np.moveaxis(B[2:, :, :], -1, 0))  # (T, k, k): L(z) per sample
+    field = 0.5 * np.einsum("it,tij,jt->t", currents, inductance, currents)
     mech = 0.5 * m * v * v - m * g * z
 
     def integral(power: np.ndarray) -> float:
         return float(scipy.integrate.simpson(power, x=t))
 
-    e_in, e_r, e_b = integral(volts * i), integral(R * i * i), integral(b * v * v)
+    e_in, e_r = integral(np.sum(volts * currents, axis=0)), integral(R @ (currents * currents))
+    e_b = integral(b * v * v)
     d_field, d_mech = float(field[-1] - field[0]), float(mech[-1] - mech[0])
     work = d_mech + e_b
     return EnergyBalance(
