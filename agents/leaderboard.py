@@ -28,7 +28,7 @@ Outputs in ``--out``: ``leaderboard.md`` (ranked summary table + per-scenario de
 ``leaderboard.csv`` (one row per entry and scenario, every metric), ``results.json``,
 ``step_response.png`` (every entry on the same reference step, nominal plant) and
 ``success_vs_deviation.png`` (success rate of the randomised scenario against the width of
-the plant randomisation: 0, 10, ..., 60 %); the realistic set's tables in
+the plant randomisation: 0, 10, ... % up to the widest ranges the env accepts, 40 % on mls); the realistic set's tables in
 ``leaderboard-realistic.md`` and ``.csv`` (and its ``results-realistic.json``).
 """
 
@@ -230,6 +230,23 @@ def deviation_suite(preset: str, episodes: int, deviations: tuple[float, ...] = 
             for d in deviations]
 
 
+def holdable_deviations(preset: str, deviations: tuple[float, ...] = DEVIATIONS) -> tuple[float, ...]:
+    """The deviations whose randomisation the env accepts for ``preset``: wider ranges draw
+    plants (heavy ball, weak magnet, low supply) that no duty <= 1 holds at the lowest reference,
+    and the env refuses those (:func:`maglev_gym.envs.make_config`)."""
+    from maglev_gym.envs import make_config
+
+    kept = []
+    for d in deviations:
+        try:
+            make_config(preset=preset, randomize=True,
+                        randomization={"mass": d, "resistance": d, "inductance": d, "supply": d})
+        except ValueError:
+            continue
+        kept.append(d)
+    return tuple(kept)
+
+
 def deviation_sweep(results: list[EntryResult], preset: str, episodes: int,
                     deviations: tuple[float, ...] = DEVIATIONS) -> dict[str, list[float | None]]:
     """Success rate of each (working) entry on :func:`deviation_suite` (None where it failed)."""
@@ -336,9 +353,14 @@ def main(argv: list[str] | None = None) -> int:
             out.mkdir(parents=True, exist_ok=True)
             plot_step_response(results, args.preset, out / "step_response.png")
             images.append("step_response.png")
-            sweep = deviation_sweep(results, args.preset, args.sweep_episodes)
-            plot_deviation(sweep, out / "success_vs_deviation.png", preset=args.preset)
-            write_json(out / "deviation_sweep.json", {"deviations": DEVIATIONS, "success": sweep})
+            deviations = holdable_deviations(args.preset)
+            if len(deviations) < len(DEVIATIONS):
+                left = ", ".join(f"+-{d:.0%}" for d in DEVIATIONS if d not in deviations)
+                print(f"[leaderboard] deviation sweep: {left} left out (the env refuses ranges whose plants "
+                      "cannot hold the lowest reference)", file=sys.stderr)
+            sweep = deviation_sweep(results, args.preset, args.sweep_episodes, deviations)
+            plot_deviation(sweep, out / "success_vs_deviation.png", deviations, preset=args.preset)
+            write_json(out / "deviation_sweep.json", {"deviations": deviations, "success": sweep})
             images.append("success_vs_deviation.png")
         except Exception:
             traceback.print_exc()

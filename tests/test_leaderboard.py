@@ -83,7 +83,10 @@ def test_plots_and_score(tmp_path):
     assert (out / "step_response.png").read_bytes()[:4] == b"\x89PNG"
     s = {"a": {"success_rate": 1.0, "rms_mm": 0.5}, "b": {"success_rate": 0.5, "rms_mm": float("nan")}}
     assert suite_score(s) == pytest.approx(100 * 0.75 - (0.5 + 10.0) / 2)
-    _strict_json(out / "deviation_sweep.json")
+    sweep = _strict_json(out / "deviation_sweep.json")
+    # the sweep covers the ranges the env accepts (+-50 % draws mls plants no duty <= 1 holds)
+    assert sweep["deviations"] == [0.0, 0.1, 0.2, 0.3, 0.4]
+    assert len(sweep["success"]["lqr"]) == 5 and None not in sweep["success"]["lqr"]
 
 
 @pytest.mark.parametrize(
