@@ -15,8 +15,9 @@ from .step import restart_members, step_members, step_members_parallel
 
 __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
 
-#: From this many members on, the step's loop is shared among numba's threads.
-PARALLEL_MIN_ENVS = 1024
+#: From this many members on, the step's loop is shared among numba's threads (below it, the
+#: threads' start-up costs about what they save; benchmarks/bench_env.py measures both sides).
+PARALLEL_MIN_ENVS = 64
 
 
 
