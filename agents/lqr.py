@@ -361,6 +361,7 @@ class LQRController:
                 np.array([[0.0, 1.0], [-(wn**2), -2.0 * wn]]), np.array([[0.0], [wn**2]]), self.dt
             )
         self._n = None  # number of members, set on the first call
+        self._last_operating_point: tuple | None = None  # (set-point, its operating point)
 
     def _ensure(self, idx: np.ndarray) -> None:
         """Design the grid points in ``idx`` that are not designed yet."""
@@ -417,6 +418,11 @@ class LQRController:
     # ---------------------------------------------------------- operating point
     def _operating_point(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         r = np.clip(r, self.grid[0] if self.scheduled else 1e-6, float(self.params.z_max))
+        # the filtered set-point settles on the reference and then stays there: most periods
+        # reuse the last operating point
+        last = self._last_operating_point
+        if last is not None and last[0].shape == r.shape and np.array_equal(last[0], r):
+            return last[1]
         eq = physics.equilibrium(self.params, gap=r)
         x_eq = np.asarray(eq.x).T.reshape(-1, self._nx)  # (N, nx)
         w_eq = np.broadcast_to(np.asarray(eq.duty, dtype=float).reshape(self.inputs, -1).T, r.shape + (self.inputs,))
@@ -424,6 +430,7 @@ class LQRController:
             idx = np.abs(self.grid[None, :] - r[:, None]).argmin(axis=1)
         else:
             idx = np.zeros(r.shape, dtype=int)
+        self._last_operating_point = (r.copy(), (x_eq, w_eq, idx))
         return x_eq, w_eq, idx
 
     # ------------------------------------------------------------------ step

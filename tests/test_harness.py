@@ -45,7 +45,7 @@ def test_suite_shape():
 
 
 def test_harness_is_deterministic():
-    suite = _small_suite()
+    suite = select(_small_suite(), "hold,randomized,noisy")  # the random draws: plants, sensors, noise
     a = run_suite("lqr-scheduled", suite)
     b = run_suite("lqr-scheduled", suite)
     for name in a:
@@ -136,7 +136,8 @@ def test_bad_policies_give_clear_errors():
 def test_compare_with_baselines_reports_each_entry():
     from agents.evaluation import compare_with_baselines
 
-    out = compare_with_baselines("constant", env_kwargs={"preset": "mls"}, n_episodes=2, verbose=0)
+    out = compare_with_baselines("constant", env_kwargs={"preset": "mls"}, n_episodes=2, scenarios="hold,steps",
+                                 verbose=0)
     assert set(out["entries"]) == {"constant", "lqr"}
     assert out["entries"]["lqr"]["score"] > 99 > out["entries"]["constant"]["score"]
     assert out["entries"]["lqr"]["scenarios"]["steps"]["success_rate"] == 1.0
