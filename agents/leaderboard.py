@@ -95,9 +95,10 @@ def _fmt(x: Any, digits: int = 3) -> str:
 
 def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], out: Path, *,
                  preset: str, seconds: float | None = None, images: list[str] | None = None,
-                 suite_name: str = "default") -> None:
+                 suite_name: str = "default") -> tuple[Path, Path]:
     """``leaderboard.md``, ``leaderboard.csv`` and ``results.json`` in ``out`` (another
-    scenario set than ``default``: ``leaderboard-<set>.md``, ``.csv``, ``results-<set>.json``)."""
+    scenario set than ``default``: ``leaderboard-<set>.md``, ``.csv``, ``results-<set>.json``);
+    returns the table files' paths."""
     out.mkdir(parents=True, exist_ok=True)
     rows = ranked(results)
     names = [s.name for s in suite]
@@ -169,6 +170,7 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
         ],
     }
     write_json(out / f"results{stem}.json", payload)
+    return out / f"leaderboard{stem}.md", out / f"leaderboard{stem}.csv"
 
 
 # ----------------------------------------------------------------------------------- plots
@@ -286,6 +288,30 @@ def plot_deviation(sweep: dict[str, list[float | None]], path: Path, deviations:
     plt.close(fig)
 
 
+def write_plots(results: list[EntryResult], preset: str, sweep_episodes: int, out: Path) -> list[str]:
+    """``step_response.png``, ``success_vs_deviation.png`` and ``deviation_sweep.json`` in
+    ``out``; returns the images written. A failing plot is reported and the tables are still
+    written."""
+    images: list[str] = []
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        plot_step_response(results, preset, out / "step_response.png")
+        images.append("step_response.png")
+        deviations = holdable_deviations(preset)
+        if len(deviations) < len(DEVIATIONS):
+            left = ", ".join(f"+-{d:.0%}" for d in DEVIATIONS if d not in deviations)
+            print(f"[leaderboard] deviation sweep: {left} left out (the env refuses ranges whose plants "
+                  "cannot hold the lowest reference)", file=sys.stderr)
+        sweep = deviation_sweep(results, preset, sweep_episodes, deviations)
+        plot_deviation(sweep, out / "success_vs_deviation.png", deviations, preset=preset)
+        write_json(out / "deviation_sweep.json", {"deviations": deviations, "success": sweep})
+        images.append("success_vs_deviation.png")
+    except Exception:
+        traceback.print_exc()
+        print("[leaderboard] plots failed; tables are still written", file=sys.stderr)
+    return images
+
+
 # ------------------------------------------------------------------------------------ main
 _POSITIVE = integer("a positive integer", lambda n: n > 0)
 
@@ -333,43 +359,19 @@ def main(argv: list[str] | None = None) -> int:
 
     builtins = BUILTIN_ORDER if args.entries is None else ()
     entries = [(str(e), str(e)) for e in args.entries or ()] + discover_entries(log_folder, builtins)
-    suite = suites.pop("default", [])
-    for name, other in suites.items():  # the other sets first: their own tables
+    for name, suite in suites.items():  # each set ranked in its own table
         t0 = time.perf_counter()
-        other_results = evaluate_entries(entries, other, progress=not args.no_progress)
-        write_tables(other_results, other, out, preset=args.preset, seconds=time.perf_counter() - t0, suite_name=name)
-        for r in ranked(other_results):
+        results = evaluate_entries(entries, suite, progress=not args.no_progress)
+        seconds = time.perf_counter() - t0
+        # the plots show the default set's entries on the nominal and randomised plants
+        images = [] if args.no_plots or name != "default" else write_plots(results, args.preset, args.sweep_episodes, out)
+        md, table = write_tables(results, suite, out, preset=args.preset, seconds=seconds, images=images,
+                                 suite_name=name)
+        tag = "" if name == "default" else f"[{name}] "
+        for r in ranked(results):
             status = f"score {r.score:7.2f}" if r.error is None else f"ERROR {r.error}"
-            print(f"[{name}] {r.name:30s} {status}  ({r.seconds:.1f} s)")
-        print(f"wrote {out / f'leaderboard-{name}.md'}")
-    if not suite:
-        return 0
-    t0 = time.perf_counter()
-    results = evaluate_entries(entries, suite, progress=not args.no_progress)
-    seconds = time.perf_counter() - t0
-    images = []
-    if not args.no_plots:
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-            plot_step_response(results, args.preset, out / "step_response.png")
-            images.append("step_response.png")
-            deviations = holdable_deviations(args.preset)
-            if len(deviations) < len(DEVIATIONS):
-                left = ", ".join(f"+-{d:.0%}" for d in DEVIATIONS if d not in deviations)
-                print(f"[leaderboard] deviation sweep: {left} left out (the env refuses ranges whose plants "
-                      "cannot hold the lowest reference)", file=sys.stderr)
-            sweep = deviation_sweep(results, args.preset, args.sweep_episodes, deviations)
-            plot_deviation(sweep, out / "success_vs_deviation.png", deviations, preset=args.preset)
-            write_json(out / "deviation_sweep.json", {"deviations": deviations, "success": sweep})
-            images.append("success_vs_deviation.png")
-        except Exception:
-            traceback.print_exc()
-            print("[leaderboard] plots failed; tables are still written", file=sys.stderr)
-    write_tables(results, suite, out, preset=args.preset, seconds=seconds, images=images)
-    for r in ranked(results):
-        status = f"score {r.score:7.2f}" if r.error is None else f"ERROR {r.error}"
-        print(f"{r.name:30s} {status}  ({r.seconds:.1f} s)")
-    print(f"wrote {out / 'leaderboard.md'} and {out / 'leaderboard.csv'} ({seconds:.1f} s of evaluation)")
+            print(f"{tag}{r.name:30s} {status}  ({r.seconds:.1f} s)")
+        print(f"wrote {md} and {table} ({seconds:.1f} s of evaluation)")
     return 0
 
 
