@@ -177,7 +177,7 @@ def start_state(plants: np.ndarray, z_max: float, start_offset: np.ndarray, refe
         i0, i2, w0, w2 = rest_states(plants, z0, temperature)
         return z0, np.zeros_like(z0), i0, w0, i2, w2
     i0 = model.holding_current_at(plants, np.ascontiguousarray(z0))
-    w0 = np.clip((i0 * plants["R"] - plants["u_offset"]) / plants["E"], 0.0, 1.0)
+    w0 = np.clip(model.duties_at(plants, i0, np.zeros_like(i0), np.zeros_like(i0))[:, 0], 0.0, 1.0)  # no thermal here
     return z0, np.zeros_like(z0), i0, w0
 
 

@@ -269,21 +269,14 @@ class MagLevCore:
             k = 4 if self.TWO_COIL else 3
             x = np.broadcast_to(np.asarray(options["state"], dtype=float).reshape(k, -1), (k, n))
             episodes["z0"], episodes["v0"], episodes["i0"] = x[0], x[1], x[2]
-            plant = episodes["plant"]
-            w_min = self.drive.w_min
+            i2 = x[3] if self.TWO_COIL else np.zeros(n)
+            w = physics.model.duties_at(episodes["plant"], np.ascontiguousarray(x[2]), np.ascontiguousarray(i2),
+                                        np.ascontiguousarray(episodes["T0"]))
+            episodes["w0"] = np.clip(w[:, 0], self.drive.w_min if full else 0.0, 1.0)
             if full:
-                R1, R2 = plant["R"], plant["R2"]
-                if "thermal" in self.effects:
-                    heat = 1.0 + physics.effects.ALPHA_COPPER * (episodes["T0"] - physics.effects.T_REF)
-                    R1, R2 = R1 * heat, R2 * heat
-                if self.TWO_COIL:
-                    episodes["i2_0"] = x[3]
-                    episodes["w2_0"] = np.clip((x[3] * R2 - plant["u_offset"]) / plant["E"], w_min, 1.0)
-                else:
-                    episodes["i2_0"] = 0.0
-                episodes["w0"] = np.clip((x[2] * R1 - plant["u_offset"]) / plant["E"], w_min, 1.0)
-            else:
-                episodes["w0"] = np.clip((x[2] * plant["R"] - plant["u_offset"]) / plant["E"], 0.0, 1.0)
+                episodes["i2_0"] = i2
+            if self.TWO_COIL:
+                episodes["w2_0"] = np.clip(w[:, 1], self.drive.w_min, 1.0)
 
     def _reset_info(self) -> dict[str, Any]:
         """The reset ``info`` as ``(n,)`` arrays (:meth:`_info_from` of the members' episodes)."""

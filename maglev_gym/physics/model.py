@@ -735,6 +735,17 @@ def rest_state_at(plants, Z, T, duty2):
 
 
 @jit
+def duties_at(plants, I1, I2, T):
+    """The duties whose ideal voltages drive the currents ``I1``, ``I2`` through the windings
+    at temperatures ``T`` (n,) (:func:`resistances`, :func:`duty_of`): an (n, 2) array."""
+    out = np.empty((I1.shape[0], 2))
+    for k in range(I1.shape[0]):
+        R1, R2 = resistances(plants[k], T[k])
+        out[k, 0], out[k, 1] = duty_of(plants[k], R1 * I1[k]), duty_of(plants[k], R2 * I2[k])
+    return out
+
+
+@jit
 def energy_books_at(plant, x0, U, force, dt, substeps):
     """Simulate one plant from ``x0`` (5,) over ``U.shape[0]`` periods of ``dt`` with the
     commands ``U`` (n, 2) held per period, and book its energy with the same RK4 stages:
