@@ -421,7 +421,7 @@ class LQRController:
         # the filtered set-point settles on the reference and then stays there: most periods
         # reuse the last operating point
         last = self._last_operating_point
-        if last is not None and last[0].shape == r.shape and np.array_equal(last[0], r):
+        if last is not None and np.array_equal(last[0], r):
             return last[1]
         eq = physics.equilibrium(self.params, gap=r)
         x_eq = np.asarray(eq.x).T.reshape(-1, self._nx)  # (N, nx)

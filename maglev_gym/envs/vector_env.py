@@ -88,7 +88,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         obs = np.empty((n, self.single_observation_space.shape[0]), np.float32)
         out = np.empty((len(self._output_rows), n))
         flags = np.empty((2, n), np.bool_)
-        n_done = self._step_fn(self._members, self._refs, np.ascontiguousarray(a.reshape(n * k)), self._task, self._disturbances, obs, out, flags)
+        n_done = self._step_fn(self._members, self._refs, a.reshape(n * k), self._task, self._disturbances, obs, out, flags)
         if n_done < 0:
             j = (-1 - n_done) // k
             got = a.reshape(n, k)[j] if k > 1 else a.reshape(n)[j]
@@ -106,7 +106,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             self._pool.reserve(self.np_random, n_done)
             restart_members(self._members, self._refs, self._task, flags, self._pool.episodes, self._pool.references,
                             self._pool.cursor, obs)
-        return obs, out[0], terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
     # -- rendering --------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:
