@@ -4,6 +4,7 @@ it names only options and files that exist, and it stays short."""
 from __future__ import annotations
 
 import re
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -33,7 +34,8 @@ def test_every_python_snippet_runs_as_pasted(tmp_path):
          "        traceback.print_exc()",
          "        raise SystemExit(f'README python block {k + 1} failed')"])
     proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True,
-                          env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}, timeout=600)
+                          env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path),
+                               **{k: v for k, v in os.environ.items() if k == "NUMBA_CACHE_DIR"}}, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
 
 

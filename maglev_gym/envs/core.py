@@ -22,7 +22,6 @@ from .config import MagLevConfig, config_plant, make_config, make_two_coil_confi
 from .records import (
     DISTURBANCE_CODES,
     EPISODE_DTYPE,
-    EXTENDED_TASK_DTYPE,
     MEMBER_DTYPE,
     OUTPUT_ROWS,
     TASK_DTYPE,
@@ -131,9 +130,7 @@ class MagLevCore:
     def _task_record(self) -> np.ndarray:
         """The env's constants as a one-element :data:`~.records.TASK_DTYPE` array."""
         cfg, sensor = self.config, self.sensor
-        # effects or two windings: the extended record, whose type compiles their stages in
-        ext = bool(self.effects) or self.TWO_COIL or self.drive.bipolar
-        t = np.zeros(1, EXTENDED_TASK_DTYPE if ext else TASK_DTYPE)
+        t = np.zeros(1, TASK_DTYPE)
         t["dt"] = self.dt
         t["max_steps"] = self.max_steps
         t["segment_steps"] = self.segment_steps
@@ -158,13 +155,12 @@ class MagLevCore:
         t["v_scale"] = self.v_scale
         t["inputs"] = self._inputs
         t["w_min"] = self.drive.w_min
+        t["extended"] = bool(self.effects) or self.TWO_COIL or self.drive.bipolar
         t["full_model"] = self._full_model
         t["lag_on"] = "sensor_lag" in self.effects
         t["ambient_on"] = "ambient_light" in self.effects
         t["flicker_w"] = 2.0 * math.pi * 2.0 * self.sensor_effects.mains_frequency
         t["i2_range"] = self.current2_range if self.TWO_COIL else 1.0
-        if ext:
-            t["extended"] = True
         return t
 
     # -- episodes ---------------------------------------------------------------------------

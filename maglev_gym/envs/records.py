@@ -27,7 +27,7 @@ import numpy as np
 
 from ..physics import PLANT_DTYPE
 
-__all__ = ["EPISODE_DTYPE", "MEMBER_DTYPE", "TASK_DTYPE", "EXTENDED_TASK_DTYPE", "DISTURBANCE_CODES", "OUTPUT_ROWS", "TWO_COIL_OUTPUT_ROWS"]
+__all__ = ["EPISODE_DTYPE", "MEMBER_DTYPE", "TASK_DTYPE", "DISTURBANCE_CODES", "OUTPUT_ROWS", "TWO_COIL_OUTPUT_ROWS"]
 
 EPISODE_DTYPE = np.dtype(
     [
@@ -112,6 +112,7 @@ TASK_DTYPE = np.dtype(
         ("v_scale", "f8"),  # velocity scale of obs_mode="state" [m/s]
         ("inputs", "i8"),  # duty commands per member: 1, or 2 (two-coil plant)
         ("w_min", "f8"),  # lowest duty: 0, or -1 for a bipolar drive
+        ("extended", "b1"),  # effects or two windings: their stages run
         ("full_model", "b1"),  # the plant runs the model with effects or two windings
         ("lag_on", "b1"),  # sensor_lag
         ("ambient_on", "b1"),  # ambient_light
@@ -120,13 +121,6 @@ TASK_DTYPE = np.dtype(
     ],
     align=True,
 )
-
-#: The task record of an env with effects or two windings: the same fields and ``extended``,
-#: whose presence the compiled step reads from the record's type (``step.extended``).
-#: (``extended`` comes first: a record type that only appended fields would count as a subtype
-#: of the default one, and numba could reuse the default step for it.)
-EXTENDED_TASK_DTYPE = np.dtype([("extended", "b1")] + [(name, TASK_DTYPE.fields[name][0]) for name in TASK_DTYPE.names],
-                               align=True)
 
 #: Rows of the step's float output array: the reward, then the step ``info`` entries (the true
 #: plant values the harness scores).

@@ -24,17 +24,16 @@ runs the same functions over ``N``. One period runs the stages in this order:
 :func:`start_member` begins an episode (a reset, or the batched env's autoreset) from an
 episode record with the same measurement and observation stages.
 
-The stages of effects and of a second winding run only in an env whose task record is an
-:data:`~.records.EXTENDED_TASK_DTYPE`: :func:`extended` is a constant of the record's type, so
-numba compiles the default env's step without them (its speed is the seed model's).
+The stages of effects and of a second winding run only in an env whose task record says so
+(``task.extended``); every env runs the same compiled step.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import prange
-from numba.extending import overload
 
 from .._jit import jit
 from ..drive import command
@@ -52,7 +51,6 @@ from .task import (
 )
 
 __all__ = [
-    "extended",
     "member_step",
     "start_member",
     "step_members",
@@ -62,18 +60,6 @@ __all__ = [
 ]
 
 
-def extended(task):  # noqa: ARG001 - typed by its overload below
-    """Whether ``task`` is an :data:`~.records.EXTENDED_TASK_DTYPE` record (effects or two
-    windings): decided from the record's type when numba compiles the step."""
-    raise NotImplementedError("extended() runs in compiled code only")
-
-
-@overload(extended)
-def _extended(task):
-    value = "extended" in task.fields
-    return lambda task: value
-
-
 @jit
 def member_step(s, refs, actions, k, task, disturbances, obs, out):
     """One control period of member ``s`` (the stages of the module docstring), its duty
@@ -81,7 +67,7 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out):
     output column ``out`` (reward, then the step info: :data:`~.records.OUTPUT_ROWS`) and
     returns ``(terminated, truncated)``."""
     p, e = s.plant, s.episode
-    ext = extended(task)
+    ext = task.extended
     two = ext and task.inputs == 2
     # 1. drive
     w = command(actions[task.inputs * k] if ext else actions[k], task)
@@ -157,7 +143,7 @@ def start_member(s, refs, task, obs):
     s.reference = refs[0]
     s.reference_voltage = curve(s.reference, task)
     s.rng, n_gap, n_current = normal_pair(s.rng)
-    ext = extended(task)
+    ext = task.extended
     if ext:
         s.i2, s.T = e.i2_0, e.T0
         s.w2_prev = s.w2_pending = s.w2_applied = e.w2_0
@@ -220,7 +206,8 @@ def step_members_parallel(members, refs, actions, tasks, disturbances, obs, out,
     if _first_bad_action(actions) >= 0:
         return -1 - _first_bad_action(actions)
     for k in prange(members.shape[0]):
-        _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags)
+        # prange's index is unsigned: as a signed one, the serial loop's compiled member step serves
+        _step_member(np.int64(k), members, refs, actions, tasks, disturbances, obs, out, flags)
     return _count_done(flags)
 
 
@@ -241,5 +228,6 @@ def restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs):
             j = cursor[0]
             cursor[0] = j + 1
             members[k].episode = pool[j]
-            refs[k, :] = pool_refs[j, :]
+            for segment in range(refs.shape[1]):  # element by element: a slice copy compiles numba's
+                refs[k, segment] = pool_refs[j, segment]  # shape-mismatch error formatting
             start_member(members[k], refs[k], tasks[0], obs[k])

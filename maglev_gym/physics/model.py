@@ -38,7 +38,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .._jit import jit
+from .._jit import jit, jit_on_arrays
 from .effects import ALPHA_COPPER, EFFECT_BITS, T_REF
 from .magnetics import LAW_CODES, TEXTBOOK_MIN_GAP
 
@@ -652,7 +652,7 @@ def rest_state(p, z, T, duty2):
 
 
 # -- loops over points (the physics API) ------------------------------------------------
-@jit
+@jit_on_arrays
 def derivatives_at(plants, X, U, F):
     """:func:`derivatives` at each row of ``X`` (n, 3) with ``U``, ``F`` (n,), plants (n,)."""
     out = np.empty_like(X)
@@ -662,7 +662,7 @@ def derivatives_at(plants, X, U, F):
     return out
 
 
-@jit
+@jit_on_arrays
 def rk4_at(plants, X, U, F, dt, substeps):
     """:func:`rk4_step` from each row of ``X`` (n, 3); ``substeps`` (n,) integers."""
     out = np.empty_like(X)
@@ -672,7 +672,7 @@ def rk4_at(plants, X, U, F, dt, substeps):
     return out
 
 
-@jit
+@jit_on_arrays
 def jacobian_at(plants, X, U):
     """:func:`jacobian` at each row of ``X`` (n, 3): ``A`` (n, 3, 3) and ``B`` (n, 3)."""
     n = X.shape[0]
@@ -683,7 +683,7 @@ def jacobian_at(plants, X, U):
     return A, B
 
 
-@jit
+@jit_on_arrays
 def holding_current_at(plants, Z):
     """:func:`holding_current` for each member and gap (n,)."""
     out = np.empty_like(Z)
@@ -692,7 +692,7 @@ def holding_current_at(plants, Z):
     return out
 
 
-@jit
+@jit_on_arrays
 def full_derivatives_at(plants, X, U, F):
     """:func:`full_derivatives` at each row of ``X`` (n, 5) with ``U`` (n, 2), ``F`` (n,)."""
     out = np.empty_like(X)
@@ -702,7 +702,7 @@ def full_derivatives_at(plants, X, U, F):
     return out
 
 
-@jit
+@jit_on_arrays
 def full_rk4_at(plants, X, U, F, dt, substeps):
     """:func:`full_rk4_step` from each row of ``X`` (n, 5); ``substeps`` (n,) integers."""
     out = np.empty_like(X)
@@ -713,7 +713,7 @@ def full_rk4_at(plants, X, U, F, dt, substeps):
     return out
 
 
-@jit
+@jit_on_arrays
 def full_jacobian_at(plants, X, U):
     """:func:`full_jacobian` at each row of ``X`` (n, 5): ``A`` (n, 5, 5) and ``B`` (n, 5, 2)."""
     n = X.shape[0]
@@ -724,7 +724,7 @@ def full_jacobian_at(plants, X, U):
     return A, B
 
 
-@jit
+@jit_on_arrays
 def rest_state_at(plants, Z, T, duty2):
     """:func:`rest_state` for each member, gap, temperature and second duty (n,): an (n, 4)
     array of ``(i1, i2, w1, w2)``."""
@@ -734,7 +734,7 @@ def rest_state_at(plants, Z, T, duty2):
     return out
 
 
-@jit
+@jit_on_arrays
 def duties_at(plants, I1, I2, T):
     """The duties whose ideal voltages drive the currents ``I1``, ``I2`` through the windings
     at temperatures ``T`` (n,) (:func:`resistances`, :func:`duty_of`): an (n, 2) array."""
@@ -745,7 +745,7 @@ def duties_at(plants, I1, I2, T):
     return out
 
 
-@jit
+@jit_on_arrays
 def energy_books_at(plant, x0, U, force, dt, substeps):
     """Simulate one plant from ``x0`` (5,) over ``U.shape[0]`` periods of ``dt`` with the
     commands ``U`` (n, 2) held per period, and book its energy with the same RK4 stages:
@@ -776,11 +776,12 @@ def energy_books_at(plant, x0, U, force, dt, substeps):
                 acc[j] += h * (p1[j] + 2.0 * (p2[j] + p3[j]) + p4[j]) / 6.0
             x = full_stop_at_travel_ends(full_advance(x, full_rk4_slope(k1, k2, k3, k4), h), plant)
         states[k + 1, 0], states[k + 1, 1], states[k + 1, 2], states[k + 1, 3], states[k + 1, 4] = x
-        books[k + 1, :] = acc
+        for j in range(4):
+            books[k + 1, j] = acc[j]
     return states, books
 
 
-@jit
+@jit_on_arrays
 def stored_energies_at(plant, X):
     """``(field energy, 1/2 m v^2 - m g z)`` [J] at each row of ``X`` (n, 5): (n, 2)."""
     out = np.empty((X.shape[0], 2))
