@@ -1,0 +1,38 @@
+"""The stale-cache rule of ``maglev_gym._jit``: a changed source drops every cached function."""
+
+from __future__ import annotations
+
+import hashlib
+
+import pytest
+
+from maglev_gym import _jit
+
+
+@pytest.mark.parametrize("layout", ["NUMBA_CACHE_DIR", "beside the sources"])
+def test_cache_files_go_when_the_sources_change_and_stay_when_they_do_not(tmp_path, monkeypatch, layout):
+    if layout == "NUMBA_CACHE_DIR":
+        monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+        envs = _jit.PACKAGE / "envs"
+        # numba's user-provided locator: <folder name>_<sha1 of the folder's path>
+        assert tmp_path / f"envs_{hashlib.sha1(str(envs).encode()).hexdigest()}" in _jit._cache_folders()[0]
+    else:
+        monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+        # a scratch copy of the layout: the package's real cache is left alone
+        monkeypatch.setattr(_jit, "_cache_folders", lambda: ([tmp_path / "envs" / "__pycache__"], tmp_path / "stamp"))
+    folders, stamp = _jit._cache_folders()
+    folder = folders[0]
+    folder.mkdir(parents=True, exist_ok=True)
+    cached = [folder / "step.member_step-63.py311.nbi", folder / "step.member_step-63.py311.1.nbc"]
+    other = folder / "step.cpython-311.pyc"
+    for path in cached + [other]:
+        path.write_bytes(b"x")
+    stamp.parent.mkdir(parents=True, exist_ok=True)
+    stamp.write_text("the hash of older sources")
+    _jit.invalidate_stale_cache()
+    assert not any(path.exists() for path in cached) and other.exists()
+    assert stamp.read_text() == _jit._sources_hash()
+    for path in cached:  # written again by numba under the current sources: kept
+        path.write_bytes(b"x")
+    _jit.invalidate_stale_cache()
+    assert all(path.exists() for path in cached)
