@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from .physics import PlantParams, model
+from .physics.params import drive_voltage
 from .physics.effects import EFFECT_BITS, EffectSpec
 
 __all__ = [
@@ -293,8 +294,8 @@ def sample_episodes(
     if full:  # the same headroom: duty 0.9, and 90 % of a power stage's current limit
         z_cap = gap_for_duty(plants, 0.9, T0, lo, hi, margin=0.9)
     else:
-        # the gap that duty 0.9 holds: k_f(z) = -m g / i^2 with i = (0.9 E + u_offset) / R
-        i_cap = np.maximum(0.9 * plants["E"] + plants["u_offset"], 1e-12) / plants["R"]
+        # the gap that duty 0.9 holds: k_f(z) = -m g / i^2 with i = u(0.9) / R
+        i_cap = np.maximum(drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"], 0.9), 1e-12) / plants["R"]
         with np.errstate(all="ignore"):
             z_cap = np.asarray(batch.magnetics.gap_for_force_coefficient(-plants["m"] * plants["g"] / (i_cap * i_cap)), dtype=float)
         z_cap = np.where(np.isfinite(z_cap), z_cap, hi)

@@ -31,7 +31,7 @@ from . import model
 from .dynamics import _full, _full_points, _points, check_finite, derivatives, plant_effects
 from .effects import ALPHA_COPPER, T_REF
 from .magnetics import TEXTBOOK_MIN_GAP, TextbookMagnetics
-from .params import PlantParams
+from .params import PlantParams, drive_voltage
 
 __all__ = [
     "INPUT_NAMES",
@@ -295,7 +295,7 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
     if "power_stage" in names and np.any(np.stack([i1, i2]) > plants["i_limit"] + 1e-12):
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m: it needs a current {_fmt(np.maximum(i1, i2))} A above "
                          f"the drive's limit {_fmt(plants['i_limit'])} A")
-    u = plants["E"] * w + plants["u_offset"]
+    u = drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"], w)
     comps = ["z", "v", "i"] + (["i2"] if two else (["i_e"] if "eddy" in names else [])) + (["T"] if "thermal" in names else [])
     rows = {"z": zs, "v": np.zeros(n), "i": i1, "i2": i2, "i_e": np.zeros(n), "T": T}
     x = np.stack([rows[c] for c in comps]).reshape((len(comps),) + z.shape)
@@ -360,6 +360,14 @@ def jacobian(params: PlantParams, x: Any, u: Any, *, effects: Any = None) -> tup
     return np.moveaxis(A, 0, -1).copy(), np.moveaxis(B, 0, -1)[:, None, :].copy()
 
 
+def _input_gain(params: PlantParams, eq: Equilibrium) -> Any:
+    """``du/dw`` at the equilibrium's duty: ``E`` for the affine drive, the knee drive's slope
+    (:meth:`~.params.PlantParams.coil_voltage_slope`) otherwise."""
+    if not np.any(np.asarray(params.u_knee) > 0):
+        return params.E
+    return params.coil_voltage_slope(eq.duty)
+
+
 def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage", effects: Any = None) -> StateSpace:
     """Linear model ``(A, B, C, D)`` about ``eq``; ``C`` measures the gap.
 
@@ -367,14 +375,14 @@ def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage", e
         params: plant parameters (scalars).
         eq: an :class:`Equilibrium` from :func:`equilibrium` (or any ``(x, u)`` point's fields).
         input: ``"voltage"`` (u [V], as the seeds) or ``"duty"`` (w, the env's action:
-            ``B`` scaled by ``E``).
+            ``B`` scaled by the drive's ``du/dw`` at ``eq``'s duty, ``E`` for the affine drive).
         effects: the plant effects ``eq`` was found with (:func:`equilibrium`).
     """
     if input not in ("voltage", "duty"):
         raise ValueError(f"input must be 'voltage' or 'duty', got {input!r}")
     A, B = jacobian(params, eq.x, eq.voltage, effects=effects)
     if input == "duty":
-        B = B * params.E
+        B = B * _input_gain(params, eq)
     C = np.zeros((1, A.shape[0]))
     C[0, 0] = 1.0
     D = np.zeros((1, B.shape[1]))

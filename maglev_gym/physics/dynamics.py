@@ -31,7 +31,7 @@ import numpy as np
 from ..checks import check_real_array
 from . import model
 from .effects import PLANT_EFFECTS, EffectSpec, plant_overrides, resolve_effects
-from .params import PlantParams
+from .params import PlantParams, drive_voltage
 
 __all__ = [
     "MAX_RATE_STEP",
@@ -175,7 +175,7 @@ def _check_ranges(plants: np.ndarray, z: np.ndarray, U: np.ndarray) -> None:
     if bad.any():
         raise ValueError(f"state gap z = {z[bad][:5].tolist()} m is outside the travel [0, z_max = {z_max[bad][:5].tolist()}] m")
     w_min = np.where(plants["bipolar"], -1.0, 0.0)
-    lo, hi = plants["u_offset"] + w_min * plants["E"], plants["u_offset"] + plants["E"]
+    lo, hi = (drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"], w) for w in (w_min, 1.0))
     bad = (U < lo[:, None]) | (U > hi[:, None])
     if bad.any():
         rows = np.flatnonzero(bad.any(axis=1))
@@ -246,7 +246,7 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
         n, g = plants.shape[0], RATE_GAPS.size
         members = np.repeat(plants, g)
         z = (RATE_GAPS[None, :] * plants["z_max"][:, None]).reshape(-1)
-        u_max = members["E"] + members["u_offset"]
+        u_max = drive_voltage(members["E"], members["u_offset"], members["u_knee"], 1.0)
         if _full(params, names):
             T = np.repeat(np.broadcast_to(plants["T_amb"] if temperature is None else np.asarray(temperature, dtype=float),
                                           (n,)), g)
@@ -258,12 +258,13 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
             i2 = rest[:, 1] * scale
             X = np.stack([z, np.zeros_like(z), i1, i2, T], axis=1)
             w = np.clip(np.nan_to_num(rest[:, 2:4], nan=1.0, posinf=1.0), np.where(members["bipolar"], -1.0, 0.0)[:, None], 1.0)
-            U = members["E"][:, None] * w + members["u_offset"][:, None]
+            U = drive_voltage(members["E"][:, None], members["u_offset"][:, None], members["u_knee"][:, None], w)
             A, _ = model.full_jacobian_at(members, X, U)
         else:
             i = np.minimum(model.holding_current_at(members, z), np.maximum(u_max, 0.0) / members["R"])
             X = np.stack([z, np.zeros_like(z), i], axis=1)
-            A, _ = model.jacobian_at(members, X, np.clip(members["R"] * i, members["u_offset"], u_max))
+            u_min = drive_voltage(members["E"], members["u_offset"], members["u_knee"], 0.0)
+            A, _ = model.jacobian_at(members, X, np.clip(members["R"] * i, u_min, u_max))
         rates = np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1)
         if len(_RATE_CACHE) > 1024:
             _RATE_CACHE.clear()

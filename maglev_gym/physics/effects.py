@@ -221,17 +221,17 @@ def default_effect_params(plant: Any) -> EffectParams:
     * thermal: ``R_th = 20 K / P_hold`` with ``P_hold = R i_hold^2`` at the nominal gap (a
       continuous hold warms the winding by 20 K, the mls estimate), ``C_th = 1120 s / R_th``;
     * eddy: ``tau_e = 1 ms``, ``k^2 = 0.5``;
-    * saturation: ``lambda_s = 1.5 L(z_nom) (E + u_offset) / R``;
+    * saturation: ``lambda_s = 1.5 L(z_nom) u(1) / R``, ``u(1)`` the drive's volts at full duty;
     * drag: the published ball diameter (mls: 61.25 mm), else a solid steel sphere of the mass;
     * power stage: ``R_s = 0.5 ohm``, a 0.7 V diode, a current limit of 2 A (mls) or
-      ``0.8 (E + u_offset) / R``.
+      ``0.8 u(1) / R``.
     """
     p = plant
     z_nom = np.asarray(p.z_nominal, dtype=float)
     L_nom, k_f, _ = p.magnetics.coefficients(z_nom)  # the linear law's L and force per A^2 there
     i_hold = np.sqrt(-np.asarray(p.m) * np.asarray(p.g) / k_f)
     r_th = HOLD_RISE / (np.asarray(p.R) * i_hold**2)
-    i_full = np.maximum(np.asarray(p.E) + np.asarray(p.u_offset), 1e-9) / np.asarray(p.R)
+    i_full = np.maximum(np.asarray(p.coil_voltage(1.0)), 1e-9) / np.asarray(p.R)
     diameter = BALL_DIAMETERS.get(p.name, (6.0 * np.asarray(p.m, dtype=float) / (math.pi * STEEL_DENSITY)) ** (1.0 / 3.0))
     return EffectParams(
         heat_capacity=_plain(THERMAL_TIME / r_th),

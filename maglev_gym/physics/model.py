@@ -20,7 +20,8 @@ For the inductance laws, ``W' = L(z) i^2 / 2``: ``dlambda/di = L``, ``dlambda/dz
 electrical input less the resistive and friction losses. Seed 001's textbook model has
 constant ``L``, ``F = -K i^2 / max(z, 0.1 mm)`` and no back-EMF, and so no co-energy.
 
-The coil voltage comes from the drive, ``u = E w + u_offset`` for duty ``w``
+The coil voltage comes from the drive, ``u = E w + u_offset`` for duty ``w``, or with a knee
+width ``u_knee > 0`` its softplus ``u_knee ln(1 + exp((E w + u_offset) / u_knee))``
 (:func:`coil_voltage`); with ``unipolar`` the drive cannot reverse the current (a freewheeling
 diode holds ``i >= 0``).
 
@@ -48,6 +49,9 @@ __all__ = [
     "STATE_NAMES",
     "FULL_STATE_NAMES",
     "coil_voltage",
+    "coil_voltage_slope",
+    "duty_of",
+    "drive_knee",
     "inductance",
     "magnetics",
     "magnetics_partials",
@@ -129,9 +133,59 @@ def magnetics_partials(p, z, i):
 
 # -- drive and equations of motion ----------------------------------------------------------
 @jit
+def drive_knee(p, x):
+    """The drive's volts [V] for the affine map's volts ``x = E w + u_offset``: ``x`` itself
+    (``u_knee = 0``, the affine drive), or the softplus ``s ln(1 + exp(x / s))`` with the knee
+    width ``s = u_knee``. The softplus follows the line where ``x >> s`` (it lies above it by
+    ``s ln(1 + exp(-x/s))``), gives ``s ln 2`` at its zero crossing and falls towards 0 V
+    like ``s exp(x / s)`` below: the smooth knee of a rig's PWM driver whose average voltage
+    leaves the line at low duty, where the current falls smoothly to zero
+    (docs/calibration.md)."""
+    s = p.u_knee
+    if s > 0.0:
+        y = x / s
+        return s * (max(y, 0.0) + math.log1p(math.exp(-abs(y))))
+    return x
+
+
+@jit
+def drive_knee_inverse(p, u):
+    """The affine volts ``x`` whose :func:`drive_knee` is ``u``: ``u`` itself without a knee,
+    else ``u + s ln(1 - exp(-u / s))`` (``-inf`` for ``u <= 0``, which the knee never gives)."""
+    s = p.u_knee
+    if s > 0.0:
+        if u <= 0.0:
+            return -math.inf
+        return u + s * math.log(-math.expm1(-u / s))
+    return u
+
+
+@jit
+def drive_knee_slope(p, x):
+    """``d drive_knee / dx`` at the affine volts ``x``: 1 without a knee, else the logistic
+    ``1 / (1 + exp(-x / s))``."""
+    s = p.u_knee
+    if s > 0.0:
+        y = x / s
+        if y >= 0.0:
+            return 1.0 / (1.0 + math.exp(-y))
+        e = math.exp(y)
+        return e / (1.0 + e)
+    return 1.0
+
+
+@jit
 def coil_voltage(p, w):
-    """The coil voltage [V] the drive applies at duty ``w``: ``E w + u_offset``."""
-    return p.E * w + p.u_offset
+    """The coil voltage [V] the drive applies at duty ``w``: ``E w + u_offset`` through the
+    drive's knee (:func:`drive_knee`; none by default)."""
+    return drive_knee(p, p.E * w + p.u_offset)
+
+
+@jit
+def coil_voltage_slope(p, w):
+    """``du/dw`` [V per unit duty] of :func:`coil_voltage` at duty ``w`` (``E`` without a
+    knee)."""
+    return p.E * drive_knee_slope(p, p.E * w + p.u_offset)
 
 
 
@@ -301,17 +355,20 @@ def resistances(p, T):
 
 @jit
 def duty_of(p, u):
-    """The duty whose ideal coil voltage is ``u``: ``(u - u_offset) / E``."""
-    return (u - p.u_offset) / p.E
+    """The duty whose ideal coil voltage is ``u`` (the inverse of :func:`coil_voltage`):
+    ``(x - u_offset) / E`` with ``x`` the affine volts of ``u`` (:func:`drive_knee_inverse`;
+    ``x = u`` without a knee)."""
+    return (drive_knee_inverse(p, u) - p.u_offset) / p.E
 
 
 @jit
 def drive_voltages(p, u1, u2, i1, i2):
     """The voltages at the windings' terminals [V] for the drive commands ``u1, u2`` (the
-    ideal drive's ``E w + u_offset``). With ``power_stage``: the supply sags to
+    ideal drive's :func:`coil_voltage`). With ``power_stage``: the supply sags to
     ``E_eff = E - R_s i_s`` under its current ``i_s = w1 i1 + w2 i2`` (a PWM bridge draws the
     coil current while its switch conducts) and, for a unipolar bridge, the freewheeling
-    diode conducts for the rest of the period: ``u = w E_eff + u_offset - (1 - w) V_d``.
+    diode conducts for the rest of the period: ``u = w E_eff + u_offset - (1 - w) V_d``,
+    through the drive's knee (:func:`drive_knee`) where it has one.
     The eddy loop (winding 2, not driven) is shorted: 0 V."""
     if not p.driven2:
         u2 = 0.0
@@ -321,8 +378,8 @@ def drive_voltages(p, u1, u2, i1, i2):
     w2 = duty_of(p, u2) if p.driven2 else 0.0
     e_eff = p.E - p.R_supply * (w1 * i1 + w2 * i2)
     vd = 0.0 if p.bipolar else p.V_diode
-    u1t = w1 * e_eff + p.u_offset - (1.0 - w1) * vd
-    u2t = w2 * e_eff + p.u_offset - (1.0 - w2) * vd if p.driven2 else 0.0
+    u1t = drive_knee(p, w1 * e_eff + p.u_offset - (1.0 - w1) * vd)
+    u2t = drive_knee(p, w2 * e_eff + p.u_offset - (1.0 - w2) * vd) if p.driven2 else 0.0
     return u1t, u2t
 
 
@@ -331,7 +388,7 @@ def off_voltage(p, i1, i2):
     """The terminal voltage with the bridge switched off (its lowest duty): what an
     overcurrent limit can fall back to."""
     w_min = -1.0 if p.bipolar else 0.0
-    u = p.E * w_min + p.u_offset
+    u = coil_voltage(p, w_min)
     return drive_voltages(p, u, u, i1, i2)[0]
 
 
@@ -495,12 +552,17 @@ def full_jacobian(x, u1, u2, p, A, B):
         rs = p.R_supply
         vd = 0.0 if p.bipolar else p.V_diode
         e_eff = p.E - rs * (w1 * x.i + w2 * x.i2)
-        du11, du12 = -w1 * w1 * rs, -w1 * w2 * rs
-        du21, du22 = -w2 * w1 * rs, -w2 * w2 * rs
-        b11 = (e_eff - w1 * rs * x.i + vd) / p.E
-        b12 = -w1 * rs * x.i2 / p.E
-        b21 = -w2 * rs * x.i / p.E if p.driven2 else 0.0
-        b22 = (e_eff - w2 * rs * x.i2 + vd) / p.E if p.driven2 else 0.0
+        # the knee's slope at the terminal volts (k) and at the ideal ones (dw/du = 1 / (E k_ideal))
+        k1 = drive_knee_slope(p, w1 * e_eff + p.u_offset - (1.0 - w1) * vd)
+        k2 = drive_knee_slope(p, w2 * e_eff + p.u_offset - (1.0 - w2) * vd) if p.driven2 else 1.0
+        s1 = coil_voltage_slope(p, w1)
+        s2 = coil_voltage_slope(p, w2) if p.driven2 else p.E
+        du11, du12 = -w1 * w1 * rs * k1, -w1 * w2 * rs * k1
+        du21, du22 = -w2 * w1 * rs * k2, -w2 * w2 * rs * k2
+        b11 = k1 * (e_eff - w1 * rs * x.i + vd) / s1
+        b12 = k1 * -w1 * rs * x.i2 / s1
+        b21 = k2 * -w2 * rs * x.i / s2 if p.driven2 else 0.0
+        b22 = k2 * (e_eff - w2 * rs * x.i2 + vd) / s2 if p.driven2 else 0.0
     J11 = p.L_leak1 + lam_i
     J12 = n * lam_i
     J22 = p.L_leak2 + n * n * lam_i
@@ -601,16 +663,30 @@ def rest_currents(p, w1, w2, T):
     """The winding currents ``(i1, i2)`` at rest (no motion) under duties ``w1, w2``:
     ``R_k i_k = u_kt`` for the driven windings (the eddy loop carries none)."""
     R1, R2 = resistances(p, T)
-    u1 = p.E * w1 + p.u_offset
-    u2 = p.E * w2 + p.u_offset
+    u1 = coil_voltage(p, w1)
+    u2 = coil_voltage(p, w2)
     if not (p.effects & POWER_STAGE):
         return u1 / R1, (u2 / R2 if p.driven2 else 0.0)
     rs = p.R_supply
     vd = 0.0 if p.bipolar else p.V_diode
     c1 = w1 * p.E + p.u_offset - (1.0 - w1) * vd
+    c2 = w2 * p.E + p.u_offset - (1.0 - w2) * vd
+    if p.u_knee > 0.0:
+        # R_k i_k = knee(c_k - R_s w_k i_s): the supply current i_s = sum w_k i_k they give
+        # falls as i_s grows, so the fixed point i_s is the root of a decreasing function
+        lo, hi = 0.0, max(abs(w1) * drive_knee(p, c1) / R1 + (abs(w2) * drive_knee(p, c2) / R2 if p.driven2 else 0.0), 1e-300)
+        for _ in range(100):
+            i_s = 0.5 * (lo + hi)
+            j1 = drive_knee(p, c1 - rs * w1 * i_s) / R1
+            j2 = drive_knee(p, c2 - rs * w2 * i_s) / R2 if p.driven2 else 0.0
+            if w1 * j1 + w2 * j2 > i_s:
+                lo = i_s
+            else:
+                hi = i_s
+        i_s = 0.5 * (lo + hi)
+        return drive_knee(p, c1 - rs * w1 * i_s) / R1, (drive_knee(p, c2 - rs * w2 * i_s) / R2 if p.driven2 else 0.0)
     if not p.driven2:
         return c1 / (R1 + rs * w1 * w1), 0.0
-    c2 = w2 * p.E + p.u_offset - (1.0 - w2) * vd
     a11, a12, a22 = R1 + rs * w1 * w1, rs * w1 * w2, R2 + rs * w2 * w2
     det = a11 * a22 - a12 * a12
     return (a22 * c1 - a12 * c2) / det, (a11 * c2 - a12 * c1) / det
@@ -628,10 +704,11 @@ def rest_state(p, z, T, duty2):
     if not p.driven2:
         R1, _ = resistances(p, T)
         if not (p.effects & POWER_STAGE):
-            return im, 0.0, (R1 * im - p.u_offset) / p.E, 0.0
-        # R_s i w^2 - (E + V_d) w + (R1 i - u_offset + V_d) = 0, the smaller root
+            return im, 0.0, duty_of(p, R1 * im), 0.0
+        # R_s i w^2 - (E + V_d) w + (x - u_offset + V_d) = 0 with x the affine volts of R1 i
+        # (R1 i itself without a knee), the smaller root
         vd = 0.0 if p.bipolar else p.V_diode
-        a, b, c = p.R_supply * im, p.E + vd, R1 * im - p.u_offset + vd
+        a, b, c = p.R_supply * im, p.E + vd, drive_knee_inverse(p, R1 * im) - p.u_offset + vd
         disc = b * b - 4.0 * a * c
         if disc < 0.0:
             return im, 0.0, math.inf, 0.0

@@ -27,17 +27,18 @@ from .magnetics import (
     TextbookMagnetics,
 )
 
-__all__ = ["PlantParams", "SecondWinding", "PRESETS", "PLANT_DTYPE", "preset", "preset_names", "stack_params", "GRAVITY"]
+__all__ = ["PlantParams", "SecondWinding", "PRESETS", "PLANT_DTYPE", "preset", "preset_names", "stack_params", "GRAVITY",
+           "drive_voltage", "drive_duty", "drive_voltage_slope"]
 
 #: Standard gravity used by every preset [m/s^2] (seed 001 uses 9.81).
 GRAVITY = 9.81
 
-_NUMERIC = ("m", "R", "E", "b", "g", "z_max", "z_nominal", "u_offset")
+_NUMERIC = ("m", "R", "E", "b", "g", "z_max", "z_nominal", "u_offset", "u_knee")
 #: the numeric fields the compiled model reads (all but the nominal gap)
-_RECORD_NUMERIC = ("m", "R", "E", "b", "g", "z_max", "u_offset")
+_RECORD_NUMERIC = ("m", "R", "E", "b", "g", "z_max", "u_offset", "u_knee")
 
 #: One member's plant as the compiled model reads it (:mod:`.model`): the numeric fields of
-#: :class:`PlantParams` (SI units) and the magnetic law as its code (``LAW_CODES``) and the
+#: :class:`PlantParams` (SI units; ``u_knee`` the drive's knee width, 0: the affine drive) and the magnetic law as its code (``LAW_CODES``) and the
 #: fields ``L_inf, L0, a, K`` its ``RECORD_FIELDS`` map onto (those a law does not use are 0).
 #: The rest describes the effects (:mod:`.effects`) and a second winding: ``effects`` holds
 #: the bits of the plant effects switched on (0: seed 000's plant, run by the three-state
@@ -47,7 +48,7 @@ _RECORD_NUMERIC = ("m", "R", "E", "b", "g", "z_max", "u_offset")
 #: :class:`~.effects.EffectParams`' (``drag_k = 1/2 rho C_d A``).
 PLANT_DTYPE = np.dtype(
     [("m", "f8"), ("R", "f8"), ("E", "f8"), ("b", "f8"), ("g", "f8"), ("z_max", "f8"),
-     ("u_offset", "f8"), ("unipolar", "b1"),
+     ("u_offset", "f8"), ("u_knee", "f8"), ("unipolar", "b1"),
      ("law", "i8"), ("L_inf", "f8"), ("L0", "f8"), ("a", "f8"), ("K", "f8"),
      ("effects", "i8"), ("bipolar", "b1"), ("driven2", "b1"),
      ("n2", "f8"), ("R2", "f8"), ("L_leak1", "f8"), ("L_leak2", "f8"),
@@ -99,6 +100,12 @@ class PlantParams:
         g: gravity [m/s^2].
         u_offset: coil voltage at zero duty [V] (0 for an ideal drive; a rig's driver can map
             its command to volts with an offset, which calibration finds).
+        u_knee: the drive's knee width [V], >= 0. 0 (the default): the affine drive ``u = E w +
+            u_offset``, exactly. ``> 0``: the knee drive ``u = u_knee ln(1 + exp((E w + u_offset)
+            / u_knee))``, a softplus of the affine map, which follows it where it is well above
+            zero and bends smoothly towards 0 V instead of crossing it (a rig's PWM driver whose
+            average voltage leaves the line at low duty; :func:`~.model.coil_voltage`). Its
+            volts are > 0, so the current it drives never reverses.
         unipolar: the drive cannot reverse the current (a freewheeling diode across the coil
             holds it at ``i >= 0``); ``False`` is the seed model, whose ``u >= 0`` never
             drives the current below zero anyway.
@@ -122,6 +129,7 @@ class PlantParams:
     b: Any = 0.0
     g: Any = GRAVITY
     u_offset: Any = 0.0
+    u_knee: Any = 0.0
     unipolar: bool = False
     bipolar: bool = False
     second_winding: SecondWinding | None = None
@@ -139,8 +147,9 @@ class PlantParams:
                 raise TypeError(f"PlantParams.{key} must be a bool, got {getattr(self, key)!r}")
         if self.second_winding is not None and not isinstance(self.second_winding, SecondWinding):
             raise TypeError(f"PlantParams.second_winding must be a SecondWinding or None, got {self.second_winding!r}")
-        if not np.all(np.asarray(self.b) >= 0):
-            raise ValueError(f"PlantParams.b must be >= 0, got {self.b!r}")
+        for key in ("b", "u_knee"):
+            if not np.all(np.asarray(getattr(self, key)) >= 0):
+                raise ValueError(f"PlantParams.{key} must be >= 0, got {getattr(self, key)!r}")
         zn, zm = np.asarray(self.z_nominal), np.asarray(self.z_max)
         if not np.all((zn > 0) & (zn < zm)):
             raise ValueError(
@@ -269,13 +278,19 @@ class PlantParams:
         return dataclasses.replace(template, magnetics=law.replace(**law_values), effect_params=ep, second_winding=sw, **own)
 
     def coil_voltage(self, duty: Any) -> Any:
-        """The drive's coil voltage ``E w + u_offset`` [V] for duty ``w`` (the compiled
-        :func:`~.model.coil_voltage`, written out on arrays)."""
-        return self.E * np.asarray(duty, dtype=float) + self.u_offset
+        """The drive's coil voltage [V] for duty ``w`` (:func:`drive_voltage` on this plant's
+        ``E``, ``u_offset`` and ``u_knee``)."""
+        return drive_voltage(self.E, self.u_offset, self.u_knee, duty)
 
     def duty_for(self, voltage: Any) -> Any:
-        """The duty whose coil voltage is ``voltage`` (the inverse of :meth:`coil_voltage`)."""
-        return (np.asarray(voltage, dtype=float) - self.u_offset) / self.E
+        """The duty whose coil voltage is ``voltage`` (the inverse of :meth:`coil_voltage`;
+        with a knee, ``-inf`` for ``u <= 0``, which no duty gives)."""
+        return drive_duty(self.E, self.u_offset, self.u_knee, voltage)
+
+    def coil_voltage_slope(self, duty: Any) -> Any:
+        """``du/dw`` [V per unit duty] of :meth:`coil_voltage` at duty ``w`` (the input gain
+        of the linearisation in duty)."""
+        return drive_voltage_slope(self.E, self.u_offset, self.u_knee, duty)
 
     def as_dict(self) -> dict[str, Any]:
         """Flat ``{name: value}`` of every numeric parameter, magnetics included."""
@@ -286,6 +301,49 @@ class PlantParams:
             sw = self.second_winding
             out.update(R2=sw.R, turns_ratio=sw.turns_ratio, leakage1=sw.leakage1, leakage2=sw.leakage2)
         return out
+
+
+def _softplus(x: np.ndarray) -> np.ndarray:
+    """``ln(1 + e^x)`` without overflow."""
+    return np.maximum(x, 0.0) + np.log1p(np.exp(-np.abs(x)))
+
+
+def drive_voltage(E: Any, u_offset: Any, u_knee: Any, duty: Any) -> Any:
+    """The drive's coil voltage [V] at duty ``w``, on arrays (the compiled
+    :func:`~.model.coil_voltage` written out): ``x = E w + u_offset``, then ``x`` where
+    ``u_knee`` is 0, else ``u_knee ln(1 + exp(x / u_knee))`` (:class:`PlantParams`)."""
+    x = np.asarray(E) * np.asarray(duty, dtype=float) + np.asarray(u_offset)
+    s = np.asarray(u_knee, dtype=float)
+    if not np.any(s > 0):
+        return x
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(s > 0, s * _softplus(x / np.where(s > 0, s, 1.0)), x)
+
+
+def drive_duty(E: Any, u_offset: Any, u_knee: Any, voltage: Any) -> Any:
+    """The duty whose coil voltage is ``voltage`` (the inverse of :func:`drive_voltage`:
+    ``x = u + u_knee ln(1 - exp(-u / u_knee))``, ``-inf`` for ``u <= 0`` with a knee)."""
+    u = np.asarray(voltage, dtype=float)
+    s = np.asarray(u_knee, dtype=float)
+    if np.any(s > 0):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ss = np.where(s > 0, s, 1.0)
+            inv = np.where(u > 0, u + ss * np.log(-np.expm1(-np.maximum(u, 1e-300) / ss)), -np.inf)
+            u = np.where(s > 0, inv, u)
+    return (u - np.asarray(u_offset)) / np.asarray(E)
+
+
+def drive_voltage_slope(E: Any, u_offset: Any, u_knee: Any, duty: Any) -> Any:
+    """``du/dw`` [V per unit duty] of :func:`drive_voltage`: ``E``, times the logistic
+    ``1 / (1 + exp(-x / u_knee))`` of the affine volts ``x`` with a knee."""
+    E = np.asarray(E, dtype=float)
+    s = np.asarray(u_knee, dtype=float)
+    w = np.asarray(duty, dtype=float)
+    if not np.any(s > 0):
+        return E * np.ones_like(w)
+    x = E * w + np.asarray(u_offset)
+    with np.errstate(over="ignore"):
+        return np.where(s > 0, E / (1.0 + np.exp(-x / np.where(s > 0, s, 1.0))), E * np.ones_like(w))
 
 
 def _leaf_values(p: PlantParams) -> list[Any]:

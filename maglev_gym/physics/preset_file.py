@@ -9,10 +9,11 @@ preset="rig.yaml")`` accept its path wherever a preset name goes. Its top-level 
 ``name``, ``source``
     a label and where the numbers come from (strings).
 ``plant`` (required)
-    :class:`~.params.PlantParams`' fields in SI units: ``m, R, E, u_offset, unipolar, b, g,
-    z_max, z_nominal``, the law's name ``law`` (a key of
+    :class:`~.params.PlantParams`' fields in SI units: ``m, R, E, u_offset, u_knee, unipolar,
+    b, g, z_max, z_nominal``, the law's name ``law`` (a key of
     :data:`~.magnetics.LAW_CODES`) and its fields under ``magnetics`` (``L1, L0, a`` for
-    ``hyperbolic``). ``b``, ``g``, ``u_offset`` and ``unipolar`` have the dataclass defaults.
+    ``hyperbolic``). ``b``, ``g``, ``u_offset``, ``u_knee`` (the drive's knee width, 0: the
+    affine drive; written only when > 0) and ``unipolar`` have the dataclass defaults.
 ``env``
     default keyword arguments of MagLev-v0 for this plant (``control_period``, ``reference``,
     ...); keyword arguments given to ``gym.make`` win (:func:`maglev_gym.envs.config.make_config`).
@@ -71,9 +72,11 @@ LAW_CLASSES: dict[str, type[MagneticLaw]] = {
 }
 
 TOP_KEYS = ("maglev_gym_preset", "name", "source", "plant", "env", "drive", "sensor", "fit")
-PLANT_NUMBERS = ("m", "R", "E", "u_offset", "b", "g", "z_max", "z_nominal")
+PLANT_NUMBERS = ("m", "R", "E", "u_offset", "u_knee", "b", "g", "z_max", "z_nominal")
 PLANT_REQUIRED = ("m", "R", "E", "z_max", "z_nominal", "law", "magnetics")
-PLANT_DEFAULTS = {"b": 0.0, "g": GRAVITY, "u_offset": 0.0, "unipolar": False}
+PLANT_DEFAULTS = {"b": 0.0, "g": GRAVITY, "u_offset": 0.0, "u_knee": 0.0, "unipolar": False}
+#: plant keys written only where they differ from their default (files of plants without them read the same)
+PLANT_OPTIONAL = ("u_knee",)
 
 
 @dataclass(frozen=True)
@@ -209,7 +212,8 @@ def preset_file_text(
     if params.batch_size:
         raise ValueError("a preset file holds one plant, not a batch")
     law_name = next(n for n, c in LAW_CLASSES.items() if isinstance(params.magnetics, c))
-    plant: dict[str, Any] = {k: float(getattr(params, k)) for k in PLANT_NUMBERS}
+    plant: dict[str, Any] = {k: float(getattr(params, k)) for k in PLANT_NUMBERS
+                             if k not in PLANT_OPTIONAL or float(getattr(params, k)) != PLANT_DEFAULTS[k]}
     plant["unipolar"] = bool(params.unipolar)
     plant["law"] = law_name
     plant["magnetics"] = {f.name: float(getattr(params.magnetics, f.name)) for f in dataclasses.fields(params.magnetics)}
