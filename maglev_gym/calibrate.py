@@ -34,7 +34,7 @@ from typing import Any
 
 from . import physics
 from .calibration import FitOptions, NotIdentifiable, calibrate, cross_validate, laws, read_log
-from .calibration.fit import LAW_ROLES
+from .calibration.fit import DRIVE_MAPS, LAW_ROLES
 from .calibration.logs import FIELDS, UNITS, LogError, parse_mapping
 from .calibration.report import check_report_dir, cv_table, display, write_report
 from .calibration.signals import QuasiSteady
@@ -109,14 +109,17 @@ def parser() -> argparse.ArgumentParser:
     ft.add_argument("--law", default="hyperbolic", choices=list(LAW_ROLES), help="magnetic law (default hyperbolic)")
     ft.add_argument("--mass", type=positive_number, help="ball mass [kg] (required with logs; fixed: it sets the force's scale)")
     ft.add_argument("--fix", type=_pairs, action="append", default=[], metavar="NAME=VALUE,...",
-                    help="hold parameters at values from other measurements (law fields, R, gain, offset)")
+                    help="hold parameters at values from other measurements (law fields, R, gain, offset, knee)")
     ft.add_argument("--start", type=_pairs, action="append", default=[], metavar="NAME=VALUE,...",
                     help="start values of free parameters (default: from the data)")
+    ft.add_argument("--drive", default="knee", choices=list(DRIVE_MAPS),
+                    help="the drive map: knee (the affine map gain c + offset through a softplus knee of width "
+                         "knee [V], default) or affine")
     ft.add_argument("--delay", type=_auto_int, default=None, metavar="auto|N",
                     help="drive delay in samples (default auto: the best of 0..--max-delay)")
     ft.add_argument("--max-delay", type=int, default=2, help="longest delay tried by --delay auto (default 2)")
     ft.add_argument("--unipolar", type=_auto_bool, default=None, metavar="auto|yes|no",
-                    help="the drive's unipolar clamp (default auto: chosen by the data)")
+                    help="the drive's unipolar clamp (default auto: chosen by the data; set with --drive knee)")
     ft.add_argument("--command-range", type=_range, metavar="LO,HI",
                     help="commands of duty 0 and 1 (default: the logged extremes)")
     ft.add_argument("--travel", type=positive_number, help="end of travel z_max [m] (default: the largest logged gap)")
@@ -174,7 +177,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             law=args.law, mass=args.mass, fixed=fixed, start=start, delay=args.delay, max_delay=args.max_delay,
             unipolar=args.unipolar, command_range=args.command_range, travel=args.travel,
             quasi_steady=QuasiSteady(args.quasi_steady_window, args.max_accel, args.stop_margin),
-            robust=not args.least_squares, name=name,
+            robust=not args.least_squares, drive=args.drive, name=name,
         )
         logs = [read_log(p, args.columns, units=args.units, comments=args.comments, encoding=args.encoding) for p in args.logs]
     except (ValueError, LogError) as err:
@@ -216,7 +219,8 @@ def _print_summary(result: Any, cv: Any, seconds: float) -> None:
     for lf in result.logs:
         m = lf.metrics
         print(f"{lf.log.name}: current NRMSE {m['nrmse']:.3f} (persistence {m['persistence_nrmse']:.3f}), "
-              f"held-current median error {100 * m['held_median_error']:.1f} %, bias {100 * m['held_bias']:+.1f} %")
+              f"held current, force law: median error {100 * m['held_median_error']:.1f} %, bias {100 * m['held_bias']:+.1f} %; "
+              f"simulated: {100 * m['held_sim_median_error']:.1f} %, {100 * m['held_sim_bias']:+.1f} %")
     if cv:
         print("\n".join(cv_table(cv)))
 

@@ -14,17 +14,20 @@
    error). The user fixes the mass (the force's scale).
 3. **Electrical side and drive** by a simulation-error fit over whole recordings: the free
    run of the coil current (:func:`.simulate.current_response`), driven by the logged command
-   through the affine drive map with the logged gap and its velocity imposed, against the
+   through the drive map (:attr:`FitOptions.drive`: the knee map, a softplus of the affine
+   map ``gain c + offset`` with the knee width ``knee`` [V], or the affine map alone) with the
+   logged gap and its velocity imposed, against the
    logged current; residuals divided by each recording's current standard deviation and the
    square root of its length, so the cost is the sum of the recordings' squared normalised
    RMS errors (``scipy.optimize.least_squares``), with a soft-L1 loss: errors beyond
-   :data:`ROBUST_SCALE` standard deviations of the current count about linearly. The affine
-   map cannot follow the drive where it bends (at low command, where the current falls
-   smoothly to zero instead of at the map's zero crossing, and at full command); the robust
-   loss keeps those stretches from pulling the map off where it holds. Free: the law's constant inductance term
-   (``L1`` of the hyperbolic law), the resistance ``R`` and the map's ``gain`` and ``offset``.
+   :data:`ROBUST_SCALE` standard deviations of the current count about linearly (the
+   stretches a map cannot follow, such as the affine map's at low command, where the current
+   falls smoothly to zero instead of at the line's zero crossing, do not pull it off where it
+   holds). Free: the law's constant inductance term (``L1`` of the hyperbolic law), the
+   resistance ``R`` and the map's ``gain``, ``offset`` and (knee map) ``knee``.
    The map's delay (whole samples, ``0 .. max_delay``) and the unipolar clamp are discrete
-   choices: each combination is fitted and the lowest cost wins; a choice that is not
+   choices (the knee map's volts are > 0, so its current never reverses and the clamp, set,
+   is not a choice): each combination is fitted and the lowest cost wins; a choice that is not
    significantly better than the runner-up (its cost drop within the 95 % chi-square
    threshold of the correlated noise) is reported as not identified.
 4. **Identifiability** (:mod:`.identify`): intervals from the Newey-West covariance, and the
@@ -93,10 +96,14 @@ LAW_ROLES: dict[str, LawRoles] = {
     "textbook": LawRoles("L", "K", None),
 }
 LAW_UNITS = {"L_inf": "H", "L1": "H", "L": "H", "L0": "H", "a": "m", "xi": "H m", "x_inf": "m", "K": "N m/A^2"}
-DRIVE_UNITS = {"R": "ohm", "gain": "V per command unit", "offset": "V"}
+DRIVE_UNITS = {"R": "ohm", "gain": "V per command unit", "offset": "V", "knee": "V"}
+#: The drive maps the fit knows, and the parameters each adds to ``R`` and the law's.
+DRIVE_MAPS = {"affine": ("gain", "offset"), "knee": ("gain", "offset", "knee")}
 
 #: Scale of the electrical fit's robust loss, in standard deviations of the recording's current.
 ROBUST_SCALE = 0.1
+#: The knee map's start knee width, as a fraction of the start map's volts over the command range.
+KNEE_START = 0.05
 
 
 class NotIdentifiable(ValueError):
@@ -110,11 +117,14 @@ class FitOptions:
     Attributes:
         law: the magnetic law (``hyperbolic``, ``exponential``, ``offset_inverse``, ``textbook``).
         mass: the ball's mass [kg] (fixed: the force's scale).
-        fixed: parameters held at given values (law fields, ``R``, ``gain``, ``offset``).
+        fixed: parameters held at given values (law fields, ``R``, ``gain``, ``offset``, and
+            ``knee`` with the knee map).
         start: start values of free parameters (default: from the data).
         delay: the drive's delay in samples, or ``None`` to choose it from ``0 .. max_delay``.
         max_delay: the longest delay tried.
-        unipolar: the drive's unipolar clamp, or ``None`` to choose it.
+        unipolar: the drive's unipolar clamp, or ``None`` to choose it (the knee map: set).
+        drive: the drive map, ``"knee"`` (the affine map through a softplus knee, module
+            docstring) or ``"affine"`` (:data:`DRIVE_MAPS`).
         command_range: the commands of duty 0 and 1 (default: the logged extremes).
         travel: the end of travel ``z_max`` [m] (default: the largest logged gap).
         quasi_steady: the quasi-steady selection.
@@ -144,11 +154,14 @@ class FitOptions:
     require_identifiable: bool = True
     profile: bool = True
     robust: bool = True
+    drive: str = "knee"
     name: str = "rig"
 
     def __post_init__(self) -> None:
         if self.law not in LAW_ROLES:
             raise ValueError(f"unknown law {self.law!r}; valid: {list(LAW_ROLES)}")
+        if self.drive not in DRIVE_MAPS:
+            raise ValueError(f"unknown drive map {self.drive!r}; valid: {list(DRIVE_MAPS)}")
         if isinstance(self.mass, bool) or not isinstance(self.mass, (int, float)) or not (math.isfinite(self.mass) and self.mass > 0):
             raise ValueError(f"mass must be a finite number > 0 kg (the ball's mass fixes the force's scale), got {self.mass!r}")
         valid = self.parameter_names
@@ -187,7 +200,7 @@ class FitOptions:
 
     @property
     def electrical_names(self) -> tuple[str, ...]:
-        return (self.roles.electrical, "R", "gain", "offset")
+        return (self.roles.electrical, "R") + DRIVE_MAPS[self.drive]
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
@@ -263,14 +276,15 @@ class _Plants:
         if "gain" in values:
             rec["E"] = values["gain"] * (self.hi - self.lo)
             rec["u_offset"] = values["offset"] + values["gain"] * self.lo
+            rec["u_knee"] = values.get("knee", 0.0)
         rec["unipolar"] = unipolar
         return rec
 
     def params(self, values: Mapping[str, float], unipolar: bool, source: str = "") -> PlantParams:
         law = self.cls(**{k: float(values[k]) for k in self.law_fields})
-        drive = DriveMap(float(values["gain"]), float(values["offset"]), (self.lo, self.hi))
+        drive = DriveMap(float(values["gain"]), float(values["offset"]), (self.lo, self.hi), knee=float(values.get("knee", 0.0)))
         return PlantParams(
-            name=self.opts.name, m=self.opts.mass, R=float(values["R"]), E=drive.E, u_offset=drive.u_offset,
+            name=self.opts.name, m=self.opts.mass, R=float(values["R"]), E=drive.E, u_offset=drive.u_offset, u_knee=drive.knee,
             unipolar=bool(unipolar), magnetics=law, z_max=self.z_max, z_nominal=self.z_nominal, g=self.opts.g, source=source,
         )
 
@@ -429,6 +443,8 @@ def _electrical_start(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit],
     else:
         R = max(2.0 * L_force, 1e-3) / tau
     start = {e: max(R * tau - L_force, 1e-6), "R": R, "gain": R * beta / (1 - alpha), "offset": R * gamma / (1 - alpha)}
+    if "knee" in opts.electrical_names:  # a knee narrow against the volts' span: the affine start's shape
+        start["knee"] = KNEE_START * start["gain"] * (plants.hi - plants.lo)
     start.update({k: v for k, v in opts.start.items() if k in start})
     return start
 
@@ -468,7 +484,7 @@ def _electrical_problem(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit
     return Problem(
         names=names, start={k: start[k] for k in names}, fixed={k: fixed[k] for k in names if k in fixed},
         residual=residual, segments=lambda: [lf.log.samples for lf in fits], scale=scale,
-        lower={opts.roles.electrical: 1e-9, "R": 1e-6, "gain": 1e-9}, units={**LAW_UNITS, **DRIVE_UNITS},
+        lower={opts.roles.electrical: 1e-9, "R": 1e-6, "gain": 1e-9, "knee": 1e-6}, units={**LAW_UNITS, **DRIVE_UNITS},
         signed=("offset",), loss="soft_l1" if opts.robust else "linear",
         f_scale=ROBUST_SCALE / math.sqrt(mean_samples * len(fits)),
     )
@@ -495,7 +511,7 @@ def _electrical_fit(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit], l
                     progress: Callable[[str], None]) -> tuple[Solution, int, bool, list[dict[str, Any]], dict[str, Estimate]]:
     start = _electrical_start(opts, plants, fits, law)
     delays = [opts.delay] if opts.delay is not None else list(range(opts.max_delay + 1))
-    clamps = [opts.unipolar] if opts.unipolar is not None else [False, True]
+    clamps = [opts.unipolar] if opts.unipolar is not None else [True] if opts.drive == "knee" else [False, True]
     tried: list[dict[str, Any]] = []
     best: tuple[float, Solution, int, bool] | None = None
     for unipolar in clamps:
@@ -539,6 +555,10 @@ def _discrete_estimates(opts: FitOptions, sol: Solution, tried: list[dict[str, A
         if fixed is not None:
             out[name] = Estimate(name, float(value), unit, "fixed")
             continue
+        if name == "unipolar" and opts.drive == "knee":
+            out[name] = Estimate(name, float(value), unit, "not fitted",
+                                 note="the knee map's volts are > 0, so the current it drives never reverses: the clamp is set and never acts")
+            continue
         other = "unipolar" if name == "delay_samples" else "delay_samples"
         row = [t for t in tried if t[other] == best[other]]
         rivals = [t["sse"] for t in row if t[name] != value]
@@ -560,9 +580,16 @@ def persistence_nrmse(current: np.ndarray) -> float:
 
 
 def log_metrics(params: PlantParams, lf: LogFit, delay: int) -> dict[str, float]:
-    """Free-run current NRMSE, held-current median error and bias on the quasi-steady
-    samples (relative errors ``i_hold(z) / i - 1``, their median magnitude and median), and
-    the persistence baseline. Also sets ``lf.simulated`` and ``lf.held``."""
+    """Free-run current NRMSE, the held current on the quasi-steady samples measured two
+    ways, and the persistence baseline. Also sets ``lf.simulated`` and ``lf.held``.
+
+    - ``held_median_error``, ``held_bias`` (*held current, force law*): the law's holding
+      current at the logged gap against the logged current, ``i_hold(z) / i - 1``, the
+      median of its magnitude and its median: the force law alone.
+    - ``held_sim_median_error``, ``held_sim_bias`` (*held current, simulated*): the free-run
+      simulated current at the same samples against the logged one, ``i_sim / i - 1``: the
+      electrical side and drive, which drive the current the rig's controller held.
+    """
     i = lf.log.current
     lf.simulated = simulate_current(params, lf.log.t, lf.gap, lf.velocity, lf.duty, delay=delay, i0=float(i[0]))
     out = {"nrmse": float(np.sqrt(np.mean((lf.simulated - i) ** 2)) / np.std(i)), "persistence_nrmse": persistence_nrmse(i)}
@@ -573,9 +600,13 @@ def log_metrics(params: PlantParams, lf: LogFit, delay: int) -> dict[str, float]
         e = lf.held / i[lf.quasi] - 1.0
         out["held_median_error"] = float(np.median(np.abs(e)))
         out["held_bias"] = float(np.median(e))
+        e_sim = lf.simulated[lf.quasi] / i[lf.quasi] - 1.0
+        out["held_sim_median_error"] = float(np.median(np.abs(e_sim)))
+        out["held_sim_bias"] = float(np.median(e_sim))
     else:
         lf.held = np.zeros(0)
         out["held_median_error"] = out["held_bias"] = float("nan")
+        out["held_sim_median_error"] = out["held_sim_bias"] = float("nan")
     return out
 
 
@@ -615,7 +646,7 @@ def calibrate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[s
     source = f"python -m maglev_gym.calibrate: {opts.law} law fitted to {len(logs)} log(s) ({', '.join(lg.name for lg in logs)})"
     params = plants.params(values, unipolar, source)
     dt = float(np.median(np.concatenate([np.diff(lg.t) for lg in logs])))
-    drive = DriveMap(values["gain"], values["offset"], rng, delay, round(dt, 9))
+    drive = DriveMap(values["gain"], values["offset"], rng, delay, round(dt, 9), values.get("knee", 0.0))
 
     estimates: dict[str, Estimate] = {"m": Estimate("m", opts.mass, "kg", "fixed")}
     estimates.update(force.estimates)

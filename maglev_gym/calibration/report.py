@@ -12,7 +12,7 @@ same numbers) and the plots:
   fitted law's holding current;
 - ``drive_map.png``: the steady current each command would drive, estimated from the logs
   (the sampled first-order lag of the fitted ``L(z) / R`` inverted), against the fitted
-  affine map with its clamp: where the drive is not affine;
+  map (the knee map and its affine part, or the affine map with its clamp);
 - ``profile.png``: the cost along the least-constrained parameter, for the fit and for each
   fixed parameter's check (its stage refitted with it free).
 
@@ -38,8 +38,11 @@ from .simulate import law_values
 
 __all__ = ["TARGETS", "write_report", "write_folder", "report_markdown", "results_json", "check_report_dir", "cv_table"]
 
-#: The issue's targets on recordings the fit has not seen.
+#: The issue's targets on recordings the fit has not seen (the held-current ones judge both
+#: measures: the force law's ``held_*`` and the simulation's ``held_sim_*``).
 TARGETS = {"nrmse": 0.12, "held_median_error": 0.07, "held_bias": 0.05}
+#: How the tables name the two held-current measures (:func:`~.fit.log_metrics`).
+HELD_MEASURES = {"held": "held current, force law", "held_sim": "held current, simulated"}
 
 
 def check_report_dir(out: str | os.PathLike[str]) -> Path:
@@ -71,21 +74,31 @@ def display(e: Any) -> str:
     return _fmt(e.value, 5)
 
 
+def _held_cells(m: dict[str, Any], key: str) -> str:
+    """``median / bias`` of one held-current measure, as percentages (the bias signed)."""
+    med, bias = m[key + "_median_error"], m[key + "_bias"]
+    if not (math.isfinite(med) and math.isfinite(bias)):
+        return "-"
+    return f"{100 * med:.1f} % / {100 * bias:+.1f} %"
+
+
 def cv_table(cv: Sequence[dict[str, Any]]) -> list[str]:
-    """Markdown rows of the leave-one-out table with the targets."""
+    """Markdown rows of the leave-one-out table with the targets (both held-current measures,
+    :data:`HELD_MEASURES`)."""
+    held = f"median (<= {100 * TARGETS['held_median_error']:.0f} %) / bias (abs <= {100 * TARGETS['held_bias']:.0f} %)"
     rows = [
         f"| held-out recording | current NRMSE (target <= {TARGETS['nrmse']}) | persistence NRMSE | "
-        f"held-current median error (<= {100 * TARGETS['held_median_error']:.0f} %) | held-current bias "
-        f"(abs <= {100 * TARGETS['held_bias']:.0f} %) | targets met |",
+        + " | ".join(f"{name}: {held}" for name in HELD_MEASURES.values()) + " | targets met |",
         "|---|---|---|---|---|---|",
     ]
     for fold in cv:
         m = fold["metrics"]
-        ok = (m["nrmse"] <= TARGETS["nrmse"], m["held_median_error"] <= TARGETS["held_median_error"],
-              abs(m["held_bias"]) <= TARGETS["held_bias"])
-        met = ", ".join(n for n, good in zip(("NRMSE", "median", "bias"), ok, strict=True) if good) or "none"
+        met = ["NRMSE"] if m["nrmse"] <= TARGETS["nrmse"] else []
+        for key, label in (("held", "force law"), ("held_sim", "simulated")):
+            if m[key + "_median_error"] <= TARGETS["held_median_error"] and abs(m[key + "_bias"]) <= TARGETS["held_bias"]:
+                met.append(f"held ({label})")
         rows.append(f"| {fold['log']} | {m['nrmse']:.3f} | {m['persistence_nrmse']:.3f} | "
-                    f"{100 * m['held_median_error']:.1f} % | {100 * m['held_bias']:+.1f} % | {met} |")
+                    f"{_held_cells(m, 'held')} | {_held_cells(m, 'held_sim')} | {', '.join(met) or 'none'} |")
     return rows
 
 
@@ -109,9 +122,11 @@ def report_markdown(result: CalibrationResult, cv: Sequence[dict[str, Any]] | No
         interval = f"[{_fmt(e.low)}, {_fmt(e.high)}]" if math.isfinite(e.low) else "-"
         lines.append(f"| {e.name} | {display(e)} | {interval} | {e.unit} | {e.status} |")
     d = result.drive
-    lines += ["", f"Drive map: coil volts = {d.gain:.4g} x command {d.offset:+.4g} V, command range "
+    knee = f"softplus with the knee width {d.knee:.4g} V of " if d.knee else ""
+    lines += ["", f"Drive map: coil volts = {knee}{d.gain:.4g} x command {d.offset:+.4g} V, command range "
               f"[{d.command_range[0]:g}, {d.command_range[1]:g}] = duty [0, 1], delay {d.delay_samples} sample(s) of "
               f"{d.sample_time:g} s; the preset's E = {float(p.E):.4g} V, u_offset = {float(p.u_offset):+.4g} V, "
+              f"u_knee = {float(p.u_knee):.4g} V, "
               f"unipolar = {p.unipolar}.", "", "## What the logs do not identify, and why values are fixed", ""]
     lines += [f"- {n}" for n in result.notes]
     lines += ["", "## Drive choices", "", "| delay [samples] | unipolar | cost | NRMSE per recording |", "|---|---|---|---|"]
@@ -120,15 +135,16 @@ def report_markdown(result: CalibrationResult, cv: Sequence[dict[str, Any]] | No
                      + ", ".join(f"{x:.3f}" for x in t["nrmse"]) + " |")
     lines += ["", "## Errors per recording (the fit on every recording)", "",
               "Current NRMSE: RMS error of the free-run current / standard deviation of the logged current. "
-              "Held-current error: the law's holding current at the logged gap against the logged current on the "
-              "quasi-steady samples (`i_hold(z) / i - 1`): the median of its magnitude, and its median (the bias). "
-              "Persistence: the forecast `i[n] = i[n-1]`, for scale.", "",
-              "| recording | current NRMSE | persistence NRMSE | held-current median error | held-current bias |",
-              "|---|---|---|---|---|"]
+              "Held current on the quasi-steady samples, two measures: *force law*, the law's holding current at the "
+              "logged gap against the logged current (`i_hold(z) / i - 1`), and *simulated*, the free-run simulated "
+              "current against the logged one (`i_sim / i - 1`); each the median of its magnitude / its median (the "
+              "bias). Persistence: the forecast `i[n] = i[n-1]`, for scale.", "",
+              "| recording | current NRMSE | persistence NRMSE | " + " | ".join(f"{n}: median / bias" for n in HELD_MEASURES.values())
+              + " |", "|---|---|---|---|---|"]
     for lf in result.logs:
         m = lf.metrics
         lines.append(f"| {lf.log.name} | {m['nrmse']:.3f} | {m['persistence_nrmse']:.3f} | "
-                     f"{100 * m['held_median_error']:.1f} % | {100 * m['held_bias']:+.1f} % |")
+                     f"{_held_cells(m, 'held')} | {_held_cells(m, 'held_sim')} |")
     if cv:
         lines += ["", "## Cross-validation: leave one recording out", "",
                   "Each recording predicted by the fit on the others (same options).", ""]
@@ -246,10 +262,15 @@ def _plot_drive(result: CalibrationResult, path: Path) -> None:
     model = d(cc) / float(p.R)
     if p.unipolar:
         model = np.maximum(model, 0.0)
-    ax.plot(cc, model, "k-", lw=1.5, label=f"fitted: ({d.gain:.3g} c {d.offset:+.3g} V) / R" + (", clamped at 0" if p.unipolar else ""))
+    if d.knee:
+        label = f"fitted: softplus({d.gain:.3g} c {d.offset:+.3g} V; knee {d.knee:.3g} V) / R"
+        ax.plot(cc, np.maximum(d.gain * cc + d.offset, 0.0) / float(p.R), "k:", lw=1, label="its affine part, clamped at 0")
+    else:
+        label = f"fitted: ({d.gain:.3g} c {d.offset:+.3g} V) / R" + (", clamped at 0" if p.unipolar else "")
+    ax.plot(cc, model, "k-", lw=1.5, label=label)
     ax.set_xlabel("command c")
     ax.set_ylabel("steady coil current [A]")
-    ax.set_title("drive map: steady current per command (estimated from the logs) vs the affine fit", fontsize=9)
+    ax.set_title("drive map: steady current per command (estimated from the logs) vs the fitted map", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, markerscale=4)
     fig.tight_layout()

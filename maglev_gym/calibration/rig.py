@@ -5,11 +5,13 @@
 :class:`~maglev_gym.physics.PlantParams` the env runs, and the :class:`DriveMap` that turns the
 rig's command into coil volts, as a callable on arrays.
 
-The drive map is the affine map of the rig's driver, ``u = gain c + offset`` for the
-command ``c``, acting ``delay_samples`` samples late. The env's action stays a duty ``w`` in
-``[0, 1]``: the command range ``[c_lo, c_hi]`` maps onto it, ``w = (c - c_lo) / (c_hi -
-c_lo)``, so the plant's ``E = gain (c_hi - c_lo)`` and ``u_offset = offset + gain c_lo`` give
-the same volts, ``u = E w + u_offset`` (:func:`maglev_gym.physics.model.coil_voltage`).
+The drive map is the map of the rig's driver from the command ``c`` to coil volts, acting
+``delay_samples`` samples late: the affine ``x = gain c + offset``, or with a knee width
+``knee > 0`` its softplus ``u = knee ln(1 + exp(x / knee))``, which follows the line well above
+zero and bends smoothly to 0 V below it. The env's action stays a duty ``w`` in ``[0, 1]``: the
+command range ``[c_lo, c_hi]`` maps onto it, ``w = (c - c_lo) / (c_hi - c_lo)``, so the
+plant's ``E = gain (c_hi - c_lo)``, ``u_offset = offset + gain c_lo`` and ``u_knee = knee``
+give the same volts (:func:`maglev_gym.physics.model.coil_voltage`).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..physics import PlantParams
+from ..physics.params import drive_duty, drive_voltage, drive_voltage_slope
 from ..physics.preset_file import read_preset_file
 
 __all__ = ["DriveMap", "Calibration", "load"]
@@ -33,10 +36,11 @@ class DriveMap:
 
     Attributes:
         gain: coil volts per unit of command [V / command unit], > 0.
-        offset: coil volts at command 0 [V].
+        offset: the affine map's coil volts at command 0 [V].
         command_range: ``(c_lo, c_hi)``, the commands of duty 0 and duty 1.
         delay_samples: samples between a command and its effect (0: the next interval).
         sample_time: the rig's sample period [s] (the unit of the delay).
+        knee: the knee width [V], >= 0 (0: the affine map).
     """
 
     gain: float
@@ -44,15 +48,18 @@ class DriveMap:
     command_range: tuple[float, float]
     delay_samples: int = 0
     sample_time: float = 0.0
+    knee: float = 0.0
 
     def __post_init__(self) -> None:
         lo, hi = self.command_range
         for name, value in (("gain", self.gain), ("offset", self.offset), ("command_range", lo), ("command_range", hi),
-                            ("sample_time", self.sample_time)):
+                            ("sample_time", self.sample_time), ("knee", self.knee)):
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
                 raise ValueError(f"DriveMap.{name} must be a finite number, got {value!r}")
         if not self.gain > 0:
             raise ValueError(f"DriveMap.gain must be > 0 V per command unit, got {self.gain!r}")
+        if not self.knee >= 0:
+            raise ValueError(f"DriveMap.knee must be >= 0 V (0: the affine map), got {self.knee!r}")
         if not lo < hi:
             raise ValueError(f"DriveMap.command_range must be (lo, hi) with lo < hi, got {self.command_range!r}")
         if isinstance(self.delay_samples, bool) or not isinstance(self.delay_samples, (int, np.integer)) or self.delay_samples < 0:
@@ -74,8 +81,19 @@ class DriveMap:
         return self.offset + self.gain * self.command_range[0]
 
     def __call__(self, command: Any) -> Any:
-        """Coil volts ``gain c + offset`` for commands ``c`` (floats or arrays)."""
-        out = self.gain * np.asarray(command, dtype=float) + self.offset
+        """Coil volts for commands ``c`` (floats or arrays): ``gain c + offset`` through the
+        knee (:func:`maglev_gym.physics.params.drive_voltage`, the plant's drive on arrays)."""
+        out = drive_voltage(self.gain, self.offset, self.knee, command)
+        return float(out) if np.ndim(out) == 0 else out
+
+    def slope(self, command: Any) -> Any:
+        """``du/dc`` [V per command unit] at commands ``c``."""
+        out = drive_voltage_slope(self.gain, self.offset, self.knee, command)
+        return float(out) if np.ndim(out) == 0 else out
+
+    def inverse(self, volts: Any) -> Any:
+        """The commands whose coil volts are ``volts`` (``-inf`` below the knee's 0 V)."""
+        out = drive_duty(self.gain, self.offset, self.knee, volts)
         return float(out) if np.ndim(out) == 0 else out
 
     def duty(self, command: Any) -> Any:
@@ -89,12 +107,15 @@ class DriveMap:
         return float(out) if np.ndim(out) == 0 else out
 
     def as_dict(self) -> dict[str, Any]:
-        return {"gain": float(self.gain), "offset": float(self.offset), "command_range": list(self.command_range),
-                "delay_samples": int(self.delay_samples), "sample_time": float(self.sample_time)}
+        out = {"gain": float(self.gain), "offset": float(self.offset), "command_range": list(self.command_range),
+               "delay_samples": int(self.delay_samples), "sample_time": float(self.sample_time)}
+        if self.knee:
+            out["knee"] = float(self.knee)
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "drive") -> DriveMap:
-        allowed = {"gain", "offset", "command_range", "delay_samples", "sample_time"}
+        allowed = {"gain", "offset", "command_range", "delay_samples", "sample_time", "knee"}
         unknown = sorted(set(data) - allowed)
         missing = sorted({"gain", "offset", "command_range"} - set(data))
         if unknown or missing:
@@ -103,7 +124,8 @@ class DriveMap:
         if not (isinstance(rng, (list, tuple)) and len(rng) == 2):
             raise ValueError(f"{where}: command_range must be [lo, hi], got {rng!r}")
         try:
-            return cls(data["gain"], data["offset"], (rng[0], rng[1]), data.get("delay_samples", 0), data.get("sample_time", 0.0))
+            return cls(data["gain"], data["offset"], (rng[0], rng[1]), data.get("delay_samples", 0), data.get("sample_time", 0.0),
+                       data.get("knee", 0.0))
         except ValueError as err:
             raise ValueError(f"{where}: {err}") from None
 
@@ -138,17 +160,19 @@ class Calibration:
 def load(path: str | os.PathLike[str]) -> Calibration:
     """The plant and the drive map of the preset file at ``path``.
 
-    The drive map must agree with the plant's drive (``E = gain span`` and ``u_offset =
-    offset + gain c_lo`` to 1e-9 relative): a file edited on one side only is refused.
+    The drive map must agree with the plant's drive (``E = gain span``, ``u_offset = offset +
+    gain c_lo`` and ``u_knee = knee`` to 1e-9 relative): a file edited on one side only is
+    refused.
     """
     f = read_preset_file(path)
     drive = DriveMap.from_dict(f.drive, f"preset file {f.path!r}: drive") if f.drive else None
     p = f.params
     if drive is not None:
-        for name, mine, plant in (("E", drive.E, float(p.E)), ("u_offset", drive.u_offset, float(p.u_offset))):
+        for name, mine, plant in (("E", drive.E, float(p.E)), ("u_offset", drive.u_offset, float(p.u_offset)),
+                                  ("u_knee", drive.knee, float(p.u_knee))):
             if not math.isclose(mine, plant, rel_tol=1e-9, abs_tol=1e-12):
                 raise ValueError(
                     f"preset file {f.path!r}: the drive map gives {name} = {mine!r} but plant.{name} = {plant!r}; "
-                    "the plant's drive must be the drive map's (E = gain * span, u_offset = offset + gain * lo)"
+                    "the plant's drive must be the drive map's (E = gain * span, u_offset = offset + gain * lo, u_knee = knee)"
                 )
     return Calibration(params=p, drive=drive, sensor=dict(f.sensor), env=dict(f.env), fit=dict(f.fit), path=f.path)
