@@ -26,15 +26,15 @@ UAQ = sorted((ROOT / "data" / "uaq-levitador").glob("*.txt.gz"))
 UAQ_COLUMNS = {"t": "t", "gap": "y", "current": "i", "command": "u", "reference": "yd"}
 RIG = ROOT / "data" / "uaq-levitador" / "rig.yaml"
 
-#: the synthetic rig: a UAQ-like plant with an affine drive (0-10 command units) and a diode
-TRUE = {"L1": 0.07, "L0": 0.035, "a": 0.005, "R": 5.0, "gain": 0.55, "offset": -1.5}
+#: the synthetic rig: a UAQ-like plant with a knee drive (0-10 command units) and a diode
+TRUE = {"L1": 0.07, "L0": 0.035, "a": 0.005, "R": 5.0, "gain": 0.55, "offset": -1.5, "knee": 1.0}
 COMMAND_RANGE = (0.0, 10.0)
 
 
 def synthetic_params() -> physics.PlantParams:
     span = COMMAND_RANGE[1] - COMMAND_RANGE[0]
     return physics.PlantParams(
-        name="synthetic", m=0.018, R=TRUE["R"], E=TRUE["gain"] * span, u_offset=TRUE["offset"], unipolar=True,
+        name="synthetic", m=0.018, R=TRUE["R"], E=TRUE["gain"] * span, u_offset=TRUE["offset"], u_knee=TRUE["knee"], unipolar=True,
         magnetics=physics.HyperbolicInductance(L1=TRUE["L1"], L0=TRUE["L0"], a=TRUE["a"]), z_max=0.02, z_nominal=0.005,
     )
 
@@ -87,7 +87,7 @@ def synthetic(tmp_path_factory: pytest.TempPathFactory) -> dict:
 # ----------------------------------------------------------------------------- the fit
 def test_synthetic_log_is_fitted_back_within_its_intervals(synthetic: dict) -> None:
     est = synthetic["result"].estimates
-    for name in ("L0", "a", "R", "gain", "offset"):
+    for name in ("L0", "a", "R", "gain", "offset", "knee"):
         e = est[name]
         assert e.status == "fitted", (name, e)
         assert e.low <= TRUE[name] <= e.high, (name, e, TRUE[name])
@@ -105,6 +105,7 @@ def test_calibrated_drive_map_is_the_env_drive(synthetic: dict) -> None:
     assert d.command_range == COMMAND_RANGE
     np.testing.assert_allclose(float(r.params.E), d.gain * 10.0)
     np.testing.assert_allclose(float(r.params.u_offset), d.offset)
+    assert float(r.params.u_knee) == d.knee > 0
     c = np.array([0.0, 2.5, 10.0])
     np.testing.assert_allclose(d(c), r.params.coil_voltage(d.duty(c)))
 
@@ -132,7 +133,7 @@ def test_electrical_scale_without_a_fixed_value_is_refused() -> None:
     current = simulate_current(p.replace(E=12.0), t, gap, np.zeros_like(t), duty, i0=i0)
     log = RigLog("step-commands", t, gap, current + rng.normal(0, 1e-3, t.size), command)
     opts = FitOptions(law="textbook", mass=float(p.m), fixed={"K": float(p.magnetics.K)}, delay=0, unipolar=False,
-                      command_range=(0.0, 10.0), travel=0.03)
+                      command_range=(0.0, 10.0), travel=0.03, drive="affine")
     with pytest.raises(NotIdentifiable, match=r"(?s)L = .*R = .*gain = .*trade off"):
         calibration.calibrate([log], opts)
     fitted = calibration.calibrate([log], dataclasses.replace(opts, fixed={"K": float(p.magnetics.K), "L": 0.01}))
@@ -145,7 +146,7 @@ def test_simulation_is_the_model_current() -> None:
     """The calibration's compiled loop is the model's current ODE: with the ball resting on
     its holder (no motion), it matches physics.rk4_step step by step; and the unipolar
     drive's current never goes below zero."""
-    p = synthetic_params().replace(unipolar=False)
+    p = synthetic_params().replace(unipolar=False)  # with its knee drive
     t = np.arange(50) * 0.01
     duty = np.where(np.arange(50) < 25, 0.9, 0.5)
     sim = simulate_current(p, t, np.full(50, 0.02), np.zeros(50), duty, i0=0.1, substeps=8)
@@ -154,7 +155,7 @@ def test_simulation_is_the_model_current() -> None:
         x = physics.rk4_step(p, x, p.coil_voltage(duty[k]), 0.01, substeps=8)
         assert x[0] == 0.02  # the ball stays on its holder: the current's ODE alone
         np.testing.assert_allclose(sim[k + 1], x[2], rtol=1e-12, atol=1e-12)
-    down = simulate_current(synthetic_params(), t, np.full(50, 0.005), np.zeros(50), np.zeros(50), i0=0.3)
+    down = simulate_current(synthetic_params().replace(u_knee=0.0), t, np.full(50, 0.005), np.zeros(50), np.zeros(50), i0=0.3)
     assert down.min() == 0.0 and down[-1] == 0.0
 
 
@@ -212,7 +213,7 @@ def test_bad_units_encoding_and_missing_file(tmp_path: Path) -> None:
 # ------------------------------------------------------------------------- preset files
 def test_preset_file_round_trips(tmp_path: Path) -> None:
     p = synthetic_params()
-    drive = {"gain": 0.55, "offset": -1.5, "command_range": [0.0, 10.0], "delay_samples": 0, "sample_time": 0.005}
+    drive = {"gain": 0.55, "offset": -1.5, "command_range": [0.0, 10.0], "delay_samples": 0, "sample_time": 0.005, "knee": 1.0}
     path = write_preset_file(tmp_path / "rig.yaml", p, env={"control_period": 0.005}, drive=drive, sensor={"gap": {"quantum": 1e-5}})
     back = physics.preset(str(path))
     assert back == p and back.unipolar is True and type(back.magnetics) is physics.HyperbolicInductance
@@ -220,7 +221,7 @@ def test_preset_file_round_trips(tmp_path: Path) -> None:
     assert f.env == {"control_period": 0.005} and f.drive == drive and f.sensor["gap"]["quantum"] == 1e-5
     cal = calibration.load(path)
     assert cal.params == p
-    np.testing.assert_allclose(cal.command_to_volts(np.array([0.0, 10.0])), [-1.5, 4.0])
+    np.testing.assert_allclose(cal.command_to_volts(np.array([0.0, 10.0])), np.log1p(np.exp([-1.5, 4.0])))  # softplus, knee 1 V
     for name in physics.preset_names():  # every built-in preset survives the file
         q = physics.preset(name)
         assert physics.preset(str(write_preset_file(tmp_path / f"{name}.yml", q))) == q
@@ -236,6 +237,8 @@ def test_preset_file_round_trips(tmp_path: Path) -> None:
         (lambda t: t.replace("law: hyperbolic", "law: cubic"), r"unknown plant law 'cubic'"),
         (lambda t: t + "extra: 1\n", r"unknown key\(s\) \['extra'\]"),
         (lambda t: t.replace("  m: 0.018", "  m: .nan"), r"plant.m must be a finite number"),
+        (lambda t: t.replace("  u_knee: 1.0", "  u_knee: -1.0"), r"PlantParams.u_knee must be >= 0, got -1.0"),
+        (lambda t: t.replace("  u_knee: 1.0", "  u_knee: wide"), r"plant.u_knee must be a finite number, got 'wide'"),
     ],
 )
 def test_bad_preset_files_are_refused(tmp_path: Path, edit, match: str) -> None:
@@ -247,10 +250,15 @@ def test_bad_preset_files_are_refused(tmp_path: Path, edit, match: str) -> None:
 
 
 def test_drive_map_that_disagrees_with_the_plant_is_refused(tmp_path: Path) -> None:
-    drive = {"gain": 0.6, "offset": -1.5, "command_range": [0.0, 10.0]}
+    drive = {"gain": 0.6, "offset": -1.5, "command_range": [0.0, 10.0], "knee": 1.0}
     path = write_preset_file(tmp_path / "rig.yaml", synthetic_params(), drive=drive)
     with pytest.raises(ValueError, match=r"the drive map gives E = 6.0 but plant.E = 5.5"):
         calibration.load(path)
+    path = write_preset_file(tmp_path / "rig.yaml", synthetic_params(), drive={**drive, "gain": 0.55, "knee": 0.0})
+    with pytest.raises(ValueError, match=r"the drive map gives u_knee = 0.0 but plant.u_knee = 1.0"):
+        calibration.load(path)
+    with pytest.raises(ValueError, match=r"drive: DriveMap.knee must be >= 0 V"):
+        calibration.load(write_preset_file(tmp_path / "rig.yaml", synthetic_params(), drive={**drive, "knee": -1.0}))
 
 
 # ----------------------------------------------------------- the calibrated UAQ plant
@@ -321,4 +329,6 @@ def test_gap_sensor_gain_and_offset_come_from_a_reference_sensor(synthetic: dict
     gain, offset = res.estimates["sensor_gain"], res.estimates["sensor_offset"]
     assert gain.status == "fitted" and gain.low <= 1 / 1.03 <= gain.high and gain.high - gain.low < 0.01
     assert offset.low <= -2e-4 / 1.03 <= offset.high
-    assert res.estimates["a"].low <= TRUE["a"] <= res.estimates["a"].high
+    # the law as with a true gap: one log's quasi-steady holds put a within 2 % (its interval,
+    # which leaves out the quasi-steady test's own 2.5 % force error, need not hold the truth)
+    assert res.estimates["a"].value == pytest.approx(TRUE["a"], rel=0.02)

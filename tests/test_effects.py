@@ -170,9 +170,11 @@ def test_the_thermal_steady_state_is_t_amb_plus_r_th_r_i2() -> None:
 
 
 # -- the API ---------------------------------------------------------------------------------
-def test_the_jacobian_with_every_effect_matches_finite_differences() -> None:
+@pytest.mark.parametrize(("plant", "u"), [(MLS, 0.6 * float(MLS.E)), (MLS.replace(u_offset=-1.0, u_knee=0.8), 1.5)])
+def test_the_jacobian_with_every_effect_matches_finite_differences(plant: physics.PlantParams, u: float) -> None:
+    """Also with the drive's knee (the power stage's volts through it, near its bend)."""
+    MLS = plant  # noqa: N806 - the plant under test
     x = np.array([0.009, 0.05, 1.1, -0.2, 45.0])
-    u = 0.6 * float(MLS.E)
     A, B = physics.jacobian(MLS, x, u, effects=ALL)
     An = np.zeros((5, 5))
     for j in range(5):

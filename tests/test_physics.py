@@ -299,6 +299,48 @@ def test_external_force_enters_as_acceleration():
 
 
 # ---------------------------------------------------------------------------------------------
+# the drive map
+def test_the_default_drive_is_the_affine_map_bit_for_bit():
+    """``u_knee = 0`` (every preset): the compiled drive and its inverse are ``E w + u_offset``
+    and ``(u - u_offset) / E`` exactly, and so are the array versions."""
+    w = np.linspace(-0.3, 1.3, 41)
+    for name in PRESET_NAMES:
+        p = physics.preset(name).replace(u_offset=-0.37)
+        rec = p.records()[0]
+        assert p.u_knee == 0.0
+        for x in w:
+            u = p.E * x + p.u_offset
+            assert physics.model.coil_voltage(rec, x) == u
+            assert physics.model.duty_of(rec, u) == (u - p.u_offset) / p.E
+            assert physics.model.coil_voltage_slope(rec, x) == p.E
+        assert np.array_equal(p.coil_voltage(w), p.E * w + p.u_offset)
+        assert np.array_equal(p.duty_for(w), (w - p.u_offset) / p.E)
+
+
+def test_the_knee_drive_inverts_and_its_slope_matches_finite_differences():
+    p = physics.preset("mls").replace(u_offset=-2.0, u_knee=0.8)
+    rec = p.records()[0]
+    w = np.linspace(-0.2, 1.0, 49)
+    u = np.array([physics.model.coil_voltage(rec, x) for x in w])
+    np.testing.assert_allclose(u, p.coil_voltage(w), rtol=1e-14)  # compiled and array versions agree
+    assert np.all(u > 0) and np.all(np.diff(u) > 0)  # positive volts, monotone
+    np.testing.assert_allclose([physics.model.duty_of(rec, v) for v in u], w, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(p.duty_for(u), w, rtol=1e-9, atol=1e-12)
+    h = 1e-6
+    fd = (p.coil_voltage(w + h) - p.coil_voltage(w - h)) / (2 * h)
+    np.testing.assert_allclose([physics.model.coil_voltage_slope(rec, x) for x in w], fd, rtol=1e-7)
+    np.testing.assert_allclose(p.coil_voltage_slope(w), fd, rtol=1e-7)
+    # well above the knee it is the line, to s exp(-x/s); below it falls to 0 V, not below
+    assert 0 < p.coil_voltage(1.0) - (p.E + p.u_offset) < 0.8 * math.exp(-(p.E - 2.0) / 0.8)
+    assert p.duty_for(0.0) == -np.inf
+    # the linearisation in duty scales B by du/dw at the equilibrium's duty
+    eq = physics.equilibrium(p, gap=0.008)
+    np.testing.assert_allclose(physics.linearize(p, eq, input="duty").B,
+                               physics.linearize(p, eq).B * p.coil_voltage_slope(eq.duty), rtol=1e-14)
+    assert physics.model.coil_voltage(rec, eq.duty) == pytest.approx(eq.voltage, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
 # bad input
 
 
@@ -310,6 +352,8 @@ def test_external_force_enters_as_acceleration():
         ("R", 0.0, "R must be > 0"),
         ("E", float("nan"), "E must be finite"),
         ("z_nominal", 0.5, "z_nominal"),
+        ("u_knee", -0.1, "u_knee must be >= 0"),
+        ("u_knee", float("inf"), "u_knee must be finite"),
     ],
 )
 def test_bad_plant_parameters_raise(field, value, match):
