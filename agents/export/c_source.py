@@ -196,6 +196,7 @@ static void lqr_set_applied(double duty) {{
 #define LQR_R {_num(p['R'])}
 #define LQR_E {_num(p['E'])}
 #define LQR_U_OFFSET {_num(p['u_offset'])}
+#define LQR_U_KNEE {_num(p['u_knee'])}
 #define LQR_Z_MAX {_num(p['z_max'])}
 #define LQR_L0 {_num(p['L0'])}
 #define LQR_A {_num(p['a'])}
@@ -232,7 +233,9 @@ static double lqr_step(const float obs[MAGLEV_OBS_DIM]) {{
     {prefilter}
     rc = clip(rf, LQR_CLIP_LOW, LQR_Z_MAX);
     i_eq = sqrt(-LQR_M_KG * LQR_G / force_per_ampere2(rc));
-    w_eq = (LQR_R * i_eq - LQR_U_OFFSET) / LQR_E;
+    w_eq = LQR_R * i_eq;
+    if (LQR_U_KNEE > 0.0) w_eq += LQR_U_KNEE * log(-expm1(-w_eq / LQR_U_KNEE));  /* the drive's knee */
+    w_eq = (w_eq - LQR_U_OFFSET) / LQR_E;
     x_eq[0] = rc; x_eq[1] = rdf; x_eq[2] = i_eq;{schedule}
     if (lqr_fresh) {{
         lqr_xhat[0] = z_meas; lqr_xhat[1] = 0.0; lqr_xhat[2] = cur; lqr_xhat[3] = 0.0;

@@ -98,7 +98,10 @@ class ControllerModule(nn.Module):
         p = q.plant
         rc = torch.clamp(rf, q.clip_low, p["z_max"])
         i_eq = torch.sqrt(-p["m"] * p["g"] / self._force_per_ampere2(rc))
-        w_eq = (p["R"] * i_eq - p["u_offset"]) / p["E"]
+        u_eq = p["R"] * i_eq
+        if p["u_knee"] > 0.0:  # the drive's knee: its affine volts (physics.model.drive_knee_inverse)
+            u_eq = u_eq + p["u_knee"] * torch.log(1.0 - torch.exp(-u_eq / p["u_knee"]))  # (ONNX has no expm1)
+        w_eq = (u_eq - p["u_offset"]) / p["E"]
         x_eq = torch.stack([rc, rdf, i_eq], 1)
         if q.scheduled:
             idx = torch.argmin(torch.abs(self.grid[None, :] - rc[:, None]), dim=1)

@@ -70,7 +70,7 @@ class LQRSpec:
         dt: control period [s].
         prefilter: ``(Af (2, 2), Bf (2,))`` of the reference prefilter, or None.
         clip_low: the set-point's lower clip of the operating point [m].
-        plant: ``m, g, R, E, u_offset, z_max`` and the force law (``law``, ``L_inf``, ``L0``,
+        plant: ``m, g, R, E, u_offset, u_knee, z_max`` and the force law (``law``, ``L_inf``, ``L0``,
             ``a``, ``K``, ``min_gap``) of the nominal plant.
         sensor: the nominal curve ``c, A, z0, s`` and the inverted range ``x_lo, x_hi``.
         weights: Bryson weights of the features (``gap, velocity, current_fraction, integral, duty``).
@@ -229,7 +229,7 @@ def lqr_spec(controller: Any) -> LQRSpec:
         prefilter=None if prefilter is None else (np.asarray(prefilter[0], float), np.asarray(prefilter[1], float)[:, 0]),
         clip_low=float(c.grid[0]) if c.scheduled else 1e-6,
         plant={"m": float(p.m), "g": float(p.g), "R": float(p.R), "E": float(p.E), "u_offset": float(p.u_offset),
-               "z_max": float(p.z_max), "law": int(law["law"]), "L_inf": float(law.get("L_inf", 0.0)),
+               "u_knee": float(p.u_knee), "z_max": float(p.z_max), "law": int(law["law"]), "L_inf": float(law.get("L_inf", 0.0)),
                "L0": float(law.get("L0", 0.0)), "a": float(law.get("a", 0.0)), "K": float(law.get("K", 0.0)),
                "min_gap": float(TEXTBOOK_MIN_GAP)},
         sensor={"c": float(c.sensor.c), "A": float(c.sensor.A), "z0": float(c.sensor.z0), "s": float(c.sensor.s),
