@@ -77,7 +77,7 @@ class DriveMap:
 
     @property
     def u_offset(self) -> float:
-        """The plant's coil voltage at duty 0 [V]."""
+        """The plant's affine volts at duty 0 [V] (its coil voltage there without a knee)."""
         return self.offset + self.gain * self.command_range[0]
 
     def __call__(self, command: Any) -> Any:

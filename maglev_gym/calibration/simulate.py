@@ -3,7 +3,8 @@
 :func:`current_response` is the electrical fit's simulation. The current ODE of the plant,
 ``di/dt = (u - R i - dlambda/dz v) / (dlambda/di)`` (:mod:`maglev_gym.physics.model`), is
 driven by the logged command, as the rig's drive turns it into coil volts
-(:func:`~maglev_gym.physics.model.coil_voltage` on the duty ``w``, ``u = E w + u_offset``),
+(:func:`~maglev_gym.physics.model.coil_voltage` on the duty ``w``: ``u = E w + u_offset``,
+through the drive's knee where ``u_knee > 0``),
 with the logged gap and its velocity imposed: the ball's motion is data here, not
 simulated. Each sample interval takes ``substeps`` classical RK4 steps with the command held
 (a zero-order hold, as the rig's controller applies it), the gap and the velocity

@@ -92,7 +92,7 @@ class PlantParams:
         m: ball mass [kg], > 0.
         R: total circuit resistance (winding, leads, bridge, supply) [ohm], > 0.
         E: supply voltage [V], > 0; the coil voltage is ``u = E w + u_offset`` with duty ``w``
-            in [0, 1] (seed 000 eq. 1: ``u = E w``).
+            in [0, 1] (seed 000 eq. 1: ``u = E w``), through the knee ``u_knee`` if it has one.
         magnetics: the inductance/force law (:mod:`maglev_gym.physics.magnetics`).
         z_max: end of travel [m]: the gap range is ``[0, z_max]``.
         z_nominal: nominal operating gap [m], inside ``(0, z_max)``.
