@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from .physics import PlantParams, model
-from .physics.params import drive_voltage
 from .physics.effects import EFFECT_BITS, EffectSpec
+from .physics.params import drive_voltage
 
 __all__ = [
     "EFFECT_RANDOMIZED",
