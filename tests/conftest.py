@@ -1,20 +1,47 @@
-"""One numba cache per pytest-xdist worker.
+"""One numba cache per pytest-xdist worker, each started from one compiled copy.
 
 The suite runs on both cores (``-n 2`` in ``pyproject.toml``). numba's on-disk cache is safe
 to read from many processes, but two processes compiling new signatures of one function at
-once can overwrite each other's files (numba#10128). So each worker compiles into its own
-cache: ``NUMBA_CACHE_DIR`` is set here, before anything imports numba, and the processes a
-test starts (``train.py``, the README's snippets) inherit it. ``maglev_gym._jit`` drops a
-worker's cache files when the package's sources change, as it does for the in-tree cache.
+once can overwrite each other's files (numba#10128). So:
+
+1. before the workers start, the controller runs ``tests/warm_numba.py`` in a process of its
+   own, which compiles the env step and the physics loops into ``<base>/warm``;
+2. each worker starts from a copy of that cache in ``<base>/<worker id>`` (``NUMBA_CACHE_DIR``,
+   set here before anything imports numba) and compiles anything else into its own copy; the
+   processes a test starts (``train.py``, the README's snippets) inherit it.
+
+``<base>`` is ``NUMBA_CACHE_DIR`` if set, else ``maglev-gym-numba-<uid>`` in the temporary
+folder. ``maglev_gym._jit`` drops cache files written under older sources in each of them.
+Without xdist (``-n 0``) none of this runs: the cache stays beside the sources.
 """
 
 from __future__ import annotations
 
 import os
 import pathlib
+import shutil
+import subprocess
+import sys
 import tempfile
 
-_worker = os.environ.get("PYTEST_XDIST_WORKER")
-if _worker:
-    _base = os.environ.get("NUMBA_CACHE_DIR") or str(pathlib.Path(tempfile.gettempdir()) / f"maglev-gym-numba-{os.getuid()}")
-    os.environ["NUMBA_CACHE_DIR"] = str(pathlib.Path(_base) / _worker)
+import pytest
+
+_BASE = pathlib.Path(os.environ.get("NUMBA_CACHE_DIR") or pathlib.Path(tempfile.gettempdir()) / f"maglev-gym-numba-{os.getuid()}")
+_WARM = _BASE / "warm"
+_WORKER = os.environ.get("PYTEST_XDIST_WORKER")
+
+if _WORKER:
+    _mine = _BASE / _WORKER
+    shutil.rmtree(_mine, ignore_errors=True)
+    if _WARM.is_dir():
+        shutil.copytree(_WARM, _mine)
+    os.environ["NUMBA_CACHE_DIR"] = str(_mine)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """In the controller of a parallel run: compile the shared part of the cache once."""
+    if _WORKER or not getattr(config.option, "numprocesses", None):
+        return
+    print(f"\ncompiling the env step for the workers into {_WARM} (tests/warm_numba.py) ...", file=sys.stderr, flush=True)
+    subprocess.run([sys.executable, str(pathlib.Path(__file__).with_name("warm_numba.py"))],
+                   env={**os.environ, "NUMBA_CACHE_DIR": str(_WARM)}, check=True)
