@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from .core import MagLevCore
-from .step import step_members
+from .step import step_one
 
 __all__ = ["MagLevEnv"]
 
@@ -144,13 +144,12 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._episode_names = self._members.dtype["episode"].names
         self._plant_names = self._members.dtype["episode"]["plant"].names
         self._out = np.zeros((len(self._output_rows), 1))  # the step's outputs (one column)
-        self._flags = np.zeros((2, 1), np.bool_)
         self._bind_views()
-        self._obs_shape = (1, self.observation_space.shape[0])
+        self._obs_shape = self.observation_space.shape
 
     def _bind_views(self) -> None:
         """Flat views of the step's outputs, read back as Python values each step."""
-        self._out_values, self._flag_values = self._out.reshape(-1), self._flags.reshape(-1)
+        self._out_values = self._out.reshape(-1)
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
@@ -176,14 +175,13 @@ class MagLevEnv(MagLevCore, gym.Env):
         else:
             self._action[0] = check_action_scalar(action)
         obs = np.empty(self._obs_shape, np.float32)
-        step_members(self._members, self._refs, self._action, self._task, self._disturbances, obs, self._out, self._flags)
+        terminated, truncated = step_one(self._members, self._refs, self._action, self._task, self._disturbances, obs, self._out)
         reward, gap, velocity, current, reference, duty, voltage = self._out_values.tolist()
-        terminated, truncated = self._flag_values.tolist()
         if self.render_mode == "human" and self._members[0]["t"] % self._frame_skip == 0:
             self.render()
         info = {"gap": gap, "velocity": velocity, "current": current, "reference": reference, "duty": duty,
                 "voltage": voltage}
-        return obs[0], reward, terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
     # -- rendering --------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:

@@ -52,6 +52,7 @@ from .task import (
 
 __all__ = [
     "member_step",
+    "step_one",
     "start_member",
     "step_members",
     "step_members_parallel",
@@ -184,6 +185,15 @@ def _count_done(flags):
 def _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags):
     """:func:`member_step` of member ``k`` into its rows of the batch outputs."""
     flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions, k, tasks[0], disturbances, obs[k], out[:, k])
+
+
+@jit
+def step_one(members, refs, actions, tasks, disturbances, obs, out):
+    """:func:`member_step` of the batch of one (the single env, whose action is checked
+    already): ``obs`` its observation (obs_dim,), ``out`` its output column (rows, 1); returns
+    ``(terminated, truncated)``."""
+    # member 0 as an int64 (a literal 0 would compile a member step of its own)
+    return member_step(members[0], refs[0], actions, np.int64(0), tasks[0], disturbances, obs, out[:, 0])
 
 
 @jit

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from .maglev_env import MagLevEnv
-from .step import step_members
+from .step import step_one
 from .vector_env import MagLevVectorEnv
 
 __all__ = ["MagLevTwoCoilEnv", "MagLevTwoCoilVectorEnv"]
@@ -81,13 +81,12 @@ class MagLevTwoCoilEnv(MagLevEnv):
         else:
             self._action[:] = check_action_pair(action)
         obs = np.empty(self._obs_shape, np.float32)
-        step_members(self._members, self._refs, self._action, self._task, self._disturbances, obs, self._out, self._flags)
+        terminated, truncated = step_one(self._members, self._refs, self._action, self._task, self._disturbances, obs, self._out)
         values = self._out_values.tolist()
-        terminated, truncated = self._flag_values.tolist()
         if self.render_mode == "human" and self._members[0]["t"] % self._frame_skip == 0:
             self.render()
         info = dict(zip(self._output_rows[1:], values[1:], strict=True))
-        return obs[0], values[0], terminated, truncated, info
+        return obs, values[0], terminated, truncated, info
 
 
 class MagLevTwoCoilVectorEnv(MagLevVectorEnv):
