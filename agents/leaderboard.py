@@ -328,7 +328,7 @@ def build_parser() -> ArgumentParser:
                    help=f"comma-separated subset of {', '.join(scenarios.SCENARIO_NAMES + scenarios.REALISTIC_NAMES)}")
     p.add_argument("--suites", default="default,realistic",
                    help=f"comma-separated scenario sets, each ranked in its own table ({', '.join(scenarios.SUITES)})")
-    p.add_argument("--preset", default="mls", help="plant preset (default: mls)")
+    p.add_argument("--preset", default="mls", help="plant preset: a name or a preset file, e.g. rig.yaml (default: mls)")
     p.add_argument("--entries", nargs="+", default=None,
                    help="entries to evaluate instead of the built-ins (names or model .zip files); runs in --log-folder are added")
     p.add_argument("--seed", type=integer("an integer >= 0", lambda n: n >= 0), default=2024,
@@ -344,8 +344,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     from maglev_gym import physics
 
-    if args.preset not in physics.preset_names():
-        parser.fail(f"--preset: expected one of {', '.join(physics.preset_names())}, got {args.preset!r}")
+    from maglev_gym.physics.preset_file import is_preset_path
+
+    if is_preset_path(args.preset):
+        try:
+            physics.preset(args.preset)
+        except (OSError, ValueError, TypeError) as exc:
+            parser.fail(f"--preset: {exc}")
+    elif args.preset not in physics.preset_names():
+        parser.fail(f"--preset: expected one of {', '.join(physics.preset_names())} or a preset file (*.yaml), got {args.preset!r}")
     try:
         suites = chosen_suites(args.suites, args.scenarios, preset=args.preset, episodes=args.episodes, seed=args.seed)
     except ValueError as exc:

@@ -98,7 +98,8 @@ def test_plots_and_score(tmp_path):
         (["--episodes", "-2"], "got -2"),
         (["--sweep-episodes", "0"], "argument --sweep-episodes: expected a positive integer, got 0"),
         (["--seed", "-1"], "argument --seed: expected an integer >= 0, got -1"),
-        (["--preset", "nope"], "--preset: expected one of mls, textbook, khalil, hafner, got 'nope'"),
+        (["--preset", "nope"], "--preset: expected one of mls, textbook, khalil, hafner or a preset file (*.yaml), got 'nope'"),
+        (["--preset", "/no/such/rig.yaml"], "--preset: "),
         (["--log-folder", "/no/such/logs"], "--log-folder: expected an existing folder of training runs, got '/no/such/logs'"),
     ],
 )
