@@ -5,8 +5,9 @@
 
 Each candidate is a static map from the logged command ``c`` to coil volts with a few
 parameters. For each fold (fit on two recordings, predict the third) the force law comes
-from the calibration's own force stage on the two (``calibration.calibrate`` with the
-documented options: ``m`` 18 g, ``L1`` 0.0704 H and ``a`` 5.2 mm fixed); then ``R`` and the
+from the calibration's own force stage on the two (``calibration.calibrate`` with ``m`` 18 g,
+``L1`` 0.0704 H and ``a`` 5.2 mm fixed: the affine map cannot identify ``L1``, so every map is
+compared at the published value); then ``R`` and the
 map's parameters are fitted by the calibration's simulation-error loop
 (``calibration.simulate.current_response``, the unipolar clamp on, no delay) with its
 weighting and soft-L1 loss, and the recording left out is predicted by a free run. The

@@ -2,7 +2,7 @@
 
     python -m maglev_gym.calibrate data/uaq-levitador/*.txt.gz \\
         --columns t=t,gap=y,current=i,command=u,reference=yd --encoding latin-1 \\
-        --law hyperbolic --mass 0.018 --fix L1=0.0704,a=0.0052 \\
+        --law hyperbolic --mass 0.018 --fix a=0.0052 \\
         --out rig.yaml --report calibration-report
 
 It reads the logs (:mod:`maglev_gym.calibration.logs`), fits the law's force parameters to
