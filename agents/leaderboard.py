@@ -226,27 +226,9 @@ def deviation_suite(preset: str, episodes: int, deviations: tuple[float, ...] = 
     """The randomised scenario with the plant ranges at +-each deviation (m, R, E, law)."""
     zmax = _zmax(preset)
     return [scenarios.Scenario(f"randomized-{d:.2f}", episodes, seed,
-                               {"preset": preset, "randomize": True,
-                                "randomization": {"mass": d, "resistance": d, "inductance": d, "supply": d}},
+                               {"preset": preset, "randomize": True, "randomization": scenarios.plant_widths(d)},
                                success_band=0.025 * zmax, abs_band=0.005 * zmax)
             for d in deviations]
-
-
-def holdable_deviations(preset: str, deviations: tuple[float, ...] = DEVIATIONS) -> tuple[float, ...]:
-    """The deviations whose randomisation the env accepts for ``preset``: wider ranges draw
-    plants (heavy ball, weak magnet, low supply) that no duty <= 1 holds at the lowest reference,
-    and the env refuses those (:func:`maglev_gym.envs.make_config`)."""
-    from maglev_gym.envs import make_config
-
-    kept = []
-    for d in deviations:
-        try:
-            make_config(preset=preset, randomize=True,
-                        randomization={"mass": d, "resistance": d, "inductance": d, "supply": d})
-        except ValueError:
-            continue
-        kept.append(d)
-    return tuple(kept)
 
 
 def deviation_sweep(results: list[EntryResult], preset: str, episodes: int,
@@ -297,7 +279,7 @@ def write_plots(results: list[EntryResult], preset: str, sweep_episodes: int, ou
         out.mkdir(parents=True, exist_ok=True)
         plot_step_response(results, preset, out / "step_response.png")
         images.append("step_response.png")
-        deviations = holdable_deviations(preset)
+        deviations = scenarios.accepted_widths(preset, DEVIATIONS)
         if len(deviations) < len(DEVIATIONS):
             left = ", ".join(f"+-{d:.0%}" for d in DEVIATIONS if d not in deviations)
             print(f"[leaderboard] deviation sweep: {left} left out (the env refuses ranges whose plants "

@@ -1,5 +1,7 @@
 """Harness: deterministic, any policy plugs in, bad policies give clear errors."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -143,3 +145,21 @@ def test_compare_with_baselines_reports_each_entry():
     assert out["entries"]["lqr"]["scenarios"]["steps"]["success_rate"] == 1.0
     bad = compare_with_baselines("missing.zip", n_episodes=1, verbose=0, baselines=())
     assert "model file not found" in bad["entries"]["missing.zip"]["error"]
+
+
+def test_the_rig_scenario_narrows_the_plant_ranges_to_what_the_env_accepts():
+    import gymnasium as gym
+
+    from agents.evaluation.scenarios import plant_widths, realistic_suite
+    from maglev_gym.envs import make_config
+
+    assert {s.name: s for s in realistic_suite("mls")}["rig"].env_kwargs["randomization"]["mass"] == 0.25
+    # the calibrated UAQ rig: +-25 % draws plants that no duty <= 1 holds at 4 mm
+    rig_file = str(Path(__file__).resolve().parents[1] / "data" / "uaq-levitador" / "rig.yaml")
+    rig = {s.name: s for s in realistic_suite(rig_file)}["rig"]
+    width = rig.env_kwargs["randomization"]["mass"]
+    assert 0.0 < width < 0.25 and f"plants +-{100 * width:.0f} %" in rig.description
+    gym.make("MagLev-v0", **rig.env_kwargs).reset(seed=0)
+    wider = {**rig.env_kwargs, "randomization": {**rig.env_kwargs["randomization"], **plant_widths(width + 0.05)}}
+    with pytest.raises(ValueError, match="unreachable equilibrium"):
+        make_config(**wider)

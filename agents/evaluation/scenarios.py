@@ -47,6 +47,7 @@ scenario           what
                    ``steps``' 12 episodes
 ``rig``            every effect, randomised (their parameters +-30 %, the winding 0-40 K
                    warm) on plants randomised +-25 % (m, R, E, the law), random references
+                   (narrower, in steps of 5 %, on a plant the env refuses that range for)
                    and offsets: 100 episodes
 ``long-hold``      every effect, nominal, the winding 60 C warm, 60 s at 4 gaps: 4 episodes
 =================  ===========================================================================
@@ -165,6 +166,31 @@ def plant_of(preset: str, env_id: str = "MagLev-v0") -> physics.PlantParams:
     return physics.preset(preset)
 
 
+def plant_widths(d: float) -> dict[str, float]:
+    """Randomisation ranges of +-``d`` on the plant: mass, resistance, inductance law, supply."""
+    return {"mass": d, "resistance": d, "inductance": d, "supply": d}
+
+
+def accepted_widths(preset: str, widths: tuple[float, ...], env_id: str = "MagLev-v0",
+                    env_kwargs: dict[str, Any] | None = None, extra: dict[str, Any] | None = None) -> tuple[float, ...]:
+    """The plant widths (:func:`plant_widths`, plus the randomisation entries ``extra``) whose
+    randomisation the env ``env_id`` accepts for ``preset`` with ``env_kwargs``: wider ranges
+    draw plants (heavy ball, weak magnet, low supply) that no duty <= 1 holds at the lowest
+    reference, and the env refuses those (:func:`maglev_gym.envs.make_config`)."""
+    from maglev_gym.envs.config import make_config, make_two_coil_config
+
+    make = make_two_coil_config if env_id == "MagLevTwoCoil-v0" else make_config
+    kept = []
+    for d in widths:
+        try:
+            make(**{**(env_kwargs or {}), "preset": preset, "randomize": True,
+                    "randomization": {**plant_widths(d), **(extra or {})}})
+        except ValueError:
+            continue
+        kept.append(d)
+    return tuple(kept)
+
+
 def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int = 2024,
                   env_id: str = "MagLev-v0") -> list[Scenario]:
     """The leaderboard's suite for ``preset``; ``episodes`` overrides every scenario's count
@@ -243,8 +269,11 @@ def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: i
                   (every if isinstance(every, list) else
                    ("thermal", "eddy", "saturation", "drag", "power_stage", "sensor_lag", "ambient_light"))}
     long_gaps = operating_gaps(p, [0.0, 1 / 3, 2 / 3, 1.0])
-    wide = {"mass": 0.25, "resistance": 0.25, "inductance": 0.25, "supply": 0.25, "effects": 0.3,
-            "winding_warmup": (0.0, 40.0)}
+    effect_ranges = {"effects": 0.3, "winding_warmup": (0.0, 40.0)}
+    # +-25 % where the env accepts it (mls does), else the widest it accepts for this plant
+    width = next((d for d in (0.25, 0.2, 0.15, 0.1, 0.05)
+                  if accepted_widths(preset, (d,), env_id, {"effects": every}, effect_ranges)), 0.0)
+    wide = {**plant_widths(width), **effect_ranges}
     suite = [
         Scenario("warm-coil", 16, seed, {**nominal, "effects": {"thermal": warm}}, tuple(h_ref), tuple(h_z0),
                  description="winding at 60 C (R +16 %), hold at 4 gaps, released 0.5-1 mm off", **bands),
@@ -258,7 +287,8 @@ def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: i
         Scenario("power-stage", 12, seed + 4, {**nominal, "effects": ["power_stage"]}, tuple(s_ref), tuple(s_z0),
                  description="current limit, supply sag, freewheeling diode; reference steps between 3 gaps", **bands),
         Scenario("rig", 100, seed + 5, {"preset": preset, "randomize": True, "effects": every, "randomization": wide},
-                 description="every effect, randomised (+-30 %, coil 0-40 K warm), plants +-25 %, random references", **bands),
+                 description=f"every effect, randomised (+-30 %, coil 0-40 K warm), plants +-{100 * width:.0f} %, random references",
+                 **bands),
         Scenario("long-hold", 4, seed + 6, {**nominal, "effects": every_warm, "episode_seconds": 60.0},
                  tuple(long_gaps), tuple(long_gaps),
                  description="every effect, winding 60 C warm, hold for 60 s at 4 gaps", **bands),
