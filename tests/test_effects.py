@@ -143,9 +143,12 @@ def test_the_power_stage_limits_the_current_sags_and_freewheels() -> None:
 
 
 # -- energy ---------------------------------------------------------------------------------
-@pytest.mark.parametrize("two_coil", [False, True])
-def test_the_power_balance_closes_along_rk4_trajectories_with_every_effect_on(two_coil: bool) -> None:
+@pytest.mark.parametrize(("two_coil", "knee"), [(False, 0.0), (True, 0.0), (True, 0.8)])
+def test_the_power_balance_closes_along_rk4_trajectories_with_every_effect_on(two_coil: bool, knee: float) -> None:
+    """Also on the two-coil plant with the drive's knee (the power stage's volts through it)."""
     p = physics.two_coil_preset() if two_coil else MLS
+    if knee:
+        p = p.replace(u_offset=-1.0, u_knee=knee)
     effects = ["thermal", "saturation", "drag", "power_stage"] if two_coil else ALL
     eq = physics.equilibrium(p, gap=0.008, effects=effects, temperature=45.0)
     wave = 1.0 + 0.2 * np.sin(np.arange(40) * 0.5)
