@@ -17,6 +17,7 @@ Without xdist (``-n 0``) none of this runs: the cache stays beside the sources.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import pathlib
 import shutil
@@ -43,5 +44,10 @@ def pytest_configure(config: pytest.Config) -> None:
     if _WORKER or not getattr(config.option, "numprocesses", None):
         return
     print(f"\ncompiling the env step for the workers into {_WARM} (tests/warm_numba.py) ...", file=sys.stderr, flush=True)
+    # the package the tests import (this checkout under `python -m pytest`, else the installed
+    # one): numba's cache is per source path, so the warm-up must compile that one
+    spec = importlib.util.find_spec("maglev_gym")
+    root = str(pathlib.Path(spec.origin).parents[1]) if spec and spec.origin else ""
+    path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH", "")) if p)
     subprocess.run([sys.executable, str(pathlib.Path(__file__).with_name("warm_numba.py"))],
-                   env={**os.environ, "NUMBA_CACHE_DIR": str(_WARM)}, check=True)
+                   env={**os.environ, "NUMBA_CACHE_DIR": str(_WARM), "PYTHONPATH": path}, check=True)
