@@ -328,6 +328,16 @@ def sample_episodes(
     return out, np.ascontiguousarray(refs)
 
 
+def _joined_records(first: np.ndarray, then: np.ndarray) -> np.ndarray:
+    """``np.concatenate([first, then])`` of two contiguous record arrays of one dtype, copied as
+    raw bytes: numpy copies structured records field by field, about 15 times slower."""
+    out = np.empty(first.shape[0] + then.shape[0], then.dtype)
+    raw = out.view(np.uint8)
+    raw[: first.nbytes] = np.ascontiguousarray(first).view(np.uint8)
+    raw[first.nbytes :] = np.ascontiguousarray(then).view(np.uint8)
+    return out
+
+
 class EpisodePool:
     """Episodes drawn ``block`` at a time by ``draw(rng, block) -> (episodes, references)``,
     handed out in order.
@@ -360,7 +370,7 @@ class EpisodePool:
             episodes, refs = self._draw(rng, self.block)
             j = int(self.cursor[0])
             if self.episodes is not None:
-                episodes = np.concatenate([self.episodes[j:], episodes])
+                episodes = _joined_records(self.episodes[j:], episodes)
                 refs = np.concatenate([self.references[j:], refs])
             self.episodes, self.references = episodes, np.ascontiguousarray(refs)
             self.cursor[0] = 0
