@@ -325,7 +325,6 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     from maglev_gym import physics
-
     from maglev_gym.physics.preset_file import is_preset_path
 
     if is_preset_path(args.preset):

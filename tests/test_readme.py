@@ -3,8 +3,8 @@ it names only options and files that exist, and it stays short."""
 
 from __future__ import annotations
 
-import re
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
