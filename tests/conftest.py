@@ -6,17 +6,21 @@ once can overwrite each other's files (numba#10128). So:
 
 1. before the workers start, the controller runs ``tests/warm_numba.py`` in a process of its
    own, which compiles the env step and the physics loops into ``<base>/warm``;
-2. each worker starts from a copy of that cache in ``<base>/<worker id>`` (``NUMBA_CACHE_DIR``,
-   set here before anything imports numba) and compiles anything else into its own copy; the
-   processes a test starts (``train.py``, the README's snippets) inherit it.
+2. each worker starts from a copy of that cache in ``<base>/<worker id>-<run>`` (its own
+   ``NUMBA_CACHE_DIR``, set here before anything imports numba, removed when it exits) and
+   compiles anything else into its own copy; the processes a test starts (``train.py``, the
+   README's snippets) inherit it.
 
-``<base>`` is ``NUMBA_CACHE_DIR`` if set, else ``maglev-gym-numba-<uid>`` in the temporary
-folder. ``maglev_gym._jit`` drops cache files written under older sources in each of them.
-Without xdist (``-n 0``) none of this runs: the cache stays beside the sources.
+``<base>`` is ``<NUMBA_CACHE_DIR or the temporary folder's maglev-gym-numba-<uid>>/<checkout>``
+(a hash of the checkout's path). ``maglev_gym._jit`` drops cache files written under older
+sources in each of them. Without xdist (``-n 0``) none of this runs: the cache stays beside the
+sources.
 """
 
 from __future__ import annotations
 
+import atexit
+import hashlib
 import importlib.util
 import os
 import pathlib
@@ -27,16 +31,19 @@ import tempfile
 
 import pytest
 
-_BASE = pathlib.Path(os.environ.get("NUMBA_CACHE_DIR") or pathlib.Path(tempfile.gettempdir()) / f"maglev-gym-numba-{os.getuid()}")
+_CHECKOUT = hashlib.sha1(str(pathlib.Path(__file__).resolve().parents[1]).encode()).hexdigest()[:12]
+_BASE = pathlib.Path(os.environ.get("NUMBA_CACHE_DIR") or pathlib.Path(tempfile.gettempdir()) / f"maglev-gym-numba-{os.getuid()}") / _CHECKOUT
 _WARM = _BASE / "warm"
 _WORKER = os.environ.get("PYTEST_XDIST_WORKER")
 
 if _WORKER:
-    _mine = _BASE / _WORKER
+    # one folder per worker of this run (its parent is the run's controller), removed at its exit
+    _mine = _BASE / f"{_WORKER}-{os.getppid()}"
     shutil.rmtree(_mine, ignore_errors=True)
     if _WARM.is_dir():
         shutil.copytree(_WARM, _mine)
     os.environ["NUMBA_CACHE_DIR"] = str(_mine)
+    atexit.register(shutil.rmtree, _mine, ignore_errors=True)
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -49,5 +56,8 @@ def pytest_configure(config: pytest.Config) -> None:
     spec = importlib.util.find_spec("maglev_gym")
     root = str(pathlib.Path(spec.origin).parents[1]) if spec and spec.origin else ""
     path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH", "")) if p)
-    subprocess.run([sys.executable, str(pathlib.Path(__file__).with_name("warm_numba.py"))],
-                   env={**os.environ, "NUMBA_CACHE_DIR": str(_WARM), "PYTHONPATH": path}, check=True)
+    done = subprocess.run([sys.executable, str(pathlib.Path(__file__).with_name("warm_numba.py"))],
+                          env={**os.environ, "NUMBA_CACHE_DIR": str(_WARM), "PYTHONPATH": path})
+    if done.returncode != 0:  # the tests then show what is broken; the workers compile for themselves
+        print(f"tests/warm_numba.py failed (exit status {done.returncode}); the workers compile on their own",
+              file=sys.stderr, flush=True)
