@@ -360,14 +360,6 @@ def jacobian(params: PlantParams, x: Any, u: Any, *, effects: Any = None) -> tup
     return np.moveaxis(A, 0, -1).copy(), np.moveaxis(B, 0, -1)[:, None, :].copy()
 
 
-def _input_gain(params: PlantParams, eq: Equilibrium) -> Any:
-    """``du/dw`` at the equilibrium's duty: ``E`` for the affine drive, the knee drive's slope
-    (:meth:`~.params.PlantParams.coil_voltage_slope`) otherwise."""
-    if not np.any(np.asarray(params.u_knee) > 0):
-        return params.E
-    return params.coil_voltage_slope(eq.duty)
-
-
 def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage", effects: Any = None) -> StateSpace:
     """Linear model ``(A, B, C, D)`` about ``eq``; ``C`` measures the gap.
 
@@ -382,7 +374,7 @@ def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage", e
         raise ValueError(f"input must be 'voltage' or 'duty', got {input!r}")
     A, B = jacobian(params, eq.x, eq.voltage, effects=effects)
     if input == "duty":
-        B = B * _input_gain(params, eq)
+        B = B * params.coil_voltage_slope(eq.duty)  # du/dw: E for the affine drive
     C = np.zeros((1, A.shape[0]))
     C[0, 0] = 1.0
     D = np.zeros((1, B.shape[1]))
