@@ -279,7 +279,7 @@ def write_plots(results: list[EntryResult], preset: str, sweep_episodes: int, ou
         out.mkdir(parents=True, exist_ok=True)
         plot_step_response(results, preset, out / "step_response.png")
         images.append("step_response.png")
-        deviations = scenarios.accepted_widths(preset, DEVIATIONS)
+        deviations = tuple(d for d in DEVIATIONS if scenarios.accepts_width(preset, d))
         if len(deviations) < len(DEVIATIONS):
             left = ", ".join(f"+-{d:.0%}" for d in DEVIATIONS if d not in deviations)
             print(f"[leaderboard] deviation sweep: {left} left out (the env refuses ranges whose plants "

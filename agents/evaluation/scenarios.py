@@ -171,24 +171,21 @@ def plant_widths(d: float) -> dict[str, float]:
     return {"mass": d, "resistance": d, "inductance": d, "supply": d}
 
 
-def accepted_widths(preset: str, widths: tuple[float, ...], env_id: str = "MagLev-v0",
-                    env_kwargs: dict[str, Any] | None = None, extra: dict[str, Any] | None = None) -> tuple[float, ...]:
-    """The plant widths (:func:`plant_widths`, plus the randomisation entries ``extra``) whose
-    randomisation the env ``env_id`` accepts for ``preset`` with ``env_kwargs``: wider ranges
+def accepts_width(preset: str, width: float, env_id: str = "MagLev-v0", env_kwargs: dict[str, Any] | None = None,
+                  extra: dict[str, Any] | None = None) -> bool:
+    """Whether the env ``env_id`` accepts the plant randomised +-``width`` (:func:`plant_widths`,
+    plus the randomisation entries ``extra``) for ``preset`` with ``env_kwargs``: wider ranges
     draw plants (heavy ball, weak magnet, low supply) that no duty <= 1 holds at the lowest
     reference, and the env refuses those (:func:`maglev_gym.envs.make_config`)."""
     from maglev_gym.envs.config import make_config, make_two_coil_config
 
     make = make_two_coil_config if env_id == "MagLevTwoCoil-v0" else make_config
-    kept = []
-    for d in widths:
-        try:
-            make(**{**(env_kwargs or {}), "preset": preset, "randomize": True,
-                    "randomization": {**plant_widths(d), **(extra or {})}})
-        except ValueError:
-            continue
-        kept.append(d)
-    return tuple(kept)
+    try:
+        make(**{**(env_kwargs or {}), "preset": preset, "randomize": True,
+                "randomization": {**plant_widths(width), **(extra or {})}})
+    except ValueError:
+        return False
+    return True
 
 
 def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int = 2024,
@@ -272,7 +269,7 @@ def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: i
     effect_ranges = {"effects": 0.3, "winding_warmup": (0.0, 40.0)}
     # +-25 % where the env accepts it (mls does), else the widest it accepts for this plant
     width = next((d for d in (0.25, 0.2, 0.15, 0.1, 0.05)
-                  if accepted_widths(preset, (d,), env_id, {"effects": every}, effect_ranges)), 0.0)
+                  if accepts_width(preset, d, env_id, {"effects": every}, effect_ranges)), 0.0)
     wide = {**plant_widths(width), **effect_ranges}
     suite = [
         Scenario("warm-coil", 16, seed, {**nominal, "effects": {"thermal": warm}}, tuple(h_ref), tuple(h_z0),
