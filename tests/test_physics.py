@@ -326,6 +326,9 @@ def test_the_knee_drive_inverts_and_its_slope_matches_finite_differences():
     assert np.all(u > 0) and np.all(np.diff(u) > 0)  # positive volts, monotone
     np.testing.assert_allclose([physics.model.duty_of(rec, v) for v in u], w, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(p.duty_for(u), w, rtol=1e-9, atol=1e-12)
+    # the array versions are the compiled ones written out: equal to rounding
+    np.testing.assert_allclose(p.duty_for(u), [physics.model.duty_of(rec, v) for v in u], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(p.coil_voltage_slope(w), [physics.model.coil_voltage_slope(rec, x) for x in w], rtol=1e-13)
     h = 1e-6
     fd = (p.coil_voltage(w + h) - p.coil_voltage(w - h)) / (2 * h)
     np.testing.assert_allclose([physics.model.coil_voltage_slope(rec, x) for x in w], fd, rtol=1e-7)
