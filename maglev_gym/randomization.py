@@ -3,7 +3,7 @@
 One sampler serves both envs: :func:`sample_episodes` draws ``n`` episodes at once, always with
 the same generator calls in the same order, as :data:`~maglev_gym.envs.records.EPISODE_DTYPE`
 records and their reference segments. The envs do not call it per reset: an
-:class:`EpisodePool` draws ``block`` episodes at a time and hands them out in order, one per
+:class:`EpisodePool` draws them a block at a time and hands them out in order, one per
 single-env reset, ``k`` at a batched autoreset of ``k`` members. The generator is used for
 nothing else (each episode's measurement noise comes from its own seed), so a batched env of
 one member and the single env see the same episodes from the same seed;
@@ -303,7 +303,7 @@ def sample_episodes(
     refs = (lo + (hi_member - lo) * 0.5 * (u[k + 5 :] + 1.0)).T
     if segments == 1 and (reference_value is not None or not randomize):
         refs = np.full((n, 1), float(nominal.z_nominal if reference_value is None else reference_value))
-    out["plant"] = plants
+    _copy_records(out["plant"], plants)
     out["sensor_gain"], out["sensor_offset"], out["noise_v"], out["noise_i"] = gain, offset, nv, ni
     out["start_offset"] = start_offset
     if full:
@@ -328,6 +328,14 @@ def sample_episodes(
     return out, np.ascontiguousarray(refs)
 
 
+def _copy_records(dst: np.ndarray, src: np.ndarray) -> None:
+    """``dst[...] = src`` for record arrays of one dtype (``dst`` may be a field of a larger
+    record, strided), copied as raw bytes: numpy copies structured records field by field,
+    about 20 times slower."""
+    raw = np.dtype((np.void, src.dtype.itemsize))
+    dst.view(raw)[...] = src.view(raw)
+
+
 def _joined_records(first: np.ndarray, then: np.ndarray) -> np.ndarray:
     """``np.concatenate([first, then])`` of two contiguous record arrays of one dtype, copied as
     raw bytes: numpy copies structured records field by field, about 15 times slower."""
@@ -339,9 +347,12 @@ def _joined_records(first: np.ndarray, then: np.ndarray) -> np.ndarray:
 
 
 class EpisodePool:
-    """Episodes drawn ``block`` at a time by ``draw(rng, block) -> (episodes, references)``,
+    """Episodes drawn a block at a time by ``draw(rng, block) -> (episodes, references)``,
     handed out in order.
 
+    The first draw after :meth:`clear` draws ``block`` episodes, later ones ``refill``
+    (default ``block``): a reset stays quick, and a long run spreads the sampler's fixed cost
+    (a few hundred microseconds a call, whatever its size) over more episodes.
     :meth:`take` gives the next ``k`` episodes (copies, for a reset); the batched env's
     autoreset reads :attr:`episodes` and :attr:`references` from :attr:`cursor` on, in the
     compiled step, after :meth:`reserve` made sure enough are left. Either way the pool
@@ -350,9 +361,10 @@ class EpisodePool:
     :meth:`clear` (at ``reset(seed=...)``) drops what is left.
     """
 
-    def __init__(self, draw: Any, block: int) -> None:
+    def __init__(self, draw: Any, block: int, refill: int | None = None) -> None:
         self._draw = draw
         self.block = int(block)
+        self.refill = self.block if refill is None else int(refill)
         self.cursor = np.zeros(1, np.int64)  #: next episode's index (the compiled autoreset advances it)
         self.clear()
 
@@ -367,7 +379,7 @@ class EpisodePool:
     def reserve(self, rng: np.random.Generator, k: int) -> None:
         """Draw blocks until at least ``k`` episodes are left."""
         while self.left() < k:
-            episodes, refs = self._draw(rng, self.block)
+            episodes, refs = self._draw(rng, self.block if self.episodes is None else self.refill)
             j = int(self.cursor[0])
             if self.episodes is not None:
                 episodes = _joined_records(self.episodes[j:], episodes)

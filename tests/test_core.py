@@ -151,15 +151,24 @@ def test_threaded_member_loop_equals_the_serial_one() -> None:
                            drive={"delay_steps": 1})
     venv.reset(seed=3)
     members, refs = venv._members, venv._refs
-    twin = members.copy()
+    twin, twin_refs = members.copy(), refs.copy()
+    venv._pool.reserve(venv.np_random, 64 * 30)  # episodes for every autoreset of the run
+    pool, pool_refs = venv._pool.episodes, venv._pool.references
+    cursors = {id(members): np.zeros(1, np.int64), id(twin): np.zeros(1, np.int64)}
     rng = np.random.default_rng(1)
+    ended = 0
     for _ in range(30):
         a = rng.uniform(0.0, 1.0, 64)
         outs = []
-        for m in (members, twin):
-            obs, out, flags = np.empty((64, 8), np.float32), np.empty((7, 64)), np.empty((2, 64), np.bool_)
+        for m, r in ((members, refs), (twin, twin_refs)):
+            obs, final_obs = np.empty((64, 8), np.float32), np.empty((64, 8), np.float32)
+            out, flags = np.empty((7, 64)), np.empty((2, 64), np.bool_)
             fn = step_members if m is members else step_members_parallel
-            outs.append((fn(m, refs, a, venv._task, venv._disturbances, obs, out, flags), obs, out, flags))
+            n_done = fn(m, r, a, venv._task, venv._disturbances, obs, out, flags, pool, pool_refs, cursors[id(m)], final_obs)
+            outs.append((n_done, obs, final_obs, out, flags))
         for x, y in zip(outs[0], outs[1], strict=True):
             np.testing.assert_array_equal(x, y)
+        ended += outs[0][0]
+    assert ended > 0  # the autoreset ran, and took the same episodes in both loops
+    assert cursors[id(members)][0] == cursors[id(twin)][0] == ended
     assert members.tolist() == twin.tolist()  # every field of every member

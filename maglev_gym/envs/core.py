@@ -29,7 +29,7 @@ from .records import (
 )
 from .step import restart_members, start_members
 
-__all__ = ["MagLevCore", "SENSOR_OBS", "STATE_OBS", "ERROR_OBS_RANGE", "EPISODE_BLOCK"]
+__all__ = ["MagLevCore", "SENSOR_OBS", "STATE_OBS", "ERROR_OBS_RANGE", "EPISODE_BLOCK", "REFILL_BLOCK"]
 
 #: Observation components in ``obs_mode="sensor"`` (index order).
 SENSOR_OBS = (
@@ -62,9 +62,13 @@ TWO_COIL_STATE_OBS = ("gap", "velocity", "current", "current2", "reference")
 #: Gap error [m] (times ``z_max / 20 mm``) at which the ``sensor_error`` component saturates.
 ERROR_OBS_RANGE = 1e-3
 
-#: Episodes per sampler call (the :class:`~maglev_gym.randomization.EpisodePool` block) for the
-#: single env and batched envs of up to this many members; larger batches draw ``num_envs``.
+#: Episodes per sampler call (the :class:`~maglev_gym.randomization.EpisodePool` block) at a
+#: reset, for the single env and batched envs of up to this many members (larger batches draw
+#: ``num_envs``), and per later call (:data:`REFILL_BLOCK`, or ``num_envs``): the sampler's
+#: fixed cost, about 0.36 ms a call (benchmarks machine), is 1.7 us an episode in blocks of 256 and
+#: 0.34 us in blocks of 4096.
 EPISODE_BLOCK = 256
+REFILL_BLOCK = 4096
 
 #: Reset options and what each may hold.
 RESET_OPTIONS = ("reference", "state", "start_gap")
@@ -122,7 +126,7 @@ class MagLevCore:
         n = int(num_envs)
         self._members = np.zeros(n, MEMBER_DTYPE)
         self._refs = np.zeros((n, self.segments))
-        self._pool = EpisodePool(self._draw_episodes, max(EPISODE_BLOCK, n))
+        self._pool = EpisodePool(self._draw_episodes, max(EPISODE_BLOCK, n), max(REFILL_BLOCK, n))
         self._every_member = np.ones((2, n), np.bool_)  # restart_members' flags at a reset
         self._nominal_params = tuple(p.as_dict().items())
         self._started = False

@@ -182,9 +182,12 @@ def _count_done(flags):
 
 
 @jit
-def _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags):
-    """:func:`member_step` of member ``k`` into its rows of the batch outputs."""
+def _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags, final_obs):
+    """:func:`member_step` of member ``k`` into its rows of the batch outputs, its observation
+    also into ``final_obs`` (the episode's last one, should the step end it)."""
     flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions, k, tasks[0], disturbances, obs[k], out[:, k])
+    for j in range(obs.shape[1]):
+        final_obs[k, j] = obs[k, j]
 
 
 @jit
@@ -197,29 +200,39 @@ def step_one(members, refs, actions, tasks, disturbances, obs, out):
 
 
 @jit
-def step_members(members, refs, actions, tasks, disturbances, obs, out, flags):
-    """:func:`member_step` for every member into the outputs ``obs`` (n, obs_dim), ``out``
-    (rows, n) and ``flags`` (2, n: terminated, truncated); returns the number of members whose
-    episode ended, or ``-1 - k`` (and steps nothing) if entry ``k`` of the flat ``actions``
-    (``inputs`` per member) is not finite. ``tasks`` is the one-element task record array."""
+def step_members(members, refs, actions, tasks, disturbances, obs, out, flags, pool, pool_refs, cursor, final_obs):
+    """The batched env's step: :func:`member_step` for every member into the outputs ``obs``
+    (n, obs_dim), ``out`` (rows, n) and ``flags`` (2, n: terminated, truncated), then the
+    autoreset (:func:`restart_members`: each member whose episode ended starts the pool's
+    next one, ``pool[cursor[0]]`` on, which must hold ``n`` episodes at least) with its last
+    observation left in ``final_obs`` (n, obs_dim; every row is the step's observation before
+    the autoreset). Returns the number of members whose episode ended, or ``-1 - k`` (and steps
+    nothing) if entry ``k`` of the flat ``actions`` (``inputs`` per member) is not finite.
+    ``tasks`` is the one-element task record array."""
     bad = _first_bad_action(actions)
     if bad >= 0:
         return -1 - bad
     for k in range(members.shape[0]):
-        _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags)
-    return _count_done(flags)
+        _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags, final_obs)
+    n_done = _count_done(flags)
+    if n_done:
+        restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs)
+    return n_done
 
 
 @jit(parallel=True)
-def step_members_parallel(members, refs, actions, tasks, disturbances, obs, out, flags):
-    """:func:`step_members` with the members shared among threads (large batches)."""
+def step_members_parallel(members, refs, actions, tasks, disturbances, obs, out, flags, pool, pool_refs, cursor, final_obs):
+    """:func:`step_members` with the members' steps shared among threads (large batches); the
+    autoreset takes the pool's episodes in member order, as the serial loop does."""
     if _first_bad_action(actions) >= 0:
         return -1 - _first_bad_action(actions)
     for k in prange(members.shape[0]):
         # prange's index is unsigned: as a signed one, the serial loop's compiled member step serves
-        _step_member(np.int64(k), members, refs, actions, tasks, disturbances, obs, out, flags)
-    return _count_done(flags)
-
+        _step_member(np.int64(k), members, refs, actions, tasks, disturbances, obs, out, flags, final_obs)
+    n_done = _count_done(flags)
+    if n_done:
+        restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs)
+    return n_done
 
 @jit
 def start_members(members, refs, tasks, obs):

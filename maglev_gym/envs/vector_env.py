@@ -11,7 +11,7 @@ from gymnasium.vector.utils import batch_space
 
 from .. import physics
 from .core import MagLevCore
-from .step import restart_members, step_members, step_members_parallel
+from .step import step_members, step_members_parallel
 
 __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
 
@@ -42,8 +42,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     ``actions`` may have shape ``(N, 1)`` or ``(N,)``.
 
     The step runs :func:`maglev_gym.envs.step.member_step` over the members in one compiled
-    loop (shared between threads from :data:`PARALLEL_MIN_ENVS` members on); the autoreset
-    starts the finished members' next episodes in a second compiled call.
+    loop (shared between threads from :data:`PARALLEL_MIN_ENVS` members on), and in the same
+    compiled call the autoreset starts the finished members' next episodes.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.SAME_STEP}
@@ -60,6 +60,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self.action_space = batch_space(self.single_action_space, n)
         self._renderer: Any = None
         self._step_fn = step_members_parallel if n >= PARALLEL_MIN_ENVS else step_members
+        self._info_rows = tuple(enumerate(self._info_keys, 1))  # (row of the step's outputs, info key)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         if seed is not None and not isinstance(seed, (int, np.integer)):
@@ -86,26 +87,27 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         if a.shape != (n, k) and (k != 1 or a.shape != (n,)):
             raise ValueError(f"actions must have shape ({n}, {k})" + (f" or ({n},)" if k == 1 else "") + f", got shape {a.shape}")
         obs = np.empty((n, self.single_observation_space.shape[0]), np.float32)
+        final_obs = np.empty_like(obs)
         out = np.empty((len(self._output_rows), n))
         flags = np.empty((2, n), np.bool_)
-        n_done = self._step_fn(self._members, self._refs, a.reshape(n * k), self._task, self._disturbances, obs, out, flags)
+        pool = self._pool
+        if pool.left() < n:  # the autoreset may start n episodes
+            pool.reserve(self.np_random, n)
+        n_done = self._step_fn(self._members, self._refs, a.reshape(n * k), self._task, self._disturbances, obs, out, flags,
+                               pool.episodes, pool.references, pool.cursor, final_obs)
         if n_done < 0:
             j = (-1 - n_done) // k
             got = a.reshape(n, k)[j] if k > 1 else a.reshape(n)[j]
             raise ValueError(f"actions must be finite (no NaN or inf); member {j} got {got!r}")
-        reward, *rows = out
-        terminated, truncated = flags
-        info: dict[str, Any] = dict(zip(self._info_keys, rows, strict=True))
+        reward, terminated, truncated = out[0], flags[0], flags[1]
+        info: dict[str, Any] = {key: out[row] for row, key in self._info_rows}
         if n_done:
             done = terminated | truncated
             final_info = dict(info)
             final_info.update(dict.fromkeys(self._mask_keys, done))
-            info["final_obs"] = obs.copy()
+            info["final_obs"] = final_obs
             info["_final_obs"] = done
             info["final_info"] = final_info
-            self._pool.reserve(self.np_random, n_done)
-            restart_members(self._members, self._refs, self._task, flags, self._pool.episodes, self._pool.references,
-                            self._pool.cursor, obs)
         return obs, reward, terminated, truncated, info
 
     # -- rendering --------------------------------------------------------------------------
