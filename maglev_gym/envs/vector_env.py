@@ -16,8 +16,8 @@ from .step import step_members, step_members_parallel
 __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
 
 #: From this many members on, the step's loop is shared among numba's threads (below it, the
-#: threads' start-up costs about what they save; benchmarks/bench_env.py measures both sides).
-PARALLEL_MIN_ENVS = 64
+#: threads' start-up costs about what they save; the measurements: docs/experiments.md).
+PARALLEL_MIN_ENVS = 32
 
 
 
@@ -61,6 +61,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._renderer: Any = None
         self._step_fn = step_members_parallel if n >= PARALLEL_MIN_ENVS else step_members
         self._info_rows = tuple(enumerate(self._info_keys, 1))  # (row of the step's outputs, info key)
+        self._obs_shape = self.observation_space.shape
+        self._out_shape = (len(self._output_rows), n)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         if seed is not None and not isinstance(seed, (int, np.integer)):
@@ -86,10 +88,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             raise ValueError(f"actions must be a number array of shape ({n}, {k}), got {actions!r}") from None
         if a.shape != (n, k) and (k != 1 or a.shape != (n,)):
             raise ValueError(f"actions must have shape ({n}, {k})" + (f" or ({n},)" if k == 1 else "") + f", got shape {a.shape}")
-        obs = np.empty((n, self.single_observation_space.shape[0]), np.float32)
-        final_obs = np.empty_like(obs)
-        out = np.empty((len(self._output_rows), n))
-        flags = np.empty((2, n), np.bool_)
+        obs, final_obs = np.empty(self._obs_shape, np.float32), np.empty(self._obs_shape, np.float32)
+        out, flags = np.empty(self._out_shape), np.empty((2, n), np.bool_)
         pool = self._pool
         if pool.left() < n:  # the autoreset may start n episodes
             pool.reserve(self.np_random, n)
