@@ -128,7 +128,12 @@ class MagLevCore:
         self._refs = np.zeros((n, self.segments))
         self._pool = EpisodePool(self._draw_episodes, max(EPISODE_BLOCK, n), max(REFILL_BLOCK, n))
         self._every_member = np.ones((2, n), np.bool_)  # restart_members' flags at a reset
-        self._nominal_params = tuple(p.as_dict().items())
+        law_fields = {**p.magnetics.RECORD_FIELDS, **_WINDING_FIELDS}
+        plant_names = set(MEMBER_DTYPE["plant"].names)
+        #: the reset info's plant entries: (key, the plant record's field, or None for a value
+        #: not drawn, the nominal value)
+        self._param_fields = tuple((key, law_fields.get(key, key) if key in law_fields or key in plant_names else None,
+                                    float(nominal)) for key, nominal in p.as_dict().items())
         self._started = False
 
     def _task_record(self) -> np.ndarray:
@@ -293,10 +298,7 @@ class MagLevCore:
         nominal gap, not drawn, as ``full(value)``), the sensor's gain, offset and noise
         levels, the reference, the start state (two coils: with winding 2's current) and, with
         effects on, their drawn parameters under ``"effects"``."""
-        law_fields = {**self.params.magnetics.RECORD_FIELDS, **_WINDING_FIELDS}
-        params: dict[str, Any] = {}
-        for key, nominal in self._nominal_params:
-            params[key] = plant[law_fields.get(key, key)] if key in law_fields or key in plant else full(float(nominal))
+        params = {key: full(nominal) if field is None else plant[field] for key, field, nominal in self._param_fields}
         state = (episode["z0"], episode["v0"], episode["i0"]) + ((episode["i2_0"],) if self.TWO_COIL else ())
         info = {
             "params": params,
