@@ -61,7 +61,7 @@ __all__ = [
 ]
 
 
-@jit
+@jit(inline="always")  # into each loop over members: no call per member, with its array arguments (docs/experiments.md)
 def member_step(s, refs, actions, k, task, disturbances, obs, out):
     """One control period of member ``s`` (the stages of the module docstring), its duty
     commands at ``actions[task.inputs * k]`` on: writes its observation row ``obs`` and its
@@ -181,7 +181,7 @@ def _count_done(flags):
     return n
 
 
-@jit
+@jit(inline="always")
 def _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags, final_obs):
     """:func:`member_step` of member ``k`` into its rows of the batch outputs, its observation
     also into ``final_obs`` (the episode's last one, should the step end it)."""
