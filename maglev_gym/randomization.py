@@ -242,6 +242,7 @@ def sample_episodes(
     episode_dtype: np.dtype,
     effects: EffectSpec | None = None,
     sensor_effects: Any = None,
+    into: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Draw ``n`` episodes: ``(episodes, references)`` of shapes ``(n,)`` and ``(n, segments)``.
 
@@ -259,6 +260,9 @@ def sample_episodes(
     (:class:`~maglev_gym.sensors.SensorEffects`) holds the measurement effects' nominal
     values, and a plant with effects or two windings starts in the rest state of the model
     with effects.
+
+    ``into``: ``n`` zeroed records of ``episode_dtype`` to fill (a view: the tail of an
+    :class:`EpisodePool`'s buffer) instead of a new array; it is the returned episodes.
     """
     effects = effects or EffectSpec()
     k = 3 + len(_law_names(nominal))
@@ -267,7 +271,7 @@ def sample_episodes(
     fields = plant_effect_fields(effects.plant)
     full = bool(effects.plant) or nominal.second_winding is not None
     ue = rng.uniform(-1.0, 1.0, size=(len(fields) + 7, n)) if effects else None
-    out = np.zeros(n, episode_dtype)
+    out = np.zeros(n, episode_dtype) if into is None else into
     if randomize:
         widths = np.array([cfg.mass, cfg.resistance, cfg.supply] + [cfg.inductance] * (k - 3))
         batch = sampled_plants(nominal, 1.0 + widths[:, None] * u[:k], 1.0 + cfg.effects * ue[: len(fields)] if fields else None,
@@ -336,19 +340,10 @@ def _copy_records(dst: np.ndarray, src: np.ndarray) -> None:
     dst.view(raw)[...] = src.view(raw)
 
 
-def _joined_records(first: np.ndarray, then: np.ndarray) -> np.ndarray:
-    """``np.concatenate([first, then])`` of two contiguous record arrays of one dtype, copied as
-    raw bytes: numpy copies structured records field by field, about 15 times slower."""
-    out = np.empty(first.shape[0] + then.shape[0], then.dtype)
-    raw = out.view(np.uint8)
-    raw[: first.nbytes] = np.ascontiguousarray(first).view(np.uint8)
-    raw[first.nbytes :] = np.ascontiguousarray(then).view(np.uint8)
-    return out
-
-
 class EpisodePool:
-    """Episodes drawn a block at a time by ``draw(rng, block) -> (episodes, references)``,
-    handed out in order.
+    """Episodes drawn a block at a time by ``draw(rng, block, into) -> (episodes, references)``
+    (``into``: ``block`` zeroed records of ``dtype`` to fill, as :func:`sample_episodes`
+    does), handed out in order.
 
     The first draw after :meth:`clear` draws ``block`` episodes, later ones ``refill``
     (default ``block``): a reset stays quick, and a long run spreads the sampler's fixed cost
@@ -361,8 +356,9 @@ class EpisodePool:
     :meth:`clear` (at ``reset(seed=...)``) drops what is left.
     """
 
-    def __init__(self, draw: Any, block: int, refill: int | None = None) -> None:
+    def __init__(self, draw: Any, dtype: np.dtype, block: int, refill: int | None = None) -> None:
         self._draw = draw
+        self.dtype = np.dtype(dtype)
         self.block = int(block)
         self.refill = self.block if refill is None else int(refill)
         self.cursor = np.zeros(1, np.int64)  #: next episode's index (the compiled autoreset advances it)
@@ -379,10 +375,14 @@ class EpisodePool:
     def reserve(self, rng: np.random.Generator, k: int) -> None:
         """Draw blocks until at least ``k`` episodes are left."""
         while self.left() < k:
-            episodes, refs = self._draw(rng, self.block if self.episodes is None else self.refill)
-            j = int(self.cursor[0])
-            if self.episodes is not None:
-                episodes = _joined_records(self.episodes[j:], episodes)
+            left, j = self.left(), int(self.cursor[0])
+            block = self.block if self.episodes is None else self.refill
+            # what is left first, the new block drawn straight into the buffer behind it
+            episodes = np.zeros(left + block, self.dtype)
+            if left:
+                _copy_records(episodes[:left], self.episodes[j:])
+            _, refs = self._draw(rng, block, episodes[left:])
+            if left:
                 refs = np.concatenate([self.references[j:], refs])
             self.episodes, self.references = episodes, np.ascontiguousarray(refs)
             self.cursor[0] = 0

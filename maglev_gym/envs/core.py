@@ -126,7 +126,7 @@ class MagLevCore:
         n = int(num_envs)
         self._members = np.zeros(n, MEMBER_DTYPE)
         self._refs = np.zeros((n, self.segments))
-        self._pool = EpisodePool(self._draw_episodes, max(EPISODE_BLOCK, n), max(REFILL_BLOCK, n))
+        self._pool = EpisodePool(self._draw_episodes, EPISODE_DTYPE, max(EPISODE_BLOCK, n), max(REFILL_BLOCK, n))
         self._every_member = np.ones((2, n), np.bool_)  # restart_members' flags at a reset
         law_fields = {**p.magnetics.RECORD_FIELDS, **_WINDING_FIELDS}
         plant_names = set(MEMBER_DTYPE["plant"].names)
@@ -173,8 +173,9 @@ class MagLevCore:
         return t
 
     # -- episodes ---------------------------------------------------------------------------
-    def _draw_episodes(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """``n`` episodes from the shared sampler: records and reference segments."""
+    def _draw_episodes(self, rng: np.random.Generator, n: int, into: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``n`` episodes from the shared sampler into the zeroed records ``into``: records and
+        reference segments."""
         cfg = self.config
         return sample_episodes(
             rng,
@@ -193,6 +194,7 @@ class MagLevCore:
             episode_dtype=EPISODE_DTYPE,
             effects=self.effects,
             sensor_effects=self.sensor_effects,
+            into=into,
         )
 
     def _start_all(self, rng: np.random.Generator, fresh: bool, options: dict[str, Any] | None) -> np.ndarray:
@@ -213,7 +215,7 @@ class MagLevCore:
         else:  # every member takes the pool's next episode, as at an autoreset
             self._pool.reserve(rng, n)
             restart_members(self._members, self._refs, self._task, self._every_member, self._pool.episodes,
-                            self._pool.references, self._pool.cursor, obs)
+                            self._pool.references, self._pool.cursor, obs, 0)
         self._started = True
         return obs
 

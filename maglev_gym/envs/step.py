@@ -204,11 +204,11 @@ def step_members(members, refs, actions, tasks, disturbances, obs, out, flags, p
     """The batched env's step: :func:`member_step` for every member into the outputs ``obs``
     (n, obs_dim), ``out`` (rows, n) and ``flags`` (2, n: terminated, truncated), then the
     autoreset (:func:`restart_members`: each member whose episode ended starts the pool's
-    next one, ``pool[cursor[0]]`` on, which must hold ``n`` episodes at least) with its last
-    observation left in ``final_obs`` (n, obs_dim; every row is the step's observation before
-    the autoreset). Returns the number of members whose episode ended, or ``-1 - k`` (and steps
-    nothing) if entry ``k`` of the flat ``actions`` (``inputs`` per member) is not finite.
-    ``tasks`` is the one-element task record array."""
+    next one, ``pool[cursor[0]]`` on, until the pool runs out), their last observations left in
+    ``final_obs`` (n, obs_dim; every row is the step's observation before the autoreset).
+    Returns the number of members whose episode ended, or ``-1 - k`` (and steps nothing) if
+    entry ``k`` of the flat ``actions`` (``inputs`` per member) is not finite. ``tasks`` is the
+    one-element task record array."""
     bad = _first_bad_action(actions)
     if bad >= 0:
         return -1 - bad
@@ -216,7 +216,7 @@ def step_members(members, refs, actions, tasks, disturbances, obs, out, flags, p
         _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags, final_obs)
     n_done = _count_done(flags)
     if n_done:
-        restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs)
+        restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs, np.int64(0))
     return n_done
 
 
@@ -231,8 +231,9 @@ def step_members_parallel(members, refs, actions, tasks, disturbances, obs, out,
         _step_member(np.int64(k), members, refs, actions, tasks, disturbances, obs, out, flags, final_obs)
     n_done = _count_done(flags)
     if n_done:
-        restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs)
+        restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs, np.int64(0))
     return n_done
+
 
 @jit
 def start_members(members, refs, tasks, obs):
@@ -242,13 +243,16 @@ def start_members(members, refs, tasks, obs):
 
 
 @jit
-def restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs):
-    """The batched env's autoreset: each member whose episode ended (``flags``) takes the next
-    episode of the pool (``pool[cursor[0]]``, in member order) and starts it, its row of
-    ``obs`` becoming the new episode's first observation."""
-    for k in range(members.shape[0]):
+def restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs, first):
+    """The batched env's autoreset: from member ``first`` on, each member whose episode ended
+    (``flags``) takes the next episode of the pool (``pool[cursor[0]]``, in member order) and
+    starts it, its row of ``obs`` becoming the new episode's first observation; stops where the
+    pool runs out (the env refills it and calls again from that member)."""
+    for k in range(first, members.shape[0]):
         if flags[0, k] or flags[1, k]:
             j = cursor[0]
+            if j == pool.shape[0]:
+                return
             cursor[0] = j + 1
             members[k].episode = pool[j]
             for segment in range(refs.shape[1]):  # element by element: a slice copy compiles numba's

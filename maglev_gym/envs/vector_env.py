@@ -11,7 +11,7 @@ from gymnasium.vector.utils import batch_space
 
 from .. import physics
 from .core import MagLevCore
-from .step import step_members, step_members_parallel
+from .step import restart_members, step_members, step_members_parallel
 
 __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
 
@@ -91,8 +91,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         obs, final_obs = np.empty(self._obs_shape, np.float32), np.empty(self._obs_shape, np.float32)
         out, flags = np.empty(self._out_shape), np.empty((2, n), np.bool_)
         pool = self._pool
-        if pool.left() < n:  # the autoreset may start n episodes
-            pool.reserve(self.np_random, n)
+        taken = int(pool.cursor[0])
         n_done = self._step_fn(self._members, self._refs, a.reshape(n * k), self._task, self._disturbances, obs, out, flags,
                                pool.episodes, pool.references, pool.cursor, final_obs)
         if n_done < 0:
@@ -103,6 +102,11 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         info: dict[str, Any] = {key: out[row] for row, key in self._info_rows}
         if n_done:
             done = terminated | truncated
+            restarted = int(pool.cursor[0]) - taken
+            if restarted < n_done:  # the pool ran out: refill it, and the autoreset goes on
+                pool.reserve(self.np_random, n_done - restarted)
+                restart_members(self._members, self._refs, self._task, flags, pool.episodes, pool.references, pool.cursor,
+                                obs, int(np.flatnonzero(done)[restarted]))
             final_info = dict(info)
             final_info.update(dict.fromkeys(self._mask_keys, done))
             info["final_obs"] = final_obs
