@@ -408,3 +408,49 @@ def test_env_pickles_mid_episode_and_continues_identically(batched: bool) -> Non
         o2, r2, *_ = copy.step(a)
         np.testing.assert_array_equal(o1, o2)
         np.testing.assert_array_equal(r1, r2)
+
+
+def test_autoreset_takes_every_episode_in_order_when_the_pool_runs_out() -> None:
+    # a pool of 4 episodes a draw for 6 members, whose episodes all end together every 7 steps:
+    # the compiled autoreset runs out part way, the env refills and the rest restart
+    venv = MagLevVectorEnv(6, max_episode_steps=7)
+    venv._pool.block = venv._pool.refill = 4
+    drawn: list[int] = []
+    draw = venv._pool._draw
+
+    def logged(rng: np.random.Generator, n: int, into: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        episodes, refs = draw(rng, n, into)
+        drawn.extend(episodes["seed"].tolist())
+        return episodes, refs
+
+    venv._pool._draw = logged
+    venv.reset(seed=1)
+    taken = venv._members["episode"]["seed"].tolist()
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        obs, _, term, trunc, info = venv.step(rng.uniform(0.2, 0.6, (6, 1)))
+        done = term | trunc
+        taken += venv._members["episode"]["seed"][done].tolist()
+        assert np.isfinite(obs).all()
+        if done.any():
+            assert np.isfinite(info["final_obs"]).all()
+            assert np.all(obs[done, 6] == 0.0)  # every finished member restarted: its integral is 0
+    assert len(taken) >= 6 + 6 * 8  # at least the time-limit resets, across many refills
+    assert taken == drawn[: len(taken)]  # each drawn episode once, in draw and member order
+
+
+def test_single_and_batched_env_agree_when_the_pool_runs_out() -> None:
+    env, venv = MagLevEnv(max_episode_steps=6), MagLevVectorEnv(1, max_episode_steps=6)
+    for pool in (env._pool, venv._pool):
+        pool.block = pool.refill = 3  # a refill every third episode
+    o1, _ = env.reset(seed=4)
+    o2, _ = venv.reset(seed=4)
+    rng = np.random.default_rng(2)
+    for _ in range(40):
+        a = rng.uniform(0.2, 0.6, size=(1,)).astype(np.float32)
+        o1, r1, t1, tr1, _ = env.step(a)
+        o2, r2, t2, tr2, _ = venv.step(a[None])
+        assert (t1, tr1, r1) == (bool(t2[0]), bool(tr2[0]), float(r2[0]))
+        if t1 or tr1:
+            o1, _ = env.reset()
+        np.testing.assert_array_equal(o1, o2[0])
