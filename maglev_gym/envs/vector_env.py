@@ -35,9 +35,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     ``sampled_params`` is the current per-member :class:`~maglev_gym.physics.PlantParams`.
 
     Randomness: one generator (``reset(seed=...)``). Members' episodes come from the shared
-    sampler through an episode pool (``max(256, N)`` episodes per sampler call, handed out in
-    order: ``N`` at a reset, ``k`` at an autoreset of ``k`` members; ``reset(seed=...)``
-    empties it), each with the seed of its own noise generator (:mod:`maglev_gym.rng`), so
+    sampler through an episode pool (``max(256, N)`` episodes drawn after ``reset(seed=...)``
+    empties it, ``max(4096, N)`` at each refill; handed out in order: ``N`` at a reset, ``k``
+    at an autoreset of ``k`` members), each with the seed of its own noise generator (:mod:`maglev_gym.rng`), so
     with ``num_envs=1`` the trajectory equals the single env's for the same seed and actions.
     ``actions`` may have shape ``(N, 1)`` or ``(N,)``.
 
