@@ -300,18 +300,31 @@ class MagLevCore:
         levels, the reference, the start state (two coils: with winding 2's current) and, with
         effects on, their drawn parameters under ``"effects"``."""
         params = {key: full(nominal) if field is None else plant[field] for key, field, nominal in self._param_fields}
-        state = (episode["z0"], episode["v0"], episode["i0"]) + ((episode["i2_0"],) if self.TWO_COIL else ())
         info = {
             "params": params,
-            "sensor": {"gain": episode["sensor_gain"], "offset": episode["sensor_offset"],
-                       "noise_v": episode["noise_v"], "noise_i": episode["noise_i"]},
+            "sensor": {key: episode[field] for key, field in self._SENSOR_INFO},
             "reference": reference,
-            "state": state,
+            "state": tuple([episode[field] for field in self._STATE_INFO[self.TWO_COIL]]),
         }
         if self.effects:
             info["effects"] = {key: plant[where[6:]] if where.startswith("plant.") else episode[where]
                                for name, key, where in self._EFFECT_INFO if name in self.effects}
         return info
+
+    def _info_fields(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """The episode record's fields and the plant record's fields that the reset info reads
+        (:meth:`_info_from`)."""
+        episode = [field for _, field in self._SENSOR_INFO] + list(self._STATE_INFO[self.TWO_COIL])
+        plant = [field for _, field, _ in self._param_fields if field is not None]
+        for name, _, where in self._EFFECT_INFO:
+            if name in self.effects:
+                (plant if where.startswith("plant.") else episode).append(where.removeprefix("plant."))
+        return tuple(dict.fromkeys(episode)), tuple(dict.fromkeys(plant))
+
+    #: reset info "state": the episode record's start-state fields, one coil and two coils
+    _STATE_INFO = {False: ("z0", "v0", "i0"), True: ("z0", "v0", "i0", "i2_0")}
+    #: reset info "sensor" entries: (key, episode record field)
+    _SENSOR_INFO = (("gain", "sensor_gain"), ("offset", "sensor_offset"), ("noise_v", "noise_v"), ("noise_i", "noise_i"))
 
     #: reset info "effects" entries: (effect, key, episode or plant record field)
     _EFFECT_INFO = (

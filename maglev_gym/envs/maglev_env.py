@@ -14,6 +14,23 @@ from .step import step_one
 __all__ = ["MagLevEnv"]
 
 
+def _fields_view_dtype(member: np.dtype, episode_fields: tuple[str, ...], plant_fields: tuple[str, ...]) -> np.dtype:
+    """A dtype of ``member``'s size holding only the named fields of its ``episode`` record and
+    of that record's ``plant`` (in that order, at their offsets): a view of the member records
+    with it reads just those fields."""
+    episode_dtype, episode_at = member.fields["episode"][:2]
+    plant_dtype, plant_at = episode_dtype.fields["plant"][:2]
+    names, formats, offsets = [], [], []
+    for prefix, dtype, base, fields in (("", episode_dtype, episode_at, episode_fields),
+                                        ("plant.", plant_dtype, episode_at + plant_at, plant_fields)):
+        for field in fields:
+            field_dtype, at = dtype.fields[field][:2]
+            names.append(prefix + field)
+            formats.append(field_dtype)
+            offsets.append(base + at)
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": member.itemsize})
+
+
 def check_action_scalar(action: Any) -> float:
     """The duty command of a single-env action of shape ``(1,)``, or ``ValueError`` naming it."""
     try:
@@ -141,15 +158,17 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._renderer: Any = None
         self._frame_skip = max(1, round(1.0 / (self.dt * self.metadata["render_fps"])))
         self._action = np.zeros(self._inputs)
-        self._episode_names = self._members.dtype["episode"].names
-        self._plant_names = self._members.dtype["episode"]["plant"].names
         self._out = np.zeros((len(self._output_rows), 1))  # the step's outputs (one column)
+        self._info_episode_fields, self._info_plant_fields = self._info_fields()
+        self._info_dtype = _fields_view_dtype(self._members.dtype, self._info_episode_fields, self._info_plant_fields)
         self._bind_views()
         self._obs_shape = self.observation_space.shape
 
     def _bind_views(self) -> None:
-        """Flat views of the step's outputs, read back as Python values each step."""
+        """Views read back as Python values: the step's outputs (flat) and the fields of the
+        member's episode that the reset info reads (one record of those fields alone)."""
         self._out_values = self._out.reshape(-1)
+        self._info_values = self._members.view(self._info_dtype)
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
@@ -158,10 +177,11 @@ class MagLevEnv(MagLevCore, gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
-        # the episode's record as Python values (one conversion), by field name
-        values = self._members[0]["episode"].item()
-        episode = dict(zip(self._episode_names, values, strict=True))
-        plant = dict(zip(self._plant_names, episode["plant"], strict=True))
+        # the fields the info reads as Python values (one conversion), by field name
+        values = self._info_values[0].item()
+        n = len(self._info_episode_fields)
+        episode = dict(zip(self._info_episode_fields, values[:n], strict=True))
+        plant = dict(zip(self._info_plant_fields, values[n:], strict=True))
         info = self._info_from(episode, plant, self._refs[0, 0].item(), float)
         if self.render_mode == "human":
             self.render()
