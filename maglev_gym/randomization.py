@@ -377,8 +377,14 @@ class EpisodePool:
         while self.left() < k:
             left, j = self.left(), int(self.cursor[0])
             block = self.block if self.episodes is None else self.refill
-            # what is left first, the new block drawn straight into the buffer behind it
-            episodes = np.zeros(left + block, self.dtype)
+            # what is left first, the new block drawn straight into the buffer behind it; a
+            # buffer used up is zeroed and drawn into again (a new one's pages fault on first
+            # touch: about 330 faults a refill of 4096 beside a 256-member env)
+            if left == 0 and self.episodes is not None and self.episodes.shape[0] == block:
+                episodes = self.episodes
+                episodes.view(np.uint8)[...] = 0
+            else:
+                episodes = np.zeros(left + block, self.dtype)
             if left:
                 _copy_records(episodes[:left], self.episodes[j:])
             _, refs = self._draw(rng, block, episodes[left:])
