@@ -350,7 +350,7 @@ class EpisodePool:
     (a few hundred microseconds a call, whatever its size) over more episodes.
     :meth:`take` gives the next ``k`` episodes (copies, for a reset); the batched env's
     autoreset reads :attr:`episodes` and :attr:`references` from :attr:`cursor` on, in the
-    compiled step, after :meth:`reserve` made sure enough are left. Either way the pool
+    compiled step, until they run out; :meth:`reserve` then refills. Either way the pool
     refills with one ``draw`` call when it runs out (what is left comes first), so the single
     env and a batched env of one member make the same generator calls.
     :meth:`clear` (at ``reset(seed=...)``) drops what is left.

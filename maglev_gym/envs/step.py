@@ -174,6 +174,16 @@ def _first_bad_action(actions):
 
 
 @jit
+def _autoreset(members, refs, tasks, flags, pool, pool_refs, cursor, obs):
+    """The batch loops' last stage: :func:`restart_members` for the members whose episode
+    ended; returns how many ended."""
+    n_done = _count_done(flags)
+    if n_done:
+        restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs, np.int64(0))
+    return n_done
+
+
+@jit
 def _count_done(flags):
     n = 0
     for k in range(flags.shape[1]):
@@ -214,10 +224,7 @@ def step_members(members, refs, actions, tasks, disturbances, obs, out, flags, p
         return -1 - bad
     for k in range(members.shape[0]):
         _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags, final_obs)
-    n_done = _count_done(flags)
-    if n_done:
-        restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs, np.int64(0))
-    return n_done
+    return _autoreset(members, refs, tasks, flags, pool, pool_refs, cursor, obs)
 
 
 @jit(parallel=True)
@@ -229,10 +236,7 @@ def step_members_parallel(members, refs, actions, tasks, disturbances, obs, out,
     for k in prange(members.shape[0]):
         # prange's index is unsigned: as a signed one, the serial loop's compiled member step serves
         _step_member(np.int64(k), members, refs, actions, tasks, disturbances, obs, out, flags, final_obs)
-    n_done = _count_done(flags)
-    if n_done:
-        restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs, np.int64(0))
-    return n_done
+    return _autoreset(members, refs, tasks, flags, pool, pool_refs, cursor, obs)
 
 
 @jit
