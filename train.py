@@ -23,7 +23,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import difflib
-import os
+import shutil
 import sys
 import time
 import typing
@@ -34,7 +34,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from agents.algorithms import ALGOS, model_file_algo, model_file_observation_shape
-from agents.cli import ArgumentParser, integer
+from agents.cli import ArgumentParser, DefaultsHelpFormatter, integer
 from agents.hyperparameters import Hyperparams, load_entry
 from agents.literals import cli_value, dict_string
 from agents.optimize import DEFAULT_SCENARIOS, PRUNERS, SAMPLERS, StudySettings
@@ -78,9 +78,18 @@ _COUNT0 = integer("an integer >= 0", lambda n: n >= 0)
 _EVAL_FREQ = integer("-1 (n_timesteps / 40), 0 (never) or a positive integer", lambda n: n >= -1)
 
 
+#: The options of the hyperparameter study (``-optimize``), by destination.
+OPTIMIZE_ONLY = {
+    "n_trials": "--n-trials", "max_total_trials": "--max-total-trials", "n_jobs": "--n-jobs", "sampler": "--sampler",
+    "pruner": "--pruner", "n_startup_trials": "--n-startup-trials", "n_evaluations": "--n-evaluations",
+    "storage": "--storage", "study_name": "--study-name", "search_space": "--search-space",
+    "objective_scenarios": "--objective-scenarios", "optim_plots": "--no-optim-plots",
+}
+
+
 def build_parser() -> ArgumentParser:
     p = ArgumentParser(prog=PROG, description="Train an SB3 agent on MagLev-v0 (rl-baselines3-zoo style).",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                       formatter_class=DefaultsHelpFormatter)
     p.add_argument("--algo", type=str.lower, required=True, choices=ALGOS, help="RL algorithm")
     p.add_argument("--env", type=str, default="MagLev-v0", help="environment id")
     p.add_argument("-n", "--n-timesteps", type=_FILE_OR_POSITIVE, default=-1,
@@ -220,7 +229,12 @@ class TrainConfig:
     @classmethod
     def from_cli(cls, argv: list[str] | None = None) -> TrainConfig:
         """Parse and check; a bad value exits with one line and status 2 (:func:`fail`)."""
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not args.optimize:
+            given = [flag for dest, flag in OPTIMIZE_ONLY.items() if getattr(args, dest) != parser.get_default(dest)]
+            if given:
+                fail(f"{', '.join(given)}: only with -optimize (a hyperparameter study); without it they would do nothing")
         env_id = args.env
         ensure_registered(env_id)
         import gymnasium as gym
@@ -399,25 +413,32 @@ def check_trained_agent(path: Path, algo: str) -> None:
 
 
 def check_device(device: str) -> None:
-    """``--device``: ``auto`` or a torch device name (SB3 falls back to the CPU without CUDA)."""
+    """``--device``: ``auto`` (CUDA where torch has it, else the CPU), ``cpu``, or a CUDA device
+    that torch can see (SB3 would fall back to the CPU silently and the run record a device it
+    did not use)."""
     if device == "auto":
         return
     import torch as th
 
     try:
-        th.device(device)
+        dev = th.device(device)
     except (RuntimeError, TypeError, ValueError):
+        dev = None
+    if dev is None or dev.type not in ("cpu", "cuda"):
         fail(f"--device: expected auto, cpu, cuda or cuda:<n>, got {device!r}")
+    if dev.type == "cuda" and not th.cuda.is_available():
+        fail(f"--device: {device!r}, but torch sees no CUDA device here (a CPU build, or no GPU); use auto or cpu")
+    if dev.type == "cuda" and dev.index is not None and dev.index >= th.cuda.device_count():
+        fail(f"--device: {device!r}, but torch sees {th.cuda.device_count()} CUDA device(s)")
 
 
 def check_folder(option: str, folder: str) -> None:
-    """A folder that is one, or can be made: not a file, under a writable parent."""
-    path = Path(folder)
-    if path.exists() and not path.is_dir():
-        fail(f"{option}: expected a folder, got the file {folder!r}")
-    existing = next(p for p in (path, *path.resolve().parents) if p.exists())
-    if not os.access(existing, os.W_OK):
-        fail(f"{option}: {folder!r} cannot be written ({existing} is not writable)")
+    """A folder that is one, or can be made (:func:`maglev_gym.checks.unwritable_reason`)."""
+    from maglev_gym.checks import unwritable_reason
+
+    reason = unwritable_reason(folder, "folder")
+    if reason is not None:
+        fail(f"{option}: {reason}")
 
 
 # --------------------------------------------------------------------------------------
@@ -474,6 +495,11 @@ def build_model(config: TrainConfig, env):
     return model
 
 
+def tensorboard_run_folder(config: TrainConfig, run_dir: Path) -> Path | None:
+    """The run's TensorBoard folder, ``<-tb>/<algo>/<run folder's name>`` (None without ``-tb``)."""
+    return None if config.tensorboard_folder is None else config.tensorboard_folder / config.algo / run_dir.name
+
+
 def attach_logger(model, config: TrainConfig, run_dir: Path) -> Path | None:
     """stdout (verbose), ``progress.csv`` and TensorBoard; returns the TensorBoard folder."""
     from stable_baselines3.common.logger import (
@@ -485,7 +511,7 @@ def attach_logger(model, config: TrainConfig, run_dir: Path) -> Path | None:
 
     formats = [HumanOutputFormat(sys.stdout)] if config.verbose > 0 else []
     formats.append(CSVOutputFormat(str(run_dir / "progress.csv")))
-    tb_dir = None if config.tensorboard_folder is None else config.tensorboard_folder / config.algo / run_dir.name
+    tb_dir = tensorboard_run_folder(config, run_dir)
     if tb_dir is not None:
         formats.append(TensorBoardOutputFormat(str(tb_dir)))
     model.set_logger(Logger(str(run_dir), formats))
@@ -516,6 +542,13 @@ def make_callbacks(config: TrainConfig, eval_env, run_dir: Path):
 # --------------------------------------------------------------------------------------
 
 
+def discard_run(run_dir: Path, tb_dir: Path | None) -> None:
+    """Remove a failed run's folder and its TensorBoard folder."""
+    for folder in (run_dir, tb_dir):
+        if folder is not None:
+            shutil.rmtree(folder, ignore_errors=True)
+
+
 def save_run(model, config: TrainConfig, run_dir: Path, wall: float, interrupted: bool) -> int:
     """The final model, its statistics (and replay buffer), ``training.json``; the step count."""
     model.save(run_dir / f"{config.env_id}.zip")
@@ -531,7 +564,7 @@ def save_run(model, config: TrainConfig, run_dir: Path, wall: float, interrupted
 
 
 def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: str = "all",
-                     episodes: int | None = None, verbose: int = 1) -> dict | None:
+                     episodes: int | None = None, verbose: int = 1, progress: bool = False) -> dict | None:
     """The harness's comparison of the run's model with ``lqr`` (:func:`agents.evaluation.compare_with_baselines`),
     printed and written to ``evaluation.json``.
 
@@ -549,7 +582,7 @@ def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: st
     name = f"{run_dir.parent.name}/{run_dir.name}"
     models = {name: chosen, **({f"{name} (final)": final} if chosen != final and final.is_file() else {})}
     comparison = compare_with_baselines(models, env_id=env_id, env_kwargs=env_kwargs, scenarios=scenarios,
-                                        n_episodes=episodes, verbose=0)
+                                        n_episodes=episodes, verbose=0, progress=progress)
     entries = comparison["entries"]
     result: dict[str, Any] = {
         "model": str(chosen), "name": name, "preset": comparison["preset"], "chosen": chosen.name,
@@ -671,29 +704,38 @@ def main(argv: list[str] | None = None) -> int:
         fail(f"cannot build the run: {exc}" if isinstance(exc, ValueError) else
              f"cannot build the run: {type(exc).__name__}: {exc}")
     run_dir = next_run_folder(config.log_folder, config.algo, config.env_id)
-    write_yaml(run_dir / "args.yml", config.args_record(run_dir))
-    write_yaml(run_dir / "config.yml", config.config_record())
-    tb_dir = attach_logger(model, config, run_dir)
-    learn_kwargs: dict[str, Any] = {"callback": make_callbacks(config, eval_env, run_dir),
-                                    "progress_bar": config.progress, "reset_num_timesteps": config.trained_agent is None}
-    if config.log_interval > 0:
-        learn_kwargs["log_interval"] = config.log_interval
-    if config.verbose > 0:
-        print(f"[train.py] {config.algo} on {config.env_id}: {config.n_timesteps} steps, {config.n_envs} envs "
-              f"({config.vec_env}), seed {config.seed}, run folder {run_dir}" + (f", TensorBoard {tb_dir}" if tb_dir else ""))
 
-    # ---- learn (Ctrl-C or SIGTERM stops it; the model is saved either way) ----
+    # ---- learn (Ctrl-C or SIGTERM stops it and the model is saved; an error removes the run) ----
     sigterm_as_keyboard_interrupt()
     interrupted, t0 = False, time.perf_counter()
     try:
+        write_yaml(run_dir / "args.yml", config.args_record(run_dir))
+        write_yaml(run_dir / "config.yml", config.config_record())
+        tb_dir = attach_logger(model, config, run_dir)
+        learn_kwargs: dict[str, Any] = {"callback": make_callbacks(config, eval_env, run_dir), "progress_bar": config.progress,
+                                        "reset_num_timesteps": config.trained_agent is None}
+        if config.log_interval > 0:
+            learn_kwargs["log_interval"] = config.log_interval
+        if config.verbose > 0:
+            print(f"[train.py] {config.algo} on {config.env_id}: {config.n_timesteps} steps, {config.n_envs} envs "
+                  f"({config.vec_env}), seed {config.seed}, run folder {run_dir}" + (f", TensorBoard {tb_dir}" if tb_dir else ""))
         model.learn(config.n_timesteps, **learn_kwargs)
     except KeyboardInterrupt:
         interrupted = True
         print("\n[train.py] interrupted: saving the model")
-    finally:
-        # ---- save ----
-        wall = time.perf_counter() - t0
+    except BaseException:
+        # a run that failed is not a result (its model may hold NaN): leave no folder that looks like one
+        env.close()
+        eval_env.close()
+        discard_run(run_dir, tensorboard_run_folder(config, run_dir))
+        print(f"[train.py] the run failed after {model.num_timesteps} steps; removed {run_dir}", file=sys.stderr)
+        raise
+
+    # ---- save ----
+    wall = time.perf_counter() - t0
+    try:
         steps = save_run(model, config, run_dir, wall, interrupted)
+    finally:
         env.close()
         eval_env.close()
     if config.verbose > 0:
@@ -704,8 +746,13 @@ def main(argv: list[str] | None = None) -> int:
 
     # ---- evaluate ----
     if config.final_eval:
-        final_evaluation(run_dir, config.env_id, config.env_kwargs, config.eval_scenarios,
-                         config.final_eval_episodes, config.verbose)
+        try:
+            final_evaluation(run_dir, config.env_id, config.env_kwargs, config.eval_scenarios,
+                             config.final_eval_episodes, config.verbose, config.progress)
+        except KeyboardInterrupt:
+            print(f"\n[train.py] interrupted during the final evaluation: the run is saved, without evaluation.json "
+                  f"(python -m agents.leaderboard -f {config.log_folder} evaluates it)", file=sys.stderr)
+            return 130
     return 0
 
 

@@ -11,7 +11,7 @@ import argparse
 from collections.abc import Callable
 from typing import NoReturn
 
-__all__ = ["ArgumentParser", "integer"]
+__all__ = ["ArgumentParser", "DefaultsHelpFormatter", "integer"]
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -23,6 +23,18 @@ class ArgumentParser(argparse.ArgumentParser):
     def fail(self, message: str) -> NoReturn:
         """A check after parsing failed: the same one line and exit status."""
         self.error(message)
+
+
+class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """argparse's help with each option's default, except where the default says nothing or
+    misleads: none (``None``: the help says what happens), or a flag's (``--no-plots``'
+    ``True`` would read as the plots being off)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        flag = action.nargs == 0 and not isinstance(action, argparse.BooleanOptionalAction)
+        if action.default is None or flag:
+            return action.help
+        return super()._get_help_string(action)
 
 
 def integer(allowed: str, ok: Callable[[int], bool]) -> Callable[[str], int]:

@@ -38,7 +38,10 @@ import argparse
 import csv
 import dataclasses
 import math
+import os
+import shutil
 import sys
+import tempfile
 import time
 import traceback
 from pathlib import Path
@@ -51,6 +54,7 @@ from agents.evaluation import policies, scenarios
 from agents.evaluation.compare import EntryResult, evaluate_entries
 from agents.evaluation.metrics import METRIC_NAMES
 from agents.serialization import write_json
+from maglev_gym.checks import unwritable_reason
 
 __all__ = ["discover_entries", "main", "ranked", "write_tables"]
 
@@ -188,7 +192,7 @@ def working(results: list[EntryResult]) -> list[tuple[str, Any]]:
     return [(r.name, r.entry) for r in results if r.error is None and r.entry is not None]
 
 
-def plot_step_response(results: list[EntryResult], preset: str, path: Path) -> None:
+def plot_step_response(results: list[EntryResult], preset: str, path: Path, progress: bool = False) -> None:
     """Gap against time of every (working) entry on the same step."""
     import matplotlib
 
@@ -198,7 +202,7 @@ def plot_step_response(results: list[EntryResult], preset: str, path: Path) -> N
     sc = step_scenario(preset)
     fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
     ref_drawn = False
-    for r in evaluate_entries(working(results), [sc], keep_trajectories=True):
+    for r in evaluate_entries(working(results), [sc], keep_trajectories=True, progress=progress, desc="step response"):
         if r.error is not None:
             print(f"[leaderboard] step response of {r.name} failed: {r.error}", file=sys.stderr)
             continue
@@ -232,11 +236,11 @@ def deviation_suite(preset: str, episodes: int, deviations: tuple[float, ...] = 
 
 
 def deviation_sweep(results: list[EntryResult], preset: str, episodes: int,
-                    deviations: tuple[float, ...] = DEVIATIONS) -> dict[str, list[float | None]]:
+                    deviations: tuple[float, ...] = DEVIATIONS, progress: bool = False) -> dict[str, list[float | None]]:
     """Success rate of each (working) entry on :func:`deviation_suite` (None where it failed)."""
     suite = deviation_suite(preset, episodes, deviations)
     out: dict[str, list[float | None]] = {}
-    for r in evaluate_entries(working(results), suite):
+    for r in evaluate_entries(working(results), suite, progress=progress, desc="deviation sweep"):
         if r.error is not None:
             print(f"[leaderboard] deviation sweep of {r.name} failed: {r.error}", file=sys.stderr)
         out[r.name] = [r.summaries[s.name]["success_rate"] if s.name in r.summaries else None for s in suite]
@@ -270,21 +274,22 @@ def plot_deviation(sweep: dict[str, list[float | None]], path: Path, deviations:
     plt.close(fig)
 
 
-def write_plots(results: list[EntryResult], preset: str, sweep_episodes: int, out: Path) -> list[str]:
+def write_plots(results: list[EntryResult], preset: str, sweep_episodes: int, out: Path,
+                progress: bool = False) -> list[str]:
     """``step_response.png``, ``success_vs_deviation.png`` and ``deviation_sweep.json`` in
     ``out``; returns the images written. A failing plot is reported and the tables are still
-    written."""
+    written. ``progress``: bars over the runs the plots need."""
     images: list[str] = []
     try:
         out.mkdir(parents=True, exist_ok=True)
-        plot_step_response(results, preset, out / "step_response.png")
+        plot_step_response(results, preset, out / "step_response.png", progress)
         images.append("step_response.png")
         deviations = tuple(d for d in DEVIATIONS if scenarios.accepts_width(preset, d))
         if len(deviations) < len(DEVIATIONS):
             left = ", ".join(f"+-{d:.0%}" for d in DEVIATIONS if d not in deviations)
             print(f"[leaderboard] deviation sweep: {left} left out (the env refuses ranges whose plants "
                   "cannot hold the lowest reference)", file=sys.stderr)
-        sweep = deviation_sweep(results, preset, sweep_episodes, deviations)
+        sweep = deviation_sweep(results, preset, sweep_episodes, deviations, progress)
         plot_deviation(sweep, out / "success_vs_deviation.png", deviations, preset=preset)
         write_json(out / "deviation_sweep.json", {"deviations": deviations, "success": sweep})
         images.append("success_vs_deviation.png")
@@ -342,24 +347,45 @@ def main(argv: list[str] | None = None) -> int:
         parser.fail(f"--log-folder: expected an existing folder of training runs, got {args.log_folder!r}")
     log_folder = args.log_folder if args.log_folder is not None else "logs"
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        parser.fail(f"--out: expected a folder (or a new name), got the file {args.out!r}")
+    reason = unwritable_reason(out, "folder")
+    if reason is not None:
+        parser.fail(f"--out: {reason}")
+
+    for e in args.entries or ():  # a typo or a missing file is one line now, not an ERROR row later
+        try:
+            policies.resolve(str(e))
+        except ValueError as exc:
+            parser.fail(f"--entries: {exc}")
 
     builtins = BUILTIN_ORDER if args.entries is None else ()
     entries = [(str(e), str(e)) for e in args.entries or ()] + discover_entries(log_folder, builtins)
-    for name, suite in suites.items():  # each set ranked in its own table
-        t0 = time.perf_counter()
-        results = evaluate_entries(entries, suite, progress=not args.no_progress)
-        seconds = time.perf_counter() - t0
-        # the plots show the default set's entries on the nominal and randomised plants
-        images = [] if args.no_plots or name != "default" else write_plots(results, args.preset, args.sweep_episodes, out)
-        md, table = write_tables(results, suite, out, preset=args.preset, seconds=seconds, images=images,
-                                 suite_name=name)
-        tag = "" if name == "default" else f"[{name}] "
-        for r in ranked(results):
-            status = f"score {r.score:7.2f}" if r.error is None else f"ERROR {r.error}"
-            print(f"{tag}{r.name:30s} {status}  ({r.seconds:.1f} s)")
-        print(f"wrote {md} and {table} ({seconds:.1f} s of evaluation)")
+    progress = not args.no_progress
+    # everything is written into a staging folder beside --out and moved there at the end, so
+    # that an error or Ctrl-C part way leaves --out as it was
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    try:
+        written = []
+        for name, suite in suites.items():  # each set ranked in its own table
+            t0 = time.perf_counter()
+            results = evaluate_entries(entries, suite, progress=progress)
+            seconds = time.perf_counter() - t0
+            # the plots show the default set's entries on the nominal and randomised plants
+            images = ([] if args.no_plots or name != "default" else
+                      write_plots(results, args.preset, args.sweep_episodes, staging, progress))
+            md, table = write_tables(results, suite, staging, preset=args.preset, seconds=seconds, images=images,
+                                     suite_name=name)
+            tag = "" if name == "default" else f"[{name}] "
+            for r in ranked(results):
+                status = f"score {r.score:7.2f}" if r.error is None else f"ERROR {r.error}"
+                print(f"{tag}{r.name:30s} {status}  ({r.seconds:.1f} s)")
+            written.append(f"wrote {out / md.name} and {out / table.name} ({seconds:.1f} s of evaluation)")
+        out.mkdir(exist_ok=True)
+        for path in staging.iterdir():
+            os.replace(path, out / path.name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    print("\n".join(written))
     return 0
 
 

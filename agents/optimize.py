@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from agents.hyperparameters import HYPERPARAMS_DIR, Hyperparams, read_yaml_file
+from maglev_gym.checks import unwritable_reason
 
 __all__ = [
     "DEFAULT_SCENARIOS",
@@ -327,10 +328,9 @@ def check_storage(url: str) -> None:
     """``--storage``: a JournalStorage path (``*.log``) under a writable folder, or a SQLAlchemy
     URL whose dialect and driver are installed. ``ValueError`` naming the value."""
     if _journal(url):
-        folder = Path(url).resolve().parent
-        existing = next(p for p in (folder, *folder.parents) if p.exists())
-        if not existing.is_dir() or not os.access(existing, os.W_OK):
-            raise ValueError(f"--storage: the journal file {url!r} cannot be written ({existing} is not a writable folder)")
+        reason = unwritable_reason(url, "file")
+        if reason is not None:
+            raise ValueError(f"--storage: the journal file: {reason}")
         return
     if "://" not in url:
         raise ValueError(f"--storage: expected a database URL (sqlite:///FILE.db, postgresql://USER@HOST:PORT/DB, "
@@ -346,10 +346,9 @@ def check_storage(url: str) -> None:
     except ImportError as exc:
         raise ValueError(f"--storage: the database driver for {storage_label(url)!r} is not installed ({exc})") from None
     if parsed.get_backend_name() == "sqlite" and parsed.database not in (None, "", ":memory:"):
-        folder = Path(parsed.database).resolve().parent
-        existing = next(p for p in (folder, *folder.parents) if p.exists())
-        if not os.access(existing, os.W_OK):
-            raise ValueError(f"--storage: the SQLite file {parsed.database!r} cannot be written ({existing} is not writable)")
+        reason = unwritable_reason(parsed.database, "file")
+        if reason is not None:
+            raise ValueError(f"--storage: the SQLite file: {reason}")
 
 
 def open_storage(url: str) -> Any:

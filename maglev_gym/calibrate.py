@@ -38,7 +38,7 @@ from .calibration.fit import DRIVE_MAPS, LAW_ROLES
 from .calibration.logs import FIELDS, UNITS, LogError, parse_mapping
 from .calibration.report import check_report_dir, cv_table, display, write_report
 from .calibration.signals import QuasiSteady
-from .checks import positive_number
+from .checks import positive_number, unwritable_reason
 from .physics.preset_file import is_preset_path, write_preset_file
 
 __all__ = ["main", "parser"]
@@ -46,7 +46,11 @@ __all__ = ["main", "parser"]
 
 def _pairs(text: str) -> dict[str, float]:
     out = {}
-    for key, value in parse_mapping(text, "NAME=VALUE").items():
+    try:
+        pairs = parse_mapping(text, "NAME=VALUE")
+    except LogError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    for key, value in pairs.items():
         try:
             x = float(value)
         except ValueError:
@@ -54,6 +58,17 @@ def _pairs(text: str) -> dict[str, float]:
         if not math.isfinite(x):
             raise argparse.ArgumentTypeError(f"{key}={value!r}: must be finite")
         out[key] = x
+    return out
+
+
+def _merged(option: str, mappings: list[dict[str, float]]) -> dict[str, float]:
+    """The ``NAME=VALUE`` pairs of every use of ``option``; a name given twice is an error."""
+    out: dict[str, float] = {}
+    for d in mappings:
+        for key, value in d.items():
+            if key in out:
+                raise ValueError(f"{option}: {key!r} is given twice ({out[key]:g} and {value:g})")
+            out[key] = value
     return out
 
 
@@ -150,14 +165,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = parser()
     args = ap.parse_args(argv)
     argv_text = "python -m maglev_gym.calibrate " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
-    fixed: dict[str, float] = {k: v for d in args.fix for k, v in d.items()}
-    start: dict[str, float] = {k: v for d in args.start for k, v in d.items()}
     try:
+        fixed, start = _merged("--fix", args.fix), _merged("--start", args.start)
         if not is_preset_path(args.out):
             raise ValueError(f"--out must name a preset file ending in .yaml or .yml, got {args.out!r}")
         out = Path(args.out)
-        if out.is_dir() or not out.resolve().parent.exists():
-            raise ValueError(f"--out {args.out!r}: not a file in an existing folder")
+        if (reason := unwritable_reason(out, "file")) is not None:
+            raise ValueError(f"--out: {reason}")
         if args.report is not None:
             check_report_dir(args.report)
         name = args.name or out.stem

@@ -6,11 +6,15 @@ not a bool, ``True`` is not an integer, a complex number is not a real one).
 from __future__ import annotations
 
 import math
+import os
+import tempfile
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["check_bool", "check_int", "check_number", "check_choice", "check_real_array", "positive_number"]
+__all__ = ["check_bool", "check_int", "check_number", "check_choice", "check_real_array", "positive_number",
+           "unwritable_reason"]
 
 
 def check_bool(name: str, value: Any) -> bool:
@@ -88,3 +92,27 @@ def positive_number(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
     return value
+
+
+def unwritable_reason(path: str | os.PathLike[str], kind: str) -> str | None:
+    """Why ``path`` cannot be written as a ``kind`` (``"folder"`` or ``"file"``), new or
+    existing, or ``None`` if it can: a folder must not be a file, a file not a folder, and the
+    nearest part of the path that exists must be a folder (a file there, as in ``a_file/sub``,
+    cannot hold one) where a new entry can be made. That last part is tried, not inferred from
+    permissions (root passes every permission check, and ``/proc`` refuses new entries
+    anyway): a temporary folder is made there and removed at once."""
+    p = Path(path)
+    if kind == "folder" and p.exists() and not p.is_dir():
+        return f"expected a folder, got the file {str(p)!r}"
+    if kind == "file" and p.is_dir():
+        return f"expected a file, got the folder {str(p)!r}"
+    if kind == "file" and p.is_file():
+        return None if os.access(p, os.W_OK) else f"{str(p)!r} cannot be written (the file is read-only)"
+    existing = next(q for q in (p, *p.parents) if q.exists())  # a relative path ends in ".", which exists
+    if not existing.is_dir():
+        return f"{str(p)!r} cannot be made: {str(existing)!r} is a file, not a folder"
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".write-check-", dir=existing))
+    except OSError as exc:
+        return f"{str(p)!r} cannot be written (no new entry can be made in {str(existing)!r}: {exc.strerror})"
+    return None

@@ -186,6 +186,12 @@ GOOD = "t,gap,current,command\n" + "".join(f"{0.01 * k:.2f},0.005,0.4,6.0\n" for
         ("t,gap,current,command\n0,0.005,0.4,6\n0.01,0.005,0.4,6\n", None, r"holds 2 samples; at least 20"),
         (GOOD, {"t": "t", "gap": "gap", "current": "current", "command": "command", "speed": "x"}, r"unknown log field.*'speed'"),
         (GOOD, {"t": 1, "gap": 2, "current": 3, "command": 9}, r"column 9 for 'command' does not exist: the file has 4 columns"),
+        # a log in another unit or sign than it is read in
+        (GOOD.replace("0.005,", "5.0,"), None, r"gap spans \[5, 5\] m; a gap lies in \[-0.001, 0.1\] m.*units gap=mm"),
+        (GOOD.replace("0.005,", "-0.005,"), None, r"gap spans \[-0.005, -0.005\] m.*or of the other sign"),
+        (GOOD.replace(",0.4,", ",400,"), None, r"the current reaches 400 A.*units current=mA"),
+        ("t,gap,current,command\n" + "".join(f"{10 * k},0.005,0.4,6.0\n" for k in range(30)), None,
+         r"the median sample interval is 10 s.*units t=ms"),
     ],
 )
 def test_bad_logs_are_clear_errors(tmp_path: Path, text: str, columns: dict | None, match: str) -> None:
@@ -206,6 +212,8 @@ def test_bad_units_encoding_and_missing_file(tmp_path: Path) -> None:
     (tmp_path / "latin.csv").write_bytes(("# Duraci\xf3n\n" + GOOD).encode("latin-1"))
     with pytest.raises(LogError, match="not utf-8 text"):
         read_log(tmp_path / "latin.csv", cols)
+    with pytest.raises(LogError, match="encoding: unknown text encoding 'nope'"):
+        read_log(path, cols, encoding="nope")
     (tmp_path / "log.csv.gz").write_bytes(gzip.compress(GOOD.encode()))
     assert read_log(tmp_path / "log.csv.gz", cols).name == "log"
 

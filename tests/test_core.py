@@ -172,3 +172,17 @@ def test_threaded_member_loop_equals_the_serial_one() -> None:
     assert ended > 0  # the autoreset ran, and took the same episodes in both loops
     assert cursors[id(members)][0] == cursors[id(twin)][0] == ended
     assert members.tolist() == twin.tolist()  # every field of every member
+
+
+def test_unwritable_reason_names_what_blocks_a_path(tmp_path, monkeypatch):
+    from maglev_gym.checks import unwritable_reason
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("")
+    assert unwritable_reason("new/deeper", "folder") is None and unwritable_reason("new/x.yaml", "file") is None
+    assert unwritable_reason("afile", "file") is None  # an existing file is overwritten
+    assert unwritable_reason("afile", "folder") == "expected a folder, got the file 'afile'"
+    assert unwritable_reason(".", "file") == "expected a file, got the folder '.'"
+    assert unwritable_reason("afile/sub", "folder") == "'afile/sub' cannot be made: 'afile' is a file, not a folder"
+    assert "no new entry can be made in '/proc'" in unwritable_reason("/proc/nope/x", "folder")
+    assert list(tmp_path.iterdir()) == [tmp_path / "afile"]  # the check leaves nothing behind

@@ -94,6 +94,7 @@ def test_the_command_writes_checks_and_reports(tmp_path, capsys):
     (["nowhere", "--c", "out"], "target: 'nowhere' is not lqr or lqr-scheduled, a run folder"),
     (["lqr", "--onnx", "policy.txt"], "--onnx: expected a file name ending in .onnx"),
     (["lqr", "--c", "FILE"], "--c: expected a folder, got the file"),
+    (["lqr", "--c", "FILE/sub"], "--c: 'FILE/sub' cannot be made: 'FILE' is a file, not a folder"),
     (["lqr", "--c", "out", "--env-kwargs", "preset:'nope'"], "unknown preset 'nope'"),
     (["lqr", "--c", "out", "--env-kwargs", "randomize:'false'"], "--env-kwargs"),
     (["lqr", "--c", "out", "--check-steps", "-1"], "--check-steps: expected an integer >= 0, got -1"),
@@ -121,6 +122,18 @@ def test_a_duty_the_c_step_refuses(tmp_path):
     duty = ctypes.c_float(0.5)
     assert lib.maglev_policy_step(obs, ctypes.byref(duty)) == -1 and duty.value == 0.0
     assert np.isfinite(duty.value)
+
+
+def test_an_export_interrupted_in_its_check_is_removed(tmp_path, monkeypatch):
+    import agents.export.reference as reference
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(reference, "replay_c", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        export("lqr", onnx=tmp_path / "lqr.onnx", c=tmp_path / "c", check_steps=20, check_envs=1)
+    assert not (tmp_path / "lqr.onnx").exists() and not (tmp_path / "c").exists()
 
 
 def test_an_export_that_misses_the_tolerance_is_removed(tmp_path, monkeypatch):

@@ -41,7 +41,7 @@ def test_bad_entries_are_error_rows_and_the_rest_is_written(tmp_path, log_folder
     out = tmp_path / "results"
     rc = leaderboard.main([
         "--log-folder", str(log_folder), "--out", str(out), "--scenarios", "hold,steps",
-        "--episodes", "3", "--entries", "lqr", "constant", str(tmp_path / "missing.zip"),
+        "--episodes", "3", "--entries", "lqr", "constant",
         "--no-plots", "--no-progress",
     ])
     assert rc == 0
@@ -54,8 +54,7 @@ def test_bad_entries_are_error_rows_and_the_rest_is_written(tmp_path, log_folder
     assert [r["scenario"] for r in by_entry["lqr"]] == ["hold", "steps"]
     assert all(float(r["success_rate"]) == 1.0 for r in by_entry["lqr"])
     assert by_entry["lqr"][0]["rank"] == "1" and by_entry["constant"][0]["rank"] == "2"
-    # the bad ones: an error each, named
-    assert "model file not found" in by_entry[str(tmp_path / "missing.zip")][0]["error"]
+    # the bad runs found in the log folder: an error each, named
     assert by_entry["sac/MagLev-v0_1"][0]["error"]
     assert "shape" in by_entry["ppo/MagLev-v0_2"][0]["error"]
     for name in ("lqr", "constant", "sac/MagLev-v0_1", "ppo/MagLev-v0_2"):
@@ -139,3 +138,40 @@ def test_the_realistic_set_is_ranked_in_its_own_table(tmp_path):
     rows = list(csv.DictReader(open(out / "leaderboard-realistic.csv")))
     assert [r["scenario"] for r in rows] == ["warm-coil"] and float(rows[0]["success_rate"]) == 1.0
     assert [r["scenario"] for r in csv.DictReader(open(out / "leaderboard.csv"))] == ["hold"]
+
+
+@pytest.mark.parametrize("entry, message", [
+    ("lqrr", "--entries: unknown policy 'lqrr'"),
+    ("missing.zip", "--entries: model file not found"),
+])
+def test_a_bad_entry_on_the_command_line_is_one_line_and_writes_nothing(tmp_path, capsys, entry, message):
+    out = tmp_path / "results"
+    with pytest.raises(SystemExit) as exc:
+        leaderboard.main(["--entries", "lqr", str(tmp_path / entry) if entry.endswith(".zip") else entry,
+                          "--out", str(out), "--no-progress"])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_an_interrupted_run_leaves_the_output_folder_as_it_was(tmp_path, monkeypatch):
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "leaderboard.md").write_text("earlier results")
+    calls = []
+
+    def interrupted(*args, **kwargs):  # the second scenario set is interrupted
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    real = leaderboard.evaluate_entries
+    monkeypatch.setattr(leaderboard, "evaluate_entries", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        leaderboard.main(["--entries", "lqr", "--scenarios", "hold,warm-coil", "--episodes", "2", "--out", str(out),
+                          "--no-plots", "--no-progress"])
+    assert len(calls) == 2  # the default set was evaluated and its tables written, then the realistic one stopped
+    assert sorted(p.name for p in out.iterdir()) == ["leaderboard.md"]
+    assert (out / "leaderboard.md").read_text() == "earlier results"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]  # no staging folder left

@@ -224,11 +224,18 @@ def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
         (["--algo", "sac", "--env-kwargs", "sensor:{'ideal': 'no'}"], "sensor.ideal: expected true or false, got 'no'"),
         (["--algo", "sac", "--env-kwargs", "sensor:dict(ideal=nope)"], "--env-kwargs sensor: cannot read"),
         (["--algo", "sac", "--no-final-eval", "--eval-scenarios", "hold,nope"], "--eval-scenarios: unknown scenario(s) ['nope']"),
+        # found by a new user's tries (2026-12-23): each ran, or failed after the run folder existed
+        (["--algo", "ppo", "--n-trials", "5", "--sampler", "random"], "--n-trials, --sampler: only with -optimize"),
+        (["--algo", "ppo", "--device", "meta"], "--device: expected auto, cpu, cuda or cuda:<n>, got 'meta'"),
+        (["--algo", "ppo", "-tb", "__FILE__/sub"], "--tensorboard-log: '__FILE__/sub' cannot be made: '__FILE__' is a file"),
     ],
 )
 def test_bad_arguments_fail_before_training(tmp_path, capsys, monkeypatch, argv, message):
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    argv = [a.replace("__FILE__", str(afile)) for a in argv]
     err = _refused(tmp_path, capsys, monkeypatch, argv)
-    assert message in err
+    assert message.replace("__FILE__", str(afile)) in err
     if "dqn" in argv:
         assert "sac" in err and "tqc" in err  # the valid algorithms are listed
 
@@ -243,6 +250,47 @@ def test_bad_trained_agents_fail_before_training(tmp_path, capsys, monkeypatch, 
     err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(model_files / "pendulum.zip")],
                    envs_made=True)
     assert "observes shape (3,), this run's env gives (64,)" in err
+
+
+def test_cuda_without_a_cuda_device_is_refused(tmp_path, capsys, monkeypatch):
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--device", "cuda"])
+    assert "--device: 'cuda', but torch sees no CUDA device here" in err
+
+
+def test_a_run_that_fails_leaves_no_run_folder(tmp_path, capsys, monkeypatch):
+    logs, tb = tmp_path / "logs", tmp_path / "tb"
+
+    def failing_learn(self, *args, **kwargs):
+        raise ValueError("found invalid values")  # as a diverged policy's distribution does
+
+    from stable_baselines3 import PPO
+
+    monkeypatch.setattr(PPO, "learn", failing_learn)
+    with pytest.raises(ValueError, match="found invalid values"):
+        train.main(["--algo", "ppo", "-n", "64", "--n-envs", "2", "-f", str(logs), "-tb", str(tb), "--seed", "0",
+                    "--eval-freq", "0", "--save-freq", "0", "--no-progress", "-v", "0"])
+    assert "the run failed after 0 steps; removed" in capsys.readouterr().err
+    assert not list(logs.glob("ppo/MagLev-v0_*")) and not list(tb.glob("ppo/*"))
+
+
+def test_ctrl_c_in_the_final_evaluation_keeps_the_run_without_evaluation(tmp_path, capsys, monkeypatch):
+    logs = tmp_path / "logs"
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train, "final_evaluation", interrupted)
+    rc = train.main(["--algo", "ppo", "-n", "64", "--n-envs", "2", "-f", str(logs), "--seed", "0", "--eval-freq", "0",
+                     "--save-freq", "0", "--no-progress", "-v", "0", "-params", "n_steps:32", "batch_size:32"])
+    assert rc == 130
+    assert "interrupted during the final evaluation: the run is saved, without evaluation.json" in capsys.readouterr().err
+    run = logs / "ppo" / "MagLev-v0_1"
+    assert (run / "MagLev-v0.zip").is_file() and not (run / "evaluation.json").exists()
+    assert json.loads((run / "training.json").read_text())["interrupted"] is False
 
 
 def test_log_folder_that_is_a_file_is_refused(tmp_path, capsys, monkeypatch):

@@ -64,19 +64,20 @@ def evaluate_entries(
     env_overrides: dict | None = None,
     progress: bool = False,
     keep_trajectories: bool = False,
+    desc: str = "evaluation",
 ) -> list[EntryResult]:
     """Every ``(name, spec)`` entry on every scenario of ``suite``, in order.
 
     ``env_overrides`` go to every scenario's env under the scenario's own arguments (the
     scenario wins a clash; an entry's own ``env_kwargs`` must agree with both). An entry that
     cannot be resolved or fails on a scenario gets its ``error`` and no figures; the loop goes
-    on. ``progress``: one bar over entries x scenarios."""
+    on. ``progress``: one bar over entries x scenarios, labelled ``desc``."""
     overrides = dict(env_overrides or {})
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(entries) * len(suite), desc="evaluation", unit="scenario")
+        bar = tqdm(total=len(entries) * len(suite), desc=desc, unit="scenario")
     results = []
     for name, spec in entries:
         t0 = time.perf_counter()
@@ -123,6 +124,7 @@ def compare_with_baselines(
     scenarios: str | Sequence[str] = "all",
     baselines: tuple[str, ...] = ("lqr",),
     verbose: int = 1,
+    progress: bool = False,
 ) -> dict[str, Any]:
     """Evaluate ``policy`` and the ``baselines`` on the default suite of ``env_kwargs["preset"]``.
 
@@ -133,6 +135,7 @@ def compare_with_baselines(
     count; ``seed`` (>= 0) the suite's base seed. Returns a JSON-able dict: ``{"env_id",
     "preset", "episodes", "seconds", "baselines", "entries": {name: {"score", "error",
     "scenarios": {scenario: summary}}}}``. A failing entry gets its ``error`` instead of figures.
+    ``progress``: a bar over entries x scenarios.
     """
     kw = dict(env_kwargs or {})
     preset = kw.pop("preset", "mls")
@@ -144,7 +147,7 @@ def compare_with_baselines(
         named = [(policy if isinstance(policy, str) else (getattr(policy, "name", None) or "policy"), policy)]
     named += [(b, b) for b in baselines]
     t0 = time.perf_counter()
-    results = evaluate_entries(named, suite, env_overrides=kw)
+    results = evaluate_entries(named, suite, env_overrides=kw, progress=progress)
     out = {
         "env_id": env_id,
         "preset": preset,

@@ -92,9 +92,7 @@ def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path 
     "observation_max_error"}`` (errors as the largest absolute duty difference; the C one on
     member 0's steps; None for what was not written or checked). ``RuntimeError`` when a
     check exceeds :data:`TOLERANCE` (the files written are removed again)."""
-    from .c_source import write_c
-    from .graph import export_onnx
-    from .reference import compile_c, compiler, record, replay_c, replay_onnx
+    from .reference import record
 
     policy, env, kwargs, name, source = load_target(target, env_kwargs, num_envs=check_envs)
     try:
@@ -104,6 +102,30 @@ def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path 
         env.close()
     report: dict[str, Any] = {"name": name, "spec": spec, "onnx": None, "c": None, "steps": check_steps,
                               "onnx_max_error": None, "c_max_error": None, "observation_max_error": None, "c_check": None}
+    c_folder_existed = c is not None and Path(c).is_dir()
+    try:
+        _write_and_check(report, spec, recording, onnx, c, check_c)
+    except BaseException:
+        # an export that was not checked to the end (an error, a failed check, Ctrl-C) must not
+        # reach a rig: remove what was written
+        for path in [report["onnx"], *(report["c"] or [])]:
+            if path is not None:
+                Path(path).unlink(missing_ok=True)
+        if c is not None and not c_folder_existed and Path(c).is_dir() and not any(Path(c).iterdir()):
+            Path(c).rmdir()
+        raise
+    return report
+
+
+def _write_and_check(report: dict[str, Any], spec: Any, recording: Any, onnx: str | Path | None, c: str | Path | None,
+                     check_c: bool) -> None:
+    """:func:`export`'s files and their replay checks, into ``report``; ``RuntimeError`` when a
+    check exceeds :data:`TOLERANCE`."""
+    from .c_source import write_c
+    from .graph import export_onnx
+    from .reference import compile_c, compiler, replay_c, replay_onnx
+
+    name = report["name"]
     if onnx is not None:
         report["onnx"] = export_onnx(spec, onnx)
         if recording is not None:
@@ -122,10 +144,5 @@ def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path 
             report["observation_max_error"] = float(np.max(np.abs(built - recording.obs[:, 0])))
     for key in ("onnx_max_error", "c_max_error", "observation_max_error"):
         if report[key] is not None and not report[key] <= TOLERANCE:
-            # an export that does not reproduce the policy must not reach a rig: remove it
-            for path in [report["onnx"], *(report["c"] or [])]:
-                if path is not None:
-                    Path(path).unlink(missing_ok=True)
             raise RuntimeError(f"{key.replace('_', ' ')} {report[key]:.3g} exceeds {TOLERANCE:g}: the export does not "
                                f"reproduce the Python policy of {name} (nothing written)")
-    return report

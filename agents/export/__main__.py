@@ -12,12 +12,12 @@ the largest duty differences are printed; one above 1e-5 is exit status 1 (docs/
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
 from agents.cli import ArgumentParser, integer
 from agents.literals import cli_value, dict_string
+from maglev_gym.checks import unwritable_reason
 
 PROG = "python -m agents.export"
 
@@ -64,9 +64,9 @@ def _check_output(parser: ArgumentParser, option: str, path: Path, folder: bool)
             parser.fail(f"{option}: expected a file name ending in .onnx, got {str(path)!r}")
         if path.is_dir():
             parser.fail(f"{option}: {str(path)!r} is a folder")
-    existing = next(p for p in (path, *path.resolve().parents) if p.exists())
-    if not os.access(existing if existing.is_dir() else existing.parent, os.W_OK):
-        parser.fail(f"{option}: {str(path)!r} cannot be written ({existing} is not writable)")
+    reason = unwritable_reason(path, "folder" if folder else "file")
+    if reason is not None:
+        parser.fail(f"{option}: {reason}")
 
 
 def main(argv: list[str] | None = None) -> int:

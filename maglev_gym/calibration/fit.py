@@ -300,6 +300,10 @@ def _resolve(logs: Sequence[RigLog], opts: FitOptions) -> tuple[tuple[float, flo
     names = [lg.name for lg in logs]
     if len(set(names)) != len(names):
         raise ValueError(f"log names must be unique (they label the report), got {names}")
+    dts = [lg.sample_time for lg in logs]
+    if max(dts) > 1.01 * min(dts):  # the drive's delay is counted in samples of one rate
+        raise ValueError("the logs must share one sample interval (within 1 %), got "
+                         + ", ".join(f"{lg.name}: {dt:.4g} s" for lg, dt in zip(logs, dts, strict=True)))
     cmin = min(float(lg.command.min()) for lg in logs)
     cmax = max(float(lg.command.max()) for lg in logs)
     rng = opts.command_range or (cmin, cmax)

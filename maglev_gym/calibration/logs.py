@@ -31,11 +31,13 @@ The shared UAQ recordings load with::
 
 A file that lacks a mapped column, has a short row, a value that is not a number, a NaN or
 inf, time that does not increase, or fewer than :data:`MIN_SAMPLES` samples is a
-:class:`LogError` naming the file, the line and the column.
+:class:`LogError` naming the file, the line and the column; so is one whose values no rig
+logs (:data:`PLAUSIBLE`: read in the wrong unit or sign).
 """
 
 from __future__ import annotations
 
+import codecs
 import gzip
 import math
 import os
@@ -47,7 +49,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["RigLog", "LogError", "read_log", "log_name", "parse_mapping", "FIELDS", "REQUIRED", "UNITS", "MIN_SAMPLES"]
+__all__ = ["RigLog", "LogError", "read_log", "log_name", "parse_mapping", "FIELDS", "REQUIRED", "UNITS", "MIN_SAMPLES",
+           "PLAUSIBLE"]
 
 #: The fields a log can map, in order, and those it must.
 FIELDS = ("t", "gap", "current", "command", "reference", "true_gap")
@@ -63,6 +66,12 @@ FIELD_KIND = {"t": "time", "gap": "length", "reference": "length", "true_gap": "
 
 #: The fewest samples a log may hold (a fit needs a few time constants of data).
 MIN_SAMPLES = 20
+
+#: What a maglev rig's log can hold, in SI units: a sample interval from 1 us to 1 s, gaps
+#: within 0.1 m (a ball held by one magnet: travels of a few cm) and no more than 1 mm above
+#: the face (a sensor's offset), currents within 100 A. Outside them the file was read in
+#: the wrong unit or sign (``units``), and a fit would run on nonsense.
+PLAUSIBLE = {"sample_time": (1e-6, 1.0), "gap": (-1e-3, 0.1), "current": 100.0}
 
 _SPLIT = re.compile(r"[,;\s]+")
 
@@ -122,6 +131,25 @@ class RigLog:
                 f"log {self.name!r}: time does not increase at sample {k} (t = {float(self.t[k - 1])!r} then {float(self.t[k])!r} s); "
                 "samples must be in time order without repeats"
             )
+        self._check_plausible()
+
+    def _check_plausible(self) -> None:
+        """The values within :data:`PLAUSIBLE` (a log read in the wrong unit or sign fails here)."""
+        lo, hi = PLAUSIBLE["sample_time"]
+        if not lo <= self.sample_time <= hi:
+            raise LogError(f"log {self.name!r}: the median sample interval is {self.sample_time:.4g} s; a rig's log samples "
+                           f"every {lo:g}-{hi:g} s (is the time in ms or us? units t=ms)")
+        lo, hi = PLAUSIBLE["gap"]
+        for key in ("gap", "true_gap"):
+            g = getattr(self, key)
+            if g is not None and not (lo <= float(g.min()) and float(g.max()) <= hi):
+                raise LogError(f"log {self.name!r}: {key} spans [{float(g.min()):.4g}, {float(g.max()):.4g}] m; a gap lies in "
+                               f"[{lo:g}, {hi:g}] m, positive down from the magnet face (is it in mm, units gap=mm, "
+                               "or of the other sign?)")
+        top = float(np.max(np.abs(self.current)))
+        if top > PLAUSIBLE["current"]:
+            raise LogError(f"log {self.name!r}: the current reaches {top:.4g} A; a rig's coil current stays within "
+                           f"{PLAUSIBLE['current']:g} A (is it in mA? units current=mA)")
 
     @property
     def samples(self) -> int:
@@ -159,6 +187,8 @@ def parse_mapping(text: str, what: str = "columns") -> dict[str, str]:
         key, sep, value = part.partition("=")
         if not sep or not key.strip() or not value.strip():
             raise LogError(f"{what}: expected FIELD=VALUE pairs separated by commas, got {part!r} in {text!r}")
+        if key.strip() in out:
+            raise LogError(f"{what}: {key.strip()!r} is given twice in {text!r}")
         out[key.strip()] = value.strip()
     return out
 
@@ -214,6 +244,10 @@ def read_log(
             file, the line and the column).
     """
     columns, factors = _check_mapping(columns, units or {})
+    try:
+        codecs.lookup(encoding)
+    except (LookupError, TypeError):
+        raise LogError(f"encoding: unknown text encoding {encoding!r} (e.g. utf-8, latin-1, cp1252)") from None
     p = Path(path)
     where = f"log file {str(path)!r}"
     try:

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import unwritable_reason
 from .fit import CalibrationResult, LogFit
 from .simulate import law_values
 
@@ -46,12 +47,11 @@ HELD_MEASURES = {"held": "held current, force law", "held_sim": "held current, s
 
 
 def check_report_dir(out: str | os.PathLike[str]) -> Path:
-    """``out`` as a path, or a ``ValueError`` if it is a file or its parent does not exist."""
+    """``out`` as a path, or a ``ValueError`` if it cannot be written as a folder
+    (:func:`maglev_gym.checks.unwritable_reason`)."""
     p = Path(out)
-    if p.exists() and not p.is_dir():
-        raise ValueError(f"--report {str(out)!r} exists and is not a directory")
-    if not p.resolve().parent.exists():
-        raise ValueError(f"--report {str(out)!r}: its parent folder does not exist")
+    if (reason := unwritable_reason(p, "folder")) is not None:
+        raise ValueError(f"--report: {reason}")
     return p
 
 
