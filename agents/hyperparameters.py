@@ -42,10 +42,12 @@ def read_yaml_file(path: Path, what: str = "hyperparameter file") -> Any:
     file (naming ``what``) or one that is not YAML."""
     import yaml
 
+    from maglev_gym.yaml_io import safe_load
+
     if not path.is_file():
         raise ValueError(f"{what} not found: {path}")
     try:
-        return yaml.safe_load(path.read_text()) or {}
+        return safe_load(path.read_text()) or {}
     except yaml.YAMLError as exc:
         raise ValueError(f"{path} is not valid YAML: {' '.join(str(exc).split())}") from None
 

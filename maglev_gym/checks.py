@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["check_bool", "check_int", "check_number", "check_choice", "check_real_array", "positive_number",
+__all__ = ["check_bool", "check_int", "check_number", "check_choice", "check_real_array", "check_action_array", "positive_number",
            "unwritable_reason"]
 
 
@@ -63,12 +63,34 @@ def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
 def check_real_array(name: str, value: Any) -> np.ndarray:
     """``value`` as a float array if it holds finite real numbers (not bools, strings or complex)."""
     arr = np.asarray(value)
-    if arr.dtype.kind not in "iuf":
+    if arr.dtype.kind not in "iuf" or _holds_bool(value):
         raise TypeError(f"{name} must be a real number (or an array of them), got {value!r}")
     arr = arr.astype(float)
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite (no NaN or inf), got {value!r}")
     return arr
+
+
+def check_action_array(name: str, value: Any, shape_text: str) -> np.ndarray:
+    """An env's action ``value`` as a float array if it holds real numbers (floats or integers):
+    a bool, a string, a complex number or an object is a ``TypeError`` (numpy would turn
+    ``"0.5"`` and ``True`` into duties), a ragged sequence a ``ValueError``. ``shape_text``
+    names the shape the env takes, for the messages; the caller checks the shape."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number array of shape {shape_text}, got {value!r}") from None
+    if arr.dtype.kind not in "fiu" or _holds_bool(value):
+        raise TypeError(f"{name} must hold real numbers (floats or integers), got {arr.dtype} values: {value!r}")
+    return arr.astype(np.float64, copy=False)
+
+
+def _holds_bool(value: Any) -> bool:
+    """A list or tuple with a bool among its (nested) items: numpy turns ``(0.01, True)`` into
+    floats, so the bool is found before that."""
+    if isinstance(value, (list, tuple)):
+        return any(_holds_bool(v) for v in value)
+    return isinstance(value, (bool, np.bool_))
 
 
 def _interval(lo: Any, hi: Any, kind: str, lo_open: bool = False, hi_open: bool = False) -> str:

@@ -151,17 +151,28 @@ def test_bad_actions_raise_value_error_naming_the_value() -> None:
         (np.array([np.inf]), "inf"),
         (np.array([0.1, 0.2]), "(2,)"),
         (np.zeros((1, 1)), "(1, 1)"),
-        ("x", "'x'"),
+        ([[0.1], [0.2, 0.3]], "[[0.1], [0.2, 0.3]]"),
     ]:
         with pytest.raises(ValueError, match="action") as exc:
             env.step(bad)
         assert text in str(exc.value)
+    # what numpy would turn into a duty: a string, a bool, a complex number, an object
+    two = gym.make("MagLevTwoCoil-v0").unwrapped
+    two.reset(seed=0)
+    for e, bad in [(env, "x"), (env, ["0.5"]), (env, [True]), (env, np.array([0.2 + 5j])), (env, None),
+                   (two, ["0.5", "0.5"]), (two, [True, False])]:
+        with pytest.raises(TypeError, match="action must hold real numbers"):
+            e.step(bad)
+    assert np.isfinite(env.step([1])[1])  # integers are real numbers
     venv = MagLevVectorEnv(3)
     venv.reset(seed=0)
     with pytest.raises(ValueError, match="nan"):
         venv.step(np.array([[0.1], [np.nan], [0.2]]))
     with pytest.raises(ValueError, match=r"\(3, 1\)"):
         venv.step(np.zeros((2, 1)))
+    for bad in (np.array(["0.5", "0.7", "0.1"]), [True, False, True]):
+        with pytest.raises(TypeError, match="actions must hold real numbers"):
+            venv.step(bad)
     # out-of-range values are clipped, like Pendulum
     _, _, _, _, info = env.step(np.array([7.0], dtype=np.float32))
     assert info["duty"] == 1.0

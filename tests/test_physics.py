@@ -423,8 +423,9 @@ def test_bad_state_or_input_raises(x, u, match):
 
 
 @pytest.mark.parametrize(
-    ("dt", "substeps"), [(0.0, 1), (float("nan"), 1), (0.002, 0), (0.002, 1.5)]
+    ("dt", "substeps", "error"), [(0.0, 1, ValueError), (float("nan"), 1, ValueError), (0.002, 0, ValueError),
+                                  (0.002, 1.5, TypeError), (0.002, True, TypeError)]
 )
-def test_bad_integrator_settings_raise(dt, substeps):
-    with pytest.raises(ValueError):
+def test_bad_integrator_settings_raise(dt, substeps, error):
+    with pytest.raises(error):
         physics.rk4_step(physics.preset("mls"), [0.008, 0.0, 0.8], 4.0, dt, substeps)

@@ -41,6 +41,12 @@ __all__ = [
 ]
 
 OBS_MODES = ("sensor", "state")
+#: The longest episode [s] (a day) and episode length in periods.
+MAX_EPISODE_SECONDS = 86400.0
+MAX_EPISODE_STEPS = 10**12
+#: The most reference segments an episode of the ``"steps"`` profile may have (each member
+#: keeps its episode's, and the episode pool holds thousands of episodes).
+MAX_SEGMENTS = 10_000
 REFERENCE_PROFILES = ("fixed", "steps")
 
 
@@ -225,13 +231,15 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     check_effects_allowed(p, spec.plant)
     z_max = float(p.z_max)
     k = z_max / 0.020
-    dt = check_number("control_period", cfg.control_period, 0.0, lo_open=True)
-    check_number("episode_seconds", cfg.episode_seconds, 0.0, lo_open=True)
-    check_number("integral_time", cfg.integral_time, 0.0, lo_open=True)
+    # upper ends: what a maglev rig's loop can be (a control period of a second is far slower
+    # than the ball falls), an episode of a day (the winding's warm-up takes tens of minutes)
+    dt = check_number("control_period", cfg.control_period, 0.0, 1.0, lo_open=True)
+    check_number("episode_seconds", cfg.episode_seconds, 0.0, MAX_EPISODE_SECONDS, lo_open=True)
+    check_number("integral_time", cfg.integral_time, 1e-6, 1e6)
     if cfg.integral_band is not None:
         check_number("integral_band", cfg.integral_band, 0.0, lo_open=True)
     if cfg.max_episode_steps is not None:
-        check_int("max_episode_steps", cfg.max_episode_steps, 1)
+        check_int("max_episode_steps", cfg.max_episode_steps, 1, MAX_EPISODE_STEPS)
     check_bool("randomize", cfg.randomize)
     check_choice("obs_mode", cfg.obs_mode, OBS_MODES)
 
@@ -239,7 +247,7 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     check_bool("sensor.ideal", s.ideal)
     if s.adc_bits is not None:
         check_int("sensor.adc_bits", s.adc_bits, 1, 24)
-    check_number("sensor.v_range", s.v_range, 0.0, lo_open=True)
+    check_number("sensor.v_range", s.v_range, 0.01, 1000.0)
     check_number("sensor.noise_v", s.noise_v, 0.0)
     check_number("sensor.current_noise", s.current_noise, 0.0)
     i_range = s.current_range if s.current_range is not None else 1.5 * float(p.coil_voltage(1.0)) / float(p.R)
@@ -262,6 +270,11 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     if r.value is not None:
         check_number("reference.value", r.value, 0.0, z_max, lo_open=True, hi_open=True)
     check_number("reference.step_seconds", r.step_seconds, 0.0, lo_open=True)
+    if r.profile == "steps":  # each member keeps its episode's references
+        segments = -(-cfg.episode_steps // max(1, round(r.step_seconds / dt)))
+        if segments > MAX_SEGMENTS:
+            raise ValueError(f"reference.step_seconds={r.step_seconds!r} gives {segments} reference segments in an episode "
+                             f"of {cfg.episode_seconds!r} s; at most {MAX_SEGMENTS} (a longer step_seconds)")
     r = dataclasses.replace(r, range=(lo, hi))
 
     w = cfg.reward

@@ -77,6 +77,16 @@ RESET_OPTIONS = ("reference", "state", "start_gap")
 _WINDING_FIELDS = {"turns_ratio": "n2", "leakage1": "L_leak1", "leakage2": "L_leak2"}
 
 
+def check_seed(seed: Any) -> None:
+    """A reset's ``seed``: ``None`` or an integer >= 0 (one generator drives every member), not a bool."""
+    if seed is None:
+        return
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seed must be an int >= 0 or None (one generator drives all members), got {seed!r}")
+    if seed < 0:
+        raise ValueError(f"seed must be an int >= 0 or None, got {seed!r}")
+
+
 class MagLevCore:
     """Configuration, models, spaces, scalings and member records common to both envs."""
 
@@ -199,7 +209,7 @@ class MagLevCore:
     def _start_all(self, rng: np.random.Generator, fresh: bool, options: dict[str, Any] | None) -> np.ndarray:
         """Start an episode in every member (a reset): the next episodes of the pool, with the
         reset ``options`` applied; returns the first observations ``(n, obs_dim)``."""
-        if options:
+        if options is not None:
             self._check_options(options)
         if fresh:
             self._pool.clear()

@@ -8,7 +8,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from .core import MagLevCore
+from ..checks import check_action_array
+from .core import MagLevCore, check_seed
 from .step import step_one
 
 __all__ = ["MagLevEnv"]
@@ -33,10 +34,7 @@ def _fields_view_dtype(member: np.dtype, episode_fields: tuple[str, ...], plant_
 
 def check_action_scalar(action: Any) -> float:
     """The duty command of a single-env action of shape ``(1,)``, or ``ValueError`` naming it."""
-    try:
-        arr = np.asarray(action, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be a number array of shape (1,), got {action!r}") from None
+    arr = check_action_array("action", action, "(1,)")
     if arr.shape != (1,):
         raise ValueError(f"action must have shape (1,) (the PWM duty cycle), got shape {arr.shape}: {action!r}")
     a = float(arr[0])
@@ -118,7 +116,9 @@ class MagLevEnv(MagLevCore, gym.Env):
     < 3e-6`` per step, far inside its stability region, for any control period. At 2 ms every
     nominal preset needs one (the fastest mode is textbook's electrical pole ``R/L = 100
     1/s``). An explicit ``substeps`` too small for some plant the randomisation can draw is
-    refused when the env is made. The stops are part of the equations (a ball held at the
+    refused when the env is made, and so is a plant or a period that would need more than
+    :data:`~maglev_gym.physics.MAX_SUBSTEPS` (an effect's time constant of nanoseconds). The
+    stops are part of the equations (a ball held at the
     face moves in no RK4 stage, so it induces no back-EMF).
 
     The step is one compiled function for one member (:mod:`maglev_gym.envs.step`), the same
@@ -143,7 +143,11 @@ class MagLevEnv(MagLevCore, gym.Env):
     value}}``; docs/effects.md), ``render_mode``. Unknown names
     raise ``TypeError`` listing the valid ones; a value of the wrong type (the string
     ``"false"`` for a bool, ``True`` for an integer) raises ``TypeError`` and one out of its
-    range ``ValueError``, each naming the field, the value and what is allowed.
+    range ``ValueError``, each naming the field, the value and what is allowed. The ranges
+    bound what a rig can be and what one step can cost: ``control_period`` in (0, 1] s,
+    ``episode_seconds`` up to a day, at most 10 000 reference segments an episode,
+    ``v_range`` 0.01-1000 V, winding temperatures -100 to 300 C; an action holds real numbers
+    (a string or a bool is a ``TypeError``).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
@@ -175,6 +179,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._bind_views()  # a pickled view arrives as an array of its own
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        check_seed(seed)
         super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
         # the fields the info reads as Python values (one conversion), by field name

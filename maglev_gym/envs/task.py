@@ -89,7 +89,7 @@ def observe(s, task, V, i_meas, w, out):
     out[1] = s.V_prev / task.v_range
     out[2] = i_meas / task.i_range
     out[3] = ref_obs
-    out[4] = s.reference_voltage / task.v_range
+    out[4] = min(max(s.reference_voltage / task.v_range, -1.0), 1.0)  # the curve can leave a narrow ADC range
     out[5] = 2.0 * w - 1.0 if task.w_min == 0.0 else w  # a bipolar duty is in [-1, 1] already
     out[6] = s.integral
     out[7] = min(max((s.reference_voltage - V) * task.error_k, -1.0), 1.0)
@@ -112,7 +112,7 @@ def observe_two_coil(s, task, V, i_meas, w, out, i2_meas, w2):
     out[2] = i_meas / task.i_range
     out[3] = i2_meas / task.i2_range
     out[4] = ref_obs
-    out[5] = s.reference_voltage / task.v_range
+    out[5] = min(max(s.reference_voltage / task.v_range, -1.0), 1.0)
     out[6] = 2.0 * w - 1.0 if task.w_min == 0.0 else w
     out[7] = 2.0 * w2 - 1.0 if task.w_min == 0.0 else w2
     out[8] = s.integral

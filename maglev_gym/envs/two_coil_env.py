@@ -8,6 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ..checks import check_action_array
 from .maglev_env import MagLevEnv
 from .step import step_one
 from .vector_env import MagLevVectorEnv
@@ -17,10 +18,7 @@ __all__ = ["MagLevTwoCoilEnv", "MagLevTwoCoilVectorEnv"]
 
 def check_action_pair(action: Any) -> tuple[float, float]:
     """The two duty commands of an action of shape ``(2,)``, or ``ValueError`` naming it."""
-    try:
-        arr = np.asarray(action, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be a number array of shape (2,), got {action!r}") from None
+    arr = check_action_array("action", action, "(2,)")
     if arr.shape != (2,):
         raise ValueError(f"action must have shape (2,) (the two windings' PWM duties), got shape {arr.shape}: {action!r}")
     if not np.all(np.isfinite(arr)):

@@ -10,7 +10,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .. import physics
-from .core import MagLevCore
+from ..checks import check_action_array
+from .core import MagLevCore, check_seed
 from .step import restart_members, step_members, step_members_parallel
 
 __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
@@ -65,8 +66,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._out_shape = (len(self._output_rows), n)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        if seed is not None and not isinstance(seed, (int, np.integer)):
-            raise ValueError(f"seed must be an int or None (one generator drives all members), got {seed!r}")
+        check_seed(seed)
         super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
         info = self._reset_info()
@@ -82,10 +82,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         n, k = self.num_envs, self._inputs
-        try:
-            a = np.ascontiguousarray(actions, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"actions must be a number array of shape ({n}, {k}), got {actions!r}") from None
+        a = np.ascontiguousarray(check_action_array("actions", actions, f"({n}, {k})"))
         if a.shape != (n, k) and (k != 1 or a.shape != (n,)):
             raise ValueError(f"actions must have shape ({n}, {k})" + (f" or ({n},)" if k == 1 else "") + f", got shape {a.shape}")
         obs, final_obs = np.empty(self._obs_shape, np.float32), np.empty(self._obs_shape, np.float32)

@@ -25,6 +25,7 @@ from .analysis import (
 )
 from .dynamics import (
     MAX_RATE_STEP,
+    MAX_SUBSTEPS,
     as_state,
     check_finite,
     check_substeps,
@@ -73,6 +74,7 @@ __all__ = [
     "GRAVITY",
     "LAW_CODES",
     "MAX_RATE_STEP",
+    "MAX_SUBSTEPS",
     "PLANT_DTYPE",
     "PRESETS",
     "STATE_NAMES",

@@ -28,13 +28,14 @@ from typing import Any
 
 import numpy as np
 
-from ..checks import check_real_array
+from ..checks import check_number, check_real_array
 from . import model
 from .effects import PLANT_EFFECTS, EffectSpec, plant_overrides, resolve_effects
 from .params import PlantParams, drive_voltage
 
 __all__ = [
     "MAX_RATE_STEP",
+    "MAX_SUBSTEPS",
     "plant_effects",
     "state_names",
     "as_state",
@@ -47,6 +48,10 @@ __all__ = [
 
 #: The largest ``|lambda h|`` an RK4 sub-step may take (module docstring).
 MAX_RATE_STEP = 0.2
+
+#: The most RK4 sub-steps one interval may take: a plant or a step that needs more (an effect's
+#: time constant of nanoseconds, a control period of minutes) is refused, not run for hours.
+MAX_SUBSTEPS = 100_000
 
 #: Gaps, as fractions of the travel, at which :func:`fastest_rate` looks for the fastest mode.
 RATE_GAPS = np.linspace(0.05, 1.0, 20)
@@ -274,9 +279,20 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
 
 def substeps_for(params: PlantParams, dt: float, effects: Any = None, temperature: Any = None) -> Any:
     """The fewest RK4 sub-steps of ``dt`` with ``|lambda| dt / substeps <= MAX_RATE_STEP``
-    (an int, or ``(N,)`` integers for a batch)."""
-    rate = np.asarray(fastest_rate(params, effects, temperature))
-    n = np.maximum(1, np.ceil(rate * dt / MAX_RATE_STEP - 1e-9)).astype(np.int64)
+    (an int, or ``(N,)`` integers for a batch); ``ValueError`` where that is more than
+    :data:`MAX_SUBSTEPS`."""
+    dt = check_number("dt", dt, 0.0, lo_open=True)
+    rate = np.asarray(fastest_rate(params, effects, temperature), dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        count = np.maximum(1.0, np.ceil(rate * dt / MAX_RATE_STEP - 1e-9))
+    if not np.all(count <= MAX_SUBSTEPS):  # NaN too
+        worst = float(np.nanmax(rate)) if np.any(np.isfinite(rate)) else float("nan")
+        raise ValueError(
+            f"the plant's fastest mode ({worst:.4g} 1/s) needs more than {MAX_SUBSTEPS} RK4 sub-steps per {dt:g} s "
+            f"(|lambda h| <= {MAX_RATE_STEP}): a shorter control period, or effect parameters that make the plant "
+            "less stiff (a heat capacity, an eddy time constant of a physical size)"
+        )
+    n = count.astype(np.int64)
     return int(n) if n.ndim == 0 else n
 
 
@@ -287,8 +303,10 @@ def check_substeps(params: PlantParams, dt: float, substeps: Any, effects: Any =
     needed = int(np.max(substeps_for(params, dt, effects, temperature)))
     if substeps is None:
         return needed
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise ValueError(f"substeps must be an integer >= 1 or None (chosen from the plant), got {substeps!r}")
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)):
+        raise TypeError(f"substeps must be an integer in [1, {MAX_SUBSTEPS}] or None (chosen from the plant), got {substeps!r}")
+    if not 1 <= substeps <= MAX_SUBSTEPS:
+        raise ValueError(f"substeps must be an integer in [1, {MAX_SUBSTEPS}] or None (chosen from the plant), got {substeps!r}")
     if substeps < needed:
         rate = float(np.max(fastest_rate(params, effects, temperature)))
         raise ValueError(

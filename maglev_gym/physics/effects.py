@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from ..checks import check_real_array
+from ..checks import check_number, check_real_array
 
 __all__ = [
     "EFFECT_NAMES",
@@ -104,6 +104,20 @@ EFFECT_FIELDS = {
     "sensor_lag": ("lag_time",),
     "ambient_light": ("ambient_offset", "ambient_drift", "ambient_time", "flicker", "mains_frequency"),
 }
+
+
+#: Upper ends of the effect parameters a user may set (``effects={name: {parameter: value}}``;
+#: the episodes' draws scatter around them), and why: beyond them the model leaves what it
+#: describes.
+UPPER_BOUNDS = {
+    "drag_coefficient": 2.0,  # C_d of bluff bodies: 0.4-1.3
+    "air_density": 10.0,  # [kg/m^3] air up to about 8 bar
+    "diode_drop": 5.0,  # [V] a few diodes in series
+    "saturation_flux": 1e3,  # [Wb] a bench magnet's flux linkage is below 10 Wb
+    "ball_diameter": 1.0,  # [m]
+}
+#: The winding temperatures the thermal model takes [C].
+TEMPERATURE_RANGE = (-100.0, 300.0)
 
 
 @dataclass(frozen=True)
@@ -161,10 +175,12 @@ class EffectParams:
         k2 = np.asarray(self.eddy_fraction)
         if not np.all((k2 > 0) & (k2 < 1)):
             raise ValueError(f"EffectParams.eddy_fraction must lie in (0, 1), got {self.eddy_fraction!r}")
+        lo, hi = TEMPERATURE_RANGE
         for name in ("ambient_temperature", "start_temperature"):
             value = getattr(self, name)
-            if value is not None and not np.all(np.asarray(value) > -273.15):
-                raise ValueError(f"EffectParams.{name} must be above absolute zero (-273.15 C), got {value!r}")
+            if value is not None and not np.all((np.asarray(value) >= lo) & (np.asarray(value) <= hi)):
+                raise ValueError(f"EffectParams.{name} must lie in [{lo:g}, {hi:g}] C (where copper's linear R(T) "
+                                 f"holds; below -234.5 C it would give R < 0), got {value!r}")
 
     def replace(self, **changes: Any) -> EffectParams:
         """A copy with some fields changed."""
@@ -323,6 +339,11 @@ def resolve_effects(spec: Any, allowed: tuple[str, ...] = EFFECT_NAMES, *, what:
             unknown = sorted(set(values) - set(valid))
             if unknown:
                 raise ValueError(f"unknown parameter(s) {unknown} of effect {name!r}; valid: {list(valid)}")
+        for param, value in values.items():
+            if value is None and param == "start_temperature":
+                continue  # the ambient temperature
+            lo, hi = TEMPERATURE_RANGE if param.endswith("_temperature") else (None, UPPER_BOUNDS.get(param))
+            check_number(f"{what}[{name!r}].{param}", value, lo, hi)  # one real number (TypeError for a list)
     ordered = tuple(n for n in EFFECT_NAMES if n in set(names))
     return EffectSpec(ordered, overrides)
 

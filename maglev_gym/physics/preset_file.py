@@ -22,7 +22,8 @@ preset="rig.yaml")`` accept its path wherever a preset name goes. Its top-level 
     with their intervals (read by :func:`maglev_gym.calibration.load`; the plant does not
     depend on them).
 
-The file is read with ``yaml.safe_load`` and checked before use: an unknown or missing key,
+The file is read as YAML (:func:`maglev_gym.yaml_io.safe_load`: ``5e-3`` is a number) and
+checked before use: an unknown or missing key,
 a value of the wrong type (``unipolar: "false"`` is a string, not a bool) or out of its range
 is a ``ValueError`` naming the file, the key and what is allowed. Floats are written with
 ``repr`` precision, so :func:`write_preset_file` then :func:`read_preset_file` gives back an
@@ -40,6 +41,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from ..yaml_io import safe_load
 from .magnetics import (
     LAW_CODES,
     ExponentialInductance,
@@ -120,7 +122,7 @@ def _read_cached(path: str, size: int, mtime_ns: int) -> PresetFile:
     import yaml
 
     try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+        data = safe_load(Path(path).read_text(encoding="utf-8"))
     except yaml.YAMLError as err:
         raise ValueError(f"preset file {path!r} is not valid YAML: {err}") from None
     return _parse(path, data)
@@ -180,8 +182,9 @@ def _plant(where: str, plant: Any, name: str, source: str) -> PlantParams:
     unipolar = values["unipolar"]
     if not isinstance(unipolar, bool):
         raise ValueError(f"{where}: plant.unipolar must be a bool (true or false), got {unipolar!r}")
+    law_values = {k: _number(where, f"plant.magnetics.{k}", mag[k]) for k in law_fields}
     try:
-        law = cls(**{k: _number(where, f"plant.magnetics.{k}", mag[k]) for k in law_fields})
+        law = cls(**law_values)
         return PlantParams(name=name, magnetics=law, unipolar=unipolar, source=source, **numbers)
     except (TypeError, ValueError) as err:
         raise ValueError(f"{where}: {err}") from None
@@ -222,7 +225,7 @@ def preset_file_text(
         if value:
             data[key] = _plain(value)
     text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
-    _parse("<text>", yaml.safe_load(text))  # refuse to write what could not be read back
+    _parse("<text>", safe_load(text))  # refuse to write what could not be read back
     return text
 
 

@@ -1,0 +1,91 @@
+"""Inputs a new user tried (2026-12-23) that ran, hung or produced NaN, inf or an observation
+outside the space, each now refused before any work with the field, the value and what is
+allowed, or run within the rules."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import maglev_gym  # noqa: F401  (registers the envs)
+from maglev_gym import physics
+from maglev_gym.envs import MagLevEnv, MagLevVectorEnv
+
+
+@pytest.mark.parametrize(("kwargs", "error", "message"), [
+    # stiffness beyond what sub-steps can resolve: the count overflowed to a negative number
+    ({"effects": {"thermal": {"heat_capacity": 1e-30}}}, ValueError, "needs more than 100000 RK4 sub-steps"),
+    ({"effects": {"eddy": {"eddy_time": 1e-25}}}, ValueError, "needs more than 100000 RK4 sub-steps"),
+    # cost without bound: hours a step, gigabytes of references
+    ({"control_period": 1e6}, ValueError, "control_period must be a finite real number in (0.0, 1.0]"),
+    ({"substeps": 10**9}, ValueError, "substeps must be an integer in [1, 100000]"),
+    ({"episode_seconds": 1e300}, ValueError, "episode_seconds must be a finite real number in (0.0, 86400.0]"),
+    ({"episode_seconds": 600, "reference": {"profile": "steps", "step_seconds": 0.002}}, ValueError,
+     "gives 300000 reference segments"),
+    ({"integral_time": 1e-300}, ValueError, "integral_time must be a finite real number in [1e-06"),
+    ({"sensor": {"v_range": 1e-300}}, ValueError, "sensor.v_range must be a finite real number in [0.01, 1000.0]"),
+    # effect parameters outside what the models describe (NaN, a negative resistance)
+    ({"effects": {"drag": {"drag_coefficient": 1e8}}}, ValueError, "effects['drag'].drag_coefficient must be"),
+    ({"effects": {"power_stage": {"diode_drop": 1e6}}}, ValueError, "effects['power_stage'].diode_drop must be"),
+    ({"effects": {"saturation": {"saturation_flux": 1e300}}}, ValueError, "saturation_flux must be a finite real number <="),
+    ({"randomize": False, "effects": {"thermal": {"ambient_temperature": -250.0}}}, ValueError,
+     "ambient_temperature must be a finite real number in [-100.0, 300.0]"),
+    ({"effects": {"drag": {"ball_diameter": [0.01, 0.02]}}}, TypeError, "effects['drag'].ball_diameter must be"),
+])
+def test_configurations_that_could_not_run_are_refused(kwargs, error, message):
+    with pytest.raises(error) as exc:
+        MagLevEnv(**kwargs)
+    assert message in str(exc.value)
+
+
+def test_the_public_substep_count_refuses_what_it_cannot_count():
+    p = physics.preset("mls")
+    with pytest.raises(ValueError, match="dt must be a finite real number > 0.0, got nan"):
+        physics.substeps_for(p, float("nan"))
+    with pytest.raises(ValueError, match="needs more than 100000 RK4 sub-steps"):
+        physics.check_substeps(p, 1e30, None)
+    with pytest.raises(TypeError, match="substeps must be an integer"):
+        physics.check_substeps(p, 0.002, 2.0)
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"sensor": {"v_range": 5.0}},  # below the curve's 9.94 V: the reference's voltage left the Box
+    {"effects": {"drag": {"drag_coefficient": 2.0}}},
+    {"effects": {"power_stage": {"diode_drop": 5.0}}},
+    {"effects": {"thermal": {"start_temperature": 300.0}}},
+])
+def test_accepted_extremes_stay_finite_and_inside_the_space(kwargs):
+    env = gym.make("MagLev-v0", disable_env_checker=True, **kwargs)
+    obs, _ = env.reset(seed=0)
+    env.action_space.seed(0)
+    for _ in range(200):
+        assert env.observation_space.contains(obs)
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert np.isfinite(reward) and all(np.isfinite(v) for v in info.values())
+        if terminated or truncated:
+            obs, _ = env.reset()
+
+
+def test_reset_refuses_bools_and_options_that_are_not_a_dict():
+    env, venv = MagLevEnv(), MagLevVectorEnv(2)
+    for e in (env, venv):
+        with pytest.raises(TypeError, match="seed must be an int >= 0 or None"):
+            e.reset(seed=True)
+        with pytest.raises(TypeError, match="reset options must be a dict, got \\[\\]"):
+            e.reset(seed=0, options=[])
+    with pytest.raises(TypeError, match="reset option state must be a real number"):
+        env.reset(seed=0, options={"state": (0.01, True, 0.5)})
+
+
+def test_a_hand_written_preset_file_may_write_exponents_without_a_dot(tmp_path):
+    path = tmp_path / "rig.yaml"
+    physics.preset_file.write_preset_file(path, physics.preset("mls"))
+    text = path.read_text()
+    a = physics.preset("mls").magnetics.a
+    path.write_text(text.replace(f"a: {a!r}", "a: 5.8231e-3"))  # YAML 1.1 reads this as a string
+    assert physics.preset(str(path)).magnetics.a == 5.8231e-3
+    path.write_text(text.replace(f"a: {a!r}", "a: five"))
+    with pytest.raises(ValueError) as exc:
+        physics.preset(str(path))
+    assert str(exc.value) == f"preset file {str(path)!r}: plant.magnetics.a must be a finite number, got 'five'"
