@@ -89,3 +89,16 @@ def test_a_hand_written_preset_file_may_write_exponents_without_a_dot(tmp_path):
     with pytest.raises(ValueError) as exc:
         physics.preset(str(path))
     assert str(exc.value) == f"preset file {str(path)!r}: plant.magnetics.a must be a finite number, got 'five'"
+
+
+def test_keyword_types_are_type_errors_and_numpy_numbers_are_numbers():
+    for bad in (2.0, "4", True, None):
+        with pytest.raises(TypeError, match="num_envs must be an integer >= 1"):
+            MagLevVectorEnv(bad)
+    with pytest.raises(ValueError, match="num_envs must be an integer >= 1, got 0"):
+        MagLevVectorEnv(0)
+    for bad in (None, 5):
+        with pytest.raises(TypeError, match="disturbances must be a list of maglev_gym.envs.Disturbance objects"):
+            MagLevEnv(disturbances=bad)
+    _, info = MagLevEnv(reference=np.float32(0.009), randomize=False).reset(seed=0)
+    assert info["reference"] == pytest.approx(0.009)

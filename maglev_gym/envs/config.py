@@ -163,7 +163,7 @@ def _sub(name: str, value: Any) -> Any:
         return cls()
     if isinstance(value, cls):
         return value
-    if name == "reference" and isinstance(value, (int, float)) and not isinstance(value, bool):
+    if name == "reference" and isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
         return ReferenceConfig(value=float(value))
     if isinstance(value, dict):
         valid = [f.name for f in dataclasses.fields(cls)]
@@ -291,6 +291,8 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     if ro.initial_offset is None:
         ro = dataclasses.replace(ro, initial_offset=0.001 * k)
 
+    if not isinstance(cfg.disturbances, (list, tuple)):
+        raise TypeError(f"disturbances must be a list of maglev_gym.envs.Disturbance objects, got {cfg.disturbances!r}")
     dist = tuple(cfg.disturbances)
     for x in dist:
         if not isinstance(x, Disturbance):
