@@ -102,3 +102,32 @@ def test_keyword_types_are_type_errors_and_numpy_numbers_are_numbers():
             MagLevEnv(disturbances=bad)
     _, info = MagLevEnv(reference=np.float32(0.009), randomize=False).reset(seed=0)
     assert info["reference"] == pytest.approx(0.009)
+
+
+def test_the_physics_api_names_what_it_cannot_take():
+    from maglev_gym.physics import energy, responses
+
+    p = physics.preset("mls")
+    for x, message in (([0.01, 1e300, 0.5], "state velocity v = \\[1e\\+300\\] m/s; allowed: \\|v\\| <= 100"),
+                       ([0.01, 0.0, 1e200], "state current = \\[1e\\+200\\] A; allowed: \\|i\\| <= 1000")):
+        with pytest.raises(ValueError, match=message):
+            physics.rk4_step(p, x, 4.15, 0.002)
+    for call in (lambda: physics.linearize(p, None), lambda: responses.compare_step(p, None, step=0.01)):
+        with pytest.raises(TypeError, match="eq must be an Equilibrium"):
+            call()
+    with pytest.raises(TypeError, match="response must be a Response"):
+        energy.energy_balance(p, None)
+    eq = physics.equilibrium(p, gap=0.008, effects="all")
+    u = np.full(5, eq.voltage)
+    for kwargs, error, message in (
+        ({"dt": 0.0}, ValueError, "dt must be a finite real number > 0.0"),
+        ({"force": float("nan")}, ValueError, "force must be a finite real number"),
+        ({"u": 4.0}, ValueError, "voltages u must have shape \\(n,\\) or \\(n, 1\\)"),
+        ({"u": np.full(3, 1e6)}, ValueError, "outside the supply range"),
+        ({"u": [True] * 3}, TypeError, "voltages u must be a real number"),
+    ):
+        args = {"x0": eq.x, "u": u, "dt": 0.002, **kwargs}
+        with pytest.raises(error, match=message):
+            energy.effect_books(p, args.pop("x0"), args.pop("u"), args.pop("dt"), effects="all", **args)
+    books = energy.effect_books(p, eq.x, u, 0.002, effects="all")
+    assert np.all(np.isfinite(books.x)) and abs(books.residual[-1]) < 1e-9

@@ -360,6 +360,13 @@ def jacobian(params: PlantParams, x: Any, u: Any, *, effects: Any = None) -> tup
     return np.moveaxis(A, 0, -1).copy(), np.moveaxis(B, 0, -1)[:, None, :].copy()
 
 
+def check_operating_point(eq: Any) -> None:
+    """``eq`` an :class:`Equilibrium` (or a point with its ``x``, ``voltage`` and ``duty``), else
+    a ``TypeError`` naming it."""
+    if not all(hasattr(eq, name) for name in ("x", "voltage", "duty")):
+        raise TypeError(f"eq must be an Equilibrium (physics.equilibrium(...)) or a point with x, voltage and duty, got {eq!r}")
+
+
 def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage", effects: Any = None) -> StateSpace:
     """Linear model ``(A, B, C, D)`` about ``eq``; ``C`` measures the gap.
 
@@ -372,6 +379,7 @@ def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage", e
     """
     if input not in ("voltage", "duty"):
         raise ValueError(f"input must be 'voltage' or 'duty', got {input!r}")
+    check_operating_point(eq)
     A, B = jacobian(params, eq.x, eq.voltage, effects=effects)
     if input == "duty":
         B = B * params.coil_voltage_slope(eq.duty)  # du/dw: E for the affine drive
@@ -397,6 +405,9 @@ def siso_transfer_function(ss: StateSpace, output: int = 0, input: int = 0) -> T
     as leading coefficients and so shows spurious far-away zeros (docs/analysis.md).
     """
     A, B, C, D = (np.atleast_2d(np.asarray(a, dtype=float)) for a in ss)  # noqa: N806
+    for name, value in (("output", output), ("input", input)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+            raise TypeError(f"{name} must be an integer channel index, got {value!r}")
     if not (0 <= output < C.shape[0] and 0 <= input < B.shape[1]):
         raise ValueError(
             f"channel (output {output!r}, input {input!r}) is outside the model's "

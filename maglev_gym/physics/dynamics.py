@@ -171,7 +171,24 @@ def _full_points(params: PlantParams, x: Any, u: Any, force: Any, names: tuple[s
     U[:, : ucols.shape[0]] = np.broadcast_to(ucols, (ucols.shape[0], n)).T
     F = np.ascontiguousarray(np.broadcast_to(f.reshape(-1), (n,)))
     _check_ranges(plants, X[:, 0], U[:, : ucols.shape[0]])
+    _check_motion(X[:, 1], X[:, 2:4])
     return plants, X, U, F, arr.ndim == 1 and shape == (), index
+
+
+#: The largest velocity [m/s] and current [A] the physics API takes: a ball in centimetres of
+#: travel moves at well under 10 m/s and a bench coil carries tens of amps; beyond them a
+#: state is a mistake (a value in the wrong unit), and the equations overflow to inf.
+MAX_SPEED = 100.0
+MAX_CURRENT = 1000.0
+
+
+def _check_motion(v: np.ndarray, currents: np.ndarray) -> None:
+    """Velocities and currents within :data:`MAX_SPEED` and :data:`MAX_CURRENT`."""
+    if np.any(np.abs(v) > MAX_SPEED):
+        raise ValueError(f"state velocity v = {v[np.abs(v) > MAX_SPEED][:5].tolist()} m/s; allowed: |v| <= {MAX_SPEED:g} m/s")
+    if np.any(np.abs(currents) > MAX_CURRENT):
+        raise ValueError(f"state current = {currents[np.abs(currents) > MAX_CURRENT][:5].tolist()} A; "
+                         f"allowed: |i| <= {MAX_CURRENT:g} A")
 
 
 def _check_ranges(plants: np.ndarray, z: np.ndarray, U: np.ndarray) -> None:
@@ -207,6 +224,7 @@ def _points(params: PlantParams, x: Any, u: Any, force: Any = None) -> tuple[np.
     U = np.ascontiguousarray(np.broadcast_to(u.reshape(-1), (n,)))
     F = np.ascontiguousarray(np.broadcast_to(f.reshape(-1), (n,)))
     _check_ranges(plants, X[:, 0], U[:, None])
+    _check_motion(X[:, 1], X[:, 2])
     return plants, X, U, F, x.ndim == 1 and shape == ()
 
 

@@ -50,9 +50,10 @@ from typing import Any, NamedTuple
 import numpy as np
 import scipy.integrate
 
+from ..checks import check_number, check_real_array
 from . import model
 from .analysis import jacobian
-from .dynamics import _full_points, check_substeps, plant_effects
+from .dynamics import _check_ranges, _full_points, check_substeps, plant_effects
 from .params import PlantParams
 from .responses import Response
 
@@ -86,6 +87,8 @@ def energy_balance(params: PlantParams, response: Response) -> EnergyBalance:
             ``(z, v, i, i2)`` (the books are written for the plants without effects), or fewer
             than three samples before the first contact.
     """
+    if not (hasattr(response, "x") and hasattr(response, "t")):
+        raise TypeError(f"response must be a Response of physics.nonlinear_response(...), got {response!r}")
     x, t = response.x, response.t
     windings = params.windings
     if x.shape[0] != 2 + windings:
@@ -164,9 +167,15 @@ def effect_books(params: PlantParams, x0: Any, u: Any, dt: float, *, effects: An
         substeps: RK4 steps per period (``None``: the fewest for the plant's fastest mode).
     """
     params, names = plant_effects(params, effects)
-    U = np.asarray(u, dtype=float)
+    dt = check_number("dt", dt, 0.0, lo_open=True)
+    force = check_number("force", force)
+    U = check_real_array("voltages u", u)
     U = U.reshape(-1, 1) if U.ndim == 1 else U
+    if U.ndim != 2 or U.shape[0] < 1 or U.shape[1] != params.windings:
+        raise ValueError(f"voltages u must have shape (n,) or (n, {params.windings}), one row per control period, "
+                         f"got shape {np.shape(u)}")
     plants, X, _, _, _, index = _full_points(params, x0, U[0].reshape(-1) if U.shape[1] > 1 else U[0, 0], None, names)
+    _check_ranges(np.repeat(plants[:1], U.shape[0]), np.full(U.shape[0], X[0, 0]), U)  # every period's voltage
     U2 = np.zeros((U.shape[0], 2))
     U2[:, : U.shape[1]] = U
     steps = check_substeps(params, dt, substeps, names, X[0, 4] if "thermal" in names else None)
