@@ -131,3 +131,16 @@ def test_the_physics_api_names_what_it_cannot_take():
             energy.effect_books(p, args.pop("x0"), args.pop("u"), args.pop("dt"), effects="all", **args)
     books = energy.effect_books(p, eq.x, u, 0.002, effects="all")
     assert np.all(np.isfinite(books.x)) and abs(books.residual[-1]) < 1e-9
+
+
+def test_all_is_every_effect_the_plant_carries():
+    env = MagLevEnv(preset="textbook", effects="all", randomize=False)
+    assert env.effects.names == ("thermal", "drag", "power_stage", "sensor_lag", "ambient_light")
+    assert physics.state_names(physics.preset("textbook"), "all") == ("z", "v", "i", "T")
+    with pytest.raises(ValueError, match=r"effect\(s\) \['eddy'\] need a magnetic co-energy"):
+        MagLevEnv(preset="textbook", effects=["eddy"])  # named, it is still refused
+
+
+def test_a_power_stage_that_cannot_hold_names_its_current_limit():
+    with pytest.raises(ValueError, match=r"within 90 % of its current limit 0.5 A; effects=\{'power_stage'"):
+        MagLevEnv(effects={"power_stage": {"current_limit": 0.5}})

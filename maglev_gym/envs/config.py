@@ -19,8 +19,14 @@ import numpy as np
 from .. import physics
 from ..checks import check_bool, check_choice, check_int, check_number
 from ..physics import preset_file
-from ..physics.dynamics import check_effects_allowed
-from ..physics.effects import EffectSpec, measurement_overrides, plant_overrides, resolve_effects
+from ..physics.dynamics import carried_effects, check_effects_allowed
+from ..physics.effects import (
+    PLANT_EFFECTS,
+    EffectSpec,
+    measurement_overrides,
+    plant_overrides,
+    resolve_effects,
+)
 from ..physics.two_coil import two_coil_preset
 from ..randomization import RandomizationConfig, corner_plants, rest_duty
 from ..sensors import SensorEffects
@@ -228,6 +234,10 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     cfg = dataclasses.replace(cfg, effects=spec)
     sensor_effects_of(spec)  # checks the measurement effects' overrides
     p = config_plant(cfg, two_coil)  # ValueError listing the presets; checks the plant effects' overrides
+    if isinstance(kwargs.get("effects"), str) and kwargs["effects"] == "all":  # every effect this plant's model carries
+        kept = carried_effects(p)
+        spec = EffectSpec(tuple(n for n in spec.names if n in kept or n not in PLANT_EFFECTS), spec.overrides)
+        cfg = dataclasses.replace(cfg, effects=spec)
     check_effects_allowed(p, spec.plant)
     z_max = float(p.z_max)
     k = z_max / 0.020
@@ -354,9 +364,14 @@ def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: Ma
         j = int(np.argmax(np.nan_to_num(duty, nan=np.inf)))
         worst = plants.member(j) if plants.batch_size else plants
         ranges = {n: getattr(cfg.randomization, n) for n in ("mass", "resistance", "inductance", "supply")}
+        need = f"duty {np.max(duty):.3g} > 1" if np.isfinite(np.max(duty)) else "a duty that none in [0, 1] gives"
+        if "power_stage" in spec.plant:
+            limit = float(np.min(np.asarray(p.effect_params.current_limit)))
+            need += (f" (with the power stage: a hold whose currents stay within 90 % of its current limit {limit:g} A; "
+                     "effects={'power_stage': {'current_limit': ...}} raises it)")
         raise ValueError(
             f"the plant (m={worst.m:.4g} kg, R={worst.R:.4g} ohm, E={worst.E:.4g} V, {worst.magnetics}) needs "
-            f"duty {np.max(duty):.3g} > 1 to hold the reference gap {gap:g} m: an unreachable equilibrium. "
+            f"{need} to hold the reference gap {gap:g} m: an unreachable equilibrium. "
             f"Allowed: randomization ranges {ranges if cfg.randomize else '(randomize=False)'} narrow enough, "
             f"or a larger reference gap, so that every sampled plant holds it with duty <= 1"
         )

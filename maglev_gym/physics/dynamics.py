@@ -87,7 +87,10 @@ def plant_effects(params: PlantParams, effects: Any) -> tuple[PlantParams, tuple
     """
     if effects is None or (isinstance(effects, tuple) and not effects):
         return params, ()  # the seed model: nothing to resolve
-    spec = effects if isinstance(effects, EffectSpec) and not effects.measurement else resolve_effects(effects, PLANT_EFFECTS)
+    if isinstance(effects, str) and effects == "all":  # every effect this plant's model carries
+        spec = EffectSpec(carried_effects(params))
+    else:
+        spec = effects if isinstance(effects, EffectSpec) and not effects.measurement else resolve_effects(effects, PLANT_EFFECTS)
     names = spec.plant
     overrides = plant_overrides(spec)
     if overrides:
@@ -97,22 +100,32 @@ def plant_effects(params: PlantParams, effects: Any) -> tuple[PlantParams, tuple
     return params, names
 
 
-def check_effects_allowed(params: PlantParams, names: tuple[str, ...]) -> None:
-    """Refuse effects that the plant's model cannot carry (see :func:`plant_effects`)."""
+def effects_not_carried(params: PlantParams) -> dict[str, str]:
+    """The plant effects the model of ``params`` cannot carry, each with the reason."""
     from .magnetics import TextbookMagnetics
 
+    out = {}
     if isinstance(params.magnetics, TextbookMagnetics):
-        bad = [n for n in names if n in ("eddy", "saturation")]
-        if bad:
-            raise ValueError(
-                f"effect(s) {bad} need a magnetic co-energy, which the textbook law (seed 001: constant L, force "
-                f"K i^2 / z) does not have; allowed on preset {params.name!r}: ['thermal', 'drag', 'power_stage']"
-            )
-    if params.second_winding is not None and "eddy" in names:
-        raise ValueError(
-            "effect 'eddy' needs the model's second winding for the eddy loop, which the two-coil plant's second "
-            "driven winding occupies; allowed on a two-coil plant: ['thermal', 'saturation', 'drag', 'power_stage']"
-        )
+        why = "need a magnetic co-energy, which the textbook law (seed 001: constant L, force K i^2 / z) does not have"
+        out["eddy"] = out["saturation"] = why
+    if params.second_winding is not None:
+        out["eddy"] = ("needs the model's second winding for the eddy loop, which the two-coil plant's second driven "
+                       "winding occupies")
+    return out
+
+
+def carried_effects(params: PlantParams) -> tuple[str, ...]:
+    """The plant effects the model of ``params`` carries: what ``effects="all"`` switches on."""
+    missing = effects_not_carried(params)
+    return tuple(n for n in PLANT_EFFECTS if n not in missing)
+
+
+def check_effects_allowed(params: PlantParams, names: tuple[str, ...]) -> None:
+    """Refuse effects that the plant's model cannot carry (:func:`effects_not_carried`)."""
+    missing = effects_not_carried(params)
+    bad = [n for n in names if n in missing]
+    if bad:
+        raise ValueError(f"effect(s) {bad} {missing[bad[0]]}; allowed on preset {params.name!r}: {list(carried_effects(params))}")
 
 
 def state_names(params: PlantParams, effects: Any = None) -> tuple[str, ...]:
