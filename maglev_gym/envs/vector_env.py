@@ -84,7 +84,10 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         n, k = self.num_envs, self._inputs
-        a = np.ascontiguousarray(check_action_array("actions", actions, f"({n}, {k})"))
+        if type(actions) is np.ndarray and actions.dtype.kind == "f":  # the usual: a float array
+            a = np.ascontiguousarray(actions, dtype=np.float64)
+        else:
+            a = np.ascontiguousarray(check_action_array("actions", actions, f"({n}, {k})"))
         if a.shape != (n, k) and (k != 1 or a.shape != (n,)):
             raise ValueError(f"actions must have shape ({n}, {k})" + (f" or ({n},)" if k == 1 else "") + f", got shape {a.shape}")
         obs, final_obs = np.empty(self._obs_shape, np.float32), np.empty(self._obs_shape, np.float32)
