@@ -144,3 +144,15 @@ def test_all_is_every_effect_the_plant_carries():
 def test_a_power_stage_that_cannot_hold_names_its_current_limit():
     with pytest.raises(ValueError, match=r"within 90 % of its current limit 0.5 A; effects=\{'power_stage'"):
         MagLevEnv(effects={"power_stage": {"current_limit": 0.5}})
+
+
+def test_the_two_coil_power_stage_finds_holds_within_full_duty():
+    # the supply's sag made the rest search's currents fall beyond full duty: it ended at its
+    # bound (duty 20) and refused plants that full duty holds
+    env = gym.make("MagLevTwoCoil-v0", effects={"power_stage": {"current_limit": 3.0}}, disable_env_checker=True)
+    obs, _ = env.reset(seed=0)
+    for _ in range(100):
+        obs, reward, terminated, truncated, _ = env.step(np.array([0.2, 0.2], np.float32))
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+        if terminated or truncated:
+            obs, _ = env.reset()

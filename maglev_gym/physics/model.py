@@ -715,6 +715,13 @@ def rest_state(p, z, T, duty2):
         return im, 0.0, 2.0 * c / (b + math.sqrt(disc)), 0.0
     fixed = not math.isnan(duty2)
     lo, hi = (-1.0 if p.bipolar else 0.0), 20.0
+    if p.effects & POWER_STAGE:
+        # the supply's sag makes the currents fall again beyond full duty (R_s w^2 grows), so
+        # the search stays in the drive's range: a hold that full duty cannot reach is out of it
+        hi = 1.0
+        i1, i2 = rest_currents(p, 1.0, duty2 if fixed else 1.0, T)
+        if i1 + p.n2 * i2 < im:
+            return i1, i2, math.inf, (duty2 if fixed else math.inf)
     for _ in range(80):
         w = 0.5 * (lo + hi)
         i1, i2 = rest_currents(p, w, duty2 if fixed else w, T)
