@@ -156,3 +156,17 @@ def test_the_two_coil_power_stage_finds_holds_within_full_duty():
         assert np.all(np.isfinite(obs)) and np.isfinite(reward)
         if terminated or truncated:
             obs, _ = env.reset()
+
+
+def test_the_modal_form_refuses_what_would_overflow_or_is_not_a_number():
+    from maglev_gym.physics import modal
+
+    p = physics.preset("mls")
+    md = modal.modal(physics.linearize(p, physics.equilibrium(p, gap=0.008)).A)
+    assert np.all(np.isfinite(md.expm(np.linspace(0.0, 1.0, 5))))
+    with pytest.raises(ValueError, match=r"e\^\(A t\) overflows at t = 1e\+06 s"):
+        md.expm(1e6)
+    with pytest.raises(TypeError, match="t must be a real number"):
+        md.expm("a")
+    with pytest.raises(TypeError, match="max_cond must be a finite real number > 1.0"):
+        modal.modal(md.J.real, max_cond="x")

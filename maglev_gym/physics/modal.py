@@ -44,6 +44,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..checks import check_number, check_real_array
+
 __all__ = ["Modal", "ClosedForm", "modal", "normalise_eigenvectors", "step_closed_form"]
 
 #: An eigenvector entry below this fraction of the vector's largest is taken as zero when its
@@ -60,10 +62,13 @@ class Modal(NamedTuple):
     J: np.ndarray  #: ``diag(lambda_k)``
 
     def expm(self, t: Any) -> np.ndarray:
-        """``e^{At} = Q e^{Jt} Q^-1`` at time ``t`` [s]: shape (n, n), or (T, n, n) for ``t`` (T,)."""
-        t = np.asarray(t, dtype=float)
-        if not np.all(np.isfinite(t)):
-            raise ValueError(f"t must be finite, got {t!r}")
+        """``e^{At} = Q e^{Jt} Q^-1`` at time ``t`` [s]: shape (n, n), or (T, n, n) for ``t`` (T,);
+        ``ValueError`` where the fastest growing mode overflows (``Re(lambda) t > 700``)."""
+        t = check_real_array("t", t)
+        growth = np.multiply.outer(t, np.real(self.eigenvalues))
+        if np.any(growth > 700.0):  # exp overflows past e^709; the sum would hold inf - inf = NaN
+            raise ValueError(f"e^(A t) overflows at t = {np.max(t):g} s: Re(lambda) t reaches {np.max(growth):.3g} > 700 "
+                             f"(eigenvalues {self.eigenvalues})")
         e = np.exp(np.multiply.outer(t, self.eigenvalues))  # (..., n)
         out = np.einsum("ik,...k,kj->...ij", self.Q, e, self.Q_inv)
         return _real_part(out)
@@ -144,6 +149,7 @@ def modal(A: Any, *, max_cond: float = 1e12) -> Modal:  # noqa: N803
     A = _check_matrix("A", A, (None, None))  # noqa: N806
     if A.shape[0] != A.shape[1] or A.shape[0] == 0:
         raise ValueError(f"A must be square and non-empty, got shape {A.shape}")
+    max_cond = check_number("max_cond", max_cond, 1.0, lo_open=True)
     if not (np.isfinite(max_cond) and max_cond > 1):
         raise ValueError(f"max_cond must be a finite number > 1, got {max_cond!r}")
     lam, V = np.linalg.eig(A)  # noqa: N806
