@@ -170,3 +170,57 @@ def test_the_modal_form_refuses_what_would_overflow_or_is_not_a_number():
         md.expm("a")
     with pytest.raises(TypeError, match="max_cond must be a finite real number > 1.0"):
         modal.modal(md.J.real, max_cond="x")
+
+
+def test_calibration_inputs_in_python_are_checked():
+    from maglev_gym import calibration
+    from maglev_gym.calibration import FitOptions, LogError, RigLog
+    from maglev_gym.calibration.signals import QuasiSteady
+
+    n = 30
+    t, gap, current, command = np.arange(n) * 0.01, np.full(n, 0.005), np.full(n, 0.4), np.full(n, 6.0)
+    good = {"name": "x", "t": t, "gap": gap, "current": current, "command": command}
+    for change, message in (({"t": [str(x) for x in t]}, "t must hold real numbers"), ({"gap": gap + 0j}, "gap must hold real"),
+                            ({"current": np.ones(n, bool)}, "current must hold real"), ({"reference": np.full(n, 5.0)}, "reference spans"),
+                            ({"name": None}, "a log's name must be a non-empty string")):
+        with pytest.raises(LogError, match=message):
+            RigLog(**{**good, **change})
+    with pytest.raises(LogError, match="units must be a mapping"):
+        calibration.read_log("any.txt", {"t": "t", "gap": "g", "current": "i", "command": "u"}, units="t=ms")
+    drive = calibration.load("data/uaq-levitador/rig.yaml").drive
+    assert np.all(np.isfinite(drive(np.array([1.0, 6.0]))))
+    for bad, error in ((np.nan, ValueError), (None, TypeError), ("5", TypeError), (True, TypeError)):
+        with pytest.raises(error, match="command must be"):
+            drive(bad)
+    with pytest.raises(ValueError, match="DriveMap.sample_time must be >= 0 s"):
+        calibration.DriveMap(0.5, -1.0, (0.0, 10.0), 0, -1.0)
+    for kwargs, error, message in (({"g": 0.0}, ValueError, "g must be"), ({"robust": "false"}, TypeError, "robust must be a bool"),
+                                   ({"quasi_steady": None}, TypeError, "quasi_steady must be a QuasiSteady"),
+                                   ({"fixed": {"R": 4.0}, "start": {"R": 3.0}}, ValueError, "both fixed and given a start")):
+        with pytest.raises(error, match=message):
+            FitOptions(mass=0.018, **kwargs)
+    with pytest.raises(ValueError, match="QuasiSteady.window must be"):
+        QuasiSteady(window=-1.0)
+    assert FitOptions(mass=np.float32(0.018)).mass == pytest.approx(0.018)
+    log = RigLog(**good)
+    with pytest.raises(TypeError, match="logs must be a list of RigLog"):
+        calibration.calibrate(log, FitOptions(mass=0.018))
+    with pytest.raises(TypeError, match="options must be a FitOptions"):
+        calibration.calibrate([log], {"mass": 0.018})
+
+
+def test_closed_forms_split_windings_and_batched_points_are_checked():
+    from maglev_gym.physics import modal, two_coil
+
+    p = physics.preset("mls")
+    ss = physics.linearize(p, physics.equilibrium(p, gap=0.008))
+    step = modal.step_closed_form(ss.A, ss.B, [1.0])
+    assert np.all(np.isfinite(step(0.1)))
+    for t in (18.0, -17.0):
+        with pytest.raises(ValueError, match="overflows"):
+            step(t)
+    for share, error in ((0.0, ValueError), (1.0, ValueError), (True, TypeError)):
+        with pytest.raises(error, match="bias_share must be"):
+            two_coil.split_winding(p, share)
+    with pytest.raises(ValueError, match="eq must be one operating point"):
+        physics.linearize(p, physics.equilibrium(p, gap=np.array([0.006, 0.008])))

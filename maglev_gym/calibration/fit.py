@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import check_bool, check_number
 from ..physics import GRAVITY, PlantParams
 from ..physics.preset_file import LAW_CLASSES
 from . import identify
@@ -162,7 +163,8 @@ class FitOptions:
             raise ValueError(f"unknown law {self.law!r}; valid: {list(LAW_ROLES)}")
         if self.drive not in DRIVE_MAPS:
             raise ValueError(f"unknown drive map {self.drive!r}; valid: {list(DRIVE_MAPS)}")
-        if isinstance(self.mass, bool) or not isinstance(self.mass, (int, float)) or not (math.isfinite(self.mass) and self.mass > 0):
+        if (isinstance(self.mass, bool) or not isinstance(self.mass, (int, float, np.integer, np.floating))
+                or not (math.isfinite(self.mass) and self.mass > 0)):
             raise ValueError(f"mass must be a finite number > 0 kg (the ball's mass fixes the force's scale), got {self.mass!r}")
         valid = self.parameter_names
         for what, mapping in (("fixed", self.fixed), ("start", self.start)):
@@ -188,6 +190,17 @@ class FitOptions:
             raise ValueError(f"travel must be a gap > 0 m, got {self.travel!r}")
         if not (math.isfinite(self.velocity_window) and self.velocity_window > 0):
             raise ValueError(f"velocity_window must be > 0 s, got {self.velocity_window!r}")
+        for name in ("travel", "velocity_window"):
+            if isinstance(getattr(self, name), bool):
+                raise TypeError(f"{name} must be a number, got {getattr(self, name)!r}")
+        check_number("g", self.g, 0.0, lo_open=True)
+        for name in ("require_identifiable", "profile", "robust"):
+            check_bool(name, getattr(self, name))
+        if not isinstance(self.quasi_steady, QuasiSteady):
+            raise TypeError(f"quasi_steady must be a QuasiSteady, got {self.quasi_steady!r}")
+        both = sorted(set(self.fixed) & set(self.start))
+        if both:
+            raise ValueError(f"parameter(s) {both} are both fixed and given a start value; a fixed one is not fitted")
 
     @property
     def roles(self) -> LawRoles:
@@ -615,6 +628,15 @@ def log_metrics(params: PlantParams, lf: LogFit, delay: int) -> dict[str, float]
 
 
 # ------------------------------------------------------------------------------ the entry
+def check_inputs(logs: Any, options: Any) -> None:
+    """``logs`` a sequence of :class:`RigLog` and ``options`` a :class:`FitOptions`, else a
+    ``TypeError`` naming what was given."""
+    if isinstance(logs, (RigLog, str)) or not isinstance(logs, Sequence) or not all(isinstance(lg, RigLog) for lg in logs):
+        raise TypeError(f"logs must be a list of RigLog (calibration.read_log(...)), got {type(logs).__name__}")
+    if not isinstance(options, FitOptions):
+        raise TypeError(f"options must be a FitOptions, got {type(options).__name__}")
+
+
 def _noop(_: str) -> None:
     pass
 
@@ -631,6 +653,7 @@ def calibrate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[s
         NotIdentifiable: with ``options.require_identifiable``, parameters the logs do not pin
             down (the message names them and the weak combination).
     """
+    check_inputs(logs, options)
     say = progress or _noop
     opts = options
     rng, z_max = _resolve(logs, dataclasses.replace(opts, command_range=command_range or opts.command_range,
@@ -794,6 +817,7 @@ def cross_validate(logs: Sequence[RigLog], options: FitOptions, progress: Callab
                    *, command_range: tuple[float, float] | None = None, travel: float | None = None) -> list[dict[str, Any]]:
     """Leave one recording out: for each log, fit on the others (same options, identifiability
     not required) and the held-out log's metrics (:func:`log_metrics`) with the fold's fit."""
+    check_inputs(logs, options)
     say = progress or _noop
     if len(logs) < 2:
         raise ValueError("cross-validation needs at least two logs")

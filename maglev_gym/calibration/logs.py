@@ -105,6 +105,8 @@ class RigLog:
     path: str = ""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise LogError(f"a log's name must be a non-empty string, got {self.name!r}")
         n = None
         for key in FIELDS:
             value = getattr(self, key)
@@ -112,7 +114,10 @@ class RigLog:
                 if key in REQUIRED:
                     raise LogError(f"log {self.name!r}: the field {key!r} is required")
                 continue
-            arr = np.ascontiguousarray(value, dtype=float)
+            raw = np.asarray(value)
+            if raw.dtype.kind not in "iuf":  # numpy would read "0.5" and True as numbers, drop imaginary parts
+                raise LogError(f"log {self.name!r}: {key} must hold real numbers (floats or integers), got {raw.dtype} values")
+            arr = np.ascontiguousarray(raw, dtype=float)
             if arr.ndim != 1:
                 raise LogError(f"log {self.name!r}: {key} must be one-dimensional, got shape {arr.shape}")
             bad = np.flatnonzero(~np.isfinite(arr))
@@ -140,7 +145,7 @@ class RigLog:
             raise LogError(f"log {self.name!r}: the median sample interval is {self.sample_time:.4g} s; a rig's log samples "
                            f"every {lo:g}-{hi:g} s (is the time in ms or us? units t=ms)")
         lo, hi = PLAUSIBLE["gap"]
-        for key in ("gap", "true_gap"):
+        for key in ("gap", "true_gap", "reference"):
             g = getattr(self, key)
             if g is not None and not (lo <= float(g.min()) and float(g.max()) <= hi):
                 raise LogError(f"log {self.name!r}: {key} spans [{float(g.min()):.4g}, {float(g.max()):.4g}] m; a gap lies in "
@@ -202,6 +207,10 @@ def _is_number(token: str) -> bool:
 
 
 def _check_mapping(columns: Mapping[str, Any], units: Mapping[str, str]) -> tuple[dict[str, Any], dict[str, float]]:
+    for what, value in (("columns", columns), ("units", units)):
+        if not isinstance(value, Mapping):
+            raise LogError(f"{what} must be a mapping {{field: ...}}, e.g. {{'t': 'ms'}}, got {value!r}"
+                           + (" (on the command line it is t=ms,...; in Python a dict)" if isinstance(value, str) else ""))
     unknown = sorted(set(columns) - set(FIELDS))
     if unknown:
         raise LogError(f"unknown log field(s) {unknown} in the column mapping; valid: {list(FIELDS)}")

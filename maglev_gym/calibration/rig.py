@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import check_real_array
 from ..physics import PlantParams
 from ..physics.params import drive_duty, drive_voltage, drive_voltage_slope
 from ..physics.preset_file import read_preset_file
@@ -51,6 +52,8 @@ class DriveMap:
     knee: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.command_range, (tuple, list)) and len(self.command_range) == 2):
+            raise ValueError(f"DriveMap.command_range must be a pair (lo, hi), got {self.command_range!r}")
         lo, hi = self.command_range
         for name, value in (("gain", self.gain), ("offset", self.offset), ("command_range", lo), ("command_range", hi),
                             ("sample_time", self.sample_time), ("knee", self.knee)):
@@ -58,6 +61,8 @@ class DriveMap:
                 raise ValueError(f"DriveMap.{name} must be a finite number, got {value!r}")
         if not self.gain > 0:
             raise ValueError(f"DriveMap.gain must be > 0 V per command unit, got {self.gain!r}")
+        if not self.sample_time >= 0:
+            raise ValueError(f"DriveMap.sample_time must be >= 0 s (0: not known), got {self.sample_time!r}")
         if not self.knee >= 0:
             raise ValueError(f"DriveMap.knee must be >= 0 V (0: the affine map), got {self.knee!r}")
         if not lo < hi:
@@ -83,27 +88,27 @@ class DriveMap:
     def __call__(self, command: Any) -> Any:
         """Coil volts for commands ``c`` (floats or arrays): ``gain c + offset`` through the
         knee (:func:`maglev_gym.physics.params.drive_voltage`, the plant's drive on arrays)."""
-        out = drive_voltage(self.gain, self.offset, self.knee, command)
+        out = drive_voltage(self.gain, self.offset, self.knee, check_real_array("command", command))
         return float(out) if np.ndim(out) == 0 else out
 
     def slope(self, command: Any) -> Any:
         """``du/dc`` [V per command unit] at commands ``c``."""
-        out = drive_voltage_slope(self.gain, self.offset, self.knee, command)
+        out = drive_voltage_slope(self.gain, self.offset, self.knee, check_real_array("command", command))
         return float(out) if np.ndim(out) == 0 else out
 
     def inverse(self, volts: Any) -> Any:
         """The commands whose coil volts are ``volts`` (``-inf`` below the knee's 0 V)."""
-        out = drive_duty(self.gain, self.offset, self.knee, volts)
+        out = drive_duty(self.gain, self.offset, self.knee, check_real_array("volts", volts))
         return float(out) if np.ndim(out) == 0 else out
 
     def duty(self, command: Any) -> Any:
         """The env's duty for commands ``c``: ``(c - c_lo) / (c_hi - c_lo)``."""
-        out = (np.asarray(command, dtype=float) - self.command_range[0]) / self.span
+        out = (check_real_array("command", command) - self.command_range[0]) / self.span
         return float(out) if np.ndim(out) == 0 else out
 
     def command(self, duty: Any) -> Any:
         """The rig's command for duties ``w`` (the inverse of :meth:`duty`)."""
-        out = self.command_range[0] + np.asarray(duty, dtype=float) * self.span
+        out = self.command_range[0] + check_real_array("duty", duty) * self.span
         return float(out) if np.ndim(out) == 0 else out
 
     def as_dict(self) -> dict[str, Any]:

@@ -29,6 +29,7 @@ import numpy as np
 from scipy.ndimage import minimum_filter1d
 from scipy.signal import savgol_filter
 
+from ..checks import check_number
 from .logs import RigLog
 
 __all__ = ["QuasiSteady", "window_samples", "gap_velocity", "gap_acceleration", "quasi_steady", "resolution", "noise_std"]
@@ -49,6 +50,14 @@ class QuasiSteady:
     max_accel: float | None = None
     margin: float | None = None
     accel_window: float = 0.05
+
+    def __post_init__(self) -> None:
+        check_number("QuasiSteady.window", self.window, 0.0, lo_open=True)
+        check_number("QuasiSteady.accel_window", self.accel_window, 0.0, lo_open=True)
+        if self.max_accel is not None:
+            check_number("QuasiSteady.max_accel", self.max_accel, 0.0, lo_open=True)
+        if self.margin is not None:
+            check_number("QuasiSteady.margin", self.margin, 0.0)
 
 
 def window_samples(seconds: float, dt: float, minimum: int = 5) -> int:

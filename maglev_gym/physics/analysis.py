@@ -365,6 +365,9 @@ def check_operating_point(eq: Any) -> None:
     a ``TypeError`` naming it."""
     if not all(hasattr(eq, name) for name in ("x", "voltage", "duty")):
         raise TypeError(f"eq must be an Equilibrium (physics.equilibrium(...)) or a point with x, voltage and duty, got {eq!r}")
+    if np.ndim(eq.x) != 1:
+        raise ValueError(f"eq must be one operating point (the linear model of one plant at one point), got states of "
+                         f"shape {np.shape(eq.x)}: linearize each point of a batch on its own")
 
 
 def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage", effects: Any = None) -> StateSpace:

@@ -65,10 +65,7 @@ class Modal(NamedTuple):
         """``e^{At} = Q e^{Jt} Q^-1`` at time ``t`` [s]: shape (n, n), or (T, n, n) for ``t`` (T,);
         ``ValueError`` where the fastest growing mode overflows (``Re(lambda) t > 700``)."""
         t = check_real_array("t", t)
-        growth = np.multiply.outer(t, np.real(self.eigenvalues))
-        if np.any(growth > 700.0):  # exp overflows past e^709; the sum would hold inf - inf = NaN
-            raise ValueError(f"e^(A t) overflows at t = {np.max(t):g} s: Re(lambda) t reaches {np.max(growth):.3g} > 700 "
-                             f"(eigenvalues {self.eigenvalues})")
+        _check_growth(t, self.eigenvalues)
         e = np.exp(np.multiply.outer(t, self.eigenvalues))  # (..., n)
         out = np.einsum("ik,...k,kj->...ij", self.Q, e, self.Q_inv)
         return _real_part(out)
@@ -88,14 +85,24 @@ class ClosedForm(NamedTuple):
     coefficients: np.ndarray  #: (n, n)
 
     def __call__(self, t: Any) -> np.ndarray:
-        """The state at ``t`` [s]: shape (n,) for a scalar ``t``, (n, T) for ``t`` of shape (T,)."""
-        t = np.asarray(t, dtype=float)
-        if not np.all(np.isfinite(t)):
-            raise ValueError(f"t must be finite, got {t!r}")
+        """The state at ``t`` [s]: shape (n,) for a scalar ``t``, (n, T) for ``t`` of shape (T,);
+        ``ValueError`` where a mode overflows (:meth:`Modal.expm`)."""
+        t = check_real_array("t", t)
+        _check_growth(t, self.eigenvalues)
         e = np.exp(np.multiply.outer(self.eigenvalues, t))  # (n,) + t.shape
         x = np.tensordot(self.coefficients, e, axes=(1, 0))
         x = x + np.multiply.outer(self.constant, np.ones_like(t)) + np.multiply.outer(self.ramp, t)
         return _real_part(x)
+
+
+def _check_growth(t: np.ndarray, eigenvalues: np.ndarray) -> None:
+    """Refuse times where ``e^(lambda t)`` overflows (past ``e^709``; the modal sums would hold
+    ``inf - inf = NaN``): a growing mode at large ``t``, a decaying one at large negative ``t``."""
+    growth = np.multiply.outer(t, np.real(eigenvalues))
+    if np.any(growth > 700.0):
+        k = np.unravel_index(np.argmax(growth), growth.shape)
+        raise ValueError(f"e^(A t) overflows at t = {float(np.asarray(t).reshape(-1)[k[0]] if np.ndim(t) else t):g} s: "
+                         f"Re(lambda) t reaches {np.max(growth):.3g} > 700 (eigenvalues {eigenvalues})")
 
 
 def _real_part(x: np.ndarray) -> np.ndarray:

@@ -24,6 +24,7 @@ constant is 1/4 of the coil's, the bias winding's 3/4.
 
 from __future__ import annotations
 
+from ..checks import check_number
 from .params import PRESETS, PlantParams, SecondWinding
 
 __all__ = ["TWO_COIL_PRESETS", "two_coil_preset", "two_coil_preset_names", "split_winding"]
@@ -37,6 +38,8 @@ LEAKAGE = 0.10
 def split_winding(p: PlantParams, bias_share: float = BIAS_SHARE, leakage: float = LEAKAGE) -> PlantParams:
     """A one-coil plant's winding split into two on the same bobbin: winding 1 with
     ``bias_share`` of the turns and copper, winding 2 with the rest (module docstring)."""
+    bias_share = check_number("bias_share", bias_share, 0.0, 1.0, lo_open=True, hi_open=True)
+    leakage = check_number("leakage", leakage, 0.0, 1.0, hi_open=True)
     t1 = f1 = bias_share
     t2 = f2 = 1.0 - bias_share
     law = p.magnetics
