@@ -29,7 +29,11 @@ Outputs in ``--out``: ``leaderboard.md`` (ranked summary table + per-scenario de
 ``step_response.png`` (every entry on the same reference step, nominal plant) and
 ``success_vs_deviation.png`` (success rate of the randomised scenario against the width of
 the plant randomisation: 0, 10, ... % up to the widest ranges the env accepts, 40 % on mls); the realistic set's tables in
-``leaderboard-realistic.md`` and ``.csv`` (and its ``results-realistic.json``).
+``leaderboard-realistic.md`` and ``.csv`` (and its ``results-realistic.json``). They are
+written into a staging folder beside ``--out`` and moved into it when every set is done, so
+an error or Ctrl-C part way leaves ``--out`` as it was. Entries named with ``--entries`` are
+checked first (an unknown name or a missing file is one line, exit status 2); a broken run
+found in the log folder is ranked last with its error.
 """
 
 from __future__ import annotations
