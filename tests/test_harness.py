@@ -163,3 +163,144 @@ def test_the_rig_scenario_narrows_the_plant_ranges_to_what_the_env_accepts():
     wider = {**rig.env_kwargs, "randomization": {**rig.env_kwargs["randomization"], **plant_widths(width + 0.05)}}
     with pytest.raises(ValueError, match="unreachable equilibrium"):
         make_config(**wider)
+
+
+# --- bad input is refused before any work, naming the field ------------------------------------------
+
+TINY = Scenario("a", 2, 0, {"randomize": False, "episode_seconds": 0.1})
+
+
+def _duty(obs):
+    return np.full((obs.shape[0], 1), 0.3)
+
+
+@pytest.mark.parametrize("env_id", ["bogus", "maglev-v0", None])
+def test_compare_with_baselines_refuses_an_env_id_its_suites_do_not_run(env_id):
+    from agents.evaluation import compare_with_baselines
+
+    with pytest.raises(ValueError, match=rf"unknown env_id {env_id!r}.*MagLev-v0.*MagLevTwoCoil-v0"):
+        compare_with_baselines("constant", env_id=env_id, n_episodes=1, scenarios="hold", verbose=0, baselines=())
+
+
+def test_compare_with_baselines_runs_the_two_coil_suite_for_its_env_id():
+    """A two-input policy fits the two-coil env only: it ran there, not on the one-coil suite."""
+    from agents.evaluation import compare_with_baselines
+
+    two = lambda obs: np.full((obs.shape[0], 2), 0.3)  # noqa: E731
+    out = compare_with_baselines(two, env_id="MagLevTwoCoil-v0", n_episodes=1, scenarios="hold", verbose=0,
+                                 baselines=())
+    assert out["env_id"] == "MagLevTwoCoil-v0"
+    assert out["entries"]["policy"]["error"] is None
+    one = compare_with_baselines(two, n_episodes=1, scenarios="hold", verbose=0, baselines=())
+    assert "expected (1, 1)" in one["entries"]["policy"]["error"]
+
+
+@pytest.mark.parametrize(("kwargs", "exc", "match"), [
+    ({"n_episodes": 0}, ValueError, r"n_episodes must be an integer >= 1, got 0"),
+    ({"n_episodes": -2}, ValueError, r"n_episodes must be an integer >= 1, got -2"),
+    ({"n_episodes": 1.9}, TypeError, r"n_episodes must be an integer >= 1, got 1\.9"),
+    ({"n_episodes": True}, TypeError, r"n_episodes must be an integer >= 1, got True"),
+    ({"seed": -5}, ValueError, r"seed must be an integer >= 0, got -5"),
+    ({"seed": "x"}, TypeError, r"seed must be an integer >= 0, got 'x'"),
+    ({"baselines": "lqr"}, TypeError, r"baselines must be a tuple of entry names.*got 'lqr'"),
+    ({"baselines": ("lqr", 3)}, TypeError, r"baselines\[1\] must be an entry name"),
+    ({"env_kwargs": ["preset"]}, TypeError, r"env_kwargs must be a dict"),
+])
+def test_compare_with_baselines_refuses_bad_arguments(kwargs, exc, match):
+    from agents.evaluation import compare_with_baselines
+
+    with pytest.raises(exc, match=match):
+        compare_with_baselines("constant", **{"n_episodes": 1, "scenarios": "hold", "verbose": 0, **kwargs})
+
+
+def test_a_scenario_refuses_an_env_id_it_cannot_run():
+    with pytest.raises(ValueError, match=r"scenario 'a': unknown env_id 'x'; valid: \['MagLev-v0', 'MagLevTwoCoil-v0'\]"):
+        Scenario("a", 2, 0, {}, env_id="x")
+    assert Scenario("a", 2, 0, env_id="MagLevTwoCoil-v0").env_id == "MagLevTwoCoil-v0"
+
+
+@pytest.mark.parametrize(("actions", "match"), [
+    (lambda obs: [["0.3"]] * obs.shape[0], "real numbers.*<U3"),
+    (lambda obs: {"duty": 0.3}, "real numbers.*object"),
+    (lambda obs: object(), "real numbers.*object"),
+    (lambda obs: [[0.3], [0.3, 0.3]], "number array of shape \\(2, 1\\)"),
+    (lambda obs: np.full((obs.shape[0], 1), 0.3 + 0.1j), "real numbers.*complex"),
+    (lambda obs: np.ones((obs.shape[0], 1), dtype=bool), "real numbers.*bool"),
+])
+def test_actions_that_are_not_real_numbers_are_a_policy_error(actions, match):
+    with pytest.raises(PolicyError, match=match):
+        run_scenario(actions, TINY)
+
+
+def test_a_policy_whose_reset_raises_is_a_policy_error_naming_it():
+    class Stubborn:
+        name = "stubborn"
+
+        def __call__(self, obs):
+            return _duty(obs)
+
+        def reset(self, mask):
+            raise RuntimeError("cannot reset")
+
+    with pytest.raises(PolicyError, match="policy stubborn's reset raised RuntimeError: cannot reset"):
+        run_scenario(Stubborn(), TINY)
+
+
+@pytest.mark.parametrize(("call", "exc", "match"), [
+    (lambda: run_scenario(_duty, TINY, factory="no"), TypeError, "factory must be a bool.*'no'"),
+    (lambda: run_scenario(_duty, TINY, env_overrides=[("preset", "mls")]), TypeError, "env_overrides must be a dict"),
+    (lambda: run_scenario(_duty, "hold"), TypeError, "scenario must be a Scenario, got 'hold'"),
+    (lambda: run_suite(_duty, "hold"), TypeError, "scenarios must be a list of Scenario.*got 'hold'"),
+    (lambda: run_suite(_duty, [TINY, "hold"]), TypeError, r"scenarios\[1\] must be a Scenario"),
+    (lambda: run_suite(_duty, [TINY], factory=1), TypeError, "factory must be a bool"),
+    (lambda: run_suite(_duty, [TINY], progress="yes"), TypeError, "progress must be a bool"),
+])
+def test_the_harness_refuses_bad_arguments(call, exc, match):
+    with pytest.raises(exc, match=match):
+        call()
+
+
+@pytest.mark.parametrize("suite", ["default", "realistic"])
+@pytest.mark.parametrize(("kwargs", "exc", "match"), [
+    ({"episodes": 0}, ValueError, "episodes must be an integer >= 1, got 0"),
+    ({"episodes": -3}, ValueError, "episodes must be an integer >= 1, got -3"),
+    ({"episodes": True}, TypeError, "episodes must be an integer >= 1, got True"),
+    ({"episodes": 2.7}, TypeError, r"episodes must be an integer >= 1, got 2\.7"),
+    ({"episodes": "3"}, TypeError, "episodes must be an integer >= 1, got '3'"),
+    ({"seed": "x"}, TypeError, "seed must be an integer >= 0, got 'x'"),
+    ({"seed": -1}, ValueError, "seed must be an integer >= 0, got -1"),
+    ({"env_id": "x"}, ValueError, "unknown env_id 'x'"),
+])
+def test_the_suites_refuse_bad_counts(suite, kwargs, exc, match):
+    from agents.evaluation import SUITES
+
+    with pytest.raises(exc, match=match):
+        SUITES[suite]("mls", **kwargs)
+
+
+@pytest.mark.parametrize(("kwargs", "exc", "match"), [
+    ({"episodes": 2.0}, TypeError, r"scenario 'a': episodes must be an integer >= 1, got 2\.0"),
+    ({"episodes": True}, TypeError, "episodes must be an integer >= 1, got True"),
+    ({"episodes": float("nan")}, TypeError, "episodes must be an integer >= 1, got nan"),
+    ({"episodes": "2"}, TypeError, "episodes must be an integer >= 1, got '2'"),
+    ({"episodes": 0}, ValueError, "episodes must be an integer >= 1, got 0"),
+    ({"seed": 1.5}, TypeError, r"seed must be an integer >= 0, got 1\.5"),
+    ({"seed": -1}, ValueError, "seed must be an integer >= 0, got -1"),
+    ({"success_band": float("nan")}, ValueError, "success_band must be a finite real number > 0.0, got nan"),
+    ({"success_band": -1.0}, ValueError, r"success_band must be a finite real number > 0.0, got -1\.0"),
+    ({"success_band": "0.1"}, TypeError, "success_band must be a finite real number"),
+    ({"abs_band": float("nan")}, ValueError, "abs_band must be a finite real number >= 0.0, got nan"),
+    ({"abs_band": -1.0}, ValueError, r"abs_band must be a finite real number >= 0.0, got -1\.0"),
+    ({"env_kwargs": None}, TypeError, "env_kwargs must be a dict.*got None"),
+    ({"name": 3}, TypeError, "scenario name must be a str"),
+])
+def test_a_scenario_refuses_bad_fields(kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        Scenario(**{"name": "a", "episodes": 2, "seed": 0, **kwargs})
+
+
+@pytest.mark.parametrize(("episodes", "exc"), [(2.5, TypeError), (True, TypeError), (0, ValueError), ("4", TypeError)])
+def test_with_episodes_refuses_a_count_that_is_not_a_positive_int(episodes, exc):
+    with pytest.raises(exc, match=f"scenario 'a': episodes must be an integer >= 1, got {episodes!r}"):
+        TINY.with_episodes(episodes)
+    assert TINY.with_episodes(np.int64(3)).episodes == 3

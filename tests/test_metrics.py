@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.evaluation.metrics import Trajectories, episode_metrics, summarize
+from agents.evaluation.metrics import Trajectories, episode_metrics, suite_score, summarize
 
 DT = 1e-3
 T = 2000
@@ -95,3 +95,44 @@ def test_chatter_and_power():
     assert s["success_rate"] == 1.0
     assert s["rms_mm"] == 0.0
     assert s["power_w"] == pytest.approx(12.0)
+
+
+def _five(**kw):
+    """Trajectories of one 5-sample episode, with ``kw`` replacing its fields."""
+    args = {"dt": DT, "gap": np.full((1, 5), 0.008), "reference": 0.008, "duty": 0.3, "current": 1.0,
+            "lengths": 5, "terminated": False, **kw}
+    return Trajectories(**args)
+
+
+@pytest.mark.parametrize(("kw", "exc", "match"), [
+    ({"lengths": 10}, ValueError, r"lengths must be integers in \[0, 5\].*got 10"),
+    ({"lengths": -1}, ValueError, r"lengths must be integers in \[0, 5\].*got -1"),
+    ({"lengths": 2.5}, TypeError, r"lengths must be integers"),
+    ({"lengths": True}, TypeError, r"lengths must be integers"),
+    ({"gap": np.zeros((1, 0)), "lengths": 0}, ValueError, r"gap must be an \(N, T\) array with N, T >= 1"),
+    ({"gap": np.zeros((0, 5))}, ValueError, r"gap must be an \(N, T\) array"),
+    ({"gap": [["a"] * 5]}, TypeError, "gap must be a real number"),
+    ({"reference": [0.008, 0.009]}, ValueError, r"reference of shape \(2,\) does not fit"),
+    ({"duty": np.nan}, ValueError, "duty must be finite"),
+    ({"dt": 0.0}, ValueError, r"dt must be a finite real number > 0\.0, got 0\.0"),
+    ({"dt": -1e-3}, ValueError, "dt must be a finite real number > 0.0"),
+    ({"dt": float("nan")}, ValueError, "dt must be a finite real number > 0.0, got nan"),
+    ({"dt": "0.001"}, TypeError, "dt must be a finite real number"),
+    ({"terminated": "false"}, TypeError, "terminated must be bools"),
+    ({"terminated": np.array(["false"])}, TypeError, "terminated must be bools"),
+    ({"terminated": 0}, TypeError, "terminated must be bools"),
+])
+def test_trajectories_refuse_bad_fields(kw, exc, match):
+    with pytest.raises(exc, match=match):
+        _five(**kw)
+
+
+@pytest.mark.parametrize(("call", "match"), [
+    (lambda: summarize({}), r"per_episode lacks \['success', 'rms'"),
+    (lambda: summarize({"success": [True]}), r"per_episode lacks \['rms', 'rms_steady'"),
+    (lambda: suite_score({"a": {"success_rate": 1.0}}), r"summary of scenario 'a' lacks \['rms_mm'\]"),
+    (lambda: suite_score({"a": {"rms_mm": 1.0}}), r"summary of scenario 'a' lacks \['success_rate'\]"),
+])
+def test_summaries_name_the_keys_they_lack(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()

@@ -16,6 +16,7 @@ from .harness import PolicyError, ScenarioResult, make_env, run_scenario, run_su
 from .metrics import METRIC_NAMES, Trajectories, episode_metrics, suite_score, summarize
 from .policies import BUILTINS, ConstantPolicy, PolicyEntry, RandomPolicy, resolve, sb3_entry
 from .scenarios import (
+    ENV_IDS,
     REALISTIC_NAMES,
     SCENARIO_NAMES,
     SUITES,
@@ -28,6 +29,7 @@ from .scenarios import (
 
 __all__ = [
     "BUILTINS",
+    "ENV_IDS",
     "METRIC_NAMES",
     "REALISTIC_NAMES",
     "SCENARIO_NAMES",

@@ -15,10 +15,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from maglev_gym.checks import check_choice, check_int
+
 from .harness import run_suite
 from .metrics import suite_score
 from .policies import PolicyEntry, resolve
-from .scenarios import Scenario, default_suite, select
+from .scenarios import ENV_IDS, Scenario, default_suite, select
 
 __all__ = ["EntryResult", "compare_with_baselines", "comparison_table", "evaluate_entries", "verdict"]
 
@@ -126,21 +128,29 @@ def compare_with_baselines(
     verbose: int = 1,
     progress: bool = False,
 ) -> dict[str, Any]:
-    """Evaluate ``policy`` and the ``baselines`` on the default suite of ``env_kwargs["preset"]``.
+    """Evaluate ``policy`` and the ``baselines`` on the default suite of ``env_kwargs["preset"]``
+    in the env ``env_id`` (one of :data:`.scenarios.ENV_IDS`: ``"MagLevTwoCoil-v0"`` runs the
+    suite on the two-coil plant).
 
     ``policy``: anything :func:`.policies.resolve` takes (a model file, a built-in name, a
     callable), or ``{name: that}`` for several. ``env_kwargs`` (e.g. ``obs_mode``) go to every
     scenario's env under the scenario's own arguments; ``scenarios`` picks some of the suite
     (names or a comma-separated string); ``n_episodes`` overrides every scenario's episode
-    count; ``seed`` (>= 0) the suite's base seed. Returns a JSON-able dict: ``{"env_id",
+    count (an int >= 1); ``seed`` (an int >= 0, default 2024) the suite's base seed;
+    ``baselines`` a tuple of entry names. Returns a JSON-able dict: ``{"env_id",
     "preset", "episodes", "seconds", "baselines", "entries": {name: {"score", "error",
     "scenarios": {scenario: summary}}}}``. A failing entry gets its ``error`` instead of figures.
     ``progress``: a bar over entries x scenarios.
+
+    Raises:
+        TypeError, ValueError: a bad argument, before anything runs (``env_id`` not one the
+            suite runs in, a count that is not a positive int, ``baselines`` a str...).
     """
+    _check_comparison_args(env_id, env_kwargs, seed, n_episodes, baselines)
     kw = dict(env_kwargs or {})
     preset = kw.pop("preset", "mls")
-    base_seed = 2024 if seed is None or seed < 0 else int(seed)
-    suite = select(default_suite(preset, episodes=n_episodes, seed=base_seed), scenarios)
+    base_seed = 2024 if seed is None else seed
+    suite = select(default_suite(preset, episodes=n_episodes, seed=base_seed, env_id=env_id), scenarios)
     if isinstance(policy, dict):
         named = [(str(k), v) for k, v in policy.items()]
     else:
@@ -160,6 +170,24 @@ def compare_with_baselines(
     if verbose:
         print(comparison_table(out))
     return out
+
+
+def _check_comparison_args(env_id: Any, env_kwargs: Any, seed: Any, n_episodes: Any, baselines: Any) -> None:
+    """:func:`compare_with_baselines`'s arguments: an env the suite runs in (another id would
+    run the one-coil suite and be reported under its name), counts as ints, the baselines a
+    sequence of names (a str would be run letter by letter)."""
+    check_choice("env_id", env_id, ENV_IDS)
+    if env_kwargs is not None and not isinstance(env_kwargs, dict):
+        raise TypeError(f"env_kwargs must be a dict of env keyword arguments or None, got {env_kwargs!r}")
+    if seed is not None:
+        check_int("seed", seed, lo=0)
+    if n_episodes is not None:
+        check_int("n_episodes", n_episodes, lo=1)
+    if isinstance(baselines, (str, bytes)) or not isinstance(baselines, Sequence):
+        raise TypeError(f"baselines must be a tuple of entry names, e.g. ('lqr',), got {baselines!r}")
+    for k, b in enumerate(baselines):
+        if not isinstance(b, str):
+            raise TypeError(f"baselines[{k}] must be an entry name (a str), got {b!r}")
 
 
 def verdict(result: dict, name: str, reference: str = "lqr", scenario: str = "randomized") -> dict | None:

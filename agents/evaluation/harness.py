@@ -14,7 +14,7 @@ A policy is a callable ``obs (N, obs_dim) -> action (N, 1)`` with an optional
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from agents.final_info import step_values
+from maglev_gym.checks import check_action_array, check_bool
 
 from .metrics import Trajectories, episode_metrics, summarize
 from .policies import PolicyEntry, resolve
@@ -31,7 +32,8 @@ __all__ = ["ScenarioResult", "run_scenario", "run_suite", "make_env", "env_kwarg
 
 
 class PolicyError(RuntimeError):
-    """A policy misbehaved (wrong action shape, non-finite action, exception inside)."""
+    """A policy misbehaved (actions that are not real numbers, of the wrong shape or
+    non-finite; an exception inside its call or its ``reset``)."""
 
 
 @dataclass
@@ -104,6 +106,9 @@ def run_scenario(
             trained model's observation settings, which neither may contradict).
     """
     t0 = time.perf_counter()
+    _check_run_args(factory, env_overrides)
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario must be a Scenario, got {scenario!r}")
     if isinstance(policy_or_factory, (str, Path)):
         policy_or_factory = resolve(policy_or_factory)
     entry = policy_or_factory if isinstance(policy_or_factory, PolicyEntry) else None
@@ -120,7 +125,7 @@ def run_scenario(
             policy = policy_or_factory
         reset = getattr(policy, "reset", None)
         if callable(reset):
-            reset(np.ones(n, dtype=bool))
+            _reset(policy, reset, np.ones(n, dtype=bool))
         T = int(env.config.episode_steps)
         rec = {k: np.zeros((n, T)) for k in ("gap", "reference", "duty", "current")}
         lengths = np.zeros(n, dtype=int)
@@ -144,7 +149,7 @@ def run_scenario(
             term_first |= active & term
             finished |= done
             if done.any() and callable(reset):
-                reset(done)
+                _reset(policy, reset, done)
             if finished.all():
                 break
         tr = Trajectories(
@@ -165,6 +170,15 @@ def run_scenario(
     return ScenarioResult(scenario.name, summary, per, tr, time.perf_counter() - t0)
 
 
+def _check_run_args(factory: Any, env_overrides: Any) -> None:
+    """``factory`` (None or a bool: ``"no"`` would be truthy) and ``env_overrides`` (None or
+    a dict), before any env is built."""
+    if factory is not None:
+        check_bool("factory", factory)
+    if env_overrides is not None and not isinstance(env_overrides, dict):
+        raise TypeError(f"env_overrides must be a dict of env keyword arguments or None, got {env_overrides!r}")
+
+
 def _initial_gap(scenario: Scenario, reset_info: dict, env: Any, obs: Any, n: int) -> np.ndarray:
     if scenario.initial_gaps is not None:
         return np.asarray(scenario.initial_gaps, dtype=float)
@@ -182,7 +196,12 @@ def _call(policy: Callable, obs: np.ndarray, n: int, inputs: int = 1) -> np.ndar
         a = policy(obs)
     except Exception as exc:  # surface as a policy error naming the policy
         raise PolicyError(f"policy {_name(policy)} raised {type(exc).__name__}: {exc}") from exc
-    a = np.asarray(a, dtype=np.float32)
+    try:
+        # strings, dicts, objects, bools, complex or ragged lists: numpy would cast some
+        # (complex to its real part, "0.5" to a duty) and fail on others with its own error
+        a = check_action_array("actions", a, f"({n}, {inputs})").astype(np.float32)
+    except (TypeError, ValueError) as exc:
+        raise PolicyError(f"policy {_name(policy)} returned unusable actions: {exc}") from exc
     if a.shape == (n,) and inputs == 1:
         a = a[:, None]
     if a.shape != (n, inputs):
@@ -190,6 +209,14 @@ def _call(policy: Callable, obs: np.ndarray, n: int, inputs: int = 1) -> np.ndar
     if not np.all(np.isfinite(a)):
         raise PolicyError(f"policy {_name(policy)} returned non-finite actions")
     return a
+
+
+def _reset(policy: Any, reset: Callable, mask: np.ndarray) -> None:
+    """``policy.reset(mask)``, its exception surfaced as a policy error naming the policy."""
+    try:
+        reset(mask)
+    except Exception as exc:
+        raise PolicyError(f"policy {_name(policy)}'s reset raised {type(exc).__name__}: {exc}") from exc
 
 
 def _name(policy: Any) -> str:
@@ -207,6 +234,10 @@ def run_suite(
 ) -> dict[str, ScenarioResult]:
     """:func:`run_scenario` on every scenario, in order; ``{name: result}``. ``progress``:
     a progress bar (True), or a function called with each scenario once it has run."""
+    scenarios = _check_scenarios(scenarios)
+    _check_run_args(factory, env_overrides)
+    if not callable(progress):
+        check_bool("progress", progress)
     if isinstance(policy_or_factory, (str, Path)):
         policy_or_factory = resolve(policy_or_factory)
     bar = None
@@ -224,3 +255,15 @@ def run_suite(
     if bar is not None:
         bar.close()
     return results
+
+
+def _check_scenarios(scenarios: Any) -> list[Scenario]:
+    """``scenarios`` as a list if it is a list or tuple of :class:`Scenario` (a name such as
+    ``"hold"`` is not: :func:`.scenarios.select` picks scenarios by name)."""
+    if isinstance(scenarios, (str, bytes)) or not isinstance(scenarios, Sequence):
+        raise TypeError(f"scenarios must be a list of Scenario (select(suite, names) picks them by name), "
+                        f"got {scenarios!r}")
+    for k, s in enumerate(scenarios):
+        if not isinstance(s, Scenario):
+            raise TypeError(f"scenarios[{k}] must be a Scenario, got {s!r}")
+    return list(scenarios)

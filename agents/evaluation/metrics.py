@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from maglev_gym.checks import check_number, check_real_array
+
 __all__ = [
     "Trajectories",
     "valid_mask",
@@ -76,21 +78,60 @@ class Trajectories:
     resistance: Any = 1.0
 
     def __post_init__(self) -> None:
-        self.gap = np.atleast_2d(np.asarray(self.gap, dtype=float))
+        self.dt = check_number("dt", self.dt, lo=0.0, lo_open=True)
+        self.gap = np.atleast_2d(check_real_array("gap", self.gap))
+        if self.gap.ndim != 2 or 0 in self.gap.shape:
+            raise ValueError(f"gap must be an (N, T) array with N, T >= 1, got shape {self.gap.shape}")
         n, t = self.gap.shape
-        self.reference = np.broadcast_to(np.asarray(self.reference, dtype=float), (n, t))
-        self.duty = np.broadcast_to(np.asarray(self.duty, dtype=float), (n, t))
-        self.current = np.broadcast_to(np.asarray(self.current, dtype=float), (n, t))
-        self.lengths = np.broadcast_to(np.asarray(self.lengths, dtype=int), (n,))
-        self.terminated = np.broadcast_to(np.asarray(self.terminated, dtype=bool), (n,))
+        self.reference = _broadcast("reference", check_real_array("reference", self.reference), (n, t))
+        self.duty = _broadcast("duty", check_real_array("duty", self.duty), (n, t))
+        self.current = _broadcast("current", check_real_array("current", self.current), (n, t))
+        self.lengths = _broadcast("lengths", _lengths(self.lengths, t), (n,))
+        self.terminated = _broadcast("terminated", _flags("terminated", self.terminated), (n,))
         if self.initial_gap is None:
             self.initial_gap = self.gap[:, 0].copy()
-        self.initial_gap = np.broadcast_to(np.asarray(self.initial_gap, dtype=float), (n,))
-        self.resistance = np.broadcast_to(np.asarray(self.resistance, dtype=float), (n,))
+        self.initial_gap = _broadcast("initial_gap", check_real_array("initial_gap", self.initial_gap), (n,))
+        self.resistance = _broadcast("resistance", check_real_array("resistance", self.resistance), (n,))
 
     @property
     def error(self) -> np.ndarray:
         return self.gap - self.reference
+
+
+def _broadcast(name: str, value: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` broadcast to ``shape``, or a ``ValueError`` naming ``name`` and both shapes."""
+    try:
+        return np.broadcast_to(value, shape)
+    except ValueError:
+        raise ValueError(f"{name} of shape {value.shape} does not fit the trajectories' shape {shape}") from None
+
+
+def _lengths(value: Any, T: int) -> np.ndarray:
+    """Episode lengths as an int array if they are integers (not bools) in ``[0, T]``: a length
+    beyond the recorded samples would index past them."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iu":
+        raise TypeError(f"lengths must be integers in [0, {T}], got {arr.dtype} values: {value!r}")
+    if arr.size and (arr.min() < 0 or arr.max() > T):
+        raise ValueError(f"lengths must be integers in [0, {T}] (the samples recorded), got {value!r}")
+    return arr.astype(int)
+
+
+def _flags(name: str, value: Any) -> np.ndarray:
+    """``value`` as a bool array if it holds bools (``"false"`` or 0/1 would cast silently)."""
+    arr = np.asarray(value)
+    if arr.dtype.kind != "b":
+        raise TypeError(f"{name} must be bools (True or False), got {arr.dtype} values: {value!r}")
+    return arr
+
+
+def _require(what: str, mapping: Any, keys: tuple[str, ...]) -> None:
+    """A ``ValueError`` naming the ``keys`` that ``mapping`` (``what``) lacks."""
+    if not isinstance(mapping, dict):
+        raise TypeError(f"{what} must be a dict, got {mapping!r}")
+    missing = [k for k in keys if k not in mapping]
+    if missing:
+        raise ValueError(f"{what} lacks {missing}; it needs {list(keys)}")
 
 
 def valid_mask(lengths: np.ndarray, T: int) -> np.ndarray:
@@ -220,10 +261,15 @@ METRIC_NAMES = (
 )
 
 
+#: the per-episode metrics :func:`summarize` reads
+_PER_EPISODE_KEYS = ("success", "rms", "rms_steady", "settling_time", "overshoot", "chatter", "power")
+
+
 def summarize(per_episode: dict[str, np.ndarray]) -> dict[str, float]:
     """Scenario figures: success rate, and means over the *successful* episodes of the RMS
     error [mm], steady RMS [mm], settling time [s], overshoot [%], chatter and power [W]
     (over all episodes when none succeeded; ``nan`` where undefined)."""
+    _require("per_episode", per_episode, _PER_EPISODE_KEYS)
     ok = np.asarray(per_episode["success"], dtype=bool)
     sel = ok if ok.any() else np.ones_like(ok)
 
@@ -252,8 +298,12 @@ def suite_score(summaries: dict[str, dict[str, float]]) -> float:
     """The leaderboard score: ``100 x mean success rate - mean min(RMS [mm], 10)`` over the
     scenarios (a non-finite RMS counts as 10 mm). Higher is better; success decides, RMS
     breaks ties."""
+    if not isinstance(summaries, dict):
+        raise TypeError(f"summaries must be a dict {{scenario: summary}}, got {summaries!r}")
     if not summaries:
         return float("nan")
+    for name, summary in summaries.items():
+        _require(f"the summary of scenario {name!r}", summary, ("success_rate", "rms_mm"))
     succ = [float(s["success_rate"]) for s in summaries.values()]
     rms = [float(s["rms_mm"]) if np.isfinite(s["rms_mm"]) else RMS_CAP_MM for s in summaries.values()]
     return 100.0 * float(np.mean(succ)) - float(np.mean(np.minimum(rms, RMS_CAP_MM)))

@@ -62,12 +62,15 @@ from typing import Any
 import numpy as np
 
 from maglev_gym import physics
+from maglev_gym.checks import check_choice, check_int, check_number
 
 __all__ = ["Scenario", "default_suite", "realistic_suite", "SUITES", "select", "operating_gaps", "SCENARIO_NAMES",
-           "REALISTIC_NAMES", "plant_of"]
+           "REALISTIC_NAMES", "ENV_IDS", "plant_of"]
 
 SCENARIO_NAMES = ("hold", "steps", "tracking", "randomized", "impulse", "mass-change", "noisy", "delay")
 REALISTIC_NAMES = ("warm-coil", "eddy-lag", "saturation", "sensor-light", "power-stage", "rig", "long-hold")
+#: The envs a scenario can run in (:func:`.harness.make_env` builds one of their batched envs).
+ENV_IDS = ("MagLev-v0", "MagLevTwoCoil-v0")
 
 
 @dataclass(frozen=True)
@@ -99,8 +102,24 @@ class Scenario:
     env_id: str = "MagLev-v0"
 
     def __post_init__(self) -> None:
-        if self.episodes < 1:
-            raise ValueError(f"scenario {self.name!r}: episodes must be >= 1, got {self.episodes}")
+        # Checked here, not when the env is built: a bad scenario in a suite would otherwise
+        # fail (or, for env_id, silently run MagLev-v0) after the scenarios before it ran.
+        if not isinstance(self.name, str):
+            raise TypeError(f"scenario name must be a str, got {self.name!r}")
+        label = f"scenario {self.name!r}:"
+        # frozen: the checked values (plain int and float) are set through object.__setattr__
+        object.__setattr__(self, "episodes", check_int(f"{label} episodes", self.episodes, lo=1))
+        object.__setattr__(self, "seed", check_int(f"{label} seed", self.seed, lo=0))
+        if not isinstance(self.env_kwargs, dict):
+            raise TypeError(f"{label} env_kwargs must be a dict of env keyword arguments, got {self.env_kwargs!r}")
+        object.__setattr__(self, "success_band",
+                           check_number(f"{label} success_band", self.success_band, lo=0.0, lo_open=True))
+        # a zero abs_band is a pure relative settling band, which is well defined
+        object.__setattr__(self, "abs_band", check_number(f"{label} abs_band", self.abs_band, lo=0.0))
+        try:
+            check_choice("env_id", self.env_id, ENV_IDS)
+        except ValueError as exc:  # the message's own "unknown env_id" first, then which scenario
+            raise ValueError(f"{label} {exc}") from None
         for key in ("references", "initial_gaps"):
             val = getattr(self, key)
             if val is not None and len(val) != self.episodes:
@@ -108,6 +127,7 @@ class Scenario:
 
     def with_episodes(self, episodes: int) -> Scenario:
         """The same scenario with ``episodes`` members (fixed lists are tiled or cut)."""
+        episodes = check_int(f"scenario {self.name!r}: episodes", episodes, lo=1)  # before np.resize takes 2.5
 
         def fit(v: tuple[float, ...] | None) -> tuple[float, ...] | None:
             if v is None:
@@ -115,7 +135,7 @@ class Scenario:
             return tuple(float(x) for x in np.resize(np.asarray(v), episodes))
 
         return dataclasses.replace(
-            self, episodes=int(episodes), references=fit(self.references), initial_gaps=fit(self.initial_gaps)
+            self, episodes=episodes, references=fit(self.references), initial_gaps=fit(self.initial_gaps)
         )
 
     def reset_options(self, params: physics.PlantParams) -> dict[str, Any]:
@@ -156,14 +176,20 @@ def operating_gaps(params: physics.PlantParams, fractions: Any, max_duty: float 
 
 
 def plant_of(preset: str, env_id: str = "MagLev-v0") -> physics.PlantParams:
-    """The nominal plant of ``preset`` in the env ``env_id``."""
+    """The nominal plant of ``preset`` in the env ``env_id`` (one of :data:`ENV_IDS`)."""
+    check_choice("env_id", env_id, ENV_IDS)
     if env_id == "MagLevTwoCoil-v0":
         from maglev_gym.physics.two_coil import two_coil_preset
 
         return two_coil_preset(preset)
-    if env_id != "MagLev-v0":
-        raise ValueError(f"unknown env_id {env_id!r}; valid: ['MagLev-v0', 'MagLevTwoCoil-v0']")
     return physics.preset(preset)
+
+
+def _suite_counts(episodes: Any, seed: Any) -> int | None:
+    """A suite's ``episodes`` override (``None`` or an int >= 1) and base ``seed`` (an int
+    >= 0, the reset seed numpy takes), checked before any plant is built; the override."""
+    check_int("seed", seed, lo=0)
+    return None if episodes is None else check_int("episodes", episodes, lo=1)
 
 
 def plant_widths(d: float) -> dict[str, float]:
@@ -193,6 +219,7 @@ def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int
     """The leaderboard's suite for ``preset``; ``episodes`` overrides every scenario's count
     (fixed references and start gaps are tiled or cut); ``env_id="MagLevTwoCoil-v0"``: the
     same scenarios on the two-coil plant."""
+    episodes = _suite_counts(episodes, seed)
     p = plant_of(preset, env_id)
     zmax = float(p.z_max)
     base = {"preset": preset}
@@ -230,7 +257,7 @@ def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int
     if env_id != "MagLev-v0":
         suite = [dataclasses.replace(s, env_id=env_id) for s in suite]
     if episodes is not None:
-        suite = [s.with_episodes(max(int(episodes), 1)) for s in suite]
+        suite = [s.with_episodes(episodes) for s in suite]
     return suite
 
 
@@ -254,6 +281,7 @@ def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: i
     scenario each, then all of them together; ``episodes`` as in :func:`default_suite`.
     (On the two-coil plant, whose second winding is the control winding, ``eddy-lag`` is
     left out.)"""
+    episodes = _suite_counts(episodes, seed)
     p = plant_of(preset, env_id)
     zmax = float(p.z_max)
     bands = {"success_band": 0.025 * zmax, "abs_band": 0.005 * zmax}
@@ -293,7 +321,7 @@ def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: i
     if env_id != "MagLev-v0":
         suite = [dataclasses.replace(s, env_id=env_id) for s in suite if s.name != "eddy-lag"]
     if episodes is not None:
-        suite = [s.with_episodes(max(int(episodes), 1)) for s in suite]
+        suite = [s.with_episodes(episodes) for s in suite]
     return suite
 
 
