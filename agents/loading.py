@@ -16,6 +16,7 @@ exactly as the model saw them in training.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -160,7 +161,14 @@ class TrainedModel:
         return self.hyperparams.residual
 
     def policy(self, env: Any) -> ModelPolicy:
-        """The model acting in ``env`` (a batched env: Gymnasium ``VectorEnv`` or SB3 ``VecEnv``)."""
+        """The model acting in ``env`` (a batched env: Gymnasium ``VectorEnv`` or SB3 ``VecEnv``).
+
+        ``TypeError`` for a single env (e.g. ``MagLevEnv``): the run's wrapper chain is a chain
+        of SB3 VecEnvs, which needs the batch's ``num_envs``."""
+        n = getattr(env, "num_envs", None)
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+            raise TypeError(f"model {self.name!r} needs a batched env (a Gymnasium VectorEnv such as "
+                            f"MagLevVectorEnv(num_envs=1), or an SB3 VecEnv), got {type(env).__name__}")
         feed = ObservationFeed(env)
         try:
             chain = wrap(feed, self.hyperparams, self.wrappers, evaluation=True, vecnormalize_path=self.vecnormalize_path)
@@ -178,9 +186,16 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
     from ``args.yml``'s ``wrappers`` (runs from before it was recorded: the order train.py uses,
     :func:`agents.wrappers.wrapper_order`). ``vecnormalize_path`` defaults to the statistics saved
     with the model (:func:`agents.runs.statistics_for`); a bare model found next to statistics
-    is normalised with them. ``ValueError`` for a missing or unreadable file, or a run trained
-    with normalisation whose statistics are gone.
+    is normalised with them. ``ValueError`` for a missing or unreadable file (the model, or the
+    run's ``args.yml`` or ``config.yml``), or a run trained with normalisation whose statistics
+    are gone; ``TypeError`` when ``model_path`` or ``vecnormalize_path`` is not a path or
+    ``device`` not a str.
     """
+    for name, value in (("model_path", model_path), ("vecnormalize_path", vecnormalize_path)):
+        if not isinstance(value, (str, os.PathLike)) and not (value is None and name == "vecnormalize_path"):
+            raise TypeError(f"{name} must be a path (a str or a pathlib.Path), got {value!r}")
+    if not isinstance(device, str):
+        raise TypeError(f"device must be a str such as 'cpu', 'cuda' or 'auto', got {device!r}")
     path = Path(model_path)
     if path.is_dir():
         raise ValueError(f"{path} is a folder; give the model file (e.g. {path}/<env_id>.zip)")
@@ -188,6 +203,10 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
         path = path.with_suffix(".zip")
     if not path.is_file():
         raise ValueError(f"model file not found: {path}")
+    # run_files reads an unparsable file as None, which would silently load the model as a bare
+    # one (no wrappers, the default hyperparameters): a corrupt run file is refused here instead.
+    for name in ("args.yml", "config.yml"):
+        _check_run_file(path, name)
     args = next(run_files(path, "args.yml"), None)
     args = args if isinstance(args, dict) else {}
     algo = args.get("algo") if args.get("algo") in ALGOS else model_file_algo(path)
@@ -213,3 +232,25 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
     except Exception as exc:
         raise ValueError(f"cannot load {path} as a {algo} model: {type(exc).__name__}: {exc}") from None
     return TrainedModel(model, algo, f"{algo}/{path.parent.name}", path, stats, hp, order)
+
+
+def _check_run_file(model_path: Path, name: str) -> None:
+    """``ValueError`` when the run file ``name`` that :func:`agents.runs.run_files` reads first
+    for ``model_path`` (next to the model, else one folder up) exists but is not a YAML
+    mapping, or, for ``config.yml``, holds no env entry (a mapping). An empty file or none at
+    all passes (a bare model)."""
+    import yaml
+
+    file = next((f / name for f in (model_path.parent, model_path.parent.parent) if (f / name).is_file()), None)
+    if file is None:
+        return
+    try:
+        table = yaml.safe_load(file.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError, OSError) as exc:
+        raise ValueError(f"the {name} of {model_path} ({file}) cannot be read: {type(exc).__name__}: {exc}") from None
+    if table is None:
+        return
+    if not isinstance(table, dict):
+        raise ValueError(f"the {name} of {model_path} ({file}) must be a YAML mapping, got {type(table).__name__} {table!r:.80}")
+    if name == "config.yml" and table and not any(isinstance(v, dict) for v in table.values()):
+        raise ValueError(f"the {name} of {model_path} ({file}) holds no env entry (e.g. 'MagLev-v0: {{...}}'), got {table!r:.80}")

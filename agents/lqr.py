@@ -55,6 +55,7 @@ import numpy as np
 import scipy.linalg
 
 from maglev_gym import physics
+from maglev_gym.checks import check_bool, check_int, check_number
 
 __all__ = [
     "LQRWeights",
@@ -128,6 +129,35 @@ class LQRDesign:
     closed_loop_poles: np.ndarray
 
 
+def _check_fields(name: str, value: Any, cls: type) -> Any:
+    """``value`` as a ``cls`` (:class:`LQRWeights` or :class:`ObserverNoise`) whose fields are
+    all finite numbers > 0 (each is a scale or a standard deviation the design divides by or
+    squares into a Riccati equation, where a 0 or a NaN fails far from its cause). ``None``
+    gives the defaults; a dict sets some of the fields (the rest default). The result is
+    hashable: the design cache keys on it."""
+    fields = tuple(f.name for f in dataclasses.fields(cls))
+    if value is None:
+        value = cls()
+    elif isinstance(value, dict):
+        unknown = [k for k in value if k not in fields]
+        if unknown:
+            raise ValueError(f"{name} has unknown field(s) {unknown}; valid: {list(fields)}")
+        value = cls(**value)
+    elif not isinstance(value, cls):
+        raise TypeError(f"{name} must be a {cls.__name__}, a dict of its fields ({', '.join(fields)}) or None, got {value!r}")
+    return cls(**{f: check_number(f"{name}.{f}", getattr(value, f), 0.0, lo_open=True) for f in fields})
+
+
+def _check_params(params: Any) -> physics.PlantParams:
+    """``params`` if it is one plant's :class:`~maglev_gym.physics.PlantParams` (the design
+    linearises about one operating point, so a batch of plants is refused)."""
+    if not isinstance(params, physics.PlantParams):
+        raise TypeError(f"params must be a maglev_gym.physics.PlantParams (e.g. env.params), got {params!r}")
+    if np.ndim(params.z_max) != 0:
+        raise ValueError(f"params must be one plant's (scalar) parameters, got a batch of shape {np.shape(params.z_max)}")
+    return params
+
+
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] dt)``."""
     n, m = A.shape[0], B.shape[1]
@@ -147,10 +177,15 @@ def design(
     noise: ObserverNoise | None = None,
     delay_steps: int = 0,
 ) -> LQRDesign:
-    """LQR gains and Kalman observer about the equilibrium at ``gap`` (scalar parameters)."""
-    w = weights or LQRWeights()
-    nz = noise or ObserverNoise()
-    d = int(delay_steps)
+    """LQR gains and Kalman observer about the equilibrium at ``gap`` [m] (in ``(0, z_max]``)
+    for the control period ``dt`` [s] (> 0) of one plant's ``params``; ``weights`` and
+    ``noise`` as in :class:`LQRController`, ``delay_steps`` an integer >= 0."""
+    params = _check_params(params)
+    gap = check_number("gap", gap, 0.0, float(params.z_max), lo_open=True)
+    dt = check_number("dt", dt, 0.0, lo_open=True)  # a zero period has no discrete-time design
+    w = _check_fields("weights", weights, LQRWeights)
+    nz = _check_fields("noise", noise, ObserverNoise)
+    d = check_int("delay_steps", delay_steps, 0)
     eq = physics.equilibrium(params, gap=gap)
     A, B, _, _ = physics.linearize(params, eq, input="duty")
     Ad, Bd = zoh(A, B, dt)
@@ -245,7 +280,11 @@ def _cached_design(params: physics.PlantParams, gap: float, dt: float, **kw: Any
 
 
 def reachable_gaps(params: physics.PlantParams, num: int = 81, max_duty: float = 0.95) -> np.ndarray:
-    """A grid of gaps over ``[0.1, 0.95] z_max`` whose equilibrium needs at most ``max_duty``."""
+    """A grid of gaps over ``[0.1, 0.95] z_max`` whose equilibrium needs at most ``max_duty``
+    (``num`` >= 2 points before that selection: one point is no schedule)."""
+    params = _check_params(params)
+    num = check_int("num", num, 2)
+    max_duty = check_number("max_duty", max_duty, 0.0, 1.0, lo_open=True)
     zmax = float(params.z_max)
     grid = np.linspace(0.1 * zmax, 0.95 * zmax, num)
     ok = []
@@ -302,15 +341,22 @@ class LQRController:
         sensor: nominal sensor with ``invert(V) -> gap``; ``None`` when the observation holds
             the gap itself (``obs_mode="state"``).
         decode_obs: the env's ``decode_obs``.
-        scheduled: ``False`` for ``lqr``, ``True`` for ``lqr-scheduled``.
-        weights, noise: design weights and observer noise.
-        delay_steps: actuation delay of the drive in control periods.
-        w_min: the drive's lowest duty (0; -1 for a bipolar drive).
-        grid: number of gaps on the scheduling grid.
+        scheduled: ``False`` for ``lqr``, ``True`` for ``lqr-scheduled`` (a bool).
+        weights, noise: design weights and observer noise: an :class:`LQRWeights` /
+            :class:`ObserverNoise`, a dict of some of its fields (the rest default) or
+            ``None`` (the defaults); every field a finite number > 0.
+        delay_steps: actuation delay of the drive in control periods (an integer >= 0).
+        w_min: the drive's lowest duty, in ``[-1, 0]`` (0; -1 for a bipolar drive).
+        grid: number of gaps on the scheduling grid (an integer >= 2; checked, but unused,
+            when not scheduled).
         ref_bandwidth: natural frequency [rad/s] of the critically damped second-order
-            reference prefilter (``None``: track the raw reference). A reference step is
-            followed smoothly from the measured gap at the start of an episode; the filtered
-            gap and its rate are the set-points of the regulator.
+            reference prefilter, a finite number > 0 (``None``: track the raw reference). A
+            reference step is followed smoothly from the measured gap at the start of an
+            episode; the filtered gap and its rate are the set-points of the regulator.
+
+    Raises:
+        TypeError, ValueError: an argument of the wrong type or out of range, before any
+            design is made.
     """
 
     def __init__(
@@ -328,15 +374,24 @@ class LQRController:
         grid: int = 81,
         ref_bandwidth: float | None = 20.0,
     ) -> None:
-        self.params = params
-        self.dt = float(dt)
+        # Everything is checked before the first design: a bad value would otherwise surface
+        # as an IndexError, a LinAlgError or NaN duties far from its cause.
+        self.params = _check_params(params)
+        self.dt = check_number("dt", dt, 0.0, lo_open=True)
+        if not callable(decode_obs):
+            raise TypeError(f"decode_obs must be callable (the env's decode_obs), got {decode_obs!r}")
+        if sensor is not None and not callable(getattr(sensor, "invert", None)):
+            raise TypeError(f"sensor must have an invert(V) method (the env's nominal sensor) or be None, got {sensor!r}")
         self.sensor = sensor
         self.decode_obs = decode_obs
-        self.scheduled = bool(scheduled)
-        self.weights = weights or LQRWeights()
-        self.noise = noise or ObserverNoise()
-        self.delay = int(delay_steps)
-        self.w_min = float(w_min)
+        self.scheduled = check_bool("scheduled", scheduled)
+        self.weights = _check_fields("weights", weights, LQRWeights)
+        self.noise = _check_fields("noise", noise, ObserverNoise)
+        self.delay = check_int("delay_steps", delay_steps, 0)
+        self.w_min = check_number("w_min", w_min, -1.0, 0.0)
+        grid = check_int("grid", grid, 2)
+        if ref_bandwidth is not None:
+            ref_bandwidth = check_number("ref_bandwidth", ref_bandwidth, 0.0, lo_open=True)
         #: duty inputs (driven windings) and plant states ``(z, v, currents...)``
         self.inputs = 1 if params.second_winding is None else 2
         self._nx = 2 + self.inputs
@@ -385,8 +440,18 @@ class LQRController:
 
     @classmethod
     def from_env(cls, env: Any, *, scheduled: bool = False, **kwargs: Any) -> LQRController:
-        """Build from an env (single or batched) through its public API only."""
+        """Build from an env (single or batched) through its public API only.
+
+        Raises:
+            TypeError: ``env`` is not a MagLev env (it lacks ``params``, ``dt``, ``sensor`` or
+                ``decode_obs``; an env id such as ``"MagLev-v0"`` is not an env).
+        """
         base = getattr(env, "unwrapped", env)
+        missing = [a for a in ("params", "dt", "sensor", "decode_obs") if not hasattr(base, a)]
+        if missing:
+            raise TypeError(f"env must be a MagLev env, single or batched (with params, dt, sensor and decode_obs; "
+                            f"this lacks {', '.join(missing)}), got {env!r}")
+        check_bool("scheduled", scheduled)  # (checked here too: it is this method's own argument)
         config = getattr(base, "config", None)
         if "delay_steps" not in kwargs:
             kwargs["delay_steps"] = _delay_from_config(config)

@@ -21,12 +21,15 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from agents.final_info import member_info, member_value
+from maglev_gym.checks import check_bool, check_int
 
 __all__ = ["SB3VecEnvAdapter", "ensure_registered", "make_vec_env_for_sb3", "terminated_from_infos"]
 
 
 def ensure_registered(env_id: str) -> None:
     """Import the project's env package so that MagLev ids are registered (no-op otherwise)."""
+    if not isinstance(env_id, str):
+        raise TypeError(f"env_id must be a registered Gymnasium env id (a str such as 'MagLev-v0'), got {env_id!r}")
     if env_id in gym.registry:
         return
     if env_id.startswith("MagLev") or ":" not in env_id:
@@ -74,10 +77,7 @@ class SB3VecEnvAdapter(VecEnv):
                 "(gymnasium.make_vec(..., vectorization_mode='sync', vector_kwargs="
                 "{'autoreset_mode': AutoresetMode.SAME_STEP}))."
             )
-        if info_keys == "all":
-            self.info_keys: tuple[str, ...] | str = "all"
-        else:
-            self.info_keys = tuple(info_keys)
+        self.info_keys: tuple[str, ...] | str = _check_info_keys(info_keys)
         self._actions: np.ndarray | None = None
         self.last_info: dict[str, Any] = {}
         self.last_terminated = np.zeros(venv.num_envs, dtype=bool)
@@ -222,6 +222,22 @@ class SB3VecEnvAdapter(VecEnv):
         return super().render(mode=mode)
 
 
+def _check_info_keys(info_keys: Any) -> tuple[str, ...] | str:
+    """``"all"``, or ``info_keys`` as a tuple of str. Any other str is refused: iterated, it
+    would be its characters, and the member infos would be silently empty."""
+    if isinstance(info_keys, str):
+        if info_keys == "all":
+            return "all"
+        raise TypeError(f"info_keys must be 'all' or a sequence of step-info keys (e.g. ({info_keys!r},)), "
+                        f"not the single str {info_keys!r}")
+    if isinstance(info_keys, (dict, set, frozenset)) or not isinstance(info_keys, Sequence):
+        raise TypeError(f"info_keys must be 'all' or a sequence (list or tuple) of step-info keys, got {info_keys!r}")
+    bad = [k for k in info_keys if not isinstance(k, str)]
+    if bad:
+        raise TypeError(f"info_keys must hold str keys, got {bad!r} in {info_keys!r}")
+    return tuple(info_keys)
+
+
 def terminated_from_infos(dones: Sequence[bool], infos: Sequence[dict]) -> np.ndarray:
     """``(N,)`` bool: the members whose episode ended by termination, not by a time limit
     (SB3's ``infos[i]["TimeLimit.truncated"]``)."""
@@ -239,8 +255,24 @@ def make_vec_env_for_sb3(
 ) -> VecEnv:
     """One batched env for SB3: the id's ``vector_entry_point`` when it has one (MagLev-v0),
     else a ``SyncVectorEnv`` with SAME_STEP autoreset; wrapped in ``VecMonitor`` (episode
-    reward/length for SB3's logger) unless ``monitor=False``. ``seed`` applies at the first reset."""
+    reward/length for SB3's logger) unless ``monitor=False``. ``seed`` (``None`` or an integer
+    >= 0, Gymnasium's range) applies at the first reset.
+
+    Raises:
+        TypeError, ValueError: an argument of the wrong type or out of range (``env_id`` a str,
+            ``n_envs`` an integer >= 1, ``env_kwargs`` a dict or ``None``, ``monitor`` a bool,
+            ``info_keys`` as in :class:`SB3VecEnvAdapter`), before any env is made.
+    """
+    # Checked before any env is made: a bad seed would otherwise surface after the envs are
+    # built, as a str concatenation error or Gymnasium's own error, and True would be seed 1.
     ensure_registered(env_id)
+    n_envs = check_int("n_envs", n_envs, 1)
+    if seed is not None:
+        seed = check_int("seed", seed, 0)
+    if env_kwargs is not None and not isinstance(env_kwargs, dict):
+        raise TypeError(f"env_kwargs must be a dict of the env's keyword arguments or None, got {env_kwargs!r}")
+    monitor = check_bool("monitor", monitor)
+    _check_info_keys(info_keys)
     env_kwargs = dict(env_kwargs or {})
     spec = gym.spec(env_id)
     if spec.vector_entry_point is not None:

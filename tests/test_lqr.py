@@ -5,7 +5,7 @@ import pytest
 import scipy.signal
 
 from agents.evaluation import Scenario, default_suite, run_scenario, select
-from agents.lqr import LQRController, design, reachable_gaps, zoh
+from agents.lqr import LQRController, LQRWeights, design, reachable_gaps, zoh
 from maglev_gym import physics
 from maglev_gym.envs import MagLevEnv, MagLevVectorEnv
 
@@ -100,3 +100,79 @@ def test_state_observation_mode():
     sc = Scenario("hold-state", 4, 1, {**sc.env_kwargs, "obs_mode": "state", "episode_seconds": 1.0},
                   sc.references, sc.initial_gaps, sc.success_band, sc.abs_band)
     assert run_scenario("lqr", sc).summary["success_rate"] == 1.0
+
+
+# ---- input checks: refused at construction, naming the argument --------------------------
+@pytest.mark.parametrize("kwargs, error, match", [
+    ({"scheduled": "false"}, TypeError, "scheduled must be a bool"),
+    ({"scheduled": 1}, TypeError, "scheduled must be a bool"),
+    ({"delay_steps": -1}, ValueError, "delay_steps must be an integer >= 0, got -1"),
+    ({"delay_steps": 1.7}, TypeError, "delay_steps must be an integer"),
+    ({"delay_steps": "1"}, TypeError, "delay_steps must be an integer"),
+    ({"delay_steps": True}, TypeError, "delay_steps must be an integer"),
+    ({"weights": LQRWeights(gap=0.0)}, ValueError, r"weights.gap must be a finite real number > 0.0, got 0.0"),
+    ({"weights": LQRWeights(duty=float("nan"))}, ValueError, "weights.duty must be a finite"),
+    ({"weights": {"gapp": 1e-3}}, ValueError, r"weights has unknown field\(s\) \['gapp'\]"),
+    ({"weights": (1e-3,)}, TypeError, "weights must be a LQRWeights, a dict of its fields"),
+    ({"noise": {"gap": -1.0}}, ValueError, "noise.gap must be a finite real number > 0.0"),
+    ({"w_min": float("nan")}, ValueError, r"w_min must be a finite real number in \[-1.0, 0.0\], got nan"),
+    ({"w_min": 0.5}, ValueError, "w_min must be"),
+    ({"ref_bandwidth": float("nan")}, ValueError, "ref_bandwidth must be a finite real number > 0.0, got nan"),
+    ({"ref_bandwidth": -20}, ValueError, "ref_bandwidth must be a finite real number > 0.0, got -20"),
+    ({"ref_bandwidth": "20"}, TypeError, "ref_bandwidth must be a finite real number"),
+    ({"scheduled": True, "grid": True}, TypeError, "grid must be an integer >= 2, got True"),
+    ({"scheduled": True, "grid": 0}, ValueError, "grid must be an integer >= 2, got 0"),
+    ({"grid": 1}, ValueError, "grid must be an integer >= 2, got 1"),
+])
+def test_bad_arguments_are_refused_at_construction(kwargs, error, match):
+    env = MagLevEnv(randomize=False)
+    with pytest.raises(error, match=match):
+        LQRController.from_env(env, **kwargs)
+
+
+def test_weights_and_noise_as_dicts_of_their_fields():
+    env = MagLevEnv(randomize=False)
+    c = LQRController.from_env(env, weights={"gap": 1e-3}, noise={"gap": 3e-5})
+    assert c.weights == LQRWeights(gap=1e-3) and c.noise.gap == 3e-5 and c.noise.current == 6.5e-3
+    obs, _ = env.reset(seed=0)
+    assert np.isfinite(c(obs)).all()
+    # the same design as the dataclass gives (and the cache keys on the converted, hashable value)
+    d = LQRController.from_env(env, weights=LQRWeights(gap=1e-3), noise={"gap": 3e-5})
+    np.testing.assert_array_equal(c.designs[0].K, d.designs[0].K)
+
+
+@pytest.mark.parametrize("env", [None, "MagLev-v0", 3])
+def test_from_env_refuses_what_is_not_an_env(env):
+    with pytest.raises(TypeError, match="env must be a MagLev env, single or batched"):
+        LQRController.from_env(env)
+
+
+def test_direct_constructor_checks_params_dt_and_decode_obs():
+    env = MagLevEnv(randomize=False)
+    with pytest.raises(TypeError, match="params must be a maglev_gym.physics.PlantParams"):
+        LQRController("mls", env.dt, env.sensor, env.decode_obs)
+    with pytest.raises(ValueError, match="dt must be a finite real number > 0.0, got 0"):
+        LQRController(env.params, 0, env.sensor, env.decode_obs)
+    with pytest.raises(TypeError, match="decode_obs must be callable"):
+        LQRController(env.params, env.dt, env.sensor, None)
+
+
+@pytest.mark.parametrize("args, kwargs, error, match", [
+    ((0.008, 0.0), {}, ValueError, "dt must be a finite real number > 0.0, got 0.0"),
+    ((0.008, float("nan")), {}, ValueError, "dt must be a finite"),
+    ((0.008, "0.002"), {}, TypeError, "dt must be a finite"),
+    ((0.0, 0.002), {}, ValueError, r"gap must be a finite real number in \(0.0, 0.02\]"),
+    ((0.03, 0.002), {}, ValueError, "gap must be"),
+    ((0.008, 0.002), {"delay_steps": -1}, ValueError, "delay_steps must be an integer >= 0"),
+    ((0.008, 0.002), {"weights": LQRWeights(integral=0.0)}, ValueError, "weights.integral must be"),
+])
+def test_design_checks_its_arguments(args, kwargs, error, match):
+    with pytest.raises(error, match=match):
+        design(physics.preset("mls"), *args, **kwargs)
+    with pytest.raises(TypeError, match="params must be"):
+        design(None, 0.008, 0.002)
+
+
+def test_reachable_gaps_checks_num():
+    with pytest.raises(ValueError, match="num must be an integer >= 2, got 1"):
+        reachable_gaps(physics.preset("mls"), 1)

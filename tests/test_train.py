@@ -540,3 +540,42 @@ def test_observation_key_in_eval_env_kwargs_alone_is_refused(tmp_path, capsys):
     assert exc.value.code == 2
     assert "obs_mode" in capsys.readouterr().err
     assert not (tmp_path / "logs").exists()
+
+
+@pytest.mark.parametrize("name, text, match", [
+    ("config.yml", "MagLev-v0: {policy: [", "config.yml of .* cannot be read: ParserError"),
+    ("config.yml", "just a string", "config.yml of .* must be a YAML mapping, got str"),
+    ("config.yml", "MagLev-v0: 3", "config.yml of .* holds no env entry"),
+    ("args.yml", "algo: [ppo", "args.yml of .* cannot be read"),
+])
+def test_load_model_refuses_an_unreadable_run_file(tmp_path, model_files, name, text, match):
+    """A corrupt run file used to be read as none, loading the model bare (no wrappers, the
+    default hyperparameters) without a word."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "ppo.zip").write_bytes((model_files / "ppo.zip").read_bytes())
+    assert load_model(run / "ppo.zip").wrappers == ()  # no run files: a bare model
+    (run / name).write_text(text)
+    with pytest.raises(ValueError, match=match):
+        load_model(run / "ppo.zip")
+    (run / name).write_text("")  # an empty file is no file
+    assert load_model(run / "ppo.zip").wrappers == ()
+
+
+def test_load_model_checks_its_argument_types(model_files):
+    with pytest.raises(TypeError, match="model_path must be a path .*got None"):
+        load_model(None)
+    with pytest.raises(TypeError, match="vecnormalize_path must be a path .*got 3"):
+        load_model(model_files / "ppo.zip", vecnormalize_path=3)
+    with pytest.raises(TypeError, match="device must be a str"):
+        load_model(model_files / "ppo.zip", device=None)
+
+
+def test_policy_of_a_single_env_asks_for_a_batched_one(model_files):
+    from maglev_gym.envs import MagLevEnv
+
+    loaded = load_model(model_files / "ppo.zip")
+    with pytest.raises(TypeError, match="needs a batched env .*got MagLevEnv"):
+        loaded.policy(MagLevEnv())
+    policy = loaded.policy(MagLevVectorEnv(1))
+    assert policy(np.zeros((1, 8), np.float32)).shape == (1, 1)

@@ -202,6 +202,49 @@ def test_vecnormalize_normalizes_terminal_observation():
 
 
 # --------------------------------------------------------------------------------------
+@pytest.mark.parametrize("info_keys, match", [
+    ("value", "not the single str 'value'"),  # iterated, a str would be its characters: empty infos
+    ({"value"}, "a sequence"),
+    (("value", 3), "str keys"),
+])
+def test_info_keys_that_are_not_a_sequence_of_keys_are_refused(info_keys, match):
+    with pytest.raises(TypeError, match=match):
+        SB3VecEnvAdapter(CounterVectorEnv(3), info_keys=info_keys)
+    env = SB3VecEnvAdapter(CounterVectorEnv(3), info_keys=["value"])  # a list is a sequence of keys
+    env.reset()
+    assert env.step(np.zeros((3, 1), np.float32))[3][0] == {"value": 10.0}
+
+
+@pytest.mark.parametrize("kwargs, error, match", [
+    ({"seed": "x"}, TypeError, "seed must be an integer >= 0, got 'x'"),
+    ({"seed": True}, TypeError, "seed must be an integer >= 0, got True"),
+    ({"seed": -1}, ValueError, "seed must be an integer >= 0, got -1"),
+    ({"seed": 1.5}, TypeError, "seed must be an integer >= 0, got 1.5"),
+    ({"env_id": None}, TypeError, "env_id must be a registered Gymnasium env id"),
+    ({"env_id": 3}, TypeError, "env_id must be"),
+    ({"monitor": "no"}, TypeError, "monitor must be a bool"),
+    ({"n_envs": 0}, ValueError, "n_envs must be an integer >= 1, got 0"),
+    ({"n_envs": 2.0}, TypeError, "n_envs must be an integer"),
+    ({"env_kwargs": "episode_seconds:0.1"}, TypeError, "env_kwargs must be a dict"),
+    ({"info_keys": "gap"}, TypeError, "info_keys must be 'all' or a sequence"),
+])
+def test_make_vec_env_for_sb3_refuses_bad_arguments_before_making_envs(monkeypatch, kwargs, error, match):
+    import agents.vec_env
+
+    def no_envs(*args, **kw):
+        raise AssertionError("an env was made before the arguments were checked")
+
+    monkeypatch.setattr(agents.vec_env.gym, "make_vec", no_envs)
+    with pytest.raises(error, match=match):
+        make_vec_env_for_sb3(**{"env_id": "Pendulum-v1", **kwargs})
+
+
+def test_make_vec_env_for_sb3_takes_numpy_integer_seeds():
+    env = make_vec_env_for_sb3("Pendulum-v1", n_envs=np.int64(2), seed=np.int64(5), monitor=False)
+    assert env.num_envs == 2 and env.reset().shape == (2, 3)
+    env.close()
+
+
 # MagLev-v0 (when the env is installed)
 # --------------------------------------------------------------------------------------
 
