@@ -321,7 +321,8 @@ def build_parser() -> ArgumentParser:
                    help=f"comma-separated scenario sets, each ranked in its own table ({', '.join(scenarios.SUITES)})")
     p.add_argument("--preset", default="mls", help="plant preset: a name or a preset file, e.g. rig.yaml (default: mls)")
     p.add_argument("--entries", nargs="+", default=None,
-                   help="entries to evaluate instead of the built-ins (names or model .zip files); runs in --log-folder are added")
+                   help="entries to evaluate instead of the built-ins and logs/'s runs (names or model .zip files); "
+                        "with --log-folder given, its runs are added")
     p.add_argument("--seed", type=integer("an integer >= 0", lambda n: n >= 0), default=2024,
                    help="base seed of the suite")
     p.add_argument("--sweep-episodes", type=_POSITIVE, default=50, help="episodes per width in the deviation sweep")
@@ -349,7 +350,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.fail(str(exc))
     if args.log_folder is not None and not Path(args.log_folder).is_dir():
         parser.fail(f"--log-folder: expected an existing folder of training runs, got {args.log_folder!r}")
-    log_folder = args.log_folder if args.log_folder is not None else "logs"
+    # with --entries, a log folder's runs join only where -f names one: a shard of the
+    # leaderboard evaluates its share, not every run of the machine's logs/ again
+    log_folder = args.log_folder if args.log_folder is not None else (None if args.entries else "logs")
     out = Path(args.out)
     reason = unwritable_reason(out, "folder")
     if reason is not None:

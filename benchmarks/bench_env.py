@@ -20,7 +20,6 @@ batched env and steps each once: first with an empty numba cache (a fresh folder
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import subprocess
@@ -32,6 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 import maglev_gym  # noqa: F401  (registers MagLev-v0)
+from agents.cli import ArgumentParser, integer
 
 
 def single_rate(env_id: str, steps: int, **kwargs) -> float:  # noqa: ANN003
@@ -86,9 +86,9 @@ def paired_medians(f, g, repeats: int) -> tuple[float, float]:  # noqa: ANN001
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 4096], help="batch sizes of the vector rows")
+    ap.add_argument("--sizes", type=integer("a batch size >= 1", lambda n: n >= 1), nargs="+", default=[1, 16, 256, 4096], help="batch sizes of the vector rows")
     ap.add_argument("--no-single", action="store_true", help="skip the single-env row")
     ap.add_argument("--effects", default=None, help="MagLev-v0's effects= (e.g. all, or thermal,eddy)")
     ap.add_argument("--startup", action="store_true", help="only time a new process's first make + step, cache cold and warm")
@@ -100,6 +100,11 @@ def main() -> None:
         print(f"first make + step in a new process: numba cache cold {cold:.1f} s, warm {warm:.2f} s (median of 3)")
         return
     kw = {} if args.effects is None else {"effects": args.effects if args.effects in ("all", "none") else args.effects.split(",")}
+    if kw:
+        try:  # a wrong name is one line now, not a traceback after the single-env row
+            gym.make("MagLev-v0", **kw).close()
+        except (TypeError, ValueError) as exc:
+            ap.error(f"--effects: {exc}")
     repeats = 3 if args.quick else 5
     steps = 10_000 if args.quick else 30_000
     print(f"{'what':42s} {'MagLev-v0':>12s} {'reference':>12s} {'ratio':>7s}")

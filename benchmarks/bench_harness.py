@@ -8,19 +8,22 @@ Prints the seconds per entry and in total, and the env steps per second of the h
 
 from __future__ import annotations
 
-import argparse
 import time
 
 from agents import lqr
+from agents.cli import ArgumentParser, integer
 from agents.evaluation import default_suite, run_suite
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
+    ap = ArgumentParser()
     ap.add_argument("--preset", default="mls")
-    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--repeat", type=integer("a positive integer", lambda n: n >= 1), default=1)
     args = ap.parse_args()
-    suite = default_suite(args.preset)
+    try:
+        suite = default_suite(args.preset)
+    except (TypeError, ValueError) as exc:
+        ap.error(f"--preset: {exc}")
     steps = sum(s.episodes for s in suite) * int(round(3.0 / 0.002))
     total = 0.0
     for entry in ("lqr", "lqr-scheduled"):

@@ -53,7 +53,7 @@ import control
 import numpy as np
 
 from maglev_gym import physics
-from maglev_gym.checks import positive_number
+from maglev_gym.checks import positive_number, unwritable_reason
 from maglev_gym.physics import energy, modal, responses
 from maglev_gym.physics.analysis import INPUT_NAMES, siso_transfer_function
 
@@ -504,11 +504,10 @@ def _write_csv(a: Analysis, path: Path) -> None:
 
 
 def _check_out_dir(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {str(out)!r} exists and is not a directory")
-    parent = out.resolve().parent
-    if not parent.exists():
-        raise ValueError(f"--out {str(out)!r}: its parent folder {str(parent)!r} does not exist")
+    """``--out`` a folder that is one or can be made (:func:`maglev_gym.checks.unwritable_reason`)."""
+    reason = unwritable_reason(out, "folder")
+    if reason is not None:
+        raise ValueError(f"--out: {reason}")
 
 
 def write_outputs(a: Analysis, out: str | os.PathLike[str], report: str | None = None) -> list[Path]:
@@ -520,6 +519,7 @@ def write_outputs(a: Analysis, out: str | os.PathLike[str], report: str | None =
     out = Path(out)
     _check_out_dir(out)
     parent = out.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
     try:
         (tmp / "report.txt").write_text(report if report is not None else format_report(a))
@@ -625,6 +625,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             progress.close()
     except ValueError as err:
         ap.error(str(err))
+    except KeyboardInterrupt:
+        sys.stderr.write("\ninterrupted: nothing written\n")
+        return 130
     text = format_report(a)
     sys.stdout.write(text)
     if args.out is not None:

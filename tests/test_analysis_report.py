@@ -146,7 +146,7 @@ def test_report_refuses_an_out_path_that_is_a_file(tmp_path, capsys):
     target.write_text("keep me")
     with pytest.raises(SystemExit):
         analysis.main(["--out", str(target)])
-    assert "is not a directory" in capsys.readouterr().err
+    assert "--out: expected a folder, got the file" in capsys.readouterr().err
     assert target.read_text() == "keep me"
 
 

@@ -259,14 +259,17 @@ def test_bad_preset_files_are_refused(tmp_path: Path, edit, match: str) -> None:
 
 def test_drive_map_that_disagrees_with_the_plant_is_refused(tmp_path: Path) -> None:
     drive = {"gain": 0.6, "offset": -1.5, "command_range": [0.0, 10.0], "knee": 1.0}
-    path = write_preset_file(tmp_path / "rig.yaml", synthetic_params(), drive=drive)
     with pytest.raises(ValueError, match=r"the drive map gives E = 6.0 but plant.E = 5.5"):
-        calibration.load(path)
-    path = write_preset_file(tmp_path / "rig.yaml", synthetic_params(), drive={**drive, "gain": 0.55, "knee": 0.0})
-    with pytest.raises(ValueError, match=r"the drive map gives u_knee = 0.0 but plant.u_knee = 1.0"):
-        calibration.load(path)
-    with pytest.raises(ValueError, match=r"drive: DriveMap.knee must be >= 0 V"):
-        calibration.load(write_preset_file(tmp_path / "rig.yaml", synthetic_params(), drive={**drive, "knee": -1.0}))
+        write_preset_file(tmp_path / "rig.yaml", synthetic_params(), drive=drive)  # nothing unreadable is written
+    path = write_preset_file(tmp_path / "rig.yaml", synthetic_params(), drive={**drive, "gain": 0.55})
+    text = path.read_text()
+    assert "gain: 0.55" in text and "knee: 1.0" in text
+    for edited, match in ((text.replace("gain: 0.55", "gain: 0.6"), r"the drive map gives E = 6.0 but plant.E = 5.5"),
+                          (text.replace("\n  knee: 1.0", "\n  knee: 0.0"), r"the drive map gives u_knee = 0.0 but plant.u_knee = 1.0")):
+        path.write_text(edited)  # a file edited on one side only, by every reader
+        for read in (calibration.load, physics.preset):
+            with pytest.raises(ValueError, match=match):
+                read(str(path))
 
 
 # ----------------------------------------------------------- the calibrated UAQ plant

@@ -224,3 +224,30 @@ def test_closed_forms_split_windings_and_batched_points_are_checked():
             two_coil.split_winding(p, share)
     with pytest.raises(ValueError, match="eq must be one operating point"):
         physics.linearize(p, physics.equilibrium(p, gap=np.array([0.006, 0.008])))
+
+
+def test_the_analysis_command_checks_its_output_and_sample_step(tmp_path, monkeypatch, capsys):
+    from maglev_gym import analysis
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("")
+    for argv, message in ((["--out", "afile/sub"], "--out: 'afile/sub' cannot be made: 'afile' is a file"),
+                          (["--dt", "1"], "dt = 1 s is longer than the plant's fastest time constant")):
+        with pytest.raises(SystemExit) as exc:
+            analysis.main(argv)
+        assert exc.value.code == 2 and message in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]  # no work written
+    assert analysis.main(["--out", "runs/analysis"]) == 0  # a new nested folder is made
+    assert (tmp_path / "runs" / "analysis" / "report.txt").is_file()
+
+
+def test_a_preset_file_whose_drive_map_disagrees_with_its_plant_is_refused(tmp_path):
+    import re
+
+    text = open("data/uaq-levitador/rig.yaml").read()
+    e = re.search(r"\n  E: ([0-9.]+)", text).group(0)
+    (tmp_path / "bad.yaml").write_text(text.replace(e, "\n  E: 5.5"))
+    with pytest.raises(ValueError, match="the drive map gives E = .* but plant.E = 5.5"):
+        physics.preset(str(tmp_path / "bad.yaml"))
+    with pytest.raises(ValueError, match="the drive map gives E"):
+        MagLevEnv(preset=str(tmp_path / "bad.yaml"))

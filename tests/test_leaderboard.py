@@ -175,3 +175,11 @@ def test_an_interrupted_run_leaves_the_output_folder_as_it_was(tmp_path, monkeyp
     assert sorted(p.name for p in out.iterdir()) == ["leaderboard.md"]
     assert (out / "leaderboard.md").read_text() == "earlier results"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]  # no staging folder left
+
+
+def test_entries_without_a_log_folder_evaluate_only_those_entries(tmp_path, log_folder, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # logs/ here holds two runs
+    out = tmp_path / "shard"
+    assert leaderboard.main(["--entries", "lqr", "--scenarios", "hold", "--episodes", "2", "--out", str(out),
+                             "--no-plots", "--no-progress"]) == 0
+    assert {r["entry"] for r in csv.DictReader(open(out / "leaderboard.csv"))} == {"lqr"}

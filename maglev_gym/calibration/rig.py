@@ -167,17 +167,9 @@ def load(path: str | os.PathLike[str]) -> Calibration:
 
     The drive map must agree with the plant's drive (``E = gain span``, ``u_offset = offset +
     gain c_lo`` and ``u_knee = knee`` to 1e-9 relative): a file edited on one side only is
-    refused.
+    refused (by :func:`~maglev_gym.physics.preset_file.read_preset_file`, for every reader).
     """
     f = read_preset_file(path)
     drive = DriveMap.from_dict(f.drive, f"preset file {f.path!r}: drive") if f.drive else None
     p = f.params
-    if drive is not None:
-        for name, mine, plant in (("E", drive.E, float(p.E)), ("u_offset", drive.u_offset, float(p.u_offset)),
-                                  ("u_knee", drive.knee, float(p.u_knee))):
-            if not math.isclose(mine, plant, rel_tol=1e-9, abs_tol=1e-12):
-                raise ValueError(
-                    f"preset file {f.path!r}: the drive map gives {name} = {mine!r} but plant.{name} = {plant!r}; "
-                    "the plant's drive must be the drive map's (E = gain * span, u_offset = offset + gain * lo, u_knee = knee)"
-                )
     return Calibration(params=p, drive=drive, sensor=dict(f.sensor), env=dict(f.env), fit=dict(f.fit), path=f.path)

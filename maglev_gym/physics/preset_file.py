@@ -104,25 +104,28 @@ def is_preset_path(name: Any) -> bool:
 def read_preset_file(path: str | os.PathLike[str]) -> PresetFile:
     """Read and check the preset file at ``path`` (module docstring).
 
-    The parsed file is cached by its resolved path, size and modification time, so an env
-    made many times reads it once; an edited file is read again.
+    The parsed file is cached by its resolved path and its text, so an env made many times
+    parses it once; an edited file is parsed again (a cache on size and modification time
+    missed an edit of the same size within the file system's time resolution).
     """
     p = Path(path)
-    try:
-        st = p.stat()
-    except OSError:
-        raise ValueError(f"preset file {str(path)!r} does not exist (a preset is a name or a path to a .yaml file)") from None
+    if not p.exists():
+        raise ValueError(f"preset file {str(path)!r} does not exist (a preset is a name or a path to a .yaml file)")
     if not p.is_file():
         raise ValueError(f"preset file {str(path)!r} is not a file")
-    return _read_cached(str(p.resolve()), st.st_size, st.st_mtime_ns)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise ValueError(f"preset file {str(path)!r} cannot be read as UTF-8 text: {err}") from None
+    return _read_cached(str(p.resolve()), text)
 
 
 @lru_cache(maxsize=64)
-def _read_cached(path: str, size: int, mtime_ns: int) -> PresetFile:
+def _read_cached(path: str, text: str) -> PresetFile:
     import yaml
 
     try:
-        data = safe_load(Path(path).read_text(encoding="utf-8"))
+        data = safe_load(text)
     except yaml.YAMLError as err:
         raise ValueError(f"preset file {path!r} is not valid YAML: {err}") from None
     return _parse(path, data)
@@ -150,7 +153,30 @@ def _parse(path: str, data: Any) -> PresetFile:
             raise ValueError(f"{where}: {key} must be a mapping, got {value!r}")
         sections[key] = value
     params = _plant(where, data.get("plant"), name, source)
+    if sections["drive"]:
+        _check_drive_agrees(where, sections["drive"], params)
     return PresetFile(path=path, params=params, **sections)
+
+
+def _check_drive_agrees(where: str, drive: Mapping[str, Any], p: PlantParams) -> None:
+    """The drive section's map must be the plant's drive (``E = gain (c_hi - c_lo)``,
+    ``u_offset = offset + gain c_lo``, ``u_knee = knee``, to 1e-9 relative): a file edited on
+    one side only is refused, whoever reads it (the env runs the plant's drive, the
+    calibration's users the map)."""
+    rng = drive.get("command_range")
+    if not (isinstance(rng, (list, tuple)) and len(rng) == 2):
+        raise ValueError(f"{where}: drive.command_range must be [lo, hi], got {rng!r}")
+    gain = _number(where, "drive.gain", drive.get("gain"))
+    offset = _number(where, "drive.offset", drive.get("offset"))
+    lo, hi = (_number(where, "drive.command_range", c) for c in rng)
+    knee = _number(where, "drive.knee", drive.get("knee", 0.0))
+    for name, mine, plant in (("E", gain * (hi - lo), float(p.E)), ("u_offset", offset + gain * lo, float(p.u_offset)),
+                              ("u_knee", knee, float(p.u_knee))):
+        if not math.isclose(mine, plant, rel_tol=1e-9, abs_tol=1e-12):
+            raise ValueError(
+                f"{where}: the drive map gives {name} = {mine!r} but plant.{name} = {plant!r}; the plant's drive must "
+                "be the drive map's (E = gain * span, u_offset = offset + gain * lo, u_knee = knee)"
+            )
 
 
 def _number(where: str, key: str, value: Any) -> float:

@@ -486,6 +486,11 @@ def compare_step(
         if value is not None and (isinstance(value, bool) or not np.isfinite(value) or value <= 0):
             raise ValueError(f"{name} must be a finite time > 0 s, got {value!r}")
     dt_default, _ = default_steps(params, x0, u, input)
+    if dt is not None and dt > dt_default / SAMPLE_STEP_FACTOR:
+        # coarser than the fastest time constant: the samples would not see the response (the
+        # times the plants part and reach a stop would read as the first sample's)
+        raise ValueError(f"dt = {dt:g} s is longer than the plant's fastest time constant (about "
+                         f"{dt_default / SAMPLE_STEP_FACTOR:.3g} s); at most that, by default {dt_default:g} s")
     dt = float(dt if dt is not None else dt_default)
     span = float(duration if duration is not None else max_duration)
     size = int(round(span / dt)) + 1
