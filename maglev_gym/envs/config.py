@@ -223,7 +223,7 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     env_id = "MagLevTwoCoil-v0" if two_coil else "MagLev-v0"
     unknown = sorted(set(kwargs) - set(VALID_KWARGS))
     if unknown:
-        raise TypeError(f"unknown {env_id} keyword argument(s) {unknown}; valid: {list(VALID_KWARGS)}")
+        raise TypeError(f"unknown {env_id} keyword argument(s) {unknown}; valid: {[*VALID_KWARGS, 'render_mode']}")
     if preset_file.is_preset_path(kwargs.get("preset")):
         kwargs = _with_file_defaults(kwargs)
     for name in _SUB:
