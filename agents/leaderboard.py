@@ -420,4 +420,8 @@ def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episode
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # the staging folder is gone already: say so, without a traceback
+        print("\n[leaderboard] interrupted: --out is as it was", file=sys.stderr)
+        sys.exit(130)

@@ -251,3 +251,24 @@ def test_a_preset_file_whose_drive_map_disagrees_with_its_plant_is_refused(tmp_p
         physics.preset(str(tmp_path / "bad.yaml"))
     with pytest.raises(ValueError, match="the drive map gives E"):
         MagLevEnv(preset=str(tmp_path / "bad.yaml"))
+
+
+def test_the_calibration_makes_missing_output_folders_and_checks_the_rest_of_its_options(tmp_path):
+    from maglev_gym import calibrate as cli
+    from maglev_gym.calibration import FitOptions
+
+    log = "data/uaq-levitador/dataset_escalon_20251217_205858.txt.gz"
+    out, report = tmp_path / "new" / "a" / "rig.yaml", tmp_path / "new" / "report"
+    assert cli.main([log, "--columns", "t=t,gap=y,current=i,command=u,reference=yd", "--encoding", "latin-1",
+                     "--law", "hyperbolic", "--mass", "0.018", "--fix", "a=0.0052", "--no-cv",
+                     "--out", str(out), "--report", str(report)]) == 0
+    assert out.is_file() and (report / "report.md").is_file()
+    assert FitOptions(mass=0.018, fixed={"a": np.float32(0.005)}).fixed["a"] == np.float32(0.005)
+    for kwargs, error, message in (({"max_delay": 1000}, ValueError, r"max_delay must be an integer in \[0, 50\]"),
+                                   ({"fixed": None}, TypeError, "fixed must be a mapping"),
+                                   ({"law": ["hyperbolic"]}, TypeError, "law must be a string"),
+                                   ({"command_range": (0.0, 5.0, 10.0)}, ValueError, "command_range must be a pair"),
+                                   ({"command_range": (False, True)}, TypeError, "command_range must be a finite real"),
+                                   ({"travel": "x"}, TypeError, "travel must be a finite real number")):
+        with pytest.raises(error, match=message):
+            FitOptions(mass=0.018, **kwargs)

@@ -126,4 +126,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # an unchecked export is removed already: say so, without a traceback
+        print("\n[export] interrupted: nothing written", file=sys.stderr)
+        sys.exit(130)

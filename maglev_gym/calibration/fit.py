@@ -100,6 +100,9 @@ LAW_UNITS = {"L_inf": "H", "L1": "H", "L": "H", "L0": "H", "a": "m", "xi": "H m"
 DRIVE_UNITS = {"R": "ohm", "gain": "V per command unit", "offset": "V", "knee": "V"}
 #: The drive maps the fit knows, and the parameters each adds to ``R`` and the law's.
 DRIVE_MAPS = {"affine": ("gain", "offset"), "knee": ("gain", "offset", "knee")}
+#: The longest command-to-effect delay searched [samples]: a rig's driver acts within a few
+#: samples, and each candidate is a whole electrical fit.
+MAX_DELAY = 50
 
 #: Scale of the electrical fit's robust loss, in standard deviations of the recording's current.
 ROBUST_SCALE = 0.1
@@ -159,6 +162,12 @@ class FitOptions:
     name: str = "rig"
 
     def __post_init__(self) -> None:
+        for name in ("law", "drive", "name"):
+            if not isinstance(getattr(self, name), str):
+                raise TypeError(f"{name} must be a string, got {getattr(self, name)!r}")
+        for name in ("fixed", "start"):
+            if not isinstance(getattr(self, name), Mapping):
+                raise TypeError(f"{name} must be a mapping {{parameter: value}}, got {getattr(self, name)!r}")
         if self.law not in LAW_ROLES:
             raise ValueError(f"unknown law {self.law!r}; valid: {list(LAW_ROLES)}")
         if self.drive not in DRIVE_MAPS:
@@ -172,20 +181,25 @@ class FitOptions:
             if unknown:
                 raise ValueError(f"{what}: unknown parameter(s) {unknown} of the {self.law} fit; valid: {list(valid)}")
             for k, v in mapping.items():
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
                     raise ValueError(f"{what} {k} must be a finite number, got {v!r}")
                 if k != "offset" and v <= 0:
                     raise ValueError(f"{what} {k} must be > 0, got {v!r}")
         if self.delay is not None and (isinstance(self.delay, bool) or not isinstance(self.delay, int) or self.delay < 0):
             raise ValueError(f"delay must be an integer >= 0 samples or None (chosen), got {self.delay!r}")
-        if isinstance(self.max_delay, bool) or not isinstance(self.max_delay, int) or self.max_delay < 0:
-            raise ValueError(f"max_delay must be an integer >= 0, got {self.max_delay!r}")
+        if isinstance(self.max_delay, bool) or not isinstance(self.max_delay, int) or not 0 <= self.max_delay <= MAX_DELAY:
+            # each candidate delay is a whole electrical fit
+            raise ValueError(f"max_delay must be an integer in [0, {MAX_DELAY}] samples, got {self.max_delay!r}")
         if self.unipolar is not None and not isinstance(self.unipolar, bool):
             raise ValueError(f"unipolar must be a bool or None (chosen), got {self.unipolar!r}")
         if self.command_range is not None:
-            lo, hi = self.command_range
+            if not (isinstance(self.command_range, (tuple, list)) and len(self.command_range) == 2):
+                raise ValueError(f"command_range must be a pair (lo, hi), got {self.command_range!r}")
+            lo, hi = (check_number("command_range", c) for c in self.command_range)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
                 raise ValueError(f"command_range must be (lo, hi) with lo < hi, got {self.command_range!r}")
+        if self.travel is not None:
+            check_number("travel", self.travel, 0.0, lo_open=True)
         if self.travel is not None and not (math.isfinite(self.travel) and self.travel > 0):
             raise ValueError(f"travel must be a gap > 0 m, got {self.travel!r}")
         if not (math.isfinite(self.velocity_window) and self.velocity_window > 0):

@@ -316,8 +316,9 @@ def _plot_profiles(result: CalibrationResult, path: Path) -> bool:
 
 def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None]) -> list[Path]:
     """Run ``render(folder)`` on a temporary folder beside ``out``, then move what it wrote
-    into ``out`` (created if missing): all or nothing. Returns the written paths."""
+    into ``out`` (created if missing, with its parents): all or nothing. Returns the written paths."""
     out = check_report_dir(out)
+    out.resolve().parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.resolve().parent))
     try:
         render(tmp)

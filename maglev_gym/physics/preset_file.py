@@ -265,6 +265,7 @@ def write_preset_file(path: str | os.PathLike[str], params: PlantParams, **secti
     if out.exists() and out.is_dir():
         raise ValueError(f"{str(path)!r} is a directory, not a preset file")
     text = preset_file_text(params, **sections)
+    out.parent.mkdir(parents=True, exist_ok=True)  # written only once the text is whole and checked
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
     try:
         tmp.write_text(text, encoding="utf-8")
