@@ -12,7 +12,6 @@ is one Euler step of a polynomial model.
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 from collections.abc import Callable
@@ -20,7 +19,9 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 
+from agents.cli import ArgumentParser, integer
 from maglev_gym import physics
+from maglev_gym.checks import positive_number
 
 
 def rate(fn: Callable[[], object], n: int, seconds: float) -> float:
@@ -59,9 +60,9 @@ def cartpole_step(n: int) -> Callable[[], object]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=0.5)
-    ap.add_argument("--repeats", type=int, default=5)
+    ap = ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=positive_number, default=0.5)
+    ap.add_argument("--repeats", type=integer("a positive integer", lambda n: n >= 1), default=5)
     args = ap.parse_args()
     print(f"{'N':>6} {'rk4_step':>14} {'rk4_at (compiled)':>18} {'CartPole vec':>14} {'ratio':>7} {'ratio':>7}")
     for n in (1, 16, 256, 4096):

@@ -147,4 +147,8 @@ def main(names: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("maps", nargs="*", help=f"maps to compare (default: all of {', '.join(MAPS)})")
+    main(ap.parse_args().maps)

@@ -22,19 +22,26 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from agents.cli import ArgumentParser  # noqa: E402
 from agents.evaluation import default_suite, evaluate_entries  # noqa: E402
+from agents.evaluation.policies import resolve  # noqa: E402
 from agents.evaluation.scenarios import select  # noqa: E402
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("entries", nargs="*", help="models (.zip) or built-in names")
     ap.add_argument("--scenario", default="randomized")
     ap.add_argument("--preset", default="mls")
     ap.add_argument("--seeds", nargs="+", type=int, default=None,
                     help="episode-set seeds (default: the scenario's own, then 777 2024 31337)")
     args = ap.parse_args(argv)
-    scenario = select(default_suite(args.preset), [args.scenario])[0]
+    try:  # a typo is one line now, not an ERROR row after the other entries' work
+        scenario = select(default_suite(args.preset), [args.scenario])[0]
+        for entry in args.entries:
+            resolve(entry)
+    except (TypeError, ValueError) as exc:
+        ap.error(str(exc))
     seeds = args.seeds or [scenario.seed, 777, 2024, 31337]
     entries = ["lqr", *[e for e in args.entries if e != "lqr"]]
     sets = [dataclasses.replace(scenario, name=f"{scenario.name}-{seed}", seed=seed) for seed in seeds]

@@ -12,19 +12,20 @@ table adds the controller's state size and the C source's size. docs/export.md k
 
 from __future__ import annotations
 
-import argparse
 import tempfile
 import time
 from pathlib import Path
 
+from agents.cli import ArgumentParser, integer
 from agents.export import export
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(description=__doc__.splitlines()[0])
+    positive = integer("a positive integer", lambda n: n >= 1)
     p.add_argument("targets", nargs="*", default=["lqr", "lqr-scheduled"], help="run folders, model files, lqr, lqr-scheduled")
-    p.add_argument("--steps", type=int, default=1500, help="closed-loop steps of the check")
-    p.add_argument("--envs", type=int, default=4, help="members of the check (the C check uses the first)")
+    p.add_argument("--steps", type=positive, default=1500, help="closed-loop steps of the check")
+    p.add_argument("--envs", type=positive, default=4, help="members of the check (the C check uses the first)")
     args = p.parse_args()
     print("| controller | chain | state | ONNX max error | C max error | C observation max error | C source | seconds |")
     print("|---|---|---|---|---|---|---|---|")

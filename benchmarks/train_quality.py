@@ -28,6 +28,9 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from agents.algorithms import ALGOS  # noqa: E402
+from agents.cli import ArgumentParser, integer  # noqa: E402
+
 
 def run_jobs(jobs: list[list[str]], parallel: int, log_dir: Path) -> None:
     """Run the train.py command lines, at most ``parallel`` at a time."""
@@ -161,11 +164,12 @@ def plot(rows: list[dict], path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--algos", nargs="+", default=["sac", "ppo"])
+    ap = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--algos", nargs="+", default=["sac", "ppo"], choices=ALGOS)
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     ap.add_argument("-f", "--log-folder", default="logs/quality")
-    ap.add_argument("--parallel", type=int, default=2, help="training processes at a time")
+    ap.add_argument("--parallel", type=integer("a positive integer", lambda n: n >= 1), default=2,
+                    help="training processes at a time")
     ap.add_argument("--eval-scenarios", default="randomized",
                     help="harness scenarios of each run's final evaluation")
     ap.add_argument("--scenario", default="randomized", help="scenario of the table")
@@ -174,6 +178,13 @@ def main(argv=None) -> int:
     ap.add_argument("--reevaluate", action="store_true", help="run the harness evaluation of every run again")
     ap.add_argument("extra", nargs=argparse.REMAINDER, help="after --: more train.py arguments")
     args = ap.parse_args(argv)
+    from agents.evaluation import default_suite, select
+
+    try:  # the scenarios are checked before hours of training, not after
+        select(default_suite("mls"), args.eval_scenarios)
+        select(default_suite("mls"), [args.scenario])
+    except ValueError as exc:
+        ap.error(str(exc))
     log_folder = Path(args.log_folder)
     if not args.report_only:
         extra = [a for a in args.extra if a != "--"]
