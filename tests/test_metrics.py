@@ -136,3 +136,31 @@ def test_trajectories_refuse_bad_fields(kw, exc, match):
 def test_summaries_name_the_keys_they_lack(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_metric_arguments_are_checked():
+    from agents.evaluation import comparison_table, verdict
+    from agents.evaluation.metrics import (
+        episode_metrics,
+        penalized_rms_mm,
+        rms_error,
+        settling_time,
+        success,
+    )
+
+    n, T = 2, 5
+    tr = Trajectories(dt=0.002, gap=np.full((n, T), 0.008), reference=np.full((n, T), 0.008), duty=np.zeros((n, T)),
+                      current=np.zeros((n, T)), lengths=np.full(n, T), terminated=np.zeros(n, bool),
+                      initial_gap=np.full(n, 0.008), resistance=np.full(n, 4.84))
+    for call, error, message in (
+        (lambda: rms_error(tr, 2.0), ValueError, "start_fraction must be"),
+        (lambda: settling_time(tr, rel_band=float("nan")), ValueError, "rel_band must be"),
+        (lambda: success(tr, float("nan")), ValueError, "band must be"),
+        (lambda: episode_metrics({"gap": np.zeros(3)}), TypeError, "the metrics take a Trajectories"),
+        (lambda: penalized_rms_mm({"success_rate": 1.0, "rms_mm": 0.1}, cap=-1), ValueError, "cap must be"),
+        (lambda: verdict({}, "x"), ValueError, "compare_with_baselines"),
+        (lambda: comparison_table({}), ValueError, "compare_with_baselines"),
+    ):
+        with pytest.raises(error, match=message):
+            call()
+    assert np.all(rms_error(tr) == 0.0) and np.all(success(tr))

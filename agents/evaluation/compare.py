@@ -190,10 +190,17 @@ def _check_comparison_args(env_id: Any, env_kwargs: Any, seed: Any, n_episodes: 
             raise TypeError(f"baselines[{k}] must be an entry name (a str), got {b!r}")
 
 
+def _check_result(result: Any) -> None:
+    """``result`` shaped as :func:`compare_with_baselines` returns it."""
+    if not isinstance(result, dict) or not {"entries", "episodes"} <= set(result):
+        raise ValueError(f"expected compare_with_baselines(...)'s result (a dict with 'entries' and 'episodes'), got {result!r}")
+
+
 def verdict(result: dict, name: str, reference: str = "lqr", scenario: str = "randomized") -> dict | None:
     """Does entry ``name`` of :func:`compare_with_baselines`'s ``result`` beat ``reference`` on
     ``scenario``: a success rate at least the reference's and a lower RMS gap error. ``None``
     when either was not evaluated there."""
+    _check_result(result)
     rows = {k: e["scenarios"].get(scenario) for k, e in result["entries"].items()}
     me, ref = rows.get(name), rows.get(reference)
     if not me or not ref:
@@ -213,6 +220,7 @@ _COLUMNS = (("success_rate", "success", "{:.0%}"), ("rms_mm", "RMS mm", "{:.3f}"
 def comparison_table(result: dict) -> str:
     """:func:`compare_with_baselines`'s result as a text table (scenario x entry), then each
     error and each entry's :func:`verdict` against ``lqr`` on ``randomized``."""
+    _check_result(result)
     entries = result["entries"]
     scenarios = list(result["episodes"])
     width = max([len("entry")] + [len(n) for n in entries])

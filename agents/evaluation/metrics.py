@@ -147,7 +147,9 @@ def _masked_mean(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def rms_error(tr: Trajectories, start_fraction: float = 0.0) -> np.ndarray:
-    """RMS of the gap error [m] per episode, from ``start_fraction`` of its length on."""
+    """RMS of the gap error [m] per episode, from ``start_fraction`` (in ``[0, 1)``) of its length on."""
+    _check_trajectories(tr)
+    start_fraction = check_number("start_fraction", start_fraction, 0.0, 1.0, hi_open=True)
     T = tr.gap.shape[1]
     mask = valid_mask(tr.lengths, T)
     if start_fraction > 0:
@@ -173,7 +175,15 @@ def step_info(tr: Trajectories) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _bands(step: np.ndarray, rel_band: float, abs_band: float) -> np.ndarray:
+    rel_band = check_number("rel_band", rel_band, 0.0)
+    abs_band = check_number("abs_band", abs_band, 0.0)
     return np.maximum(rel_band * np.abs(step), abs_band)
+
+
+def _check_trajectories(tr: Any) -> None:
+    """``tr`` a :class:`Trajectories` (the metrics read its fields by name)."""
+    if not isinstance(tr, Trajectories):
+        raise TypeError(f"the metrics take a Trajectories (the harness's run_scenario(...).trajectories), got {type(tr).__name__}")
 
 
 def settling_time(tr: Trajectories, rel_band: float = 0.02, abs_band: float = 1e-4) -> np.ndarray:
@@ -222,7 +232,9 @@ def mean_power(tr: Trajectories) -> np.ndarray:
 
 
 def success(tr: Trajectories, band: float = 5e-4) -> np.ndarray:
-    """Ran to the time limit and ``|final error| <= band``."""
+    """Ran to the time limit and ``|final error| <= band`` (a gap [m] > 0)."""
+    _check_trajectories(tr)
+    band = check_number("band", band, 0.0, lo_open=True)
     rows = np.arange(tr.gap.shape[0])
     last = np.maximum(tr.lengths - 1, 0)
     final_err = np.abs(tr.error[rows, last])
@@ -237,6 +249,7 @@ def episode_metrics(
     abs_band: float = 1e-4,
 ) -> dict[str, np.ndarray]:
     """Every metric per episode (``(N,)`` arrays, SI units; ``success`` boolean)."""
+    _check_trajectories(tr)
     return {
         "success": success(tr, success_band),
         "rms": rms_error(tr),
@@ -314,6 +327,8 @@ def penalized_rms_mm(summary: dict[str, float], cap: float = RMS_CAP_MM) -> floa
     ball lost, or outside the success band at the end) counted as ``cap``: ``s min(rms, cap)
     + (1 - s) cap`` for success rate ``s`` and :func:`summarize`'s RMS over the successes.
     Lower is better; the hyperparameter search's objective (:mod:`agents.optimize`)."""
+    cap = check_number("cap", cap, 0.0, lo_open=True)
+    _require("summary", summary, ("success_rate", "rms_mm"))
     s = float(summary["success_rate"])
     rms = float(summary["rms_mm"])
     if not np.isfinite(s):
