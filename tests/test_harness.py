@@ -304,3 +304,17 @@ def test_with_episodes_refuses_a_count_that_is_not_a_positive_int(episodes, exc)
     with pytest.raises(exc, match=f"scenario 'a': episodes must be an integer >= 1, got {episodes!r}"):
         TINY.with_episodes(episodes)
     assert TINY.with_episodes(np.int64(3)).episodes == 3
+
+
+def test_a_factory_that_is_a_policy_or_returns_no_policy_is_named():
+    from agents.evaluation.harness import PolicyError
+
+    scenario = Scenario("a", 2, 0, {"randomize": False, "episode_seconds": 0.1})
+
+    def constant(obs):
+        return np.full((obs.shape[0], 1), 0.3)
+
+    with pytest.raises(PolicyError, match="the factory constant .* raised AttributeError"):
+        run_scenario(constant, scenario, factory=True)
+    with pytest.raises(TypeError, match="must be a callable obs -> action, got ndarray from the factory"):
+        run_scenario(lambda env: np.zeros(3), scenario, factory=True)

@@ -120,9 +120,16 @@ def run_scenario(
         if hasattr(policy_or_factory, "build"):
             policy = policy_or_factory.build(env, scenario)
         elif factory:
-            policy = policy_or_factory(env)
+            try:
+                policy = policy_or_factory(env)
+            except Exception as exc:  # a policy given as a factory reads the env as observations
+                raise PolicyError(f"the factory {_name(policy_or_factory)} (factory=True: called with the env, it returns "
+                                  f"a policy) raised {type(exc).__name__}: {exc}") from exc
         else:
             policy = policy_or_factory
+        if not callable(policy):  # e.g. factory=True given a policy: it returned its actions
+            raise TypeError(f"the policy must be a callable obs -> action, got {type(policy).__name__}"
+                            + (" from the factory (factory=True: policy_or_factory(env) must return a policy)" if factory else ""))
         reset = getattr(policy, "reset", None)
         if callable(reset):
             _reset(policy, reset, np.ones(n, dtype=bool))
@@ -220,7 +227,7 @@ def _reset(policy: Any, reset: Callable, mask: np.ndarray) -> None:
 
 
 def _name(policy: Any) -> str:
-    return getattr(policy, "name", None) or type(policy).__name__
+    return getattr(policy, "name", None) or getattr(policy, "__name__", None) or type(policy).__name__
 
 
 def run_suite(
