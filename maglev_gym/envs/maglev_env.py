@@ -32,15 +32,17 @@ def _fields_view_dtype(member: np.dtype, episode_fields: tuple[str, ...], plant_
     return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": member.itemsize})
 
 
-def check_action_scalar(action: Any) -> float:
-    """The duty command of a single-env action of shape ``(1,)``, or ``ValueError`` naming it."""
-    arr = check_action_array("action", action, "(1,)")
-    if arr.shape != (1,):
-        raise ValueError(f"action must have shape (1,) (the PWM duty cycle), got shape {arr.shape}: {action!r}")
-    a = float(arr[0])
-    if not math.isfinite(a):
+def check_action(action: Any, inputs: int) -> np.ndarray:
+    """The duty commands of a single env's action of shape ``(inputs,)`` (one per driven
+    winding) as floats, or a ``TypeError``/``ValueError`` naming it."""
+    shape = (inputs,)
+    arr = check_action_array("action", action, str(shape))
+    if arr.shape != shape:
+        what = "the PWM duty cycle" if inputs == 1 else "the two windings' PWM duties"
+        raise ValueError(f"action must have shape {shape} ({what}), got shape {arr.shape}: {action!r}")
+    if not np.all(np.isfinite(arr)):
         raise ValueError(f"action must be finite (no NaN or inf), got {action!r}")
-    return a
+    return arr
 
 
 class MagLevEnv(MagLevCore, gym.Env):
@@ -198,7 +200,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f" and math.isfinite(a := action.item()):
             self._action[0] = a  # the usual action: a finite float array of shape (1,)
         else:
-            self._action[0] = check_action_scalar(action)
+            self._action[:] = check_action(action, 1)
         obs = np.empty(self._obs_shape, np.float32)
         terminated, truncated = step_one(self._members, self._refs, self._action, self._task, self._disturbances, obs, self._out)
         reward, gap, velocity, current, reference, duty, voltage = self._out_values.tolist()

@@ -8,22 +8,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ..checks import check_action_array
-from .maglev_env import MagLevEnv
+from .maglev_env import MagLevEnv, check_action
 from .step import step_one
 from .vector_env import MagLevVectorEnv
 
 __all__ = ["MagLevTwoCoilEnv", "MagLevTwoCoilVectorEnv"]
-
-
-def check_action_pair(action: Any) -> tuple[float, float]:
-    """The two duty commands of an action of shape ``(2,)``, or ``ValueError`` naming it."""
-    arr = check_action_array("action", action, "(2,)")
-    if arr.shape != (2,):
-        raise ValueError(f"action must have shape (2,) (the two windings' PWM duties), got shape {arr.shape}: {action!r}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"action must be finite (no NaN or inf), got {action!r}")
-    return float(arr[0]), float(arr[1])
 
 
 class MagLevTwoCoilEnv(MagLevEnv):
@@ -77,7 +66,7 @@ class MagLevTwoCoilEnv(MagLevEnv):
                 action[0]) and math.isfinite(action[1]):
             self._action[:] = action
         else:
-            self._action[:] = check_action_pair(action)
+            self._action[:] = check_action(action, 2)
         obs = np.empty(self._obs_shape, np.float32)
         terminated, truncated = step_one(self._members, self._refs, self._action, self._task, self._disturbances, obs, self._out)
         values = self._out_values.tolist()
