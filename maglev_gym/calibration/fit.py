@@ -196,17 +196,11 @@ class FitOptions:
             if not (isinstance(self.command_range, (tuple, list)) and len(self.command_range) == 2):
                 raise ValueError(f"command_range must be a pair (lo, hi), got {self.command_range!r}")
             lo, hi = (check_number("command_range", c) for c in self.command_range)
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            if not lo < hi:
                 raise ValueError(f"command_range must be (lo, hi) with lo < hi, got {self.command_range!r}")
         if self.travel is not None:
-            check_number("travel", self.travel, 0.0, lo_open=True)
-        if self.travel is not None and not (math.isfinite(self.travel) and self.travel > 0):
-            raise ValueError(f"travel must be a gap > 0 m, got {self.travel!r}")
-        if not (math.isfinite(self.velocity_window) and self.velocity_window > 0):
-            raise ValueError(f"velocity_window must be > 0 s, got {self.velocity_window!r}")
-        for name in ("travel", "velocity_window"):
-            if isinstance(getattr(self, name), bool):
-                raise TypeError(f"{name} must be a number, got {getattr(self, name)!r}")
+            check_number("travel", self.travel, 0.0, lo_open=True)  # a gap [m]
+        check_number("velocity_window", self.velocity_window, 0.0, lo_open=True)  # [s]
         check_number("g", self.g, 0.0, lo_open=True)
         for name in ("require_identifiable", "profile", "robust"):
             check_bool(name, getattr(self, name))

@@ -98,11 +98,11 @@ class ClosedForm(NamedTuple):
 def _check_growth(t: np.ndarray, eigenvalues: np.ndarray) -> None:
     """Refuse times where ``e^(lambda t)`` overflows (past ``e^709``; the modal sums would hold
     ``inf - inf = NaN``): a growing mode at large ``t``, a decaying one at large negative ``t``."""
-    growth = np.multiply.outer(t, np.real(eigenvalues))
+    growth = np.multiply.outer(np.ravel(t), np.real(eigenvalues)).max(axis=1)  # per time, the fastest-growing mode's
     if np.any(growth > 700.0):
-        k = np.unravel_index(np.argmax(growth), growth.shape)
-        raise ValueError(f"e^(A t) overflows at t = {float(np.asarray(t).reshape(-1)[k[0]] if np.ndim(t) else t):g} s: "
-                         f"Re(lambda) t reaches {np.max(growth):.3g} > 700 (eigenvalues {eigenvalues})")
+        worst = int(np.argmax(growth))
+        raise ValueError(f"e^(A t) overflows at t = {np.ravel(t)[worst]:g} s: Re(lambda) t reaches {growth[worst]:.3g} > 700 "
+                         f"(eigenvalues {eigenvalues})")
 
 
 def _real_part(x: np.ndarray) -> np.ndarray:
@@ -157,8 +157,6 @@ def modal(A: Any, *, max_cond: float = 1e12) -> Modal:  # noqa: N803
     if A.shape[0] != A.shape[1] or A.shape[0] == 0:
         raise ValueError(f"A must be square and non-empty, got shape {A.shape}")
     max_cond = check_number("max_cond", max_cond, 1.0, lo_open=True)
-    if not (np.isfinite(max_cond) and max_cond > 1):
-        raise ValueError(f"max_cond must be a finite number > 1, got {max_cond!r}")
     lam, V = np.linalg.eig(A)  # noqa: N806
     order = np.lexsort((np.imag(lam), np.real(lam)))
     lam, V = lam[order], V[:, order]  # noqa: N806
