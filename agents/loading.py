@@ -26,7 +26,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from agents.algorithms import ALGOS, get_algo_class, model_file_algo
 from agents.hyperparameters import Hyperparams
-from agents.runs import run_config, run_files, statistics_for
+from agents.runs import run_config, run_file_paths, run_files, statistics_for
 from agents.wrappers import WRAPPERS, wrap, wrapper_order
 
 __all__ = ["ModelPolicy", "ObservationFeed", "TrainedModel", "load_model"]
@@ -241,7 +241,7 @@ def _check_run_file(model_path: Path, name: str) -> None:
     all passes (a bare model)."""
     import yaml
 
-    file = next((f / name for f in (model_path.parent, model_path.parent.parent) if (f / name).is_file()), None)
+    file = next(iter(run_file_paths(model_path, name)), None)
     if file is None:
         return
     try:

@@ -38,20 +38,24 @@ __all__ = [
 OBSERVATION_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time", "integral_band")
 
 
-def run_files(model_path: str | Path, name: str) -> Iterator[dict | None]:
-    """The run's YAML file ``name`` (``args.yml``, ``config.yml``) next to the model and one
-    folder up (a checkpoint's run), or in ``model_path`` itself when it is the run folder, parsed,
-    for each that exists: ``None`` when unparsable."""
-    import yaml
-
+def run_file_paths(model_path: str | Path, name: str) -> list[Path]:
+    """The run's files ``name`` (``args.yml``, ``config.yml``) that exist, nearest first: next to
+    the model and one folder up (a checkpoint's run), or in ``model_path`` itself when it is the
+    run folder."""
     model_path = Path(model_path)
     folders = (model_path,) if model_path.is_dir() else (model_path.parent, model_path.parent.parent)
-    for candidate in (folder / name for folder in folders):
-        if candidate.is_file():
-            try:
-                yield yaml.safe_load(candidate.read_text()) or {}
-            except yaml.YAMLError:
-                yield None
+    return [folder / name for folder in folders if (folder / name).is_file()]
+
+
+def run_files(model_path: str | Path, name: str) -> Iterator[dict | None]:
+    """Each of :func:`run_file_paths`, parsed: ``None`` when unparsable."""
+    import yaml
+
+    for candidate in run_file_paths(model_path, name):
+        try:
+            yield yaml.safe_load(candidate.read_text()) or {}
+        except yaml.YAMLError:
+            yield None
 
 
 def run_config(model_path: str | Path) -> dict | None:
