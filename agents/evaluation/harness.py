@@ -203,12 +203,14 @@ def _call(policy: Callable, obs: np.ndarray, n: int, inputs: int = 1) -> np.ndar
         a = policy(obs)
     except Exception as exc:  # surface as a policy error naming the policy
         raise PolicyError(f"policy {_name(policy)} raised {type(exc).__name__}: {exc}") from exc
-    try:
-        # strings, dicts, objects, bools, complex or ragged lists: numpy would cast some
-        # (complex to its real part, "0.5" to a duty) and fail on others with its own error
-        a = check_action_array("actions", a, f"({n}, {inputs})").astype(np.float32)
-    except (TypeError, ValueError) as exc:
-        raise PolicyError(f"policy {_name(policy)} returned unusable actions: {exc}") from exc
+    if not (type(a) is np.ndarray and a.dtype.kind == "f"):  # the usual, a float array, goes straight through
+        try:
+            # strings, dicts, objects, bools, complex or ragged lists: numpy would cast some
+            # (complex to its real part, "0.5" to a duty) and fail on others with its own error
+            a = check_action_array("actions", a, f"({n}, {inputs})")
+        except (TypeError, ValueError) as exc:
+            raise PolicyError(f"policy {_name(policy)} returned unusable actions: {exc}") from exc
+    a = np.asarray(a, dtype=np.float32)
     if a.shape == (n,) and inputs == 1:
         a = a[:, None]
     if a.shape != (n, inputs):
