@@ -42,10 +42,7 @@ import argparse
 import csv
 import dataclasses
 import math
-import os
-import shutil
 import sys
-import tempfile
 import time
 import traceback
 from pathlib import Path
@@ -59,6 +56,7 @@ from agents.evaluation.compare import EntryResult, evaluate_entries
 from agents.evaluation.metrics import METRIC_NAMES
 from agents.serialization import write_json
 from maglev_gym.checks import unwritable_reason
+from maglev_gym.outputs import write_folder
 
 __all__ = ["discover_entries", "main", "ranked", "write_tables"]
 
@@ -367,12 +365,9 @@ def main(argv: list[str] | None = None) -> int:
     builtins = BUILTIN_ORDER if args.entries is None else ()
     entries = [(str(e), str(e)) for e in args.entries or ()] + discover_entries(log_folder, builtins)
     progress = not args.no_progress
-    # everything is written into a staging folder beside --out and moved there at the end, so
-    # that an error or Ctrl-C part way leaves --out as it was
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
-    try:
-        written = []
+    written = []
+
+    def render(staging: Path) -> None:  # into a staging folder, moved into --out when every set is done
         for name, suite in suites.items():  # each set ranked in its own table
             t0 = time.perf_counter()
             results = evaluate_entries(entries, suite, progress=progress)
@@ -387,11 +382,8 @@ def main(argv: list[str] | None = None) -> int:
                 status = f"score {r.score:7.2f}" if r.error is None else f"ERROR {r.error}"
                 print(f"{tag}{r.name:30s} {status}  ({r.seconds:.1f} s)")
             written.append(f"wrote {out / md.name} and {out / table.name} ({seconds:.1f} s of evaluation)")
-        out.mkdir(exist_ok=True)
-        for path in staging.iterdir():
-            os.replace(path, out / path.name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+
+    write_folder(out, render)
     print("\n".join(written))
     return 0
 

@@ -42,9 +42,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import shutil
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -54,6 +52,7 @@ import numpy as np
 
 from maglev_gym import physics
 from maglev_gym.checks import positive_number, unwritable_reason
+from maglev_gym.outputs import write_folder
 from maglev_gym.physics import energy, modal, responses
 from maglev_gym.physics.analysis import INPUT_NAMES, siso_transfer_function
 
@@ -518,22 +517,14 @@ def write_outputs(a: Analysis, out: str | os.PathLike[str], report: str | None =
     """
     out = Path(out)
     _check_out_dir(out)
-    parent = out.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    try:
+
+    def render(tmp: Path) -> None:
         (tmp / "report.txt").write_text(report if report is not None else format_report(a))
         _plot_responses(a, tmp / "step_response.png")
         _plot_pole_zero(a, tmp / "pole_zero.png")
         _write_csv(a, tmp / "responses.csv")
-        if not out.exists():
-            os.replace(tmp, out)
-        else:
-            for name in OUTPUT_FILES:
-                os.replace(tmp / name, out / name)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+
+    write_folder(out, render)
     return [out / name for name in OUTPUT_FILES]
 
 

@@ -25,14 +25,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .. import outputs
 from ..checks import unwritable_reason
 from .fit import CalibrationResult, LogFit
 from .simulate import law_values
@@ -315,23 +314,9 @@ def _plot_profiles(result: CalibrationResult, path: Path) -> bool:
 
 
 def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None]) -> list[Path]:
-    """Run ``render(folder)`` on a temporary folder beside ``out``, then move what it wrote
-    into ``out`` (created if missing, with its parents): all or nothing. Returns the written paths."""
-    out = check_report_dir(out)
-    out.resolve().parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.resolve().parent))
-    try:
-        render(tmp)
-        names = sorted(q.name for q in tmp.iterdir())
-        if not out.exists():
-            os.replace(tmp, out)
-        else:
-            for name in names:
-                os.replace(tmp / name, out / name)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    return [out / n for n in names]
+    """:func:`maglev_gym.outputs.write_folder` into the report folder ``out`` (checked as
+    ``--report``)."""
+    return outputs.write_folder(check_report_dir(out), render)
 
 
 def write_report(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None, out: str | os.PathLike[str],

@@ -1,0 +1,43 @@
+"""Output folders written all or nothing: the report, analysis and leaderboard folders.
+
+:func:`write_folder` renders into a temporary folder beside the output and moves what it
+wrote in at the end, so an error or Ctrl-C part way leaves the output folder as it was.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from .checks import unwritable_reason
+
+__all__ = ["write_folder"]
+
+
+def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None]) -> list[Path]:
+    """Run ``render(folder)`` on a temporary folder beside ``out``, then move what it wrote
+    into ``out`` (created if missing, with its parents): all or nothing. Returns the written
+    paths, sorted by name. ``ValueError`` when ``out`` cannot be written as a folder
+    (:func:`maglev_gym.checks.unwritable_reason`)."""
+    out = Path(out)
+    reason = unwritable_reason(out, "folder")
+    if reason is not None:
+        raise ValueError(reason)
+    parent = out.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    try:
+        render(tmp)
+        names = sorted(q.name for q in tmp.iterdir())
+        if not out.exists():
+            os.replace(tmp, out)
+        else:
+            for name in names:
+                os.replace(tmp / name, out / name)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return [out / n for n in names]
