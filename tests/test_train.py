@@ -252,6 +252,15 @@ def test_bad_trained_agents_fail_before_training(tmp_path, capsys, monkeypatch, 
     assert "observes shape (3,), this run's env gives (64,)" in err
 
 
+def test_the_optimisation_only_options_are_the_parsers_optimisation_group():
+    parser = train.build_parser()
+    group = next(g for g in parser._action_groups if g.title.startswith("hyperparameter optimisation"))
+    dests = [a.dest for a in group._group_actions if a.dest != "optimize"]
+    assert dests == list(train.OPTIMIZE_ONLY)
+    flags = {a.dest: a.option_strings[-1] for a in group._group_actions}
+    assert all(train.OPTIMIZE_ONLY[d] == flags[d] for d in dests)
+
+
 def test_cuda_without_a_cuda_device_is_refused(tmp_path, capsys, monkeypatch):
     import torch
 
