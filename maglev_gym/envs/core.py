@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
@@ -346,6 +347,29 @@ class MagLevCore:
         ("sensor_lag", "lag_time", "lag_time"), ("ambient_light", "ambient_offset", "ambient_offset"),
         ("ambient_light", "ambient_drift", "ambient_drift"), ("ambient_light", "flicker", "flicker"),
     )
+
+    # -- rendering: member 0 ------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        """A frame of member 0 in ``render_mode`` (``rgb_array``: the image; ``human``: drawn
+        in a window); a warning and ``None`` without a render mode."""
+        if self.render_mode is None:
+            modes = " or ".join(repr(mode) for mode in self.metadata["render_modes"])
+            gym.logger.warn(f"render() called without a render_mode; use render_mode={modes}")
+            return None
+        if not self._started:
+            raise gym.error.ResetNeeded("call reset() before render()")
+        from ..rendering import MagLevRenderer
+
+        if self._renderer is None:
+            self._renderer = MagLevRenderer(self.z_max, self.render_mode, self.metadata["render_fps"])
+        s = self._members[0]
+        return self._renderer.draw(gap=float(s["z"]), reference=float(s["reference"]),
+                                   current=float(s["i"]) / self.current_sensor.i_range, duty=float(s["w_applied"]))
+
+    def _close_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     def observation_constants(self) -> dict[str, float]:
         """The constants the observation is built with (the task record's, SI units): what a

@@ -210,22 +210,5 @@ class MagLevEnv(MagLevCore, gym.Env):
                 "voltage": voltage}
         return obs, reward, terminated, truncated, info
 
-    # -- rendering --------------------------------------------------------------------------
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; use render_mode='rgb_array' or 'human'")
-            return None
-        if not self._started:
-            raise gym.error.ResetNeeded("call reset() before render()")
-        from ..rendering import MagLevRenderer
-
-        if self._renderer is None:
-            self._renderer = MagLevRenderer(self.z_max, self.render_mode, self.metadata["render_fps"])
-        s = self._members[0]
-        return self._renderer.draw(gap=float(s["z"]), reference=float(s["reference"]),
-                                   current=float(s["i"]) / self.current_sensor.i_range, duty=float(s["w_applied"]))
-
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._close_renderer()
