@@ -36,6 +36,7 @@ sac:
   residual:
     type: categorical
     choices:
+      - "dict(base='lqr', scale=0.15, observe='only', penalty=0.02)"
       - "dict(base='lqr', scale=0.3, observe='only', penalty=0.02)"
       - "dict(base='lqr', scale=0.1, observe='only', penalty=0.02)"
       - "dict(base='lqr', scale=0.3, observe='only', penalty=0.0)"
