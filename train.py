@@ -34,7 +34,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from agents.algorithms import ALGOS, model_file_algo, model_file_observation_shape
-from agents.cli import ArgumentParser, DefaultsHelpFormatter, integer
+from agents.cli import ArgumentParser, DefaultsHelpFormatter, integer, positive_integer
 from agents.hyperparameters import Hyperparams, load_entry
 from agents.literals import cli_value, dict_string
 from agents.optimize import DEFAULT_SCENARIOS, PRUNERS, SAMPLERS, StudySettings
@@ -70,7 +70,6 @@ class StoreDict(argparse.Action):
         setattr(namespace, self.dest, out)
 
 
-_POSITIVE = integer("a positive integer", lambda n: n > 0)
 _FILE_OR_POSITIVE = integer("-1 (the hyperparameter file's value) or a positive integer", lambda n: n == -1 or n > 0)
 _DEFAULT_OR_POSITIVE = integer("-1 (the default) or a positive integer", lambda n: n == -1 or n > 0)
 _SEED = integer("-1 (a random seed) or an integer in [0, 2**31 - 1]", lambda n: -1 <= n < 2**31)
@@ -110,10 +109,10 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--eval-freq", type=_EVAL_FREQ, default=-1,
                    help="evaluate every this many steps (all members together; -1: n_timesteps / 40, "
                         "at least 1000; 0: never)")
-    p.add_argument("--eval-episodes", type=_POSITIVE, default=20,
+    p.add_argument("--eval-episodes", type=positive_integer, default=20,
                    help="episodes per evaluation (the same seeded episodes every time; with -optimize, "
                         "per scenario of the objective)")
-    p.add_argument("--n-eval-envs", type=_POSITIVE, default=20, help="members of the evaluation env")
+    p.add_argument("--n-eval-envs", type=positive_integer, default=20, help="members of the evaluation env")
     p.add_argument("--save-freq", type=int, default=50000,
                    help="checkpoint every this many steps (<=0: no checkpoints)")
     p.add_argument("--save-replay-buffer", action="store_true",
@@ -130,7 +129,7 @@ def build_parser() -> ArgumentParser:
                         "DummyVecEnv of single envs (for comparison)")
     p.add_argument("--final-eval", action=argparse.BooleanOptionalAction, default=True,
                    help="after training, evaluate with the harness and compare with lqr")
-    p.add_argument("--final-eval-episodes", type=_POSITIVE, default=None,
+    p.add_argument("--final-eval-episodes", type=positive_integer, default=None,
                    help="episodes per scenario of the final evaluation (default: the harness's)")
     p.add_argument("--eval-scenarios", type=str, default="all",
                    help="harness scenarios of the final evaluation (comma-separated, or all)")
@@ -141,14 +140,14 @@ def build_parser() -> ArgumentParser:
                    help="search the hyperparameters with Optuna instead of one training run")
     o.add_argument("--n-trials", type=_COUNT0, default=500,
                    help="trials this worker runs (0: none, write the study's reports from the storage)")
-    o.add_argument("--max-total-trials", type=_POSITIVE, default=None,
+    o.add_argument("--max-total-trials", type=positive_integer, default=None,
                    help="trials of the study over all workers (pruned ones included); this worker stops there")
-    o.add_argument("--n-jobs", type=_POSITIVE, default=1, help="trials run in parallel threads of this worker")
+    o.add_argument("--n-jobs", type=positive_integer, default=1, help="trials run in parallel threads of this worker")
     o.add_argument("--sampler", type=str.lower, choices=SAMPLERS, default="tpe", help="Optuna sampler")
     o.add_argument("--pruner", type=str.lower, choices=PRUNERS, default="median", help="Optuna pruner")
     o.add_argument("--n-startup-trials", type=_COUNT0, default=10,
                    help="random trials before TPE samples, and trials before the median pruner prunes")
-    o.add_argument("--n-evaluations", type=_POSITIVE, default=4,
+    o.add_argument("--n-evaluations", type=positive_integer, default=4,
                    help="objective evaluations per trial (evenly spaced, the last one at the end: its value)")
     o.add_argument("--storage", type=str, default=None,
                    help="study storage: a database URL (sqlite:///FILE.db, postgresql://USER@HOST/DB) or a "

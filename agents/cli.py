@@ -11,7 +11,7 @@ import argparse
 from collections.abc import Callable
 from typing import NoReturn
 
-__all__ = ["ArgumentParser", "DefaultsHelpFormatter", "integer"]
+__all__ = ["ArgumentParser", "DefaultsHelpFormatter", "integer", "positive_integer"]
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -52,3 +52,7 @@ def integer(allowed: str, ok: Callable[[int], bool]) -> Callable[[str], int]:
 
     parse.__name__ = allowed  # argparse names the type in some messages
     return parse
+
+
+#: The argparse ``type`` of a count: an integer >= 1.
+positive_integer = integer("a positive integer", lambda n: n >= 1)

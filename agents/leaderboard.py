@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.cli import ArgumentParser, integer
+from agents.cli import ArgumentParser, integer, positive_integer
 from agents.evaluation import policies, scenarios
 from agents.evaluation.compare import EntryResult, evaluate_entries
 from agents.evaluation.metrics import METRIC_NAMES
@@ -302,7 +302,6 @@ def write_plots(results: list[EntryResult], preset: str, sweep_episodes: int, ou
 
 
 # ------------------------------------------------------------------------------------ main
-_POSITIVE = integer("a positive integer", lambda n: n > 0)
 
 
 def build_parser() -> ArgumentParser:
@@ -311,7 +310,7 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--log-folder", "-f", default=None,
                    help="training log folder to search for runs (default: logs, when it exists)")
     p.add_argument("--out", "-o", default="results", help="output folder (default: results)")
-    p.add_argument("--episodes", type=_POSITIVE, default=None,
+    p.add_argument("--episodes", type=positive_integer, default=None,
                    help="episodes per scenario (default: the suite's, 12-100 per scenario)")
     p.add_argument("--scenarios", default="all",
                    help=f"comma-separated subset of {', '.join(scenarios.SCENARIO_NAMES + scenarios.REALISTIC_NAMES)}")
@@ -323,7 +322,7 @@ def build_parser() -> ArgumentParser:
                         "with --log-folder given, its runs are added")
     p.add_argument("--seed", type=integer("an integer >= 0", lambda n: n >= 0), default=2024,
                    help="base seed of the suite")
-    p.add_argument("--sweep-episodes", type=_POSITIVE, default=50, help="episodes per width in the deviation sweep")
+    p.add_argument("--sweep-episodes", type=positive_integer, default=50, help="episodes per width in the deviation sweep")
     p.add_argument("--no-plots", action="store_true", help="skip the plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p

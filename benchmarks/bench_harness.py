@@ -11,14 +11,14 @@ from __future__ import annotations
 import time
 
 from agents import lqr
-from agents.cli import ArgumentParser, integer
+from agents.cli import ArgumentParser, positive_integer
 from agents.evaluation import default_suite, run_suite
 
 
 def main() -> None:
     ap = ArgumentParser()
     ap.add_argument("--preset", default="mls")
-    ap.add_argument("--repeat", type=integer("a positive integer", lambda n: n >= 1), default=1)
+    ap.add_argument("--repeat", type=positive_integer, default=1)
     args = ap.parse_args()
     try:
         suite = default_suite(args.preset)

@@ -19,7 +19,7 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 
-from agents.cli import ArgumentParser, integer
+from agents.cli import ArgumentParser, positive_integer
 from maglev_gym import physics
 from maglev_gym.checks import positive_number
 
@@ -62,7 +62,7 @@ def cartpole_step(n: int) -> Callable[[], object]:
 def main() -> None:
     ap = ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=positive_number, default=0.5)
-    ap.add_argument("--repeats", type=integer("a positive integer", lambda n: n >= 1), default=5)
+    ap.add_argument("--repeats", type=positive_integer, default=5)
     args = ap.parse_args()
     print(f"{'N':>6} {'rk4_step':>14} {'rk4_at (compiled)':>18} {'CartPole vec':>14} {'ratio':>7} {'ratio':>7}")
     for n in (1, 16, 256, 4096):

@@ -31,7 +31,7 @@ import torch as th  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 
-from agents.cli import ArgumentParser, integer  # noqa: E402
+from agents.cli import ArgumentParser, positive_integer  # noqa: E402
 from agents.hyperparameters import Hyperparams, load_entry  # noqa: E402
 from agents.vec_env import ensure_registered, make_vec_env_for_sb3  # noqa: E402
 from agents.wrappers import wrap, wrapper_order  # noqa: E402
@@ -97,12 +97,11 @@ def measure(hp: Hyperparams, n_envs: int, rollouts: int, repeats: int, label: st
 
 def main(argv=None) -> int:
     ap = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    positive = integer("a positive integer", lambda n: n >= 1)
     ap.add_argument("--configs", nargs="+", default=["shipped", "many-envs"], choices=["shipped", "many-envs"])
-    ap.add_argument("--n-envs", type=positive, default=None, help="override the config's n_envs")
-    ap.add_argument("--rollouts", type=positive, default=3, help="PPO rollouts (+ updates) per measurement")
-    ap.add_argument("--repeats", type=positive, default=2)
-    ap.add_argument("--num-threads", type=positive, default=1)
+    ap.add_argument("--n-envs", type=positive_integer, default=None, help="override the config's n_envs")
+    ap.add_argument("--rollouts", type=positive_integer, default=3, help="PPO rollouts (+ updates) per measurement")
+    ap.add_argument("--repeats", type=positive_integer, default=2)
+    ap.add_argument("--num-threads", type=positive_integer, default=1)
     args = ap.parse_args(argv)
     th.set_num_threads(args.num_threads)
     print(f"torch threads {args.num_threads}; both VecEnvs under train.py's wrappers (normalize_actions, "

@@ -16,16 +16,15 @@ import tempfile
 import time
 from pathlib import Path
 
-from agents.cli import ArgumentParser, integer
+from agents.cli import ArgumentParser, positive_integer
 from agents.export import export
 
 
 def main() -> None:
     p = ArgumentParser(description=__doc__.splitlines()[0])
-    positive = integer("a positive integer", lambda n: n >= 1)
     p.add_argument("targets", nargs="*", default=["lqr", "lqr-scheduled"], help="run folders, model files, lqr, lqr-scheduled")
-    p.add_argument("--steps", type=positive, default=1500, help="closed-loop steps of the check")
-    p.add_argument("--envs", type=positive, default=4, help="members of the check (the C check uses the first)")
+    p.add_argument("--steps", type=positive_integer, default=1500, help="closed-loop steps of the check")
+    p.add_argument("--envs", type=positive_integer, default=4, help="members of the check (the C check uses the first)")
     args = p.parse_args()
     print("| controller | chain | state | ONNX max error | C max error | C observation max error | C source | seconds |")
     print("|---|---|---|---|---|---|---|---|")

@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from agents.algorithms import ALGOS  # noqa: E402
-from agents.cli import ArgumentParser, integer  # noqa: E402
+from agents.cli import ArgumentParser, positive_integer  # noqa: E402
 
 
 def run_jobs(jobs: list[list[str]], parallel: int, log_dir: Path) -> None:
@@ -168,7 +168,7 @@ def main(argv=None) -> int:
     ap.add_argument("--algos", nargs="+", default=["sac", "ppo"], choices=ALGOS)
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     ap.add_argument("-f", "--log-folder", default="logs/quality")
-    ap.add_argument("--parallel", type=integer("a positive integer", lambda n: n >= 1), default=2,
+    ap.add_argument("--parallel", type=positive_integer, default=2,
                     help="training processes at a time")
     ap.add_argument("--eval-scenarios", default="randomized",
                     help="harness scenarios of each run's final evaluation")

@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from agents.cli import ArgumentParser, integer
+from agents.cli import ArgumentParser, integer, positive_integer
 from agents.literals import cli_value, dict_string
 from maglev_gym.checks import unwritable_reason
 
@@ -35,7 +35,7 @@ def build_parser() -> ArgumentParser:
                         "(values are Python literals; true/false are bools)")
     p.add_argument("--check-steps", type=integer("an integer >= 0", lambda n: n >= 0), default=1500,
                    help="closed-loop steps of the Python policy the exports are checked on (0: no check)")
-    p.add_argument("--check-envs", type=integer("a positive integer", lambda n: n > 0), default=4,
+    p.add_argument("--check-envs", type=positive_integer, default=4,
                    help="members of that run (the ONNX check uses all, the C check the first)")
     p.add_argument("--seed", type=integer("an integer in [0, 2**31 - 1]", lambda n: 0 <= n < 2**31), default=0,
                    help="seed of the check's episodes")
