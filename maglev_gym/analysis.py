@@ -516,7 +516,6 @@ def write_outputs(a: Analysis, out: str | os.PathLike[str], report: str | None =
     error leaves ``out`` as it was.
     """
     out = Path(out)
-    _check_out_dir(out)
 
     def render(tmp: Path) -> None:
         (tmp / "report.txt").write_text(report if report is not None else format_report(a))
@@ -524,7 +523,7 @@ def write_outputs(a: Analysis, out: str | os.PathLike[str], report: str | None =
         _plot_pole_zero(a, tmp / "pole_zero.png")
         _write_csv(a, tmp / "responses.csv")
 
-    write_folder(out, render)
+    write_folder(out, render, option="--out")
     return [out / name for name in OUTPUT_FILES]
 
 

@@ -17,15 +17,16 @@ from .checks import unwritable_reason
 __all__ = ["write_folder"]
 
 
-def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None]) -> list[Path]:
+def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], option: str | None = None) -> list[Path]:
     """Run ``render(folder)`` on a temporary folder beside ``out``, then move what it wrote
     into ``out`` (created if missing, with its parents): all or nothing. Returns the written
     paths, sorted by name. ``ValueError`` when ``out`` cannot be written as a folder
-    (:func:`maglev_gym.checks.unwritable_reason`)."""
+    (:func:`maglev_gym.checks.unwritable_reason`), its message led by ``option`` (the
+    command-line option naming ``out``, e.g. ``"--out"``) when given."""
     out = Path(out)
     reason = unwritable_reason(out, "folder")
     if reason is not None:
-        raise ValueError(reason)
+        raise ValueError(reason if option is None else f"{option}: {reason}")
     parent = out.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))

@@ -316,7 +316,7 @@ def _plot_profiles(result: CalibrationResult, path: Path) -> bool:
 def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None]) -> list[Path]:
     """:func:`maglev_gym.outputs.write_folder` into the report folder ``out`` (checked as
     ``--report``)."""
-    return outputs.write_folder(check_report_dir(out), render)
+    return outputs.write_folder(out, render, option="--report")
 
 
 def write_report(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None, out: str | os.PathLike[str],
