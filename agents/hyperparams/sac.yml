@@ -19,5 +19,5 @@ MagLev-v0:
   frame_stack: 8  # the recent past: velocity and the response to the last commands
   frame_stack_padding: reset  # the ball starts at rest: copies of the first frame are its true past
   policy_kwargs: "dict(net_arch=[256, 256])"  # SB3's usual size for SAC's actor and critics
-  residual: "dict(base='lqr', scale=0.15, observe='only', penalty=0.02)"  # corrects lqr's duty by up to 0.15 (small: no early correction can lose the ball), sees lqr's state, pays 0.02 |a| a step
+  residual: "dict(base='lqr', scale=0.15, observe='only', penalty=0.02)"  # corrects lqr's duty by up to 0.15 (a small authority: why, docs/experiments.md), sees lqr's state, pays 0.02 |a| a step
   reward_shift: 0.97  # the held ball earns ~0.97 a step: shifted, the critic resolves the small differences
