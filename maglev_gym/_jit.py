@@ -22,7 +22,7 @@ from typing import Any
 import numba
 import numpy as np
 
-__all__ = ["jit", "jit_on_arrays", "invalidate_stale_cache"]
+__all__ = ["jit", "jit_on_arrays", "compiled_for", "invalidate_stale_cache"]
 
 #: The package's folder as numba names it (the imported path, not resolved: numba's cache
 #: locators hash the path they see in the functions' code objects).
@@ -101,3 +101,20 @@ def jit_on_arrays(fn: Any) -> Any:
 
     call.compiled = compiled
     return call
+
+
+def compiled_for(dispatcher: Any, *args: Any) -> Any:
+    """The machine code of the ``@jit`` function ``dispatcher`` for the types of ``args``
+    (compiled or loaded from the cache now), callable without numba's dispatch.
+
+    At every call numba's dispatcher works out each argument's type to choose the compiled
+    version: 0.1-0.3 us an array, record arrays the most, a third of a single-env step. The
+    envs' steps call one function with arrays whose types are fixed when the env is made (the
+    env's own records and buffers, the action converted to one dtype and layout), so they
+    look the version up once. The returned function checks nothing: each call must pass
+    arguments of the same types (dtype, dimensions, layout) as ``args``.
+    """
+    signature = tuple(numba.typeof(a) for a in args)
+    if signature not in dispatcher.overloads:
+        dispatcher.compile(signature)
+    return dispatcher.get_overload(signature)

@@ -36,3 +36,18 @@ def test_cache_files_go_when_the_sources_change_and_stay_when_they_do_not(tmp_pa
         path.write_bytes(b"x")
     _jit.invalidate_stale_cache()
     assert all(path.exists() for path in cached)
+
+
+def test_compiled_for_returns_the_compiled_version_for_the_arguments_types():
+    import numba
+    import numpy as np
+
+    @numba.njit
+    def scaled_sum(x, k):
+        return k * x.sum()
+
+    x = np.arange(4.0)
+    code = _jit.compiled_for(scaled_sum, x, 2.0)  # compiles it: no call through numba's dispatch yet
+    assert scaled_sum.signatures == [(numba.typeof(x), numba.float64)]
+    assert code(x, 2.0) == scaled_sum(x, 2.0) == 12.0
+    assert _jit.compiled_for(scaled_sum, x, 2.0) is code and len(scaled_sum.signatures) == 1  # looked up again

@@ -145,6 +145,13 @@ class MagLevCore:
         self._param_fields = tuple((key, law_fields.get(key, key) if key in law_fields or key in plant_names else None,
                                     float(nominal)) for key, nominal in p.as_dict().items())
         self._started = False
+        #: the step's machine code for this env's arrays (:func:`~maglev_gym._jit.compiled_for`),
+        #: bound at the first step
+        self._step_code: Any = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        # machine code is no Python object to pickle: the copy binds its own at its first step
+        return {**self.__dict__, "_step_code": None}
 
     def _task_record(self) -> np.ndarray:
         """The env's constants as a one-element :data:`~.records.TASK_DTYPE` array."""

@@ -8,6 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from .._jit import compiled_for
 from ..checks import check_action_array
 from .core import MagLevCore, check_seed
 from .step import step_one
@@ -176,6 +177,14 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._out_values = self._out.reshape(-1)
         self._info_values = self._members.view(self._info_dtype)
 
+    def _step_member(self, obs: np.ndarray) -> tuple[bool, bool]:
+        """:func:`~.step.step_one` of the member with ``self._action``: its observation into
+        ``obs``, its outputs into ``self._out``; returns ``(terminated, truncated)``."""
+        args = (self._members, self._refs, self._action, self._task, self._disturbances, obs, self._out)
+        if self._step_code is None:
+            self._step_code = compiled_for(step_one, *args)
+        return self._step_code(*args)
+
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._bind_views()  # a pickled view arrives as an array of its own
@@ -202,7 +211,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         else:
             self._action[:] = check_action(action, 1)
         obs = np.empty(self._obs_shape, np.float32)
-        terminated, truncated = step_one(self._members, self._refs, self._action, self._task, self._disturbances, obs, self._out)
+        terminated, truncated = self._step_member(obs)
         reward, gap, velocity, current, reference, duty, voltage = self._out_values.tolist()
         if self.render_mode == "human" and self._members[0]["t"] % self._frame_skip == 0:
             self.render()

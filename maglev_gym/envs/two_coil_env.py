@@ -9,7 +9,6 @@ import gymnasium as gym
 import numpy as np
 
 from .maglev_env import MagLevEnv, check_action
-from .step import step_one
 from .vector_env import MagLevVectorEnv
 
 __all__ = ["MagLevTwoCoilEnv", "MagLevTwoCoilVectorEnv"]
@@ -68,7 +67,7 @@ class MagLevTwoCoilEnv(MagLevEnv):
         else:
             self._action[:] = check_action(action, 2)
         obs = np.empty(self._obs_shape, np.float32)
-        terminated, truncated = step_one(self._members, self._refs, self._action, self._task, self._disturbances, obs, self._out)
+        terminated, truncated = self._step_member(obs)
         values = self._out_values.tolist()
         if self.render_mode == "human" and self._members[0]["t"] % self._frame_skip == 0:
             self.render()

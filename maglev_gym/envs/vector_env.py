@@ -10,6 +10,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .. import physics
+from .._jit import compiled_for
 from ..checks import check_action_array
 from .core import MagLevCore, check_seed
 from .step import restart_members, step_members, step_members_parallel
@@ -94,8 +95,11 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         out, flags = np.empty(self._out_shape), np.empty((2, n), np.bool_)
         pool = self._pool
         taken = int(pool.cursor[0])
-        n_done = self._step_fn(self._members, self._refs, a.reshape(n * k), self._task, self._disturbances, obs, out, flags,
-                               pool.episodes, pool.references, pool.cursor, final_obs)
+        args = (self._members, self._refs, a.reshape(n * k), self._task, self._disturbances, obs, out, flags, pool.episodes,
+                pool.references, pool.cursor, final_obs)
+        if self._step_code is None:
+            self._step_code = compiled_for(self._step_fn, *args)
+        n_done = self._step_code(*args)
         if n_done < 0:
             j = (-1 - n_done) // k
             got = a.reshape(n, k)[j] if k > 1 else a.reshape(n)[j]
