@@ -153,6 +153,13 @@ class MagLevCore:
         # machine code is no Python object to pickle: the copy binds its own at its first step
         return {**self.__dict__, "_step_code": None}
 
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind_views()  # a pickled view arrives as an array of its own
+
+    def _bind_views(self) -> None:
+        """Set the env's views of its own arrays (after ``__init__`` and unpickling)."""
+
     def _task_record(self) -> np.ndarray:
         """The env's constants as a one-element :data:`~.records.TASK_DTYPE` array."""
         cfg, sensor = self.config, self.sensor

@@ -185,10 +185,6 @@ class MagLevEnv(MagLevCore, gym.Env):
             self._step_code = compiled_for(step_one, *args)
         return self._step_code(*args)
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._bind_views()  # a pickled view arrives as an array of its own
-
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         check_seed(seed)
         super().reset(seed=seed)

@@ -67,6 +67,12 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._info_rows = tuple(enumerate(self._info_keys, 1))  # (row of the step's outputs, info key)
         self._obs_shape = self.observation_space.shape
         self._out_shape = (len(self._output_rows), n)
+        self._actions = np.zeros((n, self._inputs))  # the step's actions as the compiled step reads them
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """The action buffer flat (``inputs`` per member), as the compiled step indexes it."""
+        self._actions_flat = self._actions.reshape(-1)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         check_seed(seed)
@@ -85,24 +91,26 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         n, k = self.num_envs, self._inputs
-        if type(actions) is np.ndarray and actions.dtype.kind == "f":  # the usual: a float array
-            a = np.ascontiguousarray(actions, dtype=np.float64)
+        if type(actions) is not np.ndarray or actions.dtype.kind != "f":  # the usual is a float array
+            actions = check_action_array("actions", actions, f"({n}, {k})")
+        if actions.shape == (n, k):
+            self._actions[...] = actions  # into the step's float64 buffer: one copy, no new array
+        elif k == 1 and actions.shape == (n,):
+            self._actions_flat[...] = actions
         else:
-            a = np.ascontiguousarray(check_action_array("actions", actions, f"({n}, {k})"))
-        if a.shape != (n, k) and (k != 1 or a.shape != (n,)):
-            raise ValueError(f"actions must have shape ({n}, {k})" + (f" or ({n},)" if k == 1 else "") + f", got shape {a.shape}")
+            raise ValueError(f"actions must have shape ({n}, {k})" + (f" or ({n},)" if k == 1 else "") + f", got shape {actions.shape}")
         obs, final_obs = np.empty(self._obs_shape, np.float32), np.empty(self._obs_shape, np.float32)
         out, flags = np.empty(self._out_shape), np.empty((2, n), np.bool_)
         pool = self._pool
         taken = int(pool.cursor[0])
-        args = (self._members, self._refs, a.reshape(n * k), self._task, self._disturbances, obs, out, flags, pool.episodes,
+        args = (self._members, self._refs, self._actions_flat, self._task, self._disturbances, obs, out, flags, pool.episodes,
                 pool.references, pool.cursor, final_obs)
         if self._step_code is None:
             self._step_code = compiled_for(self._step_fn, *args)
         n_done = self._step_code(*args)
         if n_done < 0:
             j = (-1 - n_done) // k
-            got = a.reshape(n, k)[j] if k > 1 else a.reshape(n)[j]
+            got = self._actions[j] if k > 1 else self._actions_flat[j]
             raise ValueError(f"actions must be finite (no NaN or inf); member {j} got {got!r}")
         reward, terminated, truncated = out[0], flags[0], flags[1]
         info: dict[str, Any] = {key: out[row] for row, key in self._info_rows}
