@@ -26,7 +26,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from agents.algorithms import ALGOS, get_algo_class, model_file_algo
 from agents.hyperparameters import Hyperparams
-from agents.runs import run_config, run_file_paths, run_files, statistics_for
+from agents.runs import run_file_paths, statistics_for
 from agents.wrappers import WRAPPERS, wrap, wrapper_order
 
 __all__ = ["ModelPolicy", "ObservationFeed", "TrainedModel", "load_model"]
@@ -203,14 +203,9 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
         path = path.with_suffix(".zip")
     if not path.is_file():
         raise ValueError(f"model file not found: {path}")
-    # run_files reads an unparsable file as None, which would silently load the model as a bare
-    # one (no wrappers, the default hyperparameters): a corrupt run file is refused here instead.
-    for name in ("args.yml", "config.yml"):
-        _check_run_file(path, name)
-    args = next(run_files(path, "args.yml"), None)
-    args = args if isinstance(args, dict) else {}
+    args = _read_run_file(path, "args.yml")
     algo = args.get("algo") if args.get("algo") in ALGOS else model_file_algo(path)
-    config = run_config(path)
+    config = next((entry for entry in _read_run_file(path, "config.yml").values() if isinstance(entry, dict)), None)
     try:
         hp = Hyperparams.from_entry(algo, config) if config is not None else Hyperparams(algo=algo)
     except ValueError as exc:
@@ -234,23 +229,25 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
     return TrainedModel(model, algo, f"{algo}/{path.parent.name}", path, stats, hp, order)
 
 
-def _check_run_file(model_path: Path, name: str) -> None:
-    """``ValueError`` when the run file ``name`` that :func:`agents.runs.run_files` reads first
-    for ``model_path`` (next to the model, else one folder up) exists but is not a YAML
-    mapping, or, for ``config.yml``, holds no env entry (a mapping). An empty file or none at
-    all passes (a bare model)."""
+def _read_run_file(model_path: Path, name: str) -> dict:
+    """The run file ``name`` that :func:`agents.runs.run_file_paths` finds first for
+    ``model_path`` (next to the model, else one folder up), parsed: ``{}`` when there is none
+    or it is empty (a bare model). ``ValueError`` when it exists but is not a YAML mapping, or,
+    for ``config.yml``, holds no env entry (a mapping): loaded as a bare model instead, the
+    model would run without its wrappers and with the default hyperparameters."""
     import yaml
 
     file = next(iter(run_file_paths(model_path, name)), None)
     if file is None:
-        return
+        return {}
     try:
         table = yaml.safe_load(file.read_text())
     except (yaml.YAMLError, UnicodeDecodeError, OSError) as exc:
         raise ValueError(f"the {name} of {model_path} ({file}) cannot be read: {type(exc).__name__}: {exc}") from None
     if table is None:
-        return
+        return {}
     if not isinstance(table, dict):
         raise ValueError(f"the {name} of {model_path} ({file}) must be a YAML mapping, got {type(table).__name__} {table!r:.80}")
     if name == "config.yml" and table and not any(isinstance(v, dict) for v in table.values()):
         raise ValueError(f"the {name} of {model_path} ({file}) holds no env entry (e.g. 'MagLev-v0: {{...}}'), got {table!r:.80}")
+    return table
