@@ -143,6 +143,17 @@ def test_the_power_stage_limits_the_current_sags_and_freewheels() -> None:
 
 
 # -- energy ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", physics.preset_names())
+def test_every_effect_of_every_preset_runs_under_the_default_randomisation(name: str) -> None:
+    """The per-preset power stage leaves every randomised plant holdable (a fixed 0.5 ohm supply
+    sagged 3.5 V at textbook's 7 A hold, and the env refused ``effects="all"`` there)."""
+    env = MagLevEnv(preset=name, effects="all")
+    env.reset(seed=0)
+    for _ in range(20):
+        obs, reward, *_ = env.step(np.array([0.5]))
+        assert np.isfinite(obs).all() and np.isfinite(reward)
+
+
 @pytest.mark.parametrize(("two_coil", "knee"), [(False, 0.0), (True, 0.0), (True, 0.8)])
 def test_the_power_balance_closes_along_rk4_trajectories_with_every_effect_on(two_coil: bool, knee: float) -> None:
     """Also on the two-coil plant with the drive's knee (the power stage's volts through it)."""

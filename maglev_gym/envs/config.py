@@ -370,7 +370,8 @@ def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: Ma
             need += (f" (with the power stage: a hold whose currents stay within 90 % of its current limit {limit:g} A; "
                      "effects={'power_stage': {'current_limit': ...}} raises it)")
         raise ValueError(
-            f"the plant (m={worst.m:.4g} kg, R={worst.R:.4g} ohm, E={worst.E:.4g} V, {worst.magnetics}) needs "
+            f"{'a plant the episodes can draw' if plants.batch_size else 'the plant'} (m={worst.m:.4g} kg, "
+            f"R={worst.R:.4g} ohm, E={worst.E:.4g} V, {worst.magnetics}) needs "
             f"{need} to hold the reference gap {gap:g} m: an unreachable equilibrium. "
             f"Allowed: randomization ranges {ranges if cfg.randomize else '(randomize=False)'} narrow enough, "
             f"or a larger reference gap, so that every sampled plant holds it with duty <= 1"

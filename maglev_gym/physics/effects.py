@@ -221,13 +221,19 @@ EDDY_TIME = 1.0e-3
 EDDY_FRACTION = 0.5
 #: Saturation flux linkage over the flux linkage at full current at the nominal gap.
 SATURATION_MARGIN = 1.5
-#: Supply source resistance [ohm] and freewheeling diode drop [V] (chosen, docs/effects.md).
-SUPPLY_RESISTANCE = 0.5
+#: Freewheeling diode drop [V] (chosen, docs/effects.md).
 DIODE_DROP = 0.7
-#: Current limit over the full-duty current E / R where no drive rating is known.
-CURRENT_LIMIT_FRACTION = 0.8
+#: The mls supply's source resistance [ohm]: an unregulated 12 V adapter (chosen, docs/effects.md).
+SUPPLY_RESISTANCES = {"mls": 0.5}
+#: Elsewhere the supply's source resistance over the coil's, mls's share (0.5 of 4.84 ohm).
+SUPPLY_RESISTANCE_FRACTION = 0.1
 #: The mls drive's current limit [A]: a 2 A bridge (docs/effects.md).
 CURRENT_LIMITS = {"mls": 2.0}
+#: Elsewhere the current limit over the full-duty current E / R, and at least this many times
+#: the holding current at the nominal gap (mls: 2.3 times; a drive whose protection trips just
+#: above the hold would not be fitted to the rig).
+CURRENT_LIMIT_FRACTION = 0.8
+CURRENT_LIMIT_HOLD_FACTOR = 1.5
 
 
 def default_effect_params(plant: Any) -> EffectParams:
@@ -239,8 +245,8 @@ def default_effect_params(plant: Any) -> EffectParams:
     * eddy: ``tau_e = 1 ms``, ``k^2 = 0.5``;
     * saturation: ``lambda_s = 1.5 L(z_nom) u(1) / R``, ``u(1)`` the drive's volts at full duty;
     * drag: the published ball diameter (mls: 61.25 mm), else a solid steel sphere of the mass;
-    * power stage: ``R_s = 0.5 ohm``, a 0.7 V diode, a current limit of 2 A (mls) or
-      ``0.8 u(1) / R``.
+    * power stage: a 0.7 V diode; ``R_s = 0.5 ohm`` and a current limit of 2 A (mls), else
+      ``R_s = 0.1 R`` and ``max(0.8 u(1) / R, 1.5 i_hold)``.
     """
     p = plant
     z_nom = np.asarray(p.z_nominal, dtype=float)
@@ -256,8 +262,9 @@ def default_effect_params(plant: Any) -> EffectParams:
         eddy_fraction=EDDY_FRACTION,
         saturation_flux=_plain(SATURATION_MARGIN * np.asarray(L_nom) * i_full),
         ball_diameter=_plain(diameter),
-        current_limit=_plain(CURRENT_LIMITS.get(p.name, CURRENT_LIMIT_FRACTION * i_full)),
-        supply_resistance=SUPPLY_RESISTANCE,
+        current_limit=_plain(CURRENT_LIMITS.get(
+            p.name, np.maximum(CURRENT_LIMIT_FRACTION * i_full, CURRENT_LIMIT_HOLD_FACTOR * i_hold))),
+        supply_resistance=_plain(SUPPLY_RESISTANCES.get(p.name, SUPPLY_RESISTANCE_FRACTION * np.asarray(p.R))),
         diode_drop=DIODE_DROP,
         source="docs/effects.md (derived per preset by maglev_gym.physics.effects.default_effect_params)",
     )
