@@ -141,6 +141,12 @@ def test_the_physics_api_checks_its_inputs() -> None:
         physics.equilibrium(textbook, duty=0.01)
     with pytest.raises(TypeError, match="voltage u must be a real number"):
         physics.derivatives(mls, [0.008, 0.0, 0.8], "4")
+    with pytest.raises(TypeError, match=r"params must be a PlantParams \(e.g. physics.preset\('mls'\)\), got 'mls'"):
+        physics.jacobian("mls", [0.008, 0.0, 0.8], 4.0)
+    with pytest.raises(ValueError, match=r"state T = \[-300.0\] C; allowed: -100 to 300 C"):
+        physics.derivatives(mls, [0.008, 0.0, 0.8, -300.0], 4.0, effects=["thermal"])
+    with pytest.raises(ValueError, match=r"temperature = \[1000000.0\] C; allowed: -100 to 300 C"):
+        physics.equilibrium(mls, gap=0.008, effects="all", temperature=1e6)
     # a true equilibrium where one exists
     eq = physics.equilibrium(textbook, duty=0.5)
     np.testing.assert_allclose(physics.derivatives(textbook, eq.x, eq.voltage), 0.0, atol=1e-9)

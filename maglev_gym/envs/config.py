@@ -284,7 +284,7 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
         segments = -(-cfg.episode_steps // max(1, round(r.step_seconds / dt)))
         if segments > MAX_SEGMENTS:
             raise ValueError(f"reference.step_seconds={r.step_seconds!r} gives {segments} reference segments in an episode "
-                             f"of {cfg.episode_seconds!r} s; at most {MAX_SEGMENTS} (a longer step_seconds)")
+                             f"of {cfg.episode_steps * dt:g} s ({cfg.episode_steps} steps); at most {MAX_SEGMENTS} (a longer step_seconds)")
     r = dataclasses.replace(r, range=(lo, hi))
 
     w = cfg.reward

@@ -107,8 +107,10 @@ class MagLevEnv(MagLevCore, gym.Env):
     Terminated when the ball touches the magnet (``z <= 0``) or reaches the end of travel
     ``z >= z_max`` (beyond the sensor's useful range). Truncated after ``episode_seconds``
     (3 s = 1500 steps by default, or ``max_episode_steps``): the env truncates itself, so
-    ``MagLev-v0`` is registered without a ``TimeLimit`` wrapper
-    (``gymnasium.make(..., max_episode_steps=n)`` still adds one).
+    ``MagLev-v0`` is registered without a ``TimeLimit`` wrapper. ``gymnasium.make(...,
+    max_episode_steps=n)`` keeps ``n`` for a ``TimeLimit`` it adds (the env never sees it), which
+    can end episodes earlier but not lengthen them: through ``gymnasium.make`` set
+    ``episode_seconds``; ``gymnasium.make_vec`` and the env classes take ``max_episode_steps``.
 
     ## Control period and integration
 

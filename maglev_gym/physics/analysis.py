@@ -28,7 +28,15 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from . import model
-from .dynamics import _full, _full_points, _points, check_finite, derivatives, plant_effects
+from .dynamics import (
+    _full,
+    _full_points,
+    _points,
+    check_finite,
+    check_temperature,
+    derivatives,
+    plant_effects,
+)
 from .effects import ALPHA_COPPER, T_REF
 from .magnetics import TEXTBOOK_MIN_GAP, TextbookMagnetics
 from .params import PlantParams, drive_voltage
@@ -279,6 +287,7 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
         T = (T_amb + plants["R_th"] * h20 * (1.0 - T_REF * ALPHA_COPPER)) / den
     elif temperature is not None:
         T = np.broadcast_to(check_finite("temperature", temperature), (n,)).astype(float)
+        check_temperature("temperature", T)
     else:
         T = T_amb.astype(float)
     rest = model.rest_state_at(plants, zs, np.ascontiguousarray(T), d2)

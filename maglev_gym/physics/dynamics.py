@@ -30,7 +30,7 @@ import numpy as np
 
 from ..checks import check_number, check_real_array
 from . import model
-from .effects import PLANT_EFFECTS, EffectSpec, plant_overrides, resolve_effects
+from .effects import PLANT_EFFECTS, TEMPERATURE_RANGE, EffectSpec, plant_overrides, resolve_effects
 from .params import PlantParams, drive_voltage
 
 __all__ = [
@@ -85,6 +85,8 @@ def plant_effects(params: PlantParams, effects: Any) -> tuple[PlantParams, tuple
             cannot have: ``eddy`` and ``saturation`` need a co-energy (not the textbook law),
             ``eddy`` needs winding 2 (not a two-coil plant).
     """
+    if not isinstance(params, PlantParams):
+        raise TypeError(f"params must be a PlantParams (e.g. physics.preset('mls')), got {params!r}")
     if effects is None or (isinstance(effects, tuple) and not effects):
         return params, ()  # the seed model: nothing to resolve
     if isinstance(effects, str) and effects == "all":  # every effect this plant's model carries
@@ -185,7 +187,16 @@ def _full_points(params: PlantParams, x: Any, u: Any, force: Any, names: tuple[s
     F = np.ascontiguousarray(np.broadcast_to(f.reshape(-1), (n,)))
     _check_ranges(plants, X[:, 0], U[:, : ucols.shape[0]])
     _check_motion(X[:, 1], X[:, 2:4])
+    check_temperature("state T", X[:, 4])
     return plants, X, U, F, arr.ndim == 1 and shape == (), index
+
+
+def check_temperature(name: str, T: np.ndarray) -> None:
+    """Winding temperatures [C] within :data:`~.effects.TEMPERATURE_RANGE` (the env's range)."""
+    lo, hi = TEMPERATURE_RANGE
+    bad = (T < lo) | (T > hi)
+    if np.any(bad):
+        raise ValueError(f"{name} = {T[bad][:5].tolist()} C; allowed: {lo:g} to {hi:g} C")
 
 
 #: The largest velocity [m/s] and current [A] the physics API takes: a ball in centimetres of
