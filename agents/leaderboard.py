@@ -404,8 +404,9 @@ def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episode
     wanted = [x.strip() for x in scenario_names.split(",") if x.strip()]
     known = [s.name for suite in full.values() for s in suite]
     bad = [w for w in wanted if w not in known]
-    if bad:
-        raise ValueError(f"--scenarios: unknown scenario(s) {bad}; valid: {known}")
+    if bad or not wanted:
+        what = f"unknown scenario(s) {bad}" if bad else f"no scenario named in {scenario_names!r}"
+        raise ValueError(f"--scenarios: {what}; valid: {known} (or 'all')")
     picked = {n: [s for s in suite if s.name in wanted] for n, suite in full.items()}
     return {n: suite for n, suite in picked.items() if suite}
 

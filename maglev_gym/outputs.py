@@ -7,8 +7,8 @@ wrote in at the end, so an error or Ctrl-C part way leaves the output folder as 
 from __future__ import annotations
 
 import os
+import secrets
 import shutil
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -29,7 +29,10 @@ def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], op
         raise ValueError(reason if option is None else f"{option}: {reason}")
     parent = out.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    # a plain mkdir, not mkdtemp (mode 0700): the folder moved into place keeps the mode the
+    # user's umask gives a new folder
+    tmp = parent / f".{out.name}.{secrets.token_hex(6)}"
+    tmp.mkdir()
     try:
         render(tmp)
         names = sorted(q.name for q in tmp.iterdir())

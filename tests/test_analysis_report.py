@@ -198,3 +198,18 @@ def test_docs_analysis_examples_run_as_pasted(tmp_path, capsys):
     for line in _fenced_blocks(text, "")[0].splitlines():  # the closed form the docs quote
         formula = line.split("=", 1)[1].strip()
         assert f"= {formula}" in out, line
+
+
+def test_an_output_folder_gets_the_mode_a_new_folder_gets(tmp_path):
+    import os
+    import stat
+
+    from maglev_gym.outputs import write_folder
+
+    umask = os.umask(0o022)
+    try:  # rendered in a staging folder, moved into place: not mkdtemp's 0700
+        write_folder(tmp_path / "out", lambda folder: (folder / "table.md").write_text("x"))
+    finally:
+        os.umask(umask)
+    assert stat.S_IMODE((tmp_path / "out").stat().st_mode) == 0o755
+    assert (tmp_path / "out" / "table.md").read_text() == "x"

@@ -92,6 +92,7 @@ def test_plots_and_score(tmp_path):
     "argv, message",
     [
         (["--scenarios", "nope"], "--scenarios: unknown scenario(s) ['nope']"),
+        (["--scenarios", ","], "--scenarios: no scenario named in ','"),
         (["--suites", "nope"], "--suites: unknown scenario set(s) ['nope']"),
         (["--episodes", "0"], "argument --episodes: expected a positive integer, got 0"),
         (["--episodes", "-2"], "got -2"),
@@ -143,15 +144,18 @@ def test_the_realistic_set_is_ranked_in_its_own_table(tmp_path):
 @pytest.mark.parametrize("entry, message", [
     ("lqrr", "--entries: unknown policy 'lqrr'"),
     ("missing.zip", "--entries: model file not found"),
+    ("notamodel.zip", "is not a Stable-Baselines3 model file"),
 ])
 def test_a_bad_entry_on_the_command_line_is_one_line_and_writes_nothing(tmp_path, capsys, entry, message):
     out = tmp_path / "results"
+    if entry == "notamodel.zip":
+        (tmp_path / entry).write_text("hello")
     with pytest.raises(SystemExit) as exc:
         leaderboard.main(["--entries", "lqr", str(tmp_path / entry) if entry.endswith(".zip") else entry,
                           "--out", str(out), "--no-progress"])
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
-    assert not out.exists() and list(tmp_path.iterdir()) == []
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ([entry] if entry == "notamodel.zip" else [])
 
 
 def test_an_interrupted_run_leaves_the_output_folder_as_it_was(tmp_path, monkeypatch):

@@ -112,6 +112,7 @@ def test_journal_storage_resumes_capped_and_reports_from_the_storage(tmp_path, s
     (["--objective-scenarios", "windy"], "--objective-scenarios: unknown scenario(s) ['windy']"),
     (["-i", "nowhere.zip"], "--trained-agent"),
     (["--n-trials", "0", "--storage", "{tmp}/none.log"], "--n-trials 0: there is no study 'ppo-MagLev-v0'"),
+    (["--n-trials", "0"], "--n-trials 0: there is no study 'ppo-MagLev-v0' in sqlite:///"),  # no study.db made
 ])
 def test_bad_options_are_one_line_before_anything_runs(tmp_path, space, capsys, extra, message):
     with pytest.raises(SystemExit) as exit_info:

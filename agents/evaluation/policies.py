@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.algorithms import model_file_algo
 from maglev_gym import physics
 
 __all__ = [
@@ -160,7 +161,8 @@ def resolve(entry: Any, name: str | None = None) -> PolicyEntry:
     """A :class:`PolicyEntry` from a built-in name, a model path, a callable or an entry.
 
     Raises:
-        ValueError: an unknown name (listing the built-ins) or a missing model file.
+        ValueError: an unknown name (listing the built-ins), a missing model file or one that
+            is not a readable Stable-Baselines3 model.
     """
     if isinstance(entry, PolicyEntry):
         return entry
@@ -172,6 +174,7 @@ def resolve(entry: Any, name: str | None = None) -> PolicyEntry:
         if p.suffix == ".zip" or p.is_file() or p.with_suffix(".zip").is_file():
             if not p.is_file() and not p.with_suffix(".zip").is_file():
                 raise ValueError(f"model file not found: {p}")
+            model_file_algo(p if p.is_file() else p.with_suffix(".zip"))  # a readable SB3 model file (no torch)
             return sb3_entry(p, name)
         raise ValueError(f"unknown policy {s!r}: not a built-in ({sorted(BUILTINS)}) nor a model file")
     if callable(entry):

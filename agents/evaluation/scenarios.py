@@ -333,9 +333,12 @@ def select(suite: list[Scenario], names: Any) -> list[Scenario]:
     """The scenarios called ``names`` (a list or a comma-separated string), in suite order."""
     if names is None or names == "" or names == "all":
         return list(suite)
+    given = names
     if isinstance(names, str):
         names = [n.strip() for n in names.split(",") if n.strip()]
     known = {s.name: s for s in suite}
+    if not names:
+        raise ValueError(f"no scenario named in {given!r}; valid: {list(known)} (or 'all')")
     unknown = [n for n in names if n not in known]
     if unknown:
         raise ValueError(f"unknown scenario(s) {unknown}; valid: {list(known)}")
