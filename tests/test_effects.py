@@ -219,6 +219,8 @@ def test_the_jacobian_with_every_effect_matches_finite_differences(plant: physic
         (lambda: physics.derivatives(MLS, [0.008, 0, 0.8, 20], 4.0, effects={"thermal": {"heat_capacity": -1.0}}),
          ValueError, "EffectParams.heat_capacity must be > 0"),
         (lambda: MagLevEnv(effects=["all", "eddy"]), ValueError, "'all' cannot be combined"),
+        (lambda: MagLevEnv(effects=["thermal", "drag", "thermal"]), ValueError, r"effects names \['thermal'\] more than once"),
+        (lambda: MagLevEnv(preset=3), TypeError, r"preset must be a preset name \['mls'"),
         (lambda: MagLevEnv(effects={"sensor_lag": {"lag_time": 0.0}}), ValueError, r"sensor_lag.lag_time must be .*> 0"),
         (lambda: MagLevEnv(effects="nope"), ValueError, r"unknown effect 'nope'.*ambient_light"),
         (lambda: MagLevEnv(randomization={"winding_warmup": (5.0, 1.0)}), ValueError, "winding_warmup must be"),

@@ -340,6 +340,9 @@ def resolve_effects(spec: Any, allowed: tuple[str, ...] = EFFECT_NAMES, *, what:
             raise ValueError(f"'all' cannot be combined with other names in {what}; give 'all' alone")
         if name not in allowed:
             raise ValueError(f"unknown effect {name!r} in {what}; valid: {list(allowed)} (or 'all', 'none')")
+    twice = sorted({name for name in names if names.count(name) > 1})
+    if twice:
+        raise ValueError(f"{what} names {twice} more than once; give each effect once")
     for name, values in overrides.items():
         valid = EFFECT_FIELDS.get(name)
         if valid is not None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -450,6 +451,8 @@ def preset(name: Any) -> PlantParams:
     or the plant of the preset file at the path ``name`` (``*.yaml``; :mod:`.preset_file`)."""
     from .preset_file import is_preset_path, read_preset_file
 
+    if not isinstance(name, (str, os.PathLike)):
+        raise TypeError(f"preset must be a preset name {preset_names()} or the path of a preset file (*.yaml), got {name!r}")
     if is_preset_path(name):
         return read_preset_file(name).params
     try:

@@ -73,7 +73,9 @@ def two_coil_preset_names() -> list[str]:
 
 def two_coil_preset(name: str = "mls") -> PlantParams:
     """The two-coil parameter set called ``name`` (``mls``: the INTECO MLS coil split in two)."""
+    if not isinstance(name, str):
+        raise TypeError(f"two-coil preset must be a name {two_coil_preset_names()}, got {name!r}")
     try:
         return TWO_COIL_PRESETS[name]
-    except (KeyError, TypeError):
+    except KeyError:
         raise ValueError(f"unknown two-coil preset {name!r}; valid: {two_coil_preset_names()}") from None
