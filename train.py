@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import difflib
+import json
 import shutil
 import sys
 import time
@@ -38,7 +39,7 @@ from agents.cli import ArgumentParser, DefaultsHelpFormatter, integer, positive_
 from agents.hyperparameters import Hyperparams, load_entry
 from agents.literals import cli_value, dict_string
 from agents.optimize import DEFAULT_SCENARIOS, PRUNERS, SAMPLERS, StudySettings
-from agents.runs import OBSERVATION_ENV_KEYS, next_run_folder, statistics_for
+from agents.runs import OBSERVATION_ENV_KEYS, next_run_folder, replay_buffer_for, statistics_for
 from agents.serialization import write_json, write_yaml
 from agents.vec_env import ensure_registered
 from agents.wrappers import wrap, wrapper_order
@@ -491,8 +492,8 @@ def build_model(config: TrainConfig, env):
                          f"{env.observation_space.shape} (other frame_stack, residual or obs_mode settings?)")
     kwargs.pop("policy_kwargs", None)  # the saved network's
     model = cls.load(config.trained_agent, env=env, device=config.device, seed=config.seed, **kwargs)
-    buffer = config.trained_agent.parent / "replay_buffer.pkl"
-    if hasattr(model, "load_replay_buffer") and buffer.is_file():
+    buffer = replay_buffer_for(config.trained_agent)
+    if hasattr(model, "load_replay_buffer") and buffer is not None:
         model.load_replay_buffer(buffer)
     return model
 
@@ -551,8 +552,9 @@ def discard_run(run_dir: Path, tb_dir: Path | None) -> None:
             shutil.rmtree(folder, ignore_errors=True)
 
 
-def save_run(model, config: TrainConfig, run_dir: Path, wall: float, interrupted: bool) -> int:
-    """The final model, its statistics (and replay buffer), ``training.json``; the step count."""
+def save_run(model, config: TrainConfig, run_dir: Path, wall: float, interrupted: bool, start_steps: int) -> int:
+    """The final model, its statistics (and replay buffer), ``training.json``; the steps this
+    run trained (the model's count less ``start_steps``, a continued model's count at the start)."""
     model.save(run_dir / f"{config.env_id}.zip")
     norm = model.get_vec_normalize_env()
     if norm is not None:
@@ -560,9 +562,11 @@ def save_run(model, config: TrainConfig, run_dir: Path, wall: float, interrupted
     if config.save_replay_buffer and hasattr(model, "save_replay_buffer"):
         model.save_replay_buffer(run_dir / "replay_buffer.pkl")
     steps = int(model.num_timesteps)
-    write_json(run_dir / "training.json", {"steps": steps, "wall_time_s": wall, "steps_per_s": steps / max(wall, 1e-9),
-                                           "interrupted": interrupted, "seed": config.seed})
-    return steps
+    trained = steps - start_steps
+    write_json(run_dir / "training.json", {"steps": steps, "steps_trained": trained, "wall_time_s": wall,
+                                           "steps_per_s": trained / max(wall, 1e-9), "interrupted": interrupted,
+                                           "seed": config.seed})
+    return trained
 
 
 def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: str = "all",
@@ -632,6 +636,13 @@ def trial_objective(config: TrainConfig):
         entry = {**config.entry, **params}
         hp = Hyperparams.from_entry(config.algo, entry)  # each bound was checked; a ValueError fails the trial
         n_envs = hp.n_envs if "n_envs" in params else config.n_envs
+        # what the trial ran with: the reports describe the best trial by it, whatever command writes them
+        ran = {"base_entry": config.entry, "seed": config.seed, "n_timesteps": config.n_timesteps, "n_envs": n_envs}
+        try:
+            json.dumps(ran)  # a storage keeps JSON only
+        except (TypeError, ValueError):
+            del ran["base_entry"]
+        trial.set_user_attr("run", ran)
         trial_config = dataclasses.replace(config, hyperparams=hp, entry=entry, n_envs=n_envs, verbose=0)
         env = wrap(make_train_env(config.env_id, n_envs, config.seed, config.train_env_kwargs, config.vec_env),
                    hp, trial_config.wrappers)
@@ -710,6 +721,7 @@ def main(argv: list[str] | None = None) -> int:
     # ---- learn (Ctrl-C or SIGTERM stops it and the model is saved; an error removes the run) ----
     sigterm_as_keyboard_interrupt()
     interrupted, t0 = False, time.perf_counter()
+    start_steps = int(model.num_timesteps)  # a continued model's (-i) steps so far
     try:
         write_yaml(run_dir / "args.yml", config.args_record(run_dir))
         write_yaml(run_dir / "config.yml", config.config_record())
@@ -736,12 +748,13 @@ def main(argv: list[str] | None = None) -> int:
     # ---- save ----
     wall = time.perf_counter() - t0
     try:
-        steps = save_run(model, config, run_dir, wall, interrupted)
+        steps = save_run(model, config, run_dir, wall, interrupted, start_steps)
     finally:
         env.close()
         eval_env.close()
     if config.verbose > 0:
-        print(f"[train.py] saved {run_dir / (config.env_id + '.zip')} after {steps} steps in {wall:.0f} s "
+        more = f" ({int(model.num_timesteps)} in all)" if start_steps else ""
+        print(f"[train.py] saved {run_dir / (config.env_id + '.zip')} after {steps} steps{more} in {wall:.0f} s "
               f"({steps / max(wall, 1e-9):.0f} steps/s)")
     if interrupted:
         return 130

@@ -226,7 +226,8 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
         model = get_algo_class(algo).load(path, device=device)
     except Exception as exc:
         raise ValueError(f"cannot load {path} as a {algo} model: {type(exc).__name__}: {exc}") from None
-    return TrainedModel(model, algo, f"{algo}/{path.parent.name}", path, stats, hp, order)
+    run = path.parent.parent if path.parent.name == "checkpoints" else path.parent  # a checkpoint's run folder
+    return TrainedModel(model, algo, f"{algo}/{run.name}", path, stats, hp, order)
 
 
 def _read_run_file(model_path: Path, name: str) -> dict:

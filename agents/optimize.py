@@ -491,8 +491,9 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
                                 sampler=make_sampler(settings.sampler, settings.n_startup_trials, seed),
                                 pruner=make_pruner(settings.pruner, settings.n_startup_trials, settings.n_evaluations),
                                 load_if_exists=True)
-    study.set_user_attr("objective", f"mean RMS gap error [mm] on {settings.scenarios} ({settings.episodes} episodes "
-                                     "each, the harness's seeds), a lost episode counted as 10 mm; lower is better")
+    if settings.n_trials > 0 or "objective" not in study.user_attrs:  # --n-trials 0 keeps the study's own
+        study.set_user_attr("objective", f"mean RMS gap error [mm] on {settings.scenarios} ({settings.episodes} "
+                                         "episodes each, the harness's seeds), a lost episode counted as 10 mm; lower is better")
     counted = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED, optuna.trial.TrialState.RUNNING)
     callbacks = []
     n_trials = settings.n_trials
@@ -582,6 +583,9 @@ def write_reports(study: Any, settings: StudySettings, *, base_entry: dict, env_
             print(f"[optimize] no complete trial in study {settings.study_name!r} ({counts}): no best.yml")
         return written
     best = study.best_trial
+    ran = best.user_attrs.get("run", {})  # what the best trial ran with (this command's values for older studies)
+    base_entry, seed = ran.get("base_entry", base_entry), ran.get("seed", seed)
+    n_timesteps, n_envs = ran.get("n_timesteps", n_timesteps), ran.get("n_envs", n_envs)
     entry = best_entry(base_entry, best.params, settings, n_timesteps, n_envs)
     write_yaml(folder / "best.yml", {env_id: entry})
     write_json(folder / "best.json", {

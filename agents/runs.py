@@ -26,6 +26,7 @@ __all__ = [
     "find_runs",
     "next_run_folder",
     "observation_env_kwargs",
+    "replay_buffer_for",
     "run_config",
     "run_files",
     "statistics_for",
@@ -100,6 +101,21 @@ def statistics_for(model_path: str | Path) -> Path | None:
     if m:
         candidates.append(folder / f"{m.group(1)}_vecnormalize_{m.group(2)}_steps.pkl")
     candidates += [folder / "vecnormalize.pkl", folder.parent / "vecnormalize.pkl"]
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def replay_buffer_for(model_path: str | Path) -> Path | None:
+    """The replay buffer saved with a model (``--save-replay-buffer``):
+    ``rl_model_replay_buffer_<k>_steps.pkl`` for a checkpoint ``rl_model_<k>_steps.zip``
+    (SB3's ``CheckpointCallback``), else ``replay_buffer.pkl`` next to it; ``None`` when there
+    is none."""
+    model_path = Path(model_path)
+    folder, stem = model_path.parent, model_path.stem
+    candidates = []
+    m = re.match(r"^(.*)_(\d+)_steps$", stem)
+    if m:
+        candidates.append(folder / f"{m.group(1)}_replay_buffer_{m.group(2)}_steps.pkl")
+    candidates.append(folder / "replay_buffer.pkl")
     return next((c for c in candidates if c.is_file()), None)
 
 

@@ -48,8 +48,10 @@ class SB3VecEnvAdapter(VecEnv):
     with ``dones = terminated | truncated``, and for each finished member the returned observation
     is already the first of its next episode, ``infos[i]["terminal_observation"]`` is the last
     observation of the one that ended and ``infos[i]["TimeLimit.truncated"]`` is ``truncated and
-    not terminated``. Seeds given to :meth:`seed` are used at the next :meth:`reset` (member ``k``
-    gets ``seed + k``, Gymnasium's convention for an int seed).
+    not terminated``. Seeds given to :meth:`seed` are used at the next :meth:`reset`: a
+    Gymnasium sync vector env gets one per member (``seed + k`` for member ``k``, SB3's
+    convention), a native batched env the first one alone (one generator draws every member's
+    episodes, :class:`~maglev_gym.envs.MagLevVectorEnv`).
 
     The per-member info dicts are the hot path, so by default they hold only what SB3 needs: for
     a finished member, the last step's info (``final_info``) plus the two keys above; every other

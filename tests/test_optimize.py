@@ -3,6 +3,7 @@ input checked up front, and two worker processes sharing one study on a throwawa
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import sys
 from pathlib import Path
@@ -94,11 +95,16 @@ def test_journal_storage_resumes_capped_and_reports_from_the_storage(tmp_path, s
     assert train.main([*common, "--n-trials", "3"]) == 0  # the same command resumes it: the cap is reached
     folder = tmp_path / "logs" / "optuna" / "journal"
     (folder / "best.yml").unlink()
-    assert train.main([*common, "--n-trials", "0"]) == 0  # no trial: the reports, from the storage alone
+    # no trial: the reports, from the storage alone; they describe what the trials ran with, not
+    # this command's budget, seed or episodes
+    assert train.main([*common, "--n-trials", "0", "-n", "999", "--seed", "5", "--eval-episodes", "7"]) == 0
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
     [trial] = optuna.load_study(study_name="journal", storage=storage).get_trials()
     entry = yaml.safe_load((folder / "best.yml").read_text())["MagLev-v0"]
     assert entry["gamma"] == trial.params["gamma"]
+    assert entry["n_timesteps"] == 256 and entry["n_envs"] == 8
+    best = json.loads((folder / "best.json").read_text())
+    assert best["seed"] == 0 and best["n_timesteps"] == 256 and "(4 episodes each" in best["objective"]
     assert not (folder / "study.db").exists()
 
 

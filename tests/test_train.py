@@ -80,6 +80,8 @@ def test_smoke_every_algorithm(tmp_path, algo):
     _strict_json(run / "training.json")
     loaded = load_model(run / "MagLev-v0.zip")
     assert loaded.algo == algo and loaded.wrappers == tuple(args["wrappers"])
+    if algo == "ppo":  # a checkpoint is named after its run, as the run's own models are
+        assert load_model(next((run / "checkpoints").glob("rl_model_*_steps.zip"))).name == loaded.name == "ppo/MagLev-v0_1"
     env = MagLevVectorEnv(3)
     act = loaded.policy(env)(env.reset(seed=1)[0])
     assert act.shape == (3, 1) and np.all(np.isfinite(act)) and np.all((act >= 0) & (act <= 1))
@@ -107,6 +109,8 @@ def test_resume_restores_normalisation_and_counts(tmp_path):
     second = _run(tmp_path, "ppo", "--trained-agent", str(first / "MagLev-v0.zip"), steps=256)
     model1, model2 = load_model(first / "MagLev-v0.zip"), load_model(second / "MagLev-v0.zip")
     assert model2.model.num_timesteps == model1.model.num_timesteps + 256
+    info = json.loads((second / "training.json").read_text())  # its speed counts this run's steps
+    assert info["steps"] == model2.model.num_timesteps and info["steps_trained"] == 256
     # the statistics continued from the first run's, not from scratch
     counts = [pickle.loads((run / "vecnormalize.pkl").read_bytes()).obs_rms.count for run in (first, second)]
     assert counts[1] > counts[0] + 200
@@ -588,3 +592,17 @@ def test_policy_of_a_single_env_asks_for_a_batched_one(model_files):
         loaded.policy(MagLevEnv())
     policy = loaded.policy(MagLevVectorEnv(1))
     assert policy(np.zeros((1, 8), np.float32)).shape == (1, 1)
+
+
+def test_a_checkpoint_continues_with_its_own_replay_buffer(tmp_path):
+    from agents.runs import replay_buffer_for
+
+    ckpt = tmp_path / "run" / "checkpoints"
+    ckpt.mkdir(parents=True)
+    for name in ("rl_model_400_steps.zip", "rl_model_replay_buffer_400_steps.pkl", "rl_model_800_steps.zip"):
+        (ckpt / name).write_bytes(b"x")
+    (tmp_path / "run" / "MagLev-v0.zip").write_bytes(b"x")
+    (tmp_path / "run" / "replay_buffer.pkl").write_bytes(b"x")
+    assert replay_buffer_for(ckpt / "rl_model_400_steps.zip") == ckpt / "rl_model_replay_buffer_400_steps.pkl"
+    assert replay_buffer_for(ckpt / "rl_model_800_steps.zip") is None  # not the final model's buffer
+    assert replay_buffer_for(tmp_path / "run" / "MagLev-v0.zip") == tmp_path / "run" / "replay_buffer.pkl"
