@@ -56,6 +56,7 @@ from agents.evaluation.compare import EntryResult, evaluate_entries
 from agents.evaluation.metrics import METRIC_NAMES
 from agents.serialization import write_json
 from maglev_gym.checks import unwritable_reason
+from maglev_gym.envs.config import MagLevConfig
 from maglev_gym.outputs import write_folder
 
 __all__ = ["discover_entries", "main", "ranked", "write_tables"]
@@ -65,8 +66,10 @@ DEVIATIONS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
 
 
 # --------------------------------------------------------------------------------- entries
-def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = BUILTIN_ORDER) -> list[tuple[str, Any]]:
-    """``(name, entry)`` for the built-ins and every run in ``log_folder``."""
+def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = BUILTIN_ORDER,
+                     preset: str = "mls") -> list[tuple[str, Any]]:
+    """``(name, entry)`` for the built-ins and every run in ``log_folder``; a run trained on
+    another preset than the board's ``preset`` says so in its name."""
     out: list[tuple[str, Any]] = [(b, b) for b in builtins]
     if log_folder is None or not Path(log_folder).is_dir():
         return out
@@ -75,7 +78,8 @@ def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = 
     for run in find_runs(log_folder):
         # run numbers follow the order runs started in, so the seed is named where known
         notes = ([] if run.seed is None else [f"seed {run.seed}"]) + (
-            [] if run.residual is None else [f"residual on {run.residual}"])
+            [] if run.residual is None else [f"residual on {run.residual}"]) + (
+            [] if (run.preset or MagLevConfig.preset) == preset else [f"trained on {run.preset or MagLevConfig.preset}"])
         name = f"{run.name} ({', '.join(notes)})" if notes else run.name
         out.append((name, policies.sb3_entry(run.model_path, name=name, vecnormalize_path=run.vecnormalize_path)))
     return out
@@ -362,7 +366,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.fail(f"--entries: {exc}")
 
     builtins = BUILTIN_ORDER if args.entries is None else ()
-    entries = [(str(e), str(e)) for e in args.entries or ()] + discover_entries(log_folder, builtins)
+    entries = [(str(e), str(e)) for e in args.entries or ()] + discover_entries(log_folder, builtins, args.preset)
     progress = not args.no_progress
     written = []
 

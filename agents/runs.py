@@ -153,6 +153,7 @@ class Run:
     evaluation_path: str | None  # evaluation.json written after training
     seed: int | None = None  # the run's seed (args.yml); run numbers follow start order, not seeds
     residual: str | None = None  # the base controller of a residual agent (config.yml), else None
+    preset: str | None = None  # the preset it trained on (args.yml's env_kwargs), None: the env's default
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -181,6 +182,8 @@ def find_runs(log_folder: str | Path = "logs") -> list[Run]:
             evaluation = run_dir / "evaluation.json"
             args = next(run_files(run_dir, "args.yml"), None)
             seed = args.get("seed") if isinstance(args, dict) else None
+            env_kwargs = args.get("env_kwargs") if isinstance(args, dict) else None
+            preset = env_kwargs.get("preset") if isinstance(env_kwargs, dict) else None
             runs.append(Run(
                 name=f"{algo_dir.name}/{run_dir.name}",
                 algo=algo_dir.name,
@@ -195,6 +198,7 @@ def find_runs(log_folder: str | Path = "logs") -> list[Run]:
                 evaluation_path=str(evaluation) if evaluation.is_file() else None,
                 seed=seed if isinstance(seed, int) else None,
                 residual=_residual_base(run_dir),
+                preset=str(preset) if preset is not None else None,
             ))
     runs.sort(key=lambda r: (r.algo, r.env_id, r.run_id))
     return runs

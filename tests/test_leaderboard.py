@@ -6,6 +6,7 @@ import json
 
 import gymnasium as gym
 import pytest
+import yaml
 
 from agents import leaderboard
 from agents.evaluation.metrics import suite_score
@@ -187,3 +188,16 @@ def test_entries_without_a_log_folder_evaluate_only_those_entries(tmp_path, log_
     assert leaderboard.main(["--entries", "lqr", "--scenarios", "hold", "--episodes", "2", "--out", str(out),
                              "--no-plots", "--no-progress"]) == 0
     assert {r["entry"] for r in csv.DictReader(open(out / "leaderboard.csv"))} == {"lqr"}
+
+
+def test_a_run_trained_on_another_preset_says_so_in_its_name(tmp_path):
+    for n, kwargs in ((1, {}), (2, {"preset": "textbook", "randomize": False}), (3, {"preset": "mls"})):
+        run = tmp_path / "ppo" / f"MagLev-v0_{n}"
+        run.mkdir(parents=True)
+        (run / "MagLev-v0.zip").write_bytes(b"")
+        (run / "args.yml").write_text(yaml.safe_dump({"algo": "ppo", "seed": n, "env_kwargs": kwargs}))
+    names = [name for name, _ in leaderboard.discover_entries(tmp_path, builtins=())]
+    assert names == ["ppo/MagLev-v0_1 (seed 1)", "ppo/MagLev-v0_2 (seed 2, trained on textbook)", "ppo/MagLev-v0_3 (seed 3)"]
+    names = [name for name, _ in leaderboard.discover_entries(tmp_path, builtins=(), preset="textbook")]
+    assert names == ["ppo/MagLev-v0_1 (seed 1, trained on mls)", "ppo/MagLev-v0_2 (seed 2)",
+                     "ppo/MagLev-v0_3 (seed 3, trained on mls)"]
