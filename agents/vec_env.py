@@ -210,6 +210,9 @@ class SB3VecEnvAdapter(VecEnv):
         return [False for _ in idx]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
+        """The env's frames: one from a native batched env (it draws member 0, as
+        :meth:`maglev_gym.envs.MagLevVectorEnv.render` does), one per member from a Gymnasium
+        sync vector env."""
         frames = self.venv.render()
         if frames is None:
             return [None for _ in range(self.num_envs)]
