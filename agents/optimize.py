@@ -32,6 +32,7 @@ trains the trial's model with the same functions as a training run.
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import socket
@@ -476,6 +477,16 @@ def is_last_worker(study: Any) -> bool:
     return last.user_attrs.get("worker") == worker_id()
 
 
+class InterruptWithoutTraceback(logging.Filter):
+    """Optuna logs a trial that Ctrl-C stopped as failed, with the interrupt's traceback: its
+    one line says it, the traceback (of wherever training was) is dropped."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.exc_info and isinstance(record.exc_info[1], KeyboardInterrupt):
+            record.exc_info, record.exc_text = None, None
+        return True
+
+
 def run_study(settings: StudySettings, objective: Callable[[Any], float], *, seed: int, base_entry: dict,
               env_id: str, n_timesteps: int, n_envs: int, progress: bool = False, verbose: int = 1) -> int:
     """Open (or create) the study, run this worker's trials and, when this worker finished the
@@ -511,12 +522,19 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
     interrupted = False
     if n_trials > 0:
         optuna.logging.set_verbosity(optuna.logging.INFO if verbose else optuna.logging.WARNING)
+        quiet = InterruptWithoutTraceback()
+        handlers = logging.getLogger("optuna").handlers
+        for handler in handlers:
+            handler.addFilter(quiet)
         try:
             study.optimize(objective, n_trials=n_trials, n_jobs=settings.n_jobs, callbacks=callbacks,
                            show_progress_bar=progress, catch=(RuntimeError, ValueError))
         except KeyboardInterrupt:
             interrupted = True
             print("\n[optimize] interrupted")
+        finally:
+            for handler in handlers:
+                handler.removeFilter(quiet)
     if settings.n_trials == 0 or is_last_worker(study):
         paths = write_reports(study, settings, base_entry=base_entry, env_id=env_id, seed=seed,
                               n_timesteps=n_timesteps, n_envs=n_envs, verbose=verbose)

@@ -202,3 +202,22 @@ def test_two_workers_share_one_study_on_postgresql(tmp_path, space):
     entry = yaml.safe_load((tmp_path / "logs" / "optuna" / "two-workers" / "best.yml").read_text())["MagLev-v0"]
     assert entry["gamma"] == best.params["gamma"] and entry["n_epochs"] == best.params["n_epochs"]
     assert np.isfinite(best.value)
+
+
+def test_a_trial_stopped_by_ctrl_c_is_logged_in_one_line():
+    import logging
+    import sys
+
+    from agents.optimize import InterruptWithoutTraceback
+
+    def record_of(exc: BaseException) -> logging.LogRecord:
+        try:
+            raise exc
+        except BaseException:
+            return logging.LogRecord("optuna", logging.WARNING, __file__, 1, "Trial 3 failed", None, sys.exc_info())
+
+    interrupted = record_of(KeyboardInterrupt())
+    assert InterruptWithoutTraceback().filter(interrupted)
+    assert logging.Formatter().format(interrupted) == "Trial 3 failed"  # no traceback
+    other = record_of(ValueError("bad"))
+    assert InterruptWithoutTraceback().filter(other) and "ValueError: bad" in logging.Formatter().format(other)
