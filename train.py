@@ -319,6 +319,8 @@ def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwarg
         check_search_space,
         check_storage,
         load_search_space,
+        storage_file,
+        storage_label,
     )
 
     if args.trained_agent:
@@ -329,9 +331,10 @@ def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwarg
     folder = Path(args.log_folder) / "optuna" / name
     check_folder("--log-folder", str(folder))
     storage = args.storage if args.storage is not None else f"sqlite:///{folder / 'study.db'}"
-    if args.n_trials == 0 and storage.startswith("sqlite:///") and not Path(storage[len("sqlite:///"):]).is_file():
-        # checked before the storage is opened, which would create the database and its folders
-        fail(f"--n-trials 0: there is no study {name!r} in {storage} to write the reports of (no such file)")
+    file = storage_file(storage)
+    if args.n_trials == 0 and file is not None and not file.is_file():
+        # checked before the storage is opened, which would create the file and its folders
+        fail(f"--n-trials 0: there is no study {name!r} in {storage_label(storage)} to write the reports of (no such file)")
     try:
         check_storage(storage)
         space = load_search_space(args.algo, args.search_space)

@@ -76,10 +76,11 @@ def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = 
     from agents.runs import find_runs
 
     for run in find_runs(log_folder):
+        trained_on = run.preset or MagLevConfig.preset  # args.yml names no preset: the env's default
         # run numbers follow the order runs started in, so the seed is named where known
         notes = ([] if run.seed is None else [f"seed {run.seed}"]) + (
             [] if run.residual is None else [f"residual on {run.residual}"]) + (
-            [] if (run.preset or MagLevConfig.preset) == preset else [f"trained on {run.preset or MagLevConfig.preset}"])
+            [] if trained_on == preset else [f"trained on {trained_on}"])
         name = f"{run.name} ({', '.join(notes)})" if notes else run.name
         out.append((name, policies.sb3_entry(run.model_path, name=name, vecnormalize_path=run.vecnormalize_path)))
     return out

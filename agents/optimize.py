@@ -67,6 +67,7 @@ __all__ = [
     "make_sampler",
     "objective_suite",
     "open_storage",
+    "storage_file",
     "run_study",
     "score_model",
     "storage_label",
@@ -299,6 +300,16 @@ def _journal(url: str) -> bool:
     return url.endswith(".log") and "://" not in url
 
 
+def storage_file(url: str) -> Path | None:
+    """The file a storage keeps the studies in: the journal file, or a SQLite URL's database
+    (``sqlite:///FILE``); ``None`` for a server's database."""
+    if _journal(url):
+        return Path(url)
+    if url.startswith("sqlite:///") and url[len("sqlite:///"):] not in ("", ":memory:"):
+        return Path(url[len("sqlite:///"):])
+    return None
+
+
 def _rdb_url(url: str) -> str:
     """``postgresql://`` (SQLAlchemy's psycopg2) as ``postgresql+psycopg://`` when only psycopg
     (version 3) is installed, the driver this package depends on."""
@@ -358,17 +369,17 @@ def open_storage(url: str) -> Any:
     trial whose worker died is marked failed rather than left running."""
     import optuna
 
+    file = storage_file(url)
+    if file is not None:
+        file.resolve().parent.mkdir(parents=True, exist_ok=True)
     if _journal(url):
         from optuna.storages.journal import JournalFileBackend
 
-        Path(url).resolve().parent.mkdir(parents=True, exist_ok=True)
         return optuna.storages.JournalStorage(JournalFileBackend(url))
     from sqlalchemy.exc import IntegrityError, ProgrammingError
 
     url = _rdb_url(url)
     engine_kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {"pool_pre_ping": True}
-    if url.startswith("sqlite:///"):
-        Path(url[len("sqlite:///"):]).resolve().parent.mkdir(parents=True, exist_ok=True)
     for attempt in range(5):
         try:
             with warnings.catch_warnings():

@@ -93,14 +93,9 @@ def statistics_for(model_path: str | Path) -> Path | None:
     ``rl_model_<k>_steps.zip``, else ``vecnormalize.pkl`` next to it or one folder up; ``None``
     when there are none (the model was trained without normalisation)."""
     model_path = Path(model_path)
-    folder, stem = model_path.parent, model_path.stem
-    candidates = []
-    if stem == "best_model":
-        candidates.append(folder / "best_vecnormalize.pkl")
-    m = re.match(r"^(.*)_(\d+)_steps$", stem)  # CheckpointCallback: rl_model_1000_steps.zip
-    if m:
-        candidates.append(folder / f"{m.group(1)}_vecnormalize_{m.group(2)}_steps.pkl")
-    candidates += [folder / "vecnormalize.pkl", folder.parent / "vecnormalize.pkl"]
+    folder = model_path.parent
+    candidates = [folder / "best_vecnormalize.pkl"] if model_path.stem == "best_model" else []
+    candidates += [*_checkpoint_file(model_path, "vecnormalize"), folder / "vecnormalize.pkl", folder.parent / "vecnormalize.pkl"]
     return next((c for c in candidates if c.is_file()), None)
 
 
@@ -110,13 +105,15 @@ def replay_buffer_for(model_path: str | Path) -> Path | None:
     (SB3's ``CheckpointCallback``), else ``replay_buffer.pkl`` next to it; ``None`` when there
     is none."""
     model_path = Path(model_path)
-    folder, stem = model_path.parent, model_path.stem
-    candidates = []
-    m = re.match(r"^(.*)_(\d+)_steps$", stem)
-    if m:
-        candidates.append(folder / f"{m.group(1)}_replay_buffer_{m.group(2)}_steps.pkl")
-    candidates.append(folder / "replay_buffer.pkl")
+    candidates = [*_checkpoint_file(model_path, "replay_buffer"), model_path.parent / "replay_buffer.pkl"]
     return next((c for c in candidates if c.is_file()), None)
+
+
+def _checkpoint_file(model_path: Path, kind: str) -> list[Path]:
+    """``[<prefix>_<kind>_<k>_steps.pkl]`` beside a checkpoint ``<prefix>_<k>_steps.zip`` (SB3's
+    ``CheckpointCallback`` names what it saves with it so), ``[]`` for another model file."""
+    m = re.match(r"^(.*)_(\d+)_steps$", model_path.stem)
+    return [model_path.parent / f"{m.group(1)}_{kind}_{m.group(2)}_steps.pkl"] if m else []
 
 
 def next_run_folder(log_folder: str | Path, algo: str, env_id: str) -> Path:

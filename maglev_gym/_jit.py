@@ -108,7 +108,8 @@ def compiled_for(dispatcher: Any, *args: Any) -> Any:
     (compiled or loaded from the cache now), callable without numba's dispatch.
 
     At every call numba's dispatcher works out each argument's type to choose the compiled
-    version: 0.1-0.3 us an array, record arrays the most, a third of a single-env step. The
+    version (record arrays cost the most; a single-env step is about 6 % shorter without it,
+    docs/experiments.md). The
     envs' steps call one function with arrays whose types are fixed when the env is made (the
     env's own records and buffers, the action converted to one dtype and layout), so they
     look the version up once. The returned function checks nothing: each call must pass

@@ -127,7 +127,7 @@ def test_bad_options_are_one_line_before_anything_runs(tmp_path, space, capsys, 
     assert exit_info.value.code == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1, err
-    assert not (tmp_path / "logs").exists()
+    assert list(tmp_path.iterdir()) == []  # no run folder, no storage file (the journal's none.log either)
 
 
 @pytest.mark.parametrize(("text", "message"), [
