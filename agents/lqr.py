@@ -16,7 +16,10 @@ Design (all from :mod:`maglev_gym.physics`, never a re-derived model):
    ``dv_max = 50 mm/s``, ``di_max = 0.2 i_eq``, ``xi_max = 0.5 mm * 25 ms``, ``dw_max = 0.2``:
    a gap error of half a millimetre costs as much as a fifth of the duty range.
    ``K`` from ``scipy.linalg.solve_discrete_are``.
-5. **Control law** ``w = clip(w_eq(r) - K s, 0, 1)`` with the equilibrium duty as feed-forward;
+5. **Control law** ``w = clip(w_eq(r) - K s, w_min, 1)`` with the equilibrium duty as
+   feed-forward, the operating point's gap ``r`` clipped to the gaps whose equilibrium the
+   drive reaches (:meth:`LQRController.top_gap`: a set-point beyond is held as near as the
+   duty allows, the prefilter's start at a low-hanging ball, say);
    **anti-windup** by conditional integration: while the command is clipped, the integrator
    is frozen whenever integrating would push further into the limit.
 6. **Observer.** Only what the env observes: the gap from the *nominal* sensor curve
@@ -300,6 +303,28 @@ def reachable_gaps(params: physics.PlantParams, num: int = 81, max_duty: float =
     return np.asarray(ok)
 
 
+def reachable_top(params: physics.PlantParams, low: float) -> float:
+    """The largest gap in ``[low, z_max]`` whose equilibrium needs at most duty 1 (the
+    holding duty grows with the gap), ``low`` a reachable one: ``z_max`` when it is
+    reachable, else a bisection."""
+
+    def reachable(z: float) -> bool:
+        try:
+            return bool(np.max(physics.equilibrium(params, gap=z).duty) <= 1.0)
+        except ValueError:  # beyond the drive's reach
+            return False
+
+    lo, hi = float(low), float(params.z_max)
+    if reachable(hi):
+        return hi
+    if not reachable(lo):
+        raise ValueError(f"no reachable equilibrium gap in [{lo!r}, {hi!r}] m for preset {params.name!r}")
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if reachable(mid) else (lo, mid)
+    return lo
+
+
 def _delay_from_config(config: Any) -> int:
     drive = getattr(config, "drive", None)
     if drive is None:
@@ -417,6 +442,21 @@ class LQRController:
             )
         self._n = None  # number of members, set on the first call
         self._last_operating_point: tuple | None = None  # (set-point, its operating point)
+        self._top_gap: float | None = None
+
+    @property
+    def low_gap(self) -> float:
+        """The lowest gap [m] of the operating point: the grid's first when scheduled."""
+        return float(self.grid[0]) if self.scheduled else 1e-6
+
+    @property
+    def top_gap(self) -> float:
+        """The largest gap [m] of the operating point: ``z_max``, or the last gap whose
+        equilibrium the drive reaches (duty <= 1) on the nominal plant (bisection, to
+        ``z_max / 2^50``; found once)."""
+        if self._top_gap is None:
+            self._top_gap = reachable_top(self.params, float(self.grid[-1]))  # the grid's gaps are reachable
+        return self._top_gap
 
     def _ensure(self, idx: np.ndarray) -> None:
         """Design the grid points in ``idx`` that are not designed yet."""
@@ -482,7 +522,7 @@ class LQRController:
 
     # ---------------------------------------------------------- operating point
     def _operating_point(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        r = np.clip(r, self.grid[0] if self.scheduled else 1e-6, float(self.params.z_max))
+        r = np.clip(r, self.low_gap, self.top_gap)
         # the filtered set-point settles on the reference and then stays there: most periods
         # reuse the last operating point
         last = self._last_operating_point

@@ -128,15 +128,16 @@ def parse_residual(value: Any) -> ResidualSpec | None:
     return ResidualSpec(**value)
 
 
-def residual_duty(base_duty: np.ndarray, action: np.ndarray, scale: float) -> np.ndarray:
-    """``clip(base_duty + scale * clip(action, -1, 1), 0, 1)`` as float32, shape ``(N, 1)``.
+def residual_duty(base_duty: np.ndarray, action: np.ndarray, scale: float, w_min: float = 0.0) -> np.ndarray:
+    """``clip(base_duty + scale * clip(action, -1, 1), w_min, 1)`` as float32, shape ``(N, 1)``
+    (``w_min``: the drive's lowest duty, -1 when bipolar).
 
     ``ValueError`` for a non-finite action (naming it), as the env itself does."""
     a = np.asarray(action, dtype=np.float64).reshape(-1, 1)
     if not np.isfinite(a).all():
         raise ValueError(f"residual action must be finite (no NaN or inf), got {action!r}")
     w = np.asarray(base_duty, dtype=np.float64).reshape(-1, 1) + scale * np.clip(a, -1.0, 1.0)
-    return np.clip(w, 0.0, 1.0).astype(np.float32)
+    return np.clip(w, w_min, 1.0).astype(np.float32)
 
 
 def _plant_env(venv: Any) -> Any:
@@ -195,7 +196,7 @@ class VecResidualLQR(VecEnvWrapper):
     def step_async(self, actions: np.ndarray) -> None:
         if self._base is None:
             raise RuntimeError("step_async() before reset()")
-        duty = residual_duty(self._base, actions, float(self.spec.scale))
+        duty = residual_duty(self._base, actions, float(self.spec.scale), self.controller.w_min)
         if self._penalty:
             self._cost = self._penalty * np.abs(np.clip(np.asarray(actions, np.float64).reshape(-1), -1.0, 1.0))
         self.controller.set_applied(duty)

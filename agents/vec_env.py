@@ -258,8 +258,9 @@ def make_vec_env_for_sb3(
     monitor: bool = True,
     info_keys: Sequence[str] | str = (),
 ) -> VecEnv:
-    """One batched env for SB3: the id's ``vector_entry_point`` when it has one (MagLev-v0),
-    else a ``SyncVectorEnv`` with SAME_STEP autoreset; wrapped in ``VecMonitor`` (episode
+    """One batched env for SB3: the id's ``vector_entry_point`` when it has one that SB3 can
+    follow (SAME_STEP autoreset or a reset mask: MagLev-v0), else a ``SyncVectorEnv`` of single
+    envs with SAME_STEP autoreset (CartPole-v1, whose native one autoresets a step late); wrapped in ``VecMonitor`` (episode
     reward/length for SB3's logger) unless ``monitor=False``. ``seed`` (``None`` or an integer
     >= 0, Gymnasium's range) applies at the first reset.
 
@@ -280,9 +281,14 @@ def make_vec_env_for_sb3(
     _check_info_keys(info_keys)
     env_kwargs = dict(env_kwargs or {})
     spec = gym.spec(env_id)
+    venv = None
     if spec.vector_entry_point is not None:
         venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
-    else:
+        mode = venv.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+        if AutoresetMode(mode) != AutoresetMode.SAME_STEP and not venv.metadata.get("reset_mask", False):
+            venv.close()  # a native vector env SB3 cannot follow (CartPole-v1's, NEXT_STEP): single envs instead
+            venv = None
+    if venv is None:
         venv = gym.make_vec(
             env_id,
             num_envs=n_envs,

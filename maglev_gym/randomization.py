@@ -61,13 +61,16 @@ def _real(name: str, value: Any) -> float:
     return float(value)
 
 
-def _check_range_pair(name: str, value: Any, unit: str) -> None:
-    """``value`` must be a pair ``(lo, hi)`` of finite reals with ``0 <= lo <= hi``."""
+def _check_range_pair(name: str, value: Any, unit: str) -> tuple[float, float]:
+    """``value`` must be a pair ``(lo, hi)`` of finite reals with ``0 <= lo <= hi``: as floats."""
+    if isinstance(value, np.ndarray) and value.shape == (2,):
+        value = tuple(value.tolist())
     if not (isinstance(value, (tuple, list)) and len(value) == 2):
         raise TypeError(f"randomization.{name} must be a pair (lo, hi){unit}, got {value!r}")
     lo, hi = (_real(f"randomization.{name}", v) for v in value)
     if not (0.0 <= lo <= hi and math.isfinite(hi)):
         raise ValueError(f"randomization.{name} must be (lo, hi) with 0 <= lo <= hi, got {value!r}")
+    return lo, hi
 
 
 @dataclass(frozen=True)
@@ -108,19 +111,23 @@ class RandomizationConfig:
     winding_warmup: tuple[float, float] = (0.0, 30.0)
 
     def __post_init__(self) -> None:
+        # each value kept as the Python float it was checked as (a numpy one would not dump to YAML)
         for name in RELATIVE_RANGES:
             x = _real(f"randomization.{name}", getattr(self, name))
             if not (math.isfinite(x) and 0.0 <= x < 1.0):
                 raise ValueError(f"randomization.{name} must be a relative range in [0, 1), got {x!r}")
+            object.__setattr__(self, name, x)
         x = _real("randomization.sensor_offset", self.sensor_offset)
         if not (math.isfinite(x) and x >= 0):
             raise ValueError(f"randomization.sensor_offset must be a finite voltage >= 0 V, got {x!r}")
-        _check_range_pair("noise_scale", self.noise_scale, "")
+        object.__setattr__(self, "sensor_offset", x)
+        object.__setattr__(self, "noise_scale", _check_range_pair("noise_scale", self.noise_scale, ""))
         if self.initial_offset is not None:
             x = _real("randomization.initial_offset", self.initial_offset)
             if not (math.isfinite(x) and x >= 0):
                 raise ValueError(f"randomization.initial_offset must be a finite gap >= 0 m, got {x!r}")
-        _check_range_pair("winding_warmup", self.winding_warmup, " of kelvin")
+            object.__setattr__(self, "initial_offset", x)
+        object.__setattr__(self, "winding_warmup", _check_range_pair("winding_warmup", self.winding_warmup, " of kelvin"))
 
 
 def _law_names(p: PlantParams) -> tuple[str, ...]:
@@ -168,12 +175,13 @@ def corner_plants(nominal: PlantParams, cfg: RandomizationConfig, effects: Any =
 
 
 def start_state(plants: np.ndarray, z_max: float, start_offset: np.ndarray, reference: np.ndarray,
-                temperature: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
-    """Start ``(z0, v0, i0, w0)`` at ``reference + start_offset`` (within 5-95 % of the travel),
-    at rest, carrying the current that holds the ball there, and the duty of that current.
+                temperature: np.ndarray | None = None, margin: float = 0.05) -> tuple[np.ndarray, ...]:
+    """Start ``(z0, v0, i0, w0)`` at ``reference + start_offset`` (within ``margin`` of the
+    travel's ends, as fractions of it: a drawn offset does not start the ball at a stop), at
+    rest, carrying the current that holds the ball there, and the duty of that current.
     Plants with effects or two windings (``temperature``: the winding's [C]) return
     ``(z0, v0, i0, w0, i2_0, w2_0)``, the rest state of the model with effects."""
-    z0 = np.clip(np.asarray(reference, dtype=float) + start_offset, 0.05 * z_max, 0.95 * z_max)
+    z0 = np.clip(np.asarray(reference, dtype=float) + start_offset, margin * z_max, (1.0 - margin) * z_max)
     if temperature is not None:
         i0, i2, w0, w2 = rest_states(plants, z0, temperature)
         return z0, np.zeros_like(z0), i0, w0, i2, w2

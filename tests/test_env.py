@@ -201,11 +201,14 @@ def test_reset_options_fix_reference_and_state() -> None:
     _, info = env.reset(seed=0, options={"reference": 0.009, "state": [0.0095, 0.0, 1.0]})
     assert info["state"] == (0.0095, 0.0, 1.0)
     venv = MagLevVectorEnv(3, obs_mode="state")
-    x = np.array([[0.006, 0.007, 0.008], [0.0, 0.1, -0.1], [0.8, 0.9, 1.0]])
+    x = np.array([[0.006, 0.0, 0.8], [0.007, 0.1, 0.9], [0.008, -0.1, 1.0]])  # a row (z, v, i) per member
     obs, info = venv.reset(seed=0, options={"reference": np.array([0.006, 0.007, 0.008]), "state": x})
     d = venv.decode_obs(obs)
-    np.testing.assert_allclose(d["gap"], x[0], rtol=1e-6)
-    np.testing.assert_allclose(d["velocity"], x[1], atol=1e-6)
+    np.testing.assert_allclose(d["gap"], x[:, 0], rtol=1e-6)
+    np.testing.assert_allclose(d["velocity"], x[:, 1], atol=1e-6)
+    np.testing.assert_array_equal(info["state"], x)  # the reset info's rows are the members' too
+    with pytest.raises(ValueError, match=r"reset option state must have shape \(3,\) or \(3, 3\) \(a row per member\)"):
+        MagLevVectorEnv(3).reset(seed=0, options={"state": x[:2]})
     np.testing.assert_allclose(d["reference"], [0.006, 0.007, 0.008], rtol=1e-6)
 
 

@@ -44,6 +44,8 @@ def runs(tmp_path_factory) -> dict[str, Path]:
 
 @pytest.mark.parametrize(("target", "env_kwargs"), [
     ("lqr", {"drive": {"delay_steps": 1}}),  # the commands in flight are part of the state
+    ("lqr", {"preset": "hafner", "drive": {"bipolar": True}}),  # duties in [-1, 1], observed as they are
+    ("lqr", {"sensor": {"v_range": 5.0}}),  # the reference voltage leaves the ADC's range: clipped
     ("lqr-scheduled", {}),  # the SAC's base: its 80-odd designs are made once
     ("ppo", {}),
     ("sac", {}),
@@ -66,7 +68,9 @@ def test_exports_reproduce_the_python_policy(tmp_path, runs, target, env_kwargs)
     if target == "sac-plain":
         assert spec.links == ("normalize",) and spec.mapping == "duty" and spec.squash and spec.action_low == 0.0
     if target == "lqr":
-        assert spec.lqr.delay == 1 and len(spec.lqr.grid) == 1
+        drive = env_kwargs.get("drive", {})
+        assert spec.lqr.delay == drive.get("delay_steps", 0) and len(spec.lqr.grid) == 1
+        assert spec.lqr.w_min == (-1.0 if drive.get("bipolar") else 0.0)
     if target == "lqr-scheduled":
         assert len(spec.lqr.grid) > 10
     code = (tmp_path / "c" / "maglev_policy.c").read_text()
@@ -143,3 +147,63 @@ def test_an_export_that_misses_the_tolerance_is_removed(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match="exceeds 0: the export does not reproduce"):
         export("lqr", onnx=tmp_path / "lqr.onnx", c=tmp_path / "c", check_steps=20, check_envs=1)
     assert not (tmp_path / "lqr.onnx").exists() and not list((tmp_path / "c").glob("maglev_policy.*"))
+
+
+@pytest.mark.parametrize("drive", [{}, {"pwm_bits": None}, {"bipolar": True}, {"bipolar": True, "pwm_bits": 4}])
+def test_the_c_drive_duty_is_the_envs(tmp_path, drive):
+    """maglev_drive_duty, what the rig's loop passes on as the last duty, is the duty the env's
+    drive applies (clip, PWM levels; a bipolar drive's H-bridge duty), with pwm_bits=None too."""
+    import ctypes
+
+    from agents.export.reference import compile_c
+
+    kwargs = {"preset": "hafner", "drive": drive}
+    export("lqr", c=tmp_path / "c", check_steps=0, env_kwargs=kwargs)
+    lib = ctypes.CDLL(str(compile_c(tmp_path / "c")))
+    lib.maglev_drive_duty.restype = ctypes.c_double
+    lib.maglev_drive_duty.argtypes = [ctypes.c_double]
+    actions = np.linspace(-1.3, 1.3, 257)
+    env = MagLevVectorEnv(actions.size, **kwargs)
+    env.reset(seed=0)
+    applied = env.step(actions.astype(np.float32)[:, None])[4]["duty"]
+    c_duty = [lib.maglev_drive_duty(float(np.float32(a))) for a in actions]
+    np.testing.assert_allclose(c_duty, applied, rtol=0, atol=1e-15)
+
+
+def test_a_failed_export_leaves_the_earlier_one(tmp_path, monkeypatch):
+    """A new export that fails its check replaces nothing: the files of the last good one stay."""
+    import agents.export as export_module
+
+    export("lqr", onnx=tmp_path / "lqr.onnx", c=tmp_path / "c", check_steps=20, check_envs=1)
+    before = {p.name: p.read_bytes() for p in [tmp_path / "lqr.onnx", *(tmp_path / "c").iterdir()]}
+    monkeypatch.setattr(export_module, "TOLERANCE", 0.0)
+    with pytest.raises(RuntimeError, match="exceeds 0"):
+        export("lqr", onnx=tmp_path / "lqr.onnx", c=tmp_path / "c", check_steps=20, check_envs=1,
+               env_kwargs={"preset": "khalil"})
+    after = {p.name: p.read_bytes() for p in [tmp_path / "lqr.onnx", *(tmp_path / "c").iterdir()]}
+    assert after == before
+
+
+def test_a_rejected_observation_restarts_the_c_controller(tmp_path):
+    """After a non-finite observation (duty 0 on the coil) the C controller starts afresh, as
+    after maglev_policy_reset: its next duty is the one a reset controller gives."""
+    import ctypes
+
+    from agents.export.reference import compile_c
+
+    export("lqr", c=tmp_path / "c", check_steps=0)
+    lib = ctypes.CDLL(str(compile_c(tmp_path / "c")))
+    env = MagLevVectorEnv(1)
+    obs = env.reset(seed=0)[0][0]
+    good = (ctypes.c_float * 8)(*obs.tolist())
+    bad = (ctypes.c_float * 8)(*([0.1] * 7 + [float("nan")]))
+    duty = ctypes.c_float()
+
+    def step(o):
+        assert lib.maglev_policy_step(o, ctypes.byref(duty)) == 0
+        return duty.value
+
+    first = step(good)
+    step(good)
+    assert lib.maglev_policy_step(bad, ctypes.byref(duty)) == -1 and duty.value == 0.0
+    assert step(good) == first

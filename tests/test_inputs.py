@@ -10,7 +10,7 @@ import pytest
 
 import maglev_gym  # noqa: F401  (registers the envs)
 from maglev_gym import physics
-from maglev_gym.envs import MagLevEnv, MagLevVectorEnv
+from maglev_gym.envs import Disturbance, MagLevEnv, MagLevVectorEnv
 
 
 @pytest.mark.parametrize(("kwargs", "error", "message"), [
@@ -32,6 +32,12 @@ from maglev_gym.envs import MagLevEnv, MagLevVectorEnv
     ({"randomize": False, "effects": {"thermal": {"ambient_temperature": -250.0}}}, ValueError,
      "ambient_temperature must be a finite real number in [-100.0, 300.0]"),
     ({"effects": {"drag": {"ball_diameter": [0.01, 0.02]}}}, TypeError, "effects['drag'].ball_diameter must be"),
+    # disturbances beyond what the sub-steps resolve: NaN at -3e5 N, a ZeroDivisionError at a mass factor of 1e-5
+    ({"disturbances": [Disturbance("force", -1e6, 0.0, 1.0)]}, ValueError, "exceed 100 times the ball's weight"),
+    ({"disturbances": [Disturbance("force", 40.0, 0.0, 0.1), Disturbance("force", -40.0, 0.2, 0.3)]}, ValueError,
+     "force pulses of 80 N in all exceed"),
+    ({"disturbances": [Disturbance("mass", 5.0), Disturbance("mass", 4.0, 1.0)]}, ValueError,
+     "the mass factors multiply to 20; allowed: [0.1, 10]"),
 ])
 def test_configurations_that_could_not_run_are_refused(kwargs, error, message):
     with pytest.raises(error) as exc:
@@ -272,3 +278,58 @@ def test_the_calibration_makes_missing_output_folders_and_checks_the_rest_of_its
                                    ({"travel": "x"}, TypeError, "travel must be a finite real number")):
         with pytest.raises(error, match=message):
             FitOptions(mass=0.018, **kwargs)
+
+
+def test_a_mass_factor_outside_its_range_is_refused_when_written():
+    with pytest.raises(ValueError, match=r"Disturbance.value: a mass factor must lie in \[0.1, 10\], got 1e-05"):
+        Disturbance("mass", 1e-5)
+
+
+@pytest.mark.parametrize("preset", ["mls", "hafner"])
+def test_disturbances_at_their_limits_stay_finite(preset):
+    """The strongest force pulses and mass factors allowed, with every effect and the longest
+    control period: finite observations inside the space."""
+    p = physics.preset(preset)
+    weight = float(p.m) * float(p.g)
+    for mass in (0.1, 10.0):
+        for sign in (-1.0, 1.0):
+            env = MagLevVectorEnv(16, preset=preset, effects="all", control_period=0.05,
+                                  disturbances=[Disturbance("force", sign * 100 * weight, 0.0, 0.5), Disturbance("mass", mass)])
+            env.reset(seed=0)
+            rng = np.random.default_rng(0)
+            for _ in range(30):
+                obs, reward, *_ , info = env.step(rng.uniform(0, 1, (16, 1)).astype(np.float32))
+                assert env.observation_space.contains(obs) and np.isfinite(reward).all()
+                assert np.isfinite(info["velocity"]).all() and np.isfinite(info["current"]).all()
+
+
+@pytest.mark.parametrize("effects", [None, "all"])
+def test_a_start_gap_is_where_the_ball_starts(effects):
+    """reset(options={"start_gap": z}) starts the ball at z, near a stop too (a drawn start
+    offset keeps 5 % of the travel from each; an asked-for gap is not moved)."""
+    env = MagLevEnv(effects=effects)
+    for z in (0.0005, 0.0195):
+        _, info = env.reset(seed=0, options={"start_gap": z})
+        assert info["state"][0] == z and info["state"][1] == 0.0
+
+
+def test_numpy_values_in_nested_settings_are_stored_as_python_values():
+    """A numpy bool, float32 or pair given in a nested dict is checked and kept as the Python
+    value, so that the config dumps to YAML as the defaults do."""
+    import dataclasses
+
+    import yaml
+
+    env = MagLevEnv(sensor={"ideal": np.True_}, reward={"error_weight": np.float32(0.3)},
+                    randomization={"mass": np.float32(0.1), "noise_scale": np.array([0.5, 1.0])},
+                    reference={"range": np.array([0.005, 0.01])}, drive={"pwm_bits": np.int64(8)},
+                    episode_seconds=np.float32(2.0))
+    cfg = env.config
+    assert type(cfg.sensor.ideal) is bool and type(cfg.reward.error_weight) is float
+    assert type(cfg.randomization.mass) is float and cfg.reference.range == (0.005, 0.01)
+    assert yaml.safe_load(yaml.safe_dump(dataclasses.asdict(cfg)))["drive"]["pwm_bits"] == 8
+
+
+def test_a_reference_step_shorter_than_a_control_period_is_refused():
+    with pytest.raises(ValueError, match=r"reference.step_seconds must be at least one control period \(0.002 s\), got 1e-09"):
+        MagLevEnv(reference={"profile": "steps", "step_seconds": 1e-9})

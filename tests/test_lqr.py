@@ -176,3 +176,20 @@ def test_design_checks_its_arguments(args, kwargs, error, match):
 def test_reachable_gaps_checks_num():
     with pytest.raises(ValueError, match="num must be an integer >= 2, got 1"):
         reachable_gaps(physics.preset("mls"), 1)
+
+
+@pytest.mark.parametrize("preset", ["textbook", "data/uaq-levitador/rig.yaml"])
+def test_a_set_point_beyond_the_drives_reach_gets_full_duty_not_an_error(preset):
+    """Where the equilibrium needs duty > 1 (a ball released low, the prefilter starting at it)
+    the operating point stops at the last reachable gap: the command saturates at 1."""
+    env = MagLevEnv(preset=preset, randomize=False)
+    z_max = float(env.params.z_max)
+    obs, _ = env.reset(seed=0, options={"reference": 0.5 * z_max, "start_gap": 0.99 * z_max})
+    for scheduled in (False, True):
+        controller = LQRController.from_env(env, scheduled=scheduled)
+        assert controller(obs)[0] == 1.0
+        top = controller.top_gap
+        assert top < 0.99 * z_max
+        assert physics.equilibrium(env.params, gap=top).duty == pytest.approx(1.0, abs=1e-9)
+        with pytest.raises(ValueError, match="unreachable equilibrium"):
+            physics.equilibrium(env.params, gap=top * (1 + 1e-9))

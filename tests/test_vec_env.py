@@ -296,3 +296,15 @@ def test_maglev_seeding_is_reproducible():
 
     np.testing.assert_array_equal(first_obs(5), first_obs(5))
     assert not np.array_equal(first_obs(5), first_obs(6))
+
+
+def test_an_id_whose_native_vector_env_sb3_cannot_follow_runs_as_single_envs():
+    """train.py --env CartPole-v1: its native vector env autoresets a step late (NEXT_STEP, no
+    reset mask), so the SB3 env is built from single envs, and steps as DummyVecEnv does."""
+    venv = make_vec_env_for_sb3("CartPole-v1", n_envs=2, seed=7, monitor=False)
+    assert isinstance(venv.venv, gym.vector.SyncVectorEnv)
+    dummy = make_vec_env("CartPole-v1", n_envs=2, seed=7)
+    actions = [np.array([k % 2, (k // 3) % 2]) for k in range(60)]
+    for ours, theirs in zip(_rollout(venv, actions)[1:], _rollout(dummy, actions)[1:], strict=True):
+        np.testing.assert_array_equal(ours[0], theirs[0])
+        np.testing.assert_array_equal(ours[2], theirs[2])

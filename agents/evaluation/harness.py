@@ -191,7 +191,7 @@ def _initial_gap(scenario: Scenario, reset_info: dict, env: Any, obs: Any, n: in
         return np.asarray(scenario.initial_gaps, dtype=float)
     state = reset_info.get("state") if isinstance(reset_info, dict) else None
     if state is not None:
-        return np.broadcast_to(np.asarray(state[0], dtype=float), (n,)).copy()
+        return np.broadcast_to(np.asarray(state, dtype=float)[..., 0], (n,)).copy()  # (N, 3) rows, or one (3,)
     dec = env.decode_obs(obs)
     if "gap" in dec:
         return np.asarray(dec["gap"], dtype=float)

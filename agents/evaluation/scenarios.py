@@ -150,9 +150,9 @@ class Scenario:
             else:
                 eq = physics.equilibrium(params, gap=z0)
                 if params.second_winding is not None:
-                    opts["state"] = np.asarray(eq.x, dtype=float)
+                    opts["state"] = np.asarray(eq.x, dtype=float).T  # a row (z, v, i1, i2) per member
                 else:
-                    opts["state"] = np.stack([z0, np.zeros_like(z0), np.asarray(eq.current, dtype=float)])
+                    opts["state"] = np.stack([z0, np.zeros_like(z0), np.asarray(eq.current, dtype=float)], axis=-1)
         return opts
 
 

@@ -16,6 +16,8 @@ Python policy (:mod:`.reference`): :func:`export` returns the largest duty diffe
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -91,7 +93,8 @@ def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path 
     Returns ``{"name", "spec", "onnx", "c", "steps", "onnx_max_error", "c_max_error",
     "observation_max_error"}`` (errors as the largest absolute duty difference; the C one on
     member 0's steps; None for what was not written or checked). ``RuntimeError`` when a
-    check exceeds :data:`TOLERANCE` (the files written are removed again)."""
+    check exceeds :data:`TOLERANCE` (nothing is written then, and files already at ``onnx``
+    and ``c`` stay as they were)."""
     from .reference import record
 
     policy, env, kwargs, name, source = load_target(target, env_kwargs, num_envs=check_envs)
@@ -102,18 +105,22 @@ def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path 
         env.close()
     report: dict[str, Any] = {"name": name, "spec": spec, "onnx": None, "c": None, "steps": check_steps,
                               "onnx_max_error": None, "c_max_error": None, "observation_max_error": None, "c_check": None}
-    c_folder_existed = c is not None and Path(c).is_dir()
+    # Written and checked in a staging folder, then moved into place: an export that was not
+    # checked to the end (an error, a failed check, Ctrl-C) never reaches a rig, and an earlier
+    # export at the same paths stays as it was until a new one has passed.
+    staging = Path(tempfile.mkdtemp(prefix="maglev-export-"))
     try:
-        _write_and_check(report, spec, recording, onnx, c, check_c)
-    except BaseException:
-        # an export that was not checked to the end (an error, a failed check, Ctrl-C) must not
-        # reach a rig: remove what was written
-        for path in [report["onnx"], *(report["c"] or [])]:
-            if path is not None:
-                Path(path).unlink(missing_ok=True)
-        if c is not None and not c_folder_existed and Path(c).is_dir() and not any(Path(c).iterdir()):
-            Path(c).rmdir()
-        raise
+        staged_onnx = None if onnx is None else staging / Path(onnx).name
+        staged_c = None if c is None else staging / "c"
+        _write_and_check(report, spec, recording, staged_onnx, staged_c, check_c)
+        if onnx is not None:
+            Path(onnx).parent.mkdir(parents=True, exist_ok=True)
+            report["onnx"] = Path(shutil.move(staged_onnx, onnx))
+        if c is not None:
+            Path(c).mkdir(parents=True, exist_ok=True)
+            report["c"] = [Path(shutil.move(path, Path(c) / path.name)) for path in report["c"]]
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     return report
 
 
@@ -135,8 +142,6 @@ def _write_and_check(report: dict[str, Any], spec: Any, recording: Any, onnx: st
         if recording is not None and check_c and compiler() is None:
             report["c_check"] = "no C compiler (cc, gcc or clang) on PATH: the C export was not compiled and checked"
         elif recording is not None and check_c:
-            import tempfile
-
             with tempfile.TemporaryDirectory(prefix="maglev-c-") as tmp:
                 lib = compile_c(c, Path(tmp) / "libmaglev_policy.so")
                 duties, built = replay_c(lib, recording, spec.constants)

@@ -96,7 +96,7 @@ class ControllerModule(nn.Module):
         else:
             rf, rdf = r, torch.zeros_like(r)
         p = q.plant
-        rc = torch.clamp(rf, q.clip_low, p["z_max"])
+        rc = torch.clamp(rf, q.clip_low, q.clip_high)
         i_eq = torch.sqrt(-p["m"] * p["g"] / self._force_per_ampere2(rc))
         u_eq = p["R"] * i_eq
         if p["u_knee"] > 0.0:  # the drive's knee: its affine volts (physics.model.drive_knee_inverse)
@@ -122,7 +122,7 @@ class ControllerModule(nn.Module):
         dx = xhat[:, :3] - x_eq
         s = torch.cat([dx, xi[:, None], queue - w_eq[:, None]], 1)
         u_unc = w_eq - (K * s).sum(1)
-        u = torch.clamp(u_unc, 0.0, 1.0)
+        u = torch.clamp(u_unc, q.w_min, 1.0)
         w = q.weights
         features = torch.stack([
             dx[:, 0] / w["gap"], dx[:, 1] / w["velocity"], dx[:, 2] / (w["current_fraction"] * torch.abs(x_eq[:, 2]) + 1e-9),
@@ -131,7 +131,7 @@ class ControllerModule(nn.Module):
         # conditional integration (anti-windup), then the queue of commands in flight
         e = xhat[:, 0] - rf
         du_int = -K[:, 3] * q.dt * e
-        freeze = ((u_unc > 1.0) & (du_int > 0)) | ((u_unc < 0.0) & (du_int < 0))
+        freeze = ((u_unc > 1.0) & (du_int > 0)) | ((u_unc < q.w_min) & (du_int < 0))
         xi = torch.where(freeze, xi, xi + q.dt * e)
         if d:
             u_prev = queue[:, 0]
@@ -201,7 +201,7 @@ class ControllerModule(nn.Module):
             duty = (0.0 + (torch.clamp(a.to(F64), -1.0, 1.0) + 1.0) * 0.5 * (1.0 - 0.0)).to(F32)
         elif spec.mapping == "residual":
             duty = torch.clamp(base32.to(F64)[:, None] + spec.residual_scale * torch.clamp(a.to(F64), -1.0, 1.0),
-                               0.0, 1.0).to(F32)
+                               spec.lqr.w_min, 1.0).to(F32)
             xhat, xi, queue, u_prev, rf_state = lqr_state
             if spec.lqr.delay:  # the observer is told the duty applied (set_applied)
                 queue = torch.cat([queue[:, :-1], duty.to(F64)], 1)

@@ -111,6 +111,9 @@ def replay_c(library: str | Path, recording: Recording, constants: dict[str, flo
     consts = constants
     obs_buf = (ctypes.c_float * dim)()
     out_buf = (ctypes.c_float * dim)()
+    def last_duty(obs5: float) -> float:  # the observation's last duty (a bipolar one is itself)
+        return (obs5 + 1.0) * 0.5 if consts.get("w_min", 0.0) == 0.0 else obs5
+
     for t in range(steps):
         o = recording.obs[t, member]
         if recording.first[t, member]:
@@ -118,7 +121,7 @@ def replay_c(library: str | Path, recording: Recording, constants: dict[str, flo
             lib.maglev_observation_reset()
         # the readings the observation encodes: sensor voltage, current, reference, last duty
         lib.maglev_observation(float(o[0]) * consts["v_range"], float(o[2]) * consts["i_range"],
-                               (float(o[3]) + 1.0) * 0.5 * consts["z_max"], (float(o[5]) + 1.0) * 0.5, out_buf)
+                               (float(o[3]) + 1.0) * 0.5 * consts["z_max"], last_duty(float(o[5])), out_buf)
         built[t] = np.frombuffer(out_buf, np.float32)
         obs_buf[:] = [float(v) for v in o]
         if lib.maglev_policy_step(obs_buf, ctypes.byref(duty)) != 0:

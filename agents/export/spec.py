@@ -69,7 +69,9 @@ class LQRSpec:
         delay: drive delay [periods] (pending commands in the regulator state).
         dt: control period [s].
         prefilter: ``(Af (2, 2), Bf (2,))`` of the reference prefilter, or None.
-        clip_low: the set-point's lower clip of the operating point [m].
+        clip_low, clip_high: the set-point's clip of the operating point [m] (the gaps whose
+            equilibrium the drive reaches).
+        w_min: the duty's lower limit (-1: a bipolar drive).
         plant: ``m, g, R, E, u_offset, u_knee, z_max`` and the force law (``law``, ``L_inf``, ``L0``,
             ``a``, ``K``, ``min_gap``) of the nominal plant.
         sensor: the nominal curve ``c, A, z0, s`` and the inverted range ``x_lo, x_hi``.
@@ -86,6 +88,8 @@ class LQRSpec:
     dt: float
     prefilter: tuple[np.ndarray, np.ndarray] | None
     clip_low: float
+    clip_high: float
+    w_min: float
     plant: dict[str, float]
     sensor: dict[str, float]
     weights: dict[str, float]
@@ -227,7 +231,7 @@ def lqr_spec(controller: Any) -> LQRSpec:
         Bo=np.stack([d.Bo[:, 0] for d in designs]), M=np.stack([d.M for d in designs]),
         delay=int(c.delay), dt=float(c.dt),
         prefilter=None if prefilter is None else (np.asarray(prefilter[0], float), np.asarray(prefilter[1], float)[:, 0]),
-        clip_low=float(c.grid[0]) if c.scheduled else 1e-6,
+        clip_low=c.low_gap, clip_high=c.top_gap, w_min=float(c.w_min),
         plant={"m": float(p.m), "g": float(p.g), "R": float(p.R), "E": float(p.E), "u_offset": float(p.u_offset),
                "u_knee": float(p.u_knee), "z_max": float(p.z_max), "law": int(law["law"]), "L_inf": float(law.get("L_inf", 0.0)),
                "L0": float(law.get("L0", 0.0)), "a": float(law.get("a", 0.0)), "K": float(law.get("K", 0.0)),

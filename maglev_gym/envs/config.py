@@ -243,43 +243,52 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     k = z_max / 0.020
     # upper ends: what a maglev rig's loop can be (a control period of a second is far slower
     # than the ball falls), an episode of a day (the winding's warm-up takes tens of minutes)
+    # every value is stored as the Python number or bool it was checked as (a numpy bool or
+    # float32 given in a nested dict would otherwise stay one: the config must dump to YAML)
     dt = check_number("control_period", cfg.control_period, 0.0, 1.0, lo_open=True)
-    check_number("episode_seconds", cfg.episode_seconds, 0.0, MAX_EPISODE_SECONDS, lo_open=True)
-    check_number("integral_time", cfg.integral_time, 1e-6, 1e6)
-    if cfg.integral_band is not None:
-        check_number("integral_band", cfg.integral_band, 0.0, lo_open=True)
-    if cfg.max_episode_steps is not None:
-        check_int("max_episode_steps", cfg.max_episode_steps, 1, MAX_EPISODE_STEPS)
+    scalars = dict(
+        episode_seconds=check_number("episode_seconds", cfg.episode_seconds, 0.0, MAX_EPISODE_SECONDS, lo_open=True),
+        integral_time=check_number("integral_time", cfg.integral_time, 1e-6, 1e6),
+        integral_band=None if cfg.integral_band is None else check_number("integral_band", cfg.integral_band, 0.0, lo_open=True),
+        max_episode_steps=None if cfg.max_episode_steps is None else check_int(
+            "max_episode_steps", cfg.max_episode_steps, 1, MAX_EPISODE_STEPS),
+    )
     check_bool("randomize", cfg.randomize)
     check_choice("obs_mode", cfg.obs_mode, OBS_MODES)
 
     s = cfg.sensor
-    check_bool("sensor.ideal", s.ideal)
-    if s.adc_bits is not None:
-        check_int("sensor.adc_bits", s.adc_bits, 1, 24)
-    check_number("sensor.v_range", s.v_range, 0.01, 1000.0)
-    check_number("sensor.noise_v", s.noise_v, 0.0)
-    check_number("sensor.current_noise", s.current_noise, 0.0)
     i_range = s.current_range if s.current_range is not None else 1.5 * float(p.coil_voltage(1.0)) / float(p.R)
-    s = dataclasses.replace(s, current_range=check_number("sensor.current_range", i_range, 0.0, lo_open=True))
+    s = dataclasses.replace(
+        s, ideal=check_bool("sensor.ideal", s.ideal),
+        adc_bits=None if s.adc_bits is None else check_int("sensor.adc_bits", s.adc_bits, 1, 24),
+        v_range=check_number("sensor.v_range", s.v_range, 0.01, 1000.0),
+        noise_v=check_number("sensor.noise_v", s.noise_v, 0.0),
+        current_noise=check_number("sensor.current_noise", s.current_noise, 0.0),
+        current_range=check_number("sensor.current_range", i_range, 0.0, lo_open=True),
+    )
 
     d = cfg.drive
-    check_bool("drive.ideal", d.ideal)
-    if d.pwm_bits is not None:
-        check_int("drive.pwm_bits", d.pwm_bits, 1, 24)
-    check_int("drive.delay_steps", d.delay_steps, 0, 1)
+    d = dataclasses.replace(
+        d, ideal=check_bool("drive.ideal", d.ideal), bipolar=bool(d.bipolar),
+        pwm_bits=None if d.pwm_bits is None else check_int("drive.pwm_bits", d.pwm_bits, 1, 24),
+        delay_steps=check_int("drive.delay_steps", d.delay_steps, 0, 1),
+    )
 
     r = cfg.reference
     check_choice("reference profile", r.profile, REFERENCE_PROFILES)
     span = r.range if r.range is not None else (0.005 * k, 0.012 * k)
+    if isinstance(span, np.ndarray) and span.shape == (2,):
+        span = tuple(span.tolist())
     if not (isinstance(span, (tuple, list)) and len(span) == 2):
         raise TypeError(f"reference.range must be a pair (lo, hi) of gaps [m], got {span!r}")
     lo, hi = (check_number("reference.range", x, 0.0, z_max, lo_open=True, hi_open=True) for x in span)
     if lo > hi:
         raise ValueError(f"reference.range must satisfy 0 < lo <= hi < z_max={z_max} m, got {span!r}")
-    if r.value is not None:
-        check_number("reference.value", r.value, 0.0, z_max, lo_open=True, hi_open=True)
-    check_number("reference.step_seconds", r.step_seconds, 0.0, lo_open=True)
+    value = None if r.value is None else check_number("reference.value", r.value, 0.0, z_max, lo_open=True, hi_open=True)
+    step_seconds = check_number("reference.step_seconds", r.step_seconds, 0.0, lo_open=True)
+    if step_seconds < dt:  # a segment lasts whole control periods (rounded), at least one
+        raise ValueError(f"reference.step_seconds must be at least one control period ({dt:g} s), got {r.step_seconds!r}")
+    r = dataclasses.replace(r, value=value, step_seconds=step_seconds)
     if r.profile == "steps":  # each member keeps its episode's references
         segments = -(-cfg.episode_steps // max(1, round(r.step_seconds / dt)))
         if segments > MAX_SEGMENTS:
@@ -293,9 +302,11 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
         error_scale=check_number("reward.error_scale", w.error_scale if w.error_scale is not None else 0.002 * k, 0.0, lo_open=True),
         fine_scale=check_number("reward.fine_scale", w.fine_scale if w.fine_scale is not None else 0.0005 * k, 0.0, lo_open=True),
     )
-    weights = tuple(check_number(f"reward.{n}", getattr(w, n), 0.0) for n in ("error_weight", "fine_weight", "chatter_weight"))
+    names = ("error_weight", "fine_weight", "chatter_weight")
+    weights = tuple(check_number(f"reward.{n}", getattr(w, n), 0.0) for n in names)
     if sum(weights) > 1.0 + 1e-12:
         raise ValueError(f"reward weights must be >= 0 and sum to <= 1 (so that 0 <= r <= 1), got {weights}")
+    w = dataclasses.replace(w, **dict(zip(names, weights, strict=True)))
 
     ro = cfg.randomization
     if ro.initial_offset is None:
@@ -308,13 +319,13 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
         if not isinstance(x, Disturbance):
             raise TypeError(f"disturbances must be maglev_gym.envs.Disturbance objects, got {x!r}")
     cfg = dataclasses.replace(
-        cfg, control_period=dt, randomize=bool(cfg.randomize), sensor=s, reference=r, reward=w,
-        randomization=ro, disturbances=dist,
+        cfg, control_period=dt, randomize=bool(cfg.randomize), sensor=s, drive=d, reference=r, reward=w,
+        randomization=ro, disturbances=dist, **scalars,
     )
     # the plants the episodes can draw: the nominal one, or every corner of the ranges
     plants = corner_plants(p, ro, spec.plant) if cfg.randomize else p
     if cfg.substeps is not None:
-        check_int("substeps", cfg.substeps, 1)
+        cfg = dataclasses.replace(cfg, substeps=check_int("substeps", cfg.substeps, 1))
     hottest = None
     if "thermal" in spec.plant:
         hottest = float(np.max(p.effect_params.initial_temperature)) + (ro.winding_warmup[1] if cfg.randomize else 0.0)

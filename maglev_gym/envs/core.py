@@ -20,6 +20,7 @@ from ..drive import PWMDrive
 from ..randomization import EpisodePool, sample_episodes, start_state
 from ..sensors import CurrentSensor, OpticalSensor
 from .config import MagLevConfig, config_plant, make_config, make_two_coil_config, sensor_effects_of
+from .disturbances import check_disturbances
 from .records import (
     DISTURBANCE_CODES,
     EPISODE_DTYPE,
@@ -130,6 +131,7 @@ class MagLevCore:
         self.single_observation_space = spaces.Box(-1.0, 1.0, (len(self.obs_names),), np.float32)
         self.single_action_space = spaces.Box(self.drive.w_min, 1.0, (self._inputs,), np.float32)
         self._task = self._task_record()
+        check_disturbances(cfg.disturbances, float(p.m) * float(p.g))
         self._disturbances = np.array(
             [[DISTURBANCE_CODES[x.kind], x.value, x.t_start, x.t_end] for x in cfg.disturbances], dtype=float
         ).reshape(-1, 4)
@@ -266,13 +268,14 @@ class MagLevCore:
             k = 4 if self.TWO_COIL else 3
             names = ("z", "v", "i1", "i2") if self.TWO_COIL else ("z", "v", "i")
             x = check_real_array("reset option state", options["state"])
-            if x.shape not in ((k,), (k, n)):
-                raise ValueError(f"reset option state must have shape ({k},) or ({k}, {n}) in the order {names}, got {x.shape}")
+            if x.shape not in ((k,), (n, k)):
+                raise ValueError(f"reset option state must have shape ({k},) or ({n}, {k}) (a row per member) in the "
+                                 f"order {names}, got {x.shape}")
             i_range = self.current_sensor.i_range
-            checks = [("gap", x[0], 0.0, self.z_max, "m"), ("velocity", x[1], -self.v_scale, self.v_scale, "m/s"),
-                      ("current", x[2], -i_range, i_range, "A")]
+            checks = [("gap", x[..., 0], 0.0, self.z_max, "m"), ("velocity", x[..., 1], -self.v_scale, self.v_scale, "m/s"),
+                      ("current", x[..., 2], -i_range, i_range, "A")]
             if self.TWO_COIL:
-                checks.append(("current2", x[3], -self.current2_range, self.current2_range, "A"))
+                checks.append(("current2", x[..., 3], -self.current2_range, self.current2_range, "A"))
             for name, row, lo, hi, unit in checks:
                 if np.any((row < lo) | (row > hi)):
                     raise ValueError(f"reset option state: {name} {row.tolist()} {unit} must lie in [{lo:.6g}, {hi:.6g}] {unit}")
@@ -287,18 +290,18 @@ class MagLevCore:
         if options.get("reference") is not None:
             refs[:] = np.broadcast_to(np.asarray(options["reference"], dtype=float).reshape(-1, 1), (n, refs.shape[1]))
         start_at = None
-        if options.get("start_gap") is not None:
-            start_at, offset = np.broadcast_to(np.asarray(options["start_gap"], dtype=float), (n,)), np.zeros(n)
+        if options.get("start_gap") is not None:  # where it is asked for (checked inside the travel)
+            start_at, offset, margin = np.broadcast_to(np.asarray(options["start_gap"], dtype=float), (n,)), np.zeros(n), 0.0
         elif options.get("reference") is not None and options.get("state") is None:
-            start_at, offset = refs[:, 0], episodes["start_offset"]
+            start_at, offset, margin = refs[:, 0], episodes["start_offset"], 0.05
         if start_at is not None:
-            state = start_state(episodes["plant"], self.z_max, offset, start_at, episodes["T0"] if full else None)
+            state = start_state(episodes["plant"], self.z_max, offset, start_at, episodes["T0"] if full else None, margin)
             episodes["z0"], episodes["v0"], episodes["i0"], episodes["w0"] = state[:4]
             if full:
                 episodes["i2_0"], episodes["w2_0"] = state[4], state[5]
         if options.get("state") is not None:
             k = 4 if self.TWO_COIL else 3
-            x = np.broadcast_to(np.asarray(options["state"], dtype=float).reshape(k, -1), (k, n))
+            x = np.broadcast_to(np.asarray(options["state"], dtype=float).reshape(-1, k), (n, k)).T
             episodes["z0"], episodes["v0"], episodes["i0"] = x[0], x[1], x[2]
             i2 = x[3] if self.TWO_COIL else np.zeros(n)
             w = physics.model.duties_at(episodes["plant"], np.ascontiguousarray(x[2]), np.ascontiguousarray(i2),
@@ -391,10 +394,11 @@ class MagLevCore:
         the same observation from its readings. ``v_range`` [V], ``i_range`` [A], ``z_max``
         [m], ``dt`` [s], ``integral_k`` [1/V], ``integral_band`` [V] (inf: always integrate),
         ``error_k`` [1/V], the nominal sensor curve ``curve_c``, ``curve_A`` [V], ``curve_z0``,
-        ``curve_s`` [m], ``adc_quantum`` [V] and ``pwm_levels`` (0: continuous)."""
+        ``curve_s`` [m], ``adc_quantum`` [V], ``pwm_levels`` (0: continuous) and ``w_min`` (the
+        lowest duty: -1 for a bipolar drive, else 0)."""
         t = self._task[0]
         names = ("v_range", "i_range", "z_max", "dt", "integral_k", "integral_band", "error_k",
-                 "curve_c", "curve_A", "curve_z0", "curve_s", "adc_quantum", "pwm_levels")
+                 "curve_c", "curve_A", "curve_z0", "curve_s", "adc_quantum", "pwm_levels", "w_min")
         return {name: float(t[name]) for name in names}
 
     # -- observation decoding ---------------------------------------------------------------

@@ -7,9 +7,15 @@ from dataclasses import dataclass
 
 from ..checks import check_number
 
-__all__ = ["Disturbance", "DISTURBANCE_KINDS"]
+__all__ = ["Disturbance", "DISTURBANCE_KINDS", "MASS_FACTOR_RANGE", "MAX_FORCE_WEIGHTS", "check_disturbances"]
 
 DISTURBANCE_KINDS = ("force", "mass")
+#: the range of a mass factor, and of the product of all of a table's (a payload of ten times
+#: the ball, or a ball a tenth as heavy: beyond, the ball's motion leaves what the sub-steps
+#: resolve)
+MASS_FACTOR_RANGE = (0.1, 10.0)
+#: the largest sum of the force pulses' magnitudes, in nominal ball weights (m g)
+MAX_FORCE_WEIGHTS = 100.0
 
 
 @dataclass(frozen=True)
@@ -33,7 +39,23 @@ class Disturbance:
             check_number(f"Disturbance.{name}", getattr(self, name))
         if self.t_end != math.inf:
             check_number("Disturbance.t_end", self.t_end)
-        if self.kind == "mass" and not self.value > 0:
-            raise ValueError(f"a mass disturbance needs a factor > 0, got {self.value!r}")
+        lo, hi = MASS_FACTOR_RANGE
+        if self.kind == "mass" and not lo <= self.value <= hi:
+            raise ValueError(f"Disturbance.value: a mass factor must lie in [{lo:g}, {hi:g}], got {self.value!r}")
         if not self.t_end >= self.t_start:
             raise ValueError(f"Disturbance.t_end must be >= t_start, got {self.t_end!r} < {self.t_start!r}")
+
+
+def check_disturbances(disturbances: tuple[Disturbance, ...] | list[Disturbance], weight: float) -> None:
+    """Refuse a table whose disturbances together leave what the env resolves: the force
+    pulses' magnitudes summed above :data:`MAX_FORCE_WEIGHTS` times the nominal ball's
+    ``weight`` [N] (``m g``), or the mass factors' product outside :data:`MASS_FACTOR_RANGE`
+    (each as if every one acted at once)."""
+    force = sum(abs(d.value) for d in disturbances if d.kind == "force")
+    if force > MAX_FORCE_WEIGHTS * weight:
+        raise ValueError(f"disturbances: force pulses of {force:g} N in all exceed {MAX_FORCE_WEIGHTS:g} times the "
+                         f"ball's weight ({MAX_FORCE_WEIGHTS * weight:g} N); allowed: a sum of |value| up to that")
+    product = math.prod(d.value for d in disturbances if d.kind == "mass")
+    lo, hi = MASS_FACTOR_RANGE
+    if not lo <= product <= hi:
+        raise ValueError(f"disturbances: the mass factors multiply to {product:g}; allowed: [{lo:g}, {hi:g}]")
