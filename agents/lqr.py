@@ -51,6 +51,7 @@ autoreset the observation is already the new episode's first one).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -171,6 +172,21 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     return e[:n, :n], e[:n, n:]
 
 
+def _riccati(F: np.ndarray, G: np.ndarray, Q: np.ndarray, R: np.ndarray, A: np.ndarray, dt: float) -> np.ndarray:
+    """``scipy.linalg.solve_discrete_are``, or a ``ValueError`` naming the control period
+    when the discrete problem is too ill-conditioned to solve (the unstable pole grows by
+    ``exp(lambda dt)`` in a period: a period far longer than the plant's time scale)."""
+    try:
+        return scipy.linalg.solve_discrete_are(F, G, Q, R)
+    except (np.linalg.LinAlgError, ValueError):
+        rate = float(np.max(np.linalg.eigvals(A).real))
+        raise ValueError(
+            f"no LQR design for the control period dt = {dt:g} s: the plant's unstable pole ({rate:.4g} 1/s) grows by "
+            f"exp(lambda dt) = {math.exp(min(rate * dt, 700.0)):.3g} in one period, beyond what the Riccati solver "
+            f"resolves; allowed: a shorter period"
+        ) from None
+
+
 def design(
     params: physics.PlantParams,
     gap: float,
@@ -217,7 +233,7 @@ def design(
     S = np.diag(1.0 / np.sqrt(np.maximum(q, 1.0)))
     Si = np.linalg.inv(S)
     Fs, Gs, Qs = Si @ F @ S, Si @ G, S @ Q @ S
-    P = scipy.linalg.solve_discrete_are(Fs, Gs, Qs, R)
+    P = _riccati(Fs, Gs, Qs, R, A, dt)
     Ks = np.linalg.solve(R + Gs.T @ P @ Gs, Gs.T @ P @ Fs)
     K = Ks @ Si
     poles = np.linalg.eigvals(F - G @ K)
@@ -242,7 +258,7 @@ def design(
     Aos = Soi @ Ao @ So
     Cos = Co @ So
     Qns = Soi @ Qn @ Soi.T
-    Pp = scipy.linalg.solve_discrete_are(Aos.T, Cos.T, Qns, Rn)
+    Pp = _riccati(Aos.T, Cos.T, Qns, Rn, A, dt)
     Ms = Pp @ Cos.T @ np.linalg.inv(Cos @ Pp @ Cos.T + Rn)
     M = So @ Ms
     return LQRDesign(
@@ -541,6 +557,8 @@ class LQRController:
     # ------------------------------------------------------------------ step
     def __call__(self, obs: Any) -> np.ndarray:
         obs = np.asarray(obs, dtype=float)
+        if not np.isfinite(obs).all():
+            raise ValueError(f"observation must be finite (no NaN or inf), got {obs!r}")
         single = obs.ndim == 1
         if single:
             obs = obs[None, :]

@@ -53,7 +53,7 @@ import numpy as np
 from maglev_gym import physics
 from maglev_gym.checks import positive_number, unwritable_reason
 from maglev_gym.outputs import write_folder
-from maglev_gym.physics import energy, modal, responses
+from maglev_gym.physics import energy, modal, preset_file, responses
 from maglev_gym.physics.analysis import INPUT_NAMES, siso_transfer_function
 
 __all__ = ["Analysis", "Channel", "analyse", "format_report", "write_outputs", "main"]
@@ -551,9 +551,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--plant", default="one-coil", choices=PLANTS,
                     help="one-coil (MagLev-v0, default) or two-coil (MagLevTwoCoil-v0: two coupled windings)")
     names = list(dict.fromkeys(physics.preset_names() + physics.two_coil_preset_names()))
-    ap.add_argument("--preset", choices=names,
-                    help=f"parameter set (default textbook; two-coil: {', '.join(physics.two_coil_preset_names())}, "
-                    f"default {physics.two_coil_preset_names()[0]})")
+    ap.add_argument("--preset", type=_preset_name(names), metavar="{" + ",".join(names) + "} or FILE.yaml",
+                    help=f"parameter set, or a preset file such as a calibrated rig.yaml (default textbook; two-coil: "
+                    f"{', '.join(physics.two_coil_preset_names())}, default {physics.two_coil_preset_names()[0]})")
     op = ap.add_mutually_exclusive_group()
     op.add_argument("--gap", type=positive_number, help="equilibrium gap [m] (default: the preset's nominal gap)")
     op.add_argument("--voltage", type=positive_number, help="equilibrium coil voltage [V]")
@@ -572,6 +572,24 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--dt", type=positive_number, help="sample step [s] (default from the fastest eigenvalue)")
     ap.add_argument("--out", help="folder for report.txt, step_response.png, pole_zero.png, responses.csv")
     return ap
+
+
+def _preset_name(names: list[str]) -> Any:
+    """``--preset``'s type: a built-in name, or a preset file (``.yaml``/``.yml``) read and
+    checked as :func:`maglev_gym.physics.preset` reads it."""
+
+    def parse(text: str) -> str:
+        if text in names:
+            return text
+        if preset_file.is_preset_path(text):
+            try:
+                physics.preset(text)
+            except (OSError, TypeError, ValueError) as exc:
+                raise argparse.ArgumentTypeError(str(exc)) from None
+            return text
+        raise argparse.ArgumentTypeError(f"invalid choice: {text!r} (choose from {', '.join(names)}, or a .yaml preset file)")
+
+    return parse
 
 
 def main(argv: Sequence[str] | None = None) -> int:

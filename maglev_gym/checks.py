@@ -62,7 +62,10 @@ def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
 
 def check_real_array(name: str, value: Any) -> np.ndarray:
     """``value`` as a float array if it holds finite real numbers (not bools, strings or complex)."""
-    arr = np.asarray(value)
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):  # a ragged sequence
+        raise ValueError(f"{name} must be a real number or a regular array of them, got {value!r}") from None
     if arr.dtype.kind not in "iuf" or _holds_bool(value):
         raise TypeError(f"{name} must be a real number (or an array of them), got {value!r}")
     arr = arr.astype(float)

@@ -333,3 +333,41 @@ def test_numpy_values_in_nested_settings_are_stored_as_python_values():
 def test_a_reference_step_shorter_than_a_control_period_is_refused():
     with pytest.raises(ValueError, match=r"reference.step_seconds must be at least one control period \(0.002 s\), got 1e-09"):
         MagLevEnv(reference={"profile": "steps", "step_seconds": 1e-9})
+
+
+def test_the_analysis_command_takes_a_preset_file(capsys):
+    from maglev_gym.analysis import main
+
+    assert main(["--preset", "data/uaq-levitador/rig.yaml"]) == 0
+    assert "maglev-gym analysis: preset 'uaq-levitador'" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--preset", "nope.yaml"])
+    assert exit_info.value.code == 2
+    assert "argument --preset: preset file 'nope.yaml' does not exist" in capsys.readouterr().err
+
+
+def test_the_textbook_equilibrium_at_the_force_clamp_is_refused():
+    """At the clamp's edge the compiled law takes its clamped branch (no stiffness): the
+    linearisation there would be wrong, so the equilibrium is refused as inside it is."""
+    p = physics.preset("textbook")
+    with pytest.raises(ValueError, match="on or inside the textbook law's force clamp"):
+        physics.equilibrium(p, gap=physics.TEXTBOOK_MIN_GAP)
+    A = physics.linearize(p, physics.equilibrium(p, gap=1.0001 * physics.TEXTBOOK_MIN_GAP)).A
+    assert A[1, 0] == pytest.approx(float(p.g) / 1.0001e-4, rel=1e-6)  # d(dv/dt)/dz = g / z for K i^2 / z
+
+
+def test_the_physics_api_and_lqr_name_shapes_periods_and_observations_they_cannot_take():
+    from agents.lqr import design, make_lqr
+
+    p = physics.preset("mls")
+    x = np.array([0.008, 0.0, 0.8])
+    with pytest.raises(ValueError, match=r"do not broadcast to one of N points: state x \(3, N\) has N = 2, voltage u shape \(3,\)"):
+        physics.derivatives(p, np.ones((3, 2)) * 0.008, np.ones(3))
+    with pytest.raises(ValueError, match="state x must be a real number or a regular array of them"):
+        physics.derivatives(p, [0.008, [0], 1], 1.0)
+    with pytest.raises(TypeError, match="dt must be a finite real number > 0.0, got array"):
+        physics.rk4_step(p, x, 1.0, np.array([0.002, 0.001]))
+    with pytest.raises(ValueError, match=r"no LQR design for the control period dt = 10 s: the plant's unstable pole \(39.44 1/s\)"):
+        design(p, 0.008, 10.0)
+    with pytest.raises(ValueError, match="observation must be finite"):
+        make_lqr(MagLevEnv())(np.full(8, np.nan))

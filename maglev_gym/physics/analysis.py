@@ -323,11 +323,12 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
 def _check_at_rest(p: PlantParams, x: np.ndarray, u: np.ndarray) -> None:
     """Raise unless the compiled model's derivatives vanish at ``x`` under ``u`` (the law's
     analytic inverse and the simulated model agree), outside the textbook law's force clamp."""
-    if isinstance(p.magnetics, TextbookMagnetics) and np.any(x[0] < TEXTBOOK_MIN_GAP):
+    # at the clamp's edge itself the compiled law (and its Jacobian) takes the clamped branch
+    if isinstance(p.magnetics, TextbookMagnetics) and np.any(x[0] <= TEXTBOOK_MIN_GAP):
         raise ValueError(
-            f"unreachable equilibrium: gap {_fmt(x[0])} m lies inside the textbook law's force clamp "
+            f"unreachable equilibrium: gap {_fmt(x[0])} m lies on or inside the textbook law's force clamp "
             f"(the force K i^2 / z is held at its value at {TEXTBOOK_MIN_GAP} m below it), where no "
-            f"gap is an isolated equilibrium; allowed: gaps >= {TEXTBOOK_MIN_GAP} m"
+            f"gap is an isolated equilibrium; allowed: gaps > {TEXTBOOK_MIN_GAP} m"
         )
     # u = R i by construction, so only the force balance is left to confirm
     accel = derivatives(p, x, u)[1]

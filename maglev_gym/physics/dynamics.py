@@ -171,8 +171,7 @@ def _full_points(params: PlantParams, x: Any, u: Any, force: Any, names: tuple[s
         raise ValueError(f"voltage u of a two-coil plant must have shape (2,) or (2, N) (one per winding), got shape {uarr.shape}")
     ucols = uarr.reshape(2, -1) if two else uarr.reshape(1, -1)
     f = np.zeros(()) if force is None else check_finite("force", force)
-    shape = np.broadcast_shapes(arr.shape[1:], uarr.shape[1:] if two else uarr.shape, f.shape,
-                                (params.batch_size,) if params.batch_size else ())
+    shape = _batch_shape(arr.shape[1:], uarr.shape[1:] if two else uarr.shape, f.shape, params, f"state x ({k}, N)")
     if len(shape) > 1:
         raise ValueError(f"inputs must broadcast to one batch axis, got shape {shape}")
     n = shape[0] if shape else 1
@@ -237,7 +236,7 @@ def _points(params: PlantParams, x: Any, u: Any, force: Any = None) -> tuple[np.
     x = as_state(x)
     u = check_finite("voltage u", u)
     f = np.zeros(()) if force is None else check_finite("force", force)
-    shape = np.broadcast_shapes(x.shape[1:], u.shape, f.shape, (params.batch_size,) if params.batch_size else ())
+    shape = _batch_shape(x.shape[1:], u.shape, f.shape, params, "state x (3, N)")
     if len(shape) > 1:
         raise ValueError(f"inputs must broadcast to one batch axis, got shape {shape}")
     n = shape[0] if shape else 1
@@ -250,6 +249,20 @@ def _points(params: PlantParams, x: Any, u: Any, force: Any = None) -> tuple[np.
     _check_ranges(plants, X[:, 0], U[:, None])
     _check_motion(X[:, 1], X[:, 2])
     return plants, X, U, F, x.ndim == 1 and shape == ()
+
+
+def _batch_shape(x_batch: tuple[int, ...], u_shape: tuple[int, ...], f_shape: tuple[int, ...], params: PlantParams,
+                 state_text: str) -> tuple[int, ...]:
+    """The batch shape the state's batch axis, the voltage, the force and the params'
+    members broadcast to, or a ``ValueError`` naming each shape."""
+    members = (params.batch_size,) if params.batch_size else ()
+    try:
+        return np.broadcast_shapes(x_batch, u_shape, f_shape, members)
+    except ValueError:
+        raise ValueError(
+            f"the inputs' batches do not broadcast to one of N points: {state_text} has N = {x_batch[0] if x_batch else 1}, voltage u "
+            f"shape {u_shape}, force shape {f_shape}, params {members[0] if members else 1} member(s)"
+        ) from None
 
 
 def _shaped(rows: np.ndarray, single: bool) -> np.ndarray:
@@ -377,9 +390,7 @@ def rk4_step(
             components and ``substeps`` follow the model with effects.
     """
     params, names = plant_effects(params, effects)
-    dt = float(check_finite("dt", dt))
-    if not dt > 0:
-        raise ValueError(f"dt must be a finite time > 0 s, got {dt!r}")
+    dt = check_number("dt", dt, 0.0, lo_open=True)  # one interval for every point
     if _full(params, names):
         plants, X, U, F, single, index = _full_points(params, x, u, force, names)
         # the fastest mode at the hottest winding (rounded up to 25 C steps, so that the
