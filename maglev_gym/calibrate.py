@@ -132,7 +132,8 @@ def parser() -> argparse.ArgumentParser:
                          "knee [V], default) or affine")
     ft.add_argument("--delay", type=_auto_int, default=None, metavar="auto|N",
                     help="drive delay in samples (default auto: the best of 0..--max-delay)")
-    ft.add_argument("--max-delay", type=int, default=2, help="longest delay tried by --delay auto (default 2)")
+    ft.add_argument("--max-delay", type=int, default=1,
+                    help="longest delay tried by --delay auto (default 1: the env's drive delays at most one period)")
     ft.add_argument("--unipolar", type=_auto_bool, default=None, metavar="auto|yes|no",
                     help="the drive's unipolar clamp (default auto: chosen by the data; set with --drive knee)")
     ft.add_argument("--command-range", type=_range, metavar="LO,HI",
@@ -174,6 +175,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f"--out: {reason}")
         if args.report is not None:
             check_report_dir(args.report)
+            if Path(args.report).resolve() == out.resolve():
+                raise ValueError(f"--report and --out name the same path {args.out!r}: the report is a folder, the preset a file")
         name = args.name or out.stem
         if not args.logs:
             if args.force_table is None and args.inductance_table is None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import secrets
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from .checks import unwritable_reason
@@ -17,10 +17,14 @@ from .checks import unwritable_reason
 __all__ = ["write_folder"]
 
 
-def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], option: str | None = None) -> list[Path]:
+def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], option: str | None = None,
+                 owned: Sequence[str] = ()) -> list[Path]:
     """Run ``render(folder)`` on a temporary folder beside ``out``, then move what it wrote
     into ``out`` (created if missing, with its parents): all or nothing. Returns the written
-    paths, sorted by name. ``ValueError`` when ``out`` cannot be written as a folder
+    paths, sorted by name. ``owned``: glob patterns of the files this kind of folder holds
+    (``current_*.png``); an earlier run's files of those patterns that this run did not write
+    are removed, so that the folder shows one run (other files are left alone).
+    ``ValueError`` when ``out`` cannot be written as a folder
     (:func:`maglev_gym.checks.unwritable_reason`), its message led by ``option`` (the
     command-line option naming ``out``, e.g. ``"--out"``) when given."""
     out = Path(out)
@@ -41,6 +45,9 @@ def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], op
         else:
             for name in names:
                 os.replace(tmp / name, out / name)
+            stale = {q for pattern in owned for q in out.glob(pattern) if q.is_file() and q.name not in names}
+            for q in stale:
+                q.unlink()
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)

@@ -190,6 +190,11 @@ GOOD = "t,gap,current,command\n" + "".join(f"{0.01 * k:.2f},0.005,0.4,6.0\n" for
         (GOOD.replace("0.005,", "5.0,"), None, r"gap spans \[5, 5\] m; a gap lies in \[-0.001, 0.1\] m.*units gap=mm"),
         (GOOD.replace("0.005,", "-0.005,"), None, r"gap spans \[-0.005, -0.005\] m.*or of the other sign"),
         (GOOD.replace(",0.4,", ",400,"), None, r"the current reaches 400 A.*units current=mA"),
+        (GOOD.replace(",0.4,", ",-0.4,"), None, r"the current is <= 0 throughout .*read in the other sign"),
+        (GOOD.replace("t,gap,current,command", "t,gap current,command"), None,
+         r"line 1: the header has 3 names \['t', 'gap current', 'command'\], the data rows 4 values \(separated by ','\)"),
+        ("t,gap,current,command\n" + "".join(f"{0.01 * k:.2f},0.005,0.4,6.0\n" for k in range(30) if not 10 <= k < 15), None,
+         r"line 12: time jumps from 0.09 to 0.15 s, 6 sample intervals of 0.01 s \(samples lost\)"),
         ("t,gap,current,command\n" + "".join(f"{10 * k},0.005,0.4,6.0\n" for k in range(30)), None,
          r"the median sample interval is 10 s.*units t=ms"),
     ],
@@ -199,6 +204,63 @@ def test_bad_logs_are_clear_errors(tmp_path: Path, text: str, columns: dict | No
     path.write_text(text)
     with pytest.raises(LogError, match=match):
         read_log(path, columns or {"t": "t", "gap": "gap", "current": "current", "command": "command"})
+
+
+def test_headers_as_spreadsheets_write_them(tmp_path: Path) -> None:
+    """Names with blanks, a pandas index column, quotes and a byte-order mark: the header is
+    split by the data's separator and cleaned, and the columns are the named ones."""
+    rows = "".join(f"{0.01 * k:.2f},{0.005 + 1e-5 * k:.5f},0.4,{6 + 0.1 * k:.1f}\n" for k in range(30))
+    texts = {
+        "blanks.csv": ("t (s),gap (m),current (A),command\n" + rows, ["t (s)", "gap (m)", "current (A)", "command"]),
+        "pandas.csv": (",t,gap,current,command\n" + "".join(f"{k},{r}" for k, r in enumerate(rows.splitlines(True))),
+                       ["t", "gap", "current", "command"]),
+        "excel.csv": ('\ufeff"t","gap","current","command"\n' + rows, ["t", "gap", "current", "command"]),
+    }
+    for name, (text, names) in texts.items():
+        path = tmp_path / name
+        path.write_text(text, encoding="utf-8")
+        log = read_log(path, dict(zip(("t", "gap", "current", "command"), names, strict=True)))
+        np.testing.assert_allclose(log.gap, 0.005 + 1e-5 * np.arange(30))
+        np.testing.assert_allclose(log.command, 6 + 0.1 * np.arange(30))
+
+
+def test_logs_the_fit_cannot_use_are_named(synthetic: dict, tmp_path: Path) -> None:
+    lg = synthetic["logs"][0]
+    flat = dataclasses.replace(lg, name="flat", command=np.full_like(lg.command, 5.0))
+    with pytest.raises(ValueError, match=r"log 'flat': the logged command is constant \(5.0\) over the whole recording"):
+        calibration.calibrate([synthetic["logs"][1], flat], synthetic["options"])
+    twin = dataclasses.replace(synthetic["logs"][1], name=lg.name, path="other/log1.csv")
+    with pytest.raises(ValueError, match=r"'log1' names \['.*log1.csv', 'other/log1.csv'\].*rename one"):
+        calibration.calibrate([lg, twin], synthetic["options"])
+
+
+def test_the_written_env_runs_the_calibrated_plant(synthetic: dict) -> None:
+    """The env section's reference range lies inside the travel (rounded inwards), and where the
+    default randomisation would draw plants that cannot hold it, it is narrowed until they can."""
+    from maglev_gym.calibration.fit import holdable_env
+    from maglev_gym.envs.config import make_config
+
+    lg = synthetic["logs"][0]
+    near_top = dataclasses.replace(lg, reference=np.linspace(0.004, 0.019996, lg.samples))
+    res = calibration.calibrate([near_top], dataclasses.replace(synthetic["options"], profile=False))
+    assert res.env["reference"]["range"] == [0.004, 0.0199]
+    p = synthetic_params()
+    env = holdable_env(p, {"control_period": 0.005, "reference": {"range": [0.011, 0.012]}})
+    width = env["randomization"]["mass"]
+    assert 0.0 < width < 0.15 and set(env["randomization"]) == {"mass", "resistance", "inductance", "supply"}
+    with_file = write_preset_file(synthetic["folder"] / "narrow.yaml", p, env=env)
+    make_config(preset=str(with_file))  # runs
+    wider = {**env, "randomization": {k: v + 0.02 for k, v in env["randomization"].items()}}
+    with pytest.raises(ValueError, match="a plant the episodes can draw"):
+        make_config(preset=str(write_preset_file(synthetic["folder"] / "wide.yaml", p, env=wider)))
+
+
+def test_a_preset_files_env_section_is_checked_naming_the_file(tmp_path: Path) -> None:
+    path = write_preset_file(tmp_path / "rig.yaml", synthetic_params(), env={"control_period": -0.01})
+    for read in (lambda: gym.make("MagLev-v0", preset=str(path)), lambda: calibration.load(path),
+                 lambda: gym.make("MagLev-v0", preset=str(path), randomize=False)):
+        with pytest.raises(ValueError, match=r"preset file '.*rig.yaml', its env section: control_period must be"):
+            read()
 
 
 def test_bad_units_encoding_and_missing_file(tmp_path: Path) -> None:
@@ -309,6 +371,15 @@ def test_command_line_writes_the_preset_and_the_report(synthetic: dict, tmp_path
     names = {q.name for q in report.iterdir()}
     assert {"report.md", "results.json", "held_current.png", "drive_map.png", "current_log1.png"} <= names
     assert "| R | " in (report / "report.md").read_text() and "## What the logs do not identify" in (report / "report.md").read_text()
+    # a second run into the same report folder: the first run's files of the report's kinds go,
+    # other files stay
+    (report / "current_old.png").write_bytes(b"")
+    (report / "notes.txt").write_text("mine")
+    assert cli.main(args) == 0
+    assert not (report / "current_old.png").exists() and (report / "notes.txt").read_text() == "mine"
+    with pytest.raises(SystemExit) as exc:
+        cli.main(args[:-1] + [str(out)])  # --report the preset's own path
+    assert exc.value.code == 2 and out.is_file()
     # a log the mapping does not fit: an error naming it, nothing written
     with pytest.raises(SystemExit) as exc:
         cli.main([str(synthetic["paths"][0]), "--columns", "t=t,gap=gap,current=i,command=u", "--mass", "0.018",

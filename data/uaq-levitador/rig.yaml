@@ -56,7 +56,7 @@ fit:
     knee: {value: 0.8426301364129422, unit: V, status: fitted, low: 0.7081645346516663, high: 1.0156579713329352,
       std: 0.05117219707435789}
     delay_samples: {value: 0.0, unit: samples, status: chosen, note: 'the lowest cost (cost by option
-        0: 0.001004, 1: 0.01175, 2: 0.009533; 95 % threshold 8.96e-06)'}
+        0: 0.001004, 1: 0.01175; 95 % threshold 8.96e-06)'}
     unipolar: {value: 1.0, unit: '', status: not fitted, note: 'the knee map''s volts are > 0, so the
         current it drives never reverses: the clamp is set and never acts'}
     sensor_gain: {value: 1.0, unit: '', status: not fitted, note: 'no reference sensor (true_gap) in the

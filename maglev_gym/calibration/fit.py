@@ -45,13 +45,14 @@ import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..checks import check_bool, check_number
 from ..physics import GRAVITY, PlantParams
-from ..physics.preset_file import LAW_CLASSES
+from ..physics.preset_file import LAW_CLASSES, write_preset_file
 from . import identify
 from .identify import Estimate, Problem, Solution
 from .logs import RigLog
@@ -148,7 +149,7 @@ class FitOptions:
     fixed: Mapping[str, float] = field(default_factory=dict)
     start: Mapping[str, float] = field(default_factory=dict)
     delay: int | None = None
-    max_delay: int = 2
+    max_delay: int = 1
     unipolar: bool | None = None
     command_range: tuple[float, float] | None = None
     travel: float | None = None
@@ -320,7 +321,14 @@ def _resolve(logs: Sequence[RigLog], opts: FitOptions) -> tuple[tuple[float, flo
         raise ValueError("calibrate needs at least one log")
     names = [lg.name for lg in logs]
     if len(set(names)) != len(names):
-        raise ValueError(f"log names must be unique (they label the report), got {names}")
+        twice = next(name for name in names if names.count(name) > 1)
+        paths = [lg.path or "(in memory)" for lg in logs if lg.name == twice]
+        raise ValueError(f"log names must be unique (they label the report): {twice!r} names {paths} (a log's name is "
+                         "its file name without the suffixes: rename one, or give read_log(..., name=...))")
+    for lg in logs:
+        if float(lg.command.min()) == float(lg.command.max()):
+            raise ValueError(f"log {lg.name!r}: the logged command is constant ({float(lg.command.min())!r}) over the whole "
+                             "recording: no transient of the drive to fit; leave it out")
     dts = [lg.sample_time for lg in logs]
     if max(dts) > 1.01 * min(dts):  # the drive's delay is counted in samples of one rate
         raise ValueError("the logs must share one sample interval (within 1 %), got "
@@ -706,7 +714,14 @@ def calibrate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[s
     for lf in fits:
         lf.metrics = log_metrics(params, lf, delay)
     sensor = _sensor_section(fits, sensor_estimates)
-    env = _env_section(params, fits, delay, dt, sensor)
+    env = holdable_env(params, _env_section(params, fits, delay, dt, sensor))
+    if "randomization" in env:
+        width = next(iter(env["randomization"].values()))
+        notes.append(f"the env's default plant randomisation (+-15 % on m, R, the law and E) draws plants that cannot hold "
+                     f"the lowest reference within full duty; the preset's env narrows it to +-{100 * width:.3g} %.")
+    if delay > 1:
+        notes.append(f"the drive's delay of {delay} samples is in the drive section; the env's drive delays at most one "
+                     "control period, so the preset's env runs with one (drive.delay_steps 1).")
     return CalibrationResult(opts, params, drive, estimates, fits, force, elec, tried, sensor, env, notes, weak, freed)
 
 
@@ -804,10 +819,14 @@ def _env_section(params: PlantParams, fits: Sequence[LogFit], delay: int, dt: fl
     gaps = gaps[(gaps > 0) & (gaps < float(params.z_max))]
     env: dict[str, Any] = {"control_period": round(float(dt), 9)}
     if gaps.size:
-        lo, hi = (float(np.round(x, 4)) for x in np.percentile(gaps, [0, 100] if refs else [2, 98]))
+        lo, hi = (float(x) for x in np.percentile(gaps, [0, 100] if refs else [2, 98]))
+        # rounded to 0.1 mm inwards (within the logged gaps, inside the travel), unless nothing is left
+        lo_r, hi_r = math.ceil(lo * 1e4) / 1e4, math.floor(hi * 1e4) / 1e4
+        if lo_r < hi_r:
+            lo, hi = lo_r, hi_r
         if lo < hi:
             env["reference"] = {"range": [lo, hi]}
-    if delay == 1:
+    if delay >= 1:  # the env models one period of delay at most (notes say so for a longer one)
         env["drive"] = {"delay_steps": 1}
     sensor_env: dict[str, Any] = {}
     g_noise, i_noise = sensor["gap"]["noise_std"], sensor["current"]["noise_std"]
@@ -819,6 +838,50 @@ def _env_section(params: PlantParams, fits: Sequence[LogFit], delay: int, dt: fl
     if sensor_env:
         env["sensor"] = sensor_env
     return env
+
+
+#: the randomisation ranges :func:`holdable_env` narrows together
+PLANT_RANGES = ("mass", "resistance", "inductance", "supply")
+
+
+def holdable_env(params: PlantParams, env: dict[str, Any]) -> dict[str, Any]:
+    """The env section ``env`` of a preset file for ``params``, with the env's default
+    randomisation of the plant (:data:`PLANT_RANGES`) narrowed by one common factor, to two
+    digits, where the defaults would let an episode draw a plant that cannot hold the lowest
+    reference within full duty: ``gym.make("MagLev-v0", preset=...)`` then runs the file.
+    The env's own check decides (:func:`maglev_gym.envs.config.make_config` on the file)."""
+    import tempfile
+
+    from ..envs.config import UnholdableError, make_config
+    from ..randomization import RandomizationConfig
+
+    default = RandomizationConfig()
+
+    def narrowed(scale: float) -> dict[str, Any]:
+        if scale >= 1.0:
+            return env
+        return {**env, "randomization": {name: round(getattr(default, name) * scale, 6) for name in PLANT_RANGES}}
+
+    with tempfile.TemporaryDirectory(prefix="maglev-rig-") as tmp:
+        path = Path(tmp) / "rig.yaml"
+
+        def holds(scale: float) -> bool:
+            write_preset_file(path, params, env=narrowed(scale))
+            try:
+                make_config(preset=str(path))
+            except UnholdableError:
+                return False
+            return True
+
+        if holds(1.0):
+            return env
+        lo, hi = 0.0, 1.0
+        if not holds(lo):
+            return env  # the nominal plant itself cannot hold the range: make_config says so when the env is made
+        for _ in range(7):  # to 1/128 of the default ranges
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if holds(mid) else (lo, mid)
+        return narrowed(math.floor(lo * 100) / 100)
 
 
 def cross_validate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[str], None] | None = None,

@@ -41,7 +41,6 @@ import codecs
 import gzip
 import math
 import os
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,9 +71,6 @@ MIN_SAMPLES = 20
 #: the face (a sensor's offset), currents within 100 A. Outside them the file was read in
 #: the wrong unit or sign (``units``), and a fit would run on nonsense.
 PLAUSIBLE = {"sample_time": (1e-6, 1.0), "gap": (-1e-3, 0.1), "current": 100.0}
-
-_SPLIT = re.compile(r"[,;\s]+")
-
 
 class LogError(ValueError):
     """A log file that cannot be used, with the file, line and column named."""
@@ -136,6 +132,9 @@ class RigLog:
                 f"log {self.name!r}: time does not increase at sample {k} (t = {float(self.t[k - 1])!r} then {float(self.t[k])!r} s); "
                 "samples must be in time order without repeats"
             )
+        k = first_dropout(self.t)
+        if k is not None:
+            raise LogError(f"log {self.name!r}: {dropout_text(self.t, k)}")
         self._check_plausible()
 
     def _check_plausible(self) -> None:
@@ -149,8 +148,11 @@ class RigLog:
             g = getattr(self, key)
             if g is not None and not (lo <= float(g.min()) and float(g.max()) <= hi):
                 raise LogError(f"log {self.name!r}: {key} spans [{float(g.min()):.4g}, {float(g.max()):.4g}] m; a gap lies in "
-                               f"[{lo:g}, {hi:g}] m, positive down from the magnet face (is it in mm, units gap=mm, "
+                               f"[{lo:g}, {hi:g}] m, positive down from the magnet face (is it in mm, units {key}=mm, "
                                "or of the other sign?)")
+        if float(np.max(self.current)) <= 0.0:
+            raise LogError(f"log {self.name!r}: the current is <= 0 throughout (down to {float(np.min(self.current)):.4g} A); "
+                           "the coil holding the ball drives it positive (is the current read in the other sign?)")
         top = float(np.max(np.abs(self.current)))
         if top > PLAUSIBLE["current"]:
             raise LogError(f"log {self.name!r}: the current reaches {top:.4g} A; a rig's coil current stays within "
@@ -169,6 +171,26 @@ class RigLog:
         """Samples ``start:stop`` as a log of their own."""
         take = {k: (None if getattr(self, k) is None else getattr(self, k)[start:stop]) for k in FIELDS}
         return RigLog(name=self.name, path=self.path, **take)
+
+
+#: the longest sample interval, in median intervals: a longer one is a dropout (the electrical
+#: fit's RK4 sub-steps follow the longest interval, and a log is one sample rate)
+MAX_INTERVAL_RATIO = 1.5
+
+
+def first_dropout(t: np.ndarray) -> int | None:
+    """The first sample that follows the one before it by more than :data:`MAX_INTERVAL_RATIO`
+    median intervals (samples lost), or ``None``."""
+    dt = np.diff(t)
+    bad = np.flatnonzero(dt > MAX_INTERVAL_RATIO * np.median(dt))
+    return int(bad[0]) + 1 if bad.size else None
+
+
+def dropout_text(t: np.ndarray, k: int) -> str:
+    """What :func:`first_dropout`'s sample ``k`` is, for a message."""
+    gap, median = float(t[k] - t[k - 1]), float(np.median(np.diff(t)))
+    return (f"time jumps from {float(t[k - 1])!r} to {float(t[k])!r} s, {gap / median:.3g} sample intervals of "
+            f"{median:.4g} s (samples lost); a log is one sample rate: split it at the jump")
 
 
 def first_non_increasing(t: np.ndarray) -> int | None:
@@ -196,6 +218,22 @@ def parse_mapping(text: str, what: str = "columns") -> dict[str, str]:
             raise LogError(f"{what}: {key.strip()!r} is given twice in {text!r}")
         out[key.strip()] = value.strip()
     return out
+
+
+def _delimiter(line: str) -> str | None:
+    """The field separator of a data row: a comma, a semicolon or a tab when the row has one,
+    else runs of blanks (``None``). The header is split with the data's separator, so that a
+    column name may hold blanks (``time (s)``) and a header of another width is seen."""
+    for sep in (",", ";", "\t"):
+        if sep in line:
+            return sep
+    return None
+
+
+def _fields(line: str, sep: str | None) -> list[str]:
+    """A row's fields, each stripped of blanks and of the quotes a spreadsheet puts around it."""
+    parts = line.split(sep) if sep is not None else line.split()
+    return [part.strip().strip("\"'").strip() for part in parts]
 
 
 def _is_number(token: str) -> bool:
@@ -270,26 +308,33 @@ def read_log(
         raise LogError(f"{where} cannot be read: {getattr(err, 'strerror', None) or err}") from None
 
     comment_lines: list[str] = []
-    rows: list[list[str]] = []
-    line_numbers: list[int] = []
-    header: list[str] | None = None
-    for number, raw in enumerate(text.splitlines(), start=1):
+    lines: list[tuple[int, str]] = []  # (line number, text) of the rows that are not comments
+    for number, raw in enumerate(text.removeprefix("\ufeff").splitlines(), start=1):  # a spreadsheet's BOM
         line = raw.strip()
         if not line:
             continue
         if comments and line.startswith(comments):
-            if not rows and header is None:
+            if not lines:
                 comment_lines.append(line[len(comments):].strip())
             continue
-        tokens = [tok for tok in _SPLIT.split(line) if tok]
-        if not rows and header is None and not all(_is_number(tok) for tok in tokens):
-            header = tokens
-            continue
-        rows.append(tokens)
-        line_numbers.append(number)
-    if not rows:
+        lines.append((number, line))
+    # the first row is the header when it is not all numbers; the data's separator splits both
+    header_line = lines[0] if lines and not all(_is_number(tok) for tok in _fields(lines[0][1], _delimiter(lines[0][1]))) else None
+    data = lines[1:] if header_line is not None else lines
+    if not data:
         raise LogError(f"{where} holds no data rows")
+    sep = _delimiter(data[0][1])
+    rows = [_fields(line, sep) for _, line in data]
+    line_numbers = [number for number, _ in data]
     width = len(rows[0])
+    header: list[str] | None = None
+    if header_line is not None:
+        header = _fields(header_line[1], sep)
+        if len(header) != width:
+            raise LogError(
+                f"{where} line {header_line[0]}: the header has {len(header)} names {header}, the data rows "
+                f"{width} values (separated by {'blanks' if sep is None else repr(sep)})"
+            )
     if header is None:
         for line in reversed(comment_lines):
             words = line.split()
@@ -334,6 +379,9 @@ def read_log(
             f"{where} line {line_numbers[k]}: time {float(t[k])!r} s does not increase (previous {float(t[k - 1])!r} s); "
             "samples must be in time order without repeats"
         )
+    k = first_dropout(t)
+    if k is not None:
+        raise LogError(f"{where} line {line_numbers[k]}: {dropout_text(t, k)}")
     fields = {key: values[key] * factors.get(key, 1.0) for key in index}
     try:
         return RigLog(name=name or log_name(p), path=str(path), **fields)

@@ -313,10 +313,10 @@ def _plot_profiles(result: CalibrationResult, path: Path) -> bool:
     return True
 
 
-def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None]) -> list[Path]:
+def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], owned: Sequence[str] = ()) -> list[Path]:
     """:func:`maglev_gym.outputs.write_folder` into the report folder ``out`` (checked as
-    ``--report``)."""
-    return outputs.write_folder(out, render, option="--report")
+    ``--report``; ``owned`` as there)."""
+    return outputs.write_folder(out, render, option="--report", owned=owned)
 
 
 def write_report(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None, out: str | os.PathLike[str],
@@ -338,4 +338,4 @@ def write_report(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None,
         (tmp / "report.md").write_text(report_markdown(result, cv, command, images), encoding="utf-8")
         (tmp / "results.json").write_text(json.dumps(results_json(result, cv), indent=2, default=float), encoding="utf-8")
 
-    return write_folder(out, render)
+    return write_folder(out, render, owned=("current_*.png", "profile.png"))

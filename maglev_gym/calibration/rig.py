@@ -165,11 +165,15 @@ class Calibration:
 def load(path: str | os.PathLike[str]) -> Calibration:
     """The plant and the drive map of the preset file at ``path``.
 
-    The drive map must agree with the plant's drive (``E = gain span``, ``u_offset = offset +
+    The env section is checked as ``gym.make`` reads it. The drive map must agree with the plant's drive (``E = gain span``, ``u_offset = offset +
     gain c_lo`` and ``u_knee = knee`` to 1e-9 relative): a file edited on one side only is
     refused (by :func:`~maglev_gym.physics.preset_file.read_preset_file`, for every reader).
     """
     f = read_preset_file(path)
+    if f.env:  # checked as the env reads it (its errors name the file)
+        from ..envs.config import make_config
+
+        make_config(preset=os.fspath(path))
     drive = DriveMap.from_dict(f.drive, f"preset file {f.path!r}: drive") if f.drive else None
     p = f.params
     return Calibration(params=p, drive=drive, sensor=dict(f.sensor), env=dict(f.env), fit=dict(f.fit), path=f.path)

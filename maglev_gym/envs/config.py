@@ -225,7 +225,24 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     if unknown:
         raise TypeError(f"unknown {env_id} keyword argument(s) {unknown}; valid: {[*VALID_KWARGS, 'render_mode']}")
     if preset_file.is_preset_path(kwargs.get("preset")):
-        kwargs = _with_file_defaults(kwargs)
+        path = os.fspath(kwargs["preset"])
+        if set(kwargs) != {"preset"}:
+            try:  # the file's env section alone first: its mistakes name the file
+                _make_config({"preset": path}, two_coil)
+            except UnholdableError:
+                pass  # the keywords given may hold it (randomize=False, a reference range)
+            return _build_config(_with_file_defaults(kwargs), two_coil)
+        try:
+            return _build_config(_with_file_defaults(kwargs), two_coil)
+        except (TypeError, ValueError) as err:
+            if str(err).startswith(f"preset file {path!r}"):
+                raise
+            raise type(err)(f"preset file {path!r}, its env section: {err}") from None
+    return _build_config(kwargs, two_coil)
+
+
+def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
+    """:func:`_make_config` of keyword arguments (a preset file's env section merged in)."""
     for name in _SUB:
         kwargs[name] = _sub(name, kwargs.get(name))
     cfg = MagLevConfig(**kwargs)
@@ -355,6 +372,10 @@ def _with_file_defaults(kwargs: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+class UnholdableError(ValueError):
+    """A plant the episodes can draw cannot hold the lowest reference gap (:func:`_check_holdable`)."""
+
+
 def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: MagLevConfig, spec: EffectSpec,
                     temperature: float | None) -> None:
     """Refuse a configuration in which a plant the episodes can draw cannot hold the lowest
@@ -380,7 +401,7 @@ def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: Ma
             limit = float(np.min(np.asarray(p.effect_params.current_limit)))
             need += (f" (with the power stage: a hold whose currents stay within 90 % of its current limit {limit:g} A; "
                      "effects={'power_stage': {'current_limit': ...}} raises it)")
-        raise ValueError(
+        raise UnholdableError(
             f"{'a plant the episodes can draw' if plants.batch_size else 'the plant'} (m={worst.m:.4g} kg, "
             f"R={worst.R:.4g} ohm, E={worst.E:.4g} V, {worst.magnetics}) needs "
             f"{need} to hold the reference gap {gap:g} m: an unreachable equilibrium. "
