@@ -685,7 +685,7 @@ def optimize(config: TrainConfig) -> int:
     try:
         return run_study(settings, trial_objective(config), seed=config.seed, base_entry=config.entry,
                          env_id=config.env_id, n_timesteps=config.n_timesteps, n_envs=config.n_envs,
-                         progress=config.progress, verbose=config.verbose)
+                         env_kwargs=config.env_kwargs, progress=config.progress, verbose=config.verbose)
     except ValueError as exc:
         fail(str(exc))
 

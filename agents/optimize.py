@@ -32,6 +32,7 @@ trains the trial's model with the same functions as a training run.
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import os
@@ -498,11 +499,71 @@ class InterruptWithoutTraceback(logging.Filter):
         return True
 
 
+#: a journal storage's trial heartbeat (Optuna's JournalStorage has none): each running trial
+#: records the time in its ``heartbeat`` attribute every HEARTBEAT_S seconds, and a worker
+#: joining the study fails a running trial silent for STALE_S seconds (its worker died)
+HEARTBEAT_S, STALE_S = 60.0, 180.0
+
+
+def fail_stale_trials(study: Any, storage: Any, now: float | None = None) -> list[int]:
+    """Mark failed (in ``storage``, the study's) the running trials of a journal-storage study
+    whose ``heartbeat`` (or, before the first, start time) is more than :data:`STALE_S` seconds
+    old; their numbers. (An SQL storage does this itself, with Optuna's heartbeat.)"""
+    import optuna
+
+    now = time.time() if now is None else now
+    failed = []
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        beat = t.user_attrs.get("heartbeat", t.datetime_start.timestamp() if t.datetime_start else now)
+        if now - float(beat) > STALE_S:
+            storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+            failed.append(t.number)
+    return failed
+
+
+def with_heartbeat(objective: Callable[[Any], float]) -> Callable[[Any], float]:
+    """``objective`` with the journal storage's heartbeat (:data:`HEARTBEAT_S`) beating while it runs."""
+    import threading
+
+    def run(trial: Any) -> float:
+        stop = threading.Event()
+
+        def beat() -> None:
+            while not stop.wait(HEARTBEAT_S):
+                trial.set_user_attr("heartbeat", time.time())
+
+        trial.set_user_attr("heartbeat", time.time())
+        thread = threading.Thread(target=beat, name=f"heartbeat-{trial.number}", daemon=True)
+        thread.start()
+        try:
+            return objective(trial)
+        finally:
+            stop.set()
+            thread.join()
+
+    return run
+
+
+def study_compare(settings: StudySettings, n_timesteps: int, env_kwargs: dict) -> dict[str, Any]:
+    """What every trial of a study must share for their values to compare: the objective (its
+    scenarios and episodes), the training budget and the env keyword arguments."""
+    kwargs = {k: env_kwargs[k] for k in sorted(env_kwargs)}
+    try:
+        json.dumps(kwargs)
+    except (TypeError, ValueError):
+        kwargs = {k: repr(v) for k, v in kwargs.items()}
+    return {"objective": f"mean RMS gap error [mm] on {settings.scenarios} ({settings.episodes} episodes each, the "
+                         "harness's seeds), a lost episode counted as 10 mm; lower is better",
+            "n_timesteps": int(n_timesteps), "env_kwargs": json.loads(json.dumps(kwargs))}
+
+
 def run_study(settings: StudySettings, objective: Callable[[Any], float], *, seed: int, base_entry: dict,
-              env_id: str, n_timesteps: int, n_envs: int, progress: bool = False, verbose: int = 1) -> int:
+              env_id: str, n_timesteps: int, n_envs: int, env_kwargs: dict | None = None, progress: bool = False,
+              verbose: int = 1) -> int:
     """Open (or create) the study, run this worker's trials and, when this worker finished the
     study, write its reports. Returns the exit status (0; 130 after Ctrl-C). ``ValueError``
-    for ``--n-trials 0`` on a study the storage does not hold."""
+    for ``--n-trials 0`` on a study the storage does not hold, and for trials of settings
+    other than the study's (:func:`study_compare`: their values would not compare)."""
     import optuna
 
     storage = open_storage(settings.storage)
@@ -513,9 +574,28 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
                                 sampler=make_sampler(settings.sampler, settings.n_startup_trials, seed),
                                 pruner=make_pruner(settings.pruner, settings.n_startup_trials, settings.n_evaluations),
                                 load_if_exists=True)
-    if settings.n_trials > 0 or "objective" not in study.user_attrs:  # --n-trials 0 keeps the study's own
-        study.set_user_attr("objective", f"mean RMS gap error [mm] on {settings.scenarios} ({settings.episodes} "
-                                         "episodes each, the harness's seeds), a lost episode counted as 10 mm; lower is better")
+    journal = _journal(settings.storage)
+    if journal:
+        stale = fail_stale_trials(study, storage)
+        if stale and verbose:
+            print(f"[optimize] trials {stale} had no heartbeat for {STALE_S:g} s (their worker died): marked failed")
+    if settings.n_trials > 0:
+        compare = study_compare(settings, n_timesteps, env_kwargs or {})
+        recorded = study.user_attrs.get("settings")
+        if recorded is None and "objective" in study.user_attrs:  # a study from before settings were recorded
+            recorded = {"objective": study.user_attrs["objective"]}
+        clash = [f"{key} {recorded[key]!r} (this run: {value!r})" for key, value in compare.items()
+                 if recorded is not None and key in recorded and recorded[key] != value]
+        if clash:
+            raise ValueError(f"study {settings.study_name!r} in {storage_label(settings.storage)} was run with "
+                             f"{'; '.join(clash)}: this run's trials would not compare with its trials; give the same "
+                             "settings, or another --study-name")
+        study.set_user_attr("settings", compare)
+        study.set_user_attr("objective", compare["objective"])
+    elif "objective" not in study.user_attrs:  # --n-trials 0 keeps the study's own
+        study.set_user_attr("objective", study_compare(settings, n_timesteps, env_kwargs or {})["objective"])
+    if journal:
+        objective = with_heartbeat(objective)
     counted = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED, optuna.trial.TrialState.RUNNING)
     callbacks = []
     n_trials = settings.n_trials
@@ -567,10 +647,21 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
 # --------------------------------------------------------------------------------------
 
 
-def best_entry(base_entry: dict, params: dict, settings: StudySettings, n_timesteps: int, n_envs: int) -> dict:
+def best_entry(base_entry: dict, params: dict, settings: StudySettings, n_timesteps: int, n_envs: int,
+               env_kwargs: dict | None = None) -> dict:
     """The best trial as a zoo entry: the study's base entry with the trial's values in place
-    (entry values: a linear schedule as ``lin_<x>``), and the budget and env count it trained with."""
+    (entry values: a linear schedule as ``lin_<x>``), the budget and env count it trained with,
+    and the env keyword arguments of its command (``--env-kwargs``, over the entry's
+    ``env_kwargs`` and ``eval_env_kwargs``), so that ``--hyperparams best.yml`` trains and
+    evaluates on the same envs."""
+    from agents.literals import dict_string
+
     entry = dict(base_entry)
+    if env_kwargs:  # as the command's went: to every env, the training and the evaluation envs
+        for key in ("env_kwargs", "eval_env_kwargs"):
+            own = entry.get(key)
+            own = dict_string(own, key) if isinstance(own, str) else dict(own or {})
+            entry[key] = {**own, **env_kwargs}
     for name, value in params.items():
         dim = settings.search_space.get(name)
         entry[name] = dim.entry_value(value) if dim is not None and dim.kind == "float" else value
@@ -615,12 +706,13 @@ def write_reports(study: Any, settings: StudySettings, *, base_entry: dict, env_
     ran = best.user_attrs.get("run", {})  # what the best trial ran with (this command's values for older studies)
     base_entry, seed = ran.get("base_entry", base_entry), ran.get("seed", seed)
     n_timesteps, n_envs = ran.get("n_timesteps", n_timesteps), ran.get("n_envs", n_envs)
-    entry = best_entry(base_entry, best.params, settings, n_timesteps, n_envs)
+    env_kwargs = study.user_attrs.get("settings", {}).get("env_kwargs", {})
+    entry = best_entry(base_entry, best.params, settings, n_timesteps, n_envs, env_kwargs)
     write_yaml(folder / "best.yml", {env_id: entry})
     write_json(folder / "best.json", {
         "study": settings.study_name, "storage": storage_label(settings.storage), "trial": best.number,
         "value_mm": best.value, "objective": study.user_attrs.get("objective"), "params": best.params,
-        "seed": seed, "n_timesteps": n_timesteps, "summaries": best.user_attrs.get("summaries"),
+        "seed": seed, "n_timesteps": n_timesteps, "env_kwargs": env_kwargs, "summaries": best.user_attrs.get("summaries"),
         "trials": counts, "written_by": worker_id(), "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
     })
     written += [folder / "best.yml", folder / "best.json"]

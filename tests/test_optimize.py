@@ -106,6 +106,33 @@ def test_journal_storage_resumes_capped_and_reports_from_the_storage(tmp_path, s
     best = json.loads((folder / "best.json").read_text())
     assert best["seed"] == 0 and best["n_timesteps"] == 256 and "(4 episodes each" in best["objective"]
     assert not (folder / "study.db").exists()
+    # the study's env keyword arguments travel with its best entry: --hyperparams best.yml trains on that env
+    assert entry["env_kwargs"]["episode_seconds"] == 0.1 and entry["eval_env_kwargs"]["episode_seconds"] == 0.1
+    assert best["env_kwargs"] == {"episode_seconds": 0.1}
+    # a worker whose trials would not compare is refused before it runs one
+    for other, what in ((["--eval-episodes", "3"], "(3 episodes each"), (["-n", "512"], "n_timesteps 256 (this run: 512)"),
+                        (["--env-kwargs", "episode_seconds:0.2"], "env_kwargs")):
+        with pytest.raises(SystemExit) as exit_info:
+            train.main([*common, "--n-trials", "1", *other])
+        assert exit_info.value.code == 2
+    assert len(optuna.load_study(study_name="journal", storage=storage).get_trials()) == 1
+
+
+def test_a_journal_trial_without_a_heartbeat_is_failed_by_the_next_worker(tmp_path):
+    """Optuna's journal storage has no heartbeat: a trial whose worker died would stay RUNNING
+    (and the study's reports unwritten); a joining worker fails it after STALE_S silent seconds."""
+    import time
+
+    from agents.optimize import STALE_S, fail_stale_trials, open_storage
+
+    storage = open_storage(str(tmp_path / "study.log"))
+    study = optuna.create_study(storage=storage, study_name="s")
+    dead, alive = study.ask(), study.ask()
+    dead.set_user_attr("heartbeat", time.time() - STALE_S - 1)
+    alive.set_user_attr("heartbeat", time.time())
+    assert fail_stale_trials(study, storage) == [dead.number]
+    states = {t.number: t.state.name for t in study.get_trials()}
+    assert states == {dead.number: "FAIL", alive.number: "RUNNING"}
 
 
 @pytest.mark.parametrize(("extra", "message"), [
