@@ -87,7 +87,7 @@ def test_six_trials_on_the_default_sqlite_storage(tmp_path, space):
         assert (folder / name).stat().st_size > 1000
 
 
-def test_journal_storage_resumes_capped_and_reports_from_the_storage(tmp_path, space):
+def test_journal_storage_resumes_capped_and_reports_from_the_storage(tmp_path, space, capsys):
     journal = tmp_path / "study.log"
     common = [*TINY, "--search-space", space, "-f", str(tmp_path / "logs"), "--storage", str(journal),
               "--study-name", "journal", "--n-evaluations", "1", "--no-optim-plots", "--max-total-trials", "1"]
@@ -112,9 +112,11 @@ def test_journal_storage_resumes_capped_and_reports_from_the_storage(tmp_path, s
     # a worker whose trials would not compare is refused before it runs one
     for other, what in ((["--eval-episodes", "3"], "(3 episodes each"), (["-n", "512"], "n_timesteps 256 (this run: 512)"),
                         (["--env-kwargs", "episode_seconds:0.2"], "env_kwargs")):
+        capsys.readouterr()
         with pytest.raises(SystemExit) as exit_info:
             train.main([*common, "--n-trials", "1", *other])
-        assert exit_info.value.code == 2
+        err = capsys.readouterr().err
+        assert exit_info.value.code == 2 and "was run with" in err and what in err, err
     assert len(optuna.load_study(study_name="journal", storage=storage).get_trials()) == 1
 
 
