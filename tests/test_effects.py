@@ -326,3 +326,47 @@ def test_hafners_bipolar_drive_spans_both_polarities() -> None:
     assert physics.derivatives(p, [0.0065, 0.0, 1.0], -30.0)[2] < 0  # a negative voltage is in its range
     with pytest.raises(ValueError, match="outside the supply range"):
         physics.derivatives(physics.preset("hafner"), [0.0065, 0.0, 1.0], -30.0)
+
+
+def test_a_blocking_diode_creates_no_energy():
+    """At zero current the freewheeling diode blocks: winding 2 of the two-coil plant at duty 0
+    opens once its current is gone, and winding 1 settles at its own R-L circuit's current
+    (duty 0.1: (0.1 E - 0.9 V_d) / R1, within the supply's sag); the one-coil eddy loop decays
+    to nothing with the coil's current blocked. (A held current crept off zero by rounding and
+    the clamp kicked the coupled winding back each sub-step: +79 %, 0.14 W from nothing.)"""
+    p2 = physics.two_coil_preset("mls")
+    ep = p2.effect_params
+    u = np.tile([float(p2.coil_voltage(0.1)), 0.0], (2500, 1))
+    books = energy.effect_books(p2, np.array([0.02, 0.0, 0.3, 1.0]), u, 0.002, effects=["power_stage"])
+    assert books.x[3, -1] == 0.0
+    assert books.x[2, -1] == pytest.approx((0.1 * float(p2.E) - 0.9 * ep.diode_drop) / float(p2.R), rel=3e-3)
+    assert books.relative_residual < 1e-5
+    p = physics.preset("mls")
+    books = energy.effect_books(p, np.array([0.02, 0.0, 1.0, 0.0]), np.zeros(5000), 0.002, effects=["eddy", "power_stage"])
+    assert books.x[2, -1] == 0.0 and abs(books.x[3, -1]) < 1e-12 and books.relative_residual < 1e-6
+
+
+def test_a_bipolar_drive_limits_the_currents_magnitude():
+    p = physics.preset("hafner").replace(bipolar=True)
+    limit = float(p.effect_params.current_limit)
+    x = np.array([0.015, 0.0, 0.0])
+    for _ in range(300):
+        x = physics.rk4_step(p, x, float(p.coil_voltage(-1.0)), 0.01, effects=["power_stage"])
+    assert -limit * 1.005 < x[2] < -limit * 0.995
+
+
+@pytest.mark.parametrize("name", ["mls", "khalil", "hafner"])
+def test_the_books_count_the_impact_at_the_face(name):
+    """Full duty pulls the ball to the face: the inelastic stop takes its kinetic energy, which
+    the books keep as stop_loss, and the balance still closes."""
+    p = physics.preset(name)
+    eq = physics.equilibrium(p, gap=float(p.z_nominal), effects=["drag"])
+    books = energy.effect_books(p, eq.x, np.full(60, float(p.coil_voltage(1.0))), 0.002, effects=["drag"], substeps=50)
+    assert books.x[0, -1] == 0.0 and books.stop_loss[-1] > 1e-3
+    assert books.relative_residual < 1e-6
+
+
+def test_the_two_coil_core_saturates_at_the_coils_flux():
+    """lambda_s is the iron's: referred to winding 1 (3/4 of the turns), 3/4 of the coil's."""
+    one, two = physics.preset("mls"), physics.two_coil_preset("mls")
+    assert two.effect_params.saturation_flux == pytest.approx(0.75 * one.effect_params.saturation_flux, rel=1e-12)

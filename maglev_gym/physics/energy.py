@@ -143,6 +143,9 @@ class EffectBooks(NamedTuple):
     external_work: np.ndarray  #: int f v dt
     field_energy_change: np.ndarray  #: W_field(t) - W_field(0)
     mechanical_energy_change: np.ndarray  #: E_m(t) - E_m(0), E_m = 1/2 m v^2 - m g z
+    #: the stored energy the inelastic stops take (the ball's kinetic energy at an impact) and
+    #: the diode's clamp of a reversing current (the sub-step that crosses zero: O(h), either sign)
+    stop_loss: np.ndarray
     residual: np.ndarray  #: input - losses + external work - the two changes (0 if consistent)
 
     @property
@@ -182,9 +185,9 @@ def effect_books(params: PlantParams, x0: Any, u: Any, dt: float, *, effects: An
     states, acc = model.energy_books_at(plants[0], X[0], U2, float(force), float(dt), steps)
     stored = model.stored_energies_at(plants[0], states)
     d_field, d_mech = stored[:, 0] - stored[0, 0], stored[:, 1] - stored[0, 1]
-    residual = acc[:, 0] - acc[:, 1] - acc[:, 2] + acc[:, 3] - d_field - d_mech
+    residual = acc[:, 0] - acc[:, 1] - acc[:, 2] + acc[:, 3] - acc[:, 4] - d_field - d_mech
     return EffectBooks(
         t=np.arange(states.shape[0]) * dt, x=states[:, index].T.copy(), electrical_input=acc[:, 0], ohmic_loss=acc[:, 1],
         mechanical_loss=acc[:, 2], external_work=acc[:, 3], field_energy_change=d_field,
-        mechanical_energy_change=d_mech, residual=residual,
+        mechanical_energy_change=d_mech, stop_loss=acc[:, 4], residual=residual,
     )

@@ -415,18 +415,31 @@ def electrical(p, x, v, u1, u2):
     di1 = (J22 * r1 - J12 * r2) / det
     di2 = (J11 * r2 - J12 * r1) / det
     if p.unipolar or p.effects & POWER_STAGE:
-        # each driven winding: where its limit or its diode acts, the voltage that holds di = 0
-        u1t, held = _limited(p, u1t, x.i, x.i2, R1 * x.i + e1 + J12 * r2 / J22, di1)
-        if held:
+        # each driven winding: where its limit or its diode acts, the voltage that holds di = 0.
+        # A held current's derivative is exactly 0 and the other winding's follows from its own
+        # equation alone: the solve's rounding would leave a held current creeping off 0 and
+        # back (the diode's clamp then kicking the coupled winding each sub-step: energy from
+        # nothing, in the eddy loop or winding 2)
+        hold1 = R1 * x.i + e1 + J12 * r2 / J22
+        u1t, held1 = _limited(p, u1t, x.i, x.i2, hold1, di1)
+        if held1:
             r1 = u1t - R1 * x.i - e1
-            di1 = (J22 * r1 - J12 * r2) / det
-            di2 = (J11 * r2 - J12 * r1) / det
-        if p.driven2:
-            u2t, held = _limited(p, u2t, x.i2, x.i, R2 * x.i2 + e2 + J12 * r1 / J11, di2)
-            if held:
-                r2 = u2t - R2 * x.i2 - e2
+            if u1t == hold1:
+                di1, di2 = 0.0, r2 / J22
+            else:  # the bridge switched off cannot hold it: the current moves at that voltage
                 di1 = (J22 * r1 - J12 * r2) / det
                 di2 = (J11 * r2 - J12 * r1) / det
+        if p.driven2:
+            hold2 = R2 * x.i2 + e2 + J12 * (di1 if held1 else r1 / J11)
+            u2t, held2 = _limited(p, u2t, x.i2, x.i, hold2, di2)
+            if held2:
+                r2 = u2t - R2 * x.i2 - e2
+                if u2t == hold2:
+                    di2 = 0.0
+                    di1 = di1 if held1 else r1 / J11
+                else:
+                    di1 = (J22 * r1 - J12 * r2) / det
+                    di2 = (J11 * r2 - J12 * r1) / det
     return di1, di2, u1t, u2t, F
 
 
@@ -439,6 +452,9 @@ def _limited(p, u_t, i, i_other, u_hold, di):
     one_way = p.unipolar or (p.effects & POWER_STAGE and not p.bipolar)
     if p.effects & POWER_STAGE and i >= p.i_limit and di > 0.0:
         return max(u_hold, off_voltage(p, i, i_other)), True
+    if p.effects & POWER_STAGE and p.bipolar and i <= -p.i_limit and di < 0.0:
+        # an H-bridge limits the current's magnitude: reversed, its fallback is full forward duty
+        return min(u_hold, drive_voltages(p, coil_voltage(p, 1.0), coil_voltage(p, 1.0), i, i_other)[0]), True
     if one_way and i <= 0.0 and di < 0.0:
         return u_hold, True
     return u_t, False
@@ -833,15 +849,17 @@ def duties_at(plants, I1, I2, T):
 def energy_books_at(plant, x0, U, force, dt, substeps):
     """Simulate one plant from ``x0`` (5,) over ``U.shape[0]`` periods of ``dt`` with the
     commands ``U`` (n, 2) held per period, and book its energy with the same RK4 stages:
-    returns the states ``(n + 1, 5)`` and the running integrals ``(n + 1, 4)`` of
-    :func:`power_terms` (input, ohmic, mechanical loss, external work) [J]."""
+    returns the states ``(n + 1, 5)`` and the running integrals ``(n + 1, 5)`` of
+    :func:`power_terms` (input, ohmic, mechanical loss, external work) [J] and, fifth, the
+    stored energy the stops and the diode's clamp take (:func:`full_stop_at_travel_ends`: the
+    ball's kinetic energy in an inelastic impact) [J]."""
     n = U.shape[0]
     states = np.empty((n + 1, 5))
-    books = np.zeros((n + 1, 4))
+    books = np.zeros((n + 1, 5))
     x = FullState(x0[0], x0[1], x0[2], x0[3], x0[4])
     states[0, 0], states[0, 1], states[0, 2], states[0, 3], states[0, 4] = x
     h = dt / substeps
-    acc = np.zeros(4)
+    acc = np.zeros(5)
     for k in range(n):
         u1, u2 = U[k, 0], U[k, 1]
         for _ in range(substeps):
@@ -858,11 +876,20 @@ def energy_books_at(plant, x0, U, force, dt, substeps):
             p4 = power_terms(x4, u1, u2, plant, force)
             for j in range(4):
                 acc[j] += h * (p1[j] + 2.0 * (p2[j] + p3[j]) + p4[j]) / 6.0
-            x = full_stop_at_travel_ends(full_advance(x, full_rk4_slope(k1, k2, k3, k4), h), plant)
+            free = full_advance(x, full_rk4_slope(k1, k2, k3, k4), h)
+            x = full_stop_at_travel_ends(free, plant)
+            if x != free:  # a stop (or the diode's clamp) took the difference of stored energy
+                acc[4] += (_stored(plant, free) - _stored(plant, x))
         states[k + 1, 0], states[k + 1, 1], states[k + 1, 2], states[k + 1, 3], states[k + 1, 4] = x
-        for j in range(4):
+        for j in range(5):
             books[k + 1, j] = acc[j]
     return states, books
+
+
+@jit
+def _stored(plant, x):
+    """Field energy plus ``1/2 m v^2 - m g z`` at ``x`` [J]."""
+    return field_energy(plant, x.z, x.i, x.i2) + 0.5 * plant.m * x.v * x.v - plant.m * plant.g * x.z
 
 
 @jit_on_arrays

@@ -51,10 +51,13 @@ def split_winding(p: PlantParams, bias_share: float = BIAS_SHARE, leakage: float
     inf_name = next(own for own, rec in fields.items() if rec == "L_inf")
     scaled = {own: getattr(law, own) * t1 * t1 for own, rec in fields.items() if rec in ("L_inf", "L0")}
     scaled[inf_name] = (getattr(law, inf_name) - L_leak) * t1 * t1
+    ep = p.effect_params
     return p.replace(
         name=f"{p.name}-2coil",
         R=float(p.R) * t1 * t1 / f1,
         magnetics=law.replace(**scaled),
+        # the core's saturation flux is the iron's: its flux linkage referred to winding 1's turns
+        effect_params=ep.replace(saturation_flux=float(ep.saturation_flux) * t1),
         second_winding=SecondWinding(
             R=float(p.R) * t2 * t2 / f2, turns_ratio=t2 / t1, leakage1=t1 * t1 * L_leak, leakage2=t2 * t2 * L_leak,
         ),
