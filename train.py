@@ -34,12 +34,18 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from agents.algorithms import ALGOS, model_file_algo, model_file_observation_shape
+from agents.algorithms import ALGOS, OFF_POLICY, model_file_algo, model_file_observation_shape
 from agents.cli import ArgumentParser, DefaultsHelpFormatter, integer, positive_integer
 from agents.hyperparameters import Hyperparams, load_entry
 from agents.literals import cli_value, dict_string
 from agents.optimize import DEFAULT_SCENARIOS, PRUNERS, SAMPLERS, StudySettings
-from agents.runs import OBSERVATION_ENV_KEYS, next_run_folder, replay_buffer_for, statistics_for
+from agents.runs import (
+    OBSERVATION_ENV_KEYS,
+    next_run_folder,
+    replay_buffer_for,
+    run_files,
+    statistics_for,
+)
 from agents.serialization import write_json, write_yaml
 from agents.vec_env import ensure_registered
 from agents.wrappers import wrap, wrapper_order
@@ -279,6 +285,11 @@ class TrainConfig:
         trained_agent = Path(args.trained_agent) if args.trained_agent else None
         if trained_agent is not None:
             check_trained_agent(trained_agent, args.algo)
+        # options that would do nothing here are mistakes, as -optimize's options without it are
+        if args.save_replay_buffer and args.algo not in OFF_POLICY:
+            fail(f"--save-replay-buffer: {args.algo} has no replay buffer (off-policy algorithms: {', '.join(OFF_POLICY)})")
+        if not args.final_eval and args.final_eval_episodes is not None:
+            fail("--final-eval-episodes: there is no final evaluation (--no-final-eval)")
         check_device(args.device)
         tb_root = args.tensorboard_log if args.tensorboard_log is not None else str(Path(args.log_folder) / "tensorboard")
         check_folder("--log-folder", args.log_folder)
@@ -487,8 +498,23 @@ def build_model(config: TrainConfig, env):
         n = env.action_space.shape[0]
         noise_class = NormalActionNoise if kind == "normal" else OrnsteinUhlenbeckActionNoise
         kwargs["action_noise"] = noise_class(np.zeros(n), std * np.ones(n))
+    train_freq = kwargs.get("train_freq")
+    if isinstance(train_freq, (tuple, list)) and len(train_freq) == 2 and train_freq[1] == "episode" and config.n_envs > 1:
+        raise ValueError(f"train_freq {tuple(train_freq)} counts episodes, which SB3 does with one env only; "
+                         f"got n_envs {config.n_envs} (give --n-envs 1, or train_freq in steps)")
     if config.trained_agent is None:
         return cls(hp.policy, env, seed=config.seed, device=config.device, verbose=config.verbose, **kwargs)
+    recorded = next(run_files(config.trained_agent, "args.yml"), None)
+    chain = recorded.get("wrappers") if isinstance(recorded, dict) else None
+    if isinstance(chain, list) and chain != list(config.wrappers):
+        # VecNormalize's statistics come back with the spaces they were saved with, so SB3's
+        # own space check would compare against those and pass
+        raise ValueError(f"--trained-agent {config.trained_agent} was trained inside the wrappers {chain}; this run's "
+                         f"are {list(config.wrappers)}: its actions and observations would mean other things "
+                         "(give the run's residual, normalize_actions, frame_stack and normalize settings)")
+    if "policy_kwargs" in kwargs and config.verbose > 0:
+        print(f"[train.py] --trained-agent: the saved network is continued; policy_kwargs {kwargs['policy_kwargs']} "
+              "are not applied")
     shape = model_file_observation_shape(config.trained_agent)
     if shape is not None and shape != env.observation_space.shape:
         raise ValueError(f"--trained-agent {config.trained_agent} observes shape {shape}, this run's env gives "
@@ -498,16 +524,32 @@ def build_model(config: TrainConfig, env):
     buffer = replay_buffer_for(config.trained_agent)
     if hasattr(model, "load_replay_buffer") and buffer is not None:
         model.load_replay_buffer(buffer)
+        saved = int(getattr(model.replay_buffer, "n_envs", config.n_envs))
+        if saved != config.n_envs:
+            raise ValueError(f"--trained-agent {config.trained_agent}: its replay buffer ({buffer.name}) holds {saved} envs' "
+                             f"transitions; this run has --n-envs {config.n_envs} (give --n-envs {saved})")
     return model
 
 
 def tensorboard_run_folder(config: TrainConfig, run_dir: Path) -> Path | None:
-    """The run's TensorBoard folder, ``<-tb>/<algo>/<run folder's name>`` (None without ``-tb``)."""
-    return None if config.tensorboard_folder is None else config.tensorboard_folder / config.algo / run_dir.name
+    """The run's TensorBoard folder, made new: ``<-tb>/<algo>/<run folder's name>``, or with ``_2``,
+    ``_3``... after it where that is taken (runs of other ``-f`` folders sharing one ``-tb``
+    are numbered alike; SB3 numbers its own the same way); None without ``-tb``."""
+    if config.tensorboard_folder is None:
+        return None
+    base = config.tensorboard_folder / config.algo / run_dir.name
+    folder, k = base, 1
+    while True:  # made here, exclusively: another run taking the same name at once gets the next
+        try:
+            folder.mkdir(parents=True, exist_ok=False)
+            return folder
+        except FileExistsError:
+            k += 1
+            folder = base.with_name(f"{base.name}_{k}")
 
 
-def attach_logger(model, config: TrainConfig, run_dir: Path) -> Path | None:
-    """stdout (verbose), ``progress.csv`` and TensorBoard; returns the TensorBoard folder."""
+def attach_logger(model, config: TrainConfig, run_dir: Path, tb_dir: Path | None) -> None:
+    """stdout (verbose), ``progress.csv`` and TensorBoard (into ``tb_dir``, when given)."""
     from stable_baselines3.common.logger import (
         CSVOutputFormat,
         HumanOutputFormat,
@@ -517,11 +559,9 @@ def attach_logger(model, config: TrainConfig, run_dir: Path) -> Path | None:
 
     formats = [HumanOutputFormat(sys.stdout)] if config.verbose > 0 else []
     formats.append(CSVOutputFormat(str(run_dir / "progress.csv")))
-    tb_dir = tensorboard_run_folder(config, run_dir)
     if tb_dir is not None:
         formats.append(TensorBoardOutputFormat(str(tb_dir)))
     model.set_logger(Logger(str(run_dir), formats))
-    return tb_dir
 
 
 def make_callbacks(config: TrainConfig, eval_env, run_dir: Path):
@@ -549,10 +589,15 @@ def make_callbacks(config: TrainConfig, eval_env, run_dir: Path):
 
 
 def discard_run(run_dir: Path, tb_dir: Path | None) -> None:
-    """Remove a failed run's folder and its TensorBoard folder."""
+    """Remove a failed run's folder and its TensorBoard folder, and their algorithm's folders
+    when nothing else is left in them."""
     for folder in (run_dir, tb_dir):
         if folder is not None:
             shutil.rmtree(folder, ignore_errors=True)
+            try:
+                folder.parent.rmdir()  # only when empty: another run's folders stay
+            except OSError:
+                pass
 
 
 def save_run(model, config: TrainConfig, run_dir: Path, wall: float, interrupted: bool, start_steps: int) -> int:
@@ -725,10 +770,11 @@ def main(argv: list[str] | None = None) -> int:
     sigterm_as_keyboard_interrupt()
     interrupted, t0 = False, time.perf_counter()
     start_steps = int(model.num_timesteps)  # a continued model's (-i) steps so far
+    tb_dir = tensorboard_run_folder(config, run_dir)
     try:
         write_yaml(run_dir / "args.yml", config.args_record(run_dir))
         write_yaml(run_dir / "config.yml", config.config_record())
-        tb_dir = attach_logger(model, config, run_dir)
+        attach_logger(model, config, run_dir, tb_dir)
         learn_kwargs: dict[str, Any] = {"callback": make_callbacks(config, eval_env, run_dir), "progress_bar": config.progress,
                                         "reset_num_timesteps": config.trained_agent is None}
         if config.log_interval > 0:
@@ -744,7 +790,7 @@ def main(argv: list[str] | None = None) -> int:
         # a run that failed is not a result (its model may hold NaN): leave no folder that looks like one
         env.close()
         eval_env.close()
-        discard_run(run_dir, tensorboard_run_folder(config, run_dir))
+        discard_run(run_dir, tb_dir)  # this run's own: made new for it
         print(f"[train.py] the run failed after {model.num_timesteps} steps; removed {run_dir}", file=sys.stderr)
         raise
 

@@ -387,9 +387,16 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{tag}{r.name:30s} {status}  ({r.seconds:.1f} s)")
             written.append(f"wrote {out / md.name} and {out / table.name} ({seconds:.1f} s of evaluation)")
 
-    write_folder(out, render)
+    # the folder shows one run: an earlier run's tables, results and plots that this one did not
+    # write (another suite, --no-plots) go
+    write_folder(out, render, owned=LEADERBOARD_FILES)
     print("\n".join(written))
     return 0
+
+
+#: the files a leaderboard folder holds (glob patterns)
+LEADERBOARD_FILES = ("leaderboard*.md", "leaderboard*.csv", "results*.json", "step_response.png",
+                     "success_vs_deviation.png", "deviation_sweep.json")
 
 
 def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episodes: int | None,

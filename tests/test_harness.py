@@ -252,6 +252,7 @@ def test_a_policy_whose_reset_raises_is_a_policy_error_naming_it():
     (lambda: run_scenario(_duty, "hold"), TypeError, "scenario must be a Scenario, got 'hold'"),
     (lambda: run_suite(_duty, "hold"), TypeError, "scenarios must be a list of Scenario.*got 'hold'"),
     (lambda: run_suite(_duty, [TINY, "hold"]), TypeError, r"scenarios\[1\] must be a Scenario"),
+    (lambda: run_suite(_duty, [TINY, TINY]), ValueError, r"scenario names must be unique in a suite, got \['a'\]"),
     (lambda: run_suite(_duty, [TINY], factory=1), TypeError, "factory must be a bool"),
     (lambda: run_suite(_duty, [TINY], progress="yes"), TypeError, "progress must be a bool"),
 ])

@@ -68,6 +68,15 @@ def test_bad_entries_are_error_rows_and_the_rest_is_written(tmp_path, log_folder
     assert entries["lqr"]["env_overrides"] == {}
     assert entries["constant"]["summaries"]["steps"]["settling_time_s"] is None
     assert entries["ppo/MagLev-v0_2"]["score"] is None
+    # the model named without .zip (SB3's convention) is the same entry: its run's settings come along
+    (out / "step_response.png").write_bytes(b"an earlier run's plot")
+    (out / "mine.txt").write_text("kept")
+    assert leaderboard.main(["--out", str(out), "--scenarios", "hold", "--episodes", "2", "--no-plots", "--no-progress",
+                             "--entries", str(log_folder / "ppo" / "MagLev-v0_2" / "MagLev-v0")]) == 0
+    [entry] = _strict_json(out / "results.json")["entries"]
+    assert entry["env_overrides"] == {"integral_time": 0.05}
+    # a rerun into the folder shows that run alone: the earlier run's plot is gone, other files stay
+    assert not (out / "step_response.png").exists() and (out / "mine.txt").read_text() == "kept"
 
 
 def test_plots_and_score(tmp_path):

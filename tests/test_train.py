@@ -232,6 +232,9 @@ def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
         (["--algo", "ppo", "--n-trials", "5", "--sampler", "random"], "--n-trials, --sampler: only with -optimize"),
         (["--algo", "ppo", "--device", "meta"], "--device: expected auto, cpu, cuda or cuda:<n>, got 'meta'"),
         (["--algo", "ppo", "-tb", "__FILE__/sub"], "--tensorboard-log: '__FILE__/sub' cannot be made: '__FILE__' is a file"),
+        # options that did nothing (2026-12-23, tenth session)
+        (["--algo", "ppo", "--save-replay-buffer"], "--save-replay-buffer: ppo has no replay buffer"),
+        (["--algo", "sac", "--no-final-eval", "--final-eval-episodes", "3"], "--final-eval-episodes: there is no final evaluation"),
     ],
 )
 def test_bad_arguments_fail_before_training(tmp_path, capsys, monkeypatch, argv, message):
@@ -250,6 +253,10 @@ def test_bad_trained_agents_fail_before_training(tmp_path, capsys, monkeypatch, 
     for name in ("corrupted.zip", "nodata.zip"):
         err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(model_files / name)])
         assert f"{name} is not a Stable-Baselines3 model file" in err
+    # SB3's episodic training with several envs: refused when the model would be built, not a traceback
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "sac", "--n-envs", "2", "-params", "train_freq:[1,'episode']"],
+                   envs_made=True)
+    assert "train_freq (1, 'episode') counts episodes, which SB3 does with one env only" in err
     # the right algorithm, another observation: refused once the envs exist, before a model or run folder
     err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(model_files / "pendulum.zip")],
                    envs_made=True)
@@ -274,8 +281,19 @@ def test_cuda_without_a_cuda_device_is_refused(tmp_path, capsys, monkeypatch):
     assert "--device: 'cuda', but torch sees no CUDA device here" in err
 
 
+def test_continuing_inside_other_wrappers_is_refused(tmp_path, capsys, monkeypatch):
+    first = _run(tmp_path / "a", "ppo", steps=128)
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "-n", "64", *COMMON, *ENV_KW, "-params", *FAST["ppo"],
+                                                   "normalize_actions:false", "--trained-agent", str(first / "MagLev-v0.zip")],
+                   envs_made=True)
+    assert "was trained inside the wrappers" in err and "'normalize_actions'" in err
+
+
 def test_a_run_that_fails_leaves_no_run_folder(tmp_path, capsys, monkeypatch):
     logs, tb = tmp_path / "logs", tmp_path / "tb"
+    # another log folder's run with the same number, sharing the TensorBoard folder: left alone
+    (tb / "ppo" / "MagLev-v0_1").mkdir(parents=True)
+    (tb / "ppo" / "MagLev-v0_1" / "events.out.tfevents.other").write_text("theirs")
 
     def failing_learn(self, *args, **kwargs):
         raise ValueError("found invalid values")  # as a diverged policy's distribution does
@@ -287,7 +305,9 @@ def test_a_run_that_fails_leaves_no_run_folder(tmp_path, capsys, monkeypatch):
         train.main(["--algo", "ppo", "-n", "64", "--n-envs", "2", "-f", str(logs), "-tb", str(tb), "--seed", "0",
                     "--eval-freq", "0", "--save-freq", "0", "--no-progress", "-v", "0"])
     assert "the run failed after 0 steps; removed" in capsys.readouterr().err
-    assert not list(logs.glob("ppo/MagLev-v0_*")) and not list(tb.glob("ppo/*"))
+    assert not list(logs.glob("ppo/MagLev-v0_*")) and [p.name for p in tb.glob("ppo/*")] == ["MagLev-v0_1"]
+    assert (tb / "ppo" / "MagLev-v0_1" / "events.out.tfevents.other").read_text() == "theirs"
+    assert not (logs / "ppo").exists()  # no empty algorithm folder either
 
 
 def test_ctrl_c_in_the_final_evaluation_keeps_the_run_without_evaluation(tmp_path, capsys, monkeypatch):

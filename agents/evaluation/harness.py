@@ -275,4 +275,8 @@ def _check_scenarios(scenarios: Any) -> list[Scenario]:
     for k, s in enumerate(scenarios):
         if not isinstance(s, Scenario):
             raise TypeError(f"scenarios[{k}] must be a Scenario, got {s!r}")
+    names = [s.name for s in scenarios]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:  # the results are keyed by name: the later would replace the earlier
+        raise ValueError(f"scenario names must be unique in a suite, got {twice} more than once")
     return list(scenarios)

@@ -174,7 +174,10 @@ def resolve(entry: Any, name: str | None = None) -> PolicyEntry:
         if p.suffix == ".zip" or p.is_file() or p.with_suffix(".zip").is_file():
             if not p.is_file() and not p.with_suffix(".zip").is_file():
                 raise ValueError(f"model file not found: {p}")
-            model_file_algo(p if p.is_file() else p.with_suffix(".zip"))  # a readable SB3 model file (no torch)
+            # SB3's convention, the path without .zip, named as the file itself: the run's files
+            # beside it (args.yml: the env settings it was trained with) are found from that
+            p = p if p.is_file() else p.with_suffix(".zip")
+            model_file_algo(p)  # a readable SB3 model file (no torch)
             return sb3_entry(p, name)
         raise ValueError(f"unknown policy {s!r}: not a built-in ({sorted(BUILTINS)}) nor a model file")
     if callable(entry):
