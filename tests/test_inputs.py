@@ -371,3 +371,12 @@ def test_the_physics_api_and_lqr_name_shapes_periods_and_observations_they_canno
         design(p, 0.008, 10.0)
     with pytest.raises(ValueError, match="observation must be finite"):
         make_lqr(MagLevEnv())(np.full(8, np.nan))
+
+
+def test_a_core_saturated_to_rounding_is_named_not_a_division_by_zero():
+    p = physics.preset("mls")
+    over = {"saturation": {"saturation_flux": 0.01}}
+    for call in (lambda: physics.derivatives(p, [0.004, 0.0, 2.5], 6.0, effects=over),
+                 lambda: physics.jacobian(p, [0.004, 0.0, 2.5], 6.0, effects=over)):
+        with pytest.raises(ValueError, match="incremental inductance is 0"):
+            call()

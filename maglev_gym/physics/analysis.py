@@ -36,6 +36,7 @@ from .dynamics import (
     check_temperature,
     derivatives,
     plant_effects,
+    unsaturated,
 )
 from .effects import ALPHA_COPPER, T_REF
 from .magnetics import TEXTBOOK_MIN_GAP, TextbookMagnetics
@@ -357,7 +358,7 @@ def jacobian(params: PlantParams, x: Any, u: Any, *, effects: Any = None) -> tup
     params, names = plant_effects(params, effects)
     if _full(params, names):
         plants, X, U, _, single, index = _full_points(params, x, u, None, names)
-        A, B = model.full_jacobian_at(plants, X, U)
+        A, B = unsaturated(model.full_jacobian_at, plants, X, U)
         cols = [0, 1] if params.second_winding is not None else [0]
         A, B = A[:, index][:, :, index], B[:, index][:, :, cols]
         if single:

@@ -265,6 +265,20 @@ def _batch_shape(x_batch: tuple[int, ...], u_shape: tuple[int, ...], f_shape: tu
         ) from None
 
 
+def unsaturated(call: Any, *args: Any) -> Any:
+    """``call(*args)`` (a compiled loop of the model with effects), with the one division
+    the checks cannot foresee named: a core saturated to rounding has no incremental
+    inductance left (the coil without leakage: ``dlambda/di = L sech^2`` is 0)."""
+    try:
+        return call(*args)
+    except ZeroDivisionError:
+        raise ValueError(
+            "the windings' incremental inductance is 0 at a state the model reached: its flux linkage lies so far "
+            "above the core's saturation flux (effects' saturation_flux) that tanh saturates to rounding; allowed: "
+            "a saturation_flux of the flux linkages the currents drive, or smaller currents"
+        ) from None
+
+
 def _shaped(rows: np.ndarray, single: bool) -> np.ndarray:
     return rows[0] if single else np.ascontiguousarray(rows.T)
 
@@ -287,7 +301,7 @@ def derivatives(params: PlantParams, x: Any, u: Any, force: Any = None, *, effec
     params, names = plant_effects(params, effects)
     if _full(params, names):
         plants, X, U, F, single, index = _full_points(params, x, u, force, names)
-        return _shaped(model.full_derivatives_at(plants, X, U, F)[:, index], single)
+        return _shaped(unsaturated(model.full_derivatives_at, plants, X, U, F)[:, index], single)
     plants, X, U, F, single = _points(params, x, u, force)
     return _shaped(model.derivatives_at(plants, X, U, F), single)
 
@@ -319,7 +333,7 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
             X = np.stack([z, np.zeros_like(z), i1, i2, T], axis=1)
             w = np.clip(np.nan_to_num(rest[:, 2:4], nan=1.0, posinf=1.0), np.where(members["bipolar"], -1.0, 0.0)[:, None], 1.0)
             U = drive_voltage(members["E"][:, None], members["u_offset"][:, None], members["u_knee"][:, None], w)
-            A, _ = model.full_jacobian_at(members, X, U)
+            A, _ = unsaturated(model.full_jacobian_at, members, X, U)
         else:
             i = np.minimum(model.holding_current_at(members, z), np.maximum(u_max, 0.0) / members["R"])
             X = np.stack([z, np.zeros_like(z), i], axis=1)
@@ -397,7 +411,7 @@ def rk4_step(
         # rates are computed once per band of temperatures)
         T = 25.0 * math.ceil(X[:, 4].max() / 25.0) if "thermal" in names else None
         steps = np.full(X.shape[0], check_substeps(params, dt, substeps, names, T), dtype=np.int64)
-        return _shaped(model.full_rk4_at(plants, X, U, F, dt, steps)[:, index], single)
+        return _shaped(unsaturated(model.full_rk4_at, plants, X, U, F, dt, steps)[:, index], single)
     plants, X, U, F, single = _points(params, x, u, force)
     steps = np.full(X.shape[0], check_substeps(params, dt, substeps), dtype=np.int64)
     return _shaped(model.rk4_at(plants, X, U, F, dt, steps), single)
