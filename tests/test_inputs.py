@@ -380,3 +380,11 @@ def test_a_core_saturated_to_rounding_is_named_not_a_division_by_zero():
                  lambda: physics.jacobian(p, [0.004, 0.0, 2.5], 6.0, effects=over)):
         with pytest.raises(ValueError, match="incremental inductance is 0"):
             call()
+
+
+def test_sampled_params_before_a_reset_asks_for_one():
+    env = MagLevVectorEnv(2)
+    with pytest.raises(gym.error.ResetNeeded, match="call reset"):
+        _ = env.sampled_params
+    env.reset(seed=0)
+    assert env.sampled_params.batch_size == 2

@@ -54,7 +54,7 @@ class MagLevEnv(MagLevCore, gym.Env):
     The plant is :mod:`maglev_gym.physics` (seed 000's Euler-Lagrange model, or seed 001's
     textbook model for ``preset="textbook"``): gap ``z`` (positive down from the magnet face),
     velocity ``v``, coil current ``i``; coil voltage ``u = E w`` from the PWM duty ``w``. The
-    open loop is unstable (one real pole near +41 1/s on ``mls``).
+    open loop is unstable (one real pole, +39.4 1/s at 8 mm on ``mls``, 38-41 1/s over its travel).
 
     ## Action Space
 
@@ -100,7 +100,10 @@ class MagLevEnv(MagLevCore, gym.Env):
     reference ``+- 1 mm``, carrying the equilibrium current of its start gap, with the previous
     duty set to the duty that holds it. ``reset(options={"reference": r, "state": (z, v, i)})``
     fixes either (a reference in ``(0, z_max)``; a gap in ``[0, z_max]``, a velocity within
-    ``+-5 sqrt(2 g z_max)`` and a current within the current sense range).
+    ``+-5 sqrt(2 g z_max)`` and a current within the current sense range), and
+    ``options={"start_gap": z}`` a start at rest at ``z`` in ``(0, z_max)`` with the current that
+    holds the ball there (not with ``state``); the batched env takes one value for every member
+    or one per member (``state``: a row ``(z, v, i)`` per member).
 
     ## Episode End
 
@@ -133,12 +136,15 @@ class MagLevEnv(MagLevCore, gym.Env):
 
     ``preset`` (``"mls"``, ``"textbook"``, ``"khalil"``, ``"hafner"``), ``control_period`` [s],
     ``substeps`` (``None``: chosen per plant), ``episode_seconds``, ``max_episode_steps``, ``randomize`` (bool) and
-    ``randomization`` (:class:`~maglev_gym.randomization.RandomizationConfig` or dict),
+    ``randomization`` (:class:`~maglev_gym.randomization.RandomizationConfig` or dict: ``mass``,
+    ``resistance``, ``inductance``, ``supply``, ``sensor_gain``, ``effects`` relative ranges,
+    ``sensor_offset`` [V], ``noise_scale``, ``initial_offset`` [m], ``winding_warmup`` [K]),
     ``sensor`` (:class:`~.config.SensorConfig` or dict: ``ideal``, ``noise_v``,
     ``current_noise``, ``adc_bits``, ``v_range``, ``current_range``), ``drive``
-    (``ideal``, ``pwm_bits``, ``delay_steps``), ``reference`` (a gap [m] or
+    (``ideal``, ``pwm_bits``, ``delay_steps``, ``bipolar``: duties in [-1, 1]), ``reference`` (a gap [m] or
     :class:`~.config.ReferenceConfig`: ``profile`` ``"fixed"``/``"steps"``, ``value``,
-    ``range``, ``step_seconds``), ``obs_mode``, ``reward`` (weights and scales),
+    ``range``, ``step_seconds``), ``obs_mode``, ``reward`` (dict: ``error_weight``,
+    ``error_scale``, ``fine_weight``, ``fine_scale``, ``chatter_weight``; see Rewards),
     ``disturbances`` (:class:`~.disturbances.Disturbance` list), ``integral_time`` [s],
     ``integral_band`` [m] (``None``: the integral ``I`` always integrates; a gap error: it holds
     while ``|V - V_nom(r)|`` exceeds that error's voltage at the curve's centre, integral

@@ -84,7 +84,10 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
 
     @property
     def sampled_params(self) -> physics.PlantParams:
-        """The members' current plants (the episodes' draws), a batch :class:`~maglev_gym.physics.PlantParams`."""
+        """The members' current plants (the episodes' draws), a batch :class:`~maglev_gym.physics.PlantParams`
+        (``gymnasium.error.ResetNeeded`` before the first reset: nothing is drawn yet)."""
+        if not self._started:
+            raise gym.error.ResetNeeded("call reset() before sampled_params: no episode is drawn yet")
         return physics.PlantParams.from_records(self.params, self._members["episode"]["plant"])
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
