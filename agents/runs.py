@@ -116,6 +116,19 @@ def _checkpoint_file(model_path: Path, kind: str) -> list[Path]:
     return [model_path.parent / f"{m.group(1)}_{kind}_{m.group(2)}_steps.pkl"] if m else []
 
 
+def run_model_file(folder: str | Path) -> Path:
+    """The model a run folder stands for: its ``best_model.zip`` when there is one (train.py's
+    final evaluation's choice), else its final ``<env_id>.zip`` (``env_id`` from its
+    ``args.yml``, ``MagLev-v0`` without one); ``ValueError`` when it holds neither."""
+    folder = Path(folder)
+    args = next(run_files(folder, "args.yml"), None)
+    env_id = args.get("env_id", "MagLev-v0") if isinstance(args, dict) else "MagLev-v0"
+    for candidate in (folder / "best_model.zip", folder / f"{env_id}.zip"):
+        if candidate.is_file():
+            return candidate
+    raise ValueError(f"{folder}: a folder without best_model.zip or {env_id}.zip (not a run folder)")
+
+
 def next_run_folder(log_folder: str | Path, algo: str, env_id: str) -> Path:
     """Create and return ``<log_folder>/<algo>/<env_id>_<n>``, n one more than the largest there
     (the zoo's numbering); another train.py taking the same number at the same moment gets the

@@ -210,3 +210,15 @@ def test_a_run_trained_on_another_preset_says_so_in_its_name(tmp_path):
     names = [name for name, _ in leaderboard.discover_entries(tmp_path, builtins=(), preset="textbook")]
     assert names == ["ppo/MagLev-v0_1 (seed 1, trained on mls)", "ppo/MagLev-v0_2 (seed 2)",
                      "ppo/MagLev-v0_3 (seed 3, trained on mls)"]
+
+
+def test_a_run_folder_is_an_entry(log_folder, tmp_path):
+    """A run folder stands for its model (best_model.zip, else the final one), with its run's
+    settings, as agents.export reads one."""
+    from agents.evaluation.policies import resolve
+
+    entry = resolve(log_folder / "ppo" / "MagLev-v0_2")
+    assert entry.source.endswith("MagLev-v0_2/MagLev-v0.zip") and entry.env_kwargs == {"integral_time": 0.05}
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="not a run folder"):
+        resolve(tmp_path / "empty")

@@ -158,7 +158,8 @@ def sb3_entry(
 
 
 def resolve(entry: Any, name: str | None = None) -> PolicyEntry:
-    """A :class:`PolicyEntry` from a built-in name, a model path, a callable or an entry.
+    """A :class:`PolicyEntry` from a built-in name, a model path (or a run folder: its
+    ``best_model.zip``, else its final model), a callable or an entry.
 
     Raises:
         ValueError: an unknown name (listing the built-ins), a missing model file or one that
@@ -171,6 +172,10 @@ def resolve(entry: Any, name: str | None = None) -> PolicyEntry:
         if s in BUILTINS:
             return BUILTINS[s]
         p = Path(s)
+        if p.is_dir():  # a run folder: the model train.py's final evaluation chose
+            from agents.runs import run_model_file
+
+            p = run_model_file(p)
         if p.suffix == ".zip" or p.is_file() or p.with_suffix(".zip").is_file():
             if not p.is_file() and not p.with_suffix(".zip").is_file():
                 raise ValueError(f"model file not found: {p}")

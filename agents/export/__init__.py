@@ -42,14 +42,9 @@ def resolve_target(target: str | Path) -> tuple[str, Path | None]:
         return text, None
     path = Path(text)
     if path.is_dir():
-        from agents.runs import run_files
+        from agents.runs import run_model_file
 
-        args = next(run_files(path, "args.yml"), None)
-        env_id = args.get("env_id", "MagLev-v0") if isinstance(args, dict) else "MagLev-v0"
-        for candidate in (path / "best_model.zip", path / f"{env_id}.zip"):
-            if candidate.is_file():
-                return "model", candidate
-        raise ValueError(f"{text}: a folder without best_model.zip or {env_id}.zip (not a run folder)")
+        return "model", run_model_file(path)
     if path.suffix == ".zip" and path.is_file():
         from agents.algorithms import model_file_algo
 
