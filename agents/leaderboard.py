@@ -68,14 +68,17 @@ DEVIATIONS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
 # --------------------------------------------------------------------------------- entries
 def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = BUILTIN_ORDER,
                      preset: str = "mls") -> list[tuple[str, Any]]:
-    """``(name, entry)`` for the built-ins and every run in ``log_folder``; a run trained on
-    another preset than the board's ``preset`` says so in its name."""
+    """``(name, entry)`` for the built-ins and every ``MagLev-v0`` run in ``log_folder`` (the
+    board's env: a ``MagLevTwoCoil-v0`` run observes and acts otherwise, and is left out); a run
+    trained on another preset than the board's ``preset`` says so in its name."""
     out: list[tuple[str, Any]] = [(b, b) for b in builtins]
     if log_folder is None or not Path(log_folder).is_dir():
         return out
     from agents.runs import find_runs
 
     for run in find_runs(log_folder):
+        if run.env_id != "MagLev-v0":
+            continue
         trained_on = run.preset or MagLevConfig.preset  # args.yml names no preset: the env's default
         # run numbers follow the order runs started in, so the seed is named where known
         notes = ([] if run.seed is None else [f"seed {run.seed}"]) + (

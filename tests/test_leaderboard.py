@@ -222,3 +222,12 @@ def test_a_run_folder_is_an_entry(log_folder, tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(ValueError, match="not a run folder"):
         resolve(tmp_path / "empty")
+
+
+def test_runs_of_another_env_are_left_off_the_board(tmp_path):
+    from agents.leaderboard import discover_entries
+
+    run = tmp_path / "logs" / "ppo" / "MagLevTwoCoil-v0_1"
+    run.mkdir(parents=True)
+    (run / "MagLevTwoCoil-v0.zip").write_text("not read")
+    assert [name for name, _ in discover_entries(tmp_path / "logs", builtins=())] == []
