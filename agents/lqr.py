@@ -43,7 +43,8 @@ is exact and cheap) and ``lqr-scheduled`` (gains and observer re-designed on a g
 gaps over the reachable range and picked per member, nearest grid point).
 
 The controller is vectorised over ``N`` members: ``controller(obs)`` takes ``(N, obs_dim)``
-(or one ``(obs_dim,)`` observation) and returns ``(N, 1)`` (or ``(1,)``) float32 duties;
+(or one ``(obs_dim,)`` observation) and returns ``(N, inputs)`` (or ``(inputs,)``) float32 duties
+(one per driven winding; in ``[w_min, 1]``, ``w_min = -1`` for a bipolar drive);
 ``reset(mask)`` re-initialises the members whose episode restarted (after a SAME_STEP
 autoreset the observation is already the new episode's first one).
 """
@@ -660,7 +661,7 @@ class LQRController:
     def set_applied(self, duty: Any) -> None:
         """Tell the observer the duty actually applied after the last call, when something
         changed the command (a residual policy, :mod:`agents.residual`): it predicts the next
-        state with this duty, not with its own. ``duty``: ``(N,)`` or ``(N, 1)`` in ``[0, 1]``.
+        state with this duty, not with its own. ``duty``: ``(N,)`` or ``(N, inputs)`` in ``[w_min, 1]``.
         The integrator's anti-windup still judges the controller's own command."""
         if self._n is None:
             raise RuntimeError("set_applied() before the controller's first call")

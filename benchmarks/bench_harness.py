@@ -13,6 +13,7 @@ import time
 from agents import lqr
 from agents.cli import ArgumentParser, positive_integer
 from agents.evaluation import default_suite, run_suite
+from maglev_gym.envs.config import make_config
 
 
 def main() -> None:
@@ -24,7 +25,8 @@ def main() -> None:
         suite = default_suite(args.preset)
     except (TypeError, ValueError) as exc:
         ap.error(f"--preset: {exc}")
-    steps = sum(s.episodes for s in suite) * int(round(3.0 / 0.002))
+    # each scenario's own episode length, in control periods (the env's config of its settings)
+    steps = sum(s.episodes * make_config(**{"preset": args.preset, **s.env_kwargs}).episode_steps for s in suite)
     total = 0.0
     for entry in ("lqr", "lqr-scheduled"):
         best = float("inf")

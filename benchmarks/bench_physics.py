@@ -64,7 +64,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=positive_number, default=0.5)
     ap.add_argument("--repeats", type=positive_integer, default=5)
     args = ap.parse_args()
-    print(f"{'N':>6} {'rk4_step':>14} {'rk4_at (compiled)':>18} {'CartPole vec':>14} {'ratio':>7} {'ratio':>7}")
+    print(f"{'N':>6} {'rk4_step':>14} {'rk4_at (compiled)':>18} {'CartPole vec':>14} {'API/CP':>7} {'loop/CP':>7}")
     for n in (1, 16, 256, 4096):
         api, loop, theirs = [], [], []
         f, h = physics_steps(n)

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from agents.cli import ArgumentParser, positive_integer
-from agents.export import export
+from agents.export import export, resolve_target
 
 
 def main() -> None:
@@ -26,6 +26,11 @@ def main() -> None:
     p.add_argument("--steps", type=positive_integer, default=1500, help="closed-loop steps of the check")
     p.add_argument("--envs", type=positive_integer, default=4, help="members of the check (the C check uses the first)")
     args = p.parse_args()
+    for target in args.targets:  # a mistake is one line, before any export runs
+        try:
+            resolve_target(target)
+        except ValueError as exc:
+            p.error(str(exc))
     print("| controller | chain | state | ONNX max error | C max error | C observation max error | C source | seconds |")
     print("|---|---|---|---|---|---|---|---|")
     for target in args.targets:

@@ -21,7 +21,6 @@ takes (``lqr``, a model ``.zip``).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 from pathlib import Path
@@ -30,6 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from agents.cli import ArgumentParser  # noqa: E402
 from agents.evaluation import default_suite, run_scenario  # noqa: E402
 from agents.evaluation.policies import PolicyEntry, resolve  # noqa: E402
 from agents.evaluation.scenarios import select  # noqa: E402
@@ -89,13 +89,18 @@ def measure(entry: str, scenario, windows=WINDOWS) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("entries", nargs="*", help="models (.zip) or built-in names; lqr is always first")
     ap.add_argument("--scenario", default="randomized", help="a harness scenario (default: randomized)")
     ap.add_argument("--seed", type=int, default=None, help="the episode set (default: the scenario's)")
     ap.add_argument("--preset", default="mls")
     args = ap.parse_args(argv)
-    sc = select(default_suite(args.preset), [args.scenario])[0]
+    try:  # a mistake is one line, before any episode runs
+        sc = select(default_suite(args.preset), [args.scenario])[0]
+        for e in args.entries:
+            resolve(e)
+    except ValueError as exc:
+        ap.error(str(exc))
     if args.seed is not None:
         sc = dataclasses.replace(sc, seed=args.seed)
     entries = ["lqr"] + [e for e in args.entries if e != "lqr"]

@@ -129,7 +129,7 @@ def report(rows: list[dict], scenario: str) -> str:
     return "\n".join(lines)
 
 
-def plot(rows: list[dict], path: Path) -> None:
+def plot(rows: list[dict], path: Path, scenario: str = "randomized") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -147,7 +147,7 @@ def plot(rows: list[dict], path: Path) -> None:
             axes[0, j].plot(t, [c["rms_gap_error_mm"] for c in r["curve"]], marker=".", label=f"seed {r['seed']}")
             axes[1, j].plot(t, [100 * c["success_rate"] for c in r["curve"]], marker=".", label=f"seed {r['seed']}")
         if lqr:
-            axes[0, j].axhline(np.mean(lqr), color="k", ls="--", lw=1, label="lqr (harness, randomized)")
+            axes[0, j].axhline(np.mean(lqr), color="k", ls="--", lw=1, label=f"lqr (harness, {scenario})")
         axes[0, j].set_yscale("log")
         axes[0, j].set_title(f"{algo.upper()}: periodic evaluation, randomised env")
         axes[0, j].set_ylabel("RMS gap error [mm]")
@@ -194,7 +194,7 @@ def main(argv=None) -> int:
         run_jobs(jobs, args.parallel, log_folder / "quality_logs")
     rows = collect(log_folder, args.algos, args.seeds, args.scenario, args.reevaluate)
     print(report(rows, args.scenario))
-    plot(rows, Path(args.plot))
+    plot(rows, Path(args.plot), args.scenario)
     return 0
 
 

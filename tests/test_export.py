@@ -207,3 +207,16 @@ def test_a_rejected_observation_restarts_the_c_controller(tmp_path):
     step(good)
     assert lib.maglev_policy_step(bad, ctypes.byref(duty)) == -1 and duty.value == 0.0
     assert step(good) == first
+
+
+def test_a_model_of_another_env_is_refused_naming_it(tmp_path):
+    run = tmp_path / "ppo" / "MagLevTwoCoil-v0_1"
+    run.mkdir(parents=True)
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=64, batch_size=32, device="cpu").save(run / "MagLevTwoCoil-v0.zip")
+    (run / "args.yml").write_text("algo: ppo\nenv_id: MagLevTwoCoil-v0\n")
+    with pytest.raises(ValueError, match="a model of MagLevTwoCoil-v0; the exports are for MagLev-v0"):
+        export(run, c=tmp_path / "c", check_steps=0)
+    assert not (tmp_path / "c").exists()

@@ -54,7 +54,7 @@ class MagLevEnv(MagLevCore, gym.Env):
     The plant is :mod:`maglev_gym.physics` (seed 000's Euler-Lagrange model, or seed 001's
     textbook model for ``preset="textbook"``): gap ``z`` (positive down from the magnet face),
     velocity ``v``, coil current ``i``; coil voltage ``u = E w`` from the PWM duty ``w``. The
-    open loop is unstable (one real pole, +39.4 1/s at 8 mm on ``mls``, 38-41 1/s over its travel).
+    open loop is unstable (one real pole, +39.4 1/s at 8 mm on ``mls``, 38-40 1/s over its 5-12 mm references, 36-41 over the travel).
 
     ## Action Space
 

@@ -30,7 +30,14 @@ import numpy as np
 
 from ..checks import check_number, check_real_array
 from . import model
-from .effects import PLANT_EFFECTS, TEMPERATURE_RANGE, EffectSpec, plant_overrides, resolve_effects
+from .effects import (
+    MEASUREMENT_EFFECTS,
+    PLANT_EFFECTS,
+    TEMPERATURE_RANGE,
+    EffectSpec,
+    plant_overrides,
+    resolve_effects,
+)
 from .params import PlantParams, drive_voltage
 
 __all__ = [
@@ -127,7 +134,8 @@ def check_effects_allowed(params: PlantParams, names: tuple[str, ...]) -> None:
     missing = effects_not_carried(params)
     bad = [n for n in names if n in missing]
     if bad:
-        raise ValueError(f"effect(s) {bad} {missing[bad[0]]}; allowed on preset {params.name!r}: {list(carried_effects(params))}")
+        raise ValueError(f"effect(s) {bad} {missing[bad[0]]}; plant effects allowed on preset {params.name!r}: "
+                         f"{list(carried_effects(params))} (and in the envs the measurement effects {list(MEASUREMENT_EFFECTS)})")
 
 
 def state_names(params: PlantParams, effects: Any = None) -> tuple[str, ...]:
