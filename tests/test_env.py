@@ -342,6 +342,21 @@ def test_rendering_rgb_array_and_human(monkeypatch: pytest.MonkeyPatch) -> None:
     venv = MagLevVectorEnv(2, render_mode="rgb_array")
     venv.reset(seed=0)
     assert venv.render().shape == (500, 400, 3)
+    # at the end of travel the ball rests on the stop inside the frame; two coils: a bar pair each
+    env = MagLevEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(100):
+        if env.step(np.zeros(1, np.float32))[2]:
+            break
+    assert (env.render()[492:] == 245).all()  # the background below the stop: nothing cut off
+    from maglev_gym.envs import MagLevTwoCoilEnv
+
+    two = MagLevTwoCoilEnv(render_mode="rgb_array")
+    two.reset(seed=0)
+    low = two.render()
+    two.step(np.array([0.0, 1.0], np.float32))
+    high = two.render()
+    assert not np.array_equal(low[:, 355:], high[:, 355:])  # the control winding's duty bar
 
 
 def test_episode_pool_refills_alike_in_single_and_batched_env() -> None:

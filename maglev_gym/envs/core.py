@@ -378,10 +378,12 @@ class MagLevCore:
         from ..rendering import MagLevRenderer
 
         if self._renderer is None:
-            self._renderer = MagLevRenderer(self.z_max, self.render_mode, self.metadata["render_fps"])
+            title = "MagLevTwoCoil-v0" if self.TWO_COIL else "MagLev-v0"
+            self._renderer = MagLevRenderer(self.z_max, self.render_mode, self.metadata["render_fps"], title)
         s = self._members[0]
+        second = dict(current2=float(s["i2"]) / self.current2_range, duty2=float(s["w2_applied"])) if self.TWO_COIL else {}
         return self._renderer.draw(gap=float(s["z"]), reference=float(s["reference"]),
-                                   current=float(s["i"]) / self.current_sensor.i_range, duty=float(s["w_applied"]))
+                                   current=float(s["i"]) / self.current_sensor.i_range, duty=float(s["w_applied"]), **second)
 
     def _close_renderer(self) -> None:
         if self._renderer is not None:
