@@ -506,7 +506,8 @@ def build_model(config: TrainConfig, env):
         return cls(hp.policy, env, seed=config.seed, device=config.device, verbose=config.verbose, **kwargs)
     recorded = next(run_files(config.trained_agent, "args.yml"), None)
     chain = recorded.get("wrappers") if isinstance(recorded, dict) else None
-    if isinstance(chain, list) and chain != list(config.wrappers):
+    # the reward shift changes the training reward only, not what the model sees or does
+    if isinstance(chain, list) and [w for w in chain if w != "reward_shift"] != [w for w in config.wrappers if w != "reward_shift"]:
         # VecNormalize's statistics come back with the spaces they were saved with, so SB3's
         # own space check would compare against those and pass
         raise ValueError(f"--trained-agent {config.trained_agent} was trained inside the wrappers {chain}; this run's "

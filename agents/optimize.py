@@ -516,7 +516,10 @@ def fail_stale_trials(study: Any, storage: Any, now: float | None = None) -> lis
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         beat = t.user_attrs.get("heartbeat", t.datetime_start.timestamp() if t.datetime_start else now)
         if now - float(beat) > STALE_S:
-            storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+            try:
+                storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+            except optuna.exceptions.UpdateFinishedTrialError:
+                continue  # another worker joining at the same moment failed it first
             failed.append(t.number)
     return failed
 

@@ -215,6 +215,9 @@ def test_headers_as_spreadsheets_write_them(tmp_path: Path) -> None:
         "pandas.csv": (",t,gap,current,command\n" + "".join(f"{k},{r}" for k, r in enumerate(rows.splitlines(True))),
                        ["t", "gap", "current", "command"]),
         "excel.csv": ('\ufeff"t","gap","current","command"\n' + rows, ["t", "gap", "current", "command"]),
+        # a logger that ends every row with its separator; names separated by blanks over tab data
+        "trailing.csv": ("t,gap,current,command,\n" + rows.replace("\n", ",\n"), ["t", "gap", "current", "command"]),
+        "tabs.txt": ("t gap current command\n" + rows.replace(",", "\t"), ["t", "gap", "current", "command"]),
     }
     for name, (text, names) in texts.items():
         path = tmp_path / name
@@ -256,6 +259,12 @@ def test_the_written_env_runs_the_calibrated_plant(synthetic: dict) -> None:
 
 
 def test_a_preset_files_env_section_is_checked_naming_the_file(tmp_path: Path) -> None:
+    from maglev_gym.envs.config import make_config
+
+    # a bad value the keywords replace is no error: the merged settings are what the env runs
+    fixed = write_preset_file(tmp_path / "fixed.yaml", synthetic_params(),
+                              env={"control_period": 0.005, "reference": {"step_seconds": 1e-4}})
+    assert make_config(preset=str(fixed), reference={"step_seconds": 0.5}).reference.step_seconds == 0.5
     path = write_preset_file(tmp_path / "rig.yaml", synthetic_params(), env={"control_period": -0.01})
     for read in (lambda: gym.make("MagLev-v0", preset=str(path)), lambda: calibration.load(path),
                  lambda: gym.make("MagLev-v0", preset=str(path), randomize=False)):

@@ -370,3 +370,20 @@ def test_the_two_coil_core_saturates_at_the_coils_flux():
     """lambda_s is the iron's: referred to winding 1 (3/4 of the turns), 3/4 of the coil's."""
     one, two = physics.preset("mls"), physics.two_coil_preset("mls")
     assert two.effect_params.saturation_flux == pytest.approx(0.75 * one.effect_params.saturation_flux, rel=1e-12)
+
+
+def test_the_books_close_with_one_winding_limited_and_the_other_blocked():
+    """Winding 1 at its current limit while winding 2's diode holds it at 0: each held
+    current's voltage is the one that holds it with the other held too, so the books close,
+    and what winding 2 is commanded while it is blocked changes nothing."""
+    p = physics.two_coil_preset("mls")
+    runs = []
+    for u2 in (0.0, 0.5):
+        u = np.zeros((400, 2))
+        u[:, 0], u[:, 1] = 12.0, u2
+        runs.append(energy.effect_books(p, np.array([0.01, 0.0, 0.6, 0.0]), u, 1e-3,
+                                        effects={"power_stage": {"current_limit": 1.5}}))
+    for books in runs:
+        assert books.x[3].min() == 0.0 and abs(books.x[2, -1] - 1.5) < 0.01
+        assert np.max(np.abs(books.residual)) < 1e-5
+    assert runs[0].electrical_input[-1] == pytest.approx(runs[1].electrical_input[-1], rel=1e-12)

@@ -233,6 +233,8 @@ def _delimiter(line: str) -> str | None:
 def _fields(line: str, sep: str | None) -> list[str]:
     """A row's fields, each stripped of blanks and of the quotes a spreadsheet puts around it."""
     parts = line.split(sep) if sep is not None else line.split()
+    if sep is not None and len(parts) > 1 and not parts[-1].strip():
+        parts = parts[:-1]  # a separator ending every row (as some loggers print): no field after it
     return [part.strip().strip("\"'").strip() for part in parts]
 
 
@@ -330,6 +332,8 @@ def read_log(
     header: list[str] | None = None
     if header_line is not None:
         header = _fields(header_line[1], sep)
+        if len(header) != width and sep is not None and len(_fields(header_line[1], None)) == width:
+            header = _fields(header_line[1], None)  # names separated by blanks over tab or comma data
         if len(header) != width:
             raise LogError(
                 f"{where} line {header_line[0]}: the header has {len(header)} names {header}, the data rows "

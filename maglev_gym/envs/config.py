@@ -227,11 +227,15 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     if preset_file.is_preset_path(kwargs.get("preset")):
         path = os.fspath(kwargs["preset"])
         if set(kwargs) != {"preset"}:
-            try:  # the file's env section alone first: its mistakes name the file
-                _make_config({"preset": path}, two_coil)
-            except UnholdableError:
-                pass  # the keywords given may hold it (randomize=False, a reference range)
-            return _build_config(_with_file_defaults(kwargs), two_coil)
+            try:
+                return _build_config(_with_file_defaults(kwargs), two_coil)
+            except (TypeError, ValueError):
+                # a value the keywords did not replace: the file's env section alone names its mistake
+                try:
+                    _make_config({"preset": path}, two_coil)
+                except UnholdableError:
+                    pass  # the file alone can be unholdable and the keywords' error another one
+                raise
         try:
             return _build_config(_with_file_defaults(kwargs), two_coil)
         except (TypeError, ValueError) as err:

@@ -420,23 +420,31 @@ def electrical(p, x, v, u1, u2):
         # equation alone: the solve's rounding would leave a held current creeping off 0 and
         # back (the diode's clamp then kicking the coupled winding each sub-step: energy from
         # nothing, in the eddy loop or winding 2)
-        hold1 = R1 * x.i + e1 + J12 * r2 / J22
+        hold1 = R1 * x.i + e1 + J12 * r2 / J22  # with winding 2 free
         u1t, held1 = _limited(p, u1t, x.i, x.i2, hold1, di1)
+        at_hold1 = held1 and u1t == hold1  # (else the bridge switched off cannot hold it: a fixed voltage)
         if held1:
             r1 = u1t - R1 * x.i - e1
-            if u1t == hold1:
+            if at_hold1:
                 di1, di2 = 0.0, r2 / J22
-            else:  # the bridge switched off cannot hold it: the current moves at that voltage
+            else:
                 di1 = (J22 * r1 - J12 * r2) / det
                 di2 = (J11 * r2 - J12 * r1) / det
         if p.driven2:
-            hold2 = R2 * x.i2 + e2 + J12 * (di1 if held1 else r1 / J11)
+            hold2 = R2 * x.i2 + e2 + (0.0 if at_hold1 else J12 * r1 / J11)
             u2t, held2 = _limited(p, u2t, x.i2, x.i, hold2, di2)
             if held2:
                 r2 = u2t - R2 * x.i2 - e2
                 if u2t == hold2:
                     di2 = 0.0
-                    di1 = di1 if held1 else r1 / J11
+                    if at_hold1:  # both held: neither current moves, so no coupled EMF either
+                        di1 = 0.0
+                        u1t = R1 * x.i + e1
+                    else:
+                        di1 = r1 / J11
+                elif at_hold1:  # winding 2 at a fixed voltage, winding 1 still held
+                    di1, di2 = 0.0, r2 / J22
+                    u1t = R1 * x.i + e1 + J12 * di2
                 else:
                     di1 = (J22 * r1 - J12 * r2) / det
                     di2 = (J11 * r2 - J12 * r1) / det
