@@ -387,3 +387,17 @@ def test_the_books_close_with_one_winding_limited_and_the_other_blocked():
         assert books.x[3].min() == 0.0 and abs(books.x[2, -1] - 1.5) < 0.01
         assert np.max(np.abs(books.residual)) < 1e-5
     assert runs[0].electrical_input[-1] == pytest.approx(runs[1].electrical_input[-1], rel=1e-12)
+
+
+def test_the_diodes_clamp_takes_energy_and_creates_none():
+    """A unipolar two-coil plant switched 0/1 at random: the sub-step that carries a current
+    past zero is clamped keeping the other winding's flux linkage, so the clamp takes a little
+    energy (stop_loss >= 0) instead of creating it (it made -0.65 J against 0.6 J of net input at
+    the env's 13 sub-steps), and the books close as the sub-steps shrink."""
+    p = physics.two_coil_preset("mls").replace(unipolar=True)
+    u = np.asarray(p.coil_voltage(np.random.default_rng(0).choice([0.0, 1.0], (1500, 2))), float)
+    coarse = energy.effect_books(p, np.array([0.0, 0.0, 0.5, 0.0]), u, 0.002, force=-5.0, substeps=13)
+    fine = energy.effect_books(p, np.array([0.0, 0.0, 0.5, 0.0]), u, 0.002, force=-5.0, substeps=52)
+    assert coarse.x[2:4].min() == 0.0
+    assert 0.0 <= fine.stop_loss[-1] <= coarse.stop_loss[-1] < 1e-3
+    assert fine.relative_residual < 1e-4 < coarse.relative_residual < 3e-3

@@ -516,8 +516,22 @@ def full_stop_at_travel_ends(x, p):
     """:func:`stop_at_travel_ends` for :class:`FullState` (the freewheeling diode of
     ``power_stage`` blocks a reversed current as a unipolar drive's does)."""
     if p.unipolar or (p.effects & POWER_STAGE and not p.bipolar):
-        if x.i < 0.0 or (p.driven2 and x.i2 < 0.0):
-            x = FullState(x.z, x.v, max(x.i, 0.0), max(x.i2, 0.0) if p.driven2 else x.i2, x.T)
+        neg1, neg2 = x.i < 0.0, p.driven2 and x.i2 < 0.0
+        if neg1 or neg2:
+            # the diode blocks the reversed current; the other winding's flux linkage is kept
+            # (its voltage is finite, so its flux cannot jump): a clamp that took no energy
+            # from nowhere, to first order in the sub-step's overshoot
+            _, lam_i, _, _ = magnetizing(p, x.z, x.i + p.n2 * x.i2)
+            i1, i2 = x.i, x.i2
+            if neg1 and neg2:
+                i1, i2 = 0.0, 0.0
+            elif neg1:
+                i1, i2 = 0.0, i2 + p.n2 * lam_i / (p.L_leak2 + p.n2 * p.n2 * lam_i) * i1
+                if p.driven2:
+                    i2 = max(i2, 0.0)
+            else:
+                i1, i2 = max(i1 + p.n2 * lam_i / (p.L_leak1 + lam_i) * i2, 0.0), 0.0
+            x = FullState(x.z, x.v, i1, i2, x.T)
     if x.z < 0.0:
         return FullState(0.0, max(x.v, 0.0), x.i, x.i2, x.T)
     if x.z > p.z_max:
