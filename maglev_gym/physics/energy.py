@@ -144,7 +144,8 @@ class EffectBooks(NamedTuple):
     field_energy_change: np.ndarray  #: W_field(t) - W_field(0)
     mechanical_energy_change: np.ndarray  #: E_m(t) - E_m(0), E_m = 1/2 m v^2 - m g z
     #: the stored energy the inelastic stops take (the ball's kinetic energy at an impact) and
-    #: the diode's clamp of a reversing current (the sub-step that crosses zero: O(h), either sign)
+    #: the diode's clamp of a reversing current (the sub-step that crosses zero: O(h), the other
+    #: winding's flux linkage kept, so that it takes energy and creates none, to first order)
     stop_loss: np.ndarray
     residual: np.ndarray  #: input - losses + external work - the two changes (0 if consistent)
 
