@@ -43,7 +43,7 @@ from agents.runs import (
     OBSERVATION_ENV_KEYS,
     next_run_folder,
     replay_buffer_for,
-    run_files,
+    run_args,
     statistics_for,
 )
 from agents.serialization import write_json, write_yaml
@@ -504,8 +504,7 @@ def build_model(config: TrainConfig, env):
                          f"got n_envs {config.n_envs} (give --n-envs 1, or train_freq in steps)")
     if config.trained_agent is None:
         return cls(hp.policy, env, seed=config.seed, device=config.device, verbose=config.verbose, **kwargs)
-    recorded = next(run_files(config.trained_agent, "args.yml"), None)
-    chain = recorded.get("wrappers") if isinstance(recorded, dict) else None
+    chain = run_args(config.trained_agent).get("wrappers")
     # the reward shift changes the training reward only, not what the model sees or does
     if isinstance(chain, list) and [w for w in chain if w != "reward_shift"] != [w for w in config.wrappers if w != "reward_shift"]:
         # VecNormalize's statistics come back with the spaces they were saved with, so SB3's

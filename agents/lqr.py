@@ -307,17 +307,19 @@ def reachable_gaps(params: physics.PlantParams, num: int = 81, max_duty: float =
     max_duty = check_number("max_duty", max_duty, 0.0, 1.0, lo_open=True)
     zmax = float(params.z_max)
     grid = np.linspace(0.1 * zmax, 0.95 * zmax, num)
-    ok = []
-    for z in grid:
-        try:
-            eq = physics.equilibrium(params, gap=float(z))
-        except ValueError:
-            continue
-        if np.max(eq.duty) <= max_duty:
-            ok.append(z)
+    ok = [z for z in grid if _holding_duty(params, float(z)) <= max_duty]
     if not ok:
         raise ValueError(f"no reachable equilibrium gap for preset {params.name!r}")
     return np.asarray(ok)
+
+
+def _holding_duty(params: physics.PlantParams, gap: float) -> float:
+    """The (largest winding's) duty of the equilibrium at ``gap``, ``inf`` where there is none
+    (beyond the drive's reach, or where the law does not attract)."""
+    try:
+        return float(np.max(physics.equilibrium(params, gap=gap).duty))
+    except ValueError:
+        return math.inf
 
 
 def reachable_top(params: physics.PlantParams, low: float) -> float:
@@ -326,10 +328,7 @@ def reachable_top(params: physics.PlantParams, low: float) -> float:
     reachable, else a bisection."""
 
     def reachable(z: float) -> bool:
-        try:
-            return bool(np.max(physics.equilibrium(params, gap=z).duty) <= 1.0)
-        except ValueError:  # beyond the drive's reach
-            return False
+        return _holding_duty(params, z) <= 1.0
 
     lo, hi = float(low), float(params.z_max)
     if reachable(hi):

@@ -27,8 +27,10 @@ __all__ = [
     "next_run_folder",
     "observation_env_kwargs",
     "replay_buffer_for",
+    "run_args",
     "run_config",
     "run_files",
+    "run_model_file",
     "statistics_for",
 ]
 
@@ -59,6 +61,13 @@ def run_files(model_path: str | Path, name: str) -> Iterator[dict | None]:
             yield None
 
 
+def run_args(model_path: str | Path) -> dict:
+    """The run's ``args.yml`` (the nearest, :func:`run_file_paths`), parsed; ``{}`` without a
+    readable one or when it is not a mapping."""
+    args = next(run_files(model_path, "args.yml"), None)
+    return args if isinstance(args, dict) else {}
+
+
 def run_config(model_path: str | Path) -> dict | None:
     """The hyperparameters in the run's ``config.yml`` (its one env entry); ``None`` without one."""
     for table in run_files(model_path, "config.yml"):
@@ -82,8 +91,7 @@ def observation_env_kwargs(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.exists():
         return {}
-    args = next(run_files(path, "args.yml"), None)
-    kw = args.get("env_kwargs") if isinstance(args, dict) else None
+    kw = run_args(path).get("env_kwargs")
     return {k: kw[k] for k in OBSERVATION_ENV_KEYS if k in kw} if isinstance(kw, dict) else {}
 
 
@@ -121,8 +129,7 @@ def run_model_file(folder: str | Path) -> Path:
     final evaluation's choice), else its final ``<env_id>.zip`` (``env_id`` from its
     ``args.yml``, ``MagLev-v0`` without one); ``ValueError`` when it holds neither."""
     folder = Path(folder)
-    args = next(run_files(folder, "args.yml"), None)
-    env_id = args.get("env_id", "MagLev-v0") if isinstance(args, dict) else "MagLev-v0"
+    env_id = run_args(folder).get("env_id", "MagLev-v0")
     for candidate in (folder / "best_model.zip", folder / f"{env_id}.zip"):
         if candidate.is_file():
             return candidate
@@ -190,9 +197,9 @@ def find_runs(log_folder: str | Path = "logs") -> list[Run]:
                 continue
             model = best if best.is_file() else final
             evaluation = run_dir / "evaluation.json"
-            args = next(run_files(run_dir, "args.yml"), None)
-            seed = args.get("seed") if isinstance(args, dict) else None
-            env_kwargs = args.get("env_kwargs") if isinstance(args, dict) else None
+            args = run_args(run_dir)
+            seed = args.get("seed")
+            env_kwargs = args.get("env_kwargs")
             preset = env_kwargs.get("preset") if isinstance(env_kwargs, dict) else None
             runs.append(Run(
                 name=f"{algo_dir.name}/{run_dir.name}",

@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 from agents.final_info import member_info, member_value
 from maglev_gym.checks import check_bool, check_int
 
-__all__ = ["SB3VecEnvAdapter", "ensure_registered", "make_vec_env_for_sb3", "terminated_from_infos"]
+__all__ = ["SB3VecEnvAdapter", "ensure_registered", "make_vec_env_for_sb3", "sb3_can_follow", "terminated_from_infos"]
 
 
 def ensure_registered(env_id: str) -> None:
@@ -67,10 +67,9 @@ class SB3VecEnvAdapter(VecEnv):
                 f"SB3VecEnvAdapter needs a gymnasium.vector.VectorEnv, got {type(venv).__name__}"
             )
         self.venv = venv
-        mode = venv.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
-        self.autoreset_mode = mode if isinstance(mode, AutoresetMode) else AutoresetMode(mode)
+        self.autoreset_mode = _autoreset_mode(venv)
         self._masked_reset = self.autoreset_mode != AutoresetMode.SAME_STEP
-        if self._masked_reset and not self._is_sync() and not venv.metadata.get("reset_mask", False):
+        if not sb3_can_follow(venv):
             raise ValueError(
                 f"{type(venv.unwrapped).__name__} uses autoreset mode {self.autoreset_mode.value!r} "
                 "and does not declare reset(options={'reset_mask': ...}) support; SB3 needs the "
@@ -162,7 +161,7 @@ class SB3VecEnvAdapter(VecEnv):
 
     # ---- attributes and methods -------------------------------------------------------
     def _is_sync(self) -> bool:
-        return isinstance(self.venv.unwrapped, (gym.vector.SyncVectorEnv, gym.vector.AsyncVectorEnv))
+        return _is_sync(self.venv)
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """Attribute per member. A native batched env holds one value for all members (its own
@@ -250,6 +249,23 @@ def terminated_from_infos(dones: Sequence[bool], infos: Sequence[dict]) -> np.nd
                     dtype=bool)
 
 
+def _autoreset_mode(venv: gym.vector.VectorEnv) -> AutoresetMode:
+    mode = venv.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+    return mode if isinstance(mode, AutoresetMode) else AutoresetMode(mode)
+
+
+def _is_sync(venv: gym.vector.VectorEnv) -> bool:
+    return isinstance(venv.unwrapped, (gym.vector.SyncVectorEnv, gym.vector.AsyncVectorEnv))
+
+
+def sb3_can_follow(venv: gym.vector.VectorEnv) -> bool:
+    """Whether :class:`SB3VecEnvAdapter` can give SB3 the next episode's first observation on
+    the step an episode ends: a SAME_STEP autoreset, or a NEXT_STEP env it can reset by mask
+    (a Gymnasium sync/async env, or one declaring ``metadata["reset_mask"]``)."""
+    return (_autoreset_mode(venv) == AutoresetMode.SAME_STEP or _is_sync(venv)
+            or bool(venv.metadata.get("reset_mask", False)))
+
+
 def make_vec_env_for_sb3(
     env_id: str = "MagLev-v0",
     n_envs: int = 1,
@@ -284,8 +300,7 @@ def make_vec_env_for_sb3(
     venv = None
     if spec.vector_entry_point is not None:
         venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
-        mode = venv.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
-        if AutoresetMode(mode) != AutoresetMode.SAME_STEP and not venv.metadata.get("reset_mask", False):
+        if not sb3_can_follow(venv):
             venv.close()  # a native vector env SB3 cannot follow (CartPole-v1's, NEXT_STEP): single envs instead
             venv = None
     if venv is None:

@@ -62,14 +62,14 @@ def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: in
     kind, path = resolve_target(target)
     kwargs: dict = {}
     if path is not None:
-        from agents.runs import run_files
+        from agents.runs import run_args
 
-        args = next(run_files(path, "args.yml"), None)
-        env_id = args.get("env_id", "MagLev-v0") if isinstance(args, dict) else "MagLev-v0"
+        args = run_args(path)
+        env_id = args.get("env_id", "MagLev-v0")
         if env_id != "MagLev-v0":  # the exports build MagLev-v0's observation and one duty
             raise ValueError(f"{path}: a model of {env_id}; the exports are for MagLev-v0 (one coil: its observation "
                              "and one duty)")
-        recorded = args.get("env_kwargs") if isinstance(args, dict) else None
+        recorded = args.get("env_kwargs")
         kwargs = dict(recorded) if isinstance(recorded, dict) else {}
     kwargs.update(env_kwargs or {})
     env = MagLevVectorEnv(num_envs=num_envs, **kwargs)

@@ -30,7 +30,7 @@ from ..physics.effects import (
 from ..physics.two_coil import two_coil_preset
 from ..randomization import RandomizationConfig, corner_plants, rest_duty
 from ..sensors import SensorEffects
-from .disturbances import Disturbance
+from .disturbances import Disturbance, check_disturbances
 
 __all__ = [
     "SensorConfig",
@@ -226,22 +226,19 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
         raise TypeError(f"unknown {env_id} keyword argument(s) {unknown}; valid: {[*VALID_KWARGS, 'render_mode']}")
     if preset_file.is_preset_path(kwargs.get("preset")):
         path = os.fspath(kwargs["preset"])
-        if set(kwargs) != {"preset"}:
-            try:
-                return _build_config(_with_file_defaults(kwargs), two_coil)
-            except (TypeError, ValueError):
-                # a value the keywords did not replace: the file's env section alone names its mistake
-                try:
-                    _make_config({"preset": path}, two_coil)
-                except UnholdableError:
-                    pass  # the file alone can be unholdable and the keywords' error another one
-                raise
         try:
             return _build_config(_with_file_defaults(kwargs), two_coil)
         except (TypeError, ValueError) as err:
             if str(err).startswith(f"preset file {path!r}"):
                 raise
-            raise type(err)(f"preset file {path!r}, its env section: {err}") from None
+            if set(kwargs) == {"preset"}:  # every value came from the file
+                raise type(err)(f"preset file {path!r}, its env section: {err}") from None
+            # a value the keywords did not replace: the file's env section alone names its mistake
+            try:
+                _make_config({"preset": path}, two_coil)
+            except UnholdableError:
+                pass  # the file alone can be unholdable and the keywords' error another one
+            raise
     return _build_config(kwargs, two_coil)
 
 
@@ -339,6 +336,7 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     for x in dist:
         if not isinstance(x, Disturbance):
             raise TypeError(f"disturbances must be maglev_gym.envs.Disturbance objects, got {x!r}")
+    check_disturbances(dist, float(p.m) * float(p.g))
     cfg = dataclasses.replace(
         cfg, control_period=dt, randomize=bool(cfg.randomize), sensor=s, drive=d, reference=r, reward=w,
         randomization=ro, disturbances=dist, **scalars,

@@ -20,7 +20,6 @@ from ..drive import PWMDrive
 from ..randomization import EpisodePool, sample_episodes, start_state
 from ..sensors import CurrentSensor, OpticalSensor
 from .config import MagLevConfig, config_plant, make_config, make_two_coil_config, sensor_effects_of
-from .disturbances import check_disturbances
 from .records import (
     DISTURBANCE_CODES,
     EPISODE_DTYPE,
@@ -131,7 +130,6 @@ class MagLevCore:
         self.single_observation_space = spaces.Box(-1.0, 1.0, (len(self.obs_names),), np.float32)
         self.single_action_space = spaces.Box(self.drive.w_min, 1.0, (self._inputs,), np.float32)
         self._task = self._task_record()
-        check_disturbances(cfg.disturbances, float(p.m) * float(p.g))
         self._disturbances = np.array(
             [[DISTURBANCE_CODES[x.kind], x.value, x.t_start, x.t_end] for x in cfg.disturbances], dtype=float
         ).reshape(-1, 4)

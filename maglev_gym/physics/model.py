@@ -384,11 +384,11 @@ def drive_voltages(p, u1, u2, i1, i2):
 
 
 @jit
-def off_voltage(p, i1, i2):
-    """The terminal voltage with the bridge switched off (its lowest duty): what an
-    overcurrent limit can fall back to."""
-    w_min = -1.0 if p.bipolar else 0.0
-    u = coil_voltage(p, w_min)
+def bridge_voltage(p, w, i1, i2):
+    """Winding 1's terminal voltage with its bridge held at duty ``w`` (the power stage's
+    supply sag and diode with the currents ``i1, i2``): what an overcurrent limit falls back to,
+    the bridge switched off (its lowest duty) or, under a reversed current, full forward."""
+    u = coil_voltage(p, w)
     return drive_voltages(p, u, u, i1, i2)[0]
 
 
@@ -459,10 +459,10 @@ def _limited(p, u_t, i, i_other, u_hold, di):
     unipolar drive's diode blocks and the voltage floats to ``u_hold``."""
     one_way = p.unipolar or (p.effects & POWER_STAGE and not p.bipolar)
     if p.effects & POWER_STAGE and i >= p.i_limit and di > 0.0:
-        return max(u_hold, off_voltage(p, i, i_other)), True
+        return max(u_hold, bridge_voltage(p, -1.0 if p.bipolar else 0.0, i, i_other)), True
     if p.effects & POWER_STAGE and p.bipolar and i <= -p.i_limit and di < 0.0:
         # an H-bridge limits the current's magnitude: reversed, its fallback is full forward duty
-        return min(u_hold, drive_voltages(p, coil_voltage(p, 1.0), coil_voltage(p, 1.0), i, i_other)[0]), True
+        return min(u_hold, bridge_voltage(p, 1.0, i, i_other)), True
     if one_way and i <= 0.0 and di < 0.0:
         return u_hold, True
     return u_t, False
@@ -909,9 +909,15 @@ def energy_books_at(plant, x0, U, force, dt, substeps):
 
 
 @jit
+def _mechanical_energy(plant, z, v):
+    """``1/2 m v^2 - m g z`` [J] (``z`` positive down)."""
+    return 0.5 * plant.m * v * v - plant.m * plant.g * z
+
+
+@jit
 def _stored(plant, x):
-    """Field energy plus ``1/2 m v^2 - m g z`` at ``x`` [J]."""
-    return field_energy(plant, x.z, x.i, x.i2) + 0.5 * plant.m * x.v * x.v - plant.m * plant.g * x.z
+    """Field energy plus :func:`_mechanical_energy` at ``x`` [J]."""
+    return field_energy(plant, x.z, x.i, x.i2) + _mechanical_energy(plant, x.z, x.v)
 
 
 @jit_on_arrays
@@ -920,5 +926,5 @@ def stored_energies_at(plant, X):
     out = np.empty((X.shape[0], 2))
     for k in range(X.shape[0]):
         out[k, 0] = field_energy(plant, X[k, 0], X[k, 2], X[k, 3])
-        out[k, 1] = 0.5 * plant.m * X[k, 1] * X[k, 1] - plant.m * plant.g * X[k, 0]
+        out[k, 1] = _mechanical_energy(plant, X[k, 0], X[k, 1])
     return out
