@@ -85,7 +85,7 @@ def test_substeps_follow_the_fastest_mode_and_a_too_small_number_is_refused() ->
         ({"substeps": True}, TypeError, "substeps must be an integer"),
         ({"max_episode_steps": 0}, ValueError, r"max_episode_steps must be an integer in \[1, 1000000000000\]"),
         ({"control_period": 2e-3 + 0j}, TypeError, "control_period must be a finite real number"),
-        ({"control_period": -0.002}, ValueError, r"control_period must be a finite real number in \(0.0, 1.0\]"),
+        ({"control_period": -0.002}, ValueError, r"control_period must be a finite real number in \[1e-06, 1.0\]"),
         ({"episode_seconds": True}, TypeError, "episode_seconds"),
         ({"sensor": {"noise_v": "0.1"}}, TypeError, "sensor.noise_v"),
         ({"reference": True}, TypeError, "reference must be"),

@@ -18,7 +18,7 @@ from maglev_gym.envs import Disturbance, MagLevEnv, MagLevVectorEnv
     ({"effects": {"thermal": {"heat_capacity": 1e-30}}}, ValueError, "needs more than 100000 RK4 sub-steps"),
     ({"effects": {"eddy": {"eddy_time": 1e-25}}}, ValueError, "needs more than 100000 RK4 sub-steps"),
     # cost without bound: hours a step, gigabytes of references
-    ({"control_period": 1e6}, ValueError, "control_period must be a finite real number in (0.0, 1.0]"),
+    ({"control_period": 1e6}, ValueError, "control_period must be a finite real number in [1e-06, 1.0]"),
     ({"substeps": 10**9}, ValueError, "substeps must be an integer in [1, 100000]"),
     ({"episode_seconds": 1e300}, ValueError, "episode_seconds must be a finite real number in (0.0, 86400.0]"),
     ({"episode_seconds": 600, "reference": {"profile": "steps", "step_seconds": 0.002}}, ValueError,
@@ -28,7 +28,7 @@ from maglev_gym.envs import Disturbance, MagLevEnv, MagLevVectorEnv
     # effect parameters outside what the models describe (NaN, a negative resistance)
     ({"effects": {"drag": {"drag_coefficient": 1e8}}}, ValueError, "effects['drag'].drag_coefficient must be"),
     ({"effects": {"power_stage": {"diode_drop": 1e6}}}, ValueError, "effects['power_stage'].diode_drop must be"),
-    ({"effects": {"saturation": {"saturation_flux": 1e300}}}, ValueError, "saturation_flux must be a finite real number <="),
+    ({"effects": {"saturation": {"saturation_flux": 1e300}}}, ValueError, "saturation_flux must be a finite real number in [1e-06, 1000.0]"),
     ({"randomize": False, "effects": {"thermal": {"ambient_temperature": -250.0}}}, ValueError,
      "ambient_temperature must be a finite real number in [-100.0, 300.0]"),
     ({"effects": {"drag": {"ball_diameter": [0.01, 0.02]}}}, TypeError, "effects['drag'].ball_diameter must be"),
@@ -38,6 +38,18 @@ from maglev_gym.envs import Disturbance, MagLevEnv, MagLevVectorEnv
      "force pulses of 80 N in all exceed"),
     ({"disturbances": [Disturbance("mass", 5.0), Disturbance("mass", 4.0, 1.0)]}, ValueError,
      "the mass factors multiply to 20; allowed: [0.1, 10]"),
+    # a fuzzer's finds (eleventh session): an OverflowError for the episode's or a segment's
+    # step count, NaN observations from an overflowing flicker, a ZeroDivisionError at rest
+    ({"control_period": 1e-19}, ValueError, "control_period must be a finite real number in [1e-06, 1.0]"),
+    ({"reference": {"profile": "steps", "step_seconds": 1e17}}, ValueError,
+     "reference.step_seconds must be a finite real number in (0.0, 86400.0]"),
+    ({"effects": {"ambient_light": {"mains_frequency": 2e307}}, "sensor": {"ideal": True}}, ValueError,
+     "effects['ambient_light'].mains_frequency must be a finite real number <= 1000000.0"),
+    ({"effects": {"saturation": {"saturation_flux": 1e-200}}}, ValueError,
+     "effects['saturation'].saturation_flux must be a finite real number in [1e-06, 1000.0]"),
+    # a steps profile of one segment held the fixed value unchecked: no duty held 19 mm
+    ({"reference": {"profile": "steps", "value": 0.019, "step_seconds": 5.0}}, ValueError,
+     "reference.value=0.019 fixes the reference (profile 'fixed'); the 'steps' profile draws"),
 ])
 def test_configurations_that_could_not_run_are_refused(kwargs, error, message):
     with pytest.raises(error) as exc:
@@ -388,3 +400,22 @@ def test_sampled_params_before_a_reset_asks_for_one():
         _ = env.sampled_params
     env.reset(seed=0)
     assert env.sampled_params.batch_size == 2
+
+
+def test_a_control_period_beyond_the_steps_profile_default_needs_no_step_seconds():
+    """``reference.step_seconds`` (0.5 s by default) bounds the steps profile alone: a fixed
+    reference ran at no control period above it (the error named a field not given)."""
+    env = MagLevEnv(control_period=0.6, episode_seconds=3.0)
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(np.array([0.3], np.float32))
+    assert env.segments == 1 and np.all(np.isfinite(obs))
+    with pytest.raises(ValueError, match=r"reference.step_seconds must be at least one control period \(0.6 s\)"):
+        MagLevEnv(control_period=0.6, reference={"profile": "steps"})
+
+
+def test_a_one_segment_steps_profile_is_checked_as_the_reference_its_episodes_draw():
+    """With ``randomize=False`` a steps profile of one segment holds the nominal gap, which
+    is what the holdability check must test (and accept)."""
+    env = MagLevEnv(randomize=False, reference={"profile": "steps", "step_seconds": 5.0})
+    _, info = env.reset(seed=0)
+    assert env.segments == 1 and info["reference"] == pytest.approx(float(env.params.z_nominal))

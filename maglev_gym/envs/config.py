@@ -50,6 +50,9 @@ OBS_MODES = ("sensor", "state")
 #: The longest episode [s] (a day) and episode length in periods.
 MAX_EPISODE_SECONDS = 86400.0
 MAX_EPISODE_STEPS = 10**12
+#: The shortest control period [s]: a microsecond, far faster than any maglev rig's loop
+#: (and an episode of MAX_EPISODE_SECONDS then stays within MAX_EPISODE_STEPS).
+MIN_CONTROL_PERIOD = 1e-6
 #: The most reference segments an episode of the ``"steps"`` profile may have (each member
 #: keeps its episode's, and the episode pool holds thousands of episodes).
 MAX_SEGMENTS = 10_000
@@ -97,7 +100,7 @@ class ReferenceConfig:
     Attributes:
         profile: ``"fixed"`` (one reference per episode) or ``"steps"`` (a new random
             reference every ``step_seconds``).
-        value: the fixed reference [m]; ``None``: drawn from ``range`` each episode (with
+        value: the fixed profile's reference [m]; ``None``: drawn from ``range`` each episode (with
             ``randomize=False``: the preset's nominal gap).
         range: operating range [m]; ``None``: 5-12 mm times ``z_max / 20 mm``.
         step_seconds: period of the ``"steps"`` profile [s].
@@ -151,6 +154,19 @@ class MagLevConfig:
         if self.max_episode_steps is not None:
             return int(self.max_episode_steps)
         return max(1, int(round(self.episode_seconds / self.control_period)))
+
+    @property
+    def segment_steps(self) -> int:
+        """Control periods per reference segment (the ``"steps"`` profile's ``step_seconds``,
+        rounded, at least one; the fixed profile: longer than the episode)."""
+        if self.reference.profile == "steps":
+            return max(1, round(self.reference.step_seconds / self.control_period))
+        return self.episode_steps + 1
+
+    @property
+    def segments(self) -> int:
+        """Reference segments per episode: one for the fixed profile."""
+        return -(-self.episode_steps // self.segment_steps)
 
 
 _SUB = {
@@ -263,7 +279,7 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     # than the ball falls), an episode of a day (the winding's warm-up takes tens of minutes)
     # every value is stored as the Python number or bool it was checked as (a numpy bool or
     # float32 given in a nested dict would otherwise stay one: the config must dump to YAML)
-    dt = check_number("control_period", cfg.control_period, 0.0, 1.0, lo_open=True)
+    dt = check_number("control_period", cfg.control_period, MIN_CONTROL_PERIOD, 1.0)
     scalars = dict(
         episode_seconds=check_number("episode_seconds", cfg.episode_seconds, 0.0, MAX_EPISODE_SECONDS, lo_open=True),
         integral_time=check_number("integral_time", cfg.integral_time, 1e-6, 1e6),
@@ -303,16 +319,19 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     if lo > hi:
         raise ValueError(f"reference.range must satisfy 0 < lo <= hi < z_max={z_max} m, got {span!r}")
     value = None if r.value is None else check_number("reference.value", r.value, 0.0, z_max, lo_open=True, hi_open=True)
-    step_seconds = check_number("reference.step_seconds", r.step_seconds, 0.0, lo_open=True)
-    if step_seconds < dt:  # a segment lasts whole control periods (rounded), at least one
-        raise ValueError(f"reference.step_seconds must be at least one control period ({dt:g} s), got {r.step_seconds!r}")
+    step_seconds = check_number("reference.step_seconds", r.step_seconds, 0.0, MAX_EPISODE_SECONDS, lo_open=True)
     r = dataclasses.replace(r, value=value, step_seconds=step_seconds)
+    r = dataclasses.replace(r, range=(lo, hi))
     if r.profile == "steps":  # each member keeps its episode's references
-        segments = -(-cfg.episode_steps // max(1, round(r.step_seconds / dt)))
+        if value is not None:
+            raise ValueError(f"reference.value={value!r} fixes the reference (profile 'fixed'); the 'steps' profile draws a new "
+                             f"one from reference.range every step_seconds: give value or profile='steps', not both")
+        if step_seconds < dt:  # a segment lasts whole control periods (rounded), at least one
+            raise ValueError(f"reference.step_seconds must be at least one control period ({dt:g} s), got {r.step_seconds!r}")
+        segments = dataclasses.replace(cfg, control_period=dt, reference=r, **scalars).segments
         if segments > MAX_SEGMENTS:
             raise ValueError(f"reference.step_seconds={r.step_seconds!r} gives {segments} reference segments in an episode "
                              f"of {cfg.episode_steps * dt:g} s ({cfg.episode_steps} steps); at most {MAX_SEGMENTS} (a longer step_seconds)")
-    r = dataclasses.replace(r, range=(lo, hi))
 
     w = cfg.reward
     w = dataclasses.replace(
@@ -384,7 +403,7 @@ def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: Ma
     reference gap at rest within the supply (an unreachable equilibrium); with effects, the
     model with effects, the winding at its hottest start temperature."""
     r = cfg.reference
-    fixed = r.profile == "fixed" and (r.value is not None or not cfg.randomize)
+    fixed = cfg.segments == 1 and (r.value is not None or not cfg.randomize)  # as sample_episodes draws them
     gap = (r.value if r.value is not None else float(p.z_nominal)) if fixed else r.range[0]
     n = plants.batch_size or 1
     if spec.plant or p.second_winding is not None:

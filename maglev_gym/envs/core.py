@@ -114,9 +114,8 @@ class MagLevCore:
         d = cfg.drive
         self.drive = PWMDrive(d.pwm_bits, d.delay_steps, d.ideal, d.bipolar)
         self.max_steps = cfg.episode_steps
-        ref = cfg.reference
-        self.segment_steps = max(1, round(ref.step_seconds / self.dt)) if ref.profile == "steps" else self.max_steps + 1
-        self.segments = 1 if ref.profile == "fixed" else -(-self.max_steps // self.segment_steps)
+        self.segment_steps = cfg.segment_steps
+        self.segments = cfg.segments
         self.v_scale = 5.0 * math.sqrt(2.0 * float(p.g) * self.z_max)
         if self.TWO_COIL:
             self.obs_names = TWO_COIL_SENSOR_OBS if cfg.obs_mode == "sensor" else TWO_COIL_STATE_OBS

@@ -115,6 +115,12 @@ UPPER_BOUNDS = {
     "diode_drop": 5.0,  # [V] a few diodes in series
     "saturation_flux": 1e3,  # [Wb] a bench magnet's flux linkage is below 10 Wb
     "ball_diameter": 1.0,  # [m]
+    "mains_frequency": 1e6,  # [Hz] mains 50/60 Hz, 400 Hz on aircraft, electronic ballasts tens of kHz
+}
+#: Lower ends, where a positive value can still break the model's arithmetic: a flux linkage
+#: far below any iron core's underflows the saturation law's ratios.
+LOWER_BOUNDS = {
+    "saturation_flux": 1e-6,  # [Wb] a bench magnet's is tenths of a weber
 }
 #: The winding temperatures the thermal model takes [C].
 TEMPERATURE_RANGE = (-100.0, 300.0)
@@ -352,7 +358,7 @@ def resolve_effects(spec: Any, allowed: tuple[str, ...] = EFFECT_NAMES, *, what:
         for param, value in values.items():
             if value is None and param == "start_temperature":
                 continue  # the ambient temperature
-            lo, hi = TEMPERATURE_RANGE if param.endswith("_temperature") else (None, UPPER_BOUNDS.get(param))
+            lo, hi = TEMPERATURE_RANGE if param.endswith("_temperature") else (LOWER_BOUNDS.get(param), UPPER_BOUNDS.get(param))
             check_number(f"{what}[{name!r}].{param}", value, lo, hi)  # one real number (TypeError for a list)
     ordered = tuple(n for n in EFFECT_NAMES if n in set(names))
     return EffectSpec(ordered, overrides)
