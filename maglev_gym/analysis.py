@@ -531,6 +531,32 @@ def write_outputs(a: Analysis, out: str | os.PathLike[str], report: str | None =
 # command line
 
 
+def _number(text: str) -> float:
+    """A finite number (its range is the physics API's to check: a bipolar drive's duty and
+    volts may be negative)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _negative_values_joined(argv: Sequence[str]) -> list[str]:
+    """``--step -1e-3`` as ``--step=-1e-3``: argparse reads a token that starts with ``-``
+    and is not a plain negative number (``-1e-3``, ``-0.001,0,0``) as an option, and this
+    parser has no option that starts with a digit."""
+    out: list[str] = []
+    for token in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and len(token) > 1 and token[0] == "-" \
+                and (token[1].isdigit() or token[1] == "."):
+            out[-1] = f"{out[-1]}={token}"
+        else:
+            out.append(token)
+    return out
+
+
 def _floats(text: str) -> list[float]:
     try:
         values = [float(v) for v in text.split(",")]
@@ -556,9 +582,9 @@ def _parser() -> argparse.ArgumentParser:
                     f"{', '.join(physics.two_coil_preset_names())}, default {physics.two_coil_preset_names()[0]})")
     op = ap.add_mutually_exclusive_group()
     op.add_argument("--gap", type=positive_number, help="equilibrium gap [m] (default: the preset's nominal gap)")
-    op.add_argument("--voltage", type=positive_number, help="equilibrium coil voltage [V]")
-    op.add_argument("--duty", type=positive_number, help="equilibrium duty in (0, 1]")
-    ap.add_argument("--duty2", type=positive_number, help="two-coil plant: winding 2's duty held at this value "
+    op.add_argument("--voltage", type=_number, help="equilibrium coil voltage [V] (one the drive gives)")
+    op.add_argument("--duty", type=_number, help="equilibrium duty in the drive's range ([0, 1]; bipolar [-1, 1])")
+    ap.add_argument("--duty2", type=_number, help="two-coil plant: winding 2's duty held at this value "
                     "(winding 1's found for the gap); default both windings at one duty")
     ap.add_argument("--input", default="voltage", choices=("voltage", "duty"),
                     help="input of the linear model and of the step (default voltage)")
@@ -595,7 +621,7 @@ def _preset_name(names: list[str]) -> Any:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the report from the command line; returns the exit status."""
     ap = _parser()
-    args = ap.parse_args(argv)
+    args = ap.parse_args(_negative_values_joined(sys.argv[1:] if argv is None else argv))
     two = args.plant == "two-coil"
     if two:
         if args.preset is not None and args.preset not in physics.two_coil_preset_names():
@@ -604,8 +630,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.voltage is not None or args.duty is not None:
             ap.error(f"argument --{'voltage' if args.voltage is not None else 'duty'}: the two-coil plant's operating point "
                      "is set by --gap (both windings at one duty, or winding 2 at --duty2)")
-        if args.duty2 is not None and args.duty2 > 1.0:
-            ap.error(f"argument --duty2: {args.duty2:g} is outside (0, 1]")
     elif args.duty2 is not None:
         ap.error("argument --duty2: only with --plant two-coil (winding 2's duty)")
     if two:

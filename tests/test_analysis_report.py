@@ -119,13 +119,14 @@ def test_two_coil_transfer_functions_match_the_mimo_system(tmp_path):
         (["--plant", "two-coil", "--preset", "textbook"], "'textbook' has no two-coil parameter set"),
         (["--plant", "two-coil", "--voltage", "3"], "argument --voltage: the two-coil plant's operating point is set by --gap"),
         (["--duty2", "0.2"], "argument --duty2: only with --plant two-coil"),
-        (["--plant", "two-coil", "--duty2", "1.5"], "argument --duty2: 1.5 is outside (0, 1]"),
+        (["--plant", "two-coil", "--duty2", "1.5"], "duty2 1.5 is outside winding 2's drive range [0, 1]"),
         (["--plant", "two-coil", "--duty2", "0.9"], "winding 2 alone pulls harder than the ball's weight"),
         (["--plant", "two-coil", "--step", "0.1"], "step must hold 2 value(s)"),
         (["--plant", "two-coil", "--dx0", "0.001,0,0"], "x0 must hold 4 values"),
         (["--step", "6"], "outside the drive's range"),
         (["--voltage", "13"], "needs duty > 1"),
         (["--step", "nan"], "expected finite numbers"),
+        (["--voltage", "abc"], "argument --voltage: expected a number, got 'abc'"),
         (["--dx0", "0.01,0"], "x0 must hold 3 values"),
         (["--duration", "0"], "expected a finite number > 0"),
         (["--preset", "nope"], "invalid choice"),
@@ -213,3 +214,13 @@ def test_an_output_folder_gets_the_mode_a_new_folder_gets(tmp_path):
         os.umask(umask)
     assert stat.S_IMODE((tmp_path / "out").stat().st_mode) == 0o755
     assert (tmp_path / "out" / "table.md").read_text() == "x"
+
+
+def test_negative_values_in_scientific_notation_and_duty2_zero_are_read(capsys):
+    """argparse took ``-1e-3`` and ``-0.001,0,0`` for options ('expected one argument'), and
+    ``--duty2 0`` was refused although the API holds winding 2 off with it."""
+    assert analysis.main(["--voltage", "7", "--step", "-1e-3", "--duration", "0.05"]) == 0
+    assert "the step u - u0 = -0.001 V" in capsys.readouterr().out
+    assert analysis.main(["--voltage", "7", "--dx0", "-0.001,0,0", "--duration", "0.05"]) == 0
+    assert "from x(0) - x0 = (-0.001, 0, 0)" in capsys.readouterr().out
+    assert analysis.main(["--plant", "two-coil", "--duty2", "0", "--duration", "0.05"]) == 0

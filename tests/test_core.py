@@ -133,7 +133,7 @@ def test_bad_reset_options_are_refused(batched: bool, options: dict, match: str)
 
 def test_the_physics_api_checks_its_inputs() -> None:
     mls, textbook = physics.preset("mls"), physics.preset("textbook")
-    with pytest.raises(ValueError, match=r"voltage u = \[1000000.0\] V is outside the supply range \[u_offset, E \+ u_offset\] = \[0, 12.19\] V"):
+    with pytest.raises(ValueError, match=r"voltage u = \[1000000.0\] V is outside the drive's range \[u\(w_min\), u\(1\)\] = \[0, 12.19\] V"):
         physics.rk4_step(mls, [0.008, 0.0, 0.8], 1e6, dt=0.002)
     with pytest.raises(ValueError, match=r"gap z = \[-1.0\] m is outside the travel"):
         physics.jacobian(mls, [-1.0, 0.0, 1.0], 3.0)

@@ -324,7 +324,7 @@ def test_hafners_bipolar_drive_spans_both_polarities() -> None:
     assert env.decode_obs(env.step(np.array([-0.25], np.float32))[0])["prev_duty"] == pytest.approx(-0.25, abs=1e-6)
     p = env.params
     assert physics.derivatives(p, [0.0065, 0.0, 1.0], -30.0)[2] < 0  # a negative voltage is in its range
-    with pytest.raises(ValueError, match="outside the supply range"):
+    with pytest.raises(ValueError, match="outside the drive's range"):
         physics.derivatives(physics.preset("hafner"), [0.0065, 0.0, 1.0], -30.0)
 
 

@@ -141,7 +141,7 @@ def test_the_physics_api_names_what_it_cannot_take():
         ({"dt": 0.0}, ValueError, "dt must be a finite real number > 0.0"),
         ({"force": float("nan")}, ValueError, "force must be a finite real number"),
         ({"u": 4.0}, ValueError, "voltages u must have shape \\(n,\\) or \\(n, 1\\)"),
-        ({"u": np.full(3, 1e6)}, ValueError, "outside the supply range"),
+        ({"u": np.full(3, 1e6)}, ValueError, "outside the drive's range"),
         ({"u": [True] * 3}, TypeError, "voltages u must be a real number"),
     ):
         args = {"x0": eq.x, "u": u, "dt": 0.002, **kwargs}

@@ -386,7 +386,7 @@ def test_unknown_preset_lists_valid_ones():
         ({"gap": 0.0}, "outside the gap range"),
         ({"gap": 0.05}, "outside the gap range"),
         ({"gap": float("nan")}, "gap must be finite"),
-        ({"voltage": -1.0}, "current <= 0"),
+        ({"voltage": -1.0}, "less than the drive's least, 0 V"),
         ({"voltage": 20.0}, "needs duty > 1"),
         ({"duty": 1.5}, "outside"),
         ({"voltage": 0.1}, "unreachable"),
@@ -397,6 +397,43 @@ def test_unknown_preset_lists_valid_ones():
 def test_bad_equilibrium_requests_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
         physics.equilibrium(physics.preset("mls"), **kwargs)
+
+
+def test_a_bipolar_drive_holds_the_ball_with_a_negative_current():
+    """The force goes with i^2: a drive reaching negative duties (no freewheeling diode) has
+    the mirrored equilibrium (it was refused: 'a negative current cannot hold the ball')."""
+    p = physics.preset("hafner").replace(bipolar=True)
+    up, down = physics.equilibrium(p, duty=0.3), physics.equilibrium(p, duty=-0.3)
+    assert down.current == pytest.approx(-up.current) and down.gap == pytest.approx(up.gap)
+    assert np.max(np.abs(physics.derivatives(p, down.x, down.voltage))) < 1e-9
+    assert physics.equilibrium(p, voltage=down.voltage).duty == pytest.approx(-0.3)
+    with pytest.raises(ValueError, match=r"duty -0.3 is outside the drive's \[0, 1\]"):
+        physics.equilibrium(physics.preset("hafner"), duty=-0.3)
+
+
+def test_a_voltage_below_the_drive_s_least_names_the_drive_s_range():
+    """A knee drive gives at least u(0) > 0: a voltage below it is refused with the drive's
+    range, not as a gap outside the travel."""
+    p = physics.preset("data/uaq-levitador/rig.yaml")
+    lo = float(p.coil_voltage(0.0))
+    with pytest.raises(ValueError, match=rf"less than the drive's least, {lo:.6g} V.*allowed: \[{lo:.6g}, "):
+        physics.equilibrium(p, voltage=1e-3)
+
+
+def test_equilibria_with_effects_check_the_textbook_clamp_and_duty2():
+    """With effects the textbook law's clamp was not checked (a degenerate point inside it was
+    returned), and duty2 went unchecked (a raw numpy TypeError for an array, another field
+    named for a value outside [0, 1])."""
+    with pytest.raises(ValueError, match="inside the textbook law's force clamp"):
+        physics.equilibrium(physics.preset("textbook"), gap=5e-5, effects="drag")
+    two = physics.two_coil_preset("mls")
+    eq = physics.equilibrium(two, gap=[0.006, 0.008], duty2=[0.1, 0.2])
+    assert np.asarray(eq.duty)[1].tolist() == pytest.approx([0.1, 0.2])
+    for duty2 in (-0.1, 1.5):
+        with pytest.raises(ValueError, match=rf"duty2 {duty2} is outside winding 2's drive range \[0, 1\]"):
+            physics.equilibrium(two, gap=0.008, duty2=duty2)
+    with pytest.raises(ValueError, match="no duty in the drive's range holds the ball there"):
+        physics.equilibrium(physics.preset("mls"), gap=0.02, effects="all")
 
 
 def test_equilibrium_needing_more_than_full_duty_raises():

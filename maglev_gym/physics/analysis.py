@@ -163,8 +163,10 @@ def equilibrium(
 ) -> Equilibrium:
     """The equilibrium at a given gap, or the one a given voltage (or duty) holds.
 
-    Give exactly one of ``gap`` [m] (in ``(0, z_max]``), ``voltage`` [V] (in ``(0, E]``) or
-    ``duty`` (in ``(0, 1]``). Arrays give one equilibrium per entry.
+    Give exactly one of ``gap`` [m] (in ``(0, z_max]``), ``voltage`` [V] or ``duty``: a duty
+    in the drive's range (``[0, 1]``, a bipolar drive's ``[-1, 1]``) whose volts drive a
+    current that holds the ball (not zero, and positive where a freewheeling diode blocks a
+    negative one; the force goes with ``i^2``). Arrays give one equilibrium per entry.
 
     With ``effects`` (:mod:`.dynamics`) or a two-coil plant, give ``gap``: the currents that
     hold the ball there (the saturating force inverted), and the duties that drive them
@@ -210,26 +212,33 @@ def equilibrium(
                 f"w = {_fmt(w)} > 1 (supply E = {p.E!r} V)"
             )
     else:
+        # the drive's reach: duty in [w_min, 1] (w_min = -1 for a bipolar drive), its volts
+        # between u(w_min) and u(1); a current of either sign holds the ball (the force goes
+        # with i^2) where the plant has no freewheeling diode, else only a positive one
+        w_min = -1.0 if p.bipolar else 0.0
+        u_lo, u_hi = np.asarray(p.coil_voltage(w_min)), np.asarray(p.coil_voltage(1.0))
+        u_floor = u_lo if not p.unipolar else np.maximum(u_lo, 0.0)
+        if np.any(u_floor < 0):
+            allowed = f"[{_fmt(u_floor)}, {_fmt(u_hi)}] V but 0"
+        else:
+            allowed = f"{'(' if np.any(u_floor == 0) else '['}{_fmt(u_floor)}, {_fmt(u_hi)}] V"
         if duty is not None:
             w = check_finite("duty", duty)
-            if np.any((w <= 0) | (w > 1)):
-                raise ValueError(
-                    f"duty {duty!r} is outside (0, 1] (a negative current cannot hold the ball)"
-                )
+            if np.any((w < w_min) | (w > 1)):
+                raise ValueError(f"duty {duty!r} is outside the drive's [{w_min:g}, 1]")
             u = p.coil_voltage(w)
-            if np.any(u <= 0):
-                raise ValueError(
-                    f"duty {duty!r} gives a voltage <= 0 (u_offset = {p.u_offset!r} V), which cannot hold the ball"
-                )
+            if np.any((u == 0) | (u < u_floor)):
+                raise ValueError(f"duty {duty!r} gives {_fmt(u)} V, a current that cannot hold the ball; allowed: the duties "
+                                 f"whose volts lie in {allowed}" + (" (the freewheeling diode blocks a negative current)"
+                                                                    if p.unipolar else ""))
         else:
             u = check_finite("voltage", voltage)
-            u_max = np.asarray(p.coil_voltage(1.0))
-            if np.any(u <= 0):
-                raise ValueError(
-                    f"voltage {voltage!r} V gives a current <= 0, which cannot hold the ball; allowed: (0, {_fmt(u_max)}]"
-                )
-            if np.any(u > u_max):
-                raise ValueError(f"voltage {voltage!r} V needs duty > 1; allowed: (0, {_fmt(u_max)}] V (E + u_offset)")
+            if np.any(u > u_hi):
+                raise ValueError(f"voltage {voltage!r} V needs duty > 1; allowed: {allowed}")
+            if np.any((u == 0) | (u < u_floor)):
+                why = ("a current <= 0, which the freewheeling diode blocks" if p.unipolar and np.any(u <= 0)
+                       else "no current" if np.any(u == 0) else f"less than the drive's least, {_fmt(u_lo)} V")
+                raise ValueError(f"voltage {voltage!r} V gives {why}: it cannot hold the ball; allowed: {allowed}")
             w = p.duty_for(u)
         i = u / R
         with np.errstate(all="ignore"):
@@ -268,12 +277,26 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
     z_max = np.asarray(p.z_max, dtype=float)
     if np.any((z <= 0) | (z > z_max)):
         raise ValueError(f"gap {gap!r} m is outside the gap range (0, z_max={p.z_max!r}] m")
+    _check_outside_clamp(p, z)
     batch = (p.batch_size,) if p.batch_size else ()
-    z = np.broadcast_to(z, np.broadcast_shapes(z.shape, batch))
+    d2 = None if duty2 is None else check_finite("duty2", duty2)
+    if d2 is not None:
+        w2_min = -1.0 if p.bipolar else 0.0
+        if np.any((d2 < w2_min) | (d2 > 1.0)):
+            raise ValueError(f"duty2 {duty2!r} is outside winding 2's drive range [{w2_min:g}, 1]")
+        try:
+            shape = np.broadcast_shapes(z.shape, d2.shape, batch)
+        except ValueError:
+            raise ValueError(f"duty2 of shape {d2.shape} does not match the gaps' shape {z.shape}: give one duty2, "
+                             "or one per gap") from None
+        d2 = np.broadcast_to(d2, shape)
+    else:
+        shape = np.broadcast_shapes(z.shape, batch)
+    z = np.broadcast_to(z, shape)
     zs = np.ascontiguousarray(z.reshape(-1), dtype=float)
     n = zs.size
     plants = p.records(n, names)
-    d2 = np.full(n, np.nan if duty2 is None else float(check_finite("duty2", duty2)))
+    d2 = np.full(n, np.nan) if d2 is None else np.ascontiguousarray(d2.reshape(-1), dtype=float)
     two = p.second_winding is not None
     T_amb = plants["T_amb"]
     if "thermal" in names and temperature is None:
@@ -300,7 +323,11 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
     if duty2 is not None and np.any(w1 <= w_min + 1e-12):  # the search for w1 ended at its lower bound
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m with duty2 = {duty2!r}: winding 2 alone pulls harder "
                          f"than the ball's weight, so winding 1 would need a duty below {float(np.max(w_min)):g}; allowed: a smaller duty2")
-    if np.any(~np.isfinite(w) | (w > 1.0)):
+    if np.any(~np.isfinite(w)):
+        raise ValueError(f"unreachable equilibrium at gap {gap!r} m: no duty in the drive's range holds the ball there "
+                         f"(even full duty, E = {p.E!r} V" + (", with the supply's sag and the diode's drop"
+                                                             if "power_stage" in names else "") + ", pulls too weakly)")
+    if np.any(w > 1.0):
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m: it needs duty w = {_fmt(w)} > 1 (supply E = {p.E!r} V)")
     if "power_stage" in names and np.any(np.stack([i1, i2]) > plants["i_limit"] + 1e-12):
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m: it needs a current {_fmt(np.maximum(i1, i2))} A above "
@@ -321,16 +348,22 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
                        gap=_scalar_or_array(np.asarray(z, dtype=float)), current=_scalar_or_array(np.asarray(cur)))
 
 
-def _check_at_rest(p: PlantParams, x: np.ndarray, u: np.ndarray) -> None:
-    """Raise unless the compiled model's derivatives vanish at ``x`` under ``u`` (the law's
-    analytic inverse and the simulated model agree), outside the textbook law's force clamp."""
-    # at the clamp's edge itself the compiled law (and its Jacobian) takes the clamped branch
-    if isinstance(p.magnetics, TextbookMagnetics) and np.any(x[0] <= TEXTBOOK_MIN_GAP):
+def _check_outside_clamp(p: PlantParams, z: np.ndarray) -> None:
+    """Refuse gaps on or inside the textbook law's force clamp: at the clamp's edge itself the
+    compiled law (and its Jacobian) takes the clamped branch, and below it every gap holds
+    with the same current."""
+    if isinstance(p.magnetics, TextbookMagnetics) and np.any(z <= TEXTBOOK_MIN_GAP):
         raise ValueError(
-            f"unreachable equilibrium: gap {_fmt(x[0])} m lies on or inside the textbook law's force clamp "
+            f"unreachable equilibrium: gap {_fmt(z)} m lies on or inside the textbook law's force clamp "
             f"(the force K i^2 / z is held at its value at {TEXTBOOK_MIN_GAP} m below it), where no "
             f"gap is an isolated equilibrium; allowed: gaps > {TEXTBOOK_MIN_GAP} m"
         )
+
+
+def _check_at_rest(p: PlantParams, x: np.ndarray, u: np.ndarray) -> None:
+    """Raise unless the compiled model's derivatives vanish at ``x`` under ``u`` (the law's
+    analytic inverse and the simulated model agree), outside the textbook law's force clamp."""
+    _check_outside_clamp(p, x[0])
     # u = R i by construction, so only the force balance is left to confirm
     accel = derivatives(p, x, u)[1]
     if not np.max(np.abs(accel)) < 1e-9 * float(np.max(p.g)):
@@ -342,7 +375,9 @@ def _check_at_rest(p: PlantParams, x: np.ndarray, u: np.ndarray) -> None:
 
 def _fmt(a: Any) -> str:
     a = np.asarray(a)
-    return f"{float(a):.6g}" if a.ndim == 0 else np.array2string(a, precision=6)
+    if a.size == 1:  # one value however nested (a batch of one, a winding's row)
+        return f"{float(a.reshape(())):.6g}"
+    return np.array2string(a.squeeze(), precision=6)
 
 
 def jacobian(params: PlantParams, x: Any, u: Any, *, effects: Any = None) -> tuple[np.ndarray, np.ndarray]:

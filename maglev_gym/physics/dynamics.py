@@ -233,8 +233,8 @@ def _check_ranges(plants: np.ndarray, z: np.ndarray, U: np.ndarray) -> None:
     if bad.any():
         rows = np.flatnonzero(bad.any(axis=1))
         raise ValueError(
-            f"voltage u = {U[bad][:5].tolist()} V is outside the supply range [u_offset{' - E' if plants['bipolar'][rows[0]] else ''}, "
-            f"E + u_offset] = [{lo[rows[0]]:g}, {hi[rows[0]]:g}] V"
+            f"voltage u = {U[bad][:5].tolist()} V is outside the drive's range [u(w_min), u(1)] = "
+            f"[{lo[rows[0]]:g}, {hi[rows[0]]:g}] V (duty w_min = {'-1' if plants['bipolar'][rows[0]] else '0'} to 1)"
         )
 
 
