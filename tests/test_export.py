@@ -39,7 +39,12 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     assert train.main(["--algo", "sac", *COMMON, "-f", str(logs), "-params", "learning_starts:64", "batch_size:32",
                        "buffer_size:1000", "gradient_steps:1", "frame_stack:1", "policy_kwargs:dict(net_arch=[16])",
                        "residual:None", "reward_shift:None"]) == 0
-    return {"ppo": logs / "ppo" / "MagLev-v0_1", "sac": logs / "sac" / "MagLev-v0_1", "sac-plain": logs / "sac" / "MagLev-v0_2"}
+    # a bipolar drive's PPO: normalize_actions maps [-1, 1] onto the duty box [-1, 1] (it was refused)
+    assert train.main(["--algo", "ppo", *COMMON, "-f", str(logs), "--env-kwargs", "preset:'hafner'",
+                       "drive:dict(bipolar=True)", "-params", "n_steps:64", "batch_size:64", "n_epochs:1",
+                       "policy_kwargs:dict(net_arch=dict(pi=[16], vf=[16]))"]) == 0
+    return {"ppo": logs / "ppo" / "MagLev-v0_1", "sac": logs / "sac" / "MagLev-v0_1", "sac-plain": logs / "sac" / "MagLev-v0_2",
+            "ppo-bipolar": logs / "ppo" / "MagLev-v0_2"}
 
 
 @pytest.mark.parametrize(("target", "env_kwargs"), [
@@ -50,6 +55,7 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     ("ppo", {}),
     ("sac", {}),
     ("sac-plain", {}),
+    ("ppo-bipolar", {}),
 ])
 def test_exports_reproduce_the_python_policy(tmp_path, runs, target, env_kwargs):
     source = runs.get(target, target)
@@ -79,9 +85,11 @@ def test_exports_reproduce_the_python_policy(tmp_path, runs, target, env_kwargs)
     assert "malloc" not in code and re.findall(r"#include <(\w+\.h)>", code + header) == ["math.h"]
     assert "static const" in code
     # the scalings travel with both exports: the env's observation constants
-    constants = MagLevVectorEnv(1, **kw["env_kwargs"]).observation_constants()
+    constants = MagLevVectorEnv(1, **spec.env_kwargs).observation_constants()  # the run's own env (a preset)
     meta = {p.key: p.value for p in onnx.load(str(tmp_path / "policy.onnx")).metadata_props}
-    assert json.loads(meta["maglev.observation_constants"]) == pytest.approx(constants)
+    finite = {k: v for k, v in constants.items() if np.isfinite(v)}  # strict JSON: an infinite band is null
+    read = json.loads(meta["maglev.observation_constants"])
+    assert {k: read[k] for k in finite} == pytest.approx(finite) and all(read[k] is None for k in set(constants) - set(finite))
     assert f"#define MAGLEV_I_RANGE {constants['i_range']:.17g}" in header
 
 
@@ -220,3 +228,70 @@ def test_a_model_of_another_env_is_refused_naming_it(tmp_path):
     with pytest.raises(ValueError, match="a model of MagLevTwoCoil-v0; the exports are for MagLev-v0"):
         export(run, c=tmp_path / "c", check_steps=0)
     assert not (tmp_path / "c").exists()
+
+
+def test_a_plain_agent_without_normalisation_compiles(tmp_path, runs):
+    """A plain agent (no VecNormalize, no residual, the action the duty) left ``clip`` unused:
+    -Werror refused the export's own C."""
+    import dataclasses
+
+    from agents.export.c_source import write_c
+    from agents.export.reference import compile_c
+
+    spec = export(runs["sac-plain"], c=tmp_path / "c", check_steps=0)["spec"]
+    bare = dataclasses.replace(spec, normalization=None, links=tuple(link for link in spec.links if link != "normalize"))
+    write_c(bare, tmp_path / "bare")
+    assert "clip(" not in (tmp_path / "bare" / "maglev_policy.c").read_text().split("/* ---- the env's observation")[0]
+    assert compile_c(tmp_path / "bare").is_file()
+
+
+def test_a_bad_reading_is_not_kept_by_the_observation_builder(tmp_path):
+    """A NaN reading left the integral NaN for good (every later observation refused, the coil
+    off); an inf one became the next period's previous reading. Now its observation is refused
+    and the next good reading starts afresh; readings beyond the ADC's range are clipped as the
+    env clips them, and a NaN command drives no current."""
+    import ctypes
+
+    from agents.export.reference import compile_c
+
+    export("lqr", c=tmp_path / "c", check_steps=0)
+    lib = ctypes.CDLL(str(compile_c(tmp_path / "c")))
+    lib.maglev_observation.argtypes = [ctypes.c_double] * 4 + [ctypes.c_float * 8]
+    lib.maglev_drive_duty.restype = ctypes.c_double
+    lib.maglev_drive_duty.argtypes = [ctypes.c_double]
+    constants = MagLevVectorEnv(1).observation_constants()
+    obs = (ctypes.c_float * 8)()
+    lib.maglev_observation(5.0, 0.8, 0.008, 0.34, obs)
+    lib.maglev_observation(6.0, 0.8, 0.008, 0.34, obs)
+    for bad in (float("nan"), float("inf")):
+        lib.maglev_observation(bad, 0.8, 0.008, 0.34, obs)
+        assert np.all(np.isnan(np.array(obs[:])))
+        lib.maglev_observation(5.5, 0.8, 0.008, 0.34, obs)
+        assert obs[1] == obs[0] == np.float32(5.5 / constants["v_range"]) and obs[6] == 0.0  # afresh
+    lib.maglev_observation(1e6, 0.8, 0.008, 0.34, obs)
+    assert obs[0] == 1.0
+    assert lib.maglev_drive_duty(float("nan")) == 0.0
+
+
+def test_an_export_that_cannot_be_written_leaves_the_earlier_one(tmp_path, monkeypatch):
+    """A copy into place that fails part-way (a full SD card: the staging folder is on another
+    file system) left a new ONNX and header beside a cut-off .c; now nothing is replaced and no
+    partial file is left."""
+    import agents.export as export_module
+
+    export("lqr-scheduled", onnx=tmp_path / "rig.onnx", c=tmp_path / "c", check_steps=0)
+    files = [tmp_path / "rig.onnx", *sorted((tmp_path / "c").iterdir())]
+    before = {p: p.read_bytes() for p in files}
+    copies, copyfile = [], export_module.shutil.copyfile
+
+    def copy_then_fail(src, dst):
+        copies.append(dst)
+        if len(copies) == 3:
+            raise OSError(28, "No space left on device")
+        return copyfile(src, dst)
+
+    monkeypatch.setattr(export_module.shutil, "copyfile", copy_then_fail)
+    with pytest.raises(OSError, match="No space left"):
+        export("lqr", onnx=tmp_path / "rig.onnx", c=tmp_path / "c", check_steps=0)
+    assert {p: p.read_bytes() for p in files} == before
+    assert sorted(p.name for p in tmp_path.rglob("*.partial")) == []

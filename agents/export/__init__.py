@@ -16,6 +16,7 @@ Python policy (:mod:`.reference`): :func:`export` returns the largest duty diffe
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -112,15 +113,38 @@ def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path 
         staged_onnx = None if onnx is None else staging / Path(onnx).name
         staged_c = None if c is None else staging / "c"
         _write_and_check(report, spec, recording, staged_onnx, staged_c, check_c)
+        moves = ([(staged_onnx, Path(onnx))] if onnx is not None else []) + (
+            [(path, Path(c) / path.name) for path in report["c"]] if c is not None else [])
+        placed = _put_in_place(moves)
         if onnx is not None:
-            Path(onnx).parent.mkdir(parents=True, exist_ok=True)
-            report["onnx"] = Path(shutil.move(staged_onnx, onnx))
+            report["onnx"] = placed[0]
         if c is not None:
-            Path(c).mkdir(parents=True, exist_ok=True)
-            report["c"] = [Path(shutil.move(path, Path(c) / path.name)) for path in report["c"]]
+            report["c"] = placed[1:] if onnx is not None else placed
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return report
+
+
+def _put_in_place(moves: list[tuple[Path, Path]]) -> list[Path]:
+    """Move the checked files to their destinations, all or none: each is first copied beside
+    its destination under a temporary name (the copy is what can fail, a full SD card, on
+    another file system than the staging folder's), and only when every copy is complete are
+    they renamed into place (a rename within a folder does not copy). On a failure the copies
+    are removed and the files already at the destinations stay as they were."""
+    ready: list[tuple[Path, Path]] = []
+    try:
+        for source, dest in moves:
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            tmp = dest.parent / f".{dest.name}.{os.getpid()}.partial"  # a new file's usual mode, unlike mkstemp's 0600
+            ready.append((tmp, dest))
+            shutil.copyfile(source, tmp)
+    except BaseException:
+        for tmp, _ in ready:
+            tmp.unlink(missing_ok=True)
+        raise
+    for tmp, dest in ready:
+        os.replace(tmp, dest)
+    return [dest for _, dest in ready]
 
 
 def _write_and_check(report: dict[str, Any], spec: Any, recording: Any, onnx: str | Path | None, c: str | Path | None,

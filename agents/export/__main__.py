@@ -104,6 +104,9 @@ def main(argv: list[str] | None = None) -> int:
     except RuntimeError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         return 1
+    except OSError as exc:  # writing the files (a full or read-only disk): what was there stays
+        print(f"{PROG}: cannot write the export: {exc} (files already at the destinations are unchanged)", file=sys.stderr)
+        return 1
     spec = report["spec"]
     chain = ", ".join(filter(None, ["lqr" if spec.lqr is not None else "", *spec.links,
                                     f"{len([la for la in spec.layers if la.kind == 'linear'])}-layer actor" if spec.layers else "",

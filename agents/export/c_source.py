@@ -134,6 +134,16 @@ void maglev_observation(double sensor_v, double current_a, double reference_m, d
                         float obs[MAGLEV_OBS_DIM]) {
     double v_ref = MAGLEV_CURVE_C - MAGLEV_CURVE_A * tanh((reference_m - MAGLEV_CURVE_Z0) / MAGLEV_CURVE_S);
     double i_meas = current_a < -MAGLEV_I_RANGE ? -MAGLEV_I_RANGE : (current_a > MAGLEV_I_RANGE ? MAGLEV_I_RANGE : current_a);
+    int j;
+    if (!(isfinite(sensor_v) && isfinite(current_a) && isfinite(reference_m) && isfinite(duty_prev))) {
+        /* a bad reading: an observation maglev_policy_step refuses, and nothing of it kept (the
+           previous reading and the integral start afresh at the next good one) */
+        for (j = 0; j < MAGLEV_OBS_DIM; ++j) obs[j] = (float)NAN;
+        obs_first = 1;
+        return;
+    }
+    /* the ADC's range, as maglev_gym.sensors.read_gap clips the reading */
+    sensor_v = sensor_v < -MAGLEV_V_RANGE ? -MAGLEV_V_RANGE : (sensor_v > MAGLEV_V_RANGE ? MAGLEV_V_RANGE : sensor_v);
     if (obs_first) {
         obs_v_prev = sensor_v;
         obs_integral = 0.0;
@@ -157,6 +167,7 @@ void maglev_observation(double sensor_v, double current_a, double reference_m, d
 double maglev_drive_duty(double duty) {
     /* maglev_gym.drive.command: a bipolar drive rounds its H-bridge's PWM duty (w + 1) / 2 */
     double d = MAGLEV_W_MIN == 0.0 ? duty : 0.5 * (duty + 1.0);
+    if (!isfinite(d)) d = MAGLEV_W_MIN == 0.0 ? 0.0 : 0.5;  /* no number: the coil off (a bipolar drive at 0 V) */
     d = d < 0.0 ? 0.0 : (d > 1.0 ? 1.0 : d);
     if (MAGLEV_PWM_LEVELS > 0.0) d = floor(d * MAGLEV_PWM_LEVELS + 0.5) / MAGLEV_PWM_LEVELS;
     return MAGLEV_W_MIN == 0.0 ? d : 2.0 * d - 1.0;
@@ -393,7 +404,9 @@ def _step_code(spec: ControllerSpec) -> str:
     else:
         body.append(f"    a = a < {lo} ? {lo} : (a > {hi} ? {hi} : a);  /* SB3 predict's clip to the action space */")
     if spec.mapping == "normalize_actions":
-        body.append("    *duty = (float)(0.0 + (clip((double)a, -1.0, 1.0) + 1.0) * 0.5 * (1.0 - 0.0));  /* [-1, 1] -> [0, 1] */")
+        lo_d, hi_d = _num(spec.duty_low), _num(spec.duty_high)
+        body.append(f"    *duty = (float)({lo_d} + (clip((double)a, -1.0, 1.0) + 1.0) * 0.5 * ({hi_d} - {lo_d}));"
+                    f"  /* [-1, 1] -> [{lo_d}, {hi_d}] */")
     elif spec.mapping == "residual":
         body.append(f"    *duty = (float)clip((double)base + {_num(spec.residual_scale)} * clip((double)a, -1.0, 1.0), "
                     f"{_num(spec.lqr.w_min)}, 1.0);")
@@ -416,10 +429,11 @@ def c_sources(spec: ControllerSpec) -> dict[str, str]:
 
 static int first = 1;
 """, _OBSERVATION]
-    if spec.lqr is None:
-        parts.append("\nstatic double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }\n")
-    else:
+    step = _step_code(spec)
+    if spec.lqr is not None:
         parts.append(_lqr_code(spec))
+    elif "clip(" in step:  # the normalisation or the action mapping uses it (-Werror: no unused function)
+        parts.append("\nstatic double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }\n")
     if spec.normalization is not None:
         n = spec.normalization
         parts.append("\n/* ---- VecNormalize's saved statistics: (x - mean) / sqrt(var + eps), clipped ---- */\n"
@@ -430,7 +444,7 @@ static int first = 1;
     if spec.layers:
         parts.append(_network_code(spec))
     reset = "void maglev_policy_reset(void) { first = 1;" + (" lqr_fresh = 1;" if spec.lqr is not None else "") + " }\n"
-    parts.append("\n/* ---- the step ---- */\n" + reset + "\n" + _step_code(spec))
+    parts.append("\n/* ---- the step ---- */\n" + reset + "\n" + step)
     return {"maglev_policy.h": _header(spec), "maglev_policy.c": "".join(parts)}
 
 

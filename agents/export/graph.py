@@ -15,6 +15,7 @@ spec's scalings as metadata; :func:`onnx_session` runs it with onnxruntime.
 from __future__ import annotations
 
 import json
+import math
 import warnings
 from pathlib import Path
 from typing import Any
@@ -198,7 +199,8 @@ class ControllerModule(nn.Module):
         else:
             a = torch.clamp(a, lo, hi)
         if spec.mapping == "normalize_actions":
-            duty = (0.0 + (torch.clamp(a.to(F64), -1.0, 1.0) + 1.0) * 0.5 * (1.0 - 0.0)).to(F32)
+            lo_d, hi_d = spec.duty_low, spec.duty_high
+            duty = (lo_d + (torch.clamp(a.to(F64), -1.0, 1.0) + 1.0) * 0.5 * (hi_d - lo_d)).to(F32)
         elif spec.mapping == "residual":
             duty = torch.clamp(base32.to(F64)[:, None] + spec.residual_scale * torch.clamp(a.to(F64), -1.0, 1.0),
                                spec.lqr.w_min, 1.0).to(F32)
@@ -226,12 +228,13 @@ def metadata(spec: ControllerSpec) -> dict[str, str]:
     """What a rig needs besides the graph, as ONNX metadata (JSON values)."""
     return {
         "maglev.name": spec.name, "maglev.source": spec.source,
-        "maglev.observation_constants": json.dumps(spec.constants),
+        # strict JSON: no Infinity (an integral band of inf means "always integrate": null)
+        "maglev.observation_constants": json.dumps({k: (v if math.isfinite(v) else None) for k, v in spec.constants.items()}),
         "maglev.env_kwargs": json.dumps(spec.env_kwargs, default=str),
         "maglev.state_size": str(max(spec.state_size, 1)),
         "maglev.inputs": "obs (N, 8) float32: the env's observation; state (N, state_size) float64: zeros at the "
                          "start, then next_state; first (N, 1) float32: 1 at an episode's first observation",
-        "maglev.outputs": "duty (N, 1) float32 in [0, 1]; next_state (N, state_size) float64",
+        "maglev.outputs": f"duty (N, 1) float32 in [{spec.constants['w_min']:g}, 1]; next_state (N, state_size) float64",
     }
 
 

@@ -122,6 +122,8 @@ class ControllerSpec:
         action_low, action_high: the model's action space (one dimension).
         mapping: ``duty`` (the action is the duty), ``normalize_actions`` or ``residual``.
         residual_scale: the residual's scale.
+        duty_low, duty_high: the env's duty box that ``normalize_actions`` maps ``[-1, 1]`` onto
+            (``[0, 1]``; a bipolar drive's ``[-1, 1]``).
     """
 
     name: str
@@ -142,6 +144,8 @@ class ControllerSpec:
     action_high: float = 1.0
     mapping: str = "duty"
     residual_scale: float = 0.0
+    duty_low: float = 0.0
+    duty_high: float = 1.0
 
     @property
     def agent_obs_dim(self) -> int:
@@ -280,9 +284,9 @@ def controller_spec(policy: Any, env: Any, *, name: str, source: str, env_kwargs
             if link.stacked_obs.channels_first or link.stacked_obs.stack_dimension != -1:
                 raise ValueError("cannot export a frame stack of image observations")
         elif isinstance(link, VecNormalizeActions):
-            if float(link.low[0]) != 0.0 or float(link.high[0]) != 1.0:
-                raise ValueError("normalize_actions onto an action box other than the duty's [0, 1]")
-            fields["mapping"] = "normalize_actions"
+            if link.low.size != 1:
+                raise ValueError(f"cannot export normalize_actions onto a {link.low.size}-dimensional action box; one duty only")
+            fields.update(mapping="normalize_actions", duty_low=float(link.low[0]), duty_high=float(link.high[0]))
         elif isinstance(link, VecResidualLQR):
             fields.update(lqr=lqr_spec(link.controller), observe=link.spec.observe, mapping="residual",
                           residual_scale=float(link.spec.scale))
