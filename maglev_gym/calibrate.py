@@ -211,7 +211,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     cv = None
     if len(logs) >= 2 and not args.no_cv:
         _say("cross-validation: leave one recording out")
-        cv = cross_validate(logs, options, _say, command_range=result.drive.command_range, travel=float(result.params.z_max))
+        try:
+            cv = cross_validate(logs, options, _say, command_range=result.drive.command_range, travel=float(result.params.z_max))
+        except (NotIdentifiable, ValueError) as err:  # a fold's fit: the logs but one may not identify the law
+            ap.error(f"cross-validation (fit on all logs but one): {err}; nothing written (--no-cv skips it)")
     fit_record = result.fit_record()
     if cv:
         fit_record["cross_validation"] = {f["log"]: {k: float(v) for k, v in f["metrics"].items()} for f in cv}

@@ -57,7 +57,7 @@ from . import identify
 from .identify import Estimate, Problem, Solution
 from .logs import RigLog
 from .rig import DriveMap
-from .signals import QuasiSteady, gap_velocity, noise_std, quasi_steady, resolution
+from .signals import QuasiSteady, gap_acceleration, gap_velocity, noise_std, quasi_steady, resolution
 from .simulate import (
     current_response,
     current_substeps,
@@ -238,6 +238,7 @@ class LogFit:
     velocity: np.ndarray  #: the imposed velocity [m/s]
     duty: np.ndarray  #: the command as a duty
     quasi: np.ndarray  #: the quasi-steady mask
+    acceleration: np.ndarray  #: the ball's acceleration [m/s^2] (the quasi-steady selection's estimate)
     simulated: np.ndarray | None = None  #: the free-run current of the fitted model [A]
     held: np.ndarray | None = None  #: the model's holding current at the quasi-steady gaps [A]
     metrics: dict[str, float] = field(default_factory=dict)
@@ -335,15 +336,34 @@ def _resolve(logs: Sequence[RigLog], opts: FitOptions) -> tuple[tuple[float, flo
                          + ", ".join(f"{lg.name}: {dt:.4g} s" for lg, dt in zip(logs, dts, strict=True)))
     cmin = min(float(lg.command.min()) for lg in logs)
     cmax = max(float(lg.command.max()) for lg in logs)
+    if opts.command_range is None:
+        _check_command_glitches(logs)
     rng = opts.command_range or (cmin, cmax)
     if not rng[0] < rng[1]:
         raise ValueError(f"the logged command is constant ({cmin!r}); the drive map cannot be fitted")
     if cmin < rng[0] - 1e-12 or cmax > rng[1] + 1e-12:
-        raise ValueError(f"the logged command spans [{cmin!r}, {cmax!r}], outside the command range {rng!r}")
+        worst = max(logs, key=lambda lg: max(rng[0] - float(lg.command.min()), float(lg.command.max()) - rng[1]))
+        raise ValueError(f"the logged command spans [{cmin!r}, {cmax!r}], outside the command range {rng!r} "
+                         f"(log {worst.name!r}: [{float(worst.command.min())!r}, {float(worst.command.max())!r}])")
     travel = opts.travel if opts.travel is not None else max(float(lg.gap.max()) for lg in logs)
     if not travel > 0:
         raise ValueError("the logged gap is never > 0 m: give the travel")
     return (float(rng[0]), float(rng[1])), float(travel)
+
+
+def _check_command_glitches(logs: Sequence[RigLog]) -> None:
+    """Refuse commands far outside the bulk of the logged ones, which would set the drive's
+    command range (the duty's scale) by themselves: beyond the 0.5-99.5 % percentiles by more
+    than ten times their span (a rig's command saturating now and then stays well within)."""
+    lo, hi = np.percentile(np.concatenate([lg.command for lg in logs]), [0.5, 99.5])
+    span = max(float(hi - lo), 1e-12)
+    for lg in logs:
+        bad = np.flatnonzero((lg.command < lo - 10.0 * span) | (lg.command > hi + 10.0 * span))
+        if bad.size:
+            k = int(bad[0])
+            raise ValueError(f"log {lg.name!r}: the command at sample {k} (t = {lg.t[k]:g} s) is {float(lg.command[k])!r}, "
+                             f"far outside the bulk of the logged commands [{lo:.6g}, {hi:.6g}] ({bad.size} such samples): "
+                             "a glitch to remove from the log, or give --command-range if the drive's range is that wide")
 
 
 def _sensor_fit(logs: Sequence[RigLog]) -> tuple[dict[str, Estimate], Callable[[np.ndarray], np.ndarray]]:
@@ -380,6 +400,7 @@ def _prepare(logs: Sequence[RigLog], opts: FitOptions, rng: tuple[float, float],
             log=lg, gap=gap, velocity=gap_velocity(used, opts.velocity_window),
             duty=(lg.command - rng[0]) / (rng[1] - rng[0]),
             quasi=quasi_steady(used, travel, rng, opts.g, opts.quasi_steady),
+            acceleration=gap_acceleration(used, opts.quasi_steady.accel_window),
         ))
     return out
 
@@ -407,12 +428,15 @@ def _force_fit(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit]) -> Sol
     used = [lf for lf in fits if lf.quasi.sum() >= 1]
     if not used:
         raise ValueError(
-            "no quasi-steady samples in the logs (ball off the stops, drive not saturated, |acceleration| <= "
+            f"no quasi-steady samples in the logs {[lf.log.name for lf in fits]} (ball off the stops, drive not saturated, |acceleration| <= "
             f"{0.05 * opts.g if opts.quasi_steady.max_accel is None else opts.quasi_steady.max_accel:g} m/s^2 over "
             f"{opts.quasi_steady.window:g} s): the force law cannot be fitted"
         )
     z = [np.ascontiguousarray(lf.gap[lf.quasi]) for lf in used]
-    i = [lf.log.current[lf.quasi] for lf in used]
+    # the current each sample's force needs: m (g - z'') rather than the weight (the force goes
+    # with i^2, so the holding current times sqrt(1 - z''/g)); |z''| <= 5 % of g by the selection,
+    # but assuming 0 biased the law by up to 2.5 % in the current
+    i = [lf.log.current[lf.quasi] / np.sqrt(1.0 - lf.acceleration[lf.quasi] / opts.g) for lf in used]
     weights = [1.0 / math.sqrt(len(zz) * len(used)) for zz in z]
     start = _force_start(opts, plants, fits)
     names = opts.force_names
@@ -432,11 +456,6 @@ def _force_fit(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit]) -> Sol
         residual=residual, segments=lambda: [len(zz) for zz in z], scale={k: abs(start[k]) for k in names},
         lower={k: 1e-12 for k in names}, units={k: LAW_UNITS[k] for k in names},
     )
-    if not problem.free:
-        sol_values = dict(problem.fixed)
-        r = residual(sol_values)
-        return Solution(sol_values, [], r, np.zeros((r.size, 0)), np.zeros((0, 0)), 0,
-                        {k: Estimate(k, v, LAW_UNITS[k], "fixed") for k, v in sol_values.items()}, 0.5 * float(r @ r), 1)
     return identify.solve(problem, profile=opts.profile)
 
 
@@ -529,15 +548,30 @@ def _solve_electrical(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit],
     """One electrical fit; refitted from its result with more sub-steps if it moved to a
     plant faster than its sub-steps were chosen for."""
     values = {**law, **start, **fixed}
-    n_sub = _substeps(plants, fits, values)
+    n_sub = _check_substeps(_substeps(plants, fits, values), values)
     for _ in range(3):
         sol = identify.solve(_electrical_problem(opts, plants, fits, law, start, delay, unipolar, fixed, n_sub),
                              profile=profile)
         need = _substeps(plants, fits, {**law, **sol.values}) // 2
         if need <= n_sub:
             return sol
-        start, n_sub = {k: sol.values[k] for k in start}, 2 * need
+        start, n_sub = {k: sol.values[k] for k in start}, _check_substeps(2 * need, {**law, **sol.values})
     return sol
+
+
+#: The most RK4 sub-steps per logged sample the electrical fit simulates with: beyond it the
+#: plant's current would settle hundreds of times within a sample (a time constant the logs
+#: cannot show), a sign of a unit or a glitch in the logs, and each cost evaluation takes minutes.
+MAX_FIT_SUBSTEPS = 1000
+
+
+def _check_substeps(n_sub: int, values: Mapping[str, float]) -> int:
+    if n_sub > MAX_FIT_SUBSTEPS:
+        shown = ", ".join(f"{k} {v:.4g}" for k, v in values.items())
+        raise ValueError(f"the electrical fit would need {n_sub} RK4 sub-steps per sample (at most {MAX_FIT_SUBSTEPS}) for "
+                         f"the plant {shown}: a current time constant far below the sample interval; check the logs' "
+                         "units (--units) and glitches in their command and current")
+    return n_sub
 
 
 def _electrical_fit(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit], law: dict[str, float],

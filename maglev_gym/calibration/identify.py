@@ -258,8 +258,12 @@ def solve(problem: Problem, *, profile: bool = False, max_nfev: int | None = Non
     covers along that path: a curved valley that the linearisation misses is found so.
     """
     free = problem.free
-    if not free:
-        raise ValueError("nothing to fit: every parameter is fixed")
+    if not free:  # every parameter fixed (a stage the user pinned): its residual, nothing estimated
+        values = dict(problem.fixed)
+        r = problem.residual(values)
+        return Solution(values, [], r, np.zeros((r.size, 0)), np.zeros((0, 0)), 0,
+                        {k: Estimate(k, v, problem.units.get(k, ""), "fixed") for k, v in values.items()},
+                        0.5 * float(r @ r), 1)
     res = _least_squares(problem, free, problem.start, problem.fixed, max_nfev)
     cost = float(res.cost)
     raw = res.fun
