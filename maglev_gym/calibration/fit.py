@@ -57,7 +57,14 @@ from . import identify
 from .identify import Estimate, Problem, Solution
 from .logs import RigLog
 from .rig import DriveMap
-from .signals import QuasiSteady, gap_acceleration, gap_velocity, noise_std, quasi_steady, resolution
+from .signals import (
+    QuasiSteady,
+    gap_acceleration,
+    gap_velocity,
+    noise_std,
+    quasi_steady,
+    resolution,
+)
 from .simulate import (
     current_response,
     current_substeps,
