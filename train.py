@@ -702,6 +702,8 @@ def trial_objective(config: TrainConfig):
 
             evaluation = TrialEvaluation(trial, score, points, verbose=config.verbose)
             model.learn(config.n_timesteps, callback=evaluation)
+            # PPO and A2C train whole rollouts (n_steps x n_envs): up to one past -n
+            trial.set_user_attr("steps_trained", int(model.num_timesteps))
             if evaluation.pruned:
                 raise optuna.TrialPruned(f"pruned after {evaluation.reports[-1][0]} steps: "
                                          f"{evaluation.reports[-1][1]:.4f} mm")
