@@ -341,13 +341,6 @@ def reachable_top(params: physics.PlantParams, low: float) -> float:
     return lo
 
 
-def _delay_from_config(config: Any) -> int:
-    drive = getattr(config, "drive", None)
-    if drive is None:
-        return 0
-    if isinstance(drive, dict):
-        return int(drive.get("delay_steps", 0) or 0)
-    return int(getattr(drive, "delay_steps", 0) or 0)
 
 
 def _noise_from_env(env: Any, config: Any) -> ObserverNoise:
@@ -503,14 +496,14 @@ class LQRController:
                 ``decode_obs``; an env id such as ``"MagLev-v0"`` is not an env).
         """
         base = getattr(env, "unwrapped", env)
-        missing = [a for a in ("params", "dt", "sensor", "decode_obs") if not hasattr(base, a)]
+        missing = [a for a in ("params", "dt", "sensor", "drive", "decode_obs") if not hasattr(base, a)]
         if missing:
-            raise TypeError(f"env must be a MagLev env, single or batched (with params, dt, sensor and decode_obs; "
+            raise TypeError(f"env must be a MagLev env, single or batched (with params, dt, sensor, drive and decode_obs; "
                             f"this lacks {', '.join(missing)}), got {env!r}")
         check_bool("scheduled", scheduled)  # (checked here too: it is this method's own argument)
         config = getattr(base, "config", None)
         if "delay_steps" not in kwargs:
-            kwargs["delay_steps"] = _delay_from_config(config)
+            kwargs["delay_steps"] = base.drive.delay_steps  # the resolved drive's (an ideal drive has none)
         if "noise" not in kwargs:
             kwargs["noise"] = _noise_from_env(base, config)
         if "w_min" not in kwargs:

@@ -40,7 +40,8 @@ def command(action, task):
 
 class PWMDrive:
     """The drive's resolved settings: ``pwm_bits`` (``None``: continuous) and ``delay_steps``
-    (0 or 1); ``ideal=True`` is continuous and undelayed."""
+    (0 or 1); ``ideal=True`` is continuous and undelayed; ``bipolar`` takes duties in
+    ``[-1, 1]`` (an H-bridge), else ``[0, 1]``."""
 
     def __init__(self, pwm_bits: int | None = 10, delay_steps: int = 0, ideal: bool = False, bipolar: bool = False) -> None:
         self.ideal = bool(ideal)

@@ -419,3 +419,16 @@ def test_a_one_segment_steps_profile_is_checked_as_the_reference_its_episodes_dr
     env = MagLevEnv(randomize=False, reference={"profile": "steps", "step_seconds": 5.0})
     _, info = env.reset(seed=0)
     assert env.segments == 1 and info["reference"] == pytest.approx(float(env.params.z_nominal))
+
+
+def test_a_bipolar_drive_starts_a_negative_current_state_at_its_negative_duty():
+    """The reset option state with a negative current on a bipolar drive clipped the start duty
+    to 0 unless an effect was on (then -0.34): prev_duty and a delayed first duty were wrong."""
+    env = MagLevEnv(preset="hafner", drive={"bipolar": True}, randomize=False)
+    _, info = env.reset(seed=0)
+    i0 = info["state"][2]
+    with_drag = MagLevEnv(preset="hafner", drive={"bipolar": True}, randomize=False, effects=["drag"])
+    obs, _ = env.reset(seed=0, options={"state": (0.008, 0.0, -i0)})
+    obs_drag, _ = with_drag.reset(seed=0, options={"state": (0.008, 0.0, -i0)})
+    assert env.decode_obs(obs)["prev_duty"] < -0.2
+    assert env.decode_obs(obs)["prev_duty"] == pytest.approx(with_drag.decode_obs(obs_drag)["prev_duty"], abs=1e-6)

@@ -193,3 +193,10 @@ def test_a_set_point_beyond_the_drives_reach_gets_full_duty_not_an_error(preset)
         assert physics.equilibrium(env.params, gap=top).duty == pytest.approx(1.0, abs=1e-9)
         with pytest.raises(ValueError, match="unreachable equilibrium"):
             physics.equilibrium(env.params, gap=top * (1 + 1e-9))
+
+
+def test_the_design_takes_the_resolved_drive_delay():
+    """An ideal drive has no delay whatever delay_steps says: the design read the raw config
+    and planned for a period the env never waits."""
+    assert LQRController.from_env(MagLevEnv(drive={"ideal": True, "delay_steps": 1})).delay == 0
+    assert LQRController.from_env(MagLevEnv(drive={"delay_steps": 1})).delay == 1

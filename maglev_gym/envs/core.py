@@ -303,7 +303,7 @@ class MagLevCore:
             i2 = x[3] if self.TWO_COIL else np.zeros(n)
             w = physics.model.duties_at(episodes["plant"], np.ascontiguousarray(x[2]), np.ascontiguousarray(i2),
                                         np.ascontiguousarray(episodes["T0"]))
-            episodes["w0"] = np.clip(w[:, 0], self.drive.w_min if full else 0.0, 1.0)
+            episodes["w0"] = np.clip(w[:, 0], self.drive.w_min, 1.0)
             if full:
                 episodes["i2_0"] = i2
             if self.TWO_COIL:
