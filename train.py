@@ -277,6 +277,8 @@ class TrainConfig:
         if env_id.startswith("MagLev"):  # the final evaluation's scenarios, even when it is off
             from agents.evaluation import default_suite, select
 
+            if not args.eval_scenarios.strip():  # select() reads "" as all: on the command line it is a slip
+                fail("--eval-scenarios: expected scenario names (comma-separated) or 'all', got ''")
             try:
                 select(default_suite(env_kwargs.get("preset", "mls")), args.eval_scenarios)
             except ValueError as exc:
@@ -285,6 +287,11 @@ class TrainConfig:
         trained_agent = Path(args.trained_agent) if args.trained_agent else None
         if trained_agent is not None:
             check_trained_agent(trained_agent, args.algo)
+            if hp.normalize is not None and statistics_for(trained_agent) is None:
+                # fresh statistics would feed the model inputs on another scale than it learnt on
+                fail(f"--trained-agent {trained_agent}: this run normalises observations (normalize in the "
+                     "hyperparameters), but no VecNormalize statistics (vecnormalize.pkl) lie beside the model to go on "
+                     "from: copy them with it, or give -params normalize:False for a model trained without")
         # options that would do nothing here are mistakes, as -optimize's options without it are
         if args.save_replay_buffer and args.algo not in OFF_POLICY:
             fail(f"--save-replay-buffer: {args.algo} has no replay buffer (off-policy algorithms: {', '.join(OFF_POLICY)})")
@@ -355,6 +362,8 @@ def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwarg
     if env_id.startswith("MagLev"):
         from agents.evaluation import default_suite, select
 
+        if not args.objective_scenarios.strip():  # "" would run every scenario but record none
+            fail("--objective-scenarios: expected scenario names (comma-separated) or 'all', got ''")
         try:
             select(default_suite(env_kwargs.get("preset", "mls")), args.objective_scenarios)
         except ValueError as exc:

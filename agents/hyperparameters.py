@@ -241,6 +241,7 @@ class Hyperparams:
             raise ValueError(f"hyperparameters {unsupported} are not supported by this train.py")
         signature = inspect.signature(algo_class.__init__).parameters
         gamma = entry.get("gamma", signature["gamma"].default)
+        _check("gamma", gamma, *_UNIT)  # first: normalize and reward_shift below use it as a number
         policy = entry.get("policy", "MlpPolicy")
         if policy not in algo_class.policy_aliases:
             raise ValueError(f"policy: expected one of {sorted(algo_class.policy_aliases)}, got {policy!r}")

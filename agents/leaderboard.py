@@ -66,6 +66,23 @@ DEVIATIONS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
 
 
 # --------------------------------------------------------------------------------- entries
+def _unique_entries(entries: list[tuple[str, Any]]) -> list[tuple[str, Any]]:
+    """``entries`` without repeats (the same built-in, or the same file or run folder however
+    its path is written: a repeat would be evaluated again and ranked twice, and break the
+    merge of CSVs across machines); each repeat dropped is said on stderr."""
+    seen: set[str] = set()
+    out = []
+    for name, spec in entries:
+        path = isinstance(spec, str) and Path(spec).exists()  # a discovered entry may be a PolicyEntry
+        key = str(Path(spec).resolve()) if path else spec if isinstance(spec, str) else f"entry:{name}"
+        if key in seen:
+            print(f"[leaderboard] {spec} is listed more than once: evaluated once", file=sys.stderr)
+            continue
+        seen.add(key)
+        out.append((name, spec))
+    return out
+
+
 def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = BUILTIN_ORDER,
                      preset: str = "mls") -> list[tuple[str, Any]]:
     """``(name, entry)`` for the built-ins and every ``MagLev-v0`` run in ``log_folder`` (the
@@ -353,13 +370,13 @@ def main(argv: list[str] | None = None) -> int:
         suites = chosen_suites(args.suites, args.scenarios, preset=args.preset, episodes=args.episodes, seed=args.seed)
     except ValueError as exc:
         parser.fail(str(exc))
-    if args.log_folder is not None and not Path(args.log_folder).is_dir():
+    if args.log_folder is not None and (not args.log_folder.strip() or not Path(args.log_folder).is_dir()):
         parser.fail(f"--log-folder: expected an existing folder of training runs, got {args.log_folder!r}")
     # with --entries, a log folder's runs join only where -f names one: a shard of the
     # leaderboard evaluates its share, not every run of the machine's logs/ again
     log_folder = args.log_folder if args.log_folder is not None else (None if args.entries else "logs")
     out = Path(args.out)
-    reason = unwritable_reason(out, "folder")
+    reason = unwritable_reason(args.out, "folder")
     if reason is not None:
         parser.fail(f"--out: {reason}")
 
@@ -370,7 +387,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.fail(f"--entries: {exc}")
 
     builtins = BUILTIN_ORDER if args.entries is None else ()
-    entries = [(str(e), str(e)) for e in args.entries or ()] + discover_entries(log_folder, builtins, args.preset)
+    entries = _unique_entries([(str(e), str(e)) for e in args.entries or ()] + discover_entries(log_folder, builtins, args.preset))
     progress = not args.no_progress
     written = []
 

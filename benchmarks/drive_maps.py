@@ -151,4 +151,7 @@ if __name__ == "__main__":
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("maps", nargs="*", help=f"maps to compare (default: all of {', '.join(MAPS)})")
-    main(ap.parse_args().maps)
+    maps = ap.parse_args().maps
+    if sorted(set(maps) - set(MAPS)):
+        ap.error(f"unknown map(s) {sorted(set(maps) - set(MAPS))}; valid: {list(MAPS)}")
+    main(maps)

@@ -22,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.cli import ArgumentParser  # noqa: E402
+from agents.cli import ArgumentParser, integer  # noqa: E402
 from agents.evaluation import default_suite, evaluate_entries  # noqa: E402
 from agents.evaluation.policies import resolve  # noqa: E402
 from agents.evaluation.scenarios import select  # noqa: E402
@@ -33,7 +33,7 @@ def main(argv=None) -> int:
     ap.add_argument("entries", nargs="*", help="models (.zip) or built-in names")
     ap.add_argument("--scenario", default="randomized")
     ap.add_argument("--preset", default="mls")
-    ap.add_argument("--seeds", nargs="+", type=int, default=None,
+    ap.add_argument("--seeds", nargs="+", type=integer("an integer >= 0", lambda n: n >= 0), default=None,
                     help="episode-set seeds (default: the scenario's own, then 777 2024 31337)")
     args = ap.parse_args(argv)
     try:  # a typo is one line now, not an ERROR row after the other entries' work

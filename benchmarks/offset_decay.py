@@ -29,7 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.cli import ArgumentParser  # noqa: E402
+from agents.cli import ArgumentParser, integer  # noqa: E402
 from agents.evaluation import default_suite, run_scenario  # noqa: E402
 from agents.evaluation.policies import PolicyEntry, resolve  # noqa: E402
 from agents.evaluation.scenarios import select  # noqa: E402
@@ -92,7 +92,7 @@ def main(argv=None) -> int:
     ap = ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("entries", nargs="*", help="models (.zip) or built-in names; lqr is always first")
     ap.add_argument("--scenario", default="randomized", help="a harness scenario (default: randomized)")
-    ap.add_argument("--seed", type=int, default=None, help="the episode set (default: the scenario's)")
+    ap.add_argument("--seed", type=integer("an integer >= 0", lambda n: n >= 0), default=None, help="the episode set (default: the scenario's)")
     ap.add_argument("--preset", default="mls")
     args = ap.parse_args(argv)
     try:  # a mistake is one line, before any episode runs

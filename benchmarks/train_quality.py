@@ -30,6 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 from agents.algorithms import ALGOS  # noqa: E402
 from agents.cli import ArgumentParser, positive_integer  # noqa: E402
+from maglev_gym.checks import unwritable_reason  # noqa: E402
 
 
 def run_jobs(jobs: list[list[str]], parallel: int, log_dir: Path) -> None:
@@ -173,7 +174,8 @@ def main(argv=None) -> int:
     ap.add_argument("--eval-scenarios", default="randomized",
                     help="harness scenarios of each run's final evaluation")
     ap.add_argument("--scenario", default="randomized", help="scenario of the table")
-    ap.add_argument("--plot", default=str(ROOT / "docs" / "img" / "learning_curves.png"))
+    ap.add_argument("--plot", default=None,
+                    help="the learning curves' image (default: learning_curves.png in the log folder)")
     ap.add_argument("--report-only", action="store_true", help="no training: aggregate existing runs")
     ap.add_argument("--reevaluate", action="store_true", help="run the harness evaluation of every run again")
     ap.add_argument("extra", nargs=argparse.REMAINDER, help="after --: more train.py arguments")
@@ -186,6 +188,11 @@ def main(argv=None) -> int:
     except ValueError as exc:
         ap.error(str(exc))
     log_folder = Path(args.log_folder)
+    plot_path = Path(args.plot) if args.plot is not None else log_folder / "learning_curves.png"
+    if args.plot is not None and (reason := unwritable_reason(args.plot, "file")) is not None:
+        ap.error(f"--plot: {reason}")  # checked before hours of training
+    if args.report_only and not log_folder.is_dir():
+        ap.error(f"--log-folder: --report-only aggregates the runs of an existing folder, got {args.log_folder!r}")
     if not args.report_only:
         extra = [a for a in args.extra if a != "--"]
         jobs = [[sys.executable, str(ROOT / "train.py"), "--algo", algo, "--seed", str(seed), "-f", str(log_folder),
@@ -194,7 +201,7 @@ def main(argv=None) -> int:
         run_jobs(jobs, args.parallel, log_folder / "quality_logs")
     rows = collect(log_folder, args.algos, args.seeds, args.scenario, args.reevaluate)
     print(report(rows, args.scenario))
-    plot(rows, Path(args.plot), args.scenario)
+    plot(rows, plot_path, args.scenario)
     return 0
 
 

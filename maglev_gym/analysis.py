@@ -502,7 +502,7 @@ def _write_csv(a: Analysis, path: Path) -> None:
     np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(header), comments="", fmt="%.12g")
 
 
-def _check_out_dir(out: Path) -> None:
+def _check_out_dir(out: str) -> None:
     """``--out`` a folder that is one or can be made (:func:`maglev_gym.checks.unwritable_reason`)."""
     reason = unwritable_reason(out, "folder")
     if reason is not None:
@@ -638,7 +638,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         p = physics.preset(args.preset or "textbook")
     try:
         if args.out is not None:
-            _check_out_dir(Path(args.out))
+            _check_out_dir(args.out)
         gap = p.z_nominal if args.gap is None else args.gap
         if two:
             eq = physics.equilibrium(p, gap=gap, duty2=args.duty2)

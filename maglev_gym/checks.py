@@ -126,6 +126,8 @@ def unwritable_reason(path: str | os.PathLike[str], kind: str) -> str | None:
     cannot hold one) where a new entry can be made. That last part is tried, not inferred from
     permissions (root passes every permission check, and ``/proc`` refuses new entries
     anyway): a temporary folder is made there and removed at once."""
+    if not str(os.fspath(path)).strip():  # Path("") is "."; an empty argument is a mistake, not the current folder
+        return f"expected a path to a {kind}, got an empty string"
     p = Path(path)
     if kind == "folder" and p.exists() and not p.is_dir():
         return f"expected a folder, got the file {str(p)!r}"

@@ -191,4 +191,6 @@ def test_unwritable_reason_names_what_blocks_a_path(tmp_path, monkeypatch):
     assert unwritable_reason(".", "file") == "expected a file, got the folder '.'"
     assert unwritable_reason("afile/sub", "folder") == "'afile/sub' cannot be made: 'afile' is a file, not a folder"
     assert "no new entry can be made in '/proc'" in unwritable_reason("/proc/nope/x", "folder")
+    # an empty argument (-f "") is a slip, not the current folder that Path("") means
+    assert unwritable_reason("", "folder") == "expected a path to a folder, got an empty string"
     assert list(tmp_path.iterdir()) == [tmp_path / "afile"]  # the check leaves nothing behind

@@ -295,3 +295,11 @@ def test_an_export_that_cannot_be_written_leaves_the_earlier_one(tmp_path, monke
         export("lqr", onnx=tmp_path / "rig.onnx", c=tmp_path / "c", check_steps=0)
     assert {p: p.read_bytes() for p in files} == before
     assert sorted(p.name for p in tmp_path.rglob("*.partial")) == []
+
+
+def test_the_onnx_file_and_the_c_folder_must_differ(tmp_path, capsys):
+    """The same path for both crashed with a FileExistsError after the ONNX file was written."""
+    with pytest.raises(SystemExit) as exc:
+        export_main(["lqr", "--onnx", str(tmp_path / "a.onnx"), "--c", str(tmp_path / "a.onnx")])
+    assert exc.value.code == 2 and "the C folder cannot be the ONNX file or hold it" in capsys.readouterr().err
+    assert not (tmp_path / "a.onnx").exists()

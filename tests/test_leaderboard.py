@@ -231,3 +231,15 @@ def test_runs_of_another_env_are_left_off_the_board(tmp_path):
     run.mkdir(parents=True)
     (run / "MagLevTwoCoil-v0.zip").write_text("not read")
     assert [name for name, _ in discover_entries(tmp_path / "logs", builtins=())] == []
+
+
+def test_an_entry_given_twice_is_evaluated_once(tmp_path, log_folder, capsys):
+    """`--entries lqr lqr` ranked lqr twice (and a run folder named two ways twice), which
+    broke the CSVs' merge across machines."""
+    run = log_folder / "ppo" / "MagLev-v0_2"
+    out = tmp_path / "twice"
+    assert leaderboard.main(["--entries", "lqr", "lqr", str(run), str(run) + "/", "--scenarios", "hold", "--episodes", "2",
+                             "--out", str(out), "--no-plots", "--no-progress"]) == 0
+    rows = [r["entry"] for r in csv.DictReader(open(out / "leaderboard.csv"))]
+    assert len(rows) == 2 and rows.count("lqr") == 1
+    assert "is listed more than once: evaluated once" in capsys.readouterr().err

@@ -220,7 +220,7 @@ def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
         (["--algo", "sac", "--seed", "-5"], "--seed: expected -1 (a random seed) or an integer in [0, 2**31 - 1], got -5"),
         (["--algo", "sac", "--final-eval-episodes", "0"], "--final-eval-episodes: expected a positive integer, got 0"),
         (["--algo", "ppo", "-params", "gamma:2"], "gamma: expected a number in [0, 1], got 2"),
-        (["--algo", "sac", "-params", "gamma:2"], "gamma: expected a finite number in (0, 1), got 2"),  # its reward shift
+        (["--algo", "sac", "-params", "gamma:2"], "gamma: expected a number in [0, 1], got 2"),  # before its reward shift
         (["--algo", "ppo", "-params", "normalize_actions:'true'"], "normalize_actions: expected true or false, got 'true'"),
         (["--algo", "ppo", "-params", "learning_rate:-1"], "learning_rate: expected a number > 0 or lin_<number > 0>, got -1"),
         (["--algo", "ppo", "-params", "policy_kwargs:dict(net_arch=[0])"], "net_arch: expected lists of layer sizes >= 1"),
@@ -235,6 +235,10 @@ def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
         # options that did nothing (2026-12-23, tenth session)
         (["--algo", "ppo", "--save-replay-buffer"], "--save-replay-buffer: ppo has no replay buffer"),
         (["--algo", "sac", "--no-final-eval", "--final-eval-episodes", "3"], "--final-eval-episodes: there is no final evaluation"),
+        # a CLI pass (eleventh session): an error naming nothing, an empty value read as every scenario
+        (["--algo", "ppo", "-params", "gamma:abc"], "gamma: expected a number in [0, 1], got 'abc'"),
+        (["--algo", "ppo", "--eval-scenarios", ""], "--eval-scenarios: expected scenario names (comma-separated) or 'all'"),
+        (["--algo", "ppo", "-optimize", "--objective-scenarios", " "], "--objective-scenarios: expected scenario names"),
     ],
 )
 def test_bad_arguments_fail_before_training(tmp_path, capsys, monkeypatch, argv, message):
@@ -258,9 +262,12 @@ def test_bad_trained_agents_fail_before_training(tmp_path, capsys, monkeypatch, 
                    envs_made=True)
     assert "train_freq (1, 'episode') counts episodes, which SB3 does with one env only" in err
     # the right algorithm, another observation: refused once the envs exist, before a model or run folder
-    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(model_files / "pendulum.zip")],
-                   envs_made=True)
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(model_files / "pendulum.zip"),
+                                                   "-params", "normalize:False"], envs_made=True)
     assert "observes shape (3,), this run's env gives (64,)" in err
+    # a normalised run without its statistics would start fresh ones under a model that learnt on others
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(model_files / "ppo.zip")])
+    assert "no VecNormalize statistics (vecnormalize.pkl) lie beside the model" in err
 
 
 def test_the_optimisation_only_options_are_the_parsers_optimisation_group():

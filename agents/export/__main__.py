@@ -56,7 +56,11 @@ def _env_kwargs(parser: ArgumentParser, items: list[str]) -> dict:
     return out
 
 
-def _check_output(parser: ArgumentParser, option: str, path: Path, folder: bool) -> None:
+def _check_output(parser: ArgumentParser, option: str, given: str, folder: bool) -> None:
+    reason = unwritable_reason(given, "folder" if folder else "file")  # first: "" is no path (Path("") is ".")
+    if reason is not None and not given.strip():
+        parser.fail(f"{option}: {reason}")
+    path = Path(given)
     if folder and path.exists() and not path.is_dir():
         parser.fail(f"{option}: expected a folder, got the file {str(path)!r}")
     if not folder:
@@ -90,9 +94,14 @@ def main(argv: list[str] | None = None) -> int:
     if config.obs_mode != "sensor" and "obs_mode" in env_kwargs:
         parser.fail("--env-kwargs obs_mode: the exports build the rig's sensor observation (obs_mode='sensor')")
     if args.onnx is not None:
-        _check_output(parser, "--onnx", Path(args.onnx), folder=False)
+        _check_output(parser, "--onnx", args.onnx, folder=False)
     if args.c_folder is not None:
-        _check_output(parser, "--c", Path(args.c_folder), folder=True)
+        _check_output(parser, "--c", args.c_folder, folder=True)
+    if args.onnx is not None and args.c_folder is not None:
+        onnx, c_folder = Path(args.onnx).resolve(), Path(args.c_folder).resolve()
+        if onnx == c_folder or c_folder in onnx.parents:
+            parser.fail(f"--onnx {args.onnx!r} and --c {args.c_folder!r}: the C folder cannot be the ONNX file or hold it; "
+                        "give them different paths")
 
     from agents.export import TOLERANCE, export
 

@@ -49,7 +49,7 @@ def check_report_dir(out: str | os.PathLike[str]) -> Path:
     """``out`` as a path, or a ``ValueError`` if it cannot be written as a folder
     (:func:`maglev_gym.checks.unwritable_reason`)."""
     p = Path(out)
-    if (reason := unwritable_reason(p, "folder")) is not None:
+    if (reason := unwritable_reason(out, "folder")) is not None:
         raise ValueError(f"--report: {reason}")
     return p
 
