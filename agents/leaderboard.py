@@ -53,7 +53,7 @@ import numpy as np
 from agents.cli import ArgumentParser, integer, positive_integer
 from agents.evaluation import policies, scenarios
 from agents.evaluation.compare import EntryResult, evaluate_entries
-from agents.evaluation.metrics import METRIC_NAMES
+from agents.evaluation.metrics import METRIC_NAMES, success_percent
 from agents.serialization import write_json
 from maglev_gym.checks import unwritable_reason
 from maglev_gym.envs.config import MagLevConfig
@@ -145,21 +145,24 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
         "| rank | entry | episodes | score | " + " | ".join(names) + " |",
         "|---|---|---|---|" + "---|" * len(names),
     ]
+    errors = []  # after the table: a blockquote inside it would end it
     for k, r in enumerate(rows, 1):
         if r.error is not None:
-            err = r.error.replace("|", "\\|").replace("\n", " ")
-            lines.append(f"| - | {r.name} | 0 | error | " + " | ".join(["-"] * len(names)) + f" |\n\n> **{r.name}**: {err}\n")
+            lines.append(f"| - | {r.name} | 0 | error | " + " | ".join(["-"] * len(names)) + " |")
+            errors.append(f"> **{r.name}**: {r.error.replace(chr(10), ' ')}")
             continue
         cells = []
         for n in names:
             s = r.summaries.get(n)
-            cells.append("-" if s is None else f"{100 * s['success_rate']:.0f} / {_fmt(s['rms_mm'])}")
+            cells.append("-" if s is None else f"{success_percent(s['success_rate'])} / {_fmt(s['rms_mm'])}")
         lines.append(f"| {k} | {r.name} | {r.episodes} | {r.score:.2f} | " + " | ".join(cells) + " |")
+    for err in errors:
+        lines += ["", err]
     lines += ["", "## Scenarios", ""]
     for s in suite:
         lines.append(f"- `{s.name}` ({s.episodes} episodes, seed {s.seed}): {s.description}")
     lines += ["", "## Detail", "",
-              "| entry | scenario | success % | RMS mm | steady RMS mm | settling s | overshoot % | chatter | power W |",
+              "| entry | scenario | success % | RMS mm | steady RMS mm | settling s (settled %) | overshoot % | chatter | power W |",
               "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         for n in names:
@@ -167,8 +170,9 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
             if s is None:
                 continue
             lines.append(
-                f"| {r.name} | {n} | {100 * s['success_rate']:.0f} | {_fmt(s['rms_mm'])} | {_fmt(s['rms_steady_mm'])} | "
-                f"{_fmt(s['settling_time_s'])} | {_fmt(s['overshoot_pct'])} | {_fmt(s['chatter'])} | {_fmt(s['power_w'])} |"
+                f"| {r.name} | {n} | {success_percent(s['success_rate'])} | {_fmt(s['rms_mm'])} | {_fmt(s['rms_steady_mm'])} | "
+                f"{_fmt(s['settling_time_s'])} ({success_percent(s.get('settled_fraction', math.nan))}) | "
+                f"{_fmt(s['overshoot_pct'])} | {_fmt(s['chatter'])} | {_fmt(s['power_w'])} |"
             )
     if seconds is not None:
         lines += ["", f"Evaluation time: {seconds:.1f} s."]
@@ -444,6 +448,9 @@ def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episode
 
 
 if __name__ == "__main__":
+    from agents.callbacks import sigterm_as_keyboard_interrupt
+
+    sigterm_as_keyboard_interrupt()  # kill PID cleans the staging folder up as Ctrl-C does
     try:
         sys.exit(main())
     except KeyboardInterrupt:  # the staging folder is gone already: say so, without a traceback

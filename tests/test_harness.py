@@ -319,3 +319,38 @@ def test_a_factory_that_is_a_policy_or_returns_no_policy_is_named():
         run_scenario(constant, scenario, factory=True)
     with pytest.raises(TypeError, match="must be a callable obs -> action, got ndarray from the factory"):
         run_scenario(lambda env: np.zeros(3), scenario, factory=True)
+
+
+def test_summaries_say_how_many_episodes_settled_and_tables_never_round_a_loss_away():
+    """Settling time averaged the settled episodes alone, unsaid; 199 of 200 printed as 100 %."""
+    from agents.evaluation.metrics import success_percent, summarize
+
+    per = {"success": np.array([True, True, True, False]), "rms": np.full(4, 1e-4), "rms_steady": np.full(4, 1e-4),
+           "settling_time": np.array([0.2, np.nan, 0.4, 0.1]), "overshoot": np.zeros(4), "chatter": np.zeros(4),
+           "power": np.ones(4)}
+    s = summarize(per)
+    assert s["settling_time_s"] == pytest.approx(0.3) and s["settled_fraction"] == pytest.approx(2 / 3)
+    assert [success_percent(x) for x in (1.0, 0.995, 0.9375, 0.0)] == ["100", "99.5", "93.7", "0"]
+
+
+def test_scenarios_check_their_gaps_and_their_preset():
+    """A scenario's references failed at run time with numpy's messages (after the scenarios
+    before it had run); the preset override ran mls's references and bands on another plant."""
+    with pytest.raises(ValueError, match="scenario 'x': references must hold one gap"):
+        Scenario("x", 2, 0, {}, references=0.006)
+    with pytest.raises(ValueError, match="scenario 'x': initial_gaps must be gaps > 0 m"):
+        Scenario("x", 2, 0, {}, initial_gaps=(0.0, 0.006))
+    with pytest.raises(TypeError, match="scenario names must be a comma-separated string"):
+        select(default_suite("mls"), 5)
+    assert len(select(default_suite("mls"), ["all"])) == len(default_suite("mls"))
+    with pytest.raises(ValueError, match=r"scenario 'hold' was built for preset 'mls'; for 'hafner' build"):
+        run_suite("lqr", select(default_suite("mls", episodes=2), "hold"), preset="hafner")
+    assert "released 2.5-5 mm off" in default_suite("khalil")[0].description
+
+
+def test_a_policy_named_as_a_baseline_is_refused():
+    """compare_with_baselines keyed the results by name: the baseline's row replaced the policy's."""
+    from agents.evaluation import compare_with_baselines
+
+    with pytest.raises(ValueError, match=r"policy name\(s\) \['lqr'\] are also baselines"):
+        compare_with_baselines({"lqr": "constant"}, scenarios="hold", n_episodes=1, verbose=0)

@@ -18,7 +18,7 @@ from typing import Any
 from maglev_gym.checks import check_choice, check_int
 
 from .harness import run_suite
-from .metrics import suite_score
+from .metrics import success_percent, suite_score
 from .policies import PolicyEntry, resolve
 from .scenarios import ENV_IDS, Scenario, default_suite, select
 
@@ -155,6 +155,10 @@ def compare_with_baselines(
         named = [(str(k), v) for k, v in policy.items()]
     else:
         named = [(policy if isinstance(policy, str) else (getattr(policy, "name", None) or "policy"), policy)]
+    clash = sorted({name for name, _ in named} & set(baselines))
+    if clash:  # the results are keyed by name: the baseline's row would replace the policy's
+        raise ValueError(f"policy name(s) {clash} are also baselines {list(baselines)}: name the policy otherwise "
+                         "(a dict {name: policy}) or leave that baseline out")
     named += [(b, b) for b in baselines]
     t0 = time.perf_counter()
     results = evaluate_entries(named, suite, env_overrides=kw, progress=progress)
@@ -207,12 +211,12 @@ def verdict(result: dict, name: str, reference: str = "lqr", scenario: str = "ra
         return None
     ok = me["success_rate"] >= ref["success_rate"] and me["rms_mm"] < ref["rms_mm"]
     text = (f"{'BEATS' if ok else 'does not beat'} {reference} on {scenario}: success "
-            f"{me['success_rate']:.0%} vs {ref['success_rate']:.0%}, RMS gap error "
+            f"{success_percent(me['success_rate'])}% vs {success_percent(ref['success_rate'])}%, RMS gap error "
             f"{me['rms_mm']:.3f} vs {ref['rms_mm']:.3f} mm")
     return {"beats_lqr": bool(ok), "scenario": scenario, "text": text}
 
 
-_COLUMNS = (("success_rate", "success", "{:.0%}"), ("rms_mm", "RMS mm", "{:.3f}"),
+_COLUMNS = (("success_rate", "success", "{}%"), ("rms_mm", "RMS mm", "{:.3f}"),
             ("rms_steady_mm", "steady mm", "{:.3f}"), ("settling_time_s", "settle s", "{:.2f}"),
             ("chatter", "chatter", "{:.3f}"))
 
@@ -233,7 +237,8 @@ def comparison_table(result: dict) -> str:
             cells = []
             for key, _, fmt in _COLUMNS:
                 v = summary.get(key)
-                cells.append(f"{fmt.format(v):>9}" if v is not None and math.isfinite(v) else f"{'-':>9}")
+                shown = success_percent(v) if key == "success_rate" else v
+                cells.append(f"{fmt.format(shown):>9}" if v is not None and math.isfinite(v) else f"{'-':>9}")
             lines.append(f"{sc:<12} {name:<{width}} " + " ".join(cells))
     for name, row in entries.items():
         if row["error"]:

@@ -52,13 +52,19 @@ def env_kwargs_for(scenario: Scenario, preset: str | None = None, env_overrides:
     """The keyword arguments of the scenario's env.
 
     ``env_overrides`` are extra arguments under the scenario's own (the scenario wins on a
-    clash); ``preset`` overrides the scenario's. ``required`` are the arguments ``policy`` needs
+    clash); ``preset`` is the plant of a scenario that names none (one built for a preset,
+    as :func:`.scenarios.default_suite`'s, must be run on it). ``required`` are the arguments ``policy`` needs
     (:attr:`.policies.PolicyEntry.env_kwargs`, a model's observation settings): they are added,
     and a different value from the scenario or the overrides is a ``ValueError`` naming both,
     as the policy would otherwise see an observation it was not trained on.
     """
     kw = {**(env_overrides or {}), **scenario.env_kwargs}
     if preset is not None:
+        own = scenario.env_kwargs.get("preset")
+        if own is not None and str(own) != str(preset):
+            # its references, success band, pushes and plant ranges are scaled to its own plant
+            raise ValueError(f"scenario {scenario.name!r} was built for preset {own!r}; for {preset!r} build the "
+                             f"scenarios for it (default_suite({str(preset)!r}))")
         kw["preset"] = preset
     for key, value in (required or {}).items():
         if key in kw and kw[key] != value:

@@ -26,6 +26,8 @@ Definitions (per episode):
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from typing import Any
 
@@ -268,6 +270,7 @@ METRIC_NAMES = (
     "rms_mm",
     "rms_steady_mm",
     "settling_time_s",
+    "settled_fraction",
     "overshoot_pct",
     "chatter",
     "power_w",
@@ -281,7 +284,10 @@ _PER_EPISODE_KEYS = ("success", "rms", "rms_steady", "settling_time", "overshoot
 def summarize(per_episode: dict[str, np.ndarray]) -> dict[str, float]:
     """Scenario figures: success rate, and means over the *successful* episodes of the RMS
     error [mm], steady RMS [mm], settling time [s], overshoot [%], chatter and power [W]
-    (over all episodes when none succeeded; ``nan`` where undefined)."""
+    (over all episodes when none succeeded; ``nan`` where undefined). An episode that never
+    settles into the band has no settling time (nor overshoot): those two means are over the
+    episodes that settled, and ``settled_fraction`` says what share of the episodes averaged
+    that is (a controller settling fewer episodes does not look faster for it)."""
     _require("per_episode", per_episode, _PER_EPISODE_KEYS)
     ok = np.asarray(per_episode["success"], dtype=bool)
     sel = ok if ok.any() else np.ones_like(ok)
@@ -296,11 +302,22 @@ def summarize(per_episode: dict[str, np.ndarray]) -> dict[str, float]:
         "rms_mm": mean("rms", 1e3),
         "rms_steady_mm": mean("rms_steady", 1e3),
         "settling_time_s": mean("settling_time"),
+        "settled_fraction": float(np.mean(np.isfinite(np.asarray(per_episode["settling_time"], dtype=float)[sel])))
+        if sel.any() else float("nan"),
         "overshoot_pct": mean("overshoot", 100.0),
         "chatter": mean("chatter"),
         "power_w": mean("power"),
         "episodes": int(ok.size),
     }
+
+
+def success_percent(rate: float) -> str:
+    """A success rate as the tables print it, in per cent: whole where it is whole, else one
+    decimal rounded down, so that one lost episode in 200 reads 99.5, never 100."""
+    if not math.isfinite(rate):
+        return "-"
+    p = math.floor(1000.0 * rate + 1e-9) / 10.0
+    return f"{p:.0f}" if p == int(p) else f"{p:.1f}"
 
 
 #: per-scenario RMS cap of the suite score [mm]

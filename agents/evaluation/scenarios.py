@@ -62,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from maglev_gym import physics
-from maglev_gym.checks import check_choice, check_int, check_number
+from maglev_gym.checks import check_choice, check_int, check_number, check_real_array
 
 __all__ = ["Scenario", "default_suite", "realistic_suite", "SUITES", "select", "operating_gaps", "SCENARIO_NAMES",
            "REALISTIC_NAMES", "ENV_IDS", "plant_of"]
@@ -122,8 +122,14 @@ class Scenario:
             raise ValueError(f"{label} {exc}") from None
         for key in ("references", "initial_gaps"):
             val = getattr(self, key)
-            if val is not None and len(val) != self.episodes:
-                raise ValueError(f"scenario {self.name!r}: {key} has {len(val)} entries, needs {self.episodes}")
+            if val is None:
+                continue
+            gaps = check_real_array(f"{label} {key}", val)  # the travel's bound is the env's to check, per preset
+            if gaps.ndim != 1 or gaps.size != self.episodes:
+                raise ValueError(f"{label} {key} must hold one gap [m] per episode ({self.episodes}), got {val!r}")
+            if np.any(gaps <= 0.0):
+                raise ValueError(f"{label} {key} must be gaps > 0 m (inside the travel), got {val!r}")
+            object.__setattr__(self, key, tuple(float(x) for x in gaps))
 
     def with_episodes(self, episodes: int) -> Scenario:
         """The same scenario with ``episodes`` members (fixed lists are tiled or cut)."""
@@ -236,7 +242,7 @@ def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int
     Disturbance = _disturbance_class()
     suite = [
         Scenario("hold", 16, seed, nominal, tuple(h_ref), tuple(h_z0),
-                 description="nominal plant, hold at 4 gaps, released 0.5-1 mm off", **bands),
+                 description=f"nominal plant, hold at 4 gaps, {_released(p)}", **bands),
         Scenario("steps", 12, seed + 1, nominal, tuple(s_ref), tuple(s_z0),
                  description="nominal plant, reference steps between 3 gaps (both ways)", **bands),
         Scenario("tracking", 16, seed + 7, {**nominal, "reference": {"profile": "steps"}},
@@ -259,6 +265,12 @@ def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int
     if episodes is not None:
         suite = [s.with_episodes(episodes) for s in suite]
     return suite
+
+
+def _released(p: physics.PlantParams) -> str:
+    """``hold``'s release offsets as its description gives them, in the plant's millimetres."""
+    unit = float(p.z_max) / 0.020
+    return f"released {0.5 * unit:.3g}-{unit:.3g} mm off"
 
 
 def _hold_and_steps(p: physics.PlantParams) -> tuple[np.ndarray, ...]:
@@ -301,7 +313,7 @@ def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: i
     wide = {**plant_widths(width), **effect_ranges}
     suite = [
         Scenario("warm-coil", 16, seed, {**nominal, "effects": {"thermal": warm}}, tuple(h_ref), tuple(h_z0),
-                 description="winding at 60 C (R +16 %), hold at 4 gaps, released 0.5-1 mm off", **bands),
+                 description=f"winding at 60 C (R +16 %), hold at 4 gaps, {_released(p)}", **bands),
         Scenario("eddy-lag", 12, seed + 1, {**nominal, "effects": ["eddy"]}, tuple(s_ref), tuple(s_z0),
                  description="eddy currents (half the force lags 1 ms), reference steps between 3 gaps", **bands),
         Scenario("saturation", 12, seed + 2, {**nominal, "effects": ["saturation"]}, tuple(s_ref), tuple(s_z0),
@@ -331,11 +343,13 @@ SUITES = {"default": default_suite, "realistic": realistic_suite}
 
 def select(suite: list[Scenario], names: Any) -> list[Scenario]:
     """The scenarios called ``names`` (a list or a comma-separated string), in suite order."""
-    if names is None or names == "" or names == "all":
+    if names is None or names == "" or names == "all" or (isinstance(names, (list, tuple)) and list(names) == ["all"]):
         return list(suite)
     given = names
     if isinstance(names, str):
         names = [n.strip() for n in names.split(",") if n.strip()]
+    elif not isinstance(names, (list, tuple)) or not all(isinstance(n, str) for n in names):
+        raise TypeError(f"scenario names must be a comma-separated string or a list of names (or 'all'), got {given!r}")
     known = {s.name: s for s in suite}
     if not names:
         raise ValueError(f"no scenario named in {given!r}; valid: {list(known)} (or 'all')")
