@@ -27,7 +27,6 @@ Definitions (per episode):
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 from typing import Any
 
