@@ -58,12 +58,18 @@ def curve(z, task):
 
 
 @jit
-def read_gap(z, episode, task, normal):
-    """The measured sensor voltage [V] at gap ``z``, ``normal`` a standard normal draw."""
-    y = episode.sensor_gain * curve(z, task) + episode.sensor_offset + episode.noise_v * normal
+def _quantized(y, task):
+    """The ADC's reading of ``y`` [V]: rounded to its quantum (none: continuous), clipped to
+    its range."""
     if task.adc_quantum > 0.0:
         y = math.floor(y / task.adc_quantum + 0.5) * task.adc_quantum
     return min(max(y, -task.v_range), task.v_range)
+
+
+@jit
+def read_gap(z, episode, task, normal):
+    """The measured sensor voltage [V] at gap ``z``, ``normal`` a standard normal draw."""
+    return _quantized(episode.sensor_gain * curve(z, task) + episode.sensor_offset + episode.noise_v * normal, task)
 
 
 @jit
@@ -74,13 +80,6 @@ def lag_step(y, x0, x1, dt, tau):
         return x1
     a = math.exp(-dt / tau)
     return a * y + (1.0 - a) * x0 + (x1 - x0) * (1.0 - tau / dt * (1.0 - a))
-
-
-@jit
-def _quantized(y, task):
-    if task.adc_quantum > 0.0:
-        y = math.floor(y / task.adc_quantum + 0.5) * task.adc_quantum
-    return min(max(y, -task.v_range), task.v_range)
 
 
 @jit
@@ -130,9 +129,10 @@ def read_first_gap(s, episode, task, normal):
 
 
 @jit
-def read_current(i, episode, task, normal):
-    """The measured coil current [A], ``normal`` a standard normal draw."""
-    return min(max(i + episode.noise_i * normal, -task.i_range), task.i_range)
+def read_current(i, episode, i_range, normal):
+    """The measured current [A] of a winding whose sense range is ``i_range`` [A] (the task
+    record's ``i_range``, or winding 2's ``i2_range``), ``normal`` a standard normal draw."""
+    return min(max(i + episode.noise_i * normal, -i_range), i_range)
 
 
 class OpticalSensor:

@@ -187,7 +187,7 @@ class MagLevCore:
         t["v_scale"] = self.v_scale
         t["inputs"] = self._inputs
         t["w_min"] = self.drive.w_min
-        t["extended"] = bool(self.effects) or self.TWO_COIL or self.drive.bipolar
+        t["extended"] = bool(self.effects) or self.TWO_COIL
         t["full_model"] = self._full_model
         t["lag_on"] = "sensor_lag" in self.effects
         t["ambient_on"] = "ambient_light" in self.effects

@@ -210,18 +210,22 @@ class MagLevEnv(MagLevCore, gym.Env):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
-        if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f" and math.isfinite(a := action.item()):
+        k = self._inputs
+        if k == 1 and type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f" and math.isfinite(
+                a := action.item()):
             self._action[0] = a  # the usual action: a finite float array of shape (1,)
         else:
-            self._action[:] = check_action(action, 1)
+            self._action[:] = check_action(action, k)
         obs = np.empty(self._obs_shape, np.float32)
         terminated, truncated = self._step_member(obs)
-        reward, gap, velocity, current, reference, duty, voltage = self._out_values.tolist()
+        values = self._out_values.tolist()
         if self.render_mode == "human" and self._members[0]["t"] % self._frame_skip == 0:
             self.render()
-        info = {"gap": gap, "velocity": velocity, "current": current, "reference": reference, "duty": duty,
-                "voltage": voltage}
-        return obs, reward, terminated, truncated, info
+        if k == 1:  # the info as a literal: about 1 us (a quarter of the step) shorter than a dict of a zip
+            reward, gap, velocity, current, reference, duty, voltage = values
+            return obs, reward, terminated, truncated, {"gap": gap, "velocity": velocity, "current": current,
+                                                        "reference": reference, "duty": duty, "voltage": voltage}
+        return obs, values[0], terminated, truncated, dict(zip(self._info_keys, values[1:], strict=True))
 
     def close(self) -> None:
         self._close_renderer()

@@ -111,13 +111,12 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out):
         V = read_gap_effects(s, z_before, x.z, e, task, n_gap, s.t * task.dt)
     else:
         V = read_gap(x.z, e, task, n_gap)
-    i_meas = read_current(x.i, e, task, n_current)
+    i_meas = read_current(x.i, e, task.i_range, n_current)
     # 5. integral, observation, episode end
     s.integral = integrate(s.integral, V, task, s.reference_voltage)
     if two:
         s.rng, n_current2, _ = normal_pair(s.rng)
-        i2_meas = min(max(s.i2 + e.noise_i * n_current2, -task.i2_range), task.i2_range)
-        observe_two_coil(s, task, V, i_meas, w, obs, i2_meas, w2)
+        observe_two_coil(s, task, V, i_meas, w, obs, read_current(s.i2, e, task.i2_range, n_current2), w2)
         s.w2_prev = w2
         s.w2_applied = w2_applied
         out[7], out[8], out[9] = s.i2, w2_applied, u2
@@ -154,11 +153,10 @@ def start_member(s, refs, task, obs):
     else:
         V = read_gap(s.z, e, task, n_gap)
     s.V_prev = V  # no earlier reading: the first observation repeats it
-    i_meas = read_current(s.i, e, task, n_current)
+    i_meas = read_current(s.i, e, task.i_range, n_current)
     if ext and task.inputs == 2:
         s.rng, n_current2, _ = normal_pair(s.rng)
-        i2_meas = min(max(s.i2 + e.noise_i * n_current2, -task.i2_range), task.i2_range)
-        observe_two_coil(s, task, V, i_meas, e.w0, obs, i2_meas, e.w2_0)
+        observe_two_coil(s, task, V, i_meas, e.w0, obs, read_current(s.i2, e, task.i2_range, n_current2), e.w2_0)
     else:
         observe(s, task, V, i_meas, e.w0, obs)
 
@@ -231,8 +229,9 @@ def step_members(members, refs, actions, tasks, disturbances, obs, out, flags, p
 def step_members_parallel(members, refs, actions, tasks, disturbances, obs, out, flags, pool, pool_refs, cursor, final_obs):
     """:func:`step_members` with the members' steps shared among threads (large batches); the
     autoreset takes the pool's episodes in member order, as the serial loop does."""
-    if _first_bad_action(actions) >= 0:
-        return -1 - _first_bad_action(actions)
+    bad = _first_bad_action(actions)
+    if bad >= 0:
+        return -1 - bad
     for k in prange(members.shape[0]):
         # prange's index is unsigned: as a signed one, the serial loop's compiled member step serves
         _step_member(np.int64(k), members, refs, actions, tasks, disturbances, obs, out, flags, final_obs)

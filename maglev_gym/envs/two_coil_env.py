@@ -2,13 +2,7 @@
 
 from __future__ import annotations
 
-import math
-from typing import Any
-
-import gymnasium as gym
-import numpy as np
-
-from .maglev_env import MagLevEnv, check_action
+from .maglev_env import MagLevEnv
 from .vector_env import MagLevVectorEnv
 
 __all__ = ["MagLevTwoCoilEnv", "MagLevTwoCoilVectorEnv"]
@@ -57,22 +51,6 @@ class MagLevTwoCoilEnv(MagLevEnv):
     """
 
     TWO_COIL = True
-
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
-        if not self._started:
-            raise gym.error.ResetNeeded("call reset() before step()")
-        if type(action) is np.ndarray and action.shape == (2,) and action.dtype.kind == "f" and math.isfinite(
-                action[0]) and math.isfinite(action[1]):
-            self._action[:] = action
-        else:
-            self._action[:] = check_action(action, 2)
-        obs = np.empty(self._obs_shape, np.float32)
-        terminated, truncated = self._step_member(obs)
-        values = self._out_values.tolist()
-        if self.render_mode == "human" and self._members[0]["t"] % self._frame_skip == 0:
-            self.render()
-        info = dict(zip(self._output_rows[1:], values[1:], strict=True))
-        return obs, values[0], terminated, truncated, info
 
 
 class MagLevTwoCoilVectorEnv(MagLevVectorEnv):

@@ -73,10 +73,6 @@ class MagneticLaw:
         motional-EMF coefficient [H/m]."""
         raise NotImplementedError
 
-    def coefficient_derivatives(self, z: Any) -> tuple[Any, Any, Any]:
-        """``(dL_eff/dz, dk_f/dz, dk_e/dz)``."""
-        raise NotImplementedError
-
     def gap_for_force_coefficient(self, k_f: Any) -> Any:
         """Invert ``k_f(z) = k_f`` for the gap (analytic; used by :func:`~.analysis.equilibrium`).
 
@@ -117,10 +113,6 @@ class InductanceLaw(MagneticLaw):
         # seed 000 eqs. 18-19: force (1/2) L' i^2, back-EMF L' v i, winding inductance L
         d = self.dL(z)
         return self.L(z), 0.5 * d, d
-
-    def coefficient_derivatives(self, z: Any) -> tuple[Any, Any, Any]:
-        d2 = self.d2L(z)
-        return self.dL(z), 0.5 * d2, d2
 
 
 @dataclass(frozen=True)
@@ -224,12 +216,6 @@ class TextbookMagnetics(MagneticLaw):
     def coefficients(self, z: Any) -> tuple[Any, Any, Any]:
         zz = np.maximum(z, TEXTBOOK_MIN_GAP)
         return self.L + 0.0 * zz, -self.K / zz, 0.0 * zz
-
-    def coefficient_derivatives(self, z: Any) -> tuple[Any, Any, Any]:
-        zz = np.maximum(z, TEXTBOOK_MIN_GAP)
-        # d/dz (-K / z) = K / z^2 above the regularisation gap, 0 below it
-        dkf = np.where(np.asarray(z) > TEXTBOOK_MIN_GAP, self.K / (zz * zz), 0.0)
-        return 0.0 * zz, dkf, 0.0 * zz
 
     def gap_for_force_coefficient(self, k_f: Any) -> Any:
         # k_f = -K / z  =>  z = -K / k_f  (seed 001: y0 = K u0^2 / (m g R^2))
