@@ -39,7 +39,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .._jit import jit, jit_on_arrays
+from .._jit import jit, jit_on_arrays, ufunc
 from .effects import ALPHA_COPPER, EFFECT_BITS, T_REF
 from .magnetics import LAW_CODES, TEXTBOOK_MIN_GAP
 
@@ -161,15 +161,14 @@ def magnetics_partials(p, z, i):
 
 # -- drive and equations of motion ----------------------------------------------------------
 @jit
-def drive_knee(p, x):
+def drive_knee(s, x):
     """The drive's volts [V] for the affine map's volts ``x = E w + u_offset``: ``x`` itself
-    (``u_knee = 0``, the affine drive), or the softplus ``s ln(1 + exp(x / s))`` with the knee
-    width ``s = u_knee``. The softplus follows the line where ``x >> s`` (it lies above it by
+    (knee width ``s = u_knee = 0``, the affine drive), or the softplus ``s ln(1 + exp(x / s))``.
+    The softplus follows the line where ``x >> s`` (it lies above it by
     ``s ln(1 + exp(-x/s))``), gives ``s ln 2`` at its zero crossing and falls towards 0 V
     like ``s exp(x / s)`` below: the smooth knee of a rig's PWM driver whose average voltage
     leaves the line at low duty, where the current falls smoothly to zero
     (docs/calibration.md)."""
-    s = p.u_knee
     if s > 0.0:
         y = x / s
         return s * (max(y, 0.0) + math.log1p(math.exp(-abs(y))))
@@ -177,10 +176,10 @@ def drive_knee(p, x):
 
 
 @jit
-def drive_knee_inverse(p, u):
-    """The affine volts ``x`` whose :func:`drive_knee` is ``u``: ``u`` itself without a knee,
-    else ``u + s ln(1 - exp(-u / s))`` (``-inf`` for ``u <= 0``, which the knee never gives)."""
-    s = p.u_knee
+def drive_knee_inverse(s, u):
+    """The affine volts ``x`` whose :func:`drive_knee` (knee width ``s``) is ``u``: ``u`` itself
+    without a knee, else ``u + s ln(1 - exp(-u / s))`` (``-inf`` for ``u <= 0``, which the knee
+    never gives)."""
     if s > 0.0:
         if u <= 0.0:
             return -math.inf
@@ -189,10 +188,9 @@ def drive_knee_inverse(p, u):
 
 
 @jit
-def drive_knee_slope(p, x):
-    """``d drive_knee / dx`` at the affine volts ``x``: 1 without a knee, else the logistic
-    ``1 / (1 + exp(-x / s))``."""
-    s = p.u_knee
+def drive_knee_slope(s, x):
+    """``d drive_knee / dx`` at the affine volts ``x``: 1 without a knee (``s = 0``), else the
+    logistic ``1 / (1 + exp(-x / s))``."""
     if s > 0.0:
         y = x / s
         if y >= 0.0:
@@ -206,15 +204,35 @@ def drive_knee_slope(p, x):
 def coil_voltage(p, w):
     """The coil voltage [V] the drive applies at duty ``w``: ``E w + u_offset`` through the
     drive's knee (:func:`drive_knee`; none by default)."""
-    return drive_knee(p, p.E * w + p.u_offset)
+    return drive_knee(p.u_knee, p.E * w + p.u_offset)
 
 
 @jit
 def coil_voltage_slope(p, w):
     """``du/dw`` [V per unit duty] of :func:`coil_voltage` at duty ``w`` (``E`` without a
     knee)."""
-    return p.E * drive_knee_slope(p, p.E * w + p.u_offset)
+    return p.E * drive_knee_slope(p.u_knee, p.E * w + p.u_offset)
 
+
+# the drive map on arrays (its parameters as arrays too, broadcast: calibration's DriveMap, a
+# batch of plant records' fields): numpy ufuncs of the same scalar functions
+@ufunc
+def drive_voltage_ufunc(E, u_offset, u_knee, duty):
+    """:func:`coil_voltage` of the drive ``(E, u_offset, u_knee)`` at ``duty``."""
+    return drive_knee(u_knee, E * duty + u_offset)
+
+
+@ufunc
+def drive_duty_ufunc(E, u_offset, u_knee, voltage):
+    """:func:`duty_of`: the duty whose coil voltage is ``voltage`` (``-inf`` where a knee never
+    gives it)."""
+    return (drive_knee_inverse(u_knee, voltage) - u_offset) / E
+
+
+@ufunc
+def drive_voltage_slope_ufunc(E, u_offset, u_knee, duty):
+    """:func:`coil_voltage_slope`: ``du/dw`` [V per unit duty] at ``duty``."""
+    return E * drive_knee_slope(u_knee, E * duty + u_offset)
 
 
 @jit
@@ -386,7 +404,7 @@ def duty_of(p, u):
     """The duty whose ideal coil voltage is ``u`` (the inverse of :func:`coil_voltage`):
     ``(x - u_offset) / E`` with ``x`` the affine volts of ``u`` (:func:`drive_knee_inverse`;
     ``x = u`` without a knee)."""
-    return (drive_knee_inverse(p, u) - p.u_offset) / p.E
+    return (drive_knee_inverse(p.u_knee, u) - p.u_offset) / p.E
 
 
 @jit
@@ -406,8 +424,8 @@ def drive_voltages(p, u1, u2, i1, i2):
     w2 = duty_of(p, u2) if p.driven2 else 0.0
     e_eff = p.E - p.R_supply * (w1 * i1 + w2 * i2)
     vd = 0.0 if p.bipolar else p.V_diode
-    u1t = drive_knee(p, w1 * e_eff + p.u_offset - (1.0 - w1) * vd)
-    u2t = drive_knee(p, w2 * e_eff + p.u_offset - (1.0 - w2) * vd) if p.driven2 else 0.0
+    u1t = drive_knee(p.u_knee, w1 * e_eff + p.u_offset - (1.0 - w1) * vd)
+    u2t = drive_knee(p.u_knee, w2 * e_eff + p.u_offset - (1.0 - w2) * vd) if p.driven2 else 0.0
     return u1t, u2t
 
 
@@ -619,8 +637,8 @@ def full_jacobian(x, u1, u2, p, A, B):
         vd = 0.0 if p.bipolar else p.V_diode
         e_eff = p.E - rs * (w1 * x.i + w2 * x.i2)
         # the knee's slope at the terminal volts (k) and at the ideal ones (dw/du = 1 / (E k_ideal))
-        k1 = drive_knee_slope(p, w1 * e_eff + p.u_offset - (1.0 - w1) * vd)
-        k2 = drive_knee_slope(p, w2 * e_eff + p.u_offset - (1.0 - w2) * vd) if p.driven2 else 1.0
+        k1 = drive_knee_slope(p.u_knee, w1 * e_eff + p.u_offset - (1.0 - w1) * vd)
+        k2 = drive_knee_slope(p.u_knee, w2 * e_eff + p.u_offset - (1.0 - w2) * vd) if p.driven2 else 1.0
         s1 = coil_voltage_slope(p, w1)
         s2 = coil_voltage_slope(p, w2) if p.driven2 else p.E
         du11, du12 = -w1 * w1 * rs * k1, -w1 * w2 * rs * k1
@@ -740,17 +758,17 @@ def rest_currents(p, w1, w2, T):
     if p.u_knee > 0.0:
         # R_k i_k = knee(c_k - R_s w_k i_s): the supply current i_s = sum w_k i_k they give
         # falls as i_s grows, so the fixed point i_s is the root of a decreasing function
-        lo, hi = 0.0, max(abs(w1) * drive_knee(p, c1) / R1 + (abs(w2) * drive_knee(p, c2) / R2 if p.driven2 else 0.0), 1e-300)
+        lo, hi = 0.0, max(abs(w1) * drive_knee(p.u_knee, c1) / R1 + (abs(w2) * drive_knee(p.u_knee, c2) / R2 if p.driven2 else 0.0), 1e-300)
         for _ in range(100):
             i_s = 0.5 * (lo + hi)
-            j1 = drive_knee(p, c1 - rs * w1 * i_s) / R1
-            j2 = drive_knee(p, c2 - rs * w2 * i_s) / R2 if p.driven2 else 0.0
+            j1 = drive_knee(p.u_knee, c1 - rs * w1 * i_s) / R1
+            j2 = drive_knee(p.u_knee, c2 - rs * w2 * i_s) / R2 if p.driven2 else 0.0
             if w1 * j1 + w2 * j2 > i_s:
                 lo = i_s
             else:
                 hi = i_s
         i_s = 0.5 * (lo + hi)
-        return drive_knee(p, c1 - rs * w1 * i_s) / R1, (drive_knee(p, c2 - rs * w2 * i_s) / R2 if p.driven2 else 0.0)
+        return drive_knee(p.u_knee, c1 - rs * w1 * i_s) / R1, (drive_knee(p.u_knee, c2 - rs * w2 * i_s) / R2 if p.driven2 else 0.0)
     if not p.driven2:
         return c1 / (R1 + rs * w1 * w1), 0.0
     a11, a12, a22 = R1 + rs * w1 * w1, rs * w1 * w2, R2 + rs * w2 * w2
@@ -774,7 +792,7 @@ def rest_state(p, z, T, duty2):
         # R_s i w^2 - (E + V_d) w + (x - u_offset + V_d) = 0 with x the affine volts of R1 i
         # (R1 i itself without a knee), the smaller root
         vd = 0.0 if p.bipolar else p.V_diode
-        a, b, c = p.R_supply * im, p.E + vd, drive_knee_inverse(p, R1 * im) - p.u_offset + vd
+        a, b, c = p.R_supply * im, p.E + vd, drive_knee_inverse(p.u_knee, R1 * im) - p.u_offset + vd
         disc = b * b - 4.0 * a * c
         if disc < 0.0:
             return im, 0.0, math.inf, 0.0

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..checks import check_real_array
+from . import model
 from .effects import EFFECT_BITS, EffectParams, default_effect_params, effect_mask
 from .magnetics import (
     ExponentialInductance,
@@ -304,47 +305,29 @@ class PlantParams:
         return out
 
 
-def _softplus(x: np.ndarray) -> np.ndarray:
-    """``ln(1 + e^x)`` without overflow."""
-    return np.maximum(x, 0.0) + np.log1p(np.exp(-np.abs(x)))
+def _floats(*values: Any) -> list[np.ndarray]:
+    # one dtype for the ufuncs: each combination of argument types would compile a loop of its own
+    return [np.asarray(v, dtype=float) for v in values]
 
 
 def drive_voltage(E: Any, u_offset: Any, u_knee: Any, duty: Any) -> Any:
-    """The drive's coil voltage [V] at duty ``w``, on arrays (the compiled
-    :func:`~.model.coil_voltage` written out): ``x = E w + u_offset``, then ``x`` where
-    ``u_knee`` is 0, else ``u_knee ln(1 + exp(x / u_knee))`` (:class:`PlantParams`)."""
-    x = np.asarray(E) * np.asarray(duty, dtype=float) + np.asarray(u_offset)
-    s = np.asarray(u_knee, dtype=float)
-    if not np.any(s > 0):
-        return x
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(s > 0, s * _softplus(x / np.where(s > 0, s, 1.0)), x)
+    """The drive's coil voltage [V] at duty ``w``, on arrays (broadcast): the compiled
+    :func:`~.model.coil_voltage`'s map ``x = E w + u_offset`` through the knee
+    :func:`~.model.drive_knee` (``u_knee ln(1 + exp(x / u_knee))``; ``x`` where ``u_knee`` is 0)."""
+    return model.drive_voltage_ufunc(*_floats(E, u_offset, u_knee, duty))
 
 
 def drive_duty(E: Any, u_offset: Any, u_knee: Any, voltage: Any) -> Any:
-    """The duty whose coil voltage is ``voltage`` (the inverse of :func:`drive_voltage`:
-    ``x = u + u_knee ln(1 - exp(-u / u_knee))``, ``-inf`` for ``u <= 0`` with a knee)."""
-    u = np.asarray(voltage, dtype=float)
-    s = np.asarray(u_knee, dtype=float)
-    if np.any(s > 0):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ss = np.where(s > 0, s, 1.0)
-            inv = np.where(u > 0, u + ss * np.log(-np.expm1(-np.maximum(u, 1e-300) / ss)), -np.inf)
-            u = np.where(s > 0, inv, u)
-    return (u - np.asarray(u_offset)) / np.asarray(E)
+    """The duty whose coil voltage is ``voltage`` (the inverse of :func:`drive_voltage`, the
+    compiled :func:`~.model.duty_of`: ``-inf`` for ``u <= 0`` with a knee)."""
+    return model.drive_duty_ufunc(*_floats(E, u_offset, u_knee, voltage))
 
 
 def drive_voltage_slope(E: Any, u_offset: Any, u_knee: Any, duty: Any) -> Any:
-    """``du/dw`` [V per unit duty] of :func:`drive_voltage`: ``E``, times the logistic
-    ``1 / (1 + exp(-x / u_knee))`` of the affine volts ``x`` with a knee."""
-    E = np.asarray(E, dtype=float)
-    s = np.asarray(u_knee, dtype=float)
-    w = np.asarray(duty, dtype=float)
-    if not np.any(s > 0):
-        return E * np.ones_like(w)
-    x = E * w + np.asarray(u_offset)
-    with np.errstate(over="ignore"):
-        return np.where(s > 0, E / (1.0 + np.exp(-x / np.where(s > 0, s, 1.0))), E * np.ones_like(w))
+    """``du/dw`` [V per unit duty] of :func:`drive_voltage` (the compiled
+    :func:`~.model.coil_voltage_slope`): ``E``, times the logistic ``1 / (1 + exp(-x / u_knee))``
+    of the affine volts ``x`` with a knee."""
+    return model.drive_voltage_slope_ufunc(*_floats(E, u_offset, u_knee, duty))
 
 
 def _leaf_values(p: PlantParams) -> list[Any]:
