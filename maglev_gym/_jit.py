@@ -22,7 +22,7 @@ from typing import Any
 import numba
 import numpy as np
 
-__all__ = ["jit", "ufunc", "jit_on_arrays", "compiled_for", "invalidate_stale_cache"]
+__all__ = ["jit", "jit_on_arrays", "compiled_for", "invalidate_stale_cache"]
 
 #: The package's folder as numba names it (the imported path, not resolved: numba's cache
 #: locators hash the path they see in the functions' code objects).
@@ -82,12 +82,6 @@ def jit(fn: Any = None, **options: Any) -> Any:
     """``numba.njit(cache=True, **options)``, as ``@jit`` or ``@jit(parallel=True)``."""
     decorate = functools.partial(numba.njit, cache=True, **options)
     return decorate if fn is None else decorate(fn)
-
-
-def ufunc(fn: Any) -> Any:
-    """``numba.vectorize(cache=True)`` of a scalar function: a numpy ufunc (broadcasting,
-    any shape) compiled for the argument types of its first call, cached as ``@jit`` is."""
-    return numba.vectorize(cache=True)(fn)
 
 
 def jit_on_arrays(fn: Any) -> Any:

@@ -39,7 +39,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .._jit import jit, jit_on_arrays, ufunc
+from .._jit import jit, jit_on_arrays
 from .effects import ALPHA_COPPER, EFFECT_BITS, T_REF
 from .magnetics import LAW_CODES, TEXTBOOK_MIN_GAP
 
@@ -92,6 +92,9 @@ __all__ = [
     "duties_at",
     "energy_books_at",
     "stored_energies_at",
+    "drive_voltage_at",
+    "drive_duty_at",
+    "drive_voltage_slope_at",
 ]
 
 #: The plant state, in the order of the physics API's state vectors.
@@ -214,25 +217,35 @@ def coil_voltage_slope(p, w):
     return p.E * drive_knee_slope(p.u_knee, p.E * w + p.u_offset)
 
 
-# the drive map on arrays (its parameters as arrays too, broadcast: calibration's DriveMap, a
-# batch of plant records' fields): numpy ufuncs of the same scalar functions
-@ufunc
-def drive_voltage_ufunc(E, u_offset, u_knee, duty):
-    """:func:`coil_voltage` of the drive ``(E, u_offset, u_knee)`` at ``duty``."""
-    return drive_knee(u_knee, E * duty + u_offset)
+# the drive map on arrays (its parameters as arrays too: calibration's DriveMap, a batch of
+# plant records' fields), flat and of one length (physics.params broadcasts them): loops over
+# the same scalar functions
+@jit_on_arrays
+def drive_voltage_at(E, u_offset, u_knee, duty):
+    """:func:`coil_voltage` of each drive ``(E, u_offset, u_knee)[k]`` at ``duty[k]`` (n,)."""
+    out = np.empty(duty.shape[0])
+    for k in range(duty.shape[0]):
+        out[k] = drive_knee(u_knee[k], E[k] * duty[k] + u_offset[k])
+    return out
 
 
-@ufunc
-def drive_duty_ufunc(E, u_offset, u_knee, voltage):
-    """:func:`duty_of`: the duty whose coil voltage is ``voltage`` (``-inf`` where a knee never
-    gives it)."""
-    return (drive_knee_inverse(u_knee, voltage) - u_offset) / E
+@jit_on_arrays
+def drive_duty_at(E, u_offset, u_knee, voltage):
+    """:func:`duty_of` for each drive: the duty whose coil voltage is ``voltage[k]`` (``-inf``
+    where a knee never gives it)."""
+    out = np.empty(voltage.shape[0])
+    for k in range(voltage.shape[0]):
+        out[k] = (drive_knee_inverse(u_knee[k], voltage[k]) - u_offset[k]) / E[k]
+    return out
 
 
-@ufunc
-def drive_voltage_slope_ufunc(E, u_offset, u_knee, duty):
-    """:func:`coil_voltage_slope`: ``du/dw`` [V per unit duty] at ``duty``."""
-    return E * drive_knee_slope(u_knee, E * duty + u_offset)
+@jit_on_arrays
+def drive_voltage_slope_at(E, u_offset, u_knee, duty):
+    """:func:`coil_voltage_slope` of each drive: ``du/dw`` [V per unit duty] at ``duty[k]``."""
+    out = np.empty(duty.shape[0])
+    for k in range(duty.shape[0]):
+        out[k] = E[k] * drive_knee_slope(u_knee[k], E[k] * duty[k] + u_offset[k])
+    return out
 
 
 @jit

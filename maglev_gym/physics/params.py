@@ -305,29 +305,33 @@ class PlantParams:
         return out
 
 
-def _floats(*values: Any) -> list[np.ndarray]:
-    # one dtype for the ufuncs: each combination of argument types would compile a loop of its own
-    return [np.asarray(v, dtype=float) for v in values]
+def _on_arrays(loop: Any, *values: Any) -> Any:
+    """``loop`` (a compiled ``*_at`` loop of :mod:`.model`) on ``values`` broadcast together,
+    in their broadcast shape (a number for numbers)."""
+    arrays = [np.asarray(v, dtype=float) for v in values]
+    shape = np.broadcast_shapes(*(a.shape for a in arrays))
+    out = loop(*(np.ascontiguousarray(np.broadcast_to(a, shape)).reshape(-1) for a in arrays))
+    return out.reshape(shape) if shape else out[0]
 
 
 def drive_voltage(E: Any, u_offset: Any, u_knee: Any, duty: Any) -> Any:
     """The drive's coil voltage [V] at duty ``w``, on arrays (broadcast): the compiled
     :func:`~.model.coil_voltage`'s map ``x = E w + u_offset`` through the knee
     :func:`~.model.drive_knee` (``u_knee ln(1 + exp(x / u_knee))``; ``x`` where ``u_knee`` is 0)."""
-    return model.drive_voltage_ufunc(*_floats(E, u_offset, u_knee, duty))
+    return _on_arrays(model.drive_voltage_at, E, u_offset, u_knee, duty)
 
 
 def drive_duty(E: Any, u_offset: Any, u_knee: Any, voltage: Any) -> Any:
     """The duty whose coil voltage is ``voltage`` (the inverse of :func:`drive_voltage`, the
     compiled :func:`~.model.duty_of`: ``-inf`` for ``u <= 0`` with a knee)."""
-    return model.drive_duty_ufunc(*_floats(E, u_offset, u_knee, voltage))
+    return _on_arrays(model.drive_duty_at, E, u_offset, u_knee, voltage)
 
 
 def drive_voltage_slope(E: Any, u_offset: Any, u_knee: Any, duty: Any) -> Any:
     """``du/dw`` [V per unit duty] of :func:`drive_voltage` (the compiled
     :func:`~.model.coil_voltage_slope`): ``E``, times the logistic ``1 / (1 + exp(-x / u_knee))``
     of the affine volts ``x`` with a knee."""
-    return model.drive_voltage_slope_ufunc(*_floats(E, u_offset, u_knee, duty))
+    return _on_arrays(model.drive_voltage_slope_at, E, u_offset, u_knee, duty)
 
 
 def _leaf_values(p: PlantParams) -> list[Any]:
