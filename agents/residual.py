@@ -4,7 +4,7 @@ Residual reinforcement learning (Johannink et al., ICRA 2019; Silver et al., 201
 model-based controller in the loop and trains the agent on what it leaves to improve: the duty
 applied to the plant is
 
-    w = clip(w_lqr + scale * a, 0, 1),    a in [-1, 1]
+    w = clip(w_lqr + scale * a, w_min, 1),    a in [-1, 1]    (w_min: 0, a bipolar drive's -1)
 
 where ``w_lqr`` is the ``lqr`` (or ``lqr-scheduled``) entry's command for the same observation
 and ``a`` the agent's action. An agent acting ``a = 0`` is exactly the baseline, so training

@@ -7,7 +7,7 @@ episode (the env autoresets in the same step, SAME_STEP mode: data after a membe
 ``info["final_info"]``). The metrics use the true gap, reference, duty and current of the step
 infos, never the observation (:mod:`.metrics`).
 
-A policy is a callable ``obs (N, obs_dim) -> action (N, 1)`` with an optional
+A policy is a callable ``obs (N, obs_dim) -> action (N, inputs)`` with an optional
 ``reset(mask)``; :mod:`.policies` turns names, model files and callables into one.
 """
 
@@ -103,7 +103,7 @@ def run_scenario(
 
     Args:
         policy_or_factory: a policy callable, or (``factory=True``, or an object with
-            ``build(env)``) a function ``env -> policy`` that builds a fresh policy for the
+            ``build(env, scenario)``) a function ``(env, scenario) -> policy`` that builds a fresh policy for the
             scenario's env (LQR designs from the env's params, ``dt`` and sensor).
         scenario: the scenario.
         preset: override the scenario's preset.

@@ -275,10 +275,10 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     check_effects_allowed(p, spec.plant)
     z_max = float(p.z_max)
     k = z_max / 0.020
-    # upper ends: what a maglev rig's loop can be (a control period of a second is far slower
-    # than the ball falls), an episode of a day (the winding's warm-up takes tens of minutes)
     # every value is stored as the Python number or bool it was checked as (a numpy bool or
-    # float32 given in a nested dict would otherwise stay one: the config must dump to YAML)
+    # float32 given in a nested dict would otherwise stay one: the config must dump to YAML);
+    # the upper ends are what a maglev rig's loop can be (a control period of a second is far
+    # slower than the ball falls), an episode of a day (the winding's warm-up takes tens of minutes)
     dt = check_number("control_period", cfg.control_period, MIN_CONTROL_PERIOD, 1.0)
     scalars = dict(
         episode_seconds=check_number("episode_seconds", cfg.episode_seconds, 0.0, MAX_EPISODE_SECONDS, lo_open=True),

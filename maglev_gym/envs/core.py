@@ -70,7 +70,7 @@ ERROR_OBS_RANGE = 1e-3
 EPISODE_BLOCK = 256
 REFILL_BLOCK = 4096
 
-#: Reset options and what each may hold.
+#: The reset options' names (what each may hold: :meth:`MagLevCore._check_options`).
 RESET_OPTIONS = ("reference", "state", "start_gap")
 
 

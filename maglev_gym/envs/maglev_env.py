@@ -76,8 +76,9 @@ class MagLevEnv(MagLevCore, gym.Env):
     duty command, and ``I``, the clipped integral of the sensor-space error
     ``(V - V_nom(r)) dt / (integral_time v_range)`` (what an integrator has: it removes the
     steady-state error that sensor gain/offset and plant randomisation cause), and ``e_V``, the
-    sensor-space tracking error ``(V_nom(r) - V) s / (A 1 mm)``, clipped to ``[-1, 1]``: about
-    ``(z - r) / 1 mm`` (exact at the curve's centre, where ``|dV/dz| = A / s``). ``e_V`` is
+    sensor-space tracking error ``(V_nom(r) - V) s / (A 1 mm k)`` with ``k = z_max / 20 mm``,
+    clipped to ``[-1, 1]``: about ``(z - r) / (1 mm k)`` (exact at the curve's centre, where
+    ``|dV/dz| = A / s``). ``e_V`` is
     components 4 and 0 again, at a resolution a network can use: an error of 0.1 mm moves ``V
     / v_range`` by 0.014 but ``e_V`` by 0.1. Every component
     is clipped (or saturates physically) to ``[-1, 1]``, so the bounds are true bounds.

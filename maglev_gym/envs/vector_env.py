@@ -79,7 +79,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
         info = self._reset_info()
-        info["state"] = np.stack(info["state"], axis=-1)  # (N, 3): a row per member, as every vector info entry
+        info["state"] = np.stack(info["state"], axis=-1)  # (N, 3), two coils (N, 4): a row per member, as every vector info entry
         return obs, info
 
     @property

@@ -298,8 +298,9 @@ def derivatives(params: PlantParams, x: Any, u: Any, force: Any = None, *, effec
         params: plant parameters; per-member arrays of shape ``(N,)`` broadcast over the batch.
         x: state ``(z, v, i)`` with the state axis first; the gap within ``[0, z_max]``
             (with effects or two coils: the components of :func:`state_names`).
-        u: coil voltage [V] in the drive's range ``[u_offset, E + u_offset]`` (``[0, E]`` for
-            the presets), a scalar or shape ``(N,)`` (two coils: ``(2,)`` or ``(2, N)``).
+        u: coil voltage [V] in the drive's range ``[u(w_min), u(1)]`` (``[0, E]`` for the
+            presets' unipolar drives, ``[-E, E]`` bipolar), a scalar or shape ``(N,)`` (two
+            coils: ``(2,)`` or ``(2, N)``).
         force: optional external force on the ball [N], positive downward.
         effects: plant effects (module docstring), ``None`` for none.
 
@@ -403,7 +404,8 @@ def rk4_step(
     Args:
         params: plant parameters (scalars or per-member arrays).
         x: state ``(3,)`` or ``(3, N)``.
-        u: coil voltage [V] in ``[0, E]``, scalar or ``(N,)``.
+        u: coil voltage [V] in the drive's range ``[u(w_min), u(1)]`` (as :func:`derivatives`),
+            scalar or ``(N,)``.
         dt: interval [s], > 0.
         substeps: RK4 steps inside the interval; ``None`` picks them from the plant's fastest
             mode (:func:`substeps_for`), a number that is too small is refused.
