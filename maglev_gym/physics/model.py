@@ -95,6 +95,7 @@ __all__ = [
     "drive_voltage_at",
     "drive_duty_at",
     "drive_voltage_slope_at",
+    "full_rk4_stages",
 ]
 
 #: The plant state, in the order of the physics API's state vectors.
@@ -599,15 +600,26 @@ def full_stop_at_travel_ends(x, p):
 
 
 @jit
+def full_rk4_stages(x, u1, u2, p, force, h):
+    """One classical RK4 sub-step of ``h`` from ``x`` for the model with effects: the states
+    its second, third and fourth slopes are taken at, and the sub-step's end before the
+    stops (:func:`energy_books_at` books the powers at the same stages)."""
+    k1 = full_derivatives(x, u1, u2, p, force)
+    x2 = full_advance(x, k1, 0.5 * h)
+    k2 = full_derivatives(x2, u1, u2, p, force)
+    x3 = full_advance(x, k2, 0.5 * h)
+    k3 = full_derivatives(x3, u1, u2, p, force)
+    x4 = full_advance(x, k3, h)
+    k4 = full_derivatives(x4, u1, u2, p, force)
+    return x2, x3, x4, full_advance(x, full_rk4_slope(k1, k2, k3, k4), h)
+
+
+@jit
 def full_rk4_step(x, u1, u2, p, force, dt, substeps):
     """:func:`rk4_step` for the model with effects."""
     h = dt / substeps
     for _ in range(substeps):
-        k1 = full_derivatives(x, u1, u2, p, force)
-        k2 = full_derivatives(full_advance(x, k1, 0.5 * h), u1, u2, p, force)
-        k3 = full_derivatives(full_advance(x, k2, 0.5 * h), u1, u2, p, force)
-        k4 = full_derivatives(full_advance(x, k3, h), u1, u2, p, force)
-        x = full_stop_at_travel_ends(full_advance(x, full_rk4_slope(k1, k2, k3, k4), h), p)
+        x = full_stop_at_travel_ends(full_rk4_stages(x, u1, u2, p, force, h)[3], p)
     return x
 
 
@@ -944,20 +956,13 @@ def energy_books_at(plant, x0, U, force, dt, substeps):
     for k in range(n):
         u1, u2 = U[k, 0], U[k, 1]
         for _ in range(substeps):
-            k1 = full_derivatives(x, u1, u2, plant, force)
-            x2 = full_advance(x, k1, 0.5 * h)
-            k2 = full_derivatives(x2, u1, u2, plant, force)
-            x3 = full_advance(x, k2, 0.5 * h)
-            k3 = full_derivatives(x3, u1, u2, plant, force)
-            x4 = full_advance(x, k3, h)
-            k4 = full_derivatives(x4, u1, u2, plant, force)
+            x2, x3, x4, free = full_rk4_stages(x, u1, u2, plant, force, h)
             p1 = power_terms(x, u1, u2, plant, force)
             p2 = power_terms(x2, u1, u2, plant, force)
             p3 = power_terms(x3, u1, u2, plant, force)
             p4 = power_terms(x4, u1, u2, plant, force)
             for j in range(4):
                 acc[j] += h * (p1[j] + 2.0 * (p2[j] + p3[j]) + p4[j]) / 6.0
-            free = full_advance(x, full_rk4_slope(k1, k2, k3, k4), h)
             x = full_stop_at_travel_ends(free, plant)
             if x != free:  # a stop (or the diode's clamp) took the difference of stored energy
                 acc[4] += (_stored(plant, free) - _stored(plant, x))
