@@ -45,7 +45,6 @@ from .task import (
     integrate,
     next_reference,
     observe,
-    observe_two_coil,
     reward,
     terminated,
 )
@@ -114,14 +113,14 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out):
     i_meas = read_current(x.i, e, task.i_range, n_current)
     # 5. integral, observation, episode end
     s.integral = integrate(s.integral, V, task, s.reference_voltage)
+    i2_meas = 0.0
     if two:
         s.rng, n_current2, _ = normal_pair(s.rng)
-        observe_two_coil(s, task, V, i_meas, w, obs, read_current(s.i2, e, task.i2_range, n_current2), w2)
+        i2_meas = read_current(s.i2, e, task.i2_range, n_current2)
         s.w2_prev = w2
         s.w2_applied = w2_applied
         out[7], out[8], out[9] = s.i2, w2_applied, u2
-    else:
-        observe(s, task, V, i_meas, w, obs)
+    observe(s, task, V, i_meas, w, obs, i2_meas, w2, two)
     s.V_prev = V
     s.w_prev = w
     s.w_applied = w_applied
@@ -154,11 +153,12 @@ def start_member(s, refs, task, obs):
         V = read_gap(s.z, e, task, n_gap)
     s.V_prev = V  # no earlier reading: the first observation repeats it
     i_meas = read_current(s.i, e, task.i_range, n_current)
-    if ext and task.inputs == 2:
+    two = ext and task.inputs == 2
+    i2_meas = 0.0
+    if two:
         s.rng, n_current2, _ = normal_pair(s.rng)
-        observe_two_coil(s, task, V, i_meas, e.w0, obs, read_current(s.i2, e, task.i2_range, n_current2), e.w2_0)
-    else:
-        observe(s, task, V, i_meas, e.w0, obs)
+        i2_meas = read_current(s.i2, e, task.i2_range, n_current2)
+    observe(s, task, V, i_meas, e.w0, obs, i2_meas, e.w2_0, two)
 
 
 @jit

@@ -13,7 +13,7 @@ from .._jit import jit
 from ..sensors import curve
 from .records import DISTURBANCE_CODES
 
-__all__ = ["disturbance", "next_reference", "reward", "terminated", "integrate", "observe", "observe_two_coil"]
+__all__ = ["disturbance", "next_reference", "reward", "terminated", "integrate", "encode_duty", "observe"]
 
 FORCE = DISTURBANCE_CODES["force"]
 MASS = DISTURBANCE_CODES["mass"]
@@ -74,46 +74,38 @@ def integrate(integral, V, task, V_ref):
 
 
 @jit
-def observe(s, task, V, i_meas, w, out):
-    """Write the observation into ``out`` (one row): ``obs_mode="sensor"`` what the rig's
-    controller sees (readings, reference, previous command, integral, sensor-space error),
-    ``obs_mode="state"`` the true gap, velocity and current (see ``MagLevEnv``)."""
-    ref_obs = 2.0 * s.reference / task.z_max - 1.0
-    if task.state_obs:
-        out[0] = 2.0 * s.z / task.z_max - 1.0
-        out[1] = min(max(s.v / task.v_scale, -1.0), 1.0)
-        out[2] = min(max(s.i / task.i_range, -1.0), 1.0)
-        out[3] = ref_obs
-        return
-    out[0] = V / task.v_range
-    out[1] = s.V_prev / task.v_range
-    out[2] = i_meas / task.i_range
-    out[3] = ref_obs
-    out[4] = min(max(s.reference_voltage / task.v_range, -1.0), 1.0)  # the curve can leave a narrow ADC range
-    out[5] = 2.0 * w - 1.0 if task.w_min == 0.0 else w  # a bipolar duty is in [-1, 1] already
-    out[6] = s.integral
-    out[7] = min(max((s.reference_voltage - V) * task.error_k, -1.0), 1.0)
+def encode_duty(w, task):
+    """A duty as the observation holds it: ``2 w - 1`` in ``[-1, 1]`` (a bipolar duty is in
+    ``[-1, 1]`` already: itself)."""
+    return 2.0 * w - 1.0 if task.w_min == 0.0 else w
 
 
 @jit
-def observe_two_coil(s, task, V, i_meas, w, out, i2_meas, w2):
-    """:func:`observe` for the two-coil plant: winding 2's current after the first current,
-    its command after the first command (``MagLevTwoCoilEnv``)."""
+def observe(s, task, V, i_meas, w, out, i2_meas, w2, two):
+    """Write the observation into ``out`` (one row): ``obs_mode="sensor"`` what the rig's
+    controller sees (readings, reference, previous command, integral, sensor-space error),
+    ``obs_mode="state"`` the true gap, velocity and current (see ``MagLevEnv``). With ``two``
+    (the two-coil plant, ``MagLevTwoCoilEnv``) winding 2's current follows the first current
+    and its command ``w2`` the first command."""
+    t = 1 if two else 0  # the slots after winding 2's current shift by one, after its command by two
     ref_obs = 2.0 * s.reference / task.z_max - 1.0
     if task.state_obs:
         out[0] = 2.0 * s.z / task.z_max - 1.0
         out[1] = min(max(s.v / task.v_scale, -1.0), 1.0)
         out[2] = min(max(s.i / task.i_range, -1.0), 1.0)
-        out[3] = min(max(s.i2 / task.i2_range, -1.0), 1.0)
-        out[4] = ref_obs
+        if two:
+            out[3] = min(max(s.i2 / task.i2_range, -1.0), 1.0)
+        out[3 + t] = ref_obs
         return
     out[0] = V / task.v_range
     out[1] = s.V_prev / task.v_range
     out[2] = i_meas / task.i_range
-    out[3] = i2_meas / task.i2_range
-    out[4] = ref_obs
-    out[5] = min(max(s.reference_voltage / task.v_range, -1.0), 1.0)
-    out[6] = 2.0 * w - 1.0 if task.w_min == 0.0 else w
-    out[7] = 2.0 * w2 - 1.0 if task.w_min == 0.0 else w2
-    out[8] = s.integral
-    out[9] = min(max((s.reference_voltage - V) * task.error_k, -1.0), 1.0)
+    if two:
+        out[3] = i2_meas / task.i2_range
+    out[3 + t] = ref_obs
+    out[4 + t] = min(max(s.reference_voltage / task.v_range, -1.0), 1.0)  # the curve can leave a narrow ADC range
+    out[5 + t] = encode_duty(w, task)
+    if two:
+        out[7] = encode_duty(w2, task)
+    out[6 + 2 * t] = s.integral
+    out[7 + 2 * t] = min(max((s.reference_voltage - V) * task.error_k, -1.0), 1.0)
