@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from .checks import check_number
 from .physics import PlantParams, model
 from .physics.effects import EFFECT_BITS, EffectSpec
 from .physics.params import drive_voltage
@@ -55,20 +55,14 @@ EFFECT_RANDOMIZED = {
 CORNER_FIELDS = ("eddy_time", "eddy_fraction", "saturation_flux", "supply_resistance", "current_limit")
 
 
-def _real(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a real number, got {value!r}")
-    return float(value)
-
-
 def _check_range_pair(name: str, value: Any, unit: str) -> tuple[float, float]:
     """``value`` must be a pair ``(lo, hi)`` of finite reals with ``0 <= lo <= hi``: as floats."""
     if isinstance(value, np.ndarray) and value.shape == (2,):
         value = tuple(value.tolist())
     if not (isinstance(value, (tuple, list)) and len(value) == 2):
         raise TypeError(f"randomization.{name} must be a pair (lo, hi){unit}, got {value!r}")
-    lo, hi = (_real(f"randomization.{name}", v) for v in value)
-    if not (0.0 <= lo <= hi and math.isfinite(hi)):
+    lo, hi = (check_number(f"randomization.{name}", v, 0.0) for v in value)
+    if lo > hi:
         raise ValueError(f"randomization.{name} must be (lo, hi) with 0 <= lo <= hi, got {value!r}")
     return lo, hi
 
@@ -112,21 +106,12 @@ class RandomizationConfig:
 
     def __post_init__(self) -> None:
         # each value kept as the Python float it was checked as (a numpy one would not dump to YAML)
-        for name in RELATIVE_RANGES:
-            x = _real(f"randomization.{name}", getattr(self, name))
-            if not (math.isfinite(x) and 0.0 <= x < 1.0):
-                raise ValueError(f"randomization.{name} must be a relative range in [0, 1), got {x!r}")
-            object.__setattr__(self, name, x)
-        x = _real("randomization.sensor_offset", self.sensor_offset)
-        if not (math.isfinite(x) and x >= 0):
-            raise ValueError(f"randomization.sensor_offset must be a finite voltage >= 0 V, got {x!r}")
-        object.__setattr__(self, "sensor_offset", x)
+        for name in RELATIVE_RANGES:  # a relative range
+            object.__setattr__(self, name, check_number(f"randomization.{name}", getattr(self, name), 0.0, 1.0, hi_open=True))
+        object.__setattr__(self, "sensor_offset", check_number("randomization.sensor_offset", self.sensor_offset, 0.0))  # [V]
         object.__setattr__(self, "noise_scale", _check_range_pair("noise_scale", self.noise_scale, ""))
-        if self.initial_offset is not None:
-            x = _real("randomization.initial_offset", self.initial_offset)
-            if not (math.isfinite(x) and x >= 0):
-                raise ValueError(f"randomization.initial_offset must be a finite gap >= 0 m, got {x!r}")
-            object.__setattr__(self, "initial_offset", x)
+        if self.initial_offset is not None:  # [m]
+            object.__setattr__(self, "initial_offset", check_number("randomization.initial_offset", self.initial_offset, 0.0))
         object.__setattr__(self, "winding_warmup", _check_range_pair("winding_warmup", self.winding_warmup, " of kelvin"))
 
 

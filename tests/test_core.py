@@ -90,8 +90,8 @@ def test_substeps_follow_the_fastest_mode_and_a_too_small_number_is_refused() ->
         ({"sensor": {"noise_v": "0.1"}}, TypeError, "sensor.noise_v"),
         ({"reference": True}, TypeError, "reference must be"),
         ({"reference": {"value": 0.5}}, ValueError, r"reference.value must be .* in \(0.0, 0.02\)"),
-        ({"randomization": {"mass": "0.1"}}, TypeError, "randomization.mass must be a real number"),
-        ({"randomization": {"mass": 1.0}}, ValueError, r"randomization.mass must be a relative range in \[0, 1\)"),
+        ({"randomization": {"mass": "0.1"}}, TypeError, "randomization.mass must be a finite real number"),
+        ({"randomization": {"mass": 1.0}}, ValueError, r"randomization.mass must be a finite real number in \[0.0, 1.0\), got 1.0"),
         ({"reward": {"fine_weight": 1j}}, TypeError, "reward.fine_weight"),
     ],
 )
