@@ -343,27 +343,14 @@ def reachable_top(params: physics.PlantParams, low: float) -> float:
 
 
 
-def _noise_from_env(env: Any, config: Any) -> ObserverNoise:
-    """Observer noise from the env's nominal sensor settings (defaults where not exposed):
-    gap noise = voltage noise / |slope of the curve at the nominal gap|, floored at the
-    ADC's resolution so that an ideal sensor still gives a well-posed filter."""
-    base = ObserverNoise()
-    sensor = getattr(env, "sensor", None)
-    scfg = getattr(config, "sensor", None)
-    gap_std, cur_std = base.gap, base.current
-    try:
-        z = float(env.params.z_nominal)
-        slope = abs(float(sensor.slope(z)))
-        noise_v = float(getattr(sensor, "noise_v", getattr(scfg, "noise_v", 0.039)))
-        quantum = float(getattr(sensor, "quantum", 0.0) or 0.0)
-        gap_std = max(noise_v, quantum, 1e-3) / slope
-    except (AttributeError, TypeError, ValueError):
-        pass
-    if scfg is not None and getattr(scfg, "current_noise", None) is not None:
-        cur_std = float(scfg.current_noise)
-        if getattr(scfg, "ideal", False):
-            cur_std = 0.0
-    return dataclasses.replace(base, gap=max(gap_std, 1e-6), current=max(cur_std, 1e-4))
+def _noise_from_env(env: Any) -> ObserverNoise:
+    """Observer noise from the env's resolved sensors: the gap's = the voltage noise over the
+    curve's slope at the nominal gap, the voltage noise floored at the ADC's quantum and at
+    1 mV (an ideal sensor's zero would have the filter trust the inverted gap without bound);
+    the current's = the current sensor's noise (0 for an ideal one, floored below)."""
+    slope = abs(float(env.sensor.slope(float(env.params.z_nominal))))
+    gap_std = max(float(env.sensor.noise_v), float(env.sensor.quantum or 0.0), 1e-3) / slope
+    return dataclasses.replace(ObserverNoise(), gap=max(gap_std, 1e-6), current=max(float(env.current_sensor.noise_a), 1e-4))
 
 
 class LQRController:
@@ -496,18 +483,18 @@ class LQRController:
                 ``decode_obs``; an env id such as ``"MagLev-v0"`` is not an env).
         """
         base = getattr(env, "unwrapped", env)
-        missing = [a for a in ("params", "dt", "sensor", "drive", "decode_obs") if not hasattr(base, a)]
+        missing = [a for a in ("params", "dt", "sensor", "current_sensor", "drive", "decode_obs") if not hasattr(base, a)]
         if missing:
-            raise TypeError(f"env must be a MagLev env, single or batched (with params, dt, sensor, drive and decode_obs; "
+            raise TypeError(f"env must be a MagLev env, single or batched (with params, dt, sensor, current_sensor, drive "
+                            f"and decode_obs; "
                             f"this lacks {', '.join(missing)}), got {env!r}")
         check_bool("scheduled", scheduled)  # (checked here too: it is this method's own argument)
-        config = getattr(base, "config", None)
         if "delay_steps" not in kwargs:
             kwargs["delay_steps"] = base.drive.delay_steps  # the resolved drive's (an ideal drive has none)
         if "noise" not in kwargs:
-            kwargs["noise"] = _noise_from_env(base, config)
+            kwargs["noise"] = _noise_from_env(base)
         if "w_min" not in kwargs:
-            kwargs["w_min"] = float(getattr(getattr(base, "drive", None), "w_min", 0.0))
+            kwargs["w_min"] = base.drive.w_min
         return cls(base.params, base.dt, base.sensor, base.decode_obs, scheduled=scheduled, **kwargs)
 
     # ----------------------------------------------------------------- state

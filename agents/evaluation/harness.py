@@ -80,15 +80,13 @@ def make_env(scenario: Scenario, preset: str | None = None, env_overrides: dict 
     from maglev_gym.envs import MagLevTwoCoilVectorEnv, MagLevVectorEnv
 
     kw = env_kwargs_for(scenario, preset, env_overrides, required, policy)
-    cls = MagLevTwoCoilVectorEnv if getattr(scenario, "env_id", "MagLev-v0") == "MagLevTwoCoil-v0" else MagLevVectorEnv
+    cls = MagLevTwoCoilVectorEnv if scenario.env_id == "MagLevTwoCoil-v0" else MagLevVectorEnv
     return cls(num_envs=scenario.episodes, **kw)
 
 
-def _params_values(reset_info: dict, env: Any, key: str, n: int) -> np.ndarray:
-    params = reset_info.get("params") if isinstance(reset_info, dict) else None
-    if isinstance(params, dict) and key in params:
-        return np.broadcast_to(np.asarray(params[key], dtype=float), (n,)).copy()
-    return np.full(n, float(getattr(env.params, key)))
+def _params_values(reset_info: dict, key: str, n: int) -> np.ndarray:
+    """The members' drawn plant parameter ``key`` from the batched reset info (:func:`make_env`'s env)."""
+    return np.broadcast_to(np.asarray(reset_info["params"][key], dtype=float), (n,)).copy()
 
 
 def run_scenario(
@@ -144,7 +142,7 @@ def run_scenario(
         lengths = np.zeros(n, dtype=int)
         term_first = np.zeros(n, dtype=bool)
         finished = np.zeros(n, dtype=bool)
-        initial_gap = _initial_gap(scenario, reset_info, env, obs, n)
+        initial_gap = _initial_gap(scenario, reset_info, n)
         inputs = int(env.single_action_space.shape[0])
         for k in range(T + 1):
             action = _call(policy, obs, n, inputs)
@@ -174,7 +172,7 @@ def run_scenario(
             lengths=lengths,
             terminated=term_first | ~finished,
             initial_gap=initial_gap,
-            resistance=_params_values(reset_info, env, "R", n),
+            resistance=_params_values(reset_info, "R", n),
         )
         per = episode_metrics(tr, success_band=scenario.success_band, abs_band=scenario.abs_band)
         summary = summarize(per)
@@ -192,16 +190,11 @@ def _check_run_args(factory: Any, env_overrides: Any) -> None:
         raise TypeError(f"env_overrides must be a dict of env keyword arguments or None, got {env_overrides!r}")
 
 
-def _initial_gap(scenario: Scenario, reset_info: dict, env: Any, obs: Any, n: int) -> np.ndarray:
+def _initial_gap(scenario: Scenario, reset_info: dict, n: int) -> np.ndarray:
+    """The members' start gaps [m]: the scenario's, else the batched reset info's ``state`` rows."""
     if scenario.initial_gaps is not None:
         return np.asarray(scenario.initial_gaps, dtype=float)
-    state = reset_info.get("state") if isinstance(reset_info, dict) else None
-    if state is not None:
-        return np.broadcast_to(np.asarray(state, dtype=float)[..., 0], (n,)).copy()  # (N, 3) rows, or one (3,)
-    dec = env.decode_obs(obs)
-    if "gap" in dec:
-        return np.asarray(dec["gap"], dtype=float)
-    return np.asarray(env.sensor.invert(dec["sensor_voltage"]), dtype=float)
+    return np.asarray(reset_info["state"], dtype=float)[:, 0].copy()
 
 
 def _call(policy: Callable, obs: np.ndarray, n: int, inputs: int = 1) -> np.ndarray:
