@@ -54,6 +54,11 @@ EFFECT_RANDOMIZED = {
 #: corners of their ranges join :func:`corner_plants`.
 CORNER_FIELDS = ("eddy_time", "eddy_fraction", "saturation_flux", "supply_resistance", "current_limit")
 
+#: The headroom every drawn reference keeps: a duty of at most this holds it at rest, and with a
+#: power stage its currents stay within this fraction of the current limit (a controller has
+#: room to push and to catch the ball).
+HEADROOM = 0.9
+
 
 def _check_range_pair(name: str, value: Any, unit: str) -> tuple[float, float]:
     """``value`` must be a pair ``(lo, hi)`` of finite reals with ``0 <= lo <= hi``: as floats."""
@@ -240,8 +245,8 @@ def sample_episodes(
     """Draw ``n`` episodes: ``(episodes, references)`` of shapes ``(n,)`` and ``(n, segments)``.
 
     References are uniform in ``reference_range`` but capped, per member, at the gap that duty
-    0.9 holds on that member's plant (so every reference can be held with some headroom; with
-    a power stage, also with the currents at most 90 % of its limit).
+    :data:`HEADROOM` (0.9) holds on that member's plant (so every reference can be held with
+    some headroom; with a power stage, also with the currents at most 90 % of its limit).
     With ``randomize=False`` the plant and sensor are nominal, the reference is
     ``reference_value`` (or the preset's nominal gap) unless there are several segments (the
     ``"steps"`` profile), and the ball starts at rest at the reference. The same generator
@@ -263,6 +268,9 @@ def sample_episodes(
     seeds = rng.integers(0, 2**64, size=n, dtype=np.uint64, endpoint=False)
     fields = plant_effect_fields(effects.plant)
     full = bool(effects.plant) or nominal.second_winding is not None
+    # the effects' rows: their plant fields, the warm-up, the lag, the ambient offset and drift,
+    # the flicker and its phase, and one unused row that stays drawn (the generator's later
+    # draws, and so every seeded run, depend on it)
     ue = rng.uniform(-1.0, 1.0, size=(len(fields) + 7, n)) if effects else None
     out = np.zeros(n, episode_dtype) if into is None else into
     if randomize:
@@ -288,11 +296,11 @@ def sample_episodes(
             w_lo, w_hi = cfg.winding_warmup
             T0 = T0 + w_lo + (w_hi - w_lo) * 0.5 * (ue[len(fields)] + 1.0)
     lo, hi = reference_range
-    if full:  # the same headroom: duty 0.9, and 90 % of a power stage's current limit
-        z_cap = gap_for_duty(plants, 0.9, T0, lo, hi, margin=0.9)
+    if full:  # the same headroom: duty HEADROOM, and that fraction of a power stage's current limit
+        z_cap = gap_for_duty(plants, HEADROOM, T0, lo, hi, margin=HEADROOM)
     else:
-        # the gap that duty 0.9 holds: k_f(z) = -m g / i^2 with i = u(0.9) / R
-        i_cap = np.maximum(drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"], 0.9), 1e-12) / plants["R"]
+        # the gap that duty HEADROOM holds: k_f(z) = -m g / i^2 with i = u(HEADROOM) / R
+        i_cap = np.maximum(drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"], HEADROOM), 1e-12) / plants["R"]
         with np.errstate(all="ignore"):
             z_cap = np.asarray(batch.magnetics.gap_for_force_coefficient(-plants["m"] * plants["g"] / (i_cap * i_cap)), dtype=float)
         z_cap = np.where(np.isfinite(z_cap), z_cap, hi)

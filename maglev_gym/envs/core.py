@@ -116,6 +116,7 @@ class MagLevCore:
         self.max_steps = cfg.episode_steps
         self.segment_steps = cfg.segment_steps
         self.segments = cfg.segments
+        # the state observation's velocity scale: five times the speed of a fall through the whole travel
         self.v_scale = 5.0 * math.sqrt(2.0 * float(p.g) * self.z_max)
         if self.TWO_COIL:
             self.obs_names = TWO_COIL_SENSOR_OBS if cfg.obs_mode == "sensor" else TWO_COIL_STATE_OBS

@@ -823,6 +823,8 @@ def rest_state(p, z, T, duty2):
             return im, 0.0, math.inf, 0.0
         return im, 0.0, 2.0 * c / (b + math.sqrt(disc)), 0.0
     fixed = not math.isnan(duty2)
+    # the bisection's bracket on the duty: beyond full duty too (to 20, far above any hold the
+    # randomisation draws), so that a hold out of reach returns its duty > 1 for the callers to refuse
     lo, hi = (-1.0 if p.bipolar else 0.0), 20.0
     if p.effects & POWER_STAGE:
         # the supply's sag makes the currents fall again beyond full duty (R_s w^2 grows), so
