@@ -30,7 +30,7 @@ import time
 import typing
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
@@ -50,6 +50,11 @@ from agents.serialization import write_json, write_yaml
 from agents.vec_env import ensure_registered
 from agents.wrappers import wrap, wrapper_order
 
+if TYPE_CHECKING:  # SB3 is imported when a run starts: --help and the argument checks stay quick
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecEnv
+
 PROG = "train.py"
 
 
@@ -62,7 +67,8 @@ class StoreDict(argparse.Action):
     """``k:v`` pairs -> dict, each value through :func:`agents.literals.cli_value` (Python
     literals; ``true``/``false`` are bools); a pair without ``:`` is an error."""
 
-    def __call__(self, parser, namespace, values, option_string=None):
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:
         out = {}
         for item in values:
             if ":" not in item:
@@ -275,14 +281,7 @@ class TrainConfig:
         for what, kw in (("env kwargs", train_env_kwargs), ("eval_env_kwargs", eval_env_kwargs)):
             check_env_kwargs(env_id, kw, what)
         if env_id.startswith("MagLev"):  # the final evaluation's scenarios, even when it is off
-            from agents.evaluation import default_suite, select
-
-            if not args.eval_scenarios.strip():  # select() reads "" as all: on the command line it is a slip
-                fail("--eval-scenarios: expected scenario names (comma-separated) or 'all', got ''")
-            try:
-                select(default_suite(env_kwargs.get("preset", "mls")), args.eval_scenarios)
-            except ValueError as exc:
-                fail(f"--eval-scenarios: {exc}")
+            check_scenarios("--eval-scenarios", args.eval_scenarios, env_kwargs.get("preset", "mls"))
 
         trained_agent = Path(args.trained_agent) if args.trained_agent else None
         if trained_agent is not None:
@@ -360,14 +359,7 @@ def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwarg
     except ValueError as exc:
         fail(str(exc))
     if env_id.startswith("MagLev"):
-        from agents.evaluation import default_suite, select
-
-        if not args.objective_scenarios.strip():  # "" would run every scenario but record none
-            fail("--objective-scenarios: expected scenario names (comma-separated) or 'all', got ''")
-        try:
-            select(default_suite(env_kwargs.get("preset", "mls")), args.objective_scenarios)
-        except ValueError as exc:
-            fail(f"--objective-scenarios: {exc}")
+        check_scenarios("--objective-scenarios", args.objective_scenarios, env_kwargs.get("preset", "mls"))
     else:
         fail(f"-optimize: the objective is the MagLev harness's score; {env_id} is not a MagLev env")
     return StudySettings(
@@ -376,6 +368,20 @@ def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwarg
         storage=storage, study_name=name, study_folder=folder, search_space=space,
         search_space_file=Path(args.search_space) if args.search_space else SEARCH_SPACES_FILE,
         scenarios=args.objective_scenarios, episodes=args.eval_episodes, plots=args.optim_plots)
+
+
+def check_scenarios(option: str, names: str, preset: str) -> None:
+    """``names`` name scenarios of the harness's default suite for ``preset`` (or ``all``);
+    an empty value, which the harness's ``select`` reads as all, is refused: on the command
+    line it is a slip (and a study would record no scenario)."""
+    from agents.evaluation import default_suite, select
+
+    if not names.strip():
+        fail(f"{option}: expected scenario names (comma-separated) or 'all', got {names!r}")
+    try:
+        select(default_suite(preset), names)
+    except ValueError as exc:
+        fail(f"{option}: {exc}")
 
 
 def check_env_kwargs(env_id: str, kwargs: dict, what: str) -> None:
@@ -472,7 +478,7 @@ def check_folder(option: str, folder: str) -> None:
 # --------------------------------------------------------------------------------------
 
 
-def make_train_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_env: str = "native"):
+def make_train_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_env: str = "native") -> VecEnv:
     """A VecEnv: the native batched env through the adapter, or a DummyVecEnv of single envs."""
     if vec_env == "native":
         from agents.vec_env import make_vec_env_for_sb3
@@ -483,7 +489,7 @@ def make_train_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_en
     return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
 
 
-def build_envs(config: TrainConfig):
+def build_envs(config: TrainConfig) -> tuple[VecEnv, VecEnv]:
     """The training env and the periodic evaluation's env, inside the run's wrappers; a resumed
     run goes on from its model's VecNormalize statistics."""
     hp, order = config.hyperparams, config.wrappers
@@ -494,7 +500,7 @@ def build_envs(config: TrainConfig):
     return env, wrap(eval_env, hp, order, evaluation=True)
 
 
-def build_model(config: TrainConfig, env):
+def build_model(config: TrainConfig, env: VecEnv) -> BaseAlgorithm:
     """A new model, or ``--trained-agent`` with its replay buffer when one was saved."""
     from agents.algorithms import get_algo_class
 
@@ -557,7 +563,7 @@ def tensorboard_run_folder(config: TrainConfig, run_dir: Path) -> Path | None:
             folder = base.with_name(f"{base.name}_{k}")
 
 
-def attach_logger(model, config: TrainConfig, run_dir: Path, tb_dir: Path | None) -> None:
+def attach_logger(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, tb_dir: Path | None) -> None:
     """stdout (verbose), ``progress.csv`` and TensorBoard (into ``tb_dir``, when given)."""
     from stable_baselines3.common.logger import (
         CSVOutputFormat,
@@ -573,7 +579,7 @@ def attach_logger(model, config: TrainConfig, run_dir: Path, tb_dir: Path | None
     model.set_logger(Logger(str(run_dir), formats))
 
 
-def make_callbacks(config: TrainConfig, eval_env, run_dir: Path):
+def make_callbacks(config: TrainConfig, eval_env: VecEnv, run_dir: Path) -> BaseCallback:
     """Control metrics, the periodic evaluation on fixed episodes (best model) and checkpoints."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 
@@ -609,7 +615,8 @@ def discard_run(run_dir: Path, tb_dir: Path | None) -> None:
                 pass
 
 
-def save_run(model, config: TrainConfig, run_dir: Path, wall: float, interrupted: bool, start_steps: int) -> int:
+def save_run(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, wall: float, interrupted: bool,
+             start_steps: int) -> int:
     """The final model, its statistics (and replay buffer), ``training.json``; the steps this
     run trained (the model's count less ``start_steps``, a continued model's count at the start)."""
     model.save(run_dir / f"{config.env_id}.zip")
@@ -752,6 +759,7 @@ def optimize(config: TrainConfig) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Train (or, with ``-optimize``, tune) from the command line ``argv``; returns the exit status."""
     config = TrainConfig.from_cli(argv)  # every check, before an env or a model exists
     import torch as th
     from stable_baselines3.common.utils import set_random_seed
