@@ -54,6 +54,7 @@ from agents.cli import ArgumentParser, integer, positive_integer
 from agents.evaluation import policies, scenarios
 from agents.evaluation.compare import EntryResult, evaluate_entries
 from agents.evaluation.metrics import METRIC_NAMES, success_percent
+from agents.runs import run_model_file
 from agents.serialization import write_json
 from maglev_gym.checks import unwritable_reason
 from maglev_gym.envs.config import MagLevConfig
@@ -66,17 +67,36 @@ DEVIATIONS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
 
 
 # --------------------------------------------------------------------------------- entries
+def _entry_key(name: str, spec: Any) -> str:
+    """What an entry stands for: the model file it loads (a run folder's as the loader picks it,
+    a path with or without ``.zip``), else its built-in name or its entry's name."""
+    source = getattr(spec, "source", spec)  # a discovered run's PolicyEntry: its model path
+    if isinstance(source, str):
+        path = Path(source)
+        if path.is_dir():
+            try:
+                return str(run_model_file(path).resolve())
+            except ValueError:
+                return str(path.resolve())
+        for candidate in (path, path.with_name(path.name + ".zip")):
+            if candidate.is_file():
+                return str(candidate.resolve())
+        if isinstance(spec, str):
+            return spec
+    return f"entry:{name}"
+
+
 def _unique_entries(entries: list[tuple[str, Any]]) -> list[tuple[str, Any]]:
-    """``entries`` without repeats (the same built-in, or the same file or run folder however
-    its path is written: a repeat would be evaluated again and ranked twice, and break the
-    merge of CSVs across machines); each repeat dropped is said on stderr."""
+    """``entries`` without repeats (the same built-in, or the same model however it is named:
+    a file with or without ``.zip``, its run folder, a run found under ``-f`` too; a repeat would
+    be evaluated again and ranked twice, and break the merge of CSVs across machines); each
+    repeat dropped is said on stderr."""
     seen: set[str] = set()
     out = []
     for name, spec in entries:
-        path = isinstance(spec, str) and Path(spec).exists()  # a discovered entry may be a PolicyEntry
-        key = str(Path(spec).resolve()) if path else spec if isinstance(spec, str) else f"entry:{name}"
+        key = _entry_key(name, spec)
         if key in seen:
-            print(f"[leaderboard] {spec} is listed more than once: evaluated once", file=sys.stderr)
+            print(f"[leaderboard] {name} is listed more than once: evaluated once", file=sys.stderr)
             continue
         seen.add(key)
         out.append((name, spec))

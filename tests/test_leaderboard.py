@@ -243,3 +243,8 @@ def test_an_entry_given_twice_is_evaluated_once(tmp_path, log_folder, capsys):
     rows = [r["entry"] for r in csv.DictReader(open(out / "leaderboard.csv"))]
     assert len(rows) == 2 and rows.count("lqr") == 1
     assert "is listed more than once: evaluated once" in capsys.readouterr().err
+    # a run given by its model file and found again under -f: once
+    alone = leaderboard._unique_entries(leaderboard.discover_entries(log_folder, (), "mls"))
+    both = leaderboard._unique_entries([(str(run / "MagLev-v0"), str(run / "MagLev-v0"))]
+                                       + leaderboard.discover_entries(log_folder, (), "mls"))
+    assert len(both) == len(alone)

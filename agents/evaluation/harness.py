@@ -104,7 +104,8 @@ def run_scenario(
             ``build(env, scenario)``) a function ``(env, scenario) -> policy`` that builds a fresh policy for the
             scenario's env (LQR designs from the env's params, ``dt`` and sensor).
         scenario: the scenario.
-        preset: override the scenario's preset.
+        preset: the plant of a scenario that names none (a scenario built for a preset refuses
+            another: build the suite for it, ``default_suite(preset)``).
         env_overrides: extra env keyword arguments; the scenario's own arguments take
             precedence. A :class:`.policies.PolicyEntry` adds its ``env_kwargs`` itself (a
             trained model's observation settings, which neither may contradict).

@@ -284,9 +284,9 @@ def summarize(per_episode: dict[str, np.ndarray]) -> dict[str, float]:
     """Scenario figures: success rate, and means over the *successful* episodes of the RMS
     error [mm], steady RMS [mm], settling time [s], overshoot [%], chatter and power [W]
     (over all episodes when none succeeded; ``nan`` where undefined). An episode that never
-    settles into the band has no settling time (nor overshoot): those two means are over the
-    episodes that settled, and ``settled_fraction`` says what share of the episodes averaged
-    that is (a controller settling fewer episodes does not look faster for it)."""
+    settles into the band has no settling time: that mean is over the episodes that settled,
+    and ``settled_fraction`` says what share of the episodes averaged that is (a controller
+    settling fewer episodes does not look faster for it)."""
     _require("per_episode", per_episode, _PER_EPISODE_KEYS)
     ok = np.asarray(per_episode["success"], dtype=bool)
     sel = ok if ok.any() else np.ones_like(ok)

@@ -65,13 +65,13 @@ fit:
         the logs: the gap sensor''s gain and offset are not identifiable'}
   errors:
     dataset_constante_20251217_205611: {nrmse: 0.058819241073771414, persistence_nrmse: 0.32265718061418003,
-      quasi_steady_samples: 2334.0, held_median_error: 0.10063230338251994, held_bias: -0.10063230338251994,
+      quasi_steady_samples: 2334.0, held_median_error: 0.10087849573391611, held_bias: -0.10087849573391611,
       held_sim_median_error: 0.006583011028999997, held_sim_bias: 0.006168849872869364}
     dataset_escalon_20251217_205858: {nrmse: 0.05883188274540211, persistence_nrmse: 0.38540809203149684,
-      quasi_steady_samples: 2558.0, held_median_error: 0.03198196551310195, held_bias: 0.007282886649674136,
+      quasi_steady_samples: 2558.0, held_median_error: 0.029207576391129197, held_bias: 0.007308267248980704,
       held_sim_median_error: 0.005687681488985852, held_sim_bias: -0.0023622182512027523}
     dataset_senoidal_20251217_205952: {nrmse: 0.0661547073971816, persistence_nrmse: 0.19984814486777727,
-      quasi_steady_samples: 1112.0, held_median_error: 0.07557356843981966, held_bias: -0.002137610068865703,
+      quasi_steady_samples: 1112.0, held_median_error: 0.07500526838890381, held_bias: -0.0014915866192540261,
       held_sim_median_error: 0.007074287686510694, held_sim_bias: -0.0013369160555246618}
   notes: ['m: fixed by the user (it sets the force''s scale: the held current alone gives L0 a / m).',
     'b (viscous friction): not fitted, 0: the ball''s motion is imposed from the log, the fit sees no
@@ -83,13 +83,13 @@ fit:
       not identifiable (a).']
   cross_validation:
     dataset_constante_20251217_205611: {nrmse: 0.06069659272486414, persistence_nrmse: 0.32265718061418003,
-      quasi_steady_samples: 2334.0, held_median_error: 0.13650550020435936, held_bias: -0.13650550020435936,
+      quasi_steady_samples: 2334.0, held_median_error: 0.13674187264926935, held_bias: -0.13674187264926935,
       held_sim_median_error: 0.00813169083134102, held_sim_bias: 0.007996710949790264}
     dataset_escalon_20251217_205858: {nrmse: 0.0673266122949096, persistence_nrmse: 0.38540809203149684,
-      quasi_steady_samples: 2558.0, held_median_error: 0.032270400195565596, held_bias: 0.013509380072614263,
+      quasi_steady_samples: 2558.0, held_median_error: 0.030106791800689425, held_bias: 0.013534917561446869,
       held_sim_median_error: 0.009238313451497726, held_sim_bias: -0.008494982745123003}
     dataset_senoidal_20251217_205952: {nrmse: 0.06674372498300091, persistence_nrmse: 0.19984814486777727,
-      quasi_steady_samples: 1112.0, held_median_error: 0.07981529797163178, held_bias: 0.03770461102041622,
+      quasi_steady_samples: 1112.0, held_median_error: 0.07537890240758749, held_bias: 0.03837642861696433,
       held_sim_median_error: 0.006934367300513999, held_sim_bias: -0.0012430373039750697}
   command: python -m maglev_gym.calibrate data/uaq-levitador/dataset_constante_20251217_205611.txt.gz
     data/uaq-levitador/dataset_escalon_20251217_205858.txt.gz data/uaq-levitador/dataset_senoidal_20251217_205952.txt.gz

@@ -658,8 +658,10 @@ def log_metrics(params: PlantParams, lf: LogFit, delay: int) -> dict[str, float]
     ways, and the persistence baseline. Also sets ``lf.simulated`` and ``lf.held``.
 
     - ``held_median_error``, ``held_bias`` (*held current, force law*): the law's holding
-      current at the logged gap against the logged current, ``i_hold(z) / i - 1``, the
-      median of its magnitude and its median: the force law alone.
+      current at the logged gap against the current that holds the ball at rest there, the
+      logged one with the ball's acceleration taken out as the fit takes it
+      (``i sqrt(g / (g - a))``): ``i_hold(z) / i_rest - 1``, the median of its magnitude and
+      its median: the force law alone.
     - ``held_sim_median_error``, ``held_sim_bias`` (*held current, simulated*): the free-run
       simulated current at the same samples against the logged one, ``i_sim / i - 1``: the
       electrical side and drive, which drive the current the rig's controller held.
@@ -671,7 +673,8 @@ def log_metrics(params: PlantParams, lf: LogFit, delay: int) -> dict[str, float]
     out["quasi_steady_samples"] = float(n)
     if n:
         lf.held = held_current(params, lf.gap[lf.quasi])
-        e = lf.held / i[lf.quasi] - 1.0
+        i_rest = i[lf.quasi] / np.sqrt(1.0 - lf.acceleration[lf.quasi] / float(params.g))  # as _force_fit takes it
+        e = lf.held / i_rest - 1.0
         out["held_median_error"] = float(np.median(np.abs(e)))
         out["held_bias"] = float(np.median(e))
         e_sim = lf.simulated[lf.quasi] / i[lf.quasi] - 1.0

@@ -8,7 +8,8 @@ same numbers) and the plots:
 - ``current_<log>.png``: measured and simulated coil current over time (the fit on every
   recording and, with cross-validation, the fit that did not see this one), the residuals,
   and the logged gap and reference;
-- ``held_current.png``: the quasi-steady current against the gap, per recording, and the
+- ``held_current.png``: the quasi-steady current (the logged one with the ball's acceleration
+  taken out, as the fit takes it) against the gap, per recording, and the
   fitted law's holding current;
 - ``drive_map.png``: the steady current each command would drive, estimated from the logs
   (the sampled first-order lag of the fitted ``L(z) / R`` inverted), against the fitted
@@ -185,7 +186,7 @@ def _plot_current(lf: LogFit, fold: dict[str, Any] | None, path: Path) -> None:
         sim = fold["fit"].simulated
         ax.plot(t, sim, lw=0.7, color="tab:orange", label=f"simulated, fit without it (NRMSE {fold['metrics']['nrmse']:.3f})")
         ax2.plot(t, sim - i, lw=0.6, color="tab:orange")
-    ax.set_ylabel("coil current [A]")
+    ax.set_ylabel("current holding the ball at rest [A]")
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(f"{lf.log.name}: free-run current, driven by the logged command, gap imposed")
     ax2.set_ylabel("simulated - measured [A]")
@@ -211,7 +212,8 @@ def _plot_held(result: CalibrationResult, path: Path) -> None:
         if lf.quasi.any():
             z = lf.gap[lf.quasi]
             gaps.append(z)
-            ax.plot(1e3 * z, lf.log.current[lf.quasi], ".", ms=2, alpha=0.4,
+            at_rest = lf.log.current[lf.quasi] / np.sqrt(1.0 - lf.acceleration[lf.quasi] / float(result.params.g))
+            ax.plot(1e3 * z, at_rest, ".", ms=2, alpha=0.4,
                     label=f"{lf.log.name} (median error {100 * lf.metrics['held_median_error']:.1f} %)")
     if gaps:
         zz = np.concatenate(gaps)
@@ -221,7 +223,7 @@ def _plot_held(result: CalibrationResult, path: Path) -> None:
     ax.set_title(f"held current vs gap, quasi-steady samples ({result.options.law}: "
                  + ", ".join(f"{k}={float(getattr(law, k)):.4g}" for k in result.options.force_names) + ")", fontsize=9)
     ax.set_xlabel("gap [mm]")
-    ax.set_ylabel("coil current [A]")
+    ax.set_ylabel("current holding the ball at rest [A]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, markerscale=4)
     fig.tight_layout()

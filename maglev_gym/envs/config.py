@@ -319,13 +319,14 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     if lo > hi:
         raise ValueError(f"reference.range must satisfy 0 < lo <= hi < z_max={z_max} m, got {span!r}")
     value = None if r.value is None else check_number("reference.value", r.value, 0.0, z_max, lo_open=True, hi_open=True)
-    step_seconds = check_number("reference.step_seconds", r.step_seconds, 0.0, MAX_EPISODE_SECONDS, lo_open=True)
+    step_seconds = check_number("reference.step_seconds", r.step_seconds, 0.0, lo_open=True)
     r = dataclasses.replace(r, value=value, step_seconds=step_seconds)
     r = dataclasses.replace(r, range=(lo, hi))
     if r.profile == "steps":  # each member keeps its episode's references
         if value is not None:
             raise ValueError(f"reference.value={value!r} fixes the reference (profile 'fixed'); the 'steps' profile draws a new "
                              f"one from reference.range every step_seconds: give value or profile='steps', not both")
+        step_seconds = check_number("reference.step_seconds", step_seconds, 0.0, MAX_EPISODE_SECONDS, lo_open=True)
         if step_seconds < dt:  # a segment lasts whole control periods (rounded), at least one
             raise ValueError(f"reference.step_seconds must be at least one control period ({dt:g} s), got {r.step_seconds!r}")
         segments = dataclasses.replace(cfg, control_period=dt, reference=r, **scalars).segments

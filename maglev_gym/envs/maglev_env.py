@@ -212,9 +212,11 @@ class MagLevEnv(MagLevCore, gym.Env):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         k = self._inputs
-        if k == 1 and type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f" and math.isfinite(
-                a := action.item()):
-            self._action[0] = a  # the usual action: a finite float array of shape (1,)
+        usual = type(action) is np.ndarray and action.shape == (k,) and action.dtype.kind == "f"  # a float array
+        if usual and k == 1 and math.isfinite(a := action.item()):
+            self._action[0] = a
+        elif usual and k > 1 and np.isfinite(action).all():
+            self._action[:] = action
         else:
             self._action[:] = check_action(action, k)
         obs = np.empty(self._obs_shape, np.float32)
