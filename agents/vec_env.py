@@ -51,7 +51,9 @@ class SB3VecEnvAdapter(VecEnv):
     not terminated``. Seeds given to :meth:`seed` are used at the next :meth:`reset`: a
     Gymnasium sync vector env gets one per member (``seed + k`` for member ``k``, SB3's
     convention), a native batched env the first one alone (one generator draws every member's
-    episodes, :class:`~maglev_gym.envs.MagLevVectorEnv`).
+    episodes, :class:`~maglev_gym.envs.MagLevVectorEnv`). After an autoreset, ``reset_infos[i]``
+    is the new episode's reset info where the env's step info carries it (Gymnasium's convention),
+    and empty for :class:`~maglev_gym.envs.MagLevVectorEnv` (its step info keeps the ended step's values).
 
     The per-member info dicts are the hot path, so by default they hold only what SB3 needs: for
     a finished member, the last step's info (``final_info``) plus the two keys above; every other
@@ -140,6 +142,7 @@ class SB3VecEnvAdapter(VecEnv):
                     infos[i]["terminal_observation"] = final_obs[i]
                     self.reset_infos[i] = member_info(rinfo, i, n) if rinfo else {}
             else:
+                ended_step_info = _keeps_ended_step_info(self.venv)
                 final_obs = info.get("final_obs")
                 final_info = info.get("final_info")
                 if final_obs is None:
@@ -150,8 +153,10 @@ class SB3VecEnvAdapter(VecEnv):
                     if final_info is not None:
                         infos[i].update(member_info(final_info, i, n))
                     infos[i]["terminal_observation"] = np.asarray(final_obs[i])
-                    # (skipped before unbatching: final_info is the nested, costly part)
-                    self.reset_infos[i] = member_info(info, i, n, skip=("final_obs", "final_info"))
+                    # a SAME_STEP env's info at an autoreset is the new episode's reset info
+                    # (Gymnasium's convention), but MagLevVectorEnv's keeps the ended step's values
+                    # (its docs): no reset info to give (final_info skipped: the nested, costly part)
+                    self.reset_infos[i] = {} if ended_step_info else member_info(info, i, n, skip=("final_obs", "final_info"))
             for i in idx:
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         return obs, np.asarray(rewards, dtype=np.float32), dones, infos
@@ -252,6 +257,15 @@ def terminated_from_infos(dones: Sequence[bool], infos: Sequence[dict]) -> np.nd
 def _autoreset_mode(venv: gym.vector.VectorEnv) -> AutoresetMode:
     mode = venv.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
     return mode if isinstance(mode, AutoresetMode) else AutoresetMode(mode)
+
+
+def _keeps_ended_step_info(venv: gym.vector.VectorEnv) -> bool:
+    """Whether ``venv``'s info on an autoreset step holds the ended step's values rather than the
+    new episode's reset info (:class:`~maglev_gym.envs.MagLevVectorEnv`: building every
+    restarted member's reset info would cost the step)."""
+    from maglev_gym.envs import MagLevVectorEnv
+
+    return isinstance(venv.unwrapped, MagLevVectorEnv)
 
 
 def _is_sync(venv: gym.vector.VectorEnv) -> bool:

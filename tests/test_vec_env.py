@@ -308,3 +308,44 @@ def test_an_id_whose_native_vector_env_sb3_cannot_follow_runs_as_single_envs():
     for ours, theirs in zip(_rollout(venv, actions)[1:], _rollout(dummy, actions)[1:], strict=True):
         np.testing.assert_array_equal(ours[0], theirs[0])
         np.testing.assert_array_equal(ours[2], theirs[2])
+
+
+def test_gymnasium_conventions_of_a_user_s_code():
+    """Gymnasium's layout and types where a user's code relies on them: the ``_final_info``
+    mask, numpy integer seeds (Gymnasium's reset took a Python int only), copies of an env
+    that has rendered (a pygame module in its state), and ``render_fps`` the step rate, so that
+    a video of rgb_array frames (one a step) plays in real time."""
+    import copy
+
+    from maglev_gym.envs import MagLevEnv, MagLevVectorEnv
+
+    env = MagLevVectorEnv(2)
+    env.reset(seed=np.int64(3))
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        *_, terminated, truncated, info = env.step(rng.uniform(0, 1, (2, 1)))
+        if (terminated | truncated).any():
+            break
+    assert np.array_equal(info["_final_info"], terminated | truncated)
+    single = MagLevEnv(render_mode="rgb_array")
+    single.reset(seed=np.int64(3))
+    assert single.render().dtype == np.uint8
+    twin = copy.deepcopy(single)
+    assert np.array_equal(twin.step(np.array([0.3], np.float32))[0], single.step(np.array([0.3], np.float32))[0])
+    assert single.metadata["render_fps"] == 500 and MagLevEnv(control_period=0.01).metadata["render_fps"] == 100
+
+
+def test_the_sb3_adapter_gives_no_mislabelled_reset_info_after_a_native_autoreset():
+    """The ended step's info stood in ``reset_infos`` as if it were the new episode's."""
+    from maglev_gym.envs import MagLevVectorEnv
+
+    adapter = SB3VecEnvAdapter(MagLevVectorEnv(2))
+    adapter.seed(0)
+    adapter.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        adapter.step_async(rng.uniform(0, 1, (2, 1)))
+        *_, dones, _ = adapter.step_wait()
+        if dones.any():
+            break
+    assert all(adapter.reset_infos[i] == {} for i in np.flatnonzero(dones))

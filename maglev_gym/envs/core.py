@@ -70,6 +70,11 @@ ERROR_OBS_RANGE = 1e-3
 EPISODE_BLOCK = 256
 REFILL_BLOCK = 4096
 
+#: The human-mode window's frame rate [1/s] (it draws every ``1 / (HUMAN_FPS dt)``-th step);
+#: ``metadata["render_fps"]`` is the step rate, ``1 / control_period``, at which ``rgb_array``
+#: frames come (one a step), so that a recorded video plays in real time.
+HUMAN_FPS = 50
+
 #: The reset options' names (what each may hold: :meth:`MagLevCore._check_options`).
 RESET_OPTIONS = ("reference", "state", "start_gap")
 
@@ -127,6 +132,7 @@ class MagLevCore:
         self._output_rows = TWO_COIL_OUTPUT_ROWS if self.TWO_COIL else OUTPUT_ROWS
         self._info_keys = self._output_rows[1:]  #: the step info's keys
         self._mask_keys = tuple("_" + key for key in self._info_keys)  #: final_info's masks
+        self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self.dt))}
         self.single_observation_space = spaces.Box(-1.0, 1.0, (len(self.obs_names),), np.float32)
         self.single_action_space = spaces.Box(self.drive.w_min, 1.0, (self._inputs,), np.float32)
         self._task = self._task_record()
@@ -150,8 +156,9 @@ class MagLevCore:
         self._step_code: Any = None
 
     def __getstate__(self) -> dict[str, Any]:
-        # machine code is no Python object to pickle: the copy binds its own at its first step
-        return {**self.__dict__, "_step_code": None}
+        # machine code is no Python object to pickle: the copy binds its own at its first step;
+        # nor is a pygame window: the copy opens its own at its next render()
+        return {**self.__dict__, "_step_code": None, "_renderer": None}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
@@ -377,7 +384,7 @@ class MagLevCore:
 
         if self._renderer is None:
             title = "MagLevTwoCoil-v0" if self.TWO_COIL else "MagLev-v0"
-            self._renderer = MagLevRenderer(self.z_max, self.render_mode, self.metadata["render_fps"], title)
+            self._renderer = MagLevRenderer(self.z_max, self.render_mode, HUMAN_FPS, title)
         s = self._members[0]
         second = dict(current2=float(s["i2"]) / self.current2_range, duty2=float(s["w2_applied"])) if self.TWO_COIL else {}
         return self._renderer.draw(gap=float(s["z"]), reference=float(s["reference"]),

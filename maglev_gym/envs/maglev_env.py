@@ -10,7 +10,7 @@ import numpy as np
 
 from .._jit import compiled_for
 from ..checks import check_action_array
-from .core import MagLevCore, check_seed
+from .core import HUMAN_FPS, MagLevCore, check_seed
 from .step import step_one
 
 __all__ = ["MagLevEnv"]
@@ -172,7 +172,7 @@ class MagLevEnv(MagLevCore, gym.Env):
             raise ValueError(f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']}")
         self.render_mode = render_mode
         self._renderer: Any = None
-        self._frame_skip = max(1, round(1.0 / (self.dt * self.metadata["render_fps"])))
+        self._frame_skip = max(1, round(1.0 / (self.dt * HUMAN_FPS)))
         self._action = np.zeros(self._inputs)
         self._out = np.zeros((len(self._output_rows), 1))  # the step's outputs (one column)
         self._info_episode_fields, self._info_plant_fields = self._info_fields()
@@ -196,7 +196,7 @@ class MagLevEnv(MagLevCore, gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         check_seed(seed)
-        super().reset(seed=seed)
+        super().reset(seed=None if seed is None else int(seed))  # Gymnasium takes a Python int only
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
         # the fields the info reads as Python values (one conversion), by field name
         values = self._info_values[0].item()

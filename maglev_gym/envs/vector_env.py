@@ -31,7 +31,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     at each of its resets. ``metadata["autoreset_mode"] = AutoresetMode.SAME_STEP``: on the
     step a member's episode ends, the returned observation is already its reset one; the last
     one is in ``info["final_obs"]`` (an ``(N, obs_dim)`` array, valid where
-    ``info["_final_obs"]``), and ``info["final_info"]`` holds that step's info entries. The
+    ``info["_final_obs"]``), and ``info["final_info"]`` holds that step's info entries (masked by
+    ``info["_final_info"]``, the same mask). The
     step ``info`` entries (``gap``, ``velocity``, ``current``, ``reference``, ``duty``,
     ``voltage``: ``(N,)`` arrays) describe the state the step reached, before any reset.
     ``sampled_params`` is the current per-member :class:`~maglev_gym.physics.PlantParams`.
@@ -76,7 +77,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         check_seed(seed)
-        super().reset(seed=seed)
+        super().reset(seed=None if seed is None else int(seed))  # Gymnasium takes a Python int only
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
         info = self._reset_info()
         info["state"] = np.stack(info["state"], axis=-1)  # (N, 3), two coils (N, 4): a row per member, as every vector info entry
@@ -129,6 +130,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             info["final_obs"] = final_obs
             info["_final_obs"] = done
             info["final_info"] = final_info
+            info["_final_info"] = done
         return obs, reward, terminated, truncated, info
 
     def close(self, **kwargs: Any) -> None:
