@@ -51,7 +51,7 @@ import control
 import numpy as np
 
 from maglev_gym import physics
-from maglev_gym.checks import positive_number, unwritable_reason
+from maglev_gym.checks import finite_number, positive_number, unwritable_reason
 from maglev_gym.outputs import write_folder
 from maglev_gym.physics import energy, modal, preset_file, responses
 from maglev_gym.physics.analysis import INPUT_NAMES, siso_transfer_function
@@ -531,18 +531,6 @@ def write_outputs(a: Analysis, out: str | os.PathLike[str], report: str | None =
 # command line
 
 
-def _number(text: str) -> float:
-    """A finite number (its range is the physics API's to check: a bipolar drive's duty and
-    volts may be negative)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
-
-
 def _negative_values_joined(argv: Sequence[str]) -> list[str]:
     """``--step -1e-3`` as ``--step=-1e-3``: argparse reads a token that starts with ``-``
     and is not a plain negative number (``-1e-3``, ``-0.001,0,0``) as an option, and this
@@ -582,9 +570,9 @@ def _parser() -> argparse.ArgumentParser:
                     f"{', '.join(physics.two_coil_preset_names())}, default {physics.two_coil_preset_names()[0]})")
     op = ap.add_mutually_exclusive_group()
     op.add_argument("--gap", type=positive_number, help="equilibrium gap [m] (default: the preset's nominal gap)")
-    op.add_argument("--voltage", type=_number, help="equilibrium coil voltage [V] (one the drive gives)")
-    op.add_argument("--duty", type=_number, help="equilibrium duty in the drive's range ([0, 1]; bipolar [-1, 1])")
-    ap.add_argument("--duty2", type=_number, help="two-coil plant: winding 2's duty held at this value "
+    op.add_argument("--voltage", type=finite_number, help="equilibrium coil voltage [V] (one the drive gives)")
+    op.add_argument("--duty", type=finite_number, help="equilibrium duty in the drive's range ([0, 1]; bipolar [-1, 1])")
+    ap.add_argument("--duty2", type=finite_number, help="two-coil plant: winding 2's duty held at this value "
                     "(winding 1's found for the gap); default both windings at one duty")
     ap.add_argument("--input", default="voltage", choices=("voltage", "duty"),
                     help="input of the linear model and of the step (default voltage)")

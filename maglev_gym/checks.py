@@ -106,15 +106,25 @@ def _interval(lo: Any, hi: Any, kind: str, lo_open: bool = False, hi_open: bool 
     return f"{kind} in {'(' if lo_open else '['}{lo}, {hi}{')' if hi_open else ']'}"
 
 
-def positive_number(text: str) -> float:
-    """An ``argparse`` type: the finite number ``> 0`` that ``text`` spells."""
+def finite_number(text: str) -> float:
+    """An ``argparse`` type: the finite number that ``text`` spells."""
     import argparse
 
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def positive_number(text: str) -> float:
+    """An ``argparse`` type: the finite number ``> 0`` that ``text`` spells."""
+    import argparse
+
+    value = finite_number(text)
+    if not value > 0:
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
     return value
 
