@@ -250,6 +250,13 @@ class LogFit:
     held: np.ndarray | None = None  #: the model's holding current at the quasi-steady gaps [A]
     metrics: dict[str, float] = field(default_factory=dict)
 
+    def resting_current(self, g: float) -> np.ndarray:
+        """At the quasi-steady samples, the current that would hold the ball at rest [A]: the
+        logged one with the ball's acceleration taken out, ``i sqrt(g / (g - a))`` (the force
+        balance ``m (g - a)``, the force going with ``i^2``; ``|a|`` is at most 5 % of ``g``
+        there, but taking it as 0 biased the law by up to 2.5 % in the current)."""
+        return self.log.current[self.quasi] / np.sqrt(1.0 - self.acceleration[self.quasi] / g)
+
 
 @dataclass
 class CalibrationResult:
@@ -440,10 +447,7 @@ def _force_fit(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit]) -> Sol
             f"{opts.quasi_steady.window:g} s): the force law cannot be fitted"
         )
     z = [np.ascontiguousarray(lf.gap[lf.quasi]) for lf in used]
-    # the current each sample's force needs: m (g - z'') rather than the weight (the force goes
-    # with i^2, so the holding current times sqrt(1 - z''/g)); |z''| <= 5 % of g by the selection,
-    # but assuming 0 biased the law by up to 2.5 % in the current
-    i = [lf.log.current[lf.quasi] / np.sqrt(1.0 - lf.acceleration[lf.quasi] / opts.g) for lf in used]
+    i = [lf.resting_current(opts.g) for lf in used]
     weights = [1.0 / math.sqrt(len(zz) * len(used)) for zz in z]
     start = _force_start(opts, plants, fits)
     names = opts.force_names
@@ -673,8 +677,7 @@ def log_metrics(params: PlantParams, lf: LogFit, delay: int) -> dict[str, float]
     out["quasi_steady_samples"] = float(n)
     if n:
         lf.held = held_current(params, lf.gap[lf.quasi])
-        i_rest = i[lf.quasi] / np.sqrt(1.0 - lf.acceleration[lf.quasi] / float(params.g))  # as _force_fit takes it
-        e = lf.held / i_rest - 1.0
+        e = lf.held / lf.resting_current(float(params.g)) - 1.0  # as _force_fit takes it
         out["held_median_error"] = float(np.median(np.abs(e)))
         out["held_bias"] = float(np.median(e))
         e_sim = lf.simulated[lf.quasi] / i[lf.quasi] - 1.0

@@ -186,7 +186,7 @@ def _plot_current(lf: LogFit, fold: dict[str, Any] | None, path: Path) -> None:
         sim = fold["fit"].simulated
         ax.plot(t, sim, lw=0.7, color="tab:orange", label=f"simulated, fit without it (NRMSE {fold['metrics']['nrmse']:.3f})")
         ax2.plot(t, sim - i, lw=0.6, color="tab:orange")
-    ax.set_ylabel("current holding the ball at rest [A]")
+    ax.set_ylabel("coil current [A]")
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(f"{lf.log.name}: free-run current, driven by the logged command, gap imposed")
     ax2.set_ylabel("simulated - measured [A]")
@@ -212,8 +212,7 @@ def _plot_held(result: CalibrationResult, path: Path) -> None:
         if lf.quasi.any():
             z = lf.gap[lf.quasi]
             gaps.append(z)
-            at_rest = lf.log.current[lf.quasi] / np.sqrt(1.0 - lf.acceleration[lf.quasi] / float(result.params.g))
-            ax.plot(1e3 * z, at_rest, ".", ms=2, alpha=0.4,
+            ax.plot(1e3 * z, lf.resting_current(float(result.params.g)), ".", ms=2, alpha=0.4,
                     label=f"{lf.log.name} (median error {100 * lf.metrics['held_median_error']:.1f} %)")
     if gaps:
         zz = np.concatenate(gaps)
