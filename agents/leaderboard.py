@@ -191,7 +191,7 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
                 continue
             lines.append(
                 f"| {r.name} | {n} | {success_percent(s['success_rate'])} | {_fmt(s['rms_mm'])} | {_fmt(s['rms_steady_mm'])} | "
-                f"{_fmt(s['settling_time_s'])} ({success_percent(s.get('settled_fraction', math.nan))}) | "
+                f"{_fmt(s['settling_time_s'])} ({success_percent(s['settled_fraction'])}) | "
                 f"{_fmt(s['overshoot_pct'])} | {_fmt(s['chatter'])} | {_fmt(s['power_w'])} |"
             )
     if seconds is not None:

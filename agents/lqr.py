@@ -341,8 +341,6 @@ def reachable_top(params: physics.PlantParams, low: float) -> float:
     return lo
 
 
-
-
 def _noise_from_env(env: Any) -> ObserverNoise:
     """Observer noise from the env's resolved sensors: the gap's = the voltage noise over the
     curve's slope at the nominal gap, the voltage noise floored at the ADC's quantum and at

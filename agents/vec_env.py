@@ -71,6 +71,7 @@ class SB3VecEnvAdapter(VecEnv):
         self.venv = venv
         self.autoreset_mode = _autoreset_mode(venv)
         self._masked_reset = self.autoreset_mode != AutoresetMode.SAME_STEP
+        self._ended_step_info = _keeps_ended_step_info(venv)  # its autoreset steps' info: no reset info
         if not sb3_can_follow(venv):
             raise ValueError(
                 f"{type(venv.unwrapped).__name__} uses autoreset mode {self.autoreset_mode.value!r} "
@@ -142,7 +143,6 @@ class SB3VecEnvAdapter(VecEnv):
                     infos[i]["terminal_observation"] = final_obs[i]
                     self.reset_infos[i] = member_info(rinfo, i, n) if rinfo else {}
             else:
-                ended_step_info = _keeps_ended_step_info(self.venv)
                 final_obs = info.get("final_obs")
                 final_info = info.get("final_info")
                 if final_obs is None:
@@ -156,7 +156,7 @@ class SB3VecEnvAdapter(VecEnv):
                     # a SAME_STEP env's info at an autoreset is the new episode's reset info
                     # (Gymnasium's convention), but MagLevVectorEnv's keeps the ended step's values
                     # (its docs): no reset info to give (final_info skipped: the nested, costly part)
-                    self.reset_infos[i] = {} if ended_step_info else member_info(info, i, n, skip=("final_obs", "final_info"))
+                    self.reset_infos[i] = {} if self._ended_step_info else member_info(info, i, n, skip=("final_obs", "final_info"))
             for i in idx:
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         return obs, np.asarray(rewards, dtype=np.float32), dones, infos

@@ -143,7 +143,7 @@ def run_scenario(
         lengths = np.zeros(n, dtype=int)
         term_first = np.zeros(n, dtype=bool)
         finished = np.zeros(n, dtype=bool)
-        initial_gap = _initial_gap(scenario, reset_info, n)
+        initial_gap = _initial_gap(scenario, reset_info)
         inputs = int(env.single_action_space.shape[0])
         for k in range(T + 1):
             action = _call(policy, obs, n, inputs)
@@ -191,7 +191,7 @@ def _check_run_args(factory: Any, env_overrides: Any) -> None:
         raise TypeError(f"env_overrides must be a dict of env keyword arguments or None, got {env_overrides!r}")
 
 
-def _initial_gap(scenario: Scenario, reset_info: dict, n: int) -> np.ndarray:
+def _initial_gap(scenario: Scenario, reset_info: dict) -> np.ndarray:
     """The members' start gaps [m]: the scenario's, else the batched reset info's ``state`` rows."""
     if scenario.initial_gaps is not None:
         return np.asarray(scenario.initial_gaps, dtype=float)

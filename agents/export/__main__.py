@@ -57,9 +57,8 @@ def _env_kwargs(parser: ArgumentParser, items: list[str]) -> dict:
 
 
 def _check_output(parser: ArgumentParser, option: str, given: str, folder: bool) -> None:
-    reason = unwritable_reason(given, "folder" if folder else "file")  # first: "" is no path (Path("") is ".")
-    if reason is not None and not given.strip():
-        parser.fail(f"{option}: {reason}")
+    if not given.strip():  # Path("") is ".": the checks below would take the current folder
+        parser.fail(f"{option}: {unwritable_reason(given, 'folder' if folder else 'file')}")
     path = Path(given)
     if folder and path.exists() and not path.is_dir():
         parser.fail(f"{option}: expected a folder, got the file {str(path)!r}")

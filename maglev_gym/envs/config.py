@@ -320,8 +320,7 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
         raise ValueError(f"reference.range must satisfy 0 < lo <= hi < z_max={z_max} m, got {span!r}")
     value = None if r.value is None else check_number("reference.value", r.value, 0.0, z_max, lo_open=True, hi_open=True)
     step_seconds = check_number("reference.step_seconds", r.step_seconds, 0.0, lo_open=True)
-    r = dataclasses.replace(r, value=value, step_seconds=step_seconds)
-    r = dataclasses.replace(r, range=(lo, hi))
+    r = dataclasses.replace(r, value=value, step_seconds=step_seconds, range=(lo, hi))
     if r.profile == "steps":  # each member keeps its episode's references
         if value is not None:
             raise ValueError(f"reference.value={value!r} fixes the reference (profile 'fixed'); the 'steps' profile draws a new "

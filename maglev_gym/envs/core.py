@@ -83,14 +83,16 @@ RESET_OPTIONS = ("reference", "state", "start_gap")
 _WINDING_FIELDS = {"turns_ratio": "n2", "leakage1": "L_leak1", "leakage2": "L_leak2"}
 
 
-def check_seed(seed: Any) -> None:
-    """A reset's ``seed``: ``None`` or an integer >= 0 (one generator drives every member), not a bool."""
+def check_seed(seed: Any) -> int | None:
+    """A reset's ``seed``: ``None`` or an integer >= 0 (one generator drives every member), not
+    a bool; returned as a Python int (Gymnasium's reset takes no numpy integer)."""
     if seed is None:
-        return
+        return None
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
         raise TypeError(f"seed must be an int >= 0 or None (one generator drives all members), got {seed!r}")
     if seed < 0:
         raise ValueError(f"seed must be an int >= 0 or None, got {seed!r}")
+    return int(seed)
 
 
 class MagLevCore:

@@ -195,8 +195,8 @@ class MagLevEnv(MagLevCore, gym.Env):
         return self._step_code(*args)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        check_seed(seed)
-        super().reset(seed=None if seed is None else int(seed))  # Gymnasium takes a Python int only
+        seed = check_seed(seed)
+        super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
         # the fields the info reads as Python values (one conversion), by field name
         values = self._info_values[0].item()

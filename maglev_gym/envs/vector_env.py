@@ -76,8 +76,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._actions_flat = self._actions.reshape(-1)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        check_seed(seed)
-        super().reset(seed=None if seed is None else int(seed))  # Gymnasium takes a Python int only
+        seed = check_seed(seed)
+        super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
         info = self._reset_info()
         info["state"] = np.stack(info["state"], axis=-1)  # (N, 3), two coils (N, 4): a row per member, as every vector info entry
