@@ -214,14 +214,11 @@ class SB3VecEnvAdapter(VecEnv):
         return [False for _ in idx]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
-        """The env's frames: one from a native batched env (it draws member 0, as
-        :meth:`maglev_gym.envs.MagLevVectorEnv.render` does), one per member from a Gymnasium
-        sync vector env."""
+        """The env's frames, one per member (a native batched env and Gymnasium's vector envs
+        return them so)."""
         frames = self.venv.render()
         if frames is None:
             return [None for _ in range(self.num_envs)]
-        if isinstance(frames, np.ndarray) and frames.ndim == 3:
-            return [frames]
         return list(frames)
 
     def render(self, mode: str | None = None):

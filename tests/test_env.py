@@ -339,9 +339,11 @@ def test_rendering_rgb_array_and_human(monkeypatch: pytest.MonkeyPatch) -> None:
     human.reset(seed=0)
     human.step(np.array([0.3], dtype=np.float32))
     human.close()
-    venv = MagLevVectorEnv(2, render_mode="rgb_array")
-    venv.reset(seed=0)
-    assert venv.render().shape == (500, 400, 3)
+    venv = MagLevVectorEnv(2, render_mode="rgb_array", randomize=False, reference=0.008)
+    venv.reset(seed=0, options={"state": [[0.006, 0.0, 1.0], [0.012, 0.0, 1.0]]})
+    frames = venv.render()  # one per member, as Gymnasium's vector wrappers (HumanRendering, RecordVideo) take them
+    assert isinstance(frames, tuple) and len(frames) == 2 and all(f.shape == (500, 400, 3) for f in frames)
+    assert not np.array_equal(frames[0], frames[1])  # each member's own ball
     # at the end of travel the ball rests on the stop inside the frame; two coils: a bar pair each
     env = MagLevEnv(render_mode="rgb_array")
     env.reset(seed=0)

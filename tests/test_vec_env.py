@@ -333,6 +333,12 @@ def test_gymnasium_conventions_of_a_user_s_code():
     twin = copy.deepcopy(single)
     assert np.array_equal(twin.step(np.array([0.3], np.float32))[0], single.step(np.array([0.3], np.float32))[0])
     assert single.metadata["render_fps"] == 500 and MagLevEnv(control_period=0.01).metadata["render_fps"] == 100
+    from agents.vec_env import SB3VecEnvAdapter
+
+    adapter = SB3VecEnvAdapter(MagLevVectorEnv(3, render_mode="rgb_array"))
+    adapter.reset()
+    frames = adapter.get_images()  # SB3 tiles one per member
+    assert len(frames) == 3 and all(f.shape == (500, 400, 3) for f in frames)
 
 
 def test_the_sb3_adapter_gives_no_mislabelled_reset_info_after_a_native_autoreset():

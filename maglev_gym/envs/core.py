@@ -372,22 +372,27 @@ class MagLevCore:
         ("ambient_light", "ambient_drift", "ambient_drift"), ("ambient_light", "flicker", "flicker"),
     )
 
-    # -- rendering: member 0 ------------------------------------------------------------------
-    def render(self) -> np.ndarray | None:
-        """A frame of member 0 in ``render_mode`` (``rgb_array``: the image; ``human``: drawn
-        in a window); a warning and ``None`` without a render mode."""
+    # -- rendering --------------------------------------------------------------------------
+    def _can_render(self) -> bool:
+        """Whether ``render()`` draws: a warning without a render mode, ``ResetNeeded`` before
+        the first reset."""
         if self.render_mode is None:
             modes = " or ".join(repr(mode) for mode in self.metadata["render_modes"])
             gym.logger.warn(f"render() called without a render_mode; use render_mode={modes}")
-            return None
+            return False
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before render()")
+        return True
+
+    def _frame(self, member: int) -> np.ndarray | None:
+        """A frame of one member in ``render_mode`` (``rgb_array``: the image; ``human``: drawn
+        in a window, ``None``)."""
         from ..rendering import MagLevRenderer
 
         if self._renderer is None:
             title = "MagLevTwoCoil-v0" if self.TWO_COIL else "MagLev-v0"
             self._renderer = MagLevRenderer(self.z_max, self.render_mode, HUMAN_FPS, title)
-        s = self._members[0]
+        s = self._members[member]
         second = dict(current2=float(s["i2"]) / self.current2_range, duty2=float(s["w2_applied"])) if self.TWO_COIL else {}
         return self._renderer.draw(gap=float(s["z"]), reference=float(s["reference"]),
                                    current=float(s["i"]) / self.current_sensor.i_range, duty=float(s["w_applied"]), **second)

@@ -230,5 +230,10 @@ class MagLevEnv(MagLevCore, gym.Env):
                                                         "reference": reference, "duty": duty, "voltage": voltage}
         return obs, values[0], terminated, truncated, dict(zip(self._info_keys, values[1:], strict=True))
 
+    def render(self) -> np.ndarray | None:
+        """The frame in ``render_mode`` (``rgb_array``: the image, ``(500, 400, 3)`` uint8;
+        ``human``: drawn in a window); a warning and ``None`` without a render mode."""
+        return self._frame(0) if self._can_render() else None
+
     def close(self) -> None:
         self._close_renderer()
