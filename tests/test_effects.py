@@ -4,6 +4,7 @@ the measurement effects, the effects= keyword's checks, and the envs with effect
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -401,3 +402,35 @@ def test_the_diodes_clamp_takes_energy_and_creates_none():
     assert coarse.x[2:4].min() == 0.0
     assert 0.0 <= fine.stop_loss[-1] <= coarse.stop_loss[-1] < 1e-3
     assert fine.relative_residual < 1e-4 < coarse.relative_residual < 3e-3
+
+
+def test_both_windings_limits_act_together():
+    """The drive's limits of the two windings solved together: with winding 2 held at its limit,
+    winding 1 at full duty conducts (its diode had been left blocking, the ball falling with both
+    windings at full duty), a current at its limit never rises past it (it did, +19 A/s, when the
+    other winding's limit changed its equation), and the sub-step that crosses the limit ends on
+    it (the two-coil plant's fast differential mode overshot a 2 A limit by 16 %, then held)."""
+    env = gym.make("MagLevTwoCoil-v0", effects={"power_stage": {"current_limit": 3.0}}, randomize=False)
+    env.reset(seed=0)
+    for k in range(60):
+        *_, terminated, _, info = env.step(np.array([0.0, 1.0] if k < 10 else [1.0, 1.0], np.float32))
+        if terminated:
+            break
+    assert terminated and info["gap"] == 0.0 and info["current"] > 1.0  # pulled up to the face
+    p2 = physics.two_coil_preset("mls")
+    effects = {"power_stage": {"current_limit": 2.0}, "thermal": {}}
+    d = physics.derivatives(p2, [0.0171, 0.100, 2.0, 2.0, 54.5], [10.40, 7.81], effects=effects)
+    assert d[2] <= 0.0 and d[3] <= 0.0
+    eq = physics.equilibrium(p2, gap=0.008, effects=["power_stage"])
+    books = energy.effect_books(p2, eq.x, np.tile([0.0, float(p2.E)], (30, 1)), 0.002, effects=["power_stage"])
+    assert 2.0 <= books.x[3].max() < 2.001
+
+
+def test_the_thermal_equilibrium_with_winding_2s_duty_given():
+    """Winding 2 at a given duty carries u2 / R2(T): the closed form for currents that do not
+    depend on R put the steady temperature 29 K too high (dT/dt -0.029 K/s there)."""
+    p2 = physics.two_coil_preset("mls")
+    eq = physics.equilibrium(p2, gap=0.008, effects=["thermal"], duty2=0.3)
+    d = physics.derivatives(p2, eq.x, eq.voltage, effects=["thermal"])
+    assert abs(d[4]) < 1e-9 and np.max(np.abs(d[:4])) < 1e-9
+    assert eq.x[4] == pytest.approx(73.68, abs=0.01)

@@ -151,6 +151,23 @@ def _scalar_or_array(a: np.ndarray) -> Any:
     return float(a) if a.ndim == 0 else a
 
 
+def _thermal_steady_state(plants: np.ndarray, gaps: np.ndarray, duty2: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """The windings' steady temperature ``T = T_amb + R_th sum R_k(T) i_k^2`` at rest at
+    ``gaps`` with winding 2 at ``duty2``, iterated from ``T`` (the closed form's value if the
+    currents did not depend on R): winding 2's current ``u2 / R2(T)`` falls as it warms and
+    winding 1's rises to hold the ball."""
+    for _ in range(200):
+        rest = model.rest_state_at(plants, gaps, np.ascontiguousarray(T), duty2)
+        k = 1.0 + ALPHA_COPPER * (T - T_REF)
+        heat = k * (plants["R"] * rest[:, 0] ** 2 + np.where(plants["driven2"], plants["R2"] * rest[:, 1] ** 2, 0.0))
+        T_next = plants["T_amb"] + plants["R_th"] * heat
+        if np.all(np.abs(T_next - T) < 1e-10 * (1.0 + np.abs(T))):
+            return T_next
+        T = T_next
+    raise ValueError("no thermal steady state with this duty2: the windings' temperature does not settle "
+                     "(the heat outgrows the cooling)")
+
+
 def equilibrium(
     params: PlantParams,
     *,
@@ -301,7 +318,8 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
     T_amb = plants["T_amb"]
     if "thermal" in names and temperature is None:
         # currents at rest do not depend on R, so the heat is k(T) H20 with H20 at 20 C, and
-        # T - T_amb = R_th H20 (1 + alpha (T - 20)) has the closed form below
+        # T - T_amb = R_th H20 (1 + alpha (T - 20)) has the closed form below (with winding 2's
+        # duty given, its current u2 / R2(T) does: from there, a fixed-point iteration)
         rest20 = model.rest_state_at(plants, zs, np.full(n, T_REF), d2)
         h20 = plants["R"] * rest20[:, 0] ** 2 + np.where(plants["driven2"], plants["R2"] * rest20[:, 1] ** 2, 0.0)
         den = 1.0 - plants["R_th"] * h20 * ALPHA_COPPER
@@ -309,6 +327,8 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
             raise ValueError(f"no thermal steady state at gap {gap!r} m: the winding's heat outgrows its cooling "
                              f"(R_th H alpha >= 1, a thermal runaway)")
         T = (T_amb + plants["R_th"] * h20 * (1.0 - T_REF * ALPHA_COPPER)) / den
+        if duty2 is not None:
+            T = _thermal_steady_state(plants, zs, d2, T)
     elif temperature is not None:
         T = np.broadcast_to(check_finite("temperature", temperature), (n,)).astype(float)
         check_temperature("temperature", T)

@@ -73,12 +73,13 @@ __all__ = [
     "field_energy",
     "resistances",
     "drive_voltages",
-    "bridge_voltage",
+    "bridge_voltages",
     "electrical",
     "full_derivatives",
     "full_advance",
     "full_rk4_slope",
     "full_stop_at_travel_ends",
+    "full_substep",
     "full_rk4_step",
     "power_terms",
     "full_jacobian",
@@ -444,12 +445,83 @@ def drive_voltages(p, u1, u2, i1, i2):
 
 
 @jit
-def bridge_voltage(p, w, i1, i2):
-    """Winding 1's terminal voltage with its bridge held at duty ``w`` (the power stage's
-    supply sag and diode with the currents ``i1, i2``): what an overcurrent limit falls back to,
-    the bridge switched off (its lowest duty) or, under a reversed current, full forward."""
-    u = coil_voltage(p, w)
-    return drive_voltages(p, u, u, i1, i2)[0]
+def bridge_voltages(p, w, u1, u2, i1, i2):
+    """Each winding's terminal voltage with its own bridge held at duty ``w`` and the other's
+    at its command (the power stage's supply sag and diode with the currents ``i1, i2``):
+    what an overcurrent limit falls back to, the bridge switched off (its lowest duty) or,
+    under a reversed current, full forward."""
+    held = coil_voltage(p, w)
+    return drive_voltages(p, held, u2, i1, i2)[0], drive_voltages(p, u1, held, i1, i2)[1]
+
+
+@jit
+def _voltage_range(p, u_t, i, fallback_off, fallback_forward):
+    """``(lo, hi)``: the terminal voltages the drive can give a winding carrying ``i`` while it
+    is commanded ``u_t``. Free, only ``u_t``. At the current limit (``power_stage``) the
+    protection may lower it as far as its bridge switched off; a bipolar bridge's reversed
+    current at its limit may raise it as far as full forward; at zero current a unipolar
+    drive's diode lets it float up (``inf``: whatever holds the current at 0)."""
+    one_way = p.unipolar or (p.effects & POWER_STAGE and not p.bipolar)
+    if p.effects & POWER_STAGE and i >= p.i_limit:
+        return min(fallback_off, u_t), u_t
+    if p.effects & POWER_STAGE and p.bipolar and i <= -p.i_limit:
+        return u_t, max(fallback_forward, u_t)
+    if one_way and i <= 0.0:
+        return u_t, math.inf
+    return u_t, u_t
+
+
+@jit
+def _limited_currents(J11, J12, J22, c1, c2, lo1, hi1, lo2, hi2):
+    """``(di1, di2, u1, u2)`` of the windings ``J di = u - c`` (``J`` symmetric positive
+    definite) with each voltage ``u_k`` in ``[lo_k, hi_k]``, where a voltage inside its range
+    holds its current (``di_k = 0``: the drive's limit or diode acting), one at ``lo_k`` lets
+    it rise only, one at ``hi_k`` lets it fall only. The solution is unique (``J`` positive
+    definite); of the nine ways each voltage can sit (low, inside, high), the one that meets
+    every condition is found by trying them (a held current's derivative is then exactly 0,
+    and the other's follows from its own equation alone). Rounding can leave none exact: the
+    least violation is taken."""
+    det = J11 * J22 - J12 * J12
+    best = math.inf
+    out = (0.0, 0.0, lo1, lo2)
+    for s1 in range(3):  # 0: at lo, 1: inside (held), 2: at hi
+        if (s1 == 2 and (hi1 == lo1 or hi1 == math.inf)) or (s1 == 1 and hi1 == lo1):
+            continue
+        for s2 in range(3):
+            if (s2 == 2 and (hi2 == lo2 or hi2 == math.inf)) or (s2 == 1 and hi2 == lo2):
+                continue
+            u1 = hi1 if s1 == 2 else lo1
+            u2 = hi2 if s2 == 2 else lo2
+            if s1 == 1 and s2 == 1:
+                di1, di2, u1, u2 = 0.0, 0.0, c1, c2
+            elif s1 == 1:
+                di1, di2 = 0.0, (u2 - c2) / J22
+                u1 = c1 + J12 * di2
+            elif s2 == 1:
+                di1, di2 = (u1 - c1) / J11, 0.0
+                u2 = c2 + J12 * di1
+            else:
+                di1 = (J22 * (u1 - c1) - J12 * (u2 - c2)) / det
+                di2 = (J11 * (u2 - c2) - J12 * (u1 - c1)) / det
+            miss = _range_miss(s1, lo1, hi1, u1, J11 * di1) + _range_miss(s2, lo2, hi2, u2, J22 * di2)
+            if miss < best:
+                best = miss
+                out = (di1, di2, u1, u2)
+                if miss == 0.0:
+                    return out
+    return out
+
+
+@jit
+def _range_miss(side, lo, hi, u, j_di):
+    """How far one winding's trial of :func:`_limited_currents` misses its conditions [V]."""
+    if lo == hi:  # a fixed voltage: the current moves either way
+        return 0.0
+    if side == 0:
+        return max(-j_di, 0.0)
+    if side == 2:
+        return max(j_di, 0.0)
+    return max(lo - u, 0.0) + max(u - hi, 0.0)
 
 
 @jit
@@ -459,7 +531,9 @@ def electrical(p, x, v, u1, u2):
     actually applied and the magnetic force. The drive's limits act here: the overcurrent
     limit (``power_stage``) lowers a winding's voltage to hold its current at ``i_limit``,
     and a unipolar drive (``unipolar``, or the freewheeling diode of ``power_stage``) lets
-    the voltage float so that the current cannot reverse."""
+    the voltage float so that the current cannot reverse (:func:`_limited_currents`: both
+    windings' limits at once, each held current's voltage the one that holds it with the
+    other winding as it is)."""
     im = x.i + p.n2 * x.i2
     _, lam_i, lam_z, F = magnetizing(p, x.z, im)
     R1, R2 = resistances(p, x.T)
@@ -467,65 +541,17 @@ def electrical(p, x, v, u1, u2):
     J11 = p.L_leak1 + lam_i
     J12 = p.n2 * lam_i
     J22 = p.L_leak2 + p.n2 * p.n2 * lam_i
-    e1 = lam_z * v
-    e2 = p.n2 * lam_z * v
-    r1 = u1t - R1 * x.i - e1
-    r2 = u2t - R2 * x.i2 - e2
-    det = J11 * J22 - J12 * J12
-    di1 = (J22 * r1 - J12 * r2) / det
-    di2 = (J11 * r2 - J12 * r1) / det
-    if p.unipolar or p.effects & POWER_STAGE:
-        # each driven winding: where its limit or its diode acts, the voltage that holds di = 0.
-        # A held current's derivative is exactly 0 and the other winding's follows from its own
-        # equation alone: the solve's rounding would leave a held current creeping off 0 and
-        # back (the diode's clamp then kicking the coupled winding each sub-step: energy from
-        # nothing, in the eddy loop or winding 2)
-        hold1 = R1 * x.i + e1 + J12 * r2 / J22  # with winding 2 free
-        u1t, held1 = _limited(p, u1t, x.i, x.i2, hold1, di1)
-        at_hold1 = held1 and u1t == hold1  # (else the bridge switched off cannot hold it: a fixed voltage)
-        if held1:
-            r1 = u1t - R1 * x.i - e1
-            if at_hold1:
-                di1, di2 = 0.0, r2 / J22
-            else:
-                di1 = (J22 * r1 - J12 * r2) / det
-                di2 = (J11 * r2 - J12 * r1) / det
-        if p.driven2:
-            hold2 = R2 * x.i2 + e2 + (0.0 if at_hold1 else J12 * r1 / J11)
-            u2t, held2 = _limited(p, u2t, x.i2, x.i, hold2, di2)
-            if held2:
-                r2 = u2t - R2 * x.i2 - e2
-                if u2t == hold2:
-                    di2 = 0.0
-                    if at_hold1:  # both held: neither current moves, so no coupled EMF either
-                        di1 = 0.0
-                        u1t = R1 * x.i + e1
-                    else:
-                        di1 = r1 / J11
-                elif at_hold1:  # winding 2 at a fixed voltage, winding 1 still held
-                    di1, di2 = 0.0, r2 / J22
-                    u1t = R1 * x.i + e1 + J12 * di2
-                else:
-                    di1 = (J22 * r1 - J12 * r2) / det
-                    di2 = (J11 * r2 - J12 * r1) / det
+    c1 = R1 * x.i + lam_z * v
+    c2 = R2 * x.i2 + p.n2 * lam_z * v
+    if not (p.unipolar or p.effects & POWER_STAGE):
+        det = J11 * J22 - J12 * J12
+        return (J22 * (u1t - c1) - J12 * (u2t - c2)) / det, (J11 * (u2t - c2) - J12 * (u1t - c1)) / det, u1t, u2t, F
+    off1, off2 = bridge_voltages(p, -1.0 if p.bipolar else 0.0, u1, u2, x.i, x.i2)
+    fwd1, fwd2 = bridge_voltages(p, 1.0, u1, u2, x.i, x.i2)
+    lo1, hi1 = _voltage_range(p, u1t, x.i, off1, fwd1)
+    lo2, hi2 = _voltage_range(p, u2t, x.i2, off2, fwd2) if p.driven2 else (u2t, u2t)  # the eddy loop: shorted
+    di1, di2, u1t, u2t = _limited_currents(J11, J12, J22, c1, c2, lo1, hi1, lo2, hi2)
     return di1, di2, u1t, u2t, F
-
-
-@jit
-def _limited(p, u_t, i, i_other, u_hold, di):
-    """``(voltage, held)``: a winding's terminal voltage under the drive's limits. At the
-    current limit (``power_stage``) and rising, the drive lowers it to ``u_hold`` (which holds
-    the current), but not below its switched-off voltage; at zero current and falling, a
-    unipolar drive's diode blocks and the voltage floats to ``u_hold``."""
-    one_way = p.unipolar or (p.effects & POWER_STAGE and not p.bipolar)
-    if p.effects & POWER_STAGE and i >= p.i_limit and di > 0.0:
-        return max(u_hold, bridge_voltage(p, -1.0 if p.bipolar else 0.0, i, i_other)), True
-    if p.effects & POWER_STAGE and p.bipolar and i <= -p.i_limit and di < 0.0:
-        # an H-bridge limits the current's magnitude: reversed, its fallback is full forward duty
-        return min(u_hold, bridge_voltage(p, 1.0, i, i_other)), True
-    if one_way and i <= 0.0 and di < 0.0:
-        return u_hold, True
-    return u_t, False
 
 
 @jit
@@ -614,12 +640,76 @@ def full_rk4_stages(x, u1, u2, p, force, h):
     return x2, x3, x4, full_advance(x, full_rk4_slope(k1, k2, k3, k4), h)
 
 
+#: How often :func:`full_substep` splits a sub-step at the drive's current limit.
+LIMIT_SPLITS = 4
+
+
+@jit
+def _limit_crossing(x, end, p):
+    """The fraction of a sub-step from ``x`` to ``end`` at which a driven winding's current
+    first reaches the drive's limit (``power_stage``; linear in between), or 1.0."""
+    theta = 1.0
+    if p.effects & POWER_STAGE:
+        a, b = abs(x.i), abs(end.i)
+        if a < p.i_limit < b:
+            theta = (p.i_limit - a) / (b - a)
+        a, b = abs(x.i2), abs(end.i2)
+        if p.driven2 and a < p.i_limit < b:
+            theta = min(theta, (p.i_limit - a) / (b - a))
+    return theta
+
+
+@jit
+def _ended_piece(x, x2, x3, x4, free, u1, u2, p, force, h, books):
+    """The end of an RK4 step of ``h`` from ``x`` (its stages ``x2, x3, x4`` and its end
+    ``free``, :func:`full_rk4_stages`), with the energy booked into ``books`` unless ``None``."""
+    end = full_stop_at_travel_ends(free, p)
+    if books is not None:
+        p1 = power_terms(x, u1, u2, p, force)
+        p2 = power_terms(x2, u1, u2, p, force)
+        p3 = power_terms(x3, u1, u2, p, force)
+        p4 = power_terms(x4, u1, u2, p, force)
+        for j in range(4):
+            books[j] += h * (p1[j] + 2.0 * (p2[j] + p3[j]) + p4[j]) / 6.0
+        if end != free:  # a stop (or the diode's clamp) took the difference of stored energy
+            books[4] += _stored(p, free) - _stored(p, end)
+    return end
+
+
+@jit
+def _piece(x, u1, u2, p, force, h, books):
+    """:func:`_ended_piece` of the RK4 step of ``h`` from ``x``."""
+    x2, x3, x4, free = full_rk4_stages(x, u1, u2, p, force, h)
+    return _ended_piece(x, x2, x3, x4, free, u1, u2, p, force, h, books)
+
+
+@jit
+def full_substep(x, u1, u2, p, force, h, books):
+    """One RK4 sub-step of ``h`` from ``x`` for the model with effects, ended by
+    :func:`full_stop_at_travel_ends`; ``books`` (5,) gets the energy integrals of
+    :func:`energy_books_at` added (``None``: none are kept). A sub-step that carries a current
+    past the drive's limit is split, up to the crossing (found linearly, again on the rest, at
+    most :data:`LIMIT_SPLITS` times) and on from the limit: across the limit's kink RK4's
+    stages would overshoot it by ``h di/dt`` and the drive then hold that (16 % on the two-coil
+    plant's fast differential mode at the env's sub-steps; split, 0.02 %)."""
+    rest = h
+    x2, x3, x4, free = full_rk4_stages(x, u1, u2, p, force, rest)
+    for _ in range(LIMIT_SPLITS):
+        theta = _limit_crossing(x, free, p)
+        if theta >= 1.0:
+            break
+        x = _piece(x, u1, u2, p, force, theta * rest, books)
+        rest *= 1.0 - theta
+        x2, x3, x4, free = full_rk4_stages(x, u1, u2, p, force, rest)
+    return _ended_piece(x, x2, x3, x4, free, u1, u2, p, force, rest, books)
+
+
 @jit
 def full_rk4_step(x, u1, u2, p, force, dt, substeps):
-    """:func:`rk4_step` for the model with effects."""
+    """:func:`rk4_step` for the model with effects (:func:`full_substep`)."""
     h = dt / substeps
     for _ in range(substeps):
-        x = full_stop_at_travel_ends(full_rk4_stages(x, u1, u2, p, force, h)[3], p)
+        x = full_substep(x, u1, u2, p, force, h, None)
     return x
 
 
@@ -943,7 +1033,8 @@ def duties_at(plants, I1, I2, T):
 @jit_on_arrays
 def energy_books_at(plant, x0, U, force, dt, substeps):
     """Simulate one plant from ``x0`` (5,) over ``U.shape[0]`` periods of ``dt`` with the
-    commands ``U`` (n, 2) held per period, and book its energy with the same RK4 stages:
+    commands ``U`` (n, 2) held per period, and book its energy with the same RK4 stages
+    (:func:`full_substep`):
     returns the states ``(n + 1, 5)`` and the running integrals ``(n + 1, 5)`` of
     :func:`power_terms` (input, ohmic, mechanical loss, external work) [J] and, fifth, the
     stored energy the stops and the diode's clamp take (:func:`full_stop_at_travel_ends`: the
@@ -958,16 +1049,7 @@ def energy_books_at(plant, x0, U, force, dt, substeps):
     for k in range(n):
         u1, u2 = U[k, 0], U[k, 1]
         for _ in range(substeps):
-            x2, x3, x4, free = full_rk4_stages(x, u1, u2, plant, force, h)
-            p1 = power_terms(x, u1, u2, plant, force)
-            p2 = power_terms(x2, u1, u2, plant, force)
-            p3 = power_terms(x3, u1, u2, plant, force)
-            p4 = power_terms(x4, u1, u2, plant, force)
-            for j in range(4):
-                acc[j] += h * (p1[j] + 2.0 * (p2[j] + p3[j]) + p4[j]) / 6.0
-            x = full_stop_at_travel_ends(free, plant)
-            if x != free:  # a stop (or the diode's clamp) took the difference of stored energy
-                acc[4] += (_stored(plant, free) - _stored(plant, x))
+            x = full_substep(x, u1, u2, plant, force, h, acc)
         states[k + 1, 0], states[k + 1, 1], states[k + 1, 2], states[k + 1, 3], states[k + 1, 4] = x
         for j in range(5):
             books[k + 1, j] = acc[j]
