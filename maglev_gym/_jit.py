@@ -37,43 +37,50 @@ def _sources_hash() -> str:
     return digest.hexdigest()
 
 
-def _cache_folders() -> tuple[list[pathlib.Path], pathlib.Path]:
-    """The folders numba writes the package's cache files to, and the stamp file's path.
+def _cache_folders() -> list[tuple[list[pathlib.Path], pathlib.Path]]:
+    """Where numba may write the package's cache files, each place as ``(folders, stamp
+    file)``: numba takes the first of its locators that it can write to (the user-provided
+    ``NUMBA_CACHE_DIR``, when set; a ``__pycache__`` beside each source folder; its user-wide
+    folder, for a read-only tree), so a stale file can sit in any of them. In a cache
+    directory each source folder has its own subfolder, ``<name>_<sha1 of its path>``
+    (``numba.core.caching._CacheLocator.get_suitable_cache_subpath``)."""
+    from numba.core.caching import _CacheLocator
+    from numba.misc.appdirs import AppDirs
 
-    By default a ``__pycache__`` beside each source folder; with ``NUMBA_CACHE_DIR`` set,
-    numba's user-provided locator's folder per source folder (``<name>_<sha1 of its path>``
-    in that directory, ``numba.core.caching._CacheLocator.get_suitable_cache_subpath``).
-    """
     sources = sorted({path.parent for path in PACKAGE.rglob("*.py")})
-    base = os.environ.get("NUMBA_CACHE_DIR")
-    if not base:
-        return [folder / "__pycache__" for folder in sources], PACKAGE / "__pycache__" / "numba-sources.sha256"
-    root = pathlib.Path(base)
 
-    def located(folder: pathlib.Path) -> pathlib.Path:
-        return root / f"{folder.name}_{hashlib.sha1(str(folder).encode()).hexdigest()}"
+    def under(root: str) -> tuple[list[pathlib.Path], pathlib.Path]:
+        def located(folder: pathlib.Path) -> pathlib.Path:
+            return pathlib.Path(root) / _CacheLocator.get_suitable_cache_subpath(str(folder / "_.py"))
 
-    return [located(folder) for folder in sources], located(PACKAGE) / "numba-sources.sha256"
+        return [located(folder) for folder in sources], located(PACKAGE) / "numba-sources.sha256"
+
+    places = [under(os.environ["NUMBA_CACHE_DIR"])] if os.environ.get("NUMBA_CACHE_DIR") else []
+    places.append(([folder / "__pycache__" for folder in sources], PACKAGE / "__pycache__" / "numba-sources.sha256"))
+    places.append(under(AppDirs(appname="numba", appauthor=False).user_cache_dir))
+    return places
 
 
 def invalidate_stale_cache() -> None:
-    """Delete the package's numba cache files if any source file changed since they were written."""
+    """Delete the package's numba cache files, wherever numba may have put them
+    (:func:`_cache_folders`), if any source file changed since they were written."""
     current = _sources_hash()
-    folders, stamp = _cache_folders()
-    try:
-        if stamp.read_text() == current:
-            return
-    except OSError:
-        pass
-    try:
-        for folder in folders:
-            for path in folder.glob("*.nb[ic]"):
-                path.unlink(missing_ok=True)
-        stamp.parent.mkdir(parents=True, exist_ok=True)
-        stamp.write_text(current)
-    except OSError:  # a read-only install: numba then caches in its user-wide folder
-        pass
-
+    for folders, stamp in _cache_folders():
+        try:
+            if stamp.read_text() == current:
+                continue
+        except OSError:
+            pass
+        if not any(folder.is_dir() for folder in folders):
+            continue  # numba has not cached here
+        try:
+            for folder in folders:
+                for path in folder.glob("*.nb[ic]"):
+                    path.unlink(missing_ok=True)
+            stamp.parent.mkdir(parents=True, exist_ok=True)
+            stamp.write_text(current)
+        except OSError:  # a place numba cannot write to either: it caches elsewhere
+            pass
 
 invalidate_stale_cache()
 

@@ -9,19 +9,27 @@ import pytest
 from maglev_gym import _jit
 
 
-@pytest.mark.parametrize("layout", ["NUMBA_CACHE_DIR", "beside the sources"])
+@pytest.mark.parametrize("layout", ["NUMBA_CACHE_DIR", "beside the sources", "user-wide"])
 def test_cache_files_go_when_the_sources_change_and_stay_when_they_do_not(tmp_path, monkeypatch, layout):
+    """In every place numba may cache (a read-only tree's functions go to its user-wide folder,
+    where stale machine code once ran after an edit)."""
+    envs = _jit.PACKAGE / "envs"
+    # numba's locators under a cache directory: <folder name>_<sha1 of the folder's path>
+    located = f"envs_{hashlib.sha1(str(envs).encode()).hexdigest()}"
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     if layout == "NUMBA_CACHE_DIR":
         monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-        envs = _jit.PACKAGE / "envs"
-        # numba's user-provided locator: <folder name>_<sha1 of the folder's path>
-        assert tmp_path / f"envs_{hashlib.sha1(str(envs).encode()).hexdigest()}" in _jit._cache_folders()[0]
-    else:
-        monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-        # a scratch copy of the layout: the package's real cache is left alone
-        monkeypatch.setattr(_jit, "_cache_folders", lambda: ([tmp_path / "envs" / "__pycache__"], tmp_path / "stamp"))
-    folders, stamp = _jit._cache_folders()
-    folder = folders[0]
+        folders, stamp = _jit._cache_folders()[0]
+        folder = tmp_path / located
+    elif layout == "user-wide":
+        monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+        folders, stamp = _jit._cache_folders()[-1]
+        folder = tmp_path / "numba" / located
+    else:  # a scratch copy of the layout: the package's real cache is left alone
+        folders, stamp = [tmp_path / "envs" / "__pycache__"], tmp_path / "stamp"
+        folder = folders[0]
+    assert folder in folders
+    monkeypatch.setattr(_jit, "_cache_folders", lambda: [(folders, stamp)])  # only this place is touched
     folder.mkdir(parents=True, exist_ok=True)
     cached = [folder / "step.member_step-63.py311.nbi", folder / "step.member_step-63.py311.1.nbc"]
     other = folder / "step.cpython-311.pyc"
