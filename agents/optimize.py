@@ -691,12 +691,12 @@ def write_reports(study: Any, settings: StudySettings, *, base_entry: dict, env_
     folder.mkdir(parents=True, exist_ok=True)
     trials = study.get_trials(deepcopy=False)
     written: list[Path] = []
-    rows = [["number", "state", "value", "worker", "duration_s", "last_step", *settings.search_space]]
+    rows = [["number", "state", "value", "worker", "duration_s", "last_step", "steps_trained", *settings.search_space]]
     for t in trials:
         duration = (t.datetime_complete - t.datetime_start).total_seconds() if t.datetime_complete and t.datetime_start else None
         last = max(t.intermediate_values) if t.intermediate_values else None
         rows.append([t.number, _state(t), t.value, t.user_attrs.get("worker"), duration, last,
-                     *(t.params.get(k) for k in settings.search_space)])
+                     t.user_attrs.get("steps_trained"), *(t.params.get(k) for k in settings.search_space)])
     _write_text(folder / "trials.csv", "".join(",".join(_csv_cell(c) for c in r) + "\n" for r in rows))
     written.append(folder / "trials.csv")
     complete = [t for t in trials if _state(t) == "COMPLETE"]

@@ -82,7 +82,9 @@ def test_six_trials_on_the_default_sqlite_storage(tmp_path, space):
     assert entry["n_timesteps"] == 256 and entry["n_envs"] == 8 and entry["frame_stack"] == 2
     Hyperparams.from_entry("ppo", entry)
     rows = (folder / "trials.csv").read_text().splitlines()
-    assert len(rows) == 7 and rows[0].startswith("number,state,value,worker")
+    assert len(rows) == 7 and rows[0].startswith("number,state,value,worker,duration_s,last_step,steps_trained,")
+    steps = {int(r.split(",")[0]): r.split(",")[6] for r in rows[1:]}
+    assert all(steps[t.number] == str(t.user_attrs["steps_trained"]) for t in complete)  # a PPO rollout past -n shows
     for name in ("history.png", "importances.png", "parallel_coordinates.png"):
         assert (folder / name).stat().st_size > 1000
 
