@@ -17,12 +17,13 @@ import functools
 import hashlib
 import os
 import pathlib
+import threading
 from typing import Any
 
 import numba
 import numpy as np
 
-__all__ = ["jit", "jit_on_arrays", "compiled_for", "invalidate_stale_cache"]
+__all__ = ["jit", "jit_on_arrays", "compiled_for", "invalidate_stale_cache", "start_threads", "threads_usable"]
 
 #: The package's folder as numba names it (the imported path, not resolved: numba's cache
 #: locators hash the path they see in the functions' code objects).
@@ -126,3 +127,43 @@ def compiled_for(dispatcher: Any, *args: Any) -> Any:
     if signature not in dispatcher.overloads:
         dispatcher.compile(signature)
     return dispatcher.get_overload(signature)
+
+
+# -- numba's threads ----------------------------------------------------------------------
+# numba runs a ``parallel=True`` loop on the first threading layer it finds (TBB, OpenMP,
+# else its own workqueue; numba's docs, "The Threading Layers"), and not every layer is safe
+# everywhere: GNU OpenMP aborts in a child forked from a process that started it (Gymnasium's
+# AsyncVectorEnv forks on Linux), workqueue aborts when two threads run parallel loops at once
+# (``train.py -optimize --n-jobs``). There the serial loop runs instead: the same results.
+
+#: The layer this process's threads run on, once started (:func:`start_threads`).
+_layer: str | None = None
+#: Whether this process was forked from one whose OpenMP threads had started.
+_forked_from_omp = False
+
+
+def start_threads() -> None:
+    """Start numba's threads (once a process; what its first parallel loop would do) so that
+    their layer is known to :func:`threads_usable`."""
+    global _layer
+    if _layer is None:
+        from numba.np.ufunc.parallel import _launch_threads
+
+        _launch_threads()
+        _layer = numba.threading_layer()
+
+
+def _after_fork_in_child() -> None:
+    global _forked_from_omp
+    _forked_from_omp = _forked_from_omp or _layer == "omp"
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
+def threads_usable() -> bool:
+    """Whether a parallel loop may run here and now (after :func:`start_threads`): not in a
+    child forked from a process with OpenMP threads, not off the main thread on workqueue."""
+    if _forked_from_omp:
+        return False
+    return _layer != "workqueue" or threading.get_ident() == threading.main_thread().ident

@@ -355,3 +355,50 @@ def test_the_sb3_adapter_gives_no_mislabelled_reset_info_after_a_native_autorese
         if dones.any():
             break
     assert all(adapter.reset_infos[i] == {} for i in np.flatnonzero(dones))
+
+
+_THREADS_SCRIPT = """
+import multiprocessing as mp, sys, threading
+import numpy as np, gymnasium as gym, maglev_gym
+
+def run():
+    env = gym.make_vec("MagLev-v0", num_envs=64)  # the threaded loop's size
+    env.reset(seed=0)
+    return [env.step(np.full((64, 1), 0.34))[0].tobytes() for _ in range(20)]
+
+def child(queue):
+    queue.put(run())
+
+if __name__ == "__main__":
+    ref = run()
+    ctx = mp.get_context("fork")  # Gymnasium's AsyncVectorEnv on Linux
+    queue = ctx.Queue()
+    proc = ctx.Process(target=child, args=(queue,))
+    proc.start()
+    proc.join(120)
+    assert proc.exitcode == 0 and queue.get(timeout=10) == ref, proc.exitcode
+    out = []
+    threads = [threading.Thread(target=lambda: out.append(run())) for _ in range(3)]  # train.py --n-jobs
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert out == [ref] * 3
+    print("ok")
+"""
+
+
+@pytest.mark.parametrize("layer", ["default", "workqueue"])
+def test_the_threaded_step_runs_in_forked_children_and_threads(tmp_path, layer):
+    """numba's OpenMP layer aborted a child forked after the parent's threaded step, its
+    workqueue layer the process when threads stepped at once: there the serial loop runs, with
+    the same results."""
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "threads.py"
+    script.write_text(_THREADS_SCRIPT)
+    env = {**os.environ, **({"NUMBA_THREADING_LAYER": layer} if layer != "default" else {})}
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=env)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]

@@ -10,7 +10,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .. import physics
-from .._jit import compiled_for
+from .._jit import compiled_for, start_threads, threads_usable
 from ..checks import check_action_array
 from .core import MagLevCore, check_seed
 from .step import restart_members, step_members, step_members_parallel
@@ -64,12 +64,23 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
         self._renderer: Any = None
-        self._step_fn = step_members_parallel if n >= PARALLEL_MIN_ENVS else step_members
+        self._parallel = n >= PARALLEL_MIN_ENVS
+        if self._parallel:
+            start_threads()
+        self._serial_code: Any = None  # the serial loop's, where the threads cannot run (:func:`threads_usable`)
         self._info_rows = tuple(enumerate(self._info_keys, 1))  # (row of the step's outputs, info key)
         self._obs_shape = self.observation_space.shape
         self._out_shape = (len(self._output_rows), n)
         self._actions = np.zeros((n, self._inputs))  # the step's actions as the compiled step reads them
         self._bind_views()
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**super().__getstate__(), "_serial_code": None}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        super().__setstate__(state)
+        if self._parallel:
+            start_threads()  # a copy unpickled in a fresh process
 
     def _bind_views(self) -> None:
         """The action buffer flat (``inputs`` per member), as the compiled step indexes it."""
@@ -110,8 +121,13 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         args = (self._members, self._refs, self._actions_flat, self._task, self._disturbances, obs, out, flags, pool.episodes,
                 pool.references, pool.cursor, final_obs)
         if self._step_code is None:
-            self._step_code = compiled_for(self._step_fn, *args)
-        n_done = self._step_code(*args)
+            self._step_code = compiled_for(step_members_parallel if self._parallel else step_members, *args)
+        if not self._parallel or threads_usable():
+            n_done = self._step_code(*args)
+        else:
+            if self._serial_code is None:
+                self._serial_code = compiled_for(step_members, *args)
+            n_done = self._serial_code(*args)
         if n_done < 0:
             j = (-1 - n_done) // k
             got = self._actions[j] if k > 1 else self._actions_flat[j]
