@@ -113,8 +113,10 @@ class MagLevEnv(MagLevCore, gym.Env):
     (3 s = 1500 steps by default, or ``max_episode_steps``): the env truncates itself, so
     ``MagLev-v0`` is registered without a ``TimeLimit`` wrapper. ``gymnasium.make(...,
     max_episode_steps=n)`` keeps ``n`` for a ``TimeLimit`` it adds (the env never sees it), which
-    can end episodes earlier but not lengthen them: through ``gymnasium.make`` set
-    ``episode_seconds``; ``gymnasium.make_vec`` and the env classes take ``max_episode_steps``.
+    can end episodes earlier but not lengthen them: through ``gymnasium.make`` (and
+    ``gymnasium.make_vec``'s ``"sync"`` and ``"async"`` modes, which call it) set
+    ``episode_seconds``; the native ``gymnasium.make_vec`` and the env classes take
+    ``max_episode_steps``.
 
     ## Control period and integration
 
