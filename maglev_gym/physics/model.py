@@ -73,7 +73,7 @@ __all__ = [
     "field_energy",
     "resistances",
     "drive_voltages",
-    "bridge_voltages",
+    "bridge_voltage",
     "electrical",
     "full_derivatives",
     "full_advance",
@@ -445,27 +445,30 @@ def drive_voltages(p, u1, u2, i1, i2):
 
 
 @jit
-def bridge_voltages(p, w, u1, u2, i1, i2):
-    """Each winding's terminal voltage with its own bridge held at duty ``w`` and the other's
-    at its command (the power stage's supply sag and diode with the currents ``i1, i2``):
-    what an overcurrent limit falls back to, the bridge switched off (its lowest duty) or,
-    under a reversed current, full forward."""
+def bridge_voltage(p, winding, w, u1, u2, i1, i2):
+    """Winding ``winding``'s (0 or 1) terminal voltage with its bridge held at duty ``w`` and
+    the other's at its command (the power stage's supply sag and diode with the currents
+    ``i1, i2``): what an overcurrent limit falls back to, the bridge switched off (its lowest
+    duty) or, under a reversed current, full forward."""
     held = coil_voltage(p, w)
-    return drive_voltages(p, held, u2, i1, i2)[0], drive_voltages(p, u1, held, i1, i2)[1]
+    if winding == 0:
+        return drive_voltages(p, held, u2, i1, i2)[0]
+    return drive_voltages(p, u1, held, i1, i2)[1]
 
 
 @jit
-def _voltage_range(p, u_t, i, fallback_off, fallback_forward):
-    """``(lo, hi)``: the terminal voltages the drive can give a winding carrying ``i`` while it
-    is commanded ``u_t``. Free, only ``u_t``. At the current limit (``power_stage``) the
-    protection may lower it as far as its bridge switched off; a bipolar bridge's reversed
-    current at its limit may raise it as far as full forward; at zero current a unipolar
-    drive's diode lets it float up (``inf``: whatever holds the current at 0)."""
+def _voltage_range(p, winding, u1, u2, i1, i2, u_t):
+    """``(lo, hi)``: the terminal voltages the drive can give winding ``winding`` (0 or 1,
+    commanded ``u1, u2``, terminal voltage ``u_t``). Free, only ``u_t``. At the current limit
+    (``power_stage``) the protection may lower it as far as its bridge switched off; a bipolar
+    bridge's reversed current at its limit may raise it as far as full forward; at zero
+    current a unipolar drive's diode lets it float up (``inf``: whatever holds the current at 0)."""
+    i = i1 if winding == 0 else i2
     one_way = p.unipolar or (p.effects & POWER_STAGE and not p.bipolar)
     if p.effects & POWER_STAGE and i >= p.i_limit:
-        return min(fallback_off, u_t), u_t
+        return min(bridge_voltage(p, winding, -1.0 if p.bipolar else 0.0, u1, u2, i1, i2), u_t), u_t
     if p.effects & POWER_STAGE and p.bipolar and i <= -p.i_limit:
-        return u_t, max(fallback_forward, u_t)
+        return u_t, max(bridge_voltage(p, winding, 1.0, u1, u2, i1, i2), u_t)
     if one_way and i <= 0.0:
         return u_t, math.inf
     return u_t, u_t
@@ -546,10 +549,8 @@ def electrical(p, x, v, u1, u2):
     if not (p.unipolar or p.effects & POWER_STAGE):
         det = J11 * J22 - J12 * J12
         return (J22 * (u1t - c1) - J12 * (u2t - c2)) / det, (J11 * (u2t - c2) - J12 * (u1t - c1)) / det, u1t, u2t, F
-    off1, off2 = bridge_voltages(p, -1.0 if p.bipolar else 0.0, u1, u2, x.i, x.i2)
-    fwd1, fwd2 = bridge_voltages(p, 1.0, u1, u2, x.i, x.i2)
-    lo1, hi1 = _voltage_range(p, u1t, x.i, off1, fwd1)
-    lo2, hi2 = _voltage_range(p, u2t, x.i2, off2, fwd2) if p.driven2 else (u2t, u2t)  # the eddy loop: shorted
+    lo1, hi1 = _voltage_range(p, 0, u1, u2, x.i, x.i2, u1t)
+    lo2, hi2 = _voltage_range(p, 1, u1, u2, x.i, x.i2, u2t) if p.driven2 else (u2t, u2t)  # the eddy loop: shorted
     di1, di2, u1t, u2t = _limited_currents(J11, J12, J22, c1, c2, lo1, hi1, lo2, hi2)
     return di1, di2, u1t, u2t, F
 
