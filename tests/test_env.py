@@ -485,3 +485,13 @@ def test_single_and_batched_env_agree_when_the_pool_runs_out() -> None:
         if t1 or tr1:
             o1, _ = env.reset()
         np.testing.assert_array_equal(o1, o2[0])
+
+
+def test_a_long_steps_profile_draws_its_episodes_in_smaller_blocks():
+    """A block of episodes holds at most BLOCK_REFERENCES reference values: 4096 episodes of
+    10 000 segments took 0.9 GB and 2.5 s a refill."""
+    from maglev_gym.envs.core import BLOCK_REFERENCES
+
+    env = MagLevEnv(episode_seconds=600, reference={"profile": "steps", "step_seconds": 0.06})
+    assert env.segments == 10_000 and env._pool.refill * env.segments <= BLOCK_REFERENCES
+    assert MagLevEnv()._pool.refill == 4096 and MagLevVectorEnv(3, reference={"profile": "steps"})._pool.block == 256

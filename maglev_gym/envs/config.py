@@ -150,7 +150,8 @@ class MagLevConfig:
 
     @property
     def episode_steps(self) -> int:
-        """Episode length in control periods."""
+        """Episode length in control periods (``episode_seconds / control_period`` to the
+        nearest integer, Python's ``round``: a half to the even one; at least one)."""
         if self.max_episode_steps is not None:
             return int(self.max_episode_steps)
         return max(1, int(round(self.episode_seconds / self.control_period)))
@@ -158,7 +159,7 @@ class MagLevConfig:
     @property
     def segment_steps(self) -> int:
         """Control periods per reference segment (the ``"steps"`` profile's ``step_seconds``,
-        rounded, at least one; the fixed profile: longer than the episode)."""
+        rounded as :attr:`episode_steps`, at least one; the fixed profile: longer than the episode)."""
         if self.reference.profile == "steps":
             return max(1, round(self.reference.step_seconds / self.control_period))
         return self.episode_steps + 1

@@ -67,8 +67,13 @@ ERROR_OBS_RANGE = 1e-3
 #: reset, for the single env and batched envs of up to this many members (larger batches draw
 #: ``num_envs``), and per later call (:data:`REFILL_BLOCK`, or ``num_envs``): the sampler's
 #: fixed cost per call then spreads over more episodes (docs/experiments.md, 2026-12-23).
+#: Both within :data:`BLOCK_REFERENCES`.
 EPISODE_BLOCK = 256
 REFILL_BLOCK = 4096
+#: At most this many reference values per block (episodes x segments): a steps profile of
+#: thousands of segments draws fewer episodes a block (4096 episodes of 10 000 segments took
+#: 0.9 GB and 2.5 s a refill).
+BLOCK_REFERENCES = 2**20
 
 #: The human-mode window's frame rate [1/s] (it draws every ``1 / (HUMAN_FPS dt)``-th step);
 #: ``metadata["render_fps"]`` is the step rate, ``1 / control_period``, at which ``rgb_array``
@@ -144,7 +149,9 @@ class MagLevCore:
         n = int(num_envs)
         self._members = np.zeros(n, MEMBER_DTYPE)
         self._refs = np.zeros((n, self.segments))
-        self._pool = EpisodePool(self._draw_episodes, EPISODE_DTYPE, max(EPISODE_BLOCK, n), max(REFILL_BLOCK, n))
+        most = max(1, BLOCK_REFERENCES // self.segments)
+        self._pool = EpisodePool(self._draw_episodes, EPISODE_DTYPE, max(min(EPISODE_BLOCK, most), n),
+                                 max(min(REFILL_BLOCK, most), n))
         self._every_member = np.ones((2, n), np.bool_)  # restart_members' flags at a reset
         law_fields = {**p.magnetics.RECORD_FIELDS, **_WINDING_FIELDS}
         plant_names = set(MEMBER_DTYPE["plant"].names)
