@@ -402,3 +402,47 @@ def test_the_threaded_step_runs_in_forked_children_and_threads(tmp_path, layer):
     env = {**os.environ, **({"NUMBA_THREADING_LAYER": layer} if layer != "default" else {})}
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=env)
     assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]
+
+
+def test_a_next_step_autoreset_starts_ended_members_one_step_later():
+    """``autoreset_mode=NEXT_STEP`` (Gymnasium's vector observation wrappers take no other):
+    the step that ends an episode returns its last observation, the next one starts the next
+    episode without stepping it (reward 0, no flags, the start's info), as a single env reset
+    on the next step; one member equals the single env so through its resets."""
+    import gymnasium.wrappers.vector as vector_wrappers
+
+    from maglev_gym.envs import MagLevEnv, MagLevVectorEnv
+
+    one = MagLevVectorEnv(1, autoreset_mode="NextStep", episode_seconds=0.02)
+    single = MagLevEnv(episode_seconds=0.02)
+    assert one.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP and one.metadata["render_fps"] == 500
+    one.reset(seed=0)
+    single.reset(seed=0)
+    rng = np.random.default_rng(0)
+    ended, restarts = False, 0
+    for _ in range(60):
+        a = rng.uniform(0.0, 1.0, (1, 1))
+        obs, reward, terminated, truncated, info = one.step(a)
+        if ended:
+            expected, restarts = (single.reset()[0], 0.0, False, False), restarts + 1
+            assert info["gap"][0] == single.unwrapped._members[0]["z"] and "final_obs" not in info
+        else:
+            expected = single.step(a[0].astype(np.float32))[:4]
+        np.testing.assert_array_equal(obs[0], expected[0])
+        assert (reward[0], terminated[0], truncated[0]) == expected[1:]
+        ended = bool(terminated[0] or truncated[0])
+    assert restarts >= 4
+    many = MagLevVectorEnv(3, autoreset_mode=AutoresetMode.NEXT_STEP, episode_seconds=0.01)
+    many.reset(seed=1)
+    for _ in range(5):  # 10 ms: five periods
+        *_, terminated, truncated, _ = many.step(np.full((3, 1), 0.34))
+    assert (terminated | truncated).all()
+    cursor = int(many._pool.cursor[0])
+    with pytest.raises(ValueError, match="member 1 got"):  # refused before any member starts
+        many.step(np.array([[0.3], [np.nan], [0.3]]))
+    assert int(many._pool.cursor[0]) == cursor
+    normalized = vector_wrappers.NormalizeObservation(gym.make_vec("MagLev-v0", num_envs=2, autoreset_mode="NextStep"))
+    normalized.reset(seed=0)
+    assert normalized.step(np.full((2, 1), 0.34))[0].shape == (2, 8)
+    with pytest.raises(ValueError, match=r"autoreset_mode must be one of \['SameStep', 'NextStep'\].*'Disabled'"):
+        MagLevVectorEnv(2, autoreset_mode="Disabled")

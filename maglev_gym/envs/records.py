@@ -80,6 +80,7 @@ MEMBER_DTYPE = np.dtype(
         ("w2_applied", "f8"),
         ("light", "f8"),  # the detector's lagged output (curve and ambient light) [V]
         ("ambient", "f8"),  # the ambient light's drift [V]
+        ("starting", "b1"),  # its episode was started for this step (a NEXT_STEP autoreset): not stepped
     ],
     align=True,
 )
@@ -118,6 +119,7 @@ TASK_DTYPE = np.dtype(
         ("ambient_on", "b1"),  # ambient_light
         ("flicker_w", "f8"),  # flicker angular frequency: 2 pi 2 f_mains [rad/s]
         ("i2_range", "f8"),  # winding 2's current sense range [A]
+        ("same_step_reset", "b1"),  # the batched step autoresets ended members in the same call (SAME_STEP)
     ],
     align=True,
 )

@@ -53,6 +53,7 @@ __all__ = [
     "member_step",
     "step_one",
     "start_member",
+    "start_outputs",
     "step_members",
     "step_members_parallel",
     "start_members",
@@ -174,9 +175,9 @@ def _first_bad_action(actions):
 @jit
 def _autoreset(members, refs, tasks, flags, pool, pool_refs, cursor, obs):
     """The batch loops' last stage: :func:`restart_members` for the members whose episode
-    ended; returns how many ended."""
+    ended (SAME_STEP: ``task.same_step_reset``); returns how many ended."""
     n_done = _count_done(flags)
-    if n_done:
+    if n_done and tasks[0].same_step_reset:
         restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs, np.int64(0))
     return n_done
 
@@ -192,10 +193,34 @@ def _count_done(flags):
 @jit(inline="always")
 def _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags, final_obs):
     """:func:`member_step` of member ``k`` into its rows of the batch outputs, its observation
-    also into ``final_obs`` (the episode's last one, should the step end it)."""
+    also into ``final_obs`` (the episode's last one, should the step end it); a member whose
+    episode was started for this step (``starting``: a NEXT_STEP autoreset) is not stepped (its
+    observation row is the start's already, its outputs :func:`start_outputs`' after the loop:
+    written here, they cost the SAME_STEP loop 3 %)."""
+    if members[k].starting:  # its outputs: start_outputs, after the loop
+        flags[0, k], flags[1, k] = False, False
+        return
     flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions, k, tasks[0], disturbances, obs[k], out[:, k])
     for j in range(obs.shape[1]):
         final_obs[k, j] = obs[k, j]
+
+
+@jit
+def start_outputs(members, tasks, out):
+    """The output columns of the members whose episode the step only started (``starting``,
+    cleared here): reward 0, the step info entries at the start (gap, velocity, currents,
+    reference, duties, voltages)."""
+    task = tasks[0]
+    for k in range(members.shape[0]):
+        s = members[k]
+        if s.starting:
+            s.starting = False
+            p = s.plant
+            out[0, k] = 0.0
+            out[1, k], out[2, k], out[3, k], out[4, k] = s.z, s.v, s.i, s.reference
+            out[5, k], out[6, k] = s.w_applied, coil_voltage(p, s.w_applied)
+            if task.extended and task.inputs == 2:
+                out[7, k], out[8, k], out[9, k] = s.i2, s.w2_applied, coil_voltage(p, s.w2_applied)
 
 
 @jit
@@ -210,12 +235,14 @@ def step_one(members, refs, actions, tasks, disturbances, obs, out):
 @jit
 def step_members(members, refs, actions, tasks, disturbances, obs, out, flags, pool, pool_refs, cursor, final_obs):
     """The batched env's step: :func:`member_step` for every member into the outputs ``obs``
-    (n, obs_dim), ``out`` (rows, n) and ``flags`` (2, n: terminated, truncated), then the
-    autoreset (:func:`restart_members`: each member whose episode ended starts the pool's
-    next one, ``pool[cursor[0]]`` on, until the pool runs out), their last observations left in
-    ``final_obs`` (n, obs_dim; every row is the step's observation before the autoreset).
-    Returns the number of members whose episode ended, or ``-1 - k`` (and steps nothing) if
-    entry ``k`` of the flat ``actions`` (``inputs`` per member) is not finite. ``tasks`` is the
+    (n, obs_dim), ``out`` (rows, n) and ``flags`` (2, n: terminated, truncated), their
+    observations also into ``final_obs`` (n, obs_dim). With ``task.same_step_reset`` (the
+    SAME_STEP autoreset) the autoreset follows in the same call (:func:`restart_members`: each member
+    whose episode ended starts the pool's next one, ``pool[cursor[0]]`` on, until the pool runs
+    out), so ``final_obs`` keeps the ended episodes' last observations. Else (NEXT_STEP) the
+    members started before the call are not stepped (:func:`_step_member`). Returns
+    the number of members whose episode ended, or ``-1 - k`` (and steps nothing) if entry
+    ``k`` of the flat ``actions`` (``inputs`` per member) is not finite. ``tasks`` is the
     one-element task record array."""
     bad = _first_bad_action(actions)
     if bad >= 0:

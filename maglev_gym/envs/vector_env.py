@@ -13,7 +13,7 @@ from .. import physics
 from .._jit import compiled_for, start_threads, threads_usable
 from ..checks import check_action_array
 from .core import MagLevCore, check_seed
-from .step import restart_members, step_members, step_members_parallel
+from .step import restart_members, start_outputs, step_members, step_members_parallel
 
 __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
 
@@ -21,6 +21,20 @@ __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
 #: threads' start-up costs about what they save; the measurements: docs/experiments.md).
 PARALLEL_MIN_ENVS = 32
 
+
+
+def _check_autoreset_mode(mode: Any) -> AutoresetMode:
+    """``mode`` as an :class:`~gymnasium.vector.AutoresetMode` the native env runs: SAME_STEP
+    or NEXT_STEP (or their values, ``"SameStep"``, ``"NextStep"``)."""
+    allowed = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
+    try:
+        checked = mode if isinstance(mode, AutoresetMode) else AutoresetMode(mode)
+    except (ValueError, TypeError):
+        checked = None
+    if checked not in allowed:
+        raise ValueError(f"autoreset_mode must be one of {[m.value for m in allowed]} (AutoresetMode.SAME_STEP or "
+                         f"NEXT_STEP), got {mode!r}")
+    return checked
 
 
 class MagLevVectorEnv(MagLevCore, VectorEnv):
@@ -35,6 +49,10 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     ``info["_final_info"]``, the same mask). The
     step ``info`` entries (``gap``, ``velocity``, ``current``, ``reference``, ``duty``,
     ``voltage``: ``(N,)`` arrays) describe the state the step reached, before any reset.
+    ``autoreset_mode=AutoresetMode.NEXT_STEP`` (or ``"NextStep"``; Gymnasium's vector
+    observation wrappers take no other): the step that ends an episode returns its last
+    observation and no ``final_obs``; the member's next step ignores its action and starts
+    the next episode (its reward 0, both flags ``False``, its info entries the start's).
     ``sampled_params`` is the current per-member :class:`~maglev_gym.physics.PlantParams`.
 
     Randomness: one generator (``reset(seed=...)``). Members' episodes come from the shared
@@ -52,12 +70,17 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def __init__(self, num_envs: int = 1, render_mode: str | None = None, **kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 1, render_mode: str | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP, **kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        mode = _check_autoreset_mode(autoreset_mode)
         self._setup(kwargs, num_envs)
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self._same_step = mode == AutoresetMode.SAME_STEP
+        self._task["same_step_reset"] = self._same_step
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']}")
         self.render_mode = render_mode
@@ -73,6 +96,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._obs_shape = self.observation_space.shape
         self._out_shape = (len(self._output_rows), n)
         self._actions = np.zeros((n, self._inputs))  # the step's actions as the compiled step reads them
+        # NEXT_STEP: the members whose episode ended at the last step (row 0; restart_members'
+        # flags), started at the next one; SAME_STEP: none, ever
+        self._pending = np.zeros((2, n), np.bool_)
         self._bind_views()
 
     def __getstate__(self) -> dict[str, Any]:
@@ -86,11 +112,13 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     def _bind_views(self) -> None:
         """The action buffer flat (``inputs`` per member), as the compiled step indexes it."""
         self._actions_flat = self._actions.reshape(-1)
+        self._starting = self._pending[0]  # the members the step starts instead of stepping (NEXT_STEP)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         seed = check_seed(seed)
         super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
+        self._pending[:] = False
         info = self._reset_info()
         info["state"] = np.stack(info["state"], axis=-1)  # (N, 3), two coils (N, 4): a row per member, as every vector info entry
         return obs, info
@@ -118,6 +146,14 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         obs, final_obs = np.empty(self._obs_shape, np.float32), np.empty(self._obs_shape, np.float32)
         out, flags = np.empty(self._out_shape), np.empty((2, n), np.bool_)
         pool = self._pool
+        started = self._starting
+        if not self._same_step and started.any():  # NEXT_STEP: last step's ended members start now, not stepped
+            if not np.isfinite(self._actions_flat).all():  # refused before any member starts
+                self._refuse_action(int(np.flatnonzero(~np.isfinite(self._actions_flat))[0]))
+            pool.reserve(self.np_random, int(started.sum()))
+            restart_members(self._members, self._refs, self._task, self._pending, pool.episodes, pool.references,
+                            pool.cursor, obs, 0)
+            self._members["starting"] = started
         taken = int(pool.cursor[0])
         args = (self._members, self._refs, self._actions_flat, self._task, self._disturbances, obs, out, flags, pool.episodes,
                 pool.references, pool.cursor, final_obs)
@@ -130,11 +166,14 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
                 self._serial_code = compiled_for(step_members, *args)
             n_done = self._serial_code(*args)
         if n_done < 0:
-            j = (-1 - n_done) // k
-            got = self._actions[j] if k > 1 else self._actions_flat[j]
-            raise ValueError(f"actions must be finite (no NaN or inf); member {j} got {got!r}")
+            self._refuse_action(-1 - n_done)
         reward, terminated, truncated = out[0], flags[0], flags[1]
         info: dict[str, Any] = {key: out[row] for row, key in self._info_rows}
+        if not self._same_step:
+            if started.any():
+                start_outputs(self._members, self._task, out)
+            np.logical_or(terminated, truncated, out=started)
+            return obs, reward, terminated, truncated, info
         if n_done:
             done = terminated | truncated
             restarted = int(pool.cursor[0]) - taken
@@ -155,6 +194,12 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         as Gymnasium's vector envs return them (its vector ``HumanRendering`` and
         ``RecordVideo`` tile them); a warning and ``None`` without a render mode."""
         return tuple(self._frame(k) for k in range(self.num_envs)) if self._can_render() else None
+
+    def _refuse_action(self, flat_index: int) -> None:
+        """Raise for the action at ``flat_index`` of the flat action buffer, not finite."""
+        j = flat_index // self._inputs
+        got = self._actions[j] if self._inputs > 1 else self._actions_flat[j]
+        raise ValueError(f"actions must be finite (no NaN or inf); member {j} got {got!r}")
 
     def close(self, **kwargs: Any) -> None:
         self._close_renderer()
