@@ -564,8 +564,11 @@ class LQRController:
         else:
             rf, rdf = r, np.zeros(n)
         x_eq, w_eq, idx = self._operating_point(rf)
-        x_eq = x_eq.copy()
-        x_eq[:, 1] = rdf
+        # the regulator's set-point moves at the prefilter's rate; the observer predicts about
+        # the equilibrium itself (a point moving at rdf is none: its prediction lost dt rdf of gap
+        # a step, which the correction put into the velocity, 25 mm/s off during a 3.5 mm step)
+        x_set = x_eq.copy()
+        x_set[:, 1] = rdf
         if self.scheduled:
             self._ensure(idx)
         K, Ao, Bo, M = self._K[idx], self._Ao[idx], self._Bo[idx], self._M[idx]
@@ -589,7 +592,7 @@ class LQRController:
         self._fresh[:] = False
 
         # Regulator.
-        dx = self._xhat[:, :nx] - x_eq
+        dx = self._xhat[:, :nx] - x_set
         s = np.concatenate([dx, self._xi[:, None]] + ([self._queue - np.tile(w_eq, self.delay)] if self.delay else []), axis=1)
         if nu == 1:
             u_unc = (w_eq[:, 0] - np.einsum("nj,nj->n", K[:, 0], s))[:, None]

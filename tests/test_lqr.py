@@ -200,3 +200,23 @@ def test_the_design_takes_the_resolved_drive_delay():
     and planned for a period the env never waits."""
     assert LQRController.from_env(MagLevEnv(drive={"ideal": True, "delay_steps": 1})).delay == 0
     assert LQRController.from_env(MagLevEnv(drive={"delay_steps": 1})).delay == 1
+
+
+def test_the_observer_tracks_the_velocity_through_reference_steps():
+    """The observer predicts about the equilibrium, not about the prefiltered set-point's
+    moving point: that prediction lost dt rdf of gap a step, and its velocity estimate was off
+    by 23 mm/s through a step of the reference on an ideal sensor (now 2.8)."""
+    from agents.lqr import make_lqr
+
+    env = MagLevEnv(randomize=False, sensor={"ideal": True}, reference={"profile": "steps", "step_seconds": 0.5},
+                    episode_seconds=2.0)
+    controller = make_lqr(env)
+    obs, _ = env.reset(seed=0)
+    errors, references = [], set()
+    for t in range(1000):
+        obs, _, terminated, truncated, info = env.step(controller(obs))
+        references.add(round(info["reference"], 5))
+        if t > 5:
+            errors.append(abs(controller._xhat[0, 1] - info["velocity"]))
+        assert not terminated
+    assert len(references) >= 3 and max(errors) < 5e-3
