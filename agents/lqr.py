@@ -40,7 +40,11 @@ duty (:func:`maglev_gym.physics.equilibrium`).
 Two entries: ``lqr`` (``scheduled=False``: gains and observer from the single linearisation at
 the preset's nominal gap; the equilibrium ``x_eq(r), w_eq(r)`` still follows the reference, it
 is exact and cheap) and ``lqr-scheduled`` (gains and observer re-designed on a grid of reference
-gaps over the reachable range and picked per member, nearest grid point).
+gaps over the reachable range and picked per member, nearest grid point). The nominal design
+holds only near its gap: on ``mls`` (designed at 8 mm) its loop on the plant linearised at ``r``
+is unstable from about 16.2 mm on (the ball oscillates at 16.5 mm and falls at 17), while
+``lqr-scheduled`` holds every reachable gap; on ``textbook``, ``khalil`` and ``hafner`` the
+nominal design is stable over the whole grid.
 
 The controller is vectorised over ``N`` members: ``controller(obs)`` takes ``(N, obs_dim)``
 (or one ``(obs_dim,)`` observation) and returns ``(N, inputs)`` (or ``(inputs,)``) float32 duties
