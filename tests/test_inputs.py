@@ -50,6 +50,9 @@ from maglev_gym.envs import Disturbance, MagLevEnv, MagLevVectorEnv
     # a steps profile of one segment held the fixed value unchecked: no duty held 19 mm
     ({"reference": {"profile": "steps", "value": 0.019, "step_seconds": 5.0}}, ValueError,
      "reference.value=0.019 fixes the reference (profile 'fixed'); the 'steps' profile draws"),
+    # a bipolar drive on the calibrated rig's one-way map: full reverse gave +0.0003 V
+    ({"preset": "data/uaq-levitador/rig.yaml", "drive": {"bipolar": True}}, ValueError,
+     "drive bipolar=True: preset 'data/uaq-levitador/rig.yaml' has a one-way drive"),
 ])
 def test_configurations_that_could_not_run_are_refused(kwargs, error, message):
     with pytest.raises(error) as exc:
