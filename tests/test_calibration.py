@@ -469,3 +469,17 @@ def test_a_fold_without_quasi_steady_samples_is_one_line(synthetic: dict, tmp_pa
     err = capsys.readouterr().err
     assert exc.value.code == 2 and not out.exists() and lg.name
     assert "cross-validation (fit on all logs but one): no quasi-steady samples in the logs ['neverheld']" in err
+
+
+def test_the_rig_presets_gap_noise_is_the_rigs_at_its_operating_gap():
+    """The logged gap noise becomes the env's sensor volts at the rig's operating gap: at the
+    curve's centre (1.8x steeper on the UAQ rig) it made the env's gap noise 1.8x the rig's."""
+    from maglev_gym import calibration
+    from maglev_gym.sensors import OpticalSensor
+
+    rig = calibration.load("data/uaq-levitador/rig.yaml")
+    slope = abs(OpticalSensor(float(rig.params.z_max)).slope(float(rig.params.z_nominal)))
+    assert rig.env["sensor"]["noise_v"] == pytest.approx(rig.sensor["gap"]["noise_std"] * slope, rel=1e-12)
+    env = gym.make("MagLev-v0", preset="data/uaq-levitador/rig.yaml")
+    sensor = env.unwrapped.sensor
+    assert sensor.noise_v / abs(sensor.slope(float(rig.params.z_nominal))) == pytest.approx(rig.sensor["gap"]["noise_std"])

@@ -19,7 +19,7 @@ env:
   control_period: 0.01
   reference:
     range: [0.004, 0.006]
-  sensor: {noise_v: 0.018338314114699047, current_noise: 0.018958647136524318}
+  sensor: {noise_v: 0.010146088188418442, current_noise: 0.018958647136524318}
 drive:
   gain: 0.4895987092024158
   offset: -1.7915903525153265

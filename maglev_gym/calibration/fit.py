@@ -878,8 +878,10 @@ def _env_section(params: PlantParams, fits: Sequence[LogFit], delay: int, dt: fl
     sensor_env: dict[str, Any] = {}
     g_noise, i_noise = sensor["gap"]["noise_std"], sensor["current"]["noise_std"]
     if math.isfinite(g_noise):
+        # volts at the rig's operating gap, where its gap noise was measured (the curve's
+        # centre, 1.8x steeper on the UAQ rig, made the env's gap noise 1.8x the rig's there)
         curve = OpticalSensor(float(params.z_max))
-        sensor_env["noise_v"] = float(g_noise * curve.A / curve.s)
+        sensor_env["noise_v"] = float(g_noise * abs(curve.slope(float(params.z_nominal))))
     if math.isfinite(i_noise):
         sensor_env["current_noise"] = float(i_noise)
     if sensor_env:
