@@ -495,3 +495,13 @@ def test_a_long_steps_profile_draws_its_episodes_in_smaller_blocks():
     env = MagLevEnv(episode_seconds=600, reference={"profile": "steps", "step_seconds": 0.06})
     assert env.segments == 10_000 and env._pool.refill * env.segments <= BLOCK_REFERENCES
     assert MagLevEnv()._pool.refill == 4096 and MagLevVectorEnv(3, reference={"profile": "steps"})._pool.block == 256
+
+
+def test_the_first_period_under_a_delay_applies_a_pwm_level():
+    """The start's duty is the PWM level nearest the holding duty: under a one-period delay
+    it is what the first period applies (it was the exact holding duty, 348.33 of 1023 levels)."""
+    env = MagLevEnv(randomize=False, drive={"delay_steps": 1})
+    obs, _ = env.reset(seed=3)
+    duty = env.step(np.array([0.3], np.float32))[4]["duty"]
+    assert duty * 1023 == pytest.approx(round(duty * 1023), abs=1e-9)
+    assert env.decode_obs(obs)["prev_duty"] == pytest.approx(duty, abs=1e-6)

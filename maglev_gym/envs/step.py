@@ -138,7 +138,9 @@ def start_member(s, refs, task, obs):
     s.z, s.v, s.i = e.z0, e.v0, e.i0
     s.t = 0
     s.integral = 0.0
-    s.w_prev = s.w_pending = s.w_applied = e.w0
+    # the drive's level nearest the holding duty: what it applied before the start (a delay
+    # applies it over the first period)
+    s.w_prev = s.w_pending = s.w_applied = command(e.w0, task)
     s.rng = e.seed
     s.reference = refs[0]
     s.reference_voltage = curve(s.reference, task)
@@ -146,7 +148,7 @@ def start_member(s, refs, task, obs):
     ext = task.extended
     if ext:
         s.i2, s.T = e.i2_0, e.T0
-        s.w2_prev = s.w2_pending = s.w2_applied = e.w2_0
+        s.w2_prev = s.w2_pending = s.w2_applied = command(e.w2_0, task)
     if ext and (task.lag_on or task.ambient_on):
         start_light(s, s.z, e, task)
         V = read_first_gap(s, e, task, n_gap)
@@ -159,7 +161,7 @@ def start_member(s, refs, task, obs):
     if two:
         s.rng, n_current2, _ = normal_pair(s.rng)
         i2_meas = read_current(s.i2, e, task.i2_range, n_current2)
-    observe(s, task, V, i_meas, e.w0, obs, i2_meas, e.w2_0, two)
+    observe(s, task, V, i_meas, s.w_prev, obs, i2_meas, s.w2_prev, two)
 
 
 @jit
