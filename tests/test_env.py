@@ -505,3 +505,18 @@ def test_the_first_period_under_a_delay_applies_a_pwm_level():
     duty = env.step(np.array([0.3], np.float32))[4]["duty"]
     assert duty * 1023 == pytest.approx(round(duty * 1023), abs=1e-9)
     assert env.decode_obs(obs)["prev_duty"] == pytest.approx(duty, abs=1e-6)
+
+
+def test_the_chatter_term_counts_duty_changes_per_the_drives_range():
+    """A bipolar drive's duty spans 2: a full reversal costs the chatter weight once, as full
+    duty to none on a unipolar drive (it cost twice and the reward clamped at 0 hid it)."""
+    env = MagLevEnv(preset="hafner", randomize=False, drive={"bipolar": True})
+    env.reset(seed=0, options={"reference": 0.006, "state": (0.0065, 0.0, 1.0)})
+    es, fs = 0.002 * env.z_max / 0.020, 0.0005 * env.z_max / 0.020
+    previous = env.step(np.array([1.0], np.float32))[4]["duty"]
+    for action in (-1.0, 1.0, -1.0):
+        _, reward, _, _, info = env.step(np.array([action], np.float32))
+        e = info["gap"] - info["reference"]
+        expected = 1 - 0.5 * min((e / es) ** 2, 1) - 0.4 * (1 - np.exp(-((e / fs) ** 2))) - 0.1 * abs(info["duty"] - previous) / 2
+        assert reward == pytest.approx(expected, abs=1e-9) and expected > 0
+        previous = info["duty"]

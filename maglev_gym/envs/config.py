@@ -70,7 +70,7 @@ class SensorConfig:
         current_noise: current measurement noise std [A] (6.5e-3 A measured).
         adc_bits: ADC resolution over ``[-v_range, v_range]``, ``None`` for none.
         v_range: ADC input range [V].
-        current_range: current sense range [A]; ``None``: 1.5 E / R of the nominal plant.
+        current_range: current sense range [A]; ``None``: 1.5 u(1) / R of the nominal plant (1.5 E / R for an affine drive).
     """
 
     ideal: bool = False

@@ -98,9 +98,11 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out):
     s.z, s.v, s.i = x.z, x.v, x.i
     # 3. reward for this period's reference, then the next period's reference
     r_used = s.reference
-    dw = w - s.w_prev
+    # the chatter per the duty's range (a bipolar drive's is 2), both windings' mean: |dw| <= 1
+    span = 1.0 - task.w_min
+    dw = abs(w - s.w_prev) / span
     if two:
-        dw = abs(dw) + abs(w2 - s.w2_prev)  # the chatter of both windings
+        dw = 0.5 * (dw + abs(w2 - s.w2_prev) / span)
     out[0] = reward(x.z - r_used, dw, task)
     s.t += 1
     if task.segments > 1:

@@ -50,7 +50,8 @@ def next_reference(s, refs, task):
 @jit
 def reward(error, duty_change, task):
     """``1 - we min((e/es)^2, 1) - wf (1 - exp(-(e/fs)^2)) - wc |dw|`` in ``[0, 1]`` for the gap
-    error ``e`` [m] and the duty change ``dw`` (weights and scales in the task record)."""
+    error ``e`` [m] and the duty change ``dw`` per the duty's range, ``|dw| <= 1`` (weights and
+    scales in the task record)."""
     coarse = min((error / task.error_scale) ** 2, 1.0)
     fine = 1.0 - math.exp(-((error / task.fine_scale) ** 2))
     r = 1.0 - task.error_weight * coarse - task.fine_weight * fine - task.chatter_weight * abs(duty_change)

@@ -38,7 +38,7 @@ class MagLevTwoCoilEnv(MagLevEnv):
 
     ## Rewards, Starting State, Episode End
 
-    As ``MagLev-v0``; the chatter term counts both windings, ``|dw1| + |dw2|``. The ball
+    As ``MagLev-v0``; the chatter term is both windings' mean, ``(|dw1| + |dw2|) / 2``. The ball
     starts at rest with both windings at the one duty that holds it.
     ``reset(options={"state": (z, v, i1, i2)})`` sets the state.
 
