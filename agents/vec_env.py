@@ -304,6 +304,9 @@ def make_vec_env_for_sb3(
         seed = check_int("seed", seed, 0)
     if env_kwargs is not None and not isinstance(env_kwargs, dict):
         raise TypeError(f"env_kwargs must be a dict of the env's keyword arguments or None, got {env_kwargs!r}")
+    if env_kwargs and "autoreset_mode" in env_kwargs:
+        raise ValueError(f"env_kwargs autoreset_mode={env_kwargs['autoreset_mode']!r}: SB3 follows episodes "
+                         "through a SAME_STEP autoreset, which this adapter sets; allowed: leave it out")
     monitor = check_bool("monitor", monitor)
     _check_info_keys(info_keys)
     env_kwargs = dict(env_kwargs or {})

@@ -56,7 +56,7 @@ def _cache_folders() -> list[tuple[list[pathlib.Path], pathlib.Path]]:
 
         return [located(folder) for folder in sources], located(PACKAGE) / "numba-sources.sha256"
 
-    places = [under(os.environ["NUMBA_CACHE_DIR"])] if os.environ.get("NUMBA_CACHE_DIR") else []
+    places = [under(numba.config.CACHE_DIR)] if numba.config.CACHE_DIR else []  # the variable or numba's config file
     places.append(([folder / "__pycache__" for folder in sources], PACKAGE / "__pycache__" / "numba-sources.sha256"))
     places.append(under(AppDirs(appname="numba", appauthor=False).user_cache_dir))
     return places
@@ -155,7 +155,11 @@ def start_threads() -> None:
 
 def _after_fork_in_child() -> None:
     global _forked_from_omp
-    _forked_from_omp = _forked_from_omp or _layer == "omp"
+    from numba.np.ufunc import parallel
+
+    # numba's own state: threads another parallel loop (the user's) started count too
+    started = _layer or (numba.threading_layer() if parallel._is_initialized else None)
+    _forked_from_omp = _forked_from_omp or started == "omp"
 
 
 os.register_at_fork(after_in_child=_after_fork_in_child)

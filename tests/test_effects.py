@@ -408,8 +408,8 @@ def test_both_windings_limits_act_together():
     """The drive's limits of the two windings solved together: with winding 2 held at its limit,
     winding 1 at full duty conducts (its diode had been left blocking, the ball falling with both
     windings at full duty), a current at its limit never rises past it (it did, +19 A/s, when the
-    other winding's limit changed its equation), and the sub-step that crosses the limit ends on
-    it (the two-coil plant's fast differential mode overshot a 2 A limit by 16 %, then held)."""
+    other winding's limit changed its equation), and the sub-step that crosses the limit lands on
+    it (the two-coil plant's fast differential mode overshot a 2 A limit by 16-20 %, then held)."""
     env = gym.make("MagLevTwoCoil-v0", effects={"power_stage": {"current_limit": 3.0}}, randomize=False)
     env.reset(seed=0)
     for k in range(60):
@@ -423,7 +423,13 @@ def test_both_windings_limits_act_together():
     assert d[2] <= 0.0 and d[3] <= 0.0
     eq = physics.equilibrium(p2, gap=0.008, effects=["power_stage"])
     books = energy.effect_books(p2, eq.x, np.tile([0.0, float(p2.E)], (30, 1)), 0.002, effects=["power_stage"])
-    assert 2.0 <= books.x[3].max() < 2.001
+    assert 2.0 <= books.x[3].max() < 2.001 and books.relative_residual < 1e-6
+    rng = np.random.default_rng(0)  # random commands, half of them full: 16-20 % over the limit unsplit
+    for _ in range(5):
+        u = rng.uniform(0.0, float(p2.E), (40, 2))
+        u[rng.random(40) < 0.5] = float(p2.E)
+        books = energy.effect_books(p2, eq.x, u, 0.002, effects=["power_stage"])
+        assert np.abs(books.x[2:4]).max() < 2.0 * 1.005
 
 
 def test_the_thermal_equilibrium_with_winding_2s_duty_given():

@@ -16,9 +16,11 @@ def test_cache_files_go_when_the_sources_change_and_stay_when_they_do_not(tmp_pa
     envs = _jit.PACKAGE / "envs"
     # numba's locators under a cache directory: <folder name>_<sha1 of the folder's path>
     located = f"envs_{hashlib.sha1(str(envs).encode()).hexdigest()}"
-    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    import numba
+
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")  # numba's setting (the variable, or its config file)
     if layout == "NUMBA_CACHE_DIR":
-        monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+        monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path))
         folders, stamp = _jit._cache_folders()[0]
         folder = tmp_path / located
     elif layout == "user-wide":

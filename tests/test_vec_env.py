@@ -226,6 +226,7 @@ def test_info_keys_that_are_not_a_sequence_of_keys_are_refused(info_keys, match)
     ({"n_envs": 0}, ValueError, "n_envs must be an integer >= 1, got 0"),
     ({"n_envs": 2.0}, TypeError, "n_envs must be an integer"),
     ({"env_kwargs": "episode_seconds:0.1"}, TypeError, "env_kwargs must be a dict"),
+    ({"env_kwargs": {"autoreset_mode": "NextStep"}}, ValueError, "env_kwargs autoreset_mode='NextStep': SB3 follows"),
     ({"info_keys": "gap"}, TypeError, "info_keys must be 'all' or a sequence"),
 ])
 def test_make_vec_env_for_sb3_refuses_bad_arguments_before_making_envs(monkeypatch, kwargs, error, match):
@@ -441,6 +442,24 @@ def test_a_next_step_autoreset_starts_ended_members_one_step_later():
     with pytest.raises(ValueError, match="member 1 got"):  # refused before any member starts
         many.step(np.array([[0.3], [np.nan], [0.3]]))
     assert int(many._pool.cursor[0]) == cursor
+    # the threaded loop (40 members) as the serial one, through restarts; two coils' start info
+    threaded, serial = (MagLevVectorEnv(40, autoreset_mode="NextStep", episode_seconds=0.01) for _ in range(2))
+    serial._parallel = False
+    for env in (threaded, serial):
+        env.reset(seed=2)
+    for _ in range(12):
+        a = rng.uniform(0.0, 1.0, (40, 1))
+        for x, y in zip(threaded.step(a)[:4], serial.step(a)[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+    from maglev_gym.envs import MagLevTwoCoilVectorEnv
+
+    two = MagLevTwoCoilVectorEnv(2, autoreset_mode="NextStep", episode_seconds=0.004)
+    two.reset(seed=0)
+    two.step(np.full((2, 2), 0.2))
+    assert two.step(np.full((2, 2), 0.2))[3].all()
+    info = two.step(np.full((2, 2), 0.2))[4]  # the restart step: the start's currents and duties
+    np.testing.assert_array_equal(info["current2"], two._members["i2"])
+    np.testing.assert_array_equal(info["duty2"], two._members["w2_applied"])
     normalized = vector_wrappers.NormalizeObservation(gym.make_vec("MagLev-v0", num_envs=2, autoreset_mode="NextStep"))
     normalized.reset(seed=0)
     assert normalized.step(np.full((2, 1), 0.34))[0].shape == (2, 8)

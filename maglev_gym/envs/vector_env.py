@@ -190,9 +190,10 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         return obs, reward, terminated, truncated, info
 
     def render(self) -> tuple[np.ndarray, ...] | None:
-        """One frame per member in ``render_mode="rgb_array"`` (each ``(500, 400, 3)`` uint8),
-        as Gymnasium's vector envs return them (its vector ``HumanRendering`` and
-        ``RecordVideo`` tile them); a warning and ``None`` without a render mode."""
+        """One frame per member in ``render_mode="rgb_array"`` (each ``(500, 400, 3)`` uint8,
+        600 kB: a 256-member env draws 150 MB a call), as Gymnasium's vector envs return them
+        (its vector ``HumanRendering`` and ``RecordVideo`` tile them); a warning and ``None``
+        without a render mode."""
         return tuple(self._frame(k) for k in range(self.num_envs)) if self._can_render() else None
 
     def _refuse_action(self, flat_index: int) -> None:

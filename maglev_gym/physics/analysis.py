@@ -151,12 +151,17 @@ def _scalar_or_array(a: np.ndarray) -> Any:
     return float(a) if a.ndim == 0 else a
 
 
+#: Fixed-point iterations of :func:`_thermal_steady_state` (each a rest-state solve; the map
+#: contracts by ``R_th dH/dT``, far below 1 for any plant whose coil does not run away).
+THERMAL_ITERATIONS = 1000
+
+
 def _thermal_steady_state(plants: np.ndarray, gaps: np.ndarray, duty2: np.ndarray, T: np.ndarray) -> np.ndarray:
     """The windings' steady temperature ``T = T_amb + R_th sum R_k(T) i_k^2`` at rest at
     ``gaps`` with winding 2 at ``duty2``, iterated from ``T`` (the closed form's value if the
     currents did not depend on R): winding 2's current ``u2 / R2(T)`` falls as it warms and
     winding 1's rises to hold the ball."""
-    for _ in range(200):
+    for _ in range(THERMAL_ITERATIONS):
         rest = model.rest_state_at(plants, gaps, np.ascontiguousarray(T), duty2)
         k = 1.0 + ALPHA_COPPER * (T - T_REF)
         heat = k * (plants["R"] * rest[:, 0] ** 2 + np.where(plants["driven2"], plants["R2"] * rest[:, 1] ** 2, 0.0))
@@ -323,12 +328,14 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
         rest20 = model.rest_state_at(plants, zs, np.full(n, T_REF), d2)
         h20 = plants["R"] * rest20[:, 0] ** 2 + np.where(plants["driven2"], plants["R2"] * rest20[:, 1] ** 2, 0.0)
         den = 1.0 - plants["R_th"] * h20 * ALPHA_COPPER
-        if np.any(den <= 0):
+        closed = (T_amb + plants["R_th"] * h20 * (1.0 - T_REF * ALPHA_COPPER)) / np.where(den > 0, den, 1.0)
+        if duty2 is not None:  # decided by the iteration: winding 2's heat u2^2 / R2(T) falls as it warms
+            T = _thermal_steady_state(plants, zs, d2, np.where(den > 0, closed, T_amb))
+        elif np.any(den <= 0):
             raise ValueError(f"no thermal steady state at gap {gap!r} m: the winding's heat outgrows its cooling "
                              f"(R_th H alpha >= 1, a thermal runaway)")
-        T = (T_amb + plants["R_th"] * h20 * (1.0 - T_REF * ALPHA_COPPER)) / den
-        if duty2 is not None:
-            T = _thermal_steady_state(plants, zs, d2, T)
+        else:
+            T = closed
     elif temperature is not None:
         T = np.broadcast_to(check_finite("temperature", temperature), (n,)).astype(float)
         check_temperature("temperature", T)

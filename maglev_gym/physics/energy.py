@@ -146,6 +146,7 @@ class EffectBooks(NamedTuple):
     #: the stored energy the inelastic stops take (the ball's kinetic energy at an impact) and
     #: the diode's clamp of a reversing current (the sub-step that crosses zero: O(h), the other
     #: winding's flux linkage kept, so that it takes energy and creates none, to first order)
+    #: and the landing of a current on the drive's limit (a sub-step split at its crossing)
     stop_loss: np.ndarray
     residual: np.ndarray  #: input - losses + external work - the two changes (0 if consistent)
 

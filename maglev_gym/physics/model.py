@@ -536,7 +536,8 @@ def electrical(p, x, v, u1, u2):
     and a unipolar drive (``unipolar``, or the freewheeling diode of ``power_stage``) lets
     the voltage float so that the current cannot reverse (:func:`_limited_currents`: both
     windings' limits at once, each held current's voltage the one that holds it with the
-    other winding as it is)."""
+    other winding as it is). The supply's sag follows the commanded duties, also where a limit
+    lowers a winding's voltage (the protection's own duty is not modelled)."""
     im = x.i + p.n2 * x.i2
     _, lam_i, lam_z, F = magnetizing(p, x.z, im)
     R1, R2 = resistances(p, x.T)
@@ -646,18 +647,53 @@ LIMIT_SPLITS = 4
 
 
 @jit
-def _limit_crossing(x, end, p):
-    """The fraction of a sub-step from ``x`` to ``end`` at which a driven winding's current
-    first reaches the drive's limit (``power_stage``; linear in between), or 1.0."""
-    theta = 1.0
+def _limit_crossing(x, x2, end, p):
+    """``(fraction, winding)``: the fraction of a sub-step from ``x`` (its first stage's state
+    ``x2 = x + k1 h / 2``, and its end ``end``) at which a driven winding's current first
+    reaches the drive's limit (``power_stage``), and that winding (0 or 1); ``(1.0, -1)`` if
+    none ends past it. From the free slope at ``x`` (the later stages feel the limit, so the
+    end's chord put the crossing late), else the chord."""
+    theta, winding = 1.0, -1
     if p.effects & POWER_STAGE:
-        a, b = abs(x.i), abs(end.i)
-        if a < p.i_limit < b:
-            theta = (p.i_limit - a) / (b - a)
-        a, b = abs(x.i2), abs(end.i2)
-        if p.driven2 and a < p.i_limit < b:
-            theta = min(theta, (p.i_limit - a) / (b - a))
-    return theta
+        t = _winding_crossing(abs(x.i), abs(x2.i), abs(end.i), p.i_limit)
+        if t < theta:
+            theta, winding = t, 0
+        if p.driven2:
+            t = _winding_crossing(abs(x.i2), abs(x2.i2), abs(end.i2), p.i_limit)
+            if t < theta:
+                theta, winding = t, 1
+    return theta, winding
+
+
+@jit
+def _onto_limit(x, winding, p):
+    """``x`` with winding ``winding``'s current put on the drive's limit (its sign kept) and the
+    other winding's flux linkage kept (not through a blocking diode): where a sub-step split
+    at the limit's crossing lands, off it by the crossing's linear estimate (second order)."""
+    _, lam_i, _, _ = magnetizing(p, x.z, x.i + p.n2 * x.i2)
+    one_way = p.unipolar or not p.bipolar
+    if winding == 0:
+        i1 = math.copysign(p.i_limit, x.i)
+        i2 = x.i2 + p.n2 * lam_i / (p.L_leak2 + p.n2 * p.n2 * lam_i) * (x.i - i1)
+        if one_way and p.driven2 and x.i2 >= 0.0:
+            i2 = max(i2, 0.0)
+    else:
+        i2 = math.copysign(p.i_limit, x.i2)
+        i1 = x.i + p.n2 * lam_i / (p.L_leak1 + lam_i) * (x.i2 - i2)
+        if one_way and x.i >= 0.0:
+            i1 = max(i1, 0.0)
+    return FullState(x.z, x.v, i1, i2, x.T)
+
+
+@jit
+def _winding_crossing(start, half, end, limit):
+    """:func:`_limit_crossing` of one winding's current magnitudes (start, first stage, end)."""
+    if not (start < limit < end):
+        return 1.0
+    rate = 2.0 * (half - start)  # per sub-step, at the start
+    if rate > limit - start:
+        return (limit - start) / rate
+    return (limit - start) / (end - start)
 
 
 @jit
@@ -689,17 +725,21 @@ def full_substep(x, u1, u2, p, force, h, books):
     """One RK4 sub-step of ``h`` from ``x`` for the model with effects, ended by
     :func:`full_stop_at_travel_ends`; ``books`` (5,) gets the energy integrals of
     :func:`energy_books_at` added (``None``: none are kept). A sub-step that carries a current
-    past the drive's limit is split, up to the crossing (found linearly, again on the rest, at
-    most :data:`LIMIT_SPLITS` times) and on from the limit: across the limit's kink RK4's
-    stages would overshoot it by ``h di/dt`` and the drive then hold that (16 % on the two-coil
-    plant's fast differential mode at the env's sub-steps; split, 0.02 %)."""
+    past the drive's limit is split: up to the crossing (from the free slope), the current put
+    on the limit there (:func:`_onto_limit`), and on from it held (again for another winding's
+    crossing, at most :data:`LIMIT_SPLITS` times): across the limit's kink RK4's stages would
+    overshoot it by ``h di/dt`` and the drive then hold that (16-20 % on the two-coil plant's
+    fast differential mode at the env's sub-steps; split, 0.3 % at most under random commands)."""
     rest = h
     x2, x3, x4, free = full_rk4_stages(x, u1, u2, p, force, rest)
     for _ in range(LIMIT_SPLITS):
-        theta = _limit_crossing(x, free, p)
-        if theta >= 1.0:
+        theta, winding = _limit_crossing(x, x2, free, p)
+        if winding < 0:
             break
-        x = _piece(x, u1, u2, p, force, theta * rest, books)
+        reached = _piece(x, u1, u2, p, force, theta * rest, books)
+        x = _onto_limit(reached, winding, p)
+        if books is not None:  # the landing's change of stored energy, booked as the drive's clamp
+            books[4] += _stored(p, reached) - _stored(p, x)
         rest *= 1.0 - theta
         x2, x3, x4, free = full_rk4_stages(x, u1, u2, p, force, rest)
     return _ended_piece(x, x2, x3, x4, free, u1, u2, p, force, rest, books)
