@@ -612,13 +612,16 @@ class LQRController:
         du_int = -K[:, :, nx] * self.dt * e[:, None]
         freeze = (((u_unc > 1.0) & (du_int > 0)) | ((u_unc < self.w_min) & (du_int < 0))).any(axis=1)
         self._xi = np.where(freeze, self._xi, self._xi + self.dt * e)
-        # Applied duty this period (delayed when the drive delays).
+        # Applied duty this period (delayed when the drive delays): the float32 command the env
+        # gets, as set_applied() is told it (a residual chain's zero correction then plays this
+        # controller exactly, also where a PWM level's rounding hinges on the last bits)
+        out = u.astype(np.float32)
+        applied = out.astype(np.float64)
         if self.delay:
             self._u_prev = self._queue[:, :nu].copy()
-            self._queue = np.concatenate([self._queue[:, nu:], u], axis=1)
+            self._queue = np.concatenate([self._queue[:, nu:], applied], axis=1)
         else:
-            self._u_prev = u
-        out = u.astype(np.float32)
+            self._u_prev = applied
         return out[0] if single else out
 
     #: names of :meth:`features`' columns

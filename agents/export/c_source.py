@@ -274,7 +274,7 @@ static double lqr_step(const float obs[MAGLEV_OBS_DIM]) {{
         /* observer: predict with the duty applied, correct with the gap and the current */
         double xe[4], pred[4], innov[2];
         int a, b;
-        xe[0] = x_eq[0]; xe[1] = x_eq[1]; xe[2] = x_eq[2]; xe[3] = 0.0;
+        xe[0] = x_eq[0]; xe[1] = 0.0; xe[2] = x_eq[2]; xe[3] = 0.0;  /* the equilibrium, at rest */
         for (a = 0; a < 4; ++a) {{
             double acc = 0.0;
             for (b = 0; b < 4; ++b) acc += LQR_AO[k][a][b] * (lqr_xhat[b] - xe[b]);

@@ -109,8 +109,9 @@ class ControllerModule(nn.Module):
             K, Ao, Bo, M = self.K[idx], self.Ao[idx], self.Bo[idx], self.M[idx]
         else:
             K, Ao, Bo, M = (t[0].expand(n, *t.shape[1:]) for t in (self.K, self.Ao, self.Bo, self.M))
-        # observer: predict from the last estimate with the duty applied, correct with (z, i)
-        xe = torch.cat([x_eq, torch.zeros_like(rc)[:, None]], 1)
+        # observer: predict from the last estimate with the duty applied, correct with (z, i);
+        # about the equilibrium, at rest (agents.lqr: the set-point moving at rdf is none)
+        xe = torch.stack([rc, torch.zeros_like(rc), i_eq, torch.zeros_like(rc)], 1)
         pred = xe + torch.einsum("nij,nj->ni", Ao, xhat - xe) + Bo * (u_prev - w_eq)[:, None]
         innov = torch.stack([z_meas - pred[:, 0], cur - pred[:, 2]], 1)
         post = pred + torch.einsum("nij,nj->ni", M, innov)
