@@ -156,6 +156,12 @@ def _scalar_or_array(a: np.ndarray) -> Any:
 THERMAL_ITERATIONS = 1000
 
 
+def _heat_at_20(plants: np.ndarray, rest: np.ndarray) -> np.ndarray:
+    """The windings' ohmic heat [W] at 20 C (``R_20``) carrying the rest currents ``rest``
+    (:func:`~.model.rest_state_at`'s first two columns; the eddy loop's not counted)."""
+    return plants["R"] * rest[:, 0] ** 2 + np.where(plants["driven2"], plants["R2"] * rest[:, 1] ** 2, 0.0)
+
+
 def _thermal_steady_state(plants: np.ndarray, gaps: np.ndarray, duty2: np.ndarray, T: np.ndarray) -> np.ndarray:
     """The windings' steady temperature ``T = T_amb + R_th sum R_k(T) i_k^2`` at rest at
     ``gaps`` with winding 2 at ``duty2``, iterated from ``T`` (the closed form's value if the
@@ -164,7 +170,7 @@ def _thermal_steady_state(plants: np.ndarray, gaps: np.ndarray, duty2: np.ndarra
     for _ in range(THERMAL_ITERATIONS):
         rest = model.rest_state_at(plants, gaps, np.ascontiguousarray(T), duty2)
         k = 1.0 + ALPHA_COPPER * (T - T_REF)
-        heat = k * (plants["R"] * rest[:, 0] ** 2 + np.where(plants["driven2"], plants["R2"] * rest[:, 1] ** 2, 0.0))
+        heat = k * _heat_at_20(plants, rest)
         T_next = plants["T_amb"] + plants["R_th"] * heat
         if np.all(np.abs(T_next - T) < 1e-10 * (1.0 + np.abs(T))):
             return T_next
@@ -326,7 +332,7 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
         # T - T_amb = R_th H20 (1 + alpha (T - 20)) has the closed form below (with winding 2's
         # duty given, its current u2 / R2(T) does: from there, a fixed-point iteration)
         rest20 = model.rest_state_at(plants, zs, np.full(n, T_REF), d2)
-        h20 = plants["R"] * rest20[:, 0] ** 2 + np.where(plants["driven2"], plants["R2"] * rest20[:, 1] ** 2, 0.0)
+        h20 = _heat_at_20(plants, rest20)
         den = 1.0 - plants["R_th"] * h20 * ALPHA_COPPER
         closed = (T_amb + plants["R_th"] * h20 * (1.0 - T_REF * ALPHA_COPPER)) / np.where(den > 0, den, 1.0)
         if duty2 is not None:  # decided by the iteration: winding 2's heat u2^2 / R2(T) falls as it warms

@@ -73,6 +73,7 @@ __all__ = [
     "field_energy",
     "resistances",
     "drive_voltages",
+    "one_way",
     "bridge_voltage",
     "electrical",
     "full_derivatives",
@@ -457,6 +458,13 @@ def bridge_voltage(p, winding, w, u1, u2, i1, i2):
 
 
 @jit
+def one_way(p):
+    """Whether the drive lets no current reverse: a unipolar drive, or the freewheeling diode
+    of ``power_stage`` on a unipolar bridge."""
+    return p.unipolar or (p.effects & POWER_STAGE and not p.bipolar)
+
+
+@jit
 def _voltage_range(p, winding, u1, u2, i1, i2, u_t):
     """``(lo, hi)``: the terminal voltages the drive can give winding ``winding`` (0 or 1,
     commanded ``u1, u2``, terminal voltage ``u_t``). Free, only ``u_t``. At the current limit
@@ -464,12 +472,11 @@ def _voltage_range(p, winding, u1, u2, i1, i2, u_t):
     bridge's reversed current at its limit may raise it as far as full forward; at zero
     current a unipolar drive's diode lets it float up (``inf``: whatever holds the current at 0)."""
     i = i1 if winding == 0 else i2
-    one_way = p.unipolar or (p.effects & POWER_STAGE and not p.bipolar)
     if p.effects & POWER_STAGE and i >= p.i_limit:
         return min(bridge_voltage(p, winding, -1.0 if p.bipolar else 0.0, u1, u2, i1, i2), u_t), u_t
     if p.effects & POWER_STAGE and p.bipolar and i <= -p.i_limit:
         return u_t, max(bridge_voltage(p, winding, 1.0, u1, u2, i1, i2), u_t)
-    if one_way and i <= 0.0:
+    if one_way(p) and i <= 0.0:
         return u_t, math.inf
     return u_t, u_t
 
@@ -600,25 +607,34 @@ def full_rk4_slope(k1, k2, k3, k4):
 
 
 @jit
+def _with_flux_kept(p, x, winding, current):
+    """``(i1, i2)`` of ``x`` with winding ``winding``'s (0 or 1) current set to ``current`` and
+    the other winding's flux linkage kept, to first order in the change (its voltage is
+    finite, so its flux cannot jump: its current moves by ``J12 / J_other`` times the change)."""
+    _, lam_i, _, _ = magnetizing(p, x.z, x.i + p.n2 * x.i2)
+    if winding == 0:
+        return current, x.i2 + p.n2 * lam_i / (p.L_leak2 + p.n2 * p.n2 * lam_i) * (x.i - current)
+    return x.i + p.n2 * lam_i / (p.L_leak1 + lam_i) * (x.i2 - current), current
+
+
+@jit
 def full_stop_at_travel_ends(x, p):
     """:func:`stop_at_travel_ends` for :class:`FullState` (the freewheeling diode of
     ``power_stage`` blocks a reversed current as a unipolar drive's does)."""
-    if p.unipolar or (p.effects & POWER_STAGE and not p.bipolar):
+    if one_way(p):
         neg1, neg2 = x.i < 0.0, p.driven2 and x.i2 < 0.0
         if neg1 or neg2:
-            # the diode blocks the reversed current; the other winding's flux linkage is kept
-            # (its voltage is finite, so its flux cannot jump): a clamp that took no energy
-            # from nowhere, to first order in the sub-step's overshoot
-            _, lam_i, _, _ = magnetizing(p, x.z, x.i + p.n2 * x.i2)
-            i1, i2 = x.i, x.i2
+            # the diode blocks the reversed current, the other winding's flux linkage kept: a
+            # clamp that took no energy from nowhere, to first order in the sub-step's overshoot
             if neg1 and neg2:
                 i1, i2 = 0.0, 0.0
             elif neg1:
-                i1, i2 = 0.0, i2 + p.n2 * lam_i / (p.L_leak2 + p.n2 * p.n2 * lam_i) * i1
+                i1, i2 = _with_flux_kept(p, x, 0, 0.0)
                 if p.driven2:
                     i2 = max(i2, 0.0)
             else:
-                i1, i2 = max(i1 + p.n2 * lam_i / (p.L_leak1 + lam_i) * i2, 0.0), 0.0
+                i1, i2 = _with_flux_kept(p, x, 1, 0.0)
+                i1 = max(i1, 0.0)
             x = FullState(x.z, x.v, i1, i2, x.T)
     if x.z < 0.0:
         return FullState(0.0, max(x.v, 0.0), x.i, x.i2, x.T)
@@ -670,17 +686,11 @@ def _onto_limit(x, winding, p):
     """``x`` with winding ``winding``'s current put on the drive's limit (its sign kept) and the
     other winding's flux linkage kept (not through a blocking diode): where a sub-step split
     at the limit's crossing lands, off it by the crossing's linear estimate (second order)."""
-    _, lam_i, _, _ = magnetizing(p, x.z, x.i + p.n2 * x.i2)
-    one_way = p.unipolar or not p.bipolar
-    if winding == 0:
-        i1 = math.copysign(p.i_limit, x.i)
-        i2 = x.i2 + p.n2 * lam_i / (p.L_leak2 + p.n2 * p.n2 * lam_i) * (x.i - i1)
-        if one_way and p.driven2 and x.i2 >= 0.0:
+    i1, i2 = _with_flux_kept(p, x, winding, math.copysign(p.i_limit, x.i if winding == 0 else x.i2))
+    if one_way(p):
+        if winding == 0 and p.driven2 and x.i2 >= 0.0:
             i2 = max(i2, 0.0)
-    else:
-        i2 = math.copysign(p.i_limit, x.i2)
-        i1 = x.i + p.n2 * lam_i / (p.L_leak1 + lam_i) * (x.i2 - i2)
-        if one_way and x.i >= 0.0:
+        elif winding == 1 and x.i >= 0.0:
             i1 = max(i1, 0.0)
     return FullState(x.z, x.v, i1, i2, x.T)
 
@@ -1078,8 +1088,8 @@ def energy_books_at(plant, x0, U, force, dt, substeps):
     (:func:`full_substep`):
     returns the states ``(n + 1, 5)`` and the running integrals ``(n + 1, 5)`` of
     :func:`power_terms` (input, ohmic, mechanical loss, external work) [J] and, fifth, the
-    stored energy the stops and the diode's clamp take (:func:`full_stop_at_travel_ends`: the
-    ball's kinetic energy in an inelastic impact) [J]."""
+    stored energy the stops, the diode's clamp and the landing on the current limit take
+    (:func:`full_substep`: the ball's kinetic energy in an inelastic impact) [J]."""
     n = U.shape[0]
     states = np.empty((n + 1, 5))
     books = np.zeros((n + 1, 5))
