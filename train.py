@@ -42,6 +42,7 @@ from agents.optimize import DEFAULT_SCENARIOS, PRUNERS, SAMPLERS, StudySettings
 from agents.runs import (
     OBSERVATION_ENV_KEYS,
     next_run_folder,
+    provenance,
     replay_buffer_for,
     run_args,
     statistics_for,
@@ -56,6 +57,10 @@ if TYPE_CHECKING:  # SB3 is imported when a run starts: --help and the argument 
     from stable_baselines3.common.vec_env import VecEnv
 
 PROG = "train.py"
+
+#: env keyword arguments a hyperparameter file's ``env_kwargs`` give every env of the run (the
+#: final harness evaluation's included): what the model observes, and the plant it is for
+RUN_ENV_KEYS = (*OBSERVATION_ENV_KEYS, "preset")
 
 
 # --------------------------------------------------------------------------------------
@@ -198,9 +203,10 @@ class TrainConfig:
     - The file's ``env_kwargs`` go to the training env only, its ``eval_env_kwargs`` to the
       periodic evaluation's env only; ``--env-kwargs`` goes to all envs, the final harness
       evaluation's included, and wins a clash. Keys that shape what the model observes
-      (:data:`agents.runs.OBSERVATION_ENV_KEYS`) in the file's ``env_kwargs`` go to all envs as
-      well (and into ``args.yml``, from which the harness rebuilds the run's env); in
-      ``eval_env_kwargs`` alone they are refused.
+      (:data:`agents.runs.OBSERVATION_ENV_KEYS`) and the ``preset`` (the plant the run is for)
+      in the file's ``env_kwargs`` go to all envs as well (:data:`RUN_ENV_KEYS`; and into
+      ``args.yml``, from which the harness rebuilds the run's env and the leaderboard names its
+      plant); in ``eval_env_kwargs`` alone they are refused.
     """
 
     algo: str
@@ -270,11 +276,11 @@ class TrainConfig:
                           for k, v in args.env_kwargs.items()}
         except ValueError as exc:
             fail(str(exc))
-        env_kwargs = {**{k: v for k, v in hp.env_kwargs.items() if k in OBSERVATION_ENV_KEYS}, **env_kwargs}
+        env_kwargs = {**{k: v for k, v in hp.env_kwargs.items() if k in RUN_ENV_KEYS}, **env_kwargs}
         clash = {k: v for k, v in hp.eval_env_kwargs.items()
-                 if k in OBSERVATION_ENV_KEYS and env_kwargs.get(k, object()) != v}
+                 if k in RUN_ENV_KEYS and env_kwargs.get(k, object()) != v}
         if clash:
-            fail(f"eval_env_kwargs {clash} would give the periodic evaluation another observation than "
+            fail(f"eval_env_kwargs {clash} would give the periodic evaluation another observation or plant than "
                  f"training; set {sorted(clash)} in env_kwargs (all envs) instead")
         train_env_kwargs = {**hp.env_kwargs, **env_kwargs}
         eval_env_kwargs = {**hp.eval_env_kwargs, **env_kwargs}
@@ -581,9 +587,9 @@ def attach_logger(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, tb_d
 
 def make_callbacks(config: TrainConfig, eval_env: VecEnv, run_dir: Path) -> BaseCallback:
     """Control metrics, the periodic evaluation on fixed episodes (best model) and checkpoints."""
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.callbacks import CallbackList
 
-    from agents.callbacks import MagLevEvalCallback, MagLevMetricsCallback
+    from agents.callbacks import CheckpointCallback, MagLevEvalCallback, MagLevMetricsCallback
 
     callbacks = [MagLevMetricsCallback()]
     if config.eval_freq > 0:
@@ -618,7 +624,17 @@ def discard_run(run_dir: Path, tb_dir: Path | None) -> None:
 def save_run(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, wall: float, interrupted: bool,
              start_steps: int) -> int:
     """The final model, its statistics (and replay buffer), ``training.json``; the steps this
-    run trained (the model's count less ``start_steps``, a continued model's count at the start)."""
+    run trained (the model's count less ``start_steps``, a continued model's count at the start).
+    A Ctrl-C or ``kill`` meanwhile waits until every file is written
+    (:func:`agents.callbacks.signals_deferred`), then raises ``KeyboardInterrupt``."""
+    from agents.callbacks import signals_deferred
+
+    with signals_deferred():
+        return _save_run(model, config, run_dir, wall, interrupted, start_steps)
+
+
+def _save_run(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, wall: float, interrupted: bool,
+              start_steps: int) -> int:
     model.save(run_dir / f"{config.env_id}.zip")
     norm = model.get_vec_normalize_env()
     if norm is not None:
@@ -629,7 +645,7 @@ def save_run(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, wall: flo
     trained = steps - start_steps
     write_json(run_dir / "training.json", {"steps": steps, "steps_trained": trained, "wall_time_s": wall,
                                            "steps_per_s": trained / max(wall, 1e-9), "interrupted": interrupted,
-                                           "seed": config.seed})
+                                           "seed": config.seed, "code": provenance()})
     return trained
 
 
@@ -773,10 +789,17 @@ def main(argv: list[str] | None = None) -> int:
         return optimize(config)
 
     # ---- build (a failure is one line, and leaves no run folder) ----
+    sigterm_as_keyboard_interrupt()  # from here on kill and Ctrl-C stop the run the same way
     env = eval_env = None
     try:
         env, eval_env = build_envs(config)
         model = build_model(config, env)
+    except KeyboardInterrupt:
+        for e in (env, eval_env):
+            if e is not None:
+                e.close()
+        print("\n[train.py] interrupted while building the run: nothing written", file=sys.stderr)
+        return 130
     except Exception as exc:
         for e in (env, eval_env):
             if e is not None:
@@ -786,7 +809,6 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = next_run_folder(config.log_folder, config.algo, config.env_id)
 
     # ---- learn (Ctrl-C or SIGTERM stops it and the model is saved; an error removes the run) ----
-    sigterm_as_keyboard_interrupt()
     interrupted, t0 = False, time.perf_counter()
     start_steps = int(model.num_timesteps)  # a continued model's (-i) steps so far
     tb_dir = tensorboard_run_folder(config, run_dir)
@@ -817,6 +839,9 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     try:
         steps = save_run(model, config, run_dir, wall, interrupted, start_steps)
+    except KeyboardInterrupt:  # came while saving: the files were written first
+        print(f"\n[train.py] interrupted: saved {run_dir} first", file=sys.stderr)
+        return 130
     finally:
         env.close()
         eval_env.close()

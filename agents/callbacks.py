@@ -11,21 +11,26 @@
 * :class:`TrialEvaluation` measures a hyperparameter trial's model at set points of its
   training and reports to the Optuna trial, which its pruner may stop (:mod:`agents.optimize`).
 * :func:`sigterm_as_keyboard_interrupt` makes ``kill`` behave as Ctrl-C, so that train.py's
-  ``except KeyboardInterrupt`` saves the model either way.
+  ``except KeyboardInterrupt`` saves the model either way; :func:`signals_deferred` holds a
+  Ctrl-C or ``kill`` back while files are written (SB3 writes its model, statistics and
+  evaluations in place: one interrupted there left a truncated ``best_model.zip``), and
+  :class:`CheckpointCallback` is SB3's with its saves held so.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import os
 import signal
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.callbacks import CheckpointCallback as SB3CheckpointCallback
 
 from agents.final_info import step_values as batched_step_values
 from agents.vec_env import SB3VecEnvAdapter, terminated_from_infos
@@ -40,12 +45,14 @@ except Exception:  # pragma: no cover - harness not installed
     SUCCESS_BAND = 5e-4
 
 __all__ = [
+    "CheckpointCallback",
     "EpisodeMetrics",
     "MagLevEvalCallback",
     "MagLevMetricsCallback",
     "SUCCESS_BAND",
     "TrialEvaluation",
     "sigterm_as_keyboard_interrupt",
+    "signals_deferred",
 ]
 
 _KEYS = ("gap", "reference", "duty")
@@ -196,37 +203,44 @@ class MagLevEvalCallback(EvalCallback):
             self._last_dones = None
             if self.eval_seed is not None:  # applied at evaluate_policy's reset
                 self.eval_env.seed(self.eval_seed)
+        if not evaluating:
+            return super()._on_step()
+        # the evaluation writes best_model.zip, evaluations.npz, best_vecnormalize.pkl and
+        # evaluations.csv: all of them or none, whatever signal comes (held back a second or so)
+        with signals_deferred():
+            return self._evaluate_and_save()
+
+    def _evaluate_and_save(self) -> bool:
         previous_best = self.best_mean_reward
         cont = super()._on_step()
-        if evaluating:
-            if self._episodes:
-                rms, duty, length, ok = (np.array(x) for x in zip(*self._episodes, strict=True))
-                self.last_metrics = {
-                    "timesteps": int(self.num_timesteps),
-                    "mean_reward": float(self.last_mean_reward),
-                    "success_rate": float(ok.mean()),
-                    "rms_gap_error_mm": 1e3 * float(rms.mean()),
-                    "mean_duty": float(duty.mean()),
-                    "ep_length": float(length.mean()),
-                    "episodes": len(ok),
-                }
-                self.logger.record("eval/rms_gap_error_mm", self.last_metrics["rms_gap_error_mm"])
-                self.logger.record("eval/success_rate", self.last_metrics["success_rate"])
-                self.logger.record("eval/mean_duty", self.last_metrics["mean_duty"])
-                self.logger.record("eval/ep_length", self.last_metrics["ep_length"])
-                self.logger.dump(self.num_timesteps)
-                if self.log_path is not None:
-                    path = Path(self.log_path).parent / "evaluations.csv"  # SB3: <log_path>/evaluations
-                    new = not path.exists()
-                    with open(path, "a", newline="") as f:
-                        w = csv.DictWriter(f, fieldnames=list(self.last_metrics))
-                        if new:
-                            w.writeheader()
-                        w.writerow(self.last_metrics)
-            if self.best_mean_reward > previous_best and self.best_model_save_path is not None:
-                vn = self.model.get_vec_normalize_env()
-                if vn is not None:
-                    vn.save(os.path.join(self.best_model_save_path, "best_vecnormalize.pkl"))
+        if self._episodes:
+            rms, duty, length, ok = (np.array(x) for x in zip(*self._episodes, strict=True))
+            self.last_metrics = {
+                "timesteps": int(self.num_timesteps),
+                "mean_reward": float(self.last_mean_reward),
+                "success_rate": float(ok.mean()),
+                "rms_gap_error_mm": 1e3 * float(rms.mean()),
+                "mean_duty": float(duty.mean()),
+                "ep_length": float(length.mean()),
+                "episodes": len(ok),
+            }
+            self.logger.record("eval/rms_gap_error_mm", self.last_metrics["rms_gap_error_mm"])
+            self.logger.record("eval/success_rate", self.last_metrics["success_rate"])
+            self.logger.record("eval/mean_duty", self.last_metrics["mean_duty"])
+            self.logger.record("eval/ep_length", self.last_metrics["ep_length"])
+            self.logger.dump(self.num_timesteps)
+            if self.log_path is not None:
+                path = Path(self.log_path).parent / "evaluations.csv"  # SB3: <log_path>/evaluations
+                new = not path.exists()
+                with open(path, "a", newline="") as f:
+                    w = csv.DictWriter(f, fieldnames=list(self.last_metrics))
+                    if new:
+                        w.writeheader()
+                    w.writerow(self.last_metrics)
+        if self.best_mean_reward > previous_best and self.best_model_save_path is not None:
+            vn = self.model.get_vec_normalize_env()
+            if vn is not None:
+                vn.save(os.path.join(self.best_model_save_path, "best_vecnormalize.pkl"))
         return cont
 
 
@@ -270,6 +284,37 @@ class TrialEvaluation(BaseCallback):
         value, summaries = self.score(model)
         self._report(value, summaries)
         return value, summaries
+
+
+class CheckpointCallback(SB3CheckpointCallback):
+    """SB3's ``CheckpointCallback`` whose saves (model, statistics, replay buffer) a Ctrl-C or
+    ``kill`` cannot cut short (:func:`signals_deferred`)."""
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq:
+            return True
+        with signals_deferred():
+            return super()._on_step()
+
+
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back while the block runs (files it writes are whole), then
+    raise ``KeyboardInterrupt`` if one came. Outside the main thread, where Python lets no
+    handler be set, the block runs as it is."""
+    caught: list[int] = []
+    try:
+        previous = {s: signal.signal(s, lambda signum, frame: caught.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if caught:
+        raise KeyboardInterrupt(f"signal {caught[0]} (held back while files were written)")
 
 
 def sigterm_as_keyboard_interrupt() -> None:

@@ -233,7 +233,8 @@ def step_scenario(preset: str) -> scenarios.Scenario:
     """One nominal episode: released at rest at the low gap, reference at the high gap."""
     from maglev_gym import physics
 
-    lo, hi = scenarios.operating_gaps(physics.preset(preset), [0.0, 1.0])
+    lo, hi = scenarios.operating_gaps(physics.preset(preset), [0.0, 1.0],
+                                      gap_range=scenarios.env_defaults(preset).reference.range)
     return scenarios.Scenario("step-response", 1, 7, {"preset": preset, "randomize": False},
                               references=(float(hi),), initial_gaps=(float(lo),))
 

@@ -475,15 +475,19 @@ def _state(trial: Any) -> str:
     return trial.state.name
 
 
-def is_last_worker(study: Any) -> bool:
+def is_last_worker(study: Any, total: int | None = None) -> bool:
     """Whether this worker writes the reports: no trial of the study is still running or
-    waiting, and the study's last finished trial (latest completion, then highest number) is
-    one of this worker's. Every worker reads the same finished study, so exactly one is."""
+    waiting, ``total`` trials have finished where the study has that cap (``--max-total-trials``:
+    between two trials of another worker none runs, and that worker's next would come after
+    this one's reports), and the study's last finished trial (latest completion, then highest
+    number) is one of this worker's. Every worker reads the same finished study, so with a
+    cap exactly one is; without one a worker that ends while another is between trials writes
+    the reports of that moment, and the last one writes them again."""
     trials = study.get_trials(deepcopy=False)
     if any(_state(t) in ("RUNNING", "WAITING") for t in trials):
         return False
     finished = [t for t in trials if _state(t) in _FINISHED and t.datetime_complete is not None]
-    if not finished:
+    if not finished or (total is not None and len(finished) < total):
         return False
     last = max(finished, key=lambda t: (t.datetime_complete, t.number))
     return last.user_attrs.get("worker") == worker_id()
@@ -629,14 +633,20 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
         finally:
             for handler in handlers:
                 handler.removeFilter(quiet)
-    if settings.n_trials == 0 or is_last_worker(study):
+    if settings.n_trials == 0 or is_last_worker(study, settings.max_total_trials):
         paths = write_reports(study, settings, base_entry=base_entry, env_id=env_id, seed=seed,
                               n_timesteps=n_timesteps, n_envs=n_envs, verbose=verbose)
         if verbose and paths:
             print(f"[optimize] reports written to {settings.study_folder}: {', '.join(p.name for p in paths)}")
     elif verbose:
-        running = sum(_state(t) in ("RUNNING", "WAITING") for t in study.get_trials(deepcopy=False))
-        if running:
+        trials = study.get_trials(deepcopy=False)
+        running = sum(_state(t) in ("RUNNING", "WAITING") for t in trials)
+        finished = sum(_state(t) in _FINISHED for t in trials)
+        cap = settings.max_total_trials
+        if not running and cap is not None and finished < cap:
+            print(f"[optimize] {finished} of the study's --max-total-trials {cap} trials have finished: the worker "
+                  f"that finishes the last one writes the reports (or run again with --n-trials 0)")
+        elif running:
             print(f"[optimize] {running} trials of the study are still running on other workers: the worker that "
                   f"finishes the last one writes the reports (or run again with --n-trials 0)")
         else:

@@ -13,6 +13,7 @@ observation settings when it makes the model's entry, before anything is loaded.
 from __future__ import annotations
 
 import re
+import subprocess
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -26,6 +27,7 @@ __all__ = [
     "find_runs",
     "next_run_folder",
     "observation_env_kwargs",
+    "provenance",
     "replay_buffer_for",
     "run_args",
     "run_config",
@@ -39,6 +41,24 @@ __all__ = [
 #: evaluation entry carries them (:func:`observation_env_kwargs`), so the harness rebuilds the
 #: env the model was trained on
 OBSERVATION_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time", "integral_band")
+
+
+def provenance() -> dict[str, Any]:
+    """What code made a run: maglev-gym's version and, in a git checkout, its commit and
+    whether the tree had changes (``None`` where git or the checkout is not there)."""
+    import maglev_gym
+
+    root = Path(maglev_gym.__file__).resolve().parents[1]
+    out: dict[str, Any] = {"maglev_gym": maglev_gym.__version__, "commit": None, "uncommitted_changes": None}
+    if not (root / ".git").exists():  # an installed copy: no checkout of its own (not an enclosing repository's)
+        return out
+    try:
+        run = {"cwd": root, "capture_output": True, "text": True, "timeout": 10, "check": True}
+        out["commit"] = subprocess.run(["git", "rev-parse", "HEAD"], **run).stdout.strip() or None
+        out["uncommitted_changes"] = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], **run).stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return out
 
 
 def run_file_paths(model_path: str | Path, name: str) -> list[Path]:

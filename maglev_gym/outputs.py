@@ -1,20 +1,57 @@
-"""Output folders written all or nothing: the report, analysis and leaderboard folders.
+"""Output folders written all or nothing (the report, analysis and leaderboard folders), and
+the plain data their JSON holds.
 
 :func:`write_folder` renders into a temporary folder beside the output and moves what it
 wrote in at the end, so an error or Ctrl-C part way leaves the output folder as it was.
+:func:`plain` turns numpy values, tuples, paths and dataclasses into what JSON and YAML hold,
+a non-finite float as ``None`` (JSON's ``null``: strict readers refuse a bare ``NaN``);
+:func:`json_text` is strict JSON of it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import math
 import os
 import secrets
 import shutil
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from .checks import unwritable_reason
 
-__all__ = ["write_folder"]
+__all__ = ["write_folder", "plain", "json_text"]
+
+
+def plain(obj: Any) -> Any:
+    """``obj`` as dicts, lists, str, int, float, bool and None; NaN and inf become None,
+    anything else unknown its ``repr``."""
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(float(obj)) else None
+    if obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, Path):
+        return str(obj)
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return plain(dataclasses.asdict(obj))
+    if isinstance(obj, dict):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [plain(v) for v in obj]
+    return repr(obj)
+
+
+def json_text(obj: Any) -> str:
+    """``obj`` as strict JSON (``allow_nan=False`` after :func:`plain`), indented, with a final newline."""
+    return json.dumps(plain(obj), indent=2, allow_nan=False) + "\n"
 
 
 def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], option: str | None = None,

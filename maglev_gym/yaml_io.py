@@ -1,7 +1,7 @@
 """YAML reading with YAML 1.2's numbers: PyYAML follows YAML 1.1, where ``5e-3`` (no dot)
 is a string, so a hand-written preset or hyperparameter file saying ``a: 5e-3`` would be
 refused as "not a number". :func:`safe_load` is ``yaml.safe_load`` with floats resolved as
-YAML 1.2 (and Python, and every other tool) read them."""
+YAML 1.2 (and Python, and every other tool) read them, and a key twice in a mapping an error."""
 
 from __future__ import annotations
 
@@ -14,7 +14,23 @@ __all__ = ["safe_load"]
 
 
 class _Loader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` whose implicit float also matches exponents without a dot."""
+    """``yaml.SafeLoader`` whose implicit float also matches exponents without a dot, and which
+    refuses a key given twice in one mapping (PyYAML keeps the last silently: a hand edit that
+    adds ``R:`` again would override the first without a word)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                duplicate = key in seen
+            except TypeError:  # an unhashable key: the base class reports it
+                break
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    "while constructing a mapping", node.start_mark, f"found the key {key!r} twice", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 # PyYAML's float pattern with the mantissa's dot optional where an exponent follows
@@ -31,5 +47,6 @@ _Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456
 
 
 def safe_load(text: str) -> Any:
-    """``yaml.safe_load(text)`` with YAML 1.2 floats (``1e-3`` is the number 0.001)."""
+    """``yaml.safe_load(text)`` with YAML 1.2 floats (``1e-3`` is the number 0.001); a key given
+    twice in one mapping raises ``yaml.YAMLError``."""
     return yaml.load(text, Loader=_Loader)  # noqa: S506  (a SafeLoader subclass)

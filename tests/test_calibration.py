@@ -198,9 +198,12 @@ GOOD = "t,gap,current,command\n" + "".join(f"{0.01 * k:.2f},0.005,0.4,6.0\n" for
         (GOOD.replace("t,gap,current,command", "t,gap current,command"), None,
          r"line 1: the header has 3 names \['t', 'gap current', 'command'\], the data rows 4 values \(separated by ','\)"),
         ("t,gap,current,command\n" + "".join(f"{0.01 * k:.2f},0.005,0.4,6.0\n" for k in range(30) if not 10 <= k < 15), None,
-         r"line 12: time jumps from 0.09 to 0.15 s, 6 sample intervals of 0.01 s \(samples lost\)"),
+         r"line 12: time jumps from 0.09 to 0.15 s at sample 10, 6 sample intervals of 0.01 s \(samples lost"),
         ("t,gap,current,command\n" + "".join(f"{10 * k},0.005,0.4,6.0\n" for k in range(30)), None,
          r"the median sample interval is 10 s.*units t=ms"),
+        # whole milliseconds of a 1 kHz loop read as seconds
+        ("t,gap,current,command\n" + "".join(f"{k},0.005,0.4,6.0\n" for k in range(30)), None,
+         r"the median sample interval is 1 s; a rig's log samples every 1e-06-0.1 s \(is the time in ms"),
     ],
 )
 def test_bad_logs_are_clear_errors(tmp_path: Path, text: str, columns: dict | None, match: str) -> None:
@@ -345,6 +348,19 @@ def test_drive_map_that_disagrees_with_the_plant_is_refused(tmp_path: Path) -> N
         for read in (calibration.load, physics.preset):
             with pytest.raises(ValueError, match=match):
                 read(str(path))
+    # hand edits every reader refuses: a typo in the drive or sensor section, a bad delay, a key twice
+    sensor = "sensor:\n  gap: {noise_std: 1.0e-5}\n"
+    for edited, match in ((text.replace("\n  knee: 1.0", "\n  knee: 1.0\n  delay_sample: 1"), r"unknown drive key\(s\) \['delay_sample'\]"),
+                          (text.replace("\n  knee: 1.0", "\n  knee: 1.0\n  delay_samples: -1"), r"drive.delay_samples must be an integer >= 0, got -1"),
+                          (text + sensor.replace("noise_std", "noise_sd"), r"unknown sensor.gap key\(s\) \['noise_sd'\]"),
+                          (text + "sensor:\n  light: {}\n", r"unknown sensor key\(s\) \['light'\]"),
+                          (text.replace("  R: 5.0\n", "  R: 5.0\n  R: 6.0\n"), r"(?s)not valid YAML.*found the key 'R' twice")):
+        path.write_text(edited)
+        for read in (calibration.load, physics.preset):
+            with pytest.raises(ValueError, match=match):
+                read(str(path))
+    path.write_text(text + sensor)
+    assert calibration.load(str(path)).sensor == {"gap": {"noise_std": 1.0e-5}}
 
 
 # ----------------------------------------------------------- the calibrated UAQ plant

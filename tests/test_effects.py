@@ -133,14 +133,30 @@ def test_the_power_stage_limits_the_current_sags_and_freewheels() -> None:
     assert _held_at_the_face(["power_stage"], [], seconds=0.6)[2] == limited[2]  # held there
     high = MLS.replace(effect_params=ep.replace(current_limit=10.0))
     sag = _held_at_the_face(["power_stage"], [], params=high)
-    # R i = E - R_s i at full duty: the supply sags under its current
-    assert sag[2] == pytest.approx(float(MLS.E) / (float(MLS.R) + ep.supply_resistance), rel=1e-4)
+    # at full duty (R - R_s) i = E - R_s i: the seed's E / R, whose R lumps the supply's R_s in
+    assert sag[2] == pytest.approx(float(MLS.E) / float(MLS.R), rel=1e-4)
+    # below it the supply carries the coil current only while the switch conducts (w^2 R_s) and
+    # the diode drops V_d for the rest: (R - R_s + w^2 R_s) i = w E - (1 - w) V_d
+    rs, vd, w = ep.supply_resistance, ep.diode_drop, 0.4
+    rest = physics.model.rest_currents(MLS.records(1, ("power_stage",))[0], w, 0.0, 20.0)[0]
+    assert rest == pytest.approx((w * float(MLS.E) - (1 - w) * vd) / (float(MLS.R) - rs + w * w * rs), rel=1e-12)
     # zero duty: the diode's drop drives the current to 0 faster than a shorted coil, and holds it there
     x = np.array([0.0, 0.0, 1.0])
     for _ in range(40):
         x = physics.rk4_step(MLS, x, 0.0, 0.002, effects=["power_stage"])
     assert x[2] == pytest.approx(0.0, abs=1e-12)
     assert physics.rk4_step(MLS, [0.0, 0.0, 1.0], 0.0, 0.01)[2] > 0.1  # the ideal drive's L/R decay
+
+
+def test_a_supply_resistance_the_coils_r_cannot_lump_is_refused() -> None:
+    """The coil keeps ``R - R_s``: an ``R_s`` at or above ``R`` is refused, in the physics API and
+    at the env's make (the randomisation's corners too)."""
+    big = MLS.replace(effect_params=MLS.effect_params.replace(supply_resistance=float(MLS.R)))
+    with pytest.raises(ValueError, match="supply_resistance must be below the coil's resistance R"):
+        physics.derivatives(big, [0.008, 0.0, 0.8], 4.0, effects=["power_stage"])
+    physics.derivatives(big, [0.008, 0.0, 0.8], 4.0)  # without the power stage its R_s plays no part
+    with pytest.raises(ValueError, match=r"a plant the episodes can draw \(randomization resistance=0.9"):
+        MagLevEnv(effects=["power_stage"], randomization={"resistance": 0.9, "effects": 0.9})
 
 
 # -- energy ---------------------------------------------------------------------------------

@@ -165,6 +165,24 @@ def test_the_rig_scenario_narrows_the_plant_ranges_to_what_the_env_accepts():
         make_config(**wider)
 
 
+def test_a_preset_files_env_section_sets_the_suites_gaps_and_noise():
+    """The calibrated rig ran at 4-6 mm with its own sensor noise: the suites hold, step and
+    add noise there (mls's 5-12 mm and noise would be 19 times the rig's gap noise)."""
+    from agents.evaluation.scenarios import default_suite, env_defaults
+
+    rig_file = str(Path(__file__).resolve().parents[1] / "data" / "uaq-levitador" / "rig.yaml")
+    rig = env_defaults(rig_file)
+    lo, hi = rig.reference.range
+    suite = {s.name: s for s in default_suite(rig_file)}
+    for name in ("hold", "steps"):
+        refs = np.asarray(suite[name].references)
+        assert lo - 1e-12 <= refs.min() and refs.max() <= hi + 1e-12 and refs.max() > refs.min()
+    assert suite["noisy"].env_kwargs["sensor"] == {"noise_v": 5 * rig.sensor.noise_v,
+                                                   "current_noise": 3 * rig.sensor.current_noise}
+    assert {s.name: s for s in default_suite("mls")}["noisy"].env_kwargs["sensor"] == {"noise_v": 5 * 0.039,
+                                                                                     "current_noise": 3 * 6.5e-3}
+
+
 # --- bad input is refused before any work, naming the field ------------------------------------------
 
 TINY = Scenario("a", 2, 0, {"randomize": False, "episode_seconds": 0.1})

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import yaml
 
+import maglev_gym
 import train
 from agents.hyperparameters import Hyperparams
 from agents.loading import load_model
@@ -78,6 +79,8 @@ def test_smoke_every_algorithm(tmp_path, algo):
     header = (run / "evaluations.csv").read_text().splitlines()[0]
     assert "rms_gap_error_mm" in header and "success_rate" in header
     _strict_json(run / "training.json")
+    code = json.loads((run / "training.json").read_text())["code"]  # what code made the run
+    assert code["maglev_gym"] == maglev_gym.__version__ and (code["commit"] is None or len(code["commit"]) == 40)
     loaded = load_model(run / "MagLev-v0.zip")
     assert loaded.algo == algo and loaded.wrappers == tuple(args["wrappers"])
     if algo == "ppo":  # a checkpoint is named after its run, as the run's own models are
@@ -571,6 +574,16 @@ def test_observation_keys_of_a_hyperparameter_file_reach_every_env(tmp_path, mon
     assert env_kwargs_for(hold, required=entry.env_kwargs)["integral_time"] == 0.05
 
 
+def test_the_preset_of_a_hyperparameter_file_reaches_every_env(tmp_path, monkeypatch):
+    """A study on another plant writes its preset into best.yml's env_kwargs: trained from it,
+    the periodic evaluation, args.yml and the final evaluation are on that plant as well."""
+    entry = {"env_kwargs": "dict(preset='textbook', episode_seconds=0.2)"}
+    train_kw, eval_kw = _train_recording_envs(tmp_path, monkeypatch, entry)
+    assert train_kw == {"preset": "textbook", "episode_seconds": 0.2} and eval_kw == {"preset": "textbook"}
+    (run,) = (tmp_path / "logs" / "ppo").iterdir()
+    assert yaml.safe_load((run / "args.yml").read_text())["env_kwargs"] == {"preset": "textbook"}
+
+
 def test_observation_key_in_eval_env_kwargs_alone_is_refused(tmp_path, capsys):
     file = tmp_path / "ppo.yml"
     file.write_text(yaml.safe_dump({"MagLev-v0": {"policy": "MlpPolicy",
@@ -633,3 +646,21 @@ def test_a_checkpoint_continues_with_its_own_replay_buffer(tmp_path):
     assert replay_buffer_for(ckpt / "rl_model_400_steps.zip") == ckpt / "rl_model_replay_buffer_400_steps.pkl"
     assert replay_buffer_for(ckpt / "rl_model_800_steps.zip") is None  # not the final model's buffer
     assert replay_buffer_for(tmp_path / "run" / "MagLev-v0.zip") == tmp_path / "run" / "replay_buffer.pkl"
+
+
+def test_a_signal_while_files_are_written_waits_for_them():
+    """Ctrl-C or kill inside signals_deferred: the block's files are written whole, then the
+    interrupt is raised, and the handlers are the ones from before."""
+    from agents.callbacks import signals_deferred
+
+    before = signal.getsignal(signal.SIGINT)
+    written = []
+    with pytest.raises(KeyboardInterrupt, match="held back"):
+        with signals_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGTERM)
+            written.append("model")
+    assert written == ["model"] and signal.getsignal(signal.SIGINT) is before
+    with signals_deferred():  # nothing came: nothing raised
+        written.append("again")
+    assert written == ["model", "again"]

@@ -162,13 +162,15 @@ class Scenario:
         return opts
 
 
-def operating_gaps(params: physics.PlantParams, fractions: Any, max_duty: float = 0.85) -> np.ndarray:
-    """Gaps at ``fractions`` of the env's operating range (its default reference range,
-    5-12 mm times ``z_max / 20 mm``), its top capped at the gap a duty of ``max_duty`` holds
-    on the nominal plant."""
-    zmax = float(params.z_max)
-    k = zmax / 0.020
-    lo, hi = 0.005 * k, 0.012 * k
+def operating_gaps(params: physics.PlantParams, fractions: Any, max_duty: float = 0.85,
+                   gap_range: tuple[float, float] | None = None) -> np.ndarray:
+    """Gaps at ``fractions`` of the env's operating range ``gap_range`` (the env's reference
+    range, :func:`env_defaults`; ``None``: the default one, 5-12 mm times ``z_max / 20 mm``),
+    its top capped at the gap a duty of ``max_duty`` holds on the nominal plant."""
+    if gap_range is None:
+        k = float(params.z_max) / 0.020
+        gap_range = (0.005 * k, 0.012 * k)
+    lo, hi = (float(z) for z in gap_range)
     cand = np.linspace(lo, hi, 57)
     ok = []
     for z in cand:
@@ -179,6 +181,16 @@ def operating_gaps(params: physics.PlantParams, fractions: Any, max_duty: float 
             pass
     hi = max(ok) if ok else lo
     return lo + (hi - lo) * np.asarray(fractions, dtype=float)
+
+
+def env_defaults(preset: str, env_id: str = "MagLev-v0") -> Any:
+    """The env's configuration of ``preset`` with no other keyword argument (a preset file's
+    ``env`` section applied: its reference range, its rig's sensor noise), which the suites'
+    gaps and noise follow."""
+    from maglev_gym.envs.config import make_config, make_two_coil_config
+
+    check_choice("env_id", env_id, ENV_IDS)
+    return (make_two_coil_config if env_id == "MagLevTwoCoil-v0" else make_config)(preset=preset)
 
 
 def plant_of(preset: str, env_id: str = "MagLev-v0") -> physics.PlantParams:
@@ -232,9 +244,10 @@ def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int
     nominal = {**base, "randomize": False}
     bands = {"success_band": 0.025 * zmax, "abs_band": 0.005 * zmax}
 
-    h_ref, h_z0, s_ref, s_z0 = _hold_and_steps(p)
+    cfg = env_defaults(preset, env_id)
+    h_ref, h_z0, s_ref, s_z0 = _hold_and_steps(p, cfg.reference.range)
 
-    mid = float(operating_gaps(p, [0.4])[0])
+    mid = float(operating_gaps(p, [0.4], gap_range=cfg.reference.range)[0])
     mid16 = (mid,) * 16
     z0_16 = mid16
     weight = float(p.m * p.g)
@@ -255,7 +268,8 @@ def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int
         Scenario("mass-change", 16, seed + 4,
                  {**nominal, "disturbances": [Disturbance(kind="mass", value=1.25, t_start=0.5)]},
                  mid16, z0_16, description="mass +25 % at 0.5 s", **bands),
-        Scenario("noisy", 16, seed + 5, {**nominal, "sensor": {"noise_v": 5 * 0.039, "current_noise": 3 * 6.5e-3}},
+        Scenario("noisy", 16, seed + 5,
+                 {**nominal, "sensor": {"noise_v": 5 * cfg.sensor.noise_v, "current_noise": 3 * cfg.sensor.current_noise}},
                  mid16, z0_16, description="sensor noise x5, current noise x3", **bands),
         Scenario("delay", 16, seed + 6, {**nominal, "drive": {"delay_steps": 1}},
                  mid16, z0_16, description="one control period of actuation delay", **bands),
@@ -273,14 +287,15 @@ def _released(p: physics.PlantParams) -> str:
     return f"released {0.5 * unit:.3g}-{unit:.3g} mm off"
 
 
-def _hold_and_steps(p: physics.PlantParams) -> tuple[np.ndarray, ...]:
-    """``hold``'s references and start gaps and ``steps``' (the default suite's layout)."""
+def _hold_and_steps(p: physics.PlantParams, gap_range: tuple[float, float]) -> tuple[np.ndarray, ...]:
+    """``hold``'s references and start gaps and ``steps``' (the default suite's layout) over the
+    env's reference range ``gap_range``."""
     unit = float(p.z_max) / 0.020
-    hold_gaps = operating_gaps(p, [0.0, 1 / 3, 2 / 3, 1.0])
+    hold_gaps = operating_gaps(p, [0.0, 1 / 3, 2 / 3, 1.0], gap_range=gap_range)
     offsets = np.array([-1.0, -0.5, 0.5, 1.0]) * 1e-3 * unit
     h_ref = np.repeat(hold_gaps, len(offsets))
     h_z0 = h_ref + np.tile(offsets, len(hold_gaps))
-    step_gaps = operating_gaps(p, [0.0, 0.5, 1.0])
+    step_gaps = operating_gaps(p, [0.0, 0.5, 1.0], gap_range=gap_range)
     pairs = [(a, b) for a in step_gaps for b in step_gaps if a != b]
     s_z0 = np.array([a for a, _ in pairs] * 2)
     s_ref = np.array([b for _, b in pairs] * 2)
@@ -298,14 +313,15 @@ def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: i
     zmax = float(p.z_max)
     bands = {"success_band": 0.025 * zmax, "abs_band": 0.005 * zmax}
     nominal = {"preset": preset, "randomize": False}
-    h_ref, h_z0, s_ref, s_z0 = _hold_and_steps(p)
+    gap_range = env_defaults(preset, env_id).reference.range
+    h_ref, h_z0, s_ref, s_z0 = _hold_and_steps(p, gap_range)
     every = "all" if env_id == "MagLev-v0" else [n for n in ("thermal", "saturation", "drag", "power_stage",
                                                              "sensor_lag", "ambient_light")]
     warm = {"start_temperature": 60.0}
     every_warm = {name: (warm if name == "thermal" else None) for name in
                   (every if isinstance(every, list) else
                    ("thermal", "eddy", "saturation", "drag", "power_stage", "sensor_lag", "ambient_light"))}
-    long_gaps = operating_gaps(p, [0.0, 1 / 3, 2 / 3, 1.0])
+    long_gaps = operating_gaps(p, [0.0, 1 / 3, 2 / 3, 1.0], gap_range=gap_range)
     effect_ranges = {"effects": 0.3, "winding_warmup": (0.0, 40.0)}
     # +-25 % where the env accepts it (mls does), else the widest it accepts for this plant
     width = next((d for d in (0.25, 0.2, 0.15, 0.1, 0.05)

@@ -26,7 +26,6 @@ Table files are CSV with a header line naming two columns: ``gap`` [m] and ``for
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -36,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ..outputs import json_text
 from ..physics import PlantParams
 from ..physics.preset_file import LAW_CLASSES
 from . import identify
@@ -323,7 +323,7 @@ def write_law_report(result: LawFit, out: str | os.PathLike[str], command: str =
                             + " | ".join(f"{r[k]:.4g}" for k in fields) + " |")
         text += ["", "![law fit](law_fit.png)", ""]
         (tmp / "report.md").write_text("\n".join(text), encoding="utf-8")
-        (tmp / "results.json").write_text(json.dumps({**result.fit_record(command), "tradeoff": result.curve}, indent=2,
-                                                     default=float), encoding="utf-8")
+        (tmp / "results.json").write_text(json_text({**result.fit_record(command), "tradeoff": result.curve}),
+                                          encoding="utf-8")
 
     return write_folder(out, render)

@@ -66,11 +66,12 @@ FIELD_KIND = {"t": "time", "gap": "length", "reference": "length", "true_gap": "
 #: The fewest samples a log may hold (a fit needs a few time constants of data).
 MIN_SAMPLES = 20
 
-#: What a maglev rig's log can hold, in SI units: a sample interval from 1 us to 1 s, gaps
+#: What a maglev rig's log can hold, in SI units: a sample interval from 1 us to 0.1 s (a loop
+#: slower than 10 Hz cannot hold the ball: its unstable pole is tens of rad/s), gaps
 #: within 0.1 m (a ball held by one magnet: travels of a few cm) and no more than 1 mm above
 #: the face (a sensor's offset), currents within 100 A. Outside them the file was read in
 #: the wrong unit or sign (``units``), and a fit would run on nonsense.
-PLAUSIBLE = {"sample_time": (1e-6, 1.0), "gap": (-1e-3, 0.1), "current": 100.0}
+PLAUSIBLE = {"sample_time": (1e-6, 0.1), "gap": (-1e-3, 0.1), "current": 100.0}
 
 class LogError(ValueError):
     """A log file that cannot be used, with the file, line and column named."""
@@ -189,8 +190,9 @@ def first_dropout(t: np.ndarray) -> int | None:
 def dropout_text(t: np.ndarray, k: int) -> str:
     """What :func:`first_dropout`'s sample ``k`` is, for a message."""
     gap, median = float(t[k] - t[k - 1]), float(np.median(np.diff(t)))
-    return (f"time jumps from {float(t[k - 1])!r} to {float(t[k])!r} s, {gap / median:.3g} sample intervals of "
-            f"{median:.4g} s (samples lost); a log is one sample rate: split it at the jump")
+    return (f"time jumps from {float(t[k - 1]):.10g} to {float(t[k]):.10g} s at sample {k}, {gap / median:.3g} sample "
+            f"intervals of {median:.4g} s (samples lost, or a clock jittering by more than "
+            f"{100 * (MAX_INTERVAL_RATIO - 1):.0f} %); a log is one sample rate: split it at the jump, or resample it")
 
 
 def first_non_increasing(t: np.ndarray) -> int | None:

@@ -23,7 +23,6 @@ a run that fails leaves no half-written folder.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -337,6 +336,6 @@ def write_report(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None,
         if _plot_profiles(result, tmp / "profile.png"):
             images.append("profile.png")
         (tmp / "report.md").write_text(report_markdown(result, cv, command, images), encoding="utf-8")
-        (tmp / "results.json").write_text(json.dumps(results_json(result, cv), indent=2, default=float), encoding="utf-8")
+        (tmp / "results.json").write_text(outputs.json_text(results_json(result, cv)), encoding="utf-8")
 
     return write_folder(out, render, owned=("current_*.png", "profile.png"))

@@ -26,7 +26,7 @@ import numpy as np
 from ..checks import check_real_array
 from ..physics import PlantParams
 from ..physics.params import drive_duty, drive_voltage, drive_voltage_slope
-from ..physics.preset_file import read_preset_file
+from ..physics.preset_file import DRIVE_KEYS, read_preset_file
 
 __all__ = ["DriveMap", "Calibration", "load"]
 
@@ -120,7 +120,7 @@ class DriveMap:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "drive") -> DriveMap:
-        allowed = {"gain", "offset", "command_range", "delay_samples", "sample_time", "knee"}
+        allowed = set(DRIVE_KEYS)
         unknown = sorted(set(data) - allowed)
         missing = sorted({"gain", "offset", "command_range"} - set(data))
         if unknown or missing:

@@ -66,7 +66,8 @@ class SensorConfig:
     Attributes:
         ideal: no noise, no ADC quantisation, gain 1 and offset 0 (the exact nominal curve).
         noise_v: sensor output noise std [V]; 0.039 V is the measured 2.7e-5 m position noise
-            times the curve's slope at its centre (9.94 V / 6.89 mm).
+            times the curve's slope at its centre (9.94 V / 6.89 mm; the source does not say at
+            which gap it was measured: at mls's nominal 8 mm the slope is 10 % less).
         current_noise: current measurement noise std [A] (6.5e-3 A measured).
         adc_bits: ADC resolution over ``[-v_range, v_range]``, ``None`` for none.
         v_range: ADC input range [V].
@@ -374,6 +375,10 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     hottest = None
     if "thermal" in spec.plant:
         hottest = float(np.max(p.effect_params.initial_temperature)) + (ro.winding_warmup[1] if cfg.randomize else 0.0)
+    if "power_stage" in spec.plant:
+        what = (f"a plant the episodes can draw (randomization resistance={ro.resistance:g}, effects={ro.effects:g}: "
+                "narrower ranges keep R_s below R)") if cfg.randomize else "the plant"
+        physics.params.check_supply_resistance(plants.records(plants.batch_size or 1), what)
     _check_holdable(p, plants, cfg, spec, hottest)
     full = bool(spec.plant) or two_coil
     effects = spec.plant if full else None

@@ -157,9 +157,11 @@ THERMAL_ITERATIONS = 1000
 
 
 def _heat_at_20(plants: np.ndarray, rest: np.ndarray) -> np.ndarray:
-    """The windings' ohmic heat [W] at 20 C (``R_20``) carrying the rest currents ``rest``
-    (:func:`~.model.rest_state_at`'s first two columns; the eddy loop's not counted)."""
-    return plants["R"] * rest[:, 0] ** 2 + np.where(plants["driven2"], plants["R2"] * rest[:, 1] ** 2, 0.0)
+    """The windings' ohmic heat [W] at 20 C (:func:`~.model.winding_resistances`) carrying the
+    rest currents ``rest`` (:func:`~.model.rest_state_at`'s first two columns; the eddy loop's
+    not counted)."""
+    R20 = model.winding_resistances_at(plants)
+    return R20[:, 0] * rest[:, 0] ** 2 + np.where(plants["driven2"], R20[:, 1] * rest[:, 1] ** 2, 0.0)
 
 
 def _thermal_steady_state(plants: np.ndarray, gaps: np.ndarray, duty2: np.ndarray, T: np.ndarray) -> np.ndarray:

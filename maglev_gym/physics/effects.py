@@ -220,7 +220,9 @@ HOLD_RISE = 20.0
 #: Thermal time constant ``R_th C_th`` of the winding [s] (the mls estimate below).
 THERMAL_TIME = 1120.0
 #: Ball diameters measured or published per preset [m]; the others are solid steel spheres
-#: of the preset's mass (``d = (6 m / (pi rho_steel))^(1/3)``).
+#: of the preset's mass (``d = (6 m / (pi rho_steel))^(1/3)``). mls's is the INTECO ball of
+#: Bocchio's parameters_common.m (61.25 mm, 60.54 g there; the preset's mass is the manual's
+#: 57.1 g). Looked up by the preset's name: a preset file or a renamed copy gets the sphere.
 BALL_DIAMETERS = {"mls": 61.25e-3}
 #: The eddy model's time constant and lagging fraction (chosen, docs/effects.md).
 EDDY_TIME = 1.0e-3
@@ -229,7 +231,7 @@ EDDY_FRACTION = 0.5
 SATURATION_MARGIN = 1.5
 #: Freewheeling diode drop [V] (chosen, docs/effects.md).
 DIODE_DROP = 0.7
-#: The mls supply's source resistance [ohm]: an unregulated 12 V adapter (chosen, docs/effects.md).
+#: The mls supply's source resistance [ohm], out of the preset's R (chosen, docs/effects.md).
 SUPPLY_RESISTANCES = {"mls": 0.5}
 #: Elsewhere the supply's source resistance over the coil's, mls's share (0.5 of 4.84 ohm).
 SUPPLY_RESISTANCE_FRACTION = 0.1

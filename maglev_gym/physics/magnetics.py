@@ -202,8 +202,9 @@ class OffsetInverseInductance(InductanceLaw):
 class TextbookMagnetics(MagneticLaw):
     """Seed 001's model form: constant inductance ``L``, force ``-K i^2 / z``, no back-EMF.
 
-    Seed 001: ``L di/dt = u - R i`` and ``m d2y/dt2 = m g - K i^2 / y``. Its units line for
-    ``K`` is loose; ``K i^2 / z`` is a force, so ``K`` is in N m / A^2. The force is evaluated
+    Seed 001: ``L di/dt = u - R i`` and ``m d2y/dt2 = m g - K i^2 / y``, ``K`` in
+    kg m^2 / (A^2 s^2) = N m / A^2 (``K i^2 / z`` is a force; plant-data.md's kg m^3 would
+    not be). The force is evaluated
     at ``max(z, TEXTBOOK_MIN_GAP)`` so that it stays finite at contact (see that constant).
     """
 

@@ -72,6 +72,8 @@ __all__ = [
     "magnetizing_partials",
     "field_energy",
     "resistances",
+    "winding_resistances",
+    "winding_resistances_at",
     "drive_voltages",
     "one_way",
     "bridge_voltage",
@@ -405,14 +407,27 @@ def field_energy(p, z, i, i2):
 @jit
 def resistances(p, T):
     """The windings' resistances ``(R1, R2)`` [ohm] at temperature ``T`` (``thermal``: copper's
-    ``R_20 (1 + alpha (T - 20 C))`` for the driven windings; the eddy loop's stays)."""
-    R1, R2 = p.R, p.R2
+    ``R_20 (1 + alpha (T - 20 C))`` for the driven windings; the eddy loop's stays). With
+    ``power_stage`` the coil of a one-coil plant keeps ``R - R_s``: seed 000's ``R`` lumps the
+    supply's source resistance in, which the power stage carries as the supply's own (its sag)
+    (:func:`winding_resistances`)."""
+    R1, R2 = winding_resistances(p)
     if p.effects & THERMAL:
         k = 1.0 + ALPHA_COPPER * (T - T_REF)
         R1 = R1 * k
         if p.driven2:
             R2 = R2 * k
     return R1, R2
+
+
+@jit
+def winding_resistances(p):
+    """The windings' resistances ``(R1, R2)`` [ohm] at 20 C: ``R`` and ``R2``, the coil's ``R``
+    less the supply's ``R_s`` under ``power_stage`` on a one-coil plant (:func:`resistances`; a
+    two-coil plant's supply carries both windings' currents, which no one lumped ``R`` stands
+    for: its windings keep theirs)."""
+    R1 = p.R - p.R_supply if (p.effects & POWER_STAGE and not p.driven2) else p.R
+    return R1, p.R2
 
 
 @jit
@@ -790,8 +805,9 @@ def full_jacobian(x, u1, u2, p, A, B):
     _, lam_i, lam_z, F = magnetizing(p, x.z, im)
     lam_ii, lam_iz, lam_zz, F_z, F_i = magnetizing_partials(p, x.z, im)
     R1, R2 = resistances(p, x.T)
-    dR1 = p.R * ALPHA_COPPER if p.effects & THERMAL else 0.0
-    dR2 = p.R2 * ALPHA_COPPER if (p.effects & THERMAL and p.driven2) else 0.0
+    R1_20, R2_20 = winding_resistances(p)
+    dR1 = R1_20 * ALPHA_COPPER if p.effects & THERMAL else 0.0
+    dR2 = R2_20 * ALPHA_COPPER if (p.effects & THERMAL and p.driven2) else 0.0
     u1t, u2t = drive_voltages(p, u1, u2, x.i, x.i2)
     # drive: d(u_t)/d(i) and d(u_t)/d(u)
     du11 = du12 = du21 = du22 = 0.0  # d u_kt / d i_j
@@ -1067,6 +1083,15 @@ def rest_state_at(plants, Z, T, duty2):
     out = np.empty((Z.shape[0], 4))
     for k in range(Z.shape[0]):
         out[k, 0], out[k, 1], out[k, 2], out[k, 3] = rest_state(plants[k], Z[k], T[k], duty2[k])
+    return out
+
+
+@jit_on_arrays
+def winding_resistances_at(plants):
+    """:func:`winding_resistances` of each member: an (n, 2) array of ``(R1, R2)`` at 20 C."""
+    out = np.empty((plants.shape[0], 2))
+    for k in range(plants.shape[0]):
+        out[k, 0], out[k, 1] = winding_resistances(plants[k])
     return out
 
 

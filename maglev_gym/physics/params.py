@@ -254,6 +254,8 @@ class PlantParams:
             out["R2"] = L_nom / (k2 * np.asarray(ep.eddy_time))
         else:
             out["L_leak2"] = 1.0  # no winding 2: i_2 = 0 stays 0 (a placeholder keeps its row regular)
+        if mask & EFFECT_BITS["power_stage"]:
+            check_supply_resistance(out)
         return out
 
     @classmethod
@@ -367,12 +369,27 @@ def stack_params(members: list[PlantParams]) -> PlantParams:
     return dataclasses.replace(first, magnetics=law, effect_params=ep, second_winding=sw, **own)
 
 
+def check_supply_resistance(records: np.ndarray, what: str = "the plant") -> None:
+    """Refuse one-coil plant records (``power_stage`` on) whose supply resistance ``R_s`` is not
+    below the coil's ``R``: ``R`` lumps ``R_s`` in (seed 000), and the coil keeps ``R - R_s``
+    (:func:`~.model.winding_resistances`)."""
+    bad = ~records["driven2"] & ~(records["R_supply"] < records["R"])
+    if np.any(bad):
+        j = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"EffectParams.supply_resistance must be below the coil's resistance R (which lumps the supply's in, "
+            f"seed 000; the power stage leaves the coil R - R_s): {what} has R_s = {records['R_supply'][j]:.4g} ohm "
+            f"against R = {records['R'][j]:.4g} ohm")
+
+
 PRESETS: dict[str, PlantParams] = {
     # plant-data.md entry 1: INTECO MLS, the rig seed 000 describes (E = 12.19 V from the seed).
     # L0 = 2 FemP1 = 0.035042 H, a = FemP2 = 5.8231e-3 m (force fit); R = E / ki = 4.84 ohm
-    # from the manual's current model; L_inf = 0.10 H from the measured L/R of 25-30 ms.
-    # The INTECO sensor saturates near 20 mm, hence the 0-20 mm travel; 8 mm is mid-range
-    # (equilibrium current 0.86 A, duty 0.34).
+    # from the manual's current model (its offset ci = 0.0243 A and lowest duty 0.00498 are
+    # left out: the seed's u = E w; 2.7 % less current at the hold); L_inf = 0.10 H from the
+    # measured L far from the magnet (102.1 mH at 23 mm; the preset's L / R is 21-28 ms
+    # against the measured 25-30 ms). The INTECO sensor saturates near 20 mm, hence the
+    # 0-20 mm travel; 8 mm is mid-range (equilibrium current 0.86 A, duty 0.34).
     "mls": PlantParams(
         name="mls",
         m=0.0571,
@@ -399,7 +416,8 @@ PRESETS: dict[str, PlantParams] = {
         source="seed 001 (Prieur, ECES 511 analytic solution); E chosen here (12 V)",
     ),
     # plant-data.md entry 2: Khalil, Nonlinear Systems, exercise 12.8, u in [0, 15] V.
-    # Equilibrium current (a + z) sqrt(2 m g / (L0 a)): 6.3 A at the 5 cm nominal gap.
+    # Equilibrium current (a + z) sqrt(2 m g / (L0 a)): 6.3 A at the 5 cm nominal gap. The
+    # exercise gives no travel: 10 cm (twice the law's length a) and its middle are chosen here.
     "khalil": PlantParams(
         name="khalil",
         m=0.1,
@@ -411,9 +429,12 @@ PRESETS: dict[str, PlantParams] = {
         b=0.001,
         source="Khalil, Nonlinear Systems, ex. 12.8 (plant-data.md entry 2)",
     ),
-    # plant-data.md entry 3: Hafner & Riedmiller 2011, u in [-60, 60] V, setpoint about 6.5 mm.
-    # Our drive is unipolar (duty in [0, 1]), so E = 60 V keeps the positive half; the force
-    # depends on i^2, so the negative half only speeds up demagnetisation.
+    # plant-data.md entry 3: Hafner & Riedmiller 2011, u in [-60, 60] V, setpoint about 6.5 mm,
+    # a 4 ms control step (the env's default period stays 2 ms: control_period=0.004 is theirs).
+    # The default drive is unipolar (duty in [0, 1]), E = 60 V keeping the positive half; the
+    # force depends on i^2, so the negative half only speeds up demagnetisation, and
+    # drive={"bipolar": True} gives it (duty in [-1, 1]). The 15 mm travel is chosen here
+    # (the source gives none): a little over twice the setpoint.
     "hafner": PlantParams(
         name="hafner",
         m=0.8,

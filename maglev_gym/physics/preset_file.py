@@ -155,14 +155,42 @@ def _parse(path: str, data: Any) -> PresetFile:
     params = _plant(where, data.get("plant"), name, source)
     if sections["drive"]:
         _check_drive_agrees(where, sections["drive"], params)
+    _check_sensor(where, sections["sensor"])
     return PresetFile(path=path, params=params, **sections)
 
 
+#: The drive section's keys (:class:`maglev_gym.calibration.DriveMap`'s fields)
+DRIVE_KEYS = ("gain", "offset", "command_range", "delay_samples", "sample_time", "knee")
+#: The sensor section's keys: the gap sensor's and the current sensor's, each with its own
+SENSOR_KEYS = {"gap": ("gain", "offset", "quantum", "noise_std", "range"), "current": ("quantum", "noise_std")}
+
+
+def _check_sensor(where: str, sensor: Mapping[str, Any]) -> None:
+    """The sensor section holds only :data:`SENSOR_KEYS` (a typo would pass unseen: nothing in
+    the env reads it, the calibration's users do)."""
+    unknown = sorted(set(sensor) - set(SENSOR_KEYS))
+    if unknown:
+        raise ValueError(f"{where}: unknown sensor key(s) {unknown}; valid: {list(SENSOR_KEYS)}")
+    for name, keys in SENSOR_KEYS.items():
+        part = sensor.get(name, {})
+        if not isinstance(part, dict):
+            raise ValueError(f"{where}: sensor.{name} must be a mapping, got {part!r}")
+        unknown = sorted(set(part) - set(keys))
+        if unknown:
+            raise ValueError(f"{where}: unknown sensor.{name} key(s) {unknown}; valid: {list(keys)}")
+
+
 def _check_drive_agrees(where: str, drive: Mapping[str, Any], p: PlantParams) -> None:
-    """The drive section's map must be the plant's drive (``E = gain (c_hi - c_lo)``,
-    ``u_offset = offset + gain c_lo``, ``u_knee = knee``, to 1e-9 relative): a file edited on
-    one side only is refused, whoever reads it (the env runs the plant's drive, the
-    calibration's users the map)."""
+    """The drive section's keys (:data:`DRIVE_KEYS`), and its map must be the plant's drive
+    (``E = gain (c_hi - c_lo)``, ``u_offset = offset + gain c_lo``, ``u_knee = knee``, to 1e-9
+    relative): a file edited on one side only is refused, whoever reads it (the env runs the
+    plant's drive, the calibration's users the map)."""
+    unknown = sorted(set(drive) - set(DRIVE_KEYS))
+    if unknown:
+        raise ValueError(f"{where}: unknown drive key(s) {unknown}; valid: {list(DRIVE_KEYS)}")
+    delay = drive.get("delay_samples", 0)
+    if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+        raise ValueError(f"{where}: drive.delay_samples must be an integer >= 0, got {delay!r}")
     rng = drive.get("command_range")
     if not (isinstance(rng, (list, tuple)) and len(rng) == 2):
         raise ValueError(f"{where}: drive.command_range must be [lo, hi], got {rng!r}")
