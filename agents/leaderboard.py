@@ -116,14 +116,57 @@ def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = 
     for run in find_runs(log_folder):
         if run.env_id != "MagLev-v0":
             continue
-        trained_on = run.preset or MagLevConfig.preset  # args.yml names no preset: the env's default
-        # run numbers follow the order runs started in, so the seed is named where known
-        notes = ([] if run.seed is None else [f"seed {run.seed}"]) + (
-            [] if run.residual is None else [f"residual on {run.residual}"]) + (
-            [] if trained_on == preset else [f"trained on {trained_on}"])
-        name = f"{run.name} ({', '.join(notes)})" if notes else run.name
+        name = run_entry_name(run, preset)
         out.append((name, policies.sb3_entry(run.model_path, name=name, vecnormalize_path=run.vecnormalize_path)))
     return out
+
+
+def run_entry_name(run: Any, preset: str, model: str | Path | None = None) -> str:
+    """A run's name on the board: ``<algo>/<env>_<n>`` (its ``model`` file's name after it when
+    that is not the run's chosen one) and what sets it apart: its seed (run numbers follow the
+    order runs started in), a residual's base, another preset it was trained on, an
+    interrupted training."""
+    trained_on = run.preset or MagLevConfig.preset  # args.yml names no preset: the env's default
+    notes = ([] if run.seed is None else [f"seed {run.seed}"]) + (
+        [] if run.residual is None else [f"residual on {run.residual}"]) + (
+        [] if trained_on == preset else [f"trained on {trained_on}"]) + (
+        ["training interrupted"] if _interrupted(run.path) else [])
+    name = run.name
+    if model is not None and Path(model).resolve() != Path(run.model_path).resolve():
+        name += f"/{Path(model).name}"
+    return f"{name} ({', '.join(notes)})" if notes else name
+
+
+def _interrupted(run_dir: str | Path) -> bool:
+    """Whether the run's ``training.json`` says Ctrl-C or kill stopped its training."""
+    import json
+
+    try:
+        return bool(json.loads((Path(run_dir) / "training.json").read_text()).get("interrupted"))
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def named_entry(entry: str, preset: str) -> tuple[str, Any]:
+    """``(name, entry)`` of an ``--entries`` item: a run folder, or a model file in one, named
+    as :func:`discover_entries` names the run (not by its path, which differs from machine to
+    machine); anything else by itself."""
+    path = Path(entry)
+    folder = path if path.is_dir() else path.parent
+    if not (folder / "args.yml").is_file():
+        return entry, entry
+    from agents.runs import find_runs
+
+    run = next((r for r in find_runs(folder.parent.parent) if Path(r.path).resolve() == folder.resolve()), None)
+    if run is None or run.env_id != "MagLev-v0":
+        return entry, entry
+    model = Path(run.model_path) if path.is_dir() else next(
+        (m for m in (path, path.with_name(path.name + ".zip")) if m.is_file()), None)  # SB3 names models without .zip
+    if model is None:
+        return entry, entry  # not there: the entry's own error says so
+    name = run_entry_name(run, preset, model)
+    vecnormalize = run.vecnormalize_path if path.is_dir() else None
+    return name, policies.sb3_entry(str(model), name=name, vecnormalize_path=vecnormalize)
 
 
 def ranked(results: list[EntryResult]) -> list[EntryResult]:
@@ -244,6 +287,18 @@ def working(results: list[EntryResult]) -> list[tuple[str, Any]]:
     return [(r.name, r.entry) for r in results if r.error is None and r.entry is not None]
 
 
+#: line styles and markers the plots cycle with matplotlib's ten colours: entries whose curves
+#: coincide stay visible (a dashed line over a solid one), and 20 entries differ in colour or style
+LINE_STYLES = ("-", "--", "-.", ":")
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
+
+
+def entry_style(k: int) -> dict[str, Any]:
+    """The plot style of the ``k``-th entry: colour ``C{k % 10}``, a line style and a marker
+    that change every entry (unique colour and style pairs up to 20 entries)."""
+    return {"color": f"C{k % 10}", "linestyle": LINE_STYLES[k % len(LINE_STYLES)], "marker": MARKERS[(k // 2) % len(MARKERS)]}
+
+
 def plot_step_response(results: list[EntryResult], preset: str, path: Path, progress: bool = False) -> None:
     """Gap against time of every (working) entry on the same step."""
     import matplotlib
@@ -254,7 +309,8 @@ def plot_step_response(results: list[EntryResult], preset: str, path: Path, prog
     sc = step_scenario(preset)
     fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
     ref_drawn = False
-    for r in evaluate_entries(working(results), [sc], keep_trajectories=True, progress=progress, desc="step response"):
+    for k, r in enumerate(evaluate_entries(working(results), [sc], keep_trajectories=True, progress=progress,
+                                           desc="step response")):
         if r.error is not None:
             print(f"[leaderboard] step response of {r.name} failed: {r.error}", file=sys.stderr)
             continue
@@ -264,7 +320,9 @@ def plot_step_response(results: list[EntryResult], preset: str, path: Path, prog
         if not ref_drawn:
             ax.plot(t, tr.reference[0, :n] * 1e3, "k--", lw=1, label="reference")
             ref_drawn = True
-        ax.plot(t, tr.gap[0, :n] * 1e3, lw=1.3, label=r.name)
+        style = entry_style(k)
+        ax.plot(t, tr.gap[0, :n] * 1e3, lw=1.6 if style["linestyle"] == "-" else 1.3, color=style["color"],
+                linestyle=style["linestyle"], label=r.name)
     ax.set_xlim(0.0, 1.2)
     ax.invert_yaxis()
     ax.set_xlabel("time [s]")
@@ -313,8 +371,9 @@ def plot_deviation(sweep: dict[str, list[float | None]], path: Path, deviations:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-    for name, rates in sweep.items():
-        ax.plot(np.asarray(deviations) * 100, np.array(rates, dtype=float) * 100, "o-", label=name)
+    for k, (name, rates) in enumerate(sweep.items()):
+        ax.plot(np.asarray(deviations) * 100, np.array(rates, dtype=float) * 100, label=name, markersize=5,
+                markerfacecolor="none", **entry_style(k))
     ax.set_xlabel("plant randomisation width +-[%] (m, R, E, inductance law)")
     ax.set_ylabel("success rate [%]")
     ax.set_ylim(-5, 105)
@@ -412,7 +471,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.fail(f"--entries: {exc}")
 
     builtins = BUILTIN_ORDER if args.entries is None else ()
-    entries = _unique_entries([(str(e), str(e)) for e in args.entries or ()] + discover_entries(log_folder, builtins, args.preset))
+    entries = _unique_entries([named_entry(str(e), args.preset) for e in args.entries or ()]
+                              + discover_entries(log_folder, builtins, args.preset))
     progress = not args.no_progress
     written = []
 

@@ -88,6 +88,10 @@ def collect(log_folder: Path, algos: list[str], seeds: list[int], scenario: str,
                 row.update(success=me["success_rate"], rms_mm=me["rms_mm"], rms_steady_mm=me["rms_steady_mm"],
                            lqr_success=lqr["success_rate"], lqr_rms_mm=lqr["rms_mm"],
                            beats=bool(me["success_rate"] >= lqr["success_rate"] and me["rms_mm"] < lqr["rms_mm"]))
+        from agents.runs import run_config
+
+        config = run_config(path) or {}
+        row["eval_env_kwargs"] = dict(config.get("eval_env_kwargs") or {})
         curve = path / "evaluations.csv"
         if curve.is_file():
             with open(curve) as f:
@@ -130,7 +134,7 @@ def report(rows: list[dict], scenario: str) -> str:
     return "\n".join(lines)
 
 
-def plot(rows: list[dict], path: Path, scenario: str = "randomized") -> None:
+def plot(rows: list[dict], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -142,15 +146,18 @@ def plot(rows: list[dict], path: Path, scenario: str = "randomized") -> None:
     fig, axes = plt.subplots(2, len(algos), figsize=(5.5 * len(algos), 6.5), squeeze=False)
     for j, algo in enumerate(algos):
         rs = [r for r in rows if r["algo"] == algo and r.get("curve")]
-        lqr = [r["lqr_rms_mm"] for r in rs if "lqr_rms_mm" in r]
         for r in rs:
             t = [c["timesteps"] for c in r["curve"]]
             axes[0, j].plot(t, [c["rms_gap_error_mm"] for c in r["curve"]], marker=".", label=f"seed {r['seed']}")
             axes[1, j].plot(t, [100 * c["success_rate"] for c in r["curve"]], marker=".", label=f"seed {r['seed']}")
-        if lqr:
-            axes[0, j].axhline(np.mean(lqr), color="k", ls="--", lw=1, label=f"lqr (harness, {scenario})")
-        axes[0, j].set_yscale("log")
-        axes[0, j].set_title(f"{algo.upper()}: periodic evaluation, randomised env")
+        # the curves are the run's periodic evaluation env (its eval_env_kwargs), not a harness
+        # scenario: no lqr line from another task beside them (the table compares with lqr)
+        rms = [c["rms_gap_error_mm"] for r in rs for c in r["curve"] if c["rms_gap_error_mm"] > 0]
+        if rms and max(rms) > 10 * min(rms):  # log only where the range spans a decade
+            axes[0, j].set_yscale("log")
+        kw = {k: v for r in rs for k, v in r.get("eval_env_kwargs", {}).items()}
+        env = ", ".join(f"{k}={v}" for k, v in sorted(kw.items())) or "the training env's defaults"
+        axes[0, j].set_title(f"{algo.upper()}: periodic evaluation\n({env})", fontsize=9)
         axes[0, j].set_ylabel("RMS gap error [mm]")
         axes[1, j].set_ylabel("success rate [%]")
         axes[1, j].set_xlabel("training steps")
@@ -201,7 +208,7 @@ def main(argv=None) -> int:
         run_jobs(jobs, args.parallel, log_folder / "quality_logs")
     rows = collect(log_folder, args.algos, args.seeds, args.scenario, args.reevaluate)
     print(report(rows, args.scenario))
-    plot(rows, plot_path, args.scenario)
+    plot(rows, plot_path)
     return 0
 
 

@@ -116,8 +116,7 @@ def compiled_for(dispatcher: Any, *args: Any) -> Any:
     (compiled or loaded from the cache now), callable without numba's dispatch.
 
     At every call numba's dispatcher works out each argument's type to choose the compiled
-    version (record arrays cost the most; a single-env step is about 6 % shorter without it,
-    docs/experiments.md). The
+    version (record arrays cost the most; docs/experiments.md has the measurement). The
     envs' steps call one function with arrays whose types are fixed when the env is made (the
     env's own records and buffers, the action converted to one dtype and layout), so they
     look the version up once. The returned function checks nothing: each call must pass

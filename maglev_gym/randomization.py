@@ -21,7 +21,7 @@ import numpy as np
 
 from .checks import check_number
 from .physics import PlantParams, model
-from .physics.effects import EFFECT_BITS, EffectSpec
+from .physics.effects import EFFECT_BITS, PLANT_EFFECTS, EffectSpec
 from .physics.params import drive_voltage
 
 __all__ = [
@@ -127,8 +127,7 @@ def _law_names(p: PlantParams) -> tuple[str, ...]:
 def plant_effect_fields(names: Any) -> list[str]:
     """The :class:`~maglev_gym.physics.effects.EffectParams` fields randomised for the plant
     effects ``names``, in a fixed order."""
-    return [f for name in ("thermal", "eddy", "saturation", "drag", "power_stage") if name in names
-            for f in EFFECT_RANDOMIZED[name]]
+    return [f for name in PLANT_EFFECTS if name in names for f in EFFECT_RANDOMIZED[name]]
 
 
 def sampled_plants(nominal: PlantParams, factors: np.ndarray, effect_factors: np.ndarray | None = None,
@@ -335,8 +334,7 @@ def sample_episodes(
 
 def _copy_records(dst: np.ndarray, src: np.ndarray) -> None:
     """``dst[...] = src`` for record arrays of one dtype (``dst`` may be a field of a larger
-    record, strided), copied as raw bytes: numpy copies structured records field by field,
-    about 20 times slower."""
+    record, strided), copied as raw bytes (numpy copies structured records field by field)."""
     raw = np.dtype((np.void, src.dtype.itemsize))
     dst.view(raw)[...] = src.view(raw)
 
@@ -348,7 +346,7 @@ class EpisodePool:
 
     The first draw after :meth:`clear` draws ``block`` episodes, later ones ``refill``
     (default ``block``): a reset stays quick, and a long run spreads the sampler's fixed cost
-    (a few hundred microseconds a call, whatever its size) over more episodes.
+    per call, whatever its size, over more episodes.
     :meth:`take` gives the next ``k`` episodes (copies, for a reset); the batched env's
     autoreset reads :attr:`episodes` and :attr:`references` from :attr:`cursor` on, in the
     compiled step, until they run out; :meth:`reserve` then refills. Either way the pool
@@ -380,7 +378,7 @@ class EpisodePool:
             block = self.block if self.episodes is None else self.refill
             # what is left first, the new block drawn straight into the buffer behind it; a
             # buffer used up is zeroed and drawn into again (a new one's pages fault on first
-            # touch: about 330 faults a refill of 4096 beside a 256-member env)
+            # touch)
             if left == 0 and self.episodes is not None and self.episodes.shape[0] == block:
                 episodes = self.episodes
                 episodes.view(np.uint8)[...] = 0

@@ -207,8 +207,9 @@ class CurrentSensor:
 
 @dataclass(frozen=True)
 class SensorEffects:
-    """Nominal values of the measurement effects (chosen, docs/effects.md); each is
-    randomised per episode by ``RandomizationConfig.effects``.
+    """Nominal values of the measurement effects (chosen, docs/effects.md); the lag, the
+    ambient offset, drift and flicker are randomised per episode (``RandomizationConfig.effects``,
+    ``maglev_gym.randomization.EFFECT_RANDOMIZED``), the drift's time and the mains frequency not.
 
     Attributes:
         lag_time: the photodetector's time constant ``tau_s`` [s] (``sensor_lag``).

@@ -499,3 +499,26 @@ def test_the_rig_presets_gap_noise_is_the_rigs_at_its_operating_gap():
     env = gym.make("MagLev-v0", preset="data/uaq-levitador/rig.yaml")
     sensor = env.unwrapped.sensor
     assert sensor.noise_v / abs(sensor.slope(float(rig.params.z_nominal))) == pytest.approx(rig.sensor["gap"]["noise_std"])
+
+
+def test_a_report_folder_shows_one_run_of_either_kind(tmp_path: Path) -> None:
+    """A law-table report over a log calibration's folder (or the other way) removes the other
+    kind's files it did not write; files that are no report's stay."""
+    from maglev_gym.calibration.report import write_folder
+
+    out = tmp_path / "report"
+    out.mkdir()
+    for name in ("current_old.png", "held_current.png", "profile.png", "notes.txt"):
+        (out / name).write_text("earlier")
+    write_folder(out, lambda tmp: [(tmp / n).write_text("new") for n in ("report.md", "law_fit.png")])
+    assert sorted(p.name for p in out.iterdir()) == ["law_fit.png", "notes.txt", "report.md"]
+
+
+def test_the_drive_map_saturates_outside_its_command_range() -> None:
+    """An 8-bit PWM's command 300 is full duty, not 118 % of it: volts and duty stop at the
+    range's ends, where the slope is 0."""
+    d = calibration.DriveMap(0.02, -1.0, (0.0, 255.0), knee=0.5)
+    assert d(300.0) == d(255.0) and d(-5.0) == d(0.0)
+    assert d.duty(300.0) == 1.0 and d.duty(-5.0) == 0.0 and d.duty(127.5) == pytest.approx(0.5)
+    assert d.slope(300.0) == 0.0 and d.slope(100.0) > 0.0
+    np.testing.assert_allclose(d(np.array([100.0, 400.0])), [d(100.0), d(255.0)])

@@ -212,6 +212,26 @@ def test_a_run_trained_on_another_preset_says_so_in_its_name(tmp_path):
                      "ppo/MagLev-v0_3 (seed 3, trained on mls)"]
 
 
+def test_entries_on_the_command_line_are_named_as_their_runs(tmp_path):
+    """A run folder (or a model in one) given with --entries is named as discovery names its run,
+    not by its path (which differs between machines, and breaks a merge of shards); an
+    interrupted training says so."""
+    import json
+
+    run = tmp_path / "logs" / "ppo" / "MagLev-v0_4"
+    run.mkdir(parents=True)
+    (run / "MagLev-v0.zip").write_bytes(b"")
+    (run / "args.yml").write_text(yaml.safe_dump({"algo": "ppo", "seed": 7, "env_kwargs": {}}))
+    assert leaderboard.named_entry(str(run), "mls")[0] == "ppo/MagLev-v0_4 (seed 7)"
+    (run / "best_model.zip").write_bytes(b"")
+    (run / "training.json").write_text(json.dumps({"interrupted": True}))
+    assert leaderboard.named_entry(str(run), "mls")[0] == "ppo/MagLev-v0_4 (seed 7, training interrupted)"
+    name, entry = leaderboard.named_entry(str(run / "MagLev-v0.zip"), "mls")
+    assert name == "ppo/MagLev-v0_4/MagLev-v0.zip (seed 7, training interrupted)" and entry.source.endswith("MagLev-v0.zip")
+    assert leaderboard.named_entry("lqr", "mls") == ("lqr", "lqr")
+    assert leaderboard.named_entry(str(tmp_path / "model.zip"), "mls")[0] == str(tmp_path / "model.zip")
+
+
 def test_a_run_folder_is_an_entry(log_folder, tmp_path):
     """A run folder stands for its model (best_model.zip, else the final one), with its run's
     settings, as agents.export reads one."""

@@ -218,6 +218,7 @@ def verdict(result: dict, name: str, reference: str = "lqr", scenario: str = "ra
 
 _COLUMNS = (("success_rate", "success", "{}%"), ("rms_mm", "RMS mm", "{:.3f}"),
             ("rms_steady_mm", "steady mm", "{:.3f}"), ("settling_time_s", "settle s", "{:.2f}"),
+            ("settled_fraction", "settled", "{:.0%}"),  # the settling time is over these episodes only
             ("chatter", "chatter", "{:.3f}"))
 
 

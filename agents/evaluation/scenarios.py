@@ -63,6 +63,7 @@ import numpy as np
 
 from maglev_gym import physics
 from maglev_gym.checks import check_choice, check_int, check_number, check_real_array
+from maglev_gym.physics.effects import EFFECT_NAMES
 
 __all__ = ["Scenario", "default_suite", "realistic_suite", "SUITES", "select", "operating_gaps", "SCENARIO_NAMES",
            "REALISTIC_NAMES", "ENV_IDS", "plant_of"]
@@ -252,7 +253,7 @@ def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int
     z0_16 = mid16
     weight = float(p.m * p.g)
 
-    Disturbance = _disturbance_class()
+    from maglev_gym.envs import Disturbance
     suite = [
         Scenario("hold", 16, seed, nominal, tuple(h_ref), tuple(h_z0),
                  description=f"nominal plant, hold at 4 gaps, {_released(p)}", **bands),
@@ -315,12 +316,11 @@ def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: i
     nominal = {"preset": preset, "randomize": False}
     gap_range = env_defaults(preset, env_id).reference.range
     h_ref, h_z0, s_ref, s_z0 = _hold_and_steps(p, gap_range)
-    every = "all" if env_id == "MagLev-v0" else [n for n in ("thermal", "saturation", "drag", "power_stage",
-                                                             "sensor_lag", "ambient_light")]
+    # the two-coil plant's second winding is the control winding: no eddy loop
+    every = "all" if env_id == "MagLev-v0" else [n for n in EFFECT_NAMES if n != "eddy"]
     warm = {"start_temperature": 60.0}
     every_warm = {name: (warm if name == "thermal" else None) for name in
-                  (every if isinstance(every, list) else
-                   ("thermal", "eddy", "saturation", "drag", "power_stage", "sensor_lag", "ambient_light"))}
+                  (every if isinstance(every, list) else EFFECT_NAMES)}
     long_gaps = operating_gaps(p, [0.0, 1 / 3, 2 / 3, 1.0], gap_range=gap_range)
     effect_ranges = {"effects": 0.3, "winding_warmup": (0.0, 40.0)}
     # +-25 % where the env accepts it (mls does), else the widest it accepts for this plant
@@ -375,16 +375,3 @@ def select(suite: list[Scenario], names: Any) -> list[Scenario]:
     return [s for s in suite if s.name in set(names)]
 
 
-def _disturbance_class() -> Any:
-    try:
-        from maglev_gym.envs import Disturbance  # the env's own type (contract)
-    except ImportError:  # env not importable: a stand-in with the same fields
-
-        @dataclass(frozen=True)
-        class Disturbance:  # type: ignore[no-redef]
-            kind: str
-            value: float
-            t_start: float = 0.0
-            t_end: float | None = None
-
-    return Disturbance

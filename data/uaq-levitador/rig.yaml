@@ -45,15 +45,15 @@ fit:
     L0: {value: 0.03890655560184544, unit: H, status: fitted, low: 0.035389196787711706, high: 0.04242391441597917,
       std: 0.0017946037998035707}
     a: {value: 0.0052, unit: m, status: fixed}
-    L1: {value: 0.04420666240316474, unit: H, status: fitted, low: 0.03442818329655793, high: 0.056762478112597915,
+    L1: {value: 0.04420666240316474, unit: H, status: fitted, low: 0.03328071895457909, high: 0.06215910491808747,
       std: 0.003381001939301552}
-    R: {value: 3.903432287315595, unit: ohm, status: fitted, low: 3.287104876676175, high: 4.696431398714668,
+    R: {value: 3.903432287315595, unit: ohm, status: fitted, low: 3.2149952644016873, high: 5.037732455708789,
       std: 0.20517463929197288}
-    gain: {value: 0.4895987092024158, unit: V per command unit, status: fitted, low: 0.41207043129403487,
-      high: 0.5893363153423722, std: 0.026636300437953328}
-    offset: {value: -1.7915903525153265, unit: V, status: fitted, low: -2.1583103290175565, high: -1.5065065441437562,
+    gain: {value: 0.4895987092024158, unit: V per command unit, status: fitted, low: 0.4029978338769165,
+      high: 0.6322586086839679, std: 0.026636300437953328}
+    offset: {value: -1.7915903525153265, unit: V, status: fitted, low: -2.3161218910820045, high: -1.4731405183229411,
       std: 0.10796935557960068}
-    knee: {value: 0.8415760203392019, unit: V, status: fitted, low: 0.7072786618053639, high: 1.0143873872947022,
+    knee: {value: 0.8415760203392019, unit: V, status: fitted, low: 0.6915672616044909, high: 1.088771870007147,
       std: 0.051108196100420666}
     delay_samples: {value: 0.0, unit: samples, status: chosen, note: 'the lowest cost (cost by option
         0: 0.001004, 1: 0.01175; 95 % threshold 8.96e-06)'}
@@ -79,8 +79,11 @@ fit:
       +0.41 gain, +0.42 offset, +0.42 knee.', 'unipolar: the knee map''s volts are > 0, so the current
       it drives never reverses: the clamp is set and never acts.', 'sensor_gain, sensor_offset: no reference
       sensor (true_gap) in the logs: the gap sensor''s gain and offset are not identifiable.', 'a fixed
-      by the user; with it free the logs give L0 in [0.03653, 0.0663] H; a in [0.0007102, 0.003457] m:
-      not identifiable (a).']
+      by the user; with it free the logs give L0 in [0.03653, 0.06945] H; a in [0.0007102, 0.003845] m:
+      not identifiable (a).', 'the travel z_max = 0.02087 m is the largest logged gap (no --travel): the
+      env''s end of travel and its stops are there; --travel gives the rig''s.', 'the commands of duty
+      0 and 1 are the logged extremes 0 and 9.86 (no --command-range): the env''s duty spans what was
+      logged; --command-range gives the drive''s.']
   cross_validation:
     dataset_constante_20251217_205611: {nrmse: 0.06069659272486414, persistence_nrmse: 0.32265718061418003,
       quasi_steady_samples: 2334.0, held_median_error: 0.13674187264926935, held_bias: -0.13674187264926935,

@@ -326,10 +326,6 @@ class _Plants:
         )
 
 
-def _record_params(plants: _Plants, rec: np.ndarray) -> PlantParams:
-    return PlantParams.from_records(plants.template, rec).member(0)
-
-
 # ------------------------------------------------------------------------------ the stages
 def _resolve(logs: Sequence[RigLog], opts: FitOptions) -> tuple[tuple[float, float], float]:
     if not logs:
@@ -441,10 +437,15 @@ def _force_start(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit]) -> d
 def _force_fit(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit]) -> Solution:
     used = [lf for lf in fits if lf.quasi.sum() >= 1]
     if not used:
+        z_max = float(plants.z_max)
+        margin = 0.1 * z_max if opts.quasi_steady.margin is None else opts.quasi_steady.margin
+        near_end = all(np.all(lf.gap > z_max - margin) for lf in fits)
+        travel = (f"; every sample lies within {margin:g} m of the end of travel z_max = {z_max:g} m"
+                  + (" (the largest logged gap: --travel gives the rig's)" if opts.travel is None else "")) if near_end else ""
         raise ValueError(
             f"no quasi-steady samples in the logs {[lf.log.name for lf in fits]} (ball off the stops, drive not saturated, |acceleration| <= "
             f"{0.05 * opts.g if opts.quasi_steady.max_accel is None else opts.quasi_steady.max_accel:g} m/s^2 over "
-            f"{opts.quasi_steady.window:g} s): the force law cannot be fitted"
+            f"{opts.quasi_steady.window:g} s){travel}: the force law cannot be fitted"
         )
     z = [np.ascontiguousarray(lf.gap[lf.quasi]) for lf in used]
     i = [lf.resting_current(opts.g) for lf in used]
@@ -645,6 +646,11 @@ def _discrete_estimates(opts: FitOptions, sol: Solution, tried: list[dict[str, A
         detail = f"cost by option {costs}; 95 % threshold {0.5 * thr:.3g}"
         if margin > thr:
             out[name] = Estimate(name, float(value), unit, "chosen", note=f"the lowest cost ({detail})")
+        elif name == "unipolar" and rivals and abs(margin) <= 1e-9 * sol.sse:
+            # the same fit either way: the logged current never nears zero, where the clamp acts
+            out[name] = Estimate(name, float(value), unit, "not fitted",
+                                 note=f"the clamp never acts in these logs (the same cost either way: {detail}); "
+                                      f"set to {bool(value)}, --unipolar chooses")
         else:
             out[name] = Estimate(name, float(value), unit, "not identifiable",
                                  note=f"the logs cannot tell the options apart ({detail})")
@@ -769,6 +775,12 @@ def calibrate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[s
     if delay > 1:
         notes.append(f"the drive's delay of {delay} samples is in the drive section; the env's drive delays at most one "
                      "control period, so the preset's env runs with one (drive.delay_steps 1).")
+    if (travel or opts.travel) is None:
+        notes.append(f"the travel z_max = {z_max:g} m is the largest logged gap (no --travel): the env's end of travel "
+                     "and its stops are there; --travel gives the rig's.")
+    if (command_range or opts.command_range) is None:
+        notes.append(f"the commands of duty 0 and 1 are the logged extremes {rng[0]:g} and {rng[1]:g} (no "
+                     "--command-range): the env's duty spans what was logged; --command-range gives the drive's.")
     return CalibrationResult(opts, params, drive, estimates, fits, force, elec, tried, sensor, env, notes, weak, freed)
 
 
@@ -818,7 +830,8 @@ def _not_identifiable_message(bad: Sequence[Estimate], weak: Mapping[str, Any], 
         if np.isfinite(e.std):
             lines.append(f"  {e.name} = {e.value:.4g} {e.unit}, 95 % interval [{e.low:.4g}, {e.high:.4g}]")
         else:
-            lines.append(f"  {e.name} = {e.value:g}: {e.note}")
+            shown = bool(e.value) if e.name == "unipolar" else f"{e.value:g}"
+            lines.append(f"  {e.name} = {shown}: {e.note}")
     if weak and any(e.name in weak["direction"] for e in bad):
         lines.append(f"they trade off along (relative changes) {_direction_text(weak)}: moving along it barely changes the fit.")
     force = [e.name for e in bad if e.name in opts.force_names]

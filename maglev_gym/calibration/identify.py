@@ -255,7 +255,9 @@ def solve(problem: Problem, *, profile: bool = False, max_nfev: int | None = Non
     :func:`weakest_direction`): that parameter is stepped by :data:`PROFILE_STEPS` each way,
     the others refitted at each step, as long as the cost stays within the 95 % threshold
     (:attr:`Solution.threshold`). Every parameter's interval is widened to the range it
-    covers along that path: a curved valley that the linearisation misses is found so.
+    covers along that path, out to where the path crosses the threshold (interpolated between
+    the last step inside and the first outside): a curved valley that the linearisation misses
+    is found so.
     """
     free = problem.free
     if not free:  # every parameter fixed (a stage the user pinned): its residual, nothing estimated
@@ -328,7 +330,7 @@ def _profile(problem: Problem, free: list[str], best: dict[str, float], sse: flo
     path = [{"value": best[name], "dsse": 0.0, "inside": True, "values": dict(best)}]
     lo, hi = problem.lower.get(name, -np.inf), problem.upper.get(name, np.inf)
     for sign in (+1, -1):
-        start = dict(best)
+        start, d_start = dict(best), 0.0
         for step in PROFILE_STEPS:
             value = best[name] + sign * step * sizes[k] if signed[k] else best[name] * float(np.exp(sign * step))
             if not lo < value < hi:
@@ -343,8 +345,14 @@ def _profile(problem: Problem, free: list[str], best: dict[str, float], sse: flo
                 rr = problem.residual(values)
                 d = float(rr @ rr) - sse
             inside = d <= threshold
+            if not inside:
+                # the crossing of the threshold, between the last step inside and this one (linear
+                # in the values): the interval reaches it, not the grid's last step inside
+                f = (threshold - d_start) / (d - d_start) if d > d_start else 0.0
+                cross = {n: start[n] + f * (values[n] - start[n]) for n in values}
+                path.append({"value": cross[name], "dsse": threshold, "inside": True, "values": cross})
             path.append({"value": value, "dsse": d, "inside": inside, "values": values})
             if not inside:
                 break
-            start = values
+            start, d_start = values, d
     return sorted(path, key=lambda pt: pt["value"])

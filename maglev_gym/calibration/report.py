@@ -60,10 +60,6 @@ def _fmt(x: float, digits: int = 4) -> str:
     return f"{x:.{digits}g}"
 
 
-def _pct(x: float) -> str:
-    return "-" if not math.isfinite(x) else f"{100 * x:+.1f} %" if x < 0 else f"{100 * x:.1f} %"
-
-
 def display(e: Any) -> str:
     """An estimate's value as the report shows it (the clamp as a bool, the delay as an int)."""
     if e.name == "unipolar":
@@ -135,7 +131,9 @@ def report_markdown(result: CalibrationResult, cv: Sequence[dict[str, Any]] | No
     lines += ["", "## Errors per recording (the fit on every recording)", "",
               "Current NRMSE: RMS error of the free-run current / standard deviation of the logged current. "
               "Held current on the quasi-steady samples, two measures: *force law*, the law's holding current at the "
-              "logged gap against the logged current (`i_hold(z) / i - 1`), and *simulated*, the free-run simulated "
+              "logged gap against the current that holds the ball at rest there (the logged one with the ball's "
+              "acceleration taken out, `i_rest = i sqrt(g / (g - a))`: `i_hold(z) / i_rest - 1`), and *simulated*, "
+              "the free-run simulated "
               "current against the logged one (`i_sim / i - 1`); each the median of its magnitude / its median (the "
               "bias). Persistence: the forecast `i[n] = i[n-1]`, for scale.", "",
               "| recording | current NRMSE | persistence NRMSE | " + " | ".join(f"{n}: median / bias" for n in HELD_MEASURES.values())
@@ -313,10 +311,17 @@ def _plot_profiles(result: CalibrationResult, path: Path) -> bool:
     return True
 
 
-def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], owned: Sequence[str] = ()) -> list[Path]:
+#: The files a report folder holds, of either kind (a calibration from logs, a law fitted to a
+#: table): a report removes the other run's and kind's that it did not write, so that the
+#: folder shows one run
+REPORT_FILES = ("report.md", "results.json", "current_*.png", "held_current.png", "drive_map.png", "profile.png",
+                "law_fit.png")
+
+
+def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None]) -> list[Path]:
     """:func:`maglev_gym.outputs.write_folder` into the report folder ``out`` (checked as
-    ``--report``; ``owned`` as there)."""
-    return outputs.write_folder(out, render, option="--report", owned=owned)
+    ``--report``; the files of :data:`REPORT_FILES` it did not write removed)."""
+    return outputs.write_folder(out, render, option="--report", owned=REPORT_FILES)
 
 
 def write_report(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None, out: str | os.PathLike[str],
@@ -338,4 +343,4 @@ def write_report(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None,
         (tmp / "report.md").write_text(report_markdown(result, cv, command, images), encoding="utf-8")
         (tmp / "results.json").write_text(outputs.json_text(results_json(result, cv)), encoding="utf-8")
 
-    return write_folder(out, render, owned=("current_*.png", "profile.png"))
+    return write_folder(out, render)

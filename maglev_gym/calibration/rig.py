@@ -85,15 +85,23 @@ class DriveMap:
         """The plant's affine volts at duty 0 [V] (its coil voltage there without a knee)."""
         return self.offset + self.gain * self.command_range[0]
 
+    def _clipped(self, command: Any) -> np.ndarray:
+        """Commands within the command range: the drive's duty stops at 0 and 1 there."""
+        lo, hi = self.command_range
+        return np.clip(check_real_array("command", command), lo, hi)
+
     def __call__(self, command: Any) -> Any:
         """Coil volts for commands ``c`` (floats or arrays): ``gain c + offset`` through the
-        knee (:func:`maglev_gym.physics.params.drive_voltage`, the plant's drive on arrays)."""
-        out = drive_voltage(self.gain, self.offset, self.knee, check_real_array("command", command))
+        knee (:func:`maglev_gym.physics.params.drive_voltage`, the plant's drive on arrays), a
+        command outside the command range as its end (the duty saturates at 0 and 1)."""
+        out = drive_voltage(self.gain, self.offset, self.knee, self._clipped(command))
         return float(out) if np.ndim(out) == 0 else out
 
     def slope(self, command: Any) -> Any:
-        """``du/dc`` [V per command unit] at commands ``c``."""
-        out = drive_voltage_slope(self.gain, self.offset, self.knee, check_real_array("command", command))
+        """``du/dc`` [V per command unit] at commands ``c`` (0 outside the command range)."""
+        c = check_real_array("command", command)
+        lo, hi = self.command_range
+        out = np.where((c >= lo) & (c <= hi), drive_voltage_slope(self.gain, self.offset, self.knee, c), 0.0)
         return float(out) if np.ndim(out) == 0 else out
 
     def inverse(self, volts: Any) -> Any:
@@ -102,8 +110,9 @@ class DriveMap:
         return float(out) if np.ndim(out) == 0 else out
 
     def duty(self, command: Any) -> Any:
-        """The env's duty for commands ``c``: ``(c - c_lo) / (c_hi - c_lo)``."""
-        out = (check_real_array("command", command) - self.command_range[0]) / self.span
+        """The env's duty for commands ``c``: ``(c - c_lo) / (c_hi - c_lo)``, in [0, 1] (a command
+        outside the range saturates)."""
+        out = (self._clipped(command) - self.command_range[0]) / self.span
         return float(out) if np.ndim(out) == 0 else out
 
     def command(self, duty: Any) -> Any:

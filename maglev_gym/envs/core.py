@@ -71,8 +71,8 @@ ERROR_OBS_RANGE = 1e-3
 EPISODE_BLOCK = 256
 REFILL_BLOCK = 4096
 #: At most this many reference values per block (episodes x segments): a steps profile of
-#: thousands of segments draws fewer episodes a block (4096 episodes of 10 000 segments took
-#: 0.9 GB and 2.5 s a refill).
+#: thousands of segments draws fewer episodes a block, so that a refill's memory and time stay
+#: bounded (docs/experiments.md).
 BLOCK_REFERENCES = 2**20
 
 #: The human-mode window's frame rate [1/s] (it draws every ``1 / (HUMAN_FPS dt)``-th step);

@@ -227,7 +227,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         values = self._out_values.tolist()
         if self.render_mode == "human" and self._members[0]["t"] % self._frame_skip == 0:
             self.render()
-        if k == 1:  # the info as a literal: about 1 us (a quarter of the step) shorter than a dict of a zip
+        if k == 1:  # the info as a literal, the single env's usual case (quicker than a dict of a zip)
             reward, gap, velocity, current, reference, duty, voltage = values
             return obs, reward, terminated, truncated, {"gap": gap, "velocity": velocity, "current": current,
                                                         "reference": reference, "duty": duty, "voltage": voltage}

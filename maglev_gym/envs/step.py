@@ -199,8 +199,8 @@ def _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags
     """:func:`member_step` of member ``k`` into its rows of the batch outputs, its observation
     also into ``final_obs`` (the episode's last one, should the step end it); a member whose
     episode was started for this step (``starting``: a NEXT_STEP autoreset) is not stepped (its
-    observation row is the start's already, its outputs :func:`start_outputs`' after the loop:
-    written here, they cost the SAME_STEP loop 3 %)."""
+    observation row is the start's already, its outputs :func:`start_outputs`' after the loop,
+    which keeps this branch out of the SAME_STEP loop's way: docs/experiments.md)."""
     if members[k].starting:  # its outputs: start_outputs, after the loop
         flags[0, k], flags[1, k] = False, False
         return

@@ -112,7 +112,6 @@ FullState = namedtuple("FullState", ("z", "v", "i", "i2", "T"))
 FULL_STATE_NAMES = FullState._fields
 
 THERMAL = EFFECT_BITS["thermal"]
-EDDY = EFFECT_BITS["eddy"]
 SATURATION = EFFECT_BITS["saturation"]
 DRAG = EFFECT_BITS["drag"]
 POWER_STAGE = EFFECT_BITS["power_stage"]
