@@ -277,6 +277,8 @@ class TrainConfig:
         except ValueError as exc:
             fail(str(exc))
         env_kwargs = {**{k: v for k, v in hp.env_kwargs.items() if k in RUN_ENV_KEYS}, **env_kwargs}
+        if args.trained_agent:
+            env_kwargs = continued_env_kwargs(Path(args.trained_agent), env_kwargs, verbose=args.verbose > 0)
         clash = {k: v for k, v in hp.eval_env_kwargs.items()
                  if k in RUN_ENV_KEYS and env_kwargs.get(k, object()) != v}
         if clash:
@@ -435,6 +437,27 @@ def _is(value: Any, kind: type) -> bool:
     if kind is float:
         return isinstance(value, (int, float))
     return isinstance(value, kind)
+
+
+def continued_env_kwargs(path: Path, env_kwargs: dict, verbose: bool = True) -> dict:
+    """``env_kwargs`` of a run that continues the model at ``path`` (``--trained-agent``): the
+    settings its run trained with that shape what it observes and the plant
+    (:data:`RUN_ENV_KEYS`, from its ``args.yml``) carried over where this run gives none (said
+    on stdout); another value for one of them is refused: the model would continue on another
+    task without a word."""
+    from agents.runs import run_args
+
+    saved = {k: v for k, v in (run_args(path).get("env_kwargs") or {}).items() if k in RUN_ENV_KEYS}
+    changed = {k: (saved[k], env_kwargs[k]) for k in saved if k in env_kwargs and env_kwargs[k] != saved[k]}
+    if changed:
+        fail(f"--trained-agent {path} was trained with " + ", ".join(f"{k}={a!r}" for k, (a, _) in changed.items())
+             + "; this run gives " + ", ".join(f"{k}={b!r}" for k, (_, b) in changed.items())
+             + ": a model continues on the observation and plant it learnt (give the same, or leave them out)")
+    carried = {k: v for k, v in saved.items() if k not in env_kwargs}
+    if carried and verbose:
+        print("[train.py] --trained-agent: its run's " + ", ".join(f"{k}={v!r}" for k, v in carried.items())
+              + " carried over")
+    return {**carried, **env_kwargs}
 
 
 def check_trained_agent(path: Path, algo: str) -> None:

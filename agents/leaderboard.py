@@ -64,6 +64,8 @@ __all__ = ["discover_entries", "main", "ranked", "write_tables"]
 
 BUILTIN_ORDER = ("lqr", "lqr-scheduled", "constant", "random")
 DEVIATIONS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
+#: the distance between the base seeds of two scenario sets (a set holds far fewer scenarios)
+SUITE_SEED_STRIDE = 1007
 
 
 # --------------------------------------------------------------------------------- entries
@@ -508,13 +510,15 @@ def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episode
                   seed: int) -> dict[str, list[scenarios.Scenario]]:
     """The scenario sets named in ``suite_names`` (comma-separated), each cut to the scenarios
     named in ``scenario_names`` (``all``: every one; sets left empty are dropped). ``ValueError``
-    naming the option for an unknown set or scenario. The realistic set's seeds start elsewhere
-    (``seed + 1007``), so its episodes are not the default set's."""
+    naming the option for an unknown set or scenario. Each set's seeds start elsewhere
+    (``seed + SUITE_SEED_STRIDE k`` for the ``k``-th set of :data:`~.scenarios.SUITES`: the
+    realistic set's ``seed + 1007``), so no two sets play the same episodes."""
     names = [n.strip() for n in suite_names.split(",") if n.strip()]
     unknown = [n for n in names if n not in scenarios.SUITES]
     if unknown or not names:
         raise ValueError(f"--suites: unknown scenario set(s) {unknown}; valid: {list(scenarios.SUITES)}")
-    full = {n: scenarios.SUITES[n](preset, episodes=episodes, seed=seed if n == "default" else seed + 1007)
+    order = list(scenarios.SUITES)
+    full = {n: scenarios.SUITES[n](preset, episodes=episodes, seed=seed + SUITE_SEED_STRIDE * order.index(n))
             for n in names}
     if scenario_names in (None, "", "all"):
         return full

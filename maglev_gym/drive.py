@@ -4,9 +4,10 @@ The action is the duty cycle ``w``; out-of-range values are clipped to ``[0, 1]`
 Pendulum clips its torque). With ``pwm_bits = b`` the duty is rounded to one of ``2^b``
 levels ``k / (2^b - 1)``; with ``delay_steps = 1`` the command takes effect one control
 period later (the previous command is applied now: a one-sample computation/actuation delay,
-held in the member's ``w_pending``). The coil sees ``u = E w`` held over the control period
-(the averaged PWM model of seed 000, eq. 1; at kHz PWM rates the ripple is a few hundredths
-of an ampere, plant-data.md). A bipolar drive (``DriveConfig.bipolar``, Hafner's +-60 V rig)
+held in the member's ``w_pending``, by :func:`maglev_gym.envs.step.member_step`). The coil
+sees ``u = E w`` held over the control period (the averaged PWM model of seed 000, eq. 1; at
+kHz PWM rates the ripple is a few hundredths of an ampere, plant-data.md), a calibrated rig's
+map ``E w + u_offset`` through its knee (:func:`maglev_gym.physics.model.coil_voltage`). A bipolar drive (``DriveConfig.bipolar``, Hafner's +-60 V rig)
 takes ``w`` in ``[-1, 1]`` (an H-bridge in locked anti-phase at PWM duty ``(w + 1) / 2``).
 
 :func:`command` is the env step's compiled drive stage; :class:`PWMDrive` holds the resolved

@@ -522,3 +522,31 @@ def test_the_drive_map_saturates_outside_its_command_range() -> None:
     assert d.duty(300.0) == 1.0 and d.duty(-5.0) == 0.0 and d.duty(127.5) == pytest.approx(0.5)
     assert d.slope(300.0) == 0.0 and d.slope(100.0) > 0.0
     np.testing.assert_allclose(d(np.array([100.0, 400.0])), [d(100.0), d(255.0)])
+
+
+def test_a_one_sample_gap_glitch_is_named() -> None:
+    """A 0xFFFF reading (65.535 mm) for one sample would set the travel: refused, naming it."""
+    n = 400
+    t = 0.01 * np.arange(n)
+    gap = 0.005 + 1e-4 * np.sin(t)
+    gap[150] = 0.065535
+    log = calibration.RigLog("glitchy", t, gap, 0.4 + 0.01 * np.sin(3 * t), 6.0 + np.sin(3 * t))
+    with pytest.raises(ValueError, match=r"log 'glitchy': the gap at sample 150 \(t = 1.5 s\) is 0.065535 m.*a glitch"):
+        calibration.calibrate([log], calibration.FitOptions(mass=0.018))
+
+
+def test_a_saturated_gap_reading_is_not_a_held_gap() -> None:
+    """A gap sensor stuck at its top reading (7 mm on a 20 mm travel) passes for a hold to
+    every other test of the quasi-steady samples: its samples are left out; a ball on a holder
+    (one reading throughout) is kept."""
+    from maglev_gym.calibration.signals import quasi_steady
+
+    n = 600
+    t = 0.005 * np.arange(n)
+    gap = 0.005 + 2e-5 * np.round(np.sin(7 * t))
+    gap[300:] = 0.007  # saturated: the ball sank below the sensor's range
+    log = calibration.RigLog("sat", t, gap, np.full(n, 0.4), np.full(n, 6.0) + 0.1 * np.sin(t))
+    mask = quasi_steady(log, 0.02, (0.0, 10.0), 9.81)
+    assert mask[:250].any() and not mask[300:].any()
+    held = calibration.RigLog("holder", t, np.full(n, 0.005), np.full(n, 0.4), np.full(n, 6.0) + 0.1 * np.sin(t))
+    assert quasi_steady(held, 0.02, (0.0, 10.0), 9.81)[50:-50].all()

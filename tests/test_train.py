@@ -664,3 +664,21 @@ def test_a_signal_while_files_are_written_waits_for_them():
     with signals_deferred():  # nothing came: nothing raised
         written.append("again")
     assert written == ["model", "again"]
+
+
+def test_a_continued_model_keeps_its_observation_and_plant(tmp_path, capsys):
+    """-i without the run's control_period or preset carries them over (said); another value is
+    refused: the model would go on learning another task."""
+    run = tmp_path / "ppo" / "MagLev-v0_1"
+    run.mkdir(parents=True)
+    (run / "MagLev-v0.zip").write_bytes(b"")
+    (run / "args.yml").write_text(yaml.safe_dump({"env_kwargs": {"control_period": 0.004, "preset": "textbook",
+                                                                 "episode_seconds": 0.5}}))
+    model = run / "MagLev-v0.zip"
+    assert train.continued_env_kwargs(model, {"randomize": False}) == {"control_period": 0.004, "preset": "textbook",
+                                                                       "randomize": False}
+    assert "control_period=0.004, preset='textbook' carried over" in capsys.readouterr().out
+    assert train.continued_env_kwargs(model, {"control_period": 0.004}) == {"preset": "textbook", "control_period": 0.004}
+    with pytest.raises(SystemExit):
+        train.continued_env_kwargs(model, {"control_period": 0.002})
+    assert "was trained with control_period=0.004; this run gives control_period=0.002" in capsys.readouterr().err

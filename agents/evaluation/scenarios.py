@@ -169,8 +169,9 @@ def operating_gaps(params: physics.PlantParams, fractions: Any, max_duty: float 
     range, :func:`env_defaults`; ``None``: the default one, 5-12 mm times ``z_max / 20 mm``),
     its top capped at the gap a duty of ``max_duty`` holds on the nominal plant."""
     if gap_range is None:
-        k = float(params.z_max) / 0.020
-        gap_range = (0.005 * k, 0.012 * k)
+        from maglev_gym.envs.config import default_reference_range
+
+        gap_range = default_reference_range(float(params.z_max))
     lo, hi = (float(z) for z in gap_range)
     cand = np.linspace(lo, hi, 57)
     ok = []

@@ -348,6 +348,7 @@ def _resolve(logs: Sequence[RigLog], opts: FitOptions) -> tuple[tuple[float, flo
     cmax = max(float(lg.command.max()) for lg in logs)
     if opts.command_range is None:
         _check_command_glitches(logs)
+    _check_gap_glitches(logs, opts.g)
     rng = opts.command_range or (cmin, cmax)
     if not rng[0] < rng[1]:
         raise ValueError(f"the logged command is constant ({cmin!r}); the drive map cannot be fitted")
@@ -374,6 +375,26 @@ def _check_command_glitches(logs: Sequence[RigLog]) -> None:
             raise ValueError(f"log {lg.name!r}: the command at sample {k} (t = {lg.t[k]:g} s) is {float(lg.command[k])!r}, "
                              f"far outside the bulk of the logged commands [{lo:.6g}, {hi:.6g}] ({bad.size} such samples): "
                              "a glitch to remove from the log, or give --command-range if the drive's range is that wide")
+
+
+def _check_gap_glitches(logs: Sequence[RigLog], g: float) -> None:
+    """Refuse a gap reading that jumps away and straight back by more than a ball can move in
+    one sample (twice what it covers falling the whole logged range: ``2 (v dt + g dt^2 / 2)``,
+    ``v = sqrt(2 g span)``): a glitch of the sensor or its logging (a 0xFFFF reading), which
+    would set the travel and pass for a held gap."""
+    lo, hi = np.percentile(np.concatenate([lg.gap for lg in logs]), [0.5, 99.5])
+    span = max(float(hi - lo), 1e-6)
+    for lg in logs:
+        dt = lg.sample_time
+        step = 2.0 * (math.sqrt(2.0 * g * span) * dt + 0.5 * g * dt * dt)
+        jump = np.abs(np.diff(lg.gap))
+        bad = np.flatnonzero((jump[:-1] > step) & (jump[1:] > step)) + 1
+        if bad.size:
+            k = int(bad[0])
+            raise ValueError(f"log {lg.name!r}: the gap at sample {k} (t = {lg.t[k]:g} s) is {float(lg.gap[k])!r} m, between "
+                             f"{float(lg.gap[k - 1])!r} and {float(lg.gap[k + 1])!r} m: a jump of more than {step:.3g} m in "
+                             f"one sample and back, more than a ball moves ({bad.size} such samples): a glitch to remove "
+                             "from the log")
 
 
 def _sensor_fit(logs: Sequence[RigLog]) -> tuple[dict[str, Estimate], Callable[[np.ndarray], np.ndarray]]:

@@ -10,7 +10,10 @@ quantised gap signal without the noise of a plain finite difference.
 logged gap. A sample is quasi-steady when, over the centred window of ``window`` seconds
 around it,
 
-1. the ball is off both stops: every gap of the window lies in ``[margin, z_max - margin]``;
+1. the ball is off both stops: every gap of the window lies in ``[margin, z_max - margin]``,
+   and below the log's largest reading unless it reads one gap throughout (a gap sensor that
+   saturates reads its top value whatever the gap: a held ball's reading seldom equals the
+   log's maximum);
 2. the drive is not saturated: every command of the window lies strictly inside the
    command range (a saturated loop is not holding the ball, it is catching it);
 3. the current is positive throughout;
@@ -88,7 +91,10 @@ def quasi_steady(
     margin = 0.1 * z_max if s.margin is None else s.margin
     max_accel = 0.05 * g if s.max_accel is None else s.max_accel
     lo, hi = command_range
-    ok = (log.gap >= margin) & (log.gap <= z_max - margin) & (log.command > lo) & (log.command < hi) & (log.current > 0)
+    top = float(log.gap.max())
+    below_top = (log.gap < top) if top > float(log.gap.min()) else True  # a ball on a holder reads one gap throughout
+    ok = ((log.gap >= margin) & (log.gap <= z_max - margin) & below_top
+          & (log.command > lo) & (log.command < hi) & (log.current > 0))
     n = window_samples(s.window, log.sample_time)
     if n > log.samples:
         return np.zeros(log.samples, bool)

@@ -210,7 +210,7 @@ def config_plant(cfg: MagLevConfig, two_coil: bool = False) -> physics.PlantPara
         if p.unipolar or p.u_knee > 0:  # a calibrated rig's one-way drive: its map gives no negative volts
             raise ValueError(f"drive bipolar=True: preset {cfg.preset!r} has a one-way drive (unipolar, "
                              f"knee {p.u_knee:.4g} V): its volts never go negative; allowed: a preset with an affine "
-                             "drive (mls, textbook, khalil, hafner), or bipolar=False")
+                             f"drive ({', '.join(physics.preset_names())}), or bipolar=False")
         changes["bipolar"] = True
     over = plant_overrides(spec)
     if over:
@@ -256,7 +256,8 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
             if str(err).startswith(f"preset file {path!r}"):
                 raise
             if set(kwargs) == {"preset"}:  # every value came from the file
-                raise type(err)(f"preset file {path!r}, its env section: {err}") from None
+                where = "its env section" if preset_file.read_preset_file(path).env else "its plant"
+                raise type(err)(f"preset file {path!r}, {where}: {err}") from None
             # a value the keywords did not replace: the file's env section alone names its mistake
             try:
                 _make_config({"preset": path}, two_coil)
@@ -264,6 +265,13 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
                 pass  # the file alone can be unholdable and the keywords' error another one
             raise
     return _build_config(kwargs, two_coil)
+
+
+def default_reference_range(z_max: float) -> tuple[float, float]:
+    """The reference range [m] of an env whose keywords and preset file give none: 5-12 mm on
+    mls's 20 mm travel, scaled with the travel ``z_max``."""
+    k = float(z_max) / 0.020
+    return 0.005 * k, 0.012 * k
 
 
 def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
@@ -318,7 +326,7 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
 
     r = cfg.reference
     check_choice("reference profile", r.profile, REFERENCE_PROFILES)
-    span = r.range if r.range is not None else (0.005 * k, 0.012 * k)
+    span = r.range if r.range is not None else default_reference_range(z_max)
     if isinstance(span, np.ndarray) and span.shape == (2,):
         span = tuple(span.tolist())
     if not (isinstance(span, (tuple, list)) and len(span) == 2):

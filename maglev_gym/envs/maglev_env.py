@@ -58,10 +58,12 @@ class MagLevEnv(MagLevCore, gym.Env):
 
     ## Action Space
 
-    ``Box(0, 1, (1,), float32)``: the PWM duty cycle. Out-of-range values are clipped to
-    ``[0, 1]`` (as Pendulum clips its torque); NaN, inf or another shape raise ``ValueError``.
-    The drive rounds the duty to ``2^pwm_bits`` levels (10 bit by default) and can delay it
-    by one control period (``drive={"delay_steps": 1}``); ``u = E w`` is held over the period.
+    ``Box(0, 1, (1,), float32)``: the PWM duty cycle (a bipolar drive, ``drive={"bipolar":
+    True}``: ``Box(-1, 1, (1,))``). Out-of-range values are clipped to the box (as Pendulum
+    clips its torque); NaN, inf or another shape raise ``ValueError``. The drive rounds the
+    duty to ``2^pwm_bits`` levels (10 bit by default) and can delay it by one control period
+    (``drive={"delay_steps": 1}``); its voltage is held over the period: ``u = E w`` (seed 000),
+    ``E w + u_offset`` through a calibrated rig's knee (``u_knee``, preset files).
 
     ## Observation Space
 
