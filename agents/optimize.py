@@ -634,8 +634,15 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
             for handler in handlers:
                 handler.removeFilter(quiet)
     if settings.n_trials == 0 or is_last_worker(study, settings.max_total_trials):
-        paths = write_reports(study, settings, base_entry=base_entry, env_id=env_id, seed=seed,
-                              n_timesteps=n_timesteps, n_envs=n_envs, verbose=verbose)
+        from agents.callbacks import signals_deferred
+
+        try:
+            with signals_deferred():  # a Ctrl-C meanwhile waits for whole reports
+                paths = write_reports(study, settings, base_entry=base_entry, env_id=env_id, seed=seed,
+                                      n_timesteps=n_timesteps, n_envs=n_envs, verbose=verbose)
+        except KeyboardInterrupt:
+            print(f"\n[optimize] interrupted: the reports in {settings.study_folder} were written first")
+            return 130
         if verbose and paths:
             print(f"[optimize] reports written to {settings.study_folder}: {', '.join(p.name for p in paths)}")
     elif verbose:
@@ -759,13 +766,21 @@ def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
         "importances.png": lambda: ovm.plot_param_importances(study, evaluator=PedAnovaImportanceEvaluator()),
         "parallel_coordinates.png": lambda: ovm.plot_parallel_coordinate(study),
     }
+    values = {t.value for t in study.get_trials(deepcopy=False) if _state(t) == "COMPLETE"}
+    if len(values) == 1:  # every trial scored the same (lost every episode, say): no importance to tell
+        del plots["importances.png"]
+        if verbose:
+            print(f"[optimize] importances.png left out: every complete trial scored {next(iter(values)):g}")
     written = []
     for name, plot in plots.items():
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 ax = plot()
-            fig = (ax.flat[0] if isinstance(ax, np.ndarray) else ax).figure
+            first = ax.flat[0] if isinstance(ax, np.ndarray) else ax
+            if name == "history.png":
+                first.set_ylabel("objective: mean RMS gap error [mm], lower is better")
+            fig = first.figure
             fig.set_size_inches(10, 6)
             fig.tight_layout()
             tmp = folder / f".{name}.tmp.png"

@@ -477,7 +477,16 @@ def _plot_pole_zero(a: Analysis, path: Path) -> None:
     im_span = max(float(np.max(np.abs(points.imag))) * 1.3, 0.3 * re_span)
     ax.set_xlim(-re_span, re_span)
     ax.set_ylim(-im_span, im_span)
-    ax.set_xlabel("real part [rad/s]")
+    xlabel = "real part [rad/s]"
+    mags = np.abs(points.real)[np.abs(points.real) > 1e-9]
+    if mags.size and mags.max() > 20.0 * mags.min():
+        # poles decades apart (the two-coil plant's -1200 beside its +39): a linear axis merges
+        # the slow ones into one mark, a symmetric log one shows each
+        ax.set_xscale("symlog", linthresh=0.5 * float(mags.min()))
+        xlabel += " (symmetric log scale)"
+        im = max(1.5 * float(np.max(np.abs(points.imag))), 1.0)  # the imaginary parts at their own scale
+        ax.set_ylim(-im, im)
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("imaginary part [rad/s]")
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     ax.axvline(0.0, color="0.6", lw=0.8)

@@ -277,12 +277,19 @@ def _plot_drive(result: CalibrationResult, path: Path) -> None:
 
 def _profiles(result: CalibrationResult) -> list[tuple[str, str, list[dict[str, Any]], float]]:
     out = []
-    for label, sol in [("fit", result.electrical), ("fit (force)", result.force)] + [
-            (f"{name} free", sol) for name, sol in result.freed.items()]:
+    for label, sol in [("electrical fit", result.electrical), ("force-law fit", result.force)] + [
+            (f"check: the fit with {name} free", sol) for name, sol in result.freed.items()]:
         path = sol.weak.get("profile")
         if path and len(path) > 1:
             out.append((label, sol.weak["profile_parameter"], path, sol.threshold))
     return out
+
+
+def _axis_unit(name: str, unit: str) -> tuple[float, str]:
+    """The plot's scale and axis label for a parameter: lengths in mm, others in their unit."""
+    if unit == "m":
+        return 1e3, f"{name} [mm]"
+    return 1.0, f"{name} [{unit}]" if unit else name
 
 
 def _plot_profiles(result: CalibrationResult, path: Path) -> bool:
@@ -296,13 +303,16 @@ def _plot_profiles(result: CalibrationResult, path: Path) -> bool:
 
     fig, axes = plt.subplots(1, len(profiles), figsize=(4.5 * len(profiles), 3.8), squeeze=False)
     for ax, (label, name, pts, thr) in zip(axes[0], profiles, strict=True):
-        x = [pt["value"] for pt in pts]
+        scale, xlabel = _axis_unit(name, result.estimates[name].unit if name in result.estimates else "")
+        x = [scale * pt["value"] for pt in pts]
         y = [pt["dsse"] / thr for pt in pts]
         ax.plot(x, y, "o-")
         ax.axhline(1.0, color="r", lw=0.8, ls="--", label="95 % threshold")
-        ax.set_xlabel(name)
+        ax.set_xlabel(xlabel)
         ax.set_ylabel("cost rise / 95 % threshold")
-        ax.set_title(label, fontsize=9)
+        ax.set_title(f"profile of {name}, {label}", fontsize=9)
+        ax.ticklabel_format(axis="x", style="plain", useOffset=False)
+        ax.tick_params(axis="x", labelrotation=30)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
