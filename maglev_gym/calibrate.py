@@ -142,6 +142,9 @@ def parser() -> argparse.ArgumentParser:
     ft.add_argument("--quasi-steady-window", type=positive_number, default=0.2, help="window of the quasi-steady test [s] (default 0.2)")
     ft.add_argument("--max-accel", type=positive_number, help="largest |acceleration| of a quasi-steady sample [m/s^2] (default 5 %% of g)")
     ft.add_argument("--stop-margin", type=positive_number, help="distance of quasi-steady samples from the stops [m] (default 10 %% of the travel)")
+    ft.add_argument("--velocity-window", type=positive_number, default=0.05,
+                    help="Savitzky-Golay window of the ball's velocity the electrical fit imposes [s] (default 0.05: "
+                         "smooths a quantised gap; a shorter one follows fast motion, at more noise)")
     ft.add_argument("--least-squares", action="store_true", help="plain least squares for the electrical fit (default: soft-L1 loss)")
     ft.add_argument("--no-cv", action="store_true", help="skip the leave-one-recording-out cross-validation")
     tb = ap.add_argument_group("law tables (no logs)")
@@ -194,6 +197,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             law=args.law, mass=args.mass, fixed=fixed, start=start, delay=args.delay, max_delay=args.max_delay,
             unipolar=args.unipolar, command_range=args.command_range, travel=args.travel,
             quasi_steady=QuasiSteady(args.quasi_steady_window, args.max_accel, args.stop_margin),
+            velocity_window=args.velocity_window,
             robust=not args.least_squares, drive=args.drive, name=name,
         )
         logs = [read_log(p, args.columns, units=args.units, comments=args.comments, encoding=args.encoding) for p in args.logs]
