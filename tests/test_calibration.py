@@ -550,3 +550,23 @@ def test_a_saturated_gap_reading_is_not_a_held_gap() -> None:
     assert mask[:250].any() and not mask[300:].any()
     held = calibration.RigLog("holder", t, np.full(n, 0.005), np.full(n, 0.4), np.full(n, 6.0) + 0.1 * np.sin(t))
     assert quasi_steady(held, 0.02, (0.0, 10.0), 9.81)[50:-50].all()
+
+
+@pytest.mark.parametrize("style", ["semicolon", "tab", "quoted"])
+def test_a_european_spreadsheets_log_reads_as_the_plain_one(tmp_path: Path, style: str) -> None:
+    """Decimal commas with semicolons or tabs between fields, or quoted with commas between
+    them, read as the same numbers as the plain CSV."""
+    t = 0.01 * np.arange(30)
+    rows = [(f"{x:.2f}", "0.005", f"{0.4 + 0.01 * k:.3f}", "6.5") for k, x in enumerate(t)]
+    plain = tmp_path / "plain.csv"
+    plain.write_text("t,gap,current,command\n" + "".join(",".join(r) + "\n" for r in rows))
+    comma = [[v.replace(".", ",") for v in r] for r in rows]
+    text = {"semicolon": "t;gap;current;command\n" + "".join(";".join(r) + "\n" for r in comma),
+            "tab": "t\tgap\tcurrent\tcommand\n" + "".join("\t".join(r) + "\n" for r in comma),
+            "quoted": '"t","gap","current","command"\n' + "".join(",".join(f'"{v}"' for v in r) + "\n" for r in comma)}[style]
+    european = tmp_path / "european.csv"
+    european.write_text(text)
+    columns = {"t": "t", "gap": "gap", "current": "current", "command": "command"}
+    a, b = calibration.read_log(plain, columns), calibration.read_log(european, columns)
+    for field in ("t", "gap", "current", "command"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))

@@ -1,7 +1,8 @@
 """Rig logs: the text format the calibration reads, and its loader.
 
 A log is a text table, one sample per line: comma-, semicolon-, tab- or space-separated
-numbers. Lines that start with the comment prefix (``#``) are skipped. The columns are named
+numbers (quoted fields as a spreadsheet writes them; decimal commas, ``0,005``, in a
+semicolon- or tab-separated file or between quotes). Lines that start with the comment prefix (``#``) are skipped. The columns are named
 by the user's mapping from the calibration's fields to the file's columns:
 
 ==============  ========  ============================================================
@@ -38,9 +39,11 @@ logs (:data:`PLAUSIBLE`: read in the wrong unit or sign).
 from __future__ import annotations
 
 import codecs
+import csv
 import gzip
 import math
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -223,21 +226,33 @@ def parse_mapping(text: str, what: str = "columns") -> dict[str, str]:
 
 
 def _delimiter(line: str) -> str | None:
-    """The field separator of a data row: a comma, a semicolon or a tab when the row has one,
-    else runs of blanks (``None``). The header is split with the data's separator, so that a
-    column name may hold blanks (``time (s)``) and a header of another width is seen."""
-    for sep in (",", ";", "\t"):
+    """The field separator of a data row: a semicolon, a tab or a comma when the row has one
+    (in that order: a semicolon or tab file may write decimal commas), else runs of blanks
+    (``None``). The header is split with the data's separator, so that a column name may hold
+    blanks (``time (s)``) and a header of another width is seen."""
+    for sep in (";", "\t", ","):
         if sep in line:
             return sep
     return None
 
 
 def _fields(line: str, sep: str | None) -> list[str]:
-    """A row's fields, each stripped of blanks and of the quotes a spreadsheet puts around it."""
-    parts = line.split(sep) if sep is not None else line.split()
+    """A row's fields, each stripped of blanks and of the quotes a spreadsheet puts around it
+    (a separator inside quotes is part of the field, as the csv module reads it)."""
+    parts = next(csv.reader([line], delimiter=sep)) if sep is not None else line.split()
     if sep is not None and len(parts) > 1 and not parts[-1].strip():
         parts = parts[:-1]  # a separator ending every row (as some loggers print): no field after it
     return [part.strip().strip("\"'").strip() for part in parts]
+
+
+#: a number written with a decimal comma (``0,005``, ``-1,5e-3``): a European spreadsheet's
+_DECIMAL_COMMA = re.compile(r"^[+-]?\d*,\d+(?:[eE][+-]?\d+)?$")
+
+
+def _value(token: str) -> str:
+    """A data field as Python reads a number: a decimal comma as a point (a field can hold a
+    comma only between quotes or beside another separator, never as one)."""
+    return token.replace(",", ".") if _DECIMAL_COMMA.match(token) else token
 
 
 def _is_number(token: str) -> bool:
@@ -323,12 +338,12 @@ def read_log(
             continue
         lines.append((number, line))
     # the first row is the header when it is not all numbers; the data's separator splits both
-    header_line = lines[0] if lines and not all(_is_number(tok) for tok in _fields(lines[0][1], _delimiter(lines[0][1]))) else None
+    header_line = lines[0] if lines and not all(_is_number(_value(tok)) for tok in _fields(lines[0][1], _delimiter(lines[0][1]))) else None
     data = lines[1:] if header_line is not None else lines
     if not data:
         raise LogError(f"{where} holds no data rows")
     sep = _delimiter(data[0][1])
-    rows = [_fields(line, sep) for _, line in data]
+    rows = [[_value(tok) for tok in _fields(line, sep)] for _, line in data]
     line_numbers = [number for number, _ in data]
     width = len(rows[0])
     header: list[str] | None = None
