@@ -603,7 +603,9 @@ def _check_substeps(n_sub: int, values: Mapping[str, float]) -> int:
         shown = ", ".join(f"{k} {v:.4g}" for k, v in values.items())
         raise ValueError(f"the electrical fit would need {n_sub} RK4 sub-steps per sample (at most {MAX_FIT_SUBSTEPS}) for "
                          f"the plant {shown}: a current time constant far below the sample interval; check the logs' "
-                         "units (--units) and glitches in their command and current")
+                         "units (--units) and glitches in their command and current, and whether they move the current "
+                         "at all (a fit the logs do not pin down can wander to such a plant: with fewer parameters "
+                         "fixed the fit says which are not identifiable)")
     return n_sub
 
 
