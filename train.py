@@ -216,7 +216,7 @@ class TrainConfig:
     n_timesteps: int
     n_envs: int
     seed: int
-    env_kwargs: dict  # every env: the file's observation keys and --env-kwargs
+    env_kwargs: dict  # every env: the file's RUN_ENV_KEYS (observation keys, preset), a continued run's, --env-kwargs
     train_env_kwargs: dict
     eval_env_kwargs: dict  # the periodic evaluation's env
     log_folder: Path
@@ -446,9 +446,19 @@ def continued_env_kwargs(path: Path, env_kwargs: dict, verbose: bool = True) -> 
     on stdout); another value for one of them is refused: the model would continue on another
     task without a word."""
     from agents.runs import run_args
+    from maglev_gym.envs.config import MagLevConfig
 
     saved = {k: v for k, v in (run_args(path).get("env_kwargs") or {}).items() if k in RUN_ENV_KEYS}
-    changed = {k: (saved[k], env_kwargs[k]) for k in saved if k in env_kwargs and env_kwargs[k] != saved[k]}
+    # what the run trained with: its args.yml's values, else the env's defaults
+    defaults = {f.name: f.default for f in dataclasses.fields(MagLevConfig) if f.name in RUN_ENV_KEYS}
+    trained = {**defaults, **saved}
+
+    def same(key: str, a: Any, b: Any) -> bool:
+        if key == "preset" and isinstance(a, str) and isinstance(b, str) and a.endswith((".yaml", ".yml")):
+            return Path(a).resolve() == Path(b).resolve()  # one preset file, however it is spelt
+        return a == b
+
+    changed = {k: (trained[k], env_kwargs[k]) for k in trained if k in env_kwargs and not same(k, trained[k], env_kwargs[k])}
     if changed:
         fail(f"--trained-agent {path} was trained with " + ", ".join(f"{k}={a!r}" for k, (a, _) in changed.items())
              + "; this run gives " + ", ".join(f"{k}={b!r}" for k, (_, b) in changed.items())

@@ -206,7 +206,8 @@ class MagLevEvalCallback(EvalCallback):
         if not evaluating:
             return super()._on_step()
         # the evaluation writes best_model.zip, evaluations.npz, best_vecnormalize.pkl and
-        # evaluations.csv: all of them or none, whatever signal comes (held back a second or so)
+        # evaluations.csv: all of them or none, whatever signal comes (held back while the
+        # evaluation's episodes run and the files are written: SB3 does both in one call)
         with signals_deferred():
             return self._evaluate_and_save()
 
@@ -297,24 +298,35 @@ class CheckpointCallback(SB3CheckpointCallback):
             return super()._on_step()
 
 
+#: how many :func:`signals_deferred` blocks are open (an inner one leaves the holding to the outer)
+_deferring = [0]
+
+
 @contextlib.contextmanager
 def signals_deferred() -> Iterator[None]:
     """Hold SIGINT and SIGTERM back while the block runs (files it writes are whole), then
-    raise ``KeyboardInterrupt`` if one came. Outside the main thread, where Python lets no
-    handler be set, the block runs as it is."""
+    deliver the first that came to the handler from before (Ctrl-C's ``KeyboardInterrupt``, or
+    whatever that handler does: an ignored signal stays ignored), also when the block raised.
+    A block inside another holds nothing itself: the outer one delivers at its end. Outside
+    the main thread, where Python lets no handler be set, the block runs as it is."""
+    if _deferring[0]:
+        yield
+        return
     caught: list[int] = []
     try:
         previous = {s: signal.signal(s, lambda signum, frame: caught.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
     except ValueError:  # not the main thread
         yield
         return
+    _deferring[0] += 1
     try:
         yield
     finally:
+        _deferring[0] -= 1
         for s, handler in previous.items():
             signal.signal(s, handler)
-    if caught:
-        raise KeyboardInterrupt(f"signal {caught[0]} (held back while files were written)")
+        if caught:
+            signal.raise_signal(caught[0])
 
 
 def sigterm_as_keyboard_interrupt() -> None:

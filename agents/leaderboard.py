@@ -105,6 +105,24 @@ def _unique_entries(entries: list[tuple[str, Any]]) -> list[tuple[str, Any]]:
     return out
 
 
+def distinct_names(entries: list[tuple[str, Any]]) -> list[tuple[str, Any]]:
+    """``entries`` with every name once: runs of two log folders named alike (each
+    ``ppo/MagLev-v0_1``) get their model's path after the name (the tables, plots and the
+    deviation sweep key on names)."""
+    import dataclasses
+
+    counts: dict[str, int] = {}
+    for name, _ in entries:
+        counts[name] = counts.get(name, 0) + 1
+    out = []
+    for name, spec in entries:
+        if counts[name] > 1 and isinstance(spec, policies.PolicyEntry):
+            name = f"{name} [{spec.source}]"
+            spec = dataclasses.replace(spec, name=name)
+        out.append((name, spec))
+    return out
+
+
 def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = BUILTIN_ORDER,
                      preset: str = "mls") -> list[tuple[str, Any]]:
     """``(name, entry)`` for the built-ins and every ``MagLev-v0`` run in ``log_folder`` (the
@@ -135,7 +153,9 @@ def run_entry_name(run: Any, preset: str, model: str | Path | None = None) -> st
         ["training interrupted"] if _interrupted(run.path) else [])
     name = run.name
     if model is not None and Path(model).resolve() != Path(run.model_path).resolve():
-        name += f"/{Path(model).name}"
+        inner = Path(model).resolve().relative_to(Path(run.path).resolve()) if Path(model).resolve().is_relative_to(
+            Path(run.path).resolve()) else Path(Path(model).name)
+        name += f"/{inner.as_posix()}"
     return f"{name} ({', '.join(notes)})" if notes else name
 
 
@@ -155,6 +175,8 @@ def named_entry(entry: str, preset: str) -> tuple[str, Any]:
     machine); anything else by itself."""
     path = Path(entry)
     folder = path if path.is_dir() else path.parent
+    if folder.name == "checkpoints" and not path.is_dir():  # a checkpoint: its run is the folder above
+        folder = folder.parent
     if not (folder / "args.yml").is_file():
         return entry, entry
     from agents.runs import find_runs
@@ -473,8 +495,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.fail(f"--entries: {exc}")
 
     builtins = BUILTIN_ORDER if args.entries is None else ()
-    entries = _unique_entries([named_entry(str(e), args.preset) for e in args.entries or ()]
-                              + discover_entries(log_folder, builtins, args.preset))
+    entries = distinct_names(_unique_entries([named_entry(str(e), args.preset) for e in args.entries or ()]
+                                             + discover_entries(log_folder, builtins, args.preset)))
     progress = not args.no_progress
     written = []
 

@@ -89,6 +89,7 @@ FORBIDDEN_KEYS = ("n_timesteps", "env_kwargs", "eval_env_kwargs", "policy")
 _WORKER: dict[int, str] = {}
 _KINDS = ("float", "int", "categorical")
 _FINISHED = ("COMPLETE", "PRUNED", "FAIL")
+_CAPPED = ("COMPLETE", "PRUNED")  # the finished trials --max-total-trials counts
 
 
 def worker_id() -> str:
@@ -477,7 +478,8 @@ def _state(trial: Any) -> str:
 
 def is_last_worker(study: Any, total: int | None = None) -> bool:
     """Whether this worker writes the reports: no trial of the study is still running or
-    waiting, ``total`` trials have finished where the study has that cap (``--max-total-trials``:
+    waiting, ``total`` trials have completed or been pruned where the study has that cap
+    (``--max-total-trials``, which counts those:
     between two trials of another worker none runs, and that worker's next would come after
     this one's reports), and the study's last finished trial (latest completion, then highest
     number) is one of this worker's. Every worker reads the same finished study, so with a
@@ -487,7 +489,8 @@ def is_last_worker(study: Any, total: int | None = None) -> bool:
     if any(_state(t) in ("RUNNING", "WAITING") for t in trials):
         return False
     finished = [t for t in trials if _state(t) in _FINISHED and t.datetime_complete is not None]
-    if not finished or (total is not None and len(finished) < total):
+    # the cap counts what Optuna's MaxTrialsCallback counts: a failed trial is run again
+    if not finished or (total is not None and sum(_state(t) in _CAPPED for t in finished) < total):
         return False
     last = max(finished, key=lambda t: (t.datetime_complete, t.number))
     return last.user_attrs.get("worker") == worker_id()
@@ -648,7 +651,7 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
     elif verbose:
         trials = study.get_trials(deepcopy=False)
         running = sum(_state(t) in ("RUNNING", "WAITING") for t in trials)
-        finished = sum(_state(t) in _FINISHED for t in trials)
+        finished = sum(_state(t) in _CAPPED for t in trials)
         cap = settings.max_total_trials
         if not running and cap is not None and finished < cap:
             print(f"[optimize] {finished} of the study's --max-total-trials {cap} trials have finished: the worker "

@@ -570,3 +570,19 @@ def test_a_european_spreadsheets_log_reads_as_the_plain_one(tmp_path: Path, styl
     a, b = calibration.read_log(plain, columns), calibration.read_log(european, columns)
     for field in ("t", "gap", "current", "command"):
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+
+
+def test_fast_logs_and_a_snapping_ball_are_no_gap_glitches() -> None:
+    """The glitch test leaves real motion and a fast log's noise alone: a 10 kHz hold with the
+    UAQ rig's 13 um of noise, a 10-bit reading dithering by a code, and a ball that snaps from
+    12 mm to the magnet in a few samples (one way, not away and back)."""
+    from maglev_gym.calibration.fit import _check_gap_glitches
+
+    rng = np.random.default_rng(0)
+    n = 4000
+    t = 1e-4 * np.arange(n)
+    noisy = 0.005 + 13e-6 * rng.standard_normal(n)
+    coded = 0.004 + 4.9e-5 * rng.integers(0, 2, n)
+    snap = np.concatenate([np.full(2000, 0.0126), [0.009, 0.0045, 0.0], np.zeros(n - 2003)])
+    for gap in (noisy, coded, snap):
+        _check_gap_glitches([calibration.RigLog("fast", t, gap, np.full(n, 0.4), 6.0 + np.sin(t))], 9.81)

@@ -198,6 +198,12 @@ def test_the_thermal_steady_state_is_t_amb_plus_r_th_r_i2() -> None:
     T, i = eq.x[3], eq.x[2]
     assert T == pytest.approx(20.0 + ep.thermal_resistance * float(p.R) * (1 + ALPHA_COPPER * (T - 20)) * i**2, rel=1e-12)
     assert abs(physics.derivatives(p, eq.x, eq.voltage, effects=["thermal"])[3]) < 1e-12
+    # with the power stage the coil that warms is R - R_s (the supply's share is not the winding's)
+    both = ["thermal", "power_stage"]
+    eq = physics.equilibrium(p, gap=0.008, effects=both)
+    T, i, rc = eq.x[3], eq.x[2], float(p.R) - ep.supply_resistance
+    assert T == pytest.approx(20.0 + ep.thermal_resistance * rc * (1 + ALPHA_COPPER * (T - 20)) * i**2, rel=1e-10)
+    assert abs(physics.derivatives(p, eq.x, eq.voltage, effects=both)[3]) < 1e-10
 
 
 # -- the API ---------------------------------------------------------------------------------

@@ -435,3 +435,18 @@ def test_a_bipolar_drive_starts_a_negative_current_state_at_its_negative_duty():
     obs_drag, _ = with_drag.reset(seed=0, options={"state": (0.008, 0.0, -i0)})
     assert env.decode_obs(obs)["prev_duty"] < -0.2
     assert env.decode_obs(obs)["prev_duty"] == pytest.approx(with_drag.decode_obs(obs_drag)["prev_duty"], abs=1e-6)
+
+
+def test_yaml_refuses_a_key_twice_and_keeps_merge_keys():
+    """The project's YAML reader refuses a mapping with a key given twice (a hand edit would
+    override the first silently) and still reads zoo-style merge keys (``<<: *defaults``),
+    where a key after the merge overrides the merged one."""
+    import yaml
+
+    from maglev_gym.yaml_io import safe_load
+
+    text = "base: &b {n_envs: 8, gamma: 0.99}\nppo:\n  <<: *b\n  gamma: 0.98\nsac:\n  <<: [*b]\n"
+    assert safe_load(text) == {"base": {"n_envs": 8, "gamma": 0.99}, "ppo": {"n_envs": 8, "gamma": 0.98},
+                               "sac": {"n_envs": 8, "gamma": 0.99}}
+    with pytest.raises(yaml.YAMLError, match="found the key 'gamma' twice"):
+        safe_load("ppo:\n  gamma: 0.99\n  gamma: 0.98\n")

@@ -228,6 +228,22 @@ def test_entries_on_the_command_line_are_named_as_their_runs(tmp_path):
     assert leaderboard.named_entry(str(run), "mls")[0] == "ppo/MagLev-v0_4 (seed 7, training interrupted)"
     name, entry = leaderboard.named_entry(str(run / "MagLev-v0.zip"), "mls")
     assert name == "ppo/MagLev-v0_4/MagLev-v0.zip (seed 7, training interrupted)" and entry.source.endswith("MagLev-v0.zip")
+    checkpoint = run / "checkpoints" / "rl_model_400_steps.zip"
+    checkpoint.parent.mkdir()
+    checkpoint.write_bytes(b"")
+    assert leaderboard.named_entry(str(checkpoint), "mls")[0] == \
+        "ppo/MagLev-v0_4/checkpoints/rl_model_400_steps.zip (seed 7, training interrupted)"
+    # the same run name from another log folder: both keep their entries, told apart by path
+    other = tmp_path / "elsewhere" / "ppo" / "MagLev-v0_4"
+    other.mkdir(parents=True)
+    (other / "MagLev-v0.zip").write_bytes(b"")
+    (other / "args.yml").write_text(yaml.safe_dump({"algo": "ppo", "seed": 7, "env_kwargs": {}}))
+    (other / "training.json").write_text(json.dumps({"interrupted": True}))
+    named = leaderboard.distinct_names(
+        [leaderboard.named_entry(str(other), "mls"), (name, entry), leaderboard.named_entry(str(run), "mls")])
+    names = [n for n, _ in named]
+    assert len(set(names)) == 3 and names[0].endswith(f"[{other / 'MagLev-v0.zip'}]") and names[1] == name
+    assert names[2].endswith(f"[{run / 'best_model.zip'}]") and named[2][1].name == names[2]
     assert leaderboard.named_entry("lqr", "mls") == ("lqr", "lqr")
     assert leaderboard.named_entry(str(tmp_path / "model.zip"), "mls")[0] == str(tmp_path / "model.zip")
 

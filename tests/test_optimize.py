@@ -252,3 +252,28 @@ def test_a_trial_stopped_by_ctrl_c_is_logged_in_one_line():
     assert logging.Formatter().format(interrupted) == "Trial 3 failed"  # no traceback
     other = record_of(ValueError("bad"))
     assert InterruptWithoutTraceback().filter(other) and "ValueError: bad" in logging.Formatter().format(other)
+
+
+def test_the_last_worker_of_a_capped_study_waits_for_the_cap():
+    """With --max-total-trials a worker writes the reports once that many trials completed or
+    were pruned (what the cap counts: a failed one is run again), no trial running, and the
+    last one finished is its own."""
+    import datetime
+    from types import SimpleNamespace
+
+    from agents.optimize import is_last_worker, worker_id
+
+    def trial(state, minute, worker):
+        return SimpleNamespace(state=optuna.trial.TrialState[state], user_attrs={"worker": worker},
+                               datetime_complete=datetime.datetime(2026, 1, 1, 0, minute), number=minute)
+
+    me, other = worker_id(), "elsewhere:1:abc"
+    study = SimpleNamespace(trials=[])
+    study.get_trials = lambda deepcopy=False: study.trials
+    study.trials = [trial("COMPLETE", 0, other), trial("COMPLETE", 1, me), trial("FAIL", 2, other), trial("COMPLETE", 3, me)]
+    assert not is_last_worker(study, total=4)  # the failed trial is run again: one to go
+    assert is_last_worker(study)  # no cap: this worker finished the last trial
+    study.trials.append(trial("COMPLETE", 4, me))
+    assert is_last_worker(study, total=4)
+    study.trials.append(SimpleNamespace(state=optuna.trial.TrialState.RUNNING, user_attrs={}, datetime_complete=None, number=5))
+    assert not is_last_worker(study, total=4)

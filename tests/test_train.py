@@ -655,7 +655,7 @@ def test_a_signal_while_files_are_written_waits_for_them():
 
     before = signal.getsignal(signal.SIGINT)
     written = []
-    with pytest.raises(KeyboardInterrupt, match="held back"):
+    with pytest.raises(KeyboardInterrupt):
         with signals_deferred():
             os.kill(os.getpid(), signal.SIGINT)
             os.kill(os.getpid(), signal.SIGTERM)
@@ -664,6 +664,26 @@ def test_a_signal_while_files_are_written_waits_for_them():
     with signals_deferred():  # nothing came: nothing raised
         written.append("again")
     assert written == ["model", "again"]
+    # nested: the inner block's end delivers nothing, the outer block's writes go on
+    with pytest.raises(KeyboardInterrupt):
+        with signals_deferred():
+            with signals_deferred():
+                os.kill(os.getpid(), signal.SIGINT)
+            written.append("statistics")
+    assert written[-1] == "statistics"
+    # a block that raises: its error, with the held signal delivered after it
+    with pytest.raises(KeyboardInterrupt) as caught:
+        with signals_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            raise OSError("disk full")
+    assert isinstance(caught.value.__context__, OSError)
+    # a signal ignored before the block stays ignored
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with signals_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def test_a_continued_model_keeps_its_observation_and_plant(tmp_path, capsys):
@@ -682,3 +702,8 @@ def test_a_continued_model_keeps_its_observation_and_plant(tmp_path, capsys):
     with pytest.raises(SystemExit):
         train.continued_env_kwargs(model, {"control_period": 0.002})
     assert "was trained with control_period=0.004; this run gives control_period=0.002" in capsys.readouterr().err
+    # a setting args.yml leaves out is the env's default, which another value changes as well
+    with pytest.raises(SystemExit):
+        train.continued_env_kwargs(model, {"integral_time": 0.5})
+    assert "was trained with integral_time=0.2; this run gives integral_time=0.5" in capsys.readouterr().err
+    assert train.continued_env_kwargs(model, {"obs_mode": "sensor"})["obs_mode"] == "sensor"  # the default: the same

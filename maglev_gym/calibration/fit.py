@@ -377,18 +377,26 @@ def _check_command_glitches(logs: Sequence[RigLog]) -> None:
                              "a glitch to remove from the log, or give --command-range if the drive's range is that wide")
 
 
+#: How far above the reading's own sample-to-sample scatter (its quantum, the median jump) a
+#: glitch lies: a fast log's noise alone may jump by more than a ball moves in one sample
+GLITCH_SCATTER = 20.0
+
+
 def _check_gap_glitches(logs: Sequence[RigLog], g: float) -> None:
-    """Refuse a gap reading that jumps away and straight back by more than a ball can move in
-    one sample (twice what it covers falling the whole logged range: ``2 (v dt + g dt^2 / 2)``,
-    ``v = sqrt(2 g span)``): a glitch of the sensor or its logging (a 0xFFFF reading), which
-    would set the travel and pass for a held gap."""
+    """Refuse a gap reading that jumps away and straight back (the two jumps of opposite sign)
+    by more than a ball can move in one sample (twice what it covers falling the whole logged
+    range, ``2 (v dt + g dt^2 / 2)`` with ``v = sqrt(2 g span)``) and more than
+    :data:`GLITCH_SCATTER` times the reading's quantum and median jump: a glitch of the sensor
+    or its logging (a 0xFFFF reading), which would set the travel and pass for a held gap."""
     lo, hi = np.percentile(np.concatenate([lg.gap for lg in logs]), [0.5, 99.5])
     span = max(float(hi - lo), 1e-6)
     for lg in logs:
         dt = lg.sample_time
-        step = 2.0 * (math.sqrt(2.0 * g * span) * dt + 0.5 * g * dt * dt)
-        jump = np.abs(np.diff(lg.gap))
-        bad = np.flatnonzero((jump[:-1] > step) & (jump[1:] > step)) + 1
+        diff = np.diff(lg.gap)
+        jump = np.abs(diff)
+        scatter = GLITCH_SCATTER * max(resolution(lg.gap), float(np.median(jump)))
+        step = max(2.0 * (math.sqrt(2.0 * g * span) * dt + 0.5 * g * dt * dt), scatter)
+        bad = np.flatnonzero((jump[:-1] > step) & (jump[1:] > step) & (np.sign(diff[:-1]) != np.sign(diff[1:]))) + 1
         if bad.size:
             k = int(bad[0])
             raise ValueError(f"log {lg.name!r}: the gap at sample {k} (t = {lg.t[k]:g} s) is {float(lg.gap[k])!r} m, between "

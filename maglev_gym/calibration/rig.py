@@ -26,7 +26,7 @@ import numpy as np
 from ..checks import check_real_array
 from ..physics import PlantParams
 from ..physics.params import drive_duty, drive_voltage, drive_voltage_slope
-from ..physics.preset_file import DRIVE_KEYS, read_preset_file
+from ..physics.preset_file import DRIVE_KEYS, check_delay_samples, read_preset_file
 
 __all__ = ["DriveMap", "Calibration", "load"]
 
@@ -67,8 +67,7 @@ class DriveMap:
             raise ValueError(f"DriveMap.knee must be >= 0 V (0: the affine map), got {self.knee!r}")
         if not lo < hi:
             raise ValueError(f"DriveMap.command_range must be (lo, hi) with lo < hi, got {self.command_range!r}")
-        if isinstance(self.delay_samples, bool) or not isinstance(self.delay_samples, (int, np.integer)) or self.delay_samples < 0:
-            raise ValueError(f"DriveMap.delay_samples must be an integer >= 0, got {self.delay_samples!r}")
+        check_delay_samples(self.delay_samples, "DriveMap.delay_samples")
         object.__setattr__(self, "command_range", (float(lo), float(hi)))
 
     @property

@@ -11,9 +11,8 @@ logged gap. A sample is quasi-steady when, over the centred window of ``window``
 around it,
 
 1. the ball is off both stops: every gap of the window lies in ``[margin, z_max - margin]``,
-   and below the log's largest reading unless it reads one gap throughout (a gap sensor that
-   saturates reads its top value whatever the gap: a held ball's reading seldom equals the
-   log's maximum);
+   and not on a plateau of the log's top reading (:func:`saturated_top`: a gap sensor that
+   saturates reads its top value whatever the gap);
 2. the drive is not saturated: every command of the window lies strictly inside the
    command range (a saturated loop is not holding the ball, it is catching it);
 3. the current is positive throughout;
@@ -91,15 +90,26 @@ def quasi_steady(
     margin = 0.1 * z_max if s.margin is None else s.margin
     max_accel = 0.05 * g if s.max_accel is None else s.max_accel
     lo, hi = command_range
-    top = float(log.gap.max())
-    below_top = (log.gap < top) if top > float(log.gap.min()) else True  # a ball on a holder reads one gap throughout
-    ok = ((log.gap >= margin) & (log.gap <= z_max - margin) & below_top
+    ok = ((log.gap >= margin) & (log.gap <= z_max - margin) & ~saturated_top(log.gap)
           & (log.command > lo) & (log.command < hi) & (log.current > 0))
     n = window_samples(s.window, log.sample_time)
     if n > log.samples:
         return np.zeros(log.samples, bool)
     ok &= np.abs(gap_acceleration(log, s.accel_window)) <= max_accel
     return minimum_filter1d(ok.astype(np.int8), n, mode="constant", cval=0) > 0
+
+
+def saturated_top(gap: np.ndarray) -> np.ndarray:
+    """The samples at the log's top reading where that reading stands apart, more than three
+    quanta above every other (a plateau: a gap sensor saturated there, or the floor); a hold
+    at the top code dithers into the codes below it and is kept, as is a log of one reading
+    (a ball on a holder)."""
+    top = float(gap.max())
+    at_top = gap == top
+    if at_top.all():
+        return np.zeros(gap.shape, bool)
+    below = float(gap[~at_top].max())
+    return at_top if top - below > 3.0 * resolution(gap) else np.zeros(gap.shape, bool)
 
 
 def resolution(values: np.ndarray) -> float:

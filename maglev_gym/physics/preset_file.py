@@ -41,6 +41,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..yaml_io import safe_load
 from .magnetics import (
     LAW_CODES,
@@ -165,6 +167,14 @@ DRIVE_KEYS = ("gain", "offset", "command_range", "delay_samples", "sample_time",
 SENSOR_KEYS = {"gap": ("gain", "offset", "quantum", "noise_std", "range"), "current": ("quantum", "noise_std")}
 
 
+def check_delay_samples(value: Any, what: str) -> int:
+    """A drive delay in samples: an integer >= 0 (numpy's too; not a bool), else ``ValueError``
+    naming ``what``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{what} must be an integer >= 0, got {value!r}")
+    return int(value)
+
+
 def _check_sensor(where: str, sensor: Mapping[str, Any]) -> None:
     """The sensor section holds only :data:`SENSOR_KEYS` (a typo would pass unseen: nothing in
     the env reads it, the calibration's users do)."""
@@ -172,7 +182,7 @@ def _check_sensor(where: str, sensor: Mapping[str, Any]) -> None:
     if unknown:
         raise ValueError(f"{where}: unknown sensor key(s) {unknown}; valid: {list(SENSOR_KEYS)}")
     for name, keys in SENSOR_KEYS.items():
-        part = sensor.get(name, {})
+        part = sensor.get(name) or {}  # ``gap:`` with nothing under it: YAML's null
         if not isinstance(part, dict):
             raise ValueError(f"{where}: sensor.{name} must be a mapping, got {part!r}")
         unknown = sorted(set(part) - set(keys))
@@ -188,9 +198,7 @@ def _check_drive_agrees(where: str, drive: Mapping[str, Any], p: PlantParams) ->
     unknown = sorted(set(drive) - set(DRIVE_KEYS))
     if unknown:
         raise ValueError(f"{where}: unknown drive key(s) {unknown}; valid: {list(DRIVE_KEYS)}")
-    delay = drive.get("delay_samples", 0)
-    if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
-        raise ValueError(f"{where}: drive.delay_samples must be an integer >= 0, got {delay!r}")
+    check_delay_samples(drive.get("delay_samples", 0), f"{where}: drive.delay_samples")
     rng = drive.get("command_range")
     if not (isinstance(rng, (list, tuple)) and len(rng) == 2):
         raise ValueError(f"{where}: drive.command_range must be [lo, hi], got {rng!r}")
