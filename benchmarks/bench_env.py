@@ -107,6 +107,7 @@ def main() -> None:
             ap.error(f"--effects: {exc}")
     repeats = 3 if args.quick else 5
     steps = 10_000 if args.quick else 30_000
+    print("steps/s (single env) and member-steps/s (vector env), medians; ratio = MagLev-v0 / reference")
     print(f"{'what':42s} {'MagLev-v0':>12s} {'reference':>12s} {'ratio':>7s}")
     if not args.no_single:
         m, p = paired_medians(lambda: single_rate("MagLev-v0", steps, **kw), lambda: single_rate("Pendulum-v1", steps), repeats)

@@ -216,8 +216,15 @@ def _plot_held(result: CalibrationResult, path: Path) -> None:
         grid = np.linspace(max(zz.min() - 1e-3, 1e-5), zz.max() + 1e-3, 100)
         ax.plot(1e3 * grid, held_current(result.params, grid), "k-", lw=1.5, label="fitted law: holding current")
     law = result.params.magnetics
-    ax.set_title(f"held current vs gap, quasi-steady samples ({result.options.law}: "
-                 + ", ".join(f"{k}={float(getattr(law, k)):.4g}" for k in result.options.force_names) + ")", fontsize=9)
+
+    def shown(name: str) -> str:  # lengths in mm, as the axis
+        e = result.estimates.get(name)
+        value = float(getattr(law, name))
+        return f"{name} = {1e3 * value:.3g} mm" if e is not None and e.unit == "m" else \
+            f"{name} = {value:.4g} {e.unit if e is not None else ''}".rstrip()
+
+    ax.set_title(f"held current vs gap, quasi-steady samples ({result.options.law} law: "
+                 + ", ".join(shown(k) for k in result.options.force_names) + ")", fontsize=9)
     ax.set_xlabel("gap [mm]")
     ax.set_ylabel("current holding the ball at rest [A]")
     ax.grid(alpha=0.3)
