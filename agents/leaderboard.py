@@ -135,6 +135,7 @@ def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = 
 
     for run in find_runs(log_folder):
         if run.env_id != "MagLev-v0":
+            print(f"[leaderboard] {run.name} left off: a {run.env_id} run (the board ranks MagLev-v0 runs)", file=sys.stderr)
             continue
         name = run_entry_name(run, preset)
         out.append((name, policies.sb3_entry(run.model_path, name=name, vecnormalize_path=run.vecnormalize_path)))
@@ -182,8 +183,11 @@ def named_entry(entry: str, preset: str) -> tuple[str, Any]:
     from agents.runs import find_runs
 
     run = next((r for r in find_runs(folder.parent.parent) if Path(r.path).resolve() == folder.resolve()), None)
-    if run is None or run.env_id != "MagLev-v0":
+    if run is None:
         return entry, entry
+    if run.env_id != "MagLev-v0":
+        raise ValueError(f"{entry} is a {run.env_id} run: the leaderboard ranks MagLev-v0 runs (the harness plays "
+                         f"{run.env_id}'s suites: agents.evaluation.compare_with_baselines(..., env_id={run.env_id!r}))")
     model = Path(run.model_path) if path.is_dir() else next(
         (m for m in (path, path.with_name(path.name + ".zip")) if m.is_file()), None)  # SB3 names models without .zip
     if model is None:
@@ -488,15 +492,16 @@ def main(argv: list[str] | None = None) -> int:
     if reason is not None:
         parser.fail(f"--out: {reason}")
 
-    for e in args.entries or ():  # a typo or a missing file is one line now, not an ERROR row later
+    named = []
+    for e in args.entries or ():  # a typo, a missing file, another env's run: one line now, not an ERROR row later
         try:
             policies.resolve(str(e))
+            named.append(named_entry(str(e), args.preset))
         except ValueError as exc:
             parser.fail(f"--entries: {exc}")
 
     builtins = BUILTIN_ORDER if args.entries is None else ()
-    entries = distinct_names(_unique_entries([named_entry(str(e), args.preset) for e in args.entries or ()]
-                                             + discover_entries(log_folder, builtins, args.preset)))
+    entries = distinct_names(_unique_entries(named + discover_entries(log_folder, builtins, args.preset)))
     progress = not args.no_progress
     written = []
 

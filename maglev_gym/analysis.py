@@ -647,6 +647,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             eq = physics.equilibrium(p, gap=gap)
         u0 = np.atleast_1d(eq.voltage if args.input == "voltage" else eq.duty)
         step = 0.01 * u0 if args.step is None else np.asarray(args.step)
+        if not np.any(step) and args.dx0 is None:
+            raise ValueError("--step: every input's step is 0 and no --dx0 is given: nothing would move "
+                             "(the default steps each input by 1 % of its equilibrium value, an input at 0 not)")
         progress = _progress_bar()
         a = analyse(p, eq, step=step, input=args.input, dx0=args.dx0, duration=args.duration, dt=args.dt,
                     progress=progress)

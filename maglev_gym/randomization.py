@@ -80,7 +80,7 @@ class RandomizationConfig:
 
     Attributes:
         mass: ball mass ``m``.
-        resistance: circuit resistance ``R``.
+        resistance: circuit resistance ``R`` (a two-coil plant: winding 1's; winding 2's ``R2`` stays nominal).
         inductance: every field of the magnetic law (e.g. ``L_inf, L0, a`` of mls;
             ``L, K`` of textbook), each with its own factor.
         supply: supply voltage ``E``.

@@ -131,6 +131,7 @@ def test_two_coil_transfer_functions_match_the_mimo_system(tmp_path):
         (["--duration", "0"], "expected a finite number > 0"),
         (["--preset", "nope"], "invalid choice"),
         (["--gap", "0.01", "--duty", "0.5"], "not allowed with argument"),
+        (["--plant", "two-coil", "--step", "0,0"], "every input's step is 0 and no --dx0 is given: nothing would move"),
     ],
 )
 def test_report_refuses_bad_input_before_writing(argv, message, tmp_path, capsys):

@@ -260,13 +260,18 @@ def test_a_run_folder_is_an_entry(log_folder, tmp_path):
         resolve(tmp_path / "empty")
 
 
-def test_runs_of_another_env_are_left_off_the_board(tmp_path):
+def test_runs_of_another_env_are_left_off_the_board(tmp_path, capsys):
     from agents.leaderboard import discover_entries
 
     run = tmp_path / "logs" / "ppo" / "MagLevTwoCoil-v0_1"
     run.mkdir(parents=True)
     (run / "MagLevTwoCoil-v0.zip").write_text("not read")
     assert [name for name, _ in discover_entries(tmp_path / "logs", builtins=())] == []
+    assert "ppo/MagLevTwoCoil-v0_1 left off: a MagLevTwoCoil-v0 run" in capsys.readouterr().err
+    # named on the command line: refused, saying which env it is for
+    (run / "args.yml").write_text(yaml.safe_dump({"algo": "ppo", "seed": 0, "env_kwargs": {}}))
+    with pytest.raises(ValueError, match="is a MagLevTwoCoil-v0 run: the leaderboard ranks MagLev-v0 runs"):
+        leaderboard.named_entry(str(run), "mls")
 
 
 def test_an_entry_given_twice_is_evaluated_once(tmp_path, log_folder, capsys):
