@@ -10,7 +10,8 @@ import json
 import zipfile
 from pathlib import Path
 
-__all__ = ["ALGOS", "OFF_POLICY", "get_algo_class", "model_file_algo", "model_file_observation_shape"]
+__all__ = ["ALGOS", "OFF_POLICY", "get_algo_class", "model_file_action_shape", "model_file_algo",
+           "model_file_observation_shape"]
 
 #: algorithm names accepted by train.py (lower case, as in rl-baselines3-zoo)
 ALGOS = ("a2c", "ddpg", "ppo", "sac", "td3", "tqc")
@@ -66,6 +67,13 @@ def model_file_algo(path: str | Path) -> str:
     if "clip_range" in data:
         return "ppo"
     return "a2c"
+
+
+def model_file_action_shape(path: str | Path) -> tuple[int, ...] | None:
+    """The action shape a saved model acts in (None when the file does not say): ``(1,)`` for
+    MagLev-v0's duty, ``(2,)`` for the two-coil plant's two."""
+    shape = _model_data(Path(path)).get("action_space", {}).get("_shape")
+    return tuple(int(s) for s in shape) if isinstance(shape, list) else None
 
 
 def model_file_observation_shape(path: str | Path) -> tuple[int, ...] | None:

@@ -303,3 +303,18 @@ def test_the_onnx_file_and_the_c_folder_must_differ(tmp_path, capsys):
         export_main(["lqr", "--onnx", str(tmp_path / "a.onnx"), "--c", str(tmp_path / "a.onnx")])
     assert exc.value.code == 2 and "the C folder cannot be the ONNX file or hold it" in capsys.readouterr().err
     assert not (tmp_path / "a.onnx").exists()
+
+
+def test_a_two_coil_model_away_from_its_run_folder_is_named_so(tmp_path):
+    """A two-coil model copied out of its run folder (no args.yml) is still refused as a
+    MagLevTwoCoil-v0 model (its two duties), not as an observation mismatch."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    import maglev_gym  # noqa: F401  (registers the envs)
+    from agents.export import load_target
+
+    model = PPO("MlpPolicy", gym.make("MagLevTwoCoil-v0"), n_steps=64, batch_size=32, device="cpu")
+    model.save(tmp_path / "bare.zip")
+    with pytest.raises(ValueError, match=r"a model of MagLevTwoCoil-v0 \(two duties\); the exports are for MagLev-v0"):
+        load_target(tmp_path / "bare.zip")

@@ -65,8 +65,12 @@ def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: in
     if path is not None:
         from agents.runs import run_args
 
+        from agents.algorithms import model_file_action_shape
+
         args = run_args(path)
         env_id = args.get("env_id", "MagLev-v0")
+        if env_id == "MagLev-v0" and model_file_action_shape(path) == (2,):  # a model away from its run folder
+            env_id = "MagLevTwoCoil-v0 (two duties)"
         if env_id != "MagLev-v0":  # the exports build MagLev-v0's observation and one duty
             raise ValueError(f"{path}: a model of {env_id}; the exports are for MagLev-v0 (one coil: its observation "
                              "and one duty)")
