@@ -63,9 +63,8 @@ def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: in
     kind, path = resolve_target(target)
     kwargs: dict = {}
     if path is not None:
-        from agents.runs import run_args
-
         from agents.algorithms import model_file_action_shape
+        from agents.runs import run_args
 
         args = run_args(path)
         env_id = args.get("env_id", "MagLev-v0")
