@@ -704,7 +704,8 @@ def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: st
                                         n_episodes=episodes, verbose=0, progress=progress)
     entries = comparison["entries"]
     result: dict[str, Any] = {
-        "model": str(chosen), "name": name, "preset": comparison["preset"], "chosen": chosen.name,
+        "model": str(chosen), "name": name, "env_id": comparison["env_id"], "preset": comparison["preset"],
+        "chosen": chosen.name,
         "scenarios": {sc: {e: row["scenarios"][sc] for e, row in entries.items() if sc in row["scenarios"]}
                       for sc in comparison["episodes"]},
     }

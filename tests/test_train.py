@@ -152,7 +152,7 @@ def test_final_evaluation_compares_with_lqr_in_strict_json(tmp_path, capsys, mon
     assert set(result["scenarios"]) == {"randomized", "hold"}
     rows = result["scenarios"]["randomized"]
     assert set(rows) == {"ppo/MagLev-v0_1", "ppo/MagLev-v0_1 (final)", "lqr"}
-    assert result["chosen"] == "best_model.zip"
+    assert result["chosen"] == "best_model.zip" and result["env_id"] == "MagLev-v0"
     assert rows["lqr"]["episodes"] == 3
     assert isinstance(result["beats_lqr"], bool)
     # a 256-step policy loses its balls: no settling time, written as null
