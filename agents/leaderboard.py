@@ -369,7 +369,7 @@ def deviation_suite(preset: str, episodes: int, deviations: tuple[float, ...] = 
     zmax = _zmax(preset)
     return [scenarios.Scenario(f"randomized-{d:.2f}", episodes, seed,
                                {"preset": preset, "randomize": True, "randomization": scenarios.plant_widths(d)},
-                               success_band=0.025 * zmax, abs_band=0.005 * zmax)
+                               **scenarios.success_bands(zmax))
             for d in deviations]
 
 

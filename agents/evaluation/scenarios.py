@@ -212,6 +212,12 @@ def _suite_counts(episodes: Any, seed: Any) -> int | None:
     return None if episodes is None else check_int("episodes", episodes, lo=1)
 
 
+def success_bands(z_max: float) -> dict[str, float]:
+    """The suites' success and settling bands on a travel of ``z_max`` [m]: 2.5 % and 0.5 % of
+    it (0.5 mm and 0.1 mm on mls's 20 mm), so a preset of another size is judged alike."""
+    return {"success_band": 0.025 * float(z_max), "abs_band": 0.005 * float(z_max)}
+
+
 def plant_widths(d: float) -> dict[str, float]:
     """Randomisation ranges of +-``d`` on the plant: mass, resistance, inductance law, supply."""
     return {"mass": d, "resistance": d, "inductance": d, "supply": d}
@@ -244,7 +250,7 @@ def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int
     zmax = float(p.z_max)
     base = {"preset": preset}
     nominal = {**base, "randomize": False}
-    bands = {"success_band": 0.025 * zmax, "abs_band": 0.005 * zmax}
+    bands = success_bands(zmax)
 
     cfg = env_defaults(preset, env_id)
     h_ref, h_z0, s_ref, s_z0 = _hold_and_steps(p, cfg.reference.range)
@@ -313,7 +319,7 @@ def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: i
     episodes = _suite_counts(episodes, seed)
     p = plant_of(preset, env_id)
     zmax = float(p.z_max)
-    bands = {"success_band": 0.025 * zmax, "abs_band": 0.005 * zmax}
+    bands = success_bands(zmax)
     nominal = {"preset": preset, "randomize": False}
     gap_range = env_defaults(preset, env_id).reference.range
     h_ref, h_z0, s_ref, s_z0 = _hold_and_steps(p, gap_range)
