@@ -153,35 +153,32 @@ def run_entry_name(run: Any, preset: str, model: str | Path | None = None) -> st
         [] if trained_on == preset else [f"trained on {trained_on}"]) + (
         ["training interrupted"] if _interrupted(run.path) else [])
     name = run.name
-    if model is not None and Path(model).resolve() != Path(run.model_path).resolve():
-        inner = Path(model).resolve().relative_to(Path(run.path).resolve()) if Path(model).resolve().is_relative_to(
-            Path(run.path).resolve()) else Path(Path(model).name)
-        name += f"/{inner.as_posix()}"
+    if model is not None:
+        model, folder = Path(model).resolve(), Path(run.path).resolve()
+        if model != Path(run.model_path).resolve():  # its path in the run folder (a checkpoint's too)
+            name += f"/{(model.relative_to(folder) if model.is_relative_to(folder) else Path(model.name)).as_posix()}"
     return f"{name} ({', '.join(notes)})" if notes else name
 
 
 def _interrupted(run_dir: str | Path) -> bool:
     """Whether the run's ``training.json`` says Ctrl-C or kill stopped its training."""
-    import json
+    from agents.runs import run_files
 
-    try:
-        return bool(json.loads((Path(run_dir) / "training.json").read_text()).get("interrupted"))
-    except (OSError, ValueError, AttributeError):
-        return False
+    training = next(run_files(run_dir, "training.json"), None)
+    return isinstance(training, dict) and bool(training.get("interrupted"))
 
 
 def named_entry(entry: str, preset: str) -> tuple[str, Any]:
     """``(name, entry)`` of an ``--entries`` item: a run folder, or a model file in one, named
     as :func:`discover_entries` names the run (not by its path, which differs from machine to
     machine); anything else by itself."""
-    path = Path(entry)
-    folder = path if path.is_dir() else path.parent
-    if folder.name == "checkpoints" and not path.is_dir():  # a checkpoint: its run is the folder above
-        folder = folder.parent
-    if not (folder / "args.yml").is_file():
-        return entry, entry
-    from agents.runs import find_runs
+    from agents.runs import find_runs, run_file_paths
 
+    path = Path(entry)
+    found = run_file_paths(path, "args.yml")  # the run folder, or the one above (a checkpoint's)
+    if not found:
+        return entry, entry
+    folder = found[0].parent
     run = next((r for r in find_runs(folder.parent.parent) if Path(r.path).resolve() == folder.resolve()), None)
     if run is None:
         return entry, entry
