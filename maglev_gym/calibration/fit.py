@@ -467,13 +467,13 @@ def _force_fit(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit]) -> Sol
     used = [lf for lf in fits if lf.quasi.sum() >= 1]
     if not used:
         z_max = float(plants.z_max)
-        margin = 0.1 * z_max if opts.quasi_steady.margin is None else opts.quasi_steady.margin
+        margin = opts.quasi_steady.stop_margin(z_max)
         near_end = all(np.all(lf.gap > z_max - margin) for lf in fits)
         travel = (f"; every sample lies within {margin:g} m of the end of travel z_max = {z_max:g} m"
                   + (" (the largest logged gap: --travel gives the rig's)" if opts.travel is None else "")) if near_end else ""
         raise ValueError(
             f"no quasi-steady samples in the logs {[lf.log.name for lf in fits]} (ball off the stops, drive not saturated, |acceleration| <= "
-            f"{0.05 * opts.g if opts.quasi_steady.max_accel is None else opts.quasi_steady.max_accel:g} m/s^2 over "
+            f"{opts.quasi_steady.acceleration_bound(opts.g):g} m/s^2 over "
             f"{opts.quasi_steady.window:g} s){travel}: the force law cannot be fitted"
         )
     z = [np.ascontiguousarray(lf.gap[lf.quasi]) for lf in used]

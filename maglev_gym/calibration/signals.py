@@ -61,6 +61,14 @@ class QuasiSteady:
         if self.margin is not None:
             check_number("QuasiSteady.margin", self.margin, 0.0)
 
+    def stop_margin(self, z_max: float) -> float:
+        """:attr:`margin`, or 10 % of the travel ``z_max``."""
+        return 0.1 * z_max if self.margin is None else self.margin
+
+    def acceleration_bound(self, g: float) -> float:
+        """:attr:`max_accel`, or 5 % of gravity ``g``."""
+        return 0.05 * g if self.max_accel is None else self.max_accel
+
 
 def window_samples(seconds: float, dt: float, minimum: int = 5) -> int:
     """An odd number of samples spanning about ``seconds`` at the sample step ``dt`` (at least
@@ -87,8 +95,7 @@ def quasi_steady(
 ) -> np.ndarray:
     """Boolean mask of the log's quasi-steady samples (module docstring)."""
     s = settings or QuasiSteady()
-    margin = 0.1 * z_max if s.margin is None else s.margin
-    max_accel = 0.05 * g if s.max_accel is None else s.max_accel
+    margin, max_accel = s.stop_margin(z_max), s.acceleration_bound(g)
     lo, hi = command_range
     ok = ((log.gap >= margin) & (log.gap <= z_max - margin) & ~saturated_top(log.gap)
           & (log.command > lo) & (log.command < hi) & (log.current > 0))
