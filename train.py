@@ -447,6 +447,7 @@ def continued_env_kwargs(path: Path, env_kwargs: dict, verbose: bool = True) -> 
     task without a word."""
     from agents.runs import run_args
     from maglev_gym.envs.config import MagLevConfig
+    from maglev_gym.physics.preset_file import is_preset_path
 
     saved = {k: v for k, v in (run_args(path).get("env_kwargs") or {}).items() if k in RUN_ENV_KEYS}
     # what the run trained with: its args.yml's values, else the env's defaults
@@ -454,7 +455,7 @@ def continued_env_kwargs(path: Path, env_kwargs: dict, verbose: bool = True) -> 
     trained = {**defaults, **saved}
 
     def same(key: str, a: Any, b: Any) -> bool:
-        if key == "preset" and isinstance(a, str) and isinstance(b, str) and a.endswith((".yaml", ".yml")):
+        if key == "preset" and is_preset_path(a) and is_preset_path(b):
             return Path(a).resolve() == Path(b).resolve()  # one preset file, however it is spelt
         return a == b
 
