@@ -23,6 +23,7 @@ from .checks import check_number
 from .physics import PlantParams, model
 from .physics.effects import EFFECT_BITS, PLANT_EFFECTS, EffectSpec
 from .physics.params import drive_voltage
+from .sensors import MAX_SENSOR_VOLTS
 
 __all__ = [
     "EFFECT_RANDOMIZED",
@@ -113,7 +114,8 @@ class RandomizationConfig:
         # each value kept as the Python float it was checked as (a numpy one would not dump to YAML)
         for name in RELATIVE_RANGES:  # a relative range
             object.__setattr__(self, name, check_number(f"randomization.{name}", getattr(self, name), 0.0, 1.0, hi_open=True))
-        object.__setattr__(self, "sensor_offset", check_number("randomization.sensor_offset", self.sensor_offset, 0.0))  # [V]
+        object.__setattr__(self, "sensor_offset", check_number("randomization.sensor_offset", self.sensor_offset, 0.0,
+                                                                  MAX_SENSOR_VOLTS))  # [V]
         object.__setattr__(self, "noise_scale", _check_range_pair("noise_scale", self.noise_scale, ""))
         if self.initial_offset is not None:  # [m]
             object.__setattr__(self, "initial_offset", check_number("randomization.initial_offset", self.initial_offset, 0.0))

@@ -44,12 +44,17 @@ from ._jit import jit
 from .checks import check_number
 from .rng import normal_pair
 
-__all__ = ["OpticalSensor", "CurrentSensor", "SensorEffects", "MLS_CURVE", "curve", "read_gap", "read_current",
-           "lag_step", "read_gap_effects", "start_light"]
+__all__ = ["MAX_SENSOR_VOLTS", "OpticalSensor", "CurrentSensor", "SensorEffects", "MLS_CURVE", "curve", "read_gap",
+           "read_current", "lag_step", "read_gap_effects", "start_light"]
 
 #: Fit of the measured curve (plant-data.md, 34 points over 0-23.1 mm): c [V], A [V], z0 [m],
 #: s [m], and the travel the curve is scaled from (mls's 20 mm: another preset's curve is
 #: stretched by its ``z_max / z_ref``, so the same volts of noise are more metres of gap there).
+#: The largest voltage [V] a sensor setting may hold (the ADC range ``sensor.v_range``, the
+#: noise, offsets, drift and flicker): a bench ADC reads volts to tens of volts, so beyond it a
+#: value is a mistake (a unit slip), and the readings' arithmetic would overflow.
+MAX_SENSOR_VOLTS = 1000.0
+
 MLS_CURVE = {"c": -0.002, "A": 9.94, "z0": 10.25e-3, "s": 6.89e-3, "z_ref": 0.020}
 
 
@@ -63,8 +68,11 @@ def curve(z, task):
 def _quantized(y, task):
     """The ADC's reading of ``y`` [V]: rounded to its quantum (none: continuous), clipped to
     its range."""
+    # clipped first: the rounding's quotient stays small (math.floor returns an int64, which a
+    # reading past 9e18 quanta would overflow), and np.floor keeps a NaN a NaN
+    y = min(max(y, -task.v_range), task.v_range)
     if task.adc_quantum > 0.0:
-        y = math.floor(y / task.adc_quantum + 0.5) * task.adc_quantum
+        y = np.floor(y / task.adc_quantum + 0.5) * task.adc_quantum
     return min(max(y, -task.v_range), task.v_range)
 
 
@@ -230,9 +238,9 @@ class SensorEffects:
 
     def __post_init__(self) -> None:
         check_number("sensor_lag.lag_time", self.lag_time, 0.0, lo_open=True)
-        check_number("ambient_light.ambient_offset", self.ambient_offset, 0.0)
-        check_number("ambient_light.ambient_drift", self.ambient_drift, 0.0)
+        check_number("ambient_light.ambient_offset", self.ambient_offset, 0.0, MAX_SENSOR_VOLTS)
+        check_number("ambient_light.ambient_drift", self.ambient_drift, 0.0, MAX_SENSOR_VOLTS)
         check_number("ambient_light.ambient_time", self.ambient_time, 0.0, lo_open=True)
-        check_number("ambient_light.flicker", self.flicker, 0.0)
+        check_number("ambient_light.flicker", self.flicker, 0.0, MAX_SENSOR_VOLTS)
         check_number("ambient_light.mains_frequency", self.mains_frequency, 0.0, lo_open=True)
 

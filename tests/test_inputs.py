@@ -50,6 +50,16 @@ from maglev_gym.envs import Disturbance, MagLevEnv, MagLevVectorEnv
     # a steps profile of one segment held the fixed value unchecked: no duty held 19 mm
     ({"reference": {"profile": "steps", "value": 0.019, "step_seconds": 5.0}}, ValueError,
      "reference.value=0.019 fixes the reference (profile 'fixed'); the 'steps' profile draws"),
+    # a fuzzer's finds (fourteenth session): 1e17 V of noise read as -v_range (the ADC's rounding
+    # overflowed an int64), inf offsets in the reset info, a winding started at 330 C
+    ({"sensor": {"noise_v": 1e17}}, ValueError, "sensor.noise_v must be a finite real number in [0.0, 1000.0]"),
+    ({"sensor": {"current_noise": 1e300}}, ValueError, "sensor.current_noise must be a finite real number in [0.0, 1000.0]"),
+    ({"effects": {"ambient_light": {"ambient_offset": 1e308}}}, ValueError,
+     "ambient_light.ambient_offset must be a finite real number in [0.0, 1000.0]"),
+    ({"randomization": {"sensor_offset": 1e4}}, ValueError, "randomization.sensor_offset must be a finite real number in [0.0, 1000.0]"),
+    ({"effects": {"thermal": {"start_temperature": 300.0}}, "randomization": {"winding_warmup": (20.0, 30.0)}}, ValueError,
+     "hottest start temperature 330 C (start_temperature 300 C + randomization.winding_warmup's upper end 30 K) is "
+     "outside the model's range; allowed: -100 to 300 C"),
     # a bipolar drive on the calibrated rig's one-way map: full reverse gave +0.0003 V
     ({"preset": "data/uaq-levitador/rig.yaml", "drive": {"bipolar": True}}, ValueError,
      "drive bipolar=True: preset 'data/uaq-levitador/rig.yaml' has a one-way drive"),
@@ -74,7 +84,9 @@ def test_the_public_substep_count_refuses_what_it_cannot_count():
     {"sensor": {"v_range": 5.0}},  # below the curve's 9.94 V: the reference's voltage left the Box
     {"effects": {"drag": {"drag_coefficient": 2.0}}},
     {"effects": {"power_stage": {"diode_drop": 5.0}}},
-    {"effects": {"thermal": {"start_temperature": 300.0}}},
+    {"effects": {"thermal": {"start_temperature": 270.0}}},  # with the default warm-up, up to 300 C
+    {"randomize": False, "effects": {"thermal": {"start_temperature": 300.0}}},
+    {"sensor": {"noise_v": 1000.0}},
 ])
 def test_accepted_extremes_stay_finite_and_inside_the_space(kwargs):
     env = gym.make("MagLev-v0", disable_env_checker=True, **kwargs)
@@ -146,12 +158,24 @@ def test_the_physics_api_names_what_it_cannot_take():
         ({"u": 4.0}, ValueError, "voltages u must have shape \\(n,\\) or \\(n, 1\\)"),
         ({"u": np.full(3, 1e6)}, ValueError, "outside the drive's range"),
         ({"u": [True] * 3}, TypeError, "voltages u must be a real number"),
+        ({"force": 1e20}, ValueError, "allowed: \\|force\\| <= 100 times the ball's weight"),
     ):
         args = {"x0": eq.x, "u": u, "dt": 0.002, **kwargs}
         with pytest.raises(error, match=message):
             energy.effect_books(p, args.pop("x0"), args.pop("u"), args.pop("dt"), effects="all", **args)
     books = energy.effect_books(p, eq.x, u, 0.002, effects="all")
     assert np.all(np.isfinite(books.x)) and abs(books.residual[-1]) < 1e-9
+    # a fuzzer's finds (fourteenth session): inf out of a force of 1e300 N; a temperature of NaN
+    # failed inside numpy's eigenvalues, one of 1e6 C or True was taken
+    for call in (lambda: physics.rk4_step(p, [0.008, 0, 0.86], 4.0, 0.002, force=1e300),
+                 lambda: physics.derivatives(p, eq.x, eq.voltage, force=-57.0, effects="all")):
+        with pytest.raises(ValueError, match="allowed: \\|force\\| <= 100 times the ball's weight m g \\(56.0151 N\\)"):
+            call()
+    for temperature, error, message in ((float("nan"), ValueError, "temperature must be finite"),
+                                        (1e6, ValueError, "temperature = \\[1000000.0\\] C; allowed: -100 to 300 C"),
+                                        (True, TypeError, "temperature must be a real number")):
+        with pytest.raises(error, match=message):
+            physics.substeps_for(p, 0.002, "thermal", temperature)
 
 
 def test_all_is_every_effect_the_plant_carries():

@@ -22,6 +22,7 @@ from ..physics import preset_file
 from ..physics.dynamics import carried_effects, check_effects_allowed
 from ..physics.effects import (
     PLANT_EFFECTS,
+    TEMPERATURE_RANGE,
     EffectSpec,
     measurement_overrides,
     plant_overrides,
@@ -29,7 +30,7 @@ from ..physics.effects import (
 )
 from ..physics.two_coil import two_coil_preset
 from ..randomization import RandomizationConfig, corner_plants, rest_duty
-from ..sensors import SensorEffects
+from ..sensors import MAX_SENSOR_VOLTS, SensorEffects
 from .disturbances import Disturbance, check_disturbances
 
 __all__ = [
@@ -311,9 +312,9 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     s = dataclasses.replace(
         s, ideal=check_bool("sensor.ideal", s.ideal),
         adc_bits=None if s.adc_bits is None else check_int("sensor.adc_bits", s.adc_bits, 1, 24),
-        v_range=check_number("sensor.v_range", s.v_range, 0.01, 1000.0),
-        noise_v=check_number("sensor.noise_v", s.noise_v, 0.0),
-        current_noise=check_number("sensor.current_noise", s.current_noise, 0.0),
+        v_range=check_number("sensor.v_range", s.v_range, 0.01, MAX_SENSOR_VOLTS),
+        noise_v=check_number("sensor.noise_v", s.noise_v, 0.0, MAX_SENSOR_VOLTS),
+        current_noise=check_number("sensor.current_noise", s.current_noise, 0.0, physics.dynamics.MAX_CURRENT),
         current_range=check_number("sensor.current_range", i_range, 0.0, lo_open=True),
     )
 
@@ -382,7 +383,14 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
         cfg = dataclasses.replace(cfg, substeps=check_int("substeps", cfg.substeps, 1))
     hottest = None
     if "thermal" in spec.plant:
-        hottest = float(np.max(p.effect_params.initial_temperature)) + (ro.winding_warmup[1] if cfg.randomize else 0.0)
+        start = float(np.max(p.effect_params.initial_temperature))
+        hottest = start + (ro.winding_warmup[1] if cfg.randomize else 0.0)
+        if hottest > TEMPERATURE_RANGE[1]:
+            raise ValueError(
+                f"the winding's hottest start temperature {hottest:g} C (start_temperature {start:g} C"
+                + (f" + randomization.winding_warmup's upper end {ro.winding_warmup[1]:g} K" if cfg.randomize else "")
+                + f") is outside the model's range; allowed: {TEMPERATURE_RANGE[0]:g} to {TEMPERATURE_RANGE[1]:g} C"
+            )
     if "power_stage" in spec.plant:
         what = (f"a plant the episodes can draw (randomization resistance={ro.resistance:g}, effects={ro.effects:g}: "
                 "narrower ranges keep R_s below R)") if cfg.randomize else "the plant"

@@ -6,6 +6,9 @@ import math
 from dataclasses import dataclass
 
 from ..checks import check_number
+from ..physics.dynamics import (
+    MAX_FORCE_WEIGHTS,  # the largest sum of the pulses' magnitudes, in ball weights
+)
 
 __all__ = ["Disturbance", "DISTURBANCE_KINDS", "MASS_FACTOR_RANGE", "MAX_FORCE_WEIGHTS", "check_disturbances"]
 
@@ -14,8 +17,6 @@ DISTURBANCE_KINDS = ("force", "mass")
 #: the ball, or a ball a tenth as heavy: beyond, the ball's motion leaves what the sub-steps
 #: resolve)
 MASS_FACTOR_RANGE = (0.1, 10.0)
-#: the largest sum of the force pulses' magnitudes, in nominal ball weights (m g)
-MAX_FORCE_WEIGHTS = 100.0
 
 
 @dataclass(frozen=True)

@@ -163,7 +163,8 @@ class MagLevEnv(MagLevCore, gym.Env):
     range ``ValueError``, each naming the field, the value and what is allowed. The ranges
     bound what a rig can be and what one step can cost: ``control_period`` in [1 us, 1 s],
     ``episode_seconds`` up to a day, at most 10 000 reference segments an episode,
-    ``v_range`` 0.01-1000 V, winding temperatures -100 to 300 C; an action holds real numbers
+    ``v_range`` and the sensor's noise, offsets and flicker up to 1000 V, winding temperatures
+    -100 to 300 C (the start temperature with its warm-up); an action holds real numbers
     (a string or a bool is a ``TypeError``).
     """
 

@@ -41,7 +41,10 @@ from .effects import (
 from .params import PlantParams, drive_voltage
 
 __all__ = [
+    "MAX_CURRENT",
+    "MAX_FORCE_WEIGHTS",
     "MAX_RATE_STEP",
+    "MAX_SPEED",
     "MAX_SUBSTEPS",
     "plant_effects",
     "state_names",
@@ -194,6 +197,7 @@ def _full_points(params: PlantParams, x: Any, u: Any, force: Any, names: tuple[s
     F = np.ascontiguousarray(np.broadcast_to(f.reshape(-1), (n,)))
     _check_ranges(plants, X[:, 0], U[:, : ucols.shape[0]])
     _check_motion(X[:, 1], X[:, 2:4])
+    _check_force(plants, F)
     check_temperature("state T", X[:, 4])
     return plants, X, U, F, arr.ndim == 1 and shape == (), index
 
@@ -211,6 +215,10 @@ def check_temperature(name: str, T: np.ndarray) -> None:
 #: state is a mistake (a value in the wrong unit), and the equations overflow to inf.
 MAX_SPEED = 100.0
 MAX_CURRENT = 1000.0
+#: The largest external force on the ball [N] the physics API and the envs' force pulses take,
+#: in the ball's weights (m g): a hundred weights launches the ball across its travel in
+#: milliseconds; beyond, the sub-steps no longer resolve its motion and the states overflow.
+MAX_FORCE_WEIGHTS = 100.0
 
 
 def _check_motion(v: np.ndarray, currents: np.ndarray) -> None:
@@ -220,6 +228,16 @@ def _check_motion(v: np.ndarray, currents: np.ndarray) -> None:
     if np.any(np.abs(currents) > MAX_CURRENT):
         raise ValueError(f"state current = {currents[np.abs(currents) > MAX_CURRENT][:5].tolist()} A; "
                          f"allowed: |i| <= {MAX_CURRENT:g} A")
+
+
+def _check_force(plants: np.ndarray, F: np.ndarray) -> None:
+    """External forces within :data:`MAX_FORCE_WEIGHTS` times each ball's weight."""
+    limit = MAX_FORCE_WEIGHTS * plants["m"] * plants["g"]
+    bad = ~(np.abs(F) <= limit)
+    if bad.any():
+        j = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"force = {F[bad][:5].tolist()} N; allowed: |force| <= {MAX_FORCE_WEIGHTS:g} times the ball's "
+                         f"weight m g ({limit[j]:g} N)")
 
 
 def _check_ranges(plants: np.ndarray, z: np.ndarray, U: np.ndarray) -> None:
@@ -256,6 +274,7 @@ def _points(params: PlantParams, x: Any, u: Any, force: Any = None) -> tuple[np.
     F = np.ascontiguousarray(np.broadcast_to(f.reshape(-1), (n,)))
     _check_ranges(plants, X[:, 0], U[:, None])
     _check_motion(X[:, 1], X[:, 2])
+    _check_force(plants, F)
     return plants, X, U, F, x.ndim == 1 and shape == ()
 
 
@@ -321,8 +340,11 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
     what the drive's highest voltage drives). A float, or ``(N,)`` for a batch. With effects,
     the winding at ``temperature`` [C] (``None``: the ambient temperature)."""
     params, names = plant_effects(params, effects)
+    if temperature is not None:
+        temperature = check_finite("temperature", temperature)
+        check_temperature("temperature", temperature.reshape(-1))
     plants = params.records(None, names)
-    t_key = b"" if temperature is None else np.asarray(temperature, dtype=float).tobytes()
+    t_key = b"" if temperature is None else temperature.tobytes()
     key = plants.tobytes() + t_key
     rates = _RATE_CACHE.get(key)
     if rates is None:
@@ -331,8 +353,7 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
         z = (RATE_GAPS[None, :] * plants["z_max"][:, None]).reshape(-1)
         u_max = drive_voltage(members["E"], members["u_offset"], members["u_knee"], 1.0)
         if _full(params, names):
-            T = np.repeat(np.broadcast_to(plants["T_amb"] if temperature is None else np.asarray(temperature, dtype=float),
-                                          (n,)), g)
+            T = np.repeat(np.broadcast_to(plants["T_amb"] if temperature is None else temperature, (n,)), g)
             rest = model.rest_state_at(members, z, np.ascontiguousarray(T), np.full(z.size, np.nan))
             # out of reach (or no holding current): the currents at full duty, in proportion
             scale = np.where(np.isfinite(rest[:, 2]) & (rest[:, 2] <= 1.0), 1.0,

@@ -179,7 +179,7 @@ def effect_books(params: PlantParams, x0: Any, u: Any, dt: float, *, effects: An
     if U.ndim != 2 or U.shape[0] < 1 or U.shape[1] != params.windings:
         raise ValueError(f"voltages u must have shape (n,) or (n, {params.windings}), one row per control period, "
                          f"got shape {np.shape(u)}")
-    plants, X, _, _, _, index = _full_points(params, x0, U[0].reshape(-1) if U.shape[1] > 1 else U[0, 0], None, names)
+    plants, X, _, _, _, index = _full_points(params, x0, U[0].reshape(-1) if U.shape[1] > 1 else U[0, 0], force, names)
     _check_ranges(np.repeat(plants[:1], U.shape[0]), np.full(U.shape[0], X[0, 0]), U)  # every period's voltage
     U2 = np.zeros((U.shape[0], 2))
     U2[:, : U.shape[1]] = U
