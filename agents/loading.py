@@ -17,6 +17,7 @@ exactly as the model saw them in training.
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -222,6 +223,12 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
         stats = None
     elif stats is None:
         raise ValueError(f"{path} was trained with VecNormalize, but its statistics (vecnormalize.pkl) are not there")
+    if not args and config is None and stats is None:
+        # nothing tells a model trained under VecNormalize or observation wrappers from one trained
+        # without: the file alone loads as the bare network
+        warnings.warn(f"{path}: no run files beside it (args.yml, config.yml, vecnormalize.pkl): loaded as a bare model, "
+                      "without wrappers or observation normalisation; one trained with them acts differently here "
+                      "(give the model file in its run folder)", UserWarning, stacklevel=2)
     try:
         model = get_algo_class(algo).load(path, device=device)
     except Exception as exc:

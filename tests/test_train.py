@@ -607,12 +607,14 @@ def test_load_model_refuses_an_unreadable_run_file(tmp_path, model_files, name, 
     run = tmp_path / "run"
     run.mkdir()
     (run / "ppo.zip").write_bytes((model_files / "ppo.zip").read_bytes())
-    assert load_model(run / "ppo.zip").wrappers == ()  # no run files: a bare model
+    with pytest.warns(UserWarning, match="no run files beside it .*loaded as a bare model, without wrappers or observation normalisation"):
+        assert load_model(run / "ppo.zip").wrappers == ()  # no run files: a bare model
     (run / name).write_text(text)
     with pytest.raises(ValueError, match=match):
         load_model(run / "ppo.zip")
     (run / name).write_text("")  # an empty file is no file
-    assert load_model(run / "ppo.zip").wrappers == ()
+    with pytest.warns(UserWarning, match="loaded as a bare model"):
+        assert load_model(run / "ppo.zip").wrappers == ()
 
 
 def test_load_model_checks_its_argument_types(model_files):
