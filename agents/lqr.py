@@ -43,7 +43,9 @@ is exact and cheap) and ``lqr-scheduled`` (gains and observer re-designed on a g
 gaps over the reachable range and picked per member, nearest grid point). The nominal design
 holds only near its gap: on ``mls`` (designed at 8 mm) its loop on the plant linearised at ``r``
 is unstable from about 16.2 mm on (the ball oscillates at 16.5 mm and falls at 17), while
-``lqr-scheduled`` holds every reachable gap; on ``textbook``, ``khalil`` and ``hafner`` the
+``lqr-scheduled`` holds every reachable gap; on ``khalil`` (designed at 50 mm) it is unstable
+below about 14 mm and lightly damped up to about 20 mm (from rest at the reference, the ball
+falls at 18 mm and below, oscillates by millimetres at 20); on ``textbook`` and ``hafner`` the
 nominal design is stable over the whole grid.
 
 The controller is vectorised over ``N`` members: ``controller(obs)`` takes ``(N, obs_dim)``
@@ -444,8 +446,12 @@ class LQRController:
 
     @property
     def low_gap(self) -> float:
-        """The lowest gap [m] of the operating point: the grid's first when scheduled."""
-        return float(self.grid[0]) if self.scheduled else 1e-6
+        """The lowest gap [m] of the operating point: the grid's first when scheduled; else 1 um,
+        or on ``textbook`` twice the force clamp's gap (at and inside it no gap is an isolated
+        equilibrium: :data:`maglev_gym.physics.TEXTBOOK_MIN_GAP`)."""
+        if self.scheduled:
+            return float(self.grid[0])
+        return 2.0 * physics.TEXTBOOK_MIN_GAP if isinstance(self.params.magnetics, physics.TextbookMagnetics) else 1e-6
 
     @property
     def top_gap(self) -> float:

@@ -195,6 +195,30 @@ def test_a_set_point_beyond_the_drives_reach_gets_full_duty_not_an_error(preset)
             physics.equilibrium(env.params, gap=top * (1 + 1e-9))
 
 
+def test_the_nominal_design_holds_near_its_gap_and_the_scheduled_one_low_on_khalil():
+    """As the module's docstring says: designed at 50 mm, the nominal loses the ball at 12 mm."""
+    env = MagLevEnv(preset="khalil", randomize=False)
+    for scheduled, falls in ((False, True), (True, False)):
+        controller = LQRController.from_env(env, scheduled=scheduled)
+        obs, _ = env.reset(seed=0, options={"reference": 0.012, "start_gap": 0.012})
+        for _ in range(1000):
+            obs, _, terminated, _, info = env.step(controller(obs))
+            if terminated:
+                break
+        assert terminated == falls and (falls or abs(info["gap"] - 0.012) < 5e-4)
+
+
+def test_a_textbook_set_point_at_the_face_gets_a_duty_not_an_error():
+    """A reading at the face inverts to a gap inside the textbook law's force clamp, where no
+    equilibrium is isolated: the operating point stops above it (the C export did, the Python
+    controller raised)."""
+    env = MagLevEnv(preset="textbook", randomize=False)
+    obs, _ = env.reset(seed=0, options={"reference": 0.01, "state": [0.0, 0.0, 0.0]})
+    controller = LQRController.from_env(env)
+    assert controller.low_gap == 2 * physics.TEXTBOOK_MIN_GAP
+    assert 0.0 <= controller(obs)[0] <= 1.0
+
+
 def test_the_design_takes_the_resolved_drive_delay():
     """An ideal drive has no delay whatever delay_steps says: the design read the raw config
     and planned for a period the env never waits."""
