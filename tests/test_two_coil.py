@@ -55,6 +55,11 @@ def test_equilibrium_jacobian_and_linearisation() -> None:
     poles = np.linalg.eigvals(ss.A)
     assert np.sum(poles.real > 0) == 1  # one unstable pole, as the one-coil plant
     assert ss.B.shape == (4, 2) and ss.C.shape == (1, 4)
+    # python-control's names are the plant's (they were x[0]..x[3], u[0], u[1])
+    sys = physics.linearize(P2, eq).to_control()
+    assert sys.state_labels == ["z", "v", "i", "i2"] and sys.input_labels == ["u1", "u2"] and sys.output_labels == ["z"]
+    hot = physics.linearize(P2, physics.equilibrium(P2, gap=0.008, effects="thermal"), effects="thermal").to_control()
+    assert hot.state_labels == list(physics.state_names(P2, "thermal"))
 
 
 def test_gymnasium_and_sb3_check_the_env() -> None:

@@ -96,17 +96,18 @@ class StateSpace(NamedTuple):
     ) -> Any:
         """This model as a named continuous-time ``control.StateSpace`` (python-control).
 
-        Default names: the states are :data:`STATE_NAMES` (``x[k]`` for another state size),
-        the input ``u`` (``u[j]`` for several; pass ``inputs=["w"]`` for a duty model), and an
-        output that measures one state takes that state's name (``C = [1, 0, 0]``: ``z``),
-        otherwise ``y[k]``.
+        Default names: the states are :data:`STATE_NAMES` and the input ``u``; a model of two
+        inputs is the two-coil plant's, states ``z, v, i, i2`` (and ``T`` with the thermal
+        effect), inputs ``u1, u2``; another size gets ``x[k]`` and ``u[j]`` (pass ``states=``,
+        or ``inputs=["w"]`` for a duty model). An output that measures one state takes that
+        state's name (``C = [1, 0, 0]``: ``z``), otherwise ``y[k]``.
         """
         import control  # imported on use: physics itself needs only numpy
 
         A, B, C, D = (np.atleast_2d(np.asarray(a, dtype=float)) for a in self)  # noqa: N806
         n, m, p = A.shape[0], B.shape[1], C.shape[0]
-        states = _names("states", states, n, _default_state_names(n))
-        inputs = _names("inputs", inputs, m, ["u"] if m == 1 else [f"u[{j}]" for j in range(m)])
+        states = _names("states", states, n, _default_state_names(n, m))
+        inputs = _names("inputs", inputs, m, ["u"] if m == 1 else ["u1", "u2"] if m == 2 else [f"u[{j}]" for j in range(m)])
         outputs = _names("outputs", outputs, p, [_output_name(row, states, k) for k, row in enumerate(C)])
         return control.ss(A, B, C, D, states=states, inputs=inputs, outputs=outputs, name=name)
 
@@ -119,7 +120,8 @@ class TransferFunction(NamedTuple):
     poles: np.ndarray
 
     def to_control(self, *, input: str = "u", output: str = "z", name: str | None = None) -> Any:
-        """This transfer function as a ``control.TransferFunction`` (python-control).
+        """This transfer function as a ``control.TransferFunction`` (python-control); name
+        the input of a two-coil plant's second winding ``input="u2"``.
 
         The coefficients are handed over as they are (the cancellation residue already
         dropped, see :func:`siso_transfer_function`), so python-control's ``zeros()`` sees
@@ -130,8 +132,12 @@ class TransferFunction(NamedTuple):
         return control.tf(self.num, self.den, inputs=[input], outputs=[output], name=name)
 
 
-def _default_state_names(n: int) -> list[str]:
-    return list(STATE_NAMES) if n == len(STATE_NAMES) else [f"x[{k}]" for k in range(n)]
+def _default_state_names(n: int, inputs: int) -> list[str]:
+    if inputs == 1 and n == len(STATE_NAMES):
+        return list(STATE_NAMES)
+    if inputs == 2 and n in (4, 5):  # the two-coil plant (dynamics.state_names), with T last
+        return ["z", "v", "i", "i2", "T"][:n]
+    return [f"x[{k}]" for k in range(n)]
 
 
 def _output_name(row: np.ndarray, states: Sequence[str], k: int) -> str:
