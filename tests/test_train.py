@@ -629,7 +629,8 @@ def test_load_model_checks_its_argument_types(model_files):
 def test_policy_of_a_single_env_asks_for_a_batched_one(model_files):
     from maglev_gym.envs import MagLevEnv
 
-    loaded = load_model(model_files / "ppo.zip")
+    with pytest.warns(UserWarning, match="loaded as a bare model"):
+        loaded = load_model(model_files / "ppo.zip")
     with pytest.raises(TypeError, match="needs a batched env .*got MagLevEnv"):
         loaded.policy(MagLevEnv())
     policy = loaded.policy(MagLevVectorEnv(1))
