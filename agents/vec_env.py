@@ -40,6 +40,16 @@ def ensure_registered(env_id: str) -> None:
             pass
 
 
+def _same_options(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Whether two reset options dicts hold the same keys and values (arrays compared by value)."""
+    if set(a) != set(b):
+        return False
+    try:
+        return all(np.array_equal(np.asarray(a[k]), np.asarray(b[k])) for k in a)
+    except (TypeError, ValueError):  # values numpy cannot compare: compared as objects
+        return all(a[k] == b[k] for k in a)
+
+
 class SB3VecEnvAdapter(VecEnv):
     """An SB3 ``VecEnv`` over a Gymnasium ``VectorEnv`` (one batched env, no per-member copies).
 
@@ -51,7 +61,12 @@ class SB3VecEnvAdapter(VecEnv):
     not terminated``. Seeds given to :meth:`seed` are used at the next :meth:`reset`: a
     Gymnasium sync vector env gets one per member (``seed + k`` for member ``k``, SB3's
     convention), a native batched env the first one alone (one generator draws every member's
-    episodes, :class:`~maglev_gym.envs.MagLevVectorEnv`). After an autoreset, ``reset_infos[i]``
+    episodes, :class:`~maglev_gym.envs.MagLevVectorEnv`). Options given to :meth:`set_options`
+    (one dict per member, SB3's convention) reach the next :meth:`reset` as one dict: the same
+    for every member as it is, and for a native batched env members' own values of the same
+    keys as its per-member arrays (a reference, a start gap or a state each); other differences
+    (some members without an option, a sync vector env, which hands one dict to every member)
+    are a ``ValueError``. After an autoreset, ``reset_infos[i]``
     is the new episode's reset info where the env's step info carries it (Gymnasium's convention),
     and empty for :class:`~maglev_gym.envs.MagLevVectorEnv` (its step info keeps the ended step's values).
 
@@ -99,8 +114,8 @@ class SB3VecEnvAdapter(VecEnv):
         else:
             # a native batched env takes one int and derives the members' streams from it
             seed = int(next(s for s in seeds if s is not None))
-        options = self._options[0] if self._options and self._options[0] else None
-        obs, info = self.venv.reset(seed=seed, options=dict(options) if options else None)
+        options = self._merged_options()
+        obs, info = self.venv.reset(seed=seed, options=options)
         n = self.num_envs
         self.reset_infos = [member_info(info, i, n) for i in range(n)] if info else [{} for _ in range(n)]
         self.last_info = info
@@ -109,6 +124,23 @@ class SB3VecEnvAdapter(VecEnv):
         self._reset_seeds()
         self._reset_options()
         return obs
+
+    def _merged_options(self) -> dict[str, Any] | None:
+        """The members' reset options (:meth:`set_options`) as the one dict the vector env takes."""
+        given = [dict(o) if o else {} for o in (self._options or [])]
+        if not any(given):
+            return None
+        if all(_same_options(o, given[0]) for o in given):
+            return given[0]
+        name = type(self.venv.unwrapped).__name__
+        if not _is_maglev_vector_env(self.venv):
+            raise ValueError(f"reset options differ between members ({given}): {name} takes one options dict for every "
+                             "member (set_options(one dict))")
+        keys = set(given[0])
+        if not all(set(o) == keys for o in given):
+            raise ValueError(f"reset options give members different keys ({given}): {name} takes each option for every "
+                             "member or for none (a value per member)")
+        return {key: np.stack([np.asarray(o[key], dtype=float) for o in given]) for key in sorted(keys)}
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
@@ -260,6 +292,11 @@ def _keeps_ended_step_info(venv: gym.vector.VectorEnv) -> bool:
     """Whether ``venv``'s info on an autoreset step holds the ended step's values rather than the
     new episode's reset info (:class:`~maglev_gym.envs.MagLevVectorEnv`: building every
     restarted member's reset info would cost the step)."""
+    return _is_maglev_vector_env(venv)
+
+
+def _is_maglev_vector_env(venv: gym.vector.VectorEnv) -> bool:
+    """Whether ``venv`` is the project's native batched env (:class:`~maglev_gym.envs.MagLevVectorEnv`)."""
     from maglev_gym.envs import MagLevVectorEnv
 
     return isinstance(venv.unwrapped, MagLevVectorEnv)

@@ -405,6 +405,48 @@ def test_the_threaded_step_runs_in_forked_children_and_threads(tmp_path, layer):
     assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]
 
 
+def test_a_generator_set_on_the_env_draws_every_later_episode():
+    """Gymnasium's np_random setter: the episodes drawn ahead from the previous generator (a
+    block of 256 at a reset) were handed out first, so a set generator went unused."""
+    from maglev_gym.envs import MagLevEnv, MagLevVectorEnv
+
+    for make in (MagLevEnv, lambda: MagLevVectorEnv(3)):
+        fresh, used = make(), make()
+        fresh.np_random = np.random.default_rng(1)
+        used.reset(seed=0)
+        used.np_random = np.random.default_rng(1)
+        np.testing.assert_array_equal(used.reset()[1]["reference"], fresh.reset()[1]["reference"])
+        assert used.np_random_seed == -1
+    stepped, fresh = MagLevVectorEnv(3), MagLevVectorEnv(3)
+    stepped.reset(seed=0)
+    stepped.np_random = np.random.default_rng(1)  # the autoreset's next episodes come from it
+    fresh.np_random = np.random.default_rng(1)
+    fresh.reset()
+    np.testing.assert_array_equal(stepped._pool.references, fresh._pool.references)
+
+
+def test_per_member_reset_options_reach_a_native_env_through_the_sb3_adapter():
+    """SB3's set_options takes a dict per member: the adapter handed every member member 0's."""
+    venv = make_vec_env_for_sb3("MagLev-v0", n_envs=2, monitor=False)
+    venv.set_options([{"reference": 0.006}, {"reference": 0.011}])
+    venv.reset()
+    assert [float(info["reference"]) for info in venv.reset_infos] == [0.006, 0.011]
+    venv.set_options([{"state": [0.005, 0.0, 0.5]}, {"state": [0.006, 0.0, 0.6]}])
+    venv.reset()
+    assert [info["state"][0] for info in venv.reset_infos] == [0.005, 0.006]
+    venv.set_options({"reference": 0.007})
+    venv.reset()
+    assert [float(info["reference"]) for info in venv.reset_infos] == [0.007, 0.007]
+    venv.set_options([None, {"reference": 0.011}])
+    with pytest.raises(ValueError, match="give members different keys"):
+        venv.reset()
+    sync = SB3VecEnvAdapter(gym.make_vec("MagLev-v0", num_envs=2, vectorization_mode="sync",
+                                         vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}))
+    sync.set_options([{"reference": 0.006}, {"reference": 0.011}])
+    with pytest.raises(ValueError, match="SyncVectorEnv takes one options dict for every member"):
+        sync.reset()
+
+
 def test_a_next_step_autoreset_starts_ended_members_one_step_later():
     """``autoreset_mode=NEXT_STEP`` (Gymnasium's vector observation wrappers take no other):
     the step that ends an episode returns its last observation, the next one starts the next
@@ -438,10 +480,22 @@ def test_a_next_step_autoreset_starts_ended_members_one_step_later():
     for _ in range(5):  # 10 ms: five periods
         *_, terminated, truncated, _ = many.step(np.full((3, 1), 0.34))
     assert (terminated | truncated).all()
-    cursor = int(many._pool.cursor[0])
-    with pytest.raises(ValueError, match="member 1 got"):  # refused before any member starts
-        many.step(np.array([[0.3], [np.nan], [0.3]]))
-    assert int(many._pool.cursor[0]) == cursor
+    # the starting members' actions are ignored, a NaN too (as Gymnasium's sync env's reset step)
+    assert many.step(np.full((3, 1), np.nan))[1].tolist() == [0.0, 0.0, 0.0]
+    # a stepping member's NaN is refused before any member starts: member 0 pulled to the face
+    mixed = MagLevVectorEnv(3, autoreset_mode="NextStep", randomize=False)
+    mixed.reset(seed=1)
+    for _ in range(200):
+        *_, terminated, truncated, _ = mixed.step(np.array([[1.0], [0.34], [0.34]]))
+        if terminated[0]:
+            break
+    assert terminated.tolist() == [True, False, False]
+    cursor = int(mixed._pool.cursor[0])
+    with pytest.raises(ValueError, match="member 1 got"):
+        mixed.step(np.array([[0.3], [np.nan], [0.3]]))
+    assert int(mixed._pool.cursor[0]) == cursor
+    reward = mixed.step(np.array([[np.nan], [0.34], [0.34]]))[1]
+    assert reward[0] == 0.0 and (reward[1:] > 0).all() and int(mixed._pool.cursor[0]) == cursor + 1
     # the threaded loop (40 members) as the serial one, through restarts; two coils' start info
     threaded, serial = (MagLevVectorEnv(40, autoreset_mode="NextStep", episode_seconds=0.01) for _ in range(2))
     serial._parallel = False

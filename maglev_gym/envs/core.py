@@ -106,6 +106,23 @@ class MagLevCore:
     #: the plant has two driven windings (``MagLevTwoCoil-v0``)
     TWO_COIL = False
 
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The generator that draws the episodes (Gymnasium's ``np_random``). Episodes are drawn
+        ahead, a block at a time: one set here draws every later episode (what was drawn ahead
+        from the previous one is dropped, and one block drawn at once from this one, where the
+        env has started, for the autoreset to read)."""
+        return super().np_random  # type: ignore[misc]
+
+    @np_random.setter
+    def np_random(self, value: np.random.Generator) -> None:
+        super(MagLevCore, type(self)).np_random.fset(self, value)  # type: ignore[misc]
+        pool = getattr(self, "_pool", None)
+        if pool is not None:
+            pool.clear()
+            if self._started:
+                pool.reserve(value, 1)
+
     def _setup(self, kwargs: dict[str, Any], num_envs: int) -> None:
         cfg: MagLevConfig = make_two_coil_config(**kwargs) if self.TWO_COIL else make_config(**kwargs)
         self.config = cfg

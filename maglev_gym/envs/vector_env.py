@@ -148,6 +148,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         pool = self._pool
         started = self._starting
         if not self._same_step and started.any():  # NEXT_STEP: last step's ended members start now, not stepped
+            self._actions[started] = 0.0  # their actions are ignored, a NaN too (Gymnasium's sync env's reset step)
             if not np.isfinite(self._actions_flat).all():  # refused before any member starts
                 self._refuse_action(int(np.flatnonzero(~np.isfinite(self._actions_flat))[0]))
             pool.reserve(self.np_random, int(started.sum()))
