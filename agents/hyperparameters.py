@@ -14,6 +14,7 @@ import dataclasses
 import difflib
 import inspect
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -159,15 +160,28 @@ def _check(key: str, value: Any, test: Callable[[Any], bool], allowed: str) -> N
         raise ValueError(f"{key}: expected {allowed}, got {value!r}")
 
 
+#: a number in exponent form without a dot, which YAML 1.1 reads as text (``1e5``, ``2E+6``)
+_EXPONENT_TEXT = re.compile(r"[0-9]+(\.[0-9]*)?[eE]\+?[0-9]+")
+
+
 def _whole(key: str, value: Any) -> int:
-    """An integer >= 1 written as 100000, 1e5 or "1e5" (YAML reads an untagged 1e5 as text)."""
-    try:
-        number = float(value) if isinstance(value, (int, float, str)) and not isinstance(value, bool) else math.nan
-    except ValueError:
+    """A step budget: an integer >= 1 written as 100000, 1e5 (the zoo's ``!!float 1e5``) or
+    the text ``1e5`` (YAML reads an untagged 1e5 as text); other text ("512") is refused."""
+    if isinstance(value, str) and _EXPONENT_TEXT.fullmatch(value.strip()):
+        number = float(value)
+    elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        number = float(value)
+    else:
         number = math.nan
     if not (math.isfinite(number) and number >= 1 and number == int(number)):
-        raise ValueError(f"{key}: expected an integer >= 1, got {value!r}")
+        raise ValueError(f"{key}: expected an integer >= 1 (such as 100000, 1e5 or !!float 1e5), got {value!r}")
     return int(number)
+
+
+def _count(key: str, value: Any) -> int:
+    """An integer >= 1, as the other counts (``n_steps``, ``n_epochs``)."""
+    _check(key, value, *_COUNT)
+    return int(value)
 
 
 def _kwargs(key: str, value: Any) -> dict:
@@ -283,7 +297,7 @@ class Hyperparams:
         return cls(
             algo=algo,
             n_timesteps=_whole("n_timesteps", entry.get("n_timesteps", 100_000)),
-            n_envs=_whole("n_envs", entry.get("n_envs", 1)),
+            n_envs=_count("n_envs", entry.get("n_envs", 1)),
             policy=policy,
             normalize=normalize,
             env_kwargs=_kwargs("env_kwargs", entry.get("env_kwargs")),

@@ -219,6 +219,10 @@ def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
         (["--algo", "ppo", "--n-envs", "-3"], "got -3"),
         (["--algo", "sac", "--env-kwargs", "randomize:'false'"], "randomize: expected true or false, got 'false'"),
         (["--algo", "ppo", "-params", "n_steps:0"], "n_steps: expected an integer >= 1, got 0"),
+        # text and floats were coerced for these two alone (a CLI user's pass, fourteenth session)
+        (["--algo", "ppo", "-params", "n_envs:'4'"], "n_envs: expected an integer >= 1, got '4'"),
+        (["--algo", "ppo", "-params", "n_envs:4.0"], "n_envs: expected an integer >= 1, got 4.0"),
+        (["--algo", "ppo", "-params", "n_timesteps:'512'"], "n_timesteps: expected an integer >= 1 (such as 100000, 1e5 or !!float 1e5), got '512'"),
         (["--algo", "sac", "--device", "nope"], "--device: expected auto, cpu, cuda or cuda:<n>, got 'nope'"),
         (["--algo", "sac", "--seed", "-5"], "--seed: expected -1 (a random seed) or an integer in [0, 2**31 - 1], got -5"),
         (["--algo", "sac", "--final-eval-episodes", "0"], "--final-eval-episodes: expected a positive integer, got 0"),
@@ -280,6 +284,15 @@ def test_the_optimisation_only_options_are_the_parsers_optimisation_group():
     assert dests == list(train.OPTIMIZE_ONLY)
     flags = {a.dest: a.option_strings[-1] for a in group._group_actions}
     assert all(train.OPTIMIZE_ONLY[d] == flags[d] for d in dests)
+
+
+def test_a_step_budget_reads_as_the_zoo_writes_it():
+    """rl-zoo's ``!!float 1e5`` and YAML's untagged ``1e5`` (text) are budgets; other text is not."""
+    for value in (100000, 1e5, "1e5", "1E+5", "1.0e5"):
+        assert Hyperparams.from_entry("ppo", {"n_timesteps": value}).n_timesteps == 100000
+    for value in ("100000", "1e5 steps", True, 1e5 + 0.5):
+        with pytest.raises(ValueError, match="n_timesteps: expected an integer >= 1"):
+            Hyperparams.from_entry("ppo", {"n_timesteps": value})
 
 
 def test_cuda_without_a_cuda_device_is_refused(tmp_path, capsys, monkeypatch):
