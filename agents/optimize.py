@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.hyperparameters import HYPERPARAMS_DIR, Hyperparams, read_yaml_file
+from agents.hyperparameters import HYPERPARAMS_DIR, Hyperparams, read_yaml_file, yaml_number
 from maglev_gym.checks import unwritable_reason
 
 __all__ = [
@@ -151,11 +151,8 @@ class Dimension:
 
 
 def _number(key: str, value: Any, integer: bool) -> float:
-    """A bound written as a number, or as text YAML left unread (``1e-5``)."""
-    try:
-        number = float(value) if isinstance(value, (int, float, str)) and not isinstance(value, bool) else math.nan
-    except ValueError:
-        number = math.nan
+    """A bound written as a number, or as text YAML left unread (``1e-5``: :func:`yaml_number`)."""
+    number = yaml_number(value)
     if not math.isfinite(number) or (integer and number != int(number)):
         raise ValueError(f"{key}: expected {'an integer' if integer else 'a finite number'}, got {value!r}")
     return int(number) if integer else number

@@ -169,6 +169,9 @@ def test_bad_options_are_one_line_before_anything_runs(tmp_path, space, capsys, 
     ("ppo:\n  n_timesteps: {type: int, low: 10, high: 20}\n", "n_timesteps cannot be sampled"),
     ("ppo:\n  gamma: {type: normal}\n", "gamma.type: expected one of ['float', 'int', 'categorical']"),
     ("sac:\n  gamma: {type: float, low: 0.9, high: 0.99}\n", "no search space for 'ppo'"),
+    # quoted bounds were read as numbers (a CLI user's pass, fourteenth session); 1e-5 stays one
+    ("ppo:\n  gamma: {type: float, low: \"0.9\", high: 0.99}\n", "ppo.gamma.low: expected a finite number, got '0.9'"),
+    ("ppo:\n  n_epochs: {type: int, low: \"1\", high: 5}\n", "ppo.n_epochs.low: expected an integer, got '1'"),
 ])
 def test_bad_search_spaces_are_refused_naming_the_key(tmp_path, capsys, text, message):
     path = tmp_path / "space.yml"
