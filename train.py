@@ -45,6 +45,7 @@ from agents.runs import (
     provenance,
     replay_buffer_for,
     run_args,
+    run_config,
     statistics_for,
 )
 from agents.serialization import write_json, write_yaml
@@ -567,6 +568,7 @@ def build_model(config: TrainConfig, env: VecEnv) -> BaseAlgorithm:
         raise ValueError(f"--trained-agent {config.trained_agent} was trained inside the wrappers {chain}; this run's "
                          f"are {list(config.wrappers)}: its actions and observations would mean other things "
                          "(give the run's residual, normalize_actions, frame_stack and normalize settings)")
+    _check_same_wrapper_settings(config)
     if "policy_kwargs" in kwargs and config.verbose > 0:
         print(f"[train.py] --trained-agent: the saved network is continued; policy_kwargs {kwargs['policy_kwargs']} "
               "are not applied")
@@ -584,6 +586,37 @@ def build_model(config: TrainConfig, env: VecEnv) -> BaseAlgorithm:
             raise ValueError(f"--trained-agent {config.trained_agent}: its replay buffer ({buffer.name}) holds {saved} envs' "
                              f"transitions; this run has --n-envs {config.n_envs} (give --n-envs {saved})")
     return model
+
+
+#: The settings of the wrappers a continued model acts and observes through (the chain's names
+#: alone pass a residual of another scale, or VecNormalize settings its saved statistics ignore)
+CONTINUED_WRAPPER_SETTINGS = ("residual", "normalize_actions", "frame_stack", "frame_stack_padding", "normalize")
+
+
+def _check_same_wrapper_settings(config: TrainConfig) -> None:
+    """Refuse a continued run whose wrapper settings differ from its model's run (its ``config.yml``;
+    a model without one, or with one of an older form, is continued as before)."""
+    saved = run_config(config.trained_agent)
+    try:
+        before = Hyperparams.from_entry(config.algo, saved) if saved is not None else None
+    except ValueError:
+        before = None
+    if before is None:
+        return
+
+    def setting(hp: Hyperparams, name: str) -> Any:
+        value = getattr(hp, name)
+        # VecNormalize.load keeps the saved statistics' discount: another gamma changes the agent only
+        return {k: v for k, v in value.items() if k != "gamma"} if name == "normalize" and value else value
+
+    changed = [name for name in CONTINUED_WRAPPER_SETTINGS if setting(before, name) != setting(config.hyperparams, name)]
+    if changed:
+        raise ValueError(
+            f"--trained-agent {config.trained_agent} was trained with "
+            + ", ".join(f"{name}={setting(before, name)!r}" for name in changed)
+            + "; this run gives " + ", ".join(f"{name}={setting(config.hyperparams, name)!r}" for name in changed)
+            + ": its actions and observations would mean other things (give the run's settings)"
+        )
 
 
 def tensorboard_run_folder(config: TrainConfig, run_dir: Path) -> Path | None:

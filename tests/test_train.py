@@ -310,6 +310,12 @@ def test_continuing_inside_other_wrappers_is_refused(tmp_path, capsys, monkeypat
                                                    "normalize_actions:false", "--trained-agent", str(first / "MagLev-v0.zip")],
                    envs_made=True)
     assert "was trained inside the wrappers" in err and "'normalize_actions'" in err
+    # the same chain with other settings: the saved statistics would not follow a new normalize
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "-n", "64", *COMMON, *ENV_KW, "-params", *FAST["ppo"],
+                                                   "normalize:dict(norm_obs=True, norm_reward=True)", "frame_stack:2",
+                                                   "--trained-agent", str(first / "MagLev-v0.zip")], envs_made=True)
+    assert ("was trained with frame_stack=8, normalize={'norm_obs': True, 'norm_reward': False}; this run gives "
+            "frame_stack=2, normalize={'norm_obs': True, 'norm_reward': True}") in err
 
 
 def test_a_run_that_fails_leaves_no_run_folder(tmp_path, capsys, monkeypatch):
