@@ -819,8 +819,8 @@ def trial_objective(config: TrainConfig):
 def optimize(config: TrainConfig) -> int:
     """``-optimize``: open the study's storage (one line and exit status 2 when it cannot be
     opened), then :func:`agents.optimize.run_study` with :func:`trial_objective`."""
-    from agents.callbacks import sigterm_as_keyboard_interrupt
     from agents.optimize import open_storage, run_study, storage_label
+    from maglev_gym.outputs import sigterm_as_keyboard_interrupt
 
     settings = config.study
     try:
@@ -848,7 +848,7 @@ def main(argv: list[str] | None = None) -> int:
     import torch as th
     from stable_baselines3.common.utils import set_random_seed
 
-    from agents.callbacks import sigterm_as_keyboard_interrupt
+    from maglev_gym.outputs import sigterm_as_keyboard_interrupt
 
     if config.num_threads > 0:
         th.set_num_threads(config.num_threads)

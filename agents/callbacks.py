@@ -10,8 +10,8 @@
   (``evaluations.csv``: the learning curve) and the VecNormalize statistics of the best model.
 * :class:`TrialEvaluation` measures a hyperparameter trial's model at set points of its
   training and reports to the Optuna trial, which its pruner may stop (:mod:`agents.optimize`).
-* :func:`sigterm_as_keyboard_interrupt` makes ``kill`` behave as Ctrl-C, so that train.py's
-  ``except KeyboardInterrupt`` saves the model either way; :func:`signals_deferred` holds a
+* :func:`maglev_gym.outputs.sigterm_as_keyboard_interrupt` makes ``kill`` behave as Ctrl-C, so
+  that train.py's ``except KeyboardInterrupt`` saves the model either way; :func:`signals_deferred` holds a
   Ctrl-C or ``kill`` back while files are written (SB3 writes its model, statistics and
   evaluations in place: one interrupted there left a truncated ``best_model.zip``), and
   :class:`CheckpointCallback` is SB3's with its saves held so.
@@ -51,7 +51,6 @@ __all__ = [
     "MagLevMetricsCallback",
     "SUCCESS_BAND",
     "TrialEvaluation",
-    "sigterm_as_keyboard_interrupt",
     "signals_deferred",
 ]
 
@@ -329,17 +328,3 @@ def signals_deferred() -> Iterator[None]:
             signal.raise_signal(caught[0])
 
 
-def sigterm_as_keyboard_interrupt() -> None:
-    """Turn SIGTERM into KeyboardInterrupt (so ``kill PID`` saves the model like Ctrl-C), and make
-    SIGINT raise it even where the process started with SIGINT ignored: a shell starts its
-    background jobs (``cmd &`` in a script) that way, Python then keeps SIGINT ignored, and
-    ``kill -INT`` would not stop the run."""
-
-    def handler(signum, frame):
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    try:
-        signal.signal(signal.SIGTERM, handler)
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-    except ValueError:  # not the main thread
-        pass

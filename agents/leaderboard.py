@@ -557,7 +557,7 @@ def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episode
 
 
 if __name__ == "__main__":
-    from agents.callbacks import sigterm_as_keyboard_interrupt
+    from maglev_gym.outputs import sigterm_as_keyboard_interrupt
 
     sigterm_as_keyboard_interrupt()  # kill PID cleans the staging folder up as Ctrl-C does
     try:

@@ -37,6 +37,7 @@ import logging
 import math
 import os
 import socket
+import sys
 import tempfile
 import time
 import uuid
@@ -793,3 +794,8 @@ def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
             if verbose:
                 print(f"[optimize] {name} left out: {' '.join(str(exc).split()) or type(exc).__name__}")
     return written
+
+
+if __name__ == "__main__":
+    sys.exit("agents.optimize is the library behind train.py's tuning: run "
+             "python train.py --algo ALGO -optimize (docs/tuning.md)")

@@ -693,4 +693,6 @@ def _progress_bar() -> _Progress:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from .outputs import run_command
+
+    run_command(main, "analysis:")

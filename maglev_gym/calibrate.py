@@ -264,8 +264,6 @@ def _law_tables(args: argparse.Namespace, fixed: dict[str, float], name: str, ar
 
 
 if __name__ == "__main__":
-    try:
-        raise SystemExit(main())
-    except KeyboardInterrupt:  # files are written only at the end: nothing is half-written
-        print("\ncalibrate: interrupted: nothing written", file=sys.stderr)
-        raise SystemExit(130) from None
+    from .outputs import run_command
+
+    run_command(main, "calibrate:")  # files are written only at the end, the report folder all at once

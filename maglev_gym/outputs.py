@@ -1,11 +1,12 @@
-"""Output folders written all or nothing (the report, analysis and leaderboard folders), and
-the plain data their JSON holds.
+"""Output folders written all or nothing (the report, analysis and leaderboard folders), the
+plain data their JSON holds, and the command lines' handling of an interruption.
 
 :func:`write_folder` renders into a temporary folder beside the output and moves what it
 wrote in at the end, so an error or Ctrl-C part way leaves the output folder as it was.
 :func:`plain` turns numpy values, tuples, paths and dataclasses into what JSON and YAML hold,
 a non-finite float as ``None`` (JSON's ``null``: strict readers refuse a bare ``NaN``);
-:func:`json_text` is strict JSON of it.
+:func:`json_text` is strict JSON of it. :func:`run_command` runs a command line's ``main`` so
+that ``kill`` stops it as Ctrl-C does (the folder being written removed) and says so in one line.
 """
 
 from __future__ import annotations
@@ -16,15 +17,17 @@ import math
 import os
 import secrets
 import shutil
+import signal
+import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
 from .checks import unwritable_reason
 
-__all__ = ["write_folder", "plain", "json_text"]
+__all__ = ["write_folder", "plain", "json_text", "sigterm_as_keyboard_interrupt", "run_command"]
 
 
 def plain(obj: Any) -> Any:
@@ -89,3 +92,34 @@ def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], op
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     return [out / n for n in names]
+
+
+def sigterm_as_keyboard_interrupt() -> None:
+    """Turn SIGTERM into KeyboardInterrupt (so that ``kill PID`` stops a command as Ctrl-C does:
+    train.py saves its model, a folder being written is removed), and make SIGINT raise it even
+    where the process started with SIGINT ignored: a shell starts its background jobs (``cmd &``
+    in a script) that way, Python then keeps SIGINT ignored, and ``kill -INT`` would not stop
+    the run."""
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    try:
+        signal.signal(signal.SIGTERM, handler)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    except ValueError:  # not the main thread
+        pass
+
+
+def run_command(main: Callable[[], int], prefix: str) -> NoReturn:
+    """Exit with a command line's ``main()``: SIGTERM stops it as Ctrl-C does
+    (:func:`sigterm_as_keyboard_interrupt`: an output being written, by :func:`write_folder` or
+    staged, is removed), and an interruption is one line led by ``prefix`` and exit status 130,
+    not a traceback."""
+    sigterm_as_keyboard_interrupt()
+    try:
+        code = main()
+    except KeyboardInterrupt:
+        print(f"\n{prefix} interrupted: nothing written", file=sys.stderr)
+        raise SystemExit(130) from None
+    raise SystemExit(code)

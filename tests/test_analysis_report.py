@@ -225,3 +225,27 @@ def test_negative_values_in_scientific_notation_and_duty2_zero_are_read(capsys):
     assert analysis.main(["--voltage", "7", "--dx0", "-0.001,0,0", "--duration", "0.05"]) == 0
     assert "from x(0) - x0 = (-0.001, 0, 0)" in capsys.readouterr().out
     assert analysis.main(["--plant", "two-coil", "--duty2", "0", "--duration", "0.05"]) == 0
+
+
+def test_a_kill_while_a_folder_is_written_removes_it_and_exits_130(tmp_path, capsys):
+    """SIGTERM stopped the analysis and calibration commands where they stood, leaving the
+    hidden staging folder of their report behind: :func:`run_command` turns it into Ctrl-C's
+    KeyboardInterrupt, which :func:`write_folder` cleans up after."""
+    import os
+    import signal
+
+    from maglev_gym.outputs import run_command, write_folder
+
+    def render(folder):
+        (folder / "report.txt").write_text("half")
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with pytest.raises(SystemExit) as exit_info:
+            run_command(lambda: write_folder(tmp_path / "out", render) and 0, "analysis:")
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    assert exit_info.value.code == 130 and list(tmp_path.iterdir()) == []
+    assert capsys.readouterr().err.strip() == "analysis: interrupted: nothing written"

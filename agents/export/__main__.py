@@ -137,8 +137,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except KeyboardInterrupt:  # an unchecked export is removed already: say so, without a traceback
-        print("\n[export] interrupted: nothing written", file=sys.stderr)
-        sys.exit(130)
+    from maglev_gym.outputs import run_command
+
+    run_command(main, "[export]")  # an unchecked export is removed already: say so, without a traceback
