@@ -717,13 +717,16 @@ def _save_run(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, wall: fl
 
 
 def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: str = "all",
-                     episodes: int | None = None, verbose: int = 1, progress: bool = False) -> dict | None:
+                     episodes: int | None = None, verbose: int = 1, progress: bool = False,
+                     residual_base: str | None = None) -> dict | None:
     """The harness's comparison of the run's model with ``lqr`` (:func:`agents.evaluation.compare_with_baselines`),
     printed and written to ``evaluation.json``.
 
     The run's model is ``best_model.zip`` (the periodic evaluation's choice: off-policy agents
     wander late in training) when there is one, else the final model; the final model is
-    evaluated too and shown as ``<run> (final)``. The verdict is the chosen model's."""
+    evaluated too and shown as ``<run> (final)``. The verdict is the chosen model's. A residual
+    agent on another base than ``lqr`` (``residual_base``) is measured against that base too
+    (``against_base``): acting 0 it is the base, so only that verdict says what it learnt."""
     from agents.evaluation import compare_with_baselines, comparison_table, verdict
 
     if not env_id.startswith("MagLev"):
@@ -734,8 +737,10 @@ def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: st
     chosen = best if best.is_file() else final
     name = f"{run_dir.parent.name}/{run_dir.name}"
     models = {name: chosen, **({f"{name} (final)": final} if chosen != final and final.is_file() else {})}
+    other_base = residual_base if residual_base not in (None, "lqr") else None
     comparison = compare_with_baselines(models, env_id=env_id, env_kwargs=env_kwargs, scenarios=scenarios,
-                                        n_episodes=episodes, verbose=0, progress=progress)
+                                        n_episodes=episodes, baselines=("lqr",) + ((other_base,) if other_base else ()),
+                                        verbose=0, progress=progress)
     entries = comparison["entries"]
     result: dict[str, Any] = {
         "model": str(chosen), "name": name, "env_id": comparison["env_id"], "preset": comparison["preset"],
@@ -749,12 +754,18 @@ def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: st
     if errors:
         result["errors"] = errors
     result.update(verdict(comparison, name) or {})
+    if other_base:
+        against = verdict(comparison, name, reference=other_base)
+        if against is not None:
+            result["against_base"] = {"base": other_base, "beats": against["beats_lqr"], "text": against["text"]}
     result["seconds"] = comparison["seconds"]
     write_json(run_dir / "evaluation.json", result)
     if verbose:
         print(f"\n[train.py] harness evaluation of {name} ({chosen.name}; {result['seconds']:.0f} s), "
               f"written to {run_dir / 'evaluation.json'}:")
         print(comparison_table(comparison))
+        if "against_base" in result:
+            print(f"{name} (residual on {other_base}): {result['against_base']['text']}")
     return result
 
 
@@ -923,8 +934,10 @@ def main(argv: list[str] | None = None) -> int:
     # ---- evaluate ----
     if config.final_eval:
         try:
+            residual = config.hyperparams.residual
             final_evaluation(run_dir, config.env_id, config.env_kwargs, config.eval_scenarios,
-                             config.final_eval_episodes, config.verbose, config.progress)
+                             config.final_eval_episodes, config.verbose, config.progress,
+                             residual_base=residual.base if residual is not None else None)
         except KeyboardInterrupt:
             print(f"\n[train.py] interrupted during the final evaluation: the run is saved, without evaluation.json "
                   f"(python -m agents.leaderboard -f {config.log_folder} evaluates it)", file=sys.stderr)

@@ -298,6 +298,9 @@ class Hyperparams:
         noise_type = entry.get("noise_type")
         noise_std = 0.1 if entry.get("noise_std") is None else entry["noise_std"]
         if noise_type is not None:
+            if algo not in OFF_POLICY:  # SB3's on-policy algorithms explore by their policy's own noise
+                raise ValueError(f"noise_type: action noise is for the off-policy algorithms {list(OFF_POLICY)}, "
+                                 f"not {algo}; leave noise_type out")
             if noise_type not in NOISE_TYPES:
                 raise ValueError(f"noise_type: expected one of {list(NOISE_TYPES)}, got {noise_type!r}")
             _check("noise_std", noise_std, *_NON_NEGATIVE)

@@ -161,6 +161,19 @@ def test_final_evaluation_compares_with_lqr_in_strict_json(tmp_path, capsys, mon
     assert find_runs(tmp_path / "logs")[0].evaluation_path == str(run / "evaluation.json")
 
 
+def test_a_residual_agent_on_another_base_is_measured_against_it(tmp_path, capsys):
+    """Acting 0, a residual agent on lqr-scheduled is lqr-scheduled, which beats lqr: the verdict
+    against lqr alone credited it with its base's margin."""
+    run = _run(tmp_path, "ppo", "--final-eval", "--eval-scenarios", "randomized", "--final-eval-episodes", "2",
+               "-v", "1", steps=128, params=[*FAST["ppo"], "normalize_actions:false",
+                                              "residual:dict(base='lqr-scheduled', scale=0.15)"])
+    result = _strict_json(run / "evaluation.json")
+    assert set(result["scenarios"]["randomized"]) >= {"lqr", "lqr-scheduled"}
+    against = result["against_base"]
+    assert against["base"] == "lqr-scheduled" and isinstance(against["beats"], bool)
+    assert f"(residual on lqr-scheduled): {against['text']}" in capsys.readouterr().out
+
+
 @pytest.fixture(scope="module")
 def model_files(tmp_path_factory):
     """A small PPO model on MagLev-v0, one on Pendulum-v1 (another observation), and a
@@ -221,6 +234,7 @@ def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
         (["--algo", "ppo", "-params", "n_steps:0"], "n_steps: expected an integer >= 1, got 0"),
         # text and floats were coerced for these two alone (a CLI user's pass, fourteenth session)
         (["--algo", "ppo", "-params", "n_envs:'4'"], "n_envs: expected an integer >= 1, got '4'"),
+        (["--algo", "ppo", "-params", "noise_type:'normal'"], "noise_type: action noise is for the off-policy algorithms"),
         (["--algo", "ppo", "-params", "n_envs:4.0"], "n_envs: expected an integer >= 1, got 4.0"),
         (["--algo", "ppo", "-params", "n_timesteps:'512'"], "n_timesteps: expected an integer >= 1 (such as 100000, 1e5 or !!float 1e5), got '512'"),
         (["--algo", "sac", "--device", "nope"], "--device: expected auto, cpu, cuda or cuda:<n>, got 'nope'"),
