@@ -168,7 +168,7 @@ def test_threaded_member_loop_equals_the_serial_one() -> None:
         outs = []
         for m, r in ((members, refs), (twin, twin_refs)):
             obs, final_obs = np.empty((64, 8), np.float32), np.empty((64, 8), np.float32)
-            out, flags = np.empty((7, 64)), np.empty((2, 64), np.bool_)
+            out, flags = np.empty(venv._out_shape), np.empty((2, 64), np.bool_)
             fn = step_members if m is members else step_members_parallel
             n_done = fn(m, r, a, venv._task, venv._disturbances, obs, out, flags, pool, pool_refs, cursors[id(m)], final_obs)
             outs.append((n_done, obs, final_obs, out, flags))

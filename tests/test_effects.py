@@ -462,3 +462,30 @@ def test_the_thermal_equilibrium_with_winding_2s_duty_given():
     d = physics.derivatives(p2, eq.x, eq.voltage, effects=["thermal"])
     assert abs(d[4]) < 1e-9 and np.max(np.abs(d[:4])) < 1e-9
     assert eq.x[4] == pytest.approx(73.68, abs=0.01)
+
+
+def test_the_step_info_power_is_the_windings_ohmic_loss_at_their_temperature():
+    """The harness's power metric was R_20 i^2 of winding 1 from the reset info: 14 % low on the
+    warm-coil scenario's 60 C coil, the coil's R - R_s ignored under power_stage, winding 2 of
+    the two-coil plant left out. The step info's power is the plant's own loss."""
+    from maglev_gym.envs import MagLevTwoCoilVectorEnv
+
+    cold = MagLevEnv(randomize=False)
+    cold.reset(seed=0)
+    info = cold.step(np.array([0.34], np.float32))[4]
+    assert info["power"] == pytest.approx(float(MLS.R) * info["current"] ** 2, rel=1e-12)
+    warm = MagLevVectorEnv(2, randomize=False, effects={"thermal": {"start_temperature": 60.0}, "power_stage": {}})
+    warm.reset(seed=0)
+    for _ in range(3):
+        info = warm.step(np.full((2, 1), 0.34))[4]
+    T = warm._members["T"]
+    R_coil = (float(MLS.R) - float(warm.params.effect_params.supply_resistance)) * (1 + ALPHA_COPPER * (T - T_REF))
+    np.testing.assert_allclose(info["power"], R_coil * info["current"] ** 2, rtol=1e-12)
+    assert np.all(T > 59.9)
+    two = MagLevTwoCoilVectorEnv(2, randomize=False)
+    two.reset(seed=0)
+    info = two.step(np.full((2, 2), 0.2))[4]
+    p2 = two.params
+    np.testing.assert_allclose(info["power"], float(p2.R) * info["current"] ** 2
+                               + float(p2.second_winding.R) * info["current2"] ** 2, rtol=1e-12)
+    assert np.all(float(p2.second_winding.R) * info["current2"] ** 2 > 0.1 * info["power"])

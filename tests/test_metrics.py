@@ -88,9 +88,10 @@ def test_never_settling_gives_nan_and_failure_padding_ignored():
 def test_chatter_and_power():
     duty = np.tile([0.2, 0.4], T // 2)
     cur = np.full(T, 2.0)
-    m = episode_metrics(_tr(np.full(T, 0.008), 0.008, duty=duty, current=cur, resistance=3.0))
+    m = episode_metrics(_tr(np.full(T, 0.008), 0.008, duty=duty, current=cur, power=3.0 * cur**2))
     assert m["chatter"][0] == pytest.approx(0.2)
     assert m["power"][0] == pytest.approx(3.0 * 4.0)
+    assert np.isnan(episode_metrics(_tr(np.full(T, 0.008), 0.008, duty=duty, current=cur))["power"][0])  # not recorded
     s = summarize(m)
     assert s["success_rate"] == 1.0
     assert s["rms_mm"] == 0.0
@@ -151,7 +152,7 @@ def test_metric_arguments_are_checked():
     n, T = 2, 5
     tr = Trajectories(dt=0.002, gap=np.full((n, T), 0.008), reference=np.full((n, T), 0.008), duty=np.zeros((n, T)),
                       current=np.zeros((n, T)), lengths=np.full(n, T), terminated=np.zeros(n, bool),
-                      initial_gap=np.full(n, 0.008), resistance=np.full(n, 4.84))
+                      initial_gap=np.full(n, 0.008), power=np.zeros((n, T)))
     for call, error, message in (
         (lambda: rms_error(tr, 2.0), ValueError, "start_fraction must be"),
         (lambda: settling_time(tr, rel_band=float("nan")), ValueError, "rel_band must be"),

@@ -84,11 +84,6 @@ def make_env(scenario: Scenario, preset: str | None = None, env_overrides: dict 
     return cls(num_envs=scenario.episodes, **kw)
 
 
-def _params_values(reset_info: dict, key: str, n: int) -> np.ndarray:
-    """The members' drawn plant parameter ``key`` from the batched reset info (:func:`make_env`'s env)."""
-    return np.broadcast_to(np.asarray(reset_info["params"][key], dtype=float), (n,)).copy()
-
-
 def run_scenario(
     policy_or_factory: Any,
     scenario: Scenario,
@@ -139,7 +134,7 @@ def run_scenario(
         if callable(reset):
             _reset(policy, reset, np.ones(n, dtype=bool))
         T = int(env.config.episode_steps)
-        rec = {k: np.zeros((n, T)) for k in ("gap", "reference", "duty", "current")}
+        rec = {k: np.zeros((n, T)) for k in ("gap", "reference", "duty", "current", "power")}
         lengths = np.zeros(n, dtype=int)
         term_first = np.zeros(n, dtype=bool)
         finished = np.zeros(n, dtype=bool)
@@ -173,7 +168,7 @@ def run_scenario(
             lengths=lengths,
             terminated=term_first | ~finished,
             initial_gap=initial_gap,
-            resistance=_params_values(reset_info, "R", n),
+            power=rec["power"],
         )
         per = episode_metrics(tr, success_band=scenario.success_band, abs_band=scenario.abs_band)
         summary = summarize(per)

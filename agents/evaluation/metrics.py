@@ -19,7 +19,8 @@ Definitions (per episode):
   ``t_step``, as a fraction of ``|step|`` (0 when it never crosses; ``nan`` for a step smaller
   than ``abs_band``).
 * **chatter**: mean ``|w_j - w_{j-1}|`` of the applied duty.
-* **power**: mean coil power ``R i^2`` [W].
+* **power**: mean coil power [W]: the driven windings' ohmic loss ``R(T) i^2`` (the env's step
+  info ``power``: the warm coil's resistance, both windings of the two-coil plant).
 * **success**: the episode ran to its time limit (not terminated: no contact, no fall) and the
   final error is inside ``success_band``.
 """
@@ -65,7 +66,8 @@ class Trajectories:
         terminated: ``(N,)`` the episode ended by termination (contact or fall), not by its
             time limit.
         initial_gap: ``(N,)`` gap at time 0 [m] (defaults to the first sample).
-        resistance: ``(N,)`` or scalar coil resistance [ohm] for the power.
+        power: ``(N, T)`` coil power [W] (the step info's ``power``); ``None``: not recorded,
+            the power metric NaN.
     """
 
     dt: float
@@ -76,7 +78,7 @@ class Trajectories:
     lengths: np.ndarray
     terminated: np.ndarray
     initial_gap: np.ndarray | None = None
-    resistance: Any = 1.0
+    power: Any = None
 
     def __post_init__(self) -> None:
         self.dt = check_number("dt", self.dt, lo=0.0, lo_open=True)
@@ -92,7 +94,8 @@ class Trajectories:
         if self.initial_gap is None:
             self.initial_gap = self.gap[:, 0].copy()
         self.initial_gap = _broadcast("initial_gap", check_real_array("initial_gap", self.initial_gap), (n,))
-        self.resistance = _broadcast("resistance", check_real_array("resistance", self.resistance), (n,))
+        if self.power is not None:
+            self.power = _broadcast("power", check_real_array("power", self.power), (n, t))
 
     @property
     def error(self) -> np.ndarray:
@@ -227,9 +230,10 @@ def chatter(tr: Trajectories) -> np.ndarray:
 
 
 def mean_power(tr: Trajectories) -> np.ndarray:
-    """Mean coil power ``R i^2`` [W]."""
-    mask = valid_mask(tr.lengths, tr.current.shape[1])
-    return tr.resistance * _masked_mean(tr.current**2, mask)
+    """Mean coil power [W] (module docstring); NaN where it was not recorded."""
+    if tr.power is None:
+        return np.full(tr.gap.shape[0], np.nan)
+    return _masked_mean(tr.power, valid_mask(tr.lengths, tr.power.shape[1]))
 
 
 def success(tr: Trajectories, band: float = 5e-4) -> np.ndarray:

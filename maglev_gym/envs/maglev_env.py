@@ -231,9 +231,10 @@ class MagLevEnv(MagLevCore, gym.Env):
         if self.render_mode == "human" and self._members[0]["t"] % self._frame_skip == 0:
             self.render()
         if k == 1:  # the info as a literal, the single env's usual case (quicker than a dict of a zip)
-            reward, gap, velocity, current, reference, duty, voltage = values
+            reward, gap, velocity, current, reference, duty, voltage, power = values
             return obs, reward, terminated, truncated, {"gap": gap, "velocity": velocity, "current": current,
-                                                        "reference": reference, "duty": duty, "voltage": voltage}
+                                                        "reference": reference, "duty": duty, "voltage": voltage,
+                                                        "power": power}
         return obs, values[0], terminated, truncated, dict(zip(self._info_keys, values[1:], strict=True))
 
     def render(self) -> np.ndarray | None:

@@ -125,8 +125,8 @@ TASK_DTYPE = np.dtype(
 )
 
 #: Rows of the step's float output array: the reward, then the step ``info`` entries (the true
-#: plant values the harness scores).
-OUTPUT_ROWS = ("reward", "gap", "velocity", "current", "reference", "duty", "voltage")
+#: plant values the harness scores; ``power`` the driven windings' ohmic loss ``R(T) i^2`` [W]).
+OUTPUT_ROWS = ("reward", "gap", "velocity", "current", "reference", "duty", "voltage", "power")
 #: The two-coil plant's rows: winding 1's, then winding 2's current, duty and voltage.
 TWO_COIL_OUTPUT_ROWS = OUTPUT_ROWS + ("current2", "duty2", "voltage2")
 

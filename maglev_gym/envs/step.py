@@ -37,7 +37,7 @@ from numba import prange
 
 from .._jit import jit
 from ..drive import command
-from ..physics.model import FullState, PlantState, coil_voltage, full_rk4_step, rk4_step
+from ..physics.model import FullState, PlantState, coil_voltage, full_rk4_step, resistances, rk4_step
 from ..rng import normal_pair
 from ..sensors import curve, read_current, read_first_gap, read_gap, read_gap_effects, start_light
 from .task import (
@@ -122,13 +122,23 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out):
         i2_meas = read_current(s.i2, e, task.i2_range, n_current2)
         s.w2_prev = w2
         s.w2_applied = w2_applied
-        out[7], out[8], out[9] = s.i2, w2_applied, u2
+        out[8], out[9], out[10] = s.i2, w2_applied, u2
     observe(s, task, V, i_meas, w, obs, i2_meas, w2, two)
     s.V_prev = V
     s.w_prev = w
     s.w_applied = w_applied
     out[1], out[2], out[3], out[4], out[5], out[6] = x.z, x.v, x.i, r_used, w_applied, u
+    out[7] = coil_power(s, two)
     return terminated(x.z, task), s.t >= task.max_steps
+
+
+@jit(inline="always")
+def coil_power(s, two):
+    """The driven windings' ohmic loss [W] at member ``s``'s state: ``R1(T) i^2`` (and
+    ``R2(T) i2^2`` for the two-coil plant's second winding; not the eddy loop's, a loss in the
+    core), the resistances as the plant's (``physics.model.resistances``)."""
+    R1, R2 = resistances(s.plant, s.T)
+    return R1 * s.i * s.i + (R2 * s.i2 * s.i2 if two else 0.0)
 
 
 @jit
@@ -213,7 +223,7 @@ def _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags
 def start_outputs(members, tasks, out):
     """The output columns of the members whose episode the step only started (``starting``,
     cleared here): reward 0, the step info entries at the start (gap, velocity, currents,
-    reference, duties, voltages)."""
+    reference, duties, voltages, coil power)."""
     task = tasks[0]
     for k in range(members.shape[0]):
         s = members[k]
@@ -223,8 +233,10 @@ def start_outputs(members, tasks, out):
             out[0, k] = 0.0
             out[1, k], out[2, k], out[3, k], out[4, k] = s.z, s.v, s.i, s.reference
             out[5, k], out[6, k] = s.w_applied, coil_voltage(p, s.w_applied)
-            if task.extended and task.inputs == 2:
-                out[7, k], out[8, k], out[9, k] = s.i2, s.w2_applied, coil_voltage(p, s.w2_applied)
+            two = task.extended and task.inputs == 2
+            out[7, k] = coil_power(s, two)
+            if two:
+                out[8, k], out[9, k], out[10, k] = s.i2, s.w2_applied, coil_voltage(p, s.w2_applied)
 
 
 @jit
