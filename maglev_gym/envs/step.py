@@ -37,7 +37,14 @@ from numba import prange
 
 from .._jit import jit
 from ..drive import command
-from ..physics.model import FullState, PlantState, coil_voltage, full_rk4_step, resistances, rk4_step
+from ..physics.model import (
+    FullState,
+    PlantState,
+    coil_voltage,
+    full_rk4_step,
+    resistances,
+    rk4_step,
+)
 from ..rng import normal_pair
 from ..sensors import curve, read_current, read_first_gap, read_gap, read_gap_effects, start_light
 from .task import (
