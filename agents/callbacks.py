@@ -259,7 +259,7 @@ class TrialEvaluation(BaseCallback):
         self.pruned = False
         self.reports: list[tuple[int, float]] = []
 
-    def _report(self, value: float, summaries: dict) -> None:
+    def _report(self, value: float) -> None:
         self.reports.append((int(self.num_timesteps), value))
         self.trial.report(value, len(self.reports))
         if self.verbose:
@@ -270,8 +270,8 @@ class TrialEvaluation(BaseCallback):
             return True
         while self.next < len(self.points) - 1 and self.num_timesteps >= self.points[self.next]:
             self.next += 1
-        value, summaries = self.score(self.model)
-        self._report(value, summaries)
+        value, _ = self.score(self.model)
+        self._report(value)
         if self.trial.should_prune():
             self.pruned = True
             return False
@@ -282,7 +282,7 @@ class TrialEvaluation(BaseCallback):
         self.model = model
         self.num_timesteps = int(model.num_timesteps)
         value, summaries = self.score(model)
-        self._report(value, summaries)
+        self._report(value)
         return value, summaries
 
 

@@ -38,7 +38,7 @@ from .calibration.fit import DRIVE_MAPS, LAW_ROLES
 from .calibration.logs import FIELDS, UNITS, LogError, parse_mapping
 from .calibration.report import check_report_dir, cv_table, display, write_report
 from .calibration.signals import QuasiSteady
-from .checks import positive_number, unwritable_reason
+from .checks import finite_number, positive_number, unwritable_reason
 from .physics.preset_file import is_preset_path, write_preset_file
 
 __all__ = ["main", "parser"]
@@ -52,12 +52,9 @@ def _pairs(text: str) -> dict[str, float]:
         raise argparse.ArgumentTypeError(str(err)) from None
     for key, value in pairs.items():
         try:
-            x = float(value)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{key}={value!r}: not a number") from None
-        if not math.isfinite(x):
-            raise argparse.ArgumentTypeError(f"{key}={value!r}: must be finite")
-        out[key] = x
+            out[key] = finite_number(value)
+        except argparse.ArgumentTypeError as err:
+            raise argparse.ArgumentTypeError(f"{key}={value!r}: {err}") from None
     return out
 
 

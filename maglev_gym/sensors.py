@@ -47,14 +47,14 @@ from .rng import normal_pair
 __all__ = ["MAX_SENSOR_VOLTS", "OpticalSensor", "CurrentSensor", "SensorEffects", "MLS_CURVE", "curve", "read_gap",
            "read_current", "lag_step", "read_gap_effects", "start_light"]
 
-#: Fit of the measured curve (plant-data.md, 34 points over 0-23.1 mm): c [V], A [V], z0 [m],
-#: s [m], and the travel the curve is scaled from (mls's 20 mm: another preset's curve is
-#: stretched by its ``z_max / z_ref``, so the same volts of noise are more metres of gap there).
 #: The largest voltage [V] a sensor setting may hold (the ADC range ``sensor.v_range``, the
 #: noise, offsets, drift and flicker): a bench ADC reads volts to tens of volts, so beyond it a
 #: value is a mistake (a unit slip), and the readings' arithmetic would overflow.
 MAX_SENSOR_VOLTS = 1000.0
 
+#: Fit of the measured curve (plant-data.md, 34 points over 0-23.1 mm): c [V], A [V], z0 [m],
+#: s [m], and the travel the curve is scaled from (mls's 20 mm: another preset's curve is
+#: stretched by its ``z_max / z_ref``, so the same volts of noise are more metres of gap there).
 MLS_CURVE = {"c": -0.002, "A": 9.94, "z0": 10.25e-3, "s": 6.89e-3, "z_ref": 0.020}
 
 

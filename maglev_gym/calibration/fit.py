@@ -637,7 +637,7 @@ def _electrical_fit(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit], l
         progress(f"  profile of the best fit (delay {delay}, unipolar {unipolar})")
         sol = _solve_electrical(opts, plants, fits, law, {k: sol.values[k] for k in start}, delay, unipolar, opts.fixed,
                                 profile=True)
-    choices = _discrete_estimates(opts, sol, tried, delay, unipolar, fits)
+    choices = _discrete_estimates(opts, sol, tried, delay, unipolar)
     return sol, delay, unipolar, tried, choices
 
 
@@ -652,8 +652,8 @@ def _nrmse_of(sol: Solution, fits: Sequence[LogFit]) -> list[float]:
     return out
 
 
-def _discrete_estimates(opts: FitOptions, sol: Solution, tried: list[dict[str, Any]], delay: int, unipolar: bool,
-                        fits: Sequence[LogFit]) -> dict[str, Estimate]:
+def _discrete_estimates(opts: FitOptions, sol: Solution, tried: list[dict[str, Any]], delay: int,
+                        unipolar: bool) -> dict[str, Estimate]:
     """The delay and the clamp as estimates: ``chosen`` when the best option's cost is lower
     than every other option's (the other choice held at its best) by more than
     :attr:`~.identify.Solution.threshold`, else ``not identifiable``."""
@@ -782,7 +782,7 @@ def calibrate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[s
     estimates.update(sensor_estimates)
 
     weak = elec.weak
-    notes = _notes(opts, estimates, weak)
+    notes = _notes(estimates, weak)
     if opts.require_identifiable:
         bad = [e for e in estimates.values() if e.status == "not identifiable"]
         if bad:
@@ -839,7 +839,7 @@ def _direction_text(weak: Mapping[str, Any]) -> str:
     return ", ".join(f"{v:+.2f} {k}" for k, v in d.items())
 
 
-def _notes(opts: FitOptions, estimates: Mapping[str, Estimate], weak: Mapping[str, Any]) -> list[str]:
+def _notes(estimates: Mapping[str, Estimate], weak: Mapping[str, Any]) -> list[str]:
     notes = [
         "m: fixed by the user (it sets the force's scale: the held current alone gives L0 a / m).",
         "b (viscous friction): not fitted, 0: the ball's motion is imposed from the log, the fit sees no friction.",

@@ -162,12 +162,12 @@ def _scalar_or_array(a: np.ndarray) -> Any:
 THERMAL_ITERATIONS = 1000
 
 
-def _heat_at_20(plants: np.ndarray, rest: np.ndarray) -> np.ndarray:
-    """The windings' ohmic heat [W] at 20 C (:func:`~.model.winding_resistances`) carrying the
-    rest currents ``rest`` (:func:`~.model.rest_state_at`'s first two columns; the eddy loop's
-    not counted)."""
-    R20 = model.winding_resistances_at(plants)
-    return R20[:, 0] * rest[:, 0] ** 2 + np.where(plants["driven2"], R20[:, 1] * rest[:, 1] ** 2, 0.0)
+def _heat(plants: np.ndarray, rest: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """The windings' ohmic heat [W] at temperatures ``T`` (:func:`~.model.resistances`) carrying
+    the rest currents ``rest`` (:func:`~.model.rest_state_at`'s first two columns; the eddy
+    loop's not counted)."""
+    R = model.resistances_at(plants, np.ascontiguousarray(np.broadcast_to(T, (plants.shape[0],)), dtype=float))
+    return R[:, 0] * rest[:, 0] ** 2 + np.where(plants["driven2"], R[:, 1] * rest[:, 1] ** 2, 0.0)
 
 
 def _thermal_steady_state(plants: np.ndarray, gaps: np.ndarray, duty2: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -177,8 +177,7 @@ def _thermal_steady_state(plants: np.ndarray, gaps: np.ndarray, duty2: np.ndarra
     winding 1's rises to hold the ball."""
     for _ in range(THERMAL_ITERATIONS):
         rest = model.rest_state_at(plants, gaps, np.ascontiguousarray(T), duty2)
-        k = 1.0 + ALPHA_COPPER * (T - T_REF)
-        heat = k * _heat_at_20(plants, rest)
+        heat = _heat(plants, rest, T)
         T_next = plants["T_amb"] + plants["R_th"] * heat
         if np.all(np.abs(T_next - T) < 1e-10 * (1.0 + np.abs(T))):
             return T_next
@@ -340,7 +339,7 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
         # T - T_amb = R_th H20 (1 + alpha (T - 20)) has the closed form below (with winding 2's
         # duty given, its current u2 / R2(T) does: from there, a fixed-point iteration)
         rest20 = model.rest_state_at(plants, zs, np.full(n, T_REF), d2)
-        h20 = _heat_at_20(plants, rest20)
+        h20 = _heat(plants, rest20, np.full(n, T_REF))
         den = 1.0 - plants["R_th"] * h20 * ALPHA_COPPER
         closed = (T_amb + plants["R_th"] * h20 * (1.0 - T_REF * ALPHA_COPPER)) / np.where(den > 0, den, 1.0)
         if duty2 is not None:  # decided by the iteration: winding 2's heat u2^2 / R2(T) falls as it warms

@@ -73,7 +73,7 @@ __all__ = [
     "field_energy",
     "resistances",
     "winding_resistances",
-    "winding_resistances_at",
+    "resistances_at",
     "drive_voltages",
     "one_way",
     "bridge_voltage",
@@ -1086,11 +1086,12 @@ def rest_state_at(plants, Z, T, duty2):
 
 
 @jit_on_arrays
-def winding_resistances_at(plants):
-    """:func:`winding_resistances` of each member: an (n, 2) array of ``(R1, R2)`` at 20 C."""
+def resistances_at(plants, T):
+    """:func:`resistances` of each member at its temperature ``T`` (n,): an (n, 2) array of
+    ``(R1, R2)``."""
     out = np.empty((plants.shape[0], 2))
     for k in range(plants.shape[0]):
-        out[k, 0], out[k, 1] = winding_resistances(plants[k])
+        out[k, 0], out[k, 1] = resistances(plants[k], T[k])
     return out
 
 
