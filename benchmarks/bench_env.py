@@ -31,7 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 import maglev_gym  # noqa: F401  (registers MagLev-v0)
-from agents.cli import ArgumentParser, integer
+from agents.cli import ArgumentParser, DefaultsHelpFormatter, integer
 
 
 def single_rate(env_id: str, steps: int, **kwargs) -> float:  # noqa: ANN003
@@ -86,8 +86,8 @@ def paired_medians(f, g, repeats: int) -> tuple[float, float]:  # noqa: ANN001
 
 
 def main() -> None:
-    ap = ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
+    ap = ArgumentParser(description=__doc__.splitlines()[0], formatter_class=DefaultsHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="3 repeats of 10 000 steps (default 5 of 30 000), half the vector steps")
     ap.add_argument("--sizes", type=integer("a batch size >= 1", lambda n: n >= 1), nargs="+", default=[1, 16, 256, 4096], help="batch sizes of the vector rows")
     ap.add_argument("--no-single", action="store_true", help="skip the single-env row")
     ap.add_argument("--effects", default=None, help="MagLev-v0's effects= (e.g. all, or thermal,eddy)")

@@ -11,15 +11,15 @@ from __future__ import annotations
 import time
 
 from agents import lqr
-from agents.cli import ArgumentParser, positive_integer
+from agents.cli import ArgumentParser, DefaultsHelpFormatter, positive_integer
 from agents.evaluation import default_suite, run_suite
 from maglev_gym.envs.config import make_config
 
 
 def main() -> None:
-    ap = ArgumentParser()
-    ap.add_argument("--preset", default="mls")
-    ap.add_argument("--repeat", type=positive_integer, default=1)
+    ap = ArgumentParser(description=__doc__.splitlines()[0], formatter_class=DefaultsHelpFormatter)
+    ap.add_argument("--preset", default="mls", help="the suite's preset (a name or a preset file)")
+    ap.add_argument("--repeat", type=positive_integer, default=1, help="timings of the suite; the fastest is printed")
     args = ap.parse_args()
     try:
         suite = default_suite(args.preset)

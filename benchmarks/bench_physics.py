@@ -19,7 +19,7 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 
-from agents.cli import ArgumentParser, positive_integer
+from agents.cli import ArgumentParser, DefaultsHelpFormatter, positive_integer
 from maglev_gym import physics
 from maglev_gym.checks import positive_number
 
@@ -60,9 +60,9 @@ def cartpole_step(n: int) -> Callable[[], object]:
 
 
 def main() -> None:
-    ap = ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=positive_number, default=0.5)
-    ap.add_argument("--repeats", type=positive_integer, default=5)
+    ap = ArgumentParser(description=__doc__.splitlines()[0], formatter_class=DefaultsHelpFormatter)
+    ap.add_argument("--seconds", type=positive_number, default=0.5, help="seconds each timing runs")
+    ap.add_argument("--repeats", type=positive_integer, default=5, help="timings per figure, interleaved; the median is printed")
     args = ap.parse_args()
     print(f"{'N':>6} {'rk4_step':>14} {'rk4_at (compiled)':>18} {'CartPole vec':>14} {'API/CP':>7} {'loop/CP':>7}")
     for n in (1, 16, 256, 4096):

@@ -97,11 +97,12 @@ def measure(hp: Hyperparams, n_envs: int, rollouts: int, repeats: int, label: st
 
 def main(argv=None) -> int:
     ap = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--configs", nargs="+", default=["shipped", "many-envs"], choices=["shipped", "many-envs"])
+    ap.add_argument("--configs", nargs="+", default=["shipped", "many-envs"], choices=["shipped", "many-envs"],
+                    help="PPO settings timed: the shipped ppo.yml, or many members (module docstring)")
     ap.add_argument("--n-envs", type=positive_integer, default=None, help="override the config's n_envs")
     ap.add_argument("--rollouts", type=positive_integer, default=3, help="PPO rollouts (+ updates) per measurement")
-    ap.add_argument("--repeats", type=positive_integer, default=2)
-    ap.add_argument("--num-threads", type=positive_integer, default=1)
+    ap.add_argument("--repeats", type=positive_integer, default=2, help="timings per config and env, alternated; the median is printed")
+    ap.add_argument("--num-threads", type=positive_integer, default=1, help="torch threads")
     args = ap.parse_args(argv)
     th.set_num_threads(args.num_threads)
     print(f"torch threads {args.num_threads}; both VecEnvs under train.py's wrappers (normalize_actions, "

@@ -147,9 +147,9 @@ def main(names: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    import argparse
+    from agents.cli import ArgumentParser
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("maps", nargs="*", help=f"maps to compare (default: all of {', '.join(MAPS)})")
     maps = ap.parse_args().maps
     if sorted(set(maps) - set(MAPS)):

@@ -31,8 +31,8 @@ from agents.evaluation.scenarios import select  # noqa: E402
 def main(argv=None) -> int:
     ap = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("entries", nargs="*", help="models (.zip) or built-in names")
-    ap.add_argument("--scenario", default="randomized")
-    ap.add_argument("--preset", default="mls")
+    ap.add_argument("--scenario", default="randomized", help="the harness scenario whose episode sets are drawn")
+    ap.add_argument("--preset", default="mls", help="the suite's preset")
     ap.add_argument("--seeds", nargs="+", type=integer("an integer >= 0", lambda n: n >= 0), default=None,
                     help="episode-set seeds (default: the scenario's own, then 777 2024 31337)")
     args = ap.parse_args(argv)

@@ -93,7 +93,7 @@ def main(argv=None) -> int:
     ap.add_argument("entries", nargs="*", help="models (.zip) or built-in names; lqr is always first")
     ap.add_argument("--scenario", default="randomized", help="a harness scenario (default: randomized)")
     ap.add_argument("--seed", type=integer("an integer >= 0", lambda n: n >= 0), default=None, help="the episode set (default: the scenario's)")
-    ap.add_argument("--preset", default="mls")
+    ap.add_argument("--preset", default="mls", help="the suite's preset")
     args = ap.parse_args(argv)
     try:  # a mistake is one line, before any episode runs
         sc = select(default_suite(args.preset), [args.scenario])[0]

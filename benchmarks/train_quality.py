@@ -29,12 +29,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from agents.algorithms import ALGOS  # noqa: E402
-from agents.cli import ArgumentParser, positive_integer  # noqa: E402
+from agents.cli import ArgumentParser, integer, positive_integer  # noqa: E402
 from maglev_gym.checks import unwritable_reason  # noqa: E402
 
 
-def run_jobs(jobs: list[list[str]], parallel: int, log_dir: Path) -> None:
-    """Run the train.py command lines, at most ``parallel`` at a time."""
+def run_jobs(jobs: list[list[str]], parallel: int, log_dir: Path) -> list[str]:
+    """Run the train.py command lines, at most ``parallel`` at a time; returns the failed jobs'
+    tags (their output is in ``log_dir``)."""
+    failed: list[str] = []
     log_dir.mkdir(parents=True, exist_ok=True)
     pending = list(jobs)
     running: list[tuple[subprocess.Popen, str, float, object]] = []
@@ -54,6 +56,9 @@ def run_jobs(jobs: list[list[str]], parallel: int, log_dir: Path) -> None:
                 running.remove(job)
                 print(f"[train_quality] done  {tag}: rc {proc.returncode}, {time.perf_counter() - t0:.0f} s",
                       flush=True)
+                if proc.returncode != 0:
+                    failed.append(tag)
+    return failed
 
 
 def collect(log_folder: Path, algos: list[str], seeds: list[int], scenario: str,
@@ -88,10 +93,11 @@ def collect(log_folder: Path, algos: list[str], seeds: list[int], scenario: str,
                 row.update(success=me["success_rate"], rms_mm=me["rms_mm"], rms_steady_mm=me["rms_steady_mm"],
                            lqr_success=lqr["success_rate"], lqr_rms_mm=lqr["rms_mm"],
                            beats=bool(me["success_rate"] >= lqr["success_rate"] and me["rms_mm"] < lqr["rms_mm"]))
+        from agents.hyperparameters import Hyperparams
         from agents.runs import run_config
 
-        config = run_config(path) or {}
-        row["eval_env_kwargs"] = dict(config.get("eval_env_kwargs") or {})
+        config = run_config(path)  # in the file's own form: dict(...) text read as the trainer reads it
+        row["eval_env_kwargs"] = Hyperparams.from_entry(run.algo, config).eval_env_kwargs if config else {}
         curve = path / "evaluations.csv"
         if curve.is_file():
             with open(curve) as f:
@@ -173,9 +179,10 @@ def plot(rows: list[dict], path: Path) -> None:
 
 def main(argv=None) -> int:
     ap = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--algos", nargs="+", default=["sac", "ppo"], choices=ALGOS)
-    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    ap.add_argument("-f", "--log-folder", default="logs/quality")
+    ap.add_argument("--algos", nargs="+", default=["sac", "ppo"], choices=ALGOS, help="algorithms trained")
+    ap.add_argument("--seeds", nargs="+", type=integer("an integer in [0, 2**31 - 1]", lambda n: 0 <= n < 2**31),
+                    default=[0, 1, 2], help="train.py's --seed of each run (the table finds runs by it)")
+    ap.add_argument("-f", "--log-folder", default="logs/quality", help="train.py's log folder of the runs")
     ap.add_argument("--parallel", type=positive_integer, default=2,
                     help="training processes at a time")
     ap.add_argument("--eval-scenarios", default="randomized",
@@ -205,10 +212,15 @@ def main(argv=None) -> int:
         jobs = [[sys.executable, str(ROOT / "train.py"), "--algo", algo, "--seed", str(seed), "-f", str(log_folder),
                  "--no-progress", "-v", "0", "--eval-scenarios", args.eval_scenarios, *extra]
                 for algo in args.algos for seed in args.seeds]
-        run_jobs(jobs, args.parallel, log_folder / "quality_logs")
+        failed = run_jobs(jobs, args.parallel, log_folder / "quality_logs")
+    else:
+        failed = []
     rows = collect(log_folder, args.algos, args.seeds, args.scenario, args.reevaluate)
     print(report(rows, args.scenario))
     plot(rows, plot_path)
+    if failed:
+        print(f"[train_quality] failed: {', '.join(failed)} (their output: {log_folder / 'quality_logs'})", file=sys.stderr)
+        return 1
     return 0
 
 
