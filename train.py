@@ -588,6 +588,9 @@ def build_model(config: TrainConfig, env: VecEnv) -> BaseAlgorithm:
     return model
 
 
+#: VecNormalize's keyword defaults (SB3's), against which a run's ``normalize`` settings compare
+VECNORMALIZE_DEFAULTS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0, "epsilon": 1e-8}
+
 #: The settings of the wrappers a continued model acts and observes through (the chain's names
 #: alone pass a residual of another scale, or VecNormalize settings its saved statistics ignore)
 CONTINUED_WRAPPER_SETTINGS = ("residual", "normalize_actions", "frame_stack", "frame_stack_padding", "normalize")
@@ -606,15 +609,20 @@ def _check_same_wrapper_settings(config: TrainConfig) -> None:
 
     def setting(hp: Hyperparams, name: str) -> Any:
         value = getattr(hp, name)
-        # VecNormalize.load keeps the saved statistics' discount: another gamma changes the agent only
-        return {k: v for k, v in value.items() if k != "gamma"} if name == "normalize" and value else value
+        if name == "normalize" and value is not None:
+            # as VecNormalize resolves it (a default spelled out is the same setting); VecNormalize.load
+            # keeps the saved statistics' discount, so another gamma changes the agent only
+            return {k: v for k, v in {**VECNORMALIZE_DEFAULTS, **value}.items() if k != "gamma"}
+        if name == "residual" and value is not None:
+            return dataclasses.replace(value, penalty=0.0)  # a training reward's cost: the actions mean the same
+        return value
 
     changed = [name for name in CONTINUED_WRAPPER_SETTINGS if setting(before, name) != setting(config.hyperparams, name)]
     if changed:
         raise ValueError(
             f"--trained-agent {config.trained_agent} was trained with "
-            + ", ".join(f"{name}={setting(before, name)!r}" for name in changed)
-            + "; this run gives " + ", ".join(f"{name}={setting(config.hyperparams, name)!r}" for name in changed)
+            + ", ".join(f"{name}={getattr(before, name)!r}" for name in changed)
+            + "; this run gives " + ", ".join(f"{name}={getattr(config.hyperparams, name)!r}" for name in changed)
             + ": its actions and observations would mean other things (give the run's settings)"
         )
 

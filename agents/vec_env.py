@@ -127,7 +127,8 @@ class SB3VecEnvAdapter(VecEnv):
 
     def _merged_options(self) -> dict[str, Any] | None:
         """The members' reset options (:meth:`set_options`) as the one dict the vector env takes."""
-        given = [dict(o) if o else {} for o in (self._options or [])]
+        # an option of None is one not given, as the env reads it
+        given = [{k: v for k, v in o.items() if v is not None} if o else {} for o in (self._options or [])]
         if not any(given):
             return None
         if all(_same_options(o, given[0]) for o in given):

@@ -57,6 +57,8 @@ from maglev_gym.envs import Disturbance, MagLevEnv, MagLevVectorEnv
     ({"effects": {"ambient_light": {"ambient_offset": 1e308}}}, ValueError,
      "ambient_light.ambient_offset must be a finite real number in [0.0, 1000.0]"),
     ({"randomization": {"sensor_offset": 1e4}}, ValueError, "randomization.sensor_offset must be a finite real number in [0.0, 1000.0]"),
+    ({"randomization": {"noise_scale": (1e300, 1e300)}}, ValueError,
+     "times randomization.noise_scale's upper end 1e+300 draws"),
     ({"effects": {"thermal": {"start_temperature": 300.0}}, "randomization": {"winding_warmup": (20.0, 30.0)}}, ValueError,
      "hottest start temperature 330 C (start_temperature 300 C + randomization.winding_warmup's upper end 30 K) is "
      "outside the model's range; allowed: -100 to 300 C"),
@@ -86,7 +88,7 @@ def test_the_public_substep_count_refuses_what_it_cannot_count():
     {"effects": {"power_stage": {"diode_drop": 5.0}}},
     {"effects": {"thermal": {"start_temperature": 270.0}}},  # with the default warm-up, up to 300 C
     {"randomize": False, "effects": {"thermal": {"start_temperature": 300.0}}},
-    {"sensor": {"noise_v": 1000.0}},
+    {"sensor": {"noise_v": 600.0}},  # times the noise factor 1.5: 900 V, under the 1000 V bound
 ])
 def test_accepted_extremes_stay_finite_and_inside_the_space(kwargs):
     env = gym.make("MagLev-v0", disable_env_checker=True, **kwargs)

@@ -328,8 +328,21 @@ def test_continuing_inside_other_wrappers_is_refused(tmp_path, capsys, monkeypat
     err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "-n", "64", *COMMON, *ENV_KW, "-params", *FAST["ppo"],
                                                    "normalize:dict(norm_obs=True, norm_reward=True)", "frame_stack:2",
                                                    "--trained-agent", str(first / "MagLev-v0.zip")], envs_made=True)
-    assert ("was trained with frame_stack=8, normalize={'norm_obs': True, 'norm_reward': False}; this run gives "
-            "frame_stack=2, normalize={'norm_obs': True, 'norm_reward': True}") in err
+    assert ("was trained with frame_stack=8, normalize={'norm_obs': True, 'norm_reward': False, 'gamma': 0.98}; this run "
+            "gives frame_stack=2, normalize={'norm_obs': True, 'norm_reward': True, 'gamma': 0.98}") in err
+    # a default spelled out is the same setting (a reviewer's find): the run continues
+    assert train.main(["--algo", "ppo", "-n", "64", "-f", str(tmp_path / "b"), *COMMON, *ENV_KW, "-params", *FAST["ppo"],
+                       "normalize:dict(norm_obs=True, norm_reward=False, clip_obs=10.0)",
+                       "--trained-agent", str(first / "MagLev-v0.zip")]) == 0
+
+
+def test_the_vecnormalize_defaults_compared_are_sb3s():
+    import inspect
+
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    defaults = {k: v.default for k, v in inspect.signature(VecNormalize.__init__).parameters.items()}
+    assert all(defaults[k] == v for k, v in train.VECNORMALIZE_DEFAULTS.items())
 
 
 def test_a_run_that_fails_leaves_no_run_folder(tmp_path, capsys, monkeypatch):

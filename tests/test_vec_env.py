@@ -437,6 +437,9 @@ def test_per_member_reset_options_reach_a_native_env_through_the_sb3_adapter():
     venv.set_options({"reference": 0.007})
     venv.reset()
     assert [float(info["reference"]) for info in venv.reset_infos] == [0.007, 0.007]
+    venv.set_options([{"reference": 0.006, "start_gap": None}, {"reference": 0.008, "start_gap": None}])  # None: not given
+    venv.reset()
+    assert [float(info["reference"]) for info in venv.reset_infos] == [0.006, 0.008]
     venv.set_options([None, {"reference": 0.011}])
     with pytest.raises(ValueError, match="give members different keys"):
         venv.reset()

@@ -365,6 +365,13 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     ro = cfg.randomization
     if ro.initial_offset is None:
         ro = dataclasses.replace(ro, initial_offset=0.001 * k)
+    if cfg.randomize:  # the noise the episodes draw: the sensor's times the largest noise factor
+        top = ro.noise_scale[1]
+        for name, noise, limit, unit in (("sensor.noise_v", s.noise_v, MAX_SENSOR_VOLTS, "V"),
+                                         ("sensor.current_noise", s.current_noise, physics.dynamics.MAX_CURRENT, "A")):
+            if noise * top > limit:
+                raise ValueError(f"{name} {noise:g} {unit} times randomization.noise_scale's upper end {top:g} draws "
+                                 f"{noise * top:g} {unit}; allowed: at most {limit:g} {unit}")
 
     if not isinstance(cfg.disturbances, (list, tuple)):
         raise TypeError(f"disturbances must be a list of maglev_gym.envs.Disturbance objects, got {cfg.disturbances!r}")
