@@ -278,6 +278,10 @@ class TrainConfig:
         except ValueError as exc:
             fail(str(exc))
         env_kwargs = {**{k: v for k, v in hp.env_kwargs.items() if k in RUN_ENV_KEYS}, **env_kwargs}
+        from maglev_gym.physics.preset_file import is_preset_path
+
+        if is_preset_path(env_kwargs.get("preset")):  # recorded absolute: the run's export and board find it anywhere
+            env_kwargs["preset"] = str(Path(env_kwargs["preset"]).resolve())
         if args.trained_agent:
             env_kwargs = continued_env_kwargs(Path(args.trained_agent), env_kwargs, verbose=args.verbose > 0)
         clash = {k: v for k, v in hp.eval_env_kwargs.items()
@@ -448,7 +452,7 @@ def continued_env_kwargs(path: Path, env_kwargs: dict, verbose: bool = True) -> 
     task without a word."""
     from agents.runs import run_args
     from maglev_gym.envs.config import MagLevConfig
-    from maglev_gym.physics.preset_file import is_preset_path
+    from maglev_gym.physics.preset_file import same_preset
 
     saved = {k: v for k, v in (run_args(path).get("env_kwargs") or {}).items() if k in RUN_ENV_KEYS}
     # what the run trained with: its args.yml's values, else the env's defaults
@@ -456,9 +460,7 @@ def continued_env_kwargs(path: Path, env_kwargs: dict, verbose: bool = True) -> 
     trained = {**defaults, **saved}
 
     def same(key: str, a: Any, b: Any) -> bool:
-        if key == "preset" and is_preset_path(a) and is_preset_path(b):
-            return Path(a).resolve() == Path(b).resolve()  # one preset file, however it is spelt
-        return a == b
+        return same_preset(a, b) if key == "preset" else a == b
 
     changed = {k: (trained[k], env_kwargs[k]) for k in trained if k in env_kwargs and not same(k, trained[k], env_kwargs[k])}
     if changed:

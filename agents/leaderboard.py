@@ -59,6 +59,7 @@ from agents.serialization import write_json
 from maglev_gym.checks import unwritable_reason
 from maglev_gym.envs.config import MagLevConfig
 from maglev_gym.outputs import write_folder
+from maglev_gym.physics.preset_file import same_preset
 
 __all__ = ["discover_entries", "main", "ranked", "write_tables"]
 
@@ -150,7 +151,7 @@ def run_entry_name(run: Any, preset: str, model: str | Path | None = None) -> st
     trained_on = run.preset or MagLevConfig.preset  # args.yml names no preset: the env's default
     notes = ([] if run.seed is None else [f"seed {run.seed}"]) + (
         [] if run.residual is None else [f"residual on {run.residual}"]) + (
-        [] if trained_on == preset else [f"trained on {trained_on}"]) + (
+        [] if same_preset(trained_on, preset) else [f"trained on {trained_on}"]) + (
         ["training interrupted"] if _interrupted(run.path) else [])
     name = run.name
     if model is not None:

@@ -630,6 +630,26 @@ def test_the_preset_of_a_hyperparameter_file_reaches_every_env(tmp_path, monkeyp
     assert yaml.safe_load((run / "args.yml").read_text())["env_kwargs"] == {"preset": "textbook"}
 
 
+def test_a_preset_file_is_recorded_by_its_absolute_path(tmp_path, monkeypatch):
+    """A run trained on preset:'rig.yaml' recorded the path as typed: its export and the
+    leaderboard failed or mislabelled it from any other folder."""
+    import shutil
+
+    from agents.leaderboard import run_entry_name
+    from agents.runs import find_runs
+
+    work = tmp_path / "work"
+    work.mkdir()
+    shutil.copy(ROOT / "data" / "uaq-levitador" / "rig.yaml", work / "rig.yaml")
+    monkeypatch.chdir(work)
+    run = _run(tmp_path, "ppo", "--env-kwargs", "preset:'rig.yaml'", "episode_seconds:0.1", steps=64)
+    assert yaml.safe_load((run / "args.yml").read_text())["env_kwargs"]["preset"] == str(work / "rig.yaml")
+    monkeypatch.chdir(tmp_path)  # elsewhere, the same file spelt another way is the board's preset
+    (found,) = find_runs(tmp_path / "logs")
+    assert "trained on" not in run_entry_name(found, "work/rig.yaml")
+    assert "trained on" in run_entry_name(found, "mls")
+
+
 def test_observation_key_in_eval_env_kwargs_alone_is_refused(tmp_path, capsys):
     file = tmp_path / "ppo.yml"
     file.write_text(yaml.safe_dump({"MagLev-v0": {"policy": "MlpPolicy",

@@ -55,6 +55,7 @@ from .magnetics import (
 from .params import GRAVITY, PlantParams
 
 __all__ = [
+    "same_preset",
     "FORMAT_VERSION",
     "LAW_CLASSES",
     "PresetFile",
@@ -101,6 +102,14 @@ def is_preset_path(name: Any) -> bool:
     if isinstance(name, os.PathLike):
         return True
     return isinstance(name, str) and name.lower().endswith((".yaml", ".yml"))
+
+
+def same_preset(a: Any, b: Any) -> bool:
+    """Whether two preset arguments name one preset: the same name, or one preset file however
+    its path is spelt (relative to the current folder, or absolute)."""
+    if is_preset_path(a) and is_preset_path(b):
+        return Path(a).resolve() == Path(b).resolve()
+    return a == b
 
 
 def read_preset_file(path: str | os.PathLike[str]) -> PresetFile:
