@@ -4,6 +4,8 @@ allowed, or run within the rules."""
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -124,6 +126,24 @@ def test_a_hand_written_preset_file_may_write_exponents_without_a_dot(tmp_path):
     with pytest.raises(ValueError) as exc:
         physics.preset(str(path))
     assert str(exc.value) == f"preset file {str(path)!r}: plant.magnetics.a must be a finite number, got 'five'"
+
+
+@pytest.mark.parametrize(("key", "si", "slip", "message"), [
+    ("m: ", "0.0571", "57.1", "plant.m = 57.1 kg is beyond any levitation rig's (allowed: |value| <= 10 kg)"),
+    ("z_max: ", "0.02", "20.0", "plant.z_max = 20 m is beyond any levitation rig's (allowed: |value| <= 1 m)"),
+])
+def test_a_preset_file_in_other_units_is_named_not_run(tmp_path, key, si, slip, message):
+    """A mass in grams or a travel in millimetres passed the file and failed later as a plant
+    no duty holds, naming neither the file nor the key (a rig owner's hand-written file)."""
+    for name in physics.preset_names():  # every built-in reads back within the bounds
+        physics.preset_file.write_preset_file(tmp_path / f"{name}.yaml", physics.preset(name))
+        physics.preset(str(tmp_path / f"{name}.yaml"))
+    path = tmp_path / "mls.yaml"
+    text = path.read_text()
+    assert key + si in text
+    path.write_text(text.replace(key + si, key + slip))
+    with pytest.raises(ValueError, match=re.escape(message) + ".*a value in grams, millimetres or millihenries"):
+        physics.preset(str(path))
 
 
 def test_keyword_types_are_type_errors_and_numpy_numbers_are_numbers():

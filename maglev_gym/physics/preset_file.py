@@ -230,6 +230,14 @@ def _number(where: str, key: str, value: Any) -> float:
     return float(value)
 
 
+#: The largest value [SI unit] a preset file's plant key may hold: well above any bench rig's
+#: (a ball of kilograms, a travel of centimetres, coils of henries), far below the same value
+#: written in grams, millimetres or millihenries, the unit slips a hand-written file makes.
+SCALE_LIMITS = {"m": ("kg", 10.0), "z_max": ("m", 1.0), "z_nominal": ("m", 1.0), "a": ("m", 1.0),
+                "x_inf": ("m", 1.0), "L_inf": ("H", 10.0), "L1": ("H", 10.0), "L0": ("H", 10.0),
+                "L": ("H", 10.0), "xi": ("H m", 10.0)}
+
+
 def _plant(where: str, plant: Any, name: str, source: str) -> PlantParams:
     if not isinstance(plant, dict):
         raise ValueError(f"{where}: plant must be a mapping of the plant's parameters, got {plant!r}")
@@ -254,6 +262,12 @@ def _plant(where: str, plant: Any, name: str, source: str) -> PlantParams:
     if not isinstance(unipolar, bool):
         raise ValueError(f"{where}: plant.unipolar must be a bool (true or false), got {unipolar!r}")
     law_values = {k: _number(where, f"plant.magnetics.{k}", mag[k]) for k in law_fields}
+    for key, value in [*numbers.items(), *((f"magnetics.{k}", v) for k, v in law_values.items())]:
+        unit, top = SCALE_LIMITS.get(key.removeprefix("magnetics."), (None, math.inf))
+        if abs(value) > top:
+            raise ValueError(f"{where}: plant.{key} = {value:g} {unit} is beyond any levitation rig's "
+                             f"(allowed: |value| <= {top:g} {unit}); the file is in SI units (kg, m, H): a value "
+                             "in grams, millimetres or millihenries?")
     try:
         law = cls(**law_values)
         return PlantParams(name=name, magnetics=law, unipolar=unipolar, source=source, **numbers)
