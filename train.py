@@ -703,8 +703,8 @@ def save_run(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, wall: flo
     """The final model, its statistics (and replay buffer), ``training.json``; the steps this
     run trained (the model's count less ``start_steps``, a continued model's count at the start).
     A Ctrl-C or ``kill`` meanwhile waits until every file is written
-    (:func:`agents.callbacks.signals_deferred`), then raises ``KeyboardInterrupt``."""
-    from agents.callbacks import signals_deferred
+    (:func:`maglev_gym.outputs.signals_deferred`), then raises ``KeyboardInterrupt``."""
+    from maglev_gym.outputs import signals_deferred
 
     with signals_deferred():
         return _save_run(model, config, run_dir, wall, interrupted, start_steps)

@@ -10,21 +10,18 @@
   (``evaluations.csv``: the learning curve) and the VecNormalize statistics of the best model.
 * :class:`TrialEvaluation` measures a hyperparameter trial's model at set points of its
   training and reports to the Optuna trial, which its pruner may stop (:mod:`agents.optimize`).
-* :func:`maglev_gym.outputs.sigterm_as_keyboard_interrupt` makes ``kill`` behave as Ctrl-C, so
-  that train.py's ``except KeyboardInterrupt`` saves the model either way; :func:`signals_deferred` holds a
-  Ctrl-C or ``kill`` back while files are written (SB3 writes its model, statistics and
-  evaluations in place: one interrupted there left a truncated ``best_model.zip``), and
-  :class:`CheckpointCallback` is SB3's with its saves held so.
+* :class:`CheckpointCallback` is SB3's, and :class:`MagLevEvalCallback`'s evaluation writes its
+  files, with a Ctrl-C or ``kill`` held back meanwhile (:func:`maglev_gym.outputs.signals_deferred`:
+  SB3 writes its model, statistics and evaluations in place, and one interrupted there left a
+  truncated ``best_model.zip``).
 """
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import os
-import signal
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +31,7 @@ from stable_baselines3.common.callbacks import CheckpointCallback as SB3Checkpoi
 
 from agents.final_info import step_values as batched_step_values
 from agents.vec_env import SB3VecEnvAdapter, terminated_from_infos
+from maglev_gym.outputs import signals_deferred
 
 try:  # the harness's definition of success (final |error| inside the band, no termination)
     import inspect
@@ -51,7 +49,6 @@ __all__ = [
     "MagLevMetricsCallback",
     "SUCCESS_BAND",
     "TrialEvaluation",
-    "signals_deferred",
 ]
 
 _KEYS = ("gap", "reference", "duty")
@@ -295,36 +292,5 @@ class CheckpointCallback(SB3CheckpointCallback):
             return True
         with signals_deferred():
             return super()._on_step()
-
-
-#: how many :func:`signals_deferred` blocks are open (an inner one leaves the holding to the outer)
-_deferring = [0]
-
-
-@contextlib.contextmanager
-def signals_deferred() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM back while the block runs (files it writes are whole), then
-    deliver the first that came to the handler from before (Ctrl-C's ``KeyboardInterrupt``, or
-    whatever that handler does: an ignored signal stays ignored), also when the block raised.
-    A block inside another holds nothing itself: the outer one delivers at its end. Outside
-    the main thread, where Python lets no handler be set, the block runs as it is."""
-    if _deferring[0]:
-        yield
-        return
-    caught: list[int] = []
-    try:
-        previous = {s: signal.signal(s, lambda signum, frame: caught.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
-    except ValueError:  # not the main thread
-        yield
-        return
-    _deferring[0] += 1
-    try:
-        yield
-    finally:
-        _deferring[0] -= 1
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-        if caught:
-            signal.raise_signal(caught[0])
 
 

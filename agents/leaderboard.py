@@ -558,11 +558,6 @@ def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episode
 
 
 if __name__ == "__main__":
-    from maglev_gym.outputs import sigterm_as_keyboard_interrupt
+    from maglev_gym.outputs import run_command
 
-    sigterm_as_keyboard_interrupt()  # kill PID cleans the staging folder up as Ctrl-C does
-    try:
-        sys.exit(main())
-    except KeyboardInterrupt:  # the staging folder is gone already: say so, without a traceback
-        print("\n[leaderboard] interrupted: --out is as it was", file=sys.stderr)
-        sys.exit(130)
+    run_command(main, "[leaderboard]", "--out is as it was")  # the staging folder is gone already

@@ -635,7 +635,7 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
             for handler in handlers:
                 handler.removeFilter(quiet)
     if settings.n_trials == 0 or is_last_worker(study, settings.max_total_trials):
-        from agents.callbacks import signals_deferred
+        from maglev_gym.outputs import signals_deferred
 
         try:
             with signals_deferred():  # a Ctrl-C meanwhile waits for whole reports

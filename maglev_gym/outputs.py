@@ -6,11 +6,13 @@ wrote in at the end, so an error or Ctrl-C part way leaves the output folder as 
 :func:`plain` turns numpy values, tuples, paths and dataclasses into what JSON and YAML hold,
 a non-finite float as ``None`` (JSON's ``null``: strict readers refuse a bare ``NaN``);
 :func:`json_text` is strict JSON of it. :func:`run_command` runs a command line's ``main`` so
-that ``kill`` stops it as Ctrl-C does (the folder being written removed) and says so in one line.
+that ``kill`` stops it as Ctrl-C does (the folder being written removed) and says so in one line;
+:func:`signals_deferred` holds either back while a block writes files in place.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -19,7 +21,7 @@ import secrets
 import shutil
 import signal
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -27,7 +29,7 @@ import numpy as np
 
 from .checks import unwritable_reason
 
-__all__ = ["write_folder", "plain", "json_text", "sigterm_as_keyboard_interrupt", "run_command"]
+__all__ = ["write_folder", "plain", "json_text", "sigterm_as_keyboard_interrupt", "signals_deferred", "run_command"]
 
 
 def plain(obj: Any) -> Any:
@@ -111,15 +113,47 @@ def sigterm_as_keyboard_interrupt() -> None:
         pass
 
 
-def run_command(main: Callable[[], int], prefix: str) -> NoReturn:
+def run_command(main: Callable[[], int], prefix: str, left: str = "nothing written") -> NoReturn:
     """Exit with a command line's ``main()``: SIGTERM stops it as Ctrl-C does
     (:func:`sigterm_as_keyboard_interrupt`: an output being written, by :func:`write_folder` or
-    staged, is removed), and an interruption is one line led by ``prefix`` and exit status 130,
-    not a traceback."""
+    staged, is removed), and an interruption is one line led by ``prefix``, saying what it
+    ``left``, and exit status 130, not a traceback."""
     sigterm_as_keyboard_interrupt()
     try:
         code = main()
     except KeyboardInterrupt:
-        print(f"\n{prefix} interrupted: nothing written", file=sys.stderr)
+        print(f"\n{prefix} interrupted: {left}", file=sys.stderr)
         raise SystemExit(130) from None
     raise SystemExit(code)
+
+
+#: how many :func:`signals_deferred` blocks are open (an inner one leaves the holding to the outer)
+_deferring = [0]
+
+
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back while the block runs (files it writes are whole), then
+    deliver the first that came to the handler from before (Ctrl-C's ``KeyboardInterrupt``, or
+    whatever that handler does: an ignored signal stays ignored), also when the block raised.
+    A block inside another holds nothing itself: the outer one delivers at its end. Outside
+    the main thread, where Python lets no handler be set, the block runs as it is."""
+    if _deferring[0]:
+        yield
+        return
+    caught: list[int] = []
+    try:
+        previous = {s: signal.signal(s, lambda signum, frame: caught.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread
+        yield
+        return
+    _deferring[0] += 1
+    try:
+        yield
+    finally:
+        _deferring[0] -= 1
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if caught:
+            signal.raise_signal(caught[0])
+

@@ -720,7 +720,7 @@ def test_a_checkpoint_continues_with_its_own_replay_buffer(tmp_path):
 def test_a_signal_while_files_are_written_waits_for_them():
     """Ctrl-C or kill inside signals_deferred: the block's files are written whole, then the
     interrupt is raised, and the handlers are the ones from before."""
-    from agents.callbacks import signals_deferred
+    from maglev_gym.outputs import signals_deferred
 
     before = signal.getsignal(signal.SIGINT)
     written = []
