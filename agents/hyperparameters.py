@@ -14,18 +14,15 @@ import dataclasses
 import difflib
 import inspect
 import math
-import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from agents.algorithms import OFF_POLICY, get_algo_class
 from agents.literals import dict_string
 
-__all__ = ["HYPERPARAMS_DIR", "Hyperparams", "load_entry", "read_yaml_file", "yaml_number"]
+__all__ = ["HYPERPARAMS_DIR", "Hyperparams", "load_entry", "read_yaml_file"]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 
@@ -162,24 +159,13 @@ def _check(key: str, value: Any, test: Callable[[Any], bool], allowed: str) -> N
         raise ValueError(f"{key}: expected {allowed}, got {value!r}")
 
 
-#: a number in exponent form, which YAML 1.1 reads as text without a dot (``1e5``, ``3e-4``)
-_EXPONENT_TEXT = re.compile(r"[+-]?[0-9]+(\.[0-9]*)?[eE][+-]?[0-9]+")
-
-
-def yaml_number(value: Any) -> float:
-    """``value`` as a float if it is a real number (not a bool) or the text of one in exponent
-    form, which YAML leaves unread (``1e5``, ``3e-4``); else NaN. Other text ("512", a quoted
-    number) is a mistake, not a number."""
-    if isinstance(value, str) and _EXPONENT_TEXT.fullmatch(value.strip()):
-        return float(value)
-    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
-        return float(value)
-    return math.nan
-
-
 def _whole(key: str, value: Any) -> int:
     """A step budget: an integer >= 1 written as 100000, 1e5 (the zoo's ``!!float 1e5``) or
-    the text ``1e5`` (:func:`yaml_number`)."""
+    the text ``1e5`` (:func:`maglev_gym.yaml_io.yaml_number`)."""
+    from maglev_gym.yaml_io import (
+        yaml_number,  # imported on use, as read_yaml_file's reader: this module stays light
+    )
+
     number = yaml_number(value)
     if not (math.isfinite(number) and number >= 1 and number == int(number)):
         raise ValueError(f"{key}: expected an integer >= 1 (such as 100000, 1e5 or !!float 1e5), got {value!r}")

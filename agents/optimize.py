@@ -49,8 +49,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.hyperparameters import HYPERPARAMS_DIR, Hyperparams, read_yaml_file, yaml_number
+from agents.hyperparameters import HYPERPARAMS_DIR, Hyperparams, read_yaml_file
 from maglev_gym.checks import unwritable_reason
+from maglev_gym.yaml_io import yaml_number
 
 __all__ = [
     "DEFAULT_SCENARIOS",
@@ -152,7 +153,7 @@ class Dimension:
 
 
 def _number(key: str, value: Any, integer: bool) -> float:
-    """A bound written as a number, or as text YAML left unread (``1e-5``: :func:`yaml_number`)."""
+    """A bound written as a number, or as exponent text (``1e-5``: :func:`maglev_gym.yaml_io.yaml_number`)."""
     number = yaml_number(value)
     if not math.isfinite(number) or (integer and number != int(number)):
         raise ValueError(f"{key}: expected {'an integer' if integer else 'a finite number'}, got {value!r}")

@@ -5,12 +5,14 @@ YAML 1.2 (and Python, and every other tool) read them, and a key twice in a mapp
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Any
 
+import numpy as np
 import yaml
 
-__all__ = ["safe_load"]
+__all__ = ["safe_load", "yaml_number"]
 
 
 class _Loader(yaml.SafeLoader):
@@ -52,3 +54,20 @@ def safe_load(text: str) -> Any:
     """``yaml.safe_load(text)`` with YAML 1.2 floats (``1e-3`` is the number 0.001); a key given
     twice in one mapping raises ``yaml.YAMLError``."""
     return yaml.load(text, Loader=_Loader)  # noqa: S506  (a SafeLoader subclass)
+
+
+#: a number in exponent form, which PyYAML's own (YAML 1.1) loader leaves as text: ``1e5``,
+#: ``3e-4``, ``1.0e5`` (its floats need a dot and a signed exponent)
+_EXPONENT_TEXT = re.compile(r"[+-]?[0-9]+(\.[0-9]*)?[eE][+-]?[0-9]+")
+
+
+def yaml_number(value: Any) -> float:
+    """``value`` as a float if it is a real number (not a bool) or the text of one in exponent
+    form (:data:`_EXPONENT_TEXT`: :func:`safe_load` reads it as a number, an entry read by
+    PyYAML's own loader, as rl-zoo's, holds the text); else NaN. Other text ("512", a quoted
+    number) is a mistake, not a number."""
+    if isinstance(value, str) and _EXPONENT_TEXT.fullmatch(value.strip()):
+        return float(value)
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
+        return float(value)
+    return math.nan
