@@ -450,7 +450,6 @@ def continued_env_kwargs(path: Path, env_kwargs: dict, verbose: bool = True) -> 
     (:data:`RUN_ENV_KEYS`, from its ``args.yml``) carried over where this run gives none (said
     on stdout); another value for one of them is refused: the model would continue on another
     task without a word."""
-    from agents.runs import run_args
     from maglev_gym.envs.config import MagLevConfig
     from maglev_gym.physics.preset_file import same_preset
 

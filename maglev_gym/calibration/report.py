@@ -38,8 +38,8 @@ from .simulate import law_values
 
 __all__ = ["TARGETS", "write_report", "write_folder", "report_markdown", "results_json", "check_report_dir", "cv_table"]
 
-#: The calibration's targets on recordings the fit has not seen (docs/calibration.md) (the held-current ones judge both
-#: measures: the force law's ``held_*`` and the simulation's ``held_sim_*``).
+#: The calibration's targets on recordings the fit has not seen (docs/calibration.md); the
+#: held-current ones judge both measures, the force law's ``held_*`` and the simulation's ``held_sim_*``.
 TARGETS = {"nrmse": 0.12, "held_median_error": 0.07, "held_bias": 0.05}
 #: How the tables name the two held-current measures (:func:`~.fit.log_metrics`).
 HELD_MEASURES = {"held": "held current, force law", "held_sim": "held current, simulated"}
