@@ -173,14 +173,13 @@ def named_entry(entry: str, preset: str) -> tuple[str, Any]:
     """``(name, entry)`` of an ``--entries`` item: a run folder, or a model file in one, named
     as :func:`discover_entries` names the run (not by its path, which differs from machine to
     machine); anything else by itself."""
-    from agents.runs import find_runs, run_file_paths
+    from agents.runs import run_at, run_file_paths
 
     path = Path(entry)
     found = run_file_paths(path, "args.yml")  # the run folder, or the one above (a checkpoint's)
     if not found:
         return entry, entry
-    folder = found[0].parent
-    run = next((r for r in find_runs(folder.parent.parent) if Path(r.path).resolve() == folder.resolve()), None)
+    run = run_at(found[0].parent)
     if run is None:
         return entry, entry
     if run.env_id != "MagLev-v0":

@@ -32,6 +32,7 @@ __all__ = [
     "run_args",
     "run_config",
     "run_files",
+    "run_at",
     "run_model_file",
     "statistics_for",
 ]
@@ -202,43 +203,49 @@ class Run:
 def find_runs(log_folder: str | Path = "logs") -> list[Run]:
     """Every run under ``log_folder`` with a model file, sorted by algo, env id and run number."""
     root = Path(log_folder)
-    runs: list[Run] = []
     if not root.is_dir():
-        return runs
-    for algo_dir in sorted(p for p in root.iterdir() if p.is_dir() and p.name in ALGOS):
-        for run_dir in algo_dir.iterdir():
-            m = re.match(r"^(.+)_(\d+)$", run_dir.name)
-            if not run_dir.is_dir() or not m:
-                continue
-            env_id, run_id = m.group(1), int(m.group(2))
-            final = run_dir / f"{env_id}.zip"
-            best = run_dir / "best_model.zip"
-            if not final.is_file() and not best.is_file():
-                continue
-            model = best if best.is_file() else final
-            evaluation = run_dir / "evaluation.json"
-            args = run_args(run_dir)
-            seed = args.get("seed")
-            env_kwargs = args.get("env_kwargs")
-            preset = env_kwargs.get("preset") if isinstance(env_kwargs, dict) else None
-            runs.append(Run(
-                name=f"{algo_dir.name}/{run_dir.name}",
-                algo=algo_dir.name,
-                env_id=env_id,
-                run_id=run_id,
-                path=str(run_dir),
-                model_path=str(model),
-                vecnormalize_path=_str(statistics_for(model)),
-                final_model_path=str(final) if final.is_file() else None,
-                final_vecnormalize_path=_str(statistics_for(final)) if final.is_file() else None,
-                best_model_path=str(best) if best.is_file() else None,
-                evaluation_path=str(evaluation) if evaluation.is_file() else None,
-                seed=seed if isinstance(seed, int) else None,
-                residual=_residual_base(run_dir),
-                preset=str(preset) if preset is not None else None,
-            ))
+        return []
+    runs = [run for algo_dir in sorted(p for p in root.iterdir() if p.is_dir() and p.name in ALGOS)
+            for run in map(run_at, algo_dir.iterdir()) if run is not None]
     runs.sort(key=lambda r: (r.algo, r.env_id, r.run_id))
     return runs
+
+
+def run_at(run_dir: str | Path) -> Run | None:
+    """The run in the folder ``run_dir`` (``<log folder>/<algo>/<env id>_<n>``, as train.py
+    makes it), or None where it is none: a folder of another name, or without a model file."""
+    run_dir = Path(run_dir)
+    m = re.match(r"^(.+)_(\d+)$", run_dir.name)
+    if run_dir.parent.name not in ALGOS or not run_dir.is_dir() or not m:
+        return None
+    env_id, run_id = m.group(1), int(m.group(2))
+    final = run_dir / f"{env_id}.zip"
+    best = run_dir / "best_model.zip"
+    if not final.is_file() and not best.is_file():
+        return None
+    model = best if best.is_file() else final
+    evaluation = run_dir / "evaluation.json"
+    args = run_args(run_dir)
+    seed = args.get("seed")
+    env_kwargs = args.get("env_kwargs")
+    preset = env_kwargs.get("preset") if isinstance(env_kwargs, dict) else None
+    algo = run_dir.parent.name
+    return Run(
+        name=f"{algo}/{run_dir.name}",
+        algo=algo,
+        env_id=env_id,
+        run_id=run_id,
+        path=str(run_dir),
+        model_path=str(model),
+        vecnormalize_path=_str(statistics_for(model)),
+        final_model_path=str(final) if final.is_file() else None,
+        final_vecnormalize_path=_str(statistics_for(final)) if final.is_file() else None,
+        best_model_path=str(best) if best.is_file() else None,
+        evaluation_path=str(evaluation) if evaluation.is_file() else None,
+        seed=seed if isinstance(seed, int) else None,
+        residual=_residual_base(run_dir),
+        preset=str(preset) if preset is not None else None,
+    )
 
 
 def _str(path: Path | None) -> str | None:
