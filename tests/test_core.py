@@ -170,7 +170,8 @@ def test_threaded_member_loop_equals_the_serial_one() -> None:
             obs, final_obs = np.empty((64, 8), np.float32), np.empty((64, 8), np.float32)
             out, flags = np.empty(venv._out_shape), np.empty((2, 64), np.bool_)
             fn = step_members if m is members else step_members_parallel
-            n_done = fn(m, r, a, venv._task, venv._disturbances, obs, out, flags, pool, pool_refs, cursors[id(m)], final_obs)
+            n_done = fn(m, r, a, venv._task, venv._disturbances, obs, out, flags, pool, pool_refs, cursors[id(m)], final_obs,
+                        venv._extended)
             outs.append((n_done, obs, final_obs, out, flags))
         for x, y in zip(outs[0], outs[1], strict=True):
             np.testing.assert_array_equal(x, y)

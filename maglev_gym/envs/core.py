@@ -160,6 +160,8 @@ class MagLevCore:
         self.single_observation_space = spaces.Box(-1.0, 1.0, (len(self.obs_names),), np.float32)
         self.single_action_space = spaces.Box(self.drive.w_min, 1.0, (self._inputs,), np.float32)
         self._task = self._task_record()
+        #: the compiled loops' ``extended`` (:mod:`.step`): None without effects or a second winding
+        self._extended = True if self.effects or self.TWO_COIL else None
         self._disturbances = np.array(
             [[DISTURBANCE_CODES[x.kind], x.value, x.t_start, x.t_end] for x in cfg.disturbances], dtype=float
         ).reshape(-1, 4)
@@ -221,7 +223,6 @@ class MagLevCore:
         t["v_scale"] = self.v_scale
         t["inputs"] = self._inputs
         t["w_min"] = self.drive.w_min
-        t["extended"] = bool(self.effects) or self.TWO_COIL
         t["full_model"] = self._full_model
         t["lag_on"] = "sensor_lag" in self.effects
         t["ambient_on"] = "ambient_light" in self.effects
@@ -268,11 +269,11 @@ class MagLevCore:
             self._apply_options(episodes, refs, options)
             self._members["episode"] = episodes
             self._refs[:] = refs
-            start_members(self._members, self._refs, self._task, obs)
+            start_members(self._members, self._refs, self._task, obs, self._extended)
         else:  # every member takes the pool's next episode, as at an autoreset
             self._pool.reserve(rng, n)
             restart_members(self._members, self._refs, self._task, self._every_member, self._pool.episodes,
-                            self._pool.references, self._pool.cursor, obs, 0)
+                            self._pool.references, self._pool.cursor, obs, 0, self._extended)
         self._started = True
         return obs
 

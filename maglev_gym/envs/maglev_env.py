@@ -195,7 +195,7 @@ class MagLevEnv(MagLevCore, gym.Env):
     def _step_member(self, obs: np.ndarray) -> tuple[bool, bool]:
         """:func:`~.step.step_one` of the member with ``self._action``: its observation into
         ``obs``, its outputs into ``self._out``; returns ``(terminated, truncated)``."""
-        args = (self._members, self._refs, self._action, self._task, self._disturbances, obs, self._out)
+        args = (self._members, self._refs, self._action, self._task, self._disturbances, obs, self._out, self._extended)
         if self._step_code is None:
             self._step_code = compiled_for(step_one, *args)
         return self._step_code(*args)

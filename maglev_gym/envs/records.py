@@ -113,7 +113,6 @@ TASK_DTYPE = np.dtype(
         ("v_scale", "f8"),  # velocity scale of obs_mode="state" [m/s]
         ("inputs", "i8"),  # duty commands per member: 1, or 2 (two-coil plant)
         ("w_min", "f8"),  # lowest duty: 0, or -1 for a bipolar drive
-        ("extended", "b1"),  # effects or two windings: their stages run
         ("full_model", "b1"),  # the plant runs the model with effects or two windings
         ("lag_on", "b1"),  # sensor_lag
         ("ambient_on", "b1"),  # ambient_light

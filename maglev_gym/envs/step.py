@@ -24,8 +24,11 @@ runs the same functions over ``N``. One period runs the stages in this order:
 :func:`start_member` begins an episode (a reset, or the batched env's autoreset) from an
 episode record with the same measurement and observation stages.
 
-The stages of effects and of a second winding run only in an env whose task record says so
-(``task.extended``); every env runs the same compiled step.
+The stages of effects and of a second winding sit behind ``extended``, an argument of every
+loop here: ``None`` in an env with neither, ``True`` otherwise. numba drops a branch on
+``extended is not None`` before typing where the argument is ``None``, so it compiles a default
+env's step without those stages (its cold start is seconds shorter) and an extended env's with
+them: one source, two machine codes.
 """
 
 from __future__ import annotations
@@ -69,16 +72,16 @@ __all__ = [
 
 
 @jit(inline="always")  # into each loop over members: no call per member, with its array arguments (docs/experiments.md)
-def member_step(s, refs, actions, k, task, disturbances, obs, out):
+def member_step(s, refs, actions, k, task, disturbances, obs, out, extended):
     """One control period of member ``s`` (the stages of the module docstring), its duty
     commands at ``actions[task.inputs * k]`` on: writes its observation row ``obs`` and its
     output column ``out`` (reward, then the step info: :data:`~.records.OUTPUT_ROWS`) and
-    returns ``(terminated, truncated)``."""
+    returns ``(terminated, truncated)``. ``extended``: the module docstring's (each branch on
+    it tests ``extended is not None`` itself, as numba's pruning needs)."""
     p, e = s.plant, s.episode
-    ext = task.extended
-    two = ext and task.inputs == 2
+    two = extended is not None and task.inputs == 2
     # 1. drive
-    w = command(actions[task.inputs * k] if ext else actions[k], task)
+    w = command(actions[task.inputs * k] if extended is not None else actions[k], task)
     w_applied = w
     if task.delay_steps == 1:
         w_applied = s.w_pending
@@ -96,7 +99,7 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out):
     force, mass_factor = disturbance(s.t * task.dt, disturbances)
     p.m = e.plant.m * mass_factor
     z_before = s.z
-    if ext and task.full_model:
+    if extended is not None and task.full_model:
         xf = full_rk4_step(FullState(s.z, s.v, s.i, s.i2, s.T), u, u2, p, force, task.dt, e.substeps)
         s.i2, s.T = xf.i2, xf.T
         x = PlantState(xf.z, xf.v, xf.i)
@@ -116,7 +119,7 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out):
         next_reference(s, refs, task)
     # 4. measurement
     s.rng, n_gap, n_current = normal_pair(s.rng)
-    if ext and (task.lag_on or task.ambient_on):
+    if extended is not None and (task.lag_on or task.ambient_on):
         V = read_gap_effects(s, z_before, x.z, e, task, n_gap, s.t * task.dt)
     else:
         V = read_gap(x.z, e, task, n_gap)
@@ -149,7 +152,7 @@ def coil_power(s, two):
 
 
 @jit
-def start_member(s, refs, task, obs):
+def start_member(s, refs, task, obs, extended):
     """Start the episode ``s.episode``: the plant, the state, the first reading and the first
     observation (written into ``obs``)."""
     e = s.episode
@@ -164,18 +167,17 @@ def start_member(s, refs, task, obs):
     s.reference = refs[0]
     s.reference_voltage = curve(s.reference, task)
     s.rng, n_gap, n_current = normal_pair(s.rng)
-    ext = task.extended
-    if ext:
+    if extended is not None:
         s.i2, s.T = e.i2_0, e.T0
         s.w2_prev = s.w2_pending = s.w2_applied = command(e.w2_0, task)
-    if ext and (task.lag_on or task.ambient_on):
+    if extended is not None and (task.lag_on or task.ambient_on):
         start_light(s, s.z, e, task)
         V = read_first_gap(s, e, task, n_gap)
     else:
         V = read_gap(s.z, e, task, n_gap)
     s.V_prev = V  # no earlier reading: the first observation repeats it
     i_meas = read_current(s.i, e, task.i_range, n_current)
-    two = ext and task.inputs == 2
+    two = extended is not None and task.inputs == 2
     i2_meas = 0.0
     if two:
         s.rng, n_current2, _ = normal_pair(s.rng)
@@ -194,12 +196,12 @@ def _first_bad_action(actions):
 
 
 @jit
-def _autoreset(members, refs, tasks, flags, pool, pool_refs, cursor, obs):
+def _autoreset(members, refs, tasks, flags, pool, pool_refs, cursor, obs, extended):
     """The batch loops' last stage: :func:`restart_members` for the members whose episode
     ended (SAME_STEP: ``task.same_step_reset``); returns how many ended."""
     n_done = _count_done(flags)
     if n_done and tasks[0].same_step_reset:
-        restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs, np.int64(0))
+        restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs, np.int64(0), extended)
     return n_done
 
 
@@ -212,7 +214,7 @@ def _count_done(flags):
 
 
 @jit(inline="always")
-def _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags, final_obs):
+def _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags, final_obs, extended):
     """:func:`member_step` of member ``k`` into its rows of the batch outputs, its observation
     also into ``final_obs`` (the episode's last one, should the step end it); a member whose
     episode was started for this step (``starting``: a NEXT_STEP autoreset) is not stepped (its
@@ -221,13 +223,14 @@ def _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags
     if members[k].starting:  # its outputs: start_outputs, after the loop
         flags[0, k], flags[1, k] = False, False
         return
-    flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions, k, tasks[0], disturbances, obs[k], out[:, k])
+    flags[0, k], flags[1, k] = member_step(members[k], refs[k], actions, k, tasks[0], disturbances, obs[k], out[:, k],
+                                           extended)
     for j in range(obs.shape[1]):
         final_obs[k, j] = obs[k, j]
 
 
 @jit
-def start_outputs(members, tasks, out):
+def start_outputs(members, tasks, out, extended):
     """The output columns of the members whose episode the step only started (``starting``,
     cleared here): reward 0, the step info entries at the start (gap, velocity, currents,
     reference, duties, voltages, coil power)."""
@@ -240,23 +243,23 @@ def start_outputs(members, tasks, out):
             out[0, k] = 0.0
             out[1, k], out[2, k], out[3, k], out[4, k] = s.z, s.v, s.i, s.reference
             out[5, k], out[6, k] = s.w_applied, coil_voltage(p, s.w_applied)
-            two = task.extended and task.inputs == 2
+            two = extended is not None and task.inputs == 2
             out[7, k] = coil_power(s, two)
             if two:
                 out[8, k], out[9, k], out[10, k] = s.i2, s.w2_applied, coil_voltage(p, s.w2_applied)
 
 
 @jit
-def step_one(members, refs, actions, tasks, disturbances, obs, out):
+def step_one(members, refs, actions, tasks, disturbances, obs, out, extended):
     """:func:`member_step` of the batch of one (the single env, whose action is checked
     already): ``obs`` its observation (obs_dim,), ``out`` its output column (rows, 1); returns
     ``(terminated, truncated)``."""
     # member 0 as an int64 (a literal 0 would compile a member step of its own)
-    return member_step(members[0], refs[0], actions, np.int64(0), tasks[0], disturbances, obs, out[:, 0])
+    return member_step(members[0], refs[0], actions, np.int64(0), tasks[0], disturbances, obs, out[:, 0], extended)
 
 
 @jit
-def step_members(members, refs, actions, tasks, disturbances, obs, out, flags, pool, pool_refs, cursor, final_obs):
+def step_members(members, refs, actions, tasks, disturbances, obs, out, flags, pool, pool_refs, cursor, final_obs, extended):
     """The batched env's step: :func:`member_step` for every member into the outputs ``obs``
     (n, obs_dim), ``out`` (rows, n) and ``flags`` (2, n: terminated, truncated), their
     observations also into ``final_obs`` (n, obs_dim). With ``task.same_step_reset`` (the
@@ -271,12 +274,13 @@ def step_members(members, refs, actions, tasks, disturbances, obs, out, flags, p
     if bad >= 0:
         return -1 - bad
     for k in range(members.shape[0]):
-        _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags, final_obs)
-    return _autoreset(members, refs, tasks, flags, pool, pool_refs, cursor, obs)
+        _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags, final_obs, extended)
+    return _autoreset(members, refs, tasks, flags, pool, pool_refs, cursor, obs, extended)
 
 
 @jit(parallel=True)
-def step_members_parallel(members, refs, actions, tasks, disturbances, obs, out, flags, pool, pool_refs, cursor, final_obs):
+def step_members_parallel(members, refs, actions, tasks, disturbances, obs, out, flags, pool, pool_refs, cursor, final_obs,
+                          extended):
     """:func:`step_members` with the members' steps shared among threads (large batches); the
     autoreset takes the pool's episodes in member order, as the serial loop does."""
     bad = _first_bad_action(actions)
@@ -284,19 +288,19 @@ def step_members_parallel(members, refs, actions, tasks, disturbances, obs, out,
         return -1 - bad
     for k in prange(members.shape[0]):
         # prange's index is unsigned: as a signed one, the serial loop's compiled member step serves
-        _step_member(np.int64(k), members, refs, actions, tasks, disturbances, obs, out, flags, final_obs)
-    return _autoreset(members, refs, tasks, flags, pool, pool_refs, cursor, obs)
+        _step_member(np.int64(k), members, refs, actions, tasks, disturbances, obs, out, flags, final_obs, extended)
+    return _autoreset(members, refs, tasks, flags, pool, pool_refs, cursor, obs, extended)
 
 
 @jit
-def start_members(members, refs, tasks, obs):
+def start_members(members, refs, tasks, obs, extended):
     """:func:`start_member` for every member (their ``episode`` set) into ``obs``."""
     for k in range(members.shape[0]):
-        start_member(members[k], refs[k], tasks[0], obs[k])
+        start_member(members[k], refs[k], tasks[0], obs[k], extended)
 
 
 @jit
-def restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs, first):
+def restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs, first, extended):
     """The batched env's autoreset: from member ``first`` on, each member whose episode ended
     (``flags``) takes the next episode of the pool (``pool[cursor[0]]``, in member order) and
     starts it, its row of ``obs`` becoming the new episode's first observation; stops where the
@@ -310,4 +314,4 @@ def restart_members(members, refs, tasks, flags, pool, pool_refs, cursor, obs, f
             members[k].episode = pool[j]
             for segment in range(refs.shape[1]):  # element by element: a slice copy compiles numba's
                 refs[k, segment] = pool_refs[j, segment]  # shape-mismatch error formatting
-            start_member(members[k], refs[k], tasks[0], obs[k])
+            start_member(members[k], refs[k], tasks[0], obs[k], extended)

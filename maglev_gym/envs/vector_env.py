@@ -153,11 +153,11 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
                 self._refuse_action(int(np.flatnonzero(~np.isfinite(self._actions_flat))[0]))
             pool.reserve(self.np_random, int(started.sum()))
             restart_members(self._members, self._refs, self._task, self._pending, pool.episodes, pool.references,
-                            pool.cursor, obs, 0)
+                            pool.cursor, obs, 0, self._extended)
             self._members["starting"] = started
         taken = int(pool.cursor[0])
         args = (self._members, self._refs, self._actions_flat, self._task, self._disturbances, obs, out, flags, pool.episodes,
-                pool.references, pool.cursor, final_obs)
+                pool.references, pool.cursor, final_obs, self._extended)
         if self._step_code is None:
             self._step_code = compiled_for(step_members_parallel if self._parallel else step_members, *args)
         if not self._parallel or threads_usable():
@@ -172,7 +172,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         info: dict[str, Any] = {key: out[row] for row, key in self._info_rows}
         if not self._same_step:
             if started.any():
-                start_outputs(self._members, self._task, out)
+                start_outputs(self._members, self._task, out, self._extended)
             np.logical_or(terminated, truncated, out=started)
             return obs, reward, terminated, truncated, info
         if n_done:
@@ -181,7 +181,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             if restarted < n_done:  # the pool ran out: refill it, and the autoreset goes on
                 pool.reserve(self.np_random, n_done - restarted)
                 restart_members(self._members, self._refs, self._task, flags, pool.episodes, pool.references, pool.cursor,
-                                obs, int(np.flatnonzero(done)[restarted]))
+                                obs, int(np.flatnonzero(done)[restarted]), self._extended)
             final_info = dict(info)
             final_info.update(dict.fromkeys(self._mask_keys, done))
             info["final_obs"] = final_obs
