@@ -64,24 +64,40 @@ def _cache_folders() -> list[tuple[list[pathlib.Path], pathlib.Path]]:
 
 def invalidate_stale_cache() -> None:
     """Delete the package's numba cache files, wherever numba may have put them
-    (:func:`_cache_folders`), if any source file changed since they were written."""
+    (:func:`_cache_folders`), if any source file changed since they were written; stamp the
+    place numba will cache in, where it has not yet, with the current sources."""
     current = _sources_hash()
+    placed = False  # a place in numba's order is stamped with the current sources: numba caches there
     for folders, stamp in _cache_folders():
         try:
             if stamp.read_text() == current:
+                placed = True
                 continue
         except OSError:
             pass
         if not any(folder.is_dir() for folder in folders):
-            continue  # numba has not cached here
+            # numba has not cached here. The first such place that takes a stamp is the one it
+            # will cache in (it takes the first of its locators it can write to): stamped now,
+            # else the next process would take the files numba writes for stale ones
+            placed = placed or _write_stamp(stamp, current)
+            continue
         try:
             for folder in folders:
                 for path in folder.glob("*.nb[ic]"):
                     path.unlink(missing_ok=True)
-            stamp.parent.mkdir(parents=True, exist_ok=True)
-            stamp.write_text(current)
         except OSError:  # a place numba cannot write to either: it caches elsewhere
-            pass
+            continue
+        placed = _write_stamp(stamp, current) or placed
+
+
+def _write_stamp(stamp: pathlib.Path, current: str) -> bool:
+    """Write the sources' hash ``current`` into ``stamp``; whether it could be written."""
+    try:
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(current)
+    except OSError:
+        return False
+    return True
 
 invalidate_stale_cache()
 

@@ -61,3 +61,19 @@ def test_compiled_for_returns_the_compiled_version_for_the_arguments_types():
     assert scaled_sum.signatures == [(numba.typeof(x), numba.float64)]
     assert code(x, 2.0) == scaled_sum(x, 2.0) == 12.0
     assert _jit.compiled_for(scaled_sum, x, 2.0) is code and len(scaled_sum.signatures) == 1  # looked up again
+
+
+def test_a_new_cache_place_is_stamped_so_the_next_process_keeps_what_numba_writes(tmp_path, monkeypatch):
+    """A fresh ``NUMBA_CACHE_DIR`` (no folder yet): the first process stamps it, numba fills it,
+    and the next process keeps the files (it had deleted them, for want of a stamp, so every
+    second run compiled again). Only the first place in numba's order is stamped."""
+    first = ([tmp_path / "cache" / "envs_x"], tmp_path / "cache" / "maglev_gym_y" / "numba-sources.sha256")
+    later = ([tmp_path / "user" / "envs_x"], tmp_path / "user" / "maglev_gym_y" / "numba-sources.sha256")
+    monkeypatch.setattr(_jit, "_cache_folders", lambda: [first, later])
+    _jit.invalidate_stale_cache()
+    assert first[1].read_text() == _jit._sources_hash() and not later[1].exists()
+    first[0][0].mkdir(parents=True)
+    cached = first[0][0] / "step.member_step-63.py311.nbi"
+    cached.write_bytes(b"x")  # what numba wrote
+    _jit.invalidate_stale_cache()
+    assert cached.exists() and not later[1].exists()
