@@ -410,6 +410,8 @@ class LQRController:
         self.sensor = sensor
         self.decode_obs = decode_obs
         self.scheduled = check_bool("scheduled", scheduled)
+        #: the controller's name in the harness and the leaderboard
+        self.name = "lqr-scheduled" if self.scheduled else "lqr"
         self.weights = _check_fields("weights", weights, LQRWeights)
         self.noise = _check_fields("noise", noise, ObserverNoise)
         self.delay = check_int("delay_steps", delay_steps, 0)

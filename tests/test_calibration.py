@@ -522,6 +522,10 @@ def test_the_drive_map_saturates_outside_its_command_range() -> None:
     assert d.duty(300.0) == 1.0 and d.duty(-5.0) == 0.0 and d.duty(127.5) == pytest.approx(0.5)
     assert d.slope(300.0) == 0.0 and d.slope(100.0) > 0.0
     np.testing.assert_allclose(d(np.array([100.0, 400.0])), [d(100.0), d(255.0)])
+    # the inverse gives back the commands inside the range (volts above the knee's 0 V)
+    commands = np.array([40.0, 100.0, 250.0])
+    np.testing.assert_allclose(d.inverse(d(commands)), commands, rtol=1e-12)
+    assert d.inverse(0.0) == -np.inf and isinstance(d.inverse(1.0), float)
 
 
 def test_a_one_sample_gap_glitch_is_named() -> None:

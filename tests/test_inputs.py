@@ -496,3 +496,65 @@ def test_yaml_refuses_a_key_twice_and_keeps_merge_keys():
                                "sac": {"n_envs": 8, "gamma": 0.99}}
     with pytest.raises(yaml.YAMLError, match="found the key 'gamma' twice"):
         safe_load("ppo:\n  gamma: 0.99\n  gamma: 0.98\n")
+
+
+def _physics_api_calls():
+    """Calls of the physics API that a typing review found failing late (a numpy error far from
+    the cause) or running wrong (a batch's first member's drive kind for all): (call, error,
+    message)."""
+    from maglev_gym.physics import responses
+
+    p = physics.preset("mls")
+    batch = physics.stack_params([p, p.replace(m=0.03)])
+    eq = physics.equilibrium(p, gap=0.008)
+    t = np.linspace(0.0, 0.1, 51)
+    two = physics.two_coil_preset("mls")
+    return [
+        (lambda: physics.stack_params([p, p.replace(bipolar=True)]), ValueError,
+         "all members must share one bipolar setting; member 0 has False, member 1 True"),
+        (lambda: physics.stack_params([p, two]), ValueError, "one number of windings; member 0 has 1, member 1 2"),
+        (lambda: physics.stack_params([1, 2]), TypeError, "member 0 must be a PlantParams, got 1"),
+        (lambda: physics.stack_params([batch, p]), ValueError, "member 0 is a batch of 2 plants"),
+        (lambda: physics.linearize(batch, eq), ValueError, "params must be one plant, got a batch of 2"),
+        (lambda: physics.transfer_function(batch, eq), ValueError, "params must be one plant, got a batch of 2"),
+        (lambda: physics.transfer_function(p, eq, winding=1), ValueError, r"winding must be in \[0, 0\]"),
+        (lambda: responses.nonlinear_response(batch, t, eq.voltage, eq.x), ValueError, "params must be one plant"),
+        (lambda: responses.linear_response(batch, eq, t, eq.voltage), ValueError, "params must be one plant"),
+        (lambda: responses.nonlinear_response(p, t, eq.voltage, np.tile(eq.x, (2, 1)).T), ValueError,
+         r"x0 must hold 3 values, one per state, got shape \(3, 2\)"),
+        (lambda: responses.linear_response(p, physics.equilibrium(p, gap=0.008, effects=["thermal"]), t, eq.voltage),
+         ValueError, "eq holds 4 states, the plant without effects 3"),
+        (lambda: physics.equilibrium(batch, gap=[0.005, 0.006, 0.007]), ValueError,
+         r"gap must be one value or 2 \(one per member\), got shape \(3,\)"),
+        (lambda: physics.equilibrium(p, gap=[[0.006, 0.008]]), ValueError, r"gap must be one value or a 1-D array"),
+        (lambda: physics.fastest_rate(p, ["thermal"], [20.0, 50.0]), ValueError,
+         r"temperature must be one value or 1 \(one per member of params\), got shape \(2,\)"),
+        (lambda: p.coil_voltage("a"), TypeError, "duty must be a real number"),
+        (lambda: p.duty_for(True), TypeError, "voltage must be a real number"),
+        (lambda: responses.nonlinear_response(two, t, 1.0, [0.008, 0.0, 0.5]), ValueError, "x0 must hold 4 values"),
+    ]
+
+
+@pytest.mark.parametrize("index", range(17))
+def test_the_physics_api_refuses_what_it_cannot_run(index):
+    call, error, message = _physics_api_calls()[index]
+    with pytest.raises(error, match=message):
+        call()
+
+
+def test_the_two_coil_responses_and_the_duty_transfer_function_run():
+    """``nonlinear_response`` of a two-coil plant failed inside (a scalar voltage probed for its
+    input count); ``transfer_function`` took ``input`` as a channel index, unlike ``linearize``."""
+    from maglev_gym.physics import responses
+
+    two = physics.two_coil_preset("mls")
+    eq2 = physics.equilibrium(two, gap=0.008)
+    t = np.linspace(0.0, 0.05, 26)
+    held = responses.nonlinear_response(two, t, eq2.voltage, eq2.x)
+    assert held.x.shape == (4, 26) and np.allclose(held.x[:, -1], eq2.x, atol=1e-9)
+    p = physics.preset("mls")
+    eq = physics.equilibrium(p, gap=0.008)
+    volts, duty = physics.transfer_function(p, eq), physics.transfer_function(p, eq, input="duty")
+    np.testing.assert_allclose(duty.num, volts.num * p.E, rtol=1e-12)  # du/dw = E for the affine drive
+    winding_2 = physics.transfer_function(two, eq2, winding=1)
+    assert winding_2.num.size >= 1 and np.all(np.isfinite(winding_2.num))

@@ -105,9 +105,7 @@ def _lqr(scheduled: bool) -> Callable[[Any, Any], Any]:
     def build(env: Any, scenario: Any) -> Any:
         from agents.lqr import LQRController
 
-        c = LQRController.from_env(env, scheduled=scheduled)
-        c.name = "lqr-scheduled" if scheduled else "lqr"
-        return c
+        return LQRController.from_env(env, scheduled=scheduled)
 
     return build
 

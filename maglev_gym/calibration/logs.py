@@ -171,11 +171,6 @@ class RigLog:
         """The median sample interval [s]."""
         return float(np.median(np.diff(self.t)))
 
-    def slice(self, start: int, stop: int) -> RigLog:
-        """Samples ``start:stop`` as a log of their own."""
-        take = {k: (None if getattr(self, k) is None else getattr(self, k)[start:stop]) for k in FIELDS}
-        return RigLog(name=self.name, path=self.path, **take)
-
 
 #: the longest sample interval, in median intervals: a longer one is a dropout (the electrical
 #: fit's RK4 sub-steps follow the longest interval, and a log is one sample rate)

@@ -40,6 +40,7 @@ from .dynamics import (
 )
 from .effects import ALPHA_COPPER, T_REF
 from .magnetics import TEXTBOOK_MIN_GAP, TextbookMagnetics
+from .model import STATE_NAMES
 from .params import PlantParams, drive_voltage
 
 __all__ = [
@@ -54,10 +55,6 @@ __all__ = [
     "siso_transfer_function",
     "transfer_function",
 ]
-
-#: Names of the state components, in order: gap [m], velocity [m/s], coil current [A]. The
-#: python-control conversions name their states so (other state sizes get ``x[k]``).
-STATE_NAMES = ("z", "v", "i")
 
 #: Names of the input: coil voltage ``u`` [V] (seed 000 eq. 1) or duty ``w`` (``u = E w``).
 INPUT_NAMES = {"voltage": "u", "duty": "w"}
@@ -232,7 +229,7 @@ def equilibrium(
     z_max = np.asarray(p.z_max, dtype=float)
 
     if gap is not None:
-        z = check_finite("gap", gap)
+        z = _operating_value("gap", gap, p)
         if np.any((z <= 0) | (z > z_max)):
             raise ValueError(f"gap {gap!r} m is outside the gap range (0, z_max={p.z_max!r}] m")
         batch = (p.batch_size,) if p.batch_size else ()
@@ -258,7 +255,7 @@ def equilibrium(
         else:
             allowed = f"{'(' if np.any(u_floor == 0) else '['}{_fmt(u_floor)}, {_fmt(u_hi)}] V"
         if duty is not None:
-            w = check_finite("duty", duty)
+            w = _operating_value("duty", duty, p)
             if np.any((w < w_min) | (w > 1)):
                 raise ValueError(f"duty {duty!r} is outside the drive's [{w_min:g}, 1]")
             u = p.coil_voltage(w)
@@ -267,7 +264,7 @@ def equilibrium(
                                  f"whose volts lie in {allowed}" + (" (the freewheeling diode blocks a negative current)"
                                                                     if p.unipolar else ""))
         else:
-            u = check_finite("voltage", voltage)
+            u = _operating_value("voltage", voltage, p)
             if np.any(u > u_hi):
                 raise ValueError(f"voltage {voltage!r} V needs duty > 1; allowed: {allowed}")
             if np.any((u == 0) | (u < u_floor)):
@@ -295,6 +292,22 @@ def equilibrium(
     )
 
 
+def _operating_value(name: str, value: Any, p: PlantParams) -> np.ndarray:
+    """:func:`equilibrium`'s ``gap``, ``voltage`` or ``duty`` as a finite array: one value, or
+    ``(N,)`` (one per point; a batch's ``N`` members), else an error naming it."""
+    arr = check_finite(name, value)
+    members = (p.batch_size,) if p.batch_size else ()
+    try:
+        np.broadcast_shapes(arr.shape, members)
+        ok = arr.ndim <= 1
+    except ValueError:
+        ok = False
+    if not ok:
+        allowed = f"one value or {members[0]} (one per member)" if members else "one value or a 1-D array (one per point)"
+        raise ValueError(f"{name} must be {allowed}, got shape {arr.shape}")
+    return arr
+
+
 def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage: Any, duty: Any,
                       temperature: Any, duty2: Any) -> Equilibrium:
     """:func:`equilibrium` of the model with effects or two windings (at a given gap)."""
@@ -308,7 +321,7 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
         raise ValueError("temperature= needs the thermal effect")
     if duty2 is not None and p.second_winding is None:
         raise ValueError("duty2= needs a two-coil plant")
-    z = check_finite("gap", gap)
+    z = _operating_value("gap", gap, p)
     z_max = np.asarray(p.z_max, dtype=float)
     if np.any((z <= 0) | (z > z_max)):
         raise ValueError(f"gap {gap!r} m is outside the gap range (0, z_max={p.z_max!r}] m")
@@ -446,6 +459,16 @@ def jacobian(params: PlantParams, x: Any, u: Any, *, effects: Any = None) -> tup
     return np.moveaxis(A, 0, -1).copy(), np.moveaxis(B, 0, -1)[:, None, :].copy()
 
 
+def check_one_plant(params: Any) -> None:
+    """``params`` one plant (a :class:`PlantParams` of scalars), else an error naming it: the
+    linear analysis and the responses are of one plant."""
+    if not isinstance(params, PlantParams):
+        raise TypeError(f"params must be a PlantParams (physics.preset(...)), got {params!r}")
+    if params.batch_size is not None:
+        raise ValueError(f"params must be one plant, got a batch of {params.batch_size}: take each member "
+                         "(params.member(k)) on its own")
+
+
 def check_operating_point(eq: Any) -> None:
     """``eq`` an :class:`Equilibrium` (or a point with its ``x``, ``voltage`` and ``duty``), else
     a ``TypeError`` naming it."""
@@ -468,6 +491,7 @@ def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage", e
     """
     if input not in ("voltage", "duty"):
         raise ValueError(f"input must be 'voltage' or 'duty', got {input!r}")
+    check_one_plant(params)
     check_operating_point(eq)
     A, B = jacobian(params, eq.x, eq.voltage, effects=effects)
     if input == "duty":
@@ -478,10 +502,17 @@ def linearize(params: PlantParams, eq: Equilibrium, *, input: str = "voltage", e
     return StateSpace(A, B, C, D)
 
 
-def transfer_function(params: PlantParams, eq: Equilibrium, *, effects: Any = None, input: int = 0) -> TransferFunction:
-    """Gap over coil voltage, ``Z(s) / U(s)``, of the linearisation about ``eq`` (a two-coil
-    plant: over winding ``input``'s voltage)."""
-    return siso_transfer_function(linearize(params, eq, effects=effects), input=input)
+def transfer_function(params: PlantParams, eq: Equilibrium, *, input: str = "voltage", winding: int = 0,
+                      effects: Any = None) -> TransferFunction:
+    """Gap over coil voltage, ``Z(s) / U(s)`` (``input="duty"``: over the duty, ``Z(s) / W(s)``),
+    of the linearisation about ``eq`` (:func:`linearize`'s arguments); a two-coil plant's over
+    winding ``winding``'s input (0 or 1)."""
+    ss = linearize(params, eq, input=input, effects=effects)
+    if isinstance(winding, (bool, np.bool_)) or not isinstance(winding, (int, np.integer)):
+        raise TypeError(f"winding must be an integer, got {winding!r}")
+    if not 0 <= winding < params.windings:
+        raise ValueError(f"winding must be in [0, {params.windings - 1}] (the plant's driven windings), got {winding!r}")
+    return siso_transfer_function(ss, input=winding)
 
 
 def siso_transfer_function(ss: StateSpace, output: int = 0, input: int = 0) -> TransferFunction:

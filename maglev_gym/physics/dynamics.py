@@ -53,6 +53,7 @@ __all__ = [
     "derivatives",
     "fastest_rate",
     "rk4_step",
+    "check_substeps",
     "substeps_for",
 ]
 
@@ -256,7 +257,7 @@ def _check_ranges(plants: np.ndarray, z: np.ndarray, U: np.ndarray) -> None:
         )
 
 
-def _points(params: PlantParams, x: Any, u: Any, force: Any = None) -> tuple[np.ndarray, ...]:
+def _points(params: PlantParams, x: Any, u: Any, force: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
     """Checked inputs as one row per point: plants (n,), X (n, 3), U (n,), F (n,), and whether
     the caller gave one state (shape ``(3,)``)."""
     x = as_state(x)
@@ -343,6 +344,10 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
     if temperature is not None:
         temperature = check_finite("temperature", temperature)
         check_temperature("temperature", temperature.reshape(-1))
+        members = params.batch_size or 1
+        if temperature.shape not in ((), (members,)):
+            raise ValueError(f"temperature must be one value or {members} (one per member of params), got shape "
+                             f"{temperature.shape}")
     plants = params.records(None, names)
     t_key = b"" if temperature is None else temperature.tobytes()
     key = plants.tobytes() + t_key

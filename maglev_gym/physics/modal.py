@@ -46,7 +46,10 @@ import numpy as np
 
 from ..checks import check_number, check_real_array
 
-__all__ = ["Modal", "ClosedForm", "modal", "normalise_eigenvectors", "step_closed_form"]
+__all__ = ["MAX_GROWTH", "Modal", "ClosedForm", "modal", "normalise_eigenvectors", "step_closed_form"]
+
+#: Largest ``Re(lambda) t`` of a linear response: ``e^{709}`` is the largest float.
+MAX_GROWTH = 700.0
 
 #: An eigenvector entry below this fraction of the vector's largest is taken as zero when its
 #: sign is fixed (so a rounding-level entry never decides the sign).
@@ -63,7 +66,7 @@ class Modal(NamedTuple):
 
     def expm(self, t: Any) -> np.ndarray:
         """``e^{At} = Q e^{Jt} Q^-1`` at time ``t`` [s]: shape (n, n), or (T, n, n) for ``t`` (T,);
-        ``ValueError`` where the fastest growing mode overflows (``Re(lambda) t > 700``)."""
+        ``ValueError`` where the fastest growing mode overflows (``Re(lambda) t >`` :data:`MAX_GROWTH`)."""
         t = check_real_array("t", t)
         _check_growth(t, self.eigenvalues)
         e = np.exp(np.multiply.outer(t, self.eigenvalues))  # (..., n)
@@ -99,9 +102,9 @@ def _check_growth(t: np.ndarray, eigenvalues: np.ndarray) -> None:
     """Refuse times where ``e^(lambda t)`` overflows (past ``e^709``; the modal sums would hold
     ``inf - inf = NaN``): a growing mode at large ``t``, a decaying one at large negative ``t``."""
     growth = np.multiply.outer(np.ravel(t), np.real(eigenvalues)).max(axis=1)  # per time, the fastest-growing mode's
-    if np.any(growth > 700.0):
+    if np.any(growth > MAX_GROWTH):
         worst = int(np.argmax(growth))
-        raise ValueError(f"e^(A t) overflows at t = {np.ravel(t)[worst]:g} s: Re(lambda) t reaches {growth[worst]:.3g} > 700 "
+        raise ValueError(f"e^(A t) overflows at t = {np.ravel(t)[worst]:g} s: Re(lambda) t reaches {growth[worst]:.3g} > {MAX_GROWTH:g} "
                          f"(eigenvalues {eigenvalues})")
 
 

@@ -47,7 +47,6 @@ __all__ = [
     "PlantState",
     "FullState",
     "STATE_NAMES",
-    "FULL_STATE_NAMES",
     "coil_voltage",
     "coil_voltage_slope",
     "duty_of",
@@ -104,12 +103,13 @@ __all__ = [
 
 #: The plant state, in the order of the physics API's state vectors.
 PlantState = namedtuple("PlantState", ("z", "v", "i"))
+#: Names of the state components, in order: gap [m], velocity [m/s], coil current [A] (the
+#: python-control conversions name their states so: ``StateSpace.to_control``).
 STATE_NAMES = PlantState._fields
 #: The state of the model with effects and a second winding (:func:`full_derivatives`):
 #: winding 2's current ``i2`` [A] (the eddy loop, or the two-coil plant's second winding)
 #: and the winding temperature ``T`` [C].
 FullState = namedtuple("FullState", ("z", "v", "i", "i2", "T"))
-FULL_STATE_NAMES = FullState._fields
 
 THERMAL = EFFECT_BITS["thermal"]
 SATURATION = EFFECT_BITS["saturation"]

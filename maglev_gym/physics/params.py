@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -284,17 +285,17 @@ class PlantParams:
     def coil_voltage(self, duty: Any) -> Any:
         """The drive's coil voltage [V] for duty ``w`` (:func:`drive_voltage` on this plant's
         ``E``, ``u_offset`` and ``u_knee``)."""
-        return drive_voltage(self.E, self.u_offset, self.u_knee, duty)
+        return drive_voltage(self.E, self.u_offset, self.u_knee, check_real_array("duty", duty))
 
     def duty_for(self, voltage: Any) -> Any:
         """The duty whose coil voltage is ``voltage`` (the inverse of :meth:`coil_voltage`;
         with a knee, ``-inf`` for ``u <= 0``, which no duty gives)."""
-        return drive_duty(self.E, self.u_offset, self.u_knee, voltage)
+        return drive_duty(self.E, self.u_offset, self.u_knee, check_real_array("voltage", voltage))
 
     def coil_voltage_slope(self, duty: Any) -> Any:
         """``du/dw`` [V per unit duty] of :meth:`coil_voltage` at duty ``w`` (the input gain
         of the linearisation in duty)."""
-        return drive_voltage_slope(self.E, self.u_offset, self.u_knee, duty)
+        return drive_voltage_slope(self.E, self.u_offset, self.u_knee, check_real_array("duty", duty))
 
     def as_dict(self) -> dict[str, Any]:
         """Flat ``{name: value}`` of every numeric parameter, magnetics included."""
@@ -345,14 +346,27 @@ def _leaf_values(p: PlantParams) -> list[Any]:
     return values
 
 
-def stack_params(members: list[PlantParams]) -> PlantParams:
-    """Stack scalar parameter sets of one law type into a batch (arrays of shape ``(N,)``)."""
+def stack_params(members: Sequence[PlantParams]) -> PlantParams:
+    """Stack scalar parameter sets into a batch (arrays of shape ``(N,)``): one plant each, of
+    one law type, drive kind (``unipolar``, ``bipolar``) and number of windings, which a batch
+    holds once."""
+    members = list(members)
     if not members:
         raise ValueError("stack_params needs at least one member")
-    law_type = type(members[0].magnetics)
-    if any(type(p.magnetics) is not law_type for p in members):
-        raise ValueError("stack_params: all members must share one magnetics law type")
+    for k, p in enumerate(members):
+        if not isinstance(p, PlantParams):
+            raise TypeError(f"stack_params: member {k} must be a PlantParams, got {p!r}")
+        if p.batch_size is not None:
+            raise ValueError(f"stack_params: member {k} is a batch of {p.batch_size} plants; give scalar "
+                             "plants (PlantParams.member(j) is one)")
     first = members[0]
+    shared = {"magnetics law type": lambda p: type(p.magnetics).__name__, "unipolar setting": lambda p: p.unipolar,
+              "bipolar setting": lambda p: p.bipolar, "number of windings": lambda p: p.windings}
+    for what, value in shared.items():
+        for k, p in enumerate(members):
+            if value(p) != value(first):
+                raise ValueError(f"stack_params: all members must share one {what}; member 0 has {value(first)!r}, "
+                                 f"member {k} {value(p)!r}")
     law_fields = [f.name for f in dataclasses.fields(first.magnetics)]
     law = first.magnetics.replace(
         **{k: np.array([getattr(p.magnetics, k) for p in members], dtype=float) for k in law_fields}

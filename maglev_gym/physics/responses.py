@@ -39,9 +39,16 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .analysis import Equilibrium, jacobian, linearize
+from .analysis import (
+    Equilibrium,
+    StateSpace,
+    check_one_plant,
+    check_operating_point,
+    jacobian,
+    linearize,
+)
 from .dynamics import check_finite, rk4_step
-from .modal import step_closed_form
+from .modal import MAX_GROWTH, step_closed_form
 from .params import PlantParams
 
 __all__ = [
@@ -61,8 +68,6 @@ RK4_STEP_FACTOR = 0.01
 SAMPLE_STEP_FACTOR = 0.05
 #: Most samples one response may hold (a guard against a duration/step that cannot finish).
 MAX_SAMPLES = 1_000_000
-#: Largest ``Re(lambda) t`` of a linear response: ``e^{709}`` is the largest float.
-MAX_GROWTH = 700.0
 
 _INPUTS = ("voltage", "duty")
 
@@ -193,7 +198,8 @@ def default_steps(params: PlantParams, x0: Any, u0: Any, input: str = "voltage")
     Jacobian at ``(x0, u0)``.
     """
     _check_input_kind(input)
-    x0 = check_finite("x0", x0)
+    check_one_plant(params)
+    x0 = _check_state(x0, _state_count(params))
     u0 = np.atleast_1d(check_finite("u0", u0))
     rate = max(_fastest_rate(params, x0, _plant_voltage(params, u0, input)), 1e-6)
     dt = _round_125(SAMPLE_STEP_FACTOR / rate)
@@ -231,7 +237,7 @@ def linear_response(
         input: ``"voltage"`` or ``"duty"``.
     """
     _check_input_kind(input)
-    ss = linearize(params, eq, input=input)
+    ss = _linearized(params, eq, input)
     n, m = ss.B.shape
     u_eq = _operating_input(eq, input)
     x_eq = np.asarray(eq.x, dtype=float)
@@ -284,9 +290,10 @@ def nonlinear_response(
         substeps: RK4 steps per sample; by default enough for ``h |lambda_max| <= 0.01``.
     """
     _check_input_kind(input)
-    x0 = check_finite("x0", x0)
+    check_one_plant(params)
+    x0 = _check_state(x0, _state_count(params))
     t = _check_grid(t, uniform=True)
-    m = _input_count(params, x0)
+    m = params.windings  # one input per driven winding
     u_samples, _ = _input_samples(u, m, t.size)
     _check_input_values(params, u_samples, input)
     dt = float(t[1] - t[0])
@@ -295,9 +302,23 @@ def nonlinear_response(
     return Response(t=t, x=x, u=u_samples, input=input)
 
 
-def _input_count(params: PlantParams, x0: np.ndarray) -> int:
-    _, B = jacobian(params, x0, 0.0)  # noqa: N806
-    return int(np.shape(B)[1])
+def _state_count(params: PlantParams) -> int:
+    """The plant's states without effects: ``(z, v, i)``, and ``i2`` for a two-coil plant."""
+    return 2 + params.windings
+
+
+def _linearized(params: PlantParams, eq: Equilibrium, input: str) -> StateSpace:
+    """:func:`.analysis.linearize` of one plant about an operating point found without effects
+    (the responses' models), else an error naming what is wrong."""
+    check_one_plant(params)
+    check_operating_point(eq)
+    if np.size(eq.x) != _state_count(params):
+        raise ValueError(f"eq holds {np.size(eq.x)} states, the plant without effects {_state_count(params)}: the "
+                         "responses take an operating point found without effects (physics.linearize(params, eq, "
+                         "effects=...) gives the linear model with them)")
+    return linearize(params, eq, input=input)
+
+
 
 
 def _resolve_substeps(
@@ -468,7 +489,7 @@ def compare_step(
             stay in the drive's range), a bad offset, duration, step or threshold.
     """
     _check_input_kind(input)
-    ss = linearize(params, eq, input=input)
+    ss = _linearized(params, eq, input)
     n, m = ss.B.shape
     u_eq = _operating_input(eq, input)
     step = check_finite("step", step).reshape(-1)
