@@ -445,14 +445,16 @@ def build_parser() -> ArgumentParser:
                    help="training log folder to search for runs (default: logs, when it exists)")
     p.add_argument("--out", "-o", default="results", help="output folder (default: results)")
     p.add_argument("--episodes", type=positive_integer, default=None,
-                   help="episodes per scenario (default: the suite's, 12-100 per scenario)")
+                   help="episodes per scenario (default: the suite's, 12-100 per scenario); up to 256 they are the "
+                        "first of the same draws, above 256 every draw differs (the env's episode pool)")
     p.add_argument("--scenarios", default="all",
                    help=f"comma-separated subset of {', '.join(scenarios.SCENARIO_NAMES + scenarios.REALISTIC_NAMES)}")
     p.add_argument("--suites", default="default,realistic",
                    help=f"comma-separated scenario sets, each ranked in its own table ({', '.join(scenarios.SUITES)})")
     p.add_argument("--preset", default="mls", help="plant preset: a name or a preset file, e.g. rig.yaml (default: mls)")
     p.add_argument("--entries", nargs="+", default=None,
-                   help="entries to evaluate instead of the built-ins and logs/'s runs (names or model .zip files); "
+                   help="entries to evaluate instead of the built-ins and logs/'s runs (names, run folders or model .zip "
+                        "files); "
                         "with --log-folder given, its runs are added")
     p.add_argument("--seed", type=integer("an integer >= 0", lambda n: n >= 0), default=2024,
                    help="base seed of the suite")

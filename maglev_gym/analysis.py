@@ -404,6 +404,9 @@ def format_report(a: Analysis) -> str:
         share = f"{_g(100 * rel, 3)} % of" if rel < 1 else f"{_g(rel, 3)} times"
         L.append(f"    residual (input - losses - stored changes) {_g(e.residual)}: "
                  f"{share} the net electrical input (input - ohmic loss)")
+        if isinstance(p.magnetics, physics.TextbookMagnetics):
+            L.append("    expected of the textbook law (seed 001): its force -K i^2 / z comes from no co-energy, no "
+                     "back-EMF pays for its work (docs/analysis.md, energy books)")
     return "\n".join(L) + "\n"
 
 

@@ -49,6 +49,7 @@ def test_report_reproduces_seed_001_closed_form_as_pasted(tmp_path):
     # the term seed 001's printed v(t) leaves out
     assert "v(t) = -0.0310807 e^{-100 t} - 0.0915529 e^{-31.3369 t} + 0.122634 e^{31.3369 t}" in text
     assert "factored: -280.286 / ((s + 100) (s + 31.3369) (s - 31.3369))" in text
+    assert "expected of the textbook law (seed 001)" in text  # its books do not close, by design
 
 
 def test_report_duty_input_and_an_explicit_span(tmp_path, capsys):

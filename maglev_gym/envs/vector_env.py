@@ -48,7 +48,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     ``info["_final_obs"]``), and ``info["final_info"]`` holds that step's info entries (masked by
     ``info["_final_info"]``, the same mask). The
     step ``info`` entries (``gap``, ``velocity``, ``current``, ``reference``, ``duty``,
-    ``voltage``: ``(N,)`` arrays) describe the state the step reached, before any reset.
+    ``voltage``, ``power``: ``(N,)`` arrays; the two-coil env adds winding 2's) describe the
+    state the step reached, before any reset.
     ``autoreset_mode=AutoresetMode.NEXT_STEP`` (or ``"NextStep"``; Gymnasium's vector
     observation wrappers take no other): the step that ends an episode returns its last
     observation and no ``final_obs``; the member's next step ignores its action and starts
