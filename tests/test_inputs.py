@@ -558,3 +558,16 @@ def test_the_two_coil_responses_and_the_duty_transfer_function_run():
     np.testing.assert_allclose(duty.num, volts.num * p.E, rtol=1e-12)  # du/dw = E for the affine drive
     winding_2 = physics.transfer_function(two, eq2, winding=1)
     assert winding_2.num.size >= 1 and np.all(np.isfinite(winding_2.num))
+
+
+def test_the_modal_forms_refuse_a_wrong_type_as_a_type_error():
+    """``modal("A")`` and a bool matrix raised ``ValueError``, where every other input check of
+    the package raises ``TypeError`` for a wrong type; a wrong shape stays a ``ValueError``."""
+    from maglev_gym.physics import modal
+
+    with pytest.raises(TypeError, match="A must be a 2-D array of numbers, got 'A'"):
+        modal.modal("A")
+    with pytest.raises(TypeError, match="A must be a 2-D array of numbers"):
+        modal.modal(np.eye(2, dtype=bool))
+    with pytest.raises(ValueError, match=r"A must be a 2-D array of numbers, got shape \(3,\)"):
+        modal.modal([1.0, 2.0, 3.0])

@@ -118,8 +118,10 @@ def _real_part(x: np.ndarray) -> np.ndarray:
 
 def _check_matrix(name: str, a: Any, shape: tuple[int | None, int | None]) -> np.ndarray:
     arr = np.asarray(a)
-    if arr.dtype.kind not in "fiuc" or arr.ndim != 2:
-        raise ValueError(f"{name} must be a 2-D numeric array, got {a!r}")
+    if arr.dtype.kind not in "fiuc":  # a string, a bool or an object: the type is wrong, as checks.check_real_array says
+        raise TypeError(f"{name} must be a 2-D array of numbers, got {a!r}")
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D array of numbers, got shape {arr.shape}")
     arr = arr.astype(complex if arr.dtype.kind == "c" else float)
     for want, got, what in zip(shape, arr.shape, ("rows", "columns"), strict=True):
         if want is not None and got != want:
