@@ -17,6 +17,7 @@ import functools
 import hashlib
 import os
 import pathlib
+import tempfile
 import threading
 from typing import Any
 
@@ -71,7 +72,9 @@ def invalidate_stale_cache() -> None:
     for folders, stamp in _cache_folders():
         try:
             if stamp.read_text() == current:
-                placed = True
+                # numba caches here if it can write here (a tree stamped once, then made
+                # read-only, sends it to a later place, which must then be stamped)
+                placed = placed or _writable(stamp.parent)
                 continue
         except OSError:
             pass
@@ -88,6 +91,15 @@ def invalidate_stale_cache() -> None:
         except OSError:  # a place numba cannot write to either: it caches elsewhere
             continue
         placed = _write_stamp(stamp, current) or placed
+
+
+def _writable(folder: pathlib.Path) -> bool:
+    """Whether a file can be made in ``folder`` (numba's own test of a cache place)."""
+    try:
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError:
+        return False
+    return True
 
 
 def _write_stamp(stamp: pathlib.Path, current: str) -> bool:

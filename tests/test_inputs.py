@@ -518,6 +518,8 @@ def _physics_api_calls():
         (lambda: physics.linearize(batch, eq), ValueError, "params must be one plant, got a batch of 2"),
         (lambda: physics.transfer_function(batch, eq), ValueError, "params must be one plant, got a batch of 2"),
         (lambda: physics.transfer_function(p, eq, winding=1), ValueError, r"winding must be in \[0, 0\]"),
+        (lambda: physics.transfer_function(two, physics.equilibrium(two, gap=0.008), input=1), TypeError,
+         "a two-coil plant's winding is winding="),
         (lambda: responses.nonlinear_response(batch, t, eq.voltage, eq.x), ValueError, "params must be one plant"),
         (lambda: responses.linear_response(batch, eq, t, eq.voltage), ValueError, "params must be one plant"),
         (lambda: responses.nonlinear_response(p, t, eq.voltage, np.tile(eq.x, (2, 1)).T), ValueError,
@@ -535,7 +537,7 @@ def _physics_api_calls():
     ]
 
 
-@pytest.mark.parametrize("index", range(17))
+@pytest.mark.parametrize("index", range(18))
 def test_the_physics_api_refuses_what_it_cannot_run(index):
     call, error, message = _physics_api_calls()[index]
     with pytest.raises(error, match=message):

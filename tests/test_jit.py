@@ -77,3 +77,16 @@ def test_a_new_cache_place_is_stamped_so_the_next_process_keeps_what_numba_write
     cached.write_bytes(b"x")  # what numba wrote
     _jit.invalidate_stale_cache()
     assert cached.exists() and not later[1].exists()
+
+
+def test_a_current_stamp_where_numba_cannot_write_does_not_keep_the_next_place_unstamped(tmp_path, monkeypatch):
+    """A tree stamped once, then made read-only: numba caches in a later place, which is
+    stamped (it was left without one, and the next process wiped what numba wrote there)."""
+    first = ([tmp_path / "tree" / "__pycache__"], tmp_path / "tree" / "__pycache__" / "numba-sources.sha256")
+    later = ([tmp_path / "user" / "envs_x"], tmp_path / "user" / "maglev_gym_y" / "numba-sources.sha256")
+    first[0][0].mkdir(parents=True)
+    first[1].write_text(_jit._sources_hash())
+    monkeypatch.setattr(_jit, "_cache_folders", lambda: [first, later])
+    monkeypatch.setattr(_jit, "_writable", lambda folder: folder != first[1].parent)  # the read-only tree
+    _jit.invalidate_stale_cache()
+    assert later[1].read_text() == _jit._sources_hash()

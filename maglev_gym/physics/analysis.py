@@ -507,6 +507,9 @@ def transfer_function(params: PlantParams, eq: Equilibrium, *, input: str = "vol
     """Gap over coil voltage, ``Z(s) / U(s)`` (``input="duty"``: over the duty, ``Z(s) / W(s)``),
     of the linearisation about ``eq`` (:func:`linearize`'s arguments); a two-coil plant's over
     winding ``winding``'s input (0 or 1)."""
+    if isinstance(input, (int, np.integer)) and not isinstance(input, (bool, np.bool_)):
+        raise TypeError(f"input is 'voltage' or 'duty' (linearize's), got {input!r}: a two-coil plant's winding is "
+                        "winding=")
     ss = linearize(params, eq, input=input, effects=effects)
     if isinstance(winding, (bool, np.bool_)) or not isinstance(winding, (int, np.integer)):
         raise TypeError(f"winding must be an integer, got {winding!r}")
