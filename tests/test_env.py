@@ -520,3 +520,34 @@ def test_the_chatter_term_counts_duty_changes_per_the_drives_range():
         expected = 1 - 0.5 * min((e / es) ** 2, 1) - 0.4 * (1 - np.exp(-((e / fs) ** 2))) - 0.1 * abs(info["duty"] - previous) / 2
         assert reward == pytest.approx(expected, abs=1e-9) and expected > 0
         previous = info["duty"]
+
+
+def test_plant_state_names_the_true_state_the_step_reached():
+    """``plant_state``: the physics API's state names, the values the step info reports, with
+    the effects' states (the winding temperature had no public reader)."""
+    import gymnasium as gym
+    import pytest
+
+    from maglev_gym.envs import MagLevEnv, MagLevVectorEnv
+
+    env = MagLevEnv(effects=["thermal", "eddy"])
+    with pytest.raises(gym.error.ResetNeeded):
+        _ = env.plant_state
+    _, info = env.reset(seed=0)
+    start = env.plant_state
+    assert tuple(start) == ("z", "v", "i", "i_e", "T") and start["i_e"] == 0.0
+    assert (start["z"], start["v"], start["i"]) == info["state"] and start["T"] == info["effects"]["start_temperature"]
+    for _ in range(20):
+        _, _, _, _, step_info = env.step(np.array([0.9], np.float32))
+    now = env.plant_state
+    assert (now["z"], now["v"], now["i"]) == (step_info["gap"], step_info["velocity"], step_info["current"])
+    assert now["T"] > start["T"] and now["i_e"] != 0.0  # the winding warms, the eddy loop carries current
+    default = MagLevEnv()
+    default.reset(seed=0)
+    assert tuple(default.plant_state) == ("z", "v", "i")
+    batch = MagLevVectorEnv(3, effects=["thermal"])
+    batch.reset(seed=0)
+    assert {k: v.shape for k, v in batch.plant_state.items()} == {"z": (3,), "v": (3,), "i": (3,), "T": (3,)}
+    two = gym.make("MagLevTwoCoil-v0").unwrapped
+    two.reset(seed=0)
+    assert tuple(two.plant_state) == ("z", "v", "i", "i2")

@@ -105,6 +105,8 @@ class MagLevCore:
 
     #: the plant has two driven windings (``MagLevTwoCoil-v0``)
     TWO_COIL = False
+    #: a batch of members (``MagLevVectorEnv``): its values are ``(N,)`` arrays, else numbers
+    BATCHED = False
 
     @property
     def np_random(self) -> np.random.Generator:
@@ -426,6 +428,23 @@ class MagLevCore:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    @property
+    def plant_state(self) -> dict[str, Any]:
+        """The plant's true state now, under the physics API's names
+        (:func:`~maglev_gym.physics.state_names`): gap ``z`` [m], velocity ``v`` [m/s], current
+        ``i`` [A], and where the env has them winding 2's current ``i2`` (the two-coil plant) or
+        the eddy loop's ``i_e`` [A], and the winding temperature ``T`` [C] (``thermal``). Numbers
+        for the single env, ``(N,)`` arrays for the batched one, whose members that a SAME_STEP
+        autoreset restarted hold their new episode's start. ``gymnasium.error.ResetNeeded``
+        before the first reset."""
+        if not self._started:
+            raise gym.error.ResetNeeded("call reset() before plant_state: no episode has started")
+        fields = {"z": "z", "v": "v", "i": "i", "i2": "i2", "i_e": "i2", "T": "T"}  # the member record's
+        names = physics.state_names(self.params, self.effects.plant)
+        if self.BATCHED:
+            return {name: self._members[fields[name]].copy() for name in names}
+        return {name: float(self._members[0][fields[name]]) for name in names}
 
     def observation_constants(self) -> dict[str, float]:
         """The constants the observation is built with (the task record's, SI units): what a
