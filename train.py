@@ -852,7 +852,7 @@ def optimize(config: TrainConfig) -> int:
     try:
         return run_study(settings, trial_objective(config), seed=config.seed, base_entry=config.entry,
                          env_id=config.env_id, n_timesteps=config.n_timesteps, n_envs=config.n_envs,
-                         env_kwargs=config.env_kwargs, progress=config.progress, verbose=config.verbose)
+                         env_kwargs=config.env_kwargs, algo=config.algo, progress=config.progress, verbose=config.verbose)
     except ValueError as exc:
         fail(str(exc))
 

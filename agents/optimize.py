@@ -32,6 +32,7 @@ trains the trial's model with the same functions as a training run.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -380,7 +381,9 @@ def open_storage(url: str) -> Any:
     from sqlalchemy.exc import IntegrityError, ProgrammingError
 
     url = _rdb_url(url)
-    engine_kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {"pool_pre_ping": True}
+    engine_kwargs: dict[str, Any] = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {"pool_pre_ping": True}
+    if url.startswith("postgresql"):  # a host that takes the connection and never answers: an error, not a hang
+        engine_kwargs["connect_args"] = {"connect_timeout": CONNECT_TIMEOUT_S}
     for attempt in range(5):
         try:
             with warnings.catch_warnings():
@@ -394,6 +397,10 @@ def open_storage(url: str) -> Any:
                 raise
             time.sleep(0.5 + attempt)
     raise AssertionError("unreachable")
+
+
+#: seconds a PostgreSQL storage's server has to answer a connection
+CONNECT_TIMEOUT_S = 20
 
 
 def make_sampler(name: str, n_startup_trials: int, seed: int) -> Any:
@@ -553,48 +560,102 @@ def with_heartbeat(objective: Callable[[Any], float]) -> Callable[[Any], float]:
     return run
 
 
-def study_compare(settings: StudySettings, n_timesteps: int, env_kwargs: dict) -> dict[str, Any]:
-    """What every trial of a study must share for their values to compare: the objective (its
-    scenarios and episodes), the training budget and the env keyword arguments."""
-    kwargs = {k: env_kwargs[k] for k in sorted(env_kwargs)}
+def _plain(mapping: dict) -> dict:
+    """``mapping`` with sorted keys as JSON reads it back (values JSON cannot hold as their repr)."""
+    out = {k: mapping[k] for k in sorted(mapping)}
     try:
-        json.dumps(kwargs)
+        return json.loads(json.dumps(out))
     except (TypeError, ValueError):
-        kwargs = {k: repr(v) for k, v in kwargs.items()}
-    return {"objective": f"mean RMS gap error [mm] on {settings.scenarios} ({settings.episodes} episodes each, the "
-                         "harness's seeds), a lost episode counted as 10 mm; lower is better",
-            "n_timesteps": int(n_timesteps), "env_kwargs": json.loads(json.dumps(kwargs))}
+        return {k: json.loads(json.dumps(v, default=repr)) for k, v in out.items()}
+
+
+def study_compare(settings: StudySettings, n_timesteps: int, env_kwargs: dict, *, algo: str | None = None,
+                  n_envs: int | None = None, base_entry: dict | None = None) -> dict[str, Any]:
+    """What every trial of a study must share for their values to compare: the objective (its
+    scenarios and episodes), the training budget, the env keyword arguments, the algorithm, its
+    search space, the hyperparameters it does not search (the base entry), the env count and the
+    evaluations per trial (the pruner compares the k-th of each trial)."""
+    out: dict[str, Any] = {
+        "objective": f"mean RMS gap error [mm] on {settings.scenarios} ({settings.episodes} episodes each, the "
+                     "harness's seeds), a lost episode counted as 10 mm; lower is better",
+        "n_timesteps": int(n_timesteps), "env_kwargs": _plain(env_kwargs)}
+    if algo is not None:
+        out["algo"] = algo
+        out["search_space"] = _plain({name: dataclasses.asdict(dim) for name, dim in settings.search_space.items()})
+        out["n_evaluations"] = int(settings.n_evaluations)
+    if n_envs is not None:
+        out["n_envs"] = int(n_envs)
+    if base_entry is not None:
+        out["base_entry"] = _plain({k: v for k, v in base_entry.items()
+                                    if k not in settings.search_space and k not in ("n_timesteps", "n_envs")})
+    return out
+
+
+def _clash(recorded: dict, compare: dict, keys: Any) -> list[str]:
+    """The settings of ``keys`` where the study's ``recorded`` ones differ from this run's, as
+    text (for a mapping, the entries that differ)."""
+    clash = []
+    for key in keys:
+        if key not in recorded or key not in compare or recorded[key] == compare[key]:
+            continue
+        old, new = recorded[key], compare[key]
+        if isinstance(old, dict) and isinstance(new, dict) and key != "env_kwargs":
+            differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+            clash.append(f"{key} other in {differ}")
+        else:
+            clash.append(f"{key} {old!r} (this run: {new!r})")
+    return clash
 
 
 def run_study(settings: StudySettings, objective: Callable[[Any], float], *, seed: int, base_entry: dict,
-              env_id: str, n_timesteps: int, n_envs: int, env_kwargs: dict | None = None, progress: bool = False,
-              verbose: int = 1) -> int:
+              env_id: str, n_timesteps: int, n_envs: int, env_kwargs: dict | None = None, algo: str | None = None,
+              progress: bool = False, verbose: int = 1) -> int:
     """Open (or create) the study, run this worker's trials and, when this worker finished the
-    study, write its reports. Returns the exit status (0; 130 after Ctrl-C). ``ValueError``
-    for ``--n-trials 0`` on a study the storage does not hold, and for trials of settings
-    other than the study's (:func:`study_compare`: their values would not compare)."""
+    study, write its reports. Returns the exit status (0; 1 when every trial this worker ran
+    failed; 130 after Ctrl-C). ``ValueError`` for ``--n-trials 0`` on a study the storage does
+    not hold, for a study that does not minimise one value, for a study folder holding another
+    study's reports, and for trials of settings other than the study's (:func:`study_compare`:
+    their values would not compare; with ``--n-trials 0``, another algorithm or search space)."""
     import optuna
 
     storage = open_storage(settings.storage)
     if settings.n_trials == 0 and settings.study_name not in {s.study_name for s in optuna.get_all_study_summaries(storage)}:
         raise ValueError(f"--n-trials 0: there is no study {settings.study_name!r} in {storage_label(settings.storage)} "
                          "to write the reports of")
+    _check_study_folder(settings)
     study = optuna.create_study(storage=storage, study_name=settings.study_name, direction="minimize",
                                 sampler=make_sampler(settings.sampler, settings.n_startup_trials, seed),
                                 pruner=make_pruner(settings.pruner, settings.n_startup_trials, settings.n_evaluations),
                                 load_if_exists=True)
+    if study.directions != [optuna.study.StudyDirection.MINIMIZE]:
+        raise ValueError(f"study {settings.study_name!r} in {storage_label(settings.storage)} has directions "
+                         f"{[d.name.lower() for d in study.directions]}: -optimize minimises one value (the harness's "
+                         "error); give another --study-name")
+    # a trial whose worker died is failed before the cap counts it (Optuna's SQL storages fail
+    # it only inside optimize(), which a capped study that counts it as running never reaches)
+    running = {t.number for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))}
     journal = _journal(settings.storage)
     if journal:
         stale = fail_stale_trials(study, storage)
-        if stale and verbose:
-            print(f"[optimize] trials {stale} had no heartbeat for {STALE_S:g} s (their worker died): marked failed")
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            optuna.storages.fail_stale_trials(study)
+        still = {t.number for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))}
+        stale = sorted(running - still)
+    if stale and verbose:
+        print(f"[optimize] trials {stale} had no heartbeat for {STALE_S:g} s (their worker died): marked failed")
+    compare = study_compare(settings, n_timesteps, env_kwargs or {}, algo=algo, n_envs=n_envs, base_entry=base_entry)
+    recorded = study.user_attrs.get("settings")
+    if recorded is None and "objective" in study.user_attrs:  # a study from before settings were recorded
+        recorded = {"objective": study.user_attrs["objective"]}
+    if settings.n_trials == 0 and recorded is not None:  # the reports read the study's search space and algorithm
+        clash = _clash(recorded, compare, ("algo", "search_space"))
+        if clash:
+            raise ValueError(f"study {settings.study_name!r} in {storage_label(settings.storage)} was run with "
+                             f"{'; '.join(clash)}: its reports need the study's own; give its --algo and --search-space")
     if settings.n_trials > 0:
-        compare = study_compare(settings, n_timesteps, env_kwargs or {})
-        recorded = study.user_attrs.get("settings")
-        if recorded is None and "objective" in study.user_attrs:  # a study from before settings were recorded
-            recorded = {"objective": study.user_attrs["objective"]}
-        clash = [f"{key} {recorded[key]!r} (this run: {value!r})" for key, value in compare.items()
-                 if recorded is not None and key in recorded and recorded[key] != value]
+        clash = _clash(recorded, compare, compare) if recorded is not None else []
         if clash:
             raise ValueError(f"study {settings.study_name!r} in {storage_label(settings.storage)} was run with "
                              f"{'; '.join(clash)}: this run's trials would not compare with its trials; give the same "
@@ -620,6 +681,7 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
               f"({worker_id()}) runs up to {n_trials} trials, {settings.n_jobs} at a time; objective: "
               f"{study.user_attrs['objective']}")
     interrupted = False
+    before = {t.number for t in study.get_trials(deepcopy=False)}
     if n_trials > 0:
         optuna.logging.set_verbosity(optuna.logging.INFO if verbose else optuna.logging.WARNING)
         quiet = InterruptWithoutTraceback()
@@ -635,6 +697,10 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
         finally:
             for handler in handlers:
                 handler.removeFilter(quiet)
+    mine = [t for t in study.get_trials(deepcopy=False) if t.number not in before and t.user_attrs.get("worker") == worker_id()]
+    all_failed = bool(mine) and all(_state(t) == "FAIL" for t in mine) and not interrupted
+    if all_failed:
+        print(f"[optimize] every trial this worker ran failed ({len(mine)}; their errors above): exit status 1")
     if settings.n_trials == 0 or is_last_worker(study, settings.max_total_trials):
         from maglev_gym.outputs import signals_deferred
 
@@ -661,7 +727,24 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
         else:
             print("[optimize] the study's last trial was another worker's, which wrote the reports "
                   "(--n-trials 0 writes them here)")
-    return 130 if interrupted else 0
+    return 130 if interrupted else 1 if all_failed else 0
+
+
+def _check_study_folder(settings: StudySettings) -> None:
+    """Refuse a study folder whose reports are another study's (one name in two storages: the
+    folder is ``<log folder>/optuna/<name>`` whatever the storage)."""
+    path = settings.study_folder / "best.json"
+    try:
+        written = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return
+    if not isinstance(written, dict):
+        return
+    own = (settings.study_name, storage_label(settings.storage))
+    theirs = (written.get("study"), written.get("storage"))
+    if theirs != own:
+        raise ValueError(f"{settings.study_folder} holds the reports of study {theirs[0]!r} in {theirs[1]}, not of "
+                         f"{own[0]!r} in {own[1]}: give another --study-name (or --log-folder)")
 
 
 # --------------------------------------------------------------------------------------
@@ -703,11 +786,26 @@ def write_reports(study: Any, settings: StudySettings, *, base_entry: dict, env_
     all): ``best.yml`` (the best trial as a ready zoo entry, ``--hyperparams best.yml``),
     ``best.json``, ``trials.csv`` and, with ``settings.plots``, ``history.png``,
     ``importances.png`` and ``parallel_coordinates.png`` (Optuna's matplotlib plots; a plot
-    that needs more finished trials is left out, saying why). Returns the files written."""
-    from agents.serialization import write_json, write_yaml
-
+    that needs more finished trials is left out, saying why; an earlier write's file that this
+    one leaves out is removed). Returns the files written."""
     folder = settings.study_folder
     folder.mkdir(parents=True, exist_ok=True)
+    written = _write_reports(study, settings, folder, base_entry=base_entry, env_id=env_id, seed=seed,
+                             n_timesteps=n_timesteps, n_envs=n_envs, verbose=verbose)
+    for name in REPORT_FILES:  # an earlier write's file this one did not write (a plot left out) would be stale
+        if folder / name not in written:
+            (folder / name).unlink(missing_ok=True)
+    return written
+
+
+#: every file :func:`write_reports` may write
+REPORT_FILES = ("trials.csv", "best.yml", "best.json", "history.png", "importances.png", "parallel_coordinates.png")
+
+
+def _write_reports(study: Any, settings: StudySettings, folder: Path, *, base_entry: dict, env_id: str, seed: int,
+                   n_timesteps: int, n_envs: int, verbose: int) -> list[Path]:
+    from agents.serialization import write_json, write_yaml
+
     trials = study.get_trials(deepcopy=False)
     written: list[Path] = []
     rows = [["number", "state", "value", "worker", "duration_s", "last_step", "steps_trained", *settings.search_space]]

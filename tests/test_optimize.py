@@ -112,8 +112,13 @@ def test_journal_storage_resumes_capped_and_reports_from_the_storage(tmp_path, s
     assert entry["env_kwargs"]["episode_seconds"] == 0.1 and entry["eval_env_kwargs"]["episode_seconds"] == 0.1
     assert best["env_kwargs"] == {"episode_seconds": 0.1}
     # a worker whose trials would not compare is refused before it runs one
+    other_space = tmp_path / "other-space.yml"
+    other_space.write_text(SPACE.replace("choices: [0.95, 0.98]", "choices: [0.9, 0.99]"))
     for other, what in ((["--eval-episodes", "3"], "(3 episodes each"), (["-n", "512"], "n_timesteps 256 (this run: 512)"),
-                        (["--env-kwargs", "episode_seconds:0.2"], "env_kwargs")):
+                        (["--env-kwargs", "episode_seconds:0.2"], "env_kwargs"),
+                        (["--n-envs", "4"], "n_envs 8 (this run: 4)"),
+                        (["--n-evaluations", "2"], "n_evaluations 1 (this run: 2)"),  # the pruner's k-th reports
+                        (["--search-space", str(other_space)], "search_space other in ['gamma']")):
         capsys.readouterr()
         with pytest.raises(SystemExit) as exit_info:
             train.main([*common, "--n-trials", "1", *other])
@@ -280,3 +285,90 @@ def test_the_last_worker_of_a_capped_study_waits_for_the_cap():
     assert is_last_worker(study, total=4)
     study.trials.append(SimpleNamespace(state=optuna.trial.TrialState.RUNNING, user_attrs={}, datetime_complete=None, number=5))
     assert not is_last_worker(study, total=4)
+
+
+def _settings(tmp_path, **changes):
+    from agents.optimize import StudySettings
+
+    kw = dict(n_trials=2, max_total_trials=None, n_jobs=1, sampler="random", pruner="none", n_startup_trials=1,
+              n_evaluations=1, storage=str(tmp_path / "study.log"), study_name="s", study_folder=tmp_path / "folder",
+              search_space={}, search_space_file=tmp_path / "space.yml", scenarios="hold", episodes=1, plots=False)
+    return StudySettings(**{**kw, **changes})
+
+
+def _scored(value):
+    from agents.optimize import worker_id
+
+    def objective(trial):
+        trial.set_user_attr("worker", worker_id())
+        if value is None:
+            raise ValueError("a trial's hyperparameters the algorithm refuses")
+        return value
+
+    return objective
+
+
+def _run(settings, objective):
+    from agents.optimize import run_study
+
+    return run_study(settings, objective, seed=0, base_entry={}, env_id="MagLev-v0", n_timesteps=10, n_envs=1,
+                     algo="ppo", verbose=0)
+
+
+def test_a_study_that_does_not_minimise_one_value_is_refused(tmp_path):
+    """A study made elsewhere to maximise was joined, and its worst trial exported as the best."""
+    from agents.optimize import open_storage
+
+    settings = _settings(tmp_path)
+    optuna.create_study(storage=open_storage(settings.storage), study_name="s", direction="maximize")
+    with pytest.raises(ValueError, match=r"has directions \['maximize'\]: -optimize minimises one value"):
+        _run(settings, _scored(1.0))
+
+
+def test_every_trial_failing_is_exit_status_1(tmp_path):
+    """A cluster script could not tell a worker whose every trial failed from one that tuned."""
+    assert _run(_settings(tmp_path), _scored(None)) == 1
+    assert _run(_settings(tmp_path, study_name="fine"), _scored(0.5)) == 0
+
+
+def test_a_study_folder_holding_another_studys_reports_is_refused(tmp_path):
+    """One --study-name in two storages shares ``<log folder>/optuna/<name>``: the second
+    study's reports replaced the first's."""
+    settings = _settings(tmp_path)
+    assert _run(settings, _scored(0.5)) == 0  # writes best.json for the journal study
+    elsewhere = _settings(tmp_path, storage=f"sqlite:///{tmp_path / 'other.db'}")
+    with pytest.raises(ValueError, match=r"holds the reports of study 's' in .*study.log, not of 's' in sqlite:///"):
+        _run(elsewhere, _scored(0.5))
+    assert _run(settings, _scored(0.4)) == 0  # its own study goes on
+    stale = settings.study_folder / "history.png"
+    stale.write_bytes(b"an earlier write's plot")
+    assert _run(settings, _scored(0.3)) == 0 and not stale.exists()  # plots=False: none written, none left stale
+
+
+def test_a_capped_sql_study_fails_a_dead_workers_trial_before_counting_it(tmp_path, monkeypatch):
+    """A worker killed with SIGKILL left its trial RUNNING; the cap counted it, so no worker
+    ran the replacement or wrote the reports (Optuna's SQL storage fails a stale trial only
+    inside optimize(), which a capped study never reached)."""
+    import time
+    import warnings
+
+    from agents import optimize
+
+    url = f"sqlite:///{tmp_path / 'study.db'}"
+
+    def quick_heartbeat(u):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.storages.RDBStorage(optimize._rdb_url(u), heartbeat_interval=1, grace_period=1)
+
+    monkeypatch.setattr(optimize, "open_storage", quick_heartbeat)
+    settings = _settings(tmp_path, storage=url, n_trials=1, max_total_trials=1)
+    storage = quick_heartbeat(url)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # Optuna's: a heartbeat storage's trial asked outside optimize()
+        dead = optuna.create_study(storage=storage, study_name="s").ask()
+    storage.record_heartbeat(dead._trial_id)
+    time.sleep(2.5)  # past its grace period: the worker is gone
+    assert _run(settings, _scored(0.5)) == 0
+    states = sorted(t.state.name for t in _trials(storage, "s"))
+    assert states == ["COMPLETE", "FAIL"] and (settings.study_folder / "best.json").exists()
