@@ -316,6 +316,10 @@ class TrainConfig:
             check_folder("--tensorboard-log", tb_root)
         seed = args.seed if args.seed >= 0 else int(np.random.default_rng().integers(2**31 - 1))
         study = study_settings(args, env_id, entry, env_kwargs) if args.optimize else None
+        if study is not None and study.n_evaluations > n_timesteps // n_envs:
+            # each report is an evaluation after a vector step: more reports than steps repeat the same point
+            fail(f"--n-evaluations: {study.n_evaluations} reports per trial need at least that many vector steps; "
+                 f"-n {n_timesteps} with {n_envs} envs makes {n_timesteps // n_envs}")
         args.env_kwargs = env_kwargs
         return cls(
             algo=args.algo, env_id=env_id, hyperparams=hp, entry=entry, n_timesteps=n_timesteps, n_envs=n_envs,

@@ -148,6 +148,7 @@ def test_a_journal_trial_without_a_heartbeat_is_failed_by_the_next_worker(tmp_pa
     (["--sampler", "grid"], "argument --sampler: invalid choice"),
     (["--n-trials", "-1"], "--n-trials: expected an integer >= 0, got -1"),
     (["--n-jobs", "0"], "--n-jobs: expected a positive integer, got 0"),
+    (["--n-evaluations", "40"], "--n-evaluations: 40 reports per trial need at least that many vector steps; -n 256 with 8 envs makes 32"),
     (["--storage", "logs/optuna.db"], "--storage: expected a database URL"),
     (["--storage", "nosuchdb://x/y"], "--storage: cannot read 'nosuchdb://x/y' as a database URL"),
     (["--study-name", "a/b"], "--study-name: expected letters, digits"),
