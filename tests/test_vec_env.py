@@ -522,3 +522,48 @@ def test_a_next_step_autoreset_starts_ended_members_one_step_later():
     assert normalized.step(np.full((2, 1), 0.34))[0].shape == (2, 8)
     with pytest.raises(ValueError, match=r"autoreset_mode must be one of \['SameStep', 'NextStep'\].*'Disabled'"):
         MagLevVectorEnv(2, autoreset_mode="Disabled")
+
+
+def test_a_threaded_env_runs_the_serial_loop_while_the_threads_are_slower(monkeypatch):
+    """On a machine other processes keep busy numba's OpenMP threads stalled a step for a
+    scheduler time slice (7.8 ms at 64 members, 0.06 ms serial): the env compares both loops
+    every PROBE_EVERY steps and runs the quicker; the trajectory is the same either way."""
+    import time
+
+    from maglev_gym.envs import vector_env
+    from maglev_gym.envs.vector_env import MagLevVectorEnv
+
+    monkeypatch.setattr(vector_env, "PROBE_START", 2)
+    monkeypatch.setattr(vector_env, "PROBE_EVERY", 20)
+    n = vector_env.PARALLEL_MIN_ENVS
+    actions = np.random.default_rng(0).uniform(0.2, 0.6, (60, n, 1))
+    twin = MagLevVectorEnv(n)
+    twin.reset(seed=4)
+    expected = [twin.step(a)[0] for a in actions]
+    venv = MagLevVectorEnv(n)
+    venv.reset(seed=4)
+    venv.step(actions[0])  # binds the threaded loop's machine code
+    threaded = venv._step_code
+    calls = {"threaded": 0}
+
+    def stalled(*args):
+        calls["threaded"] += 1
+        time.sleep(0.005)  # a time slice waited out
+        return threaded(*args)
+
+    venv._step_code = stalled
+    got = [expected[0]] + [venv.step(a)[0] for a in actions[1:22]]
+    assert venv._threaded is False  # the comparison at steps 2-7 found the serial loop quicker
+    assert calls["threaded"] == 1 + 3  # step 1 (before the first comparison), then its probe steps only
+    venv._step_code = threaded
+    serial = venv._serial_code
+
+    def slower(*args):
+        time.sleep(0.005)
+        return serial(*args)
+
+    venv._serial_code = slower  # now the serial loop is the slower: the comparison at 22 goes back
+    got += [venv.step(a)[0] for a in actions[22:]]
+    assert venv._threaded is True
+    for a, b in zip(got, expected, strict=True):
+        np.testing.assert_array_equal(a, b)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import statistics
+import time
 from typing import Any
 
 import gymnasium as gym
@@ -20,6 +22,15 @@ __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
 #: From this many members on, the step's loop is shared among numba's threads (below it, the
 #: threads' start-up costs about what they save; the measurements: docs/experiments.md).
 PARALLEL_MIN_ENVS = 32
+#: Every this many steps a threaded env times :data:`PROBE_STEPS` steps of each loop (the same
+#: results) and runs the quicker until the next comparison. Where other processes keep the
+#: cores busy, numba's OpenMP threads spin while the thread they wait for is not scheduled, and
+#: a threaded step waits out a scheduler time slice (64 members: 7.8 ms against 0.06 ms
+#: serial; docs/experiments.md).
+PROBE_EVERY = 1000
+PROBE_STEPS = 3
+#: The first comparison's step (the threaded loop before it: the first steps wake the threads)
+PROBE_START = 20
 
 
 
@@ -93,7 +104,10 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._parallel = n >= PARALLEL_MIN_ENVS
         if self._parallel:
             start_threads()
-        self._serial_code: Any = None  # the serial loop's, where the threads cannot run (:func:`threads_usable`)
+        self._serial_code: Any = None  # the serial loop's, where the threads cannot run (:func:`threads_usable`) or are slower
+        self._steps = 0  # steps since the make: the loop comparisons' clock (:meth:`_run_loop`)
+        self._probe_seconds: dict[bool, list[float]] = {True: [], False: []}  # threaded?: step times
+        self._threaded = True  # the loop the last comparison chose
         self._info_rows = tuple(enumerate(self._info_keys, 1))  # (row of the step's outputs, info key)
         self._obs_shape = self.observation_space.shape
         self._out_shape = (len(self._output_rows), n)
@@ -162,12 +176,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
                 pool.references, pool.cursor, final_obs, self._extended)
         if self._step_code is None:
             self._step_code = compiled_for(step_members_parallel if self._parallel else step_members, *args)
-        if not self._parallel or threads_usable():
-            n_done = self._step_code(*args)
-        else:
-            if self._serial_code is None:
-                self._serial_code = compiled_for(step_members, *args)
-            n_done = self._serial_code(*args)
+        n_done = self._run_loop(args) if self._parallel else self._step_code(*args)
         if n_done < 0:
             self._refuse_action(-1 - n_done)
         reward, terminated, truncated = out[0], flags[0], flags[1]
@@ -191,6 +200,30 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             info["final_info"] = final_info
             info["_final_info"] = done
         return obs, reward, terminated, truncated, info
+
+    def _run_loop(self, args: tuple) -> int:
+        """The threaded or the serial member loop on ``args``: the serial one where the threads
+        cannot run (:func:`~maglev_gym._jit.threads_usable`), else the one the last comparison
+        found quicker (from step :data:`PROBE_START` on, the first :data:`PROBE_STEPS` steps of
+        each :data:`PROBE_EVERY` alternate between them, timed; the threaded one before)."""
+        if self._serial_code is None:
+            self._serial_code = compiled_for(step_members, *args)
+        if not threads_usable():
+            return self._serial_code(*args)
+        phase = (self._steps - PROBE_START) % PROBE_EVERY if self._steps >= PROBE_START else PROBE_EVERY
+        self._steps += 1
+        if phase >= 2 * PROBE_STEPS:
+            return (self._step_code if self._threaded else self._serial_code)(*args)
+        threaded = phase % 2 == 0
+        started = time.perf_counter()
+        n_done = (self._step_code if threaded else self._serial_code)(*args)
+        self._probe_seconds[threaded].append(time.perf_counter() - started)
+        if phase == 2 * PROBE_STEPS - 1:
+            times = self._probe_seconds
+            self._threaded = statistics.median(times[True]) <= statistics.median(times[False])
+            times[True].clear()
+            times[False].clear()
+        return n_done
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One frame per member in ``render_mode="rgb_array"`` (each ``(500, 400, 3)`` uint8,
