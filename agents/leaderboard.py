@@ -54,7 +54,7 @@ from agents.cli import ArgumentParser, integer, positive_integer
 from agents.evaluation import policies, scenarios
 from agents.evaluation.compare import EntryResult, evaluate_entries
 from agents.evaluation.metrics import METRIC_NAMES, success_percent
-from agents.runs import run_model_file
+from agents.runs import observation_env_kwargs, run_model_file
 from agents.serialization import write_json
 from maglev_gym.checks import unwritable_reason
 from maglev_gym.envs.config import MagLevConfig
@@ -149,7 +149,11 @@ def run_entry_name(run: Any, preset: str, model: str | Path | None = None) -> st
     order runs started in), a residual's base, another preset it was trained on, an
     interrupted training."""
     trained_on = run.preset or MagLevConfig.preset  # args.yml names no preset: the env's default
-    notes = ([] if run.seed is None else [f"seed {run.seed}"]) + (
+    # the env settings its entry carries (runs.OBSERVATION_ENV_KEYS) where they are not the
+    # default's: the board plays it on that env, beside entries on the default one
+    defaults = dataclasses.asdict(MagLevConfig())
+    own_env = [f"{key} {value!r}" for key, value in observation_env_kwargs(run.path).items() if value != defaults.get(key)]
+    notes = ([] if run.seed is None else [f"seed {run.seed}"]) + own_env + (
         [] if run.residual is None else [f"residual on {run.residual}"]) + (
         [] if same_preset(trained_on, preset) else [f"trained on {trained_on}"]) + (
         ["training interrupted"] if _interrupted(run.path) else [])

@@ -46,6 +46,7 @@ def test_bad_entries_are_error_rows_and_the_rest_is_written(tmp_path, log_folder
         "--no-plots", "--no-progress",
     ])
     assert rc == 0
+    PPO_2 = "ppo/MagLev-v0_2 (integral_time 0.05)"  # noqa: N806  (its env setting, named: not the default's 0.2)
     md = (out / "leaderboard.md").read_text()
     rows = list(csv.DictReader(open(out / "leaderboard.csv")))
     by_entry = {}
@@ -57,17 +58,17 @@ def test_bad_entries_are_error_rows_and_the_rest_is_written(tmp_path, log_folder
     assert by_entry["lqr"][0]["rank"] == "1" and by_entry["constant"][0]["rank"] == "2"
     # the bad runs found in the log folder: an error each, named
     assert by_entry["sac/MagLev-v0_1"][0]["error"]
-    assert "shape" in by_entry["ppo/MagLev-v0_2"][0]["error"]
-    for name in ("lqr", "constant", "sac/MagLev-v0_1", "ppo/MagLev-v0_2"):
+    assert "shape" in by_entry[PPO_2][0]["error"]
+    for name in ("lqr", "constant", "sac/MagLev-v0_1", PPO_2):
         assert name in md
     assert "| 1 | lqr |" in md
     # results.json names the env settings each entry ran with: the run's observation keys only;
     # it is strict JSON (constant never settles: its settling time is null, and an error row's score)
     entries = {e["name"]: e for e in _strict_json(out / "results.json")["entries"]}
-    assert entries["ppo/MagLev-v0_2"]["env_overrides"] == {"integral_time": 0.05}
+    assert entries[PPO_2]["env_overrides"] == {"integral_time": 0.05}
     assert entries["lqr"]["env_overrides"] == {}
     assert entries["constant"]["summaries"]["steps"]["settling_time_s"] is None
-    assert entries["ppo/MagLev-v0_2"]["score"] is None
+    assert entries[PPO_2]["score"] is None
     # the model named without .zip (SB3's convention) is the same entry: its run's settings come along
     (out / "step_response.png").write_bytes(b"an earlier run's plot")
     (out / "mine.txt").write_text("kept")
@@ -155,6 +156,8 @@ def test_the_realistic_set_is_ranked_in_its_own_table(tmp_path):
     ("lqrr", "--entries: unknown policy 'lqrr'"),
     ("missing.zip", "--entries: model file not found"),
     ("notamodel.zip", "is not a Stable-Baselines3 model file"),
+    ("nosuchmodule_xyz:make", "--entries: policy 'nosuchmodule_xyz:make': cannot import 'nosuchmodule_xyz'"),
+    ("json:nosuchfactory", "'json' has no callable 'nosuchfactory'"),
 ])
 def test_a_bad_entry_on_the_command_line_is_one_line_and_writes_nothing(tmp_path, capsys, entry, message):
     out = tmp_path / "results"
@@ -197,6 +200,41 @@ def test_entries_without_a_log_folder_evaluate_only_those_entries(tmp_path, log_
     assert leaderboard.main(["--entries", "lqr", "--scenarios", "hold", "--episodes", "2", "--out", str(out),
                              "--no-plots", "--no-progress"]) == 0
     assert {r["entry"] for r in csv.DictReader(open(out / "leaderboard.csv"))} == {"lqr"}
+
+
+def test_a_python_factory_is_an_entry_made_per_scenario(tmp_path, monkeypatch):
+    """``--entries module:factory``: a controller of the user's own, ``factory(env) -> policy``,
+    made anew for each scenario (its batch size is the scenario's), on the board by its name."""
+    (tmp_path / "my_controllers.py").write_text(
+        "import numpy as np\n"
+        "from maglev_gym import physics\n"
+        "MADE = []\n"
+        "class HoldDuty:\n"
+        "    def __init__(self, env):\n"
+        "        self.duty = float(physics.equilibrium(env.params, gap=float(env.params.z_nominal)).duty)\n"
+        "        MADE.append(env.num_envs)\n"
+        "    def __call__(self, obs):\n"
+        "        return np.full((obs.shape[0], 1), self.duty)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "board"
+    assert leaderboard.main(["--entries", "lqr", "my_controllers:HoldDuty", "--scenarios", "hold,steps", "--episodes", "2",
+                             "--out", str(out), "--no-plots", "--no-progress"]) == 0
+    import my_controllers
+
+    assert my_controllers.MADE == [2, 2]  # one policy per scenario
+    assert {r["entry"] for r in csv.DictReader(open(out / "leaderboard.csv"))} == {"lqr", "my_controllers:HoldDuty"}
+
+
+def test_a_run_on_another_control_period_says_so_in_its_name(tmp_path):
+    """Its entry plays the env it trained on (its observation's settings), beside entries on
+    the default one: the name says so (it was shown only in results.json)."""
+    run = tmp_path / "ppo" / "MagLev-v0_1"
+    run.mkdir(parents=True)
+    (run / "MagLev-v0.zip").write_bytes(b"")
+    (run / "args.yml").write_text(yaml.safe_dump({"algo": "ppo", "seed": 1, "env_kwargs": {"control_period": 0.004,
+                                                                                            "integral_time": 0.2}}))
+    [(name, _)] = leaderboard.discover_entries(tmp_path, builtins=())
+    assert name == "ppo/MagLev-v0_1 (seed 1, control_period 0.004)"
 
 
 def test_a_run_trained_on_another_preset_says_so_in_its_name(tmp_path):

@@ -203,16 +203,18 @@ def _call(policy: Callable, obs: np.ndarray, n: int, inputs: int = 1) -> np.ndar
             # strings, dicts, objects, bools, complex or ragged lists: numpy would cast some
             # (complex to its real part, "0.5" to a duty) and fail on others with its own error
             a = check_action_array("actions", a, f"({n}, {inputs})")
-        except (TypeError, ValueError) as exc:
-            raise PolicyError(f"policy {_name(policy)} returned unusable actions: {exc}") from exc
-    a = np.asarray(a, dtype=np.float32)
+        except Exception as exc:  # numpy's conversion of the policy's object (a torch tensor that requires grad: RuntimeError)
+            raise PolicyError(f"policy {_name(policy)} returned unusable actions: {type(exc).__name__}: {exc}") from exc
     if a.shape == (n,) and inputs == 1:
         a = a[:, None]
     if a.shape != (n, inputs):
         raise PolicyError(f"policy {_name(policy)} returned actions of shape {a.shape}, expected ({n}, {inputs})")
     if not np.all(np.isfinite(a)):
         raise PolicyError(f"policy {_name(policy)} returned non-finite actions")
-    return a
+    # float32, the action space's: a finite duty beyond float32's range is clipped (the env clips
+    # to the drive's range anyway), not turned into inf
+    limit = np.finfo(np.float32).max
+    return np.clip(a, -limit, limit).astype(np.float32)
 
 
 def _reset(policy: Any, reset: Callable, mask: np.ndarray) -> None:

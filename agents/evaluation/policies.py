@@ -17,6 +17,7 @@ entries are designed from the env's ``params``, ``dt``, ``sensor`` and ``config`
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -155,13 +156,37 @@ def sb3_entry(
     return PolicyEntry(name or str(path), "sb3", str(path), build, observation_env_kwargs(path))
 
 
+#: ``package.module:attribute``: a policy factory to import (:func:`imported_entry`)
+_FACTORY_NAME = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*")
+
+
+def imported_entry(spec: str, name: str | None = None) -> PolicyEntry:
+    """The entry of ``"module:factory"``: ``factory`` imported from ``module`` (found on
+    ``sys.path``, which holds the current folder for ``python -m``) and called with each
+    scenario's env, ``factory(env) -> policy``, a policy made anew per scenario (a class whose
+    ``__init__`` takes the env, say: ``env.decode_obs`` reads the observation). The policy is a
+    callable ``obs (N, obs_dim) -> actions (N, 1)``, with ``reset(mask)`` if it keeps state."""
+    import importlib
+
+    module_name, attr = spec.split(":")
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as exc:  # the user's module: any error in it is theirs to see
+        raise ValueError(f"policy {spec!r}: cannot import {module_name!r}: {type(exc).__name__}: {exc}") from exc
+    factory = getattr(module, attr, None)
+    if not callable(factory):
+        raise ValueError(f"policy {spec!r}: {module_name!r} has no callable {attr!r} (a factory(env) -> policy)")
+    return PolicyEntry(name or spec, "callable", spec, lambda env, scenario: factory(env))
+
+
 def resolve(entry: Any, name: str | None = None) -> PolicyEntry:
     """A :class:`PolicyEntry` from a built-in name, a model path (or a run folder: its
-    ``best_model.zip``, else its final model), a callable or an entry.
+    ``best_model.zip``, else its final model), ``"module:factory"`` (:func:`imported_entry`), a
+    callable or an entry.
 
     Raises:
         ValueError: an unknown name (listing the built-ins), a missing model file or one that
-            is not a readable Stable-Baselines3 model.
+            is not a readable Stable-Baselines3 model, a factory that does not import.
     """
     if isinstance(entry, PolicyEntry):
         return entry
@@ -182,7 +207,10 @@ def resolve(entry: Any, name: str | None = None) -> PolicyEntry:
             p = p if p.is_file() else p.with_suffix(".zip")
             model_file_algo(p)  # a readable SB3 model file (no torch)
             return sb3_entry(p, name)
-        raise ValueError(f"unknown policy {s!r}: not a built-in ({sorted(BUILTINS)}) nor a model file")
+        if _FACTORY_NAME.fullmatch(s):
+            return imported_entry(s, name)
+        raise ValueError(f"unknown policy {s!r}: not a built-in ({sorted(BUILTINS)}), a model file nor "
+                         "module:factory")
     if callable(entry):
         label = name or getattr(entry, "name", None) or getattr(entry, "__name__", type(entry).__name__)
         return PolicyEntry(str(label), "callable", repr(entry), lambda env, scenario: entry)
