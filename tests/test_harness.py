@@ -372,3 +372,13 @@ def test_a_policy_named_as_a_baseline_is_refused():
 
     with pytest.raises(ValueError, match=r"policy name\(s\) \['lqr'\] are also baselines"):
         compare_with_baselines({"lqr": "constant"}, scenarios="hold", n_episodes=1, verbose=0)
+
+
+def test_a_scenario_cut_to_fewer_episodes_says_so():
+    """``--episodes 4`` plays ``hold``'s first 4 of its 16 fixed episodes (its first gap): the
+    leaderboard still said "hold at 4 gaps"."""
+    from agents.evaluation import default_suite, select
+
+    [hold] = select(default_suite("mls"), "hold")
+    assert hold.with_episodes(4).description.endswith("(its first 4 of 16 fixed episodes)")
+    assert hold.with_episodes(40).description == hold.description  # tiled: every fixed episode plays

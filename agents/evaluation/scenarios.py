@@ -133,7 +133,8 @@ class Scenario:
             object.__setattr__(self, key, tuple(float(x) for x in gaps))
 
     def with_episodes(self, episodes: int) -> Scenario:
-        """The same scenario with ``episodes`` members (fixed lists are tiled or cut)."""
+        """The same scenario with ``episodes`` members (fixed lists are tiled or cut; a cut one's
+        description says so)."""
         episodes = check_int(f"scenario {self.name!r}: episodes", episodes, lo=1)  # before np.resize takes 2.5
 
         def fit(v: tuple[float, ...] | None) -> tuple[float, ...] | None:
@@ -141,8 +142,13 @@ class Scenario:
                 return None
             return tuple(float(x) for x in np.resize(np.asarray(v), episodes))
 
+        description = self.description
+        fixed = self.references is not None or self.initial_gaps is not None
+        if fixed and episodes < self.episodes and description:  # its list cut: not all it describes is played
+            description += f" (its first {episodes} of {self.episodes} fixed episodes)"
         return dataclasses.replace(
-            self, episodes=episodes, references=fit(self.references), initial_gaps=fit(self.initial_gaps)
+            self, episodes=episodes, references=fit(self.references), initial_gaps=fit(self.initial_gaps),
+            description=description,
         )
 
     def reset_options(self, params: physics.PlantParams) -> dict[str, Any]:
