@@ -548,7 +548,7 @@ def test_a_threaded_env_runs_the_serial_loop_while_the_threads_are_slower(monkey
 
     def stalled(*args):
         calls["threaded"] += 1
-        time.sleep(0.005)  # a time slice waited out
+        time.sleep(0.05)  # a time slice waited out, and more (a loaded machine's real stalls are ~8 ms)
         return threaded(*args)
 
     venv._step_code = stalled
@@ -559,7 +559,7 @@ def test_a_threaded_env_runs_the_serial_loop_while_the_threads_are_slower(monkey
     serial = venv._serial_code
 
     def slower(*args):
-        time.sleep(0.005)
+        time.sleep(0.05)
         return serial(*args)
 
     venv._serial_code = slower  # now the serial loop is the slower: the comparison at 22 goes back
