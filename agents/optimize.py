@@ -561,12 +561,13 @@ def with_heartbeat(objective: Callable[[Any], float]) -> Callable[[Any], float]:
 
 
 def _plain(mapping: dict) -> dict:
-    """``mapping`` with sorted keys as JSON reads it back (values JSON cannot hold as their repr)."""
+    """``mapping`` with sorted keys as JSON reads it back; where JSON cannot hold a value, every
+    value as its repr (as the settings were recorded from the first)."""
     out = {k: mapping[k] for k in sorted(mapping)}
     try:
         return json.loads(json.dumps(out))
     except (TypeError, ValueError):
-        return {k: json.loads(json.dumps(v, default=repr)) for k, v in out.items()}
+        return {k: repr(v) for k, v in out.items()}
 
 
 def study_compare(settings: StudySettings, n_timesteps: int, env_kwargs: dict, *, algo: str | None = None,
@@ -633,16 +634,16 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
                          "error); give another --study-name")
     # a trial whose worker died is failed before the cap counts it (Optuna's SQL storages fail
     # it only inside optimize(), which a capped study that counts it as running never reaches)
-    running = {t.number for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))}
     journal = _journal(settings.storage)
     if journal:
         stale = fail_stale_trials(study, storage)
     else:
+        failed = {t.number for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.FAIL,))}
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             optuna.storages.fail_stale_trials(study)
-        still = {t.number for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))}
-        stale = sorted(running - still)
+        now_failed = {t.number for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.FAIL,))}
+        stale = sorted(now_failed - failed)
     if stale and verbose:
         print(f"[optimize] trials {stale} had no heartbeat for {STALE_S:g} s (their worker died): marked failed")
     compare = study_compare(settings, n_timesteps, env_kwargs or {}, algo=algo, n_envs=n_envs, base_entry=base_entry)
@@ -730,6 +731,19 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
     return 130 if interrupted else 1 if all_failed else 0
 
 
+def _same_storage(written: dict, url: str) -> bool:
+    """Whether the reports' ``best.json`` (``written``) are of the storage ``url``: the same
+    file for a file storage (however its path is spelled: relative or absolute), else the same
+    URL."""
+    ours = storage_file(url)
+    if ours is None:
+        return written.get("storage") == storage_label(url)
+    if written.get("storage_file"):
+        return Path(written["storage_file"]) == ours.resolve()
+    theirs = storage_file(str(written.get("storage") or ""))  # reports from before the file was recorded
+    return theirs is not None and (theirs.resolve() == ours.resolve() or theirs.name == ours.name)
+
+
 def _check_study_folder(settings: StudySettings) -> None:
     """Refuse a study folder whose reports are another study's (one name in two storages: the
     folder is ``<log folder>/optuna/<name>`` whatever the storage)."""
@@ -742,7 +756,7 @@ def _check_study_folder(settings: StudySettings) -> None:
         return
     own = (settings.study_name, storage_label(settings.storage))
     theirs = (written.get("study"), written.get("storage"))
-    if theirs != own:
+    if theirs[0] != own[0] or not _same_storage(written, settings.storage):
         raise ValueError(f"{settings.study_folder} holds the reports of study {theirs[0]!r} in {theirs[1]}, not of "
                          f"{own[0]!r} in {own[1]}: give another --study-name (or --log-folder)")
 
@@ -830,7 +844,9 @@ def _write_reports(study: Any, settings: StudySettings, folder: Path, *, base_en
     entry = best_entry(base_entry, best.params, settings, n_timesteps, n_envs, env_kwargs)
     write_yaml(folder / "best.yml", {env_id: entry})
     write_json(folder / "best.json", {
-        "study": settings.study_name, "storage": storage_label(settings.storage), "trial": best.number,
+        "study": settings.study_name, "storage": storage_label(settings.storage),
+        "storage_file": None if storage_file(settings.storage) is None else str(storage_file(settings.storage).resolve()),
+        "trial": best.number,
         "value_mm": best.value, "objective": study.user_attrs.get("objective"), "params": best.params,
         "seed": seed, "n_timesteps": n_timesteps, "env_kwargs": env_kwargs, "summaries": best.user_attrs.get("summaries"),
         "trials": counts, "written_by": worker_id(), "written_at": time.strftime("%Y-%m-%dT%H:%M:%S"),

@@ -332,7 +332,7 @@ def test_every_trial_failing_is_exit_status_1(tmp_path):
     assert _run(_settings(tmp_path, study_name="fine"), _scored(0.5)) == 0
 
 
-def test_a_study_folder_holding_another_studys_reports_is_refused(tmp_path):
+def test_a_study_folder_holding_another_studys_reports_is_refused(tmp_path, monkeypatch):
     """One --study-name in two storages shares ``<log folder>/optuna/<name>``: the second
     study's reports replaced the first's."""
     settings = _settings(tmp_path)
@@ -341,6 +341,8 @@ def test_a_study_folder_holding_another_studys_reports_is_refused(tmp_path):
     with pytest.raises(ValueError, match=r"holds the reports of study 's' in .*study.log, not of 's' in sqlite:///"):
         _run(elsewhere, _scored(0.5))
     assert _run(settings, _scored(0.4)) == 0  # its own study goes on
+    monkeypatch.chdir(tmp_path)  # the same file spelled relative: the same study
+    assert _run(_settings(tmp_path, storage="study.log"), _scored(0.45)) == 0
     stale = settings.study_folder / "history.png"
     stale.write_bytes(b"an earlier write's plot")
     assert _run(settings, _scored(0.3)) == 0 and not stale.exists()  # plots=False: none written, none left stale
