@@ -334,7 +334,8 @@ def test_rendering_rgb_array_and_human(monkeypatch: pytest.MonkeyPatch) -> None:
     env.step(np.array([1.0], dtype=np.float32))
     assert not np.array_equal(env.render(), frame)  # the duty bar moved
     env.close()
-    assert MagLevEnv.metadata["render_fps"] == 50
+    slow = MagLevEnv(control_period=0.01)
+    assert slow.metadata["render_fps"] == 100 and MagLevEnv.metadata["render_fps"] == 500  # the class's: the default's
     human = gym.make("MagLev-v0", render_mode="human")
     human.reset(seed=0)
     human.step(np.array([0.3], dtype=np.float32))

@@ -168,7 +168,8 @@ class MagLevEnv(MagLevCore, gym.Env):
     (a string or a bool is a ``TypeError``).
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    # render_fps: the default control period's step rate; each instance's is its own (1 / dt)
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 500}
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         self._setup(kwargs, 1)

@@ -80,7 +80,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     compiled call the autoreset starts the finished members' next episodes.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.SAME_STEP}
+    # render_fps: the default control period's step rate; each instance's is its own (1 / dt)
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 500, "autoreset_mode": AutoresetMode.SAME_STEP}
     BATCHED = True
 
     def __init__(self, num_envs: int = 1, render_mode: str | None = None,
