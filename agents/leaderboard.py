@@ -274,16 +274,19 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
 
     with open(out / f"leaderboard{stem}.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["rank", "entry", "kind", "score", "scenario", "episodes", *METRIC_NAMES, "error"])
+        # each row's scenario as played (its preset, episodes and seed): what a merge of shards
+        # must find equal for the rows to compare (docs/tuning.md)
+        seeds = {s.name: s.seed for s in suite}
+        w.writerow(["rank", "entry", "kind", "score", "scenario", "preset", "episodes", "seed", *METRIC_NAMES, "error"])
         for k, r in enumerate(rows, 1):
             if r.error is not None:
-                w.writerow(["", r.name, r.kind, "", "", 0, *([""] * len(METRIC_NAMES)), r.error])
+                w.writerow(["", r.name, r.kind, "", "", preset, 0, "", *([""] * len(METRIC_NAMES)), r.error])
                 continue
             for n in names:
                 s = r.summaries.get(n)
                 if s is None:
                     continue
-                w.writerow([k, r.name, r.kind, f"{r.score:.4f}", n, s["episodes"],
+                w.writerow([k, r.name, r.kind, f"{r.score:.4f}", n, preset, s["episodes"], seeds.get(n, ""),
                             *[f"{s[m]:.6g}" for m in METRIC_NAMES], ""])
 
     payload = {

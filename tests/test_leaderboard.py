@@ -3,6 +3,7 @@ options are checked before anything runs, results.json is strict JSON."""
 
 import csv
 import json
+from pathlib import Path
 
 import gymnasium as gym
 import pytest
@@ -327,3 +328,28 @@ def test_an_entry_given_twice_is_evaluated_once(tmp_path, log_folder, capsys):
     both = leaderboard._unique_entries([(str(run / "MagLev-v0"), str(run / "MagLev-v0"))]
                                        + leaderboard.discover_entries(log_folder, (), "mls"))
     assert len(both) == len(alone)
+
+
+def test_the_documented_shard_merge_refuses_shards_played_otherwise(tmp_path):
+    """docs/tuning.md's merge of leaderboard shards: rows of one scenario played alike merge,
+    best score first; a shard of other episodes (or seed, preset) is refused (the columns
+    matched, and it was ranked beside the others)."""
+    import re
+    import subprocess
+    import sys
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "tuning.md").read_text()
+    [merge] = re.findall(r"<<'EOF'\n(.*?)\nEOF\n", text, flags=re.S)
+    shards = {}
+    for name, entry, episodes in (("a", "lqr", "2"), ("b", "constant", "2"), ("c", "constant", "3")):
+        shards[name] = tmp_path / name / "leaderboard.csv"
+        assert leaderboard.main(["--entries", entry, "--scenarios", "hold", "--episodes", episodes, "--out",
+                                 str(tmp_path / name), "--no-plots", "--no-progress"]) == 0
+    merged = subprocess.run([sys.executable, "-", str(shards["a"]), str(shards["b"])], input=merge, text=True,
+                            capture_output=True)
+    assert merged.returncode == 0, merged.stderr
+    rows = list(csv.DictReader(merged.stdout.splitlines()))
+    assert [r["entry"] for r in rows] == ["lqr", "constant"] and rows[0]["seed"] == rows[1]["seed"] != ""
+    refused = subprocess.run([sys.executable, "-", str(shards["a"]), str(shards["c"])], input=merge, text=True,
+                             capture_output=True)
+    assert refused.returncode != 0 and "shards played hold otherwise" in refused.stderr
