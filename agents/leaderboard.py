@@ -25,7 +25,8 @@ and ``realistic`` (``realistic_suite``: the rig's effects, docs/effects.md); eac
 ranked in its own table, ``--scenarios`` picks scenarios of either set.
 
 Outputs in ``--out``: ``leaderboard.md`` (ranked summary table + per-scenario detail),
-``leaderboard.csv`` (one row per entry and scenario, every metric), ``results.json``,
+``leaderboard.csv`` (one row per entry and scenario, every metric, the scenario's preset,
+episodes and seed), ``results.json`` (with the code's version and commit),
 ``step_response.png`` (every entry on the same reference step, nominal plant) and
 ``success_vs_deviation.png`` (success rate of the randomised scenario against the width of
 the plant randomisation: 0, 10, ... % up to the widest ranges the env accepts, 40 % on mls); the realistic set's tables in
@@ -289,8 +290,11 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
                 w.writerow([k, r.name, r.kind, f"{r.score:.4f}", n, preset, s["episodes"], seeds.get(n, ""),
                             *[f"{s[m]:.6g}" for m in METRIC_NAMES], ""])
 
+    from agents.runs import provenance
+
     payload = {
         "preset": preset,
+        "code": provenance(),  # the package version and git commit that made these figures
         "seconds": seconds,
         "scenarios": [dataclasses.asdict(s) for s in suite],
         "entries": [

@@ -66,6 +66,7 @@ def test_bad_entries_are_error_rows_and_the_rest_is_written(tmp_path, log_folder
     # results.json names the env settings each entry ran with: the run's observation keys only;
     # it is strict JSON (constant never settles: its settling time is null, and an error row's score)
     entries = {e["name"]: e for e in _strict_json(out / "results.json")["entries"]}
+    assert _strict_json(out / "results.json")["code"]["maglev_gym"]  # what code made the figures
     assert entries[PPO_2]["env_overrides"] == {"integral_time": 0.05}
     assert entries["lqr"]["env_overrides"] == {}
     assert entries["constant"]["summaries"]["steps"]["settling_time_s"] is None
