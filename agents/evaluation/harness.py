@@ -8,7 +8,11 @@ episode (the env autoresets in the same step, SAME_STEP mode: data after a membe
 infos, never the observation (:mod:`.metrics`).
 
 A policy is a callable ``obs (N, obs_dim) -> action (N, inputs)`` with an optional
-``reset(mask)``; :mod:`.policies` turns names, model files and callables into one.
+``reset(mask)``; :mod:`.policies` turns names, model files and callables into one. A callable
+given as a policy serves every scenario, whose ``N`` differ: one that keeps state clears it in
+``reset(mask)``, called with every member at each scenario's start and with the finished ones
+after; a factory (``factory=True``, or ``module:factory`` on the leaderboard) makes one per
+scenario instead.
 """
 
 from __future__ import annotations
