@@ -55,7 +55,7 @@ from agents.cli import ArgumentParser, integer, positive_integer
 from agents.evaluation import policies, scenarios
 from agents.evaluation.compare import EntryResult, evaluate_entries
 from agents.evaluation.metrics import METRIC_NAMES, success_percent
-from agents.runs import observation_env_kwargs, run_model_file
+from agents.runs import run_model_file
 from agents.serialization import write_json
 from maglev_gym.checks import unwritable_reason
 from maglev_gym.envs.config import MagLevConfig
@@ -153,7 +153,7 @@ def run_entry_name(run: Any, preset: str, model: str | Path | None = None) -> st
     # the env settings its entry carries (runs.OBSERVATION_ENV_KEYS) where they are not the
     # default's: the board plays it on that env, beside entries on the default one
     defaults = dataclasses.asdict(MagLevConfig())
-    own_env = [f"{key} {value!r}" for key, value in observation_env_kwargs(run.path).items() if value != defaults.get(key)]
+    own_env = [f"{key} {value!r}" for key, value in run.observation_env.items() if value != defaults.get(key)]
     notes = ([] if run.seed is None else [f"seed {run.seed}"]) + own_env + (
         [] if run.residual is None else [f"residual on {run.residual}"]) + (
         [] if same_preset(trained_on, preset) else [f"trained on {trained_on}"]) + (
@@ -464,9 +464,8 @@ def build_parser() -> ArgumentParser:
                    help=f"comma-separated scenario sets, each ranked in its own table ({', '.join(scenarios.SUITES)})")
     p.add_argument("--preset", default="mls", help="plant preset: a name or a preset file, e.g. rig.yaml (default: mls)")
     p.add_argument("--entries", nargs="+", default=None,
-                   help="entries to evaluate instead of the built-ins and logs/'s runs (names, run folders or model .zip "
-                        "files); "
-                        "with --log-folder given, its runs are added")
+                   help="entries to evaluate instead of the built-ins and logs/'s runs (names, run folders, model "
+                        ".zip files or module:factory); with --log-folder given, its runs are added")
     p.add_argument("--seed", type=integer("an integer >= 0", lambda n: n >= 0), default=2024,
                    help="base seed of the suite")
     p.add_argument("--sweep-episodes", type=positive_integer, default=50, help="episodes per width in the deviation sweep")

@@ -664,7 +664,7 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
         study.set_user_attr("settings", compare)
         study.set_user_attr("objective", compare["objective"])
     elif "objective" not in study.user_attrs:  # --n-trials 0 keeps the study's own
-        study.set_user_attr("objective", study_compare(settings, n_timesteps, env_kwargs or {})["objective"])
+        study.set_user_attr("objective", compare["objective"])
     if journal:
         objective = with_heartbeat(objective)
     counted = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED, optuna.trial.TrialState.RUNNING)

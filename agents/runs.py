@@ -15,7 +15,7 @@ from __future__ import annotations
 import re
 import subprocess
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -110,10 +110,12 @@ def observation_env_kwargs(path: str | Path) -> dict[str, Any]:
     or when it sets none of them.
     """
     path = Path(path)
-    if not path.exists():
-        return {}
-    kw = run_args(path).get("env_kwargs")
-    return {k: kw[k] for k in OBSERVATION_ENV_KEYS if k in kw} if isinstance(kw, dict) else {}
+    return _observation_keys(run_args(path).get("env_kwargs")) if path.exists() else {}
+
+
+def _observation_keys(env_kwargs: Any) -> dict[str, Any]:
+    """The :data:`OBSERVATION_ENV_KEYS` among an ``args.yml``'s ``env_kwargs``."""
+    return {k: env_kwargs[k] for k in OBSERVATION_ENV_KEYS if k in env_kwargs} if isinstance(env_kwargs, dict) else {}
 
 
 def statistics_for(model_path: str | Path) -> Path | None:
@@ -192,6 +194,7 @@ class Run:
     seed: int | None = None  # the run's seed (args.yml); run numbers follow start order, not seeds
     residual: str | None = None  # the base controller of a residual agent (config.yml), else None
     preset: str | None = None  # the preset it trained on (args.yml's env_kwargs), None: the env's default
+    observation_env: dict = field(default_factory=dict)  # its observation_env_kwargs (args.yml's)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -245,6 +248,7 @@ def run_at(run_dir: str | Path) -> Run | None:
         seed=seed if isinstance(seed, int) else None,
         residual=_residual_base(run_dir),
         preset=str(preset) if preset is not None else None,
+        observation_env=_observation_keys(env_kwargs),
     )
 
 

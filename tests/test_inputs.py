@@ -517,7 +517,7 @@ def _physics_api_calls():
         (lambda: physics.stack_params([batch, p]), ValueError, "member 0 is a batch of 2 plants"),
         (lambda: physics.linearize(batch, eq), ValueError, "params must be one plant, got a batch of 2"),
         (lambda: physics.transfer_function(batch, eq), ValueError, "params must be one plant, got a batch of 2"),
-        (lambda: physics.transfer_function(p, eq, winding=1), ValueError, r"winding must be in \[0, 0\]"),
+        (lambda: physics.transfer_function(p, eq, winding=1), ValueError, r"winding must be an integer in \[0, 0\], got 1"),
         (lambda: physics.transfer_function(two, physics.equilibrium(two, gap=0.008), input=1), TypeError,
          "a two-coil plant's winding is winding="),
         (lambda: responses.nonlinear_response(batch, t, eq.voltage, eq.x), ValueError, "params must be one plant"),

@@ -27,6 +27,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..checks import check_int
 from . import model
 from .dynamics import (
     _full,
@@ -511,11 +512,7 @@ def transfer_function(params: PlantParams, eq: Equilibrium, *, input: str = "vol
         raise TypeError(f"input is 'voltage' or 'duty' (linearize's), got {input!r}: a two-coil plant's winding is "
                         "winding=")
     ss = linearize(params, eq, input=input, effects=effects)
-    if isinstance(winding, (bool, np.bool_)) or not isinstance(winding, (int, np.integer)):
-        raise TypeError(f"winding must be an integer, got {winding!r}")
-    if not 0 <= winding < params.windings:
-        raise ValueError(f"winding must be in [0, {params.windings - 1}] (the plant's driven windings), got {winding!r}")
-    return siso_transfer_function(ss, input=winding)
+    return siso_transfer_function(ss, input=check_int("winding", winding, 0, params.windings - 1))
 
 
 def siso_transfer_function(ss: StateSpace, output: int = 0, input: int = 0) -> TransferFunction:

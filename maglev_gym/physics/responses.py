@@ -319,8 +319,6 @@ def _linearized(params: PlantParams, eq: Equilibrium, input: str) -> StateSpace:
     return linearize(params, eq, input=input)
 
 
-
-
 def _resolve_substeps(
     params: PlantParams, x0: np.ndarray, u0: np.ndarray, input: str, dt: float, substeps: int | None
 ) -> int:
