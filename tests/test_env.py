@@ -199,7 +199,13 @@ def test_reset_options_fix_reference_and_state() -> None:
     assert info["reference"] == 0.011
     assert env.decode_obs(obs)["reference"] == pytest.approx(0.011, rel=1e-6)
     _, info = env.reset(seed=0, options={"reference": 0.009, "state": [0.0095, 0.0, 1.0]})
-    assert info["state"] == (0.0095, 0.0, 1.0)
+    assert info["state"].dtype == np.float64 and info["state"].tolist() == [0.0095, 0.0, 1.0]
+    # the sync vector env stacks the single env's rows as the native env gives them: (N, 3)
+    sync = gym.make_vec("MagLev-v0", num_envs=2, vectorization_mode="sync")
+    assert sync.reset(seed=0)[1]["state"].shape == (2, 3)
+    native = gym.make_vec("MagLev-v0", num_envs=2)
+    # member 0 of each: the same seed's first episode (the sync env seeds its member k with seed + k)
+    np.testing.assert_array_equal(native.reset(seed=0)[1]["state"][0], sync.reset(seed=0)[1]["state"][0])
     venv = MagLevVectorEnv(3, obs_mode="state")
     x = np.array([[0.006, 0.0, 0.8], [0.007, 0.1, 0.9], [0.008, -0.1, 1.0]])  # a row (z, v, i) per member
     obs, info = venv.reset(seed=0, options={"reference": np.array([0.006, 0.007, 0.008]), "state": x})
@@ -323,6 +329,22 @@ def test_disturbances_and_reference_steps() -> None:
     refs = {round(env.step(np.array([0.35], dtype=np.float32))[4]["reference"], 9) for _ in range(12)}
     assert len(refs) >= 2
     assert maglev_gym.envs.MagLevEnv is MagLevEnv
+
+
+def test_disturbances_from_the_spec_json() -> None:
+    """An env with disturbances is rebuilt from its spec's JSON (which writes them as dicts)."""
+    from gymnasium.envs.registration import EnvSpec
+
+    table = [Disturbance("force", 0.2, 0.0, 0.01), Disturbance("mass", 1.5, 0.004)]
+    made = gym.make("MagLev-v0", **NOMINAL, disturbances=table)
+    again = gym.make(EnvSpec.from_json(made.spec.to_json()))
+    assert again.unwrapped.config.disturbances == tuple(table)
+    eq = physics.equilibrium(made.unwrapped.params, gap=0.008).duty
+    gaps = []
+    for env in (made, again):
+        env.reset(seed=0)
+        gaps.append(_hold(env, eq, 10)[1]["gap"])
+    assert gaps[0] == gaps[1]
 
 
 def test_rendering_rgb_array_and_human(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -537,7 +559,7 @@ def test_plant_state_names_the_true_state_the_step_reached():
     _, info = env.reset(seed=0)
     start = env.plant_state
     assert tuple(start) == ("z", "v", "i", "i_e", "T") and start["i_e"] == 0.0
-    assert (start["z"], start["v"], start["i"]) == info["state"] and start["T"] == info["effects"]["start_temperature"]
+    assert [start["z"], start["v"], start["i"]] == info["state"].tolist() and start["T"] == info["effects"]["start_temperature"]
     for _ in range(20):
         _, _, _, _, step_info = env.step(np.array([0.9], np.float32))
     now = env.plant_state

@@ -155,6 +155,10 @@ def test_keyword_types_are_type_errors_and_numpy_numbers_are_numbers():
     for bad in (None, 5):
         with pytest.raises(TypeError, match="disturbances must be a list of maglev_gym.envs.Disturbance objects"):
             MagLevEnv(disturbances=bad)
+    with pytest.raises(TypeError, match=r"unknown disturbance field\(s\) \['size'\]"):
+        MagLevEnv(disturbances=[{"kind": "force", "value": 0.1, "size": 2}])
+    with pytest.raises(ValueError, match="unknown disturbance kind 'push'"):
+        MagLevEnv(disturbances=[{"kind": "push", "value": 0.1}])
     _, info = MagLevEnv(reference=np.float32(0.009), randomize=False).reset(seed=0)
     assert info["reference"] == pytest.approx(0.009)
 

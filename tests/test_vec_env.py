@@ -328,6 +328,16 @@ def test_gymnasium_conventions_of_a_user_s_code():
         if (terminated | truncated).any():
             break
     assert np.array_equal(info["_final_info"], terminated | truncated)
+    # every entry's "_key" mask beside it, as the sync env gives them (reset info nested too)
+    sync = gym.make_vec("MagLev-v0", num_envs=2, vectorization_mode="sync")
+    sync_reset, sync_step = sync.reset(seed=0)[1], sync.step(np.full((2, 1), 0.3))[4]
+    native = MagLevVectorEnv(2)
+    native_reset, native_step = native.reset(seed=0)[1], native.step(np.full((2, 1), 0.3))[4]
+    assert set(native_step) == set(sync_step) and set(native_reset) == set(sync_reset)
+    assert set(native_reset["params"]) == set(sync_reset["params"])
+    assert native_step["_gap"].all() and native_reset["params"]["_R"].all()
+    with pytest.raises(ValueError, match="read-only"):
+        native_step["_gap"][0] = False  # the masks' one array: a user's write cannot change later steps'
     single = MagLevEnv(render_mode="rgb_array")
     single.reset(seed=np.int64(3))
     assert single.render().dtype == np.uint8

@@ -201,6 +201,26 @@ def _sub(name: str, value: Any) -> Any:
     raise TypeError(f"{name} must be a {cls.__name__}, a dict of its fields or None, got {value!r}")
 
 
+def _disturbances(value: Any) -> tuple[Disturbance, ...]:
+    """The disturbance table: a list of :class:`Disturbance` objects or of dicts of their fields
+    (as the env's spec writes them to JSON or YAML)."""
+    if not isinstance(value, (list, tuple)):
+        raise TypeError(f"disturbances must be a list of maglev_gym.envs.Disturbance objects or dicts of their fields, "
+                        f"got {value!r}")
+    valid = [f.name for f in dataclasses.fields(Disturbance)]
+    table = []
+    for x in value:
+        if isinstance(x, dict):
+            unknown = sorted(set(x) - set(valid))
+            if unknown:
+                raise TypeError(f"unknown disturbance field(s) {unknown} in {x!r}; valid: {valid}")
+            x = Disturbance(**x)
+        if not isinstance(x, Disturbance):
+            raise TypeError(f"disturbances must be maglev_gym.envs.Disturbance objects or dicts of their fields, got {x!r}")
+        table.append(x)
+    return tuple(table)
+
+
 def config_plant(cfg: MagLevConfig, two_coil: bool = False) -> physics.PlantParams:
     """The plant of a (validated) configuration: the preset (one- or two-coil), its drive's
     polarity and the effect parameters that ``effects`` overrides."""
@@ -373,12 +393,7 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
                 raise ValueError(f"{name} {noise:g} {unit} times randomization.noise_scale's upper end {top:g} draws "
                                  f"{noise * top:g} {unit}; allowed: at most {limit:g} {unit}")
 
-    if not isinstance(cfg.disturbances, (list, tuple)):
-        raise TypeError(f"disturbances must be a list of maglev_gym.envs.Disturbance objects, got {cfg.disturbances!r}")
-    dist = tuple(cfg.disturbances)
-    for x in dist:
-        if not isinstance(x, Disturbance):
-            raise TypeError(f"disturbances must be maglev_gym.envs.Disturbance objects, got {x!r}")
+    dist = _disturbances(cfg.disturbances)
     check_disturbances(dist, float(p.m) * float(p.g))
     cfg = dataclasses.replace(
         cfg, control_period=dt, randomize=bool(cfg.randomize), sensor=s, drive=d, reference=r, reward=w,

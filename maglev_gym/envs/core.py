@@ -366,7 +366,8 @@ class MagLevCore:
             "params": params,
             "sensor": {key: episode[field] for key, field in self._SENSOR_INFO},
             "reference": reference,
-            "state": tuple([episode[field] for field in self._STATE_INFO[self.TWO_COIL]]),
+            # (3,), two coils (4,); batched (N, 3) or (N, 4): a row per member, as every vector info entry
+            "state": np.ascontiguousarray(np.array([episode[field] for field in self._STATE_INFO[self.TWO_COIL]]).T),
         }
         if self.effects:
             info["effects"] = {key: plant[where[6:]] if where.startswith("plant.") else episode[where]

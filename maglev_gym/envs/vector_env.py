@@ -48,6 +48,16 @@ def _check_autoreset_mode(mode: Any) -> AutoresetMode:
     return checked
 
 
+def _with_masks(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
+    """``info`` with Gymnasium's vector-info mask ``"_key"`` beside each entry (``mask``: every
+    member has it), nested dicts masked likewise, as the sync and async vector envs give them."""
+    masked: dict[str, Any] = {}
+    for key, value in info.items():
+        masked[key] = _with_masks(value, mask) if isinstance(value, dict) else value
+        masked["_" + key] = mask
+    return masked
+
+
 class MagLevVectorEnv(MagLevCore, VectorEnv):
     """``num_envs`` independent MagLev-v0 members simulated together (see :class:`MagLevEnv`).
 
@@ -60,7 +70,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     ``info["_final_info"]``, the same mask). The
     step ``info`` entries (``gap``, ``velocity``, ``current``, ``reference``, ``duty``,
     ``voltage``, ``power``: ``(N,)`` arrays; the two-coil env adds winding 2's) describe the
-    state the step reached, before any reset.
+    state the step reached, before any reset; each has its Gymnasium mask ``"_key"`` (all
+    ``True``: every member has every entry; one read-only array), as have the reset info's
+    entries.
     ``autoreset_mode=AutoresetMode.NEXT_STEP`` (or ``"NextStep"``; Gymnasium's vector
     observation wrappers take no other): the step that ends an episode returns its last
     observation and no ``final_obs``; the member's next step ignores its action and starts
@@ -110,6 +122,10 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._probe_seconds: dict[bool, list[float]] = {True: [], False: []}  # threaded?: step times
         self._threaded = True  # the loop the last comparison chose
         self._info_rows = tuple(enumerate(self._info_keys, 1))  # (row of the step's outputs, info key)
+        # every member has every info entry at every step: Gymnasium's "_key" masks, all True
+        self._all_members = np.ones(n, np.bool_)
+        self._all_members.flags.writeable = False  # one array shared by the masks of every step
+        self._info_masks = dict.fromkeys(self._mask_keys, self._all_members)
         self._obs_shape = self.observation_space.shape
         self._out_shape = (len(self._output_rows), n)
         self._actions = np.zeros((n, self._inputs))  # the step's actions as the compiled step reads them
@@ -123,6 +139,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         super().__setstate__(state)
+        self._all_members.flags.writeable = False  # pickle does not keep the flag
         if self._parallel:
             start_threads()  # a copy unpickled in a fresh process
 
@@ -136,9 +153,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
         self._pending[:] = False
-        info = self._reset_info()
-        info["state"] = np.stack(info["state"], axis=-1)  # (N, 3), two coils (N, 4): a row per member, as every vector info entry
-        return obs, info
+        return obs, _with_masks(self._reset_info(), self._all_members)
 
     @property
     def sampled_params(self) -> physics.PlantParams:
@@ -182,6 +197,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             self._refuse_action(-1 - n_done)
         reward, terminated, truncated = out[0], flags[0], flags[1]
         info: dict[str, Any] = {key: out[row] for row, key in self._info_rows}
+        info.update(self._info_masks)
         if not self._same_step:
             if started.any():
                 start_outputs(self._members, self._task, out, self._extended)
