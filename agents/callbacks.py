@@ -29,27 +29,30 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.callbacks import CheckpointCallback as SB3CheckpointCallback
 
+from agents.evaluation.scenarios import success_bands
 from agents.final_info import step_values as batched_step_values
 from agents.vec_env import SB3VecEnvAdapter, terminated_from_infos
 from maglev_gym.outputs import signals_deferred
-
-try:  # the harness's definition of success (final |error| inside the band, no termination)
-    import inspect
-
-    from agents.evaluation.metrics import success as _harness_success  # noqa: F401
-
-    SUCCESS_BAND = float(inspect.signature(_harness_success).parameters["band"].default)
-except Exception:  # pragma: no cover - harness not installed
-    SUCCESS_BAND = 5e-4
 
 __all__ = [
     "CheckpointCallback",
     "EpisodeMetrics",
     "MagLevEvalCallback",
     "MagLevMetricsCallback",
-    "SUCCESS_BAND",
     "TrialEvaluation",
+    "success_band_of",
 ]
+
+
+def success_band_of(vec_env: Any) -> float | None:
+    """The harness's success band [m] for ``vec_env``'s plant (the final ``|error|`` of a
+    success: :func:`agents.evaluation.scenarios.success_bands`, 0.025 of the travel, 0.5 mm on
+    ``mls``), or ``None`` for an env without MagLev's ``params`` (nothing to measure)."""
+    try:
+        params = vec_env.get_attr("params", [0])[0]
+        return success_bands(float(params.z_max))["success_band"]
+    except (AttributeError, TypeError):
+        return None
 
 _KEYS = ("gap", "reference", "duty")
 
@@ -62,14 +65,16 @@ class EpisodeMetrics:
     ``(rms [m], mean duty, length, success)`` lists.
     """
 
-    def __init__(self, n: int, success_band: float = SUCCESS_BAND):
+    def __init__(self, n: int, success_band: float):
         self.n = n
         self.band = success_band
         self.sq = np.zeros(n)
         self.duty = np.zeros(n)
         self.steps = np.zeros(n, dtype=np.int64)
 
-    def update(self, gap, reference, duty, dones, terminated):
+    def update(self, gap: np.ndarray, reference: np.ndarray, duty: np.ndarray, dones: np.ndarray,
+               terminated: np.ndarray) -> list[tuple[float, float, int, bool]]:
+        """Add the step's values; the finished members' episodes (class docstring)."""
         err = np.asarray(gap, dtype=float) - np.asarray(reference, dtype=float)
         self.sq += err * err
         self.duty += np.asarray(duty, dtype=float)
@@ -91,7 +96,7 @@ class EpisodeMetrics:
         return out
 
 
-def step_values(vec_env, infos, dones, n):
+def step_values(vec_env: Any, infos: Any, dones: np.ndarray, n: int) -> tuple[np.ndarray, ...] | None:
     """``(gap, reference, duty, terminated)`` arrays of the last step, or None when the env's
     info has no gap. Finished members report their episode's last step (``final_info``)."""
     base = vec_env.unwrapped if vec_env is not None else None
@@ -111,9 +116,11 @@ def step_values(vec_env, infos, dones, n):
 
 class MagLevMetricsCallback(BaseCallback):
     """Training-episode control metrics in the logger (TensorBoard): RMS gap error [mm],
-    success rate, episode length, mean duty; means over the last ``window`` episodes."""
+    success rate, episode length, mean duty; means over the last ``window`` episodes.
+    ``success_band`` [m]: ``None`` for the harness's band of the training env's plant
+    (:func:`success_band_of`)."""
 
-    def __init__(self, window: int = 100, success_band: float = SUCCESS_BAND, verbose: int = 0):
+    def __init__(self, window: int = 100, success_band: float | None = None, verbose: int = 0):
         super().__init__(verbose)
         self.window = window
         self.success_band = success_band
@@ -125,7 +132,11 @@ class MagLevMetricsCallback(BaseCallback):
         self.disabled = False
 
     def _on_training_start(self) -> None:
-        self.tracker = EpisodeMetrics(self.training_env.num_envs, self.success_band)
+        band = self.success_band if self.success_band is not None else success_band_of(self.training_env)
+        if band is None:
+            self.disabled = True  # not a MagLev env: nothing to log
+            return
+        self.tracker = EpisodeMetrics(self.training_env.num_envs, band)
 
     def _on_step(self) -> bool:
         if self.disabled:
@@ -158,9 +169,11 @@ class MagLevEvalCallback(EvalCallback):
     evaluation plays the same episodes (plants, sensors, references, start states) and the
     best model is chosen on a fixed test set; without it (SB3's behaviour) each evaluation
     gets the next episodes of the env's stream and the choice partly rewards easy draws.
+    ``success_band`` [m]: ``None`` for the harness's band of the evaluation env's plant
+    (:func:`success_band_of`).
     """
 
-    def __init__(self, *args, success_band: float = SUCCESS_BAND, eval_seed: int | None = None, **kwargs):
+    def __init__(self, *args: Any, success_band: float | None = None, eval_seed: int | None = None, **kwargs: Any):
         super().__init__(*args, **kwargs)
         self.success_band = success_band
         self.eval_seed = eval_seed
@@ -179,7 +192,10 @@ class MagLevEvalCallback(EvalCallback):
             return
         self._last_dones = dones
         if self._tracker is None or self._tracker.n != n:
-            self._tracker = EpisodeMetrics(n, self.success_band)
+            band = self.success_band if self.success_band is not None else success_band_of(self.eval_env)
+            if band is None:
+                return  # not a MagLev env
+            self._tracker = EpisodeMetrics(n, band)
         vals = step_values(self.eval_env, locals_.get("infos"), dones, n)
         if vals is None:
             return

@@ -547,6 +547,25 @@ def test_fixed_seed_evaluation_plays_the_same_episodes(tmp_path):
     assert len(set(drifting)) > 1
 
 
+def test_training_metrics_count_success_in_the_harness_band_of_the_plant():
+    """The callbacks' success is the harness's: the final |error| within 0.025 of the travel
+    (scenarios.success_bands: 0.5 mm on mls, 2.5 mm on khalil), whichever the env's preset."""
+    from agents.callbacks import MagLevMetricsCallback, success_band_of
+    from agents.evaluation.scenarios import success_bands
+
+    for preset, band in (("mls", 5e-4), ("khalil", 2.5e-3)):
+        venv = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=0, env_kwargs={"preset": preset})
+        assert success_band_of(venv) == pytest.approx(band) == success_bands(venv.get_attr("params")[0].z_max)["success_band"]
+    from types import SimpleNamespace
+
+    callback = MagLevMetricsCallback()
+    callback.model = SimpleNamespace(get_env=lambda: venv)  # what SB3's init_callback gives it
+    callback._on_training_start()
+    one_mm_off = callback.tracker.update(np.array([0.011, 0.011]), np.array([0.010, 0.010]), np.array([0.3, 0.3]),
+                                         np.array([True, True]), np.array([False, True]))
+    assert [ok for *_, ok in one_mm_off] == [True, False]  # 1 mm off on khalil's 25 mm travel: a success unless it fell
+
+
 def _train_recording_envs(tmp_path, monkeypatch, entry: dict, *extra: str) -> list[dict]:
     """Train a tiny PPO from a hyperparameter file with ``entry`` on top; the env kwargs of every
     env train.py made (training, then periodic evaluation)."""
