@@ -78,7 +78,7 @@ def test_single_and_batched_env_agree_step_for_step() -> None:
     single, batched = MagLevTwoCoilEnv(), MagLevTwoCoilVectorEnv(1)
     o1, i1 = single.reset(seed=5)
     o2, i2 = batched.reset(seed=5)
-    assert np.array_equal(o1, o2[0]) and i1["params"] == {k: v[0] for k, v in i2["params"].items()}
+    assert np.array_equal(o1, o2[0]) and i1["params"] == {k: v[0] for k, v in i2["params"].items() if not k.startswith("_")}
     rng = np.random.default_rng(1)
     for _ in range(40):
         a = rng.uniform(0.1, 0.3, 2).astype(np.float32)

@@ -81,19 +81,11 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out, extended):
     p, e = s.plant, s.episode
     two = extended is not None and task.inputs == 2
     # 1. drive
-    w = command(actions[task.inputs * k] if extended is not None else actions[k], task)
-    w_applied = w
-    if task.delay_steps == 1:
-        w_applied = s.w_pending
-        s.w_pending = w
+    w, w_applied, s.w_pending = drive(actions[task.inputs * k] if extended is not None else actions[k], s.w_pending, task)
     u = coil_voltage(p, w_applied)
     w2 = w2_applied = u2 = 0.0
     if two:
-        w2 = command(actions[2 * k + 1], task)
-        w2_applied = w2
-        if task.delay_steps == 1:
-            w2_applied = s.w2_pending
-            s.w2_pending = w2
+        w2, w2_applied, s.w2_pending = drive(actions[2 * k + 1], s.w2_pending, task)
         u2 = coil_voltage(p, w2_applied)
     # 2. plant
     force, mass_factor = disturbance(s.t * task.dt, disturbances)
@@ -123,23 +115,54 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out, extended):
         V = read_gap_effects(s, z_before, x.z, e, task, n_gap, s.t * task.dt)
     else:
         V = read_gap(x.z, e, task, n_gap)
-    i_meas = read_current(x.i, e, task.i_range, n_current)
+    i_meas, i2_meas = read_currents(s, e, task, n_current, two)
     # 5. integral, observation, episode end
     s.integral = integrate(s.integral, V, task, s.reference_voltage)
+    observe(s, task, V, i_meas, w, obs, i2_meas, w2, two)
+    s.V_prev = V
+    s.w_prev, s.w_applied = w, w_applied
+    if two:
+        s.w2_prev, s.w2_applied = w2, w2_applied
+    write_outputs(s, r_used, two, out)
+    return terminated(x.z, task), s.t >= task.max_steps
+
+
+@jit(inline="always")
+def drive(action, pending, task):
+    """Stage 1 for one winding: ``(w, w_applied, pending)``, the commanded duty ``w``
+    (:func:`maglev_gym.drive.command`), the duty applied over this period (``w`` itself, or
+    under a one-period delay the ``pending`` one) and the duty pending for the next period."""
+    w = command(action, task)
+    if task.delay_steps == 1:
+        return w, pending, w
+    return w, w, pending
+
+
+@jit(inline="always")
+def read_currents(s, e, task, n_current, two):
+    """Stage 4's current measurements of member ``s``: winding 1's with the normal
+    ``n_current``, winding 2's (``two``) with a normal of the member generator's next pair
+    (0.0 without)."""
+    i_meas = read_current(s.i, e, task.i_range, n_current)
     i2_meas = 0.0
     if two:
         s.rng, n_current2, _ = normal_pair(s.rng)
         i2_meas = read_current(s.i2, e, task.i2_range, n_current2)
-        s.w2_prev = w2
-        s.w2_applied = w2_applied
-        out[8], out[9], out[10] = s.i2, w2_applied, u2
-    observe(s, task, V, i_meas, w, obs, i2_meas, w2, two)
-    s.V_prev = V
-    s.w_prev = w
-    s.w_applied = w_applied
-    out[1], out[2], out[3], out[4], out[5], out[6] = x.z, x.v, x.i, r_used, w_applied, u
+    return i_meas, i2_meas
+
+
+@jit(inline="always")
+def write_outputs(s, reference, two, out):
+    """Member ``s``'s step info into its output column ``out`` (after the reward, row 0:
+    :data:`~.records.OUTPUT_ROWS`): gap, velocity, current, the period's ``reference``, the
+    applied duty and its coil voltage, the coil power; two windings: winding 2's current,
+    duty and voltage."""
+    p = s.plant
+    out[1], out[2], out[3], out[4] = s.z, s.v, s.i, reference
+    out[5], out[6] = s.w_applied, coil_voltage(p, s.w_applied)
     out[7] = coil_power(s, two)
-    return terminated(x.z, task), s.t >= task.max_steps
+    if two:
+        out[8], out[9], out[10] = s.i2, s.w2_applied, coil_voltage(p, s.w2_applied)
 
 
 @jit(inline="always")
@@ -176,12 +199,8 @@ def start_member(s, refs, task, obs, extended):
     else:
         V = read_gap(s.z, e, task, n_gap)
     s.V_prev = V  # no earlier reading: the first observation repeats it
-    i_meas = read_current(s.i, e, task.i_range, n_current)
     two = extended is not None and task.inputs == 2
-    i2_meas = 0.0
-    if two:
-        s.rng, n_current2, _ = normal_pair(s.rng)
-        i2_meas = read_current(s.i2, e, task.i2_range, n_current2)
+    i_meas, i2_meas = read_currents(s, e, task, n_current, two)
     observe(s, task, V, i_meas, s.w_prev, obs, i2_meas, s.w2_prev, two)
 
 
@@ -234,19 +253,13 @@ def start_outputs(members, tasks, out, extended):
     """The output columns of the members whose episode the step only started (``starting``,
     cleared here): reward 0, the step info entries at the start (gap, velocity, currents,
     reference, duties, voltages, coil power)."""
-    task = tasks[0]
+    two = extended is not None and tasks[0].inputs == 2
     for k in range(members.shape[0]):
         s = members[k]
         if s.starting:
             s.starting = False
-            p = s.plant
             out[0, k] = 0.0
-            out[1, k], out[2, k], out[3, k], out[4, k] = s.z, s.v, s.i, s.reference
-            out[5, k], out[6, k] = s.w_applied, coil_voltage(p, s.w_applied)
-            two = extended is not None and task.inputs == 2
-            out[7, k] = coil_power(s, two)
-            if two:
-                out[8, k], out[9, k], out[10, k] = s.i2, s.w2_applied, coil_voltage(p, s.w2_applied)
+            write_outputs(s, s.reference, two, out[:, k])
 
 
 @jit

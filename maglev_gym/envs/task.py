@@ -88,7 +88,7 @@ def observe(s, task, V, i_meas, w, out, i2_meas, w2, two):
     ``obs_mode="state"`` the true gap, velocity and current (see ``MagLevEnv``). With ``two``
     (the two-coil plant, ``MagLevTwoCoilEnv``) winding 2's current follows the first current
     and its command ``w2`` the first command."""
-    t = 1 if two else 0  # the slots after winding 2's current shift by one, after its command by two
+    shift = 1 if two else 0  # the slots after winding 2's current shift by one, after its command by two
     ref_obs = 2.0 * s.reference / task.z_max - 1.0
     if task.state_obs:
         out[0] = 2.0 * s.z / task.z_max - 1.0
@@ -96,17 +96,17 @@ def observe(s, task, V, i_meas, w, out, i2_meas, w2, two):
         out[2] = min(max(s.i / task.i_range, -1.0), 1.0)
         if two:
             out[3] = min(max(s.i2 / task.i2_range, -1.0), 1.0)
-        out[3 + t] = ref_obs
+        out[3 + shift] = ref_obs
         return
     out[0] = V / task.v_range
     out[1] = s.V_prev / task.v_range
     out[2] = i_meas / task.i_range
     if two:
         out[3] = i2_meas / task.i2_range
-    out[3 + t] = ref_obs
-    out[4 + t] = min(max(s.reference_voltage / task.v_range, -1.0), 1.0)  # the curve can leave a narrow ADC range
-    out[5 + t] = encode_duty(w, task)
+    out[3 + shift] = ref_obs
+    out[4 + shift] = min(max(s.reference_voltage / task.v_range, -1.0), 1.0)  # the curve can leave a narrow ADC range
+    out[5 + shift] = encode_duty(w, task)
     if two:
         out[7] = encode_duty(w2, task)
-    out[6 + 2 * t] = s.integral
-    out[7 + 2 * t] = min(max((s.reference_voltage - V) * task.error_k, -1.0), 1.0)
+    out[6 + 2 * shift] = s.integral
+    out[7 + 2 * shift] = min(max((s.reference_voltage - V) * task.error_k, -1.0), 1.0)
