@@ -19,9 +19,11 @@ import os
 import pathlib
 import tempfile
 import threading
+import warnings
 from typing import Any
 
 import numba
+import numba.core.event
 import numpy as np
 
 __all__ = ["jit", "jit_on_arrays", "compiled_for", "invalidate_stale_cache", "start_threads", "threads_usable"]
@@ -112,6 +114,50 @@ def _write_stamp(stamp: pathlib.Path, current: str) -> bool:
     return True
 
 invalidate_stale_cache()
+
+
+def _sources_state() -> tuple[tuple[int, int], ...]:
+    """Each source file's ``(mtime_ns, size)`` (the files found at import), or ``(-1, -1)`` for
+    one gone: whether a source changed under this process."""
+    state = []
+    for path in _SOURCES:
+        try:
+            st = os.stat(path)
+            state.append((st.st_mtime_ns, st.st_size))
+        except OSError:
+            state.append((-1, -1))
+    return tuple(state)
+
+
+_SOURCES = sorted(PACKAGE.rglob("*.py"))
+#: The sources as this process imported them: what its compiled code is made from.
+_IMPORTED_SOURCES = _sources_state()
+
+
+class _NoStaleSaves(numba.core.event.Listener):
+    """Keeps a process whose package sources were edited after its import from writing cache
+    files. Its machine code is compiled from the sources it imported, while the stamp (which
+    a later process may have renewed for the edited sources) would vouch for them: every
+    process after it would load the old code. numba saves a function's cache files just after
+    its ``numba:compile`` event ends; from a changed source on, that dispatcher saves nothing."""
+
+    def on_start(self, event: numba.core.event.Event) -> None:
+        pass
+
+    def on_end(self, event: numba.core.event.Event) -> None:
+        dispatcher = event.data["dispatcher"]
+        if not getattr(dispatcher.py_func, "__module__", "").startswith(__package__):
+            return
+        if _sources_state() != _IMPORTED_SOURCES:
+            from numba.core.caching import NullCache
+
+            if not isinstance(dispatcher._cache, NullCache):
+                warnings.warn(f"{__package__}'s sources changed since this process imported them: what it compiles from "
+                              f"now on is not cached (a new process uses the edited sources)", RuntimeWarning, stacklevel=2)
+                dispatcher._cache = NullCache()
+
+
+numba.core.event.register("numba:compile", _NoStaleSaves())
 
 
 def jit(fn: Any = None, **options: Any) -> Any:

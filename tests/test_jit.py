@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 
+import numpy as np
 import pytest
 
 from maglev_gym import _jit
@@ -90,3 +91,18 @@ def test_a_current_stamp_where_numba_cannot_write_does_not_keep_the_next_place_u
     monkeypatch.setattr(_jit, "_writable", lambda folder: folder != first[1].parent)  # the read-only tree
     _jit.invalidate_stale_cache()
     assert later[1].read_text() == _jit._sources_hash()
+
+
+def test_a_process_whose_sources_were_edited_after_its_import_caches_nothing_more(monkeypatch):
+    """Its code is the imported sources', while the stamp a later process renewed would vouch
+    for the edited ones: a save from it would serve the old code to every process after it."""
+    from numba.core.caching import NullCache
+
+    from maglev_gym.physics import model
+
+    dispatcher = model.drive_knee
+    monkeypatch.setattr(dispatcher, "_cache", dispatcher._cache)  # restored after the test
+    monkeypatch.setattr(_jit, "_IMPORTED_SOURCES", ())  # as if every source changed since the import
+    with pytest.warns(RuntimeWarning, match="sources changed since this process imported them"):
+        assert dispatcher(np.int16(0), np.int16(5)) == 5  # no knee: the volts themselves; a signature compiled now, not from the cache
+    assert isinstance(dispatcher._cache, NullCache)
