@@ -52,6 +52,7 @@ import numpy as np
 
 from agents.hyperparameters import HYPERPARAMS_DIR, Hyperparams, read_yaml_file
 from maglev_gym.checks import unwritable_reason
+from maglev_gym.outputs import replaced_file, write_text
 from maglev_gym.yaml_io import yaml_number
 
 __all__ = [
@@ -828,7 +829,7 @@ def _write_reports(study: Any, settings: StudySettings, folder: Path, *, base_en
         last = max(t.intermediate_values) if t.intermediate_values else None
         rows.append([t.number, _state(t), t.value, t.user_attrs.get("worker"), duration, last,
                      t.user_attrs.get("steps_trained"), *(t.params.get(k) for k in settings.search_space)])
-    _write_text(folder / "trials.csv", "".join(",".join(_csv_cell(c) for c in r) + "\n" for r in rows))
+    write_text(folder / "trials.csv", "".join(",".join(_csv_cell(c) for c in r) + "\n" for r in rows))
     written.append(folder / "trials.csv")
     complete = [t for t in trials if _state(t) == "COMPLETE"]
     counts = {s: sum(_state(t) == s for t in trials) for s in ("COMPLETE", "PRUNED", "FAIL", "RUNNING")}
@@ -858,12 +859,6 @@ def _write_reports(study: Any, settings: StudySettings, folder: Path, *, base_en
     if settings.plots:
         written += _plots(study, folder, verbose)
     return written
-
-
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
@@ -899,10 +894,9 @@ def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
             fig = first.figure
             fig.set_size_inches(10, 6)
             fig.tight_layout()
-            tmp = folder / f".{name}.tmp.png"
-            fig.savefig(tmp, dpi=100)
+            with replaced_file(folder / name) as tmp:
+                fig.savefig(tmp, dpi=100)
             plt.close(fig)
-            os.replace(tmp, folder / name)
             written.append(folder / name)
         except (ValueError, RuntimeError, ZeroDivisionError, optuna.exceptions.OptunaError) as exc:
             plt.close("all")

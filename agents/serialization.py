@@ -8,29 +8,21 @@ half-written file.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
-from maglev_gym.outputs import json_text, plain
+from maglev_gym.outputs import json_text, plain, write_text
 
 __all__ = ["plain", "write_json", "write_yaml"]
 
 
-def _write(path: Path, text: str) -> None:
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_json(path: str | Path, obj: Any) -> None:
     """``obj`` as strict JSON (``allow_nan=False`` after :func:`plain`), indented."""
-    _write(Path(path), json_text(obj))
+    write_text(path, json_text(obj))
 
 
 def write_yaml(path: str | Path, obj: Any) -> None:
     """``obj`` as YAML (keys sorted), through :func:`plain`."""
     import yaml
 
-    _write(Path(path), yaml.safe_dump(plain(obj), sort_keys=True))
+    write_text(path, yaml.safe_dump(plain(obj), sort_keys=True))

@@ -141,6 +141,8 @@ class _NoStaleSaves(numba.core.event.Listener):
     process after it would load the old code. numba saves a function's cache files just after
     its ``numba:compile`` event ends; from a changed source on, that dispatcher saves nothing."""
 
+    warned = False
+
     def on_start(self, event: numba.core.event.Event) -> None:
         pass
 
@@ -152,9 +154,12 @@ class _NoStaleSaves(numba.core.event.Listener):
             from numba.core.caching import NullCache
 
             if not isinstance(dispatcher._cache, NullCache):
+                dispatcher._cache = NullCache()
+                if self.warned:  # once a process (numba's compiles reset the warnings' registry)
+                    return
+                self.warned = True
                 warnings.warn(f"{__package__}'s sources changed since this process imported them: what it compiles from "
                               f"now on is not cached (a new process uses the edited sources)", RuntimeWarning, stacklevel=2)
-                dispatcher._cache = NullCache()
 
 
 numba.core.event.register("numba:compile", _NoStaleSaves())

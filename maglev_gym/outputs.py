@@ -2,7 +2,8 @@
 plain data their JSON holds, and the command lines' handling of an interruption.
 
 :func:`write_folder` renders into a temporary folder beside the output and moves what it
-wrote in at the end, so an error or Ctrl-C part way leaves the output folder as it was.
+wrote in at the end, so an error or Ctrl-C part way leaves the output folder as it was;
+:func:`replaced_file` does the same for one file (:func:`write_text` for a text).
 :func:`plain` turns numpy values, tuples, paths and dataclasses into what JSON and YAML hold,
 a non-finite float as ``None`` (JSON's ``null``: strict readers refuse a bare ``NaN``);
 :func:`json_text` is strict JSON of it. :func:`run_command` runs a command line's ``main`` so
@@ -29,7 +30,8 @@ import numpy as np
 
 from .checks import unwritable_reason
 
-__all__ = ["write_folder", "plain", "json_text", "sigterm_as_keyboard_interrupt", "signals_deferred", "run_command"]
+__all__ = ["write_folder", "replaced_file", "write_text", "plain", "json_text", "sigterm_as_keyboard_interrupt",
+           "signals_deferred", "run_command"]
 
 
 def plain(obj: Any) -> Any:
@@ -57,6 +59,33 @@ def plain(obj: Any) -> Any:
 def json_text(obj: Any) -> str:
     """``obj`` as strict JSON (``allow_nan=False`` after :func:`plain`), indented, with a final newline."""
     return json.dumps(plain(obj), indent=2, allow_nan=False) + "\n"
+
+
+@contextlib.contextmanager
+def replaced_file(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A temporary path beside ``path`` to write the file into; ``path`` is replaced by it
+    when the block ends without an error (an atomic rename), else it is removed and ``path``
+    stays as it was. Its name is unique (two writers of one file at once each write their
+    own) and keeps ``path``'s suffix (a plotting library picks the format by it)."""
+    path = Path(path)
+    while True:  # made exclusively, with the mode a new file gets (mkstemp's would be 0600)
+        tmp = path.with_name(f".{path.stem}.{secrets.token_hex(4)}{path.suffix}")
+        try:
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            break
+        except FileExistsError:
+            continue
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` (UTF-8) into the file ``path`` whole or not at all (:func:`replaced_file`)."""
+    with replaced_file(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
 
 
 def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], option: str | None = None,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shlex
 import subprocess
 import sys
@@ -216,6 +217,42 @@ def test_an_output_folder_gets_the_mode_a_new_folder_gets(tmp_path):
         os.umask(umask)
     assert stat.S_IMODE((tmp_path / "out").stat().st_mode) == 0o755
     assert (tmp_path / "out" / "table.md").read_text() == "x"
+
+
+def test_a_file_is_replaced_whole_by_concurrent_writers_with_a_new_file_s_mode(tmp_path):
+    """Each writer of one file writes its own temporary file (a fixed name had two writers
+    remove each other's), renamed over the file; a failed write leaves the file as it was."""
+    import os
+    import stat
+    import threading
+
+    from agents.serialization import write_json
+    from maglev_gym.outputs import replaced_file
+
+    path, errors = tmp_path / "report.json", []
+
+    def writer(k: int) -> None:
+        try:
+            for j in range(200):
+                write_json(path, {"writer": k, "j": j, "pad": "x" * 2000})
+        except OSError as err:
+            errors.append(err)
+
+    umask = os.umask(0o022)
+    try:
+        threads = [threading.Thread(target=writer, args=(k,)) for k in range(3)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        os.umask(umask)
+    assert errors == [] and json.loads(path.read_text())["j"] == 199
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644 and sorted(p.name for p in tmp_path.iterdir()) == ["report.json"]
+    with pytest.raises(RuntimeError), replaced_file(path) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("stopped")
+    assert json.loads(path.read_text())["j"] == 199 and len(list(tmp_path.iterdir())) == 1
 
 
 def test_negative_values_in_scientific_notation_and_duty2_zero_are_read(capsys):

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from maglev_gym.outputs import write_text
+
 from .spec import ControllerSpec
 
 __all__ = ["c_sources", "write_c"]
@@ -455,8 +457,6 @@ def write_c(spec: ControllerSpec, folder: str | Path) -> list[Path]:
     out = []
     for name, text in c_sources(spec).items():
         path = folder / name
-        tmp = path.with_name(f".{name}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
+        write_text(path, text)
         out.append(path)
     return out

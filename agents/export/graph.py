@@ -24,6 +24,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from maglev_gym.outputs import replaced_file
+
 from .spec import ControllerSpec
 
 __all__ = ["ControllerModule", "export_onnx", "onnx_session", "metadata"]
@@ -248,20 +250,19 @@ def export_onnx(spec: ControllerSpec, path: str | Path) -> Path:
     args = (torch.zeros(1, spec.obs_dim), torch.zeros(1, module.state_size, dtype=F64), torch.ones(1, 1))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    batch = {0: "batch"}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
-        torch.onnx.export(module, args, str(tmp), dynamo=False, input_names=["obs", "state", "first"],
-                          output_names=["duty", "next_state"], opset_version=17,
-                          dynamic_axes={"obs": batch, "state": batch, "first": batch, "duty": batch, "next_state": batch})
-    model = onnx.load(str(tmp))
-    for key, value in metadata(spec).items():
-        entry = model.metadata_props.add()
-        entry.key, entry.value = key, value
-    onnx.checker.check_model(model)
-    onnx.save(model, str(tmp))
-    tmp.replace(path)
+    with replaced_file(path) as tmp:
+        batch = {0: "batch"}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
+            torch.onnx.export(module, args, str(tmp), dynamo=False, input_names=["obs", "state", "first"],
+                              output_names=["duty", "next_state"], opset_version=17,
+                              dynamic_axes={"obs": batch, "state": batch, "first": batch, "duty": batch, "next_state": batch})
+        model = onnx.load(str(tmp))
+        for key, value in metadata(spec).items():
+            entry = model.metadata_props.add()
+            entry.key, entry.value = key, value
+        onnx.checker.check_model(model)
+        onnx.save(model, str(tmp))
     return path
 
 

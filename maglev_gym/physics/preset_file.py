@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from ..outputs import write_text
 from ..yaml_io import safe_load
 from .magnetics import (
     LAW_CODES,
@@ -325,10 +326,5 @@ def write_preset_file(path: str | os.PathLike[str], params: PlantParams, **secti
         raise ValueError(f"{str(path)!r} is a directory, not a preset file")
     text = preset_file_text(params, **sections)
     out.parent.mkdir(parents=True, exist_ok=True)  # written only once the text is whole and checked
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+    write_text(out, text)
     return out
