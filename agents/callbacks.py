@@ -12,8 +12,8 @@
   training and reports to the Optuna trial, which its pruner may stop (:mod:`agents.optimize`).
 * :class:`CheckpointCallback` is SB3's, and :class:`MagLevEvalCallback`'s evaluation writes its
   files, with a Ctrl-C or ``kill`` held back meanwhile (:func:`maglev_gym.outputs.signals_deferred`:
-  SB3 writes its model, statistics and evaluations in place, and one interrupted there left a
-  truncated ``best_model.zip``).
+  SB3 writes its model, statistics and evaluations in place, and an interruption there would
+  leave a truncated ``best_model.zip``).
 """
 
 from __future__ import annotations

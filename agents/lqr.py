@@ -577,8 +577,8 @@ class LQRController:
             rf, rdf = r, np.zeros(n)
         x_eq, w_eq, idx = self._operating_point(rf)
         # the regulator's set-point moves at the prefilter's rate; the observer predicts about
-        # the equilibrium itself (a point moving at rdf is none: its prediction lost dt rdf of gap
-        # a step, which the correction put into the velocity, 25 mm/s off during a 3.5 mm step)
+        # the equilibrium itself (a point moving at rdf is none: its prediction would lose dt rdf
+        # of gap a step, which the correction would put into the velocity estimate)
         x_set = x_eq.copy()
         x_set[:, 1] = rdf
         if self.scheduled:

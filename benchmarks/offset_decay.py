@@ -1,6 +1,6 @@
 """How fast each controller removes the measured tracking error after a release.
 
-    python benchmarks/offset_decay.py logs/final5/ppo/MagLev-v0_2/best_model.zip logs/sac/MagLev-v0_1/best_model.zip
+    python benchmarks/offset_decay.py logs/ppo/MagLev-v0_2/best_model.zip logs/sac/MagLev-v0_1/best_model.zip
     python benchmarks/offset_decay.py --scenario randomized --seed 777 path/to/model.zip
 
 Plays a harness scenario (``randomized`` by default: 100 released balls on randomised plants,

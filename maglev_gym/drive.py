@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 from ._jit import jit
+from .checks import check_bool, check_int
 
 __all__ = ["PWMDrive", "command"]
 
@@ -45,8 +46,10 @@ class PWMDrive:
     ``[-1, 1]`` (an H-bridge), else ``[0, 1]``."""
 
     def __init__(self, pwm_bits: int | None = 10, delay_steps: int = 0, ideal: bool = False, bipolar: bool = False) -> None:
-        self.ideal = bool(ideal)
-        self.bipolar = bool(bipolar)
+        self.ideal = check_bool("drive.ideal", ideal)
+        self.bipolar = check_bool("drive.bipolar", bipolar)
+        pwm_bits = None if pwm_bits is None else check_int("drive.pwm_bits", pwm_bits, 1, 24)
+        delay_steps = check_int("drive.delay_steps", delay_steps, 0, 1)
         #: the lowest duty: -1 for a bipolar drive, else 0
         self.w_min = -1.0 if bipolar else 0.0
         self.pwm_bits = None if ideal else pwm_bits

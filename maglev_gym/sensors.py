@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from ._jit import jit
-from .checks import check_number
+from .checks import check_bool, check_int, check_number
 from .rng import normal_pair
 
 __all__ = ["MAX_SENSOR_VOLTS", "OpticalSensor", "CurrentSensor", "SensorEffects", "MLS_CURVE", "curve", "read_gap",
@@ -164,6 +164,11 @@ class OpticalSensor:
         noise_v: float = 0.039,
         ideal: bool = False,
     ) -> None:
+        z_max = check_number("z_max", z_max, 0.0, lo_open=True)
+        v_range = check_number("sensor.v_range", v_range, 0.01, MAX_SENSOR_VOLTS)
+        adc_bits = None if adc_bits is None else check_int("sensor.adc_bits", adc_bits, 1, 24)
+        noise_v = check_number("sensor.noise_v", noise_v, 0.0, MAX_SENSOR_VOLTS)
+        ideal = check_bool("sensor.ideal", ideal)
         k = z_max / MLS_CURVE["z_ref"]
         self.c = MLS_CURVE["c"]
         self.A = MLS_CURVE["A"]
@@ -208,9 +213,9 @@ class CurrentSensor:
     """Coil current measurement: ``clip(i + noise, -i_range, i_range)`` [A] (a sense amplifier)."""
 
     def __init__(self, i_range: float, noise_a: float = 6.5e-3, ideal: bool = False) -> None:
-        self.i_range = float(i_range)
-        self.noise_a = 0.0 if ideal else float(noise_a)
-        self.ideal = bool(ideal)
+        self.i_range = check_number("sensor.current_range", i_range, 0.0, lo_open=True)
+        self.ideal = check_bool("sensor.ideal", ideal)
+        self.noise_a = 0.0 if ideal else check_number("sensor.current_noise", noise_a, 0.0)
 
 
 @dataclass(frozen=True)

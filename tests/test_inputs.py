@@ -577,3 +577,24 @@ def test_the_modal_forms_refuse_a_wrong_type_as_a_type_error():
         modal.modal(np.eye(2, dtype=bool))
     with pytest.raises(ValueError, match=r"A must be a 2-D array of numbers, got shape \(3,\)"):
         modal.modal([1.0, 2.0, 3.0])
+
+
+def test_the_drive_and_sensor_classes_check_what_they_are_given():
+    """``PWMDrive``, ``OpticalSensor`` and ``CurrentSensor`` are public: made by hand, they
+    refuse what the env's keywords refuse (the step runs delays of 0 or 1 only)."""
+    from maglev_gym.drive import PWMDrive
+    from maglev_gym.sensors import CurrentSensor, OpticalSensor
+
+    with pytest.raises(ValueError, match=r"drive.delay_steps must be .*got 5"):
+        PWMDrive(delay_steps=5)
+    with pytest.raises(ValueError, match=r"drive.pwm_bits .*got -3"):
+        PWMDrive(pwm_bits=-3)
+    with pytest.raises(TypeError, match="drive.ideal must be a bool"):
+        PWMDrive(ideal="false")
+    with pytest.raises(ValueError, match="sensor.v_range"):
+        OpticalSensor(0.02, v_range=0.0)
+    with pytest.raises(ValueError, match="z_max"):
+        OpticalSensor(-0.02)
+    with pytest.raises(ValueError, match="sensor.current_noise"):
+        CurrentSensor(3.0, noise_a=-1.0)
+    assert PWMDrive(pwm_bits=None, delay_steps=1).levels == 0.0 and CurrentSensor(3.0, ideal=True).noise_a == 0.0

@@ -66,7 +66,7 @@ ERROR_OBS_RANGE = 1e-3
 #: Episodes per sampler call (the :class:`~maglev_gym.randomization.EpisodePool` block) at a
 #: reset, for the single env and batched envs of up to this many members (larger batches draw
 #: ``num_envs``), and per later call (:data:`REFILL_BLOCK`, or ``num_envs``): the sampler's
-#: fixed cost per call then spreads over more episodes (docs/experiments.md, 2026-12-23).
+#: fixed cost per call then spreads over more episodes (docs/experiments.md).
 #: Both within :data:`BLOCK_REFERENCES`.
 EPISODE_BLOCK = 256
 REFILL_BLOCK = 4096

@@ -27,7 +27,7 @@ episode record with the same measurement and observation stages.
 The stages of effects and of a second winding sit behind ``extended``, an argument of every
 loop here: ``None`` in an env with neither, ``True`` otherwise. numba drops a branch on
 ``extended is not None`` before typing where the argument is ``None``, so it compiles a default
-env's step without those stages (its cold start is seconds shorter) and an extended env's with
+env's step without those stages (a shorter cold start) and an extended env's with
 them: one source, two machine codes.
 """
 

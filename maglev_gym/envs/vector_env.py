@@ -25,8 +25,8 @@ PARALLEL_MIN_ENVS = 32
 #: Every this many steps a threaded env times :data:`PROBE_STEPS` steps of each loop (the same
 #: results) and runs the quicker until the next comparison. Where other processes keep the
 #: cores busy, numba's OpenMP threads spin while the thread they wait for is not scheduled, and
-#: a threaded step waits out a scheduler time slice (64 members: 7.8 ms against 0.06 ms
-#: serial; docs/experiments.md).
+#: a threaded step waits out a scheduler time slice (two orders of magnitude slower than the
+#: serial loop: docs/experiments.md has the measurements).
 PROBE_EVERY = 1000
 PROBE_STEPS = 3
 #: The first comparison's step (the threaded loop before it: the first steps wake the threads)

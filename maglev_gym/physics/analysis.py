@@ -62,7 +62,8 @@ INPUT_NAMES = {"voltage": "u", "duty": "w"}
 
 
 class Equilibrium(NamedTuple):
-    """An operating point: ``x = (gap, 0, current)`` held by ``voltage = E * duty``.
+    """An operating point: ``x = (gap, 0, current)`` held by the coil ``voltage`` the drive
+    applies at ``duty`` (``u = coil_voltage(w)``: ``E w + u_offset`` through the drive's knee).
 
     With effects or two windings ``x`` has the components of :func:`~.dynamics.state_names`
     (the eddy current is 0 at rest; ``T`` the winding's temperature), and a two-coil plant's
@@ -71,7 +72,7 @@ class Equilibrium(NamedTuple):
 
     x: np.ndarray  #: state (z, v, i), shape (3,) (or (3, N) for array gaps)
     voltage: Any  #: u [V]
-    duty: Any  #: w = u / E
+    duty: Any  #: w, the duty whose coil voltage is ``voltage``
     gap: Any  #: z [m]
     current: Any  #: i [A]
 
@@ -440,7 +441,7 @@ def jacobian(params: PlantParams, x: Any, u: Any, *, effects: Any = None) -> tup
 
     ``A`` has shape ``(3, 3)`` and ``B`` ``(3, 1)`` for one state; a batch ``x`` of shape
     ``(3, N)`` gives ``(3, 3, N)`` and ``(3, 1, N)``. The gap must lie in ``[0, z_max]`` and
-    ``u`` in ``[0, E]``. With effects or two windings (:func:`.model.full_jacobian`, without
+    ``u`` in the drive's range ``[u(w_min), u(1)]``. With effects or two windings (:func:`.model.full_jacobian`, without
     the drive's limits) the state has :func:`~.dynamics.state_names`' components and ``B``
     one column per driven winding.
     """

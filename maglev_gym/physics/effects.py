@@ -215,9 +215,9 @@ class EffectParams:
 
 # -- per-preset values ----------------------------------------------------------------------
 #: Winding temperature rise [K] of a continuous hold at the nominal gap: the thermal
-#: resistance of every preset is chosen so that it rises this much (the mls estimate below).
+#: resistance of every preset is chosen so that it rises this much (docs/effects.md derives it for mls).
 HOLD_RISE = 20.0
-#: Thermal time constant ``R_th C_th`` of the winding [s] (the mls estimate below).
+#: Thermal time constant ``R_th C_th`` of the winding [s] (docs/effects.md's estimate for mls).
 THERMAL_TIME = 1120.0
 #: Ball diameters measured or published per preset [m]; the others are solid steel spheres
 #: of the preset's mass (``d = (6 m / (pi rho_steel))^(1/3)``). mls's is the INTECO ball of

@@ -752,8 +752,8 @@ def full_substep(x, u1, u2, p, force, h, books):
     past the drive's limit is split: up to the crossing (from the free slope), the current put
     on the limit there (:func:`_onto_limit`), and on from it held (again for another winding's
     crossing, at most :data:`LIMIT_SPLITS` times): across the limit's kink RK4's stages would
-    overshoot it by ``h di/dt`` and the drive then hold that (16-20 % on the two-coil plant's
-    fast differential mode at the env's sub-steps; split, 0.3 % at most under random commands)."""
+    overshoot it by ``h di/dt`` and the drive then hold that (most on the two-coil plant's fast
+    differential mode; docs/experiments.md has the measurements)."""
     rest = h
     x2, x3, x4, free = full_rk4_stages(x, u1, u2, p, force, rest)
     for _ in range(LIMIT_SPLITS):
