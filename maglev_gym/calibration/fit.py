@@ -69,7 +69,7 @@ from .simulate import (
     current_response,
     current_substeps,
     held_current,
-    held_current_at,
+    held_current_of,
     law_values,
     simulate_current,
 )
@@ -487,9 +487,7 @@ def _force_fit(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit]) -> Sol
         rec = plants.record({**electrical, **v})
         out = []
         for zz, ii, w in zip(z, i, weights, strict=True):
-            ih = np.empty_like(zz)
-            held_current_at(rec[0], zz, ih)
-            out.append(w * (ih / ii - 1.0))
+            out.append(w * (held_current_of(rec, zz) / ii - 1.0))
         return np.concatenate(out)
 
     problem = Problem(

@@ -34,9 +34,9 @@ import numpy as np
 
 from .._jit import jit
 from ..physics import PlantParams, dynamics
-from ..physics.model import PlantState, coil_voltage, derivatives, holding_current, magnetics
+from ..physics.model import PlantState, coil_voltage, derivatives, holding_current_at, magnetics
 
-__all__ = ["current_response", "law_at", "held_current_at", "simulate_current", "current_substeps", "law_values", "held_current"]
+__all__ = ["current_response", "law_at", "held_current_of", "simulate_current", "current_substeps", "law_values", "held_current"]
 
 
 @jit
@@ -138,17 +138,13 @@ def law_values(params: PlantParams, gaps: np.ndarray) -> tuple[np.ndarray, np.nd
     return L, F1
 
 
-@jit
-def held_current_at(p, Z, out):
-    """``out[k]``: the current [A] whose force holds the ball of plant ``p`` at rest at ``Z[k]``
-    (:func:`~maglev_gym.physics.model.holding_current`)."""
-    for k in range(Z.shape[0]):
-        out[k] = holding_current(p, Z[k])
-
-
 def held_current(params: PlantParams, gaps: np.ndarray) -> np.ndarray:
-    """The holding current [A] of the scalar plant ``params`` at ``gaps`` [m]."""
+    """The holding current [A] of the scalar plant ``params`` at ``gaps`` [m]
+    (:func:`~maglev_gym.physics.model.holding_current` at each)."""
+    return held_current_of(params.records(), gaps)
+
+
+def held_current_of(record: np.ndarray, gaps: np.ndarray) -> np.ndarray:
+    """:func:`held_current` of a one-plant record array (the fits' residuals build one)."""
     z = np.ascontiguousarray(gaps, dtype=float)
-    out = np.empty_like(z)
-    held_current_at(params.records()[0], z, out)
-    return out
+    return holding_current_at(np.repeat(record, z.shape[0]), z)
