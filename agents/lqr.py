@@ -67,6 +67,7 @@ import scipy.linalg
 
 from maglev_gym import physics
 from maglev_gym.checks import check_bool, check_int, check_number
+from maglev_gym.sensors import CURRENT_NOISE
 
 __all__ = [
     "LQRWeights",
@@ -111,7 +112,7 @@ class ObserverNoise:
     """
 
     gap: float = 2.7e-5
-    current: float = 6.5e-3
+    current: float = CURRENT_NOISE
     accel: float = 2.0
     current_process: float = 0.02
     bias_rate: float = 5.0

@@ -44,7 +44,7 @@ from ._jit import jit
 from .checks import check_bool, check_int, check_number
 from .rng import normal_pair
 
-__all__ = ["MAX_SENSOR_VOLTS", "OpticalSensor", "CurrentSensor", "SensorEffects", "MLS_CURVE", "curve", "read_gap",
+__all__ = ["MAX_SENSOR_VOLTS", "NOISE_V", "CURRENT_NOISE", "CURRENT_RANGE_FACTOR", "OpticalSensor", "CurrentSensor", "SensorEffects", "MLS_CURVE", "curve", "read_gap",
            "read_current", "lag_step", "read_gap_effects", "start_light"]
 
 #: The largest voltage [V] a sensor setting may hold (the ADC range ``sensor.v_range``, the
@@ -56,6 +56,15 @@ MAX_SENSOR_VOLTS = 1000.0
 #: s [m], and the travel the curve is scaled from (mls's 20 mm: another preset's curve is
 #: stretched by its ``z_max / z_ref``, so the same volts of noise are more metres of gap there).
 MLS_CURVE = {"c": -0.002, "A": 9.94, "z0": 10.25e-3, "s": 6.89e-3, "z_ref": 0.020}
+#: The sensor output's noise std [V]: the measured 2.7e-5 m position noise (plant-data.md)
+#: times the curve's slope at its centre (9.94 V / 6.89 mm; the source does not say at which
+#: gap it was measured: at mls's nominal 8 mm the slope is 10 % less).
+NOISE_V = 0.039
+#: The current measurement's noise std [A] (6.5 mA measured, plant-data.md).
+CURRENT_NOISE = 6.5e-3
+#: A current sense range is this many times the full-duty current ``u(1) / R`` (a sense
+#: amplifier sized with headroom above what the drive can push through the coil at rest).
+CURRENT_RANGE_FACTOR = 1.5
 
 
 @jit
@@ -161,7 +170,7 @@ class OpticalSensor:
         z_max: float,
         v_range: float = 10.0,
         adc_bits: int | None = 12,
-        noise_v: float = 0.039,
+        noise_v: float = NOISE_V,
         ideal: bool = False,
     ) -> None:
         z_max = check_number("z_max", z_max, 0.0, lo_open=True)
@@ -212,7 +221,7 @@ class OpticalSensor:
 class CurrentSensor:
     """Coil current measurement: ``clip(i + noise, -i_range, i_range)`` [A] (a sense amplifier)."""
 
-    def __init__(self, i_range: float, noise_a: float = 6.5e-3, ideal: bool = False) -> None:
+    def __init__(self, i_range: float, noise_a: float = CURRENT_NOISE, ideal: bool = False) -> None:
         self.i_range = check_number("sensor.current_range", i_range, 0.0, lo_open=True)
         self.ideal = check_bool("sensor.ideal", ideal)
         self.noise_a = 0.0 if ideal else check_number("sensor.current_noise", noise_a, 0.0)

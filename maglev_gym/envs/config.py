@@ -30,7 +30,14 @@ from ..physics.effects import (
 )
 from ..physics.two_coil import two_coil_preset
 from ..randomization import RandomizationConfig, corner_plants, rest_duty
-from ..sensors import MAX_SENSOR_VOLTS, SensorEffects
+from ..sensors import (
+    CURRENT_NOISE,
+    CURRENT_RANGE_FACTOR,
+    MAX_SENSOR_VOLTS,
+    MLS_CURVE,
+    NOISE_V,
+    SensorEffects,
+)
 from .disturbances import Disturbance, check_disturbances
 
 __all__ = [
@@ -66,18 +73,17 @@ class SensorConfig:
 
     Attributes:
         ideal: no noise, no ADC quantisation, gain 1 and offset 0 (the exact nominal curve).
-        noise_v: sensor output noise std [V]; 0.039 V is the measured 2.7e-5 m position noise
-            times the curve's slope at its centre (9.94 V / 6.89 mm; the source does not say at
-            which gap it was measured: at mls's nominal 8 mm the slope is 10 % less).
-        current_noise: current measurement noise std [A] (6.5e-3 A measured).
+        noise_v: sensor output noise std [V] (:data:`~maglev_gym.sensors.NOISE_V`: the measured
+            position noise through the curve's slope).
+        current_noise: current measurement noise std [A] (6.5 mA measured).
         adc_bits: ADC resolution over ``[-v_range, v_range]``, ``None`` for none.
         v_range: ADC input range [V].
         current_range: current sense range [A]; ``None``: 1.5 u(1) / R of the nominal plant (1.5 E / R for an affine drive).
     """
 
     ideal: bool = False
-    noise_v: float = 0.039
-    current_noise: float = 6.5e-3
+    noise_v: float = NOISE_V
+    current_noise: float = CURRENT_NOISE
     adc_bits: int | None = 12
     v_range: float = 10.0
     current_range: float | None = None
@@ -291,7 +297,7 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
 def default_reference_range(z_max: float) -> tuple[float, float]:
     """The reference range [m] of an env whose keywords and preset file give none: 5-12 mm on
     mls's 20 mm travel, scaled with the travel ``z_max``."""
-    k = float(z_max) / 0.020
+    k = float(z_max) / MLS_CURVE["z_ref"]
     return 0.005 * k, 0.012 * k
 
 
@@ -311,7 +317,7 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
         cfg = dataclasses.replace(cfg, effects=spec)
     check_effects_allowed(p, spec.plant)
     z_max = float(p.z_max)
-    k = z_max / 0.020
+    k = z_max / MLS_CURVE["z_ref"]  # the defaults scale from mls's travel
     # every value is stored as the Python number or bool it was checked as (a numpy bool or
     # float32 given in a nested dict would otherwise stay one: the config must dump to YAML);
     # the upper ends are what a maglev rig's loop can be (a control period of a second is far
@@ -328,7 +334,7 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     check_choice("obs_mode", cfg.obs_mode, OBS_MODES)
 
     s = cfg.sensor
-    i_range = s.current_range if s.current_range is not None else 1.5 * float(p.coil_voltage(1.0)) / float(p.R)
+    i_range = s.current_range if s.current_range is not None else CURRENT_RANGE_FACTOR * float(p.coil_voltage(1.0)) / float(p.R)
     s = dataclasses.replace(
         s, ideal=check_bool("sensor.ideal", s.ideal),
         adc_bits=None if s.adc_bits is None else check_int("sensor.adc_bits", s.adc_bits, 1, 24),

@@ -18,7 +18,7 @@ from .. import physics
 from ..checks import check_real_array
 from ..drive import PWMDrive
 from ..randomization import EpisodePool, sample_episodes, start_state
-from ..sensors import CurrentSensor, OpticalSensor
+from ..sensors import CURRENT_RANGE_FACTOR, MLS_CURVE, CurrentSensor, OpticalSensor
 from .config import MagLevConfig, config_plant, make_config, make_two_coil_config, sensor_effects_of
 from .records import (
     DISTURBANCE_CODES,
@@ -151,8 +151,8 @@ class MagLevCore:
         self.v_scale = 5.0 * math.sqrt(2.0 * float(p.g) * self.z_max)
         if self.TWO_COIL:
             self.obs_names = TWO_COIL_SENSOR_OBS if cfg.obs_mode == "sensor" else TWO_COIL_STATE_OBS
-            #: winding 2's current sense range [A] (1.5 times its full-duty current)
-            self.current2_range = 1.5 * float(p.coil_voltage(1.0)) / float(p.second_winding.R)
+            #: winding 2's current sense range [A] (CURRENT_RANGE_FACTOR times its full-duty current)
+            self.current2_range = CURRENT_RANGE_FACTOR * float(p.coil_voltage(1.0)) / float(p.second_winding.R)
         else:
             self.obs_names = SENSOR_OBS if cfg.obs_mode == "sensor" else STATE_OBS
         self._output_rows = TWO_COIL_OUTPUT_ROWS if self.TWO_COIL else OUTPUT_ROWS
@@ -221,7 +221,7 @@ class MagLevCore:
         t["integral_band"] = math.inf if cfg.integral_band is None else cfg.integral_band * sensor.A / sensor.s
         # sensor-space error in units of ERROR_OBS_RANGE of gap at the curve's centre
         # (|dV/dz| = A / s there): 1 mm on mls -> 1.44 V
-        t["error_k"] = sensor.s / (sensor.A * ERROR_OBS_RANGE * self.z_max / 0.020)
+        t["error_k"] = sensor.s / (sensor.A * ERROR_OBS_RANGE * self.z_max / MLS_CURVE["z_ref"])
         t["v_scale"] = self.v_scale
         t["inputs"] = self._inputs
         t["w_min"] = self.drive.w_min
