@@ -60,8 +60,9 @@ if TYPE_CHECKING:  # SB3 is imported when a run starts: --help and the argument 
 PROG = "train.py"
 
 #: env keyword arguments a hyperparameter file's ``env_kwargs`` give every env of the run (the
-#: final harness evaluation's included): what the model observes, and the plant it is for
-RUN_ENV_KEYS = (*OBSERVATION_ENV_KEYS, "preset")
+#: final harness evaluation's included): what the model observes, the drive it acts through and
+#: the plant it is for
+RUN_ENV_KEYS = (*OBSERVATION_ENV_KEYS, "drive", "preset")
 
 
 # --------------------------------------------------------------------------------------
@@ -455,14 +456,18 @@ def continued_env_kwargs(path: Path, env_kwargs: dict, verbose: bool = True) -> 
     on stdout); another value for one of them is refused: the model would continue on another
     task without a word."""
     from maglev_gym.envs.config import MagLevConfig
+    from maglev_gym.envs.config import sub_config as config_sub
     from maglev_gym.physics.preset_file import same_preset
 
     saved = {k: v for k, v in (run_args(path).get("env_kwargs") or {}).items() if k in RUN_ENV_KEYS}
     # what the run trained with: its args.yml's values, else the env's defaults
-    defaults = {f.name: f.default for f in dataclasses.fields(MagLevConfig) if f.name in RUN_ENV_KEYS}
+    defaults = {f.name: None if f.name == "drive" else f.default for f in dataclasses.fields(MagLevConfig)
+                if f.name in RUN_ENV_KEYS}
     trained = {**defaults, **saved}
 
     def same(key: str, a: Any, b: Any) -> bool:
+        if key == "drive":  # a dict of some fields, or the default: the settings they make
+            return config_sub("drive", a) == config_sub("drive", b)
         return same_preset(a, b) if key == "preset" else a == b
 
     changed = {k: (trained[k], env_kwargs[k]) for k in trained if k in env_kwargs and not same(k, trained[k], env_kwargs[k])}
@@ -799,7 +804,7 @@ def trial_objective(config: TrainConfig):
     from agents.optimize import evaluation_points, objective_suite, score_model, worker_id
 
     settings = config.study
-    suite = objective_suite(config.env_kwargs.get("preset", "mls"), settings.scenarios, settings.episodes)
+    suite = objective_suite(config.env_kwargs.get("preset", "mls"), settings.scenarios, settings.episodes, config.env_id)
     points = evaluation_points(config.n_timesteps, settings.n_evaluations)
 
     def objective(trial) -> float:

@@ -241,6 +241,8 @@ class MagLevEvalCallback(EvalCallback):
             self.logger.record("eval/success_rate", self.last_metrics["success_rate"])
             self.logger.record("eval/mean_duty", self.last_metrics["mean_duty"])
             self.logger.record("eval/ep_length", self.last_metrics["ep_length"])
+            # a row of its own after SB3's evaluation row: with its step, as SB3 writes that one
+            self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
             self.logger.dump(self.num_timesteps)
             if self.log_path is not None:
                 path = Path(self.log_path).parent / "evaluations.csv"  # SB3: <log_path>/evaluations

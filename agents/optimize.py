@@ -252,13 +252,13 @@ def check_search_space(algo: str, space: dict[str, Dimension], entry: dict, file
 # --------------------------------------------------------------------------------------
 
 
-def objective_suite(preset: str, scenarios: str, episodes: int) -> list:
+def objective_suite(preset: str, scenarios: str, episodes: int, env_id: str = "MagLev-v0") -> list:
     """The fixed, seeded episodes every trial is scored on: the harness's default suite for
-    ``preset`` (its seeds), ``scenarios`` of it, ``episodes`` each. ``ValueError`` for an
-    unknown scenario name."""
+    ``preset`` on ``env_id`` (its seeds; ``MagLevTwoCoil-v0``: the two-coil plant's), ``scenarios``
+    of it, ``episodes`` each. ``ValueError`` for an unknown scenario name."""
     from agents.evaluation import default_suite, select
 
-    return select(default_suite(preset, episodes=episodes), scenarios)
+    return select(default_suite(preset, episodes=episodes, env_id=env_id), scenarios)
 
 
 def score_model(model: Any, hyperparams: Hyperparams, wrappers: tuple[str, ...], suite: list,

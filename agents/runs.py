@@ -40,7 +40,7 @@ __all__ = [
 #: env keyword arguments that define what a model observes (the observation's layout, its time
 #: step, the error integral's scale): train.py gives them to every env of a run, and a model's
 #: evaluation entry carries them (:func:`observation_env_kwargs`), so the harness rebuilds the
-#: env the model was trained on
+#: env the model was trained on (a bipolar drive's polarity too: :func:`observation_env_kwargs`)
 OBSERVATION_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time", "integral_band")
 
 
@@ -114,8 +114,18 @@ def observation_env_kwargs(path: str | Path) -> dict[str, Any]:
 
 
 def _observation_keys(env_kwargs: Any) -> dict[str, Any]:
-    """The :data:`OBSERVATION_ENV_KEYS` among an ``args.yml``'s ``env_kwargs``."""
-    return {k: env_kwargs[k] for k in OBSERVATION_ENV_KEYS if k in env_kwargs} if isinstance(env_kwargs, dict) else {}
+    """The :data:`OBSERVATION_ENV_KEYS` among an ``args.yml``'s ``env_kwargs``, and
+    ``drive={"bipolar": True}`` for a run on a bipolar drive: its action is a duty in ``[-1, 1]``
+    and its observation encodes the previous one so (on a one-way drive the same model's
+    actions would be clipped at 0). The drive's other settings are not the model's: a scenario
+    may set them (``delay`` its delay)."""
+    if not isinstance(env_kwargs, dict):
+        return {}
+    keys = {k: env_kwargs[k] for k in OBSERVATION_ENV_KEYS if k in env_kwargs}
+    drive = env_kwargs.get("drive")
+    if isinstance(drive, dict) and drive.get("bipolar") is True:
+        keys["drive"] = {"bipolar": True}
+    return keys
 
 
 def statistics_for(model_path: str | Path) -> Path | None:

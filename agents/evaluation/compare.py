@@ -200,20 +200,28 @@ def _check_result(result: Any) -> None:
         raise ValueError(f"expected compare_with_baselines(...)'s result (a dict with 'entries' and 'episodes'), got {result!r}")
 
 
+#: Fewer episodes than this on the verdict's scenario: its text says they are too few to tell
+#: (a trained agent's margin over ``lqr`` is micrometres of RMS: a handful of episodes cannot show it).
+MIN_VERDICT_EPISODES = 20
+
+
 def verdict(result: dict, name: str, reference: str = "lqr", scenario: str = "randomized") -> dict | None:
     """Does entry ``name`` of :func:`compare_with_baselines`'s ``result`` beat ``reference`` on
     ``scenario``: a success rate at least the reference's and a lower RMS gap error. ``None``
-    when either was not evaluated there."""
+    when either was not evaluated there. ``episodes``: the scenario's count; below
+    :data:`MIN_VERDICT_EPISODES` the text says so."""
     _check_result(result)
     rows = {k: e["scenarios"].get(scenario) for k, e in result["entries"].items()}
     me, ref = rows.get(name), rows.get(reference)
     if not me or not ref:
         return None
     ok = me["success_rate"] >= ref["success_rate"] and me["rms_mm"] < ref["rms_mm"]
-    text = (f"{'BEATS' if ok else 'does not beat'} {reference} on {scenario}: success "
+    episodes = int(result["episodes"].get(scenario, 0))
+    few = f" ({episodes} episodes: too few to tell)" if episodes < MIN_VERDICT_EPISODES else ""
+    text = (f"{'BEATS' if ok else 'does not beat'} {reference} on {scenario}{few}: success "
             f"{success_percent(me['success_rate'])}% vs {success_percent(ref['success_rate'])}%, RMS gap error "
             f"{me['rms_mm']:.3f} vs {ref['rms_mm']:.3f} mm")
-    return {"beats_lqr": bool(ok), "scenario": scenario, "text": text}
+    return {"beats_lqr": bool(ok), "scenario": scenario, "episodes": episodes, "text": text}
 
 
 _COLUMNS = (("success_rate", "success", "{}%"), ("rms_mm", "RMS mm", "{:.3f}"),

@@ -62,7 +62,7 @@ def env_kwargs_for(scenario: Scenario, preset: str | None = None, env_overrides:
     and a different value from the scenario or the overrides is a ``ValueError`` naming both,
     as the policy would otherwise see an observation it was not trained on.
     """
-    kw = {**(env_overrides or {}), **scenario.env_kwargs}
+    kw = _merged(env_overrides or {}, scenario.env_kwargs)
     if preset is not None:
         own = scenario.env_kwargs.get("preset")
         if own is not None and str(own) != str(preset):
@@ -71,10 +71,28 @@ def env_kwargs_for(scenario: Scenario, preset: str | None = None, env_overrides:
                              f"scenarios for it (default_suite({str(preset)!r}))")
         kw["preset"] = preset
     for key, value in (required or {}).items():
+        if isinstance(value, dict) and isinstance(kw.get(key), dict):  # a sub-config: field by field
+            clash = {f: v for f, v in value.items() if f in kw[key] and kw[key][f] != v}
+            if clash:
+                raise ValueError(f"scenario {scenario.name!r} runs with {key}={kw[key]!r}, but {policy} "
+                                 f"needs {key} {clash!r} (the observation and action it was trained on)")
+            kw[key] = {**kw[key], **value}
+            continue
         if key in kw and kw[key] != value:
             raise ValueError(f"scenario {scenario.name!r} runs with {key}={kw[key]!r}, but {policy} "
                              f"needs {key}={value!r} (the observation it was trained on)")
         kw[key] = value
+    return kw
+
+
+def _merged(under: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``over``'s keyword arguments over ``under``'s; a sub-config (``drive``, ``sensor``,
+    ``reference``, ... given as dicts in both) merged field by field, ``over``'s field winning:
+    a scenario's delayed drive keeps a run's bipolar one."""
+    kw = {**under, **over}
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(under.get(key), dict):
+            kw[key] = {**under[key], **value}
     return kw
 
 

@@ -63,7 +63,7 @@ import numpy as np
 
 from maglev_gym import physics
 from maglev_gym.checks import check_choice, check_int, check_number, check_real_array
-from maglev_gym.physics.effects import EFFECT_NAMES
+from maglev_gym.physics.effects import EFFECT_NAMES, PLANT_EFFECTS
 
 __all__ = ["Scenario", "default_suite", "realistic_suite", "SUITES", "select", "operating_gaps", "SCENARIO_NAMES",
            "REALISTIC_NAMES", "ENV_IDS", "plant_of"]
@@ -320,8 +320,10 @@ def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: i
                     env_id: str = "MagLev-v0") -> list[Scenario]:
     """The realistic set for ``preset`` (module docstring): the effects of a real rig, one
     scenario each, then all of them together; ``episodes`` as in :func:`default_suite`.
-    (On the two-coil plant, whose second winding is the control winding, ``eddy-lag`` is
-    left out.)"""
+    A scenario of an effect the plant's model does not carry is left out (``eddy-lag`` on the
+    two-coil plant, whose second winding is the control winding; ``eddy-lag`` and
+    ``saturation`` on ``textbook``, whose constant inductance has no co-energy for them), and
+    the scenarios of every effect take those it carries."""
     episodes = _suite_counts(episodes, seed)
     p = plant_of(preset, env_id)
     zmax = float(p.z_max)
@@ -329,8 +331,12 @@ def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: i
     nominal = {"preset": preset, "randomize": False}
     gap_range = env_defaults(preset, env_id).reference.range
     h_ref, h_z0, s_ref, s_z0 = _hold_and_steps(p, gap_range)
-    # the two-coil plant's second winding is the control winding: no eddy loop
-    every = "all" if env_id == "MagLev-v0" else [n for n in EFFECT_NAMES if n != "eddy"]
+    # the effects this plant's model carries (the two-coil plant's second winding is the control
+    # winding: no eddy loop; textbook's constant-L law has no co-energy to saturate or couple)
+    carried = physics.dynamics.carried_effects(p)
+    every = [n for n in EFFECT_NAMES if n in carried or n not in PLANT_EFFECTS]
+    if every == list(EFFECT_NAMES):
+        every = "all"
     warm = {"start_temperature": 60.0}
     every_warm = {name: (warm if name == "thermal" else None) for name in
                   (every if isinstance(every, list) else EFFECT_NAMES)}
@@ -359,11 +365,18 @@ def realistic_suite(preset: str = "mls", *, episodes: int | None = None, seed: i
                  tuple(long_gaps), tuple(long_gaps),
                  description="every effect, winding 60 C warm, hold for 60 s at 4 gaps", **bands),
     ]
+    # a scenario of one effect the plant does not carry is left out
+    suite = [sc for sc in suite if sc.name == "rig" or all(n in every_warm for n in _effect_names(sc.env_kwargs["effects"]))]
     if env_id != "MagLev-v0":
-        suite = [dataclasses.replace(s, env_id=env_id) for s in suite if s.name != "eddy-lag"]
+        suite = [dataclasses.replace(sc, env_id=env_id) for sc in suite]
     if episodes is not None:
         suite = [s.with_episodes(episodes) for s in suite]
     return suite
+
+
+def _effect_names(effects: Any) -> list[str]:
+    """The effect names of a scenario's ``effects`` keyword (a list, or a dict of overrides)."""
+    return list(EFFECT_NAMES) if effects == "all" else list(effects)
 
 
 #: The scenario sets, by name: ``{name: suite(preset, episodes=..., seed=..., env_id=...)}``.

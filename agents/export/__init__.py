@@ -75,8 +75,11 @@ def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: in
                              "and one duty)")
         recorded = args.get("env_kwargs")
         kwargs = dict(recorded) if isinstance(recorded, dict) else {}
+    trained = dict(kwargs)
     kwargs.update(env_kwargs or {})
     env = MagLevVectorEnv(num_envs=num_envs, **kwargs)
+    if path is not None:
+        _check_model_settings(path, trained, env)
     if kind in BASELINES:
         from agents.lqr import LQRController
 
@@ -85,6 +88,24 @@ def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: in
 
     model = load_model(path)
     return model.policy(env), env, kwargs, model.name, str(path)
+
+
+def _check_model_settings(path: Path, trained: dict, env: Any) -> None:
+    """Refuse env keyword arguments that change what the model at ``path`` observes or how its
+    action acts (:data:`agents.runs.OBSERVATION_ENV_KEYS` and the drive's polarity) from what
+    its run ``trained`` with: its exported controller would run on an observation it never saw."""
+    from agents.runs import OBSERVATION_ENV_KEYS
+    from maglev_gym.envs.config import make_config
+
+    def settings(config: Any) -> dict[str, Any]:
+        return {**{k: getattr(config, k) for k in OBSERVATION_ENV_KEYS}, "drive bipolar": config.drive.bipolar}
+
+    was, now = settings(make_config(**trained)), settings(env.config)
+    changed = {k: (was[k], now[k]) for k in was if was[k] != now[k]}
+    if changed:
+        raise ValueError(f"{path} was trained with " + ", ".join(f"{k}={a!r}" for k, (a, _) in changed.items())
+                         + "; --env-kwargs gives " + ", ".join(f"{k}={b!r}" for k, (_, b) in changed.items())
+                         + ": the model acts on the observation and drive it learnt (give the same, or leave them out)")
 
 
 def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path | None = None,

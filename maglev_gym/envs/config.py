@@ -190,7 +190,9 @@ _SUB = {
 VALID_KWARGS = tuple(f.name for f in dataclasses.fields(MagLevConfig))
 
 
-def _sub(name: str, value: Any) -> Any:
+def sub_config(name: str, value: Any) -> Any:
+    """The sub-config ``name`` (``"drive"``, ``"sensor"``, ...) of a keyword's value: its
+    dataclass, a dict of its fields or ``None`` (the default)."""
     cls = _SUB[name]
     if value is None:
         return cls()
@@ -304,7 +306,7 @@ def default_reference_range(z_max: float) -> tuple[float, float]:
 def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     """:func:`_make_config` of keyword arguments (a preset file's env section merged in)."""
     for name in _SUB:
-        kwargs[name] = _sub(name, kwargs.get(name))
+        kwargs[name] = sub_config(name, kwargs.get(name))
     cfg = MagLevConfig(**kwargs)
     spec = resolve_effects(cfg.effects)  # TypeError / ValueError naming the effect
     check_bool("drive.bipolar", cfg.drive.bipolar)

@@ -466,7 +466,7 @@ class MagLevCore:
 
         Sensor mode: ``sensor_voltage``, ``prev_sensor_voltage``, ``reference_voltage`` [V],
         ``current`` [A] (measured), ``reference`` [m], ``prev_duty`` [-], ``error_integral``
-        [-], ``sensor_error`` [-] (about ``(z - r) / 1 mm``) and ``gap_measured`` [m] (the
+        [-], ``sensor_error`` [-] (about ``(z - r) / (z_max / 20)``: per mm on mls) and ``gap_measured`` [m] (the
         nominal sensor curve inverted). State mode:
         ``gap`` [m], ``velocity`` [m/s], ``current`` [A], ``reference`` [m].
         """
