@@ -590,3 +590,55 @@ def test_fast_logs_and_a_snapping_ball_are_no_gap_glitches() -> None:
     snap = np.concatenate([np.full(2000, 0.0126), [0.009, 0.0045, 0.0], np.zeros(n - 2003)])
     for gap in (noisy, coded, snap):
         _check_gap_glitches([calibration.RigLog("fast", t, gap, np.full(n, 0.4), 6.0 + np.sin(t))], 9.81)
+
+
+def test_a_fast_one_way_gap_step_is_no_glitch() -> None:
+    """A genuine step taking two samples at 1 kHz (10 -> 13 -> 16 mm, both jumps the same
+    way) is real motion, accepted; the same two jumps away and back (10 -> 13 -> 10 mm) are
+    a one-sample glitch, refused."""
+    from maglev_gym.calibration.fit import _check_gap_glitches
+
+    n = 300
+    t = np.arange(n) * 0.001
+    noise = 2e-5 * np.random.default_rng(0).standard_normal(n)
+    step = np.where(np.arange(n) < 150, 0.010, 0.016)
+    step[150] = 0.013
+    _check_gap_glitches([calibration.RigLog("step", t, np.round((step + noise) / 1e-5) * 1e-5, np.full(n, 0.4), 6.0 + np.sin(t))], 9.81)
+    spike = np.full(n, 0.010)
+    spike[150] = 0.013
+    with pytest.raises(ValueError, match=r"log 'spike': the gap at sample 150 .*a glitch"):
+        _check_gap_glitches([calibration.RigLog("spike", t, np.round((spike + noise) / 1e-5) * 1e-5, np.full(n, 0.4), 6.0 + np.sin(t))], 9.81)
+
+
+def test_a_command_glitch_below_the_bulk_is_named() -> None:
+    """A single command of -6553.5 among commands of 6 +- 1 (a glitch on the low side, as
+    far below the bulk as 1e30 is above it) is refused naming its sample, like a high one."""
+    from maglev_gym.calibration.fit import _check_command_glitches
+
+    n = 300
+    t = np.arange(n) * 0.01
+    cmd = 6.0 + np.sin(t)
+    _check_command_glitches([calibration.RigLog("clean", t, np.full(n, 0.01), np.full(n, 0.4), cmd.copy())])
+    cmd[100] = -6553.5
+    with pytest.raises(ValueError, match=r"log 'low': the command at sample 100 \(t = 1 s\) is -6553.5, far outside"):
+        _check_command_glitches([calibration.RigLog("low", t, np.full(n, 0.01), np.full(n, 0.4), cmd)])
+
+
+def test_the_narrowed_randomisation_is_rounded_down_to_one_that_holds(tmp_path: Path) -> None:
+    """holdable_env narrows the default plant ranges by a two-digit factor: the largest one
+    that still holds, rounded down (not to the nearest, which can step past the holdable
+    scale). For this plant and range the bisection's scale is 0.2656: 0.26 holds, 0.27 does
+    not, and the file the function returns is one make_config accepts."""
+    from maglev_gym.calibration.fit import PLANT_RANGES, holdable_env
+    from maglev_gym.envs.config import UnholdableError, make_config
+    from maglev_gym.randomization import RandomizationConfig
+
+    p = synthetic_params()
+    env = holdable_env(p, {"control_period": 0.005, "reference": {"range": [0.0105, 0.0125]}})
+    default = RandomizationConfig()
+    scales = {name: env["randomization"][name] / getattr(default, name) for name in PLANT_RANGES}
+    assert scales == pytest.approx(dict.fromkeys(PLANT_RANGES, 0.26))
+    make_config(preset=str(write_preset_file(tmp_path / "narrow.yaml", p, env=env)))  # runs
+    wider = {**env, "randomization": {name: round(getattr(default, name) * 0.27, 6) for name in PLANT_RANGES}}
+    with pytest.raises(UnholdableError):
+        make_config(preset=str(write_preset_file(tmp_path / "wider.yaml", p, env=wider)))

@@ -195,3 +195,31 @@ def test_unwritable_reason_names_what_blocks_a_path(tmp_path, monkeypatch):
     # an empty argument (-f "") is a slip, not the current folder that Path("") means
     assert unwritable_reason("", "folder") == "expected a path to a folder, got an empty string"
     assert list(tmp_path.iterdir()) == [tmp_path / "afile"]  # the check leaves nothing behind
+
+
+def test_each_randomisation_range_draws_its_own_parameter() -> None:
+    """randomization={"resistance": 0, "supply": 0.15}: the members' coil resistances are all
+    nominal and their supply voltages spread (not the other way round)."""
+    env = MagLevVectorEnv(16, randomization={"resistance": 0.0, "supply": 0.15})
+    _, info = env.reset(seed=0)
+    R, E = info["params"]["R"], info["params"]["E"]
+    assert float(np.ptp(R)) == 0.0
+    assert float(np.ptp(E)) > 0.05 * float(np.mean(E))
+    assert np.all(np.abs(E / physics.preset("mls").E - 1.0) <= 0.15 + 1e-12)
+
+
+def test_drawn_references_stop_at_the_gap_that_duty_0_9_holds() -> None:
+    """A reference range reaching past what the coil can hold with headroom (textbook, up to
+    0.95 z_max): the drawn references stop at the gap the nominal plant holds at duty 0.9, and
+    still fill the range up to it."""
+    p = physics.preset("textbook")
+    env = MagLevVectorEnv(64, preset="textbook", randomize=False,
+                          reference={"profile": "steps", "step_seconds": 0.01, "range": [0.3 * p.z_max, 0.95 * p.z_max]})
+    _, info = env.reset(seed=0)
+    refs = [info["reference"]]
+    for _ in range(30):
+        refs.append(env.step(np.full((64, 1), 0.5, np.float32))[4]["reference"])
+    refs = np.array(refs)
+    cap = physics.equilibrium(p, duty=0.9).gap
+    assert refs.max() <= cap * (1 + 1e-9)
+    assert refs.max() > 0.98 * cap

@@ -489,3 +489,48 @@ def test_the_step_info_power_is_the_windings_ohmic_loss_at_their_temperature():
     np.testing.assert_allclose(info["power"], float(p2.R) * info["current"] ** 2
                                + float(p2.second_winding.R) * info["current2"] ** 2, rtol=1e-12)
     assert np.all(float(p2.second_winding.R) * info["current2"] ** 2 > 0.1 * info["power"])
+
+
+def test_the_step_info_power_leaves_out_the_eddy_loops_loss():
+    """With eddy currents on, info["power"] is still the driven winding's R1 i^2: the eddy
+    loop's loss is in the core, not in the coil the supply drives."""
+    env = MagLevEnv(randomize=False, effects=["eddy"])
+    env.reset(seed=0)
+    for _ in range(3):
+        info = env.step(np.array([0.9], np.float32))[4]
+    assert info["power"] == pytest.approx(float(env.params.R) * info["current"] ** 2, rel=1e-12)
+
+
+def test_the_flicker_through_the_sensor_lag_lags_in_phase():
+    """The mains flicker reaches the reading through the detector's first-order lag: at
+    w = 2 pi 100 Hz its amplitude is flicker / sqrt(1 + (w tau)^2) and its phase is behind by
+    atan(w tau) (not ahead). A ball held at the face (a constant gap), ideal sensor, no drift."""
+    env = MagLevEnv(randomize=False, sensor={"ideal": True}, drive={"ideal": True},
+                    effects={"sensor_lag": {}, "ambient_light": {"ambient_drift": 0.0}})
+    env.reset(seed=0)
+    fx = env.sensor_effects
+    diffs = []
+    for _ in range(300):
+        o, _, _, _, info = env.step(np.ones(1, np.float32))
+        diffs.append(o[0] * env.sensor.v_range - env.sensor.voltage(info["gap"]))
+    k = np.arange(1, 301)[100:]  # the reading after step k is at time k dt
+    w = 2 * np.pi * 2 * fx.mains_frequency
+    A = np.stack([np.sin(w * k * env.dt), np.cos(w * k * env.dt), np.ones(k.size)], 1)
+    (a, b, c), *_ = np.linalg.lstsq(A, np.array(diffs[100:]), rcond=None)
+    wt = w * fx.lag_time
+    assert np.hypot(a, b) == pytest.approx(fx.flicker / np.sqrt(1 + wt * wt), rel=1e-3)
+    assert np.arctan2(b, a) == pytest.approx(-np.arctan(wt), abs=1e-3)  # flicker phase 0 unrandomised
+
+
+def test_the_ambient_drift_is_stationary_with_the_drift_as_its_std():
+    """The ambient light's drift is an AR(1) process started from its stationary law: after
+    many correlation times the spread of (reading - V(gap)) across members is still
+    ambient_drift (its update keeps a^2 + (1 - a^2) = 1)."""
+    n = 600
+    env = MagLevVectorEnv(n, randomize=False, sensor={"ideal": True}, episode_seconds=1.0,
+                          effects={"ambient_light": {"ambient_time": 0.01, "ambient_drift": 0.05, "flicker": 0.0}})
+    env.reset(seed=0)
+    for _ in range(40):
+        obs, _, _, _, info = env.step(np.full((n, 1), 0.4, np.float32))
+    diffs = obs[:, 0] * env.sensor.v_range - env.sensor.voltage(info["gap"])
+    assert float(np.std(diffs)) == pytest.approx(0.05, rel=0.1)

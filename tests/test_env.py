@@ -574,3 +574,126 @@ def test_plant_state_names_the_true_state_the_step_reached():
     two = gym.make("MagLevTwoCoil-v0").unwrapped
     two.reset(seed=0)
     assert tuple(two.plant_state) == ("z", "v", "i", "i2")
+
+
+def test_a_reference_segment_lasts_its_periods_and_info_names_the_rewarded_reference() -> None:
+    """A "steps" profile of 10 ms segments at dt 2 ms: the first five periods are rewarded
+    against the first reference and info["reference"] reports that one (not the next
+    segment's, which the observation already shows at the fifth step); the sixth period is
+    the first of the second segment."""
+    env = MagLevEnv(reference={"profile": "steps", "step_seconds": 0.01}, randomize=False)
+    obs, _ = env.reset(seed=0)
+    assert env.dt == pytest.approx(0.002)
+    r0 = env.decode_obs(obs)["reference"]
+    refs, rewards, gaps = [], [], []
+    for _ in range(8):
+        obs, rew, _, _, info = env.step(np.array([0.35], np.float32))
+        refs.append(info["reference"])
+        rewards.append(rew)
+        gaps.append(info["gap"])
+    assert refs[0] == pytest.approx(r0, rel=1e-6)
+    assert refs[:5] == [refs[0]] * 5 and refs[5] != refs[4]
+    # the reward of the fifth period is the first reference's: rebuilding the env with that
+    # reference held fixed gives the same reward
+    fixed = MagLevEnv(reference=float(refs[0]), randomize=False)
+    fixed.reset(seed=0)
+    same = [fixed.step(np.array([0.35], np.float32))[1] for _ in range(5)]
+    assert rewards[4] == pytest.approx(same[4], rel=1e-9, abs=1e-12)
+
+
+def _push_gaps(windows, steps):
+    """Gaps of a nominal env held at its 8 mm equilibrium duty, one run per force window."""
+    kw = dict(randomize=False, reference=0.008)
+    w = None
+    out = []
+    for win in windows:
+        env = MagLevEnv(**kw, disturbances=[Disturbance("force", 0.2, *win)] if win else [])
+        if w is None:
+            w = np.array([physics.equilibrium(env.params, gap=0.008).duty], np.float32)
+        env.reset(seed=0)
+        out.append(np.array([env.step(w)[4]["gap"] for _ in range(steps)]))
+    return out
+
+
+def test_a_force_pulse_acts_over_exactly_the_periods_inside_its_window() -> None:
+    """A force on [10 ms, 20 ms) at dt 2 ms pushes periods 5..9 (period k starts at k dt): the
+    gap first departs from the unpushed run at step 5, and a pulse on [10 ms, 30 ms) first
+    departs from it at step 10 (the shorter one has ended)."""
+    base, short, long_ = _push_gaps([None, (0.01, 0.02), (0.01, 0.03)], 14)
+    assert int(np.argmax(short != base)) == 5 and np.all(short[:5] == base[:5])
+    assert int(np.argmax(long_ != short)) == 10 and np.all(long_[:10] == short[:10])
+
+
+def test_the_error_integral_saturates_at_one() -> None:
+    """integral_time=1 ms and a sustained 2 mm error: the observation's integral slot stops
+    at -1 and the observation stays inside observation_space."""
+    env = MagLevEnv(randomize=False, reference=0.008, integral_time=0.001)
+    env.reset(seed=0, options={"state": [0.010, 0.0, 0.8]})
+    obs = [env.step(np.array([0.5], np.float32))[0] for _ in range(20)]
+    ints = [env.decode_obs(o)["error_integral"] for o in obs]
+    assert min(ints) == -1.0 and max(map(abs, ints)) <= 1.0
+    assert all(env.observation_space.contains(o) for o in obs)
+
+
+def test_one_step_of_the_integral_is_dt_over_integral_time_in_v_range_units() -> None:
+    """From 0, one step adds ``dt / (integral_time v_range) (V - V_ref)`` to the integral slot
+    (the documented scaling: a full-range error integrates to 1 in integral_time / 2)."""
+    env = MagLevEnv(randomize=False, reference=0.008, sensor={"ideal": True})
+    env.reset(seed=0, options={"state": [0.0082, 0.0, 0.8]})
+    d = env.decode_obs(env.step(np.array([0.3], np.float32))[0])
+    c = env.observation_constants()
+    expected = env.dt / (env.config.integral_time * c["v_range"]) * (d["sensor_voltage"] - d["reference_voltage"])
+    assert expected != 0.0
+    assert d["error_integral"] == pytest.approx(expected, rel=1e-4)
+
+
+def test_prev_sensor_voltage_is_the_last_steps_reading() -> None:
+    """The observation's prev_sensor_voltage slot is the previous step's sensor_voltage (a
+    noisy randomised env, where consecutive readings differ)."""
+    env = MagLevEnv()
+    env.reset(seed=0)
+    d = [env.decode_obs(env.step(np.array([0.5], np.float32))[0]) for _ in range(4)]
+    for a, b in zip(d[:-1], d[1:], strict=True):
+        assert b["prev_sensor_voltage"] == a["sensor_voltage"]
+        assert b["prev_sensor_voltage"] != b["sensor_voltage"]
+
+
+def test_state_observation_clips_the_velocity_to_its_scale() -> None:
+    """obs_mode="state": a ball falling at v_scale, unpowered, is faster than v_scale after a
+    period; it observes velocity 1 (clipped), inside observation_space."""
+    env = MagLevEnv(obs_mode="state", randomize=False)
+    env.reset(seed=0, options={"state": [0.001, env.v_scale, 0.0]})
+    obs, _, _, _, info = env.step(np.array([0.0], np.float32))
+    assert info["velocity"] > env.v_scale
+    assert obs[1] == 1.0 and env.observation_space.contains(obs)
+
+
+def test_the_current_reading_is_clipped_to_the_sense_range() -> None:
+    """A current at the top of the sense range plus measurement noise reads at most i_range:
+    the current slot stays <= 1 and inside observation_space for every seed."""
+    env = MagLevEnv()
+    ir = env.current_sensor.i_range
+    obs = [env.reset(seed=s, options={"state": [0.01, 0.0, ir]})[0] for s in range(8)]
+    assert max(float(o[2]) for o in obs) == 1.0
+    assert all(env.observation_space.contains(o) for o in obs)
+
+
+def test_the_adc_rounds_to_the_nearest_quantum() -> None:
+    """Without noise the gap reading is V(z) rounded to the nearest ADC level: off by at most
+    half a quantum (a truncating ADC is off by up to a whole one)."""
+    env = MagLevEnv(randomize=False, sensor={"noise_v": 0.0})
+    q = env.sensor.quantum
+    err = [env.decode_obs(env.reset(seed=0, options={"state": [z, 0.0, 0.8]})[0])["sensor_voltage"] - env.sensor.voltage(z)
+           for z in np.linspace(0.004, 0.016, 41)]
+    assert max(map(abs, err)) <= 0.5 * q * (1 + 1e-6)
+    assert min(err) < 0.0 < max(err)  # rounded both ways
+
+
+def test_a_reset_reference_keeps_the_episodes_start_offset() -> None:
+    """reset(options={"reference": r}) on a randomised env starts the ball at r plus the
+    episode's drawn start offset (not exactly at r): the start differs from r, and across seeds
+    by different amounts."""
+    env = MagLevEnv()
+    offsets = [float(env.reset(seed=s, options={"reference": 0.008})[1]["state"][0]) - 0.008 for s in range(4)]
+    assert all(abs(o) > 1e-6 for o in offsets)
+    assert len({round(o, 9) for o in offsets}) == 4

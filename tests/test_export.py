@@ -318,3 +318,32 @@ def test_a_two_coil_model_away_from_its_run_folder_is_named_so(tmp_path):
     model.save(tmp_path / "bare.zip")
     with pytest.raises(ValueError, match=r"a model of MagLevTwoCoil-v0 \(two duties\); the exports are for MagLev-v0"):
         load_target(tmp_path / "bare.zip")
+
+
+def test_the_c_lqr_matches_python_through_a_saturated_command(tmp_path):
+    """The export check's episodes never clip the LQR's command; here one does: a start at
+    11 mm without current for a 5 mm reference holds duty 1 for several periods, the error
+    pushing further up (the integrator frozen, the anti-windup), then comes off the limit.
+    The compiled C controller replays the Python one's duties within TOLERANCE throughout."""
+    from agents.export.reference import Recording, compile_c, replay_c
+    from agents.lqr import LQRController
+
+    export("lqr", c=tmp_path / "c", check_steps=0)
+    lib = compile_c(tmp_path / "c")
+    env = MagLevVectorEnv(1)
+    policy = LQRController.from_env(env)
+    obs, _ = env.reset(seed=0, options={"reference": 0.005, "state": [0.011, 0.0, 0.0]})
+    steps = 150
+    rec_obs = np.zeros((steps, 1, obs.shape[1]), np.float32)
+    duty = np.zeros((steps, 1), np.float32)
+    first = np.zeros((steps, 1), bool)
+    first[0] = True
+    for t in range(steps):
+        d = np.asarray(policy(obs), np.float32).reshape(1, 1)
+        rec_obs[t], duty[t] = obs, d[:, 0]
+        obs, _, terminated, truncated, info = env.step(d)
+        assert not (terminated | truncated).any()
+    assert (duty[:20] == 1.0).sum() >= 5 and (duty[40:] < 1.0).all()  # saturated, then off the limit
+    assert abs(float(info["gap"][0]) - 0.005) < 5e-4  # and it got there
+    c_duty, _ = replay_c(lib, Recording(rec_obs, first, duty, np.ones(1, bool)), env.observation_constants())
+    assert np.abs(c_duty - duty[:, 0]).max() <= TOLERANCE

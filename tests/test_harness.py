@@ -382,3 +382,19 @@ def test_a_scenario_cut_to_fewer_episodes_says_so():
     [hold] = select(default_suite("mls"), "hold")
     assert hold.with_episodes(4).description.endswith("(its first 4 of 16 fixed episodes)")
     assert hold.with_episodes(40).description == hold.description  # tiled: every fixed episode plays
+
+
+def test_episode_lengths_count_each_episodes_own_steps():
+    """run_scenario's trajectories: an episode that ends early keeps its own length (the
+    steps up to its termination), not the longest one's: one ball unpowered falls, one pulled
+    up hits the face, at different steps."""
+    sc = Scenario("drop", 2, 0, {"randomize": False, "episode_seconds": 0.1})
+    res = run_scenario(lambda obs: np.array([[0.0], [1.0]], np.float32), sc)
+    tr = res.trajectories
+    assert tr.terminated.all()
+    z_max = physics.preset("mls").z_max
+    fell = int(np.argmax(tr.gap[0] >= z_max)) + 1  # the step that reached the bottom of the travel
+    stuck = int(np.argmax(tr.gap[1] <= 0.0)) + 1  # the step that reached the magnet's face
+    assert stuck < fell < tr.gap.shape[1]
+    assert tr.lengths.tolist() == [fell, stuck]
+    assert res.per_episode["length"].tolist() == [fell, stuck]

@@ -354,3 +354,23 @@ def test_the_documented_shard_merge_refuses_shards_played_otherwise(tmp_path):
     refused = subprocess.run([sys.executable, "-", str(shards["a"]), str(shards["c"])], input=merge, text=True,
                              capture_output=True)
     assert refused.returncode != 0 and "shards played hold otherwise" in refused.stderr
+
+
+def test_the_realistic_set_leaves_out_what_the_plant_cannot_carry():
+    """textbook's constant inductance has no co-energy to couple an eddy loop or saturate: its
+    realistic set leaves those scenarios out and plays every effect it does carry (each of its
+    scenarios errored before); mls's set is the full one."""
+    import dataclasses
+
+    from agents.evaluation import evaluate_entries
+    from agents.evaluation.scenarios import realistic_suite
+
+    names = [s.name for s in realistic_suite("textbook")]
+    assert names == ["warm-coil", "sensor-light", "power-stage", "rig", "long-hold"]
+    rig = next(s for s in realistic_suite("textbook") if s.name == "rig")
+    assert "eddy" not in rig.env_kwargs["effects"] and "thermal" in rig.env_kwargs["effects"]
+    assert len(realistic_suite("mls")) == 7
+    short = [dataclasses.replace(s, env_kwargs={**s.env_kwargs, "episode_seconds": 0.05}).with_episodes(1)
+             for s in realistic_suite("textbook")]
+    [result] = evaluate_entries([("lqr", "lqr")], short)
+    assert result.error is None and set(result.summaries) == set(names)

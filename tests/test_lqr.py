@@ -244,3 +244,19 @@ def test_the_observer_tracks_the_velocity_through_reference_steps():
             errors.append(abs(controller._xhat[0, 1] - info["velocity"]))
         assert not terminated
     assert len(references) >= 3 and max(errors) < 5e-3
+
+
+def test_the_integrator_is_frozen_while_the_command_is_clipped_at_zero():
+    """Anti-windup: a start at 4 mm, far nearer the magnet than the 12 mm reference, clips the
+    command at duty 0 and the error would push it further down; the controller's error
+    integral (features() column 4) stays at 0 meanwhile, rather than winding up."""
+    env = MagLevEnv(randomize=False, reference=0.012)
+    c = LQRController.from_env(env, ref_bandwidth=None)
+    obs, _ = env.reset(seed=0, options={"state": [0.004, 0.0, 0.0]})
+    for _ in range(8):
+        a = c(obs)
+        assert float(a[0]) == 0.0
+        assert float(c.features()[0, 4]) == 0.0
+        obs = env.step(a)[0]
+    c(obs)
+    assert float(c.features()[0, 4]) == 0.0

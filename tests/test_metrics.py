@@ -165,3 +165,47 @@ def test_metric_arguments_are_checked():
         with pytest.raises(error, match=message):
             call()
     assert np.all(rms_error(tr) == 0.0) and np.all(success(tr))
+
+
+def test_steady_rms_window_starts_at_the_episodes_midpoint_sample():
+    """``rms_steady`` covers samples ``floor(L/2) .. L-1``: an error on exactly the first sample
+    of that window counts (a 10-sample episode, one 1 mm error at sample 5: sqrt(1/5) mm)."""
+    gap = np.full((1, 10), 0.008)
+    gap[0, 5] = 0.009
+    m = episode_metrics(_tr(gap, 0.008))
+    assert m["rms_steady"][0] == pytest.approx(1e-3 / math.sqrt(5), rel=1e-9)
+    gap[0, 5], gap[0, 4] = 0.008, 0.009  # the last sample before the window: not counted
+    assert episode_metrics(_tr(gap, 0.008))["rms_steady"][0] == 0.0
+
+
+def test_success_judges_the_final_sample_of_the_episode():
+    """Success needs the *last* sample of the episode within the band: a trajectory on the
+    reference throughout but 2 mm off at its final sample fails, and one off only at the
+    sample before the last succeeds."""
+    gap = np.full((2, 10), 0.008)
+    gap[0, -1] = 0.010
+    gap[1, -2] = 0.010
+    m = episode_metrics(_tr(gap, 0.008), success_band=5e-4)
+    assert m["success"].tolist() == [False, True]
+
+
+def test_overshoot_of_a_step_under_the_absolute_band_is_nan():
+    """A reference step smaller than ``abs_band`` has no meaningful overshoot fraction: NaN,
+    not a (huge) number, so it drops out of the summary's mean."""
+    gap = np.full((1, 10), 0.008)
+    gap[0, 5] = 0.009
+    ref = np.full((1, 10), 0.008)
+    ref[0, 5:] = 0.008 + 5e-5  # a 0.05 mm step, under abs_band 0.1 mm
+    assert math.isnan(episode_metrics(_tr(gap, ref), abs_band=1e-4)["overshoot"][0])
+    # the same trajectory judged with a band below the step: a finite fraction
+    assert np.isfinite(episode_metrics(_tr(gap, ref), abs_band=1e-5)["overshoot"][0])
+
+
+def test_chatter_ignores_the_duty_jump_past_the_episodes_end():
+    """Chatter averages ``|dw|`` over the episode's own steps: a 5-sample episode with a flat
+    duty has chatter 0 even when the padding after its end jumps to 1."""
+    duty = np.zeros((1, 10))
+    duty[0, 5:] = 1.0
+    m = episode_metrics(_tr(np.full((1, 10), 0.008), 0.008, duty=duty, lengths=np.array([5]),
+                            terminated=np.array([True])))
+    assert m["chatter"][0] == 0.0

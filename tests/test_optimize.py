@@ -375,3 +375,13 @@ def test_a_capped_sql_study_fails_a_dead_workers_trial_before_counting_it(tmp_pa
     assert _run(settings, _scored(0.5)) == 0
     states = sorted(t.state.name for t in _trials(storage, "s"))
     assert states == ["COMPLETE", "FAIL"] and (settings.study_folder / "best.json").exists()
+
+
+def test_a_two_coil_study_is_scored_on_the_two_coil_suite():
+    """Its trials' models see the two-coil observation: the objective's scenarios run
+    MagLevTwoCoil-v0 (the one-coil suite failed every trial on the observation's shape)."""
+    from agents.optimize import objective_suite
+
+    suite = objective_suite("mls", "hold,steps", 2, env_id="MagLevTwoCoil-v0")
+    assert [s.name for s in suite] == ["hold", "steps"] and {s.env_id for s in suite} == {"MagLevTwoCoil-v0"}
+    assert {s.env_id for s in objective_suite("mls", "hold", 2)} == {"MagLev-v0"}

@@ -466,3 +466,19 @@ def test_bad_state_or_input_raises(x, u, match):
 def test_bad_integrator_settings_raise(dt, substeps, error):
     with pytest.raises(error):
         physics.rk4_step(physics.preset("mls"), [0.008, 0.0, 0.8], 4.0, dt, substeps)
+
+
+def test_a_unipolar_drive_cannot_drive_the_current_below_zero():
+    """unipolar (a freewheeling diode): at i = 0 a negative coil voltage gives di/dt = 0 (the
+    diode blocks), while a positive current still decays under it; without the diode the same
+    voltage drives the current negative. RK4 from a small current ends at i >= 0."""
+    p = physics.preset("mls").replace(unipolar=True, u_offset=-2.0)
+    u = float(p.coil_voltage(0.0))
+    assert u < 0.0
+    assert physics.derivatives(p, [0.01, 0.0, 0.0], u)[2] == 0.0
+    assert physics.derivatives(p, [0.01, 0.0, 0.5], u)[2] < 0.0
+    assert physics.derivatives(p.replace(unipolar=False), [0.01, 0.0, 0.0], u)[2] < 0.0
+    x = np.array([0.01, 0.0, 0.05])
+    for _ in range(10):
+        x = physics.rk4_step(p, x, u, 0.002, substeps=2)
+    assert x[2] >= 0.0

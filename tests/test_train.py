@@ -795,3 +795,52 @@ def test_a_continued_model_keeps_its_observation_and_plant(tmp_path, capsys):
         train.continued_env_kwargs(model, {"integral_time": 0.5})
     assert "was trained with integral_time=0.2; this run gives integral_time=0.5" in capsys.readouterr().err
     assert train.continued_env_kwargs(model, {"obs_mode": "sensor"})["obs_mode"] == "sensor"  # the default: the same
+
+
+def test_a_bipolar_run_is_evaluated_continued_and_exported_on_its_drive(tmp_path, capsys, model_files):
+    """A run trained on hafner's bipolar drive (its action a duty in [-1, 1]): its entry carries
+    the drive's polarity, the harness merges it with a scenario's own drive settings (``delay``
+    keeps it bipolar), a continued run carries its drive over, and an export that would change
+    it is refused."""
+    from agents.evaluation import default_suite
+    from agents.evaluation.harness import env_kwargs_for
+    from agents.export import load_target
+    from agents.runs import observation_env_kwargs
+
+    run = tmp_path / "ppo" / "MagLev-v0_1"
+    run.mkdir(parents=True)
+    (run / "MagLev-v0.zip").write_bytes((model_files / "ppo.zip").read_bytes())  # a model of one duty
+    (run / "args.yml").write_text(yaml.safe_dump({"env_id": "MagLev-v0", "env_kwargs": {
+        "preset": "hafner", "drive": {"bipolar": True, "pwm_bits": 8}}}))
+    required = observation_env_kwargs(run)
+    assert required == {"drive": {"bipolar": True}}  # the polarity, not the settings a scenario may vary
+    delay = next(s for s in default_suite("hafner") if s.name == "delay")
+    kw = env_kwargs_for(delay, "hafner", required=required)
+    assert kw["drive"] == {**delay.env_kwargs["drive"], "bipolar": True}
+    assert kw["drive"]["delay_steps"] == 1
+    kw = env_kwargs_for(delay, "hafner", env_overrides={"drive": {"bipolar": True, "delay_steps": 0}})
+    assert kw["drive"] == {"bipolar": True, "delay_steps": 1}  # the scenario's own field wins, the rest stays
+    model = run / "MagLev-v0.zip"
+    assert train.continued_env_kwargs(model, {})["drive"] == {"bipolar": True, "pwm_bits": 8}
+    assert "drive=" in capsys.readouterr().out
+    assert train.continued_env_kwargs(model, {"drive": {"pwm_bits": 8, "bipolar": True, "delay_steps": 0}})  # the same drive
+    with pytest.raises(SystemExit):
+        train.continued_env_kwargs(model, {"drive": {"bipolar": False}})
+    assert "was trained with drive=" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=r"trained with drive bipolar=True; --env-kwargs gives drive bipolar=False"):
+        load_target(model, {"drive": {"bipolar": False}})
+
+
+def test_a_verdict_on_a_few_episodes_says_so():
+    """A final evaluation of 2 episodes cannot tell a trained agent from lqr (their margin is
+    micrometres): the verdict's text says how many it had."""
+    from agents.evaluation.compare import MIN_VERDICT_EPISODES, verdict
+
+    def result(episodes: int) -> dict:
+        row = {"success_rate": 1.0, "rms_mm": 0.10}
+        return {"episodes": {"randomized": episodes}, "entries": {
+            "sac": {"scenarios": {"randomized": row}}, "lqr": {"scenarios": {"randomized": {**row, "rms_mm": 0.11}}}}}
+
+    few, enough = verdict(result(2), "sac"), verdict(result(MIN_VERDICT_EPISODES), "sac")
+    assert few["beats_lqr"] and "(2 episodes: too few to tell)" in few["text"] and few["episodes"] == 2
+    assert enough["beats_lqr"] and "too few" not in enough["text"]
