@@ -205,8 +205,8 @@ class TrainConfig:
     - The file's ``env_kwargs`` go to the training env only, its ``eval_env_kwargs`` to the
       periodic evaluation's env only; ``--env-kwargs`` goes to all envs, the final harness
       evaluation's included, and wins a clash. Keys that shape what the model observes
-      (:data:`agents.runs.OBSERVATION_ENV_KEYS`) and the ``preset`` (the plant the run is for)
-      in the file's ``env_kwargs`` go to all envs as well (:data:`RUN_ENV_KEYS`; and into
+      (:data:`agents.runs.OBSERVATION_ENV_KEYS`), the ``drive`` (what its action does) and the
+      ``preset`` (the plant the run is for) in the file's ``env_kwargs`` go to all envs as well (:data:`RUN_ENV_KEYS`; and into
       ``args.yml``, from which the harness rebuilds the run's env and the leaderboard names its
       plant); in ``eval_env_kwargs`` alone they are refused.
     """
@@ -218,7 +218,7 @@ class TrainConfig:
     n_timesteps: int
     n_envs: int
     seed: int
-    env_kwargs: dict  # every env: the file's RUN_ENV_KEYS (observation keys, preset), a continued run's, --env-kwargs
+    env_kwargs: dict  # every env: the file's RUN_ENV_KEYS (observation keys, drive, preset), a continued run's, --env-kwargs
     train_env_kwargs: dict
     eval_env_kwargs: dict  # the periodic evaluation's env
     log_folder: Path
@@ -288,7 +288,7 @@ class TrainConfig:
         clash = {k: v for k, v in hp.eval_env_kwargs.items()
                  if k in RUN_ENV_KEYS and env_kwargs.get(k, object()) != v}
         if clash:
-            fail(f"eval_env_kwargs {clash} would give the periodic evaluation another observation or plant than "
+            fail(f"eval_env_kwargs {clash} would give the periodic evaluation another observation, drive or plant than "
                  f"training; set {sorted(clash)} in env_kwargs (all envs) instead")
         train_env_kwargs = {**hp.env_kwargs, **env_kwargs}
         eval_env_kwargs = {**hp.eval_env_kwargs, **env_kwargs}
@@ -467,7 +467,10 @@ def continued_env_kwargs(path: Path, env_kwargs: dict, verbose: bool = True) -> 
 
     def same(key: str, a: Any, b: Any) -> bool:
         if key == "drive":  # a dict of some fields, or the default: the settings they make
-            return config_sub("drive", a) == config_sub("drive", b)
+            try:
+                return config_sub("drive", a) == config_sub("drive", b)
+            except (TypeError, ValueError) as exc:
+                fail(f"drive: {exc}")
         return same_preset(a, b) if key == "preset" else a == b
 
     changed = {k: (trained[k], env_kwargs[k]) for k in trained if k in env_kwargs and not same(k, trained[k], env_kwargs[k])}

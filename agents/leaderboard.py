@@ -153,7 +153,8 @@ def run_entry_name(run: Any, preset: str, model: str | Path | None = None) -> st
     # the env settings its entry carries (runs.OBSERVATION_ENV_KEYS) where they are not the
     # default's: the board plays it on that env, beside entries on the default one
     defaults = dataclasses.asdict(MagLevConfig())
-    own_env = [f"{key} {value!r}" for key, value in run.observation_env.items() if value != defaults.get(key)]
+    own_env = [f"{key} {value!r}" for key, value in run.observation_env.items()
+               if (any(v != defaults[key].get(f) for f, v in value.items()) if isinstance(value, dict) else value != defaults.get(key))]
     notes = ([] if run.seed is None else [f"seed {run.seed}"]) + own_env + (
         [] if run.residual is None else [f"residual on {run.residual}"]) + (
         [] if same_preset(trained_on, preset) else [f"trained on {trained_on}"]) + (

@@ -114,17 +114,17 @@ def observation_env_kwargs(path: str | Path) -> dict[str, Any]:
 
 
 def _observation_keys(env_kwargs: Any) -> dict[str, Any]:
-    """The :data:`OBSERVATION_ENV_KEYS` among an ``args.yml``'s ``env_kwargs``, and
-    ``drive={"bipolar": True}`` for a run on a bipolar drive: its action is a duty in ``[-1, 1]``
-    and its observation encodes the previous one so (on a one-way drive the same model's
-    actions would be clipped at 0). The drive's other settings are not the model's: a scenario
+    """The :data:`OBSERVATION_ENV_KEYS` among an ``args.yml``'s ``env_kwargs``, and the drive's
+    polarity (``drive={"bipolar": ...}``) of a run that gave its drive: a bipolar run's action is
+    a duty in ``[-1, 1]`` and its observation encodes the previous one so (on a one-way drive
+    the same model's actions would be clipped at 0). The drive's other settings are not the model's: a scenario
     may set them (``delay`` its delay)."""
     if not isinstance(env_kwargs, dict):
         return {}
     keys = {k: env_kwargs[k] for k in OBSERVATION_ENV_KEYS if k in env_kwargs}
     drive = env_kwargs.get("drive")
-    if isinstance(drive, dict) and drive.get("bipolar") is True:
-        keys["drive"] = {"bipolar": True}
+    if isinstance(drive, dict):  # a run that gave its drive: its polarity, one-way included
+        keys["drive"] = {"bipolar": bool(drive.get("bipolar", False))}
     return keys
 
 

@@ -65,7 +65,7 @@ def _cache_folders() -> list[tuple[list[pathlib.Path], pathlib.Path]]:
     return places
 
 
-def invalidate_stale_cache() -> None:
+def invalidate_stale_cache() -> str:
     """Delete the package's numba cache files, wherever numba may have put them
     (:func:`_cache_folders`), if any source file changed since they were written; stamp the
     place numba will cache in, where it has not yet, with the current sources."""
@@ -93,6 +93,7 @@ def invalidate_stale_cache() -> None:
         except OSError:  # a place numba cannot write to either: it caches elsewhere
             continue
         placed = _write_stamp(stamp, current) or placed
+    return current
 
 
 def _writable(folder: pathlib.Path) -> bool:
@@ -113,7 +114,8 @@ def _write_stamp(stamp: pathlib.Path, current: str) -> bool:
         return False
     return True
 
-invalidate_stale_cache()
+#: The sources' hash as this process imported them: what its compiled code is made from.
+_IMPORTED_HASH = invalidate_stale_cache()
 
 
 def _sources_state() -> tuple[tuple[int, int], ...]:
@@ -130,8 +132,22 @@ def _sources_state() -> tuple[tuple[int, int], ...]:
 
 
 _SOURCES = sorted(PACKAGE.rglob("*.py"))
-#: The sources as this process imported them: what its compiled code is made from.
+#: The source files' state at the import (or when last found to hold the imported sources).
 _IMPORTED_SOURCES = _sources_state()
+
+
+def _sources_changed() -> bool:
+    """Whether the package's sources differ from those this process imported: a file's
+    ``(mtime, size)`` moved and its contents hash differently (a ``touch``, or a checkout back
+    to the same contents, is no change)."""
+    global _IMPORTED_SOURCES
+    state = _sources_state()
+    if state == _IMPORTED_SOURCES:
+        return False
+    if _sources_hash() == _IMPORTED_HASH:
+        _IMPORTED_SOURCES = state
+        return False
+    return True
 
 
 class _NoStaleSaves(numba.core.event.Listener):
@@ -148,9 +164,9 @@ class _NoStaleSaves(numba.core.event.Listener):
 
     def on_end(self, event: numba.core.event.Event) -> None:
         dispatcher = event.data["dispatcher"]
-        if not getattr(dispatcher.py_func, "__module__", "").startswith(__package__):
+        if not getattr(dispatcher.py_func, "__module__", "").startswith(__package__ + "."):
             return
-        if _sources_state() != _IMPORTED_SOURCES:
+        if _sources_changed():
             from numba.core.caching import NullCache
 
             if not isinstance(dispatcher._cache, NullCache):
@@ -162,7 +178,8 @@ class _NoStaleSaves(numba.core.event.Listener):
                               f"now on is not cached (a new process uses the edited sources)", RuntimeWarning, stacklevel=2)
 
 
-numba.core.event.register("numba:compile", _NoStaleSaves())
+_LISTENER = _NoStaleSaves()
+numba.core.event.register("numba:compile", _LISTENER)
 
 
 def jit(fn: Any = None, **options: Any) -> Any:

@@ -68,14 +68,11 @@ def replaced_file(path: str | os.PathLike[str]) -> Iterator[Path]:
     stays as it was. Its name is unique (two writers of one file at once each write their
     own) and keeps ``path``'s suffix (a plotting library picks the format by it)."""
     path = Path(path)
-    while True:  # made exclusively, with the mode a new file gets (mkstemp's would be 0600)
-        tmp = path.with_name(f".{path.stem}.{secrets.token_hex(4)}{path.suffix}")
-        try:
-            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-            break
-        except FileExistsError:
-            continue
+    tmp = path.with_name(f".{path.stem}.{secrets.token_hex(8)}{path.suffix}")
     try:
+        # made exclusively (another writer's name is never taken), with the mode a new file
+        # gets (mkstemp's would be 0600)
+        os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
         yield tmp
         os.replace(tmp, path)
     finally:

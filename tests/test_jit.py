@@ -103,7 +103,17 @@ def test_a_process_whose_sources_were_edited_after_its_import_caches_nothing_mor
     dispatcher = model.drive_knee
     monkeypatch.setattr(dispatcher, "_cache", dispatcher._cache)  # restored after the test
     monkeypatch.setattr(_jit, "_IMPORTED_SOURCES", ())  # as if every source changed since the import
-    monkeypatch.setattr(_jit._NoStaleSaves, "warned", False)
+    monkeypatch.setattr(_jit, "_IMPORTED_HASH", "")
+    monkeypatch.setattr(_jit._LISTENER, "warned", False)
     with pytest.warns(RuntimeWarning, match="sources changed since this process imported them"):
         assert dispatcher(np.int16(0), np.int16(5)) == 5  # no knee: the volts themselves; a signature compiled now, not from the cache
     assert isinstance(dispatcher._cache, NullCache)
+
+
+def test_a_touched_source_with_the_same_contents_keeps_the_cache(monkeypatch):
+    """A ``touch`` or a checkout back to the same contents moves a file's stat, not its hash."""
+    monkeypatch.setattr(_jit, "_IMPORTED_SOURCES", ())
+    assert not _jit._sources_changed() and _jit._IMPORTED_SOURCES == _jit._sources_state()
+    monkeypatch.setattr(_jit, "_IMPORTED_SOURCES", ())
+    monkeypatch.setattr(_jit, "_IMPORTED_HASH", "another")
+    assert _jit._sources_changed()

@@ -820,6 +820,17 @@ def test_a_bipolar_run_is_evaluated_continued_and_exported_on_its_drive(tmp_path
     assert kw["drive"]["delay_steps"] == 1
     kw = env_kwargs_for(delay, "hafner", env_overrides={"drive": {"bipolar": True, "delay_steps": 0}})
     assert kw["drive"] == {"bipolar": True, "delay_steps": 1}  # the scenario's own field wins, the rest stays
+    from maglev_gym.envs import DriveConfig
+
+    kw = env_kwargs_for(delay, "hafner", env_overrides={"drive": DriveConfig(bipolar=True)}, required=required)
+    assert kw["drive"]["bipolar"] is True and kw["drive"]["delay_steps"] == 1  # a config object merges as its fields
+    tracking = next(s for s in default_suite("hafner") if s.name == "tracking")
+    assert env_kwargs_for(tracking, "hafner", env_overrides={"reference": {"value": 0.004}})["reference"] == \
+        tracking.env_kwargs["reference"]  # a reference is the scenario's whole (its value and profile exclude each other)
+    one_way = run.parent / "MagLev-v0_2"
+    one_way.mkdir()
+    (one_way / "args.yml").write_text(yaml.safe_dump({"env_kwargs": {"drive": {"pwm_bits": 8}}}))
+    assert observation_env_kwargs(one_way) == {"drive": {"bipolar": False}}  # a one-way run is pinned one-way
     model = run / "MagLev-v0.zip"
     assert train.continued_env_kwargs(model, {})["drive"] == {"bipolar": True, "pwm_bits": 8}
     assert "drive=" in capsys.readouterr().out
@@ -829,6 +840,8 @@ def test_a_bipolar_run_is_evaluated_continued_and_exported_on_its_drive(tmp_path
     assert "was trained with drive=" in capsys.readouterr().err
     with pytest.raises(ValueError, match=r"trained with drive bipolar=True; --env-kwargs gives drive bipolar=False"):
         load_target(model, {"drive": {"bipolar": False}})
+    # a model file without its run's args.yml: nothing says what it trained with, nothing refused
+    assert load_target(model_files / "ppo.zip", {"control_period": 0.004})[2] == {"control_period": 0.004}
 
 
 def test_a_verdict_on_a_few_episodes_says_so():

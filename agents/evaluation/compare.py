@@ -17,7 +17,7 @@ from typing import Any
 
 from maglev_gym.checks import check_choice, check_int
 
-from .harness import run_suite
+from .harness import merged_env_kwargs, run_suite
 from .metrics import success_percent, suite_score
 from .policies import PolicyEntry, resolve
 from .scenarios import ENV_IDS, Scenario, default_suite, select
@@ -96,7 +96,7 @@ def evaluate_entries(
             entry = None
             result = EntryResult(name, "?", str(spec), error=f"{type(exc).__name__}: {exc}")
         if entry is not None:
-            result = EntryResult(name, entry.kind, entry.source, env_overrides={**overrides, **entry.env_kwargs},
+            result = EntryResult(name, entry.kind, entry.source, env_overrides=merged_env_kwargs(overrides, entry.env_kwargs),
                                  entry=entry)
             if bar is not None:
                 bar.set_postfix_str(name)

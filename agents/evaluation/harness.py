@@ -17,6 +17,7 @@ scenario instead.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -56,13 +57,13 @@ def env_kwargs_for(scenario: Scenario, preset: str | None = None, env_overrides:
     """The keyword arguments of the scenario's env.
 
     ``env_overrides`` are extra arguments under the scenario's own (the scenario wins on a
-    clash); ``preset`` is the plant of a scenario that names none (one built for a preset,
+    clash; a sub-config of :data:`MERGED_SUB_CONFIGS` field by field); ``preset`` is the plant of a scenario that names none (one built for a preset,
     as :func:`.scenarios.default_suite`'s, must be run on it). ``required`` are the arguments ``policy`` needs
     (:attr:`.policies.PolicyEntry.env_kwargs`, a model's observation settings): they are added,
     and a different value from the scenario or the overrides is a ``ValueError`` naming both,
     as the policy would otherwise see an observation it was not trained on.
     """
-    kw = _merged(env_overrides or {}, scenario.env_kwargs)
+    kw = merged_env_kwargs(env_overrides or {}, scenario.env_kwargs)
     if preset is not None:
         own = scenario.env_kwargs.get("preset")
         if own is not None and str(own) != str(preset):
@@ -71,7 +72,8 @@ def env_kwargs_for(scenario: Scenario, preset: str | None = None, env_overrides:
                              f"scenarios for it (default_suite({str(preset)!r}))")
         kw["preset"] = preset
     for key, value in (required or {}).items():
-        if isinstance(value, dict) and isinstance(kw.get(key), dict):  # a sub-config: field by field
+        if key in MERGED_SUB_CONFIGS and kw.get(key) is not None:  # a sub-config: field by field
+            value, kw[key] = _fields(value), _fields(kw[key])
             clash = {f: v for f, v in value.items() if f in kw[key] and kw[key][f] != v}
             if clash:
                 raise ValueError(f"scenario {scenario.name!r} runs with {key}={kw[key]!r}, but {policy} "
@@ -85,15 +87,26 @@ def env_kwargs_for(scenario: Scenario, preset: str | None = None, env_overrides:
     return kw
 
 
-def _merged(under: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    """``over``'s keyword arguments over ``under``'s; a sub-config (``drive``, ``sensor``,
-    ``reference``, ... given as dicts in both) merged field by field, ``over``'s field winning:
-    a scenario's delayed drive keeps a run's bipolar one."""
+#: The sub-configs merged field by field (a dataclass or a dict of its fields on either side);
+#: ``reference`` is left whole (its value and its profile exclude each other), as are
+#: ``effects`` (a list or a dict of the same names means the same).
+MERGED_SUB_CONFIGS = ("drive", "sensor", "randomization", "reward")
+
+
+def merged_env_kwargs(under: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``over``'s keyword arguments over ``under``'s; a sub-config of
+    :data:`MERGED_SUB_CONFIGS` given on both sides merged field by field, ``over``'s field
+    winning: a scenario's delayed drive keeps a run's bipolar one."""
     kw = {**under, **over}
-    for key, value in over.items():
-        if isinstance(value, dict) and isinstance(under.get(key), dict):
-            kw[key] = {**under[key], **value}
+    for key in MERGED_SUB_CONFIGS:
+        if key in over and key in under and over[key] is not None and under[key] is not None:
+            kw[key] = {**_fields(under[key]), **_fields(over[key])}
     return kw
+
+
+def _fields(sub: Any) -> Any:
+    """A sub-config's given fields: a dict as it is, a dataclass's every field."""
+    return dataclasses.asdict(sub) if dataclasses.is_dataclass(sub) else sub
 
 
 def make_env(scenario: Scenario, preset: str | None = None, env_overrides: dict | None = None,

@@ -17,6 +17,7 @@ Python policy (:mod:`.reference`): :func:`export` returns the largest duty diffe
 from __future__ import annotations
 
 import os
+import secrets
 import shutil
 import tempfile
 from pathlib import Path
@@ -75,10 +76,10 @@ def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: in
                              "and one duty)")
         recorded = args.get("env_kwargs")
         kwargs = dict(recorded) if isinstance(recorded, dict) else {}
-    trained = dict(kwargs)
+    trained = dict(kwargs) if path is not None and isinstance(args.get("env_kwargs"), dict) else None
     kwargs.update(env_kwargs or {})
     env = MagLevVectorEnv(num_envs=num_envs, **kwargs)
-    if path is not None:
+    if trained is not None:  # a run's args.yml says what it trained with
         _check_model_settings(path, trained, env)
     if kind in BASELINES:
         from agents.lqr import LQRController
@@ -159,7 +160,8 @@ def _put_in_place(moves: list[tuple[Path, Path]]) -> list[Path]:
     try:
         for source, dest in moves:
             dest.parent.mkdir(parents=True, exist_ok=True)
-            tmp = dest.parent / f".{dest.name}.{os.getpid()}.partial"  # a new file's usual mode, unlike mkstemp's 0600
+            # a name of its own (two exports at once), a new file's usual mode (unlike mkstemp's 0600)
+            tmp = dest.parent / f".{dest.name}.{secrets.token_hex(8)}.partial"
             ready.append((tmp, dest))
             shutil.copyfile(source, tmp)
     except BaseException:
