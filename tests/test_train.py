@@ -841,7 +841,8 @@ def test_a_bipolar_run_is_evaluated_continued_and_exported_on_its_drive(tmp_path
     with pytest.raises(ValueError, match=r"trained with drive bipolar=True; --env-kwargs gives drive bipolar=False"):
         load_target(model, {"drive": {"bipolar": False}})
     # a model file without its run's args.yml: nothing says what it trained with, nothing refused
-    assert load_target(model_files / "ppo.zip", {"control_period": 0.004})[2] == {"control_period": 0.004}
+    with pytest.warns(UserWarning, match="no run files beside it"):
+        assert load_target(model_files / "ppo.zip", {"control_period": 0.004})[2] == {"control_period": 0.004}
 
 
 def test_a_verdict_on_a_few_episodes_says_so():
