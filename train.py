@@ -28,6 +28,7 @@ import shutil
 import sys
 import time
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
@@ -795,7 +796,7 @@ def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: st
 # --------------------------------------------------------------------------------------
 
 
-def trial_objective(config: TrainConfig):
+def trial_objective(config: TrainConfig) -> Callable[[Any], float]:
     """The Optuna objective of ``config.study``: a trial samples the search space on top of
     the run's entry, builds the training env and model as a run does, trains for
     ``config.n_timesteps`` with :class:`agents.callbacks.TrialEvaluation` reporting the

@@ -402,6 +402,8 @@ def _zmax(preset: str) -> float:
 
 def plot_deviation(sweep: dict[str, list[float | None]], path: Path, deviations: tuple[float, ...] = DEVIATIONS,
                    preset: str = "mls") -> None:
+    """The deviation sweep as a plot at ``path``: each entry's success rate on ``preset``'s
+    plants against the plant deviation (``sweep[name]``, one rate or ``None`` per deviation)."""
     import matplotlib
 
     matplotlib.use("Agg")

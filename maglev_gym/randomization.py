@@ -366,11 +366,13 @@ class EpisodePool:
         self.clear()
 
     def clear(self) -> None:
+        """Empty the pool: the next :meth:`reserve` draws a new block (a reset with a seed)."""
         self.episodes: np.ndarray | None = None
         self.references: np.ndarray | None = None
         self.cursor[0] = 0
 
     def left(self) -> int:
+        """How many drawn episodes the pool still holds."""
         return 0 if self.episodes is None else self.episodes.shape[0] - int(self.cursor[0])
 
     def reserve(self, rng: np.random.Generator, k: int) -> None:

@@ -38,6 +38,9 @@ class MagLevRenderer:
 
     def draw(self, *, gap: float, reference: float, current: float, duty: float,
              current2: float | None = None, duty2: float | None = None) -> np.ndarray | None:
+        """Draw one frame of the ball at ``gap`` [m] against its ``reference`` [m], with the
+        coil's ``current`` [A] and ``duty`` (a second winding's too): an ``(H, W, 3)`` uint8
+        array in ``rgb_array`` mode, ``None`` in ``human`` mode (shown in the window)."""
         pg = self.pg
         s = self.surf
         s.fill((245, 245, 245))
