@@ -801,7 +801,7 @@ def trial_objective(config: TrainConfig) -> Callable[[Any], float]:
     the run's entry, builds the training env and model as a run does, trains for
     ``config.n_timesteps`` with :class:`agents.callbacks.TrialEvaluation` reporting the
     objective's measure to the pruner, and returns that measure of the trained model (the
-    mean RMS gap error in mm on the objective's fixed episodes, lost episodes at 10 mm)."""
+    mean RMS gap error in mm on the objective's fixed episodes, lost episodes at half the travel: 10 mm on mls)."""
     import optuna
 
     from agents.callbacks import TrialEvaluation

@@ -9,7 +9,7 @@ What lives here, each once:
   :func:`agents.evaluation.evaluate_entries` on a fixed, seeded set of episodes (the
   ``randomized`` scenario by default), scored by
   :func:`agents.evaluation.metrics.penalized_rms_mm` (mean RMS gap error in mm, a lost episode
-  counted as 10 mm); lower is better;
+  counted as half the travel, 10 mm on mls); lower is better;
 * the points of a trial's training where the same measure is reported to the pruner
   (:func:`evaluation_points`; :class:`agents.callbacks.TrialEvaluation` measures and reports);
 * storages (:func:`open_storage`): a SQLite file by default (``<study folder>/study.db``), any
@@ -579,7 +579,7 @@ def study_compare(settings: StudySettings, n_timesteps: int, env_kwargs: dict, *
     evaluations per trial (the pruner compares the k-th of each trial)."""
     out: dict[str, Any] = {
         "objective": f"mean RMS gap error [mm] on {settings.scenarios} ({settings.episodes} episodes each, the "
-                     "harness's seeds), a lost episode counted as 10 mm; lower is better",
+                     "harness's seeds), a lost episode counted as half the travel (10 mm on mls); lower is better",
         "n_timesteps": int(n_timesteps), "env_kwargs": _plain(env_kwargs)}
     if algo is not None:
         out["algo"] = algo

@@ -209,3 +209,21 @@ def test_chatter_ignores_the_duty_jump_past_the_episodes_end():
     m = episode_metrics(_tr(np.full((1, 10), 0.008), 0.008, duty=duty, lengths=np.array([5]),
                             terminated=np.array([True])))
     assert m["chatter"][0] == 0.0
+
+
+def test_the_rms_cap_is_half_the_plant_s_travel():
+    """The score's cap and a lost episode's RMS in the tuning objective: 10 mm on mls's 20 mm,
+    50 mm on khalil's 100 mm (where a held ball's RMS over a reference step passes 10 mm, and a
+    fixed 10 mm counted it as lost); the harness puts each scenario's cap in its summary."""
+    from agents.evaluation import default_suite, select
+    from agents.evaluation.harness import run_suite
+    from agents.evaluation.metrics import RMS_CAP_MM, penalized_rms_mm, rms_cap_mm, suite_score
+
+    assert rms_cap_mm(0.020) == pytest.approx(RMS_CAP_MM) and rms_cap_mm(0.1) == pytest.approx(50.0)
+    held = {"success_rate": 1.0, "rms_mm": 20.0, "rms_cap_mm": 50.0}
+    assert penalized_rms_mm(held) == pytest.approx(20.0) and suite_score({"s": held}) == pytest.approx(80.0)
+    assert penalized_rms_mm({**held, "success_rate": 0.5}) == pytest.approx(0.5 * 20.0 + 0.5 * 50.0)
+    assert penalized_rms_mm({"success_rate": 1.0, "rms_mm": 20.0}) == pytest.approx(RMS_CAP_MM)  # a summary naming none
+    [hold] = select(default_suite("khalil", episodes=1), "hold")
+    [result] = run_suite(lambda obs: np.full((obs.shape[0], 1), 0.3, np.float32), [hold]).values()
+    assert result.summary["rms_cap_mm"] == pytest.approx(50.0)

@@ -29,7 +29,7 @@ import numpy as np
 from agents.final_info import step_values
 from maglev_gym.checks import check_action_array, check_bool
 
-from .metrics import Trajectories, episode_metrics, summarize
+from .metrics import Trajectories, episode_metrics, rms_cap_mm, summarize
 from .policies import PolicyEntry, resolve
 from .scenarios import Scenario
 
@@ -206,7 +206,7 @@ def run_scenario(
             power=rec["power"],
         )
         per = episode_metrics(tr, success_band=scenario.success_band, abs_band=scenario.abs_band)
-        summary = summarize(per)
+        summary = {**summarize(per), "rms_cap_mm": rms_cap_mm(float(env.params.z_max))}
     finally:
         env.close()
     return ScenarioResult(scenario.name, summary, per, tr, time.perf_counter() - t0)

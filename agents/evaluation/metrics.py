@@ -50,6 +50,7 @@ __all__ = [
     "METRIC_NAMES",
     "suite_score",
     "RMS_CAP_MM",
+    "rms_cap_mm",
     "penalized_rms_mm",
 ]
 
@@ -323,14 +324,22 @@ def success_percent(rate: float) -> str:
     return f"{p:.0f}" if p == int(p) else f"{p:.1f}"
 
 
-#: per-scenario RMS cap of the suite score [mm]
+#: per-scenario RMS cap of the suite score [mm] on mls (its travel's half: :func:`rms_cap_mm`),
+#: and of a summary that names none
 RMS_CAP_MM = 10.0
 
 
+def rms_cap_mm(z_max: float) -> float:
+    """The RMS cap [mm] of a plant of travel ``z_max`` [m]: half the travel (10 mm on mls), an
+    error no held ball exceeds for long; the harness puts it in each summary (``rms_cap_mm``)."""
+    return 0.5e3 * check_number("z_max", z_max, 0.0, lo_open=True)
+
+
 def suite_score(summaries: dict[str, dict[str, float]]) -> float:
-    """The leaderboard score: ``100 x mean success rate - mean min(RMS [mm], 10)`` over the
-    scenarios (a non-finite RMS counts as 10 mm). Higher is better; success decides, RMS
-    breaks ties."""
+    """The leaderboard score: ``100 x mean success rate - mean min(RMS [mm], cap)`` over the
+    scenarios, ``cap`` the summary's ``rms_cap_mm`` (half the plant's travel: 10 mm on mls;
+    :data:`RMS_CAP_MM` where it names none); a non-finite RMS counts as the cap. Higher is
+    better; success decides, RMS breaks ties."""
     if not isinstance(summaries, dict):
         raise TypeError(f"summaries must be a dict {{scenario: summary}}, got {summaries!r}")
     if not summaries:
@@ -338,15 +347,20 @@ def suite_score(summaries: dict[str, dict[str, float]]) -> float:
     for name, summary in summaries.items():
         _require(f"the summary of scenario {name!r}", summary, ("success_rate", "rms_mm"))
     succ = [float(s["success_rate"]) for s in summaries.values()]
-    rms = [float(s["rms_mm"]) if np.isfinite(s["rms_mm"]) else RMS_CAP_MM for s in summaries.values()]
-    return 100.0 * float(np.mean(succ)) - float(np.mean(np.minimum(rms, RMS_CAP_MM)))
+    caps = [float(s.get("rms_cap_mm", RMS_CAP_MM)) for s in summaries.values()]
+    rms = [min(float(s["rms_mm"]), cap) if np.isfinite(s["rms_mm"]) else cap for s, cap in zip(summaries.values(), caps, strict=True)]
+    return 100.0 * float(np.mean(succ)) - float(np.mean(rms))
 
 
-def penalized_rms_mm(summary: dict[str, float], cap: float = RMS_CAP_MM) -> float:
+def penalized_rms_mm(summary: dict[str, float], cap: float | None = None) -> float:
     """One scenario's mean RMS gap error [mm] with each episode that is not a success (the
     ball lost, or outside the success band at the end) counted as ``cap``: ``s min(rms, cap)
     + (1 - s) cap`` for success rate ``s`` and :func:`summarize`'s RMS over the successes.
-    Lower is better; the hyperparameter search's objective (:mod:`agents.optimize`)."""
+    ``cap`` ``None``: the summary's ``rms_cap_mm`` (half the plant's travel), else
+    :data:`RMS_CAP_MM`. Lower is better; the hyperparameter search's objective
+    (:mod:`agents.optimize`)."""
+    if cap is None:
+        cap = summary.get("rms_cap_mm", RMS_CAP_MM) if isinstance(summary, dict) else RMS_CAP_MM
     cap = check_number("cap", cap, 0.0, lo_open=True)
     _require("summary", summary, ("success_rate", "rms_mm"))
     s = float(summary["success_rate"])
