@@ -420,3 +420,68 @@ def test_seed_000_printed_jacobian_entry_has_1_over_l_and_1_over_l2_swapped():
     A_eq, _ = physics.jacobian(p, [z, v, i], p.R * i)
     assert A_eq[2, 0] == pytest.approx((dL**2 / L**2 - d2L / L) * v * i, rel=1e-12)
     assert abs(printed - A_eq[2, 0]) > 0.5 * abs(A_eq[2, 0])
+
+
+# ---------------------------------------------------------------------------------------------
+# default steps, the time grid, parting times (pinned by hand mutation)
+
+
+@pytest.mark.parametrize("name", PRESET_NAMES)
+def test_default_steps_take_the_largest_1_2_5_step_under_the_fastest_mode(name):
+    """dt is the largest 1, 2 or 5 x 10^k not above 0.05 / |lambda_max|, with enough RK4
+    sub-steps for h |lambda_max| <= 0.01; the textbook plant's bound is exactly 5e-4 s."""
+    p, eq = _nominal(name)
+    A, _ = physics.jacobian(p, eq.x, eq.voltage)
+    rate = float(np.max(np.abs(np.linalg.eigvals(A))))
+    dt, substeps = responses.default_steps(p, eq.x, eq.voltage)
+    bound = 0.05 / rate
+    k = np.floor(np.log10(dt))
+    assert round(dt / 10.0**k, 9) in (1.0, 2.0, 5.0)
+    assert dt <= bound * (1 + 1e-9)
+    nxt = {1: 2.0, 2: 2.5, 5: 2.0}[round(dt / 10.0**k)]  # the next 1-2-5 value is dt * nxt
+    assert dt * nxt > bound
+    assert substeps == max(1, int(np.ceil(dt * rate / 0.01 - 1e-9)))
+    if name == "textbook":
+        assert (dt, substeps) == (0.0005, 5)
+
+
+def test_time_grid_with_a_repeated_sample_is_refused(textbook):
+    """A grid must be strictly increasing: a repeated time (a zero step) is refused, also for
+    the closed-form step, which otherwise takes any grid."""
+    p, eq = textbook
+    with pytest.raises(ValueError, match="strictly increasing"):
+        responses.linear_response(p, eq, [0.0, 1e-3, 1e-3, 2e-3], 7.1)
+    r = responses.linear_response(p, eq, [0.0, 1e-3, 3e-3], 7.1)  # non-uniform is fine for a step
+    assert r.x.shape == (3, 3)
+
+
+def test_parting_times_use_the_running_excursion_not_the_current_one():
+    """The difference is relative to the largest excursion so far: a moment where the nonlinear
+    gap passes back through the reference does not count as parting; crossings interpolate."""
+    t = np.arange(4.0)
+    u = np.zeros((1, 4))
+
+    def resp(z):
+        return responses.Response(t=t, x=np.vstack([z, np.zeros(4), np.zeros(4)]), u=u, input="voltage")
+
+    nl = resp(np.array([0.0, 1.0, 0.0, 0.0]))
+    lin = resp(np.array([0.0, 1.0, 0.005, 0.0]))  # 0.5 % of the running excursion 1.0
+    assert responses.parting_times(lin, nl, 0.0, (0.01,)) == (None,)
+    assert responses.parting_times(lin, nl, 0.0, (0.004,)) == (pytest.approx(1.0 + 0.004 / 0.005),)
+
+
+def test_energy_balance_needs_three_samples_before_contact(textbook):
+    """The books need at least 3 samples before the ball first touches a stop: a response that
+    reaches the magnet face at its third sample is refused, one that reaches it at its fourth is
+    taken."""
+    p, eq = textbook
+    t = np.arange(6) * 1e-4
+    x = np.repeat(np.asarray(eq.x, dtype=float)[:, None], 6, axis=1)
+    u = np.full((1, 6), float(eq.voltage))
+    x2 = x.copy()
+    x2[0, 2:] = 0.0
+    with pytest.raises(ValueError, match="at least 3 samples before the first contact, got 2"):
+        energy.energy_balance(p, responses.Response(t=t, x=x2, u=u, input="voltage"))
+    x3 = x.copy()
+    x3[0, 3:] = 0.0
+    assert energy.energy_balance(p, responses.Response(t=t, x=x3, u=u, input="voltage")).t_end == pytest.approx(2e-4)

@@ -697,3 +697,44 @@ def test_a_reset_reference_keeps_the_episodes_start_offset() -> None:
     offsets = [float(env.reset(seed=s, options={"reference": 0.008})[1]["state"][0]) - 0.008 for s in range(4)]
     assert all(abs(o) > 1e-6 for o in offsets)
     assert len({round(o, 9) for o in offsets}) == 4
+
+
+def test_start_state_keeps_a_drawn_start_5_percent_off_both_stops():
+    """A start offset that would put the ball past either stop starts it 5 % of the travel
+    inside it instead, at rest, holding the current (and duty) that holds it there."""
+    from maglev_gym.randomization import start_state
+
+    p = physics.preset("mls")
+    z_max = float(p.z_max)
+    plants = p.records(3, ())
+    z0, v0, i0, w0 = start_state(plants, z_max, np.array([-1.0, 0.0, 1.0]), np.full(3, 0.008))
+    np.testing.assert_allclose(z0, [0.05 * z_max, 0.008, 0.95 * z_max], rtol=1e-12)
+    assert np.all(v0 == 0.0)
+    np.testing.assert_allclose(i0, [physics.equilibrium(p, gap=float(z)).current for z in z0], rtol=1e-9)
+    assert np.all((0.0 <= w0) & (w0 <= 1.0))
+
+
+def test_episode_pool_hands_out_each_drawn_episode_once_in_order():
+    """take(k) gives the next k episodes and advances past them; when the pool runs short the
+    ones left come first, then a refill block: no episode is repeated or skipped."""
+    from maglev_gym.randomization import EpisodePool
+
+    counter = iter(range(10_000))
+    calls = []
+
+    def draw(rng, n, into):
+        calls.append(n)
+        into["id"] = [next(counter) for _ in range(n)]
+        return into, into["id"][:, None].astype(float) * 1e-3
+
+    pool = EpisodePool(draw, np.dtype([("id", np.int64)]), block=5, refill=4)
+    rng = np.random.default_rng(0)
+    got, refs = [], []
+    for k in (3, 3, 1, 4):
+        ep, ref = pool.take(rng, k)
+        assert ep.shape == (k,) and ref.shape == (k, 1)
+        got += ep["id"].tolist()
+        refs += ref[:, 0].tolist()
+    assert got == list(range(11))
+    np.testing.assert_allclose(refs, np.arange(11) * 1e-3)
+    assert calls == [5, 4, 4] and pool.left() == 2

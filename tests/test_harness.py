@@ -384,6 +384,31 @@ def test_a_scenario_cut_to_fewer_episodes_says_so():
     assert hold.with_episodes(40).description == hold.description  # tiled: every fixed episode plays
 
 
+def test_a_scenario_at_its_own_episode_count_keeps_its_description_and_lists():
+    """Playing exactly its 16 fixed episodes cuts nothing: the description gains no "first N"
+    note and the fixed lists are unchanged; 20 tiles them from the start."""
+    from agents.evaluation import default_suite, select
+
+    [hold] = select(default_suite("mls"), "hold")
+    same = hold.with_episodes(hold.episodes)
+    assert same.description == hold.description
+    assert same.initial_gaps == hold.initial_gaps and same.references == hold.references
+    more = hold.with_episodes(hold.episodes + 4)
+    fixed = hold.initial_gaps if hold.initial_gaps is not None else hold.references
+    got = more.initial_gaps if hold.initial_gaps is not None else more.references
+    assert got == tuple(fixed) + tuple(fixed[:4])
+
+
+def test_select_keeps_the_suite_order_whatever_order_the_names_come_in():
+    """Scenarios come back in suite order (the tables' rows), not in the order named."""
+    from agents.evaluation import default_suite, select
+
+    suite = default_suite("mls")
+    first, last = suite[0].name, suite[-1].name
+    assert [s.name for s in select(suite, f"{last},{first}")] == [first, last]
+    assert [s.name for s in select(suite, [last, first])] == [first, last]
+
+
 def test_episode_lengths_count_each_episodes_own_steps():
     """run_scenario's trajectories: an episode that ends early keeps its own length (the
     steps up to its termination), not the longest one's: one ball unpowered falls, one pulled

@@ -84,6 +84,32 @@ def test_the_public_substep_count_refuses_what_it_cannot_count():
         physics.check_substeps(p, 0.002, 2.0)
 
 
+def test_check_substeps_takes_exactly_the_fewest_that_resolve_the_fastest_mode():
+    """check_substeps takes the fewest count substeps_for names and refuses one fewer: the count
+    keeps |lambda| dt / substeps <= 0.2 and is the smallest that does."""
+    p = physics.preset("mls")
+    dt = 0.02
+    needed = physics.substeps_for(p, dt)
+    rate = physics.fastest_rate(p)
+    assert needed == int(np.ceil(rate * dt / 0.2 - 1e-9)) and needed >= 2
+    assert rate * dt / needed <= 0.2 < rate * dt / (needed - 1)
+    assert physics.check_substeps(p, dt, needed) == needed
+    assert physics.check_substeps(p, dt, None) == needed
+    with pytest.raises(ValueError, match=f"allowed: substeps >= {needed}"):
+        physics.check_substeps(p, dt, needed - 1)
+
+
+def test_a_gap_past_the_end_of_travel_is_refused():
+    """The physics API takes gaps on [0, z_max]: the end of travel itself is a state, a gap 1 %
+    past it is refused (as is a negative one)."""
+    p = physics.preset("mls")
+    z_max = float(p.z_max)
+    assert np.all(np.isfinite(physics.derivatives(p, [z_max, 0.0, 0.5], 3.0)))
+    for z in (1.01 * z_max, -1e-4):
+        with pytest.raises(ValueError, match="outside the travel"):
+            physics.derivatives(p, [z, 0.0, 0.5], 3.0)
+
+
 @pytest.mark.parametrize("kwargs", [
     {"sensor": {"v_range": 5.0}},  # below the curve's 9.94 V: the reference's voltage left the Box
     {"effects": {"drag": {"drag_coefficient": 2.0}}},
