@@ -184,15 +184,22 @@ GOOD = "t,gap,current,command\n" + "".join(f"{0.01 * k:.2f},0.005,0.4,6.0\n" for
         (GOOD, {"t": "t", "gap": "gap", "current": "current"}, r"must name the column of \['command'\]"),
         (GOOD, {"t": "t", "gap": "gap", "current": "amps", "command": "command"}, r"no column 'amps'.*\['t', 'gap', 'current', 'command'\]"),
         (GOOD.replace("0.10,", "0.05,", 1), None, r"line 12: time 0.05 s does not increase"),
+        # a repeated time is no increase either (samples must be strictly in time order)
+        (GOOD.replace("0.11,", "0.10,", 1), None, r"line 13: time 0.1 s does not increase \(previous 0.1 s\)"),
         (GOOD.replace("0.20,0.005,0.4", "0.20,nan,0.4"), None, r"line 22: gap \(column 2\) is 'nan'"),
         (GOOD.replace("0.20,0.005,0.4,6.0", "0.20,0.005,0.4"), None, r"line 22: 3 values, the first data row has 4"),
         (GOOD.replace("0.20,0.005", "0.20,five"), None, r"line 22: gap \(column 2\) is 'five', not a number"),
         ("t,gap,current,command\n0,0.005,0.4,6\n0.01,0.005,0.4,6\n", None, r"holds 2 samples; at least 20"),
         (GOOD, {"t": "t", "gap": "gap", "current": "current", "command": "command", "speed": "x"}, r"unknown log field.*'speed'"),
         (GOOD, {"t": 1, "gap": 2, "current": 3, "command": 9}, r"column 9 for 'command' does not exist: the file has 4 columns"),
+        # one past the last column (positions are 1-based) is refused as the others are
+        (GOOD, {"t": 1, "gap": 2, "current": 3, "command": 5}, r"column 5 for 'command' does not exist: the file has 4 columns \(positions 1-4\)"),
+        (GOOD, {"t": 0, "gap": 2, "current": 3, "command": 4}, r"column 0 for 't' does not exist"),
         # a log in another unit or sign than it is read in
         (GOOD.replace("0.005,", "5.0,"), None, r"gap spans \[5, 5\] m; a gap lies in \[-0.001, 0.1\] m.*units gap=mm"),
         (GOOD.replace("0.005,", "-0.005,"), None, r"gap spans \[-0.005, -0.005\] m.*or of the other sign"),
+        # 20 cm: beyond the 0.1 m travel of any one-magnet rig (centimetres read as metres?)
+        (GOOD.replace("0.005,", "0.2,"), None, r"gap spans \[0.2, 0.2\] m; a gap lies in \[-0.001, 0.1\] m"),
         (GOOD.replace(",0.4,", ",400,"), None, r"the current reaches 400 A.*units current=mA"),
         (GOOD.replace(",0.4,", ",-0.4,"), None, r"the current is <= 0 throughout .*read in the other sign"),
         (GOOD.replace("t,gap,current,command", "t,gap current,command"), None,
@@ -642,3 +649,134 @@ def test_the_narrowed_randomisation_is_rounded_down_to_one_that_holds(tmp_path: 
     wider = {**env, "randomization": {name: round(getattr(default, name) * 0.27, 6) for name in PLANT_RANGES}}
     with pytest.raises(UnholdableError):
         make_config(preset=str(write_preset_file(tmp_path / "wider.yaml", p, env=wider)))
+
+
+def _flat_log(t: np.ndarray, **fields) -> RigLog:
+    """A held ball (5 mm, 0.4 A, command 6) sampled at the times ``t``."""
+    n = t.size
+    return RigLog(name="held", t=t, gap=np.full(n, 0.005), current=np.full(n, 0.4), command=np.full(n, 6.0), **fields)
+
+
+def test_a_log_needs_twenty_samples_and_one_lost_sample_is_a_dropout() -> None:
+    """MIN_SAMPLES is 20 exactly (19 refused, 20 read), and a single lost sample (one interval
+    twice the median) is a dropout, while 40 % jitter of one interval is not."""
+    assert _flat_log(0.01 * np.arange(20)).samples == 20
+    with pytest.raises(LogError, match=r"holds 19 samples; at least 20 are needed"):
+        _flat_log(0.01 * np.arange(19))
+    lost = np.delete(0.01 * np.arange(31), 10)
+    with pytest.raises(LogError, match=r"time jumps from 0.09 to 0.11 s at sample 10, 2 sample intervals"):
+        _flat_log(lost)
+    jitter = 0.01 * np.arange(30)
+    jitter[10:] += 0.004
+    assert _flat_log(jitter).samples == 30
+
+
+@pytest.mark.parametrize(
+    ("units", "t_scale", "gap_scale", "current_scale"),
+    [
+        ({"t": "us", "gap": "um", "current": "mA"}, 1e-6, 1e-6, 1e-3),
+        ({"t": "ms", "gap": "mm", "current": "A"}, 1e-3, 1e-3, 1.0),
+    ],
+)
+def test_units_scale_each_column_to_si(tmp_path: Path, units: dict, t_scale: float, gap_scale: float,
+                                       current_scale: float) -> None:
+    """Each unit option multiplies its column by its own factor (us 1e-6, um 1e-6, mA 1e-3,
+    ms/mm 1e-3): a 1 kHz log in us reads with a 1 ms sample interval; the command is unscaled."""
+    t_raw, gap_raw, amps_raw = 1e-3 / t_scale, 0.005 / gap_scale, 0.4 / current_scale
+    path = tmp_path / "log.csv"
+    path.write_text("t,gap,current,command\n"
+                    + "".join(f"{t_raw * k!r},{gap_raw!r},{amps_raw!r},6.0\n" for k in range(30)))
+    log = read_log(path, {"t": "t", "gap": "gap", "current": "current", "command": "command"}, units=units)
+    assert log.sample_time == pytest.approx(1e-3, rel=1e-9)
+    np.testing.assert_allclose(log.gap, 0.005, rtol=1e-9)
+    np.testing.assert_allclose(log.current, 0.4, rtol=1e-9)
+    np.testing.assert_array_equal(log.command, 6.0)
+
+
+def test_the_command_lines_column_mapping_is_read_and_a_repeated_field_refused() -> None:
+    """``t=t,gap=y`` reads as a mapping (blanks around the parts ignored); a field given twice
+    is refused naming it, not silently the last value."""
+    from maglev_gym.calibration.logs import parse_mapping
+
+    assert parse_mapping("t=t, gap=y,current=i") == {"t": "t", "gap": "y", "current": "i"}
+    with pytest.raises(LogError, match=r"columns: 't' is given twice in 't=t,gap=y,t=x'"):
+        parse_mapping("t=t,gap=y,t=x")
+
+
+# ------------------------------------------------------------------ identifiability report
+def _line_problem(slope: float, noise: float, **bounds) -> calibration.identify.Problem:
+    """Fit ``a`` in ``y = a x`` to 60 samples with a deterministic, slightly correlated noise."""
+    from maglev_gym.calibration import identify
+
+    x = np.linspace(0.0, 1.0, 60)
+    y = slope * x + noise * np.sin(37.0 * np.arange(60))
+    return identify.Problem(names=["a"], start={"a": 1.0}, fixed={}, residual=lambda v: v["a"] * x - y,
+                            segments=lambda: [60], scale={"a": 1.0}, **bounds)
+
+
+def test_the_interval_is_the_95_percent_one_and_wide_ones_are_not_identifiable() -> None:
+    """A fitted parameter's interval is value +- 1.96 standard errors; one whose half-width
+    exceeds half its size is reported "not identifiable" with a note; a bound clips the
+    interval (a positive parameter's range stays positive); the 95 % threshold of the sum of
+    squares is chi-square(1)'s quantile times the residual variance times the correlation time."""
+    from maglev_gym.calibration import identify
+
+    sol = identify.solve(_line_problem(2.0, 0.05))
+    est = sol.estimates["a"]
+    assert est.status == "fitted" and est.value == pytest.approx(2.0, abs=0.01)
+    assert est.low == pytest.approx(est.value - 1.959964 * est.std, rel=1e-6)
+    assert est.high == pytest.approx(est.value + 1.959964 * est.std, rel=1e-6)
+    assert sol.tau > 1.5  # the sine noise is correlated: fewer independent samples than 60
+    assert sol.threshold == pytest.approx(3.841459 * sol.sse / (60 - 1) * sol.tau, rel=1e-6)
+    wide = identify.solve(_line_problem(0.3, 0.5)).estimates["a"]  # half-width about 0.8 of the value
+    assert 0.5 < 0.5 * (wide.high - wide.low) / wide.value < 1.0
+    assert wide.status == "not identifiable" and "cannot tell these values apart" in wide.note
+    free = identify.solve(_line_problem(0.3, 2.0)).estimates["a"]
+    assert free.low < 0.0
+    positive = identify.solve(_line_problem(0.3, 2.0, lower={"a": 0.0})).estimates["a"]
+    assert positive.low == 0.0 and positive.high == pytest.approx(free.high)
+
+
+def test_correlation_lags_time_and_the_newey_west_covariance_of_a_constant_residual() -> None:
+    """A constant residual never decorrelates: the lags stop at a quarter of the shortest
+    segment; with ``lags`` L its correlation time is ``1 + 2 sum (1 - l/(L+1)) (n-l)/n``, and
+    the Newey-West variance of a mean weights lag l by the Bartlett ``1 - l/(L+1)``."""
+    from maglev_gym.calibration import identify
+
+    r = np.ones(140)
+    assert identify.correlation_lags(r, [100, 40]) == 10
+    assert identify.correlation_time(np.ones(100), [100], 1) == pytest.approx(1.0 + 2.0 * 0.5 * 0.99)
+    assert identify.correlation_time(np.ones(100), [100], 0) == 1.0
+    cov = identify.newey_west_covariance(np.ones((10, 1)), np.ones(10), [10], 2)
+    meat = 10 + 2 * (2 / 3 * 9 + 1 / 3 * 8)
+    assert cov[0, 0] == pytest.approx(meat / 100)
+
+
+def test_a_separator_ending_every_data_row_adds_no_column(tmp_path: Path) -> None:
+    """Data rows that end in their separator (``0.01,0.005,0.4,6.0,``) have 4 columns, not 5: a
+    header written without the trailing separator, or one in a comment line, still names them."""
+    rows = "".join(f"{0.01 * k:.2f},0.005,0.4,{6 + 0.1 * k:.1f},\n" for k in range(30))
+    cols = {"t": "t", "gap": "gap", "current": "current", "command": "command"}
+    for name, head in (("plain.csv", "t,gap,current,command\n"), ("comment.csv", "# t gap current command\n")):
+        path = tmp_path / name
+        path.write_text(head + rows)
+        log = read_log(path, cols)
+        np.testing.assert_allclose(log.command, 6 + 0.1 * np.arange(30))
+    with pytest.raises(LogError, match=r"column 5 for 'command' does not exist: the file has 4 columns"):
+        read_log(tmp_path / "plain.csv", {"t": 1, "gap": 2, "current": 3, "command": 5})
+
+
+def test_a_preset_file_is_one_plant_written_to_a_yaml_file_with_a_two_value_command_range(tmp_path: Path) -> None:
+    """write_preset_file refuses a batch of plants, a folder in the file's place, and a drive
+    whose command range is not [lo, hi] (three values), each with its own message."""
+    p = synthetic_params()
+    (tmp_path / "folder.yaml").mkdir()
+    with pytest.raises(ValueError, match=r"is a directory, not a preset file"):
+        write_preset_file(tmp_path / "folder.yaml", p)
+    batch = p.replace(m=np.array([0.018, 0.019]))
+    with pytest.raises(ValueError, match="a preset file holds one plant, not a batch"):
+        write_preset_file(tmp_path / "batch.yaml", batch)
+    drive = {"gain": 0.55, "offset": -1.5, "command_range": [0.0, 5.0, 10.0], "knee": 1.0}
+    with pytest.raises(ValueError, match=r"drive.command_range must be \[lo, hi\], got \[0.0, 5.0, 10.0\]"):
+        write_preset_file(tmp_path / "rig.yaml", p, drive=drive)
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["folder.yaml"]

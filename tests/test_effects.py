@@ -534,3 +534,51 @@ def test_the_ambient_drift_is_stationary_with_the_drift_as_its_std():
         obs, _, _, _, info = env.step(np.full((n, 1), 0.4, np.float32))
     diffs = obs[:, 0] * env.sensor.v_range - env.sensor.voltage(info["gap"])
     assert float(np.std(diffs)) == pytest.approx(0.05, rel=0.1)
+
+
+def test_effect_parameters_refuse_the_edges_of_their_ranges() -> None:
+    """The eddy model's lagging fraction lies strictly inside (0, 1) (at 1 no force would act
+    at once), and the drive's current limit must be > 0: each edge is refused naming the field."""
+    from maglev_gym.physics.effects import default_effect_params
+
+    base = default_effect_params(MLS)
+    assert base.replace(eddy_fraction=0.999).eddy_fraction == 0.999
+    for value in (0.0, 1.0):
+        with pytest.raises(ValueError, match=r"EffectParams.eddy_fraction must lie in \(0, 1\)"):
+            base.replace(eddy_fraction=value)
+    for value in (0.0, -1.0):
+        with pytest.raises(ValueError, match="EffectParams.current_limit must be > 0"):
+            base.replace(current_limit=value)
+
+
+def test_default_effect_parameters_follow_the_documented_rule_per_preset() -> None:
+    """docs/effects.md's rule, by hand for textbook (i_hold = 7 A at its nominal gap, R = 1 ohm,
+    E = 12 V): R_th = 20 K / (R i_hold^2), C_th = 1120 s / R_th, R_s = 0.1 R and a current limit
+    of max(0.8 E / R, 1.5 i_hold) = 10.5 A (the hold bound); hafner takes the 0.8 E / R bound;
+    mls its tabulated 2 A and 0.5 ohm."""
+    from maglev_gym.physics.effects import default_effect_params
+
+    tb = default_effect_params(physics.preset("textbook"))
+    assert tb.thermal_resistance == pytest.approx(20.0 / 49.0, rel=1e-6)
+    assert tb.heat_capacity == pytest.approx(1120.0 * 49.0 / 20.0, rel=1e-6)
+    assert tb.supply_resistance == pytest.approx(0.1)
+    assert tb.current_limit == pytest.approx(10.5, rel=1e-6)
+    hafner = default_effect_params(physics.preset("hafner"))
+    assert hafner.current_limit == pytest.approx(0.8 * 60.0 / 11.68)
+    assert hafner.supply_resistance == pytest.approx(1.168)
+    mls = default_effect_params(MLS)
+    assert (mls.current_limit, mls.supply_resistance, mls.ball_diameter) == (2.0, 0.5, 61.25e-3)
+
+
+def test_overrides_go_to_their_own_side_and_a_null_start_temperature_is_the_ambient() -> None:
+    """A dict of effects splits its overrides: the plant effects' to the plant parameters, the
+    measurement effects' to the sensor's; ``start_temperature: None`` is accepted (the winding
+    starts at the ambient temperature), not refused as a non-number."""
+    from maglev_gym.physics.effects import measurement_overrides, plant_overrides, resolve_effects
+
+    spec = resolve_effects({"thermal": {"heat_capacity": 50.0}, "sensor_lag": {"lag_time": 1e-3}},
+                           ("thermal", "eddy", "saturation", "drag", "power_stage", "sensor_lag", "ambient_light"))
+    assert plant_overrides(spec) == {"heat_capacity": 50.0}
+    assert measurement_overrides(spec) == {"lag_time": 1e-3}
+    null = resolve_effects({"thermal": {"start_temperature": None}})
+    assert null.names == ("thermal",) and null.overrides == {"thermal": {"start_temperature": None}}

@@ -385,3 +385,56 @@ def test_a_two_coil_study_is_scored_on_the_two_coil_suite():
     suite = objective_suite("mls", "hold,steps", 2, env_id="MagLevTwoCoil-v0")
     assert [s.name for s in suite] == ["hold", "steps"] and {s.env_id for s in suite} == {"MagLevTwoCoil-v0"}
     assert {s.env_id for s in objective_suite("mls", "hold", 2)} == {"MagLev-v0"}
+
+
+@pytest.mark.parametrize(("spec", "message"), [
+    ("{type: float, low: 0.9, high: 0.99, step: 0}", "gamma.step: expected a number > 0, got 0"),
+    ("{type: float, low: 0.9, high: 0.99, step: 0.01, log: true}", "Optuna takes either step or log, not both"),
+    ("{type: categorical, choices: [0.95, 0.98, 0.95]}", "repeats a value"),
+    ("{type: float, low: 0.9, high: 0.99, schedule: cosine}", "gamma.schedule: expected linear"),
+])
+def test_a_search_space_dimension_optuna_cannot_sample_is_refused(tmp_path, spec, message):
+    """A zero step, a step together with a log scale, a repeated choice and an unknown
+    schedule are refused when the file is read, naming the key (Optuna would fail mid-study)."""
+    from agents.optimize import load_search_space
+
+    path = tmp_path / "space.yml"
+    path.write_text(f"ppo:\n  gamma: {spec}\n")
+    with pytest.raises(ValueError, match=message):
+        load_search_space("ppo", path)
+
+
+def test_search_space_extremes_and_evaluation_points():
+    """An int dimension's extremes are ints, a linear schedule's the zoo's ``lin_<x>`` with 6
+    significant digits, a categorical's every choice; the pruner's reports are evenly spaced,
+    the last at the end of training."""
+    from agents.optimize import Dimension, evaluation_points
+
+    assert Dimension("n_epochs", "int", 1, 5).extremes() == [1, 5]
+    assert all(type(v) is int for v in Dimension("n_epochs", "int", 1, 5).extremes())
+    lr = Dimension("learning_rate", "float", 1.2345678e-4, 3e-3, log=True, schedule="linear")
+    assert lr.extremes() == ["lin_0.000123457", "lin_0.003"]
+    assert Dimension("gamma", "categorical", choices=(0.95, 0.98)).extremes() == [0.95, 0.98]
+    assert evaluation_points(1000, 4) == [250, 500, 750, 1000]
+    assert evaluation_points(10, 3) == [3, 7, 10]
+
+
+def test_study_settings_compare_the_unsearched_entry_and_name_the_keys_that_differ(tmp_path):
+    """What trials of one study must share: the base entry without the searched keys (a
+    trial's own value of those is no clash), and a clash in a mapping names the keys that
+    differ, while the env keyword arguments are shown whole."""
+    from agents.optimize import Dimension, StudySettings, _clash, study_compare
+
+    settings = StudySettings(n_trials=1, max_total_trials=None, n_jobs=1, sampler="tpe", pruner="median",
+                             n_startup_trials=1, n_evaluations=2, storage="sqlite:///x.db", study_name="s",
+                             study_folder=tmp_path, search_space={"gamma": Dimension("gamma", "float", 0.9, 0.99)},
+                             search_space_file="space.yml", scenarios="nominal", episodes=2, plots=False)
+    out = study_compare(settings, 256, {"episode_seconds": 0.1}, algo="ppo", n_envs=8,
+                        base_entry={"gamma": 0.95, "n_steps": 16, "n_timesteps": 256, "n_envs": 8})
+    assert out["base_entry"] == {"n_steps": 16}
+    assert out["n_envs"] == 8 and out["n_evaluations"] == 2 and out["algo"] == "ppo"
+    clash = _clash({"base_entry": {"n_steps": 16, "ent_coef": 0.0}, "env_kwargs": {"episode_seconds": 0.1}},
+                   {"base_entry": {"n_steps": 32, "ent_coef": 0.0}, "env_kwargs": {"episode_seconds": 0.2}},
+                   ["base_entry", "env_kwargs"])
+    assert clash == ["base_entry other in ['n_steps']",
+                     "env_kwargs {'episode_seconds': 0.1} (this run: {'episode_seconds': 0.2})"]

@@ -306,3 +306,52 @@ def test_residual_with_normalize_actions_is_refused_before_training(tmp_path, ca
                     "-params", "residual:dict(scale=2)"])
     assert "residual scale must be a number in (0, 1]" in capsys.readouterr().err
     assert not list((tmp_path / "logs").glob("*/*_*"))
+
+
+def test_a_bipolar_drive_lets_the_correction_take_the_duty_below_zero():
+    """With a bipolar drive (duties down to -1) the corrected duty is clipped at -1, not at 0:
+    an agent can reverse the coil as the drive can."""
+    venv = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=1, env_kwargs={"drive": {"bipolar": True}})
+    wrapped = VecResidualLQR(venv, ResidualSpec(scale=1.0))
+    assert wrapped.controller.w_min == -1.0
+    wrapped.reset()
+    wrapped.step_async(np.full((2, 1), -1.0, np.float32))
+    wrapped.step_wait()
+    duty = venv.venv.last_info["duty"]
+    assert np.all(duty < -0.3) and np.all(duty >= -1.0)
+
+
+def test_the_agents_observation_space_appends_the_features_within_ten():
+    """observe=True: the env's bounds followed by one +-10 bound per controller feature;
+    "setpoint": the two set-point features alone, within +-10; False: the env's space itself."""
+    import gymnasium as gym
+
+    from agents.residual import SETPOINT_FEATURES, observation_space
+
+    env_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+    both = observation_space(env_space, ResidualSpec(observe=True))
+    k = len(LQRController.FEATURES)
+    assert both.shape == (3 + k,)
+    np.testing.assert_array_equal(both.low, [-1.0] * 3 + [-10.0] * k)
+    np.testing.assert_array_equal(both.high, [1.0] * 3 + [10.0] * k)
+    sp = observation_space(env_space, ResidualSpec(observe="setpoint"))
+    np.testing.assert_array_equal(sp.high, [10.0] * len(SETPOINT_FEATURES))
+    assert observation_space(env_space, ResidualSpec()) is env_space
+
+
+def test_an_ended_episode_resets_only_its_own_members_controller():
+    """When one member's episode ends (duty 0: the ball falls) and the other's goes on, only
+    the ended member's controller starts afresh (zero bias and integral); the other keeps its
+    observer's bias and its integral."""
+    venv = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=1)
+    wrapped = VecResidualLQR(venv, ResidualSpec(scale=1.0, observe=True))
+    wrapped.reset()
+    bias, integral = (len(venv.observation_space.low) + LQRController.FEATURES.index(n) for n in ("bias", "integral"))
+    for _ in range(200):
+        wrapped.step_async(np.array([[-1.0], [0.0]], np.float32))
+        obs, _, dones, _ = wrapped.step_wait()
+        if dones.any():
+            break
+    assert dones.tolist() == [True, False]
+    assert obs[0, bias] == 0.0 and obs[0, integral] == 0.0
+    assert abs(obs[1, bias]) > 0.1 and abs(obs[1, integral]) > 0.1

@@ -858,3 +858,30 @@ def test_a_verdict_on_a_few_episodes_says_so():
     few, enough = verdict(result(2), "sac"), verdict(result(MIN_VERDICT_EPISODES), "sac")
     assert few["beats_lqr"] and "(2 episodes: too few to tell)" in few["text"] and few["episodes"] == 2
     assert enough["beats_lqr"] and "too few" not in enough["text"]
+
+
+def test_a_td3_model_continues_as_ddpg_and_only_a_zip_file_is_a_model(tmp_path, capsys, monkeypatch):
+    """TD3 and DDPG share a policy: either continues the other's model; another algorithm is
+    refused naming the one the file holds, and a file not ending in .zip is no model file."""
+    model = tmp_path / "model.zip"
+    model.write_bytes(b"")
+    monkeypatch.setattr(train, "model_file_algo", lambda path: "td3")
+    train.check_trained_agent(model, "ddpg")
+    train.check_trained_agent(model, "td3")
+    with pytest.raises(SystemExit):
+        train.check_trained_agent(model, "sac")
+    assert "holds a td3 model, not sac" in capsys.readouterr().err
+    other = tmp_path / "model.pt"
+    other.write_bytes(b"")
+    with pytest.raises(SystemExit):
+        train.check_trained_agent(other, "td3")
+    assert "expected an existing .zip model file, got" in capsys.readouterr().err
+
+
+def test_env_kwargs_types_take_an_int_for_a_float_and_check_optional_fields(capsys):
+    """A whole number is a valid float setting (episode_seconds: 1); an optional field
+    (``int | None``) still refuses text, naming the field and its types."""
+    train.check_env_kwargs("MagLev-v0", {"episode_seconds": 1, "max_episode_steps": None}, "--env-kwargs")
+    with pytest.raises(SystemExit):
+        train.check_env_kwargs("MagLev-v0", {"max_episode_steps": "100"}, "--env-kwargs")
+    assert "max_episode_steps: expected an integer or null, got '100'" in capsys.readouterr().err
