@@ -150,11 +150,16 @@ def run_entry_name(run: Any, preset: str, model: str | Path | None = None) -> st
     order runs started in), a residual's base, another preset it was trained on, an
     interrupted training."""
     trained_on = run.preset or MagLevConfig.preset  # args.yml names no preset: the env's default
-    # the env settings its entry carries (runs.OBSERVATION_ENV_KEYS) where they are not the
-    # default's: the board plays it on that env, beside entries on the default one
+    # the env settings its entry carries (runs.OBSERVATION_ENV_KEYS, the drive's polarity) where
+    # they are not the default's: the board plays it on that env, beside entries on the default one
     defaults = dataclasses.asdict(MagLevConfig())
-    own_env = [f"{key} {value!r}" for key, value in run.observation_env.items()
-               if (any(v != defaults[key].get(f) for f, v in value.items()) if isinstance(value, dict) else value != defaults.get(key))]
+
+    def unlike_default(key: str, value: Any) -> bool:
+        if isinstance(value, dict):  # a sub-config's fields it gave
+            return any(v != defaults[key].get(f) for f, v in value.items())
+        return value != defaults.get(key)
+
+    own_env = [f"{key} {value!r}" for key, value in run.observation_env.items() if unlike_default(key, value)]
     notes = ([] if run.seed is None else [f"seed {run.seed}"]) + own_env + (
         [] if run.residual is None else [f"residual on {run.residual}"]) + (
         [] if same_preset(trained_on, preset) else [f"trained on {trained_on}"]) + (

@@ -294,7 +294,7 @@ def test_an_export_that_cannot_be_written_leaves_the_earlier_one(tmp_path, monke
     with pytest.raises(OSError, match="No space left"):
         export("lqr", onnx=tmp_path / "rig.onnx", c=tmp_path / "c", check_steps=0)
     assert {p: p.read_bytes() for p in files} == before
-    assert sorted(p.name for p in tmp_path.rglob("*.partial")) == []
+    assert sorted(p.name for p in tmp_path.rglob(".*")) == []  # no staged copy left
 
 
 def test_the_onnx_file_and_the_c_folder_must_differ(tmp_path, capsys):

@@ -16,14 +16,15 @@ Python policy (:mod:`.reference`): :func:`export` returns the largest duty diffe
 
 from __future__ import annotations
 
-import os
-import secrets
+import contextlib
 import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from maglev_gym.outputs import replaced_file
 
 from .spec import ControllerSpec, controller_spec
 
@@ -63,6 +64,7 @@ def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: in
 
     kind, path = resolve_target(target)
     kwargs: dict = {}
+    trained: dict | None = None
     if path is not None:
         from agents.algorithms import model_file_action_shape
         from agents.runs import run_args
@@ -75,11 +77,11 @@ def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: in
             raise ValueError(f"{path}: a model of {env_id}; the exports are for MagLev-v0 (one coil: its observation "
                              "and one duty)")
         recorded = args.get("env_kwargs")
-        kwargs = dict(recorded) if isinstance(recorded, dict) else {}
-    trained = dict(kwargs) if path is not None and isinstance(args.get("env_kwargs"), dict) else None
+        if isinstance(recorded, dict):  # the run's args.yml says what it trained with
+            trained, kwargs = dict(recorded), dict(recorded)
     kwargs.update(env_kwargs or {})
     env = MagLevVectorEnv(num_envs=num_envs, **kwargs)
-    if trained is not None:  # a run's args.yml says what it trained with
+    if trained is not None:
         _check_model_settings(path, trained, env)
     if kind in BASELINES:
         from agents.lqr import LQRController
@@ -152,25 +154,16 @@ def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path 
 
 def _put_in_place(moves: list[tuple[Path, Path]]) -> list[Path]:
     """Move the checked files to their destinations, all or none: each is first copied beside
-    its destination under a temporary name (the copy is what can fail, a full SD card, on
-    another file system than the staging folder's), and only when every copy is complete are
-    they renamed into place (a rename within a folder does not copy). On a failure the copies
-    are removed and the files already at the destinations stay as they were."""
-    ready: list[tuple[Path, Path]] = []
-    try:
+    its destination under a temporary name (:func:`maglev_gym.outputs.replaced_file`; the copy
+    is what can fail, a full SD card, on another file system than the staging folder's), and
+    only when every copy is complete are they renamed into place (a rename within a folder does
+    not copy). On a failure the copies are removed and the files already at the destinations
+    stay as they were."""
+    with contextlib.ExitStack() as renames:  # each copy renamed into place when all are made
         for source, dest in moves:
             dest.parent.mkdir(parents=True, exist_ok=True)
-            # a name of its own (two exports at once), a new file's usual mode (unlike mkstemp's 0600)
-            tmp = dest.parent / f".{dest.name}.{secrets.token_hex(8)}.partial"
-            ready.append((tmp, dest))
-            shutil.copyfile(source, tmp)
-    except BaseException:
-        for tmp, _ in ready:
-            tmp.unlink(missing_ok=True)
-        raise
-    for tmp, dest in ready:
-        os.replace(tmp, dest)
-    return [dest for _, dest in ready]
+            shutil.copyfile(source, renames.enter_context(replaced_file(dest)))
+    return [dest for _, dest in moves]
 
 
 def _write_and_check(report: dict[str, Any], spec: Any, recording: Any, onnx: str | Path | None, c: str | Path | None,
