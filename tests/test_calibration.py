@@ -780,3 +780,29 @@ def test_a_preset_file_is_one_plant_written_to_a_yaml_file_with_a_two_value_comm
     with pytest.raises(ValueError, match=r"drive.command_range must be \[lo, hi\], got \[0.0, 5.0, 10.0\]"):
         write_preset_file(tmp_path / "rig.yaml", p, drive=drive)
     assert sorted(f.name for f in tmp_path.iterdir()) == ["folder.yaml"]
+
+
+def test_the_documented_uaq_calibration_reproduces_the_shipped_rig_and_meets_the_nrmse_target(tmp_path: Path) -> None:
+    """The README's command on the three shared recordings writes the shipped ``rig.yaml``
+    and its report; the README's cross-validation table is this run's."""
+    logs = sorted(str(p) for p in (ROOT / "data" / "uaq-levitador").glob("*.txt.gz"))
+    assert len(logs) == 3
+    out, report = tmp_path / "rig.yaml", tmp_path / "report"
+    assert cli.main([*logs, "--columns", "t=t,gap=y,current=i,command=u,reference=yd", "--encoding", "latin-1",
+                     "--law", "hyperbolic", "--mass", "0.018", "--fix", "a=0.0052", "--out", str(out),
+                     "--report", str(report)]) == 0
+    assert (report / "report.md").is_file() and (report / "held_current.png").is_file()
+    mine, shipped = read_preset_file(out), read_preset_file(ROOT / "data" / "uaq-levitador" / "rig.yaml")
+    for field in ("m", "R", "E", "u_offset", "u_knee"):
+        assert float(getattr(mine.params, field)) == pytest.approx(float(getattr(shipped.params, field)), rel=1e-6), field
+    for field in ("L0", "L1", "a"):
+        assert getattr(mine.params.magnetics, field) == pytest.approx(getattr(shipped.params.magnetics, field), rel=1e-6)
+    cv = mine.fit["cross_validation"]
+    assert len(cv) == 3
+    for name, m in cv.items():
+        assert m["nrmse"] <= 0.12, name  # the target, on each recording the fit has not seen
+        assert m["nrmse"] < m["persistence_nrmse"], name
+    readme = (ROOT / "README.md").read_text()
+    for key, label in (("constante", "constant"), ("escalon", "step"), ("senoidal", "sine")):
+        (m,) = [v for k, v in cv.items() if key in k]
+        assert f"| {label} | {m['nrmse']:.3f} " in readme, label  # the README's table is this run's

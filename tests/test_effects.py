@@ -171,19 +171,22 @@ def test_every_effect_of_every_preset_runs_under_the_default_randomisation(name:
         assert np.isfinite(obs).all() and np.isfinite(reward)
 
 
-@pytest.mark.parametrize(("two_coil", "knee"), [(False, 0.0), (True, 0.0), (True, 0.8)])
-def test_the_power_balance_closes_along_rk4_trajectories_with_every_effect_on(two_coil: bool, knee: float) -> None:
-    """Also on the two-coil plant with the drive's knee (the power stage's volts through it)."""
-    p = physics.two_coil_preset() if two_coil else MLS
+@pytest.mark.parametrize(("preset", "knee"), [("mls", 0.0), ("khalil", 0.0), ("hafner", 0.0), ("two-coil", 0.0),
+                                              ("two-coil", 0.8)])
+def test_the_power_balance_closes_along_rk4_trajectories_with_every_effect_on(preset: str, knee: float) -> None:
+    """On every preset with a co-energy (seed 001's textbook law has none: docs/effects.md),
+    and on the two-coil plant with the drive's knee (the power stage's volts through it)."""
+    two_coil = preset == "two-coil"
+    p = physics.two_coil_preset() if two_coil else physics.preset(preset)
     if knee:
         p = p.replace(u_offset=-1.0, u_knee=knee)
     effects = ["thermal", "saturation", "drag", "power_stage"] if two_coil else ALL
-    eq = physics.equilibrium(p, gap=0.008, effects=effects, temperature=45.0)
+    eq = physics.equilibrium(p, gap=float(p.z_nominal), effects=effects, temperature=45.0)
     wave = 1.0 + 0.2 * np.sin(np.arange(40) * 0.5)
     u = np.stack([eq.voltage[0] * wave, np.full(40, eq.voltage[1])], 1) if two_coil else eq.voltage * wave
     books = energy.effect_books(p, eq.x, u, 0.002, effects=effects, force=0.05 * float(p.m * p.g))
     assert np.all((books.x[0] > 0) & (books.x[0] < p.z_max))  # no stop touched (it books no contact)
-    assert abs(books.field_energy_change[-1]) > 1e-4 and books.mechanical_loss[-1] > 0
+    assert abs(books.field_energy_change[-1]) > 1e-6 and books.mechanical_loss[-1] > 0
     assert books.relative_residual < 1e-6
 
 
@@ -582,3 +585,23 @@ def test_overrides_go_to_their_own_side_and_a_null_start_temperature_is_the_ambi
     assert measurement_overrides(spec) == {"lag_time": 1e-3}
     null = resolve_effects({"thermal": {"start_temperature": None}})
     assert null.names == ("thermal",) and null.overrides == {"thermal": {"start_temperature": None}}
+
+
+def test_every_randomised_effect_parameter_is_drawn_per_member_within_its_range() -> None:
+    """Issue 21's "randomised per episode when on, with ranges in RandomizationConfig"."""
+    _, nominal = MagLevVectorEnv(1, effects="all", randomize=False).reset(seed=0)
+    venv = MagLevVectorEnv(64, effects="all", randomization={"effects": 0.2, "winding_warmup": (0.0, 30.0)})
+    _, info = venv.reset(seed=0)
+    drawn = {k: np.asarray(v, float) for k, v in info["effects"].items() if not k.startswith("_")}
+    nom = {k: float(np.asarray(nominal["effects"][k])[0]) for k in drawn}
+    for k, v in drawn.items():
+        assert np.unique(v).size > 32, k  # a draw per member
+        if k == "start_temperature":  # T_amb + U(winding_warmup)
+            assert np.all((v >= nom[k]) & (v <= nom[k] + 30.0)) and v.max() - v.min() > 15.0
+        elif k == "ambient_offset":  # U(0, 2 A_0)
+            assert np.all((v >= 0.0) & (v <= 2.0 * nom[k])) and v.max() > 1.5 * nom[k]
+        else:  # +-RandomizationConfig.effects
+            assert np.all(np.abs(v / nom[k] - 1.0) <= 0.2 + 1e-12), k
+            assert np.ptp(v / nom[k]) > 0.25, k
+    _, again = venv.reset()  # and a new draw per episode
+    assert not np.array_equal(np.asarray(again["effects"]["heat_capacity"]), drawn["heat_capacity"])

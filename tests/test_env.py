@@ -11,7 +11,13 @@ import pytest
 
 import maglev_gym
 from maglev_gym import physics
-from maglev_gym.envs import Disturbance, MagLevEnv, MagLevVectorEnv
+from maglev_gym.envs import (
+    Disturbance,
+    MagLevEnv,
+    MagLevTwoCoilEnv,
+    MagLevTwoCoilVectorEnv,
+    MagLevVectorEnv,
+)
 
 NOMINAL = {"randomize": False, "sensor": {"ideal": True}, "drive": {"ideal": True}}
 
@@ -51,27 +57,29 @@ def test_sb3_check_env() -> None:
     check_env(MagLevEnv(), warn=True)
 
 
-def _run_pair(seed: int, steps: int, **kw: object) -> tuple[int, float]:
-    env, venv = MagLevEnv(**kw), MagLevVectorEnv(1, **kw)
+def _run_pair(seed: int, steps: int, single: type = MagLevEnv, batched: type = MagLevVectorEnv,
+              duty: tuple[float, float] = (0.15, 0.65), **kw: object) -> int:
+    """Step ``single(**kw)`` and ``batched(1, **kw)`` with the same seed and random duties
+    (one per winding) through their autoresets; both must give the same numbers, bit for bit.
+    Returns how many episodes ended."""
+    env, venv = single(**kw), batched(1, **kw)
     o1, i1 = env.reset(seed=seed)
     o2, i2 = venv.reset(seed=seed)
     np.testing.assert_array_equal(o1, o2[0])
-    assert i1["params"]["m"] == pytest.approx(float(i2["params"]["m"][0]), rel=1e-12)
+    assert i1["params"]["m"] == float(i2["params"]["m"][0])
     rng = np.random.default_rng(seed)
     episodes = 0
     for _ in range(steps):
-        a = rng.uniform(0.15, 0.65, size=(1,)).astype(np.float32)
+        a = rng.uniform(*duty, size=env.action_space.shape).astype(np.float32)
         o1, r1, t1, tr1, inf1 = env.step(a)
         o2, r2, t2, tr2, inf2 = venv.step(a[None])
-        assert (t1, tr1) == (bool(t2[0]), bool(tr2[0]))
-        assert r1 == pytest.approx(float(r2[0]), rel=1e-9, abs=1e-12)
-        assert inf1["gap"] == pytest.approx(float(inf2["gap"][0]), rel=1e-9, abs=1e-15)
+        assert (t1, tr1, r1, inf1["gap"]) == (bool(t2[0]), bool(tr2[0]), float(r2[0]), float(inf2["gap"][0]))
         if t1 or tr1:
-            np.testing.assert_allclose(o1, inf2["final_obs"][0], rtol=1e-6, atol=1e-6)
+            np.testing.assert_array_equal(o1, inf2["final_obs"][0])
             o1, _ = env.reset()
             episodes += 1
-        np.testing.assert_allclose(o1, o2[0], rtol=1e-6, atol=1e-6)
-    return episodes, 0.0
+        np.testing.assert_array_equal(o1, o2[0])
+    return episodes
 
 
 @pytest.mark.parametrize(
@@ -80,8 +88,21 @@ def _run_pair(seed: int, steps: int, **kw: object) -> tuple[int, float]:
      {"reference": {"profile": "steps", "step_seconds": 0.05}, "integral_band": 3e-4}],
 )
 def test_single_and_batched_env_give_the_same_trajectories(kw: dict) -> None:
-    episodes, _ = _run_pair(7, 1500, **kw)
-    assert episodes >= 3  # the comparison crossed several autoresets
+    assert _run_pair(7, 1500, **kw) >= 3  # the comparison crossed several autoresets
+
+
+@pytest.mark.parametrize(
+    ("single", "batched", "duty", "kw"),
+    [(MagLevEnv, MagLevVectorEnv, (0.15, 0.65), {"effects": "all"}),
+     (MagLevTwoCoilEnv, MagLevTwoCoilVectorEnv, (0.0, 0.5), {}),
+     (MagLevTwoCoilEnv, MagLevTwoCoilVectorEnv, (0.0, 0.5),
+      {"effects": ["thermal", "saturation", "drag", "sensor_lag", "ambient_light"]})],
+    ids=["one-coil-all-effects", "two-coil", "two-coil-effects"],
+)
+def test_single_and_batched_env_agree_through_autoresets_with_effects_and_two_coils(single, batched, duty, kw) -> None:
+    """Issue 21's "single and batched forms agree step for step", with the effects' states and
+    winding 2 carried through terminations and truncations."""
+    assert _run_pair(3, 600, single, batched, duty, episode_seconds=0.2, **kw) >= 5
 
 
 def test_seed_reproduces_and_seeds_differ() -> None:
