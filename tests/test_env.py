@@ -759,3 +759,12 @@ def test_episode_pool_hands_out_each_drawn_episode_once_in_order():
     assert got == list(range(11))
     np.testing.assert_allclose(refs, np.arange(11) * 1e-3)
     assert calls == [5, 4, 4] and pool.left() == 2
+
+
+def test_closing_an_env_whose_init_raised_early_is_quiet() -> None:
+    """Gymnasium < 1.3's ``VectorEnv.__del__`` calls ``close()`` on an env whose ``__init__``
+    raised before any of its attributes were set (a bad keyword argument)."""
+    env = MagLevVectorEnv.__new__(MagLevVectorEnv)
+    env.close()  # no AttributeError for the renderer it never made
+    with pytest.raises(ValueError, match="num_envs"):
+        MagLevVectorEnv(0)

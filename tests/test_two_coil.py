@@ -62,7 +62,10 @@ def test_equilibrium_jacobian_and_linearisation() -> None:
     assert hot.state_labels == list(physics.state_names(P2, "thermal"))
 
 
-def test_gymnasium_and_sb3_check_the_env() -> None:
+def test_gymnasium_and_sb3_check_the_env(monkeypatch: pytest.MonkeyPatch) -> None:
+    # check_env opens each declared render mode, "human" too: no display here (pygame < 2.4
+    # bundles an SDL without the offscreen fallback), so SDL's dummy driver, as in test_env.py
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 

@@ -426,7 +426,8 @@ class MagLevCore:
                                    current=float(s["i"]) / self.current_sensor.i_range, duty=float(s["w_applied"]), **second)
 
     def _close_renderer(self) -> None:
-        if self._renderer is not None:
+        # getattr: Gymnasium < 1.3's VectorEnv.__del__ closes an env whose __init__ raised early
+        if getattr(self, "_renderer", None) is not None:
             self._renderer.close()
             self._renderer = None
 
