@@ -335,7 +335,7 @@ def test_a_long_episode_shows_the_thermal_drift() -> None:
         obs, _, term, trunc, info = env.step(np.array([[w]]))
         assert not term[0]
         duties.append(info["duty"][0])
-    T = float(env._members[0]["T"])
+    T = float(env._members[0]["temperature"])
     assert 25.0 < T < 45.0  # warming towards its steady state
     drift = np.mean(duties[-200:]) / np.mean(duties[:200])
     assert drift == pytest.approx((1 + ALPHA_COPPER * (T - 20)), rel=0.02)  # duty ~ R(T) i
@@ -481,7 +481,7 @@ def test_the_step_info_power_is_the_windings_ohmic_loss_at_their_temperature():
     warm.reset(seed=0)
     for _ in range(3):
         info = warm.step(np.full((2, 1), 0.34))[4]
-    T = warm._members["T"]
+    T = warm._members["temperature"]
     R_coil = (float(MLS.R) - float(warm.params.effect_params.supply_resistance)) * (1 + ALPHA_COPPER * (T - T_REF))
     np.testing.assert_allclose(info["power"], R_coil * info["current"] ** 2, rtol=1e-12)
     assert np.all(T > 59.9)

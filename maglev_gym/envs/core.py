@@ -442,7 +442,7 @@ class MagLevCore:
         before the first reset."""
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before plant_state: no episode has started")
-        fields = {"z": "z", "v": "v", "i": "i", "i2": "i2", "i_e": "i2", "T": "T"}  # the member record's
+        fields = {"z": "z", "v": "v", "i": "i", "i2": "i2", "i_e": "i2", "T": "temperature"}  # the member record's
         names = physics.state_names(self.params, self.effects.plant)
         if self.BATCHED:
             return {name: self._members[fields[name]].copy() for name in names}

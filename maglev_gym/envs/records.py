@@ -74,7 +74,7 @@ MEMBER_DTYPE = np.dtype(
         ("plant", PLANT_DTYPE),  # the plant acting now
         ("episode", EPISODE_DTYPE),  # the episode's draw
         ("i2", "f8"),  # winding 2's current [A]: the eddy loop's, or the two-coil plant's second winding
-        ("T", "f8"),  # winding temperature [C]
+        ("temperature", "f8"),  # winding temperature [C] (not "T": a numpy record's .T is its transpose)
         ("w2_prev", "f8"),  # winding 2's previous duty command, its pending and applied duty
         ("w2_pending", "f8"),
         ("w2_applied", "f8"),

@@ -92,8 +92,8 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out, extended):
     p.m = e.plant.m * mass_factor
     z_before = s.z
     if extended is not None and task.full_model:
-        xf = full_rk4_step(FullState(s.z, s.v, s.i, s.i2, s.T), u, u2, p, force, task.dt, e.substeps)
-        s.i2, s.T = xf.i2, xf.T
+        xf = full_rk4_step(FullState(s.z, s.v, s.i, s.i2, s.temperature), u, u2, p, force, task.dt, e.substeps)
+        s.i2, s.temperature = xf.i2, xf.T
         x = PlantState(xf.z, xf.v, xf.i)
     else:
         x = rk4_step(PlantState(s.z, s.v, s.i), u, p, force, task.dt, e.substeps)
@@ -170,7 +170,7 @@ def coil_power(s, two):
     """The driven windings' ohmic loss [W] at member ``s``'s state: ``R1(T) i^2`` (and
     ``R2(T) i2^2`` for the two-coil plant's second winding; not the eddy loop's, a loss in the
     core), the resistances as the plant's (``physics.model.resistances``)."""
-    R1, R2 = resistances(s.plant, s.T)
+    R1, R2 = resistances(s.plant, s.temperature)
     return R1 * s.i * s.i + (R2 * s.i2 * s.i2 if two else 0.0)
 
 
@@ -191,7 +191,7 @@ def start_member(s, refs, task, obs, extended):
     s.reference_voltage = curve(s.reference, task)
     s.rng, n_gap, n_current = normal_pair(s.rng)
     if extended is not None:
-        s.i2, s.T = e.i2_0, e.T0
+        s.i2, s.temperature = e.i2_0, e.T0
         s.w2_prev = s.w2_pending = s.w2_applied = command(e.w2_0, task)
     if extended is not None and (task.lag_on or task.ambient_on):
         start_light(s, s.z, e, task)
