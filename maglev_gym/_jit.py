@@ -9,6 +9,11 @@ to a compiled function in another module (a sensor stage called by the env step,
 leave the caller's stale machine code in use. Hence, at import, :func:`invalidate_stale_cache`
 hashes every source file of the package and, when the hash differs from the one stored
 beside the cache, deletes the package's cache files before anything is loaded from them.
+
+``NUMBA_DISABLE_JIT=1`` (numba's switch for debugging) runs the same functions as Python, with
+the same numbers (``tests/test_jit.py``): the record arrays they read become ``np.recarray``
+views (:func:`records`), :func:`compiled_for` hands back the function itself and the noise
+generator's wraparound stays silent (``jit(wraps_around=True)``).
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ import numba
 import numba.core.event
 import numpy as np
 
-__all__ = ["jit", "jit_on_arrays", "compiled_for", "invalidate_stale_cache", "start_threads", "threads_usable"]
+__all__ = ["jit", "jit_on_arrays", "compiled_for", "records", "invalidate_stale_cache", "start_threads", "threads_usable"]
 
 #: The package's folder as numba names it (the imported path, not resolved: numba's cache
 #: locators hash the path they see in the functions' code objects).
@@ -182,9 +187,25 @@ _LISTENER = _NoStaleSaves()
 numba.core.event.register("numba:compile", _LISTENER)
 
 
-def jit(fn: Any = None, **options: Any) -> Any:
-    """``numba.njit(cache=True, **options)``, as ``@jit`` or ``@jit(parallel=True)``."""
-    decorate = functools.partial(numba.njit, cache=True, **options)
+def jit(fn: Any = None, *, wraps_around: bool = False, **options: Any) -> Any:
+    """``numba.njit(cache=True, **options)``, as ``@jit`` or ``@jit(parallel=True)``.
+
+    ``wraps_around``: the function's unsigned integer arithmetic wraps around by design (the
+    noise generator's, :mod:`maglev_gym.rng`). Compiled it does so silently; run as Python
+    (``NUMBA_DISABLE_JIT=1``) numpy's scalars do too, with an overflow warning that is silenced
+    here for that function alone.
+    """
+
+    def decorate(f: Any) -> Any:
+        if numba.config.DISABLE_JIT and wraps_around:
+            @functools.wraps(f)
+            def modular(*args: Any) -> Any:
+                with np.errstate(over="ignore"):
+                    return f(*args)
+
+            return modular
+        return numba.njit(cache=True, **options)(f)
+
     return decorate if fn is None else decorate(fn)
 
 
@@ -207,6 +228,14 @@ def jit_on_arrays(fn: Any) -> Any:
     return call
 
 
+def records(array: np.ndarray) -> np.ndarray:
+    """``array``, a structured array that the compiled functions read as records, as they
+    will read it: as it is, or run as Python (``NUMBA_DISABLE_JIT=1``) as an ``np.recarray``
+    view, whose elements give their fields as attributes (``s.plant.m``), as numba's records
+    do. Only then: a recarray's indexing is Python code, which slows the envs' own Python side."""
+    return array.view(np.recarray) if numba.config.DISABLE_JIT else array
+
+
 def compiled_for(dispatcher: Any, *args: Any) -> Any:
     """The machine code of the ``@jit`` function ``dispatcher`` for the types of ``args``
     (compiled or loaded from the cache now), callable without numba's dispatch.
@@ -218,6 +247,8 @@ def compiled_for(dispatcher: Any, *args: Any) -> Any:
     look the version up once. The returned function checks nothing: each call must pass
     arguments of the same types (dtype, dimensions, layout) as ``args``.
     """
+    if numba.config.DISABLE_JIT:
+        return dispatcher
     signature = tuple(numba.typeof(a) for a in args)
     if signature not in dispatcher.overloads:
         dispatcher.compile(signature)

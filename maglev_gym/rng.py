@@ -27,7 +27,7 @@ _MIX2 = np.uint64(0x94D049BB133111EB)
 _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
 
 
-@jit
+@jit(wraps_around=True)
 def next_u64(state):
     """``(new state, 64 random bits)``: one SplitMix64 step."""
     state = state + _GAMMA

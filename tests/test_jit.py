@@ -117,3 +117,48 @@ def test_a_touched_source_with_the_same_contents_keeps_the_cache(monkeypatch):
     monkeypatch.setattr(_jit, "_IMPORTED_SOURCES", ())
     monkeypatch.setattr(_jit, "_IMPORTED_HASH", "another")
     assert _jit._sources_changed()
+
+
+UNCOMPILED_RUN = """
+import sys, warnings
+import numpy as np
+import gymnasium as gym
+import maglev_gym  # noqa: F401
+warnings.simplefilter("error", RuntimeWarning)  # the generator's wraparound must stay silent
+numbers = []
+for kw in ({}, {"effects": "all", "randomize": False}):  # (uncompiled, the pool's draws take seconds each)
+    env = gym.make("MagLev-v0", episode_seconds=0.01, **kw)
+    obs, _ = env.reset(seed=3)
+    numbers.append(obs)
+    for k in range(12):  # past the end of the 5-step episode
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample() * 0 + 0.4)
+        numbers += [obs, [reward, info["gap"], info["current"]]]
+        if terminated or truncated:
+            obs, _ = env.reset()
+            numbers.append(obs)
+venv = gym.make_vec("MagLev-v0", num_envs=3, episode_seconds=0.01)
+obs, _ = venv.reset(seed=4)
+numbers.append(obs.ravel())
+for k in range(12):  # through a SAME_STEP autoreset of every member
+    obs, reward, terminated, truncated, info = venv.step(np.full((3, 1), 0.35, np.float32))
+    numbers += [obs.ravel(), reward, info["gap"], info["final_obs"].ravel() if "final_obs" in info else []]
+np.save(sys.argv[1], np.concatenate([np.ravel(np.asarray(x, float)) for x in numbers]))
+"""
+
+
+def test_the_step_runs_as_python_with_the_compiled_numbers(tmp_path) -> None:
+    """numba's debugging switch, ``NUMBA_DISABLE_JIT=1``, runs the one step as plain Python (pdb
+    and coverage see it; the README): the single env with and without every effect and the
+    batched env through its autoreset give the compiled numbers, bit for bit."""
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "run.py"
+    script.write_text(UNCOMPILED_RUN)
+    for name, switch in (("compiled", "0"), ("python", "1")):
+        env = {**os.environ, "NUMBA_DISABLE_JIT": switch}
+        subprocess.run([sys.executable, str(script), str(tmp_path / f"{name}.npy")], env=env, check=True, timeout=600)
+    compiled, python = np.load(tmp_path / "compiled.npy"), np.load(tmp_path / "python.npy")
+    assert compiled.size > 500 and np.isfinite(compiled).all()
+    np.testing.assert_array_equal(python, compiled)

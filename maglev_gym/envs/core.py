@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .. import physics
+from .._jit import records
 from ..checks import check_real_array
 from ..drive import PWMDrive
 from ..randomization import EpisodePool, sample_episodes, start_state
@@ -168,7 +169,7 @@ class MagLevCore:
             [[DISTURBANCE_CODES[x.kind], x.value, x.t_start, x.t_end] for x in cfg.disturbances], dtype=float
         ).reshape(-1, 4)
         n = int(num_envs)
-        self._members = np.zeros(n, MEMBER_DTYPE)
+        self._members = records(np.zeros(n, MEMBER_DTYPE))
         self._refs = np.zeros((n, self.segments))
         most = max(1, BLOCK_REFERENCES // self.segments)
         self._pool = EpisodePool(self._draw_episodes, EPISODE_DTYPE, max(min(EPISODE_BLOCK, most), n),
@@ -200,7 +201,7 @@ class MagLevCore:
     def _task_record(self) -> np.ndarray:
         """The env's constants as a one-element :data:`~.records.TASK_DTYPE` array."""
         cfg, sensor = self.config, self.sensor
-        t = np.zeros(1, TASK_DTYPE)
+        t = records(np.zeros(1, TASK_DTYPE))
         t["dt"] = self.dt
         t["max_steps"] = self.max_steps
         t["segment_steps"] = self.segment_steps

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from .._jit import records
 from ..checks import check_real_array
 from . import model
 from .effects import EFFECT_BITS, EffectParams, default_effect_params, effect_mask
@@ -220,7 +221,7 @@ class PlantParams:
         of a scalar parameter set, or the batch's ``N``; one when both are ``None``), with the
         plant effects ``effects`` (names, :data:`~.effects.PLANT_EFFECTS`) switched on."""
         size = self.batch_size or n or 1
-        out = np.zeros(size, PLANT_DTYPE)
+        out = records(np.zeros(size, PLANT_DTYPE))
         for key in _RECORD_NUMERIC:
             out[key] = getattr(self, key)
         out["unipolar"] = self.unipolar
