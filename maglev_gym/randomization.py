@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ._jit import records
 from .checks import check_number
 from .physics import PlantParams, model
 from .physics.effects import EFFECT_BITS, PLANT_EFFECTS, EffectSpec
@@ -273,7 +274,7 @@ def sample_episodes(
     # the flicker and its phase, and one unused row that stays drawn (the generator's later
     # draws, and so every seeded run, depend on it)
     ue = rng.uniform(-1.0, 1.0, size=(len(fields) + 7, n)) if effects else None
-    out = np.zeros(n, episode_dtype) if into is None else into
+    out = records(np.zeros(n, episode_dtype)) if into is None else into
     if randomize:
         widths = np.array([cfg.mass, cfg.resistance, cfg.supply] + [cfg.inductance] * (k - 3))
         batch = sampled_plants(nominal, 1.0 + widths[:, None] * u[:k], 1.0 + cfg.effects * ue[: len(fields)] if fields else None,
@@ -387,7 +388,7 @@ class EpisodePool:
                 episodes = self.episodes
                 episodes.view(np.uint8)[...] = 0
             else:
-                episodes = np.zeros(left + block, self.dtype)
+                episodes = records(np.zeros(left + block, self.dtype))
             if left:
                 _copy_records(episodes[:left], self.episodes[j:])
             _, refs = self._draw(rng, block, episodes[left:])

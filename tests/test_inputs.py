@@ -39,7 +39,7 @@ from maglev_gym.envs import Disturbance, MagLevEnv, MagLevVectorEnv
     ({"disturbances": [Disturbance("force", 40.0, 0.0, 0.1), Disturbance("force", -40.0, 0.2, 0.3)]}, ValueError,
      "force pulses of 80 N in all exceed"),
     ({"disturbances": [Disturbance("mass", 5.0), Disturbance("mass", 4.0, 1.0)]}, ValueError,
-     "the mass factors multiply to 20; allowed: [0.1, 10]"),
+     "from t = 1 s the mass factors started by then multiply to 20; allowed: [0.1, 10]"),
     # a fuzzer's finds (eleventh session): an OverflowError for the episode's or a segment's
     # step count, NaN observations from an overflowing flicker, a ZeroDivisionError at rest
     ({"control_period": 1e-19}, ValueError, "control_period must be a finite real number in [1e-06, 1.0]"),
@@ -624,3 +624,31 @@ def test_the_drive_and_sensor_classes_check_what_they_are_given():
     with pytest.raises(ValueError, match="sensor.current_noise"):
         CurrentSensor(3.0, noise_a=-1.0)
     assert PWMDrive(pwm_bits=None, delay_steps=1).levels == 0.0 and CurrentSensor(3.0, ideal=True).noise_a == 0.0
+
+
+@pytest.mark.parametrize("effects", [None, "all"])
+def test_a_reset_state_current_stays_within_what_the_drive_pushes(effects):
+    """A sensor.current_range far above the drive's full-duty current let reset(options=
+    {"state": ...}) start the coil at 1000 A: NaN in the first observation (no effects) or a
+    ZeroDivisionError of the saturated core (every effect). The start current is bounded by
+    CURRENT_RANGE_FACTOR times u(1) / R as well."""
+    env = MagLevEnv(randomize=False, effects=effects, sensor={"current_range": 1000.0})
+    with pytest.raises(ValueError, match=r"reset option state: current 1000.0 A must lie in \[-3.77789, 3.77789\] A"):
+        env.reset(seed=0, options={"state": (0.008, 0.0, 1000.0)})
+    for i in (-3.77, 3.77):  # the edges of what is allowed stay finite
+        obs, _ = env.reset(seed=0, options={"state": (0.008, 0.0, i)})
+        for _ in range(20):
+            obs, reward, *_ = env.step(np.array([1.0], np.float32))
+            assert env.observation_space.contains(obs) and np.isfinite(reward)
+
+
+def test_mass_factors_are_checked_as_they_start_not_only_together():
+    """Mass factors 0.1 (at 0 s) and 10 (at an hour) multiply to 1, but until the second
+    starts the ball has a hundred-thousandth of its mass (five of each): a ZeroDivisionError
+    with every effect, NaN observations at ten. The product of those started by each time is
+    checked too."""
+    table = [Disturbance("mass", 0.1, 0.0)] * 5 + [Disturbance("mass", 10.0, 3600.0)] * 5
+    with pytest.raises(ValueError, match=r"from t = 0 s the mass factors started by then multiply to 1e-05; allowed: \[0.1, 10\]"):
+        MagLevEnv(effects="all", disturbances=table)
+    MagLevEnv(disturbances=[Disturbance("mass", 10.0, 1.0), Disturbance("mass", 0.1, 1.0)])  # together: 1 at once
+    MagLevEnv(disturbances=[Disturbance("mass", 0.5, 1.0), Disturbance("mass", 4.0, 2.0)])  # 0.5 then 2

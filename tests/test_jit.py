@@ -128,7 +128,7 @@ warnings.simplefilter("error", RuntimeWarning)  # the generator's wraparound mus
 numbers = []
 for kw in ({}, {"effects": "all", "randomize": False}):  # (uncompiled, the pool's draws take seconds each)
     env = gym.make("MagLev-v0", episode_seconds=0.01, **kw)
-    obs, _ = env.reset(seed=3)
+    obs, _ = env.reset(seed=3, options=None if kw else {"state": (0.008, 0.0, 0.8)})
     numbers.append(obs)
     for k in range(12):  # past the end of the 5-step episode
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample() * 0 + 0.4)

@@ -148,6 +148,9 @@ class MagLevCore:
         self.max_steps = cfg.episode_steps
         self.segment_steps = cfg.segment_steps
         self.segments = cfg.segments
+        #: the largest |current| [A] a reset option state may start winding 1 with:
+        #: CURRENT_RANGE_FACTOR times the nominal drive's full-duty current (the default sense range)
+        self.start_current_range = CURRENT_RANGE_FACTOR * float(p.coil_voltage(1.0)) / float(p.R)
         # the state observation's velocity scale: five times the speed of a fall through the whole travel
         self.v_scale = 5.0 * math.sqrt(2.0 * float(p.g) * self.z_max)
         if self.TWO_COIL:
@@ -306,14 +309,21 @@ class MagLevCore:
             if x.shape not in ((k,), (n, k)):
                 raise ValueError(f"reset option state must have shape ({k},) or ({n}, {k}) (a row per member) in the "
                                  f"order {names}, got {x.shape}")
-            i_range = self.current_sensor.i_range
+            # the current sense range, and at most CURRENT_RANGE_FACTOR times the drive's full-duty
+            # current (a sensor.current_range far above it would otherwise start the coil at
+            # currents whose modes the sub-steps do not resolve: NaN, or a ZeroDivisionError of a
+            # saturated core, at the first step)
+            i_range = min(self.current_sensor.i_range, self.start_current_range)
             checks = [("gap", x[..., 0], 0.0, self.z_max, "m"), ("velocity", x[..., 1], -self.v_scale, self.v_scale, "m/s"),
                       ("current", x[..., 2], -i_range, i_range, "A")]
             if self.TWO_COIL:
                 checks.append(("current2", x[..., 3], -self.current2_range, self.current2_range, "A"))
             for name, row, lo, hi, unit in checks:
                 if np.any((row < lo) | (row > hi)):
-                    raise ValueError(f"reset option state: {name} {row.tolist()} {unit} must lie in [{lo:.6g}, {hi:.6g}] {unit}")
+                    why = (f" (the current sense range, at most {CURRENT_RANGE_FACTOR:g} times the drive's full-duty "
+                           "current u(1) / R)" if name == "current" else "")
+                    raise ValueError(f"reset option state: {name} {row.tolist()} {unit} must lie in [{lo:.6g}, {hi:.6g}] {unit}"
+                                     + why)
 
     def _apply_options(self, episodes: np.ndarray, refs: np.ndarray, options: dict[str, Any]) -> None:
         """Apply checked reset options to episode records: ``reference`` sets every segment and

@@ -13,7 +13,7 @@ from ..physics.dynamics import (
 __all__ = ["Disturbance", "DISTURBANCE_KINDS", "MASS_FACTOR_RANGE", "MAX_FORCE_WEIGHTS", "check_disturbances"]
 
 DISTURBANCE_KINDS = ("force", "mass")
-#: the range of a mass factor, and of the product of all of a table's (a payload of ten times
+#: the range of a mass factor, and of the product of those started by any time (a payload of ten times
 #: the ball, or a ball a tenth as heavy: beyond, the ball's motion leaves what the sub-steps
 #: resolve)
 MASS_FACTOR_RANGE = (0.1, 10.0)
@@ -56,7 +56,17 @@ def check_disturbances(disturbances: tuple[Disturbance, ...] | list[Disturbance]
     if force > MAX_FORCE_WEIGHTS * weight:
         raise ValueError(f"disturbances: force pulses of {force:g} N in all exceed {MAX_FORCE_WEIGHTS:g} times the "
                          f"ball's weight ({MAX_FORCE_WEIGHTS * weight:g} N); allowed: a sum of |value| up to that")
-    product = math.prod(d.value for d in disturbances if d.kind == "mass")
     lo, hi = MASS_FACTOR_RANGE
-    if not lo <= product <= hi:
-        raise ValueError(f"disturbances: the mass factors multiply to {product:g}; allowed: [{lo:g}, {hi:g}]")
+    # the factors act from their t_start on: the mass at each start time is the product of those
+    # started by then, which must stay in the range (0.1, 0.1, 10, 10 multiply to 1, but the
+    # first two alone make the ball a hundredth of its mass until the others start)
+    factor = 1.0
+    masses = sorted((d for d in disturbances if d.kind == "mass"), key=lambda d: d.t_start)
+    for k, d in enumerate(masses):
+        factor *= d.value
+        if k + 1 < len(masses) and masses[k + 1].t_start == d.t_start:
+            continue  # factors starting together act together
+        if not lo <= factor <= hi:
+            raise ValueError(f"disturbances: from t = {d.t_start:g} s the mass factors started by then multiply to "
+                             f"{factor:g}; allowed: [{lo:g}, {hi:g}] at every time (order the mass changes so that "
+                             "the ball's mass stays within that range of its own)")
