@@ -803,6 +803,7 @@ def trial_objective(config: TrainConfig) -> Callable[[Any], float]:
     objective's measure to the pruner, and returns that measure of the trained model (the
     mean RMS gap error in mm on the objective's fixed episodes, lost episodes at half the travel: 10 mm on mls)."""
     import optuna
+    from stable_baselines3.common.logger import Logger
 
     from agents.callbacks import TrialEvaluation
     from agents.optimize import evaluation_points, objective_suite, score_model, worker_id
@@ -829,6 +830,9 @@ def trial_objective(config: TrainConfig) -> Callable[[Any], float]:
                    hp, trial_config.wrappers)
         try:
             model = build_model(trial_config, env)
+            # a trial logs nothing (verbose 0); without a logger of its own SB3's learn() would
+            # make an empty tempdir/SB3-<date-time> folder for every trial
+            model.set_logger(Logger(None, []))
 
             def score(m):
                 return score_model(m, hp, trial_config.wrappers, suite, config.env_kwargs, f"trial {trial.number}")

@@ -768,3 +768,26 @@ def test_closing_an_env_whose_init_raised_early_is_quiet() -> None:
     env.close()  # no AttributeError for the renderer it never made
     with pytest.raises(ValueError, match="num_envs"):
         MagLevVectorEnv(0)
+
+
+def test_a_dropped_env_is_freed_without_the_cyclic_collector() -> None:
+    # an env must not be a reference cycle (its pool held its bound sampler): its arrays (a
+    # pool of up to 4096 episodes, N x segments references) are freed when it is dropped,
+    # not whenever the cyclic garbage collector next runs
+    import gc
+    import weakref
+
+    for make in (lambda: MagLevEnv(), lambda: MagLevVectorEnv(3, effects=["thermal"])):
+        env = make()
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
+        env.close()
+        ref = weakref.ref(env)
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            del env
+            assert ref() is None
+        finally:
+            if enabled:
+                gc.enable()

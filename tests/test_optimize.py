@@ -438,3 +438,16 @@ def test_study_settings_compare_the_unsearched_entry_and_name_the_keys_that_diff
                    ["base_entry", "env_kwargs"])
     assert clash == ["base_entry other in ['n_steps']",
                      "env_kwargs {'episode_seconds': 0.1} (this run: {'episode_seconds': 0.2})"]
+
+
+def test_trials_leave_no_sb3_folders_in_the_temporary_folder(tmp_path, space, monkeypatch):
+    # SB3's learn() without a logger of the caller's makes tempdir/SB3-<date-time> (empty with
+    # verbose 0): one per trial, left behind
+    import tempfile
+
+    temporary = tmp_path / "tmp"
+    temporary.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temporary))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    assert train.main([*TINY, "--n-trials", "2", "--search-space", space, "-f", str(tmp_path / "logs")]) == 0
+    assert [p.name for p in temporary.iterdir() if p.name.startswith("SB3-")] == []

@@ -482,3 +482,17 @@ def test_a_unipolar_drive_cannot_drive_the_current_below_zero():
     for _ in range(10):
         x = physics.rk4_step(p, x, u, 0.002, substeps=2)
     assert x[2] >= 0.0
+
+
+def test_the_rate_cache_keeps_small_keys_for_a_large_batch():
+    # fastest_rate memoises per batch of plants: its key must not be the batch's records
+    # (a randomised env with every effect checks 2049 corner plants, 0.5 MB a key, and the
+    # cache keeps up to 1024 of them: 0.5 GB in a process that makes envs of many settings)
+    from maglev_gym.physics import dynamics
+
+    p = physics.preset("mls")
+    batch = physics.stack_params([p.replace(m=p.m * (1.0 + 0.001 * k)) for k in range(500)])
+    rates = physics.fastest_rate(batch)
+    assert rates.shape == (500,)
+    np.testing.assert_array_equal(physics.fastest_rate(batch), rates)  # the cached answer
+    assert max(len(key) for key in dynamics._RATE_CACHE) <= 64

@@ -518,6 +518,7 @@ def test_fixed_seed_evaluation_plays_the_same_episodes(tmp_path):
     env, so the same policy gets the same evaluation metrics each time."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.logger import Logger
 
     from agents.callbacks import MagLevEvalCallback
 
@@ -525,6 +526,7 @@ def test_fixed_seed_evaluation_plays_the_same_episodes(tmp_path):
     eval_env = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=1, env_kwargs={"max_episode_steps": 30})
     model = PPO("MlpPolicy", env, n_steps=16, batch_size=32, n_epochs=1, learning_rate=0.0, seed=0,
                 policy_kwargs={"net_arch": [8]})
+    model.set_logger(Logger(None, []))  # else each learn() makes an empty tempdir/SB3-<date-time>
 
     def evaluations(eval_seed):
         rows = []

@@ -7,6 +7,7 @@ compiled functions on them (:mod:`.step`); the single env is a batch of one.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -101,6 +102,12 @@ def check_seed(seed: Any) -> int | None:
     return int(seed)
 
 
+def _draw_into(rng: np.random.Generator, n: int, into: np.ndarray, **settings: Any) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~maglev_gym.randomization.sample_episodes` of ``n`` episodes into ``into`` (an
+    env's :meth:`MagLevCore._sampler`)."""
+    return sample_episodes(rng, n, into=into, **settings)
+
+
 class MagLevCore:
     """Configuration, models, spaces, scalings and member records common to both envs."""
 
@@ -175,7 +182,10 @@ class MagLevCore:
         self._members = records(np.zeros(n, MEMBER_DTYPE))
         self._refs = np.zeros((n, self.segments))
         most = max(1, BLOCK_REFERENCES // self.segments)
-        self._pool = EpisodePool(self._draw_episodes, EPISODE_DTYPE, max(min(EPISODE_BLOCK, most), n),
+        # the pool draws through a partial of the sampler, not a bound method: a pool holding
+        # its env would make every env a reference cycle, its arrays freed only when
+        # the cyclic garbage collector next runs, not when the env is dropped
+        self._pool = EpisodePool(self._sampler(), EPISODE_DTYPE, max(min(EPISODE_BLOCK, most), n),
                                  max(min(REFILL_BLOCK, most), n))
         self._every_member = np.ones((2, n), np.bool_)  # restart_members' flags at a reset
         law_fields = {**p.magnetics.RECORD_FIELDS, **_WINDING_FIELDS}
@@ -237,16 +247,16 @@ class MagLevCore:
         return t
 
     # -- episodes ---------------------------------------------------------------------------
-    def _draw_episodes(self, rng: np.random.Generator, n: int, into: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``n`` episodes from the shared sampler into the zeroed records ``into``: records and
-        reference segments."""
+    def _sampler(self) -> Any:
+        """The env's episode sampler, ``draw(rng, n, into)``: ``n`` episodes from the shared
+        sampler into the zeroed records ``into`` (records and reference segments), holding the
+        env's settings but not the env itself."""
         cfg = self.config
-        return sample_episodes(
-            rng,
-            n,
-            self.params,
-            cfg.randomization,
-            cfg.randomize,
+        return functools.partial(
+            _draw_into,
+            nominal=self.params,
+            cfg=cfg.randomization,
+            randomize=cfg.randomize,
             reference_range=cfg.reference.range,
             reference_value=cfg.reference.value,
             segments=self.segments,
@@ -258,7 +268,6 @@ class MagLevCore:
             episode_dtype=EPISODE_DTYPE,
             effects=self.effects,
             sensor_effects=self.sensor_effects,
-            into=into,
         )
 
     def _start_all(self, rng: np.random.Generator, fresh: bool, options: dict[str, Any] | None) -> np.ndarray:

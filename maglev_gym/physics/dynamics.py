@@ -23,6 +23,7 @@ an explicit ``substeps`` that breaks the bound is refused.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from typing import Any
 
@@ -67,7 +68,7 @@ MAX_SUBSTEPS = 100_000
 #: Gaps, as fractions of the travel, at which :func:`fastest_rate` looks for the fastest mode.
 RATE_GAPS = np.linspace(0.05, 1.0, 20)
 
-_RATE_CACHE: dict[bytes, np.ndarray] = {}
+_RATE_CACHE: dict[bytes, np.ndarray] = {}  #: fastest_rate's, by a digest of the plants' records
 
 
 def check_finite(name: str, value: Any) -> np.ndarray:
@@ -350,7 +351,9 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
                              f"{temperature.shape}")
     plants = params.records(None, names)
     t_key = b"" if temperature is None else temperature.tobytes()
-    key = plants.tobytes() + t_key
+    # a digest, not the records' bytes: a randomised env's corner plants (2049 with every effect)
+    # made a key of 0.5 MB, and 1024 of them stayed in the cache
+    key = hashlib.blake2b(plants.tobytes() + t_key, digest_size=20).digest()
     rates = _RATE_CACHE.get(key)
     if rates is None:
         n, g = plants.shape[0], RATE_GAPS.size
