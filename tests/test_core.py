@@ -61,6 +61,30 @@ def test_no_blow_up_at_any_control_period(name: str, period: float) -> None:
         assert np.all(np.abs(info["current"]) < i_bound)
 
 
+def test_a_full_duty_transient_far_faster_than_the_hold_gets_the_sub_steps_it_needs(tmp_path) -> None:
+    """A preset file the sub-steps at rest did not cover (a NaN hunter's): a drive whose full-duty
+    current u(1) / R is 3e5 times the holding current gave NaN at the first step; the
+    transient's mode (at rest, carrying u(1) / R, anywhere in the travel) now sets the sub-steps
+    too, so it runs finite, and one whose transient needs more than the most is refused."""
+    from maglev_gym.physics import dynamics
+    from maglev_gym.physics.preset_file import write_preset_file
+
+    fast = physics.PlantParams(name="fast-drive", m=1.4154e-4, R=0.09954, E=2954.6, z_max=3.467e-3, z_nominal=1.759e-3,
+                               magnetics=physics.ExponentialInductance(L_inf=0.03679, L0=0.03449, a=9.816e-3))
+    assert dynamics.transient_rate(fast) * 0.002 > 100 * physics.MAX_RATE_STEP > dynamics.fastest_rate(fast) * 0.002
+    env = MagLevEnv(preset=str(write_preset_file(tmp_path / "fast.yaml", fast)), randomize=False)
+    assert env.substeps * dynamics.MAX_TRANSIENT_RATE_STEP >= dynamics.transient_rate(fast) * 0.002
+    env.reset(seed=0)
+    for k in range(50):  # bang-bang
+        obs, r, term, trunc, info = env.step(np.array([k % 2], np.float32))
+        assert np.isfinite(obs).all() and np.isfinite(r) and abs(info["current"]) <= 1.001 * 2954.6 / 0.09954
+        if term or trunc:
+            env.reset()
+    tiny_a = fast.replace(magnetics=physics.HyperbolicInductance(L1=1.27e-3, L0=1.098e-3, a=1.818e-5), R=1.022, E=2302.5)
+    with pytest.raises(ValueError, match=r"full-duty transient .* needs more than 100000 RK4 sub-steps .*\|lambda h\| <= 2"):
+        MagLevEnv(preset=str(write_preset_file(tmp_path / "tiny_a.yaml", tiny_a)), randomize=False)
+
+
 def test_substeps_follow_the_fastest_mode_and_a_too_small_number_is_refused() -> None:
     env = MagLevEnv(control_period=0.02)
     assert env.substeps >= 2

@@ -17,8 +17,10 @@ With no effect and one winding the numbers are those of the three-state model.
 Integration step size: explicit RK4 is accurate and stable when ``|lambda h| <= 0.2`` for the
 plant's fastest eigenvalue ``lambda`` (local error ``~|lambda h|^5 / 120``, far inside the
 stability region ``|lambda h| < 2.78``). :func:`fastest_rate` bounds ``|lambda|`` over the
-operating range and :func:`substeps_for` picks the sub-steps of a control period from it;
-an explicit ``substeps`` that breaks the bound is refused.
+operating range and :func:`substeps_for` picks the sub-steps of a control period from it, and
+from :func:`transient_rate`, a full-duty transient's fastest mode, kept within
+``|lambda h| <= 2`` (stable, if less accurate); an explicit ``substeps`` that breaks either
+bound is refused.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ __all__ = [
     "MAX_CURRENT",
     "MAX_FORCE_WEIGHTS",
     "MAX_RATE_STEP",
+    "MAX_TRANSIENT_RATE_STEP",
     "MAX_SPEED",
     "MAX_SUBSTEPS",
     "plant_effects",
@@ -53,6 +56,7 @@ __all__ = [
     "check_finite",
     "derivatives",
     "fastest_rate",
+    "transient_rate",
     "rk4_step",
     "check_substeps",
     "substeps_for",
@@ -60,6 +64,12 @@ __all__ = [
 
 #: The largest ``|lambda h|`` an RK4 sub-step may take (module docstring).
 MAX_RATE_STEP = 0.2
+#: The largest ``|lambda h|`` for the fastest mode of a transient, the plant at rest carrying the
+#: drive's full-duty current anywhere in the travel, the face included (:func:`transient_rate`):
+#: inside RK4's stability limit (2.78 on the real axis), where accuracy matters less than not
+#: blowing up. Binding only for a plant whose full-duty current far exceeds its holding current
+#: (the shipped presets' sub-steps follow from :data:`MAX_RATE_STEP`).
+MAX_TRANSIENT_RATE_STEP = 2.0
 
 #: The most RK4 sub-steps one interval may take: a plant or a step that needs more (an effect's
 #: time constant of nanoseconds, a control period of minutes) is refused, not run for hours.
@@ -67,6 +77,8 @@ MAX_SUBSTEPS = 100_000
 
 #: Gaps, as fractions of the travel, at which :func:`fastest_rate` looks for the fastest mode.
 RATE_GAPS = np.linspace(0.05, 1.0, 20)
+#: ... and :func:`transient_rate`: the face too.
+TRANSIENT_GAPS = np.concatenate([[0.0], RATE_GAPS])
 
 _RATE_CACHE: dict[bytes, np.ndarray] = {}  #: fastest_rate's, by a digest of the plants' records
 
@@ -384,23 +396,57 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
     return rates if params.batch_size else float(rates[0])
 
 
+def transient_rate(params: PlantParams) -> Any:
+    """``max |lambda|`` [1/s] of the three-state Jacobian at rest at :data:`TRANSIENT_GAPS` of
+    the travel, carrying the drive's full-duty current ``u(1) / R``: the fastest mode a full-duty
+    transient passes through (a float, or ``(N,)`` for a batch)."""
+    plants = params.records(None, ())
+    n, g = plants.shape[0], TRANSIENT_GAPS.size
+    members = np.repeat(plants, g)
+    z = (TRANSIENT_GAPS[None, :] * plants["z_max"][:, None]).reshape(-1)
+    u_max = drive_voltage(members["E"], members["u_offset"], members["u_knee"], 1.0)
+    X = np.stack([z, np.zeros_like(z), np.abs(u_max) / members["R"]], axis=1)
+    A, _ = model.jacobian_at(members, X, u_max)
+    rates = np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1)
+    return rates if params.batch_size else float(rates[0])
+
+
 def substeps_for(params: PlantParams, dt: float, effects: Any = None, temperature: Any = None) -> Any:
     """The fewest RK4 sub-steps of ``dt`` with ``|lambda| dt / substeps <= MAX_RATE_STEP``
-    (an int, or ``(N,)`` integers for a batch); ``ValueError`` where that is more than
-    :data:`MAX_SUBSTEPS`."""
+    for the fastest mode at rest (:func:`fastest_rate`) and ``<= MAX_TRANSIENT_RATE_STEP`` for
+    a full-duty transient's (:func:`transient_rate`) (an int, or ``(N,)`` integers for a batch);
+    ``ValueError`` where that is more than :data:`MAX_SUBSTEPS`."""
     dt = check_number("dt", dt, 0.0, lo_open=True)
-    rate = np.asarray(fastest_rate(params, effects, temperature), dtype=float)
+    rest, transient = _mode_rates(params, effects, temperature)
     with np.errstate(over="ignore", invalid="ignore"):
-        count = np.maximum(1.0, np.ceil(rate * dt / MAX_RATE_STEP - 1e-9))
+        count = np.maximum.reduce([np.ones_like(rest), np.ceil(rest * dt / MAX_RATE_STEP - 1e-9),
+                                   np.ceil(transient * dt / MAX_TRANSIENT_RATE_STEP - 1e-9)])
     if not np.all(count <= MAX_SUBSTEPS):  # NaN too
-        worst = float(np.nanmax(rate)) if np.any(np.isfinite(rate)) else float("nan")
+        mode, _, bound = _binding_mode(rest, transient)
         raise ValueError(
-            f"the plant's fastest mode ({worst:.4g} 1/s) needs more than {MAX_SUBSTEPS} RK4 sub-steps per {dt:g} s "
-            f"(|lambda h| <= {MAX_RATE_STEP}): a shorter control period, or effect parameters that make the plant "
-            "less stiff (a heat capacity, an eddy time constant of a physical size)"
+            f"{mode} needs more than {MAX_SUBSTEPS} RK4 sub-steps per {dt:g} s (|lambda h| <= {bound}): a shorter "
+            "control period, or plant or effect parameters that make the plant less stiff (a heat capacity, an eddy "
+            "time constant of a physical size, a full-duty current u(1) / R nearer the holding current)"
         )
     n = count.astype(np.int64)
     return int(n) if n.ndim == 0 else n
+
+
+def _mode_rates(params: PlantParams, effects: Any, temperature: Any) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`fastest_rate` and :func:`transient_rate` of ``params`` as float arrays."""
+    rest = np.asarray(fastest_rate(params, effects, temperature), dtype=float)
+    return rest, np.asarray(transient_rate(plant_effects(params, effects)[0]), dtype=float)
+
+
+def _binding_mode(rest: np.ndarray, transient: np.ndarray) -> tuple[str, float, float]:
+    """The mode that asks for more sub-steps (the most demanding member's): its description
+    with its rate, the rate [1/s] and its bound on ``|lambda h|``."""
+    at_rest = float(np.max(np.nan_to_num(rest, nan=np.inf)))
+    in_transient = float(np.max(np.nan_to_num(transient, nan=np.inf)))
+    if at_rest / MAX_RATE_STEP >= in_transient / MAX_TRANSIENT_RATE_STEP:
+        return f"the plant's fastest mode at rest ({at_rest:.4g} 1/s)", at_rest, MAX_RATE_STEP
+    return (f"the plant's fastest mode in a full-duty transient ({in_transient:.4g} 1/s: at rest anywhere in the travel "
+            "carrying u(1) / R)", in_transient, MAX_TRANSIENT_RATE_STEP)
 
 
 def check_substeps(params: PlantParams, dt: float, substeps: Any, effects: Any = None, temperature: Any = None) -> int:
@@ -415,11 +461,11 @@ def check_substeps(params: PlantParams, dt: float, substeps: Any, effects: Any =
     if not 1 <= substeps <= MAX_SUBSTEPS:
         raise ValueError(f"substeps must be an integer in [1, {MAX_SUBSTEPS}] or None (chosen from the plant), got {substeps!r}")
     if substeps < needed:
-        rate = float(np.max(fastest_rate(params, effects, temperature)))
+        rest, transient = _mode_rates(params, effects, temperature)
+        mode, rate, bound = _binding_mode(rest, transient)
         raise ValueError(
-            f"substeps={substeps} gives RK4 steps of {dt / substeps:.3g} s, and the plant's fastest mode "
-            f"({rate:.4g} 1/s) then has |lambda h| = {rate * dt / substeps:.3g} > {MAX_RATE_STEP}; "
-            f"allowed: substeps >= {needed} at a step of {dt:g} s, or None to choose it"
+            f"substeps={substeps} gives RK4 steps of {dt / substeps:.3g} s, and {mode} then has |lambda h| = "
+            f"{rate * dt / substeps:.3g} > {bound}; allowed: substeps >= {needed} at a step of {dt:g} s, or None to choose it"
         )
     return int(substeps)
 
