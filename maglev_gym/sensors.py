@@ -44,7 +44,7 @@ from ._jit import jit
 from .checks import check_bool, check_int, check_number
 from .rng import normal_pair
 
-__all__ = ["MAX_SENSOR_VOLTS", "NOISE_V", "CURRENT_NOISE", "CURRENT_RANGE_FACTOR", "OpticalSensor", "CurrentSensor", "SensorEffects", "MLS_CURVE", "curve", "read_gap",
+__all__ = ["MAX_SENSOR_VOLTS", "NOISE_V", "CURRENT_NOISE", "CURRENT_RANGE_FACTOR", "full_duty_current_range", "OpticalSensor", "CurrentSensor", "SensorEffects", "MLS_CURVE", "curve", "read_gap",
            "read_current", "lag_step", "read_gap_effects", "start_light"]
 
 #: The largest voltage [V] a sensor setting may hold (the ADC range ``sensor.v_range``, the
@@ -65,6 +65,13 @@ CURRENT_NOISE = 6.5e-3
 #: A current sense range is this many times the full-duty current ``u(1) / R`` (a sense
 #: amplifier sized with headroom above what the drive can push through the coil at rest).
 CURRENT_RANGE_FACTOR = 1.5
+
+
+def full_duty_current_range(params: Any, resistance: Any) -> float:
+    """:data:`CURRENT_RANGE_FACTOR` times the full-duty current ``|u(1)| / resistance`` [A] of a
+    winding of ``resistance`` [ohm] on the scalar plant ``params`` (a
+    :class:`~maglev_gym.physics.PlantParams`): the default current sense range."""
+    return CURRENT_RANGE_FACTOR * abs(float(params.coil_voltage(1.0))) / float(resistance)
 
 
 @jit

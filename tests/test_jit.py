@@ -162,3 +162,23 @@ def test_the_step_runs_as_python_with_the_compiled_numbers(tmp_path) -> None:
     compiled, python = np.load(tmp_path / "compiled.npy"), np.load(tmp_path / "python.npy")
     assert compiled.size > 500 and np.isfinite(compiled).all()
     np.testing.assert_array_equal(python, compiled)
+
+
+def test_no_record_field_is_hidden_by_a_numpy_record_attribute() -> None:
+    """Run as Python (``NUMBA_DISABLE_JIT=1``) a record's fields are read as attributes of an
+    ``np.record``, and an attribute of numpy's own wins (``.T``, the transpose, hid the winding
+    temperature): no field of the records the compiled functions read may have such a name."""
+    from maglev_gym.envs import records as env_records
+    from maglev_gym.physics.params import PLANT_DTYPE
+
+    taken = set(dir(np.record))
+
+    def clashes(dtype, prefix):
+        for name in dtype.names or ():
+            sub = dtype.fields[name][0]
+            yield from ([prefix + name] if name in taken else [])
+            yield from clashes(sub, f"{prefix}{name}.")
+
+    dtypes = {"PLANT_DTYPE": PLANT_DTYPE, **{k: v for k, v in vars(env_records).items() if k.endswith("_DTYPE")}}
+    assert len(dtypes) >= 4
+    assert [c for k, d in dtypes.items() for c in clashes(d, k + ".")] == []

@@ -496,3 +496,38 @@ def test_the_rate_cache_keeps_small_keys_for_a_large_batch():
     assert rates.shape == (500,)
     np.testing.assert_array_equal(physics.fastest_rate(batch), rates)  # the cached answer
     assert max(len(key) for key in dynamics._RATE_CACHE) <= 64
+
+
+def test_the_transient_rate_carries_the_larger_full_duty_current_of_a_bipolar_drive():
+    # a bipolar drive with a negative offset pushes more current at w = -1 than at w = 1
+    # (|u(-1)| = 1.9 E against u(1) = 0.1 E here); its mirror image (offset +0.9 E) has the
+    # same two currents the other way round, so the same fastest transient
+    p = physics.preset("mls")
+    E = float(p.E)
+    low, high = (p.replace(bipolar=True, u_offset=sign * 0.9 * E) for sign in (-1.0, 1.0))
+    from maglev_gym.physics import dynamics
+
+    assert abs(float(low.coil_voltage(-1.0))) > 10 * abs(float(low.coil_voltage(1.0)))
+    assert dynamics.transient_rate(low) == pytest.approx(dynamics.transient_rate(high), rel=1e-9)
+    # a one-way winding (a freewheeling diode) carries no reverse current: u(1) alone counts
+    one_way = p.replace(unipolar=True, u_offset=-0.9 * E)
+    weak = p.replace(unipolar=True, E=0.1 * E)  # u(1) = 0.1 E too, u(0) = 0
+    assert dynamics.transient_rate(one_way) == pytest.approx(dynamics.transient_rate(weak), rel=1e-9)
+
+
+def test_the_transient_rate_is_cached_like_the_rate_at_rest(monkeypatch):
+    # an env's sub-steps check every corner plant (2049 with every effect) each time one is made:
+    # uncached, the transient's eigenvalues made an env with every effect ten times slower to make
+    from maglev_gym.physics import dynamics, model
+
+    p = physics.preset("mls")
+    batch = physics.stack_params([p.replace(m=p.m * (1.0 + 0.01 * k)) for k in range(7)])
+    first = dynamics.transient_rate(batch)
+
+    def no_jacobian(*args):
+        raise AssertionError("not served from the cache")
+
+    monkeypatch.setattr(model, "jacobian_at", no_jacobian)
+    np.testing.assert_array_equal(dynamics.transient_rate(batch), first)
+    with pytest.raises(AssertionError, match="not served from the cache"):
+        dynamics.transient_rate(p.replace(R=float(p.R) * 1.01))  # another plant is computed

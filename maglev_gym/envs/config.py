@@ -32,11 +32,11 @@ from ..physics.two_coil import two_coil_preset
 from ..randomization import RandomizationConfig, corner_plants, rest_duty
 from ..sensors import (
     CURRENT_NOISE,
-    CURRENT_RANGE_FACTOR,
     MAX_SENSOR_VOLTS,
     MLS_CURVE,
     NOISE_V,
     SensorEffects,
+    full_duty_current_range,
 )
 from .disturbances import Disturbance, check_disturbances
 
@@ -336,7 +336,7 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     check_choice("obs_mode", cfg.obs_mode, OBS_MODES)
 
     s = cfg.sensor
-    i_range = s.current_range if s.current_range is not None else CURRENT_RANGE_FACTOR * float(p.coil_voltage(1.0)) / float(p.R)
+    i_range = s.current_range if s.current_range is not None else full_duty_current_range(p, p.R)
     s = dataclasses.replace(
         s, ideal=check_bool("sensor.ideal", s.ideal),
         adc_bits=None if s.adc_bits is None else check_int("sensor.adc_bits", s.adc_bits, 1, 24),

@@ -20,7 +20,13 @@ from .._jit import records
 from ..checks import check_real_array
 from ..drive import PWMDrive
 from ..randomization import EpisodePool, sample_episodes, start_state
-from ..sensors import CURRENT_RANGE_FACTOR, MLS_CURVE, CurrentSensor, OpticalSensor
+from ..sensors import (
+    CURRENT_RANGE_FACTOR,
+    MLS_CURVE,
+    CurrentSensor,
+    OpticalSensor,
+    full_duty_current_range,
+)
 from .config import MagLevConfig, config_plant, make_config, make_two_coil_config, sensor_effects_of
 from .records import (
     DISTURBANCE_CODES,
@@ -157,13 +163,13 @@ class MagLevCore:
         self.segments = cfg.segments
         #: the largest |current| [A] a reset option state may start winding 1 with:
         #: CURRENT_RANGE_FACTOR times the nominal drive's full-duty current (the default sense range)
-        self.start_current_range = CURRENT_RANGE_FACTOR * float(p.coil_voltage(1.0)) / float(p.R)
+        self.start_current_range = full_duty_current_range(p, p.R)
         # the state observation's velocity scale: five times the speed of a fall through the whole travel
         self.v_scale = 5.0 * math.sqrt(2.0 * float(p.g) * self.z_max)
         if self.TWO_COIL:
             self.obs_names = TWO_COIL_SENSOR_OBS if cfg.obs_mode == "sensor" else TWO_COIL_STATE_OBS
             #: winding 2's current sense range [A] (CURRENT_RANGE_FACTOR times its full-duty current)
-            self.current2_range = CURRENT_RANGE_FACTOR * float(p.coil_voltage(1.0)) / float(p.second_winding.R)
+            self.current2_range = full_duty_current_range(p, p.second_winding.R)
         else:
             self.obs_names = SENSOR_OBS if cfg.obs_mode == "sensor" else STATE_OBS
         self._output_rows = TWO_COIL_OUTPUT_ROWS if self.TWO_COIL else OUTPUT_ROWS
@@ -295,7 +301,8 @@ class MagLevCore:
     def _check_options(self, options: dict[str, Any]) -> None:
         """Refuse unknown reset options and values outside what the keyword arguments allow:
         a reference in ``(0, z_max)``, a state with its gap in the travel, its velocity within
-        the velocity scale and its current within the current sense range."""
+        the velocity scale and its current within the current sense range and
+        :attr:`start_current_range`."""
         if not isinstance(options, dict):
             raise TypeError(f"reset options must be a dict, got {options!r}")
         unknown = sorted(set(options) - set(RESET_OPTIONS))

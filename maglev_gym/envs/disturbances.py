@@ -50,8 +50,8 @@ class Disturbance:
 def check_disturbances(disturbances: tuple[Disturbance, ...] | list[Disturbance], weight: float) -> None:
     """Refuse a table whose disturbances together leave what the env resolves: the force
     pulses' magnitudes summed above :data:`MAX_FORCE_WEIGHTS` times the nominal ball's
-    ``weight`` [N] (``m g``), or the mass factors' product outside :data:`MASS_FACTOR_RANGE`
-    (each as if every one acted at once)."""
+    ``weight`` [N] (``m g``), or a product of the mass factors started by some time (those
+    with the same ``t_start`` together) outside :data:`MASS_FACTOR_RANGE`."""
     force = sum(abs(d.value) for d in disturbances if d.kind == "force")
     if force > MAX_FORCE_WEIGHTS * weight:
         raise ValueError(f"disturbances: force pulses of {force:g} N in all exceed {MAX_FORCE_WEIGHTS:g} times the "

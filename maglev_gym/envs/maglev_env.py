@@ -104,7 +104,8 @@ class MagLevEnv(MagLevCore, gym.Env):
     reference ``+- 1 mm``, carrying the equilibrium current of its start gap, with the previous
     duty set to the duty that holds it. ``reset(options={"reference": r, "state": (z, v, i)})``
     fixes either (a reference in ``(0, z_max)``; a gap in ``[0, z_max]``, a velocity within
-    ``+-5 sqrt(2 g z_max)`` and a current within the current sense range), and
+    ``+-5 sqrt(2 g z_max)`` and a current within the current sense range and 1.5 times the
+    drive's full-duty current ``u(1) / R``), and
     ``options={"start_gap": z}`` a start at rest at ``z`` in ``(0, z_max)`` with the current that
     holds the ball there (not with ``state``); the batched env takes one value for every member
     or one per member (``state``: a row ``(z, v, i)`` per member).
@@ -125,9 +126,11 @@ class MagLevEnv(MagLevCore, gym.Env):
 
     ``control_period = 2 ms`` (500 Hz, the rig's rate). Each period is ``substeps`` classical
     RK4 steps with the duty held; by default (``substeps=None``) every sampled plant gets the
-    fewest that keep ``|lambda h| <= 0.2`` for its fastest eigenvalue over the travel
+    fewest that keep ``|lambda h| <= 0.2`` for its fastest eigenvalue at rest over the travel
     (:func:`maglev_gym.physics.substeps_for`): RK4's local error is then ``~|lambda h|^5 / 120
-    < 3e-6`` per step, far inside its stability region, for any control period. At 2 ms every
+    < 3e-6`` per step, far inside its stability region, for any control period; and ``<= 2``
+    (stable) for a full-duty transient's (:func:`maglev_gym.physics.dynamics.transient_rate`),
+    which sets them only for a drive far stronger than the hold needs. At 2 ms every
     nominal preset needs one (the fastest mode is textbook's electrical pole ``R/L = 100
     1/s``). An explicit ``substeps`` too small for some plant the randomisation can draw is
     refused when the env is made, and so is a plant or a period that would need more than

@@ -26,6 +26,7 @@ from .analysis import (
 from .dynamics import (
     MAX_RATE_STEP,
     MAX_SUBSTEPS,
+    MAX_TRANSIENT_RATE_STEP,
     as_state,
     check_finite,
     check_substeps,
@@ -34,6 +35,7 @@ from .dynamics import (
     rk4_step,
     state_names,
     substeps_for,
+    transient_rate,
 )
 from .effects import EFFECT_NAMES, MEASUREMENT_EFFECTS, PLANT_EFFECTS, EffectParams
 from .magnetics import (
@@ -74,6 +76,7 @@ __all__ = [
     "GRAVITY",
     "LAW_CODES",
     "MAX_RATE_STEP",
+    "MAX_TRANSIENT_RATE_STEP",
     "MAX_SUBSTEPS",
     "PLANT_DTYPE",
     "PRESETS",
@@ -96,6 +99,7 @@ __all__ = [
     "derivatives",
     "equilibrium",
     "fastest_rate",
+    "transient_rate",
     "jacobian",
     "linearize",
     "preset",

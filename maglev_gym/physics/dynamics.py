@@ -80,7 +80,7 @@ RATE_GAPS = np.linspace(0.05, 1.0, 20)
 #: ... and :func:`transient_rate`: the face too.
 TRANSIENT_GAPS = np.concatenate([[0.0], RATE_GAPS])
 
-_RATE_CACHE: dict[bytes, np.ndarray] = {}  #: fastest_rate's, by a digest of the plants' records
+_RATE_CACHE: dict[bytes, np.ndarray] = {}  #: fastest_rate's and transient_rate's, by a digest of the plants' records
 
 
 def check_finite(name: str, value: Any) -> np.ndarray:
@@ -363,10 +363,7 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
                              f"{temperature.shape}")
     plants = params.records(None, names)
     t_key = b"" if temperature is None else temperature.tobytes()
-    # a digest, not the records' bytes: a randomised env's corner plants (2049 with every effect)
-    # made a key of 0.5 MB, and 1024 of them stayed in the cache
-    key = hashlib.blake2b(plants.tobytes() + t_key, digest_size=20).digest()
-    rates = _RATE_CACHE.get(key)
+    rates = _cached_rates(b"rest", plants.tobytes() + t_key)
     if rates is None:
         n, g = plants.shape[0], RATE_GAPS.size
         members = np.repeat(plants, g)
@@ -389,25 +386,49 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
             X = np.stack([z, np.zeros_like(z), i], axis=1)
             u_min = drive_voltage(members["E"], members["u_offset"], members["u_knee"], 0.0)
             A, _ = model.jacobian_at(members, X, np.clip(members["R"] * i, u_min, u_max))
-        rates = np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1)
-        if len(_RATE_CACHE) > 1024:
-            _RATE_CACHE.clear()
-        _RATE_CACHE[key] = rates
+        rates = _cache_rates(b"rest", plants.tobytes() + t_key, np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1))
     return rates if params.batch_size else float(rates[0])
+
+
+def _cached_rates(kind: bytes, records: bytes) -> np.ndarray | None:
+    """The rates :func:`_cache_rates` stored for ``kind`` (``b"rest"``, ``b"transient"``) of
+    the plant records' bytes ``records``, or ``None``."""
+    return _RATE_CACHE.get(_rate_key(kind, records))
+
+
+def _cache_rates(kind: bytes, records: bytes, rates: np.ndarray) -> np.ndarray:
+    """Store ``rates`` under ``kind`` and ``records`` (at most 1024 entries: a full cache is emptied)."""
+    if len(_RATE_CACHE) > 1024:
+        _RATE_CACHE.clear()
+    _RATE_CACHE[_rate_key(kind, records)] = rates
+    return rates
+
+
+def _rate_key(kind: bytes, records: bytes) -> bytes:
+    # a digest, not the records' bytes: a randomised env's corner plants (2049 with every effect)
+    # made a key of 0.5 MB, and 1024 of them stayed in the cache
+    return hashlib.blake2b(records, digest_size=20, person=kind).digest()
 
 
 def transient_rate(params: PlantParams) -> Any:
     """``max |lambda|`` [1/s] of the three-state Jacobian at rest at :data:`TRANSIENT_GAPS` of
-    the travel, carrying the drive's full-duty current ``u(1) / R``: the fastest mode a full-duty
-    transient passes through (a float, or ``(N,)`` for a batch)."""
+    the travel, carrying the current ``u / R`` that the drive's full-duty voltage holds (``u =
+    u(1)``, or ``u(w_min)`` where that is larger in magnitude and the winding can carry a reverse
+    current: a bipolar drive with a negative offset): the fastest mode a full-duty transient
+    passes through (a float, or ``(N,)`` for a batch)."""
     plants = params.records(None, ())
-    n, g = plants.shape[0], TRANSIENT_GAPS.size
-    members = np.repeat(plants, g)
-    z = (TRANSIENT_GAPS[None, :] * plants["z_max"][:, None]).reshape(-1)
-    u_max = drive_voltage(members["E"], members["u_offset"], members["u_knee"], 1.0)
-    X = np.stack([z, np.zeros_like(z), np.abs(u_max) / members["R"]], axis=1)
-    A, _ = model.jacobian_at(members, X, u_max)
-    rates = np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1)
+    rates = _cached_rates(b"transient", plants.tobytes())
+    if rates is None:
+        n, g = plants.shape[0], TRANSIENT_GAPS.size
+        members = np.repeat(plants, g)
+        z = (TRANSIENT_GAPS[None, :] * plants["z_max"][:, None]).reshape(-1)
+        knobs = members["E"], members["u_offset"], members["u_knee"]
+        u_max = drive_voltage(*knobs, 1.0)
+        u_min = drive_voltage(*knobs, np.where(members["bipolar"], -1.0, 0.0))
+        u = np.where(~members["unipolar"] & (np.abs(u_min) > np.abs(u_max)), u_min, u_max)
+        X = np.stack([z, np.zeros_like(z), u / members["R"]], axis=1)  # the current that u holds
+        A, _ = model.jacobian_at(members, X, u)
+        rates = _cache_rates(b"transient", plants.tobytes(), np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1))
     return rates if params.batch_size else float(rates[0])
 
 
@@ -446,13 +467,14 @@ def _binding_mode(rest: np.ndarray, transient: np.ndarray) -> tuple[str, float, 
     if at_rest / MAX_RATE_STEP >= in_transient / MAX_TRANSIENT_RATE_STEP:
         return f"the plant's fastest mode at rest ({at_rest:.4g} 1/s)", at_rest, MAX_RATE_STEP
     return (f"the plant's fastest mode in a full-duty transient ({in_transient:.4g} 1/s: at rest anywhere in the travel "
-            "carrying u(1) / R)", in_transient, MAX_TRANSIENT_RATE_STEP)
+            "carrying the drive's full-duty current |u| / R)", in_transient, MAX_TRANSIENT_RATE_STEP)
 
 
 def check_substeps(params: PlantParams, dt: float, substeps: Any, effects: Any = None, temperature: Any = None) -> int:
     """The RK4 sub-steps of ``dt`` for every plant of ``params``: ``substeps`` if it is an
-    integer >= 1 that keeps ``|lambda h| <= MAX_RATE_STEP`` for each of them, else an error
-    naming the fewest that do; ``None`` gives that fewest number (:func:`substeps_for`)."""
+    integer >= 1 that keeps ``|lambda h| <= MAX_RATE_STEP`` at rest and ``<= MAX_TRANSIENT_RATE_STEP``
+    in a full-duty transient for each of them, else an error naming the fewest that do; ``None``
+    gives that fewest number (:func:`substeps_for`)."""
     needed = int(np.max(substeps_for(params, dt, effects, temperature)))
     if substeps is None:
         return needed
