@@ -104,8 +104,16 @@ def lag_step(y, x0, x1, dt, tau):
     ``x1`` (exact; ``tau = 0``: ``x1``)."""
     if tau <= 0.0:
         return x1
-    a = math.exp(-dt / tau)
-    return a * y + (1.0 - a) * x0 + (x1 - x0) * (1.0 - tau / dt * (1.0 - a))
+    h = dt / tau
+    # 1 - a and 1 - (1 - a) / h without cancellation: the naive ``1 - tau / dt * (1 - a)`` lost
+    # every digit once dt / tau neared the rounding error (a lag of 1e13 s at 2 ms tracked the
+    # input instead of holding) and was inf * 0 = NaN where tau / dt overflows
+    e = -math.expm1(-h)  # 1 - exp(-h)
+    if h < 1e-4:
+        c = h * (0.5 - h * (1.0 / 6.0 - h / 24.0))  # 1 - (1 - exp(-h)) / h, its series
+    else:
+        c = 1.0 - e / h
+    return y + e * (x0 - y) + c * (x1 - x0)
 
 
 @jit

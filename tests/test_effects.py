@@ -275,6 +275,40 @@ def test_the_lag_step_is_exact_for_an_input_linear_in_time() -> None:
     assert lag_step(y0, x0, x1, dt, tau) == pytest.approx(y, rel=1e-10)
 
 
+def _lag_step_exact(y: float, x0: float, x1: float, dt: float, tau: float) -> float:
+    """:func:`lag_step` in exact rationals of its series (``h = dt / tau`` small: to 1e-30)."""
+    from fractions import Fraction as Fr
+
+    h = Fr(dt) / Fr(tau)
+    e = sum((-1) ** (k + 1) * h**k / Fr(__import__("math").factorial(k)) for k in range(1, 12))  # 1 - exp(-h)
+    c = sum((-1) ** k * h ** (k - 1) / Fr(__import__("math").factorial(k)) for k in range(2, 13))  # 1 - e / h
+    return float(Fr(y) + e * (Fr(x0) - Fr(y)) + c * (Fr(x1) - Fr(x0)))
+
+
+@pytest.mark.parametrize("tau", [1.0, 1e3, 1e6, 1e9, 1e12, 1e13, 1e14, 1e16, 1e20])
+def test_a_long_lag_holds_its_reading_to_the_last_digit(tau: float) -> None:
+    """A lag far longer than the period barely moves: 1 - (tau / dt)(1 - exp(-dt / tau)) lost
+    every digit near dt / tau = 1e-16 (a lag of 1e13 s at 2 ms stepped by a third of the input's
+    change, one of 1e20 s tracked the input as no lag at all)."""
+    dt, y, x0, x1 = 2e-3, 1.0, 2.0, 5.0
+    assert lag_step(y, x0, x1, dt, tau) == pytest.approx(_lag_step_exact(y, x0, x1, dt, tau), rel=1e-12, abs=1e-15)
+
+
+def test_a_lag_whose_ratio_to_the_period_overflows_reads_finite() -> None:
+    """tau / dt past the float range (lag_time 1e305 s, a 1 us period) made inf * 0 = NaN readings."""
+    assert lag_step(1.0, 2.0, 5.0, 1e-6, 1e305) == 1.0
+    assert lag_step(1.0, 2.0, 5.0, 1e-6, 1e308) == 1.0
+    assert lag_step(1.0, 2.0, 5.0, 1e-3, 1e-300) == 5.0  # a vanishing lag: the input
+    env = MagLevEnv(effects={"sensor_lag": {"lag_time": 1e305}}, control_period=1e-6, randomize=False,
+                    episode_seconds=1e-4, sensor={"ideal": True})
+    obs, _ = env.reset(seed=0)
+    first = obs[0]
+    for _ in range(20):
+        obs, r, *_ = env.step(np.ones(1, np.float32))
+        assert np.all(np.isfinite(obs)) and np.isfinite(r)
+    assert obs[0] == pytest.approx(first, abs=1e-6)  # the reading held
+
+
 def test_sensor_lag_delays_the_reading_and_ambient_light_offsets_and_flickers_it() -> None:
     kw = dict(randomize=False, sensor={"ideal": True}, drive={"ideal": True})
     base, lag = MagLevEnv(**kw), MagLevEnv(effects=["sensor_lag"], **kw)
