@@ -95,6 +95,10 @@ def test_plots_and_score(tmp_path):
     assert (out / "step_response.png").read_bytes()[:4] == b"\x89PNG"
     s = {"a": {"success_rate": 1.0, "rms_mm": 0.5}, "b": {"success_rate": 0.5, "rms_mm": float("nan")}}
     assert suite_score(s) == pytest.approx(100 * 0.75 - (0.5 + 10.0) / 2)
+    # a scenario without a success counts at the cap, whatever the RMS of its lost episodes
+    # (shorter the sooner the ball is lost: slamming it into the magnet ranked above letting it fall)
+    slammed, dropped = {"success_rate": 0.0, "rms_mm": 3.7}, {"success_rate": 0.0, "rms_mm": 5.3}
+    assert suite_score({"a": slammed}) == suite_score({"a": dropped}) == pytest.approx(-10.0)
     sweep = _strict_json(out / "deviation_sweep.json")
     # the sweep covers the ranges the env accepts (+-50 % draws mls plants no duty <= 1 holds)
     assert sweep["deviations"] == [0.0, 0.1, 0.2, 0.3, 0.4]

@@ -338,8 +338,10 @@ def rms_cap_mm(z_max: float) -> float:
 def suite_score(summaries: dict[str, dict[str, float]]) -> float:
     """The leaderboard score: ``100 x mean success rate - mean min(RMS [mm], cap)`` over the
     scenarios, ``cap`` the summary's ``rms_cap_mm`` (half the plant's travel: 10 mm on mls;
-    :data:`RMS_CAP_MM` where it names none); a non-finite RMS counts as the cap. Higher is
-    better; success decides, RMS breaks ties."""
+    :data:`RMS_CAP_MM` where it names none); a non-finite RMS, and a scenario without a single
+    success, count as the cap (its RMS is then :func:`summarize`'s over lost episodes, shorter
+    the sooner the ball was lost: a controller that slams the ball into the magnet would rank
+    above one that lets it fall). Higher is better; success decides, RMS breaks ties."""
     if not isinstance(summaries, dict):
         raise TypeError(f"summaries must be a dict {{scenario: summary}}, got {summaries!r}")
     if not summaries:
@@ -348,7 +350,8 @@ def suite_score(summaries: dict[str, dict[str, float]]) -> float:
         _require(f"the summary of scenario {name!r}", summary, ("success_rate", "rms_mm"))
     succ = [float(s["success_rate"]) for s in summaries.values()]
     caps = [float(s.get("rms_cap_mm", RMS_CAP_MM)) for s in summaries.values()]
-    rms = [min(float(s["rms_mm"]), cap) if np.isfinite(s["rms_mm"]) else cap for s, cap in zip(summaries.values(), caps, strict=True)]
+    rms = [min(float(s["rms_mm"]), cap) if np.isfinite(s["rms_mm"]) and float(s["success_rate"]) > 0 else cap
+           for s, cap in zip(summaries.values(), caps, strict=True)]
     return 100.0 * float(np.mean(succ)) - float(np.mean(rms))
 
 
