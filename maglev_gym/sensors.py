@@ -105,9 +105,9 @@ def lag_step(y, x0, x1, dt, tau):
     if tau <= 0.0:
         return x1
     h = dt / tau
-    # 1 - a and 1 - (1 - a) / h without cancellation: the naive ``1 - tau / dt * (1 - a)`` lost
-    # every digit once dt / tau neared the rounding error (a lag of 1e13 s at 2 ms tracked the
-    # input instead of holding) and was inf * 0 = NaN where tau / dt overflows
+    # 1 - exp(-h) and 1 - (1 - exp(-h)) / h without cancellation (expm1, and the series where h
+    # is tiny): written directly they lose every digit as h nears the rounding error, and
+    # tau / dt overflows for a lag far longer than the step
     e = -math.expm1(-h)  # 1 - exp(-h)
     if h < 1e-4:
         c = h * (0.5 - h * (1.0 / 6.0 - h / 24.0))  # 1 - (1 - exp(-h)) / h, its series
