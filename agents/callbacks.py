@@ -303,12 +303,17 @@ class TrialEvaluation(BaseCallback):
 
 class CheckpointCallback(SB3CheckpointCallback):
     """SB3's ``CheckpointCallback`` whose saves (model, statistics, replay buffer) a Ctrl-C or
-    ``kill`` cannot cut short (:func:`signals_deferred`)."""
+    ``kill`` cannot cut short (:func:`signals_deferred`), and whose folder comes with its first
+    save (SB3 makes it at the start: a run shorter than ``save_freq`` left it empty)."""
+
+    def _init_callback(self) -> None:
+        pass
 
     def _on_step(self) -> bool:
         if self.n_calls % self.save_freq:
             return True
         with signals_deferred():
+            os.makedirs(self.save_path, exist_ok=True)
             return super()._on_step()
 
 

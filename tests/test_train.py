@@ -724,6 +724,13 @@ def test_policy_of_a_single_env_asks_for_a_batched_one(model_files):
     assert policy(np.zeros((1, 8), np.float32)).shape == (1, 1)
 
 
+def test_a_run_shorter_than_the_checkpoint_interval_leaves_no_checkpoints_folder(tmp_path):
+    """The folder comes with the first checkpoint (SB3's callback made it at the start, and a
+    run that never reached --save-freq left it empty)."""
+    run = _run(tmp_path, "ppo", "--save-freq", "100000", steps=128)
+    assert (run / "MagLev-v0.zip").is_file() and not (run / "checkpoints").exists()
+
+
 def test_a_checkpoint_continues_with_its_own_replay_buffer(tmp_path):
     from agents.runs import replay_buffer_for
 
