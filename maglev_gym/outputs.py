@@ -69,10 +69,10 @@ def replaced_file(path: str | os.PathLike[str]) -> Iterator[Path]:
     own) and keeps ``path``'s suffix (a plotting library picks the format by it)."""
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.{secrets.token_hex(8)}{path.suffix}")
+    # made exclusively (another writer's name is never taken), with the mode a new file gets
+    # (mkstemp's would be 0600); before the try: a name that was taken is not this writer's to remove
+    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
     try:
-        # made exclusively (another writer's name is never taken), with the mode a new file
-        # gets (mkstemp's would be 0600)
-        os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
         yield tmp
         os.replace(tmp, path)
     finally:

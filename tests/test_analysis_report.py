@@ -255,6 +255,20 @@ def test_a_file_is_replaced_whole_by_concurrent_writers_with_a_new_file_s_mode(t
     assert json.loads(path.read_text())["j"] == 199 and len(list(tmp_path.iterdir())) == 1
 
 
+def test_a_temporary_name_another_writer_holds_is_left_to_it(tmp_path, monkeypatch):
+    """Should the random name be taken, the write fails, and the other writer's file stays."""
+    import secrets
+
+    from maglev_gym.outputs import replaced_file
+
+    monkeypatch.setattr(secrets, "token_hex", lambda n: "0" * (2 * n))
+    theirs = tmp_path / f".report.{'0' * 16}.json"
+    theirs.write_text("theirs")
+    with pytest.raises(FileExistsError), replaced_file(tmp_path / "report.json"):
+        pass
+    assert theirs.read_text() == "theirs" and not (tmp_path / "report.json").exists()
+
+
 def test_negative_values_in_scientific_notation_and_duty2_zero_are_read(capsys):
     """argparse took ``-1e-3`` and ``-0.001,0,0`` for options ('expected one argument'), and
     ``--duty2 0`` was refused although the API holds winding 2 off with it."""
