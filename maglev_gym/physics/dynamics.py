@@ -363,7 +363,8 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
                              f"{temperature.shape}")
     plants = params.records(None, names)
     t_key = b"" if temperature is None else temperature.tobytes()
-    rates = _cached_rates(b"rest", plants.tobytes() + t_key)
+    key = _rate_key(b"rest", plants.tobytes() + t_key)
+    rates = _RATE_CACHE.get(key)
     if rates is None:
         n, g = plants.shape[0], RATE_GAPS.size
         members = np.repeat(plants, g)
@@ -386,28 +387,23 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
             X = np.stack([z, np.zeros_like(z), i], axis=1)
             u_min = drive_voltage(members["E"], members["u_offset"], members["u_knee"], 0.0)
             A, _ = model.jacobian_at(members, X, np.clip(members["R"] * i, u_min, u_max))
-        rates = _cache_rates(b"rest", plants.tobytes() + t_key, np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1))
+        rates = _cache_rates(key, np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1))
     return rates if params.batch_size else float(rates[0])
 
 
-def _cached_rates(kind: bytes, records: bytes) -> np.ndarray | None:
-    """The rates :func:`_cache_rates` stored for ``kind`` (``b"rest"``, ``b"transient"``) of
-    the plant records' bytes ``records``, or ``None``."""
-    return _RATE_CACHE.get(_rate_key(kind, records))
+def _rate_key(kind: bytes, records: bytes) -> bytes:
+    """The cache key of ``kind``'s rates (``b"rest"``, ``b"transient"``) of the plant records'
+    bytes ``records``: a digest, not the bytes (a randomised env's corner plants, 2049 with
+    every effect, made a key of 0.5 MB, and 1024 of them stayed in the cache)."""
+    return hashlib.blake2b(records, digest_size=20, person=kind).digest()
 
 
-def _cache_rates(kind: bytes, records: bytes, rates: np.ndarray) -> np.ndarray:
-    """Store ``rates`` under ``kind`` and ``records`` (at most 1024 entries: a full cache is emptied)."""
+def _cache_rates(key: bytes, rates: np.ndarray) -> np.ndarray:
+    """Store ``rates`` under ``key`` (at most 1024 entries: a full cache is emptied)."""
     if len(_RATE_CACHE) > 1024:
         _RATE_CACHE.clear()
-    _RATE_CACHE[_rate_key(kind, records)] = rates
+    _RATE_CACHE[key] = rates
     return rates
-
-
-def _rate_key(kind: bytes, records: bytes) -> bytes:
-    # a digest, not the records' bytes: a randomised env's corner plants (2049 with every effect)
-    # made a key of 0.5 MB, and 1024 of them stayed in the cache
-    return hashlib.blake2b(records, digest_size=20, person=kind).digest()
 
 
 def transient_rate(params: PlantParams) -> Any:
@@ -417,7 +413,8 @@ def transient_rate(params: PlantParams) -> Any:
     current: a bipolar drive with a negative offset): the fastest mode a full-duty transient
     passes through (a float, or ``(N,)`` for a batch)."""
     plants = params.records(None, ())
-    rates = _cached_rates(b"transient", plants.tobytes())
+    key = _rate_key(b"transient", plants.tobytes())
+    rates = _RATE_CACHE.get(key)
     if rates is None:
         n, g = plants.shape[0], TRANSIENT_GAPS.size
         members = np.repeat(plants, g)
@@ -428,7 +425,7 @@ def transient_rate(params: PlantParams) -> Any:
         u = np.where(~members["unipolar"] & (np.abs(u_min) > np.abs(u_max)), u_min, u_max)
         X = np.stack([z, np.zeros_like(z), u / members["R"]], axis=1)  # the current that u holds
         A, _ = model.jacobian_at(members, X, u)
-        rates = _cache_rates(b"transient", plants.tobytes(), np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1))
+        rates = _cache_rates(key, np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1))
     return rates if params.batch_size else float(rates[0])
 
 
