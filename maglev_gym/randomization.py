@@ -343,9 +343,9 @@ def _copy_records(dst: np.ndarray, src: np.ndarray) -> None:
 
 
 class EpisodePool:
-    """Episodes drawn a block at a time by ``draw(rng, block, into) -> (episodes, references)``
-    (``into``: ``block`` zeroed records of ``dtype`` to fill, as :func:`sample_episodes`
-    does), handed out in order.
+    """Episodes drawn a block at a time by ``draw(rng, block, into=...) -> (episodes,
+    references)`` (``into``: ``block`` zeroed records of ``dtype`` to fill, as
+    :func:`sample_episodes` does), handed out in order.
 
     The first draw after :meth:`clear` draws ``block`` episodes, later ones ``refill``
     (default ``block``): a reset stays quick, and a long run spreads the sampler's fixed cost
@@ -391,7 +391,7 @@ class EpisodePool:
                 episodes = records(np.zeros(left + block, self.dtype))
             if left:
                 _copy_records(episodes[:left], self.episodes[j:])
-            _, refs = self._draw(rng, block, episodes[left:])
+            _, refs = self._draw(rng, block, into=episodes[left:])
             if left:
                 refs = np.concatenate([self.references[j:], refs])
             self.episodes, self.references = episodes, np.ascontiguousarray(refs)

@@ -494,7 +494,7 @@ def test_autoreset_takes_every_episode_in_order_when_the_pool_runs_out() -> None
     draw = venv._pool._draw
 
     def logged(rng: np.random.Generator, n: int, into: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        episodes, refs = draw(rng, n, into)
+        episodes, refs = draw(rng, n, into=into)
         drawn.extend(episodes["seed"].tolist())
         return episodes, refs
 

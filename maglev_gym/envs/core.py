@@ -108,12 +108,6 @@ def check_seed(seed: Any) -> int | None:
     return int(seed)
 
 
-def _draw_into(rng: np.random.Generator, n: int, into: np.ndarray, **settings: Any) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`~maglev_gym.randomization.sample_episodes` of ``n`` episodes into ``into`` (an
-    env's :meth:`MagLevCore._sampler`)."""
-    return sample_episodes(rng, n, into=into, **settings)
-
-
 class MagLevCore:
     """Configuration, models, spaces, scalings and member records common to both envs."""
 
@@ -254,12 +248,12 @@ class MagLevCore:
 
     # -- episodes ---------------------------------------------------------------------------
     def _sampler(self) -> Any:
-        """The env's episode sampler, ``draw(rng, n, into)``: ``n`` episodes from the shared
+        """The env's episode sampler, ``draw(rng, n, into=...)``: ``n`` episodes from the shared
         sampler into the zeroed records ``into`` (records and reference segments), holding the
         env's settings but not the env itself."""
         cfg = self.config
         return functools.partial(
-            _draw_into,
+            sample_episodes,
             nominal=self.params,
             cfg=cfg.randomization,
             randomize=cfg.randomize,
