@@ -304,7 +304,7 @@ class TrialEvaluation(BaseCallback):
 class CheckpointCallback(SB3CheckpointCallback):
     """SB3's ``CheckpointCallback`` whose saves (model, statistics, replay buffer) a Ctrl-C or
     ``kill`` cannot cut short (:func:`signals_deferred`), and whose folder comes with its first
-    save (SB3 makes it at the start: a run shorter than ``save_freq`` left it empty)."""
+    save (SB3 makes it at the start: a run shorter than ``save_freq`` would leave it empty)."""
 
     def _init_callback(self) -> None:
         pass

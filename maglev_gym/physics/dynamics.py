@@ -394,7 +394,7 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
 def _rate_key(kind: bytes, records: bytes) -> bytes:
     """The cache key of ``kind``'s rates (``b"rest"``, ``b"transient"``) of the plant records'
     bytes ``records``: a digest, not the bytes (a randomised env's corner plants, 2049 with
-    every effect, made a key of 0.5 MB, and 1024 of them stayed in the cache)."""
+    every effect, would make a key of 0.5 MB, and the cache holds up to 1024)."""
     return hashlib.blake2b(records, digest_size=20, person=kind).digest()
 
 
