@@ -347,3 +347,65 @@ def test_the_c_lqr_matches_python_through_a_saturated_command(tmp_path):
     assert abs(float(info["gap"][0]) - 0.005) < 5e-4  # and it got there
     c_duty, _ = replay_c(lib, Recording(rec_obs, first, duty, np.ones(1, bool)), env.observation_constants())
     assert np.abs(c_duty - duty[:, 0]).max() <= TOLERANCE
+
+
+@pytest.mark.parametrize("activation", ["ELU", "LeakyReLU", "Hardtanh", "ReLU", "SiLU", "Sigmoid", "Tanh"])
+def test_every_implemented_activation_exports_to_c(tmp_path, activation):
+    """Every activation spec.ACTIVATIONS lists writes C that compiles and computes torch's
+    network: ELU and LeakyReLU (one parameter) raised IndexError while the generator built
+    Hardtanh's expression (two) for them too."""
+    import ctypes
+
+    import torch
+    from torch import nn
+
+    from agents.export.c_source import write_c
+    from agents.export.reference import compile_c, compiler
+    from agents.export.spec import ACTIVATIONS, ControllerSpec, Layer
+
+    if compiler() is None:
+        pytest.skip("no C compiler")
+    torch.manual_seed(0)
+    module = getattr(nn, activation)
+    act = module(0.3) if activation == "ELU" else module(0.2) if activation == "LeakyReLU" else (
+        module(-0.5, 0.7) if activation == "Hardtanh" else module())
+    net = nn.Sequential(nn.Linear(8, 12), act, nn.Linear(12, 1))
+    with torch.no_grad():
+        net[2].weight.mul_(0.1)
+        net[2].bias.fill_(0.5)  # the duty inside [0, 1]: the clip leaves the network's output
+    kind = ACTIVATIONS[activation]
+    param = {"elu": (0.3,), "leaky_relu": (0.2,), "hardtanh": (-0.5, 0.7)}.get(kind, ())
+    layers = tuple(Layer("linear", m.weight.detach().numpy().astype(np.float32), m.bias.detach().numpy().astype(np.float32))
+                   if isinstance(m, nn.Linear) else Layer(kind, param=param) for m in net)
+    spec = ControllerSpec(name="net", source="test", obs_dim=8, constants=MagLevVectorEnv(1).observation_constants(),
+                          env_kwargs={}, layers=layers, action_low=0.0, action_high=1.0, mapping="duty")
+    write_c(spec, tmp_path / "c")
+    assert f"/* {kind} */" in (tmp_path / "c" / "maglev_policy.c").read_text()
+    lib = ctypes.CDLL(str(compile_c(tmp_path / "c")))
+    obs = np.random.default_rng(0).uniform(-3.0, 3.0, (64, 8)).astype(np.float32)
+    with torch.no_grad():
+        expected = np.clip(net(torch.from_numpy(obs)).numpy()[:, 0], 0.0, 1.0)
+    duty = ctypes.c_float()
+    got = []
+    for o in obs:
+        assert lib.maglev_policy_step((ctypes.c_float * 8)(*o.tolist()), ctypes.byref(duty)) == 0
+        got.append(duty.value)
+    assert 0.0 < np.mean((expected > 0.0) & (expected < 1.0))  # not all clipped
+    np.testing.assert_allclose(got, expected, rtol=0, atol=TOLERANCE)
+
+
+def test_the_c_refuses_to_build_under_fast_math(tmp_path):
+    """-ffast-math lets the compiler drop isfinite(): a NaN observation then gave the full duty
+    (1, and 0 as its return) instead of -1 and a duty of 0. The source now stops such a build."""
+    import subprocess
+
+    from agents.export.reference import compile_c, compiler
+
+    cc = compiler()
+    if cc is None:
+        pytest.skip("no C compiler")
+    export("lqr", c=tmp_path / "c", check_steps=0)
+    assert compile_c(tmp_path / "c").is_file()  # the ordinary build is untouched
+    done = subprocess.run([cc, "-std=c99", "-O2", "-ffast-math", "-c", "-o", str(tmp_path / "fast.o"),
+                           str(tmp_path / "c" / "maglev_policy.c")], capture_output=True, text=True)
+    assert done.returncode != 0 and "-ffast-math" in done.stderr, done.stderr
