@@ -369,6 +369,29 @@ def test_responses_refuse_bad_input(textbook):
         responses.nonlinear_response(p, [0.0, 0.1], 7.0, eq.x, substeps=True)
 
 
+def test_nonlinear_response_refuses_work_it_cannot_finish_before_starting(monkeypatch):
+    """A coarse grid's samples each take many RK4 sub-steps: a t step past MAX_SUBSTEPS names t's
+    step (not a substeps the caller never gave), and samples times sub-steps past MAX_RK4_STEPS
+    (10^6 samples of 10^4 sub-steps ran for hours) are refused before the first sample."""
+    p, eq = _nominal("mls")
+    calls = []
+    monkeypatch.setattr(responses, "rk4_step", lambda *a, **k: calls.append(1) or np.asarray(a[1]))
+    with pytest.raises(ValueError, match=r"t's step 30 s needs \d+ RK4 sub-steps per sample .* at most 100000, a t step of at most"):
+        responses.nonlinear_response(p, np.arange(3) * 30.0, eq.voltage, eq.x)
+    with pytest.raises(ValueError, match=r"1000000 samples of \d+ RK4 sub-steps each .* at most 1e\+08 in all"):
+        responses.nonlinear_response(p, np.arange(10**6) * 1.0, eq.voltage, eq.x)
+    with pytest.raises(ValueError, match=r"at most 1e\+08 in all"):
+        responses.compare_step(p, eq, 0.01, duration=2.0, substeps=100_000)
+    with pytest.raises(ValueError, match="substeps must be an integer >= 1 and at most 100000"):
+        responses.nonlinear_response(p, [0.0, 0.1], 7.0, eq.x, substeps=100_001)
+    assert not calls  # refused before any integration
+    ok = responses.nonlinear_response(p, np.arange(3) * 1.0, eq.voltage, eq.x)  # 13 000 sub-steps a sample: fine
+    assert ok.x.shape == (3, 3) and len(calls) == 2
+    seen = []
+    responses.nonlinear_response(p, np.arange(501) * 0.002, eq.voltage, eq.x, progress=lambda done, total: seen.append((done, total)))
+    assert len(seen) == 100 and seen[-1] == (500, 501)  # long work shows progress
+
+
 # ---------------------------------------------------------------------------------------------
 # energy books
 

@@ -47,7 +47,7 @@ from .analysis import (
     jacobian,
     linearize,
 )
-from .dynamics import check_finite, rk4_step
+from .dynamics import MAX_SUBSTEPS, check_finite, rk4_step
 from .modal import MAX_GROWTH, step_closed_form
 from .params import PlantParams
 
@@ -68,6 +68,10 @@ RK4_STEP_FACTOR = 0.01
 SAMPLE_STEP_FACTOR = 0.05
 #: Most samples one response may hold (a guard against a duration/step that cannot finish).
 MAX_SAMPLES = 1_000_000
+#: Most RK4 steps (samples times sub-steps) one nonlinear response may take: MAX_SAMPLES's guard
+#: for a coarse grid, whose samples each take many sub-steps (MAX_SAMPLES samples of
+#: MAX_SUBSTEPS each would run for hours); a few seconds of integration.
+MAX_RK4_STEPS = 100 * MAX_SAMPLES
 
 _INPUTS = ("voltage", "duty")
 
@@ -276,6 +280,7 @@ def nonlinear_response(
     *,
     input: str = "voltage",
     substeps: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Response:
     """The nonlinear plant (RK4 with contact) driven by ``u`` held per sample, from ``x0``.
 
@@ -288,6 +293,7 @@ def nonlinear_response(
         x0: initial state (absolute).
         input: ``"voltage"`` or ``"duty"``.
         substeps: RK4 steps per sample; by default enough for ``h |lambda_max| <= 0.01``.
+        progress: called as ``progress(done, total)`` samples about a hundred times along the way.
     """
     _check_input_kind(input)
     check_one_plant(params)
@@ -297,8 +303,8 @@ def nonlinear_response(
     u_samples, _ = _input_samples(u, m, t.size)
     _check_input_values(params, u_samples, input)
     dt = float(t[1] - t[0])
-    substeps = _resolve_substeps(params, x0, u_samples[:, 0], input, dt, substeps)
-    x = _integrate(params, x0, lambda k: u_samples[:, k], input, dt, substeps, t.size)
+    substeps = _resolve_substeps(params, x0, u_samples[:, 0], input, dt, substeps, t.size)
+    x = _integrate(params, x0, lambda k: u_samples[:, k], input, dt, substeps, t.size, progress=progress)
     return Response(t=t, x=x, u=u_samples, input=input)
 
 
@@ -320,12 +326,28 @@ def _linearized(params: PlantParams, eq: Equilibrium, input: str) -> StateSpace:
 
 
 def _resolve_substeps(
-    params: PlantParams, x0: np.ndarray, u0: np.ndarray, input: str, dt: float, substeps: int | None
+    params: PlantParams, x0: np.ndarray, u0: np.ndarray, input: str, dt: float, substeps: int | None,
+    size: int | None = None,
 ) -> int:
+    """RK4 steps per sample of ``dt`` (given, or :data:`RK4_STEP_FACTOR`'s from the fastest mode
+    at ``(x0, u0)``), refused before any work where a sample would take more than
+    :data:`MAX_SUBSTEPS` or ``size`` samples more than :data:`MAX_RK4_STEPS` in all."""
     if substeps is None:
-        return _substeps_for(dt, _fastest_rate(params, x0, _plant_voltage(params, u0, input)))
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        rate = _fastest_rate(params, x0, _plant_voltage(params, u0, input))
+        substeps = _substeps_for(dt, rate)
+        if substeps > MAX_SUBSTEPS:
+            raise ValueError(
+                f"t's step {dt:g} s needs {substeps} RK4 sub-steps per sample (h |lambda| <= {RK4_STEP_FACTOR:g} for the "
+                f"plant's fastest mode at x0, {rate:.4g} 1/s); allowed: at most {MAX_SUBSTEPS}, a t step of at most "
+                f"{MAX_SUBSTEPS * RK4_STEP_FACTOR / rate:.3g} s"
+            )
+    elif isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or not 1 <= substeps <= MAX_SUBSTEPS:
+        raise ValueError(f"substeps must be an integer >= 1 and at most {MAX_SUBSTEPS}, or None, got {substeps!r}")
+    if size is not None and (size - 1) * int(substeps) > MAX_RK4_STEPS:
+        raise ValueError(
+            f"{size} samples of {int(substeps)} RK4 sub-steps each ({(size - 1) * int(substeps):.3g} RK4 steps over "
+            f"{(size - 1) * dt:g} s); allowed: at most {MAX_RK4_STEPS:.3g} in all: a shorter span or fewer sub-steps"
+        )
     return int(substeps)
 
 
@@ -520,7 +542,7 @@ def compare_step(
     if size < 2:
         raise ValueError(f"duration {span:g} s is shorter than one sample step dt = {dt:g} s")
     _check_growth(ss.A, span)
-    substeps = _resolve_substeps(params, x0, u, input, dt, substeps)
+    substeps = _resolve_substeps(params, x0, u, input, dt, substeps, size)
     x_nl = _integrate(
         params, x0, lambda k: u, input, dt, substeps, size, until_stop=duration is None, progress=progress
     )
