@@ -21,6 +21,7 @@ shipped settings: docs/experiments.md.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import difflib
 import json
@@ -50,8 +51,7 @@ from agents.runs import (
     statistics_for,
 )
 from agents.serialization import write_json, write_yaml
-from agents.vec_env import ensure_registered
-from agents.wrappers import wrap, wrapper_order
+from maglev_gym.outputs import is_disk_error
 
 if TYPE_CHECKING:  # SB3 is imported when a run starts: --help and the argument checks stay quick
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -245,6 +245,8 @@ class TrainConfig:
     @property
     def wrappers(self) -> tuple[str, ...]:
         """The training env's wrapper chain, innermost first (:func:`agents.wrappers.wrapper_order`)."""
+        from agents.wrappers import wrapper_order
+
         return wrapper_order(self.hyperparams)
 
     @classmethod
@@ -257,6 +259,9 @@ class TrainConfig:
             if given:
                 fail(f"{', '.join(given)}: only with -optimize (a hyperparameter study); without it they would do nothing")
         env_id = args.env
+        # agents.vec_env loads SB3 and torch: imported after the parse, so --help stays quick
+        from agents.vec_env import ensure_registered
+
         ensure_registered(env_id)
         import gymnasium as gym
 
@@ -547,6 +552,8 @@ def make_train_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_en
 def build_envs(config: TrainConfig) -> tuple[VecEnv, VecEnv]:
     """The training env and the periodic evaluation's env, inside the run's wrappers; a resumed
     run goes on from its model's VecNormalize statistics."""
+    from agents.wrappers import wrap
+
     hp, order = config.hyperparams, config.wrappers
     resume = statistics_for(config.trained_agent) if config.trained_agent and hp.normalize is not None else None
     env = make_train_env(config.env_id, config.n_envs, config.seed, config.train_env_kwargs, config.vec_env)
@@ -724,17 +731,25 @@ def save_run(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, wall: flo
 
 def _save_run(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, wall: float, interrupted: bool,
               start_steps: int) -> int:
-    model.save(run_dir / f"{config.env_id}.zip")
-    norm = model.get_vec_normalize_env()
-    if norm is not None:
-        norm.save(str(run_dir / "vecnormalize.pkl"))
-    if config.save_replay_buffer and hasattr(model, "save_replay_buffer"):
-        model.save_replay_buffer(run_dir / "replay_buffer.pkl")
-    steps = int(model.num_timesteps)
-    trained = steps - start_steps
-    write_json(run_dir / "training.json", {"steps": steps, "steps_trained": trained, "wall_time_s": wall,
-                                           "steps_per_s": trained / max(wall, 1e-9), "interrupted": interrupted,
-                                           "seed": config.seed, "code": provenance()})
+    from maglev_gym.outputs import json_text, replaced_file
+
+    # all or none: each file is written beside its name and renamed in once every one is whole,
+    # so a full disk (an OSError here) leaves no truncated model that looks like a run's
+    with contextlib.ExitStack() as files:
+        def staged(name: str) -> Path:
+            return files.enter_context(replaced_file(run_dir / name))
+
+        model.save(staged(f"{config.env_id}.zip"))
+        norm = model.get_vec_normalize_env()
+        if norm is not None:
+            norm.save(str(staged("vecnormalize.pkl")))
+        if config.save_replay_buffer and hasattr(model, "save_replay_buffer"):
+            model.save_replay_buffer(staged("replay_buffer.pkl"))
+        steps = int(model.num_timesteps)
+        trained = steps - start_steps
+        staged("training.json").write_text(json_text(
+            {"steps": steps, "steps_trained": trained, "wall_time_s": wall, "steps_per_s": trained / max(wall, 1e-9),
+             "interrupted": interrupted, "seed": config.seed, "code": provenance()}), encoding="utf-8")
     return trained
 
 
@@ -807,6 +822,7 @@ def trial_objective(config: TrainConfig) -> Callable[[Any], float]:
 
     from agents.callbacks import TrialEvaluation
     from agents.optimize import evaluation_points, objective_suite, score_model, worker_id
+    from agents.wrappers import wrap
 
     settings = config.study
     suite = objective_suite(config.env_kwargs.get("preset", "mls"), settings.scenarios, settings.episodes, config.env_id)
@@ -860,18 +876,23 @@ def optimize(config: TrainConfig) -> int:
     from maglev_gym.outputs import sigterm_as_keyboard_interrupt
 
     settings = config.study
-    try:
-        open_storage(settings.storage)
-    except Exception as exc:
-        detail = " ".join(str(exc).split())[:300]
-        fail(f"--storage: cannot open {storage_label(settings.storage)!r}: {type(exc).__name__}: {detail}")
     sigterm_as_keyboard_interrupt()
-    try:
-        return run_study(settings, trial_objective(config), seed=config.seed, base_entry=config.entry,
-                         env_id=config.env_id, n_timesteps=config.n_timesteps, n_envs=config.n_envs,
-                         env_kwargs=config.env_kwargs, algo=config.algo, progress=config.progress, verbose=config.verbose)
-    except ValueError as exc:
-        fail(str(exc))
+    try:  # a Ctrl-C or kill outside a trial and the reports (which handle their own) is one line too
+        try:
+            open_storage(settings.storage)
+        except Exception as exc:
+            detail = " ".join(str(exc).split())[:300]
+            fail(f"--storage: cannot open {storage_label(settings.storage)!r}: {type(exc).__name__}: {detail}")
+        try:
+            return run_study(settings, trial_objective(config), seed=config.seed, base_entry=config.entry,
+                             env_id=config.env_id, n_timesteps=config.n_timesteps, n_envs=config.n_envs,
+                             env_kwargs=config.env_kwargs, algo=config.algo, progress=config.progress, verbose=config.verbose)
+        except ValueError as exc:
+            fail(str(exc))
+    except KeyboardInterrupt:
+        print(f"\n[optimize] interrupted: the trials finished before stay in {storage_label(settings.storage)} "
+              "(run again to go on)", file=sys.stderr)
+        return 130
 
 
 # --------------------------------------------------------------------------------------
@@ -881,11 +902,16 @@ def optimize(config: TrainConfig) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Train (or, with ``-optimize``, tune) from the command line ``argv``; returns the exit status."""
-    config = TrainConfig.from_cli(argv)  # every check, before an env or a model exists
+    from maglev_gym.outputs import sigterm_as_keyboard_interrupt
+
+    sigterm_as_keyboard_interrupt()  # the checks too: a Ctrl-C there is one line, not a traceback
+    try:
+        config = TrainConfig.from_cli(argv)  # every check, before an env or a model exists
+    except KeyboardInterrupt:
+        print("\n[train.py] interrupted while checking the command line: nothing written", file=sys.stderr)
+        return 130
     import torch as th
     from stable_baselines3.common.utils import set_random_seed
-
-    from maglev_gym.outputs import sigterm_as_keyboard_interrupt
 
     if config.num_threads > 0:
         th.set_num_threads(config.num_threads)
@@ -894,7 +920,6 @@ def main(argv: list[str] | None = None) -> int:
         return optimize(config)
 
     # ---- build (a failure is one line, and leaves no run folder) ----
-    sigterm_as_keyboard_interrupt()  # from here on kill and Ctrl-C stop the run the same way
     env = eval_env = None
     try:
         env, eval_env = build_envs(config)
@@ -916,8 +941,9 @@ def main(argv: list[str] | None = None) -> int:
     # ---- learn (Ctrl-C or SIGTERM stops it and the model is saved; an error removes the run) ----
     interrupted, t0 = False, time.perf_counter()
     start_steps = int(model.num_timesteps)  # a continued model's (-i) steps so far
-    tb_dir = tensorboard_run_folder(config, run_dir)
+    tb_dir = None
     try:
+        tb_dir = tensorboard_run_folder(config, run_dir)
         write_yaml(run_dir / "args.yml", config.args_record(run_dir))
         write_yaml(run_dir / "config.yml", config.config_record())
         attach_logger(model, config, run_dir, tb_dir)
@@ -932,11 +958,15 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         interrupted = True
         print("\n[train.py] interrupted: saving the model")
-    except BaseException:
+    except BaseException as exc:
         # a run that failed is not a result (its model may hold NaN): leave no folder that looks like one
         env.close()
         eval_env.close()
         discard_run(run_dir, tb_dir)  # this run's own: made new for it
+        if is_disk_error(exc):
+            print(f"[train.py] the run failed after {model.num_timesteps} steps: cannot write: {exc}; removed {run_dir}",
+                  file=sys.stderr)
+            return 1
         print(f"[train.py] the run failed after {model.num_timesteps} steps; removed {run_dir}", file=sys.stderr)
         raise
 
@@ -947,6 +977,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # came while saving: the files were written first
         print(f"\n[train.py] interrupted: saved {run_dir} first", file=sys.stderr)
         return 130
+    except OSError as exc:
+        if not is_disk_error(exc):
+            raise
+        discard_run(run_dir, tb_dir)  # its final files were not written: no folder that looks like a run
+        print(f"[train.py] cannot save the run: {exc}; removed {run_dir}", file=sys.stderr)
+        return 1
     finally:
         env.close()
         eval_env.close()
@@ -968,6 +1004,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"\n[train.py] interrupted during the final evaluation: the run is saved, without evaluation.json "
                   f"(python -m agents.leaderboard -f {config.log_folder} evaluates it)", file=sys.stderr)
             return 130
+        except OSError as exc:
+            if not is_disk_error(exc):
+                raise
+            print(f"[train.py] cannot write evaluation.json: {exc}; the run is saved without it "
+                  f"(python -m agents.leaderboard -f {config.log_folder} evaluates it)", file=sys.stderr)
+            return 1
     return 0
 
 

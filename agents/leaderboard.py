@@ -60,7 +60,7 @@ from agents.runs import run_model_file
 from agents.serialization import write_json
 from maglev_gym.checks import unwritable_reason
 from maglev_gym.envs.config import MagLevConfig
-from maglev_gym.outputs import write_folder
+from maglev_gym.outputs import is_disk_error, write_folder
 from maglev_gym.physics.preset_file import same_preset
 
 __all__ = ["discover_entries", "main", "ranked", "write_tables"]
@@ -449,7 +449,9 @@ def write_plots(results: list[EntryResult], preset: str, sweep_episodes: int, ou
         plot_deviation(sweep, out / "success_vs_deviation.png", deviations, preset=preset)
         write_json(out / "deviation_sweep.json", {"deviations": deviations, "success": sweep})
         images.append("success_vs_deviation.png")
-    except Exception:
+    except Exception as exc:
+        if is_disk_error(exc):
+            raise  # the disk's fault, not the plots': the tables cannot be written either
         traceback.print_exc()
         print("[leaderboard] plots failed; tables are still written", file=sys.stderr)
     return images

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import errno
 import json
 import math
 import os
@@ -139,17 +140,29 @@ def sigterm_as_keyboard_interrupt() -> None:
         pass
 
 
+def is_disk_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is a write that failed for want of room or permission (a full disk, a
+    quota, a read-only file system): the disk's fault, said in one line, not the code's."""
+    return isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS)
+
+
 def run_command(main: Callable[[], int], prefix: str, left: str = "nothing written") -> NoReturn:
     """Exit with a command line's ``main()``: SIGTERM stops it as Ctrl-C does
     (:func:`sigterm_as_keyboard_interrupt`: an output being written, by :func:`write_folder` or
     staged, is removed), and an interruption is one line led by ``prefix``, saying what it
-    ``left``, and exit status 130, not a traceback."""
+    ``left``, and exit status 130, not a traceback. A write that failed for want of room or
+    permission (a full disk, a read-only one) is one line too, and exit status 1."""
     sigterm_as_keyboard_interrupt()
     try:
         code = main()
     except KeyboardInterrupt:
         print(f"\n{prefix} interrupted: {left}", file=sys.stderr)
         raise SystemExit(130) from None
+    except OSError as exc:
+        if not is_disk_error(exc):
+            raise
+        print(f"{prefix} cannot write: {exc}; {left}", file=sys.stderr)
+        raise SystemExit(1) from None
     raise SystemExit(code)
 
 

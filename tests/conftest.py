@@ -25,13 +25,15 @@ import importlib.util
 import os
 import pathlib
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
 
 import pytest
 
-_CHECKOUT = hashlib.sha1(str(pathlib.Path(__file__).resolve().parents[1]).encode()).hexdigest()[:12]
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+_CHECKOUT = hashlib.sha1(str(ROOT).encode()).hexdigest()[:12]
 _BASE = pathlib.Path(os.environ.get("NUMBA_CACHE_DIR") or pathlib.Path(tempfile.gettempdir()) / f"maglev-gym-numba-{os.getuid()}") / _CHECKOUT
 _WARM = _BASE / "warm"
 _WORKER = os.environ.get("PYTEST_XDIST_WORKER")
@@ -61,3 +63,22 @@ def pytest_configure(config: pytest.Config) -> None:
     if done.returncode != 0:  # the tests then show what is broken; the workers compile for themselves
         print(f"tests/warm_numba.py failed (exit status {done.returncode}); the workers compile on their own",
               file=sys.stderr, flush=True)
+
+
+@pytest.fixture(autouse=True)
+def _isolated_process_state(monkeypatch: pytest.MonkeyPatch):
+    """Each test starts at the repository root (the tests name ``data/...`` relative to it, so
+    ``python -m pytest /path/to/tests`` from another folder failed them) and leaves the process
+    as it found it: ``train.main()`` called in-process sets torch's thread count
+    (``--num-threads``, 1 by default) and, like the other commands' ``run_command``, turns
+    SIGTERM into KeyboardInterrupt, for every later test of that worker."""
+    monkeypatch.chdir(ROOT)
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    torch = sys.modules.get("torch")  # imported at collection by the modules that use it: not imported here
+    threads = torch.get_num_threads() if torch is not None else None
+    yield
+    for s, handler in handlers.items():
+        if handler is not None:
+            signal.signal(s, handler)
+    if threads is not None and torch.get_num_threads() != threads:
+        torch.set_num_threads(threads)

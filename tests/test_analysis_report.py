@@ -301,3 +301,20 @@ def test_a_kill_while_a_folder_is_written_removes_it_and_exits_130(tmp_path, cap
             signal.signal(s, handler)
     assert exit_info.value.code == 130 and list(tmp_path.iterdir()) == []
     assert capsys.readouterr().err.strip() == "analysis: interrupted: nothing written"
+
+
+def test_a_full_disk_while_a_folder_is_written_is_one_line_and_removes_it(tmp_path, capsys):
+    """A disk that filled up while the leaderboard (or an analysis) wrote its folder ended the
+    command in a traceback of the write; it is one line, exit status 1, the folder as it was."""
+    import errno
+
+    from maglev_gym.outputs import run_command, write_folder
+
+    def render(folder):
+        (folder / "leaderboard.md").write_text("half")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with pytest.raises(SystemExit) as exit_info:
+        run_command(lambda: write_folder(tmp_path / "out", render) and 0, "[leaderboard]", "--out is as it was")
+    assert exit_info.value.code == 1 and list(tmp_path.iterdir()) == []
+    assert capsys.readouterr().err.strip() == "[leaderboard] cannot write: [Errno 28] No space left on device; --out is as it was"

@@ -205,6 +205,14 @@ def test_threaded_member_loop_equals_the_serial_one() -> None:
     assert members.tolist() == twin.tolist()  # every field of every member
 
 
+def test_a_test_runs_at_the_repository_root_wherever_pytest_was_started():
+    """Tests name the rig's files relative to the root (``data/uaq-levitador/rig.yaml``):
+    ``python -m pytest /path/to/tests`` from another folder failed them (tests/conftest.py)."""
+    from pathlib import Path
+
+    assert Path.cwd() == Path(__file__).resolve().parents[1]
+
+
 def test_unwritable_reason_names_what_blocks_a_path(tmp_path, monkeypatch):
     from maglev_gym.checks import unwritable_reason
 

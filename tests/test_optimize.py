@@ -451,3 +451,32 @@ def test_trials_leave_no_sb3_folders_in_the_temporary_folder(tmp_path, space, mo
     monkeypatch.delenv("SB3_LOGDIR", raising=False)
     assert train.main([*TINY, "--n-trials", "2", "--search-space", space, "-f", str(tmp_path / "logs")]) == 0
     assert [p.name for p in temporary.iterdir() if p.name.startswith("SB3-")] == []
+
+
+@pytest.mark.parametrize("where", ["checks", "storage"])
+def test_ctrl_c_before_the_first_trial_is_one_line_and_exit_130(tmp_path, space, capsys, monkeypatch, where):
+    """Ctrl-C while the command line was checked (the search space's bounds take seconds) or
+    while the study's storage was opened escaped main() as a traceback of wherever it was."""
+    import os
+    import signal
+
+    import agents.optimize
+
+    def interrupt(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # as a Ctrl-C at the terminal
+
+    if where == "checks":
+        monkeypatch.setattr(train, "check_device", interrupt)
+    else:
+        monkeypatch.setattr(agents.optimize, "open_storage", interrupt)
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        rc = train.main([*TINY, "--n-trials", "1", "--search-space", space, "-f", str(tmp_path / "logs")])
+    except KeyboardInterrupt:
+        pytest.fail(f"Ctrl-C in the {where} escaped train.main as a traceback")
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    err = capsys.readouterr().err
+    assert rc == 130 and "interrupted" in err and "Traceback" not in err
+    assert not (tmp_path / "logs" / "optuna").exists() or not any((tmp_path / "logs" / "optuna").rglob("*.csv"))

@@ -33,10 +33,15 @@ def test_every_python_snippet_runs_as_pasted(tmp_path):
          "    except BaseException:",
          "        traceback.print_exc()",
          "        raise SystemExit(f'README python block {k + 1} failed')"])
+    # TMPDIR too: docs/training.md's tempfile.mkdtemp() run stayed in the system's /tmp after every test run
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
     proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True,
                           env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path),
+                               "TMPDIR": str(scratch),
                                **{k: v for k, v in os.environ.items() if k == "NUMBA_CACHE_DIR"}}, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    assert list(scratch.glob("*/ppo/MagLev-v0_1/MagLev-v0.zip")), "the snippets' temporary run is not in the test's folder"
 
 
 def test_the_first_command_is_the_ci_command():

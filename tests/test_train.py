@@ -23,6 +23,7 @@ from agents.hyperparameters import Hyperparams
 from agents.loading import load_model
 from agents.runs import find_runs
 from agents.vec_env import make_vec_env_for_sb3
+from agents.wrappers import wrapper_order
 from maglev_gym.envs import MagLevVectorEnv
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,7 +73,7 @@ def test_smoke_every_algorithm(tmp_path, algo):
     assert list((run / "checkpoints").glob("rl_model_*_steps.zip"))
     args = yaml.safe_load((run / "args.yml").read_text())
     assert args["algo"] == algo and args["seed"] == 0 and args["n_envs"] == 2
-    assert args["wrappers"] == list(train.wrapper_order(Hyperparams.from_entry(
+    assert args["wrappers"] == list(wrapper_order(Hyperparams.from_entry(
         algo, yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"])))
     config = yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]
     assert config["n_timesteps"] == 300
@@ -894,3 +895,55 @@ def test_env_kwargs_types_take_an_int_for_a_float_and_check_optional_fields(caps
     with pytest.raises(SystemExit):
         train.check_env_kwargs("MagLev-v0", {"max_episode_steps": "100"}, "--env-kwargs")
     assert "max_episode_steps: expected an integer or null, got '100'" in capsys.readouterr().err
+
+
+def test_ctrl_c_during_the_checks_is_one_line_and_exit_130(tmp_path, capsys, monkeypatch):
+    """A Ctrl-C while the command line was checked (before any env) escaped main() as a
+    traceback; it is one line, exit status 130 and no folder."""
+    def interrupt(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(train, "check_device", interrupt)
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        rc = train.main(["--algo", "ppo", "-n", "64", "-f", str(tmp_path / "logs"), *COMMON])
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C during the checks escaped train.main as a traceback")
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    assert rc == 130
+    assert "interrupted while checking the command line: nothing written" in capsys.readouterr().err
+    assert not (tmp_path / "logs").exists()
+
+
+def test_a_full_disk_while_saving_leaves_no_truncated_model(tmp_path, capsys, monkeypatch):
+    """The final model was written in place: a disk that filled up part way left a truncated
+    MagLev-v0.zip in a run folder (found as a run by the leaderboard) and a traceback."""
+    import errno
+
+    from stable_baselines3 import PPO
+
+    def full_disk_save(self, path, *args, **kwargs):
+        Path(path).write_bytes(b"PK\x03\x04 half a model")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(PPO, "save", full_disk_save)
+    logs = tmp_path / "logs"
+    rc = train.main(["--algo", "ppo", "-n", "64", "--n-envs", "2", "-f", str(logs), "-tb", "", "--seed", "0",
+                     "--eval-freq", "0", "--save-freq", "0", "--no-progress", "-v", "0", "--no-final-eval",
+                     "-params", "n_steps:32", "batch_size:32"])
+    assert rc == 1
+    assert "cannot save the run: [Errno 28] No space left on device; removed" in capsys.readouterr().err
+    assert not list(logs.rglob("*.zip")) and not list(logs.rglob(".*")) and find_runs(logs) == []
+
+
+def test_help_does_not_load_sb3_or_torch():
+    """train.py's own comment: SB3 is imported when a run starts, so --help and a typo's error
+    stay quick (agents.vec_env and agents.wrappers load SB3 and torch: 5.7 s for --help before)."""
+    code = ("import sys, train\n"
+            "assert not {'stable_baselines3', 'torch'} & set(sys.modules), sorted({'stable_baselines3', 'torch'} & set(sys.modules))\n"
+            "try:\n    train.build_parser().parse_args(['--help'])\nexcept SystemExit:\n    pass\n"
+            "assert 'torch' not in sys.modules")
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
