@@ -161,10 +161,34 @@ def _say(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
+#: options whose value may start with a minus sign (a bipolar drive's command range, -60,60)
+SIGNED_VALUES = ("--command-range",)
+
+
+def _signed_values(argv: Sequence[str]) -> list[str]:
+    """``argv`` with ``--command-range -60,60`` written ``--command-range=-60,60``: argparse
+    takes a value that starts with ``-`` (and is not one plain number) for an option, and
+    stops with 'expected one argument'."""
+    out: list[str] = []
+    it = iter(argv)
+    for a in it:
+        if a in SIGNED_VALUES:
+            value = next(it, None)
+            if value is not None and value[:1] == "-" and value[1:2] in set("0123456789."):
+                out.append(f"{a}={value}")
+                continue
+            out.append(a)
+            if value is not None:
+                out.append(value)
+            continue
+        out.append(a)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     ap = parser()
-    args = ap.parse_args(argv)
+    args = ap.parse_args(_signed_values(sys.argv[1:] if argv is None else list(argv)))
     argv_text = "python -m maglev_gym.calibrate " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
     try:
         fixed, start = _merged("--fix", args.fix), _merged("--start", args.start)

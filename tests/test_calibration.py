@@ -252,7 +252,8 @@ def test_logs_the_fit_cannot_use_are_named(synthetic: dict, tmp_path: Path) -> N
 
 
 def test_the_written_env_runs_the_calibrated_plant(synthetic: dict) -> None:
-    """The env section's reference range lies inside the travel (rounded inwards), and where the
+    """The env section's reference range lies inside the travel, one stop margin (10 %) off the
+    stops (rounded inwards: references up to 19.996 mm of a 20 mm travel give 17.9 mm), and where the
     default randomisation would draw plants that cannot hold it, it is narrowed until they can."""
     from maglev_gym.calibration.fit import holdable_env
     from maglev_gym.envs.config import make_config
@@ -260,7 +261,7 @@ def test_the_written_env_runs_the_calibrated_plant(synthetic: dict) -> None:
     lg = synthetic["logs"][0]
     near_top = dataclasses.replace(lg, reference=np.linspace(0.004, 0.019996, lg.samples))
     res = calibration.calibrate([near_top], dataclasses.replace(synthetic["options"], profile=False))
-    assert res.env["reference"]["range"] == [0.004, 0.0199]
+    assert res.env["reference"]["range"] == [0.004, 0.0179]
     p = synthetic_params()
     env = holdable_env(p, {"control_period": 0.005, "reference": {"range": [0.011, 0.012]}})
     width = env["randomization"]["mass"]
@@ -806,3 +807,34 @@ def test_the_documented_uaq_calibration_reproduces_the_shipped_rig_and_meets_the
     for key, label in (("constante", "constant"), ("escalon", "step"), ("senoidal", "sine")):
         (m,) = [v for k, v in cv.items() if key in k]
         assert f"| {label} | {m['nrmse']:.3f} " in readme, label  # the README's table is this run's
+
+
+def test_a_bipolar_drives_negative_command_range_is_read(tmp_path: Path, capsys) -> None:
+    """``--command-range -60,60`` (a bipolar drive's volts) is the option's value, not an
+    unknown option: argparse stopped with 'expected one argument' before any log was read."""
+    missing = tmp_path / "none.csv"
+    with pytest.raises(SystemExit) as err:
+        cli.main([str(missing), "--columns", "t=1,gap=2,current=3,command=4", "--mass", "0.8",
+                  "--command-range", "-60,60", "--out", str(tmp_path / "rig.yaml")])
+    assert err.value.code == 2
+    text = capsys.readouterr().err
+    assert "expected one argument" not in text and "does not exist" in text
+    assert cli.parser().parse_args(cli._signed_values(["--command-range", "-60,60", "--out", "r.yaml"])).command_range == (-60.0, 60.0)
+
+
+def test_the_env_reference_range_keeps_off_the_stops() -> None:
+    """Logged references reaching the default travel (the largest logged gap) are kept one
+    stop margin inside it in the preset's env: a reference at the end of travel had the env's
+    LQR ball hit the stop (an INTECO-like log, references up to 11.7 mm, travel 11.73 mm)."""
+    from types import SimpleNamespace
+
+    from maglev_gym.calibration.fit import _env_section
+
+    p = synthetic_params().replace(z_max=0.0117, z_nominal=0.008)
+    t = 0.001 * np.arange(100)
+    ref = np.select([t < 0.03, t < 0.06], [0.0069, 0.0090], 0.0116)
+    fits = [SimpleNamespace(log=_flat_log(t, reference=ref), gap=np.full(t.size, 0.008), quasi=np.ones(t.size, bool))]
+    sensor = {"gap": {"noise_std": float("nan")}, "current": {"noise_std": float("nan")}}
+    env = _env_section(p, fits, 0, 0.001, sensor, 0.1 * p.z_max)
+    lo, hi = env["reference"]["range"]
+    assert (lo, hi) == pytest.approx((0.0069, 0.0090))  # the 11.6 mm reference lies within 1.17 mm of the stop

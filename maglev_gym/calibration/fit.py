@@ -796,7 +796,17 @@ def calibrate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[s
     for lf in fits:
         lf.metrics = log_metrics(params, lf, delay)
     sensor = _sensor_section(fits, sensor_estimates)
-    env = holdable_env(params, _env_section(params, fits, delay, dt, sensor))
+    margin = opts.quasi_steady.stop_margin(float(params.z_max))
+    env = holdable_env(params, _env_section(params, fits, delay, dt, sensor, margin))
+    refs = [lf.log.reference for lf in fits if lf.log.reference is not None]
+    if refs and "reference" in env:
+        lo_ref, hi_ref = min(float(r.min()) for r in refs), max(float(r.max()) for r in refs)
+        lo_env, hi_env = env["reference"]["range"]
+        if lo_ref < margin or hi_ref > float(params.z_max) - margin:
+            notes.append(f"the logged references span [{lo_ref:g}, {hi_ref:g}] m, within {margin:g} m of a stop (the travel "
+                         f"z_max = {float(params.z_max):g} m); the env's reference range keeps off the stops by that margin: "
+                         f"[{lo_env:g}, {hi_env:g}] m" + (" (--travel gives the rig's travel)" if (travel or opts.travel) is None else "")
+                         + ".")
     if "randomization" in env:
         width = next(iter(env["randomization"].values()))
         notes.append(f"the env's default plant randomisation (+-15 % on m, R, the law and E) draws plants that cannot hold "
@@ -895,10 +905,14 @@ def _sensor_section(fits: Sequence[LogFit], estimates: Mapping[str, Estimate]) -
     }
 
 
-def _env_section(params: PlantParams, fits: Sequence[LogFit], delay: int, dt: float, sensor: Mapping[str, Any]) -> dict[str, Any]:
+def _env_section(params: PlantParams, fits: Sequence[LogFit], delay: int, dt: float, sensor: Mapping[str, Any],
+                 margin: float = 0.0) -> dict[str, Any]:
     """Env defaults for the calibrated plant: the rig's control period; as the reference
     range, the references the rig's controller ran at (the logs' ``reference``), else the
-    gaps the force law was fitted over; the one-period delay when the fit found one; and
+    gaps the force law was fitted over, kept ``margin`` off both stops (the quasi-steady
+    test's stop margin: a reference at the end of travel, where the default travel, the
+    largest logged gap, puts the rig's deepest reference, has the env's ball hit the stop
+    and end the episode); the one-period delay when the fit found one; and
     the rig's measured noise (the gap noise as volts of the env's sensor curve at its
     centre)."""
     from ..sensors import OpticalSensor
@@ -906,6 +920,9 @@ def _env_section(params: PlantParams, fits: Sequence[LogFit], delay: int, dt: fl
     refs = [lf.log.reference for lf in fits if lf.log.reference is not None]
     gaps = np.concatenate(refs) if refs else np.concatenate([lf.gap[lf.quasi] for lf in fits])
     gaps = gaps[(gaps > 0) & (gaps < float(params.z_max))]
+    inside = gaps[(gaps >= margin) & (gaps <= float(params.z_max) - margin)]
+    if inside.size:
+        gaps = inside
     env: dict[str, Any] = {"control_period": round(float(dt), 9)}
     if gaps.size:
         lo, hi = (float(x) for x in np.percentile(gaps, [0, 100] if refs else [2, 98]))
