@@ -139,9 +139,10 @@ def parser() -> argparse.ArgumentParser:
     ft.add_argument("--quasi-steady-window", type=positive_number, default=0.2, help="window of the quasi-steady test [s] (default 0.2)")
     ft.add_argument("--max-accel", type=positive_number, help="largest |acceleration| of a quasi-steady sample [m/s^2] (default 5 %% of g)")
     ft.add_argument("--stop-margin", type=positive_number, help="distance of quasi-steady samples from the stops [m] (default 10 %% of the travel)")
-    ft.add_argument("--velocity-window", type=positive_number, default=0.05,
-                    help="Savitzky-Golay window of the ball's velocity the electrical fit imposes [s] (default 0.05: "
-                         "smooths a quantised gap; a shorter one follows fast motion, at more noise)")
+    ft.add_argument("--velocity-window", type=positive_number, default=FitOptions.velocity_window,
+                    help=f"Savitzky-Golay window (quartic, at least 7 samples) of the ball's velocity the electrical fit "
+                         f"imposes [s] (default {FitOptions.velocity_window:g}: smooths a quantised gap; a shorter one follows "
+                         f"fast motion, at more noise)")
     ft.add_argument("--least-squares", action="store_true", help="plain least squares for the electrical fit (default: soft-L1 loss)")
     ft.add_argument("--no-cv", action="store_true", help="skip the leave-one-recording-out cross-validation")
     tb = ap.add_argument_group("law tables (no logs)")

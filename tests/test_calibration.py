@@ -838,3 +838,19 @@ def test_the_env_reference_range_keeps_off_the_stops() -> None:
     env = _env_section(p, fits, 0, 0.001, sensor, 0.1 * p.z_max)
     lo, hi = env["reference"]["range"]
     assert (lo, hi) == pytest.approx((0.0069, 0.0090))  # the 11.6 mm reference lies within 1.17 mm of the stop
+
+
+def test_the_imposed_velocity_follows_a_step_transient() -> None:
+    """The velocity the electrical fit imposes (its back-EMF) follows a 20 ms transient sampled
+    at 1 kHz to 2 % RMS: the quadratic 0.05 s filter before lagged and flattened it (17 % RMS,
+    34 % at the peak), which scaled L1, R and the gain up together by 9 % on a noise-free log."""
+    from maglev_gym.calibration.signals import gap_velocity
+
+    t, tau = 0.001 * np.arange(1000), 0.02
+    s = np.clip((t - 0.3) / tau, 0.0, None)
+    gap = 0.008 + 0.002 * (1.0 - np.exp(-s) * (1.0 + s))  # a critically damped 2 mm step
+    true = 0.002 * s * np.exp(-s) / tau
+    log = RigLog(name="step", t=t, gap=gap, current=np.full(t.size, 0.4), command=np.full(t.size, 6.0))
+    error = gap_velocity(log) - true
+    assert np.sqrt(np.mean(error**2)) <= 0.025 * np.sqrt(np.mean(true[true > 0] ** 2))
+    assert np.abs(error).max() <= 0.12 * true.max()

@@ -161,7 +161,7 @@ class FitOptions:
     command_range: tuple[float, float] | None = None
     travel: float | None = None
     quasi_steady: QuasiSteady = field(default_factory=QuasiSteady)
-    velocity_window: float = 0.05
+    velocity_window: float = 0.02
     g: float = GRAVITY
     require_identifiable: bool = True
     profile: bool = True

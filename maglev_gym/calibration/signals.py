@@ -77,11 +77,19 @@ def window_samples(seconds: float, dt: float, minimum: int = 5) -> int:
     return n if n % 2 else n + 1
 
 
-def gap_velocity(log: RigLog, window: float = 0.05) -> np.ndarray:
-    """Ball velocity [m/s] at each sample: Savitzky-Golay first derivative (quadratic,
-    ``window`` seconds)."""
-    n = min(window_samples(window, log.sample_time), log.samples - (1 - log.samples % 2))
-    return savgol_filter(log.gap, n, 2, deriv=1, delta=log.sample_time, mode="interp")
+#: Polynomial order of the velocity's Savitzky-Golay filter. A quadratic's slope is a straight
+#: line's over the window: through a step's transient it lags and flattens the velocity, and
+#: the back-EMF the electrical fit imposes with it scaled L1, R and the gain up together (9 %
+#: on a noise-free 1 kHz log of mls under lqr at a 0.05 s window); a quartic's is 0.9 % there,
+#: 0.02 % at 0.02 s (docs/experiments.md).
+VELOCITY_ORDER = 4
+
+
+def gap_velocity(log: RigLog, window: float = 0.02) -> np.ndarray:
+    """Ball velocity [m/s] at each sample: Savitzky-Golay first derivative (quartic,
+    :data:`VELOCITY_ORDER`, over ``window`` seconds, at least 7 samples)."""
+    n = min(window_samples(window, log.sample_time, minimum=VELOCITY_ORDER + 3), log.samples - (1 - log.samples % 2))
+    return savgol_filter(log.gap, n, min(VELOCITY_ORDER, n - 1), deriv=1, delta=log.sample_time, mode="interp")
 
 
 def gap_acceleration(log: RigLog, window: float = 0.2) -> np.ndarray:
