@@ -144,6 +144,12 @@ def test_electrical_scale_without_a_fixed_value_is_refused() -> None:
     for name, true in (("R", 1.0), ("gain", 1.2), ("offset", -0.5)):
         e = fitted.estimates[name]
         assert e.status == "fitted" and e.low <= true <= e.high, (name, e)
+    # the same affine drive fitted with a knee: the knee is what the logs do not show, and the
+    # advice is the affine map, not a constant to fix (that advice named L and R before)
+    with pytest.raises(NotIdentifiable) as refused:
+        calibration.calibrate([log], dataclasses.replace(opts, fixed={"K": float(p.magnetics.K), "L": 0.01}, drive="knee"))
+    text = str(refused.value)
+    assert "knee = " in text and "--drive affine" in text and "--fix NAME=VALUE" not in text
 
 
 def test_simulation_is_the_model_current() -> None:

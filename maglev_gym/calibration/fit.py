@@ -877,11 +877,15 @@ def _not_identifiable_message(bad: Sequence[Estimate], weak: Mapping[str, Any], 
     if force:
         lines.append("the force law's parameters trade off over the narrow range of held gaps; "
                      "fix one from another measurement (or log holds over a wider range of gaps).")
-    e = opts.roles.electrical
-    lines.append(f"fix one parameter of each weak combination from another measurement (--fix NAME=VALUE), e.g. "
-                 f"{e} (the winding's constant inductance, measured or published) or R (its resistance) for the "
-                 f"electrical one, {opts.roles.length or opts.roles.amplitude} for the force law's, and --delay or "
-                 "--unipolar for a discrete choice; the fit then identifies the rest.")
+    if any(e.name == "knee" for e in bad):  # a drive without a knee: a constant fixes nothing there
+        lines.append("knee: the logs show no knee in the drive (the steady current per command, the report's drive_map.png, "
+                     "is a straight line over the logged commands): --drive affine fits the map without one.")
+    if any(e.name != "knee" for e in bad):
+        e = opts.roles.electrical
+        lines.append(f"fix one parameter of each weak combination from another measurement (--fix NAME=VALUE), e.g. "
+                     f"{e} (the winding's constant inductance, measured or published) or R (its resistance) for the "
+                     f"electrical one, {opts.roles.length or opts.roles.amplitude} for the force law's, and --delay or "
+                     "--unipolar for a discrete choice; the fit then identifies the rest.")
     return "\n".join(lines)
 
 
