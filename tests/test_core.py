@@ -72,7 +72,8 @@ def test_a_full_duty_transient_far_faster_than_the_hold_gets_the_sub_steps_it_ne
     fast = physics.PlantParams(name="fast-drive", m=1.4154e-4, R=0.09954, E=2954.6, z_max=3.467e-3, z_nominal=1.759e-3,
                                magnetics=physics.ExponentialInductance(L_inf=0.03679, L0=0.03449, a=9.816e-3))
     assert dynamics.transient_rate(fast) * 0.002 > 100 * physics.MAX_RATE_STEP > dynamics.fastest_rate(fast) * 0.002
-    env = MagLevEnv(preset=str(write_preset_file(tmp_path / "fast.yaml", fast)), randomize=False)
+    with pytest.warns(UserWarning, match=r"\d+ RK4 sub-steps per 0.002 s step for the plant's fastest mode in a full-duty transient"):
+        env = MagLevEnv(preset=str(write_preset_file(tmp_path / "fast.yaml", fast)), randomize=False)
     assert env.substeps * dynamics.MAX_TRANSIENT_RATE_STEP >= dynamics.transient_rate(fast) * 0.002
     env.reset(seed=0)
     for k in range(50):  # bang-bang
@@ -93,6 +94,21 @@ def test_substeps_follow_the_fastest_mode_and_a_too_small_number_is_refused() ->
     assert MagLevEnv(substeps=3).substeps == 3  # more than needed is fine
     with pytest.raises(ValueError, match="substeps"):
         physics.rk4_step(physics.preset("mls"), [0.008, 0.0, 0.8], 4.0, 0.02, substeps=1)
+
+
+def test_a_plant_that_needs_a_thousand_substeps_is_made_with_a_warning() -> None:
+    """An eddy time constant in seconds given for milliseconds (1e-6) needs 31 251 sub-steps at
+    2 ms, each step 240x slower than the default's: the env is made (a stiff plant is physical)
+    and says so, naming the mode; the shipped presets need one and say nothing."""
+    import warnings
+
+    with pytest.warns(UserWarning, match=r"31251 RK4 sub-steps per 0.002 s step for the plant's fastest mode at rest"):
+        env = MagLevEnv(effects={"eddy": {"eddy_time": 1e-6}})  # the shortest eddy time the ranges draw
+    assert env.substeps == 31251 > physics.MANY_SUBSTEPS
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for preset in physics.preset_names():
+            MagLevEnv(preset=preset, effects="all" if preset == "mls" else None)
 
 
 @pytest.mark.parametrize(

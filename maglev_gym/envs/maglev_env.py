@@ -134,7 +134,8 @@ class MagLevEnv(MagLevCore, gym.Env):
     nominal preset needs one (the fastest mode is textbook's electrical pole ``R/L = 100
     1/s``). An explicit ``substeps`` too small for some plant the randomisation can draw is
     refused when the env is made, and so is a plant or a period that would need more than
-    :data:`~maglev_gym.physics.MAX_SUBSTEPS` (an effect's time constant of nanoseconds). The
+    :data:`~maglev_gym.physics.MAX_SUBSTEPS` (an effect's time constant of nanoseconds); one that
+    needs more than :data:`~maglev_gym.physics.MANY_SUBSTEPS` (1000) is made with a warning. The
     stops are part of the equations (a ball held at the
     face moves in no RK4 stage, so it induces no back-EMF).
 

@@ -24,6 +24,7 @@ from .analysis import (
     transfer_function,
 )
 from .dynamics import (
+    MANY_SUBSTEPS,
     MAX_RATE_STEP,
     MAX_SUBSTEPS,
     MAX_TRANSIENT_RATE_STEP,
@@ -78,6 +79,7 @@ __all__ = [
     "MAX_RATE_STEP",
     "MAX_TRANSIENT_RATE_STEP",
     "MAX_SUBSTEPS",
+    "MANY_SUBSTEPS",
     "PLANT_DTYPE",
     "PRESETS",
     "STATE_NAMES",

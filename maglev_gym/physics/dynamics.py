@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import warnings
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,7 @@ __all__ = [
     "MAX_TRANSIENT_RATE_STEP",
     "MAX_SPEED",
     "MAX_SUBSTEPS",
+    "MANY_SUBSTEPS",
     "plant_effects",
     "state_names",
     "as_state",
@@ -74,6 +76,10 @@ MAX_TRANSIENT_RATE_STEP = 2.0
 #: The most RK4 sub-steps one interval may take: a plant or a step that needs more (an effect's
 #: time constant of nanoseconds, a control period of minutes) is refused, not run for hours.
 MAX_SUBSTEPS = 100_000
+#: Sub-steps per control period from which the env warns (:func:`check_substeps`): a step then
+#: costs a thousand default ones, as a time constant given in seconds for milliseconds does
+#: (``eddy_time=1e-6``: 31 251 at 2 ms, 240x slower); a genuinely stiff plant may need them.
+MANY_SUBSTEPS = 1_000
 
 #: Gaps, as fractions of the travel, at which :func:`fastest_rate` looks for the fastest mode.
 RATE_GAPS = np.linspace(0.05, 1.0, 20)
@@ -474,6 +480,12 @@ def check_substeps(params: PlantParams, dt: float, substeps: Any, effects: Any =
     gives that fewest number (:func:`substeps_for`)."""
     needed = int(np.max(substeps_for(params, dt, effects, temperature)))
     if substeps is None:
+        if needed > MANY_SUBSTEPS:
+            mode, _, bound = _binding_mode(*_mode_rates(params, effects, temperature))
+            warnings.warn(
+                f"{needed} RK4 sub-steps per {dt:g} s step for {mode} (|lambda h| <= {bound}): each step costs as much as "
+                f"{needed} of a plant that needs one; a time constant or a parameter far from a rig's (a value in seconds "
+                "given for milliseconds) is the usual cause", UserWarning, stacklevel=2)
         return needed
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)):
         raise TypeError(f"substeps must be an integer in [1, {MAX_SUBSTEPS}] or None (chosen from the plant), got {substeps!r}")
