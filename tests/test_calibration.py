@@ -860,3 +860,22 @@ def test_the_imposed_velocity_follows_a_step_transient() -> None:
     error = gap_velocity(log) - true
     assert np.sqrt(np.mean(error**2)) <= 0.025 * np.sqrt(np.mean(true[true > 0] ** 2))
     assert np.abs(error).max() <= 0.12 * true.max()
+
+
+def test_the_docs_excerpt_of_the_rig_preset_file_is_the_committed_file():
+    """docs/calibration.md's excerpt of data/uaq-levitador/rig.yaml had a stale E (4.8274, not
+    gain * 9.86 = 4.8555) and a drive knee (0.8416) unlike its own plant's u_knee (0.8461)."""
+    import re
+
+    import yaml
+
+    root = Path(__file__).resolve().parents[1]
+    rig = yaml.safe_load((root / "data" / "uaq-levitador" / "rig.yaml").read_text())
+    text = (root / "docs" / "calibration.md").read_text()
+    excerpt = text[text.index("## The preset file"):text.index("**Writing one by hand**")]
+    block = yaml.safe_load(re.search(r"```yaml\n(.*?)```", excerpt, re.S).group(1).replace(": ...", ": null"))
+    for key in ("m", "R", "E", "u_offset", "u_knee", "z_max", "z_nominal"):
+        assert block["plant"][key] == pytest.approx(rig["plant"][key], rel=1e-3), key
+    for key in ("gain", "offset", "knee"):
+        assert block["drive"][key] == pytest.approx(rig["drive"][key], rel=1e-3), key
+    assert block["drive"]["command_range"] == rig["drive"]["command_range"]

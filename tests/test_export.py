@@ -409,3 +409,27 @@ def test_the_c_refuses_to_build_under_fast_math(tmp_path):
     done = subprocess.run([cc, "-std=c99", "-O2", "-ffast-math", "-c", "-o", str(tmp_path / "fast.o"),
                            str(tmp_path / "c" / "maglev_policy.c")], capture_output=True, text=True)
     assert done.returncode != 0 and "-ffast-math" in done.stderr, done.stderr
+
+
+def test_a_run_whose_preset_file_moved_exports_with_the_file_given(tmp_path):
+    """train.py records a preset file by its absolute path; a run copied to another machine (the
+    rig's) named a file that is not there, and ``--env-kwargs preset:FILE`` could not say where
+    it is now: the trained settings were rebuilt from the recorded path first."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    import maglev_gym  # noqa: F401  (registers the envs)
+    from agents.export import load_target
+
+    rig = Path(__file__).resolve().parents[1] / "data" / "uaq-levitador" / "rig.yaml"
+    run = tmp_path / "ppo" / "MagLev-v0_1"
+    run.mkdir(parents=True)
+    PPO("MlpPolicy", gym.make("MagLev-v0", preset=str(rig)), n_steps=64, batch_size=32,
+        device="cpu").save(run / "MagLev-v0.zip")
+    (run / "args.yml").write_text(f"algo: ppo\nenv_id: MagLev-v0\nenv_kwargs:\n  preset: {tmp_path / 'gone' / 'rig.yaml'}\n")
+    with pytest.raises(ValueError, match="does not exist here: give it where it is now"):
+        load_target(run)
+    with pytest.raises(ValueError, match="does not exist here"):  # a name is not the file it trained on
+        load_target(run, {"preset": "mls"})
+    _, env, kwargs, _, _ = load_target(run, {"preset": str(rig)})
+    assert env.config.control_period == 0.01 and kwargs["preset"] == str(rig)

@@ -79,6 +79,7 @@ def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: in
         recorded = args.get("env_kwargs")
         if isinstance(recorded, dict):  # the run's args.yml says what it trained with
             trained, kwargs = dict(recorded), dict(recorded)
+            _locate_trained_preset(path, trained, env_kwargs or {})  # kwargs: --env-kwargs' preset replaces it below
     kwargs.update(env_kwargs or {})
     env = MagLevVectorEnv(num_envs=num_envs, **kwargs)
     if trained is not None:
@@ -91,6 +92,23 @@ def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: in
 
     model = load_model(path)
     return model.policy(env), env, kwargs, model.name, str(path)
+
+
+def _locate_trained_preset(path: Path, trained: dict, env_kwargs: dict) -> None:
+    """train.py records a preset file by its absolute path: a run folder copied to another
+    machine (or a repository moved) names a file that is no longer there. ``--env-kwargs
+    preset:FILE`` then says where the file is now, and takes its place in ``trained`` (the
+    observation settings are compared against it); without a file there the error says to give it."""
+    from maglev_gym.physics.preset_file import is_preset_path
+
+    recorded = trained.get("preset")
+    if recorded is None or not is_preset_path(recorded) or Path(recorded).is_file():
+        return
+    given = env_kwargs.get("preset")
+    if given is None or not is_preset_path(given):  # a name (mls, ...) is not the file it trained on
+        raise ValueError(f"{path} was trained on the preset file {str(recorded)!r}, which does not exist here: "
+                         "give it where it is now, --env-kwargs preset:\"'PATH/rig.yaml'\"")
+    trained["preset"] = given
 
 
 def _check_model_settings(path: Path, trained: dict, env: Any) -> None:
