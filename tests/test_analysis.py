@@ -508,3 +508,10 @@ def test_energy_balance_needs_three_samples_before_contact(textbook):
     x3 = x.copy()
     x3[0, 3:] = 0.0
     assert energy.energy_balance(p, responses.Response(t=t, x=x3, u=u, input="voltage")).t_end == pytest.approx(2e-4)
+
+
+def test_an_unreachable_equilibrium_names_the_drives_full_duty_volts():
+    """On a knee drive full duty drives u(1) = 3.08 V, not the E = 4.86 V the message named."""
+    p = physics.preset("data/uaq-levitador/rig.yaml")
+    with pytest.raises(ValueError, match=r"duty w = 1\.2\d+ > 1 \(full duty drives u\(1\) = 3\.0767\d* V\)"):
+        physics.equilibrium(p, gap=0.02)
