@@ -87,7 +87,7 @@ def synthetic(tmp_path_factory: pytest.TempPathFactory) -> dict:
 # ----------------------------------------------------------------------------- the fit
 def test_synthetic_log_is_fitted_back_within_its_intervals(synthetic: dict) -> None:
     """Within 3.5 standard errors in this draw: the 95 % intervals cover the truth in about
-    94 % of parameter draws over seeds (45 of 48, docs/calibration.md), with heavier tails than
+    96 % of parameter draws over seeds (46 of 48, docs/calibration.md), with heavier tails than
     a normal's: this draw's `a` lies 3.4 standard errors off (2.8 before the LQR observer's fix
     changed the synthetic trajectories), the other seven draws' within 1.6."""
     est = synthetic["result"].estimates
@@ -879,3 +879,24 @@ def test_the_docs_excerpt_of_the_rig_preset_file_is_the_committed_file():
     for key in ("gain", "offset", "knee"):
         assert block["drive"][key] == pytest.approx(rig["drive"][key], rel=1e-3), key
     assert block["drive"]["command_range"] == rig["drive"]["command_range"]
+
+
+def test_the_docs_quote_the_velocity_window_default_and_the_rig_files_delay_costs():
+    """docs/calibration.md's option list gave the imposed velocity's window as 0.05 s after the
+    default became 0.02 s, and its UAQ table the delay's cost at 1 sample as 0.0118 after the
+    refit's 0.01167 (rig.yaml's note)."""
+    import re
+
+    import yaml
+
+    from maglev_gym.calibration.fit import FitOptions
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "docs" / "calibration.md").read_text()
+    options = text[text.index("Options: `--drive"):text.index("## Logs")]
+    assert f"the electrical fit imposes, {FitOptions.velocity_window:g} s)" in options
+    rig = yaml.safe_load((root / "data" / "uaq-levitador" / "rig.yaml").read_text())
+    note = rig["fit"]["parameters"]["delay_samples"]["note"]
+    costs = {int(k): float(v) for k, v in re.findall(r"(\d+): ([0-9.eE+-]+)[,;]", note)}
+    row = next(line for line in text.splitlines() if line.startswith("| delay |"))
+    assert f"cost {costs[0]:.4f} vs {costs[1]:.4f}" in row, (row, costs)
