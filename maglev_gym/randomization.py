@@ -191,6 +191,10 @@ def rest_states(plants: np.ndarray, z: np.ndarray, temperature: np.ndarray) -> t
                                np.ascontiguousarray(np.broadcast_to(temperature, (n,)), dtype=float), np.full(n, np.nan))
     w_min = np.where(plants["bipolar"], -1.0, 0.0)
     i1, i2 = np.nan_to_num(rest[:, 0], nan=0.0), rest[:, 1]
+    # a hold that needs more than the drive's current limit (power_stage) starts at the limit,
+    # not past it: the limit holds a current it finds above it, it does not bring it down
+    cap = np.where((plants["effects"] & EFFECT_BITS["power_stage"]) != 0, plants["i_limit"], np.inf)
+    i1, i2 = np.clip(i1, -cap, cap), np.clip(i2, -cap, cap)
     w1 = np.clip(np.nan_to_num(rest[:, 2], nan=1.0, posinf=1.0), w_min, 1.0)
     w2 = np.clip(np.nan_to_num(rest[:, 3], nan=1.0, posinf=1.0), w_min, 1.0) * plants["driven2"]
     return i1, i2, w1, w2

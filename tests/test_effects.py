@@ -639,3 +639,21 @@ def test_every_randomised_effect_parameter_is_drawn_per_member_within_its_range(
             assert np.ptp(v / nom[k]) > 0.25, k
     _, again = venv.reset()  # and a new draw per episode
     assert not np.array_equal(np.asarray(again["effects"]["heat_capacity"]), drawn["heat_capacity"])
+
+
+def test_a_start_past_the_current_limit_starts_at_the_limit() -> None:
+    """At 19.9 mm the hold needs 2.38 A, past mls's 2 A limit: the start carried 2.38 A, and the
+    limit, which holds a current it finds above it, kept it there at full duty. The start now
+    carries the limit (the ball then falls to the end of travel), and a reset state past the
+    lowest limit the episodes can draw is refused."""
+    env = gym.make("MagLev-v0", effects=["power_stage"], randomize=False)
+    _, info = env.reset(seed=0, options={"start_gap": 0.0199})
+    assert info["state"][2] == pytest.approx(2.0)
+    for _ in range(5):
+        _, _, terminated, _, info = env.step(np.array([1.0], np.float32))
+        assert info["current"] <= 2.0 + 1e-9
+    with pytest.raises(ValueError, match=r"current 2\.2 A must lie in \[-2, 2\] A .*the drive's current limit"):
+        env.reset(options={"state": [0.01, 0.0, 2.2]})
+    two = gym.make("MagLevTwoCoil-v0", effects=["power_stage"], randomize=False)
+    with pytest.raises(ValueError, match=r"current2 .* must lie in \[-2, 2\] A"):
+        two.reset(options={"state": [0.01, 0.0, 0.5, 2.2]})

@@ -626,16 +626,16 @@ def test_the_drive_and_sensor_classes_check_what_they_are_given():
     assert PWMDrive(pwm_bits=None, delay_steps=1).levels == 0.0 and CurrentSensor(3.0, ideal=True).noise_a == 0.0
 
 
-@pytest.mark.parametrize("effects", [None, "all"])
-def test_a_reset_state_current_stays_within_what_the_drive_pushes(effects):
+@pytest.mark.parametrize(("effects", "bound"), [(None, "3.77789"), ("all", "2")])
+def test_a_reset_state_current_stays_within_what_the_drive_pushes(effects, bound):
     """A sensor.current_range far above the drive's full-duty current let reset(options=
     {"state": ...}) start the coil at 1000 A: NaN in the first observation (no effects) or a
     ZeroDivisionError of the saturated core (every effect). The start current is bounded by
-    CURRENT_RANGE_FACTOR times u(1) / R as well."""
+    CURRENT_RANGE_FACTOR times u(1) / R as well (and by the 2 A limit of the power stage)."""
     env = MagLevEnv(randomize=False, effects=effects, sensor={"current_range": 1000.0})
-    with pytest.raises(ValueError, match=r"reset option state: current 1000.0 A must lie in \[-3.77789, 3.77789\] A"):
+    with pytest.raises(ValueError, match=rf"reset option state: current 1000.0 A must lie in \[-{bound}, {bound}\] A"):
         env.reset(seed=0, options={"state": (0.008, 0.0, 1000.0)})
-    for i in (-3.77, 3.77):  # the edges of what is allowed stay finite
+    for i in (-0.999 * float(bound), 0.999 * float(bound)):  # the edges of what is allowed stay finite
         obs, _ = env.reset(seed=0, options={"state": (0.008, 0.0, i)})
         for _ in range(20):
             obs, reward, *_ = env.step(np.array([1.0], np.float32))

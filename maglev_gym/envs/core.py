@@ -158,6 +158,11 @@ class MagLevCore:
         #: the largest |current| [A] a reset option state may start winding 1 with:
         #: CURRENT_RANGE_FACTOR times the nominal drive's full-duty current (the default sense range)
         self.start_current_range = full_duty_current_range(p, p.R)
+        if "power_stage" in cfg.effects.plant:
+            #: the drive's current limit (power_stage), the lowest one the episodes can draw: a reset
+            #: option state above it would start a winding past the limit, which then holds it there
+            self.start_current_range = min(self.start_current_range, float(p.effect_params.current_limit)
+                                           * ((1.0 - cfg.randomization.effects) if cfg.randomize else 1.0))
         # the state observation's velocity scale: five times the speed of a fall through the whole travel
         self.v_scale = 5.0 * math.sqrt(2.0 * float(p.g) * self.z_max)
         if self.TWO_COIL:
@@ -326,12 +331,15 @@ class MagLevCore:
             i_range = min(self.current_sensor.i_range, self.start_current_range)
             checks = [("gap", x[..., 0], 0.0, self.z_max, "m"), ("velocity", x[..., 1], -self.v_scale, self.v_scale, "m/s"),
                       ("current", x[..., 2], -i_range, i_range, "A")]
+            limited = "power_stage" in self.effects.plant
             if self.TWO_COIL:
-                checks.append(("current2", x[..., 3], -self.current2_range, self.current2_range, "A"))
+                i2_range = min(self.current2_range, self.start_current_range) if limited else self.current2_range
+                checks.append(("current2", x[..., 3], -i2_range, i2_range, "A"))
             for name, row, lo, hi, unit in checks:
                 if np.any((row < lo) | (row > hi)):
                     why = (f" (the current sense range, at most {CURRENT_RANGE_FACTOR:g} times the drive's full-duty "
-                           "current u(1) / R)" if name == "current" else "")
+                           "current u(1) / R" + (", and the drive's current limit (power_stage), the lowest the episodes "
+                                                  "can draw" if limited else "") + ")" if name == "current" else "")
                     raise ValueError(f"reset option state: {name} {row.tolist()} {unit} must lie in [{lo:.6g}, {hi:.6g}] {unit}"
                                      + why)
 
