@@ -846,6 +846,21 @@ def test_the_env_reference_range_keeps_off_the_stops() -> None:
     assert (lo, hi) == pytest.approx((0.0069, 0.0090))  # the 11.6 mm reference lies within 1.17 mm of the stop
 
 
+def test_a_note_on_references_at_a_stop_says_what_the_env_range_is(synthetic: dict) -> None:
+    """References all within the stop margin (18.5-19.9 mm of a 20 mm travel) cannot be kept off
+    the stops: the env's range is theirs, and the note says so, not that it keeps off them."""
+    lg = synthetic["logs"][0]
+    at_stop = dataclasses.replace(lg, reference=np.linspace(0.0185, 0.0199, lg.samples))
+    res = calibration.calibrate([at_stop], dataclasses.replace(synthetic["options"], profile=False))
+    assert res.env["reference"]["range"] == [0.0185, 0.0199]
+    (note,) = [n for n in res.notes if n.startswith("the logged references span")]
+    assert "keeps off the stops" not in note and "none lies that margin off the stops" in note, note
+    near_top = dataclasses.replace(lg, reference=np.linspace(0.004, 0.019996, lg.samples))
+    res = calibration.calibrate([near_top], dataclasses.replace(synthetic["options"], profile=False))
+    (note,) = [n for n in res.notes if n.startswith("the logged references span")]
+    assert "keeps off the stops by that margin: [0.004, 0.0179] m" in note, note
+
+
 def test_the_imposed_velocity_follows_a_step_transient() -> None:
     """The velocity the electrical fit imposes (its back-EMF) follows a 20 ms transient sampled
     at 1 kHz to 2 % RMS: the quadratic 0.05 s filter before lagged and flattened it (17 % RMS,

@@ -802,11 +802,17 @@ def calibrate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[s
     if refs and "reference" in env:
         lo_ref, hi_ref = min(float(r.min()) for r in refs), max(float(r.max()) for r in refs)
         lo_env, hi_env = env["reference"]["range"]
-        if lo_ref < margin or hi_ref > float(params.z_max) - margin:
+        z_max = float(params.z_max)
+        if lo_ref < margin or hi_ref > z_max - margin:
+            # _env_section keeps the range off the stops only where some reference lies off them
+            kept = margin <= lo_env and hi_env <= z_max - margin
             notes.append(f"the logged references span [{lo_ref:g}, {hi_ref:g}] m, within {margin:g} m of a stop (the travel "
-                         f"z_max = {float(params.z_max):g} m); the env's reference range keeps off the stops by that margin: "
-                         f"[{lo_env:g}, {hi_env:g}] m" + (" (--travel gives the rig's travel)" if (travel or opts.travel) is None else "")
-                         + ".")
+                         f"z_max = {z_max:g} m); "
+                         + (f"the env's reference range keeps off the stops by that margin: [{lo_env:g}, {hi_env:g}] m"
+                            if kept else
+                            f"none lies that margin off the stops, so the env's reference range is theirs, [{lo_env:g}, "
+                            f"{hi_env:g}] m, where the env's ball can reach a stop and end the episode")
+                         + (" (--travel gives the rig's travel)" if (travel or opts.travel) is None else "") + ".")
     if "randomization" in env:
         width = next(iter(env["randomization"].values()))
         notes.append(f"the env's default plant randomisation (+-15 % on m, R, the law and E) draws plants that cannot hold "
