@@ -141,8 +141,9 @@ def sigterm_as_keyboard_interrupt() -> None:
 
 
 def is_disk_error(exc: BaseException) -> bool:
-    """Whether ``exc`` is a write that failed for want of room or permission (a full disk, a
-    quota, a read-only file system): the disk's fault, said in one line, not the code's."""
+    """Whether ``exc`` is a write that failed for want of room (a full disk, a quota) or on a
+    read-only file system: the disk's fault, said in one line, not the code's (a permission
+    error names a path the checks before the work already test)."""
     return isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS)
 
 
@@ -151,7 +152,7 @@ def run_command(main: Callable[[], int], prefix: str, left: str = "nothing writt
     (:func:`sigterm_as_keyboard_interrupt`: an output being written, by :func:`write_folder` or
     staged, is removed), and an interruption is one line led by ``prefix``, saying what it
     ``left``, and exit status 130, not a traceback. A write that failed for want of room or
-    permission (a full disk, a read-only one) is one line too, and exit status 1."""
+    on a read-only disk (:func:`is_disk_error`) is one line too, and exit status 1."""
     sigterm_as_keyboard_interrupt()
     try:
         code = main()
