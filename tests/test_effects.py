@@ -652,8 +652,49 @@ def test_a_start_past_the_current_limit_starts_at_the_limit() -> None:
     for _ in range(5):
         _, _, terminated, _, info = env.step(np.array([1.0], np.float32))
         assert info["current"] <= 2.0 + 1e-9
-    with pytest.raises(ValueError, match=r"current 2\.2 A must lie in \[-2, 2\] A .*the drive's current limit"):
+    with pytest.raises(ValueError, match=r"current 2\.2 A must lie in \[0, 2\] A .*the drive's current limit"):
         env.reset(options={"state": [0.01, 0.0, 2.2]})
     two = gym.make("MagLevTwoCoil-v0", effects=["power_stage"], randomize=False)
-    with pytest.raises(ValueError, match=r"current2 .* must lie in \[-2, 2\] A"):
+    with pytest.raises(ValueError, match=r"current2 .* must lie in \[0, 2\] A"):
         two.reset(options={"state": [0.01, 0.0, 0.5, 2.2]})
+
+
+@pytest.mark.parametrize("control_period", [0.002, 0.005, 0.02])
+def test_a_ball_that_hits_the_face_at_the_current_limit_stays_on_the_limit(control_period) -> None:
+    """khalil's ball flying at the face with the current on its 12 A limit at full duty: the
+    approach's back-EMF pulls the current below the limit, the stop takes it away and the
+    current rises past the limit within the sub-step, a crossing the split at the limit did not
+    see (it starts on the limit): 12.06 A at 2 ms, 12.15 A at 5 and 20 ms. It lands on the limit."""
+    env = MagLevEnv(preset="khalil", randomize=False, effects=["power_stage"], control_period=control_period)
+    env.reset(seed=0, options={"state": [0.0012, -1.75, 11.9996]})
+    limit = float(env.params.effect_params.current_limit)
+    _, _, terminated, _, info = env.step(np.array([1.0], np.float32))
+    assert terminated and info["gap"] == 0.0
+    assert limit - 1e-9 <= info["current"] <= limit
+
+
+def test_a_one_way_drive_refuses_a_reversed_start_current() -> None:
+    """A unipolar drive (the rig's) or power_stage's freewheeling diode carries no reversed
+    current, but reset(options={"state": ...}) started one (-0.5 A), which the first sub-step's
+    clamp then zeroed; it is refused. A bipolar drive and the seed's drive still take it."""
+    for env, state in ((MagLevEnv(randomize=False, effects=["power_stage"]), [0.01, 0.0, -0.5]),
+                       (MagLevEnv(randomize=False, preset="data/uaq-levitador/rig.yaml"), [0.01, 0.0, -0.3]),
+                       (gym.make("MagLevTwoCoil-v0", randomize=False, effects=["power_stage"]), [0.01, 0.0, 0.5, -0.5])):
+        with pytest.raises(ValueError, match=r"must lie in \[0, .*one-way"):
+            env.reset(seed=0, options={"state": state})
+    for env in (MagLevEnv(randomize=False), MagLevEnv(randomize=False, preset="hafner", effects=["power_stage"],
+                                                      drive={"bipolar": True})):
+        _, info = env.reset(seed=0, options={"state": [0.01, 0.0, -0.5]})
+        assert info["state"][2] == -0.5
+
+
+def test_a_start_at_a_stop_moving_into_it_is_refused() -> None:
+    """reset(options={"state": (0, -3.1, i)}) started the ball at the face moving into it, and
+    the step kept that velocity (info velocity -3.1 m/s at gap 0); at the end of travel too.
+    Both are refused; a ball at a stop at rest or leaving it still starts."""
+    env = MagLevEnv(randomize=False)
+    for state in ([0.0, -0.1, 0.5], [0.02, 0.1, 0.5]):
+        with pytest.raises(ValueError, match="points into the stop"):
+            env.reset(seed=0, options={"state": state})
+    for state in ([0.0, 0.0, 0.5], [0.0, 0.1, 0.5], [0.02, -0.1, 0.5]):
+        env.reset(seed=0, options={"state": state})

@@ -633,9 +633,10 @@ def test_a_reset_state_current_stays_within_what_the_drive_pushes(effects, bound
     ZeroDivisionError of the saturated core (every effect). The start current is bounded by
     CURRENT_RANGE_FACTOR times u(1) / R as well (and by the 2 A limit of the power stage)."""
     env = MagLevEnv(randomize=False, effects=effects, sensor={"current_range": 1000.0})
-    with pytest.raises(ValueError, match=rf"reset option state: current 1000.0 A must lie in \[-{bound}, {bound}\] A"):
+    low = "0" if effects else f"-{bound}"  # every effect: power_stage's diode carries no reversed current
+    with pytest.raises(ValueError, match=rf"reset option state: current 1000.0 A must lie in \[{low}, {bound}\] A"):
         env.reset(seed=0, options={"state": (0.008, 0.0, 1000.0)})
-    for i in (-0.999 * float(bound), 0.999 * float(bound)):  # the edges of what is allowed stay finite
+    for i in (0.999 * float(low), 0.999 * float(bound)):  # the edges of what is allowed stay finite
         obs, _ = env.reset(seed=0, options={"state": (0.008, 0.0, i)})
         for _ in range(20):
             obs, reward, *_ = env.step(np.array([1.0], np.float32))

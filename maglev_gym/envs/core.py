@@ -329,17 +329,28 @@ class MagLevCore:
             # currents whose modes the sub-steps do not resolve: NaN, or a ZeroDivisionError of a
             # saturated core, at the first step)
             i_range = min(self.current_sensor.i_range, self.start_current_range)
-            checks = [("gap", x[..., 0], 0.0, self.z_max, "m"), ("velocity", x[..., 1], -self.v_scale, self.v_scale, "m/s"),
-                      ("current", x[..., 2], -i_range, i_range, "A")]
             limited = "power_stage" in self.effects.plant
+            # a one-way drive (a unipolar one, or power_stage's freewheeling diode on a unipolar
+            # bridge) carries no reversed current: a start with one would begin past the diode,
+            # which the first sub-step's clamp then zeroes
+            one_way = bool(self.params.unipolar) or (limited and not self.drive.bipolar)
+            checks = [("gap", x[..., 0], 0.0, self.z_max, "m"), ("velocity", x[..., 1], -self.v_scale, self.v_scale, "m/s"),
+                      ("current", x[..., 2], 0.0 if one_way else -i_range, i_range, "A")]
             if self.TWO_COIL:
                 i2_range = min(self.current2_range, self.start_current_range) if limited else self.current2_range
-                checks.append(("current2", x[..., 3], -i2_range, i2_range, "A"))
+                checks.append(("current2", x[..., 3], 0.0 if one_way else -i2_range, i2_range, "A"))
+            into = ((x[..., 0] <= 0.0) & (x[..., 1] < 0.0)) | ((x[..., 0] >= self.z_max) & (x[..., 1] > 0.0))
+            if np.any(into):
+                raise ValueError(f"reset option state: velocity {x[..., 1][into].tolist()} m/s points into the stop the "
+                                 f"ball rests on (gap {x[..., 0][into].tolist()} m): at the magnet face (0) it must be >= 0, "
+                                 f"at the end of travel (z_max={self.z_max}) <= 0")
             for name, row, lo, hi, unit in checks:
                 if np.any((row < lo) | (row > hi)):
                     why = (f" (the current sense range, at most {CURRENT_RANGE_FACTOR:g} times the drive's full-duty "
                            "current u(1) / R" + (", and the drive's current limit (power_stage), the lowest the episodes "
                                                   "can draw" if limited else "") + ")" if name == "current" else "")
+                    if name.startswith("current") and one_way and np.any(row < 0.0):
+                        why += " (the drive is one-way: its diode carries no reversed current)"
                     raise ValueError(f"reset option state: {name} {row.tolist()} {unit} must lie in [{lo:.6g}, {hi:.6g}] {unit}"
                                      + why)
 

@@ -721,10 +721,50 @@ def _winding_crossing(start, half, end, limit):
 
 
 @jit
+def _back_onto_limit(x, end, u1, u2, p):
+    """``end``, the end of a sub-step piece from ``x`` (the stops applied), with each driven
+    winding's current that the piece carried from the drive's limit or below it past the limit
+    (``power_stage``) put back on it (:func:`_onto_limit`, the other winding's flux kept; both
+    windings on their limits where that pushes the other past its own), where the drive holds it
+    there: at the limit, with the ball as it is at ``end``, no limited current rises
+    (:func:`electrical`). :func:`full_substep` splits a piece where a current first crosses the
+    limit from below; a current that starts on the limit, dips below it and rises past it within
+    the piece is not split: a ball that hits the face with the current at the limit (its back-EMF
+    vanishes at the stop) ended 1.2 % above khalil's 12 A limit, 2.8 % above a randomised mls's.
+    A current that was past the limit at the piece's start, or that the drive cannot hold at the
+    limit (the other winding's coupling, stronger than its bridge switched off: docs/effects.md),
+    is left where the piece put it."""
+    if not (p.effects & POWER_STAGE):
+        return end
+    lim = p.i_limit
+    over1 = abs(x.i) <= lim < abs(end.i)
+    over2 = p.driven2 and abs(x.i2) <= lim < abs(end.i2)
+    if not (over1 or over2):
+        return end
+    if over1 and over2:
+        held = FullState(end.z, end.v, math.copysign(lim, end.i), math.copysign(lim, end.i2), end.T)
+    else:
+        held = _onto_limit(end, 0 if over1 else 1, p)
+        if over1 and p.driven2 and abs(end.i2) <= lim < abs(held.i2):
+            over2 = True
+            held = FullState(end.z, end.v, held.i, math.copysign(lim, held.i2), end.T)
+        elif over2 and abs(end.i) <= lim < abs(held.i):
+            over1 = True
+            held = FullState(end.z, end.v, math.copysign(lim, held.i), held.i2, end.T)
+    v = held.v
+    if (held.z <= 0.0 and v <= 0.0) or (held.z >= p.z_max and v >= 0.0):
+        v = 0.0
+    di1, di2, _, _, _ = electrical(p, held, v, u1, u2)
+    if (over1 and math.copysign(1.0, held.i) * di1 > 0.0) or (over2 and math.copysign(1.0, held.i2) * di2 > 0.0):
+        return end
+    return held
+
+
+@jit
 def _ended_piece(x, x2, x3, x4, free, u1, u2, p, force, h, books):
     """The end of an RK4 step of ``h`` from ``x`` (its stages ``x2, x3, x4`` and its end
     ``free``, :func:`full_rk4_stages`), with the energy booked into ``books`` unless ``None``."""
-    end = full_stop_at_travel_ends(free, p)
+    end = _back_onto_limit(x, full_stop_at_travel_ends(free, p), u1, u2, p)
     if books is not None:
         p1 = power_terms(x, u1, u2, p, force)
         p2 = power_terms(x2, u1, u2, p, force)
