@@ -247,7 +247,7 @@ class MagLevEvalCallback(EvalCallback):
             if self.log_path is not None:
                 path = Path(self.log_path).parent / "evaluations.csv"  # SB3: <log_path>/evaluations
                 new = not path.exists()
-                with open(path, "a", newline="") as f:
+                with open(path, "a", newline="", encoding="utf-8") as f:
                     w = csv.DictWriter(f, fieldnames=list(self.last_metrics))
                     if new:
                         w.writeheader()

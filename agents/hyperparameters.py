@@ -47,7 +47,7 @@ def read_yaml_file(path: Path, what: str = "hyperparameter file") -> Any:
     if not path.is_file():
         raise ValueError(f"{what} not found: {path}")
     try:
-        return safe_load(path.read_text()) or {}
+        return safe_load(path.read_text(encoding="utf-8")) or {}
     except yaml.YAMLError as exc:
         raise ValueError(f"{path} is not valid YAML: {' '.join(str(exc).split())}") from None
 

@@ -278,9 +278,9 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
         lines += ["", f"Evaluation time: {seconds:.1f} s."]
     for img in images or []:
         lines += ["", f"![{img}]({img})"]
-    (out / f"leaderboard{stem}.md").write_text("\n".join(lines) + "\n")
+    (out / f"leaderboard{stem}.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
 
-    with open(out / f"leaderboard{stem}.csv", "w", newline="") as f:
+    with open(out / f"leaderboard{stem}.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         # each row's scenario as played (its preset, episodes and seed): what a merge of shards
         # must find equal for the rows to compare (docs/tuning.md)

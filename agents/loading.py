@@ -249,7 +249,7 @@ def _read_run_file(model_path: Path, name: str) -> dict:
     if file is None:
         return {}
     try:
-        table = yaml.safe_load(file.read_text())
+        table = yaml.safe_load(file.read_text(encoding="utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError, OSError) as exc:
         raise ValueError(f"the {name} of {model_path} ({file}) cannot be read: {type(exc).__name__}: {exc}") from None
     if table is None:

@@ -299,6 +299,10 @@ def evaluation_points(n_timesteps: int, n_evaluations: int) -> list[int]:
 # --------------------------------------------------------------------------------------
 
 
+#: Windows: a symbolic link needs a privilege a student's account lacks (:func:`open_storage`)
+_SYMLINKS_NEED_PRIVILEGE = sys.platform == "win32"
+
+
 def _journal(url: str) -> bool:
     return url.endswith(".log") and "://" not in url
 
@@ -376,9 +380,13 @@ def open_storage(url: str) -> Any:
     if file is not None:
         file.resolve().parent.mkdir(parents=True, exist_ok=True)
     if _journal(url):
-        from optuna.storages.journal import JournalFileBackend
+        from optuna.storages.journal import JournalFileBackend, JournalFileOpenLock
 
-        return optuna.storages.JournalStorage(JournalFileBackend(url))
+        # Optuna's default lock is a symbolic link, which Windows lets only an administrator (or
+        # developer mode) make ("A required privilege is not held by the client", optuna#4298);
+        # the O_EXCL lock file takes the same name, so workers of either kind exclude each other
+        lock = JournalFileOpenLock(url) if _SYMLINKS_NEED_PRIVILEGE else None
+        return optuna.storages.JournalStorage(JournalFileBackend(url, lock_obj=lock))
     from sqlalchemy.exc import IntegrityError, ProgrammingError
 
     url = _rdb_url(url)
@@ -750,7 +758,7 @@ def _check_study_folder(settings: StudySettings) -> None:
     folder is ``<log folder>/optuna/<name>`` whatever the storage)."""
     path = settings.study_folder / "best.json"
     try:
-        written = json.loads(path.read_text())
+        written = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return
     if not isinstance(written, dict):

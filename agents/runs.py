@@ -77,7 +77,7 @@ def run_files(model_path: str | Path, name: str) -> Iterator[dict | None]:
 
     for candidate in run_file_paths(model_path, name):
         try:
-            yield yaml.safe_load(candidate.read_text()) or {}
+            yield yaml.safe_load(candidate.read_text(encoding="utf-8")) or {}
         except yaml.YAMLError:
             yield None
 

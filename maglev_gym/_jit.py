@@ -78,7 +78,7 @@ def invalidate_stale_cache() -> str:
     placed = False  # a place in numba's order is stamped with the current sources: numba caches there
     for folders, stamp in _cache_folders():
         try:
-            if stamp.read_text() == current:
+            if stamp.read_text(encoding="utf-8") == current:
                 # numba caches here if it can write here (a tree stamped once, then made
                 # read-only, sends it to a later place, which must then be stamped)
                 placed = placed or _writable(stamp.parent)
@@ -114,7 +114,7 @@ def _write_stamp(stamp: pathlib.Path, current: str) -> bool:
     """Write the sources' hash ``current`` into ``stamp``; whether it could be written."""
     try:
         stamp.parent.mkdir(parents=True, exist_ok=True)
-        stamp.write_text(current)
+        stamp.write_text(current, encoding="utf-8")
     except OSError:
         return False
     return True
@@ -288,7 +288,8 @@ def _after_fork_in_child() -> None:
     _forked_from_omp = _forked_from_omp or started == "omp"
 
 
-os.register_at_fork(after_in_child=_after_fork_in_child)
+if hasattr(os, "register_at_fork"):  # POSIX only: Windows has no fork (and no os.register_at_fork)
+    os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 def threads_usable() -> bool:

@@ -530,7 +530,7 @@ def write_outputs(a: Analysis, out: str | os.PathLike[str], report: str | None =
     out = Path(out)
 
     def render(tmp: Path) -> None:
-        (tmp / "report.txt").write_text(report if report is not None else format_report(a))
+        (tmp / "report.txt").write_text(report if report is not None else format_report(a), encoding="utf-8")
         _plot_responses(a, tmp / "step_response.png")
         _plot_pole_zero(a, tmp / "pole_zero.png")
         _write_csv(a, tmp / "responses.csv")

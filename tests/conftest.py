@@ -33,8 +33,23 @@ import tempfile
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _user() -> str:
+    """Who runs the suite, to name its numba cache: the uid (POSIX), else the login name
+    (Windows has no ``os.getuid``)."""
+    if hasattr(os, "getuid"):
+        return str(os.getuid())
+    import getpass
+
+    try:
+        return getpass.getuser()  # Windows: %USERNAME%
+    except Exception:
+        return "user"
+
+
 _CHECKOUT = hashlib.sha1(str(ROOT).encode()).hexdigest()[:12]
-_BASE = pathlib.Path(os.environ.get("NUMBA_CACHE_DIR") or pathlib.Path(tempfile.gettempdir()) / f"maglev-gym-numba-{os.getuid()}") / _CHECKOUT
+_BASE = pathlib.Path(os.environ.get("NUMBA_CACHE_DIR") or pathlib.Path(tempfile.gettempdir()) / f"maglev-gym-numba-{_user()}") / _CHECKOUT
 _WARM = _BASE / "warm"
 _WORKER = os.environ.get("PYTEST_XDIST_WORKER")
 

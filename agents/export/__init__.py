@@ -202,7 +202,9 @@ def _write_and_check(report: dict[str, Any], spec: Any, recording: Any, onnx: st
         if recording is not None and check_c and compiler() is None:
             report["c_check"] = "no C compiler (cc, gcc or clang) on PATH: the C export was not compiled and checked"
         elif recording is not None and check_c:
-            with tempfile.TemporaryDirectory(prefix="maglev-c-") as tmp:
+            # the library stays loaded (ctypes never unloads it), and Windows cannot delete a
+            # loaded DLL: its folder is left to the temporary folder's cleaning there
+            with tempfile.TemporaryDirectory(prefix="maglev-c-", ignore_cleanup_errors=True) as tmp:
                 lib = compile_c(c, Path(tmp) / "libmaglev_policy.so")
                 duties, built = replay_c(lib, recording, spec.constants)
             report["c_max_error"] = float(np.max(np.abs(duties - recording.duty[:, 0])))

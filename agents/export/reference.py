@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import shutil
 import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -71,6 +72,12 @@ def replay_onnx(path: str | Path, recording: Recording) -> np.ndarray:
     return out
 
 
+#: Windows (MinGW gcc, clang): every DLL's code is position independent, and MinGW's gcc says
+#: that ``-fPIC`` is ignored, a warning that ``-Werror`` makes an error; the C library's math
+#: functions need no ``-lm`` there.
+_WINDOWS = sys.platform == "win32"
+
+
 def compiler() -> str | None:
     """The system C compiler (``cc``, ``gcc`` or ``clang`` on PATH), or None."""
     return shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
@@ -85,8 +92,8 @@ def compile_c(folder: str | Path, out: str | Path | None = None, cc: str | None 
     if cc is None:
         raise RuntimeError("no C compiler (cc, gcc or clang) on PATH")
     lib = Path(out) if out is not None else folder / "libmaglev_policy.so"
-    cmd = [cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC", "-shared",
-           "-o", str(lib), str(folder / "maglev_policy.c"), "-lm"]
+    cmd = [cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", *([] if _WINDOWS else ["-fPIC"]), "-shared",
+           "-o", str(lib), str(folder / "maglev_policy.c"), *([] if _WINDOWS else ["-lm"])]
     done = subprocess.run(cmd, capture_output=True, text=True)
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed: {done.stderr.strip()}")
