@@ -227,3 +227,14 @@ def test_the_rms_cap_is_half_the_plant_s_travel():
     [hold] = select(default_suite("khalil", episodes=1), "hold")
     [result] = run_suite(lambda obs: np.full((obs.shape[0], 1), 0.3, np.float32), [hold]).values()
     assert result.summary["rms_cap_mm"] == pytest.approx(50.0)
+
+
+def test_chatter_of_a_one_step_episode_does_not_depend_on_the_padding():
+    """A one-step episode has no duty change to average: its chatter is NaN (undefined, as
+    the summaries treat it) whether the batch is recorded one step long or longer; it was 0
+    for a one-step recording and NaN for the same episode padded to two."""
+    alone = episode_metrics(_tr(np.full((1, 1), 0.008), 0.008, duty=np.array([[0.4]])))
+    padded = episode_metrics(_tr(np.full((1, 2), 0.008), 0.008, duty=np.array([[0.4, 0.9]]),
+                                 lengths=np.array([1]), terminated=np.array([True])))
+    assert math.isnan(padded["chatter"][0])
+    assert math.isnan(alone["chatter"][0])

@@ -222,10 +222,9 @@ def overshoot(tr: Trajectories, abs_band: float = 1e-4) -> np.ndarray:
 
 
 def chatter(tr: Trajectories) -> np.ndarray:
-    """Mean ``|dw|`` of the applied duty per step."""
+    """Mean ``|dw|`` of the applied duty per step; ``nan`` for an episode of fewer than two
+    steps (no change to average), however long the batch's padding."""
     T = tr.duty.shape[1]
-    if T < 2:
-        return np.zeros(tr.duty.shape[0])
     mask = valid_mask(tr.lengths, T)[:, 1:]
     return _masked_mean(np.abs(np.diff(tr.duty, axis=1)), mask)
 

@@ -21,7 +21,8 @@ scenario           what
                    env with its default ranges, +-15 % on m, R, E and the law): 100 episodes
 ``impulse``        nominal, a downward force pulse of half the ball's weight for 20 ms at
                    t = 0.5 s: 16 episodes (this and the next three start at rest at the
-                   reference, 40 % up the range: settling time = recovery time)
+                   reference, 40 % up the range: no reference change, so the settling time
+                   runs from t = 0: 0.5 s plus the recovery time here and in ``mass-change``)
 ``mass-change``    nominal, the mass jumps by +25 % at t = 0.5 s: 16 episodes
 ``noisy``          nominal, sensor noise x5 and current noise x3: 16 episodes
 ``delay``          nominal, one control period of actuation delay: 16 episodes
