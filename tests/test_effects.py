@@ -698,3 +698,14 @@ def test_a_start_at_a_stop_moving_into_it_is_refused() -> None:
             env.reset(seed=0, options={"state": state})
     for state in ([0.0, 0.0, 0.5], [0.0, 0.1, 0.5], [0.02, -0.1, 0.5]):
         env.reset(seed=0, options={"state": state})
+
+
+def test_winding_2_s_start_current_is_bounded_by_its_own_range_and_the_limit() -> None:
+    """Winding 2 (R2 = 1.21 ohm on mls) has a sense range of 15.1 A; with the power stage's
+    limit raised to 10 A a reset state starting it at 8 A was refused by winding 1's
+    full-duty range (5.04 A), which does not bound winding 2."""
+    env = gym.make("MagLevTwoCoil-v0", effects={"power_stage": {"current_limit": 10.0}}, randomize=False)
+    _, info = env.reset(seed=0, options={"state": [0.01, 0.0, 0.5, 8.0]})
+    assert info["state"][3] == pytest.approx(8.0)
+    with pytest.raises(ValueError, match=r"current2 .* must lie in \[-?0?\S*, 10\] A"):
+        env.reset(options={"state": [0.01, 0.0, 0.5, 10.5]})

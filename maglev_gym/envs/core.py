@@ -158,11 +158,13 @@ class MagLevCore:
         #: the largest |current| [A] a reset option state may start winding 1 with:
         #: CURRENT_RANGE_FACTOR times the nominal drive's full-duty current (the default sense range)
         self.start_current_range = full_duty_current_range(p, p.R)
-        if "power_stage" in cfg.effects.plant:
-            #: the drive's current limit (power_stage), the lowest one the episodes can draw: a reset
-            #: option state above it would start a winding past the limit, which then holds it there
-            self.start_current_range = min(self.start_current_range, float(p.effect_params.current_limit)
-                                           * ((1.0 - cfg.randomization.effects) if cfg.randomize else 1.0))
+        #: the drive's current limit (power_stage), the lowest one the episodes can draw (inf
+        #: without one): a reset option state above it would start a winding past the limit,
+        #: which then holds it there; it bounds both windings, each beside its own sense range
+        self.start_current_limit = (float(p.effect_params.current_limit)
+                                    * ((1.0 - cfg.randomization.effects) if cfg.randomize else 1.0)
+                                    if "power_stage" in cfg.effects.plant else math.inf)
+        self.start_current_range = min(self.start_current_range, self.start_current_limit)
         # the state observation's velocity scale: five times the speed of a fall through the whole travel
         self.v_scale = 5.0 * math.sqrt(2.0 * float(p.g) * self.z_max)
         if self.TWO_COIL:
@@ -337,7 +339,8 @@ class MagLevCore:
             checks = [("gap", x[..., 0], 0.0, self.z_max, "m"), ("velocity", x[..., 1], -self.v_scale, self.v_scale, "m/s"),
                       ("current", x[..., 2], 0.0 if one_way else -i_range, i_range, "A")]
             if self.TWO_COIL:
-                i2_range = min(self.current2_range, self.start_current_range) if limited else self.current2_range
+                # winding 2's own range and the drive's limit (not winding 1's full-duty range)
+                i2_range = min(self.current2_range, self.start_current_limit)
                 checks.append(("current2", x[..., 3], 0.0 if one_way else -i2_range, i2_range, "A"))
             into = ((x[..., 0] <= 0.0) & (x[..., 1] < 0.0)) | ((x[..., 0] >= self.z_max) & (x[..., 1] > 0.0))
             if np.any(into):
