@@ -423,3 +423,18 @@ def test_episode_lengths_count_each_episodes_own_steps():
     assert stuck < fell < tr.gap.shape[1]
     assert tr.lengths.tolist() == [fell, stuck]
     assert res.per_episode["length"].tolist() == [fell, stuck]
+
+
+def test_two_coil_chatter_counts_both_windings():
+    """The harness recorded winding 1's duty only, so a policy that switched winding 2 every
+    step and held winding 1 scored no chatter; the two windings' changes add now."""
+    [hold] = select(default_suite("mls", episodes=2, env_id="MagLevTwoCoil-v0"), "hold")
+
+    def switching(obs):
+        switching.k = getattr(switching, "k", 0) + 1
+        return np.column_stack([np.full(obs.shape[0], 0.3), np.full(obs.shape[0], 0.2 * (switching.k % 2))])
+
+    per = run_scenario(switching, hold).per_episode
+    assert np.all(per["chatter"] > 0.15)  # |dw2| = 0.2 a step (a lost episode ends sooner)
+    held = run_scenario(lambda obs: np.full((obs.shape[0], 2), 0.3), hold).per_episode
+    assert np.allclose(held["chatter"], 0.0)

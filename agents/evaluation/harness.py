@@ -169,12 +169,13 @@ def run_scenario(
         if callable(reset):
             _reset(policy, reset, np.ones(n, dtype=bool))
         T = int(env.config.episode_steps)
-        rec = {k: np.zeros((n, T)) for k in ("gap", "reference", "duty", "current", "power")}
+        inputs = int(env.single_action_space.shape[0])
+        keys = ("gap", "reference", "duty", "current", "power") + (("duty2",) if inputs == 2 else ())
+        rec = {k: np.zeros((n, T)) for k in keys}
         lengths = np.zeros(n, dtype=int)
         term_first = np.zeros(n, dtype=bool)
         finished = np.zeros(n, dtype=bool)
         initial_gap = _initial_gap(scenario, reset_info)
-        inputs = int(env.single_action_space.shape[0])
         for k in range(T + 1):
             action = _call(policy, obs, n, inputs)
             obs, _, term, trunc, info = env.step(action)
@@ -204,6 +205,7 @@ def run_scenario(
             terminated=term_first | ~finished,
             initial_gap=initial_gap,
             power=rec["power"],
+            duty2=rec.get("duty2"),
         )
         per = episode_metrics(tr, success_band=scenario.success_band, abs_band=scenario.abs_band)
         summary = {**summarize(per), "rms_cap_mm": rms_cap_mm(float(env.params.z_max))}

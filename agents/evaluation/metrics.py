@@ -18,7 +18,7 @@ Definitions (per episode):
 * **overshoot**: the largest excursion beyond the reference in the step's direction after
   ``t_step``, as a fraction of ``|step|`` (0 when it never crosses; ``nan`` for a step smaller
   than ``abs_band``).
-* **chatter**: mean ``|w_j - w_{j-1}|`` of the applied duty.
+* **chatter**: mean ``|w_j - w_{j-1}|`` of the applied duty (two windings: the sum of both's).
 * **power**: mean coil power [W]: the driven windings' ohmic loss ``R(T) i^2`` (the env's step
   info ``power``: the warm coil's resistance, both windings of the two-coil plant).
 * **success**: the episode ran to its time limit (not terminated: no contact, no fall) and the
@@ -69,6 +69,7 @@ class Trajectories:
         initial_gap: ``(N,)`` gap at time 0 [m] (defaults to the first sample).
         power: ``(N, T)`` coil power [W] (the step info's ``power``); ``None``: not recorded,
             the power metric NaN.
+        duty2: ``(N, T)`` winding 2's applied duty (the two-coil plant), or ``None`` (one winding).
     """
 
     dt: float
@@ -80,6 +81,7 @@ class Trajectories:
     terminated: np.ndarray
     initial_gap: np.ndarray | None = None
     power: Any = None
+    duty2: Any = None
 
     def __post_init__(self) -> None:
         self.dt = check_number("dt", self.dt, lo=0.0, lo_open=True)
@@ -97,6 +99,8 @@ class Trajectories:
         self.initial_gap = _broadcast("initial_gap", check_real_array("initial_gap", self.initial_gap), (n,))
         if self.power is not None:
             self.power = _broadcast("power", check_real_array("power", self.power), (n, t))
+        if self.duty2 is not None:
+            self.duty2 = _broadcast("duty2", check_real_array("duty2", self.duty2), (n, t))
 
     @property
     def error(self) -> np.ndarray:
@@ -222,11 +226,15 @@ def overshoot(tr: Trajectories, abs_band: float = 1e-4) -> np.ndarray:
 
 
 def chatter(tr: Trajectories) -> np.ndarray:
-    """Mean ``|dw|`` of the applied duty per step; ``nan`` for an episode of fewer than two
-    steps (no change to average), however long the batch's padding."""
+    """Mean ``|dw|`` of the applied duty per step (two windings: ``|dw1| + |dw2|``); ``nan``
+    for an episode of fewer than two steps (no change to average), however long the batch's
+    padding."""
     T = tr.duty.shape[1]
     mask = valid_mask(tr.lengths, T)[:, 1:]
-    return _masked_mean(np.abs(np.diff(tr.duty, axis=1)), mask)
+    change = np.abs(np.diff(tr.duty, axis=1))
+    if tr.duty2 is not None:
+        change = change + np.abs(np.diff(tr.duty2, axis=1))
+    return _masked_mean(change, mask)
 
 
 def mean_power(tr: Trajectories) -> np.ndarray:
