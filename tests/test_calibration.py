@@ -915,3 +915,61 @@ def test_the_docs_quote_the_velocity_window_default_and_the_rig_files_delay_cost
     costs = {int(k): float(v) for k, v in re.findall(r"(\d+): ([0-9.eE+-]+)[,;]", note)}
     row = next(line for line in text.splitlines() if line.startswith("| delay |"))
     assert f"cost {costs[0]:.4f} vs {costs[1]:.4f}" in row, (row, costs)
+
+
+_COLS = {"t": "t", "gap": "gap", "current": "current", "command": "command"}
+_ROWS = [(f"{0.01 * k:.2f}", f"{0.005 + 1e-5 * k:.5f}", f"{0.4 + 0.01 * k:.3f}", f"{6 + 0.1 * k:.1f}") for k in range(30)]
+
+
+def test_a_mapped_name_that_two_header_columns_carry_is_refused(tmp_path: Path) -> None:
+    """``current`` twice in the header (a logger's raw and filtered current): the name does not
+    say which column, so it is an error naming both positions, never the first one taken."""
+    path = tmp_path / "dup.csv"
+    path.write_text("t,gap,current,current,command\n" + "".join(f"{t},{g},{2 * float(i)},{i},{u}\n" for t, g, i, u in _ROWS))
+    with pytest.raises(LogError, match=r"dup.csv.*'current' \(for 'current'\) names columns 3 and 4.*give its position"):
+        read_log(path, _COLS)
+    log = read_log(path, {**_COLS, "current": 4})  # a position picks one
+    np.testing.assert_allclose(log.current, 0.4 + 0.01 * np.arange(30))
+    read_log(path, {"t": "t", "gap": "gap", "current": 3, "command": "command"})  # an unmapped duplicate is no matter
+
+
+def test_a_thousands_separator_among_decimal_points_is_refused(tmp_path: Path) -> None:
+    """A US spreadsheet's tab file, the current in mA with a thousands separator (``1,350``)
+    beside decimal points: read as a decimal comma it is 1.35 mA, a thousand times too small."""
+    path = tmp_path / "us.txt"
+    path.write_text("t\tgap\tcurrent\tcommand\n" + "".join(f"{t}\t{g}\t{1000 * float(i) + 350:,.0f}\t{u}\n" for t, g, i, u in _ROWS))
+    with pytest.raises(LogError, match=r"us.txt' line 27: current \(column 3\) is '1,000' where the other values have decimal points: a thousands separator"):
+        read_log(path, _COLS, units={"current": "mA"})
+
+
+def test_a_gzip_log_reads_whatever_its_name_says(tmp_path: Path) -> None:
+    """gzip data is known by its magic bytes: a ``.csv`` that is gzip, a ``.CSV.GZ`` and a
+    plain text ``.gz`` all read as the plain log."""
+    text = "t,gap,current,command\n" + "".join(",".join(r) + "\n" for r in _ROWS)
+    (tmp_path / "plain.csv").write_text(text)
+    want = read_log(tmp_path / "plain.csv", _COLS)
+    for name, data in (("a.csv", gzip.compress(text.encode())), ("b.CSV.GZ", gzip.compress(text.encode())),
+                       ("c.csv.gz", text.encode())):
+        (tmp_path / name).write_bytes(data)
+        got = read_log(tmp_path / name, _COLS, encoding="latin-1")
+        np.testing.assert_array_equal(got.current, want.current)
+
+
+def test_spreadsheet_quirks_read_or_say_what_to_do(tmp_path: Path) -> None:
+    """Excel's rows of bare separators, a UTF-8 BOM read as latin-1 and Excel's UTF-16 "Unicode
+    text" read as the plain log; a header repeated mid-file (logs concatenated) and a name of
+    another case are errors that say so."""
+    text = "t;gap;current;command\n" + "".join(";".join(v.replace(".", ",") for v in r) + "\n" for r in _ROWS)
+    cases = {"empty_rows.csv": (text + ";;;\n;;;\n").encode(), "bom.csv": ("\ufeff" + text).encode(),
+             "utf16.txt": ("\ufeff" + text.replace(";", "\t").replace("\n", "\r\n")).encode("utf-16-le")}
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+        log = read_log(tmp_path / name, _COLS, encoding="latin-1")
+        np.testing.assert_allclose(log.current, 0.4 + 0.01 * np.arange(30))
+    lines = text.splitlines(True)
+    (tmp_path / "twice.csv").write_text("".join(lines[:16] + lines[:1] + lines[16:]))
+    with pytest.raises(LogError, match=r"twice.csv' line 17: the header repeats \(two logs concatenated.*split the file"):
+        read_log(tmp_path / "twice.csv", _COLS)
+    (tmp_path / "upper.csv").write_text(text.replace("t;gap", "T;gap", 1))
+    with pytest.raises(LogError, match=r"no column 't' \(for 't'\).*did you mean 'T'\? names match exactly"):
+        read_log(tmp_path / "upper.csv", _COLS)

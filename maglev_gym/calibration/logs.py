@@ -244,6 +244,10 @@ def _fields(line: str, sep: str | None) -> list[str]:
 _DECIMAL_COMMA = re.compile(r"^[+-]?\d*,\d+(?:[eE][+-]?\d+)?$")
 
 
+#: a number written with a decimal point (``0.005``, ``1.5e-3``)
+_DECIMAL_POINT = re.compile(r"^[+-]?\d*\.\d+(?:[eE][+-]?\d+)?$")
+
+
 def _value(token: str) -> str:
     """A data field as Python reads a number: a decimal comma as a point (a field can hold a
     comma only between quotes or beside another separator, never as one)."""
@@ -313,7 +317,13 @@ def read_log(
     where = f"log file {str(path)!r}"
     try:
         raw = p.read_bytes()
-        text = (gzip.decompress(raw) if p.suffix == ".gz" else raw).decode(encoding)
+        if raw[:2] == b"\x1f\x8b":  # gzip by its magic bytes, whatever the name (a .csv.gz renamed .csv)
+            raw = gzip.decompress(raw)
+        if raw[:3] == codecs.BOM_UTF8:  # a spreadsheet's UTF-8 byte-order mark, whatever encoding is given
+            raw = raw[3:]
+        elif raw[:2] in (codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE):  # Excel's "Unicode text"
+            encoding = "utf-16"
+        text = raw.decode(encoding)
     except FileNotFoundError:
         raise LogError(f"{where} does not exist") from None
     except UnicodeDecodeError as err:
@@ -325,7 +335,7 @@ def read_log(
     lines: list[tuple[int, str]] = []  # (line number, text) of the rows that are not comments
     for number, raw in enumerate(text.removeprefix("\ufeff").splitlines(), start=1):  # a spreadsheet's BOM
         line = raw.strip()
-        if not line:
+        if not line.strip(",;\t \"'"):  # blank, or a spreadsheet's empty row of bare separators
             continue
         if comments and line.startswith(comments):
             if not lines:
@@ -338,7 +348,8 @@ def read_log(
     if not data:
         raise LogError(f"{where} holds no data rows")
     sep = _delimiter(data[0][1])
-    rows = [[_value(tok) for tok in _fields(line, sep)] for _, line in data]
+    raw_rows = [_fields(line, sep) for _, line in data]
+    rows = [[_value(tok) for tok in tokens] for tokens in raw_rows]
     line_numbers = [number for number, _ in data]
     width = len(rows[0])
     header: list[str] | None = None
@@ -371,15 +382,33 @@ def read_log(
             if header is None:
                 raise LogError(f"{where}: no header names the columns, so {key}={col!r} cannot be found; give positions 1-{width}")
             if col not in header:
-                raise LogError(f"{where} has no column {col!r} (for {key!r}); its columns: {header}")
-            index[key] = header.index(col)
+                near = [h for h in header if h.casefold() == col.strip().casefold()]
+                raise LogError(f"{where} has no column {col!r} (for {key!r}); its columns: {header}"
+                               + (f" (did you mean {near[0]!r}? names match exactly, case and blanks included)" if near else ""))
+            at = [j + 1 for j, h in enumerate(header) if h == col]
+            if len(at) > 1:
+                raise LogError(f"{where}: {col!r} (for {key!r}) names columns {', '.join(map(str, at[:-1]))} and {at[-1]} "
+                               f"of the header; give its position instead ({' or '.join(f'{key}={j}' for j in at)})")
+            index[key] = at[0] - 1
         else:
             raise LogError(f"column of {key!r} must be a name or a 1-based position, got {col!r}")
 
     values = {key: np.empty(len(rows)) for key in index}
+    # a decimal comma beside decimal points in the mapped columns is a thousands separator (``1,350``)
+    comma = next(((r, k) for r, tokens in enumerate(raw_rows) for k in set(index.values())
+                  if k < len(tokens) and _DECIMAL_COMMA.match(tokens[k])), None)
+    if comma is not None and any(k < len(tokens) and _DECIMAL_POINT.match(tokens[k])
+                                 for tokens in raw_rows for k in set(index.values())):
+        r, k = comma
+        raise LogError(f"{where} line {line_numbers[r]}: {next(f for f, j in index.items() if j == k)} (column {k + 1}) is "
+                       f"{raw_rows[r][k]!r} where the other values have decimal points: a thousands separator? Write "
+                       "the numbers without it (a decimal comma is read only in a file without decimal points)")
     for r, (tokens, number) in enumerate(zip(rows, line_numbers, strict=True)):
         if len(tokens) != width:
             raise LogError(f"{where} line {number}: {len(tokens)} values, the first data row has {width}")
+        if header is not None and r and raw_rows[r] == header:
+            raise LogError(f"{where} line {number}: the header repeats (two logs concatenated?); split the file there "
+                           "into one log per recording")
         for key, k in index.items():
             try:
                 x = float(tokens[k])
