@@ -51,7 +51,13 @@ from agents.runs import (
     statistics_for,
 )
 from agents.serialization import write_json, write_yaml
-from maglev_gym.outputs import is_disk_error
+from maglev_gym.outputs import (
+    is_disk_error,
+    json_text,
+    replaced_file,
+    signals_deferred,
+    sigterm_as_keyboard_interrupt,
+)
 
 if TYPE_CHECKING:  # SB3 is imported when a run starts: --help and the argument checks stay quick
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -723,16 +729,12 @@ def save_run(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, wall: flo
     run trained (the model's count less ``start_steps``, a continued model's count at the start).
     A Ctrl-C or ``kill`` meanwhile waits until every file is written
     (:func:`maglev_gym.outputs.signals_deferred`), then raises ``KeyboardInterrupt``."""
-    from maglev_gym.outputs import signals_deferred
-
     with signals_deferred():
         return _save_run(model, config, run_dir, wall, interrupted, start_steps)
 
 
 def _save_run(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, wall: float, interrupted: bool,
               start_steps: int) -> int:
-    from maglev_gym.outputs import json_text, replaced_file
-
     # all or none: each file is written beside its name and renamed in once every one is whole,
     # so a full disk (an OSError here) leaves no truncated model that looks like a run's
     with contextlib.ExitStack() as files:
@@ -873,7 +875,6 @@ def optimize(config: TrainConfig) -> int:
     """``-optimize``: open the study's storage (one line and exit status 2 when it cannot be
     opened), then :func:`agents.optimize.run_study` with :func:`trial_objective`."""
     from agents.optimize import open_storage, run_study, storage_label
-    from maglev_gym.outputs import sigterm_as_keyboard_interrupt
 
     settings = config.study
     sigterm_as_keyboard_interrupt()
@@ -902,8 +903,6 @@ def optimize(config: TrainConfig) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Train (or, with ``-optimize``, tune) from the command line ``argv``; returns the exit status."""
-    from maglev_gym.outputs import sigterm_as_keyboard_interrupt
-
     sigterm_as_keyboard_interrupt()  # the checks too: a Ctrl-C there is one line, not a traceback
     try:
         config = TrainConfig.from_cli(argv)  # every check, before an env or a model exists

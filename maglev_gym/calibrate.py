@@ -171,26 +171,20 @@ def _signed_values(argv: Sequence[str]) -> list[str]:
     takes a value that starts with ``-`` (and is not one plain number) for an option, and
     stops with 'expected one argument'."""
     out: list[str] = []
-    it = iter(argv)
-    for a in it:
-        if a in SIGNED_VALUES:
-            value = next(it, None)
-            if value is not None and value[:1] == "-" and value[1:2] in set("0123456789."):
-                out.append(f"{a}={value}")
-                continue
+    for a in argv:
+        if out and out[-1] in SIGNED_VALUES and a[:1] == "-" and a[1:2] in set("0123456789."):
+            out[-1] = f"{out[-1]}={a}"
+        else:
             out.append(a)
-            if value is not None:
-                out.append(value)
-            continue
-        out.append(a)
     return out
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     ap = parser()
-    args = ap.parse_args(_signed_values(sys.argv[1:] if argv is None else list(argv)))
-    argv_text = "python -m maglev_gym.calibrate " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    given = sys.argv[1:] if argv is None else list(argv)
+    args = ap.parse_args(_signed_values(given))
+    argv_text = "python -m maglev_gym.calibrate " + " ".join(shlex.quote(a) for a in given)
     try:
         fixed, start = _merged("--fix", args.fix), _merged("--start", args.start)
         if not is_preset_path(args.out):

@@ -41,9 +41,10 @@ def test_the_test_suite_configures_without_os_getuid():
 def _needs_compiler():
     from agents.export.reference import compiler
 
-    if compiler() is None:
+    cc = compiler()
+    if cc is None:
         pytest.skip("no C compiler")
-    return compiler()
+    return cc
 
 
 def test_the_c_export_compiles_with_a_mingw_like_compiler(tmp_path, monkeypatch):

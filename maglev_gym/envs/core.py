@@ -332,10 +332,10 @@ class MagLevCore:
             # saturated core, at the first step)
             i_range = min(self.current_sensor.i_range, self.start_current_range)
             limited = "power_stage" in self.effects.plant
-            # a one-way drive (a unipolar one, or power_stage's freewheeling diode on a unipolar
-            # bridge) carries no reversed current: a start with one would begin past the diode,
-            # which the first sub-step's clamp then zeroes
-            one_way = bool(self.params.unipolar) or (limited and not self.drive.bipolar)
+            # a one-way drive (the model's physics.model.one_way: a unipolar one, or power_stage's
+            # freewheeling diode on a unipolar bridge) carries no reversed current: a start with
+            # one would begin past the diode, which the first sub-step's clamp then zeroes
+            one_way = bool(physics.model.one_way(self.params.records(None, self.effects.plant)[0]))
             checks = [("gap", x[..., 0], 0.0, self.z_max, "m"), ("velocity", x[..., 1], -self.v_scale, self.v_scale, "m/s"),
                       ("current", x[..., 2], 0.0 if one_way else -i_range, i_range, "A")]
             if self.TWO_COIL:

@@ -380,11 +380,11 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
                          f"than the ball's weight, so winding 1 would need a duty below {float(np.max(w_min)):g}; allowed: a smaller duty2")
     if np.any(~np.isfinite(w)):
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m: no duty in the drive's range holds the ball there "
-                         f"(even full duty, u(1) = {_fmt(drive_voltage(plants['E'], plants['u_offset'], plants['u_knee'], 1.0))} V" + (", with the supply's sag and the diode's drop"
+                         f"(even full duty, u(1) = {_fmt(p.coil_voltage(1.0))} V" + (", with the supply's sag and the diode's drop"
                                                              if "power_stage" in names else "") + ", pulls too weakly)")
     if np.any(w > 1.0):
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m: it needs duty w = {_fmt(w)} > 1 (full duty drives "
-                         f"u(1) = {_fmt(drive_voltage(plants['E'], plants['u_offset'], plants['u_knee'], 1.0))} V)")
+                         f"u(1) = {_fmt(p.coil_voltage(1.0))} V)")
     if "power_stage" in names and np.any(np.stack([i1, i2]) > plants["i_limit"] + 1e-12):
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m: it needs a current {_fmt(np.maximum(i1, i2))} A above "
                          f"the drive's limit {_fmt(plants['i_limit'])} A")

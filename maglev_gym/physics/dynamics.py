@@ -441,7 +441,11 @@ def substeps_for(params: PlantParams, dt: float, effects: Any = None, temperatur
     a full-duty transient's (:func:`transient_rate`) (an int, or ``(N,)`` integers for a batch);
     ``ValueError`` where that is more than :data:`MAX_SUBSTEPS`."""
     dt = check_number("dt", dt, 0.0, lo_open=True)
-    rest, transient = _mode_rates(params, effects, temperature)
+    return _substeps_from(*_mode_rates(params, effects, temperature), dt)
+
+
+def _substeps_from(rest: np.ndarray, transient: np.ndarray, dt: float) -> Any:
+    """:func:`substeps_for` from the modes' rates (:func:`_mode_rates`) and a checked ``dt``."""
     with np.errstate(over="ignore", invalid="ignore"):
         count = np.maximum.reduce([np.ones_like(rest), np.ceil(rest * dt / MAX_RATE_STEP - 1e-9),
                                    np.ceil(transient * dt / MAX_TRANSIENT_RATE_STEP - 1e-9)])
@@ -478,10 +482,12 @@ def check_substeps(params: PlantParams, dt: float, substeps: Any, effects: Any =
     integer >= 1 that keeps ``|lambda h| <= MAX_RATE_STEP`` at rest and ``<= MAX_TRANSIENT_RATE_STEP``
     in a full-duty transient for each of them, else an error naming the fewest that do; ``None``
     gives that fewest number (:func:`substeps_for`)."""
-    needed = int(np.max(substeps_for(params, dt, effects, temperature)))
+    dt = check_number("dt", dt, 0.0, lo_open=True)
+    rest, transient = _mode_rates(params, effects, temperature)
+    needed = int(np.max(_substeps_from(rest, transient, dt)))
     if substeps is None:
         if needed > MANY_SUBSTEPS:
-            mode, _, bound = _binding_mode(*_mode_rates(params, effects, temperature))
+            mode, _, bound = _binding_mode(rest, transient)
             warnings.warn(
                 f"{needed} RK4 sub-steps per {dt:g} s step for {mode} (|lambda h| <= {bound}): each step costs as much as "
                 f"{needed} of a plant that needs one; a time constant or a parameter far from a rig's (a value in seconds "
@@ -492,7 +498,6 @@ def check_substeps(params: PlantParams, dt: float, substeps: Any, effects: Any =
     if not 1 <= substeps <= MAX_SUBSTEPS:
         raise ValueError(f"substeps must be an integer in [1, {MAX_SUBSTEPS}] or None (chosen from the plant), got {substeps!r}")
     if substeps < needed:
-        rest, transient = _mode_rates(params, effects, temperature)
         mode, rate, bound = _binding_mode(rest, transient)
         raise ValueError(
             f"substeps={substeps} gives RK4 steps of {dt / substeps:.3g} s, and {mode} then has |lambda h| = "
