@@ -961,7 +961,8 @@ def test_spreadsheet_quirks_read_or_say_what_to_do(tmp_path: Path) -> None:
     another case are errors that say so."""
     text = "t;gap;current;command\n" + "".join(";".join(v.replace(".", ",") for v in r) + "\n" for r in _ROWS)
     cases = {"empty_rows.csv": (text + ";;;\n;;;\n").encode(), "bom.csv": ("\ufeff" + text).encode(),
-             "utf16.txt": ("\ufeff" + text.replace(";", "\t").replace("\n", "\r\n")).encode("utf-16-le")}
+             "utf16.txt": ("\ufeff" + text.replace(";", "\t").replace("\n", "\r\n")).encode("utf-16-le"),
+             "utf32.txt": ("\ufeff" + text).encode("utf-32-le")}  # its mark begins with UTF-16 LE's
     for name, data in cases.items():
         (tmp_path / name).write_bytes(data)
         log = read_log(tmp_path / name, _COLS, encoding="latin-1")

@@ -321,6 +321,8 @@ def read_log(
             raw = gzip.decompress(raw)
         if raw[:3] == codecs.BOM_UTF8:  # a spreadsheet's UTF-8 byte-order mark, whatever encoding is given
             raw = raw[3:]
+        elif raw[:4] in (codecs.BOM_UTF32_LE, codecs.BOM_UTF32_BE):  # (its first two bytes are UTF-16 LE's mark)
+            encoding = "utf-32"
         elif raw[:2] in (codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE):  # Excel's "Unicode text"
             encoding = "utf-16"
         text = raw.decode(encoding)
@@ -333,7 +335,7 @@ def read_log(
 
     comment_lines: list[str] = []
     lines: list[tuple[int, str]] = []  # (line number, text) of the rows that are not comments
-    for number, raw in enumerate(text.removeprefix("\ufeff").splitlines(), start=1):  # a spreadsheet's BOM
+    for number, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
         if not line.strip(",;\t \"'"):  # blank, or a spreadsheet's empty row of bare separators
             continue
@@ -395,10 +397,11 @@ def read_log(
 
     values = {key: np.empty(len(rows)) for key in index}
     # a decimal comma beside decimal points in the mapped columns is a thousands separator (``1,350``)
-    comma = next(((r, k) for r, tokens in enumerate(raw_rows) for k in set(index.values())
+    mapped = set(index.values())
+    comma = next(((r, k) for r, tokens in enumerate(raw_rows) for k in mapped
                   if k < len(tokens) and _DECIMAL_COMMA.match(tokens[k])), None)
     if comma is not None and any(k < len(tokens) and _DECIMAL_POINT.match(tokens[k])
-                                 for tokens in raw_rows for k in set(index.values())):
+                                 for tokens in raw_rows for k in mapped):
         r, k = comma
         raise LogError(f"{where} line {line_numbers[r]}: {next(f for f, j in index.items() if j == k)} (column {k + 1}) is "
                        f"{raw_rows[r][k]!r} where the other values have decimal points: a thousands separator? Write "
