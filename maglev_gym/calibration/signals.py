@@ -79,9 +79,8 @@ def window_samples(seconds: float, dt: float, minimum: int = 5) -> int:
 
 #: Polynomial order of the velocity's Savitzky-Golay filter. A quadratic's slope is a straight
 #: line's over the window: through a step's transient it lags and flattens the velocity, and
-#: the back-EMF the electrical fit imposes with it scaled L1, R and the gain up together (9 %
-#: on a noise-free 1 kHz log of mls under lqr at a 0.05 s window); a quartic's is 0.9 % there,
-#: 0.02 % at 0.02 s (docs/experiments.md).
+#: the back-EMF the electrical fit imposes with it biases L1, R and the gain together; a
+#: quartic follows the transient (the measurements: docs/experiments.md).
 VELOCITY_ORDER = 4
 
 

@@ -730,8 +730,7 @@ def _back_onto_limit(x, end, u1, u2, p):
     (:func:`electrical`). :func:`full_substep` splits a piece where a current first crosses the
     limit from below; a current that starts on the limit, dips below it and rises past it within
     the piece is not split: a ball that hits the face with the current at the limit (its back-EMF
-    vanishes at the stop) ended 1.2 % above khalil's 12 A limit, 2.8 % above a randomised mls's.
-    A current that was past the limit at the piece's start, or that the drive cannot hold at the
+    vanishes at the stop) would end the piece past the limit. A current that was past the limit at the piece's start, or that the drive cannot hold at the
     limit (the other winding's coupling, stronger than its bridge switched off: docs/effects.md),
     is left where the piece put it."""
     if not (p.effects & POWER_STAGE):
