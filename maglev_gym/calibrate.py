@@ -8,9 +8,9 @@
 It reads the logs (:mod:`maglev_gym.calibration.logs`), fits the law's force parameters to
 the quasi-steady samples and the electrical side and drive map to the whole recordings
 (:mod:`maglev_gym.calibration.fit`), cross-validates leaving one recording out (with two logs
-or more; ``--no-cv`` skips it), writes the preset file ``--out`` (:mod:`maglev_gym.physics.
-preset_file`: ``gym.make("MagLev-v0", preset="rig.yaml")`` runs it) and the report folder
-``--report`` (:mod:`maglev_gym.calibration.report`).
+or more; ``--no-cv`` skips it), writes the preset file ``--out``
+(:mod:`maglev_gym.physics.preset_file`: ``gym.make("MagLev-v0", preset="rig.yaml")`` runs it)
+and the report folder ``--report`` (:mod:`maglev_gym.calibration.report`).
 
 The same tool fits a law to tables of the force per ampere squared and of the measured
 inductance against the gap (``--force-table``, ``--inductance-table``), keeping the rest of a

@@ -3,6 +3,8 @@ closed-form step response, linear vs nonlinear responses, the energy books, seed
 
 from __future__ import annotations
 
+import doctest
+
 import control
 import numpy as np
 import pytest
@@ -11,7 +13,7 @@ import scipy.linalg
 
 from agents.lqr import zoh
 from maglev_gym import physics
-from maglev_gym.physics import energy, modal, responses
+from maglev_gym.physics import analysis, energy, modal, responses
 
 PRESET_NAMES = physics.preset_names()
 
@@ -515,3 +517,11 @@ def test_an_unreachable_equilibrium_names_the_drives_full_duty_volts():
     p = physics.preset("data/uaq-levitador/rig.yaml")
     with pytest.raises(ValueError, match=r"duty w = 1\.2\d+ > 1 \(full duty drives u\(1\) = 3\.0767\d* V\)"):
         physics.equilibrium(p, gap=0.02)
+
+
+@pytest.mark.parametrize("module", [analysis, responses, modal], ids=lambda m: m.__name__)
+def test_the_module_docstrings_examples_run_as_doctests(module):
+    """The examples at the head of the analysis modules are doctests, outputs included (they
+    showed none, so ``pytest --doctest-modules`` failed each of them)."""
+    result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0 and result.failed == 0

@@ -4,6 +4,7 @@ the command's checks."""
 
 from __future__ import annotations
 
+import doctest
 import json
 import re
 from pathlib import Path
@@ -433,3 +434,17 @@ def test_a_run_whose_preset_file_moved_exports_with_the_file_given(tmp_path):
         load_target(run, {"preset": "mls"})
     _, env, kwargs, _, _ = load_target(run, {"preset": str(rig)})
     assert env.config.control_period == 0.01 and kwargs["preset"] == str(rig)
+
+
+def test_the_package_docstrings_example_runs_as_a_doctest(tmp_path, monkeypatch):
+    """``agents.export``'s example shows its output (it showed none: ``--doctest-modules``
+    failed it); it writes ``lqr.onnx`` and ``lqr_c/`` where it runs."""
+    import agents.export
+    from agents.export.reference import compiler
+
+    if compiler() is None:
+        pytest.skip("no C compiler")
+    monkeypatch.chdir(tmp_path)
+    result = doctest.testmod(agents.export)
+    assert result.attempted > 0 and result.failed == 0
+    assert (tmp_path / "lqr.onnx").is_file() and (tmp_path / "lqr_c" / "maglev_policy.c").is_file()

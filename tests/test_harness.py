@@ -1,5 +1,6 @@
 """Harness: deterministic, any policy plugs in, bad policies give clear errors."""
 
+import doctest
 from pathlib import Path
 
 import numpy as np
@@ -438,3 +439,11 @@ def test_two_coil_chatter_counts_both_windings():
     assert np.all(per["chatter"] > 0.15)  # |dw2| = 0.2 a step (a lost episode ends sooner)
     held = run_scenario(lambda obs: np.full((obs.shape[0], 2), 0.3), hold).per_episode
     assert np.allclose(held["chatter"], 0.0)
+
+
+def test_the_package_docstrings_example_runs_as_a_doctest():
+    """``agents.evaluation``'s example shows its output (it showed none: ``--doctest-modules`` failed it)."""
+    import agents.evaluation
+
+    result = doctest.testmod(agents.evaluation)
+    assert result.attempted > 0 and result.failed == 0

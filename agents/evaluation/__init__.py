@@ -3,6 +3,7 @@
 >>> from agents.evaluation import default_suite, run_suite
 >>> results = run_suite("lqr", default_suite("mls"))          # {scenario: ScenarioResult}
 >>> results["hold"].summary["success_rate"]
+1.0
 """
 
 from .compare import (

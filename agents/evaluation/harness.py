@@ -130,12 +130,15 @@ def run_scenario(
     """Evaluate one policy on one scenario.
 
     Args:
-        policy_or_factory: a policy callable, or (``factory=True``, or an object with
-            ``build(env, scenario)``) a function ``(env, scenario) -> policy`` that builds a fresh policy for the
-            scenario's env (LQR designs from the env's params, ``dt`` and sensor).
+        policy_or_factory: a policy callable, an object with ``build(env, scenario) -> policy``
+            (a :class:`.policies.PolicyEntry`), or (``factory=True``) a function ``env -> policy``:
+            either builds a fresh policy for the scenario's env (LQR designs from the env's
+            params, ``dt`` and sensor). A name or a model path is :func:`.policies.resolve`'d.
         scenario: the scenario.
         preset: the plant of a scenario that names none (a scenario built for a preset refuses
             another: build the suite for it, ``default_suite(preset)``).
+        factory: ``True``: ``policy_or_factory`` is a function ``env -> policy``, called once per
+            scenario (a bool; ``None`` or ``False``: it is the policy itself).
         env_overrides: extra env keyword arguments; the scenario's own arguments take
             precedence. A :class:`.policies.PolicyEntry` adds its ``env_kwargs`` itself (a
             trained model's observation settings, which neither may contradict).

@@ -9,9 +9,10 @@ LQR design, the actor's layers, the action mapping), written by :func:`.graph.ex
 and :func:`.c_source.write_c`, and both are replayed on a recorded closed-loop run of the
 Python policy (:mod:`.reference`): :func:`export` returns the largest duty differences.
 
->>> from agents.export import export
+>>> from agents.export import TOLERANCE, export
 >>> report = export("lqr", onnx="lqr.onnx", c="lqr_c")
->>> report["onnx_max_error"], report["c_max_error"]
+>>> report["onnx_max_error"] <= TOLERANCE, report["c_max_error"] <= TOLERANCE   # largest duty differences
+(True, True)
 """
 
 from __future__ import annotations
@@ -37,9 +38,9 @@ TOLERANCE = 1e-5
 
 
 def resolve_target(target: str | Path) -> tuple[str, Path | None]:
-    """``(kind, model file)``: ``("lqr", None)`` for a baseline, else ``("model", path)`` with a
-    run folder's ``best_model.zip`` (else its ``<env_id>.zip``). ``ValueError`` naming the
-    target when it is none of these."""
+    """``(kind, model file)``: ``(name, None)`` for a baseline (``"lqr"``, ``"lqr-scheduled"``:
+    :data:`BASELINES`), else ``("model", path)`` with a run folder's ``best_model.zip`` (else
+    its ``<env_id>.zip``). ``ValueError`` naming the target when it is none of these."""
     text = str(target)
     if text in BASELINES:
         return text, None

@@ -24,7 +24,8 @@ __all__ = ["Recording", "compile_c", "compiler", "record", "replay_c", "replay_o
 
 @dataclass
 class Recording:
-    """``obs (T, N, obs_dim)`` float32, ``first (T, N)`` bool, ``duty (T, N)`` float32."""
+    """``obs (T, N, obs_dim)`` float32, ``first (T, N)`` bool, ``duty (T, N)`` float32,
+    ``held (N,)`` bool."""
 
     obs: np.ndarray
     first: np.ndarray

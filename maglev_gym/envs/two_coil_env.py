@@ -46,7 +46,10 @@ class MagLevTwoCoilEnv(MagLevEnv):
 
     ``MagLev-v0``'s keyword arguments; ``preset`` names a two-coil parameter set
     (:func:`maglev_gym.physics.two_coil.two_coil_preset`: ``"mls"``). ``effects`` accepts
-    every effect but ``eddy`` (the model's second winding is the control winding here). The
+    every effect but ``eddy`` (the model's second winding is the control winding here; ``"all"``
+    leaves it out). Under the default randomisation ``power_stage``'s 2 A limit (the one-coil
+    ``mls`` drive's) is too low for the heavy corners, so it (and ``"all"``) is refused naming
+    the limit; ``effects={"power_stage": {"current_limit": 3.0}}`` runs (docs/effects.md). The
     step ``info`` adds ``current2``, ``duty2`` and ``voltage2``.
     """
 

@@ -5,10 +5,13 @@ plain arrays or small named tuples:
 
 >>> from maglev_gym import physics
 >>> p = physics.preset("mls")
->>> eq = physics.equilibrium(p, gap=0.008)        # current 0.858 A, duty 0.34
+>>> eq = physics.equilibrium(p, gap=0.008)
+>>> round(eq.current, 3), round(eq.duty, 2)       # [A], the PWM duty
+(0.858, 0.34)
 >>> A, B, C, D = physics.linearize(p, eq)         # x = (z, v, i), u = coil voltage
 >>> tf = physics.transfer_function(p, eq)         # Z(s) / U(s)
->>> tf.poles                                       # one unstable pole near +sqrt(g/a)
+>>> tf.poles.round(1)                             # one unstable pole near +sqrt(g/a) = 41 1/s
+array([ 39.4 +0.j , -41.9+11.8j, -41.9-11.8j])
 >>> sys = physics.linearize(p, eq).to_control()   # a named control.StateSpace (python-control)
 
 Seed 001's modal analysis (eigenvectors, ``Q``, ``Q^-1``, ``J``, ``e^{At}``, the closed-form step

@@ -26,9 +26,17 @@ of python-control, so it serves every preset, any operating point and larger sta
 >>> p = physics.preset("textbook")
 >>> A, B, C, D = physics.linearize(p, physics.equilibrium(p, voltage=7.0))
 >>> md = modal.modal(A)                    # md.eigenvalues, md.Q, md.Q_inv, md.J
->>> md.expm(0.01)                          # e^{A 0.01 s} = Q e^{J 0.01} Q^-1
+>>> md.eigenvalues.round(2)                # [1/s]: the coil's -R/L, and +-sqrt(g / z)
+array([-100.  ,  -31.34,   31.34])
+>>> md.expm(0.01).round(4)                 # e^{A 0.01 s} = Q e^{J 0.01} Q^-1
+array([[ 1.0495e+00,  1.0200e-02, -1.0000e-04],
+       [ 9.9815e+00,  1.0495e+00, -1.8100e-02],
+       [ 0.0000e+00,  0.0000e+00,  3.6790e-01]])
 >>> cf = modal.step_closed_form(A, B, u=[1.0], x0=[0.01, 0.0, 0.0])   # the seed's closed form
->>> cf.coefficients[0]                     # gap: the factors of e^{lambda_k t}
+>>> cf.coefficients[0].round(6)            # gap: the factors of e^{lambda_k t}
+array([0.000311, 0.002922, 0.003913])
+>>> cf(0.0)                                # x(0) = x0
+array([0.01, 0.  , 0.  ])
 
 Only a diagonalisable ``A`` has this form (the maglev plants' eigenvalues are distinct); a
 defective or nearly defective one (eigenvector matrix condition number above ``max_cond``) is

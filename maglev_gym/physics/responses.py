@@ -23,8 +23,10 @@ component is the gap ``z`` [m] (positive downward).
 >>> p = physics.preset("textbook")
 >>> eq = physics.equilibrium(p, voltage=7.0)
 >>> cmp = responses.compare_step(p, eq, step=0.01)     # +0.01 V, until the ball hits a stop
->>> cmp.parting_times                                  # when the gaps differ by 1 %, 10 % [s]
->>> cmp.stop, cmp.stop_time                            # which stop the ball reaches, and when [s]
+>>> [round(t, 3) for t in cmp.parting_times]           # when the gaps differ by 1 %, 10 % [s]
+[0.113, 0.178]
+>>> cmp.stop, round(cmp.stop_time, 3)                  # which stop the ball reaches, and when [s]
+('magnet face', 0.205)
 
 Integration steps: the RK4 step is at most ``0.01 / |lambda_max|`` (``lambda_max`` the
 fastest eigenvalue of the Jacobian at the initial state), so its error stays far below the
