@@ -203,38 +203,62 @@ class SB3VecEnvAdapter(VecEnv):
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """Attribute per member. A native batched env holds one value for all members (its own
-        attribute, repeated); a Sync/Async env asks its sub-envs."""
+        attribute, or its vector wrappers', repeated); a Sync env asks the requested sub-envs,
+        an Async env all of them."""
         idx = self._get_indices(indices)
-        venv = self.venv
         if self._is_sync() and attr_name not in ("render_mode", "metadata"):
-            values = venv.get_attr(attr_name)
+            base = self.venv.unwrapped  # a Gymnasium vector wrapper around it has no get_attr
+            if isinstance(base, gym.vector.SyncVectorEnv):  # the requested members alone, as DummyVecEnv
+                return [base.envs[i].get_wrapper_attr(attr_name) for i in idx]
+            values = base.get_attr(attr_name)
             return [values[i] for i in idx]
-        value = getattr(venv, attr_name)
+        value = getattr(_holder(self.venv, attr_name), attr_name)
         return [value for _ in idx]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Set an attribute per member, as SB3's ``DummyVecEnv`` does: one the envs do not have yet
+        is created. Sync/Async: on the requested sub-envs (an async env's subset of members keeps
+        the others' current values, so there the attribute must exist). Native batched env: once,
+        for all members, on the layer of its vector wrappers that has it (else the outermost,
+        Gymnasium's ``set_wrapper_attr``)."""
         idx = list(self._get_indices(indices))
         if self._is_sync():
-            values = list(self.venv.get_attr(attr_name))
+            base = self.venv.unwrapped  # a Gymnasium vector wrapper around it has no set_attr
+            if isinstance(base, gym.vector.SyncVectorEnv):
+                for i in idx:
+                    base.envs[i].set_wrapper_attr(attr_name, value)
+                return
+            # Gymnasium's set_attr takes a value per member: the current ones where not asked for
+            # (read only then: reading an attribute that does not exist yet raises)
+            every = sorted(idx) == list(range(self.num_envs))
+            values = [value] * self.num_envs if every else list(base.get_attr(attr_name))
             for i in idx:
                 values[i] = value
-            self.venv.set_attr(attr_name, values)
+            base.set_attr(attr_name, values)
             return
         if sorted(idx) != list(range(self.num_envs)):
             raise ValueError(
                 f"{type(self.venv).__name__} is one batched env: set_attr({attr_name!r}) applies to "
                 "all members, so indices must be None or all of them"
             )
-        setattr(self.venv, attr_name, value)
+        setattr(_holder(self.venv, attr_name), attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
-        """Call a method. Sync/Async: on each sub-env. Native batched env: once on the batch,
-        its result repeated for each requested index."""
+        """Call a method. Sync: on each requested sub-env, as ``DummyVecEnv``. Async: on every
+        sub-env (Gymnasium's ``call`` reaches all of them), so ``indices`` must be None or all
+        of them: a method called on members not asked for would change them too. Native
+        batched env: once on the batch, its result repeated for each requested index."""
         idx = self._get_indices(indices)
         if self._is_sync():
-            results = self.venv.call(method_name, *method_args, **method_kwargs)
+            base = self.venv.unwrapped  # a Gymnasium vector wrapper around it has no call
+            if isinstance(base, gym.vector.SyncVectorEnv):
+                return [base.envs[i].get_wrapper_attr(method_name)(*method_args, **method_kwargs) for i in idx]
+            if sorted(idx) != list(range(self.num_envs)):
+                raise ValueError(f"{type(base).__name__} calls {method_name!r} on every member: indices must be None "
+                                 f"or all of them, got {list(idx)}")
+            results = base.call(method_name, *method_args, **method_kwargs)
             return [results[i] for i in idx]
-        result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+        result = getattr(_holder(self.venv, method_name), method_name)(*method_args, **method_kwargs)
         return [result for _ in idx]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
@@ -259,6 +283,17 @@ class SB3VecEnvAdapter(VecEnv):
         if len(frames) == 1:
             return frames[0]
         return super().render(mode=mode)
+
+
+def _holder(venv: gym.vector.VectorEnv, name: str) -> gym.vector.VectorEnv:
+    """The layer of ``venv``'s Gymnasium vector wrappers, outermost first, that has attribute
+    ``name`` (Gymnasium's ``get_wrapper_attr`` order); the outermost where none has it. A
+    ``VectorWrapper`` forwards no attribute of the env it wraps (``RecordEpisodeStatistics`` has
+    no ``config``), and an attribute set on it would not reach the env."""
+    layer = venv
+    while not hasattr(layer, name) and isinstance(layer, gym.vector.VectorWrapper):
+        layer = layer.env
+    return layer if hasattr(layer, name) else venv
 
 
 def _check_info_keys(info_keys: Any) -> tuple[str, ...] | str:

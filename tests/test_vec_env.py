@@ -130,6 +130,53 @@ def test_attributes_and_methods_of_a_native_batched_env():
     assert env.render_mode is None
 
 
+def test_set_attr_get_attr_and_env_method_reach_the_requested_sync_members_as_dummy_vec_env():
+    """set_attr of an attribute the envs do not have yet creates it (it read every member's
+    current value first, an AttributeError); get_attr and env_method with ``indices`` touch
+    those members alone (env_method ran on every member, changing the others too); an async
+    env, whose ``call`` reaches every member, refuses a subset for env_method."""
+    sync = SB3VecEnvAdapter(gym.make_vec("CartPole-v1", num_envs=3, vectorization_mode="sync",
+                                         vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}))
+    dummy = make_vec_env("CartPole-v1", n_envs=3)
+    for env in (sync, dummy):
+        env.set_attr("tag", 3)
+        env.set_attr("tag", 5, indices=[1])
+        env.set_attr("own", 1, indices=[0])
+        assert env.get_attr("tag") == [3, 5, 3] and env.get_attr("own", indices=[0]) == [1]
+        env.seed(0)
+        env.reset()
+        before = env.get_attr("state", indices=[1, 2])
+        env.env_method("reset", seed=9, indices=[0])
+        assert all(np.array_equal(a, b) for a, b in zip(env.get_attr("state", indices=[1, 2]), before, strict=True))
+    asyn = SB3VecEnvAdapter(gym.make_vec("CartPole-v1", num_envs=2, vectorization_mode="async",
+                                         vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}))
+    try:
+        asyn.set_attr("tag", 3)
+        assert asyn.get_attr("tag") == [3, 3]
+        with pytest.raises(ValueError, match="indices must be None or all of them"):
+            asyn.env_method("reset", indices=[0])
+        assert asyn.env_method("get_wrapper_attr", "tag") == [3, 3]
+    finally:
+        asyn.close()
+
+
+def test_attributes_and_methods_reach_the_env_under_gymnasium_vector_wrappers():
+    """A Gymnasium ``VectorWrapper`` forwards no attribute of the env it wraps: get_attr and
+    env_method raised AttributeError, and set_attr set the wrapper's own attribute, which the
+    env never read."""
+    venv = CounterVectorEnv(3)
+    env = SB3VecEnvAdapter(gym.wrappers.vector.RecordEpisodeStatistics(venv))
+    assert env.get_attr("max_steps") == [5, 5, 5]
+    env.set_attr("max_steps", 4)
+    assert venv.max_steps == 4
+    assert env.env_method("_obs", indices=[0])[0].shape == (3, 3)
+    assert env.get_attr("episode_count") == [0, 0, 0]  # the wrapper's own, outermost first
+    sync = SB3VecEnvAdapter(gym.wrappers.vector.RecordEpisodeStatistics(gym.make_vec(
+        "CartPole-v1", num_envs=2, vectorization_mode="sync", vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP})))
+    sync.set_attr("tag", 2)
+    assert sync.get_attr("tag") == [2, 2] and len(sync.env_method("reset", indices=[1])) == 1
+
+
 def test_rejects_non_vector_env_and_next_step_without_masked_reset():
     with pytest.raises(TypeError, match="VectorEnv"):
         SB3VecEnvAdapter(gym.make("CartPole-v1"))
