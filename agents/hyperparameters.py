@@ -189,8 +189,8 @@ def _kwargs(key: str, value: Any) -> dict:
     return dict(value)
 
 
-def _closest(key: str, valid: list[str]) -> str:
-    close = difflib.get_close_matches(key, valid, n=1)
+def _closest(key: Any, valid: list[str]) -> str:
+    close = difflib.get_close_matches(str(key), valid, n=1)  # a YAML key may be a number or null
     return f"{key!r}" + (f" (did you mean {close[0]!r}?)" if close else "")
 
 
@@ -251,7 +251,7 @@ class Hyperparams:
         gamma = entry.get("gamma", signature["gamma"].default)
         _check("gamma", gamma, *_UNIT)  # first: normalize and reward_shift below use it as a number
         policy = entry.get("policy", "MlpPolicy")
-        if policy not in algo_class.policy_aliases:
+        if not isinstance(policy, str) or policy not in algo_class.policy_aliases:  # a list or mapping is unhashable
             raise ValueError(f"policy: expected one of {sorted(algo_class.policy_aliases)}, got {policy!r}")
 
         normalize = entry.get("normalize", False)
@@ -317,7 +317,7 @@ def _check_normalize(kwargs: dict) -> None:
     from stable_baselines3.common.vec_env import VecNormalize
 
     valid = sorted(set(inspect.signature(VecNormalize.__init__).parameters) - {"self", "venv"})
-    unknown = sorted(set(kwargs) - set(valid))
+    unknown = sorted(set(kwargs) - set(valid), key=str)  # key=str: YAML's keys may be numbers or null
     if unknown:
         raise ValueError(f"normalize: unknown VecNormalize arguments {', '.join(_closest(k, valid) for k in unknown)}")
     for key in ("training", "norm_obs", "norm_reward"):
@@ -335,7 +335,7 @@ def _algo_kwargs(algo: str, algo_class: type, kwargs: dict[str, Any]) -> dict[st
     from stable_baselines3.common.utils import LinearSchedule
 
     valid = sorted(set(inspect.signature(algo_class.__init__).parameters) - {"self", "policy", "env"})
-    unknown = sorted(set(kwargs) - set(valid))
+    unknown = sorted(set(kwargs) - set(valid), key=str)
     if unknown:
         raise ValueError(f"unknown {algo} hyperparameters: {', '.join(_closest(k, valid) for k in unknown)}")
     for reserved in RESERVED_KEYS:
@@ -370,7 +370,7 @@ def _policy_kwargs(algo_class: type, kwargs: dict) -> dict:
     policy_class = algo_class.policy_aliases["MlpPolicy"]
     valid = sorted(set(inspect.signature(policy_class.__init__).parameters)
                    - {"self", "observation_space", "action_space", "lr_schedule"})
-    unknown = sorted(set(kwargs) - set(valid))
+    unknown = sorted(set(kwargs) - set(valid), key=str)
     if unknown:
         raise ValueError(f"policy_kwargs: unknown arguments {', '.join(_closest(k, valid) for k in unknown)} "
                          f"of {policy_class.__name__}")

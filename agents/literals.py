@@ -36,9 +36,10 @@ def dict_string(text: str, what: str) -> dict:
 def _value(node: ast.AST, what: str, text: str) -> Any:
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" \
             and not node.args and all(kw.arg is not None for kw in node.keywords):
-        return {kw.arg: _value(kw.value, what, text) for kw in node.keywords}
+        return _unique([(kw.arg, _value(kw.value, what, text)) for kw in node.keywords], what, text)
     if isinstance(node, ast.Dict) and all(k is not None for k in node.keys):
-        return {_value(k, what, text): _value(v, what, text) for k, v in zip(node.keys, node.values, strict=True)}
+        return _unique([(_value(k, what, text), _value(v, what, text)) for k, v in zip(node.keys, node.values, strict=True)],
+                       what, text)
     if isinstance(node, ast.List):
         return [_value(e, what, text) for e in node.elts]
     if isinstance(node, ast.Tuple):
@@ -50,6 +51,19 @@ def _value(node: ast.AST, what: str, text: str) -> Any:
     except ValueError:
         raise ValueError(f"{what}: cannot read {text!r}: {ast.unparse(node)!r} is not a literal, "
                          "dict(...) or a torch class (nn.<Name>)") from None
+
+
+def _unique(items: list[tuple[Any, Any]], what: str, text: str) -> dict:
+    """``items`` as a dict, refusing a key given twice (``dict(net_arch=[64], net_arch=[256])``
+    would keep the last without a word, as the YAML reader refuses to)."""
+    out: dict = {}
+    for key, value in items:
+        if not isinstance(key, (str, int, float, bool, type(None))):  # a list would be unhashable: a TypeError
+            raise ValueError(f"{what}: cannot read {text!r}: the key {key!r} is not a name or a number")
+        if key in out:
+            raise ValueError(f"{what}: cannot read {text!r}: the key {key!r} is given twice")
+        out[key] = value
+    return out
 
 
 def _torch_class(node: ast.Attribute, what: str, text: str) -> type:
@@ -65,10 +79,14 @@ def _torch_class(node: ast.Attribute, what: str, text: str) -> type:
     if not isinstance(cur, ast.Name) or cur.id not in _MODULE_NAMES:
         raise ValueError(f"{what}: cannot read {text!r}: only nn.<Name> or th.<module>.<Name> may be named, "
                          f"not {dotted!r}")
+    if any(attr.startswith("_") for attr in chain):  # __class__, __base__, __spec__ lead out of torch
+        raise ValueError(f"{what}: cannot read {text!r}: {dotted!r} names a private attribute (only public torch "
+                         "classes, nn.<Name>, may be named)")
     obj: Any = importlib.import_module(_MODULE_NAMES[cur.id])
     for attr in chain:
         obj = getattr(obj, attr, None)
-    if not isinstance(obj, type):
+    # torch's own classes only: torch's modules also hold others' (th.multiprocessing.Process)
+    if not isinstance(obj, type) or not str(getattr(obj, "__module__", "")).split(".")[0] == "torch":
         raise ValueError(f"{what}: cannot read {text!r}: {dotted!r} is not a torch class")
     return obj
 

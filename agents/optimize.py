@@ -92,6 +92,9 @@ DEFAULT_SCENARIOS = "randomized"
 FORBIDDEN_KEYS = ("n_timesteps", "env_kwargs", "eval_env_kwargs", "policy")
 _WORKER: dict[int, str] = {}
 _KINDS = ("float", "int", "categorical")
+#: the most grid points ``(high - low) / step`` a stepped dimension may have: finer grids are
+#: below what doubles resolve, and Optuna's grid arithmetic (28-digit decimals) raises on them mid-study
+MAX_GRID_POINTS = 1e15
 _FINISHED = ("COMPLETE", "PRUNED", "FAIL")
 _CAPPED = ("COMPLETE", "PRUNED")  # the finished trials --max-total-trials counts
 
@@ -170,7 +173,7 @@ def _dimension(key: str, name: str, spec: Any) -> Dimension:
         raise ValueError(f"{key}.type: expected one of {list(_KINDS)}, got {kind!r}")
     allowed = {"type", "choices"} if kind == "categorical" else {"type", "low", "high", "log", "step"} | (
         {"schedule"} if kind == "float" else set())
-    unknown = sorted(set(spec) - allowed)
+    unknown = sorted(set(spec) - allowed, key=str)  # key=str: YAML's keys may be numbers
     if unknown:
         raise ValueError(f"{key}: unknown fields {unknown} for type {kind} (allowed: {sorted(allowed)})")
     if kind == "categorical":
@@ -202,6 +205,12 @@ def _dimension(key: str, name: str, spec: Any) -> Dimension:
         step = _number(f"{key}.step", step, integer)
         if step <= 0:
             raise ValueError(f"{key}.step: expected a number > 0, got {step!r}")
+        if step > high - low:  # Optuna would narrow the range to low alone, with a warning
+            raise ValueError(f"{key}.step: expected a step <= high - low = {high - low!r} (a larger one leaves low "
+                             f"alone to sample), got {step!r}")
+        if (high - low) / step > MAX_GRID_POINTS:
+            raise ValueError(f"{key}.step: expected a step >= (high - low) / {MAX_GRID_POINTS:g} = "
+                             f"{(high - low) / MAX_GRID_POINTS:g} (finer than a float resolves), got {step!r}")
         if log:
             raise ValueError(f"{key}: Optuna takes either step or log, not both")
     schedule = spec.get("schedule")

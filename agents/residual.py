@@ -122,7 +122,7 @@ def parse_residual(value: Any) -> ResidualSpec | None:
         value = dict_string(text, "residual")
     if not isinstance(value, dict):
         raise ValueError(f"residual: expected true/false, a base name {list(BASES)} or a dict, got {value!r}")
-    unknown = sorted(set(value) - {"base", "scale", "observe", "penalty"})
+    unknown = sorted(set(value) - {"base", "scale", "observe", "penalty"}, key=str)
     if unknown:
         raise ValueError(f"residual: unknown keys {unknown} (valid: base, scale, observe, penalty)")
     return ResidualSpec(**value)

@@ -653,3 +653,42 @@ def test_mass_factors_are_checked_as_they_start_not_only_together():
         MagLevEnv(effects="all", disturbances=table)
     MagLevEnv(disturbances=[Disturbance("mass", 10.0, 1.0), Disturbance("mass", 0.1, 1.0)])  # together: 1 at once
     MagLevEnv(disturbances=[Disturbance("mass", 0.5, 1.0), Disturbance("mass", 4.0, 2.0)])  # 0.5 then 2
+
+
+RIG = "data/uaq-levitador/rig.yaml"
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    # YAML keys that are numbers (or bools, null) beside text ones: sorted() raised TypeError '<' not supported
+    ("magnetics: {L1:", "magnetics: {1: 2, L1:", r"plant magnetics of the hyperbolic law must give exactly"),
+    ("  m: 0.018\n", "  m: 0.018\n  1: 2\n  ma: 3\n", r"unknown plant key\(s\) \[1, 'ma'\]"),
+    ("maglev_gym_preset: 1\n", "maglev_gym_preset: 1\n~: 1\nextra: 2\n", r"unknown key\(s\) \[None, 'extra'\]"),
+    # a list or mapping where the law's name goes: TypeError unhashable type
+    ("law: hyperbolic\n  magnetics", "law: [hyperbolic]\n  magnetics", r"unknown plant law \['hyperbolic'\]; valid"),
+    # the drive map's own rules: calibration.load refused these, physics.preset and gym.make ran them
+    ("sample_time: 0.01", "sample_time: -0.01", r"drive.sample_time must be >= 0 s \(0: not known\), got -0.01"),
+    ("sample_time: 0.01", "sample_time: abc", r"drive.sample_time must be a finite number, got 'abc'"),
+    # a plant whose Jacobian overflows (u / R = inf): numpy's "Array must not contain infs or NaNs"
+    ("  R: 3.927093388851613", "  R: 1.0e-300", r"its env section: the plant's fastest mode .*\(inf 1/s.* needs more than 100000"),
+])
+def test_a_preset_file_with_odd_yaml_values_is_refused_naming_the_key(tmp_path, old, new, message):
+    text = open(RIG).read()
+    assert old in text
+    path = tmp_path / "rig.yaml"
+    path.write_text(text.replace(old, new, 1))
+    readers = [lambda: gym.make("MagLev-v0", preset=str(path))]
+    if "env section" not in message:  # physics.preset reads the plant alone
+        readers.append(lambda: physics.preset(str(path)))
+    for make in readers:
+        with pytest.raises(ValueError, match=message):
+            make()
+
+
+def test_keyword_and_reset_option_dicts_with_number_keys_name_them():
+    """Keys of other types beside text ones (a YAML env section's, a dict a script builds): the
+    unknown keys named, not sorted()'s TypeError."""
+    with pytest.raises(TypeError, match=r"unknown sensor option\(s\) \[1, 'nois_v'\]"):
+        gym.make("MagLev-v0", sensor={1: 2, "nois_v": 0.01})
+    env = gym.make("MagLev-v0")
+    with pytest.raises(ValueError, match=r"unknown reset option\(s\) \[1, 'refrence'\]"):
+        env.reset(options={1: 2, "refrence": 0.008})

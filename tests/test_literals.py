@@ -27,6 +27,14 @@ def test_dict_strings_hold_literals_nested_dicts_and_torch_classes():
         ("dict(a=1", "cannot read"),
         ("[1, 2]", "expected dict"),
         ("dict(**x)", "is not a literal"),
+        # dunder chains and other packages' classes reached through torch's modules
+        ("dict(a=nn.Module.__base__)", "names a private attribute"),  # object
+        ("dict(a=th.__spec__.loader.__class__)", "names a private attribute"),
+        ("dict(a=th.multiprocessing.Process)", "is not a torch class"),  # multiprocessing's
+        # a key twice would keep the last without a word (the YAML reader refuses it too)
+        ("dict(net_arch=[64], net_arch=[256])", "the key 'net_arch' is given twice"),
+        ("{'a': 1, 'a': 2}", "the key 'a' is given twice"),
+        ("{[1]: 2}", r"the key \[1\] is not a name or a number"),  # was TypeError: unhashable type
     ],
 )
 def test_dict_strings_refuse_code(text, message):

@@ -392,6 +392,11 @@ def test_a_two_coil_study_is_scored_on_the_two_coil_suite():
     ("{type: float, low: 0.9, high: 0.99, step: 0.01, log: true}", "Optuna takes either step or log, not both"),
     ("{type: categorical, choices: [0.95, 0.98, 0.95]}", "repeats a value"),
     ("{type: float, low: 0.9, high: 0.99, schedule: cosine}", "gamma.schedule: expected linear"),
+    # a step past the range samples low alone; one below float resolution raised decimal.InvalidOperation in Optuna
+    ("{type: float, low: 0.9, high: 0.99, step: 1.0}", r"gamma.step: expected a step <= high - low"),
+    ("{type: float, low: 0.9, high: 0.99, step: 5e-324}", r"gamma.step: expected a step >= \(high - low\) / 1e\+15"),
+    # a key YAML reads as a number: its message, not sorted()'s TypeError
+    ("{type: float, low: 0.9, high: 0.99, 1: 2, lo: 3}", r"gamma: unknown fields \[1, 'lo'\] for type float"),
 ])
 def test_a_search_space_dimension_optuna_cannot_sample_is_refused(tmp_path, spec, message):
     """A zero step, a step together with a log scale, a repeated choice and an unknown

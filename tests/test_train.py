@@ -310,6 +310,22 @@ def test_a_step_budget_reads_as_the_zoo_writes_it():
             Hyperparams.from_entry("ppo", {"n_timesteps": value})
 
 
+@pytest.mark.parametrize(("entry", "message"), [
+    # YAML keys that are numbers, bools (yes: under YAML 1.1) or null: difflib's and sorted()'s TypeErrors
+    ({1: 2}, "unknown ppo hyperparameters: 1"),
+    ({True: 2}, "unknown ppo hyperparameters: True"),
+    ({None: 2, "gama": 0.9}, "unknown ppo hyperparameters: None, 'gama'"),
+    ({"normalize": {1: 2, "norm_ob": True}}, r"normalize: unknown VecNormalize arguments 1, 'norm_ob'"),
+    ({"policy_kwargs": {1: 2, "net_arc": [8]}}, r"policy_kwargs: unknown arguments 1, 'net_arc'"),
+    ({"residual": {1: 2, "bse": "lqr"}}, r"residual: unknown keys \[1, 'bse'\]"),
+    # a list or mapping where the policy's name goes: TypeError unhashable type
+    ({"policy": ["MlpPolicy"]}, r"policy: expected one of \[.*\], got \['MlpPolicy'\]"),
+])
+def test_a_hyperparameter_entry_with_odd_yaml_keys_or_values_is_refused_naming_them(entry, message):
+    with pytest.raises(ValueError, match=message):
+        Hyperparams.from_entry("ppo", entry)
+
+
 def test_cuda_without_a_cuda_device_is_refused(tmp_path, capsys, monkeypatch):
     import torch
 

@@ -26,7 +26,7 @@ import numpy as np
 from ..checks import check_real_array
 from ..physics import PlantParams
 from ..physics.params import drive_duty, drive_voltage, drive_voltage_slope
-from ..physics.preset_file import DRIVE_KEYS, check_delay_samples, read_preset_file
+from ..physics.preset_file import DRIVE_KEYS, check_delay_samples, check_drive_map, read_preset_file
 
 __all__ = ["DriveMap", "Calibration", "load"]
 
@@ -59,14 +59,7 @@ class DriveMap:
                             ("sample_time", self.sample_time), ("knee", self.knee)):
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
                 raise ValueError(f"DriveMap.{name} must be a finite number, got {value!r}")
-        if not self.gain > 0:
-            raise ValueError(f"DriveMap.gain must be > 0 V per command unit, got {self.gain!r}")
-        if not self.sample_time >= 0:
-            raise ValueError(f"DriveMap.sample_time must be >= 0 s (0: not known), got {self.sample_time!r}")
-        if not self.knee >= 0:
-            raise ValueError(f"DriveMap.knee must be >= 0 V (0: the affine map), got {self.knee!r}")
-        if not lo < hi:
-            raise ValueError(f"DriveMap.command_range must be (lo, hi) with lo < hi, got {self.command_range!r}")
+        check_drive_map("DriveMap.", self.gain, (lo, hi), self.sample_time, self.knee)
         check_delay_samples(self.delay_samples, "DriveMap.delay_samples")
         object.__setattr__(self, "command_range", (float(lo), float(hi)))
 

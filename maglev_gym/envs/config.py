@@ -202,7 +202,7 @@ def sub_config(name: str, value: Any) -> Any:
         return ReferenceConfig(value=float(value))
     if isinstance(value, dict):
         valid = [f.name for f in dataclasses.fields(cls)]
-        unknown = sorted(set(value) - set(valid))
+        unknown = sorted(set(value) - set(valid), key=str)  # key=str: a key may be a number
         if unknown:
             raise TypeError(f"unknown {name} option(s) {unknown}; valid: {valid}")
         return cls(**value)
@@ -219,7 +219,7 @@ def _disturbances(value: Any) -> tuple[Disturbance, ...]:
     table = []
     for x in value:
         if isinstance(x, dict):
-            unknown = sorted(set(x) - set(valid))
+            unknown = sorted(set(x) - set(valid), key=str)
             if unknown:
                 raise TypeError(f"unknown disturbance field(s) {unknown} in {x!r}; valid: {valid}")
             x = Disturbance(**x)
@@ -438,7 +438,7 @@ def _with_file_defaults(kwargs: dict[str, Any]) -> dict[str, Any]:
     path = os.fspath(kwargs["preset"])
     defaults = preset_file.read_preset_file(path).env
     allowed = [k for k in VALID_KWARGS if k != "preset"]
-    unknown = sorted(set(defaults) - set(allowed))
+    unknown = sorted(set(defaults) - set(allowed), key=str)
     if unknown:
         raise ValueError(f"preset file {path!r}: unknown env key(s) {unknown}; valid: {allowed}")
     out: dict[str, Any] = dict(defaults)

@@ -306,7 +306,7 @@ class MagLevCore:
         :attr:`start_current_range`."""
         if not isinstance(options, dict):
             raise TypeError(f"reset options must be a dict, got {options!r}")
-        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        unknown = sorted(set(options) - set(RESET_OPTIONS), key=str)  # key=str: a key may be a number
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(RESET_OPTIONS)}")
         n = self._members.shape[0]

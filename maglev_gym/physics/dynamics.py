@@ -393,8 +393,20 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
             X = np.stack([z, np.zeros_like(z), i], axis=1)
             u_min = drive_voltage(members["E"], members["u_offset"], members["u_knee"], 0.0)
             A, _ = model.jacobian_at(members, X, np.clip(members["R"] * i, u_min, u_max))
-        rates = _cache_rates(key, np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1))
+        rates = _cache_rates(key, _largest_rates(A, n, g))
     return rates if params.batch_size else float(rates[0])
+
+
+def _largest_rates(A: np.ndarray, n: int, g: int) -> np.ndarray:
+    """``max |lambda|`` of each of ``n`` plants' ``g`` Jacobians ``A`` (``(n g, k, k)``): inf
+    where a Jacobian is not finite (a current ``u / R`` or a stiffness past the float range, a
+    resistance of 1e-300 ohm), which :func:`_substeps_from` then refuses as too stiff, naming the
+    mode (numpy's ``eigvals`` would raise "Array must not contain infs or NaNs")."""
+    finite = np.isfinite(A).all(axis=(1, 2))
+    largest = np.full(A.shape[0], np.inf)
+    if finite.any():
+        largest[finite] = np.abs(np.linalg.eigvals(A[finite])).max(axis=1)
+    return largest.reshape(n, g).max(axis=1)
 
 
 def _rate_key(kind: bytes, records: bytes) -> bytes:
@@ -431,7 +443,7 @@ def transient_rate(params: PlantParams) -> Any:
         u = np.where(~members["unipolar"] & (np.abs(u_min) > np.abs(u_max)), u_min, u_max)
         X = np.stack([z, np.zeros_like(z), u / members["R"]], axis=1)  # the current that u holds
         A, _ = model.jacobian_at(members, X, u)
-        rates = _cache_rates(key, np.abs(np.linalg.eigvals(A)).max(axis=1).reshape(n, g).max(axis=1))
+        rates = _cache_rates(key, _largest_rates(A, n, g))
     return rates if params.batch_size else float(rates[0])
 
 
@@ -469,8 +481,8 @@ def _mode_rates(params: PlantParams, effects: Any, temperature: Any) -> tuple[np
 def _binding_mode(rest: np.ndarray, transient: np.ndarray) -> tuple[str, float, float]:
     """The mode that asks for more sub-steps (the most demanding member's): its description
     with its rate, the rate [1/s] and its bound on ``|lambda h|``."""
-    at_rest = float(np.max(np.nan_to_num(rest, nan=np.inf)))
-    in_transient = float(np.max(np.nan_to_num(transient, nan=np.inf)))
+    at_rest = float(np.max(np.nan_to_num(rest, nan=np.inf, posinf=np.inf)))
+    in_transient = float(np.max(np.nan_to_num(transient, nan=np.inf, posinf=np.inf)))
     if at_rest / MAX_RATE_STEP >= in_transient / MAX_TRANSIENT_RATE_STEP:
         return f"the plant's fastest mode at rest ({at_rest:.4g} 1/s)", at_rest, MAX_RATE_STEP
     return (f"the plant's fastest mode in a full-duty transient ({in_transient:.4g} 1/s: at rest anywhere in the travel "

@@ -191,7 +191,7 @@ class EffectParams:
     def replace(self, **changes: Any) -> EffectParams:
         """A copy with some fields changed."""
         valid = {f.name for f in dataclasses.fields(self)}
-        unknown = sorted(set(changes) - valid)
+        unknown = sorted(set(changes) - valid, key=str)
         if unknown:
             raise ValueError(f"unknown effect parameter(s) {unknown}; valid: {sorted(valid - {'source'})}")
         return dataclasses.replace(self, **changes)
@@ -354,7 +354,7 @@ def resolve_effects(spec: Any, allowed: tuple[str, ...] = EFFECT_NAMES, *, what:
     for name, values in overrides.items():
         valid = EFFECT_FIELDS.get(name)
         if valid is not None:
-            unknown = sorted(set(values) - set(valid))
+            unknown = sorted(set(values) - set(valid), key=str)
             if unknown:
                 raise ValueError(f"unknown parameter(s) {unknown} of effect {name!r}; valid: {list(valid)}")
         for param, value in values.items():

@@ -147,7 +147,7 @@ def _parse(path: str, data: Any) -> PresetFile:
     where = f"preset file {path!r}"
     if not isinstance(data, dict):
         raise ValueError(f"{where} must hold a mapping with the keys {list(TOP_KEYS)}, got {type(data).__name__}")
-    unknown = sorted(set(data) - set(TOP_KEYS))
+    unknown = sorted(set(data) - set(TOP_KEYS), key=str)  # key=str: YAML's keys may be numbers or null
     if unknown:
         raise ValueError(f"{where}: unknown key(s) {unknown}; valid: {list(TOP_KEYS)}")
     version = data.get("maglev_gym_preset")
@@ -188,14 +188,14 @@ def check_delay_samples(value: Any, what: str) -> int:
 def _check_sensor(where: str, sensor: Mapping[str, Any]) -> None:
     """The sensor section holds only :data:`SENSOR_KEYS` (a typo would pass unseen: nothing in
     the env reads it, the calibration's users do)."""
-    unknown = sorted(set(sensor) - set(SENSOR_KEYS))
+    unknown = sorted(set(sensor) - set(SENSOR_KEYS), key=str)
     if unknown:
         raise ValueError(f"{where}: unknown sensor key(s) {unknown}; valid: {list(SENSOR_KEYS)}")
     for name, keys in SENSOR_KEYS.items():
         part = sensor.get(name) or {}  # ``gap:`` with nothing under it: YAML's null
         if not isinstance(part, dict):
             raise ValueError(f"{where}: sensor.{name} must be a mapping, got {part!r}")
-        unknown = sorted(set(part) - set(keys))
+        unknown = sorted(set(part) - set(keys), key=str)
         if unknown:
             raise ValueError(f"{where}: unknown sensor.{name} key(s) {unknown}; valid: {list(keys)}")
 
@@ -205,7 +205,7 @@ def _check_drive_agrees(where: str, drive: Mapping[str, Any], p: PlantParams) ->
     (``E = gain (c_hi - c_lo)``, ``u_offset = offset + gain c_lo``, ``u_knee = knee``, to 1e-9
     relative): a file edited on one side only is refused, whoever reads it (the env runs the
     plant's drive, the calibration's users the map)."""
-    unknown = sorted(set(drive) - set(DRIVE_KEYS))
+    unknown = sorted(set(drive) - set(DRIVE_KEYS), key=str)
     if unknown:
         raise ValueError(f"{where}: unknown drive key(s) {unknown}; valid: {list(DRIVE_KEYS)}")
     check_delay_samples(drive.get("delay_samples", 0), f"{where}: drive.delay_samples")
@@ -216,6 +216,9 @@ def _check_drive_agrees(where: str, drive: Mapping[str, Any], p: PlantParams) ->
     offset = _number(where, "drive.offset", drive.get("offset"))
     lo, hi = (_number(where, "drive.command_range", c) for c in rng)
     knee = _number(where, "drive.knee", drive.get("knee", 0.0))
+    # the map's own rules, so that physics.preset and gym.make refuse what calibration.load does
+    check_drive_map(f"{where}: drive.", gain, (lo, hi), _number(where, "drive.sample_time", drive.get("sample_time", 0.0)),
+                    knee)
     for name, mine, plant in (("E", gain * (hi - lo), float(p.E)), ("u_offset", offset + gain * lo, float(p.u_offset)),
                               ("u_knee", knee, float(p.u_knee))):
         if not math.isclose(mine, plant, rel_tol=1e-9, abs_tol=1e-12):
@@ -223,6 +226,21 @@ def _check_drive_agrees(where: str, drive: Mapping[str, Any], p: PlantParams) ->
                 f"{where}: the drive map gives {name} = {mine!r} but plant.{name} = {plant!r}; the plant's drive must "
                 "be the drive map's (E = gain * span, u_offset = offset + gain * lo, u_knee = knee)"
             )
+
+
+def check_drive_map(prefix: str, gain: float, command_range: tuple[float, float], sample_time: float,
+                    knee: float) -> None:
+    """A command-to-volts map's rules (finite numbers already): ``gain > 0``, ``sample_time >=
+    0``, ``knee >= 0``, ``command_range`` ``(lo, hi)`` with ``lo < hi``. ``ValueError`` naming the
+    field after ``prefix`` (``"DriveMap."``, ``"preset file 'rig.yaml': drive."``)."""
+    if not gain > 0:
+        raise ValueError(f"{prefix}gain must be > 0 V per command unit, got {gain!r}")
+    if not sample_time >= 0:
+        raise ValueError(f"{prefix}sample_time must be >= 0 s (0: not known), got {sample_time!r}")
+    if not knee >= 0:
+        raise ValueError(f"{prefix}knee must be >= 0 V (0: the affine map), got {knee!r}")
+    if not command_range[0] < command_range[1]:
+        raise ValueError(f"{prefix}command_range must be (lo, hi) with lo < hi, got {tuple(command_range)!r}")
 
 
 def _number(where: str, key: str, value: Any) -> float:
@@ -243,19 +261,19 @@ def _plant(where: str, plant: Any, name: str, source: str) -> PlantParams:
     if not isinstance(plant, dict):
         raise ValueError(f"{where}: plant must be a mapping of the plant's parameters, got {plant!r}")
     allowed = (*PLANT_NUMBERS, "unipolar", "law", "magnetics")
-    unknown = sorted(set(plant) - set(allowed))
+    unknown = sorted(set(plant) - set(allowed), key=str)
     if unknown:
         raise ValueError(f"{where}: unknown plant key(s) {unknown}; valid: {list(allowed)}")
     missing = [k for k in PLANT_REQUIRED if k not in plant]
     if missing:
         raise ValueError(f"{where}: plant is missing {missing} (required: {list(PLANT_REQUIRED)})")
     law_name = plant["law"]
-    if law_name not in LAW_CLASSES:
+    if not isinstance(law_name, str) or law_name not in LAW_CLASSES:  # a list or mapping is unhashable
         raise ValueError(f"{where}: unknown plant law {law_name!r}; valid: {list(LAW_CLASSES)}")
     cls = LAW_CLASSES[law_name]
     law_fields = [f.name for f in dataclasses.fields(cls)]
     mag = plant["magnetics"]
-    if not isinstance(mag, dict) or sorted(mag) != sorted(law_fields):
+    if not isinstance(mag, dict) or set(mag) != set(law_fields):
         raise ValueError(f"{where}: plant magnetics of the {law_name} law must give exactly {law_fields}, got {mag!r}")
     values = {**PLANT_DEFAULTS, **{k: v for k, v in plant.items() if k not in ("law", "magnetics")}}
     numbers = {k: _number(where, f"plant.{k}", values[k]) for k in PLANT_NUMBERS}
