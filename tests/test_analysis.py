@@ -339,6 +339,24 @@ def test_duty_step_equals_the_same_voltage_step():
     np.testing.assert_allclose(by_duty.linear.x, by_voltage.linear.x, rtol=1e-9, atol=1e-15)
 
 
+def test_responses_take_a_bipolar_drives_negative_inputs():
+    # a bipolar drive's duties span [-1, 1] (volts [-E, E]): the equilibrium a negative duty
+    # holds (a negative current, the force goes with i^2) is the responses' operating point too
+    p = physics.preset("hafner").replace(bipolar=True)
+    eq = physics.equilibrium(p, duty=-0.3)
+    assert eq.voltage == pytest.approx(-18.0)
+    t = np.linspace(0.0, 0.01, 11)
+    held = responses.linear_response(p, eq, t, eq.voltage)
+    np.testing.assert_allclose(held.x, np.broadcast_to(eq.x[:, None], held.x.shape), rtol=0, atol=1e-12)
+    by_voltage = responses.compare_step(p, eq, -0.18, duration=0.02)
+    by_duty = responses.compare_step(p, eq, -0.003, input="duty", duration=0.02)
+    np.testing.assert_allclose(by_duty.nonlinear.x, by_voltage.nonlinear.x, rtol=1e-12, atol=1e-15)
+    with pytest.raises(ValueError, match=r"voltage -60\.5 V is outside the drive's range \[-60, 60\] V"):
+        responses.compare_step(p, eq, -42.5)
+    with pytest.raises(ValueError, match=r"duty -1\.1 is outside the drive's range \[-1, 1\]"):
+        responses.compare_step(p, eq, -0.8, input="duty")
+
+
 def test_responses_refuse_bad_input(textbook):
     p, eq = textbook
     with pytest.raises(ValueError, match=r"voltage 12\.5 V is outside the drive's range \[0, 12\] V"):

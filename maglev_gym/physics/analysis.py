@@ -45,7 +45,7 @@ from .dynamics import (
 from .effects import ALPHA_COPPER, T_REF
 from .magnetics import TEXTBOOK_MIN_GAP, TextbookMagnetics
 from .model import STATE_NAMES
-from .params import PlantParams, drive_voltage
+from .params import PlantParams, drive_voltage, lowest_duty
 
 __all__ = [
     "INPUT_NAMES",
@@ -252,7 +252,7 @@ def equilibrium(
         # the drive's reach: duty in [w_min, 1] (w_min = -1 for a bipolar drive), its volts
         # between u(w_min) and u(1); a current of either sign holds the ball (the force goes
         # with i^2) where the plant has no freewheeling diode, else only a positive one
-        w_min = -1.0 if p.bipolar else 0.0
+        w_min = lowest_duty(p.bipolar)
         u_lo, u_hi = np.asarray(p.coil_voltage(w_min)), np.asarray(p.coil_voltage(1.0))
         u_floor = u_lo if not p.unipolar else np.maximum(u_lo, 0.0)
         if np.any(u_floor < 0):
@@ -334,7 +334,7 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
     batch = (p.batch_size,) if p.batch_size else ()
     d2 = None if duty2 is None else check_finite("duty2", duty2)
     if d2 is not None:
-        w2_min = -1.0 if p.bipolar else 0.0
+        w2_min = lowest_duty(p.bipolar)
         if np.any((d2 < w2_min) | (d2 > 1.0)):
             raise ValueError(f"duty2 {duty2!r} is outside winding 2's drive range [{w2_min:g}, 1]")
         try:
@@ -377,7 +377,7 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
     if np.any(~np.isfinite(i1)):
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m: the saturated core's force cannot hold the ball")
     w = np.stack([w1, w2]) if two else w1[None]
-    w_min = np.where(plants["bipolar"], -1.0, 0.0)
+    w_min = lowest_duty(plants["bipolar"])
     if duty2 is not None and np.any(w1 <= w_min + 1e-12):  # the search for w1 ended at its lower bound
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m with duty2 = {duty2!r}: winding 2 alone pulls harder "
                          f"than the ball's weight, so winding 1 would need a duty below {float(np.max(w_min)):g}; allowed: a smaller duty2")

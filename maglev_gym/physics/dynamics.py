@@ -42,7 +42,7 @@ from .effects import (
     plant_overrides,
     resolve_effects,
 )
-from .params import PlantParams, drive_voltage
+from .params import PlantParams, drive_voltage, lowest_duty
 
 __all__ = [
     "MAX_CURRENT",
@@ -265,7 +265,7 @@ def _check_ranges(plants: np.ndarray, z: np.ndarray, U: np.ndarray) -> None:
     bad = (z < 0.0) | (z > z_max)
     if bad.any():
         raise ValueError(f"state gap z = {z[bad][:5].tolist()} m is outside the travel [0, z_max = {z_max[bad][:5].tolist()}] m")
-    w_min = np.where(plants["bipolar"], -1.0, 0.0)
+    w_min = lowest_duty(plants["bipolar"])
     lo, hi = (drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"], w) for w in (w_min, 1.0))
     bad = (U < lo[:, None]) | (U > hi[:, None])
     if bad.any():
@@ -385,7 +385,7 @@ def fastest_rate(params: PlantParams, effects: Any = None, temperature: Any = No
             i1 = np.nan_to_num(rest[:, 0], nan=0.0) * scale
             i2 = rest[:, 1] * scale
             X = np.stack([z, np.zeros_like(z), i1, i2, T], axis=1)
-            w = np.clip(np.nan_to_num(rest[:, 2:4], nan=1.0, posinf=1.0), np.where(members["bipolar"], -1.0, 0.0)[:, None], 1.0)
+            w = np.clip(np.nan_to_num(rest[:, 2:4], nan=1.0, posinf=1.0), lowest_duty(members["bipolar"])[:, None], 1.0)
             U = drive_voltage(members["E"][:, None], members["u_offset"][:, None], members["u_knee"][:, None], w)
             A, _ = unsaturated(model.full_jacobian_at, members, X, U)
         else:
@@ -439,7 +439,7 @@ def transient_rate(params: PlantParams) -> Any:
         z = (TRANSIENT_GAPS[None, :] * plants["z_max"][:, None]).reshape(-1)
         knobs = members["E"], members["u_offset"], members["u_knee"]
         u_max = drive_voltage(*knobs, 1.0)
-        u_min = drive_voltage(*knobs, np.where(members["bipolar"], -1.0, 0.0))
+        u_min = drive_voltage(*knobs, lowest_duty(members["bipolar"]))
         u = np.where(~members["unipolar"] & (np.abs(u_min) > np.abs(u_max)), u_min, u_max)
         X = np.stack([z, np.zeros_like(z), u / members["R"]], axis=1)  # the current that u holds
         A, _ = model.jacobian_at(members, X, u)

@@ -318,6 +318,13 @@ def _on_arrays(loop: Any, *values: Any) -> Any:
     return out.reshape(shape) if shape else out[0]
 
 
+def lowest_duty(bipolar: Any) -> Any:
+    """The drive's lowest duty ``w_min``: -1 for a bipolar drive (an H-bridge reverses the coil
+    voltage), else 0 (duty in ``[w_min, 1]``); a float for a flag, an array for an array of them."""
+    out = np.where(bipolar, -1.0, 0.0)
+    return float(out) if out.ndim == 0 else out
+
+
 def drive_voltage(E: Any, u_offset: Any, u_knee: Any, duty: Any) -> Any:
     """The drive's coil voltage [V] at duty ``w``, on arrays (broadcast): the compiled
     :func:`~.model.coil_voltage`'s map ``x = E w + u_offset`` through the knee

@@ -51,7 +51,7 @@ from .analysis import (
 )
 from .dynamics import MAX_SUBSTEPS, check_finite, rk4_step
 from .modal import MAX_GROWTH, step_closed_form
-from .params import PlantParams
+from .params import PlantParams, lowest_duty
 
 __all__ = [
     "Response",
@@ -117,9 +117,12 @@ def _operating_input(eq: Equilibrium, input: str) -> np.ndarray:
 
 
 def _input_range(params: PlantParams, input: str) -> tuple[float, float]:
+    """The drive's duties ``[w_min, 1]`` (``w_min = -1`` for a bipolar drive, else 0), or their
+    volts ``[u(w_min), u(1)]``: the range :func:`.dynamics.derivatives` takes."""
+    w_min = lowest_duty(params.bipolar)
     if input == "duty":
-        return 0.0, 1.0
-    return float(params.coil_voltage(0.0)), float(params.coil_voltage(1.0))
+        return w_min, 1.0
+    return float(params.coil_voltage(w_min)), float(params.coil_voltage(1.0))
 
 
 def _check_input_values(params: PlantParams, u: np.ndarray, input: str) -> None:
