@@ -55,18 +55,21 @@ def model_file_algo(path: str | Path) -> str:
 
     TD3 and DDPG share a policy class; a model whose policy is updated every step
     (``policy_delay`` 1) is called ``ddpg``. ``ValueError`` for a file that is not a readable
-    SB3 model."""
+    SB3 model, or one of another algorithm than :data:`ALGOS` (DQN, CrossQ, TRPO, RecurrentPPO...),
+    which none of their classes loads."""
     data = _model_data(Path(path))
     module = str(data["policy_class"].get("__module__", ""))
-    if "sb3_contrib.tqc" in module:
+    if module.startswith("sb3_contrib.tqc."):
         return "tqc"
-    if ".sac." in module:
+    if module.startswith("stable_baselines3.sac."):
         return "sac"
-    if ".td3." in module:
+    if module.startswith("stable_baselines3.td3."):
         return "ddpg" if data.get("policy_delay") == 1 else "td3"
-    if "clip_range" in data:
-        return "ppo"
-    return "a2c"
+    # PPO, A2C and sb3-contrib's TRPO share SB3's ActorCriticPolicy: told apart by what they save
+    if module == "stable_baselines3.common.policies" and "cg_damping" not in data:
+        return "ppo" if "clip_range" in data else "a2c"
+    raise ValueError(f"{path} holds a model of another algorithm than {', '.join(ALGOS)} (its policy class is from "
+                     f"{module or 'an unnamed module'})")
 
 
 def model_file_action_shape(path: str | Path) -> tuple[int, ...] | None:

@@ -83,7 +83,7 @@ def _range(text: str) -> tuple[float, float]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected LO,HI, got {text!r}") from None
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise argparse.ArgumentTypeError(f"expected LO,HI with LO < HI, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected finite LO,HI with LO < HI, got {text!r}")
     return lo, hi
 
 

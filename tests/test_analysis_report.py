@@ -128,6 +128,8 @@ def test_two_coil_transfer_functions_match_the_mimo_system(tmp_path):
         (["--step", "6"], "outside the drive's range"),
         (["--voltage", "13"], "needs duty > 1"),
         (["--step", "nan"], "expected finite numbers"),
+        (["--step", "a,b"], "argument --step: expected comma-separated numbers, got 'a,b'"),
+        (["--preset", "mls", "--duty", "1.5"], "duty 1.5 is outside the drive's [0, 1]"),
         (["--voltage", "abc"], "argument --voltage: expected a number, got 'abc'"),
         (["--dx0", "0.01,0"], "x0 must hold 3 values"),
         (["--duration", "0"], "expected a finite number > 0"),
@@ -277,6 +279,12 @@ def test_negative_values_in_scientific_notation_and_duty2_zero_are_read(capsys):
     assert analysis.main(["--voltage", "7", "--dx0", "-0.001,0,0", "--duration", "0.05"]) == 0
     assert "from x(0) - x0 = (-0.001, 0, 0)" in capsys.readouterr().out
     assert analysis.main(["--plant", "two-coil", "--duty2", "0", "--duration", "0.05"]) == 0
+
+
+def test_the_equilibrium_is_found_for_a_duty(capsys):
+    """--duty (the one operating-point option no test gave): the gap that duty holds."""
+    assert analysis.main(["--preset", "mls", "--duty", "0.5", "--duration", "0.05"]) == 0
+    assert "coil voltage u0 = 6.095 V, duty w0 = 0.5" in capsys.readouterr().out
 
 
 def test_a_kill_while_a_folder_is_written_removes_it_and_exits_130(tmp_path, capsys):

@@ -430,6 +430,67 @@ def test_command_line_writes_the_preset_and_the_report(synthetic: dict, tmp_path
     assert exc.value.code == 2 and not (tmp_path / "none.yaml").exists()
 
 
+def test_command_line_exits_3_and_writes_nothing_when_the_logs_do_not_identify(tmp_path: Path, capsys) -> None:
+    """The textbook plant's scale valley (test_electrical_scale_without_a_fixed_value_is_refused)
+    from the command line: the explanation, exit status 3 and no preset or report."""
+    p = physics.preset("textbook").replace(u_offset=-0.5)
+    rng = np.random.default_rng(3)
+    t = np.arange(600) * 0.002
+    command = np.repeat(rng.uniform(2.0, 9.0, 60), 10)
+    gap = np.full(t.size, 0.01)
+    current = simulate_current(p.replace(E=12.0), t, gap, np.zeros_like(t), command / 10.0, i0=1.0)
+    log = tmp_path / "steps.csv"
+    log.write_text("t,gap,i,u\n" + "\n".join(f"{a},{b},{c},{d}" for a, b, c, d in
+                                               zip(t, gap, current + rng.normal(0, 1e-3, t.size), command, strict=True)) + "\n")
+    out, report = tmp_path / "fit.yaml", tmp_path / "report"
+    code = cli.main([str(log), "--columns", "t=t,gap=gap,current=i,command=u", "--law", "textbook", "--mass", str(float(p.m)),
+                     "--fix", f"K={float(p.magnetics.K)}", "--delay", "0", "--unipolar", "no", "--command-range", "0,10",
+                     "--travel", "0.03", "--drive", "affine", "--out", str(out), "--report", str(report)])
+    err = capsys.readouterr().err
+    assert code == 3 and "trade off" in err and err.rstrip().endswith("nothing written.")
+    assert not out.exists() and not report.exists()
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--fix", "a=1", "--fix", "a=2"], "--fix: 'a' is given twice (1 and 2)"),
+    (["--fix", "a=nan"], "argument --fix: a='nan': expected a finite number, got 'nan'"),
+    (["--command-range", "5,1"], "argument --command-range: expected finite LO,HI with LO < HI, got '5,1'"),
+    (["--command-range", "-60,inf"], "argument --command-range: expected finite LO,HI with LO < HI, got '-60,inf'"),
+    (["--command-range", "a"], "argument --command-range: expected LO,HI, got 'a'"),
+    (["--delay", "1.5"], "argument --delay: expected 'auto' or an integer >= 0, got '1.5'"),
+    (["--unipolar", "maybe"], "argument --unipolar: expected one of ['auto', 'yes', 'no'], got 'maybe'"),
+    (["--max-delay", "-1"], "--max-delay must be >= 0, got -1"),
+    (["--force-table", "f.csv"], "--base, --force-table and --inductance-table fit a law without logs"),
+])
+def test_command_line_refuses_bad_options_in_one_line(tmp_path: Path, capsys, argv: list, message: str) -> None:
+    """Options no other test gave wrong: each an error naming it, exit status 2, nothing written."""
+    out = tmp_path / "fit.yaml"
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["log.csv", "--columns", "t=t,gap=y,current=i,command=u", "--mass", "0.018", *argv, "--out", str(out)])
+    assert exc.value.code == 2 and message in capsys.readouterr().err and not out.exists()
+
+
+def test_law_tables_from_the_command_line(tmp_path: Path, capsys) -> None:
+    """--force-table on --base mls: a preset the env runs, the base's law kept unless --law
+    names it; the default law (hyperbolic) is not mls's, which is one line, nothing written."""
+    force = str(ROOT / "data" / "inteco-mls" / "force.csv")
+    out = tmp_path / "refit.yaml"
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--base", "mls", "--force-table", force, "--out", str(out)])
+    assert exc.value.code == 2 and "the base has 'exponential', not 'hyperbolic'" in capsys.readouterr().err
+    assert not out.exists()
+    assert cli.main(["--base", "mls", "--law", "exponential", "--force-table", force, "--fix", "L_inf=0.1",
+                     "--name", "refit", "--out", str(out), "--report", str(tmp_path / "report")]) == 0
+    printed = capsys.readouterr().out
+    assert "| L_inf | 0.1 | 0.1 | - | H | fixed |" in printed and f"wrote {out}, {tmp_path / 'report'}" in printed
+    assert {q.name for q in (tmp_path / "report").iterdir()} == {"report.md", "results.json", "law_fit.png"}
+    refit = physics.preset(str(out))
+    assert refit.name == "refit" and refit.m == physics.preset("mls").m
+    env = gym.make("MagLev-v0", preset=str(out))
+    env.reset(seed=0)
+    assert np.all(np.isfinite(env.step(env.action_space.sample())[0]))
+
+
 # ------------------------------------------------------------------ item 5: mls law
 def test_one_mls_law_cannot_match_both_the_force_and_the_inductance() -> None:
     data = ROOT / "data" / "inteco-mls"

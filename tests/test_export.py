@@ -44,8 +44,11 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     assert train.main(["--algo", "ppo", *COMMON, "-f", str(logs), "--env-kwargs", "preset:'hafner'",
                        "drive:dict(bipolar=True)", "-params", "n_steps:64", "batch_size:64", "n_epochs:1",
                        "policy_kwargs:dict(net_arch=dict(pi=[16], vf=[16]))"]) == 0
+    # a TD3 (DDPG's actor too): mu ends in tanh itself, no latent_pi (its export was untested)
+    assert train.main(["--algo", "td3", *COMMON, "-f", str(logs), "-params", "learning_starts:64", "batch_size:32",
+                       "buffer_size:1000", "gradient_steps:1", "policy_kwargs:dict(net_arch=[16])"]) == 0
     return {"ppo": logs / "ppo" / "MagLev-v0_1", "sac": logs / "sac" / "MagLev-v0_1", "sac-plain": logs / "sac" / "MagLev-v0_2",
-            "ppo-bipolar": logs / "ppo" / "MagLev-v0_2"}
+            "ppo-bipolar": logs / "ppo" / "MagLev-v0_2", "td3": logs / "td3" / "MagLev-v0_1"}
 
 
 @pytest.mark.parametrize(("target", "env_kwargs"), [
@@ -57,6 +60,7 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     ("sac", {}),
     ("sac-plain", {}),
     ("ppo-bipolar", {}),
+    ("td3", {}),
 ])
 def test_exports_reproduce_the_python_policy(tmp_path, runs, target, env_kwargs):
     source = runs.get(target, target)
@@ -74,6 +78,9 @@ def test_exports_reproduce_the_python_policy(tmp_path, runs, target, env_kwargs)
         assert spec.agent_obs_dim == 16  # the observation and the controller's 8 features
     if target == "sac-plain":
         assert spec.links == ("normalize",) and spec.mapping == "duty" and spec.squash and spec.action_low == 0.0
+    if target == "td3":
+        assert spec.mapping == "duty" and spec.squash and spec.lqr is None
+        assert [la.kind for la in spec.layers][-2:] == ["linear", "tanh"]  # the actor's own tanh, once
     if target == "lqr":
         drive = env_kwargs.get("drive", {})
         assert spec.lqr.delay == drive.get("delay_steps", 0) and len(spec.lqr.grid) == 1

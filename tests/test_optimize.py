@@ -316,6 +316,24 @@ def _run(settings, objective):
                      algo="ppo", verbose=0)
 
 
+def test_a_worker_short_of_the_cap_says_who_writes_the_reports(tmp_path, capsys):
+    """--n-trials below --max-total-trials, no other worker: no reports yet, and the worker
+    says which run writes them; the next worker's last trial reaches the cap and writes them."""
+    from agents.optimize import run_study
+
+    settings = _settings(tmp_path, n_trials=1, max_total_trials=2)
+    for k, value in enumerate((1.0, 0.5)):
+        assert run_study(settings, _scored(value), seed=0, base_entry={}, env_id="MagLev-v0", n_timesteps=10, n_envs=1,
+                         algo="ppo", verbose=1) == 0
+        out = capsys.readouterr().out
+        if k == 0:
+            assert "1 of the study's --max-total-trials 2 trials have finished: the worker that finishes the last one " \
+                   "writes the reports (or run again with --n-trials 0)" in out
+            assert not (settings.study_folder / "best.json").exists()
+        else:
+            assert "reports written to" in out and (settings.study_folder / "best.json").is_file()
+
+
 def test_a_study_that_does_not_minimise_one_value_is_refused(tmp_path):
     """A study made elsewhere to maximise was joined, and its worst trial exported as the best."""
     from agents.optimize import open_storage

@@ -136,6 +136,31 @@ def test_resume_restores_normalisation_and_counts(tmp_path):
     assert find_runs(tmp_path / "nowhere") == []
 
 
+def test_a_saved_replay_buffer_is_continued_and_its_envs_checked(tmp_path, capsys):
+    """--save-replay-buffer writes replay_buffer.pkl beside the final model; --trained-agent
+    loads it, and refuses one of another --n-envs in one line, before a run folder exists."""
+    first = _run(tmp_path, "sac", "--save-replay-buffer", steps=300)
+    assert (first / "replay_buffer.pkl").is_file()
+    second = _run(tmp_path, "sac", "--trained-agent", str(first / "MagLev-v0.zip"), steps=200)
+    assert load_model(second / "MagLev-v0.zip").model.num_timesteps == 500
+    argv = ["--algo", "sac", "-n", "200", "-f", str(tmp_path / "logs"), *COMMON, "--n-envs", "3", *ENV_KW,
+            "-params", *FAST["sac"], "policy_kwargs:dict(net_arch=[16])", "--trained-agent", str(first / "MagLev-v0.zip")]
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        train.main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and err.count("\n") == 1
+    assert "its replay buffer (replay_buffer.pkl) holds 2 envs' transitions; this run has --n-envs 3 (give --n-envs 2)" in err
+    assert sorted(p.name for p in (tmp_path / "logs" / "sac").iterdir()) == ["MagLev-v0_1", "MagLev-v0_2"]
+
+
+def test_a_dummy_vec_env_run_trains_and_saves(tmp_path):
+    """--vec-env dummy: a DummyVecEnv of single envs in place of the batched one (for comparison)."""
+    run = _run(tmp_path, "ppo", "--vec-env", "dummy", "--log-interval", "1", steps=128)
+    assert json.loads((run / "training.json").read_text())["steps_trained"] == 128
+    assert yaml.safe_load((run / "args.yml").read_text())["vec_env"] == "dummy"
+
+
 def test_final_evaluation_compares_with_lqr_in_strict_json(tmp_path, capsys, monkeypatch):
     """train.py's final evaluation is compare_with_baselines (the README says so); its
     evaluation.json is strict JSON: a settling time that does not exist is null, not NaN."""
@@ -290,6 +315,26 @@ def test_bad_trained_agents_fail_before_training(tmp_path, capsys, monkeypatch, 
     # a normalised run without its statistics would start fresh ones under a model that learnt on others
     err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(model_files / "ppo.zip")])
     assert "no VecNormalize statistics (vecnormalize.pkl) lie beside the model" in err
+
+
+def test_a_model_of_another_algorithm_is_named_not_taken_for_a2c(tmp_path, capsys, monkeypatch):
+    """A DQN or TRPO model file (TRPO shares SB3's ActorCriticPolicy with PPO and A2C) was read
+    as a2c: train.py said to continue it with --algo a2c, whose load then failed with a TypeError."""
+    import gymnasium as gym
+    from sb3_contrib import TRPO
+    from stable_baselines3 import DQN
+
+    from agents.algorithms import model_file_algo
+
+    DQN("MlpPolicy", gym.make("CartPole-v1"), learning_starts=0, buffer_size=100,
+        policy_kwargs={"net_arch": [8]}, device="cpu").save(tmp_path / "dqn.zip")
+    TRPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=16, batch_size=16, policy_kwargs={"net_arch": [8]},
+         device="cpu").save(tmp_path / "trpo.zip")
+    for name, module in (("dqn", "stable_baselines3.dqn.policies"), ("trpo", "stable_baselines3.common.policies")):
+        with pytest.raises(ValueError, match=rf"holds a model of another algorithm than a2c, .* \(its policy class is from {module}\)"):
+            model_file_algo(tmp_path / f"{name}.zip")
+        err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(tmp_path / f"{name}.zip")])
+        assert "another algorithm than a2c, ddpg, ppo, sac, td3, tqc" in err and "--algo a2c" not in err
 
 
 def test_the_optimisation_only_options_are_the_parsers_optimisation_group():
