@@ -36,7 +36,13 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
-from agents.algorithms import ALGOS, OFF_POLICY, model_file_algo, model_file_observation_shape
+from agents.algorithms import (
+    ALGOS,
+    OFF_POLICY,
+    model_file_algo,
+    model_file_ent_coef,
+    model_file_observation_shape,
+)
 from agents.cli import ArgumentParser, DefaultsHelpFormatter, integer, positive_integer
 from agents.hyperparameters import Hyperparams, load_entry
 from agents.literals import cli_value, dict_string
@@ -354,8 +360,17 @@ class TrainConfig:
                 "env_id": self.env_id, "run_folder": str(run_dir), "wrappers": list(self.wrappers)}
 
     def config_record(self) -> dict:
-        """``config.yml``: the hyperparameter entry used, in the file's own format."""
-        return {self.env_id: {**self.entry, "n_timesteps": self.n_timesteps, "n_envs": self.n_envs}}
+        """``config.yml``: the hyperparameter entry used, in the file's own format. A continued
+        model keeps its network (:func:`build_model` applies no ``policy_kwargs``): its run's
+        ``policy_kwargs`` are recorded (none there: SB3's network), so that the file re-used as
+        ``--hyperparams`` builds that network; a model without a ``config.yml`` keeps this run's."""
+        entry = dict(self.entry)
+        saved = run_config(self.trained_agent) if self.trained_agent is not None else None
+        if saved is not None:
+            entry.pop("policy_kwargs", None)
+            if "policy_kwargs" in saved:
+                entry["policy_kwargs"] = saved["policy_kwargs"]
+        return {self.env_id: {**entry, "n_timesteps": self.n_timesteps, "n_envs": self.n_envs}}
 
 
 def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwargs: dict) -> StudySettings:
@@ -596,7 +611,8 @@ def build_model(config: TrainConfig, env: VecEnv) -> BaseAlgorithm:
                          f"are {list(config.wrappers)}: its actions and observations would mean other things "
                          "(give the run's residual, normalize_actions, frame_stack and normalize settings)")
     _check_same_wrapper_settings(config)
-    if "policy_kwargs" in kwargs and config.verbose > 0:
+    _check_entropy_coefficient(config.trained_agent, kwargs)
+    if "policy_kwargs" in kwargs and config.verbose > 0 and kwargs["policy_kwargs"] != _saved_policy_kwargs(config):
         print(f"[train.py] --trained-agent: the saved network is continued; policy_kwargs {kwargs['policy_kwargs']} "
               "are not applied")
     shape = model_file_observation_shape(config.trained_agent)
@@ -607,12 +623,49 @@ def build_model(config: TrainConfig, env: VecEnv) -> BaseAlgorithm:
     model = cls.load(config.trained_agent, env=env, device=config.device, seed=config.seed, **kwargs)
     buffer = replay_buffer_for(config.trained_agent)
     if hasattr(model, "load_replay_buffer") and buffer is not None:
+        size = int(model.replay_buffer.buffer_size)  # per env, as this run's buffer_size makes it
         model.load_replay_buffer(buffer)
         saved = int(getattr(model.replay_buffer, "n_envs", config.n_envs))
         if saved != config.n_envs:
             raise ValueError(f"--trained-agent {config.trained_agent}: its replay buffer ({buffer.name}) holds {saved} envs' "
                              f"transitions; this run has --n-envs {config.n_envs} (give --n-envs {saved})")
+        # the loaded buffer replaces the one this run's buffer_size made: another size would be
+        # recorded in config.yml and never used
+        held = int(model.replay_buffer.buffer_size)
+        if held != size:
+            raise ValueError(f"--trained-agent {config.trained_agent}: its replay buffer ({buffer.name}) holds up to "
+                             f"{held * saved} transitions; this run gives buffer_size {kwargs.get('buffer_size')!r} "
+                             f"(give buffer_size {held * saved})")
     return model
+
+
+def _check_entropy_coefficient(path: Path, kwargs: dict) -> None:
+    """SAC and TQC: a model whose entropy coefficient is learnt (``ent_coef: auto...``) continues
+    with a learnt one, a fixed one with a fixed one (its value may change); SB3 cannot load the
+    one into the other (a ``KeyError`` or ``AttributeError`` from inside its loading)."""
+    saved = model_file_ent_coef(path)
+    if saved is None or "ent_coef" not in kwargs:  # none (TD3, DDPG), or SB3 takes the saved value
+        return
+
+    def learnt(value: Any) -> bool:
+        return isinstance(value, str) and value.startswith("auto")
+
+    given = kwargs["ent_coef"]
+    if learnt(saved) != learnt(given):
+        raise ValueError(f"ent_coef: --trained-agent {path} was trained with ent_coef {saved!r} "
+                         f"({'learnt' if learnt(saved) else 'fixed'}); this run gives {given!r}: a "
+                         + ("learnt coefficient continues learnt (give ent_coef 'auto': it goes on from its value)"
+                            if learnt(saved) else "fixed coefficient continues fixed (give ent_coef as a number)"))
+
+
+def _saved_policy_kwargs(config: TrainConfig) -> Any:
+    """The ``policy_kwargs`` of the continued model's run (its ``config.yml``, read), ``{}`` for
+    none there (SB3's network), None without a readable ``config.yml``."""
+    saved = run_config(config.trained_agent)
+    try:
+        return Hyperparams.from_entry(config.algo, saved).algo_kwargs.get("policy_kwargs", {}) if saved is not None else None
+    except ValueError:
+        return None
 
 
 #: VecNormalize's keyword defaults (SB3's), against which a run's ``normalize`` settings compare

@@ -11,7 +11,7 @@ import zipfile
 from pathlib import Path
 
 __all__ = ["ALGOS", "OFF_POLICY", "get_algo_class", "model_file_action_shape", "model_file_algo",
-           "model_file_observation_shape"]
+           "model_file_ent_coef", "model_file_observation_shape"]
 
 #: algorithm names accepted by train.py (lower case, as in rl-baselines3-zoo)
 ALGOS = ("a2c", "ddpg", "ppo", "sac", "td3", "tqc")
@@ -83,3 +83,10 @@ def model_file_observation_shape(path: str | Path) -> tuple[int, ...] | None:
     """The observation shape a saved model was trained on (None when the file does not say)."""
     shape = _model_data(Path(path)).get("observation_space", {}).get("_shape")
     return tuple(int(s) for s in shape) if isinstance(shape, list) else None
+
+
+def model_file_ent_coef(path: str | Path) -> str | float | None:
+    """The ``ent_coef`` a saved model was built with: SAC's and TQC's ``'auto'`` or ``'auto_<x>'``
+    (learnt) or a number (fixed), PPO's and A2C's a number; None for a file without one (TD3, DDPG)."""
+    value = _model_data(Path(path)).get("ent_coef")
+    return value if isinstance(value, (str, int, float)) and not isinstance(value, bool) else None

@@ -154,6 +154,46 @@ def test_a_saved_replay_buffer_is_continued_and_its_envs_checked(tmp_path, capsy
     assert sorted(p.name for p in (tmp_path / "logs" / "sac").iterdir()) == ["MagLev-v0_1", "MagLev-v0_2"]
 
 
+def test_a_continued_replay_buffer_and_entropy_coefficient_are_the_models(tmp_path, capsys, monkeypatch):
+    """The loaded replay buffer replaces the one buffer_size makes: another buffer_size (which
+    config.yml would record and SB3 never use) is refused by name, as a learnt entropy
+    coefficient given as a fixed one and the reverse are (SB3 failed inside its loading, with
+    an AttributeError or a KeyError that named neither)."""
+    first = _run(tmp_path / "a", "sac", "--save-replay-buffer", steps=200)  # buffer_size 2000, the file's ent_coef auto_0.05
+    fixed = _run(tmp_path / "b", "sac", steps=200, params=[*FAST["sac"], "ent_coef:0.1"])
+    base = ["--algo", "sac", "-n", "100", *COMMON, *ENV_KW, "-params", *FAST["sac"], "policy_kwargs:dict(net_arch=[16])"]
+    err = _refused(tmp_path, capsys, monkeypatch, [*base, "buffer_size:5000", "--trained-agent", str(first / "MagLev-v0.zip")],
+                   envs_made=True)
+    assert ("its replay buffer (replay_buffer.pkl) holds up to 2000 transitions; this run gives buffer_size 5000 "
+            "(give buffer_size 2000)") in err
+    err = _refused(tmp_path, capsys, monkeypatch, [*base, "ent_coef:0.1", "--trained-agent", str(first / "MagLev-v0.zip")],
+                   envs_made=True)
+    assert "ent_coef: --trained-agent" in err and "was trained with ent_coef 'auto_0.05' (learnt); this run gives 0.1" in err
+    err = _refused(tmp_path, capsys, monkeypatch, [*base, "ent_coef:'auto'", "--trained-agent", str(fixed / "MagLev-v0.zip")],
+                   envs_made=True)
+    assert "was trained with ent_coef 0.1 (fixed); this run gives 'auto'" in err and "give ent_coef as a number" in err
+    # another fixed value is a hyperparameter like any other: taken
+    assert train.main([*base, "ent_coef:0.2", "-f", str(tmp_path / "c"), "--trained-agent", str(fixed / "MagLev-v0.zip")]) == 0
+
+
+def test_a_continued_run_records_the_network_it_continued(tmp_path, capsys):
+    """-i keeps the saved network (policy_kwargs are not applied, which it says only when they
+    differ): config.yml records the model's policy_kwargs, not the ignored ones, so that re-used
+    as --hyperparams it builds the network the model has."""
+    first = _run(tmp_path, "ppo", steps=128)  # net_arch [16]
+    capsys.readouterr()
+    def argv(model, *params):
+        return ["--algo", "ppo", "-n", "128", "-f", str(tmp_path / "logs"), *COMMON, "-v", "1", *ENV_KW,
+                "-params", *FAST["ppo"], *params, "--trained-agent", str(model)]
+
+    assert train.main(argv(first / "MagLev-v0.zip")) == 0  # the shipped file's policy_kwargs
+    assert "are not applied" in capsys.readouterr().out
+    second = tmp_path / "logs" / "ppo" / "MagLev-v0_2"
+    assert yaml.safe_load((second / "config.yml").read_text())["MagLev-v0"]["policy_kwargs"] == "dict(net_arch=[16])"
+    assert train.main(argv(second / "MagLev-v0.zip", "policy_kwargs:dict(net_arch=[16])")) == 0
+    assert "are not applied" not in capsys.readouterr().out  # the same network: nothing to say
+
+
 def test_a_dummy_vec_env_run_trains_and_saves(tmp_path):
     """--vec-env dummy: a DummyVecEnv of single envs in place of the batched one (for comparison)."""
     run = _run(tmp_path, "ppo", "--vec-env", "dummy", "--log-interval", "1", steps=128)
