@@ -24,6 +24,7 @@ import argparse
 import contextlib
 import dataclasses
 import difflib
+import functools
 import json
 import shutil
 import sys
@@ -565,8 +566,17 @@ def make_train_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_en
         from agents.vec_env import make_vec_env_for_sb3
 
         return make_vec_env_for_sb3(env_id, n_envs, seed=seed, env_kwargs=env_kwargs)
+    import gymnasium as gym
     from stable_baselines3.common.env_util import make_vec_env
 
+    spec = gym.spec(env_id)
+    if "max_episode_steps" in env_kwargs and str(spec.entry_point).startswith("maglev_gym."):
+        # the env's own horizon, as the native path's env class takes it: gymnasium.make would
+        # keep it for a TimeLimit of its own, above an env that still truncates at its
+        # episode_seconds (a longer limit trained 1500-step episodes, evaluated on longer ones)
+        kwargs = {"render_mode": "rgb_array", **env_kwargs}  # SB3's default for an env id, as below
+        spec = dataclasses.replace(spec, kwargs={**spec.kwargs, "max_episode_steps": kwargs.pop("max_episode_steps")})
+        return make_vec_env(functools.partial(gym.make, spec), n_envs=n_envs, seed=seed, env_kwargs=kwargs)
     return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
 
 

@@ -184,7 +184,10 @@ class SB3VecEnvAdapter(VecEnv):
                     )
                 for i in idx:
                     if final_info is not None:
-                        infos[i].update(member_info(final_info, i, n))
+                        # the ended step's info alone, as DummyVecEnv's: info_keys' copies of
+                        # the step info hold final_obs, final_info and (a sync env's) the next
+                        # episode's reset info there
+                        infos[i] = member_info(final_info, i, n)
                     infos[i]["terminal_observation"] = np.asarray(final_obs[i])
                     # a SAME_STEP env's info at an autoreset is the new episode's reset info
                     # (Gymnasium's convention), but MagLevVectorEnv's keeps the ended step's values

@@ -201,6 +201,23 @@ def test_a_dummy_vec_env_run_trains_and_saves(tmp_path):
     assert yaml.safe_load((run / "args.yml").read_text())["vec_env"] == "dummy"
 
 
+@pytest.mark.parametrize("vec_env", ["native", "dummy"])
+def test_max_episode_steps_in_env_kwargs_sets_the_horizon_of_either_vec_env(vec_env):
+    """--env-kwargs max_episode_steps is the env's own horizon through either --vec-env, as the
+    env class takes it (over episode_seconds): through gymnasium.make the dummy path's envs got
+    a TimeLimit of 8 steps above an env that still truncated at its 0.01 s (5 steps)."""
+    env = train.make_train_env("MagLev-v0", 2, 0, {"episode_seconds": 0.01, "max_episode_steps": 8,
+                                                   "reference": 0.008}, vec_env)
+    env.reset()
+    ended = []  # the steps that ended an episode (a free fall: no stop within 8 steps)
+    for step in range(1, 9):
+        _, _, dones, infos = env.step(np.zeros((2, 1), np.float32))
+        ended += [step] * int(dones.sum())
+    assert ended == [8, 8]
+    assert [info["TimeLimit.truncated"] for info in infos] == [True, True]
+    env.close()
+
+
 def test_final_evaluation_compares_with_lqr_in_strict_json(tmp_path, capsys, monkeypatch):
     """train.py's final evaluation is compare_with_baselines (the README says so); its
     evaluation.json is strict JSON: a settling time that does not exist is null, not NaN."""

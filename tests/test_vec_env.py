@@ -415,6 +415,38 @@ def test_the_sb3_adapter_gives_no_mislabelled_reset_info_after_a_native_autorese
     assert all(adapter.reset_infos[i] == {} for i in np.flatnonzero(dones))
 
 
+@maglev
+@pytest.mark.parametrize("vectorization_mode", ["vector_entry_point", "sync"])
+def test_info_keys_all_gives_an_ended_member_dummy_vec_env_s_info(vectorization_mode):
+    """info_keys="all" is every key of DummyVecEnv's info: an ended member's dict held
+    final_obs and final_info beside the ended step's info, and under a sync env the next
+    episode's reset info (its params, sensor and start state, as if the ended episode's)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    kwargs = {"episode_seconds": 0.004}  # every second step ends both members' episodes
+    venv = gym.make_vec("MagLev-v0", num_envs=2, vectorization_mode=vectorization_mode, **kwargs,
+                        **({"vector_kwargs": {"autoreset_mode": AutoresetMode.SAME_STEP}}
+                           if vectorization_mode == "sync" else {}))
+    ours = SB3VecEnvAdapter(venv, info_keys="all")
+    dummy = DummyVecEnv([lambda: gym.make("MagLev-v0", **kwargs) for _ in range(2)])
+    ours.seed(3)
+    dummy.seed(3)
+    ours.reset()
+    dummy.reset()
+    for step in range(1, 5):
+        actions = np.full((2, 1), 0.4, np.float32)
+        _, _, done, infos = ours.step(actions)
+        _, _, dummy_done, dummy_infos = dummy.step(actions)
+        assert np.array_equal(done, dummy_done) and done.all() == (step % 2 == 0)
+        for info, dummy_info, ended in zip(infos, dummy_infos, done, strict=True):
+            if not ended:  # DummyVecEnv's flag on every step; the adapter's where an episode ended
+                del dummy_info["TimeLimit.truncated"]
+            assert set(info) == set(dummy_info)
+            if vectorization_mode == "sync":  # the same episodes (seed + k each): the same values
+                for key in info:
+                    np.testing.assert_array_equal(info[key], dummy_info[key])
+
+
 _THREADS_SCRIPT = """
 import multiprocessing as mp, sys, threading
 import numpy as np, gymnasium as gym, maglev_gym
