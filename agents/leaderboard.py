@@ -553,6 +553,10 @@ LEADERBOARD_FILES = ("leaderboard*.md", "leaderboard*.csv", "results*.json", "st
                      "success_vs_deviation.png", "deviation_sweep.json")
 
 
+#: each scenario set's scenario names (those its preset's plant carries are played)
+SET_SCENARIOS = {"default": scenarios.SCENARIO_NAMES, "realistic": scenarios.REALISTIC_NAMES}
+
+
 def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episodes: int | None,
                   seed: int) -> dict[str, list[scenarios.Scenario]]:
     """The scenario sets named in ``suite_names`` (comma-separated), each cut to the scenarios
@@ -574,6 +578,16 @@ def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episode
     bad = [w for w in wanted if w not in known]
     if bad or not wanted:
         what = f"unknown scenario(s) {bad}" if bad else f"no scenario named in {scenario_names!r}"
+        # a scenario of a set is not 'unknown' where it is not played: another set's, or one the
+        # preset's plant leaves out (eddy-lag and saturation on textbook: no co-energy for them)
+        of_set = {w: n for n, names in SET_SCENARIOS.items() for w in bad if w in names}
+        if of_set:
+            what = "; ".join(
+                f"{w!r} is in the {n} set, not in --suites {','.join(full)}" if n not in full else
+                f"{w!r} is not played on preset {preset!r} (its plant's model does not carry the effect)"
+                for w, n in of_set.items())
+            unknown = [w for w in bad if w not in of_set]
+            what = (f"unknown scenario(s) {unknown}; " if unknown else "") + what
         raise ValueError(f"--scenarios: {what}; valid: {known} (or 'all')")
     picked = {n: [s for s in suite if s.name in wanted] for n, suite in full.items()}
     return {n: suite for n, suite in picked.items() if suite}

@@ -367,6 +367,19 @@ def test_scenarios_check_their_gaps_and_their_preset():
     assert "released 2.5-5 mm off" in default_suite("khalil")[0].description
 
 
+def test_a_preset_file_spelt_otherwise_is_the_scenarios_preset(monkeypatch):
+    """The preset override compared the strings: a suite built for ``data/.../rig.yaml`` was
+    refused as 'built for another preset' when run with the same file as ``./data/...`` or by
+    its absolute path."""
+    root = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(root)
+    hold = select(default_suite("data/uaq-levitador/rig.yaml", episodes=1), "hold")
+    for spelt in ("./data/uaq-levitador/rig.yaml", str(root / "data" / "uaq-levitador" / "rig.yaml")):
+        assert run_suite("lqr", hold, preset=spelt)["hold"].summary["episodes"] == 1
+    with pytest.raises(ValueError, match="was built for preset 'data/uaq-levitador/rig.yaml'; for 'mls' build"):
+        run_suite("lqr", hold, preset="mls")
+
+
 def test_a_policy_named_as_a_baseline_is_refused():
     """compare_with_baselines keyed the results by name: the baseline's row replaced the policy's."""
     from agents.evaluation import compare_with_baselines

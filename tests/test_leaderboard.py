@@ -110,6 +110,11 @@ def test_plots_and_score(tmp_path):
     [
         (["--scenarios", "nope"], "--scenarios: unknown scenario(s) ['nope']"),
         (["--scenarios", ","], "--scenarios: no scenario named in ','"),
+        # a set's scenario that is not played was called unknown, as a typo is
+        (["--preset", "textbook", "--scenarios", "eddy-lag"],
+         "--scenarios: 'eddy-lag' is not played on preset 'textbook' (its plant's model does not carry the effect)"),
+        (["--suites", "default", "--scenarios", "rig,nope"],
+         "--scenarios: unknown scenario(s) ['nope']; 'rig' is in the realistic set, not in --suites default; valid: ['hold'"),
         (["--suites", "nope"], "--suites: unknown scenario set(s) ['nope']"),
         (["--episodes", "0"], "argument --episodes: expected a positive integer, got 0"),
         (["--episodes", "-2"], "got -2"),

@@ -28,6 +28,7 @@ import numpy as np
 
 from agents.final_info import step_values
 from maglev_gym.checks import check_action_array, check_bool
+from maglev_gym.physics.preset_file import same_preset
 
 from .metrics import Trajectories, episode_metrics, rms_cap_mm, summarize
 from .policies import PolicyEntry, resolve
@@ -66,7 +67,8 @@ def env_kwargs_for(scenario: Scenario, preset: str | None = None, env_overrides:
     kw = merged_env_kwargs(env_overrides or {}, scenario.env_kwargs)
     if preset is not None:
         own = scenario.env_kwargs.get("preset")
-        if own is not None and str(own) != str(preset):
+        # one preset file however its path is spelt (./rig.yaml, an absolute path) is the same plant
+        if own is not None and not same_preset(str(own), str(preset)):
             # its references, success band, pushes and plant ranges are scaled to its own plant
             raise ValueError(f"scenario {scenario.name!r} was built for preset {own!r}; for {preset!r} build the "
                              f"scenarios for it (default_suite({str(preset)!r}))")
