@@ -751,10 +751,16 @@ def attach_logger(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, tb_d
 
 
 def make_callbacks(config: TrainConfig, eval_env: VecEnv, run_dir: Path) -> BaseCallback:
-    """Control metrics, the periodic evaluation on fixed episodes (best model) and checkpoints."""
+    """Control metrics, the periodic evaluation on fixed episodes (best model), checkpoints and
+    (``-P``) the progress bar, on stderr (:class:`agents.callbacks.ProgressBarCallback`)."""
     from stable_baselines3.common.callbacks import CallbackList
 
-    from agents.callbacks import CheckpointCallback, MagLevEvalCallback, MagLevMetricsCallback
+    from agents.callbacks import (
+        CheckpointCallback,
+        MagLevEvalCallback,
+        MagLevMetricsCallback,
+        ProgressBarCallback,
+    )
 
     callbacks = [MagLevMetricsCallback()]
     if config.eval_freq > 0:
@@ -766,6 +772,8 @@ def make_callbacks(config: TrainConfig, eval_env: VecEnv, run_dir: Path) -> Base
         callbacks.append(CheckpointCallback(
             save_freq=max(config.save_freq // config.n_envs, 1), save_path=str(run_dir / "checkpoints"),
             name_prefix="rl_model", save_vecnormalize=True, save_replay_buffer=config.save_replay_buffer))
+    if config.progress:  # last, as SB3's learn(progress_bar=True) places its own
+        callbacks.append(ProgressBarCallback())
     return CallbackList(callbacks)
 
 
@@ -1009,7 +1017,7 @@ def main(argv: list[str] | None = None) -> int:
         write_yaml(run_dir / "args.yml", config.args_record(run_dir))
         write_yaml(run_dir / "config.yml", config.config_record())
         attach_logger(model, config, run_dir, tb_dir)
-        learn_kwargs: dict[str, Any] = {"callback": make_callbacks(config, eval_env, run_dir), "progress_bar": config.progress,
+        learn_kwargs: dict[str, Any] = {"callback": make_callbacks(config, eval_env, run_dir),
                                         "reset_num_timesteps": config.trained_agent is None}
         if config.log_interval > 0:
             learn_kwargs["log_interval"] = config.log_interval

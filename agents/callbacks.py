@@ -6,10 +6,12 @@
   It reads the batched info straight from :class:`agents.vec_env.SB3VecEnvAdapter` (no per-member
   dicts needed) and falls back to SB3's per-env info dicts (a ``DummyVecEnv`` of single envs).
 * :class:`MagLevEvalCallback` is SB3's ``EvalCallback`` plus the same metrics on the evaluation
-  episodes (``eval/rms_gap_error_mm``, ``eval/success_rate``, ``eval/mean_duty``), a CSV of them
+  episodes (``eval/rms_gap_error_mm``, ``eval/success_rate``, ``eval/ep_length``, ``eval/mean_duty``), a CSV of them
   (``evaluations.csv``: the learning curve) and the VecNormalize statistics of the best model.
 * :class:`TrialEvaluation` measures a hyperparameter trial's model at set points of its
   training and reports to the Optuna trial, which its pruner may stop (:mod:`agents.optimize`).
+* :class:`ProgressBarCallback` is SB3's progress bar (``learn(progress_bar=True)``) on stderr, the
+  stream ``train.py -P`` is decided on and the harness's bars use, instead of stdout.
 * :class:`CheckpointCallback` is SB3's, and :class:`MagLevEvalCallback`'s evaluation writes its
   files, with a Ctrl-C or ``kill`` held back meanwhile (:func:`maglev_gym.outputs.signals_deferred`:
   SB3 writes its model, statistics and evaluations in place, and an interruption there would
@@ -20,6 +22,8 @@ from __future__ import annotations
 
 import csv
 import os
+import sys
+import warnings
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
@@ -28,6 +32,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.callbacks import CheckpointCallback as SB3CheckpointCallback
+from stable_baselines3.common.callbacks import ProgressBarCallback as SB3ProgressBarCallback
 
 from agents.evaluation.scenarios import success_bands
 from agents.final_info import step_values as batched_step_values
@@ -39,6 +44,7 @@ __all__ = [
     "EpisodeMetrics",
     "MagLevEvalCallback",
     "MagLevMetricsCallback",
+    "ProgressBarCallback",
     "TrialEvaluation",
     "success_band_of",
 ]
@@ -158,6 +164,31 @@ class MagLevMetricsCallback(BaseCallback):
             self.logger.record("maglev/ep_length", float(np.mean(self.length)))
             self.logger.record("maglev/mean_duty", float(np.mean(self.duty)))
         return True
+
+
+class ProgressBarCallback(SB3ProgressBarCallback):
+    """SB3's rich progress bar over the steps of ``learn``, drawn on ``file`` (default: stderr).
+
+    SB3's own draws on stdout (rich's default console), so ``train.py > train.log`` in a
+    terminal showed no bar while training and wrote its last state into the log. The training
+    logs are left on stdout: rich moves stdout's prints above the bar only when stdout is a
+    terminal too (redirected, they stay in their file)."""
+
+    def __init__(self, file: Any = None) -> None:
+        super().__init__()
+        self.file = file
+
+    def _on_training_start(self) -> None:
+        from rich.console import Console
+        from tqdm import TqdmExperimentalWarning
+        from tqdm.rich import tqdm
+
+        file = self.file if self.file is not None else sys.stderr
+        isatty = getattr(sys.stdout, "isatty", None)
+        options = {"console": Console(file=file), "redirect_stdout": bool(isatty and isatty())}
+        with warnings.catch_warnings():  # "rich is experimental/alpha": SB3 silences it too
+            warnings.simplefilter("ignore", TqdmExperimentalWarning)
+            self.pbar = tqdm(total=self.locals["total_timesteps"] - self.model.num_timesteps, options=options)
 
 
 class MagLevEvalCallback(EvalCallback):

@@ -481,7 +481,9 @@ def build_parser() -> ArgumentParser:
                    help="base seed of the suite")
     p.add_argument("--sweep-episodes", type=positive_integer, default=50, help="episodes per width in the deviation sweep")
     p.add_argument("--no-plots", action="store_true", help="skip the plots")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    # a bar redrawn with \r in a log file or a CI log is noise: by default only on a terminal
+    p.add_argument("-P", "--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bars on stderr (default: when stderr is a terminal)")
     return p
 
 
@@ -522,7 +524,7 @@ def main(argv: list[str] | None = None) -> int:
 
     builtins = BUILTIN_ORDER if args.entries is None else ()
     entries = distinct_names(_unique_entries(named + discover_entries(log_folder, builtins, args.preset)))
-    progress = not args.no_progress
+    progress = args.progress if args.progress is not None else sys.stderr.isatty()
     written = []
 
     def render(staging: Path) -> None:  # into a staging folder, moved into --out when every set is done

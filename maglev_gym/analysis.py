@@ -672,7 +672,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 class _Progress:
-    """A tqdm bar on stderr for long nonlinear runs (shown only past a few seconds' work)."""
+    """A tqdm bar on stderr for long nonlinear runs (shown only past 20 000 samples)."""
 
     def __init__(self) -> None:
         self.bar: Any = None
@@ -691,8 +691,11 @@ class _Progress:
             self.bar.close()
 
 
-def _progress_bar() -> _Progress:
-    return _Progress()
+def _progress_bar() -> _Progress | None:
+    """The bar, or None where stderr is no terminal: piped or in a log file, tqdm's
+    ``\r``-redrawn lines are noise in the report's output."""
+    isatty = getattr(sys.stderr, "isatty", None)
+    return _Progress() if isatty is not None and isatty() else None
 
 
 if __name__ == "__main__":

@@ -326,3 +326,14 @@ def test_a_full_disk_while_a_folder_is_written_is_one_line_and_removes_it(tmp_pa
         run_command(lambda: write_folder(tmp_path / "out", render) and 0, "[leaderboard]", "--out is as it was")
     assert exit_info.value.code == 1 and list(tmp_path.iterdir()) == []
     assert capsys.readouterr().err.strip() == "[leaderboard] cannot write: [Errno 28] No space left on device; --out is as it was"
+
+
+def test_nonlinear_run_bar_only_on_a_terminal(capsys, monkeypatch):
+    # 20 001 samples: past the bar's threshold; piped or in a log file (stderr no terminal)
+    # tqdm's \r-redrawn lines would be noise beside the report
+    argv = ["--preset", "textbook", "--voltage", "7", "--step", "0.01", "--dt", "1e-4"]
+    assert analysis.main(argv) == 0
+    assert "nonlinear run" not in capsys.readouterr().err
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert analysis.main(argv) == 0
+    assert "nonlinear run:" in capsys.readouterr().err

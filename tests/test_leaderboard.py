@@ -82,6 +82,19 @@ def test_bad_entries_are_error_rows_and_the_rest_is_written(tmp_path, log_folder
     assert not (out / "step_response.png").exists() and (out / "mine.txt").read_text() == "kept"
 
 
+def test_progress_bars_only_on_a_terminal_unless_asked(tmp_path, capsys):
+    # piped or in a log file (stderr no terminal), tqdm's \r-redrawn bars are noise: off by
+    # default there, as train.py's -P; -P/--progress asks for them, --no-progress turns them off
+    argv = ["--out", str(tmp_path / "out"), "--scenarios", "hold", "--episodes", "1", "--entries", "lqr",
+            "--suites", "default", "--no-plots"]
+    assert leaderboard.main(argv) == 0
+    assert "scenario/s" not in capsys.readouterr().err
+    assert leaderboard.main([*argv, "-P"]) == 0
+    assert "evaluation: 100%" in capsys.readouterr().err
+    assert leaderboard.main([*argv, "--no-progress"]) == 0
+    assert "scenario/s" not in capsys.readouterr().err
+
+
 def test_plots_and_score(tmp_path):
     out = tmp_path / "results"
     (tmp_path / "none").mkdir()  # a log folder without runs

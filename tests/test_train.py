@@ -501,6 +501,18 @@ def test_ctrl_c_in_the_final_evaluation_keeps_the_run_without_evaluation(tmp_pat
     assert json.loads((run / "training.json").read_text())["interrupted"] is False
 
 
+def test_progress_bar_is_drawn_on_stderr_not_into_stdout(tmp_path, capsys):
+    # -P decides on stderr being a terminal, and the harness's bars are there: SB3's own bar
+    # went to stdout, so `train.py > train.log` showed no bar while training and wrote it into the log
+    rc = train.main(["--algo", "ppo", "-n", "64", "--n-envs", "2", "-f", str(tmp_path / "logs"), "--seed", "0",
+                     "--eval-freq", "0", "--save-freq", "0", "--no-final-eval", "-P", "-v", "0",
+                     "-params", "n_steps:32", "batch_size:32"])
+    assert rc == 0
+    out, err = capsys.readouterr()
+    assert "64/64" not in out and "\u2501" not in out
+    assert "100%" in err and "64/64" in err
+
+
 def test_log_folder_that_is_a_file_is_refused(tmp_path, capsys, monkeypatch):
     (tmp_path / "afile").write_text("")
     with pytest.raises(SystemExit) as exc:
