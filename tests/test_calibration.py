@@ -887,6 +887,8 @@ def test_a_bipolar_drives_negative_command_range_is_read(tmp_path: Path, capsys)
     text = capsys.readouterr().err
     assert "expected one argument" not in text and "does not exist" in text
     assert cli.parser().parse_args(cli._signed_values(["--command-range", "-60,60", "--out", "r.yaml"])).command_range == (-60.0, 60.0)
+    # a value written without the digit before its point (-.5,.5) is the option's too
+    assert cli.parser().parse_args(cli._signed_values(["--command-range", "-.5,.5", "--out", "r.yaml"])).command_range == (-0.5, 0.5)
 
 
 def test_the_env_reference_range_keeps_off_the_stops() -> None:
@@ -936,6 +938,21 @@ def test_the_imposed_velocity_follows_a_step_transient() -> None:
     error = gap_velocity(log) - true
     assert np.sqrt(np.mean(error**2)) <= 0.025 * np.sqrt(np.mean(true[true > 0] ** 2))
     assert np.abs(error).max() <= 0.12 * true.max()
+
+
+def test_a_coarse_logs_velocity_filter_spans_seven_samples() -> None:
+    """At 200 Hz the 0.02 s window is 4 samples: the quartic filter takes 7, never 5 (a quartic
+    through 5 samples passes through each, so the velocity would be the quantised gap's noise
+    differentiated, unsmoothed)."""
+    from scipy.signal import savgol_filter
+
+    from maglev_gym.calibration.signals import gap_velocity
+
+    t = 0.005 * np.arange(200)
+    gap = 0.008 + 1e-5 * np.random.default_rng(3).standard_normal(t.size)
+    log = RigLog(name="coarse", t=t, gap=gap, current=np.full(t.size, 0.4), command=np.full(t.size, 6.0))
+    want = savgol_filter(gap, 7, 4, deriv=1, delta=0.005, mode="interp")
+    np.testing.assert_allclose(gap_velocity(log), want, rtol=1e-12, atol=1e-12)
 
 
 def test_the_docs_excerpt_of_the_rig_preset_file_is_the_committed_file():
@@ -1000,6 +1017,17 @@ def test_a_thousands_separator_among_decimal_points_is_refused(tmp_path: Path) -
     path = tmp_path / "us.txt"
     path.write_text("t\tgap\tcurrent\tcommand\n" + "".join(f"{t}\t{g}\t{1000 * float(i) + 350:,.0f}\t{u}\n" for t, g, i, u in _ROWS))
     with pytest.raises(LogError, match=r"us.txt' line 27: current \(column 3\) is '1,000' where the other values have decimal points: a thousands separator"):
+        read_log(path, _COLS, units={"current": "mA"})
+
+
+def test_a_thousands_separator_among_exponents_and_leading_points_is_refused(tmp_path: Path) -> None:
+    """The decimal points the thousands check looks for include a number without a digit before
+    the point (``.005``) and one with an exponent (``1.5e-3``): a logger's scientific notation
+    beside ``1,350`` mA is refused as the plain decimals are, not read as 1.35 mA."""
+    path = tmp_path / "sci.txt"
+    path.write_text("t\tgap\tcurrent\tcommand\n" + "".join(
+        f"{float(t):.3e}\t{g.lstrip('0')}\t{1000 * float(i) + 350:,.0f}\t{float(u):.2e}\n" for t, g, i, u in _ROWS))
+    with pytest.raises(LogError, match=r"sci.txt' line 27: current \(column 3\) is '1,000' where the other values have decimal points"):
         read_log(path, _COLS, units={"current": "mA"})
 
 

@@ -105,6 +105,12 @@ def test_a_plant_that_needs_a_thousand_substeps_is_made_with_a_warning() -> None
     with pytest.warns(UserWarning, match=r"31251 RK4 sub-steps per 0.002 s step for the plant's fastest mode at rest"):
         env = MagLevEnv(effects={"eddy": {"eddy_time": 1e-6}})  # the shortest eddy time the ranges draw
     assert env.substeps == 31251 > physics.MANY_SUBSTEPS
+    # the threshold is a thousand: 3126 sub-steps (1e-5 s) warn, 783 (4e-5 s) do not
+    with pytest.warns(UserWarning, match=r"3126 RK4 sub-steps per 0.002 s step"):
+        MagLevEnv(effects={"eddy": {"eddy_time": 1e-5}})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert MagLevEnv(effects={"eddy": {"eddy_time": 4e-5}}).substeps == 783 < physics.MANY_SUBSTEPS
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         for preset in physics.preset_names():

@@ -657,6 +657,29 @@ def test_a_start_past_the_current_limit_starts_at_the_limit() -> None:
     two = gym.make("MagLevTwoCoil-v0", effects=["power_stage"], randomize=False)
     with pytest.raises(ValueError, match=r"current2 .* must lie in \[0, 2\] A"):
         two.reset(options={"state": [0.01, 0.0, 0.5, 2.2]})
+    # randomised plants draw the limit down to (1 - 0.2) 2 A: a start above 1.6 A could begin past
+    # an episode's limit, so the bound is the lowest limit the episodes can draw
+    _, info = two.reset(seed=0, options={"start_gap": 0.015})  # winding 2's hold (3.13 A) starts on it too
+    assert info["state"][3] == pytest.approx(2.0) and info["state"][2] < 2.0
+    drawn = gym.make("MagLev-v0", effects=["power_stage"])
+    with pytest.raises(ValueError, match=r"current 1\.9 A must lie in \[0, 1\.6\] A"):
+        drawn.reset(seed=0, options={"state": [0.01, 0.0, 1.9]})
+
+
+def test_a_current_past_the_limit_at_the_start_is_not_brought_down_to_it() -> None:
+    """The power stage holds a current it finds above its limit, it does not bring it down: a
+    step from 2.38 A (mls's limit 2 A) at full duty keeps it, and at half duty it decays by the
+    winding's own equation (to 2.29 A in 2 ms), not put on the limit that only a current crossing
+    it from below is held at."""
+    p = physics.preset("mls")
+    full = physics.rk4_step(p, np.array([0.0199, 0.0, 2.38]), float(p.coil_voltage(1.0)), 0.002, effects=["power_stage"])
+    assert full[2] == pytest.approx(2.38, rel=1e-9)
+    half = physics.rk4_step(p, np.array([0.0199, 0.0, 2.38]), float(p.coil_voltage(0.5)), 0.002, effects=["power_stage"])
+    assert 2.2 < half[2] < 2.35
+    p2 = physics.two_coil_preset("mls")  # winding 2's too (it was put on the limit, 2 A, pulling winding 1 up)
+    two = physics.rk4_step(p2, np.array([0.01, 0.0, 0.5, 2.38]), np.array([0.5, 1.0]) * float(p2.E), 0.002,
+                           effects=["power_stage"])
+    assert two[3] == pytest.approx(2.38, rel=1e-9) and two[2] < 0.65
 
 
 @pytest.mark.parametrize("control_period", [0.002, 0.005, 0.02])

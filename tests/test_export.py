@@ -357,11 +357,13 @@ def test_the_c_lqr_matches_python_through_a_saturated_command(tmp_path):
     assert np.abs(c_duty - duty[:, 0]).max() <= TOLERANCE
 
 
-@pytest.mark.parametrize("activation", ["ELU", "LeakyReLU", "Hardtanh", "ReLU", "SiLU", "Sigmoid", "Tanh"])
+@pytest.mark.parametrize("activation", ["ELU", "LeakyReLU", "Hardtanh", "ReLU", "SiLU", "Sigmoid", "Tanh",
+                                        "ELU()", "LeakyReLU()", "Hardtanh()"])
 def test_every_implemented_activation_exports_to_c(tmp_path, activation):
     """Every activation spec.ACTIVATIONS lists writes C that compiles and computes torch's
     network: ELU and LeakyReLU (one parameter) raised IndexError while the generator built
-    Hardtanh's expression (two) for them too."""
+    Hardtanh's expression (two) for them too. ``NAME()``: a layer given without its parameters
+    computes torch's defaults (ELU's alpha 1, LeakyReLU's slope 0.01, Hardtanh's [-1, 1])."""
     import ctypes
 
     import torch
@@ -374,15 +376,16 @@ def test_every_implemented_activation_exports_to_c(tmp_path, activation):
     if compiler() is None:
         pytest.skip("no C compiler")
     torch.manual_seed(0)
+    defaults, activation = activation.endswith("()"), activation.removesuffix("()")
     module = getattr(nn, activation)
-    act = module(0.3) if activation == "ELU" else module(0.2) if activation == "LeakyReLU" else (
+    act = module() if defaults else module(0.3) if activation == "ELU" else module(0.2) if activation == "LeakyReLU" else (
         module(-0.5, 0.7) if activation == "Hardtanh" else module())
     net = nn.Sequential(nn.Linear(8, 12), act, nn.Linear(12, 1))
     with torch.no_grad():
         net[2].weight.mul_(0.1)
         net[2].bias.fill_(0.5)  # the duty inside [0, 1]: the clip leaves the network's output
     kind = ACTIVATIONS[activation]
-    param = {"elu": (0.3,), "leaky_relu": (0.2,), "hardtanh": (-0.5, 0.7)}.get(kind, ())
+    param = () if defaults else {"elu": (0.3,), "leaky_relu": (0.2,), "hardtanh": (-0.5, 0.7)}.get(kind, ())
     layers = tuple(Layer("linear", m.weight.detach().numpy().astype(np.float32), m.bias.detach().numpy().astype(np.float32))
                    if isinstance(m, nn.Linear) else Layer(kind, param=param) for m in net)
     spec = ControllerSpec(name="net", source="test", obs_dim=8, constants=MagLevVectorEnv(1).observation_constants(),
@@ -440,6 +443,9 @@ def test_a_run_whose_preset_file_moved_exports_with_the_file_given(tmp_path):
     with pytest.raises(ValueError, match="does not exist here"):  # a name is not the file it trained on
         load_target(run, {"preset": "mls"})
     _, env, kwargs, _, _ = load_target(run, {"preset": str(rig)})
+    assert env.config.control_period == 0.01 and kwargs["preset"] == str(rig)
+    (run / "args.yml").write_text(f"algo: ppo\nenv_id: MagLev-v0\nenv_kwargs:\n  preset: {rig}\n")
+    _, env, kwargs, _, _ = load_target(run)  # the recorded file is where it was: nothing to give
     assert env.config.control_period == 0.01 and kwargs["preset"] == str(rig)
 
 

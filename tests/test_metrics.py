@@ -115,6 +115,8 @@ def _five(**kw):
     ({"gap": [["a"] * 5]}, TypeError, "gap must be a real number"),
     ({"reference": [0.008, 0.009]}, ValueError, r"reference of shape \(2,\) does not fit"),
     ({"duty": np.nan}, ValueError, "duty must be finite"),
+    ({"duty2": np.nan}, ValueError, "duty2 must be finite"),
+    ({"duty2": np.zeros((1, 3))}, ValueError, r"duty2 of shape \(1, 3\) does not fit"),
     ({"dt": 0.0}, ValueError, r"dt must be a finite real number > 0\.0, got 0\.0"),
     ({"dt": -1e-3}, ValueError, "dt must be a finite real number > 0.0"),
     ({"dt": float("nan")}, ValueError, "dt must be a finite real number > 0.0, got nan"),

@@ -1068,6 +1068,25 @@ def test_a_full_disk_while_saving_leaves_no_truncated_model(tmp_path, capsys, mo
     assert not list(logs.rglob("*.zip")) and not list(logs.rglob(".*")) and find_runs(logs) == []
 
 
+def test_a_save_that_fails_otherwise_leaves_no_truncated_model(tmp_path, monkeypatch):
+    """A failure that is not the disk's (a model that cannot be pickled part way) propagates and
+    the run folder stays for the traceback's reader; the model written part way is not there as
+    its MagLev-v0.zip (staged beside it, removed): no run the leaderboard would take for one."""
+    from stable_baselines3 import PPO
+
+    def failing_save(self, path, *args, **kwargs):
+        Path(path).write_bytes(b"PK\x03\x04 half a model")
+        raise RuntimeError("cannot pickle the model")
+
+    monkeypatch.setattr(PPO, "save", failing_save)
+    logs = tmp_path / "logs"
+    with pytest.raises(RuntimeError, match="cannot pickle the model"):
+        train.main(["--algo", "ppo", "-n", "64", "--n-envs", "2", "-f", str(logs), "-tb", "", "--seed", "0",
+                    "--eval-freq", "0", "--save-freq", "0", "--no-progress", "-v", "0", "--no-final-eval",
+                    "-params", "n_steps:32", "batch_size:32"])
+    assert not list(logs.rglob("*.zip")) and find_runs(logs) == []
+
+
 def test_help_does_not_load_sb3_or_torch():
     """train.py's own comment: SB3 is imported when a run starts, so --help and a typo's error
     stay quick (agents.vec_env and agents.wrappers load SB3 and torch: 5.7 s for --help before)."""

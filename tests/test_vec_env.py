@@ -148,6 +148,9 @@ def test_set_attr_get_attr_and_env_method_reach_the_requested_sync_members_as_du
         before = env.get_attr("state", indices=[1, 2])
         env.env_method("reset", seed=9, indices=[0])
         assert all(np.array_equal(a, b) for a, b in zip(env.get_attr("state", indices=[1, 2]), before, strict=True))
+        before = env.get_attr("state", indices=[0, 1])  # a member other than the first: that one alone
+        assert len(env.env_method("reset", seed=10, indices=[2])) == 1
+        assert all(np.array_equal(a, b) for a, b in zip(env.get_attr("state", indices=[0, 1]), before, strict=True))
     asyn = SB3VecEnvAdapter(gym.make_vec("CartPole-v1", num_envs=2, vectorization_mode="async",
                                          vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}))
     try:

@@ -87,8 +87,9 @@ VELOCITY_ORDER = 4
 def gap_velocity(log: RigLog, window: float = 0.02) -> np.ndarray:
     """Ball velocity [m/s] at each sample: Savitzky-Golay first derivative (quartic,
     :data:`VELOCITY_ORDER`, over ``window`` seconds, at least 7 samples)."""
+    # n >= 7 > VELOCITY_ORDER: a RigLog holds at least MIN_SAMPLES (20) samples
     n = min(window_samples(window, log.sample_time, minimum=VELOCITY_ORDER + 3), log.samples - (1 - log.samples % 2))
-    return savgol_filter(log.gap, n, min(VELOCITY_ORDER, n - 1), deriv=1, delta=log.sample_time, mode="interp")
+    return savgol_filter(log.gap, n, VELOCITY_ORDER, deriv=1, delta=log.sample_time, mode="interp")
 
 
 def gap_acceleration(log: RigLog, window: float = 0.2) -> np.ndarray:
