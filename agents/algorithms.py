@@ -56,7 +56,8 @@ def model_file_algo(path: str | Path) -> str:
     TD3 and DDPG share a policy class; a model whose policy is updated every step
     (``policy_delay`` 1) is called ``ddpg``. ``ValueError`` for a file that is not a readable
     SB3 model, or one of another algorithm than :data:`ALGOS` (DQN, CrossQ, TRPO, RecurrentPPO...),
-    which none of their classes loads."""
+    which none of their classes loads. A policy class from outside SB3 and sb3-contrib (a subclass
+    of the user's) is told by the hyperparameters its algorithm saves."""
     data = _model_data(Path(path))
     module = str(data["policy_class"].get("__module__", ""))
     if module.startswith("sb3_contrib.tqc."):
@@ -68,6 +69,17 @@ def model_file_algo(path: str | Path) -> str:
     # PPO, A2C and sb3-contrib's TRPO share SB3's ActorCriticPolicy: told apart by what they save
     if module == "stable_baselines3.common.policies" and "cg_damping" not in data:
         return "ppo" if "clip_range" in data else "a2c"
+    if not module.startswith(("stable_baselines3.", "sb3_contrib.")):
+        # a policy class of the user's own (a subclass): the algorithm told by the settings only
+        # it saves (a subclass of sb3-contrib's MaskablePPO or RecurrentPPO policy reads as ppo)
+        if "top_quantiles_to_drop_per_net" in data:
+            return "tqc"
+        if "target_policy_noise" in data:
+            return "ddpg" if data.get("policy_delay") == 1 else "td3"
+        if "target_entropy" in data and "target_update_interval" in data:  # not CrossQ's
+            return "sac"
+        if "gae_lambda" in data and "cg_damping" not in data:
+            return "ppo" if "clip_range" in data else "a2c"
     raise ValueError(f"{path} holds a model of another algorithm than {', '.join(ALGOS)} (its policy class is from "
                      f"{module or 'an unnamed module'})")
 

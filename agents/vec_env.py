@@ -184,10 +184,14 @@ class SB3VecEnvAdapter(VecEnv):
                     )
                 for i in idx:
                     if final_info is not None:
-                        # the ended step's info alone, as DummyVecEnv's: info_keys' copies of
-                        # the step info hold final_obs, final_info and (a sync env's) the next
-                        # episode's reset info there
-                        infos[i] = member_info(final_info, i, n)
+                        # the ended step's info, as DummyVecEnv's: info_keys' copies of the step
+                        # info hold final_obs and final_info there, and a sync env's step info is
+                        # the next episode's reset info (left out); MagLevVectorEnv's is the ended
+                        # step's own, with what vector wrappers add (RecordEpisodeStatistics'
+                        # episode, not in final_info): kept
+                        kept = {k: v for k, v in infos[i].items() if k not in ("final_obs", "final_info")} \
+                            if self._ended_step_info else {}
+                        infos[i] = {**kept, **member_info(final_info, i, n)}
                     infos[i]["terminal_observation"] = np.asarray(final_obs[i])
                     # a SAME_STEP env's info at an autoreset is the new episode's reset info
                     # (Gymnasium's convention), but MagLevVectorEnv's keeps the ended step's values

@@ -394,6 +394,29 @@ def test_a_model_of_another_algorithm_is_named_not_taken_for_a2c(tmp_path, capsy
         assert "another algorithm than a2c, ddpg, ppo, sac, td3, tqc" in err and "--algo a2c" not in err
 
 
+def test_a_model_with_a_policy_class_of_its_own_is_read_by_its_algorithm(tmp_path):
+    """A PPO or SAC model built on the user's subclass of SB3's policy (its class from another
+    module than SB3's) is its algorithm's: the harness and load_model read it so (it was
+    refused as another algorithm's, PPO's once read right)."""
+    import gymnasium as gym
+    from stable_baselines3 import A2C, PPO, SAC, TD3
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.sac.policies import SACPolicy
+    from stable_baselines3.td3.policies import TD3Policy
+
+    from agents.algorithms import model_file_algo
+
+    own = {base: type(f"Own{base.__name__}", (base,), {"__module__": "my_policies"})
+           for base in (ActorCriticPolicy, SACPolicy, TD3Policy)}
+    env = gym.make("Pendulum-v1")
+    for cls, base, kwargs, algo in ((PPO, ActorCriticPolicy, {"n_steps": 16, "batch_size": 16}, "ppo"),
+                                    (A2C, ActorCriticPolicy, {"n_steps": 16}, "a2c"),
+                                    (SAC, SACPolicy, {"buffer_size": 100}, "sac"),
+                                    (TD3, TD3Policy, {"buffer_size": 100}, "td3")):
+        cls(own[base], env, policy_kwargs={"net_arch": [8]}, device="cpu", **kwargs).save(tmp_path / f"{algo}.zip")
+        assert model_file_algo(tmp_path / f"{algo}.zip") == algo
+
+
 def test_the_optimisation_only_options_are_the_parsers_optimisation_group():
     parser = train.build_parser()
     group = next(g for g in parser._action_groups if g.title.startswith("hyperparameter optimisation"))

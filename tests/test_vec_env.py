@@ -450,6 +450,24 @@ def test_info_keys_all_gives_an_ended_member_dummy_vec_env_s_info(vectorization_
                     np.testing.assert_array_equal(info[key], dummy_info[key])
 
 
+@maglev
+@pytest.mark.parametrize("info_keys", ["all", ("episode",)])
+def test_an_ended_native_member_keeps_what_vector_wrappers_add_to_its_info(info_keys):
+    """MagLevVectorEnv's step info at an autoreset is the ended step's own: a Gymnasium vector
+    wrapper's entries there (RecordEpisodeStatistics' episode, the ended episode's, not in
+    final_info) stay in the ended member's dict, as Monitor's in DummyVecEnv's (the dict was
+    final_info's entries alone, even with info_keys naming episode)."""
+    venv = gym.make_vec("MagLev-v0", num_envs=2, vectorization_mode="vector_entry_point", episode_seconds=0.004)
+    env = SB3VecEnvAdapter(gym.wrappers.vector.RecordEpisodeStatistics(venv), info_keys=info_keys)
+    env.reset()
+    for _ in range(2):  # the second step ends both members' episodes
+        _, _, dones, infos = env.step(np.full((2, 1), 0.4, np.float32))
+    assert dones.all()
+    for info in infos:
+        assert info["episode"]["l"] == 2 and "final_obs" not in info and "final_info" not in info
+        assert "gap" in info and "terminal_observation" in info
+
+
 _THREADS_SCRIPT = """
 import multiprocessing as mp, sys, threading
 import numpy as np, gymnasium as gym, maglev_gym
