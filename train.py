@@ -926,7 +926,7 @@ def trial_objective(config: TrainConfig) -> Callable[[Any], float]:
             def score(m):
                 return score_model(m, hp, trial_config.wrappers, suite, config.env_kwargs, f"trial {trial.number}")
 
-            evaluation = TrialEvaluation(trial, score, points, verbose=config.verbose)
+            evaluation = TrialEvaluation(trial, score, points, verbose=config.verbose, progress=config.progress)
             model.learn(config.n_timesteps, callback=evaluation)
             # PPO and A2C train whole rollouts (n_steps x n_envs): up to one past -n
             trial.set_user_attr("steps_trained", int(model.num_timesteps))

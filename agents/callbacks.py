@@ -296,11 +296,13 @@ class TrialEvaluation(BaseCallback):
     ``trial`` as its step ``k`` (1, 2, ...: the zoo's evaluation index, what the pruners count);
     when the pruner says so, training stops and :attr:`pruned` is set. The last point is the
     trial's result, measured by :meth:`finish` on the trained model. :attr:`reports` keeps
-    ``(training steps, value)`` of each."""
+    ``(training steps, value)`` of each. With ``progress`` (Optuna's bar is drawn, ``-P``) the
+    verbose lines go through ``tqdm.write``, above the bar: a plain print lands on its line."""
 
-    def __init__(self, trial: Any, score: Callable[[Any], tuple[float, dict]], points: list[int], verbose: int = 0):
+    def __init__(self, trial: Any, score: Callable[[Any], tuple[float, dict]], points: list[int], verbose: int = 0,
+                 progress: bool = False):
         super().__init__(verbose)
-        self.trial, self.score, self.points = trial, score, list(points)
+        self.trial, self.score, self.points, self.progress = trial, score, list(points), progress
         self.next = 0
         self.pruned = False
         self.reports: list[tuple[int, float]] = []
@@ -309,7 +311,13 @@ class TrialEvaluation(BaseCallback):
         self.reports.append((int(self.num_timesteps), value))
         self.trial.report(value, len(self.reports))
         if self.verbose:
-            print(f"[optimize] trial {self.trial.number}: {value:.4f} mm after {self.num_timesteps} steps")
+            line = f"[optimize] trial {self.trial.number}: {value:.4f} mm after {self.num_timesteps} steps"
+            if self.progress:  # Optuna's bar's own class (tqdm.auto): its write clears and redraws the bar
+                from tqdm.auto import tqdm
+
+                tqdm.write(line)
+            else:
+                print(line)
 
     def _on_step(self) -> bool:
         if self.next >= len(self.points) - 1 or self.num_timesteps < self.points[self.next]:

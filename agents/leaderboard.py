@@ -555,8 +555,7 @@ LEADERBOARD_FILES = ("leaderboard*.md", "leaderboard*.csv", "results*.json", "st
                      "success_vs_deviation.png", "deviation_sweep.json")
 
 
-#: each scenario set's scenario names (those its preset's plant carries are played)
-SET_SCENARIOS = {"default": scenarios.SCENARIO_NAMES, "realistic": scenarios.REALISTIC_NAMES}
+SET_SCENARIOS = scenarios.SET_SCENARIOS  #: each scenario set's scenario names (agents.evaluation.scenarios)
 
 
 def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episodes: int | None,
@@ -579,17 +578,8 @@ def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episode
     known = [s.name for suite in full.values() for s in suite]
     bad = [w for w in wanted if w not in known]
     if bad or not wanted:
-        what = f"unknown scenario(s) {bad}" if bad else f"no scenario named in {scenario_names!r}"
-        # a scenario of a set is not 'unknown' where it is not played: another set's, or one the
-        # preset's plant leaves out (eddy-lag and saturation on textbook: no co-energy for them)
-        of_set = {w: n for n, names in SET_SCENARIOS.items() for w in bad if w in names}
-        if of_set:
-            what = "; ".join(
-                f"{w!r} is in the {n} set, not in --suites {','.join(full)}" if n not in full else
-                f"{w!r} is not played on preset {preset!r} (its plant's model does not carry the effect)"
-                for w, n in of_set.items())
-            unknown = [w for w in bad if w not in of_set]
-            what = (f"unknown scenario(s) {unknown}; " if unknown else "") + what
+        what = (scenarios.missing_scenarios(bad, list(full), preset, where=f"--suites {','.join(full)}") if bad
+                else f"no scenario named in {scenario_names!r}")
         raise ValueError(f"--scenarios: {what}; valid: {known} (or 'all')")
     picked = {n: [s for s in suite if s.name in wanted] for n, suite in full.items()}
     return {n: suite for n, suite in picked.items() if suite}

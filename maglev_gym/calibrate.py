@@ -118,7 +118,8 @@ def parser() -> argparse.ArgumentParser:
     lg.add_argument("--encoding", default="utf-8", help="text encoding of the logs (default utf-8)")
     lg.add_argument("--comments", default="#", help="prefix of comment lines (default #)")
     ft = ap.add_argument_group("fit")
-    ft.add_argument("--law", default="hyperbolic", choices=list(LAW_ROLES), help="magnetic law (default hyperbolic)")
+    ft.add_argument("--law", choices=list(LAW_ROLES), help="magnetic law (default: hyperbolic with logs; "
+                    "the --base preset's own law with tables, the only law a law-table fit takes)")
     ft.add_argument("--mass", type=positive_number, help="ball mass [kg] (required with logs; fixed: it sets the force's scale)")
     ft.add_argument("--fix", type=_pairs, action="append", default=[], metavar="NAME=VALUE,...",
                     help="hold parameters at values from other measurements (law fields, R, gain, offset, knee)")
@@ -210,7 +211,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.max_delay < 0:
             raise ValueError(f"--max-delay must be >= 0, got {args.max_delay}")
         options = FitOptions(
-            law=args.law, mass=args.mass, fixed=fixed, start=start, delay=args.delay, max_delay=args.max_delay,
+            law=args.law or "hyperbolic", mass=args.mass, fixed=fixed, start=start, delay=args.delay, max_delay=args.max_delay,
             unipolar=args.unipolar, command_range=args.command_range, travel=args.travel,
             quasi_steady=QuasiSteady(args.quasi_steady_window, args.max_accel, args.stop_margin),
             velocity_window=args.velocity_window,
@@ -267,9 +268,13 @@ def _print_summary(result: Any, cv: Any, seconds: float) -> None:
 
 def _law_tables(args: argparse.Namespace, fixed: dict[str, float], name: str, argv_text: str) -> int:
     base = physics.preset(args.base or "mls")
+    base_law = laws.law_name(base)
+    if args.law not in (None, base_law):  # fit_law starts from the base's law: one line in the command line's terms
+        raise ValueError(f"--law {args.law}: a law-table fit keeps the --base preset's law, and {args.base or 'mls'!r} "
+                         f"has {base_law!r}; give --law {base_law} or leave --law out")
     force = laws.read_table(args.force_table, "force") if args.force_table else None
     inductance = laws.read_table(args.inductance_table, "inductance") if args.inductance_table else None
-    result = laws.fit_law(base, args.law, force=force, inductance=inductance, inductance_weight=args.inductance_weight,
+    result = laws.fit_law(base, base_law, force=force, inductance=inductance, inductance_weight=args.inductance_weight,
                           fixed=fixed, name=name)
     if args.report is not None:
         laws.write_law_report(result, args.report, argv_text)

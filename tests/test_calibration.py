@@ -471,18 +471,23 @@ def test_command_line_refuses_bad_options_in_one_line(tmp_path: Path, capsys, ar
 
 
 def test_law_tables_from_the_command_line(tmp_path: Path, capsys) -> None:
-    """--force-table on --base mls: a preset the env runs, the base's law kept unless --law
-    names it; the default law (hyperbolic) is not mls's, which is one line, nothing written."""
+    """--force-table on --base mls: a preset the env runs, the base's law kept (--law defaults
+    to it); another --law is one line in the command line's terms, nothing written."""
     force = str(ROOT / "data" / "inteco-mls" / "force.csv")
     out = tmp_path / "refit.yaml"
-    with pytest.raises(SystemExit) as exc:
-        cli.main(["--base", "mls", "--force-table", force, "--out", str(out)])
-    assert exc.value.code == 2 and "the base has 'exponential', not 'hyperbolic'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # it named the API: "fit_law starts from the base preset's law"
+        cli.main(["--base", "mls", "--law", "hyperbolic", "--force-table", force, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "fit_law" not in err
+    assert "--law hyperbolic: a law-table fit keeps the --base preset's law, and 'mls' has 'exponential'; " \
+           "give --law exponential or leave --law out" in err
     assert not out.exists()
-    assert cli.main(["--base", "mls", "--law", "exponential", "--force-table", force, "--fix", "L_inf=0.1",
+    # no --law: the base's (the default hyperbolic was mls's error); one table, worded as one
+    assert cli.main(["--base", "mls", "--force-table", force, "--fix", "L_inf=0.1",
                      "--name", "refit", "--out", str(out), "--report", str(tmp_path / "report")]) == 0
     printed = capsys.readouterr().out
     assert "| L_inf | 0.1 | 0.1 | - | H | fixed |" in printed and f"wrote {out}, {tmp_path / 'report'}" in printed
+    assert "better than the base on the force table: " in printed and "both tables" not in printed
     assert {q.name for q in (tmp_path / "report").iterdir()} == {"report.md", "results.json", "law_fit.png"}
     refit = physics.preset(str(out))
     assert refit.name == "refit" and refit.m == physics.preset("mls").m
@@ -504,6 +509,7 @@ def test_one_mls_law_cannot_match_both_the_force_and_the_inductance() -> None:
     # but no law of the form fits both: the force needs about twice the measured dL/dz
     assert e["inductance only"]["force_rms_relative"] > 0.4 and e["fit"]["force_rms_relative"] > 0.2
     assert not res.better_on_both  # so the mls preset keeps its force fit
+    assert "better than the base on both tables: no" in calibration.laws.summary(res)
 
 
 def test_gap_sensor_gain_and_offset_come_from_a_reference_sensor(synthetic: dict) -> None:

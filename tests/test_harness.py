@@ -13,6 +13,7 @@ from agents.evaluation import (
     PolicyError,
     Scenario,
     default_suite,
+    realistic_suite,
     resolve,
     run_scenario,
     run_suite,
@@ -45,6 +46,11 @@ def test_suite_shape():
                 assert physics.equilibrium(p, gap=np.asarray(s.references)).duty.max() < 0.9
     with pytest.raises(ValueError, match="unknown scenario"):
         select(default_suite("mls"), "hold,nope")
+    # a realistic-set scenario is no typo: it was called unknown, as 'nope' is
+    with pytest.raises(ValueError, match=r"^'rig' is in the realistic set, not in the default set played here; valid: \['hold'"):
+        select(default_suite("mls"), "rig")
+    with pytest.raises(ValueError, match=r"^'eddy-lag' is not played on preset 'textbook' \(its plant's model"):
+        select(realistic_suite("textbook"), "eddy-lag")
 
 
 def test_harness_is_deterministic():

@@ -503,3 +503,30 @@ def test_ctrl_c_before_the_first_trial_is_one_line_and_exit_130(tmp_path, space,
     err = capsys.readouterr().err
     assert rc == 130 and "interrupted" in err and "Traceback" not in err
     assert not (tmp_path / "logs" / "optuna").exists() or not any((tmp_path / "logs" / "optuna").rglob("*.csv"))
+
+
+def test_trial_lines_go_above_the_progress_bar(tmp_path, space, capsys):
+    """-optimize -v 1 -P: the '[optimize] trial N: ...' lines were plain prints, drawn on the line
+    of Optuna's bar (stderr) on a terminal; now tqdm.write clears the bar, writes, redraws it."""
+    from tqdm.auto import tqdm
+
+    from agents.callbacks import TrialEvaluation
+
+    class Trial:
+        number = 3
+
+        def report(self, value, step):
+            pass
+
+    with tqdm(total=2, file=sys.stderr):  # Optuna's bar: on stderr, as a terminal shows both streams
+        TrialEvaluation(Trial(), lambda m: (0.0, {}), [1, 2], verbose=1, progress=True)._report(1.5)
+        out, err = capsys.readouterr()
+    assert out == "[optimize] trial 3: 1.5000 mm after 0 steps\n"
+    assert err.count("0/2") == 2 and "\r" + " " * 20 in err  # drawn, cleared for the line, redrawn under it
+    # the whole command, the bar on and off: the lines are in stdout, the bar on stderr only
+    for flag in ("-P", "--no-progress"):
+        assert train.main([*TINY, "-v", "1", flag, "--n-trials", "1", "--search-space", space,
+                           "-f", str(tmp_path / flag), "--no-optim-plots"]) == 0
+        out, err = capsys.readouterr()
+        assert "[optimize] trial 0: " in out and " mm after " in out
+        assert ("1/1" in err) == (flag == "-P") and "1/1" not in out

@@ -309,6 +309,9 @@ def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
         (["--algo", "sac", "-params", "reward_shift:'x'"], "reward_shift: expected a finite number"),
         # the inputs of issue 24, each found late or not at all before
         (["--algo", "sac", "--eval-scenarios", "nope"], "--eval-scenarios: unknown scenario(s) ['nope']"),
+        (["--algo", "sac", "--eval-scenarios", "rig"], "--eval-scenarios: 'rig' is in the realistic set, not in the default set played here"),
+        (["--algo", "sac", "--eval-scenarios", "hold,eddy-lag,nope"],
+         "--eval-scenarios: unknown scenario(s) ['nope']; 'eddy-lag' is in the realistic set, not in the default set played here; valid: ['hold'"),
         (["--algo", "ppo", "-n", "0"], "-n/--n-timesteps: expected -1 (the hyperparameter file's value) or a positive integer, got 0"),
         (["--algo", "ppo", "-n", "-5"], "got -5"),
         (["--algo", "ppo", "--n-envs", "0"], "--n-envs: expected -1 (the hyperparameter file's value) or a positive integer, got 0"),

@@ -57,6 +57,7 @@ scenario           what
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -67,10 +68,12 @@ from maglev_gym.checks import check_choice, check_int, check_number, check_real_
 from maglev_gym.physics.effects import EFFECT_NAMES, PLANT_EFFECTS
 
 __all__ = ["Scenario", "default_suite", "realistic_suite", "SUITES", "select", "operating_gaps", "SCENARIO_NAMES",
-           "REALISTIC_NAMES", "ENV_IDS", "plant_of"]
+           "REALISTIC_NAMES", "SET_SCENARIOS", "ENV_IDS", "plant_of"]
 
 SCENARIO_NAMES = ("hold", "steps", "tracking", "randomized", "impulse", "mass-change", "noisy", "delay")
 REALISTIC_NAMES = ("warm-coil", "eddy-lag", "saturation", "sensor-light", "power-stage", "rig", "long-hold")
+#: each scenario set's scenario names (those its preset's plant carries are played)
+SET_SCENARIOS = {"default": SCENARIO_NAMES, "realistic": REALISTIC_NAMES}
 #: The envs a scenario can run in (:func:`.harness.make_env` builds one of their batched envs).
 ENV_IDS = ("MagLev-v0", "MagLevTwoCoil-v0")
 
@@ -398,7 +401,25 @@ def select(suite: list[Scenario], names: Any) -> list[Scenario]:
         raise ValueError(f"no scenario named in {given!r}; valid: {list(known)} (or 'all')")
     unknown = [n for n in names if n not in known]
     if unknown:
-        raise ValueError(f"unknown scenario(s) {unknown}; valid: {list(known)}")
+        played = [n for n, of_set in SET_SCENARIOS.items() if set(of_set) & set(known)]
+        presets = {s.env_kwargs.get("preset") for s in suite}
+        preset = presets.pop() if len(presets) == 1 else None
+        where = f"the {' and '.join(played)} set{'s' if len(played) > 1 else ''} played here"
+        raise ValueError(f"{missing_scenarios(unknown, played, preset, where=where)}; valid: {list(known)}")
     return [s for s in suite if s.name in set(names)]
+
+
+def missing_scenarios(names: Sequence[str], played: Sequence[str], preset: Any, *, where: str) -> str:
+    """One line on scenario ``names`` a choice of scenarios lacks: a typo is unknown, but a set's
+    scenario is not; it is another set's (``played``: the sets the choice plays, ``where`` how
+    the message names them) or one its set leaves out on ``preset`` (eddy-lag and saturation on
+    textbook: its plant's model has no co-energy for them)."""
+    of_set = {w: n for n, of in SET_SCENARIOS.items() for w in names if w in of}
+    unknown = [w for w in names if w not in of_set]
+    parts = [f"unknown scenario(s) {unknown}"] if unknown else []
+    parts += [f"{w!r} is in the {n} set, not in {where}" if n not in played else
+              f"{w!r} is not played on preset {preset!r} (its plant's model does not carry the effect)"
+              for w, n in of_set.items()]
+    return "; ".join(parts)
 
 

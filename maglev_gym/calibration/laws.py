@@ -44,7 +44,7 @@ from .identify import Problem, Solution
 from .logs import LogError
 from .simulate import law_values
 
-__all__ = ["LawTable", "LawFit", "read_table", "fit_law", "table_errors", "tradeoff", "summary", "write_law_report"]
+__all__ = ["LawTable", "LawFit", "read_table", "fit_law", "law_name", "table_errors", "tradeoff", "summary", "write_law_report"]
 
 TABLE_COLUMNS = {"force": "force_per_A2", "inductance": "inductance"}
 
@@ -142,7 +142,7 @@ class LawFit:
 
     def fit_record(self, command: str = "") -> dict[str, Any]:
         return {
-            "law": _law_name(self.params),
+            "law": law_name(self.params),
             "tables": {t.kind: t.source for t in (self.force, self.inductance) if t is not None},
             "inductance_weight": self.inductance_weight,
             "parameters": {k: e.as_dict() for k, e in self.solution.estimates.items()},
@@ -152,7 +152,8 @@ class LawFit:
         }
 
 
-def _law_name(p: PlantParams) -> str:
+def law_name(p: PlantParams) -> str:
+    """The name of ``p``'s magnetic law (a key of ``LAW_CLASSES``)."""
     return next(n for n, c in LAW_CLASSES.items() if isinstance(p.magnetics, c))
 
 
@@ -166,7 +167,7 @@ def _start(base: PlantParams, law: str) -> dict[str, float]:
     cls = LAW_CLASSES[law]
     if isinstance(base.magnetics, cls):
         return {f.name: float(getattr(base.magnetics, f.name)) for f in dataclasses.fields(cls)}
-    raise ValueError(f"fit_law starts from the base preset's law; the base has {_law_name(base)!r}, not {law!r}")
+    raise ValueError(f"fit_law starts from the base preset's law; the base has {law_name(base)!r}, not {law!r}")
 
 
 def fit_law(base: PlantParams, law: str, *, force: LawTable | None = None, inductance: LawTable | None = None,
@@ -253,7 +254,9 @@ def summary(result: LawFit) -> str:
         measured = measured or err
     if measured and "measured_inductance_at_face" in measured:
         lines.append(f"| measured | - | - | {1e3 * measured['measured_inductance_at_face']:.1f} | {measured['measured_mean_dLdz']:.3f} |")
-    lines.append(f"\nbetter than the base on both tables: {'yes' if result.better_on_both else 'no'}")
+    given = [t.kind for t in (result.force, result.inductance) if t is not None]
+    tables = "both tables" if len(given) == 2 else f"the {given[0]} table"  # better_on_both: a table not given does not count
+    lines.append(f"\nbetter than the base on {tables}: {'yes' if result.better_on_both else 'no'}")
     return "\n".join(lines)
 
 
@@ -277,7 +280,7 @@ def _plot(result: LawFit, path: Path) -> None:
     if result.curve:
         for row in (result.curve[0], result.curve[-1]):
             label = "force only" if row["weight"] == 0 else f"inductance weight {row['weight']:g}"
-            p = _with_law(result.base, _law_name(result.base), row, label)
+            p = _with_law(result.base, law_name(result.base), row, label)
             sets.append((label, p, ":"))
     for label, p, style in sets:
         L, F1 = law_values(p, z)
@@ -309,7 +312,7 @@ def write_law_report(result: LawFit, out: str | os.PathLike[str], command: str =
     """``report.md``, ``results.json`` and ``law_fit.png`` into the folder ``out``, all or nothing."""
     from .report import write_folder
 
-    fields = list(_start(result.base, _law_name(result.base)))
+    fields = list(_start(result.base, law_name(result.base)))
 
     def render(tmp: Path) -> None:
         _plot(result, tmp / "law_fit.png")
