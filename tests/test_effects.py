@@ -375,6 +375,24 @@ def test_a_long_episode_shows_the_thermal_drift() -> None:
     assert drift == pytest.approx((1 + ALPHA_COPPER * (T - 20)), rel=0.02)  # duty ~ R(T) i
 
 
+def test_the_physics_api_steps_a_thermal_envs_states_at_the_envs_substeps() -> None:
+    """A model-based controller reproduces the env's plant step with ``physics.rk4_step`` at
+    ``env.substeps``: the API checks an explicit count at the winding's temperature rounded up
+    to its 25 C band, so the env chooses its sub-steps for that band too. The textbook coil
+    (``R / L = 100 1/s`` at 20 C, ``|lambda h| = 0.2`` at one sub-step of 2 ms) needed 2 once
+    warmer than 20 C, and the API refused the env's one at its own start state."""
+    env = MagLevEnv(preset="textbook", randomize=False, effects=["thermal"], sensor={"ideal": True})
+    env.reset(seed=0)
+    assert physics.substeps_for(env.params, env.dt, ["thermal"], 25.0) <= env.substeps
+    names = physics.state_names(env.params, env.effects.plant)
+    x = np.array([env.plant_state[k] for k in names])
+    for w in (0.6, 0.4, 0.55):
+        info = env.step(np.array([w], dtype=np.float32))[4]
+        x = physics.rk4_step(env.params, x, env.params.coil_voltage(info["duty"]), env.dt, env.substeps,
+                             effects=env.effects.plant)
+        np.testing.assert_array_equal(x, [env.plant_state[k] for k in names])
+
+
 def test_hafners_bipolar_drive_spans_both_polarities() -> None:
     env = MagLevEnv(preset="hafner", drive={"bipolar": True, "pwm_bits": None}, randomize=False)
     assert env.action_space.low[0] == -1.0 and env.action_space.high[0] == 1.0

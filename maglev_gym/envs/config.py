@@ -428,7 +428,9 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     _check_holdable(p, plants, cfg, spec, hottest)
     full = bool(spec.plant) or two_coil
     effects = spec.plant if full else None
-    temperature = hottest if full else None
+    # at the top of the hottest start's band, where physics.rk4_step checks sub-steps: a coil
+    # warming inside it keeps |lambda h| within the bounds, and the API takes env.substeps
+    temperature = physics.dynamics.temperature_band(hottest) if full and hottest is not None else None
     return dataclasses.replace(cfg, substeps=physics.check_substeps(plants, dt, cfg.substeps, effects, temperature))
 
 

@@ -518,6 +518,18 @@ def check_substeps(params: PlantParams, dt: float, substeps: Any, effects: Any =
     return int(substeps)
 
 
+#: The width [K] of the temperature bands whose sub-steps :func:`rk4_step` checks (:func:`temperature_band`).
+TEMPERATURE_BAND = 25.0
+
+
+def temperature_band(T: float) -> float:
+    """The top [C] of the :data:`TEMPERATURE_BAND` band holding ``T``: the temperature at which
+    :func:`rk4_step` checks a warm winding's sub-steps (so its rates are computed once per band,
+    not at every step of a warming coil) and at which an env with ``thermal`` chooses them, so
+    the API takes the env's ``substeps`` at every state of its band the env reaches."""
+    return TEMPERATURE_BAND * math.ceil(T / TEMPERATURE_BAND)
+
+
 def rk4_step(
     params: PlantParams, x: Any, u: Any, dt: float, substeps: int | None = None, force: Any = None,
     *, effects: Any = None,
@@ -540,9 +552,8 @@ def rk4_step(
     dt = check_number("dt", dt, 0.0, lo_open=True)  # one interval for every point
     if _full(params, names):
         plants, X, U, F, single, index = _full_points(params, x, u, force, names)
-        # the fastest mode at the hottest winding (rounded up to 25 C steps, so that the
-        # rates are computed once per band of temperatures)
-        T = 25.0 * math.ceil(X[:, 4].max() / 25.0) if "thermal" in names else None
+        # the fastest mode at the hottest winding's temperature band (the rates computed once per band)
+        T = temperature_band(X[:, 4].max()) if "thermal" in names else None
         steps = np.full(X.shape[0], check_substeps(params, dt, substeps, names, T), dtype=np.int64)
         return _shaped(unsaturated(model.full_rk4_at, plants, X, U, F, dt, steps)[:, index], single)
     plants, X, U, F, single = _points(params, x, u, force)
