@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["member_info", "member_value", "step_values"]
+__all__ = ["masked_off", "member_info", "member_value", "step_values"]
 
 
 def member_value(value: Any, i: int, n: int) -> Any:
@@ -29,15 +29,19 @@ def member_value(value: Any, i: int, n: int) -> Any:
     return value
 
 
+def masked_off(info: dict, key: str, i: int, n: int) -> bool:
+    """Whether ``info[key]`` has no value for member ``i`` (its ``_key`` mask is False there: a
+    vector wrapper's ``episode`` of a member whose episode goes on holds zeros)."""
+    mask = info.get("_" + key)
+    return isinstance(mask, np.ndarray) and mask.shape == (n,) and not mask[i]
+
+
 def member_info(info: dict, i: int, n: int, skip: tuple[str, ...] = ()) -> dict:
     """Member ``i`` of a vector info dict of ``n`` members (keys masked off by ``_key`` are
     left out), without the keys in ``skip``."""
     out = {}
     for key, value in info.items():
-        if key.startswith("_") or key in skip:
-            continue
-        mask = info.get("_" + key)
-        if isinstance(mask, np.ndarray) and mask.shape == (n,) and not mask[i]:
+        if key.startswith("_") or key in skip or masked_off(info, key, i, n):
             continue
         out[key] = member_value(value, i, n)
     return out

@@ -578,8 +578,9 @@ def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episode
     known = [s.name for suite in full.values() for s in suite]
     bad = [w for w in wanted if w not in known]
     if bad or not wanted:
-        what = (scenarios.missing_scenarios(bad, list(full), preset, where=f"--suites {','.join(full)}") if bad
-                else f"no scenario named in {scenario_names!r}")
+        # the suites are whole: a scenario of theirs not in them is one the preset's plant leaves out
+        what = (scenarios.missing_scenarios(bad, list(full), preset, where=f"--suites {','.join(full)}", left_out=bad)
+                if bad else f"no scenario named in {scenario_names!r}")
         raise ValueError(f"--scenarios: {what}; valid: {known} (or 'all')")
     picked = {n: [s for s in suite if s.name in wanted] for n, suite in full.items()}
     return {n: suite for n, suite in picked.items() if suite}

@@ -20,7 +20,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
-from agents.final_info import member_info, member_value
+from agents.final_info import masked_off, member_info, member_value
 from maglev_gym.checks import check_bool, check_int
 
 __all__ = ["SB3VecEnvAdapter", "ensure_registered", "make_vec_env_for_sb3", "sb3_can_follow", "terminated_from_infos"]
@@ -160,7 +160,9 @@ class SB3VecEnvAdapter(VecEnv):
             infos = [member_info(info, i, n) for i in range(n)]
         elif keys:
             present = [k for k in keys if k in info]
-            infos = [{k: member_value(info[k], i, n) for k in present} for i in range(n)]
+            # masked off: no value for that member (not a zero episode for one whose episode goes on)
+            infos = [{k: member_value(info[k], i, n) for k in present if not masked_off(info, k, i, n)}
+                     for i in range(n)]
         else:
             infos = [{} for _ in range(n)]
         if dones.any():

@@ -51,6 +51,14 @@ def test_suite_shape():
         select(default_suite("mls"), "rig")
     with pytest.raises(ValueError, match=r"^'eddy-lag' is not played on preset 'textbook' \(its plant's model"):
         select(realistic_suite("textbook"), "eddy-lag")
+    # a suite cut down (or mixing presets) lacks a scenario itself: not one its preset leaves out,
+    # and a suite of no set's scenarios names no set ("not in the  set played here")
+    with pytest.raises(ValueError, match=r"^'tracking' is not in this suite; valid: \['hold', 'steps'\]$"):
+        select(select(default_suite("mls"), "hold,steps"), "tracking")
+    with pytest.raises(ValueError, match=r"^'eddy-lag' is not in this suite; valid"):
+        select(default_suite("mls") + realistic_suite("textbook"), "eddy-lag")
+    with pytest.raises(ValueError, match=r"^'hold' is in the default set, not in this suite; valid: \['mine'\]$"):
+        select([Scenario(name="mine", episodes=1, seed=0)], "hold")
 
 
 def test_harness_is_deterministic():

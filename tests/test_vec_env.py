@@ -468,6 +468,25 @@ def test_an_ended_native_member_keeps_what_vector_wrappers_add_to_its_info(info_
         assert "gap" in info and "terminal_observation" in info
 
 
+@maglev
+@pytest.mark.parametrize("info_keys", ["all", ("episode",)])
+def test_a_member_whose_episode_goes_on_gets_no_masked_off_episode(info_keys):
+    """Members ending on different steps: RecordEpisodeStatistics' episode holds zeros for the
+    one whose episode goes on (its ``_episode`` mask False). info_keys naming episode copied them
+    into its dict, which SB3 logs as a finished episode of length 0 ("all" left them out)."""
+    venv = gym.make_vec("MagLev-v0", num_envs=2, vectorization_mode="vector_entry_point", episode_seconds=1.0,
+                        randomize=False)
+    env = SB3VecEnvAdapter(gym.wrappers.vector.RecordEpisodeStatistics(venv), info_keys=info_keys)
+    env.seed(0)
+    env.reset()
+    for _ in range(100):  # full duty pulls member 0's ball to the magnet; member 1's falls, slower
+        _, _, dones, infos = env.step(np.array([[1.0], [0.0]], np.float32))
+        if dones.any():
+            break
+    assert dones.tolist() == [True, False]
+    assert infos[0]["episode"]["l"] > 1 and "episode" not in infos[1]
+
+
 _THREADS_SCRIPT = """
 import multiprocessing as mp, sys, threading
 import numpy as np, gymnasium as gym, maglev_gym

@@ -57,7 +57,7 @@ scenario           what
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -402,24 +402,32 @@ def select(suite: list[Scenario], names: Any) -> list[Scenario]:
     unknown = [n for n in names if n not in known]
     if unknown:
         played = [n for n, of_set in SET_SCENARIOS.items() if set(of_set) & set(known)]
-        presets = {s.env_kwargs.get("preset") for s in suite}
-        preset = presets.pop() if len(presets) == 1 else None
-        where = f"the {' and '.join(played)} set{'s' if len(played) > 1 else ''} played here"
-        raise ValueError(f"{missing_scenarios(unknown, played, preset, where=where)}; valid: {list(known)}")
+        plants = {(s.env_kwargs.get("preset", "mls"), s.env_id) for s in suite}
+        preset, env_id = plants.pop() if len(plants) == 1 else (None, None)
+        # a played set's scenario is one its preset leaves out only where the set's own suite on
+        # that plant lacks it: a suite cut down (select's own) or mixed lacks the others itself
+        whole = {n: {s.name for s in SUITES[n](preset, episodes=1, env_id=env_id)} for n in played} if preset else {}
+        left_out = [w for n, names_of in whole.items() for w in SET_SCENARIOS[n] if w not in names_of]
+        where = (f"the {' and '.join(played)} set{'s' if len(played) > 1 else ''} played here" if played
+                 else "this suite")
+        raise ValueError(f"{missing_scenarios(unknown, played, preset, where=where, left_out=left_out)}; "
+                         f"valid: {list(known)}")
     return [s for s in suite if s.name in set(names)]
 
 
-def missing_scenarios(names: Sequence[str], played: Sequence[str], preset: Any, *, where: str) -> str:
+def missing_scenarios(names: Sequence[str], played: Sequence[str], preset: Any, *, where: str,
+                      left_out: Collection[str]) -> str:
     """One line on scenario ``names`` a choice of scenarios lacks: a typo is unknown, but a set's
     scenario is not; it is another set's (``played``: the sets the choice plays, ``where`` how
-    the message names them) or one its set leaves out on ``preset`` (eddy-lag and saturation on
-    textbook: its plant's model has no co-energy for them)."""
+    the message names them), one its set leaves out on ``preset`` (``left_out``: eddy-lag and
+    saturation on textbook, its plant's model has no co-energy for them) or one the choice
+    itself leaves out (a suite already cut down by :func:`select`)."""
     of_set = {w: n for n, of in SET_SCENARIOS.items() for w in names if w in of}
     unknown = [w for w in names if w not in of_set]
     parts = [f"unknown scenario(s) {unknown}"] if unknown else []
     parts += [f"{w!r} is in the {n} set, not in {where}" if n not in played else
-              f"{w!r} is not played on preset {preset!r} (its plant's model does not carry the effect)"
-              for w, n in of_set.items()]
+              f"{w!r} is not played on preset {preset!r} (its plant's model does not carry the effect)" if w in left_out
+              else f"{w!r} is not in this suite" for w, n in of_set.items()]
     return "; ".join(parts)
 
 
