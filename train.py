@@ -318,7 +318,7 @@ class TrainConfig:
 
         trained_agent = Path(args.trained_agent) if args.trained_agent else None
         if trained_agent is not None:
-            check_trained_agent(trained_agent, args.algo)
+            check_trained_agent(trained_agent, args.algo, env_id)
             if hp.normalize is not None and statistics_for(trained_agent) is None:
                 # fresh statistics would feed the model inputs on another scale than it learnt on
                 fail(f"--trained-agent {trained_agent}: this run normalises observations (normalize in the "
@@ -513,10 +513,15 @@ def continued_env_kwargs(path: Path, env_kwargs: dict, verbose: bool = True) -> 
     return {**carried, **env_kwargs}
 
 
-def check_trained_agent(path: Path, algo: str) -> None:
-    """``--trained-agent``: an existing, readable SB3 model file of ``algo`` (TD3 and DDPG share one)."""
+def check_trained_agent(path: Path, algo: str, env_id: str | None = None) -> None:
+    """``--trained-agent``: an existing, readable SB3 model file of ``algo`` (TD3 and DDPG share one)
+    trained on ``env_id`` where its run's ``args.yml`` says (a ``MagLevTwoCoil-v0`` model
+    continued on the default ``MagLev-v0`` failed later on the observation's shapes alone)."""
     if path.suffix != ".zip" or not path.is_file():
         fail(f"--trained-agent: expected an existing .zip model file, got {str(path)!r}")
+    trained_on = run_args(path).get("env_id")
+    if env_id is not None and isinstance(trained_on, str) and trained_on != env_id:
+        fail(f"--trained-agent: {path} was trained on {trained_on}, not {env_id} (continue it with --env {trained_on})")
     try:
         found = model_file_algo(path)
     except ValueError as exc:

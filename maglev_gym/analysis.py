@@ -328,7 +328,8 @@ def format_report(a: Analysis) -> str:
         L.append(f"    coil voltage u0 = {_g(float(np.max(eq.voltage)))} V, duty w0 = {_g(float(np.max(eq.duty)))}")
     else:
         volts, duties = np.atleast_1d(eq.voltage), np.atleast_1d(eq.duty)
-        L.append(f"    winding voltages ({', '.join(labels)})0 = ({', '.join(_g(float(v)) for v in volts)}) V, "
+        # the volts under the voltage inputs' names whatever --input is (``labels`` are w1, w2 under duty)
+        L.append(f"    winding voltages ({', '.join(_input_labels('voltage', m))})0 = ({', '.join(_g(float(v)) for v in volts)}) V, "
                  f"duties ({', '.join(_input_labels('duty', m))})0 = ({', '.join(_g(float(w)) for w in duties)})")
     L.append("")
     L.append(f"Linearisation  dx/dt = A x + B {u_name},  y = C x + D {u_name}  (deviations from x0; "

@@ -281,6 +281,15 @@ def test_negative_values_in_scientific_notation_and_duty2_zero_are_read(capsys):
     assert analysis.main(["--plant", "two-coil", "--duty2", "0", "--duration", "0.05"]) == 0
 
 
+def test_two_coil_equilibrium_names_the_winding_voltages_under_input_duty(capsys):
+    """With ``--input duty`` the two-coil report labelled the equilibrium's winding voltages
+    with the duty inputs' names: ``winding voltages (w1, w2)0 = (0.4937, 3.657) V``."""
+    assert analysis.main(["--plant", "two-coil", "--input", "duty", "--duty2", "0.3", "--duration", "0.05"]) == 0
+    text = capsys.readouterr().out
+    assert "winding voltages (u1, u2)0 = (0.493696, 3.657) V, duties (w1, w2)0 = (0.0405, 0.3)" in text
+    assert "(w1, w2)0 = (0.493696" not in text
+
+
 def test_the_equilibrium_is_found_for_a_duty(capsys):
     """--duty (the one operating-point option no test gave): the gap that duty holds."""
     assert analysis.main(["--preset", "mls", "--duty", "0.5", "--duration", "0.05"]) == 0

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import shutil
 import signal
 import subprocess
 import sys
@@ -356,6 +357,17 @@ def test_bad_arguments_fail_before_training(tmp_path, capsys, monkeypatch, argv,
     assert message.replace("__FILE__", str(afile)) in err
     if "dqn" in argv:
         assert "sac" in err and "tqc" in err  # the valid algorithms are listed
+
+
+def test_a_trained_agent_of_another_env_is_refused_naming_both(tmp_path, capsys, monkeypatch, model_files):
+    """A MagLevTwoCoil-v0 run continued without ``--env`` (so on MagLev-v0) failed only when the
+    chain was built, on the VecNormalize statistics' shapes ``(10,) != (8,)``."""
+    run = tmp_path / "MagLevTwoCoil-v0_1"
+    run.mkdir()
+    shutil.copy(model_files / "ppo.zip", run / "MagLevTwoCoil-v0.zip")
+    (run / "args.yml").write_text("algo: ppo\nenv_id: MagLevTwoCoil-v0\n")
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(run / "MagLevTwoCoil-v0.zip")])
+    assert "was trained on MagLevTwoCoil-v0, not MagLev-v0 (continue it with --env MagLevTwoCoil-v0)" in err
 
 
 def test_bad_trained_agents_fail_before_training(tmp_path, capsys, monkeypatch, model_files):
