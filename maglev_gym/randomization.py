@@ -23,7 +23,7 @@ from ._jit import records
 from .checks import check_number
 from .physics import PlantParams, model
 from .physics.effects import EFFECT_BITS, PLANT_EFFECTS, EffectSpec
-from .physics.params import drive_voltage
+from .physics.params import drive_voltage, lowest_duty
 from .sensors import MAX_SENSOR_VOLTS
 
 __all__ = [
@@ -178,7 +178,10 @@ def start_state(plants: np.ndarray, z_max: float, start_offset: np.ndarray, refe
         i0, i2, w0, w2 = rest_states(plants, z0, temperature)
         return z0, np.zeros_like(z0), i0, w0, i2, w2
     i0 = model.holding_current_at(plants, np.ascontiguousarray(z0))
-    w0 = np.clip(model.duties_at(plants, i0, np.zeros_like(i0), np.zeros_like(i0))[:, 0], 0.0, 1.0)  # no thermal here
+    # clipped to the drive's own range: a bipolar drive whose offset exceeds the hold's volts
+    # holds the ball at a negative duty (the path with effects above clips the same way)
+    w0 = np.clip(model.duties_at(plants, i0, np.zeros_like(i0), np.zeros_like(i0))[:, 0],
+                 lowest_duty(plants["bipolar"]), 1.0)  # no thermal here
     return z0, np.zeros_like(z0), i0, w0
 
 
@@ -189,7 +192,7 @@ def rest_states(plants: np.ndarray, z: np.ndarray, temperature: np.ndarray) -> t
     n = plants.shape[0]
     rest = model.rest_state_at(plants, np.ascontiguousarray(np.broadcast_to(z, (n,)), dtype=float),
                                np.ascontiguousarray(np.broadcast_to(temperature, (n,)), dtype=float), np.full(n, np.nan))
-    w_min = np.where(plants["bipolar"], -1.0, 0.0)
+    w_min = lowest_duty(plants["bipolar"])
     i1, i2 = np.nan_to_num(rest[:, 0], nan=0.0), rest[:, 1]
     # a hold that needs more than the drive's current limit (power_stage) starts at the limit,
     # not past it: the limit holds a current it finds above it, it does not bring it down

@@ -73,6 +73,19 @@ def test_harness_is_deterministic():
     np.testing.assert_equal(r1.summary, r2.summary)
 
 
+def test_the_random_baseline_draws_a_bipolar_drives_whole_range():
+    """The ``random`` entry drew duties in ``[0, 1]`` on a bipolar drive too: a "uniform duty"
+    baseline that never used the H-bridge's negative half. It draws in ``[w_min, 1]`` now, and
+    a one-way drive's draws are the same as before."""
+    sc = select(default_suite("hafner", episodes=2), "hold")[0]
+    duty = run_scenario("random", sc, env_overrides={"drive": {"bipolar": True, "pwm_bits": None}}).trajectories.duty
+    assert duty.min() < -0.5 and duty.max() > 0.5
+    one_way = run_scenario("random", sc, env_overrides={"drive": {"pwm_bits": None}}).trajectories
+    first = one_way.duty[:, 0]
+    np.testing.assert_allclose(first, np.random.default_rng(sc.seed).uniform(0.0, 1.0, size=(sc.episodes, 1))[:, 0],
+                               atol=1e-7)
+
+
 def test_any_callable_plugs_in_and_matches_the_builtin():
     sc = select(_small_suite(), "hold")[0]
     duty = ConstantPolicy(physics.preset("mls")).duty

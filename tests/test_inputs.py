@@ -513,6 +513,24 @@ def test_a_bipolar_drive_starts_a_negative_current_state_at_its_negative_duty():
     assert env.decode_obs(obs)["prev_duty"] == pytest.approx(with_drag.decode_obs(obs_drag)["prev_duty"], abs=1e-6)
 
 
+def test_a_bipolar_drive_whose_offset_exceeds_the_hold_starts_at_its_negative_hold_duty(tmp_path):
+    """An affine bipolar drive with an offset above the hold's volts holds the ball at a negative
+    duty; the plain reset (no effects) clipped that start duty to 0 (the drag-on path did not):
+    prev_duty, and under a delay the first period's applied duty, were a volt-wrong 0."""
+    from maglev_gym.physics.preset_file import write_preset_file
+
+    p = physics.preset("hafner").replace(u_offset=20.0, name="hafner_offset")
+    path = str(write_preset_file(tmp_path / "hafner_offset.yaml", p))
+    hold = float(physics.equilibrium(p.replace(bipolar=True), gap=p.z_nominal).duty)  # (R i0 - 20 V) / E: about -0.07
+    plain = MagLevEnv(preset=path, drive={"bipolar": True, "pwm_bits": None}, randomize=False)
+    drag = MagLevEnv(preset=path, drive={"bipolar": True, "pwm_bits": None}, randomize=False, effects=["drag"])
+    obs, _ = plain.reset(seed=0)
+    obs_drag, _ = drag.reset(seed=0)
+    assert hold < -0.05
+    assert plain.decode_obs(obs)["prev_duty"] == pytest.approx(hold, abs=1e-6)
+    assert plain.decode_obs(obs)["prev_duty"] == pytest.approx(drag.decode_obs(obs_drag)["prev_duty"], abs=1e-6)
+
+
 def test_yaml_refuses_a_key_twice_and_keeps_merge_keys():
     """The project's YAML reader refuses a mapping with a key given twice (a hand edit would
     override the first silently) and still reads zoo-style merge keys (``<<: *defaults``),

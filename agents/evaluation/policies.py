@@ -27,6 +27,7 @@ import numpy as np
 
 from agents.algorithms import model_file_algo
 from maglev_gym import physics
+from maglev_gym.checks import check_number
 
 __all__ = [
     "BUILTINS",
@@ -60,18 +61,20 @@ class ConstantPolicy:
 
 
 class RandomPolicy:
-    """Uniform random duty in ``[0, 1]`` from its own seeded generator."""
+    """Uniform random duty in the drive's ``[low, 1]`` (``low``: its lowest duty, 0; a bipolar
+    drive's -1, so that the baseline spans both polarities) from its own seeded generator."""
 
     name = "random"
 
-    def __init__(self, seed: int | None = 0, inputs: int = 1) -> None:
+    def __init__(self, seed: int | None = 0, inputs: int = 1, low: float = 0.0) -> None:
         self.rng = np.random.default_rng(seed)
         self.inputs = int(inputs)
+        self.low = check_number("low", low, -1.0, 0.0)
 
     def __call__(self, obs: Any) -> np.ndarray:
         obs = np.asarray(obs)
         n = 1 if obs.ndim == 1 else obs.shape[0]
-        out = self.rng.uniform(0.0, 1.0, size=(n, self.inputs)).astype(np.float32)
+        out = self.rng.uniform(self.low, 1.0, size=(n, self.inputs)).astype(np.float32)
         return out[0] if obs.ndim == 1 else out
 
     def reset(self, mask: Any = None) -> None:
@@ -117,7 +120,8 @@ def _constant(env: Any, scenario: Any) -> ConstantPolicy:
 
 def _random(env: Any, scenario: Any) -> RandomPolicy:
     inputs = int(getattr(env, "single_action_space", None).shape[0]) if hasattr(env, "single_action_space") else 1
-    return RandomPolicy(None if scenario is None else int(scenario.seed), inputs)
+    low = float(getattr(env, "unwrapped", env).drive.w_min)  # the drive's lowest duty (-1: bipolar)
+    return RandomPolicy(None if scenario is None else int(scenario.seed), inputs, low)
 
 
 BUILTINS: dict[str, PolicyEntry] = {
