@@ -584,7 +584,7 @@ def _parser() -> argparse.ArgumentParser:
     op = ap.add_mutually_exclusive_group()
     op.add_argument("--gap", type=positive_number, help="equilibrium gap [m] (default: the preset's nominal gap)")
     op.add_argument("--voltage", type=finite_number, help="equilibrium coil voltage [V] (one the drive gives)")
-    op.add_argument("--duty", type=finite_number, help="equilibrium duty in the drive's range ([0, 1]; bipolar [-1, 1])")
+    op.add_argument("--duty", type=finite_number, help="equilibrium duty in [0, 1] (the presets' one-way drive; a bipolar plant's [-1, 1] through the physics API)")
     ap.add_argument("--duty2", type=finite_number, help="two-coil plant: winding 2's duty held at this value "
                     "(winding 1's found for the gap); default both windings at one duty")
     ap.add_argument("--input", default="voltage", choices=("voltage", "duty"),
