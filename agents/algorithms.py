@@ -60,28 +60,47 @@ def model_file_algo(path: str | Path) -> str:
     of the user's) is told by the hyperparameters its algorithm saves."""
     data = _model_data(Path(path))
     module = str(data["policy_class"].get("__module__", ""))
+    family = _family_of_module(module, data)
+    if family is None and not module.startswith(("stable_baselines3.", "sb3_contrib.")):
+        # a policy class of the user's own (a subclass): the algorithm told by the settings only
+        # it saves (a subclass of sb3-contrib's MaskablePPO or RecurrentPPO policy reads as ppo)
+        family = _family_of_settings(data)
+    if family == "td3":
+        return "ddpg" if data.get("policy_delay") == 1 else "td3"
+    if family == "actor-critic":
+        return "ppo" if "clip_range" in data else "a2c"
+    if family is not None:
+        return family
+    raise ValueError(f"{path} holds a model of another algorithm than {', '.join(ALGOS)} (its policy class is from "
+                     f"{module or 'an unnamed module'})")
+
+
+def _family_of_module(module: str, data: dict) -> str | None:
+    """``tqc``, ``sac``, ``td3`` (TD3 or DDPG) or ``actor-critic`` (PPO or A2C) from the module
+    of SB3's or sb3-contrib's own policy class; None for another."""
     if module.startswith("sb3_contrib.tqc."):
         return "tqc"
     if module.startswith("stable_baselines3.sac."):
         return "sac"
     if module.startswith("stable_baselines3.td3."):
-        return "ddpg" if data.get("policy_delay") == 1 else "td3"
+        return "td3"
     # PPO, A2C and sb3-contrib's TRPO share SB3's ActorCriticPolicy: told apart by what they save
     if module == "stable_baselines3.common.policies" and "cg_damping" not in data:
-        return "ppo" if "clip_range" in data else "a2c"
-    if not module.startswith(("stable_baselines3.", "sb3_contrib.")):
-        # a policy class of the user's own (a subclass): the algorithm told by the settings only
-        # it saves (a subclass of sb3-contrib's MaskablePPO or RecurrentPPO policy reads as ppo)
-        if "top_quantiles_to_drop_per_net" in data:
-            return "tqc"
-        if "target_policy_noise" in data:
-            return "ddpg" if data.get("policy_delay") == 1 else "td3"
-        if "target_entropy" in data and "target_update_interval" in data:  # not CrossQ's
-            return "sac"
-        if "gae_lambda" in data and "cg_damping" not in data:
-            return "ppo" if "clip_range" in data else "a2c"
-    raise ValueError(f"{path} holds a model of another algorithm than {', '.join(ALGOS)} (its policy class is from "
-                     f"{module or 'an unnamed module'})")
+        return "actor-critic"
+    return None
+
+
+def _family_of_settings(data: dict) -> str | None:
+    """:func:`_family_of_module`'s families from the hyperparameters only each algorithm saves."""
+    if "top_quantiles_to_drop_per_net" in data:
+        return "tqc"
+    if "target_policy_noise" in data:
+        return "td3"
+    if "target_entropy" in data and "target_update_interval" in data:  # not CrossQ's
+        return "sac"
+    if "gae_lambda" in data and "cg_damping" not in data:
+        return "actor-critic"
+    return None
 
 
 def model_file_action_shape(path: str | Path) -> tuple[int, ...] | None:

@@ -210,6 +210,10 @@ class SB3VecEnvAdapter(VecEnv):
     def _is_sync(self) -> bool:
         return _is_sync(self.venv)
 
+    def _every_member(self, idx: Any) -> bool:
+        """Whether the indices ``idx`` name every member (each once)."""
+        return sorted(idx) == list(range(self.num_envs))
+
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """Attribute per member. A native batched env holds one value for all members (its own
         attribute, or its vector wrappers', repeated); a Sync env asks the requested sub-envs,
@@ -239,13 +243,12 @@ class SB3VecEnvAdapter(VecEnv):
                 return
             # Gymnasium's set_attr takes a value per member: the current ones where not asked for
             # (read only then: reading an attribute that does not exist yet raises)
-            every = sorted(idx) == list(range(self.num_envs))
-            values = [value] * self.num_envs if every else list(base.get_attr(attr_name))
+            values = [value] * self.num_envs if self._every_member(idx) else list(base.get_attr(attr_name))
             for i in idx:
                 values[i] = value
             base.set_attr(attr_name, values)
             return
-        if sorted(idx) != list(range(self.num_envs)):
+        if not self._every_member(idx):
             raise ValueError(
                 f"{type(self.venv).__name__} is one batched env: set_attr({attr_name!r}) applies to "
                 "all members, so indices must be None or all of them"
@@ -262,7 +265,7 @@ class SB3VecEnvAdapter(VecEnv):
             base = self.venv.unwrapped  # a Gymnasium vector wrapper around it has no call
             if isinstance(base, gym.vector.SyncVectorEnv):
                 return [base.envs[i].get_wrapper_attr(method_name)(*method_args, **method_kwargs) for i in idx]
-            if sorted(idx) != list(range(self.num_envs)):
+            if not self._every_member(idx):
                 raise ValueError(f"{type(base).__name__} calls {method_name!r} on every member: indices must be None "
                                  f"or all of them, got {list(idx)}")
             results = base.call(method_name, *method_args, **method_kwargs)

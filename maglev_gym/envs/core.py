@@ -165,6 +165,10 @@ class MagLevCore:
                                     * ((1.0 - cfg.randomization.effects) if cfg.randomize else 1.0)
                                     if "power_stage" in cfg.effects.plant else math.inf)
         self.start_current_range = min(self.start_current_range, self.start_current_limit)
+        #: a one-way drive (the model's physics.model.one_way: a unipolar one, or power_stage's
+        #: freewheeling diode on a unipolar bridge) carries no reversed current: a reset option
+        #: state with one would begin past the diode, which the first sub-step's clamp then zeroes
+        self.one_way_drive = bool(physics.model.one_way(p.records(None, self.effects.plant)[0]))
         # the state observation's velocity scale: five times the speed of a fall through the whole travel
         self.v_scale = 5.0 * math.sqrt(2.0 * float(p.g) * self.z_max)
         if self.TWO_COIL:
@@ -332,10 +336,7 @@ class MagLevCore:
             # saturated core, at the first step)
             i_range = min(self.current_sensor.i_range, self.start_current_range)
             limited = "power_stage" in self.effects.plant
-            # a one-way drive (the model's physics.model.one_way: a unipolar one, or power_stage's
-            # freewheeling diode on a unipolar bridge) carries no reversed current: a start with
-            # one would begin past the diode, which the first sub-step's clamp then zeroes
-            one_way = bool(physics.model.one_way(self.params.records(None, self.effects.plant)[0]))
+            one_way = self.one_way_drive
             checks = [("gap", x[..., 0], 0.0, self.z_max, "m"), ("velocity", x[..., 1], -self.v_scale, self.v_scale, "m/s"),
                       ("current", x[..., 2], 0.0 if one_way else -i_range, i_range, "A")]
             if self.TWO_COIL:
