@@ -281,6 +281,12 @@ class TrainConfig:
         if env_id not in gym.registry:
             close = difflib.get_close_matches(env_id, list(gym.registry), n=3)
             fail(f"--env: unknown env {env_id!r}" + (f"; did you mean {', '.join(close)}?" if close else ""))
+        if "/" in env_id:
+            # the run's folder and files are named by the id (<algo>/<env_id>_<n>/<env_id>.zip): a
+            # namespace's "/" made a folder of its own, and the final model's save failed once the
+            # whole training was done
+            fail(f"--env: {env_id!r} has a namespace (namespace/Name-vN): the run folder and its model file are named "
+                 "by the env id, which cannot hold '/'; register the env under an id without one")
         try:
             entry = {**load_entry(args.algo, env_id, args.hyperparams_file), **args.hyperparams_override}
             hp = Hyperparams.from_entry(args.algo, entry)

@@ -32,10 +32,14 @@ episodes and seed), ``results.json`` (with the code's version and commit),
 ``success_vs_deviation.png`` (success rate of the randomised scenario against the width of
 the plant randomisation: 0, 10, ... % up to the widest ranges the env accepts, 40 % on mls); the realistic set's tables in
 ``leaderboard-realistic.md`` and ``.csv`` (and its ``results-realistic.json``). They are
-written into a staging folder beside ``--out`` and moved into it when every set is done, so
-an error or Ctrl-C part way leaves ``--out`` as it was. Entries named with ``--entries`` are
+written into a staging folder beside ``--out`` (inside it, hidden, when it exists) and moved
+into it when every set is done, so an error or Ctrl-C part way leaves ``--out`` as it was. Entries named with ``--entries`` are
 checked first (an unknown name or a missing file is one line, exit status 2); a broken run
 found in the log folder is ranked last with its error.
+
+A model is a Stable-Baselines3 ``.zip`` and its statistics a ``vecnormalize.pkl``, both read
+with pickle, which runs what the file says: every run under the log folder is loaded, so keep
+only runs you trust there (one copied from elsewhere is code you run).
 """
 
 from __future__ import annotations

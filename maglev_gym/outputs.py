@@ -1,8 +1,9 @@
 """Output folders written all or nothing (the report, analysis and leaderboard folders), the
 plain data their JSON holds, and the command lines' handling of an interruption.
 
-:func:`write_folder` renders into a temporary folder beside the output and moves what it
-wrote in at the end, so an error or Ctrl-C part way leaves the output folder as it was;
+:func:`write_folder` renders into a temporary folder beside the output (inside it when it
+exists) and moves what it wrote in at the end, so an error or Ctrl-C part way leaves the
+output folder as it was;
 :func:`replaced_file` does the same for one file (:func:`write_text` for a text).
 :func:`plain` turns numpy values, tuples, paths and dataclasses into what JSON and YAML hold,
 a non-finite float as ``None`` (JSON's ``null``: strict readers refuse a bare ``NaN``);
@@ -88,9 +89,9 @@ def write_text(path: str | os.PathLike[str], text: str) -> None:
 
 def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], option: str | None = None,
                  owned: Sequence[str] = ()) -> list[Path]:
-    """Run ``render(folder)`` on a temporary folder beside ``out``, then move what it wrote
-    into ``out`` (created if missing, with its parents): all or nothing. Returns the written
-    paths, sorted by name. ``owned``: glob patterns of the files this kind of folder holds
+    """Run ``render(folder)`` on a temporary folder beside ``out`` (inside it, hidden, when it
+    exists), then move what it wrote into ``out`` (created if missing, with its parents): all
+    or nothing. Returns the written paths, sorted by name. ``owned``: glob patterns of the files this kind of folder holds
     (``current_*.png``); an earlier run's files of those patterns that this run did not write
     are removed, so that the folder shows one run (other files are left alone).
     ``ValueError`` when ``out`` cannot be written as a folder
@@ -100,11 +101,19 @@ def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], op
     reason = unwritable_reason(out, "folder")
     if reason is not None:
         raise ValueError(reason if option is None else f"{option}: {reason}")
-    parent = out.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    # a plain mkdir, not mkdtemp (mode 0700): the folder moved into place keeps the mode the
-    # user's umask gives a new folder
-    tmp = parent / f".{out.name}.{secrets.token_hex(6)}"
+    if out.is_dir():
+        # an existing folder stages inside itself: its files are then renamed within one file
+        # system (beside it is another where ``out`` is a mount point, a container's bound
+        # results folder: the moves failed with EXDEV after the whole render), and in a folder
+        # the check above tried (beside ``.`` is its parent, which may be read-only: ``--out .``
+        # in a home folder)
+        tmp = out / f".staging.{secrets.token_hex(6)}"
+    else:
+        parent = out.resolve().parent
+        parent.mkdir(parents=True, exist_ok=True)
+        # a plain mkdir, not mkdtemp (mode 0700): the folder moved into place keeps the mode the
+        # user's umask gives a new folder
+        tmp = parent / f".{out.name}.{secrets.token_hex(6)}"
     tmp.mkdir()
     try:
         render(tmp)

@@ -221,6 +221,36 @@ def test_an_output_folder_gets_the_mode_a_new_folder_gets(tmp_path):
     assert (tmp_path / "out" / "table.md").read_text() == "x"
 
 
+def test_an_existing_output_folder_on_its_own_file_system_is_written(tmp_path, monkeypatch):
+    """The staging folder lay beside ``out``: where ``out`` is a mount point (a container's
+    bound results folder) each move into it crossed file systems and failed with EXDEV once
+    the whole render was done, and beside ``--out .`` is the current folder's parent, which
+    the writability check never tried. An existing folder stages inside itself."""
+    import errno
+    import os
+
+    from maglev_gym import outputs
+
+    out = tmp_path / "mounted"
+    out.mkdir()
+    (out / "report.txt").write_text("earlier")
+    real = os.replace
+
+    def replace(src, dst):  # ``out`` on another file system: no rename from outside into it
+        inside = [out.resolve() in Path(p).resolve().parents for p in (src, dst)]
+        if inside[0] != inside[1]:
+            raise OSError(errno.EXDEV, "Invalid cross-device link")
+        real(src, dst)
+
+    monkeypatch.setattr(outputs.os, "replace", replace)
+    assert outputs.write_folder(out, lambda folder: (folder / "report.txt").write_text("new")) == [out / "report.txt"]
+    assert (out / "report.txt").read_text() == "new" and sorted(p.name for p in tmp_path.iterdir()) == ["mounted"]
+    assert sorted(p.name for p in out.iterdir()) == ["report.txt"]
+    monkeypatch.chdir(out)  # ``.``: nothing made in its parent
+    outputs.write_folder(".", lambda folder: (folder / "report.txt").write_text("again"))
+    assert (out / "report.txt").read_text() == "again" and sorted(p.name for p in tmp_path.iterdir()) == ["mounted"]
+
+
 def test_a_file_is_replaced_whole_by_concurrent_writers_with_a_new_file_s_mode(tmp_path):
     """Each writer of one file writes its own temporary file (a fixed name had two writers
     remove each other's), renamed over the file; a failed write leaves the file as it was."""

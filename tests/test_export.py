@@ -422,6 +422,32 @@ def test_the_c_refuses_to_build_under_fast_math(tmp_path):
     assert done.returncode != 0 and "-ffast-math" in done.stderr, done.stderr
 
 
+def test_a_model_path_that_would_close_the_c_comment_stays_in_it(tmp_path, monkeypatch):
+    """The model's path, its name and the env's keyword arguments stand in the sources' first
+    comment: a folder named ``best*`` (``best*/ppo/...``) ended it there, and the rest of the
+    path was read as C (the check's build failed; with a newline in the path, C of its choosing
+    was compiled into the controller)."""
+    import agents.export as export_module
+    from agents.export.reference import compiler
+
+    if compiler() is None:
+        pytest.skip("no C compiler")
+    real = export_module.load_target
+    crafted = "runs/best*/x\nint injected = 1; /*/MagLev-v0.zip"
+
+    def load_target(*args, **kwargs):
+        policy, env, kwargs_, _, _ = real(*args, **kwargs)
+        return policy, env, {**kwargs_, "preset_note": "a*/b"}, "best*/ppo/MagLev-v0_1", crafted
+
+    monkeypatch.setattr(export_module, "load_target", load_target)
+    report = export("lqr", c=tmp_path / "c", check_steps=20, check_envs=1)  # compiled and checked: no error
+    assert report["c_max_error"] <= TOLERANCE
+    for name in ("maglev_policy.c", "maglev_policy.h"):
+        text = (tmp_path / "c" / name).read_text()
+        head = text[:text.index("*/") + 2]  # the first comment, to its end
+        assert "injected" in head and "best* /ppo" in head and ("a* /b" in head) == (name == "maglev_policy.h")
+
+
 def test_a_run_whose_preset_file_moved_exports_with_the_file_given(tmp_path):
     """train.py records a preset file by its absolute path; a run copied to another machine (the
     rig's) named a file that is not there, and ``--env-kwargs preset:FILE`` could not say where

@@ -359,6 +359,24 @@ def test_bad_arguments_fail_before_training(tmp_path, capsys, monkeypatch, argv,
         assert "sac" in err and "tqc" in err  # the valid algorithms are listed
 
 
+def test_an_env_id_with_a_namespace_is_refused_before_training(tmp_path, capsys, monkeypatch):
+    """The run folder and its model are named by the env id: ``myns/CartPole-v1`` (Gymnasium's
+    namespace form, ``ALE/Pong-v5``) made ``<algo>/myns/CartPole-v1_1/``, trained, and then
+    failed to save ``myns/CartPole-v1.zip`` in it (FileNotFoundError): the training was lost."""
+    import gymnasium as gym
+
+    env_id = "maglev-test-ns/CartPole-v1"
+    gym.register(env_id, entry_point="gymnasium.envs.classic_control.cartpole:CartPoleEnv", max_episode_steps=50)
+    try:
+        hp = tmp_path / "hp.yml"
+        hp.write_text(f"{env_id}:\n  policy: MlpPolicy\n  n_timesteps: 128\n")
+        err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--env", env_id, "--hyperparams", str(hp)])
+    finally:
+        del gym.registry[env_id]
+    assert f"--env: {env_id!r} has a namespace" in err
+    assert not (tmp_path / "logs").exists() or not list((tmp_path / "logs").rglob("args.yml"))
+
+
 def test_a_trained_agent_of_another_env_is_refused_naming_both(tmp_path, capsys, monkeypatch, model_files):
     """A MagLevTwoCoil-v0 run continued without ``--env`` (so on MagLev-v0) failed only when the
     chain was built, on the VecNormalize statistics' shapes ``(10,) != (8,)``."""

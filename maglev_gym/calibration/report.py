@@ -17,7 +17,8 @@ same numbers) and the plots:
 - ``profile.png``: the cost along the least-constrained parameter, for the fit and for each
   fixed parameter's check (its stage refitted with it free).
 
-Everything goes into a temporary folder beside the target first and is moved in at the end:
+Everything goes into a temporary folder beside the target (inside it, hidden, when it exists)
+first and is moved in at the end:
 a run that fails leaves no half-written folder.
 """
 
