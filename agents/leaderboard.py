@@ -64,7 +64,7 @@ from agents.runs import run_model_file
 from agents.serialization import write_json
 from maglev_gym.checks import unwritable_reason
 from maglev_gym.envs.config import MagLevConfig
-from maglev_gym.outputs import is_disk_error, write_folder
+from maglev_gym.outputs import file_figure, is_disk_error, write_folder
 from maglev_gym.physics.preset_file import same_preset
 
 __all__ = ["discover_entries", "main", "ranked", "write_tables"]
@@ -348,13 +348,8 @@ def entry_style(k: int) -> dict[str, Any]:
 
 def plot_step_response(results: list[EntryResult], preset: str, path: Path, progress: bool = False) -> None:
     """Gap against time of every (working) entry on the same step."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     sc = step_scenario(preset)
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
+    fig, ax = file_figure(figsize=(7, 4), dpi=100)
     ref_drawn = False
     for k, r in enumerate(evaluate_entries(working(results), [sc], keep_trajectories=True, progress=progress,
                                            desc="step response")):
@@ -379,7 +374,6 @@ def plot_step_response(results: list[EntryResult], preset: str, path: Path, prog
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 def deviation_suite(preset: str, episodes: int, deviations: tuple[float, ...] = DEVIATIONS,
@@ -414,12 +408,7 @@ def plot_deviation(sweep: dict[str, list[float | None]], path: Path, deviations:
                    preset: str = "mls") -> None:
     """The deviation sweep as a plot at ``path``: each entry's success rate on ``preset``'s
     plants against the plant deviation (``sweep[name]``, one rate or ``None`` per deviation)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    fig, ax = file_figure(figsize=(6, 4), dpi=100)
     for k, (name, rates) in enumerate(sweep.items()):
         ax.plot(np.asarray(deviations) * 100, np.array(rates, dtype=float) * 100, label=name, markersize=5,
                 markerfacecolor="none", **entry_style(k))
@@ -431,7 +420,6 @@ def plot_deviation(sweep: dict[str, list[float | None]], path: Path, deviations:
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 def write_plots(results: list[EntryResult], preset: str, sweep_episodes: int, out: Path,

@@ -880,10 +880,9 @@ def _write_reports(study: Any, settings: StudySettings, folder: Path, *, base_en
 
 def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
     """Optuna's optimisation history, parameter importances (PED-ANOVA: no scikit-learn
-    needed) and parallel coordinates, as PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    needed) and parallel coordinates, as PNG. Optuna draws them with pyplot, on the backend in
+    use (no ``Agg`` switch: a notebook's inline plots stay on), and only the figures drawn here
+    are closed (a notebook's own stay open)."""
     import matplotlib.pyplot as plt
     import optuna
     from optuna.importance import PedAnovaImportanceEvaluator
@@ -901,6 +900,7 @@ def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
             print(f"[optimize] importances.png left out: every complete trial scored {next(iter(values)):g}")
     written = []
     for name, plot in plots.items():
+        before = set(plt.get_fignums())
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -916,7 +916,8 @@ def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
             plt.close(fig)
             written.append(folder / name)
         except (ValueError, RuntimeError, ZeroDivisionError, optuna.exceptions.OptunaError) as exc:
-            plt.close("all")
+            for num in set(plt.get_fignums()) - before:
+                plt.close(num)
             if verbose:
                 print(f"[optimize] {name} left out: {' '.join(str(exc).split()) or type(exc).__name__}")
     return written

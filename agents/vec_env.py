@@ -284,17 +284,12 @@ class SB3VecEnvAdapter(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         """The env's frames, one per member (a native batched env and Gymnasium's vector envs
-        return them so)."""
+        return them so). SB3's ``render`` tiles them (one member's frame as it is), one
+        render of the env a call."""
         frames = self.venv.render()
         if frames is None:
             return [None for _ in range(self.num_envs)]
         return list(frames)
-
-    def render(self, mode: str | None = None):
-        frames = self.get_images()
-        if len(frames) == 1:
-            return frames[0]
-        return super().render(mode=mode)
 
 
 def _holder(venv: gym.vector.VectorEnv, name: str) -> gym.vector.VectorEnv:

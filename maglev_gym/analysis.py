@@ -52,7 +52,7 @@ import numpy as np
 
 from maglev_gym import physics
 from maglev_gym.checks import finite_number, positive_number, unwritable_reason
-from maglev_gym.outputs import write_folder
+from maglev_gym.outputs import file_figure, write_folder
 from maglev_gym.physics import energy, modal, preset_file, responses
 from maglev_gym.physics.analysis import INPUT_NAMES, siso_transfer_function
 
@@ -416,15 +416,10 @@ def format_report(a: Analysis) -> str:
 
 
 def _plot_responses(a: Analysis, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     cmp = a.comparison
     names = list(a.system.state_labels)
     n = len(names)
-    fig, axes = plt.subplots(n, 1, figsize=(7.0, 1.9 * n + 0.8), sharex=True, squeeze=False)
+    fig, axes = file_figure(n, 1, figsize=(7.0, 1.9 * n + 0.8), sharex=True, squeeze=False)
     t = cmp.nonlinear.t
     for j, (ax, name) in enumerate(zip(axes[:, 0], names, strict=True)):
         quantity, unit, factor = _STATE_LABELS.get(name, (name, "", 1.0))
@@ -452,16 +447,10 @@ def _plot_responses(a: Analysis, path: Path) -> None:
     fig.suptitle(f"{title}{chr(10) if len(title) > 70 else ' '}linear vs nonlinear", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
-    plt.close(fig)
 
 
 def _plot_pole_zero(a: Analysis, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.0, 4.6))
+    fig, ax = file_figure(figsize=(6.0, 4.6))
     # the step's output G(s)/s drawn larger, so that each G(s)'s poles show on top of it
     shown = [] if a.step_output is None else [a.step_output.G_step]
     if a.step_output is not None:
@@ -497,7 +486,6 @@ def _plot_pole_zero(a: Analysis, path: Path) -> None:
     ax.axhline(0.0, color="0.6", lw=0.8)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
-    plt.close(fig)
 
 
 def _write_csv(a: Analysis, path: Path) -> None:

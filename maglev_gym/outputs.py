@@ -10,6 +10,7 @@ a non-finite float as ``None`` (JSON's ``null``: strict readers refuse a bare ``
 :func:`json_text` is strict JSON of it. :func:`run_command` runs a command line's ``main`` so
 that ``kill`` stops it as Ctrl-C does (the folder being written removed) and says so in one line;
 :func:`signals_deferred` holds either back while a block writes files in place.
+:func:`file_figure` makes the figure of a plot written to a file.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ import numpy as np
 from .checks import unwritable_reason
 
 __all__ = ["write_folder", "replaced_file", "write_text", "plain", "json_text", "sigterm_as_keyboard_interrupt",
-           "signals_deferred", "run_command"]
+           "signals_deferred", "run_command", "file_figure"]
 
 
 def plain(obj: Any) -> Any:
@@ -206,3 +207,18 @@ def signals_deferred() -> Iterator[None]:
         if caught:
             signal.raise_signal(caught[0])
 
+
+def file_figure(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], dpi: float | None = None,
+                **subplots: Any) -> tuple[Any, Any]:
+    """A matplotlib figure for a plot saved to a file, and its axes (``nrows``, ``ncols`` and
+    ``subplots`` as :meth:`matplotlib.figure.Figure.subplots`; ``dpi`` ``None``: matplotlib's).
+
+    Made without pyplot: a notebook or script that calls the writers keeps its backend (an
+    ``Agg`` switch turned a notebook's inline plots off for the rest of its kernel) and its own
+    figures, and the figure joins no pyplot list, so one whose plot fails half way is freed
+    with it instead of staying open.
+    """
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, dpi=dpi)
+    return fig, fig.subplots(nrows, ncols, **subplots)

@@ -19,7 +19,7 @@ WIDTH, HEIGHT = 400, 500
 class MagLevRenderer:
     """Draws one member's state; ``draw`` returns an ``(H, W, 3)`` uint8 array in rgb_array mode."""
 
-    def __init__(self, z_max: float, mode: str, fps: int, title: str = "MagLev-v0") -> None:
+    def __init__(self, z_max: float, mode: str, fps: float, title: str = "MagLev-v0") -> None:
         try:
             import pygame
         except ImportError as e:  # pragma: no cover - pygame is a dependency

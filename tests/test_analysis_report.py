@@ -376,3 +376,29 @@ def test_nonlinear_run_bar_only_on_a_terminal(capsys, monkeypatch):
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
     assert analysis.main(argv) == 0
     assert "nonlinear run:" in capsys.readouterr().err
+
+
+def test_the_plot_writers_keep_the_callers_backend_and_figures(tmp_path):
+    """A notebook calls the writers with its inline backend on and figures of its own open
+    (``svg`` stands in for the inline backend here): they leave both as they were and no
+    figure of theirs open. They called ``matplotlib.use("Agg")``, which turned a notebook's
+    inline plots off for the rest of its kernel."""
+    code = f"""
+import matplotlib
+matplotlib.use("svg")
+import matplotlib.pyplot as plt
+from pathlib import Path
+from maglev_gym import analysis, physics
+from agents import leaderboard
+mine = plt.figure()
+p = physics.preset("mls")
+a = analysis.analyse(p, physics.equilibrium(p, gap=0.008), step=0.01, duration=0.05)
+analysis.write_outputs(a, {str(tmp_path / "run")!r})
+leaderboard.plot_deviation({{"lqr": [1.0, 0.5]}}, Path({str(tmp_path / "sweep.png")!r}), deviations=(0.1, 0.2))
+print(matplotlib.get_backend(), plt.get_fignums() == [mine.number])
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["svg", "True"]
+    assert (tmp_path / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "run" / "pole_zero.png").read_bytes()[:4] == b"\x89PNG"

@@ -405,6 +405,18 @@ def test_rendering_rgb_array_and_human(monkeypatch: pytest.MonkeyPatch) -> None:
     assert not np.array_equal(low[:, 355:], high[:, 355:])  # the control winding's duty bar
 
 
+def test_human_window_keeps_real_time_at_a_slow_control_period(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The window drew at HUMAN_FPS whatever the control period: at 50 ms (every step drawn)
+    it ran 2.5 times faster than the simulated time, at 1 s fifty times."""
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    for period, fps in ((0.002, 50.0), (0.003, 1 / 0.021), (0.05, 20.0), (1.0, 1.0)):
+        env = MagLevEnv(render_mode="human", control_period=period)
+        env.reset(seed=0)
+        # each drawn frame shows frame_skip steps: its wait is their simulated time
+        assert env._renderer.fps == pytest.approx(fps) == pytest.approx(1 / (env._frame_skip * period))
+        env.close()
+
+
 def test_episode_pool_refills_alike_in_single_and_batched_env() -> None:
     # 2-step episodes: 300 resets cross the 256-episode pool block (and a noise block)
     kw = {"max_episode_steps": 2}

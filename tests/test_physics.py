@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -531,3 +532,18 @@ def test_the_transient_rate_is_cached_like_the_rate_at_rest(monkeypatch):
     np.testing.assert_array_equal(dynamics.transient_rate(batch), first)
     with pytest.raises(AssertionError, match="not served from the cache"):
         dynamics.transient_rate(p.replace(R=float(p.R) * 1.01))  # another plant is computed
+
+
+def test_a_batch_repr_shows_the_ends_of_its_arrays_not_every_member():
+    """A notebook showing a vector env's ``sampled_params`` of 1000 members got some 190 kB
+    (every array whole); the repr cuts each array to its ends, a scalar plant's is the
+    dataclass's, and a small batch's arrays stay whole."""
+    p = physics.preset("mls")
+    batch = physics.stack_params([p.replace(m=p.m * (1.0 + 0.001 * k)) for k in range(1000)])
+    text = repr(batch)
+    assert len(text) < 5000 and text.startswith("PlantParams(name='mls', m=array([0.0571")
+    assert "..." in text and "shape=(1000,)" in text and "L0=array(" in text and "heat_capacity=array(" in text
+    fields = ", ".join(f"{f.name}={getattr(p, f.name)!r}" for f in dataclasses.fields(p) if f.repr)
+    assert repr(p) == f"PlantParams({fields})"
+    assert "..." not in repr(physics.stack_params([p] * 6))
+    assert np.get_printoptions()["threshold"] == 1000  # the caller's print options are left as they were

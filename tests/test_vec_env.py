@@ -402,6 +402,25 @@ def test_gymnasium_conventions_of_a_user_s_code():
     assert len(frames) == 3 and all(f.shape == (500, 400, 3) for f in frames)
 
 
+def test_the_sb3_adapter_renders_the_env_once_a_frame():
+    """``render()`` of several members drew every member twice (its own ``get_images``, then
+    SB3's): VecVideoRecorder's frames cost two renders of the whole batch."""
+    from maglev_gym.envs import MagLevVectorEnv
+
+    venv = MagLevVectorEnv(3, render_mode="rgb_array")
+    adapter = SB3VecEnvAdapter(venv)
+    adapter.reset()
+    calls = []
+    draw = venv.render
+    venv.render = lambda: calls.append(1) or draw()
+    tiled = adapter.render()
+    assert len(calls) == 1 and tiled.shape == (1000, 800, 3)  # SB3's 2 x 2 tiling of 3 frames
+    one = SB3VecEnvAdapter(MagLevVectorEnv(1, render_mode="rgb_array"))
+    one.reset()
+    assert one.render().shape == (500, 400, 3)  # one member: its frame as it is
+    assert np.array_equal(one.render(), one.get_images()[0])
+
+
 def test_the_sb3_adapter_gives_no_mislabelled_reset_info_after_a_native_autoreset():
     """The ended step's info stood in ``reset_infos`` as if it were the new episode's."""
     from maglev_gym.envs import MagLevVectorEnv

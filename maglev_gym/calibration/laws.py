@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from ..outputs import json_text
+from ..outputs import file_figure, json_text
 from ..physics import PlantParams
 from ..physics.preset_file import LAW_CLASSES
 from . import identify
@@ -267,13 +267,8 @@ def _get(err: Mapping[str, float], key: str, scale: float, unit: str = "") -> st
 
 
 def _plot(result: LawFit, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     panels = 2 + bool(result.curve)
-    fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 4))
+    fig, axes = file_figure(1, panels, figsize=(5 * panels, 4))
     zmax = max(float(t.gap.max()) for t in (result.force, result.inductance) if t is not None)
     z = np.linspace(0, zmax, 200)
     sets = [("base", result.base, "k--"), ("fit", result.params, "tab:blue")]
@@ -305,7 +300,6 @@ def _plot(result: LawFit, path: Path) -> None:
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def write_law_report(result: LawFit, out: str | os.PathLike[str], command: str = "") -> list[Path]:

@@ -165,13 +165,8 @@ def results_json(result: CalibrationResult, cv: Sequence[dict[str, Any]] | None)
 
 
 def _plot_current(lf: LogFit, fold: dict[str, Any] | None, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     t, i = lf.log.t, lf.log.current
-    fig, (ax, ax2, ax3) = plt.subplots(3, 1, figsize=(11, 7.5), sharex=True, gridspec_kw={"height_ratios": [2, 1, 1]})
+    fig, (ax, ax2, ax3) = outputs.file_figure(3, 1, figsize=(11, 7.5), sharex=True, gridspec_kw={"height_ratios": [2, 1, 1]})
     ax3.plot(t, 1e3 * lf.gap, lw=0.7, color="k", label="gap (imposed)")
     if lf.log.reference is not None:
         ax3.plot(t, 1e3 * lf.log.reference, lw=0.7, color="tab:green", label="reference")
@@ -193,18 +188,12 @@ def _plot_current(lf: LogFit, fold: dict[str, Any] | None, path: Path) -> None:
         a.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _plot_held(result: CalibrationResult, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from .simulate import held_current
 
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = outputs.file_figure(figsize=(7, 5))
     gaps = []
     for lf in result.logs:
         if lf.quasi.any():
@@ -232,7 +221,6 @@ def _plot_held(result: CalibrationResult, path: Path) -> None:
     ax.legend(fontsize=7, markerscale=4)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def steady_current_estimate(result: CalibrationResult, lf: LogFit) -> tuple[np.ndarray, np.ndarray]:
@@ -253,12 +241,7 @@ def steady_current_estimate(result: CalibrationResult, lf: LogFit) -> tuple[np.n
 
 
 def _plot_drive(result: CalibrationResult, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = outputs.file_figure(figsize=(7, 5))
     for lf in result.logs:
         c, iss = steady_current_estimate(result, lf)
         ax.plot(c, iss, ".", ms=2, alpha=0.3, label=lf.log.name)
@@ -280,7 +263,6 @@ def _plot_drive(result: CalibrationResult, path: Path) -> None:
     ax.legend(fontsize=7, markerscale=4)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _profiles(result: CalibrationResult) -> list[tuple[str, str, list[dict[str, Any]], float]]:
@@ -304,12 +286,7 @@ def _plot_profiles(result: CalibrationResult, path: Path) -> bool:
     profiles = _profiles(result)
     if not profiles:
         return False
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(profiles), figsize=(4.5 * len(profiles), 3.8), squeeze=False)
+    fig, axes = outputs.file_figure(1, len(profiles), figsize=(4.5 * len(profiles), 3.8), squeeze=False)
     for ax, (label, name, pts, thr) in zip(axes[0], profiles, strict=True):
         scale, xlabel = _axis_unit(name, result.estimates[name].unit if name in result.estimates else "")
         x = [scale * pt["value"] for pt in pts]
@@ -325,7 +302,6 @@ def _plot_profiles(result: CalibrationResult, path: Path) -> bool:
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return True
 
 

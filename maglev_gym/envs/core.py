@@ -83,9 +83,11 @@ REFILL_BLOCK = 4096
 #: bounded (docs/experiments.md).
 BLOCK_REFERENCES = 2**20
 
-#: The human-mode window's frame rate [1/s] (it draws every ``1 / (HUMAN_FPS dt)``-th step);
-#: ``metadata["render_fps"]`` is the step rate, ``1 / control_period``, at which ``rgb_array``
-#: frames come (one a step), so that a recorded video plays in real time.
+#: The human-mode window's frame rate [1/s], about: it draws every ``round(1 / (HUMAN_FPS dt))``-th
+#: step (at least every step) and shows each frame for those steps' simulated time, so that
+#: the window keeps real time at any control period; ``metadata["render_fps"]`` is the step rate,
+#: ``1 / control_period``, at which ``rgb_array`` frames come (one a step), so that a recorded
+#: video plays in real time.
 HUMAN_FPS = 50
 
 #: The reset options' names (what each may hold: :meth:`MagLevCore._check_options`).
@@ -463,7 +465,10 @@ class MagLevCore:
 
         if self._renderer is None:
             title = "MagLevTwoCoil-v0" if self.TWO_COIL else "MagLev-v0"
-            self._renderer = MagLevRenderer(self.z_max, self.render_mode, HUMAN_FPS, title)
+            # the window's pace: one frame per drawn step's simulated time (a slow control
+            # period's window at HUMAN_FPS ran faster than real time: 2.5 times at 50 ms)
+            fps = 1.0 / (self._frame_skip * self.dt) if self.render_mode == "human" else HUMAN_FPS
+            self._renderer = MagLevRenderer(self.z_max, self.render_mode, fps, title)
         s = self._members[member]
         second = dict(current2=float(s["i2"]) / self.current2_range, duty2=float(s["w2_applied"])) if self.TWO_COIL else {}
         return self._renderer.draw(gap=float(s["z"]), reference=float(s["reference"]),

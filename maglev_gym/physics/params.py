@@ -40,6 +40,9 @@ GRAVITY = 9.81
 _NUMERIC = ("m", "R", "E", "b", "g", "z_max", "z_nominal", "u_offset", "u_knee")
 #: the numeric fields the compiled model reads (all but the nominal gap)
 _RECORD_NUMERIC = ("m", "R", "E", "b", "g", "z_max", "u_offset", "u_knee")
+#: A batch's repr shows this many members' values at each end of its arrays (all of them up to
+#: twice as many members).
+REPR_EDGE_MEMBERS = 3
 
 #: One member's plant as the compiled model reads it (:mod:`.model`): the numeric fields of
 #: :class:`PlantParams` (SI units; ``u_knee`` the drive's knee width, 0: the affine drive) and the magnetic law as its code (``LAW_CODES``) and the
@@ -185,6 +188,14 @@ class PlantParams:
         if len(sizes) > 1:
             raise ValueError(f"batched PlantParams fields have different sizes {sorted(sizes)}")
         return sizes.pop() if sizes else None
+
+    def __repr__(self) -> str:
+        """The dataclass's repr, with each per-member array of a batch cut to its first and
+        last :data:`REPR_EDGE_MEMBERS` values: a batch's two dozen arrays (a vector env's
+        ``sampled_params``) were printed whole, some 190 kB for 1000 members."""
+        with np.printoptions(threshold=2 * REPR_EDGE_MEMBERS, edgeitems=REPR_EDGE_MEMBERS):
+            parts = ", ".join(f"{f.name}={getattr(self, f.name)!r}" for f in dataclasses.fields(self) if f.repr)
+        return f"{type(self).__name__}({parts})"
 
     def replace(self, **changes: Any) -> PlantParams:
         """A copy with some fields changed; magnetics fields can be given as ``L0=...`` etc."""
