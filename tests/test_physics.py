@@ -547,3 +547,21 @@ def test_a_batch_repr_shows_the_ends_of_its_arrays_not_every_member():
     assert repr(p) == f"PlantParams({fields})"
     assert "..." not in repr(physics.stack_params([p] * 6))
     assert np.get_printoptions()["threshold"] == 1000  # the caller's print options are left as they were
+
+
+@pytest.mark.parametrize("effects", [None, "drag", "power_stage", "thermal"])
+@pytest.mark.parametrize("two_coil", [False, True], ids=["one coil", "two coils"])
+def test_an_equilibrium_below_the_drives_lowest_duty_is_refused_as_such(effects, two_coil):
+    """A drive offset of 3 V holds the mls ball at 2 mm below duty 0 (it needs 2.48 V): the
+    refusal says so. It named a voltage u the caller never gave as outside the drive's range
+    (one coil) or a ball 'not at rest' (two coils, where the duty search stopped at its bound)."""
+    p = (physics.two_coil_preset("mls") if two_coil else physics.preset("mls")).replace(u_offset=3.0)
+    with pytest.raises(ValueError, match=r"unreachable equilibrium at gap 0\.002 m: it needs .*duty.* (< 0|below the drive's lowest, 0)"):
+        physics.equilibrium(p, gap=0.002, effects=effects)
+    # within the drive's reach it holds (two coils: from 14 mm, and their power stage's 2 A limit
+    # stops them first), and a bipolar drive reaches the negative duty
+    if not two_coil:
+        assert physics.equilibrium(p, gap=0.008, effects=effects).x[0] == 0.008
+        assert physics.equilibrium(p.replace(bipolar=True), gap=0.002, effects=effects).duty < 0
+    elif effects != "power_stage":
+        assert physics.equilibrium(p, gap=0.016, effects=effects).x[0] == 0.016

@@ -102,3 +102,19 @@ def test_lqr_holds_the_nominal_two_coil_plant() -> None:
     result = run_scenario("lqr", hold, env_overrides={"episode_seconds": 1.5})
     assert result.summary["success_rate"] == 1.0
     assert result.summary["rms_steady_mm"] < 0.1
+
+
+def test_the_power_stage_jacobians_cross_inputs_go_through_the_other_windings_knee() -> None:
+    """With a knee the two windings' duties have their own slopes ``du/dw``: the supply's sag
+    couples winding 1's terminal volts to winding 2's command through ``dw2/du2 = 1 / s2`` (and
+    back through ``1 / s1``); the analytic ``B`` divided each by its own winding's slope, off
+    from the finite differences by 0.5 % here (found by a property test)."""
+    p = P2.replace(u_knee=3.0)
+    effects = ("power_stage",)
+    x = np.array([0.01, 0.0, 1.0, 1.0])
+    u = p.coil_voltage(np.array([0.9, 0.2]))
+    _, B = physics.jacobian(p, x, u, effects=effects)
+    h = 1e-5
+    fd = np.stack([(physics.derivatives(p, x, u + h * e, effects=effects) - physics.derivatives(p, x, u - h * e, effects=effects))
+                   / (2 * h) for e in np.eye(2)], axis=1)
+    np.testing.assert_allclose(B, fd, rtol=1e-7, atol=1e-7 * np.abs(fd).max())

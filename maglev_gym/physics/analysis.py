@@ -248,6 +248,12 @@ def equilibrium(
                 f"unreachable equilibrium at gap {gap!r} m: it needs u = {_fmt(u)} V, duty "
                 f"w = {_fmt(w)} > 1 (full duty drives u(1) = {_fmt(p.coil_voltage(1.0))} V)"
             )
+        w_min = lowest_duty(p.bipolar)
+        if np.any(w < w_min):  # a drive offset or knee whose lowest volts already exceed the hold
+            raise ValueError(
+                f"unreachable equilibrium at gap {gap!r} m: it needs u = {_fmt(u)} V, duty "
+                f"w = {_fmt(w)} < {w_min:g} (the lowest duty drives u({w_min:g}) = {_fmt(p.coil_voltage(w_min))} V)"
+            )
     else:
         # the drive's reach: duty in [w_min, 1] (w_min = -1 for a bipolar drive), its volts
         # between u(w_min) and u(1); a current of either sign holds the ball (the force goes
@@ -381,6 +387,12 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
     if duty2 is not None and np.any(w1 <= w_min + 1e-12):  # the search for w1 ended at its lower bound
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m with duty2 = {duty2!r}: winding 2 alone pulls harder "
                          f"than the ball's weight, so winding 1 would need a duty below {float(np.max(w_min)):g}; allowed: a smaller duty2")
+    # the hold's duty below the drive's lowest (an offset or knee whose lowest volts pull harder than the
+    # ball's weight): one winding's duty solved below it, or the two windings' search ended at its bound
+    if np.any(w1 < w_min) or (two and np.any(w1 <= w_min + 1e-12)):
+        raise ValueError(f"unreachable equilibrium at gap {gap!r} m: it needs a duty below the drive's lowest, "
+                         f"{float(np.max(w_min)):g}, whose volts u(w_min) = {_fmt(p.coil_voltage(w_min))} V already "
+                         f"drive a current that pulls harder than the ball's weight")
     if np.any(~np.isfinite(w)):
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m: no duty in the drive's range holds the ball there "
                          f"(even full duty, u(1) = {_fmt(p.coil_voltage(1.0))} V" + (", with the supply's sag and the diode's drop"

@@ -864,8 +864,8 @@ def full_jacobian(x, u1, u2, p, A, B):
         du11, du12 = -w1 * w1 * rs * k1, -w1 * w2 * rs * k1
         du21, du22 = -w2 * w1 * rs * k2, -w2 * w2 * rs * k2
         b11 = k1 * (e_eff - w1 * rs * x.i + vd) / s1
-        b12 = k1 * -w1 * rs * x.i2 / s1
-        b21 = k2 * -w2 * rs * x.i / s2 if p.driven2 else 0.0
+        b12 = k1 * -w1 * rs * x.i2 / s2  # through w2: dw2/du2 = 1 / s2
+        b21 = k2 * -w2 * rs * x.i / s1 if p.driven2 else 0.0  # through w1: dw1/du1 = 1 / s1
         b22 = k2 * (e_eff - w2 * rs * x.i2 + vd) / s2 if p.driven2 else 0.0
     J11 = p.L_leak1 + lam_i
     J12 = n * lam_i
