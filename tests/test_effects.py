@@ -750,3 +750,17 @@ def test_winding_2_s_start_current_is_bounded_by_its_own_range_and_the_limit() -
     assert info["state"][3] == pytest.approx(8.0)
     with pytest.raises(ValueError, match=r"current2 .* must lie in \[-?0?\S*, 10\] A"):
         env.reset(options={"state": [0.01, 0.0, 0.5, 10.5]})
+
+
+def test_the_books_take_the_sub_steps_rk4_step_takes_for_a_warm_winding() -> None:
+    """The books chose their sub-steps at the start temperature itself, ``rk4_step`` and the
+    envs at the top of its 25 C band (``dynamics.temperature_band``): on the two-coil mls plant
+    at 1 C, 12 against 13 per 2 ms, so the books followed another trajectory than the API's."""
+    p = physics.two_coil_preset("mls")
+    x0 = np.array([0.008, 0.0, 0.5, 0.2, 1.0])
+    u = np.tile(p.coil_voltage(np.array([0.6, 0.3])), (3, 1))
+    books = energy.effect_books(p, x0, u, 0.002, effects=["thermal"])
+    x = x0
+    for k in range(3):
+        x = physics.rk4_step(p, x, u[k], 0.002, effects=["thermal"])
+        np.testing.assert_array_equal(books.x[:, k + 1], x)

@@ -53,7 +53,7 @@ import scipy.integrate
 from ..checks import check_number, check_real_array
 from . import model
 from .analysis import jacobian
-from .dynamics import _check_ranges, _full_points, check_substeps, plant_effects
+from .dynamics import _check_ranges, _full_points, check_substeps, plant_effects, temperature_band
 from .params import PlantParams
 from .responses import Response
 
@@ -183,7 +183,9 @@ def effect_books(params: PlantParams, x0: Any, u: Any, dt: float, *, effects: An
     _check_ranges(np.repeat(plants[:1], U.shape[0]), np.full(U.shape[0], X[0, 0]), U)  # every period's voltage
     U2 = np.zeros((U.shape[0], 2))
     U2[:, : U.shape[1]] = U
-    steps = check_substeps(params, dt, substeps, names, X[0, 4] if "thermal" in names else None)
+    # chosen at the top of the start temperature's band, as rk4_step and an env choose them, so
+    # that the books follow the trajectory those give
+    steps = check_substeps(params, dt, substeps, names, temperature_band(X[0, 4]) if "thermal" in names else None)
     states, acc = model.energy_books_at(plants[0], X[0], U2, float(force), float(dt), steps)
     stored = model.stored_energies_at(plants[0], states)
     d_field, d_mech = stored[:, 0] - stored[0, 0], stored[:, 1] - stored[0, 1]
