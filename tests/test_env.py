@@ -609,6 +609,38 @@ def test_plant_state_names_the_true_state_the_step_reached():
     assert tuple(two.plant_state) == ("z", "v", "i", "i2")
 
 
+@pytest.mark.parametrize("kind, kwargs", [
+    (MagLevEnv, {}),
+    (MagLevEnv, {"effects": ["thermal", "eddy", "saturation", "drag"]}),
+    (MagLevTwoCoilEnv, {}),
+    (MagLevVectorEnv, {"effects": ["thermal", "power_stage"], "drive": {"delay_steps": 1}}),
+])
+def test_the_physics_api_reproduces_a_randomised_episode_from_sampled_params(kind, kwargs) -> None:
+    """docs/architecture.md's recipe for a model-based learner: ``physics.rk4_step`` on the
+    episode's plant ``env.sampled_params`` with the applied duty's volts and the env's
+    sub-steps gives the next ``plant_state`` bit for bit, the plant randomised (the default)
+    and its effects drawn. The recipe named ``env.params``, the nominal plant a randomised
+    episode does not run (metres off within 20 steps), and the single env had no
+    ``sampled_params`` to name instead."""
+    env = kind(4, **kwargs) if kind is MagLevVectorEnv else kind(**kwargs)
+    with pytest.raises(gym.error.ResetNeeded, match="call reset"):
+        _ = env.sampled_params
+    env.reset(seed=3)
+    p = env.sampled_params
+    assert p.batch_size == (4 if kind is MagLevVectorEnv else None)
+    assert not np.array_equal(p.m, env.params.m)  # randomised: not the nominal plant
+    names = physics.state_names(env.params, env.effects.plant)
+    x = np.array([env.plant_state[k] for k in names])
+    for k in range(15):
+        p = env.sampled_params
+        info = env.step(np.full(env.action_space.shape, 0.3 + 0.01 * k, np.float32))[4]
+        duties = [info["duty"], info["duty2"]] if kind is MagLevTwoCoilEnv else info["duty"]
+        u = np.array([p.coil_voltage(w) for w in duties]) if kind is MagLevTwoCoilEnv else p.coil_voltage(duties)
+        np.testing.assert_array_equal(u, [info["voltage"], info["voltage2"]] if kind is MagLevTwoCoilEnv else info["voltage"])
+        x = physics.rk4_step(p, x, u, env.dt, env.substeps, effects=env.effects.plant)
+        np.testing.assert_array_equal(x, [env.plant_state[k] for k in names])
+
+
 def test_a_reference_segment_lasts_its_periods_and_info_names_the_rewarded_reference() -> None:
     """A "steps" profile of 10 ms segments at dt 2 ms: the first five periods are rewarded
     against the first reference and info["reference"] reports that one (not the next

@@ -497,6 +497,19 @@ class MagLevCore:
             return {name: self._members[fields[name]].copy() for name in names}
         return {name: float(self._members[0][fields[name]]) for name in names}
 
+    @property
+    def sampled_params(self) -> physics.PlantParams:
+        """The plant the episode runs now (the episode's draw, randomised or not; the effects'
+        drawn parameters included): a :class:`~maglev_gym.physics.PlantParams`, a batch of the
+        members' plants in the vector env. :attr:`params` is the preset's nominal plant, which a
+        randomised episode does not run, so ``physics.rk4_step`` reproduces the env's step from
+        this one (docs/architecture.md). ``gymnasium.error.ResetNeeded`` before the first reset:
+        nothing is drawn yet."""
+        if not self._started:
+            raise gym.error.ResetNeeded("call reset() before sampled_params: no episode is drawn yet")
+        batch = physics.PlantParams.from_records(self.params, self._members["episode"]["plant"])
+        return batch if self.BATCHED else batch.member(0)
+
     def observation_constants(self) -> dict[str, float]:
         """The constants the observation is built with (the task record's, SI units): what a
         controller outside Python (a rig's microcontroller, ``agents.export``) needs to build

@@ -11,7 +11,6 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .. import physics
 from .._jit import compiled_for, start_threads, threads_usable
 from ..checks import check_action_array
 from .core import MagLevCore, check_seed
@@ -154,14 +153,6 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
         self._pending[:] = False
         return obs, _with_masks(self._reset_info(), self._all_members)
-
-    @property
-    def sampled_params(self) -> physics.PlantParams:
-        """The members' current plants (the episodes' draws), a batch :class:`~maglev_gym.physics.PlantParams`
-        (``gymnasium.error.ResetNeeded`` before the first reset: nothing is drawn yet)."""
-        if not self._started:
-            raise gym.error.ResetNeeded("call reset() before sampled_params: no episode is drawn yet")
-        return physics.PlantParams.from_records(self.params, self._members["episode"]["plant"])
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         if not self._started:
