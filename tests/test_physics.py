@@ -565,3 +565,18 @@ def test_an_equilibrium_below_the_drives_lowest_duty_is_refused_as_such(effects,
         assert physics.equilibrium(p.replace(bipolar=True), gap=0.002, effects=effects).duty < 0
     elif effects != "power_stage":
         assert physics.equilibrium(p, gap=0.016, effects=effects).x[0] == 0.016
+
+
+@pytest.mark.parametrize("call", ["derivatives", "rk4_step", "jacobian"])
+def test_an_empty_batch_of_points_is_refused_as_the_inputs(call):
+    """No states (shape (3, 0)) or no voltages read as the params' fault: "params hold 1
+    members but the inputs 0"."""
+    p = physics.preset("mls")
+    fn = getattr(physics, call)
+    extra = (0.002,) if call == "rk4_step" else ()
+    with pytest.raises(ValueError, match=r"the inputs hold no points \(state x \(3, N\): batch \(0,\).*at least one point"):
+        fn(p, np.zeros((3, 0)), 4.0, *extra)
+    with pytest.raises(ValueError, match=r"no points .*voltage u shape \(0,\)"):
+        fn(p, [0.01, 0.0, 1.0], np.zeros(0), *extra)
+    with pytest.raises(ValueError, match=r"no points \(state x \(4, N\)"):
+        fn(p, np.zeros((4, 0)), 4.0, *extra, effects=["thermal"])

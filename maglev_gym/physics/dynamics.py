@@ -303,6 +303,9 @@ def _batch_shape(x_batch: tuple[int, ...], u_shape: tuple[int, ...], f_shape: tu
     """The batch shape the state's batch axis, the voltage, the force and the params'
     members broadcast to, or a ``ValueError`` naming each shape."""
     members = (params.batch_size,) if params.batch_size else ()
+    if 0 in x_batch + u_shape + f_shape:  # else it read as the params' fault ("params hold 1 members")
+        raise ValueError(f"the inputs hold no points ({state_text}: batch {x_batch}, voltage u shape {u_shape}, force shape "
+                         f"{f_shape}); allowed: at least one point")
     try:
         return np.broadcast_shapes(x_batch, u_shape, f_shape, members)
     except ValueError:
