@@ -122,7 +122,9 @@ class PlantParams:
             two-coil plant), or ``None``.
         effect_params: the parameters of the effects (:class:`~.effects.EffectParams`);
             ``None``: derived from this plant (:func:`~.effects.default_effect_params`). They
-            act only where an effect is switched on.
+            act only where an effect is switched on. ``==`` leaves them out (as ``source``):
+            two plants that differ only here compare equal, so compare ``effect_params``
+            itself where the effects are on.
         source: where the numbers come from.
     """
 
