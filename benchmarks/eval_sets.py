@@ -1,7 +1,7 @@
 """One scenario on several episode sets: how much of a comparison with ``lqr`` is luck.
 
     python benchmarks/eval_sets.py logs/sac/MagLev-v0_1/best_model.zip logs/ppo/MagLev-v0_1/best_model.zip
-    python benchmarks/eval_sets.py --scenario randomized --seeds 2026 777 2024 31337 lqr path/to/model.zip
+    python benchmarks/eval_sets.py lqr path/to/model.zip --scenario randomized --seeds 2026 777 2024 31337
 
 The harness's ``randomized`` scenario is 100 episodes from one seed (2026), so one lost
 episode moves the success rate by 1 point and the RMS by several percent. This script plays

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from agents.cli import ArgumentParser, positive_integer
 from agents.export import export, resolve_target
+from agents.export.reference import compiler
 
 
 def main() -> None:
@@ -31,6 +32,8 @@ def main() -> None:
             resolve_target(target)
         except ValueError as exc:
             p.error(str(exc))
+    if compiler() is None:  # export() then skips the C check, and the C columns would have no figure
+        p.error("the C columns need a C compiler (cc, gcc or clang) on PATH; none was found")
     print("| controller | chain | state | ONNX max error | C max error | C observation max error | C source | seconds |")
     print("|---|---|---|---|---|---|---|---|")
     for target in args.targets:

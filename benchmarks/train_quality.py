@@ -46,7 +46,9 @@ def run_jobs(jobs: list[list[str]], parallel: int, log_dir: Path) -> list[str]:
             tag = f"{cmd[cmd.index('--algo') + 1]}_seed{cmd[cmd.index('--seed') + 1]}"
             out = open(log_dir / f"{tag}.log", "w")  # noqa: SIM115 - closed when the job ends
             print(f"[train_quality] start {tag}: {' '.join(cmd)}", flush=True)
-            running.append((subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT), tag,
+            # in this process's folder: the log folder (and any path in the extra arguments) is
+            # then the one the table reads, whatever the folder the script was started from
+            running.append((subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT), tag,
                             time.perf_counter(), out))
         time.sleep(2)
         for job in list(running):
@@ -205,6 +207,8 @@ def main(argv=None) -> int:
     plot_path = Path(args.plot) if args.plot is not None else log_folder / "learning_curves.png"
     if args.plot is not None and (reason := unwritable_reason(args.plot, "file")) is not None:
         ap.error(f"--plot: {reason}")  # checked before hours of training
+    if not args.report_only and (reason := unwritable_reason(args.log_folder, "folder")) is not None:
+        ap.error(f"--log-folder: {reason}")
     if args.report_only and not log_folder.is_dir():
         ap.error(f"--log-folder: --report-only aggregates the runs of an existing folder, got {args.log_folder!r}")
     if not args.report_only:
