@@ -835,3 +835,63 @@ def test_a_dropped_env_is_freed_without_the_cyclic_collector() -> None:
         finally:
             if enabled:
                 gc.enable()
+
+
+@pytest.mark.parametrize("kind, kw", [(MagLevEnv, {}), (MagLevEnv, {"preset": "hafner", "drive": {"bipolar": True}}),
+                                      (MagLevTwoCoilEnv, {}), (MagLevTwoCoilEnv, {"drive": {"bipolar": True}})])
+def test_the_prev_duty_components_are_2w_minus_1_or_a_bipolar_drives_duty(kind, kw) -> None:
+    """The documented encoding of the previous duty command: ``2 w - 1`` on a one-way drive's
+    ``[0, 1]``, the duty itself on a bipolar drive's ``[-1, 1]`` (where ``2 w - 1`` would reach
+    -3); the duty the drive made of the action (PWM-rounded, here undelayed: info's "duty")."""
+    env = kind(**kw)
+    env.reset(seed=0)
+    bipolar = env.drive.w_min < 0.0
+    slots = (6, 7) if kind is MagLevTwoCoilEnv else (5,)
+    keys = ("duty", "duty2")[:len(slots)]
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        action = rng.uniform(env.drive.w_min, 1.0, len(slots)).astype(np.float32)
+        obs, _, _, _, info = env.step(action)
+        for slot, key in zip(slots, keys, strict=True):
+            w = info[key]
+            assert obs[slot] == pytest.approx(w if bipolar else 2.0 * w - 1.0, abs=1e-6)
+            assert env.decode_obs(obs)["prev_" + key] == pytest.approx(w, abs=1e-6)
+        assert env.observation_space.contains(obs)
+    if bipolar:  # a negative duty seen as itself
+        obs, _, _, _, info = env.step(np.full(len(slots), -0.75, np.float32))
+        assert info["duty"] < 0.0 and obs[slots[0]] == pytest.approx(info["duty"], abs=1e-6)
+
+
+def test_the_two_coil_reward_is_the_documented_formula_with_both_windings_mean_chatter() -> None:
+    """MagLevTwoCoil-v0's reward by hand: MagLev-v0's terms on ``e = z - r`` after the step,
+    the chatter ``0.1 (|dw1| + |dw2|) / 2`` of the commanded duties (PWM-rounded)."""
+    env = MagLevTwoCoilEnv(randomize=False)
+    env.reset(seed=0)
+    es, fs = 0.002, 0.0005  # mls: z_max = 20 mm
+    previous = np.array([env.decode_obs(env.step(np.array([0.2, 0.2], np.float32))[0])[k] for k in ("prev_duty", "prev_duty2")])
+    for action in ([0.3, 0.1], [0.1, 0.25], [0.2, 0.2]):
+        _, reward, terminated, _, info = env.step(np.array(action, np.float32))
+        assert not terminated
+        duties = np.array([info["duty"], info["duty2"]])
+        e = info["gap"] - info["reference"]
+        chatter = 0.5 * np.sum(np.abs(duties - previous))
+        expected = 1 - 0.5 * min((e / es) ** 2, 1) - 0.4 * (1 - np.exp(-((e / fs) ** 2))) - 0.1 * chatter
+        assert chatter > 0.0 and reward == pytest.approx(expected, abs=1e-9)
+        previous = duties
+
+
+@pytest.mark.parametrize("preset", physics.preset_names())
+def test_the_drawn_reference_and_start_offset_scale_with_the_travel(preset: str) -> None:
+    """The documented defaults: references drawn in 5-12 mm and starts within 1 mm of them,
+    both times ``z_max / 20 mm`` (on mls exactly those millimetres); with ``randomize=False``
+    the preset's nominal gap, the ball at rest on it."""
+    venv = MagLevVectorEnv(256, preset=preset)
+    _, info = venv.reset(seed=0)
+    k = venv.z_max / 0.020
+    r, z0 = info["reference"], info["state"][:, 0]
+    assert np.all((r >= 0.005 * k) & (r <= 0.012 * k))
+    assert np.max(r) > 0.011 * k  # the range's top (not the capped mls numbers on a longer travel)
+    assert np.all(np.abs(z0 - r) <= 0.001 * k * (1 + 1e-9)) and np.max(np.abs(z0 - r)) > 0.0009 * k
+    assert np.all(info["state"][:, 1] == 0.0)
+    _, nominal = MagLevEnv(preset=preset, randomize=False).reset(seed=0)
+    assert nominal["reference"] == float(venv.params.z_nominal) == nominal["state"][0] and nominal["state"][1] == 0.0

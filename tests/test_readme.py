@@ -71,3 +71,17 @@ def test_named_files_and_modules_exist_and_the_readme_is_short():
         assert (ROOT / path).exists(), path
     assert "agents.sb3" not in README and "load_policy" not in README
     assert len(README.splitlines()) < 300
+
+
+def test_the_observation_table_lists_the_components_in_order_with_their_scalings():
+    """The README's observation table: maglev_gym.envs.core.SENSOR_OBS in index order, each
+    row with the scaling the env applies (tests/test_env.py pins the formulas): the previous duty
+    ``2 w - 1`` but a bipolar drive's ``w`` itself, the error integral per ``integral_time`` and
+    the ADC's 10 V (it read "integral of V - V(r)", volt-seconds)."""
+    from maglev_gym.envs.core import SENSOR_OBS
+
+    table = re.findall(r"^\| (\d) \| `(\w+)` \| (.*) \|$", README, flags=re.M)
+    assert [(int(k), name) for k, name, _ in table] == list(enumerate(SENSOR_OBS))
+    rows = {name: what for _, name, what in table}
+    assert "`2 w - 1`" in rows["prev_duty"] and "bipolar" in rows["prev_duty"]
+    assert "dt / (integral_time 10 V)" in rows["error_integral"]

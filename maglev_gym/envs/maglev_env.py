@@ -75,7 +75,8 @@ class MagLevEnv(MagLevCore, gym.Env):
     controller of this second-order unstable plant needs, and with it the observation is
     Markov up to noise and the randomised parameters), the measured current (noise, clipped to
     the sense range), the reference gap, the reference's nominal sensor voltage, the previous
-    duty command, and ``I``, the clipped integral of the sensor-space error
+    duty command (a bipolar drive's ``w_prev`` itself, in ``[-1, 1]`` already), and ``I``,
+    the clipped integral of the sensor-space error
     ``(V - V_nom(r)) dt / (integral_time v_range)`` (what an integrator has: it removes the
     steady-state error that sensor gain/offset and plant randomisation cause), and ``e_V``, the
     sensor-space tracking error ``(V_nom(r) - V) s / (A 1 mm k)`` with ``k = z_max / 20 mm``,
@@ -99,10 +100,13 @@ class MagLevEnv(MagLevCore, gym.Env):
 
     ## Starting State
 
-    The reference is drawn uniformly from the operating range (5-12 mm on ``mls``, capped per
-    episode at the gap duty 0.9 holds on the sampled plant); the ball starts at rest at the
-    reference ``+- 1 mm``, carrying the equilibrium current of its start gap, with the previous
-    duty set to the duty that holds it. ``reset(options={"reference": r, "state": (z, v, i)})``
+    The reference is drawn uniformly from the operating range (5-12 mm on ``mls``, times
+    ``z_max / 20 mm`` on other presets; capped per episode at the gap duty 0.9 holds on the
+    sampled plant); the ball starts at rest at the reference ``+- 1 mm`` (times ``z_max / 20
+    mm``; kept 5 % of the travel off its ends), carrying the equilibrium current of its start
+    gap, with the previous duty set to the duty that holds it (``randomize=False``: the fixed
+    profile's reference, unless ``reference`` gives one, is the preset's nominal gap
+    ``z_nominal``, and the ball starts at rest on the reference). ``reset(options={"reference": r, "state": (z, v, i)})``
     fixes either (a reference in ``(0, z_max)``; a gap in ``[0, z_max]``, a velocity within
     ``+-5 sqrt(2 g z_max)`` and a current within the current sense range and 1.5 times the
     drive's full-duty current ``u(1) / R``), and

@@ -33,7 +33,8 @@ class MagLevTwoCoilEnv(MagLevEnv):
     ``obs_mode="sensor"``: ``Box(-1, 1, (10,))`` ``[V/v_range, V_prev/v_range,
     i1_meas/i_range, i2_meas/i2_range, 2 r/z_max - 1, V_nom(r)/v_range, 2 w1_prev - 1,
     2 w2_prev - 1, I, e_V]``: ``MagLev-v0``'s components with winding 2's measured current
-    (range ``1.5 E / R2``) and previous command. ``obs_mode="state"``: ``Box(-1, 1, (5,))``
+    (range ``1.5 E / R2``) and previous command (a bipolar drive's commands are ``w1_prev``,
+    ``w2_prev`` themselves). ``obs_mode="state"``: ``Box(-1, 1, (5,))``
     ``[2 z/z_max - 1, v/v_scale, i1/i_range, i2/i2_range, 2 r/z_max - 1]``.
 
     ## Rewards, Starting State, Episode End
