@@ -2,7 +2,8 @@
 
 ``@jit`` is ``numba.njit(cache=True)``: the first call in a fresh checkout compiles (seconds)
 and writes machine code into ``__pycache__`` beside the sources (or under ``NUMBA_CACHE_DIR``,
-when set); later processes load it.
+when set; a read-only tree's go to numba's user-wide folder); later processes load it. Where
+numba can write none of these, the functions compile in every process, with a warning.
 
 numba checks a cached function against the stamp of its *own* source file only, so an edit
 to a compiled function in another module (a sensor stage called by the env step, say) would
@@ -188,7 +189,8 @@ numba.core.event.register("numba:compile", _LISTENER)
 
 
 def jit(fn: Any = None, *, wraps_around: bool = False, **options: Any) -> Any:
-    """``numba.njit(cache=True, **options)``, as ``@jit`` or ``@jit(parallel=True)``.
+    """``numba.njit(cache=True, **options)``, as ``@jit`` or ``@jit(parallel=True)`` (uncached,
+    with a warning, where numba can write a cache nowhere: :func:`_enable_caching`).
 
     ``wraps_around``: the function's unsigned integer arithmetic wraps around by design (the
     noise generator's, :mod:`maglev_gym.rng`). Compiled it does so silently; run as Python
@@ -204,9 +206,33 @@ def jit(fn: Any = None, *, wraps_around: bool = False, **options: Any) -> Any:
                     return f(*args)
 
             return modular
-        return numba.njit(cache=True, **options)(f)
+        dispatcher = numba.njit(**options)(f)
+        if not numba.config.DISABLE_JIT:  # (then njit hands back f itself)
+            _enable_caching(dispatcher)
+        return dispatcher
 
     return decorate if fn is None else decorate(fn)
+
+
+#: Whether this process was told that the package's compiled functions are not cached.
+_uncached_warned = False
+
+
+def _enable_caching(dispatcher: Any) -> None:
+    """What ``cache=True`` does, except where numba finds no place it can write to (the
+    package's folder read-only, as an installed wheel's for another user, and numba's user-wide
+    folder too: a read-only home, a container's read-only file system): there ``cache=True``
+    raises ``RuntimeError`` at the decoration, so ``import maglev_gym`` failed. The function then
+    compiles in each process, with one warning a process saying how to give it a cache."""
+    global _uncached_warned
+    try:
+        dispatcher.enable_caching()
+    except RuntimeError as exc:  # numba: "cannot cache function ...: no locator available for file ..."
+        if not _uncached_warned:
+            _uncached_warned = True
+            warnings.warn(f"{__package__}'s compiled functions are not cached, so every process compiles them "
+                          f"(seconds): numba can write a cache nowhere ({exc}); set NUMBA_CACHE_DIR to a "
+                          f"writable folder", RuntimeWarning, stacklevel=4)
 
 
 def jit_on_arrays(fn: Any) -> Any:

@@ -49,6 +49,27 @@ def test_cache_files_go_when_the_sources_change_and_stay_when_they_do_not(tmp_pa
     assert all(path.exists() for path in cached)
 
 
+def test_a_function_numba_can_cache_nowhere_compiles_uncached_with_one_warning(monkeypatch):
+    """An installed package read-only for its user and no writable user-wide folder either (a
+    read-only home, a container's read-only file system): numba's ``cache=True`` raised
+    ``RuntimeError`` at the decoration, so ``import maglev_gym`` failed."""
+    import numba.core.caching as caching
+    from numba.core.caching import NullCache
+
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # (its name in older numba: _CacheImpl)
+    monkeypatch.setattr(impl, "_locator_classes", [])  # no locator finds a place it can write to
+    monkeypatch.setattr(_jit, "_uncached_warned", False, raising=False)
+
+    def doubled(x):
+        return 2.0 * x
+
+    with pytest.warns(RuntimeWarning, match="not cached.*NUMBA_CACHE_DIR") as caught:
+        compiled = [_jit.jit(doubled), _jit.jit(inline="always")(doubled)]
+    assert len([w for w in caught if "not cached" in str(w.message)]) == 1  # once a process
+    for dispatcher in compiled:
+        assert isinstance(dispatcher._cache, NullCache) and dispatcher(1.5) == 3.0
+
+
 def test_compiled_for_returns_the_compiled_version_for_the_arguments_types():
     import numba
     import numpy as np
