@@ -761,6 +761,15 @@ def attach_logger(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, tb_d
     model.set_logger(Logger(str(run_dir), formats))
 
 
+def close_logger(model: BaseAlgorithm) -> None:
+    """Close the run's logger (:func:`attach_logger`'s ``progress.csv`` and TensorBoard files)
+    once the run ends: SB3 never closes them, so the CSV stayed open to the process's exit (a
+    ``ResourceWarning``) and in a failed run's folder, which the run then removes."""
+    logger = getattr(model, "_logger", None)  # SB3's, set by attach_logger or learn()
+    if logger is not None:
+        logger.close()
+
+
 def make_callbacks(config: TrainConfig, eval_env: VecEnv, run_dir: Path) -> BaseCallback:
     """Control metrics, the periodic evaluation on fixed episodes (best model), checkpoints and
     (``-P``) the progress bar, on stderr (:class:`agents.callbacks.ProgressBarCallback`)."""
@@ -1043,6 +1052,7 @@ def main(argv: list[str] | None = None) -> int:
         # a run that failed is not a result (its model may hold NaN): leave no folder that looks like one
         env.close()
         eval_env.close()
+        close_logger(model)  # its progress.csv open in the folder removed (Windows cannot remove it)
         discard_run(run_dir, tb_dir)  # this run's own: made new for it
         if is_disk_error(exc):
             print(f"[train.py] the run failed after {model.num_timesteps} steps: cannot write: {exc}; removed {run_dir}",
@@ -1067,6 +1077,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         env.close()
         eval_env.close()
+        close_logger(model)
     if config.verbose > 0:
         more = f" ({int(model.num_timesteps)} in all)" if start_steps else ""
         print(f"[train.py] saved {run_dir / (config.env_id + '.zip')} after {steps} steps{more} in {wall:.0f} s "

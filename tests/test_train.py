@@ -1152,3 +1152,33 @@ def test_help_does_not_load_sb3_or_torch():
             "assert 'torch' not in sys.modules")
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
+
+
+@pytest.mark.parametrize("fails", [False, True], ids=["saved", "failed"])
+def test_the_runs_progress_csv_is_closed_when_the_run_ends(tmp_path, monkeypatch, fails):
+    """SB3 never closes the logger's files: progress.csv stayed open to the process's exit (a
+    ResourceWarning), and in a failed run's folder while train.py removed it."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common import logger as sb3_logger
+
+    opened = []
+    init = sb3_logger.CSVOutputFormat.__init__
+
+    def recording_init(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        opened.append(self)
+
+    monkeypatch.setattr(sb3_logger.CSVOutputFormat, "__init__", recording_init)
+    if fails:
+        def failing_learn(self, *args, **kwargs):
+            raise ValueError("found invalid values")
+
+        monkeypatch.setattr(PPO, "learn", failing_learn)
+    argv = ["--algo", "ppo", "-n", "64", "--n-envs", "2", "-f", str(tmp_path / "logs"), "--seed", "0", "--eval-freq", "0",
+            "--save-freq", "0", "--no-progress", "-v", "0", "--no-final-eval", "-params", "n_steps:32", "batch_size:32"]
+    if fails:
+        with pytest.raises(ValueError, match="found invalid values"):
+            train.main(argv)
+    else:
+        assert train.main(argv) == 0
+    assert len(opened) == 1 and opened[0].file.closed
