@@ -513,8 +513,8 @@ def _check_out_dir(out: str) -> None:
 def write_outputs(a: Analysis, out: str | os.PathLike[str], report: str | None = None) -> list[Path]:
     """Write :data:`OUTPUT_FILES` into ``out`` (created if missing), all or none.
 
-    Everything is rendered into a temporary folder beside ``out`` first, then moved in, so an
-    error leaves ``out`` as it was.
+    Everything is rendered into a temporary folder beside ``out`` (inside it, hidden, when it
+    exists) first, then moved in, so an error leaves ``out`` as it was.
     """
     out = Path(out)
 

@@ -580,3 +580,18 @@ def test_an_empty_batch_of_points_is_refused_as_the_inputs(call):
         fn(p, [0.01, 0.0, 1.0], np.zeros(0), *extra)
     with pytest.raises(ValueError, match=r"no points \(state x \(4, N\)"):
         fn(p, np.zeros((4, 0)), 4.0, *extra, effects=["thermal"])
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"gap": []}, {"voltage": []}, {"duty": []}, {"gap": [], "effects": "thermal"}, {"gap": [], "two_coil": True},
+    {"gap": 0.01, "duty2": [], "two_coil": True},
+])
+def test_an_equilibrium_of_no_points_is_refused_naming_what_was_given(kwargs):
+    """An empty ``gap`` (``voltage``, ``duty``, ``duty2``) was refused by the points' check
+    inside, as a state x (3, N) and a voltage u the caller never gave ("the inputs hold no
+    points (state x (3, N) ...)"), and with ``thermal`` as numpy's broadcast error."""
+    kwargs = dict(kwargs)
+    p = physics.two_coil_preset("mls") if kwargs.pop("two_coil", False) else physics.preset("mls")
+    name = next(k for k in ("duty2", "gap", "voltage", "duty") if isinstance(kwargs.get(k), list))
+    with pytest.raises(ValueError, match=rf"^{name} holds no values \(shape \(0,\)\); allowed: at least one value$"):
+        physics.equilibrium(p, **kwargs)

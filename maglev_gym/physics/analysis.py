@@ -213,9 +213,9 @@ def equilibrium(
     duty, or winding 2 at ``duty2``.
 
     Raises:
-        ValueError: naming the value, when it is outside its range, not finite, or when the
-            equilibrium is unreachable (needs ``w > 1``, lies outside the gap range, or the law
-            does not attract at that gap).
+        ValueError: naming the value, when it is outside its range, not finite, empty, or when
+            the equilibrium is unreachable (needs ``w > 1`` or a duty below the drive's lowest,
+            lies outside the gap range, or the law does not attract at that gap).
     """
     params, names = plant_effects(params, effects)
     if _full(params, names):
@@ -305,9 +305,12 @@ def equilibrium(
 
 def _operating_value(name: str, value: Any, p: PlantParams) -> np.ndarray:
     """:func:`equilibrium`'s ``gap``, ``voltage`` or ``duty`` as a finite array: one value, or
-    ``(N,)`` (one per point; a batch's ``N`` members), else an error naming it."""
+    ``(N,)`` (one per point; a batch's ``N`` members), else an error naming it (an empty one
+    too: the check of the points inside named a state x and a voltage u the caller never gave)."""
     arr = check_finite(name, value)
     members = (p.batch_size,) if p.batch_size else ()
+    if arr.size == 0:
+        raise ValueError(f"{name} holds no values (shape {arr.shape}); allowed: at least one value")
     try:
         np.broadcast_shapes(arr.shape, members)
         ok = arr.ndim <= 1
@@ -339,6 +342,8 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
     _check_outside_clamp(p, z)
     batch = (p.batch_size,) if p.batch_size else ()
     d2 = None if duty2 is None else check_finite("duty2", duty2)
+    if d2 is not None and d2.size == 0:
+        raise ValueError(f"duty2 holds no values (shape {d2.shape}); allowed: at least one value")
     if d2 is not None:
         w2_min = lowest_duty(p.bipolar)
         if np.any((d2 < w2_min) | (d2 > 1.0)):
