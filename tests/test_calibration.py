@@ -1069,3 +1069,27 @@ def test_spreadsheet_quirks_read_or_say_what_to_do(tmp_path: Path) -> None:
     (tmp_path / "upper.csv").write_text(text.replace("t;gap", "T;gap", 1))
     with pytest.raises(LogError, match=r"no column 't' \(for 't'\).*did you mean 'T'\? names match exactly"):
         read_log(tmp_path / "upper.csv", _COLS)
+
+
+def test_a_knee_loose_with_the_electrical_scale_is_not_called_a_drive_without_a_knee() -> None:
+    """The UAQ rig's first 5 s (each recording cut there): L1 and the knee (1.107 V, 95 %
+    [0.747, 1.86], well off 0) are loose along the electrical scale, which moves L1, R, gain,
+    offset and knee together. The advice is to fix one of that scale, not that the logs show no
+    knee (--drive affine, whose fit these logs do not identify either); a knee that is loose on
+    its own (the weakest direction mostly the knee) still gets that advice."""
+    from maglev_gym.calibration.fit import _not_identifiable_message
+    from maglev_gym.calibration.identify import Estimate
+
+    opts = FitOptions(law="hyperbolic", mass=0.018, fixed={"a": 0.0052})
+    bad = [Estimate("L1", 0.06372, "H", "not identifiable", 0.03869, 0.1149, 0.019),
+           Estimate("knee", 1.107, "V", "not identifiable", 0.7467, 1.86, 0.28)]
+    scale = {"direction": {"L1": 0.51, "R": 0.43, "gain": 0.43, "offset": 0.43, "knee": 0.44}}
+    text = _not_identifiable_message(bad, scale, opts)
+    assert "--drive affine" not in text and "no knee" not in text
+    assert "--fix NAME=VALUE" in text and "trade off along" in text
+    knee_only = {"direction": {"L1": 0.01, "R": -0.02, "gain": 0.03, "offset": 0.05, "knee": 0.99}}
+    text = _not_identifiable_message(bad[1:], knee_only, opts)
+    assert "--drive affine" in text and "--fix NAME=VALUE" not in text
+    # a knee loose with the scale and nothing else flagged: the scale's advice, not none
+    text = _not_identifiable_message(bad[1:], scale, opts)
+    assert "--fix NAME=VALUE" in text and "--drive affine" not in text

@@ -883,10 +883,16 @@ def _not_identifiable_message(bad: Sequence[Estimate], weak: Mapping[str, Any], 
     if force:
         lines.append("the force law's parameters trade off over the narrow range of held gaps; "
                      "fix one from another measurement (or log holds over a wider range of gaps).")
-    if any(e.name == "knee" for e in bad):  # a drive without a knee: a constant fixes nothing there
+    # the knee alone loose (the weakest direction is mostly the knee): a drive without a knee, where a
+    # constant fixes nothing; a knee loose with the electrical scale (the direction moves L1, R, gain,
+    # offset and knee together, as on the UAQ rig's first 5 s) is that scale's, and fixing one of it is the advice
+    direction = weak.get("direction", {}) if weak else {}
+    knee_alone = any(e.name == "knee" for e in bad) and (
+        not direction or max(direction, key=lambda k: abs(direction[k])) == "knee")
+    if knee_alone:
         lines.append("knee: the logs show no knee in the drive (the steady current per command, the report's drive_map.png, "
                      "is a straight line over the logged commands): --drive affine fits the map without one.")
-    if any(e.name != "knee" for e in bad):
+    if any(e.name != "knee" for e in bad) or not knee_alone:
         e = opts.roles.electrical
         lines.append(f"fix one parameter of each weak combination from another measurement (--fix NAME=VALUE), e.g. "
                      f"{e} (the winding's constant inductance, measured or published) or R (its resistance) for the "
