@@ -42,6 +42,7 @@ def integer(allowed: str, ok: Callable[[int], bool]) -> Callable[[str], int]:
     ``expected <allowed>, got <value>``."""
 
     def parse(text: str) -> int:
+        """The integer ``text`` holds, if ``ok`` accepts it; else ``argparse.ArgumentTypeError``."""
         try:
             value = int(text)
         except ValueError:

@@ -480,6 +480,9 @@ def build_parser() -> ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.leaderboard`` (module docstring) on ``argv`` (``None``: the command
+    line); returns 0 (failed entries are ranked with their error). A bad option exits with
+    status 2 and one line on stderr, before anything runs."""
     parser = build_parser()
     args = parser.parse_args(argv)
     from maglev_gym import physics

@@ -487,3 +487,17 @@ def test_the_package_docstrings_example_runs_as_a_doctest(tmp_path, monkeypatch)
     result = doctest.testmod(agents.export)
     assert result.attempted > 0 and result.failed == 0
     assert (tmp_path / "lqr.onnx").is_file() and (tmp_path / "lqr_c" / "maglev_policy.c").is_file()
+
+
+def test_the_report_holds_exactly_the_keys_the_docstring_lists(tmp_path, monkeypatch):
+    """``export``'s docstring listed eight keys of the report; it returns nine: ``c_check``
+    (why a written C export was not compiled and checked, what ``python -m agents.export``
+    prints) was missing, so a caller on a machine without a C compiler had no word for it."""
+    import agents.export.reference
+
+    listed = re.search(r"Returns ``\{(.*?)\}``", export.__doc__, flags=re.S).group(1)
+    documented = set(re.findall(r'"(\w+)"', listed))
+    monkeypatch.setattr(agents.export.reference, "compiler", lambda: None)
+    report = export("lqr", c=tmp_path / "c", check_steps=20, check_envs=1)
+    assert set(report) == documented
+    assert report["c_max_error"] is None and "no C compiler" in report["c_check"]

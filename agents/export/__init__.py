@@ -137,8 +137,9 @@ def export(target: str | Path, *, onnx: str | Path | None = None, c: str | Path 
     ``check_steps`` recorded closed-loop steps of ``check_envs`` members (seeded ``seed``).
 
     Returns ``{"name", "spec", "onnx", "c", "steps", "onnx_max_error", "c_max_error",
-    "observation_max_error"}`` (errors as the largest absolute duty difference; the C one on
-    member 0's steps; None for what was not written or checked). ``RuntimeError`` when a
+    "observation_max_error", "c_check"}`` (errors as the largest absolute duty difference; the C one on
+    member 0's steps; None for what was not written or checked; ``c_check``: why the C export
+    was written but not compiled and checked, no C compiler on PATH, else None). ``RuntimeError`` when a
     check exceeds :data:`TOLERANCE` (nothing is written then, and files already at ``onnx``
     and ``c`` stay as they were)."""
     from .reference import record

@@ -59,6 +59,7 @@ __all__ = [
     "same_preset",
     "FORMAT_VERSION",
     "LAW_CLASSES",
+    "SCALE_LIMITS",
     "PresetFile",
     "is_preset_path",
     "read_preset_file",
