@@ -206,7 +206,12 @@ def design(
 ) -> LQRDesign:
     """LQR gains and Kalman observer about the equilibrium at ``gap`` [m] (in ``(0, z_max]``)
     for the control period ``dt`` [s] (> 0) of one plant's ``params``; ``weights`` and
-    ``noise`` as in :class:`LQRController`, ``delay_steps`` an integer >= 0."""
+    ``noise`` as in :class:`LQRController`, ``delay_steps`` an integer >= 0.
+
+    Raises:
+        ValueError: naming ``dt``, when the regulator or the observer it gives is not stable
+            (a period far longer than the plant's time scale).
+    """
     params = _check_params(params)
     gap = check_number("gap", gap, 0.0, float(params.z_max), lo_open=True)
     dt = check_number("dt", dt, 0.0, lo_open=True)  # a zero period has no discrete-time design
@@ -269,6 +274,18 @@ def design(
     Pp = _riccati(Aos.T, Cos.T, Qns, Rn, A, dt)
     Ms = Pp @ Cos.T @ np.linalg.inv(Cos @ Pp @ Cos.T + Rn)
     M = So @ Ms
+    # The Riccati solver can return without error and still give a regulator or an observer
+    # that diverges (mls at 0.4-0.5 s periods: the observer's error grows 49-9340 fold a
+    # period): such a design is refused, not shipped.
+    observer_poles = np.linalg.eigvals((np.eye(no) - M @ Co) @ Ao)
+    for what, radius in (("regulator", np.max(np.abs(poles))), ("observer", np.max(np.abs(observer_poles)))):
+        if not (radius < 1.0):  # (a NaN too)
+            rate = float(np.max(np.linalg.eigvals(A).real))
+            raise ValueError(
+                f"no stable LQR design for the control period dt = {dt:g} s at the gap {gap:g} m: the {what}'s "
+                f"largest pole has |z| = {radius:.4g} (a stable loop needs < 1); the plant's unstable pole "
+                f"({rate:.4g} 1/s) grows by {math.exp(min(rate * dt, 700.0)):.3g} in one period; allowed: a shorter period"
+            )
     return LQRDesign(
         gap=float(gap),
         x_eq=np.asarray(eq.x, dtype=float),
