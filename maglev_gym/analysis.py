@@ -572,9 +572,12 @@ def _parser() -> argparse.ArgumentParser:
     op = ap.add_mutually_exclusive_group()
     op.add_argument("--gap", type=positive_number, help="equilibrium gap [m] (default: the preset's nominal gap)")
     op.add_argument("--voltage", type=finite_number, help="equilibrium coil voltage [V] (one the drive gives)")
-    op.add_argument("--duty", type=finite_number, help="equilibrium duty in [0, 1] (the presets' one-way drive; a bipolar plant's [-1, 1] through the physics API)")
+    op.add_argument("--duty", type=finite_number, help="equilibrium duty in [0, 1] ([-1, 1] with --bipolar)")
     ap.add_argument("--duty2", type=finite_number, help="two-coil plant: winding 2's duty held at this value "
                     "(winding 1's found for the gap); default both windings at one duty")
+    ap.add_argument("--bipolar", action="store_true",
+                    help="a bipolar drive (duty in [-1, 1], an H-bridge: Hafner's rig), as the env's drive={'bipolar': True}; "
+                    "a preset with an affine drive")
     ap.add_argument("--input", default="voltage", choices=("voltage", "duty"),
                     help="input of the linear model and of the step (default voltage)")
     ap.add_argument("--step", type=_floats,
@@ -626,6 +629,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         p = physics.preset(args.preset or "textbook")
     try:
+        if args.bipolar:
+            p = p.with_bipolar_drive("--bipolar", args.preset)
         if args.out is not None:
             _check_out_dir(args.out)
         gap = p.z_nominal if args.gap is None else args.gap

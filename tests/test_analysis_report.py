@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -402,3 +403,22 @@ print(matplotlib.get_backend(), plt.get_fignums() == [mine.number])
     assert done.stdout.split() == ["svg", "True"]
     assert (tmp_path / "sweep.png").read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "run" / "pole_zero.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_command_line_analyses_a_bipolar_drive_and_refuses_it_on_a_one_way_one(capsys):
+    """--bipolar is the env's drive={"bipolar": True}: hafner's H-bridge holds the ball with a
+    negative duty and current (the command line refused any duty below 0, which the physics API
+    and the env take); on a calibrated rig's one-way drive it is refused as the env refuses it."""
+    assert analysis.main(["--preset", "hafner", "--bipolar", "--duty", "-0.3", "--duration", "0.02"]) == 0
+    out = capsys.readouterr().out
+    assert "i = -1.5411 A" in out and "coil voltage u0 = -18 V, duty w0 = -0.3" in out
+    with pytest.raises(SystemExit):
+        analysis.main(["--preset", "hafner", "--duty", "-0.3"])
+    assert "duty -0.3 is outside the drive's [0, 1]" in capsys.readouterr().err
+    rig = str(Path(__file__).resolve().parents[1] / "data" / "uaq-levitador" / "rig.yaml")
+    with pytest.raises(SystemExit):
+        analysis.main(["--preset", rig, "--bipolar"])
+    err = capsys.readouterr().err
+    assert f"--bipolar: preset {rig!r} has a one-way drive (unipolar, knee" in err and "allowed: a preset with an affine drive" in err
+    with pytest.raises(ValueError, match=r"drive bipolar=True: preset '.*rig\.yaml' has a one-way drive"):
+        gym.make("MagLev-v0", preset=rig, drive={"bipolar": True})

@@ -236,11 +236,7 @@ def config_plant(cfg: MagLevConfig, two_coil: bool = False) -> physics.PlantPara
     spec = cfg.effects if isinstance(cfg.effects, EffectSpec) else resolve_effects(cfg.effects)
     changes: dict[str, Any] = {}
     if cfg.drive.bipolar:
-        if p.unipolar or p.u_knee > 0:  # a calibrated rig's one-way drive: its map gives no negative volts
-            raise ValueError(f"drive bipolar=True: preset {cfg.preset!r} has a one-way drive (unipolar, "
-                             f"knee {p.u_knee:.4g} V): its volts never go negative; allowed: a preset with an affine "
-                             f"drive ({', '.join(physics.preset_names())}), or bipolar=False")
-        changes["bipolar"] = True
+        p = p.with_bipolar_drive("drive bipolar=True", cfg.preset)
     over = plant_overrides(spec)
     if over:
         changes["effect_params"] = p.effect_params.replace(**over)

@@ -199,6 +199,18 @@ class PlantParams:
             parts = ", ".join(f"{f.name}={getattr(self, f.name)!r}" for f in dataclasses.fields(self) if f.repr)
         return f"{type(self).__name__}({parts})"
 
+    def with_bipolar_drive(self, option: str = "bipolar", preset: str | None = None) -> PlantParams:
+        """This plant driven by a bipolar drive (duty in ``[-1, 1]``, an H-bridge: Hafner's rig),
+        its affine map ``E w + u_offset`` then reaching negative volts; ``ValueError``, naming
+        ``option`` (the caller's name for the switch) and ``preset`` (as the caller spelt it;
+        ``None``: this plant's name), for a one-way drive (``unipolar``, or a knee, whose volts
+        never go negative: a calibrated rig's)."""
+        if self.unipolar or np.any(np.asarray(self.u_knee) > 0):
+            raise ValueError(f"{option}: preset {preset or self.name!r} has a one-way drive (unipolar, knee "
+                             f"{float(np.max(self.u_knee)):.4g} V): its volts never go negative; allowed: a preset with an "
+                             f"affine drive ({', '.join(preset_names())}), or no bipolar drive")
+        return self.replace(bipolar=True)
+
     def replace(self, **changes: Any) -> PlantParams:
         """A copy with some fields changed; magnetics fields can be given as ``L0=...`` etc."""
         law_names = {f.name for f in dataclasses.fields(self.magnetics)}
