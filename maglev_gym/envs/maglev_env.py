@@ -162,7 +162,7 @@ class MagLevEnv(MagLevCore, gym.Env):
     ``error_scale``, ``fine_weight``, ``fine_scale``, ``chatter_weight``; see Rewards),
     ``disturbances`` (:class:`~.disturbances.Disturbance` list), ``integral_time`` [s],
     ``integral_band`` [m] (``None``: the integral ``I`` always integrates; a gap error: it holds
-    while ``|V - V_nom(r)|`` exceeds that error's voltage at the curve's centre, integral
+    while ``|V - V_nom(r)|`` reaches that error's voltage at the curve's centre, integral
     separation, so large reference steps do not wind it up), ``effects`` (seed 000's neglected
     physics, off by default: ``"all"``, names from ``thermal``, ``eddy``, ``saturation``,
     ``drag``, ``power_stage``, ``sensor_lag``, ``ambient_light``, or ``{name: {parameter:
