@@ -1071,6 +1071,7 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         if not is_disk_error(exc):
             raise
+        close_logger(model)  # before its progress.csv's folder is removed (Windows cannot remove an open file)
         discard_run(run_dir, tb_dir)  # its final files were not written: no folder that looks like a run
         print(f"[train.py] cannot save the run: {exc}; removed {run_dir}", file=sys.stderr)
         return 1

@@ -73,7 +73,7 @@ class Server:
         if done.returncode != 0:
             log = ""
             if self.folder is not None and (self.folder / "server.log").is_file():
-                log = (self.folder / "server.log").read_text()[-2000:]
+                log = (self.folder / "server.log").read_text(encoding="utf-8")[-2000:]
             raise RuntimeError(f"{' '.join(cmd)} failed ({done.returncode}): {done.stderr.strip()} {log}")
 
     def start(self) -> Server:

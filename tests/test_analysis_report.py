@@ -28,7 +28,7 @@ def test_report_runs_on_every_preset_and_writes_its_plots(name, tmp_path, capsys
                     "Energy books"):
         assert section in text, section
     assert sorted(p.name for p in out.iterdir()) == sorted(analysis.OUTPUT_FILES)
-    assert (out / "report.txt").read_text() == text.split("\nwrote ")[0]
+    assert (out / "report.txt").read_text(encoding="utf-8") == text.split("\nwrote ")[0]
     for png in ("step_response.png", "pole_zero.png"):
         data = (out / png).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
@@ -154,7 +154,7 @@ def test_report_refuses_an_out_path_that_is_a_file(tmp_path, capsys):
     with pytest.raises(SystemExit):
         analysis.main(["--out", str(target)])
     assert "--out: expected a folder, got the file" in capsys.readouterr().err
-    assert target.read_text() == "keep me"
+    assert target.read_text(encoding="utf-8") == "keep me"
 
 
 def test_a_failed_write_leaves_no_half_written_folder(tmp_path, monkeypatch):
@@ -187,7 +187,7 @@ def _fenced_blocks(text: str, language: str) -> list[str]:
 
 
 def test_docs_analysis_examples_run_as_pasted(tmp_path, capsys):
-    text = (ROOT / "docs" / "analysis.md").read_text()
+    text = (ROOT / "docs" / "analysis.md").read_text(encoding="utf-8")
     code = _fenced_blocks(text, "python")
     assert code
     for block in code:
@@ -219,7 +219,7 @@ def test_an_output_folder_gets_the_mode_a_new_folder_gets(tmp_path):
     finally:
         os.umask(umask)
     assert stat.S_IMODE((tmp_path / "out").stat().st_mode) == 0o755
-    assert (tmp_path / "out" / "table.md").read_text() == "x"
+    assert (tmp_path / "out" / "table.md").read_text(encoding="utf-8") == "x"
 
 
 def test_an_existing_output_folder_on_its_own_file_system_is_written(tmp_path, monkeypatch):
@@ -245,11 +245,11 @@ def test_an_existing_output_folder_on_its_own_file_system_is_written(tmp_path, m
 
     monkeypatch.setattr(outputs.os, "replace", replace)
     assert outputs.write_folder(out, lambda folder: (folder / "report.txt").write_text("new")) == [out / "report.txt"]
-    assert (out / "report.txt").read_text() == "new" and sorted(p.name for p in tmp_path.iterdir()) == ["mounted"]
+    assert (out / "report.txt").read_text(encoding="utf-8") == "new" and sorted(p.name for p in tmp_path.iterdir()) == ["mounted"]
     assert sorted(p.name for p in out.iterdir()) == ["report.txt"]
     monkeypatch.chdir(out)  # ``.``: nothing made in its parent
     outputs.write_folder(".", lambda folder: (folder / "report.txt").write_text("again"))
-    assert (out / "report.txt").read_text() == "again" and sorted(p.name for p in tmp_path.iterdir()) == ["mounted"]
+    assert (out / "report.txt").read_text(encoding="utf-8") == "again" and sorted(p.name for p in tmp_path.iterdir()) == ["mounted"]
 
 
 def test_a_file_is_replaced_whole_by_concurrent_writers_with_a_new_file_s_mode(tmp_path):
@@ -280,12 +280,12 @@ def test_a_file_is_replaced_whole_by_concurrent_writers_with_a_new_file_s_mode(t
             t.join()
     finally:
         os.umask(umask)
-    assert errors == [] and json.loads(path.read_text())["j"] == 199
+    assert errors == [] and json.loads(path.read_text(encoding="utf-8"))["j"] == 199
     assert stat.S_IMODE(path.stat().st_mode) == 0o644 and sorted(p.name for p in tmp_path.iterdir()) == ["report.json"]
     with pytest.raises(RuntimeError), replaced_file(path) as tmp:
         tmp.write_text("half")
         raise RuntimeError("stopped")
-    assert json.loads(path.read_text())["j"] == 199 and len(list(tmp_path.iterdir())) == 1
+    assert json.loads(path.read_text(encoding="utf-8"))["j"] == 199 and len(list(tmp_path.iterdir())) == 1
 
 
 def test_a_temporary_name_another_writer_holds_is_left_to_it(tmp_path, monkeypatch):
@@ -299,7 +299,7 @@ def test_a_temporary_name_another_writer_holds_is_left_to_it(tmp_path, monkeypat
     theirs.write_text("theirs")
     with pytest.raises(FileExistsError), replaced_file(tmp_path / "report.json"):
         pass
-    assert theirs.read_text() == "theirs" and not (tmp_path / "report.json").exists()
+    assert theirs.read_text(encoding="utf-8") == "theirs" and not (tmp_path / "report.json").exists()
 
 
 def test_negative_values_in_scientific_notation_and_duty2_zero_are_read(capsys):

@@ -51,7 +51,7 @@ def _doc_references() -> list[tuple[str, str]]:
     for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
         if path.name == "experiments.md":
             continue
-        for k, line in enumerate(path.read_text().splitlines(), 1):
+        for k, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
             where = f"{path.name}:{k}"
             for m in re.finditer(r"from\s+((?:maglev_gym|agents)[\w.]*)\s+import\s+([\w, ]+)", line):
                 refs += [(where, f"{m.group(1)}.{n.strip()}") for n in m.group(2).split(",") if n.strip()]
@@ -93,5 +93,5 @@ def test_the_names_the_docs_give_import_from_their_paths_and_are_exported():
 
 
 def test_the_version_is_pyprojects():
-    version = re.search(r'^version = "([^"]+)"', (ROOT / "pyproject.toml").read_text(), flags=re.M).group(1)
+    version = re.search(r'^version = "([^"]+)"', (ROOT / "pyproject.toml").read_text(encoding="utf-8"), flags=re.M).group(1)
     assert maglev_gym.__version__ == version

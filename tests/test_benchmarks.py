@@ -72,4 +72,4 @@ def test_train_quality_jobs_run_in_the_folder_the_table_reads_from(tmp_path, mon
     fake.write_text(f"from pathlib import Path\nPath({str(marker)!r}).write_text(str(Path.cwd()))\n")
     jobs = [[sys.executable, str(fake), "--algo", "ppo", "--seed", "0", "-f", "logs/quality"]]
     assert train_quality.run_jobs(jobs, 1, Path("logs/quality") / "quality_logs") == []
-    assert Path(marker.read_text()).resolve() == here.resolve()
+    assert Path(marker.read_text(encoding="utf-8")).resolve() == here.resolve()

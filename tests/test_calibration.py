@@ -342,7 +342,7 @@ def test_preset_file_round_trips(tmp_path: Path) -> None:
     ],
 )
 def test_bad_preset_files_are_refused(tmp_path: Path, edit, match: str) -> None:
-    good = write_preset_file(tmp_path / "good.yaml", synthetic_params()).read_text()
+    good = write_preset_file(tmp_path / "good.yaml", synthetic_params()).read_text(encoding="utf-8")
     bad = tmp_path / "bad.yaml"
     bad.write_text(edit(good))
     with pytest.raises(ValueError, match=match):
@@ -354,7 +354,7 @@ def test_drive_map_that_disagrees_with_the_plant_is_refused(tmp_path: Path) -> N
     with pytest.raises(ValueError, match=r"the drive map gives E = 6.0 but plant.E = 5.5"):
         write_preset_file(tmp_path / "rig.yaml", synthetic_params(), drive=drive)  # nothing unreadable is written
     path = write_preset_file(tmp_path / "rig.yaml", synthetic_params(), drive={**drive, "gain": 0.55})
-    text = path.read_text()
+    text = path.read_text(encoding="utf-8")
     assert "gain: 0.55" in text and "knee: 1.0" in text
     for edited, match in ((text.replace("gain: 0.55", "gain: 0.6"), r"the drive map gives E = 6.0 but plant.E = 5.5"),
                           (text.replace("\n  knee: 1.0", "\n  knee: 0.0"), r"the drive map gives u_knee = 0.0 but plant.u_knee = 1.0")):
@@ -413,13 +413,13 @@ def test_command_line_writes_the_preset_and_the_report(synthetic: dict, tmp_path
     assert cal.env["control_period"] == pytest.approx(0.005) and cal.fit["parameters"]["R"]["status"] == "fitted"
     names = {q.name for q in report.iterdir()}
     assert {"report.md", "results.json", "held_current.png", "drive_map.png", "current_log1.png"} <= names
-    assert "| R | " in (report / "report.md").read_text() and "## What the logs do not identify" in (report / "report.md").read_text()
+    assert "| R | " in (report / "report.md").read_text(encoding="utf-8") and "## What the logs do not identify" in (report / "report.md").read_text(encoding="utf-8")
     # a second run into the same report folder: the first run's files of the report's kinds go,
     # other files stay
     (report / "current_old.png").write_bytes(b"")
     (report / "notes.txt").write_text("mine")
     assert cli.main(args) == 0
-    assert not (report / "current_old.png").exists() and (report / "notes.txt").read_text() == "mine"
+    assert not (report / "current_old.png").exists() and (report / "notes.txt").read_text(encoding="utf-8") == "mine"
     with pytest.raises(SystemExit) as exc:
         cli.main(args[:-1] + [str(out)])  # --report the preset's own path
     assert exc.value.code == 2 and out.is_file()
@@ -553,7 +553,7 @@ def test_a_fold_without_quasi_steady_samples_is_one_line(synthetic: dict, tmp_pa
     """A recording the ball is never held in: the fit on all logs works, the cross-validation
     fold trained on that log alone cannot fit the force law (it was a traceback)."""
     lg = synthetic["logs"][0]
-    text = synthetic["paths"][0].read_text().splitlines()
+    text = synthetic["paths"][0].read_text(encoding="utf-8").splitlines()
     rows = [line.split(",") for line in text[2:]]
     path = tmp_path / "neverheld.csv"
     path.write_text("\n".join(text[:2] + [",".join([r[0], "20.0", *r[2:]]) for r in rows]) + "\n")
@@ -876,7 +876,7 @@ def test_the_documented_uaq_calibration_reproduces_the_shipped_rig_and_meets_the
     for name, m in cv.items():
         assert m["nrmse"] <= 0.12, name  # the target, on each recording the fit has not seen
         assert m["nrmse"] < m["persistence_nrmse"], name
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
     for key, label in (("constante", "constant"), ("escalon", "step"), ("senoidal", "sine")):
         (m,) = [v for k, v in cv.items() if key in k]
         assert f"| {label} | {m['nrmse']:.3f} " in readme, label  # the README's table is this run's
@@ -969,8 +969,8 @@ def test_the_docs_excerpt_of_the_rig_preset_file_is_the_committed_file():
     import yaml
 
     root = Path(__file__).resolve().parents[1]
-    rig = yaml.safe_load((root / "data" / "uaq-levitador" / "rig.yaml").read_text())
-    text = (root / "docs" / "calibration.md").read_text()
+    rig = yaml.safe_load((root / "data" / "uaq-levitador" / "rig.yaml").read_text(encoding="utf-8"))
+    text = (root / "docs" / "calibration.md").read_text(encoding="utf-8")
     excerpt = text[text.index("## The preset file"):text.index("**Writing one by hand**")]
     block = yaml.safe_load(re.search(r"```yaml\n(.*?)```", excerpt, re.S).group(1).replace(": ...", ": null"))
     for key in ("m", "R", "E", "u_offset", "u_knee", "z_max", "z_nominal"):
@@ -991,10 +991,10 @@ def test_the_docs_quote_the_velocity_window_default_and_the_rig_files_delay_cost
     from maglev_gym.calibration.fit import FitOptions
 
     root = Path(__file__).resolve().parents[1]
-    text = (root / "docs" / "calibration.md").read_text()
+    text = (root / "docs" / "calibration.md").read_text(encoding="utf-8")
     options = text[text.index("Options: `--drive"):text.index("## Logs")]
     assert f"the electrical fit imposes, {FitOptions.velocity_window:g} s)" in options
-    rig = yaml.safe_load((root / "data" / "uaq-levitador" / "rig.yaml").read_text())
+    rig = yaml.safe_load((root / "data" / "uaq-levitador" / "rig.yaml").read_text(encoding="utf-8"))
     note = rig["fit"]["parameters"]["delay_samples"]["note"]
     costs = {int(k): float(v) for k, v in re.findall(r"(\d+): ([0-9.eE+-]+)[,;]", note)}
     row = next(line for line in text.splitlines() if line.startswith("| delay |"))

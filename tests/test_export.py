@@ -87,8 +87,8 @@ def test_exports_reproduce_the_python_policy(tmp_path, runs, target, env_kwargs)
         assert spec.lqr.w_min == (-1.0 if drive.get("bipolar") else 0.0)
     if target == "lqr-scheduled":
         assert len(spec.lqr.grid) > 10
-    code = (tmp_path / "c" / "maglev_policy.c").read_text()
-    header = (tmp_path / "c" / "maglev_policy.h").read_text()
+    code = (tmp_path / "c" / "maglev_policy.c").read_text(encoding="utf-8")
+    header = (tmp_path / "c" / "maglev_policy.h").read_text(encoding="utf-8")
     assert "int maglev_policy_step(const float obs[MAGLEV_OBS_DIM], float *duty);" in header
     assert "malloc" not in code and re.findall(r"#include <(\w+\.h)>", code + header) == ["math.h"]
     assert "static const" in code
@@ -249,7 +249,7 @@ def test_a_plain_agent_without_normalisation_compiles(tmp_path, runs):
     spec = export(runs["sac-plain"], c=tmp_path / "c", check_steps=0)["spec"]
     bare = dataclasses.replace(spec, normalization=None, links=tuple(link for link in spec.links if link != "normalize"))
     write_c(bare, tmp_path / "bare")
-    assert "clip(" not in (tmp_path / "bare" / "maglev_policy.c").read_text().split("/* ---- the env's observation")[0]
+    assert "clip(" not in (tmp_path / "bare" / "maglev_policy.c").read_text(encoding="utf-8").split("/* ---- the env's observation")[0]
     assert compile_c(tmp_path / "bare").is_file()
 
 
@@ -391,7 +391,7 @@ def test_every_implemented_activation_exports_to_c(tmp_path, activation):
     spec = ControllerSpec(name="net", source="test", obs_dim=8, constants=MagLevVectorEnv(1).observation_constants(),
                           env_kwargs={}, layers=layers, action_low=0.0, action_high=1.0, mapping="duty")
     write_c(spec, tmp_path / "c")
-    assert f"/* {kind} */" in (tmp_path / "c" / "maglev_policy.c").read_text()
+    assert f"/* {kind} */" in (tmp_path / "c" / "maglev_policy.c").read_text(encoding="utf-8")
     lib = ctypes.CDLL(str(compile_c(tmp_path / "c")))
     obs = np.random.default_rng(0).uniform(-3.0, 3.0, (64, 8)).astype(np.float32)
     with torch.no_grad():
@@ -443,7 +443,7 @@ def test_a_model_path_that_would_close_the_c_comment_stays_in_it(tmp_path, monke
     report = export("lqr", c=tmp_path / "c", check_steps=20, check_envs=1)  # compiled and checked: no error
     assert report["c_max_error"] <= TOLERANCE
     for name in ("maglev_policy.c", "maglev_policy.h"):
-        text = (tmp_path / "c" / name).read_text()
+        text = (tmp_path / "c" / name).read_text(encoding="utf-8")
         head = text[:text.index("*/") + 2]  # the first comment, to its end
         assert "injected" in head and "best* /ppo" in head and ("a* /b" in head) == (name == "maglev_policy.h")
 

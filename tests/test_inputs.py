@@ -144,7 +144,7 @@ def test_reset_refuses_bools_and_options_that_are_not_a_dict():
 def test_a_hand_written_preset_file_may_write_exponents_without_a_dot(tmp_path):
     path = tmp_path / "rig.yaml"
     physics.preset_file.write_preset_file(path, physics.preset("mls"))
-    text = path.read_text()
+    text = path.read_text(encoding="utf-8")
     a = physics.preset("mls").magnetics.a
     path.write_text(text.replace(f"a: {a!r}", "a: 5.8231e-3"))  # YAML 1.1 reads this as a string
     assert physics.preset(str(path)).magnetics.a == 5.8231e-3
@@ -165,7 +165,7 @@ def test_a_preset_file_in_other_units_is_named_not_run(tmp_path, key, si, slip, 
         physics.preset_file.write_preset_file(tmp_path / f"{name}.yaml", physics.preset(name))
         physics.preset(str(tmp_path / f"{name}.yaml"))
     path = tmp_path / "mls.yaml"
-    text = path.read_text()
+    text = path.read_text(encoding="utf-8")
     assert key + si in text
     path.write_text(text.replace(key + si, key + slip))
     with pytest.raises(ValueError, match=re.escape(message) + ".*a value in grams, millimetres or millihenries"):

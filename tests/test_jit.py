@@ -42,7 +42,7 @@ def test_cache_files_go_when_the_sources_change_and_stay_when_they_do_not(tmp_pa
     stamp.write_text("the hash of older sources")
     _jit.invalidate_stale_cache()
     assert not any(path.exists() for path in cached) and other.exists()
-    assert stamp.read_text() == _jit._sources_hash()
+    assert stamp.read_text(encoding="utf-8") == _jit._sources_hash()
     for path in cached:  # written again by numba under the current sources: kept
         path.write_bytes(b"x")
     _jit.invalidate_stale_cache()
@@ -93,7 +93,7 @@ def test_a_new_cache_place_is_stamped_so_the_next_process_keeps_what_numba_write
     later = ([tmp_path / "user" / "envs_x"], tmp_path / "user" / "maglev_gym_y" / "numba-sources.sha256")
     monkeypatch.setattr(_jit, "_cache_folders", lambda: [first, later])
     _jit.invalidate_stale_cache()
-    assert first[1].read_text() == _jit._sources_hash() and not later[1].exists()
+    assert first[1].read_text(encoding="utf-8") == _jit._sources_hash() and not later[1].exists()
     first[0][0].mkdir(parents=True)
     cached = first[0][0] / "step.member_step-63.py311.nbi"
     cached.write_bytes(b"x")  # what numba wrote
@@ -111,7 +111,7 @@ def test_a_current_stamp_where_numba_cannot_write_does_not_keep_the_next_place_u
     monkeypatch.setattr(_jit, "_cache_folders", lambda: [first, later])
     monkeypatch.setattr(_jit, "_writable", lambda folder: folder != first[1].parent)  # the read-only tree
     _jit.invalidate_stale_cache()
-    assert later[1].read_text() == _jit._sources_hash()
+    assert later[1].read_text(encoding="utf-8") == _jit._sources_hash()
 
 
 def test_a_process_whose_sources_were_edited_after_its_import_caches_nothing_more(monkeypatch):

@@ -17,7 +17,7 @@ def _strict_json(path):
     def refuse(token):
         raise ValueError(f"{path.name} holds {token}, which is not JSON")
 
-    return json.loads(path.read_text(), parse_constant=refuse)
+    return json.loads(path.read_text(encoding="utf-8"), parse_constant=refuse)
 
 
 @pytest.fixture
@@ -48,7 +48,7 @@ def test_bad_entries_are_error_rows_and_the_rest_is_written(tmp_path, log_folder
     ])
     assert rc == 0
     PPO_2 = "ppo/MagLev-v0_2 (integral_time 0.05)"  # noqa: N806  (its env setting, named: not the default's 0.2)
-    md = (out / "leaderboard.md").read_text()
+    md = (out / "leaderboard.md").read_text(encoding="utf-8")
     rows = list(csv.DictReader(open(out / "leaderboard.csv")))
     by_entry = {}
     for r in rows:
@@ -79,7 +79,7 @@ def test_bad_entries_are_error_rows_and_the_rest_is_written(tmp_path, log_folder
     [entry] = _strict_json(out / "results.json")["entries"]
     assert entry["env_overrides"] == {"integral_time": 0.05}
     # a rerun into the folder shows that run alone: the earlier run's plot is gone, other files stay
-    assert not (out / "step_response.png").exists() and (out / "mine.txt").read_text() == "kept"
+    assert not (out / "step_response.png").exists() and (out / "mine.txt").read_text(encoding="utf-8") == "kept"
 
 
 def test_progress_bars_only_on_a_terminal_unless_asked(tmp_path, capsys):
@@ -169,7 +169,7 @@ def test_the_realistic_set_is_ranked_in_its_own_table(tmp_path):
         "--scenarios", "hold,warm-coil", "--episodes", "1", "--entries", "lqr", "--no-plots", "--no-progress",
     ])
     assert rc == 0
-    md = (out / "leaderboard-realistic.md").read_text()
+    md = (out / "leaderboard-realistic.md").read_text(encoding="utf-8")
     assert "realistic scenarios" in md and "| 1 | lqr |" in md and "warm-coil" in md and "| hold" not in md
     rows = list(csv.DictReader(open(out / "leaderboard-realistic.csv")))
     assert [r["scenario"] for r in rows] == ["warm-coil"] and float(rows[0]["success_rate"]) == 1.0
@@ -214,7 +214,7 @@ def test_an_interrupted_run_leaves_the_output_folder_as_it_was(tmp_path, monkeyp
                           "--no-plots", "--no-progress"])
     assert len(calls) == 2  # the default set was evaluated and its tables written, then the realistic one stopped
     assert sorted(p.name for p in out.iterdir()) == ["leaderboard.md"]
-    assert (out / "leaderboard.md").read_text() == "earlier results"
+    assert (out / "leaderboard.md").read_text(encoding="utf-8") == "earlier results"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]  # no staging folder left
 
 
@@ -361,7 +361,7 @@ def test_the_documented_shard_merge_refuses_shards_played_otherwise(tmp_path):
     import subprocess
     import sys
 
-    text = (Path(__file__).resolve().parents[1] / "docs" / "tuning.md").read_text()
+    text = (Path(__file__).resolve().parents[1] / "docs" / "tuning.md").read_text(encoding="utf-8")
     [merge] = re.findall(r"<<'EOF'\n(.*?)\nEOF\n", text, flags=re.S)
     shards = {}
     for name, entry, episodes in (("a", "lqr", "2"), ("b", "constant", "2"), ("c", "constant", "3")):

@@ -81,7 +81,7 @@ def test_six_trials_on_the_default_sqlite_storage(tmp_path, space):
     assert entry["n_epochs"] == best.params["n_epochs"] and entry["gamma"] == best.params["gamma"]
     assert entry["n_timesteps"] == 256 and entry["n_envs"] == 8 and entry["frame_stack"] == 2
     Hyperparams.from_entry("ppo", entry)
-    rows = (folder / "trials.csv").read_text().splitlines()
+    rows = (folder / "trials.csv").read_text(encoding="utf-8").splitlines()
     assert len(rows) == 7 and rows[0].startswith("number,state,value,worker,duration_s,last_step,steps_trained,")
     steps = {int(r.split(",")[0]): r.split(",")[6] for r in rows[1:]}
     assert all(steps[t.number] == str(t.user_attrs["steps_trained"]) for t in complete)  # a PPO rollout past -n shows
@@ -102,10 +102,10 @@ def test_journal_storage_resumes_capped_and_reports_from_the_storage(tmp_path, s
     assert train.main([*common, "--n-trials", "0", "-n", "999", "--seed", "5", "--eval-episodes", "7"]) == 0
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
     [trial] = optuna.load_study(study_name="journal", storage=storage).get_trials()
-    entry = yaml.safe_load((folder / "best.yml").read_text())["MagLev-v0"]
+    entry = yaml.safe_load((folder / "best.yml").read_text(encoding="utf-8"))["MagLev-v0"]
     assert entry["gamma"] == trial.params["gamma"]
     assert entry["n_timesteps"] == 256 and entry["n_envs"] == 8
-    best = json.loads((folder / "best.json").read_text())
+    best = json.loads((folder / "best.json").read_text(encoding="utf-8"))
     assert best["seed"] == 0 and best["n_timesteps"] == 256 and "(4 episodes each" in best["objective"]
     assert not (folder / "study.db").exists()
     # the study's env keyword arguments travel with its best entry: --hyperparams best.yml trains on that env
@@ -225,7 +225,7 @@ def test_two_workers_share_one_study_on_postgresql(tmp_path, space):
             w.start()
         for w in workers:
             w.join(timeout=180)
-        texts = [out.read_text() for out in outs]
+        texts = [out.read_text(encoding="utf-8") for out in outs]
         assert [w.exitcode for w in workers] == [0, 0], texts
         trials = _trials(_rdb_url(server.url), "two-workers")
     finally:
@@ -239,7 +239,7 @@ def test_two_workers_share_one_study_on_postgresql(tmp_path, space):
     assert len({tuple(sorted(t.params.items())) for t in trials}) == 4  # different points
     assert sum("reports written" in text for text in texts) == 1, texts  # by the last worker only
     best = min(trials, key=lambda t: t.value)
-    entry = yaml.safe_load((tmp_path / "logs" / "optuna" / "two-workers" / "best.yml").read_text())["MagLev-v0"]
+    entry = yaml.safe_load((tmp_path / "logs" / "optuna" / "two-workers" / "best.yml").read_text(encoding="utf-8"))["MagLev-v0"]
     assert entry["gamma"] == best.params["gamma"] and entry["n_epochs"] == best.params["n_epochs"]
     assert np.isfinite(best.value)
 

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-README = (ROOT / "README.md").read_text()
+README = (ROOT / "README.md").read_text(encoding="utf-8")
 
 
 def _blocks(language: str, text: str = README) -> list[str]:
@@ -23,7 +23,7 @@ def test_every_python_snippet_runs_as_pasted(tmp_path):
     """The README's python blocks and those of the training reference it links to."""
     blocks = _blocks("python")
     assert len(blocks) >= 3
-    blocks += _blocks("python", (ROOT / "docs" / "training.md").read_text())
+    blocks += _blocks("python", (ROOT / "docs" / "training.md").read_text(encoding="utf-8"))
     # one interpreter, one fresh namespace per block (each must stand alone), in a scratch folder
     script = "\n".join(
         ["import traceback", f"blocks = {blocks!r}",
@@ -45,7 +45,7 @@ def test_every_python_snippet_runs_as_pasted(tmp_path):
 
 
 def test_the_first_command_is_the_ci_command():
-    ci = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line.startswith("pip install")]
+    ci = [line for line in (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines() if line.startswith("pip install")]
     assert ci == ["pip install torch==2.13.0 && pip install -e \".[dev]\" && python -m pytest -q"]
     first = [line for line in _blocks("bash")[0].splitlines() if not line.startswith("#")]
     assert first[0] == ci[0]

@@ -261,7 +261,7 @@ def test_train_a_residual_agent_and_evaluate_it_as_one(tmp_path, observe):
             f"residual:dict(scale=0.2, observe={observe!r})", "reward_shift:0.9"]
     assert train.main(argv) == 0
     run = tmp_path / "logs" / "sac" / "MagLev-v0_1"
-    assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["residual"] == \
+    assert yaml.safe_load((run / "config.yml").read_text(encoding="utf-8"))["MagLev-v0"]["residual"] == \
         f"dict(scale=0.2, observe={observe!r})"
     loaded = load_model(run / "MagLev-v0.zip")
     assert loaded.residual == ResidualSpec("lqr", 0.2, observe)

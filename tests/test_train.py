@@ -58,7 +58,7 @@ def _strict_json(path: Path):
     def refuse(token):
         raise ValueError(f"{path.name} holds {token}, which is not JSON")
 
-    return json.loads(path.read_text(), parse_constant=refuse)
+    return json.loads(path.read_text(encoding="utf-8"), parse_constant=refuse)
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3", "ddpg", "tqc", "ppo", "a2c"])
@@ -68,20 +68,20 @@ def test_smoke_every_algorithm(tmp_path, algo):
     for name in ("MagLev-v0.zip", "config.yml", "args.yml", "best_model.zip",
                  "progress.csv", "evaluations.csv", "training.json"):
         assert (run / name).is_file(), name
-    normalized = bool(yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"].get("normalize"))
+    normalized = bool(yaml.safe_load((run / "config.yml").read_text(encoding="utf-8"))["MagLev-v0"].get("normalize"))
     assert (run / "vecnormalize.pkl").is_file() == normalized
     assert (run / "best_vecnormalize.pkl").is_file() == normalized
     assert list((run / "checkpoints").glob("rl_model_*_steps.zip"))
-    args = yaml.safe_load((run / "args.yml").read_text())
+    args = yaml.safe_load((run / "args.yml").read_text(encoding="utf-8"))
     assert args["algo"] == algo and args["seed"] == 0 and args["n_envs"] == 2
     assert args["wrappers"] == list(wrapper_order(Hyperparams.from_entry(
-        algo, yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"])))
-    config = yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]
+        algo, yaml.safe_load((run / "config.yml").read_text(encoding="utf-8"))["MagLev-v0"])))
+    config = yaml.safe_load((run / "config.yml").read_text(encoding="utf-8"))["MagLev-v0"]
     assert config["n_timesteps"] == 300
-    header = (run / "evaluations.csv").read_text().splitlines()[0]
+    header = (run / "evaluations.csv").read_text(encoding="utf-8").splitlines()[0]
     assert "rms_gap_error_mm" in header and "success_rate" in header
     _strict_json(run / "training.json")
-    code = json.loads((run / "training.json").read_text())["code"]  # what code made the run
+    code = json.loads((run / "training.json").read_text(encoding="utf-8"))["code"]  # what code made the run
     assert code["maglev_gym"] == maglev_gym.__version__ and (code["commit"] is None or len(code["commit"]) == 40)
     loaded = load_model(run / "MagLev-v0.zip")
     assert loaded.algo == algo and loaded.wrappers == tuple(args["wrappers"])
@@ -114,7 +114,7 @@ def test_resume_restores_normalisation_and_counts(tmp_path):
     second = _run(tmp_path, "ppo", "--trained-agent", str(first / "MagLev-v0.zip"), steps=256)
     model1, model2 = load_model(first / "MagLev-v0.zip"), load_model(second / "MagLev-v0.zip")
     assert model2.model.num_timesteps == model1.model.num_timesteps + 256
-    info = json.loads((second / "training.json").read_text())  # its speed counts this run's steps
+    info = json.loads((second / "training.json").read_text(encoding="utf-8"))  # its speed counts this run's steps
     assert info["steps"] == model2.model.num_timesteps and info["steps_trained"] == 256
     # the statistics continued from the first run's, not from scratch
     counts = [pickle.loads((run / "vecnormalize.pkl").read_bytes()).obs_rms.count for run in (first, second)]
@@ -190,7 +190,7 @@ def test_a_continued_run_records_the_network_it_continued(tmp_path, capsys):
     assert train.main(argv(first / "MagLev-v0.zip")) == 0  # the shipped file's policy_kwargs
     assert "are not applied" in capsys.readouterr().out
     second = tmp_path / "logs" / "ppo" / "MagLev-v0_2"
-    assert yaml.safe_load((second / "config.yml").read_text())["MagLev-v0"]["policy_kwargs"] == "dict(net_arch=[16])"
+    assert yaml.safe_load((second / "config.yml").read_text(encoding="utf-8"))["MagLev-v0"]["policy_kwargs"] == "dict(net_arch=[16])"
     assert train.main(argv(second / "MagLev-v0.zip", "policy_kwargs:dict(net_arch=[16])")) == 0
     assert "are not applied" not in capsys.readouterr().out  # the same network: nothing to say
 
@@ -198,8 +198,8 @@ def test_a_continued_run_records_the_network_it_continued(tmp_path, capsys):
 def test_a_dummy_vec_env_run_trains_and_saves(tmp_path):
     """--vec-env dummy: a DummyVecEnv of single envs in place of the batched one (for comparison)."""
     run = _run(tmp_path, "ppo", "--vec-env", "dummy", "--log-interval", "1", steps=128)
-    assert json.loads((run / "training.json").read_text())["steps_trained"] == 128
-    assert yaml.safe_load((run / "args.yml").read_text())["vec_env"] == "dummy"
+    assert json.loads((run / "training.json").read_text(encoding="utf-8"))["steps_trained"] == 128
+    assert yaml.safe_load((run / "args.yml").read_text(encoding="utf-8"))["vec_env"] == "dummy"
 
 
 @pytest.mark.parametrize("vec_env", ["native", "dummy"])
@@ -537,7 +537,7 @@ def test_a_run_that_fails_leaves_no_run_folder(tmp_path, capsys, monkeypatch):
                     "--eval-freq", "0", "--save-freq", "0", "--no-progress", "-v", "0"])
     assert "the run failed after 0 steps; removed" in capsys.readouterr().err
     assert not list(logs.glob("ppo/MagLev-v0_*")) and [p.name for p in tb.glob("ppo/*")] == ["MagLev-v0_1"]
-    assert (tb / "ppo" / "MagLev-v0_1" / "events.out.tfevents.other").read_text() == "theirs"
+    assert (tb / "ppo" / "MagLev-v0_1" / "events.out.tfevents.other").read_text(encoding="utf-8") == "theirs"
     assert not (logs / "ppo").exists()  # no empty algorithm folder either
 
 
@@ -554,7 +554,7 @@ def test_ctrl_c_in_the_final_evaluation_keeps_the_run_without_evaluation(tmp_pat
     assert "interrupted during the final evaluation: the run is saved, without evaluation.json" in capsys.readouterr().err
     run = logs / "ppo" / "MagLev-v0_1"
     assert (run / "MagLev-v0.zip").is_file() and not (run / "evaluation.json").exists()
-    assert json.loads((run / "training.json").read_text())["interrupted"] is False
+    assert json.loads((run / "training.json").read_text(encoding="utf-8"))["interrupted"] is False
 
 
 def test_progress_bar_is_drawn_on_stderr_not_into_stdout(tmp_path, capsys):
@@ -601,7 +601,7 @@ def test_ctrl_c_saves_the_model(tmp_path):
     assert "interrupted: saving the model" in out
     run = logs / "ppo" / "MagLev-v0_1"
     assert (run / "MagLev-v0.zip").is_file() and (run / "vecnormalize.pkl").is_file()
-    info = json.loads((run / "training.json").read_text())
+    info = json.loads((run / "training.json").read_text(encoding="utf-8"))
     assert info["interrupted"] is True and 0 < info["steps"] < 10000000
     load_model(run / "MagLev-v0.zip")
 
@@ -656,7 +656,7 @@ def test_off_policy_normalize_with_frame_stack_stacks_first(tmp_path):
     run = _run(tmp_path, "sac", steps=200, params=[*FAST["sac"], "frame_stack:3", "frame_stack_padding:reset",
                                                    "normalize:dict(norm_obs=True, norm_reward=False)",
                                                    "residual:none", "reward_shift:none"])
-    assert yaml.safe_load((run / "args.yml").read_text())["wrappers"] == ["frame_stack", "normalize"]
+    assert yaml.safe_load((run / "args.yml").read_text(encoding="utf-8"))["wrappers"] == ["frame_stack", "normalize"]
     loaded = load_model(run / "MagLev-v0.zip")
     base = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=4, env_kwargs={"max_episode_steps": 5})
     policy = loaded.policy(base)
@@ -674,7 +674,7 @@ def test_normalize_actions_maps_the_loaded_models_actions_onto_the_duty_range(tm
     from stable_baselines3.common.vec_env import VecNormalize
 
     run = _run(tmp_path, "ppo", params=[*FAST["ppo"], "normalize_actions:True", "frame_stack:1"])
-    assert yaml.safe_load((run / "config.yml").read_text())["MagLev-v0"]["normalize_actions"] is True
+    assert yaml.safe_load((run / "config.yml").read_text(encoding="utf-8"))["MagLev-v0"]["normalize_actions"] is True
     loaded = load_model(run / "MagLev-v0.zip")
     assert (loaded.model.action_space.low, loaded.model.action_space.high) == (-1.0, 1.0)
     venv = make_vec_env_for_sb3("MagLev-v0", n_envs=4, seed=2)
@@ -802,7 +802,7 @@ def test_observation_keys_of_a_hyperparameter_file_reach_every_env(tmp_path, mon
     assert train_kw == {"integral_time": 0.05, "episode_seconds": 0.2}
     assert eval_kw == {"integral_time": 0.05}
     (run,) = (tmp_path / "logs" / "ppo").iterdir()
-    saved = yaml.safe_load((run / "args.yml").read_text())
+    saved = yaml.safe_load((run / "args.yml").read_text(encoding="utf-8"))
     assert saved["env_kwargs"] == {"integral_time": 0.05}
     from agents.runs import observation_env_kwargs
 
@@ -835,7 +835,7 @@ def test_the_preset_of_a_hyperparameter_file_reaches_every_env(tmp_path, monkeyp
     train_kw, eval_kw = _train_recording_envs(tmp_path, monkeypatch, entry)
     assert train_kw == {"preset": "textbook", "episode_seconds": 0.2} and eval_kw == {"preset": "textbook"}
     (run,) = (tmp_path / "logs" / "ppo").iterdir()
-    assert yaml.safe_load((run / "args.yml").read_text())["env_kwargs"] == {"preset": "textbook"}
+    assert yaml.safe_load((run / "args.yml").read_text(encoding="utf-8"))["env_kwargs"] == {"preset": "textbook"}
 
 
 def test_a_preset_file_is_recorded_by_its_absolute_path(tmp_path, monkeypatch):
@@ -851,7 +851,7 @@ def test_a_preset_file_is_recorded_by_its_absolute_path(tmp_path, monkeypatch):
     shutil.copy(ROOT / "data" / "uaq-levitador" / "rig.yaml", work / "rig.yaml")
     monkeypatch.chdir(work)
     run = _run(tmp_path, "ppo", "--env-kwargs", "preset:'rig.yaml'", "episode_seconds:0.1", steps=64)
-    assert yaml.safe_load((run / "args.yml").read_text())["env_kwargs"]["preset"] == str(work / "rig.yaml")
+    assert yaml.safe_load((run / "args.yml").read_text(encoding="utf-8"))["env_kwargs"]["preset"] == str(work / "rig.yaml")
     monkeypatch.chdir(tmp_path)  # elsewhere, the same file spelt another way is the board's preset
     (found,) = find_runs(tmp_path / "logs")
     assert "trained on" not in run_entry_name(found, "work/rig.yaml")
@@ -1154,31 +1154,48 @@ def test_help_does_not_load_sb3_or_torch():
     assert done.returncode == 0, done.stderr[-2000:]
 
 
-@pytest.mark.parametrize("fails", [False, True], ids=["saved", "failed"])
+@pytest.mark.parametrize("fails", [None, "learn", "save"], ids=["saved", "failed", "full-disk-at-save"])
 def test_the_runs_progress_csv_is_closed_when_the_run_ends(tmp_path, monkeypatch, fails):
     """SB3 never closes the logger's files: progress.csv stayed open to the process's exit (a
-    ResourceWarning), and in a failed run's folder while train.py removed it."""
+    ResourceWarning), and in a failed run's folder while train.py removed it (on Windows an open
+    file is not removed: the folder stayed). A full disk at the save removed the folder before
+    the logger was closed."""
+    import errno
+
     from stable_baselines3 import PPO
     from stable_baselines3.common import logger as sb3_logger
 
-    opened = []
+    opened, closed_at_discard = [], []
     init = sb3_logger.CSVOutputFormat.__init__
 
     def recording_init(self, *args, **kwargs):
         init(self, *args, **kwargs)
         opened.append(self)
 
+    discard = train.discard_run
+
+    def recording_discard(run_dir, tb_dir):
+        closed_at_discard.append(all(f.file.closed for f in opened))
+        discard(run_dir, tb_dir)
+
     monkeypatch.setattr(sb3_logger.CSVOutputFormat, "__init__", recording_init)
-    if fails:
+    monkeypatch.setattr(train, "discard_run", recording_discard)
+    if fails == "learn":
         def failing_learn(self, *args, **kwargs):
             raise ValueError("found invalid values")
 
         monkeypatch.setattr(PPO, "learn", failing_learn)
+    elif fails == "save":
+        def full_disk_save(self, *args, **kwargs):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        monkeypatch.setattr(PPO, "save", full_disk_save)
     argv = ["--algo", "ppo", "-n", "64", "--n-envs", "2", "-f", str(tmp_path / "logs"), "--seed", "0", "--eval-freq", "0",
             "--save-freq", "0", "--no-progress", "-v", "0", "--no-final-eval", "-params", "n_steps:32", "batch_size:32"]
-    if fails:
+    if fails == "learn":
         with pytest.raises(ValueError, match="found invalid values"):
             train.main(argv)
     else:
-        assert train.main(argv) == 0
+        assert train.main(argv) == (1 if fails else 0)
     assert len(opened) == 1 and opened[0].file.closed
+    assert closed_at_discard == ([True] if fails else [])  # closed before its folder was removed
