@@ -44,7 +44,7 @@ def run_jobs(jobs: list[list[str]], parallel: int, log_dir: Path) -> list[str]:
         while pending and len(running) < parallel:
             cmd = pending.pop(0)
             tag = f"{cmd[cmd.index('--algo') + 1]}_seed{cmd[cmd.index('--seed') + 1]}"
-            out = open(log_dir / f"{tag}.log", "w")  # noqa: SIM115 - closed when the job ends
+            out = open(log_dir / f"{tag}.log", "w", encoding="utf-8")  # noqa: SIM115 - closed when the job ends
             print(f"[train_quality] start {tag}: {' '.join(cmd)}", flush=True)
             # in this process's folder: the log folder (and any path in the extra arguments) is
             # then the one the table reads, whatever the folder the script was started from
@@ -72,8 +72,8 @@ def collect(log_folder: Path, algos: list[str], seeds: list[int], scenario: str,
     for run in find_runs(log_folder):
         path = Path(run.path)
         try:
-            args = yaml.safe_load((path / "args.yml").read_text())
-            training = json.loads((path / "training.json").read_text())
+            args = yaml.safe_load((path / "args.yml").read_text(encoding="utf-8"))
+            training = json.loads((path / "training.json").read_text(encoding="utf-8"))
         except (OSError, ValueError):
             continue
         key = (run.algo, int(args["seed"]))
@@ -81,7 +81,7 @@ def collect(log_folder: Path, algos: list[str], seeds: list[int], scenario: str,
             continue
         row = {"algo": run.algo, "seed": key[1], "run": run.name, "steps": training["steps"],
                "wall_s": training["wall_time_s"], "interrupted": training["interrupted"], "path": str(path)}
-        ev = json.loads(Path(run.evaluation_path).read_text()) if run.evaluation_path else {}
+        ev = json.loads(Path(run.evaluation_path).read_text(encoding="utf-8")) if run.evaluation_path else {}
         if reevaluate or "chosen" not in ev or scenario not in ev.get("scenarios", {}):
             # no evaluation, or one from before train.py evaluated the best model: do it now
             import train
