@@ -96,7 +96,8 @@ def measure(hp: Hyperparams, n_envs: int, rollouts: int, repeats: int, label: st
 
 
 def main(argv=None) -> int:
-    sys.stdout.reconfigure(line_buffering=True)  # each row as it is measured, through a pipe (| tee) too
+    if hasattr(sys.stdout, "reconfigure"):  # each row as it is measured, through a pipe (| tee) too
+        sys.stdout.reconfigure(line_buffering=True)
     ap = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--configs", nargs="+", default=["shipped", "many-envs"], choices=["shipped", "many-envs"],
                     help="PPO settings timed: the shipped ppo.yml, or many members (module docstring)")
