@@ -396,3 +396,22 @@ def test_the_realistic_set_leaves_out_what_the_plant_cannot_carry():
              for s in realistic_suite("textbook")]
     [result] = evaluate_entries([("lqr", "lqr")], short)
     assert result.error is None and set(result.summaries) == set(names)
+
+
+def test_an_entry_name_holding_a_bar_stays_in_its_markdown_cell(tmp_path):
+    """An entry's name is the user's (a run folder, a module:factory): a '|' in it split its
+    rows into more cells than the header has."""
+    from agents.evaluation import scenarios
+    from agents.evaluation.compare import EntryResult
+
+    suite = scenarios.select(scenarios.default_suite(), ["hold"])
+    summary = {"success_rate": 1.0, "rms_mm": 0.1, "rms_steady_mm": 0.1, "settling_time_s": 0.1, "settled_fraction": 1.0,
+               "overshoot_pct": 0.0, "chatter": 0.0, "power_w": 1.0, "episodes": 1}
+    ok = EntryResult("runs|a/sac", "sb3", "x", summaries={"hold": summary})
+    bad = EntryResult("runs|b/sac", "sb3", "x", error="ValueError: no")
+    md_path, _ = leaderboard.write_tables([ok, bad], suite, tmp_path, preset="mls")
+    rows = [ln for ln in md_path.read_text(encoding="utf-8").splitlines() if ln.startswith("| ") and "runs" in ln]
+    header = next(ln for ln in md_path.read_text(encoding="utf-8").splitlines() if ln.startswith("| rank"))
+    cells = lambda ln: len(ln.replace("\\|", "").split("|"))  # noqa: E731
+    assert rows and all(cells(ln) == cells(header) for ln in rows[:2]), rows
+    assert "runs\\|a/sac" in rows[0]
