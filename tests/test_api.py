@@ -95,3 +95,16 @@ def test_the_names_the_docs_give_import_from_their_paths_and_are_exported():
 def test_the_version_is_pyprojects():
     version = re.search(r'^version = "([^"]+)"', (ROOT / "pyproject.toml").read_text(encoding="utf-8"), flags=re.M).group(1)
     assert maglev_gym.__version__ == version
+
+
+def test_the_subpackages_are_reached_from_a_bare_import_without_importing_them_early():
+    """The README's ``help(maglev_gym.envs.MagLevEnv)`` failed after ``import maglev_gym`` alone
+    (AttributeError: the package does not import its envs until a ``gym.make``); they come on
+    first use, and the bare import still leaves them out."""
+    import subprocess
+    import sys
+
+    code = ("import sys, maglev_gym; assert 'maglev_gym.envs' not in sys.modules; "
+            "assert maglev_gym.envs.MagLevEnv.__name__ == 'MagLevEnv'; "
+            "assert callable(maglev_gym.calibration.load) and callable(maglev_gym.analysis.main)")
+    subprocess.run([sys.executable, "-c", code], check=True)
