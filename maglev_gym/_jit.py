@@ -287,11 +287,17 @@ def compiled_for(dispatcher: Any, *args: Any) -> Any:
 # everywhere: GNU OpenMP aborts in a child forked from a process that started it (Gymnasium's
 # AsyncVectorEnv forks on Linux), workqueue aborts when two threads run parallel loops at once
 # (``train.py -optimize --n-jobs``). There the serial loop runs instead: the same results.
+# GNU OpenMP is one library a process: torch's CPU wheel ships it as ``libgomp.so.1``, the name
+# numba's omp layer loads, so torch's threads started in a parent hang a forked child's first
+# parallel loop on that layer (a DataLoader's workers).
 
 #: The layer this process's threads run on, once started (:func:`start_threads`).
 _layer: str | None = None
 #: Whether this process was forked from one whose OpenMP threads had started.
 _forked_from_omp = False
+#: Whether this process was forked from one that had GNU OpenMP (``libgomp.so.1``) loaded:
+#: whether another library's OpenMP threads had started there is not known, so none is assumed.
+_forked_with_gomp = False
 
 
 def start_threads() -> None:
@@ -305,13 +311,26 @@ def start_threads() -> None:
         _layer = numba.threading_layer()
 
 
+def _gomp_loaded() -> bool:
+    """Whether ``libgomp.so.1`` is loaded in this process (asked of the dynamic loader, which
+    loads nothing with ``RTLD_NOLOAD``)."""
+    import ctypes
+
+    try:
+        ctypes.CDLL("libgomp.so.1", mode=os.RTLD_NOLOAD)
+    except (OSError, AttributeError):  # not loaded; no RTLD_NOLOAD (not POSIX)
+        return False
+    return True
+
+
 def _after_fork_in_child() -> None:
-    global _forked_from_omp
+    global _forked_from_omp, _forked_with_gomp
     from numba.np.ufunc import parallel
 
     # numba's own state: threads another parallel loop (the user's) started count too
     started = _layer or (numba.threading_layer() if parallel._is_initialized else None)
     _forked_from_omp = _forked_from_omp or started == "omp"
+    _forked_with_gomp = _forked_with_gomp or _gomp_loaded()
 
 
 if hasattr(os, "register_at_fork"):  # POSIX only: Windows has no fork (and no os.register_at_fork)
@@ -320,7 +339,8 @@ if hasattr(os, "register_at_fork"):  # POSIX only: Windows has no fork (and no o
 
 def threads_usable() -> bool:
     """Whether a parallel loop may run here and now (after :func:`start_threads`): not in a
-    child forked from a process with OpenMP threads, not off the main thread on workqueue."""
-    if _forked_from_omp:
+    child forked from a process with OpenMP threads (numba's, or GNU OpenMP's when the omp layer
+    runs on it), not off the main thread on workqueue."""
+    if _forked_from_omp or (_forked_with_gomp and _layer == "omp"):
         return False
     return _layer != "workqueue" or threading.get_ident() == threading.main_thread().ident

@@ -553,6 +553,51 @@ def test_the_threaded_step_runs_in_forked_children_and_threads(tmp_path, layer):
     assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]
 
 
+_TORCH_FORK_SCRIPT = """
+import multiprocessing as mp
+import torch
+x = torch.randn(1_000_000)
+(x * 2).sin().sum()  # torch's OpenMP threads start: its libgomp.so.1 is the one numba's omp layer loads
+import numpy as np, gymnasium as gym, maglev_gym
+
+def run():
+    env = gym.make_vec("MagLev-v0", num_envs=64)  # the threaded loop's size
+    env.reset(seed=0)
+    return [env.step(np.full((64, 1), 0.34))[0].tobytes() for _ in range(20)]
+
+def child(queue):
+    queue.put(run())
+
+if __name__ == "__main__":
+    ctx = mp.get_context("fork")  # a DataLoader's or AsyncVectorEnv's workers on Linux
+    queue = ctx.Queue()
+    proc = ctx.Process(target=child, args=(queue,))
+    proc.start()
+    proc.join(120)
+    if proc.exitcode is None:
+        proc.kill()
+    assert proc.exitcode == 0 and queue.get(timeout=10) == run(), proc.exitcode
+    print("ok")
+"""
+
+
+def test_the_threaded_step_runs_in_a_child_forked_after_torch_used_openmp(tmp_path):
+    """torch's CPU wheel ships GNU OpenMP under the soname numba's omp layer loads, so a child
+    forked after torch's threads had started (a DataLoader worker, an AsyncVectorEnv worker)
+    hung at its first threaded step: there the serial loop runs, with the same results."""
+    import os
+    import subprocess
+    import sys
+
+    pytest.importorskip("torch")
+    script = tmp_path / "torch_fork.py"
+    script.write_text(_TORCH_FORK_SCRIPT)
+    # two threads each (one core would start no OpenMP pool); numba's omp layer, not TBB
+    env = {**os.environ, "OMP_NUM_THREADS": "2", "NUMBA_NUM_THREADS": "2", "NUMBA_THREADING_LAYER": "omp"}
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=env)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]
+
+
 def test_a_generator_set_on_the_env_draws_every_later_episode():
     """Gymnasium's np_random setter: the episodes drawn ahead from the previous generator (a
     block of 256 at a reset) were handed out first, so a set generator went unused."""
