@@ -422,3 +422,14 @@ def test_the_command_line_analyses_a_bipolar_drive_and_refuses_it_on_a_one_way_o
     assert f"--bipolar: preset {rig!r} has a one-way drive (unipolar, knee" in err and "allowed: a preset with an affine drive" in err
     with pytest.raises(ValueError, match=r"drive bipolar=True: preset '.*rig\.yaml' has a one-way drive"):
         gym.make("MagLev-v0", preset=rig, drive={"bipolar": True})
+
+
+def test_the_bipolar_refusal_names_the_one_way_drive_the_plant_has():
+    """A knee alone makes a drive one-way (its volts never go negative) but not ``unipolar``: the
+    refusal said "unipolar" of any one-way drive, a field this plant does not have set."""
+    knee = physics.preset("textbook").replace(u_knee=0.5)
+    with pytest.raises(ValueError, match=r"has a one-way drive \(knee 0\.5 V\)") as info:
+        knee.with_bipolar_drive("--bipolar")
+    assert "unipolar" not in str(info.value)
+    with pytest.raises(ValueError, match=r"has a one-way drive \(unipolar, knee 0 V\)"):
+        physics.preset("textbook").replace(unipolar=True).with_bipolar_drive("--bipolar")

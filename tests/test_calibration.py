@@ -1093,3 +1093,15 @@ def test_a_knee_loose_with_the_electrical_scale_is_not_called_a_drive_without_a_
     # a knee loose with the scale and nothing else flagged: the scale's advice, not none
     text = _not_identifiable_message(bad[1:], scale, opts)
     assert "--fix NAME=VALUE" in text and "--drive affine" not in text
+
+
+def test_a_recording_name_holding_a_bar_stays_in_its_markdown_cell() -> None:
+    """A recording's name is the user's (its file name): a '|' in it split its row of the
+    report's tables into more cells than the header has (the leaderboard escapes it)."""
+    from maglev_gym.calibration.report import cv_table
+
+    metrics = {"nrmse": 0.1, "persistence_nrmse": 0.5, "held_median_error": 0.01, "held_bias": 0.0,
+               "held_sim_median_error": 0.01, "held_sim_bias": 0.0}
+    header, _, row = cv_table([{"log": "rig|a", "metrics": metrics}])
+    cells = lambda ln: len(ln.replace("\\|", "").split("|"))  # noqa: E731
+    assert cells(row) == cells(header) and row.startswith("| rig\\|a |"), row

@@ -206,7 +206,8 @@ class PlantParams:
         ``None``: this plant's name), for a one-way drive (``unipolar``, or a knee, whose volts
         never go negative: a calibrated rig's)."""
         if self.unipolar or np.any(np.asarray(self.u_knee) > 0):
-            raise ValueError(f"{option}: preset {preset or self.name!r} has a one-way drive (unipolar, knee "
+            # which of the two it has: a knee alone is no unipolar drive
+            raise ValueError(f"{option}: preset {preset or self.name!r} has a one-way drive ({'unipolar, ' if self.unipolar else ''}knee "
                              f"{float(np.max(self.u_knee)):.4g} V): its volts never go negative; allowed: a preset with an "
                              f"affine drive ({', '.join(preset_names())}), or no bipolar drive")
         return self.replace(bipolar=True)
