@@ -653,7 +653,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if progress is not None:
             progress.close()
     except ValueError as err:
-        ap.error(str(err))
+        negative = any(v is not None and v < 0 for v in (args.duty, args.duty2))
+        ap.error(str(err) + ("; --bipolar analyses a bipolar drive (duty in [-1, 1])" if negative and not args.bipolar else ""))
     except KeyboardInterrupt:
         sys.stderr.write("\ninterrupted: nothing written\n")
         return 130

@@ -414,7 +414,7 @@ def test_the_command_line_analyses_a_bipolar_drive_and_refuses_it_on_a_one_way_o
     assert "i = -1.5411 A" in out and "coil voltage u0 = -18 V, duty w0 = -0.3" in out
     with pytest.raises(SystemExit):
         analysis.main(["--preset", "hafner", "--duty", "-0.3"])
-    assert "duty -0.3 is outside the drive's [0, 1]" in capsys.readouterr().err
+    assert "duty -0.3 is outside the drive's [0, 1]; --bipolar analyses a bipolar drive" in capsys.readouterr().err
     rig = str(Path(__file__).resolve().parents[1] / "data" / "uaq-levitador" / "rig.yaml")
     with pytest.raises(SystemExit):
         analysis.main(["--preset", rig, "--bipolar"])
