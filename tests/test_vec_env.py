@@ -506,18 +506,21 @@ def test_a_member_whose_episode_goes_on_gets_no_masked_off_episode(info_keys):
     assert infos[0]["episode"]["l"] > 1 and "episode" not in infos[1]
 
 
-_THREADS_SCRIPT = """
+# the member steps of a 64-member env (the threaded loop's size), and the same in a child
+_STEPS = """
 import multiprocessing as mp, sys, threading
 import numpy as np, gymnasium as gym, maglev_gym
 
 def run():
-    env = gym.make_vec("MagLev-v0", num_envs=64)  # the threaded loop's size
+    env = gym.make_vec("MagLev-v0", num_envs=64)
     env.reset(seed=0)
     return [env.step(np.full((64, 1), 0.34))[0].tobytes() for _ in range(20)]
 
 def child(queue):
     queue.put(run())
+"""
 
+_THREADS_SCRIPT = _STEPS + """
 if __name__ == "__main__":
     ref = run()
     ctx = mp.get_context("fork")  # Gymnasium's AsyncVectorEnv on Linux
@@ -536,38 +539,11 @@ if __name__ == "__main__":
     print("ok")
 """
 
-
-@pytest.mark.parametrize("layer", ["default", "workqueue"])
-def test_the_threaded_step_runs_in_forked_children_and_threads(tmp_path, layer):
-    """numba's OpenMP layer aborted a child forked after the parent's threaded step, its
-    workqueue layer the process when threads stepped at once: there the serial loop runs, with
-    the same results."""
-    import os
-    import subprocess
-    import sys
-
-    script = tmp_path / "threads.py"
-    script.write_text(_THREADS_SCRIPT)
-    env = {**os.environ, **({"NUMBA_THREADING_LAYER": layer} if layer != "default" else {})}
-    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=env)
-    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]
-
-
 _TORCH_FORK_SCRIPT = """
-import multiprocessing as mp
 import torch
 x = torch.randn(1_000_000)
 (x * 2).sin().sum()  # torch's OpenMP threads start: its libgomp.so.1 is the one numba's omp layer loads
-import numpy as np, gymnasium as gym, maglev_gym
-
-def run():
-    env = gym.make_vec("MagLev-v0", num_envs=64)  # the threaded loop's size
-    env.reset(seed=0)
-    return [env.step(np.full((64, 1), 0.34))[0].tobytes() for _ in range(20)]
-
-def child(queue):
-    queue.put(run())
-
+""" + _STEPS + """
 if __name__ == "__main__":
     ctx = mp.get_context("fork")  # a DataLoader's or AsyncVectorEnv's workers on Linux
     queue = ctx.Queue()
@@ -581,21 +557,35 @@ if __name__ == "__main__":
 """
 
 
-def test_the_threaded_step_runs_in_a_child_forked_after_torch_used_openmp(tmp_path):
-    """torch's CPU wheel ships GNU OpenMP under the soname numba's omp layer loads, so a child
-    forked after torch's threads had started (a DataLoader worker, an AsyncVectorEnv worker)
-    hung at its first threaded step: there the serial loop runs, with the same results."""
+def _script_prints_ok(tmp_path, text, env_vars):
+    """Run ``text`` as a script in a new process with ``env_vars`` set; it must print ``ok``."""
     import os
     import subprocess
     import sys
 
-    pytest.importorskip("torch")
-    script = tmp_path / "torch_fork.py"
-    script.write_text(_TORCH_FORK_SCRIPT)
-    # two threads each (one core would start no OpenMP pool); numba's omp layer, not TBB
-    env = {**os.environ, "OMP_NUM_THREADS": "2", "NUMBA_NUM_THREADS": "2", "NUMBA_THREADING_LAYER": "omp"}
-    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=env)
+    script = tmp_path / "script.py"
+    script.write_text(text, encoding="utf-8")
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, **env_vars})
     assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]
+
+
+@pytest.mark.parametrize("layer", ["default", "workqueue"])
+def test_the_threaded_step_runs_in_forked_children_and_threads(tmp_path, layer):
+    """numba's OpenMP layer aborted a child forked after the parent's threaded step, its
+    workqueue layer the process when threads stepped at once: there the serial loop runs, with
+    the same results."""
+    _script_prints_ok(tmp_path, _THREADS_SCRIPT, {"NUMBA_THREADING_LAYER": layer} if layer != "default" else {})
+
+
+def test_the_threaded_step_runs_in_a_child_forked_after_torch_used_openmp(tmp_path):
+    """torch's CPU wheel ships GNU OpenMP under the soname numba's omp layer loads, so a child
+    forked after torch's threads had started (a DataLoader worker, an AsyncVectorEnv worker)
+    hung at its first threaded step: there the serial loop runs, with the same results."""
+    pytest.importorskip("torch")
+    # two threads each (one core would start no OpenMP pool); numba's omp layer, not TBB
+    _script_prints_ok(tmp_path, _TORCH_FORK_SCRIPT, {"OMP_NUM_THREADS": "2", "NUMBA_NUM_THREADS": "2",
+                                                     "NUMBA_THREADING_LAYER": "omp"})
 
 
 def test_a_generator_set_on_the_env_draws_every_later_episode():
