@@ -814,6 +814,13 @@ def discard_run(run_dir: Path, tb_dir: Path | None) -> None:
                 pass
 
 
+def discard_failed_run(model: BaseAlgorithm, run_dir: Path, tb_dir: Path | None) -> None:
+    """:func:`discard_run` of a run whose model's logger may still hold files in it: the logger
+    closed first (Windows cannot remove a folder with an open ``progress.csv``)."""
+    close_logger(model)
+    discard_run(run_dir, tb_dir)
+
+
 def save_run(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, wall: float, interrupted: bool,
              start_steps: int) -> int:
     """The final model, its statistics (and replay buffer), ``training.json``; the steps this
@@ -1052,8 +1059,7 @@ def main(argv: list[str] | None = None) -> int:
         # a run that failed is not a result (its model may hold NaN): leave no folder that looks like one
         env.close()
         eval_env.close()
-        close_logger(model)  # its progress.csv open in the folder removed (Windows cannot remove it)
-        discard_run(run_dir, tb_dir)  # this run's own: made new for it
+        discard_failed_run(model, run_dir, tb_dir)  # this run's own: made new for it
         if is_disk_error(exc):
             print(f"[train.py] the run failed after {model.num_timesteps} steps: cannot write: {exc}; removed {run_dir}",
                   file=sys.stderr)
@@ -1071,8 +1077,7 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         if not is_disk_error(exc):
             raise
-        close_logger(model)  # before its progress.csv's folder is removed (Windows cannot remove an open file)
-        discard_run(run_dir, tb_dir)  # its final files were not written: no folder that looks like a run
+        discard_failed_run(model, run_dir, tb_dir)  # its final files were not written: no folder that looks like a run
         print(f"[train.py] cannot save the run: {exc}; removed {run_dir}", file=sys.stderr)
         return 1
     finally:
