@@ -64,7 +64,7 @@ from agents.runs import run_model_file
 from agents.serialization import write_json
 from maglev_gym.checks import unwritable_reason
 from maglev_gym.envs.config import MagLevConfig
-from maglev_gym.outputs import file_figure, is_disk_error, write_folder
+from maglev_gym.outputs import file_figure, is_disk_error, markdown_cell, write_folder
 from maglev_gym.physics.preset_file import same_preset
 
 __all__ = ["discover_entries", "main", "ranked", "write_tables"]
@@ -228,12 +228,6 @@ def _fmt(x: Any, digits: int = 3) -> str:
     return str(x)
 
 
-def _cell(text: str) -> str:
-    """``text`` as one Markdown table cell: an entry's name is the user's (a run folder's, a
-    ``module:factory``), and a ``|`` in it would split the row."""
-    return text.replace("|", "\\|")
-
-
 def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], out: Path, *,
                  preset: str, seconds: float | None = None, images: list[str] | None = None,
                  suite_name: str = "default") -> tuple[Path, Path]:
@@ -258,14 +252,14 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
     errors = []  # after the table: a blockquote inside it would end it
     for k, r in enumerate(rows, 1):
         if r.error is not None:
-            lines.append(f"| - | {_cell(r.name)} | 0 | error | " + " | ".join(["-"] * len(names)) + " |")
+            lines.append(f"| - | {markdown_cell(r.name)} | 0 | error | " + " | ".join(["-"] * len(names)) + " |")
             errors.append(f"> **{r.name}**: {r.error.replace(chr(10), ' ')}")
             continue
         cells = []
         for n in names:
             s = r.summaries.get(n)
             cells.append("-" if s is None else f"{success_percent(s['success_rate'])} / {_fmt(s['rms_mm'])}")
-        lines.append(f"| {k} | {_cell(r.name)} | {r.episodes} | {r.score:.2f} | " + " | ".join(cells) + " |")
+        lines.append(f"| {k} | {markdown_cell(r.name)} | {r.episodes} | {r.score:.2f} | " + " | ".join(cells) + " |")
     for err in errors:
         lines += ["", err]
     lines += ["", "## Scenarios", ""]
@@ -280,7 +274,7 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
             if s is None:
                 continue
             lines.append(
-                f"| {_cell(r.name)} | {n} | {success_percent(s['success_rate'])} | {_fmt(s['rms_mm'])} | {_fmt(s['rms_steady_mm'])} | "
+                f"| {markdown_cell(r.name)} | {n} | {success_percent(s['success_rate'])} | {_fmt(s['rms_mm'])} | {_fmt(s['rms_steady_mm'])} | "
                 f"{_fmt(s['settling_time_s'])} ({success_percent(s['settled_fraction'])}) | "
                 f"{_fmt(s['overshoot_pct'])} | {_fmt(s['chatter'])} | {_fmt(s['power_w'])} |"
             )

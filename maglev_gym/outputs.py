@@ -10,7 +10,8 @@ a non-finite float as ``None`` (JSON's ``null``: strict readers refuse a bare ``
 :func:`json_text` is strict JSON of it. :func:`run_command` runs a command line's ``main`` so
 that ``kill`` stops it as Ctrl-C does (the folder being written removed) and says so in one line;
 :func:`signals_deferred` holds either back while a block writes files in place.
-:func:`file_figure` makes the figure of a plot written to a file.
+:func:`file_figure` makes the figure of a plot written to a file, :func:`markdown_cell` a
+Markdown table's cell of a user's text.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ import numpy as np
 from .checks import unwritable_reason
 
 __all__ = ["write_folder", "replaced_file", "write_text", "plain", "json_text", "sigterm_as_keyboard_interrupt",
-           "signals_deferred", "run_command", "file_figure"]
+           "signals_deferred", "run_command", "file_figure", "markdown_cell"]
 
 
 def plain(obj: Any) -> Any:
@@ -222,3 +223,10 @@ def file_figure(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float],
 
     fig = Figure(figsize=figsize, dpi=dpi)
     return fig, fig.subplots(nrows, ncols, **subplots)
+
+
+def markdown_cell(text: str) -> str:
+    """``text`` as one Markdown table cell: a name from the user (a leaderboard entry's run
+    folder or ``module:factory``, a calibration recording's file name) with a ``|`` in it would
+    split the row."""
+    return text.replace("|", "\\|")

@@ -70,12 +70,6 @@ def display(e: Any) -> str:
     return _fmt(e.value, 5)
 
 
-def _cell(text: str) -> str:
-    """``text`` as one Markdown table cell: a recording's name is the user's (its file name, or
-    ``read_log(..., name=...)``), and a ``|`` in it would split the row (the leaderboard's rule)."""
-    return text.replace("|", "\\|")
-
-
 def _held_cells(m: dict[str, Any], key: str) -> str:
     """``median / bias`` of one held-current measure, as percentages (the bias signed)."""
     med, bias = m[key + "_median_error"], m[key + "_bias"]
@@ -99,7 +93,7 @@ def cv_table(cv: Sequence[dict[str, Any]]) -> list[str]:
         for key, label in (("held", "force law"), ("held_sim", "simulated")):
             if m[key + "_median_error"] <= TARGETS["held_median_error"] and abs(m[key + "_bias"]) <= TARGETS["held_bias"]:
                 met.append(f"held ({label})")
-        rows.append(f"| {_cell(fold['log'])} | {m['nrmse']:.3f} | {m['persistence_nrmse']:.3f} | "
+        rows.append(f"| {outputs.markdown_cell(fold['log'])} | {m['nrmse']:.3f} | {m['persistence_nrmse']:.3f} | "
                     f"{_held_cells(m, 'held')} | {_held_cells(m, 'held_sim')} | {', '.join(met) or 'none'} |")
     return rows
 
@@ -115,7 +109,7 @@ def report_markdown(result: CalibrationResult, cv: Sequence[dict[str, Any]] | No
               "|---|---|---|---|---|"]
     for lf in result.logs:
         lg = lf.log
-        lines.append(f"| {_cell(lg.name)} | {lg.samples} | {lg.t[-1] - lg.t[0]:.2f} | {lg.sample_time:.4g} | {int(lf.quasi.sum())} |")
+        lines.append(f"| {outputs.markdown_cell(lg.name)} | {lg.samples} | {lg.t[-1] - lg.t[0]:.2f} | {lg.sample_time:.4g} | {int(lf.quasi.sum())} |")
     lines += ["", "## Fitted values", "",
               "95 % intervals: the Newey-West interval of the fit, widened to the cost's profile along the "
               "least-constrained parameter (`maglev_gym.calibration.identify`).", "",
@@ -147,7 +141,7 @@ def report_markdown(result: CalibrationResult, cv: Sequence[dict[str, Any]] | No
               + " |", "|---|---|---|---|---|"]
     for lf in result.logs:
         m = lf.metrics
-        lines.append(f"| {_cell(lf.log.name)} | {m['nrmse']:.3f} | {m['persistence_nrmse']:.3f} | "
+        lines.append(f"| {outputs.markdown_cell(lf.log.name)} | {m['nrmse']:.3f} | {m['persistence_nrmse']:.3f} | "
                      f"{_held_cells(m, 'held')} | {_held_cells(m, 'held_sim')} |")
     if cv:
         lines += ["", "## Cross-validation: leave one recording out", "",
