@@ -550,9 +550,6 @@ LEADERBOARD_FILES = ("leaderboard*.md", "leaderboard*.csv", "results*.json", "st
                      "success_vs_deviation.png", "deviation_sweep.json")
 
 
-SET_SCENARIOS = scenarios.SET_SCENARIOS  #: each scenario set's scenario names (agents.evaluation.scenarios)
-
-
 def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episodes: int | None,
                   seed: int) -> dict[str, list[scenarios.Scenario]]:
     """The scenario sets named in ``suite_names`` (comma-separated), each cut to the scenarios
