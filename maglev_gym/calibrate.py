@@ -58,13 +58,16 @@ def _pairs(text: str) -> dict[str, float]:
     return out
 
 
-def _merged(option: str, mappings: list[dict[str, float]]) -> dict[str, float]:
-    """The ``NAME=VALUE`` pairs of every use of ``option``; a name given twice is an error."""
-    out: dict[str, float] = {}
+def _merged(option: str, mappings: list[dict[str, Any]]) -> dict[str, Any]:
+    """The ``NAME=VALUE`` pairs of every use of ``option``; a name given twice is an error
+    (argparse would keep the last use's silently: ``--units t=ms --units current=mA`` would read
+    the time in seconds)."""
+    out: dict[str, Any] = {}
     for d in mappings:
         for key, value in d.items():
             if key in out:
-                raise ValueError(f"{option}: {key!r} is given twice ({out[key]:g} and {value:g})")
+                show = [f"{v:g}" if isinstance(v, float) else repr(v) for v in (out[key], value)]
+                raise ValueError(f"{option}: {key!r} is given twice ({show[0]} and {show[1]})")
             out[key] = value
     return out
 
@@ -85,6 +88,12 @@ def _range(text: str) -> tuple[float, float]:
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
         raise argparse.ArgumentTypeError(f"expected finite LO,HI with LO < HI, got {text!r}")
     return lo, hi
+
+
+def _count(text: str) -> int:
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return int(text)
 
 
 def _auto_int(text: str) -> int | None:
@@ -111,12 +120,18 @@ def parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("logs", nargs="*", metavar="LOG", help="log files (text, .gz allowed), one recording each")
     lg = ap.add_argument_group("logs")
-    lg.add_argument("--columns", type=_mapping, help=f"FIELD=COLUMN,... for the fields {list(FIELDS)} "
-                    "(t, gap, current, command required); a column is a header name or a 1-based position")
-    lg.add_argument("--units", type=_mapping, default={}, help="FIELD=UNIT,... (t: "
-                    f"{list(UNITS['time'])}; gap, reference, true_gap: {list(UNITS['length'])}; current: {list(UNITS['current'])}); default SI")
+    lg.add_argument("--columns", type=_mapping, action="append", default=[], help=f"FIELD=COLUMN,... for the fields {list(FIELDS)} "
+                    "(t, gap, current, command required; t optional with --sample-rate); a column is a header name or a 1-based position")
+    lg.add_argument("--units", type=_mapping, action="append", default=[], help="FIELD=UNIT,... (t: "
+                    f"{list(UNITS['time'])}; gap, reference, true_gap: {list(UNITS['length'])}; current: {list(UNITS['current'])}; "
+                    "the command keeps its own); default SI")
+    lg.add_argument("--sample-rate", type=positive_number, metavar="HZ",
+                    help="samples per second of a logger that counts samples: the time is the t column (a sample "
+                         "number) over HZ, or the row's number when --columns maps no t")
     lg.add_argument("--encoding", default="utf-8", help="text encoding of the logs (default utf-8)")
     lg.add_argument("--comments", default="#", help="prefix of comment lines (default #)")
+    lg.add_argument("--skip-lines", type=_count, default=0, metavar="N",
+                    help="lines to skip at the top of each log (a logger's metadata before the header; default 0)")
     ft = ap.add_argument_group("fit")
     ft.add_argument("--law", choices=list(LAW_ROLES), help="magnetic law (default: hyperbolic with logs; "
                     "the --base preset's own law with tables, the only law a law-table fit takes)")
@@ -188,6 +203,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv_text = "python -m maglev_gym.calibrate " + " ".join(shlex.quote(a) for a in given)
     try:
         fixed, start = _merged("--fix", args.fix), _merged("--start", args.start)
+        columns, units = _merged("--columns", args.columns), _merged("--units", args.units)
         if not is_preset_path(args.out):
             raise ValueError(f"--out must name a preset file ending in .yaml or .yml, got {args.out!r}")
         out = Path(args.out)
@@ -204,7 +220,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _law_tables(args, fixed, name, argv_text)
         if args.force_table or args.inductance_table or args.base:
             raise ValueError("--base, --force-table and --inductance-table fit a law without logs; give either logs or tables")
-        if args.columns is None:
+        if not columns:
             raise ValueError("--columns is required with logs (e.g. --columns t=t,gap=y,current=i,command=u)")
         if args.mass is None:
             raise ValueError("--mass is required with logs: the ball's mass sets the force's scale")
@@ -217,7 +233,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             velocity_window=args.velocity_window,
             robust=not args.least_squares, drive=args.drive, name=name,
         )
-        logs = [read_log(p, args.columns, units=args.units, comments=args.comments, encoding=args.encoding) for p in args.logs]
+        logs = [read_log(p, columns, units=units, comments=args.comments, encoding=args.encoding, skip_lines=args.skip_lines,
+                         sample_rate=args.sample_rate) for p in args.logs]
     except (ValueError, LogError) as err:
         ap.error(str(err))
 

@@ -206,6 +206,10 @@ GOOD = "t,gap,current,command\n" + "".join(f"{0.01 * k:.2f},0.005,0.4,6.0\n" for
         (GOOD.replace("0.005,", "-0.005,"), None, r"gap spans \[-0.005, -0.005\] m.*or of the other sign"),
         # 20 cm: beyond the 0.1 m travel of any one-magnet rig (centimetres read as metres?)
         (GOOD.replace("0.005,", "0.2,"), None, r"gap spans \[0.2, 0.2\] m; a gap lies in \[-0.001, 0.1\] m"),
+        # millimetres read as microns: a ball held 5 um below the magnet (it used to fit, with a 5 um travel)
+        (GOOD.replace("0.005,", "0.000005,"), None, r"gap reaches at most 5e-06 m; a held ball sits millimetres .*units gap=um for mm"),
+        # decimal commas in a comma-separated file split every number in two
+        (GOOD.replace(".", ","), None, r"the header has 4 names .* 8 values .*decimal commas in a comma-separated file\?"),
         (GOOD.replace(",0.4,", ",400,"), None, r"the current reaches 400 A.*units current=mA"),
         (GOOD.replace(",0.4,", ",-0.4,"), None, r"the current is <= 0 throughout .*read in the other sign"),
         (GOOD.replace("t,gap,current,command", "t,gap current,command"), None,
@@ -1069,6 +1073,90 @@ def test_spreadsheet_quirks_read_or_say_what_to_do(tmp_path: Path) -> None:
     (tmp_path / "upper.csv").write_text(text.replace("t;gap", "T;gap", 1))
     with pytest.raises(LogError, match=r"no column 't' \(for 't'\).*did you mean 'T'\? names match exactly"):
         read_log(tmp_path / "upper.csv", _COLS)
+
+
+def test_a_column_mapped_to_two_fields_is_refused(tmp_path: Path) -> None:
+    """gap and current read from one column (by name or by position) is a slip of the mapping,
+    not a log: refused naming both fields and the column, where it used to load (a gap as the
+    current, plausible amperes) and fit."""
+    (tmp_path / "log.csv").write_text("t,gap,current,command\n" + "".join(",".join(r) + "\n" for r in _ROWS))
+    for current in ("gap", 2):
+        with pytest.raises(LogError, match=r"log.csv': gap and current both map column 2 \('gap'\); each field reads its own"):
+            read_log(tmp_path / "log.csv", {**_COLS, "current": current})
+
+
+def test_metadata_lines_before_the_header_are_skipped_or_named(tmp_path: Path) -> None:
+    """A logger's text lines above the header (no comment prefix) are named with what to do;
+    ``skip_lines`` skips them (line numbers stay the file's) and the log reads as the plain one."""
+    text = "Rig: bench 3\nDate: 2025-01-01\nt,gap,current,command\n" + "".join(",".join(r) + "\n" for r in _ROWS)
+    (tmp_path / "meta.csv").write_text(text)
+    with pytest.raises(LogError, match=r"line 1: the header has 3 names .*text before the header .*--skip-lines N"):
+        read_log(tmp_path / "meta.csv", _COLS)
+    log = read_log(tmp_path / "meta.csv", _COLS, skip_lines=2)
+    np.testing.assert_allclose(log.current, 0.4 + 0.01 * np.arange(30))
+    with pytest.raises(LogError, match=r"line 10: current \(column 3\) is 'x'"):
+        (tmp_path / "bad.csv").write_text(text.replace(",0.460,", ",x,"))
+        read_log(tmp_path / "bad.csv", _COLS, skip_lines=2)
+    with pytest.raises(LogError, match=r"holds no data rows after its first 40 lines"):
+        read_log(tmp_path / "meta.csv", _COLS, skip_lines=40)
+    for bad in (-1, 1.5, True):
+        with pytest.raises(LogError, match=r"skip_lines must be a whole number of lines >= 0"):
+            read_log(tmp_path / "meta.csv", _COLS, skip_lines=bad)
+
+
+def test_a_sample_count_reads_with_its_rate_not_as_milliseconds(tmp_path: Path) -> None:
+    """A logger that counts samples (0, 1, 2, ...) read as seconds is named as possibly a sample
+    number (units t=ms alone, which the message used to suggest, reads it as 1 kHz and fits a
+    plant ten times off); with ``sample_rate`` the count, or the row when no t is mapped, is timed."""
+    rows = "".join(f"{k},{g},{i},{c}\n" for k, (_, g, i, c) in enumerate(_ROWS))
+    (tmp_path / "n.csv").write_text("n,gap,current,command\n" + rows)
+    cols = {**_COLS, "t": "n"}
+    with pytest.raises(LogError, match=r"interval is 1 s.*units t=ms; a sample number\? its rate: .*--sample-rate HZ"):
+        read_log(tmp_path / "n.csv", cols)
+    for columns in (cols, {k: v for k, v in cols.items() if k != "t"}):
+        log = read_log(tmp_path / "n.csv", columns, sample_rate=100)
+        np.testing.assert_allclose(log.t, 0.01 * np.arange(30))
+    with pytest.raises(LogError, match=r"units: t=ms and a sample rate \(100 Hz\) both give the time"):
+        read_log(tmp_path / "n.csv", cols, units={"t": "ms"}, sample_rate=100)
+    for bad in (0, -100.0, float("nan"), "100"):
+        with pytest.raises(LogError, match=r"sample_rate must be a positive number of samples per second \[Hz\]"):
+            read_log(tmp_path / "n.csv", cols, sample_rate=bad)
+    with pytest.raises(LogError, match=r"must name the column of \['t'\] .*t too, or a sample rate"):
+        read_log(tmp_path / "n.csv", {k: v for k, v in cols.items() if k != "t"})
+
+
+def test_logs_in_a_european_or_a_lab_loggers_format_calibrate_as_the_plain_one(tmp_path: Path, capsys) -> None:
+    """The command line with --skip-lines, --sample-rate and --units given twice (merged, as
+    --fix is; a field given twice is refused, where the last --units used to replace the first
+    silently) reads the lab's log as the plain one."""
+    plain = "t,gap,current,command\n" + "".join(",".join(r) + "\n" for r in _ROWS)
+    lab = ("Logger v2\nn;gap [mm];i [mA];duty [%]\n"
+           + "".join(f"{k};{1e3 * float(g):.2f};{1e3 * float(i):.0f};{float(c):.1f}\n".replace(".", ",")
+                     for k, (_, g, i, c) in enumerate(_ROWS)))
+    (tmp_path / "plain.csv").write_text(plain)
+    (tmp_path / "lab.csv").write_bytes(b"\xef\xbb\xbf" + lab.replace("\n", "\r\n").encode())
+    seen = {}
+
+    def fake_calibrate(logs, options, say):  # the logs as the fit would get them
+        seen[logs[0].name] = logs[0]
+        raise NotIdentifiable("stop here")
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(cli, "calibrate", fake_calibrate)
+    try:
+        base = ["--mass", "0.018", "--out", str(tmp_path / "x.yaml")]
+        assert cli.main([str(tmp_path / "plain.csv"), "--columns", "t=t,gap=gap,current=current,command=command", *base]) == 3
+        assert cli.main([str(tmp_path / "lab.csv"), "--skip-lines", "1", "--sample-rate", "100",
+                         "--columns", "gap=gap [mm],current=i [mA]", "--columns", "command=duty [%]",
+                         "--units", "gap=mm", "--units", "current=mA", *base]) == 3
+        with pytest.raises(SystemExit) as exc:
+            cli.main([str(tmp_path / "plain.csv"), "--columns", "t=t,gap=gap,current=current,command=command",
+                      "--units", "current=mA", "--units", "current=A", *base])
+    finally:
+        mp.undo()
+    assert exc.value.code == 2 and "--units: 'current' is given twice ('mA' and 'A')" in capsys.readouterr().err
+    for key in ("t", "gap", "current", "command"):
+        np.testing.assert_allclose(getattr(seen["lab"], key), getattr(seen["plain"], key), rtol=1e-9, atol=1e-12)
 
 
 def test_a_knee_loose_with_the_electrical_scale_is_not_called_a_drive_without_a_knee() -> None:

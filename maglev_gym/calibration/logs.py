@@ -2,13 +2,15 @@
 
 A log is a text table, one sample per line: comma-, semicolon-, tab- or space-separated
 numbers (quoted fields as a spreadsheet writes them; decimal commas, ``0,005``, in a
-semicolon- or tab-separated file or between quotes). Lines that start with the comment prefix (``#``) are skipped. The columns are named
+semicolon- or tab-separated file or between quotes). Lines that start with the comment prefix (``#``) are skipped, and so are
+the first ``skip_lines`` lines (a logger's metadata before the header). The columns are named
 by the user's mapping from the calibration's fields to the file's columns:
 
 ==============  ========  ============================================================
 field           needed    meaning
 ==============  ========  ============================================================
-``t``           yes       sample time, increasing
+``t``           yes       sample time, increasing (with ``sample_rate``: a sample number, or
+                          left out for the row's)
 ``gap``         yes       measured gap from the magnet face, positive down
 ``current``     yes       coil current
 ``command``     yes       the controller's command to the drive (any unit: the fit maps it
@@ -22,7 +24,9 @@ A column is given by its name or by its 1-based position. Names come from a head
 first non-comment line when it is not all numbers (a CSV header), or else the last comment
 line with one word per column (a leading ``label:`` word is skipped, as in the UAQ files'
 ``# Columnas: t y y_obs dy_obs i u yd``). Units are converted to SI on loading: time
-``s, ms, us``; gaps ``m, mm, um``; current ``A, mA``; the command keeps its unit. A file
+``s, ms, us``; gaps ``m, mm, um``; current ``A, mA``; the command keeps its unit. A logger that
+counts samples instead of time gives ``sample_rate`` [Hz]: the time is the ``t`` column, or
+the data row's number from 0 when ``t`` is not mapped, over the rate. A file
 whose name ends in ``.gz`` is read through gzip.
 
 The shared UAQ recordings load with::
@@ -30,7 +34,7 @@ The shared UAQ recordings load with::
     read_log(path, columns={"t": "t", "gap": "y", "current": "i", "command": "u", "reference": "yd"},
              encoding="latin-1")
 
-A file that lacks a mapped column, has a short row, a value that is not a number, a NaN or
+A file that lacks a mapped column, maps two fields to one column, has a short row, a value that is not a number, a NaN or
 inf, time that does not increase, or fewer than :data:`MIN_SAMPLES` samples is a
 :class:`LogError` naming the file, the line and the column; so is one whose values no rig
 logs (:data:`PLAUSIBLE`: read in the wrong unit or sign).
@@ -72,9 +76,11 @@ MIN_SAMPLES = 20
 #: What a maglev rig's log can hold, in SI units: a sample interval from 1 us to 0.1 s (a loop
 #: slower than 10 Hz cannot hold the ball: its unstable pole is tens of rad/s), gaps
 #: within 0.1 m (a ball held by one magnet: travels of a few cm) and no more than 1 mm above
-#: the face (a sensor's offset), currents within 100 A. Outside them the file was read in
-#: the wrong unit or sign (``units``), and a fit would run on nonsense.
-PLAUSIBLE = {"sample_time": (1e-6, 0.1), "gap": (-1e-3, 0.1), "current": 100.0}
+#: the face (a sensor's offset), reaching at least 0.5 mm (a ball held by a magnet sits
+#: millimetres below it: a largest gap of microns is millimetres read as microns), currents
+#: within 100 A. Outside them the file was read in the wrong unit or sign (``units``), and a
+#: fit would run on nonsense.
+PLAUSIBLE = {"sample_time": (1e-6, 0.1), "gap": (-1e-3, 0.1), "largest_gap": 5e-4, "current": 100.0}
 
 class LogError(ValueError):
     """A log file that cannot be used, with the file, line and column named."""
@@ -145,8 +151,10 @@ class RigLog:
         """The values within :data:`PLAUSIBLE` (a log read in the wrong unit or sign fails here)."""
         lo, hi = PLAUSIBLE["sample_time"]
         if not lo <= self.sample_time <= hi:
+            # time counting up by one is also a sample number (units t=ms would read it as 1 kHz)
+            count = "; a sample number? its rate: sample_rate=HZ, --sample-rate HZ" if np.all(np.diff(self.t) == 1.0) else ""
             raise LogError(f"log {self.name!r}: the median sample interval is {self.sample_time:.4g} s; a rig's log samples "
-                           f"every {lo:g}-{hi:g} s (is the time in ms or us? units t=ms)")
+                           f"every {lo:g}-{hi:g} s (is the time in ms or us? units t=ms{count})")
         lo, hi = PLAUSIBLE["gap"]
         for key in ("gap", "true_gap", "reference"):
             g = getattr(self, key)
@@ -154,6 +162,10 @@ class RigLog:
                 raise LogError(f"log {self.name!r}: {key} spans [{float(g.min()):.4g}, {float(g.max()):.4g}] m; a gap lies in "
                                f"[{lo:g}, {hi:g}] m, positive down from the magnet face (is it in mm, units {key}=mm, "
                                "or of the other sign?)")
+            if g is not None and float(np.max(np.abs(g))) < PLAUSIBLE["largest_gap"]:
+                raise LogError(f"log {self.name!r}: {key} reaches at most {float(np.max(np.abs(g))):.4g} m; a held ball sits "
+                               f"millimetres below the magnet, at least {PLAUSIBLE['largest_gap']:g} m (is it read in a "
+                               f"unit 1000 times too small, units {key}=um for mm or {key}=mm for m?)")
         if float(np.max(self.current)) <= 0.0:
             raise LogError(f"log {self.name!r}: the current is <= 0 throughout (down to {float(np.min(self.current)):.4g} A); "
                            "the coil holding the ball drives it positive (is the current read in the other sign?)")
@@ -262,7 +274,11 @@ def _is_number(token: str) -> bool:
     return True
 
 
-def _check_mapping(columns: Mapping[str, Any], units: Mapping[str, str]) -> tuple[dict[str, Any], dict[str, float]]:
+def _check_mapping(columns: Mapping[str, Any], units: Mapping[str, str],
+                   sample_rate: float | None = None) -> tuple[dict[str, Any], dict[str, float]]:
+    if sample_rate is not None and (isinstance(sample_rate, bool) or not isinstance(sample_rate, (int, float, np.number))
+                                    or not math.isfinite(sample_rate) or sample_rate <= 0):
+        raise LogError(f"sample_rate must be a positive number of samples per second [Hz], got {sample_rate!r}")
     for what, value in (("columns", columns), ("units", units)):
         if not isinstance(value, Mapping):
             raise LogError(f"{what} must be a mapping {{field: ...}}, e.g. {{'t': 'ms'}}, got {value!r}"
@@ -270,13 +286,20 @@ def _check_mapping(columns: Mapping[str, Any], units: Mapping[str, str]) -> tupl
     unknown = sorted(set(columns) - set(FIELDS))
     if unknown:
         raise LogError(f"unknown log field(s) {unknown} in the column mapping; valid: {list(FIELDS)}")
-    missing = [k for k in REQUIRED if k not in columns]
+    required = [k for k in REQUIRED if k != "t"] if sample_rate is not None else list(REQUIRED)  # the rate times the rows
+    missing = [k for k in required if k not in columns]
     if missing:
-        raise LogError(f"the column mapping must name the column of {missing} (required: {list(REQUIRED)}); got {dict(columns)}")
+        raise LogError(f"the column mapping must name the column of {missing} (required: {required}"
+                       + ("; t too, or a sample rate" if "t" in missing else "") + f"); got {dict(columns)}")
+    if sample_rate is not None and "t" in units:
+        raise LogError(f"units: t={units['t']} and a sample rate ({sample_rate!r} Hz) both give the time; with a sample rate "
+                       "the t column counts samples: give one of them")
     factors: dict[str, float] = {}
     for key, unit in units.items():
         if key not in FIELD_KIND:
-            raise LogError(f"units: no unit option for {key!r}; unit options exist for {list(FIELD_KIND)}")
+            raise LogError(f"units: no unit option for {key!r}; unit options exist for {list(FIELD_KIND)}"
+                           + ("; the command is read in its own unit (volts, % duty, counts): the fit maps it to coil volts"
+                              if key == "command" else ""))
         table = UNITS[FIELD_KIND[key]]
         if unit not in table:
             raise LogError(f"units: unknown unit {unit!r} for {key}; valid: {list(table)}")
@@ -292,6 +315,8 @@ def read_log(
     comments: str = "#",
     encoding: str = "utf-8",
     name: str | None = None,
+    skip_lines: int = 0,
+    sample_rate: float | None = None,
 ) -> RigLog:
     """Read one log file (module docstring).
 
@@ -303,12 +328,18 @@ def read_log(
         comments: the prefix of comment lines.
         encoding: the file's text encoding.
         name: the log's label (default the file's name without its suffixes: :func:`log_name`).
+        skip_lines: lines at the top of the file to skip (a logger's metadata before the header).
+        sample_rate: samples per second [Hz] of a logger that counts samples: the time is the
+            ``t`` column over the rate, or the data row's number from 0 over it when ``t`` is not
+            mapped (no ``t`` unit then).
 
     Raises:
         LogError: a bad mapping or unit, or a file that cannot be used (the message names the
             file, the line and the column).
     """
-    columns, factors = _check_mapping(columns, units or {})
+    columns, factors = _check_mapping(columns, units or {}, sample_rate)
+    if isinstance(skip_lines, bool) or not isinstance(skip_lines, (int, np.integer)) or skip_lines < 0:
+        raise LogError(f"skip_lines must be a whole number of lines >= 0, got {skip_lines!r}")
     try:
         codecs.lookup(encoding)
     except (LookupError, TypeError):
@@ -329,13 +360,16 @@ def read_log(
     except FileNotFoundError:
         raise LogError(f"{where} does not exist") from None
     except UnicodeDecodeError as err:
-        raise LogError(f"{where} is not {encoding} text ({err.reason} at byte {err.start}); give its encoding") from None
+        raise LogError(f"{where} is not {encoding} text ({err.reason} at byte {err.start}); give its encoding "
+                       "(encoding, --encoding: e.g. cp1252 for a Windows export, latin-1)") from None
     except (OSError, EOFError) as err:
         raise LogError(f"{where} cannot be read: {getattr(err, 'strerror', None) or err}") from None
 
     comment_lines: list[str] = []
     lines: list[tuple[int, str]] = []  # (line number, text) of the rows that are not comments
     for number, raw in enumerate(text.splitlines(), start=1):
+        if number <= skip_lines:
+            continue
         line = raw.strip()
         if not line.strip(",;\t \"'"):  # blank, or a spreadsheet's empty row of bare separators
             continue
@@ -348,7 +382,7 @@ def read_log(
     header_line = lines[0] if lines and not all(_is_number(_value(tok)) for tok in _fields(lines[0][1], _delimiter(lines[0][1]))) else None
     data = lines[1:] if header_line is not None else lines
     if not data:
-        raise LogError(f"{where} holds no data rows")
+        raise LogError(f"{where} holds no data rows" + (f" after its first {skip_lines} lines (skip_lines)" if skip_lines else ""))
     sep = _delimiter(data[0][1])
     raw_rows = [_fields(line, sep) for _, line in data]
     rows = [[_value(tok) for tok in tokens] for tokens in raw_rows]
@@ -360,9 +394,16 @@ def read_log(
         if len(header) != width and sep is not None and len(_fields(header_line[1], None)) == width:
             header = _fields(header_line[1], None)  # names separated by blanks over tab or comma data
         if len(header) != width:
+            hint = ""
+            if not all(_is_number(tok) for tok in rows[0]):  # the line after the "header" is text too
+                hint = (f"; text before the header (a logger's metadata)? skip its lines (skip_lines=N, --skip-lines N) "
+                        f"or start them with the comment prefix {comments!r}")
+            elif sep == "," and 1 < len(header) < width:
+                hint = ("; decimal commas in a comma-separated file? a comma cannot be both: export with ';' "
+                        "between the fields, or quote them")
             raise LogError(
                 f"{where} line {header_line[0]}: the header has {len(header)} names {header}, the data rows "
-                f"{width} values (separated by {'blanks' if sep is None else repr(sep)})"
+                f"{width} values (separated by {'blanks' if sep is None else repr(sep)}){hint}"
             )
     if header is None:
         for line in reversed(comment_lines):
@@ -394,6 +435,12 @@ def read_log(
             index[key] = at[0] - 1
         else:
             raise LogError(f"column of {key!r} must be a name or a 1-based position, got {col!r}")
+    read_by: dict[int, str] = {}
+    for key, k in index.items():  # one column read as two fields is a slip of the mapping (gap and current alike)
+        if k in read_by:
+            named = f" ({header[k]!r})" if header is not None else ""
+            raise LogError(f"{where}: {read_by[k]} and {key} both map column {k + 1}{named}; each field reads its own column")
+        read_by[k] = key
 
     values = {key: np.empty(len(rows)) for key in index}
     # a decimal comma beside decimal points in the mapped columns is a thousands separator (``1,350``)
@@ -420,7 +467,10 @@ def read_log(
             if not math.isfinite(x):
                 raise LogError(f"{where} line {number}: {key} (column {k + 1}) is {tokens[k]!r}; every value must be finite")
             values[key][r] = x
-    t = values["t"] * factors.get("t", 1.0)
+    if sample_rate is not None:  # a sample number, or the data row's when no column counts them
+        t = (values["t"] if "t" in index else np.arange(len(rows), dtype=float)) / float(sample_rate)
+    else:
+        t = values["t"] * factors.get("t", 1.0)
     k = first_non_increasing(t)
     if k is not None:  # named by its line here, before the log is built
         raise LogError(
@@ -430,7 +480,8 @@ def read_log(
     k = first_dropout(t)
     if k is not None:
         raise LogError(f"{where} line {line_numbers[k]}: {dropout_text(t, k)}")
-    fields = {key: values[key] * factors.get(key, 1.0) for key in index}
+    fields = {key: values[key] * factors.get(key, 1.0) for key in index if key != "t"}
+    fields["t"] = t
     try:
         return RigLog(name=name or log_name(p), path=str(path), **fields)
     except LogError as err:
