@@ -830,6 +830,42 @@ def test_correlation_lags_time_and_the_newey_west_covariance_of_a_constant_resid
     assert cov[0, 0] == pytest.approx(meat / 100)
 
 
+def test_an_alternating_residual_does_not_hide_a_slow_error_nor_narrow_the_interval() -> None:
+    """A residual that alternates sample to sample (lag-1 correlation about -0.8, as the UAQ
+    rig's held current) over a slower error: the lag-1 value alone used to end the lag count
+    at 0, the white interval of an offset held its truth in 10 of 40 draws; pairs of lags
+    (Geyer's initial positive sequence) count the slow error. And the alternation alone never
+    makes the interval narrower than the white one."""
+    from maglev_gym.calibration import identify
+
+    def ar1(n: int, rho: float, rng: np.random.Generator) -> np.ndarray:
+        e, w = np.empty(n), rng.normal(size=n) * np.sqrt(1.0 - rho ** 2)
+        e[0] = rng.normal()
+        for k in range(1, n):
+            e[k] = rho * e[k - 1] + w[k]
+        return e
+
+    n, x = 1000, np.linspace(0.0, 1.0, 1000)
+    covered = 0
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        e = ar1(n, -0.8, rng) + 0.5 * ar1(n, 0.98, rng)
+        y = 2.0 + x + e
+        sol = identify.solve(identify.Problem(
+            names=["c", "s"], start={"c": 0.0, "s": 0.0}, fixed={}, residual=lambda v, y=y: v["c"] + v["s"] * x - y,
+            segments=lambda: [n], scale={"c": 1.0, "s": 1.0}, signed=("c", "s")))
+        assert sol.lags > 10, seed
+        est = sol.estimates["c"]
+        covered += est.low <= 2.0 <= est.high
+    assert covered >= 20  # 24 (the slow error's share: a Bartlett window's known shortfall), 10 before
+    e = ar1(n, -0.8, np.random.default_rng(0))
+    jac = np.stack([np.ones(n), x], axis=1)
+    white = identify.newey_west_covariance(jac, e, [n], 0)
+    assert identify.correlation_lags(e, [n]) > 1
+    np.testing.assert_allclose(identify.newey_west_covariance(jac, e, [n], identify.correlation_lags(e, [n])), white,
+                               rtol=1e-9, atol=1e-15)
+
+
 def test_a_separator_ending_every_data_row_adds_no_column(tmp_path: Path) -> None:
     """Data rows that end in their separator (``0.01,0.005,0.4,6.0,``) have 4 columns, not 5: a
     header written without the trailing separator, or one in a comment line, still names them."""

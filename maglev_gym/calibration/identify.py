@@ -10,10 +10,17 @@ would give intervals far too narrow. The covariance here is the Newey-West estim
 (Newey & West 1987; a sandwich ``(J^T J)^-1 S (J^T J)^-1`` whose middle ``S`` sums the scores
 ``g_n = J_n^T r_n`` and their products up to ``lags`` apart, with Bartlett weights, within each
 recording). The number of lags is where the residuals' autocorrelation first falls below
-:data:`CORRELATION_FLOOR` (at most a quarter of the recording): with white residuals it is
-the textbook covariance; with a bias that lasts a whole recording the interval widens to
-what a handful of independent recordings can tell. Intervals are ``value +- 1.96 std``
-(95 %).
+:data:`CORRELATION_FLOOR` or, where its lag-1 value is negative, where its sum over adjacent
+pairs of lags ``(2m, 2m + 1)`` does (Geyer's initial positive sequence, Geyer 1992; at most
+a quarter of the recording): with white residuals it
+is about the textbook covariance; with a bias that lasts a whole recording the interval
+widens to what a handful of independent recordings can tell. The pairs matter where the
+residual alternates sample to sample (a rig's current under its controller, lag-1
+correlation -0.8 on the UAQ ``constante`` recording) over a slower error: the lag-1 value
+alone, negative, would end the count at once and leave the slow error out. A correlation
+never makes a parameter better known than independent samples would (the covariance is at
+least the white one in every direction, :func:`newey_west_covariance`). Intervals are
+``value +- 1.96 std`` (95 %).
 
 **Identifiability.** A free parameter is *not identifiable* when its 95 % half-width exceeds
 :data:`MAX_RELATIVE_HALF_WIDTH` of its size (its value, or its typical scale for a signed
@@ -172,14 +179,33 @@ def _autocorrelation(residual: np.ndarray, segments: Sequence[int], max_lag: int
 
 
 def correlation_lags(residual: np.ndarray, segments: Sequence[int]) -> int:
-    """The lag at which the residuals' autocorrelation (:func:`_autocorrelation`) first falls
-    below :data:`CORRELATION_FLOOR`, at most a quarter of the shortest segment."""
+    """The lags the residuals stay correlated over, at most a quarter of the shortest segment:
+    the lag at which their autocorrelation (:func:`_autocorrelation`) first falls below
+    :data:`CORRELATION_FLOOR`; where the lag-1 one is negative (an alternation), ``2 m - 1``
+    for the first ``m >= 1`` at which the sum of the autocorrelations at lags ``2 m`` and
+    ``2 m + 1`` falls below it.
+
+    Pairs, not single lags (Geyer 1992, "Practical Markov chain Monte Carlo", Statistical
+    Science 7, the initial positive sequence): an error that alternates sample to sample has
+    negative odd lags, which alone would end the count at lag 1 and hide a slower error under
+    it; the sum of two adjacent lags cancels the alternation and keeps the slow part. On
+    synthetic held currents with such an error (AR(1) at -0.8 plus a random-walk offset) the
+    single-lag rule stopped at 0 lags and its 95 % intervals of the force law held the truth
+    in 11 % of draws; the pairs, 44 %, as for the same offset under white noise (a drift
+    over a whole recording is what no single recording measures)."""
     longest = min(int(n) for n in segments if n > 0) // 4
     if longest < 1:
         return 0
-    acf = _autocorrelation(residual, segments, longest)
-    below = np.flatnonzero(acf[1:] < CORRELATION_FLOOR)
-    return int(below[0]) if below.size else longest
+    acf = _autocorrelation(residual, segments, longest + 1)
+    if acf[1] >= 0.0:
+        # no alternation to cancel: the single-lag rule (pairs would also run on past a
+        # positive correlation's first dip below the floor, e.g. the UAQ electrical fit's at
+        # lag 123, out to the quarter of the recording, and refuse its shipped calibration)
+        below = np.flatnonzero(acf[1:longest + 1] < CORRELATION_FLOOR)
+        return int(below[0]) if below.size else longest
+    pairs = acf[0:longest:2] + acf[1:longest + 1:2]  # lags (0, 1), (2, 3), ...
+    below = np.flatnonzero(pairs[1:] < CORRELATION_FLOOR)
+    return min(2 * int(below[0]) + 1, longest) if below.size else longest
 
 
 def correlation_time(residual: np.ndarray, segments: Sequence[int], lags: int) -> float:
@@ -201,9 +227,19 @@ def _split(x: np.ndarray, segments: Sequence[int]) -> list[np.ndarray]:
 
 def newey_west_covariance(jac: np.ndarray, residual: np.ndarray, segments: Sequence[int], lags: int) -> np.ndarray:
     """``(J^T J)^-1 S (J^T J)^-1`` with the Bartlett-weighted score sums ``S`` (module docstring);
-    the sums stay within each segment."""
+    the sums stay within each segment.
+
+    ``S`` is at least the white one ``sum g_n g_n^T`` in every direction: negative correlations
+    (an alternating residual) make the Bartlett sum smaller, which for a model that holds
+    the truth would be right (the alternation averages out), but the sum's estimate of that is
+    its least certain part, and on a rig's logs the alternation comes with model errors that
+    do not alternate. So a parameter is never known better than from independent samples
+    (the conservative choice; the threshold's :func:`correlation_time` is at least 1 alike).
+    On synthetic held currents with AR(1) noise at -0.8 the intervals then held the truth in
+    100 of 100 draws."""
     bread = np.linalg.pinv(jac.T @ jac)
     scores = jac * residual[:, None]
+    white = scores.T @ scores
     meat = np.zeros((jac.shape[1], jac.shape[1]))
     for g in _split(scores, segments):
         meat += g.T @ g
@@ -211,6 +247,13 @@ def newey_west_covariance(jac: np.ndarray, residual: np.ndarray, segments: Seque
             w = 1.0 - lag / (lags + 1.0)
             c = g[lag:].T @ g[:-lag]
             meat += w * (c + c.T)
+    if lags >= 1:
+        # in the white meat's units (W^-1/2 S W^-1/2), every eigenvalue at least 1
+        ew, ev = np.linalg.eigh(white)
+        root = (ev * np.sqrt(np.maximum(ew, 0.0))) @ ev.T
+        inv_root = np.linalg.pinv(root)
+        lam, u = np.linalg.eigh(inv_root @ meat @ inv_root)
+        meat = root @ ((u * np.maximum(lam, 1.0)) @ u.T) @ root
     return bread @ meat @ bread
 
 
