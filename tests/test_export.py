@@ -501,3 +501,61 @@ def test_the_report_holds_exactly_the_keys_the_docstring_lists(tmp_path, monkeyp
     report = export("lqr", c=tmp_path / "c", check_steps=20, check_envs=1)
     assert set(report) == documented
     assert report["c_max_error"] is None and "no C compiler" in report["c_check"]
+
+
+def test_the_docs_rig_loop_builds_the_envs_first_observation(tmp_path):
+    """docs/export.md's loop, compiled as written: its release_ball() set the previous duty to
+    the holding duty itself, where the env's first observation holds the drive's PWM level of it
+    (start_member: command(w0)), an observation the controller never saw (up to half a level,
+    5e-4 of the duty's observation on the 10-bit default). It now passes maglev_drive_duty() of it."""
+    import ctypes
+    import subprocess
+    import sys
+
+    from agents.export.reference import compiler
+
+    cc = compiler()
+    if cc is None:
+        pytest.skip("no C compiler")
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "export.md").read_text(encoding="utf-8")
+    loop = re.search(r"## The loop a rig runs\s+```c\n(.*?)```", doc, re.S).group(1)
+    export("lqr", c=tmp_path, check_steps=0)
+    # the rig's functions the loop calls, as globals; maglev_observation renamed in the loop's
+    # unit only, to keep the observation it builds
+    (tmp_path / "rig.c").write_text(
+        '#include "maglev_policy.h"\n'
+        "double reading_v, reading_i, reference_gap_m, pwm_written; float built[MAGLEV_OBS_DIM];\n"
+        "double read_gap_sensor(void) { return reading_v; }\n"
+        "double adc_to_volts(double v) { return v; }\n"
+        "double read_coil_current(void) { return reading_i; }\n"
+        "void write_pwm_duty(double d) { pwm_written = d; }\n"
+        "void kept_observation(double v, double i, double r, double w, float obs[MAGLEV_OBS_DIM]) {\n"
+        "    int j; maglev_observation(v, i, r, w, obs); for (j = 0; j < MAGLEV_OBS_DIM; ++j) built[j] = obs[j];\n}\n")
+    (tmp_path / "loop.c").write_text(
+        "double read_gap_sensor(void); double adc_to_volts(double v); double read_coil_current(void);\n"
+        "void write_pwm_duty(double d); extern double reference_gap_m;\n"
+        "void release_ball(double holding_duty); void control_tick(void);\n" + loop)
+    lib_path = tmp_path / "librig.so"
+    windows = sys.platform == "win32"  # as reference.compile_c: no -fPIC (a MinGW warning) and no -lm there
+    objs = []
+    for name, defines in (("maglev_policy.c", []), ("rig.c", []), ("loop.c", ["-Dmaglev_observation=kept_observation"])):
+        obj = tmp_path / (name + ".o")  # the rename reaches the loop's unit alone
+        done = subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", *([] if windows else ["-fPIC"]),
+                               "-c", "-o", str(obj), *defines, str(tmp_path / name)], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        objs.append(str(obj))
+    done = subprocess.run([cc, "-shared", "-o", str(lib_path), *objs, *([] if windows else ["-lm"])], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    lib = ctypes.CDLL(str(lib_path))
+    lib.release_ball.argtypes = [ctypes.c_double]
+    env = MagLevVectorEnv(1)
+    levels = env.observation_constants()["pwm_levels"]
+    obs, _ = env.reset(seed=0)
+    first = env.decode_obs(obs[0])
+    for name, value in (("reading_v", first["sensor_voltage"]), ("reading_i", first["current"]),
+                        ("reference_gap_m", first["reference"])):
+        ctypes.c_double.in_dll(lib, name).value = value
+    lib.release_ball(first["prev_duty"] + 0.4 / levels)  # a holding duty whose nearest PWM level is the env's
+    lib.control_tick()
+    built = np.array((ctypes.c_float * 8).in_dll(lib, "built")[:])
+    np.testing.assert_allclose(built, obs[0], rtol=0, atol=TOLERANCE)

@@ -123,8 +123,8 @@ double maglev_drive_duty(double duty);
 /* the next maglev_observation() is an episode's first (its previous reading is this one) */
 void maglev_observation_reset(void);
 /* the env's observation from the readings: sensor voltage [V] (after the ADC), coil
- * current [A], reference gap [m] and the duty commanded last period (at the start: the duty
- * that holds the ball where it rests) */
+ * current [A], reference gap [m] and the duty commanded last period, maglev_drive_duty()'s
+ * (at the start: maglev_drive_duty() of the duty that holds the ball where it rests) */
 void maglev_observation(double sensor_v, double current_a, double reference_m, double duty_prev,
                         float obs[MAGLEV_OBS_DIM]);
 
