@@ -559,3 +559,29 @@ def test_the_docs_rig_loop_builds_the_envs_first_observation(tmp_path):
     lib.control_tick()
     built = np.array((ctypes.c_float * 8).in_dll(lib, "built")[:])
     np.testing.assert_allclose(built, obs[0], rtol=0, atol=TOLERANCE)
+
+
+def test_a_network_overflowed_by_a_finite_observation_gives_minus_one_not_nan(tmp_path):
+    """Finite observations far outside the env's (a reference or a duty no rig gives) can
+    overflow a layer to inf - inf: the step returned 0 with a NaN duty, against the header's
+    promise of a duty in [MAGLEV_W_MIN, 1]; it returns -1 with duty 0 now, and restarts."""
+    import ctypes
+
+    from agents.export.c_source import write_c
+    from agents.export.reference import compile_c, compiler
+    from agents.export.spec import ControllerSpec, Layer
+
+    if compiler() is None:
+        pytest.skip("no C compiler")
+    ones = np.ones((2, 8), dtype=np.float32)  # both hidden units inf at FLT_MAX ...
+    layers = (Layer("linear", ones, np.zeros(2, dtype=np.float32)), Layer("relu"),
+              Layer("linear", np.array([[1.0, -1.0]], dtype=np.float32), np.array([0.5], dtype=np.float32)))  # ... inf - inf
+    spec = ControllerSpec(name="net", source="test", obs_dim=8, constants=MagLevVectorEnv(1).observation_constants(),
+                          env_kwargs={}, layers=layers, action_low=0.0, action_high=1.0, mapping="duty")
+    write_c(spec, tmp_path / "c")
+    lib = ctypes.CDLL(str(compile_c(tmp_path / "c")))
+    duty = ctypes.c_float()
+    huge = (ctypes.c_float * 8)(*([3.4e38] * 8))
+    assert lib.maglev_policy_step(huge, ctypes.byref(duty)) == -1 and duty.value == 0.0
+    ordinary = (ctypes.c_float * 8)(*([0.1] * 8))
+    assert lib.maglev_policy_step(ordinary, ctypes.byref(duty)) == 0 and duty.value == pytest.approx(0.5)

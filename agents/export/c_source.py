@@ -7,7 +7,7 @@ arrays, every buffer fixed in size, no ``malloc``, only ``<math.h>``. The API:
   refills, the observer starts from the reading); the first step after loading is one.
 * ``int maglev_policy_step(const float obs[MAGLEV_OBS_DIM], float *duty)``: one control
   period, the duty in ``[MAGLEV_W_MIN, 1]``; the controller keeps its own state (frame stack,
-  observer, integral, set-point). Returns 0, or -1 for a non-finite observation (``*duty``
+  observer, integral, set-point). Returns 0, or -1 for a non-finite observation or command (``*duty``
   then holds 0, and the next step starts afresh, as after ``maglev_policy_reset``).
 * ``double maglev_drive_duty(double duty)``: the duty the drive applies for a command, as
   :func:`maglev_gym.drive.command` makes it (clipped, rounded to the PWM's levels): what the
@@ -113,8 +113,9 @@ extern "C" {{
 
 /* the next maglev_policy_step() starts an episode (a release of the ball) */
 void maglev_policy_reset(void);
-/* one control period: *duty in [MAGLEV_W_MIN, 1]; 0, or -1 for a non-finite observation (then
- * *duty = 0 and the controller starts afresh at the next observation, as at a release) */
+/* one control period: *duty in [MAGLEV_W_MIN, 1]; 0, or -1 for a non-finite observation or
+ * command (an observation far outside the env's overflowing the controller): then *duty = 0
+ * and the controller starts afresh at the next observation, as at a release */
 int maglev_policy_step(const float obs[MAGLEV_OBS_DIM], float *duty);
 /* the duty the drive applies for the command `duty`, as the env's drive does: clipped to
  * [MAGLEV_W_MIN, 1], rounded to the PWM's levels (MAGLEV_PWM_LEVELS; 0: continuous) */
@@ -386,13 +387,18 @@ static float network(const float *in) {{
 """
 
 
+#: the step's last check: finite observations far outside the env's (a reference or a duty no
+#: rig gives) can overflow a layer or the observer to inf - inf; the coil gets 0, never a NaN
+_NO_NUMBER = ["    if (!isfinite(*duty)) { *duty = 0.0f; maglev_policy_reset(); return -1; }"]
+
+
 def _step_code(spec: ControllerSpec) -> str:
     head = ["int maglev_policy_step(const float obs[MAGLEV_OBS_DIM], float *duty) {",
             "    int j;",
             "    for (j = 0; j < MAGLEV_OBS_DIM; ++j)",
             "        if (!isfinite(obs[j])) { *duty = 0.0f; maglev_policy_reset(); return -1; }"]
     if spec.lqr is not None and not spec.layers:
-        return "\n".join(head + ["    *duty = (float)lqr_step(obs);", "    first = 0;", "    return 0;", "}"]) + "\n"
+        return "\n".join(head + ["    *duty = (float)lqr_step(obs);"] + _NO_NUMBER + ["    first = 0;", "    return 0;", "}"]) + "\n"
     dim = spec.agent_obs_dim
     body = []
     if spec.lqr is not None:
@@ -446,7 +452,7 @@ def _step_code(spec: ControllerSpec) -> str:
     decls = [f"    float x[{max(dim, 1)}]" + (f", nx[{widest}]" if uses_nx else "") + ", a;"]
     if spec.lqr is not None:
         decls.append("    float base;")
-    return "\n".join(head[:2] + decls + head[2:] + body + ["    first = 0;", "    return 0;", "}"]) + "\n"
+    return "\n".join(head[:2] + decls + head[2:] + body + _NO_NUMBER + ["    first = 0;", "    return 0;", "}"]) + "\n"
 
 
 def c_sources(spec: ControllerSpec) -> dict[str, str]:
