@@ -689,6 +689,21 @@ def test_a_force_pulse_acts_over_exactly_the_periods_inside_its_window() -> None
     assert int(np.argmax(long_ != short)) == 10 and np.all(long_[:10] == short[:10])
 
 
+def test_a_disturbance_window_hours_into_an_episode_opens_on_the_period_it_names() -> None:
+    """At a 0.6 ms period, period 27307000 starts at 16384.2 s, which its ``t dt`` rounds to
+    16384.199999999997 (more than 1e-12 s below): a force pulse and a mass change from 16384.2 s
+    act from that period on, not from the next, and the pulse ends on the period its end names."""
+    from maglev_gym.envs.task import disturbance
+
+    dt, k = 0.0006, 27307000
+    assert k * dt < 16384.2 - 1e-12  # the rounding this is about
+    pulse = np.array([[0.0, 0.1, 16384.2, 16384.8]])  # (kind, value, t_start, t_end): 1000 periods
+    assert disturbance(k * dt, pulse)[0] == 0.1 and disturbance((k - 1) * dt, pulse)[0] == 0.0
+    assert disturbance((k + 999) * dt, pulse)[0] == 0.1 and disturbance((k + 1000) * dt, pulse)[0] == 0.0
+    mass = np.array([[1.0, 1.5, 16384.2, np.inf]])
+    assert disturbance(k * dt, mass)[1] == 1.5 and disturbance((k - 1) * dt, mass)[1] == 1.0
+
+
 def test_the_error_integral_saturates_at_one() -> None:
     """integral_time=1 ms and a sustained 2 mm error: the observation's integral slot stops
     at -1 and the observation stays inside observation_space."""

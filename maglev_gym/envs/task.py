@@ -18,8 +18,14 @@ __all__ = ["disturbance", "next_reference", "reward", "terminated", "integrate",
 FORCE = DISTURBANCE_CODES["force"]
 MASS = DISTURBANCE_CODES["mass"]
 #: disturbance windows open and close this much early, so that a time given as a multiple of
-#: the control period falls on the period it names despite rounding
+#: the control period falls on the period it names despite rounding: ``_TIME_EPS`` [s], or
+#: ``_TIME_RTOL`` of the time where that is more. The period's start ``t dt`` carries a rounding
+#: error relative to the time (``0.0006 * 27307000`` is ``16384.199999999997``, not
+#: ``16384.2``): past 2^13 s (2.3 h) one unit in the last place exceeds ``_TIME_EPS``, and a
+#: window at 16384.2 s opened a period late; 1e-13 of the time is hundreds of units and, at the
+#: longest episode's day, 9 ns, far below any control period.
 _TIME_EPS = 1e-12
+_TIME_RTOL = 1e-13
 
 
 @jit
@@ -29,11 +35,12 @@ def disturbance(t, disturbances):
     factors multiply from ``t_start`` on."""
     force = 0.0
     mass_factor = 1.0
+    eps = max(_TIME_EPS, _TIME_RTOL * t)
     for j in range(disturbances.shape[0]):
         kind, value, t_start, t_end = disturbances[j, 0], disturbances[j, 1], disturbances[j, 2], disturbances[j, 3]
-        if kind == FORCE and t_start - _TIME_EPS <= t < t_end - _TIME_EPS:
+        if kind == FORCE and t_start - eps <= t < t_end - eps:
             force += value
-        elif kind == MASS and t >= t_start - _TIME_EPS:
+        elif kind == MASS and t >= t_start - eps:
             mass_factor *= value
     return force, mass_factor
 
