@@ -85,3 +85,17 @@ def test_the_observation_table_lists_the_components_in_order_with_their_scalings
     rows = {name: what for _, name, what in table}
     assert "`2 w - 1`" in rows["prev_duty"] and "bipolar" in rows["prev_duty"]
     assert "dt / (integral_time 10 V)" in rows["error_integral"]
+
+
+def test_the_leaderboard_paragraph_names_its_options_and_only_those():
+    """The leaderboard's options the README names exist, and it names the two a reader needs to
+    play its own claims: ``--preset`` (the ``hafner`` result) and ``-o`` (where the tables go
+    other than ``results/``; it named neither)."""
+    from agents.leaderboard import build_parser
+
+    options = {s for action in build_parser()._actions for s in action.option_strings}
+    start = README.index("**Leaderboard**")
+    paragraph = README[start:README.index("\n\n", start)]
+    named = set(re.findall(r"(?<![\w-])(--?[a-zA-Z][a-z-]*)", paragraph.split("Score =")[0].replace("python -m", "")))
+    assert named <= options, sorted(named - options)
+    assert {"--preset", "-o"} <= named
