@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import gzip
+import re
 from pathlib import Path
 
 import gymnasium as gym
@@ -1159,6 +1160,22 @@ def test_a_sample_count_reads_with_its_rate_not_as_milliseconds(tmp_path: Path) 
             read_log(tmp_path / "n.csv", cols, sample_rate=bad)
     with pytest.raises(LogError, match=r"must name the column of \['t'\] .*t too, or a sample rate"):
         read_log(tmp_path / "n.csv", {k: v for k, v in cols.items() if k != "t"})
+
+
+def test_a_sample_rate_no_rig_logs_at_is_named_not_sent_to_a_time_unit(tmp_path: Path) -> None:
+    """A rate given in kHz (5 for 5 kHz) or far too high times the samples 0.2 s or 0.5 us
+    apart: the error names the rate, where it used to suggest ``units t=ms``, which is refused
+    beside a rate. A complex rate is refused, not cast to its real part."""
+    rows = "".join(f"{k},{g},{i},{c}\n" for k, (_, g, i, c) in enumerate(_ROWS))
+    (tmp_path / "n.csv").write_text("n,gap,current,command\n" + rows)
+    cols = {**_COLS, "t": "n"}
+    for rate, interval in ((5, "0.2"), (2e6, "5e-07")):
+        for columns in (cols, {k: v for k, v in cols.items() if k != "t"}):
+            expected = f"sample_rate={rate:g} Hz gives a median sample interval of {interval} s; a rig's log samples every "
+            with pytest.raises(LogError, match=re.escape(expected + "1e-06-0.1 s, at 10-1e+06 Hz (is the rate in kHz? give it in Hz)")):
+                read_log(tmp_path / "n.csv", columns, sample_rate=rate)
+    with pytest.raises(LogError, match=r"sample_rate must be a positive number of samples per second \[Hz\]"):
+        read_log(tmp_path / "n.csv", cols, sample_rate=np.complex128(100))
 
 
 def test_logs_in_a_european_or_a_lab_loggers_format_calibrate_as_the_plain_one(tmp_path: Path, capsys) -> None:

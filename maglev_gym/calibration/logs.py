@@ -276,7 +276,7 @@ def _is_number(token: str) -> bool:
 
 def _check_mapping(columns: Mapping[str, Any], units: Mapping[str, str],
                    sample_rate: float | None = None) -> tuple[dict[str, Any], dict[str, float]]:
-    if sample_rate is not None and (isinstance(sample_rate, bool) or not isinstance(sample_rate, (int, float, np.number))
+    if sample_rate is not None and (isinstance(sample_rate, bool) or not isinstance(sample_rate, (int, float, np.integer, np.floating))
                                     or not math.isfinite(sample_rate) or sample_rate <= 0):
         raise LogError(f"sample_rate must be a positive number of samples per second [Hz], got {sample_rate!r}")
     for what, value in (("columns", columns), ("units", units)):
@@ -480,6 +480,14 @@ def read_log(
     k = first_dropout(t)
     if k is not None:
         raise LogError(f"{where} line {line_numbers[k]}: {dropout_text(t, k)}")
+    if sample_rate is not None and t.size > 1:
+        # checked here, with the rate named: RigLog's hint for a time column (units t=ms) is refused beside a rate
+        lo, hi = PLAUSIBLE["sample_time"]
+        step = float(np.median(np.diff(t)))
+        if not lo <= step <= hi:
+            raise LogError(f"{where}: sample_rate={float(sample_rate):g} Hz gives a median sample interval of {step:.4g} s; "
+                           f"a rig's log samples every {lo:g}-{hi:g} s, at {1 / hi:g}-{1 / lo:g} Hz (is the rate in kHz? "
+                           "give it in Hz)")
     fields = {key: values[key] * factors.get(key, 1.0) for key in index if key != "t"}
     fields["t"] = t
     try:
