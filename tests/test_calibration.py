@@ -867,6 +867,28 @@ def test_an_alternating_residual_does_not_hide_a_slow_error_nor_narrow_the_inter
                                rtol=1e-9, atol=1e-15)
 
 
+def test_the_covariance_does_not_depend_on_the_parameters_units() -> None:
+    """Parameters in units 1e4 apart (henries beside volts): ``pinv(J^T J)``'s cut-off, relative
+    to its largest singular value, dropped a determined direction of two nearly collinear
+    columns (variances off by 100 %); in unit columns a change of units scales the covariance
+    exactly. A column the residual ignores keeps a zero variance."""
+    from maglev_gym.calibration import identify
+
+    rng = np.random.default_rng(0)
+    jac = rng.normal(size=(2000, 3))
+    jac[:, 2] = 0.999 * jac[:, 0] + 0.05 * jac[:, 2]
+    residual = rng.normal(size=2000)
+    for lags in (0, 5):
+        cov = identify.newey_west_covariance(jac, residual, [1000, 1000], lags)
+        for size in (1e2, 1e4, 1e6):
+            units = np.array([size, 1.0, 1.0 / size])
+            rescaled = identify.newey_west_covariance(jac * units, residual, [1000, 1000], lags) * np.outer(units, units)
+            np.testing.assert_allclose(rescaled, cov, rtol=1e-9)
+    jac[:, 1] = 0.0
+    cov = identify.newey_west_covariance(jac, residual, [2000], 3)
+    assert np.all(np.isfinite(cov)) and cov[1, 1] == 0.0 and cov[0, 0] > 0.0
+
+
 def test_a_separator_ending_every_data_row_adds_no_column(tmp_path: Path) -> None:
     """Data rows that end in their separator (``0.01,0.005,0.4,6.0,``) have 4 columns, not 5: a
     header written without the trailing separator, or one in a comment line, still names them."""

@@ -236,7 +236,15 @@ def newey_west_covariance(jac: np.ndarray, residual: np.ndarray, segments: Seque
     do not alternate. So a parameter is never known better than from independent samples
     (the conservative choice; the threshold's :func:`correlation_time` is at least 1 alike).
     On synthetic held currents with AR(1) noise at -0.8 the intervals then held the truth in
-    100 of 100 draws."""
+    100 of 100 draws.
+
+    Computed in unit columns (each parameter's column divided by its norm, the result scaled
+    back): the same covariance for a nonsingular ``J^T J``, but ``pinv``'s cut-off is relative
+    to the largest singular value, and with parameters in units 1e4 apart (henries beside
+    volts) it dropped a determined direction (variances off by 100 %)."""
+    column = np.linalg.norm(jac, axis=0)
+    column[column == 0.0] = 1.0  # a parameter the residual ignores: its column stays zero
+    jac = jac / column
     bread = np.linalg.pinv(jac.T @ jac)
     scores = jac * residual[:, None]
     white = scores.T @ scores
@@ -254,7 +262,7 @@ def newey_west_covariance(jac: np.ndarray, residual: np.ndarray, segments: Seque
         inv_root = np.linalg.pinv(root)
         lam, u = np.linalg.eigh(inv_root @ meat @ inv_root)
         meat = root @ ((u * np.maximum(lam, 1.0)) @ u.T) @ root
-    return bread @ meat @ bread
+    return bread @ meat @ bread / np.outer(column, column)
 
 
 def weakest_direction(jac: np.ndarray, sizes: np.ndarray) -> tuple[float, np.ndarray]:
