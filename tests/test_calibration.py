@@ -867,6 +867,21 @@ def test_an_alternating_residual_does_not_hide_a_slow_error_nor_narrow_the_inter
                                rtol=1e-9, atol=1e-15)
 
 
+def test_a_parameter_the_residual_ignores_is_not_identifiable() -> None:
+    """A parameter the residual does not depend on (a zero Jacobian column) had a zero
+    variance from pinv and was reported "fitted" with the interval [v, v]."""
+    from maglev_gym.calibration import identify
+
+    x = np.linspace(0.0, 1.0, 60)
+    y = 2.0 * x + 0.01 * np.sin(37.0 * np.arange(60))
+    sol = identify.solve(identify.Problem(
+        names=["a", "b"], start={"a": 1.0, "b": 1.0}, fixed={}, residual=lambda v: v["a"] * x - y,
+        segments=lambda: [60], scale={"a": 1.0, "b": 1.0}))
+    assert sol.estimates["a"].status == "fitted"
+    ignored = sol.estimates["b"]
+    assert ignored.status == "not identifiable" and "low" not in ignored.as_dict()
+
+
 def test_the_covariance_does_not_depend_on_the_parameters_units() -> None:
     """Parameters in units 1e4 apart (henries beside volts): ``pinv(J^T J)``'s cut-off, relative
     to its largest singular value, dropped a determined direction of two nearly collinear

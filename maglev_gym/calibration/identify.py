@@ -344,6 +344,10 @@ def solve(problem: Problem, *, profile: bool = False, max_nfev: int | None = Non
     xs = np.array([problem.scale[n] for n in free], dtype=float)
     signed = np.array([n in problem.signed for n in free])
     sizes = np.where(signed, np.maximum(np.abs(res.x), xs), np.abs(res.x))
+    # a parameter the residual does not depend on has a zero column: pinv gives it a zero
+    # variance, which would read as a value known exactly; nothing is known of it
+    column = np.linalg.norm(J * sizes, axis=0)
+    std[column <= 1e-12 * max(float(column.max(initial=0.0)), np.finfo(float).tiny)] = np.inf
     sigma, direction = weakest_direction(J, sizes)
     # the direction as relative changes of each value (a signed parameter's too: d theta / theta)
     relative = direction * sizes / np.where(res.x != 0, res.x, 1.0)
