@@ -26,6 +26,7 @@ import dataclasses
 import difflib
 import functools
 import json
+import shlex
 import shutil
 import sys
 import time
@@ -388,6 +389,7 @@ def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwarg
         check_search_space,
         check_storage,
         load_search_space,
+        sqlite_url,
         storage_file,
         storage_label,
     )
@@ -399,7 +401,7 @@ def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwarg
         fail(f"--study-name: expected letters, digits, '.', '_' or '-' (it names the study folder), got {name!r}")
     folder = Path(args.log_folder) / "optuna" / name
     check_folder("--log-folder", str(folder))
-    storage = args.storage if args.storage is not None else f"sqlite:///{folder / 'study.db'}"
+    storage = args.storage if args.storage is not None else sqlite_url(folder / "study.db")
     file = storage_file(storage)
     if args.n_trials == 0 and file is not None and not file.is_file():
         # checked before the storage is opened, which would create the file and its folders
@@ -1100,13 +1102,13 @@ def main(argv: list[str] | None = None) -> int:
                              residual_base=residual.base if residual is not None else None)
         except KeyboardInterrupt:
             print(f"\n[train.py] interrupted during the final evaluation: the run is saved, without evaluation.json "
-                  f"(python -m agents.leaderboard -f {config.log_folder} evaluates it)", file=sys.stderr)
+                  f"(python -m agents.leaderboard -f {shlex.quote(str(config.log_folder))} evaluates it)", file=sys.stderr)
             return 130
         except OSError as exc:
             if not is_disk_error(exc):
                 raise
             print(f"[train.py] cannot write evaluation.json: {exc}; the run is saved without it "
-                  f"(python -m agents.leaderboard -f {config.log_folder} evaluates it)", file=sys.stderr)
+                  f"(python -m agents.leaderboard -f {shlex.quote(str(config.log_folder))} evaluates it)", file=sys.stderr)
             return 1
     return 0
 

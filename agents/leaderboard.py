@@ -64,7 +64,13 @@ from agents.runs import run_model_file
 from agents.serialization import write_json
 from maglev_gym.checks import unwritable_reason
 from maglev_gym.envs.config import MagLevConfig
-from maglev_gym.outputs import file_figure, is_disk_error, markdown_cell, write_folder
+from maglev_gym.outputs import (
+    file_figure,
+    is_disk_error,
+    markdown_cell,
+    markdown_image,
+    write_folder,
+)
 from maglev_gym.physics.preset_file import same_preset
 
 __all__ = ["discover_entries", "main", "ranked", "write_tables"]
@@ -253,7 +259,7 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
     for k, r in enumerate(rows, 1):
         if r.error is not None:
             lines.append(f"| - | {markdown_cell(r.name)} | 0 | error | " + " | ".join(["-"] * len(names)) + " |")
-            errors.append(f"> **{r.name}**: {r.error.replace(chr(10), ' ')}")
+            errors.append(f"> **{markdown_cell(r.name)}**: {r.error.replace(chr(10), ' ')}")
             continue
         cells = []
         for n in names:
@@ -281,7 +287,7 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
     if seconds is not None:
         lines += ["", f"Evaluation time: {seconds:.1f} s."]
     for img in images or []:
-        lines += ["", f"![{img}]({img})"]
+        lines += ["", markdown_image(img)]
     (out / f"leaderboard{stem}.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
 
     with open(out / f"leaderboard{stem}.csv", "w", newline="", encoding="utf-8") as f:

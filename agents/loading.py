@@ -200,8 +200,9 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
     path = Path(model_path)
     if path.is_dir():
         raise ValueError(f"{path} is a folder; give the model file (e.g. {path}/<env_id>.zip)")
-    if not path.is_file() and path.with_suffix(".zip").is_file():
-        path = path.with_suffix(".zip")
+    if not path.is_file() and path.with_name(path.name + ".zip").is_file():
+        # SB3's convention, the path without .zip (with_suffix would cut a name's own dot: "m v1.5")
+        path = path.with_name(path.name + ".zip")
     if not path.is_file():
         raise ValueError(f"model file not found: {path}")
     args = _read_run_file(path, "args.yml")
@@ -233,7 +234,10 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
         model = get_algo_class(algo).load(path, device=device)
     except Exception as exc:
         raise ValueError(f"cannot load {path} as a {algo} model: {type(exc).__name__}: {exc}") from None
-    run = path.parent.parent if path.parent.name == "checkpoints" else path.parent  # a checkpoint's run folder
+    # the folder by its absolute path: a model given relative to the current folder ("model.zip",
+    # "checkpoints/x.zip") has a parent "." whose name is "" (the model was named "ppo/")
+    folder = Path(os.path.abspath(path)).parent
+    run = folder.parent if folder.name == "checkpoints" else folder  # a checkpoint's run folder
     return TrainedModel(model, algo, f"{algo}/{run.name}", path, stats, hp, order)
 
 

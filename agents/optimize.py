@@ -73,6 +73,7 @@ __all__ = [
     "objective_suite",
     "open_storage",
     "storage_file",
+    "sqlite_url",
     "run_study",
     "score_model",
     "storage_label",
@@ -316,13 +317,29 @@ def _journal(url: str) -> bool:
     return url.endswith(".log") and "://" not in url
 
 
+def sqlite_url(path: str | os.PathLike[str]) -> str:
+    """The SQLite URL of the database file ``path``, as SQLAlchemy reads it back: the path's
+    ``%`` and ``?`` escaped (SQLAlchemy percent-decodes a URL's database and ends it at a ``?``:
+    ``sqlite:///runs q?1/study.db`` opened the file ``runs q``, ``50%25`` the folder ``50%``)."""
+    from sqlalchemy.engine import URL
+
+    return URL.create("sqlite", database=str(path)).render_as_string(hide_password=False)
+
+
 def storage_file(url: str) -> Path | None:
     """The file a storage keeps the studies in: the journal file, or a SQLite URL's database
-    (``sqlite:///FILE``); ``None`` for a server's database."""
+    (``sqlite:///FILE``, decoded as SQLAlchemy opens it); ``None`` for a server's database."""
     if _journal(url):
         return Path(url)
     if url.startswith("sqlite:///") and url[len("sqlite:///"):] not in ("", ":memory:"):
-        return Path(url[len("sqlite:///"):])
+        from sqlalchemy.engine import make_url
+        from sqlalchemy.exc import ArgumentError
+
+        try:
+            database = make_url(url).database
+        except (ArgumentError, ValueError):  # check_storage says what is wrong with it
+            database = url[len("sqlite:///"):]
+        return Path(database) if database not in (None, "", ":memory:") else None
     return None
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import shlex
 import subprocess
 import sys
 import time
@@ -45,7 +46,7 @@ def run_jobs(jobs: list[list[str]], parallel: int, log_dir: Path) -> list[str]:
             cmd = pending.pop(0)
             tag = f"{cmd[cmd.index('--algo') + 1]}_seed{cmd[cmd.index('--seed') + 1]}"
             out = open(log_dir / f"{tag}.log", "w", encoding="utf-8")  # noqa: SIM115 - closed when the job ends
-            print(f"[train_quality] start {tag}: {' '.join(cmd)}", flush=True)
+            print(f"[train_quality] start {tag}: {shlex.join(cmd)}", flush=True)  # quoted: it runs as copied
             # in this process's folder: the log folder (and any path in the extra arguments) is
             # then the one the table reads, whatever the folder the script was started from
             running.append((subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT), tag,

@@ -11,7 +11,7 @@ a non-finite float as ``None`` (JSON's ``null``: strict readers refuse a bare ``
 that ``kill`` stops it as Ctrl-C does (the folder being written removed) and says so in one line;
 :func:`signals_deferred` holds either back while a block writes files in place.
 :func:`file_figure` makes the figure of a plot written to a file, :func:`markdown_cell` a
-Markdown table's cell of a user's text.
+Markdown table's cell of a user's text, :func:`markdown_image` the image of a file beside it.
 """
 
 from __future__ import annotations
@@ -22,10 +22,12 @@ import errno
 import json
 import math
 import os
+import re
 import secrets
 import shutil
 import signal
 import sys
+import urllib.parse
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -35,7 +37,7 @@ import numpy as np
 from .checks import unwritable_reason
 
 __all__ = ["write_folder", "replaced_file", "write_text", "plain", "json_text", "sigterm_as_keyboard_interrupt",
-           "signals_deferred", "run_command", "file_figure", "markdown_cell"]
+           "signals_deferred", "run_command", "file_figure", "markdown_cell", "markdown_image"]
 
 
 def plain(obj: Any) -> Any:
@@ -225,8 +227,22 @@ def file_figure(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float],
     return fig, fig.subplots(nrows, ncols, **subplots)
 
 
+#: the characters of Markdown's inline markup (and GFM's tables, strikethrough and GitHub's math)
+#: that a user's name may hold: each is shown as itself when escaped with a backslash; a ``_``
+#: between letters or digits is left as it is (it cannot start or end emphasis: ``MagLev-v0_1``)
+_MARKDOWN_MARKUP = re.compile(r"[\\`*\[\]<>|&~$]|(?<![^\W_])_|_(?![^\W_])")
+
+
 def markdown_cell(text: str) -> str:
-    """``text`` as one Markdown table cell: a name from the user (a leaderboard entry's run
-    folder or ``module:factory``, a calibration recording's file name) with a ``|`` in it would
-    split the row."""
-    return text.replace("|", "\\|")
+    """``text`` as Markdown shows it, letter for letter, e.g. as one table cell: a name from the
+    user (a leaderboard entry's run folder or ``module:factory``, a calibration recording's file
+    name) with a ``|`` in it would split the row, ``*x*`` showed as an italic ``x``, ``a_b_`` or
+    ``[1]`` as other markup; each such character is escaped."""
+    return _MARKDOWN_MARKUP.sub(lambda m: "\\" + m.group(0), text)
+
+
+def markdown_image(file_name: str) -> str:
+    """The Markdown image of the file ``file_name`` beside the Markdown file: its link
+    percent-encoded (a space ended the link, so that ``current_run 1.png`` showed as text, and
+    a ``#`` started its fragment), its alt text :func:`markdown_cell`'s."""
+    return f"![{markdown_cell(file_name)}]({urllib.parse.quote(file_name)})"

@@ -73,3 +73,14 @@ def test_train_quality_jobs_run_in_the_folder_the_table_reads_from(tmp_path, mon
     jobs = [[sys.executable, str(fake), "--algo", "ppo", "--seed", "0", "-f", "logs/quality"]]
     assert train_quality.run_jobs(jobs, 1, Path("logs/quality") / "quality_logs") == []
     assert Path(marker.read_text(encoding="utf-8")).resolve() == here.resolve()
+
+
+def test_train_quality_prints_each_job_as_a_command_that_runs_as_copied(tmp_path, monkeypatch, capsys):
+    """The ``start`` line's command was joined with spaces: a log folder named ``my runs #1``
+    read as three arguments and a comment when pasted into a shell."""
+    train_quality = _module("train_quality")
+    monkeypatch.chdir(tmp_path)
+    job = [sys.executable, "-c", "pass", "--algo", "ppo", "--seed", "0", "-f", "my runs #1/it's"]
+    assert train_quality.run_jobs([job], 1, tmp_path / "quality_logs") == []
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("[train_quality] start"))
+    assert shlex.split(line.split(": ", 1)[1]) == job

@@ -1283,3 +1283,21 @@ def test_a_recording_name_holding_a_bar_stays_in_its_markdown_cell() -> None:
     header, _, row = cv_table([{"log": "rig|a", "metrics": metrics}])
     cells = lambda ln: len(ln.replace("\\|", "").split("|"))  # noqa: E731
     assert cells(row) == cells(header) and row.startswith("| rig\\|a |"), row
+
+
+def test_a_recording_name_shows_as_itself_in_the_report_and_its_plot_links_resolve() -> None:
+    """A recording's file name is the user's: ``*x*`` showed as an italic ``x`` in the report's
+    tables, and its plot (``current_<name>.png``) was linked as ``![n](current_step 'e' #1.png)``,
+    which no Markdown reads as an image (a space ends a link; a ``#`` starts its fragment)."""
+    import re
+    import urllib.parse
+
+    from maglev_gym.outputs import markdown_cell, markdown_image
+
+    assert markdown_cell("const *x* [1] a_b _c_") == "const \\*x\\* \\[1\\] a_b \\_c\\_"
+    assert markdown_cell("ppo/MagLev-v0_1 (seed 0)") == "ppo/MagLev-v0_1 (seed 0)"
+    name = "current_step 'é' #1 (copy) [a]|b.png"
+    image = markdown_image(name)
+    link = re.fullmatch(r"!\[(.*)\]\((\S+)\)", image)
+    assert link is not None, image  # one link target without spaces
+    assert urllib.parse.unquote(link[2]) == name and "#" not in link[2]

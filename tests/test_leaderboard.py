@@ -415,3 +415,20 @@ def test_an_entry_name_holding_a_bar_stays_in_its_markdown_cell(tmp_path):
     cells = lambda ln: len(ln.replace("\\|", "").split("|"))  # noqa: E731
     assert rows and all(cells(ln) == cells(header) for ln in rows[:2]), rows
     assert "runs\\|a/sac" in rows[0]
+
+
+def test_an_entry_name_with_markup_shows_as_itself(tmp_path):
+    """An entry's name is the user's: ``*x*`` showed as an italic ``x`` in the tables and in the
+    error note under them (``> **name**``, where its ``*`` ended the bold)."""
+    from agents.evaluation import scenarios
+    from agents.evaluation.compare import EntryResult
+
+    suite = scenarios.select(scenarios.default_suite(), ["hold"])
+    summary = {"success_rate": 1.0, "rms_mm": 0.1, "rms_steady_mm": 0.1, "settling_time_s": 0.1, "settled_fraction": 1.0,
+               "overshoot_pct": 0.0, "chatter": 0.0, "power_w": 1.0, "episodes": 1}
+    ok = EntryResult("m *x* #1.zip", "sb3", "x", summaries={"hold": summary})
+    bad = EntryResult("bad *y*.zip", "sb3", "x", error="ValueError: no")
+    md_path, _ = leaderboard.write_tables([ok, bad], suite, tmp_path, preset="mls", images=["step response.png"])
+    text = md_path.read_text(encoding="utf-8")
+    assert "| 1 | m \\*x\\* #1.zip |" in text and "> **bad \\*y\\*.zip**: ValueError: no" in text
+    assert "![step response.png](step%20response.png)" in text

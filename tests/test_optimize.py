@@ -89,6 +89,23 @@ def test_six_trials_on_the_default_sqlite_storage(tmp_path, space):
         assert (folder / name).stat().st_size > 1000
 
 
+def test_the_default_sqlite_storage_is_the_study_folders_file_whatever_the_folder_is_named(tmp_path, space):
+    """The default storage's URL names ``<log folder>/optuna/<study>/study.db``: SQLAlchemy
+    percent-decodes a URL's database and ends it at a ``?``, so a log folder named
+    ``runs q?1 50%41`` had the study written to the file ``runs q`` beside it."""
+    from sqlalchemy.engine import make_url
+
+    from agents.optimize import open_storage, storage_file
+
+    logs = tmp_path / "runs q?1 50%41 #2"
+    config = train.TrainConfig.from_cli([*TINY, "--n-trials", "1", "--search-space", space, "-f", str(logs)])
+    db = logs / "optuna" / "ppo-MagLev-v0" / "study.db"
+    assert make_url(config.study.storage).database == str(db)
+    assert storage_file(config.study.storage) == db
+    open_storage(config.study.storage)
+    assert db.is_file() and sorted(p.name for p in tmp_path.iterdir()) == [logs.name]
+
+
 def test_journal_storage_resumes_capped_and_reports_from_the_storage(tmp_path, space, capsys):
     journal = tmp_path / "study.log"
     common = [*TINY, "--search-space", space, "-f", str(tmp_path / "logs"), "--storage", str(journal),

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import shlex
 import shutil
 import signal
 import subprocess
@@ -407,6 +408,29 @@ def test_bad_trained_agents_fail_before_training(tmp_path, capsys, monkeypatch, 
     assert "no VecNormalize statistics (vecnormalize.pkl) lie beside the model" in err
 
 
+def test_a_model_given_relative_or_without_zip_is_found_and_named_by_its_folder(tmp_path, monkeypatch, model_files):
+    """A model given relative to the current folder was named ``ppo/`` (the name of the parent
+    ``.``: in the leaderboard's messages and the exported C's header), and one given without
+    ``.zip`` whose name holds a dot (``m v1.5``: SB3's convention) was not found (its ``.5``
+    was taken for a suffix and replaced)."""
+    import warnings
+
+    from agents.evaluation import policies
+
+    folder = tmp_path / "run #1 (copy)"
+    (folder / "checkpoints").mkdir(parents=True)
+    shutil.copy(model_files / "ppo.zip", folder / "m v1.5.zip")
+    shutil.copy(model_files / "ppo.zip", folder / "checkpoints" / "rl_model_8_steps.zip")
+    monkeypatch.chdir(folder)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # a bare model: no run files beside it
+        for given in ("m v1.5.zip", "m v1.5", "./m v1.5", "checkpoints/rl_model_8_steps.zip"):
+            loaded = load_model(given)
+            assert loaded.name == "ppo/run #1 (copy)", given
+        assert load_model("m v1.5").model_path.name == "m v1.5.zip"
+    assert policies.resolve("m v1.5").source == "m v1.5.zip"
+
+
 def test_a_model_of_another_algorithm_is_named_not_taken_for_a2c(tmp_path, capsys, monkeypatch):
     """A DQN or TRPO model file (TRPO shares SB3's ActorCriticPolicy with PPO and A2C) was read
     as a2c: train.py said to continue it with --algo a2c, whose load then failed with a TypeError."""
@@ -542,7 +566,7 @@ def test_a_run_that_fails_leaves_no_run_folder(tmp_path, capsys, monkeypatch):
 
 
 def test_ctrl_c_in_the_final_evaluation_keeps_the_run_without_evaluation(tmp_path, capsys, monkeypatch):
-    logs = tmp_path / "logs"
+    logs = tmp_path / "my logs #1"  # the command the message gives is quoted: it runs as copied
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -551,7 +575,10 @@ def test_ctrl_c_in_the_final_evaluation_keeps_the_run_without_evaluation(tmp_pat
     rc = train.main(["--algo", "ppo", "-n", "64", "--n-envs", "2", "-f", str(logs), "--seed", "0", "--eval-freq", "0",
                      "--save-freq", "0", "--no-progress", "-v", "0", "-params", "n_steps:32", "batch_size:32"])
     assert rc == 130
-    assert "interrupted during the final evaluation: the run is saved, without evaluation.json" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "interrupted during the final evaluation: the run is saved, without evaluation.json" in err
+    command = err.split("(python ", 1)[1].rsplit(" evaluates it)", 1)[0]
+    assert shlex.split(command) == ["-m", "agents.leaderboard", "-f", str(logs)]
     run = logs / "ppo" / "MagLev-v0_1"
     assert (run / "MagLev-v0.zip").is_file() and not (run / "evaluation.json").exists()
     assert json.loads((run / "training.json").read_text(encoding="utf-8"))["interrupted"] is False

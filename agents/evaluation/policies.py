@@ -203,12 +203,13 @@ def resolve(entry: Any, name: str | None = None) -> PolicyEntry:
             from agents.runs import run_model_file
 
             p = run_model_file(p)
-        if p.suffix == ".zip" or p.is_file() or p.with_suffix(".zip").is_file():
-            if not p.is_file() and not p.with_suffix(".zip").is_file():
+        zipped = p.with_name(p.name + ".zip")  # not with_suffix: it would cut a name's own dot ("m v1.5")
+        if p.suffix == ".zip" or p.is_file() or zipped.is_file():
+            if not p.is_file() and not zipped.is_file():
                 raise ValueError(f"model file not found: {p}")
             # SB3's convention, the path without .zip, named as the file itself: the run's files
             # beside it (args.yml: the env settings it was trained with) are found from that
-            p = p if p.is_file() else p.with_suffix(".zip")
+            p = p if p.is_file() else zipped
             model_file_algo(p)  # a readable SB3 model file (no torch)
             return sb3_entry(p, name)
         if _FACTORY_NAME.fullmatch(s):

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from ..outputs import file_figure, json_text
+from ..outputs import file_figure, json_text, markdown_cell
 from ..physics import PlantParams
 from ..physics.preset_file import LAW_CLASSES
 from . import identify
@@ -310,7 +310,7 @@ def write_law_report(result: LawFit, out: str | os.PathLike[str], command: str =
 
     def render(tmp: Path) -> None:
         _plot(result, tmp / "law_fit.png")
-        text = [f"# Law fit: {result.params.name}", "", "```", command, "```", "", summary(result), ""]
+        text = [f"# Law fit: {markdown_cell(result.params.name)}", "", "```", command, "```", "", summary(result), ""]
         if result.curve:
             text += ["## Trade-off over the inductance weight", "",
                      "| weight | force RMS relative error | inductance RMS error [mH] | " + " | ".join(fields) + " |",

@@ -102,7 +102,7 @@ def report_markdown(result: CalibrationResult, cv: Sequence[dict[str, Any]] | No
                     images: Sequence[str] = ()) -> str:
     """The text of ``report.md``."""
     o, p = result.options, result.params
-    lines = [f"# Calibration report: {p.name}", ""]
+    lines = [f"# Calibration report: {outputs.markdown_cell(p.name)}", ""]
     if command:
         lines += ["```", command, "```", ""]
     lines += [f"Law: `{o.law}`. Logs:", "", "| log | samples | duration [s] | sample time [s] | quasi-steady samples |",
@@ -148,7 +148,7 @@ def report_markdown(result: CalibrationResult, cv: Sequence[dict[str, Any]] | No
                   "Each recording predicted by the fit on the others (same options).", ""]
         lines += cv_table(cv)
     if images:
-        lines += ["", "## Plots", ""] + [f"![{name}]({name})" for name in images]
+        lines += ["", "## Plots", ""] + [outputs.markdown_image(name) for name in images]
     return "\n".join(lines) + "\n"
 
 
