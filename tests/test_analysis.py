@@ -167,6 +167,31 @@ def test_modal_form_of_larger_and_complex_models():
         assert first.real > 0 and first.imag == 0
 
 
+def test_modal_form_of_real_eigenvalues_is_real_when_eig_answers_complex(textbook, monkeypatch):
+    """numpy 2.5's ``eig`` returns complex eigenpairs for every real matrix (2.4 and before:
+    real ones where the eigenvalues are real), so textbook's eigenvalues came back as
+    ``-100+0j, ...`` and ``cf(0)`` as ``(0.01, -6.9e-18, 0)``: the module's doctests failed
+    on Python 3.12/3.13, where pip resolves numpy 2.5. Taken here on any numpy."""
+    real_eig = np.linalg.eig
+
+    def complex_eig(a):
+        lam, V = real_eig(a)  # noqa: N806
+        return lam.astype(complex), V.astype(complex)
+
+    A, B = _seed_order(textbook)
+    want = modal.modal(A)
+    monkeypatch.setattr(np.linalg, "eig", complex_eig)
+    md = modal.modal(A)
+    assert np.isrealobj(md.eigenvalues) and np.isrealobj(md.Q) and np.isrealobj(md.J)
+    np.testing.assert_array_equal(md.eigenvalues, want.eigenvalues)
+    np.testing.assert_array_equal(md.Q, want.Q)
+    cf = modal.step_closed_form(A, B, u=1.0, x0=[0.0, 0.01, 0.0])
+    assert np.isrealobj(cf.coefficients)
+    np.testing.assert_array_equal(cf(0.0), modal.step_closed_form(A, B, u=1.0, x0=[0.0, 0.01, 0.0], md=want)(0.0))
+    # a matrix with complex eigenvalues keeps its complex form
+    assert np.iscomplexobj(modal.modal([[0.0, 1.0], [-1.0, 0.0]]).eigenvalues)
+
+
 def test_modal_refuses_a_defective_matrix():
     with pytest.raises(ValueError, match="defective"):
         modal.modal([[1.0, 1.0], [0.0, 1.0]])

@@ -519,9 +519,13 @@ def test_one_mls_law_cannot_match_both_the_force_and_the_inductance() -> None:
 
 def test_gap_sensor_gain_and_offset_come_from_a_reference_sensor(synthetic: dict) -> None:
     """A log whose gap sensor reads 1.03 z + 0.2 mm, with a reference sensor's true gap:
-    the fit finds the sensor's map back (and the law as with a true gap)."""
+    the fit finds the sensor's map back (and the law as with a true gap). The reference sensor
+    has noise of its own (2 um): read exactly, the two sensors lie on one line, the residual
+    is rounding and so is the interval, which then held 1/1.03 or missed it by one ulp as
+    scipy's least squares landed (scipy 1.18: missed)."""
     lg = synthetic["logs"][0]
-    biased = dataclasses.replace(lg, gap=1.03 * lg.gap + 2e-4, true_gap=lg.gap)
+    reference = lg.gap + np.random.default_rng(3).normal(0.0, 2e-6, lg.gap.shape)
+    biased = dataclasses.replace(lg, gap=1.03 * lg.gap + 2e-4, true_gap=reference)
     res = calibration.calibrate([biased], dataclasses.replace(synthetic["options"], profile=False))
     gain, offset = res.estimates["sensor_gain"], res.estimates["sensor_offset"]
     assert gain.status == "fitted" and gain.low <= 1 / 1.03 <= gain.high and gain.high - gain.low < 0.01

@@ -265,9 +265,14 @@ def test_the_integrator_is_frozen_while_the_command_is_clipped_at_zero():
 def test_a_design_whose_observer_diverges_is_refused_naming_the_period():
     """On mls at a 0.5 s period the Riccati solver returned, the regulator's poles were inside
     the unit circle (0.39) and the design shipped, but the observer's error grew 9340-fold a
-    period: a controller that loses the ball at once. It is refused, naming dt."""
+    period: a controller that loses the ball at once. It is refused, naming dt. At 0.4 s every
+    scipy's solver returns such an observer (|z| 49 with scipy 1.17, 5.5 with 1.18); at 0.5 s
+    scipy 1.18's refuses the problem itself (the message then names the solver), 1.17's
+    returned the 9340-fold one."""
     p = physics.preset("mls")
-    with pytest.raises(ValueError, match=r"dt = 0\.5 s at the gap 0\.008 m: the observer's largest pole has \|z\| = 9340 .*allowed: a shorter period"):
+    with pytest.raises(ValueError, match=r"dt = 0\.4 s at the gap 0\.008 m: the observer's largest pole has \|z\| = \d.*allowed: a shorter period"):
+        design(p, 0.008, 0.4)
+    with pytest.raises(ValueError, match=r"dt = 0\.5 s.*allowed: a shorter period"):
         design(p, 0.008, 0.5)
     with pytest.raises(ValueError, match=r"dt = 0\.4 s.*observer"):
         LQRController.from_env(MagLevEnv(randomize=False, control_period=0.4))

@@ -24,8 +24,12 @@ def _python(code: str, drop: tuple[str, ...] = (), **env: str) -> subprocess.Com
 
 
 def test_the_package_imports_without_os_register_at_fork():
-    """Windows' ``os`` has no ``register_at_fork`` (no fork): ``import maglev_gym`` must not need it."""
-    done = _python("import os; del os.register_at_fork\nimport maglev_gym.envs; print('imported')")
+    """Windows' ``os`` has no ``register_at_fork`` (no fork): ``import maglev_gym`` must not need it.
+    Both are taken away, as Windows lacks both: the standard library's ``random`` calls
+    ``register_at_fork`` where ``os.fork`` exists, so taking the one alone failed the test in
+    any interpreter that had not imported ``random`` at start-up (numpy's random imports it
+    first, within ``import gymnasium``): it passed only where a site ``.pth`` hook had."""
+    done = _python("import os; del os.register_at_fork, os.fork\nimport maglev_gym.envs; print('imported')")
     assert done.returncode == 0 and "imported" in done.stdout, done.stderr
 
 

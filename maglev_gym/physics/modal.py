@@ -171,6 +171,10 @@ def modal(A: Any, *, max_cond: float = 1e12) -> Modal:  # noqa: N803
         raise ValueError(f"A must be square and non-empty, got shape {A.shape}")
     max_cond = check_number("max_cond", max_cond, 1.0, lo_open=True)
     lam, V = np.linalg.eig(A)  # noqa: N806
+    if not np.iscomplexobj(A) and np.all(np.imag(lam) == 0):
+        # numpy >= 2.5 returns complex eigenpairs for every real A; before, real ones for real
+        # eigenvalues (LAPACK's real eigenvectors then have exactly zero imaginary parts)
+        lam, V = np.real(lam), np.real(V)  # noqa: N806
     order = np.lexsort((np.imag(lam), np.real(lam)))
     lam, V = lam[order], V[:, order]  # noqa: N806
     Q = normalise_eigenvectors(V)  # noqa: N806
