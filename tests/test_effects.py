@@ -4,6 +4,8 @@ the measurement effects, the effects= keyword's checks, and the envs with effect
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -11,7 +13,7 @@ import pytest
 from maglev_gym import physics
 from maglev_gym.envs import MagLevEnv, MagLevVectorEnv
 from maglev_gym.physics import energy, model
-from maglev_gym.physics.effects import ALPHA_COPPER, T_REF
+from maglev_gym.physics.effects import ALPHA_COPPER, EFFECT_NAMES, PLANT_EFFECTS, T_REF
 from maglev_gym.sensors import lag_step
 
 MLS = physics.preset("mls")
@@ -180,7 +182,7 @@ def test_the_power_balance_closes_along_rk4_trajectories_with_every_effect_on(pr
     p = physics.two_coil_preset() if two_coil else physics.preset(preset)
     if knee:
         p = p.replace(u_offset=-1.0, u_knee=knee)
-    effects = ["thermal", "saturation", "drag", "power_stage"] if two_coil else ALL
+    effects = physics.dynamics.carried_effects(p)  # every effect the plant's model carries (not eddy on two coils)
     eq = physics.equilibrium(p, gap=float(p.z_nominal), effects=effects, temperature=45.0)
     wave = 1.0 + 0.2 * np.sin(np.arange(40) * 0.5)
     u = np.stack([eq.voltage[0] * wave, np.full(40, eq.voltage[1])], 1) if two_coil else eq.voltage * wave
@@ -233,7 +235,7 @@ def test_the_jacobian_with_every_effect_matches_finite_differences(plant: physic
     ("call", "error", "match"),
     [
         (lambda: physics.derivatives(MLS, [0.008, 0, 0.8], 4.0, effects="heat"), ValueError,
-         r"unknown effect 'heat'.*valid: \['thermal', 'eddy', 'saturation', 'drag', 'power_stage'\]"),
+         rf"unknown effect 'heat'.*valid: {re.escape(str(list(PLANT_EFFECTS)))}"),
         (lambda: physics.derivatives(MLS, [0.008, 0, 0.8], 4.0, effects="sensor_lag"), ValueError, "unknown effect 'sensor_lag'"),
         (lambda: physics.derivatives(MLS, [0.008, 0, 0.8], 4.0, effects=True), TypeError, "effects must be None, 'none', 'all'"),
         (lambda: physics.derivatives(MLS, [0.008, 0, 0.8], 4.0, effects=["thermal"]), ValueError,
@@ -632,11 +634,70 @@ def test_overrides_go_to_their_own_side_and_a_null_start_temperature_is_the_ambi
     from maglev_gym.physics.effects import measurement_overrides, plant_overrides, resolve_effects
 
     spec = resolve_effects({"thermal": {"heat_capacity": 50.0}, "sensor_lag": {"lag_time": 1e-3}},
-                           ("thermal", "eddy", "saturation", "drag", "power_stage", "sensor_lag", "ambient_light"))
+                           EFFECT_NAMES)
     assert plant_overrides(spec) == {"heat_capacity": 50.0}
     assert measurement_overrides(spec) == {"lag_time": 1e-3}
     null = resolve_effects({"thermal": {"start_temperature": None}})
     assert null.names == ("thermal",) and null.overrides == {"thermal": {"start_temperature": None}}
+
+
+def test_the_effect_tables_agree_with_the_effect_names() -> None:
+    """An effect and its parameters are named in several tables (docs/architecture.md, "Adding
+    an effect"); each must name every effect, and every parameter once, so that a table left
+    behind fails here: an effect missing from ``EFFECT_FIELDS`` would take any plant parameter
+    as its override, one missing from the reset info's table would never be reported, a
+    parameter missing from the record map would be read back nominal into ``sampled_params``."""
+    import dataclasses
+
+    from maglev_gym.envs.core import MagLevCore
+    from maglev_gym.envs.records import EPISODE_DTYPE
+    from maglev_gym.physics.effects import EFFECT_FIELDS, MEASUREMENT_EFFECTS, EffectParams
+    from maglev_gym.physics.params import EFFECT_RECORD_FIELDS, PLANT_DTYPE
+    from maglev_gym.randomization import EFFECT_RANDOMIZED
+    from maglev_gym.sensors import SensorEffects
+
+    assert list(EFFECT_FIELDS) == list(EFFECT_NAMES) and list(EFFECT_RANDOMIZED) == list(EFFECT_NAMES)
+    for names, cls in ((PLANT_EFFECTS, EffectParams), (MEASUREMENT_EFFECTS, SensorEffects)):
+        listed = [f for name in names for f in EFFECT_FIELDS[name]]
+        assert sorted(listed) == sorted(f.name for f in dataclasses.fields(cls) if f.name != "source"), cls
+        assert len(listed) == len(set(listed)), cls  # each parameter under one effect
+    for name, fields in EFFECT_RANDOMIZED.items():
+        assert set(fields) <= set(EFFECT_FIELDS[name]), name
+    # the record map: EffectParams fields onto PLANT_DTYPE fields, one to one
+    assert set(EFFECT_RECORD_FIELDS) <= {f for name in PLANT_EFFECTS for f in EFFECT_FIELDS[name]}
+    assert set(EFFECT_RECORD_FIELDS.values()) <= set(PLANT_DTYPE.names)
+    assert len(set(EFFECT_RECORD_FIELDS.values())) == len(EFFECT_RECORD_FIELDS)
+    # the reset info: every effect, each randomised parameter under its own name (drag's as the
+    # derived drag_factor), read from the record field that holds it
+    info = MagLevCore._EFFECT_INFO
+    assert {name for name, _, _ in info} == set(EFFECT_NAMES)
+    for name, fields in EFFECT_RANDOMIZED.items():
+        keys = {key for n, key, _ in info if n == name}
+        assert {"drag_factor" if f == "drag_coefficient" else f for f in fields} <= keys, name
+    for name, key, where in info:
+        if where.startswith("plant."):
+            assert where == "plant." + ("drag_k" if key == "drag_factor" else EFFECT_RECORD_FIELDS[key]), (name, key)
+        else:
+            assert where in EPISODE_DTYPE.names, (name, key)
+
+
+def test_the_plant_record_carries_every_effect_parameter_there_and_back() -> None:
+    """``PlantParams.from_records`` inverts ``records`` for every effect parameter the record
+    holds (``env.sampled_params`` reads an episode's plant back so: a parameter written but not
+    read gave the preset's value where the episode ran a drawn one); the start temperature
+    lives in the episode record, the ball and the air in ``drag_k``."""
+    import dataclasses
+
+    from maglev_gym.physics.params import EFFECT_RECORD_FIELDS
+
+    ep = MLS.effect_params
+    changed = {f: getattr(ep, f) * (1.0 + 0.01 * (k + 1)) for k, f in enumerate([*EFFECT_RECORD_FIELDS, "drag_coefficient"])}
+    p = MLS.replace(effect_params=ep.replace(**changed))
+    back = physics.PlantParams.from_records(MLS, p.records(1)).effect_params
+    for f, value in changed.items():
+        assert float(np.asarray(getattr(back, f))[0]) == pytest.approx(value, rel=1e-12), f
+    kept = {f.name for f in dataclasses.fields(ep)} - set(changed) - {"source"}
+    assert kept == {"start_temperature", "ball_diameter", "air_density"}
 
 
 def test_every_randomised_effect_parameter_is_drawn_per_member_within_its_range() -> None:

@@ -13,6 +13,7 @@ import pytest
 import maglev_gym  # noqa: F401  (registers the envs)
 from maglev_gym import physics
 from maglev_gym.envs import Disturbance, MagLevEnv, MagLevVectorEnv
+from maglev_gym.physics.effects import EFFECT_NAMES
 
 
 @pytest.mark.parametrize(("kwargs", "error", "message"), [
@@ -232,7 +233,7 @@ def test_the_physics_api_names_what_it_cannot_take():
 
 def test_all_is_every_effect_the_plant_carries():
     env = MagLevEnv(preset="textbook", effects="all", randomize=False)
-    assert env.effects.names == ("thermal", "drag", "power_stage", "sensor_lag", "ambient_light")
+    assert env.effects.names == tuple(n for n in EFFECT_NAMES if n not in ("eddy", "saturation"))  # textbook: no co-energy
     assert physics.state_names(physics.preset("textbook"), "all") == ("z", "v", "i", "T")
     with pytest.raises(ValueError, match=r"effect\(s\) \['eddy'\] need a magnetic co-energy"):
         MagLevEnv(preset="textbook", effects=["eddy"])  # named, it is still refused

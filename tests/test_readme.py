@@ -99,3 +99,27 @@ def test_the_leaderboard_paragraph_names_its_options_and_only_those():
     named = set(re.findall(r"(?<![\w-])(--?[a-zA-Z][a-z-]*)", paragraph.split("Score =")[0].replace("python -m", "")))
     assert named <= options, sorted(named - options)
     assert {"--preset", "-o"} <= named
+
+
+def test_every_effect_is_listed_wherever_the_effects_are_listed():
+    """docs/architecture.md's "Adding an effect": the README's effects table, docs/effects.md's
+    sections and the docstrings that list the effects name every one of
+    ``physics.effects.EFFECT_NAMES`` (the plant's alone: ``PLANT_EFFECTS``), in order where
+    they are tables."""
+    from maglev_gym import physics
+    from maglev_gym.envs import MagLevEnv
+    from maglev_gym.physics.effects import EFFECT_NAMES, PLANT_EFFECTS
+
+    start = README.index("| effect | model |")
+    table = README[start:README.index("\n\n", start)]
+    rows = re.findall(r"^\| (`\w+`(?:, `\w+`)*) \|", table, flags=re.M)
+    assert [name for row in rows for name in re.findall(r"`(\w+)`", row)] == list(EFFECT_NAMES)
+    effects_md = (ROOT / "docs" / "effects.md").read_text(encoding="utf-8")
+    sections = re.findall(r"^### (.*)$", effects_md, flags=re.M)
+    assert [name for heading in sections for name in re.findall(r"`(\w+)`", heading.split(":")[0])] == list(EFFECT_NAMES)
+    for where, doc, names in (("MagLevEnv", MagLevEnv.__doc__, EFFECT_NAMES),
+                              ("maglev_gym.physics", physics.__doc__, PLANT_EFFECTS),
+                              ("maglev_gym.physics.dynamics", physics.dynamics.__doc__, PLANT_EFFECTS),
+                              ("maglev_gym.physics.effects", physics.effects.__doc__, EFFECT_NAMES)):
+        missing = [name for name in names if f"``{name}``" not in doc]
+        assert not missing, (where, missing)

@@ -36,6 +36,7 @@ from .dynamics import (
     _full,
     _full_points,
     _points,
+    _state_names,
     check_finite,
     check_temperature,
     derivatives,
@@ -409,7 +410,7 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m: it needs a current {_fmt(np.maximum(i1, i2))} A above "
                          f"the drive's limit {_fmt(plants['i_limit'])} A")
     u = drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"], w)
-    comps = ["z", "v", "i"] + (["i2"] if two else (["i_e"] if "eddy" in names else [])) + (["T"] if "thermal" in names else [])
+    comps = _state_names(p, names)  # the API's state order, written once in .dynamics
     rows = {"z": zs, "v": np.zeros(n), "i": i1, "i2": i2, "i_e": np.zeros(n), "T": T}
     x = np.stack([rows[c] for c in comps]).reshape((len(comps),) + z.shape)
     shape = z.shape

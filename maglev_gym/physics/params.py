@@ -64,6 +64,16 @@ PLANT_DTYPE = np.dtype(
      ("i_limit", "f8"), ("R_supply", "f8"), ("V_diode", "f8")],
     align=True,
 )
+#: The :class:`~.effects.EffectParams` fields the plant record holds as they are, each with its
+#: :data:`PLANT_DTYPE` field: the one map :meth:`PlantParams.records` writes and
+#: :meth:`PlantParams.from_records` reads back (``drag_k`` is derived, ``EffectParams.drag_factor``,
+#: and written by hand in both). An effect parameter the compiled model reads needs a field
+#: there and an entry here (docs/architecture.md, "Adding an effect").
+EFFECT_RECORD_FIELDS = {
+    "ambient_temperature": "T_amb", "heat_capacity": "C_th", "thermal_resistance": "R_th",
+    "eddy_time": "eddy_time", "eddy_fraction": "eddy_fraction", "saturation_flux": "flux_sat",
+    "current_limit": "i_limit", "supply_resistance": "R_supply", "diode_drop": "V_diode",
+}
 
 
 @dataclass(frozen=True)
@@ -257,10 +267,9 @@ class PlantParams:
         ep = self.effect_params
         mask = effect_mask(effects)
         out["effects"] = mask
-        out["T_amb"], out["C_th"], out["R_th"] = ep.ambient_temperature, ep.heat_capacity, ep.thermal_resistance
-        out["eddy_time"], out["eddy_fraction"] = ep.eddy_time, ep.eddy_fraction
-        out["flux_sat"], out["drag_k"] = ep.saturation_flux, ep.drag_factor
-        out["i_limit"], out["R_supply"], out["V_diode"] = ep.current_limit, ep.supply_resistance, ep.diode_drop
+        for own, rec in EFFECT_RECORD_FIELDS.items():
+            out[rec] = getattr(ep, own)
+        out["drag_k"] = ep.drag_factor
         sw = self.second_winding
         if sw is not None:
             if mask & EFFECT_BITS["eddy"]:
@@ -296,12 +305,8 @@ class PlantParams:
         ep = template.effect_params
         area = np.pi * 0.25 * np.asarray(ep.ball_diameter) ** 2
         ep = ep.replace(
-            ambient_temperature=records["T_amb"].copy(), heat_capacity=records["C_th"].copy(),
-            thermal_resistance=records["R_th"].copy(), eddy_time=records["eddy_time"].copy(),
-            eddy_fraction=records["eddy_fraction"].copy(), saturation_flux=records["flux_sat"].copy(),
+            **{own: records[rec].copy() for own, rec in EFFECT_RECORD_FIELDS.items()},
             drag_coefficient=records["drag_k"] / (0.5 * np.asarray(ep.air_density) * area),
-            current_limit=records["i_limit"].copy(), supply_resistance=records["R_supply"].copy(),
-            diode_drop=records["V_diode"].copy(),
         )
         sw = template.second_winding
         if sw is not None:
