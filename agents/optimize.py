@@ -919,8 +919,8 @@ def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
     for name, plot in plots.items():
         before = set(plt.get_fignums())
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
+            with warnings.catch_warnings():  # "optuna.visualization.matplotlib is experimental"; any other warning is shown
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
                 ax = plot()
             first = ax.flat[0] if isinstance(ax, np.ndarray) else ax
             if name == "history.png":

@@ -7,11 +7,13 @@ from __future__ import annotations
 import doctest
 import json
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
 import onnx
 import pytest
+import torch
 
 import train
 from agents.export import TOLERANCE, export
@@ -585,3 +587,20 @@ def test_a_network_overflowed_by_a_finite_observation_gives_minus_one_not_nan(tm
     assert lib.maglev_policy_step(huge, ctypes.byref(duty)) == -1 and duty.value == 0.0
     ordinary = (ctypes.c_float * 8)(*([0.1] * 8))
     assert lib.maglev_policy_step(ordinary, ctypes.byref(duty)) == 0 and duty.value == pytest.approx(0.5)
+
+
+def test_the_onnx_export_silences_only_the_legacy_exporters_notice(tmp_path, monkeypatch):
+    """The TorchScript exporter is used on purpose, so its deprecation notices are silenced; any
+    other warning of the export (a TracerWarning: a branch or a value traced as a constant, so a
+    graph that may not be the policy) reaches the caller. All warnings were silenced."""
+    legacy_export = torch.onnx.export
+
+    def export_that_traces_a_constant(*args, **kwargs):
+        warnings.warn("a tensor converted to a Python bool", torch.jit.TracerWarning, stacklevel=2)
+        return legacy_export(*args, **kwargs)
+
+    monkeypatch.setattr(torch.onnx, "export", export_that_traces_a_constant)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        export("lqr", onnx=tmp_path / "lqr.onnx", check_steps=0)
+    assert [type(w.message) for w in caught] == [torch.jit.TracerWarning]

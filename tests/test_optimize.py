@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,7 @@ from postgres import Server  # tests/postgres.py
 import train
 from agents.evaluation.metrics import penalized_rms_mm
 from agents.hyperparameters import Hyperparams, load_entry
-from agents.optimize import _rdb_url
+from agents.optimize import _plots, _rdb_url
 
 ROOT = Path(__file__).resolve().parents[1]
 SPACE = """\
@@ -547,3 +548,25 @@ def test_trial_lines_go_above_the_progress_bar(tmp_path, space, capsys):
         out, err = capsys.readouterr()
         assert "[optimize] trial 0: " in out and " mm after " in out
         assert ("1/1" in err) == (flag == "-P") and "1/1" not in out
+
+
+def test_the_reports_plots_silence_only_optunas_experimental_notice(tmp_path, monkeypatch):
+    """optuna.visualization.matplotlib is experimental, and that notice is silenced; any other
+    warning of a plot (a deprecated argument, say) reaches the caller. All warnings were silenced."""
+    import optuna.visualization.matplotlib as ovm
+
+    history = ovm.plot_optimization_history
+
+    def history_with_a_deprecated_argument(study):
+        warnings.warn("an argument of plot_optimization_history is deprecated", DeprecationWarning, stacklevel=2)
+        return history(study)
+
+    monkeypatch.setattr(ovm, "plot_optimization_history", history_with_a_deprecated_argument)
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    study.optimize(lambda t: t.suggest_float("x", 0.0, 1.0) + t.suggest_int("n", 1, 4), n_trials=6)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        written = _plots(study, tmp_path, verbose=0)
+    assert [p.name for p in written] == ["history.png", "importances.png", "parallel_coordinates.png"]
+    assert [(type(w.message), str(w.message)) for w in caught] == [
+        (DeprecationWarning, "an argument of plot_optimization_history is deprecated")]

@@ -253,7 +253,12 @@ def export_onnx(spec: ControllerSpec, path: str | Path) -> Path:
     with replaced_file(path) as tmp:
         batch = {0: "batch"}
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
+            # the TorchScript exporter on purpose: the torch.export one needs onnxscript, and its
+            # graph of lqr missed the Python duty by 3.6e-6 against this one's 6e-8 (300 checked
+            # steps; the check allows 1e-5). Only its deprecation notices are silenced: a
+            # TracerWarning (a branch or a value traced as a constant) still reaches the caller
+            warnings.filterwarnings("ignore", "You are using the legacy TorchScript-based ONNX export", DeprecationWarning)
+            warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"torch\.onnx\.")
             torch.onnx.export(module, args, str(tmp), dynamo=False, input_names=["obs", "state", "first"],
                               output_names=["duty", "next_state"], opset_version=17,
                               dynamic_axes={"obs": batch, "state": batch, "first": batch, "duty": batch, "next_state": batch})
