@@ -234,11 +234,18 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
         model = get_algo_class(algo).load(path, device=device)
     except Exception as exc:
         raise ValueError(f"cannot load {path} as a {algo} model: {type(exc).__name__}: {exc}") from None
-    # the folder by its absolute path: a model given relative to the current folder ("model.zip",
-    # "checkpoints/x.zip") has a parent "." whose name is "" (the model was named "ppo/")
+    return TrainedModel(model, algo, f"{algo}/{_run_name(path)}", path, stats, hp, order)
+
+
+def _run_name(path: Path) -> str:
+    """The name of the run folder of the model file ``path`` (a checkpoint's: the folder above
+    ``checkpoints``), by its absolute path: a model given relative to the current folder
+    ("model.zip", "checkpoints/x.zip") has a parent "." whose name is "" (it was named "ppo/").
+    A model in a filesystem root ("/model.zip", or a Windows drive's), whose folder has no name,
+    is named by its file."""
     folder = Path(os.path.abspath(path)).parent
-    run = folder.parent if folder.name == "checkpoints" else folder  # a checkpoint's run folder
-    return TrainedModel(model, algo, f"{algo}/{run.name}", path, stats, hp, order)
+    run = folder.parent if folder.name == "checkpoints" else folder
+    return run.name or path.stem
 
 
 def _read_run_file(model_path: Path, name: str) -> dict:

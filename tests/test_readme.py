@@ -123,3 +123,25 @@ def test_every_effect_is_listed_wherever_the_effects_are_listed():
                               ("maglev_gym.physics.effects", physics.effects.__doc__, EFFECT_NAMES)):
         missing = [name for name in names if f"``{name}``" not in doc]
         assert not missing, (where, missing)
+
+
+def test_every_place_the_effect_checklist_names_is_real():
+    """docs/architecture.md's "Adding an effect" names its places by their code names; each must
+    be defined where the code is (a renamed table would leave a contributor looking for it), and
+    the places a new state touches include the member record the env step carries it in
+    (``MEMBER_DTYPE``: it said only ``FullState`` and dynamics' tables, and that
+    ``envs/step.py`` does not change)."""
+    doc = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    section = doc[doc.index("## Adding an effect"):doc.index("\n## ", doc.index("## Adding an effect") + 1)]
+    # `NAME`, `module.NAME`, `Class.NAME`, `NAME[key]`, `NAME = ...`: the last dotted name
+    names = {re.split(r"[\[ =(]", m.split("::")[-1])[0].split(".")[-1] for m in re.findall(r"`([^`]+)`", section)}
+    names = {n for n in names if re.fullmatch(r"[A-Za-z_]\w+", n) and ("_" in n or n[0].isupper())}  # not `T`, `-F v`
+    sources = "\n".join(p.read_text(encoding="utf-8") for folder in ("maglev_gym", "agents", "tests", "benchmarks")
+                        for p in (ROOT / folder).rglob("*.py"))
+    # a def, a class, an assignment, a record dtype's field (("lag_on", "b1")) or a table's key ("i_e": 3)
+    found = re.findall(r'^\s*(?:def|class) (\w+)|^\s*(\w+)\s*(?::[^=\n]*)?=|\(\s*"(\w+)",\s*"[a-z]\d*"|"(\w+)":',
+                       sources, flags=re.M)
+    defined = {name for groups in found for name in groups if name}
+    assert len(names) > 30 and not sorted(names - defined), sorted(names - defined)
+    new_state = section[section.index("A new state also"):section.index("5. **Randomisation**")]
+    assert "MEMBER_DTYPE" in new_state and "envs/step.py" in new_state

@@ -431,6 +431,16 @@ def test_a_model_given_relative_or_without_zip_is_found_and_named_by_its_folder(
     assert policies.resolve("m v1.5").source == "m v1.5.zip"
 
 
+def test_a_model_in_a_filesystem_root_is_named_by_its_file():
+    """A model in a filesystem root ("/model.zip", a container's mount) has a folder without a
+    name: it was named "ppo/", as a model in the current folder was."""
+    from agents.loading import _run_name
+
+    assert _run_name(Path("/model.zip")) == "model"
+    assert _run_name(Path("/checkpoints/rl_model_8_steps.zip")) == "rl_model_8_steps"
+    assert _run_name(Path("/logs/ppo/MagLev-v0_1/checkpoints/rl_model_8_steps.zip")) == "MagLev-v0_1"
+
+
 def test_a_model_of_another_algorithm_is_named_not_taken_for_a2c(tmp_path, capsys, monkeypatch):
     """A DQN or TRPO model file (TRPO shares SB3's ActorCriticPolicy with PPO and A2C) was read
     as a2c: train.py said to continue it with --algo a2c, whose load then failed with a TypeError."""
