@@ -568,13 +568,16 @@ def electrical(p, x, v, u1, u2):
     J22 = p.L_leak2 + p.n2 * p.n2 * lam_i
     c1 = R1 * x.i + lam_z * v
     c2 = R2 * x.i2 + p.n2 * lam_z * v
-    if not (p.unipolar or p.effects & POWER_STAGE):
-        det = J11 * J22 - J12 * J12
-        return (J22 * (u1t - c1) - J12 * (u2t - c2)) / det, (J11 * (u2t - c2) - J12 * (u1t - c1)) / det, u1t, u2t, F
-    lo1, hi1 = _voltage_range(p, 0, u1, u2, x.i, x.i2, u1t)
-    lo2, hi2 = _voltage_range(p, 1, u1, u2, x.i, x.i2, u2t) if p.driven2 else (u2t, u2t)  # the eddy loop: shorted
-    di1, di2, u1t, u2t = _limited_currents(J11, J12, J22, c1, c2, lo1, hi1, lo2, hi2)
-    return di1, di2, u1t, u2t, F
+    if p.unipolar or p.effects & POWER_STAGE:
+        lo1, hi1 = _voltage_range(p, 0, u1, u2, x.i, x.i2, u1t)
+        lo2, hi2 = _voltage_range(p, 1, u1, u2, x.i, x.i2, u2t) if p.driven2 else (u2t, u2t)  # the eddy loop: shorted
+        # a range that is more than one voltage: a limit or the diode may hold that current (else,
+        # the usual case, each voltage is the drive's terminal voltage and the equations are solved as they stand)
+        if lo1 != hi1 or lo2 != hi2:
+            di1, di2, u1t, u2t = _limited_currents(J11, J12, J22, c1, c2, lo1, hi1, lo2, hi2)
+            return di1, di2, u1t, u2t, F
+    det = J11 * J22 - J12 * J12
+    return (J22 * (u1t - c1) - J12 * (u2t - c2)) / det, (J11 * (u2t - c2) - J12 * (u1t - c1)) / det, u1t, u2t, F
 
 
 @jit
