@@ -51,8 +51,11 @@ nominal design is stable over the whole grid.
 The controller is vectorised over ``N`` members: ``controller(obs)`` takes ``(N, obs_dim)``
 (or one ``(obs_dim,)`` observation) and returns ``(N, inputs)`` (or ``(inputs,)``) float32 duties
 (one per driven winding; in ``[w_min, 1]``, ``w_min = -1`` for a bipolar drive);
-``reset(mask)`` re-initialises the members whose episode restarted (after a SAME_STEP
-autoreset the observation is already the new episode's first one).
+``reset(mask)`` re-initialises the members whose episode restarted, on their next observation:
+under a SAME_STEP autoreset (``MagLevVectorEnv``'s default) the observation of the step that
+ends an episode is already the next one's first, so ``reset(terminated | truncated)`` after
+that step; under NEXT_STEP that observation is the old episode's last and the new first one
+comes a step later, so the mask of the step before (:meth:`LQRController.reset`).
 """
 
 from __future__ import annotations
@@ -141,20 +144,21 @@ class LQRDesign:
     closed_loop_poles: np.ndarray
 
 
-def _check_fields(name: str, value: Any, cls: type) -> Any:
+def _check_fields(name: str, value: Any, cls: type, defaults: Any = None) -> Any:
     """``value`` as a ``cls`` (:class:`LQRWeights` or :class:`ObserverNoise`) whose fields are
     all finite numbers > 0 (each is a scale or a standard deviation the design divides by or
     squares into a Riccati equation, where a 0 or a NaN fails far from its cause). ``None``
-    gives the defaults; a dict sets some of the fields (the rest default). The result is
-    hashable: the design cache keys on it."""
+    gives the defaults (``defaults``, a ``cls``, or else ``cls()``); a dict sets some of the
+    fields (the rest from the defaults). The result is hashable: the design cache keys on it."""
     fields = tuple(f.name for f in dataclasses.fields(cls))
+    defaults = cls() if defaults is None else defaults
     if value is None:
-        value = cls()
+        value = defaults
     elif isinstance(value, dict):
         unknown = [k for k in value if k not in fields]
         if unknown:
             raise ValueError(f"{name} has unknown field(s) {unknown}; valid: {list(fields)}")
-        value = cls(**value)
+        value = dataclasses.replace(defaults, **value)
     elif not isinstance(value, cls):
         raise TypeError(f"{name} must be a {cls.__name__}, a dict of its fields ({', '.join(fields)}) or None, got {value!r}")
     return cls(**{f: check_number(f"{name}.{f}", getattr(value, f), 0.0, lo_open=True) for f in fields})
@@ -506,6 +510,11 @@ class LQRController:
     def from_env(cls, env: Any, *, scheduled: bool = False, **kwargs: Any) -> LQRController:
         """Build from an env (single or batched) through its public API only.
 
+        ``kwargs`` as :class:`LQRController`'s, with the env's defaults: ``delay_steps`` and
+        ``w_min`` the resolved drive's, ``noise`` from the env's sensors (the gap's noise over
+        the nominal curve's slope, the current sensor's); a dict of ``noise`` fields sets those
+        over the env's (``noise={"accel": 3.0}`` keeps the env's measurement noise).
+
         Raises:
             TypeError: ``env`` is not a MagLev env (it lacks ``params``, ``dt``, ``sensor`` or
                 ``decode_obs``; an env id such as ``"MagLev-v0"`` is not an env).
@@ -521,6 +530,8 @@ class LQRController:
             kwargs["delay_steps"] = base.drive.delay_steps  # the resolved drive's (an ideal drive has none)
         if "noise" not in kwargs:
             kwargs["noise"] = _noise_from_env(base)
+        elif isinstance(kwargs["noise"], dict):  # some fields: the rest the env's, not the package's
+            kwargs["noise"] = _check_fields("noise", kwargs["noise"], ObserverNoise, _noise_from_env(base))
         if "w_min" not in kwargs:
             kwargs["w_min"] = base.drive.w_min
         return cls(base.params, base.dt, base.sensor, base.decode_obs, scheduled=scheduled, **kwargs)
@@ -536,7 +547,12 @@ class LQRController:
         self._rf = np.zeros((n, 2))  # filtered reference and its rate
 
     def reset(self, mask: Any = None) -> None:
-        """Re-initialise the members in ``mask`` (all when ``None``) on their next observation."""
+        """Re-initialise the members in ``mask`` (all when ``None``) on their next observation,
+        which must be their new episode's first: with a SAME_STEP autoreset pass the step's
+        ``terminated | truncated``; with NEXT_STEP (``autoreset_mode="NextStep"``) the previous
+        step's (the step after an episode's end ignores the action and returns the new first
+        observation). A mask one step early starts the observer from the old episode's last
+        reading and loses the ball."""
         if self._n is None:
             return
         if mask is None:
@@ -565,15 +581,16 @@ class LQRController:
     # ------------------------------------------------------------------ step
     def __call__(self, obs: Any) -> np.ndarray:
         obs = np.asarray(obs, dtype=float)
+        # (a 3-D batch or an empty one failed deep inside, as a reshape or an equilibrium error)
+        if obs.ndim not in (1, 2) or obs.ndim == 2 and obs.shape[0] == 0:
+            raise ValueError(f"observation must have shape (obs_dim,) or (N, obs_dim) with N >= 1, got shape {obs.shape}")
         if not np.isfinite(obs).all():
             raise ValueError(f"observation must be finite (no NaN or inf), got {obs!r}")
+        info = self.decode_obs(obs)  # (before the batch axis is added: its shape error names the caller's shape)
         single = obs.ndim == 1
-        if single:
-            obs = obs[None, :]
-        n = obs.shape[0]
+        n = 1 if single else obs.shape[0]
         if self._n != n:
             self._allocate(n)
-        info = self.decode_obs(obs)
         r = np.asarray(info["reference"], dtype=float).reshape(n)
         nu, nx = self.inputs, self._nx
         cur = np.asarray(info["current"], dtype=float).reshape(n, 1)

@@ -1,11 +1,13 @@
 """LQR baseline: design properties, and it holds the nominal plant on every preset."""
 
+import re
+
 import numpy as np
 import pytest
 import scipy.signal
 
 from agents.evaluation import Scenario, default_suite, run_scenario, select
-from agents.lqr import LQRController, LQRWeights, design, reachable_gaps, zoh
+from agents.lqr import LQRController, LQRWeights, ObserverNoise, design, reachable_gaps, zoh
 from maglev_gym import physics
 from maglev_gym.envs import MagLevEnv, MagLevVectorEnv
 
@@ -276,3 +278,98 @@ def test_a_design_whose_observer_diverges_is_refused_naming_the_period():
         design(p, 0.008, 0.5)
     with pytest.raises(ValueError, match=r"dt = 0\.4 s.*observer"):
         LQRController.from_env(MagLevEnv(randomize=False, control_period=0.4))
+
+
+def _dlqr_gain(p, gap, dt, weights, delay):
+    """python-control's gain on the design's model, built here from the public API: the
+    linearisation in duty, ZOH at ``dt`` (``control.sample_system``), the integral of the gap
+    error and ``delay`` periods of commands in flight, Bryson weights."""
+    import control
+
+    eq = physics.equilibrium(p, gap=gap)
+    ss = physics.linearize(p, eq, input="duty")
+    sysd = control.sample_system(control.ss(ss.A, ss.B, ss.C, ss.D), dt, method="zoh")
+    Ad, Bd = sysd.A, sysd.B
+    nx, m = Bd.shape
+    n = nx + 1 + delay * m
+    F, G = np.zeros((n, n)), np.zeros((n, m))
+    F[:nx, :nx] = Ad
+    F[nx, 0], F[nx, nx] = dt, 1.0  # xi_{k+1} = xi_k + dt (z_k - r)
+    if delay:
+        F[:nx, nx + 1 : nx + 1 + m] = Bd  # the oldest command in flight acts over this period
+        F[nx + 1 : n - m, nx + 1 + m :] = np.eye((delay - 1) * m)
+        G[n - m :] = np.eye(m)
+    else:
+        G[:nx] = Bd
+    currents = np.atleast_1d(eq.current)
+    q = ([weights.gap**-2, weights.velocity**-2] + [(weights.current_fraction * abs(i)) ** -2 for i in currents]
+         + [weights.integral**-2] + [0.0] * (delay * m))
+    K, _, _ = control.dlqr(F, G, np.diag(q), np.eye(m) / weights.duty**2)
+    return K
+
+
+@pytest.mark.parametrize("plant, dt, delay", [
+    ("mls", 0.001, 1),          # a period of one's own, a one-period delay
+    ("hafner", 0.002, 0),       # Hafner's bipolar rig
+    ("two-coil", 0.002, 1),     # two windings, two inputs in flight
+    ("data/uaq-levitador/rig.yaml", 0.01, 2),  # a preset file (a drive with a knee and an offset)
+])
+def test_the_gain_is_control_dlqrs_on_the_same_discretised_model(plant, dt, delay):
+    """docs/analysis.md: a user's own weights, period and delay give python-control's gain."""
+    p = physics.two_coil_preset("mls") if plant == "two-coil" else physics.preset(plant)
+    weights = LQRWeights(gap=0.8e-3, velocity=0.08, current_fraction=0.3, integral=2e-5, duty=0.25)
+    gap = float(p.z_nominal)
+    K = design(p, gap, dt, weights=weights, delay_steps=delay).K
+    np.testing.assert_allclose(K, _dlqr_gain(p, gap, dt, weights, delay), rtol=1e-10)
+
+
+def test_a_few_noise_fields_keep_the_envs_measurement_noise():
+    """from_env's observer noise comes from the env's sensors; a dict setting only the process
+    noise replaced the rig's measured 19 mA current and 13 um gap noise with the package's
+    6.5 mA and 27 um."""
+    env = MagLevEnv(preset="data/uaq-levitador/rig.yaml", randomize=False)
+    own = LQRController.from_env(env).noise
+    tweaked = LQRController.from_env(env, noise={"accel": 3.0}).noise
+    assert own.current == pytest.approx(0.019, rel=0.01)
+    assert tweaked == ObserverNoise(gap=own.gap, current=own.current, accel=3.0,
+                                    current_process=own.current_process, bias_rate=own.bias_rate)
+    with pytest.raises(ValueError, match=r"noise has unknown field\(s\) \['acel'\]"):
+        LQRController.from_env(env, noise={"acel": 3.0})
+    with pytest.raises(ValueError, match="noise.accel must be a finite real number > 0.0, got 0"):
+        LQRController.from_env(env, noise={"accel": 0})
+    # an ObserverNoise or None is taken as it is (None: the package's defaults)
+    assert LQRController.from_env(env, noise=None).noise == ObserverNoise()
+
+
+@pytest.mark.parametrize("shape", [(1, 3, 8), (0, 8), (3,), ()])
+def test_an_observation_of_the_wrong_shape_is_refused_naming_its_shape(shape):
+    """A 3-D batch failed as 'cannot reshape array of size 3 into shape (1,)', an empty one as
+    an equilibrium's 'gap holds no values', a short single one named the shape (1, 3)."""
+    env = MagLevEnv(randomize=False)
+    controller = LQRController.from_env(env)
+    with pytest.raises(ValueError, match=r"observation must .*got shape " + re.escape(str(shape))):
+        controller(np.zeros(shape, dtype=np.float32))
+
+
+def test_the_documented_reset_masks_for_both_autoreset_modes():
+    """reset(mask) must name the members whose next observation is a new episode's first: the
+    ending step's mask under SAME_STEP, the step before's under NEXT_STEP (the same mask a
+    step early started the observer from the old episode's last reading: every ball fell)."""
+    def falls(mode, late):
+        env = MagLevVectorEnv(num_envs=4, randomize=True, autoreset_mode=mode, episode_seconds=0.1)
+        controller = LQRController.from_env(env)
+        obs, _ = env.reset(seed=4)
+        before = np.zeros(4, dtype=bool)
+        terminations = 0
+        for _ in range(250):  # two restarts each
+            obs, _, terminated, truncated, _ = env.step(controller(obs))
+            terminations += int(terminated.sum())
+            ended = terminated | truncated
+            controller.reset(before if late else ended)
+            before = ended
+        env.close()
+        return terminations
+
+    assert falls("SameStep", late=False) == 0
+    assert falls("NextStep", late=True) == 0
+    assert falls("NextStep", late=False) > 0
