@@ -27,7 +27,7 @@ ranked in its own table, ``--scenarios`` picks scenarios of either set.
 
 Outputs in ``--out``: ``leaderboard.md`` (ranked summary table + per-scenario detail),
 ``leaderboard.csv`` (one row per entry and scenario, every metric, the scenario's preset,
-episodes and seed), ``results.json`` (with the code's version and commit),
+episodes and seed, the code's version), ``results.json`` (with the code's version and commit),
 ``step_response.png`` (every entry on the same reference step, nominal plant) and
 ``success_vs_deviation.png`` (success rate of the randomised scenario against the width of
 the plant randomisation: 0, 10, ... % up to the widest ranges the env accepts, 40 % on mls); the realistic set's tables in
@@ -234,6 +234,15 @@ def _fmt(x: Any, digits: int = 3) -> str:
     return str(x)
 
 
+def code_version(code: dict[str, Any]) -> str:
+    """The CSV's ``code`` cell of :func:`agents.runs.provenance`'s ``code``: the package's
+    version, then (in a git checkout) its commit's first 12 digits and ``+changes`` where the
+    tree had uncommitted ones, e.g. ``0.1.0 c5f5e2bec227``."""
+    commit = code.get("commit")
+    return (f"{code['maglev_gym']}" + (f" {commit[:12]}" if commit else "")
+            + ("+changes" if commit and code.get("uncommitted_changes") else ""))
+
+
 def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], out: Path, *,
                  preset: str, seconds: float | None = None, images: list[str] | None = None,
                  suite_name: str = "default") -> tuple[Path, Path]:
@@ -290,28 +299,35 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
         lines += ["", markdown_image(img)]
     (out / f"leaderboard{stem}.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
 
+    from agents.runs import provenance
+
+    made_by = provenance()  # the package version and git commit that made these figures
     with open(out / f"leaderboard{stem}.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         # each row's scenario as played (its preset, episodes and seed): what a merge of shards
         # must find equal for the rows to compare (docs/tuning.md)
         seeds = {s.name: s.seed for s in suite}
-        w.writerow(["rank", "entry", "kind", "score", "scenario", "preset", "episodes", "seed", *METRIC_NAMES, "error"])
+        # and the code that played it: another commit's physics or metrics give other figures
+        # under the same columns, which a merge could not tell apart otherwise
+        code = code_version(made_by)
+        w.writerow(["rank", "entry", "kind", "score", "scenario", "preset", "episodes", "seed", "code", *METRIC_NAMES,
+                    "error"])
         for k, r in enumerate(rows, 1):
             if r.error is not None:
-                w.writerow(["", r.name, r.kind, "", "", preset, 0, "", *([""] * len(METRIC_NAMES)), r.error])
+                w.writerow(["", r.name, r.kind, "", "", preset, 0, "", code, *([""] * len(METRIC_NAMES)), r.error])
                 continue
             for n in names:
                 s = r.summaries.get(n)
                 if s is None:
                     continue
-                w.writerow([k, r.name, r.kind, f"{r.score:.4f}", n, preset, s["episodes"], seeds.get(n, ""),
+                # the score in full (repr): rounded, close entries of two shards tie, and their merge ranks them
+                # in the shards' order, not by score
+                w.writerow([k, r.name, r.kind, repr(float(r.score)), n, preset, s["episodes"], seeds.get(n, ""), code,
                             *[f"{s[m]:.6g}" for m in METRIC_NAMES], ""])
-
-    from agents.runs import provenance
 
     payload = {
         "preset": preset,
-        "code": provenance(),  # the package version and git commit that made these figures
+        "code": made_by,
         "seconds": seconds,
         "scenarios": [dataclasses.asdict(s) for s in suite],
         "entries": [

@@ -11,6 +11,7 @@ import yaml
 
 from agents import leaderboard
 from agents.evaluation.metrics import suite_score
+from agents.runs import provenance
 
 
 def _strict_json(path):
@@ -376,6 +377,38 @@ def test_the_documented_shard_merge_refuses_shards_played_otherwise(tmp_path):
     refused = subprocess.run([sys.executable, "-", str(shards["a"]), str(shards["c"])], input=merge, text=True,
                              capture_output=True)
     assert refused.returncode != 0 and "shards played hold otherwise" in refused.stderr
+    # an entry in two shards (two machines' runs of one name, a built-in on both) was merged
+    # into twice its rows, ranked twice under one name
+    dup = tmp_path / "d" / "leaderboard.csv"
+    assert leaderboard.main(["--entries", "lqr", "--scenarios", "hold", "--episodes", "2", "--out",
+                             str(dup.parent), "--no-plots", "--no-progress"]) == 0
+    twice = subprocess.run([sys.executable, "-", str(shards["a"]), str(dup)], input=merge, text=True,
+                           capture_output=True)
+    assert twice.returncode != 0 and f"lqr is in {shards['a']} and {dup}" in twice.stderr
+    # a shard of other code (another commit's physics or metrics) is refused: the CSV says which
+    rows_b = list(csv.DictReader(open(shards["b"])))
+    assert {r["code"] for r in rows_b} == {leaderboard.code_version(provenance())}
+    other = tmp_path / "other_code.csv"
+    with open(other, "w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, list(rows_b[0]))
+        w.writeheader()
+        w.writerows({**r, "code": "0.0.9 0123456789ab"} for r in rows_b)
+    refused = subprocess.run([sys.executable, "-", str(shards["a"]), str(other)], input=merge, text=True,
+                             capture_output=True)
+    assert refused.returncode != 0 and "shards played hold otherwise" in refused.stderr
+
+
+def test_the_csv_score_is_the_score_in_full(tmp_path):
+    """The CSV's score was rounded to 4 decimals: two shards' entries closer than that tied, and
+    the documented merge ranked them in the shards' order, not as one run of both ranks them."""
+    out = tmp_path / "one"
+    assert leaderboard.main(["--entries", "lqr", "--scenarios", "hold", "--episodes", "2", "--out", str(out),
+                             "--no-plots", "--no-progress"]) == 0
+    [entry] = json.loads((out / "results.json").read_text(encoding="utf-8"))["entries"]
+    assert {float(r["score"]) for r in csv.DictReader(open(out / "leaderboard.csv"))} == {entry["score"]}
+    assert leaderboard.code_version({"maglev_gym": "0.1.0", "commit": None, "uncommitted_changes": None}) == "0.1.0"
+    assert leaderboard.code_version({"maglev_gym": "0.1.0", "commit": "c5f5e2bec227bfb7", "uncommitted_changes": True}) \
+        == "0.1.0 c5f5e2bec227+changes"
 
 
 def test_the_realistic_set_leaves_out_what_the_plant_cannot_carry():
