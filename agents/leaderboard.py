@@ -26,8 +26,9 @@ and ``realistic`` (``realistic_suite``: the rig's effects, docs/effects.md); eac
 ranked in its own table, ``--scenarios`` picks scenarios of either set.
 
 Outputs in ``--out``: ``leaderboard.md`` (ranked summary table + per-scenario detail),
-``leaderboard.csv`` (one row per entry and scenario, every metric, the scenario's preset,
-episodes and seed, the code's version), ``results.json`` (with the code's version and commit),
+``leaderboard.csv`` (one row per entry and scenario, every metric, the scenario's preset (a
+preset file's path as given, and ``preset_sha256``, its content's digest), episodes and seed,
+the code's version), ``results.json`` (with the code's version and commit, ``preset_sha256``),
 ``step_response.png`` (every entry on the same reference step, nominal plant) and
 ``success_vs_deviation.png`` (success rate of the randomised scenario against the width of
 the plant randomisation: 0, 10, ... % up to the widest ranges the env accepts, 40 % on mls); the realistic set's tables in
@@ -71,7 +72,7 @@ from maglev_gym.outputs import (
     markdown_image,
     write_folder,
 )
-from maglev_gym.physics.preset_file import same_preset
+from maglev_gym.physics.preset_file import preset_digest, same_preset
 
 __all__ = ["discover_entries", "main", "ranked", "write_tables"]
 
@@ -310,11 +311,13 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
         # and the code that played it: another commit's physics or metrics give other figures
         # under the same columns, which a merge could not tell apart otherwise
         code = code_version(made_by)
-        w.writerow(["rank", "entry", "kind", "score", "scenario", "preset", "episodes", "seed", "code", *METRIC_NAMES,
-                    "error"])
+        # a preset file's content (its path is as typed: one name on two machines may be two rigs)
+        digest = preset_digest(preset)
+        w.writerow(["rank", "entry", "kind", "score", "scenario", "preset", "preset_sha256", "episodes", "seed", "code",
+                    *METRIC_NAMES, "error"])
         for k, r in enumerate(rows, 1):
             if r.error is not None:
-                w.writerow(["", r.name, r.kind, "", "", preset, 0, "", code, *([""] * len(METRIC_NAMES)), r.error])
+                w.writerow(["", r.name, r.kind, "", "", preset, digest, 0, "", code, *([""] * len(METRIC_NAMES)), r.error])
                 continue
             for n in names:
                 s = r.summaries.get(n)
@@ -322,11 +325,12 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
                     continue
                 # the score in full (repr): rounded, close entries of two shards tie, and their merge ranks them
                 # in the shards' order, not by score
-                w.writerow([k, r.name, r.kind, repr(float(r.score)), n, preset, s["episodes"], seeds.get(n, ""), code,
+                w.writerow([k, r.name, r.kind, repr(float(r.score)), n, preset, digest, s["episodes"], seeds.get(n, ""), code,
                             *[f"{s[m]:.6g}" for m in METRIC_NAMES], ""])
 
     payload = {
         "preset": preset,
+        "preset_sha256": digest,
         "code": made_by,
         "seconds": seconds,
         "scenarios": [dataclasses.asdict(s) for s in suite],

@@ -910,3 +910,15 @@ def test_the_drawn_reference_and_start_offset_scale_with_the_travel(preset: str)
     assert np.all(info["state"][:, 1] == 0.0)
     _, nominal = MagLevEnv(preset=preset, randomize=False).reset(seed=0)
     assert nominal["reference"] == float(venv.params.z_nominal) == nominal["state"][0] and nominal["state"][1] == 0.0
+
+
+def test_an_unholdable_reference_advises_a_smaller_gap() -> None:
+    """The error advised "a larger reference gap": every law's force falls with the gap, so a
+    farther ball needs more duty, and a larger gap needs more than the one refused."""
+    from maglev_gym.envs.config import UnholdableError
+
+    with pytest.raises(UnholdableError, match="or a smaller reference gap") as err:
+        gym.make("MagLev-v0", preset="mls", randomization={"mass": 0.6, "resistance": 0.6, "supply": 0.6})
+    gap = float(str(err.value).split("reference gap ")[1].split(" m")[0])
+    nominal = physics.preset("mls")
+    assert physics.equilibrium(nominal, gap=0.5 * gap).duty < physics.equilibrium(nominal, gap=gap).duty

@@ -398,6 +398,49 @@ def test_the_documented_shard_merge_refuses_shards_played_otherwise(tmp_path):
     assert refused.returncode != 0 and "shards played hold otherwise" in refused.stderr
 
 
+def test_the_documented_shard_merge_compares_a_preset_file_by_its_content(tmp_path, monkeypatch):
+    """The CSV recorded a preset file by its path as typed: two machines' ``rig.yaml`` of two
+    rigs merged as one preset, and ``rig.yaml`` and ``./rig.yaml`` (one file) were refused. It
+    records the file's content digest beside the path, and the merge compares that."""
+    import re
+    import subprocess
+    import sys
+
+    from agents.evaluation import scenarios
+    from agents.evaluation.compare import EntryResult
+    from maglev_gym.physics.preset_file import preset_digest
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "tuning.md").read_text(encoding="utf-8")
+    [merge] = re.findall(r"<<'EOF'\n(.*?)\nEOF\n", text, flags=re.S)
+    rig = (Path(__file__).resolve().parents[1] / "data" / "uaq-levitador" / "rig.yaml").read_text(encoding="utf-8")
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    (tmp_path / "a" / "rig.yaml").write_text(rig, encoding="utf-8")
+    (tmp_path / "b" / "rig.yaml").write_text(rig.replace("m: 0.018", "m: 0.019"), encoding="utf-8")
+    suite = scenarios.select(scenarios.default_suite(), ["hold"])
+    summary = {"success_rate": 1.0, "rms_mm": 0.1, "rms_steady_mm": 0.1, "settling_time_s": 0.1, "settled_fraction": 1.0,
+               "overshoot_pct": 0.0, "chatter": 0.0, "power_w": 1.0, "episodes": 16}
+
+    def shard(folder, entry, preset):  # a shard played in ``folder`` (its machine) with --preset ``preset``
+        monkeypatch.chdir(tmp_path / folder)
+        out = tmp_path / folder / entry
+        leaderboard.write_tables([EntryResult(entry, "builtin", entry, summaries={"hold": summary})], suite, out,
+                                 preset=preset)
+        return str(out / "leaderboard.csv")
+
+    one, spelt_otherwise = shard("a", "lqr", "rig.yaml"), shard("a", "constant", "./rig.yaml")
+    other_rig = shard("b", "random", "rig.yaml")
+    [row] = csv.DictReader(open(one))
+    assert row["preset"] == "rig.yaml" and row["preset_sha256"] == preset_digest(tmp_path / "a" / "rig.yaml")
+    assert len(row["preset_sha256"]) == 12 and preset_digest("mls") == ""
+    assert json.loads((Path(one).parent / "results.json").read_text(encoding="utf-8"))["preset_sha256"] \
+        == row["preset_sha256"]
+    merged = subprocess.run([sys.executable, "-", one, spelt_otherwise], input=merge, text=True, capture_output=True)
+    assert merged.returncode == 0, merged.stderr
+    refused = subprocess.run([sys.executable, "-", one, other_rig], input=merge, text=True, capture_output=True)
+    assert refused.returncode != 0 and "shards played hold otherwise" in refused.stderr
+
+
 def test_the_csv_score_is_the_score_in_full(tmp_path):
     """The CSV's score was rounded to 4 decimals: two shards' entries closer than that tied, and
     the documented merge ranked them in the shards' order, not as one run of both ranks them."""

@@ -483,5 +483,6 @@ def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: Ma
             f"R={worst.R:.4g} ohm, E={worst.E:.4g} V, {worst.magnetics}) needs "
             f"{need} to hold the reference gap {gap:g} m: an unreachable equilibrium. "
             f"Allowed: randomization ranges {ranges if cfg.randomize else '(randomize=False)'} narrow enough, "
-            f"or a larger reference gap, so that every sampled plant holds it with duty <= 1"
+            # a smaller gap: every law's force falls with the gap, so a farther ball needs more current
+            f"or a smaller reference gap, so that every sampled plant holds it with duty <= 1"
         )

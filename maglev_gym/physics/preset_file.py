@@ -57,6 +57,7 @@ from .params import GRAVITY, PlantParams
 
 __all__ = [
     "same_preset",
+    "preset_digest",
     "FORMAT_VERSION",
     "LAW_CLASSES",
     "SCALE_LIMITS",
@@ -112,6 +113,20 @@ def same_preset(a: Any, b: Any) -> bool:
     if is_preset_path(a) and is_preset_path(b):
         return Path(a).resolve() == Path(b).resolve()
     return a == b
+
+
+def preset_digest(name: Any) -> str:
+    """What identifies a preset file's content: the first 12 hex digits of its bytes' SHA-256
+    (``""`` for a preset name). Its path does not: two machines' ``rig.yaml`` may hold two rigs,
+    and ``rig.yaml`` and ``./rig.yaml`` one; a leaderboard's shards compare this."""
+    if not is_preset_path(name):
+        return ""
+    import hashlib
+
+    try:
+        return hashlib.sha256(Path(name).read_bytes()).hexdigest()[:12]
+    except OSError as err:
+        raise ValueError(f"preset file {os.fspath(name)!r} cannot be read: {err}") from None
 
 
 def read_preset_file(path: str | os.PathLike[str]) -> PresetFile:
