@@ -246,10 +246,15 @@ def code_version(code: dict[str, Any]) -> str:
 
 def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], out: Path, *,
                  preset: str, seconds: float | None = None, images: list[str] | None = None,
-                 suite_name: str = "default") -> tuple[Path, Path]:
+                 suite_name: str = "default", preset_sha256: str | None = None) -> tuple[Path, Path]:
     """``leaderboard.md``, ``leaderboard.csv`` and ``results.json`` in ``out`` (another
     scenario set than ``default``: ``leaderboard-<set>.md``, ``.csv``, ``results-<set>.json``);
-    returns the table files' paths."""
+    returns the table files' paths. ``preset_sha256``: the preset file's
+    :func:`~maglev_gym.physics.preset_file.preset_digest` as the evaluation read it (``None``:
+    the file's now, relative to the current folder)."""
+    # the digest of the file the entries played (main takes it before evaluating): the file as it
+    # is now may have changed, moved or gone since, and an unreadable one here lost the whole run
+    digest = preset_digest(preset) if preset_sha256 is None else preset_sha256
     out.mkdir(parents=True, exist_ok=True)
     rows = ranked(results)
     names = [s.name for s in suite]
@@ -311,8 +316,7 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
         # and the code that played it: another commit's physics or metrics give other figures
         # under the same columns, which a merge could not tell apart otherwise
         code = code_version(made_by)
-        # a preset file's content (its path is as typed: one name on two machines may be two rigs)
-        digest = preset_digest(preset)
+        # a preset file's content (``digest``; its path is as typed: one name on two machines may be two rigs)
         w.writerow(["rank", "entry", "kind", "score", "scenario", "preset", "preset_sha256", "episodes", "seed", "code",
                     *METRIC_NAMES, "error"])
         for k, r in enumerate(rows, 1):
@@ -514,9 +518,13 @@ def main(argv: list[str] | None = None) -> int:
     from maglev_gym import physics
     from maglev_gym.physics.preset_file import is_preset_path
 
+    digest = ""
     if is_preset_path(args.preset):
         try:
             physics.preset(args.preset)
+            # the file's content as the entries play it: write_tables records this, not the file
+            # as it is after the evaluation (edited, moved or removed meanwhile)
+            digest = preset_digest(args.preset)
         except (OSError, ValueError, TypeError) as exc:
             parser.fail(f"--preset: {exc}")
     elif args.preset not in physics.preset_names():
@@ -557,7 +565,7 @@ def main(argv: list[str] | None = None) -> int:
             images = ([] if args.no_plots or name != "default" else
                       write_plots(results, args.preset, args.sweep_episodes, staging, progress))
             md, table = write_tables(results, suite, staging, preset=args.preset, seconds=seconds, images=images,
-                                     suite_name=name)
+                                     suite_name=name, preset_sha256=digest)
             tag = "" if name == "default" else f"[{name}] "
             for r in ranked(results):
                 status = f"score {r.score:7.2f}" if r.error is None else f"ERROR {r.error}"

@@ -441,6 +441,30 @@ def test_the_documented_shard_merge_compares_a_preset_file_by_its_content(tmp_pa
     assert refused.returncode != 0 and "shards played hold otherwise" in refused.stderr
 
 
+def test_the_preset_digest_is_the_files_as_the_entries_played_it(tmp_path, monkeypatch):
+    """write_tables read the preset file again after the whole evaluation: a file removed
+    meanwhile (a temporary rig.yaml, a checkout switched) lost every result to 'preset file
+    ... cannot be read', and one edited meanwhile was recorded by its new content."""
+    from maglev_gym.physics.preset_file import preset_digest
+
+    rig = tmp_path / "rig.yaml"
+    rig.write_bytes((Path(__file__).resolve().parents[1] / "data" / "uaq-levitador" / "rig.yaml").read_bytes())
+    played = preset_digest(rig)
+    evaluate = leaderboard.evaluate_entries
+
+    def evaluate_then_remove(*args, **kwargs):
+        results = evaluate(*args, **kwargs)
+        rig.unlink()
+        return results
+
+    monkeypatch.setattr(leaderboard, "evaluate_entries", evaluate_then_remove)
+    out = tmp_path / "board"
+    assert leaderboard.main(["--entries", "constant", "--scenarios", "hold", "--episodes", "1", "--preset", str(rig),
+                             "--out", str(out), "--no-plots", "--no-progress"]) == 0
+    assert {r["preset_sha256"] for r in csv.DictReader(open(out / "leaderboard.csv"))} == {played}
+    assert json.loads((out / "results.json").read_text(encoding="utf-8"))["preset_sha256"] == played
+
+
 def test_the_csv_score_is_the_score_in_full(tmp_path):
     """The CSV's score was rounded to 4 decimals: two shards' entries closer than that tied, and
     the documented merge ranked them in the shards' order, not as one run of both ranks them."""
