@@ -513,7 +513,8 @@ class LQRController:
         ``kwargs`` as :class:`LQRController`'s, with the env's defaults: ``delay_steps`` and
         ``w_min`` the resolved drive's, ``noise`` from the env's sensors (the gap's noise over
         the nominal curve's slope, the current sensor's); a dict of ``noise`` fields sets those
-        over the env's (``noise={"accel": 3.0}`` keeps the env's measurement noise).
+        over the env's (``noise={"accel": 3.0}`` keeps the env's measurement noise); an explicit
+        ``noise=None`` is :class:`ObserverNoise`'s defaults, not the env's.
 
         Raises:
             TypeError: ``env`` is not a MagLev env (it lacks ``params``, ``dt``, ``sensor`` or
