@@ -61,7 +61,7 @@ from agents.cli import ArgumentParser, integer, positive_integer
 from agents.evaluation import policies, scenarios
 from agents.evaluation.compare import EntryResult, evaluate_entries
 from agents.evaluation.metrics import METRIC_NAMES, success_percent
-from agents.runs import run_model_file
+from agents.runs import model_file, run_model_file
 from agents.serialization import write_json
 from maglev_gym.checks import unwritable_reason
 from maglev_gym.envs.config import MagLevConfig
@@ -94,9 +94,9 @@ def _entry_key(name: str, spec: Any) -> str:
                 return str(run_model_file(path).resolve())
             except ValueError:
                 return str(path.resolve())
-        for candidate in (path, path.with_name(path.name + ".zip")):
-            if candidate.is_file():
-                return str(candidate.resolve())
+        found = model_file(path)
+        if found is not None:
+            return str(found.resolve())
         if isinstance(spec, str):
             return spec
     return f"entry:{name}"
@@ -208,8 +208,7 @@ def named_entry(entry: str, preset: str) -> tuple[str, Any]:
     if run.env_id != "MagLev-v0":
         raise ValueError(f"{entry} is a {run.env_id} run: the leaderboard ranks MagLev-v0 runs (the harness plays "
                          f"{run.env_id}'s suites: agents.evaluation.compare_with_baselines(..., env_id={run.env_id!r}))")
-    model = Path(run.model_path) if path.is_dir() else next(
-        (m for m in (path, path.with_name(path.name + ".zip")) if m.is_file()), None)  # SB3 names models without .zip
+    model = Path(run.model_path) if path.is_dir() else model_file(path)
     if model is None:
         return entry, entry  # not there: the entry's own error says so
     name = run_entry_name(run, preset, model)

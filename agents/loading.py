@@ -27,7 +27,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from agents.algorithms import ALGOS, get_algo_class, model_file_algo
 from agents.hyperparameters import Hyperparams
-from agents.runs import run_file_paths, statistics_for
+from agents.runs import model_file, run_file_paths, statistics_for
 from agents.wrappers import WRAPPERS, wrap, wrapper_order
 
 __all__ = ["ModelPolicy", "ObservationFeed", "TrainedModel", "load_model"]
@@ -200,11 +200,10 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
     path = Path(model_path)
     if path.is_dir():
         raise ValueError(f"{path} is a folder; give the model file (e.g. {path}/<env_id>.zip)")
-    if not path.is_file() and path.with_name(path.name + ".zip").is_file():
-        # SB3's convention, the path without .zip (with_suffix would cut a name's own dot: "m v1.5")
-        path = path.with_name(path.name + ".zip")
-    if not path.is_file():
+    found = model_file(path)  # the file, or SB3's convention: the path without .zip
+    if found is None:
         raise ValueError(f"model file not found: {path}")
+    path = found
     args = _read_run_file(path, "args.yml")
     algo = args.get("algo") if args.get("algo") in ALGOS else model_file_algo(path)
     config = next((entry for entry in _read_run_file(path, "config.yml").values() if isinstance(entry, dict)), None)

@@ -33,6 +33,7 @@ __all__ = [
     "run_config",
     "run_files",
     "run_at",
+    "model_file",
     "run_model_file",
     "statistics_for",
 ]
@@ -155,6 +156,14 @@ def _checkpoint_file(model_path: Path, kind: str) -> list[Path]:
     ``CheckpointCallback`` names what it saves with it so), ``[]`` for another model file."""
     m = re.match(r"^(.*)_(\d+)_steps$", model_path.stem)
     return [model_path.parent / f"{m.group(1)}_{kind}_{m.group(2)}_steps.pkl"] if m else []
+
+
+def model_file(path: str | Path) -> Path | None:
+    """The SB3 model file ``path`` names: the file itself, or by SB3's convention the path
+    without ``.zip`` (``path`` + ``.zip``; not ``with_suffix``, which would cut a name's own dot:
+    ``m v1.5``); ``None`` when neither is a file."""
+    path = Path(path)
+    return next((m for m in (path, path.with_name(path.name + ".zip")) if m.is_file()), None)
 
 
 def run_model_file(folder: str | Path) -> Path:

@@ -199,17 +199,17 @@ def resolve(entry: Any, name: str | None = None) -> PolicyEntry:
         if s in BUILTINS:
             return BUILTINS[s]
         p = Path(s)
-        if p.is_dir():  # a run folder: the model train.py's final evaluation chose
-            from agents.runs import run_model_file
+        from agents.runs import model_file, run_model_file
 
+        if p.is_dir():  # a run folder: the model train.py's final evaluation chose
             p = run_model_file(p)
-        zipped = p.with_name(p.name + ".zip")  # not with_suffix: it would cut a name's own dot ("m v1.5")
-        if p.suffix == ".zip" or p.is_file() or zipped.is_file():
-            if not p.is_file() and not zipped.is_file():
+        found = model_file(p)
+        if p.suffix == ".zip" or found is not None:
+            if found is None:
                 raise ValueError(f"model file not found: {p}")
             # SB3's convention, the path without .zip, named as the file itself: the run's files
             # beside it (args.yml: the env settings it was trained with) are found from that
-            p = p if p.is_file() else zipped
+            p = found
             model_file_algo(p)  # a readable SB3 model file (no torch)
             return sb3_entry(p, name)
         if _FACTORY_NAME.fullmatch(s):
