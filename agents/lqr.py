@@ -191,12 +191,17 @@ def _riccati(F: np.ndarray, G: np.ndarray, Q: np.ndarray, R: np.ndarray, A: np.n
     try:
         return scipy.linalg.solve_discrete_are(F, G, Q, R)
     except (np.linalg.LinAlgError, ValueError):
-        rate = float(np.max(np.linalg.eigvals(A).real))
         raise ValueError(
-            f"no LQR design for the control period dt = {dt:g} s: the plant's unstable pole ({rate:.4g} 1/s) grows by "
-            f"exp(lambda dt) = {math.exp(min(rate * dt, 700.0)):.3g} in one period, beyond what the Riccati solver "
+            f"no LQR design for the control period dt = {dt:g} s: {_pole_growth(A, dt)}, beyond what the Riccati solver "
             f"resolves; allowed: a shorter period"
         ) from None
+
+
+def _pole_growth(A: np.ndarray, dt: float) -> str:
+    """What the design's refusals say of a long period: how much the plant's unstable pole
+    (``A``'s largest real part) grows in one period ``dt``."""
+    rate = float(np.max(np.linalg.eigvals(A).real))
+    return f"the plant's unstable pole ({rate:.4g} 1/s) grows by exp(lambda dt) = {math.exp(min(rate * dt, 700.0)):.3g} in one period"
 
 
 def design(
@@ -284,11 +289,9 @@ def design(
     observer_poles = np.linalg.eigvals((np.eye(no) - M @ Co) @ Ao)
     for what, radius in (("regulator", np.max(np.abs(poles))), ("observer", np.max(np.abs(observer_poles)))):
         if not (radius < 1.0):  # (a NaN too)
-            rate = float(np.max(np.linalg.eigvals(A).real))
             raise ValueError(
                 f"no stable LQR design for the control period dt = {dt:g} s at the gap {gap:g} m: the {what}'s "
-                f"largest pole has |z| = {radius:.4g} (a stable loop needs < 1); the plant's unstable pole "
-                f"({rate:.4g} 1/s) grows by {math.exp(min(rate * dt, 700.0)):.3g} in one period; allowed: a shorter period"
+                f"largest pole has |z| = {radius:.4g} (a stable loop needs < 1); {_pole_growth(A, dt)}; allowed: a shorter period"
             )
     return LQRDesign(
         gap=float(gap),

@@ -304,14 +304,22 @@ def equilibrium(
     )
 
 
-def _operating_value(name: str, value: Any, p: PlantParams) -> np.ndarray:
-    """:func:`equilibrium`'s ``gap``, ``voltage`` or ``duty`` as a finite array: one value, or
-    ``(N,)`` (one per point; a batch's ``N`` members), else an error naming it (an empty one
-    too: the check of the points inside named a state x and a voltage u the caller never gave)."""
+def _given_values(name: str, value: Any) -> np.ndarray:
+    """An operating value of :func:`equilibrium` as a finite, non-empty array, else an error
+    naming it (an empty one: the check of the points inside named a state x and a voltage u the
+    caller never gave)."""
     arr = check_finite(name, value)
-    members = (p.batch_size,) if p.batch_size else ()
     if arr.size == 0:
         raise ValueError(f"{name} holds no values (shape {arr.shape}); allowed: at least one value")
+    return arr
+
+
+def _operating_value(name: str, value: Any, p: PlantParams) -> np.ndarray:
+    """:func:`equilibrium`'s ``gap``, ``voltage`` or ``duty`` as a finite array: one value, or
+    ``(N,)`` (one per point; a batch's ``N`` members), else an error naming it
+    (:func:`_given_values`)."""
+    arr = _given_values(name, value)
+    members = (p.batch_size,) if p.batch_size else ()
     try:
         np.broadcast_shapes(arr.shape, members)
         ok = arr.ndim <= 1
@@ -342,9 +350,7 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
         raise ValueError(f"gap {gap!r} m is outside the gap range (0, z_max={p.z_max!r}] m")
     _check_outside_clamp(p, z)
     batch = (p.batch_size,) if p.batch_size else ()
-    d2 = None if duty2 is None else check_finite("duty2", duty2)
-    if d2 is not None and d2.size == 0:
-        raise ValueError(f"duty2 holds no values (shape {d2.shape}); allowed: at least one value")
+    d2 = None if duty2 is None else _given_values("duty2", duty2)
     if d2 is not None:
         w2_min = lowest_duty(p.bipolar)
         if np.any((d2 < w2_min) | (d2 > 1.0)):
