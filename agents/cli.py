@@ -8,10 +8,11 @@ env or model exists.
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Callable
 from typing import NoReturn
 
-__all__ = ["ArgumentParser", "DefaultsHelpFormatter", "integer", "positive_integer"]
+__all__ = ["ArgumentParser", "DefaultsHelpFormatter", "integer", "line_buffered_stdout", "positive_integer"]
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -57,3 +58,10 @@ def integer(allowed: str, ok: Callable[[int], bool]) -> Callable[[str], int]:
 
 #: The argparse ``type`` of a count: an integer >= 1.
 positive_integer = integer("a positive integer", lambda n: n >= 1)
+
+
+def line_buffered_stdout() -> None:
+    """Each line printed reaches stdout as it is written, through a pipe (``| tee``) too, as on
+    a terminal: a benchmark's rows as they are measured (where stdout can be reconfigured)."""
+    if hasattr(sys.stdout, "reconfigure"):
+        sys.stdout.reconfigure(line_buffering=True)

@@ -31,7 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 import maglev_gym  # noqa: F401  (registers MagLev-v0)
-from agents.cli import ArgumentParser, DefaultsHelpFormatter, integer
+from agents.cli import ArgumentParser, DefaultsHelpFormatter, integer, line_buffered_stdout
 
 
 def single_rate(env_id: str, steps: int, **kwargs) -> float:  # noqa: ANN003
@@ -86,8 +86,7 @@ def paired_medians(f, g, repeats: int) -> tuple[float, float]:  # noqa: ANN001
 
 
 def main() -> None:
-    if hasattr(sys.stdout, "reconfigure"):  # each row as it is measured, through a pipe (| tee) too
-        sys.stdout.reconfigure(line_buffering=True)
+    line_buffered_stdout()  # each row as it is measured, through a pipe (| tee) too
     ap = ArgumentParser(description=__doc__.splitlines()[0], formatter_class=DefaultsHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="3 repeats of 10 000 steps (default 5 of 30 000), half the vector steps")
     ap.add_argument("--sizes", type=integer("a batch size >= 1", lambda n: n >= 1), nargs="+", default=[1, 16, 256, 4096], help="batch sizes of the vector rows")

@@ -31,7 +31,7 @@ import torch as th  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 
-from agents.cli import ArgumentParser, positive_integer  # noqa: E402
+from agents.cli import ArgumentParser, line_buffered_stdout, positive_integer  # noqa: E402
 from agents.hyperparameters import Hyperparams, load_entry  # noqa: E402
 from agents.vec_env import ensure_registered, make_vec_env_for_sb3  # noqa: E402
 from agents.wrappers import wrap, wrapper_order  # noqa: E402
@@ -96,8 +96,7 @@ def measure(hp: Hyperparams, n_envs: int, rollouts: int, repeats: int, label: st
 
 
 def main(argv=None) -> int:
-    if hasattr(sys.stdout, "reconfigure"):  # each row as it is measured, through a pipe (| tee) too
-        sys.stdout.reconfigure(line_buffering=True)
+    line_buffered_stdout()  # each row as it is measured, through a pipe (| tee) too
     ap = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--configs", nargs="+", default=["shipped", "many-envs"], choices=["shipped", "many-envs"],
                     help="PPO settings timed: the shipped ppo.yml, or many members (module docstring)")
