@@ -354,9 +354,10 @@ class EpisodePool:
     references)`` (``into``: ``block`` zeroed records of ``dtype`` to fill, as
     :func:`sample_episodes` does), handed out in order.
 
-    The first draw after :meth:`clear` draws ``block`` episodes, later ones ``refill``
-    (default ``block``): a reset stays quick, and a long run spreads the sampler's fixed cost
-    per call, whatever its size, over more episodes.
+    The first draw after :meth:`clear` draws ``block`` episodes, each later one twice the
+    last, up to ``refill`` (default ``block``): a reset stays quick, a short run draws at most
+    about twice the episodes it plays, and a long run spreads the
+    sampler's fixed cost per call, whatever its size, over ``refill`` episodes.
     :meth:`take` gives the next ``k`` episodes (copies, for a reset); the batched env's
     autoreset reads :attr:`episodes` and :attr:`references` from :attr:`cursor` on, in the
     compiled step, until they run out; :meth:`reserve` then refills. Either way the pool
@@ -378,6 +379,7 @@ class EpisodePool:
         self.episodes: np.ndarray | None = None
         self.references: np.ndarray | None = None
         self.cursor[0] = 0
+        self._next_block = self.block  # the next draw's size; doubles up to refill
 
     def left(self) -> int:
         """How many drawn episodes the pool still holds."""
@@ -387,7 +389,8 @@ class EpisodePool:
         """Draw blocks until at least ``k`` episodes are left."""
         while self.left() < k:
             left, j = self.left(), int(self.cursor[0])
-            block = self.block if self.episodes is None else self.refill
+            block = self._next_block
+            self._next_block = min(2 * block, self.refill) if self.refill > block else self.refill
             # what is left first, the new block drawn straight into the buffer behind it; a
             # buffer used up is zeroed and drawn into again (a new one's pages fault on first
             # touch)

@@ -820,6 +820,26 @@ def test_episode_pool_hands_out_each_drawn_episode_once_in_order():
     assert calls == [5, 4, 4] and pool.left() == 2
 
 
+def test_episode_pool_blocks_double_up_to_the_refill_size_and_start_again_after_clear():
+    """A short run draws few episodes it never plays; a long one draws ``refill`` at a time."""
+    from maglev_gym.randomization import EpisodePool
+
+    calls = []
+
+    def draw(rng, n, into):
+        calls.append(n)
+        return into, np.zeros((n, 1))
+
+    pool = EpisodePool(draw, np.dtype([("id", np.int64)]), block=2, refill=8)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        pool.take(rng, 1)
+    assert calls == [2, 4, 8, 8, 8]
+    pool.clear()
+    pool.take(rng, 3)
+    assert calls[5:] == [2, 4]
+
+
 def test_closing_an_env_whose_init_raised_early_is_quiet() -> None:
     """Gymnasium < 1.3's ``VectorEnv.__del__`` calls ``close()`` on an env whose ``__init__``
     raised before any of its attributes were set (a bad keyword argument)."""

@@ -80,7 +80,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
 
     Randomness: one generator (``reset(seed=...)``). Members' episodes come from the shared
     sampler through an episode pool (``max(256, N)`` episodes drawn after ``reset(seed=...)``
-    empties it, ``max(4096, N)`` at each refill, fewer for a steps profile of more than 256
+    empties it, twice the last block at each refill up to ``max(4096, N)``, fewer for a steps profile of more than 256
     segments: :data:`~maglev_gym.envs.core.BLOCK_REFERENCES`; handed out in order: ``N`` at a reset, ``k``
     at an autoreset of ``k`` members), each with the seed of its own noise generator (:mod:`maglev_gym.rng`), so
     with ``num_envs=1`` the trajectory equals the single env's for the same seed and actions.
