@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .. import physics
-from .._jit import records
+from .._jit import compiled_for, records
 from ..checks import check_real_array
 from ..drive import PWMDrive
 from ..randomization import EpisodePool, sample_episodes, start_state
@@ -73,8 +73,9 @@ ERROR_OBS_RANGE = 1e-3
 
 #: Episodes per sampler call (the :class:`~maglev_gym.randomization.EpisodePool` block) at a
 #: reset, for the single env and batched envs of up to this many members (larger batches draw
-#: ``num_envs``), and per later call (:data:`REFILL_BLOCK`, or ``num_envs``): the sampler's
-#: fixed cost per call then spreads over more episodes (docs/experiments.md).
+#: ``num_envs``), and at most per later call (:data:`REFILL_BLOCK`, or ``num_envs``; each refill
+#: twice the last up to it): the sampler's fixed cost per call then spreads over more episodes
+#: (docs/experiments.md).
 #: Both within :data:`BLOCK_REFERENCES`.
 EPISODE_BLOCK = 256
 REFILL_BLOCK = 4096
@@ -208,14 +209,15 @@ class MagLevCore:
         self._param_fields = tuple((key, law_fields.get(key, key) if key in law_fields or key in plant_names else None,
                                     float(nominal)) for key, nominal in p.as_dict().items())
         self._started = False
-        #: the step's machine code for this env's arrays (:func:`~maglev_gym._jit.compiled_for`),
-        #: bound at the first step
+        #: the step's and a reset's restart's machine code for this env's arrays
+        #: (:func:`~maglev_gym._jit.compiled_for`), bound at the first step and the first reset
         self._step_code: Any = None
+        self._restart_code: Any = None
 
     def __getstate__(self) -> dict[str, Any]:
         # machine code is no Python object to pickle: the copy binds its own at its first step;
         # nor is a pygame window: the copy opens its own at its next render()
-        return {**self.__dict__, "_step_code": None, "_renderer": None}
+        return {**self.__dict__, "_step_code": None, "_restart_code": None, "_renderer": None}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
@@ -300,8 +302,12 @@ class MagLevCore:
             start_members(self._members, self._refs, self._task, obs, self._extended)
         else:  # every member takes the pool's next episode, as at an autoreset
             self._pool.reserve(rng, n)
-            restart_members(self._members, self._refs, self._task, self._every_member, self._pool.episodes,
-                            self._pool.references, self._pool.cursor, obs, 0, self._extended)
+            # the env's own arrays, the same types at every reset: the machine code directly
+            args = (self._members, self._refs, self._task, self._every_member, self._pool.episodes,
+                    self._pool.references, self._pool.cursor, obs, 0, self._extended)
+            if self._restart_code is None:
+                self._restart_code = compiled_for(restart_members, *args)
+            self._restart_code(*args)
         self._started = True
         return obs
 

@@ -191,8 +191,11 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._frame_skip = max(1, round(1.0 / (self.dt * HUMAN_FPS)))
         self._action = np.zeros(self._inputs)
         self._out = np.zeros((len(self._output_rows), 1))  # the step's outputs (one column)
-        self._info_episode_fields, self._info_plant_fields = self._info_fields()
-        self._info_dtype = _fields_view_dtype(self._members.dtype, self._info_episode_fields, self._info_plant_fields)
+        episode_fields, plant_fields = self._info_fields()
+        self._info_dtype = _fields_view_dtype(self._members.dtype, episode_fields, plant_fields)
+        # one dict of both records' fields serves as both (no field is in both records)
+        self._info_names = episode_fields + plant_fields
+        assert len(set(self._info_names)) == len(self._info_names), self._info_names
         self._bind_views()
         self._obs_shape = self.observation_space.shape
 
@@ -215,11 +218,8 @@ class MagLevEnv(MagLevCore, gym.Env):
         super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
         # the fields the info reads as Python values (one conversion), by field name
-        values = self._info_values[0].item()
-        n = len(self._info_episode_fields)
-        episode = dict(zip(self._info_episode_fields, values[:n], strict=True))
-        plant = dict(zip(self._info_plant_fields, values[n:], strict=True))
-        info = self._info_from(episode, plant, self._refs[0, 0].item(), float)
+        fields = dict(zip(self._info_names, self._info_values[0].item(), strict=True))
+        info = self._info_from(fields, fields, self._refs[0, 0].item(), float)
         if self.render_mode == "human":
             self.render()
         return obs[0], info
