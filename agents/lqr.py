@@ -56,6 +56,8 @@ under a SAME_STEP autoreset (``MagLevVectorEnv``'s default) the observation of t
 ends an episode is already the next one's first, so ``reset(terminated | truncated)`` after
 that step; under NEXT_STEP that observation is the old episode's last and the new first one
 comes a step later, so the mask of the step before (:meth:`LQRController.reset`).
+:meth:`LQRController.predict` is Stable-Baselines3's ``predict`` on the same law, its
+``episode_start`` the mask, so that SB3's ``evaluate_policy`` runs the baseline on a ``VecEnv``.
 """
 
 from __future__ import annotations
@@ -80,6 +82,7 @@ __all__ = [
     "design",
     "LQRController",
     "make_lqr",
+    "MAX_DELAY_STEPS",
 ]
 
 
@@ -144,6 +147,18 @@ class LQRDesign:
     closed_loop_poles: np.ndarray
 
 
+#: The longest drive delay the design takes [control periods]. Each period of delay adds a
+#: state to the regulator's Riccati problem, and what the unstable pole does over the dead time
+#: ``delay_steps * dt`` soon swamps it: at the presets' 2 ms period the ball is already lost
+#: by 20 (mls, 40 ms) to 30 (khalil, 60 ms) periods, and from about 50 on the gain blows up
+#: (mls: x3.5 at 50, x180 at 100, over its value up to 20) until the solver gives up (200) with
+#: an error that blamed the period alone. A shorter period makes more periods useful, so the
+#: cap is not lower: 50 covers every delay the rig calibration identifies
+#: (``maglev_gym.calibration.fit.MAX_DELAY`` samples) and keeps a design within a second or two
+#: (the scheduled controller makes up to ``grid`` of them; 3000 periods took over a minute).
+MAX_DELAY_STEPS = 50
+
+
 def _check_fields(name: str, value: Any, cls: type, defaults: Any = None) -> Any:
     """``value`` as a ``cls`` (:class:`LQRWeights` or :class:`ObserverNoise`) whose fields are
     all finite numbers > 0 (each is a scale or a standard deviation the design divides by or
@@ -184,24 +199,34 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     return e[:n, :n], e[:n, n:]
 
 
-def _riccati(F: np.ndarray, G: np.ndarray, Q: np.ndarray, R: np.ndarray, A: np.ndarray, dt: float) -> np.ndarray:
+def _riccati(F: np.ndarray, G: np.ndarray, Q: np.ndarray, R: np.ndarray, A: np.ndarray, dt: float,
+             delay: int = 0) -> np.ndarray:
     """``scipy.linalg.solve_discrete_are``, or a ``ValueError`` naming the control period
-    when the discrete problem is too ill-conditioned to solve (the unstable pole grows by
-    ``exp(lambda dt)`` in a period: a period far longer than the plant's time scale)."""
+    (and the ``delay`` in periods, when there is one) when the discrete problem is too
+    ill-conditioned to solve (the unstable pole grows by ``exp(lambda dt)`` in a period: a
+    period, or a dead time, far longer than the plant's time scale)."""
     try:
         return scipy.linalg.solve_discrete_are(F, G, Q, R)
     except (np.linalg.LinAlgError, ValueError):
         raise ValueError(
-            f"no LQR design for the control period dt = {dt:g} s: {_pole_growth(A, dt)}, beyond what the Riccati solver "
-            f"resolves; allowed: a shorter period"
+            f"no LQR design for the control period dt = {dt:g} s{_with_delay(delay)}: {_pole_growth(A, dt, delay)}, beyond "
+            f"what the Riccati solver resolves; allowed: a shorter period{' or fewer delay_steps' if delay else ''}"
         ) from None
 
 
-def _pole_growth(A: np.ndarray, dt: float) -> str:
+def _with_delay(delay: int) -> str:
+    return f" with delay_steps = {delay}" if delay else ""
+
+
+def _pole_growth(A: np.ndarray, dt: float, delay: int = 0) -> str:
     """What the design's refusals say of a long period: how much the plant's unstable pole
-    (``A``'s largest real part) grows in one period ``dt``."""
+    (``A``'s largest real part) grows in one period ``dt``, and over the dead time of ``delay``
+    periods when there is one (the regulator's refusal at a short period can be the delay's)."""
     rate = float(np.max(np.linalg.eigvals(A).real))
-    return f"the plant's unstable pole ({rate:.4g} 1/s) grows by exp(lambda dt) = {math.exp(min(rate * dt, 700.0)):.3g} in one period"
+    text = f"the plant's unstable pole ({rate:.4g} 1/s) grows by exp(lambda dt) = {math.exp(min(rate * dt, 700.0)):.3g} in one period"
+    if delay:
+        text += f" and by {math.exp(min(rate * dt * delay, 700.0)):.3g} over the {delay} periods of delay"
+    return text
 
 
 def design(
@@ -215,7 +240,8 @@ def design(
 ) -> LQRDesign:
     """LQR gains and Kalman observer about the equilibrium at ``gap`` [m] (in ``(0, z_max]``)
     for the control period ``dt`` [s] (> 0) of one plant's ``params``; ``weights`` and
-    ``noise`` as in :class:`LQRController`, ``delay_steps`` an integer >= 0.
+    ``noise`` as in :class:`LQRController`, ``delay_steps`` an integer in ``[0,
+    MAX_DELAY_STEPS]`` (:data:`MAX_DELAY_STEPS`).
 
     Raises:
         ValueError: naming ``dt``, when the regulator or the observer it gives is not stable
@@ -226,7 +252,7 @@ def design(
     dt = check_number("dt", dt, 0.0, lo_open=True)  # a zero period has no discrete-time design
     w = _check_fields("weights", weights, LQRWeights)
     nz = _check_fields("noise", noise, ObserverNoise)
-    d = check_int("delay_steps", delay_steps, 0)
+    d = check_int("delay_steps", delay_steps, 0, MAX_DELAY_STEPS)
     eq = physics.equilibrium(params, gap=gap)
     A, B, _, _ = physics.linearize(params, eq, input="duty")
     Ad, Bd = zoh(A, B, dt)
@@ -255,7 +281,7 @@ def design(
     S = np.diag(1.0 / np.sqrt(np.maximum(q, 1.0)))
     Si = np.linalg.inv(S)
     Fs, Gs, Qs = Si @ F @ S, Si @ G, S @ Q @ S
-    P = _riccati(Fs, Gs, Qs, R, A, dt)
+    P = _riccati(Fs, Gs, Qs, R, A, dt, d)
     Ks = np.linalg.solve(R + Gs.T @ P @ Gs, Gs.T @ P @ Fs)
     K = Ks @ Si
     poles = np.linalg.eigvals(F - G @ K)
@@ -287,11 +313,13 @@ def design(
     # that diverges (mls at 0.4-0.5 s periods: the observer's error grows 49-9340 fold a
     # period): such a design is refused, not shipped.
     observer_poles = np.linalg.eigvals((np.eye(no) - M @ Co) @ Ao)
-    for what, radius in (("regulator", np.max(np.abs(poles))), ("observer", np.max(np.abs(observer_poles)))):
+    # (the observer does not model the delay: its refusal is the period's alone)
+    for what, radius, delay in (("regulator", np.max(np.abs(poles)), d), ("observer", np.max(np.abs(observer_poles)), 0)):
         if not (radius < 1.0):  # (a NaN too)
             raise ValueError(
-                f"no stable LQR design for the control period dt = {dt:g} s at the gap {gap:g} m: the {what}'s "
-                f"largest pole has |z| = {radius:.4g} (a stable loop needs < 1); {_pole_growth(A, dt)}; allowed: a shorter period"
+                f"no stable LQR design for the control period dt = {dt:g} s{_with_delay(delay)} at the gap {gap:g} m: the "
+                f"{what}'s largest pole has |z| = {radius:.4g} (a stable loop needs < 1); {_pole_growth(A, dt, delay)}; "
+                f"allowed: a shorter period{' or fewer delay_steps' if delay else ''}"
             )
     return LQRDesign(
         gap=float(gap),
@@ -395,7 +423,8 @@ class LQRController:
         weights, noise: design weights and observer noise: an :class:`LQRWeights` /
             :class:`ObserverNoise`, a dict of some of its fields (the rest default) or
             ``None`` (the defaults); every field a finite number > 0.
-        delay_steps: actuation delay of the drive in control periods (an integer >= 0).
+        delay_steps: actuation delay of the drive in control periods (an integer in ``[0, 50]``,
+            :data:`MAX_DELAY_STEPS`).
         w_min: the drive's lowest duty, in ``[-1, 0]`` (0; -1 for a bipolar drive).
         grid: number of gaps on the scheduling grid (an integer >= 2; checked, but unused,
             when not scheduled).
@@ -439,7 +468,7 @@ class LQRController:
         self.name = "lqr-scheduled" if self.scheduled else "lqr"
         self.weights = _check_fields("weights", weights, LQRWeights)
         self.noise = _check_fields("noise", noise, ObserverNoise)
-        self.delay = check_int("delay_steps", delay_steps, 0)
+        self.delay = check_int("delay_steps", delay_steps, 0, MAX_DELAY_STEPS)
         self.w_min = check_number("w_min", w_min, -1.0, 0.0)
         grid = check_int("grid", grid, 2)
         if ref_bandwidth is not None:
@@ -670,6 +699,35 @@ class LQRController:
         else:
             self._u_prev = applied
         return out[0] if single else out
+
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, None]:
+        """Stable-Baselines3's ``BasePolicy.predict``: ``(actions, None)`` for an ``(N, obs_dim)``
+        batch (``(N, inputs)`` actions) or one ``(obs_dim,)`` observation (``(inputs,)``), float32
+        duties in the action space's ``[w_min, 1]``, so that
+        ``stable_baselines3.common.evaluation.evaluate_policy(controller, vec_env)`` runs it.
+
+        ``episode_start`` (``(N,)`` bools, or ``None``) marks the members whose observation is
+        their new episode's first (SB3's VecEnvs autoreset on the step an episode ends, and
+        ``evaluate_policy`` passes that step's dones): their observer restarts, as
+        :meth:`reset` does. The observer's state lives in the controller, so ``state`` is
+        ignored and ``None`` returned (SB3's convention for a policy without a recurrent
+        state); the law is deterministic, whatever ``deterministic`` says.
+        """
+        if isinstance(observation, tuple) and len(observation) == 2 and isinstance(observation[1], dict):
+            # (SB3's own predict refuses this too: a Gymnasium reset's (obs, info))
+            raise ValueError("observation must be an array, got a tuple (obs, info): pass reset()'s obs alone")
+        check_bool("deterministic", deterministic)
+        obs = np.asarray(observation, dtype=float)
+        if episode_start is not None and obs.ndim in (1, 2):  # (another shape: the call names it)
+            n = 1 if obs.ndim == 1 else obs.shape[0]
+            starts = np.asarray(episode_start)
+            if starts.dtype != bool or starts.size != n:
+                raise ValueError(f"episode_start must hold one bool per observation ({n} here), got {episode_start!r}")
+            if self._n == n:  # (a new batch size restarts every member anyway)
+                self.reset(starts.reshape(n))
+        return self(obs), None
 
     #: names of :meth:`features`' columns
     FEATURES = ("gap_error", "velocity", "current", "bias", "integral", "duty", "setpoint_lag", "reference")

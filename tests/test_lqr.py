@@ -108,10 +108,12 @@ def test_state_observation_mode():
 @pytest.mark.parametrize("kwargs, error, match", [
     ({"scheduled": "false"}, TypeError, "scheduled must be a bool"),
     ({"scheduled": 1}, TypeError, "scheduled must be a bool"),
-    ({"delay_steps": -1}, ValueError, "delay_steps must be an integer >= 0, got -1"),
+    ({"delay_steps": -1}, ValueError, r"delay_steps must be an integer in \[0, 50\], got -1"),
     ({"delay_steps": 1.7}, TypeError, "delay_steps must be an integer"),
     ({"delay_steps": "1"}, TypeError, "delay_steps must be an integer"),
     ({"delay_steps": True}, TypeError, "delay_steps must be an integer"),
+    ({"delay_steps": 51}, ValueError, r"delay_steps must be an integer in \[0, 50\], got 51"),
+    ({"delay_steps": 10**6}, ValueError, r"delay_steps must be an integer in \[0, 50\], got 1000000"),
     ({"weights": LQRWeights(gap=0.0)}, ValueError, r"weights.gap must be a finite real number > 0.0, got 0.0"),
     ({"weights": LQRWeights(duty=float("nan"))}, ValueError, "weights.duty must be a finite"),
     ({"weights": {"gapp": 1e-3}}, ValueError, r"weights has unknown field\(s\) \['gapp'\]"),
@@ -165,7 +167,8 @@ def test_direct_constructor_checks_params_dt_and_decode_obs():
     ((0.008, "0.002"), {}, TypeError, "dt must be a finite"),
     ((0.0, 0.002), {}, ValueError, r"gap must be a finite real number in \(0.0, 0.02\]"),
     ((0.03, 0.002), {}, ValueError, "gap must be"),
-    ((0.008, 0.002), {"delay_steps": -1}, ValueError, "delay_steps must be an integer >= 0"),
+    ((0.008, 0.002), {"delay_steps": -1}, ValueError, r"delay_steps must be an integer in \[0, 50\], got -1"),
+    ((0.008, 0.002), {"delay_steps": 200}, ValueError, r"delay_steps must be an integer in \[0, 50\], got 200"),
     ((0.008, 0.002), {"weights": LQRWeights(integral=0.0)}, ValueError, "weights.integral must be"),
 ])
 def test_design_checks_its_arguments(args, kwargs, error, match):
@@ -280,6 +283,16 @@ def test_a_design_whose_observer_diverges_is_refused_naming_the_period():
         LQRController.from_env(MagLevEnv(randomize=False, control_period=0.4))
 
 
+def test_a_regulator_refused_for_its_delay_names_the_delay_not_only_the_period():
+    """At 10 ms mls has a design without delay (|z| 0.64); 50 periods of delay (0.5 s of dead
+    time) gave none, and the refusal said 'allowed: a shorter period' alone."""
+    p = physics.preset("mls")
+    assert np.max(np.abs(design(p, 0.008, 0.01).closed_loop_poles)) < 1.0
+    with pytest.raises(ValueError, match=r"dt = 0\.01 s with delay_steps = 50 at the gap 0\.008 m: the regulator's .*"
+                                         r"over the 50 periods of delay; allowed: a shorter period or fewer delay_steps"):
+        design(p, 0.008, 0.01, delay_steps=50)
+
+
 def _dlqr_gain(p, gap, dt, weights, delay):
     """python-control's gain on the design's model, built here from the public API: the
     linearisation in duty, ZOH at ``dt`` (``control.sample_system``), the integral of the gap
@@ -373,3 +386,96 @@ def test_the_documented_reset_masks_for_both_autoreset_modes():
     assert falls("SameStep", late=False) == 0
     assert falls("NextStep", late=True) == 0
     assert falls("NextStep", late=False) > 0
+
+
+# ---- Stable-Baselines3's predict(): evaluate_policy runs the baseline ----------------------
+def test_evaluate_policy_runs_the_lqr_on_the_native_batched_env_as_the_own_loop_does():
+    """SB3's evaluate_policy needs predict(); on the repo's SB3 adapter of the batched env it
+    gets the returns of the project's own loop (same env, same seed), every episode held to
+    its end (three restarts each: episode_start restarts the observer, or the ball falls)."""
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from agents.lqr import make_lqr
+    from agents.vec_env import make_vec_env_for_sb3
+
+    kw, n, seed, episodes = {"episode_seconds": 0.1}, 4, 7, 3
+    vec_env = make_vec_env_for_sb3("MagLev-v0", n_envs=n, seed=seed, env_kwargs=kw)
+    returns, lengths = evaluate_policy(make_lqr(MagLevVectorEnv(num_envs=n, **kw)), vec_env,
+                                       n_eval_episodes=episodes * n, return_episode_rewards=True)
+    assert lengths == [50] * (episodes * n)  # 0.1 s of 2 ms periods: none ended early
+    env = MagLevVectorEnv(num_envs=n, **kw)
+    controller = LQRController.from_env(env)
+    obs, _ = env.reset(seed=seed)
+    total, own = np.zeros(n), []
+    for _ in range(episodes * 50):
+        obs, reward, terminated, truncated, _ = env.step(controller(obs))
+        total += reward
+        ended = terminated | truncated
+        own += list(total[ended])
+        total[ended] = 0.0
+        controller.reset(ended)
+    np.testing.assert_allclose(returns, own, rtol=1e-5)  # (VecMonitor rounds to 6 digits)
+
+
+def test_evaluate_policy_runs_the_lqr_on_a_dummy_vec_env_of_single_envs():
+    """SB3's DummyVecEnv of single envs (member k seeded seed + k): the returns of a loop over
+    the same single envs, every episode held to its end."""
+    import gymnasium as gym
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+    from agents.lqr import make_lqr
+
+    kw, n, seed = {"episode_seconds": 0.1}, 2, 3
+    vec_env = VecMonitor(DummyVecEnv([lambda: gym.make("MagLev-v0", **kw) for _ in range(n)]))
+    vec_env.seed(seed)
+    returns, lengths = evaluate_policy(make_lqr(gym.make("MagLev-v0", **kw)), vec_env, n_eval_episodes=2 * n,
+                                       return_episode_rewards=True)
+    assert lengths == [50] * (2 * n)
+    own = np.zeros((2, n))  # (episode, member): the order evaluate_policy collects them in
+    for k in range(n):
+        env = gym.make("MagLev-v0", **kw)
+        controller = make_lqr(env)
+        obs, _ = env.reset(seed=seed + k)
+        for episode in range(2):
+            done = False
+            while not done:
+                obs, reward, terminated, truncated, _ = env.step(controller(obs))
+                own[episode, k] += reward
+                done = terminated or truncated
+            obs, _ = env.reset()
+            controller.reset()
+    np.testing.assert_allclose(returns, own.ravel(), rtol=1e-5)
+
+
+def test_predict_follows_sb3s_contract():
+    env = MagLevVectorEnv(num_envs=3, randomize=True)
+    controller = LQRController.from_env(env)
+    obs, _ = env.reset(seed=1)
+    actions, state = controller.predict(obs, episode_start=np.ones(3, dtype=bool))
+    assert state is None and actions.shape == (3, 1) and actions.dtype == np.float32
+    assert ((actions >= 0.0) & (actions <= 1.0)).all()
+    for _ in range(20):
+        obs, *_ = env.step(actions)
+        actions, _ = controller.predict(obs, episode_start=np.zeros(3, dtype=bool))
+    # a started member's observer restarts from its observation: a fresh controller's duty;
+    # the others keep theirs
+    starts = np.array([False, True, False])
+    fresh, _ = LQRController.from_env(env).predict(obs)
+    kept, _ = controller.predict(obs, episode_start=starts)
+    np.testing.assert_array_equal(kept[1], fresh[1])
+    assert not np.array_equal(kept[[0, 2]], fresh[[0, 2]])
+    # one observation: one action, shaped like the action space
+    single = MagLevEnv(randomize=False)
+    one = LQRController.from_env(single)
+    o, _ = single.reset(seed=0)
+    a, _ = one.predict(o, episode_start=np.array([True]), deterministic=False)
+    assert a.shape == single.action_space.shape and a.dtype == np.float32
+    with pytest.raises(ValueError, match=r"episode_start must hold one bool per observation \(3 here\)"):
+        controller.predict(obs, episode_start=np.ones(2, dtype=bool))
+    with pytest.raises(ValueError, match="episode_start must hold one bool"):
+        controller.predict(obs, episode_start=np.ones(3))  # floats: not flags
+    with pytest.raises(ValueError, match=r"a tuple \(obs, info\)"):
+        controller.predict(env.reset(seed=1))
+    with pytest.raises(TypeError, match="deterministic must be a bool"):
+        controller.predict(obs, deterministic="yes")
