@@ -487,3 +487,27 @@ def test_the_package_docstrings_example_runs_as_a_doctest():
 
     result = doctest.testmod(agents.evaluation)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_every_kind_of_entry_pickles_for_a_worker_process():
+    """An entry handed to another process (a ProcessPoolExecutor, a spawn or forkserver worker)
+    is pickled: the LQR built-ins, ``module:factory`` and callable entries were closures or
+    lambdas ("Can't pickle local object '_lqr.<locals>.build'"). Each copy builds the same policy;
+    a model entry's copy leaves its loaded model behind (it loads the file again)."""
+    import pickle
+
+    hold = default_suite("mls")[0].with_episodes(2)
+    scenario = Scenario(hold.name, hold.episodes, hold.seed, {**hold.env_kwargs, "episode_seconds": 0.2},
+                        hold.references, hold.initial_gaps, hold.success_band, hold.abs_band)
+    entries = [BUILTINS[name] for name in sorted(BUILTINS)]
+    entries += [resolve("agents.lqr:make_lqr"), resolve(ConstantPolicy(physics.preset("mls")), name="open-loop")]
+    for entry in entries:
+        copy = pickle.loads(pickle.dumps(entry))
+        assert (copy.name, copy.kind, copy.source) == (entry.name, entry.kind, entry.source)
+        a, b = run_scenario(entry, scenario), run_scenario(copy, scenario)
+        np.testing.assert_array_equal(a.per_episode["rms"], b.per_episode["rms"])
+    from agents.evaluation import sb3_entry
+
+    model = sb3_entry("no-such-run/best_model.zip")
+    model.factory._model = object()  # as after its first build
+    assert pickle.loads(pickle.dumps(model)).factory._model is None

@@ -17,6 +17,7 @@ entries are designed from the env's ``params``, ``dt``, ``sensor`` and ``config`
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -105,13 +106,20 @@ class PolicyEntry:
         return self.factory(env, scenario)
 
 
+# The entries' factories are module-level functions (bound with functools.partial) or
+# instances of module-level classes, not closures or lambdas: an entry then pickles, so that it
+# can be handed to another process (concurrent.futures.ProcessPoolExecutor, multiprocessing's
+# spawn and forkserver workers, Ray), which a local function cannot be.
+
+
+def _build_lqr(scheduled: bool, env: Any, scenario: Any) -> Any:
+    from agents.lqr import LQRController
+
+    return LQRController.from_env(env, scheduled=scheduled)
+
+
 def _lqr(scheduled: bool) -> Callable[[Any, Any], Any]:
-    def build(env: Any, scenario: Any) -> Any:
-        from agents.lqr import LQRController
-
-        return LQRController.from_env(env, scheduled=scheduled)
-
-    return build
+    return functools.partial(_build_lqr, scheduled)
 
 
 def _constant(env: Any, scenario: Any) -> ConstantPolicy:
@@ -148,16 +156,29 @@ def sb3_entry(
     from agents.runs import observation_env_kwargs  # PyYAML only: no torch before a build
 
     path = Path(model_path)
-    cache: dict[str, Any] = {}
+    build = _ModelPolicy(path, vecnormalize_path)
+    return PolicyEntry(name or str(path), "sb3", str(path), build, observation_env_kwargs(path))
 
-    def build(env: Any, scenario: Any) -> Any:
-        if "model" not in cache:
+
+class _ModelPolicy:
+    """An SB3 model file's factory ``(env, scenario) -> policy``: the model loaded on the first
+    call, once. A pickled copy holds the paths, not the loaded model (torch's modules and
+    optimizer), and loads it again at its own first call."""
+
+    def __init__(self, path: Path, vecnormalize_path: str | Path | None) -> None:
+        self.path = path
+        self.vecnormalize_path = vecnormalize_path
+        self._model: Any = None
+
+    def __call__(self, env: Any, scenario: Any) -> Any:
+        if self._model is None:
             from agents.loading import load_model  # lazy: torch and SB3 only for model entries
 
-            cache["model"] = load_model(path, vecnormalize_path)
-        return cache["model"].policy(env)
+            self._model = load_model(self.path, self.vecnormalize_path)
+        return self._model.policy(env)
 
-    return PolicyEntry(name or str(path), "sb3", str(path), build, observation_env_kwargs(path))
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_model": None}
 
 
 #: ``package.module:attribute``: a policy factory to import (:func:`imported_entry`)
@@ -180,7 +201,17 @@ def imported_entry(spec: str, name: str | None = None) -> PolicyEntry:
     factory = getattr(module, attr, None)
     if not callable(factory):
         raise ValueError(f"policy {spec!r}: {module_name!r} has no callable {attr!r} (a factory(env) -> policy)")
-    return PolicyEntry(name or spec, "callable", spec, lambda env, scenario: factory(env))
+    return PolicyEntry(name or spec, "callable", spec, functools.partial(_call_factory, factory))
+
+
+def _call_factory(factory: Callable[[Any], Any], env: Any, scenario: Any) -> Any:
+    """An imported entry's factory ``(env, scenario) -> policy``: ``factory(env)``."""
+    return factory(env)
+
+
+def _given_policy(policy: Any, env: Any, scenario: Any) -> Any:
+    """A callable entry's factory ``(env, scenario) -> policy``: the callable itself."""
+    return policy
 
 
 def resolve(entry: Any, name: str | None = None) -> PolicyEntry:
@@ -218,5 +249,5 @@ def resolve(entry: Any, name: str | None = None) -> PolicyEntry:
                          "module:factory")
     if callable(entry):
         label = name or getattr(entry, "name", None) or getattr(entry, "__name__", type(entry).__name__)
-        return PolicyEntry(str(label), "callable", repr(entry), lambda env, scenario: entry)
+        return PolicyEntry(str(label), "callable", repr(entry), functools.partial(_given_policy, entry))
     raise ValueError(f"cannot make a policy from {entry!r}")
