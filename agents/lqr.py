@@ -62,6 +62,7 @@ comes a step later, so the mask of the step before (:meth:`LQRController.reset`)
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -499,6 +500,19 @@ class LQRController:
         self._n = None  # number of members, set on the first call
         self._last_operating_point: tuple | None = None  # (set-point, its operating point)
         self._top_gap: float | None = None
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> LQRController:
+        # The env's decode_obs is a bound method: copying it would copy the whole env, its
+        # episode pool and buffers (about 1.2 ms; the residual wrapper copies the controller at
+        # every step an episode ends). The copy decodes as the original does, so it shares
+        # decode_obs and the nominal sensor, and copies everything else (the observer's state,
+        # the designs).
+        memo[id(self.decode_obs)] = self.decode_obs
+        memo[id(self.sensor)] = self.sensor
+        new = object.__new__(type(self))
+        memo[id(self)] = new
+        new.__dict__.update(copy.deepcopy(self.__dict__, memo))
+        return new
 
     @property
     def low_gap(self) -> float:

@@ -479,3 +479,21 @@ def test_predict_follows_sb3s_contract():
         controller.predict(env.reset(seed=1))
     with pytest.raises(TypeError, match="deterministic must be a bool"):
         controller.predict(obs, deterministic="yes")
+
+
+def test_a_deep_copy_shares_the_env_and_continues_on_its_own_observer_state():
+    """The residual wrapper's ghost (``copy.deepcopy``) must not copy the env with it (decode_obs
+    is the env's bound method), and stepping the copy must leave the original's state alone."""
+    import copy
+
+    env = MagLevVectorEnv(3)
+    obs, _ = env.reset(seed=1)
+    ctl = LQRController.from_env(env)
+    ctl(obs)
+    ghost = copy.deepcopy(ctl)
+    assert ghost.decode_obs.__self__ is env and ghost.sensor is ctl.sensor
+    state = ctl._xhat.copy()
+    assert ghost._xhat is not ctl._xhat
+    duty = ghost(obs)
+    np.testing.assert_array_equal(ctl._xhat, state)  # the original's observer did not move
+    np.testing.assert_array_equal(duty, ctl(obs))  # the copy continued as the original does
