@@ -59,6 +59,7 @@ from agents.runs import (
     statistics_for,
 )
 from agents.serialization import write_json, write_yaml
+from maglev_gym.checks import user_path
 from maglev_gym.outputs import (
     is_disk_error,
     json_text,
@@ -136,11 +137,11 @@ def build_parser() -> ArgumentParser:
     p.add_argument("-params", "--hyperparams-override", dest="hyperparams_override", type=str,
                    nargs="+", action=StoreDict, default={},
                    help="override hyperparameters, k:v (e.g. learning_rate:3e-4 gamma:0.99)")
-    p.add_argument("--hyperparams", "-conf", "--conf-file", dest="hyperparams_file", type=str,
+    p.add_argument("--hyperparams", "-conf", "--conf-file", dest="hyperparams_file", type=user_path,
                    default=None, help="YAML hyperparameter file (default agents/hyperparams/<algo>.yml)")
-    p.add_argument("-tb", "--tensorboard-log", type=str, default=None,
+    p.add_argument("-tb", "--tensorboard-log", type=user_path, default=None,
                    help="TensorBoard folder (default <log-folder>/tensorboard; '' turns it off)")
-    p.add_argument("-f", "--log-folder", type=str, default="logs", help="where run folders go")
+    p.add_argument("-f", "--log-folder", type=user_path, default="logs", help="where run folders go")
     p.add_argument("--eval-freq", type=_EVAL_FREQ, default=-1,
                    help="evaluate every this many steps (all members together; -1: n_timesteps / 40, "
                         "at least 1000; 0: never)")
@@ -155,7 +156,7 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--device", type=str, default="auto", help="torch device (auto, cpu, cuda, cuda:<n>)")
     p.add_argument("--num-threads", type=_DEFAULT_OR_POSITIVE, default=1,
                    help="torch CPU threads (-1: torch's default); small MLPs run best on 1")
-    p.add_argument("-i", "--trained-agent", type=str, default="",
+    p.add_argument("-i", "--trained-agent", type=user_path, default="",
                    help="continue training this model (.zip of the same algorithm; its statistics are restored)")
     p.add_argument("-P", "--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="progress bar (default: when stderr is a terminal)")
@@ -305,10 +306,10 @@ class TrainConfig:
         except ValueError as exc:
             fail(str(exc))
         env_kwargs = {**{k: v for k, v in hp.env_kwargs.items() if k in RUN_ENV_KEYS}, **env_kwargs}
-        from maglev_gym.physics.preset_file import is_preset_path
+        from maglev_gym.physics.preset_file import is_preset_path, preset_path
 
         if is_preset_path(env_kwargs.get("preset")):  # recorded absolute: the run's export and board find it anywhere
-            env_kwargs["preset"] = str(Path(env_kwargs["preset"]).resolve())
+            env_kwargs["preset"] = str(preset_path(env_kwargs["preset"]).resolve())
         if args.trained_agent:
             env_kwargs = continued_env_kwargs(Path(args.trained_agent), env_kwargs, verbose=args.verbose > 0)
         clash = {k: v for k, v in hp.eval_env_kwargs.items()

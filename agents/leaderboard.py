@@ -63,7 +63,7 @@ from agents.evaluation.compare import EntryResult, evaluate_entries
 from agents.evaluation.metrics import METRIC_NAMES, success_percent
 from agents.runs import model_file, run_model_file
 from agents.serialization import write_json
-from maglev_gym.checks import unwritable_reason
+from maglev_gym.checks import unwritable_reason, user_path
 from maglev_gym.envs.config import MagLevConfig
 from maglev_gym.outputs import (
     file_figure,
@@ -484,9 +484,9 @@ def write_plots(results: list[EntryResult], preset: str, sweep_episodes: int, ou
 def build_parser() -> ArgumentParser:
     p = ArgumentParser(prog="python -m agents.leaderboard", description=__doc__.split("\n\n")[0],
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--log-folder", "-f", default=None,
+    p.add_argument("--log-folder", "-f", type=user_path, default=None,
                    help="training log folder to search for runs (default: logs, when it exists)")
-    p.add_argument("--out", "-o", default="results", help="output folder (default: results)")
+    p.add_argument("--out", "-o", type=user_path, default="results", help="output folder (default: results)")
     p.add_argument("--episodes", type=positive_integer, default=None,
                    help="episodes per scenario (default: the suite's, 12-100 per scenario); up to 256 they are the "
                         "first of the same draws, above 256 every draw differs (the env's episode pool)")

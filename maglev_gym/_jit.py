@@ -230,9 +230,12 @@ def _enable_caching(dispatcher: Any) -> None:
     except RuntimeError as exc:  # numba: "cannot cache function ...: no locator available for file ..."
         if not _uncached_warned:
             _uncached_warned = True
+            # a NUMBA_CACHE_DIR already set is the one to change: "set NUMBA_CACHE_DIR" alone read
+            # as if the variable had not been seen
+            fix = (f"NUMBA_CACHE_DIR={numba.config.CACHE_DIR!r} cannot be written either; set it to a writable folder"
+                   if numba.config.CACHE_DIR else "set NUMBA_CACHE_DIR to a writable folder")
             warnings.warn(f"{__package__}'s compiled functions are not cached, so every process compiles them "
-                          f"(seconds): numba can write a cache nowhere ({exc}); set NUMBA_CACHE_DIR to a "
-                          f"writable folder", RuntimeWarning, stacklevel=4)
+                          f"(seconds): numba can write a cache nowhere ({exc}); {fix}", RuntimeWarning, stacklevel=4)
 
 
 def jit_on_arrays(fn: Any) -> Any:

@@ -51,7 +51,7 @@ import control
 import numpy as np
 
 from maglev_gym import physics
-from maglev_gym.checks import finite_number, positive_number, unwritable_reason
+from maglev_gym.checks import finite_number, positive_number, unwritable_reason, user_path
 from maglev_gym.outputs import file_figure, write_folder
 from maglev_gym.physics import energy, modal, preset_file, responses
 from maglev_gym.physics.analysis import INPUT_NAMES, siso_transfer_function
@@ -588,7 +588,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--duration", type=positive_number, help="simulated time [s] (default: until 20 %% past the first "
                     "contact with a stop, at most 2 s)")
     ap.add_argument("--dt", type=positive_number, help="sample step [s] (default from the fastest eigenvalue)")
-    ap.add_argument("--out", help="folder for report.txt, step_response.png, pole_zero.png, responses.csv")
+    ap.add_argument("--out", type=user_path, help="folder for report.txt, step_response.png, pole_zero.png, responses.csv")
     return ap
 
 

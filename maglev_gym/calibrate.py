@@ -38,7 +38,7 @@ from .calibration.fit import DRIVE_MAPS, LAW_ROLES
 from .calibration.logs import FIELDS, UNITS, LogError, parse_mapping
 from .calibration.report import check_report_dir, cv_table, display, write_report
 from .calibration.signals import QuasiSteady
-from .checks import finite_number, positive_number, unwritable_reason
+from .checks import finite_number, positive_number, unwritable_reason, user_path
 from .physics.preset_file import is_preset_path, write_preset_file
 
 __all__ = ["main", "parser"]
@@ -163,14 +163,14 @@ def parser() -> argparse.ArgumentParser:
     ft.add_argument("--no-cv", action="store_true", help="skip the leave-one-recording-out cross-validation")
     tb = ap.add_argument_group("law tables (no logs)")
     tb.add_argument("--base", help="preset whose other parameters the law-table fit keeps (a name or a .yaml)")
-    tb.add_argument("--force-table", help="CSV of gap [m], force per ampere squared [N/A^2] (magnitude)")
-    tb.add_argument("--inductance-table", help="CSV of gap [m], inductance [H]")
+    tb.add_argument("--force-table", type=user_path, help="CSV of gap [m], force per ampere squared [N/A^2] (magnitude)")
+    tb.add_argument("--inductance-table", type=user_path, help="CSV of gap [m], inductance [H]")
     tb.add_argument("--inductance-weight", type=positive_number, default=1.0,
                     help="weight of the inductance table against the force table (default 1)")
     out = ap.add_argument_group("output")
     out.add_argument("--name", help="the preset's name (default: the --out file's stem)")
-    out.add_argument("--out", required=True, help="the preset file to write (*.yaml)")
-    out.add_argument("--report", help="folder for report.md, results.json and the plots")
+    out.add_argument("--out", type=user_path, required=True, help="the preset file to write (*.yaml)")
+    out.add_argument("--report", type=user_path, help="folder for report.md, results.json and the plots")
     return ap
 
 

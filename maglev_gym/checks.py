@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["check_bool", "check_int", "check_number", "check_choice", "check_real_array", "check_action_array", "positive_number",
-           "unwritable_reason"]
+           "user_path", "unwritable_reason"]
 
 
 def check_bool(name: str, value: Any) -> bool:
@@ -127,6 +127,14 @@ def positive_number(text: str) -> float:
     if not value > 0:
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
     return value
+
+
+def user_path(text: str) -> str:
+    """A command line's path option, its leading ``~`` or ``~user`` the home folder (argparse's
+    ``type``). The shell expands ``--out ~/rig.yaml`` but not ``--out=~/rig.yaml``; taken as
+    typed, that one wrote into a new folder named ``~`` in the current one (and a later
+    ``rm -r ~`` of that folder removes the home folder)."""
+    return os.path.expanduser(text)
 
 
 def unwritable_reason(path: str | os.PathLike[str], kind: str) -> str | None:

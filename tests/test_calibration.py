@@ -475,6 +475,40 @@ def test_command_line_refuses_bad_options_in_one_line(tmp_path: Path, capsys, ar
     assert exc.value.code == 2 and message in capsys.readouterr().err and not out.exists()
 
 
+def test_a_preset_path_from_python_may_start_with_a_tilde(tmp_path: Path, monkeypatch) -> None:
+    """``gym.make(preset="~/rig.yaml")`` meets no shell: the ``~`` is the home folder there too
+    (it was read as a folder ``~`` in the current one: 'does not exist')."""
+    home, elsewhere = tmp_path / "home", tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    write_preset_file(home / "rig.yaml", physics.preset("mls"), env={"control_period": 0.002})
+    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.chdir(elsewhere)
+    from maglev_gym.physics.preset_file import preset_digest, same_preset
+
+    assert physics.preset("~/rig.yaml").m == physics.preset("mls").m
+    assert gym.make("MagLev-v0", preset="~/rig.yaml").unwrapped.config.control_period == 0.002
+    assert calibration.load("~/rig.yaml").env == {"control_period": 0.002}
+    assert same_preset("~/rig.yaml", str(home / "rig.yaml"))
+    assert preset_digest("~/rig.yaml") == preset_digest(home / "rig.yaml")
+    with pytest.raises(ValueError, match=r"preset file '~/other.yaml' does not exist"):
+        physics.preset("~/other.yaml")
+
+
+def test_the_command_lines_path_options_expand_a_tilde_after_an_equals_sign(tmp_path: Path, monkeypatch, capsys) -> None:
+    """The shell expands ``--out ~/rig.yaml`` but not ``--out=~/rig.yaml``: the tool wrote into a
+    new folder named ``~`` in the current one (which ``rm -r ~`` would then clean up with the home)."""
+    home, cwd = tmp_path / "home", tmp_path / "cwd"
+    home.mkdir()
+    cwd.mkdir()
+    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.chdir(cwd)
+    force = str(ROOT / "data" / "inteco-mls" / "force.csv")
+    assert cli.main(["--base", "mls", "--force-table", force, "--out=~/rig.yaml", "--report=~/report"]) == 0
+    capsys.readouterr()
+    assert (home / "rig.yaml").is_file() and (home / "report" / "report.md").is_file()
+    assert list(cwd.iterdir()) == []
+
+
 def test_law_tables_from_the_command_line(tmp_path: Path, capsys) -> None:
     """--force-table on --base mls: a preset the env runs, the base's law kept (--law defaults
     to it); another --law is one line in the command line's terms, nothing written."""

@@ -718,3 +718,35 @@ def test_keyword_and_reset_option_dicts_with_number_keys_name_them():
     env = gym.make("MagLev-v0")
     with pytest.raises(ValueError, match=r"unknown reset option\(s\) \[1, 'refrence'\]"):
         env.reset(options={1: 2, "refrence": 0.008})
+
+
+@pytest.mark.parametrize(("command", "argv", "field"), [
+    ("train", ["--algo", "sac", "--log-folder=~/runs"], "log_folder"),
+    ("train", ["--algo", "sac", "--tensorboard-log=~/tb"], "tensorboard_log"),
+    ("train", ["--algo", "sac", "--hyperparams=~/sac.yml"], "hyperparams_file"),
+    ("train", ["--algo", "sac", "--trained-agent=~/run/best_model.zip"], "trained_agent"),
+    ("leaderboard", ["--out=~/results"], "out"),
+    ("leaderboard", ["--log-folder=~/runs"], "log_folder"),
+    ("export", ["lqr", "--onnx=~/lqr.onnx"], "onnx"),
+    ("export", ["lqr", "--c=~/c"], "c_folder"),
+    ("analysis", ["--out=~/analysis"], "out"),
+])
+def test_path_options_expand_a_tilde_the_shell_leaves(monkeypatch, tmp_path, command: str, argv: list, field: str) -> None:
+    """``--out=~/x`` reaches the tool as written (the shell expands a ``~`` only at a word's
+    start): read as it is, a folder named ``~`` was made in the current one."""
+    monkeypatch.setenv("HOME", str(tmp_path))
+    if command == "train":
+        import train
+
+        parser = train.build_parser()
+    elif command == "leaderboard":
+        from agents.leaderboard import build_parser as parser_of
+        parser = parser_of()
+    elif command == "export":
+        from agents.export.__main__ import build_parser as parser_of
+        parser = parser_of()
+    else:
+        from maglev_gym.analysis import _parser
+        parser = _parser()
+    value = getattr(parser.parse_args(argv), field)
+    assert value.startswith(str(tmp_path) + "/") and "~" not in value

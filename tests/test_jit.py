@@ -70,6 +70,25 @@ def test_a_function_numba_can_cache_nowhere_compiles_uncached_with_one_warning(m
         assert isinstance(dispatcher._cache, NullCache) and dispatcher(1.5) == 3.0
 
 
+def test_the_uncached_warning_names_a_numba_cache_dir_that_cannot_be_written(monkeypatch):
+    """With NUMBA_CACHE_DIR set (to a read-only folder) the warning said only "set
+    NUMBA_CACHE_DIR to a writable folder", as if the variable had not been seen."""
+    import numba
+    import numba.core.caching as caching
+
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
+    monkeypatch.setattr(impl, "_locator_classes", [])
+    monkeypatch.setattr(_jit, "_uncached_warned", False, raising=False)
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "/read-only/numba-cache")
+
+    def doubled(x):
+        return 2.0 * x
+
+    with pytest.warns(RuntimeWarning, match=r"NUMBA_CACHE_DIR='/read-only/numba-cache' cannot be written either; "
+                                            r"set it to a writable folder"):
+        _jit.jit(doubled)
+
+
 def test_compiled_for_returns_the_compiled_version_for_the_arguments_types():
     import numba
     import numpy as np

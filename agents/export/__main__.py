@@ -17,7 +17,7 @@ from pathlib import Path
 
 from agents.cli import ArgumentParser, integer, positive_integer
 from agents.literals import cli_value, dict_string
-from maglev_gym.checks import unwritable_reason
+from maglev_gym.checks import unwritable_reason, user_path
 
 PROG = "python -m agents.export"
 
@@ -27,8 +27,8 @@ def build_parser() -> ArgumentParser:
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("target", help="a run folder (its best_model.zip, else its final model), a model .zip, "
                                   "or lqr / lqr-scheduled")
-    p.add_argument("--onnx", type=str, default=None, help="write the ONNX graph here (a .onnx file)")
-    p.add_argument("--c", dest="c_folder", type=str, default=None,
+    p.add_argument("--onnx", type=user_path, default=None, help="write the ONNX graph here (a .onnx file)")
+    p.add_argument("--c", dest="c_folder", type=user_path, default=None,
                    help="write maglev_policy.c and maglev_policy.h into this folder")
     p.add_argument("--env-kwargs", type=str, nargs="+", default=[],
                    help="env keyword arguments k:v the controller is designed for, over the run's own "

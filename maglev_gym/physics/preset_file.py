@@ -2,7 +2,9 @@
 
 A preset file is what ``python -m maglev_gym.calibrate`` writes (``rig.yaml``), and anyone can
 write one by hand. ``physics.preset("rig.yaml")`` and ``gym.make("MagLev-v0",
-preset="rig.yaml")`` accept its path wherever a preset name goes. Its top-level keys:
+preset="rig.yaml")`` accept its path wherever a preset name goes (a leading ``~`` is the home
+folder, as in a shell: a path given from Python or in ``--env-kwargs`` meets no shell that
+would expand it). Its top-level keys:
 
 ``maglev_gym_preset: 1``
     the format version (required).
@@ -63,6 +65,7 @@ __all__ = [
     "SCALE_LIMITS",
     "PresetFile",
     "is_preset_path",
+    "preset_path",
     "read_preset_file",
     "write_preset_file",
     "preset_file_text",
@@ -107,11 +110,18 @@ def is_preset_path(name: Any) -> bool:
     return isinstance(name, str) and name.lower().endswith((".yaml", ".yml"))
 
 
+def preset_path(name: str | os.PathLike[str]) -> Path:
+    """The file a preset path names: a leading ``~`` or ``~user`` is that home folder (as a
+    shell reads it), else the path as given. ``gym.make(preset="~/rig.yaml")`` meets no shell;
+    taken as typed, the path named a folder ``~`` in the current one."""
+    return Path(name).expanduser()
+
+
 def same_preset(a: Any, b: Any) -> bool:
     """Whether two preset arguments name one preset: the same name, or one preset file however
     its path is spelt (relative to the current folder, or absolute)."""
     if is_preset_path(a) and is_preset_path(b):
-        return Path(a).resolve() == Path(b).resolve()
+        return preset_path(a).resolve() == preset_path(b).resolve()
     return a == b
 
 
@@ -124,7 +134,7 @@ def preset_digest(name: Any) -> str:
     import hashlib
 
     try:
-        return hashlib.sha256(Path(name).read_bytes()).hexdigest()[:12]
+        return hashlib.sha256(preset_path(name).read_bytes()).hexdigest()[:12]
     except OSError as err:
         raise ValueError(f"preset file {os.fspath(name)!r} cannot be read: {err}") from None
 
@@ -136,7 +146,7 @@ def read_preset_file(path: str | os.PathLike[str]) -> PresetFile:
     parses it once; an edited file is parsed again (a cache on size and modification time
     missed an edit of the same size within the file system's time resolution).
     """
-    p = Path(path)
+    p = preset_path(path)
     if not p.exists():
         raise ValueError(f"preset file {str(path)!r} does not exist (a preset is a name or a path to a .yaml file)")
     if not p.is_file():
