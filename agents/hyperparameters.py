@@ -365,8 +365,21 @@ def _algo_kwargs(algo: str, algo_class: type, kwargs: dict[str, Any]) -> dict[st
     return out
 
 
+#: policy_kwargs SB3 reads as true or false (a text "no" would be truthy), and as counts
+_POLICY_BOOLS = ("ortho_init", "share_features_extractor", "normalize_images", "full_std", "use_expln", "squash_output")
+_POLICY_COUNTS = ("n_critics", "n_quantiles")
+
+
 def _policy_kwargs(algo_class: type, kwargs: dict) -> dict:
-    """``policy_kwargs`` checked against the MLP policy's constructor, ``net_arch`` layer sizes."""
+    """``policy_kwargs`` checked against the MLP policy's constructor: its argument names,
+    ``net_arch`` (layer sizes, the heads the policy has), the classes it instantiates
+    (``activation_fn``, ``optimizer_class``, ``features_extractor_class``) and the keyword
+    arguments they take, flags and counts. SB3 would fail on these only once the env is built,
+    with a ``TypeError`` naming none of them, or not at all (``ortho_init: 'no'``)."""
+    import torch as th
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
     policy_class = algo_class.policy_aliases["MlpPolicy"]
     valid = sorted(set(inspect.signature(policy_class.__init__).parameters)
                    - {"self", "observation_space", "action_space", "lr_schedule"})
@@ -374,12 +387,84 @@ def _policy_kwargs(algo_class: type, kwargs: dict) -> dict:
     if unknown:
         raise ValueError(f"policy_kwargs: unknown arguments {', '.join(_closest(k, valid) for k in unknown)} "
                          f"of {policy_class.__name__}")
+    if "use_sde" in kwargs:  # SB3 passes the algorithm's: PPO fails on two values, SAC drops this one
+        raise ValueError(f"policy_kwargs use_sde: give use_sde as a hyperparameter of its own (use_sde: true), "
+                         f"not in policy_kwargs; got {kwargs['use_sde']!r}")
+    heads = ("pi", "vf") if issubclass(policy_class, ActorCriticPolicy) else ("pi", "qf")
     arch = kwargs.get("net_arch")
     layers = list(arch.values()) if isinstance(arch, dict) else [arch] if arch is not None else []
     for sizes in layers:
         if not (isinstance(sizes, (list, tuple)) and all(_integer(s) and s >= 1 for s in sizes)):
             raise ValueError(f"policy_kwargs net_arch: expected lists of layer sizes >= 1 "
-                             f"(or dict(pi=[...], vf=[...])), got {arch!r}")
+                             f"(or dict({heads[0]}=[...], {heads[1]}=[...])), got {arch!r}")
+    # an on-policy head left out is linear (SB3's documented default); an off-policy one is required
+    if isinstance(arch, dict) and (set(arch) - set(heads) or (heads[1] == "qf" and not set(heads) <= set(arch))):
+        raise ValueError(f"policy_kwargs net_arch: {policy_class.__name__} takes dict({heads[0]}=[...], {heads[1]}=[...])"
+                         f"{'' if heads[1] == 'qf' else ' (a head left out is linear)'}, got {arch!r}")
     if "log_std_init" in kwargs:
         _check("policy_kwargs log_std_init", kwargs["log_std_init"], lambda v: _number(v), "a finite number")
+    if "clip_mean" in kwargs:
+        _check("policy_kwargs clip_mean", kwargs["clip_mean"], *_NON_NEGATIVE)
+    for key in _POLICY_BOOLS:
+        if key in kwargs:
+            _check(f"policy_kwargs {key}", kwargs[key], *_BOOL)
+    for key in _POLICY_COUNTS:
+        if key in kwargs:
+            _check(f"policy_kwargs {key}", kwargs[key], *_COUNT)
+    if "activation_fn" in kwargs:
+        _check_activation(kwargs["activation_fn"], th.nn.Module)
+    optimizer = kwargs.get("optimizer_class", th.optim.Adam)
+    _check_class("optimizer_class", optimizer, th.optim.Optimizer, "a torch optimizer class such as th.optim.Adam")
+    _check_class_kwargs("optimizer_kwargs", kwargs.get("optimizer_kwargs"), optimizer, {"self", "params"},
+                        set_by_sb3={"lr": "learning_rate"})
+    extractor = kwargs.get("features_extractor_class")
+    if extractor is not None:
+        _check_class("features_extractor_class", extractor, BaseFeaturesExtractor,
+                     "a subclass of SB3's BaseFeaturesExtractor, such as FlattenExtractor")
+        _check_class_kwargs("features_extractor_kwargs", kwargs.get("features_extractor_kwargs"), extractor,
+                            {"self", "observation_space"})
     return kwargs
+
+
+def _check_class(key: str, value: Any, base: type, allowed: str) -> None:
+    if not (isinstance(value, type) and issubclass(value, base)):
+        raise ValueError(f"policy_kwargs {key}: expected {allowed}, got {value!r}")
+
+
+def _check_activation(value: Any, module: type) -> None:
+    """A module class SB3 can make with no arguments (``activation_fn()``): ``nn.ReLU``, not
+    ``nn.Linear`` or the text ``'relu'``."""
+    import torch.nn.modules.activation as activations
+
+    takes_none = isinstance(value, type) and issubclass(value, module) and all(
+        p.default is not p.empty or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+        for name, p in inspect.signature(value.__init__).parameters.items() if name != "self")
+    if not takes_none:
+        names = {name.lower(): name for name in activations.__all__}
+        close = names.get(value.lower()) if isinstance(value, str) else None
+        if isinstance(value, str) and value.split(".")[0] in ("nn", "th", "torch"):  # YAML's text, not a class
+            hint = f' (a class is named inside a dict(...) string only: policy_kwargs: "dict(activation_fn={value})")'
+        else:
+            hint = f" (did you mean nn.{close}?)" if close else ""
+        raise ValueError(f"policy_kwargs activation_fn: expected a torch module class made without arguments, "
+                         f"written nn.<Name> (nn.ReLU, nn.Tanh, nn.ELU), got {value!r}{hint}")
+
+
+def _check_class_kwargs(key: str, value: Any, cls: type, drop: set[str], set_by_sb3: dict[str, str] | None = None) -> None:
+    """``value`` (None, or the keyword arguments of ``cls``): a dict of argument names ``cls`` takes."""
+    if value is None:
+        return
+    if not isinstance(value, dict):
+        raise ValueError(f"policy_kwargs {key}: expected a dict of {cls.__name__}'s arguments, got {value!r}")
+    for name, hyperparameter in (set_by_sb3 or {}).items():
+        if name in value:
+            raise ValueError(f"policy_kwargs {key}: {name!r} is set by SB3 from the {hyperparameter} hyperparameter; "
+                             f"give {hyperparameter} instead")
+    parameters = inspect.signature(cls.__init__).parameters
+    if any(p.kind is p.VAR_KEYWORD for p in parameters.values()):
+        return  # a class that takes any keyword argument
+    valid = sorted(set(parameters) - drop)
+    unknown = sorted(set(value) - set(valid), key=str)
+    if unknown:
+        raise ValueError(f"policy_kwargs {key}: unknown arguments {', '.join(_closest(k, valid) for k in unknown)} "
+                         f"of {cls.__name__}")

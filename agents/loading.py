@@ -27,7 +27,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from agents.algorithms import ALGOS, get_algo_class, model_file_algo
 from agents.hyperparameters import Hyperparams
-from agents.runs import model_file, run_file_paths, statistics_for
+from agents.runs import model_file, read_run_file, run_file_paths, statistics_for
 from agents.wrappers import WRAPPERS, wrap, wrapper_order
 
 __all__ = ["ModelPolicy", "ObservationFeed", "TrainedModel", "load_model"]
@@ -249,7 +249,7 @@ def _run_name(path: Path) -> str:
 
 def _read_run_file(model_path: Path, name: str) -> dict:
     """The run file ``name`` that :func:`agents.runs.run_file_paths` finds first for
-    ``model_path`` (next to the model, else one folder up), parsed: ``{}`` when there is none
+    ``model_path`` (next to the model, else one folder up, else a zoo run's folder of them), parsed: ``{}`` when there is none
     or it is empty (a bare model). ``ValueError`` when it exists but is not a YAML mapping, or,
     for ``config.yml``, holds no env entry (a mapping): loaded as a bare model instead, the
     model would run without its wrappers and with the default hyperparameters."""
@@ -259,9 +259,11 @@ def _read_run_file(model_path: Path, name: str) -> dict:
     if file is None:
         return {}
     try:
-        table = yaml.safe_load(file.read_text(encoding="utf-8"))
+        table = read_run_file(file)  # a zoo run's too, in train.py's format
     except (yaml.YAMLError, UnicodeDecodeError, OSError) as exc:
         raise ValueError(f"the {name} of {model_path} ({file}) cannot be read: {type(exc).__name__}: {exc}") from None
+    except ValueError as exc:
+        raise ValueError(f"the {name} of {model_path} ({file}): {exc}") from None
     if table is None:
         return {}
     if not isinstance(table, dict):

@@ -6,6 +6,11 @@ evaluation's best), their ``vecnormalize.pkl`` / ``best_vecnormalize.pkl`` when 
 got and the wrapper chain, innermost first), ``config.yml`` (the resolved hyperparameters, zoo
 format), ``progress.csv``, ``evaluations.csv``, ``training.json`` and ``evaluation.json``.
 
+A run of rl-baselines3-zoo itself (``python -m rl_zoo3.train``) is read too: its folder holds the
+models and keeps ``args.yml``, ``config.yml`` and ``vecnormalize.pkl`` one level down, in
+``<env_id>_<n>/<env_id>/`` (:func:`zoo_params_folder`), its YAML written as ``OrderedDict`` objects and
+``config.yml`` flat; :func:`read_run_file` gives them in this project's format (:func:`zoo_entry`).
+
 Light on purpose (PyYAML only, no torch or SB3): the evaluation registry reads a model's
 observation settings when it makes the model's entry, before anything is loaded.
 """
@@ -18,6 +23,8 @@ from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 from agents.algorithms import ALGOS
 
@@ -34,8 +41,11 @@ __all__ = [
     "run_files",
     "run_at",
     "model_file",
+    "read_run_file",
     "run_model_file",
     "statistics_for",
+    "zoo_entry",
+    "zoo_params_folder",
 ]
 
 #: env keyword arguments that define what a model observes (the observation's layout, its time
@@ -66,20 +76,124 @@ def provenance() -> dict[str, Any]:
 def run_file_paths(model_path: str | Path, name: str) -> list[Path]:
     """The run's files ``name`` (``args.yml``, ``config.yml``) that exist, nearest first: next to
     the model and one folder up (a checkpoint's run), or in ``model_path`` itself when it is the
-    run folder."""
+    run folder; then in a zoo run's :func:`zoo_params_folder`."""
     model_path = Path(model_path)
     folders = (model_path,) if model_path.is_dir() else (model_path.parent, model_path.parent.parent)
-    return [folder / name for folder in folders if (folder / name).is_file()]
+    zoo = zoo_params_folder(model_path)
+    return [folder / name for folder in (*folders, *([zoo] if zoo else [])) if (folder / name).is_file()]
+
+
+def zoo_params_folder(path: str | Path) -> Path | None:
+    """``<run>/<env_id>/``, where rl-baselines3-zoo keeps a run's ``args.yml``, ``config.yml`` and
+    ``vecnormalize.pkl`` (its ``params_path``), for the run folder ``<run>`` = ``<env_id>_<n>`` or a
+    model file in it; ``None`` where there is no such folder with a ``config.yml`` (train.py's runs)."""
+    path = Path(path)
+    run = path if path.is_dir() else path.parent
+    m = re.match(r"^(.+)_(\d+)$", run.name)
+    params = run / m.group(1) if m else None
+    return params if params is not None and (params / "config.yml").is_file() else None
+
+
+def _in_zoo_params_folder(file: Path) -> bool:
+    return file.parent.name != "" and zoo_params_folder(file.parent.parent) == file.parent
+
+
+class _ZooLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that reads the ``OrderedDict`` the zoo dumps its ``config.yml`` and
+    ``args.yml`` as (``!!python/object/apply:collections.OrderedDict``, a list of key-value
+    pairs) as a dict; any other Python tag stays an error."""
+
+
+def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict:
+    (pairs,) = loader.construct_sequence(node, deep=True) or ([],)
+    return {key: value for key, value in pairs}
+
+
+_ZooLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
+
+
+def read_run_file(file: str | Path) -> Any:
+    """A run's ``args.yml`` or ``config.yml``, parsed (``{}`` when empty). A zoo run's (in its
+    :func:`zoo_params_folder`) comes in train.py's format: ``config.yml`` as ``{env_id: entry}``
+    with the entry translated (:func:`zoo_entry`), ``args.yml`` with train.py's ``env_id``,
+    ``env_kwargs`` (the file's and the command line's) and ``wrappers``. ``yaml.YAMLError`` for
+    text that is not YAML, ``ValueError`` for a zoo entry this project cannot rebuild."""
+    file = Path(file)
+    table = yaml.load(file.read_text(encoding="utf-8"), Loader=_ZooLoader) or {}  # noqa: S506 (a SafeLoader subclass)
+    if not (_in_zoo_params_folder(file) and file.name in ("args.yml", "config.yml") and isinstance(table, dict)):
+        return table
+    env_id = file.parent.name
+    config = yaml.load((file.parent / "config.yml").read_text(encoding="utf-8"), Loader=_ZooLoader) or {}
+    if not isinstance(config, dict):
+        raise ValueError(f"{file.parent / 'config.yml'}: expected the zoo's mapping of hyperparameters, got {config!r:.80}")
+    entry, wrappers = zoo_entry(config)
+    if file.name == "config.yml":
+        return {env_id: entry}
+    given = table.get("env_kwargs")
+    env_kwargs = {**(entry.get("env_kwargs") or {}), **(given if isinstance(given, dict) else {})}
+    return {**table, "env_id": table.get("env", env_id), "env_kwargs": env_kwargs, "wrappers": list(wrappers)}
+
+
+#: gymnasium's wrappers named by a zoo ``env_wrapper`` that this project's chain has an equal of
+_ZOO_RESCALE, _ZOO_STACK, _ZOO_FLATTEN = ("gymnasium.wrappers.RescaleAction", "gymnasium.wrappers.FrameStackObservation",
+                                          "gymnasium.wrappers.FlattenObservation")
+#: zoo keys of its training alone (logging, callbacks): nothing the model sees or does
+_ZOO_TRAINING_KEYS = ("callback", "monitor_kwargs")
+
+
+def zoo_entry(config: dict) -> tuple[dict, tuple[str, ...]]:
+    """A zoo run's ``config.yml`` (its flat entry) as a train.py entry and its wrapper chain
+    (:data:`agents.wrappers.WRAPPERS`, innermost first), in the zoo's order: the ``env_wrapper`` entries
+    per env, then ``VecNormalize``, then ``frame_stack`` (SB3's ``VecFrameStack``, zero padding).
+
+    Of ``env_wrapper`` the ones ``agents/hyperparams/zoo/*.yml`` use are rebuilt:
+    ``RescaleAction`` to ``[-1, 1]`` (``normalize_actions``) and ``FrameStackObservation`` followed
+    by ``FlattenObservation`` (a ``frame_stack`` under ``VecNormalize``, padded as its
+    ``padding_type`` says); ``ValueError`` naming any other (the model would see or do otherwise)."""
+    entry = {k: v for k, v in config.items() if k not in _ZOO_TRAINING_KEYS}
+    if entry.pop("vec_env_wrapper", None) is not None:
+        raise ValueError(f"zoo config.yml: vec_env_wrapper {config['vec_env_wrapper']!r} cannot be rebuilt here")
+    given = entry.pop("env_wrapper", None) or []
+    items = []  # (name, kwargs): the zoo writes a wrapper as its name or as {name: kwargs}
+    for item in given if isinstance(given, list) else [given]:
+        if isinstance(item, dict) and len(item) == 1:
+            [(name, kwargs)] = item.items()
+            items.append((name, {} if kwargs is None else kwargs))
+        else:
+            items.append((item, {}))
+    allowed = (f"{_ZOO_RESCALE} (min_action -1, max_action 1) and {_ZOO_STACK} (stack_size, padding_type "
+               f"'reset' or 'zero') followed by {_ZOO_FLATTEN}, one frame stack in all")
+    inner: list[str] = []
+    stacked_per_env = False
+    i = 0
+    while i < len(items):
+        name, kwargs = items[i]
+        if name == _ZOO_RESCALE and kwargs == {"min_action": -1.0, "max_action": 1.0}:
+            entry["normalize_actions"] = True
+            inner.append("normalize_actions")
+        elif name == _ZOO_STACK and i + 1 < len(items) and items[i + 1][0] == _ZOO_FLATTEN \
+                and set(kwargs) <= {"stack_size", "padding_type"} and kwargs.get("padding_type", "reset") in ("reset", "zero") \
+                and "frame_stack" not in entry and not stacked_per_env:
+            entry["frame_stack"] = kwargs.get("stack_size")
+            entry["frame_stack_padding"] = kwargs.get("padding_type", "reset")  # gymnasium's default: reset
+            inner.append("frame_stack")
+            stacked_per_env = True
+            i += 1
+        else:
+            raise ValueError(f"zoo config.yml: env_wrapper {name!r} with {kwargs!r} cannot be rebuilt here; "
+                             f"the ones that can: {allowed}")
+        i += 1
+    outer = [name for name, on in (("normalize", entry.get("normalize") not in (None, False)),
+                                   ("frame_stack", "frame_stack" in entry and not stacked_per_env)) if on]
+    return entry, tuple(inner + outer)
 
 
 def run_files(model_path: str | Path, name: str) -> Iterator[dict | None]:
-    """Each of :func:`run_file_paths`, parsed: ``None`` when unparsable."""
-    import yaml
-
+    """Each of :func:`run_file_paths`, parsed (:func:`read_run_file`): ``None`` when unparsable."""
     for candidate in run_file_paths(model_path, name):
         try:
-            yield yaml.safe_load(candidate.read_text(encoding="utf-8")) or {}
-        except yaml.YAMLError:
+            yield read_run_file(candidate)
+        except (yaml.YAMLError, ValueError):
             yield None
 
 
@@ -132,12 +246,15 @@ def _observation_keys(env_kwargs: Any) -> dict[str, Any]:
 def statistics_for(model_path: str | Path) -> Path | None:
     """The VecNormalize statistics saved with a model: ``best_vecnormalize.pkl`` for
     ``best_model.zip``, ``rl_model_vecnormalize_<k>_steps.pkl`` for a checkpoint
-    ``rl_model_<k>_steps.zip``, else ``vecnormalize.pkl`` next to it or one folder up; ``None``
-    when there are none (the model was trained without normalisation)."""
+    ``rl_model_<k>_steps.zip``, else ``vecnormalize.pkl`` next to it or one folder up, or in a zoo
+    run's :func:`zoo_params_folder`; ``None`` when there are none (the model was trained without normalisation)."""
     model_path = Path(model_path)
     folder = model_path.parent
     candidates = [folder / "best_vecnormalize.pkl"] if model_path.stem == "best_model" else []
     candidates += [*_checkpoint_file(model_path, "vecnormalize"), folder / "vecnormalize.pkl", folder.parent / "vecnormalize.pkl"]
+    zoo = zoo_params_folder(model_path)
+    if zoo is not None:  # the zoo keeps one, for every model of the run (its last save: the final model's)
+        candidates.append(zoo / "vecnormalize.pkl")
     return next((c for c in candidates if c.is_file()), None)
 
 

@@ -334,6 +334,23 @@ def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
         (["--algo", "ppo", "-params", "learning_rate:-1"], "learning_rate: expected a number > 0 or lin_<number > 0>, got -1"),
         (["--algo", "ppo", "-params", "policy_kwargs:dict(net_arch=[0])"], "net_arch: expected lists of layer sizes >= 1"),
         (["--algo", "sac", "-params", "policy_kwargs:dict(activation_fn=os.system)"], "only nn.<Name>"),
+        # policy_kwargs SB3 failed on once the envs were built (a TypeError naming none of them) or took silently
+        (["--algo", "sac", "-params", "policy_kwargs:dict(activation_fn='relu')"],
+         "policy_kwargs activation_fn: expected a torch module class made without arguments, written nn.<Name> "
+         "(nn.ReLU, nn.Tanh, nn.ELU), got 'relu' (did you mean nn.ReLU?)"),
+        (["--algo", "sac", "-params", "policy_kwargs:dict(activation_fn=nn.Linear)"], "got <class 'torch.nn.modules.linear.Linear'>"),
+        (["--algo", "ppo", "-params", "policy_kwargs:dict(ortho_init='no')"], "policy_kwargs ortho_init: expected true or false, got 'no'"),
+        (["--algo", "ppo", "-params", "policy_kwargs:dict(use_sde=True)"], "policy_kwargs use_sde: give use_sde as a hyperparameter"),
+        (["--algo", "sac", "-params", "policy_kwargs:dict(use_sde=True)"], "policy_kwargs use_sde: give use_sde as a hyperparameter"),
+        (["--algo", "sac", "-params", "policy_kwargs:dict(net_arch=dict(pi=[64], vf=[64]))"],
+         "policy_kwargs net_arch: SACPolicy takes dict(pi=[...], qf=[...]), got {'pi': [64], 'vf': [64]}"),
+        (["--algo", "ppo", "-params", "policy_kwargs:dict(net_arch=dict(pi=[64], qf=[64]))"], "ActorCriticPolicy takes dict(pi=[...], vf=[...])"),
+        (["--algo", "sac", "-params", "policy_kwargs:dict(net_arch=64)"], "policy_kwargs net_arch: expected lists of layer sizes >= 1"),
+        (["--algo", "sac", "-params", "policy_kwargs:dict(optimizer_class=nn.ReLU)"], "policy_kwargs optimizer_class: expected a torch optimizer class"),
+        (["--algo", "sac", "-params", "policy_kwargs:dict(optimizer_kwargs=dict(epz=1e-5))"],
+         "policy_kwargs optimizer_kwargs: unknown arguments 'epz' (did you mean 'eps'?) of Adam"),
+        (["--algo", "sac", "-params", "policy_kwargs:dict(n_critics=0)"], "policy_kwargs n_critics: expected an integer >= 1, got 0"),
+        (["--algo", "sac", "-params", "policy_kwargs:dict(features_extractor_class=nn.ReLU)"], "policy_kwargs features_extractor_class"),
         (["--algo", "sac", "--env-kwargs", "sensor:{'ideal': 'no'}"], "sensor.ideal: expected true or false, got 'no'"),
         (["--algo", "sac", "--env-kwargs", "sensor:dict(ideal=nope)"], "--env-kwargs sensor: cannot read"),
         (["--algo", "sac", "--no-final-eval", "--eval-scenarios", "hold,nope"], "--eval-scenarios: unknown scenario(s) ['nope']"),
@@ -516,6 +533,29 @@ def test_a_step_budget_reads_as_the_zoo_writes_it():
 def test_a_hyperparameter_entry_with_odd_yaml_keys_or_values_is_refused_naming_them(entry, message):
     with pytest.raises(ValueError, match=message):
         Hyperparams.from_entry("ppo", entry)
+
+
+@pytest.mark.parametrize(("algo", "policy_kwargs", "message"), [
+    # a hyperparameter file's mapping: YAML gives text where the zoo's dict(...) string gives a class
+    ("sac", {"activation_fn": "nn.ReLU"}, r'a class is named inside a dict\(...\) string only: policy_kwargs: "dict\(activation_fn=nn.ReLU\)"'),
+    ("ppo", {"optimizer_kwargs": {"lr": 1e-3}}, "policy_kwargs optimizer_kwargs: 'lr' is set by SB3 from the learning_rate hyperparameter"),
+    ("sac", {"net_arch": {"pi": [64]}}, r"SACPolicy takes dict\(pi=\[...\], qf=\[...\]\)"),
+    ("tqc", {"n_quantiles": 0}, "policy_kwargs n_quantiles: expected an integer >= 1, got 0"),
+])
+def test_bad_policy_kwargs_in_a_file_are_refused_naming_them(algo, policy_kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Hyperparams.from_entry(algo, {"policy_kwargs": policy_kwargs})
+
+
+@pytest.mark.parametrize(("algo", "text"), [
+    ("sac", "dict(net_arch=[64, 64], activation_fn=nn.ReLU)"),
+    ("sac", "dict(net_arch=dict(pi=[64], qf=[400, 300]), n_critics=2, optimizer_class=th.optim.RMSprop, optimizer_kwargs=dict(alpha=0.9))"),
+    ("ppo", "dict(net_arch=[])"),  # SB3's linear policy
+    ("ppo", "dict(net_arch=dict(pi=[64]), ortho_init=False, activation_fn=nn.Tanh, log_std_init=-0.5)"),  # vf: linear, as SB3 documents
+    ("tqc", "dict(net_arch=[16], n_critics=2, n_quantiles=5, activation_fn=nn.LeakyReLU)"),
+])
+def test_the_zoos_policy_kwargs_spellings_pass(algo, text):
+    assert Hyperparams.from_entry(algo, {"policy_kwargs": text}).algo_kwargs["policy_kwargs"]
 
 
 def test_cuda_without_a_cuda_device_is_refused(tmp_path, capsys, monkeypatch):

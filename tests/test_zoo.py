@@ -63,3 +63,88 @@ def test_rl_zoo3_trains_maglev_sac(tmp_path, monkeypatch):
     assert model.observation_space.shape == (64,)
     assert model.replay_buffer is None or model.replay_buffer.observations.shape[-1] == 64
     assert (run / "MagLev-v0" / "vecnormalize.pkl").is_file()
+
+
+# ---- a run folder that rl_zoo3 wrote, read by the harness (no rl_zoo3 needed: its layout is faked) ----
+
+def _as_zoo_run(ours: Path, logs: Path, entry: dict) -> Path:
+    """train.py's run ``ours`` moved into rl_zoo3's layout, its YAML dumped as rl_zoo3's
+    ExperimentManager dumps it: ``<env>_<n>/<env>.zip`` and ``<env>_<n>/<env>/`` holding
+    ``config.yml`` (the flat entry, an OrderedDict), ``args.yml`` and ``vecnormalize.pkl``."""
+    import shutil
+    from collections import OrderedDict
+
+    import yaml
+
+    run = logs / "ppo" / "MagLev-v0_1"
+    params = run / "MagLev-v0"
+    params.mkdir(parents=True)
+    shutil.copy(ours / "MagLev-v0.zip", run / "MagLev-v0.zip")
+    shutil.copy(ours / "vecnormalize.pkl", params / "vecnormalize.pkl")
+    (params / "config.yml").write_text(yaml.dump(OrderedDict(sorted(entry.items()))), encoding="utf-8")
+    args = {"algo": "ppo", "env": "MagLev-v0", "env_kwargs": None, "seed": 0, "n_timesteps": 256, "trained_agent": "",
+            "gym_packages": ["maglev_gym"], "hyperparams": OrderedDict(n_envs=4)}
+    (params / "args.yml").write_text(yaml.dump(OrderedDict(sorted(args.items()))), encoding="utf-8")
+    return run
+
+
+def test_a_model_trained_by_rl_zoo3_loads_with_its_wrappers(tmp_path):
+    """The zoo keeps a run's config.yml, args.yml and vecnormalize.pkl in ``<run>/<env_id>/``, as
+    OrderedDicts, config.yml flat, and rebuilds zoo/ppo.yml's chain from env_wrapper
+    (RescaleAction), normalize and frame_stack: such a run was loaded as a bare model (no
+    VecNormalize, no frame stack: "observes shape (64,) ... gives (8,)"). It acts as the same
+    network does in train.py's run with the same chain."""
+    import yaml
+
+    import train
+    from agents.leaderboard import named_entry
+    from agents.loading import load_model
+    from agents.runs import find_runs
+    from maglev_gym.envs import MagLevVectorEnv
+
+    zoo_entry = yaml.safe_load((ROOT / "agents" / "hyperparams" / "zoo" / "ppo.yml").read_text(encoding="utf-8"))["MagLev-v0"]
+    zoo_entry.update(n_envs=4, n_steps=64, batch_size=64, n_epochs=1)
+    ours = {k: v for k, v in zoo_entry.items() if k != "env_wrapper"} | {"normalize_actions": True, "n_timesteps": 256}
+    (tmp_path / "ours.yml").write_text(yaml.safe_dump({"MagLev-v0": ours}), encoding="utf-8")
+    assert train.main(["--algo", "ppo", "--hyperparams", str(tmp_path / "ours.yml"), "-f", str(tmp_path / "ours"),
+                       "--seed", "0", "--eval-freq", "-1", "--save-freq", "-1", "--no-final-eval", "--no-progress", "-v", "0"]) == 0
+    run = _as_zoo_run(tmp_path / "ours" / "ppo" / "MagLev-v0_1", tmp_path / "zoo", zoo_entry)
+
+    [found] = find_runs(tmp_path / "zoo")
+    assert found.seed == 0 and found.vecnormalize_path == str(run / "MagLev-v0" / "vecnormalize.pkl")
+    zoo = load_model(run / "MagLev-v0.zip")
+    assert zoo.wrappers == ("normalize_actions", "normalize", "frame_stack")
+    assert zoo.hyperparams.frame_stack == 8 and zoo.hyperparams.frame_stack_padding == "zero"
+    reference = load_model(tmp_path / "ours" / "ppo" / "MagLev-v0_1" / "MagLev-v0.zip")
+    env = MagLevVectorEnv(num_envs=3)
+    obs, _ = env.reset(seed=1)
+    a, b = zoo.policy(env), reference.policy(env)
+    for _ in range(20):
+        action = a(obs)
+        np.testing.assert_allclose(action, b(obs))
+        obs, *_ = env.step(action)
+    assert named_entry(str(run), "mls")[0] == "ppo/MagLev-v0_1 (seed 0)"
+
+
+def test_a_zoo_entry_is_translated_and_one_it_cannot_rebuild_is_refused(tmp_path):
+    """zoo/sac.yml stacks per env (FrameStackObservation + FlattenObservation, gymnasium's reset
+    padding) under VecNormalize; a wrapper with no equal here is a ValueError naming it, not a
+    model played without it."""
+    import yaml
+
+    from agents.loading import load_model
+    from agents.runs import zoo_entry
+
+    sac = yaml.safe_load((ROOT / "agents" / "hyperparams" / "zoo" / "sac.yml").read_text(encoding="utf-8"))["MagLev-v0"]
+    entry, order = zoo_entry(sac)
+    assert order == ("frame_stack", "normalize") and "env_wrapper" not in entry
+    assert (entry["frame_stack"], entry["frame_stack_padding"]) == (8, "reset")
+    params = tmp_path / "sac" / "MagLev-v0_1" / "MagLev-v0"
+    params.mkdir(parents=True)
+    (params.parent / "MagLev-v0.zip").write_bytes(b"")  # refused before it is read
+    (params / "args.yml").write_text(yaml.dump({"algo": "sac", "env": "MagLev-v0"}), encoding="utf-8")
+    (params / "config.yml").write_text(yaml.dump({**sac, "env_wrapper": ["gymnasium.wrappers.TimeAwareObservation"]}),
+                                       encoding="utf-8")
+    with pytest.raises(ValueError, match=r"config.yml.*env_wrapper 'gymnasium.wrappers.TimeAwareObservation' with \{\} "
+                                         r"cannot be rebuilt here; the ones that can: gymnasium.wrappers.RescaleAction"):
+        load_model(params.parent / "MagLev-v0.zip")
