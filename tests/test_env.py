@@ -208,7 +208,9 @@ def test_unknown_keyword_preset_and_option_list_the_valid_ones() -> None:
         MagLevEnv(sensor={"bits": 3})
     with pytest.raises(ValueError, match="obs_mode"):
         gym.make_vec("MagLev-v0", num_envs=2, obs_mode="pixels")
-    with pytest.raises(ValueError, match="reward weights"):
+    # each weight by its name (a preset file's env section can set the others)
+    with pytest.raises(ValueError, match=r"reward weights error_weight=0.9, fine_weight=0.4, chatter_weight=0.1 sum to 1.4; "
+                                         r"allowed: each >= 0, summing to <= 1"):
         MagLevEnv(reward={"error_weight": 0.9})
     with pytest.raises(ValueError, match="valid: \\['reference', 'state', 'start_gap'\\]"):
         MagLevEnv().reset(seed=0, options={"gap": 0.01})
@@ -942,3 +944,20 @@ def test_an_unholdable_reference_advises_a_smaller_gap() -> None:
     gap = float(str(err.value).split("reference gap ")[1].split(" m")[0])
     nominal = physics.preset("mls")
     assert physics.equilibrium(nominal, gap=0.5 * gap).duty < physics.equilibrium(nominal, gap=gap).duty
+
+
+def test_an_unholdable_plant_names_the_ranges_that_drew_it() -> None:
+    """The refusal listed the mass, resistance, inductance and supply ranges whatever drew
+    the plant: a winding warmed by randomization.winding_warmup, or the effects' range that
+    joins the corners (the saturation flux), went unnamed, and randomize=False advised
+    narrowing "randomization ranges (randomize=False)", which draw nothing."""
+    from maglev_gym.envs.config import UnholdableError
+
+    with pytest.raises(UnholdableError, match=r"with the winding at 300 C .*'winding_warmup': \(0.0, 280.0\)") as err:
+        MagLevEnv(preset="textbook", effects=["thermal"], randomization={"winding_warmup": (0.0, 280.0)})
+    assert "start_temperature" in str(err.value)
+    with pytest.raises(UnholdableError, match=r"'effects': 0.9\} narrow enough"):
+        MagLevEnv(preset="mls", effects=["saturation"], randomization={"effects": 0.9})
+    with pytest.raises(UnholdableError, match="with the winding at 290 C") as err:
+        MagLevEnv(preset="textbook", randomize=False, effects={"thermal": {"start_temperature": 290.0}})
+    assert "randomization ranges" not in str(err.value) and "a smaller reference gap" in str(err.value)

@@ -377,6 +377,15 @@ def test_a_mass_factor_outside_its_range_is_refused_when_written():
         Disturbance("mass", 1e-5)
 
 
+def test_a_disturbance_end_refused_names_inf_among_the_allowed():
+    """t_end's default is inf (no end): the refusal of another value said "must be a finite
+    real number" alone, which the default is not (a strict JSON file holds it as null)."""
+    for bad, error in ((None, TypeError), (float("nan"), ValueError), (float("-inf"), ValueError)):
+        with pytest.raises(error, match=r"Disturbance.t_end must be a finite real number >= t_start, or math.inf "
+                                        r"\(no end, the default\), got"):
+            Disturbance("force", 0.1, 0.0, bad)
+
+
 @pytest.mark.parametrize("preset", ["mls", "hafner"])
 def test_disturbances_at_their_limits_stay_finite(preset):
     """The strongest force pulses and mass factors allowed, with every effect and the longest

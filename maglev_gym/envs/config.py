@@ -29,7 +29,13 @@ from ..physics.effects import (
     resolve_effects,
 )
 from ..physics.two_coil import two_coil_preset
-from ..randomization import RandomizationConfig, corner_plants, rest_duty
+from ..randomization import (
+    CORNER_FIELDS,
+    RandomizationConfig,
+    corner_plants,
+    plant_effect_fields,
+    rest_duty,
+)
 from ..sensors import (
     CURRENT_NOISE,
     MAX_SENSOR_VOLTS,
@@ -383,7 +389,9 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     names = ("error_weight", "fine_weight", "chatter_weight")
     weights = tuple(check_number(f"reward.{n}", getattr(w, n), 0.0) for n in names)
     if sum(weights) > 1.0 + 1e-12:
-        raise ValueError(f"reward weights must be >= 0 and sum to <= 1 (so that 0 <= r <= 1), got {weights}")
+        given = ", ".join(f"{n}={x:g}" for n, x in zip(names, weights, strict=True))
+        raise ValueError(f"reward weights {given} sum to {sum(weights):g}; allowed: each >= 0, summing to <= 1 "
+                         "(so that 0 <= r <= 1)")
     w = dataclasses.replace(w, **dict(zip(names, weights, strict=True)))
 
     ro = cfg.randomization
@@ -472,17 +480,30 @@ def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: Ma
     if not np.max(duty) <= 1.0:
         j = int(np.argmax(np.nan_to_num(duty, nan=np.inf)))
         worst = plants.member(j) if plants.batch_size else plants
-        ranges = {n: getattr(cfg.randomization, n) for n in ("mass", "resistance", "inductance", "supply")}
+        # the ranges that draw the plants refused: the corners' (with the effects' that join
+        # them) and, with thermal, the warm-up that sets the winding's hottest start
+        names = ["mass", "resistance", "inductance", "supply"]
+        if any(f in CORNER_FIELDS for f in plant_effect_fields(spec.plant)):
+            names.append("effects")
+        if temperature is not None:
+            names.append("winding_warmup")
+        ranges = {n: getattr(cfg.randomization, n) for n in names}
         need = f"duty {np.max(duty):.3g} > 1" if np.isfinite(np.max(duty)) else "a duty that none in [0, 1] gives"
+        if temperature is not None:  # R above is the winding's at 20 C; the hold is refused hot
+            need += f" with the winding at {temperature:g} C (its hottest start temperature)"
         if "power_stage" in spec.plant:
             limit = float(np.min(np.asarray(p.effect_params.current_limit)))
             need += (f" (with the power stage: a hold whose currents stay within 90 % of its current limit {limit:g} A; "
                      "effects={'power_stage': {'current_limit': ...}} raises it)")
+        # randomize=False draws the nominal plant alone: no range to narrow
+        fixes = [f"randomization ranges {ranges} narrow enough"] if cfg.randomize else []
+        if temperature is not None:
+            fixes.append("a lower effects={'thermal': {'start_temperature': ...}}")
         raise UnholdableError(
             f"{'a plant the episodes can draw' if plants.batch_size else 'the plant'} (m={worst.m:.4g} kg, "
             f"R={worst.R:.4g} ohm, E={worst.E:.4g} V, {worst.magnetics}) needs "
             f"{need} to hold the reference gap {gap:g} m: an unreachable equilibrium. "
-            f"Allowed: randomization ranges {ranges if cfg.randomize else '(randomize=False)'} narrow enough, "
             # a smaller gap: every law's force falls with the gap, so a farther ball needs more current
-            f"or a smaller reference gap, so that every sampled plant holds it with duty <= 1"
+            f"Allowed: {' or '.join([*fixes, 'a smaller reference gap'])}, "
+            "so that every sampled plant holds it with duty <= 1"
         )

@@ -38,8 +38,12 @@ class Disturbance:
             raise ValueError(f"unknown disturbance kind {self.kind!r}; valid kinds: {list(DISTURBANCE_KINDS)}")
         for name in ("value", "t_start"):
             check_number(f"Disturbance.{name}", getattr(self, name))
-        if self.t_end != math.inf:
-            check_number("Disturbance.t_end", self.t_end)
+        if self.t_end != math.inf:  # inf (the default) is allowed: a pulse that never ends
+            try:
+                check_number("Disturbance.t_end", self.t_end)
+            except (TypeError, ValueError) as err:
+                raise type(err)(f"Disturbance.t_end must be a finite real number >= t_start, or math.inf (no end, the "
+                                f"default), got {self.t_end!r}") from None
         lo, hi = MASS_FACTOR_RANGE
         if self.kind == "mass" and not lo <= self.value <= hi:
             raise ValueError(f"Disturbance.value: a mass factor must lie in [{lo:g}, {hi:g}], got {self.value!r}")
