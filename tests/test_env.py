@@ -44,6 +44,16 @@ def test_make_vec_is_native_and_passes_kwargs() -> None:
     assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
 
 
+def test_autoreset_mode_given_to_the_members_names_vector_kwargs() -> None:
+    """``autoreset_mode`` is the native make_vec's keyword; the sync and async modes pass
+    keywords to their members, and the refusal says where their vector env takes it."""
+    with pytest.raises(TypeError, match=r"unknown MagLev-v0 keyword argument\(s\) \['autoreset_mode'\].*"
+                                        r"vector_kwargs=\{'autoreset_mode': \.\.\.\}"):
+        gym.make_vec("MagLev-v0", num_envs=2, vectorization_mode="sync", autoreset_mode="NextStep")
+    sync = gym.make_vec("MagLev-v0", num_envs=2, vectorization_mode="sync", vector_kwargs={"autoreset_mode": "NextStep"})
+    assert sync.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+
+
 def test_gymnasium_check_env() -> None:
     from gymnasium.utils.env_checker import check_env
 
@@ -352,6 +362,21 @@ def test_disturbances_and_reference_steps() -> None:
     refs = {round(env.step(np.array([0.35], dtype=np.float32))[4]["reference"], 9) for _ in range(12)}
     assert len(refs) >= 2
     assert maglev_gym.envs.MagLevEnv is MagLevEnv
+
+
+def test_effect_spec_from_the_spec_json() -> None:
+    """An env made with ``effects=EffectSpec(...)`` (an env's resolved ``config.effects``) is
+    rebuilt from its spec's JSON, which writes the spec as a dict of its fields."""
+    from gymnasium.envs.registration import EnvSpec
+
+    effects = MagLevEnv(effects={"thermal": {"start_temperature": 60.0}, "eddy": None}).config.effects
+    made = gym.make("MagLev-v0", effects=effects)
+    again = gym.make(EnvSpec.from_json(made.spec.to_json()))
+    assert again.unwrapped.config.effects == effects
+    steps = [[env.reset(seed=4)[0], env.step(np.array([0.4], dtype=np.float32))[0]] for env in (made, again)]
+    np.testing.assert_array_equal(steps[0], steps[1])
+    with pytest.raises(ValueError, match=r"overrides effect\(s\) \['thermal'\] that names \['eddy'\] leaves off"):
+        MagLevEnv(effects={"names": ["eddy"], "overrides": {"thermal": {"start_temperature": 60.0}}})
 
 
 def test_disturbances_from_the_spec_json() -> None:

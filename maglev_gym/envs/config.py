@@ -278,7 +278,10 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     env_id = "MagLevTwoCoil-v0" if two_coil else "MagLev-v0"
     unknown = sorted(set(kwargs) - set(VALID_KWARGS))
     if unknown:
-        raise TypeError(f"unknown {env_id} keyword argument(s) {unknown}; valid: {[*VALID_KWARGS, 'render_mode']}")
+        # the native vector env's keyword, given to a sync or async vector env's members
+        vector = (" (autoreset_mode is the vector env's: the native gymnasium.make_vec takes it as a keyword, its 'sync' "
+                  "and 'async' modes as vector_kwargs={'autoreset_mode': ...})") if "autoreset_mode" in unknown else ""
+        raise TypeError(f"unknown {env_id} keyword argument(s) {unknown}; valid: {[*VALID_KWARGS, 'render_mode']}{vector}")
     if preset_file.is_preset_path(kwargs.get("preset")):
         path = os.fspath(kwargs["preset"])
         try:

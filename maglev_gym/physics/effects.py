@@ -315,10 +315,24 @@ def resolve_effects(spec: Any, allowed: tuple[str, ...] = EFFECT_NAMES, *, what:
     ``{name: {parameter: value}}`` (those effects on, with parameters overridden; ``{name:
     {}}`` or ``{name: None}`` for the preset's values).
 
+    An :class:`EffectSpec`'s fields as a dict, ``{"names": [...], "overrides": {...}}``, are
+    that spec: ``dataclasses.asdict`` writes one so, and with it the JSON of the Gymnasium
+    spec of an env made with ``effects=EffectSpec(...)`` (``env.spec.to_json()``).
+
     Raises:
         TypeError: a value of another type (a bool, a number), or overrides that are not a dict.
         ValueError: an unknown name, listing ``allowed``.
     """
+    if isinstance(spec, dict) and set(spec) == {"names", "overrides"}:  # no effect has either name
+        names, overrides = spec["names"], spec["overrides"]
+        if not isinstance(names, (list, tuple)) or not isinstance(overrides, dict):
+            raise TypeError(f"{what} as an EffectSpec's fields needs names a list of effect names and overrides a "
+                            f"dict {{name: {{parameter: value}}}}, got {spec!r}")
+        stray = sorted(set(overrides) - set(names), key=str)
+        if stray:
+            raise ValueError(f"{what} as an EffectSpec's fields overrides effect(s) {stray} that names {list(names)} "
+                             "leaves off; an effect's overrides need its name in names")
+        spec = {name: overrides.get(name) for name in names}  # the {name: {parameter: value}} form, checked below
     if isinstance(spec, EffectSpec):
         names, overrides = list(spec.names), dict(spec.overrides)
     elif spec is None or (isinstance(spec, str) and spec == "none"):
