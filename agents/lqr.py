@@ -503,8 +503,7 @@ class LQRController:
 
     def __deepcopy__(self, memo: dict[int, Any]) -> LQRController:
         # The env's decode_obs is a bound method: copying it would copy the whole env, its
-        # episode pool and buffers (about 1.2 ms; the residual wrapper copies the controller at
-        # every step an episode ends). The copy decodes as the original does, so it shares
+        # episode pool and buffers (about 1.2 ms). The copy decodes as the original does, so it shares
         # decode_obs and the nominal sensor, and copies everything else (the observer's state,
         # the designs).
         memo[id(self.decode_obs)] = self.decode_obs
@@ -512,6 +511,29 @@ class LQRController:
         new = object.__new__(type(self))
         memo[id(self)] = new
         new.__dict__.update(copy.deepcopy(self.__dict__, memo))
+        return new
+
+    #: the per-member state a call reads and changes in place (:meth:`lookahead` copies it)
+    _MEMBER_STATE = ("_xhat", "_xi", "_queue", "_fresh", "_u_prev", "_rf")
+
+    def lookahead(self, members: Any = None) -> LQRController:
+        """A copy for one more call that must leave this controller as it is (the residual
+        wrapper's features at a ``terminal_observation``): its own per-member state (observer,
+        integral, queue, prefilter) of the ``members`` given (indices or a mask; all when ``None``:
+        the copy's batch is theirs, in that order), everything else shared. A deep copy would copy
+        every design too: about 1 ms for ``lqr-scheduled`` once it has visited 70 gaps, and 0.1
+        ms for ``lqr`` (the plant's parameters), at each step an episode ends. Designs the copy
+        makes are the ones this controller would make for the same gap (the cache is shared)."""
+        if self._n is None:
+            raise RuntimeError("lookahead() before the controller's first call")
+        rows = slice(None) if members is None else np.asarray(members).reshape(-1)
+        if members is not None and rows.dtype == bool:  # a mask of members (not indices 0 and 1)
+            rows = np.flatnonzero(rows)
+        new = copy.copy(self)
+        for name in self._MEMBER_STATE:
+            setattr(new, name, getattr(self, name)[rows].copy())
+        new._n = len(new._xhat)
+        new._last_operating_point = None  # (this batch's; the copy's call finds its own)
         return new
 
     @property

@@ -23,14 +23,13 @@ env's observation (with ``observe``, the controller's state as well or instead) 
 
 from __future__ import annotations
 
-import copy
 import functools
 from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecFrameStack, VecNormalize
 
 from agents.literals import dict_string
 
@@ -158,6 +157,19 @@ def _plant_env(venv: Any) -> Any:
     raise ValueError(f"{type(venv).__name__} does not wrap a MagLev env: a residual on LQR needs one")
 
 
+def _check_below(venv: Any) -> None:
+    """Refuse a chain that changes the env's observation below the residual: its controller
+    decodes the env's own readings, and a normalised one (VecNormalize) decodes to a wrong gap
+    without any error (the ball falls at a = 0), a stacked one fails as an obscure shape error."""
+    v = venv
+    while isinstance(v, VecEnvWrapper):
+        if isinstance(v, VecFrameStack) or isinstance(v, VecNormalize) and v.norm_obs:
+            raise ValueError(f"a residual on LQR must wrap the batched env below {type(v).__name__} (its controller "
+                             f"reads the env's own observation, which {type(v).__name__} changes): wrap the env in "
+                             "VecResidualLQR first, then frame stacking and normalisation (agents.wrappers.wrap does)")
+        v = v.venv
+
+
 class VecResidualLQR(VecEnvWrapper):
     """SB3 ``VecEnv``: the agent's ``Box(-1, 1)`` action corrects the base controller's duty.
 
@@ -167,12 +179,17 @@ class VecResidualLQR(VecEnvWrapper):
     them is already the next episode's first), is told the duty applied, and with ``observe``
     its :meth:`~agents.lqr.LQRController.features` are appended to what the agent sees (or
     replace it, ``"only"``); a ``terminal_observation`` then gets the features a copy of the
-    controller computes on it, so that SB3's bootstrap at a time limit sees what the agent would.
+    controller (:meth:`~agents.lqr.LQRController.lookahead`) computes on it, so that SB3's
+    bootstrap at a time limit sees what the agent would.
     ``penalty=True`` (training) subtracts ``spec.penalty * |a|`` from the rewards; ``False`` (an
     evaluation env) passes the env's rewards on.
     """
 
     def __init__(self, venv: Any, spec: ResidualSpec | None = None, penalty: bool = True) -> None:
+        if not isinstance(venv, VecEnv):  # (a Gymnasium env failed on a missing num_envs or its batched action space)
+            raise TypeError(f"VecResidualLQR wraps an SB3 VecEnv (agents.vec_env.make_vec_env_for_sb3, or SB3VecEnvAdapter "
+                            f"around a Gymnasium vector env), got {type(venv).__name__}")
+        _check_below(venv)
         self.spec = spec or ResidualSpec()
         self._penalty = float(self.spec.penalty) if penalty else 0.0
         self._cost: np.ndarray | None = None
@@ -211,14 +228,14 @@ class VecResidualLQR(VecEnvWrapper):
         if dones.any():
             if self.spec.observe is not False:
                 idx = np.flatnonzero(dones)
-                last = np.array(obs, copy=True)
-                for i in idx:
-                    last[i] = infos[i]["terminal_observation"]
-                ghost = copy.deepcopy(self.controller)  # the ended episodes' controller, one more step
+                last = np.stack([infos[i]["terminal_observation"] for i in idx])
+                # the ended episodes' controllers, one more step (theirs alone: the call costs
+                # about as much as the live one's)
+                ghost = self.controller.lookahead(idx)
                 ghost(last)
                 seen = agent_observation(last, ghost, self.spec)
-                for i in idx:
-                    infos[i]["terminal_observation"] = seen[i]
+                for row, i in enumerate(idx):
+                    infos[i]["terminal_observation"] = seen[row]
             self.controller.reset(dones)
         return self._observe(obs), rewards, dones, infos
 

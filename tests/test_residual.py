@@ -355,3 +355,64 @@ def test_an_ended_episode_resets_only_its_own_members_controller():
     assert dones.tolist() == [True, False]
     assert obs[0, bias] == 0.0 and obs[0, integral] == 0.0
     assert abs(obs[1, bias]) > 0.1 and abs(obs[1, integral]) > 0.1
+
+
+def test_lookahead_steps_like_a_deep_copy_and_leaves_the_controller_alone():
+    """lookahead() (the terminal observation's controller) answers one more call as a deep copy
+    does, shares the designs instead of copying them, and the original's next call is the one
+    it would have made without it (scheduled, with a drive delay: every piece of state)."""
+    import copy
+
+    env = MagLevVectorEnv(num_envs=3, drive={"delay_steps": 1})
+    c = LQRController.from_env(env, scheduled=True)
+    with pytest.raises(RuntimeError, match="first call"):
+        c.lookahead()
+    obs, _ = env.reset(seed=2)
+    for _ in range(5):
+        c.set_applied(c(obs) + 0.01)
+        obs, *_ = env.step(c._u_prev.astype(np.float32))
+    c.reset(np.array([False, True, False]))  # one member starts afresh on the next call
+    ahead, deep, untouched = c.lookahead(), copy.deepcopy(c), copy.deepcopy(c)
+    assert ahead.designs is c.designs and ahead._K is c._K
+    np.testing.assert_array_equal(ahead(obs), deep(obs))
+    np.testing.assert_array_equal(ahead.features(), deep.features())
+    np.testing.assert_array_equal(c(obs), untouched(obs))
+    np.testing.assert_array_equal(c.features(), untouched.features())
+    # the ended members alone (a batch of theirs), by indices or by mask
+    for members in ([2, 1], np.array([False, True, True])):
+        ahead, deep = untouched.lookahead(members), copy.deepcopy(untouched)
+        rows = [2, 1] if isinstance(members, list) else [1, 2]
+        np.testing.assert_allclose(ahead(obs[rows]), deep(obs)[rows], rtol=1e-12, atol=0)
+        np.testing.assert_allclose(ahead.features(), deep.features()[rows], rtol=1e-12, atol=1e-15)
+
+
+def test_an_episode_end_copies_no_design(monkeypatch):
+    """The terminal observation's features come from lookahead(), not a deep copy of the
+    controller (which copied every design at each step an episode ended: 1 ms on lqr-scheduled)."""
+    def refuse(self, memo):
+        raise AssertionError("the controller was deep-copied")
+
+    monkeypatch.setattr(LQRController, "__deepcopy__", refuse)
+    venv = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=0, env_kwargs={"max_episode_steps": 3})
+    wrapped = VecResidualLQR(venv, ResidualSpec(base="lqr-scheduled", observe=True))
+    wrapped.reset()
+    for _ in range(3):
+        wrapped.step_async(np.zeros((2, 1), np.float32))
+        _, _, dones, infos = wrapped.step_wait()
+    assert dones.all() and infos[0]["terminal_observation"].shape == wrapped.observation_space.shape
+
+
+def test_wrapper_refuses_what_would_change_the_controllers_observation():
+    """Below the residual, VecNormalize made the controller decode normalised readings (no error,
+    the ball fell at a = 0) and a frame stack failed as a bare shape error; a Gymnasium env (not
+    an SB3 VecEnv) failed on its action space's batch axis or a missing num_envs."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
+
+    for below, name in ((lambda v: VecNormalize(v), "VecNormalize"), (lambda v: VecFrameStack(v, 2), "VecFrameStack")):
+        with pytest.raises(ValueError, match=f"must wrap the batched env below {name}"):
+            VecResidualLQR(below(make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=0)))
+    VecResidualLQR(VecNormalize(make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=0), norm_obs=False))  # rewards only
+    for env in (MagLevVectorEnv(num_envs=2), gym.make("MagLev-v0")):
+        with pytest.raises(TypeError, match="wraps an SB3 VecEnv"):
+            VecResidualLQR(env)
