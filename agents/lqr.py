@@ -637,9 +637,14 @@ class LQRController:
         last = self._last_operating_point
         if last is not None and np.array_equal(last[0], r):
             return last[1]
-        eq = physics.equilibrium(self.params, gap=r)
-        x_eq = np.asarray(eq.x).T.reshape(-1, self._nx)  # (N, nx)
-        w_eq = np.broadcast_to(np.asarray(eq.duty, dtype=float).reshape(self.inputs, -1).T, r.shape + (self.inputs,))
+        if self.inputs == 1:  # the holding current and duty alone (a fifth of equilibrium()'s cost, the same bits)
+            i_eq, w_eq = (np.asarray(a, dtype=float).reshape(r.shape) for a in physics.holding_point(self.params, r))
+            x_eq = np.stack([r, np.zeros_like(r), i_eq], axis=1)  # (N, nx)
+            w_eq = w_eq[:, None]
+        else:
+            eq = physics.equilibrium(self.params, gap=r)
+            x_eq = np.asarray(eq.x).T.reshape(-1, self._nx)  # (N, nx)
+            w_eq = np.broadcast_to(np.asarray(eq.duty, dtype=float).reshape(self.inputs, -1).T, r.shape + (self.inputs,))
         if self.scheduled:
             idx = np.abs(self.grid[None, :] - r[:, None]).argmin(axis=1)
         else:

@@ -437,6 +437,40 @@ def test_equilibria_with_effects_check_the_textbook_clamp_and_duty2():
         physics.equilibrium(physics.preset("mls"), gap=0.02, effects="all")
 
 
+@pytest.mark.parametrize("name", [*PRESET_NAMES, "data/uaq-levitador/rig.yaml"])
+def test_holding_point_is_the_equilibriums_current_and_duty_to_the_bit(name):
+    """The LQR's per-period operating point: the compiled holding current and its duty, the
+    same numbers equilibrium() gives (and the holding current and the drive's inverse give
+    on their own), for one gap and for an array of them."""
+    from pathlib import Path
+
+    from maglev_gym.physics import model
+
+    p = physics.preset(str(Path(__file__).parents[1] / name) if name.endswith(".yaml") else name)
+    gaps = np.linspace(0.3, 0.6, 7) * float(p.z_max)
+    i, w = physics.holding_point(p, gaps)
+    eq = physics.equilibrium(p, gap=gaps)
+    np.testing.assert_array_equal(i, eq.x[2])
+    np.testing.assert_array_equal(w, eq.duty)
+    i_alone = model.holding_current_at(p.records(gaps.size), gaps)
+    np.testing.assert_array_equal(i, i_alone)
+    np.testing.assert_array_equal(w, p.duty_for(np.asarray(p.R) * i_alone))
+    one = physics.holding_point(p, float(gaps[3]))
+    assert isinstance(one[0], float) and one == (i[3], w[3])
+
+
+def test_holding_point_refuses_what_equilibrium_refuses():
+    p = physics.preset("mls")
+    with pytest.raises(ValueError, match="outside the gap range"):
+        physics.holding_point(p, 0.05)
+    with pytest.raises(ValueError, match=r"duty w = 1\.\d+ > 1"):
+        physics.holding_point(p.replace(E=6.0), 0.016)
+    with pytest.raises(ValueError, match="force clamp"):
+        physics.holding_point(physics.preset("textbook"), physics.TEXTBOOK_MIN_GAP)
+    with pytest.raises(ValueError, match="two-coil"):
+        physics.holding_point(physics.two_coil.two_coil_preset("mls"), 0.008)
+
+
 def test_equilibrium_needing_more_than_full_duty_raises():
     p = physics.preset("mls").replace(E=6.0)  # 16 mm needs 8.25 V
     with pytest.raises(ValueError, match=r"duty w = 1\.\d+ > 1"):

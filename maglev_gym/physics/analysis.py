@@ -55,6 +55,7 @@ __all__ = [
     "StateSpace",
     "TransferFunction",
     "equilibrium",
+    "holding_point",
     "jacobian",
     "linearize",
     "siso_transfer_function",
@@ -189,6 +190,53 @@ def _thermal_steady_state(plants: np.ndarray, gaps: np.ndarray, duty2: np.ndarra
                      "(the heat outgrows the cooling)")
 
 
+def _holding(p: PlantParams, gap: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`equilibrium`'s ``gap`` path on the model without effects: the gaps (broadcast over
+    the batch), the currents that hold the ball there, their volts ``u = R i`` and duties, or a
+    ``ValueError`` naming a gap outside the travel or out of the drive's reach."""
+    z_max = np.asarray(p.z_max, dtype=float)
+    z = _operating_value("gap", gap, p)
+    if np.any((z <= 0) | (z > z_max)):
+        raise ValueError(f"gap {gap!r} m is outside the gap range (0, z_max={p.z_max!r}] m")
+    batch = (p.batch_size,) if p.batch_size else ()
+    z = np.broadcast_to(z, np.broadcast_shapes(z.shape, batch))
+    zs = np.ascontiguousarray(z.reshape(-1))
+    held = model.holding_point_at(p.records(zs.size), zs)
+    i, w = held[:, 0].reshape(z.shape), held[:, 1].reshape(z.shape)
+    u = np.asarray(p.R, dtype=float) * i  # (the volts the compiled duty is of, for the messages)
+    if np.any(w > 1.0):
+        raise ValueError(
+            f"unreachable equilibrium at gap {gap!r} m: it needs u = {_fmt(u)} V, duty "
+            f"w = {_fmt(w)} > 1 (full duty drives u(1) = {_fmt(p.coil_voltage(1.0))} V)"
+        )
+    w_min = lowest_duty(p.bipolar)
+    if np.any(w < w_min):  # a drive offset or knee whose lowest volts already exceed the hold
+        raise ValueError(
+            f"unreachable equilibrium at gap {gap!r} m: it needs u = {_fmt(u)} V, duty "
+            f"w = {_fmt(w)} < {w_min:g} (the lowest duty drives u({w_min:g}) = {_fmt(p.coil_voltage(w_min))} V)"
+        )
+    return z, i, u, w
+
+
+def holding_point(params: PlantParams, gap: Any) -> tuple[Any, Any]:
+    """The current [A] and the duty that hold the ball at rest at ``gap`` [m] (in ``(0,
+    z_max]``; one value or one per point), on the model without effects or a second winding:
+    :func:`equilibrium`'s ``x[2]`` and ``duty`` to the bit, without the rest of the operating
+    point or its check that the simulated model is at rest there (a controller's operating
+    point, every period, at a fifth of the cost).
+
+    Raises:
+        ValueError: as :func:`equilibrium`: a gap outside its range or out of the drive's
+            reach; also for a plant with a second winding (use :func:`equilibrium`).
+    """
+    params, _ = plant_effects(params, None)  # (the type check)
+    if _full(params, ()):
+        raise ValueError("holding_point is the one-winding model's; a two-coil plant's operating point: equilibrium()")
+    z, i, _, w = _holding(params, gap)
+    _check_outside_clamp(params, z)
+    return _scalar_or_array(i), _scalar_or_array(w)
+
+
 def equilibrium(
     params: PlantParams,
     *,
@@ -235,26 +283,7 @@ def equilibrium(
     z_max = np.asarray(p.z_max, dtype=float)
 
     if gap is not None:
-        z = _operating_value("gap", gap, p)
-        if np.any((z <= 0) | (z > z_max)):
-            raise ValueError(f"gap {gap!r} m is outside the gap range (0, z_max={p.z_max!r}] m")
-        batch = (p.batch_size,) if p.batch_size else ()
-        z = np.broadcast_to(z, np.broadcast_shapes(z.shape, batch))
-        zs = np.ascontiguousarray(z.reshape(-1))
-        i = model.holding_current_at(p.records(zs.size), zs).reshape(z.shape)
-        u = R * i
-        w = p.duty_for(u)
-        if np.any(w > 1.0):
-            raise ValueError(
-                f"unreachable equilibrium at gap {gap!r} m: it needs u = {_fmt(u)} V, duty "
-                f"w = {_fmt(w)} > 1 (full duty drives u(1) = {_fmt(p.coil_voltage(1.0))} V)"
-            )
-        w_min = lowest_duty(p.bipolar)
-        if np.any(w < w_min):  # a drive offset or knee whose lowest volts already exceed the hold
-            raise ValueError(
-                f"unreachable equilibrium at gap {gap!r} m: it needs u = {_fmt(u)} V, duty "
-                f"w = {_fmt(w)} < {w_min:g} (the lowest duty drives u({w_min:g}) = {_fmt(p.coil_voltage(w_min))} V)"
-            )
+        z, i, u, w = _holding(p, gap)
     else:
         # the drive's reach: duty in [w_min, 1] (w_min = -1 for a bipolar drive), its volts
         # between u(w_min) and u(1); a current of either sign holds the ball (the force goes
@@ -447,8 +476,12 @@ def _check_at_rest(p: PlantParams, x: np.ndarray, u: np.ndarray) -> None:
     """Raise unless the compiled model's derivatives vanish at ``x`` under ``u`` (the law's
     analytic inverse and the simulated model agree), outside the textbook law's force clamp."""
     _check_outside_clamp(p, x[0])
-    # u = R i by construction, so only the force balance is left to confirm
-    accel = derivatives(p, x, u)[1]
+    # u = R i by construction, so only the force balance is left to confirm; by the compiled
+    # derivatives themselves: the state and volts are this module's own, in range (the public
+    # derivatives() would check them again, twice the cost of the whole equilibrium)
+    X = np.ascontiguousarray(x.reshape(3, -1).T)
+    U = np.ascontiguousarray(np.broadcast_to(u, x.shape[1:]).reshape(-1))
+    accel = model.derivatives_at(p.records(X.shape[0]), X, U, np.zeros(X.shape[0]))[:, 1]
     if not np.max(np.abs(accel)) < 1e-9 * float(np.max(p.g)):
         raise ValueError(
             f"unreachable equilibrium: at gap {_fmt(x[0])} m and {_fmt(u)} V the ball is not at rest "

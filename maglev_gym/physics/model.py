@@ -63,6 +63,7 @@ __all__ = [
     "rk4_at",
     "jacobian_at",
     "holding_current_at",
+    "holding_point_at",
     "drive_knee_inverse",
     "drive_knee_slope",
     "advance",
@@ -1082,6 +1083,17 @@ def holding_current_at(plants, Z):
     out = np.empty_like(Z)
     for k in range(Z.shape[0]):
         out[k] = holding_current(plants[k], Z[k])
+    return out
+
+
+@jit_on_arrays
+def holding_point_at(plants, Z):
+    """For each member and gap (n,): the holding current (:func:`holding_current`) and the
+    duty whose volts drive it, ``u = R i`` (:func:`duty_of`), as ``(n, 2)``."""
+    out = np.empty((Z.shape[0], 2))
+    for k in range(Z.shape[0]):
+        i = holding_current(plants[k], Z[k])
+        out[k, 0], out[k, 1] = i, duty_of(plants[k], plants[k].R * i)
     return out
 
 
