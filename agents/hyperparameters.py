@@ -412,7 +412,7 @@ def _policy_kwargs(algo_class: type, kwargs: dict) -> dict:
         if key in kwargs:
             _check(f"policy_kwargs {key}", kwargs[key], *_COUNT)
     if "activation_fn" in kwargs:
-        _check_activation(kwargs["activation_fn"], th.nn.Module)
+        _check_activation(kwargs["activation_fn"])
     optimizer = kwargs.get("optimizer_class", th.optim.Adam)
     _check_class("optimizer_class", optimizer, th.optim.Optimizer, "a torch optimizer class such as th.optim.Adam")
     _check_class_kwargs("optimizer_kwargs", kwargs.get("optimizer_kwargs"), optimizer, {"self", "params"},
@@ -431,12 +431,13 @@ def _check_class(key: str, value: Any, base: type, allowed: str) -> None:
         raise ValueError(f"policy_kwargs {key}: expected {allowed}, got {value!r}")
 
 
-def _check_activation(value: Any, module: type) -> None:
+def _check_activation(value: Any) -> None:
     """A module class SB3 can make with no arguments (``activation_fn()``): ``nn.ReLU``, not
     ``nn.Linear`` or the text ``'relu'``."""
     import torch.nn.modules.activation as activations
+    from torch import nn
 
-    takes_none = isinstance(value, type) and issubclass(value, module) and all(
+    takes_none = isinstance(value, type) and issubclass(value, nn.Module) and all(
         p.default is not p.empty or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
         for name, p in inspect.signature(value.__init__).parameters.items() if name != "self")
     if not takes_none:

@@ -164,7 +164,6 @@ def zoo_entry(config: dict) -> tuple[dict, tuple[str, ...]]:
     allowed = (f"{_ZOO_RESCALE} (min_action -1, max_action 1) and {_ZOO_STACK} (stack_size, padding_type "
                f"'reset' or 'zero') followed by {_ZOO_FLATTEN}, one frame stack in all")
     inner: list[str] = []
-    stacked_per_env = False
     i = 0
     while i < len(items):
         name, kwargs = items[i]
@@ -173,18 +172,17 @@ def zoo_entry(config: dict) -> tuple[dict, tuple[str, ...]]:
             inner.append("normalize_actions")
         elif name == _ZOO_STACK and i + 1 < len(items) and items[i + 1][0] == _ZOO_FLATTEN \
                 and set(kwargs) <= {"stack_size", "padding_type"} and kwargs.get("padding_type", "reset") in ("reset", "zero") \
-                and "frame_stack" not in entry and not stacked_per_env:
+                and "frame_stack" not in entry:  # (the zoo's own frame_stack, or a stack here already)
             entry["frame_stack"] = kwargs.get("stack_size")
             entry["frame_stack_padding"] = kwargs.get("padding_type", "reset")  # gymnasium's default: reset
             inner.append("frame_stack")
-            stacked_per_env = True
             i += 1
         else:
             raise ValueError(f"zoo config.yml: env_wrapper {name!r} with {kwargs!r} cannot be rebuilt here; "
                              f"the ones that can: {allowed}")
         i += 1
     outer = [name for name, on in (("normalize", entry.get("normalize") not in (None, False)),
-                                   ("frame_stack", "frame_stack" in entry and not stacked_per_env)) if on]
+                                   ("frame_stack", "frame_stack" in entry and "frame_stack" not in inner)) if on]
     return entry, tuple(inner + outer)
 
 

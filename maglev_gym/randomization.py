@@ -390,7 +390,7 @@ class EpisodePool:
         while self.left() < k:
             left, j = self.left(), int(self.cursor[0])
             block = self._next_block
-            self._next_block = min(2 * block, self.refill) if self.refill > block else self.refill
+            self._next_block = min(2 * block, self.refill)  # (a refill below the block: the refill at once)
             # what is left first, the new block drawn straight into the buffer behind it; a
             # buffer used up is zeroed and drawn into again (a new one's pages fault on first
             # touch)

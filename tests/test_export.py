@@ -477,6 +477,32 @@ def test_a_run_whose_preset_file_moved_exports_with_the_file_given(tmp_path):
     assert env.config.control_period == 0.01 and kwargs["preset"] == str(rig)
 
 
+def test_a_run_whose_recorded_preset_path_starts_with_a_tilde_exports(tmp_path, monkeypatch):
+    """An rl_zoo3 run's args.yml keeps its env_kwargs as typed (``preset: ~/rig.yaml``), and the
+    env expands the ``~``; the export's check that the recorded file exists took the path as
+    typed and refused the run ("does not exist here") with the file in its place."""
+    import shutil
+
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    import maglev_gym  # noqa: F401  (registers the envs)
+    from agents.export import load_target
+
+    rig = Path(__file__).resolve().parents[1] / "data" / "uaq-levitador" / "rig.yaml"
+    home = tmp_path / "home"
+    home.mkdir()
+    shutil.copy(rig, home / "rig.yaml")
+    monkeypatch.setenv("HOME", str(home))
+    run = tmp_path / "ppo" / "MagLev-v0_1"
+    run.mkdir(parents=True)
+    PPO("MlpPolicy", gym.make("MagLev-v0", preset=str(rig)), n_steps=64, batch_size=32,
+        device="cpu").save(run / "MagLev-v0.zip")
+    (run / "args.yml").write_text("algo: ppo\nenv_id: MagLev-v0\nenv_kwargs:\n  preset: ~/rig.yaml\n")
+    _, env, kwargs, _, _ = load_target(run)
+    assert env.config.control_period == 0.01 and kwargs["preset"] == "~/rig.yaml"
+
+
 def test_the_package_docstrings_example_runs_as_a_doctest(tmp_path, monkeypatch):
     """``agents.export``'s example shows its output (it showed none: ``--doctest-modules``
     failed it); it writes ``lqr.onnx`` and ``lqr_c/`` where it runs."""

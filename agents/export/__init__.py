@@ -100,10 +100,11 @@ def _locate_trained_preset(path: Path, trained: dict, env_kwargs: dict) -> None:
     machine (or a repository moved) names a file that is no longer there. ``--env-kwargs
     preset:FILE`` then says where the file is now, and takes its place in ``trained`` (the
     observation settings are compared against it); without a file there the error says to give it."""
-    from maglev_gym.physics.preset_file import is_preset_path
+    from maglev_gym.physics.preset_file import is_preset_path, preset_path
 
     recorded = trained.get("preset")
-    if recorded is None or not is_preset_path(recorded) or Path(recorded).is_file():
+    # (as the env reads it: a "~/rig.yaml" that an rl_zoo3 run's args.yml keeps as typed is there)
+    if recorded is None or not is_preset_path(recorded) or preset_path(recorded).is_file():
         return
     given = env_kwargs.get("preset")
     if given is None or not is_preset_path(given):  # a name (mls, ...) is not the file it trained on

@@ -478,8 +478,7 @@ def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: Ma
         T = np.full(n, recs["T_amb"][0] if temperature is None else temperature)
         duty = rest_duty(recs, np.full(n, gap), T)
     else:
-        i = physics.model.holding_current_at(plants.records(), np.full(n, gap))
-        duty = np.asarray(plants.duty_for(i * np.asarray(plants.R)))
+        duty = physics.model.holding_point_at(plants.records(), np.full(n, gap))[:, 1]
     if not np.max(duty) <= 1.0:
         j = int(np.argmax(np.nan_to_num(duty, nan=np.inf)))
         worst = plants.member(j) if plants.batch_size else plants
