@@ -164,9 +164,14 @@ import sys, warnings
 import numpy as np
 import gymnasium as gym
 import maglev_gym  # noqa: F401
+from maglev_gym import physics
+from maglev_gym.calibration import simulate
+from agents.lqr import make_lqr
 warnings.simplefilter("error", RuntimeWarning)  # the generator's wraparound must stay silent
+RIG = "data/uaq-levitador/rig.yaml"
 numbers = []
-for kw in ({}, {"effects": "all", "randomize": False}):  # (uncompiled, the pool's draws take seconds each)
+# (uncompiled, the pool's draws of a randomised effects env take seconds each)
+for kw in ({}, {"effects": "all", "randomize": False}, {"preset": RIG}):
     env = gym.make("MagLev-v0", episode_seconds=0.01, **kw)
     obs, _ = env.reset(seed=3, options=None if kw else {"state": (0.008, 0.0, 0.8)})
     numbers.append(obs)
@@ -176,31 +181,64 @@ for kw in ({}, {"effects": "all", "randomize": False}):  # (uncompiled, the pool
         if terminated or truncated:
             obs, _ = env.reset()
             numbers.append(obs)
-venv = gym.make_vec("MagLev-v0", num_envs=3, episode_seconds=0.01)
-obs, _ = venv.reset(seed=4)
-numbers.append(obs.ravel())
-for k in range(12):  # through a SAME_STEP autoreset of every member
-    obs, reward, terminated, truncated, info = venv.step(np.full((3, 1), 0.35, np.float32))
-    numbers += [obs.ravel(), reward, info["gap"], info["final_obs"].ravel() if "final_obs" in info else []]
+for mode in ("SameStep", "NextStep"):
+    venv = gym.make_vec("MagLev-v0", num_envs=3, episode_seconds=0.01, autoreset_mode=mode)
+    obs, _ = venv.reset(seed=4)
+    numbers.append(obs.ravel())
+    for k in range(12):  # through an autoreset of every member
+        obs, reward, terminated, truncated, info = venv.step(np.full((3, 1), 0.35, np.float32))
+        numbers += [obs.ravel(), reward, terminated, truncated, info["gap"],
+                    info["final_obs"].ravel() if "final_obs" in info else []]
+env = gym.make("MagLev-v0", episode_seconds=0.04)  # the LQR's per-period operating point
+obs, _ = env.reset(seed=5)
+policy = make_lqr(env.unwrapped, scheduled=True)
+for k in range(20):
+    action = policy(obs)
+    obs, reward, terminated, truncated, info = env.step(action)
+    numbers += [action, obs, [reward, info["current"]]]
+# the physics API on every preset and the preset file, without and with every effect
+for p in [physics.preset(name) for name in physics.preset_names()] + [physics.preset(RIG)]:
+    gaps = np.linspace(0.15, 0.45, 4) * float(p.z_max)
+    i, w = physics.holding_point(p, gaps)
+    numbers += [i, w]
+    for effects in (None, "all"):
+        eq = physics.equilibrium(p, gap=gaps[1], effects=effects)
+        X = eq.x[:, None] * np.linspace(0.95, 1.05, 3)
+        A, B = physics.jacobian(p, eq.x, eq.voltage, effects=effects)
+        ss = physics.linearize(p, eq, input="duty", effects=effects)
+        numbers += [eq.x, [eq.duty], physics.derivatives(p, X, eq.voltage, effects=effects), A, B, ss.A, ss.B,
+                    physics.rk4_step(p, X, eq.voltage, 0.002, effects=effects)]
+# the calibration's free-run current and law
+p = physics.preset(RIG)
+t = np.arange(200) * 0.001
+gap = 0.5 * float(p.z_max) + 0.001 * np.sin(2 * np.pi * 3 * t)
+duty = 0.3 + 0.2 * np.sin(2 * np.pi * 5 * t)
+numbers += [simulate.simulate_current(p, t, gap, np.gradient(gap, t), duty, delay=1, i0=0.5),
+            *simulate.law_values(p, gaps), simulate.held_current(p, gaps)]
 np.save(sys.argv[1], np.concatenate([np.ravel(np.asarray(x, float)) for x in numbers]))
 """
 
 
 def test_the_step_runs_as_python_with_the_compiled_numbers(tmp_path) -> None:
     """numba's debugging switch, ``NUMBA_DISABLE_JIT=1``, runs the one step as plain Python (pdb
-    and coverage see it; the README): the single env with and without every effect and the
-    batched env through its autoreset give the compiled numbers, bit for bit."""
+    and coverage see it; the README): the single env with and without every effect and on a
+    preset file, the batched env through both autoreset modes, the LQR on the env, the physics
+    API on every preset and the calibration's simulation give the compiled numbers, bit for bit
+    (the two-coil env gives them too, but its first reset takes half a minute uncompiled)."""
     import os
+    import pathlib
     import subprocess
     import sys
 
     script = tmp_path / "run.py"
     script.write_text(UNCOMPILED_RUN)
+    root = pathlib.Path(__file__).resolve().parents[1]
     for name, switch in (("compiled", "0"), ("python", "1")):
         env = {**os.environ, "NUMBA_DISABLE_JIT": switch}
-        subprocess.run([sys.executable, str(script), str(tmp_path / f"{name}.npy")], env=env, check=True, timeout=600)
+        subprocess.run([sys.executable, str(script), str(tmp_path / f"{name}.npy")], env=env, check=True, timeout=600,
+                       cwd=root)
     compiled, python = np.load(tmp_path / "compiled.npy"), np.load(tmp_path / "python.npy")
-    assert compiled.size > 500 and np.isfinite(compiled).all()
+    assert compiled.size > 2000 and np.isfinite(compiled).all()
     np.testing.assert_array_equal(python, compiled)
 
 
