@@ -424,8 +424,8 @@ class LQRController:
         weights, noise: design weights and observer noise: an :class:`LQRWeights` /
             :class:`ObserverNoise`, a dict of some of its fields (the rest default) or
             ``None`` (the defaults); every field a finite number > 0.
-        delay_steps: actuation delay of the drive in control periods (an integer in ``[0, 50]``,
-            :data:`MAX_DELAY_STEPS`).
+        delay_steps: actuation delay of the drive in control periods (an integer in ``[0,
+            MAX_DELAY_STEPS]``, :data:`MAX_DELAY_STEPS`).
         w_min: the drive's lowest duty, in ``[-1, 0]`` (0; -1 for a bipolar drive).
         grid: number of gaps on the scheduling grid (an integer >= 2; checked, but unused,
             when not scheduled).
