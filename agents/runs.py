@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import re
 import subprocess
-from collections.abc import Iterator
+from collections.abc import Hashable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -98,32 +98,115 @@ def _in_zoo_params_folder(file: Path) -> bool:
     return file.parent.name != "" and zoo_params_folder(file.parent.parent) == file.parent
 
 
+#: what a run file may hold: train.py's and the zoo's are 1-2 kB of some 150 nodes, 6 levels deep.
+#: A file from elsewhere past these is refused: its aliases can stand for 10^9 nodes in a kB
+#: ("billion laughs"), which a repr or a copy of the value would expand, and deep nesting
+#: overflows the parser's recursion
+_RUN_FILE_MAX_BYTES = 256 * 1024
+_RUN_FILE_MAX_NODES = 10_000  # with every alias followed
+_RUN_FILE_MAX_DEPTH = 50
+
+
 class _ZooLoader(yaml.SafeLoader):
     """``yaml.SafeLoader`` that reads the ``OrderedDict`` the zoo dumps its ``config.yml`` and
     ``args.yml`` as (``!!python/object/apply:collections.OrderedDict``, a list of key-value
-    pairs) as a dict; any other Python tag stays an error."""
+    pairs) as a dict; any other Python tag stays an error. A document past the run file limits
+    (:data:`_RUN_FILE_MAX_NODES`, :data:`_RUN_FILE_MAX_DEPTH`) or one that contains itself is a
+    ``yaml.YAMLError`` before anything is built."""
+
+    _depth = 0
+
+    def compose_node(self, parent, index):  # noqa: ANN001, ANN201 (PyYAML's signature)
+        if self._depth >= _RUN_FILE_MAX_DEPTH:
+            raise yaml.composer.ComposerError(None, None, f"nested deeper than {_RUN_FILE_MAX_DEPTH} levels (not a run file)",
+                                              self.peek_event().start_mark)
+        self._depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_document(self, node):  # noqa: ANN001, ANN201
+        _check_expanded_size(node)
+        return super().construct_document(node)
+
+
+def _check_expanded_size(root: yaml.Node) -> None:
+    """``yaml.YAMLError`` when the document ``root``, its aliases followed, has more than
+    :data:`_RUN_FILE_MAX_NODES` nodes, is deeper than :data:`_RUN_FILE_MAX_DEPTH` or contains
+    itself; counted once per node (an alias's node is counted where it is defined), so in time
+    linear in the file."""
+    size: dict[int, tuple[int, int]] = {}  # id(node) -> (nodes, levels) below and with it
+    on_path: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        children = ([] if isinstance(node, yaml.ScalarNode) else
+                    node.value if isinstance(node, yaml.SequenceNode) else [n for pair in node.value for n in pair])
+        if children_done:
+            on_path.discard(id(node))
+            below = [size[id(c)] for c in children]
+            size[id(node)] = (1 + sum(n for n, _ in below), 1 + max((d for _, d in below), default=0))
+            nodes, depth = size[id(node)]
+            if nodes > _RUN_FILE_MAX_NODES or depth > _RUN_FILE_MAX_DEPTH:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"this node stands for {nodes} nodes, {depth} levels deep, with its aliases followed: "
+                    f"more than a run file holds (at most {_RUN_FILE_MAX_NODES} nodes, {_RUN_FILE_MAX_DEPTH} levels)",
+                    node.start_mark)
+        elif id(node) in on_path:
+            raise yaml.constructor.ConstructorError(None, None, "an alias of a node inside itself (a run file does not "
+                                                    "contain itself)", node.start_mark)
+        elif id(node) not in size:
+            on_path.add(id(node))
+            stack.append((node, True))
+            stack.extend((c, False) for c in children)
 
 
 def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict:
-    (pairs,) = loader.construct_sequence(node, deep=True) or ([],)
+    """The zoo's ``OrderedDict``: one argument, a list of ``[key, value]`` pairs (``[]``: empty)."""
+    args = loader.construct_sequence(node, deep=True)  # a ConstructorError unless a list
+    pairs = args[0] if len(args) == 1 else None
+    if not args:
+        return {}
+    if not (isinstance(pairs, list) and all(isinstance(p, list) and len(p) == 2 and isinstance(p[0], Hashable)
+                                            for p in pairs)):
+        raise yaml.constructor.ConstructorError(
+            None, None, f"an OrderedDict here must be one list of [key, value] pairs, got {args!r:.80}", node.start_mark)
     return {key: value for key, value in pairs}
 
 
 _ZooLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
 
 
+def _load_run_yaml(file: Path) -> Any:
+    """``file`` parsed by :class:`_ZooLoader`, its errors' marks naming the file; ``yaml.YAMLError``
+    for a file over :data:`_RUN_FILE_MAX_BYTES` too (parsing a MB takes many seconds)."""
+    with open(file, encoding="utf-8") as stream:
+        text = stream.read(_RUN_FILE_MAX_BYTES + 1)
+    if len(text) > _RUN_FILE_MAX_BYTES:
+        raise yaml.YAMLError(f"{file}: more than {_RUN_FILE_MAX_BYTES // 1024} kB (a run file has 1-2 kB)")
+    loader = _ZooLoader(text)
+    loader.name = str(file)  # (PyYAML names a string "<unicode string>")
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
+
+
 def read_run_file(file: str | Path) -> Any:
     """A run's ``args.yml`` or ``config.yml``, parsed (``{}`` when empty). A zoo run's (in its
     :func:`zoo_params_folder`) comes in train.py's format: ``config.yml`` as ``{env_id: entry}``
     with the entry translated (:func:`zoo_entry`), ``args.yml`` with train.py's ``env_id``,
-    ``env_kwargs`` (the file's and the command line's) and ``wrappers``. ``yaml.YAMLError`` for
-    text that is not YAML, ``ValueError`` for a zoo entry this project cannot rebuild."""
+    ``env_kwargs`` (the file's and the command line's) and ``wrappers``. ``yaml.YAMLError`` naming
+    the file for text that is not YAML, a Python tag other than the zoo's ``OrderedDict`` or a
+    file past a run file's limits (:class:`_ZooLoader`), ``ValueError`` for a zoo entry this
+    project cannot rebuild."""
     file = Path(file)
-    table = yaml.load(file.read_text(encoding="utf-8"), Loader=_ZooLoader) or {}  # noqa: S506 (a SafeLoader subclass)
+    table = _load_run_yaml(file) or {}
     if not (_in_zoo_params_folder(file) and file.name in ("args.yml", "config.yml") and isinstance(table, dict)):
         return table
     env_id = file.parent.name
-    config = yaml.load((file.parent / "config.yml").read_text(encoding="utf-8"), Loader=_ZooLoader) or {}
+    config = _load_run_yaml(file.parent / "config.yml") or {}
     if not isinstance(config, dict):
         raise ValueError(f"{file.parent / 'config.yml'}: expected the zoo's mapping of hyperparameters, got {config!r:.80}")
     entry, wrappers = zoo_entry(config)
@@ -191,7 +274,7 @@ def run_files(model_path: str | Path, name: str) -> Iterator[dict | None]:
     for candidate in run_file_paths(model_path, name):
         try:
             yield read_run_file(candidate)
-        except (yaml.YAMLError, ValueError):
+        except (yaml.YAMLError, ValueError, OSError):  # (UnicodeDecodeError a ValueError)
             yield None
 
 

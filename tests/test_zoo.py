@@ -4,6 +4,7 @@ when rl_zoo3 is installed (``pip install -e ".[zoo]"``)."""
 
 from __future__ import annotations
 
+import re
 import sys
 from pathlib import Path
 
@@ -148,3 +149,79 @@ def test_a_zoo_entry_is_translated_and_one_it_cannot_rebuild_is_refused(tmp_path
     with pytest.raises(ValueError, match=r"config.yml.*env_wrapper 'gymnasium.wrappers.TimeAwareObservation' with \{\} "
                                          r"cannot be rebuilt here; the ones that can: gymnasium.wrappers.RescaleAction"):
         load_model(params.parent / "MagLev-v0.zip")
+
+
+# ---- a run folder from elsewhere: its YAML is read before anything is loaded, and must not run or hang ----
+
+_ORDERED_DICT = "!!python/object/apply:collections.OrderedDict"
+
+
+def _zoo_run_with(logs: Path, args: str, config: str) -> Path:
+    params = logs / "ppo" / "MagLev-v0_1" / "MagLev-v0"
+    params.mkdir(parents=True)
+    (params.parent / "MagLev-v0.zip").write_bytes(b"")
+    (params / "args.yml").write_text(args, encoding="utf-8")
+    (params / "config.yml").write_text(config, encoding="utf-8")
+    return params
+
+
+@pytest.mark.parametrize("text", [
+    "!!python/object/apply:os.system ['touch {marker}']\n",
+    "a: !!python/object/new:os.system ['touch {marker}']\n",
+    "a: !!python/name:os.system\n",
+    _ORDERED_DICT + "\n- - - a\n    - !!python/object/apply:os.system ['touch {marker}']\n",
+], ids=["apply", "new", "name", "inside-an-ordered-dict"])
+def test_a_run_file_python_tag_other_than_the_zoo_ordered_dict_is_refused_not_run(tmp_path, text):
+    import yaml
+
+    from agents.runs import read_run_file
+
+    marker = tmp_path / "ran"
+    file = _zoo_run_with(tmp_path / "logs", "algo: ppo\n", text.format(marker=marker)) / "config.yml"
+    with pytest.raises(yaml.YAMLError, match=rf"could not determine a constructor(.|\n)*{re.escape(str(file))}"):
+        read_run_file(file)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("argument", ["[5]", "[[[a, 1]], [[b, 2]]]", "[[[a, 1, 2]]]", "[[a]]", "[[[[k], 1]]]"])
+def test_a_malformed_zoo_ordered_dict_is_a_yaml_error_naming_the_file(tmp_path, argument):
+    """Not a list of [key, value] pairs: a TypeError ("'int' object is not iterable", "unhashable
+    type") escaped the run discovery and stopped the leaderboard, a ValueError said "too many
+    values to unpack"."""
+    import yaml
+
+    from agents.runs import find_runs, read_run_file
+
+    params = _zoo_run_with(tmp_path / "logs", "algo: ppo\nseed: 3\n", f"{_ORDERED_DICT} {argument}\n")
+    for file in (params / "config.yml", params / "args.yml"):  # (a zoo args.yml is read with its config.yml)
+        with pytest.raises(yaml.YAMLError, match=rf"one list of \[key, value\] pairs(.|\n)*{re.escape(str(params / 'config.yml'))}"):
+            read_run_file(file)
+    [run] = find_runs(tmp_path / "logs")  # found, its files unread: loading it says what is wrong
+    assert run.seed is None
+
+
+_LAUGHS = "a: &a [1,1,1,1,1,1,1,1,1,1]\n" + "".join(
+    f"{b}: &{b} [{','.join(['*' + a] * 10)}]\n" for a, b in zip("abcdefgh", "bcdefghi", strict=True))  # *i: 10^9 ones
+
+
+@pytest.mark.parametrize(("args", "config", "bad"), [
+    (_LAUGHS + "env_kwargs: {preset: *i, control_period: *i}\n", "policy: MlpPolicy\n", "args.yml"),  # a run name's repr
+    ("algo: ppo\n", _LAUGHS + "residual: *i\n", "config.yml"),
+    ("algo: ppo\n", "- " + _LAUGHS.replace("\n", "\n- ", _LAUGHS.count("\n") - 1), "config.yml"),  # an error's repr
+    ("algo: ppo\n", "a: " + "[" * 5000 + "]" * 5000 + "\n", "config.yml"),  # a RecursionError
+    ("algo: ppo\n", "a: &r [*r]\n", "config.yml"),
+    ("algo: ppo\n", "a: [" + "1," * 150_000 + "]\n", "config.yml"),  # (seconds to parse)
+], ids=["aliases-in-args", "aliases-in-config", "aliases-as-a-list", "nested", "itself", "300-kB"])
+def test_a_huge_or_deep_run_file_is_refused_before_it_is_built(tmp_path, args, config, bad):
+    """Aliases that stand for 10^9 nodes in a kB of YAML hung the leaderboard's discovery (a
+    preset's str, a run name's repr, an error message's repr expanded them); nesting past
+    Python's recursion limit was a RecursionError. A run file has some 150 nodes, 6 levels deep."""
+    import yaml
+
+    from agents.leaderboard import discover_entries
+    from agents.runs import read_run_file
+
+    params = _zoo_run_with(tmp_path / "logs", args, config)
+    with pytest.raises(yaml.YAMLError, match=re.escape(str(params / bad))):
+        read_run_file(params / bad)
+    assert [name for name, _ in discover_entries(tmp_path / "logs", ())] == ["ppo/MagLev-v0_1"]
