@@ -411,6 +411,36 @@ def _noise_from_env(env: Any) -> ObserverNoise:
     return dataclasses.replace(ObserverNoise(), gap=max(gap_std, 1e-6), current=max(float(env.current_sensor.noise_a), 1e-4))
 
 
+def _check_wrappers(env: Any) -> None:
+    """Refuse ``env`` when one of its Gymnasium wrappers changes what the controller reads or
+    sends: it decodes the env's own observation (``decode_obs``) and commands the env's own
+    duty, so a normalised, stacked or time-augmented observation decodes to a wrong gap, and a
+    rescaled action drives a wrong duty, and the ball falls without any error. ``ClipAction``
+    (the identity on the duty range the controller sends) and wrappers that keep both spaces and
+    transform neither (``TimeLimit``, ``RecordEpisodeStatistics``, ``NormalizeReward``, ...) pass."""
+    import gymnasium as gym
+    from gymnasium.wrappers import ClipAction
+    from gymnasium.wrappers.vector import ClipAction as VectorClipAction
+
+    layer = env
+    while isinstance(layer, (gym.Wrapper, gym.vector.VectorWrapper)):
+        inner = layer.env
+        changed = []
+        if (isinstance(layer, (gym.ObservationWrapper, gym.vector.VectorObservationWrapper))
+                or layer.observation_space != inner.observation_space):
+            changed.append("observation")
+        if not isinstance(layer, (ClipAction, VectorClipAction)) and (
+                isinstance(layer, (gym.ActionWrapper, gym.vector.VectorActionWrapper))
+                or layer.action_space != inner.action_space):
+            changed.append("action")
+        if changed:
+            raise ValueError(f"env must not be wrapped in {type(layer).__name__}, which changes the env's "
+                             f"{' and '.join(changed)}: the LQR controller decodes the env's own observation and "
+                             f"commands its own duty; design it on the env below (env.unwrapped) and wrap the "
+                             f"controller's inputs and outputs instead, got {env!r}")
+        layer = inner
+
+
 class LQRController:
     """The vectorised LQR policy (see the module docstring for the design and weights).
 
@@ -586,14 +616,22 @@ class LQRController:
 
         Raises:
             TypeError: ``env`` is not a MagLev env (it lacks ``params``, ``dt``, ``sensor`` or
-                ``decode_obs``; an env id such as ``"MagLev-v0"`` is not an env).
+                ``decode_obs``; an env id such as ``"MagLev-v0"`` is not an env, nor is a
+                Gymnasium sync or async vector env of MagLev envs).
+            ValueError: a Gymnasium wrapper of ``env`` changes its observation or action
+                (``NormalizeObservation``, ``FrameStackObservation``, ``RescaleAction``, ...;
+                ``ClipAction`` and wrappers that keep both, such as ``TimeLimit``, pass).
         """
         base = getattr(env, "unwrapped", env)
         missing = [a for a in ("params", "dt", "sensor", "current_sensor", "drive", "decode_obs") if not hasattr(base, a)]
         if missing:
+            # Gymnasium's SyncVectorEnv and AsyncVectorEnv hold single envs, and have none of these
+            hint = ("; a Gymnasium sync or async vector env of MagLev envs is not one: make the native batched env "
+                    "(gymnasium.make_vec's default vectorization_mode)") if hasattr(base, "single_action_space") else ""
             raise TypeError(f"env must be a MagLev env, single or batched (with params, dt, sensor, current_sensor, drive "
                             f"and decode_obs; "
-                            f"this lacks {', '.join(missing)}), got {env!r}")
+                            f"this lacks {', '.join(missing)}){hint}, got {env!r}")
+        _check_wrappers(env)
         check_bool("scheduled", scheduled)  # (checked here too: it is this method's own argument)
         if "delay_steps" not in kwargs:
             kwargs["delay_steps"] = base.drive.delay_steps  # the resolved drive's (an ideal drive has none)

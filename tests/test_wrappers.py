@@ -89,3 +89,31 @@ def test_reward_shift_moves_every_step_and_a_termination_by_its_discounted_sum()
         VecRewardShift(plain, 0.9, 1.0)
     with pytest.raises(ValueError, match="reward_shift.*got nan"):
         VecRewardShift(plain, float("nan"), 0.98)
+
+
+def test_lqr_refuses_gymnasium_wrappers_that_change_what_it_reads_or_sends():
+    """The controller decodes the env's own observation and sends its own duty: under
+    NormalizeObservation it lost the ball in 75 steps, under RescaleAction(-1, 1) in 23, with no
+    error. ClipAction and wrappers that keep both spaces (TimeLimit, episode statistics) pass; a
+    sync vector env (no plant of its own) is refused with the native env as the way out."""
+    import gymnasium as gym
+    from gymnasium import wrappers
+    from gymnasium.wrappers import vector as vector_wrappers
+
+    from agents.lqr import make_lqr
+
+    single = gym.make("MagLev-v0", max_episode_steps=10)  # TimeLimit, OrderEnforcing, PassiveEnvChecker
+    batched = gym.make_vec("MagLev-v0", num_envs=2, autoreset_mode="NextStep")
+    for refused, changed in [(wrappers.NormalizeObservation(single), "observation"),
+                             (wrappers.FrameStackObservation(single, 2), "observation"),
+                             (wrappers.RescaleAction(single, -1.0, 1.0), "action"),
+                             (vector_wrappers.NormalizeObservation(batched), "observation"),
+                             (vector_wrappers.RescaleAction(batched, -1.0, 1.0), "action")]:
+        with pytest.raises(ValueError, match=f"wrapped in {type(refused).__name__}, which changes the env's {changed}"):
+            make_lqr(refused)
+    for accepted in (single, wrappers.ClipAction(wrappers.RecordEpisodeStatistics(single)),
+                     vector_wrappers.ClipAction(vector_wrappers.NormalizeReward(batched))):
+        obs, _ = accepted.reset(seed=0)
+        assert np.isfinite(make_lqr(accepted)(obs)).all()
+    with pytest.raises(TypeError, match="sync or async vector env of MagLev envs is not one"):
+        make_lqr(gym.make_vec("MagLev-v0", num_envs=2, vectorization_mode="sync"))
