@@ -91,6 +91,8 @@ def test_reward_shift_moves_every_step_and_a_termination_by_its_discounted_sum()
         VecRewardShift(plain, float("nan"), 0.98)
 
 
+# (gymnasium's RescaleAction builds its float64 bounds into the env's float32 box)
+@pytest.mark.filterwarnings("ignore:.*precision lowered by casting to float32:UserWarning")
 def test_lqr_refuses_gymnasium_wrappers_that_change_what_it_reads_or_sends():
     """The controller decodes the env's own observation and sends its own duty: under
     NormalizeObservation it lost the ball in 75 steps, under RescaleAction(-1, 1) in 23, with no
