@@ -441,6 +441,26 @@ def _check_wrappers(env: Any) -> None:
         layer = inner
 
 
+def observation_changer(venv: Any) -> Any:
+    """The first SB3 ``VecEnvWrapper`` of ``venv``'s chain that changes the env's observation
+    (``VecFrameStack``; ``VecNormalize`` normalising observations), or ``None``: the controller
+    decodes the env's own readings, and a normalised one decodes to a wrong gap without any
+    error. (SB3 imported only for an SB3 chain.)"""
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack, VecNormalize
+
+    v = venv
+    while isinstance(v, VecEnvWrapper):
+        if isinstance(v, VecFrameStack) or isinstance(v, VecNormalize) and v.norm_obs:
+            return v
+        v = v.venv
+    return None
+
+
+def _is_sb3_vec_env(env: Any) -> bool:
+    # (duck-typed, so that agents.lqr imports no SB3 for the Gymnasium envs)
+    return all(hasattr(env, a) for a in ("get_attr", "step_async", "step_wait", "env_method"))
+
+
 class LQRController:
     """The vectorised LQR policy (see the module docstring for the design and weights).
 
@@ -606,7 +626,8 @@ class LQRController:
 
     @classmethod
     def from_env(cls, env: Any, *, scheduled: bool = False, **kwargs: Any) -> LQRController:
-        """Build from an env (single or batched) through its public API only.
+        """Build from an env (single or batched, or an SB3 ``VecEnv`` of either: its first env's)
+        through its public API only.
 
         ``kwargs`` as :class:`LQRController`'s, with the env's defaults: ``delay_steps`` and
         ``w_min`` the resolved drive's, ``noise`` from the env's sensors (the gap's noise over
@@ -622,6 +643,13 @@ class LQRController:
                 (``NormalizeObservation``, ``FrameStackObservation``, ``RescaleAction``, ...;
                 ``ClipAction`` and wrappers that keep both, such as ``TimeLimit``, pass).
         """
+        if _is_sb3_vec_env(env):  # its first env's design (every member's is the nominal plant's)
+            changer = observation_changer(env)
+            if changer is not None:
+                raise ValueError(f"env must not be wrapped in {type(changer).__name__}, which changes the env's "
+                                 "observation: the LQR controller decodes the env's own; design it on the VecEnv "
+                                 f"below, got {env!r}")
+            env = env.get_attr("unwrapped", [0])[0]
         base = getattr(env, "unwrapped", env)
         missing = [a for a in ("params", "dt", "sensor", "current_sensor", "drive", "decode_obs") if not hasattr(base, a)]
         if missing:

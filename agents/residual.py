@@ -29,7 +29,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecFrameStack, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from agents.literals import dict_string
 
@@ -161,13 +161,13 @@ def _check_below(venv: Any) -> None:
     """Refuse a chain that changes the env's observation below the residual: its controller
     decodes the env's own readings, and a normalised one (VecNormalize) decodes to a wrong gap
     without any error (the ball falls at a = 0), a stacked one fails as an obscure shape error."""
-    v = venv
-    while isinstance(v, VecEnvWrapper):
-        if isinstance(v, VecFrameStack) or isinstance(v, VecNormalize) and v.norm_obs:
-            raise ValueError(f"a residual on LQR must wrap the batched env below {type(v).__name__} (its controller "
-                             f"reads the env's own observation, which {type(v).__name__} changes): wrap the env in "
-                             "VecResidualLQR first, then frame stacking and normalisation (agents.wrappers.wrap does)")
-        v = v.venv
+    from agents.lqr import observation_changer
+
+    v = observation_changer(venv)
+    if v is not None:
+        raise ValueError(f"a residual on LQR must wrap the batched env below {type(v).__name__} (its controller "
+                         f"reads the env's own observation, which {type(v).__name__} changes): wrap the env in "
+                         "VecResidualLQR first, then frame stacking and normalisation (agents.wrappers.wrap does)")
 
 
 class VecResidualLQR(VecEnvWrapper):

@@ -497,3 +497,36 @@ def test_a_deep_copy_shares_the_env_and_continues_on_its_own_observer_state():
     duty = ghost(obs)
     np.testing.assert_array_equal(ctl._xhat, state)  # the original's observer did not move
     np.testing.assert_array_equal(duty, ctl(obs))  # the copy continued as the original does
+
+
+def test_make_lqr_takes_the_sb3_vec_env_it_is_evaluated_on_and_refuses_a_normalising_one():
+    """``evaluate_policy(make_lqr(vec_env), vec_env)``: the design of the VecEnv's first env (the
+    same gains as from the env itself), for the repo's adapter of the batched env and for a
+    DummyVecEnv of single envs; a VecNormalize of the observation or a frame stack in the chain
+    is refused (the controller would decode normalised readings: the ball falls, no error)."""
+    import gymnasium as gym
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import (
+        DummyVecEnv,
+        VecFrameStack,
+        VecMonitor,
+        VecNormalize,
+    )
+
+    from agents.lqr import make_lqr
+    from agents.vec_env import make_vec_env_for_sb3
+
+    kw = {"episode_seconds": 0.1}
+    reference = LQRController.from_env(MagLevEnv(**kw))
+    adapter = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=1, env_kwargs=kw)
+    dummy = VecMonitor(DummyVecEnv([lambda: gym.make("MagLev-v0", **kw)] * 2))
+    for vec_env in (adapter, dummy):
+        controller = make_lqr(vec_env)
+        np.testing.assert_array_equal(controller.design_at(controller.grid[0]).K, reference.design_at(reference.grid[0]).K)
+        _, lengths = evaluate_policy(controller, vec_env, n_eval_episodes=2 * vec_env.num_envs, return_episode_rewards=True)
+        assert lengths == [50] * (2 * vec_env.num_envs)  # every episode held to its end
+    with pytest.raises(ValueError, match="VecNormalize, which changes the env's observation"):
+        make_lqr(VecNormalize(dummy))
+    with pytest.raises(ValueError, match="VecFrameStack"):
+        make_lqr(VecFrameStack(dummy, 2))
+    assert make_lqr(VecNormalize(dummy, norm_obs=False)).params == reference.params  # rewards alone: fine
