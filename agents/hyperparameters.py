@@ -365,9 +365,15 @@ def _algo_kwargs(algo: str, algo_class: type, kwargs: dict[str, Any]) -> dict[st
     return out
 
 
-#: policy_kwargs SB3 reads as true or false (a text "no" would be truthy), and as counts
-_POLICY_BOOLS = ("ortho_init", "share_features_extractor", "normalize_images", "full_std", "use_expln", "squash_output")
-_POLICY_COUNTS = ("n_critics", "n_quantiles")
+#: the policy_kwargs values SB3 would misuse out of range, as :data:`CHECKS` (a text "no" for a
+#: flag would be truthy)
+POLICY_CHECKS: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "log_std_init": (lambda v: _number(v), "a finite number"),
+    "clip_mean": _NON_NEGATIVE,
+    **dict.fromkeys(("ortho_init", "share_features_extractor", "normalize_images", "full_std", "use_expln",
+                     "squash_output"), _BOOL),
+    **dict.fromkeys(("n_critics", "n_quantiles"), _COUNT),
+}
 
 
 def _policy_kwargs(algo_class: type, kwargs: dict) -> dict:
@@ -401,16 +407,9 @@ def _policy_kwargs(algo_class: type, kwargs: dict) -> dict:
     if isinstance(arch, dict) and (set(arch) - set(heads) or (heads[1] == "qf" and not set(heads) <= set(arch))):
         raise ValueError(f"policy_kwargs net_arch: {policy_class.__name__} takes dict({heads[0]}=[...], {heads[1]}=[...])"
                          f"{'' if heads[1] == 'qf' else ' (a head left out is linear)'}, got {arch!r}")
-    if "log_std_init" in kwargs:
-        _check("policy_kwargs log_std_init", kwargs["log_std_init"], lambda v: _number(v), "a finite number")
-    if "clip_mean" in kwargs:
-        _check("policy_kwargs clip_mean", kwargs["clip_mean"], *_NON_NEGATIVE)
-    for key in _POLICY_BOOLS:
+    for key, (test, allowed) in POLICY_CHECKS.items():
         if key in kwargs:
-            _check(f"policy_kwargs {key}", kwargs[key], *_BOOL)
-    for key in _POLICY_COUNTS:
-        if key in kwargs:
-            _check(f"policy_kwargs {key}", kwargs[key], *_COUNT)
+            _check(f"policy_kwargs {key}", kwargs[key], test, allowed)
     if "activation_fn" in kwargs:
         _check_activation(kwargs["activation_fn"])
     optimizer = kwargs.get("optimizer_class", th.optim.Adam)
