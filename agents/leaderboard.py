@@ -196,14 +196,13 @@ def named_entry(entry: str, preset: str) -> tuple[str, Any]:
     """``(name, entry)`` of an ``--entries`` item: a run folder, or a model file in one, named
     as :func:`discover_entries` names the run (not by its path, which differs from machine to
     machine); anything else by itself."""
-    from agents.runs import run_at, run_file_paths, zoo_params_folder
+    from agents.runs import run_at, run_file_paths, run_folder_of
 
     path = Path(entry)
     found = run_file_paths(path, "args.yml")  # the run folder, the one above (a checkpoint's) or a zoo run's <env_id>/
     if not found:
         return entry, entry
-    folder = found[0].parent
-    run = run_at(folder.parent if zoo_params_folder(folder.parent) == folder else folder)
+    run = run_at(run_folder_of(found[0]))
     if run is None:
         return entry, entry
     if run.env_id != "MagLev-v0":

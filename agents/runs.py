@@ -42,6 +42,7 @@ __all__ = [
     "run_at",
     "model_file",
     "read_run_file",
+    "run_folder_of",
     "run_model_file",
     "statistics_for",
     "zoo_entry",
@@ -96,6 +97,13 @@ def zoo_params_folder(path: str | Path) -> Path | None:
 
 def _in_zoo_params_folder(file: Path) -> bool:
     return file.parent.name != "" and zoo_params_folder(file.parent.parent) == file.parent
+
+
+def run_folder_of(file: str | Path) -> Path:
+    """The run folder a run file (``args.yml``, ``config.yml``) belongs to: its own folder, or
+    for a zoo run's, kept in its :func:`zoo_params_folder`, the one above."""
+    file = Path(file)
+    return file.parent.parent if _in_zoo_params_folder(file) else file.parent
 
 
 #: what a run file may hold: train.py's and the zoo's are 1-2 kB of some 150 nodes, 6 levels deep.
