@@ -649,7 +649,17 @@ class LQRController:
                 raise ValueError(f"env must not be wrapped in {type(changer).__name__}, which changes the env's "
                                  "observation: the LQR controller decodes the env's own; design it on the VecEnv "
                                  f"below, got {env!r}")
-            env = env.get_attr("unwrapped", [0])[0]
+            # its first env with its Gymnasium wrappers, for the check below (an unwrapped one
+            # would pass a RescaleAction inside): a DummyVecEnv's member, the repo adapter's
+            # Gymnasium vector env; a SubprocVecEnv's lives in another process (its unwrapped
+            # env comes back, a copy)
+            inner = env.unwrapped  # SB3's innermost VecEnv
+            if getattr(inner, "envs", None):
+                env = inner.envs[0]
+            elif hasattr(getattr(inner, "venv", None), "single_observation_space"):
+                env = inner.venv
+            else:
+                env = env.get_attr("unwrapped", [0])[0]
         base = getattr(env, "unwrapped", env)
         missing = [a for a in ("params", "dt", "sensor", "current_sensor", "drive", "decode_obs") if not hasattr(base, a)]
         if missing:

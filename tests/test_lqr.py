@@ -499,6 +499,8 @@ def test_a_deep_copy_shares_the_env_and_continues_on_its_own_observer_state():
     np.testing.assert_array_equal(duty, ctl(obs))  # the copy continued as the original does
 
 
+# (gymnasium's RescaleAction builds its float64 bounds into the env's float32 box)
+@pytest.mark.filterwarnings("ignore:.*precision lowered by casting to float32:UserWarning")
 def test_make_lqr_takes_the_sb3_vec_env_it_is_evaluated_on_and_refuses_a_normalising_one():
     """``evaluate_policy(make_lqr(vec_env), vec_env)``: the design of the VecEnv's first env (the
     same gains as from the env itself), for the repo's adapter of the batched env and for a
@@ -530,3 +532,6 @@ def test_make_lqr_takes_the_sb3_vec_env_it_is_evaluated_on_and_refuses_a_normali
     with pytest.raises(ValueError, match="VecFrameStack"):
         make_lqr(VecFrameStack(dummy, 2))
     assert make_lqr(VecNormalize(dummy, norm_obs=False)).params == reference.params  # rewards alone: fine
+    rescaled = DummyVecEnv([lambda: gym.wrappers.RescaleAction(gym.make("MagLev-v0", **kw), -1.0, 1.0)])
+    with pytest.raises(ValueError, match="RescaleAction, which changes the env's action"):
+        make_lqr(rescaled)  # a member's own wrapper, inside the VecEnv
