@@ -579,6 +579,10 @@ class LQRController:
         rows = slice(None) if members is None else np.asarray(members).reshape(-1)
         if members is not None and rows.dtype == bool:  # a mask of members (not indices 0 and 1)
             rows = np.flatnonzero(rows)
+        if members is not None and (rows.dtype.kind not in "iu" or rows.size == 0):
+            # a batch of none would fail at the copy's call; a float index is no member
+            raise ValueError(f"lookahead members must be member indices or a mask of at least one of the "
+                             f"{self._n} members, got {members!r}")
         new = copy.copy(self)
         for name in self._MEMBER_STATE:
             setattr(new, name, getattr(self, name)[rows].copy())

@@ -384,6 +384,10 @@ def test_lookahead_steps_like_a_deep_copy_and_leaves_the_controller_alone():
         rows = [2, 1] if isinstance(members, list) else [1, 2]
         np.testing.assert_allclose(ahead(obs[rows]), deep(obs)[rows], rtol=1e-12, atol=0)
         np.testing.assert_allclose(ahead.features(), deep.features()[rows], rtol=1e-12, atol=1e-15)
+    # no member, or an index that is not an integer: named, not numpy's IndexError
+    for members in ([], np.array([], int), np.zeros(3, bool), [0.5]):
+        with pytest.raises(ValueError, match="lookahead members"):
+            untouched.lookahead(members)
 
 
 def test_an_episode_end_copies_no_design(monkeypatch):
