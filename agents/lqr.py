@@ -750,8 +750,8 @@ class LQRController:
         cur = np.asarray(info["current"], dtype=float).reshape(n, 1)
         if nu == 2:
             cur = np.concatenate([cur, np.asarray(info["current2"], dtype=float).reshape(n, 1)], axis=1)
-        if "sensor_voltage" in info:
-            z_meas = np.asarray(self.sensor.invert(info["sensor_voltage"]), dtype=float).reshape(n)
+        if "sensor_voltage" in info:  # decode_obs inverted the nominal curve
+            z_meas = np.asarray(info["gap_measured"], dtype=float).reshape(n)
         else:
             z_meas = np.asarray(info["gap"], dtype=float).reshape(n)
         fresh = self._fresh
