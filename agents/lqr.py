@@ -434,11 +434,31 @@ def _check_wrappers(env: Any) -> None:
                 or layer.action_space != inner.action_space):
             changed.append("action")
         if changed:
-            raise ValueError(f"env must not be wrapped in {type(layer).__name__}, which changes the env's "
-                             f"{' and '.join(changed)}: the LQR controller decodes the env's own observation and "
-                             f"commands its own duty; design it on the env below (env.unwrapped) and wrap the "
-                             f"controller's inputs and outputs instead, got {env!r}")
+            _refuse_wrapper(type(layer).__name__, changed, env)
         layer = inner
+
+
+def _check_remote_wrappers(venv: Any, base: Any) -> None:
+    """:func:`_check_wrappers` for an SB3 ``VecEnv`` whose first env lives in another process
+    (``SubprocVecEnv``), through the VecEnv API: that env's outermost spaces against those of
+    its unwrapped env ``base``, and whether a Gymnasium ``ObservationWrapper`` is in its chain."""
+    import gymnasium as gym
+
+    changed = []
+    if (venv.get_attr("observation_space", [0])[0] != base.observation_space
+            or venv.env_is_wrapped(gym.ObservationWrapper, [0])[0]):
+        changed.append("observation")
+    if venv.get_attr("action_space", [0])[0] != base.action_space:
+        changed.append("action")
+    if changed:
+        _refuse_wrapper("a wrapper", changed, venv)
+
+
+def _refuse_wrapper(wrapper: str, changed: list[str], env: Any) -> None:
+    raise ValueError(f"env must not be wrapped in {wrapper}, which changes the env's "
+                     f"{' and '.join(changed)}: the LQR controller decodes the env's own observation and "
+                     f"commands its own duty; design it on the env below (env.unwrapped) and wrap the "
+                     f"controller's inputs and outputs instead, got {env!r}")
 
 
 def observation_changer(venv: Any) -> Any:
@@ -656,14 +676,16 @@ class LQRController:
             # its first env with its Gymnasium wrappers, for the check below (an unwrapped one
             # would pass a RescaleAction inside): a DummyVecEnv's member, the repo adapter's
             # Gymnasium vector env; a SubprocVecEnv's lives in another process (its unwrapped
-            # env comes back, a copy)
+            # env comes back, a copy, and its wrappers are checked through the VecEnv API)
             inner = env.unwrapped  # SB3's innermost VecEnv
             if getattr(inner, "envs", None):
                 env = inner.envs[0]
             elif hasattr(getattr(inner, "venv", None), "single_observation_space"):
                 env = inner.venv
             else:
-                env = env.get_attr("unwrapped", [0])[0]
+                remote, env = env, env.get_attr("unwrapped", [0])[0]
+                if hasattr(env, "decode_obs"):  # (not a MagLev env: the TypeError below)
+                    _check_remote_wrappers(remote, env)
         base = getattr(env, "unwrapped", env)
         missing = [a for a in ("params", "dt", "sensor", "current_sensor", "drive", "decode_obs") if not hasattr(base, a)]
         if missing:

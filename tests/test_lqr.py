@@ -535,3 +535,30 @@ def test_make_lqr_takes_the_sb3_vec_env_it_is_evaluated_on_and_refuses_a_normali
     rescaled = DummyVecEnv([lambda: gym.wrappers.RescaleAction(gym.make("MagLev-v0", **kw), -1.0, 1.0)])
     with pytest.raises(ValueError, match="RescaleAction, which changes the env's action"):
         make_lqr(rescaled)  # a member's own wrapper, inside the VecEnv
+
+
+def test_make_lqr_checks_the_wrappers_of_a_subproc_vec_env_member():
+    """A SubprocVecEnv's members live in other processes: their wrappers are checked through
+    the VecEnv API (a normalised observation or a rescaled action refused, a plain member's
+    design the env's own)."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from agents.lqr import make_lqr
+
+    kw = {"episode_seconds": 0.1}
+    members = {
+        "plain": lambda: gym.make("MagLev-v0", **kw),
+        "observation": lambda: gym.wrappers.NormalizeObservation(gym.make("MagLev-v0", **kw)),
+        "action": lambda: gym.wrappers.RescaleAction(gym.make("MagLev-v0", **kw), -1.0, 1.0),
+    }
+    for changed, member in members.items():
+        vec_env = SubprocVecEnv([member], start_method="fork")
+        try:
+            if changed == "plain":
+                assert make_lqr(vec_env).params == MagLevEnv(**kw).params
+            else:
+                with pytest.raises(ValueError, match=f"a wrapper, which changes the env's {changed}"):
+                    make_lqr(vec_env)
+        finally:
+            vec_env.close()
