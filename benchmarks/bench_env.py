@@ -15,7 +15,8 @@ during the run affects both sides alike.
 
 ``--startup`` times a new Python process that imports the package, makes the single and the
 batched env and steps each once: first with an empty numba cache (a fresh folder in
-``NUMBA_CACHE_DIR``: everything compiles), then again with that cache (everything loads).
+``NUMBA_CACHE_DIR``: everything compiles), then again with that cache (everything loads):
+the time until the steps returned, and until the process ended.
 """
 
 from __future__ import annotations
@@ -69,11 +70,21 @@ venv = gym.make_vec("MagLev-v0", num_envs=16); venv.reset(seed=0); venv.step(np.
 """
 
 
-def startup_seconds(cache: str) -> float:
-    """Wall time of a new process running :data:`STARTUP` with numba's cache in ``cache``."""
+def startup_seconds(cache: str) -> tuple[float, float]:
+    """Wall times of a new process running :data:`STARTUP` with numba's cache in ``cache``:
+    until its steps returned, and until it ended (the interpreter's exit collects the objects
+    numba made: a few tenths of a second more)."""
+    command = [sys.executable, "-c", STARTUP + "print('stepped', flush=True)"]
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", STARTUP], check=True, env={**os.environ, "NUMBA_CACHE_DIR": cache})
-    return time.perf_counter() - t0
+    with subprocess.Popen(command, stdout=subprocess.PIPE, text=True, env={**os.environ, "NUMBA_CACHE_DIR": cache}) as child:
+        assert child.stdout is not None
+        stepped_line = child.stdout.readline()
+        stepped = time.perf_counter() - t0
+        child.stdout.read()
+    ended = time.perf_counter() - t0
+    if child.returncode or stepped_line.strip() != "stepped":
+        raise subprocess.CalledProcessError(child.returncode, command)
+    return stepped, ended
 
 
 def paired_medians(f, g, repeats: int) -> tuple[float, float]:  # noqa: ANN001
@@ -97,8 +108,10 @@ def main() -> None:
     if args.startup:
         with tempfile.TemporaryDirectory() as cache:
             cold = startup_seconds(cache)
-            warm = statistics.median(startup_seconds(cache) for _ in range(3))
-        print(f"first make + step in a new process: numba cache cold {cold:.1f} s, warm {warm:.2f} s (median of 3)")
+            warm = [startup_seconds(cache) for _ in range(3)]
+        warm_stepped, warm_ended = (statistics.median(times) for times in zip(*warm, strict=True))
+        print(f"first make + step in a new process: numba cache cold {cold[0]:.1f} s, warm {warm_stepped:.2f} s "
+              f"(median of 3); the process with its exit {cold[1]:.1f} s / {warm_ended:.2f} s")
         return
     kw = {} if args.effects is None else {"effects": args.effects if args.effects in ("all", "none") else args.effects.split(",")}
     if kw:
