@@ -132,10 +132,62 @@ def test_seed_001_eigenvectors_q_inverse_and_j(textbook):
     )
     for ours, seed in ((Q, q_seed), (Qi, qi_seed)):
         nz = seed != 0
-        np.testing.assert_allclose(ours[nz], seed[nz], rtol=1e-3)
+        # 1e-4: the seed computed these from its A rounded to 4 digits (-2.803 for -2.80286),
+        # which moves their fifth digit (-0.0106764 against the plant's -0.0106759)
+        np.testing.assert_allclose(ours[nz], seed[nz], rtol=1e-4)
         np.testing.assert_allclose(ours[~nz], 0.0, atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(md.Q, axis=0), 1.0, rtol=1e-12)
     np.testing.assert_allclose(md.Q @ md.J @ md.Q_inv, A, atol=1e-9)
+
+
+#: Seed 001's A and B as it prints them (order (i, y, v)): its A[2, 0] = -2.803 and A[2, 1] = 982
+#: are the plant's -2.80286 and 982.001 rounded, and its later numbers are computed from these.
+SEED_A = np.array([[-100.0, 0.0, 0.0], [0.0, 0.0, 1.0], [-2.803, 982.0, 0.0]])
+SEED_B = np.array([[100.0], [0.0], [0.0]])
+
+
+def test_seed_001_printed_numbers_follow_from_its_printed_a_to_their_last_digit():
+    """Every number seed 001 prints after its A (eigenvalues, Q, Q^-1, the terms of e^{At}, the
+    step response and the closed form) is modal.modal and modal.step_closed_form of its printed
+    A to all of its digits, the terms held to half a unit in their last place; Q and Q^-1 to 1e-5
+    relative, as two entries of Q^-1 are one unit off in their last digit (-0.0106765 and
+    0.0204216 against the seed's -0.0106764 and 0.0204215). The plant's own A moves the fifth
+    digit of several (test_seed_001_eigenvectors_q_inverse_and_j, docs/analysis.md)."""
+    md = modal.modal(SEED_A)
+    cols = [0, 2, 1]  # the seed's order (-100, +31.3369, -31.3369)
+    lam, Q, Qi = md.eigenvalues[cols], md.Q[:, cols], md.Q_inv[cols, :]
+    np.testing.assert_allclose(lam, [-100.0, 31.3369, -31.3369], rtol=0, atol=_half_unit("31.3369"))
+    seed_q = [[0.999517, 0.0, 0.0], [-3.1067e-4, 0.031895, 0.031895], [0.031067, 0.999491, -0.999491]]
+    seed_qi = [[1.00048, 0.0, 0.0], [-0.0106764, 15.6764, 0.500255], [0.0204215, 15.6764, -0.500255]]
+    np.testing.assert_allclose(Q, seed_q, rtol=1e-5, atol=1e-12)
+    np.testing.assert_allclose(Qi, seed_qi, rtol=1e-5, atol=1e-12)
+    # "Matrix Exponentiation": e^{At} = sum_k q_k (Q^-1)_k e^{lambda_k t}, term by term
+    terms = [np.outer(Q[:, k], Qi[k, :]) for k in range(3)]  # lambda_1, lambda_2, lambda_3
+    first_column = [[1.0, 0.0, 0.0], [-3.10823e-4, -3.40526e-4, 6.51349e-4], [0.0310823, -0.010671, -0.0204112]]
+    np.testing.assert_allclose(np.stack([t[:, 0] for t in terms], 1), first_column, rtol=1e-5, atol=1e-12)
+    np.testing.assert_allclose([terms[1][2, 1], terms[2][2, 1]], [15.6684, -15.6684], rtol=1e-5)
+    np.testing.assert_allclose([terms[1][1, 2], terms[2][1, 2]], [0.0159556, -0.0159556], rtol=1e-5)
+    for k in (1, 2):
+        np.testing.assert_allclose([terms[k][1, 1], terms[k][2, 2]], [0.5, 0.5], rtol=1e-12)
+    # "Step Response": the forced part, u(t) = 1 from x(0) = 0
+    # (the seed writes the terms of e^{lambda_1 t}, e^{lambda_3 t}, e^{lambda_2 t}: ascending, as ours)
+    forced = modal.step_closed_form(SEED_A, SEED_B, u=1.0)
+    assert forced.constant[1] == pytest.approx(0.002854, abs=5e-7)
+    for row, digits in ((1, ("3.1082e-4", "-0.002079", "-0.00109")), (2, ("-0.03108", "0.0651", "-0.03405"))):
+        for k, printed in enumerate(digits):
+            assert forced.coefficients[row, k] == pytest.approx(float(printed), abs=_half_unit(printed))
+    # "Closed Form Solution" from x(0) = (0, .01, 0)
+    cf = modal.step_closed_form(SEED_A, SEED_B, u=1.0, x0=[0.0, 0.01, 0.0])
+    for row, digits in ((1, ("0.0029215", "0.0039133")), (2, ("-0.091549", "0.12263"))):
+        for k, printed in enumerate(digits, start=1):
+            assert cf.coefficients[row, k] == pytest.approx(float(printed), abs=_half_unit(printed))
+
+
+def _half_unit(printed: str) -> float:
+    """Half a unit in the last printed digit of ``printed`` (``"3.1082e-4"``: 5e-9)."""
+    mantissa, _, exponent = printed.lower().partition("e")
+    decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    return 0.5 * 10.0 ** (int(exponent or 0) - decimals)
 
 
 @pytest.mark.parametrize("name", PRESET_NAMES)
@@ -212,14 +264,14 @@ def test_seed_001_closed_form_coefficients(textbook):
     lam = cf.eigenvalues  # (-100, -31.3369, +31.3369)
     np.testing.assert_allclose(lam, [-100.0, -31.3369, 31.3369], rtol=1e-5)
     # x2(t) = .002854 + 3.1082e-4 e^{-100t} + .0029215 e^{-31.3369t} + .0039133 e^{31.3369t}
-    assert cf.constant[1] == pytest.approx(0.002854, rel=1e-3)
-    np.testing.assert_allclose(cf.coefficients[1], [3.1082e-4, 0.0029215, 0.0039133], rtol=1e-3)
+    assert cf.constant[1] == pytest.approx(0.002854, rel=1e-4)
+    np.testing.assert_allclose(cf.coefficients[1], [3.1082e-4, 0.0029215, 0.0039133], rtol=1e-4)
     # x1(t) = 1 - e^{-100t}
     assert cf.constant[0] == pytest.approx(1.0, rel=1e-12)
     np.testing.assert_allclose(cf.coefficients[0], [-1.0, 0.0, 0.0], atol=1e-12)
     # x3(t): the seed prints -.091549 e^{-31.3369t} + .12263 e^{31.3369t} and leaves out the
     # -0.03108 e^{-100t} term of its own step response, so its v(0) is 0.031 m/s, not 0
-    np.testing.assert_allclose(cf.coefficients[2], [-0.03108, -0.091549, 0.12263], rtol=1e-3)
+    np.testing.assert_allclose(cf.coefficients[2], [-0.03108, -0.091549, 0.12263], rtol=1e-4)
     assert cf.constant[2] == pytest.approx(0.0, abs=1e-15)
     np.testing.assert_allclose(cf(0.0), [0.0, 0.01, 0.0], atol=1e-15)
     assert -0.091549 + 0.12263 == pytest.approx(0.031081, rel=1e-4)  # the seed's printed v(0)
@@ -294,6 +346,27 @@ def test_held_signal_through_python_control_matches_the_plant(textbook):
     for j in range(3):
         scale = np.max(np.abs(closed.x[j] - eq.x[j]))
         np.testing.assert_allclose(held.x[j], closed.x[j], rtol=0, atol=1e-9 * scale)
+
+
+def test_the_parting_table_of_docs_analysis_is_what_compare_step_gives():
+    """docs/analysis.md, "Where linear and nonlinear part": each row's step (+1 % of the
+    equilibrium voltage but textbook's), parting and stop times, to the digits printed (it gave
+    khalil's step as +0.0627 V, 1 % of 6.26418 V being 0.0626 V)."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "analysis.md").read_text(encoding="utf-8")
+    rows = re.findall(r"^\| `(\w+)` [\d.]+ (?:mm|V), \+([\d.]+) V \| ([\d.]+) s \| ([\d.]+) s \| ([\d.]+) s \| ([\d.]+) s \|$",
+                      text, flags=re.M)
+    assert [r[0] for r in rows] == ["textbook", "textbook", "mls", "khalil", "hafner"]
+    for name, step, *times in rows:
+        p = physics.preset(name)
+        eq = physics.equilibrium(p, voltage=7.0) if name == "textbook" else physics.equilibrium(p, gap=p.z_nominal)
+        if name != "textbook":
+            assert f"{0.01 * eq.voltage:.3g}" == step, (name, step)
+        cmp = responses.compare_step(p, eq, float(step) if name == "textbook" else 0.01 * eq.voltage)
+        got = [*cmp.parting_times, cmp.stop_time, cmp.linear_stop_time]
+        assert [f"{t:.4f}" for t in got] == times, name
 
 
 def _seed_001_reference(u: float, t_end: float):

@@ -627,6 +627,34 @@ def test_default_effect_parameters_follow_the_documented_rule_per_preset() -> No
     assert (mls.current_limit, mls.supply_resistance, mls.ball_diameter) == (2.0, 0.5, 61.25e-3)
 
 
+def test_the_parameter_table_of_docs_effects_is_what_the_code_derives() -> None:
+    """docs/effects.md, "Parameters per preset": every number in the table is
+    default_effect_params' value for that preset to the digits printed (half a unit in the last
+    place), so that a changed rule or preset leaves no stale table behind."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "effects.md").read_text(encoding="utf-8")
+    rows = re.findall(r"^\| `(\w+)` \| (.*) \|$", text.split("## Parameters per preset")[1].split("\n## ")[0], flags=re.M)
+    assert [name for name, _ in rows] == physics.preset_names()
+    for name, cells in rows:
+        p = physics.preset(name)
+        ep = p.effect_params
+        L_nom = float(p.magnetics.coefficients(p.z_nominal)[0])
+        has_coenergy = name != "textbook"
+        code = [ep.heat_capacity, ep.thermal_resistance, ep.heat_capacity * ep.thermal_resistance / 60.0,
+                ep.saturation_flux if has_coenergy else None, ep.saturation_flux / L_nom if has_coenergy else None,
+                ep.ball_diameter * 1e3, ep.drag_factor, ep.current_limit, p.E / p.R]
+        for doc, value in zip(cells.split(" | "), code, strict=True):
+            number = doc.split(" ")[0]
+            if value is None:
+                assert number == "-", (name, doc)
+                continue
+            mantissa, _, exponent = number.partition("e")
+            decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+            half_unit = 0.5 * 10.0 ** (int(exponent or 0) - decimals)
+            assert abs(value - float(number)) <= half_unit * (1 + 1e-9), (name, doc, value)
+
+
 def test_overrides_go_to_their_own_side_and_a_null_start_temperature_is_the_ambient() -> None:
     """A dict of effects splits its overrides: the plant effects' to the plant parameters, the
     measurement effects' to the sensor's; ``start_temperature: None`` is accepted (the winding

@@ -27,9 +27,19 @@ def textbook_eq():
     return p, physics.equilibrium(p, voltage=7.0)
 
 
+def printed(value: float, digits: str) -> float:
+    """Half a unit in the last place of a number the seed prints as ``digits`` (``"-2.803"``:
+    5e-4): the tolerance that holds a result to every digit the seed gives."""
+    decimals = len(digits.split(".")[1]) if "." in digits else 0
+    assert float(digits) == value
+    return 0.5 * 10.0**-decimals
+
+
 def test_textbook_equilibrium_gap_matches_seed_001(textbook_eq):
     p, eq = textbook_eq
-    assert rel(eq.gap, 0.00998) < 1e-3
+    # seed 001: y0 = K u0^2 / (m g R^2) = 0.00998 m (it cuts 0.0099898 off after its digits)
+    assert eq.gap == pytest.approx(1.0e-4 * 7.0**2 / (0.05 * 9.81 * 1.0**2), rel=1e-12)
+    assert 0.00998 <= eq.gap < 0.00999
     assert eq.current == pytest.approx(7.0)  # x1 = u0 / R with R = 1 ohm
     assert eq.x[1] == 0.0
     assert eq.duty == pytest.approx(7.0 / p.E)
@@ -46,7 +56,15 @@ def test_textbook_linearisation_matches_seed_001(textbook_eq):
     a_ours = a_seed[np.ix_(perm, perm)]
     b_ours = b_seed[perm]
     nz = a_ours != 0
-    np.testing.assert_allclose(A[nz], a_ours[nz], rtol=1e-3)
+    # to every digit the seed prints: a 0.1 % error in g, m or K, which a relative tolerance of
+    # 1e-3 let through, moves -2.803 or 982 past their last digit
+    for (row, col), digits in {(0, 1): "1", (1, 0): "982", (1, 2): "-2.803", (2, 2): "-100"}.items():
+        assert A[row, col] == pytest.approx(a_ours[row, col], abs=printed(a_ours[row, col], digits))
+    assert np.count_nonzero(nz) == 4
+    # and the seed's closed forms: K i^2 / (m z^2) = g / y0, -2 K i / (m z) = -2 g / i0, -R / L
+    assert A[1, 0] == pytest.approx(9.81 / eq.gap, rel=1e-12)
+    assert A[1, 2] == pytest.approx(-2.0 * 9.81 / 7.0, rel=1e-12)
+    assert A[2, 2] == pytest.approx(-1.0 / 0.01, rel=1e-12)
     assert np.all(A[~nz] == 0.0)
     np.testing.assert_allclose(B, b_ours, rtol=1e-12)
     np.testing.assert_array_equal(C, [[1.0, 0.0, 0.0]])
@@ -57,11 +75,15 @@ def test_textbook_eigenvalues_and_transfer_function_match_seed_001(textbook_eq):
     p, eq = textbook_eq
     tf = physics.transfer_function(p, eq)
     poles = np.sort(tf.poles.real)
-    np.testing.assert_allclose(poles, [-100.0, -31.3369, 31.3369], rtol=1e-3)
+    # to every digit the seed prints: -100, +-31.3369; s^3 + 100 s^2 - 982 s - 98200; -280.3
+    np.testing.assert_allclose(poles, [-100.0, -31.3369, 31.3369], rtol=0, atol=printed(31.3369, "31.3369"))
     assert np.all(np.abs(tf.poles.imag) < 1e-9)
-    np.testing.assert_allclose(tf.den, [1.0, 100.0, -982.0, -98200.0], rtol=1e-3)
+    np.testing.assert_allclose(tf.den, [1.0, 100.0, -982.0, -98200.0], rtol=0, atol=printed(982.0, "982"))
     assert tf.num.shape == (1,)  # no zeros
-    assert rel(tf.num[0], -280.3) < 1e-3
+    assert tf.num[0] == pytest.approx(-280.3, abs=printed(-280.3, "-280.3"))
+    # the closed forms: poles -R/L and +-sqrt(g / y0); numerator (1/L) (-2 g / i0)
+    np.testing.assert_allclose(poles, [-100.0, -math.sqrt(9.81 / eq.gap), math.sqrt(9.81 / eq.gap)], rtol=1e-12)
+    assert tf.num[0] == pytest.approx(100.0 * -2.0 * 9.81 / 7.0, rel=1e-12)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -86,6 +108,58 @@ def test_mls_unstable_pole_near_sqrt_g_over_a():
         assert unstable.size == 1
         # back-EMF pulls the pole a little below sqrt(g / a) = 41.04 rad/s
         assert unstable[0].real == pytest.approx(math.sqrt(9.81 / 5.8231e-3), rel=0.1)
+
+
+def test_mls_current_fed_pole_is_sqrt_g_over_a_at_every_gap():
+    """plant-data.md entry 1 (derived): the exponential law's unstable pole is sqrt(g / a) =
+    41 rad/s at every gap. That is the current-fed ball's: at the hold ``A[1, 0] = L'' i^2 / 2m
+    = g / a`` exactly, since ``L'' = -L' / a`` and ``L' i^2 / 2 = -m g``."""
+    p = physics.preset("mls")
+    for gap in (0.002, 0.008, 0.016):
+        A = physics.linearize(p, physics.equilibrium(p, gap=gap)).A
+        assert A[1, 0] == pytest.approx(9.81 / 5.8231e-3, rel=1e-12)
+    assert math.sqrt(9.81 / 5.8231e-3) == pytest.approx(41.0, abs=0.05)
+
+
+@pytest.mark.parametrize("name", ["mls", "khalil", "hafner"])
+def test_equilibrium_is_seed_000s_closed_form(name):
+    """Seed 000, "Looking for an equilibrium point": ``i = (-2 m g (dL/dz)^-1)^(1/2)``, ``u = R i``."""
+    p = physics.preset(name)
+    for gap in np.array([0.25, 0.5, 0.75]) * p.z_max:
+        try:
+            eq = physics.equilibrium(p, gap=gap)
+        except ValueError:
+            continue  # needs w > 1 at this gap
+        i = math.sqrt(-2.0 * p.m * p.g / p.magnetics.dL(gap))
+        assert eq.current == pytest.approx(i, rel=1e-12)
+        assert eq.voltage == pytest.approx(p.R * i, rel=1e-12)
+        np.testing.assert_array_equal(eq.x[1], 0.0)
+
+
+def test_presets_hold_plant_data_values():
+    """Each preset's numbers as plant-data.md gives them (entries 1-4; derived ones by its rule),
+    so that a slip in params.py shows here rather than as a slightly different plant."""
+    mls = physics.preset("mls")
+    fem_p1, fem_p2, ki = 1.7521e-2, 5.8231e-3, 2.5165  # INTECO's force fit and current map
+    assert (mls.m, mls.E, mls.b, mls.g) == (0.0571, 12.19, 0.0, 9.81)
+    assert (mls.magnetics.L0, mls.magnetics.a) == (pytest.approx(2 * fem_p1, rel=1e-12), fem_p2)
+    assert mls.R == pytest.approx(12.19 / ki, abs=0.005)  # R = E / ki = 4.84 ohm
+    assert mls.magnetics.L_inf == 0.10
+    # L / R 21-28 ms over the travel against the measured 25-30 ms; L(23 mm) near the measured 102.1 mH
+    assert [round(mls.magnetics.L(z) / mls.R * 1e3) for z in (0.020, 0.0)] == [21, 28]
+    assert mls.magnetics.L(0.023) == pytest.approx(0.1021, rel=0.02)
+    # the force 1/2 L' i^2 is INTECO's -i^2 (FemP1 / FemP2) exp(-z / FemP2)
+    for z in (0.0, 0.008, 0.016):
+        assert 0.5 * mls.magnetics.dL(z) == pytest.approx(-fem_p1 / fem_p2 * math.exp(-z / fem_p2), rel=1e-12)
+    khalil = physics.preset("khalil")
+    assert (khalil.m, khalil.b, khalil.R, khalil.E) == (0.1, 0.001, 1.0, 15.0)
+    assert (khalil.magnetics.L0, khalil.magnetics.L1, khalil.magnetics.a) == (0.01, 0.02, 0.05)
+    hafner = physics.preset("hafner")
+    assert (hafner.m, hafner.R, hafner.E, hafner.z_nominal) == (0.8, 11.68, 60.0, 0.0065)
+    assert (hafner.magnetics.x_inf, hafner.magnetics.L_inf, hafner.magnetics.xi) == (0.007, 0.8052, 0.001599)
+    textbook = physics.preset("textbook")
+    assert (textbook.R, textbook.m, textbook.g) == (1.0, 0.05, 9.81)
+    assert (textbook.magnetics.L, textbook.magnetics.K) == (0.01, 1.0e-4)
 
 
 @pytest.mark.parametrize("name", PRESET_NAMES)

@@ -19,8 +19,9 @@ response) is in :mod:`.modal`; open-loop linear and nonlinear responses are in :
 
 The equilibrium follows seed 000 ("Looking for an equilibrium point"): ``v = 0``,
 ``k_f(z) i^2 / m + g = 0`` so ``i = sqrt(-m g / k_f(z))``, and ``u = R i``; the linearisation
-is seed 000's ``A = J_x f``, ``B = J_u f``, evaluated exactly at any state (the seed prints
-``A[2, 0]`` only for ``v = 0``, where it vanishes).
+is seed 000's ``A = J_x f``, ``B = J_u f``, evaluated exactly at any state (the seed's printed
+``A[2, 0]`` has ``1/L`` and ``1/L^2`` swapped and leaves out ``(R i - u) L' / L^2``, which
+vanishes at an equilibrium: docs/analysis.md, "Seed 000's Jacobian typo").
 """
 
 from __future__ import annotations
