@@ -3,7 +3,9 @@
 ``@jit`` is ``numba.njit(cache=True)``: the first call in a fresh checkout compiles (seconds)
 and writes machine code into ``__pycache__`` beside the sources (or under ``NUMBA_CACHE_DIR``,
 when set; a read-only tree's go to numba's user-wide folder); later processes load it. Where
-numba can write none of these, the functions compile in every process, with a warning.
+numba can write none of these, the functions compile in every process, with a warning. numba
+reads a cache only where it could write one: a cache filled ahead (``python -m maglev_gym.warm``)
+then made read-only is compiled again, with a warning (:func:`_warn_unread`).
 
 numba checks a cached function against the stamp of its *own* source file only, so an edit
 to a compiled function in another module (a sensor stage called by the env step, say) would
@@ -74,15 +76,21 @@ def _cache_folders() -> list[tuple[list[pathlib.Path], pathlib.Path]]:
 def invalidate_stale_cache() -> str:
     """Delete the package's numba cache files, wherever numba may have put them
     (:func:`_cache_folders`), if any source file changed since they were written; stamp the
-    place numba will cache in, where it has not yet, with the current sources."""
+    place numba will cache in, where it has not yet, with the current sources. Warn where a
+    current cache goes unread (:func:`_warn_unread`)."""
     current = _sources_hash()
-    placed = False  # a place in numba's order is stamped with the current sources: numba caches there
+    used: list[pathlib.Path] | None = None  # the folders of the place numba caches in (stamped with the current sources)
+    unread: list[pathlib.Path] | None = None  # a current cache before it that this process cannot write to
     for folders, stamp in _cache_folders():
         try:
             if stamp.read_text(encoding="utf-8") == current:
                 # numba caches here if it can write here (a tree stamped once, then made
                 # read-only, sends it to a later place, which must then be stamped)
-                placed = placed or _writable(stamp.parent)
+                if used is None:
+                    if _writable(stamp.parent):
+                        used = folders
+                    elif unread is None and _holds_code(folders):
+                        unread = folders  # numba reads no folder it cannot write to
                 continue
         except OSError:
             pass
@@ -90,7 +98,8 @@ def invalidate_stale_cache() -> str:
             # numba has not cached here. The first such place that takes a stamp is the one it
             # will cache in (it takes the first of its locators it can write to): stamped now,
             # else the next process would take the files numba writes for stale ones
-            placed = placed or _write_stamp(stamp, current)
+            if used is None and _write_stamp(stamp, current):
+                used = folders
             continue
         try:
             for folder in folders:
@@ -98,8 +107,28 @@ def invalidate_stale_cache() -> str:
                     path.unlink(missing_ok=True)
         except OSError:  # a place numba cannot write to either: it caches elsewhere
             continue
-        placed = _write_stamp(stamp, current) or placed
+        if _write_stamp(stamp, current) and used is None:
+            used = folders
+    if unread is not None and not (used is not None and _holds_code(used)):
+        _warn_unread(unread)
     return current
+
+
+def _holds_code(folders: list[pathlib.Path]) -> bool:
+    """Whether numba has cached functions in one of ``folders`` (an index file, ``.nbi``)."""
+    return any(next(folder.glob("*.nbi"), None) is not None for folder in folders if folder.is_dir())
+
+
+def _warn_unread(folders: list[pathlib.Path]) -> None:
+    """Warn that the current cache files in ``folders``, a place this process cannot write to,
+    go unread: numba loads only from a folder it could also write to (its locators test that
+    first), so a cache warmed into an image and then run read-only, or as another user, is
+    silently compiled again (seconds a process). Not where the place numba uses instead holds
+    a cache already (a read-only install's user-wide one, filled by an earlier process)."""
+    warnings.warn(f"{__package__}'s numba cache in {folders[0].parent} holds code compiled from these sources, "
+                  f"but numba reads only a cache it can write to and this process cannot write there: it compiles "
+                  f"again. Copy the folder to a writable one and point NUMBA_CACHE_DIR at the copy "
+                  f"(python -m maglev_gym.warm)", RuntimeWarning, stacklevel=3)
 
 
 def _writable(folder: pathlib.Path) -> bool:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import hashlib
+import os
+import pathlib
 
 import numpy as np
 import pytest
@@ -131,6 +133,86 @@ def test_a_current_stamp_where_numba_cannot_write_does_not_keep_the_next_place_u
     monkeypatch.setattr(_jit, "_writable", lambda folder: folder != first[1].parent)  # the read-only tree
     _jit.invalidate_stale_cache()
     assert later[1].read_text(encoding="utf-8") == _jit._sources_hash()
+
+
+@pytest.mark.parametrize("case", ["writable", "read-only", "read-only, a later place filled"])
+def test_a_current_cache_this_process_cannot_write_to_warns_that_it_goes_unread(tmp_path, monkeypatch, case):
+    """A cache warmed into an image's ``NUMBA_CACHE_DIR`` (or beside its sources), then run
+    read-only or as another user: numba loads nothing from a folder it cannot write to, so
+    every function compiled again (30 s) with no word of why. No warning where the place numba
+    takes instead holds a cache already (a read-only install's user-wide one, from an earlier
+    process: a warning at every import would be a false alarm)."""
+    import warnings
+
+    def filled_place(name: str) -> tuple[list[pathlib.Path], pathlib.Path]:
+        folders = [tmp_path / name / "envs_x"]
+        folders[0].mkdir(parents=True)
+        (folders[0] / "step.step_one-63.py311.nbi").write_bytes(b"x")  # what the warm-up wrote
+        stamp = tmp_path / name / "maglev_gym_y" / "numba-sources.sha256"
+        stamp.parent.mkdir(parents=True)
+        stamp.write_text(_jit._sources_hash())
+        return folders, stamp
+
+    places = [filled_place("image")]
+    if case == "read-only, a later place filled":
+        places.append(filled_place("user"))
+    monkeypatch.setattr(_jit, "_cache_folders", lambda: places)
+    monkeypatch.setattr(_jit, "_writable", lambda folder: case == "writable" or "user" in str(folder))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        _jit.invalidate_stale_cache()
+    unread = [w for w in caught if "reads only a cache it can write to" in str(w.message)]
+    assert len(unread) == (1 if case == "read-only" else 0)
+    if unread:
+        assert str(tmp_path / "image") in str(unread[0].message) and "NUMBA_CACHE_DIR" in str(unread[0].message)
+
+
+_AFTER_THE_WARM_UP = """
+import collections, gymnasium as gym, numpy as np, numba.core.event as ev
+compiled = collections.Counter()
+class Compiles(ev.Listener):
+    def on_start(self, event): pass
+    def on_end(self, event):
+        f = event.data["dispatcher"].py_func
+        if f.__module__.startswith("maglev_gym."): compiled[f"{f.__module__}.{f.__qualname__}"] += 1
+ev.register("numba:compile", Compiles())
+import maglev_gym
+from agents.lqr import make_lqr
+from agents.evaluation import default_suite, realistic_suite, run_scenario, select
+for env in (gym.make("MagLev-v0"), gym.make_vec("MagLev-v0", num_envs=64), gym.make("MagLev-v0", effects="all"),
+            gym.make_vec("MagLev-v0", num_envs=40, effects="all"), gym.make("MagLevTwoCoil-v0")):
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+env = gym.make("MagLev-v0")
+obs, _ = env.reset(seed=0)
+env.step(make_lqr(env)(obs))
+for suite in (default_suite("mls", episodes=32), realistic_suite("mls", episodes=32)):
+    run_scenario("lqr", select(suite, suite[0].name)[0])
+print(dict(compiled))
+"""
+
+
+@pytest.mark.skipif(not os.environ.get("PYTEST_XDIST_WORKER"),
+                    reason="needs the cache this run's warm-up wrote (tests/conftest.py, under pytest-xdist)")
+def test_after_the_warm_up_the_envs_the_lqr_and_the_harness_compile_nothing(tmp_path):
+    """``python -m maglev_gym.warm`` (the suite's warm-up too) left the LQR design's drive
+    slope and the harness's reset with options to the first run, which compiled them."""
+    import shutil
+    import subprocess
+    import sys
+
+    from conftest import _WARM
+
+    if not _WARM.is_dir():
+        pytest.skip("the warm-up wrote no cache")
+    shutil.copytree(_WARM, tmp_path / "cache")  # a copy: what this test's process compiles stays there
+    root = str(pathlib.Path(_jit.__file__).parents[1])  # the package the warm-up compiled (its path names the cache)
+    path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH", "")) if p)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": path}
+    done = subprocess.run([sys.executable, "-c", _AFTER_THE_WARM_UP], env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip().splitlines()[-1] == "{}", done.stdout
 
 
 def test_a_process_whose_sources_were_edited_after_its_import_caches_nothing_more(monkeypatch):

@@ -1,0 +1,93 @@
+"""Fill numba's cache ahead of use: ``python -m maglev_gym.warm``.
+
+Compiles every numba function of the package on the types the package's own callers use:
+both envs made through Gymnasium (``MagLev-v0`` plain and with ``effects="all"``,
+``MagLevTwoCoil-v0``), single and batched (the serial and the threaded member loop), reset
+with and without options (the harness's scenarios pass references and states), the physics
+API on every preset (the LQR design's linearisation and drive slope) and the calibration's
+simulation. A process afterwards loads the machine code instead of compiling it (seconds).
+
+For a container image, run it at build time with the cache where the image's user will find
+it, and the CPU fixed to one every node runs::
+
+    NUMBA_CACHE_DIR=/opt/numba-cache NUMBA_CPU_NAME=generic python -m maglev_gym.warm
+
+then run with the same ``NUMBA_CPU_NAME=generic`` (numba keys the cached code by CPU name and
+features: code for the build machine's own CPU is compiled again on any other) and a
+``NUMBA_CACHE_DIR`` the user can *write*: numba loads nothing from a folder it cannot write to
+(it compiles again into the next place it can), so a read-only image copies the folder to a
+writable one at start (``cp -r /opt/numba-cache /tmp/numba-cache``, ``NUMBA_CACHE_DIR=/tmp/numba-cache``).
+numba names its cache folders by the sources' path, so the package must stay where it was
+warmed. Exit status 1 where numba can cache nowhere (the warning says why).
+"""
+
+from __future__ import annotations
+
+import sys
+
+import gymnasium as gym
+import numba
+import numpy as np
+from numba.core.caching import NullCache
+
+from . import physics
+from .calibration.simulate import law_values, simulate_current
+from .envs.step import step_one
+from .envs.vector_env import PARALLEL_MIN_ENVS
+
+__all__ = ["warm", "main"]
+
+
+def _play(env_id: str, steps: int = 3, **kwargs: object) -> physics.PlantParams:
+    """A few steps of ``env_id`` alone and batched, after a plain reset and one with options;
+    the single env's plant."""
+    envs = [gym.make(env_id, **kwargs)]
+    envs += [gym.make_vec(env_id, num_envs=n, **kwargs) for n in (2, PARALLEL_MIN_ENVS)]  # serial, threaded loop
+    for env in envs:
+        z_max = float(env.unwrapped.params.z_max if hasattr(env, "unwrapped") else env.params.z_max)
+        for options in (None, {"reference": 0.4 * z_max}):  # options: another start routine
+            env.reset(seed=0, options=options)
+            for _ in range(steps):
+                env.step(env.action_space.sample())
+    return envs[0].unwrapped.params
+
+
+def _analyse(p: physics.PlantParams) -> None:
+    """The physics API on plant ``p`` as the LQR design calls it (linearised in duty)."""
+    eq = physics.equilibrium(p, gap=0.5 * float(p.z_max))
+    physics.linearize(p, eq)
+    physics.linearize(p, eq, input="duty")
+    physics.rk4_step(p, eq.x, eq.voltage, dt=0.002)
+    physics.derivatives(p, eq.x, eq.voltage)
+    p.coil_voltage_slope(eq.duty)  # the design's input gain
+
+
+def warm() -> None:
+    """Compile (or load) everything :mod:`maglev_gym.warm` covers, in this process."""
+    _play("MagLev-v0")
+    _play("MagLev-v0", effects="all")
+    _analyse(_play("MagLevTwoCoil-v0"))
+    for name in physics.preset_names():
+        _analyse(physics.preset(name))
+    p = physics.preset("mls")
+    t = np.arange(50) * 0.01
+    simulate_current(p, t, np.full(50, 0.01), np.zeros(50), np.full(50, 0.4), i0=0.5)
+    law_values(p, np.linspace(0.001, 0.015, 5))
+
+
+def main() -> int:
+    """:func:`warm`, then say where numba cached; exit status 1 where it cached nothing."""
+    if numba.config.DISABLE_JIT:  # nothing to compile (and the envs as Python would take minutes)
+        print("NUMBA_DISABLE_JIT is set: nothing to compile or cache", file=sys.stderr)
+        return 1
+    warm()
+    cache = step_one._cache
+    if isinstance(cache, NullCache):
+        print("numba can write a cache nowhere: nothing was cached (see the warning above)", file=sys.stderr)
+        return 1
+    print(f"numba's cache for maglev_gym is under {cache._cache_path} (and its sibling folders)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
