@@ -566,9 +566,11 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--plant", default="one-coil", choices=PLANTS,
                     help="one-coil (MagLev-v0, default) or two-coil (MagLevTwoCoil-v0: two coupled windings)")
     names = list(dict.fromkeys(physics.preset_names() + physics.two_coil_preset_names()))
+    two_coil = physics.two_coil_preset_names()
+    two_coil_help = f"{two_coil[0]} alone" if len(two_coil) == 1 else f"{', '.join(two_coil)}, default {two_coil[0]}"
     ap.add_argument("--preset", type=_preset_name(names), metavar="{" + ",".join(names) + "} or FILE.yaml",
-                    help=f"parameter set, or a preset file such as a calibrated rig.yaml (default textbook; two-coil: "
-                    f"{', '.join(physics.two_coil_preset_names())}, default {physics.two_coil_preset_names()[0]})")
+                    help=f"parameter set, or a preset file such as a calibrated rig.yaml (default textbook; "
+                    f"--plant two-coil: {two_coil_help})")
     op = ap.add_mutually_exclusive_group()
     op.add_argument("--gap", type=positive_number, help="equilibrium gap [m] (default: the preset's nominal gap)")
     op.add_argument("--voltage", type=finite_number, help="equilibrium coil voltage [V] (one the drive gives)")
