@@ -292,6 +292,35 @@ def test_a_policy_whose_reset_raises_is_a_policy_error_naming_it():
         run_scenario(Stubborn(), TINY)
 
 
+def test_reset_is_called_at_the_start_and_with_the_members_whose_episode_ended():
+    """What the README promises a stateful policy: ``reset(mask)`` with every member before the
+    first call, then, under the batched env's SAME_STEP autoreset, with the finished members
+    right after the step that ended their episode (before the next call hands over their new
+    episode's first observation)."""
+    hold = float(physics.equilibrium(physics.preset("mls"), gap=0.008).duty)
+    events = []
+
+    class Stateful:
+        def __call__(self, obs):
+            events.append("call")
+            return np.array([[0.0], [hold]])  # member 0 drops its ball, member 1 holds it to the end
+
+        def reset(self, mask):
+            events.append(tuple(bool(m) for m in mask))
+
+    scenario = Scenario("a", 2, 0, {"randomize": False, "episode_seconds": 0.2}, references=(0.008, 0.008),
+                        initial_gaps=(0.008, 0.008))
+    r = run_scenario(Stateful(), scenario)
+    dropped, held = (int(n) for n in r.trajectories.lengths)
+    assert r.trajectories.terminated.tolist() == [True, False] and dropped < held == 100
+    resets = [(k, e) for k, e in enumerate(events) if e != "call"]
+    # event k is preceded by k - (resets before it) calls
+    calls_before = [k - j for j, (k, _) in enumerate(resets)]
+    assert [e for _, e in resets][:2] == [(True, True), (True, False)]
+    assert calls_before[:2] == [0, dropped]
+    assert resets[-1][1][1] and calls_before[-1] == held  # member 1's truncation, the scenario's last step
+
+
 @pytest.mark.parametrize(("call", "exc", "match"), [
     (lambda: run_scenario(_duty, TINY, factory="no"), TypeError, "factory must be a bool.*'no'"),
     (lambda: run_scenario(_duty, TINY, env_overrides=[("preset", "mls")]), TypeError, "env_overrides must be a dict"),

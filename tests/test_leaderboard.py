@@ -250,6 +250,53 @@ def test_a_python_factory_is_an_entry_made_per_scenario(tmp_path, monkeypatch):
     assert {r["entry"] for r in csv.DictReader(open(out / "leaderboard.csv"))} == {"lqr", "my_controllers:HoldDuty"}
 
 
+def test_a_broken_python_factory_is_an_error_row_naming_the_entry_and_where(tmp_path, monkeypatch, capsys):
+    """A user's ``module:factory`` that raises when made, returns no policy, or misbehaves mid-episode:
+    each is its entry's error row saying what and where (a bare ``KeyError: 'gain'`` said neither
+    that the factory raised nor which policy; a lambda's ``<lambda>`` named no entry), and the
+    others are ranked."""
+    (tmp_path / "broken_controllers.py").write_text(
+        "import numpy as np\n"
+        "def raising_factory(env):\n"
+        "    raise KeyError('gain')\n"
+        "def no_policy(env):\n"
+        "    return 3\n"
+        "def wrong_shape(env):\n"
+        "    return lambda obs: np.zeros((obs.shape[0], 2))\n"
+        "class FailsAtStep3:\n"
+        "    def __init__(self, env):\n"
+        "        self.k = 0\n"
+        "    def __call__(self, obs):\n"
+        "        self.k += 1\n"
+        "        if self.k > 3:\n"
+        "            raise RuntimeError('sensor lost')\n"
+        "        return np.full((obs.shape[0], 1), 0.34)\n"
+        "GAIN = 2.5\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "board"
+    entries = ["broken_controllers:raising_factory", "broken_controllers:no_policy", "broken_controllers:wrong_shape",
+               "broken_controllers:FailsAtStep3"]
+    assert leaderboard.main(["--entries", "lqr", *entries, "--scenarios", "hold", "--suites", "default",
+                             "--episodes", "2", "--out", str(out), "--no-plots", "--no-progress"]) == 0
+    errors = {r["entry"]: r["error"] for r in csv.DictReader(open(out / "leaderboard.csv"))}
+    assert errors["lqr"] == ""
+    assert errors["broken_controllers:raising_factory"] == (
+        "PolicyError: policy broken_controllers:raising_factory: its factory (called with the env of scenario 'hold', "
+        "it returns a policy) raised KeyError: 'gain'")
+    assert errors["broken_controllers:no_policy"].startswith(
+        "TypeError: the policy must be a callable obs -> action, got int from the factory of policy broken_controllers:no_policy")
+    assert errors["broken_controllers:wrong_shape"] == (
+        "PolicyError: policy broken_controllers:wrong_shape returned actions of shape (2, 2), expected (2, 1) "
+        "(scenario 'hold', step 0)")
+    assert errors["broken_controllers:FailsAtStep3"] == (
+        "PolicyError: policy broken_controllers:FailsAtStep3 raised RuntimeError: sensor lost (scenario 'hold', step 3)")
+    # an attribute that is there but is no factory is said so, not reported missing
+    with pytest.raises(SystemExit):
+        leaderboard.main(["--entries", "broken_controllers:GAIN", "--out", str(out), "--no-plots", "--no-progress"])
+    assert ("--entries: policy 'broken_controllers:GAIN': broken_controllers.GAIN is not callable (float 2.5); "
+            "expected a factory(env) -> policy") in capsys.readouterr().err
+
+
 def test_a_run_on_another_control_period_says_so_in_its_name(tmp_path):
     """Its entry plays the env it trained on (its observation's settings), beside entries on
     the default one: the name says so (it was shown only in results.json)."""

@@ -157,7 +157,15 @@ def run_scenario(
     try:
         n = scenario.episodes
         obs, reset_info = env.reset(seed=scenario.seed, options=scenario.reset_options(env.params) or None)
-        if hasattr(policy_or_factory, "build"):
+        if entry is not None and entry.kind == "callable":
+            # a module:factory entry's factory is the user's code: what it raises is the entry's
+            # error, said as such (a bare KeyError on the board named neither the factory nor the entry)
+            try:
+                policy = entry.build(env, scenario)
+            except Exception as exc:
+                raise PolicyError(f"policy {entry.name}: its factory (called with the env of scenario {scenario.name!r}, "
+                                  f"it returns a policy) raised {type(exc).__name__}: {exc}") from exc
+        elif hasattr(policy_or_factory, "build"):
             policy = policy_or_factory.build(env, scenario)
         elif factory:
             try:
@@ -169,10 +177,15 @@ def run_scenario(
             policy = policy_or_factory
         if not callable(policy):  # e.g. factory=True given a policy: it returned its actions
             raise TypeError(f"the policy must be a callable obs -> action, got {type(policy).__name__}"
-                            + (" from the factory (factory=True: policy_or_factory(env) must return a policy)" if factory else ""))
+                            + (" from the factory (factory=True: policy_or_factory(env) must return a policy)" if factory else "")
+                            + (f" from the factory of policy {entry.name} (module:factory: factory(env) must return a policy)"
+                               if entry is not None and entry.kind == "callable" else ""))
+        # the entry's name where there is one (the board's row; a policy's own may be "<lambda>"),
+        # and the scenario and step where it misbehaved
+        label = entry.name if entry is not None else _name(policy)
         reset = getattr(policy, "reset", None)
         if callable(reset):
-            _reset(policy, reset, np.ones(n, dtype=bool))
+            _reset(label, reset, np.ones(n, dtype=bool), f"scenario {scenario.name!r}, start")
         T = int(env.config.episode_steps)
         inputs = int(env.single_action_space.shape[0])
         keys = ("gap", "reference", "duty", "current", "power") + (("duty2",) if inputs == 2 else ())
@@ -182,7 +195,7 @@ def run_scenario(
         finished = np.zeros(n, dtype=bool)
         initial_gap = _initial_gap(scenario, reset_info)
         for k in range(T + 1):
-            action = _call(policy, obs, n, inputs)
+            action = _call(policy, obs, n, inputs, label, f"scenario {scenario.name!r}, step {k}")
             obs, _, term, trunc, info = env.step(action)
             term = np.asarray(term, dtype=bool)
             done = term | np.asarray(trunc, dtype=bool)
@@ -197,7 +210,7 @@ def run_scenario(
             term_first |= active & term
             finished |= done
             if done.any() and callable(reset):
-                _reset(policy, reset, done)
+                _reset(label, reset, done, f"scenario {scenario.name!r}, after step {k}")
             if finished.all():
                 break
         tr = Trajectories(
@@ -235,36 +248,44 @@ def _initial_gap(scenario: Scenario, reset_info: dict) -> np.ndarray:
     return np.asarray(reset_info["state"], dtype=float)[:, 0].copy()
 
 
-def _call(policy: Callable, obs: np.ndarray, n: int, inputs: int = 1) -> np.ndarray:
+def _call(policy: Callable, obs: np.ndarray, n: int, inputs: int = 1, label: str | None = None,
+          where: str | None = None) -> np.ndarray:
+    """``policy(obs)`` as a float32 ``(n, inputs)`` array; a policy error naming ``label`` (the
+    entry's name; default the policy's own) and ``where`` (scenario and step) otherwise."""
+    who = f"policy {label or _name(policy)}"
+    at = f" ({where})" if where else ""
     try:
         a = policy(obs)
     except Exception as exc:  # surface as a policy error naming the policy
-        raise PolicyError(f"policy {_name(policy)} raised {type(exc).__name__}: {exc}") from exc
+        raise PolicyError(f"{who} raised {type(exc).__name__}: {exc}{at}") from exc
     if not (type(a) is np.ndarray and a.dtype.kind == "f"):  # the usual, a float array, goes straight through
         try:
             # strings, dicts, objects, bools, complex or ragged lists: numpy would cast some
             # (complex to its real part, "0.5" to a duty) and fail on others with its own error
             a = check_action_array("actions", a, f"({n}, {inputs})")
         except Exception as exc:  # numpy's conversion of the policy's object (a torch tensor that requires grad: RuntimeError)
-            raise PolicyError(f"policy {_name(policy)} returned unusable actions: {type(exc).__name__}: {exc}") from exc
+            raise PolicyError(f"{who} returned unusable actions: {type(exc).__name__}: {exc}{at}") from exc
     if a.shape == (n,) and inputs == 1:
         a = a[:, None]
     if a.shape != (n, inputs):
-        raise PolicyError(f"policy {_name(policy)} returned actions of shape {a.shape}, expected ({n}, {inputs})")
+        raise PolicyError(f"{who} returned actions of shape {a.shape}, expected ({n}, {inputs}){at}")
     if not np.all(np.isfinite(a)):
-        raise PolicyError(f"policy {_name(policy)} returned non-finite actions")
+        bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+        raise PolicyError(f"{who} returned non-finite actions for members {bad[:8].tolist()}"
+                          + (f" and {bad.size - 8} more" if bad.size > 8 else "") + at)
     # float32, the action space's: a finite duty beyond float32's range is clipped (the env clips
     # to the drive's range anyway), not turned into inf
     limit = np.finfo(np.float32).max
     return np.clip(a, -limit, limit).astype(np.float32)
 
 
-def _reset(policy: Any, reset: Callable, mask: np.ndarray) -> None:
-    """``policy.reset(mask)``, its exception surfaced as a policy error naming the policy."""
+def _reset(label: str, reset: Callable, mask: np.ndarray, where: str | None = None) -> None:
+    """``reset(mask)`` (a policy's), its exception surfaced as a policy error naming ``label``."""
     try:
         reset(mask)
     except Exception as exc:
-        raise PolicyError(f"policy {_name(policy)}'s reset raised {type(exc).__name__}: {exc}") from exc
+        raise PolicyError(f"policy {label}'s reset raised {type(exc).__name__}: {exc}"
+                          + (f" ({where})" if where else "")) from exc
 
 
 def _name(policy: Any) -> str:

@@ -198,9 +198,12 @@ def imported_entry(spec: str, name: str | None = None) -> PolicyEntry:
         module = importlib.import_module(module_name)
     except Exception as exc:  # the user's module: any error in it is theirs to see
         raise ValueError(f"policy {spec!r}: cannot import {module_name!r}: {type(exc).__name__}: {exc}") from exc
-    factory = getattr(module, attr, None)
-    if not callable(factory):
+    if not hasattr(module, attr):
         raise ValueError(f"policy {spec!r}: {module_name!r} has no callable {attr!r} (a factory(env) -> policy)")
+    factory = getattr(module, attr)
+    if not callable(factory):  # it is there: saying it is missing sent the user looking for a typo
+        raise ValueError(f"policy {spec!r}: {module_name}.{attr} is not callable ({type(factory).__name__} "
+                         f"{factory!r:.60}); expected a factory(env) -> policy")
     return PolicyEntry(name or spec, "callable", spec, functools.partial(_call_factory, factory))
 
 
