@@ -729,7 +729,10 @@ class LQRController:
         if mask is None:
             self._fresh[:] = True
         else:
-            self._fresh |= np.asarray(mask, dtype=bool).reshape(self._n)
+            m = np.asarray(mask, dtype=bool)
+            if m.size != self._n:  # (numpy's reshape error named neither the mask nor the batch)
+                raise ValueError(f"mask must hold one bool per member ({self._n} here), got shape {np.shape(mask)}")
+            self._fresh |= m.reshape(self._n)
 
     # ---------------------------------------------------------- operating point
     def _operating_point(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -904,6 +907,8 @@ class LQRController:
         if w.size != self._n * self.inputs:
             raise ValueError(f"duty must have {self._n * self.inputs} values ({self.inputs} per member), got shape {np.shape(duty)}")
         w = w.reshape(self._n, self.inputs)
+        if not np.all((w >= self.w_min) & (w <= 1.0)):  # a NaN too: it would poison every later estimate
+            raise ValueError(f"duty must lie in the drive's [{self.w_min:g}, 1] (the duty applied), got {duty!r}")
         if self.delay:  # the newest commands in flight are the ones just issued
             self._queue[:, -self.inputs :] = w
         else:

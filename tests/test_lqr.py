@@ -97,6 +97,18 @@ def test_reset_mask_across_autoresets_and_single_env():
     assert abs(info["gap"] - info["reference"]) < 2e-4
 
 
+def test_a_reset_mask_of_another_size_is_refused_naming_it():
+    env = MagLevVectorEnv(num_envs=2)
+    c = LQRController.from_env(env)
+    obs, _ = env.reset(seed=0)
+    c(obs)
+    with pytest.raises(ValueError, match=r"mask must hold one bool per member \(2 here\), got shape \(3,\)"):
+        c.reset(np.array([True, False, True]))
+    c.reset(np.array([False, True]))
+    assert c._fresh.tolist() == [False, True]
+    env.close()
+
+
 def test_state_observation_mode():
     sc = select(default_suite("mls"), ["hold"])[0].with_episodes(4)
     sc = Scenario("hold-state", 4, 1, {**sc.env_kwargs, "obs_mode": "state", "episode_seconds": 1.0},

@@ -79,6 +79,10 @@ def test_set_applied_checks_its_input_and_changes_the_prediction():
     a(obs), b(obs)
     with pytest.raises(ValueError, match="2 values"):
         a.set_applied(np.zeros(3))
+    for bad in ([np.nan, 0.5], [0.5, 1.5], [-0.1, 0.5]):  # the observer would predict with it from then on
+        with pytest.raises(ValueError, match=r"duty must lie in the drive's \[0, 1\]"):
+            a.set_applied(np.array(bad))
+    assert np.isfinite(a._u_prev).all()
     a.set_applied(np.ones(2))  # told that full duty went out instead of its own command
     obs2, *_ = env.step(b(obs))
     assert not np.allclose(a(obs2), b(obs2))
