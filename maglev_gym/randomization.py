@@ -241,6 +241,7 @@ def sample_episodes(
     reference_range: tuple[float, float],
     reference_value: float | None,
     segments: int,
+    steps_profile: bool = False,
     noise_v: float,
     noise_i: float,
     initial_offset: float,
@@ -256,9 +257,10 @@ def sample_episodes(
     References are uniform in ``reference_range`` but capped, per member, at the gap that duty
     :data:`HEADROOM` (0.9) holds on that member's plant (so every reference can be held with
     some headroom; with a power stage, also with the currents at most 90 % of its limit).
-    With ``randomize=False`` the plant and sensor are nominal, the reference is
-    ``reference_value`` (or the preset's nominal gap) unless there are several segments (the
-    ``"steps"`` profile), and the ball starts at rest at the reference. The same generator
+    With ``randomize=False`` the plant and sensor are nominal, the fixed profile's reference is
+    ``reference_value`` (or the preset's nominal gap; the ``steps_profile`` draws its
+    ``segments`` references from the range either way, one segment too), and
+    the ball starts at rest at the reference. The same generator
     calls are made either way. ``substeps`` is each episode's RK4 sub-steps per control period.
 
     ``effects`` (an :class:`~maglev_gym.physics.effects.EffectSpec`) switches effects on:
@@ -315,7 +317,9 @@ def sample_episodes(
         z_cap = np.where(np.isfinite(z_cap), z_cap, hi)
     hi_member = np.maximum(np.minimum(hi, z_cap), lo)
     refs = (lo + (hi_member - lo) * 0.5 * (u[k + 5 :] + 1.0)).T
-    if segments == 1 and (reference_value is not None or not randomize):
+    # a steps profile draws even one segment (a step_seconds at or past the episode's length):
+    # a sweep of step_seconds at randomize=False would otherwise jump to the nominal gap there
+    if not steps_profile and segments == 1 and (reference_value is not None or not randomize):
         refs = np.full((n, 1), float(nominal.z_nominal if reference_value is None else reference_value))
     _copy_records(out["plant"], plants)
     out["sensor_gain"], out["sensor_offset"], out["noise_v"], out["noise_i"] = gain, offset, nv, ni

@@ -53,6 +53,8 @@ from maglev_gym.physics.effects import EFFECT_NAMES
     # a steps profile of one segment held the fixed value unchecked: no duty held 19 mm
     ({"reference": {"profile": "steps", "value": 0.019, "step_seconds": 5.0}}, ValueError,
      "reference.value=0.019 fixes the reference (profile 'fixed'); the 'steps' profile draws"),
+    # a gap given as a string or an array: the error left out that a gap is what it takes
+    ({"reference": "0.009"}, TypeError, "reference must be a gap [m] (a real number), a ReferenceConfig, a dict of its"),
     # a fuzzer's finds (fourteenth session): 1e17 V of noise read as -v_range (the ADC's rounding
     # overflowed an int64), inf offsets in the reset info, a winding started at 330 C
     ({"sensor": {"noise_v": 1e17}}, ValueError, "sensor.noise_v must be a finite real number in [0.0, 1000.0]"),
@@ -502,12 +504,24 @@ def test_a_control_period_beyond_the_steps_profile_default_needs_no_step_seconds
         MagLevEnv(control_period=0.6, reference={"profile": "steps"})
 
 
-def test_a_one_segment_steps_profile_is_checked_as_the_reference_its_episodes_draw():
-    """With ``randomize=False`` a steps profile of one segment holds the nominal gap, which
-    is what the holdability check must test (and accept)."""
-    env = MagLevEnv(randomize=False, reference={"profile": "steps", "step_seconds": 5.0})
+def test_a_one_segment_steps_profile_draws_its_reference_from_the_range():
+    """A steps profile whose step_seconds reaches the episode's end (one segment) draws its
+    reference from ``reference.range`` as a longer profile does, ``randomize=False`` too: it held
+    the preset's nominal gap (8 mm on mls, outside the range here), so a sweep of step_seconds
+    over a 3 s episode jumped from drawn references at 2.9 s to 8 mm at 3 s. The holdability
+    check tests what the episodes draw: the range's low end."""
+    kw = dict(randomize=False, episode_seconds=3.0)
+    env = MagLevEnv(**kw, reference={"profile": "steps", "step_seconds": 3.0, "range": (0.010, 0.012)})
     _, info = env.reset(seed=0)
-    assert env.segments == 1 and info["reference"] == pytest.approx(float(env.params.z_nominal))
+    assert env.segments == 1 and 0.010 <= info["reference"] <= 0.012
+    two = MagLevEnv(**kw, reference={"profile": "steps", "step_seconds": 2.9, "range": (0.010, 0.012)})
+    _, two_info = two.reset(seed=0)
+    assert two.segments == 2 and two_info["reference"] == info["reference"]  # the same draw: the first segment's
+    # textbook's 12 V holds up to 29.7 mm: refused as the two-segment profile is
+    for step_seconds in (5.0, 1.0):
+        with pytest.raises(ValueError, match="needs duty 1.01 > 1 to hold the reference gap 0.0298 m"):
+            MagLevEnv(**kw, preset="textbook", reference={"profile": "steps", "step_seconds": step_seconds,
+                                                          "range": (0.0298, 0.0299)})
 
 
 def test_a_bipolar_drive_starts_a_negative_current_state_at_its_negative_duty():

@@ -113,11 +113,12 @@ class ReferenceConfig:
 
     Attributes:
         profile: ``"fixed"`` (one reference per episode) or ``"steps"`` (a new random
-            reference every ``step_seconds``).
+            reference from ``range`` every ``step_seconds``, with ``randomize=False`` too).
         value: the fixed profile's reference [m]; ``None``: drawn from ``range`` each episode (with
             ``randomize=False``: the preset's nominal gap).
         range: operating range [m]; ``None``: 5-12 mm times ``z_max / 20 mm``.
-        step_seconds: period of the ``"steps"`` profile [s].
+        step_seconds: period of the ``"steps"`` profile [s], rounded to whole control periods
+            (:attr:`MagLevConfig.segment_steps`: 5 ms at 2 ms is two periods, a half to the even one).
     """
 
     profile: str = "fixed"
@@ -212,7 +213,8 @@ def sub_config(name: str, value: Any) -> Any:
         if unknown:
             raise TypeError(f"unknown {name} option(s) {unknown}; valid: {valid}")
         return cls(**value)
-    raise TypeError(f"{name} must be a {cls.__name__}, a dict of its fields or None, got {value!r}")
+    gap = "a gap [m] (a real number), " if name == "reference" else ""  # the fixed profile's value, as above
+    raise TypeError(f"{name} must be {gap}a {cls.__name__}, a dict of its fields or None, got {value!r}")
 
 
 def _disturbances(value: Any) -> tuple[Disturbance, ...]:
@@ -470,7 +472,7 @@ def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: Ma
     reference gap at rest within the supply (an unreachable equilibrium); with effects, the
     model with effects, the winding at its hottest start temperature."""
     r = cfg.reference
-    fixed = cfg.segments == 1 and (r.value is not None or not cfg.randomize)  # as sample_episodes draws them
+    fixed = r.profile == "fixed" and (r.value is not None or not cfg.randomize)  # as sample_episodes draws them
     gap = (r.value if r.value is not None else float(p.z_nominal)) if fixed else r.range[0]
     n = plants.batch_size or 1
     if spec.plant or p.second_winding is not None:

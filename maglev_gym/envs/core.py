@@ -275,6 +275,7 @@ class MagLevCore:
             reference_range=cfg.reference.range,
             reference_value=cfg.reference.value,
             segments=self.segments,
+            steps_profile=cfg.reference.profile == "steps",
             noise_v=self.sensor.noise_v,
             noise_i=self.current_sensor.noise_a,
             initial_offset=cfg.randomization.initial_offset,

@@ -96,7 +96,9 @@ class MagLevEnv(MagLevCore, gym.Env):
     the duty change per the drive's range, halved for a bipolar drive's ``[-1, 1]``; weights
     and scales in ``reward``). Dense, in ``[0, 1]`` per step; the second term resolves
     sub-millimetre errors. As ``r >= 0`` and termination ends the episode, falling is never
-    better than holding.
+    better than holding. ``r_ref`` is the period's reference, the step info's ``reference``;
+    after the last period of a ``"steps"`` segment the observation already holds the next
+    segment's, which the next period is rewarded against.
 
     ## Starting State
 
@@ -107,7 +109,8 @@ class MagLevEnv(MagLevCore, gym.Env):
     gap, with the previous duty set to the duty that holds it (``randomize=False``: the fixed
     profile's reference, unless ``reference`` gives one, is the preset's nominal gap
     ``z_nominal``, and the ball starts at rest on the reference). ``reset(options={"reference": r, "state": (z, v, i)})``
-    fixes either (a reference in ``(0, z_max)``; a gap in ``[0, z_max]``, a velocity within
+    fixes either (a reference in ``(0, z_max)``, for every segment of a ``"steps"`` profile;
+    a gap in ``[0, z_max]``, a velocity within
     ``+-5 sqrt(2 g z_max)`` and a current within the current sense range and 1.5 times the
     drive's full-duty current ``u(1) / R``), and
     ``options={"start_gap": z}`` a start at rest at ``z`` in ``(0, z_max)`` with the current that
