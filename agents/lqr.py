@@ -31,6 +31,15 @@ Design (all from :mod:`maglev_gym.physics`, never a re-derived model):
    defaults (:class:`ObserverNoise`): gap 27 um and current 6.5 mA (the measured noise of a
    real unit, plant-data.md), process noise 2 m/s^2 on the acceleration, 20 mA on the current
    per step and 5 m/s^2/sqrt(s) on the bias.
+7. **Start at rest.** An episode starts with the ball at rest holding its own equilibrium
+   current, so the first reading's current excess over the nominal holding current is the
+   plant's, not a state error: the observer starts with the bias that explains it, the
+   pending duties at the duty that holds it and the integrator at its steady state for it
+   (the first command is that duty). Read as an error, the excess of a plant needing 17-34 %
+   more current than the nominal's commanded duty 0 at the first step and lost the ball on
+   the realistic suite's ``rig`` (8 of 100 episodes; 2 now, ``lqr-scheduled`` 7 and 0). Only
+   an excess within :data:`REST_CURRENT_BAND` (50 %) of the holding current counts as the
+   plant's: a start given as a ``state`` need not be at rest.
 
 Two coils (``MagLevTwoCoil-v0``): the same design with the state ``(z, v, i1, i2)``, both
 windings' duties as inputs (``K`` has one row per winding, ``R = I / dw_max^2``), each current's
@@ -84,6 +93,7 @@ __all__ = [
     "LQRController",
     "make_lqr",
     "MAX_DELAY_STEPS",
+    "REST_CURRENT_BAND",
 ]
 
 
@@ -134,6 +144,11 @@ class LQRDesign:
     corrector gain ``M (4, 2)`` on the measurement ``(z, i)``. Two coils: ``K (2, 5 + 2
     delay)`` over ``(dz, dv, di1, di2, xi, pending duties...)``, the observer on ``(z, v, i1,
     i2, d)`` with ``M (5, 3)`` on ``(z, i1, i2)``.
+
+    ``rest_bias`` ``(currents,)`` and ``rest_duty`` ``(inputs, currents)`` are the model's
+    steady state at rest, per ampere of current over the equilibrium's: the acceleration bias
+    that holds the ball there with it (``-A[1, 2:]``) and the duties that hold that current
+    (``-B[2:]^-1 A[2:, 2:]``); the controller starts an episode from them.
     """
 
     gap: float
@@ -146,6 +161,8 @@ class LQRDesign:
     Bo: np.ndarray
     M: np.ndarray
     closed_loop_poles: np.ndarray
+    rest_bias: np.ndarray
+    rest_duty: np.ndarray
 
 
 #: The longest drive delay the design takes [control periods]. Each period of delay adds a
@@ -158,6 +175,14 @@ class LQRDesign:
 #: (``maglev_gym.calibration.fit.MAX_DELAY`` samples) and keeps a design within a second or two
 #: (the scheduled controller makes up to ``grid`` of them; 3000 periods took over a minute).
 MAX_DELAY_STEPS = 50
+
+#: How far, as a fraction of the nominal holding current, an episode's first current reading
+#: may lie from it and still be taken as the plant's own holding current (the start at rest,
+#: :meth:`LQRController._start_at_rest`); beyond, the excess is clipped to this. The realistic
+#: suite's ``rig`` plants hold with up to 34 % more; a start given as a ``state`` need not be at
+#: rest: read whole, a coil at 0 A at the reference (or at 2 A where 1 A holds) dropped the
+#: ball, clipped at 0.5 it is caught, as without the start at rest.
+REST_CURRENT_BAND = 0.5
 
 
 def _check_fields(name: str, value: Any, cls: type, defaults: Any = None) -> Any:
@@ -333,6 +358,8 @@ def design(
         Bo=Bo,
         M=M,
         closed_loop_poles=poles,
+        rest_bias=-A[1, 2:].copy(),
+        rest_duty=-np.linalg.solve(B[2:, :], A[2:, 2:]),
     )
 
 
@@ -559,6 +586,8 @@ class LQRController:
         self._Ao = np.zeros((g, nx + 1, nx + 1))
         self._Bo = np.zeros((g, nx + 1, nu))
         self._M = np.zeros((g, nx + 1, nx - 1))
+        self._rest_bias = np.zeros((g, nx - 2))
+        self._rest_duty = np.zeros((g, nu, nx - 2))
         self.designs: dict[int, LQRDesign] = {}
         self._ensure(np.arange(1) if not self.scheduled else np.array([], dtype=int))
         self.ref_bandwidth = ref_bandwidth
@@ -633,6 +662,7 @@ class LQRController:
         for k in np.unique(idx[~self._have[idx]]) if idx.size else ():
             d = _cached_design(self.params, float(self.grid[k]), self.dt, **self._design_kw)
             self._K[k], self._Ao[k], self._Bo[k], self._M[k] = d.K, d.Ao, d.Bo, d.M
+            self._rest_bias[k], self._rest_duty[k] = d.rest_bias, d.rest_duty
             self._have[k] = True
             self.designs[int(k)] = d
 
@@ -805,6 +835,7 @@ class LQRController:
             self._xhat[fresh] = np.concatenate([z_meas[fresh, None], np.zeros((k, 1)), cur[fresh], np.zeros((k, 1))], axis=1)
             self._xi[fresh] = 0.0
             self._queue[fresh] = np.tile(w_eq[fresh], self.delay)
+            self._start_at_rest(fresh, x_eq, w_eq, K, idx)
         old = ~fresh
         if old.any():
             # prediction (deviation coordinates of the current operating point)
@@ -845,6 +876,35 @@ class LQRController:
         else:
             self._u_prev = applied
         return out[0] if single else out
+
+    def _start_at_rest(self, fresh: np.ndarray, x_eq: np.ndarray, w_eq: np.ndarray, K: np.ndarray, idx: np.ndarray) -> None:
+        """The bias, the pending duties and the integrator of the ``fresh`` members (their
+        observer just set to the first reading, ``(z_meas, 0, currents)``) at the steady state
+        the ball at rest implies: an episode starts at rest, holding its own equilibrium
+        current, so the current's excess ``di`` over the nominal holding current is the
+        plant's (a heavier ball, a weaker magnet), not a transient. The bias is the one that
+        explains it (:attr:`LQRDesign.rest_bias`), the duties in flight the ones that hold it
+        (:attr:`LQRDesign.rest_duty`), and the integrator the value whose command, at the
+        operating point with that current, is that holding duty (least squares over two
+        windings' commands). Read as a state error, the excess commanded duty 0 at the first
+        step: the ball sank, and the plants needing 17-34 % more current were lost on ``rig``.
+        Only an excess within :data:`REST_CURRENT_BAND` is the plant's (a start given as a
+        ``state`` need not be at rest)."""
+        nx, rows = self._nx, idx[fresh]
+        di = self._xhat[fresh, 2:nx] - x_eq[fresh, 2:]
+        band = REST_CURRENT_BAND * np.abs(x_eq[fresh, 2:])
+        di = np.clip(di, -band, band)
+        self._xhat[fresh, nx] = np.einsum("nj,nj->n", self._rest_bias[rows], di)
+        dw = np.einsum("nij,nj->ni", self._rest_duty[rows], di)  # holding duty's excess over w_eq
+        if self.delay:
+            self._queue[fresh] = np.tile(w_eq[fresh] + dw, self.delay)
+        # the regulator at the operating point (no gap or velocity error), integrator 0:
+        # w_eq - K_i di - K_q dw; the integrator makes up what that lacks of w_eq + dw
+        s = np.concatenate([np.zeros((len(di), 2)), di, np.zeros((len(di), 1)), np.tile(dw, self.delay)], axis=1)
+        k = K[fresh]
+        short = -np.einsum("nij,nj->ni", k, s) - dw  # u(xi = 0) - w_hold
+        k_xi = k[:, :, nx]
+        self._xi[fresh] = np.einsum("ni,ni->n", k_xi, short) / np.einsum("ni,ni->n", k_xi, k_xi)
 
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True

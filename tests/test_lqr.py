@@ -266,17 +266,20 @@ def test_the_observer_tracks_the_velocity_through_reference_steps():
 def test_the_integrator_is_frozen_while_the_command_is_clipped_at_zero():
     """Anti-windup: a start at 4 mm, far nearer the magnet than the 12 mm reference, clips the
     command at duty 0 and the error would push it further down; the controller's error
-    integral (features() column 4) stays at 0 meanwhile, rather than winding up."""
+    integral (features() column 4) stays where the start put it meanwhile, rather than winding
+    up."""
     env = MagLevEnv(randomize=False, reference=0.012)
     c = LQRController.from_env(env, ref_bandwidth=None)
     obs, _ = env.reset(seed=0, options={"state": [0.004, 0.0, 0.0]})
+    start = None
     for _ in range(8):
         a = c(obs)
         assert float(a[0]) == 0.0
-        assert float(c.features()[0, 4]) == 0.0
+        start = c._xi.copy() if start is None else start
+        assert c._xi.tolist() == start.tolist()
         obs = env.step(a)[0]
     c(obs)
-    assert float(c.features()[0, 4]) == 0.0
+    assert c._xi.tolist() == start.tolist()
 
 
 def test_a_design_whose_observer_diverges_is_refused_naming_the_period():
@@ -574,3 +577,44 @@ def test_make_lqr_checks_the_wrappers_of_a_subproc_vec_env_member():
                     make_lqr(vec_env)
         finally:
             vec_env.close()
+
+
+def test_a_plant_heavier_than_the_nominal_starts_at_its_own_holding_duty(tmp_path):
+    """An episode starts at rest, the coil carrying the plant's own holding current: with a
+    ball 60 % heavier than the nominal's (26 % more current at 10 mm) the nominal ``lqr`` read
+    the excess as a state error, commanded duty 0 at the first step (the ball sank) and held
+    with 0.20 mm RMS; on the realistic suite's ``rig`` such plants dropped the ball. The start
+    at rest attributes the excess to the plant: the first command is the heavy plant's holding
+    duty and the gap stays within a few hundredths of a millimetre."""
+    import dataclasses
+
+    from maglev_gym.physics.preset_file import write_preset_file
+
+    nominal = physics.preset("mls")
+    heavy = dataclasses.replace(nominal, m=1.6 * float(nominal.m))
+    env = MagLevEnv(preset=str(write_preset_file(tmp_path / "heavy.yaml", heavy)), randomize=False, reference=0.010)
+    c = LQRController(nominal, env.dt, env.sensor, env.decode_obs, delay_steps=env.drive.delay_steps)
+    obs, _ = env.reset(seed=0, options={"start_gap": 0.010})
+    w_hold = float(physics.holding_point(heavy, 0.010)[1])
+    first = float(c(obs)[0])
+    assert abs(first - w_hold) < 0.02, (first, w_hold)  # (it was 0.0; the nominal's own is 0.40)
+    errors = []
+    for _ in range(1500):
+        obs, _, terminated, _, info = env.step(c(obs))
+        assert not terminated
+        errors.append(info["gap"] - 0.010)
+    assert np.sqrt(np.mean(np.square(errors))) < 0.05e-3  # (0.20 mm before)
+
+
+def test_a_start_far_from_rest_is_caught_as_before():
+    """A ``state`` start need not be at rest: a coil at 0 A at the reference, or at twice the
+    holding current, is an excess beyond REST_CURRENT_BAND; read whole as the plant's it
+    dropped the ball, clipped the controller catches it as it did without the start at rest."""
+    for z0, i0 in ((0.012, 0.0), (0.010, 2.0)):
+        env = MagLevEnv(randomize=False, reference=z0)
+        c = LQRController.from_env(env)
+        obs, _ = env.reset(seed=0, options={"state": [z0, 0.0, i0]})
+        for _ in range(750):
+            obs, _, terminated, _, info = env.step(c(obs))
+            assert not terminated, (z0, i0)
+        assert abs(info["gap"] - z0) < 0.2e-3

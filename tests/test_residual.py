@@ -345,8 +345,9 @@ def test_the_agents_observation_space_appends_the_features_within_ten():
 
 def test_an_ended_episode_resets_only_its_own_members_controller():
     """When one member's episode ends (duty 0: the ball falls) and the other's goes on, only
-    the ended member's controller starts afresh (zero bias and integral); the other keeps its
-    observer's bias and its integral."""
+    the ended member's controller starts afresh (the bias and integral of a start at rest from
+    that first reading, as a restarted copy of it finds them); the other keeps its observer's
+    bias and its integral."""
     venv = make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=1)
     wrapped = VecResidualLQR(venv, ResidualSpec(scale=1.0, observe=True))
     wrapped.reset()
@@ -357,7 +358,11 @@ def test_an_ended_episode_resets_only_its_own_members_controller():
         if dones.any():
             break
     assert dones.tolist() == [True, False]
-    assert obs[0, bias] == 0.0 and obs[0, integral] == 0.0
+    restarted = wrapped.controller.lookahead([0])
+    restarted.reset()
+    restarted(obs[:1, : len(venv.observation_space.low)])
+    start = restarted.features()[0].astype(np.float32)
+    assert obs[0, bias] == start[3] and obs[0, integral] == start[4]
     assert abs(obs[1, bias]) > 0.1 and abs(obs[1, integral]) > 0.1
 
 

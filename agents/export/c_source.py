@@ -202,7 +202,7 @@ def _lqr_code(spec: ControllerSpec) -> str:
         3: "return -LQR_KT / (z > LQR_MIN_GAP ? z : LQR_MIN_GAP);",
     }[p["law"]]
     arrays = ((_array("LQR_GRID", q.grid) if q.scheduled else "") + _array("LQR_K", q.K) + _array("LQR_AO", q.Ao) + _array("LQR_BO", q.Bo)
-              + _array("LQR_M", q.M))
+              + _array("LQR_M", q.M) + _array("LQR_REST_BIAS", q.rest_bias) + _array("LQR_REST_DUTY", q.rest_duty))
     if q.prefilter is not None:
         arrays += _array("LQR_AF", q.prefilter[0]) + _array("LQR_BF", q.prefilter[1])
     prefilter = """
@@ -215,7 +215,8 @@ def _lqr_code(spec: ControllerSpec) -> str:
     rf = lqr_rf[0]; rdf = lqr_rf[1];""" if q.prefilter is not None else "\n    rf = r; rdf = 0.0;"
     schedule = f"""
     for (j = 1; j < {g}; ++j) if (fabs(LQR_GRID[j] - rc) < fabs(LQR_GRID[k] - rc)) k = j;""" if q.scheduled else ""
-    delay_fresh = f"\n        for (j = 0; j < {d}; ++j) lqr_queue[j] = w_eq;" if d else ""
+    delay_fresh = f"\n        for (j = 0; j < {d}; ++j) lqr_queue[j] = w_eq + dw;" if d else ""
+    queue_rest = "".join(f" + LQR_K[k][{4 + j}] * dw" for j in range(d))
     queue_terms = "".join(f" + LQR_K[k][{4 + j}] * (lqr_queue[{j}] - w_eq)" for j in range(d))
     if d:
         shift = "".join(f"\n    lqr_queue[{j}] = lqr_queue[{j + 1}];" for j in range(d - 1))
@@ -236,6 +237,7 @@ static void lqr_set_applied(double duty) {{
 #define LQR_CLIP_LOW {_num(q.clip_low)}
 #define LQR_CLIP_HIGH {_num(q.clip_high)}
 #define LQR_W_MIN {_num(q.w_min)}
+#define LQR_REST_BAND {_num(q.rest_band)}
 #define LQR_M_KG {_num(p['m'])}
 #define LQR_G {_num(p['g'])}
 #define LQR_R {_num(p['R'])}
@@ -283,8 +285,12 @@ static double lqr_step(const float obs[MAGLEV_OBS_DIM]) {{
     w_eq = (w_eq - LQR_U_OFFSET) / LQR_E;
     x_eq[0] = rc; x_eq[1] = rdf; x_eq[2] = i_eq;{schedule}
     if (lqr_fresh) {{
-        lqr_xhat[0] = z_meas; lqr_xhat[1] = 0.0; lqr_xhat[2] = cur; lqr_xhat[3] = 0.0;
-        lqr_xi = 0.0;{delay_fresh}
+        /* at rest, holding its own current: the excess over i_eq is the plant's (agents.lqr,
+           start at rest): the bias that explains it, the duty that holds it in flight, the
+           integrator whose command is that duty */
+        double di = clip(cur - x_eq[2], -LQR_REST_BAND * x_eq[2], LQR_REST_BAND * x_eq[2]), dw = LQR_REST_DUTY[k] * di;
+        lqr_xhat[0] = z_meas; lqr_xhat[1] = 0.0; lqr_xhat[2] = cur; lqr_xhat[3] = LQR_REST_BIAS[k] * di;
+        lqr_xi = -(LQR_K[k][2] * di{queue_rest} + dw) / LQR_K[k][3];{delay_fresh}
         lqr_fresh = 0;
     }} else {{
         /* observer: predict with the duty applied, correct with the gap and the current */

@@ -45,7 +45,7 @@ class ControllerModule(nn.Module):
         self.spec = spec
         q = spec.lqr
         if q is not None:
-            for name in ("grid", "K", "Ao", "Bo", "M"):
+            for name in ("grid", "K", "Ao", "Bo", "M", "rest_bias", "rest_duty"):
                 self.register_buffer(name, _const(getattr(q, name)))
             if q.prefilter is not None:
                 self.register_buffer("Af", _const(q.prefilter[0]))
@@ -109,19 +109,27 @@ class ControllerModule(nn.Module):
         if q.scheduled:
             idx = torch.argmin(torch.abs(self.grid[None, :] - rc[:, None]), dim=1)
             K, Ao, Bo, M = self.K[idx], self.Ao[idx], self.Bo[idx], self.M[idx]
+            rest_bias, rest_duty = self.rest_bias[idx], self.rest_duty[idx]
         else:
             K, Ao, Bo, M = (t[0].expand(n, *t.shape[1:]) for t in (self.K, self.Ao, self.Bo, self.M))
+            rest_bias, rest_duty = self.rest_bias[0].expand(n), self.rest_duty[0].expand(n)
         # observer: predict from the last estimate with the duty applied, correct with (z, i);
         # about the equilibrium, at rest (agents.lqr: the set-point moving at rdf is none)
         xe = torch.stack([rc, torch.zeros_like(rc), i_eq, torch.zeros_like(rc)], 1)
         pred = xe + torch.einsum("nij,nj->ni", Ao, xhat - xe) + Bo * (u_prev - w_eq)[:, None]
         innov = torch.stack([z_meas - pred[:, 0], cur - pred[:, 2]], 1)
         post = pred + torch.einsum("nij,nj->ni", M, innov)
-        start = torch.stack([z_meas, torch.zeros_like(z_meas), cur, torch.zeros_like(z_meas)], 1)
+        # a start at rest holding its own current (agents.lqr): the excess over i_eq is the
+        # plant's; the bias that explains it, the duty that holds it in flight, the integrator
+        # whose command is that duty
+        di = torch.maximum(torch.minimum(cur - i_eq, q.rest_band * i_eq), -q.rest_band * i_eq)
+        dw = rest_duty * di
+        start = torch.stack([z_meas, torch.zeros_like(z_meas), cur, rest_bias * di], 1)
         xhat = torch.where(fresh[:, None], start, post)
-        xi = torch.where(fresh, torch.zeros_like(xi), xi)
+        xi_rest = -(K[:, 2] * di + K[:, 4:4 + d].sum(1) * dw + dw) / K[:, 3]
+        xi = torch.where(fresh, xi_rest, xi)
         if d:
-            queue = torch.where(fresh[:, None], w_eq[:, None].expand(n, d), queue)
+            queue = torch.where(fresh[:, None], (w_eq + dw)[:, None].expand(n, d), queue)
         # regulator with the pending commands of the delay
         dx = xhat[:, :3] - x_eq
         s = torch.cat([dx, xi[:, None], queue - w_eq[:, None]], 1)

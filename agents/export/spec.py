@@ -66,6 +66,10 @@ class LQRSpec:
         grid: ``(G,)`` design gaps [m] (one: the nominal gap).
         K: ``(G, 4 + delay)`` regulator gains; Ao ``(G, 4, 4)``, Bo ``(G, 4)``, M ``(G, 4, 2)``
             the observer's discrete model and corrector gain.
+        rest_bias, rest_duty: ``(G,)`` the bias and the duty excess per ampere of current over
+            the equilibrium's at rest, the start of an episode (:class:`agents.lqr.LQRDesign`);
+            rest_band the fraction of the holding current that excess is clipped to
+            (:data:`agents.lqr.REST_CURRENT_BAND`).
         delay: drive delay [periods] (pending commands in the regulator state).
         dt: control period [s].
         prefilter: ``(Af (2, 2), Bf (2,))`` of the reference prefilter, or None.
@@ -84,6 +88,9 @@ class LQRSpec:
     Ao: np.ndarray
     Bo: np.ndarray
     M: np.ndarray
+    rest_bias: np.ndarray
+    rest_duty: np.ndarray
+    rest_band: float
     delay: int
     dt: float
     prefilter: tuple[np.ndarray, np.ndarray] | None
@@ -221,6 +228,7 @@ def network_layers(model: Any) -> tuple[tuple[Layer, ...], bool]:
 def lqr_spec(controller: Any) -> LQRSpec:
     """An :class:`agents.lqr.LQRController`'s design as numbers: every grid point's gains and
     observer (the Python controller designs them as the set-point reaches them)."""
+    from agents.lqr import REST_CURRENT_BAND
     from maglev_gym.physics import TEXTBOOK_MIN_GAP
 
     c = controller
@@ -233,6 +241,8 @@ def lqr_spec(controller: Any) -> LQRSpec:
         scheduled=bool(c.scheduled), grid=np.asarray(c.grid, dtype=float),
         K=np.stack([d.K[0] for d in designs]), Ao=np.stack([d.Ao for d in designs]),
         Bo=np.stack([d.Bo[:, 0] for d in designs]), M=np.stack([d.M for d in designs]),
+        rest_bias=np.array([float(d.rest_bias[0]) for d in designs]), rest_duty=np.array([float(d.rest_duty[0, 0]) for d in designs]),
+        rest_band=float(REST_CURRENT_BAND),
         delay=int(c.delay), dt=float(c.dt),
         prefilter=None if prefilter is None else (np.asarray(prefilter[0], float), np.asarray(prefilter[1], float)[:, 0]),
         clip_low=c.low_gap, clip_high=c.top_gap, w_min=float(c.w_min),
