@@ -707,46 +707,82 @@ def test_a_next_step_autoreset_starts_ended_members_one_step_later():
         MagLevVectorEnv(2, autoreset_mode="Disabled")
 
 
+def _slowed(code, seconds, calls=None):
+    """``code`` (a compiled member loop) taking ``seconds`` longer a call, counted in ``calls``."""
+    import time
+
+    def slow(*args):
+        if calls is not None:
+            calls.append(1)
+        time.sleep(seconds)
+        return code(*args)
+
+    return slow
+
+
 def test_a_threaded_env_runs_the_serial_loop_while_the_threads_are_slower(monkeypatch):
     """On a machine other processes keep busy numba's OpenMP threads stalled a step for a
     scheduler time slice (7.8 ms at 64 members, 0.06 ms serial): the env compares both loops
-    every PROBE_EVERY steps and runs the quicker; the trajectory is the same either way."""
-    import time
-
+    from its first step, every PROBE_EVERY steps, and runs the quicker; a stalled threaded step
+    ends a comparison, and while the serial loop wins the comparisons come twice as late each
+    time (under a load that stays, each one's stalled step cost as much as the 1000 serial
+    steps between them at 64 members); the trajectory is the same either way."""
     from maglev_gym.envs import vector_env
     from maglev_gym.envs.vector_env import MagLevVectorEnv
 
-    monkeypatch.setattr(vector_env, "PROBE_START", 2)
     monkeypatch.setattr(vector_env, "PROBE_EVERY", 20)
+    monkeypatch.setattr(vector_env, "PROBE_EVERY_MAX", 80)
     n = vector_env.PARALLEL_MIN_ENVS
-    actions = np.random.default_rng(0).uniform(0.2, 0.6, (60, n, 1))
+    actions = np.random.default_rng(0).uniform(0.2, 0.6, (150, n, 1))
     twin = MagLevVectorEnv(n)
     twin.reset(seed=4)
     expected = [twin.step(a)[0] for a in actions]
     venv = MagLevVectorEnv(n)
     venv.reset(seed=4)
-    venv.step(actions[0])  # binds the threaded loop's machine code
-    threaded = venv._step_code
-    calls = {"threaded": 0}
-
-    def stalled(*args):
-        calls["threaded"] += 1
-        time.sleep(0.05)  # a time slice waited out, and more (a loaded machine's real stalls are ~8 ms)
-        return threaded(*args)
-
-    venv._step_code = stalled
-    got = [expected[0]] + [venv.step(a)[0] for a in actions[1:22]]
-    assert venv._threaded is False  # the comparison at steps 2-7 found the serial loop quicker
-    assert calls["threaded"] == 1 + 3  # step 1 (before the first comparison), then its probe steps only
+    got = [venv.step(actions[0])[0]]  # the first comparison's serial step; binds the threaded loop
+    threaded, serial = venv._step_code, venv._serial_code
+    calls: list[int] = []
+    venv._step_code = _slowed(threaded, 0.05, calls)  # a time slice waited out, and more
+    got += [venv.step(a)[0] for a in actions[1:40]]
+    assert venv._threaded is False and len(calls) == 1  # step 1's stall ended the comparison
+    got += [venv.step(a)[0] for a in actions[40:120]]
+    assert len(calls) == 2 and venv._next_probe == 120  # the next at 40 (20 x 2), then 80 steps on (the most)
     venv._step_code = threaded
-    serial = venv._serial_code
-
-    def slower(*args):
-        time.sleep(0.05)
-        return serial(*args)
-
-    venv._serial_code = slower  # now the serial loop is the slower: the comparison at 22 goes back
-    got += [venv.step(a)[0] for a in actions[22:]]
-    assert venv._threaded is True
+    venv._serial_code = _slowed(serial, 0.02)  # now the serial loop is the slower: the comparison at 120 goes back
+    got += [venv.step(a)[0] for a in actions[120:126]]
+    assert venv._threaded is True and venv._next_probe == 140
+    venv._serial_code = serial
+    got += [venv.step(a)[0] for a in actions[126:]]
     for a, b in zip(got, expected, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_a_threaded_env_watches_the_threads_between_comparisons(monkeypatch):
+    """Load that comes after a comparison found the threads quicker stalls every threaded step
+    until the next one (1000 steps of 8 ms at 64 members, against 25 us serial): the env times
+    its threaded steps and runs the serial loop once they took WATCH_MARGIN times what as many
+    serial steps took in the comparison."""
+    from maglev_gym.envs import vector_env
+    from maglev_gym.envs.vector_env import MagLevVectorEnv
+
+    monkeypatch.setattr(vector_env, "PROBE_EVERY", 100)
+    n = vector_env.PARALLEL_MIN_ENVS
+    actions = np.random.default_rng(1).uniform(0.2, 0.6, (20, n, 1))
+    venv = MagLevVectorEnv(n)
+    venv.reset(seed=5)
+    venv.step(actions[0])  # binds both loops' machine code
+    threaded, serial = venv._step_code, venv._serial_code
+    venv._next_probe = 1  # a comparison from step 1 (that at step 0 timed the serial loop unslowed)
+    venv._serial_code = _slowed(serial, 0.02)  # the comparison (steps 1-6) finds the threads quicker
+    for a in actions[1:7]:
+        venv.step(a)
+    assert venv._threaded is True and venv._serial_seconds >= 0.02
+    venv._serial_code = serial
+    for a in actions[7:10]:
+        venv.step(a)
+    assert venv._threaded is True  # quick threaded steps: the watch leaves them
+    calls: list[int] = []
+    venv._step_code = _slowed(threaded, 0.2, calls)  # the load arrives (more than 1.3 x 4 steps of 0.02 s)
+    for a in actions[10:]:
+        venv.step(a)
+    assert venv._threaded is False and len(calls) == 1  # one stalled step, then serial until step 100

@@ -22,14 +22,24 @@ __all__ = ["MagLevVectorEnv", "PARALLEL_MIN_ENVS"]
 #: threads' start-up costs about what they save; the measurements: docs/experiments.md).
 PARALLEL_MIN_ENVS = 32
 #: Every this many steps a threaded env times :data:`PROBE_STEPS` steps of each loop (the same
-#: results) and runs the quicker until the next comparison. Where other processes keep the
-#: cores busy, numba's OpenMP threads spin while the thread they wait for is not scheduled, and
-#: a threaded step waits out a scheduler time slice (two orders of magnitude slower than the
-#: serial loop: docs/experiments.md has the measurements).
+#: results; the first comparison at its first step) and runs the quicker until the next comparison.
+#: Where other processes keep the cores busy, numba's OpenMP threads spin while the thread they
+#: wait for is not scheduled, and a threaded step waits out a scheduler time slice (two orders of
+#: magnitude slower than the serial loop: docs/experiments.md has the measurements).
 PROBE_EVERY = 1000
 PROBE_STEPS = 3
-#: The first comparison's step (the threaded loop before it: the first steps wake the threads)
-PROBE_START = 20
+#: After a comparison the serial loop wins, the next one comes twice as many steps later, up to
+#: this many: under a load that stays, each comparison's threaded step stalls (8 ms at 64
+#: members, 320 serial steps), and one every 1000 steps doubled the time of a 64-member env.
+PROBE_EVERY_MAX = 8 * PROBE_EVERY
+#: A comparison's threaded step this many times slower than the serial step before it ends the
+#: comparison for the serial loop (a stall is ~250x at 64 members; the threads' wake-up after a
+#: stretch of serial steps, which the medians of a full comparison leave out, up to ~5x).
+PROBE_STALL_FACTOR = 10
+#: Between comparisons a threaded env adds up its steps' times; once they pass this many times
+#: what as many serial steps took in the last comparison (their median), it runs the serial loop
+#: until the next comparison: load that comes after a comparison found the threads quicker.
+WATCH_MARGIN = 1.3
 
 
 
@@ -118,8 +128,12 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
             start_threads()
         self._serial_code: Any = None  # the serial loop's, where the threads cannot run (:func:`threads_usable`) or are slower
         self._steps = 0  # steps since the make: the loop comparisons' clock (:meth:`_run_loop`)
+        self._next_probe = 0  # the step the next comparison starts at
+        self._probe_every = PROBE_EVERY  # steps from one comparison to the next (longer while the serial loop wins)
         self._probe_seconds: dict[bool, list[float]] = {True: [], False: []}  # threaded?: step times
-        self._threaded = True  # the loop the last comparison chose
+        self._threaded = True  # the loop the last comparison chose (or the watch, the serial one)
+        self._serial_seconds = 0.0  # the last comparison's median serial step
+        self._watched = [0, 0.0]  # threaded steps since the last comparison, and their seconds
         self._info_rows = tuple(enumerate(self._info_keys, 1))  # (row of the step's outputs, info key)
         # every member has every info entry at every step: Gymnasium's "_key" masks, all True
         self._all_members = np.ones(n, np.bool_)
@@ -212,23 +226,40 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     def _run_loop(self, args: tuple) -> int:
         """The threaded or the serial member loop on ``args``: the serial one where the threads
         cannot run (:func:`~maglev_gym._jit.threads_usable`), else the one the last comparison
-        found quicker (from step :data:`PROBE_START` on, the first :data:`PROBE_STEPS` steps of
-        each :data:`PROBE_EVERY` alternate between them, timed; the threaded one before)."""
+        found quicker. A comparison (from the first step, every :data:`PROBE_EVERY` steps, up to
+        :data:`PROBE_EVERY_MAX` while the serial loop wins) alternates :data:`PROBE_STEPS` steps
+        of each, serial first, timed, and picks the lower median; a threaded step
+        :data:`PROBE_STALL_FACTOR` times slower than the serial one before ends it early. Between
+        comparisons the threaded loop's steps are timed too (:data:`WATCH_MARGIN`)."""
         if self._serial_code is None:
             self._serial_code = compiled_for(step_members, *args)
         if not threads_usable():
             return self._serial_code(*args)
-        phase = (self._steps - PROBE_START) % PROBE_EVERY if self._steps >= PROBE_START else PROBE_EVERY
+        step = self._steps
         self._steps += 1
-        if phase >= 2 * PROBE_STEPS:
-            return (self._step_code if self._threaded else self._serial_code)(*args)
-        threaded = phase % 2 == 0
+        if step >= self._next_probe + 2 * PROBE_STEPS or step < self._next_probe:
+            if not self._threaded:
+                return self._serial_code(*args)
+            started = time.perf_counter()
+            n_done = self._step_code(*args)
+            watched = self._watched
+            watched[0] += 1
+            watched[1] += time.perf_counter() - started
+            if watched[1] > WATCH_MARGIN * watched[0] * self._serial_seconds:
+                self._threaded = False  # stalled since the comparison: serial until the next one
+            return n_done
+        threaded = (step - self._next_probe) % 2 == 1
         started = time.perf_counter()
         n_done = (self._step_code if threaded else self._serial_code)(*args)
-        self._probe_seconds[threaded].append(time.perf_counter() - started)
-        if phase == 2 * PROBE_STEPS - 1:
-            times = self._probe_seconds
-            self._threaded = statistics.median(times[True]) <= statistics.median(times[False])
+        times = self._probe_seconds
+        times[threaded].append(time.perf_counter() - started)
+        stalled = threaded and times[True][-1] > PROBE_STALL_FACTOR * times[False][-1]
+        if stalled or len(times[True]) == PROBE_STEPS:
+            self._threaded = not stalled and statistics.median(times[True]) <= statistics.median(times[False])
+            self._serial_seconds = statistics.median(times[False])
+            self._watched = [0, 0.0]
+            self._probe_every = PROBE_EVERY if self._threaded else min(2 * self._probe_every, PROBE_EVERY_MAX)
+            self._next_probe += self._probe_every
             times[True].clear()
             times[False].clear()
         return n_done
