@@ -921,6 +921,8 @@ def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
         try:
             with warnings.catch_warnings():  # "optuna.visualization.matplotlib is experimental"; any other warning is shown
                 warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                # (a parameter every trial drew alike: matplotlib widens its axis itself)
+                warnings.filterwarnings("ignore", "Attempting to set identical low and high ylims", UserWarning)
                 ax = plot()
             first = ax.flat[0] if isinstance(ax, np.ndarray) else ax
             if name == "history.png":

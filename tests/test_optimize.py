@@ -570,3 +570,17 @@ def test_the_reports_plots_silence_only_optunas_experimental_notice(tmp_path, mo
     assert [p.name for p in written] == ["history.png", "importances.png", "parallel_coordinates.png"]
     assert [(type(w.message), str(w.message)) for w in caught] == [
         (DeprecationWarning, "an argument of plot_optimization_history is deprecated")]
+
+
+def test_a_parameter_every_trial_drew_alike_plots_without_a_warning(tmp_path):
+    """Two trials with one parameter at the same value (an enqueued or a narrow one): matplotlib
+    warned of identical y limits in the parallel-coordinate plot (and widens the axis itself)."""
+    study = optuna.create_study()
+    for b in (1.0, 2.0):
+        study.enqueue_trial({"a": 0.5, "b": b})
+    study.optimize(lambda t: t.suggest_float("a", 0.0, 1.0) + t.suggest_float("b", 0.0, 3.0), n_trials=2)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        written = _plots(study, tmp_path, verbose=0)
+    assert "parallel_coordinates.png" in [p.name for p in written]
+    assert [str(w.message) for w in caught] == []
