@@ -724,7 +724,7 @@ def test_a_threaded_env_runs_the_serial_loop_while_the_threads_are_slower(monkey
     """On a machine other processes keep busy numba's OpenMP threads stalled a step for a
     scheduler time slice (7.8 ms at 64 members, 0.06 ms serial): the env compares both loops
     from its first step, every PROBE_EVERY steps, and runs the quicker; a stalled threaded step
-    ends a comparison, and while the serial loop wins the comparisons come twice as late each
+    ends a comparison after the first, and while the serial loop wins the comparisons come twice as late each
     time (under a load that stays, each one's stalled step cost as much as the 1000 serial
     steps between them at 64 members); the trajectory is the same either way."""
     from maglev_gym.envs import vector_env
@@ -744,9 +744,9 @@ def test_a_threaded_env_runs_the_serial_loop_while_the_threads_are_slower(monkey
     calls: list[int] = []
     venv._step_code = _slowed(threaded, 0.05, calls)  # a time slice waited out, and more
     got += [venv.step(a)[0] for a in actions[1:40]]
-    assert venv._threaded is False and len(calls) == 1  # step 1's stall ended the comparison
+    assert venv._threaded is False and len(calls) == 3  # the first comparison runs whole (its medians)
     got += [venv.step(a)[0] for a in actions[40:120]]
-    assert len(calls) == 2 and venv._next_probe == 120  # the next at 40 (20 x 2), then 80 steps on (the most)
+    assert len(calls) == 4 and venv._next_probe == 120  # the next at 40 (20 x 2), ended by step 41's stall; 80 on (the most)
     venv._step_code = threaded
     venv._serial_code = _slowed(serial, 0.02)  # now the serial loop is the slower: the comparison at 120 goes back
     got += [venv.step(a)[0] for a in actions[120:126]]
@@ -755,6 +755,38 @@ def test_a_threaded_env_runs_the_serial_loop_while_the_threads_are_slower(monkey
     got += [venv.step(a)[0] for a in actions[126:]]
     for a, b in zip(got, expected, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_the_threads_start_up_in_the_first_comparison_is_no_stall(monkeypatch):
+    """An env's first threaded step can be the process's first parallel loop, which starts
+    OpenMP's threads (0.4 ms against a 0.03 ms serial step at 64 members, 2 threads): the first
+    comparison is not ended by it (it chose the serial loop for 2 PROBE_EVERY steps), its
+    medians decide."""
+    import time
+
+    from maglev_gym.envs import vector_env
+    from maglev_gym.envs.vector_env import MagLevVectorEnv
+
+    monkeypatch.setattr(vector_env, "PROBE_EVERY", 20)
+    n = vector_env.PARALLEL_MIN_ENVS
+    actions = np.random.default_rng(2).uniform(0.2, 0.6, (6, n, 1))
+    venv = MagLevVectorEnv(n)
+    venv.reset(seed=6)
+    venv.step(actions[0])  # the first comparison's serial step; binds the threaded loop
+    threaded, serial = venv._step_code, venv._serial_code
+    start_up = []
+
+    def first_call_slow(*args):  # the start-up, 0.2 s: over PROBE_STALL_FACTOR serial steps of 0.01 s
+        if not start_up:
+            start_up.append(1)
+            time.sleep(0.2)
+        return threaded(*args)
+
+    venv._step_code = first_call_slow
+    venv._serial_code = _slowed(serial, 0.01)  # the threads the quicker once started
+    for a in actions[1:]:
+        venv.step(a)
+    assert venv._threaded is True and venv._next_probe == 20
 
 
 def test_a_threaded_env_watches_the_threads_between_comparisons(monkeypatch):

@@ -34,7 +34,10 @@ PROBE_STEPS = 3
 PROBE_EVERY_MAX = 8 * PROBE_EVERY
 #: A comparison's threaded step this many times slower than the serial step before it ends the
 #: comparison for the serial loop (a stall is ~250x at 64 members; the threads' wake-up after a
-#: stretch of serial steps, which the medians of a full comparison leave out, up to ~5x).
+#: stretch of serial steps, which the medians of a full comparison leave out, up to ~5x). Not in
+#: the env's first comparison: its first threaded step can be the process's first parallel
+#: loop, which starts OpenMP's threads (0.25-0.8 ms, 10-30x a 64-member serial step on 2-8
+#: threads), a start-up its medians leave out too.
 PROBE_STALL_FACTOR = 10
 #: Between comparisons a threaded env adds up its steps' times; once they pass this many times
 #: what as many serial steps took in the last comparison (their median), it runs the serial loop
@@ -229,8 +232,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         found quicker. A comparison (from the first step, every :data:`PROBE_EVERY` steps, up to
         :data:`PROBE_EVERY_MAX` while the serial loop wins) alternates :data:`PROBE_STEPS` steps
         of each, serial first, timed, and picks the lower median; a threaded step
-        :data:`PROBE_STALL_FACTOR` times slower than the serial one before ends it early. Between
-        comparisons the threaded loop's steps are timed too (:data:`WATCH_MARGIN`)."""
+        :data:`PROBE_STALL_FACTOR` times slower than the serial one before ends it early (from the
+        second comparison on). Between comparisons the threaded loop's steps are timed too
+        (:data:`WATCH_MARGIN`)."""
         if self._serial_code is None:
             self._serial_code = compiled_for(step_members, *args)
         if not threads_usable():
@@ -253,7 +257,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         n_done = (self._step_code if threaded else self._serial_code)(*args)
         times = self._probe_seconds
         times[threaded].append(time.perf_counter() - started)
-        stalled = threaded and times[True][-1] > PROBE_STALL_FACTOR * times[False][-1]
+        stalled = threaded and self._next_probe > 0 and times[True][-1] > PROBE_STALL_FACTOR * times[False][-1]
         if stalled or len(times[True]) == PROBE_STEPS:
             self._threaded = not stalled and statistics.median(times[True]) <= statistics.median(times[False])
             self._serial_seconds = statistics.median(times[False])
