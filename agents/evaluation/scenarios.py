@@ -46,7 +46,8 @@ scenario           what
                    flicker): ``hold``'s 16 episodes
 ``power-stage``    ``power_stage`` (2 A limit on mls, supply sag, freewheeling diode):
                    ``steps``' 12 episodes
-``rig``            every effect, randomised (their parameters +-30 %, the winding 0-40 K
+``rig``            every effect, randomised (their parameters +-30 %, the ambient offset
+                   U(0, 2 x 0.1 V) as randomize draws it, the winding 0-40 K
                    warm) on plants randomised +-25 % (m, R, E, the law), random references
                    (narrower, in steps of 5 %, on a plant the env refuses that range for)
                    and offsets: 100 episodes
