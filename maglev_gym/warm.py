@@ -2,10 +2,11 @@
 
 Compiles every numba function of the package on the types the package's own callers use:
 both envs made through Gymnasium (``MagLev-v0`` plain and with ``effects="all"``,
-``MagLevTwoCoil-v0``), single and batched (the serial and the threaded member loop), reset
-with and without options (the harness's scenarios pass references and states), the physics
-API on every preset (the LQR design's linearisation and drive slope) and the calibration's
-simulation. A process afterwards loads the machine code instead of compiling it (seconds).
+``MagLevTwoCoil-v0``), single and batched (the serial and the threaded member loop, and the
+NEXT_STEP autoreset), reset with and without options (the harness's scenarios pass references
+and states), the physics API on every preset (the LQR design's linearisation and drive slope)
+and the calibration's simulation. A process afterwards loads the machine code instead of
+compiling it (seconds).
 
 For a container image, run it at build time with the cache where the image's user will find
 it, and the CPU fixed to one every node runs::
@@ -28,6 +29,7 @@ import sys
 import gymnasium as gym
 import numba
 import numpy as np
+from gymnasium.vector import AutoresetMode
 from numba.core.caching import NullCache
 
 from . import physics
@@ -49,6 +51,12 @@ def _play(env_id: str, steps: int = 3, **kwargs: object) -> physics.PlantParams:
             env.reset(seed=0, options=options)
             for _ in range(steps):
                 env.step(env.action_space.sample())
+    # NEXT_STEP (Gymnasium's vector wrappers' mode): the step after an episode's end starts it
+    # (step.start_outputs), so the episodes here last one step
+    env = gym.make_vec(env_id, num_envs=2, autoreset_mode=AutoresetMode.NEXT_STEP, **{**kwargs, "max_episode_steps": 1})
+    env.reset(seed=0)
+    for _ in range(2):
+        env.step(env.action_space.sample())
     return envs[0].unwrapped.params
 
 

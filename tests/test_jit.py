@@ -183,6 +183,11 @@ for env in (gym.make("MagLev-v0"), gym.make_vec("MagLev-v0", num_envs=64), gym.m
             gym.make_vec("MagLev-v0", num_envs=40, effects="all"), gym.make("MagLevTwoCoil-v0")):
     env.reset(seed=0)
     env.step(env.action_space.sample())
+for kw in ({}, {"effects": "all"}):  # NEXT_STEP: an ended member starts at the next step (start_outputs)
+    env = gym.make_vec("MagLev-v0", num_envs=2, autoreset_mode="NextStep", max_episode_steps=1, **kw)
+    env.reset(seed=0)
+    for _ in range(2):
+        env.step(env.action_space.sample())
 env = gym.make("MagLev-v0")
 obs, _ = env.reset(seed=0)
 env.step(make_lqr(env)(obs))
@@ -196,7 +201,8 @@ print(dict(compiled))
                     reason="needs the cache this run's warm-up wrote (tests/conftest.py, under pytest-xdist)")
 def test_after_the_warm_up_the_envs_the_lqr_and_the_harness_compile_nothing(tmp_path):
     """``python -m maglev_gym.warm`` (the suite's warm-up too) left the LQR design's drive
-    slope and the harness's reset with options to the first run, which compiled them."""
+    slope and the harness's reset with options to the first run, which compiled them, and a
+    NEXT_STEP batched env's start of the members whose episode ended (``start_outputs``)."""
     import shutil
     import subprocess
     import sys

@@ -132,8 +132,9 @@ class MagLevEnv(MagLevCore, gym.Env):
     ## Control period and integration
 
     ``control_period = 2 ms`` (500 Hz, the rig's rate). Each period is ``substeps`` classical
-    RK4 steps with the duty held; by default (``substeps=None``) every sampled plant gets the
-    fewest that keep ``|lambda h| <= 0.2`` for its fastest eigenvalue at rest over the travel
+    RK4 steps with the duty held; by default (``substeps=None``) the env takes the fewest that
+    keep ``|lambda h| <= 0.2`` for the fastest eigenvalue at rest over the travel of every plant
+    the randomisation can draw (the corners of its ranges)
     (:func:`maglev_gym.physics.substeps_for`; with ``thermal``, the winding at the top of its
     hottest start temperature's 25 C band, where ``physics.rk4_step`` checks them): RK4's local error is then ``~|lambda h|^5 / 120
     < 3e-6`` per step, far inside its stability region, for any control period; and ``<= 2``

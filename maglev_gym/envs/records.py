@@ -12,7 +12,8 @@ constants are one :data:`TASK_DTYPE` record. A member record holds
   episode's plant with a mass disturbance applied);
 * ``episode``, what a reset drew for the episode (:data:`EPISODE_DTYPE`): the sampled plant,
   the sensor's gain, offset and noise levels, the start state and duty, the seed of the
-  member's noise generator and the RK4 sub-steps its plant needs.
+  member's noise generator and the RK4 sub-steps per period (the env's, the same in every
+  episode: chosen for every plant the env can draw).
 
 With effects (:mod:`maglev_gym.physics.effects`) or two windings the member also carries the
 second winding's current and duties and the winding temperature; with the measurement effects
@@ -41,7 +42,7 @@ EPISODE_DTYPE = np.dtype(
         ("i0", "f8"),  # start current [A]
         ("w0", "f8"),  # duty that holds the start state, the "previous command" at reset
         ("seed", "u8"),  # start of the member's noise generator (maglev_gym.rng)
-        ("substeps", "i8"),  # RK4 sub-steps per control period for this plant
+        ("substeps", "i8"),  # RK4 sub-steps per control period (the env's substeps, for every plant it can draw)
         ("i2_0", "f8"),  # start current of winding 2 [A] (two-coil plant; the eddy loop starts at 0)
         ("w2_0", "f8"),  # start duty of winding 2
         ("T0", "f8"),  # start winding temperature [C]

@@ -11,15 +11,16 @@ runs the same functions over ``N``. One period runs the stages in this order:
    levels; under a one-period delay the previous command is applied (a two-coil plant: one
    duty per winding, ``actions[inputs k + j]``);
 2. plant (:func:`maglev_gym.physics.model.rk4_step`): RK4 sub-steps with the disturbance's
-   force and mass at the start of the period, the stops inside the derivative; with effects
-   or two windings the model with effects (:func:`~maglev_gym.physics.model.full_rk4_step`);
-3. reward (:func:`.task.reward`) on the gap error against the period's reference, then the
-   next reference segment (:func:`.task.next_reference`);
+   force and mass at the start of the period, the stops inside the derivative; with a plant
+   effect or two windings the model with effects (:func:`~maglev_gym.physics.model.full_rk4_step`);
+3. reward (:func:`.task.reward`) on the gap error against the period's reference and the duty
+   change, then the next reference segment (:func:`.task.next_reference`);
 4. measurement (:func:`maglev_gym.sensors.read_gap`, :func:`~maglev_gym.sensors.read_current`)
-   with two normals from the member's generator (:mod:`maglev_gym.rng`); the measurement
-   effects read through :func:`~maglev_gym.sensors.read_gap_effects`;
-5. integral (:func:`.task.integrate`), observation (:func:`.task.observe`), episode end
-   (:func:`.task.terminated`, the time limit).
+   with two normals from the member's generator (:mod:`maglev_gym.rng`; a pair more for winding
+   2's current, and for the ambient light's drift); the measurement effects read through
+   :func:`~maglev_gym.sensors.read_gap_effects`;
+5. integral (:func:`.task.integrate`), observation (:func:`.task.observe`), the step info
+   (:func:`write_outputs`), episode end (:func:`.task.terminated`, the time limit).
 
 :func:`start_member` begins an episode (a reset, or the batched env's autoreset) from an
 episode record with the same measurement and observation stages.

@@ -101,7 +101,7 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
 
     The step runs :func:`maglev_gym.envs.step.member_step` over the members in one compiled
     loop (shared between threads from :data:`PARALLEL_MIN_ENVS` members on), and in the same
-    compiled call the autoreset starts the finished members' next episodes.
+    compiled call the SAME_STEP autoreset starts the finished members' next episodes.
     """
 
     # render_fps: the default control period's step rate; each instance's is its own (1 / dt)

@@ -3,8 +3,8 @@
 Every function here is numba-compiled scalar code for one member: ``x`` is a
 :class:`PlantState`, ``p`` a plant record (:data:`~.params.PLANT_DTYPE`), ``u`` the coil
 voltage [V] and ``force`` an external force on the ball [N], positive down. The single env,
-the batched env (a loop over members), the physics API (a loop over points), the LQR design
-and the analysis all run these functions.
+the batched env (a loop over members), the physics API (a loop over points), the LQR design,
+the analysis and the calibration's simulation all run these functions.
 
 State ``x = (z, v, i)``: gap [m] (positive downward from the magnet face), ball velocity
 [m/s], coil current [A]. With the magnetic co-energy ``W'(z, i)``, the flux linkage
