@@ -747,7 +747,9 @@ def test_a_threaded_env_runs_the_serial_loop_while_the_threads_are_slower(monkey
     assert venv._threaded is False and len(calls) == 3  # the first comparison runs whole (its medians)
     got += [venv.step(a)[0] for a in actions[40:120]]
     assert len(calls) == 4 and venv._next_probe == 120  # the next at 40 (20 x 2), ended by step 41's stall; 80 on (the most)
-    venv._step_code = threaded
+    # a quick threaded loop's stand-in: the serial machine code (the same results, and no
+    # OpenMP threads, which a loaded machine, two test workers say, would stall)
+    venv._step_code = serial
     venv._serial_code = _slowed(serial, 0.02)  # now the serial loop is the slower: the comparison at 120 goes back
     got += [venv.step(a)[0] for a in actions[120:126]]
     assert venv._threaded is True and venv._next_probe == 140
@@ -773,14 +775,14 @@ def test_the_threads_start_up_in_the_first_comparison_is_no_stall(monkeypatch):
     venv = MagLevVectorEnv(n)
     venv.reset(seed=6)
     venv.step(actions[0])  # the first comparison's serial step; binds the threaded loop
-    threaded, serial = venv._step_code, venv._serial_code
+    serial = venv._serial_code
     start_up = []
 
     def first_call_slow(*args):  # the start-up, 0.2 s: over PROBE_STALL_FACTOR serial steps of 0.01 s
         if not start_up:
             start_up.append(1)
             time.sleep(0.2)
-        return threaded(*args)
+        return serial(*args)  # then quick (the serial machine code: no threads a loaded machine stalls)
 
     venv._step_code = first_call_slow
     venv._serial_code = _slowed(serial, 0.01)  # the threads the quicker once started
@@ -803,7 +805,8 @@ def test_a_threaded_env_watches_the_threads_between_comparisons(monkeypatch):
     venv = MagLevVectorEnv(n)
     venv.reset(seed=5)
     venv.step(actions[0])  # binds both loops' machine code
-    threaded, serial = venv._step_code, venv._serial_code
+    serial = venv._serial_code
+    venv._step_code = serial  # a quick threaded loop's stand-in (no threads a loaded machine stalls)
     venv._next_probe = 1  # a comparison from step 1 (that at step 0 timed the serial loop unslowed)
     venv._serial_code = _slowed(serial, 0.02)  # the comparison (steps 1-6) finds the threads quicker
     for a in actions[1:7]:
@@ -814,7 +817,7 @@ def test_a_threaded_env_watches_the_threads_between_comparisons(monkeypatch):
         venv.step(a)
     assert venv._threaded is True  # quick threaded steps: the watch leaves them
     calls: list[int] = []
-    venv._step_code = _slowed(threaded, 0.2, calls)  # the load arrives (more than 1.3 x 4 steps of 0.02 s)
+    venv._step_code = _slowed(serial, 0.2, calls)  # the load arrives (more than 1.3 x 4 steps of 0.02 s)
     for a in actions[10:]:
         venv.step(a)
     assert venv._threaded is False and len(calls) == 1  # one stalled step, then serial until step 100
