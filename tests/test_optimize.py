@@ -583,4 +583,5 @@ def test_a_parameter_every_trial_drew_alike_plots_without_a_warning(tmp_path):
         warnings.simplefilter("always")
         written = _plots(study, tmp_path, verbose=0)
     assert "parallel_coordinates.png" in [p.name for p in written]
-    assert [str(w.message) for w in caught] == []
+    # (a ResourceWarning of another test's connection collected meanwhile is not the plot's)
+    assert [str(w.message) for w in caught if issubclass(w.category, UserWarning)] == []
