@@ -53,11 +53,14 @@ def _play(env_id: str, steps: int = 3, **kwargs: object) -> physics.PlantParams:
                 env.step(env.action_space.sample())
     # NEXT_STEP (Gymnasium's vector wrappers' mode): the step after an episode's end starts it
     # (step.start_outputs), so the episodes here last one step
-    env = gym.make_vec(env_id, num_envs=2, autoreset_mode=AutoresetMode.NEXT_STEP, **{**kwargs, "max_episode_steps": 1})
-    env.reset(seed=0)
+    envs.append(gym.make_vec(env_id, num_envs=2, autoreset_mode=AutoresetMode.NEXT_STEP, **{**kwargs, "max_episode_steps": 1}))
+    envs[-1].reset(seed=0)
     for _ in range(2):
-        env.step(env.action_space.sample())
-    return envs[0].unwrapped.params
+        envs[-1].step(envs[-1].action_space.sample())
+    params = envs[0].unwrapped.params
+    for env in envs:
+        env.close()
+    return params
 
 
 def _analyse(p: physics.PlantParams) -> None:
