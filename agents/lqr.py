@@ -833,9 +833,7 @@ class LQRController:
         if fresh.any():
             k = int(fresh.sum())
             self._xhat[fresh] = np.concatenate([z_meas[fresh, None], np.zeros((k, 1)), cur[fresh], np.zeros((k, 1))], axis=1)
-            self._xi[fresh] = 0.0
-            self._queue[fresh] = np.tile(w_eq[fresh], self.delay)
-            self._start_at_rest(fresh, x_eq, w_eq, K, idx)
+            self._start_at_rest(fresh, x_eq, w_eq, K, idx)  # the bias, the queue and the integrator
         old = ~fresh
         if old.any():
             # prediction (deviation coordinates of the current operating point)
@@ -896,8 +894,7 @@ class LQRController:
         di = np.clip(di, -band, band)
         self._xhat[fresh, nx] = np.einsum("nj,nj->n", self._rest_bias[rows], di)
         dw = np.einsum("nij,nj->ni", self._rest_duty[rows], di)  # holding duty's excess over w_eq
-        if self.delay:
-            self._queue[fresh] = np.tile(w_eq[fresh] + dw, self.delay)
+        self._queue[fresh] = np.tile(w_eq[fresh] + dw, self.delay)  # (no column without a delay)
         # the regulator at the operating point (no gap or velocity error), integrator 0:
         # w_eq - K_i di - K_q dw; the integrator makes up what that lacks of w_eq + dw
         s = np.concatenate([np.zeros((len(di), 2)), di, np.zeros((len(di), 1)), np.tile(dw, self.delay)], axis=1)
