@@ -157,29 +157,24 @@ def run_scenario(
     try:
         n = scenario.episodes
         obs, reset_info = env.reset(seed=scenario.seed, options=scenario.reset_options(env.params) or None)
-        if entry is not None and entry.kind == "callable":
-            # a module:factory entry's factory is the user's code: what it raises is the entry's
-            # error, said as such (a bare KeyError on the board named neither the factory nor the entry)
-            try:
-                policy = entry.build(env, scenario)
-            except Exception as exc:
-                raise PolicyError(f"policy {entry.name}: its factory (called with the env of scenario {scenario.name!r}, "
-                                  f"it returns a policy) raised {type(exc).__name__}: {exc}") from exc
+        # a module:factory entry's factory is the user's code: what it raises is the entry's
+        # error, said as such (a bare KeyError on the board named neither the factory nor the entry)
+        user_factory = entry is not None and entry.kind == "callable"
+        if user_factory:
+            policy = _from_factory(lambda: entry.build(env, scenario), f"policy {entry.name}: its factory (called with the "
+                                   f"env of scenario {scenario.name!r}, it returns a policy)")
         elif hasattr(policy_or_factory, "build"):
             policy = policy_or_factory.build(env, scenario)
-        elif factory:
-            try:
-                policy = policy_or_factory(env)
-            except Exception as exc:  # a policy given as a factory reads the env as observations
-                raise PolicyError(f"the factory {_name(policy_or_factory)} (factory=True: called with the env, it returns "
-                                  f"a policy) raised {type(exc).__name__}: {exc}") from exc
+        elif factory:  # a policy given as a factory reads the env as observations
+            policy = _from_factory(lambda: policy_or_factory(env), f"the factory {_name(policy_or_factory)} (factory=True: "
+                                   "called with the env, it returns a policy)")
         else:
             policy = policy_or_factory
         if not callable(policy):  # e.g. factory=True given a policy: it returned its actions
             raise TypeError(f"the policy must be a callable obs -> action, got {type(policy).__name__}"
                             + (" from the factory (factory=True: policy_or_factory(env) must return a policy)" if factory else "")
                             + (f" from the factory of policy {entry.name} (module:factory: factory(env) must return a policy)"
-                               if entry is not None and entry.kind == "callable" else ""))
+                               if user_factory else ""))
         # the entry's name where there is one (the board's row; a policy's own may be "<lambda>"),
         # and the scenario and step where it misbehaved
         label = entry.name if entry is not None else _name(policy)
@@ -277,6 +272,14 @@ def _call(policy: Callable, obs: np.ndarray, n: int, inputs: int = 1, label: str
     # to the drive's range anyway), not turned into inf
     limit = np.finfo(np.float32).max
     return np.clip(a, -limit, limit).astype(np.float32)
+
+
+def _from_factory(make: Callable[[], Any], what: str) -> Any:
+    """``make()``, a factory's policy; what it raises surfaced as a policy error naming ``what``."""
+    try:
+        return make()
+    except Exception as exc:
+        raise PolicyError(f"{what} raised {type(exc).__name__}: {exc}") from exc
 
 
 def _reset(label: str, reset: Callable, mask: np.ndarray, where: str | None = None) -> None:
