@@ -650,6 +650,11 @@ def test_the_drive_map_saturates_outside_its_command_range() -> None:
     commands = np.array([40.0, 100.0, 250.0])
     np.testing.assert_allclose(d.inverse(d(commands)), commands, rtol=1e-12)
     assert d.inverse(0.0) == -np.inf and isinstance(d.inverse(1.0), float)
+    # its command for a duty is the rig's command range's point; a duty outside [0, 1] is no duty
+    assert d.command(0.5) == pytest.approx(127.5) and d.command(np.array([0.0, 1.0])).tolist() == [0.0, 255.0]
+    for bad in (1.5, -0.1):
+        with pytest.raises(ValueError, match=r"duty must lie in \[0, 1\]"):
+            d.command(bad)
 
 
 def test_a_one_sample_gap_glitch_is_named() -> None:

@@ -4,6 +4,7 @@ allowed, or run within the rules."""
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import gymnasium as gym
@@ -231,6 +232,16 @@ def test_the_physics_api_names_what_it_cannot_take():
                                         (True, TypeError, "temperature must be a real number")):
         with pytest.raises(error, match=message):
             physics.substeps_for(p, 0.002, "thermal", temperature)
+
+
+def test_plant_params_name_a_field_of_the_wrong_type_as_a_type_error():
+    """``PlantParams(magnetics=3)`` was a ValueError where its siblings' wrong types are TypeErrors."""
+    p = physics.preset("mls")
+    for change, message in (({"magnetics": 3}, "PlantParams.magnetics must be a MagneticLaw .*got 3"),
+                            ({"unipolar": "false"}, "PlantParams.unipolar must be a bool, got 'false'"),
+                            ({"second_winding": 1.0}, "PlantParams.second_winding must be a SecondWinding or None")):
+        with pytest.raises(TypeError, match=message):
+            dataclasses.replace(p, **change)
 
 
 def test_all_is_every_effect_the_plant_carries():

@@ -144,10 +144,14 @@ def test_summaries_name_the_keys_they_lack(call, match):
 def test_metric_arguments_are_checked():
     from agents.evaluation import comparison_table, verdict
     from agents.evaluation.metrics import (
+        chatter,
         episode_metrics,
+        mean_power,
+        overshoot,
         penalized_rms_mm,
         rms_error,
         settling_time,
+        step_info,
         success,
     )
 
@@ -160,6 +164,9 @@ def test_metric_arguments_are_checked():
         (lambda: settling_time(tr, rel_band=float("nan")), ValueError, "rel_band must be"),
         (lambda: success(tr, float("nan")), ValueError, "band must be"),
         (lambda: episode_metrics({"gap": np.zeros(3)}), TypeError, "the metrics take a Trajectories"),
+        (lambda: overshoot(tr, abs_band=-1.0), ValueError, "abs_band must be"),
+        *((lambda f=f: f({"gap": np.zeros((1, 3))}), TypeError, "the metrics take a Trajectories")
+          for f in (settling_time, overshoot, chatter, mean_power, step_info)),
         (lambda: penalized_rms_mm({"success_rate": 1.0, "rms_mm": 0.1}, cap=-1), ValueError, "cap must be"),
         (lambda: verdict({}, "x"), ValueError, "compare_with_baselines"),
         (lambda: comparison_table({}), ValueError, "compare_with_baselines"),

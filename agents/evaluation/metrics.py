@@ -170,6 +170,7 @@ def rms_error(tr: Trajectories, start_fraction: float = 0.0) -> np.ndarray:
 def step_info(tr: Trajectories) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(j_step, step, ref_final)`` per episode: index of the first sample after the last
     reference change (0 without one), signed step size [m], and the reference after it."""
+    _check_trajectories(tr)
     n, T = tr.gap.shape
     mask = valid_mask(tr.lengths, T)
     ref = tr.reference
@@ -198,6 +199,7 @@ def _check_trajectories(tr: Any) -> None:
 def settling_time(tr: Trajectories, rel_band: float = 0.02, abs_band: float = 1e-4) -> np.ndarray:
     """Settling time [s] after the last reference change (module docstring); ``nan`` when
     the episode ends outside the band."""
+    _check_trajectories(tr)
     n, T = tr.gap.shape
     j0, step, r = step_info(tr)
     band = _bands(step, rel_band, abs_band)
@@ -214,6 +216,8 @@ def settling_time(tr: Trajectories, rel_band: float = 0.02, abs_band: float = 1e
 
 def overshoot(tr: Trajectories, abs_band: float = 1e-4) -> np.ndarray:
     """Overshoot after the last reference change, as a fraction of the step (>= 0)."""
+    _check_trajectories(tr)
+    abs_band = check_number("abs_band", abs_band, 0.0)
     n, T = tr.gap.shape
     j0, step, r = step_info(tr)
     idx = np.arange(T)[None, :]
@@ -229,6 +233,7 @@ def chatter(tr: Trajectories) -> np.ndarray:
     """Mean ``|dw|`` of the applied duty per step (two windings: ``|dw1| + |dw2|``); ``nan``
     for an episode of fewer than two steps (no change to average), however long the batch's
     padding."""
+    _check_trajectories(tr)
     T = tr.duty.shape[1]
     mask = valid_mask(tr.lengths, T)[:, 1:]
     change = np.abs(np.diff(tr.duty, axis=1))
@@ -239,6 +244,7 @@ def chatter(tr: Trajectories) -> np.ndarray:
 
 def mean_power(tr: Trajectories) -> np.ndarray:
     """Mean coil power [W] (module docstring); NaN where it was not recorded."""
+    _check_trajectories(tr)
     if tr.power is None:
         return np.full(tr.gap.shape[0], np.nan)
     return _masked_mean(tr.power, valid_mask(tr.lengths, tr.power.shape[1]))

@@ -108,8 +108,11 @@ class DriveMap:
         return float(out) if np.ndim(out) == 0 else out
 
     def command(self, duty: Any) -> Any:
-        """The rig's command for duties ``w`` (the inverse of :meth:`duty`)."""
-        out = self.command_range[0] + check_real_array("duty", duty) * self.span
+        """The rig's command for duties ``w`` in [0, 1] (the inverse of :meth:`duty`)."""
+        w = check_real_array("duty", duty)
+        if not np.all((w >= 0.0) & (w <= 1.0)):
+            raise ValueError(f"DriveMap.command: duty must lie in [0, 1] (the env's action), got {duty!r}")
+        out = self.command_range[0] + w * self.span
         return float(out) if np.ndim(out) == 0 else out
 
     def as_dict(self) -> dict[str, Any]:

@@ -175,8 +175,8 @@ class PlantParams:
                 f"PlantParams.z_nominal must lie in (0, z_max={self.z_max!r}), got {self.z_nominal!r}"
             )
         if not isinstance(self.magnetics, MagneticLaw):
-            raise ValueError(
-                f"PlantParams.magnetics must be a MagneticLaw, got {type(self.magnetics).__name__}"
+            raise TypeError(
+                f"PlantParams.magnetics must be a MagneticLaw (maglev_gym.physics.magnetics), got {self.magnetics!r}"
             )
         if self.effect_params is None:
             object.__setattr__(self, "effect_params", default_effect_params(self))
