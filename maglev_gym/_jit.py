@@ -141,11 +141,20 @@ def _writable(folder: pathlib.Path) -> bool:
 
 
 def _write_stamp(stamp: pathlib.Path, current: str) -> bool:
-    """Write the sources' hash ``current`` into ``stamp``; whether it could be written."""
+    """Write the sources' hash ``current`` into ``stamp``; whether it could be written. Written
+    beside it and renamed over it, so that a process starting meanwhile reads the old hash or the
+    new one, never a part (which it would take for stale sources, deleting the cache)."""
+    partial = None
     try:
         stamp.parent.mkdir(parents=True, exist_ok=True)
-        stamp.write_text(current, encoding="utf-8")
+        with tempfile.NamedTemporaryFile("w", encoding="utf-8", dir=stamp.parent, prefix=stamp.name,
+                                         suffix=".tmp", delete=False) as handle:
+            partial = pathlib.Path(handle.name)
+            handle.write(current)
+        os.replace(partial, stamp)
     except OSError:
+        if partial is not None:
+            partial.unlink(missing_ok=True)
         return False
     return True
 

@@ -122,6 +122,25 @@ def test_a_new_cache_place_is_stamped_so_the_next_process_keeps_what_numba_write
     assert cached.exists() and not later[1].exists()
 
 
+def test_a_stamp_is_replaced_whole_or_not_at_all(tmp_path, monkeypatch):
+    """A stamp written in place could be read half-written by a process starting meanwhile,
+    which took it for stale sources and deleted the cache: written beside it and renamed over
+    it, a failed rename leaves the old hash and no partial file."""
+    stamp = tmp_path / "maglev_gym_y" / "numba-sources.sha256"
+    assert _jit._write_stamp(stamp, "old") and stamp.read_text(encoding="utf-8") == "old"
+
+    def failing_replace(src, dst):
+        assert pathlib.Path(dst).read_text(encoding="utf-8") == "old"  # the new hash is complete beside it
+        raise OSError("disk full")
+
+    monkeypatch.setattr(_jit.os, "replace", failing_replace)
+    assert not _jit._write_stamp(stamp, "new")
+    assert stamp.read_text(encoding="utf-8") == "old" and sorted(p.name for p in stamp.parent.iterdir()) == [stamp.name]
+    monkeypatch.undo()
+    assert _jit._write_stamp(stamp, "new") and stamp.read_text(encoding="utf-8") == "new"
+    assert sorted(p.name for p in stamp.parent.iterdir()) == [stamp.name]
+
+
 def test_a_current_stamp_where_numba_cannot_write_does_not_keep_the_next_place_unstamped(tmp_path, monkeypatch):
     """A tree stamped once, then made read-only: numba caches in a later place, which is
     stamped (it was left without one, and the next process wiped what numba wrote there)."""
