@@ -34,6 +34,8 @@ import numba
 import numba.core.event
 import numpy as np
 
+from .outputs import write_text
+
 __all__ = ["jit", "jit_on_arrays", "compiled_for", "records", "invalidate_stale_cache", "start_threads", "threads_usable"]
 
 #: The package's folder as numba names it (the imported path, not resolved: numba's cache
@@ -141,20 +143,14 @@ def _writable(folder: pathlib.Path) -> bool:
 
 
 def _write_stamp(stamp: pathlib.Path, current: str) -> bool:
-    """Write the sources' hash ``current`` into ``stamp``; whether it could be written. Written
-    beside it and renamed over it, so that a process starting meanwhile reads the old hash or the
-    new one, never a part (which it would take for stale sources, deleting the cache)."""
-    partial = None
+    """Write the sources' hash ``current`` into ``stamp``; whether it could be written. Whole or
+    not at all (:func:`maglev_gym.outputs.write_text`), so that a process starting meanwhile reads
+    the old hash or the new one, never a part (which it would take for stale sources, deleting
+    the cache)."""
     try:
         stamp.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile("w", encoding="utf-8", dir=stamp.parent, prefix=stamp.name,
-                                         suffix=".tmp", delete=False) as handle:
-            partial = pathlib.Path(handle.name)
-            handle.write(current)
-        os.replace(partial, stamp)
+        write_text(stamp, current)
     except OSError:
-        if partial is not None:
-            partial.unlink(missing_ok=True)
         return False
     return True
 

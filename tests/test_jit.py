@@ -133,7 +133,7 @@ def test_a_stamp_is_replaced_whole_or_not_at_all(tmp_path, monkeypatch):
         assert pathlib.Path(dst).read_text(encoding="utf-8") == "old"  # the new hash is complete beside it
         raise OSError("disk full")
 
-    monkeypatch.setattr(_jit.os, "replace", failing_replace)
+    monkeypatch.setattr(os, "replace", failing_replace)
     assert not _jit._write_stamp(stamp, "new")
     assert stamp.read_text(encoding="utf-8") == "old" and sorted(p.name for p in stamp.parent.iterdir()) == [stamp.name]
     monkeypatch.undo()
