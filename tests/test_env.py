@@ -986,3 +986,65 @@ def test_an_unholdable_plant_names_the_ranges_that_drew_it() -> None:
     with pytest.raises(UnholdableError, match="with the winding at 290 C") as err:
         MagLevEnv(preset="textbook", randomize=False, effects={"thermal": {"start_temperature": 290.0}})
     assert "randomization ranges" not in str(err.value) and "a smaller reference gap" in str(err.value)
+
+
+@pytest.mark.parametrize("batched", [False, True])
+def test_a_setting_assigned_to_a_made_env_is_refused_not_ignored(batched: bool) -> None:
+    """The step's task record and the episode pool's sampler take the settings when the env is
+    made: ``env.max_steps = 10`` or ``env.config = ...`` changed nothing (episodes went on
+    1500 steps, ranges as made) while the attribute said otherwise; now it raises, naming the
+    attribute, the value and what to do. Other attributes stay settable, and a pickled copy
+    refuses alike."""
+    env = gym.make_vec("MagLev-v0", num_envs=2, episode_seconds=0.01) if batched else gym.make("MagLev-v0", episode_seconds=0.01)
+    base = env.unwrapped
+    base.reset(seed=0)
+    cfg = base.config
+    for name, value in (("max_steps", 10), ("config", cfg), ("randomization", {"mass": 0.05}), ("episode_seconds", 1.0)):
+        with pytest.raises(AttributeError, match=rf"{type(base).__name__}\.{name} is fixed when the env is made.*"
+                                                 rf"got {name} = .*allowed: make a new env"):
+            setattr(base, name, value)
+    assert base.max_steps == 5 and base.config is cfg and not hasattr(base, "randomization")
+    base.tag = 1  # not a setting
+    import pickle
+
+    copy = pickle.loads(pickle.dumps(base))
+    with pytest.raises(AttributeError, match="max_steps is fixed"):
+        copy.max_steps = 10
+    env.close()
+
+
+def test_a_curriculum_of_new_envs_reproduces_and_a_batch_of_one_matches_the_single_env() -> None:
+    """A curriculum (ranges widened, another episode length and reference profile per stage)
+    is a new env per stage: the same seeds and stages give the same trajectories, each stage's
+    draws lie in its own ranges, and ``MagLevVectorEnv(1)`` follows the single env through it."""
+    stages = [dict(randomization=dict(mass=0.01, resistance=0.01), episode_seconds=0.04),
+              dict(randomization=dict(mass=0.15, resistance=0.15), episode_seconds=0.06,
+                   reference=dict(profile="steps", step_seconds=0.02))]
+    duty = np.full(1, 0.34, np.float32)
+
+    def play(batched: bool) -> tuple[np.ndarray, list[float]]:
+        obs, masses = [], []
+        for stage, kw in enumerate(stages):
+            env = MagLevVectorEnv(1, **kw) if batched else MagLevEnv(**kw)
+            o, info = env.reset(seed=10 + stage)
+            obs.append(o.reshape(-1))
+            masses.append(float(np.asarray(info["params"]["m"]).reshape(-1)[0]))
+            for _ in range(70):  # past the first episode's end: an autoreset draws from the stage's ranges
+                o, _, terminated, truncated, info = env.step(duty[None] if batched else duty)
+                obs.append(o.reshape(-1))
+                if np.any(terminated | truncated):
+                    if not batched:
+                        o, _ = env.reset()
+                        obs[-1] = o
+                    masses.append(float(np.asarray(env.sampled_params.m).reshape(-1)[0]))
+            assert env.max_steps == round(kw["episode_seconds"] / env.dt)
+            env.close()
+        return np.array(obs), masses
+
+    single, masses = play(False)
+    again, _ = play(False)
+    batch, batch_masses = play(True)
+    assert np.array_equal(single, again) and np.array_equal(single, batch) and masses == batch_masses
+    m = physics.preset("mls").m
+    first = masses[:len(masses) // 2]
+    assert all(abs(x / m - 1.0) <= 0.01 for x in first) and len(set(masses)) == len(masses)

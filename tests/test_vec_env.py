@@ -338,6 +338,24 @@ def test_maglev_adapter_semantics():
 
 
 @maglev
+def test_maglev_set_attr_of_a_setting_is_refused_not_ignored():
+    """A curriculum callback's ``set_attr("max_steps", ...)`` (or ``"config"``) on the native
+    batched env, under ``VecMonitor`` and ``VecNormalize`` as train.py builds it, set the
+    attribute (get_attr read it back) while the episodes kept their length: now it raises."""
+    env = VecNormalize(make_vec_env_for_sb3("MagLev-v0", n_envs=2, seed=0, env_kwargs={"episode_seconds": 0.02}))
+    env.reset()
+    for name, value in (("max_steps", 3), ("config", env.get_attr("config")[0])):
+        with pytest.raises(AttributeError, match=f"MagLevVectorEnv.{name} is fixed when the env is made"):
+            env.set_attr(name, value)
+    assert env.get_attr("max_steps") == [10, 10]
+    steps = 1
+    while not env.step(np.full((2, 1), 0.34, np.float32))[2].any():
+        steps += 1
+    assert steps == 10
+    env.close()
+
+
+@maglev
 def test_maglev_seeding_is_reproducible():
     def first_obs(seed):
         env = make_vec_env_for_sb3("MagLev-v0", n_envs=3, seed=seed)

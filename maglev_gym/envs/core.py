@@ -7,6 +7,7 @@ compiled functions on them (:mod:`.step`); the single env is a batch of one.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from typing import Any
@@ -95,6 +96,18 @@ HUMAN_FPS = 50
 RESET_OPTIONS = ("reference", "state", "start_gap")
 
 
+#: The names an env's settings go by once it is made: its attributes that hold them and its keyword
+#: arguments. The compiled step's task record and the episode pool's sampler took their values when
+#: the env was made, so a new value assigned to one would change nothing; assigning one raises
+#: (:meth:`MagLevCore.__setattr__`) instead. Settings that differ (a curriculum's stages) are a new env's.
+FIXED_AT_MAKE = frozenset({
+    "config", "params", "effects", "sensor_effects", "dt", "substeps", "z_max", "sensor", "current_sensor",
+    "drive", "max_steps", "segment_steps", "segments", "start_current_range", "start_current_limit",
+    "one_way_drive", "v_scale", "obs_names", "current2_range",
+    *(f.name for f in dataclasses.fields(MagLevConfig)),
+})
+
+
 #: The second winding's fields of ``PlantParams.as_dict`` and of the plant record.
 _WINDING_FIELDS = {"turns_ratio": "n2", "leakage1": "L_leak1", "leakage2": "L_leak2"}
 
@@ -135,6 +148,17 @@ class MagLevCore:
             pool.clear()
             if self._started:
                 pool.reserve(value, 1)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        """Refuse a new value for one of the env's settings (:data:`FIXED_AT_MAKE`) once it is made:
+        the compiled step and the episode pool would go on with the old one, silently."""
+        if name in FIXED_AT_MAKE and self.__dict__.get("_made", False):
+            raise AttributeError(
+                f"{type(self).__name__}.{name} is fixed when the env is made (its step and episode sampler "
+                f"hold it), got {name} = {value!r}; allowed: make a new env with the keyword arguments wanted "
+                "(e.g. randomization=dict(mass=0.05), episode_seconds=1.0, reference=dict(profile='steps')), "
+                "one per curriculum stage")
+        super().__setattr__(name, value)
 
     def _setup(self, kwargs: dict[str, Any], num_envs: int) -> None:
         cfg: MagLevConfig = make_two_coil_config(**kwargs) if self.TWO_COIL else make_config(**kwargs)
@@ -213,6 +237,7 @@ class MagLevCore:
         #: (:func:`~maglev_gym._jit.compiled_for`), bound at the first step and the first reset
         self._step_code: Any = None
         self._restart_code: Any = None
+        self._made = True  # from here on the settings are fixed (:meth:`__setattr__`)
 
     def __getstate__(self) -> dict[str, Any]:
         # machine code is no Python object to pickle: the copy binds its own at its first step;
