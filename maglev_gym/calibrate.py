@@ -151,7 +151,7 @@ def parser() -> argparse.ArgumentParser:
                     help="the drive's unipolar clamp (default auto: chosen by the data; set with --drive knee)")
     ft.add_argument("--command-range", type=_range, metavar="LO,HI",
                     help="commands of duty 0 and 1 (default: the logged extremes)")
-    ft.add_argument("--travel", type=positive_number, help="end of travel z_max [m] (default: the largest logged gap)")
+    ft.add_argument("--travel", type=positive_number, help="end of travel z_max [m] (default: the largest logged gap, corrected by the gap sensor's fit with a true_gap column)")
     ft.add_argument("--quasi-steady-window", type=positive_number, default=0.2, help="window of the quasi-steady test [s] (default 0.2)")
     ft.add_argument("--max-accel", type=positive_number, help="largest |acceleration| of a quasi-steady sample [m/s^2] (default 5 %% of g)")
     ft.add_argument("--stop-margin", type=positive_number, help="distance of quasi-steady samples from the stops [m] (default 10 %% of the travel)")

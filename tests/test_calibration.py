@@ -21,6 +21,7 @@ from maglev_gym import calibration, physics
 from maglev_gym.calibration import FitOptions, LogError, NotIdentifiable, RigLog, read_log
 from maglev_gym.calibration.simulate import simulate_current
 from maglev_gym.physics.preset_file import read_preset_file, write_preset_file
+from maglev_gym.sensors import OpticalSensor
 
 ROOT = Path(__file__).resolve().parents[1]
 UAQ = sorted((ROOT / "data" / "uaq-levitador").glob("*.txt.gz"))
@@ -569,6 +570,31 @@ def test_gap_sensor_gain_and_offset_come_from_a_reference_sensor(synthetic: dict
     assert res.estimates["a"].value == pytest.approx(TRUE["a"], rel=0.02)
 
 
+@pytest.mark.parametrize(("gain", "offset"), [(1.25, 5e-4), (-1.0, 0.02)])
+def test_a_gap_sensors_fit_corrects_the_travel_the_references_and_the_noise(synthetic: dict, gain: float,
+                                                                             offset: float) -> None:
+    """A gap sensor whose raw reading is not the gap (``true_gap = gain reading + offset``: a
+    sensor reading 0.8 of the gap, a gain of 1.25, or one whose reading falls as the gap grows), the controller's
+    reference logged in that reading: the default travel is the largest corrected gap (the
+    largest raw reading clipped every gap above 6 mm and biased R and gain beyond their
+    intervals), the env's references are gaps (they were the raw readings: 2-6 mm, or 12-17 mm
+    for the inverted one), and its gap noise is the gap's, |gain| times the reading's."""
+    lg = synthetic["logs"][0]
+    true_ref = np.round(lg.gap, 3)  # the references the ball followed (to the mm)
+    truth = lg.gap + np.random.default_rng(3).normal(0.0, 2e-6, lg.gap.shape)
+    raw = dataclasses.replace(lg, gap=(lg.gap - offset) / gain, reference=(true_ref - offset) / gain, true_gap=truth)
+    res = calibration.calibrate([raw], dataclasses.replace(synthetic["options"], travel=None, profile=False))
+    assert res.estimates["sensor_gain"].value == pytest.approx(gain, rel=1e-3)
+    assert float(res.params.z_max) == pytest.approx(float(lg.gap.max()), abs=2e-5)
+    lo, hi = res.env["reference"]["range"]
+    assert float(true_ref.min()) - 1e-4 <= lo < hi <= float(true_ref.max()) + 1e-4
+    assert any("corrected by the gap sensor's fit" in note for note in res.notes)
+    slope = abs(OpticalSensor(float(res.params.z_max)).slope(float(res.params.z_nominal)))
+    gap_noise = res.env["sensor"]["noise_v"] / slope
+    assert gap_noise == pytest.approx(abs(res.estimates["sensor_gain"].value) * res.sensor["gap"]["noise_std"], rel=1e-9)
+    assert gap_noise == pytest.approx(10e-6, rel=0.3)  # the synthetic log's gap noise
+
+
 def test_a_command_glitch_is_named_not_fitted(synthetic: dict) -> None:
     """One command of 1e30 set the command range by itself (the fit then ran for minutes at
     1362 sub-steps a sample); now it is named, with its sample."""
@@ -1029,7 +1055,7 @@ def test_the_env_reference_range_keeps_off_the_stops() -> None:
     p = synthetic_params().replace(z_max=0.0117, z_nominal=0.008)
     t = 0.001 * np.arange(100)
     ref = np.select([t < 0.03, t < 0.06], [0.0069, 0.0090], 0.0116)
-    fits = [SimpleNamespace(log=_flat_log(t, reference=ref), gap=np.full(t.size, 0.008), quasi=np.ones(t.size, bool))]
+    fits = [SimpleNamespace(log=_flat_log(t, reference=ref), reference=ref, gap=np.full(t.size, 0.008), quasi=np.ones(t.size, bool))]
     sensor = {"gap": {"noise_std": float("nan")}, "current": {"noise_std": float("nan")}}
     env = _env_section(p, fits, 0, 0.001, sensor, 0.1 * p.z_max)
     lo, hi = env["reference"]["range"]

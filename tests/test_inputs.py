@@ -59,6 +59,8 @@ from maglev_gym.physics.effects import EFFECT_NAMES
     # a fuzzer's finds (fourteenth session): 1e17 V of noise read as -v_range (the ADC's rounding
     # overflowed an int64), inf offsets in the reset info, a winding started at 330 C
     ({"sensor": {"noise_v": 1e17}}, ValueError, "sensor.noise_v must be a finite real number in [0.0, 1000.0]"),
+    # a current sense range in mA (2000 for 2 A) read every current as about 0 of the observation
+    ({"sensor": {"current_range": 2000.0}}, ValueError, "sensor.current_range must be a finite real number in (0.0, 1000.0]"),
     ({"sensor": {"current_noise": 1e300}}, ValueError, "sensor.current_noise must be a finite real number in [0.0, 1000.0]"),
     ({"effects": {"ambient_light": {"ambient_offset": 1e308}}}, ValueError,
      "ambient_light.ambient_offset must be a finite real number in [0.0, 1000.0]"),

@@ -77,14 +77,16 @@ def test_the_observation_table_lists_the_components_in_order_with_their_scalings
     """The README's observation table: maglev_gym.envs.core.SENSOR_OBS in index order, each
     row with the scaling the env applies (tests/test_env.py pins the formulas): the previous duty
     ``2 w - 1`` but a bipolar drive's ``w`` itself, the error integral per ``integral_time`` and
-    the ADC's 10 V (it read "integral of V - V(r)", volt-seconds)."""
+    the ADC's range ``v_range`` (it read "integral of V - V(r)", volt-seconds; and "10 V", the
+    default range, where a ``sensor`` option sets another)."""
     from maglev_gym.envs.core import SENSOR_OBS
 
     table = re.findall(r"^\| (\d) \| `(\w+)` \| (.*) \|$", README, flags=re.M)
     assert [(int(k), name) for k, name, _ in table] == list(enumerate(SENSOR_OBS))
     rows = {name: what for _, name, what in table}
     assert "`2 w - 1`" in rows["prev_duty"] and "bipolar" in rows["prev_duty"]
-    assert "dt / (integral_time 10 V)" in rows["error_integral"]
+    assert "dt / (integral_time v_range)" in rows["error_integral"]
+    assert "`v_range`" in rows["sensor_voltage"] and "`current_range`" in rows["current"]
 
 
 def test_the_leaderboard_paragraph_names_its_options_and_only_those():

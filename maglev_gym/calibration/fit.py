@@ -249,6 +249,9 @@ class LogFit:
     simulated: np.ndarray | None = None  #: the free-run current of the fitted model [A]
     held: np.ndarray | None = None  #: the model's holding current at the quasi-steady gaps [A]
     metrics: dict[str, float] = field(default_factory=dict)
+    #: the controller's reference as a gap [m], sensor-corrected as the gap (the rig's controller
+    #: held its gap sensor's reading at it), or ``None`` (not logged)
+    reference: np.ndarray | None = None
 
     def resting_current(self, g: float) -> np.ndarray:
         """At the quasi-steady samples, the current that would hold the ball at rest [A]: the
@@ -327,7 +330,12 @@ class _Plants:
 
 
 # ------------------------------------------------------------------------------ the stages
-def _resolve(logs: Sequence[RigLog], opts: FitOptions) -> tuple[tuple[float, float], float]:
+def _resolve(logs: Sequence[RigLog], opts: FitOptions,
+             correct: Callable[[np.ndarray], np.ndarray]) -> tuple[tuple[float, float], float]:
+    """The command range and the travel: the options', else the logged extremes (the travel
+    the largest gap as the fit uses it, ``correct``-ed: a gap sensor that reads less than the
+    gap, a fitted gain above 1, tops out below the gaps the ball reached, which the fit would
+    clip there, and an inverted one's largest reading is its smallest gap)."""
     if not logs:
         raise ValueError("calibrate needs at least one log")
     names = [lg.name for lg in logs]
@@ -356,7 +364,7 @@ def _resolve(logs: Sequence[RigLog], opts: FitOptions) -> tuple[tuple[float, flo
         worst = max(logs, key=lambda lg: max(rng[0] - float(lg.command.min()), float(lg.command.max()) - rng[1]))
         raise ValueError(f"the logged command spans [{cmin!r}, {cmax!r}], outside the command range {rng!r} "
                          f"(log {worst.name!r}: [{float(worst.command.min())!r}, {float(worst.command.max())!r}])")
-    travel = opts.travel if opts.travel is not None else max(float(lg.gap.max()) for lg in logs)
+    travel = opts.travel if opts.travel is not None else max(float(np.max(correct(lg.gap))) for lg in logs)
     if not travel > 0:
         raise ValueError("the logged gap is never > 0 m: give the travel")
     return (float(rng[0]), float(rng[1])), float(travel)
@@ -440,6 +448,7 @@ def _prepare(logs: Sequence[RigLog], opts: FitOptions, rng: tuple[float, float],
             duty=(lg.command - rng[0]) / (rng[1] - rng[0]),
             quasi=quasi_steady(used, travel, rng, opts.g, opts.quasi_steady),
             acceleration=gap_acceleration(used, opts.quasi_steady.accel_window),
+            reference=None if lg.reference is None else correct(lg.reference),
         ))
     return out
 
@@ -754,9 +763,9 @@ def calibrate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[s
     check_inputs(logs, options)
     say = progress or _noop
     opts = options
-    rng, z_max = _resolve(logs, dataclasses.replace(opts, command_range=command_range or opts.command_range,
-                                                    travel=travel or opts.travel))
     sensor_estimates, correct = _sensor_fit(logs)
+    rng, z_max = _resolve(logs, dataclasses.replace(opts, command_range=command_range or opts.command_range,
+                                                    travel=travel or opts.travel), correct)
     fits = _prepare(logs, opts, rng, z_max, correct)
     qs_gaps = np.concatenate([lf.gap[lf.quasi] for lf in fits])
     z_nominal = float(np.median(qs_gaps)) if qs_gaps.size else 0.5 * z_max
@@ -798,7 +807,7 @@ def calibrate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[s
     sensor = _sensor_section(fits, sensor_estimates)
     margin = opts.quasi_steady.stop_margin(float(params.z_max))
     env = holdable_env(params, _env_section(params, fits, delay, dt, sensor, margin))
-    refs = [lf.log.reference for lf in fits if lf.log.reference is not None]
+    refs = [lf.reference for lf in fits if lf.reference is not None]
     if refs and "reference" in env:
         lo_ref, hi_ref = min(float(r.min()) for r in refs), max(float(r.max()) for r in refs)
         lo_env, hi_env = env["reference"]["range"]
@@ -821,7 +830,8 @@ def calibrate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[s
         notes.append(f"the drive's delay of {delay} samples is in the drive section; the env's drive delays at most one "
                      "control period, so the preset's env runs with one (drive.delay_steps 1).")
     if (travel or opts.travel) is None:
-        notes.append(f"the travel z_max = {z_max:g} m is the largest logged gap (no --travel): the env's end of travel "
+        corrected = "" if sensor_estimates["sensor_gain"].status == "not fitted" else " (corrected by the gap sensor's fit)"
+        notes.append(f"the travel z_max = {z_max:g} m is the largest logged gap{corrected} (no --travel): the env's end of travel "
                      "and its stops are there; --travel gives the rig's.")
     if (command_range or opts.command_range) is None:
         notes.append(f"the commands of duty 0 and 1 are the logged extremes {rng[0]:g} and {rng[1]:g} (no "
@@ -929,11 +939,11 @@ def _env_section(params: PlantParams, fits: Sequence[LogFit], delay: int, dt: fl
     test's stop margin: a reference at the end of travel, where the default travel, the
     largest logged gap, puts the rig's deepest reference, has the env's ball hit the stop
     and end the episode); the one-period delay when the fit found one; and
-    the rig's measured noise (the gap noise as volts of the env's sensor curve at its
-    centre)."""
+    the rig's measured noise (the gap noise, in metres of gap through the gap sensor's fitted
+    gain, as volts of the env's sensor curve at the rig's operating gap)."""
     from ..sensors import OpticalSensor
 
-    refs = [lf.log.reference for lf in fits if lf.log.reference is not None]
+    refs = [lf.reference for lf in fits if lf.reference is not None]
     gaps = np.concatenate(refs) if refs else np.concatenate([lf.gap[lf.quasi] for lf in fits])
     gaps = gaps[(gaps > 0) & (gaps < float(params.z_max))]
     inside = gaps[(gaps >= margin) & (gaps <= float(params.z_max) - margin)]
@@ -955,6 +965,8 @@ def _env_section(params: PlantParams, fits: Sequence[LogFit], delay: int, dt: fl
     if math.isfinite(g_noise):
         # volts at the rig's operating gap, where its gap noise was measured (the curve's
         # centre, 1.8x steeper on the UAQ rig, made the env's gap noise 1.8x the rig's there)
+        # the logged gap's noise is its sensor's raw reading's: the gap's is |gain| times it
+        g_noise *= abs(float(sensor["gap"]["gain"]["value"]))
         curve = OpticalSensor(float(params.z_max))
         sensor_env["noise_v"] = float(g_noise * abs(curve.slope(float(params.z_nominal))))
     if math.isfinite(i_noise):

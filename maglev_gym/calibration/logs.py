@@ -15,7 +15,8 @@ field           needed    meaning
 ``current``     yes       coil current
 ``command``     yes       the controller's command to the drive (any unit: the fit maps it
                           to coil volts)
-``reference``   no        the controller's reference gap (plots; the env's reference range)
+``reference``   no        the controller's reference gap, in the gap sensor's reading (corrected
+                          as the gap; plots; the env's reference range)
 ``true_gap``    no        a reference sensor's gap reading: the gap sensor's gain and
                           offset are fitted against it
 ==============  ========  ============================================================

@@ -168,8 +168,8 @@ def _plot_current(lf: LogFit, fold: dict[str, Any] | None, path: Path) -> None:
     t, i = lf.log.t, lf.log.current
     fig, (ax, ax2, ax3) = outputs.file_figure(3, 1, figsize=(11, 7.5), sharex=True, gridspec_kw={"height_ratios": [2, 1, 1]})
     ax3.plot(t, 1e3 * lf.gap, lw=0.7, color="k", label="gap (imposed)")
-    if lf.log.reference is not None:
-        ax3.plot(t, 1e3 * lf.log.reference, lw=0.7, color="tab:green", label="reference")
+    if lf.reference is not None:
+        ax3.plot(t, 1e3 * lf.reference, lw=0.7, color="tab:green", label="reference")
     ax3.set_ylabel("gap [mm]")
     ax3.legend(loc="upper right", fontsize=8)
     ax.plot(t, i, lw=0.7, color="k", label="measured")

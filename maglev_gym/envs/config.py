@@ -84,7 +84,7 @@ class SensorConfig:
         current_noise: current measurement noise std [A] (6.5 mA measured).
         adc_bits: ADC resolution over ``[-v_range, v_range]``, ``None`` for none.
         v_range: ADC input range [V].
-        current_range: current sense range [A]; ``None``: 1.5 u(1) / R of the nominal plant (1.5 E / R for an affine drive).
+        current_range: current sense range [A], at most 1000 A; ``None``: 1.5 u(1) / R of the nominal plant (1.5 E / R for an affine drive).
     """
 
     ideal: bool = False
@@ -343,7 +343,9 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     check_choice("obs_mode", cfg.obs_mode, OBS_MODES)
 
     s = cfg.sensor
-    i_range = s.current_range if s.current_range is not None else full_duty_current_range(p, p.R)
+    # a given range is bounded as the current itself (beyond it, a value in mA or a slip)
+    i_range = (check_number("sensor.current_range", s.current_range, 0.0, physics.dynamics.MAX_CURRENT, lo_open=True)
+               if s.current_range is not None else full_duty_current_range(p, p.R))
     s = dataclasses.replace(
         s, ideal=check_bool("sensor.ideal", s.ideal),
         adc_bits=None if s.adc_bits is None else check_int("sensor.adc_bits", s.adc_bits, 1, 24),
