@@ -895,6 +895,13 @@ def _write_reports(study: Any, settings: StudySettings, folder: Path, *, base_en
     return written
 
 
+#: the objective as the plots label it
+OBJECTIVE_LABEL = "mean RMS gap error [mm], lower is better"
+#: the longest parameter value a parallel-coordinate axis shows as it is; a longer one (a
+#: ``policy_kwargs`` choice) is a key there, spelled out under the plot
+LONGEST_TICK_LABEL = 24
+
+
 def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
     """Optuna's optimisation history, parameter importances (PED-ANOVA: no scikit-learn
     needed) and parallel coordinates, as PNG. Optuna draws them with pyplot, on the backend in
@@ -908,7 +915,7 @@ def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
     plots = {
         "history.png": lambda: ovm.plot_optimization_history(study),
         "importances.png": lambda: ovm.plot_param_importances(study, evaluator=PedAnovaImportanceEvaluator()),
-        "parallel_coordinates.png": lambda: ovm.plot_parallel_coordinate(study),
+        "parallel_coordinates.png": lambda: ovm.plot_parallel_coordinate(study, target_name="mean RMS error [mm]"),
     }
     values = {t.value for t in study.get_trials(deepcopy=False) if _state(t) == "COMPLETE"}
     if len(values) == 1:  # every trial scored the same (lost every episode, say): no importance to tell
@@ -925,11 +932,17 @@ def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
                 warnings.filterwarnings("ignore", "Attempting to set identical low and high ylims", UserWarning)
                 ax = plot()
             first = ax.flat[0] if isinstance(ax, np.ndarray) else ax
-            if name == "history.png":
-                first.set_ylabel("objective: mean RMS gap error [mm], lower is better")
             fig = first.figure
             fig.set_size_inches(10, 6)
-            fig.tight_layout()
+            rect = (0.0, 0.0, 1.0, 1.0)
+            if name == "history.png":
+                from matplotlib.ticker import MaxNLocator
+
+                first.set_ylabel(f"objective: {OBJECTIVE_LABEL}")  # (target_name would be the legend's too)
+                first.xaxis.set_major_locator(MaxNLocator(integer=True))  # trial numbers
+            elif name == "parallel_coordinates.png":
+                rect = _readable_parallel_coordinate(first)
+            fig.tight_layout(rect=rect)
             with replaced_file(folder / name) as tmp:
                 fig.savefig(tmp, dpi=100)
             plt.close(fig)
@@ -940,6 +953,39 @@ def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
             if verbose:
                 print(f"[optimize] {name} left out: {' '.join(str(exc).split()) or type(exc).__name__}")
     return written
+
+
+def _readable_parallel_coordinate(ax: Any) -> tuple[float, float, float, float]:
+    """Optuna's parallel-coordinate plot ``ax`` made readable: the figure about an inch wide a
+    parameter (its names overlapped at a fixed width), and each parameter value longer than
+    :data:`LONGEST_TICK_LABEL` characters (a ``policy_kwargs`` choice: the plot shrank to a third
+    of the figure beside it) shown as ``[k]`` on its axis, spelled out in a note under the plot.
+    Returns the part of the figure the axes may fill (``tight_layout``'s ``rect``: the rest
+    holds the note)."""
+    fig = ax.figure
+    names = [t.get_text() for t in ax.get_xticklabels()]  # the objective, then each parameter's axis
+    notes = []
+    for twin in fig.axes:  # a parameter's axis: a twin whose right spine stands at (k + 1) / n of the plot
+        kind, where = twin.spines["right"].get_position() if twin is not ax else ("", 0.0)
+        if kind != "axes" or len(names) < 2:
+            continue
+        labels = [t.get_text() for t in twin.get_yticklabels()]
+        if not any(len(text) > LONGEST_TICK_LABEL for text in labels):
+            continue
+        param = names[round(where * (len(names) - 1))]
+        keys = []
+        for text in labels:
+            if len(text) > LONGEST_TICK_LABEL:
+                keys.append(f"[{len(notes) + 1}]")
+                notes.append(f"{param} {keys[-1]}: {text}")
+            else:
+                keys.append(text)
+        twin.set_yticks(twin.get_yticks(), keys)
+    fig.set_size_inches(max(10.0, 1.0 * len(names) + 3.0), 6 + 0.15 * len(notes))
+    if not notes:
+        return (0.0, 0.0, 1.0, 1.0)
+    fig.text(0.01, 0.01, "\n".join(notes), fontsize=8, va="bottom", ha="left", family="monospace")
+    return (0.0, (0.15 * len(notes) + 0.2) / fig.get_figheight(), 1.0, 1.0)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ and writes machine code into ``__pycache__`` beside the sources (or under ``NUMB
 when set; a read-only tree's go to numba's user-wide folder); later processes load it. Where
 numba can write none of these, the functions compile in every process, with a warning. numba
 reads a cache only where it could write one: a cache filled ahead (``python -m maglev_gym.warm``)
-then made read-only is compiled again, with a warning (:func:`_warn_unread`).
+then made read-only is compiled again, with a warning (:func:`_warn_unread`). On a terminal,
+a process's first compile of the package's functions says so on stderr (:class:`_CompileNotice`).
 
 numba checks a cached function against the stamp of its *own* source file only, so an edit
 to a compiled function in another module (a sensor stage called by the env step, say) would
@@ -25,6 +26,7 @@ import functools
 import hashlib
 import os
 import pathlib
+import sys
 import tempfile
 import threading
 import warnings
@@ -220,6 +222,43 @@ class _NoStaleSaves(numba.core.event.Listener):
 
 _LISTENER = _NoStaleSaves()
 numba.core.event.register("numba:compile", _LISTENER)
+
+
+class _CompileNotice(numba.core.event.Listener):
+    """Says on stderr, once a process and only on a terminal (as the commands' progress bars,
+    above any drawn there), that the package's functions are being compiled: the first run
+    after an install or an edit spends 10-60 s there before anything else prints. numba raises
+    ``numba:compile`` only where it compiles, not where it loads a function from the cache, so
+    a warm process says nothing. ``told`` set beforehand keeps it quiet (``python -m
+    maglev_gym.warm`` names its own stages)."""
+
+    told = False
+
+    def on_start(self, event: numba.core.event.Event) -> None:
+        if self.told:
+            return
+        dispatcher = event.data["dispatcher"]
+        if not getattr(dispatcher.py_func, "__module__", "").startswith(__package__ + "."):
+            return
+        self.told = True
+        isatty = getattr(sys.stderr, "isatty", None)
+        if not (isatty is not None and isatty()):
+            return
+        # tqdm's write clears a progress bar drawn there (the harness's, say) and redraws it under the line
+        from numba.core.caching import NullCache
+        from tqdm import tqdm
+
+        after = ("not cached: every process compiles (see the warning)" if isinstance(dispatcher._cache, NullCache)
+                 else "later processes load numba's cache; python -m maglev_gym.warm compiles all of it ahead")
+        tqdm.write(f"{__package__}: compiling the plant and env step with numba (once after an install or an edit of the "
+                   f"sources: 10-60 s; {after})", file=sys.stderr)
+
+    def on_end(self, event: numba.core.event.Event) -> None:
+        pass
+
+
+_COMPILE_NOTICE = _CompileNotice()
+numba.core.event.register("numba:compile", _COMPILE_NOTICE)
 
 
 def jit(fn: Any = None, *, wraps_around: bool = False, **options: Any) -> Any:

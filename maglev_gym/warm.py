@@ -6,7 +6,8 @@ both envs made through Gymnasium (``MagLev-v0`` plain and with ``effects="all"``
 NEXT_STEP autoreset), reset with and without options (the harness's scenarios pass references
 and states), the physics API on every preset (the LQR design's linearisation and drive slope)
 and the calibration's simulation. A process afterwards loads the machine code instead of
-compiling it (seconds).
+compiling it (seconds). The command names each stage on stderr as it starts (the first time
+they take about a minute).
 
 For a container image, run it at build time with the cache where the image's user will find
 it, and the CPU fixed to one every node runs::
@@ -25,6 +26,8 @@ warmed. Exit status 1 where numba can cache nowhere (the warning says why).
 from __future__ import annotations
 
 import sys
+import time
+from collections.abc import Callable
 
 import gymnasium as gym
 import numba
@@ -32,7 +35,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from numba.core.caching import NullCache
 
-from . import physics
+from . import _jit, physics
 from .calibration.simulate import law_values, simulate_current
 from .envs.step import step_one
 from .envs.vector_env import PARALLEL_MIN_ENVS
@@ -73,25 +76,52 @@ def _analyse(p: physics.PlantParams) -> None:
     p.coil_voltage_slope(eq.duty)  # the design's input gain
 
 
-def warm() -> None:
-    """Compile (or load) everything :mod:`maglev_gym.warm` covers, in this process."""
-    _play("MagLev-v0")
-    _play("MagLev-v0", effects="all")
-    _analyse(_play("MagLevTwoCoil-v0"))
+def warm(say: Callable[[str], None] | None = None) -> None:
+    """Compile (or load) everything :mod:`maglev_gym.warm` covers, in this process. ``say``:
+    called with a line naming each stage as it starts, and one with the seconds it all took
+    (compiling is about a minute the first time: the command line prints them on stderr)."""
+    say = say or (lambda text: None)
+    t0 = time.perf_counter()
+    stages: list[tuple[str, Callable[[], object]]] = [
+        ("MagLev-v0, single and batched", lambda: _play("MagLev-v0")),
+        ("MagLev-v0 with effects='all'", lambda: _play("MagLev-v0", effects="all")),
+        ("MagLevTwoCoil-v0 and its physics API", lambda: _analyse(_play("MagLevTwoCoil-v0"))),
+        (f"the physics API on {', '.join(physics.preset_names())}", _analyse_presets),
+        ("the calibration's simulation", _simulate_calibration),
+    ]
+    for k, (what, stage) in enumerate(stages, 1):
+        say(f"[warm] {k}/{len(stages)} {what} ({time.perf_counter() - t0:.0f} s)")
+        stage()
+    say(f"[warm] done in {time.perf_counter() - t0:.0f} s")
+
+
+def _analyse_presets() -> None:
+    """:func:`_analyse` on every preset."""
     for name in physics.preset_names():
         _analyse(physics.preset(name))
+
+
+def _simulate_calibration() -> None:
+    """The calibration's current simulation and force law, on ``mls``."""
     p = physics.preset("mls")
     t = np.arange(50) * 0.01
     simulate_current(p, t, np.full(50, 0.01), np.zeros(50), np.full(50, 0.4), i0=0.5)
     law_values(p, np.linspace(0.001, 0.015, 5))
 
 
+def _say(text: str) -> None:
+    """One line on stderr, at once (the stages' progress)."""
+    print(text, file=sys.stderr, flush=True)
+
+
 def main() -> int:
-    """:func:`warm`, then say where numba cached; exit status 1 where it cached nothing."""
+    """:func:`warm`, each stage named on stderr as it starts, then say where numba cached;
+    exit status 1 where it cached nothing."""
     if numba.config.DISABLE_JIT:  # nothing to compile (and the envs as Python would take minutes)
         print("NUMBA_DISABLE_JIT is set: nothing to compile or cache", file=sys.stderr)
         return 1
-    warm()
+    _jit._COMPILE_NOTICE.told = True  # the stages' lines say it
+    warm(_say)
     cache = step_one._cache
     if isinstance(cache, NullCache):
         print("numba can write a cache nowhere: nothing was cached (see the warning above)", file=sys.stderr)

@@ -367,3 +367,49 @@ def test_no_record_field_is_hidden_by_a_numpy_record_attribute() -> None:
     dtypes = {"PLANT_DTYPE": PLANT_DTYPE, **{k: v for k, v in vars(env_records).items() if k.endswith("_DTYPE")}}
     assert len(dtypes) >= 4
     assert [c for k, d in dtypes.items() for c in clashes(d, k + ".")] == []
+
+
+@pytest.mark.parametrize("terminal", [True, False])
+def test_the_first_compile_of_a_process_says_so_once_on_a_terminal(monkeypatch, capsys, terminal):
+    """A first run compiles for 10-60 s before anything prints: on a terminal the first compile
+    of the package's functions says so, once a process (numba raises no compile event for a
+    function it loads from the cache); off one (a pipe, a log) it says nothing, as the progress bars."""
+    import sys
+    import types
+
+    from numba.core.caching import NullCache
+
+    from maglev_gym.physics import model
+
+    dispatcher = model.drive_knee
+    monkeypatch.setattr(dispatcher, "_cache", NullCache())  # compiled now, not loaded (restored after the test)
+    monkeypatch.setattr(_jit._COMPILE_NOTICE, "told", False)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: terminal)
+    signature = np.int8 if terminal else np.uint8  # a signature compiled nowhere else in the process
+    assert dispatcher(signature(0), signature(5)) == 5
+    err = capsys.readouterr().err
+    if terminal:
+        assert err.count("\n") == 1 and err.startswith("maglev_gym: compiling the plant and env step with numba"), err
+        assert "not cached" in err  # (this dispatcher's cache was taken away)
+    else:
+        assert err == ""
+    _jit._COMPILE_NOTICE.on_start(types.SimpleNamespace(data={"dispatcher": dispatcher}))  # a later compile
+    assert capsys.readouterr().err == ""
+
+
+def test_warm_names_each_stage_on_stderr_as_it_starts():
+    """``python -m maglev_gym.warm`` compiled for a minute and more in silence; it names each
+    stage (with the seconds so far) on stderr, and where numba cached on stdout."""
+    import subprocess
+    import sys
+
+    root = str(pathlib.Path(_jit.__file__).parents[1])
+    path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH", "")) if p)
+    done = subprocess.run([sys.executable, "-m", "maglev_gym.warm"], env={**os.environ, "PYTHONPATH": path},
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = done.stderr.splitlines()
+    assert [line.split(" (")[0] for line in lines[:2]] == ["[warm] 1/5 MagLev-v0, single and batched",
+                                                          "[warm] 2/5 MagLev-v0 with effects='all'"], done.stderr
+    assert len(lines) == 6 and lines[-1].startswith("[warm] done in "), done.stderr
+    assert "numba's cache for maglev_gym is under" in done.stdout and "[warm]" not in done.stdout

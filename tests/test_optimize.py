@@ -568,7 +568,8 @@ def test_the_reports_plots_silence_only_optunas_experimental_notice(tmp_path, mo
         warnings.simplefilter("always")
         written = _plots(study, tmp_path, verbose=0)
     assert [p.name for p in written] == ["history.png", "importances.png", "parallel_coordinates.png"]
-    assert [(type(w.message), str(w.message)) for w in caught] == [
+    # a ResourceWarning is another test's psycopg connection collected meanwhile, not the plots'
+    assert [(type(w.message), str(w.message)) for w in caught if not issubclass(w.category, ResourceWarning)] == [
         (DeprecationWarning, "an argument of plot_optimization_history is deprecated")]
 
 
@@ -585,3 +586,38 @@ def test_a_parameter_every_trial_drew_alike_plots_without_a_warning(tmp_path):
     assert "parallel_coordinates.png" in [p.name for p in written]
     # (a ResourceWarning of another test's connection collected meanwhile is not the plot's)
     assert [str(w.message) for w in caught if issubclass(w.category, UserWarning)] == []
+
+
+def test_the_parallel_coordinate_plot_keys_long_values_and_labels_the_objective(tmp_path, monkeypatch):
+    """The shipped PPO space's policy_kwargs choices (90-character strings) were the tick labels
+    of their axis: the plot shrank to a third of the figure beside them, and its parameter
+    names overlapped. Each long value is a key on its axis, spelled out under the plot; the
+    figure is an inch wide a parameter; the objective is named with its unit."""
+    import matplotlib.pyplot as plt
+
+    choices = yaml.safe_load((ROOT / "agents" / "hyperparams" / "search_spaces.yml").read_text())["ppo"]["policy_kwargs"]["choices"]
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    study.optimize(lambda t: t.suggest_float("x", 0.0, 1.0) + len(t.suggest_categorical("policy_kwargs", choices)), n_trials=8)
+    closed = []  # the figures _plots drew, in order
+    close = plt.close
+
+    def kept(fig=None):
+        closed.append(fig)
+        close(fig)
+
+    monkeypatch.setattr(plt, "close", kept)
+    written = _plots(study, tmp_path, verbose=0)
+    assert [p.name for p in written][-1] == "parallel_coordinates.png"
+    fig = closed[-1]
+    ax = fig.axes[0]
+    assert ax.get_title() == "Parallel Coordinate Plot"
+    names = [t.get_text() for t in ax.get_xticklabels()]
+    assert names == ["mean RMS error [mm]", "policy_kwargs", "x"]
+    ticks = [t.get_text() for a in fig.axes for t in a.get_yticklabels()]
+    assert ticks and max(len(t) for t in ticks) <= 24, ticks  # agents.optimize.LONGEST_TICK_LABEL
+    note = "\n".join(t.get_text() for t in fig.texts)
+    drawn = sorted({t.get_text() for a in fig.axes for t in a.get_yticklabels() if t.get_text().startswith("[")})
+    assert drawn and all(f"policy_kwargs {k}: " in note for k in drawn)
+    assert {line.split(": ", 1)[1] for line in note.splitlines()} <= set(choices)
+    assert any(a.get_ylabel() == "mean RMS error [mm]" for a in fig.axes)  # the colour bar
+    assert fig.get_figwidth() >= len(names) and fig.get_figwidth() >= 10
