@@ -413,3 +413,21 @@ def test_warm_names_each_stage_on_stderr_as_it_starts():
                                                           "[warm] 2/5 MagLev-v0 with effects='all'"], done.stderr
     assert len(lines) == 6 and lines[-1].startswith("[warm] done in "), done.stderr
     assert "numba's cache for maglev_gym is under" in done.stdout and "[warm]" not in done.stdout
+
+
+def test_git_ignores_the_cache_and_its_stamp_in_a_numba_cache_dir_inside_the_checkout():
+    """NUMBA_CACHE_DIR pointed at a folder of the checkout (``build-cache/``, say): git status
+    listed the stamp beside numba's files, and ``git add -A`` committed it."""
+    import shutil
+    import subprocess
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    if shutil.which("git") is None or not (root / ".git").exists():
+        pytest.skip("not a git checkout")
+    folder = pathlib.Path("build-cache") / "maglev_gym_0123abcd"
+    paths = [str(folder / name) for name in ("numba-sources.sha256", "step.step_one-10.py311.nbi",
+                                              "step.step_one-10.py311.1.nbc")]
+    paths.append(str(pathlib.Path("maglev_gym") / "__pycache__" / "numba-sources.sha256"))
+    ignored = subprocess.run(["git", "check-ignore", "--no-index", *paths], cwd=root, capture_output=True,
+                             text=True, check=False).stdout.split()
+    assert sorted(ignored) == sorted(paths)

@@ -1009,7 +1009,16 @@ def test_a_checkpoint_continues_with_its_own_replay_buffer(tmp_path):
     assert replay_buffer_for(tmp_path / "run" / "MagLev-v0.zip") == tmp_path / "run" / "replay_buffer.pkl"
 
 
-def test_a_signal_while_files_are_written_waits_for_them():
+@pytest.fixture
+def ctrl_c_raises():
+    """SIGINT raising KeyboardInterrupt, as in a terminal: a shell starts a background job (the
+    suite run with ``&``, say) with SIGINT ignored, and a test of the handling would then see none."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_a_signal_while_files_are_written_waits_for_them(ctrl_c_raises):
     """Ctrl-C or kill inside signals_deferred: the block's files are written whole, then the
     interrupt is raised, and the handlers are the ones from before."""
     from maglev_gym.outputs import signals_deferred
