@@ -725,10 +725,32 @@ def test_a_disturbance_window_hours_into_an_episode_opens_on_the_period_it_names
     dt, k = 0.0006, 27307000
     assert k * dt < 16384.2 - 1e-12  # the rounding this is about
     pulse = np.array([[0.0, 0.1, 16384.2, 16384.8]])  # (kind, value, t_start, t_end): 1000 periods
-    assert disturbance(k * dt, pulse)[0] == 0.1 and disturbance((k - 1) * dt, pulse)[0] == 0.0
-    assert disturbance((k + 999) * dt, pulse)[0] == 0.1 and disturbance((k + 1000) * dt, pulse)[0] == 0.0
+    assert disturbance(k * dt, dt, pulse)[0] == 0.1 and disturbance((k - 1) * dt, dt, pulse)[0] == 0.0
+    assert disturbance((k + 999) * dt, dt, pulse)[0] == 0.1 and disturbance((k + 1000) * dt, dt, pulse)[0] == 0.0
     mass = np.array([[1.0, 1.5, 16384.2, np.inf]])
-    assert disturbance(k * dt, mass)[1] == 1.5 and disturbance((k - 1) * dt, mass)[1] == 1.0
+    assert disturbance(k * dt, dt, mass)[1] == 1.5 and disturbance((k - 1) * dt, dt, mass)[1] == 1.0
+
+
+def test_a_force_pulse_keeps_its_impulse_at_a_period_longer_than_it() -> None:
+    """A 20 ms push on [10 ms, 30 ms) at a 30 ms or 40 ms period (no period starts inside it):
+    the ball, falling with the coil off (no magnetic force, mls has no friction), gains the
+    impulse over the mass, ``F 20 ms / m``, in velocity, as at 2 ms, instead of nothing."""
+    from maglev_gym import physics
+    from maglev_gym.envs import Disturbance
+
+    p = physics.preset("mls")
+    assert float(p.b) == 0.0
+    push = 0.5 * float(p.m * p.g)
+    for dt in (0.002, 0.03, 0.04):
+        v = []
+        for table in ([], [Disturbance(kind="force", value=push, t_start=0.01, t_end=0.03)]):
+            env = MagLevEnv(control_period=dt, randomize=False, sensor={"ideal": True}, drive={"ideal": True},
+                            disturbances=table)
+            env.reset(seed=0, options={"state": [0.0005, 0.0, 0.0]})
+            for _ in range(round(0.04 / dt) if dt < 0.03 else 1):  # past the push
+                info = env.step(np.array([0.0], np.float32))[4]
+            v.append(info["velocity"])
+        assert v[1] - v[0] == pytest.approx(push * 0.02 / float(p.m), rel=1e-9), dt
 
 
 def test_the_error_integral_saturates_at_one() -> None:

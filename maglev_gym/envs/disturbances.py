@@ -24,8 +24,10 @@ class Disturbance:
     """A disturbance in episode time (seconds since the member's reset).
 
     ``kind="force"``: an external force of ``value`` newtons on the ball (positive downward)
-    from ``t_start`` to ``t_end``. ``kind="mass"``: the ball's mass is multiplied by ``value``
-    from ``t_start`` on (``t_end`` ignored), e.g. a payload picked up.
+    from ``t_start`` to ``t_end`` (held over each control period as its mean there: a pulse
+    shorter than the period keeps its impulse). ``kind="mass"``: the ball's mass is multiplied
+    by ``value`` from ``t_start`` on (from the first period starting then or later; ``t_end``
+    ignored), e.g. a payload picked up.
     """
 
     kind: str

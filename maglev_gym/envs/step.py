@@ -89,7 +89,7 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out, extended):
         w2, w2_applied, s.w2_pending = drive(actions[2 * k + 1], s.w2_pending, task)
         u2 = coil_voltage(p, w2_applied)
     # 2. plant
-    force, mass_factor = disturbance(s.t * task.dt, disturbances)
+    force, mass_factor = disturbance(s.t * task.dt, task.dt, disturbances)
     p.m = e.plant.m * mass_factor
     z_before = s.z
     if extended is not None and task.full_model:

@@ -17,7 +17,8 @@ __all__ = ["disturbance", "next_reference", "reward", "terminated", "integrate",
 
 FORCE = DISTURBANCE_CODES["force"]
 MASS = DISTURBANCE_CODES["mass"]
-#: disturbance windows open and close this much early, so that a time given as a multiple of
+#: a period's share of a disturbance window within this much of all or none of it counts as
+#: all or none (a mass change starts this much early), so that a time given as a multiple of
 #: the control period falls on the period it names despite rounding: ``_TIME_EPS`` [s], or
 #: ``_TIME_RTOL`` of the time where that is more. The period's start ``t dt`` carries a rounding
 #: error relative to the time (``0.0006 * 27307000`` is ``16384.199999999997``, not
@@ -29,17 +30,25 @@ _TIME_RTOL = 1e-13
 
 
 @jit
-def disturbance(t, disturbances):
-    """``(external force [N], mass factor)`` at episode time ``t`` [s] from the table's rows
-    ``(kind, value, t_start, t_end)``: force pulses add while ``t_start <= t < t_end``, mass
-    factors multiply from ``t_start`` on."""
+def disturbance(t, dt, disturbances):
+    """``(external force [N], mass factor)`` over the control period ``[t, t + dt)`` of
+    episode time [s] from the table's rows ``(kind, value, t_start, t_end)``: each force pulse
+    adds its mean over the period (``value`` times the share of the period inside ``[t_start,
+    t_end)``: the force is held over the period, so a pulse shorter than the period or off its
+    boundaries keeps its impulse ``value (t_end - t_start)`` instead of acting over whole
+    periods or, between two period starts, not at all); mass factors multiply from the first
+    period starting at or after ``t_start``."""
     force = 0.0
     mass_factor = 1.0
     eps = max(_TIME_EPS, _TIME_RTOL * t)
     for j in range(disturbances.shape[0]):
         kind, value, t_start, t_end = disturbances[j, 0], disturbances[j, 1], disturbances[j, 2], disturbances[j, 3]
-        if kind == FORCE and t_start - eps <= t < t_end - eps:
-            force += value
+        if kind == FORCE:
+            inside = min(t + dt, t_end) - max(t, t_start)
+            if inside >= dt - eps:  # the whole period (exactly value: a window on period boundaries)
+                force += value
+            elif inside > eps:
+                force += value * inside / dt
         elif kind == MASS and t >= t_start - eps:
             mass_factor *= value
     return force, mass_factor
