@@ -1370,3 +1370,118 @@ def test_a_recording_name_shows_as_itself_in_the_report_and_its_plot_links_resol
     link = re.fullmatch(r"!\[(.*)\]\((\S+)\)", image)
     assert link is not None, image  # one link target without spaces
     assert urllib.parse.unquote(link[2]) == name and "#" not in link[2]
+
+
+def test_a_labview_measurement_file_reads_below_its_header_block(tmp_path: Path) -> None:
+    """A LabVIEW ``.lvm``: tab-separated rows that each end in a tab (its ``Comment`` column,
+    empty but in a few rows), under a metadata block. The error without ``skip_lines`` names the
+    line of the header and the option; with it, the file reads as the plain log (the empty
+    column used to make the data rows one value short of the header: an error no option cured)."""
+    block = ("LabVIEW Measurement\t\nWriter_Version\t2\nSeparator\tTab\nDecimal_Separator\t.\n***End_of_Header***\t\n\t\n"
+             "Channels\t3\t\t\t\nSamples\t30\t30\t30\t\n***End_of_Header***\t\t\t\t\n")
+    rows = "".join("\t".join(r) + ("\tpump on\n" if k == 3 else "\t\n") for k, r in enumerate(_ROWS))
+    cols = {**_COLS, "t": "X_Value"}
+    for name, head in (("a.lvm", "X_Value\tgap\tcurrent\tcommand\tComment\n"), ("b.lvm", "X_Value\tgap\tcurrent\tcommand\tComment\t\n")):
+        (tmp_path / name).write_text(block + head + rows)
+        with pytest.raises(LogError, match=r"has no column 'X_Value' \(for 't'\).*line 10 names 'X_Value'.*skip_lines=9, --skip-lines 9"):
+            read_log(tmp_path / name, cols)
+        log = read_log(tmp_path / name, cols, skip_lines=9)
+        np.testing.assert_allclose(log.current, 0.4 + 0.01 * np.arange(30))
+        with pytest.raises(LogError, match=r"line 11: command \(column 5\) is '', not a number"):
+            read_log(tmp_path / name, {**cols, "command": 5}, skip_lines=9)  # the empty column is one, and empty
+
+
+def test_separators_a_spreadsheet_adds_or_a_pandas_index_leaves_read_as_the_plain_log(tmp_path: Path) -> None:
+    """Excel's ``,,,`` ending data rows under a header without them (more than the one trailing
+    separator that was dropped: they read as empty columns the header lacked), a headerless
+    file of such rows, and pandas' tab file whose index column has no name (its header line
+    starts with a tab, which was stripped with the line's blanks)."""
+    want = 0.4 + 0.01 * np.arange(30)
+    (tmp_path / "excel.csv").write_text("t,gap,current,command\n" + "".join(",".join(r) + ",,,\n" for r in _ROWS))
+    (tmp_path / "bare.csv").write_text("".join(",".join(r) + ",,,\n" for r in _ROWS))
+    (tmp_path / "pandas.tsv").write_text("\tt\tgap\tcurrent\tcommand\n" + "".join(f"{k}\t" + "\t".join(r) + "\n" for k, r in enumerate(_ROWS)))
+    np.testing.assert_allclose(read_log(tmp_path / "excel.csv", _COLS).current, want)
+    np.testing.assert_allclose(read_log(tmp_path / "bare.csv", {"t": 1, "gap": 2, "current": 3, "command": 4}).current, want)
+    with pytest.raises(LogError, match=r"column 5 for 'command' does not exist: the file has 4 columns"):
+        read_log(tmp_path / "bare.csv", {"t": 1, "gap": 2, "current": 3, "command": 5})
+    np.testing.assert_allclose(read_log(tmp_path / "pandas.tsv", _COLS).current, want)
+    # a row whose mapped value is missing is still one, and a short row too
+    (tmp_path / "short.csv").write_text("t,gap,current,command\n" + "".join(",".join(r[:3] if k == 7 else r) + ",,,\n" for k, r in enumerate(_ROWS)))
+    with pytest.raises(LogError, match=r"line 9: command \(column 4\) is '', not a number"):
+        read_log(tmp_path / "short.csv", _COLS)
+    (tmp_path / "short.csv").write_text("t,gap,current,command\n" + "".join(",".join(r[:3] if k == 7 else r) + "\n" for k, r in enumerate(_ROWS)))
+    with pytest.raises(LogError, match=r"line 9: 3 values, the first data row has 4"):
+        read_log(tmp_path / "short.csv", _COLS)
+
+
+def test_a_header_of_names_with_blanks_over_blank_separated_data_says_what_to_do(tmp_path: Path) -> None:
+    """``t [s] gap [m] ...`` over blank-separated numbers cannot be split into its names: the
+    error says to skip the header and give positions, and those read the file."""
+    (tmp_path / "log.txt").write_text("t [s] gap [m] i [A] u [V]\n" + "".join(" ".join(r) + "\n" for r in _ROWS))
+    with pytest.raises(LogError, match=r"line 1: the header has 8 names .*skip the header \(skip_lines=1, --skip-lines 1\) "
+                                       r"and give the columns' positions 1-4"):
+        read_log(tmp_path / "log.txt", {"t": "t [s]", "gap": "gap [m]", "current": "i [A]", "command": "u [V]"})
+    log = read_log(tmp_path / "log.txt", {"t": 1, "gap": 2, "current": 3, "command": 4}, skip_lines=1)
+    np.testing.assert_allclose(log.current, 0.4 + 0.01 * np.arange(30))
+
+
+def test_decimal_commas_beside_thousands_points_name_both(tmp_path: Path) -> None:
+    """A European export whose milliseconds have thousands points (``1.000``) and whose gaps
+    have decimal commas: the message names the point as a possible thousands separator too (it
+    called the decimal comma one, and showed no point)."""
+    path = tmp_path / "eu.csv"
+    path.write_text("t;gap;current;command\n" + "".join(
+        f"{50 * k:,}".replace(",", ".") + ";" + ";".join(v.replace(".", ",") for v in r[1:]) + "\n" for k, r in enumerate(_ROWS)))
+    with pytest.raises(LogError, match=r"eu.csv' line 2: gap \(column 2\) is '0,00500' where the other values have decimal "
+                                       r"points: a thousands separator\? \(or, with decimal commas, the point of t's '1.000' on line 22"):
+        read_log(path, _COLS, units={"t": "ms"})
+
+
+def test_time_that_repeats_or_goes_back_says_what_to_do(tmp_path: Path) -> None:
+    """A repeated time (a coarse clock) and time restarting at zero (two recordings, a wrapping
+    counter) name the line and the ways out: timing the rows by their number, which reads the
+    file, or splitting it."""
+    text = "t,gap,current,command\n" + "".join(",".join(r) + "\n" for r in _ROWS)
+    (tmp_path / "repeat.csv").write_text(text.replace("0.11,", "0.10,", 1))
+    (tmp_path / "restart.csv").write_text(text.replace("0.15,", "0.00,", 1))
+    with pytest.raises(LogError, match=r"line 13: time 0.1 s does not increase .*a clock coarser than the samples\? At a steady "
+                                       r"rate, time the rows by their number instead \(sample_rate=HZ, --sample-rate HZ"):
+        read_log(tmp_path / "repeat.csv", _COLS)
+    with pytest.raises(LogError, match=r"line 17: time 0.0 s does not increase \(previous 0.14 s\).*two recordings in one "
+                                       r"file, or a counter that wraps\? Split the file there"):
+        read_log(tmp_path / "restart.csv", _COLS)
+    # a headerless comma file of decimal commas: each number split in two repeats its whole part
+    (tmp_path / "split.csv").write_text("".join(",".join(r).replace(".", ",") + "\n" for r in _ROWS))
+    with pytest.raises(LogError, match=r"line 2: time 0.0 s does not increase .*\(decimal commas in a comma-separated file, "
+                                       r"each number read as two columns\? A comma cannot be both"):
+        read_log(tmp_path / "split.csv", {"t": 1, "gap": 2, "current": 3, "command": 4})
+    log = read_log(tmp_path / "repeat.csv", {k: v for k, v in _COLS.items() if k != "t"}, sample_rate=100)
+    np.testing.assert_allclose(log.t, 0.01 * np.arange(30))
+
+
+def test_a_binary_or_damaged_file_is_named_not_a_traceback(tmp_path: Path) -> None:
+    """A damaged gzip stream raised zlib's own error (a traceback from the command line); a
+    workbook, a MATLAB .mat or UTF-16 without its mark read as some text's garbage columns;
+    one data row warned of a mean of an empty slice before its error."""
+    import warnings
+    import zipfile
+
+    text = "t,gap,current,command\n" + "".join(",".join(r) + "\n" for r in _ROWS)
+    packed = gzip.compress(text.encode())
+    (tmp_path / "damaged.csv.gz").write_bytes(packed[:12] + bytes(40) + packed[52:])
+    with pytest.raises(LogError, match=r"damaged.csv.gz' cannot be read as gzip: "):
+        read_log(tmp_path / "damaged.csv.gz", _COLS)
+    with zipfile.ZipFile(tmp_path / "book.xlsx", "w") as book:
+        book.writestr("xl/workbook.xml", "<workbook/>")
+    (tmp_path / "unmarked.txt").write_bytes(text.encode("utf-16-le"))
+    (tmp_path / "data.mat").write_bytes(b"MATLAB 5.0 MAT-file, Platform: GLNXA64" + bytes(range(256)))
+    for name in ("book.xlsx", "unmarked.txt", "data.mat"):
+        for encoding in ("utf-8", "latin-1"):
+            with pytest.raises(LogError, match=rf"{name}' holds NUL bytes.*Export it as CSV text, or give its encoding"):
+                read_log(tmp_path / name, _COLS, encoding=encoding)
+    np.testing.assert_allclose(read_log(tmp_path / "unmarked.txt", _COLS, encoding="utf-16-le").current, 0.4 + 0.01 * np.arange(30))
+    (tmp_path / "one.csv").write_text("t,gap,current,command\n0,0.005,0.4,6\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(LogError, match=r"holds 1 samples; at least 20 are needed"):
+            read_log(tmp_path / "one.csv", _COLS)

@@ -2,8 +2,10 @@
 
 A log is a text table, one sample per line: comma-, semicolon-, tab- or space-separated
 numbers (quoted fields as a spreadsheet writes them; decimal commas, ``0,005``, in a
-semicolon- or tab-separated file or between quotes). Lines that start with the comment prefix (``#``) are skipped, and so are
-the first ``skip_lines`` lines (a logger's metadata before the header). The columns are named
+semicolon- or tab-separated file or between quotes; separators ending a row add no column, and a
+column left empty, as LabVIEW's ``Comment``, is one where the rows' separators reach it). Lines
+that start with the comment prefix (``#``) are skipped, and so are the first ``skip_lines``
+lines (a logger's metadata before the header). The columns are named
 by the user's mapping from the calibration's fields to the file's columns:
 
 ==============  ========  ============================================================
@@ -49,6 +51,7 @@ import gzip
 import math
 import os
 import re
+import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -194,6 +197,8 @@ def first_dropout(t: np.ndarray) -> int | None:
     """The first sample that follows the one before it by more than :data:`MAX_INTERVAL_RATIO`
     median intervals (samples lost), or ``None``."""
     dt = np.diff(t)
+    if not dt.size:  # one sample: no interval (too few samples, said by the caller)
+        return None
     bad = np.flatnonzero(dt > MAX_INTERVAL_RATIO * np.median(dt))
     return int(bad[0]) + 1 if bad.size else None
 
@@ -238,6 +243,7 @@ def _delimiter(line: str) -> str | None:
     (in that order: a semicolon or tab file may write decimal commas), else runs of blanks
     (``None``). The header is split with the data's separator, so that a column name may hold
     blanks (``time (s)``) and a header of another width is seen."""
+    line = line.strip()  # a blank-separated row's stray tab at its end separates nothing
     for sep in (";", "\t", ","):
         if sep in line:
             return sep
@@ -246,11 +252,26 @@ def _delimiter(line: str) -> str | None:
 
 def _fields(line: str, sep: str | None) -> list[str]:
     """A row's fields, each stripped of blanks and of the quotes a spreadsheet puts around it
-    (a separator inside quotes is part of the field, as the csv module reads it)."""
+    (a separator inside quotes is part of the field, as the csv module reads it). Empty fields
+    at its end are kept: :func:`_filled` drops them, :func:`_fits` counts them."""
     parts = next(csv.reader([line], delimiter=sep)) if sep is not None else line.split()
-    if sep is not None and len(parts) > 1 and not parts[-1].strip():
-        parts = parts[:-1]  # a separator ending every row (as some loggers print): no field after it
     return [part.strip().strip("\"'").strip() for part in parts]
+
+
+def _filled(fields: list[str]) -> list[str]:
+    """``fields`` up to the last one that is not empty: separators ending every row (as some
+    loggers and spreadsheets print) add no column."""
+    end = len(fields)
+    while end and not fields[end - 1]:
+        end -= 1
+    return fields if end == len(fields) else fields[:end]
+
+
+def _fits(fields: list[str], width: int) -> bool:
+    """Whether a row of ``fields`` is one of a table ``width`` columns wide: its values fit in
+    them, and its separators reach the last (a column left empty in every row, as LabVIEW's
+    ``Comment``, is still a column of the header)."""
+    return len(_filled(fields)) <= width <= len(fields)
 
 
 #: a number written with a decimal comma (``0,005``, ``-1,5e-3``): a European spreadsheet's
@@ -265,6 +286,15 @@ def _value(token: str) -> str:
     """A data field as Python reads a number: a decimal comma as a point (a field can hold a
     comma only between quotes or beside another separator, never as one)."""
     return token.replace(",", ".") if _DECIMAL_COMMA.match(token) else token
+
+
+def _line_naming(lines: list[tuple[int, str]], name: str, within: int = 1000) -> int | None:
+    """The number of the first of the first ``within`` ``lines`` (number, text) that has a
+    field ``name``: a header below the lines a logger writes above it, or ``None``."""
+    for number, line in lines[:within]:
+        if name in _fields(line, _delimiter(line)):
+            return number
+    return None
 
 
 def _is_number(token: str) -> bool:
@@ -306,6 +336,13 @@ def _check_mapping(columns: Mapping[str, Any], units: Mapping[str, str],
             raise LogError(f"units: unknown unit {unit!r} for {key}; valid: {list(table)}")
         factors[key] = table[unit]
     return dict(columns), factors
+
+
+def _binary_text(where: str) -> str:
+    """The error for a file holding NUL bytes (no text table does)."""
+    return (f"{where} holds NUL bytes, which no text table does: a spreadsheet's .xlsx, a MATLAB .mat, or UTF-16 "
+            "text without its byte-order mark? Export it as CSV text, or give its encoding (encoding, --encoding: e.g. "
+            "utf-16-le)")
 
 
 def read_log(
@@ -361,14 +398,20 @@ def read_log(
     except FileNotFoundError:
         raise LogError(f"{where} does not exist") from None
     except UnicodeDecodeError as err:
+        if b"\x00" in raw:
+            raise LogError(_binary_text(where)) from None
         raise LogError(f"{where} is not {encoding} text ({err.reason} at byte {err.start}); give its encoding "
                        "(encoding, --encoding: e.g. cp1252 for a Windows export, latin-1)") from None
-    except (OSError, EOFError) as err:
-        raise LogError(f"{where} cannot be read: {getattr(err, 'strerror', None) or err}") from None
+    except (OSError, EOFError, zlib.error) as err:  # zlib: a damaged gzip stream
+        raise LogError(f"{where} cannot be read{' as gzip' if isinstance(err, (EOFError, zlib.error)) else ''}: "
+                       f"{getattr(err, 'strerror', None) or err}") from None
 
+    if "\x00" in text:  # no text table holds a NUL
+        raise LogError(_binary_text(where))
     comment_lines: list[str] = []
     lines: list[tuple[int, str]] = []  # (line number, text) of the rows that are not comments
-    for number, raw in enumerate(text.splitlines(), start=1):
+    text_lines = text.splitlines()
+    for number, raw in enumerate(text_lines, start=1):
         if number <= skip_lines:
             continue
         line = raw.strip()
@@ -378,34 +421,39 @@ def read_log(
             if not lines:
                 comment_lines.append(line[len(comments):].strip())
             continue
-        lines.append((number, line))
+        lines.append((number, raw.lstrip().rstrip(" ")))  # a tab ending the row ends a field (LabVIEW's empty Comment)
     # the first row is the header when it is not all numbers; the data's separator splits both
-    header_line = lines[0] if lines and not all(_is_number(_value(tok)) for tok in _fields(lines[0][1], _delimiter(lines[0][1]))) else None
+    header_line = lines[0] if lines and not all(_is_number(_value(tok)) for tok in _filled(_fields(lines[0][1], _delimiter(lines[0][1])))) else None
     data = lines[1:] if header_line is not None else lines
     if not data:
         raise LogError(f"{where} holds no data rows" + (f" after its first {skip_lines} lines (skip_lines)" if skip_lines else ""))
     sep = _delimiter(data[0][1])
-    raw_rows = [_fields(line, sep) for _, line in data]
-    rows = [[_value(tok) for tok in tokens] for tokens in raw_rows]
+    split_rows = [_fields(line, sep) for _, line in data]
+    raw_rows = [_filled(tokens) for tokens in split_rows]
     line_numbers = [number for number, _ in data]
-    width = len(rows[0])
+    width = len(raw_rows[0])
     header: list[str] | None = None
     if header_line is not None:
-        header = _fields(header_line[1], sep)
-        if len(header) != width and sep is not None and len(_fields(header_line[1], None)) == width:
-            header = _fields(header_line[1], None)  # names separated by blanks over tab or comma data
-        if len(header) != width:
+        candidates = [_filled(_fields(header_line[1], sep))]
+        if sep is not None:  # names separated by blanks over tab or comma data; a first name left empty (a pandas index)
+            candidates += [_fields(header_line[1], None), _filled(_fields(text_lines[header_line[0] - 1].strip(" "), sep))]
+        header = next((names for names in candidates if _fits(split_rows[0], len(names))), candidates[0])
+        if not _fits(split_rows[0], len(header)):
             hint = ""
-            if not all(_is_number(tok) for tok in rows[0]):  # the line after the "header" is text too
+            if not all(_is_number(_value(tok)) for tok in raw_rows[0]):  # the line after the "header" is text too
                 hint = (f"; text before the header (a logger's metadata)? skip its lines (skip_lines=N, --skip-lines N) "
                         f"or start them with the comment prefix {comments!r}")
             elif sep == "," and 1 < len(header) < width:
                 hint = ("; decimal commas in a comma-separated file? a comma cannot be both: export with ';' "
                         "between the fields, or quote them")
+            elif sep is None and len(header) > width:
+                hint = (f"; names holding blanks cannot be told apart over blank-separated data: skip the header "
+                        f"(skip_lines={header_line[0]}, --skip-lines {header_line[0]}) and give the columns' positions 1-{width}")
             raise LogError(
                 f"{where} line {header_line[0]}: the header has {len(header)} names {header}, the data rows "
                 f"{width} values (separated by {'blanks' if sep is None else repr(sep)}){hint}"
             )
+        width = len(header)
     if header is None:
         for line in reversed(comment_lines):
             words = line.split()
@@ -427,8 +475,11 @@ def read_log(
                 raise LogError(f"{where}: no header names the columns, so {key}={col!r} cannot be found; give positions 1-{width}")
             if col not in header:
                 near = [h for h in header if h.casefold() == col.strip().casefold()]
+                below = None if near else _line_naming(lines[1:], col)
                 raise LogError(f"{where} has no column {col!r} (for {key!r}); its columns: {header}"
-                               + (f" (did you mean {near[0]!r}? names match exactly, case and blanks included)" if near else ""))
+                               + (f" (did you mean {near[0]!r}? names match exactly, case and blanks included)" if near else "")
+                               + (f"; line {below} names {col!r}: is the header there, below a logger's metadata? skip the "
+                                  f"lines above it (skip_lines={below - 1}, --skip-lines {below - 1})" if below else ""))
             at = [j + 1 for j, h in enumerate(header) if h == col]
             if len(at) > 1:
                 raise LogError(f"{where}: {col!r} (for {key!r}) names columns {', '.join(map(str, at[:-1]))} and {at[-1]} "
@@ -443,7 +494,7 @@ def read_log(
             raise LogError(f"{where}: {read_by[k]} and {key} both map column {k + 1}{named}; each field reads its own column")
         read_by[k] = key
 
-    values = {key: np.empty(len(rows)) for key in index}
+    values = {key: np.empty(len(raw_rows)) for key in index}
     # a decimal comma beside decimal points in the mapped columns is a thousands separator (``1,350``)
     mapped = set(index.values())
     comma = next(((r, k) for r, tokens in enumerate(raw_rows) for k in mapped
@@ -451,32 +502,45 @@ def read_log(
     if comma is not None and any(k < len(tokens) and _DECIMAL_POINT.match(tokens[k])
                                  for tokens in raw_rows for k in mapped):
         r, k = comma
+        p_r, p_k = next((r, k) for r, tokens in enumerate(raw_rows) for k in sorted(mapped)
+                        if k < len(tokens) and _DECIMAL_POINT.match(tokens[k]))
         raise LogError(f"{where} line {line_numbers[r]}: {next(f for f, j in index.items() if j == k)} (column {k + 1}) is "
-                       f"{raw_rows[r][k]!r} where the other values have decimal points: a thousands separator? Write "
-                       "the numbers without it (a decimal comma is read only in a file without decimal points)")
-    for r, (tokens, number) in enumerate(zip(rows, line_numbers, strict=True)):
-        if len(tokens) != width:
+                       f"{raw_rows[r][k]!r} where the other values have decimal points: a thousands separator? (or, with "
+                       f"decimal commas, the point of {next(f for f, j in index.items() if j == p_k)}'s {raw_rows[p_r][p_k]!r} "
+                       f"on line {line_numbers[p_r]} is one) Write the numbers without it (a decimal comma is read only in "
+                       "a file without decimal points)")
+    for r, (tokens, number) in enumerate(zip(raw_rows, line_numbers, strict=True)):
+        if not _fits(split_rows[r], width):
             raise LogError(f"{where} line {number}: {len(tokens)} values, the first data row has {width}")
-        if header is not None and r and raw_rows[r] == header:
+        if header is not None and r and tokens == header:
             raise LogError(f"{where} line {number}: the header repeats (two logs concatenated?); split the file there "
                            "into one log per recording")
         for key, k in index.items():
+            token = _value(tokens[k]) if k < len(tokens) else ""  # a column empty to the row's end
             try:
-                x = float(tokens[k])
+                x = float(token)
             except ValueError:
-                raise LogError(f"{where} line {number}: {key} (column {k + 1}) is {tokens[k]!r}, not a number") from None
+                raise LogError(f"{where} line {number}: {key} (column {k + 1}) is {token!r}, not a number") from None
             if not math.isfinite(x):
-                raise LogError(f"{where} line {number}: {key} (column {k + 1}) is {tokens[k]!r}; every value must be finite")
+                raise LogError(f"{where} line {number}: {key} (column {k + 1}) is {token!r}; every value must be finite")
             values[key][r] = x
     if sample_rate is not None:  # a sample number, or the data row's when no column counts them
-        t = (values["t"] if "t" in index else np.arange(len(rows), dtype=float)) / float(sample_rate)
+        t = (values["t"] if "t" in index else np.arange(len(raw_rows), dtype=float)) / float(sample_rate)
     else:
         t = values["t"] * factors.get("t", 1.0)
     k = first_non_increasing(t)
     if k is not None:  # named by its line here, before the log is built
+        by_row = "time the rows by their number instead (sample_rate=HZ, --sample-rate HZ, with t not mapped)"
+        split = ""
+        if sep == "," and header is None and not any("." in tok for tok in raw_rows[0]):
+            split = ("decimal commas in a comma-separated file, each number read as two columns? A comma cannot be both: "
+                     "export with ';' between the fields. Else ")
+        hint = split + (f"a repeated row, or a clock coarser than the samples? At a steady rate, {by_row}" if t[k] == t[k - 1] else
+                f"two recordings in one file, or a counter that wraps? Split the file there into one log per recording, "
+                f"or at a steady rate {by_row}")
         raise LogError(
             f"{where} line {line_numbers[k]}: time {float(t[k])!r} s does not increase (previous {float(t[k - 1])!r} s); "
-            "samples must be in time order without repeats"
+            f"samples must be in time order without repeats ({hint})"
         )
     k = first_dropout(t)
     if k is not None:
