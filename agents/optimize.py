@@ -895,8 +895,9 @@ def _write_reports(study: Any, settings: StudySettings, folder: Path, *, base_en
     return written
 
 
-#: the objective as the plots label it
-OBJECTIVE_LABEL = "mean RMS gap error [mm], lower is better"
+#: the objective as the plots name it (an axis of the parallel coordinates), and as the history's axis says it
+OBJECTIVE_NAME = "mean RMS gap error [mm]"
+OBJECTIVE_LABEL = f"{OBJECTIVE_NAME}, lower is better"
 #: the longest parameter value a parallel-coordinate axis shows as it is; a longer one (a
 #: ``policy_kwargs`` choice) is a key there, spelled out under the plot
 LONGEST_TICK_LABEL = 24
@@ -915,7 +916,7 @@ def _plots(study: Any, folder: Path, verbose: int) -> list[Path]:
     plots = {
         "history.png": lambda: ovm.plot_optimization_history(study),
         "importances.png": lambda: ovm.plot_param_importances(study, evaluator=PedAnovaImportanceEvaluator()),
-        "parallel_coordinates.png": lambda: ovm.plot_parallel_coordinate(study, target_name="mean RMS error [mm]"),
+        "parallel_coordinates.png": lambda: ovm.plot_parallel_coordinate(study, target_name=OBJECTIVE_NAME),
     }
     values = {t.value for t in study.get_trials(deepcopy=False) if _state(t) == "COMPLETE"}
     if len(values) == 1:  # every trial scored the same (lost every episode, say): no importance to tell

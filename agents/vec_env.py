@@ -232,8 +232,9 @@ class SB3VecEnvAdapter(VecEnv):
         """Set an attribute per member, as SB3's ``DummyVecEnv`` does: one the envs do not have yet
         is created. Sync/Async: on the requested sub-envs (an async env's subset of members keeps
         the others' current values, so there the attribute must exist). Native batched env: once,
-        for all members, on the layer of its vector wrappers that has it (else the outermost,
-        Gymnasium's ``set_wrapper_attr``)."""
+        for all members, on the layer of its vector wrappers that has it, else the env where its
+        ``set_wrapper_attr`` takes it (a setting's name, which it refuses), else the outermost
+        (Gymnasium's ``set_wrapper_attr``)."""
         idx = list(self._get_indices(indices))
         if self._is_sync():
             base = self.venv.unwrapped  # a Gymnasium vector wrapper around it has no set_attr
@@ -253,7 +254,12 @@ class SB3VecEnvAdapter(VecEnv):
                 f"{type(self.venv).__name__} is one batched env: set_attr({attr_name!r}) applies to "
                 "all members, so indices must be None or all of them"
             )
-        setattr(_holder(self.venv, attr_name), attr_name, value)
+        layer = _holder(self.venv, attr_name)
+        if not hasattr(layer, attr_name):  # no layer has it: the env's own set_wrapper_attr may take it
+            claim = getattr(self.venv.unwrapped, "set_wrapper_attr", None)  # (MagLevCore's refuses a setting)
+            if claim is not None and claim(attr_name, value, force=False):
+                return
+        setattr(layer, attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
         """Call a method. Sync: on each requested sub-env, as ``DummyVecEnv``. Async: on every

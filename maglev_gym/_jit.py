@@ -241,17 +241,18 @@ class _CompileNotice(numba.core.event.Listener):
         if not getattr(dispatcher.py_func, "__module__", "").startswith(__package__ + "."):
             return
         self.told = True
-        isatty = getattr(sys.stderr, "isatty", None)
-        if not (isatty is not None and isatty()):
-            return
         # tqdm's write clears a progress bar drawn there (the harness's, say) and redraws it under the line
         from numba.core.caching import NullCache
         from tqdm import tqdm
 
         after = ("not cached: every process compiles (see the warning)" if isinstance(dispatcher._cache, NullCache)
                  else "later processes load numba's cache; python -m maglev_gym.warm compiles all of it ahead")
-        tqdm.write(f"{__package__}: compiling the plant and env step with numba (once after an install or an edit of the "
-                   f"sources: 10-60 s; {after})", file=sys.stderr)
+        try:  # a notice that cannot be written (no stderr, a closed one, its terminal gone) must not fail the compile
+            if sys.stderr.isatty():
+                tqdm.write(f"{__package__}: compiling the plant and env step with numba (once after an install or an "
+                           f"edit of the sources: 10-60 s; {after})", file=sys.stderr)
+        except (AttributeError, ValueError, OSError):
+            pass
 
     def on_end(self, event: numba.core.event.Event) -> None:
         pass

@@ -1070,3 +1070,24 @@ def test_a_curriculum_of_new_envs_reproduces_and_a_batch_of_one_matches_the_sing
     m = physics.preset("mls").m
     first = masses[:len(masses) // 2]
     assert all(abs(x / m - 1.0) <= 0.01 for x in first) and len(set(masses)) == len(masses)
+
+
+def test_a_setting_set_through_gymnasiums_wrappers_is_refused_not_left_on_a_wrapper() -> None:
+    """Gymnasium's ``set_wrapper_attr`` (and a sync vector env's ``set_attr``, a curriculum
+    callback's) asks the env first, and where the env holds no such attribute sets it on the
+    outermost wrapper: ``randomization`` or ``episode_seconds`` stayed there, read back as set,
+    while the episodes went on as made. The env takes a setting's name, and refuses it; any other
+    name still lands on the wrapper."""
+    env = gym.make("MagLev-v0", episode_seconds=0.01)
+    for name, value in (("episode_seconds", 1.0), ("randomization", {"mass": 0.5}), ("max_steps", 3)):
+        with pytest.raises(AttributeError, match=rf"MagLevEnv\.{name} is fixed when the env is made"):
+            env.set_wrapper_attr(name, value)
+        with pytest.raises(AttributeError):
+            env.get_wrapper_attr("randomization")  # left on no wrapper
+    assert env.unwrapped.max_steps == 5
+    assert env.set_wrapper_attr("tag", 1) and env.get_wrapper_attr("tag") == 1 and not hasattr(env.unwrapped, "tag")
+    env.close()
+    sync = gym.make_vec("MagLev-v0", num_envs=2, vectorization_mode="sync", episode_seconds=0.01)
+    with pytest.raises(AttributeError, match="randomization is fixed when the env is made"):
+        sync.set_attr("randomization", {"mass": 0.5})
+    sync.close()

@@ -397,6 +397,41 @@ def test_the_first_compile_of_a_process_says_so_once_on_a_terminal(monkeypatch, 
     assert capsys.readouterr().err == ""
 
 
+
+@pytest.mark.parametrize("stderr", ["closed", "terminal gone"])
+def test_a_compile_notice_that_cannot_be_written_does_not_fail_the_compile(monkeypatch, stderr):
+    """A closed stderr (a daemon's) raised ValueError from the notice's ``isatty``, and a terminal
+    gone (a hung-up session's: writes fail with EIO) OSError from its write, inside numba's
+    compile event: the package's first compile of the process failed with it. The notice is left
+    out; the function compiles."""
+    import errno
+    import io
+    import sys
+
+    import numba
+
+    class GoneTerminal(io.StringIO):
+        def isatty(self):
+            return True
+
+        def write(self, text):
+            raise OSError(errno.EIO, "Input/output error")
+
+    stream = GoneTerminal()
+    if stderr == "closed":
+        stream = io.StringIO()
+        stream.close()
+
+    def plus_one(x):
+        return x + 1
+
+    plus_one.__module__ = "maglev_gym.probe"  # one of the package's functions, to the notice; new: compiled now
+    monkeypatch.setattr(_jit._COMPILE_NOTICE, "told", False)
+    monkeypatch.setattr(sys, "stderr", stream)
+    assert numba.njit(plus_one)(4) == 5
+    assert _jit._COMPILE_NOTICE.told  # (the compile event came, and the notice was tried)
+
+
 def test_warm_names_each_stage_on_stderr_as_it_starts():
     """``python -m maglev_gym.warm`` compiled for a minute and more in silence; it names each
     stage (with the seconds so far) on stderr, and where numba cached on stdout."""
@@ -417,7 +452,8 @@ def test_warm_names_each_stage_on_stderr_as_it_starts():
 
 def test_git_ignores_the_cache_and_its_stamp_in_a_numba_cache_dir_inside_the_checkout():
     """NUMBA_CACHE_DIR pointed at a folder of the checkout (``build-cache/``, say): git status
-    listed the stamp beside numba's files, and ``git add -A`` committed it."""
+    listed the stamp beside numba's files, and ``git add -A`` committed it (and the stamp's
+    temporary file, where a process was killed between writing it and renaming it over the stamp)."""
     import shutil
     import subprocess
 
@@ -428,6 +464,8 @@ def test_git_ignores_the_cache_and_its_stamp_in_a_numba_cache_dir_inside_the_che
     paths = [str(folder / name) for name in ("numba-sources.sha256", "step.step_one-10.py311.nbi",
                                               "step.step_one-10.py311.1.nbc")]
     paths.append(str(pathlib.Path("maglev_gym") / "__pycache__" / "numba-sources.sha256"))
+    # the stamp's temporary file (outputs.replaced_file's name), left by a process killed while writing it
+    paths.append(str(folder / ".numba-sources.0123456789abcdef.sha256"))
     ignored = subprocess.run(["git", "check-ignore", "--no-index", *paths], cwd=root, capture_output=True,
                              text=True, check=False).stdout.split()
     assert sorted(ignored) == sorted(paths)

@@ -612,12 +612,12 @@ def test_the_parallel_coordinate_plot_keys_long_values_and_labels_the_objective(
     ax = fig.axes[0]
     assert ax.get_title() == "Parallel Coordinate Plot"
     names = [t.get_text() for t in ax.get_xticklabels()]
-    assert names == ["mean RMS error [mm]", "policy_kwargs", "x"]
+    assert names == ["mean RMS gap error [mm]", "policy_kwargs", "x"]
     ticks = [t.get_text() for a in fig.axes for t in a.get_yticklabels()]
     assert ticks and max(len(t) for t in ticks) <= 24, ticks  # agents.optimize.LONGEST_TICK_LABEL
     note = "\n".join(t.get_text() for t in fig.texts)
     drawn = sorted({t.get_text() for a in fig.axes for t in a.get_yticklabels() if t.get_text().startswith("[")})
     assert drawn and all(f"policy_kwargs {k}: " in note for k in drawn)
     assert {line.split(": ", 1)[1] for line in note.splitlines()} <= set(choices)
-    assert any(a.get_ylabel() == "mean RMS error [mm]" for a in fig.axes)  # the colour bar
+    assert any(a.get_ylabel() == "mean RMS gap error [mm]" for a in fig.axes)  # the colour bar
     assert fig.get_figwidth() >= len(names) and fig.get_figwidth() >= 10

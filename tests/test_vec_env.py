@@ -355,6 +355,28 @@ def test_maglev_set_attr_of_a_setting_is_refused_not_ignored():
     env.close()
 
 
+
+@maglev
+def test_maglev_set_attr_of_a_keyword_under_a_vector_wrapper_is_refused():
+    """``set_attr("randomization", ...)`` (a keyword the env holds no attribute of) on the native
+    batched env under a Gymnasium vector wrapper landed on the wrapper, silently (get_attr read
+    it back, the episodes drew from the ranges made): the env's ``set_wrapper_attr`` takes a
+    setting's name, and refuses it. A name that is no setting still goes on the outermost layer."""
+    from gymnasium.wrappers.vector import RecordEpisodeStatistics
+
+    from maglev_gym.envs import MagLevVectorEnv
+
+    wrapped = RecordEpisodeStatistics(MagLevVectorEnv(2, episode_seconds=0.02))
+    env = SB3VecEnvAdapter(wrapped)
+    for name, value in (("randomization", {"mass": 0.5}), ("episode_seconds", 1.0), ("max_steps", 3)):
+        with pytest.raises(AttributeError, match=f"MagLevVectorEnv.{name} is fixed when the env is made"):
+            env.set_attr(name, value)
+    assert not hasattr(wrapped, "randomization") and not hasattr(wrapped.unwrapped, "randomization")
+    env.set_attr("tag", 3)
+    assert env.get_attr("tag") == [3, 3] and wrapped.tag == 3 and not hasattr(wrapped.unwrapped, "tag")
+    env.close()
+
+
 @maglev
 def test_maglev_seeding_is_reproducible():
     def first_obs(seed):

@@ -3,8 +3,8 @@
 :func:`calibrate` runs the stages in order:
 
 1. **Gap sensor** (only when a log has a ``true_gap`` column, a reference sensor): its gain and
-   offset, ``true_gap = gain gap + offset``, by least squares; the corrected gap is used
-   from then on. Without a reference sensor they are not identifiable: in the hyperbolic law
+   offset, ``true_gap = gain gap + offset``, by least squares; the corrected gap (and
+   reference) is used from then on. Without a reference sensor they are not identifiable: in the hyperbolic law
    an offset of the gap is the same as a change of ``a`` (``i_hold`` is proportional to
    ``a + z``), and a gain the same as a change of ``L0`` and ``a`` together.
 2. **Force law** from the quasi-steady samples (:mod:`.signals`): the law's force parameters
@@ -138,7 +138,8 @@ class FitOptions:
         drive: the drive map, ``"knee"`` (the affine map through a softplus knee, module
             docstring) or ``"affine"`` (:data:`DRIVE_MAPS`).
         command_range: the commands of duty 0 and 1 (default: the logged extremes).
-        travel: the end of travel ``z_max`` [m] (default: the largest logged gap).
+        travel: the end of travel ``z_max`` [m] (default: the largest logged gap, corrected by
+            the gap sensor's fit where a log has ``true_gap``).
         quasi_steady: the quasi-steady selection.
         velocity_window: Savitzky-Golay window of the imposed velocity [s].
         g: gravity [m/s^2].

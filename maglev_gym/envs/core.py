@@ -160,6 +160,18 @@ class MagLevCore:
                 "one per curriculum stage")
         super().__setattr__(name, value)
 
+    def set_wrapper_attr(self, name: str, value: Any, *, force: bool = True) -> bool:
+        """Gymnasium's ``set_wrapper_attr``: set ``name`` here where ``force``, where the env has
+        it, or where it names a setting (:data:`FIXED_AT_MAKE`, refused once made); else ``False``.
+        A wrapper (and a sync or async vector env's ``set_attr``) asks the env with ``force=False``
+        and otherwise sets the attribute on itself, where the env would never read it: so a
+        keyword's name the env holds no attribute of (``randomization``, ``episode_seconds``) is
+        the env's to refuse."""
+        if force or name in FIXED_AT_MAKE or hasattr(self, name):
+            setattr(self, name, value)
+            return True
+        return False
+
     def _setup(self, kwargs: dict[str, Any], num_envs: int) -> None:
         cfg: MagLevConfig = make_two_coil_config(**kwargs) if self.TWO_COIL else make_config(**kwargs)
         self.config = cfg
