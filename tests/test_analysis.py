@@ -16,6 +16,9 @@ from maglev_gym import physics
 from maglev_gym.physics import analysis, energy, modal, responses
 
 PRESET_NAMES = physics.preset_names()
+#: the presets whose law has a magnetic co-energy (seed 000's Euler-Lagrange model; not seed 001's
+#: textbook law), every one a new preset adds included
+CO_ENERGY_PRESETS = [n for n in physics.preset_names() if not isinstance(physics.preset(n).magnetics, physics.TextbookMagnetics)]
 
 # seed 001's constants and its state order (i, y, v): ours is (z, v, i) = (y, v, i)
 SEED_R, SEED_L, SEED_M, SEED_K, SEED_G = 1.0, 0.01, 0.05, 1.0e-4, 9.81
@@ -514,7 +517,7 @@ def test_nonlinear_response_refuses_work_it_cannot_finish_before_starting(monkey
 # energy books
 
 
-@pytest.mark.parametrize("name", ["mls", "khalil", "hafner"])
+@pytest.mark.parametrize("name", CO_ENERGY_PRESETS)
 def test_euler_lagrange_presets_conserve_energy(name):
     # seed 000's model: force L'(z) i^2 / 2 and back-EMF L'(z) v i from one co-energy
     p, eq = _nominal(name)

@@ -17,6 +17,9 @@ from maglev_gym.physics.effects import ALPHA_COPPER, EFFECT_NAMES, PLANT_EFFECTS
 from maglev_gym.sensors import lag_step
 
 MLS = physics.preset("mls")
+#: the presets whose law has a magnetic co-energy (seed 000's Euler-Lagrange model; not seed 001's
+#: textbook law), every one a new preset adds included
+CO_ENERGY_PRESETS = [n for n in physics.preset_names() if not isinstance(physics.preset(n).magnetics, physics.TextbookMagnetics)]
 ALL = "all"
 
 
@@ -173,7 +176,7 @@ def test_every_effect_of_every_preset_runs_under_the_default_randomisation(name:
         assert np.isfinite(obs).all() and np.isfinite(reward)
 
 
-@pytest.mark.parametrize(("preset", "knee"), [("mls", 0.0), ("khalil", 0.0), ("hafner", 0.0), ("two-coil", 0.0),
+@pytest.mark.parametrize(("preset", "knee"), [*((name, 0.0) for name in CO_ENERGY_PRESETS), ("two-coil", 0.0),
                                               ("two-coil", 0.8)])
 def test_the_power_balance_closes_along_rk4_trajectories_with_every_effect_on(preset: str, knee: float) -> None:
     """On every preset with a co-energy (seed 001's textbook law has none: docs/effects.md),
@@ -435,7 +438,7 @@ def test_a_bipolar_drive_limits_the_currents_magnitude():
     assert -limit * 1.005 < x[2] < -limit * 0.995
 
 
-@pytest.mark.parametrize("name", ["mls", "khalil", "hafner"])
+@pytest.mark.parametrize("name", CO_ENERGY_PRESETS)
 def test_the_books_count_the_impact_at_the_face(name):
     """Full duty pulls the ball to the face: the inelastic stop takes its kinetic energy, which
     the books keep as stop_loss, and the balance still closes."""
@@ -623,8 +626,30 @@ def test_default_effect_parameters_follow_the_documented_rule_per_preset() -> No
     hafner = default_effect_params(physics.preset("hafner"))
     assert hafner.current_limit == pytest.approx(0.8 * 60.0 / 11.68)
     assert hafner.supply_resistance == pytest.approx(1.168)
-    mls = default_effect_params(MLS)
-    assert (mls.current_limit, mls.supply_resistance, mls.ball_diameter) == (2.0, 0.5, 61.25e-3)
+    assert (MLS.effect_params.current_limit, MLS.effect_params.supply_resistance,
+            MLS.effect_params.ball_diameter) == (2.0, 0.5, 61.25e-3)
+
+
+def test_a_plant_labelled_mls_gets_the_rule_not_the_mls_rigs_published_values(tmp_path) -> None:
+    """The published ball, bridge and supply belong to the built-in ``mls`` preset, not to its
+    name: a preset file called ``mls.yaml`` (its name is the file's stem) of another rig, or any
+    plant labelled ``mls``, gets the documented rule (a steel sphere of its mass, ``R_s = 0.1 R``,
+    ``max(0.8 u(1) / R, 1.5 i_hold)``). Looked up by name, a 0.4 ohm rig in ``mls.yaml`` had
+    mls's 0.5 ohm supply, more than its whole R, and the power stage refused it."""
+    from maglev_gym.physics.effects import default_effect_params
+    from maglev_gym.physics.preset_file import write_preset_file
+
+    other = physics.PlantParams(name="other", m=0.2, R=0.4, E=6.0, magnetics=MLS.magnetics, z_max=0.02, z_nominal=0.008)
+    rule = other.effect_params
+    assert rule.supply_resistance == pytest.approx(0.04) and rule.ball_diameter < 0.04
+    for labelled in (other.replace(name="mls", effect_params=None),
+                     physics.preset(write_preset_file(tmp_path / "mls.yaml", other.replace(name="mls")))):
+        assert labelled.name == "mls"
+        ep = labelled.effect_params
+        assert (ep.supply_resistance, ep.current_limit, ep.ball_diameter) == (
+            rule.supply_resistance, rule.current_limit, rule.ball_diameter)
+        assert default_effect_params(labelled).current_limit == rule.current_limit
+    gym.make("MagLev-v0", preset=str(tmp_path / "mls.yaml"), effects=["power_stage"]).reset(seed=0)
 
 
 def test_the_parameter_table_of_docs_effects_is_what_the_code_derives() -> None:
@@ -640,7 +665,7 @@ def test_the_parameter_table_of_docs_effects_is_what_the_code_derives() -> None:
         p = physics.preset(name)
         ep = p.effect_params
         L_nom = float(p.magnetics.coefficients(p.z_nominal)[0])
-        has_coenergy = name != "textbook"
+        has_coenergy = name in CO_ENERGY_PRESETS
         code = [ep.heat_capacity, ep.thermal_resistance, ep.heat_capacity * ep.thermal_resistance / 60.0,
                 ep.saturation_flux if has_coenergy else None, ep.saturation_flux / L_nom if has_coenergy else None,
                 ep.ball_diameter * 1e3, ep.drag_factor, ep.current_limit, p.E / p.R]

@@ -11,6 +11,9 @@ import pytest
 from maglev_gym import physics
 
 PRESET_NAMES = physics.preset_names()
+#: the presets whose law has a magnetic co-energy (seed 000's Euler-Lagrange model; not seed 001's
+#: textbook law), every one a new preset adds included
+CO_ENERGY_PRESETS = [n for n in physics.preset_names() if not isinstance(physics.preset(n).magnetics, physics.TextbookMagnetics)]
 
 
 def rel(a: float, b: float) -> float:
@@ -121,7 +124,7 @@ def test_mls_current_fed_pole_is_sqrt_g_over_a_at_every_gap():
     assert math.sqrt(9.81 / 5.8231e-3) == pytest.approx(41.0, abs=0.05)
 
 
-@pytest.mark.parametrize("name", ["mls", "khalil", "hafner"])
+@pytest.mark.parametrize("name", CO_ENERGY_PRESETS)
 def test_equilibrium_is_seed_000s_closed_form(name):
     """Seed 000, "Looking for an equilibrium point": ``i = (-2 m g (dL/dz)^-1)^(1/2)``, ``u = R i``."""
     p = physics.preset(name)

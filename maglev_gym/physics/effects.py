@@ -219,11 +219,6 @@ class EffectParams:
 HOLD_RISE = 20.0
 #: Thermal time constant ``R_th C_th`` of the winding [s] (docs/effects.md's estimate for mls).
 THERMAL_TIME = 1120.0
-#: Ball diameters measured or published per preset [m]; the others are solid steel spheres
-#: of the preset's mass (``d = (6 m / (pi rho_steel))^(1/3)``). mls's is the INTECO ball of
-#: Bocchio's parameters_common.m (61.25 mm, 60.54 g there; the preset's mass is the manual's
-#: 57.1 g). Looked up by the preset's name: a preset file or a renamed copy gets the sphere.
-BALL_DIAMETERS = {"mls": 61.25e-3}
 #: The eddy model's time constant and lagging fraction (chosen, docs/effects.md).
 EDDY_TIME = 1.0e-3
 EDDY_FRACTION = 0.5
@@ -231,30 +226,33 @@ EDDY_FRACTION = 0.5
 SATURATION_MARGIN = 1.5
 #: Freewheeling diode drop [V] (chosen, docs/effects.md).
 DIODE_DROP = 0.7
-#: The mls supply's source resistance [ohm], out of the preset's R (chosen, docs/effects.md).
-SUPPLY_RESISTANCES = {"mls": 0.5}
-#: Elsewhere the supply's source resistance over the coil's, mls's share (0.5 of 4.84 ohm).
+#: The supply's source resistance over the coil's (mls's share: 0.5 of 4.84 ohm).
 SUPPLY_RESISTANCE_FRACTION = 0.1
-#: The mls drive's current limit [A]: a 2 A bridge (docs/effects.md).
-CURRENT_LIMITS = {"mls": 2.0}
-#: Elsewhere the current limit over the full-duty current E / R, and at least this many times
-#: the holding current at the nominal gap (mls: 2.3 times; a drive whose protection trips just
+#: The current limit over the full-duty current E / R, and at least this many times the
+#: holding current at the nominal gap (mls: 2.3 times; a drive whose protection trips just
 #: above the hold would not be fitted to the rig).
 CURRENT_LIMIT_FRACTION = 0.8
 CURRENT_LIMIT_HOLD_FACTOR = 1.5
+#: What the built-in ``mls`` preset's rig has in place of the rule's values (its
+#: ``PRESETS`` entry applies them; a preset file or any other plant, whatever its name, gets
+#: the rule): the INTECO ball of Bocchio's parameters_common.m (61.25 mm, 60.54 g there; the
+#: preset's mass is the manual's 57.1 g), a 2 A bridge channel and 0.5 ohm of supply and leads
+#: out of the preset's R (chosen, docs/effects.md).
+MLS_RIG_EFFECTS = {"ball_diameter": 61.25e-3, "current_limit": 2.0, "supply_resistance": 0.5}
 
 
 def default_effect_params(plant: Any) -> EffectParams:
     """The effect parameters of a scalar plant (:class:`~.params.PlantParams`), by one rule
-    for every preset (docs/effects.md has the derivation of each value):
+    for every plant, its name aside (docs/effects.md has the derivation of each value; a
+    built-in preset whose rig publishes some of them replaces those in its ``PRESETS`` entry,
+    mls's :data:`MLS_RIG_EFFECTS`):
 
     * thermal: ``R_th = 20 K / P_hold`` with ``P_hold = R i_hold^2`` at the nominal gap (a
       continuous hold warms the winding by 20 K, the mls estimate), ``C_th = 1120 s / R_th``;
     * eddy: ``tau_e = 1 ms``, ``k^2 = 0.5``;
     * saturation: ``lambda_s = 1.5 L(z_nom) u(1) / R``, ``u(1)`` the drive's volts at full duty;
-    * drag: the published ball diameter (mls: 61.25 mm), else a solid steel sphere of the mass;
-    * power stage: a 0.7 V diode; ``R_s = 0.5 ohm`` and a current limit of 2 A (mls), else
-      ``R_s = 0.1 R`` and ``max(0.8 u(1) / R, 1.5 i_hold)``.
+    * drag: a solid steel sphere of the mass;
+    * power stage: a 0.7 V diode, ``R_s = 0.1 R`` and a current limit ``max(0.8 u(1) / R, 1.5 i_hold)``.
     """
     p = plant
     z_nom = np.asarray(p.z_nominal, dtype=float)
@@ -262,7 +260,7 @@ def default_effect_params(plant: Any) -> EffectParams:
     i_hold = np.sqrt(-np.asarray(p.m) * np.asarray(p.g) / k_f)
     r_th = HOLD_RISE / (np.asarray(p.R) * i_hold**2)
     i_full = np.maximum(np.asarray(p.coil_voltage(1.0)), 1e-9) / np.asarray(p.R)
-    diameter = BALL_DIAMETERS.get(p.name, (6.0 * np.asarray(p.m, dtype=float) / (math.pi * STEEL_DENSITY)) ** (1.0 / 3.0))
+    diameter = (6.0 * np.asarray(p.m, dtype=float) / (math.pi * STEEL_DENSITY)) ** (1.0 / 3.0)
     return EffectParams(
         heat_capacity=_plain(THERMAL_TIME / r_th),
         thermal_resistance=_plain(r_th),
@@ -270,9 +268,8 @@ def default_effect_params(plant: Any) -> EffectParams:
         eddy_fraction=EDDY_FRACTION,
         saturation_flux=_plain(SATURATION_MARGIN * np.asarray(L_nom) * i_full),
         ball_diameter=_plain(diameter),
-        current_limit=_plain(CURRENT_LIMITS.get(
-            p.name, np.maximum(CURRENT_LIMIT_FRACTION * i_full, CURRENT_LIMIT_HOLD_FACTOR * i_hold))),
-        supply_resistance=_plain(SUPPLY_RESISTANCES.get(p.name, SUPPLY_RESISTANCE_FRACTION * np.asarray(p.R))),
+        current_limit=_plain(np.maximum(CURRENT_LIMIT_FRACTION * i_full, CURRENT_LIMIT_HOLD_FACTOR * i_hold)),
+        supply_resistance=_plain(SUPPLY_RESISTANCE_FRACTION * np.asarray(p.R)),
         diode_drop=DIODE_DROP,
         source="docs/effects.md (derived per preset by maglev_gym.physics.effects.default_effect_params)",
     )

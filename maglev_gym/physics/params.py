@@ -22,7 +22,7 @@ import numpy as np
 from .._jit import records
 from ..checks import check_real_array
 from . import model
-from .effects import EFFECT_BITS, EffectParams, default_effect_params, effect_mask
+from .effects import EFFECT_BITS, MLS_RIG_EFFECTS, EffectParams, default_effect_params, effect_mask
 from .magnetics import (
     ExponentialInductance,
     HyperbolicInductance,
@@ -435,6 +435,15 @@ def check_supply_resistance(records: np.ndarray, what: str = "the plant") -> Non
             f"against R = {records['R'][j]:.4g} ohm")
 
 
+def _with_rig_effects(p: PlantParams, **published: Any) -> PlantParams:
+    """``p`` with the effect parameters its rig's sources give (``EffectParams`` fields) in
+    place of :func:`~.effects.default_effect_params`' rule: a built-in preset's own, which no
+    other plant of its name (a preset file ``mls.yaml``) takes."""
+    ep = p.effect_params
+    return dataclasses.replace(p, effect_params=ep.replace(
+        **published, source=f"{ep.source}; {', '.join(published)}: the {p.name} rig's (its PRESETS entry)"))
+
+
 PRESETS: dict[str, PlantParams] = {
     # plant-data.md entry 1: INTECO MLS, the rig seed 000 describes (E = 12.19 V from the seed).
     # L0 = 2 FemP1 = 0.035042 H, a = FemP2 = 5.8231e-3 m (force fit); R = E / ki = 4.84 ohm
@@ -442,8 +451,9 @@ PRESETS: dict[str, PlantParams] = {
     # left out: the seed's u = E w; 2.7 % less current at the hold); L_inf = 0.10 H from the
     # measured L far from the magnet (102.1 mH at 23 mm; the preset's L / R is 21-28 ms
     # against the measured 25-30 ms). The INTECO sensor saturates near 20 mm, hence the
-    # 0-20 mm travel; 8 mm is mid-range (equilibrium current 0.86 A, duty 0.34).
-    "mls": PlantParams(
+    # 0-20 mm travel; 8 mm is mid-range (equilibrium current 0.86 A, duty 0.34). Its ball,
+    # bridge and supply are the rig's (effects.MLS_RIG_EFFECTS), the other effect values the rule's.
+    "mls": _with_rig_effects(PlantParams(
         name="mls",
         m=0.0571,
         R=4.84,
@@ -453,7 +463,7 @@ PRESETS: dict[str, PlantParams] = {
         z_nominal=0.008,
         b=0.0,
         source="INTECO MLS manual values (plant-data.md entry 1); seed 000 (E = 12.19 V)",
-    ),
+    ), **MLS_RIG_EFFECTS),
     # seed 001 / plant-data.md entry 4. The seed gives no supply: E = 12 V (the 12 V class of the
     # seed-000 rig) puts its sample equilibrium u0 = 7 V at duty 0.583, with headroom both ways.
     # The gap at full duty is K (E/R)^2 / (m g) = 29.4 mm, hence the 30 mm travel.
