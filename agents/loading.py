@@ -165,17 +165,37 @@ class TrainedModel:
         """The model acting in ``env`` (a batched env: Gymnasium ``VectorEnv`` or SB3 ``VecEnv``).
 
         ``TypeError`` for a single env (e.g. ``MagLevEnv``): the run's wrapper chain is a chain
-        of SB3 VecEnvs, which needs the batch's ``num_envs``."""
+        of SB3 VecEnvs, which needs the batch's ``num_envs``. ``ValueError`` for an env whose
+        action is not the model's (a ``MagLevTwoCoil-v0`` model's two duties in ``MagLev-v0``)
+        or whose observation the chain does not fit."""
         n = getattr(env, "num_envs", None)
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
             raise TypeError(f"model {self.name!r} needs a batched env (a Gymnasium VectorEnv such as "
                             f"MagLevVectorEnv(num_envs=1), or an SB3 VecEnv), got {type(env).__name__}")
         feed = ObservationFeed(env)
+        # every wrapper of the chain keeps the action's shape (a residual's correction is the
+        # duty's): a model of the other env is named so here, not by the chain's later
+        # complaint about the observation (VecNormalize's statistics, the frame stack's width)
+        mine, theirs = tuple(self.model.action_space.shape), tuple(feed.action_space.shape)
+        if mine != theirs:
+            raise ValueError(f"model {self.name!r} acts on {_duties(mine)}, this env takes {_duties(theirs)}: "
+                             "play it in the env it was trained in (the harness: "
+                             f"compare_with_baselines(..., env_id={_ENV_OF_DUTIES.get(mine, '...')!r}))")
         try:
             chain = wrap(feed, self.hyperparams, self.wrappers, evaluation=True, vecnormalize_path=self.vecnormalize_path)
         except ValueError as exc:
             raise ValueError(f"model {self.name!r} does not fit this env: {exc}") from None
         return ModelPolicy(self.model, feed, chain, self.name, self.wrappers)
+
+
+#: the env whose action has this shape: MagLev-v0's duty, MagLevTwoCoil-v0's two windings' duties
+_ENV_OF_DUTIES = {(1,): "MagLev-v0", (2,): "MagLevTwoCoil-v0"}
+
+
+def _duties(shape: tuple[int, ...]) -> str:
+    """An action shape in words, with the env it belongs to where it is one of ours."""
+    env = _ENV_OF_DUTIES.get(shape)
+    return f"shape {shape}" + (f" ({env}'s {'duty' if shape == (1,) else 'two duties'})" if env else "")
 
 
 def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = None,

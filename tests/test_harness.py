@@ -241,6 +241,28 @@ def test_compare_with_baselines_runs_the_two_coil_suite_for_its_env_id():
     assert "expected (1, 1)" in one["entries"]["policy"]["error"]
 
 
+def test_a_model_of_the_other_env_is_named_by_its_duties_and_env_id(tmp_path):
+    """A MagLevTwoCoil-v0 model compared without ``env_id`` (the training docs' example) failed
+    on its observation's width ("observes shape (10,) ... gives (8,)", or VecNormalize's
+    statistics of a run), which named neither env; the reverse the same."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    from agents.evaluation import compare_with_baselines
+
+    for env_id, other in (("MagLevTwoCoil-v0", "MagLev-v0"), ("MagLev-v0", "MagLevTwoCoil-v0")):
+        path = tmp_path / f"{env_id}.zip"
+        PPO("MlpPolicy", gym.make(env_id), n_steps=64, batch_size=32, device="cpu").save(path)
+        with pytest.warns(UserWarning, match="bare model"):
+            out = compare_with_baselines(str(path), env_id=other, n_episodes=1, scenarios="hold", verbose=0,
+                                         baselines=())
+        error = out["entries"][str(path)]["error"]
+        mine, theirs = ("two duties", "duty") if env_id == "MagLevTwoCoil-v0" else ("duty", "two duties")
+        assert f"acts on shape ({2 if mine == 'two duties' else 1},) ({env_id}'s {mine})" in error, error
+        assert f"this env takes shape ({1 if mine == 'two duties' else 2},) ({other}'s {theirs})" in error, error
+        assert f"env_id={env_id!r}" in error, error
+
+
 @pytest.mark.parametrize(("kwargs", "exc", "match"), [
     ({"n_episodes": 0}, ValueError, r"n_episodes must be an integer >= 1, got 0"),
     ({"n_episodes": -2}, ValueError, r"n_episodes must be an integer >= 1, got -2"),
