@@ -630,3 +630,104 @@ def test_the_onnx_export_silences_only_the_legacy_exporters_notice(tmp_path, mon
         warnings.simplefilter("always")
         export("lqr", onnx=tmp_path / "lqr.onnx", check_steps=0)
     assert [type(w.message) for w in caught] == [torch.jit.TracerWarning]
+
+
+#: a firmware's harness of the C API: edge readings (non-finite, the ADC's rails, a negative or
+#: huge current, a reference outside the travel, an absurd last duty), calls before any reset, a
+#: long run of random readings, then a reset that must replay the first start bit for bit
+_CONTRACT_HARNESS = r"""
+#include "maglev_policy.h"
+#include <stdio.h>
+#include <string.h>
+
+static int failures = 0;
+static unsigned long lcg = 12345UL;
+
+static double uniform(double lo, double hi) {
+    lcg = (lcg * 1103515245UL + 12345UL) & 0x7fffffffUL;
+    return lo + (hi - lo) * (double)lcg / 2147483648.0;
+}
+
+static float tick(double v, double i, double r, double w, int refused) {
+    float obs[MAGLEV_OBS_DIM], duty = 7.0f;
+    int rc;
+    maglev_observation(v, i, r, w, obs);
+    rc = maglev_policy_step(obs, &duty);
+    if (!((rc == 0 && duty >= (float)MAGLEV_W_MIN && duty <= 1.0f) || (rc == -1 && duty == 0.0f)) || (refused && rc != -1)) {
+        if (++failures < 10) printf("rc %d duty %g for (%g, %g, %g, %g)\n", rc, (double)duty, v, i, r, w);
+    }
+    return duty;
+}
+
+static void release(float *out, int n) {
+    int t;
+    double w = maglev_drive_duty(0.3);
+    for (t = 0; t < n; ++t) {
+        double z = 0.012 - 0.004 * (double)t / (double)n;
+        double v = MAGLEV_CURVE_C - MAGLEV_CURVE_A * tanh((z - MAGLEV_CURVE_Z0) / MAGLEV_CURVE_S);
+        out[t] = tick(v, 0.8, 0.008, w, 0);
+        w = maglev_drive_duty((double)out[t]);
+    }
+}
+
+int main(void) {
+    static const double edges[][5] = {  /* sensor V, current A, reference m, last duty, refused */
+        {NAN, 0.8, 0.008, 0.3, 1}, {5.0, INFINITY, 0.008, 0.3, 1}, {5.0, 0.8, -INFINITY, 0.3, 1}, {5.0, 0.8, 0.008, NAN, 1},
+        {0.0, 0.8, 0.008, 0.3, 0}, {MAGLEV_V_RANGE, 0.8, 0.008, 0.3, 0}, {-MAGLEV_V_RANGE, 0.8, 0.008, 0.3, 0},
+        {1e300, 0.8, 0.008, 0.3, 0}, {5.0, -5.0, 0.008, 0.3, 0}, {5.0, 1e300, 0.008, 0.3, 0}, {5.0, 0.8, -0.01, 0.3, 0},
+        {5.0, 0.8, 0.05, 0.3, 0}, {5.0, 0.8, 1e300, 0.3, 0}, {5.0, 0.8, 0.008, 1e300, 0}, {5.0, 0.8, 0.008, -2.0, 0}};
+    static float first[200], again[200];
+    long t;
+    size_t k;
+    release(first, 200);  /* no reset called yet: the first step starts an episode */
+    for (k = 0; k < sizeof edges / sizeof edges[0]; ++k)
+        for (t = 0; t < 300; ++t) (void)tick(edges[k][0], edges[k][1], edges[k][2], edges[k][3], edges[k][4] != 0.0);
+    for (t = 0; t < 200000; ++t)
+        (void)tick(uniform(-MAGLEV_V_RANGE, MAGLEV_V_RANGE), uniform(-0.5, 4.0), uniform(0.002, 0.018), uniform(-1.0, 1.0), 0);
+    maglev_observation_reset();
+    maglev_policy_reset();
+    release(again, 200);
+    if (memcmp(first, again, sizeof first) != 0) { puts("a reset does not replay the first start"); ++failures; }
+    printf("%d failures\n", failures);
+    return failures != 0;
+}
+"""
+
+
+@pytest.mark.parametrize(("target", "env_kwargs"), [
+    ("lqr", {"preset": "hafner", "drive": {"bipolar": True, "delay_steps": 1}}),
+    ("lqr-scheduled", {}),
+    ("ppo", {}),
+    ("sac", {}),
+])
+def test_the_c_holds_its_contract_under_strict_warnings_and_sanitizers(tmp_path, runs, target, env_kwargs):
+    """A firmware's build: the export compiles under -Wconversion -Wdouble-promotion -Wshadow
+    -Wpedantic -Werror, and a harness built with AddressSanitizer and UBSan (when the compiler
+    has them) feeds it edge readings, 200k random ones and a reset: every step returns 0 with
+    a duty in [MAGLEV_W_MIN, 1] or -1 with 0 (-1 for every non-finite reading), no sanitizer
+    report, and the reset replays the first start bit for bit."""
+    import os
+    import subprocess
+
+    from agents.export.reference import compiler
+
+    cc = compiler()
+    if cc is None or os.name == "nt":
+        pytest.skip("no C compiler (or Windows: no sanitizers)")
+    export(runs.get(target, target), c=tmp_path / "c", check_steps=0, env_kwargs=env_kwargs)
+    strict = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror"]
+    done = subprocess.run([cc, *strict, "-O2", "-c", "-o", str(tmp_path / "policy.o"), str(tmp_path / "c" / "maglev_policy.c")],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    (tmp_path / "harness.c").write_text(_CONTRACT_HARNESS, encoding="utf-8")
+    sanitize = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
+    (tmp_path / "probe.c").write_text("int main(void) { return 0; }\n", encoding="utf-8")
+    if subprocess.run([cc, *sanitize, "-o", str(tmp_path / "probe"), str(tmp_path / "probe.c")], capture_output=True).returncode != 0:
+        sanitize = []  # no sanitizer runtime: the contract is still checked
+    exe = tmp_path / "harness"
+    done = subprocess.run([cc, *strict, "-O1", "-g", *sanitize, "-I", str(tmp_path / "c"), "-o", str(exe), str(tmp_path / "harness.c"),
+                           str(tmp_path / "c" / "maglev_policy.c"), "-lm"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    ran = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "ASAN_OPTIONS": "detect_leaks=0"})
+    assert ran.returncode == 0 and ran.stdout.strip().endswith("0 failures"), ran.stdout + ran.stderr
