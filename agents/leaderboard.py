@@ -364,15 +364,17 @@ def working(results: list[EntryResult]) -> list[tuple[str, Any]]:
 
 
 #: line styles and markers the plots cycle with matplotlib's ten colours: entries whose curves
-#: coincide stay visible (a dashed line over a solid one), and 20 entries differ in colour or style
+#: coincide stay visible (a dashed line over a solid one, another marker), and 20 entries differ
+#: in colour or style
 LINE_STYLES = ("-", "--", "-.", ":")
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
 
 
 def entry_style(k: int) -> dict[str, Any]:
     """The plot style of the ``k``-th entry: colour ``C{k % 10}``, a line style and a marker
-    that change every entry (unique colour and style pairs up to 20 entries)."""
-    return {"color": f"C{k % 10}", "linestyle": LINE_STYLES[k % len(LINE_STYLES)], "marker": MARKERS[(k // 2) % len(MARKERS)]}
+    that change every entry (unique colour and style pairs up to 20 entries), so that two
+    entries differ without their colours too (in grey, to a colour-blind reader)."""
+    return {"color": f"C{k % 10}", "linestyle": LINE_STYLES[k % len(LINE_STYLES)], "marker": MARKERS[k % len(MARKERS)]}
 
 
 def plot_step_response(results: list[EntryResult], preset: str, path: Path, progress: bool = False) -> None:
@@ -441,7 +443,7 @@ def plot_deviation(sweep: dict[str, list[float | None]], path: Path, deviations:
     for k, (name, rates) in enumerate(sweep.items()):
         ax.plot(np.asarray(deviations) * 100, np.array(rates, dtype=float) * 100, label=name, markersize=5,
                 markerfacecolor="none", **entry_style(k))
-    ax.set_xlabel("plant randomisation width +-[%] (m, R, E, inductance law)")
+    ax.set_xlabel("plant randomisation width, \u00b1 [%] (m, R, E, inductance law)")
     ax.set_ylabel("success rate [%]")
     ax.set_ylim(-5, 105)
     ax.set_title(f"Robustness, randomised {preset}")

@@ -431,9 +431,11 @@ def _plot_responses(a: Analysis, path: Path) -> None:
         lo, hi = float(np.min(y_nl)), float(np.max(y_nl))
         pad = 0.15 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 1e-3
         ax.set_ylim(lo - pad, hi + pad)
+        parted_label = "the gaps differ by (% of the excursion)" if j == 0 else None  # what the dotted lines' numbers are
         for thr, t_part in zip(cmp.thresholds, cmp.parting_times, strict=True):
             if t_part is not None:
-                ax.axvline(t_part, color="0.5", ls=":", lw=1.0)
+                ax.axvline(t_part, color="0.5", ls=":", lw=1.0, label=parted_label)
+                parted_label = None
                 if j == 0:
                     ax.annotate(f"{_g(100 * thr)} %", (t_part, 1.0), xycoords=("data", "axes fraction"),
                                 xytext=(2, -10), textcoords="offset points", fontsize=8, color="0.35")

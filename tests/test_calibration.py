@@ -1485,3 +1485,57 @@ def test_a_binary_or_damaged_file_is_named_not_a_traceback(tmp_path: Path) -> No
         warnings.simplefilter("error")
         with pytest.raises(LogError, match=r"holds 1 samples; at least 20 are needed"):
             read_log(tmp_path / "one.csv", _COLS)
+
+
+# ------------------------------------------------------------------------------ the plots
+def _captured_figures(monkeypatch: pytest.MonkeyPatch, module: object, attribute: str) -> list:
+    """The figures ``module``'s writers make through ``attribute`` (their ``file_figure``)."""
+    make = getattr(module, attribute)
+    figures = []
+
+    def capture(*args, **kwargs):
+        fig, axes = make(*args, **kwargs)
+        figures.append(fig)
+        return fig, axes
+
+    monkeypatch.setattr(module, attribute, capture)
+    return figures
+
+
+def test_the_current_plot_keeps_its_legends_off_the_recording(synthetic: dict, tmp_path: Path,
+                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """The current and gap panels' legends lie beside their axes: inside, the UAQ sine
+    recording's saturated current and far gaps ran under them."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from maglev_gym import outputs
+    from maglev_gym.calibration.report import write_report
+
+    figures = _captured_figures(monkeypatch, outputs, "file_figure")
+    write_report(synthetic["result"], None, tmp_path / "report")
+    current = next(f for f in figures if f.axes[0].get_ylabel() == "coil current [A]")
+    renderer = FigureCanvasAgg(current).get_renderer()
+    current.draw(renderer)
+    with_legends = [ax for ax in current.axes if ax.get_legend() is not None]
+    assert [ax.get_ylabel() for ax in with_legends] == ["coil current [A]", "gap [mm]"]
+    for ax in with_legends:
+        assert not ax.get_legend().get_window_extent(renderer).overlaps(ax.get_window_extent(renderer))
+
+
+def test_the_law_plot_draws_each_curve_in_its_own_colour_and_the_tradeoff_table_names_units(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The trade-off's ends were drawn in the colour cycle's first colours, the fit's blue
+    among them; the trade-off table's parameter columns had no units."""
+    from matplotlib.colors import to_hex
+
+    figures = _captured_figures(monkeypatch, calibration.laws, "file_figure")
+    data = ROOT / "data" / "inteco-mls"
+    force = calibration.laws.read_table(data / "force.csv", "force")
+    inductance = calibration.laws.read_table(data / "inductance.csv", "inductance")
+    res = calibration.laws.fit_law(physics.preset("mls"), "exponential", force=force, inductance=inductance, weights=(0.0, 100.0))
+    calibration.laws.write_law_report(res, tmp_path / "report")
+    curves = [line for line in figures[0].axes[0].get_lines() if not line.get_label().endswith("table")]
+    assert [line.get_label() for line in curves] == ["base", "fit", "force only", "inductance weight 100"]
+    assert len({to_hex(line.get_color()) for line in curves}) == len(curves)
+    report = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
+    assert "| weight | force RMS relative error | inductance RMS error [mH] | L_inf [H] | L0 [H] | a [m] |" in report

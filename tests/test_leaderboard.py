@@ -579,3 +579,27 @@ def test_an_entry_name_with_markup_shows_as_itself(tmp_path):
     text = md_path.read_text(encoding="utf-8")
     assert "| 1 | m \\*x\\* #1.zip |" in text and "> **bad \\*y\\*.zip**: ValueError: no" in text
     assert "![step response.png](step%20response.png)" in text
+
+
+def test_the_deviation_plot_tells_entries_apart_without_colour_and_names_its_axis(tmp_path, monkeypatch):
+    """Two entries' sweep lines differ in marker and line style as well as colour (the first
+    two shared the circle: two overlaid 100 % lines read as one in grey), and the x axis reads
+    as a +- width in per cent."""
+    from maglev_gym import outputs
+
+    figures = []
+
+    def capture(*args, **kwargs):
+        fig, ax = outputs.file_figure(*args, **kwargs)
+        figures.append(fig)
+        return fig, ax
+
+    monkeypatch.setattr(leaderboard, "file_figure", capture)
+    leaderboard.plot_deviation({"lqr": [1.0, 1.0], "lqr-scheduled": [1.0, 1.0]}, tmp_path / "sweep.png",
+                               deviations=(0.1, 0.2))
+    (ax,) = figures[0].axes
+    first, second = ax.get_lines()
+    assert first.get_marker() != second.get_marker() and first.get_linestyle() != second.get_linestyle()
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["lqr", "lqr-scheduled"]
+    assert ax.get_xlabel() == "plant randomisation width, \u00b1 [%] (m, R, E, inductance law)"
+    assert ax.get_ylabel() == "success rate [%]"

@@ -271,16 +271,18 @@ def _plot(result: LawFit, path: Path) -> None:
     fig, axes = file_figure(1, panels, figsize=(5 * panels, 4))
     zmax = max(float(t.gap.max()) for t in (result.force, result.inductance) if t is not None)
     z = np.linspace(0, zmax, 200)
-    sets = [("base", result.base, "k--"), ("fit", result.params, "tab:blue")]
+    # a colour of its own for each curve: the trade-off's ends drawn in the cycle's first
+    # colours were the fit's blue
+    sets = [("base", result.base, "k", "--"), ("fit", result.params, "tab:blue", "-")]
     if result.curve:
-        for row in (result.curve[0], result.curve[-1]):
+        for row, colour in zip((result.curve[0], result.curve[-1]), ("tab:green", "tab:orange"), strict=True):
             label = "force only" if row["weight"] == 0 else f"inductance weight {row['weight']:g}"
             p = _with_law(result.base, law_name(result.base), row, label)
-            sets.append((label, p, ":"))
-    for label, p, style in sets:
+            sets.append((label, p, colour, ":"))
+    for label, p, colour, style in sets:
         L, F1 = law_values(p, z)
-        axes[0].plot(1e3 * z, np.abs(F1), style, label=label)
-        axes[1].plot(1e3 * z, 1e3 * L, style, label=label)
+        axes[0].plot(1e3 * z, np.abs(F1), color=colour, linestyle=style, label=label)
+        axes[1].plot(1e3 * z, 1e3 * L, color=colour, linestyle=style, label=label)
     if result.force is not None:
         axes[0].plot(1e3 * result.force.gap, result.force.values, "ko", ms=3, label="force table")
     if result.inductance is not None:
@@ -292,7 +294,7 @@ def _plot(result: LawFit, path: Path) -> None:
         li = [1e3 * r["inductance_rms"] for r in result.curve]
         axes[2].plot(f, li, "o-")
         for r, x, y in zip(result.curve, f, li, strict=True):
-            axes[2].annotate(f"w={r['weight']:g}", (x, y), fontsize=7)
+            axes[2].annotate(f"w={r['weight']:g}", (x, y), xytext=(4, 4), textcoords="offset points", fontsize=7)
         axes[2].set(xlabel="force RMS relative error [%]", ylabel="inductance RMS error [mH]",
                     title="one law, both tables: the trade-off")
     for a in axes:
@@ -313,7 +315,8 @@ def write_law_report(result: LawFit, out: str | os.PathLike[str], command: str =
         text = [f"# Law fit: {markdown_cell(result.params.name)}", "", "```", command, "```", "", summary(result), ""]
         if result.curve:
             text += ["## Trade-off over the inductance weight", "",
-                     "| weight | force RMS relative error | inductance RMS error [mH] | " + " | ".join(fields) + " |",
+                     "| weight | force RMS relative error | inductance RMS error [mH] | "
+                     + " | ".join(f"{k} [{LAW_UNITS[k]}]" if LAW_UNITS.get(k) else k for k in fields) + " |",
                      "|---|---|---|" + "---|" * len(fields)]
             for r in result.curve:
                 text.append(f"| {r['weight']:g} | {100 * r['force_rms_relative']:.1f} % | {1e3 * r['inductance_rms']:.2f} | "

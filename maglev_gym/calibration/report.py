@@ -171,16 +171,19 @@ def _plot_current(lf: LogFit, fold: dict[str, Any] | None, path: Path) -> None:
     if lf.reference is not None:
         ax3.plot(t, 1e3 * lf.reference, lw=0.7, color="tab:green", label="reference")
     ax3.set_ylabel("gap [mm]")
-    ax3.legend(loc="upper right", fontsize=8)
+    # the legends right of the axes: inside, a recording's saturated or far-travelling stretch
+    # runs under them
+    beside = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0, "fontsize": 8}
+    ax3.legend(**beside)
     ax.plot(t, i, lw=0.7, color="k", label="measured")
-    ax.plot(t, lf.simulated, lw=0.7, color="tab:blue", label=f"simulated, fit on all (NRMSE {lf.metrics['nrmse']:.3f})")
+    ax.plot(t, lf.simulated, lw=0.7, color="tab:blue", label=f"simulated, fit on all\n(NRMSE {lf.metrics['nrmse']:.3f})")
     ax2.plot(t, lf.simulated - i, lw=0.6, color="tab:blue")
     if fold is not None:
         sim = fold["fit"].simulated
-        ax.plot(t, sim, lw=0.7, color="tab:orange", label=f"simulated, fit without it (NRMSE {fold['metrics']['nrmse']:.3f})")
+        ax.plot(t, sim, lw=0.7, color="tab:orange", label=f"simulated, fit without it\n(NRMSE {fold['metrics']['nrmse']:.3f})")
         ax2.plot(t, sim - i, lw=0.6, color="tab:orange")
     ax.set_ylabel("coil current [A]")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(**beside)
     ax.set_title(f"{lf.log.name}: free-run current, driven by the logged command, gap imposed")
     ax2.set_ylabel("simulated - measured [A]")
     ax3.set_xlabel("t [s]")
