@@ -236,6 +236,16 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
     unknown = sorted(set(order) - set(WRAPPERS))
     if unknown:
         raise ValueError(f"the args.yml of {path} names unknown wrappers {unknown}; valid: {list(WRAPPERS)}")
+    # a chain recorded by one run and settings of another (an edited or copied file): built from
+    # both, a link without its setting takes the defaults (a residual's scale 0.3 for the run's
+    # own) and a setting without its link is dropped, so the model would act otherwise unannounced
+    # (not compared: the reward shift, which changes the training reward only, and a one-frame
+    # stack, a zoo run's frame_stack: 1)
+    unseen = {"reward_shift"} | (set() if hp.frame_stack > 1 else {"frame_stack"})
+    if config is not None and isinstance(recorded, list) and set(order) - unseen != set(wrapper_order(hp)) - unseen:
+        raise ValueError(f"the args.yml of {path} records the wrappers {list(order)}, but its config.yml's settings make "
+                         f"{list(wrapper_order(hp))}: the two files are not one run's; put back the run's own files "
+                         "(or retrain)")
     stats = Path(vecnormalize_path) if vecnormalize_path is not None else statistics_for(path)
     if config is None and stats is not None:  # a bare model saved with its statistics
         order += ("normalize",)

@@ -777,6 +777,35 @@ def test_loaded_policy_refuses_another_observation(tmp_path):
         load_model(run / "MagLev-v0.zip")
 
 
+def test_load_model_refuses_a_chain_its_settings_do_not_make(tmp_path):
+    """args.yml's recorded wrappers and config.yml's settings of two runs (a file edited, or
+    copied from another run or version): a residual recorded without its setting was built with
+    the default spec (scale 0.3 for the run's own), a setting without its link dropped. Both
+    are refused by name; the reward shift, which changes no action, is not compared."""
+    run = _run(tmp_path, "ppo", steps=128, params=[*FAST["ppo"], "normalize_actions:False", "reward_shift:0.9",
+                                                   "residual:dict(scale=0.2)"])
+    args, config = run / "args.yml", run / "config.yml"
+    chain = yaml.safe_load(args.read_text(encoding="utf-8"))["wrappers"]
+    assert {"residual", "normalize", "reward_shift"} <= set(chain)
+    saved = {args: args.read_text(encoding="utf-8"), config: config.read_text(encoding="utf-8")}
+    assert load_model(run / "MagLev-v0.zip").residual.scale == 0.2
+
+    def edited(file, change):
+        data = yaml.safe_load(saved[file])
+        change(data)
+        file.write_text(yaml.safe_dump(data), encoding="utf-8")
+
+    for file, change in ((config, lambda d: d["MagLev-v0"].pop("residual")),
+                         (config, lambda d: d["MagLev-v0"].pop("normalize")),
+                         (args, lambda d: d["wrappers"].remove("residual"))):
+        edited(file, change)
+        with pytest.raises(ValueError, match=r"args\.yml of .* records the wrappers .* config\.yml's settings make"):
+            load_model(run / "MagLev-v0.zip")
+        file.write_text(saved[file], encoding="utf-8")
+    edited(config, lambda d: d["MagLev-v0"].pop("reward_shift"))
+    assert load_model(run / "MagLev-v0.zip").residual.scale == 0.2
+
+
 def test_fixed_seed_evaluation_plays_the_same_episodes(tmp_path):
     """MagLevEvalCallback(eval_seed=...): every periodic evaluation re-seeds the evaluation
     env, so the same policy gets the same evaluation metrics each time."""
