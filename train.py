@@ -52,6 +52,7 @@ from agents.optimize import DEFAULT_SCENARIOS, PRUNERS, SAMPLERS, StudySettings
 from agents.runs import (
     OBSERVATION_ENV_KEYS,
     next_run_folder,
+    observation_format_error,
     provenance,
     replay_buffer_for,
     run_args,
@@ -364,9 +365,13 @@ class TrainConfig:
         )
 
     def args_record(self, run_dir: Path) -> dict:
-        """``args.yml``: the command line, with the values actually used and the wrapper chain."""
+        """``args.yml``: the command line, with the values actually used, the wrapper chain and
+        the observation's format (:func:`agents.runs.observation_format_error`)."""
+        from maglev_gym.envs.task import OBSERVATION_FORMAT
+
         return {**self.command_line, "seed": self.seed, "n_timesteps": self.n_timesteps, "n_envs": self.n_envs,
-                "env_id": self.env_id, "run_folder": str(run_dir), "wrappers": list(self.wrappers)}
+                "env_id": self.env_id, "run_folder": str(run_dir), "wrappers": list(self.wrappers),
+                "observation_format": OBSERVATION_FORMAT}
 
     def config_record(self) -> dict:
         """``config.yml``: the hyperparameter entry used, in the file's own format. A continued
@@ -528,7 +533,11 @@ def check_trained_agent(path: Path, algo: str, env_id: str | None = None) -> Non
     continued on the default ``MagLev-v0`` failed later on the observation's shapes alone)."""
     if path.suffix != ".zip" or not path.is_file():
         fail(f"--trained-agent: expected an existing .zip model file, got {str(path)!r}")
-    trained_on = run_args(path).get("env_id")
+    recorded = run_args(path)
+    mismatch = observation_format_error(path, recorded)
+    if mismatch is not None:
+        fail(f"--trained-agent: {mismatch}")
+    trained_on = recorded.get("env_id")
     if env_id is not None and isinstance(trained_on, str) and trained_on != env_id:
         fail(f"--trained-agent: {path} was trained on {trained_on}, not {env_id} (continue it with --env {trained_on})")
     try:

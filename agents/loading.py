@@ -27,7 +27,13 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from agents.algorithms import ALGOS, get_algo_class, model_file_algo
 from agents.hyperparameters import Hyperparams
-from agents.runs import model_file, read_run_file, run_file_paths, statistics_for
+from agents.runs import (
+    model_file,
+    observation_format_error,
+    read_run_file,
+    run_file_paths,
+    statistics_for,
+)
 from agents.wrappers import WRAPPERS, wrap, wrapper_order
 
 __all__ = ["ModelPolicy", "ObservationFeed", "TrainedModel", "load_model"]
@@ -225,6 +231,9 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
         raise ValueError(f"model file not found: {path}")
     path = found
     args = _read_run_file(path, "args.yml")
+    mismatch = observation_format_error(path, args)
+    if mismatch is not None:
+        raise ValueError(mismatch)
     algo = args.get("algo") if args.get("algo") in ALGOS else model_file_algo(path)
     config = next((entry for entry in _read_run_file(path, "config.yml").values() if isinstance(entry, dict)), None)
     try:

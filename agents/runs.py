@@ -293,6 +293,21 @@ def run_args(model_path: str | Path) -> dict:
     return args if isinstance(args, dict) else {}
 
 
+def observation_format_error(model_path: str | Path, args: dict) -> str | None:
+    """What is wrong with a run whose ``args.yml`` (``args``) records another observation
+    format than this maglev_gym's (:data:`maglev_gym.envs.task.OBSERVATION_FORMAT`: its model
+    would read the observation's slots or scales as another task's), or ``None``: the same
+    format, or none recorded (a run from before it was)."""
+    from maglev_gym.envs.task import OBSERVATION_FORMAT
+
+    recorded = args.get("observation_format")
+    if recorded is None or (type(recorded) is int and recorded == OBSERVATION_FORMAT):
+        return None
+    return (f"{model_path} was trained on observation format {recorded!r} (its args.yml), this maglev_gym observes in "
+            f"format {OBSERVATION_FORMAT}: its slots or scales differ, so the model would play another task; retrain it, "
+            "or play it with the maglev_gym that trained it (its training.json's code)")
+
+
 def run_config(model_path: str | Path) -> dict | None:
     """The hyperparameters in the run's ``config.yml`` (its one env entry); ``None`` without one."""
     for table in run_files(model_path, "config.yml"):

@@ -1314,3 +1314,27 @@ def test_the_runs_progress_csv_is_closed_when_the_run_ends(tmp_path, monkeypatch
         assert train.main(argv) == (1 if fails else 0)
     assert len(opened) == 1 and opened[0].file.closed
     assert closed_at_discard == ([True] if fails else [])  # closed before its folder was removed
+
+
+def test_a_model_of_another_observation_format_is_refused_where_it_is_loaded(tmp_path, capsys):
+    """A run records the observation's format in args.yml; a model of another one (an older
+    maglev_gym whose observation scaled a slot otherwise: same shape, another task) is refused
+    by load_model (and so the harness and export) and by train.py -i, naming both formats.
+    A run from before the format was recorded loads as before."""
+    from maglev_gym.envs.task import OBSERVATION_FORMAT
+
+    run = _run(tmp_path, "ppo", steps=128, params=FAST["ppo"])
+    args = run / "args.yml"
+    record = yaml.safe_load(args.read_text(encoding="utf-8"))
+    assert record["observation_format"] == OBSERVATION_FORMAT
+    load_model(run / "MagLev-v0.zip")
+    for other in (OBSERVATION_FORMAT + 1, "1", True):
+        args.write_text(yaml.safe_dump({**record, "observation_format": other}), encoding="utf-8")
+        with pytest.raises(ValueError, match=rf"observation format {other!r} .* format {OBSERVATION_FORMAT}: .* retrain"):
+            load_model(run / "MagLev-v0.zip")
+    with pytest.raises(SystemExit) as exited:
+        train.main(["--algo", "ppo", "-n", "64", "-i", str(run / "MagLev-v0.zip"), "-f", str(tmp_path / "more"), *COMMON])
+    assert exited.value.code == 2 and "observation format True" in capsys.readouterr().err
+    assert not (tmp_path / "more").exists()
+    args.write_text(yaml.safe_dump({k: v for k, v in record.items() if k != "observation_format"}), encoding="utf-8")
+    load_model(run / "MagLev-v0.zip")

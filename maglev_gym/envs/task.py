@@ -13,7 +13,8 @@ from .._jit import jit
 from ..sensors import curve
 from .records import DISTURBANCE_CODES
 
-__all__ = ["disturbance", "next_reference", "reward", "terminated", "integrate", "encode_duty", "observe"]
+__all__ = ["disturbance", "next_reference", "reward", "terminated", "integrate", "encode_duty", "observe",
+           "OBSERVATION_FORMAT"]
 
 FORCE = DISTURBANCE_CODES["force"]
 MASS = DISTURBANCE_CODES["mass"]
@@ -95,6 +96,14 @@ def encode_duty(w, task):
     """A duty as the observation holds it: ``2 w - 1`` in ``[-1, 1]`` (a bipolar duty is in
     ``[-1, 1]`` already: itself)."""
     return 2.0 * w - 1.0 if task.w_min == 0.0 else w
+
+
+#: The observation's format, raised with every change to what an observation holds or means (a
+#: slot added or moved, a scale, a default that sets one such as ``current_range``): a run
+#: records it (train.py's ``args.yml``) and a model of another format is refused where it is
+#: loaded (``agents.loading.load_model``, ``train.py -i``), instead of playing another task
+#: with nothing said. An observation's shape alone misses a changed scale.
+OBSERVATION_FORMAT = 1
 
 
 @jit
