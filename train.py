@@ -25,6 +25,7 @@ import contextlib
 import dataclasses
 import difflib
 import functools
+import inspect
 import json
 import shlex
 import shutil
@@ -44,6 +45,7 @@ from agents.algorithms import (
     model_file_algo,
     model_file_ent_coef,
     model_file_observation_shape,
+    model_file_steps,
 )
 from agents.cli import ArgumentParser, DefaultsHelpFormatter, integer, positive_integer
 from agents.hyperparameters import Hyperparams, load_entry
@@ -349,6 +351,9 @@ class TrainConfig:
             # each report is an evaluation after a vector step: more reports than steps repeat the same point
             fail(f"--n-evaluations: {study.n_evaluations} reports per trial need at least that many vector steps; "
                  f"-n {n_timesteps} with {n_envs} envs makes {n_timesteps // n_envs}")
+        if args.algo in OFF_POLICY and not (study is not None and study.n_trials == 0):  # n_trials 0: reports only
+            check_learning_starts(args.algo, hp, n_timesteps, n_envs,
+                                  model_file_steps(trained_agent) if trained_agent is not None else 0, study)
         args.env_kwargs = env_kwargs
         return cls(
             algo=args.algo, env_id=env_id, hyperparams=hp, entry=entry, n_timesteps=n_timesteps, n_envs=n_envs,
@@ -547,6 +552,33 @@ def check_trained_agent(path: Path, algo: str, env_id: str | None = None) -> Non
     family = {"ddpg": "td3"}
     if family.get(found, found) != family.get(algo, algo):
         fail(f"--trained-agent: {path} holds a {found} model, not {algo} (continue it with --algo {found})")
+
+
+def check_learning_starts(algo: str, hp: Hyperparams, n_timesteps: int, n_envs: int, start_steps: int,
+                          study: StudySettings | None = None) -> None:
+    """An off-policy run passes ``learning_starts``: SB3 updates the network only once the
+    model's step count (a continued model's included) exceeds it, and a run that ends before
+    saves, evaluates and ranks the network it was built with (a study's trials all score their
+    first network). With ``-optimize``, every ``learning_starts`` the search space can sample."""
+    from agents.algorithms import get_algo_class
+
+    default = inspect.signature(get_algo_class(algo).__init__).parameters["learning_starts"].default
+    first, what, smaller = hp.algo_kwargs.get("learning_starts", default), "learning_starts", "-params learning_starts:<smaller>"
+    dim = study.search_space.get("learning_starts") if study is not None else None
+    if dim is not None:  # the sampled value replaces the entry's
+        first = max(dim.extremes())
+        what = f"--search-space {study.search_space_file.name} {algo}.learning_starts up to"
+        smaller = "a search space with smaller learning_starts (--search-space FILE)"
+    # SB3 collects train_freq vector steps (n_envs transitions each) between its checks, until -n is reached
+    freq = hp.algo_kwargs.get("train_freq", 1)
+    chunk = n_envs * (freq[0] if isinstance(freq, tuple) and freq[1] == "step" else freq if isinstance(freq, int) else 1)
+    last = start_steps + -(-n_timesteps // chunk) * chunk
+    if last <= first:
+        ran = f"the model's {start_steps} steps plus -n {n_timesteps}" if start_steps else f"-n {n_timesteps}"
+        outcome = "a trial would score" if study is not None else "the run would save"
+        fail(f"{what} {first}: the run ends at step {last} ({ran}), so {algo} never updates its network (SB3 trains "
+             f"after step {first}) and {outcome} the one it was built with; give -n above "
+             f"{first - start_steps} or {smaller}")
 
 
 def check_device(device: str) -> None:

@@ -11,7 +11,7 @@ import zipfile
 from pathlib import Path
 
 __all__ = ["ALGOS", "OFF_POLICY", "get_algo_class", "model_file_action_shape", "model_file_algo",
-           "model_file_ent_coef", "model_file_observation_shape"]
+           "model_file_ent_coef", "model_file_observation_shape", "model_file_steps"]
 
 #: algorithm names accepted by train.py (lower case, as in rl-baselines3-zoo)
 ALGOS = ("a2c", "ddpg", "ppo", "sac", "td3", "tqc")
@@ -121,3 +121,9 @@ def model_file_ent_coef(path: str | Path) -> str | float | None:
     (learnt) or a number (fixed), PPO's and A2C's a number; None for a file without one (TD3, DDPG)."""
     value = _model_data(Path(path)).get("ent_coef")
     return value if isinstance(value, (str, int, float)) and not isinstance(value, bool) else None
+
+
+def model_file_steps(path: str | Path) -> int:
+    """The steps a saved model has trained (SB3's ``num_timesteps``; 0 for a file without it)."""
+    value = _model_data(Path(path)).get("num_timesteps")
+    return int(value) if isinstance(value, int) and not isinstance(value, bool) else 0

@@ -230,7 +230,8 @@ def load_search_space(algo: str, file: str | Path | None = None) -> dict[str, Di
         raise ValueError(f"--search-space: {exc}") from None
     if not isinstance(table, dict) or algo not in table:
         entries = ", ".join(map(str, table)) if isinstance(table, dict) and table else "none"
-        raise ValueError(f"--search-space: no search space for {algo!r} in {path} (entries: {entries})")
+        raise ValueError(f"--search-space: no search space for {algo!r} in {path} (entries: {entries}); "
+                         f"give --search-space FILE, a file with an entry for {algo!r} (docs/tuning.md)")
     entry = table[algo]
     if not isinstance(entry, dict) or not entry:
         raise ValueError(f"--search-space: the {algo!r} entry of {path} is not a mapping of hyperparameters")

@@ -185,6 +185,23 @@ def test_bad_options_are_one_line_before_anything_runs(tmp_path, space, capsys, 
     assert list(tmp_path.iterdir()) == []  # no run folder, no storage file (the journal's none.log either)
 
 
+def test_a_search_space_whose_learning_starts_outlasts_the_budget_is_refused(tmp_path, capsys, monkeypatch):
+    """A trial that never passes its learning_starts scores the network as built (SB3 never
+    updates it): the shipped SAC space's 2000 with -n 1000 is refused by name, before any storage."""
+    def no_env(*args, **kwargs):
+        raise AssertionError("an env was made before the checks finished")
+
+    monkeypatch.setattr(train, "make_train_env", no_env)
+    with pytest.raises(SystemExit) as exit_info:
+        train.main(["--algo", "sac", "-optimize", "-n", "1000", "--n-envs", "4", "--n-trials", "1",
+                    "-f", str(tmp_path / "logs"), "--no-progress", "-v", "0"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert ("--search-space search_spaces.yml sac.learning_starts up to 2000: the run ends at step 1000 (-n 1000), "
+            "so sac never updates its network (SB3 trains after step 2000) and a trial would score") in err, err
+    assert len(err.splitlines()) == 1 and list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize(("text", "message"), [
     ("ppo:\n  gamma: {type: float, low: 0.9, high: 2.0}\n", "ppo.gamma = 2.0: gamma: expected a number in [0, 1]"),
     ("ppo:\n  n_stepz: {type: categorical, choices: [8, 16]}\n", "unknown ppo hyperparameters: 'n_stepz'"),
@@ -193,6 +210,8 @@ def test_bad_options_are_one_line_before_anything_runs(tmp_path, space, capsys, 
     ("ppo:\n  n_timesteps: {type: int, low: 10, high: 20}\n", "n_timesteps cannot be sampled"),
     ("ppo:\n  gamma: {type: normal}\n", "gamma.type: expected one of ['float', 'int', 'categorical']"),
     ("sac:\n  gamma: {type: float, low: 0.9, high: 0.99}\n", "no search space for 'ppo'"),
+    # the shipped file has ppo and sac alone: the refusal says how to tune the others
+    ("sac:\n  gamma: {type: float, low: 0.9, high: 0.99}\n", "(entries: sac); give --search-space FILE, a file with an entry for 'ppo'"),
     # quoted bounds were read as numbers (a CLI user's pass, fourteenth session); 1e-5 stays one
     ("ppo:\n  gamma: {type: float, low: \"0.9\", high: 0.99}\n", "ppo.gamma.low: expected a finite number, got '0.9'"),
     ("ppo:\n  n_epochs: {type: int, low: \"1\", high: 5}\n", "ppo.n_epochs.low: expected an integer, got '1'"),

@@ -178,6 +178,35 @@ def test_a_continued_replay_buffer_and_entropy_coefficient_are_the_models(tmp_pa
     assert train.main([*base, "ent_coef:0.2", "-f", str(tmp_path / "c"), "--trained-agent", str(fixed / "MagLev-v0.zip")]) == 0
 
 
+@pytest.mark.parametrize("algo, first", [("td3", 5000), ("ddpg", 5000), ("tqc", 5000), ("sac", 1000)])
+def test_an_off_policy_run_that_ends_before_learning_starts_is_refused(tmp_path, capsys, monkeypatch, algo, first):
+    """SB3 updates an off-policy network only once the model's steps pass learning_starts: the
+    shipped td3, ddpg and tqc entries' 5000 with -n 2000 saved, evaluated and ranked the network
+    as built (td3 and ddpg the same one), without a word; refused by name before an env exists."""
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", algo, "-n", "1000"])  # the shipped entry, 4 envs
+    assert (f"learning_starts {first}: the run ends at step 1000 (-n 1000), so {algo} never updates its network "
+            f"(SB3 trains after step {first})") in err
+    assert f"give -n above {first} or -params learning_starts:<smaller>" in err
+
+
+def test_learning_starts_counts_a_continued_models_steps_and_whole_vector_steps(tmp_path, capsys, monkeypatch):
+    """A continued model's steps count towards learning_starts (SB3 goes on from them); SB3 takes
+    whole rounds of train_freq vector steps, so -n 1001 on 4 envs ends at step 1004."""
+    first = _run(tmp_path / "a", "td3", steps=300)
+    argv = ["--algo", "td3", "-n", "200", *COMMON, *ENV_KW, "-params", *FAST["td3"], "learning_starts:1000",
+            "policy_kwargs:dict(net_arch=[16])", "--trained-agent", str(first / "MagLev-v0.zip")]
+    err = _refused(tmp_path, capsys, monkeypatch, argv)
+    assert "learning_starts 1000: the run ends at step 500 (the model's 300 steps plus -n 200)" in err
+    assert "give -n above 700" in err
+    hp = Hyperparams.from_entry("td3", {"learning_starts": 1000})
+    train.check_learning_starts("td3", hp, 1001, 4, 0)  # ends at 1004: one update
+    with pytest.raises(SystemExit):
+        train.check_learning_starts("td3", hp, 1000, 4, 0)
+    with pytest.raises(SystemExit):  # train_freq 2 on 4 envs: rounds of 8 steps, so -n 993 ends at step 1000
+        train.check_learning_starts("td3", hp.replace(algo_kwargs={"learning_starts": 1000, "train_freq": 2}), 993, 4, 0)
+    train.check_learning_starts("td3", hp.replace(algo_kwargs={"learning_starts": 1000, "train_freq": 2}), 1001, 4, 0)
+
+
 def test_a_continued_run_records_the_network_it_continued(tmp_path, capsys):
     """-i keeps the saved network (policy_kwargs are not applied, which it says only when they
     differ): config.yml records the model's policy_kwargs, not the ignored ones, so that re-used

@@ -61,6 +61,7 @@ __all__ = [
     "EFFECT_BITS",
     "EFFECT_FIELDS",
     "ALPHA_COPPER",
+    "MLS_RIG_EFFECTS",
     "T_REF",
     "STEEL_DENSITY",
     "EffectParams",
