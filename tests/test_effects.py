@@ -398,6 +398,35 @@ def test_the_physics_api_steps_a_thermal_envs_states_at_the_envs_substeps() -> N
         np.testing.assert_array_equal(x, [env.plant_state[k] for k in names])
 
 
+def test_a_long_episode_keeps_the_sub_steps_of_the_winding_it_warms() -> None:
+    """The env chooses its sub-steps for the hottest winding an episode can reach, not only its
+    start: a coil warming past its start's 25 C band over a long episode keeps ``|lambda h|``
+    within the bound, and ``physics.rk4_step`` takes ``env.substeps`` at the warm state. At 20 ms
+    the env took 5 (the coil at 25 C) and the API refused them once the held coil passed 25 C
+    (6 needed at its 50 C band)."""
+    env = MagLevVectorEnv(1, randomize=False, obs_mode="state", episode_seconds=30.0, control_period=0.02,
+                          sensor={"ideal": True}, drive={"ideal": True},
+                          effects={"thermal": {"heat_capacity": 2.0}})  # tau_th about 12 s
+    obs, _ = env.reset(seed=0)
+    r = float(env.params.z_nominal)
+    eq = physics.equilibrium(env.params, gap=r)
+    from agents.lqr import design
+
+    K = design(env.params, r, env.dt).K[0, :3]
+    names = physics.state_names(env.params, env.effects.plant)
+    for _ in range(750):  # 15 s: the winding near its steady state, 41.7 C
+        d = env.decode_obs(obs)
+        w = float(np.clip(eq.duty - K @ (np.array([d["gap"][0], d["velocity"][0], d["current"][0]]) - eq.x), 0.0, 1.0))
+        x = np.array([env.plant_state[k][0] for k in names])
+        obs, _, term, _, info = env.step(np.array([[w]]))
+        assert not term[0]
+    assert x[-1] > 35.0
+    assert physics.substeps_for(env.params, env.dt, ["thermal"], physics.dynamics.temperature_band(x[-1])) <= env.substeps
+    x1 = physics.rk4_step(env.params, x, env.params.coil_voltage(info["duty"][0]), env.dt, env.substeps,
+                          effects=env.effects.plant)
+    np.testing.assert_array_equal(x1, [env.plant_state[k][0] for k in names])
+
+
 def test_hafners_bipolar_drive_spans_both_polarities() -> None:
     env = MagLevEnv(preset="hafner", drive={"bipolar": True, "pwm_bits": None}, randomize=False)
     assert env.action_space.low[0] == -1.0 and env.action_space.high[0] == 1.0

@@ -439,10 +439,39 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     _check_holdable(p, plants, cfg, spec, hottest)
     full = bool(spec.plant) or two_coil
     effects = spec.plant if full else None
-    # at the top of the hottest start's band, where physics.rk4_step checks sub-steps: a coil
-    # warming inside it keeps |lambda h| within the bounds, and the API takes env.substeps
-    temperature = physics.dynamics.temperature_band(hottest) if full and hottest is not None else None
+    # at the top of the band of the hottest winding an episode reaches (from its hottest start),
+    # where physics.rk4_step checks sub-steps: the coil warming over a long episode keeps
+    # |lambda h| within the bounds, and the API takes env.substeps at every state the env reaches
+    temperature = None
+    if full and hottest is not None:
+        reached = _hottest_winding(plants.records(plants.batch_size or 1, spec.plant), hottest,
+                                  cfg.episode_steps * dt)
+        temperature = physics.dynamics.temperature_band(min(reached, TEMPERATURE_RANGE[1]))
     return dataclasses.replace(cfg, substeps=physics.check_substeps(plants, dt, cfg.substeps, effects, temperature))
+
+
+def _hottest_winding(plants: np.ndarray, start: float, seconds: float) -> float:
+    """The hottest winding temperature [C] an episode of ``seconds`` can reach from the hottest
+    start ``start`` [C], over the plant records ``plants`` (``thermal``'s ``C_th dT/dt = H -
+    (T - T_amb) / R_th``). The driven windings' heat is at most what the drive's largest voltage
+    drives through them, ``H <= S / k(T)`` with ``S = sum u_max^2 / R_20`` and ``k(T) = 1 +
+    alpha (T - 20 C)``; so the winding stays below its steady state at that heat, ``(T - T_amb)
+    k(T) = R_th S``, or its start, and warms by at most ``S / (C_th k)`` per second, ``k`` at the
+    coolest it can be (the start or the ambient temperature)."""
+    alpha, t_ref = physics.effects.ALPHA_COPPER, physics.effects.T_REF
+    u_max = np.maximum(np.abs(physics.params.drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"], 1.0)),
+                       np.abs(physics.params.drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"],
+                                                           physics.params.lowest_duty(plants["bipolar"]))))
+    R = physics.model.resistances_at(plants, np.full(plants.shape[0], t_ref))  # at 20 C: R_20 of each winding
+    second = np.divide(1.0, R[:, 1], out=np.zeros(plants.shape[0]), where=plants["driven2"])  # the eddy loop's is not the winding's
+    heat = u_max**2 * (1.0 / R[:, 0] + second)
+    # the steady state: alpha y^2 + (1 - alpha a) y - (a + R_th S) = 0 in y = T - 20 C, a = T_amb - 20 C
+    a = plants["T_amb"] - t_ref
+    b = 1.0 - alpha * a
+    steady = t_ref + 2.0 * (a + plants["R_th"] * heat) / (b + np.sqrt(b * b + 4.0 * alpha * (a + plants["R_th"] * heat)))
+    k_low = 1.0 + alpha * (np.minimum(start, plants["T_amb"]) - t_ref)
+    warmed = start + seconds * heat / (plants["C_th"] * k_low)
+    return float(np.max(np.minimum(warmed, np.maximum(start, steady))))
 
 
 def _with_file_defaults(kwargs: dict[str, Any]) -> dict[str, Any]:

@@ -528,8 +528,9 @@ TEMPERATURE_BAND = 25.0
 def temperature_band(T: float) -> float:
     """The top [C] of the :data:`TEMPERATURE_BAND` band holding ``T``: the temperature at which
     :func:`rk4_step` checks a warm winding's sub-steps (so its rates are computed once per band,
-    not at every step of a warming coil) and at which an env with ``thermal`` chooses them, so
-    the API takes the env's ``substeps`` at every state of its band the env reaches."""
+    not at every step of a warming coil) and at which an env with ``thermal`` chooses them (the
+    band of the hottest winding its episodes can reach), so the API takes the env's
+    ``substeps`` at every state the env reaches."""
     return TEMPERATURE_BAND * math.ceil(T / TEMPERATURE_BAND)
 
 

@@ -183,8 +183,8 @@ def effect_books(params: PlantParams, x0: Any, u: Any, dt: float, *, effects: An
     _check_ranges(np.repeat(plants[:1], U.shape[0]), np.full(U.shape[0], X[0, 0]), U)  # every period's voltage
     U2 = np.zeros((U.shape[0], 2))
     U2[:, : U.shape[1]] = U
-    # chosen at the top of the start temperature's band, as rk4_step and an env choose them, so
-    # that the books follow the trajectory those give
+    # chosen (or checked) at the top of the start temperature's band, as rk4_step checks them, so
+    # that the books follow the trajectory rk4_step gives (an env's substeps pass at every state it reaches)
     steps = check_substeps(params, dt, substeps, names, temperature_band(X[0, 4]) if "thermal" in names else None)
     states, acc = model.energy_books_at(plants[0], X[0], U2, float(force), float(dt), steps)
     stored = model.stored_energies_at(plants[0], states)
