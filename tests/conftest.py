@@ -80,6 +80,27 @@ def pytest_configure(config: pytest.Config) -> None:
               file=sys.stderr, flush=True)
 
 
+@pytest.fixture
+def captured_figures(monkeypatch: pytest.MonkeyPatch):
+    """``captured_figures(module)``: a list that fills with the figures ``module``'s writers make
+    through its ``file_figure`` (``maglev_gym.outputs``' own or an import of it), for a test to
+    read their labels and legends after the files are written."""
+
+    def capture(module: object, attribute: str = "file_figure") -> list:
+        make = getattr(module, attribute)
+        figures = []
+
+        def file_figure(*args, **kwargs):
+            fig, axes = make(*args, **kwargs)
+            figures.append(fig)
+            return fig, axes
+
+        monkeypatch.setattr(module, attribute, file_figure)
+        return figures
+
+    return capture
+
+
 @pytest.fixture(autouse=True)
 def _isolated_process_state(monkeypatch: pytest.MonkeyPatch):
     """Each test starts at the repository root (the tests name ``data/...`` relative to it, so

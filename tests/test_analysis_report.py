@@ -435,19 +435,10 @@ def test_the_bipolar_refusal_names_the_one_way_drive_the_plant_has():
         physics.preset("textbook").replace(unipolar=True).with_bipolar_drive("--bipolar")
 
 
-def test_the_step_plot_says_what_its_dotted_lines_mark(tmp_path, monkeypatch):
+def test_the_step_plot_says_what_its_dotted_lines_mark(tmp_path, captured_figures):
     """The dotted lines labelled "1 %" and "10 %" are where linear and nonlinear gaps part:
     the legend says so (the plot alone left a reader to guess)."""
-    from maglev_gym import outputs
-
-    figures = []
-
-    def capture(*args, **kwargs):
-        fig, axes = outputs.file_figure(*args, **kwargs)
-        figures.append(fig)
-        return fig, axes
-
-    monkeypatch.setattr(analysis, "file_figure", capture)
+    figures = captured_figures(analysis)
     p = physics.preset("textbook")
     a = analysis.analyse(p, physics.equilibrium(p, voltage=7.0), step=0.01)
     analysis.write_outputs(a, tmp_path / "run")

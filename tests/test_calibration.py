@@ -1488,22 +1488,8 @@ def test_a_binary_or_damaged_file_is_named_not_a_traceback(tmp_path: Path) -> No
 
 
 # ------------------------------------------------------------------------------ the plots
-def _captured_figures(monkeypatch: pytest.MonkeyPatch, module: object, attribute: str) -> list:
-    """The figures ``module``'s writers make through ``attribute`` (their ``file_figure``)."""
-    make = getattr(module, attribute)
-    figures = []
-
-    def capture(*args, **kwargs):
-        fig, axes = make(*args, **kwargs)
-        figures.append(fig)
-        return fig, axes
-
-    monkeypatch.setattr(module, attribute, capture)
-    return figures
-
-
 def test_the_current_plot_keeps_its_legends_off_the_recording(synthetic: dict, tmp_path: Path,
-                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+                                                              captured_figures) -> None:
     """The current and gap panels' legends lie beside their axes: inside, the UAQ sine
     recording's saturated current and far gaps ran under them."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -1511,7 +1497,7 @@ def test_the_current_plot_keeps_its_legends_off_the_recording(synthetic: dict, t
     from maglev_gym import outputs
     from maglev_gym.calibration.report import write_report
 
-    figures = _captured_figures(monkeypatch, outputs, "file_figure")
+    figures = captured_figures(outputs)
     write_report(synthetic["result"], None, tmp_path / "report")
     current = next(f for f in figures if f.axes[0].get_ylabel() == "coil current [A]")
     renderer = FigureCanvasAgg(current).get_renderer()
@@ -1523,12 +1509,12 @@ def test_the_current_plot_keeps_its_legends_off_the_recording(synthetic: dict, t
 
 
 def test_the_law_plot_draws_each_curve_in_its_own_colour_and_the_tradeoff_table_names_units(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        tmp_path: Path, captured_figures) -> None:
     """The trade-off's ends were drawn in the colour cycle's first colours, the fit's blue
     among them; the trade-off table's parameter columns had no units."""
     from matplotlib.colors import to_hex
 
-    figures = _captured_figures(monkeypatch, calibration.laws, "file_figure")
+    figures = captured_figures(calibration.laws)
     data = ROOT / "data" / "inteco-mls"
     force = calibration.laws.read_table(data / "force.csv", "force")
     inductance = calibration.laws.read_table(data / "inductance.csv", "inductance")

@@ -581,20 +581,11 @@ def test_an_entry_name_with_markup_shows_as_itself(tmp_path):
     assert "![step response.png](step%20response.png)" in text
 
 
-def test_the_deviation_plot_tells_entries_apart_without_colour_and_names_its_axis(tmp_path, monkeypatch):
+def test_the_deviation_plot_tells_entries_apart_without_colour_and_names_its_axis(tmp_path, captured_figures):
     """Two entries' sweep lines differ in marker and line style as well as colour (the first
     two shared the circle: two overlaid 100 % lines read as one in grey), and the x axis reads
     as a +- width in per cent."""
-    from maglev_gym import outputs
-
-    figures = []
-
-    def capture(*args, **kwargs):
-        fig, ax = outputs.file_figure(*args, **kwargs)
-        figures.append(fig)
-        return fig, ax
-
-    monkeypatch.setattr(leaderboard, "file_figure", capture)
+    figures = captured_figures(leaderboard)
     leaderboard.plot_deviation({"lqr": [1.0, 1.0], "lqr-scheduled": [1.0, 1.0]}, tmp_path / "sweep.png",
                                deviations=(0.1, 0.2))
     (ax,) = figures[0].axes
