@@ -427,6 +427,27 @@ def test_a_long_episode_keeps_the_sub_steps_of_the_winding_it_warms() -> None:
     np.testing.assert_array_equal(x1, [env.plant_state[k][0] for k in names])
 
 
+def test_a_cold_winding_in_a_warm_room_keeps_the_sub_steps_of_the_temperature_the_air_warms_it_to() -> None:
+    """A winding starting below the ambient temperature is warmed by the air as well as by its
+    heat: without any current (the least an episode warms it) it follows ``T_amb + (T_start -
+    T_amb) exp(-t / tau_th)``, to 64 C after 120 s from -100 C in a 150 C room here. The env's
+    sub-steps hold there and ``physics.rk4_step`` takes them; counted with the heat alone, the
+    env took 6 at 10 ms where that winding needs 7, and the API refused them."""
+    ep = physics.preset("textbook").effect_params
+    thermal = {"heat_capacity": 0.1 * ep.heat_capacity, "start_temperature": -100.0, "ambient_temperature": 150.0}
+    env = MagLevVectorEnv(1, preset="textbook", randomize=False, episode_seconds=120.0, control_period=0.01,
+                          effects={"thermal": thermal})
+    env.reset(seed=0)
+    tau = thermal["heat_capacity"] * ep.thermal_resistance
+    reached = 150.0 - 250.0 * np.exp(-120.0 / tau)
+    assert reached > 60.0
+    assert physics.substeps_for(env.params, env.dt, ["thermal"], physics.dynamics.temperature_band(reached)) <= env.substeps
+    names = physics.state_names(env.params, env.effects.plant)
+    x = np.array([env.plant_state[k][0] for k in names])
+    x[-1] = reached
+    assert np.isfinite(physics.rk4_step(env.params, x, 0.0, env.dt, env.substeps, effects=env.effects.plant)).all()
+
+
 def test_hafners_bipolar_drive_spans_both_polarities() -> None:
     env = MagLevEnv(preset="hafner", drive={"bipolar": True, "pwm_bits": None}, randomize=False)
     assert env.action_space.low[0] == -1.0 and env.action_space.high[0] == 1.0

@@ -456,8 +456,9 @@ def _hottest_winding(plants: np.ndarray, start: float, seconds: float) -> float:
     (T - T_amb) / R_th``). The driven windings' heat is at most what the drive's largest voltage
     drives through them, ``H <= S / k(T)`` with ``S = sum u_max^2 / R_20`` and ``k(T) = 1 +
     alpha (T - 20 C)``; so the winding stays below its steady state at that heat, ``(T - T_amb)
-    k(T) = R_th S``, or its start, and warms by at most ``S / (C_th k)`` per second, ``k`` at the
-    coolest it can be (the start or the ambient temperature)."""
+    k(T) = R_th S``, or its start, and warms by at most ``(S / k + (T_amb - T_start) / R_th) /
+    C_th`` per second, ``k`` at the coolest it can be (the start or the ambient temperature) and
+    the air's share only for a winding starting below it (a cold coil in a warm room)."""
     alpha, t_ref = physics.effects.ALPHA_COPPER, physics.effects.T_REF
     u_max = np.maximum(np.abs(physics.params.drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"], 1.0)),
                        np.abs(physics.params.drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"],
@@ -470,7 +471,7 @@ def _hottest_winding(plants: np.ndarray, start: float, seconds: float) -> float:
     b = 1.0 - alpha * a
     steady = t_ref + 2.0 * (a + plants["R_th"] * heat) / (b + np.sqrt(b * b + 4.0 * alpha * (a + plants["R_th"] * heat)))
     k_low = 1.0 + alpha * (np.minimum(start, plants["T_amb"]) - t_ref)
-    warmed = start + seconds * heat / (plants["C_th"] * k_low)
+    warmed = start + seconds * (heat / k_low + np.maximum(plants["T_amb"] - start, 0.0) / plants["R_th"]) / plants["C_th"]
     return float(np.max(np.minimum(warmed, np.maximum(start, steady))))
 
 

@@ -138,7 +138,8 @@ class MagLevEnv(MagLevCore, gym.Env):
     (:func:`maglev_gym.physics.substeps_for`; with ``thermal``, the winding at the top of the
     25 C band, where ``physics.rk4_step`` checks them, of the hottest temperature an episode
     can reach from its hottest start: the steady state of the heat the drive's full duty drives,
-    or the start plus that heat over the episode's length, whichever is less; at most 300 C): RK4's local error is then ``~|lambda h|^5 / 120
+    or the start plus that heat (and, below the ambient temperature, the air's) over the
+    episode's length, whichever is less; at most 300 C): RK4's local error is then ``~|lambda h|^5 / 120
     < 3e-6`` per step, far inside its stability region, for any control period; and ``<= 2``
     (stable) for a full-duty transient's (:func:`maglev_gym.physics.dynamics.transient_rate`),
     which sets them only for a drive far stronger than the hold needs. At 2 ms every
