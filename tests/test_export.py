@@ -722,12 +722,13 @@ def test_the_c_holds_its_contract_under_strict_warnings_and_sanitizers(tmp_path,
     (tmp_path / "harness.c").write_text(_CONTRACT_HARNESS, encoding="utf-8")
     sanitize = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
     (tmp_path / "probe.c").write_text("int main(void) { return 0; }\n", encoding="utf-8")
-    if subprocess.run([cc, *sanitize, "-o", str(tmp_path / "probe"), str(tmp_path / "probe.c")], capture_output=True).returncode != 0:
-        sanitize = []  # no sanitizer runtime: the contract is still checked
+    asan = {**os.environ, "ASAN_OPTIONS": "detect_leaks=0"}
+    probe = subprocess.run([cc, *sanitize, "-o", str(tmp_path / "probe"), str(tmp_path / "probe.c")], capture_output=True)
+    if probe.returncode != 0 or subprocess.run([str(tmp_path / "probe")], capture_output=True, env=asan).returncode != 0:
+        sanitize = []  # no sanitizer runtime, or one this machine cannot run (a kernel ASan's shadow memory refuses): the contract is still checked
     exe = tmp_path / "harness"
     done = subprocess.run([cc, *strict, "-O1", "-g", *sanitize, "-I", str(tmp_path / "c"), "-o", str(exe), str(tmp_path / "harness.c"),
                            str(tmp_path / "c" / "maglev_policy.c"), "-lm"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    ran = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300,
-                         env={**os.environ, "ASAN_OPTIONS": "detect_leaks=0"})
+    ran = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300, env=asan)
     assert ran.returncode == 0 and ran.stdout.strip().endswith("0 failures"), ran.stdout + ran.stderr
