@@ -118,3 +118,11 @@ def test_the_power_stage_jacobians_cross_inputs_go_through_the_other_windings_kn
     fd = np.stack([(physics.derivatives(p, x, u + h * e, effects=effects) - physics.derivatives(p, x, u - h * e, effects=effects))
                    / (2 * h) for e in np.eye(2)], axis=1)
     np.testing.assert_allclose(B, fd, rtol=1e-7, atol=1e-7 * np.abs(fd).max())
+
+
+def test_a_preset_file_for_the_two_coil_plant_says_files_are_one_coil_plants():
+    """A user's rig.yaml given to MagLevTwoCoil-v0 was 'unknown two-coil preset', as a typo."""
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match=r"unknown two-coil preset .*rig\.yaml.*a preset file describes a one-coil plant"):
+        gym.make("MagLevTwoCoil-v0", preset="data/uaq-levitador/rig.yaml")

@@ -81,4 +81,7 @@ def two_coil_preset(name: str = "mls") -> PlantParams:
     try:
         return TWO_COIL_PRESETS[name]
     except KeyError:
-        raise ValueError(f"unknown two-coil preset {name!r}; valid: {two_coil_preset_names()}") from None
+        from .preset_file import is_preset_path
+
+        note = " (a preset file describes a one-coil plant: the two-coil plant has built-in presets only)" if is_preset_path(name) else ""
+        raise ValueError(f"unknown two-coil preset {name!r}{note}; valid: {two_coil_preset_names()}") from None
