@@ -445,6 +445,27 @@ def test_scenarios_check_their_gaps_and_their_preset():
     assert "released 2.5-5 mm off" in default_suite("khalil")[0].description
 
 
+@pytest.mark.parametrize(("env_kwargs", "references", "exc", "match"), [
+    ({"effects": ["thermall"]}, None, ValueError, "scenario 'bad': unknown effect 'thermall'"),
+    ({"randomize": "no"}, None, TypeError, "scenario 'bad': randomize must be a bool.*'no'"),
+    ({"randomise": False}, None, TypeError, r"scenario 'bad': unknown MagLev-v0 keyword argument\(s\) \['randomise'\]"),
+    ({"randomize": False}, (0.006, 0.05), ValueError, r"scenario 'bad': reset option reference .* must lie in \(0, z_max=0.02\)"),
+])
+def test_a_suite_refuses_a_bad_scenario_before_any_episode_runs(env_kwargs, references, exc, match):
+    """The env checked a scenario's keyword arguments and references when its turn came: the
+    scenarios before it had run, and the message named no scenario."""
+    calls = []
+
+    def duty(obs):
+        calls.append(obs.shape[0])
+        return np.full((obs.shape[0], 1), 0.5)
+
+    good = Scenario("good", 1, 0, {"randomize": False, "episode_seconds": 0.1})
+    with pytest.raises(exc, match=match):
+        run_suite(duty, [good, Scenario("bad", 2, 0, env_kwargs, references)])
+    assert calls == []
+
+
 def test_a_preset_file_spelt_otherwise_is_the_scenarios_preset(monkeypatch):
     """The preset override compared the strings: a suite built for ``data/.../rig.yaml`` was
     refused as 'built for another preset' when run with the same file as ``./data/...`` or by

@@ -152,11 +152,9 @@ def run_scenario(
     if isinstance(policy_or_factory, (str, Path)):
         policy_or_factory = resolve(policy_or_factory)
     entry = policy_or_factory if isinstance(policy_or_factory, PolicyEntry) else None
-    env = make_env(scenario, preset, env_overrides, entry.env_kwargs if entry else None,
-                   f"policy {entry.name!r}" if entry else "the policy")
+    env, obs, reset_info = _reset_env(scenario, preset, env_overrides, entry)
     try:
         n = scenario.episodes
-        obs, reset_info = env.reset(seed=scenario.seed, options=scenario.reset_options(env.params) or None)
         # a module:factory entry's factory is the user's code: what it raises is the entry's
         # error, said as such (a bare KeyError on the board named neither the factory nor the entry)
         user_factory = entry is not None and entry.kind == "callable"
@@ -225,6 +223,26 @@ def run_scenario(
     finally:
         env.close()
     return ScenarioResult(scenario.name, summary, per, tr, time.perf_counter() - t0)
+
+
+def _reset_env(scenario: Scenario, preset: str | None, env_overrides: dict | None,
+               entry: PolicyEntry | None) -> tuple[Any, np.ndarray, dict]:
+    """The scenario's env (:func:`make_env`) reset with its seed and options: ``(env, obs,
+    reset_info)``. What the env refuses (its keyword arguments, a reference outside the travel)
+    is raised naming the scenario."""
+    env = None
+    try:
+        env = make_env(scenario, preset, env_overrides, entry.env_kwargs if entry else None,
+                       f"policy {entry.name!r}" if entry else "the policy")
+        obs, reset_info = env.reset(seed=scenario.seed, options=scenario.reset_options(env.params) or None)
+    except (TypeError, ValueError) as exc:
+        if env is not None:
+            env.close()
+        label = f"scenario {scenario.name!r}"
+        if str(exc).startswith(label) or type(exc) not in (TypeError, ValueError):  # named already, or a subclass's own
+            raise
+        raise type(exc)(f"{label}: {exc}") from exc
+    return env, obs, reset_info
 
 
 def _check_run_args(factory: Any, env_overrides: Any) -> None:
@@ -304,14 +322,21 @@ def run_suite(
     env_overrides: dict | None = None,
     progress: bool | Callable[[Scenario], Any] = False,
 ) -> dict[str, ScenarioResult]:
-    """:func:`run_scenario` on every scenario, in order; ``{name: result}``. ``progress``:
-    a progress bar (True), or a function called with each scenario once it has run."""
+    """:func:`run_scenario` on every scenario, in order; ``{name: result}``. Every scenario's
+    env is built and reset first, so what one of them refuses is raised, naming it, before any
+    episode runs. ``progress``: a progress bar (True), or a function called with each scenario
+    once it has run."""
     scenarios = _check_scenarios(scenarios)
     _check_run_args(factory, env_overrides)
     if not callable(progress):
         check_bool("progress", progress)
     if isinstance(policy_or_factory, (str, Path)):
         policy_or_factory = resolve(policy_or_factory)
+    # every scenario's env built and reset before any episode runs: a bad one late in the suite
+    # (an unknown effect, a reference outside the travel) fails before the others have run
+    entry = policy_or_factory if isinstance(policy_or_factory, PolicyEntry) else None
+    for s in scenarios:
+        _reset_env(s, preset, env_overrides, entry)[0].close()
     bar = None
     if progress is True:
         from tqdm.auto import tqdm
