@@ -583,3 +583,26 @@ def test_every_kind_of_entry_pickles_for_a_worker_process():
     model = sb3_entry("no-such-run/best_model.zip")
     model.factory._model = object()  # as after its first build
     assert pickle.loads(pickle.dumps(model)).factory._model is None
+
+
+def test_a_scenario_without_bands_judges_by_its_plants_travel(monkeypatch):
+    """A Scenario of one's own judged every preset by mls's 0.5 mm success band (its fixed
+    default): on khalil's 100 mm travel five times stricter than the built-in suites. Left
+    None, the bands are success_bands of the plant the scenario runs; given, they are kept."""
+    import agents.evaluation.harness as harness
+    from agents.evaluation.scenarios import success_bands
+
+    used = []
+    metrics = harness.episode_metrics
+
+    def spy(tr, **bands):
+        used.append(bands)
+        return metrics(tr, **bands)
+
+    monkeypatch.setattr(harness, "episode_metrics", spy)
+    for preset in ("khalil", "mls"):
+        run_scenario("lqr", Scenario("mine", 2, 0, {"preset": preset, "randomize": False, "episode_seconds": 0.1}))
+        assert used[-1] == success_bands(float(physics.preset(preset).z_max))
+    run_scenario("lqr", Scenario("mine", 2, 0, {"preset": "khalil", "randomize": False, "episode_seconds": 0.1},
+                                 success_band=1e-3))
+    assert used[-1] == {"success_band": 1e-3, "abs_band": success_bands(0.1)["abs_band"]}

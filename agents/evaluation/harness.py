@@ -32,7 +32,7 @@ from maglev_gym.physics.preset_file import same_preset
 
 from .metrics import Trajectories, episode_metrics, rms_cap_mm, summarize
 from .policies import PolicyEntry, resolve
-from .scenarios import Scenario
+from .scenarios import Scenario, success_bands
 
 __all__ = ["ScenarioResult", "run_scenario", "run_suite", "make_env", "env_kwargs_for", "PolicyError"]
 
@@ -218,7 +218,9 @@ def run_scenario(
             power=rec["power"],
             duty2=rec.get("duty2"),
         )
-        per = episode_metrics(tr, success_band=scenario.success_band, abs_band=scenario.abs_band)
+        bands = success_bands(float(env.params.z_max))  # a band left None follows the plant's travel
+        per = episode_metrics(tr, success_band=bands["success_band"] if scenario.success_band is None else scenario.success_band,
+                              abs_band=bands["abs_band"] if scenario.abs_band is None else scenario.abs_band)
         summary = {**summarize(per), "rms_cap_mm": rms_cap_mm(float(env.params.z_max))}
     finally:
         env.close()

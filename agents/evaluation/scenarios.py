@@ -90,8 +90,9 @@ class Scenario:
         env_kwargs: keyword arguments of ``MagLevVectorEnv`` (besides ``num_envs``).
         references: ``(episodes,)`` fixed reference gaps [m], or ``None`` (the env draws them).
         initial_gaps: ``(episodes,)`` start gaps [m] (at rest, equilibrium current), or ``None``.
-        success_band: final-error band of a success [m].
-        abs_band: absolute part of the settling band [m].
+        success_band: final-error band of a success [m]; ``None``: :func:`success_bands` of the
+            travel of the plant the scenario runs (0.5 mm on mls), as the built-in suites'.
+        abs_band: absolute part of the settling band [m]; ``None``: :func:`success_bands`' (0.1 mm on mls).
         description: one line for the leaderboard.
         env_id: the env it runs (``"MagLev-v0"`` or ``"MagLevTwoCoil-v0"``).
     """
@@ -102,8 +103,8 @@ class Scenario:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     references: tuple[float, ...] | None = None
     initial_gaps: tuple[float, ...] | None = None
-    success_band: float = 5e-4
-    abs_band: float = 1e-4
+    success_band: float | None = None
+    abs_band: float | None = None
     description: str = ""
     env_id: str = "MagLev-v0"
 
@@ -118,10 +119,11 @@ class Scenario:
         object.__setattr__(self, "seed", check_int(f"{label} seed", self.seed, lo=0))
         if not isinstance(self.env_kwargs, dict):
             raise TypeError(f"{label} env_kwargs must be a dict of env keyword arguments, got {self.env_kwargs!r}")
-        object.__setattr__(self, "success_band",
-                           check_number(f"{label} success_band", self.success_band, lo=0.0, lo_open=True))
-        # a zero abs_band is a pure relative settling band, which is well defined
-        object.__setattr__(self, "abs_band", check_number(f"{label} abs_band", self.abs_band, lo=0.0))
+        if self.success_band is not None:
+            object.__setattr__(self, "success_band",
+                               check_number(f"{label} success_band", self.success_band, lo=0.0, lo_open=True))
+        if self.abs_band is not None:  # a zero abs_band is a pure relative settling band, which is well defined
+            object.__setattr__(self, "abs_band", check_number(f"{label} abs_band", self.abs_band, lo=0.0))
         try:
             check_choice("env_id", self.env_id, ENV_IDS)
         except ValueError as exc:  # the message's own "unknown env_id" first, then which scenario
