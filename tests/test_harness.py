@@ -606,3 +606,8 @@ def test_a_scenario_without_bands_judges_by_its_plants_travel(monkeypatch):
     run_scenario("lqr", Scenario("mine", 2, 0, {"preset": "khalil", "randomize": False, "episode_seconds": 0.1},
                                  success_band=1e-3))
     assert used[-1] == {"success_band": 1e-3, "abs_band": success_bands(0.1)["abs_band"]}
+
+
+def test_a_scenario_description_is_text():
+    with pytest.raises(TypeError, match=r"scenario 'mine': description must be a str .* got 3"):
+        Scenario("mine", 2, 0, description=3)

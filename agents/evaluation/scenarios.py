@@ -117,6 +117,8 @@ class Scenario:
         # frozen: the checked values (plain int and float) are set through object.__setattr__
         object.__setattr__(self, "episodes", check_int(f"{label} episodes", self.episodes, lo=1))
         object.__setattr__(self, "seed", check_int(f"{label} seed", self.seed, lo=0))
+        if not isinstance(self.description, str):  # the leaderboard prints it as a line of text
+            raise TypeError(f"{label} description must be a str (one line for the leaderboard), got {self.description!r}")
         if not isinstance(self.env_kwargs, dict):
             raise TypeError(f"{label} env_kwargs must be a dict of env keyword arguments, got {self.env_kwargs!r}")
         if self.success_band is not None:
