@@ -214,8 +214,10 @@ def load_model(model_path: str | Path, vecnormalize_path: str | Path | None = No
     :func:`agents.wrappers.wrapper_order`). ``vecnormalize_path`` defaults to the statistics saved
     with the model (:func:`agents.runs.statistics_for`); a bare model found next to statistics
     is normalised with them. ``ValueError`` for a missing or unreadable file (the model, or the
-    run's ``args.yml`` or ``config.yml``), or a run trained with normalisation whose statistics
-    are gone; ``TypeError`` when ``model_path`` or ``vecnormalize_path`` is not a path or
+    run's ``args.yml`` or ``config.yml``), a run of another observation format (its ``args.yml``'s
+    ``observation_format``, :func:`agents.runs.observation_format_error`), an ``args.yml`` naming unknown wrappers or
+    a wrapper chain its ``config.yml``'s settings do not make, or a run trained with normalisation
+    whose statistics are gone; ``TypeError`` when ``model_path`` or ``vecnormalize_path`` is not a path or
     ``device`` not a str.
     """
     for name, value in (("model_path", model_path), ("vecnormalize_path", vecnormalize_path)):
