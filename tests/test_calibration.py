@@ -824,6 +824,8 @@ def test_a_log_needs_twenty_samples_and_one_lost_sample_is_a_dropout() -> None:
     [
         ({"t": "us", "gap": "um", "current": "mA"}, 1e-6, 1e-6, 1e-3),
         ({"t": "ms", "gap": "mm", "current": "A"}, 1e-3, 1e-3, 1.0),
+        ({"t": "\u00b5s", "gap": "\u00b5m", "current": "mA"}, 1e-6, 1e-6, 1e-3),  # the micro sign a header holds
+        ({"t": "\u03bcs", "gap": "\u03bcm", "current": "mA"}, 1e-6, 1e-6, 1e-3),  # the Greek mu
     ],
 )
 def test_units_scale_each_column_to_si(tmp_path: Path, units: dict, t_scale: float, gap_scale: float,

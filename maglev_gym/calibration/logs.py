@@ -66,7 +66,8 @@ __all__ = ["RigLog", "LogError", "read_log", "log_name", "parse_mapping", "FIELD
 FIELDS = ("t", "gap", "current", "command", "reference", "true_gap")
 REQUIRED = ("t", "gap", "current", "command")
 
-#: Unit names per kind and their factor to SI.
+#: Unit names per kind and their factor to SI (micro written ``u``; the micro sign U+00B5 and the
+#: Greek mu U+03BC, as a header copied from a logger holds them, read as ``u``).
 UNITS: dict[str, dict[str, float]] = {
     "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6},
     "length": {"m": 1.0, "mm": 1e-3, "um": 1e-6},
@@ -332,9 +333,10 @@ def _check_mapping(columns: Mapping[str, Any], units: Mapping[str, str],
                            + ("; the command is read in its own unit (volts, % duty, counts): the fit maps it to coil volts"
                               if key == "command" else ""))
         table = UNITS[FIELD_KIND[key]]
-        if unit not in table:
+        name = unit.replace("\u00b5", "u").replace("\u03bc", "u") if isinstance(unit, str) else unit
+        if name not in table:
             raise LogError(f"units: unknown unit {unit!r} for {key}; valid: {list(table)}")
-        factors[key] = table[unit]
+        factors[key] = table[name]
     return dict(columns), factors
 
 
