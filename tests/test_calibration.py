@@ -1527,3 +1527,16 @@ def test_the_law_plot_draws_each_curve_in_its_own_colour_and_the_tradeoff_table_
     assert len({to_hex(line.get_color()) for line in curves}) == len(curves)
     report = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
     assert "| weight | force RMS relative error | inductance RMS error [mH] | L_inf [H] | L0 [H] | a [m] |" in report
+
+
+def test_a_clock_time_column_says_to_time_the_rows_by_their_number(tmp_path: Path) -> None:
+    """A logger's wall-clock column (``20:56:11.250``, ISO dates) was only 'not a number'."""
+    for stamp in ("20:56:{:06.3f}", "2025-12-17T20:56:{:06.3f}"):
+        path = tmp_path / "clock.csv"
+        path.write_text("t,gap,current,command\n" + "".join(f"{stamp.format(0.01 * k)},0.005,0.4,6.0\n" for k in range(30)),
+                        encoding="utf-8")
+        with pytest.raises(LogError, match=r"line 2: t \(column 1\) is .*not a number; a clock time or date\? .*--sample-rate"):
+            read_log(path, _COLS)
+    path.write_text("t,gap,current,command\n" + "".join(f"x{k},0.005,0.4,6.0\n" for k in range(30)), encoding="utf-8")
+    with pytest.raises(LogError, match=r"is 'x0', not a number$"):
+        read_log(path, _COLS)

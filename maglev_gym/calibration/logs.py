@@ -522,7 +522,10 @@ def read_log(
             try:
                 x = float(token)
             except ValueError:
-                raise LogError(f"{where} line {number}: {key} (column {k + 1}) is {token!r}, not a number") from None
+                clock = key == "t" and re.search(r"\d[:T]\d|\d-\d\d-\d", token) is not None  # 12:00:01.5, 2025-12-17T20:56
+                raise LogError(f"{where} line {number}: {key} (column {k + 1}) is {token!r}, not a number"
+                               + ("; a clock time or date? At a steady rate time the rows by their number instead "
+                                  "(sample_rate=HZ, --sample-rate HZ, with t not mapped)" if clock else "")) from None
             if not math.isfinite(x):
                 raise LogError(f"{where} line {number}: {key} (column {k + 1}) is {token!r}; every value must be finite")
             values[key][r] = x
