@@ -152,7 +152,15 @@ def run_scenario(
     if isinstance(policy_or_factory, (str, Path)):
         policy_or_factory = resolve(policy_or_factory)
     entry = policy_or_factory if isinstance(policy_or_factory, PolicyEntry) else None
-    env, obs, reset_info = _reset_env(scenario, preset, env_overrides, entry)
+    return _play(policy_or_factory, scenario, factory, entry, _reset_env(scenario, preset, env_overrides, entry), t0)
+
+
+def _play(policy_or_factory: Any, scenario: Scenario, factory: bool | None, entry: PolicyEntry | None,
+          started: tuple[Any, np.ndarray, dict], t0: float) -> ScenarioResult:
+    """:func:`run_scenario`'s episodes, on the env :func:`_reset_env` built and reset for the
+    scenario (``started``: the env, its first observation and reset info), which it closes;
+    ``t0`` the run's start (:func:`time.perf_counter`)."""
+    env, obs, reset_info = started
     try:
         n = scenario.episodes
         # a module:factory entry's factory is the user's code: what it raises is the entry's
@@ -334,25 +342,34 @@ def run_suite(
         check_bool("progress", progress)
     if isinstance(policy_or_factory, (str, Path)):
         policy_or_factory = resolve(policy_or_factory)
-    # every scenario's env built and reset before any episode runs: a bad one late in the suite
-    # (an unknown effect, a reference outside the travel) fails before the others have run
+    # every scenario's env built and reset before any episode runs, and each then played: a bad
+    # one late in the suite (an unknown effect, a reference outside the travel) fails before the
+    # others have run
     entry = policy_or_factory if isinstance(policy_or_factory, PolicyEntry) else None
-    for s in scenarios:
-        _reset_env(s, preset, env_overrides, entry)[0].close()
+    started: list[tuple[Any, np.ndarray, dict]] = []
+    build_seconds = []  # counted in each result's seconds, as run_scenario counts them
     bar = None
-    if progress is True:
-        from tqdm.auto import tqdm
+    try:
+        for s in scenarios:
+            t0 = time.perf_counter()
+            started.append(_reset_env(s, preset, env_overrides, entry))
+            build_seconds.append(time.perf_counter() - t0)
+        if progress is True:
+            from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(scenarios), desc="scenarios", leave=False)
-    results = {}
-    for s in scenarios:
-        results[s.name] = run_scenario(policy_or_factory, s, preset=preset, factory=factory, env_overrides=env_overrides)
+            bar = tqdm(total=len(scenarios), desc="scenarios", leave=False)
+        results = {}
+        for k, s in enumerate(scenarios):
+            results[s.name] = _play(policy_or_factory, s, factory, entry, started[k], time.perf_counter() - build_seconds[k])
+            if bar is not None:
+                bar.update(1)
+            elif callable(progress):
+                progress(s)
+    finally:
+        for env, _, _ in started:  # those a failure left unplayed (closing a played env again is harmless)
+            env.close()
         if bar is not None:
-            bar.update(1)
-        elif callable(progress):
-            progress(s)
-    if bar is not None:
-        bar.close()
+            bar.close()
     return results
 
 
