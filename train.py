@@ -65,6 +65,7 @@ from agents.serialization import write_json, write_yaml
 from maglev_gym.checks import user_path
 from maglev_gym.outputs import (
     is_disk_error,
+    is_terminal,
     json_text,
     replaced_file,
     signals_deferred,
@@ -363,7 +364,7 @@ class TrainConfig:
             eval_episodes=args.eval_episodes, n_eval_envs=args.n_eval_envs, save_freq=args.save_freq,
             save_replay_buffer=args.save_replay_buffer, device=args.device, num_threads=args.num_threads,
             trained_agent=trained_agent,
-            progress=args.progress if args.progress is not None else sys.stderr.isatty(),
+            progress=args.progress if args.progress is not None else is_terminal(sys.stderr),
             vec_env=args.vec_env, final_eval=args.final_eval, final_eval_episodes=args.final_eval_episodes,
             eval_scenarios=args.eval_scenarios, log_interval=args.log_interval, verbose=args.verbose,
             command_line=vars(args), study=study,

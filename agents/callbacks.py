@@ -37,7 +37,7 @@ from stable_baselines3.common.callbacks import ProgressBarCallback as SB3Progres
 from agents.evaluation.scenarios import success_bands
 from agents.final_info import step_values as batched_step_values
 from agents.vec_env import SB3VecEnvAdapter, terminated_from_infos
-from maglev_gym.outputs import signals_deferred
+from maglev_gym.outputs import is_terminal, signals_deferred
 
 __all__ = [
     "CheckpointCallback",
@@ -184,8 +184,7 @@ class ProgressBarCallback(SB3ProgressBarCallback):
         from tqdm.rich import tqdm
 
         file = self.file if self.file is not None else sys.stderr
-        isatty = getattr(sys.stdout, "isatty", None)
-        options = {"console": Console(file=file), "redirect_stdout": bool(isatty and isatty())}
+        options = {"console": Console(file=file), "redirect_stdout": is_terminal(sys.stdout)}
         with warnings.catch_warnings():  # "rich is experimental/alpha": SB3 silences it too
             warnings.simplefilter("ignore", TqdmExperimentalWarning)
             self.pbar = tqdm(total=self.locals["total_timesteps"] - self.model.num_timesteps, options=options)

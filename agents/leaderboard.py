@@ -68,6 +68,7 @@ from maglev_gym.envs.config import MagLevConfig
 from maglev_gym.outputs import (
     file_figure,
     is_disk_error,
+    is_terminal,
     markdown_cell,
     markdown_image,
     write_folder,
@@ -554,7 +555,7 @@ def main(argv: list[str] | None = None) -> int:
 
     builtins = BUILTIN_ORDER if args.entries is None else ()
     entries = distinct_names(_unique_entries(named + discover_entries(log_folder, builtins, args.preset)))
-    progress = args.progress if args.progress is not None else sys.stderr.isatty()
+    progress = args.progress if args.progress is not None else is_terminal(sys.stderr)
     written = []
 
     def render(staging: Path) -> None:  # into a staging folder, moved into --out when every set is done

@@ -36,7 +36,7 @@ import numba
 import numba.core.event
 import numpy as np
 
-from .outputs import write_text
+from .outputs import is_terminal, write_text
 
 __all__ = ["jit", "jit_on_arrays", "compiled_for", "records", "invalidate_stale_cache", "start_threads", "threads_usable"]
 
@@ -247,11 +247,11 @@ class _CompileNotice(numba.core.event.Listener):
 
         after = ("not cached: every process compiles (see the warning)" if isinstance(dispatcher._cache, NullCache)
                  else "later processes load numba's cache; python -m maglev_gym.warm compiles all of it ahead")
-        try:  # a notice that cannot be written (no stderr, a closed one, its terminal gone) must not fail the compile
-            if sys.stderr.isatty():
+        try:  # a notice that cannot be written (its terminal gone meanwhile) must not fail the compile
+            if is_terminal(sys.stderr):
                 tqdm.write(f"{__package__}: compiling the plant and env step with numba (once after an install or an "
                            f"edit of the sources: 10-60 s; {after})", file=sys.stderr)
-        except (AttributeError, ValueError, OSError):
+        except (ValueError, OSError):
             pass
 
     def on_end(self, event: numba.core.event.Event) -> None:

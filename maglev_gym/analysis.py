@@ -52,7 +52,7 @@ import numpy as np
 
 from maglev_gym import physics
 from maglev_gym.checks import finite_number, positive_number, unwritable_reason, user_path
-from maglev_gym.outputs import file_figure, write_folder
+from maglev_gym.outputs import file_figure, is_terminal, write_folder
 from maglev_gym.physics import energy, modal, preset_file, responses
 from maglev_gym.physics.analysis import INPUT_NAMES, siso_transfer_function
 
@@ -693,8 +693,7 @@ class _Progress:
 def _progress_bar() -> _Progress | None:
     """The bar, or None where stderr is no terminal: piped or in a log file, tqdm's
     ``\r``-redrawn lines are noise in the report's output."""
-    isatty = getattr(sys.stderr, "isatty", None)
-    return _Progress() if isatty is not None and isatty() else None
+    return _Progress() if is_terminal(sys.stderr) else None
 
 
 if __name__ == "__main__":

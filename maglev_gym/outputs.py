@@ -12,6 +12,7 @@ that ``kill`` stops it as Ctrl-C does (the folder being written removed) and say
 :func:`signals_deferred` holds either back while a block writes files in place.
 :func:`file_figure` makes the figure of a plot written to a file, :func:`markdown_cell` a
 Markdown table's cell of a user's text, :func:`markdown_image` the image of a file beside it.
+:func:`is_terminal` says whether a stream is a terminal (a progress bar's or a notice's test).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ import numpy as np
 from .checks import unwritable_reason
 
 __all__ = ["write_folder", "replaced_file", "write_text", "plain", "json_text", "sigterm_as_keyboard_interrupt",
-           "signals_deferred", "run_command", "file_figure", "markdown_cell", "markdown_image"]
+           "signals_deferred", "run_command", "file_figure", "markdown_cell", "markdown_image", "is_terminal"]
 
 
 def plain(obj: Any) -> Any:
@@ -246,3 +247,17 @@ def markdown_image(file_name: str) -> str:
     percent-encoded (a space ended the link, so that ``current_run 1.png`` showed as text, and
     a ``#`` started its fragment), its alt text :func:`markdown_cell`'s."""
     return f"![{markdown_cell(file_name)}]({urllib.parse.quote(file_name)})"
+
+
+def is_terminal(stream: Any) -> bool:
+    """Whether ``stream`` (``sys.stderr``, ``sys.stdout``) is a terminal: ``False`` for ``None``
+    (a process without a console), a stream without ``isatty`` (a stand-in some tools install)
+    or one whose ``isatty`` raises (a closed file's ``ValueError``, an ``OSError`` once its
+    terminal is gone), so that the caller's output does not fail on the test itself."""
+    isatty = getattr(stream, "isatty", None)
+    if isatty is None:
+        return False
+    try:
+        return bool(isatty())
+    except (ValueError, OSError):
+        return False

@@ -379,6 +379,50 @@ def test_nonlinear_run_bar_only_on_a_terminal(capsys, monkeypatch):
     assert "nonlinear run:" in capsys.readouterr().err
 
 
+class _RaisingTty:
+    """A stream whose ``isatty`` raises ``error`` (a terminal gone: ``OSError``)."""
+
+    def __init__(self, error):
+        self.error = error
+
+    def isatty(self):
+        raise self.error
+
+
+def test_is_terminal_is_false_for_a_stream_that_cannot_say_and_true_for_a_terminal():
+    """One test of a terminal for the progress bars and notices (the compile notice, the
+    analysis's and the leaderboard's bars, train.py's, the training callback's stdout redirect):
+    no stream, one without ``isatty``, a closed one (``ValueError``), one whose terminal is gone
+    (``OSError``) and a file are no terminal; a pseudo-terminal is one."""
+    import errno
+    import io
+    import os
+
+    from maglev_gym.outputs import is_terminal
+
+    closed = io.StringIO()
+    closed.close()
+    for stream in (None, object(), closed, _RaisingTty(OSError(errno.EIO, "Input/output error")), io.StringIO()):
+        assert is_terminal(stream) is False, stream
+    assert is_terminal(type("Tty", (), {"isatty": lambda self: 1})()) is True  # a truthy answer as a bool
+    if not hasattr(os, "openpty"):
+        pytest.skip("no pseudo-terminals here")
+    leader, follower = os.openpty()
+    with os.fdopen(follower, "w") as tty:
+        assert is_terminal(tty) is True
+    os.close(leader)
+
+
+def test_the_nonlinear_run_bar_is_left_out_on_a_closed_stderr(monkeypatch):
+    """A closed stderr (a daemon's) raised ``ValueError`` from the bar's terminal test."""
+    import io
+
+    closed = io.StringIO()
+    closed.close()
+    monkeypatch.setattr(sys, "stderr", closed)
+    assert analysis._progress_bar() is None
+
+
 def test_the_plot_writers_keep_the_callers_backend_and_figures(tmp_path):
     """A notebook calls the writers with its inline backend on and figures of its own open
     (``svg`` stands in for the inline backend here): they leave both as they were and no

@@ -601,6 +601,88 @@ def test_the_step_info_power_is_the_windings_ohmic_loss_at_their_temperature():
     assert np.all(float(p2.second_winding.R) * info["current2"] ** 2 > 0.1 * info["power"])
 
 
+#: the step info's keys without the thermal effect (and the default env's, in this order)
+PLAIN_INFO = ("gap", "velocity", "current", "reference", "duty", "voltage", "power")
+
+
+@pytest.mark.parametrize("effects, has_temperature", [(None, False), (["eddy", "drag"], False), (["sensor_lag"], False),
+                                                      (["thermal"], True), (ALL, True)])
+def test_the_step_info_has_the_winding_temperature_only_with_thermal_on(effects, has_temperature):
+    """A long-horizon user sees the winding's drift in the step info: ``temperature`` [C], the
+    plant state ``T``, in the single, the batched (and its NEXT_STEP start's) and the two-coil
+    env; without ``thermal`` the info keeps its keys and their order."""
+    from gymnasium.vector import AutoresetMode
+
+    from maglev_gym.envs import MagLevTwoCoilEnv
+
+    want = PLAIN_INFO + (("temperature",) if has_temperature else ())
+    single = MagLevEnv(effects=effects)
+    single.reset(seed=3)
+    info = single.step(np.array([0.35], np.float32))[4]
+    assert tuple(info) == want
+    if has_temperature:
+        assert info["temperature"] == single.plant_state["T"]
+    batched = MagLevVectorEnv(2, effects=effects, autoreset_mode=AutoresetMode.NEXT_STEP)
+    batched.reset(seed=3)
+    info = batched.step(np.full((2, 1), 1.0))[4]  # full duty: each ball hits the magnet
+    assert tuple(key for key in info if not key.startswith("_")) == want
+    if has_temperature:
+        np.testing.assert_array_equal(info["temperature"], batched.plant_state["T"])
+        assert np.all(info["_temperature"])
+        for _ in range(500):
+            _, _, term, _, info = batched.step(np.full((2, 1), 1.0))
+            if np.all(term):
+                break
+        assert np.all(term)
+        info = batched.step(np.full((2, 1), 0.35))[4]  # the NEXT_STEP start: its info entries the start's
+        np.testing.assert_array_equal(info["temperature"], batched._members["episode"]["T0"])
+    if effects == ["eddy", "drag"]:
+        return  # the two-coil plant's second winding is the eddy loop's place
+    two = MagLevTwoCoilEnv(effects=effects, randomize=False)
+    two.reset(seed=3)
+    info = two.step(np.array([0.2, 0.2], np.float32))[4]
+    assert tuple(info) == PLAIN_INFO + ("current2", "duty2", "voltage2") + (("temperature",) if has_temperature else ())
+    if has_temperature:
+        assert info["temperature"] == two.plant_state["T"]
+
+
+def test_the_step_infos_temperature_rises_under_a_held_current_by_the_heat_balance():
+    """docs/effects.md's ``C_th dT/dt = R(T) i^2 - (T - T_amb) / R_th``: a winding holding the
+    ball (an LQR hold at the nominal gap, a fast-warming winding, tau_th about 12 s) warms every
+    period by its ohmic loss (the info's ``power``) less what it gives the air, towards the
+    steady state ``T_amb + R_th R(T) i^2`` and not past it; the single env's info is the
+    batch of one's."""
+    kw = dict(randomize=False, obs_mode="state", episode_seconds=10.0, control_period=0.02, sensor={"ideal": True},
+              drive={"ideal": True}, effects={"thermal": {"heat_capacity": 2.0}})
+    single, batched = MagLevEnv(**kw), MagLevVectorEnv(1, **kw)
+    obs, _ = single.reset(seed=0)
+    batched.reset(seed=0)
+    ep = single.params.effect_params
+    r = float(single.params.z_nominal)
+    eq = physics.equilibrium(single.params, gap=r)
+    from agents.lqr import design
+
+    K = design(single.params, r, single.dt).K[0, :3]
+    T, power = [float(single.plant_state["T"])], []
+    for _ in range(150):  # 3 s
+        d = single.decode_obs(obs)
+        w = float(np.clip(eq.duty - K @ (np.array([d["gap"], d["velocity"], d["current"]]) - eq.x), 0.0, 1.0))
+        obs, _, term, _, info = single.step(np.array([w], np.float32))
+        batch_info = batched.step(np.array([[w]], np.float32))[4]
+        assert not term
+        assert {key: value[0] for key, value in batch_info.items() if not key.startswith("_")} == info
+        T.append(info["temperature"])
+        power.append(info["power"])
+    T, power = np.array(T), np.array(power)
+    assert np.all(np.diff(T) > 0.0) and T[-1] > T[0] + 4.0
+    # the heat balance over each period, its loss at the period's mean (the current holds: the loss moves slowly)
+    heat = 0.5 * (np.r_[power[0], power[:-1]] + power)
+    rate = (heat - (0.5 * (T[1:] + T[:-1]) - ep.ambient_temperature) / ep.thermal_resistance) / ep.heat_capacity
+    np.testing.assert_allclose(np.diff(T) / single.dt, rate, rtol=1e-3)  # without the air's share: 23 % off
+    steady = physics.equilibrium(single.params, gap=r, effects=["thermal"])
+    assert T[-1] < steady.x[3]
+
+
 def test_the_step_info_power_leaves_out_the_eddy_loops_loss():
     """With eddy currents on, info["power"] is still the driven winding's R1 i^2: the eddy
     loop's loss is in the core, not in the coil the supply drives."""

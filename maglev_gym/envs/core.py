@@ -35,6 +35,7 @@ from .records import (
     MEMBER_DTYPE,
     OUTPUT_ROWS,
     TASK_DTYPE,
+    THERMAL_OUTPUT_ROWS,
     TWO_COIL_OUTPUT_ROWS,
 )
 from .step import restart_members, start_members
@@ -216,7 +217,8 @@ class MagLevCore:
             self.current2_range = full_duty_current_range(p, p.second_winding.R)
         else:
             self.obs_names = SENSOR_OBS if cfg.obs_mode == "sensor" else STATE_OBS
-        self._output_rows = TWO_COIL_OUTPUT_ROWS if self.TWO_COIL else OUTPUT_ROWS
+        self._output_rows = ((TWO_COIL_OUTPUT_ROWS if self.TWO_COIL else OUTPUT_ROWS)
+                             + (THERMAL_OUTPUT_ROWS if "thermal" in cfg.effects.plant else ()))
         self._info_keys = self._output_rows[1:]  #: the step info's keys
         self._mask_keys = tuple("_" + key for key in self._info_keys)  #: final_info's masks
         self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self.dt))}
@@ -294,6 +296,7 @@ class MagLevCore:
         t["full_model"] = self._full_model
         t["lag_on"] = "sensor_lag" in self.effects
         t["ambient_on"] = "ambient_light" in self.effects
+        t["thermal_on"] = "thermal" in self.effects.plant
         t["flicker_w"] = 2.0 * math.pi * 2.0 * self.sensor_effects.mains_frequency
         t["i2_range"] = self.current2_range if self.TWO_COIL else 1.0
         return t

@@ -11,6 +11,7 @@ import numpy as np
 from .._jit import compiled_for
 from ..checks import check_action_array
 from .core import HUMAN_FPS, MagLevCore, check_seed
+from .records import OUTPUT_ROWS
 from .step import step_one
 
 __all__ = ["MagLevEnv"]
@@ -201,6 +202,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._frame_skip = max(1, round(1.0 / (self.dt * HUMAN_FPS)))
         self._action = np.zeros(self._inputs)
         self._out = np.zeros((len(self._output_rows), 1))  # the step's outputs (one column)
+        self._literal_info = self._output_rows == OUTPUT_ROWS  # the step's info as a literal (:meth:`step`)
         episode_fields, plant_fields = self._info_fields()
         self._info_dtype = _fields_view_dtype(self._members.dtype, episode_fields, plant_fields)
         # one dict of both records' fields serves as both (no field is in both records)
@@ -250,7 +252,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         values = self._out_values.tolist()
         if self.render_mode == "human" and self._members[0]["t"] % self._frame_skip == 0:
             self.render()
-        if k == 1:  # the info as a literal, the single env's usual case (quicker than a dict of a zip)
+        if self._literal_info:  # the info as a literal, the single env's usual case (quicker than a dict of a zip)
             reward, gap, velocity, current, reference, duty, voltage, power = values
             return obs, reward, terminated, truncated, {"gap": gap, "velocity": velocity, "current": current,
                                                         "reference": reference, "duty": duty, "voltage": voltage,

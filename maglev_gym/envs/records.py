@@ -28,7 +28,8 @@ import numpy as np
 
 from ..physics import PLANT_DTYPE
 
-__all__ = ["EPISODE_DTYPE", "MEMBER_DTYPE", "TASK_DTYPE", "DISTURBANCE_CODES", "OUTPUT_ROWS", "TWO_COIL_OUTPUT_ROWS"]
+__all__ = ["EPISODE_DTYPE", "MEMBER_DTYPE", "TASK_DTYPE", "DISTURBANCE_CODES", "OUTPUT_ROWS", "TWO_COIL_OUTPUT_ROWS",
+           "THERMAL_OUTPUT_ROWS"]
 
 EPISODE_DTYPE = np.dtype(
     [
@@ -117,6 +118,7 @@ TASK_DTYPE = np.dtype(
         ("full_model", "b1"),  # the plant runs the model with effects or two windings
         ("lag_on", "b1"),  # sensor_lag
         ("ambient_on", "b1"),  # ambient_light
+        ("thermal_on", "b1"),  # thermal: the step info carries the winding temperature (THERMAL_OUTPUT_ROWS)
         ("flicker_w", "f8"),  # flicker angular frequency: 2 pi 2 f_mains [rad/s]
         ("i2_range", "f8"),  # winding 2's current sense range [A]
         ("same_step_reset", "b1"),  # the batched step autoresets ended members in the same call (SAME_STEP)
@@ -129,6 +131,9 @@ TASK_DTYPE = np.dtype(
 OUTPUT_ROWS = ("reward", "gap", "velocity", "current", "reference", "duty", "voltage", "power")
 #: The two-coil plant's rows: winding 1's, then winding 2's current, duty and voltage.
 TWO_COIL_OUTPUT_ROWS = OUTPUT_ROWS + ("current2", "duty2", "voltage2")
+#: The row after those with the ``thermal`` effect on: the winding temperature [C] (a plant state
+#: only then; without it the winding stays at its start temperature, and the row is left out).
+THERMAL_OUTPUT_ROWS = ("temperature",)
 
 #: Codes of the disturbance kinds in the step's ``(n, 4)`` table ``(kind, value, t_start, t_end)``.
 DISTURBANCE_CODES = {"force": 0, "mass": 1}

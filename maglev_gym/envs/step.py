@@ -81,6 +81,7 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out, extended):
     it tests ``extended is not None`` itself, as numba's pruning needs)."""
     p, e = s.plant, s.episode
     two = extended is not None and task.inputs == 2
+    thermal = extended is not None and task.thermal_on
     # 1. drive
     w, w_applied, s.w_pending = drive(actions[task.inputs * k] if extended is not None else actions[k], s.w_pending, task)
     u = coil_voltage(p, w_applied)
@@ -124,7 +125,7 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out, extended):
     s.w_prev, s.w_applied = w, w_applied
     if two:
         s.w2_prev, s.w2_applied = w2, w2_applied
-    write_outputs(s, r_used, two, out)
+    write_outputs(s, r_used, two, thermal, out)
     return terminated(x.z, task), s.t >= task.max_steps
 
 
@@ -153,17 +154,19 @@ def read_currents(s, e, task, n_current, two):
 
 
 @jit(inline="always")
-def write_outputs(s, reference, two, out):
+def write_outputs(s, reference, two, thermal, out):
     """Member ``s``'s step info into its output column ``out`` (after the reward, row 0:
     :data:`~.records.OUTPUT_ROWS`): gap, velocity, current, the period's ``reference``, the
     applied duty and its coil voltage, the coil power; two windings: winding 2's current,
-    duty and voltage."""
+    duty and voltage; ``thermal``: then the winding temperature (:data:`~.records.THERMAL_OUTPUT_ROWS`)."""
     p = s.plant
     out[1], out[2], out[3], out[4] = s.z, s.v, s.i, reference
     out[5], out[6] = s.w_applied, coil_voltage(p, s.w_applied)
     out[7] = coil_power(s, two)
     if two:
         out[8], out[9], out[10] = s.i2, s.w2_applied, coil_voltage(p, s.w2_applied)
+    if thermal:
+        out[11 if two else 8] = s.temperature
 
 
 @jit(inline="always")
@@ -253,14 +256,15 @@ def _step_member(k, members, refs, actions, tasks, disturbances, obs, out, flags
 def start_outputs(members, tasks, out, extended):
     """The output columns of the members whose episode the step only started (``starting``,
     cleared here): reward 0, the step info entries at the start (gap, velocity, currents,
-    reference, duties, voltages, coil power)."""
+    reference, duties, voltages, coil power, temperature)."""
     two = extended is not None and tasks[0].inputs == 2
+    thermal = extended is not None and tasks[0].thermal_on
     for k in range(members.shape[0]):
         s = members[k]
         if s.starting:
             s.starting = False
             out[0, k] = 0.0
-            write_outputs(s, s.reference, two, out[:, k])
+            write_outputs(s, s.reference, two, thermal, out[:, k])
 
 
 @jit

@@ -51,7 +51,8 @@ class MagLevTwoCoilEnv(MagLevEnv):
     leaves it out). Under the default randomisation ``power_stage``'s 2 A limit (the one-coil
     ``mls`` drive's) is too low for the heavy corners, so it (and ``"all"``) is refused naming
     the limit; ``effects={"power_stage": {"current_limit": 3.0}}`` runs (docs/effects.md). The
-    step ``info`` adds ``current2``, ``duty2`` and ``voltage2``.
+    step ``info`` adds ``current2``, ``duty2`` and ``voltage2`` (and with ``thermal`` the one
+    thermal mass's ``temperature`` [C], as ``MagLev-v0``'s).
     """
 
     TWO_COIL = True

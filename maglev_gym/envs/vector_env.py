@@ -81,7 +81,8 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
     ``info["_final_obs"]``), and ``info["final_info"]`` holds that step's info entries (masked by
     ``info["_final_info"]``, the same mask). The
     step ``info`` entries (``gap``, ``velocity``, ``current``, ``reference``, ``duty``,
-    ``voltage``, ``power``: ``(N,)`` arrays; the two-coil env adds winding 2's) describe the
+    ``voltage``, ``power``: ``(N,)`` arrays; the two-coil env adds winding 2's, the ``thermal``
+    effect the winding ``temperature`` [C]) describe the
     state the step reached, before any reset; each has its Gymnasium mask ``"_key"`` (all
     ``True``: every member has every entry; one read-only array), as have the reset info's
     entries.
