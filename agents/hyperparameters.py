@@ -362,7 +362,18 @@ def _algo_kwargs(algo: str, algo_class: type, kwargs: dict[str, Any]) -> dict[st
         out["train_freq"] = tuple(out["train_freq"])
     if "policy_kwargs" in out:
         out["policy_kwargs"] = _policy_kwargs(algo_class, _kwargs("policy_kwargs", out["policy_kwargs"]))
+    if algo == "tqc":  # TQC's target keeps n_quantiles - top_quantiles_to_drop_per_net per critic: none is a NaN loss
+        dropped = out.get("top_quantiles_to_drop_per_net", _default(algo_class.__init__, "top_quantiles_to_drop_per_net"))
+        quantiles = out.get("policy_kwargs", {}).get(
+            "n_quantiles", _default(algo_class.policy_aliases["MlpPolicy"].__init__, "n_quantiles"))
+        if dropped >= quantiles:
+            raise ValueError(f"top_quantiles_to_drop_per_net: expected fewer than the {quantiles} quantiles per critic "
+                             f"(policy_kwargs n_quantiles), got {dropped!r}")
     return out
+
+
+def _default(function: Callable, name: str) -> Any:
+    return inspect.signature(function).parameters[name].default
 
 
 #: the policy_kwargs values SB3 would misuse out of range, as :data:`CHECKS` (a text "no" for a

@@ -8,6 +8,7 @@ import multiprocessing
 import sys
 import warnings
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import optuna
@@ -210,7 +211,7 @@ def test_a_search_space_whose_learning_starts_outlasts_the_budget_is_refused(tmp
     ("ppo:\n  n_timesteps: {type: int, low: 10, high: 20}\n", "n_timesteps cannot be sampled"),
     ("ppo:\n  gamma: {type: normal}\n", "gamma.type: expected one of ['float', 'int', 'categorical']"),
     ("sac:\n  gamma: {type: float, low: 0.9, high: 0.99}\n", "no search space for 'ppo'"),
-    # the shipped file has ppo and sac alone: the refusal says how to tune the others
+    # a file without the algorithm's entry: the refusal says how to tune it
     ("sac:\n  gamma: {type: float, low: 0.9, high: 0.99}\n", "(entries: sac); give --search-space FILE, a file with an entry for 'ppo'"),
     # quoted bounds were read as numbers (a CLI user's pass, fourteenth session); 1e-5 stays one
     ("ppo:\n  gamma: {type: float, low: \"0.9\", high: 0.99}\n", "ppo.gamma.low: expected a finite number, got '0.9'"),
@@ -226,13 +227,48 @@ def test_bad_search_spaces_are_refused_naming_the_key(tmp_path, capsys, text, me
     assert not (tmp_path / "logs").exists()
 
 
-def test_shipped_search_spaces_fit_the_shipped_entries():
-    from agents.optimize import check_search_space, load_search_space
+def test_every_algorithm_train_offers_has_a_shipped_search_space_that_fits_its_entry():
+    """Each bound a valid hyperparameter on the shipped entry, and an off-policy space's largest
+    learning_starts passed within the entry's own budget (train.py's default -n)."""
+    from agents.algorithms import ALGOS, OFF_POLICY
+    from agents.optimize import SEARCH_SPACES_FILE, check_search_space, load_search_space
 
-    for algo in ("ppo", "sac"):
+    assert set(ALGOS) == {"a2c", "ddpg", "ppo", "sac", "td3", "tqc"}
+    for algo in ALGOS:
         space = load_search_space(algo)
-        check_search_space(algo, space, load_entry(algo, "MagLev-v0"))
+        entry = load_entry(algo, "MagLev-v0")
+        check_search_space(algo, space, entry)
         assert len(space) >= 8
+        if algo in OFF_POLICY:
+            assert "learning_starts" in space
+            study = SimpleNamespace(search_space=space, search_space_file=SEARCH_SPACES_FILE)
+            train.check_learning_starts(algo, Hyperparams.from_entry(algo, entry), int(entry["n_timesteps"]),
+                                        entry["n_envs"], 0, study)  # fail() would exit
+
+
+@pytest.mark.parametrize("algo", ["a2c", "td3", "ddpg", "tqc"])
+def test_a_trial_of_each_newer_shipped_search_space_completes(tmp_path, algo):
+    """One trial on the shipped space (its learning_starts cut to the tiny budget: the shipped
+    ones need -n above 5000) trains, is scored, and its best.yml is a valid entry."""
+    from agents.optimize import SEARCH_SPACES_FILE
+
+    shipped = yaml.safe_load(SEARCH_SPACES_FILE.read_text())[algo]
+    if "learning_starts" in shipped:
+        shipped["learning_starts"] = {"type": "categorical", "choices": [50, 100]}
+    path = tmp_path / "space.yml"
+    path.write_text(yaml.safe_dump({algo: shipped}))
+    logs = tmp_path / "logs"
+    argv = ["--algo", algo, "-optimize", "-n", "256", "--n-envs", "4", "--n-evaluations", "2", "--eval-episodes", "2",
+            "--env-kwargs", "episode_seconds:0.1", "--seed", "0", "--no-progress", "-v", "0", "--no-optim-plots",
+            "--n-trials", "1", "--sampler", "random", "--search-space", str(path), "-f", str(logs)]
+    assert train.main(argv) == 0
+    folder = logs / "optuna" / f"{algo}-MagLev-v0"
+    [trial] = _trials(f"sqlite:///{folder / 'study.db'}", f"{algo}-MagLev-v0")
+    assert trial.state.name == "COMPLETE" and 0 < trial.value <= 10
+    assert sorted(trial.intermediate_values) == [1, 2] and set(trial.params) == set(shipped)
+    entry = load_entry(algo, "MagLev-v0", folder / "best.yml")
+    hp = Hyperparams.from_entry(algo, entry)
+    assert entry["frame_stack"] == trial.params["frame_stack"] == hp.frame_stack
 
 
 def _worker(argv: list[str], out: str) -> None:

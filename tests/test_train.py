@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import re
 import shlex
 import shutil
 import signal
@@ -574,6 +575,21 @@ def test_a_hyperparameter_entry_with_odd_yaml_keys_or_values_is_refused_naming_t
 def test_bad_policy_kwargs_in_a_file_are_refused_naming_them(algo, policy_kwargs, message):
     with pytest.raises(ValueError, match=message):
         Hyperparams.from_entry(algo, {"policy_kwargs": policy_kwargs})
+
+
+@pytest.mark.parametrize(("entry", "message"), [
+    # SB3-contrib's 25 quantiles per critic, all dropped: an empty target, a NaN critic loss
+    ({"top_quantiles_to_drop_per_net": 25}, "expected fewer than the 25 quantiles per critic (policy_kwargs n_quantiles), got 25"),
+    # more than there are: the target silently keeps the others' quantiles from the end
+    ({"top_quantiles_to_drop_per_net": 7, "policy_kwargs": "dict(n_quantiles=5)"}, "fewer than the 5 quantiles per critic"),
+    # TQC's own 2 dropped of 2
+    ({"policy_kwargs": "dict(n_quantiles=2)"}, "fewer than the 2 quantiles per critic (policy_kwargs n_quantiles), got 2"),
+])
+def test_tqc_dropping_every_quantile_is_refused(entry, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        Hyperparams.from_entry("tqc", entry)
+    kept = {**entry, "top_quantiles_to_drop_per_net": 1, "policy_kwargs": "dict(n_quantiles=2)"}
+    assert Hyperparams.from_entry("tqc", kept).algo_kwargs["top_quantiles_to_drop_per_net"] == 1
 
 
 @pytest.mark.parametrize(("algo", "text"), [
