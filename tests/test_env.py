@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -377,6 +379,23 @@ def test_effect_spec_from_the_spec_json() -> None:
     np.testing.assert_array_equal(steps[0], steps[1])
     with pytest.raises(ValueError, match=r"overrides effect\(s\) \['thermal'\] that names \['eddy'\] leaves off"):
         MagLevEnv(effects={"names": ["eddy"], "overrides": {"thermal": {"start_temperature": 60.0}}})
+
+
+def test_a_preset_file_given_as_a_path_is_rebuilt_from_the_spec_json() -> None:
+    """``preset=pathlib.Path("rig.yaml")`` makes the env its string does, in both envs; the spec
+    keeps the string, so that its JSON is written (a Path is no JSON) and makes the same env.
+    A Path not ending in .yaml names no preset file, as its string does not."""
+    from gymnasium.envs.registration import EnvSpec
+
+    rig = Path(__file__).parents[1] / "data" / "uaq-levitador" / "rig.yaml"
+    made = gym.make("MagLev-v0", preset=rig)
+    assert made.spec.kwargs["preset"] == str(rig)
+    again = gym.make(EnvSpec.from_json(made.spec.to_json()))
+    np.testing.assert_array_equal(made.reset(seed=2)[0], again.reset(seed=2)[0])
+    batched = gym.make_vec("MagLev-v0", num_envs=2, preset=rig)
+    assert json.loads(batched.spec.to_json())["kwargs"]["preset"] == str(rig)
+    with pytest.raises(ValueError, match=r"unknown preset PosixPath\('rig.txt'\)|unknown preset WindowsPath"):
+        MagLevEnv(preset=Path("rig.txt"))
 
 
 def test_disturbances_from_the_spec_json() -> None:

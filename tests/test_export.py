@@ -732,3 +732,25 @@ def test_the_c_holds_its_contract_under_strict_warnings_and_sanitizers(tmp_path,
     assert done.returncode == 0, done.stderr
     ran = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300, env=asan)
     assert ran.returncode == 0 and ran.stdout.strip().endswith("0 failures"), ran.stdout + ran.stderr
+
+
+def test_the_command_checks_a_reference_on_the_runs_own_preset(tmp_path, runs, capsys):
+    """--env-kwargs are checked over the run's own env keyword arguments before anything is
+    loaded: a reference in a textbook run's 30 mm travel is accepted (it was refused against
+    mls's 20 mm), and one past it is refused naming the field, the value and the run's travel."""
+    import shutil
+
+    import yaml
+
+    run = tmp_path / "textbook_run"
+    shutil.copytree(runs["ppo"], run)
+    args = yaml.safe_load((run / "args.yml").read_text(encoding="utf-8"))
+    args["env_kwargs"] = {"preset": "textbook"}
+    (run / "args.yml").write_text(yaml.safe_dump(args), encoding="utf-8")
+    assert export_main([str(run), "--c", str(tmp_path / "c"), "--check-steps", "0",
+                        "--env-kwargs", "reference:0.021", "randomize:false", "substeps:2"]) == 0
+    with pytest.raises(SystemExit) as exit_info:
+        export_main([str(run), "--c", str(tmp_path / "far"), "--env-kwargs", "reference:0.035"])
+    assert exit_info.value.code == 2
+    assert "reference.value must be a finite real number in (0.0, 0.03), got 0.035" in capsys.readouterr().err
+    assert not (tmp_path / "far").exists()

@@ -29,7 +29,8 @@ from maglev_gym.outputs import replaced_file
 
 from .spec import ControllerSpec, controller_spec
 
-__all__ = ["BASELINES", "ControllerSpec", "TOLERANCE", "controller_spec", "export", "load_target", "resolve_target"]
+__all__ = ["BASELINES", "ControllerSpec", "TOLERANCE", "controller_spec", "design_env_kwargs", "export", "load_target",
+           "resolve_target"]
 
 #: the built-in controllers that export (agents.lqr)
 BASELINES = ("lqr", "lqr-scheduled")
@@ -64,6 +65,26 @@ def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: in
     from maglev_gym.envs import MagLevVectorEnv
 
     kind, path = resolve_target(target)
+    kwargs, trained = design_env_kwargs(path, env_kwargs)
+    env = MagLevVectorEnv(num_envs=num_envs, **kwargs)
+    if trained is not None:
+        _check_model_settings(path, trained, env)
+    if kind in BASELINES:
+        from agents.lqr import LQRController
+
+        return LQRController.from_env(env, scheduled=kind == "lqr-scheduled"), env, kwargs, kind, f"agents.lqr ({kind})"
+    from agents.loading import load_model
+
+    model = load_model(path)
+    return model.policy(env), env, kwargs, model.name, str(path)
+
+
+def design_env_kwargs(path: Path | None, env_kwargs: dict | None = None) -> tuple[dict, dict | None]:
+    """``(kwargs, trained)``: the env keyword arguments the controller of the model file ``path``
+    (:func:`resolve_target`'s; None for a baseline) is designed for, its run's (``args.yml``:
+    what every env of the run got) with ``env_kwargs`` over them, and the run's own (None
+    without them). The command checks these, not ``env_kwargs`` alone: the run's preset sets
+    the travel a reference must lie in."""
     kwargs: dict = {}
     trained: dict | None = None
     if path is not None:
@@ -82,17 +103,7 @@ def load_target(target: str | Path, env_kwargs: dict | None = None, num_envs: in
             trained, kwargs = dict(recorded), dict(recorded)
             _locate_trained_preset(path, trained, env_kwargs or {})  # kwargs: --env-kwargs' preset replaces it below
     kwargs.update(env_kwargs or {})
-    env = MagLevVectorEnv(num_envs=num_envs, **kwargs)
-    if trained is not None:
-        _check_model_settings(path, trained, env)
-    if kind in BASELINES:
-        from agents.lqr import LQRController
-
-        return LQRController.from_env(env, scheduled=kind == "lqr-scheduled"), env, kwargs, kind, f"agents.lqr ({kind})"
-    from agents.loading import load_model
-
-    model = load_model(path)
-    return model.policy(env), env, kwargs, model.name, str(path)
+    return kwargs, trained
 
 
 def _locate_trained_preset(path: Path, trained: dict, env_kwargs: dict) -> None:

@@ -77,19 +77,23 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.onnx is None and args.c_folder is None:
         parser.fail("nothing to write: give --onnx OUT.onnx and/or --c OUTDIR")
-    from agents.export import resolve_target
+    from agents.export import design_env_kwargs, resolve_target
 
     try:
-        resolve_target(args.target)
+        _, path = resolve_target(args.target)
     except ValueError as exc:
         parser.fail(f"target: {exc}")
     env_kwargs = _env_kwargs(parser, args.env_kwargs)
     from maglev_gym.envs import make_config
 
     try:
-        config = make_config(**env_kwargs)
+        designed, trained = design_env_kwargs(path, env_kwargs)  # on the run's own: its preset's travel, ...
+    except ValueError as exc:
+        parser.fail(f"cannot export {args.target}: {exc}")
+    try:
+        config = make_config(**designed)
     except (TypeError, ValueError) as exc:
-        parser.fail(f"--env-kwargs {env_kwargs}: {exc}")
+        parser.fail(f"--env-kwargs {env_kwargs}" + (f" over the run's {trained}" if trained else "") + f": {exc}")
     if config.obs_mode != "sensor" and "obs_mode" in env_kwargs:
         parser.fail("--env-kwargs obs_mode: the exports build the rig's sensor observation (obs_mode='sensor')")
     if args.onnx is not None:

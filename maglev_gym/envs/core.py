@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -159,6 +160,10 @@ class MagLevCore:
                 f"hold it), got {name} = {value!r}; allowed: make a new env with the keyword arguments wanted "
                 "(e.g. randomization=dict(mass=0.05), episode_seconds=1.0, reference=dict(profile='steps')), "
                 "one per curriculum stage")
+        if name == "spec" and value is not None and isinstance(value.kwargs.get("preset"), os.PathLike):
+            # Gymnasium's make keeps the keyword arguments as given, and a Path is no JSON
+            # (spec.to_json): the preset file's name as a string makes the same env
+            value = dataclasses.replace(value, kwargs={**value.kwargs, "preset": os.fsdecode(value.kwargs["preset"])})
         super().__setattr__(name, value)
 
     def set_wrapper_attr(self, name: str, value: Any, *, force: bool = True) -> bool:

@@ -103,10 +103,11 @@ class PresetFile:
 
 
 def is_preset_path(name: Any) -> bool:
-    """Whether :func:`~.params.preset` should read ``name`` as a file: a ``PathLike`` or a
-    string ending in ``.yaml``/``.yml``."""
+    """Whether :func:`~.params.preset` should read ``name`` as a file: a string or a
+    ``PathLike`` ending in ``.yaml``/``.yml`` (a path is a file name as its string is: an
+    env's spec keeps it as that string, which makes the same env)."""
     if isinstance(name, os.PathLike):
-        return True
+        name = os.fsdecode(name)
     return isinstance(name, str) and name.lower().endswith((".yaml", ".yml"))
 
 
