@@ -932,25 +932,37 @@ class LQRController:
                 self.reset(starts.reshape(n))
         return self(obs), None
 
-    #: names of :meth:`features`' columns
+    #: names of :meth:`features`' columns (one winding; a two-coil controller's: :attr:`feature_names`)
     FEATURES = ("gap_error", "velocity", "current", "bias", "integral", "duty", "setpoint_lag", "reference")
+    #: a two-coil controller's columns: winding 2's current and duty after winding 1's
+    FEATURES_TWO_COIL = ("gap_error", "velocity", "current", "current2", "bias", "integral", "duty", "duty2", "setpoint_lag",
+                         "reference")
+
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        """The names of this controller's :meth:`features` columns: :data:`FEATURES`, or
+        :data:`FEATURES_TWO_COIL` for two driven windings."""
+        return self.FEATURES if self.inputs == 1 else self.FEATURES_TWO_COIL
 
     def features(self) -> np.ndarray:
-        """What the controller knew at its last call, ``(N, 8)`` (:data:`FEATURES`), clipped to
-        +-10: the estimated gap error from the (prefiltered) set-point, the velocity error, the
-        current's deviation from the equilibrium current, the observer's acceleration bias, the
-        error integral and the command's deviation from the equilibrium duty, each over its
-        Bryson weight (:class:`LQRWeights`; the bias over 1 m/s^2); the prefilter's lag behind
-        the reference over the gap weight, and the reference as ``2 r / z_max - 1``. A residual
-        agent can observe them (``agents.residual``, ``observe``) instead of re-estimating them
-        from the noisy readings."""
+        """What the controller knew at its last call, ``(N, 8)`` (:attr:`feature_names`; two
+        windings ``(N, 10)``), clipped to +-10: the estimated gap error from the (prefiltered)
+        set-point, the velocity error, each current's deviation from its equilibrium current,
+        the observer's acceleration bias, the error integral and each command's deviation from
+        its equilibrium duty, each over its Bryson weight (:class:`LQRWeights`; the bias over
+        1 m/s^2); the prefilter's lag behind the reference over the gap weight, and the
+        reference as ``2 r / z_max - 1``. A residual agent can observe them
+        (``agents.residual``, ``observe``) instead of re-estimating them from the noisy
+        readings."""
         if self._n is None:
             raise RuntimeError("features() before the controller's first call")
         dx, x_eq, xhat, xi, u, w_eq, rf, r = self._last
         w = self.weights
-        cols = [dx[:, 0] / w.gap, dx[:, 1] / w.velocity,
-                dx[:, 2] / (w.current_fraction * np.abs(x_eq[:, 2]) + 1e-9), xhat[:, self._nx] / 1.0,
-                xi / w.integral, (u[:, 0] - w_eq[:, 0]) / w.duty, (rf - r) / w.gap, 2.0 * r / float(self.params.z_max) - 1.0]
+        windings = range(self.inputs)
+        currents = [dx[:, 2 + k] / (w.current_fraction * np.abs(x_eq[:, 2 + k]) + 1e-9) for k in windings]
+        duties = [(u[:, k] - w_eq[:, k]) / w.duty for k in windings]
+        cols = [dx[:, 0] / w.gap, dx[:, 1] / w.velocity, *currents, xhat[:, self._nx] / 1.0, xi / w.integral, *duties,
+                (rf - r) / w.gap, 2.0 * r / float(self.params.z_max) - 1.0]
         return np.clip(np.stack(cols, axis=1), -10.0, 10.0)
 
     def set_applied(self, duty: Any) -> None:

@@ -127,15 +127,16 @@ def parse_residual(value: Any) -> ResidualSpec | None:
     return ResidualSpec(**value)
 
 
-def residual_duty(base_duty: np.ndarray, action: np.ndarray, scale: float, w_min: float = 0.0) -> np.ndarray:
-    """``clip(base_duty + scale * clip(action, -1, 1), w_min, 1)`` as float32, shape ``(N, 1)``
-    (``w_min``: the drive's lowest duty, -1 when bipolar).
+def residual_duty(base_duty: np.ndarray, action: np.ndarray, scale: float, w_min: float = 0.0, inputs: int = 1) -> np.ndarray:
+    """``clip(base_duty + scale * clip(action, -1, 1), w_min, 1)`` as float32, shape ``(N, inputs)``
+    (``w_min``: the drive's lowest duty, -1 when bipolar; ``inputs``: duties per member, 2 for
+    the two-coil plant's windings).
 
     ``ValueError`` for a non-finite action (naming it), as the env itself does."""
-    a = np.asarray(action, dtype=np.float64).reshape(-1, 1)
+    a = np.asarray(action, dtype=np.float64).reshape(-1, inputs)
     if not np.isfinite(a).all():
         raise ValueError(f"residual action must be finite (no NaN or inf), got {action!r}")
-    w = np.asarray(base_duty, dtype=np.float64).reshape(-1, 1) + scale * np.clip(a, -1.0, 1.0)
+    w = np.asarray(base_duty, dtype=np.float64).reshape(-1, inputs) + scale * np.clip(a, -1.0, 1.0)
     return np.clip(w, w_min, 1.0).astype(np.float32)
 
 
@@ -194,12 +195,16 @@ class VecResidualLQR(VecEnvWrapper):
         self._penalty = float(self.spec.penalty) if penalty else 0.0
         self._cost: np.ndarray | None = None
         space = venv.action_space
-        if not isinstance(space, gym.spaces.Box) or space.shape != (1,):
-            raise ValueError(f"a residual on LQR needs the duty's Box action space of shape (1,), got {space}")
+        if not isinstance(space, gym.spaces.Box) or space.shape not in ((1,), (2,)):
+            raise ValueError(f"a residual on LQR needs the duties' Box action space of shape (1,) (MagLev-v0) or (2,) "
+                             f"(MagLevTwoCoil-v0), got {space}")
         self.controller = self.spec.make_controller(_plant_env(venv))
+        if self.controller.inputs != space.shape[0]:  # (the env below is the plant's: only a wrapper could differ)
+            raise ValueError(f"a residual on LQR needs one duty per driven winding ({self.controller.inputs} here), got the "
+                             f"action space {space}")
         self._base: np.ndarray | None = None
-        super().__init__(venv, observation_space=observation_space(venv.observation_space, self.spec),
-                         action_space=gym.spaces.Box(-1.0, 1.0, (1,), np.float32))
+        super().__init__(venv, observation_space=observation_space(venv.observation_space, self.spec, self.controller.inputs),
+                         action_space=gym.spaces.Box(-1.0, 1.0, space.shape, np.float32))
 
     def _observe(self, obs: np.ndarray) -> np.ndarray:
         self._base = self.controller(obs)
@@ -213,9 +218,11 @@ class VecResidualLQR(VecEnvWrapper):
     def step_async(self, actions: np.ndarray) -> None:
         if self._base is None:
             raise RuntimeError("step_async() before reset()")
-        duty = residual_duty(self._base, actions, float(self.spec.scale), self.controller.w_min)
-        if self._penalty:
-            self._cost = self._penalty * np.abs(np.clip(np.asarray(actions, np.float64).reshape(-1), -1.0, 1.0))
+        inputs = self.controller.inputs
+        duty = residual_duty(self._base, actions, float(self.spec.scale), self.controller.w_min, inputs)
+        if self._penalty:  # |a| summed over the windings' corrections
+            a = np.clip(np.asarray(actions, np.float64).reshape(-1, inputs), -1.0, 1.0)
+            self._cost = self._penalty * np.abs(a).sum(axis=1)
         self.controller.set_applied(duty)
         self.venv.step_async(duty)
 
@@ -240,15 +247,17 @@ class VecResidualLQR(VecEnvWrapper):
         return self._observe(obs), rewards, dones, infos
 
 
-def observation_space(space: gym.spaces.Box, spec: ResidualSpec) -> gym.spaces.Box:
+def observation_space(space: gym.spaces.Box, spec: ResidualSpec, inputs: int = 1) -> gym.spaces.Box:
     """The agent's observation space: the env's (``observe=False``), the env's followed by the
-    controller's features (``True``; each in +-10), the features alone (``"only"``) or the
-    set-point features alone (``"setpoint"``)."""
+    controller's features (``True``; each in +-10; ``inputs``: the controller's driven windings,
+    whose number sets the features', :attr:`agents.lqr.LQRController.feature_names`), the
+    features alone (``"only"``) or the set-point features alone (``"setpoint"``)."""
     if spec.observe is False:
         return space
     from agents.lqr import LQRController
 
-    k = len(SETPOINT_FEATURES) if spec.observe == "setpoint" else len(LQRController.FEATURES)
+    names = LQRController.FEATURES if inputs == 1 else LQRController.FEATURES_TWO_COIL
+    k = len(SETPOINT_FEATURES) if spec.observe == "setpoint" else len(names)
     low, high = np.full(k, -10.0), np.full(k, 10.0)
     if spec.observe is True:
         low, high = np.concatenate([space.low.reshape(-1), low]), np.concatenate([space.high.reshape(-1), high])
@@ -263,13 +272,12 @@ def agent_observation(obs: np.ndarray, controller: Any, spec: ResidualSpec) -> n
     if spec.observe == "only":
         return feats
     if spec.observe == "setpoint":
-        return feats[:, list(_setpoint_columns())]
+        return feats[:, list(_setpoint_columns(controller.feature_names))]
     return np.concatenate([np.asarray(obs, dtype=np.float32), feats], axis=1)
 
 
 @functools.cache
-def _setpoint_columns() -> tuple[int, ...]:
-    """The columns of :data:`SETPOINT_FEATURES` in the features (looked up once, not per step)."""
-    from agents.lqr import LQRController
-
-    return tuple(LQRController.FEATURES.index(name) for name in SETPOINT_FEATURES)
+def _setpoint_columns(names: tuple[str, ...]) -> tuple[int, ...]:
+    """The columns of :data:`SETPOINT_FEATURES` in features named ``names`` (looked up once, not
+    per step)."""
+    return tuple(names.index(name) for name in SETPOINT_FEATURES)

@@ -429,3 +429,63 @@ def test_wrapper_refuses_what_would_change_the_controllers_observation():
     for env in (MagLevVectorEnv(num_envs=2), gym.make("MagLev-v0")):
         with pytest.raises(TypeError, match="wraps an SB3 VecEnv"):
             VecResidualLQR(env)
+
+
+def test_a_two_coil_residual_corrects_both_windings_lqr_duties():
+    """On MagLevTwoCoil-v0 the agent acts in Box(-1, 1, (2,)): each winding's duty is its lqr
+    duty plus ``scale`` times its action, the penalty sums both corrections, and the agent sees
+    the two-coil controller's ten features (winding 2's current and duty included)."""
+    spec = ResidualSpec(scale=0.25, observe=True, penalty=0.05)
+    venv = make_vec_env_for_sb3("MagLevTwoCoil-v0", n_envs=2, seed=1)
+    wrapped = VecResidualLQR(venv, spec)
+    assert (wrapped.action_space.shape, wrapped.action_space.low.min(), wrapped.action_space.high.max()) == ((2,), -1, 1)
+    k = len(LQRController.FEATURES_TWO_COIL)
+    assert wrapped.controller.feature_names == LQRController.FEATURES_TWO_COIL
+    d = venv.observation_space.shape[0]  # the two-coil env's observation (winding 2's current and duty in it)
+    obs = wrapped.reset()
+    assert obs.shape == (2, d + k)  # the env's observation, then the features
+    plain = VecResidualLQR(make_vec_env_for_sb3("MagLevTwoCoil-v0", n_envs=2, seed=1), spec, penalty=False)
+    plain.reset()
+    twin = LQRController.from_env(make_vec_env_for_sb3("MagLevTwoCoil-v0", n_envs=2, seed=1).venv.venv)
+    base = twin(obs[:, :d])
+    np.testing.assert_allclose(obs[:, d:], twin.features(), rtol=1e-5, atol=1e-5)
+    for a in ([[0.4, -0.2], [1.0, 0.0]], [[-3.0, 0.5], [0.0, 0.0]], [[0.0, 0.0], [0.0, 0.0]]):
+        act = np.array(a, np.float32)
+        expected = np.clip(base + 0.25 * np.clip(act, -1, 1), 0.0, 1.0)
+        twin.set_applied(expected)
+        wrapped.step_async(act), plain.step_async(act)
+        (obs, r_train, *_), (_, r_plain, *_) = wrapped.step_wait(), plain.step_wait()
+        info = venv.venv.last_info
+        np.testing.assert_allclose(np.stack([info["duty"], info["duty2"]], axis=1), expected, atol=1e-3)  # 10-bit PWM
+        np.testing.assert_allclose(r_plain - r_train, 0.05 * np.abs(np.clip(act, -1, 1)).sum(axis=1), rtol=1e-5, atol=1e-7)
+        base = twin(obs[:, :d])
+        feats = twin.features()
+        np.testing.assert_allclose(obs[:, d:], feats, rtol=1e-5, atol=1e-5)  # the features of the observation seen
+    assert np.isfinite(feats).all() and np.abs(feats).max() <= 10.0
+    current2, duty2 = (LQRController.FEATURES_TWO_COIL.index(n) for n in ("current2", "duty2"))
+    assert np.abs(feats[:, duty2]).max() > 0  # winding 2's correction shows in its duty's feature
+
+
+def test_the_shipped_sac_entry_trains_a_residual_agent_on_the_two_coil_plant(tmp_path):
+    """``train.py --algo sac --env MagLevTwoCoil-v0`` runs on the shipped sac.yml (a smoke run:
+    its budget and buffer cut), and its model acts with two corrections in the harness."""
+    from agents.loading import load_model
+    from maglev_gym.envs import MagLevTwoCoilVectorEnv
+
+    argv = ["--algo", "sac", "--env", "MagLevTwoCoil-v0", "-n", "200", "-f", str(tmp_path / "logs"), "--seed", "0",
+            "--n-envs", "2", "--eval-freq", "-1", "--no-progress", "-v", "0", "--no-final-eval",
+            "--env-kwargs", "episode_seconds:0.1", "-params", "learning_starts:100", "batch_size:32",
+            "buffer_size:2000", "gradient_steps:1", "policy_kwargs:dict(net_arch=[16])"]
+    assert train.main(argv) == 0
+    run = tmp_path / "logs" / "sac" / "MagLevTwoCoil-v0_1"
+    loaded = load_model(run / "MagLevTwoCoil-v0.zip")
+    assert loaded.residual == ResidualSpec("lqr", 0.15, "only", 0.02)
+    assert loaded.model.action_space.shape == (2,)
+    env = MagLevTwoCoilVectorEnv(num_envs=3)
+    obs, _ = env.reset(seed=2)
+    policy = resolve(run / "MagLevTwoCoil-v0.zip").build(env, None)
+    policy.reset()
+    for _ in range(5):
+        w = policy(obs)
+        assert w.shape == (3, 2) and np.all((w >= 0) & (w <= 1))
+        obs, *_ = env.step(w)

@@ -300,7 +300,7 @@ def controller_spec(policy: Any, env: Any, *, name: str, source: str, env_kwargs
         elif isinstance(link, VecResidualLQR):
             fields.update(lqr=lqr_spec(link.controller), observe=link.spec.observe, mapping="residual",
                           residual_scale=float(link.spec.scale))
-            features = LQRController.FEATURES
+            features = link.controller.feature_names
             if link.spec.observe == "setpoint":
                 fields["feature_columns"] = tuple(features.index(n) for n in SETPOINT_FEATURES)
             elif link.spec.observe is not False:

@@ -1,7 +1,7 @@
 # SAC on MagLev-v0 (rl-baselines3-zoo format): `python train.py --algo sac` uses this entry.
 # A residual agent on the lqr baseline. Each line says why it is there; the measurements and
 # the variants tried are in docs/experiments.md ("SAC").
-MagLev-v0:
+MagLev-v0: &maglev  # (an anchor: MagLevTwoCoil-v0 below starts from these)
   n_timesteps: 20000  # a correction on a controller that already holds the ball: a short budget
   policy: 'MlpPolicy'  # a flat observation vector
   env_kwargs: "dict(episode_seconds=1.0)"  # training only: 1 s releases, what `randomized` plays, 3x as many per step
@@ -21,3 +21,7 @@ MagLev-v0:
   policy_kwargs: "dict(net_arch=[256, 256])"  # SB3's usual size for SAC's actor and critics
   residual: "dict(base='lqr', scale=0.15, observe='only', penalty=0.02)"  # corrects lqr's duty by up to 0.15 (a small authority: why, docs/experiments.md), sees lqr's state, pays 0.02 |a| a step
   reward_shift: 0.97  # the held ball earns ~0.97 a step: shifted, the critic resolves the small differences
+# The coupled-coil plant (bias and control winding, two duties): the same residual agent, correcting
+# both windings' lqr duties by up to 0.15 each (the 0.02 |a| cost summed over the two)
+MagLevTwoCoil-v0:
+  <<: *maglev
