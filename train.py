@@ -60,6 +60,7 @@ from agents.runs import (
     run_args,
     run_config,
     statistics_for,
+    trained_preset_file,
 )
 from agents.serialization import write_json, write_yaml
 from maglev_gym.checks import user_path
@@ -374,10 +375,13 @@ class TrainConfig:
         """``args.yml``: the command line, with the values actually used, the wrapper chain and
         the observation's format (:func:`agents.runs.observation_format_error`)."""
         from maglev_gym.envs.task import OBSERVATION_FORMAT
+        from maglev_gym.physics.preset_file import preset_digest
 
+        # a preset file by its content too: the path alone re-reads an edited file as the run's plant
+        digest = preset_digest(self.env_kwargs.get("preset"))
         return {**self.command_line, "seed": self.seed, "n_timesteps": self.n_timesteps, "n_envs": self.n_envs,
                 "env_id": self.env_id, "run_folder": str(run_dir), "wrappers": list(self.wrappers),
-                "observation_format": OBSERVATION_FORMAT}
+                "observation_format": OBSERVATION_FORMAT, **({"preset_sha256": digest} if digest else {})}
 
     def config_record(self) -> dict:
         """``config.yml``: the hyperparameter entry used, in the file's own format. A continued
@@ -507,7 +511,14 @@ def continued_env_kwargs(path: Path, env_kwargs: dict, verbose: bool = True) -> 
     from maglev_gym.envs.config import sub_config as config_sub
     from maglev_gym.physics.preset_file import same_preset
 
-    saved = {k: v for k, v in (run_args(path).get("env_kwargs") or {}).items() if k in RUN_ENV_KEYS}
+    args = run_args(path)
+    saved = {k: v for k, v in (args.get("env_kwargs") or {}).items() if k in RUN_ENV_KEYS}
+    try:  # its preset file where it is now (given, where the recorded one is gone), with the content it trained on
+        located = trained_preset_file(path, args, env_kwargs.get("preset"))
+    except ValueError as exc:
+        fail(f"--trained-agent: {exc}")
+    if located is not None:
+        saved["preset"] = located
     # what the run trained with: its args.yml's values, else the env's defaults
     defaults = {f.name: None if f.name == "drive" else f.default for f in dataclasses.fields(MagLevConfig)
                 if f.name in RUN_ENV_KEYS}

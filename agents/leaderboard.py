@@ -157,11 +157,23 @@ def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = 
     return out
 
 
+def _plant_note(run: Any, trained_on: str, preset: str) -> list[str]:
+    """``["trained on ..."]`` where the run's plant is not the board's: another preset, or, two
+    preset files, another content (its args.yml's ``preset_sha256``): the board's file edited
+    since, or another rig's; the same content at another path (a moved file) is the same plant."""
+    board = preset_digest(preset)
+    if run.preset_sha256 and board:
+        if run.preset_sha256 == board:
+            return []
+        return [f"trained on {trained_on}" + (f" as it was, sha256 {run.preset_sha256}" if same_preset(trained_on, preset) else "")]
+    return [] if same_preset(trained_on, preset) else [f"trained on {trained_on}"]
+
+
 def run_entry_name(run: Any, preset: str, model: str | Path | None = None) -> str:
     """A run's name on the board: ``<algo>/<env>_<n>`` (its ``model`` file's name after it when
     that is not the run's chosen one) and what sets it apart: its seed (run numbers follow the
-    order runs started in), a residual's base, another preset it was trained on, an
-    interrupted training."""
+    order runs started in), a residual's base, another preset it was trained on (or the board's
+    preset file with another content: edited since), an interrupted training."""
     trained_on = run.preset or MagLevConfig.preset  # args.yml names no preset: the env's default
     # the env settings its entry carries (runs.OBSERVATION_ENV_KEYS, the drive's polarity) where
     # they are not the default's: the board plays it on that env, beside entries on the default one
@@ -174,8 +186,7 @@ def run_entry_name(run: Any, preset: str, model: str | Path | None = None) -> st
 
     own_env = [f"{key} {value!r}" for key, value in run.observation_env.items() if unlike_default(key, value)]
     notes = ([] if run.seed is None else [f"seed {run.seed}"]) + own_env + (
-        [] if run.residual is None else [f"residual on {run.residual}"]) + (
-        [] if same_preset(trained_on, preset) else [f"trained on {trained_on}"]) + (
+        [] if run.residual is None else [f"residual on {run.residual}"]) + _plant_note(run, trained_on, preset) + (
         ["training interrupted"] if _interrupted(run.path) else [])
     name = run.name
     if model is not None:

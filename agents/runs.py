@@ -39,6 +39,7 @@ __all__ = [
     "run_args",
     "run_config",
     "run_files",
+    "trained_preset_file",
     "run_at",
     "model_file",
     "read_run_file",
@@ -308,6 +309,38 @@ def observation_format_error(model_path: str | Path, args: dict) -> str | None:
             "or play it with the maglev_gym that trained it (its training.json's code)")
 
 
+def trained_preset_file(model_path: str | Path, args: dict, given: Any = None) -> str | None:
+    """The preset file the run of ``model_path`` trained on, where it is now (``None``: its
+    ``args`` (its ``args.yml``) record a preset name, or none). train.py records the file by its
+    absolute path and its content's digest (``preset_sha256``): a run folder copied to another
+    machine (or a repository moved) names a file that is no longer there, and ``given`` (a preset
+    file's path) then says where it is; a file whose content is not the one the run trained on (an
+    edited or recalibrated ``rig.yaml``) is another plant than the model learnt, and refused.
+
+    Raises:
+        ValueError: the recorded file is gone and ``given`` names no file, or the file holds
+            another content than the run's (a run recorded before the digest is not checked).
+    """
+    from maglev_gym.physics.preset_file import is_preset_path, preset_digest, preset_path
+
+    recorded = (args.get("env_kwargs") or {}).get("preset") if isinstance(args.get("env_kwargs"), dict) else None
+    # (as the env reads it: a "~/rig.yaml" that an rl_zoo3 run's args.yml keeps as typed is there)
+    if recorded is None or not is_preset_path(recorded):
+        return None
+    located = str(recorded)
+    if not preset_path(recorded).is_file():
+        if given is None or not is_preset_path(given):  # a name (mls, ...) is not the file it trained on
+            raise ValueError(f"{model_path} was trained on the preset file {located!r}, which does not exist here: "
+                             "give it where it is now, --env-kwargs preset:\"'PATH/rig.yaml'\"")
+        located = str(given)
+    digest = args.get("preset_sha256")
+    if isinstance(digest, str) and digest and preset_digest(located) != digest:
+        raise ValueError(f"{model_path} was trained on the preset file {str(recorded)!r} with content sha256 {digest} "
+                         f"(its args.yml); {located!r} now holds {preset_digest(located)}: another plant than the model "
+                         "learnt (an edited or recalibrated file). Put back the file it trained on, or train anew on this one")
+    return located
+
+
 def run_config(model_path: str | Path) -> dict | None:
     """The hyperparameters in the run's ``config.yml`` (its one env entry); ``None`` without one."""
     for table in run_files(model_path, "config.yml"):
@@ -434,6 +467,7 @@ class Run:
     seed: int | None = None  # the run's seed (args.yml); run numbers follow start order, not seeds
     residual: str | None = None  # the base controller of a residual agent (config.yml), else None
     preset: str | None = None  # the preset it trained on (args.yml's env_kwargs), None: the env's default
+    preset_sha256: str | None = None  # a preset file's content as it trained on it (args.yml), None: not recorded
     observation_env: dict = field(default_factory=dict)  # its observation_env_kwargs (args.yml's)
 
     def as_dict(self) -> dict:
@@ -488,6 +522,7 @@ def run_at(run_dir: str | Path) -> Run | None:
         seed=seed if isinstance(seed, int) else None,
         residual=_residual_base(run_dir),
         preset=str(preset) if preset is not None else None,
+        preset_sha256=args["preset_sha256"] if isinstance(args.get("preset_sha256"), str) else None,
         observation_env=_observation_keys(env_kwargs),
     )
 

@@ -1009,6 +1009,47 @@ def test_a_preset_file_is_recorded_by_its_absolute_path(tmp_path, monkeypatch):
     assert "trained on" in run_entry_name(found, "mls")
 
 
+def test_a_run_keeps_its_preset_file_by_content_moved_or_edited(tmp_path, monkeypatch, capsys):
+    """A run recorded its preset file by path alone: the file edited (recalibrated) after
+    training was re-read as the run's plant by -i, the export and the leaderboard without a word, and the file
+    moved left -i no way on (the recorded one gone, the one given where it is now refused as
+    another preset)."""
+    import shutil
+
+    from agents.export import load_target
+    from agents.leaderboard import run_entry_name
+    from agents.runs import find_runs
+    from maglev_gym.physics.preset_file import preset_digest
+
+    work = tmp_path / "work"
+    work.mkdir()
+    shutil.copy(ROOT / "data" / "uaq-levitador" / "rig.yaml", work / "rig.yaml")
+    monkeypatch.chdir(work)
+    run = _run(tmp_path, "ppo", "--env-kwargs", "preset:'rig.yaml'", "episode_seconds:0.1", steps=64)
+    digest = preset_digest(work / "rig.yaml")
+    assert yaml.safe_load((run / "args.yml").read_text(encoding="utf-8"))["preset_sha256"] == digest
+    model = run / "MagLev-v0.zip"
+    (work / "rig.yaml").rename(work / "moved.yaml")  # moved: -i and the export take it where it is now
+    assert train.continued_env_kwargs(model, {"preset": str(work / "moved.yaml")})["preset"] == str(work / "moved.yaml")
+    with pytest.raises(SystemExit):
+        train.continued_env_kwargs(model, {})
+    assert "does not exist here: give it where it is now" in capsys.readouterr().err
+    assert load_target(run, {"preset": "moved.yaml"})[2]["preset"] == "moved.yaml"
+    (found,) = find_runs(tmp_path / "logs")
+    assert "trained on" not in run_entry_name(found, "moved.yaml")  # the board's file: the same content
+    text = (work / "moved.yaml").read_text(encoding="utf-8")
+    (work / "rig.yaml").write_text(text.replace("  m: 0.018\n", "  m: 0.019\n"), encoding="utf-8")  # edited
+    assert preset_digest(work / "rig.yaml") != digest
+    with pytest.raises(SystemExit):
+        train.continued_env_kwargs(model, {})
+    assert f"content sha256 {digest}" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="another plant than the model learnt"):
+        load_target(run)
+    assert f"trained on {work / 'rig.yaml'} as it was, sha256 {digest}" in run_entry_name(found, "rig.yaml")
+    (work / "rig.yaml").write_text(text, encoding="utf-8")  # put back: the run's plant again
+    assert train.continued_env_kwargs(model, {})["preset"] == str(work / "rig.yaml")
+
+
 def test_observation_key_in_eval_env_kwargs_alone_is_refused(tmp_path, capsys):
     file = tmp_path / "ppo.yml"
     file.write_text(yaml.safe_dump({"MagLev-v0": {"policy": "MlpPolicy",

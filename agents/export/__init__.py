@@ -101,27 +101,21 @@ def design_env_kwargs(path: Path | None, env_kwargs: dict | None = None) -> tupl
         recorded = args.get("env_kwargs")
         if isinstance(recorded, dict):  # the run's args.yml says what it trained with
             trained, kwargs = dict(recorded), dict(recorded)
-            _locate_trained_preset(path, trained, env_kwargs or {})  # kwargs: --env-kwargs' preset replaces it below
+            _locate_trained_preset(path, args, trained, env_kwargs or {})  # kwargs: --env-kwargs' preset replaces it below
     kwargs.update(env_kwargs or {})
     return kwargs, trained
 
 
-def _locate_trained_preset(path: Path, trained: dict, env_kwargs: dict) -> None:
-    """train.py records a preset file by its absolute path: a run folder copied to another
-    machine (or a repository moved) names a file that is no longer there. ``--env-kwargs
-    preset:FILE`` then says where the file is now, and takes its place in ``trained`` (the
-    observation settings are compared against it); without a file there the error says to give it."""
-    from maglev_gym.physics.preset_file import is_preset_path, preset_path
+def _locate_trained_preset(path: Path, args: dict, trained: dict, env_kwargs: dict) -> None:
+    """The preset file the run trained on, where it is now, in ``trained`` (the observation
+    settings are compared against it): a run copied to another machine names a file that is no
+    longer there, and ``--env-kwargs preset:FILE`` says where it is; a file edited since the run
+    is refused (:func:`agents.runs.trained_preset_file`)."""
+    from agents.runs import trained_preset_file
 
-    recorded = trained.get("preset")
-    # (as the env reads it: a "~/rig.yaml" that an rl_zoo3 run's args.yml keeps as typed is there)
-    if recorded is None or not is_preset_path(recorded) or preset_path(recorded).is_file():
-        return
-    given = env_kwargs.get("preset")
-    if given is None or not is_preset_path(given):  # a name (mls, ...) is not the file it trained on
-        raise ValueError(f"{path} was trained on the preset file {str(recorded)!r}, which does not exist here: "
-                         "give it where it is now, --env-kwargs preset:\"'PATH/rig.yaml'\"")
-    trained["preset"] = given
+    located = trained_preset_file(path, args, env_kwargs.get("preset"))
+    if located is not None:
+        trained["preset"] = located
 
 
 def _check_model_settings(path: Path, trained: dict, env: Any) -> None:
