@@ -5,6 +5,7 @@
     python -m agents.leaderboard --entries lqr constant path/to/model.zip --episodes 8
     python -m agents.leaderboard --scenarios hold,steps --no-plots
     python -m agents.leaderboard --suites realistic          # only the realistic set
+    python -m agents.leaderboard --env MagLevTwoCoil-v0      # the coupled-coil plant's board
 
 Entries: the built-ins ``lqr``, ``lqr-scheduled``, ``constant``, ``random`` and each trained
 model that :func:`agents.runs.find_runs` finds in the log folder (``logs`` when it exists,
@@ -23,7 +24,10 @@ millimetre of RMS error, so success decides and RMS breaks ties.
 
 Scenario sets (``--suites``, default both): ``default`` (``agents.evaluation.default_suite``)
 and ``realistic`` (``realistic_suite``: the rig's effects, docs/effects.md); each set is
-ranked in its own table, ``--scenarios`` picks scenarios of either set.
+ranked in its own table, ``--scenarios`` picks scenarios of either set. ``--env
+MagLevTwoCoil-v0`` plays both sets on the two-coil plant (its built-in presets), with the
+built-ins and that env's runs (a board ranks one env's runs: the other's observe and act
+otherwise).
 
 Outputs in ``--out``: ``leaderboard.md`` (ranked summary table + per-scenario detail),
 ``leaderboard.csv`` (one row per entry and scenario, every metric, the scenario's preset (a
@@ -139,9 +143,9 @@ def distinct_names(entries: list[tuple[str, Any]]) -> list[tuple[str, Any]]:
 
 
 def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = BUILTIN_ORDER,
-                     preset: str = "mls") -> list[tuple[str, Any]]:
-    """``(name, entry)`` for the built-ins and every ``MagLev-v0`` run in ``log_folder`` (the
-    board's env: a ``MagLevTwoCoil-v0`` run observes and acts otherwise, and is left out); a run
+                     preset: str = "mls", env_id: str = "MagLev-v0") -> list[tuple[str, Any]]:
+    """``(name, entry)`` for the built-ins and every run of the board's env ``env_id`` in
+    ``log_folder`` (a run of the other env observes and acts otherwise, and is left out); a run
     trained on another preset than the board's ``preset`` says so in its name."""
     out: list[tuple[str, Any]] = [(b, b) for b in builtins]
     if log_folder is None or not Path(log_folder).is_dir():
@@ -149,8 +153,9 @@ def discover_entries(log_folder: str | Path | None, builtins: tuple[str, ...] = 
     from agents.runs import find_runs
 
     for run in find_runs(log_folder):
-        if run.env_id != "MagLev-v0":
-            print(f"[leaderboard] {run.name} left off: a {run.env_id} run (the board ranks MagLev-v0 runs)", file=sys.stderr)
+        if run.env_id != env_id:
+            print(f"[leaderboard] {run.name} left off: a {run.env_id} run (the board ranks {env_id} runs; "
+                  f"--env {run.env_id} ranks it)", file=sys.stderr)
             continue
         name = run_entry_name(run, preset)
         out.append((name, policies.sb3_entry(run.model_path, name=name, vecnormalize_path=run.vecnormalize_path)))
@@ -204,7 +209,7 @@ def _interrupted(run_dir: str | Path) -> bool:
     return isinstance(training, dict) and bool(training.get("interrupted"))
 
 
-def named_entry(entry: str, preset: str) -> tuple[str, Any]:
+def named_entry(entry: str, preset: str, env_id: str = "MagLev-v0") -> tuple[str, Any]:
     """``(name, entry)`` of an ``--entries`` item: a run folder, or a model file in one, named
     as :func:`discover_entries` names the run (not by its path, which differs from machine to
     machine); anything else by itself."""
@@ -217,9 +222,8 @@ def named_entry(entry: str, preset: str) -> tuple[str, Any]:
     run = run_at(run_folder_of(found[0]))
     if run is None:
         return entry, entry
-    if run.env_id != "MagLev-v0":
-        raise ValueError(f"{entry} is a {run.env_id} run: the leaderboard ranks MagLev-v0 runs (the harness plays "
-                         f"{run.env_id}'s suites: agents.evaluation.compare_with_baselines(..., env_id={run.env_id!r}))")
+    if run.env_id != env_id:
+        raise ValueError(f"{entry} is a {run.env_id} run: this board ranks {env_id} runs (--env {run.env_id} ranks it)")
     model = Path(run.model_path) if path.is_dir() else model_file(path)
     if model is None:
         return entry, entry  # not there: the entry's own error says so
@@ -257,7 +261,8 @@ def code_version(code: dict[str, Any]) -> str:
 
 def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], out: Path, *,
                  preset: str, seconds: float | None = None, images: list[str] | None = None,
-                 suite_name: str = "default", preset_sha256: str | None = None) -> tuple[Path, Path]:
+                 suite_name: str = "default", preset_sha256: str | None = None,
+                 env_id: str = "MagLev-v0") -> tuple[Path, Path]:
     """``leaderboard.md``, ``leaderboard.csv`` and ``results.json`` in ``out`` (another
     scenario set than ``default``: ``leaderboard-<set>.md``, ``.csv``, ``results-<set>.json``);
     returns the table files' paths. ``preset_sha256``: the preset file's
@@ -272,7 +277,7 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
     stem = "" if suite_name == "default" else f"-{suite_name}"
     title = "" if suite_name == "default" else f", {suite_name} scenarios"
     lines = [
-        f"# Leaderboard: MagLev-v0, preset `{preset}`{title}",
+        f"# Leaderboard: {env_id}, preset `{preset}`{title}",
         "",
         "Score = 100 x mean success rate - mean RMS gap error [mm] (capped at half the travel per scenario, "
         "and at that cap where a scenario has no success), over the scenarios; higher is better. Cells: "
@@ -321,18 +326,19 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
     made_by = provenance()  # the package version and git commit that made these figures
     with open(out / f"leaderboard{stem}.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
-        # each row's scenario as played (its preset, episodes and seed): what a merge of shards
+        # each row's scenario as played (its env, preset, episodes and seed): what a merge of shards
         # must find equal for the rows to compare (docs/tuning.md)
         seeds = {s.name: s.seed for s in suite}
         # and the code that played it: another commit's physics or metrics give other figures
         # under the same columns, which a merge could not tell apart otherwise
         code = code_version(made_by)
         # a preset file's content (``digest``; its path is as typed: one name on two machines may be two rigs)
-        w.writerow(["rank", "entry", "kind", "score", "scenario", "preset", "preset_sha256", "episodes", "seed", "code",
-                    *METRIC_NAMES, "error"])
+        w.writerow(["rank", "entry", "kind", "score", "scenario", "env", "preset", "preset_sha256", "episodes", "seed",
+                    "code", *METRIC_NAMES, "error"])
         for k, r in enumerate(rows, 1):
             if r.error is not None:
-                w.writerow(["", r.name, r.kind, "", "", preset, digest, 0, "", code, *([""] * len(METRIC_NAMES)), r.error])
+                w.writerow(["", r.name, r.kind, "", "", env_id, preset, digest, 0, "", code, *([""] * len(METRIC_NAMES)),
+                            r.error])
                 continue
             for n in names:
                 s = r.summaries.get(n)
@@ -340,10 +346,11 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
                     continue
                 # the score in full (repr): rounded, close entries of two shards tie, and their merge ranks them
                 # in the shards' order, not by score
-                w.writerow([k, r.name, r.kind, repr(float(r.score)), n, preset, digest, s["episodes"], seeds.get(n, ""), code,
-                            *[f"{s[m]:.6g}" for m in METRIC_NAMES], ""])
+                w.writerow([k, r.name, r.kind, repr(float(r.score)), n, env_id, preset, digest, s["episodes"], seeds.get(n, ""),
+                            code, *[f"{s[m]:.6g}" for m in METRIC_NAMES], ""])
 
     payload = {
+        "env": env_id,
         "preset": preset,
         "preset_sha256": digest,
         "code": made_by,
@@ -360,14 +367,12 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
 
 
 # ----------------------------------------------------------------------------------- plots
-def step_scenario(preset: str) -> scenarios.Scenario:
-    """One nominal episode: released at rest at the low gap, reference at the high gap."""
-    from maglev_gym import physics
-
-    lo, hi = scenarios.operating_gaps(physics.preset(preset), [0.0, 1.0],
-                                      gap_range=scenarios.env_defaults(preset).reference.range)
+def step_scenario(preset: str, env_id: str = "MagLev-v0") -> scenarios.Scenario:
+    """One nominal episode of ``env_id``: released at rest at the low gap, reference at the high gap."""
+    lo, hi = scenarios.operating_gaps(scenarios.plant_of(preset, env_id), [0.0, 1.0],
+                                      gap_range=scenarios.env_defaults(preset, env_id).reference.range)
     return scenarios.Scenario("step-response", 1, 7, {"preset": preset, "randomize": False},
-                              references=(float(hi),), initial_gaps=(float(lo),))
+                              references=(float(hi),), initial_gaps=(float(lo),), env_id=env_id)
 
 
 def working(results: list[EntryResult]) -> list[tuple[str, Any]]:
@@ -389,9 +394,10 @@ def entry_style(k: int) -> dict[str, Any]:
     return {"color": f"C{k % 10}", "linestyle": LINE_STYLES[k % len(LINE_STYLES)], "marker": MARKERS[k % len(MARKERS)]}
 
 
-def plot_step_response(results: list[EntryResult], preset: str, path: Path, progress: bool = False) -> None:
-    """Gap against time of every (working) entry on the same step."""
-    sc = step_scenario(preset)
+def plot_step_response(results: list[EntryResult], preset: str, path: Path, progress: bool = False,
+                       env_id: str = "MagLev-v0") -> None:
+    """Gap against time of every (working) entry on the same step of ``env_id``."""
+    sc = step_scenario(preset, env_id)
     fig, ax = file_figure(figsize=(7, 4), dpi=100)
     ref_drawn = False
     for k, r in enumerate(evaluate_entries(working(results), [sc], keep_trajectories=True, progress=progress,
@@ -412,7 +418,7 @@ def plot_step_response(results: list[EntryResult], preset: str, path: Path, prog
     ax.invert_yaxis()
     ax.set_xlabel("time [s]")
     ax.set_ylabel("gap [mm] (magnet at the top)")
-    ax.set_title(f"Step response, nominal {preset}")
+    ax.set_title(f"Step response, nominal {preset}" + ("" if env_id == "MagLev-v0" else f" ({env_id})"))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
@@ -420,31 +426,26 @@ def plot_step_response(results: list[EntryResult], preset: str, path: Path, prog
 
 
 def deviation_suite(preset: str, episodes: int, deviations: tuple[float, ...] = DEVIATIONS,
-                    seed: int = 99) -> list[scenarios.Scenario]:
-    """The randomised scenario with the plant ranges at +-each deviation (m, R, E, law)."""
-    zmax = _zmax(preset)
+                    seed: int = 99, env_id: str = "MagLev-v0") -> list[scenarios.Scenario]:
+    """The randomised scenario of ``env_id`` with the plant ranges at +-each deviation (m, R, E, law)."""
+    zmax = float(scenarios.plant_of(preset, env_id).z_max)
     return [scenarios.Scenario(f"randomized-{d:.2f}", episodes, seed,
                                {"preset": preset, "randomize": True, "randomization": scenarios.plant_widths(d)},
-                               **scenarios.success_bands(zmax))
+                               **scenarios.success_bands(zmax), env_id=env_id)
             for d in deviations]
 
 
 def deviation_sweep(results: list[EntryResult], preset: str, episodes: int,
-                    deviations: tuple[float, ...] = DEVIATIONS, progress: bool = False) -> dict[str, list[float | None]]:
+                    deviations: tuple[float, ...] = DEVIATIONS, progress: bool = False,
+                    env_id: str = "MagLev-v0") -> dict[str, list[float | None]]:
     """Success rate of each (working) entry on :func:`deviation_suite` (None where it failed)."""
-    suite = deviation_suite(preset, episodes, deviations)
+    suite = deviation_suite(preset, episodes, deviations, env_id=env_id)
     out: dict[str, list[float | None]] = {}
     for r in evaluate_entries(working(results), suite, progress=progress, desc="deviation sweep"):
         if r.error is not None:
             print(f"[leaderboard] deviation sweep of {r.name} failed: {r.error}", file=sys.stderr)
         out[r.name] = [r.summaries[s.name]["success_rate"] if s.name in r.summaries else None for s in suite]
     return out
-
-
-def _zmax(preset: str) -> float:
-    from maglev_gym import physics
-
-    return float(physics.preset(preset).z_max)
 
 
 def plot_deviation(sweep: dict[str, list[float | None]], path: Path, deviations: tuple[float, ...] = DEVIATIONS,
@@ -466,21 +467,21 @@ def plot_deviation(sweep: dict[str, list[float | None]], path: Path, deviations:
 
 
 def write_plots(results: list[EntryResult], preset: str, sweep_episodes: int, out: Path,
-                progress: bool = False) -> list[str]:
+                progress: bool = False, env_id: str = "MagLev-v0") -> list[str]:
     """``step_response.png``, ``success_vs_deviation.png`` and ``deviation_sweep.json`` in
     ``out``; returns the images written. A failing plot is reported and the tables are still
     written. ``progress``: bars over the runs the plots need."""
     images: list[str] = []
     try:
         out.mkdir(parents=True, exist_ok=True)
-        plot_step_response(results, preset, out / "step_response.png", progress)
+        plot_step_response(results, preset, out / "step_response.png", progress, env_id)
         images.append("step_response.png")
-        deviations = tuple(d for d in DEVIATIONS if scenarios.accepts_width(preset, d))
+        deviations = tuple(d for d in DEVIATIONS if scenarios.accepts_width(preset, d, env_id))
         if len(deviations) < len(DEVIATIONS):
             left = ", ".join(f"+-{d:.0%}" for d in DEVIATIONS if d not in deviations)
             print(f"[leaderboard] deviation sweep: {left} left out (the env refuses ranges whose plants "
                   "cannot hold the lowest reference)", file=sys.stderr)
-        sweep = deviation_sweep(results, preset, sweep_episodes, deviations, progress)
+        sweep = deviation_sweep(results, preset, sweep_episodes, deviations, progress, env_id)
         plot_deviation(sweep, out / "success_vs_deviation.png", deviations, preset=preset)
         write_json(out / "deviation_sweep.json", {"deviations": deviations, "success": sweep})
         images.append("success_vs_deviation.png")
@@ -509,6 +510,9 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--suites", default="default,realistic",
                    help=f"comma-separated scenario sets, each ranked in its own table ({', '.join(scenarios.SUITES)})")
     p.add_argument("--preset", default="mls", help="plant preset: a name or a preset file, e.g. rig.yaml (default: mls)")
+    p.add_argument("--env", default="MagLev-v0", choices=scenarios.ENV_IDS,
+                   help="the env the scenarios play and whose runs are ranked (default: MagLev-v0; MagLevTwoCoil-v0: the "
+                        "coupled-coil plant, its built-in presets)")
     p.add_argument("--entries", nargs="+", default=None,
                    help="entries to evaluate instead of the built-ins and logs/'s runs (names, run folders, model "
                         ".zip files or module:factory); with --log-folder given, its runs are added")
@@ -532,7 +536,14 @@ def main(argv: list[str] | None = None) -> int:
     from maglev_gym.physics.preset_file import is_preset_path
 
     digest = ""
-    if is_preset_path(args.preset):
+    if args.env == "MagLevTwoCoil-v0":
+        from maglev_gym.physics.two_coil import two_coil_preset
+
+        try:
+            two_coil_preset(args.preset)
+        except (ValueError, TypeError) as exc:
+            parser.fail(f"--preset: {exc} (--env {args.env})")
+    elif is_preset_path(args.preset):
         try:
             physics.preset(args.preset)
             # the file's content as the entries play it: write_tables records this, not the file
@@ -543,7 +554,8 @@ def main(argv: list[str] | None = None) -> int:
     elif args.preset not in physics.preset_names():
         parser.fail(f"--preset: expected one of {', '.join(physics.preset_names())} or a preset file (*.yaml), got {args.preset!r}")
     try:
-        suites = chosen_suites(args.suites, args.scenarios, preset=args.preset, episodes=args.episodes, seed=args.seed)
+        suites = chosen_suites(args.suites, args.scenarios, preset=args.preset, episodes=args.episodes, seed=args.seed,
+                               env_id=args.env)
     except ValueError as exc:
         parser.fail(str(exc))
     if args.log_folder is not None and (not args.log_folder.strip() or not Path(args.log_folder).is_dir()):
@@ -560,12 +572,12 @@ def main(argv: list[str] | None = None) -> int:
     for e in args.entries or ():  # a typo, a missing file, another env's run: one line now, not an ERROR row later
         try:
             policies.resolve(str(e))
-            named.append(named_entry(str(e), args.preset))
+            named.append(named_entry(str(e), args.preset, args.env))
         except ValueError as exc:
             parser.fail(f"--entries: {exc}")
 
     builtins = BUILTIN_ORDER if args.entries is None else ()
-    entries = distinct_names(_unique_entries(named + discover_entries(log_folder, builtins, args.preset)))
+    entries = distinct_names(_unique_entries(named + discover_entries(log_folder, builtins, args.preset, args.env)))
     progress = args.progress if args.progress is not None else is_terminal(sys.stderr)
     written = []
 
@@ -576,9 +588,9 @@ def main(argv: list[str] | None = None) -> int:
             seconds = time.perf_counter() - t0
             # the plots show the default set's entries on the nominal and randomised plants
             images = ([] if args.no_plots or name != "default" else
-                      write_plots(results, args.preset, args.sweep_episodes, staging, progress))
+                      write_plots(results, args.preset, args.sweep_episodes, staging, progress, args.env))
             md, table = write_tables(results, suite, staging, preset=args.preset, seconds=seconds, images=images,
-                                     suite_name=name, preset_sha256=digest)
+                                     suite_name=name, preset_sha256=digest, env_id=args.env)
             tag = "" if name == "default" else f"[{name}] "
             for r in ranked(results):
                 status = f"score {r.score:7.2f}" if r.error is None else f"ERROR {r.error}"
@@ -598,8 +610,8 @@ LEADERBOARD_FILES = ("leaderboard*.md", "leaderboard*.csv", "results*.json", "st
 
 
 def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episodes: int | None,
-                  seed: int) -> dict[str, list[scenarios.Scenario]]:
-    """The scenario sets named in ``suite_names`` (comma-separated), each cut to the scenarios
+                  seed: int, env_id: str = "MagLev-v0") -> dict[str, list[scenarios.Scenario]]:
+    """The scenario sets named in ``suite_names`` (comma-separated) on the env ``env_id``, each cut to the scenarios
     named in ``scenario_names`` (``all``: every one; sets left empty are dropped). ``ValueError``
     naming the option for an unknown set or scenario. Each set's seeds start elsewhere
     (``seed + SUITE_SEED_STRIDE k`` for the ``k``-th set of :data:`~.scenarios.SUITES`: the
@@ -609,7 +621,8 @@ def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episode
     if unknown or not names:
         raise ValueError(f"--suites: unknown scenario set(s) {unknown}; valid: {list(scenarios.SUITES)}")
     order = list(scenarios.SUITES)
-    full = {n: scenarios.SUITES[n](preset, episodes=episodes, seed=seed + SUITE_SEED_STRIDE * order.index(n))
+    full = {n: scenarios.SUITES[n](preset, episodes=episodes, seed=seed + SUITE_SEED_STRIDE * order.index(n),
+                                   env_id=env_id)
             for n in names}
     if scenario_names in (None, "", "all"):
         return full

@@ -380,8 +380,46 @@ def test_runs_of_another_env_are_left_off_the_board(tmp_path, capsys):
     assert "ppo/MagLevTwoCoil-v0_1 left off: a MagLevTwoCoil-v0 run" in capsys.readouterr().err
     # named on the command line: refused, saying which env it is for
     (run / "args.yml").write_text(yaml.safe_dump({"algo": "ppo", "seed": 0, "env_kwargs": {}}))
-    with pytest.raises(ValueError, match="is a MagLevTwoCoil-v0 run: the leaderboard ranks MagLev-v0 runs"):
+    with pytest.raises(ValueError, match=r"is a MagLevTwoCoil-v0 run: this board ranks MagLev-v0 runs \(--env MagLevTwoCoil-v0"):
         leaderboard.named_entry(str(run), "mls")
+
+
+def test_the_two_coil_board_plays_its_env_and_ranks_its_runs(tmp_path, capsys):
+    """``--env MagLevTwoCoil-v0``: the scenarios (and the plots' episodes) run on the two-coil
+    plant, the tables and CSV say so, and that env's runs are ranked while the one-coil runs
+    are left off; a preset file (a one-coil plant) is refused before anything runs."""
+    from agents.leaderboard import discover_entries
+
+    for env_id in ("MagLev-v0", "MagLevTwoCoil-v0"):
+        run = tmp_path / "logs" / "ppo" / f"{env_id}_1"
+        run.mkdir(parents=True)
+        (run / f"{env_id}.zip").write_text("not read")
+        (run / "args.yml").write_text(yaml.safe_dump({"algo": "ppo", "seed": 0, "env_id": env_id, "env_kwargs": {}}))
+    names = [name for name, _ in discover_entries(tmp_path / "logs", (), "mls", "MagLevTwoCoil-v0")]
+    assert names == ["ppo/MagLevTwoCoil-v0_1 (seed 0)"]
+    assert "ppo/MagLev-v0_1 left off: a MagLev-v0 run (the board ranks MagLevTwoCoil-v0 runs" in capsys.readouterr().err
+    assert leaderboard.named_entry(str(tmp_path / "logs" / "ppo" / "MagLevTwoCoil-v0_1"), "mls",
+                                   "MagLevTwoCoil-v0")[0] == "ppo/MagLevTwoCoil-v0_1 (seed 0)"
+
+    out = tmp_path / "board"
+    assert leaderboard.main(["--env", "MagLevTwoCoil-v0", "--entries", "lqr", "constant", "--suites", "default",
+                             "--scenarios", "hold", "--episodes", "2", "--sweep-episodes", "2", "--out", str(out),
+                             "--no-progress"]) == 0
+    assert (out / "leaderboard.md").read_text(encoding="utf-8").startswith("# Leaderboard: MagLevTwoCoil-v0, preset `mls`")
+    rows = list(csv.DictReader(open(out / "leaderboard.csv", encoding="utf-8")))
+    assert {r["env"] for r in rows} == {"MagLevTwoCoil-v0"} and {r["entry"] for r in rows} == {"lqr", "constant"}
+    results = _strict_json(out / "results.json")
+    assert results["env"] == "MagLevTwoCoil-v0" and {s["env_id"] for s in results["scenarios"]} == {"MagLevTwoCoil-v0"}
+    assert {"step_response.png", "success_vs_deviation.png"} <= {f.name for f in out.iterdir()}
+    # the plots' episodes are the two-coil plant's too: a one-duty policy cannot play them
+    assert leaderboard.step_scenario("mls", "MagLevTwoCoil-v0").env_id == "MagLevTwoCoil-v0"
+    assert {s.env_id for s in leaderboard.deviation_suite("mls", 2, env_id="MagLevTwoCoil-v0")} == {"MagLevTwoCoil-v0"}
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        leaderboard.main(["--env", "MagLevTwoCoil-v0", "--preset", "rig.yaml", "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert "--preset: unknown two-coil preset 'rig.yaml'" in err and "built-in presets only" in err
+    assert not (tmp_path / "x").exists()
 
 
 def test_an_entry_given_twice_is_evaluated_once(tmp_path, log_folder, capsys):
@@ -423,6 +461,12 @@ def test_the_documented_shard_merge_refuses_shards_played_otherwise(tmp_path):
     assert [r["entry"] for r in rows] == ["lqr", "constant"] and rows[0]["seed"] == rows[1]["seed"] != ""
     refused = subprocess.run([sys.executable, "-", str(shards["a"]), str(shards["c"])], input=merge, text=True,
                              capture_output=True)
+    assert refused.returncode != 0 and "shards played hold otherwise" in refused.stderr
+    # the same scenario on the two-coil plant (--env) is another scenario
+    two = tmp_path / "two" / "leaderboard.csv"
+    assert leaderboard.main(["--env", "MagLevTwoCoil-v0", "--entries", "constant", "--scenarios", "hold", "--episodes", "2",
+                             "--out", str(two.parent), "--no-plots", "--no-progress"]) == 0
+    refused = subprocess.run([sys.executable, "-", str(shards["a"]), str(two)], input=merge, text=True, capture_output=True)
     assert refused.returncode != 0 and "shards played hold otherwise" in refused.stderr
     # an entry in two shards (two machines' runs of one name, a built-in on both) was merged
     # into twice its rows, ranked twice under one name
