@@ -11,10 +11,11 @@ Entries: the built-ins ``lqr``, ``lqr-scheduled``, ``constant``, ``random`` and 
 model that :func:`agents.runs.find_runs` finds in the log folder (``logs`` when it exists,
 unless ``--log-folder`` names another): the run's best model with its wrapper chain rebuilt
 (:mod:`agents.loading`); its entry carries the run's observation settings
-(:data:`agents.runs.OBSERVATION_ENV_KEYS` from its ``args.yml``), so the model sees the
-observation it was trained on. An entry that fails (a missing model file, a wrong
-observation shape, a policy that raises) gets a row with its error; the others are still
-evaluated and written. Options are checked before anything runs.
+(:data:`agents.runs.OBSERVATION_ENV_KEYS` from its ``args.yml`` and its preset file's ``env``
+section: a ``rig.yaml``'s 10 ms control period on any board), so the model sees the
+observation it was trained on, and its name says those unlike the default env's. An entry
+that fails (a missing model file, a wrong observation shape, a policy that raises) gets a row
+with its error; the others are still evaluated and written. Options are checked before anything runs.
 
 **Score** (higher is better): ``100 x mean success rate - mean RMS error [mm]`` over the
 scenarios, each scenario's RMS (over its successful episodes) capped at half the plant's

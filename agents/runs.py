@@ -353,7 +353,8 @@ def run_config(model_path: str | Path) -> dict | None:
 
 
 def observation_env_kwargs(path: str | Path) -> dict[str, Any]:
-    """The :data:`OBSERVATION_ENV_KEYS` a run was trained with, from its ``args.yml``.
+    """The :data:`OBSERVATION_ENV_KEYS` a run was trained with, from its ``args.yml`` (and the
+    ``env`` section of the preset file it names, which the run's env read them from too).
 
     ``path``: the run folder, or a model file in it or in its ``checkpoints/`` folder. An env
     built with these gives the model the observation it was trained on
@@ -362,22 +363,47 @@ def observation_env_kwargs(path: str | Path) -> dict[str, Any]:
     or when it sets none of them.
     """
     path = Path(path)
-    return _observation_keys(run_args(path).get("env_kwargs")) if path.exists() else {}
+    return _observation_keys(path, run_args(path)) if path.exists() else {}
 
 
-def _observation_keys(env_kwargs: Any) -> dict[str, Any]:
-    """The :data:`OBSERVATION_ENV_KEYS` among an ``args.yml``'s ``env_kwargs``, and the drive's
-    polarity (``drive={"bipolar": ...}``) of a run that gave its drive: a bipolar run's action is
-    a duty in ``[-1, 1]`` and its observation encodes the previous one so (on a one-way drive
-    the same model's actions would be clipped at 0). The drive's other settings are not the model's: a scenario
-    may set them (``delay`` its delay)."""
+def _observation_keys(model_path: str | Path, args: dict) -> dict[str, Any]:
+    """The :data:`OBSERVATION_ENV_KEYS` the run's env got from its ``args`` (its ``args.yml``):
+    its ``env_kwargs``' over its preset file's ``env`` section (as the env merged them: a
+    ``rig.yaml``'s 10 ms ``control_period`` is the run's, though ``env_kwargs`` name only the
+    file), and the drive's polarity (``drive={"bipolar": ...}``) of a run that gave its drive: a
+    bipolar run's action is a duty in ``[-1, 1]`` and its observation encodes the previous one so
+    (on a one-way drive the same model's actions would be clipped at 0). The drive's other
+    settings are not the model's: a scenario may set them (``delay`` its delay)."""
+    env_kwargs = args.get("env_kwargs")
     if not isinstance(env_kwargs, dict):
         return {}
-    keys = {k: env_kwargs[k] for k in OBSERVATION_ENV_KEYS if k in env_kwargs}
-    drive = env_kwargs.get("drive")
+    file_env = _preset_file_env(model_path, args)
+    given = {**file_env, **env_kwargs}
+    keys = {k: given[k] for k in OBSERVATION_ENV_KEYS if k in given}
+    drive = ({**file_env["drive"], **env_kwargs["drive"]} if isinstance(file_env.get("drive"), dict)
+             and isinstance(env_kwargs.get("drive"), dict) else given.get("drive"))
     if isinstance(drive, dict):  # a run that gave its drive: its polarity, one-way included
         keys["drive"] = {"bipolar": bool(drive.get("bipolar", False))}
     return keys
+
+
+def _preset_file_env(model_path: str | Path, args: dict) -> dict[str, Any]:
+    """The ``env`` section of the preset file the run trained on (:func:`trained_preset_file`),
+    ``{}`` for a preset name, and for a file that is gone or holds another content than the
+    run's: what its env got from it is not known (its name on the board says which file it
+    trained on)."""
+    try:
+        located = trained_preset_file(model_path, args)
+    except ValueError:
+        return {}
+    if located is None:
+        return {}
+    from maglev_gym.physics.preset_file import read_preset_file
+
+    try:
+        return dict(read_preset_file(located).env)
+    except (OSError, ValueError, TypeError):  # unreadable: the entry's env says what is wrong with it
+        return {}
 
 
 def statistics_for(model_path: str | Path) -> Path | None:
@@ -468,7 +494,7 @@ class Run:
     residual: str | None = None  # the base controller of a residual agent (config.yml), else None
     preset: str | None = None  # the preset it trained on (args.yml's env_kwargs), None: the env's default
     preset_sha256: str | None = None  # a preset file's content as it trained on it (args.yml), None: not recorded
-    observation_env: dict = field(default_factory=dict)  # its observation_env_kwargs (args.yml's)
+    observation_env: dict = field(default_factory=dict)  # its observation_env_kwargs (args.yml's, its preset file's env)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -523,7 +549,7 @@ def run_at(run_dir: str | Path) -> Run | None:
         residual=_residual_base(run_dir),
         preset=str(preset) if preset is not None else None,
         preset_sha256=args["preset_sha256"] if isinstance(args.get("preset_sha256"), str) else None,
-        observation_env=_observation_keys(env_kwargs),
+        observation_env=_observation_keys(run_dir, args),
     )
 
 

@@ -175,6 +175,36 @@ def test_compare_with_baselines_reports_each_entry():
     assert "model file not found" in bad["entries"]["missing.zip"]["error"]
 
 
+def test_compare_with_baselines_plays_a_run_on_the_preset_it_trained_on(tmp_path):
+    """A model whose run trained on rig.yaml was compared on mls's suite, with nothing said,
+    unless the caller named the preset (train.py's final evaluation does): without one its
+    run's preset is the suite's; a given one is kept, and a model without a run keeps mls."""
+    import yaml
+
+    from agents.evaluation import compare_with_baselines
+    from maglev_gym.physics.preset_file import preset_digest
+
+    rig = tmp_path / "rig.yaml"
+    rig.write_bytes((Path(__file__).resolve().parents[1] / "data" / "uaq-levitador" / "rig.yaml").read_bytes())
+    runs = {}
+    for n, kwargs in ((1, {"preset": str(rig)}), (2, {"preset": "textbook"})):
+        run = tmp_path / "logs" / "sac" / f"MagLev-v0_{n}"
+        run.mkdir(parents=True)
+        (run / "MagLev-v0.zip").write_bytes(b"")  # not loadable: its entry's error, the suite is what is tested
+        (run / "args.yml").write_text(yaml.safe_dump({"algo": "sac", "seed": 0, "env_kwargs": kwargs,
+                                                      **({"preset_sha256": preset_digest(rig)} if n == 1 else {})}))
+        runs[n] = run / "MagLev-v0.zip"
+    loose = tmp_path / "model.zip"
+    loose.write_bytes(b"")
+    compare = {"n_episodes": 1, "scenarios": "hold", "verbose": 0, "baselines": ()}
+    assert compare_with_baselines(str(runs[1]), **compare)["preset"] == str(rig)
+    assert compare_with_baselines({"a": runs[1], "b": runs[1].parent}, **compare)["preset"] == str(rig)
+    assert compare_with_baselines(str(runs[1]), env_kwargs={"preset": "mls"}, **compare)["preset"] == "mls"
+    assert compare_with_baselines(str(loose), **compare)["preset"] == "mls"
+    with pytest.raises(ValueError, match="different presets"):
+        compare_with_baselines({"a": runs[1], "b": runs[2]}, **compare)
+
+
 def test_the_rig_scenario_narrows_the_plant_ranges_to_what_the_env_accepts():
     import gymnasium as gym
 

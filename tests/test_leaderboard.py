@@ -309,6 +309,35 @@ def test_a_run_on_another_control_period_says_so_in_its_name(tmp_path):
     assert name == "ppo/MagLev-v0_1 (seed 1, control_period 0.004)"
 
 
+def test_a_run_on_a_preset_file_plays_at_its_files_control_period(tmp_path):
+    """A run trained on a rig.yaml whose env section sets a 10 ms control period records only
+    the preset in its args.yml: its entry played on mls's board at mls's 2 ms, an observation
+    at another rate than it trained at, under a name that said only "trained on rig.yaml". Its
+    entry carries the file's period as a run's own --env-kwargs one (which wins over the file),
+    and its name says so."""
+    from maglev_gym.physics.preset_file import preset_digest
+
+    rig = tmp_path / "rig.yaml"
+    rig.write_bytes((Path(__file__).resolve().parents[1] / "data" / "uaq-levitador" / "rig.yaml").read_bytes())
+    for n, kwargs in ((1, {}), (2, {"control_period": 0.004})):
+        run = tmp_path / "logs" / "sac" / f"MagLev-v0_{n}"
+        run.mkdir(parents=True)
+        (run / "MagLev-v0.zip").write_bytes(b"")
+        (run / "args.yml").write_text(yaml.safe_dump({"algo": "sac", "seed": 0, "preset_sha256": preset_digest(rig),
+                                                      "env_kwargs": {"preset": str(rig), **kwargs}}))
+    (first, one), (second, two) = leaderboard.discover_entries(tmp_path / "logs", builtins=())
+    assert one.env_kwargs == {"control_period": 0.01} and two.env_kwargs == {"control_period": 0.004}
+    assert first == f"sac/MagLev-v0_1 (seed 0, control_period 0.01, trained on {rig})"
+    assert second == f"sac/MagLev-v0_2 (seed 0, control_period 0.004, trained on {rig})"
+    name, given = leaderboard.named_entry(str(tmp_path / "logs" / "sac" / "MagLev-v0_1"), "mls")  # --entries RUN
+    assert name == first and given.env_kwargs == {"control_period": 0.01}
+    from agents.evaluation.harness import env_kwargs_for
+    from agents.evaluation.scenarios import default_suite, select
+
+    [hold] = select(default_suite("mls", episodes=1), "hold")
+    assert env_kwargs_for(hold, required=one.env_kwargs)["control_period"] == 0.01
+
+
 def test_a_run_trained_on_another_preset_says_so_in_its_name(tmp_path):
     for n, kwargs in ((1, {}), (2, {"preset": "textbook", "randomize": False}), (3, {"preset": "mls"})):
         run = tmp_path / "ppo" / f"MagLev-v0_{n}"

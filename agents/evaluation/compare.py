@@ -10,12 +10,15 @@ they compare.
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from maglev_gym.checks import check_choice, check_int
+from maglev_gym.physics.preset_file import same_preset
 
 from .harness import merged_env_kwargs, run_suite
 from .metrics import success_percent, suite_score
@@ -130,7 +133,9 @@ def compare_with_baselines(
 ) -> dict[str, Any]:
     """Evaluate ``policy`` and the ``baselines`` on the default suite of ``env_kwargs["preset"]``
     in the env ``env_id`` (one of :data:`.scenarios.ENV_IDS`: ``"MagLevTwoCoil-v0"`` runs the
-    suite on the two-coil plant).
+    suite on the two-coil plant). Without a ``preset`` given, the suite is the preset the
+    policy's run trained on (its ``args.yml``: a model trained on ``rig.yaml`` is compared on
+    ``rig.yaml``), ``mls`` for a policy without a run.
 
     ``policy``: anything :func:`.policies.resolve` takes (a model file, a built-in name, a
     callable), or ``{name: that}`` for several. ``env_kwargs`` (e.g. ``obs_mode``) go to every
@@ -147,14 +152,14 @@ def compare_with_baselines(
             suite runs in, a count that is not a positive int, ``baselines`` a str...).
     """
     _check_comparison_args(env_id, env_kwargs, seed, n_episodes, baselines)
-    kw = dict(env_kwargs or {})
-    preset = kw.pop("preset", "mls")
-    base_seed = 2024 if seed is None else seed
-    suite = select(default_suite(preset, episodes=n_episodes, seed=base_seed, env_id=env_id), scenarios)
     if isinstance(policy, dict):
         named = [(str(k), v) for k, v in policy.items()]
     else:
         named = [(policy if isinstance(policy, str) else (getattr(policy, "name", None) or "policy"), policy)]
+    kw = dict(env_kwargs or {})
+    preset = kw.pop("preset") if "preset" in kw else _run_preset(named)
+    base_seed = 2024 if seed is None else seed
+    suite = select(default_suite(preset, episodes=n_episodes, seed=base_seed, env_id=env_id), scenarios)
     clash = sorted({name for name, _ in named} & set(baselines))
     if clash:  # the results are keyed by name: the baseline's row would replace the policy's
         raise ValueError(f"policy name(s) {clash} are also baselines {list(baselines)}: name the policy otherwise "
@@ -174,6 +179,35 @@ def compare_with_baselines(
     if verbose:
         print(comparison_table(out))
     return out
+
+
+def _run_preset(named: list[tuple[str, Any]]) -> str:
+    """The preset the runs of the model files among ``named`` (``(name, policy)``) trained on,
+    from their ``args.yml`` (a preset file where it is now, :func:`agents.runs.trained_preset_file`);
+    ``"mls"`` where none has a run.
+
+    Raises:
+        ValueError: the runs trained on different presets (one suite holds one plant), or on a
+            preset file that is gone or edited since.
+    """
+    from agents.runs import run_args, trained_preset_file
+
+    found: dict[str, str] = {}  # preset -> the first entry's name that trained on it
+    for name, policy in named:
+        if not isinstance(policy, (str, os.PathLike)) or not Path(policy).exists():
+            continue  # a built-in's name, a callable, a missing file (its entry's error says so)
+        args = run_args(policy)
+        if not args:
+            continue  # a model file without a run folder
+        given = args.get("env_kwargs")
+        recorded = given.get("preset") if isinstance(given, dict) else None
+        preset = trained_preset_file(policy, args) or str(recorded or "mls")
+        if not any(same_preset(preset, seen) for seen in found):
+            found[preset] = name
+    if len(found) > 1:
+        raise ValueError(f"the policies' runs trained on different presets ({', '.join(f'{n}: {p}' for p, n in found.items())}): "
+                         "compare them on one, env_kwargs={'preset': ...}")
+    return next(iter(found), "mls")
 
 
 def _check_comparison_args(env_id: Any, env_kwargs: Any, seed: Any, n_episodes: Any, baselines: Any) -> None:
