@@ -31,6 +31,7 @@ __all__ = [
     "RandomizationConfig",
     "EpisodePool",
     "sample_episodes",
+    "highest_references",
     "sampled_plants",
     "start_state",
     "corner_plants",
@@ -231,6 +232,24 @@ def gap_for_duty(plants: np.ndarray, duty: float, temperature: np.ndarray, lo: f
     return np.where(top_ok, hi, a)
 
 
+def highest_references(batch: PlantParams, plants: np.ndarray, temperature: np.ndarray | None, lo: float,
+                       hi: float) -> np.ndarray:
+    """Per member, the highest reference [m] drawn from ``[lo, hi]``: ``hi`` capped at the gap
+    that duty :data:`HEADROOM` holds at rest (with a power stage, also with the currents
+    within that fraction of its limit), at least ``lo``. ``batch``: the plants
+    (:class:`~maglev_gym.physics.PlantParams`), ``plants`` their records; ``temperature``
+    [C]: the winding's, per member, for the model with effects (``None``: the plain model)."""
+    if temperature is not None:  # the model with effects or two windings
+        z_cap = gap_for_duty(plants, HEADROOM, temperature, lo, hi, margin=HEADROOM)
+    else:
+        # the gap that duty HEADROOM holds: k_f(z) = -m g / i^2 with i = u(HEADROOM) / R
+        i_cap = np.maximum(drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"], HEADROOM), 1e-12) / plants["R"]
+        with np.errstate(all="ignore"):
+            z_cap = np.asarray(batch.magnetics.gap_for_force_coefficient(-plants["m"] * plants["g"] / (i_cap * i_cap)), dtype=float)
+        z_cap = np.where(np.isfinite(z_cap), z_cap, hi)
+    return np.maximum(np.minimum(hi, z_cap), lo)
+
+
 def sample_episodes(
     rng: np.random.Generator,
     n: int,
@@ -307,15 +326,7 @@ def sample_episodes(
             w_lo, w_hi = cfg.winding_warmup
             T0 = T0 + w_lo + (w_hi - w_lo) * 0.5 * (ue[len(fields)] + 1.0)
     lo, hi = reference_range
-    if full:  # the same headroom: duty HEADROOM, and that fraction of a power stage's current limit
-        z_cap = gap_for_duty(plants, HEADROOM, T0, lo, hi, margin=HEADROOM)
-    else:
-        # the gap that duty HEADROOM holds: k_f(z) = -m g / i^2 with i = u(HEADROOM) / R
-        i_cap = np.maximum(drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"], HEADROOM), 1e-12) / plants["R"]
-        with np.errstate(all="ignore"):
-            z_cap = np.asarray(batch.magnetics.gap_for_force_coefficient(-plants["m"] * plants["g"] / (i_cap * i_cap)), dtype=float)
-        z_cap = np.where(np.isfinite(z_cap), z_cap, hi)
-    hi_member = np.maximum(np.minimum(hi, z_cap), lo)
+    hi_member = highest_references(batch, plants, T0, lo, hi)
     refs = (lo + (hi_member - lo) * 0.5 * (u[k + 5 :] + 1.0)).T
     # a steps profile draws even one segment (a step_seconds at or past the episode's length):
     # a sweep of step_seconds at randomize=False would otherwise jump to the nominal gap there

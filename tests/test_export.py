@@ -19,6 +19,7 @@ import train
 from agents.export import TOLERANCE, export
 from agents.export.__main__ import main as export_main
 from maglev_gym.envs import MagLevVectorEnv
+from maglev_gym.sensors import OpticalSensor
 
 # 150-step episodes: each 200-step check crosses an episode start (the state's reset)
 CHECK = {"env_kwargs": {"episode_seconds": 0.3}, "check_steps": 200, "check_envs": 2}
@@ -56,7 +57,9 @@ def runs(tmp_path_factory) -> dict[str, Path]:
 @pytest.mark.parametrize(("target", "env_kwargs"), [
     ("lqr", {"drive": {"delay_steps": 1}}),  # the commands in flight are part of the state
     ("lqr", {"preset": "hafner", "drive": {"bipolar": True}}),  # duties in [-1, 1], observed as they are
-    ("lqr", {"sensor": {"v_range": 5.0}}),  # the reference voltage leaves the ADC's range: clipped
+    # the ADC's range just above the episodes' largest reading at rest (1.05 x the curve at 5 mm + 0.05 V):
+    # the readings nearer the coil clip
+    ("lqr", {"sensor": {"v_range": ((1.0 + 0.05) * OpticalSensor(0.02).voltage(0.005) + 0.05) * (1.0 + 1e-9)}}),
     ("lqr-scheduled", {}),  # the SAC's base: its 80-odd designs are made once
     ("ppo", {}),
     ("sac", {}),

@@ -15,6 +15,7 @@ import maglev_gym  # noqa: F401  (registers the envs)
 from maglev_gym import physics
 from maglev_gym.envs import Disturbance, MagLevEnv, MagLevVectorEnv
 from maglev_gym.physics.effects import EFFECT_NAMES
+from maglev_gym.sensors import OpticalSensor
 
 
 @pytest.mark.parametrize(("kwargs", "error", "message"), [
@@ -116,8 +117,37 @@ def test_a_gap_past_the_end_of_travel_is_refused():
             physics.derivatives(p, [z, 0.0, 0.5], 3.0)
 
 
+#: The smallest ADC range mls's default episodes allow: the largest sensor gain 1 + 0.05 times
+#: the curve at the lowest reference (5 mm), plus the largest offset 0.05 V (about 6.75 V).
+MLS_V_RANGE_FLOOR = (1.0 + 0.05) * OpticalSensor(0.02).voltage(0.005) + 0.05
+
+
+@pytest.mark.parametrize(("kwargs", "field", "floor"), [
+    # the curve's 5.45 V at 6 mm: saturated readings at rest (the LQR dropped the ball after 50 steps)
+    ({"randomize": False, "reference": 0.006, "sensor": {"v_range": 5.0}}, "sensor.v_range", 5.4543),
+    # 0.72 A holds the ball at 6 mm: a saturated current reading (dropped after 29 steps)
+    ({"randomize": False, "reference": 0.006, "sensor": {"current_range": 0.5}}, "sensor.current_range", 0.72226),
+    ({"sensor": {"v_range": 5.0}}, "sensor.v_range", MLS_V_RANGE_FLOOR),  # the drawn gain and offset at 5 mm
+    # the highest reference the default episodes draw (12 mm, or a corner's duty-0.9 cap) on the heaviest corner
+    ({"sensor": {"current_range": 1.5}}, "sensor.current_range", 1.5551),
+])
+def test_a_sensor_range_below_the_operating_point_is_refused(kwargs, field, floor):
+    """A v_range or current_range at or below the reading at rest on a reference the episodes
+    can draw was accepted: the reading sat at the clip and the controller lost the ball. The
+    refusal names the field, the value and the bound, which is the smallest value refused."""
+    with pytest.raises(ValueError, match=re.escape(f"{field}={next(iter(kwargs['sensor'].values())):g} ")) as exc:
+        MagLevEnv(**kwargs)
+    bound = float(re.search(r"allowed: above ([0-9.e+-]+) ", str(exc.value)).group(1))
+    assert bound == pytest.approx(floor, rel=1e-4)
+    key = field.split(".")[1]
+    with pytest.raises(ValueError, match=re.escape(field)):
+        MagLevEnv(**{**kwargs, "sensor": {key: bound}})
+    MagLevEnv(**{**kwargs, "sensor": {key: float(np.nextafter(bound, np.inf))}})
+
+
 @pytest.mark.parametrize("kwargs", [
-    {"sensor": {"v_range": 5.0}},  # below the curve's 9.94 V: the reference's voltage left the Box
+    # just above the default episodes' largest reading at rest (the reading at a lower gap clips)
+    {"sensor": {"v_range": MLS_V_RANGE_FLOOR * (1.0 + 1e-9)}},
     {"effects": {"drag": {"drag_coefficient": 2.0}}},
     {"effects": {"power_stage": {"diode_drop": 5.0}}},
     {"effects": {"thermal": {"start_temperature": 270.0}}},  # with the default warm-up, up to 300 C

@@ -33,6 +33,7 @@ from ..randomization import (
     CORNER_FIELDS,
     RandomizationConfig,
     corner_plants,
+    highest_references,
     plant_effect_fields,
     rest_duty,
 )
@@ -41,6 +42,7 @@ from ..sensors import (
     MAX_SENSOR_VOLTS,
     MLS_CURVE,
     NOISE_V,
+    OpticalSensor,
     SensorEffects,
     full_duty_current_range,
 )
@@ -437,6 +439,7 @@ def _build_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
                 "narrower ranges keep R_s below R)") if cfg.randomize else "the plant"
         physics.params.check_supply_resistance(plants.records(plants.batch_size or 1), what)
     _check_holdable(p, plants, cfg, spec, hottest)
+    _check_sensor_ranges(p, plants, cfg, spec)
     full = bool(spec.plant) or two_coil
     effects = spec.plant if full else None
     # at the top of the band of the hottest winding an episode reaches (from its hottest start),
@@ -543,3 +546,51 @@ def _check_holdable(p: physics.PlantParams, plants: physics.PlantParams, cfg: Ma
             f"Allowed: {' or '.join([*fixes, 'a smaller reference gap'])}, "
             "so that every sampled plant holds it with duty <= 1"
         )
+
+
+def _check_sensor_ranges(p: physics.PlantParams, plants: physics.PlantParams, cfg: MagLevConfig,
+                         spec: EffectSpec) -> None:
+    """Refuse a ``sensor.v_range`` or ``sensor.current_range`` at or below what the sensors
+    read at rest on a reference the episodes can draw (the readings would sit at the clip,
+    and a controller loses the ball): the largest sensor gain times the nominal curve plus
+    the largest offset at the lowest and highest references (the curve is monotonic), and
+    the largest holding current of the plants ``plants`` (the corners :func:`_check_holdable`
+    checks), each at its highest reference (:func:`~maglev_gym.randomization.highest_references`,
+    as sample_episodes draws them, the winding at its coolest start)."""
+    r, s, ro = cfg.reference, cfg.sensor, cfg.randomization
+    n = plants.batch_size or 1
+    full = bool(spec.plant) or p.second_winding is not None
+    recs = plants.records(n, spec.plant)
+    coolest = float(np.min(p.effect_params.initial_temperature))
+    if cfg.randomize and "thermal" in spec.plant:
+        coolest += ro.winding_warmup[0]
+    T = np.full(n, coolest) if full else None
+    if r.profile == "fixed" and (r.value is not None or not cfg.randomize):  # as sample_episodes draws them
+        lowest = float(r.value if r.value is not None else p.z_nominal)
+        highest = np.full(n, lowest)
+    else:
+        lowest = r.range[0]
+        highest = highest_references(plants, recs, T, r.range[0], r.range[1])
+    refs = (lowest, float(np.max(highest)))
+    randomized = cfg.randomize and not s.ideal  # an ideal sensor reads with gain 1 and offset 0
+    gain = 1.0 + ro.sensor_gain if randomized else 1.0
+    offset = ro.sensor_offset if randomized else 0.0
+    volts = [abs(OpticalSensor(float(p.z_max)).voltage(z)) for z in refs]
+    j = int(np.argmax(volts))
+    reading = gain * volts[j] + offset
+    if not s.v_range > reading:
+        raise ValueError(
+            f"sensor.v_range={s.v_range:g} V is at or below {reading:.6g} V, the largest sensor reading at rest on a "
+            f"reference the episodes can draw ({volts[j]:.6g} V of the curve at {refs[j]:g} m times the largest sensor "
+            f"gain {gain:g}, plus the largest offset {offset:g} V): the reading would sit at the ADC's limit; "
+            f"allowed: above {reading!r} V (or references nearer the curve's centre)")
+    if full:
+        held = physics.model.rest_state_at(recs, np.ascontiguousarray(highest, dtype=float), T, np.full(n, np.nan))[:, 0]
+    else:
+        held = physics.model.holding_current_at(recs, np.ascontiguousarray(highest, dtype=float))
+    j = int(np.argmax(held))
+    if not s.current_range > held[j]:
+        raise ValueError(
+            f"sensor.current_range={s.current_range:g} A is at or below {held[j]:.6g} A, the current that holds "
+            f"{'a plant the episodes can draw' if plants.batch_size else 'the plant'} at rest at its highest "
+            f"reference {highest[j]:g} m: the reading would sit at the sense range's limit; allowed: above {float(held[j])!r} A")

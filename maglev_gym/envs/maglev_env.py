@@ -181,7 +181,7 @@ class MagLevEnv(MagLevCore, gym.Env):
     bound what a rig can be and what one step can cost: ``control_period`` in [1 us, 1 s],
     ``episode_seconds`` up to a day, at most 10 000 reference segments an episode,
     ``v_range`` and the sensor's noise, offsets and flicker up to 1000 V, ``current_range`` up
-    to 1000 A, winding temperatures -100 to 300 C (the start temperature with its warm-up); an
+    to 1000 A (each above its reading at rest on every reference the episodes can draw), winding temperatures -100 to 300 C (the start temperature with its warm-up); an
     action holds real numbers (a string or a bool is a ``TypeError``). The settings are fixed
     once the env is made: assigning one (``max_steps``, ``config``, a keyword's name) raises
     ``AttributeError`` (:data:`~maglev_gym.envs.core.FIXED_AT_MAKE`); a curriculum makes a new
