@@ -315,11 +315,12 @@ def trained_preset_file(model_path: str | Path, args: dict, given: Any = None) -
     absolute path and its content's digest (``preset_sha256``): a run folder copied to another
     machine (or a repository moved) names a file that is no longer there, and ``given`` (a preset
     file's path) then says where it is; a file whose content is not the one the run trained on (an
-    edited or recalibrated ``rig.yaml``) is another plant than the model learnt, and refused.
+    edited or recalibrated ``rig.yaml``) is another plant than the model learnt, and refused,
+    unless ``given`` holds the content the run trained on (the old copy, kept elsewhere).
 
     Raises:
-        ValueError: the recorded file is gone and ``given`` names no file, or the file holds
-            another content than the run's (a run recorded before the digest is not checked).
+        ValueError: the recorded file is gone and ``given`` names no file, or neither the file
+            nor ``given`` holds the run's content (a run recorded before the digest is not checked).
     """
     from maglev_gym.physics.preset_file import is_preset_path, preset_digest, preset_path
 
@@ -335,9 +336,13 @@ def trained_preset_file(model_path: str | Path, args: dict, given: Any = None) -
         located = str(given)
     digest = args.get("preset_sha256")
     if isinstance(digest, str) and digest and preset_digest(located) != digest:
+        if (located != str(given) and is_preset_path(given) and preset_path(given).is_file()
+                and preset_digest(given) == digest):  # the file it trained on, kept elsewhere (a recalibration's old copy)
+            return str(given)
         raise ValueError(f"{model_path} was trained on the preset file {str(recorded)!r} with content sha256 {digest} "
                          f"(its args.yml); {located!r} now holds {preset_digest(located)}: another plant than the model "
-                         "learnt (an edited or recalibrated file). Put back the file it trained on, or train anew on this one")
+                         "learnt (an edited or recalibrated file). Put back the file it trained on (or give where it is, "
+                         "--env-kwargs preset:\"'PATH/rig.yaml'\"), or train anew on this one")
     return located
 
 
@@ -451,11 +456,21 @@ def run_model_file(folder: str | Path) -> Path:
     final evaluation's choice), else its final ``<env_id>.zip`` (``env_id`` from its
     ``args.yml``, ``MagLev-v0`` without one); ``ValueError`` when it holds neither."""
     folder = Path(folder)
-    env_id = run_args(folder).get("env_id", "MagLev-v0")
-    for candidate in (folder / "best_model.zip", folder / f"{env_id}.zip"):
+    # without args.yml, the env id its name gives (as find_runs reads it: a two-coil run's
+    # MagLevTwoCoil-v0.zip), else MagLev-v0's
+    recorded = run_args(folder).get("env_id")
+    env_ids = [recorded] if recorded else list(dict.fromkeys(e for e in (_named_env_id(folder), "MagLev-v0") if e))
+    for candidate in (folder / "best_model.zip", *(folder / f"{e}.zip" for e in env_ids)):
         if candidate.is_file():
             return candidate
-    raise ValueError(f"{folder}: a folder without best_model.zip or {env_id}.zip (not a run folder)")
+    raise ValueError(f"{folder}: a folder without best_model.zip or {' or '.join(f'{e}.zip' for e in env_ids)} "
+                     "(not a run folder)")
+
+
+def _named_env_id(run_dir: Path) -> str | None:
+    """The env id in a run folder's name, ``<env id>_<n>`` (train.py's and the zoo's); None for another name."""
+    m = re.match(r"^(.+)_(\d+)$", run_dir.name)
+    return m.group(1) if m else None
 
 
 def next_run_folder(log_folder: str | Path, algo: str, env_id: str) -> Path:
@@ -518,10 +533,10 @@ def run_at(run_dir: str | Path) -> Run | None:
     """The run in the folder ``run_dir`` (``<log folder>/<algo>/<env id>_<n>``, as train.py
     makes it), or None where it is none: a folder of another name, or without a model file."""
     run_dir = Path(run_dir)
-    m = re.match(r"^(.+)_(\d+)$", run_dir.name)
-    if run_dir.parent.name not in ALGOS or not run_dir.is_dir() or not m:
+    env_id = _named_env_id(run_dir)
+    if run_dir.parent.name not in ALGOS or not run_dir.is_dir() or env_id is None:
         return None
-    env_id, run_id = m.group(1), int(m.group(2))
+    run_id = int(run_dir.name[len(env_id) + 1:])
     final = run_dir / f"{env_id}.zip"
     best = run_dir / "best_model.zip"
     if not final.is_file() and not best.is_file():

@@ -399,6 +399,27 @@ def test_a_run_folder_is_an_entry(log_folder, tmp_path):
         resolve(tmp_path / "empty")
 
 
+def test_a_two_coil_run_folder_without_args_yml_is_an_entry(tmp_path):
+    """A two-coil run folder without args.yml (copied without it, or an args.yml without
+    env_id) was refused by --entries as "a folder without best_model.zip or MagLev-v0.zip",
+    though find_runs (-f) found it: its model file is the env id its name gives."""
+    from agents.runs import find_runs, run_model_file
+
+    run = tmp_path / "logs" / "sac" / "MagLevTwoCoil-v0_1"
+    run.mkdir(parents=True)
+    (run / "MagLevTwoCoil-v0.zip").write_bytes(b"")
+    assert run_model_file(run) == run / "MagLevTwoCoil-v0.zip" == Path(find_runs(tmp_path / "logs")[0].model_path)
+    (run / "args.yml").write_text(yaml.safe_dump({"algo": "sac", "seed": 0, "env_kwargs": {}}))
+    assert run_model_file(run) == run / "MagLevTwoCoil-v0.zip"
+    (run / "args.yml").write_text(yaml.safe_dump({"algo": "sac", "env_id": "MagLev-v0"}))  # args.yml's word wins
+    with pytest.raises(ValueError, match=r"without best_model.zip or MagLev-v0.zip \(not a run folder\)"):
+        run_model_file(run)
+    other = tmp_path / "renamed_2"
+    other.mkdir()
+    (other / "MagLev-v0.zip").write_bytes(b"")
+    assert run_model_file(other) == other / "MagLev-v0.zip"  # another name: MagLev-v0's file, as before
+
+
 def test_runs_of_another_env_are_left_off_the_board(tmp_path, capsys):
     from agents.leaderboard import discover_entries
 

@@ -1050,6 +1050,28 @@ def test_a_run_keeps_its_preset_file_by_content_moved_or_edited(tmp_path, monkey
     assert train.continued_env_kwargs(model, {})["preset"] == str(work / "rig.yaml")
 
 
+def test_a_run_on_a_recalibrated_file_takes_the_old_copy_given(tmp_path):
+    """rig.yaml recalibrated in place, its old content kept as rig-old.yaml: giving the old copy
+    (--env-kwargs preset:) was refused as "another plant" because the recorded path still
+    exists; the copy holding the run's content is the file it trained on. Any other file given
+    is still refused, naming the digest."""
+    from agents.runs import trained_preset_file
+    from maglev_gym.physics.preset_file import preset_digest
+
+    text = (ROOT / "data" / "uaq-levitador" / "rig.yaml").read_text(encoding="utf-8")
+    rig, old, other = tmp_path / "rig.yaml", tmp_path / "rig-old.yaml", tmp_path / "other.yaml"
+    rig.write_text(text, encoding="utf-8")
+    args = {"env_kwargs": {"preset": str(rig)}, "preset_sha256": preset_digest(rig)}
+    assert trained_preset_file("m.zip", args, str(old)) == str(rig)  # unedited: the recorded file, whatever is given
+    old.write_text(text, encoding="utf-8")
+    rig.write_text(text.replace("  m: 0.018\n", "  m: 0.019\n"), encoding="utf-8")  # recalibrated in place
+    other.write_text(text + "# another\n", encoding="utf-8")
+    assert trained_preset_file("m.zip", args, str(old)) == str(old)
+    for given in (None, "mls", str(other), str(tmp_path / "missing.yaml")):
+        with pytest.raises(ValueError, match=f"content sha256 {args['preset_sha256']}"):
+            trained_preset_file("m.zip", args, given)
+
+
 def test_observation_key_in_eval_env_kwargs_alone_is_refused(tmp_path, capsys):
     file = tmp_path / "ppo.yml"
     file.write_text(yaml.safe_dump({"MagLev-v0": {"policy": "MlpPolicy",
