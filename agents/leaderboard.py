@@ -450,7 +450,7 @@ def deviation_sweep(results: list[EntryResult], preset: str, episodes: int,
 
 
 def plot_deviation(sweep: dict[str, list[float | None]], path: Path, deviations: tuple[float, ...] = DEVIATIONS,
-                   preset: str = "mls") -> None:
+                   preset: str = "mls", env_id: str = "MagLev-v0") -> None:
     """The deviation sweep as a plot at ``path``: each entry's success rate on ``preset``'s
     plants against the plant deviation (``sweep[name]``, one rate or ``None`` per deviation)."""
     fig, ax = file_figure(figsize=(6, 4), dpi=100)
@@ -460,7 +460,7 @@ def plot_deviation(sweep: dict[str, list[float | None]], path: Path, deviations:
     ax.set_xlabel("plant randomisation width, \u00b1 [%] (m, R, E, inductance law)")
     ax.set_ylabel("success rate [%]")
     ax.set_ylim(-5, 105)
-    ax.set_title(f"Robustness, randomised {preset}")
+    ax.set_title(f"Robustness, randomised {preset}" + ("" if env_id == "MagLev-v0" else f" ({env_id})"))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -483,7 +483,7 @@ def write_plots(results: list[EntryResult], preset: str, sweep_episodes: int, ou
             print(f"[leaderboard] deviation sweep: {left} left out (the env refuses ranges whose plants "
                   "cannot hold the lowest reference)", file=sys.stderr)
         sweep = deviation_sweep(results, preset, sweep_episodes, deviations, progress, env_id)
-        plot_deviation(sweep, out / "success_vs_deviation.png", deviations, preset=preset)
+        plot_deviation(sweep, out / "success_vs_deviation.png", deviations, preset=preset, env_id=env_id)
         write_json(out / "deviation_sweep.json", {"deviations": deviations, "success": sweep})
         images.append("success_vs_deviation.png")
     except Exception as exc:

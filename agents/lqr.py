@@ -938,11 +938,16 @@ class LQRController:
     FEATURES_TWO_COIL = ("gap_error", "velocity", "current", "current2", "bias", "integral", "duty", "duty2", "setpoint_lag",
                          "reference")
 
+    @classmethod
+    def feature_names_for(cls, inputs: int) -> tuple[str, ...]:
+        """The names of :meth:`features`' columns of a controller of ``inputs`` driven windings:
+        :data:`FEATURES`, or :data:`FEATURES_TWO_COIL` for two."""
+        return cls.FEATURES if inputs == 1 else cls.FEATURES_TWO_COIL
+
     @property
     def feature_names(self) -> tuple[str, ...]:
-        """The names of this controller's :meth:`features` columns: :data:`FEATURES`, or
-        :data:`FEATURES_TWO_COIL` for two driven windings."""
-        return self.FEATURES if self.inputs == 1 else self.FEATURES_TWO_COIL
+        """The names of this controller's :meth:`features` columns (:meth:`feature_names_for`)."""
+        return self.feature_names_for(self.inputs)
 
     def features(self) -> np.ndarray:
         """What the controller knew at its last call, ``(N, 8)`` (:attr:`feature_names`; two

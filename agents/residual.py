@@ -256,8 +256,7 @@ def observation_space(space: gym.spaces.Box, spec: ResidualSpec, inputs: int = 1
         return space
     from agents.lqr import LQRController
 
-    names = LQRController.FEATURES if inputs == 1 else LQRController.FEATURES_TWO_COIL
-    k = len(SETPOINT_FEATURES) if spec.observe == "setpoint" else len(names)
+    k = len(SETPOINT_FEATURES) if spec.observe == "setpoint" else len(LQRController.feature_names_for(inputs))
     low, high = np.full(k, -10.0), np.full(k, 10.0)
     if spec.observe is True:
         low, high = np.concatenate([space.low.reshape(-1), low]), np.concatenate([space.high.reshape(-1), high])

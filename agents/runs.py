@@ -382,33 +382,32 @@ def _observation_keys(model_path: str | Path, args: dict) -> dict[str, Any]:
     env_kwargs = args.get("env_kwargs")
     if not isinstance(env_kwargs, dict):
         return {}
-    file_env = _preset_file_env(model_path, args)
-    given = {**file_env, **env_kwargs}
+    given = _with_preset_file_env(model_path, args, env_kwargs)
     keys = {k: given[k] for k in OBSERVATION_ENV_KEYS if k in given}
-    drive = ({**file_env["drive"], **env_kwargs["drive"]} if isinstance(file_env.get("drive"), dict)
-             and isinstance(env_kwargs.get("drive"), dict) else given.get("drive"))
+    drive = given.get("drive")
     if isinstance(drive, dict):  # a run that gave its drive: its polarity, one-way included
         keys["drive"] = {"bipolar": bool(drive.get("bipolar", False))}
     return keys
 
 
-def _preset_file_env(model_path: str | Path, args: dict) -> dict[str, Any]:
-    """The ``env`` section of the preset file the run trained on (:func:`trained_preset_file`),
-    ``{}`` for a preset name, and for a file that is gone or holds another content than the
-    run's: what its env got from it is not known (its name on the board says which file it
-    trained on)."""
+def _with_preset_file_env(model_path: str | Path, args: dict, env_kwargs: dict) -> dict[str, Any]:
+    """The run's ``env_kwargs`` over the ``env`` section of the preset file it trained on, merged
+    as the env merges them (:func:`maglev_gym.envs.config.with_file_defaults`); ``env_kwargs``
+    alone for a preset name, and for a file that is gone, unreadable or holds another content
+    than the run's (:func:`trained_preset_file`): what its env got from it is not known (its name
+    on the board says which file it trained on)."""
     try:
         located = trained_preset_file(model_path, args)
     except ValueError:
-        return {}
+        return env_kwargs
     if located is None:
-        return {}
-    from maglev_gym.physics.preset_file import read_preset_file
+        return env_kwargs
+    from maglev_gym.envs.config import with_file_defaults
 
     try:
-        return dict(read_preset_file(located).env)
+        return with_file_defaults({**env_kwargs, "preset": located})
     except (OSError, ValueError, TypeError):  # unreadable: the entry's env says what is wrong with it
-        return {}
+        return env_kwargs
 
 
 def statistics_for(model_path: str | Path) -> Path | None:

@@ -57,6 +57,7 @@ __all__ = [
     "MagLevConfig",
     "make_config",
     "make_two_coil_config",
+    "with_file_defaults",
     "config_plant",
     "OBS_MODES",
     "REFERENCE_PROFILES",
@@ -289,7 +290,7 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
     if preset_file.is_preset_path(kwargs.get("preset")):
         path = os.fspath(kwargs["preset"])
         try:
-            return _build_config(_with_file_defaults(kwargs), two_coil)
+            return _build_config(with_file_defaults(kwargs), two_coil)
         except (TypeError, ValueError) as err:
             if str(err).startswith(f"preset file {path!r}"):
                 raise
@@ -478,7 +479,7 @@ def _hottest_winding(plants: np.ndarray, start: float, seconds: float) -> float:
     return float(np.max(np.minimum(warmed, np.maximum(start, steady))))
 
 
-def _with_file_defaults(kwargs: dict[str, Any]) -> dict[str, Any]:
+def with_file_defaults(kwargs: dict[str, Any]) -> dict[str, Any]:
     """The keyword arguments over the ``env`` section of their preset file: a keyword given
     wins; a sub-config given as a dict is merged over the file's dict of the same name."""
     path = os.fspath(kwargs["preset"])
