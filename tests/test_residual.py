@@ -479,7 +479,7 @@ def test_the_shipped_sac_entry_trains_a_residual_agent_on_the_two_coil_plant(tmp
     assert train.main(argv) == 0
     run = tmp_path / "logs" / "sac" / "MagLevTwoCoil-v0_1"
     loaded = load_model(run / "MagLevTwoCoil-v0.zip")
-    assert loaded.residual == ResidualSpec("lqr", 0.15, "only", 0.02)
+    assert loaded.residual == ResidualSpec("lqr", 0.1, "only", 0.02)
     assert loaded.model.action_space.shape == (2,)
     env = MagLevTwoCoilVectorEnv(num_envs=3)
     obs, _ = env.reset(seed=2)

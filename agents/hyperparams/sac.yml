@@ -21,7 +21,8 @@ MagLev-v0: &maglev  # (an anchor: MagLevTwoCoil-v0 below starts from these)
   policy_kwargs: "dict(net_arch=[256, 256])"  # SB3's usual size for SAC's actor and critics
   residual: "dict(base='lqr', scale=0.15, observe='only', penalty=0.02)"  # corrects lqr's duty by up to 0.15 (a small authority: why, docs/experiments.md), sees lqr's state, pays 0.02 |a| a step
   reward_shift: 0.97  # the held ball earns ~0.97 a step: shifted, the critic resolves the small differences
-# The coupled-coil plant (bias and control winding, two duties): the same residual agent, correcting
-# both windings' lqr duties by up to 0.15 each (the 0.02 |a| cost summed over the two)
+# The coupled-coil plant (bias and control winding, two duties): the same residual agent with a
+# smaller authority per winding (why: docs/experiments.md, "two-coil SAC")
 MagLevTwoCoil-v0:
   <<: *maglev
+  residual: "dict(base='lqr', scale=0.1, observe='only', penalty=0.02)"  # each winding's lqr duty by up to 0.1; 0.02 |a| summed over both
