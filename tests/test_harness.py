@@ -203,6 +203,16 @@ def test_compare_with_baselines_plays_a_run_on_the_preset_it_trained_on(tmp_path
     assert compare_with_baselines(str(loose), **compare)["preset"] == "mls"
     with pytest.raises(ValueError, match="different presets"):
         compare_with_baselines({"a": runs[1], "b": runs[2]}, **compare)
+    # a copy of the file at another path is the same plant (by content, as the leaderboard compares)
+    copy = tmp_path / "copy" / "rig.yaml"
+    copy.parent.mkdir()
+    copy.write_bytes(rig.read_bytes())
+    run = tmp_path / "logs" / "sac" / "MagLev-v0_3"
+    run.mkdir()
+    (run / "MagLev-v0.zip").write_bytes(b"")
+    (run / "args.yml").write_text(yaml.safe_dump({"algo": "sac", "seed": 0, "env_kwargs": {"preset": str(copy)},
+                                                  "preset_sha256": preset_digest(copy)}))
+    assert compare_with_baselines({"a": runs[1], "c": run / "MagLev-v0.zip"}, **compare)["preset"] == str(rig)
 
 
 def test_the_rig_scenario_narrows_the_plant_ranges_to_what_the_env_accepts():

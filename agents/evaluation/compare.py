@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from maglev_gym.checks import check_choice, check_int
-from maglev_gym.physics.preset_file import same_preset
+from maglev_gym.physics.preset_file import preset_digest, same_preset
 
 from .harness import merged_env_kwargs, run_suite
 from .metrics import success_percent, suite_score
@@ -202,7 +202,8 @@ def _run_preset(named: list[tuple[str, Any]]) -> str:
         given = args.get("env_kwargs")
         recorded = given.get("preset") if isinstance(given, dict) else None
         preset = trained_preset_file(policy, args) or str(recorded or "mls")
-        if not any(same_preset(preset, seen) for seen in found):
+        # one plant: one name, or files of one content (two copies of a rig.yaml at two paths)
+        if not any(same_preset(preset, seen) or preset_digest(preset) == preset_digest(seen) != "" for seen in found):
             found[preset] = name
     if len(found) > 1:
         raise ValueError(f"the policies' runs trained on different presets ({', '.join(f'{n}: {p}' for p, n in found.items())}): "
