@@ -455,18 +455,21 @@ def check_scenarios(option: str, names: str, preset: str) -> None:
 
 
 def check_env_kwargs(env_id: str, kwargs: dict, what: str) -> None:
-    """MagLev ids: the env's own validation (``maglev_gym.envs.make_config``, which builds no
+    """MagLev ids: the env's own validation (``maglev_gym.envs.make_config``, or
+    ``make_two_coil_config`` for ``MagLevTwoCoil-v0``: its presets and plants; neither builds an
     env) and the type of each value its config fields declare (a bool field takes a bool, not
     the text ``'false'``). Other ids are checked when their env is made."""
     if not env_id.startswith("MagLev"):
         return
     from maglev_gym.envs import MagLevConfig, make_config
+    from maglev_gym.envs.config import make_two_coil_config
 
     mismatch = _type_mismatch(MagLevConfig, kwargs)
     if mismatch:
         fail(f"{what}: {mismatch}")
+    make = make_two_coil_config if env_id == "MagLevTwoCoil-v0" else make_config
     try:
-        make_config(**{k: dict(v) if isinstance(v, dict) else v for k, v in kwargs.items()})
+        make(**{k: dict(v) if isinstance(v, dict) else v for k, v in kwargs.items()})
     except (TypeError, ValueError) as exc:
         fail(f"{what} {kwargs}: {exc}")
 
@@ -653,6 +656,8 @@ def build_envs(config: TrainConfig) -> tuple[VecEnv, VecEnv]:
     from agents.wrappers import wrap
 
     hp, order = config.hyperparams, config.wrappers
+    if config.trained_agent:  # before its saved statistics meet an observation of another shape (SB3's shape error)
+        check_continued_wrappers(config)
     resume = statistics_for(config.trained_agent) if config.trained_agent and hp.normalize is not None else None
     env = make_train_env(config.env_id, config.n_envs, config.seed, config.train_env_kwargs, config.vec_env)
     env = wrap(env, hp, order, vecnormalize_path=resume)
@@ -679,15 +684,6 @@ def build_model(config: TrainConfig, env: VecEnv) -> BaseAlgorithm:
                          f"got n_envs {config.n_envs} (give --n-envs 1, or train_freq in steps)")
     if config.trained_agent is None:
         return cls(hp.policy, env, seed=config.seed, device=config.device, verbose=config.verbose, **kwargs)
-    chain = run_args(config.trained_agent).get("wrappers")
-    # the reward shift changes the training reward only, not what the model sees or does
-    if isinstance(chain, list) and [w for w in chain if w != "reward_shift"] != [w for w in config.wrappers if w != "reward_shift"]:
-        # VecNormalize's statistics come back with the spaces they were saved with, so SB3's
-        # own space check would compare against those and pass
-        raise ValueError(f"--trained-agent {config.trained_agent} was trained inside the wrappers {chain}; this run's "
-                         f"are {list(config.wrappers)}: its actions and observations would mean other things "
-                         "(give the run's residual, normalize_actions, frame_stack and normalize settings)")
-    _check_same_wrapper_settings(config)
     _check_entropy_coefficient(config.trained_agent, kwargs)
     if "policy_kwargs" in kwargs and config.verbose > 0 and kwargs["policy_kwargs"] != _saved_policy_kwargs(config):
         print(f"[train.py] --trained-agent: the saved network is continued; policy_kwargs {kwargs['policy_kwargs']} "
@@ -751,6 +747,20 @@ VECNORMALIZE_DEFAULTS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0
 #: The settings of the wrappers a continued model acts and observes through (the chain's names
 #: alone pass a residual of another scale, or VecNormalize settings its saved statistics ignore)
 CONTINUED_WRAPPER_SETTINGS = ("residual", "normalize_actions", "frame_stack", "frame_stack_padding", "normalize")
+
+
+def check_continued_wrappers(config: TrainConfig) -> None:
+    """Refuse a continued run (``--trained-agent``) inside another wrapper chain than its model's,
+    or the same chain with other settings (:func:`_check_same_wrapper_settings`)."""
+    chain = run_args(config.trained_agent).get("wrappers")
+    # the reward shift changes the training reward only, not what the model sees or does
+    if isinstance(chain, list) and [w for w in chain if w != "reward_shift"] != [w for w in config.wrappers if w != "reward_shift"]:
+        # VecNormalize's statistics come back with the spaces they were saved with, so SB3's
+        # own space check would compare against those and pass
+        raise ValueError(f"--trained-agent {config.trained_agent} was trained inside the wrappers {chain}; this run's "
+                         f"are {list(config.wrappers)}: its actions and observations would mean other things "
+                         "(give the run's residual, normalize_actions, frame_stack and normalize settings)")
+    _check_same_wrapper_settings(config)
 
 
 def _check_same_wrapper_settings(config: TrainConfig) -> None:

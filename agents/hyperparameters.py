@@ -58,8 +58,9 @@ def load_entry(algo: str, env_id: str, file: str | Path | None = None) -> dict[s
     table = read_yaml_file(path)
     if not isinstance(table, dict) or env_id not in table:
         entries = ", ".join(map(str, table)) if isinstance(table, dict) and table else "none"
-        raise ValueError(f"no hyperparameters for {env_id!r} in {path} (entries: {entries}); "
-                         "give them with --hyperparams FILE")
+        # a file of one's own (a study's best.yml) holds the entries of the env it was made for
+        hint = "--env names the entry" if file else "give them with --hyperparams FILE"
+        raise ValueError(f"no hyperparameters for {env_id!r} in {path} (entries: {entries}); {hint}")
     entry = table[env_id] or {}
     if not isinstance(entry, dict):
         raise ValueError(f"the {env_id!r} entry of {path} is not a mapping of hyperparameters")

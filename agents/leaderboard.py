@@ -632,7 +632,8 @@ def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episode
     bad = [w for w in wanted if w not in known]
     if bad or not wanted:
         # the suites are whole: a scenario of theirs not in them is one the preset's plant leaves out
-        what = (scenarios.missing_scenarios(bad, list(full), preset, where=f"--suites {','.join(full)}", left_out=bad)
+        what = (scenarios.missing_scenarios(bad, list(full), preset, where=f"--suites {','.join(full)}", left_out=bad,
+                                               env_id=env_id)
                 if bad else f"no scenario named in {scenario_names!r}")
         raise ValueError(f"--scenarios: {what}; valid: {known} (or 'all')")
     picked = {n: [s for s in suite if s.name in wanted] for n, suite in full.items()}

@@ -243,6 +243,16 @@ def test_a_model_of_another_env_is_refused_naming_it(tmp_path):
     assert not (tmp_path / "c").exists()
 
 
+def test_the_two_coil_env_is_refused_by_name(tmp_path, capsys):
+    """``--env MagLevTwoCoil-v0`` (the other commands' option) was taken for ``--env-kwargs``:
+    "expected key:value pairs, got 'MagLevTwoCoil-v0'"."""
+    with pytest.raises(SystemExit) as exc:
+        export_main(["lqr", "--c", str(tmp_path / "c"), "--env", "MagLevTwoCoil-v0"])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "--env MagLevTwoCoil-v0: the exports are for MagLev-v0" in err, err
+    assert not (tmp_path / "c").exists()
+
+
 def test_a_plain_agent_without_normalisation_compiles(tmp_path, runs):
     """A plain agent (no VecNormalize, no residual, the action the duty) left ``clip`` unused:
     -Werror refused the export's own C."""

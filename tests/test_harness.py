@@ -51,6 +51,8 @@ def test_suite_shape():
         select(default_suite("mls"), "rig")
     with pytest.raises(ValueError, match=r"^'eddy-lag' is not played on preset 'textbook' \(its plant's model"):
         select(realistic_suite("textbook"), "eddy-lag")
+    with pytest.raises(ValueError, match=r"^'eddy-lag' is not played on MagLevTwoCoil-v0's preset 'mls' \(its plant's"):
+        select(realistic_suite("mls", env_id="MagLevTwoCoil-v0"), "eddy-lag")
     # a suite cut down (or mixing presets) lacks a scenario itself: not one its preset leaves out,
     # and a suite of no set's scenarios names no set ("not in the  set played here")
     with pytest.raises(ValueError, match=r"^'tracking' is not in this suite; valid: \['hold', 'steps'\]$"):

@@ -127,6 +127,9 @@ def test_plots_and_score(tmp_path):
         # a set's scenario that is not played was called unknown, as a typo is
         (["--preset", "textbook", "--scenarios", "eddy-lag"],
          "--scenarios: 'eddy-lag' is not played on preset 'textbook' (its plant's model does not carry the effect)"),
+        # the two-coil plant's mls leaves out what MagLev-v0's mls plays: "on preset 'mls'" named the wrong plant
+        (["--env", "MagLevTwoCoil-v0", "--scenarios", "eddy-lag"],
+         "--scenarios: 'eddy-lag' is not played on MagLevTwoCoil-v0's preset 'mls' (its plant's model does not carry"),
         (["--suites", "default", "--scenarios", "rig,nope"],
          "--scenarios: unknown scenario(s) ['nope']; 'rig' is in the realistic set, not in --suites default; valid: ['hold'"),
         (["--suites", "nope"], "--suites: unknown scenario set(s) ['nope']"),

@@ -630,6 +630,38 @@ def test_continuing_inside_other_wrappers_is_refused(tmp_path, capsys, monkeypat
                        "--trained-agent", str(first / "MagLev-v0.zip")]) == 0
 
 
+def test_continuing_with_another_residual_observation_is_refused_by_name(tmp_path, capsys, monkeypatch):
+    # SAC normalises the stacked vector: another observe changes the shape VecNormalize's saved
+    # statistics were made for, which failed as a shape mismatch before the settings were compared
+    first = _run(tmp_path / "a", "sac", steps=200)
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "sac", "-n", "200", *COMMON, *ENV_KW, "-params", *FAST["sac"],
+                                                   "residual:dict(base='lqr', scale=0.15, observe=True, penalty=0.02)",
+                                                   "--trained-agent", str(first / "MagLev-v0.zip")], envs_made=True)
+    assert "was trained with residual=ResidualSpec(base='lqr', scale=0.15, observe='only'" in err
+    assert "observe=True" in err and "normalisation statistics" not in err
+
+
+def test_a_hyperparameter_file_without_the_envs_entry_names_env(tmp_path, capsys, monkeypatch):
+    """A study's best.yml for MagLevTwoCoil-v0 given without --env: the error said to give
+    --hyperparams FILE, which was given."""
+    (tmp_path / "best.yml").write_text("MagLevTwoCoil-v0:\n  n_timesteps: 300\n", encoding="utf-8")
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "sac", "--hyperparams", str(tmp_path / "best.yml")])
+    assert "no hyperparameters for 'MagLev-v0'" in err and "(entries: MagLevTwoCoil-v0); --env names the entry" in err
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--env", "MagLevTwoCoil-v0"])
+    assert "(entries: MagLev-v0); give them with --hyperparams FILE" in err
+
+
+@pytest.mark.parametrize("optimize", [False, True])
+def test_two_coil_env_kwargs_are_checked_against_the_two_coil_plant(tmp_path, capsys, monkeypatch, optimize):
+    """They were checked against MagLev-v0's: a one-coil preset passed, and the run failed once
+    its env was built ("cannot build the run"), a study after its storage was made."""
+    study = ["-optimize", "--n-trials", "1", "-n", "2100", "--study-name", "s"] if optimize else []
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "sac", "--env", "MagLevTwoCoil-v0", *study,
+                                                   "--env-kwargs", "preset:'hafner'"])
+    assert "'preset': 'hafner'}: unknown two-coil preset 'hafner'; valid: ['mls']" in err and "cannot build" not in err
+    assert not (tmp_path / "logs" / "optuna").exists()
+
+
 def test_the_vecnormalize_defaults_compared_are_sb3s():
     import inspect
 

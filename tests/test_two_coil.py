@@ -126,3 +126,14 @@ def test_a_preset_file_for_the_two_coil_plant_says_files_are_one_coil_plants():
 
     with pytest.raises(ValueError, match=r"unknown two-coil preset .*rig\.yaml.*a preset file describes a one-coil plant"):
         gym.make("MagLevTwoCoil-v0", preset="data/uaq-levitador/rig.yaml")
+
+
+def test_a_preset_file_for_the_two_coil_plant_is_refused_for_its_plant():
+    """The refusal said "preset file '...rig.yaml', its env section: unknown two-coil preset
+    '...rig.yaml'": the file's env section was not the mistake, and the path came twice."""
+    from maglev_gym.envs.config import make_two_coil_config
+
+    with pytest.raises(ValueError) as exc:
+        make_two_coil_config(preset="data/uaq-levitador/rig.yaml")
+    assert str(exc.value).startswith("unknown two-coil preset 'data/uaq-levitador/rig.yaml' (a preset file describes")
+    assert "env section" not in str(exc.value)

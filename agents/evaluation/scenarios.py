@@ -415,23 +415,25 @@ def select(suite: list[Scenario], names: Any) -> list[Scenario]:
         left_out = [w for n, names_of in whole.items() for w in SET_SCENARIOS[n] if w not in names_of]
         where = (f"the {' and '.join(played)} set{'s' if len(played) > 1 else ''} played here" if played
                  else "this suite")
-        raise ValueError(f"{missing_scenarios(unknown, played, preset, where=where, left_out=left_out)}; "
+        raise ValueError(f"{missing_scenarios(unknown, played, preset, where=where, left_out=left_out, env_id=env_id)}; "
                          f"valid: {list(known)}")
     return [s for s in suite if s.name in set(names)]
 
 
 def missing_scenarios(names: Sequence[str], played: Sequence[str], preset: Any, *, where: str,
-                      left_out: Collection[str]) -> str:
+                      left_out: Collection[str], env_id: str | None = "MagLev-v0") -> str:
     """One line on scenario ``names`` a choice of scenarios lacks: a typo is unknown, but a set's
     scenario is not; it is another set's (``played``: the sets the choice plays, ``where`` how
     the message names them), one its set leaves out on ``preset`` (``left_out``: eddy-lag and
     saturation on textbook, its plant's model has no co-energy for them) or one the choice
-    itself leaves out (a suite already cut down by :func:`select`)."""
+    itself leaves out (a suite already cut down by :func:`select`); ``env_id``: the env whose
+    plant ``preset`` names (the two-coil plant's ``mls`` leaves out what ``MagLev-v0``'s plays)."""
     of_set = {w: n for n, of in SET_SCENARIOS.items() for w in names if w in of}
+    plant = f"{env_id}'s preset {preset!r}" if env_id not in (None, "MagLev-v0") else f"preset {preset!r}"
     unknown = [w for w in names if w not in of_set]
     parts = [f"unknown scenario(s) {unknown}"] if unknown else []
     parts += [f"{w!r} is in the {n} set, not in {where}" if n not in played else
-              f"{w!r} is not played on preset {preset!r} (its plant's model does not carry the effect)" if w in left_out
+              f"{w!r} is not played on {plant} (its plant's model does not carry the effect)" if w in left_out
               else f"{w!r} is not in this suite" for w, n in of_set.items()]
     return "; ".join(parts)
 

@@ -23,6 +23,8 @@ PROG = "python -m agents.export"
 
 
 def build_parser() -> ArgumentParser:
+    from agents.evaluation.scenarios import ENV_IDS
+
     p = ArgumentParser(prog=PROG, description="Export a trained MagLev controller (or lqr) to ONNX and C.",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("target", help="a run folder (its best_model.zip, else its final model), a model .zip, "
@@ -30,6 +32,9 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--onnx", type=user_path, default=None, help="write the ONNX graph here (a .onnx file)")
     p.add_argument("--c", dest="c_folder", type=user_path, default=None,
                    help="write maglev_policy.c and maglev_policy.h into this folder")
+    p.add_argument("--env", default="MagLev-v0", choices=ENV_IDS,
+                   help="the env the controller acts in: MagLev-v0 only (one coil: its observation and one duty; "
+                        "MagLevTwoCoil-v0 is refused)")
     p.add_argument("--env-kwargs", type=str, nargs="+", default=[],
                    help="env keyword arguments k:v the controller is designed for, over the run's own "
                         "(values are Python literals; true/false are bools)")
@@ -77,6 +82,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.onnx is None and args.c_folder is None:
         parser.fail("nothing to write: give --onnx OUT.onnx and/or --c OUTDIR")
+    if args.env != "MagLev-v0":  # (else argparse took --env for --env-kwargs: "expected key:value pairs")
+        parser.fail(f"--env {args.env}: the exports are for MagLev-v0 (one coil: its observation and one duty); "
+                    f"a {args.env} controller (lqr's design for it or a run's) is not exported")
     from agents.export import design_env_kwargs, resolve_target
 
     try:

@@ -288,6 +288,8 @@ def _make_config(kwargs: dict[str, Any], two_coil: bool) -> MagLevConfig:
                   "and 'async' modes as vector_kwargs={'autoreset_mode': ...})") if "autoreset_mode" in unknown else ""
         raise TypeError(f"unknown {env_id} keyword argument(s) {unknown}; valid: {[*VALID_KWARGS, 'render_mode']}{vector}")
     if preset_file.is_preset_path(kwargs.get("preset")):
+        if two_coil:  # built-in presets only: the file's plant is refused, not its env section
+            two_coil_preset(kwargs["preset"])
         path = os.fspath(kwargs["preset"])
         try:
             return _build_config(with_file_defaults(kwargs), two_coil)
