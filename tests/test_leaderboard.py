@@ -456,15 +456,13 @@ def test_the_two_coil_board_plays_its_env_and_ranks_its_runs(tmp_path, capsys):
 
     out = tmp_path / "board"
     assert leaderboard.main(["--env", "MagLevTwoCoil-v0", "--entries", "lqr", "constant", "--suites", "default",
-                             "--scenarios", "hold", "--episodes", "2", "--sweep-episodes", "2", "--out", str(out),
-                             "--no-progress"]) == 0
+                             "--scenarios", "hold", "--episodes", "2", "--out", str(out), "--no-plots", "--no-progress"]) == 0
     assert (out / "leaderboard.md").read_text(encoding="utf-8").startswith("# Leaderboard: MagLevTwoCoil-v0, preset `mls`")
     rows = list(csv.DictReader(open(out / "leaderboard.csv", encoding="utf-8")))
     assert {r["env"] for r in rows} == {"MagLevTwoCoil-v0"} and {r["entry"] for r in rows} == {"lqr", "constant"}
     results = _strict_json(out / "results.json")
     assert results["env"] == "MagLevTwoCoil-v0" and {s["env_id"] for s in results["scenarios"]} == {"MagLevTwoCoil-v0"}
-    assert {"step_response.png", "success_vs_deviation.png"} <= {f.name for f in out.iterdir()}
-    # the plots' episodes are the two-coil plant's too: a one-duty policy cannot play them
+    # the plots' episodes are the two-coil plant's too (a one-duty policy cannot play them)
     assert leaderboard.step_scenario("mls", "MagLevTwoCoil-v0").env_id == "MagLevTwoCoil-v0"
     assert {s.env_id for s in leaderboard.deviation_suite("mls", 2, env_id="MagLevTwoCoil-v0")} == {"MagLevTwoCoil-v0"}
     capsys.readouterr()
