@@ -409,7 +409,7 @@ def test_lqr_holds_the_calibrated_rig() -> None:
 
 # -------------------------------------------------------------------------------- CLI
 def test_command_line_writes_the_preset_and_the_report(synthetic: dict, tmp_path: Path) -> None:
-    out, report = tmp_path / "fit.yaml", tmp_path / "report"
+    out, report = tmp_path / "new" / "a" / "fit.yaml", tmp_path / "new" / "report"  # folders made as needed
     args = [str(synthetic["paths"][0]), "--columns", "t=time_ms,gap=gap_mm,current=current_A,command=command_V",
             "--units", "t=ms,gap=mm", "--mass", "0.018", "--fix", "L1=0.07", "--delay", "0", "--unipolar", "yes",
             "--command-range", "0,10", "--travel", "0.02", "--out", str(out), "--report", str(report)]

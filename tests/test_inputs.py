@@ -396,16 +396,10 @@ def test_a_preset_file_whose_drive_map_disagrees_with_its_plant_is_refused(tmp_p
         MagLevEnv(preset=str(tmp_path / "bad.yaml"))
 
 
-def test_the_calibration_makes_missing_output_folders_and_checks_the_rest_of_its_options(tmp_path):
-    from maglev_gym import calibrate as cli
+def test_the_calibration_checks_the_rest_of_its_options():
+    """(Missing output folders are made: test_calibration's command-line test writes into them.)"""
     from maglev_gym.calibration import FitOptions
 
-    log = "data/uaq-levitador/dataset_escalon_20251217_205858.txt.gz"
-    out, report = tmp_path / "new" / "a" / "rig.yaml", tmp_path / "new" / "report"
-    assert cli.main([log, "--columns", "t=t,gap=y,current=i,command=u,reference=yd", "--encoding", "latin-1",
-                     "--law", "hyperbolic", "--mass", "0.018", "--fix", "a=0.0052", "--no-cv",
-                     "--out", str(out), "--report", str(report)]) == 0
-    assert out.is_file() and (report / "report.md").is_file()
     assert FitOptions(mass=0.018, fixed={"a": np.float32(0.005)}).fixed["a"] == np.float32(0.005)
     for kwargs, error, message in (({"max_delay": 1000}, ValueError, r"max_delay must be an integer in \[0, 50\]"),
                                    ({"fixed": None}, TypeError, "fixed must be a mapping"),

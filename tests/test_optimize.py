@@ -246,7 +246,8 @@ def test_every_algorithm_train_offers_has_a_shipped_search_space_that_fits_its_e
                                         entry["n_envs"], 0, study)  # fail() would exit
 
 
-@pytest.mark.parametrize("algo", ["a2c", "td3", "ddpg", "tqc"])
+# ddpg's space is td3's (both checked against their entries by the test above)
+@pytest.mark.parametrize("algo", ["a2c", "td3", "tqc"])
 def test_a_trial_of_each_newer_shipped_search_space_completes(tmp_path, algo):
     """One trial on the shipped space (its learning_starts cut to the tiny budget: the shipped
     ones need -n above 5000) trains, is scored, and its best.yml is a valid entry."""
