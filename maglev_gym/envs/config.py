@@ -568,19 +568,35 @@ def _check_sensor_ranges(p: physics.PlantParams, plants: physics.PlantParams, cf
     if cfg.randomize and "thermal" in spec.plant:
         coolest += ro.winding_warmup[0]
     T = np.full(n, coolest) if full else None
-    if r.profile == "fixed" and (r.value is not None or not cfg.randomize):  # as sample_episodes draws them
-        lowest = float(r.value if r.value is not None else p.z_nominal)
-        highest = np.full(n, lowest)
-    else:
-        lowest = r.range[0]
-        highest = highest_references(plants, recs, T, r.range[0], r.range[1])
-    refs = (lowest, float(np.max(highest)))
+    fixed = r.profile == "fixed" and (r.value is not None or not cfg.randomize)  # as sample_episodes draws them
+    lowest = float(r.value if r.value is not None else p.z_nominal) if fixed else r.range[0]
     randomized = cfg.randomize and not s.ideal  # an ideal sensor reads with gain 1 and offset 0
     gain = 1.0 + ro.sensor_gain if randomized else 1.0
     offset = ro.sensor_offset if randomized else 0.0
-    volts = [abs(OpticalSensor(float(p.z_max)).voltage(z)) for z in refs]
-    j = int(np.argmax(volts))
-    reading = gain * volts[j] + offset
+    sensor = OpticalSensor(float(p.z_max))
+
+    def largest_reading(refs: tuple[float, float]) -> tuple[float, int, list[float]]:
+        volts = [abs(sensor.voltage(z)) for z in refs]
+        j = int(np.argmax(volts))
+        return gain * volts[j] + offset, j, volts
+
+    # bounds first, which the defaults pass: the readings at the range's top (no plant's highest
+    # reference lies above it) and a current the drive's largest voltage drives through the
+    # coolest winding at rest (no held current exceeds it); the highest references are a root
+    # search over every plant (90 ms with every effect on), done only where a bound fails
+    u_max = np.maximum(np.abs(physics.params.drive_voltage(recs["E"], recs["u_offset"], recs["u_knee"], 1.0)),
+                       np.abs(physics.params.drive_voltage(recs["E"], recs["u_offset"], recs["u_knee"],
+                                                           physics.params.lowest_duty(recs["bipolar"]))))
+    # (a power stage's supply sag only lowers the coil's voltage, and its limit caps the current)
+    i_bound = u_max / physics.model.resistances_at(recs, np.full(n, coolest))[:, 0]
+    if "power_stage" in spec.plant:
+        i_bound = np.minimum(i_bound, recs["i_limit"])
+    if (s.v_range > largest_reading((lowest, lowest if fixed else r.range[1]))[0]
+            and s.current_range > float(np.max(i_bound))):
+        return
+    highest = np.full(n, lowest) if fixed else highest_references(plants, recs, T, r.range[0], r.range[1])
+    refs = (lowest, float(np.max(highest)))
+    reading, j, volts = largest_reading(refs)
     if not s.v_range > reading:
         raise ValueError(
             f"sensor.v_range={s.v_range:g} V is at or below {reading:.6g} V, the largest sensor reading at rest on a "
