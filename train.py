@@ -375,13 +375,17 @@ class TrainConfig:
         """``args.yml``: the command line, with the values actually used, the wrapper chain and
         the observation's format (:func:`agents.runs.observation_format_error`)."""
         from maglev_gym.envs.task import OBSERVATION_FORMAT
-        from maglev_gym.physics.preset_file import preset_digest
+        from maglev_gym.outputs import plain
+        from maglev_gym.physics.preset_file import preset_digest, read_preset_file
 
         # a preset file by its content too: the path alone re-reads an edited file as the run's plant
         digest = preset_digest(self.env_kwargs.get("preset"))
+        # and its env section as the run's envs read it: the settings it gave them (a control
+        # period) stay known where the file is gone (agents.runs.observation_env_kwargs)
+        file_env = {"preset_env": plain(dict(read_preset_file(self.env_kwargs["preset"]).env))} if digest else {}
         return {**self.command_line, "seed": self.seed, "n_timesteps": self.n_timesteps, "n_envs": self.n_envs,
                 "env_id": self.env_id, "run_folder": str(run_dir), "wrappers": list(self.wrappers),
-                "observation_format": OBSERVATION_FORMAT, **({"preset_sha256": digest} if digest else {})}
+                "observation_format": OBSERVATION_FORMAT, **({"preset_sha256": digest} if digest else {}), **file_env}
 
     def config_record(self) -> dict:
         """``config.yml``: the hyperparameter entry used, in the file's own format. A continued

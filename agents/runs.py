@@ -392,18 +392,25 @@ def _observation_keys(model_path: str | Path, args: dict) -> dict[str, Any]:
 
 def _with_preset_file_env(model_path: str | Path, args: dict, env_kwargs: dict) -> dict[str, Any]:
     """The run's ``env_kwargs`` over the ``env`` section of the preset file it trained on, merged
-    as the env merges them (:func:`maglev_gym.envs.config.with_file_defaults`); ``env_kwargs``
-    alone for a preset name, and for a file that is gone, unreadable or holds another content
-    than the run's (:func:`trained_preset_file`): what its env got from it is not known (its name
-    on the board says which file it trained on)."""
+    as the env merges them (:func:`maglev_gym.envs.config.with_file_defaults`): the section as
+    the run read it (``args.yml``'s ``preset_env``), else (a run recorded before it) the file's
+    where it is now; ``env_kwargs`` alone for a preset name, and for such an older run's file
+    that is gone, unreadable or holds another content than the run's (:func:`trained_preset_file`):
+    what its env got from it is not known (its name on the board says which file it trained on)."""
+    from maglev_gym.envs.config import with_file_defaults
+
+    recorded = env_kwargs.get("preset")
+    if isinstance(args.get("preset_env"), dict) and recorded is not None:
+        try:
+            return with_file_defaults(env_kwargs, env=args["preset_env"])
+        except (ValueError, TypeError):  # a hand-edited args.yml: the entry's env says what is wrong
+            return env_kwargs
     try:
         located = trained_preset_file(model_path, args)
     except ValueError:
         return env_kwargs
     if located is None:
         return env_kwargs
-    from maglev_gym.envs.config import with_file_defaults
-
     try:
         return with_file_defaults({**env_kwargs, "preset": located})
     except (OSError, ValueError, TypeError):  # unreadable: the entry's env says what is wrong with it

@@ -1027,18 +1027,23 @@ def test_a_preset_file_is_recorded_by_its_absolute_path(tmp_path, monkeypatch):
     import shutil
 
     from agents.leaderboard import run_entry_name
-    from agents.runs import find_runs
+    from agents.runs import find_runs, observation_env_kwargs
 
     work = tmp_path / "work"
     work.mkdir()
     shutil.copy(ROOT / "data" / "uaq-levitador" / "rig.yaml", work / "rig.yaml")
     monkeypatch.chdir(work)
     run = _run(tmp_path, "ppo", "--env-kwargs", "preset:'rig.yaml'", "episode_seconds:0.1", steps=64)
-    assert yaml.safe_load((run / "args.yml").read_text(encoding="utf-8"))["env_kwargs"]["preset"] == str(work / "rig.yaml")
+    args = yaml.safe_load((run / "args.yml").read_text(encoding="utf-8"))
+    assert args["env_kwargs"]["preset"] == str(work / "rig.yaml")
+    assert args["preset_env"]["control_period"] == pytest.approx(0.01)  # the file's env section as the run read it
     monkeypatch.chdir(tmp_path)  # elsewhere, the same file spelt another way is the board's preset
     (found,) = find_runs(tmp_path / "logs")
     assert "trained on" not in run_entry_name(found, "work/rig.yaml")
     assert "trained on" in run_entry_name(found, "mls")
+    # the file gone (a run copied to another machine): its entry still plays at the period it trained at
+    (work / "rig.yaml").unlink()
+    assert observation_env_kwargs(run)["control_period"] == pytest.approx(0.01)
 
 
 def test_a_run_keeps_its_preset_file_by_content_moved_or_edited(tmp_path, monkeypatch, capsys):

@@ -481,11 +481,13 @@ def _hottest_winding(plants: np.ndarray, start: float, seconds: float) -> float:
     return float(np.max(np.minimum(warmed, np.maximum(start, steady))))
 
 
-def with_file_defaults(kwargs: dict[str, Any]) -> dict[str, Any]:
+def with_file_defaults(kwargs: dict[str, Any], env: dict[str, Any] | None = None) -> dict[str, Any]:
     """The keyword arguments over the ``env`` section of their preset file: a keyword given
-    wins; a sub-config given as a dict is merged over the file's dict of the same name."""
+    wins; a sub-config given as a dict is merged over the file's dict of the same name.
+    ``env``: that section as read before (a run's ``args.yml`` records it), instead of the
+    file's now."""
     path = os.fspath(kwargs["preset"])
-    defaults = preset_file.read_preset_file(path).env
+    defaults = preset_file.read_preset_file(path).env if env is None else env
     allowed = [k for k in VALID_KWARGS if k != "preset"]
     unknown = sorted(set(defaults) - set(allowed), key=str)
     if unknown:
