@@ -217,6 +217,30 @@ def test_compare_with_baselines_plays_a_run_on_the_preset_it_trained_on(tmp_path
     assert compare_with_baselines({"a": runs[1], "c": run / "MagLev-v0.zip"}, **compare)["preset"] == str(rig)
 
 
+def test_compare_with_baselines_plays_a_run_in_the_env_it_trained_in(tmp_path):
+    """A two-coil model compared without an env_id ran the one-coil suite and came back as an
+    error row (its two duties); the run's env is the suite's, unless the caller names one."""
+    import yaml
+
+    from agents.evaluation import compare_with_baselines
+
+    runs = {}
+    for env_id in ("MagLevTwoCoil-v0", "MagLev-v0"):
+        run = tmp_path / "logs" / "sac" / f"{env_id}_1"
+        run.mkdir(parents=True)
+        (run / f"{env_id}.zip").write_bytes(b"")  # not loadable: the suite's env is what is tested
+        (run / "args.yml").write_text(yaml.safe_dump({"algo": "sac", "seed": 0, "env_id": env_id, "env_kwargs": {}}))
+        runs[env_id] = run / f"{env_id}.zip"
+    compare = {"n_episodes": 1, "scenarios": "hold", "verbose": 0, "baselines": ()}
+    assert compare_with_baselines(str(runs["MagLevTwoCoil-v0"]), **compare)["env_id"] == "MagLevTwoCoil-v0"
+    assert compare_with_baselines(str(runs["MagLev-v0"]), **compare)["env_id"] == "MagLev-v0"
+    assert compare_with_baselines("constant", **compare)["env_id"] == "MagLev-v0"
+    named = compare_with_baselines(str(runs["MagLevTwoCoil-v0"]), env_id="MagLev-v0", **compare)
+    assert named["env_id"] == "MagLev-v0"
+    with pytest.raises(ValueError, match="different envs"):
+        compare_with_baselines({"a": runs["MagLevTwoCoil-v0"], "b": runs["MagLev-v0"]}, **compare)
+
+
 def test_the_rig_scenario_narrows_the_plant_ranges_to_what_the_env_accepts():
     import gymnasium as gym
 
@@ -262,7 +286,7 @@ def _duty(obs):
     return np.full((obs.shape[0], 1), 0.3)
 
 
-@pytest.mark.parametrize("env_id", ["bogus", "maglev-v0", None])
+@pytest.mark.parametrize("env_id", ["bogus", "maglev-v0", 0])
 def test_compare_with_baselines_refuses_an_env_id_its_suites_do_not_run(env_id):
     from agents.evaluation import compare_with_baselines
 

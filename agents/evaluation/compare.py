@@ -122,7 +122,7 @@ def evaluate_entries(
 def compare_with_baselines(
     policy: Any,
     *,
-    env_id: str = "MagLev-v0",
+    env_id: str | None = None,
     env_kwargs: dict | None = None,
     seed: int | None = None,
     n_episodes: int | None = None,
@@ -135,7 +135,8 @@ def compare_with_baselines(
     in the env ``env_id`` (one of :data:`.scenarios.ENV_IDS`: ``"MagLevTwoCoil-v0"`` runs the
     suite on the two-coil plant). Without a ``preset`` given, the suite is the preset the
     policy's run trained on (its ``args.yml``: a model trained on ``rig.yaml`` is compared on
-    ``rig.yaml``), ``mls`` for a policy without a run.
+    ``rig.yaml``), ``mls`` for a policy without a run; without an ``env_id``, the env the run
+    trained in (a two-coil model is compared on the two-coil plant), ``MagLev-v0`` without a run.
 
     ``policy``: anything :func:`.policies.resolve` takes (a model file, a built-in name, a
     callable), or ``{name: that}`` for several. ``env_kwargs`` (e.g. ``obs_mode``) go to every
@@ -158,6 +159,8 @@ def compare_with_baselines(
         named = [(policy if isinstance(policy, str) else (getattr(policy, "name", None) or "policy"), policy)]
     kw = dict(env_kwargs or {})
     preset = kw.pop("preset") if "preset" in kw else _run_preset(named)
+    if env_id is None:
+        env_id = _run_env(named)
     base_seed = 2024 if seed is None else seed
     suite = select(default_suite(preset, episodes=n_episodes, seed=base_seed, env_id=env_id), scenarios)
     clash = sorted({name for name, _ in named} & set(baselines))
@@ -181,6 +184,21 @@ def compare_with_baselines(
     return out
 
 
+def _run_args(named: list[tuple[str, Any]]) -> list[tuple[str, str | os.PathLike, dict]]:
+    """``(name, model file, its run's args.yml)`` for the model files among ``named``
+    (``(name, policy)``) that have a run folder."""
+    from agents.runs import run_args
+
+    found = []
+    for name, policy in named:
+        if not isinstance(policy, (str, os.PathLike)) or not Path(policy).exists():
+            continue  # a built-in's name, a callable, a missing file (its entry's error says so)
+        args = run_args(policy)
+        if args:  # else a model file without a run folder
+            found.append((name, policy, args))
+    return found
+
+
 def _run_preset(named: list[tuple[str, Any]]) -> str:
     """The preset the runs of the model files among ``named`` (``(name, policy)``) trained on,
     from their ``args.yml`` (a preset file where it is now, :func:`agents.runs.trained_preset_file`);
@@ -190,15 +208,10 @@ def _run_preset(named: list[tuple[str, Any]]) -> str:
         ValueError: the runs trained on different presets (one suite holds one plant), or on a
             preset file that is gone or edited since.
     """
-    from agents.runs import run_args, trained_preset_file
+    from agents.runs import trained_preset_file
 
     found: dict[str, str] = {}  # preset -> the first entry's name that trained on it
-    for name, policy in named:
-        if not isinstance(policy, (str, os.PathLike)) or not Path(policy).exists():
-            continue  # a built-in's name, a callable, a missing file (its entry's error says so)
-        args = run_args(policy)
-        if not args:
-            continue  # a model file without a run folder
+    for name, policy, args in _run_args(named):
         given = args.get("env_kwargs")
         recorded = given.get("preset") if isinstance(given, dict) else None
         preset = trained_preset_file(policy, args) or str(recorded or "mls")
@@ -211,11 +224,31 @@ def _run_preset(named: list[tuple[str, Any]]) -> str:
     return next(iter(found), "mls")
 
 
+def _run_env(named: list[tuple[str, Any]]) -> str:
+    """The env (one of :data:`.scenarios.ENV_IDS`) the runs of the model files among ``named``
+    trained in, from their ``args.yml``'s ``env_id``; ``"MagLev-v0"`` where none has a run or
+    records another env (its entry's error then names the env it acts in).
+
+    Raises:
+        ValueError: the runs trained in different envs (one suite runs in one env).
+    """
+    found: dict[str, str] = {}  # env id -> the first entry's name that trained in it
+    for name, _, args in _run_args(named):
+        env_id = args.get("env_id")
+        if env_id in ENV_IDS:
+            found.setdefault(env_id, name)
+    if len(found) > 1:
+        raise ValueError(f"the policies' runs trained in different envs ({', '.join(f'{n}: {e}' for e, n in found.items())}): "
+                         "compare them in one, env_id=...")
+    return next(iter(found), "MagLev-v0")
+
+
 def _check_comparison_args(env_id: Any, env_kwargs: Any, seed: Any, n_episodes: Any, baselines: Any) -> None:
     """:func:`compare_with_baselines`'s arguments: an env the suite runs in (another id would
     run the one-coil suite and be reported under its name), counts as ints, the baselines a
     sequence of names (a str would be run letter by letter)."""
-    check_choice("env_id", env_id, ENV_IDS)
+    if env_id is not None:
+        check_choice("env_id", env_id, ENV_IDS)
     if env_kwargs is not None and not isinstance(env_kwargs, dict):
         raise TypeError(f"env_kwargs must be a dict of env keyword arguments or None, got {env_kwargs!r}")
     if seed is not None:
