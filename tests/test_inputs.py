@@ -173,6 +173,8 @@ def test_reset_refuses_bools_and_options_that_are_not_a_dict():
             e.reset(seed=True)
         with pytest.raises(TypeError, match="reset options must be a dict, got \\[\\]"):
             e.reset(seed=0, options=[])
+    with pytest.raises(TypeError, match="seed per member: gymnasium.make_vec.*vectorization_mode='sync'"):
+        venv.reset(seed=[0, 1])  # Gymnasium's sync and async envs take a list; the native one draws all from one
     with pytest.raises(TypeError, match="reset option state must be a real number"):
         env.reset(seed=0, options={"state": (0.01, True, 0.5)})
 

@@ -120,7 +120,9 @@ def check_seed(seed: Any) -> int | None:
     if seed is None:
         return None
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
-        raise TypeError(f"seed must be an int >= 0 or None (one generator drives all members), got {seed!r}")
+        hint = ("; a seed per member: gymnasium.make_vec(..., vectorization_mode='sync')"
+                if isinstance(seed, (list, tuple, np.ndarray)) else "")
+        raise TypeError(f"seed must be an int >= 0 or None (one generator drives all members), got {seed!r}{hint}")
     if seed < 0:
         raise ValueError(f"seed must be an int >= 0 or None, got {seed!r}")
     return int(seed)
