@@ -81,7 +81,7 @@ import numpy as np
 import scipy.linalg
 
 from maglev_gym import physics
-from maglev_gym.checks import check_bool, check_int, check_number
+from maglev_gym.checks import check_bool, check_int, check_number, check_real_array
 from maglev_gym.sensors import CURRENT_NOISE
 
 __all__ = [
@@ -216,7 +216,16 @@ def _check_params(params: Any) -> physics.PlantParams:
 
 
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] dt)``."""
+    """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] dt)`` (``A`` ``n x n``,
+    ``B`` ``n x m``, the period ``dt`` > 0 s), as ``control.c2d(sys, dt, "zoh")``."""
+    # checked here: a wrong shape failed inside numpy's broadcast, and a negative or bool dt
+    # returned a discretisation of no period
+    A, B = check_real_array("A", A), check_real_array("B", B)  # noqa: N806
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
+        raise ValueError(f"A must be a square non-empty 2-D array, got shape {A.shape}")
+    if B.ndim != 2 or B.shape[0] != A.shape[0]:
+        raise ValueError(f"B must be a 2-D array with A's {A.shape[0]} rows, got shape {B.shape}")
+    dt = check_number("dt", dt, 0.0, lo_open=True)
     n, m = A.shape[0], B.shape[1]
     big = np.zeros((n + m, n + m))
     big[:n, :n] = A

@@ -644,3 +644,48 @@ def test_the_module_docstrings_examples_run_as_doctests(module):
     showed none, so ``pytest --doctest-modules`` failed each of them)."""
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0
+
+
+# ---------------------------------------------------------------------------------------------
+# bad inputs to the analysis API: named, before any work
+
+
+def test_analysis_functions_refuse_bad_types_and_shapes_naming_the_field(textbook):
+    """numpy's float cast took ``u="1"`` and ``u=True`` as the input 1 in ``step_closed_form``;
+    ``zoh`` ran on a negative or bool period and failed inside numpy on a wrong shape; a string
+    ``dt`` reached ``np.isfinite``; mismatched matrices failed inside ``np.poly``; ``dx0``'s
+    error named ``x0``."""
+    p, eq = textbook
+    A, B, C, D = physics.linearize(p, eq)
+    for u in ("1", True):
+        with pytest.raises(TypeError, match="u must be a real number"):
+            modal.step_closed_form(A, B, u=u)
+    with pytest.raises(TypeError, match="x0 must be a real number"):
+        modal.step_closed_form(A, B, u=1.0, x0=[0.0, True, 0.0])
+    for dt, error in ((-0.002, ValueError), (True, TypeError), ("0.002", TypeError)):
+        with pytest.raises(error, match=r"dt must be a finite real number > 0"):
+            zoh(A, B, dt)
+    with pytest.raises(ValueError, match=r"B must be a 2-D array with A's 3 rows, got shape \(2, 1\)"):
+        zoh(A, B[:2], 0.002)
+    with pytest.raises(ValueError, match=r"A must be a square non-empty 2-D array, got shape \(3, 2\)"):
+        zoh(A[:, :2], B, 0.002)
+    with pytest.raises(TypeError, match=r"dt must be a finite time > 0 s \(a real number\), got '0.001'"):
+        responses.compare_step(p, eq, 0.01, dt="0.001")
+    with pytest.raises(TypeError, match="duration must be a finite time > 0 s"):
+        responses.compare_step(p, eq, 0.01, duration=True)
+    with pytest.raises(ValueError, match=r"dx0 must hold 3 values, one per state, got shape \(1,\)"):
+        responses.compare_step(p, eq, 0.01, dx0=[0.001])
+    with pytest.raises(ValueError, match=r"B must be a non-empty 3 x any array .* got shape \(2, 1\)"):
+        physics.siso_transfer_function(physics.StateSpace(A, B[:2], C, D))
+    with pytest.raises(ValueError, match=r"D must be a non-empty 1 x 1 array .* got shape \(1, 2\)"):
+        physics.siso_transfer_function(physics.StateSpace(A, B, C, np.zeros((1, 2))))
+
+
+def test_a_thermal_steady_state_outside_the_models_range_names_the_gap():
+    """The two-coil plant at 18 mm, both windings at one duty, settles at 377 C: refused as a
+    ``state T = [376.7] C`` that the caller never gave, from the derivatives' own check."""
+    two = physics.two_coil_preset("mls")
+    with pytest.raises(ValueError, match=r"no thermal steady state at gap 0.018 m within the model's -100 to 300 C: .* 376.7\d* C"):
+        physics.equilibrium(two, gap=0.018, effects=["thermal"])
+    eq = physics.equilibrium(two, gap=0.018, effects=["thermal"], temperature=60.0)  # held: the gap is reachable
+    assert eq.x[-1] == 60.0

@@ -44,7 +44,7 @@ from .dynamics import (
     plant_effects,
     unsaturated,
 )
-from .effects import ALPHA_COPPER, T_REF
+from .effects import ALPHA_COPPER, T_REF, TEMPERATURE_RANGE
 from .magnetics import TEXTBOOK_MIN_GAP, TextbookMagnetics
 from .model import STATE_NAMES
 from .params import PlantParams, drive_voltage, lowest_duty
@@ -415,6 +415,11 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
                              f"(R_th H alpha >= 1, a thermal runaway)")
         else:
             T = closed
+        lo, hi = TEMPERATURE_RANGE
+        if np.any((T < lo) | (T > hi)):  # (else refused below as a "state T" the caller never gave)
+            raise ValueError(f"no thermal steady state at gap {gap!r} m within the model's {lo:g} to {hi:g} C: the "
+                             f"winding's heat at rest there settles it at {_fmt(T)} C; allowed: a smaller gap, or "
+                             "the winding held at a given temperature=")
     elif temperature is not None:
         T = np.broadcast_to(check_finite("temperature", temperature), (n,)).astype(float)
         check_temperature("temperature", T)
@@ -588,6 +593,12 @@ def siso_transfer_function(ss: StateSpace, output: int = 0, input: int = 0) -> T
     as leading coefficients and so shows spurious far-away zeros (docs/analysis.md).
     """
     A, B, C, D = (np.atleast_2d(np.asarray(a, dtype=float)) for a in ss)  # noqa: N806
+    n = A.shape[0]
+    # (a mismatch failed inside np.poly or numpy's broadcast, naming no matrix)
+    for name, arr, want in (("A", A, (n, n)), ("B", B, (n, None)), ("C", C, (None, n)), ("D", D, (C.shape[0], B.shape[1]))):
+        if arr.ndim != 2 or any(w is not None and g != w for g, w in zip(arr.shape, want, strict=True)) or arr.size == 0:
+            shape = " x ".join("any" if w is None else str(w) for w in want)
+            raise ValueError(f"{name} must be a non-empty {shape} array (A n x n, B n x m, C p x n, D p x m), got shape {arr.shape}")
     for name, value in (("output", output), ("input", input)):
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
             raise TypeError(f"{name} must be an integer channel index, got {value!r}")

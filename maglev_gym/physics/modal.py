@@ -207,11 +207,13 @@ def step_closed_form(A: Any, B: Any, u: Any, x0: Any = None, *, md: Modal | None
     B = np.asarray(B)  # noqa: N806
     B = _check_matrix("B", B[:, None] if B.ndim == 1 else B, (n, None))  # noqa: N806
     m = B.shape[1]
-    u = np.asarray(u, dtype=float).reshape(-1) if np.ndim(u) <= 1 else np.asarray(u)
-    if u.shape != (m,) or not np.all(np.isfinite(u)):
+    # (check_real_array: numpy's float cast took u="1" and u=True as the input 1)
+    u = check_real_array("u", u)
+    u = u.reshape(-1) if u.ndim <= 1 else u
+    if u.shape != (m,):
         raise ValueError(f"u must be {m} finite value(s), one per input, got {u!r}")
-    x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float)
-    if x0.shape != (n,) or not np.all(np.isfinite(x0)):
+    x0 = np.zeros(n) if x0 is None else check_real_array("x0", x0)
+    if x0.shape != (n,):
         raise ValueError(f"x0 must be {n} finite value(s), one per state, got {x0!r}")
     md = modal(A) if md is None else md
     lam, Q, Qi = md.eigenvalues, md.Q, md.Q_inv  # noqa: N806

@@ -153,10 +153,10 @@ def _check_grid(t: Any, *, uniform: bool) -> np.ndarray:
     return t
 
 
-def _check_state(x0: Any, n: int) -> np.ndarray:
-    x0 = check_finite("x0", x0)
+def _check_state(x0: Any, n: int, name: str = "x0") -> np.ndarray:
+    x0 = check_finite(name, x0)
     if x0.shape != (n,):
-        raise ValueError(f"x0 must hold {n} values, one per state, got shape {x0.shape}")
+        raise ValueError(f"{name} must hold {n} values, one per state, got shape {x0.shape}")
     return x0
 
 
@@ -523,13 +523,18 @@ def compare_step(
     u = u_eq + step
     _check_input_values(params, u[:, None], input)
     x_eq = np.asarray(eq.x, dtype=float)
-    x0 = x_eq + (np.zeros(n) if dx0 is None else _check_state(dx0, n))
+    x0 = x_eq + (np.zeros(n) if dx0 is None else _check_state(dx0, n, "dx0"))
     if not (0.0 <= x0[0] <= float(params.z_max)):
         raise ValueError(
             f"dx0 puts the gap at {x0[0]:.6g} m, outside the travel [0, z_max={float(params.z_max):g}] m"
         )
     for name, value in (("duration", duration), ("dt", dt), ("max_duration", max_duration)):
-        if value is not None and (isinstance(value, bool) or not np.isfinite(value) or value <= 0):
+        if value is None:
+            continue
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+            # (a string reached np.isfinite, whose TypeError named neither the field nor the value)
+            raise TypeError(f"{name} must be a finite time > 0 s (a real number), got {value!r}")
+        if not np.isfinite(value) or value <= 0:
             raise ValueError(f"{name} must be a finite time > 0 s, got {value!r}")
     dt_default, _ = default_steps(params, x0, u, input)
     if dt is not None and dt > dt_default / SAMPLE_STEP_FACTOR:
