@@ -408,17 +408,22 @@ def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwarg
         SEARCH_SPACES_FILE,
         check_search_space,
         check_storage,
+        check_study_folder,
         load_search_space,
         sqlite_url,
         storage_file,
         storage_label,
     )
+    from maglev_gym.checks import NAME_MAX
 
     if args.trained_agent:
         fail("-optimize: --trained-agent cannot be combined with it (every trial trains a new model)")
     name = args.study_name if args.study_name is not None else f"{args.algo}-{env_id}"
     if not name or not all(c.isalnum() or c in "._-" for c in name) or name.startswith("."):
         fail(f"--study-name: expected letters, digits, '.', '_' or '-' (it names the study folder), got {name!r}")
+    if len(name.encode("utf-8")) > NAME_MAX:  # else the folder's mkdir failed after the trials ran
+        fail(f"--study-name: expected at most {NAME_MAX} bytes (it names the study folder), got "
+             f"{len(name.encode('utf-8'))}: {name[:40]!r}...")
     folder = Path(args.log_folder) / "optuna" / name
     check_folder("--log-folder", str(folder))
     storage = args.storage if args.storage is not None else sqlite_url(folder / "study.db")
@@ -436,12 +441,17 @@ def study_settings(args: argparse.Namespace, env_id: str, entry: dict, env_kwarg
         check_scenarios("--objective-scenarios", args.objective_scenarios, env_kwargs.get("preset", "mls"))
     else:
         fail(f"-optimize: the objective is the MagLev harness's score; {env_id} is not a MagLev env")
-    return StudySettings(
+    settings = StudySettings(
         n_trials=args.n_trials, max_total_trials=args.max_total_trials, n_jobs=args.n_jobs, sampler=args.sampler,
         pruner=args.pruner, n_startup_trials=args.n_startup_trials, n_evaluations=args.n_evaluations,
         storage=storage, study_name=name, study_folder=folder, search_space=space,
         search_space_file=Path(args.search_space) if args.search_space else SEARCH_SPACES_FILE,
         scenarios=args.objective_scenarios, episodes=args.eval_episodes, plots=args.optim_plots)
+    try:  # here, before the storage is opened: opening a file storage makes its file
+        check_study_folder(settings)
+    except ValueError as exc:
+        fail(str(exc))
+    return settings
 
 
 def check_scenarios(option: str, names: str, preset: str) -> None:

@@ -63,8 +63,9 @@ __all__ = [
     "SAMPLERS",
     "SEARCH_SPACES_FILE",
     "StudySettings",
-        "check_search_space",
+    "check_search_space",
     "check_storage",
+    "check_study_folder",
     "evaluation_points",
     "is_last_worker",
     "load_search_space",
@@ -366,8 +367,9 @@ def storage_label(url: str) -> str:
         from sqlalchemy.engine import make_url
 
         return make_url(url).render_as_string(hide_password=True)
-    except Exception:
-        return url.split("@")[-1]
+    except Exception:  # a URL SQLAlchemy cannot read (a port that is no number): its scheme kept, its user dropped
+        scheme, sep, rest = url.partition("://")
+        return f"{scheme}{sep}{rest.rsplit('@', 1)[-1]}" if sep else url.rsplit("@", 1)[-1]
 
 
 def check_storage(url: str) -> None:
@@ -659,7 +661,7 @@ def run_study(settings: StudySettings, objective: Callable[[Any], float], *, see
     if settings.n_trials == 0 and settings.study_name not in {s.study_name for s in optuna.get_all_study_summaries(storage)}:
         raise ValueError(f"--n-trials 0: there is no study {settings.study_name!r} in {storage_label(settings.storage)} "
                          "to write the reports of")
-    _check_study_folder(settings)
+    check_study_folder(settings)
     study = optuna.create_study(storage=storage, study_name=settings.study_name, direction="minimize",
                                 sampler=make_sampler(settings.sampler, settings.n_startup_trials, seed),
                                 pruner=make_pruner(settings.pruner, settings.n_startup_trials, settings.n_evaluations),
@@ -780,9 +782,10 @@ def _same_storage(written: dict, url: str) -> bool:
     return theirs is not None and (theirs.resolve() == ours.resolve() or theirs.name == ours.name)
 
 
-def _check_study_folder(settings: StudySettings) -> None:
+def check_study_folder(settings: StudySettings) -> None:
     """Refuse a study folder whose reports are another study's (one name in two storages: the
-    folder is ``<log folder>/optuna/<name>`` whatever the storage)."""
+    folder is ``<log folder>/optuna/<name>`` whatever the storage). train.py checks it before
+    the storage is opened, which would make a file storage's file for nothing."""
     path = settings.study_folder / "best.json"
     try:
         written = json.loads(path.read_text(encoding="utf-8"))

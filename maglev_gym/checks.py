@@ -137,6 +137,10 @@ def user_path(text: str) -> str:
     return os.path.expanduser(text)
 
 
+#: the longest name (bytes) of one file or folder: ext4, XFS, APFS and NTFS all take 255
+NAME_MAX = 255
+
+
 def unwritable_reason(path: str | os.PathLike[str], kind: str) -> str | None:
     """Why ``path`` cannot be written as a ``kind`` (``"folder"`` or ``"file"``), new or
     existing, or ``None`` if it can: a folder must not be a file, a file not a folder, and the
@@ -147,13 +151,21 @@ def unwritable_reason(path: str | os.PathLike[str], kind: str) -> str | None:
     if not str(os.fspath(path)).strip():  # Path("") is "."; an empty argument is a mistake, not the current folder
         return f"expected a path to a {kind}, got an empty string"
     p = Path(path)
-    if kind == "folder" and p.exists() and not p.is_dir():
-        return f"expected a folder, got the file {str(p)!r}"
-    if kind == "file" and p.is_dir():
-        return f"expected a file, got the folder {str(p)!r}"
-    if kind == "file" and p.is_file():
-        return None if os.access(p, os.W_OK) else f"{str(p)!r} cannot be written (the file is read-only)"
-    existing = next(q for q in (p, *p.parents) if q.exists())  # a relative path ends in ".", which exists
+    # checked first: stat raises on such a name (ENAMETOOLONG), and below a missing folder only
+    # the mkdir after the check would (a long --study-name ran a trial, then lost its reports)
+    longest = max((len(os.fsencode(part)) for part in p.parts), default=0)
+    if longest > NAME_MAX:
+        return f"{str(p)!r} cannot be made: a name in it is {longest} bytes, longer than the {NAME_MAX} a file system takes"
+    try:
+        if kind == "folder" and p.exists() and not p.is_dir():
+            return f"expected a folder, got the file {str(p)!r}"
+        if kind == "file" and p.is_dir():
+            return f"expected a file, got the folder {str(p)!r}"
+        if kind == "file" and p.is_file():
+            return None if os.access(p, os.W_OK) else f"{str(p)!r} cannot be written (the file is read-only)"
+        existing = next(q for q in (p, *p.parents) if q.exists())  # a relative path ends in ".", which exists
+    except OSError as exc:  # a path longer than the system takes, a loop of links
+        return f"{str(p)!r} cannot be used: {exc.strerror}"
     if not existing.is_dir():
         return f"{str(p)!r} cannot be made: {str(existing)!r} is a file, not a folder"
     try:

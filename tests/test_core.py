@@ -248,6 +248,12 @@ def test_unwritable_reason_names_what_blocks_a_path(tmp_path, monkeypatch):
     assert "no new entry can be made in '/proc'" in unwritable_reason("/proc/nope/x", "folder")
     # an empty argument (-f "") is a slip, not the current folder that Path("") means
     assert unwritable_reason("", "folder") == "expected a path to a folder, got an empty string"
+    # a name longer than the file system takes (a long --study-name names a folder): a reason,
+    # not an OSError from the check, whether its parent exists (stat raises) or not (mkdir would)
+    long = "a" * 300
+    for path in (long, f"new/{long}", f"afile/{long}"):
+        assert "longer than the" in unwritable_reason(path, "folder"), path
+    assert "longer than the" in unwritable_reason(f"{long}.yaml", "file")
     assert list(tmp_path.iterdir()) == [tmp_path / "afile"]  # the check leaves nothing behind
 
 

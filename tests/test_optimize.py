@@ -170,11 +170,15 @@ def test_a_journal_trial_without_a_heartbeat_is_failed_by_the_next_worker(tmp_pa
     (["--n-evaluations", "40"], "--n-evaluations: 40 reports per trial need at least that many vector steps; -n 256 with 8 envs makes 32"),
     (["--storage", "logs/optuna.db"], "--storage: expected a database URL"),
     (["--storage", "nosuchdb://x/y"], "--storage: cannot read 'nosuchdb://x/y' as a database URL"),
+    # a URL SQLAlchemy cannot read is named with its scheme (it was 'db:port/optuna'), never its password
+    (["--storage", "postgresql://me:secret@db:port/optuna"], "--storage: cannot read 'postgresql://db:port/optuna' as"),
     (["--study-name", "a/b"], "--study-name: expected letters, digits"),
     (["--objective-scenarios", "windy"], "--objective-scenarios: unknown scenario(s) ['windy']"),
     (["-i", "nowhere.zip"], "--trained-agent"),
     (["--n-trials", "0", "--storage", "{tmp}/none.log"], "--n-trials 0: there is no study 'ppo-MagLev-v0'"),
     (["--n-trials", "0"], "--n-trials 0: there is no study 'ppo-MagLev-v0' in sqlite:///"),  # no study.db made
+    # the study folder's name: longer than a file system takes, it ran the trials, then failed making the folder
+    (["--study-name", "a" * 300], "--study-name: expected at most 255 bytes (it names the study folder), got 300"),
 ])
 def test_bad_options_are_one_line_before_anything_runs(tmp_path, space, capsys, extra, message):
     with pytest.raises(SystemExit) as exit_info:
@@ -438,6 +442,22 @@ def test_a_study_folder_holding_another_studys_reports_is_refused(tmp_path, monk
     stale = settings.study_folder / "history.png"
     stale.write_bytes(b"an earlier write's plot")
     assert _run(settings, _scored(0.3)) == 0 and not stale.exists()  # plots=False: none written, none left stale
+
+
+def test_a_study_folder_of_another_storage_is_refused_before_the_storage_is_made(tmp_path, space, capsys):
+    """docs/tuning.md's commands give one --study-name three storages: the refusal came after
+    the storage was opened, which had made an empty journal file (or SQLite database) for nothing."""
+    folder = tmp_path / "logs" / "optuna" / "ppo-MagLev-v0"
+    folder.mkdir(parents=True)
+    (folder / "best.json").write_text(json.dumps({"study": "ppo-MagLev-v0", "storage": "sqlite:///other.db",
+                                                  "storage_file": str(tmp_path / "other.db")}))
+    for storage in (tmp_path / "study.log", f"sqlite:///{tmp_path / 'study.db'}"):
+        with pytest.raises(SystemExit) as exit_info:
+            train.main([*TINY, "--search-space", space, "-f", str(tmp_path / "logs"), "--storage", str(storage)])
+        assert exit_info.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert "holds the reports of study 'ppo-MagLev-v0' in sqlite:///other.db" in err and len(err.splitlines()) == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["logs"]  # neither storage file was made
 
 
 def test_a_capped_sql_study_fails_a_dead_workers_trial_before_counting_it(tmp_path, monkeypatch):
