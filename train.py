@@ -929,7 +929,9 @@ def _save_run(model: BaseAlgorithm, config: TrainConfig, run_dir: Path, wall: fl
         trained = steps - start_steps
         staged("training.json").write_text(json_text(
             {"steps": steps, "steps_trained": trained, "wall_time_s": wall, "steps_per_s": trained / max(wall, 1e-9),
-             "interrupted": interrupted, "seed": config.seed, "code": provenance()}), encoding="utf-8")
+             "interrupted": interrupted, "seed": config.seed,
+             # the device torch trained on: args.yml's --device may say "auto", which another machine resolves otherwise
+             "device": str(model.device), "code": provenance()}), encoding="utf-8")
     return trained
 
 

@@ -33,7 +33,7 @@ otherwise).
 Outputs in ``--out``: ``leaderboard.md`` (ranked summary table + per-scenario detail),
 ``leaderboard.csv`` (one row per entry and scenario, every metric, the scenario's preset (a
 preset file's path as given, and ``preset_sha256``, its content's digest), episodes and seed,
-the code's version), ``results.json`` (with the code's version and commit, ``preset_sha256``),
+the code's version), ``results.json`` (with the code's version and commit and the packages' versions, ``preset_sha256``),
 ``step_response.png`` (every entry on the same reference step, nominal plant) and
 ``success_vs_deviation.png`` (success rate of the randomised scenario against the width of
 the plant randomisation: 0, 10, ... % up to the widest ranges the env accepts, 40 % on mls); the realistic set's tables in

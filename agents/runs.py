@@ -30,6 +30,7 @@ from agents.algorithms import ALGOS
 
 __all__ = [
     "OBSERVATION_ENV_KEYS",
+    "PROVENANCE_PACKAGES",
     "Run",
     "find_runs",
     "next_run_folder",
@@ -57,13 +58,37 @@ __all__ = [
 OBSERVATION_ENV_KEYS = ("obs_mode", "control_period", "substeps", "integral_time", "integral_band")
 
 
+#: The distributions whose code computes a run's or a board's numbers besides maglev-gym's own
+#: (the compiled step's numba and llvmlite, the LQR's scipy, the learner's torch and SB3): the
+#: same seed and commit on other versions of these need not give the same bits.
+PROVENANCE_PACKAGES = ("numpy", "numba", "llvmlite", "scipy", "gymnasium", "torch", "stable-baselines3", "sb3-contrib")
+
+
+def _package_versions() -> dict[str, str | None]:
+    """Python's and :data:`PROVENANCE_PACKAGES`' installed versions (``None`` for one not
+    installed), read from their metadata: nothing is imported (this module stays light)."""
+    import platform
+    from importlib import metadata
+
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for name in PROVENANCE_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions
+
+
 def provenance() -> dict[str, Any]:
     """What code made a run: maglev-gym's version and, in a git checkout, its commit and
-    whether the tree had changes (``None`` where git or the checkout is not there)."""
+    whether the tree had changes (``None`` where git or the checkout is not there), and the
+    versions of Python and of the packages that compute with it (``packages``:
+    :data:`PROVENANCE_PACKAGES`), which a rerun needs as much as the commit."""
     import maglev_gym
 
     root = Path(maglev_gym.__file__).resolve().parents[1]
-    out: dict[str, Any] = {"maglev_gym": maglev_gym.__version__, "commit": None, "uncommitted_changes": None}
+    out: dict[str, Any] = {"maglev_gym": maglev_gym.__version__, "commit": None, "uncommitted_changes": None,
+                           "packages": _package_versions()}
     if not (root / ".git").exists():  # an installed copy: no checkout of its own (not an enclosing repository's)
         return out
     try:

@@ -55,6 +55,25 @@ def _run(tmp_path, algo, *extra, steps=300, params=None):
     return runs[-1]
 
 
+def test_provenance_records_the_versions_of_the_packages_that_compute_the_figures():
+    # the same seed and commit on another numba, torch or SB3 need not give the same bits: a
+    # run's training.json and a board's results.json (both provenance()) must say which ran
+    import platform
+
+    import numba
+    import stable_baselines3
+    import torch
+
+    from agents.runs import PROVENANCE_PACKAGES, provenance
+
+    packages = provenance()["packages"]
+    assert set(packages) == {"python", *PROVENANCE_PACKAGES}
+    assert packages["python"] == platform.python_version() and packages["numpy"] == np.__version__
+    assert packages["numba"] == numba.__version__ and packages["torch"] == torch.__version__
+    assert packages["stable-baselines3"] == stable_baselines3.__version__
+    json.dumps(packages)  # strict JSON: strings or null
+
+
 def _strict_json(path: Path):
     """The file parsed as strict JSON: a bare NaN or Infinity is an error."""
     def refuse(token):
@@ -85,6 +104,9 @@ def test_smoke_every_algorithm(tmp_path, algo):
     _strict_json(run / "training.json")
     code = json.loads((run / "training.json").read_text(encoding="utf-8"))["code"]  # what code made the run
     assert code["maglev_gym"] == maglev_gym.__version__ and (code["commit"] is None or len(code["commit"]) == 40)
+    # and what else a rerun needs: the packages' versions and the device torch resolved "auto" to
+    assert code["packages"]["torch"] and code["packages"]["numba"] == __import__("numba").__version__
+    assert json.loads((run / "training.json").read_text(encoding="utf-8"))["device"] == "cpu"
     loaded = load_model(run / "MagLev-v0.zip")
     assert loaded.algo == algo and loaded.wrappers == tuple(args["wrappers"])
     if algo == "ppo":  # a checkpoint is named after its run, as the run's own models are
