@@ -1012,6 +1012,23 @@ def test_an_unholdable_reference_advises_a_smaller_gap() -> None:
     assert physics.equilibrium(nominal, gap=0.5 * gap).duty < physics.equilibrium(nominal, gap=gap).duty
 
 
+def test_a_force_that_underflows_is_refused_as_unholdable() -> None:
+    """randomization={"inductance": 0.999999} draws mls laws with a decay length of 6 nm,
+    whose force per ampere underflows to 0 at the references: the holding current's
+    ``sqrt(-m g / F(z, 1))`` raised ZeroDivisionError from the compiled check (one winding,
+    two coils and with saturation, whose ``L'`` underflows the same way)."""
+    from maglev_gym.envs.config import UnholdableError
+
+    for env_id, effects in (("MagLev-v0", None), ("MagLevTwoCoil-v0", None), ("MagLev-v0", ["saturation"])):
+        with pytest.raises(UnholdableError, match="needs a duty that none in \\[0, 1\\] gives"):
+            gym.make(env_id, randomization={"inductance": 0.999999}, effects=effects)
+    tiny = physics.preset("mls").replace(magnetics=physics.ExponentialInductance(L_inf=0.1, L0=0.035, a=1e-6))
+    with pytest.raises(ValueError, match="unreachable equilibrium at gap 0.01 m"):
+        physics.equilibrium(tiny, gap=0.01)
+    with pytest.raises(ValueError, match="unreachable equilibrium"):
+        physics.equilibrium(tiny, gap=0.01, effects=["saturation"])
+
+
 def test_an_unholdable_plant_names_the_ranges_that_drew_it() -> None:
     """The refusal listed the mass, resistance, inductance and supply ranges whatever drew
     the plant: a winding warmed by randomization.winding_warmup, or the effects' range that

@@ -145,6 +145,19 @@ def test_a_sensor_range_below_the_operating_point_is_refused(kwargs, field, floo
     MagLevEnv(**{**kwargs, "sensor": {key: float(np.nextafter(bound, np.inf))}})
 
 
+def test_a_reading_over_the_range_from_the_drawn_gain_names_the_randomization():
+    """randomization={"sensor_gain": 0.9} (or a large sensor_offset) puts the largest reading
+    at rest above the default 10 V range: the refusal named sensor.v_range alone, which the
+    user never set, and not the range that drew the reading."""
+    with pytest.raises(ValueError, match=r"sensor.v_range=10 V .*narrower randomization.sensor_gain=0.9 or sensor_offset=0.05 V"):
+        MagLevEnv(randomization={"sensor_gain": 0.9})
+    with pytest.raises(ValueError, match=r"sensor_offset=5 V\)"):
+        MagLevEnv(randomization={"sensor_offset": 5.0})
+    with pytest.raises(ValueError, match=r"curve's centre\)$") as exc:  # nothing drawn: nothing to narrow
+        MagLevEnv(randomize=False, reference=0.006, sensor={"v_range": 5.0})
+    assert "randomization" not in str(exc.value)
+
+
 @pytest.mark.parametrize("kwargs", [
     # just above the default episodes' largest reading at rest (the reading at a lower gap clips)
     {"sensor": {"v_range": MLS_V_RANGE_FLOOR * (1.0 + 1e-9)}},

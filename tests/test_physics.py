@@ -352,6 +352,38 @@ def test_full_duty_pulls_ball_to_magnet_and_state_stays_finite(name):
     assert x[0] == 0.0 and x[1] == 0.0  # stuck at the face, not moving into the core
 
 
+def test_rk4_step_refuses_a_state_its_substeps_do_not_resolve():
+    """A state the API takes (|i| <= 1000 A) but hundreds of times the drive's full-duty
+    current: the sub-steps, chosen for the plant's modes at rest and in a full-duty transient,
+    diverged and rk4_step returned NaN (with effects too); now a ValueError, and more
+    sub-steps integrate it."""
+    p = physics.preset("mls")
+    with pytest.raises(ValueError, match=r"rk4_step diverged .* state x = \[0.01, 1.0, 999.0\] with 3 RK4"):
+        physics.rk4_step(p, [0.01, 1.0, 999.0], 6.095, 0.01)
+    with pytest.raises(ValueError, match=r"state x = \[0.015, 0.0, 999.0, 20.0\]"):  # the caller's components
+        physics.rk4_step(physics.preset("hafner").replace(m=0.0008), [0.015, 0.0, 999.0, 20.0], 0.0, 0.002,
+                         effects=["thermal"])
+    assert np.all(np.isfinite(physics.rk4_step(p, [0.01, 1.0, 999.0], 6.095, 0.01, substeps=20000)))
+
+
+def test_a_saturated_core_far_above_its_flux_keeps_a_finite_force():
+    """``ln cosh x`` came from ``tanh x``, which rounds to 1 from x of about 19 (a current far
+    above the saturation flux's: 999 A on the two-coil mls): ``ln(1 - 1) = -inf`` made the
+    force, the acceleration and dF/dz infinite. The force tends to ``lambda_s^2 L' ln 2 / L^2``."""
+    from maglev_gym.physics import model
+
+    two = physics.two_coil_preset("mls")
+    d = physics.derivatives(two, [0.01, 1.0, 999.0, 0.0], [0.0, 0.0], effects=["saturation"])
+    A, _ = physics.jacobian(two, [0.02, -99.0, 999.0, 0.5], [0.0, 0.0], effects=["saturation"])
+    assert np.all(np.isfinite(d)) and np.all(np.isfinite(A))
+    x = np.array([0.5, 4.9, 5.0, 5.1, 19.0, 30.0, 1e3, 1e20])
+    g = np.array([model._g_sat(v) for v in x])
+    lncosh = np.log(np.cosh(np.minimum(x, 700)))  # exact in floats here
+    np.testing.assert_allclose(g[:5], x[:5] * np.tanh(x[:5]) - lncosh[:5], rtol=1e-12)
+    np.testing.assert_allclose(g[4:], math.log(2.0), rtol=1e-14)
+    assert all(model._g_sat(-v) == model._g_sat(v) for v in x)
+
+
 def test_textbook_force_is_finite_and_clamped_at_contact():
     p = physics.preset("textbook")
     # at the face, pulled up: held there (no motion, no acceleration), finite

@@ -604,7 +604,10 @@ def _check_sensor_ranges(p: physics.PlantParams, plants: physics.PlantParams, cf
             f"sensor.v_range={s.v_range:g} V is at or below {reading:.6g} V, the largest sensor reading at rest on a "
             f"reference the episodes can draw ({volts[j]:.6g} V of the curve at {refs[j]:g} m times the largest sensor "
             f"gain {gain:g}, plus the largest offset {offset:g} V): the reading would sit at the ADC's limit; "
-            f"allowed: above {reading!r} V (or references nearer the curve's centre)")
+            f"allowed: above {reading!r} V (or references nearer the curve's centre"
+            # the ranges that set the gain and offset, where they are drawn: those a user widened
+            + (f", or narrower randomization.sensor_gain={ro.sensor_gain:g} or sensor_offset={ro.sensor_offset:g} V"
+               if randomized and (ro.sensor_gain > 0.0 or ro.sensor_offset > 0.0) else "") + ")")
     if full:
         held = physics.model.rest_state_at(recs, np.ascontiguousarray(highest, dtype=float), T, np.full(n, np.nan))[:, 0]
     else:

@@ -415,11 +415,6 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
                              f"(R_th H alpha >= 1, a thermal runaway)")
         else:
             T = closed
-        lo, hi = TEMPERATURE_RANGE
-        if np.any((T < lo) | (T > hi)):  # (else refused below as a "state T" the caller never gave)
-            raise ValueError(f"no thermal steady state at gap {gap!r} m within the model's {lo:g} to {hi:g} C: the "
-                             f"winding's heat at rest there settles it at {_fmt(T)} C; allowed: a smaller gap, or "
-                             "the winding held at a given temperature=")
     elif temperature is not None:
         T = np.broadcast_to(check_finite("temperature", temperature), (n,)).astype(float)
         check_temperature("temperature", T)
@@ -450,6 +445,13 @@ def _full_equilibrium(p: PlantParams, names: tuple[str, ...], gap: Any, voltage:
     if "power_stage" in names and np.any(np.stack([i1, i2]) > plants["i_limit"] + 1e-12):
         raise ValueError(f"unreachable equilibrium at gap {gap!r} m: it needs a current {_fmt(np.maximum(i1, i2))} A above "
                          f"the drive's limit {_fmt(plants['i_limit'])} A")
+    lo, hi = TEMPERATURE_RANGE
+    if "thermal" in names and temperature is None and np.any((T < lo) | (T > hi)):
+        # checked after the duty's reach (a hold no duty reaches says so first); else refused
+        # below as a "state T" the caller never gave
+        raise ValueError(f"no thermal steady state at gap {gap!r} m within the model's {lo:g} to {hi:g} C: the "
+                         f"winding's heat at rest there settles it at {_fmt(T)} C; allowed: a smaller gap, or "
+                         "the winding held at a given temperature=")
     u = drive_voltage(plants["E"], plants["u_offset"], plants["u_knee"], w)
     comps = _state_names(p, names)  # the API's state order, written once in .dynamics
     rows = {"z": zs, "v": np.zeros(n), "i": i1, "i2": i2, "i_e": np.zeros(n), "T": T}

@@ -559,7 +559,23 @@ def rk4_step(
         # the fastest mode at the hottest winding's temperature band (the rates computed once per band)
         T = temperature_band(X[:, 4].max()) if "thermal" in names else None
         steps = np.full(X.shape[0], check_substeps(params, dt, substeps, names, T), dtype=np.int64)
-        return _shaped(unsaturated(model.full_rk4_at, plants, X, U, F, dt, steps)[:, index], single)
+        out = unsaturated(model.full_rk4_at, plants, X, U, F, dt, steps)[:, index]
+        return _shaped(_resolved(out, X[:, index], dt, steps), single)
     plants, X, U, F, single = _points(params, x, u, force)
     steps = np.full(X.shape[0], check_substeps(params, dt, substeps), dtype=np.int64)
-    return _shaped(model.rk4_at(plants, X, U, F, dt, steps), single)
+    return _shaped(_resolved(model.rk4_at(plants, X, U, F, dt, steps), X, dt, steps), single)
+
+
+def _resolved(out: np.ndarray, X: np.ndarray, dt: float, steps: np.ndarray) -> np.ndarray:
+    """``out``, the states :func:`rk4_step` reached from the rows of ``X``, where they are finite;
+    else a ``ValueError`` naming the start: the sub-steps resolve the plant's modes at rest and
+    in a full-duty transient, and a state far beyond them (a current hundreds of times the
+    drive's full-duty one, which the API's state check still takes) can diverge to NaN."""
+    bad = ~np.isfinite(out).all(axis=1)
+    if bad.any():
+        j = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"rk4_step diverged (NaN or inf) from state x = {X[j].tolist()} with {int(steps[j])} RK4 sub-step(s) of "
+            f"{dt / steps[j]:.3g} s: the sub-steps resolve the plant's modes at rest and in a full-duty transient, not "
+            "this state's; allowed: more substeps, or a state nearer the drive's reach (a current nearer u(1) / R)")
+    return out

@@ -330,8 +330,12 @@ def jacobian(x, u, p, A, B):
 @jit
 def holding_current(p, z):
     """The current whose force holds the ball at rest at gap ``z``: ``F(z, i) = -m g`` (the
-    force is ``i^2`` times ``F(z, 1)`` for every law here)."""
+    force is ``i^2`` times ``F(z, 1)`` for every law here); inf where ``F(z, 1)`` underflows
+    to 0 (a decay length far below the gap: no current in the float range holds the ball, and
+    the callers refuse the hold as out of the drive's reach)."""
     _, _, f1 = magnetics(p, z, 1.0)
+    if not f1 < 0.0:
+        return math.inf
     return math.sqrt(-p.m * p.g / f1)
 
 
@@ -343,8 +347,22 @@ def holding_current(p, z):
 @jit
 def _lncosh_th(th):
     """``ln cosh x`` from ``th = tanh x`` (``-1/2 ln(1 - th^2)``; accurate for small ``x``, to
-    1e-13 relative up to ``x = 5``, beyond any saturation the model meets)."""
+    1e-13 relative up to ``x = 5``, the saturation a hold or a full-duty current meets)."""
     return -0.5 * math.log1p(-th * th)
+
+
+@jit
+def _g_sat_th(x, th):
+    """``x tanh x - ln cosh x`` from ``x`` and ``th = tanh x``; beyond ``|x| = 5`` (a current far
+    above the saturation flux's: the API takes up to 1000 A) from ``e^(-2|x|)``: there ``th``
+    rounds to 1 (from ``|x|`` of about 19) and ``ln(1 - th^2)`` to ``-inf``, which would make
+    the force infinite, not the ``ln 2`` it tends to."""
+    a = abs(x)
+    if a <= 5.0:
+        return x * th - _lncosh_th(th)
+    e = math.exp(-2.0 * a)
+    # x tanh x = a (1 - e) / (1 + e) and ln cosh x = a + ln(1 + e) - ln 2
+    return math.log(2.0) - math.log1p(e) - 2.0 * a * e / (1.0 + e)
 
 
 @jit
@@ -363,7 +381,7 @@ def magnetizing(p, z, im):
         x = L * im / ls
         th = math.tanh(x)
         sech2 = (1.0 - th) * (1.0 + th)
-        return ls * th, L * sech2, dL * im * sech2, ls * ls * dL / (L * L) * (x * th - _lncosh_th(th))
+        return ls * th, L * sech2, dL * im * sech2, ls * ls * dL / (L * L) * _g_sat_th(x, th)
     return L * im, L, dL * im, 0.5 * dL * im * im
 
 
@@ -381,7 +399,7 @@ def magnetizing_partials(p, z, im):
         x = L * im / ls
         th = math.tanh(x)
         sech2 = (1.0 - th) * (1.0 + th)
-        g = x * th - _lncosh_th(th)
+        g = _g_sat_th(x, th)
         lam_ii = -2.0 * L * L / ls * sech2 * th
         lam_iz = dL * sech2 * (1.0 - 2.0 * x * th)
         lam_zz = im * sech2 * (d2L - 2.0 * dL * dL * im * th / ls)
@@ -926,18 +944,23 @@ def full_jacobian(x, u1, u2, p, A, B):
 @jit
 def _g_sat(x):
     """``x tanh x - ln cosh x``: the saturating force's shape (increasing, to ``ln 2``)."""
-    th = math.tanh(x)
-    return x * th - _lncosh_th(th)
+    return _g_sat_th(x, math.tanh(x))
 
 
 @jit
 def holding_magnetizing_current(p, z):
     """The magnetizing current whose force holds the ball at rest at gap ``z`` (NaN where no
-    current does: a saturated core's force is bounded by ``lambda_s^2 |L'| ln 2 / L^2``)."""
+    current does: a saturated core's force is bounded by ``lambda_s^2 |L'| ln 2 / L^2``, and
+    a force per ampere or an ``L'`` that underflows to 0 at a gap far beyond the law's decay
+    length holds nothing)."""
     if not (p.effects & SATURATION) or p.law == TEXTBOOK:
         _, _, _, f1 = magnetizing(p, z, 1.0)
+        if not f1 < 0.0:
+            return math.nan
         return math.sqrt(-p.m * p.g / f1)
     L, dL, _ = inductance(p, z)
+    if not dL < 0.0:
+        return math.nan
     target = -p.m * p.g * L * L / (p.flux_sat * p.flux_sat * dL)
     if not target < math.log(2.0):
         return math.nan
