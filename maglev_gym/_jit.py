@@ -128,11 +128,19 @@ def _warn_unread(folders: list[pathlib.Path]) -> None:
     go unread: numba loads only from a folder it could also write to (its locators test that
     first), so a cache warmed into an image and then run read-only, or as another user, is
     silently compiled again (seconds a process). Not where the place numba uses instead holds
-    a cache already (a read-only install's user-wide one, filled by an earlier process)."""
+    a cache already (a read-only install's user-wide one, filled by an earlier process).
+
+    The way out depends on the place: a ``NUMBA_CACHE_DIR`` copied elsewhere still serves (its
+    subfolders are named by the sources' path, not by its own), but the ``__pycache__`` folders
+    beside the sources (a wheel installed and warmed as root, then run read-only) are no
+    ``NUMBA_CACHE_DIR`` layout: copied, numba would find nothing in them."""
+    if folders[0].name == "__pycache__":
+        fix = "Warm a writable folder instead (NUMBA_CACHE_DIR=FOLDER python -m maglev_gym.warm) and run with that NUMBA_CACHE_DIR"
+    else:
+        fix = "Copy the folder to a writable one and point NUMBA_CACHE_DIR at the copy (python -m maglev_gym.warm)"
     warnings.warn(f"{__package__}'s numba cache in {folders[0].parent} holds code compiled from these sources, "
                   f"but numba reads only a cache it can write to and this process cannot write there: it compiles "
-                  f"again. Copy the folder to a writable one and point NUMBA_CACHE_DIR at the copy "
-                  f"(python -m maglev_gym.warm)", RuntimeWarning, stacklevel=3)
+                  f"again. {fix}", RuntimeWarning, stacklevel=3)
 
 
 def _writable(folder: pathlib.Path) -> bool:

@@ -186,6 +186,25 @@ def test_a_current_cache_this_process_cannot_write_to_warns_that_it_goes_unread(
         assert str(tmp_path / "image") in str(unread[0].message) and "NUMBA_CACHE_DIR" in str(unread[0].message)
 
 
+def test_the_unread_cache_warning_names_a_way_out_that_works_for_its_place(tmp_path) -> None:
+    """A ``NUMBA_CACHE_DIR`` copied elsewhere still serves, so copying it is the advice there;
+    the ``__pycache__`` folders beside a read-only install's sources are no ``NUMBA_CACHE_DIR``
+    layout (numba finds nothing in a copy of them): there the advice is to warm a writable one."""
+    import warnings
+
+    advice = {}
+    for place, folders in {"cache dir": [tmp_path / "cache" / "envs_x"],
+                           "tree": [tmp_path / "site-packages" / "maglev_gym" / "__pycache__"]}.items():
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            _jit._warn_unread(folders)
+        [w] = caught
+        assert str(folders[0].parent) in str(w.message)
+        advice[place] = str(w.message)
+    assert "Copy the folder" in advice["cache dir"]
+    assert "Copy the folder" not in advice["tree"] and "NUMBA_CACHE_DIR=FOLDER python -m maglev_gym.warm" in advice["tree"]
+
+
 _AFTER_THE_WARM_UP = """
 import collections, gymnasium as gym, numpy as np, numba.core.event as ev
 compiled = collections.Counter()
