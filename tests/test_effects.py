@@ -1010,3 +1010,16 @@ def test_the_books_take_the_sub_steps_rk4_step_takes_for_a_warm_winding() -> Non
     for k in range(3):
         x = physics.rk4_step(p, x, u[k], 0.002, effects=["thermal"])
         np.testing.assert_array_equal(books.x[:, k + 1], x)
+
+
+def test_an_rk4_stage_past_the_face_sees_the_field_at_the_face():
+    """A fast approach's RK4 stage can land past the magnet face (z < 0); the field was taken
+    there, where the offset-inverse law has its pole (z = -x_inf): saturated to an incremental
+    inductance of 0, the env's step raised ZeroDivisionError (hafner, saturation, a 50 ms
+    control period and a strong upward pull). The ball is on the face: its field is the face's."""
+    p = physics.preset("hafner")
+    x = np.array(physics.equilibrium(p, gap=0.0065, effects=["saturation"]).x, float)
+    x[0], x[1] = 0.004, -(0.004 + p.magnetics.x_inf) * 600  # the second stage (h/2 = 1/600 s) lands on the pole
+    for effects in (None, ["saturation"]):
+        out = physics.rk4_step(p, x if effects else x[:3], 0.0, 0.01, substeps=3, force=-392.4, effects=effects)
+        assert np.all(np.isfinite(out)) and out[0] == 0.0 and out[1] == 0.0 and 0.0 < out[2] < 2.0

@@ -352,18 +352,25 @@ def test_full_duty_pulls_ball_to_magnet_and_state_stays_finite(name):
     assert x[0] == 0.0 and x[1] == 0.0  # stuck at the face, not moving into the core
 
 
-def test_rk4_step_refuses_a_state_its_substeps_do_not_resolve():
+def test_rk4_step_chooses_substeps_for_a_start_far_outside_the_operating_range():
     """A state the API takes (|i| <= 1000 A) but hundreds of times the drive's full-duty
     current: the sub-steps, chosen for the plant's modes at rest and in a full-duty transient,
-    diverged and rk4_step returned NaN (with effects too); now a ValueError, and more
-    sub-steps integrate it."""
+    diverged and rk4_step returned NaN (with effects too), then, with the stages' field at the
+    stops, a current of -9e4 A. The start's own fastest mode sets them now (|lambda h| <= 0.2):
+    the ball lands on the face with the current of a fine integration (the impact's sub-step
+    converges at first order: within 5 %)."""
     p = physics.preset("mls")
-    with pytest.raises(ValueError, match=r"rk4_step diverged .* state x = \[0.01, 1.0, 999.0\] with 3 RK4"):
-        physics.rk4_step(p, [0.01, 1.0, 999.0], 6.095, 0.01)
-    with pytest.raises(ValueError, match=r"state x = \[0.015, 0.0, 999.0, 20.0\]"):  # the caller's components
-        physics.rk4_step(physics.preset("hafner").replace(m=0.0008), [0.015, 0.0, 999.0, 20.0], 0.0, 0.002,
-                         effects=["thermal"])
-    assert np.all(np.isfinite(physics.rk4_step(p, [0.01, 1.0, 999.0], 6.095, 0.01, substeps=20000)))
+    out = physics.rk4_step(p, [0.01, 1.0, 999.0], 6.095, 0.01)
+    fine = physics.rk4_step(p, [0.01, 1.0, 999.0], 6.095, 0.01, substeps=30000)
+    assert out[:2].tolist() == [0.0, 0.0] and out[2] == pytest.approx(fine[2], rel=0.05)
+    hafner = physics.preset("hafner").replace(m=0.0008)
+    out = physics.rk4_step(hafner, [0.015, 0.0, 999.0, 20.0], 0.0, 0.002, effects=["thermal"])
+    fine = physics.rk4_step(hafner, [0.015, 0.0, 999.0, 20.0], 0.0, 0.002, substeps=30000, effects=["thermal"])
+    assert np.all(np.isfinite(out)) and out[2] == pytest.approx(fine[2], rel=0.05)
+    # at the plant's own operating states nothing changes: the seed model's step keeps its sub-step
+    eq = physics.equilibrium(p, gap=0.008)
+    assert np.array_equal(physics.rk4_step(p, eq.x, eq.voltage, 0.002),
+                          physics.rk4_step(p, eq.x, eq.voltage, 0.002, substeps=physics.substeps_for(p, 0.002)))
 
 
 def test_a_saturated_core_far_above_its_flux_keeps_a_finite_force():

@@ -559,11 +559,32 @@ def rk4_step(
         # the fastest mode at the hottest winding's temperature band (the rates computed once per band)
         T = temperature_band(X[:, 4].max()) if "thermal" in names else None
         steps = np.full(X.shape[0], check_substeps(params, dt, substeps, names, T), dtype=np.int64)
+        if substeps is None:  # the start's own fastest mode too (given sub-steps are checked against the plant's)
+            steps = np.maximum(steps, _start_substeps(unsaturated(model.full_jacobian_at, plants, X, U)[0], dt))
         out = unsaturated(model.full_rk4_at, plants, X, U, F, dt, steps)[:, index]
         return _shaped(_resolved(out, X[:, index], dt, steps), single)
     plants, X, U, F, single = _points(params, x, u, force)
     steps = np.full(X.shape[0], check_substeps(params, dt, substeps), dtype=np.int64)
+    if substeps is None:
+        steps = np.maximum(steps, _start_substeps(model.jacobian_at(plants, X, U)[0], dt))
     return _shaped(_resolved(model.rk4_at(plants, X, U, F, dt, steps), X, dt, steps), single)
+
+
+def _start_substeps(A: np.ndarray, dt: float) -> np.ndarray:
+    """The sub-steps of ``dt`` that keep ``|lambda h| <= MAX_RATE_STEP`` for the
+    fastest mode of each start state's Jacobian ``A`` (n, k, k): the plant's own choice covers
+    its operating range (at rest, and a full-duty transient), and a start far outside it (a
+    current hundreds of times the full-duty one, which the API's state check takes) is faster:
+    its sub-steps threw the ball meters past the face and the current to -9e4 A."""
+    rate = _largest_rates(A, A.shape[0], 1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        count = np.ceil(rate * dt / MAX_RATE_STEP - 1e-9)
+    j = int(np.argmax(np.nan_to_num(count, nan=np.inf)))
+    if not count[j] <= MAX_SUBSTEPS:
+        raise ValueError(f"the start state's fastest mode ({rate[j]:.4g} 1/s) needs more than {MAX_SUBSTEPS} RK4 sub-steps "
+                         f"per {dt:g} s (|lambda h| <= {MAX_RATE_STEP}); allowed: a shorter dt, or a state "
+                         "nearer the drive's reach (a current nearer u(1) / R)")
+    return np.maximum(count, 1).astype(np.int64)
 
 
 def _resolved(out: np.ndarray, X: np.ndarray, dt: float, steps: np.ndarray) -> np.ndarray:

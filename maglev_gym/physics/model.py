@@ -261,7 +261,9 @@ def derivatives(x, u, p, force):
     at_end = x.z >= p.z_max and v >= 0.0
     if at_face or at_end:
         v = 0.0  # held against the stop: no motion into it
-    dlam_di, dlam_dz, f_mag = magnetics(p, x.z, x.i)
+    # the field where the ball is: an RK4 stage of a fast approach can land past a stop, and the
+    # laws are not defined there (the offset-inverse law's L(z) has its pole at z = -x_inf)
+    dlam_di, dlam_dz, f_mag = magnetics(p, min(max(x.z, 0.0), p.z_max), x.i)
     accel = p.g + (f_mag + force - p.b * v) / p.m
     if (at_face and accel < 0.0) or (at_end and accel > 0.0):
         accel = 0.0  # the stop's reaction balances the net force into it
@@ -609,6 +611,8 @@ def full_derivatives(x, u1, u2, p, force):
     at_end = x.z >= p.z_max and v >= 0.0
     if at_face or at_end:
         v = 0.0
+    if x.z < 0.0 or x.z > p.z_max:  # a stage past a stop: the field where the ball is (:func:`derivatives`)
+        x = FullState(min(max(x.z, 0.0), p.z_max), x.v, x.i, x.i2, x.T)
     di1, di2, _, _, f_mag = electrical(p, x, v, u1, u2)
     resist = p.b * v
     if p.effects & DRAG:
