@@ -47,7 +47,13 @@ from agents.algorithms import (
     model_file_observation_shape,
     model_file_steps,
 )
-from agents.cli import ArgumentParser, DefaultsHelpFormatter, integer, positive_integer
+from agents.cli import (
+    ArgumentParser,
+    DefaultsHelpFormatter,
+    integer,
+    positive_integer,
+    thread_count,
+)
 from agents.hyperparameters import Hyperparams, load_entry
 from agents.literals import cli_value, dict_string
 from agents.optimize import DEFAULT_SCENARIOS, PRUNERS, SAMPLERS, StudySettings
@@ -159,7 +165,7 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--save-replay-buffer", action="store_true",
                    help="also save the replay buffer (off-policy), for --trained-agent")
     p.add_argument("--device", type=str, default="auto", help="torch device (auto, cpu, cuda, cuda:<n>)")
-    p.add_argument("--num-threads", type=_DEFAULT_OR_POSITIVE, default=1,
+    p.add_argument("--num-threads", type=thread_count("torch's default"), default=1,
                    help="torch CPU threads (-1: torch's default); small MLPs run best on 1")
     p.add_argument("-i", "--trained-agent", type=user_path, default="",
                    help="continue training this model (.zip of the same algorithm; its statistics are restored)")
@@ -195,7 +201,7 @@ def build_parser() -> ArgumentParser:
                         "JournalStorage file ending in .log (default: sqlite in the study folder)")
     o.add_argument("--study-name", type=str, default=None, help="the study's name (default <algo>-<env>); "
                    "the same name and storage resume it, and share it between workers")
-    o.add_argument("--search-space", type=str, default=None,
+    o.add_argument("--search-space", type=user_path, default=None,
                    help="search-space file (default agents/hyperparams/search_spaces.yml)")
     o.add_argument("--objective-scenarios", type=str, default=DEFAULT_SCENARIOS,
                    help="harness scenarios the objective is measured on (comma-separated, or all); "
@@ -278,6 +284,9 @@ class TrainConfig:
             given = [flag for dest, flag in OPTIMIZE_ONLY.items() if getattr(args, dest) != parser.get_default(dest)]
             if given:
                 fail(f"{', '.join(given)}: only with -optimize (a hyperparameter study); without it they would do nothing")
+        for option, file in (("--hyperparams", args.hyperparams_file), ("--search-space", args.search_space)):
+            if file is not None and not file.strip():  # else read as not given: the shipped file, without a word
+                fail(f"{option}: expected a YAML file, got an empty string")
         env_id = args.env
         # agents.vec_env loads SB3 and torch: imported after the parse, so --help stays quick
         from agents.vec_env import ensure_registered

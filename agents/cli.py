@@ -8,22 +8,14 @@ env or model exists.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable
-from typing import NoReturn
 
-__all__ = ["ArgumentParser", "DefaultsHelpFormatter", "integer", "line_buffered_stdout", "positive_integer"]
+# the package's commands (calibrate, analysis) share it
+from maglev_gym.checks import ArgumentParser
 
-
-class ArgumentParser(argparse.ArgumentParser):
-    """``argparse.ArgumentParser`` whose errors are one line (no usage block) with exit status 2."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {' '.join(str(message).split())}\n")
-
-    def fail(self, message: str) -> NoReturn:
-        """A check after parsing failed: the same one line and exit status."""
-        self.error(message)
+__all__ = ["ArgumentParser", "DefaultsHelpFormatter", "integer", "line_buffered_stdout", "positive_integer", "thread_count"]
 
 
 class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -58,6 +50,17 @@ def integer(allowed: str, ok: Callable[[int], bool]) -> Callable[[str], int]:
 
 #: The argparse ``type`` of a count: an integer >= 1.
 positive_integer = integer("a positive integer", lambda n: n >= 1)
+
+
+def thread_count(default: str | None = None) -> Callable[[str], int]:
+    """An argparse ``type``: torch's CPU threads, an integer in ``[1, os.cpu_count()]`` (or -1,
+    described by ``default``, where given). More threads than the machine's CPUs only wait for
+    one another, and far more crash torch's thread pool (a segmentation fault at 100000)."""
+    cpus = os.cpu_count() or 1
+    allowed = f"an integer in [1, {cpus}] (this machine's CPUs)"
+    if default is not None:
+        return integer(f"-1 ({default}) or {allowed}", lambda n: n == -1 or 1 <= n <= cpus)
+    return integer(allowed, lambda n: 1 <= n <= cpus)
 
 
 def line_buffered_stdout() -> None:

@@ -514,7 +514,7 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--env", default="MagLev-v0", choices=scenarios.ENV_IDS,
                    help="the env the scenarios play and whose runs are ranked (default: MagLev-v0; MagLevTwoCoil-v0: the "
                         "coupled-coil plant, its built-in presets)")
-    p.add_argument("--entries", nargs="+", default=None,
+    p.add_argument("--entries", nargs="+", type=user_path, default=None,
                    help="entries to evaluate instead of the built-ins and logs/'s runs (names, run folders, model "
                         ".zip files or module:factory); with --log-folder given, its runs are added")
     p.add_argument("--seed", type=integer("an integer >= 0", lambda n: n >= 0), default=2024,
@@ -554,11 +554,15 @@ def main(argv: list[str] | None = None) -> int:
             parser.fail(f"--preset: {exc}")
     elif args.preset not in physics.preset_names():
         parser.fail(f"--preset: expected one of {', '.join(physics.preset_names())} or a preset file (*.yaml), got {args.preset!r}")
+    if not args.scenarios.strip():  # chosen_suites reads it as every scenario: on the command line, a slip
+        parser.fail(f"--scenarios: expected scenario names (comma-separated) or 'all', got {args.scenarios!r}")
     try:
         suites = chosen_suites(args.suites, args.scenarios, preset=args.preset, episodes=args.episodes, seed=args.seed,
                                env_id=args.env)
     except ValueError as exc:
         parser.fail(str(exc))
+    except MemoryError:  # each scenario's per-episode lists, tiled to --episodes
+        parser.fail(f"--episodes: {args.episodes} episodes per scenario do not fit in this machine's memory")
     if args.log_folder is not None and (not args.log_folder.strip() or not Path(args.log_folder).is_dir()):
         parser.fail(f"--log-folder: expected an existing folder of training runs, got {args.log_folder!r}")
     # with --entries, a log folder's runs join only where -f names one: a shard of the

@@ -31,7 +31,7 @@ import torch as th  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 
-from agents.cli import ArgumentParser, line_buffered_stdout, positive_integer  # noqa: E402
+from agents.cli import ArgumentParser, line_buffered_stdout, positive_integer, thread_count  # noqa: E402
 from agents.hyperparameters import Hyperparams, load_entry  # noqa: E402
 from agents.vec_env import ensure_registered, make_vec_env_for_sb3  # noqa: E402
 from agents.wrappers import wrap, wrapper_order  # noqa: E402
@@ -103,7 +103,7 @@ def main(argv=None) -> int:
     ap.add_argument("--n-envs", type=positive_integer, default=None, help="override the config's n_envs")
     ap.add_argument("--rollouts", type=positive_integer, default=3, help="PPO rollouts (+ updates) per measurement")
     ap.add_argument("--repeats", type=positive_integer, default=2, help="timings per config and env, alternated; the median is printed")
-    ap.add_argument("--num-threads", type=positive_integer, default=1, help="torch threads")
+    ap.add_argument("--num-threads", type=thread_count(), default=1, help="torch threads")
     args = ap.parse_args(argv)
     th.set_num_threads(args.num_threads)
     print(f"torch threads {args.num_threads}; both VecEnvs under train.py's wrappers (normalize_actions, "

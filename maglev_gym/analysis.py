@@ -51,7 +51,13 @@ import control
 import numpy as np
 
 from maglev_gym import physics
-from maglev_gym.checks import finite_number, positive_number, unwritable_reason, user_path
+from maglev_gym.checks import (
+    ArgumentParser,
+    finite_number,
+    positive_number,
+    unwritable_reason,
+    user_path,
+)
 from maglev_gym.outputs import file_figure, is_terminal, write_folder
 from maglev_gym.physics import energy, modal, preset_file, responses
 from maglev_gym.physics.analysis import INPUT_NAMES, siso_transfer_function
@@ -560,7 +566,7 @@ def _floats(text: str) -> list[float]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+    ap = ArgumentParser(
         prog="python -m maglev_gym.analysis",
         description="Seed 001's analysis of a preset about an equilibrium: linearisation, modal form, "
         "closed-form step response, transfer functions, linear vs nonlinear open-loop step.",

@@ -38,7 +38,7 @@ from .calibration.fit import DRIVE_MAPS, LAW_ROLES
 from .calibration.logs import FIELDS, UNITS, LogError, parse_mapping
 from .calibration.report import check_report_dir, cv_table, display, write_report
 from .calibration.signals import QuasiSteady
-from .checks import finite_number, positive_number, unwritable_reason, user_path
+from .checks import ArgumentParser, finite_number, positive_number, unwritable_reason, user_path
 from .physics.preset_file import is_preset_path, write_preset_file
 
 __all__ = ["main", "parser"]
@@ -113,12 +113,12 @@ def _auto_bool(text: str) -> bool | None:
 
 def parser() -> argparse.ArgumentParser:
     """The command line's parser."""
-    ap = argparse.ArgumentParser(
+    ap = ArgumentParser(
         prog="python -m maglev_gym.calibrate",
         description="Fit a plant preset to a rig's logs (or a law to force and inductance tables): "
         "writes the preset file and a report with intervals, errors, cross-validation and plots.",
     )
-    ap.add_argument("logs", nargs="*", metavar="LOG", help="log files (text, .gz allowed), one recording each")
+    ap.add_argument("logs", nargs="*", metavar="LOG", type=user_path, help="log files (text, .gz allowed), one recording each")
     lg = ap.add_argument_group("logs")
     lg.add_argument("--columns", type=_mapping, action="append", default=[], help=f"FIELD=COLUMN,... for the fields {list(FIELDS)} "
                     "(t, gap, current, command required; t optional with --sample-rate); a column is a header name or a 1-based position")

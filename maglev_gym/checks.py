@@ -5,16 +5,18 @@ not a bool, ``True`` is not an integer, a complex number is not a real one).
 
 from __future__ import annotations
 
+import argparse
+import errno
 import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
-__all__ = ["check_bool", "check_int", "check_number", "check_choice", "check_real_array", "check_action_array", "positive_number",
-           "user_path", "unwritable_reason"]
+__all__ = ["ArgumentParser", "check_bool", "check_int", "check_number", "check_choice", "check_real_array", "check_action_array", "positive_number",
+           "user_path", "too_long_reason", "unwritable_reason"]
 
 
 def check_bool(name: str, value: Any) -> bool:
@@ -106,10 +108,21 @@ def _interval(lo: Any, hi: Any, kind: str, lo_open: bool = False, hi_open: bool 
     return f"{kind} in {'(' if lo_open else '['}{lo}, {hi}{')' if hi_open else ']'}"
 
 
+class ArgumentParser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` whose errors are one line (no usage block) with exit status 2:
+    ``<prog>: error: <what>``, naming the option, the value and what is allowed (every command
+    line of the package and of ``agents``)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {' '.join(str(message).split())}\n")
+
+    def fail(self, message: str) -> NoReturn:
+        """A check after parsing failed: the same one line and exit status."""
+        self.error(message)
+
+
 def finite_number(text: str) -> float:
     """An ``argparse`` type: the finite number that ``text`` spells."""
-    import argparse
-
     try:
         value = float(text)
     except ValueError:
@@ -121,8 +134,6 @@ def finite_number(text: str) -> float:
 
 def positive_number(text: str) -> float:
     """An ``argparse`` type: the finite number ``> 0`` that ``text`` spells."""
-    import argparse
-
     value = finite_number(text)
     if not value > 0:
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
@@ -133,12 +144,35 @@ def user_path(text: str) -> str:
     """A command line's path option, its leading ``~`` or ``~user`` the home folder (argparse's
     ``type``). The shell expands ``--out ~/rig.yaml`` but not ``--out=~/rig.yaml``; taken as
     typed, that one wrote into a new folder named ``~`` in the current one (and a later
-    ``rm -r ~`` of that folder removes the home folder)."""
-    return os.path.expanduser(text)
+    ``rm -r ~`` of that folder removes the home folder). A path no file system takes
+    (:func:`too_long_reason`) is refused here: pathlib's ``exists()`` and ``is_dir()`` raise
+    on it, a traceback from the first check that looked at it."""
+    path = os.path.expanduser(text)
+    reason = too_long_reason(path)
+    if reason is not None:
+        raise argparse.ArgumentTypeError(reason)
+    return path
 
 
 #: the longest name (bytes) of one file or folder: ext4, XFS, APFS and NTFS all take 255
 NAME_MAX = 255
+
+
+def too_long_reason(path: str | os.PathLike[str]) -> str | None:
+    """Why ``path`` can name nothing on this system, or ``None``: a part of it longer than
+    :data:`NAME_MAX` bytes, or a whole path longer than the system takes (``ENAMETOOLONG``;
+    4096 bytes on Linux)."""
+    p = Path(path)
+    shown = str(p) if len(str(p)) <= 80 else f"{str(p)[:60]}...({len(str(p))} characters)"
+    longest = max((len(os.fsencode(part)) for part in p.parts), default=0)
+    if longest > NAME_MAX:
+        return f"{shown!r} cannot name a file or folder: a name in it is {longest} bytes, longer than the {NAME_MAX} a file system takes"
+    try:
+        os.stat(p)
+    except OSError as exc:
+        if exc.errno == errno.ENAMETOOLONG:
+            return f"{shown!r} cannot name a file or folder: {exc.strerror}"
+    return None
 
 
 def unwritable_reason(path: str | os.PathLike[str], kind: str) -> str | None:
@@ -153,9 +187,9 @@ def unwritable_reason(path: str | os.PathLike[str], kind: str) -> str | None:
     p = Path(path)
     # checked first: stat raises on such a name (ENAMETOOLONG), and below a missing folder only
     # the mkdir after the check would (a long --study-name ran a trial, then lost its reports)
-    longest = max((len(os.fsencode(part)) for part in p.parts), default=0)
-    if longest > NAME_MAX:
-        return f"{str(p)!r} cannot be made: a name in it is {longest} bytes, longer than the {NAME_MAX} a file system takes"
+    reason = too_long_reason(p)
+    if reason is not None:
+        return reason
     try:
         if kind == "folder" and p.exists() and not p.is_dir():
             return f"expected a folder, got the file {str(p)!r}"

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import gymnasium as gym
 import numba
@@ -37,6 +37,7 @@ from numba.core.caching import NullCache
 
 from . import _jit, physics
 from .calibration.simulate import law_values, simulate_current
+from .checks import ArgumentParser
 from .envs.step import step_one
 from .envs.vector_env import PARALLEL_MIN_ENVS
 
@@ -114,9 +115,13 @@ def _say(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
-def main() -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """:func:`warm`, each stage named on stderr as it starts, then say where numba cached;
-    exit status 1 where it cached nothing."""
+    exit status 1 where it cached nothing. It takes no arguments: ``-h`` is the help, and any
+    other is one line and exit status 2 (both warmed for a minute, the argument unread)."""
+    ArgumentParser(prog="python -m maglev_gym.warm", description=__doc__.split("\n\n")[0],
+                   epilog="NUMBA_CACHE_DIR names the cache's folder, NUMBA_CPU_NAME=generic makes its code fit every "
+                          "CPU (a container image's: help(maglev_gym.warm)).").parse_args(argv)
     if numba.config.DISABLE_JIT:  # nothing to compile (and the envs as Python would take minutes)
         print("NUMBA_DISABLE_JIT is set: nothing to compile or cache", file=sys.stderr)
         return 1

@@ -137,14 +137,20 @@ def test_two_coil_transfer_functions_match_the_mimo_system(tmp_path):
         (["--preset", "nope"], "invalid choice"),
         (["--gap", "0.01", "--duty", "0.5"], "not allowed with argument"),
         (["--plant", "two-coil", "--step", "0,0"], "every input's step is 0 and no --dx0 is given: nothing would move"),
+        # a CLI fuzz pass (cli27): the count ran to 300 digits
+        (["--dt", "1e-300"], "duration 2 s at dt 1e-300 s needs 2e+300 samples; at most 1000000 are allowed"),
+        # a YAML error's lines and argparse's usage block: the error is one line, as train.py's
+        (["--preset", "__BAD_YAML__"], "is not valid YAML: while parsing a flow sequence"),
     ],
 )
 def test_report_refuses_bad_input_before_writing(argv, message, tmp_path, capsys):
     out = tmp_path / "out"
+    (tmp_path / "bad.yaml").write_text("[1\n")
     with pytest.raises(SystemExit) as exit_info:
-        analysis.main([*argv, "--out", str(out)])
+        analysis.main([*(a.replace("__BAD_YAML__", str(tmp_path / "bad.yaml")) for a in argv), "--out", str(out)])
     assert exit_info.value.code == 2
-    assert message in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert message in err and err.startswith("python -m maglev_gym.analysis: error: ") and err.count("\n") == 1, err
     assert not out.exists()
 
 

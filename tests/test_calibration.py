@@ -466,6 +466,7 @@ def test_command_line_exits_3_and_writes_nothing_when_the_logs_do_not_identify(t
     (["--delay", "1.5"], "argument --delay: expected 'auto' or an integer >= 0, got '1.5'"),
     (["--unipolar", "maybe"], "argument --unipolar: expected one of ['auto', 'yes', 'no'], got 'maybe'"),
     (["--max-delay", "-1"], "--max-delay must be >= 0, got -1"),
+    (["--delay", "999999"], "delay must be an integer in [0, 50] samples or None (chosen), got 999999"),  # it ran the fit
     (["--force-table", "f.csv"], "--base, --force-table and --inductance-table fit a law without logs"),
 ])
 def test_command_line_refuses_bad_options_in_one_line(tmp_path: Path, capsys, argv: list, message: str) -> None:
@@ -473,7 +474,10 @@ def test_command_line_refuses_bad_options_in_one_line(tmp_path: Path, capsys, ar
     out = tmp_path / "fit.yaml"
     with pytest.raises(SystemExit) as exc:
         cli.main(["log.csv", "--columns", "t=t,gap=y,current=i,command=u", "--mass", "0.018", *argv, "--out", str(out)])
-    assert exc.value.code == 2 and message in capsys.readouterr().err and not out.exists()
+    err = capsys.readouterr().err
+    # one line, as train.py's (argparse's usage block came first: 23 lines)
+    assert exc.value.code == 2 and message in err and not out.exists()
+    assert err.startswith("python -m maglev_gym.calibrate: error: ") and err.count("\n") == 1, err
 
 
 def test_a_preset_path_from_python_may_start_with_a_tilde(tmp_path: Path, monkeypatch) -> None:

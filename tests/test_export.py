@@ -123,6 +123,13 @@ def test_the_command_writes_checks_and_reports(tmp_path, capsys):
     (["lqr", "--c", "out", "--env-kwargs", "preset:'nope'"], "unknown preset 'nope'"),
     (["lqr", "--c", "out", "--env-kwargs", "randomize:'false'"], "--env-kwargs"),
     (["lqr", "--c", "out", "--check-steps", "-1"], "--check-steps: expected an integer >= 0, got -1"),
+    # a CLI fuzz pass (cli27): "" was the current folder; tracebacks: pathlib's OSError on a
+    # name no file system takes, numpy's MemoryError for the check's env
+    (["", "--c", "out"], "target: expected lqr or lqr-scheduled, a run folder or an existing .zip model file, got ''"),
+    (["x" * 300 + ".zip", "--c", "out"], "argument target: 'xxx"),
+    (["lqr", "--onnx", "x" * 300 + ".onnx"], "argument --onnx: 'xxx"),
+    (["lqr", "--c", "x" * 300], "a name in it is 300 bytes, longer than the 255 a file system takes"),
+    (["lqr", "--c", "out", "--check-envs", str(10**11)], "--check-envs 100000000000: more than this machine's memory (Unable"),
 ])
 def test_the_command_checks_its_inputs_first(tmp_path, monkeypatch, capsys, argv, message):
     monkeypatch.chdir(tmp_path)

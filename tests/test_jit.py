@@ -469,6 +469,21 @@ def test_warm_names_each_stage_on_stderr_as_it_starts():
     assert "numba's cache for maglev_gym is under" in done.stdout and "[warm]" not in done.stdout
 
 
+def test_warm_takes_no_arguments_and_h_is_its_help(capsys, monkeypatch):
+    """``python -m maglev_gym.warm -h`` (or a mistyped ``--cache-dir``) warmed for a minute, the
+    argument unread (a CLI fuzz pass, cli27): help, or one line and exit status 2, before any work."""
+    from maglev_gym import warm
+
+    monkeypatch.setattr(warm, "warm", lambda say: pytest.fail("warmed"))
+    with pytest.raises(SystemExit) as exc:
+        warm.main(["--cache-dir", "x"])
+    assert exc.value.code == 2
+    assert capsys.readouterr().err == "python -m maglev_gym.warm: error: unrecognized arguments: --cache-dir x\n"
+    with pytest.raises(SystemExit) as exc:
+        warm.main(["-h"])
+    assert exc.value.code == 0 and "NUMBA_CACHE_DIR" in capsys.readouterr().out
+
+
 def test_git_ignores_the_cache_and_its_stamp_in_a_numba_cache_dir_inside_the_checkout():
     """NUMBA_CACHE_DIR pointed at a folder of the checkout (``build-cache/``, say): git status
     listed the stamp beside numba's files, and ``git add -A`` committed it (and the stamp's

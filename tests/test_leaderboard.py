@@ -140,6 +140,14 @@ def test_plots_and_score(tmp_path):
         (["--preset", "nope"], "--preset: expected one of mls, textbook, khalil, hafner or a preset file (*.yaml), got 'nope'"),
         (["--preset", "/no/such/rig.yaml"], "--preset: "),
         (["--log-folder", "/no/such/logs"], "--log-folder: expected an existing folder of training runs, got '/no/such/logs'"),
+        # a CLI fuzz pass (cli27): an empty --scenarios ran every scenario; tracebacks: numpy's
+        # MemoryError tiling a scenario's lists, pathlib's OSError on a name no file system takes
+        (["--scenarios", ""], "--scenarios: expected scenario names (comma-separated) or 'all', got ''"),
+        (["--episodes", str(10**14), "--entries", "lqr"],
+         f"--episodes: {10**14} episodes per scenario do not fit in this machine's memory"),
+        (["--entries", "x" * 300], "argument --entries: 'xxxxx"),
+        (["--entries", "x" * 300], "...(300 characters)' cannot name a file or folder: a name in it is 300 bytes"),
+        (["--entries", "a/" * 3000], "cannot name a file or folder: File name too long"),
     ],
 )
 def test_bad_options_are_one_line_errors_before_anything_runs(tmp_path, capsys, monkeypatch, argv, message):

@@ -417,6 +417,12 @@ def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
         (["--algo", "ppo", "-params", "gamma:abc"], "gamma: expected a number in [0, 1], got 'abc'"),
         (["--algo", "ppo", "--eval-scenarios", ""], "--eval-scenarios: expected scenario names (comma-separated) or 'all'"),
         (["--algo", "ppo", "-optimize", "--objective-scenarios", " "], "--objective-scenarios: expected scenario names"),
+        # a CLI fuzz pass (cli27): torch crashed (a segmentation fault) on a huge thread count; an
+        # empty file name was read as none given, the shipped file trained without a word
+        (["--algo", "ppo", "--num-threads", "100000"], "--num-threads: expected -1 (torch's default) or an integer in [1, "),
+        (["--algo", "ppo", "--num-threads", "0"], "(this machine's CPUs), got 0"),
+        (["--algo", "ppo", "--hyperparams", ""], "--hyperparams: expected a YAML file, got an empty string"),
+        (["--algo", "ppo", "-optimize", "--search-space", " "], "--search-space: expected a YAML file, got an empty string"),
     ],
 )
 def test_bad_arguments_fail_before_training(tmp_path, capsys, monkeypatch, argv, message):

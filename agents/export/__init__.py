@@ -45,6 +45,8 @@ def resolve_target(target: str | Path) -> tuple[str, Path | None]:
     text = str(target)
     if text in BASELINES:
         return text, None
+    if not text.strip():  # Path("") is ".", which was taken for a run folder
+        raise ValueError(f"expected {' or '.join(BASELINES)}, a run folder or an existing .zip model file, got {text!r}")
     path = Path(text)
     if path.is_dir():
         from agents.runs import run_model_file

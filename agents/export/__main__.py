@@ -27,7 +27,7 @@ def build_parser() -> ArgumentParser:
 
     p = ArgumentParser(prog=PROG, description="Export a trained MagLev controller (or lqr) to ONNX and C.",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("target", help="a run folder (its best_model.zip, else its final model), a model .zip, "
+    p.add_argument("target", type=user_path, help="a run folder (its best_model.zip, else its final model), a model .zip, "
                                   "or lqr / lqr-scheduled")
     p.add_argument("--onnx", type=user_path, default=None, help="write the ONNX graph here (a .onnx file)")
     p.add_argument("--c", dest="c_folder", type=user_path, default=None,
@@ -121,6 +121,10 @@ def main(argv: list[str] | None = None) -> int:
                         check_steps=args.check_steps, check_envs=args.check_envs, seed=args.seed)
     except ValueError as exc:
         parser.fail(f"cannot export {args.target}: {exc}")
+    except MemoryError as exc:  # the check's env of --check-envs members: numpy's size, without its dtype's fields
+        needed = str(exc).split(" with shape")[0]
+        parser.fail(f"cannot export {args.target}: --check-envs {args.check_envs}: more than this machine's memory"
+                    + (f" ({needed})" if needed else ""))
     except RuntimeError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         return 1

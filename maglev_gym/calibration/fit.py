@@ -194,8 +194,10 @@ class FitOptions:
                     raise ValueError(f"{what} {k} must be a finite number, got {v!r}")
                 if k != "offset" and v <= 0:
                     raise ValueError(f"{what} {k} must be > 0, got {v!r}")
-        if self.delay is not None and (isinstance(self.delay, bool) or not isinstance(self.delay, int) or self.delay < 0):
-            raise ValueError(f"delay must be an integer >= 0 samples or None (chosen), got {self.delay!r}")
+        if self.delay is not None and (isinstance(self.delay, bool) or not isinstance(self.delay, int)
+                                       or not 0 <= self.delay <= MAX_DELAY):
+            # max_delay's bound: a delay beyond it ran the whole fit, to say the logs identify nothing
+            raise ValueError(f"delay must be an integer in [0, {MAX_DELAY}] samples or None (chosen), got {self.delay!r}")
         if isinstance(self.max_delay, bool) or not isinstance(self.max_delay, int) or not 0 <= self.max_delay <= MAX_DELAY:
             # each candidate delay is a whole electrical fit
             raise ValueError(f"max_delay must be an integer in [0, {MAX_DELAY}] samples, got {self.max_delay!r}")

@@ -547,7 +547,9 @@ def compare_step(
     size = int(round(span / dt)) + 1
     if size > MAX_SAMPLES:
         raise ValueError(
-            f"duration {span:g} s at dt {dt:g} s needs {size} samples; at most {MAX_SAMPLES} are allowed"
+            # :g past 10^12: a tiny dt's count ran to 300 digits
+            f"duration {span:g} s at dt {dt:g} s needs {size if size < 10**12 else f'{float(size):.3g}'} samples; "
+            f"at most {MAX_SAMPLES} are allowed"
         )
     if size < 2:
         raise ValueError(f"duration {span:g} s is shorter than one sample step dt = {dt:g} s")
