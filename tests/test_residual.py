@@ -489,3 +489,18 @@ def test_the_shipped_sac_entry_trains_a_residual_agent_on_the_two_coil_plant(tmp
         w = policy(obs)
         assert w.shape == (3, 2) and np.all((w >= 0) & (w <= 1))
         obs, *_ = env.step(w)
+
+
+def test_the_shipped_ppo_entry_trains_on_the_two_coil_plant(tmp_path):
+    """``train.py --algo ppo --env MagLevTwoCoil-v0`` was refused (ppo.yml had no entry for it);
+    the one-coil settings now train a plain agent on both duties (a smoke run)."""
+    from agents.hyperparameters import load_entry
+    from agents.loading import load_model
+
+    assert load_entry("ppo", "MagLevTwoCoil-v0") == load_entry("ppo", "MagLev-v0")
+    argv = ["--algo", "ppo", "--env", "MagLevTwoCoil-v0", "-n", "64", "-f", str(tmp_path / "logs"), "--seed", "0",
+            "--n-envs", "2", "--eval-freq", "-1", "--no-progress", "-v", "0", "--no-final-eval",
+            "--env-kwargs", "episode_seconds:0.1", "-params", "n_steps:32", "batch_size:64"]
+    assert train.main(argv) == 0
+    loaded = load_model(tmp_path / "logs" / "ppo" / "MagLevTwoCoil-v0_1" / "MagLevTwoCoil-v0.zip")
+    assert loaded.model.action_space.shape == (2,) and loaded.residual is None

@@ -1,7 +1,7 @@
 # PPO on MagLev-v0 (rl-baselines3-zoo format): `python train.py --algo ppo` uses this entry.
 # Each line says why it is there; the measurements and the variants tried are in
 # docs/experiments.md ("PPO").
-MagLev-v0:
+MagLev-v0: &maglev  # (an anchor: MagLevTwoCoil-v0 below starts from these)
   n_timesteps: !!float 1e6  # about 500 updates of 2048 transitions
   policy: 'MlpPolicy'  # a flat observation vector
   env_kwargs: "dict(episode_seconds=1.0, reference=dict(profile='steps', step_seconds=0.5))"  # training only: many releases, and reference jumps across the range
@@ -22,3 +22,5 @@ MagLev-v0:
   max_grad_norm: 0.5  # SB3's default
   vf_coef: 0.5  # SB3's default
   policy_kwargs: "dict(log_std_init=-0.5, ortho_init=False, activation_fn=nn.Tanh, net_arch=dict(pi=[64, 64], vf=[64, 64]))"  # small exploration noise on a 1 mm task
+MagLevTwoCoil-v0:
+  <<: *maglev  # the one-coil settings, on both windings' duties
