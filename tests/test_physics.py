@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -163,6 +164,61 @@ def test_presets_hold_plant_data_values():
     textbook = physics.preset("textbook")
     assert (textbook.R, textbook.m, textbook.g) == (1.0, 0.05, 9.81)
     assert (textbook.magnetics.L, textbook.magnetics.K) == (0.01, 1.0e-4)
+
+
+def _sources_table() -> dict[str, list[str]]:
+    """docs/sources.md's "The presets against their sources": ``{preset: cells}``."""
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "sources.md").read_text(encoding="utf-8")
+    section = doc[doc.index("## The presets against their sources"):]
+    return {m[0]: [c.strip() for c in m[1].split(" | ")]
+            for m in re.findall(r"^\| `([^`]+)` \| (.*) \|$", section, flags=re.M)}
+
+
+def test_the_sources_table_is_what_each_preset_env_defaults_to():
+    """docs/sources.md sets every preset's env defaults (period, travel, nominal gap, references,
+    duty) beside its source's setup: hafner's 2 ms against Hafner's 4 ms, its 15 mm travel against
+    the implementations' 13 mm and its one-way duty against their +-60 V were said only in a
+    comment in params.py; the table has a row for every built-in preset and the rig file."""
+    from maglev_gym.envs.config import make_config
+
+    table = _sources_table()
+    assert set(table) == {*PRESET_NAMES, "data/uaq-levitador/rig.yaml"}
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+    def numbers(cell: str, unit: str) -> list[float]:
+        assert cell.endswith(f" {unit}") or unit == "", cell
+        return [float(x) for x in cell.removesuffix(f" {unit}").split("-")]
+
+    for name, (period, travel, nominal, refs, duty, _) in table.items():
+        preset = str(root / name) if name.endswith(".yaml") else name
+        cfg, p = make_config(preset=preset, randomize=False), physics.preset(preset)  # the defaults alone (fast)
+        assert numbers(period, "ms") == [pytest.approx(cfg.control_period * 1e3)], name
+        assert numbers(travel, "mm") == [0.0, pytest.approx(p.z_max * 1e3)], name
+        assert numbers(nominal, "mm") == [pytest.approx(p.z_nominal * 1e3, abs=0.005)], name
+        assert numbers(refs, "mm") == [pytest.approx(x * 1e3) for x in cfg.reference.range], name
+        assert numbers(duty, "") == [physics.params.lowest_duty(cfg.drive.bipolar), 1.0], name
+    assert "4 ms" in table["hafner"][-1] and "13 mm" in table["hafner"][-1] and "[-60, 60] V" in table["hafner"][-1]
+    for name in ("hafner", "khalil"):  # what the preset chose, as textbook's source says its E
+        assert "chosen here" in physics.preset(name).source, name
+
+
+def test_the_sources_hafner_recipe_gives_the_implementations_setup(tmp_path, monkeypatch):
+    """docs/sources.md's preset file for Hafner's setup as the implementations run it: 13 mm of
+    travel, their 4 ms step and the +-60 V drive, the env's defaults scaled to the travel."""
+    from pathlib import Path
+
+    from maglev_gym.envs.config import make_config
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "sources.md").read_text(encoding="utf-8")
+    (code,) = re.findall(r"^```python\n(.*?)^```", doc[doc.index("## The presets against their sources"):], flags=re.M | re.S)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "docs/sources.md", "exec"), {"__name__": "__main__"})
+    cfg, p = make_config(preset="hafner13.yaml"), physics.preset("hafner13.yaml")
+    assert (p.z_max, p.z_nominal, p.m, p.R, p.E) == (0.013, 0.0065, 0.8, 11.68, 60.0)
+    assert (cfg.control_period, cfg.drive.bipolar) == (0.004, True)
+    assert cfg.reference.range == (pytest.approx(0.00325), pytest.approx(0.0078))
 
 
 @pytest.mark.parametrize("name", PRESET_NAMES)

@@ -490,14 +490,16 @@ PRESETS: dict[str, PlantParams] = {
         z_max=0.10,
         z_nominal=0.05,
         b=0.001,
-        source="Khalil, Nonlinear Systems, ex. 12.8 (plant-data.md entry 2)",
+        source="Khalil, Nonlinear Systems, ex. 12.8 (plant-data.md entry 2); travel and nominal gap chosen here",
     ),
     # plant-data.md entry 3: Hafner & Riedmiller 2011, u in [-60, 60] V, setpoint about 6.5 mm,
     # a 4 ms control step (the env's default period stays 2 ms: control_period=0.004 is theirs).
-    # The default drive is unipolar (duty in [0, 1]), E = 60 V keeping the positive half; the
+    # The default drive is one-way (duty in [0, 1]), E = 60 V keeping the positive half; the
     # force depends on i^2, so the negative half only speeds up demagnetisation, and
-    # drive={"bipolar": True} gives it (duty in [-1, 1]). The 15 mm travel is chosen here
-    # (the source gives none): a little over twice the setpoint.
+    # drive={"bipolar": True} gives it (duty in [-1, 1]). The 15 mm travel is chosen here:
+    # plant-data.md gives none, and the benchmark's implementations (SimionZoo's
+    # magneticlevitation.cpp, GRL's maglev.cpp) keep the ball within 0-13 mm, the setpoint
+    # mid-travel; a preset file gives theirs (docs/sources.md, "The presets against their sources").
     "hafner": PlantParams(
         name="hafner",
         m=0.8,
@@ -507,7 +509,8 @@ PRESETS: dict[str, PlantParams] = {
         z_max=0.015,
         z_nominal=0.0065,
         b=0.0,
-        source="Hafner & Riedmiller 2011, Machine Learning 84:137-169 (plant-data.md entry 3)",
+        source="Hafner & Riedmiller 2011, Machine Learning 84:137-169 (plant-data.md entry 3); the 15 mm travel "
+               "chosen here (their implementations' 13 mm: docs/sources.md)",
     ),
 }
 
