@@ -414,6 +414,20 @@ def test_disturbances_from_the_spec_json() -> None:
     assert gaps[0] == gaps[1]
 
 
+def test_disturbances_of_numpy_scalars_are_rebuilt_from_the_spec_json() -> None:
+    """A Disturbance of numpy scalars (``np.float32`` from an array) is accepted; it kept them,
+    so the spec's JSON raised ``TypeError: Object of type float32 is not JSON serializable``. It
+    keeps plain floats (the float32's value), and the env is rebuilt from its spec."""
+    from gymnasium.envs.registration import EnvSpec
+
+    d = Disturbance("force", np.float32(0.2), np.int64(0), np.float64(0.01))
+    assert all(type(getattr(d, f)) is float for f in ("value", "t_start", "t_end")) and d.value == float(np.float32(0.2))
+    assert type(Disturbance("mass", 1.5, 0.004, np.float64(np.inf)).t_end) is float
+    made = gym.make("MagLev-v0", **NOMINAL, disturbances=[d])
+    again = gym.make(EnvSpec.from_json(made.spec.to_json()))
+    assert again.unwrapped.config.disturbances == (d,)
+
+
 def test_rendering_rgb_array_and_human(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
     env = MagLevEnv(render_mode="rgb_array")

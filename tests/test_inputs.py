@@ -440,6 +440,20 @@ def test_a_disturbance_end_refused_names_inf_among_the_allowed():
             Disturbance("force", 0.1, 0.0, bad)
 
 
+def test_a_disturbance_before_the_episode_or_a_mass_change_with_an_end_is_refused():
+    """Episode time starts at 0: a window from -0.1 s to 0.01 s acted for 10 ms only (a tenth of
+    its impulse) and one ending before 0 not at all, both silently; a mass change's t_end was
+    ignored (the change lasted the episode). Each is now a ValueError naming what is allowed."""
+    for bad in (dict(kind="force", value=0.1, t_start=-0.1, t_end=0.01), dict(kind="mass", value=1.5, t_start=-1.0)):
+        with pytest.raises(ValueError, match=r"Disturbance.t_start must be a finite real number >= 0.0, got -"):
+            MagLevEnv(disturbances=[bad])
+    with pytest.raises(ValueError, match=r"Disturbance.t_end: a mass change lasts from t_start to the episode's end; "
+                                         r"allowed: math.inf \(the default\), got 0.7"):
+        MagLevEnv(disturbances=[{"kind": "mass", "value": 1.25, "t_start": 0.5, "t_end": 0.7}])
+    # a temporary mass change is two: the second undoes the first
+    MagLevEnv(disturbances=[Disturbance("mass", 1.25, 0.5), Disturbance("mass", 0.8, 0.7)])
+
+
 @pytest.mark.parametrize("preset", ["mls", "hafner"])
 def test_disturbances_at_their_limits_stay_finite(preset):
     """The strongest force pulses and mass factors allowed, with every effect and the longest

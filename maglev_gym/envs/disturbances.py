@@ -26,8 +26,10 @@ class Disturbance:
     ``kind="force"``: an external force of ``value`` newtons on the ball (positive downward)
     from ``t_start`` to ``t_end`` (held over each control period as its mean there: a pulse
     shorter than the period keeps its impulse). ``kind="mass"``: the ball's mass is multiplied
-    by ``value`` from ``t_start`` on (from the first period starting then or later; ``t_end``
-    ignored), e.g. a payload picked up.
+    by ``value`` from ``t_start`` on (from the first period starting then or later, for the rest
+    of the episode: ``t_end`` must be left at ``math.inf``), e.g. a payload picked up. Times are
+    ``>= 0``; the numbers are kept as floats (a numpy scalar too: the env's spec writes them to
+    JSON).
     """
 
     kind: str
@@ -38,14 +40,24 @@ class Disturbance:
     def __post_init__(self) -> None:
         if self.kind not in DISTURBANCE_KINDS:
             raise ValueError(f"unknown disturbance kind {self.kind!r}; valid kinds: {list(DISTURBANCE_KINDS)}")
-        for name in ("value", "t_start"):
-            check_number(f"Disturbance.{name}", getattr(self, name))
+        # frozen: the checked values (plain floats, which a spec's JSON can hold; np.float32 it
+        # cannot) are set through object.__setattr__
+        object.__setattr__(self, "value", check_number("Disturbance.value", self.value))
+        # episode time starts at 0 at the member's reset: a window before it would act in part
+        # or not at all, silently
+        object.__setattr__(self, "t_start", check_number("Disturbance.t_start", self.t_start, 0.0))
         if self.t_end != math.inf:  # inf (the default) is allowed: a pulse that never ends
             try:
-                check_number("Disturbance.t_end", self.t_end)
+                object.__setattr__(self, "t_end", check_number("Disturbance.t_end", self.t_end))
             except (TypeError, ValueError) as err:
                 raise type(err)(f"Disturbance.t_end must be a finite real number >= t_start, or math.inf (no end, the "
                                 f"default), got {self.t_end!r}") from None
+            if self.kind == "mass":  # the step holds a mass change to the episode's end: an end given would be ignored
+                raise ValueError(f"Disturbance.t_end: a mass change lasts from t_start to the episode's end; allowed: "
+                                 f"math.inf (the default), got {self.t_end!r} (end it with a second mass change of "
+                                 f"1 / value from then)")
+        else:
+            object.__setattr__(self, "t_end", math.inf)  # np.float64(inf) as a float too
         lo, hi = MASS_FACTOR_RANGE
         if self.kind == "mass" and not lo <= self.value <= hi:
             raise ValueError(f"Disturbance.value: a mass factor must lie in [{lo:g}, {hi:g}], got {self.value!r}")
