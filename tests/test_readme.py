@@ -147,3 +147,14 @@ def test_every_place_the_effect_checklist_names_is_real():
     assert len(names) > 30 and not sorted(names - defined), sorted(names - defined)
     new_state = section[section.index("A new state also"):section.index("5. **Randomisation**")]
     assert "MEMBER_DTYPE" in new_state and "envs/step.py" in new_state
+
+
+def test_the_rig_losses_the_text_gives_match_the_realistic_table():
+    """The text said `lqr` drops 2 of the `rig` scenario's 100 where its table says 97 % (3)."""
+    header = next(line for line in README.splitlines() if line.startswith("| rank | entry | score | warm-coil"))
+    col = [c.strip() for c in header.strip("|").split("|")].index("rig")
+    table = README[README.index(header):].split("\n\n")[0].splitlines()[2:]
+    for entry, said in (("lqr", r"`lqr` still drops (\d+) of the 100"),):
+        row = next(r for r in table if f"| {entry} |" in r)
+        success = float([c.strip() for c in row.strip("|").split("|")][col].split("/")[0])
+        assert int(re.search(said, README).group(1)) == round(100 - success)
