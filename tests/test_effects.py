@@ -214,6 +214,24 @@ def test_the_thermal_steady_state_is_t_amb_plus_r_th_r_i2() -> None:
     assert abs(physics.derivatives(p, eq.x, eq.voltage, effects=both)[3]) < 1e-10
 
 
+@pytest.mark.parametrize("plant, hold, voltage_held", [(MLS, 1216.0, 1038.0), (physics.preset("hafner"), 1216.0, 1038.0),
+                                                        (physics.two_coil_preset("mls"), 1251.0, 1014.0)])
+def test_the_winding_warms_with_the_documented_time_constants(plant, hold, voltage_held) -> None:
+    """docs/effects.md's thermal times: a held current warms the winding with ``tau_th / (1 -
+    alpha R_th P_20)`` (1216 s; the two-coil plant's 4.75 W, 1251 s), and linearize's slow
+    eigenvalue, the voltage held, is ``tau_th / (1 + alpha R_th P_20)`` (1038 s; 1014 s)."""
+    eff = ["thermal"]
+    eq = physics.equilibrium(plant, gap=float(plant.z_nominal), effects=eff)
+    k = physics.state_names(plant, eff).index("T")
+    dT = 1e-3
+    hot = np.array(eq.x, float)
+    hot[k] += dT  # the currents held, the winding a little warmer: the heat balance's rate
+    rate = physics.derivatives(plant, hot, eq.voltage, effects=eff)[k] / dT
+    assert -1.0 / rate == pytest.approx(hold, abs=1.0)
+    slow = min(np.linalg.eigvals(physics.linearize(plant, eq, effects=eff).A), key=abs)
+    assert -1.0 / slow.real == pytest.approx(voltage_held, abs=1.0)
+
+
 # -- the API ---------------------------------------------------------------------------------
 @pytest.mark.parametrize(("plant", "u"), [(MLS, 0.6 * float(MLS.E)), (MLS.replace(u_offset=-1.0, u_knee=0.8), 1.5)])
 def test_the_jacobian_with_every_effect_matches_finite_differences(plant: physics.PlantParams, u: float) -> None:
