@@ -675,7 +675,7 @@ def test_a_hyperparameter_file_without_the_envs_entry_names_env(tmp_path, capsys
     (tmp_path / "best.yml").write_text("MagLevTwoCoil-v0:\n  n_timesteps: 300\n", encoding="utf-8")
     err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "sac", "--hyperparams", str(tmp_path / "best.yml")])
     assert "no hyperparameters for 'MagLev-v0'" in err and "(entries: MagLevTwoCoil-v0); --env names the entry" in err
-    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--env", "MagLevTwoCoil-v0"])
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "td3", "--env", "MagLevTwoCoil-v0"])
     assert "(entries: MagLev-v0); give them with --hyperparams FILE" in err
 
 
