@@ -358,6 +358,12 @@ class TrainConfig:
             check_folder("--tensorboard-log", tb_root)
         seed = args.seed if args.seed >= 0 else int(np.random.default_rng().integers(2**31 - 1))
         study = study_settings(args, env_id, entry, env_kwargs) if args.optimize else None
+        if study is None:
+            # the run's folders go one level down, <-f>/<algo>/ and <-tb>/<algo>/: a file of that
+            # name there failed with a traceback once the envs and the model were built
+            check_folder("--log-folder", str(Path(args.log_folder) / args.algo))
+            if tb_root:
+                check_folder("--tensorboard-log", str(Path(tb_root) / args.algo))
         if study is not None and study.n_evaluations > n_timesteps // n_envs:
             # each report is an evaluation after a vector step: more reports than steps repeat the same point
             fail(f"--n-evaluations: {study.n_evaluations} reports per trial need at least that many vector steps; "

@@ -410,6 +410,8 @@ def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
         (["--algo", "ppo", "--n-trials", "5", "--sampler", "random"], "--n-trials, --sampler: only with -optimize"),
         (["--algo", "ppo", "--device", "meta"], "--device: expected auto, cpu, cuda or cuda:<n>, got 'meta'"),
         (["--algo", "ppo", "-tb", "__FILE__/sub"], "--tensorboard-log: '__FILE__/sub' cannot be made: '__FILE__' is a file"),
+        # the folder of the algorithm's runs a file (tb27): a traceback once the envs and the model were built
+        (["--algo", "ppo", "-tb", "__DIR__"], "--tensorboard-log: expected a folder, got the file '__DIR__/ppo'"),
         # options that did nothing (2026-12-23, tenth session)
         (["--algo", "ppo", "--save-replay-buffer"], "--save-replay-buffer: ppo has no replay buffer"),
         (["--algo", "sac", "--no-final-eval", "--final-eval-episodes", "3"], "--final-eval-episodes: there is no final evaluation"),
@@ -428,9 +430,12 @@ def _refused(tmp_path, capsys, monkeypatch, argv, envs_made=False):
 def test_bad_arguments_fail_before_training(tmp_path, capsys, monkeypatch, argv, message):
     afile = tmp_path / "afile"
     afile.write_text("")
-    argv = [a.replace("__FILE__", str(afile)) for a in argv]
+    folder = tmp_path / "adir"  # a folder holding files named as the algorithms' run folders
+    folder.mkdir()
+    (folder / "ppo").write_text("")
+    argv = [a.replace("__FILE__", str(afile)).replace("__DIR__", str(folder)) for a in argv]
     err = _refused(tmp_path, capsys, monkeypatch, argv)
-    assert message.replace("__FILE__", str(afile)) in err
+    assert message.replace("__FILE__", str(afile)).replace("__DIR__", str(folder)) in err
     if "dqn" in argv:
         assert "sac" in err and "tqc" in err  # the valid algorithms are listed
 
@@ -757,6 +762,17 @@ def test_log_folder_that_is_a_file_is_refused(tmp_path, capsys, monkeypatch):
         train.main(["--algo", "sac", "-f", str(tmp_path / "afile"), "--no-progress"])
     assert exc.value.code == 2
     assert "--log-folder: expected a folder, got the file" in capsys.readouterr().err
+
+
+def test_log_folder_holding_a_file_named_as_the_algorithm_is_refused_before_training(tmp_path, capsys, monkeypatch):
+    """``<-f>/<algo>`` a file (tb27): the run folder's mkdir failed with a traceback (exit 1) once
+    the envs and the model were built; now one line, before them."""
+    (tmp_path / "sac").write_text("")
+    monkeypatch.setattr(train, "make_train_env", lambda *a, **k: pytest.fail("an env was made before the checks"))
+    with pytest.raises(SystemExit) as exc:
+        train.main(["--algo", "sac", "-f", str(tmp_path), "--no-progress"])
+    assert exc.value.code == 2
+    assert f"--log-folder: expected a folder, got the file {str(tmp_path / 'sac')!r}" in capsys.readouterr().err
 
 
 def test_ctrl_c_saves_the_model(tmp_path):
