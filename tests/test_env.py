@@ -638,6 +638,23 @@ def test_the_chatter_term_counts_duty_changes_per_the_drives_range():
         previous = info["duty"]
 
 
+def test_under_a_delay_the_chatter_term_is_the_commands_the_next_steps_info_applies():
+    """``drive={"delay_steps": 1}``: the reward's ``|w_k - w_(k-1)|`` is of the commanded
+    (PWM-rounded) duties, the observation's ``prev_duty``, which the step info's applied
+    ``duty`` reports a period later (as the Rewards section documents)."""
+    env = MagLevEnv(randomize=False, drive={"delay_steps": 1})
+    obs, _ = env.reset(seed=0)
+    previous = env.decode_obs(obs)["prev_duty"]
+    steps = [env.step(np.array([a], np.float32)) for a in (0.2, 0.5, 0.3, 0.4)]
+    for k, (obs, reward, _, _, info) in enumerate(steps[:-1]):
+        command = env.decode_obs(obs)["prev_duty"]
+        assert steps[k + 1][4]["duty"] == pytest.approx(command, abs=1e-6)
+        e = info["gap"] - info["reference"]
+        expected = 1 - 0.5 * min((e / 0.002) ** 2, 1) - 0.4 * (1 - np.exp(-((e / 0.0005) ** 2))) - 0.1 * abs(command - previous)
+        assert reward == pytest.approx(expected, abs=1e-6) and abs(command - previous) > 0.05
+        previous = command
+
+
 def test_plant_state_names_the_true_state_the_step_reached():
     """``plant_state``: the physics API's state names, the values the step info reports, with
     the effects' states (the winding temperature had no public reader)."""

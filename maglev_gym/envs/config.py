@@ -134,7 +134,8 @@ class ReferenceConfig:
 class RewardConfig:
     """``r = 1 - error_weight min((e/error_scale)^2, 1) - fine_weight (1 - exp(-(e/fine_scale)^2))
     - chatter_weight |w_k - w_(k-1)| / (1 - w_min)``, both windings' mean on the two-coil plant
-    (``w_min = -1`` for a bipolar drive: ``|dw| <= 1``); weights >= 0 summing to <= 1 keep
+    (``w_min = -1`` for a bipolar drive: ``|dw| <= 1``; ``w`` the commanded duty, PWM-rounded,
+    which a one-period delay applies a period later); weights >= 0 summing to <= 1 keep
     ``r`` in ``[0, 1]``.
     Scales ``None``: 2 mm and 0.5 mm times ``z_max / 20 mm``."""
 

@@ -94,8 +94,10 @@ class MagLevEnv(MagLevCore, gym.Env):
 
     ``r = 1 - 0.5 min((e / 2 mm)^2, 1) - 0.4 (1 - exp(-(e / 0.5 mm)^2)) - 0.1 |w_k - w_(k-1)|``
     with ``e = z - r_ref`` after the step (scales times ``z_max / 20 mm`` for other presets;
-    the duty change per the drive's range, halved for a bipolar drive's ``[-1, 1]``; weights
-    and scales in ``reward``). Dense, in ``[0, 1]`` per step; the second term resolves
+    the duty change per the drive's range, halved for a bipolar drive's ``[-1, 1]``, of the
+    commanded duties as the drive rounds them, the observation's ``prev_duty``: under
+    ``drive={"delay_steps": 1}`` the step info's applied ``duty`` is the previous period's
+    command, so ``w_k`` is the next step's ``info["duty"]``; weights and scales in ``reward``). Dense, in ``[0, 1]`` per step; the second term resolves
     sub-millimetre errors. As ``r >= 0`` and termination ends the episode, falling is never
     better than holding. ``r_ref`` is the period's reference, the step info's ``reference``;
     after the last period of a ``"steps"`` segment the observation already holds the next
