@@ -158,9 +158,11 @@ def compare_with_baselines(
     else:
         named = [(policy if isinstance(policy, str) else (getattr(policy, "name", None) or "policy"), policy)]
     kw = dict(env_kwargs or {})
-    preset = kw.pop("preset") if "preset" in kw else _run_preset(named)
+    # the runs' args.yml, read once for both defaults (and not at all when both are given)
+    runs = _run_args(named) if "preset" not in kw or env_id is None else []
+    preset = kw.pop("preset") if "preset" in kw else _run_preset(runs)
     if env_id is None:
-        env_id = _run_env(named)
+        env_id = _run_env(runs)
     base_seed = 2024 if seed is None else seed
     suite = select(default_suite(preset, episodes=n_episodes, seed=base_seed, env_id=env_id), scenarios)
     clash = sorted({name for name, _ in named} & set(baselines))
@@ -199,10 +201,10 @@ def _run_args(named: list[tuple[str, Any]]) -> list[tuple[str, str | os.PathLike
     return found
 
 
-def _run_preset(named: list[tuple[str, Any]]) -> str:
-    """The preset the runs of the model files among ``named`` (``(name, policy)``) trained on,
-    from their ``args.yml`` (a preset file where it is now, :func:`agents.runs.trained_preset_file`);
-    ``"mls"`` where none has a run.
+def _run_preset(runs: list[tuple[str, str | os.PathLike, dict]]) -> str:
+    """The preset the ``runs`` (:func:`_run_args`) trained on, from their ``args.yml`` (a
+    preset file where it is now, :func:`agents.runs.trained_preset_file`); ``"mls"`` where
+    there is no run.
 
     Raises:
         ValueError: the runs trained on different presets (one suite holds one plant), or on a
@@ -211,7 +213,7 @@ def _run_preset(named: list[tuple[str, Any]]) -> str:
     from agents.runs import trained_preset_file
 
     found: dict[str, str] = {}  # preset -> the first entry's name that trained on it
-    for name, policy, args in _run_args(named):
+    for name, policy, args in runs:
         given = args.get("env_kwargs")
         recorded = given.get("preset") if isinstance(given, dict) else None
         preset = trained_preset_file(policy, args) or str(recorded or "mls")
@@ -224,16 +226,16 @@ def _run_preset(named: list[tuple[str, Any]]) -> str:
     return next(iter(found), "mls")
 
 
-def _run_env(named: list[tuple[str, Any]]) -> str:
-    """The env (one of :data:`.scenarios.ENV_IDS`) the runs of the model files among ``named``
-    trained in, from their ``args.yml``'s ``env_id``; ``"MagLev-v0"`` where none has a run or
+def _run_env(runs: list[tuple[str, str | os.PathLike, dict]]) -> str:
+    """The env (one of :data:`.scenarios.ENV_IDS`) the ``runs`` (:func:`_run_args`) trained
+    in, from their ``args.yml``'s ``env_id``; ``"MagLev-v0"`` where there is no run, or none
     records another env (its entry's error then names the env it acts in).
 
     Raises:
         ValueError: the runs trained in different envs (one suite runs in one env).
     """
     found: dict[str, str] = {}  # env id -> the first entry's name that trained in it
-    for name, _, args in _run_args(named):
+    for name, _, args in runs:
         env_id = args.get("env_id")
         if env_id in ENV_IDS:
             found.setdefault(env_id, name)
