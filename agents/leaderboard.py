@@ -619,7 +619,7 @@ def chosen_suites(suite_names: str, scenario_names: str, *, preset: str, episode
     """The scenario sets named in ``suite_names`` (comma-separated) on the env ``env_id``, each cut to the scenarios
     named in ``scenario_names`` (``all``: every one; sets left empty are dropped). ``ValueError``
     naming the option for an unknown set or scenario. Each set's seeds start elsewhere
-    (``seed + SUITE_SEED_STRIDE k`` for the ``k``-th set of :data:`~.scenarios.SUITES`: the
+    (``seed + SUITE_SEED_STRIDE k`` for the ``k``-th set of :data:`~agents.evaluation.scenarios.SUITES`: the
     realistic set's ``seed + 1007``), so no two sets play the same episodes."""
     names = [n.strip() for n in suite_names.split(",") if n.strip()]
     unknown = [n for n in names if n not in scenarios.SUITES]

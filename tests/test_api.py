@@ -4,6 +4,7 @@ point users at import from the paths they give, and the version is pyproject's."
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import inspect
 import pkgutil
@@ -108,3 +109,111 @@ def test_the_subpackages_are_reached_from_a_bare_import_without_importing_them_e
             "assert maglev_gym.envs.MagLevEnv.__name__ == 'MagLevEnv'; "
             "assert callable(maglev_gym.calibration.load) and callable(maglev_gym.analysis.main)")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _args_names(doc: str, heading: str) -> list[str] | None:
+    """The names a Google-style ``Args:``/``Attributes:`` section lists (``a, b: ...`` lists
+    two), or None without one."""
+    lines, names = doc.splitlines(), None
+    for k, line in enumerate(lines):
+        if line.strip() != heading:
+            continue
+        names, base = names or [], None
+        for entry in lines[k + 1:]:
+            if not entry.strip():
+                continue
+            indent = len(entry) - len(entry.lstrip())
+            base = indent if base is None else base
+            if indent < base or re.fullmatch(r"[A-Z]\w*( \w+)?:", entry.strip()):
+                break
+            m = re.match(r"\s*(\*{0,2}\w+(?:, \*{0,2}\w+)*)( \(.*?\))?:(\s|$)", entry)
+            if indent == base:
+                assert m, f"{heading} entry {entry.strip()!r} names no parameter"
+                names += [n.lstrip("*") for n in m.group(1).split(", ")]
+    return names
+
+
+def _exported(name: str):
+    """``(qualified name, object)`` of every exported function and class of module ``name``
+    that is defined in this project, and of those classes' public methods and properties."""
+    module = importlib.import_module(name)
+    for n in getattr(module, "__all__", []):
+        obj = getattr(module, n)
+        f = getattr(obj, "py_func", obj)
+        if inspect.isfunction(f) and f.__module__.startswith(("maglev_gym", "agents")):
+            yield f"{name}.{n}", f
+        elif inspect.isclass(obj) and obj.__module__.startswith(("maglev_gym", "agents")):
+            yield f"{name}.{n}", obj
+            for mn, m in vars(obj).items():
+                m = getattr(getattr(m, "__func__", m), "fget", getattr(m, "__func__", m))
+                if not mn.startswith("_") and inspect.isfunction(m):
+                    yield f"{name}.{n}.{mn}", m
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_args_sections_name_the_signatures_parameters(name):
+    """A docstring's ``Args:`` lists exactly the parameters of the signature (``help()``
+    readers take it for the reference), and a record's ``Attributes:`` only fields it has."""
+    problems = []
+    for qual, obj in _exported(name):
+        doc = inspect.cleandoc(obj.__doc__ or "")
+        init = vars(obj).get("__init__") if inspect.isclass(obj) else obj
+        if inspect.isclass(obj) and init is None and dataclasses.is_dataclass(obj):
+            init = obj
+        documented = _args_names(doc, "Args:")
+        if documented is not None and init is not None:
+            real = [p for p in inspect.signature(init).parameters if p not in ("self", "cls")]
+            if sorted(documented) != sorted(real):
+                problems.append(f"{qual}: Args {documented}, signature {real}")
+        attributes = _args_names(doc, "Attributes:") if inspect.isclass(obj) else None
+        if attributes:
+            fields = {f.name for f in dataclasses.fields(obj)} if dataclasses.is_dataclass(obj) else set()
+            unknown = [a for a in attributes if a not in fields and not hasattr(obj, a)]
+            if unknown:
+                problems.append(f"{qual}: Attributes names {unknown}, which it does not have")
+    assert not problems, "\n".join(problems)
+
+
+@pytest.mark.parametrize("name", ["maglev_gym.physics", "maglev_gym.calibration", "maglev_gym.envs", "agents.evaluation"])
+def test_the_public_methods_of_the_user_facing_exports_say_what_they_do(name):
+    """``help()`` on a method or property showed only its signature: the inductance laws'
+    ``L``, ``dL``, ``d2L`` (no unit), ``DriveMap.as_dict``/``from_dict``, ``FitOptions``'
+    parameter names, ``Trajectories.error``... (inherited docstrings count)."""
+    missing = [qual for qual, obj in _exported(name) if not inspect.getdoc(obj)]
+    assert not missing, missing
+
+
+@pytest.mark.parametrize("cls_name", ["MagLevEnv", "MagLevTwoCoilEnv"])
+def test_the_env_docstrings_have_gymnasiums_sections_and_their_version_history(cls_name):
+    """``help(MagLevEnv)`` reads as a Gymnasium env's page: its sections, a version history
+    naming the registered version (it had none), and ``reset``/``step`` documented by the env
+    (they showed Gymnasium's generic text, no option, no info key)."""
+    import gymnasium
+
+    from maglev_gym import envs
+
+    cls = getattr(envs, cls_name)
+    doc = inspect.getdoc(cls)
+    sections = re.findall(r"^## (.+)$", doc, flags=re.M)
+    assert sections[0] == "Description" and sections[-1] == "Version History", sections
+    assert {"Action Space", "Observation Space", "Arguments"} <= set(sections)
+    ids = [k for k, spec in gymnasium.registry.items() if spec.entry_point == f"maglev_gym.envs:{cls_name}"]
+    history = doc[doc.index("## Version History"):]
+    assert ids and all(f"* {k.rsplit('-', 1)[1]}:" in history for k in ids), (ids, history)
+    for env_cls in (envs.MagLevEnv, envs.MagLevVectorEnv):
+        for method in ("reset", "step"):
+            own = vars(env_cls)[method].__doc__ or ""
+            assert "info" in own, f"{env_cls.__name__}.{method} has no docstring of its own"
+    assert all(f"``{key}``" in vars(envs.MagLevEnv)["reset"].__doc__ for key in ("reference", "state", "start_gap"))
+
+
+def test_episode_metrics_names_every_metric_it_returns():
+    """Its docstring said "every metric" and named only ``success``: each key, with its unit."""
+    import numpy as np
+
+    from agents.evaluation import Trajectories, episode_metrics
+
+    z = np.full((1, 4), 0.008)
+    tr = Trajectories(dt=0.002, gap=z, reference=z, duty=z, current=z, lengths=np.array([4]), terminated=np.array([False]))
+    doc = inspect.getdoc(episode_metrics)
+    assert all(f"``{key}``" in doc for key in episode_metrics(tr)), doc

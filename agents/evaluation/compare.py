@@ -54,6 +54,7 @@ class EntryResult:
 
     @property
     def episodes(self) -> int:
+        """Episodes over every scenario evaluated (0 for an error)."""
         return int(sum(s.get("episodes", 0) for s in self.summaries.values()))
 
     @property

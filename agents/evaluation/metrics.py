@@ -104,6 +104,7 @@ class Trajectories:
 
     @property
     def error(self) -> np.ndarray:
+        """``(N, T)`` gap error ``gap - reference`` [m]."""
         return self.gap - self.reference
 
 
@@ -267,7 +268,10 @@ def episode_metrics(
     rel_band: float = 0.02,
     abs_band: float = 1e-4,
 ) -> dict[str, np.ndarray]:
-    """Every metric per episode (``(N,)`` arrays, SI units; ``success`` boolean)."""
+    """Every metric per episode, ``(N,)`` arrays (module docstring): ``success`` (boolean,
+    within ``success_band`` [m] at the end), ``rms`` and ``rms_steady`` [m], ``settling_time``
+    [s] (band ``max(rel_band |step|, abs_band)``, ``abs_band`` [m]), ``overshoot`` (a fraction
+    of the step), ``chatter`` (duty per step), ``power`` [W] and ``length`` [steps]."""
     _check_trajectories(tr)
     return {
         "success": success(tr, success_band),

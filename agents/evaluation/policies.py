@@ -58,6 +58,7 @@ class ConstantPolicy:
         return out[0] if obs.ndim == 1 else out
 
     def reset(self, mask: Any = None) -> None:
+        """Nothing to reset (no state), for the harness's ``reset(mask)`` call."""
         return None
 
 
@@ -79,6 +80,7 @@ class RandomPolicy:
         return out[0] if obs.ndim == 1 else out
 
     def reset(self, mask: Any = None) -> None:
+        """Nothing to reset: the generator goes on (seeded once, at construction)."""
         return None
 
 
@@ -103,6 +105,7 @@ class PolicyEntry:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def build(self, env: Any, scenario: Any = None) -> Any:
+        """A fresh policy for ``env`` (a scenario's batched env): ``factory(env, scenario)``."""
         return self.factory(env, scenario)
 
 

@@ -128,7 +128,8 @@ class FitOptions:
 
     Attributes:
         law: the magnetic law (``hyperbolic``, ``exponential``, ``offset_inverse``, ``textbook``).
-        mass: the ball's mass [kg] (fixed: the force's scale).
+        mass: the ball's mass [kg], > 0 (fixed: the force's scale); it must be given (the
+            default 0 is refused).
         fixed: parameters held at given values (law fields, ``R``, ``gain``, ``offset``, and
             ``knee`` with the knee map).
         start: start values of free parameters (default: from the data).
@@ -223,19 +224,23 @@ class FitOptions:
 
     @property
     def roles(self) -> LawRoles:
+        """What each field of :attr:`law` does (:class:`LawRoles`)."""
         return LAW_ROLES[self.law]
 
     @property
     def force_names(self) -> tuple[str, ...]:
+        """The law's fields the force fit estimates (amplitude, and length but for textbook's)."""
         r = self.roles
         return (r.amplitude,) if r.length is None else (r.amplitude, r.length)
 
     @property
     def electrical_names(self) -> tuple[str, ...]:
+        """What the electrical fit estimates: the law's flux-only field, ``R`` and the drive map's."""
         return (self.roles.electrical, "R") + DRIVE_MAPS[self.drive]
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
+        """:attr:`force_names` then :attr:`electrical_names`."""
         return self.force_names + self.electrical_names
 
 
@@ -753,10 +758,12 @@ def _noop(_: str) -> None:
 
 def calibrate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[str], None] | None = None,
               *, command_range: tuple[float, float] | None = None, travel: float | None = None) -> CalibrationResult:
-    """Fit a plant to ``logs`` (module docstring).
+    """Fit a plant to ``logs`` (:class:`RigLog` recordings, :func:`read_log`) as ``options``
+    say (module docstring).
 
-    ``command_range`` and ``travel`` override the options' (cross-validation passes the full
-    fit's, which are properties of the rig, not of the recordings left in).
+    ``progress`` is called with a line of text at each stage. ``command_range`` (the commands
+    of duty 0 and 1) and ``travel`` [m] override the options' (cross-validation passes the
+    full fit's, which are properties of the rig, not of the recordings left in).
 
     Raises:
         ValueError: logs that cannot be fitted (no quasi-steady samples, a constant command).
@@ -1025,8 +1032,11 @@ def holdable_env(params: PlantParams, env: dict[str, Any]) -> dict[str, Any]:
 
 def cross_validate(logs: Sequence[RigLog], options: FitOptions, progress: Callable[[str], None] | None = None,
                    *, command_range: tuple[float, float] | None = None, travel: float | None = None) -> list[dict[str, Any]]:
-    """Leave one recording out: for each log, fit on the others (same options, identifiability
-    not required) and the held-out log's metrics (:func:`log_metrics`) with the fold's fit."""
+    """Leave one recording out: for each of ``logs`` (at least two), fit on the others (the
+    arguments as :func:`calibrate`'s, identifiability not required) and the held-out log's
+    metrics (:func:`log_metrics`) with the fold's fit: one dict per log, in order (``log``,
+    ``train``: the names; ``metrics``, ``fit``: the held-out log's; ``values``: the fold's
+    estimates)."""
     check_inputs(logs, options)
     say = progress or _noop
     if len(logs) < 2:

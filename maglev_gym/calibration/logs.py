@@ -181,6 +181,7 @@ class RigLog:
 
     @property
     def samples(self) -> int:
+        """The number of samples ``n``."""
         return int(self.t.size)
 
     @property

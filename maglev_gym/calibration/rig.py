@@ -65,6 +65,7 @@ class DriveMap:
 
     @property
     def span(self) -> float:
+        """``c_hi - c_lo``: the commands from duty 0 to duty 1."""
         return self.command_range[1] - self.command_range[0]
 
     @property
@@ -116,6 +117,7 @@ class DriveMap:
         return float(out) if np.ndim(out) == 0 else out
 
     def as_dict(self) -> dict[str, Any]:
+        """The preset file's ``drive`` section (``knee`` only when there is one)."""
         out = {"gain": float(self.gain), "offset": float(self.offset), "command_range": list(self.command_range),
                "delay_samples": int(self.delay_samples), "sample_time": float(self.sample_time)}
         if self.knee:
@@ -124,6 +126,8 @@ class DriveMap:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "drive") -> DriveMap:
+        """The map of a preset file's ``drive`` section (:meth:`as_dict`'s keys); a
+        ``ValueError`` naming ``where`` for an unknown, missing or bad key."""
         allowed = set(DRIVE_KEYS)
         unknown = sorted(set(data) - allowed)
         missing = sorted({"gain", "offset", "command_range"} - set(data))

@@ -159,7 +159,8 @@ class MagLevEnv(MagLevCore, gym.Env):
 
     ## Arguments
 
-    ``preset`` (``"mls"``, ``"textbook"``, ``"khalil"``, ``"hafner"``), ``control_period`` [s],
+    ``preset`` (``"mls"``, ``"textbook"``, ``"khalil"``, ``"hafner"``, or a preset file's path,
+    ``*.yaml``: :func:`maglev_gym.physics.preset`), ``control_period`` [s],
     ``substeps`` (``None``: chosen per plant), ``episode_seconds``, ``max_episode_steps``, ``randomize`` (bool) and
     ``randomization`` (:class:`~maglev_gym.randomization.RandomizationConfig` or dict: ``mass``,
     ``resistance``, ``inductance``, ``supply``, ``sensor_gain``, ``effects`` relative ranges,
@@ -188,6 +189,10 @@ class MagLevEnv(MagLevCore, gym.Env):
     once the env is made: assigning one (``max_steps``, ``config``, a keyword's name) raises
     ``AttributeError`` (:data:`~maglev_gym.envs.core.FIXED_AT_MAKE`); a curriculum makes a new
     env per stage (docs/training.md).
+
+    ## Version History
+
+    * v0: the first version (maglev-gym 0.1.0).
     """
 
     # render_fps: the default control period's step rate; each instance's is its own (1 / dt)
@@ -228,6 +233,14 @@ class MagLevEnv(MagLevCore, gym.Env):
         return self._step_code(*args)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        """Start an episode: ``(obs, info)``.
+
+        ``seed``: an int >= 0 reseeds the env's generator (``None``: it goes on). ``options``:
+        ``reference`` [m], ``state`` ``(z, v, i)`` [m, m/s, A] (two coils: ``(z, v, i1, i2)``) or
+        ``start_gap`` [m] (Starting State in the class docstring). ``info``: the sampled
+        ``params`` (``PlantParams.as_dict``'s keys), ``sensor`` (gain, offset, noise levels),
+        ``reference`` [m], ``state`` and, with effects, their drawn ``effects``.
+        """
         seed = check_seed(seed)
         super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
@@ -239,6 +252,11 @@ class MagLevEnv(MagLevCore, gym.Env):
         return obs[0], info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """One control period with the duty ``action`` (Action Space: shape ``(1,)``, two coils ``(2,)``):
+        ``(obs, reward, terminated, truncated, info)``, ``info`` the true ``gap`` [m],
+        ``velocity`` [m/s], ``current`` [A], the period's ``reference`` [m], the applied
+        ``duty``, the drive's ``voltage`` [V] and the coil's ``power`` [W] (two coils:
+        ``current2``, ``duty2``, ``voltage2``; ``thermal``: the winding's ``temperature`` [C])."""
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         k = self._inputs

@@ -53,6 +53,10 @@ class MagLevTwoCoilEnv(MagLevEnv):
     the limit; ``effects={"power_stage": {"current_limit": 3.0}}`` runs (docs/effects.md). The
     step ``info`` adds ``current2``, ``duty2`` and ``voltage2`` (and with ``thermal`` the one
     thermal mass's ``temperature`` [C], as ``MagLev-v0``'s).
+
+    ## Version History
+
+    * v0: the first version (maglev-gym 0.1.0).
     """
 
     TWO_COIL = True

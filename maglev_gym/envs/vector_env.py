@@ -166,6 +166,10 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         self._starting = self._pending[0]  # the members the step starts instead of stepping (NEXT_STEP)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        """Start every member's episode: ``(obs, info)``, ``obs`` of shape ``(N, obs_dim)``.
+        ``seed`` and ``options`` as :meth:`MagLevEnv.reset`'s, an option one value for every
+        member or one per member (``state``: a row per member); ``info``'s entries a row per
+        member, each with its ``"_key"`` mask."""
         seed = check_seed(seed)
         super().reset(seed=seed)
         obs = self._start_all(self.np_random, seed is not None or not self._started, options)
@@ -173,6 +177,9 @@ class MagLevVectorEnv(MagLevCore, VectorEnv):
         return obs, _with_masks(self._reset_info(), self._all_members)
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """One control period of every member, ``actions`` of shape ``(N, 1)`` or ``(N,)`` (two
+        coils ``(N, 2)``): ``(obs, rewards, terminations, truncations, info)``, arrays of ``N``
+        rows; ``info`` and the autoreset as the class docstring says."""
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         n, k = self.num_envs, self._inputs

@@ -101,12 +101,16 @@ class InductanceLaw(MagneticLaw):
     """
 
     def L(self, z: Any) -> Any:  # noqa: N802 - physics name
+        """The inductance ``L(z)`` [H] at gaps ``z`` [m] (a float or an array, broadcast with
+        the law's fields)."""
         raise NotImplementedError
 
     def dL(self, z: Any) -> Any:  # noqa: N802
+        """``dL/dz`` [H/m] at gaps ``z`` [m] (negative: the inductance falls with the gap)."""
         raise NotImplementedError
 
     def d2L(self, z: Any) -> Any:  # noqa: N802
+        """``d^2L/dz^2`` [H/m^2] at gaps ``z`` [m]."""
         raise NotImplementedError
 
     def coefficients(self, z: Any) -> tuple[Any, Any, Any]:
@@ -117,7 +121,8 @@ class InductanceLaw(MagneticLaw):
 
 @dataclass(frozen=True)
 class ExponentialInductance(InductanceLaw):
-    """``L(z) = L_inf + L0 exp(-z / a)`` (INTECO MLS force fit; plant-data.md entry 1).
+    """``L(z) = L_inf + L0 exp(-z / a)`` (INTECO MLS force fit; plant-data.md entry 1):
+    ``L_inf``, ``L0`` [H], ``a`` [m].
 
     The force ``-(L0 / 2a) i^2 exp(-z/a)`` is INTECO's ``i^2 FemP1/FemP2 exp(-z/FemP2)`` with
     ``L0 = 2 FemP1`` and ``a = FemP2``.
@@ -146,7 +151,8 @@ class ExponentialInductance(InductanceLaw):
 
 @dataclass(frozen=True)
 class HyperbolicInductance(InductanceLaw):
-    """``L(z) = L1 + L0 a / (a + z)`` (Khalil, Nonlinear Systems, ex. 12.8; plant-data.md 2, 5)."""
+    """``L(z) = L1 + L0 a / (a + z)`` (Khalil, Nonlinear Systems, ex. 12.8; plant-data.md 2, 5):
+    ``L1``, ``L0`` [H], ``a`` [m]."""
 
     L1: Any
     L0: Any
@@ -173,7 +179,8 @@ class HyperbolicInductance(InductanceLaw):
 
 @dataclass(frozen=True)
 class OffsetInverseInductance(InductanceLaw):
-    """``L(z) = L_inf + xi / (x_inf + z)`` (Hafner & Riedmiller 2011; plant-data.md entry 3)."""
+    """``L(z) = L_inf + xi / (x_inf + z)`` (Hafner & Riedmiller 2011; plant-data.md entry 3):
+    ``L_inf`` [H], ``xi`` [H m], ``x_inf`` [m]."""
 
     L_inf: Any
     xi: Any
@@ -200,7 +207,7 @@ class OffsetInverseInductance(InductanceLaw):
 
 @dataclass(frozen=True)
 class TextbookMagnetics(MagneticLaw):
-    """Seed 001's model form: constant inductance ``L``, force ``-K i^2 / z``, no back-EMF.
+    """Seed 001's model form: constant inductance ``L`` [H], force ``-K i^2 / z``, no back-EMF.
 
     Seed 001: ``L di/dt = u - R i`` and ``m d2y/dt2 = m g - K i^2 / y``, ``K`` in
     kg m^2 / (A^2 s^2) = N m / A^2 (``K i^2 / z`` is a force; plant-data.md's kg m^3 would
