@@ -422,6 +422,27 @@ if hasattr(os, "register_at_fork"):  # POSIX only: Windows has no fork (and no o
     os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
+def _forked_by_multiprocessing() -> bool:
+    """Whether this process is a child that ``multiprocessing`` started by forking (Gymnasium's
+    AsyncVectorEnv, SB3's SubprocVecEnv, a Pool or DataLoader worker on Linux), the start
+    method its ``Process`` was made with (a plain ``multiprocessing.Process``: the default one)."""
+    import multiprocessing
+
+    if multiprocessing.parent_process() is None:
+        return False
+    method = (getattr(multiprocessing.current_process(), "_start_method", None)
+              or multiprocessing.get_start_method(allow_none=True)  # allow_none: fixing it here would refuse the user's later choice
+              or multiprocessing.get_all_start_methods()[0])  # the platform's default comes first
+    return method == "fork"
+
+
+# A parent that had not imported the package ran no fork hook: a worker that imports it first
+# (an env factory's lazy ``import maglev_gym``, a parent that ran only torch) checks the state it
+# inherited now, else its first threaded step hung where the parent's OpenMP threads had started.
+if _forked_by_multiprocessing():
+    _after_fork_in_child()
+
+
 def threads_usable() -> bool:
     """Whether a parallel loop may run here and now (after :func:`start_threads`): not in a
     child forked from a process with OpenMP threads (numba's, or GNU OpenMP's when the omp layer

@@ -597,6 +597,33 @@ if __name__ == "__main__":
 """
 
 
+# the package first imported in the forked child: the parent ran torch alone
+_TORCH_FORK_LATE_IMPORT_SCRIPT = """
+import multiprocessing as mp, sys
+import numpy as np, torch
+x = torch.randn(1_000_000)
+(x * 2).sin().sum()  # torch's OpenMP threads start
+
+def child(queue):
+    import gymnasium as gym, maglev_gym  # noqa: F401  (an env factory's import, in the worker)
+    env = gym.make_vec("MagLev-v0", num_envs=64)
+    env.reset(seed=0)
+    queue.put([env.step(np.full((64, 1), 0.34))[0].tobytes() for _ in range(3)])
+
+if __name__ == "__main__":
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=child, args=(queue,))
+    proc.start()
+    proc.join(60)
+    if proc.exitcode is None:
+        proc.kill()
+    assert proc.exitcode == 0 and len(queue.get(timeout=10)) == 3, proc.exitcode
+    assert "maglev_gym" not in sys.modules
+    print("ok")
+"""
+
+
 def _script_prints_ok(tmp_path, text, env_vars):
     """Run ``text`` as a script in a new process with ``env_vars`` set; it must print ``ok``."""
     import os
@@ -626,6 +653,28 @@ def test_the_threaded_step_runs_in_a_child_forked_after_torch_used_openmp(tmp_pa
     # two threads each (one core would start no OpenMP pool); numba's omp layer, not TBB
     _script_prints_ok(tmp_path, _TORCH_FORK_SCRIPT, {"OMP_NUM_THREADS": "2", "NUMBA_NUM_THREADS": "2",
                                                      "NUMBA_THREADING_LAYER": "omp"})
+
+
+def test_the_threaded_step_runs_in_a_forked_child_that_imports_the_package_first(tmp_path):
+    """The fork hook that finds torch's OpenMP in the parent is registered at the package's
+    import: a worker forked from a parent that had not imported it (an env factory importing
+    ``maglev_gym`` in the worker) hung at its first threaded step. Its import checks now."""
+    pytest.importorskip("torch")
+    _script_prints_ok(tmp_path, _TORCH_FORK_LATE_IMPORT_SCRIPT, {"OMP_NUM_THREADS": "2", "NUMBA_NUM_THREADS": "2",
+                                                                 "NUMBA_THREADING_LAYER": "omp"})
+
+
+def test_only_a_forked_multiprocessing_child_counts_as_forked():
+    """:func:`maglev_gym._jit._forked_by_multiprocessing`: not the main process, not a spawned
+    child (whose threads start afresh)."""
+    import multiprocessing as mp
+
+    from maglev_gym import _jit
+
+    assert not _jit._forked_by_multiprocessing()
+    for method, forked in (("fork", True), ("spawn", False)):
+        with mp.get_context(method).Pool(1) as pool:
+            assert pool.apply(_jit._forked_by_multiprocessing) is forked, method
 
 
 def test_a_generator_set_on_the_env_draws_every_later_episode():
