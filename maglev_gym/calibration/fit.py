@@ -493,26 +493,51 @@ def _force_fit(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit]) -> Sol
             f"{opts.quasi_steady.acceleration_bound(opts.g):g} m/s^2 over "
             f"{opts.quasi_steady.window:g} s){travel}: the force law cannot be fitted"
         )
+    pooled, problem = _force_solve(opts, plants, used, profile=opts.profile)
+    if len(used) < 2 or not pooled.free:
+        return pooled
+    # the recordings left out one at a time: a rig that drifted between them (the UAQ rig's held
+    # current, 10 % apart at one gap) makes the pooled intervals, which see only the noise within
+    # each, sure of a law no single recording gives (identify.widened_by_groups)
+    left_out = [_force_solve(opts, plants, used[:k] + used[k + 1:], profile=False)[0].values for k in range(len(used))]
+    return identify.widened_by_groups(pooled, problem, left_out)
+
+
+def _force_solve(opts: FitOptions, plants: _Plants, used: Sequence[LogFit], profile: bool) -> tuple[Solution, Problem]:
+    """The force law fitted to the quasi-steady samples of ``used`` (each with some), and the
+    problem its intervals are of."""
     z = [np.ascontiguousarray(lf.gap[lf.quasi]) for lf in used]
     i = [lf.resting_current(opts.g) for lf in used]
     weights = [1.0 / math.sqrt(len(zz) * len(used)) for zz in z]
-    start = _force_start(opts, plants, fits)
+    start = _force_start(opts, plants, used)
     names = opts.force_names
     electrical = {k: start[k] for k in plants.law_fields if k not in names}
 
-    def residual(v: dict[str, float]) -> np.ndarray:
-        rec = plants.record({**electrical, **v})
-        out = []
-        for zz, ii, w in zip(z, i, weights, strict=True):
-            out.append(w * (held_current_of(rec, zz) / ii - 1.0))
-        return np.concatenate(out)
+    def problem_at(law: Mapping[str, float]) -> Problem:
+        # the relative error's denominator is the law's held current at ``law`` (the start, then
+        # the first fit), not the logged one: noise e of the logged current in the denominator
+        # biased the law, E[1 / (i + e)] = (1 + (e / i)^2) / i, by 2 (e / i)^2 in the current
+        # (0.45 % at the UAQ rig's 19 mA around 0.45 A, L0 6 standard errors off; no 95 %
+        # interval of 30 synthetic fits held it)
+        rec0 = plants.record({**electrical, **law})
+        held0 = [held_current_of(rec0, zz) for zz in z]
 
-    problem = Problem(
-        names=names, start={k: start[k] for k in names}, fixed={k: opts.fixed[k] for k in names if k in opts.fixed},
-        residual=residual, segments=lambda: [len(zz) for zz in z], scale={k: abs(start[k]) for k in names},
-        lower={k: 1e-12 for k in names}, units={k: LAW_UNITS[k] for k in names},
-    )
-    return identify.solve(problem, profile=opts.profile)
+        def residual(v: dict[str, float]) -> np.ndarray:
+            rec = plants.record({**electrical, **v})
+            out = []
+            for zz, ii, hh, w in zip(z, i, held0, weights, strict=True):
+                out.append(w * (held_current_of(rec, zz) - ii) / hh)
+            return np.concatenate(out)
+
+        return Problem(
+            names=names, start={k: law[k] for k in names}, fixed={k: opts.fixed[k] for k in names if k in opts.fixed},
+            residual=residual, segments=lambda: [len(zz) for zz in z], scale={k: abs(start[k]) for k in names},
+            lower={k: 1e-12 for k in names}, units={k: LAW_UNITS[k] for k in names},
+        )
+
+    first = identify.solve(problem_at(start))
+    problem = problem_at({**start, **first.values})
+    return identify.solve(problem, profile=profile), problem
 
 
 def _electrical_start(opts: FitOptions, plants: _Plants, fits: Sequence[LogFit], law: dict[str, float]) -> dict[str, float]:
@@ -729,7 +754,7 @@ def log_metrics(params: PlantParams, lf: LogFit, delay: int) -> dict[str, float]
     out["quasi_steady_samples"] = float(n)
     if n:
         lf.held = held_current(params, lf.gap[lf.quasi])
-        e = lf.held / lf.resting_current(float(params.g)) - 1.0  # as _force_fit takes it
+        e = lf.held / lf.resting_current(float(params.g)) - 1.0  # the held current's relative error, the figure the README reports
         out["held_median_error"] = float(np.median(np.abs(e)))
         out["held_bias"] = float(np.median(e))
         e_sim = lf.simulated[lf.quasi] / i[lf.quasi] - 1.0

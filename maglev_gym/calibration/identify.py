@@ -29,11 +29,20 @@ value returned from there would be an arbitrary point of a valley. :func:`weakes
 names the combination of parameters that the data constrains least (the smallest singular
 vector of the Jacobian in relative units): e.g. that ``R``, the drive's gain and offset and
 the constant inductance can all grow by the same factor at almost no cost.
+
+**Groups that disagree.** The covariance counts the correlation within a recording, not a
+difference between recordings: rigs drift between runs (the UAQ rig's held current 10 % apart
+at one gap in recordings 3 minutes apart), and a fit pooled over them can then be sure of a
+value that no single recording gives. :func:`widened_by_groups` widens each interval to the
+jackknife over the groups (each recording left out in turn; Efron & Stein 1981, the delete-one
+group jackknife of cluster-robust inference), so that what the recordings disagree on reads as
+not identifiable.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -50,6 +59,7 @@ __all__ = [
     "correlation_lags",
     "correlation_time",
     "weakest_direction",
+    "widened_by_groups",
     "CORRELATION_FLOOR",
     "MAX_RELATIVE_HALF_WIDTH",
     "Z95",
@@ -225,9 +235,19 @@ def _split(x: np.ndarray, segments: Sequence[int]) -> list[np.ndarray]:
     return [x[a:b] for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
 
 
-def newey_west_covariance(jac: np.ndarray, residual: np.ndarray, segments: Sequence[int], lags: int) -> np.ndarray:
-    """``(J^T J)^-1 S (J^T J)^-1`` with the Bartlett-weighted score sums ``S`` (module docstring);
-    the sums stay within each segment.
+def newey_west_covariance(jac: np.ndarray, residual: np.ndarray, segments: Sequence[int], lags: int,
+                          curvature: np.ndarray | None = None) -> np.ndarray:
+    """``(J^T C J)^-1 S (J^T C J)^-1`` with the Bartlett-weighted score sums ``S`` (module docstring);
+    the sums stay within each segment. ``C`` is diagonal, ``curvature`` (default ones): each
+    row's share of the cost's curvature where it is not the plain sum of squares'.
+
+    With a robust loss (:func:`solve`) ``jac`` and ``residual`` are the reweighted problem's,
+    ``sqrt(w) J`` and ``sqrt(w) r`` with the loss's weights ``w = psi(r) / r``: their scores are
+    the M-estimator's ``psi(r) J``, but its cost curves as ``psi'(r) J^T J`` (Huber 1981), and
+    soft-L1's ``psi' = w^3`` falls faster than ``w``: ``curvature`` is ``w^2`` there. The bread
+    ``(J^T J)^-1`` of the weights held fixed made the intervals too narrow wherever the noise
+    reaches the loss's scale (a line under noise 2.4 times it: 67-72 % of 95 % intervals held
+    the truth).
 
     ``S`` is at least the white one ``sum g_n g_n^T`` in every direction: negative correlations
     (an alternating residual) make the Bartlett sum smaller, which for a model that holds
@@ -245,7 +265,8 @@ def newey_west_covariance(jac: np.ndarray, residual: np.ndarray, segments: Seque
     column = np.linalg.norm(jac, axis=0)
     column[column == 0.0] = 1.0  # a parameter the residual ignores: its column stays zero
     jac = jac / column
-    bread = np.linalg.pinv(jac.T @ jac)
+    c = np.ones(jac.shape[0]) if curvature is None else np.asarray(curvature, dtype=float)
+    bread = np.linalg.pinv(jac.T @ (jac * c[:, None]))
     scores = jac * residual[:, None]
     white = scores.T @ scores
     meat = np.zeros((jac.shape[1], jac.shape[1]))
@@ -320,6 +341,7 @@ def solve(problem: Problem, *, profile: bool = False, max_nfev: int | None = Non
     res = _least_squares(problem, free, problem.start, problem.fixed, max_nfev)
     cost = float(res.cost)
     raw = res.fun
+    w = np.ones(raw.size)  # the robust loss's weights psi(r) / r (least squares: ones)
     if problem.loss != "linear":
         # the robust estimate is the weighted least-squares fit with the weights of its own
         # residuals (iteratively reweighted least squares at convergence): the intervals, the
@@ -327,6 +349,7 @@ def solve(problem: Problem, *, profile: bool = False, max_nfev: int | None = Non
         if problem.loss != "soft_l1":
             raise ValueError(f"loss must be 'linear' or 'soft_l1', got {problem.loss!r}")
         sqrt_w = (1.0 + (raw / problem.f_scale) ** 2) ** -0.25
+        w = sqrt_w ** 2
         base = problem.residual
         problem = dataclasses.replace(problem, residual=lambda v: sqrt_w * base(v), loss="linear",
                                       start={n: float(x) for n, x in zip(free, res.x, strict=True)})
@@ -337,10 +360,15 @@ def solve(problem: Problem, *, profile: bool = False, max_nfev: int | None = Non
     segs = list(problem.segments())
     lags = correlation_lags(r, segs)
     tau = correlation_time(r, segs, lags)
-    cov = newey_west_covariance(J, r, segs, lags)
+    cov = newey_west_covariance(J, r, segs, lags, curvature=w ** 2)  # soft-L1's psi' = w^3 (its docstring)
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     sse = float(r @ r)
-    threshold = CHI2_95_1 * sse / max(r.size - len(free), 1) * tau
+    # the 95 % rise of the reweighted sum of squares (its weights held, as the profile holds
+    # them): chi2 tau times the variance per unit curvature, sum(psi^2) sum(w) / sum(psi')^2 with
+    # psi^2 = w r^2 and psi' = w^3 (r the reweighted residual); least squares' w = 1 gives s^2
+    n_res = r.size
+    threshold = (CHI2_95_1 * tau * float(np.sum(w * r * r)) * float(np.sum(w)) / float(np.sum(w ** 3)) ** 2
+                 * n_res / max(n_res - len(free), 1))
     xs = np.array([problem.scale[n] for n in free], dtype=float)
     signed = np.array([n in problem.signed for n in free])
     sizes = np.where(signed, np.maximum(np.abs(res.x), xs), np.abs(res.x))
@@ -374,6 +402,36 @@ def solve(problem: Problem, *, profile: bool = False, max_nfev: int | None = Non
     for n, v in problem.fixed.items():
         estimates[n] = Estimate(n, float(v), problem.units.get(n, ""), "fixed")
     return Solution(values, free, r, J, cov, lags, estimates, cost, int(res.nfev), tau, threshold, weak, raw)
+
+
+def widened_by_groups(sol: Solution, problem: Problem, left_out: Sequence[Mapping[str, float]],
+                      group: str = "recording") -> Solution:
+    """``sol`` with each free parameter's standard error at least the delete-one-group
+    jackknife's, ``sqrt((G - 1) / G sum_g (theta_g - mean theta)^2)`` over the ``G`` fits in
+    ``left_out`` (each with one group left out), its interval at least ``value +- 1.96`` of it
+    (within the bounds) and the identifiability verdict taken again on it (module docstring).
+    Fewer than two groups leave ``sol`` as it is."""
+    g = len(left_out)
+    if g < 2 or not sol.free:
+        return sol
+    estimates = dict(sol.estimates)
+    for n in sol.free:
+        e = estimates[n]
+        xs = np.array([float(v[n]) for v in left_out])
+        jack = math.sqrt((g - 1) / g * float(np.sum((xs - xs.mean()) ** 2)))
+        if not jack > e.std:  # the recordings agree within the pooled fit's own error
+            continue
+        low = max(min(e.low, e.value - Z95 * jack), problem.lower.get(n, -np.inf))
+        high = min(max(e.high, e.value + Z95 * jack), problem.upper.get(n, np.inf))
+        size = max(abs(e.value), problem.scale[n]) if n in problem.signed else abs(e.value)
+        identified = 0.5 * (high - low) <= MAX_RELATIVE_HALF_WIDTH * size
+        spread = (f"the {g} fits with one {group} left out give {xs.min():.4g} to {xs.max():.4g} "
+                  f"{e.unit}".rstrip())
+        note = (f"95 % range [{low:.4g}, {high:.4g}] from the {group}s' disagreement ({spread})"
+                + ("" if identified else ": the data cannot tell these values apart"))
+        estimates[n] = dataclasses.replace(e, status="fitted" if identified else "not identifiable", low=float(low),
+                                           high=float(high), std=jack, note=note)
+    return dataclasses.replace(sol, estimates=estimates)
 
 
 def _profile(problem: Problem, free: list[str], best: dict[str, float], sse: float, threshold: float, name: str,

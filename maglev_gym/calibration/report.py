@@ -112,7 +112,8 @@ def report_markdown(result: CalibrationResult, cv: Sequence[dict[str, Any]] | No
         lines.append(f"| {outputs.markdown_cell(lg.name)} | {lg.samples} | {lg.t[-1] - lg.t[0]:.2f} | {lg.sample_time:.4g} | {int(lf.quasi.sum())} |")
     lines += ["", "## Fitted values", "",
               "95 % intervals: the Newey-West interval of the fit, widened to the cost's profile along the "
-              "least-constrained parameter (`maglev_gym.calibration.identify`).", "",
+              "least-constrained parameter and, for the force law of several recordings, to the jackknife "
+              "over the recordings left out one at a time (`maglev_gym.calibration.identify`).", "",
               "| parameter | value | 95 % interval | unit | status |", "|---|---|---|---|---|"]
     for e in result.estimates.values():
         interval = f"[{_fmt(e.low)}, {_fmt(e.high)}]" if math.isfinite(e.low) else "-"
