@@ -270,6 +270,49 @@ _COMPILE_NOTICE = _CompileNotice()
 numba.core.event.register("numba:compile", _COMPILE_NOTICE)
 
 
+class _InterruptKept(numba.core.event.Listener):
+    """Keeps a Ctrl-C (or a ``kill``, which the commands turn into one) that comes while numba
+    compiles. LLVM's code generation calls back into Python (llvmlite's object cache, through
+    ctypes), and a ``KeyboardInterrupt`` raised in such a callback is not passed on: Python
+    prints it as "Exception ignored on calling ctypes callback function" and the compile goes
+    on, without the machine code the callback was to keep, so numba then failed with
+    ``RuntimeError: no compiled object yet`` (a traceback and exit status 1 from every command
+    interrupted during a first compile; an Optuna trial's error, which the study goes on
+    from). While any function compiles, such an interrupt is caught here unprinted and raised
+    as ``KeyboardInterrupt`` where the compile ends, before numba saves anything to its cache."""
+
+    def __init__(self) -> None:
+        self.depth = 0  # compiles open (a function's compile compiles its callees inside it)
+        self.swallowed: list[BaseException] = []
+        self.previous_hook: Any = None
+
+    def _hook(self, unraisable: Any) -> None:
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            self.swallowed.append(unraisable.exc_value)
+        else:
+            self.previous_hook(unraisable)
+
+    def on_start(self, event: numba.core.event.Event) -> None:
+        if self.depth == 0:
+            self.previous_hook, sys.unraisablehook = sys.unraisablehook, self._hook
+        self.depth += 1
+
+    def on_end(self, event: numba.core.event.Event) -> None:
+        if self.depth == 0:  # a compile whose start this listener did not see (an earlier listener's error)
+            return
+        self.depth -= 1
+        if self.depth:
+            return
+        sys.unraisablehook = self.previous_hook
+        if self.swallowed:
+            swallowed, self.swallowed = self.swallowed[0], []
+            raise KeyboardInterrupt(*swallowed.args)
+
+
+_INTERRUPT_KEPT = _InterruptKept()
+numba.core.event.register("numba:compile", _INTERRUPT_KEPT)
+
+
 def jit(fn: Any = None, *, wraps_around: bool = False, **options: Any) -> Any:
     """``numba.njit(cache=True, **options)``, as ``@jit`` or ``@jit(parallel=True)`` (uncached,
     with a warning, where numba can write a cache nowhere: :func:`_enable_caching`).

@@ -4,7 +4,8 @@ plain data their JSON holds, and the command lines' handling of an interruption.
 :func:`write_folder` renders into a temporary folder beside the output (inside it when it
 exists) and moves what it wrote in at the end, so an error or Ctrl-C part way leaves the
 output folder as it was;
-:func:`replaced_file` does the same for one file (:func:`write_text` for a text).
+:func:`replaced_file` does the same for one file (:func:`write_text` for a text), and
+:func:`folder_made` removes the folders it made for an output that was not written.
 :func:`plain` turns numpy values, tuples, paths and dataclasses into what JSON and YAML hold,
 a non-finite float as ``None`` (JSON's ``null``: strict readers refuse a bare ``NaN``);
 :func:`json_text` is strict JSON of it. :func:`run_command` runs a command line's ``main`` so
@@ -37,7 +38,7 @@ import numpy as np
 
 from .checks import unwritable_reason
 
-__all__ = ["write_folder", "replaced_file", "write_text", "plain", "json_text", "sigterm_as_keyboard_interrupt",
+__all__ = ["write_folder", "folder_made", "replaced_file", "write_text", "plain", "json_text", "sigterm_as_keyboard_interrupt",
            "signals_deferred", "run_command", "file_figure", "markdown_cell", "markdown_image", "is_terminal"]
 
 
@@ -92,6 +93,25 @@ def write_text(path: str | os.PathLike[str], text: str) -> None:
         tmp.write_text(text, encoding="utf-8")
 
 
+@contextlib.contextmanager
+def folder_made(folder: str | os.PathLike[str]) -> Iterator[Path]:
+    """``folder``, made with its missing parents for the block; when the block raises (an error,
+    Ctrl-C), the folders made here are removed again where they are still empty, so that an
+    output that was not written leaves no new empty folders behind either."""
+    folder = Path(folder)
+    missing = [f for f in (folder, *folder.parents) if not f.exists()]  # innermost first
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        yield folder
+    except BaseException:
+        for made in missing:
+            try:
+                made.rmdir()  # only when empty: what another writer put there meanwhile stays
+            except OSError:
+                break
+        raise
+
+
 def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], option: str | None = None,
                  owned: Sequence[str] = ()) -> list[Path]:
     """Run ``render(folder)`` on a temporary folder beside ``out`` (inside it, hidden, when it
@@ -114,26 +134,25 @@ def write_folder(out: str | os.PathLike[str], render: Callable[[Path], None], op
         # in a home folder)
         tmp = out / f".staging.{secrets.token_hex(6)}"
     else:
-        parent = out.resolve().parent
-        parent.mkdir(parents=True, exist_ok=True)
         # a plain mkdir, not mkdtemp (mode 0700): the folder moved into place keeps the mode the
         # user's umask gives a new folder
-        tmp = parent / f".{out.name}.{secrets.token_hex(6)}"
-    tmp.mkdir()
-    try:
-        render(tmp)
-        names = sorted(q.name for q in tmp.iterdir())
-        if not out.exists():
-            os.replace(tmp, out)
-        else:
-            for name in names:
-                os.replace(tmp / name, out / name)
-            stale = {q for pattern in owned for q in out.glob(pattern) if q.is_file() and q.name not in names}
-            for q in stale:
-                q.unlink()
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+        tmp = out.resolve().parent / f".{out.name}.{secrets.token_hex(6)}"
+    with folder_made(tmp.parent):  # its missing parents: removed again if nothing is written
+        tmp.mkdir()
+        try:
+            render(tmp)
+            names = sorted(q.name for q in tmp.iterdir())
+            if not out.exists():
+                os.replace(tmp, out)
+            else:
+                for name in names:
+                    os.replace(tmp / name, out / name)
+                stale = {q for pattern in owned for q in out.glob(pattern) if q.is_file() and q.name not in names}
+                for q in stale:
+                    q.unlink()
+        finally:
+            if tmp.exists():
+                shutil.rmtree(tmp, ignore_errors=True)
     return [out / n for n in names]
 
 

@@ -136,4 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from .outputs import run_command
+
+    # what was compiled before a Ctrl-C or kill stays cached (numba writes each function's files whole)
+    run_command(main, "[warm]", "what it compiled stays cached; run it again for the rest")

@@ -357,6 +357,20 @@ def test_a_kill_while_a_folder_is_written_removes_it_and_exits_130(tmp_path, cap
     assert capsys.readouterr().err.strip() == "analysis: interrupted: nothing written"
 
 
+def test_an_interrupted_folder_leaves_none_of_the_parents_it_made(tmp_path):
+    """``--out results/board/today`` (parents missing) stopped part way: the staging folder went,
+    the parents made for it stayed, empty; a parent that was there stays."""
+    from maglev_gym.outputs import write_folder
+
+    def render(folder):
+        (folder / "leaderboard.md").write_text("half")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        write_folder(tmp_path / "results" / "board" / "today", render)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_full_disk_while_a_folder_is_written_is_one_line_and_removes_it(tmp_path, capsys):
     """A disk that filled up while the leaderboard (or an analysis) wrote its folder ended the
     command in a traceback of the write; it is one line, exit status 1, the folder as it was."""

@@ -774,3 +774,33 @@ def test_the_command_checks_a_reference_on_the_runs_own_preset(tmp_path, runs, c
     assert exit_info.value.code == 2
     assert "reference.value must be a finite real number in (0.0, 0.03), got 0.035" in capsys.readouterr().err
     assert not (tmp_path / "far").exists()
+
+
+def test_an_export_stopped_while_its_files_are_copied_leaves_no_c_folder(tmp_path, monkeypatch):
+    """A Ctrl-C (or kill) while the checked files were copied to their destinations removed the
+    copies, but the ``--c`` folder made for them stayed, empty, after "[export] interrupted:
+    nothing written"."""
+    import shutil
+
+    from agents import export as export_module
+
+    staged = tmp_path / "staging"
+    staged.mkdir()
+    for name in ("policy.onnx", "maglev_policy.c", "maglev_policy.h"):
+        (staged / name).write_text(name)
+    copy = shutil.copyfile
+
+    def copy_then_ctrl_c(source, dest):
+        if Path(source).name == "maglev_policy.h":
+            raise KeyboardInterrupt
+        return copy(source, dest)
+
+    monkeypatch.setattr(shutil, "copyfile", copy_then_ctrl_c)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "policy.onnx").write_text("before")
+    moves = [(staged / "policy.onnx", out / "policy.onnx"), (staged / "maglev_policy.c", out / "c" / "maglev_policy.c"),
+             (staged / "maglev_policy.h", out / "c" / "maglev_policy.h")]
+    with pytest.raises(KeyboardInterrupt):
+        export_module._put_in_place(moves)
+    assert sorted(p.name for p in out.iterdir()) == ["policy.onnx"] and (out / "policy.onnx").read_text() == "before"

@@ -503,3 +503,71 @@ def test_git_ignores_the_cache_and_its_stamp_in_a_numba_cache_dir_inside_the_che
     ignored = subprocess.run(["git", "check-ignore", "--no-index", *paths], cwd=root, capture_output=True,
                              text=True, check=False).stdout.split()
     assert sorted(ignored) == sorted(paths)
+
+
+def test_a_ctrl_c_that_comes_while_numba_compiles_stops_the_compile_as_keyboard_interrupt(monkeypatch, capsys):
+    """LLVM's code generation calls back into Python through ctypes, and a Ctrl-C there was
+    printed as "Exception ignored on calling ctypes callback function" and lost: numba went on
+    and failed with ``RuntimeError: no compiled object yet`` (a traceback from a command
+    interrupted during its first compile). A callback raising ``KeyboardInterrupt`` stands for
+    the Ctrl-C here, inside a real compile."""
+    import ctypes
+    import sys
+
+    import numba
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    callback = ctypes.CFUNCTYPE(None)(interrupted)  # called from C: Python cannot pass the interrupt on
+
+    @numba.njit
+    def double(x):
+        return 2 * x
+
+    compile_ = double._compiler.compile
+
+    def compile_with_a_ctrl_c(*args):
+        callback()
+        return compile_(*args)
+
+    monkeypatch.setattr(double._compiler, "compile", compile_with_a_ctrl_c)
+    hook = sys.unraisablehook
+    with pytest.raises(KeyboardInterrupt):
+        double(1)
+    assert sys.unraisablehook is hook  # given back
+    assert "Exception ignored" not in capsys.readouterr().err
+    monkeypatch.setattr(double._compiler, "compile", compile_)
+    assert double(2) == 4  # the next compile is a plain one
+
+
+def test_a_ctrl_c_during_warm_is_one_line_and_exit_status_130(monkeypatch, capsys):
+    """``python -m maglev_gym.warm`` ran its ``main`` bare: a Ctrl-C (or ``kill``) part way was a
+    traceback of numba's and Gymnasium's frames, exit status 1. Its first stage's ``gym.make``
+    stands for the stage the Ctrl-C came in."""
+    import runpy
+    import signal
+    import sys
+    import warnings
+
+    import gymnasium
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(gymnasium, "make", interrupted)
+    monkeypatch.setattr(sys, "argv", ["maglev_gym/warm.py"])  # (not pytest's, which warm's parser would refuse)
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}  # run_command sets them
+    try:
+        with warnings.catch_warnings(), pytest.raises(SystemExit) as exc:
+            warnings.simplefilter("ignore", RuntimeWarning)  # runpy: the module is imported already
+            runpy.run_module("maglev_gym.warm", run_name="__main__")
+    except KeyboardInterrupt:  # (out of the command: a traceback; pytest would take it for its own)
+        pytest.fail("the Ctrl-C left python -m maglev_gym.warm as a traceback")
+    finally:
+        for s, handler in handlers.items():
+            signal.signal(s, handler)
+    assert exc.value.code == 130
+    err = capsys.readouterr().err
+    assert err.splitlines()[-1] == "[warm] interrupted: what it compiled stays cached; run it again for the rest"
+    assert "Traceback" not in err

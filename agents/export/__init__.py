@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from maglev_gym.outputs import replaced_file
+from maglev_gym.outputs import folder_made, replaced_file
 
 from .spec import ControllerSpec, controller_spec
 
@@ -185,11 +185,12 @@ def _put_in_place(moves: list[tuple[Path, Path]]) -> list[Path]:
     its destination under a temporary name (:func:`maglev_gym.outputs.replaced_file`; the copy
     is what can fail, a full SD card, on another file system than the staging folder's), and
     only when every copy is complete are they renamed into place (a rename within a folder does
-    not copy). On a failure the copies are removed and the files already at the destinations
-    stay as they were."""
+    not copy). On a failure the copies (and the folders made for them) are removed and the
+    files already at the destinations stay as they were."""
     with contextlib.ExitStack() as renames:  # each copy renamed into place when all are made
         for source, dest in moves:
-            dest.parent.mkdir(parents=True, exist_ok=True)
+            # a --c folder made here goes again with its copies (a Ctrl-C during them left it empty)
+            renames.enter_context(folder_made(dest.parent))
             shutil.copyfile(source, renames.enter_context(replaced_file(dest)))
     return [dest for _, dest in moves]
 
