@@ -125,6 +125,12 @@ def test_cross_validation_predicts_the_left_out_log(synthetic: dict) -> None:
         m = fold["metrics"]
         assert m["nrmse"] < 0.08 and m["held_median_error"] < 0.02
         assert m["persistence_nrmse"] > m["nrmse"]  # the free run beats "no change" on held-out data
+    # the report's fitted values give each one's range over the folds (how far the logs agree)
+    text = calibration.report.report_markdown(synthetic["result"], cv)
+    row = next(line for line in text.splitlines() if line.startswith("| R | "))
+    lo, hi = sorted(f["values"]["R"] for f in cv)
+    assert row.endswith(f" {lo:.4g} to {hi:.4g} |"), row
+    assert next(line for line in text.splitlines() if line.startswith("| L1 | ")).endswith(" - |")  # fixed
 
 
 def test_electrical_scale_without_a_fixed_value_is_refused() -> None:

@@ -113,11 +113,19 @@ def report_markdown(result: CalibrationResult, cv: Sequence[dict[str, Any]] | No
     lines += ["", "## Fitted values", "",
               "95 % intervals: the Newey-West interval of the fit, widened to the cost's profile along the "
               "least-constrained parameter and, for the force law of several recordings, to the jackknife "
-              "over the recordings left out one at a time (`maglev_gym.calibration.identify`).", "",
-              "| parameter | value | 95 % interval | unit | status |", "|---|---|---|---|---|"]
+              "over the recordings left out one at a time (`maglev_gym.calibration.identify`)."
+              + (" Folds: the range of each fitted value over the cross-validation's fits, each without one "
+                 "recording (how far the recordings agree)." if cv else ""), "",
+              "| parameter | value | 95 % interval | unit | status |" + (" folds |" if cv else ""),
+              "|---|---|---|---|---|" + ("---|" if cv else "")]
     for e in result.estimates.values():
         interval = f"[{_fmt(e.low)}, {_fmt(e.high)}]" if math.isfinite(e.low) else "-"
-        lines.append(f"| {e.name} | {display(e)} | {interval} | {e.unit} | {e.status} |")
+        row = f"| {e.name} | {display(e)} | {interval} | {e.unit} | {e.status} |"
+        if cv:
+            folds = [float(f["values"][e.name]) for f in cv if e.name in f.get("values", {})]
+            fitted = e.status in ("fitted", "not identifiable") and folds
+            row += f" {_fmt(min(folds))} to {_fmt(max(folds))} |" if fitted else " - |"
+        lines.append(row)
     d = result.drive
     knee = f"softplus with the knee width {d.knee:.4g} V of " if d.knee else ""
     lines += ["", f"Drive map: coil volts = {knee}{d.gain:.4g} x command {d.offset:+.4g} V, command range "
