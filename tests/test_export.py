@@ -804,3 +804,30 @@ def test_an_export_stopped_while_its_files_are_copied_leaves_no_c_folder(tmp_pat
     with pytest.raises(KeyboardInterrupt):
         export_module._put_in_place(moves)
     assert sorted(p.name for p in out.iterdir()) == ["policy.onnx"] and (out / "policy.onnx").read_text() == "before"
+
+
+def test_an_export_for_a_calibrated_rig_names_its_command_range(tmp_path):
+    """The controller's duty spans a preset file's ``drive.command_range``, not the rig's
+    driver's unit (0-9.86 on the UAQ rig): the header and the ONNX metadata said neither, and
+    a deployer with the export alone wrote the duty where the rig takes its command."""
+    from agents.export import load_target
+    from agents.export.c_source import write_c
+    from agents.export.graph import metadata
+    from agents.export.spec import controller_spec
+    from maglev_gym import calibration
+
+    rig = str(Path(__file__).resolve().parents[1] / "data" / "uaq-levitador" / "rig.yaml")
+    policy, env, kwargs, name, source = load_target("lqr", {"preset": rig})
+    spec = controller_spec(policy, env, name=name, source=source, env_kwargs=kwargs)
+    lo, hi = calibration.load(rig).drive.command_range
+    assert spec.command_range == (lo, hi) == (0.0, 9.86)
+    write_c(spec, tmp_path / "c")
+    header = (tmp_path / "c" / "maglev_policy.h").read_text(encoding="utf-8")
+    assert "#define MAGLEV_COMMAND_LO 0.0\n#define MAGLEV_COMMAND_HI 9.8599999999999994\n" in header
+    assert json.loads(metadata(spec)["maglev.command_range"]) == [0.0, 9.86]
+    # a built-in preset: the duty is the command, and nothing claims otherwise
+    policy, env, kwargs, name, source = load_target("lqr")
+    plain = controller_spec(policy, env, name=name, source=source, env_kwargs=kwargs)
+    assert plain.command_range is None and json.loads(metadata(plain)["maglev.command_range"]) is None
+    write_c(plain, tmp_path / "plain")
+    assert "MAGLEV_COMMAND" not in (tmp_path / "plain" / "maglev_policy.h").read_text(encoding="utf-8")

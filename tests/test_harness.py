@@ -259,6 +259,23 @@ def test_the_rig_scenario_narrows_the_plant_ranges_to_what_the_env_accepts():
         make_config(**wider)
 
 
+def test_the_randomized_scenario_describes_the_ranges_its_preset_draws(tmp_path):
+    """A preset file's env section may narrow the plant's randomisation (the calibration does
+    where the defaults draw plants it cannot hold): the ``randomized`` scenario plays those
+    ranges, and its description said "+-15 %" whatever they were."""
+    rig_file = Path(__file__).resolve().parents[1] / "data" / "uaq-levitador" / "rig.yaml"
+    text = rig_file.read_text().replace("  control_period: 0.01\n", "  control_period: 0.01\n  randomization: "
+                                        "{mass: 0.05, resistance: 0.1, inductance: 0.1, supply: 0.1}\n", 1)
+    assert "randomization" in text
+    (tmp_path / "rig.yaml").write_text(text)
+    (tmp_path / "even.yaml").write_text(text.replace("mass: 0.05", "mass: 0.1"))
+    rand = {s.name: s for s in default_suite(str(tmp_path / "rig.yaml"))}["randomized"]
+    assert "(m +-5 %, R +-10 %, E +-10 %, the law +-10 %)" in rand.description
+    even = {s.name: s for s in default_suite(str(tmp_path / "even.yaml"))}["randomized"]
+    assert "(+-10 %)" in even.description
+    assert "(+-15 %)" in {s.name: s for s in default_suite("mls")}["randomized"].description
+
+
 def test_a_preset_files_env_section_sets_the_suites_gaps_and_noise():
     """The calibrated rig ran at 4-6 mm with its own sensor noise: the suites hold, step and
     add noise there (mls's 5-12 mm and noise would be 19 times the rig's gap noise)."""

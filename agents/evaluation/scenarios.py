@@ -18,7 +18,8 @@ scenario           what
 ``tracking``       nominal plant, the env's ``"steps"`` reference profile: a new random
                    reference in the operating range every 0.5 s: 16 episodes
 ``randomized``     ``randomize=True`` (plant, sensor, references, start offsets drawn by the
-                   env with its default ranges, +-15 % on m, R, E and the law): 100 episodes
+                   env with the preset's ranges: the defaults, +-15 % on m, R, E and the law,
+                   or a preset file's ``env.randomization``): 100 episodes
 ``impulse``        nominal, a downward force pulse of half the ball's weight for 20 ms at
                    t = 0.5 s: 16 episodes (this and the next three start at rest at the
                    reference, 40 % up the range: no reference change, so the settling time
@@ -255,6 +256,17 @@ def accepts_width(preset: str, width: float, env_id: str = "MagLev-v0", env_kwar
     return True
 
 
+def _plant_ranges(ro: Any) -> str:
+    """The plant's randomisation ranges the env draws (a preset file's ``env`` section may set
+    them: the calibration narrows the defaults where they draw plants it cannot hold), as the
+    ``randomized`` scenario describes them: ``+-15 %`` when the four are equal."""
+    widths = {name: getattr(ro, name) for name in ("mass", "resistance", "supply", "inductance")}
+    if len(set(widths.values())) == 1:
+        return f"+-{100 * widths['mass']:.3g} %"
+    labels = {"mass": "m", "resistance": "R", "supply": "E", "inductance": "the law"}
+    return ", ".join(f"{labels[name]} +-{100 * w:.3g} %" for name, w in widths.items())
+
+
 def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int = 2024,
                   env_id: str = "MagLev-v0") -> list[Scenario]:
     """The leaderboard's suite for ``preset``; ``episodes`` overrides every scenario's count
@@ -284,7 +296,8 @@ def default_suite(preset: str = "mls", *, episodes: int | None = None, seed: int
         Scenario("tracking", 16, seed + 7, {**nominal, "reference": {"profile": "steps"}},
                  description="nominal plant, a new random reference every 0.5 s", **bands),
         Scenario("randomized", 100, seed + 2, {**base, "randomize": True},
-                 description="randomised plant/sensor (+-15 %), random references and offsets", **bands),
+                 description=f"randomised plant/sensor ({_plant_ranges(cfg.randomization)}), random references and offsets",
+                 **bands),
         Scenario("impulse", 16, seed + 3,
                  {**nominal, "disturbances": [Disturbance(kind="force", value=0.5 * weight, t_start=0.5, t_end=0.52)]},
                  mid16, z0_16, description="downward push of 0.5 m g for 20 ms at 0.5 s", **bands),

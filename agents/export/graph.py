@@ -243,6 +243,8 @@ def metadata(spec: ControllerSpec) -> dict[str, str]:
         "maglev.observation_constants": json.dumps({k: (v if math.isfinite(v) else None) for k, v in spec.constants.items()}),
         "maglev.env_kwargs": json.dumps(spec.env_kwargs, default=str),
         "maglev.state_size": str(max(spec.state_size, 1)),
+        # a calibrated rig's commands of duty 0 and 1 (null: the duty is the command)
+        "maglev.command_range": json.dumps(None if spec.command_range is None else list(spec.command_range)),
         "maglev.inputs": "obs (N, 8) float32: the env's observation; state (N, state_size) float64: zeros at the "
                          "start, then next_state; first (N, 1) float32: 1 at an episode's first observation",
         "maglev.outputs": f"duty (N, 1) float32 in [{spec.constants['w_min']:g}, 1]; next_state (N, state_size) float64",

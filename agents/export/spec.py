@@ -131,6 +131,10 @@ class ControllerSpec:
         residual_scale: the residual's scale.
         duty_low, duty_high: the env's duty box that ``normalize_actions`` maps ``[-1, 1]`` onto
             (``[0, 1]``; a bipolar drive's ``[-1, 1]``).
+        command_range: ``(c_lo, c_hi)``, the rig's commands of duty 0 and 1 (a preset file's
+            ``drive.command_range``: the driver gets ``c_lo + w (c_hi - c_lo)``), or None
+            (a built-in preset, a file without a drive section, a bipolar drive: the duty is
+            the command).
     """
 
     name: str
@@ -153,6 +157,7 @@ class ControllerSpec:
     residual_scale: float = 0.0
     duty_low: float = 0.0
     duty_high: float = 1.0
+    command_range: tuple[float, float] | None = None
 
     @property
     def agent_obs_dim(self) -> int:
@@ -258,6 +263,21 @@ def lqr_spec(controller: Any) -> LQRSpec:
     )
 
 
+def _command_range(config: Any) -> tuple[float, float] | None:
+    """The rig's commands of duty 0 and 1 for the env ``config``: its preset file's
+    ``drive.command_range`` (what the calibration fitted the drive map over), where the
+    duty spans it; None otherwise (a bipolar drive's duty in ``[-1, 1]`` spans no file's range)."""
+    from maglev_gym.physics import preset_file
+
+    if not preset_file.is_preset_path(config.preset) or config.drive.bipolar:
+        return None
+    drive = preset_file.read_preset_file(config.preset).drive
+    if not drive:
+        return None
+    lo, hi = drive["command_range"]
+    return float(lo), float(hi)
+
+
 def controller_spec(policy: Any, env: Any, *, name: str, source: str, env_kwargs: dict) -> ControllerSpec:
     """The spec of ``policy`` acting in ``env`` (a batched MagLev env): an
     :class:`agents.lqr.LQRController` (the baseline) or an :class:`agents.loading.ModelPolicy`
@@ -273,7 +293,7 @@ def controller_spec(policy: Any, env: Any, *, name: str, source: str, env_kwargs
     if base.config.obs_mode != "sensor":
         raise ValueError(f"the exporters build the sensor-mode observation; this env has obs_mode={base.config.obs_mode!r}")
     common = dict(name=name, source=source, obs_dim=len(base.obs_names), constants=base.observation_constants(),
-                  env_kwargs=dict(env_kwargs))
+                  env_kwargs=dict(env_kwargs), command_range=_command_range(base.config))
     if isinstance(policy, LQRController):
         return ControllerSpec(**common, lqr=lqr_spec(policy))
     if not isinstance(policy, ModelPolicy):
