@@ -623,6 +623,11 @@ def test_the_csv_score_is_the_score_in_full(tmp_path):
                              "--no-plots", "--no-progress"]) == 0
     [entry] = json.loads((out / "results.json").read_text(encoding="utf-8"))["entries"]
     assert {float(r["score"]) for r in csv.DictReader(open(out / "leaderboard.csv"))} == {entry["score"]}
+    # and its interval, as played: the CSV's and results.json's one, around the score
+    [row] = csv.DictReader(open(out / "leaderboard.csv"))
+    assert [float(row["score_low"]), float(row["score_high"])] == entry["score_interval"]
+    assert entry["score_interval"][0] <= entry["score"] <= entry["score_interval"][1]
+    assert len(entry["per_episode"]["hold"]["success"]) == len(entry["per_episode"]["hold"]["rms_mm"]) == 2
     assert leaderboard.code_version({"maglev_gym": "0.1.0", "commit": None, "uncommitted_changes": None}) == "0.1.0"
     assert leaderboard.code_version({"maglev_gym": "0.1.0", "commit": "c5f5e2bec227bfb7", "uncommitted_changes": True}) \
         == "0.1.0 c5f5e2bec227+changes"
@@ -697,3 +702,44 @@ def test_the_deviation_plot_tells_entries_apart_without_colour_and_names_its_axi
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["lqr", "lqr-scheduled"]
     assert ax.get_xlabel() == "plant randomisation width, \u00b1 [%] (m, R, E, inductance law)"
     assert ax.get_ylabel() == "success rate [%]"
+
+
+def test_the_tables_give_each_score_its_bootstrap_interval(tmp_path):
+    """The board ranked 99.74 above 99.65 with no word of the episodes' spread. Each entry's
+    score now has its 95 % bootstrap interval over the episodes in the table, the CSV and
+    results.json (with the per-episode results a paired comparison reads); one without
+    per-episode results, or an error, has none ("-", empty)."""
+    import numpy as np
+
+    from agents.evaluation import scenarios
+    from agents.evaluation.compare import EntryResult
+    from agents.evaluation.metrics import summarize
+
+    suite = scenarios.select(scenarios.default_suite(), ["hold", "steps"])
+    rng = np.random.default_rng(3)
+
+    def played(n, lost):
+        return {"success": np.arange(n) >= lost, "rms": 2e-4 + 1e-4 * rng.random(n), "rms_steady": np.zeros(n),
+                "settling_time": np.zeros(n), "overshoot": np.zeros(n), "chatter": np.zeros(n), "power": np.ones(n)}
+
+    per = {"hold": played(16, 0), "steps": played(12, 3)}
+    full = EntryResult("mine", "callable", "mine", summaries={k: {**summarize(p), "rms_cap_mm": 10.0} for k, p in per.items()},
+                       per_episode=per)
+    bare = EntryResult("summaries-only", "builtin", "lqr", summaries={k: dict(s) for k, s in full.summaries.items()})
+    broken = EntryResult("broken", "builtin", "x", error="ValueError: no")
+    out = tmp_path / "board"
+    leaderboard.write_tables([full, bare, broken], suite, out, preset="mls")
+    low, high = full.score_interval
+    assert low < full.score < high and full.score_interval == (low, high)  # seeded: the same on every call
+    md = (out / "leaderboard.md").read_text(encoding="utf-8")
+    assert "| rank | entry | episodes | score | 95 % interval | hold | steps |" in md
+    assert f"| 1 | mine | 28 | {full.score:.2f} | {low:.2f} to {high:.2f} | 100 / " in md
+    assert f"| 2 | summaries-only | 28 | {full.score:.2f} | - | 100 / " in md and "| - | broken | 0 | error | - | - | - |" in md
+    rows = {(r["entry"], r["scenario"]): r for r in csv.DictReader(open(out / "leaderboard.csv"))}
+    assert (float(rows["mine", "steps"]["score_low"]), float(rows["mine", "steps"]["score_high"])) == (low, high)
+    assert rows["summaries-only", "hold"]["score_low"] == rows["broken", ""]["score_high"] == ""
+    entries = {e["name"]: e for e in _strict_json(out / "results.json")["entries"]}
+    assert entries["mine"]["score_interval"] == [low, high]
+    assert entries["mine"]["per_episode"]["steps"]["success"] == [False] * 3 + [True] * 9
+    assert entries["mine"]["per_episode"]["hold"]["rms_mm"] == pytest.approx(per["hold"]["rms"] * 1e3)
+    assert entries["summaries-only"]["score_interval"] == [None, None] and entries["broken"]["per_episode"] == {}

@@ -247,3 +247,62 @@ def test_chatter_of_a_one_step_episode_does_not_depend_on_the_padding():
                                  lengths=np.array([1]), terminated=np.array([True])))
     assert math.isnan(padded["chatter"][0])
     assert math.isnan(alone["chatter"][0])
+
+
+def _episodes(n, lost=0, seed=1, spread=1e-4):
+    """Per-episode metrics of ``n`` episodes, the first ``lost`` of them lost, RMS about 0.3 mm."""
+    rng = np.random.default_rng(seed)
+    return {"success": np.arange(n) >= lost, "rms": 3e-4 + spread * rng.standard_normal(n) ** 2,
+            "rms_steady": np.zeros(n), "settling_time": np.zeros(n), "overshoot": np.zeros(n),
+            "chatter": np.zeros(n), "power": np.zeros(n)}
+
+
+def test_the_score_interval_holds_the_score_is_seeded_and_narrows_with_episodes():
+    """The leaderboard's score had no uncertainty: 99.74 against 99.65 read as a ranking. Its
+    bootstrap interval over the episodes contains the score, is the same for the same seed,
+    narrows with more episodes, and has no width where every episode scores alike."""
+    from agents.evaluation.metrics import score_interval
+
+    per = {"a": _episodes(16, lost=2), "b": _episodes(12, seed=2)}
+    score = suite_score({k: summarize(p) for k, p in per.items()})
+    low, high = score_interval(per)
+    assert low < score < high and high - low > 1.0  # two lost of 16 move the score by points
+    assert score_interval(per) == (low, high) and score_interval(per, seed=1) != (low, high)
+    more = {k: {m: np.tile(v, 8) for m, v in p.items()} for k, p in per.items()}  # the same episodes, 8x as many
+    assert suite_score({k: summarize(p) for k, p in more.items()}) == pytest.approx(score)
+    low8, high8 = score_interval(more)
+    assert low8 < score < high8 and high8 - low8 < 0.6 * (high - low)
+    alike = {"a": _episodes(16, spread=0.0), "b": {**_episodes(4, lost=4, spread=0.0)}}
+    assert score_interval(alike) == pytest.approx((suite_score({k: summarize(p) for k, p in alike.items()}),) * 2)
+    assert score_interval({"a": _episodes(1)}) == pytest.approx((100 - 1e3 * _episodes(1)["rms"][0],) * 2)
+    # each scenario's cap, as suite_score: a scenario without a success counts at it
+    assert score_interval({"a": _episodes(3, lost=3)}, {"a": 2.5}) == (-2.5, -2.5)
+
+
+def test_score_resamples_of_two_entries_are_paired():
+    """Two entries on the same scenarios draw the same episodes: one whose every episode is
+    0.01 mm better differs by exactly 0.01 in every resample (its own interval overlaps the other's)."""
+    from agents.evaluation.metrics import score_interval, score_resamples
+
+    a = {"a": _episodes(16), "b": _episodes(12, seed=2, spread=3e-4)}
+    b = {k: {**p, "rms": p["rms"] - 1e-5} for k, p in a.items()}
+    diff = score_resamples(b) - score_resamples(a)
+    assert diff == pytest.approx(np.full(diff.shape, 0.01))
+    (la, ha), (lb, hb) = score_interval(a), score_interval(b)
+    assert la < lb < ha < hb
+
+
+@pytest.mark.parametrize("kwargs, per, error, match", [
+    ({"resamples": 0}, None, ValueError, "resamples must be an integer >= 1, got 0"),
+    ({"seed": -1}, None, ValueError, "seed must be an integer >= 0"),
+    ({"level": 1.0}, None, ValueError, "level must be"),
+    ({}, {}, ValueError, "per_episode must be a non-empty dict"),
+    ({}, {"a": {"success": np.ones(3)}}, ValueError, r"lacks \['rms'\]"),
+    ({}, {"a": {"success": np.ones(3), "rms": np.ones(3)}}, ValueError, "success must be an \\(n,\\) bool array"),
+    ({}, {"a": {"success": np.ones(3, bool), "rms": np.ones(2)}}, ValueError, "rms one of the same shape"),
+])
+def test_the_score_interval_refuses_what_it_cannot_draw(kwargs, per, error, match):
+    from agents.evaluation.metrics import score_interval
+
+    with pytest.raises(error, match=match):
+        score_interval({"a": _episodes(4)} if per is None else per, **kwargs)

@@ -21,7 +21,7 @@ from maglev_gym.checks import check_choice, check_int
 from maglev_gym.physics.preset_file import preset_digest, same_preset
 
 from .harness import merged_env_kwargs, run_suite
-from .metrics import success_percent, suite_score
+from .metrics import RMS_CAP_MM, score_interval, success_percent, suite_score
 from .policies import PolicyEntry, resolve
 from .scenarios import ENV_IDS, Scenario, default_suite, select
 
@@ -40,6 +40,8 @@ class EntryResult:
         env_overrides: the env keyword arguments it ran with besides each scenario's own.
         entry: the resolved entry (None when it could not be resolved), to run it again.
         trajectories: ``{scenario: Trajectories}`` when asked for.
+        per_episode: ``{scenario: {metric: (n,) array}}`` (:func:`.metrics.episode_metrics`),
+            episode ``k`` the scenario's ``k``-th seeded draw for every entry.
     """
 
     name: str
@@ -51,6 +53,7 @@ class EntryResult:
     env_overrides: dict[str, Any] = field(default_factory=dict)
     entry: PolicyEntry | None = field(default=None, repr=False)
     trajectories: dict[str, Any] = field(default_factory=dict, repr=False)
+    per_episode: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
 
     @property
     def episodes(self) -> int:
@@ -61,6 +64,15 @@ class EntryResult:
     def score(self) -> float:
         """:func:`.metrics.suite_score` of the summaries (NaN for an error)."""
         return suite_score(self.summaries) if self.error is None else float("nan")
+
+    @property
+    def score_interval(self) -> tuple[float, float]:
+        """The 95 % bootstrap interval of :attr:`score` over the episodes
+        (:func:`.metrics.score_interval`, seeded); NaNs for an error, or without per-episode
+        metrics (a result built from summaries alone)."""
+        if self.error is not None or not self.per_episode or set(self.per_episode) != set(self.summaries):
+            return float("nan"), float("nan")
+        return score_interval(self.per_episode, {k: s.get("rms_cap_mm", RMS_CAP_MM) for k, s in self.summaries.items()})
 
 
 def evaluate_entries(
@@ -107,6 +119,7 @@ def evaluate_entries(
             try:
                 ran = run_suite(entry, suite, env_overrides=overrides, progress=ran_one)
                 result.summaries = {k: r.summary for k, r in ran.items()}
+                result.per_episode = {k: r.per_episode for k, r in ran.items()}
                 if keep_trajectories:
                     result.trajectories = {k: r.trajectories for k, r in ran.items()}
             except Exception as exc:

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from maglev_gym.checks import check_number, check_real_array
+from maglev_gym.checks import check_int, check_number, check_real_array
 
 __all__ = [
     "Trajectories",
@@ -49,6 +49,10 @@ __all__ = [
     "summarize",
     "METRIC_NAMES",
     "suite_score",
+    "score_resamples",
+    "score_interval",
+    "BOOTSTRAP_RESAMPLES",
+    "BOOTSTRAP_SEED",
     "RMS_CAP_MM",
     "rms_cap_mm",
     "penalized_rms_mm",
@@ -370,6 +374,72 @@ def suite_score(summaries: dict[str, dict[str, float]]) -> float:
     rms = [min(float(s["rms_mm"]), cap) if np.isfinite(s["rms_mm"]) and float(s["success_rate"]) > 0 else cap
            for s, cap in zip(summaries.values(), caps, strict=True)]
     return 100.0 * float(np.mean(succ)) - float(np.mean(rms))
+
+
+#: resamples of :func:`score_resamples` and its generator's seed: a board's intervals are the
+#: same on every run of the same episodes (and on every shard: each entry draws from this seed alone)
+BOOTSTRAP_RESAMPLES = 2000
+BOOTSTRAP_SEED = 0
+
+
+def score_resamples(per_episode: dict[str, dict[str, Any]], caps: dict[str, float] | None = None, *,
+                    resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED) -> np.ndarray:
+    """``(resamples,)`` bootstrap replicates of :func:`suite_score` over the episodes.
+
+    ``per_episode``: ``{scenario: {"success": (n,) bools, "rms": (n,) [m]}}`` (the harness's
+    :func:`episode_metrics`), ``caps``: ``{scenario: rms cap [mm]}`` (:data:`RMS_CAP_MM` where
+    absent). Each replicate draws every scenario's ``n`` episodes with replacement (stratified:
+    a scenario keeps its count and its weight in the score), takes its success rate and RMS
+    over the successes as :func:`summarize` does, and scores them with :func:`suite_score`.
+    The indices depend on ``seed`` and the counts alone: two entries on the same scenarios draw
+    the same episodes, so the difference of their replicates is a paired bootstrap of their
+    score difference."""
+    if not isinstance(per_episode, dict) or not per_episode:
+        raise ValueError(f"per_episode must be a non-empty dict {{scenario: per-episode metrics}}, got {per_episode!r}")
+    resamples = check_int("resamples", resamples, lo=1)
+    rng = np.random.default_rng(check_int("seed", seed, lo=0))
+    caps = caps or {}
+    played: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # every scenario checked before any draw
+    for name, per in per_episode.items():
+        _require(f"the per-episode metrics of scenario {name!r}", per, ("success", "rms"))
+        ok, rms = np.asarray(per["success"]), np.asarray(per["rms"], dtype=float) * 1e3
+        if ok.dtype.kind != "b" or ok.ndim != 1 or ok.size == 0 or rms.shape != ok.shape:
+            raise ValueError(f"scenario {name!r}: success must be an (n,) bool array, n >= 1, and rms one of the same "
+                             f"shape, got {ok.dtype} {ok.shape} and {rms.shape}")
+        played[name] = ok, rms
+    drawn: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for name, (ok, rms) in played.items():
+        rate, mean_rms = np.empty(resamples), np.empty(resamples)
+        block = max(1, 2**20 // ok.size)  # resamples drawn at a time: --episodes 10000 would hold 2000 x 10000 indices
+        for first in range(0, resamples, block):
+            idx = rng.integers(0, ok.size, size=(min(block, resamples - first), ok.size))
+            held = ok[idx] & np.isfinite(rms[idx])  # summarize's RMS: the finite ones of the successes
+            count = held.sum(axis=1)
+            rows = slice(first, first + idx.shape[0])
+            rate[rows] = ok[idx].mean(axis=1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                mean_rms[rows] = np.where(count > 0, np.where(held, rms[idx], 0.0).sum(axis=1) / np.maximum(count, 1), np.nan)
+        drawn[name] = rate, mean_rms
+    return np.array([suite_score({name: {"success_rate": rate[b], "rms_mm": rms[b],
+                                         "rms_cap_mm": float(caps.get(name, RMS_CAP_MM))}
+                                  for name, (rate, rms) in drawn.items()})
+                     for b in range(resamples)])
+
+
+def score_interval(per_episode: dict[str, dict[str, Any]], caps: dict[str, float] | None = None, *,
+                   level: float = 0.95, resamples: int = BOOTSTRAP_RESAMPLES,
+                   seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """``(low, high)``: the percentile bootstrap interval at ``level`` (in ``(0, 1)``) of
+    :func:`suite_score` over the episodes (:func:`score_resamples`; seeded: the same episodes
+    give the same interval). It says how far the score could move on other draws of the same
+    scenarios; zero-width where every episode scores alike. Two entries that played the same
+    episodes (the leaderboard's) differ by more than their intervals suggest where they win
+    and lose on the same draws: overlapping intervals do not make a tie; compare them paired,
+    the difference of each one's ``score_resamples`` (same ``seed``)."""
+    level = check_number("level", level, 0.0, 1.0, lo_open=True, hi_open=True)
+    scores = score_resamples(per_episode, caps, resamples=resamples, seed=seed)
+    low, high = np.quantile(scores, [(1.0 - level) / 2.0, (1.0 + level) / 2.0])
+    return float(low), float(high)
 
 
 def penalized_rms_mm(summary: dict[str, float], cap: float | None = None) -> float:
