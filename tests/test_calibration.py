@@ -90,10 +90,9 @@ def synthetic(tmp_path_factory: pytest.TempPathFactory) -> dict:
 # ----------------------------------------------------------------------------- the fit
 def test_synthetic_log_is_fitted_back_within_its_intervals(synthetic: dict) -> None:
     """Within 3.6 standard errors in this draw: the 95 % intervals cover the truth in about
-    96 % of parameter draws over seeds (46 of 48, docs/calibration.md), with heavier tails than
-    a normal's: this draw's `a` lies 3.5 standard errors off (3.4 before the force fit's
-    denominator became the law's held current, 2.8 before the LQR observer's fix changed the
-    synthetic trajectories), the other seven draws' within 1.6."""
+    98 % of parameter draws over seeds (47 of 48, docs/calibration.md), with heavier tails than
+    a normal's: this draw's `a` lies 3.5 standard errors off, the one miss, the other seven
+    draws' within 1.8."""
     est = synthetic["result"].estimates
     for name in ("L0", "a", "R", "gain", "offset", "knee"):
         e = est[name]
