@@ -958,9 +958,10 @@ def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: st
 
     The run's model is ``best_model.zip`` (the periodic evaluation's choice: off-policy agents
     wander late in training) when there is one, else the final model; the final model is
-    evaluated too and shown as ``<run> (final)``. The verdict is the chosen model's. A residual
-    agent on another base than ``lqr`` (``residual_base``) is measured against that base too
-    (``against_base``): acting 0 it is the base, so only that verdict says what it learnt."""
+    evaluated too and shown as ``<run> (final)``. The verdict (:func:`agents.evaluation.verdict`:
+    the score difference on ``randomized`` with its paired 95 % interval) is the chosen model's. A
+    residual agent on another base than ``lqr`` (``residual_base``) is measured against that base
+    too (``against_base``): acting 0 it is the base, so only that verdict says what it learnt."""
     from agents.evaluation import compare_with_baselines, comparison_table, verdict
 
     if not env_id.startswith("MagLev"):
@@ -991,15 +992,15 @@ def final_evaluation(run_dir: Path, env_id: str, env_kwargs: dict, scenarios: st
     if other_base:
         against = verdict(comparison, name, reference=other_base)
         if against is not None:
-            result["against_base"] = {"base": other_base, "beats": against["beats_lqr"], "text": against["text"]}
+            result["against_base"] = {"base": other_base, "beats": against["beats_lqr"],
+                                      **{k: against[k] for k in ("outcome", "score_difference", "score_difference_interval",
+                                                                 "text")}}
     result["seconds"] = comparison["seconds"]
     write_json(run_dir / "evaluation.json", result)
     if verbose:
         print(f"\n[train.py] harness evaluation of {name} ({chosen.name}; {result['seconds']:.0f} s), "
               f"written to {run_dir / 'evaluation.json'}:")
-        print(comparison_table(comparison))
-        if "against_base" in result:
-            print(f"{name} (residual on {other_base}): {result['against_base']['text']}")
+        print(comparison_table(comparison))  # its verdicts: against lqr, and against a residual's other base
     return result
 
 

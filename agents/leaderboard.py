@@ -374,9 +374,7 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
              "error": r.error, "seconds": r.seconds, "env_overrides": r.env_overrides, "summaries": r.summaries,
              # each scenario's episodes in their seeded order (the k-th is the same draw for every entry):
              # what a paired comparison of two entries reads
-             "per_episode": {n: {"success": np.asarray(p["success"], dtype=bool).tolist(),
-                                 "rms_mm": (np.asarray(p["rms"], dtype=float) * 1e3).tolist()}
-                             for n, p in r.per_episode.items()}}
+             "per_episode": r.per_episode_json}
             for r, ci in zip(rows, intervals, strict=True)
         ],
     }

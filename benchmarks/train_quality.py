@@ -83,8 +83,10 @@ def collect(log_folder: Path, algos: list[str], seeds: list[int], scenario: str,
         row = {"algo": run.algo, "seed": key[1], "run": run.name, "steps": training["steps"],
                "wall_s": training["wall_time_s"], "interrupted": training["interrupted"], "path": str(path)}
         ev = json.loads(Path(run.evaluation_path).read_text(encoding="utf-8")) if run.evaluation_path else {}
-        if reevaluate or "chosen" not in ev or scenario not in ev.get("scenarios", {}):
-            # no evaluation, or one from before train.py evaluated the best model: do it now
+        if (reevaluate or "chosen" not in ev or scenario not in ev.get("scenarios", {})
+                or (ev.get("scenario") == scenario and "outcome" not in ev)):
+            # no evaluation, or one from before train.py evaluated the best model or gave its
+            # verdict an interval: do it now
             import train
 
             ev = train.final_evaluation(path, run.env_id, dict(args.get("env_kwargs") or {}),
@@ -93,9 +95,11 @@ def collect(log_folder: Path, algos: list[str], seeds: list[int], scenario: str,
             rows = ev["scenarios"].get(scenario, {})
             me, lqr = rows.get(ev["name"]), rows.get("lqr")
             if me and lqr:
+                # the verdict train.py gave (agents.evaluation.verdict: the score difference's paired
+                # interval); None on a scenario it gave none for
                 row.update(success=me["success_rate"], rms_mm=me["rms_mm"], rms_steady_mm=me["rms_steady_mm"],
                            lqr_success=lqr["success_rate"], lqr_rms_mm=lqr["rms_mm"],
-                           beats=bool(me["success_rate"] >= lqr["success_rate"] and me["rms_mm"] < lqr["rms_mm"]))
+                           outcome=ev.get("outcome") if ev.get("scenario") == scenario else None)
         from agents.hyperparameters import Hyperparams
         from agents.runs import run_config
 
@@ -119,7 +123,7 @@ def _ms(x: list[float], fmt: str) -> str:
 
 def report(rows: list[dict], scenario: str) -> str:
     lines = [f"Harness scenario {scenario!r}: each run vs lqr (same episodes)", "",
-             "| algo | seed | steps | wall time | success | RMS mm | steady RMS mm | lqr success | lqr RMS mm | beats lqr |",
+             "| algo | seed | steps | wall time | success | RMS mm | steady RMS mm | lqr success | lqr RMS mm | vs lqr |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if "success" not in r:
@@ -128,7 +132,7 @@ def report(rows: list[dict], scenario: str) -> str:
         lines.append(
             f"| {r['algo']} | {r['seed']} | {r['steps']:,} | {r['wall_s'] / 60:.1f} min | {r['success']:.0%} | "
             f"{r['rms_mm']:.3f} | {r['rms_steady_mm']:.3f} | {r['lqr_success']:.0%} | {r['lqr_rms_mm']:.3f} | "
-            f"{'yes' if r['beats'] else 'no'} |")
+            f"{r['outcome'] or '-'} |")
     lines += ["", "| algo | seeds | steps | wall time [min] | success | RMS mm | lqr RMS mm | runs beating lqr |",
               "|---|---|---|---|---|---|---|---|"]
     for algo in sorted({r["algo"] for r in rows}):
@@ -139,7 +143,7 @@ def report(rows: list[dict], scenario: str) -> str:
             f"| {algo} | {len(rs)} | {int(np.mean([r['steps'] for r in rs])):,} | "
             f"{_ms([r['wall_s'] / 60 for r in rs], '{:.1f}')} | {_ms([100 * r['success'] for r in rs], '{:.0f}')} % | "
             f"{_ms([r['rms_mm'] for r in rs], '{:.3f}')} | {_ms([r['lqr_rms_mm'] for r in rs], '{:.3f}')} | "
-            f"{sum(r['beats'] for r in rs)}/{len(rs)} |")
+            f"{sum(r['outcome'] == 'beats' for r in rs)}/{len(rs)} |")
     return "\n".join(lines)
 
 

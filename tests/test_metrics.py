@@ -292,6 +292,34 @@ def test_score_resamples_of_two_entries_are_paired():
     assert la < lb < ha < hb
 
 
+def test_the_paired_score_difference_interval():
+    """The paired interval of two entries' score difference (the verdict's): seeded, holding the
+    observed difference, zero-width for an entry against itself, and far narrower than the
+    entries' own intervals where they share the episodes' difficulty; two entries that did not
+    play the same episodes are refused, before any draw."""
+    from agents.evaluation.metrics import score_difference_interval, score_interval
+
+    a = {"a": _episodes(16, lost=1), "b": _episodes(12, seed=2, spread=3e-4)}
+    rng = np.random.default_rng(3)
+    b = {k: {**p, "rms": p["rms"] - 1e-5 + 2e-6 * rng.standard_normal(p["rms"].size)} for k, p in a.items()}
+    observed = suite_score({k: summarize(p) for k, p in b.items()}) - suite_score({k: summarize(p) for k, p in a.items()})
+    low, high = score_difference_interval(b, a)
+    assert low < observed < high and 0 < low  # b better by 0.01 mm on every episode, give or take 0.002
+    assert score_difference_interval(b, a) == (low, high) and score_difference_interval(b, a, seed=1) != (low, high)
+    assert score_difference_interval(b, {"b": a["b"], "a": a["a"]}) == (low, high)  # paired by name, not by order
+    (la, ha), (lb, hb) = score_interval(a), score_interval(b)
+    assert la < lb < ha < hb and high - low < 0.05 * (hb - lb)  # unpaired the two overlap
+    assert score_difference_interval(a, a) == (0.0, 0.0)
+    assert score_difference_interval(b, a, {"a": 2.5, "b": 2.5}) == score_difference_interval(b, a, {"a": 2.5, "b": 2.5})
+    for other, match in (({"a": a["a"]}, r"same episodes to be paired .*\{'a': 16, 'b': 12\} and \{'a': 16\}"),
+                         ({**a, "b": _episodes(13)}, r"\{'a': 16, 'b': 13\}"),
+                         ({}, "reference must be a non-empty dict")):
+        with pytest.raises(ValueError, match=match):
+            score_difference_interval(a, other)
+    with pytest.raises(ValueError, match="level must be"):
+        score_difference_interval(a, a, level=0.0)
+
+
 @pytest.mark.parametrize("kwargs, per, error, match", [
     ({"resamples": 0}, None, ValueError, "resamples must be an integer >= 1, got 0"),
     ({"seed": -1}, None, ValueError, "seed must be an integer >= 0"),

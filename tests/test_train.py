@@ -292,6 +292,8 @@ def test_final_evaluation_compares_with_lqr_in_strict_json(tmp_path, capsys, mon
     assert result["chosen"] == "best_model.zip" and result["env_id"] == "MagLev-v0"
     assert rows["lqr"]["episodes"] == 3
     assert isinstance(result["beats_lqr"], bool)
+    low, high = result["score_difference_interval"]  # the verdict's numbers, as printed
+    assert low <= result["score_difference"] <= high and result["text"] in out
     # a 256-step policy loses its balls: no settling time, written as null
     assert rows["ppo/MagLev-v0_1"]["settling_time_s"] is None
     assert "lqr on randomized" in out and "RMS mm" in out
@@ -308,7 +310,29 @@ def test_a_residual_agent_on_another_base_is_measured_against_it(tmp_path, capsy
     assert set(result["scenarios"]["randomized"]) >= {"lqr", "lqr-scheduled"}
     against = result["against_base"]
     assert against["base"] == "lqr-scheduled" and isinstance(against["beats"], bool)
-    assert f"(residual on lqr-scheduled): {against['text']}" in capsys.readouterr().out
+    low, high = against["score_difference_interval"]
+    assert low <= against["score_difference"] <= high and against["outcome"] in ("beats", "ties with", "loses to")
+    # the table gives a verdict against each baseline: lqr, and the base
+    out = capsys.readouterr().out
+    assert f"{result['name']}: {against['text']}" in out and f"{result['name']}: {result['text']}" in out
+
+
+def test_the_training_quality_table_reads_the_runs_verdict(tmp_path):
+    """benchmarks/train_quality.py judged "beats lqr" again by its own rule (a lower mean RMS at
+    a success rate no lower, no uncertainty): it shows the verdict the run's evaluation.json gives."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("train_quality", Path(train.__file__).parent / "benchmarks" / "train_quality.py")
+    quality = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(quality)
+    run = _run(tmp_path, "ppo", "--final-eval", "--eval-scenarios", "randomized", "--final-eval-episodes", "2",
+               "-v", "0", steps=128)
+    result = _strict_json(run / "evaluation.json")
+    [row] = quality.collect(tmp_path / "logs", ["ppo"], [0], "randomized", False)
+    assert row["outcome"] == result["outcome"]
+    table = quality.report([row, {**row, "seed": 1, "outcome": "beats"}], "randomized")
+    assert f"| {result['outcome']} |" in table and "| beats |" in table
+    assert table.rstrip().endswith(f"| {1 + (result['outcome'] == 'beats')}/2 |")
 
 
 @pytest.fixture(scope="module")
@@ -1345,19 +1369,79 @@ def test_a_bipolar_run_is_evaluated_continued_and_exported_on_its_drive(tmp_path
         assert load_target(model_files / "ppo.zip", {"control_period": 0.004})[2] == {"control_period": 0.004}
 
 
+def _comparison(rms_mm: dict[str, list[float]], success: dict[str, list[bool]] | None = None) -> dict:
+    """compare_with_baselines's result on ``randomized`` from each entry's per-episode RMS [mm]
+    (and successes: all by default), ``lqr`` the baseline."""
+    from agents.evaluation.metrics import summarize
+
+    entries = {}
+    for name, rms in rms_mm.items():
+        ok = np.asarray((success or {}).get(name, [True] * len(rms)))
+        per = {"success": ok, "rms": np.asarray(rms) * 1e-3,
+               **{k: np.zeros(len(rms)) for k in ("rms_steady", "settling_time", "overshoot", "chatter", "power")}}
+        entries[name] = {"score": None, "error": None, "scenarios": {"randomized": summarize(per)},
+                         "per_episode": {"randomized": {"success": ok.tolist(), "rms_mm": list(rms)}}}
+    return {"episodes": {"randomized": len(next(iter(rms_mm.values())))}, "baselines": ["lqr"], "entries": entries}
+
+
 def test_a_verdict_on_a_few_episodes_says_so():
     """A final evaluation of 2 episodes cannot tell a trained agent from lqr (their margin is
     micrometres): the verdict's text says how many it had."""
     from agents.evaluation.compare import MIN_VERDICT_EPISODES, verdict
 
     def result(episodes: int) -> dict:
-        row = {"success_rate": 1.0, "rms_mm": 0.10}
-        return {"episodes": {"randomized": episodes}, "entries": {
-            "sac": {"scenarios": {"randomized": row}}, "lqr": {"scenarios": {"randomized": {**row, "rms_mm": 0.11}}}}}
+        lqr = list(0.11 + 0.01 * np.arange(episodes) / episodes)
+        return _comparison({"sac": [x - 0.01 for x in lqr], "lqr": lqr})
 
     few, enough = verdict(result(2), "sac"), verdict(result(MIN_VERDICT_EPISODES), "sac")
     assert few["beats_lqr"] and "(2 episodes: too few to tell)" in few["text"] and few["episodes"] == 2
     assert enough["beats_lqr"] and "too few" not in enough["text"]
+
+
+def test_the_verdict_follows_the_paired_interval_of_the_score_difference():
+    """The verdict said BEATS on any lower mean RMS, with no uncertainty: a margin of micrometres
+    over 100 episodes that vary by tens of them read as a win. It is the score difference with
+    its paired 95 % bootstrap interval (the same seeded episodes for both): "beats" only where
+    the interval lies above 0, "loses to" below, else a tie within noise; the same each time;
+    zero-width against itself; and each baseline gets its line in the table."""
+    from agents.evaluation import comparison_table, verdict
+
+    rng = np.random.default_rng(0)
+    lqr = 0.3 + 0.02 * rng.standard_normal(100)  # the episodes' difficulty: shared by every entry
+    scatter = rng.standard_normal(100)
+    result = _comparison({"better": lqr - 0.003 + 0.001 * rng.standard_normal(100),
+                          "noisy": lqr - 0.003 + 0.04 * (scatter - scatter.mean()),
+                          "worse": lqr + 0.003 + 0.001 * rng.standard_normal(100),
+                          "lost": lqr, "lqr": lqr},
+                         success={"lost": [k >= 5 for k in range(100)]})
+    verdicts, outcomes = {}, {}
+    for name in ("better", "noisy", "worse", "lost", "lqr"):
+        verdicts[name] = v = verdict(result, name)
+        low, high = v["score_difference_interval"]
+        assert low <= v["score_difference"] <= high  # holds the observed difference
+        assert f"score difference {v['score_difference']:+.4f} (95 % {low:+.4f} to {high:+.4f})" in v["text"]
+        assert v["text"].startswith(f"{v['outcome']} lqr on randomized") and v["beats_lqr"] == (v["outcome"] == "beats")
+        outcomes[name] = v["outcome"], low, high
+    assert verdict(result, "noisy") == verdicts["noisy"]  # seeded: the same interval on every call
+    assert outcomes["better"][0] == "beats" and outcomes["better"][1] > 0
+    assert outcomes["worse"][0] == "loses to" and outcomes["worse"][2] < 0
+    # the same mean margin as "better", but 40 micrometres of scatter: within noise
+    assert outcomes["noisy"][0] == "ties with" and outcomes["noisy"][1] < 0 < outcomes["noisy"][2]
+    assert "ties with lqr on randomized (within noise)" in verdicts["noisy"]["text"]
+    assert outcomes["lost"][0] == "loses to"  # 5 balls lost of 100: 5 points
+    assert outcomes["lqr"] == ("ties with", 0.0, 0.0)  # itself: every replicate's difference is 0
+    # the difference is the scores' own: 100 x success - RMS [mm], the entry's minus the reference's
+    lost, rows = verdicts["lost"], result["entries"]
+    assert lost["score_difference"] == pytest.approx(-5.0 - rows["lost"]["scenarios"]["randomized"]["rms_mm"]
+                                                     + rows["lqr"]["scenarios"]["randomized"]["rms_mm"])
+    table = comparison_table({**result, "baselines": ["lqr", "better"],
+                              "entries": {k: rows[k] for k in ("noisy", "better", "lqr")}})
+    assert "noisy: ties with lqr on randomized" in table and "noisy: ties with better on randomized" in table
+    assert "better: beats" not in table  # a baseline has none
+    # without its per-episode results there is no interval: said, not guessed
+    del rows["lqr"]["per_episode"]
+    with pytest.raises(ValueError, match="entry 'lqr' of the result has no per-episode results on 'randomized'"):
+        verdict(result, "better")
 
 
 def test_a_td3_model_continues_as_ddpg_and_only_a_zip_file_is_a_model(tmp_path, capsys, monkeypatch):

@@ -4,7 +4,8 @@
 a list of scenarios; an entry that fails records its error and the others go on. The
 leaderboard ranks its results; :func:`compare_with_baselines` (train.py's final evaluation)
 puts trained models next to ``lqr``, and :func:`comparison_table` / :func:`verdict` say how
-they compare.
+they compare: the score difference with its paired bootstrap interval (every entry plays the
+same seeded episodes), "beats" only where that interval lies above 0.
 """
 
 from __future__ import annotations
@@ -17,11 +18,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from maglev_gym.checks import check_choice, check_int
 from maglev_gym.physics.preset_file import preset_digest, same_preset
 
 from .harness import merged_env_kwargs, run_suite
-from .metrics import RMS_CAP_MM, score_interval, success_percent, suite_score
+from .metrics import (
+    RMS_CAP_MM,
+    score_difference_interval,
+    score_interval,
+    success_percent,
+    suite_score,
+)
 from .policies import PolicyEntry, resolve
 from .scenarios import ENV_IDS, Scenario, default_suite, select
 
@@ -73,6 +82,15 @@ class EntryResult:
         if self.error is not None or not self.per_episode or set(self.per_episode) != set(self.summaries):
             return float("nan"), float("nan")
         return score_interval(self.per_episode, {k: s.get("rms_cap_mm", RMS_CAP_MM) for k, s in self.summaries.items()})
+
+    @property
+    def per_episode_json(self) -> dict[str, dict[str, list]]:
+        """``{scenario: {"success": [bool], "rms_mm": [float]}}``, each scenario's episodes in
+        their seeded order: what a paired comparison of two entries reads (the leaderboard's
+        results.json, :func:`compare_with_baselines`'s result; :func:`verdict`)."""
+        return {n: {"success": np.asarray(p["success"], dtype=bool).tolist(),
+                    "rms_mm": (np.asarray(p["rms"], dtype=float) * 1e3).tolist()}
+                for n, p in self.per_episode.items()}
 
 
 def evaluate_entries(
@@ -159,7 +177,9 @@ def compare_with_baselines(
     count (an int >= 1); ``seed`` (an int >= 0, default 2024) the suite's base seed;
     ``baselines`` a tuple of entry names. Returns a JSON-able dict: ``{"env_id",
     "preset", "episodes", "seconds", "baselines", "entries": {name: {"score", "error",
-    "scenarios": {scenario: summary}}}}``. A failing entry gets its ``error`` instead of figures.
+    "scenarios": {scenario: summary}, "per_episode": {scenario: {"success", "rms_mm"}}}}}``
+    (``per_episode``: :attr:`EntryResult.per_episode_json`, what :func:`verdict` pairs). A
+    failing entry gets its ``error`` instead of figures.
     ``progress``: a bar over entries x scenarios.
 
     Raises:
@@ -192,7 +212,8 @@ def compare_with_baselines(
         "episodes": {sc.name: sc.episodes for sc in suite},
         "seconds": time.perf_counter() - t0,
         "baselines": list(baselines),
-        "entries": {str(r.name): {"score": None if r.error else r.score, "error": r.error, "scenarios": r.summaries}
+        "entries": {str(r.name): {"score": None if r.error else r.score, "error": r.error, "scenarios": r.summaries,
+                                  "per_episode": r.per_episode_json}
                     for r in results},
     }
     if verbose:
@@ -290,22 +311,49 @@ MIN_VERDICT_EPISODES = 20
 
 
 def verdict(result: dict, name: str, reference: str = "lqr", scenario: str = "randomized") -> dict | None:
-    """Does entry ``name`` of :func:`compare_with_baselines`'s ``result`` beat ``reference`` on
-    ``scenario``: a success rate at least the reference's and a lower RMS gap error. ``None``
-    when either was not evaluated there. ``episodes``: the scenario's count; below
-    :data:`MIN_VERDICT_EPISODES` the text says so."""
+    """How entry ``name`` of :func:`compare_with_baselines`'s ``result`` compares with
+    ``reference`` on ``scenario``: the difference of their scores there (the suite score of that
+    scenario, ``100 x success rate - RMS [mm]``, :func:`.metrics.suite_score`) with its paired 95 %
+    bootstrap interval (:func:`.metrics.score_difference_interval`: both played the same seeded
+    episodes). ``outcome``: ``"beats"`` where the interval lies above 0, ``"loses to"`` where it
+    lies below, else ``"ties with"`` (within noise). ``None`` when either was not evaluated
+    there. ``episodes``: the scenario's count; below :data:`MIN_VERDICT_EPISODES` the text says so.
+
+    Returns:
+        ``{"beats_lqr": bool (beats ``reference``, whichever it is), "outcome", "reference",
+        "scenario", "episodes", "score_difference", "score_difference_interval": [low, high],
+        "text"}``.
+
+    Raises:
+        ValueError: ``result`` is not :func:`compare_with_baselines`'s, or lacks either entry's
+            per-episode results on ``scenario`` (``per_episode``: the interval pairs them).
+    """
     _check_result(result)
     rows = {k: e["scenarios"].get(scenario) for k, e in result["entries"].items()}
     me, ref = rows.get(name), rows.get(reference)
     if not me or not ref:
         return None
-    ok = me["success_rate"] >= ref["success_rate"] and me["rms_mm"] < ref["rms_mm"]
+    played = []
+    for who in (name, reference):
+        per = (result["entries"][who].get("per_episode") or {}).get(scenario)
+        if not isinstance(per, dict) or not {"success", "rms_mm"} <= set(per):
+            raise ValueError(f"entry {who!r} of the result has no per-episode results on {scenario!r} "
+                             "(compare_with_baselines's 'per_episode': {scenario: {'success', 'rms_mm'}}); "
+                             f"the verdict's paired interval needs them, got {sorted(per) if isinstance(per, dict) else per!r}")
+        played.append({scenario: {"success": np.asarray(per["success"], dtype=bool),
+                                  "rms": np.asarray(per["rms_mm"], dtype=float) * 1e-3}})
+    caps = {scenario: me.get("rms_cap_mm", RMS_CAP_MM)}
+    diff = suite_score({scenario: me}) - suite_score({scenario: ref})
+    low, high = score_difference_interval(played[0], played[1], caps)
+    outcome = "beats" if low > 0.0 else "loses to" if high < 0.0 else "ties with"
     episodes = int(result["episodes"].get(scenario, 0))
     few = f" ({episodes} episodes: too few to tell)" if episodes < MIN_VERDICT_EPISODES else ""
-    text = (f"{'BEATS' if ok else 'does not beat'} {reference} on {scenario}{few}: success "
-            f"{success_percent(me['success_rate'])}% vs {success_percent(ref['success_rate'])}%, RMS gap error "
-            f"{me['rms_mm']:.3f} vs {ref['rms_mm']:.3f} mm")
-    return {"beats_lqr": bool(ok), "scenario": scenario, "episodes": episodes, "text": text}
+    noise = " (within noise)" if outcome == "ties with" else ""
+    text = (f"{outcome} {reference} on {scenario}{noise}{few}: score difference {diff:+.4f} (95 % {low:+.4f} to {high:+.4f}), "
+            f"success {success_percent(me['success_rate'])}% vs {success_percent(ref['success_rate'])}%, "
+            f"RMS gap error {me['rms_mm']:.3f} vs {ref['rms_mm']:.3f} mm")
+    return {"beats_lqr": outcome == "beats", "outcome": outcome, "reference": reference, "scenario": scenario,
+            "episodes": episodes, "score_difference": diff, "score_difference_interval": [low, high], "text": text}
 
 
 _COLUMNS = (("success_rate", "success", "{}%"), ("rms_mm", "RMS mm", "{:.3f}"),
@@ -316,7 +364,7 @@ _COLUMNS = (("success_rate", "success", "{}%"), ("rms_mm", "RMS mm", "{:.3f}"),
 
 def comparison_table(result: dict) -> str:
     """:func:`compare_with_baselines`'s result as a text table (scenario x entry), then each
-    error and each entry's :func:`verdict` against ``lqr`` on ``randomized``."""
+    error and each entry's :func:`verdict` against each baseline on ``randomized``."""
     _check_result(result)
     entries = result["entries"]
     scenarios = list(result["episodes"])
@@ -333,11 +381,13 @@ def comparison_table(result: dict) -> str:
                 shown = success_percent(v) if key == "success_rate" else v
                 cells.append(f"{fmt.format(shown):>9}" if v is not None and math.isfinite(v) else f"{'-':>9}")
             lines.append(f"{sc:<12} {name:<{width}} " + " ".join(cells))
+    bases = result.get("baselines", ("lqr",))
     for name, row in entries.items():
         if row["error"]:
             lines.append(f"{name}: ERROR {row['error']}")
-        elif name not in result.get("baselines", ()):
-            v = verdict(result, name)
-            if v is not None:
-                lines.append(f"{name}: {v['text']}")
+        elif name not in bases:
+            for base in bases:
+                v = verdict(result, name, reference=base)
+                if v is not None:
+                    lines.append(f"{name}: {v['text']}")
     return "\n".join(lines)

@@ -51,6 +51,7 @@ __all__ = [
     "suite_score",
     "score_resamples",
     "score_interval",
+    "score_difference_interval",
     "BOOTSTRAP_RESAMPLES",
     "BOOTSTRAP_SEED",
     "RMS_CAP_MM",
@@ -393,13 +394,18 @@ def score_resamples(per_episode: dict[str, dict[str, Any]], caps: dict[str, floa
     over the successes as :func:`summarize` does, and scores them with :func:`suite_score`.
     The indices depend on ``seed`` and the counts alone: two entries on the same scenarios draw
     the same episodes, so the difference of their replicates is a paired bootstrap of their
-    score difference."""
-    if not isinstance(per_episode, dict) or not per_episode:
-        raise ValueError(f"per_episode must be a non-empty dict {{scenario: per-episode metrics}}, got {per_episode!r}")
+    score difference (:func:`score_difference_interval`)."""
+    played = _played("per_episode", per_episode)
     resamples = check_int("resamples", resamples, lo=1)
-    rng = np.random.default_rng(check_int("seed", seed, lo=0))
-    caps = caps or {}
-    played: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # every scenario checked before any draw
+    return _resampled(played, caps, resamples, check_int("seed", seed, lo=0))
+
+
+def _played(what: str, per_episode: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """``{scenario: (success, rms [mm])}`` of :func:`score_resamples`'s ``per_episode``, every
+    scenario checked before any draw."""
+    if not isinstance(per_episode, dict) or not per_episode:
+        raise ValueError(f"{what} must be a non-empty dict {{scenario: per-episode metrics}}, got {per_episode!r}")
+    played: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for name, per in per_episode.items():
         _require(f"the per-episode metrics of scenario {name!r}", per, ("success", "rms"))
         ok, rms = np.asarray(per["success"]), np.asarray(per["rms"], dtype=float) * 1e3
@@ -407,6 +413,14 @@ def score_resamples(per_episode: dict[str, dict[str, Any]], caps: dict[str, floa
             raise ValueError(f"scenario {name!r}: success must be an (n,) bool array, n >= 1, and rms one of the same "
                              f"shape, got {ok.dtype} {ok.shape} and {rms.shape}")
         played[name] = ok, rms
+    return played
+
+
+def _resampled(played: dict[str, tuple[np.ndarray, np.ndarray]], caps: dict[str, float] | None,
+               resamples: int, seed: int) -> np.ndarray:
+    """:func:`score_resamples` of checked episodes (:func:`_played`)."""
+    rng = np.random.default_rng(seed)
+    caps = caps or {}
     drawn: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for name, (ok, rms) in played.items():
         rate, mean_rms = np.empty(resamples), np.empty(resamples)
@@ -426,6 +440,13 @@ def score_resamples(per_episode: dict[str, dict[str, Any]], caps: dict[str, floa
                      for b in range(resamples)])
 
 
+def _percentiles(scores: np.ndarray, level: float) -> tuple[float, float]:
+    """``(low, high)``: the central ``level`` (in ``(0, 1)``) of the bootstrap replicates ``scores``."""
+    level = check_number("level", level, 0.0, 1.0, lo_open=True, hi_open=True)
+    low, high = np.quantile(scores, [(1.0 - level) / 2.0, (1.0 + level) / 2.0])
+    return float(low), float(high)
+
+
 def score_interval(per_episode: dict[str, dict[str, Any]], caps: dict[str, float] | None = None, *,
                    level: float = 0.95, resamples: int = BOOTSTRAP_RESAMPLES,
                    seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
@@ -434,12 +455,38 @@ def score_interval(per_episode: dict[str, dict[str, Any]], caps: dict[str, float
     give the same interval). It says how far the score could move on other draws of the same
     scenarios; zero-width where every episode scores alike. Two entries that played the same
     episodes (the leaderboard's) differ by more than their intervals suggest where they win
-    and lose on the same draws: overlapping intervals do not make a tie; compare them paired,
-    the difference of each one's ``score_resamples`` (same ``seed``)."""
-    level = check_number("level", level, 0.0, 1.0, lo_open=True, hi_open=True)
-    scores = score_resamples(per_episode, caps, resamples=resamples, seed=seed)
-    low, high = np.quantile(scores, [(1.0 - level) / 2.0, (1.0 + level) / 2.0])
-    return float(low), float(high)
+    and lose on the same draws: overlapping intervals do not make a tie; compare them paired
+    (:func:`score_difference_interval`)."""
+    check_number("level", level, 0.0, 1.0, lo_open=True, hi_open=True)  # before the draws
+    return _percentiles(score_resamples(per_episode, caps, resamples=resamples, seed=seed), level)
+
+
+def score_difference_interval(per_episode: dict[str, dict[str, Any]], reference: dict[str, dict[str, Any]],
+                              caps: dict[str, float] | None = None, *, level: float = 0.95,
+                              resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """``(low, high)``: the paired percentile bootstrap interval at ``level`` of
+    ``suite_score(per_episode) - suite_score(reference)``, two entries' per-episode metrics
+    (:func:`score_resamples`'s) on the same episodes: the same scenarios, each with the same
+    count, episode ``k`` the same seeded draw for both (the harness's suite). Each replicate
+    draws the same episodes for both (one ``seed``): what two entries share, the draw's
+    difficulty, cancels, so the interval is as wide as they differ episode by episode; it lies
+    above 0 where ``per_episode`` scores better beyond the noise, and is zero-width for an entry
+    compared with itself.
+
+    Raises:
+        ValueError: the two did not play the same scenarios and counts (no pairing), or
+            :func:`score_resamples`'s errors; before any draw.
+    """
+    mine, ref = _played("per_episode", per_episode), _played("reference", reference)
+    counts = {name: ok.size for name, (ok, _) in mine.items()}
+    ref_counts = {name: ok.size for name, (ok, _) in ref.items()}
+    if counts != ref_counts:
+        raise ValueError(f"per_episode and reference must hold the same episodes to be paired (scenario: count), "
+                         f"got {counts} and {ref_counts}")
+    resamples, seed = check_int("resamples", resamples, lo=1), check_int("seed", seed, lo=0)
+    check_number("level", level, 0.0, 1.0, lo_open=True, hi_open=True)
+    ref = {name: ref[name] for name in mine}  # the draws go scenario by scenario in one order for both
+    return _percentiles(_resampled(mine, caps, resamples, seed) - _resampled(ref, caps, resamples, seed), level)
 
 
 def penalized_rms_mm(summary: dict[str, float], cap: float | None = None) -> float:
