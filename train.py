@@ -91,6 +91,10 @@ PROG = "train.py"
 #: the plant it is for
 RUN_ENV_KEYS = (*OBSERVATION_ENV_KEYS, "drive", "preset")
 
+#: the periodic evaluation's seed over the run's: its env and the episodes it re-seeds before each
+#: evaluation (:class:`agents.callbacks.MagLevEvalCallback`'s ``eval_seed``) draw apart from training's
+EVAL_SEED_OFFSET = 10_000
+
 
 # --------------------------------------------------------------------------------------
 # the command line
@@ -371,7 +375,7 @@ class TrainConfig:
         if args.algo in OFF_POLICY and not (study is not None and study.n_trials == 0):  # n_trials 0: reports only
             check_learning_starts(args.algo, hp, n_timesteps, n_envs,
                                   model_file_steps(trained_agent) if trained_agent is not None else 0, study)
-        args.env_kwargs = env_kwargs
+        args.env_kwargs = env_kwargs  # args.yml records these: --env-kwargs with the file's and a continued run's keys
         return cls(
             algo=args.algo, env_id=env_id, hyperparams=hp, entry=entry, n_timesteps=n_timesteps, n_envs=n_envs,
             seed=seed, env_kwargs=env_kwargs, train_env_kwargs=train_env_kwargs, eval_env_kwargs=eval_env_kwargs,
@@ -520,12 +524,14 @@ def _type_mismatch(config_class: type, values: dict, prefix: str = "") -> str | 
                 return found
             continue
         simple = [t for t in options if t in _SIMPLE]
-        if simple and len(simple) == len(options) and not any(_is(value, t) for t in simple):
+        if simple and len(simple) == len(options) and not any(_has_type(value, t) for t in simple):
             return f"{prefix}{key}: expected {' or '.join(_SIMPLE[t] for t in simple)}, got {value!r}"
     return None
 
 
-def _is(value: Any, kind: type) -> bool:
+def _has_type(value: Any, kind: type) -> bool:
+    """Whether ``value`` fits a config field of the simple type ``kind`` as the env reads it: a
+    bool only a bool field (``True`` is an ``int`` to ``isinstance``), an int a float field too."""
     if kind is bool or isinstance(value, bool):
         return kind is bool and isinstance(value, bool)
     if kind is float:
@@ -690,7 +696,7 @@ def build_envs(config: TrainConfig) -> tuple[VecEnv, VecEnv]:
     resume = statistics_for(config.trained_agent) if config.trained_agent and hp.normalize is not None else None
     env = make_train_env(config.env_id, config.n_envs, config.seed, config.train_env_kwargs, config.vec_env)
     env = wrap(env, hp, order, vecnormalize_path=resume)
-    eval_env = make_train_env(config.env_id, config.n_eval_envs, config.seed + 10_000, config.eval_env_kwargs)
+    eval_env = make_train_env(config.env_id, config.n_eval_envs, config.seed + EVAL_SEED_OFFSET, config.eval_env_kwargs)
     return env, wrap(eval_env, hp, order, evaluation=True)
 
 
@@ -881,7 +887,7 @@ def make_callbacks(config: TrainConfig, eval_env: VecEnv, run_dir: Path) -> Base
     if config.eval_freq > 0:
         callbacks.append(MagLevEvalCallback(
             eval_env, n_eval_episodes=config.eval_episodes, eval_freq=max(config.eval_freq // config.n_envs, 1),
-            best_model_save_path=str(run_dir), log_path=str(run_dir), eval_seed=config.seed + 10_000,
+            best_model_save_path=str(run_dir), log_path=str(run_dir), eval_seed=config.seed + EVAL_SEED_OFFSET,
             deterministic=True, verbose=config.verbose))
     if config.save_freq > 0:
         callbacks.append(CheckpointCallback(

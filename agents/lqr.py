@@ -37,7 +37,8 @@ Design (all from :mod:`maglev_gym.physics`, never a re-derived model):
    pending duties at the duty that holds it and the integrator at its steady state for it
    (the first command is that duty). Read as an error, the excess of a plant needing 17-34 %
    more current than the nominal's commanded duty 0 at the first step and lost the ball on
-   the realistic suite's ``rig`` (8 of 100 episodes; 2 now, ``lqr-scheduled`` 7 and 0). Only
+   the realistic suite's ``rig`` (the episodes lost, before and after: docs/experiments.md,
+   "The LQR's start at rest"). Only
    an excess within :data:`REST_CURRENT_BAND` (50 %) of the holding current counts as the
    plant's: a start given as a ``state`` need not be at rest.
 
@@ -321,7 +322,8 @@ def design(
     K = Ks @ Si
     poles = np.linalg.eigvals(F - G @ K)
 
-    # Observer on (z, v, i..., d): d is a constant acceleration bias entering dv/dt.
+    # Observer on (z, v, i..., bias): the bias is a constant acceleration entering dv/dt (the
+    # module docstring's disturbance state; ``d`` here is the delay).
     no = nx + 1
     Ac = np.zeros((no, no))
     Ac[:nx, :nx] = A

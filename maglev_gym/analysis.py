@@ -125,7 +125,7 @@ def analyse(
         params, eq, step, input=input, dx0=dx0, duration=duration, dt=dt, progress=progress
     )
     model = physics.linearize(params, eq, input=input)
-    n, m = model.B.shape
+    m = model.B.shape[1]
     system = model.to_control(states=list(physics.state_names(params)), inputs=_input_labels(input, m),
                               name=params.name)
     md = modal.modal(model.A)

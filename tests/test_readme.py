@@ -149,6 +149,16 @@ def test_every_place_the_effect_checklist_names_is_real():
     assert "MEMBER_DTYPE" in new_state and "envs/step.py" in new_state
 
 
+def test_the_lqr_docstring_leaves_the_suite_tallies_to_the_docs():
+    """agents.lqr's docstring said the LQR loses "2 now" of the `rig` scenario's 100 episodes where
+    the README's table says 3: tallies in a docstring go stale as the suite changes; the README
+    and docs/experiments.md hold them."""
+    import agents.lqr
+
+    assert not re.search(r"\d+ of 100|\d+ now\b", agents.lqr.__doc__)
+    assert "The LQR's start at rest" in (ROOT / "docs" / "experiments.md").read_text(encoding="utf-8")
+
+
 def test_the_rig_losses_the_text_gives_match_the_realistic_table():
     """The text said `lqr` drops 2 of the `rig` scenario's 100 where its table says 97 % (3)."""
     header = next(line for line in README.splitlines() if line.startswith("| rank | entry | score | warm-coil"))

@@ -224,7 +224,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         self._out_values = self._out.reshape(-1)
         self._info_values = self._members.view(self._info_dtype)
 
-    def _step_member(self, obs: np.ndarray) -> tuple[bool, bool]:
+    def _run_step_one(self, obs: np.ndarray) -> tuple[bool, bool]:
         """:func:`~.step.step_one` of the member with ``self._action``: its observation into
         ``obs``, its outputs into ``self._out``; returns ``(terminated, truncated)``."""
         args = (self._members, self._refs, self._action, self._task, self._disturbances, obs, self._out, self._extended)
@@ -268,7 +268,7 @@ class MagLevEnv(MagLevCore, gym.Env):
         else:
             self._action[:] = check_action(action, k)
         obs = np.empty(self._obs_shape, np.float32)
-        terminated, truncated = self._step_member(obs)
+        terminated, truncated = self._run_step_one(obs)
         values = self._out_values.tolist()
         if self.render_mode == "human" and self._members[0]["t"] % self._frame_skip == 0:
             self.render()

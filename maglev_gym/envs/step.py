@@ -91,7 +91,7 @@ def member_step(s, refs, actions, k, task, disturbances, obs, out, extended):
         u2 = coil_voltage(p, w2_applied)
     # 2. plant
     force, mass_factor = disturbance(s.t * task.dt, task.dt, disturbances)
-    p.m = e.plant.m * mass_factor
+    p.m = e.plant.m * mass_factor  # from the episode's drawn mass every period: the factors never compound
     z_before = s.z
     if extended is not None and task.full_model:
         xf = full_rk4_step(FullState(s.z, s.v, s.i, s.i2, s.temperature), u, u2, p, force, task.dt, e.substeps)

@@ -254,11 +254,19 @@ def drive_voltage_slope_at(E, u_offset, u_knee, duty):
 
 
 @jit
+def _at_stops(x, p):
+    """``(at_face, at_end)``: whether the ball at ``x`` rests on the magnet face or on the end
+    of travel's holder, moving into it or not at all: the contact rule of the module docstring
+    (there the velocity into the stop is zero, and so is an acceleration into it), one copy for
+    both models (:class:`PlantState` or :class:`FullState`)."""
+    return x.z <= 0.0 and x.v <= 0.0, x.z >= p.z_max and x.v >= 0.0
+
+
+@jit
 def derivatives(x, u, p, force):
     """``dx/dt`` at state ``x`` (module docstring), the stops included."""
     v = x.v
-    at_face = x.z <= 0.0 and v <= 0.0
-    at_end = x.z >= p.z_max and v >= 0.0
+    at_face, at_end = _at_stops(x, p)
     if at_face or at_end:
         v = 0.0  # held against the stop: no motion into it
     # the field where the ball is: an RK4 stage of a fast approach can land past a stop, and the
@@ -365,6 +373,12 @@ def _g_sat_th(x, th):
     e = math.exp(-2.0 * a)
     # x tanh x = a (1 - e) / (1 + e) and ln cosh x = a + ln(1 + e) - ln 2
     return math.log(2.0) - math.log1p(e) - 2.0 * a * e / (1.0 + e)
+
+
+@jit
+def _g_sat(x):
+    """``x tanh x - ln cosh x``: the saturating force's shape (increasing, to ``ln 2``)."""
+    return _g_sat_th(x, math.tanh(x))
 
 
 @jit
@@ -607,8 +621,7 @@ def full_derivatives(x, u1, u2, p, force):
     ``u1, u2`` the drive commands of windings 1 and 2 [V] (``u2`` unused without a second
     driven winding)."""
     v = x.v
-    at_face = x.z <= 0.0 and v <= 0.0
-    at_end = x.z >= p.z_max and v >= 0.0
+    at_face, at_end = _at_stops(x, p)
     if at_face or at_end:
         v = 0.0
     if x.z < 0.0 or x.z > p.z_max:  # a stage past a stop: the field where the ball is (:func:`derivatives`)
@@ -776,9 +789,8 @@ def _back_onto_limit(x, end, u1, u2, p):
         elif over2 and abs(end.i) <= lim < abs(held.i):
             over1 = True
             held = FullState(end.z, end.v, math.copysign(lim, held.i), held.i2, end.T)
-    v = held.v
-    if (held.z <= 0.0 and v <= 0.0) or (held.z >= p.z_max and v >= 0.0):
-        v = 0.0
+    at_face, at_end = _at_stops(held, p)
+    v = 0.0 if at_face or at_end else held.v
     di1, di2, _, _, _ = electrical(p, held, v, u1, u2)
     if (over1 and math.copysign(1.0, held.i) * di1 > 0.0) or (over2 and math.copysign(1.0, held.i2) * di2 > 0.0):
         return end
@@ -848,9 +860,8 @@ def power_terms(x, u1, u2, p, force):
     """The power books at ``x`` [W]: ``(electrical input sum u_t i, ohmic loss sum R i^2,
     mechanical loss b v^2 + drag |v|^3, external work force v)``; along the motion
     ``d/dt(field energy + 1/2 m v^2 - m g z) = input - ohmic - mechanical + external``."""
-    v = x.v
-    if (x.z <= 0.0 and v <= 0.0) or (x.z >= p.z_max and v >= 0.0):
-        v = 0.0
+    at_face, at_end = _at_stops(x, p)
+    v = 0.0 if at_face or at_end else x.v
     _, _, u1t, u2t, _ = electrical(p, x, v, u1, u2)
     R1, R2 = resistances(p, x.T)
     mech = p.b * v * v
@@ -866,7 +877,7 @@ def full_jacobian(x, u1, u2, p, A, B):
     v = x.v
     n = p.n2
     im = x.i + n * x.i2
-    _, lam_i, lam_z, F = magnetizing(p, x.z, im)
+    _, lam_i, lam_z, _ = magnetizing(p, x.z, im)
     lam_ii, lam_iz, lam_zz, F_z, F_i = magnetizing_partials(p, x.z, im)
     R1, R2 = resistances(p, x.T)
     R1_20, R2_20 = winding_resistances(p)
@@ -943,12 +954,6 @@ def full_jacobian(x, u1, u2, p, A, B):
         B[2, j] = (J22 * bj1 - J12 * bj2) / det
         B[3, j] = (J11 * bj2 - J12 * bj1) / det
         B[4, j] = 0.0
-
-
-@jit
-def _g_sat(x):
-    """``x tanh x - ln cosh x``: the saturating force's shape (increasing, to ``ln 2``)."""
-    return _g_sat_th(x, math.tanh(x))
 
 
 @jit
