@@ -372,6 +372,10 @@ class TrainConfig:
             # each report is an evaluation after a vector step: more reports than steps repeat the same point
             fail(f"--n-evaluations: {study.n_evaluations} reports per trial need at least that many vector steps; "
                  f"-n {n_timesteps} with {n_envs} envs makes {n_timesteps // n_envs}")
+        try:
+            check_train_freq(hp.algo_kwargs, n_envs)
+        except ValueError as exc:
+            fail(str(exc))
         if args.algo in OFF_POLICY and not (study is not None and study.n_trials == 0):  # n_trials 0: reports only
             check_learning_starts(args.algo, hp, n_timesteps, n_envs,
                                   model_file_steps(trained_agent) if trained_agent is not None else 0, study)
@@ -631,6 +635,15 @@ def check_learning_starts(algo: str, hp: Hyperparams, n_timesteps: int, n_envs: 
              f"{first - start_steps} or {smaller}")
 
 
+def check_train_freq(algo_kwargs: dict, n_envs: int) -> None:
+    """A ``train_freq`` in episodes, ``(n, "episode")``, with one env: SB3 counts episodes only
+    there (with more it raised after the envs were built)."""
+    train_freq = algo_kwargs.get("train_freq")
+    if isinstance(train_freq, (tuple, list)) and len(train_freq) == 2 and train_freq[1] == "episode" and n_envs > 1:
+        raise ValueError(f"train_freq {tuple(train_freq)} counts episodes, which SB3 does with one env only; "
+                         f"got n_envs {n_envs} (give --n-envs 1, or train_freq in steps)")
+
+
 def check_device(device: str) -> None:
     """``--device``: ``auto`` (CUDA where torch has it, else the CPU), ``cpu``, or a CUDA device
     that torch can see (SB3 would fall back to the CPU silently and the run record a device it
@@ -713,10 +726,7 @@ def build_model(config: TrainConfig, env: VecEnv) -> BaseAlgorithm:
         n = env.action_space.shape[0]
         noise_class = NormalActionNoise if kind == "normal" else OrnsteinUhlenbeckActionNoise
         kwargs["action_noise"] = noise_class(np.zeros(n), std * np.ones(n))
-    train_freq = kwargs.get("train_freq")
-    if isinstance(train_freq, (tuple, list)) and len(train_freq) == 2 and train_freq[1] == "episode" and config.n_envs > 1:
-        raise ValueError(f"train_freq {tuple(train_freq)} counts episodes, which SB3 does with one env only; "
-                         f"got n_envs {config.n_envs} (give --n-envs 1, or train_freq in steps)")
+    check_train_freq(kwargs, config.n_envs)  # a trial's sampled hyperparameters too
     if config.trained_agent is None:
         return cls(hp.policy, env, seed=config.seed, device=config.device, verbose=config.verbose, **kwargs)
     _check_entropy_coefficient(config.trained_agent, kwargs)

@@ -499,9 +499,8 @@ def test_bad_trained_agents_fail_before_training(tmp_path, capsys, monkeypatch, 
     for name in ("corrupted.zip", "nodata.zip"):
         err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(model_files / name)])
         assert f"{name} is not a Stable-Baselines3 model file" in err
-    # SB3's episodic training with several envs: refused when the model would be built, not a traceback
-    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "sac", "--n-envs", "2", "-params", "train_freq:[1,'episode']"],
-                   envs_made=True)
+    # SB3's episodic training with several envs: refused with the other values, before any env is made
+    err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "sac", "--n-envs", "2", "-params", "train_freq:[1,'episode']"])
     assert "train_freq (1, 'episode') counts episodes, which SB3 does with one env only" in err
     # the right algorithm, another observation: refused once the envs exist, before a model or run folder
     err = _refused(tmp_path, capsys, monkeypatch, ["--algo", "ppo", "--trained-agent", str(model_files / "pendulum.zip"),
