@@ -121,6 +121,13 @@ def _ms(x: list[float], fmt: str) -> str:
     return (fmt.format(np.mean(x)) + " ± " + fmt.format(np.std(x))) if len(x) > 1 else fmt.format(x[0])
 
 
+def _beating(rs: list[dict]) -> str:
+    """``beats/judged``: of the runs with a verdict on the table's scenario (train.py gives one on
+    ``randomized`` only), those that beat lqr; ``-`` where none has one (not "0/n": none was judged)."""
+    judged = [r for r in rs if r.get("outcome")]
+    return f"{sum(r['outcome'] == 'beats' for r in judged)}/{len(judged)}" if judged else "-"
+
+
 def report(rows: list[dict], scenario: str) -> str:
     lines = [f"Harness scenario {scenario!r}: each run vs lqr (same episodes)", "",
              "| algo | seed | steps | wall time | success | RMS mm | steady RMS mm | lqr success | lqr RMS mm | vs lqr |",
@@ -143,7 +150,7 @@ def report(rows: list[dict], scenario: str) -> str:
             f"| {algo} | {len(rs)} | {int(np.mean([r['steps'] for r in rs])):,} | "
             f"{_ms([r['wall_s'] / 60 for r in rs], '{:.1f}')} | {_ms([100 * r['success'] for r in rs], '{:.0f}')} % | "
             f"{_ms([r['rms_mm'] for r in rs], '{:.3f}')} | {_ms([r['lqr_rms_mm'] for r in rs], '{:.3f}')} | "
-            f"{sum(r['outcome'] == 'beats' for r in rs)}/{len(rs)} |")
+            f"{_beating(rs)} |")
     return "\n".join(lines)
 
 

@@ -335,6 +335,22 @@ def test_the_training_quality_table_reads_the_runs_verdict(tmp_path):
     assert table.rstrip().endswith(f"| {1 + (result['outcome'] == 'beats')}/2 |")
 
 
+def test_the_training_quality_summary_counts_only_the_runs_it_has_a_verdict_for():
+    """train.py gives its verdict on ``randomized`` only: a table on another scenario
+    (``--scenario hold``) has none per run ("-"), and its summary said "0/2 runs beating lqr",
+    a judgement nobody made. It counts the runs judged, and says "-" where none was."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("train_quality", Path(train.__file__).parent / "benchmarks" / "train_quality.py")
+    quality = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(quality)
+    row = {"algo": "ppo", "seed": 0, "steps": 128, "wall_s": 60.0, "success": 1.0, "rms_mm": 0.3, "rms_steady_mm": 0.2,
+           "lqr_success": 1.0, "lqr_rms_mm": 0.3, "outcome": None}
+    assert quality.report([row, {**row, "seed": 1}], "hold").rstrip().endswith("| - |")
+    mixed = quality.report([row, {**row, "seed": 1, "outcome": "beats"}, {**row, "seed": 2, "outcome": "ties with"}], "hold")
+    assert mixed.rstrip().endswith("| 1/2 |")
+
+
 @pytest.fixture(scope="module")
 def model_files(tmp_path_factory):
     """A small PPO model on MagLev-v0, one on Pendulum-v1 (another observation), and a

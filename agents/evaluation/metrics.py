@@ -392,9 +392,11 @@ def score_resamples(per_episode: dict[str, dict[str, Any]], caps: dict[str, floa
     absent). Each replicate draws every scenario's ``n`` episodes with replacement (stratified:
     a scenario keeps its count and its weight in the score), takes its success rate and RMS
     over the successes as :func:`summarize` does, and scores them with :func:`suite_score`.
-    The indices depend on ``seed`` and the counts alone: two entries on the same scenarios draw
-    the same episodes, so the difference of their replicates is a paired bootstrap of their
-    score difference (:func:`score_difference_interval`)."""
+    The indices depend on ``seed`` and the scenarios' counts, in ``per_episode``'s order (one
+    generator draws them scenario by scenario): two entries with the same scenarios in the same
+    order (the harness's suite order) draw the same episodes, so the difference of their
+    replicates is a paired bootstrap of their score difference; :func:`score_difference_interval`
+    pairs them by scenario name whatever their order."""
     played = _played("per_episode", per_episode)
     resamples = check_int("resamples", resamples, lo=1)
     return _resampled(played, caps, resamples, check_int("seed", seed, lo=0))
