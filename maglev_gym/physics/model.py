@@ -253,7 +253,7 @@ def drive_voltage_slope_at(E, u_offset, u_knee, duty):
     return out
 
 
-@jit
+@jit(inline="always")  # in every right-hand side: no call per RK4 stage
 def _at_stops(x, p):
     """``(at_face, at_end)``: whether the ball at ``x`` rests on the magnet face or on the end
     of travel's holder, moving into it or not at all: the contact rule of the module docstring
