@@ -632,9 +632,9 @@ def test_energy_balance_needs_three_samples_before_contact(textbook):
 
 
 def test_an_unreachable_equilibrium_names_the_drives_full_duty_volts():
-    """On a knee drive full duty drives u(1) = 3.08 V, not the E = 4.86 V the message named."""
+    """On a knee drive full duty drives u(1) = 2.92 V, not the E = 4.62 V the message named."""
     p = physics.preset("data/uaq-levitador/rig.yaml")
-    with pytest.raises(ValueError, match=r"duty w = 1\.2\d+ > 1 \(full duty drives u\(1\) = 3\.0767\d* V\)"):
+    with pytest.raises(ValueError, match=r"duty w = 1\.2\d+ > 1 \(full duty drives u\(1\) = 2\.9249\d* V\)"):
         physics.equilibrium(p, gap=0.02)
 
 

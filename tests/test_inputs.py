@@ -776,15 +776,15 @@ RIG = "data/uaq-levitador/rig.yaml"
     # the drive map's own rules: calibration.load refused these, physics.preset and gym.make ran them
     ("sample_time: 0.01", "sample_time: -0.01", r"drive.sample_time must be >= 0 s \(0: not known\), got -0.01"),
     ("sample_time: 0.01", "sample_time: abc", r"drive.sample_time must be a finite number, got 'abc'"),
-    ("  knee: 0.8461088890569757\nsensor", "  knee: -0.8461088890569757\nsensor", r"drive.knee must be >= 0 V \(0: the affine map\), got -0.846"),
-    ("  gain: 0.49244111411755637\n", "  gain: -0.49244111411755637\n", r"drive.gain must be > 0 V per command unit, got -0.492"),
+    ("  knee: 0.8043794409823748\nsensor", "  knee: -0.8043794409823748\nsensor", r"drive.knee must be >= 0 V \(0: the affine map\), got -0.804"),
+    ("  gain: 0.46815429339598974\n", "  gain: -0.46815429339598974\n", r"drive.gain must be > 0 V per command unit, got -0.468"),
     ("command_range: [0.0, 9.86]", "command_range: [9.86, 0.0]", r"drive.command_range must be \(lo, hi\) with lo < hi, got \(9.86, 0.0\)"),
     # number keys beside text ones in the drive and sensor sections too
     ("drive:\n  gain:", "drive:\n  1: 2\n  zz: 3\n  gain:", r"unknown drive key\(s\) \[1, 'zz'\]"),
     ("sensor:\n  gap:\n", "sensor:\n  1: 2\n  zz: 3\n  gap:\n", r"unknown sensor key\(s\) \[1, 'zz'\]"),
     ("  gap:\n    gain:", "  gap:\n    1: 2\n    zz: 3\n    gain:", r"unknown sensor.gap key\(s\) \[1, 'zz'\]"),
     # a plant whose Jacobian overflows (u / R = inf): numpy's "Array must not contain infs or NaNs"
-    ("  R: 3.927093388851613", "  R: 1.0e-300", r"its env section: the plant's fastest mode .*\(inf 1/s.* needs more than 100000"),
+    ("  R: 3.7334121378665053", "  R: 1.0e-300", r"its env section: the plant's fastest mode .*\(inf 1/s.* needs more than 100000"),
 ])
 def test_a_preset_file_with_odd_yaml_values_is_refused_naming_the_key(tmp_path, old, new, message):
     text = open(RIG).read()
