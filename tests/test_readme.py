@@ -161,7 +161,7 @@ def test_the_lqr_docstring_leaves_the_suite_tallies_to_the_docs():
 
 def test_the_rig_losses_the_text_gives_match_the_realistic_table():
     """The text said `lqr` drops 2 of the `rig` scenario's 100 where its table says 97 % (3)."""
-    header = next(line for line in README.splitlines() if line.startswith("| rank | entry | score | warm-coil"))
+    header = next(line for line in README.splitlines() if line.startswith("| rank | entry | score |") and "warm-coil" in line)
     col = [c.strip() for c in header.strip("|").split("|")].index("rig")
     table = README[README.index(header):].split("\n\n")[0].splitlines()[2:]
     for entry, said in (("lqr", r"`lqr` still drops (\d+) of the 100"),):
