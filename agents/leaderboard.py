@@ -294,8 +294,6 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
         "| rank | entry | episodes | score | 95 % interval | " + " | ".join(names) + " |",
         "|---|---|---|---|---|" + "---|" * len(names),
     ]
-    # each entry's interval once (a bootstrap): the table, the CSV and results.json show the same
-    intervals = [r.score_interval for r in rows]
     errors = []  # after the table: a blockquote inside it would end it
     for k, r in enumerate(rows, 1):
         if r.error is not None:
@@ -306,7 +304,7 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
         for n in names:
             s = r.summaries.get(n)
             cells.append("-" if s is None else f"{success_percent(s['success_rate'])} / {_fmt(s['rms_mm'])}")
-        low, high = intervals[k - 1]
+        low, high = r.score_interval
         interval = f"{low:.2f} to {high:.2f}" if math.isfinite(low) else "-"
         lines.append(f"| {k} | {markdown_cell(r.name)} | {r.episodes} | {r.score:.2f} | {interval} | " + " | ".join(cells) + " |")
     for err in errors:
@@ -358,7 +356,7 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
                     continue
                 # the score in full (repr): rounded, close entries of two shards tie, and their merge ranks them
                 # in the shards' order, not by score
-                w.writerow([k, r.name, r.kind, repr(float(r.score)), *[repr(x) if math.isfinite(x) else "" for x in intervals[k - 1]],
+                w.writerow([k, r.name, r.kind, repr(float(r.score)), *[repr(x) if math.isfinite(x) else "" for x in r.score_interval],
                             n, env_id, preset, digest, s["episodes"], seeds.get(n, ""), code,
                             *[f"{s[m]:.6g}" for m in METRIC_NAMES], ""])
 
@@ -370,12 +368,12 @@ def write_tables(results: list[EntryResult], suite: list[scenarios.Scenario], ou
         "seconds": seconds,
         "scenarios": [dataclasses.asdict(s) for s in suite],
         "entries": [
-            {"name": r.name, "kind": r.kind, "source": r.source, "score": r.score, "score_interval": list(ci),
+            {"name": r.name, "kind": r.kind, "source": r.source, "score": r.score, "score_interval": list(r.score_interval),
              "error": r.error, "seconds": r.seconds, "env_overrides": r.env_overrides, "summaries": r.summaries,
              # each scenario's episodes in their seeded order (the k-th is the same draw for every entry):
              # what a paired comparison of two entries reads
              "per_episode": r.per_episode_json}
-            for r, ci in zip(rows, intervals, strict=True)
+            for r in rows
         ],
     }
     write_json(out / f"results{stem}.json", payload)

@@ -10,6 +10,7 @@ same seeded episodes), "beats" only where that interval lies above 0.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -74,11 +75,12 @@ class EntryResult:
         """:func:`.metrics.suite_score` of the summaries (NaN for an error)."""
         return suite_score(self.summaries) if self.error is None else float("nan")
 
-    @property
+    @functools.cached_property  # a bootstrap: the table, the CSV, results.json and the summary line read it
     def score_interval(self) -> tuple[float, float]:
         """The 95 % bootstrap interval of :attr:`score` over the episodes
-        (:func:`.metrics.score_interval`, seeded); NaNs for an error, or without per-episode
-        metrics (a result built from summaries alone)."""
+        (:func:`.metrics.score_interval`, seeded; computed once, on first read, after the
+        evaluation); NaNs for an error, or without per-episode metrics (a result built from
+        summaries alone)."""
         if self.error is not None or not self.per_episode or set(self.per_episode) != set(self.summaries):
             return float("nan"), float("nan")
         return score_interval(self.per_episode, {k: s.get("rms_cap_mm", RMS_CAP_MM) for k, s in self.summaries.items()})

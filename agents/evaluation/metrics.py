@@ -443,8 +443,8 @@ def _resampled(played: dict[str, tuple[np.ndarray, np.ndarray]], caps: dict[str,
 
 
 def _percentiles(scores: np.ndarray, level: float) -> tuple[float, float]:
-    """``(low, high)``: the central ``level`` (in ``(0, 1)``) of the bootstrap replicates ``scores``."""
-    level = check_number("level", level, 0.0, 1.0, lo_open=True, hi_open=True)
+    """``(low, high)``: the central ``level`` (checked by the callers, before the draws) of the
+    bootstrap replicates ``scores``."""
     low, high = np.quantile(scores, [(1.0 - level) / 2.0, (1.0 + level) / 2.0])
     return float(low), float(high)
 
@@ -459,7 +459,7 @@ def score_interval(per_episode: dict[str, dict[str, Any]], caps: dict[str, float
     episodes (the leaderboard's) differ by more than their intervals suggest where they win
     and lose on the same draws: overlapping intervals do not make a tie; compare them paired
     (:func:`score_difference_interval`)."""
-    check_number("level", level, 0.0, 1.0, lo_open=True, hi_open=True)  # before the draws
+    level = check_number("level", level, 0.0, 1.0, lo_open=True, hi_open=True)  # before the draws
     return _percentiles(score_resamples(per_episode, caps, resamples=resamples, seed=seed), level)
 
 
@@ -486,7 +486,7 @@ def score_difference_interval(per_episode: dict[str, dict[str, Any]], reference:
         raise ValueError(f"per_episode and reference must hold the same episodes to be paired (scenario: count), "
                          f"got {counts} and {ref_counts}")
     resamples, seed = check_int("resamples", resamples, lo=1), check_int("seed", seed, lo=0)
-    check_number("level", level, 0.0, 1.0, lo_open=True, hi_open=True)
+    level = check_number("level", level, 0.0, 1.0, lo_open=True, hi_open=True)
     ref = {name: ref[name] for name in mine}  # the draws go scenario by scenario in one order for both
     return _percentiles(_resampled(mine, caps, resamples, seed) - _resampled(ref, caps, resamples, seed), level)
 
